@@ -1,0 +1,37 @@
+// The front door: certified PnP from 3D points and bearings (or pixels and K).
+#pragma once
+
+#include <Eigen/Core>
+#include <stdexcept>
+
+#include "sospnp/types.h"
+
+namespace sospnp {
+
+// Thrown for input that no solver should see (wrong sizes, NaN, singular K, ...).
+class InvalidInput : public std::invalid_argument {
+ public:
+  using std::invalid_argument::invalid_argument;
+};
+
+// points3d: 3 x n world points; bearings: 3 x n directions (any non-zero length, normalised
+// internally); weights: n non-negative weights, or empty for all ones. n >= 3.
+PnPResult solve_pnp(const Eigen::Ref<const Eigen::Matrix3Xd>& points3d,
+                    const Eigen::Ref<const Eigen::Matrix3Xd>& bearings,
+                    const Eigen::Ref<const Eigen::VectorXd>& weights,
+                    const SolveOptions& options = SolveOptions());
+
+PnPResult solve_pnp(const Eigen::Ref<const Eigen::Matrix3Xd>& points3d,
+                    const Eigen::Ref<const Eigen::Matrix3Xd>& bearings,
+                    const SolveOptions& options = SolveOptions());
+
+// Pixels (2 x n) through a pinhole camera matrix K to unit bearings, in double precision.
+Eigen::Matrix3Xd pixels_to_bearings(const Eigen::Ref<const Eigen::Matrix2Xd>& pixels,
+                                    const Eigen::Matrix3d& K);
+
+PnPResult solve_pnp_pixels(const Eigen::Ref<const Eigen::Matrix3Xd>& points3d,
+                           const Eigen::Ref<const Eigen::Matrix2Xd>& pixels,
+                           const Eigen::Matrix3d& K,
+                           const SolveOptions& options = SolveOptions());
+
+}  // namespace sospnp

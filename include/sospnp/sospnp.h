@@ -1,0 +1,6 @@
+// Umbrella header of the sospnp C++ API.
+#pragma once
+
+#include "sospnp/solve_pnp.h"
+#include "sospnp/types.h"
+#include "sospnp/version.h"

@@ -1,0 +1,83 @@
+// Public value types of sospnp: options, poses, results.
+//
+// Conventions (defined once, here):
+//   * pose is world-to-camera: x_cam = R * X_world + t  (pycolmap: cam_from_world);
+//   * camera frame is OpenCV's: x right, y down, z forward;
+//   * quaternions are Hamilton, ordered (w, x, y, z), with R = R(q).
+#pragma once
+
+#include <Eigen/Core>
+#include <string>
+#include <vector>
+
+namespace sospnp {
+
+enum class Method {
+  kRelaxation,  // Algorithm 1: 10x10 SOS relaxation + extraction + polish
+};
+
+// Which SDP form of Algorithm 1 the interior-point solver works on (same bound, NOTES.md s.3).
+enum class Formulation {
+  kImage,   // 21 variables: Gram matrices of p4 - gamma |q|^4 parametrised by the kernel
+  kMoment,  // 34 variables: the paper's moment ("dual") form
+};
+
+enum class Status {
+  kCertified,        // cost - lower_bound within tolerance: the pose is a global minimum
+  kNotCertified,     // solved, but the bound does not prove global optimality
+  kDegenerate,       // geometry admits no unique pose (e.g. all bearings parallel)
+  kMaxIterations,    // the SDP solver hit its iteration limit; bounds are the best known
+  kNumericalError,   // the SDP solver broke down; bounds are the best known
+};
+
+const char* status_name(Status s);
+
+struct SdpOptions {
+  int max_iterations = 50;
+  // Stop when the duality gap <X, S> of the normalised problem falls below this.
+  double gap_tolerance = 1e-12;
+  // A breakdown (singular Schur matrix) once <X, S> is below this counts as converged: the
+  // iterate is as accurate as double precision allows.
+  double stall_tolerance = 1e-9;
+  // Fraction of the step to the boundary of the PSD cone taken each iteration.
+  double step_fraction = 0.98;
+};
+
+struct SolveOptions {
+  Method method = Method::kRelaxation;
+  Formulation formulation = Formulation::kImage;
+  SdpOptions sdp;
+  // certified iff gap <= abs_tolerance * cost_scale + rel_tolerance * cost,
+  // cost_scale = mean of Eq. (1) over all rotations (the cost of a random pose).
+  double certify_abs_tolerance = 1e-9;
+  double certify_rel_tolerance = 1e-6;
+};
+
+// One local minimum of Eq. (1) over rotations (t eliminated in closed form).
+struct Solution {
+  Eigen::Matrix3d R = Eigen::Matrix3d::Identity();
+  Eigen::Vector3d t = Eigen::Vector3d::Zero();
+  Eigen::Vector4d q = Eigen::Vector4d(1, 0, 0, 0);  // (w, x, y, z)
+  double cost = 0.0;
+  int n_positive_depth = 0;  // points with u_i^T (R X_i + t) > 0
+};
+
+struct PnPResult {
+  // The chosen pose: the lowest-cost minimum, in front of the camera when a mirror twin ties.
+  Eigen::Matrix3d R = Eigen::Matrix3d::Identity();
+  Eigen::Vector3d t = Eigen::Vector3d::Zero();
+  Eigen::Vector4d q = Eigen::Vector4d(1, 0, 0, 0);
+  double cost = 0.0;            // Eq. (1) at (R, t), input units
+  double gamma = 0.0;           // the SDP's objective value (input units), not rigorous
+  double lower_bound = 0.0;     // rigorous: lower_bound <= global minimum of Eq. (1)
+  double gap = 0.0;             // cost - lower_bound
+  double rel_gap = 0.0;         // gap / max(cost, 1e-12 * cost_scale)
+  double cost_scale = 0.0;      // mean of Eq. (1) over all rotations
+  bool certified = false;
+  Status status = Status::kNotCertified;
+  int iterations = 0;           // interior-point iterations
+  int n_points = 0;
+  std::vector<Solution> solutions;  // distinct minima found, sorted by cost
+};
+
+}  // namespace sospnp

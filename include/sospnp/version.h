@@ -1,0 +1,2 @@
+#pragma once
+#define SOSPNP_VERSION "0.1.0"

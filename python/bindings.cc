@@ -1,0 +1,142 @@
+// nanobind module sospnp._core: thin wrappers over the C++ API. The Python layer
+// (sospnp/__init__.py) converts and checks array shapes and dtypes; here the arrays arrive as
+// C-contiguous float64 and the solve runs with the GIL released.
+#include <nanobind/nanobind.h>
+#include <nanobind/ndarray.h>
+#include <nanobind/stl/string.h>
+#include <nanobind/stl/optional.h>
+#include <nanobind/stl/vector.h>
+
+#include <chrono>
+
+#include "sospnp/sospnp.h"
+
+namespace nb = nanobind;
+using namespace nb::literals;
+
+namespace {
+
+using RowsX3 = nb::ndarray<const double, nb::numpy, nb::shape<-1, 3>, nb::c_contig, nb::device::cpu>;
+using RowsX2 = nb::ndarray<const double, nb::numpy, nb::shape<-1, 2>, nb::c_contig, nb::device::cpu>;
+using Vec = nb::ndarray<const double, nb::numpy, nb::shape<-1>, nb::c_contig, nb::device::cpu>;
+using Mat3 = nb::ndarray<const double, nb::numpy, nb::shape<3, 3>, nb::c_contig, nb::device::cpu>;
+
+Eigen::Map<const Eigen::Matrix3Xd> as_cols(const RowsX3& a) {
+  return Eigen::Map<const Eigen::Matrix3Xd>(a.data(), 3, static_cast<Eigen::Index>(a.shape(0)));
+}
+
+template <class M>
+nb::ndarray<nb::numpy, double> to_numpy(const M& m) {
+  // Copy into a row-major buffer owned by a capsule.
+  const size_t rows = m.rows(), cols = m.cols();
+  double* buf = new double[rows * cols];
+  for (size_t i = 0; i < rows; ++i)
+    for (size_t j = 0; j < cols; ++j) buf[i * cols + j] = m(i, j);
+  nb::capsule owner(buf, [](void* p) noexcept { delete[] static_cast<double*>(p); });
+  if (cols == 1) return nb::ndarray<nb::numpy, double>(buf, {rows}, owner);
+  return nb::ndarray<nb::numpy, double>(buf, {rows, cols}, owner);
+}
+
+sospnp::SolveOptions make_options(const std::string& method, const std::string& formulation) {
+  sospnp::SolveOptions o;
+  if (method != "relaxation")
+    throw std::invalid_argument("method: unknown method '" + method + "' (expected 'relaxation')");
+  o.method = sospnp::Method::kRelaxation;
+  if (formulation == "image") o.formulation = sospnp::Formulation::kImage;
+  else if (formulation == "moment") o.formulation = sospnp::Formulation::kMoment;
+  else throw std::invalid_argument("formulation: expected 'image' or 'moment', got '" + formulation + "'");
+  return o;
+}
+
+sospnp::PnPResult solve_bearings(RowsX3 points3d, RowsX3 bearings, std::optional<Vec> weights,
+                                 const std::string& method, const std::string& formulation) {
+  const auto opt = make_options(method, formulation);
+  const auto X = as_cols(points3d);
+  const auto U = as_cols(bearings);
+  nb::gil_scoped_release release;
+  if (weights) {
+    Eigen::Map<const Eigen::VectorXd> w(weights->data(), static_cast<Eigen::Index>(weights->shape(0)));
+    return sospnp::solve_pnp(X, U, w, opt);
+  }
+  return sospnp::solve_pnp(X, U, Eigen::VectorXd(), opt);
+}
+
+sospnp::PnPResult solve_pixels(RowsX3 points3d, RowsX2 points2d, Mat3 K, std::optional<Vec> weights,
+                               const std::string& method, const std::string& formulation) {
+  const auto opt = make_options(method, formulation);
+  const auto X = as_cols(points3d);
+  const Eigen::Map<const Eigen::Matrix2Xd> px(points2d.data(), 2, static_cast<Eigen::Index>(points2d.shape(0)));
+  const Eigen::Matrix3d Km = Eigen::Map<const Eigen::Matrix<double, 3, 3, Eigen::RowMajor>>(K.data());
+  nb::gil_scoped_release release;
+  if (px.cols() != X.cols())
+    throw sospnp::InvalidInput("points2d: expected " + std::to_string(X.cols()) +
+                               " points (one per 3D point), got " + std::to_string(px.cols()));
+  const Eigen::Matrix3Xd U = sospnp::pixels_to_bearings(px, Km);
+  if (weights) {
+    Eigen::Map<const Eigen::VectorXd> w(weights->data(), static_cast<Eigen::Index>(weights->shape(0)));
+    return sospnp::solve_pnp(X, U, w, opt);
+  }
+  return sospnp::solve_pnp(X, U, Eigen::VectorXd(), opt);
+}
+
+double bench_solve_loop(RowsX3 points3d, RowsX3 bearings, int repeats, const std::string& formulation) {
+  if (repeats < 1) throw std::invalid_argument("repeats: must be >= 1");
+  const auto opt = make_options("relaxation", formulation);
+  const auto X = as_cols(points3d);
+  const auto U = as_cols(bearings);
+  nb::gil_scoped_release release;
+  double sink = 0;
+  const auto t0 = std::chrono::steady_clock::now();
+  for (int k = 0; k < repeats; ++k) sink += sospnp::solve_pnp(X, U, opt).cost;
+  const auto t1 = std::chrono::steady_clock::now();
+  if (!(sink == sink)) return -1.0;  // keep the loop observable
+  return std::chrono::duration<double>(t1 - t0).count() / repeats;
+}
+
+}  // namespace
+
+NB_MODULE(_core, m) {
+  m.doc() = "sospnp native core (use the sospnp package, not this module, directly)";
+  m.attr("__version__") = SOSPNP_VERSION;
+
+  nb::class_<sospnp::Solution>(m, "Solution", "One local minimum of Eq. (1) over rotations.")
+      .def_prop_ro("R", [](const sospnp::Solution& s) { return to_numpy(s.R); }, nb::rv_policy::move, "rotation (3, 3), world to camera")
+      .def_prop_ro("t", [](const sospnp::Solution& s) { return to_numpy(s.t); }, nb::rv_policy::move, "translation (3,)")
+      .def_prop_ro("q", [](const sospnp::Solution& s) { return to_numpy(s.q); }, nb::rv_policy::move, "quaternion (w, x, y, z)")
+      .def_ro("cost", &sospnp::Solution::cost, "Eq. (1) at this pose")
+      .def_ro("n_positive_depth", &sospnp::Solution::n_positive_depth, "points in front of the camera")
+      .def("__repr__", [](const sospnp::Solution& s) {
+        return "Solution(cost=" + std::to_string(s.cost) + ", n_positive_depth=" +
+               std::to_string(s.n_positive_depth) + ")";
+      });
+
+  nb::class_<sospnp::PnPResult>(m, "PnPResult", "Result of sospnp.solve_pnp.")
+      .def_prop_ro("R", [](const sospnp::PnPResult& r) { return to_numpy(r.R); }, nb::rv_policy::move, "rotation (3, 3), world to camera")
+      .def_prop_ro("t", [](const sospnp::PnPResult& r) { return to_numpy(r.t); }, nb::rv_policy::move, "translation (3,)")
+      .def_prop_ro("q", [](const sospnp::PnPResult& r) { return to_numpy(r.q); }, nb::rv_policy::move, "quaternion (w, x, y, z), Hamilton")
+      .def_ro("cost", &sospnp::PnPResult::cost, "Eq. (1) at (R, t), input units")
+      .def_ro("gamma", &sospnp::PnPResult::gamma, "SDP objective (not rigorous)")
+      .def_ro("lower_bound", &sospnp::PnPResult::lower_bound, "rigorous lower bound on the global minimum")
+      .def_ro("gap", &sospnp::PnPResult::gap, "cost - lower_bound")
+      .def_ro("rel_gap", &sospnp::PnPResult::rel_gap, "gap / max(cost, 1e-12 cost_scale)")
+      .def_ro("cost_scale", &sospnp::PnPResult::cost_scale, "mean of Eq. (1) over all rotations")
+      .def_ro("certified", &sospnp::PnPResult::certified, "True iff the bound proves global optimality")
+      .def_prop_ro("status", [](const sospnp::PnPResult& r) { return std::string(sospnp::status_name(r.status)); })
+      .def_ro("iterations", &sospnp::PnPResult::iterations, "interior-point iterations")
+      .def_ro("n_points", &sospnp::PnPResult::n_points)
+      .def_ro("solutions", &sospnp::PnPResult::solutions, "distinct minima found, sorted by cost")
+      .def("__repr__", [](const sospnp::PnPResult& r) {
+        char buf[256];
+        std::snprintf(buf, sizeof buf, "PnPResult(status='%s', cost=%.6g, lower_bound=%.6g, gap=%.3g, iterations=%d)",
+                      sospnp::status_name(r.status), r.cost, r.lower_bound, r.gap, r.iterations);
+        return std::string(buf);
+      });
+
+  m.def("solve_bearings", &solve_bearings, "points3d"_a, "bearings"_a, "weights"_a.none(), "method"_a,
+        "formulation"_a = "image");
+  m.def("solve_pixels", &solve_pixels, "points3d"_a, "points2d"_a, "K"_a, "weights"_a.none(), "method"_a,
+        "formulation"_a = "image");
+  m.def("bench_solve_loop", &bench_solve_loop, "points3d"_a, "bearings"_a, "repeats"_a,
+        "formulation"_a = "image",
+        "Seconds per solve of the C++ solve_pnp in a native loop (for benchmarks).");
+}

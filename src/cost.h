@@ -1,0 +1,55 @@
+// The object-space cost of Eq. (1)-(2) (Keren, Osadchy, Shahar, Sensors 2023; Lu, Hager,
+// Mjolsness 2000):
+//
+//   E(R, t) = sum_i w_i || Q_i (R p_i + t) ||^2,  Q_i = I - u_i u_i^T,
+//
+// with t eliminated in closed form: t(R) = -A r, E(R, t(R)) = r^T P r, r = vec(R) row-major,
+//   A = (sum w_i Q_i)^-1 sum w_i Q_i C_i,  C_i = I_3 (x) p_i^T,
+//   P = sum w_i C_i^T Q_i C_i - (sum w_i Q_i C_i)^T (sum w_i Q_i)^-1 (sum w_i Q_i C_i).
+// One pass over the points. The world points are shifted and scaled (p' = (p - o) / s, o the
+// first point, s their RMS spread): E is then exactly s^2 times the normalised cost, and
+// t = s t' - R o. P is further divided by its trace so that the SDP is well scaled.
+// Input: bearings of any non-zero length (normalised here), weights >= 0.
+#pragma once
+
+#include <Eigen/Core>
+
+#include "quartic.h"
+
+namespace sospnp::detail {
+
+struct Cost {
+  Eigen::Matrix<double, 9, 9> P;   // normalised units (world points centred, scaled by 1/s)
+  Eigen::Matrix<double, 3, 9> A;   // normalised units
+  Eigen::Vector3d origin = Eigen::Vector3d::Zero();    // the shift: p' = (p - origin) / s
+  Eigen::Vector3d centroid = Eigen::Vector3d::Zero();
+  double scale = 1.0;              // s: RMS distance of the (weighted) points to the centroid
+  double trace_norm = 1.0;         // P was divided by this as well (P here has unit trace)
+  Quartic4 quartic;                // p4(q) = r(q)^T P r(q), Gram G0 = L^T P L (PSD)
+  int n = 0;
+  bool translation_determined = true;  // false when sum w_i Q_i is singular
+  bool planar = false;             // points (numerically) on one plane
+  Eigen::Vector3d plane_normal = Eigen::Vector3d::UnitZ();
+
+  // Factor from the normalised quartic to Eq. (1) in input units.
+  double to_input_units() const { return scale * scale * trace_norm; }
+  // Translation in input units for rotation R.
+  Eigen::Vector3d translation(const Eigen::Matrix3d& R) const;
+  // Number of points in front of the camera along their bearings.
+  int positive_depths(const Eigen::Matrix3d& R, const Eigen::Vector3d& t,
+                      const Eigen::Ref<const Eigen::Matrix3Xd>& points,
+                      const Eigen::Ref<const Eigen::Matrix3Xd>& bearings) const;
+};
+
+// weights: empty for all ones.
+Cost build_cost(const Eigen::Ref<const Eigen::Matrix3Xd>& points,
+                const Eigen::Ref<const Eigen::Matrix3Xd>& bearings,
+                const Eigen::Ref<const Eigen::VectorXd>& weights);
+
+// Eq. (1) evaluated directly at (R, t) on centred points (accurate for tiny residuals).
+double eq1_cost(const Cost& cost, const Eigen::Matrix3d& R, const Eigen::Vector3d& t,
+                const Eigen::Ref<const Eigen::Matrix3Xd>& points,
+                const Eigen::Ref<const Eigen::Matrix3Xd>& bearings,
+                const Eigen::Ref<const Eigen::VectorXd>& weights);
+
+}  // namespace sospnp::detail

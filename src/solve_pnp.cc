@@ -1,0 +1,177 @@
+// The front door: input checks, the cost, Algorithm 1, minimiser recovery, certificate.
+#include "sospnp/solve_pnp.h"
+
+#include <Eigen/LU>
+#include <algorithm>
+#include <cmath>
+#include <sstream>
+
+#include "cost.h"
+#include "refine.h"
+#include "relaxation.h"
+
+namespace sospnp {
+
+const char* status_name(Status s) {
+  switch (s) {
+    case Status::kCertified: return "certified";
+    case Status::kNotCertified: return "not_certified";
+    case Status::kDegenerate: return "degenerate";
+    case Status::kMaxIterations: return "max_iterations";
+    case Status::kNumericalError: return "numerical_error";
+  }
+  return "unknown";
+}
+
+namespace {
+
+using detail::Cost;
+
+void check_inputs(const Eigen::Ref<const Eigen::Matrix3Xd>& points3d,
+                  const Eigen::Ref<const Eigen::Matrix3Xd>& bearings,
+                  const Eigen::Ref<const Eigen::VectorXd>& weights) {
+  const auto n = points3d.cols();
+  if (n < 3) throw InvalidInput("points3d: need at least 3 points, got " + std::to_string(n));
+  if (bearings.cols() != n)
+    throw InvalidInput("bearings: expected " + std::to_string(n) + " bearings (one per point), got " +
+                       std::to_string(bearings.cols()));
+  if (!points3d.allFinite()) throw InvalidInput("points3d: contains NaN or infinite values");
+  if (!bearings.allFinite()) throw InvalidInput("bearings: contains NaN or infinite values");
+  for (Eigen::Index i = 0; i < n; ++i)
+    if (!(bearings.col(i).squaredNorm() > 0))
+      throw InvalidInput("bearings: bearing " + std::to_string(i) + " is zero");
+  if (weights.size() != 0) {
+    if (weights.size() != n)
+      throw InvalidInput("weights: expected " + std::to_string(n) + " weights, got " +
+                         std::to_string(weights.size()));
+    if (!weights.allFinite() || (weights.array() < 0).any())
+      throw InvalidInput("weights: must be finite and non-negative");
+    if (!(weights.sum() > 0)) throw InvalidInput("weights: all weights are zero");
+  }
+}
+
+Eigen::Matrix3d twin_rotation(const Eigen::Matrix3d& R, const Eigen::Vector3d& n) {
+  // X_cam -> -X_cam maps a planar scene's pose to R (2 n n^T - I): a rotation by pi about n.
+  return R * (2.0 * n * n.transpose() - Eigen::Matrix3d::Identity());
+}
+
+}  // namespace
+
+Eigen::Matrix3Xd pixels_to_bearings(const Eigen::Ref<const Eigen::Matrix2Xd>& pixels,
+                                    const Eigen::Matrix3d& K) {
+  if (!K.allFinite()) throw InvalidInput("K: contains NaN or infinite values");
+  Eigen::FullPivLU<Eigen::Matrix3d> lu(K);
+  if (!lu.isInvertible() || std::abs(K.determinant()) < 1e-12 * std::pow(K.norm(), 3))
+    throw InvalidInput("K: camera matrix is singular");
+  if (!pixels.allFinite()) throw InvalidInput("points2d: contains NaN or infinite values");
+  const Eigen::Matrix3d Kinv = lu.inverse();
+  Eigen::Matrix3Xd b(3, pixels.cols());
+  for (Eigen::Index i = 0; i < pixels.cols(); ++i) {
+    b.col(i) = (Kinv * Eigen::Vector3d(pixels(0, i), pixels(1, i), 1.0)).normalized();
+  }
+  return b;
+}
+
+PnPResult solve_pnp(const Eigen::Ref<const Eigen::Matrix3Xd>& points3d,
+                    const Eigen::Ref<const Eigen::Matrix3Xd>& bearings,
+                    const Eigen::Ref<const Eigen::VectorXd>& weights, const SolveOptions& options) {
+  check_inputs(points3d, bearings, weights);
+  PnPResult res;
+  res.n_points = static_cast<int>(points3d.cols());
+  const Cost cost = detail::build_cost(points3d, bearings, weights);
+  const double units = cost.to_input_units();
+  const detail::Basis4& basis = detail::Basis4::get();
+  res.cost_scale = (cost.quartic.G.cwiseProduct(basis.centre)).sum() * units;
+  if (!cost.translation_determined || !(cost.P.trace() > 0.5) || !std::isfinite(units)) {
+    // All bearings parallel, or all points coincide: no unique pose exists.
+    res.status = Status::kDegenerate;
+    res.R.setConstant(std::nan(""));
+    res.t.setConstant(std::nan(""));
+    res.q.setConstant(std::nan(""));
+    res.cost = res.lower_bound = res.gap = res.rel_gap = std::nan("");
+    return res;
+  }
+
+  const detail::RelaxationOutput rel = detail::solve_relaxation(cost.quartic, options.sdp, options.formulation);
+  res.iterations = rel.iterations;
+  res.gamma = rel.gamma * units;
+  res.lower_bound = rel.lower_bound * units;
+
+  // Candidates from the moment matrix, polished by Newton on S^3; planar scenes add the
+  // mirror twin of each minimum found.
+  const detail::Candidates cand = detail::candidate_minimisers(rel.moments);
+  std::array<Eigen::Vector4d, 16> minima;
+  int n_minima = 0;
+  auto add_minimum = [&](const Eigen::Vector4d& q0) {
+    Eigen::Vector4d q = detail::sphere_newton(cost.quartic, q0);
+    if (q[0] < 0) q = -q;
+    for (int k = 0; k < n_minima; ++k)
+      if (std::abs(minima[k].dot(q)) > 1.0 - 1e-9) return;
+    if (n_minima < static_cast<int>(minima.size())) minima[n_minima++] = q;
+  };
+  for (int k = 0; k < cand.count; ++k) add_minimum(cand.q[k]);
+  if (cost.planar) {
+    const int found = n_minima;
+    for (int k = 0; k < found; ++k) {
+      const Eigen::Matrix3d Rt = twin_rotation(detail::quaternion_to_rotation(minima[k]), cost.plane_normal);
+      add_minimum(detail::rotation_to_quaternion(Rt));
+    }
+  }
+
+  res.solutions.reserve(n_minima);
+  for (int k = 0; k < n_minima; ++k) {
+    Solution s;
+    s.q = minima[k];
+    s.R = detail::quaternion_to_rotation(s.q);
+    s.t = cost.translation(s.R);
+    s.cost = detail::eq1_cost(cost, s.R, s.t, points3d, bearings, weights);
+    s.n_positive_depth = cost.positive_depths(s.R, s.t, points3d, bearings);
+    res.solutions.push_back(s);
+  }
+  std::sort(res.solutions.begin(), res.solutions.end(),
+            [](const Solution& a, const Solution& b) { return a.cost < b.cost; });
+
+  const double tol_abs = options.certify_abs_tolerance * res.cost_scale;
+  const auto tolerance = [&](double c) { return tol_abs + options.certify_rel_tolerance * c; };
+  // Among the minima that tie with the best, keep the one with most points in front.
+  const Solution* best = &res.solutions.front();
+  for (const Solution& s : res.solutions)
+    if (s.cost <= res.solutions.front().cost + tolerance(res.solutions.front().cost) &&
+        s.n_positive_depth > best->n_positive_depth)
+      best = &s;
+  res.R = best->R;
+  res.t = best->t;
+  res.q = best->q;
+  res.cost = best->cost;
+  res.gap = res.cost - res.lower_bound;
+  res.rel_gap = res.gap / std::max(res.cost, 1e-12 * res.cost_scale);
+
+  // The bound is rigorous whatever the solver's state, so the certificate only asks the gap.
+  res.certified = std::isfinite(res.gap) && res.gap <= tolerance(res.cost);
+  if (res.certified) {
+    res.status = Status::kCertified;
+  } else {
+    switch (rel.status) {
+      case detail::SdpStatus::kConverged: res.status = Status::kNotCertified; break;
+      case detail::SdpStatus::kMaxIterations: res.status = Status::kMaxIterations; break;
+      default: res.status = Status::kNumericalError;
+    }
+  }
+  return res;
+}
+
+PnPResult solve_pnp(const Eigen::Ref<const Eigen::Matrix3Xd>& points3d,
+                    const Eigen::Ref<const Eigen::Matrix3Xd>& bearings, const SolveOptions& options) {
+  return solve_pnp(points3d, bearings, Eigen::VectorXd(), options);
+}
+
+PnPResult solve_pnp_pixels(const Eigen::Ref<const Eigen::Matrix3Xd>& points3d,
+                           const Eigen::Ref<const Eigen::Matrix2Xd>& pixels, const Eigen::Matrix3d& K,
+                           const SolveOptions& options) {
+  if (pixels.cols() != points3d.cols())
+    throw InvalidInput("points2d: expected " + std::to_string(points3d.cols()) +
+                       " points (one per 3D point), got " + std::to_string(pixels.cols()));
+  return solve_pnp(points3d, pixels_to_bearings(pixels, K), options);
+}
+
+}  // namespace sospnp

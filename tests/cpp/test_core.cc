@@ -1,0 +1,193 @@
+// C++ unit tests of the core rooms: bases, cost, SDP solver, Algorithm 1, front door.
+// A tiny self-contained harness (no framework dependency); prints "N passed, N failed".
+#include <Eigen/Dense>
+#include <chrono>
+#include <cstdio>
+#include <random>
+
+#include "cost.h"
+#include "gram.h"
+#include "refine.h"
+#include "relaxation.h"
+#include "sospnp/sospnp.h"
+
+namespace {
+int g_pass = 0, g_fail = 0;
+#define CHECK(cond, ...)                                          \
+  do {                                                            \
+    if (cond) {                                                   \
+      ++g_pass;                                                   \
+    } else {                                                      \
+      ++g_fail;                                                   \
+      std::printf("FAIL %s:%d: %s  ", __FILE__, __LINE__, #cond); \
+      std::printf(__VA_ARGS__);                                   \
+      std::printf("\n");                                          \
+    }                                                             \
+  } while (0)
+
+using namespace sospnp;
+using namespace sospnp::detail;
+
+struct Instance {
+  Eigen::Matrix3Xd X, U;
+  Eigen::Matrix3d R;
+  Eigen::Vector3d t;
+};
+
+Instance make_instance(std::mt19937& rng, int n, double noise_px, bool planar = false) {
+  std::uniform_real_distribution<double> ux(-2, 2), uz(4, 8);
+  std::normal_distribution<double> nd(0, 1);
+  Instance in;
+  Eigen::Vector4d qv(nd(rng), nd(rng), nd(rng), nd(rng));
+  in.R = quaternion_to_rotation(qv);
+  in.t = Eigen::Vector3d(nd(rng), nd(rng), nd(rng));
+  in.X.resize(3, n);
+  in.U.resize(3, n);
+  for (int i = 0; i < n; ++i) {
+    Eigen::Vector3d xc(ux(rng), ux(rng), planar ? 6.0 + 0.1 * ux(rng) * 0 : uz(rng));
+    if (planar) xc.z() = 6.0 + 0.2 * xc.x() - 0.1 * xc.y();
+    in.X.col(i) = in.R.transpose() * (xc - in.t);
+    Eigen::Vector2d px(800 * xc.x() / xc.z() + noise_px * nd(rng), 800 * xc.y() / xc.z() + noise_px * nd(rng));
+    in.U.col(i) = Eigen::Vector3d(px.x() / 800, px.y() / 800, 1.0).normalized();
+  }
+  return in;
+}
+
+// Independent oracle: dense random sampling of S^3 then Newton polish of the best starts.
+double brute_force_min(const Quartic4& f, std::mt19937& rng, int samples = 20000) {
+  std::normal_distribution<double> nd(0, 1);
+  std::vector<std::pair<double, Eigen::Vector4d>> s;
+  for (int k = 0; k < samples; ++k) {
+    Eigen::Vector4d q(nd(rng), nd(rng), nd(rng), nd(rng));
+    q.normalize();
+    s.emplace_back(f.value(q), q);
+  }
+  std::partial_sort(s.begin(), s.begin() + 30, s.end(),
+                    [](const auto& a, const auto& b) { return a.first < b.first; });
+  double best = 1e300;
+  for (int k = 0; k < 30; ++k) {
+    double v;
+    sphere_newton(f, s[k].second, &v);
+    best = std::min(best, v);
+  }
+  return best;
+}
+
+void test_bases() {
+  const Basis4& B = Basis4::get();
+  // Kernel matrices have zero coefficients and are linearly independent.
+  Eigen::Matrix<double, 55, 20> K;
+  for (int k = 0; k < 20; ++k) {
+    const auto m = B.kernel[k].dense<10>();
+    CHECK(B.coefficients(m).norm() == 0.0, "kernel %d", k);
+    int r = 0;
+    for (int i = 0; i < 10; ++i)
+      for (int j = i; j < 10; ++j) K(r++, k) = m(i, j);
+  }
+  Eigen::FullPivLU<Eigen::Matrix<double, 55, 20>> lu(K);
+  CHECK(lu.rank() == 20, "rank %ld", (long)lu.rank());
+  CHECK(std::abs(B.centre.cwiseProduct(B.H).sum() - 1.0) < 1e-15, "<C_m,H>");
+  const Basis3& B3 = Basis3::get();
+  CHECK(std::abs(B3.centre.cwiseProduct(B3.H).sum() - 1.0) < 1e-15, "S^2 <C_m,H>");
+  for (int k = 0; k < 6; ++k) CHECK(B3.coefficients(B3.kernel[k].dense<6>()).norm() == 0.0, "kernel3 %d", k);
+  // v^T H v = |q|^4 and R(q) = L v(q) for a unit q.
+  std::mt19937 rng(1);
+  std::normal_distribution<double> nd(0, 1);
+  for (int k = 0; k < 20; ++k) {
+    Eigen::Vector4d q(nd(rng), nd(rng), nd(rng), nd(rng));
+    q.normalize();
+    const auto v = B.quadratics(q);
+    CHECK(std::abs(v.dot(B.H * v) - 1.0) < 1e-14, "|q|^4");
+    const Eigen::Matrix3d R = quaternion_to_rotation(q);
+    const Eigen::Matrix<double, 9, 1> r = rotation_from_quadratics() * v;
+    double err = 0;
+    for (int a = 0; a < 3; ++a)
+      for (int b = 0; b < 3; ++b) err = std::max(err, std::abs(r[3 * a + b] - R(a, b)));
+    CHECK(err < 1e-14, "L v = vec R, err %g", err);
+    // coefficient map reproduces the value
+    Eigen::Matrix<double, 10, 10> G = Eigen::Matrix<double, 10, 10>::Random();
+    G = (G + G.transpose()).eval();
+    const auto c = B.coefficients(G);
+    double val = 0;
+    for (int a = 0; a < 35; ++a) val += c[a] * B.monomial(q, a);
+    CHECK(std::abs(val - v.dot(G * v)) < 1e-12, "coefficients");
+  }
+}
+
+void test_cost_and_relaxation() {
+  std::mt19937 rng(7);
+  int certified = 0, total = 0;
+  double worst = 0;
+  for (int trial = 0; trial < 60; ++trial) {
+    const int n = 4 + trial % 20;
+    const Instance in = make_instance(rng, n, trial % 3, trial % 4 == 0);
+    const Cost c = build_cost(in.X, in.U, Eigen::VectorXd());
+    // r^T P r at R_gt equals Eq. (1) at (R_gt, t(R_gt))
+    const Eigen::Vector3d t = c.translation(in.R);
+    const double direct = eq1_cost(c, in.R, t, in.X, in.U, Eigen::VectorXd());
+    const double quartic = c.quartic.value(rotation_to_quaternion(in.R)) * c.to_input_units();
+    CHECK(std::abs(direct - quartic) < 1e-10 * (1 + direct), "cost %g vs %g", direct, quartic);
+    const PnPResult r = solve_pnp(in.X, in.U);
+    const double oracle = brute_force_min(c.quartic, rng) * c.to_input_units();
+    // The quartic's rounding is ~1e-16 of its scale: compare with that floor.
+    const double excess = (r.cost - oracle) / (std::abs(oracle) + 1e-4 * r.cost_scale);
+    worst = std::max(worst, excess);
+    CHECK(excess < 1e-9, "trial %d: cost %.17g oracle %.17g", trial, r.cost, oracle);
+    CHECK(r.lower_bound <= oracle + 1e-12 * r.cost_scale, "trial %d: lower bound above min", trial);
+    certified += r.certified;
+    ++total;
+    CHECK(r.certified, "trial %d not certified: gap %g scale %g it %d status %s", trial, r.gap, r.cost_scale,
+          r.iterations, status_name(r.status));
+    CHECK(r.solutions.front().n_positive_depth >= 0, "depth");
+    if (trial % 3 == 0) {  // noise-free: ground truth
+      CHECK((r.R - in.R).norm() < 1e-9 && (r.t - in.t).norm() < 1e-9 * (1 + in.t.norm()),
+            "trial %d ground truth: dR %g dt %g", trial, (r.R - in.R).norm(), (r.t - in.t).norm());
+    }
+  }
+  std::printf("relaxation: %d/%d certified, worst rel cost excess %.3g\n", certified, total, worst);
+}
+
+void test_formulations_agree() {
+  std::mt19937 rng(11);
+  for (int trial = 0; trial < 20; ++trial) {
+    const Instance in = make_instance(rng, 10, 2.0);
+    const Cost c = build_cost(in.X, in.U, Eigen::VectorXd());
+    SdpOptions o;
+    const auto a = solve_relaxation(c.quartic, o, Formulation::kImage);
+    const auto b = solve_relaxation(c.quartic, o, Formulation::kMoment);
+    CHECK(std::abs(a.gamma - b.gamma) < 1e-8, "image %.12g moment %.12g (it %d %d)", a.gamma, b.gamma,
+          a.iterations, b.iterations);
+  }
+}
+
+void test_invalid() {
+  Eigen::Matrix3Xd X = Eigen::Matrix3Xd::Random(3, 2), U = Eigen::Matrix3Xd::Random(3, 2);
+  bool thrown = false;
+  try { solve_pnp(X, U); } catch (const InvalidInput&) { thrown = true; }
+  CHECK(thrown, "n < 3 must throw");
+}
+
+void time_it() {
+  std::mt19937 rng(3);
+  for (int n : {10, 100, 1000}) {
+    const Instance in = make_instance(rng, n, 1.0);
+    const int reps = 2000;
+    int it = 0;
+    auto t0 = std::chrono::steady_clock::now();
+    for (int k = 0; k < reps; ++k) it += solve_pnp(in.X, in.U).iterations;
+    auto t1 = std::chrono::steady_clock::now();
+    std::printf("n=%d: %.2f us per solve, %.1f iterations\n", n,
+                std::chrono::duration<double, std::micro>(t1 - t0).count() / reps, double(it) / reps);
+  }
+}
+}  // namespace
+
+int main(int argc, char** argv) {
+  test_bases();
+  test_cost_and_relaxation();
+  test_formulations_agree();
+  test_invalid();
+  if (argc > 1 && std::string(argv[1]) == "--time") time_it();
+  std::printf("%d passed, %d failed\n", g_pass, g_fail);
+  return g_fail == 0 ? 0 : 1;
+}
