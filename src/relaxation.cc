@@ -2,6 +2,7 @@
 
 #include <Eigen/Eigenvalues>
 #include <cmath>
+#include <limits>
 
 namespace sospnp::detail {
 
@@ -64,13 +65,66 @@ const MomentTemplate& moment_template() {
 double rigorous_lower_bound(const Quartic4& p4, double gamma, const Mat10& B) {
   const Basis4& basis = Basis4::get();
   const auto e = (p4.coefficients() - gamma * basis.h - basis.coefficients(B)).eval();
-  Eigen::SelfAdjointEigenSolver<Mat10> es(B, Eigen::EigenvaluesOnly);
-  const double lmin = es.eigenvalues()[0] - 1e-14 * B.norm();
-  return gamma + std::min(0.0, lmin) - e.cwiseAbs().sum();
+  const double margin = 1e-13 * B.norm();
+  double lmin_term = 0.0;
+  Eigen::LLT<Mat10> ch(B - margin * Mat10::Identity());
+  if (ch.info() != Eigen::Success) {
+    Eigen::SelfAdjointEigenSolver<Mat10> es(B, Eigen::EigenvaluesOnly);
+    lmin_term = std::min(0.0, es.eigenvalues()[0] - margin);
+  }
+  return gamma + lmin_term - e.cwiseAbs().sum();
 }
 
+void Minima::add_polished(const Quartic4& p4, const Eigen::Vector4d& q0) {
+  double v = 0;
+  Eigen::Vector4d qn = sphere_newton(p4, q0, &v);
+  if (qn[0] < 0) qn = -qn;
+  for (int k = 0; k < count; ++k)
+    if (std::abs(q[k].dot(qn)) > 1.0 - 1e-9) return;
+  if (count < static_cast<int>(q.size())) {
+    q[count] = qn;
+    value[count] = v;
+    ++count;
+  }
+}
+
+double Minima::best() const {
+  double b = std::numeric_limits<double>::infinity();
+  for (int k = 0; k < count; ++k) b = std::min(b, value[k]);
+  return b;
+}
+
+namespace {
+
+// Early stop for the interior-point method: polish candidates from the moment matrix once
+// <X, S> is small, then stop as soon as the rigorous bound certifies the best of them.
+template <int M>
+struct CertificateStop {
+  const Quartic4& p4;
+  const CertifyTarget& target;
+  bool moments_are_primal;  // image form: X is the moment matrix; moment form: S is
+  Minima& minima;
+  double c0;                // moment form: gamma = c0 - X(0,0)
+  bool operator()(const SdpSolution<10, M>& s) {
+    const double xs = s.X.cwiseProduct(s.S).sum();
+    if (xs > 1e-5) return false;
+    if (minima.count == 0) {
+      const Candidates c = candidate_minimisers(moments_are_primal ? s.X : s.S);
+      for (int k = 0; k < c.count; ++k) minima.add_polished(p4, c.q[k]);
+    }
+    const double fhat = minima.best();
+    const double gamma = moments_are_primal ? s.y[0] : c0 - s.X(0, 0);
+    const Mat10& gram = moments_are_primal ? s.S : s.X;
+    if (fhat - gamma > target.abs_tolerance + target.rel_tolerance * fhat) return false;
+    const double lb = rigorous_lower_bound(p4, gamma, gram);
+    return fhat - lb <= target.abs_tolerance + target.rel_tolerance * fhat;
+  }
+};
+
+}  // namespace
+
 RelaxationOutput solve_relaxation(const Quartic4& p4, const SdpOptions& options,
-                                  Formulation formulation) {
+                                  Formulation formulation, const CertifyTarget* target) {
   const Basis4& basis = Basis4::get();
   RelaxationOutput out;
   if (formulation == Formulation::kImage) {
@@ -79,12 +133,19 @@ RelaxationOutput solve_relaxation(const Quartic4& p4, const SdpOptions& options,
     SdpSolver<10, 21, 10> solver(prob);
     Eigen::Matrix<double, 21, 1> y0 = Eigen::Matrix<double, 21, 1>::Zero();
     y0[0] = -1.0;
-    const auto sol = solver.solve(basis.centre, y0, options);
+    SdpSolution<10, 21> sol;
+    if (target) {
+      sol = solver.solve(basis.centre, y0, options,
+                         CertificateStop<21>{p4, *target, true, out.minima, 0.0});
+    } else {
+      sol = solver.solve(basis.centre, y0, options);
+    }
     out.gamma = sol.y[0];
     out.gram = sol.S;
     out.moments = sol.X;
     out.iterations = sol.iterations;
     out.status = sol.status;
+    out.stopped_early = sol.stopped_early;
   } else {
     const MomentTemplate& t = moment_template();
     MomentProblem prob = t.p;
@@ -105,12 +166,18 @@ RelaxationOutput solve_relaxation(const Quartic4& p4, const SdpOptions& options,
       y0[k] = m;
     }
     const Mat10 X0 = p4.G + basis.H;
-    const auto sol = solver.solve(X0, y0, options);
+    SdpSolution<10, 34> sol;
+    if (target) {
+      sol = solver.solve(X0, y0, options, CertificateStop<34>{p4, *target, false, out.minima, c[0]});
+    } else {
+      sol = solver.solve(X0, y0, options);
+    }
     out.gram = sol.X;
     out.gamma = c[0] - sol.X(0, 0);
     out.moments = sol.S;
     out.iterations = sol.iterations;
     out.status = sol.status;
+    out.stopped_early = sol.stopped_early;
   }
   out.lower_bound = rigorous_lower_bound(p4, out.gamma, out.gram);
   return out;

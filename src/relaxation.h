@@ -14,27 +14,10 @@
 #include <Eigen/Core>
 
 #include "quartic.h"
+#include "refine.h"
 #include "sdp.h"
 
 namespace sospnp::detail {
-
-struct RelaxationOutput {
-  double gamma = 0;             // SDP objective (normalised units)
-  double lower_bound = 0;       // rigorous bound from (gamma, B): see rigorous_lower_bound
-  Eigen::Matrix<double, 10, 10> moments;  // optimal moment matrix L(v v^T)
-  Eigen::Matrix<double, 10, 10> gram;     // optimal Gram matrix B
-  int iterations = 0;
-  SdpStatus status = SdpStatus::kMaxIterations;
-};
-
-RelaxationOutput solve_relaxation(const Quartic4& p4, const SdpOptions& options,
-                                  Formulation formulation = Formulation::kImage);
-
-// LB = gamma + min(0, lambda_min(B)) - ||e||_1 with e = coeff(p4) - gamma h - coeff(B):
-// on S^3, ||v(q)||^2 <= |q|^4 = 1 and |q^a| <= 1, so p4(q) >= LB for every unit q, whatever
-// the solver's accuracy. lambda_min is lowered by a rounding margin of 1e-14 ||B||_F.
-double rigorous_lower_bound(const Quartic4& p4, double gamma,
-                            const Eigen::Matrix<double, 10, 10>& B);
 
 // Up to 8 candidate minimisers from a moment matrix: eigenvectors of the 4x4 second moments
 // L(q_a q_b |q|^2) with non-negligible eigenvalue, and sums/differences of the leading two.
@@ -46,5 +29,50 @@ struct Candidates {
   }
 };
 Candidates candidate_minimisers(const Eigen::Matrix<double, 10, 10>& moments);
+
+// Distinct local minima of p4 on S^3 (q and -q identified), polished by Newton on S^3.
+struct Minima {
+  std::array<Eigen::Vector4d, 16> q;
+  std::array<double, 16> value;
+  int count = 0;
+  // Polish q0 and keep the result unless it is already known.
+  void add_polished(const Quartic4& p4, const Eigen::Vector4d& q0);
+  double best() const;
+};
+
+// Stop the interior-point method as soon as the rigorous bound is within
+// abs_tolerance + rel_tolerance * p4(q_hat) of the best polished candidate q_hat
+// (normalised units).
+struct CertifyTarget {
+  double abs_tolerance = 0;
+  double rel_tolerance = 0;
+};
+
+struct RelaxationOutput {
+  double gamma = 0;             // SDP objective (normalised units)
+  double lower_bound = 0;       // rigorous bound from (gamma, B): see rigorous_lower_bound
+  Eigen::Matrix<double, 10, 10> moments;  // optimal moment matrix L(v v^T)
+  Eigen::Matrix<double, 10, 10> gram;     // optimal Gram matrix B
+  int iterations = 0;
+  SdpStatus status = SdpStatus::kMaxIterations;
+  bool stopped_early = false;   // the certificate closed before full convergence
+  Minima minima;                // polished candidates (filled when a target is given)
+};
+
+// With a target, candidates are extracted and polished once the duality gap is small, and the
+// solve stops when the certificate holds; `minima` then holds them. Without, it runs to the
+// solver's tolerance and `minima` is empty.
+RelaxationOutput solve_relaxation(const Quartic4& p4, const SdpOptions& options,
+                                  Formulation formulation = Formulation::kImage,
+                                  const CertifyTarget* target = nullptr);
+
+// LB = gamma + min(0, lambda_min(B)) - ||e||_1 with e = coeff(p4) - gamma h - coeff(B):
+// on S^3, ||v(q)||^2 <= |q|^4 = 1 and |q^a| <= 1, so p4(q) >= LB for every unit q, whatever
+// the solver's accuracy. lambda_min >= 0 is accepted when B - 1e-13 ||B||_F I has a Cholesky
+// factor (the margin covers the factorisation's rounding); otherwise it is computed.
+double rigorous_lower_bound(const Quartic4& p4, double gamma,
+                            const Eigen::Matrix<double, 10, 10>& B);
+
+
 
 }  // namespace sospnp::detail

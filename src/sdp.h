@@ -17,8 +17,6 @@
 #include <array>
 #include <cmath>
 #include <limits>
-#include <cstdio>
-#include <cstdlib>
 
 #include "gram.h"
 #include "sospnp/types.h"
@@ -26,6 +24,47 @@
 namespace sospnp::detail {
 
 enum class SdpStatus { kConverged, kMaxIterations, kNumericalError, kInfeasibleStart };
+
+// Largest alpha (capped at `cap`) with Z + alpha dZ PSD, Z = L L^T positive definite:
+// alpha = -1 / lambda_min(L^-1 dZ L^-T). The eigenvalue comes from a Householder
+// tridiagonalisation and Sturm-sequence bisection, much cheaper than a full eigensolver.
+template <int N>
+double max_step_psd(const Eigen::LLT<Eigen::Matrix<double, N, N>>& chol,
+                  const Eigen::Matrix<double, N, N>& dZ, double cap) {
+using Mat = Eigen::Matrix<double, N, N>;
+  const auto L = chol.matrixL();
+  Mat T = L.solve(dZ);
+  T = L.solve(T.transpose()).eval();
+  T = 0.5 * (T + T.transpose()).eval();
+  Eigen::Tridiagonalization<Mat> tri(T);
+  const Eigen::Matrix<double, N, 1> d = tri.diagonal();
+  Eigen::Matrix<double, N, 1> e2 = Eigen::Matrix<double, N, 1>::Zero();
+  e2.template head<N - 1>() = tri.subDiagonal().cwiseAbs2();
+  // number of eigenvalues below x
+  auto count_below = [&](double x) {
+    int c = 0;
+    double q = 1.0;
+    for (int i = 0; i < N; ++i) {
+      q = d[i] - x - (i > 0 ? e2[i - 1] / q : 0.0);
+      if (q == 0.0) q = -1e-300;
+      if (q < 0) ++c;
+    }
+    return c;
+  };
+  // alpha >= cap  <=>  lambda_min >= -1/cap
+  if (count_below(-1.0 / cap) == 0) return cap;
+  double lo = -1.0 / cap, lo_bound = 0;  // lambda_min < -1/cap; find a lower bound (Gershgorin)
+  for (int i = 0; i < N; ++i) {
+    const double r = (i > 0 ? std::sqrt(e2[i - 1]) : 0.0) + (i < N - 1 ? std::sqrt(e2[i]) : 0.0);
+    lo_bound = std::min(lo_bound, d[i] - r);
+  }
+  double a = lo_bound, b = lo;  // lambda_min in [a, b)
+  for (int k = 0; k < 60 && (b - a) > 1e-6 * std::abs(b); ++k) {
+    const double m = 0.5 * (a + b);
+    if (count_below(m) > 0) b = m; else a = m;
+  }
+  return -1.0 / a;  // a <= lambda_min: a safe (slightly short) step
+}
 
 template <int N, int M, int E>
 struct SdpProblem {
@@ -43,6 +82,7 @@ struct SdpSolution {
   double primal_infeasibility = 0;  // ||b - A(X)||
   int iterations = 0;
   SdpStatus status = SdpStatus::kMaxIterations;
+  bool stopped_early = false;  // ended by the early-stop callback
 };
 
 // Optional early stop: called after each iteration with the current iterate; returning true
@@ -92,7 +132,11 @@ class SdpSolver {
         s.status = SdpStatus::kConverged;
         return s;
       }
-      if (it > 0 && early_stop(s)) { s.status = SdpStatus::kConverged; return s; }
+      if (it > 0 && early_stop(s)) {
+        s.status = SdpStatus::kConverged;
+        s.stopped_early = true;
+        return s;
+      }
 
       const Mat Sinv = chol_s.solve(Mat::Identity());
       MatM schur;
@@ -105,7 +149,6 @@ class SdpSolver {
         chol_m.compute(schur);
       }
       if (chol_m.info() != Eigen::Success) {
-        if (getenv("SOSPNP_DEBUG")) fprintf(stderr, "schur fail it %d xs %g\n", it, xs);
         // The Schur matrix degenerates only near the optimum: report how far we got.
         s.status = xs <= opt.stall_tolerance ? SdpStatus::kConverged : SdpStatus::kNumericalError;
         return s;
@@ -116,18 +159,24 @@ class SdpSolver {
       Mat dX, dS;
       VecM dy;
       direction(s.X, Sinv, chol_m, p_.b, Mat::Zero(), dX, dy, dS);
-      const double ap = std::min(1.0, step_to_boundary(s.X, dX));
-      const double ad = std::min(1.0, step_to_boundary(s.S, dS));
+      const Eigen::LLT<Mat> chol_x(s.X);
+      if (chol_x.info() != Eigen::Success) {
+        s.status = xs <= opt.stall_tolerance ? SdpStatus::kConverged : SdpStatus::kNumericalError;
+        return s;
+      }
+      const double ap = max_step_psd<N>(chol_x, dX, 1.0);
+      const double ad = max_step_psd<N>(chol_s, dS, 1.0);
       const double mu_aff = ((s.X + ap * dX).cwiseProduct(s.S + ad * dS)).sum() / N;
       double sigma = mu_aff / mu;
       sigma = std::min(1.0, std::max(0.0, sigma * sigma * sigma));
 
       // Corrector: centring towards sigma*mu with the second-order term dXa dSa S^-1.
-      const Mat W = dX * dS * Sinv;
+      const Mat W = (dX.lazyProduct(dS)).eval().lazyProduct(Sinv);
       const VecM rhs = p_.b - (sigma * mu) * aSinv + apply(W);
       direction(s.X, Sinv, chol_m, rhs, W, dX, dy, dS, sigma * mu);
-      const double alpha_p = std::min(1.0, opt.step_fraction * step_to_boundary(s.X, dX));
-      const double alpha_d = std::min(1.0, opt.step_fraction * step_to_boundary(s.S, dS));
+      const double frac = opt.step_fraction;
+      const double alpha_p = frac * max_step_psd<N>(chol_x, dX, 1.0 / frac);
+      const double alpha_d = frac * max_step_psd<N>(chol_s, dS, 1.0 / frac);
 
       s.X += alpha_p * dX;
       s.X = 0.5 * (s.X + s.X.transpose()).eval();
@@ -139,7 +188,6 @@ class SdpSolver {
         s.S = dual_slack(s.y);
         chol_s.compute(s.S);
         if (chol_s.info() != Eigen::Success) {
-          if (getenv("SOSPNP_DEBUG")) fprintf(stderr, "S fail it %d xs %g\n", it, xs);
           s.status = xs <= opt.stall_tolerance ? SdpStatus::kConverged : SdpStatus::kNumericalError;
           return s;
         }
@@ -206,22 +254,8 @@ class SdpSolver {
     dy = chol_m.solve(rhs);
     dS.setZero();
     for (int i = 0; i < M; ++i) add_scaled(dS, p_.A[i], -dy[i]);
-    const Mat T = mu * Sinv - X - W - X * dS * Sinv;
+    const Mat T = mu * Sinv - X - W - (X.lazyProduct(dS)).eval().lazyProduct(Sinv);
     dX = 0.5 * (T + T.transpose());
-  }
-
-  // Largest alpha with Z + alpha dZ PSD (Z positive definite), capped at a large value.
-  static double step_to_boundary(const Mat& Z, const Mat& dZ) {
-    Eigen::LLT<Mat> ch(Z);
-    if (ch.info() != Eigen::Success) return 0.0;
-    const auto& L = ch.matrixL();
-    Mat T = L.solve(dZ);
-    T = L.solve(T.transpose()).eval();  // L^-1 dZ L^-T
-    T = 0.5 * (T + T.transpose()).eval();
-    Eigen::SelfAdjointEigenSolver<Mat> es(T, Eigen::EigenvaluesOnly);
-    const double lmin = es.eigenvalues()[0];
-    if (lmin >= 0) return 1e6;
-    return -1.0 / lmin;
   }
 
   const SdpProblem<N, M, E>& p_;

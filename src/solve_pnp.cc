@@ -92,36 +92,35 @@ PnPResult solve_pnp(const Eigen::Ref<const Eigen::Matrix3Xd>& points3d,
     return res;
   }
 
-  const detail::RelaxationOutput rel = detail::solve_relaxation(cost.quartic, options.sdp, options.formulation);
+  const double mean_norm = res.cost_scale / units;
+  const detail::CertifyTarget target{options.certify_abs_tolerance * mean_norm,
+                                     options.certify_rel_tolerance};
+  const detail::RelaxationOutput rel =
+      detail::solve_relaxation(cost.quartic, options.sdp, options.formulation, &target);
   res.iterations = rel.iterations;
   res.gamma = rel.gamma * units;
   res.lower_bound = rel.lower_bound * units;
 
-  // Candidates from the moment matrix, polished by Newton on S^3; planar scenes add the
-  // mirror twin of each minimum found.
-  const detail::Candidates cand = detail::candidate_minimisers(rel.moments);
-  std::array<Eigen::Vector4d, 16> minima;
-  int n_minima = 0;
-  auto add_minimum = [&](const Eigen::Vector4d& q0) {
-    Eigen::Vector4d q = detail::sphere_newton(cost.quartic, q0);
-    if (q[0] < 0) q = -q;
-    for (int k = 0; k < n_minima; ++k)
-      if (std::abs(minima[k].dot(q)) > 1.0 - 1e-9) return;
-    if (n_minima < static_cast<int>(minima.size())) minima[n_minima++] = q;
-  };
-  for (int k = 0; k < cand.count; ++k) add_minimum(cand.q[k]);
+  // Minimisers: the candidates polished during the solve, plus (when the solve did not stop
+  // on a certificate) those of the final moment matrix; planar scenes add mirror twins.
+  detail::Minima minima = rel.minima;
+  if (!rel.stopped_early) {
+    const detail::Candidates cand = detail::candidate_minimisers(rel.moments);
+    for (int k = 0; k < cand.count; ++k) minima.add_polished(cost.quartic, cand.q[k]);
+  }
   if (cost.planar) {
-    const int found = n_minima;
+    const int found = minima.count;
     for (int k = 0; k < found; ++k) {
-      const Eigen::Matrix3d Rt = twin_rotation(detail::quaternion_to_rotation(minima[k]), cost.plane_normal);
-      add_minimum(detail::rotation_to_quaternion(Rt));
+      const Eigen::Matrix3d Rt =
+          twin_rotation(detail::quaternion_to_rotation(minima.q[k]), cost.plane_normal);
+      minima.add_polished(cost.quartic, detail::rotation_to_quaternion(Rt));
     }
   }
-
+  const int n_minima = minima.count;
   res.solutions.reserve(n_minima);
   for (int k = 0; k < n_minima; ++k) {
     Solution s;
-    s.q = minima[k];
+    s.q = minima.q[k];
     s.R = detail::quaternion_to_rotation(s.q);
     s.t = cost.translation(s.R);
     s.cost = detail::eq1_cost(cost, s.R, s.t, points3d, bearings, weights);

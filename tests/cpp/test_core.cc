@@ -160,6 +160,26 @@ void test_formulations_agree() {
   }
 }
 
+void test_max_step() {
+  using Mat = Eigen::Matrix<double, 10, 10>;
+  std::mt19937 rng(5);
+  std::normal_distribution<double> nd(0, 1);
+  for (int t = 0; t < 50; ++t) {
+    Mat A, D;
+    for (int i = 0; i < 10; ++i)
+      for (int j = 0; j < 10; ++j) { A(i, j) = nd(rng); D(i, j) = nd(rng) * (1 + t % 5); }
+    A = (A * A.transpose() + 0.01 * Mat::Identity()).eval();
+    D = (D + D.transpose()).eval();
+    Eigen::LLT<Mat> ch(A);
+    const Mat Li = ch.matrixL().solve(Mat::Identity());
+    Eigen::SelfAdjointEigenSolver<Mat> es(Li * D * Li.transpose());
+    const double exact = es.eigenvalues()[0] < 0 ? -1.0 / es.eigenvalues()[0] : 1e300;
+    const double got = max_step_psd<10>(ch, D, 1e3);
+    CHECK(got <= std::min(exact, 1e3) * (1 + 1e-12) && got >= std::min(exact, 1e3) * (1 - 1e-5),
+          "max step %g exact %g", got, exact);
+  }
+}
+
 void test_invalid() {
   Eigen::Matrix3Xd X = Eigen::Matrix3Xd::Random(3, 2), U = Eigen::Matrix3Xd::Random(3, 2);
   bool thrown = false;
@@ -186,6 +206,7 @@ int main(int argc, char** argv) {
   test_bases();
   test_cost_and_relaxation();
   test_formulations_agree();
+  test_max_step();
   test_invalid();
   if (argc > 1 && std::string(argv[1]) == "--time") time_it();
   std::printf("%d passed, %d failed\n", g_pass, g_fail);
