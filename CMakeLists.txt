@@ -52,6 +52,10 @@ if(SOSPNP_BUILD_PYTHON)
   target_link_libraries(_core PRIVATE sospnp)
   target_include_directories(_core PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/src)
   install(TARGETS _core LIBRARY DESTINATION sospnp)
+  # Type stubs generated from the compiled module, shipped beside it.
+  nanobind_add_stub(_core_stub MODULE _core OUTPUT _core.pyi PYTHON_PATH $<TARGET_FILE_DIR:_core>
+                    DEPENDS _core)
+  install(FILES ${CMAKE_CURRENT_BINARY_DIR}/_core.pyi DESTINATION sospnp)
 else()
   include(GNUInstallDirs)
   include(CMakePackageConfigHelpers)

@@ -1,0 +1,138 @@
+"""The ``sospnp`` command-line tool.
+
+    sospnp solve FILE [--K KFILE] [--json]   solve one PnP problem from a file
+    sospnp demo [--json]                     solve the example shipped with the package
+
+FILE is either whitespace-separated text with one correspondence ``X Y Z x y`` per line
+(``#`` starts a comment), or JSON with ``points3d`` and ``points2d`` (and optionally ``K``), or
+``points3d`` and ``bearings``. KFILE holds a 3x3 camera matrix (text, 3 rows). Without a camera
+matrix the 2D points are taken as normalised image coordinates (K = identity).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+from importlib import resources
+from pathlib import Path
+
+import numpy as np
+
+from . import solve_pnp
+
+
+def _load_matrix(path: Path) -> np.ndarray:
+    K = np.loadtxt(path, comments="#", ndmin=2)
+    if K.shape != (3, 3):
+        raise ValueError(f"{path}: expected a 3x3 camera matrix, got shape {K.shape}")
+    return K
+
+
+def load_problem(path: Path, k_path: Path | None = None) -> dict:
+    """Read correspondences from a text or JSON file into solve_pnp keyword arguments."""
+    text = path.read_text()
+    if path.suffix.lower() == ".json" or text.lstrip().startswith("{"):
+        data = json.loads(text)
+        if "points3d" not in data:
+            raise ValueError(f"{path}: JSON needs a 'points3d' array")
+        problem = {"points3d": np.asarray(data["points3d"], dtype=float)}
+        if "bearings" in data:
+            problem["bearings"] = np.asarray(data["bearings"], dtype=float)
+        elif "points2d" in data:
+            problem["points2d"] = np.asarray(data["points2d"], dtype=float)
+            problem["K"] = np.asarray(data.get("K", np.eye(3)), dtype=float)
+        else:
+            raise ValueError(f"{path}: JSON needs 'points2d' or 'bearings'")
+        if "weights" in data:
+            problem["weights"] = np.asarray(data["weights"], dtype=float)
+    else:
+        rows = np.loadtxt(path, comments="#", ndmin=2)
+        if rows.shape[1] != 5:
+            raise ValueError(f"{path}: expected 5 columns 'X Y Z x y', got {rows.shape[1]}")
+        problem = {"points3d": rows[:, :3], "points2d": rows[:, 3:], "K": np.eye(3)}
+    if k_path is not None:
+        if "points2d" not in problem:
+            raise ValueError("--K given, but the file holds bearings, not pixels")
+        problem["K"] = _load_matrix(k_path)
+    return problem
+
+
+def _report(result, seconds: float, as_json: bool, source: str) -> str:
+    if as_json:
+        return json.dumps(
+            {
+                "source": source,
+                "R": result.R.tolist(),
+                "t": result.t.tolist(),
+                "q_wxyz": result.q.tolist(),
+                "cost": result.cost,
+                "lower_bound": result.lower_bound,
+                "gap": result.gap,
+                "rel_gap": result.rel_gap,
+                "certified": result.certified,
+                "status": result.status,
+                "iterations": result.iterations,
+                "n_points": result.n_points,
+                "solutions": [
+                    {"R": s.R.tolist(), "t": s.t.tolist(), "cost": s.cost,
+                     "n_positive_depth": s.n_positive_depth}
+                    for s in result.solutions
+                ],
+                "time_ms": seconds * 1e3,
+            },
+            indent=2,
+        )
+    np.set_printoptions(precision=9, suppress=True)
+    lines = [
+        f"sospnp: {source} ({result.n_points} points)",
+        "pose (world to camera, x_cam = R X + t):",
+        "  R =\n" + "\n".join("    " + np.array2string(r) for r in result.R),
+        f"  t = {np.array2string(result.t)}",
+        f"  q (w, x, y, z) = {np.array2string(result.q)}",
+        "certificate:",
+        f"  cost        = {result.cost:.12g}",
+        f"  lower bound = {result.lower_bound:.12g}",
+        f"  gap         = {result.gap:.3g} (relative {result.rel_gap:.3g})",
+        f"  certified   = {result.certified}   status = {result.status}",
+        f"  minima found: {len(result.solutions)}; interior-point iterations: {result.iterations}",
+        f"time: {seconds * 1e6:.1f} us",
+    ]
+    return "\n".join(lines)
+
+
+def _solve_and_print(problem: dict, as_json: bool, source: str) -> int:
+    solve_pnp(**problem)  # warm-up: first call pays for lazy initialisation
+    t0 = time.perf_counter()
+    result = solve_pnp(**problem)
+    seconds = time.perf_counter() - t0
+    print(_report(result, seconds, as_json, source))
+    return 0
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(prog="sospnp", description="Certified globally optimal PnP.")
+    sub = parser.add_subparsers(dest="command", required=True)
+    p_solve = sub.add_parser("solve", help="solve a PnP problem from a file")
+    p_solve.add_argument("file", type=Path, help="text 'X Y Z x y' per line, or JSON")
+    p_solve.add_argument("--K", type=Path, default=None, help="3x3 camera matrix file")
+    p_solve.add_argument("--json", action="store_true", help="print JSON")
+    p_demo = sub.add_parser("demo", help="solve the example shipped with the package")
+    p_demo.add_argument("--json", action="store_true", help="print JSON")
+    args = parser.parse_args(argv)
+    try:
+        if args.command == "solve":
+            problem = load_problem(args.file, args.K)
+            return _solve_and_print(problem, args.json, str(args.file))
+        data = resources.files("sospnp") / "data"
+        with resources.as_file(data / "demo.txt") as f, resources.as_file(data / "demo_K.txt") as k:
+            problem = load_problem(Path(f), Path(k))
+        return _solve_and_print(problem, args.json, "demo (12 synthetic points, 0.5 px noise)")
+    except (OSError, ValueError, TypeError) as exc:
+        print(f"sospnp: error: {exc}", file=sys.stderr)
+        return 2
+
+
+if __name__ == "__main__":
+    sys.exit(main())

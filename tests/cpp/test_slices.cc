@@ -1,0 +1,319 @@
+// C++ unit tests of Algorithm 2 (slices): restriction to a slice, exactness of each slice SDP,
+// the O(1/N^2) error bound of NOTES.md section 6, determinism across thread counts, warm vs
+// cold start. A tiny self-contained harness; prints "N passed, N failed". With --time (or
+// always, at the end) prints the sweep timings.
+#include <Eigen/Dense>
+#include <algorithm>
+#include <chrono>
+#include <cstdio>
+#include <cstring>
+#include <random>
+#include <string>
+
+#include "cost.h"
+#include "gram.h"
+#include "refine.h"
+#include "relaxation.h"
+#include "slices.h"
+
+namespace {
+int g_pass = 0, g_fail = 0;
+#define CHECK(cond, ...)                                          \
+  do {                                                            \
+    if (cond) {                                                   \
+      ++g_pass;                                                   \
+    } else {                                                      \
+      ++g_fail;                                                   \
+      std::printf("FAIL %s:%d: %s  ", __FILE__, __LINE__, #cond); \
+      std::printf(__VA_ARGS__);                                   \
+      std::printf("\n");                                          \
+    }                                                             \
+  } while (0)
+
+using namespace sospnp;
+using namespace sospnp::detail;
+
+struct Instance {
+  Eigen::Matrix3Xd X, U;
+  Eigen::Matrix3d R;
+  Eigen::Vector3d t;
+};
+
+// Synthetic PnP data, as in test_core.cc.
+Instance make_instance(std::mt19937& rng, int n, double noise_px, bool planar = false) {
+  std::uniform_real_distribution<double> ux(-2, 2), uz(4, 8);
+  std::normal_distribution<double> nd(0, 1);
+  Instance in;
+  Eigen::Vector4d qv(nd(rng), nd(rng), nd(rng), nd(rng));
+  in.R = quaternion_to_rotation(qv);
+  in.t = Eigen::Vector3d(nd(rng), nd(rng), nd(rng));
+  in.X.resize(3, n);
+  in.U.resize(3, n);
+  for (int i = 0; i < n; ++i) {
+    Eigen::Vector3d xc(ux(rng), ux(rng), uz(rng));
+    if (planar) xc.z() = 6.0 + 0.2 * xc.x() - 0.1 * xc.y();
+    in.X.col(i) = in.R.transpose() * (xc - in.t);
+    Eigen::Vector2d px(800 * xc.x() / xc.z() + noise_px * nd(rng),
+                       800 * xc.y() / xc.z() + noise_px * nd(rng));
+    in.U.col(i) = Eigen::Vector3d(px.x() / 800, px.y() / 800, 1.0).normalized();
+  }
+  return in;
+}
+
+// Independent oracle: dense random sampling of S^{V-1}, then Newton polish of the best starts.
+// sign = +1: minimum; sign = -1: maximum.
+template <int V>
+double brute_force_extremum(const QuarticForm<V>& f, std::mt19937& rng, int samples, double sign = 1.0) {
+  using Vec = Eigen::Matrix<double, V, 1>;
+  std::normal_distribution<double> nd(0, 1);
+  const QuarticForm<V> g(sign * f.G);
+  std::vector<std::pair<double, Vec>> s;
+  s.reserve(samples);
+  for (int k = 0; k < samples; ++k) {
+    Vec q;
+    for (int a = 0; a < V; ++a) q[a] = nd(rng);
+    q.normalize();
+    s.emplace_back(g.value(q), q);
+  }
+  const int keep = std::min(30, samples);
+  std::partial_sort(s.begin(), s.begin() + keep, s.end(),
+                    [](const auto& a, const auto& b) { return a.first < b.first; });
+  double best = 1e300;
+  for (int k = 0; k < keep; ++k) {
+    double v;
+    sphere_newton<V>(g, s[k].second, &v);
+    best = std::min(best, v);
+  }
+  return sign * best;
+}
+
+Cost instance_cost(std::mt19937& rng, int trial) {
+  const Instance in = make_instance(rng, 6 + trial % 10, trial % 3, trial % 4 == 3);
+  return build_cost(in.X, in.U, Eigen::VectorXd());
+}
+
+bool same_bits(double a, double b) { return std::memcmp(&a, &b, sizeof a) == 0; }
+
+void test_restriction() {
+  std::mt19937 rng(21);
+  std::normal_distribution<double> nd(0, 1);
+  double worst = 0, worst_lift = 0;
+  for (int trial = 0; trial < 10; ++trial) {
+    // a PnP quartic and a random (indefinite) one
+    const Cost c = instance_cost(rng, trial);
+    Eigen::Matrix<double, 10, 10> Gr = Eigen::Matrix<double, 10, 10>::Random();
+    Gr = (Gr + Gr.transpose()).eval();
+    for (const Quartic4& p4 : {c.quartic, Quartic4(Gr)}) {
+      for (SliceGrid grid : {SliceGrid::kAngle, SliceGrid::kBeta}) {
+        const auto dirs = slice_directions(14, grid);
+        for (const auto& d : dirs) {
+          const Eigen::Matrix<double, 4, 3> T = slice_embedding(d);
+          CHECK((T.transpose() * T - Eigen::Matrix3d::Identity()).norm() < 1e-15, "T isometric");
+          const Eigen::Matrix<double, 10, 6> M = quadratic_lift(T);
+          const Quartic3 p3 = restrict_quartic(p4, T);
+          for (int k = 0; k < 5; ++k) {
+            Eigen::Vector3d s(nd(rng), nd(rng), nd(rng));
+            if (k % 2) s.normalize();
+            const double a = p4.value(T * s), b = p3.value(s);
+            const double scale = 1.0 + std::abs(a) + p4.G.norm() * std::pow(s.squaredNorm(), 2);
+            worst = std::max(worst, std::abs(a - b) / scale);
+            const auto v4 = Basis4::get().quadratics(T * s);
+            const auto v3 = Basis3::get().quadratics(s);
+            worst_lift = std::max(worst_lift, (v4 - M * v3).norm() / (1 + s.squaredNorm()));
+          }
+        }
+      }
+    }
+  }
+  CHECK(worst < 1e-14, "p4(T s) vs p3(s): %g", worst);
+  CHECK(worst_lift < 1e-15, "v4(T s) vs M v3(s): %g", worst_lift);
+  // slice counting and the family parametrisation of the beta grid
+  const auto da = slice_directions(100, SliceGrid::kAngle);
+  const auto db = slice_directions(100, SliceGrid::kBeta);
+  CHECK(da.size() == 100 && db.size() == 100, "counts %zu %zu", da.size(), db.size());
+  CHECK(std::abs(covering_radius(da) - M_PI / 200) < 1e-15, "angle radius %g", covering_radius(da));
+  // family A, beta = -1 + 2k/49: q = (a, b, c/r, beta c/r) -> q3 = beta q2
+  const double beta = -1.0 + 2.0 * 7 / 49;
+  CHECK(std::abs(db[7][1] - beta * db[7][0]) < 1e-15 && std::abs(db[7].norm() - 1) < 1e-15, "family A");
+  // family B (second half, decreasing beta): q2 = beta q3
+  const double betab = 1.0 - 2.0 * 7 / 49;
+  CHECK(std::abs(db[57][0] - betab * db[57][1]) < 1e-15, "family B");
+  std::printf("restriction: worst rel error %.2g (lift %.2g); covering radius N=100: angle %.5f, beta %.5f\n",
+              worst, worst_lift, covering_radius(da), covering_radius(db));
+}
+
+// Each slice's SDP value equals the brute-force minimum of the ternary quartic on S^2.
+void test_slice_exactness() {
+  std::mt19937 rng(5);
+  double worst_gamma = 0, worst_value = 0;
+  int n_checked = 0, n_warm = 0;
+  for (int trial = 0; trial < 8; ++trial) {
+    const Cost c = instance_cost(rng, trial);
+    SliceOptions o;
+    o.n_slices = 40;
+    o.num_threads = 1;
+    o.grid = trial % 2 ? SliceGrid::kBeta : SliceGrid::kAngle;
+    const SliceResult r = solve_slices(c.quartic, o);
+    const auto dirs = slice_directions(o.n_slices, o.grid);
+    CHECK(r.n_slices == static_cast<int>(dirs.size()), "n_slices");
+    for (int k = 0; k < r.n_slices; ++k) {
+      const Eigen::Matrix<double, 4, 3> T = slice_embedding(dirs[k]);
+      const Quartic3 p3 = restrict_quartic(c.quartic, T);
+      const double bf = brute_force_extremum<3>(p3, rng, 3000);
+      const double eg = std::abs(r.slice_gamma[k] - bf), ev = std::abs(r.slice_minima[k].first - bf);
+      worst_gamma = std::max(worst_gamma, eg);
+      worst_value = std::max(worst_value, ev);
+      CHECK(eg < 1e-9, "trial %d slice %d: gamma %.15g brute force %.15g", trial, k, r.slice_gamma[k], bf);
+      CHECK(ev < 1e-9, "trial %d slice %d: value %.15g brute force %.15g", trial, k, r.slice_minima[k].first, bf);
+      // the S^3 point lies on the slice and is a unit quaternion
+      const Eigen::Vector4d& q = r.slice_minima[k].second;
+      CHECK(std::abs(q.norm() - 1) < 1e-14 && std::abs(dirs[k][1] * q[2] - dirs[k][0] * q[3]) < 1e-14,
+            "slice point off slice");
+      ++n_checked;
+      n_warm += r.slice_warm[k];
+    }
+  }
+  std::printf("slice SDPs: %d checked (%d warm-started), worst |gamma - brute| %.2g, |value - brute| %.2g\n",
+              n_checked, n_warm, worst_gamma, worst_value);
+}
+
+// min over slices >= min p4, and within 4 (max - min) r^2 (NOTES.md s.6).
+void test_bound() {
+  std::mt19937 rng(9);
+  double worst_ratio = 0;
+  for (int trial = 0; trial < 12; ++trial) {
+    const Cost c = instance_cost(rng, trial);
+    const Quartic4& p4 = c.quartic;
+    // true minimum: Algorithm 1 (polished candidates) and brute force on S^3, whichever is lower
+    CertifyTarget tgt{1e-12, 1e-9};
+    const RelaxationOutput rel = solve_relaxation(p4, SdpOptions(), Formulation::kImage, &tgt);
+    const double fmin = std::min(rel.minima.count ? rel.minima.best() : 1e300,
+                                 brute_force_extremum<4>(p4, rng, 20000));
+    const double fmax = brute_force_extremum<4>(p4, rng, 20000, -1.0);
+    CHECK(rel.lower_bound <= fmin + 1e-12, "Algorithm 1 bound above min");
+    for (SliceGrid grid : {SliceGrid::kAngle, SliceGrid::kBeta}) {
+      for (int n : {20, 100}) {
+        SliceOptions o;
+        o.n_slices = n;
+        o.grid = grid;
+        const SliceResult r = solve_slices(p4, o);
+        const double excess = r.upper_bound - fmin;
+        const double bound = 4.0 * (fmax - fmin) * r.covering_radius * r.covering_radius;
+        CHECK(excess >= -1e-13, "trial %d: slices %.17g below the minimum %.17g", trial, r.upper_bound, fmin);
+        CHECK(excess <= bound + 1e-13, "trial %d n %d: excess %g > bound %g", trial, n, excess, bound);
+        CHECK(std::abs(p4.value(r.q_best) - r.upper_bound) < 1e-15 && std::abs(r.q_best.norm() - 1) < 1e-14,
+              "q_best");
+        worst_ratio = std::max(worst_ratio, excess / bound);
+      }
+    }
+  }
+  std::printf("bound: worst (slices - min) / (4 (max - min) r^2) = %.3g\n", worst_ratio);
+
+  // observed rate: error per doubling of N, averaged over instances (printed only)
+  std::mt19937 rng2(3);
+  std::vector<double> err(5, 0.0);
+  const int ns[5] = {12, 24, 48, 96, 192};
+  for (int trial = 0; trial < 6; ++trial) {
+    const Instance in = make_instance(rng2, 10, 1.0);
+    const Cost c = build_cost(in.X, in.U, Eigen::VectorXd());
+    const double fmin = brute_force_extremum<4>(c.quartic, rng2, 20000);
+    for (int i = 0; i < 5; ++i) {
+      SliceOptions o;
+      o.n_slices = ns[i];
+      err[i] += (solve_slices(c.quartic, o).upper_bound - fmin) / 6;
+    }
+  }
+  std::printf("mean excess over min, angle grid N = 12..192:");
+  for (double e : err) std::printf(" %.3g", e);
+  std::printf("\n");
+}
+
+void test_threads_and_warm() {
+  std::mt19937 rng(17);
+  double worst_wc = 0;
+  long it_warm = 0, it_cold = 0;
+  int warm_accepted = 0, warm_tried = 0;
+  for (int trial = 0; trial < 8; ++trial) {
+    const Cost c = instance_cost(rng, trial);
+    for (SliceGrid grid : {SliceGrid::kAngle, SliceGrid::kBeta}) {
+      SliceOptions o;
+      o.n_slices = 2 == trial ? 37 : 100;  // also a count that is not a multiple of the chunk
+      o.grid = grid;
+      o.num_threads = 1;
+      const SliceResult r1 = solve_slices(c.quartic, o);
+      for (int th : {2, 3, 0}) {
+        o.num_threads = th;
+        const SliceResult r = solve_slices(c.quartic, o);
+        bool same = same_bits(r.upper_bound, r1.upper_bound) && r.total_iterations == r1.total_iterations &&
+                    r.n_slices == r1.n_slices;
+        for (int a = 0; a < 4; ++a) same = same && same_bits(r.q_best[a], r1.q_best[a]);
+        for (int k = 0; same && k < r.n_slices; ++k) {
+          same = same_bits(r.slice_minima[k].first, r1.slice_minima[k].first) &&
+                 same_bits(r.slice_gamma[k], r1.slice_gamma[k]);
+          for (int a = 0; a < 4; ++a) same = same && same_bits(r.slice_minima[k].second[a], r1.slice_minima[k].second[a]);
+        }
+        CHECK(same, "trial %d threads %d: not bit-identical to 1 thread", trial, th);
+      }
+      o.num_threads = 1;
+      o.warm_start = false;
+      const SliceResult rc = solve_slices(c.quartic, o);
+      CHECK(rc.n_slices == r1.n_slices, "n");
+      double d = std::abs(rc.upper_bound - r1.upper_bound);
+      for (int k = 0; k < rc.n_slices; ++k) {
+        d = std::max(d, std::abs(rc.slice_minima[k].first - r1.slice_minima[k].first));
+        d = std::max(d, std::abs(rc.slice_gamma[k] - r1.slice_gamma[k]));
+        warm_tried += (k % kSliceChunk) != 0;
+        warm_accepted += r1.slice_warm[k];
+        CHECK(!rc.slice_warm[k], "cold run used a warm start");
+        CHECK(!r1.slice_warm[k] || k % kSliceChunk != 0, "chunk start warm-started");
+      }
+      worst_wc = std::max(worst_wc, d);
+      CHECK(d < 1e-9, "trial %d: warm vs cold differ by %g", trial, d);
+      it_warm += r1.total_iterations;
+      it_cold += rc.total_iterations;
+    }
+  }
+  std::printf("threads 1/2/3/0 bit-identical; warm vs cold worst diff %.2g; iterations warm %ld cold %ld "
+              "(%.1f%%), warm start accepted %d/%d\n",
+              worst_wc, it_warm, it_cold, 100.0 * it_warm / it_cold, warm_accepted, warm_tried);
+}
+
+void time_it() {
+  std::mt19937 rng(3);
+  const Instance in = make_instance(rng, 10, 1.0);
+  const Cost c = build_cost(in.X, in.U, Eigen::VectorXd());
+  for (SliceGrid grid : {SliceGrid::kAngle, SliceGrid::kBeta}) {
+    for (int threads : {1, 2}) {
+      for (bool warm : {false, true}) {
+        SliceOptions o;
+        o.n_slices = 100;
+        o.num_threads = threads;
+        o.warm_start = warm;
+        o.grid = grid;
+        solve_slices(c.quartic, o);  // warm-up
+        const int reps = 100;
+        long it = 0;
+        const auto t0 = std::chrono::steady_clock::now();
+        for (int r = 0; r < reps; ++r) it += solve_slices(c.quartic, o).total_iterations;
+        const auto t1 = std::chrono::steady_clock::now();
+        std::printf("n=10, 100 slices (%s grid), %d thread%s, %s start: %.0f us per sweep, %.2f iterations per slice\n",
+                    grid == SliceGrid::kAngle ? "angle" : "beta", threads, threads > 1 ? "s" : "",
+                    warm ? "warm" : "cold", std::chrono::duration<double, std::micro>(t1 - t0).count() / reps,
+                    double(it) / reps / 100);
+      }
+    }
+  }
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  test_restriction();
+  test_slice_exactness();
+  test_bound();
+  test_threads_and_warm();
+  const bool no_time = argc > 1 && std::string(argv[1]) == "--no-time";
+  if (!no_time) time_it();
+  std::printf("%d passed, %d failed\n", g_pass, g_fail);
+  return g_fail == 0 ? 0 : 1;
+}
