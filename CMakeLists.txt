@@ -31,6 +31,7 @@ if(SOSPNP_SANITIZE)
 endif()
 
 add_library(sospnp STATIC
+  src/batch.cc
   src/cost.cc
   src/gram.cc
   src/relaxation.cc
@@ -40,7 +41,8 @@ add_library(sospnp::sospnp ALIAS sospnp)
 target_include_directories(sospnp
   PUBLIC $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include> $<INSTALL_INTERFACE:include>
   PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/src)
-target_link_libraries(sospnp PUBLIC Eigen3::Eigen)
+find_package(Threads REQUIRED)
+target_link_libraries(sospnp PUBLIC Eigen3::Eigen Threads::Threads)
 target_compile_options(sospnp PRIVATE $<$<CXX_COMPILER_ID:GNU,Clang>:-Wall -Wextra>)
 
 if(SOSPNP_BUILD_PYTHON)

@@ -7,7 +7,10 @@
 #include <nanobind/stl/optional.h>
 #include <nanobind/stl/vector.h>
 
+#include <algorithm>
 #include <chrono>
+#include <initializer_list>
+#include <utility>
 
 #include "sospnp/sospnp.h"
 
@@ -79,6 +82,56 @@ sospnp::PnPResult solve_pixels(RowsX3 points3d, RowsX2 points2d, Mat3 K, std::op
   return sospnp::solve_pnp(X, U, Eigen::VectorXd(), opt);
 }
 
+template <class T>
+std::pair<T*, nb::ndarray<nb::numpy, T>> new_array(std::initializer_list<size_t> shape) {
+  size_t total = 1;
+  for (size_t d : shape) total *= d;
+  T* buf = new T[std::max<size_t>(total, 1)];
+  nb::capsule owner(buf, [](void* p) noexcept { delete[] static_cast<T*>(p); });
+  return {buf, nb::ndarray<nb::numpy, T>(buf, shape.size(), shape.begin(), owner)};
+}
+
+using Flat = nb::ndarray<const double, nb::numpy, nb::ndim<2>, nb::c_contig, nb::device::cpu>;
+using Offsets = nb::ndarray<const int64_t, nb::numpy, nb::shape<-1>, nb::c_contig, nb::device::cpu>;
+using Ks = nb::ndarray<const double, nb::numpy, nb::shape<-1, 3, 3>, nb::c_contig, nb::device::cpu>;
+
+nb::dict solve_batch(RowsX3 points3d, Flat observations, Offsets offsets, std::optional<Ks> K,
+                     const std::string& method, int num_threads) {
+  const auto opt = make_options(method, "image");
+  sospnp::BatchInput in;
+  in.points3d = points3d.data();
+  in.observations = observations.data();
+  in.bearings = observations.shape(1) == 3;
+  in.offsets = offsets.data();
+  in.m = static_cast<int64_t>(offsets.shape(0)) - 1;
+  if (K) {
+    in.K = K->data();
+    in.n_K = static_cast<int64_t>(K->shape(0));
+  }
+  if (in.m < 0) throw std::invalid_argument("offsets: need at least one entry");
+  if (offsets.data()[in.m] != static_cast<int64_t>(points3d.shape(0)))
+    throw std::invalid_argument("offsets: last entry must equal the number of points");
+  const size_t m = static_cast<size_t>(in.m);
+  auto [R, R_arr] = new_array<double>({m, 3, 3});
+  auto [t, t_arr] = new_array<double>({m, 3});
+  auto [q, q_arr] = new_array<double>({m, 4});
+  auto [cost, cost_arr] = new_array<double>({m});
+  auto [lb, lb_arr] = new_array<double>({m});
+  auto [gap, gap_arr] = new_array<double>({m});
+  auto [cert, cert_arr] = new_array<uint8_t>({m});
+  auto [status, status_arr] = new_array<int8_t>({m});
+  auto [iters, iters_arr] = new_array<int32_t>({m});
+  const sospnp::BatchOutputView out{R, t, q, cost, lb, gap, cert, status, iters};
+  {
+    nb::gil_scoped_release release;
+    sospnp::solve_pnp_batch(in, opt, num_threads, out);
+  }
+  nb::dict d;
+  d["R"] = R_arr; d["t"] = t_arr; d["q"] = q_arr; d["cost"] = cost_arr; d["lower_bound"] = lb_arr;
+  d["gap"] = gap_arr; d["certified"] = cert_arr; d["status"] = status_arr; d["iterations"] = iters_arr;
+  return d;
+}
+
 double bench_solve_loop(RowsX3 points3d, RowsX3 bearings, int repeats, const std::string& formulation) {
   if (repeats < 1) throw std::invalid_argument("repeats: must be >= 1");
   const auto opt = make_options("relaxation", formulation);
@@ -136,6 +189,14 @@ NB_MODULE(_core, m) {
         "formulation"_a = "image");
   m.def("solve_pixels", &solve_pixels, "points3d"_a, "points2d"_a, "K"_a, "weights"_a.none(), "method"_a,
         "formulation"_a = "image");
+  m.def("solve_batch", &solve_batch, "points3d"_a, "observations"_a, "offsets"_a, "K"_a.none(),
+        "method"_a, "num_threads"_a);
+  m.def("status_names", []() {
+    std::vector<std::string> names;
+    for (int k = 0; k <= static_cast<int>(sospnp::Status::kInvalidInput); ++k)
+      names.emplace_back(sospnp::status_name(static_cast<sospnp::Status>(k)));
+    return names;
+  }, "Status names indexed by the integer codes of batch results.");
   m.def("bench_solve_loop", &bench_solve_loop, "points3d"_a, "bearings"_a, "repeats"_a,
         "formulation"_a = "image",
         "Seconds per solve of the C++ solve_pnp in a native loop (for benchmarks).");

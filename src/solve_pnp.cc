@@ -19,6 +19,7 @@ const char* status_name(Status s) {
     case Status::kDegenerate: return "degenerate";
     case Status::kMaxIterations: return "max_iterations";
     case Status::kNumericalError: return "numerical_error";
+    case Status::kInvalidInput: return "invalid_input";
   }
   return "unknown";
 }

@@ -1,6 +1,7 @@
 // Umbrella header of the sospnp C++ API.
 #pragma once
 
+#include "sospnp/batch.h"
 #include "sospnp/solve_pnp.h"
 #include "sospnp/types.h"
 #include "sospnp/version.h"

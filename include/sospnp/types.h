@@ -28,6 +28,7 @@ enum class Status {
   kDegenerate,       // geometry admits no unique pose (e.g. all bearings parallel)
   kMaxIterations,    // the SDP solver hit its iteration limit; bounds are the best known
   kNumericalError,   // the SDP solver broke down; bounds are the best known
+  kInvalidInput,     // (batch only) this problem's input was rejected; see solve_pnp's errors
 };
 
 const char* status_name(Status s);

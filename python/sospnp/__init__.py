@@ -16,52 +16,19 @@ import numpy as np
 
 from . import _core
 from ._core import PnPResult, Solution
+from ._validation import as_camera_matrix, as_rows, as_vector, check_method
+from .batch import STATUS_NAMES, BatchResult, solve_pnp_batch
 
 __version__ = _core.__version__
-__all__ = ["solve_pnp", "PnPResult", "Solution", "__version__"]
-
-_METHODS = ("relaxation",)
-
-
-def _as_rows(a, name: str, cols: int) -> np.ndarray:
-    """Any array-like of real numbers with shape (n, cols) -> C-contiguous float64."""
-    if not isinstance(a, np.ndarray):
-        try:
-            a = np.asarray(a)
-        except Exception as exc:  # ragged lists and the like
-            raise TypeError(f"{name}: cannot be converted to an array ({exc})") from None
-    if a.dtype.kind not in "fiu" or a.dtype == np.bool_:
-        raise TypeError(f"{name}: expected real numbers, got dtype {a.dtype}")
-    if a.ndim != 2 or a.shape[1] != cols:
-        raise ValueError(f"{name}: expected shape (n, {cols}), got {a.shape}")
-    if a.dtype != np.float64 or not a.flags.c_contiguous:
-        a = np.ascontiguousarray(a, dtype=np.float64)
-    return a
-
-
-def _as_vector(a, name: str, n: int) -> np.ndarray:
-    a = np.asarray(a)
-    if a.dtype.kind not in "fiu" or a.dtype == np.bool_:
-        raise TypeError(f"{name}: expected real numbers, got dtype {a.dtype}")
-    if a.ndim != 1 or a.shape[0] != n:
-        raise ValueError(f"{name}: expected shape ({n},), got {a.shape}")
-    a = np.ascontiguousarray(a, dtype=np.float64)
-    if not np.isfinite(a).all() or (a < 0).any():
-        raise ValueError(f"{name}: must be finite and non-negative")
-    return a
-
-
-def _as_camera_matrix(K) -> np.ndarray:
-    K = np.asarray(K)
-    if K.dtype.kind not in "fiu" or K.dtype == np.bool_:
-        raise TypeError(f"K: expected real numbers, got dtype {K.dtype}")
-    if K.shape != (3, 3):
-        raise ValueError(f"K: expected a 3x3 camera matrix, got shape {K.shape}")
-    K = np.ascontiguousarray(K, dtype=np.float64)
-    if not np.isfinite(K).all():
-        raise ValueError("K: contains NaN or infinite values")
-    return K
-
+__all__ = [
+    "solve_pnp",
+    "solve_pnp_batch",
+    "PnPResult",
+    "Solution",
+    "BatchResult",
+    "STATUS_NAMES",
+    "__version__",
+]
 
 def solve_pnp(
     points3d,
@@ -90,17 +57,16 @@ def solve_pnp(
 
     Raises ValueError or TypeError naming the offending argument on invalid input.
     """
-    if not isinstance(method, str) or method not in _METHODS:
-        raise ValueError(f"method: expected one of {_METHODS}, got {method!r}")
-    X = _as_rows(points3d, "points3d", 3)
+    check_method(method)
+    X = as_rows(points3d, "points3d", 3)
     n = X.shape[0]
     if n < 3:
         raise ValueError(f"points3d: need at least 3 points, got {n}")
-    w = None if weights is None else _as_vector(weights, "weights", n)
+    w = None if weights is None else as_vector(weights, "weights", n)
     if bearings is not None:
         if points2d is not None or K is not None:
             raise ValueError("bearings: give either bearings or points2d with K, not both")
-        U = _as_rows(bearings, "bearings", 3)
+        U = as_rows(bearings, "bearings", 3)
         if U.shape[0] != n:
             raise ValueError(f"bearings: expected {n} rows (one per 3D point), got {U.shape[0]}")
         return _core.solve_bearings(X, U, w, method)
@@ -108,7 +74,7 @@ def solve_pnp(
         raise ValueError("points2d: give points2d with K, or bearings")
     if K is None:
         raise ValueError("K: a 3x3 camera matrix is required with points2d")
-    x = _as_rows(points2d, "points2d", 2)
+    x = as_rows(points2d, "points2d", 2)
     if x.shape[0] != n:
         raise ValueError(f"points2d: expected {n} rows (one per 3D point), got {x.shape[0]}")
-    return _core.solve_pixels(X, x, _as_camera_matrix(K), w, method)
+    return _core.solve_pixels(X, x, as_camera_matrix(K), w, method)

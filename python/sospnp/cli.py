@@ -2,6 +2,7 @@
 
     sospnp solve FILE [--K KFILE] [--json]   solve one PnP problem from a file
     sospnp demo [--json]                     solve the example shipped with the package
+    sospnp batch IN OUT [--K KFILE]          solve many problems (NPZ or Parquet in and out)
 
 FILE is either whitespace-separated text with one correspondence ``X Y Z x y`` per line
 (``#`` starts a comment), or JSON with ``points3d`` and ``points2d`` (and optionally ``K``), or
@@ -111,6 +112,89 @@ def _solve_and_print(problem: dict, as_json: bool, source: str) -> int:
     return 0
 
 
+def _read_batch(path: Path, k_path: Path | None) -> dict:
+    """NPZ with points3d, offsets and points2d (+ K) or bearings; or Parquet with columns
+    problem, X, Y, Z and u, v (pixels, with --K) or bx, by, bz (bearings)."""
+    if path.suffix.lower() == ".npz":
+        with np.load(path) as z:
+            data = {k: z[k] for k in z.files}
+        if "points3d" not in data or "offsets" not in data:
+            raise ValueError(f"{path}: NPZ needs 'points3d' and 'offsets' arrays")
+        if "bearings" not in data and "points2d" not in data:
+            raise ValueError(f"{path}: NPZ needs 'points2d' (with K) or 'bearings'")
+        data["ids"] = np.arange(len(data["offsets"]) - 1)
+    elif path.suffix.lower() in (".parquet", ".pq"):
+        import pandas as pd
+
+        df = pd.read_parquet(path)
+        missing = {"problem", "X", "Y", "Z"} - set(df.columns)
+        if missing:
+            raise ValueError(f"{path}: Parquet file lacks columns {sorted(missing)}")
+        df = df.sort_values("problem", kind="stable")
+        ids, starts = np.unique(df["problem"].to_numpy(), return_index=True)
+        data = {"points3d": df[["X", "Y", "Z"]].to_numpy(np.float64),
+                "offsets": np.append(starts, len(df)).astype(np.int64), "ids": ids}
+        if {"bx", "by", "bz"} <= set(df.columns):
+            data["bearings"] = df[["bx", "by", "bz"]].to_numpy(np.float64)
+        elif {"u", "v"} <= set(df.columns):
+            data["points2d"] = df[["u", "v"]].to_numpy(np.float64)
+        else:
+            raise ValueError(f"{path}: Parquet file needs columns u, v or bx, by, bz")
+    else:
+        raise ValueError(f"{path}: expected a .npz or .parquet file")
+    if k_path is not None:
+        data["K"] = _load_matrix(k_path)
+    if "points2d" in data and "K" not in data:
+        raise ValueError("pixels given without a camera matrix: pass --K or store 'K' in the NPZ")
+    return data
+
+
+def _batch(args) -> int:
+    from .batch import BatchResult, solve_pnp_batch
+
+    data = _read_batch(args.input, args.K)
+    offsets = data["offsets"]
+    m = len(offsets) - 1
+    K = data.get("K")
+    per_problem_K = K is not None and np.ndim(K) == 3
+    parts = []
+    try:
+        from tqdm import tqdm
+    except ImportError:  # progress bar is optional
+        tqdm = None
+    bar = tqdm(total=m, unit="pose", disable=not sys.stderr.isatty() and not args.progress) if tqdm else None
+    t0 = time.perf_counter()
+    for a in range(0, max(m, 1), args.chunk):
+        b = min(m, a + args.chunk)
+        lo, hi = offsets[a], offsets[b]
+        o = offsets[a:b + 1] - lo
+        kw = {"method": args.method, "num_threads": args.threads}
+        if "bearings" in data:
+            res = solve_pnp_batch(data["points3d"][lo:hi], offsets=o, bearings=data["bearings"][lo:hi], **kw)
+        else:
+            Kc = K[a:b] if per_problem_K else K
+            res = solve_pnp_batch(data["points3d"][lo:hi], data["points2d"][lo:hi], o, Kc, **kw)
+        parts.append(res)
+        if bar is not None:
+            bar.update(b - a)
+    if bar is not None:
+        bar.close()
+    seconds = time.perf_counter() - t0
+    res = BatchResult.concatenate(parts) if parts else None
+    out = args.output
+    if out.suffix.lower() == ".npz":
+        np.savez(out, problem=data["ids"], **{f: getattr(res, f) for f in BatchResult.__dataclass_fields__})
+    elif out.suffix.lower() in (".parquet", ".pq"):
+        res.to_frame(data["ids"]).to_parquet(out, index=False)
+    else:
+        raise ValueError(f"{out}: expected a .npz or .parquet output file")
+    counts = res.status_counts()
+    print(f"sospnp batch: {m} problems in {seconds:.2f} s ({m / max(seconds, 1e-9):,.0f} poses/s)")
+    for name, k in sorted(counts.items()):
+        print(f"  {name:16s} {k}")
+    return 0
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="sospnp", description="Certified globally optimal PnP.")
     sub = parser.add_subparsers(dest="command", required=True)
@@ -120,8 +204,18 @@ def main(argv: list[str] | None = None) -> int:
     p_solve.add_argument("--json", action="store_true", help="print JSON")
     p_demo = sub.add_parser("demo", help="solve the example shipped with the package")
     p_demo.add_argument("--json", action="store_true", help="print JSON")
+    p_batch = sub.add_parser("batch", help="solve many problems: NPZ or Parquet in and out")
+    p_batch.add_argument("input", type=Path)
+    p_batch.add_argument("output", type=Path)
+    p_batch.add_argument("--K", type=Path, default=None, help="3x3 camera matrix shared by all problems")
+    p_batch.add_argument("--method", default="relaxation")
+    p_batch.add_argument("--threads", type=int, default=None, help="native threads (default: all cores)")
+    p_batch.add_argument("--chunk", type=int, default=20000, help="problems per native call")
+    p_batch.add_argument("--progress", action="store_true", help="progress bar even when not a tty")
     args = parser.parse_args(argv)
     try:
+        if args.command == "batch":
+            return _batch(args)
         if args.command == "solve":
             problem = load_problem(args.file, args.K)
             return _solve_and_print(problem, args.json, str(args.file))

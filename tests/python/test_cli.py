@@ -83,3 +83,31 @@ def test_bad_files_give_clear_errors(tmp_path, content, msg):
 def test_missing_file():
     res = _cli("solve", "/nonexistent/file.txt")
     assert res.returncode == 2 and "Traceback" not in res.stderr
+
+
+def test_batch_npz_and_parquet_roundtrip(tmp_path):
+    rng = np.random.default_rng(8)
+    insts = [O.make_instance(rng, "ordinary", 8 + i % 5, 1.0) for i in range(30)]
+    X = np.concatenate([d["points3d"] for d in insts])
+    x = np.concatenate([d["points2d"] for d in insts])
+    off = np.cumsum([0] + [len(d["points3d"]) for d in insts])
+    K = insts[0]["K"]
+    fin = tmp_path / "in.npz"
+    np.savez(fin, points3d=X, points2d=x, offsets=off, K=K)
+    res = _cli("batch", str(fin), str(tmp_path / "out.npz"))
+    assert res.returncode == 0, res.stderr
+    assert "30 problems" in res.stdout and "certified" in res.stdout
+    out = np.load(tmp_path / "out.npz")
+    ref = __import__("sospnp").solve_pnp_batch(X, x, off, K)
+    assert np.array_equal(out["R"], ref.R) and out["certified"].all()
+    pd = pytest.importorskip("pandas")
+    pytest.importorskip("pyarrow")
+    df = pd.DataFrame({"problem": np.repeat(np.arange(30), np.diff(off)), "X": X[:, 0], "Y": X[:, 1],
+                       "Z": X[:, 2], "u": x[:, 0], "v": x[:, 1]})
+    df.to_parquet(tmp_path / "in.parquet")
+    kf = tmp_path / "K.txt"
+    np.savetxt(kf, K)
+    res = _cli("batch", str(tmp_path / "in.parquet"), str(tmp_path / "out.parquet"), "--K", str(kf))
+    assert res.returncode == 0, res.stderr
+    got = pd.read_parquet(tmp_path / "out.parquet")
+    assert len(got) == 30 and np.allclose(got["cost"].to_numpy(), ref.cost, rtol=1e-12, atol=0)

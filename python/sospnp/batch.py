@@ -1,0 +1,140 @@
+"""Many PnP problems in one call: ragged CSR-style input, a native thread pool, plain arrays out."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from . import _core
+from ._validation import as_rows, check_method
+
+#: Status names indexed by the integer codes in :attr:`BatchResult.status`.
+STATUS_NAMES: tuple[str, ...] = tuple(_core.status_names())
+
+#: Columns of :meth:`BatchResult.to_frame` after ``problem``.
+RESULT_COLUMNS = (
+    [f"R{a}{b}" for a in range(3) for b in range(3)]
+    + ["t0", "t1", "t2", "qw", "qx", "qy", "qz", "cost", "lower_bound", "gap", "certified",
+       "status", "iterations"]
+)
+
+
+@dataclass
+class BatchResult:
+    """Results of :func:`solve_pnp_batch`, one row per problem (plain numpy arrays: they pickle
+    and cross process boundaries). ``status`` holds integer codes; see :data:`STATUS_NAMES`."""
+
+    R: np.ndarray            # (m, 3, 3)
+    t: np.ndarray            # (m, 3)
+    q: np.ndarray            # (m, 4), (w, x, y, z)
+    cost: np.ndarray         # (m,)
+    lower_bound: np.ndarray  # (m,)
+    gap: np.ndarray          # (m,)
+    certified: np.ndarray    # (m,) bool
+    status: np.ndarray       # (m,) int8
+    iterations: np.ndarray   # (m,) int32
+
+    def __len__(self) -> int:
+        return len(self.cost)
+
+    @property
+    def status_names(self) -> list[str]:
+        return [STATUS_NAMES[s] for s in self.status]
+
+    def status_counts(self) -> dict[str, int]:
+        codes, counts = np.unique(self.status, return_counts=True)
+        return {STATUS_NAMES[c]: int(k) for c, k in zip(codes, counts)}
+
+    def to_frame(self, problem_ids=None):
+        """A pandas DataFrame, one row per problem (needs pandas)."""
+        import pandas as pd
+
+        m = len(self)
+        cols = {"problem": np.arange(m) if problem_ids is None else np.asarray(problem_ids)}
+        R = self.R.reshape(m, 9)
+        for k, name in enumerate(RESULT_COLUMNS[:9]):
+            cols[name] = R[:, k]
+        for k in range(3):
+            cols[f"t{k}"] = self.t[:, k]
+        for k, name in enumerate(("qw", "qx", "qy", "qz")):
+            cols[name] = self.q[:, k]
+        cols.update(cost=self.cost, lower_bound=self.lower_bound, gap=self.gap,
+                    certified=self.certified,
+                    status=np.array(STATUS_NAMES, dtype=object)[self.status],
+                    iterations=self.iterations)
+        return pd.DataFrame(cols)
+
+    @classmethod
+    def concatenate(cls, parts: list[BatchResult]) -> BatchResult:
+        return cls(**{f: np.concatenate([getattr(p, f) for p in parts]) for f in cls.__dataclass_fields__})
+
+
+def _offsets(offsets, n_points: int) -> np.ndarray:
+    o = np.asarray(offsets)
+    if o.dtype.kind not in "iu":
+        raise TypeError(f"offsets: expected integers, got dtype {o.dtype}")
+    if o.ndim != 1 or o.shape[0] < 1:
+        raise ValueError(f"offsets: expected shape (m + 1,), got {o.shape}")
+    o = np.ascontiguousarray(o, dtype=np.int64)
+    if o[0] != 0:
+        raise ValueError("offsets: must start at 0")
+    if (np.diff(o) < 0).any():
+        raise ValueError("offsets: must be non-decreasing")
+    if o[-1] != n_points:
+        raise ValueError(f"offsets: last entry must equal the number of points ({n_points}), got {o[-1]}")
+    return o
+
+
+def solve_pnp_batch(
+    points3d,
+    points2d=None,
+    offsets=None,
+    K=None,
+    *,
+    bearings=None,
+    method: str = "relaxation",
+    num_threads: int | None = None,
+) -> BatchResult:
+    """Solve m PnP problems given as flat arrays: problem i is rows ``offsets[i]:offsets[i+1]``.
+
+    ``points3d`` (N, 3) and either ``points2d`` (N, 2) with ``K`` (one (3, 3) matrix or one per
+    problem, (m, 3, 3)), or ``bearings`` (N, 3). ``num_threads``: None = all cores. The GIL is
+    released for the whole batch. A problem that fails (fewer than 3 points, NaN, ...) gets its
+    status code (``invalid_input``, ``degenerate``, ...) and NaN pose; the others are unaffected.
+    """
+    check_method(method)
+    X = as_rows(points3d, "points3d", 3)
+    if offsets is None:
+        raise ValueError("offsets: required (m + 1 row offsets, CSR style)")
+    o = _offsets(offsets, X.shape[0])
+    m = o.shape[0] - 1
+    if num_threads is None:
+        num_threads = 0
+    if not isinstance(num_threads, (int, np.integer)) or num_threads < 0:
+        raise ValueError(f"num_threads: expected None or a non-negative integer, got {num_threads!r}")
+    if bearings is not None:
+        if points2d is not None or K is not None:
+            raise ValueError("bearings: give either bearings or points2d with K, not both")
+        obs = as_rows(bearings, "bearings", 3)
+        Ks = None
+    else:
+        if points2d is None:
+            raise ValueError("points2d: give points2d with K, or bearings")
+        obs = as_rows(points2d, "points2d", 2)
+        if K is None:
+            raise ValueError("K: required with points2d")
+        Ks = np.asarray(K)
+        if Ks.dtype.kind not in "fiu":
+            raise TypeError(f"K: expected real numbers, got dtype {Ks.dtype}")
+        if Ks.shape == (3, 3):
+            Ks = Ks[None]
+        if Ks.ndim != 3 or Ks.shape[1:] != (3, 3) or Ks.shape[0] not in (1, m):
+            raise ValueError(f"K: expected shape (3, 3) or ({m}, 3, 3), got {np.shape(K)}")
+        Ks = np.ascontiguousarray(Ks, dtype=np.float64)
+    if obs.shape[0] != X.shape[0]:
+        name = "bearings" if bearings is not None else "points2d"
+        raise ValueError(f"{name}: expected {X.shape[0]} rows (one per 3D point), got {obs.shape[0]}")
+    d = _core.solve_batch(X, obs, o, Ks, method, int(num_threads))
+    d["certified"] = d["certified"].astype(bool)
+    return BatchResult(**d)

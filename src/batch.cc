@@ -1,0 +1,93 @@
+// The batch front door: a pool of std::threads takes chunks of problems from an atomic
+// counter; each problem is mapped (no copy of the points) and solved by solve_pnp.
+#include "sospnp/batch.h"
+
+#include <Eigen/Core>
+#include <Eigen/LU>
+#include <algorithm>
+#include <atomic>
+#include <cmath>
+#include <thread>
+#include <vector>
+
+#include "sospnp/solve_pnp.h"
+
+namespace sospnp {
+
+namespace {
+
+void write_failure(const BatchOutputView& out, int64_t i, Status s) {
+  const double nan = std::nan("");
+  std::fill(out.R + 9 * i, out.R + 9 * i + 9, nan);
+  std::fill(out.t + 3 * i, out.t + 3 * i + 3, nan);
+  std::fill(out.q + 4 * i, out.q + 4 * i + 4, nan);
+  out.cost[i] = out.lower_bound[i] = out.gap[i] = nan;
+  out.certified[i] = 0;
+  out.status[i] = static_cast<int8_t>(s);
+  out.iterations[i] = 0;
+}
+
+void solve_one(const BatchInput& in, const SolveOptions& options, int64_t i, const BatchOutputView& out,
+               Eigen::Matrix3Xd& bearing_buffer) {
+  const int64_t begin = in.offsets[i], n = in.offsets[i + 1] - in.offsets[i];
+  try {
+    const Eigen::Map<const Eigen::Matrix3Xd> X(in.points3d + 3 * begin, 3, n);
+    PnPResult r;
+    if (in.bearings) {
+      const Eigen::Map<const Eigen::Matrix3Xd> U(in.observations + 3 * begin, 3, n);
+      r = solve_pnp(X, U, options);
+    } else {
+      const double* k = in.K + 9 * (in.n_K == 1 ? 0 : i);
+      const Eigen::Matrix3d K = Eigen::Map<const Eigen::Matrix<double, 3, 3, Eigen::RowMajor>>(k);
+      const Eigen::Map<const Eigen::Matrix2Xd> px(in.observations + 2 * begin, 2, n);
+      bearing_buffer = pixels_to_bearings(px, K);
+      r = solve_pnp(X, bearing_buffer, options);
+    }
+    for (int a = 0; a < 3; ++a)
+      for (int b = 0; b < 3; ++b) out.R[9 * i + 3 * a + b] = r.R(a, b);
+    for (int a = 0; a < 3; ++a) out.t[3 * i + a] = r.t[a];
+    for (int a = 0; a < 4; ++a) out.q[4 * i + a] = r.q[a];
+    out.cost[i] = r.cost;
+    out.lower_bound[i] = r.lower_bound;
+    out.gap[i] = r.gap;
+    out.certified[i] = r.certified ? 1 : 0;
+    out.status[i] = static_cast<int8_t>(r.status);
+    out.iterations[i] = r.iterations;
+  } catch (const InvalidInput&) {
+    write_failure(out, i, Status::kInvalidInput);
+  } catch (...) {
+    write_failure(out, i, Status::kNumericalError);
+  }
+}
+
+}  // namespace
+
+void solve_pnp_batch(const BatchInput& in, const SolveOptions& options, int num_threads,
+                     const BatchOutputView& out) {
+  if (in.m < 0) throw InvalidInput("offsets: need at least one entry");
+  if (in.m > 0 && in.offsets[0] != 0) throw InvalidInput("offsets: must start at 0");
+  for (int64_t i = 0; i < in.m; ++i)
+    if (in.offsets[i + 1] < in.offsets[i]) throw InvalidInput("offsets: must be non-decreasing");
+  if (!in.bearings && !(in.n_K == 1 || in.n_K == in.m))
+    throw InvalidInput("K: expected one 3x3 matrix or one per problem");
+  if (num_threads <= 0) num_threads = static_cast<int>(std::max(1u, std::thread::hardware_concurrency()));
+  const int64_t chunk = 32;
+  const int64_t n_chunks = (in.m + chunk - 1) / chunk;
+  num_threads = static_cast<int>(std::min<int64_t>(num_threads, std::max<int64_t>(n_chunks, 1)));
+  std::atomic<int64_t> next{0};
+  auto worker = [&]() {
+    Eigen::Matrix3Xd buffer;
+    for (int64_t c = next.fetch_add(1); c < n_chunks; c = next.fetch_add(1))
+      for (int64_t i = c * chunk; i < std::min(in.m, (c + 1) * chunk); ++i) solve_one(in, options, i, out, buffer);
+  };
+  if (num_threads == 1) {
+    worker();
+    return;
+  }
+  std::vector<std::thread> pool;
+  pool.reserve(num_threads);
+  for (int k = 0; k < num_threads; ++k) pool.emplace_back(worker);
+  for (auto& th : pool) th.join();
+}
+
+}  // namespace sospnp

@@ -1,0 +1,60 @@
+"""sospnp.dask on a real dask.distributed LocalCluster (2 worker processes on localhost)."""
+
+import numpy as np
+import pytest
+
+pd = pytest.importorskip("pandas")
+dd = pytest.importorskip("dask.dataframe")
+db = pytest.importorskip("dask.bag")
+distributed = pytest.importorskip("distributed")
+
+import oracles as O  # noqa: E402
+import sospnp  # noqa: E402
+import sospnp.dask as sdask  # noqa: E402
+
+
+@pytest.fixture(scope="module")
+def client():
+    cluster = distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
+                                       host="127.0.0.1", dashboard_address=None)
+    c = distributed.Client(cluster)
+    yield c
+    c.close()
+    cluster.close()
+
+
+def _frame(seed=5, m=40):
+    rng = np.random.default_rng(seed)
+    rows, insts = [], []
+    for i in range(m):
+        d = O.make_instance(rng, ("ordinary", "planar")[i % 2], int(rng.integers(5, 30)), 1.0)
+        insts.append(d)
+        rows.append(pd.DataFrame({"problem": i, "X": d["points3d"][:, 0], "Y": d["points3d"][:, 1],
+                                  "Z": d["points3d"][:, 2], "u": d["points2d"][:, 0], "v": d["points2d"][:, 1]}))
+    df = pd.concat(rows, ignore_index=True).sample(frac=1.0, random_state=1)  # rows shuffled
+    return df, insts
+
+
+def test_dataframe_on_local_cluster_equals_serial(client):
+    df, insts = _frame()
+    K = insts[0]["K"]
+    ddf = dd.from_pandas(df, npartitions=4)
+    out = sdask.solve_dataframe(ddf, K=K).compute().sort_values("problem").reset_index(drop=True)
+    assert list(out["problem"]) == list(range(len(insts)))
+    for i, d in enumerate(insts):
+        single = sospnp.solve_pnp(d["points3d"], d["points2d"], K)
+        R = out.loc[i, [f"R{a}{b}" for a in range(3) for b in range(3)]].to_numpy(float).reshape(3, 3)
+        assert np.allclose(R, single.R, atol=1e-12, rtol=0)
+        assert out.loc[i, "cost"] == pytest.approx(single.cost, rel=1e-12, abs=1e-300)
+        assert out.loc[i, "status"] == single.status
+
+
+def test_bag_on_local_cluster_equals_serial(client):
+    _, insts = _frame(seed=6, m=20)
+    bag = db.from_sequence([{"points3d": d["points3d"], "points2d": d["points2d"], "K": d["K"]} for d in insts],
+                           npartitions=3)
+    out = sdask.solve_bag(bag).compute()
+    assert len(out) == len(insts)
+    for d, r in zip(insts, out):
+        single = sospnp.solve_pnp(d["points3d"], d["points2d"], d["K"])
+        assert np.array_equal(r["R"], single.R) and r["certified"] == single.certified
