@@ -35,6 +35,7 @@ add_library(sospnp STATIC
   src/cost.cc
   src/gram.cc
   src/relaxation.cc
+  src/slices.cc
   src/solve_pnp.cc
 )
 add_library(sospnp::sospnp ALIAS sospnp)
@@ -78,4 +79,8 @@ if(SOSPNP_BUILD_TESTS)
   target_include_directories(test_core PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/src)
   enable_testing()
   add_test(NAME test_core COMMAND test_core)
+  add_executable(test_slices tests/cpp/test_slices.cc)
+  target_link_libraries(test_slices PRIVATE sospnp)
+  target_include_directories(test_slices PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/src)
+  add_test(NAME test_slices COMMAND test_slices --no-time)
 endif()

@@ -40,11 +40,17 @@ nb::ndarray<nb::numpy, double> to_numpy(const M& m) {
   return nb::ndarray<nb::numpy, double>(buf, {rows, cols}, owner);
 }
 
-sospnp::SolveOptions make_options(const std::string& method, const std::string& formulation) {
+sospnp::SolveOptions make_options(const std::string& method, const std::string& formulation,
+                                  int n_slices = 100, int num_threads = 0) {
   sospnp::SolveOptions o;
-  if (method != "relaxation")
-    throw std::invalid_argument("method: unknown method '" + method + "' (expected 'relaxation')");
-  o.method = sospnp::Method::kRelaxation;
+  if (method == "auto") o.method = sospnp::Method::kAuto;
+  else if (method == "relaxation") o.method = sospnp::Method::kRelaxation;
+  else if (method == "slices") o.method = sospnp::Method::kSlices;
+  else throw std::invalid_argument("method: unknown method '" + method + "' (expected 'auto', 'relaxation' or 'slices')");
+  if (n_slices < 2) throw std::invalid_argument("n_slices: must be >= 2");
+  if (num_threads < 0) throw std::invalid_argument("num_threads: must be >= 0");
+  o.n_slices = n_slices;
+  o.num_threads = num_threads;
   if (formulation == "image") o.formulation = sospnp::Formulation::kImage;
   else if (formulation == "moment") o.formulation = sospnp::Formulation::kMoment;
   else throw std::invalid_argument("formulation: expected 'image' or 'moment', got '" + formulation + "'");
@@ -52,8 +58,9 @@ sospnp::SolveOptions make_options(const std::string& method, const std::string& 
 }
 
 sospnp::PnPResult solve_bearings(RowsX3 points3d, RowsX3 bearings, std::optional<Vec> weights,
-                                 const std::string& method, const std::string& formulation) {
-  const auto opt = make_options(method, formulation);
+                                 const std::string& method, const std::string& formulation,
+                                 int n_slices, int num_threads) {
+  const auto opt = make_options(method, formulation, n_slices, num_threads);
   const auto X = as_cols(points3d);
   const auto U = as_cols(bearings);
   nb::gil_scoped_release release;
@@ -65,8 +72,9 @@ sospnp::PnPResult solve_bearings(RowsX3 points3d, RowsX3 bearings, std::optional
 }
 
 sospnp::PnPResult solve_pixels(RowsX3 points3d, RowsX2 points2d, Mat3 K, std::optional<Vec> weights,
-                               const std::string& method, const std::string& formulation) {
-  const auto opt = make_options(method, formulation);
+                               const std::string& method, const std::string& formulation,
+                               int n_slices, int num_threads) {
+  const auto opt = make_options(method, formulation, n_slices, num_threads);
   const auto X = as_cols(points3d);
   const Eigen::Map<const Eigen::Matrix2Xd> px(points2d.data(), 2, static_cast<Eigen::Index>(points2d.shape(0)));
   const Eigen::Matrix3d Km = Eigen::Map<const Eigen::Matrix<double, 3, 3, Eigen::RowMajor>>(K.data());
@@ -170,6 +178,8 @@ NB_MODULE(_core, m) {
       .def_ro("cost", &sospnp::PnPResult::cost, "Eq. (1) at (R, t), input units")
       .def_ro("gamma", &sospnp::PnPResult::gamma, "SDP objective (not rigorous)")
       .def_ro("lower_bound", &sospnp::PnPResult::lower_bound, "rigorous lower bound on the global minimum")
+      .def_ro("upper_bound", &sospnp::PnPResult::upper_bound, "best value seen (>= cost)")
+      .def_ro("slice_iterations", &sospnp::PnPResult::slice_iterations, "interior-point iterations over all slices")
       .def_ro("gap", &sospnp::PnPResult::gap, "cost - lower_bound")
       .def_ro("rel_gap", &sospnp::PnPResult::rel_gap, "gap / max(cost, 1e-12 cost_scale)")
       .def_ro("cost_scale", &sospnp::PnPResult::cost_scale, "mean of Eq. (1) over all rotations")
@@ -177,6 +187,7 @@ NB_MODULE(_core, m) {
       .def_prop_ro("status", [](const sospnp::PnPResult& r) { return std::string(sospnp::status_name(r.status)); })
       .def_ro("iterations", &sospnp::PnPResult::iterations, "interior-point iterations")
       .def_ro("n_points", &sospnp::PnPResult::n_points)
+      .def_ro("n_positive_depth", &sospnp::PnPResult::n_positive_depth, "points in front of the camera at (R, t)")
       .def_ro("solutions", &sospnp::PnPResult::solutions, "distinct minima found, sorted by cost")
       .def("__repr__", [](const sospnp::PnPResult& r) {
         char buf[256];
@@ -186,14 +197,14 @@ NB_MODULE(_core, m) {
       });
 
   m.def("solve_bearings", &solve_bearings, "points3d"_a, "bearings"_a, "weights"_a.none(), "method"_a,
-        "formulation"_a = "image");
+        "formulation"_a = "image", "n_slices"_a = 100, "num_threads"_a = 0);
   m.def("solve_pixels", &solve_pixels, "points3d"_a, "points2d"_a, "K"_a, "weights"_a.none(), "method"_a,
-        "formulation"_a = "image");
+        "formulation"_a = "image", "n_slices"_a = 100, "num_threads"_a = 0);
   m.def("solve_batch", &solve_batch, "points3d"_a, "observations"_a, "offsets"_a, "K"_a.none(),
         "method"_a, "num_threads"_a);
   m.def("status_names", []() {
     std::vector<std::string> names;
-    for (int k = 0; k <= static_cast<int>(sospnp::Status::kInvalidInput); ++k)
+    for (int k = 0; k <= static_cast<int>(sospnp::Status::kUpperBound); ++k)
       names.emplace_back(sospnp::status_name(static_cast<sospnp::Status>(k)));
     return names;
   }, "Status names indexed by the integer codes of batch results.");

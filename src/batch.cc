@@ -62,8 +62,11 @@ void solve_one(const BatchInput& in, const SolveOptions& options, int64_t i, con
 
 }  // namespace
 
-void solve_pnp_batch(const BatchInput& in, const SolveOptions& options, int num_threads,
+void solve_pnp_batch(const BatchInput& in, const SolveOptions& batch_options, int num_threads,
                      const BatchOutputView& out) {
+  // Parallelism is over problems: any slices inside one problem run on its thread.
+  SolveOptions options = batch_options;
+  options.num_threads = 1;
   if (in.m < 0) throw InvalidInput("offsets: need at least one entry");
   if (in.m > 0 && in.offsets[0] != 0) throw InvalidInput("offsets: must start at 0");
   for (int64_t i = 0; i < in.m; ++i)

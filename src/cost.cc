@@ -48,6 +48,7 @@ Cost build_cost(const Eigen::Ref<const Eigen::Matrix3Xd>& points,
   Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> es_scatter(scatter);
   const double smax = std::max(es_scatter.eigenvalues()[2], 0.0);
   cost.planar = es_scatter.eigenvalues()[0] <= 1e-6 * smax;
+  cost.collinear = es_scatter.eigenvalues()[1] <= 1e-12 * smax;
   cost.plane_normal = es_scatter.eigenvectors().col(0);
 
   Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> es_q(Qs);

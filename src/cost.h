@@ -29,6 +29,7 @@ struct Cost {
   int n = 0;
   bool translation_determined = true;  // false when sum w_i Q_i is singular
   bool planar = false;             // points (numerically) on one plane
+  bool collinear = false;          // points (numerically) on one line: rotation about it is free
   Eigen::Vector3d plane_normal = Eigen::Vector3d::UnitZ();
 
   // Factor from the normalised quartic to Eq. (1) in input units.

@@ -3,12 +3,16 @@
 
 #include <Eigen/LU>
 #include <algorithm>
+#include <array>
 #include <cmath>
+#include <limits>
+#include <vector>
 #include <sstream>
 
 #include "cost.h"
 #include "refine.h"
 #include "relaxation.h"
+#include "slices.h"
 
 namespace sospnp {
 
@@ -20,6 +24,10 @@ const char* status_name(Status s) {
     case Status::kMaxIterations: return "max_iterations";
     case Status::kNumericalError: return "numerical_error";
     case Status::kInvalidInput: return "invalid_input";
+    case Status::kMultipleMinima: return "multiple_minima";
+    case Status::kBehindCamera: return "behind_camera";
+    case Status::kBestFound: return "best_found";
+    case Status::kUpperBound: return "upper_bound";
   }
   return "unknown";
 }
@@ -56,6 +64,26 @@ Eigen::Matrix3d twin_rotation(const Eigen::Matrix3d& R, const Eigen::Vector3d& n
   return R * (2.0 * n * n.transpose() - Eigen::Matrix3d::Identity());
 }
 
+// Polish the lowest distinct slice minima (up to 4, at least 0.1 rad apart) on S^3.
+void add_best_slice_points(const detail::Quartic4& p4, const detail::SliceResult& sr, detail::Minima& minima) {
+  std::vector<int> order(sr.slice_minima.size());
+  for (size_t k = 0; k < order.size(); ++k) order[k] = static_cast<int>(k);
+  std::sort(order.begin(), order.end(),
+            [&](int a, int b) { return sr.slice_minima[a].first < sr.slice_minima[b].first; });
+  std::array<Eigen::Vector4d, 4> starts;
+  int n = 0;
+  for (int k : order) {
+    const Eigen::Vector4d& q = sr.slice_minima[k].second;
+    bool distinct = true;
+    for (int j = 0; j < n; ++j) distinct = distinct && std::abs(starts[j].dot(q)) < std::cos(0.1);
+    if (!distinct) continue;
+    starts[n++] = q;
+    if (n == static_cast<int>(starts.size())) break;
+  }
+  minima.add_polished(p4, sr.q_best);
+  for (int j = 0; j < n; ++j) minima.add_polished(p4, starts[j]);
+}
+
 }  // namespace
 
 Eigen::Matrix3Xd pixels_to_bearings(const Eigen::Ref<const Eigen::Matrix2Xd>& pixels,
@@ -83,8 +111,9 @@ PnPResult solve_pnp(const Eigen::Ref<const Eigen::Matrix3Xd>& points3d,
   const double units = cost.to_input_units();
   const detail::Basis4& basis = detail::Basis4::get();
   res.cost_scale = (cost.quartic.G.cwiseProduct(basis.centre)).sum() * units;
-  if (!cost.translation_determined || !(cost.P.trace() > 0.5) || !std::isfinite(units)) {
-    // All bearings parallel, or all points coincide: no unique pose exists.
+  if (!cost.translation_determined || cost.collinear || !(cost.P.trace() > 0.5) ||
+      !std::isfinite(units)) {
+    // All bearings parallel, all points coincide or lie on one line: no unique pose exists.
     res.status = Status::kDegenerate;
     res.R.setConstant(std::nan(""));
     res.t.setConstant(std::nan(""));
@@ -94,21 +123,50 @@ PnPResult solve_pnp(const Eigen::Ref<const Eigen::Matrix3Xd>& points3d,
   }
 
   const double mean_norm = res.cost_scale / units;
+  const double tol_abs = options.certify_abs_tolerance * res.cost_scale;
+  const auto tolerance = [&](double c) { return tol_abs + options.certify_rel_tolerance * c; };
   const detail::CertifyTarget target{options.certify_abs_tolerance * mean_norm,
                                      options.certify_rel_tolerance};
-  const detail::RelaxationOutput rel =
-      detail::solve_relaxation(cost.quartic, options.sdp, options.formulation, &target);
-  res.iterations = rel.iterations;
-  res.gamma = rel.gamma * units;
-  res.lower_bound = rel.lower_bound * units;
 
-  // Minimisers: the candidates polished during the solve, plus (when the solve did not stop
-  // on a certificate) those of the final moment matrix; planar scenes add mirror twins.
-  detail::Minima minima = rel.minima;
-  if (!rel.stopped_early) {
-    const detail::Candidates cand = detail::candidate_minimisers(rel.moments);
-    for (int k = 0; k < cand.count; ++k) minima.add_polished(cost.quartic, cand.q[k]);
+  // Algorithm 1 (relaxation, auto): a rigorous lower bound and candidate minima.
+  detail::Minima minima;
+  detail::SdpStatus sdp_status = detail::SdpStatus::kConverged;
+  res.lower_bound = -std::numeric_limits<double>::infinity();
+  res.gamma = std::nan("");
+  if (options.method != Method::kSlices) {
+    const detail::RelaxationOutput rel =
+        detail::solve_relaxation(cost.quartic, options.sdp, options.formulation, &target);
+    res.iterations = rel.iterations;
+    res.gamma = rel.gamma * units;
+    res.lower_bound = rel.lower_bound * units;
+    sdp_status = rel.status;
+    // The candidates polished during the solve, plus (when the solve did not stop on a
+    // certificate) those of the final moment matrix.
+    minima = rel.minima;
+    if (!rel.stopped_early) {
+      const detail::Candidates cand = detail::candidate_minimisers(rel.moments);
+      for (int k = 0; k < cand.count; ++k) minima.add_polished(cost.quartic, cand.q[k]);
+    }
   }
+  const bool relaxation_certifies =
+      minima.count > 0 && minima.best() * units - res.lower_bound <= tolerance(minima.best() * units);
+
+  // Algorithm 2 (slices; auto when the relaxation does not certify): an upper bound that
+  // converges to the minimum; the best slice points are polished on S^3.
+  bool ran_slices = false;
+  if (options.method == Method::kSlices || (options.method == Method::kAuto && !relaxation_certifies)) {
+    detail::SliceOptions so;
+    so.n_slices = std::max(options.n_slices, 2);
+    so.num_threads = options.num_threads;
+    so.sdp = options.sdp;
+    const detail::SliceResult sr = detail::solve_slices(cost.quartic, so);
+    res.slice_iterations = sr.total_iterations;
+    ran_slices = true;
+    add_best_slice_points(cost.quartic, sr, minima);
+    res.upper_bound = sr.upper_bound * units;
+  }
+
+  // Planar scenes: the mirror twin of every minimum found.
   if (cost.planar) {
     const int found = minima.count;
     for (int k = 0; k < found; ++k) {
@@ -131,27 +189,49 @@ PnPResult solve_pnp(const Eigen::Ref<const Eigen::Matrix3Xd>& points3d,
   std::sort(res.solutions.begin(), res.solutions.end(),
             [](const Solution& a, const Solution& b) { return a.cost < b.cost; });
 
-  const double tol_abs = options.certify_abs_tolerance * res.cost_scale;
-  const auto tolerance = [&](double c) { return tol_abs + options.certify_rel_tolerance * c; };
   // Among the minima that tie with the best, keep the one with most points in front.
+  const double best_cost = res.solutions.front().cost;
+  const auto ties = [&](const Solution& s) { return s.cost <= best_cost + tolerance(best_cost); };
   const Solution* best = &res.solutions.front();
-  for (const Solution& s : res.solutions)
-    if (s.cost <= res.solutions.front().cost + tolerance(res.solutions.front().cost) &&
-        s.n_positive_depth > best->n_positive_depth)
-      best = &s;
+  int in_front_ties = 0;
+  for (const Solution& s : res.solutions) {
+    if (!ties(s)) continue;
+    if (s.n_positive_depth > best->n_positive_depth) best = &s;
+    if (2 * s.n_positive_depth > res.n_points) ++in_front_ties;
+  }
+  // The global minimum behind the camera (noise on near-planar scenes can do that): return the
+  // best minimum in front of the camera instead, uncertified, and say so in the status.
+  const bool global_min_behind = 2 * best->n_positive_depth <= res.n_points;
+  if (global_min_behind) {
+    for (const Solution& s : res.solutions)  // sorted by cost
+      if (2 * s.n_positive_depth > res.n_points) { best = &s; break; }
+  }
   res.R = best->R;
   res.t = best->t;
   res.q = best->q;
   res.cost = best->cost;
+  res.n_positive_depth = best->n_positive_depth;
+  if (!ran_slices) res.upper_bound = res.cost;
+  res.upper_bound = std::max(res.upper_bound, res.cost);
   res.gap = res.cost - res.lower_bound;
   res.rel_gap = res.gap / std::max(res.cost, 1e-12 * res.cost_scale);
 
-  // The bound is rigorous whatever the solver's state, so the certificate only asks the gap.
-  res.certified = std::isfinite(res.gap) && res.gap <= tolerance(res.cost);
-  if (res.certified) {
+  // The bound is rigorous whatever the solver's state, so the certificate only asks the gap;
+  // it is withheld when the optimum is not a unique pose in front of the camera.
+  const bool bound_closes = std::isfinite(res.gap) && res.gap <= tolerance(res.cost);
+  if (global_min_behind && (bound_closes || res.cost > best_cost)) {
+    res.status = Status::kBehindCamera;
+  } else if (bound_closes && in_front_ties > 1) {
+    res.status = Status::kMultipleMinima;
+  } else if (bound_closes) {
     res.status = Status::kCertified;
+    res.certified = true;
+  } else if (options.method == Method::kSlices) {
+    res.status = Status::kUpperBound;
+  } else if (ran_slices && sdp_status == detail::SdpStatus::kConverged) {
+    res.status = Status::kBestFound;
   } else {
-    switch (rel.status) {
+    switch (sdp_status) {
       case detail::SdpStatus::kConverged: res.status = Status::kNotCertified; break;
       case detail::SdpStatus::kMaxIterations: res.status = Status::kMaxIterations; break;
       default: res.status = Status::kNumericalError;

@@ -13,7 +13,9 @@
 namespace sospnp {
 
 enum class Method {
-  kRelaxation,  // Algorithm 1: 10x10 SOS relaxation + extraction + polish
+  kAuto,        // Algorithm 1; if it does not certify, Algorithm 2 + polish (the default)
+  kRelaxation,  // Algorithm 1 only: 10x10 SOS relaxation + extraction + polish
+  kSlices,      // Algorithm 2 only: minima on slices of S^3 (an upper bound) + polish
 };
 
 // Which SDP form of Algorithm 1 the interior-point solver works on (same bound, NOTES.md s.3).
@@ -25,10 +27,16 @@ enum class Formulation {
 enum class Status {
   kCertified,        // cost - lower_bound within tolerance: the pose is a global minimum
   kNotCertified,     // solved, but the bound does not prove global optimality
-  kDegenerate,       // geometry admits no unique pose (e.g. all bearings parallel)
+  kDegenerate,       // no unique pose: all bearings parallel, points coincident or collinear
   kMaxIterations,    // the SDP solver hit its iteration limit; bounds are the best known
   kNumericalError,   // the SDP solver broke down; bounds are the best known
   kInvalidInput,     // (batch only) this problem's input was rejected; see solve_pnp's errors
+  kMultipleMinima,   // global optimum proven, but several poses in front of the camera attain it
+  kBehindCamera,     // the global minimum of Eq. (1) has most points behind the camera; the pose
+                     // returned is the best minimum found in front of it (if any), uncertified
+  kBestFound,        // auto: the relaxation is not tight here; best pose of the slices + polish,
+                     // with Algorithm 1's lower bound and the gap
+  kUpperBound,       // slices: the cost is an upper bound on the minimum; no lower bound
 };
 
 const char* status_name(Status s);
@@ -45,8 +53,11 @@ struct SdpOptions {
 };
 
 struct SolveOptions {
-  Method method = Method::kRelaxation;
+  Method method = Method::kAuto;
   Formulation formulation = Formulation::kImage;
+  // Algorithm 2: number of slices (SDPs solved) and native threads for them (0: all cores).
+  int n_slices = 100;
+  int num_threads = 0;
   SdpOptions sdp;
   // certified iff gap <= abs_tolerance * cost_scale + rel_tolerance * cost,
   // cost_scale = mean of Eq. (1) over all rotations (the cost of a random pose).
@@ -70,14 +81,18 @@ struct PnPResult {
   Eigen::Vector4d q = Eigen::Vector4d(1, 0, 0, 0);
   double cost = 0.0;            // Eq. (1) at (R, t), input units
   double gamma = 0.0;           // the SDP's objective value (input units), not rigorous
-  double lower_bound = 0.0;     // rigorous: lower_bound <= global minimum of Eq. (1)
+  double lower_bound = 0.0;     // rigorous: lower_bound <= global minimum of Eq. (1);
+                                // -inf for method kSlices (no bound computed)
+  double upper_bound = 0.0;     // best value seen before polish (slices) or cost; >= cost
   double gap = 0.0;             // cost - lower_bound
   double rel_gap = 0.0;         // gap / max(cost, 1e-12 * cost_scale)
   double cost_scale = 0.0;      // mean of Eq. (1) over all rotations
   bool certified = false;
   Status status = Status::kNotCertified;
-  int iterations = 0;           // interior-point iterations
+  int iterations = 0;           // interior-point iterations (Algorithm 1)
+  int slice_iterations = 0;     // interior-point iterations over all slices (0 if none ran)
   int n_points = 0;
+  int n_positive_depth = 0;     // points in front of the camera at (R, t)
   std::vector<Solution> solutions;  // distinct minima found, sorted by cost
 };
 

@@ -16,7 +16,7 @@ import numpy as np
 
 from . import _core
 from ._core import PnPResult, Solution
-from ._validation import as_camera_matrix, as_rows, as_vector, check_method
+from ._validation import as_camera_matrix, as_rows, as_vector, check_count, check_method
 from .batch import STATUS_NAMES, BatchResult, solve_pnp_batch
 
 __version__ = _core.__version__
@@ -37,7 +37,9 @@ def solve_pnp(
     *,
     bearings=None,
     weights=None,
-    method: str = "relaxation",
+    method: str = "auto",
+    n_slices: int = 100,
+    num_threads: int | None = None,
 ) -> PnPResult:
     """Globally optimal, certified pose from n >= 3 correspondences.
 
@@ -45,9 +47,19 @@ def solve_pnp(
     ``bearings`` (n, 3): viewing directions in the camera frame (any non-zero length).
     ``weights`` (n,) are optional non-negative per-point weights.
 
-    ``method="relaxation"``: Algorithm 1, the 10x10 SOS relaxation solved by sospnp's own
-    interior-point method, minimisers recovered from the moment matrix and polished by Newton
-    steps on S^3.
+    Methods:
+
+    * ``"auto"`` (default): Algorithm 1; when its bound does not certify the pose (the
+      relaxation is not tight on this input), Algorithm 2 runs too and its best slice points are
+      polished; the result keeps Algorithm 1's lower bound, and ``status`` is ``"certified"`` or
+      ``"best_found"`` (best pose found, with its gap).
+    * ``"relaxation"``: Algorithm 1 only: the 10x10 SOS relaxation solved by sospnp's own
+      interior-point method, minimisers recovered from the moment matrix and polished by Newton
+      steps on S^3.
+    * ``"slices"``: Algorithm 2 only: the exact minima of p4 on ``n_slices`` great 2-spheres of
+      S^3 (6x6 SDPs, exact by Hilbert's theorem), the best polished on S^3; ``cost`` is an upper
+      bound, no lower bound (``status == "upper_bound"``). ``num_threads`` (None: all cores)
+      native threads share the slices; the result does not depend on it.
 
     Returns a :class:`PnPResult` with ``R``, ``t``, ``q`` (w, x, y, z), ``cost`` (Eq. 1 at the
     pose), ``lower_bound`` (rigorous), ``gap``, ``rel_gap``, ``certified``, ``status``,
@@ -58,6 +70,8 @@ def solve_pnp(
     Raises ValueError or TypeError naming the offending argument on invalid input.
     """
     check_method(method)
+    n_slices = check_count(n_slices, "n_slices", 2)
+    num_threads = check_count(num_threads, "num_threads", 0, allow_none=True)
     X = as_rows(points3d, "points3d", 3)
     n = X.shape[0]
     if n < 3:
@@ -69,7 +83,7 @@ def solve_pnp(
         U = as_rows(bearings, "bearings", 3)
         if U.shape[0] != n:
             raise ValueError(f"bearings: expected {n} rows (one per 3D point), got {U.shape[0]}")
-        return _core.solve_bearings(X, U, w, method)
+        return _core.solve_bearings(X, U, w, method, "image", n_slices, num_threads)
     if points2d is None:
         raise ValueError("points2d: give points2d with K, or bearings")
     if K is None:
@@ -77,4 +91,4 @@ def solve_pnp(
     x = as_rows(points2d, "points2d", 2)
     if x.shape[0] != n:
         raise ValueError(f"points2d: expected {n} rows (one per 3D point), got {x.shape[0]}")
-    return _core.solve_pixels(X, x, as_camera_matrix(K), w, method)
+    return _core.solve_pixels(X, x, as_camera_matrix(K), w, method, "image", n_slices, num_threads)

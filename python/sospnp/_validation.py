@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-METHODS = ("relaxation",)
+METHODS = ("auto", "relaxation", "slices")
 
 
 def as_rows(a, name: str, cols: int) -> np.ndarray:
@@ -50,3 +50,11 @@ def as_camera_matrix(K) -> np.ndarray:
 def check_method(method) -> None:
     if not isinstance(method, str) or method not in METHODS:
         raise ValueError(f"method: expected one of {METHODS}, got {method!r}")
+
+
+def check_count(value, name: str, minimum: int, allow_none: bool = False) -> int:
+    if value is None and allow_none:
+        return 0
+    if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < minimum:
+        raise ValueError(f"{name}: expected an integer >= {minimum}, got {value!r}")
+    return int(value)

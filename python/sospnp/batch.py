@@ -93,7 +93,7 @@ def solve_pnp_batch(
     K=None,
     *,
     bearings=None,
-    method: str = "relaxation",
+    method: str = "auto",
     num_threads: int | None = None,
 ) -> BatchResult:
     """Solve m PnP problems given as flat arrays: problem i is rows ``offsets[i]:offsets[i+1]``.

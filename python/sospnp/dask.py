@@ -20,7 +20,7 @@ import pandas as pd
 from .batch import RESULT_COLUMNS, STATUS_NAMES, solve_pnp_batch
 
 def solve_partition(df: pd.DataFrame, *, K=None, problem_col="problem", point_cols=("X", "Y", "Z"),
-                    image_cols=("u", "v"), bearing_cols=None, method="relaxation",
+                    image_cols=("u", "v"), bearing_cols=None, method="auto",
                     num_threads=None) -> pd.DataFrame:
     """Solve every problem of one pandas partition (rows of a problem need not be contiguous)."""
     if len(df) == 0:
@@ -47,7 +47,7 @@ def _empty_result() -> pd.DataFrame:
 
 
 def solve_dataframe(ddf, *, K=None, problem_col="problem", point_cols=("X", "Y", "Z"),
-                    image_cols=("u", "v"), bearing_cols=None, method="relaxation", num_threads=None,
+                    image_cols=("u", "v"), bearing_cols=None, method="auto", num_threads=None,
                     shuffle=True):
     """One row per problem from a Dask DataFrame of correspondences.
 
@@ -84,6 +84,6 @@ def _solve_bag_partition(problems, method, num_threads):
     ]
 
 
-def solve_bag(bag, *, method="relaxation", num_threads=None):
+def solve_bag(bag, *, method="auto", num_threads=None):
     """A Dask Bag of problem dicts -> a Dask Bag of result dicts (same order)."""
     return bag.map_partitions(_solve_bag_partition, method, num_threads)

@@ -83,11 +83,11 @@ def check_result(res, inst, bearings=None, weights=None):
         check_pose_fields(s, f"solutions[{k}]")
         cs = O.eq1_cost(s.R, s.t, X, U, weights)
         assert abs(s.cost - cs) <= tol_cost(cs, scale), f"solutions[{k}].cost != Eq.(1) at its pose"
-        assert int(s.n_positive_depth) == O.n_positive_depth(s.R, s.t, X), (
+        assert int(s.n_positive_depth) == O.n_positive_depth(s.R, s.t, X, U), (
             f"solutions[{k}].n_positive_depth {s.n_positive_depth} != "
-            f"{O.n_positive_depth(s.R, s.t, X)}"
+            f"{O.n_positive_depth(s.R, s.t, X, U)}"
         )
-    assert res.cost <= costs[0] + tol_cost(costs[0], scale), (
+    assert res.status == "behind_camera" or res.cost <= costs[0] + tol_cost(costs[0], scale), (
         "returned pose is costlier than the best listed solution"
     )
     return P, scale

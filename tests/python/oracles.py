@@ -271,9 +271,13 @@ def p4_values(P, quats):
     return np.einsum("mi,ij,mj->m", r, P, r)
 
 
-def n_positive_depth(R, t, points3d):
+def n_positive_depth(R, t, points3d, bearings=None):
+    """Points in front of the camera: u_i . (R X_i + t) > 0 along each bearing (sospnp's
+    definition, valid for any central camera); without bearings, z_cam > 0."""
     Xc = np.asarray(points3d, dtype=float) @ np.asarray(R).T + np.asarray(t).reshape(1, 3)
-    return int(np.sum(Xc[:, 2] > 0))
+    if bearings is None:
+        return int(np.sum(Xc[:, 2] > 0))
+    return int(np.sum(np.sum(Xc * np.asarray(bearings, dtype=float), axis=1) > 0))
 
 
 # ---------------------------------------------------------------------------
@@ -406,7 +410,7 @@ def global_min_oracle(points3d, bearings, weights=None, seed=0, n_samples=40000,
         R = quat_to_rotmat(m["q"])
         m["R"] = R
         m["t"] = -A @ R.reshape(9)
-        m["n_positive_depth"] = n_positive_depth(R, m["t"], X)
+        m["n_positive_depth"] = n_positive_depth(R, m["t"], X, U)
     minima.sort(key=lambda m: m["cost"])
     best_cost = minima[0]["cost"]
     tie = 1e-9 * abs(best_cost) + 1e-13 * scale

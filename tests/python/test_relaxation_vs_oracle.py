@@ -55,16 +55,25 @@ def test_relaxation_matches_oracle(kind, n, noise, k):
     o = O.global_min_oracle(inst["points3d"], inst["bearings"])
     tol = tol_cost(o["cost"], scale)
 
-    # the global minimum, to 1e-9 relative
-    assert abs(res.cost - o["cost"]) <= tol, (
-        f"{where}: sospnp cost {res.cost!r} vs oracle minimum {o['cost']!r} "
-        f"(diff {(res.cost - o['cost']) / scale:.3e} * trace P)"
+    # the global minimum, to 1e-9 relative (the lowest of the minima returned)
+    assert abs(res.solutions[0].cost - o["cost"]) <= tol, (
+        f"{where}: sospnp cost {res.solutions[0].cost!r} vs oracle minimum {o['cost']!r} "
+        f"(diff {(res.solutions[0].cost - o['cost']) / scale:.3e} * trace P)"
     )
     # the rigorous bound really is a lower bound
     assert res.lower_bound <= o["cost"] + 1e-12 * scale, (
         f"{where}: lower_bound {res.lower_bound!r} above the true minimum {o['cost']!r}"
     )
-    if n >= 4:
+    o_front = O.n_positive_depth(o["R"], o["t"], inst["points3d"], inst["bearings"])
+    if n >= 4 and 2 * o_front <= n:
+        # the global minimum itself is behind the camera (heavy noise, few points): sospnp
+        # must not certify; it returns the best minimum in front of the camera if it found one
+        assert not res.certified and res.status == "behind_camera", f"{where}: {res.status}"
+        fronts = [s for s in res.solutions if 2 * s.n_positive_depth > n]
+        if fronts:
+            assert res.cost == fronts[0].cost and 2 * res.n_positive_depth > n
+    if n >= 4 and 2 * o_front > n:
+        assert abs(res.cost - o["cost"]) <= tol
         assert res.certified, (
             f"{where}: not certified (status {res.status!r}, gap {res.gap!r}, "
             f"rel_gap {res.rel_gap!r}); {_tightness_note(inst, o)}"

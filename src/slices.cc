@@ -1,0 +1,233 @@
+#include "slices.h"
+
+#include <Eigen/Cholesky>
+#include <Eigen/Eigenvalues>
+#include <algorithm>
+#include <atomic>
+#include <cmath>
+#include <limits>
+#include <thread>
+
+#include "refine.h"
+
+namespace sospnp::detail {
+
+namespace {
+
+using Mat6 = Eigen::Matrix<double, 6, 6>;
+using Vec7 = Eigen::Matrix<double, 7, 1>;
+using SliceProblem = SdpProblem<6, 7, 6>;
+
+// Image form at 6x6: C = G3, A_0 = H3, A_k = -N3_k, b = e_0. Only C depends on the slice.
+const SliceProblem& slice_template() {
+  static const SliceProblem p = [] {
+    const Basis3& B = Basis3::get();
+    SliceProblem t;
+    t.C.setZero();
+    for (int i = 0; i < 6; ++i) t.A[0].add(i, i, B.H(i, i));
+    for (int k = 0; k < 6; ++k) {
+      const auto& nk = B.kernel[k];
+      for (int e = 0; e < nk.count; ++e) t.A[k + 1].add(nk.row[e], nk.col[e], -nk.val[e]);
+    }
+    t.b.setZero();
+    t.b[0] = 1.0;
+    return t;
+  }();
+  return p;
+}
+
+Vec7 cold_dual() {
+  Vec7 y = Vec7::Zero();
+  y[0] = -1.0;
+  return y;
+}
+
+}  // namespace
+
+std::vector<Eigen::Vector2d> slice_directions(int n_slices, SliceGrid grid) {
+  std::vector<Eigen::Vector2d> d;
+  if (grid == SliceGrid::kAngle) {
+    const int n = std::max(1, n_slices);
+    d.reserve(n);
+    for (int k = 0; k < n; ++k) {
+      const double th = M_PI * k / n;
+      d.emplace_back(std::cos(th), std::sin(th));
+    }
+  } else {
+    const int m = std::max(2, n_slices / 2);
+    d.reserve(2 * m);
+    for (int k = 0; k < m; ++k) {  // family A: q3 = beta q2, beta increasing
+      const double beta = -1.0 + 2.0 * k / (m - 1);
+      d.emplace_back(Eigen::Vector2d(1.0, beta) / std::sqrt(1.0 + beta * beta));
+    }
+    for (int k = 0; k < m; ++k) {  // family B: q2 = beta q3, beta decreasing
+      const double beta = 1.0 - 2.0 * k / (m - 1);
+      d.emplace_back(Eigen::Vector2d(beta, 1.0) / std::sqrt(1.0 + beta * beta));
+    }
+  }
+  return d;
+}
+
+double covering_radius(const std::vector<Eigen::Vector2d>& dirs) {
+  // A point with (q2, q3) = rho (cos phi, sin phi) is at geodesic distance
+  // asin(rho |sin(phi - th)|) from the slice th: the worst case is rho = 1, phi midway.
+  if (dirs.empty()) return M_PI / 2;
+  std::vector<double> th;
+  for (const auto& d : dirs) {
+    double a = std::atan2(d[1], d[0]);
+    a = std::fmod(a, M_PI);
+    if (a < 0) a += M_PI;
+    th.push_back(a);
+  }
+  std::sort(th.begin(), th.end());
+  double gap = th.front() + M_PI - th.back();
+  for (size_t k = 1; k < th.size(); ++k) gap = std::max(gap, th[k] - th[k - 1]);
+  return 0.5 * gap;
+}
+
+Eigen::Matrix<double, 4, 3> slice_embedding(const Eigen::Vector2d& d) {
+  Eigen::Matrix<double, 4, 3> T = Eigen::Matrix<double, 4, 3>::Zero();
+  T(0, 0) = 1.0;
+  T(1, 1) = 1.0;
+  T(2, 2) = d[0];
+  T(3, 2) = d[1];
+  return T;
+}
+
+Eigen::Matrix<double, 10, 6> quadratic_lift(const Eigen::Matrix<double, 4, 3>& T) {
+  // q_a q_b = sum_{i,j} T_ai T_bj s_i s_j; collect s_i s_j (i <= j) into v3.
+  const Basis4& B4 = Basis4::get();
+  const Basis3& B3 = Basis3::get();
+  Eigen::Matrix<double, 10, 6> M;
+  for (int r = 0; r < 10; ++r) {
+    const int a = B4.quad[r][0], b = B4.quad[r][1];
+    for (int c = 0; c < 6; ++c) {
+      const int i = B3.quad[c][0], j = B3.quad[c][1];
+      M(r, c) = (i == j) ? T(a, i) * T(b, i) : T(a, i) * T(b, j) + T(a, j) * T(b, i);
+    }
+  }
+  return M;
+}
+
+Quartic3 restrict_quartic(const Quartic4& p4, const Eigen::Matrix<double, 4, 3>& T) {
+  const Eigen::Matrix<double, 10, 6> M = quadratic_lift(T);
+  Mat6 G3 = M.transpose() * p4.G * M;
+  G3 = 0.5 * (G3 + G3.transpose()).eval();
+  return Quartic3(G3);
+}
+
+SliceSdp solve_slice(const Quartic3& p3, const SdpOptions& opt, const SliceSdp* warm,
+                     double theta) {
+  const Basis3& B = Basis3::get();
+  SliceProblem prob = slice_template();
+  prob.C = p3.G;
+  SdpSolver<6, 7, 6> solver(prob);
+  SliceSdp out;
+  SdpSolution<6, 7> sol;
+  bool solved = false;
+  int warm_iterations = 0;
+  if (warm) {
+    const Mat6 X0 = (1.0 - theta) * warm->X + theta * B.centre;
+    const Vec7 y0 = (1.0 - theta) * warm->y + theta * cold_dual();
+    Eigen::LLT<Mat6> chs(solver.dual_slack(y0)), chx(X0);
+    if (chs.info() == Eigen::Success && chx.info() == Eigen::Success) {
+      sol = solver.solve(X0, y0, opt);
+      warm_iterations = sol.iterations;
+      // a warm start that fails to converge is retried cold (its iterations still count)
+      solved = sol.status == SdpStatus::kConverged;
+      out.warm = solved;
+    }
+  }
+  if (!solved) sol = solver.solve(B.centre, cold_dual(), opt);
+  out.gamma = sol.y[0];
+  out.X = sol.X;
+  out.y = sol.y;
+  out.iterations = sol.iterations + (out.warm ? 0 : warm_iterations);
+  out.status = sol.status;
+
+  // Candidates: eigenvectors of the 3x3 second moments L(s_a s_b |s|^2) with non-negligible
+  // eigenvalue, plus the sum and difference of the leading two when the matrix is not rank one
+  // (several minima on the slice); each polished by Newton on S^2, the lowest kept.
+  const Eigen::Matrix3d m3 = B.second_moments(sol.X);
+  Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> es(m3);
+  const double lmax = es.eigenvalues()[2];
+  std::array<Eigen::Vector3d, 5> cand;
+  int nc = 0;
+  for (int k = 2; k >= 0; --k)
+    if (k == 2 || es.eigenvalues()[k] > 1e-3 * lmax) cand[nc++] = es.eigenvectors().col(k);
+  if (es.eigenvalues()[1] > 1e-3 * lmax) {
+    cand[nc++] = es.eigenvectors().col(2) + es.eigenvectors().col(1);
+    cand[nc++] = es.eigenvectors().col(2) - es.eigenvectors().col(1);
+  }
+  out.value = std::numeric_limits<double>::infinity();
+  for (int k = 0; k < nc; ++k) {
+    double v = 0;
+    const Eigen::Vector3d s = sphere_newton<3>(p3, cand[k], &v);
+    if (v < out.value) {
+      out.value = v;
+      out.s = s;
+    }
+  }
+  return out;
+}
+
+SliceResult solve_slices(const Quartic4& p4, const SliceOptions& opt) {
+  const std::vector<Eigen::Vector2d> dirs = slice_directions(opt.n_slices, opt.grid);
+  const int n = static_cast<int>(dirs.size());
+  SliceResult res;
+  res.n_slices = n;
+  res.covering_radius = covering_radius(dirs);
+  res.slice_minima.assign(n, {0.0, Eigen::Vector4d::Zero()});
+  res.slice_gamma.assign(n, 0.0);
+  res.slice_iterations.assign(n, 0);
+  std::vector<char> warm_used(n, 0);
+
+  const int n_chunks = (n + kSliceChunk - 1) / kSliceChunk;
+  auto run_chunk = [&](int c) {
+    const int begin = c * kSliceChunk, end = std::min(n, begin + kSliceChunk);
+    SliceSdp prev;
+    for (int k = begin; k < end; ++k) {
+      const Eigen::Matrix<double, 4, 3> T = slice_embedding(dirs[k]);
+      const Quartic3 p3 = restrict_quartic(p4, T);
+      const bool use_warm = opt.warm_start && k > begin;
+      prev = solve_slice(p3, opt.sdp, use_warm ? &prev : nullptr, opt.warm_theta);
+      Eigen::Vector4d q = T * prev.s;
+      q.normalize();
+      if (q[0] < 0) q = -q;
+      res.slice_minima[k] = {p4.value(q), q};
+      res.slice_gamma[k] = prev.gamma;
+      res.slice_iterations[k] = prev.iterations;
+      warm_used[k] = prev.warm;
+    }
+  };
+
+  int threads = opt.num_threads > 0 ? opt.num_threads
+                                    : static_cast<int>(std::thread::hardware_concurrency());
+  threads = std::max(1, std::min(threads, n_chunks));
+  if (threads == 1) {
+    for (int c = 0; c < n_chunks; ++c) run_chunk(c);
+  } else {
+    std::atomic<int> next{0};
+    auto worker = [&] {
+      for (int c = next.fetch_add(1); c < n_chunks; c = next.fetch_add(1)) run_chunk(c);
+    };
+    std::vector<std::thread> pool;
+    pool.reserve(threads - 1);
+    for (int t = 1; t < threads; ++t) pool.emplace_back(worker);
+    worker();
+    for (auto& th : pool) th.join();
+  }
+
+  res.slice_warm.assign(warm_used.begin(), warm_used.end());
+  res.upper_bound = std::numeric_limits<double>::infinity();
+  for (int k = 0; k < n; ++k) {
+    res.total_iterations += res.slice_iterations[k];
+    if (res.slice_minima[k].first < res.upper_bound) {
+      res.upper_bound = res.slice_minima[k].first;
+      res.q_best = res.slice_minima[k].second;
+    }
+  }
+  return res;
+}
+
+}  // namespace sospnp::detail
