@@ -100,9 +100,15 @@ def test_weighted_matches_oracle(kind, n):
     res = sospnp.solve_pnp(inst["points3d"], bearings=inst["bearings"], weights=w)
     _, scale = check_result(res, inst, weights=w)
     o = O.global_min_oracle(inst["points3d"], inst["bearings"], w)
-    assert abs(res.cost - o["cost"]) <= tol_cost(o["cost"], scale), f"{describe(inst, seed)}"
-    assert res.certified
+    best = res.solutions[0].cost
+    assert abs(best - o["cost"]) <= tol_cost(o["cost"], scale), f"{describe(inst, seed)}"
     assert res.lower_bound <= o["cost"] + 1e-12 * scale
+    if 2 * O.n_positive_depth(o["R"], o["t"], inst["points3d"], inst["bearings"]) <= n:
+        # global minimum behind the camera: never certified, the in-front minimum is returned
+        assert res.status == "behind_camera" and not res.certified
+        assert 2 * res.n_positive_depth > n
+    else:
+        assert res.certified
 
 
 def test_unit_weights_equal_no_weights():
