@@ -14,6 +14,25 @@
 
 namespace sospnp::detail {
 
+// Orthonormal basis of the tangent space of S^{V-1} at the unit vector q. On S^3 the
+// quaternion products q*i, q*j, q*k are one in closed form; otherwise a Householder QR.
+template <int V>
+Eigen::Matrix<double, V, V - 1> tangent_basis(const Eigen::Matrix<double, V, 1>& q) {
+  if constexpr (V == 4) {
+    const double w = q[0], x = q[1], y = q[2], z = q[3];
+    Eigen::Matrix<double, 4, 3> U;
+    U << -x, -y, -z,
+          w, -z,  y,
+          z,  w, -x,
+         -y,  x,  w;
+    return U;
+  } else {
+    Eigen::HouseholderQR<Eigen::Matrix<double, V, 1>> qr(q);
+    const Eigen::Matrix<double, V, V> Qfull = qr.householderQ() * Eigen::Matrix<double, V, V>::Identity();
+    return Qfull.template rightCols<V - 1>();
+  }
+}
+
 template <int V>
 Eigen::Matrix<double, V, 1> sphere_newton(const QuarticForm<V>& f, Eigen::Matrix<double, V, 1> q,
                                           double* value_out = nullptr, int max_iterations = 60) {
@@ -28,18 +47,17 @@ Eigen::Matrix<double, V, 1> sphere_newton(const QuarticForm<V>& f, Eigen::Matrix
   double fq = f.derivatives(q, g, h);
   const double scale = std::max(f.G.diagonal().cwiseAbs().maxCoeff(), 1e-300);
   for (int it = 0; it < max_iterations; ++it) {
-    // Orthonormal basis of the tangent space at q: the last V-1 columns of a Householder QR.
-    Eigen::HouseholderQR<Vec> qr(q);
-    const Mat Qfull = qr.householderQ() * Mat::Identity();
-    const Tan U = Qfull.template rightCols<V - 1>();
+    const Tan U = tangent_basis(q);
     const TVec gt = U.transpose() * g;
     if (gt.norm() <= 1e-15 * scale) break;
     // Riemannian Hessian of f restricted to S: U^T (hess - (q.grad) I) U
     TMat Ht = U.transpose() * h * U - (q.dot(g)) * TMat::Identity();
+    // Plain Newton where the Hessian is safely positive definite, else a Levenberg shift.
     double shift = 0.0;
-    Eigen::SelfAdjointEigenSolver<TMat> es(Ht, Eigen::EigenvaluesOnly);
-    const double lmin = es.eigenvalues()[0];
-    if (lmin <= 1e-12 * scale) shift = -lmin + 1e-6 * scale + gt.norm();
+    if (Eigen::LLT<TMat>(Ht - 1e-12 * scale * TMat::Identity()).info() != Eigen::Success) {
+      Eigen::SelfAdjointEigenSolver<TMat> es(Ht, Eigen::EigenvaluesOnly);
+      shift = -es.eigenvalues()[0] + 1e-6 * scale + gt.norm();
+    }
     bool accepted = false;
     for (int ls = 0; ls < 40; ++ls) {
       const TVec step = -(Ht + shift * TMat::Identity()).ldlt().solve(gt);

@@ -132,7 +132,7 @@ RelaxationOutput solve_relaxation(const Quartic4& p4, const SdpOptions& options,
     prob.C = p4.G;
     SdpSolver<10, 21, 10> solver(prob);
     Eigen::Matrix<double, 21, 1> y0 = Eigen::Matrix<double, 21, 1>::Zero();
-    y0[0] = -1.0;
+    y0[0] = -0.5;  // S = G0 + H/2 is positive definite; measured: fewer iterations than -1
     SdpSolution<10, 21> sol;
     if (target) {
       sol = solver.solve(basis.centre, y0, options,

@@ -5,7 +5,7 @@
 // a lower bound on min_{|q|=1} p4(q), exact when the optimal moment matrix is rank one.
 // Two equivalent SDP forms (NOTES.md section 3), both on our own interior-point solver:
 //   * image form (default): B = G0 - gamma H + sum_k lambda_k N_k, 21 variables, primal side =
-//     the moment matrix, started at the sphere's moments C_m and (gamma, lambda) = (-1, 0);
+//     the moment matrix, started at the sphere's moments C_m and (gamma, lambda) = (-1/2, 0);
 //   * moment form (the paper's 34-variable "dual"): M(y) PSD over moments y with L(|q|^4) = 1,
 //     started at C_m, primal side = the Gram matrix, started at G0 + H.
 // Input: a quartic with PSD Gram matrix G0, scaled to O(1) (the cost's is: unit-trace P).

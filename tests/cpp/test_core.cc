@@ -114,6 +114,18 @@ void test_bases() {
   }
 }
 
+void test_tangent_basis() {
+  std::mt19937 rng(9);
+  std::normal_distribution<double> nd(0, 1);
+  for (int k = 0; k < 20; ++k) {
+    Eigen::Vector4d q(nd(rng), nd(rng), nd(rng), nd(rng));
+    q.normalize();
+    const Eigen::Matrix<double, 4, 3> U = tangent_basis<4>(q);
+    CHECK((U.transpose() * U - Eigen::Matrix3d::Identity()).norm() < 1e-14, "U orthonormal");
+    CHECK((U.transpose() * q).norm() < 1e-14, "U tangent");
+  }
+}
+
 void test_cost_and_relaxation() {
   std::mt19937 rng(7);
   int certified = 0, total = 0;
@@ -204,6 +216,7 @@ void time_it() {
 
 int main(int argc, char** argv) {
   test_bases();
+  test_tangent_basis();
   test_cost_and_relaxation();
   test_formulations_agree();
   test_max_step();
