@@ -32,8 +32,13 @@ endif()
 
 add_library(sospnp STATIC
   src/batch.cc
+  src/camera.cc
   src/cost.cc
   src/gram.cc
+  src/lasserre.cc
+  src/p3p.cc
+  src/ransac.cc
+  src/refine_lm.cc
   src/relaxation.cc
   src/slices.cc
   src/solve_pnp.cc
@@ -51,7 +56,7 @@ if(SOSPNP_BUILD_PYTHON)
   execute_process(COMMAND "${Python_EXECUTABLE}" -m nanobind --cmake_dir
                   OUTPUT_VARIABLE nanobind_ROOT OUTPUT_STRIP_TRAILING_WHITESPACE)
   find_package(nanobind CONFIG REQUIRED)
-  nanobind_add_module(_core NB_STATIC python/bindings.cc)
+  nanobind_add_module(_core NB_STATIC python/bindings.cc python/bind_robust.cc)
   target_link_libraries(_core PRIVATE sospnp)
   target_include_directories(_core PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/src)
   install(TARGETS _core LIBRARY DESTINATION sospnp)
@@ -83,4 +88,8 @@ if(SOSPNP_BUILD_TESTS)
   target_link_libraries(test_slices PRIVATE sospnp)
   target_include_directories(test_slices PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/src)
   add_test(NAME test_slices COMMAND test_slices --no-time)
+  add_executable(test_lasserre tests/cpp/test_lasserre.cc)
+  target_link_libraries(test_lasserre PRIVATE sospnp)
+  target_include_directories(test_lasserre PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/src)
+  add_test(NAME test_lasserre COMMAND test_lasserre)
 endif()

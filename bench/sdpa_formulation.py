@@ -331,3 +331,82 @@ if __name__ == "__main__":
 
     sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
     _self_test()
+
+
+# --------------------------------------------------------------------------------------------
+# The NPnP baseline (Jubran et al., IROS 2022): the 15x15 degree-4 Lasserre relaxation
+# --------------------------------------------------------------------------------------------
+#
+#   max gamma  s.t.  p4(q) - gamma = z^T B z + lambda(q) (|q|^2 - 1),  B (15x15) PSD,
+#
+# z = (1, w, x, y, z, v(q)) (all monomials of degree <= 2), lambda a free degree-2 polynomial
+# (15 coefficients, one per entry of z): 70 coefficient equalities (monomials of degree <= 4).
+# CLP form: x = [gamma, lambda (15), vec(B) (225)], K = (f=16, s=(15,)), J = (f=70).
+
+#: exponents of z: 1, q_a, then the 10 quadratics of v(q)
+Z_MONOMIALS: list[tuple[int, ...]] = (
+    [(0, 0, 0, 0)] + [tuple(int(a == k) for k in range(4)) for a in range(4)] + QUAD_MONOMIALS
+)
+#: the 70 monomials of degree <= 4 (degree 0 first; degree 4 in the order of MONOMIALS)
+MONOMIALS_LE4: list[tuple[int, ...]] = [
+    e for d in range(5) for e in sorted(
+        (e for e in itertools.product(range(5), repeat=4) if sum(e) == d), reverse=True)
+]
+_MONO4_INDEX = {e: k for k, e in enumerate(MONOMIALS_LE4)}
+
+
+def _build_npnp_structure():
+    rows, cols, vals = [0], [0], [1.0]  # gamma * 1
+    for m, em in enumerate(Z_MONOMIALS):  # lambda_m * m (|q|^2 - 1)
+        for c in range(4):
+            e = list(em)
+            e[c] += 2
+            rows.append(_MONO4_INDEX[tuple(e)]); cols.append(1 + m); vals.append(1.0)
+        rows.append(_MONO4_INDEX[em]); cols.append(1 + m); vals.append(-1.0)
+    for j in range(15):  # vec(B) column-major
+        for i in range(15):
+            e = tuple(np.add(Z_MONOMIALS[i], Z_MONOMIALS[j]))
+            rows.append(_MONO4_INDEX[e]); cols.append(16 + 15 * j + i); vals.append(1.0)
+    return np.array(rows), np.array(cols), np.array(vals)
+
+
+_NP_ROWS, _NP_COLS, _NP_VALS = _build_npnp_structure()
+_QUARTIC_TO_LE4 = np.array([_MONO4_INDEX[e] for e in MONOMIALS])
+
+
+def build_npnp_sdp(coeffs: np.ndarray):
+    """(A, b, c, K, J) for sdpap.solve: the 15x15 Lasserre relaxation of min p4 on |q| = 1."""
+    import sdpap
+
+    A = sparse.csc_matrix((_NP_VALS, (_NP_ROWS, _NP_COLS)), shape=(70, 241))
+    b = np.zeros((70, 1))
+    b[_QUARTIC_TO_LE4, 0] = np.asarray(coeffs, float)
+    c = np.zeros((241, 1))
+    c[0, 0] = -1.0
+    K = sdpap.SymCone(f=16, s=(15,))
+    J = sdpap.SymCone(f=70)
+    return A, b, c, K, J
+
+
+def solve_npnp_sdpa(coeffs: np.ndarray, scale: float = 1.0, option: dict | None = None) -> SdpaResult:
+    """The NPnP 15x15 relaxation with SDPA; timing as in solve_alg1_sdpa. ``B`` is the 15x15
+    Gram matrix; ``info['lambda']`` the multiplier's 15 coefficients (order Z_MONOMIALS)."""
+    import sdpap
+
+    opt = default_sdpa_option() if option is None else dict(option)
+    t0 = time.perf_counter_ns()
+    A, b, c, K, J = build_npnp_sdp(np.asarray(coeffs, float) / scale)
+    x, y, sdpapinfo, timeinfo, sdpainfo = sdpap.solve(A, b, c, K, J, opt)
+    t1 = time.perf_counter_ns()
+    x = np.asarray(x.todense() if sparse.issparse(x) else x).ravel()
+    gamma_n = float(x[0])
+    B = x[16:].reshape(15, 15, order="F")
+    return SdpaResult(
+        gamma=gamma_n * scale,
+        gamma_normalised=gamma_n,
+        scale=scale,
+        seconds=(t1 - t0) * 1e-9,
+        phase=str(sdpapinfo.get("phasevalue")),
+        B=0.5 * (B + B.T),
+        info={"sdpap": sdpapinfo, "sdpa": sdpainfo, "time": timeinfo, "lambda": x[1:16]},
+    )

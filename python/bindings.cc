@@ -46,7 +46,8 @@ sospnp::SolveOptions make_options(const std::string& method, const std::string& 
   if (method == "auto") o.method = sospnp::Method::kAuto;
   else if (method == "relaxation") o.method = sospnp::Method::kRelaxation;
   else if (method == "slices") o.method = sospnp::Method::kSlices;
-  else throw std::invalid_argument("method: unknown method '" + method + "' (expected 'auto', 'relaxation' or 'slices')");
+  else if (method == "lasserre") o.method = sospnp::Method::kLasserre;
+  else throw std::invalid_argument("method: unknown method '" + method + "' (expected 'auto', 'relaxation', 'slices' or 'lasserre')");
   if (n_slices < 2) throw std::invalid_argument("n_slices: must be >= 2");
   if (num_threads < 0) throw std::invalid_argument("num_threads: must be >= 0");
   o.n_slices = n_slices;
@@ -140,9 +141,10 @@ nb::dict solve_batch(RowsX3 points3d, Flat observations, Offsets offsets, std::o
   return d;
 }
 
-double bench_solve_loop(RowsX3 points3d, RowsX3 bearings, int repeats, const std::string& formulation) {
+double bench_solve_loop(RowsX3 points3d, RowsX3 bearings, int repeats, const std::string& formulation,
+                        const std::string& method) {
   if (repeats < 1) throw std::invalid_argument("repeats: must be >= 1");
-  const auto opt = make_options("relaxation", formulation);
+  const auto opt = make_options(method, formulation);
   const auto X = as_cols(points3d);
   const auto U = as_cols(bearings);
   nb::gil_scoped_release release;
@@ -155,6 +157,8 @@ double bench_solve_loop(RowsX3 points3d, RowsX3 bearings, int repeats, const std
 }
 
 }  // namespace
+
+void bind_robust(nb::module_& m);
 
 NB_MODULE(_core, m) {
   m.doc() = "sospnp native core (use the sospnp package, not this module, directly)";
@@ -178,7 +182,8 @@ NB_MODULE(_core, m) {
       .def_ro("cost", &sospnp::PnPResult::cost, "Eq. (1) at (R, t), input units")
       .def_ro("gamma", &sospnp::PnPResult::gamma, "SDP objective (not rigorous)")
       .def_ro("lower_bound", &sospnp::PnPResult::lower_bound, "rigorous lower bound on the global minimum")
-      .def_ro("upper_bound", &sospnp::PnPResult::upper_bound, "best value seen (>= cost)")
+      .def_ro("upper_bound", &sospnp::PnPResult::upper_bound, "lowest cost found: an upper bound on the global minimum")
+      .def_ro("slice_bound", &sospnp::PnPResult::slice_bound, "Algorithm 2's raw minimum over the slices (NaN if none ran)")
       .def_ro("slice_iterations", &sospnp::PnPResult::slice_iterations, "interior-point iterations over all slices")
       .def_ro("gap", &sospnp::PnPResult::gap, "cost - lower_bound")
       .def_ro("rel_gap", &sospnp::PnPResult::rel_gap, "gap / max(cost, 1e-12 cost_scale)")
@@ -209,6 +214,7 @@ NB_MODULE(_core, m) {
     return names;
   }, "Status names indexed by the integer codes of batch results.");
   m.def("bench_solve_loop", &bench_solve_loop, "points3d"_a, "bearings"_a, "repeats"_a,
-        "formulation"_a = "image",
+        "formulation"_a = "image", "method"_a = "relaxation",
         "Seconds per solve of the C++ solve_pnp in a native loop (for benchmarks).");
+  bind_robust(m);
 }

@@ -10,6 +10,7 @@
 #include <sstream>
 
 #include "cost.h"
+#include "lasserre.h"
 #include "refine.h"
 #include "relaxation.h"
 #include "slices.h"
@@ -133,9 +134,12 @@ PnPResult solve_pnp(const Eigen::Ref<const Eigen::Matrix3Xd>& points3d,
   detail::SdpStatus sdp_status = detail::SdpStatus::kConverged;
   res.lower_bound = -std::numeric_limits<double>::infinity();
   res.gamma = std::nan("");
+  res.slice_bound = std::nan("");
   if (options.method != Method::kSlices) {
     const detail::RelaxationOutput rel =
-        detail::solve_relaxation(cost.quartic, options.sdp, options.formulation, &target);
+        options.method == Method::kLasserre
+            ? detail::to_relaxation_output(detail::solve_lasserre(cost.quartic, options.sdp, &target))
+            : detail::solve_relaxation(cost.quartic, options.sdp, options.formulation, &target);
     res.iterations = rel.iterations;
     res.gamma = rel.gamma * units;
     res.lower_bound = rel.lower_bound * units;
@@ -163,7 +167,7 @@ PnPResult solve_pnp(const Eigen::Ref<const Eigen::Matrix3Xd>& points3d,
     res.slice_iterations = sr.total_iterations;
     ran_slices = true;
     add_best_slice_points(cost.quartic, sr, minima);
-    res.upper_bound = sr.upper_bound * units;
+    res.slice_bound = sr.upper_bound * units;
   }
 
   // Planar scenes: the mirror twin of every minimum found.
@@ -199,8 +203,9 @@ PnPResult solve_pnp(const Eigen::Ref<const Eigen::Matrix3Xd>& points3d,
     if (s.n_positive_depth > best->n_positive_depth) best = &s;
     if (2 * s.n_positive_depth > res.n_points) ++in_front_ties;
   }
-  // The global minimum behind the camera (noise on near-planar scenes can do that): return the
-  // best minimum in front of the camera instead, uncertified, and say so in the status.
+  // The lowest minimum found (the global minimum when the bound closes) has most points behind
+  // the camera (noise on near-planar scenes can do that): return the best minimum in front of
+  // the camera instead, uncertified, and say so in the status.
   const bool global_min_behind = 2 * best->n_positive_depth <= res.n_points;
   if (global_min_behind) {
     for (const Solution& s : res.solutions)  // sorted by cost
@@ -211,15 +216,15 @@ PnPResult solve_pnp(const Eigen::Ref<const Eigen::Matrix3Xd>& points3d,
   res.q = best->q;
   res.cost = best->cost;
   res.n_positive_depth = best->n_positive_depth;
-  if (!ran_slices) res.upper_bound = res.cost;
-  res.upper_bound = std::max(res.upper_bound, res.cost);
+  // An upper bound on the global minimum: the lowest cost found (whatever pose is returned).
+  res.upper_bound = ran_slices ? std::min(res.slice_bound, best_cost) : best_cost;
   res.gap = res.cost - res.lower_bound;
   res.rel_gap = res.gap / std::max(res.cost, 1e-12 * res.cost_scale);
 
   // The bound is rigorous whatever the solver's state, so the certificate only asks the gap;
   // it is withheld when the optimum is not a unique pose in front of the camera.
   const bool bound_closes = std::isfinite(res.gap) && res.gap <= tolerance(res.cost);
-  if (global_min_behind && (bound_closes || res.cost > best_cost)) {
+  if (global_min_behind) {
     res.status = Status::kBehindCamera;
   } else if (bound_closes && in_front_ties > 1) {
     res.status = Status::kMultipleMinima;

@@ -2,6 +2,9 @@
 #pragma once
 
 #include "sospnp/batch.h"
+#include "sospnp/camera.h"
+#include "sospnp/ransac.h"
+#include "sospnp/refine.h"
 #include "sospnp/solve_pnp.h"
 #include "sospnp/types.h"
 #include "sospnp/version.h"

@@ -16,6 +16,8 @@ enum class Method {
   kAuto,        // Algorithm 1; if it does not certify, Algorithm 2 + polish (the default)
   kRelaxation,  // Algorithm 1 only: 10x10 SOS relaxation + extraction + polish
   kSlices,      // Algorithm 2 only: minima on slices of S^3 (an upper bound) + polish
+  kLasserre,    // baseline (NPnP, Jubran et al. 2022): the 15x15 degree-4 Lasserre relaxation
+                // in place of Algorithm 1 (same bound, NOTES.md s.3), same extraction + polish
 };
 
 // Which SDP form of Algorithm 1 the interior-point solver works on (same bound, NOTES.md s.3).
@@ -32,8 +34,9 @@ enum class Status {
   kNumericalError,   // the SDP solver broke down; bounds are the best known
   kInvalidInput,     // (batch only) this problem's input was rejected; see solve_pnp's errors
   kMultipleMinima,   // global optimum proven, but several poses in front of the camera attain it
-  kBehindCamera,     // the global minimum of Eq. (1) has most points behind the camera; the pose
-                     // returned is the best minimum found in front of it (if any), uncertified
+  kBehindCamera,     // the lowest minimum found (the proven global one if the bound closes) has
+                     // most points behind the camera; the pose returned is the best minimum
+                     // found in front of it (if any), uncertified
   kBestFound,        // auto: the relaxation is not tight here; best pose of the slices + polish,
                      // with Algorithm 1's lower bound and the gap
   kUpperBound,       // slices: the cost is an upper bound on the minimum; no lower bound
@@ -83,7 +86,10 @@ struct PnPResult {
   double gamma = 0.0;           // the SDP's objective value (input units), not rigorous
   double lower_bound = 0.0;     // rigorous: lower_bound <= global minimum of Eq. (1);
                                 // -inf for method kSlices (no bound computed)
-  double upper_bound = 0.0;     // best value seen before polish (slices) or cost; >= cost
+  double upper_bound = 0.0;     // lowest cost found (slices: also the raw slice values):
+                                // an upper bound on the global minimum
+  double slice_bound = 0.0;     // Algorithm 2's raw value: min of p4 over the slices before
+                                // polish (input units); NaN when no slices ran
   double gap = 0.0;             // cost - lower_bound
   double rel_gap = 0.0;         // gap / max(cost, 1e-12 * cost_scale)
   double cost_scale = 0.0;      // mean of Eq. (1) over all rotations

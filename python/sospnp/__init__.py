@@ -14,10 +14,13 @@ from __future__ import annotations
 
 import numpy as np
 
-from . import _core
+from . import _core, robust
 from ._core import PnPResult, Solution
 from ._validation import as_camera_matrix, as_rows, as_vector, check_count, check_method
 from .batch import STATUS_NAMES, BatchResult, solve_pnp_batch
+from .camera import Camera
+from .robust import (RansacResult, RefinedResult, estimate_pose_ransac, pose_covariance,
+                     refine_pose)
 
 __version__ = _core.__version__
 __all__ = [
@@ -27,6 +30,12 @@ __all__ = [
     "Solution",
     "BatchResult",
     "STATUS_NAMES",
+    "Camera",
+    "estimate_pose_ransac",
+    "RansacResult",
+    "RefinedResult",
+    "refine_pose",
+    "pose_covariance",
     "__version__",
 ]
 
@@ -40,6 +49,10 @@ def solve_pnp(
     method: str = "auto",
     n_slices: int = 100,
     num_threads: int | None = None,
+    camera=None,
+    refine: str | None = None,
+    loss: str = "none",
+    loss_scale: float = 1.0,
 ) -> PnPResult:
     """Globally optimal, certified pose from n >= 3 correspondences.
 
@@ -60,6 +73,10 @@ def solve_pnp(
       S^3 (6x6 SDPs, exact by Hilbert's theorem), the best polished on S^3; ``cost`` is an upper
       bound, no lower bound (``status == "upper_bound"``). ``num_threads`` (None: all cores)
       native threads share the slices; the result does not depend on it.
+    * ``"lasserre"``: a BASELINE, for comparison only (the NPnP formulation of Jubran et al.,
+      IROS 2022): the 15x15 degree-4 Lasserre relaxation of min p4 s.t. |q|^2 = 1 (66-variable
+      image form) in place of Algorithm 1, then the same extraction, polish and certificate. Its
+      bound provably equals Algorithm 1's; it is about 10x slower.
 
     Returns a :class:`PnPResult` with ``R``, ``t``, ``q`` (w, x, y, z), ``cost`` (Eq. 1 at the
     pose), ``lower_bound`` (rigorous), ``gap``, ``rel_gap``, ``certified``, ``status``,
@@ -67,8 +84,33 @@ def solve_pnp(
     only when ``gap <= 1e-9 * cost_scale + 1e-6 * cost``, which proves that no pose has a cost
     below ``cost - gap``.
 
+    ``camera`` (a :class:`Camera`, keyword, instead of ``K``): pixels are converted to bearings
+    through the camera model (distortion included). ``refine="lm"`` refines the certified
+    optimum by Levenberg-Marquardt on reprojection error (``loss``: "none", "huber", "cauchy";
+    ``loss_scale`` in pixels) and returns a :class:`RefinedResult`: the refined pose and its
+    ``reprojection_rms``, with the certificate of the object-space optimum.
+
     Raises ValueError or TypeError naming the offending argument on invalid input.
     """
+    if refine not in (None, "none", "lm"):
+        raise ValueError(f"refine: expected None or 'lm', got {refine!r}")
+    if camera is not None or refine == "lm":
+        if camera is not None and (K is not None or bearings is not None):
+            raise ValueError("camera: give camera with points2d, not K or bearings")
+        cam = Camera.from_K(as_camera_matrix(K)) if camera is None and K is not None else camera
+        if cam is None and bearings is not None:
+            cam, obs = Camera("bearing"), bearings
+        else:
+            if cam is None or points2d is None:
+                raise ValueError("points2d: refine='lm' needs points2d with K or camera, or bearings")
+            cam, obs = robust.as_camera(cam), points2d
+        U = cam.pixels_to_bearings(obs)
+        res = solve_pnp(points3d, bearings=U, weights=weights, method=method, n_slices=n_slices,
+                        num_threads=num_threads)
+        if refine != "lm":
+            return res
+        ref = refine_pose(points3d, obs, cam, res.R, res.t, loss=loss, loss_scale=loss_scale)
+        return RefinedResult(res, ref, np.asarray(points3d, float), np.asarray(obs, float), cam)
     check_method(method)
     n_slices = check_count(n_slices, "n_slices", 2)
     num_threads = check_count(num_threads, "num_threads", 0, allow_none=True)

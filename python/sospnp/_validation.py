@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-METHODS = ("auto", "relaxation", "slices")
+METHODS = ("auto", "relaxation", "slices", "lasserre")
 
 
 def as_rows(a, name: str, cols: int) -> np.ndarray:

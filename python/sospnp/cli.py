@@ -195,6 +195,55 @@ def _batch(args) -> int:
     return 0
 
 
+def _robust(problem: dict, args) -> int:
+    """solve --ransac / --dist: camera model from K (+ distortion), LO-RANSAC or solve_pnp."""
+    from .camera import Camera
+    from .robust import estimate_pose_ransac
+
+    if "points2d" not in problem:
+        raise ValueError("--ransac/--dist need pixels (points2d), not bearings")
+    dist = None if not args.dist else [float(v) for v in args.dist.split(",")]
+    cam = Camera.from_K(problem["K"], dist=dist)
+    t0 = time.perf_counter()
+    if args.ransac:
+        res = estimate_pose_ransac(problem["points3d"], problem["points2d"], cam,
+                                   threshold_px=args.threshold)
+    else:
+        res = solve_pnp(problem["points3d"], problem["points2d"], camera=cam)
+    seconds = time.perf_counter() - t0
+    if not args.ransac:
+        print(_report(res, seconds, args.json, str(args.file)))
+        return 0
+    c = res.certificate
+    if args.json:
+        print(json.dumps({"source": str(args.file), "R": res.R.tolist(), "t": res.t.tolist(),
+                          "q_wxyz": res.q.tolist(), "n_inliers": res.n_inliers,
+                          "n_points": len(res.inliers), "inliers": np.nonzero(res.inliers)[0].tolist(),
+                          "iterations": res.iterations,
+                          "n_local_optimisations": res.n_local_optimisations,
+                          "reprojection_rms_px": res.reprojection_rms, "cost": c.cost,
+                          "lower_bound": c.lower_bound, "gap": c.gap, "certified": c.certified,
+                          "status": c.status, "time_ms": seconds * 1e3}, indent=2))
+        return 0
+    np.set_printoptions(precision=9, suppress=True)
+    print("\n".join([
+        f"sospnp: {args.file} ({len(res.inliers)} points, LO-RANSAC, threshold {args.threshold:g} px)",
+        "pose (world to camera, x_cam = R X + t):",
+        "  R =\n" + "\n".join("    " + np.array2string(r) for r in res.R),
+        f"  t = {np.array2string(res.t)}",
+        f"  q (w, x, y, z) = {np.array2string(res.q)}",
+        f"inliers: {res.n_inliers} of {len(res.inliers)}; reprojection RMS {res.reprojection_rms:.4g} px",
+        f"RANSAC iterations: {res.iterations}; local optimisations: {res.n_local_optimisations}",
+        "certificate (final inlier set):",
+        f"  cost        = {c.cost:.12g}",
+        f"  lower bound = {c.lower_bound:.12g}",
+        f"  gap         = {c.gap:.3g} (relative {c.rel_gap:.3g})",
+        f"  certified   = {c.certified}   status = {c.status}",
+        f"time: {seconds * 1e3:.2f} ms",
+    ]))
+    return 0
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="sospnp", description="Certified globally optimal PnP.")
     sub = parser.add_subparsers(dest="command", required=True)
@@ -202,6 +251,9 @@ def main(argv: list[str] | None = None) -> int:
     p_solve.add_argument("file", type=Path, help="text 'X Y Z x y' per line, or JSON")
     p_solve.add_argument("--K", type=Path, default=None, help="3x3 camera matrix file")
     p_solve.add_argument("--json", action="store_true", help="print JSON")
+    p_solve.add_argument("--ransac", action="store_true", help="robust: LO-RANSAC (outliers)")
+    p_solve.add_argument("--threshold", type=float, default=4.0, help="RANSAC inlier threshold, px")
+    p_solve.add_argument("--dist", default=None, help="OpenCV distortion k1,k2,p1,p2[,k3[,k4,k5,k6]]")
     p_demo = sub.add_parser("demo", help="solve the example shipped with the package")
     p_demo.add_argument("--json", action="store_true", help="print JSON")
     p_batch = sub.add_parser("batch", help="solve many problems: NPZ or Parquet in and out")
@@ -218,6 +270,8 @@ def main(argv: list[str] | None = None) -> int:
             return _batch(args)
         if args.command == "solve":
             problem = load_problem(args.file, args.K)
+            if args.ransac or args.dist:
+                return _robust(problem, args)
             return _solve_and_print(problem, args.json, str(args.file))
         data = resources.files("sospnp") / "data"
         with resources.as_file(data / "demo.txt") as f, resources.as_file(data / "demo_K.txt") as k:

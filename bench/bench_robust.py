@@ -1,0 +1,116 @@
+"""Robust pose: sospnp.estimate_pose_ransac vs cv2.solvePnPRansac vs poselib on synthetic scenes
+with 10-70% outliers. Success = rotation error < 0.5 deg and translation error < 2% of |t|.
+
+    python bench/bench_robust.py [--trials 50] [--n 200] [--write]
+
+--write stores the table in bench/results/robust.md.
+"""
+
+from __future__ import annotations
+
+import argparse
+import platform
+import time
+from pathlib import Path
+
+import numpy as np
+
+import sospnp
+
+W, H, F = 1280, 960, 800.0
+
+
+def scene(rng, n, ratio, noise=0.5):
+    R = np.linalg.qr(rng.normal(size=(3, 3)))[0]
+    R *= np.sign(np.linalg.det(R))
+    t = rng.normal(size=3) * 0.5 + [0, 0, 8]
+    Pc = np.column_stack([rng.uniform(-0.7, 0.7, (n, 2)), np.ones(n)]) * rng.uniform(4, 12, (n, 1))
+    X = (Pc - t) @ R
+    K = np.array([[F, 0, W / 2], [0, F, H / 2], [0, 0, 1]])
+    h = Pc @ K.T
+    x = h[:, :2] / h[:, 2:] + rng.normal(scale=noise, size=(n, 2))
+    m = int(round(ratio * n))
+    out = rng.choice(n, m, replace=False)
+    x[out] = rng.uniform([0, 0], [W, H], (m, 2))
+    return X, x, K, R, t
+
+
+def angle(R1, R2):
+    return np.degrees(np.arccos(np.clip((np.trace(R1.T @ R2) - 1) / 2, -1, 1)))
+
+
+def run(trials, n, ratios, threshold=3.0):
+    import cv2
+
+    try:
+        import poselib
+    except ImportError:
+        poselib = None
+    rows = []
+    for ratio in ratios:
+        rng = np.random.default_rng(int(ratio * 1000))
+        stats = {k: ([], []) for k in ("sospnp", "sospnp+lm", "cv2", "poselib")}
+        for trial in range(trials):
+            X, x, K, R, t = scene(rng, n, ratio)
+            cam = sospnp.Camera.from_K(K)
+
+            def record(name, fn):
+                t0 = time.perf_counter()
+                Re, te = fn()
+                dt = time.perf_counter() - t0
+                ok = Re is not None and angle(Re, R) < 0.5 and np.linalg.norm(te - t) < 0.02 * np.linalg.norm(t)
+                stats[name][0].append(ok)
+                stats[name][1].append(dt)
+
+            def ours(refine=None):
+                r = sospnp.estimate_pose_ransac(X, x, cam, threshold_px=threshold, seed=trial, refine=refine)
+                return (r.R, r.t) if r.success else (None, None)
+
+            def ocv():
+                ok, rv, tv, _ = cv2.solvePnPRansac(X, x, K, None, iterationsCount=10000,
+                                                   reprojectionError=threshold, confidence=0.9999)
+                return (cv2.Rodrigues(rv)[0], tv.ravel()) if ok else (None, None)
+
+            def pl():
+                c = {"model": "PINHOLE", "width": W, "height": H, "params": [F, F, W / 2, H / 2]}
+                pose, _ = poselib.estimate_absolute_pose(x, X, c, {"max_reproj_error": threshold}, {})
+                return pose.R, pose.t
+
+            record("sospnp", ours)
+            record("sospnp+lm", lambda: ours("lm"))
+            record("cv2", ocv)
+            if poselib is not None:
+                record("poselib", pl)
+        for name, (ok, dt) in stats.items():
+            if ok:
+                rows.append((ratio, name, 100 * np.mean(ok), 1e3 * np.median(dt)))
+    return rows
+
+
+def table(rows, trials, n):
+    lines = [f"Synthetic scenes: {n} points, {trials} trials per outlier ratio, 0.5 px noise, "
+             "threshold 3 px, confidence 0.9999. Success: rotation < 0.5 deg, translation < 2%.",
+             f"Machine: {platform.processor() or platform.machine()}, Python {platform.python_version()}.", "",
+             "| outliers | method | success % | median time (ms) |", "|---:|---|---:|---:|"]
+    for ratio, name, s, ms in rows:
+        lines.append(f"| {int(100 * ratio)}% | {name} | {s:.0f} | {ms:.2f} |")
+    return "\n".join(lines) + "\n"
+
+
+def main():
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--trials", type=int, default=50)
+    ap.add_argument("--n", type=int, default=200)
+    ap.add_argument("--write", action="store_true")
+    a = ap.parse_args()
+    rows = run(a.trials, a.n, [0.1, 0.3, 0.5, 0.7])
+    md = table(rows, a.trials, a.n)
+    print(md)
+    if a.write:
+        out = Path(__file__).resolve().parent / "results" / "robust.md"
+        out.write_text("# Robust pose (bench/bench_robust.py)\n\n" + md)
+        print(f"wrote {out}")
+
+
+if __name__ == "__main__":
+    main()

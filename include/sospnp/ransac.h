@@ -1,0 +1,61 @@
+// Robust pose: a P3P minimal solver and LO-RANSAC with the certified solver as local
+// optimiser.
+#pragma once
+
+#include <Eigen/Core>
+#include <cstdint>
+#include <vector>
+
+#include "sospnp/camera.h"
+#include "sospnp/refine.h"
+#include "sospnp/types.h"
+
+namespace sospnp {
+
+struct Pose {
+  Eigen::Matrix3d R = Eigen::Matrix3d::Identity();
+  Eigen::Vector3d t = Eigen::Vector3d::Zero();
+};
+
+// P3P: all poses (up to 4) with lambda_i u_i = R X_i + t, lambda_i > 0, for three world points
+// (columns of X) and three bearings (columns of U, any non-zero length). Our own derivation in
+// the manner of Lambda Twist (Persson & Nordberg, ECCV 2018): the two homogeneous conics in the
+// depths, a degenerate member of their pencil (a real cubic root) split into two lines, the
+// depths on each line, Gauss-Newton polish of the depths, then the rigid alignment.
+std::vector<Pose> p3p(const Eigen::Matrix3d& X, const Eigen::Matrix3d& U);
+
+struct RansacOptions {
+  // Inlier threshold: reprojection error in pixels, or the angle in radians for the bearing
+  // camera.
+  double threshold = 4.0;
+  double confidence = 0.9999;
+  int max_iterations = 10000;
+  int min_iterations = 0;
+  uint64_t seed = 0;
+  int lo_steps = 4;              // inner re-solves of one local optimisation
+  SolveOptions solve;            // for the local optimisations and the final solve
+  bool refine_lm = false;        // LM on reprojection error after the final solve
+  RefineOptions refine;
+};
+
+struct RansacResult {
+  Eigen::Matrix3d R = Eigen::Matrix3d::Identity();
+  Eigen::Vector3d t = Eigen::Vector3d::Zero();
+  Eigen::Vector4d q = Eigen::Vector4d(1, 0, 0, 0);
+  std::vector<uint8_t> inliers;  // 1 = inlier at the returned pose (final solve's pose)
+  int n_inliers = 0;
+  int iterations = 0;            // RANSAC samples drawn
+  int n_local_optimisations = 0;
+  bool success = false;          // false if no hypothesis with >= 3 inliers was found
+  double score = 0.0;            // MSAC score of the returned pose
+  double reprojection_rms = 0.0; // RMS error over the inliers (px; rad for bearings)
+  bool refined = false;
+  PnPResult certificate;         // sospnp::solve_pnp on the final inlier set
+};
+
+// observations: 2 x n pixels through `camera`, or 3 x n bearings for the bearing camera.
+RansacResult estimate_pose_ransac(const Eigen::Ref<const Eigen::Matrix3Xd>& points3d,
+                                  const Eigen::Ref<const Eigen::MatrixXd>& observations,
+                                  const Camera& camera, const RansacOptions& options = RansacOptions());
+
+}  // namespace sospnp

@@ -1,0 +1,160 @@
+"""Camera models: pixels <-> unit bearings (OpenCV camera frame: x right, y down, z forward).
+
+Models:
+
+* ``"pinhole"``: ``fx, fy, cx, cy`` [, ``skew``], no distortion;
+* ``"opencv"``: pinhole + OpenCV radial-tangential distortion ``dist`` = (k1, k2, p1, p2),
+  (k1, k2, p1, p2, k3) or (k1, k2, p1, p2, k3, k4, k5, k6) (rational), as ``cv2.projectPoints``;
+* ``"fisheye"``: pinhole intrinsics + OpenCV's equidistant model, ``dist`` = (k1, k2, k3, k4),
+  as ``cv2.fisheye.projectPoints`` (fields of view beyond 180 degrees are allowed);
+* ``"bearing"``: the observations are unit bearing vectors (n, 3) of any central camera.
+
+Pixel -> bearing inverts the distortion by sospnp's own damped Newton iterations (to ~1e-15 in
+normalised coordinates); points where the inversion fails give NaN bearings.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from . import _core
+
+MODELS = ("pinhole", "opencv", "fisheye", "bearing")
+
+
+def _rows(a, name: str, cols) -> np.ndarray:
+    a = np.asarray(a)
+    if a.dtype.kind not in "fiu" or a.dtype == np.bool_:
+        raise TypeError(f"{name}: expected real numbers, got dtype {a.dtype}")
+    if a.ndim == 1 and a.shape[0] in (cols if isinstance(cols, tuple) else (cols,)):
+        a = a[None, :]
+    ok = cols if isinstance(cols, tuple) else (cols,)
+    if a.ndim != 2 or a.shape[1] not in ok:
+        want = " or ".join(f"(n, {c})" for c in ok)
+        raise ValueError(f"{name}: expected shape {want}, got {a.shape}")
+    return np.ascontiguousarray(a, dtype=np.float64)
+
+
+class Camera:
+    """A camera model (value object): ``Camera(model, fx=, fy=, cx=, cy=, skew=0, dist=None)``.
+
+    >>> cam = Camera("opencv", fx=800, fy=800, cx=320, cy=240, dist=[-0.2, 0.05, 1e-3, 0, 0])
+    >>> U = cam.pixels_to_bearings(px)        # (n, 2) pixels -> (n, 3) unit bearings
+    >>> px = cam.project(points_cam)          # (n, 3) camera-frame points -> (n, 2) pixels
+    """
+
+    __slots__ = ("_native",)
+
+    def __init__(self, model: str = "pinhole", *, fx=None, fy=None, cx=0.0, cy=0.0, skew=0.0,
+                 dist=None):
+        if not isinstance(model, str) or model not in MODELS:
+            raise ValueError(f"camera: model must be one of {MODELS}, got {model!r}")
+        if model == "bearing":
+            if dist is not None and len(dist):
+                raise ValueError("camera: the 'bearing' model takes no distortion")
+            self._native = _core.CameraNative("bearing")
+            return
+        if fx is None or fy is None:
+            raise ValueError(f"camera: the {model!r} model needs fx and fy")
+        d = [] if dist is None else np.asarray(dist, dtype=np.float64).ravel().tolist()
+        if model == "pinhole" and any(v != 0 for v in d):
+            raise ValueError("camera: the 'pinhole' model takes no distortion (use 'opencv')")
+        if model == "pinhole":
+            d = []
+        self._native = _core.CameraNative(model, float(fx), float(fy), float(cx), float(cy),
+                                          float(skew), d)
+
+    @classmethod
+    def from_K(cls, K, dist=None) -> "Camera":
+        """Pinhole camera from a 3x3 upper-triangular K; with ``dist`` an ``"opencv"`` camera."""
+        K = np.asarray(K, dtype=np.float64)
+        if K.shape != (3, 3):
+            raise ValueError(f"K: expected a 3x3 camera matrix, got shape {K.shape}")
+        if not np.isfinite(K).all():
+            raise ValueError("K: contains NaN or infinite values")
+        if K[1, 0] != 0 or K[2, 0] != 0 or K[2, 1] != 0 or K[2, 2] == 0:
+            raise ValueError("K: expected an upper-triangular camera matrix with K[2,2] != 0")
+        K = K / K[2, 2]
+        d = None if dist is None else np.asarray(dist, dtype=np.float64).ravel()
+        model = "pinhole" if d is None or d.size == 0 else "opencv"
+        return cls(model, fx=K[0, 0], fy=K[1, 1], cx=K[0, 2], cy=K[1, 2], skew=K[0, 1],
+                   dist=None if model == "pinhole" else d)
+
+    @classmethod
+    def bearing(cls) -> "Camera":
+        return cls("bearing")
+
+    # -- properties ------------------------------------------------------------------------
+    model = property(lambda self: self._native.model)
+    fx = property(lambda self: self._native.fx)
+    fy = property(lambda self: self._native.fy)
+    cx = property(lambda self: self._native.cx)
+    cy = property(lambda self: self._native.cy)
+    skew = property(lambda self: self._native.skew)
+
+    @property
+    def dist(self) -> np.ndarray:
+        return np.asarray(self._native.dist, dtype=np.float64)
+
+    @property
+    def K(self) -> np.ndarray:
+        return np.asarray(self._native.K)
+
+    @property
+    def is_bearing(self) -> bool:
+        return self.model == "bearing"
+
+    @property
+    def observation_dim(self) -> int:
+        return 3 if self.is_bearing else 2
+
+    # -- mapping ---------------------------------------------------------------------------
+    def pixels_to_bearings(self, px) -> np.ndarray:
+        """(n, 2) pixels (or (n, 3) bearings for the bearing model) -> (n, 3) unit bearings."""
+        a = _rows(px, "points2d", self.observation_dim)
+        if not np.isfinite(a).all():
+            raise ValueError("points2d: contains NaN or infinite values")
+        return np.asarray(self._native.to_bearings(a))
+
+    def project(self, points_cam) -> np.ndarray:
+        """(n, 3) camera-frame points -> (n, 2) pixels ((n, 3) unit vectors for 'bearing').
+
+        Points that cannot be imaged (behind a pinhole camera) give NaN."""
+        return np.asarray(self._native.project(_rows(points_cam, "points_cam", 3)))
+
+    def project_world(self, points3d, R, t) -> np.ndarray:
+        """Pixels of world points at pose x_cam = R X + t."""
+        X = _rows(points3d, "points3d", 3)
+        return self.project(X @ np.asarray(R, float).T + np.asarray(t, float))
+
+    # -- value semantics -------------------------------------------------------------------
+    def _key(self):
+        return (self.model, self.fx, self.fy, self.cx, self.cy, self.skew, tuple(self._native.dist))
+
+    def __eq__(self, other):
+        return isinstance(other, Camera) and self._key() == other._key()
+
+    def __hash__(self):
+        return hash(self._key())
+
+    def to_dict(self) -> dict:
+        if self.is_bearing:
+            return {"model": "bearing"}
+        return {"model": self.model, "fx": self.fx, "fy": self.fy, "cx": self.cx, "cy": self.cy,
+                "skew": self.skew, "dist": list(self._native.dist)}
+
+    def __repr__(self):
+        if self.is_bearing:
+            return "Camera('bearing')"
+        d = f", dist={list(self._native.dist)}" if self._native.dist else ""
+        s = f", skew={self.skew:g}" if self.skew else ""
+        return (f"Camera({self.model!r}, fx={self.fx:g}, fy={self.fy:g}, cx={self.cx:g}, "
+                f"cy={self.cy:g}{s}{d})")
+
+
+def as_camera(camera) -> Camera:
+    if isinstance(camera, Camera):
+        return camera
+    if isinstance(camera, dict):
+        return Camera(**camera)
+    raise TypeError(f"camera: expected a sospnp.Camera, got {type(camera).__name__}")

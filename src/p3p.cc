@@ -1,0 +1,232 @@
+// P3P minimal solver (our own derivation in the manner of Lambda Twist, Persson & Nordberg,
+// ECCV 2018).
+//
+// Unknown depths L = (l1, l2, l3) with l_i u_i = R X_i + t. Rigidity gives, with
+// b_ij = u_i . u_j and a_ij = |X_i - X_j|^2,   L^T M_ij L = a_ij,
+//   M_12 = [[1, -b12, 0], [-b12, 1, 0], [0, 0, 0]] (and likewise M_13, M_23).
+// Eliminating the scale: L^T D1 L = 0 and L^T D2 L = 0 with D1 = a23 M12 - a12 M23 and
+// D2 = a23 M13 - a13 M23: two conics in the projective plane of L. A degenerate member
+// D0 = D1 + g D2 of their pencil (det D0 = 0: a cubic in g) that is a real line pair contains
+// all real intersections; D0 = s_a e_a e_a^T + s_b e_b e_b^T with s_a s_b < 0 gives the lines
+// (e_a -/+ sqrt(-s_b / s_a) e_b) . L = 0. On each line the restricted conic is a binary
+// quadratic (two directions), and a_ij fixes the scale. The depths are polished by Gauss-Newton
+// on the three rigidity equations and the pose follows by rigid alignment (Kabsch).
+#include <Eigen/Dense>
+#include <algorithm>
+#include <cmath>
+
+#include "sospnp/ransac.h"
+
+namespace sospnp {
+
+namespace {
+
+// Real roots of c3 g^3 + c2 g^2 + c1 g + c0, Newton-polished.
+int real_cubic_roots(double c3, double c2, double c1, double c0, double roots[3]) {
+  const double scale = std::max({std::abs(c3), std::abs(c2), std::abs(c1), std::abs(c0)});
+  if (!(scale > 0)) return 0;
+  int n = 0;
+  if (std::abs(c3) < 1e-12 * scale) {
+    if (std::abs(c2) < 1e-12 * scale) {
+      if (std::abs(c1) > 0) roots[n++] = -c0 / c1;
+    } else {
+      const double disc = c1 * c1 - 4 * c2 * c0;
+      if (disc >= 0) {
+        const double s = std::sqrt(disc);
+        const double qq = -0.5 * (c1 + (c1 >= 0 ? s : -s));
+        roots[n++] = qq / c2;
+        if (qq != 0) roots[n++] = c0 / qq;
+      }
+    }
+  } else {
+    const double a = c2 / c3, b = c1 / c3, c = c0 / c3;
+    const double p = b - a * a / 3.0;
+    const double q = 2.0 * a * a * a / 27.0 - a * b / 3.0 + c;
+    const double disc = 0.25 * q * q + p * p * p / 27.0;
+    if (disc > 0) {
+      const double s = std::sqrt(disc);
+      roots[n++] = std::cbrt(-0.5 * q + s) + std::cbrt(-0.5 * q - s) - a / 3.0;
+    } else if (p < 0) {
+      const double r = 2.0 * std::sqrt(-p / 3.0);
+      const double arg = std::clamp(3.0 * q / (p * r), -1.0, 1.0);
+      const double phi = std::acos(arg) / 3.0;
+      for (int k = 0; k < 3; ++k) roots[n++] = r * std::cos(phi - 2.0 * M_PI * k / 3.0) - a / 3.0;
+    } else {
+      roots[n++] = -a / 3.0;  // triple root
+    }
+  }
+  for (int k = 0; k < n; ++k) {
+    double g = roots[k];
+    for (int it = 0; it < 3; ++it) {
+      const double f = ((c3 * g + c2) * g + c1) * g + c0;
+      const double d = (3 * c3 * g + 2 * c2) * g + c1;
+      if (!(std::abs(d) > 0)) break;
+      const double gn = g - f / d;
+      if (!std::isfinite(gn)) break;
+      g = gn;
+    }
+    roots[k] = g;
+  }
+  return n;
+}
+
+// Coefficients of det(A + g B) = det A + g tr(adj(A) B) + g^2 tr(A adj(B)) + g^3 det B.
+Eigen::Matrix3d adjugate(const Eigen::Matrix3d& M) {
+  Eigen::Matrix3d adj;
+  adj(0, 0) = M(1, 1) * M(2, 2) - M(1, 2) * M(2, 1);
+  adj(0, 1) = M(0, 2) * M(2, 1) - M(0, 1) * M(2, 2);
+  adj(0, 2) = M(0, 1) * M(1, 2) - M(0, 2) * M(1, 1);
+  adj(1, 0) = M(1, 2) * M(2, 0) - M(1, 0) * M(2, 2);
+  adj(1, 1) = M(0, 0) * M(2, 2) - M(0, 2) * M(2, 0);
+  adj(1, 2) = M(0, 2) * M(1, 0) - M(0, 0) * M(1, 2);
+  adj(2, 0) = M(1, 0) * M(2, 1) - M(1, 1) * M(2, 0);
+  adj(2, 1) = M(0, 1) * M(2, 0) - M(0, 0) * M(2, 1);
+  adj(2, 2) = M(0, 0) * M(1, 1) - M(0, 1) * M(1, 0);
+  return adj;
+}
+
+Eigen::Matrix3d pair_matrix(int i, int j, double b) {
+  Eigen::Matrix3d M = Eigen::Matrix3d::Zero();
+  M(i, i) = 1.0; M(j, j) = 1.0; M(i, j) = -b; M(j, i) = -b;
+  return M;
+}
+
+bool align(const Eigen::Matrix3d& X, const Eigen::Matrix3d& P, Pose& pose) {
+  const Eigen::Vector3d xm = X.rowwise().mean(), pm = P.rowwise().mean();
+  const Eigen::Matrix3d H = (X.colwise() - xm) * (P.colwise() - pm).transpose();
+  Eigen::JacobiSVD<Eigen::Matrix3d> svd(H, Eigen::ComputeFullU | Eigen::ComputeFullV);
+  const Eigen::Matrix3d& Us = svd.matrixU();
+  const Eigen::Matrix3d& Vs = svd.matrixV();
+  Eigen::Vector3d d(1, 1, (Vs * Us.transpose()).determinant() < 0 ? -1.0 : 1.0);
+  pose.R = Vs * d.asDiagonal() * Us.transpose();
+  pose.t = pm - pose.R * xm;
+  return pose.R.allFinite() && pose.t.allFinite();
+}
+
+}  // namespace
+
+std::vector<Pose> p3p(const Eigen::Matrix3d& X, const Eigen::Matrix3d& Uin) {
+  std::vector<Pose> out;
+  Eigen::Matrix3d U = Uin;
+  for (int i = 0; i < 3; ++i) {
+    const double nn = U.col(i).norm();
+    if (!(nn > 0) || !std::isfinite(nn)) return out;
+    U.col(i) /= nn;
+  }
+  const double b12 = U.col(0).dot(U.col(1)), b13 = U.col(0).dot(U.col(2)), b23 = U.col(1).dot(U.col(2));
+  const double a12 = (X.col(0) - X.col(1)).squaredNorm(), a13 = (X.col(0) - X.col(2)).squaredNorm(),
+               a23 = (X.col(1) - X.col(2)).squaredNorm();
+  const double amax = std::max({a12, a13, a23});
+  if (!(amax > 0) || std::min({a12, a13, a23}) < 1e-20 * amax) return out;
+  // collinear world points: no unique pose
+  if ((X.col(1) - X.col(0)).cross(X.col(2) - X.col(0)).squaredNorm() < 1e-20 * amax * amax) return out;
+  const Eigen::Matrix3d M12 = pair_matrix(0, 1, b12), M13 = pair_matrix(0, 2, b13), M23 = pair_matrix(1, 2, b23);
+  const Eigen::Matrix3d D1 = a23 * M12 - a12 * M23;
+  const Eigen::Matrix3d D2 = a23 * M13 - a13 * M23;
+
+  double roots[3];
+  const int nr = real_cubic_roots(D2.determinant(), (D1 * adjugate(D2)).trace(),
+                                  (adjugate(D1) * D2).trace(), D1.determinant(), roots);
+  // The real root whose degenerate conic is the best-conditioned real line pair.
+  double best_score = 0.0;
+  Eigen::Vector3d ea = Eigen::Vector3d::Zero(), eb = Eigen::Vector3d::Zero();
+  double sa = 0, sb = 0;
+  for (int k = 0; k < nr; ++k) {
+    const Eigen::Matrix3d D0 = D1 + roots[k] * D2;
+    Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> es(D0);
+    const Eigen::Vector3d ev = es.eigenvalues();
+    int i0 = 0;
+    for (int j = 1; j < 3; ++j)
+      if (std::abs(ev[j]) < std::abs(ev[i0])) i0 = j;
+    const int ia = (i0 + 1) % 3, ib = (i0 + 2) % 3;
+    if (!(ev[ia] * ev[ib] < 0)) continue;
+    const double score = std::min(std::abs(ev[ia]), std::abs(ev[ib])) / std::max(std::abs(ev[ia]), std::abs(ev[ib]));
+    const double sep = std::min(std::abs(ev[ia]), std::abs(ev[ib])) / (std::abs(ev[i0]) + 1e-300);
+    if (sep < 1.0) continue;
+    if (score > best_score) {
+      best_score = score;
+      ea = es.eigenvectors().col(ia);
+      eb = es.eigenvectors().col(ib);
+      sa = ev[ia];
+      sb = ev[ib];
+    }
+  }
+  if (!(best_score > 0)) return out;
+
+  // Pair with the largest distance fixes the scale.
+  const Eigen::Matrix3d* Ms = &M12;
+  double as = a12;
+  if (a13 >= as) { Ms = &M13; as = a13; }
+  if (a23 >= as) { Ms = &M23; as = a23; }
+
+  const double s = std::sqrt(-sb / sa);
+  std::vector<Eigen::Vector3d> depths;
+  for (int sign = -1; sign <= 1; sign += 2) {
+    const Eigen::Vector3d nrm = (ea + sign * s * eb).normalized();
+    // orthonormal basis of the plane nrm^T L = 0
+    Eigen::Vector3d v1 = std::abs(nrm[0]) < 0.9 ? Eigen::Vector3d::UnitX() : Eigen::Vector3d::UnitY();
+    v1 = (v1 - nrm.dot(v1) * nrm).normalized();
+    const Eigen::Vector3d v2 = nrm.cross(v1);
+    Eigen::Matrix<double, 3, 2> V;
+    V << v1, v2;
+    Eigen::Matrix2d C1 = V.transpose() * D1 * V, C2 = V.transpose() * D2 * V;
+    const Eigen::Matrix2d C = C1.norm() >= C2.norm() ? C1 : C2;
+    const double c00 = C(0, 0), c01 = 0.5 * (C(0, 1) + C(1, 0)), c11 = C(1, 1);
+    double disc = c01 * c01 - c00 * c11;
+    const double cs = c00 * c00 + c01 * c01 + c11 * c11;
+    if (disc < 0) {
+      if (disc > -1e-12 * cs) disc = 0;
+      else continue;
+    }
+    const double sq = std::sqrt(disc);
+    for (int r = -1; r <= 1; r += 2) {
+      double alpha, beta;
+      if (std::abs(c00) >= std::abs(c11)) { alpha = -c01 + r * sq; beta = c00; }
+      else { alpha = c11; beta = -c01 + r * sq; }
+      Eigen::Vector3d d = alpha * v1 + beta * v2;
+      if (!(d.norm() > 0)) continue;
+      d.normalize();
+      const double den = d.dot(*Ms * d);
+      if (!(den > 0)) continue;
+      Eigen::Vector3d L = std::sqrt(as / den) * d;
+      if (L.sum() < 0) L = -L;
+      if (!(L.minCoeff() > 0)) continue;
+      depths.push_back(L);
+      if (disc == 0) break;
+    }
+  }
+
+  for (Eigen::Vector3d L : depths) {
+    // Gauss-Newton on the three rigidity equations.
+    auto residual = [&](const Eigen::Vector3d& l) {
+      return Eigen::Vector3d(l[0] * l[0] - 2 * b12 * l[0] * l[1] + l[1] * l[1] - a12,
+                             l[0] * l[0] - 2 * b13 * l[0] * l[2] + l[2] * l[2] - a13,
+                             l[1] * l[1] - 2 * b23 * l[1] * l[2] + l[2] * l[2] - a23);
+    };
+    Eigen::Vector3d F = residual(L);
+    for (int it = 0; it < 12 && F.norm() > 1e-16 * amax; ++it) {
+      Eigen::Matrix3d J;
+      J << 2 * L[0] - 2 * b12 * L[1], 2 * L[1] - 2 * b12 * L[0], 0,
+           2 * L[0] - 2 * b13 * L[2], 0, 2 * L[2] - 2 * b13 * L[0],
+           0, 2 * L[1] - 2 * b23 * L[2], 2 * L[2] - 2 * b23 * L[1];
+      const Eigen::Vector3d Ln = L - J.partialPivLu().solve(F);
+      if (!Ln.allFinite()) break;
+      const Eigen::Vector3d Fn = residual(Ln);
+      if (!(Fn.norm() < F.norm())) break;
+      L = Ln;
+      F = Fn;
+    }
+    if (!(L.minCoeff() > 0) || F.norm() > 1e-6 * amax) continue;
+    bool dup = false;
+    Pose pose;
+    Eigen::Matrix3d P;
+    for (int i = 0; i < 3; ++i) P.col(i) = L[i] * U.col(i);
+    if (!align(X, P, pose)) continue;
+    for (const Pose& o : out)
+      if ((o.R - pose.R).norm() < 1e-9 && (o.t - pose.t).norm() < 1e-9 * (1 + pose.t.norm())) dup = true;
+    if (!dup) out.push_back(pose);
+  }
+  return out;
+}
+
+}  // namespace sospnp

@@ -1,0 +1,210 @@
+// C++ tests of the NPnP baseline (src/lasserre.h): the 15x15 degree-4 Lasserre relaxation.
+// Checks: its bound EQUALS Algorithm 1's 10x10 bound (NOTES.md s.3), on random PnP instances
+// and on a non-tight form (Choi-Lam); the rigorous bound is below the global minimum;
+// extraction recovers the minimiser; solve_pnp(method = kLasserre) matches kRelaxation.
+// A tiny self-contained harness; prints "N passed, N failed".
+#include <Eigen/Dense>
+#include <chrono>
+#include <cstdio>
+#include <random>
+#include <string>
+
+#include "cost.h"
+#include "gram.h"
+#include "lasserre.h"
+#include "refine.h"
+#include "relaxation.h"
+#include "sospnp/sospnp.h"
+
+namespace {
+int g_pass = 0, g_fail = 0;
+#define CHECK(cond, ...)                                          \
+  do {                                                            \
+    if (cond) {                                                   \
+      ++g_pass;                                                   \
+    } else {                                                      \
+      ++g_fail;                                                   \
+      std::printf("FAIL %s:%d: %s  ", __FILE__, __LINE__, #cond); \
+      std::printf(__VA_ARGS__);                                   \
+      std::printf("\n");                                          \
+    }                                                             \
+  } while (0)
+
+using namespace sospnp;
+using namespace sospnp::detail;
+
+struct Instance {
+  Eigen::Matrix3Xd X, U;
+  Eigen::Matrix3d R;
+  Eigen::Vector3d t;
+};
+
+Instance make_instance(std::mt19937& rng, int n, double noise_px, bool planar = false) {
+  std::uniform_real_distribution<double> ux(-2, 2), uz(4, 8);
+  std::normal_distribution<double> nd(0, 1);
+  Instance in;
+  Eigen::Vector4d qv(nd(rng), nd(rng), nd(rng), nd(rng));
+  in.R = quaternion_to_rotation(qv);
+  in.t = Eigen::Vector3d(nd(rng), nd(rng), nd(rng));
+  in.X.resize(3, n);
+  in.U.resize(3, n);
+  for (int i = 0; i < n; ++i) {
+    Eigen::Vector3d xc(ux(rng), ux(rng), uz(rng));
+    if (planar) xc.z() = 6.0 + 0.2 * xc.x() - 0.1 * xc.y();
+    in.X.col(i) = in.R.transpose() * (xc - in.t);
+    Eigen::Vector2d px(800 * xc.x() / xc.z() + noise_px * nd(rng), 800 * xc.y() / xc.z() + noise_px * nd(rng));
+    in.U.col(i) = Eigen::Vector3d(px.x() / 800, px.y() / 800, 1.0).normalized();
+  }
+  return in;
+}
+
+// Dense sampling of S^3 then Newton polish of the best starts.
+double brute_force_min(const Quartic4& f, std::mt19937& rng, Eigen::Vector4d* qbest = nullptr,
+                       int samples = 20000) {
+  std::normal_distribution<double> nd(0, 1);
+  std::vector<std::pair<double, Eigen::Vector4d>> s;
+  for (int k = 0; k < samples; ++k) {
+    Eigen::Vector4d q(nd(rng), nd(rng), nd(rng), nd(rng));
+    q.normalize();
+    s.emplace_back(f.value(q), q);
+  }
+  std::partial_sort(s.begin(), s.begin() + 30, s.end(),
+                    [](const auto& a, const auto& b) { return a.first < b.first; });
+  double best = 1e300;
+  for (int k = 0; k < 30; ++k) {
+    double v;
+    const Eigen::Vector4d q = sphere_newton(f, s[k].second, &v);
+    if (v < best) { best = v; if (qbest) *qbest = q; }
+  }
+  return best;
+}
+
+// A Gram matrix for given quartic coefficients: each coefficient on one entry.
+Eigen::Matrix<double, 10, 10> gram_of(const Eigen::Matrix<double, 35, 1>& c) {
+  const Basis4& B = Basis4::get();
+  Eigen::Matrix<double, 10, 10> G = Eigen::Matrix<double, 10, 10>::Zero();
+  std::array<bool, 35> done{};
+  for (int i = 0; i < 10; ++i)
+    for (int j = i; j < 10; ++j) {
+      const int a = B.product[i][j];
+      if (done[a]) continue;
+      done[a] = true;
+      if (i == j) G(i, i) = c[a];
+      else G(i, j) = G(j, i) = 0.5 * c[a];
+    }
+  return G;
+}
+
+// 1. The 15x15 bound equals the 10x10 bound on random PnP instances, and is rigorous.
+void test_equals_alg1() {
+  std::mt19937 rng(21);
+  double worst = 0, worst_lb = 0;
+  int it10 = 0, it15 = 0, n_trials = 60;
+  for (int trial = 0; trial < n_trials; ++trial) {
+    const int n = 4 + trial % 12;
+    const Instance in = make_instance(rng, n, trial % 3, trial % 5 == 0);
+    const Cost c = build_cost(in.X, in.U, Eigen::VectorXd());
+    SdpOptions o;
+    const RelaxationOutput a = solve_relaxation(c.quartic, o);
+    const LasserreOutput b = solve_lasserre(c.quartic, o);
+    it10 += a.iterations;
+    it15 += b.iterations;
+    CHECK(b.status == SdpStatus::kConverged, "trial %d: status %d it %d", trial, (int)b.status, b.iterations);
+    const double d = std::abs(a.gamma - b.gamma);
+    worst = std::max(worst, d);
+    CHECK(d < 1e-8, "trial %d: gamma10 %.15g gamma15 %.15g", trial, a.gamma, b.gamma);
+    const double fmin = brute_force_min(c.quartic, rng);
+    CHECK(b.lower_bound <= fmin + 1e-14, "trial %d: LB %.17g above min %.17g", trial, b.lower_bound, fmin);
+    CHECK(b.lower_bound <= b.gamma + 1e-15, "trial %d: LB above gamma", trial);
+    worst_lb = std::max(worst_lb, fmin - b.lower_bound);
+    CHECK(fmin - b.lower_bound < 1e-8, "trial %d: bound gap %g", trial, fmin - b.lower_bound);
+    // Primal: X(0,0) = 1 and the degree-2 block matches the degree-4 one (sphere constraint).
+    CHECK(std::abs(b.moments(0, 0) - 1.0) < 1e-8, "L(1) = %g", b.moments(0, 0));
+    const Eigen::Matrix4d m2 = b.moments.block<4, 4>(1, 1);
+    const Eigen::Matrix4d m4 = Basis4::get().second_moments(b.moments10);
+    CHECK((m2 - m4).norm() < 1e-7, "trial %d: L(qq^T) vs L(qq^T|q|^2): %g", trial, (m2 - m4).norm());
+    // Extraction: a polished candidate attains the minimum.
+    Minima mins;
+    const Candidates cand = candidate_minimisers(b.moments10);
+    for (int k = 0; k < cand.count; ++k) mins.add_polished(c.quartic, cand.q[k]);
+    CHECK(mins.count > 0 && mins.best() - fmin < 1e-12, "trial %d: extracted %.17g min %.17g", trial,
+          mins.best(), fmin);
+  }
+  std::printf("lasserre vs alg1: max |gamma15 - gamma10| = %.3g, max (min - LB15) = %.3g, "
+              "mean iterations 10x10 %.1f, 15x15 %.1f\n",
+              worst, worst_lb, double(it10) / n_trials, double(it15) / n_trials);
+}
+
+// 2. Non-tight: Choi-Lam w^4 + x^2y^2 + y^2z^2 + z^2x^2 - 4xyzw (min 0 on S^3, not SOS); the
+// 10x10 bound is -0.034..., and the 15x15 bound must equal it (so is not tight either).
+void test_non_tight() {
+  const Basis4& B = Basis4::get();
+  Eigen::Matrix<double, 35, 1> c = Eigen::Matrix<double, 35, 1>::Zero();
+  c[B.quartic_index({4, 0, 0, 0})] = 1;   // w^4
+  c[B.quartic_index({0, 2, 2, 0})] = 1;   // x^2 y^2
+  c[B.quartic_index({0, 0, 2, 2})] = 1;   // y^2 z^2
+  c[B.quartic_index({0, 2, 0, 2})] = 1;   // z^2 x^2
+  c[B.quartic_index({1, 1, 1, 1})] = -4;  // xyzw
+  // Shift by s |q|^4 so that the starts (PSD Gram matrices) are valid; bounds shift by s.
+  for (double s : {1.0, 3.0}) {
+    const Quartic4 f(gram_of(c) + s * B.H);
+    SdpOptions o;
+    o.max_iterations = 100;
+    const RelaxationOutput a = solve_relaxation(f, o);
+    const LasserreOutput b = solve_lasserre(f, o);
+    std::mt19937 rng(3);
+    const double fmin = brute_force_min(f, rng);
+    std::printf("choi-lam + %g|q|^4: gamma10 %.10f gamma15 %.10f LB15 %.10f min %.10f (it %d, %d)\n", s,
+                a.gamma - s, b.gamma - s, b.lower_bound - s, fmin - s, a.iterations, b.iterations);
+    CHECK(std::abs(a.gamma - b.gamma) < 1e-7, "gamma10 %.12g gamma15 %.12g", a.gamma, b.gamma);
+    CHECK(std::abs(fmin - s) < 1e-9, "min %.12g", fmin - s);
+    CHECK(b.gamma - s < -0.03, "15x15 bound should not be tight: %g", b.gamma - s);
+    CHECK(b.lower_bound <= fmin, "LB %.12g min %.12g", b.lower_bound, fmin);
+  }
+}
+
+// 3. The front door: method kLasserre certifies and returns the same pose as kRelaxation.
+void test_front_door() {
+  std::mt19937 rng(5);
+  for (int trial = 0; trial < 30; ++trial) {
+    const Instance in = make_instance(rng, 6 + trial % 10, trial % 3, trial % 6 == 0);
+    SolveOptions a, b;
+    a.method = Method::kRelaxation;
+    b.method = Method::kLasserre;
+    const PnPResult ra = solve_pnp(in.X, in.U, a);
+    const PnPResult rb = solve_pnp(in.X, in.U, b);
+    CHECK(rb.certified == ra.certified && rb.status == ra.status, "trial %d: status %s vs %s (gap %g)", trial,
+          status_name(rb.status), status_name(ra.status), rb.gap);
+    CHECK(std::abs(rb.cost - ra.cost) <= 1e-9 * ra.cost_scale, "trial %d: cost %.17g vs %.17g", trial, rb.cost,
+          ra.cost);
+    CHECK((rb.R - ra.R).norm() < 1e-6, "trial %d: dR %g", trial, (rb.R - ra.R).norm());
+    CHECK(rb.lower_bound <= rb.cost + 1e-12 * rb.cost_scale, "trial %d", trial);
+  }
+}
+
+void time_it() {
+  std::mt19937 rng(3);
+  const Instance in = make_instance(rng, 10, 1.0);
+  const Cost c = build_cost(in.X, in.U, Eigen::VectorXd());
+  SdpOptions o;
+  for (int form = 0; form < 2; ++form) {
+    const int reps = 2000;
+    int it = 0;
+    const auto t0 = std::chrono::steady_clock::now();
+    for (int k = 0; k < reps; ++k)
+      it += form == 0 ? solve_relaxation(c.quartic, o).iterations : solve_lasserre(c.quartic, o).iterations;
+    const auto t1 = std::chrono::steady_clock::now();
+    std::printf("%s: %.2f us per SDP, %.1f iterations\n", form == 0 ? "10x10 image (21 vars)" : "15x15 Lasserre (66 vars)",
+                std::chrono::duration<double, std::micro>(t1 - t0).count() / reps, double(it) / reps);
+  }
+}
+}  // namespace
+
+int main(int argc, char** argv) {
+  test_equals_alg1();
+  test_non_tight();
+  test_front_door();
+  if (argc > 1 && std::string(argv[1]) == "--time") time_it();
+  std::printf("%d passed, %d failed\n", g_pass, g_fail);
+  return g_fail == 0 ? 0 : 1;
+}

@@ -1,0 +1,158 @@
+"""Camera models: undistortion against OpenCV over the whole image, round trips, the camera=
+option of solve_pnp, validation."""
+
+import numpy as np
+import pytest
+
+sospnp = pytest.importorskip("sospnp")
+cv2 = pytest.importorskip("cv2")
+
+import oracles as O  # noqa: E402
+
+W, H = 1280, 960
+FX, FY, CX, CY = 900.0, 910.0, 645.3, 478.9
+
+OPENCV_DISTS = {
+    4: [-0.28, 0.09, 1.2e-3, -8e-4],
+    5: [-0.28, 0.09, 1.2e-3, -8e-4, -0.012],
+    8: [-0.25, 0.08, 6e-4, 1.1e-3, -0.01, 0.05, 0.01, 0.002],
+}
+FISHEYE_DIST = [0.06, -0.015, 0.004, -0.0008]
+
+
+def image_grid(step=20):
+    u, v = np.meshgrid(np.arange(0, W + 1, step, dtype=float), np.arange(0, H + 1, step, dtype=float))
+    return np.column_stack([u.ravel(), v.ravel()])
+
+
+def normalised(U):
+    return U[:, :2] / U[:, 2:3]
+
+
+def tight():
+    return (cv2.TERM_CRITERIA_COUNT | cv2.TERM_CRITERIA_EPS, 1000, 1e-16)
+
+
+@pytest.mark.parametrize("nd", [4, 5, 8])
+def test_opencv_undistort_matches_cv2_whole_image(nd):
+    dist = np.array(OPENCV_DISTS[nd])
+    K = np.array([[FX, 0, CX], [0, FY, CY], [0, 0, 1.0]])
+    cam = sospnp.Camera("opencv", fx=FX, fy=FY, cx=CX, cy=CY, dist=dist)
+    px = image_grid()
+    U = cam.pixels_to_bearings(px)
+    assert np.all(np.isfinite(U))
+    assert np.allclose(np.linalg.norm(U, axis=1), 1.0, atol=1e-15)
+    ref = cv2.undistortPoints(px.reshape(-1, 1, 2), K, dist, criteria=tight()).reshape(-1, 2)
+    err = np.abs(normalised(U) - ref).max()
+    assert err < 1e-9, f"max |ours - cv2.undistortPoints| = {err:.3e} (normalised coordinates)"
+    # and ours is the exact inverse of cv2.projectPoints (residual in pixels)
+    P = np.column_stack([normalised(U), np.ones(len(U))])
+    back, _ = cv2.projectPoints(P, np.zeros(3), np.zeros(3), K, dist)
+    assert np.abs(back.reshape(-1, 2) - px).max() < 1e-9
+
+
+def test_fisheye_undistort_matches_cv2_whole_image():
+    K = np.array([[520.0, 0, 640.2], [0, 521.0, 480.7], [0, 0, 1.0]])
+    D = np.array(FISHEYE_DIST)
+    cam = sospnp.Camera("fisheye", fx=520.0, fy=521.0, cx=640.2, cy=480.7, dist=D)
+    px = image_grid()
+    U = cam.pixels_to_bearings(px)
+    assert np.all(np.isfinite(U))
+    crit = (cv2.TERM_CRITERIA_COUNT | cv2.TERM_CRITERIA_EPS, 100, 1e-14)  # 1e-16: cv2 gives up
+    ref = cv2.fisheye.undistortPoints(px.reshape(-1, 1, 2), K, D, criteria=crit).reshape(-1, 2)
+    # cv2 returns tan(theta) coordinates (only for theta < 90 deg), clamps theta_d to pi/2 and
+    # marks points it gives up on with -1e6; the corners of this image lie beyond 90 degrees
+    # (our bearings reach ~100 degrees). Compare where cv2's result is defined.
+    rd = np.hypot((px[:, 0] - 640.2) / 520.0, (px[:, 1] - 480.7) / 521.0)
+    front = (U[:, 2] > 0.05) & (ref[:, 0] > -1e5) & (rd < np.pi / 2)
+    assert front.mean() > 0.99
+    err = np.abs(normalised(U[front]) - ref[front]).max()
+    assert err < 1e-9, f"max |ours - cv2.fisheye.undistortPoints| = {err:.3e}"
+    back, _ = cv2.fisheye.projectPoints(U[front].reshape(-1, 1, 3), np.zeros(3), np.zeros(3), K, D)
+    assert np.abs(back.reshape(-1, 2) - px[front]).max() < 1e-9
+
+
+@pytest.mark.parametrize("model", ["pinhole", "opencv4", "opencv5", "opencv8", "fisheye"])
+def test_project_matches_cv2_and_round_trips(model, rng):
+    if model == "fisheye":
+        cam = sospnp.Camera("fisheye", fx=FX, fy=FY, cx=CX, cy=CY, skew=0.0, dist=FISHEYE_DIST)
+    elif model == "pinhole":
+        cam = sospnp.Camera("pinhole", fx=FX, fy=FY, cx=CX, cy=CY)
+    else:
+        cam = sospnp.Camera("opencv", fx=FX, fy=FY, cx=CX, cy=CY, dist=OPENCV_DISTS[int(model[-1])])
+    P = rng.uniform([-0.6, -0.45, 1.0], [0.6, 0.45, 1.0], size=(500, 3)) * rng.uniform(1, 20, (500, 1))
+    px = cam.project(P)
+    if model.startswith("opencv") or model == "pinhole":
+        K, dist = cam.K, (cam.dist if model != "pinhole" else np.zeros(4))
+        ref, _ = cv2.projectPoints(P, np.zeros(3), np.zeros(3), K, dist)
+    else:
+        ref, _ = cv2.fisheye.projectPoints(P.reshape(-1, 1, 3), np.zeros(3), np.zeros(3), cam.K,
+                                           np.array(FISHEYE_DIST))
+    assert np.abs(px - ref.reshape(-1, 2)).max() < 1e-9
+    # project o unproject and unproject o project
+    U = cam.pixels_to_bearings(px)
+    Pn = P / np.linalg.norm(P, axis=1, keepdims=True)
+    assert np.abs(U - Pn).max() < 1e-12
+    assert np.abs(cam.project(U) - px).max() < 1e-9
+
+
+def test_pinhole_skew_is_K(rng):
+    cam = sospnp.Camera("pinhole", fx=FX, fy=FY, cx=CX, cy=CY, skew=1.5)
+    P = rng.uniform([-1, -1, 2], [1, 1, 5], size=(50, 3))
+    h = P @ cam.K.T
+    assert np.abs(cam.project(P) - h[:, :2] / h[:, 2:]).max() < 1e-10
+    U = cam.pixels_to_bearings(cam.project(P))
+    assert np.abs(U - P / np.linalg.norm(P, axis=1, keepdims=True)).max() < 1e-13
+
+
+def test_fisheye_beyond_90_degrees_round_trip():
+    cam = sospnp.Camera("fisheye", fx=300, fy=300, cx=500, cy=500, dist=[0.01, -0.002, 0.0, 0.0])
+    th = np.linspace(0.0, np.radians(110), 50)
+    ph = np.linspace(0, 2 * np.pi, 50)
+    U = np.column_stack([np.sin(th) * np.cos(ph), np.sin(th) * np.sin(ph), np.cos(th)])
+    px = cam.project(U)
+    assert np.abs(cam.pixels_to_bearings(px) - U).max() < 1e-12
+
+
+def test_bearing_camera_and_from_K():
+    cam = sospnp.Camera("bearing")
+    b = np.array([[0.0, 0.0, 2.0], [1.0, 1.0, 1.0]])
+    assert np.allclose(cam.pixels_to_bearings(b), b / np.linalg.norm(b, axis=1, keepdims=True))
+    assert np.allclose(cam.project(b), b / np.linalg.norm(b, axis=1, keepdims=True))
+    K = np.array([[800.0, 0.5, 320], [0, 805, 240], [0, 0, 1]])
+    c = sospnp.Camera.from_K(K)
+    assert c.model == "pinhole" and np.array_equal(c.K, K)
+    c2 = sospnp.Camera.from_K(K, dist=[0.1, 0, 0, 0])
+    assert c2.model == "opencv" and c2.dist.tolist() == [0.1, 0, 0, 0]
+    px = np.array([[100.0, 50.0], [320, 240]])
+    ref = np.column_stack([px, np.ones(2)]) @ np.linalg.inv(K).T
+    assert np.allclose(c.pixels_to_bearings(px), ref / np.linalg.norm(ref, axis=1, keepdims=True),
+                       atol=1e-15)
+
+
+@pytest.mark.parametrize("kwargs, msg", [
+    (dict(model="kannala"), "model"),
+    (dict(model="opencv", fx=1, fy=1, dist=[0.1, 0.2, 0.3]), "4, 5 or 8"),
+    (dict(model="fisheye", fx=1, fy=1, dist=[0.1]), "k1..k4"),
+    (dict(model="pinhole", fx=1, fy=1, dist=[0.1, 0, 0, 0]), "pinhole"),
+    (dict(model="pinhole", fx=0, fy=1), "non-zero"),
+    (dict(model="pinhole", fx=np.nan, fy=1), "finite"),
+])
+def test_invalid_cameras(kwargs, msg):
+    model = kwargs.pop("model")
+    with pytest.raises(ValueError, match=msg):
+        sospnp.Camera(model, **kwargs)
+
+
+def test_solve_pnp_with_camera_distortion(rng):
+    R = O.quat_to_rotmat(rng.normal(size=4))
+    t = np.array([0.1, -0.2, 6.0])
+    X = rng.uniform(-1, 1, (30, 3))
+    cam = sospnp.Camera("opencv", fx=FX, fy=FY, cx=CX, cy=CY, dist=OPENCV_DISTS[5])
+    px = cam.project(X @ R.T + t)
+    res = sospnp.solve_pnp(X, px, camera=cam)
+    assert res.certified
+    assert O.rotation_angle_between(res.R, R) < 1e-9
+    assert np.abs(res.t - t).max() < 1e-8
+    with pytest.raises(ValueError, match="camera"):
+        sospnp.solve_pnp(X, px, cam.K, camera=cam)
