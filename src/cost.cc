@@ -7,6 +7,14 @@
 
 namespace sospnp::detail {
 
+namespace {
+// Unit vector along b without overflow or underflow in |b|^2 (b != 0).
+Eigen::Vector3d unit(const Eigen::Vector3d& b) {
+  const double m = b.cwiseAbs().maxCoeff();
+  return (b / m).normalized();
+}
+}  // namespace
+
 Cost build_cost(const Eigen::Ref<const Eigen::Matrix3Xd>& points,
                 const Eigen::Ref<const Eigen::Matrix3Xd>& bearings,
                 const Eigen::Ref<const Eigen::VectorXd>& weights) {
@@ -14,6 +22,9 @@ Cost build_cost(const Eigen::Ref<const Eigen::Matrix3Xd>& points,
   const int n = static_cast<int>(points.cols());
   cost.n = n;
   const bool weighted = weights.size() == n;
+  // Weights enter relative to the largest one (no overflow for any scale); the factor goes
+  // into trace_norm below, so costs stay in input units.
+  const double wmax = weighted ? weights.maxCoeff() : 1.0;
   // Shift by the first point: exact, and it removes any large offset before the sums.
   const Eigen::Vector3d origin = points.col(0);
 
@@ -24,9 +35,9 @@ Cost build_cost(const Eigen::Ref<const Eigen::Matrix3Xd>& points,
   Eigen::Matrix3d sum_pp = Eigen::Matrix3d::Zero();
   double sum_w = 0;
   for (int i = 0; i < n; ++i) {
-    const double w = weighted ? weights[i] : 1.0;
+    const double w = weighted ? weights[i] / wmax : 1.0;
     const Eigen::Vector3d p = points.col(i) - origin;
-    const Eigen::Vector3d u = bearings.col(i).normalized();
+    const Eigen::Vector3d u = unit(bearings.col(i));
     const Eigen::Matrix3d Q = w * (Eigen::Matrix3d::Identity() - u * u.transpose());
     const Eigen::Matrix3d pp = p * p.transpose();
     Qs += Q;
@@ -52,7 +63,9 @@ Cost build_cost(const Eigen::Ref<const Eigen::Matrix3Xd>& points,
   cost.plane_normal = es_scatter.eigenvectors().col(0);
 
   Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> es_q(Qs);
-  cost.translation_determined = es_q.eigenvalues()[0] > 1e-12 * std::max(Qs.trace(), 1e-300);
+  // Nearly parallel bearings make t (and P's rounding) blow up: treat cond(sum Q) > 1e10 as
+  // degenerate.
+  cost.translation_determined = es_q.eigenvalues()[0] > 1e-10 * std::max(Qs.trace(), 1e-300);
 
   // Normalise: p' = p / s  =>  QC' = QC / s, CQC' = CQC / s^2.
   const double s = cost.scale;
@@ -65,6 +78,7 @@ Cost build_cost(const Eigen::Ref<const Eigen::Matrix3Xd>& points,
   const double tr = cost.P.trace();
   cost.trace_norm = tr > 0 ? tr : 1.0;
   cost.P /= cost.trace_norm;
+  cost.trace_norm *= wmax;
   cost.origin = origin;
   const auto& L = rotation_from_quadratics();
   cost.quartic.G = L.transpose() * cost.P * L;
@@ -87,7 +101,7 @@ int Cost::positive_depths(const Eigen::Matrix3d& R, const Eigen::Vector3d& t,
   int count = 0;
   for (int i = 0; i < points.cols(); ++i) {
     const Eigen::Vector3d x = R * (points.col(i) - origin) + t_shift;
-    if (bearings.col(i).dot(x) > 0) ++count;
+    if (unit(bearings.col(i)).dot(x) > 0) ++count;
   }
   return count;
 }
@@ -101,7 +115,7 @@ double eq1_cost(const Cost& cost, const Eigen::Matrix3d& R, const Eigen::Vector3
   double e = 0;
   for (int i = 0; i < points.cols(); ++i) {
     const Eigen::Vector3d x = R * (points.col(i) - cost.origin) + t_shift;
-    const Eigen::Vector3d u = bearings.col(i).normalized();
+    const Eigen::Vector3d u = unit(bearings.col(i));
     const Eigen::Vector3d res = x - u * u.dot(x);
     e += (weighted ? weights[i] : 1.0) * res.squaredNorm();
   }

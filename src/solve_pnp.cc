@@ -14,6 +14,7 @@
 #include "refine.h"
 #include "relaxation.h"
 #include "slices.h"
+#include "sospnp/ransac.h"
 
 namespace sospnp {
 
@@ -170,6 +171,13 @@ PnPResult solve_pnp(const Eigen::Ref<const Eigen::Matrix3Xd>& points3d,
     res.slice_bound = sr.upper_bound * units;
   }
 
+  // Three points: the P3P solutions are all the exact minima in front of the camera; add them
+  // so that every pose attaining the optimum is reported (and the status says if several do).
+  if (res.n_points == 3) {
+    const Eigen::Matrix3d X3 = points3d, U3 = bearings;
+    for (const Pose& p : p3p(X3, U3)) minima.add_polished(cost.quartic, detail::rotation_to_quaternion(p.R));
+  }
+
   // Planar scenes: the mirror twin of every minimum found.
   if (cost.planar) {
     const int found = minima.count;
@@ -181,6 +189,7 @@ PnPResult solve_pnp(const Eigen::Ref<const Eigen::Matrix3Xd>& points3d,
   }
   const int n_minima = minima.count;
   res.solutions.reserve(n_minima);
+  double model_error = 0.0;
   for (int k = 0; k < n_minima; ++k) {
     Solution s;
     s.q = minima.q[k];
@@ -188,6 +197,9 @@ PnPResult solve_pnp(const Eigen::Ref<const Eigen::Matrix3Xd>& points3d,
     s.t = cost.translation(s.R);
     s.cost = detail::eq1_cost(cost, s.R, s.t, points3d, bearings, weights);
     s.n_positive_depth = cost.positive_depths(s.R, s.t, points3d, bearings);
+    // The quartic is built once from sums; if rounding made it disagree with Eq. (1) evaluated
+    // directly, no certificate can be trusted (seen with nearly parallel bearings).
+    model_error = std::max(model_error, std::abs(s.cost - minima.value[k] * units));
     res.solutions.push_back(s);
   }
   std::sort(res.solutions.begin(), res.solutions.end(),
@@ -219,12 +231,24 @@ PnPResult solve_pnp(const Eigen::Ref<const Eigen::Matrix3Xd>& points3d,
   // An upper bound on the global minimum: the lowest cost found (whatever pose is returned).
   res.upper_bound = ran_slices ? std::min(res.slice_bound, best_cost) : best_cost;
   res.gap = res.cost - res.lower_bound;
-  res.rel_gap = res.gap / std::max(res.cost, 1e-12 * res.cost_scale);
+  res.rel_gap = res.gap / std::max({res.cost, 1e-12 * res.cost_scale, std::numeric_limits<double>::min()});
 
   // The bound is rigorous whatever the solver's state, so the certificate only asks the gap;
   // it is withheld when the optimum is not a unique pose in front of the camera.
-  const bool bound_closes = std::isfinite(res.gap) && res.gap <= tolerance(res.cost);
-  if (global_min_behind) {
+  const bool model_ok = model_error <= tolerance(best_cost) &&
+                        res.lower_bound <= best_cost + tolerance(best_cost);
+  if (!model_ok) {
+    // The bound holds for the rounded quartic, not provably for Eq. (1): report none.
+    res.lower_bound = -std::numeric_limits<double>::infinity();
+  } else {
+    res.lower_bound -= model_error;  // widen by the rounding seen between the two evaluations
+  }
+  res.gap = res.cost - res.lower_bound;
+  res.rel_gap = res.gap / std::max({res.cost, 1e-12 * res.cost_scale, std::numeric_limits<double>::min()});
+  const bool bound_closes = model_ok && std::isfinite(res.gap) && res.gap <= tolerance(res.cost);
+  if (!model_ok) {
+    res.status = Status::kNumericalError;
+  } else if (global_min_behind) {
     res.status = Status::kBehindCamera;
   } else if (bound_closes && in_front_ties > 1) {
     res.status = Status::kMultipleMinima;

@@ -1,7 +1,8 @@
 """Degenerate geometry and extreme inputs: documented statuses, no crash, no silent wrong answer.
 
 Every result is also run through reliability_checks.check_consistent (status vs numbers).
-Known bugs are kept as strict xfails with the reproducer in the reason.
+Bugs these tests found (fixed): n = 3 missing P3P poses; bearing norms beyond 1e+-154
+and weights beyond 1e+-120 overflowing the normalisation.
 """
 
 from __future__ import annotations
@@ -88,15 +89,6 @@ def test_p3p_multiple_minima_never_claimed_falsely():
             assert len(_oracle_in_front_exact(X, U, res.cost_scale)) >= 2, f"seed {seed}"
 
 
-@pytest.mark.xfail(strict=True, reason=(
-    "BUG: n=3 noise-free, method='auto': Algorithm 1 stops on the certificate after recovering "
-    "one P3P solution (+ mirror twin) and returns status 'certified', although a second exact "
-    "solution in front of the camera exists (oracle; method='slices' finds it); the status "
-    "should be 'multiple_minima', and in some cases the ground-truth pose is not among "
-    "`solutions` at all. About 5 of 30 seeds (which ones depends on the build; with the build "
-    "of 4081ef4+working tree: seeds 9, 15, 22, 25, 27; 22 and 25 miss the ground truth). "
-    "Repro: inst = oracles.make_instance(np.random.default_rng(22), 'ordinary', 3); "
-    "sospnp.solve_pnp(inst['points3d'], bearings=inst['bearings'])"))
 def test_p3p_status_matches_oracle():
     bad = []
     for seed in P3P_SCAN:
@@ -355,12 +347,6 @@ def test_bearing_length_irrelevant(base3, s):
     assert r.status == "certified" and np.abs(r.R - r0.R).max() < 1e-12 * 1e3
 
 
-@pytest.mark.xfail(strict=True, reason=(
-    "BUG: bearings longer than ~1e154 (|u|^2 overflows) are silently normalised to zero "
-    "vectors, so the problem changes: U[0] *= 1e200 returns status 'certified' with a pose "
-    "0.14 rad from the right one (all bearings * 1e200: 'multiple_minima', cost 33.9 vs 4.4e-4). "
-    "Repro: inst = oracles.make_instance(np.random.default_rng(3), 'ordinary', 10, noise_px=1.0); "
-    "U = inst['bearings'].copy(); U[0] *= 1e200; sospnp.solve_pnp(inst['points3d'], bearings=U)"))
 @pytest.mark.parametrize("which", ["one", "all"])
 def test_huge_bearing_not_silently_changed(base3, which):
     inst, r0 = base3
@@ -376,11 +362,6 @@ def test_huge_bearing_not_silently_changed(base3, which):
     assert r.status == "certified" and np.abs(r.R - r0.R).max() < 1e-9
 
 
-@pytest.mark.xfail(strict=True, reason=(
-    "BUG: bearings shorter than ~1e-155 lose precision when normalised (|u|^2 is denormal): "
-    "U * 1e-160 gives status 'not_certified', cost 4.80e-4 instead of 4.43e-4 and R off by "
-    "7e-4 (U * 1e-170 raises 'bearing 0 is zero', which is acceptable). Repro: as above with "
-    "bearings=inst['bearings'] * 1e-160"))
 def test_tiny_bearing_not_silently_changed(base3):
     inst, r0 = base3
     try:
@@ -398,12 +379,6 @@ def test_uniform_weight_scale_irrelevant(base3, wscale):
     assert abs(r.cost - wscale * r0.cost) <= 1e-9 * wscale * r0.cost
 
 
-@pytest.mark.xfail(strict=True, reason=(
-    "BUG: uniform weights >= ~1e120 or <= ~1e-120 give status 'degenerate' (NaN pose, NaN "
-    "cost_scale) although the problem is the unweighted one scaled (1e100 works; points scaled "
-    "by 1e150, i.e. cost x1e300, work too): an overflow/underflow in the weight normalisation. "
-    "Repro: sospnp.solve_pnp(inst['points3d'], bearings=inst['bearings'], "
-    "weights=np.full(10, 1e150)).status"))
 @pytest.mark.parametrize("wscale", [1e-150, 1e150])
 def test_uniform_weight_scale_extreme(base3, wscale):
     inst, r0 = base3

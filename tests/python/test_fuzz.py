@@ -28,22 +28,10 @@ REGRESSIONS = sorted((FUZZ / "regressions").iterdir()) if (FUZZ / "regressions")
 # name -> reason, for regression inputs that still crash the installed package (strict xfail).
 # batch-bearings-stale-build-bb99c898 once segfaulted in solve_pnp_batch with an inconsistent
 # (racy incremental) build of the extension; it passes with a clean build and stays as a check.
-KNOWN_CRASHES: dict[str, str] = {
-    "certified-lb-above-cost-tiny-bearings-321d59f6": (
-        "BUG (found by the fuzzer): bearings of norm ~1e-160 (|u|^2 denormal) are normalised "
-        "inaccurately, and solve_pnp returns status 'certified' with lower_bound 0.0228 > cost "
-        "0.00585 (gap < 0); the same bearings * 1e160 give cost 0.0058070, lower_bound 0.0058069. "
-        "Repro (30 points, float64): see tests/fuzz/regressions/"
-        "certified-lb-above-cost-tiny-bearings-321d59f6 decoded by fuzz_solve_pnp.decode; rows "
-        "2:32 of points3d/bearings, method 'relaxation' or 'auto'"),
-    "lb-above-cost-near-parallel-67a44b01": (
-        "BUG (found by the fuzzer): 22 points, 21 identical bearings and one differing by 2e-5 "
-        "rad (near-parallel bearings, translation nearly undetermined): status "
-        "'multiple_minima' (a proven optimum) with lower_bound 43.8894317 > cost 43.8894284 "
-        "(gap/cost = -7.4e-8), scale-free (points * 1e40 the same). Repro: decode the "
-        "regression file with fuzz_solve_pnp.decode, then sospnp.solve_pnp(points3d, "
-        "bearings=bearings, method='relaxation')"),
-}
+KNOWN_CRASHES: dict[str, str] = {}
+# Fixed since: certified-lb-above-cost-tiny-bearings-321d59f6 (bearings of norm ~1e-160 were
+# normalised inaccurately) and lb-above-cost-near-parallel-67a44b01 (nearly parallel bearings:
+# the rounded quartic disagreed with Eq. (1); now degenerate / no bound). Both replay as checks.
 
 REPLAY = r"""
 import sys
