@@ -10,25 +10,8 @@ namespace {
 
 using Mat10 = Eigen::Matrix<double, 10, 10>;
 
-// Image form: max gamma s.t. G0 - gamma H + sum lambda_k N_k PSD, i.e. C = G0, A_0 = H,
-// A_k = -N_k, b = e_0. The A's do not depend on the data: built once.
-using ImageProblem = SdpProblem<10, 21, 10>;
-const ImageProblem& image_template() {
-  static const ImageProblem p = [] {
-    const Basis4& B = Basis4::get();
-    ImageProblem t;
-    t.C.setZero();
-    for (int i = 0; i < 10; ++i) t.A[0].add(i, i, B.H(i, i));
-    for (int k = 0; k < 20; ++k) {
-      const auto& nk = B.kernel[k];
-      for (int e = 0; e < nk.count; ++e) t.A[k + 1].add(nk.row[e], nk.col[e], -nk.val[e]);
-    }
-    t.b.setZero();
-    t.b[0] = 1.0;
-    return t;
-  }();
-  return p;
-}
+using ImageProblem = ImageFormProblem<4>;
+const ImageProblem& image_template() { return image_form_template<4>(); }
 
 // Moment form: moments y_a of the 34 quartic monomials other than w^4 (eliminated through
 // L(|q|^4) = 1): M(y) = E_0 + sum_a y_a (E_a - h_a E_0) PSD, min L(p4).

@@ -19,6 +19,31 @@
 
 namespace sospnp::detail {
 
+// The image form of "max gamma s.t. p - gamma |q|^4 = v^T B v, B PSD" for forms in V variables:
+// B = C - gamma H + sum_k lambda_k N_k with C the form's Gram matrix, i.e. A_0 = H,
+// A_k = -N_k, b = e_0 (C is left zero: the caller sets it). The A's do not depend on the data,
+// so one template per V is built once. Used at V = 4 (Algorithm 1) and V = 3 (the slices).
+template <int V>
+using ImageFormProblem = SdpProblem<FormBasis<V>::kQuad, FormBasis<V>::kKernel + 1, FormBasis<V>::kQuad>;
+
+template <int V>
+const ImageFormProblem<V>& image_form_template() {
+  static const ImageFormProblem<V> p = [] {
+    const FormBasis<V>& B = FormBasis<V>::get();
+    ImageFormProblem<V> t;
+    t.C.setZero();
+    for (int i = 0; i < B.kQuad; ++i) t.A[0].add(i, i, B.H(i, i));
+    for (int k = 0; k < B.kKernel; ++k) {
+      const auto& nk = B.kernel[k];
+      for (int e = 0; e < nk.count; ++e) t.A[k + 1].add(nk.row[e], nk.col[e], -nk.val[e]);
+    }
+    t.b.setZero();
+    t.b[0] = 1.0;
+    return t;
+  }();
+  return p;
+}
+
 // Up to 8 candidate minimisers from a moment matrix: eigenvectors of the 4x4 second moments
 // L(q_a q_b |q|^2) with non-negligible eigenvalue, and sums/differences of the leading two.
 struct Candidates {

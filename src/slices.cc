@@ -9,6 +9,7 @@
 #include <thread>
 
 #include "refine.h"
+#include "relaxation.h"
 
 namespace sospnp::detail {
 
@@ -16,25 +17,9 @@ namespace {
 
 using Mat6 = Eigen::Matrix<double, 6, 6>;
 using Vec7 = Eigen::Matrix<double, 7, 1>;
-using SliceProblem = SdpProblem<6, 7, 6>;
+using SliceProblem = ImageFormProblem<3>;
 
-// Image form at 6x6: C = G3, A_0 = H3, A_k = -N3_k, b = e_0. Only C depends on the slice.
-const SliceProblem& slice_template() {
-  static const SliceProblem p = [] {
-    const Basis3& B = Basis3::get();
-    SliceProblem t;
-    t.C.setZero();
-    for (int i = 0; i < 6; ++i) t.A[0].add(i, i, B.H(i, i));
-    for (int k = 0; k < 6; ++k) {
-      const auto& nk = B.kernel[k];
-      for (int e = 0; e < nk.count; ++e) t.A[k + 1].add(nk.row[e], nk.col[e], -nk.val[e]);
-    }
-    t.b.setZero();
-    t.b[0] = 1.0;
-    return t;
-  }();
-  return p;
-}
+const SliceProblem& slice_template() { return image_form_template<3>(); }
 
 Vec7 cold_dual() {
   Vec7 y = Vec7::Zero();

@@ -10,6 +10,7 @@
 #include <string>
 
 #include "cost.h"
+#include "harness.h"
 #include "gram.h"
 #include "lasserre.h"
 #include "refine.h"
@@ -17,46 +18,10 @@
 #include "sospnp/sospnp.h"
 
 namespace {
-int g_pass = 0, g_fail = 0;
-#define CHECK(cond, ...)                                          \
-  do {                                                            \
-    if (cond) {                                                   \
-      ++g_pass;                                                   \
-    } else {                                                      \
-      ++g_fail;                                                   \
-      std::printf("FAIL %s:%d: %s  ", __FILE__, __LINE__, #cond); \
-      std::printf(__VA_ARGS__);                                   \
-      std::printf("\n");                                          \
-    }                                                             \
-  } while (0)
-
 using namespace sospnp;
 using namespace sospnp::detail;
-
-struct Instance {
-  Eigen::Matrix3Xd X, U;
-  Eigen::Matrix3d R;
-  Eigen::Vector3d t;
-};
-
-Instance make_instance(std::mt19937& rng, int n, double noise_px, bool planar = false) {
-  std::uniform_real_distribution<double> ux(-2, 2), uz(4, 8);
-  std::normal_distribution<double> nd(0, 1);
-  Instance in;
-  Eigen::Vector4d qv(nd(rng), nd(rng), nd(rng), nd(rng));
-  in.R = quaternion_to_rotation(qv);
-  in.t = Eigen::Vector3d(nd(rng), nd(rng), nd(rng));
-  in.X.resize(3, n);
-  in.U.resize(3, n);
-  for (int i = 0; i < n; ++i) {
-    Eigen::Vector3d xc(ux(rng), ux(rng), uz(rng));
-    if (planar) xc.z() = 6.0 + 0.2 * xc.x() - 0.1 * xc.y();
-    in.X.col(i) = in.R.transpose() * (xc - in.t);
-    Eigen::Vector2d px(800 * xc.x() / xc.z() + noise_px * nd(rng), 800 * xc.y() / xc.z() + noise_px * nd(rng));
-    in.U.col(i) = Eigen::Vector3d(px.x() / 800, px.y() / 800, 1.0).normalized();
-  }
-  return in;
-}
+using sospnp_test::Instance;
+using sospnp_test::make_instance;
 
 // Dense sampling of S^3 then Newton polish of the best starts.
 double brute_force_min(const Quartic4& f, std::mt19937& rng, Eigen::Vector4d* qbest = nullptr,
@@ -205,6 +170,5 @@ int main(int argc, char** argv) {
   test_non_tight();
   test_front_door();
   if (argc > 1 && std::string(argv[1]) == "--time") time_it();
-  std::printf("%d passed, %d failed\n", g_pass, g_fail);
-  return g_fail == 0 ? 0 : 1;
+  return sospnp_test::report();
 }

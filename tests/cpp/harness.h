@@ -1,0 +1,59 @@
+// Shared by the C++ test programs: a tiny CHECK harness (no framework dependency; each program
+// prints "N passed, N failed") and synthetic PnP instances.
+#pragma once
+
+#include <Eigen/Dense>
+#include <cstdio>
+#include <random>
+
+#include "gram.h"
+
+namespace sospnp_test {
+
+inline int g_pass = 0, g_fail = 0;
+
+#define CHECK(cond, ...)                                          \
+  do {                                                            \
+    if (cond) {                                                   \
+      ++sospnp_test::g_pass;                                      \
+    } else {                                                      \
+      ++sospnp_test::g_fail;                                      \
+      std::printf("FAIL %s:%d: %s  ", __FILE__, __LINE__, #cond); \
+      std::printf(__VA_ARGS__);                                   \
+      std::printf("\n");                                          \
+    }                                                             \
+  } while (0)
+
+struct Instance {
+  Eigen::Matrix3Xd X, U;
+  Eigen::Matrix3d R;
+  Eigen::Vector3d t;
+};
+
+// Points in the camera-frame box [-2,2]x[-2,2]x[4,8] (planar: on z = 6 + 0.2x - 0.1y), a random
+// pose, pixels at f = 800 with Gaussian noise, unit bearings.
+inline Instance make_instance(std::mt19937& rng, int n, double noise_px, bool planar = false) {
+  std::uniform_real_distribution<double> ux(-2, 2), uz(4, 8);
+  std::normal_distribution<double> nd(0, 1);
+  Instance in;
+  Eigen::Vector4d qv(nd(rng), nd(rng), nd(rng), nd(rng));
+  in.R = sospnp::detail::quaternion_to_rotation(qv);
+  in.t = Eigen::Vector3d(nd(rng), nd(rng), nd(rng));
+  in.X.resize(3, n);
+  in.U.resize(3, n);
+  for (int i = 0; i < n; ++i) {
+    Eigen::Vector3d xc(ux(rng), ux(rng), uz(rng));
+    if (planar) xc.z() = 6.0 + 0.2 * xc.x() - 0.1 * xc.y();
+    in.X.col(i) = in.R.transpose() * (xc - in.t);
+    Eigen::Vector2d px(800 * xc.x() / xc.z() + noise_px * nd(rng), 800 * xc.y() / xc.z() + noise_px * nd(rng));
+    in.U.col(i) = Eigen::Vector3d(px.x() / 800, px.y() / 800, 1.0).normalized();
+  }
+  return in;
+}
+
+inline int report() {
+  std::printf("%d passed, %d failed\n", g_pass, g_fail);
+  return g_fail == 0 ? 0 : 1;
+}
+
+}  // namespace sospnp_test
