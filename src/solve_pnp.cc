@@ -159,7 +159,7 @@ PnPResult solve_pnp(const Eigen::Ref<const Eigen::Matrix3Xd>& points3d,
   // Algorithm 2 (slices; auto when the relaxation does not certify): an upper bound that
   // converges to the minimum; the best slice points are polished on S^3.
   bool ran_slices = false;
-  if (options.method == Method::kSlices || (options.method == Method::kAuto && !relaxation_certifies)) {
+  const auto run_slices = [&] {
     detail::SliceOptions so;
     so.n_slices = std::max(options.n_slices, 2);
     so.num_threads = options.num_threads;
@@ -169,7 +169,9 @@ PnPResult solve_pnp(const Eigen::Ref<const Eigen::Matrix3Xd>& points3d,
     ran_slices = true;
     add_best_slice_points(cost.quartic, sr, minima);
     res.slice_bound = sr.upper_bound * units;
-  }
+  };
+  if (options.method == Method::kSlices || (options.method == Method::kAuto && !relaxation_certifies))
+    run_slices();
 
   // Three points: the P3P solutions are all the exact minima in front of the camera; add them
   // so that every pose attaining the optimum is reported (and the status says if several do).
@@ -178,32 +180,44 @@ PnPResult solve_pnp(const Eigen::Ref<const Eigen::Matrix3Xd>& points3d,
     for (const Pose& p : p3p(X3, U3)) minima.add_polished(cost.quartic, detail::rotation_to_quaternion(p.R));
   }
 
-  // Planar scenes: the mirror twin of every minimum found.
-  if (cost.planar) {
-    const int found = minima.count;
-    for (int k = 0; k < found; ++k) {
-      const Eigen::Matrix3d Rt =
-          twin_rotation(detail::quaternion_to_rotation(minima.q[k]), cost.plane_normal);
-      minima.add_polished(cost.quartic, detail::rotation_to_quaternion(Rt));
-    }
-  }
-  const int n_minima = minima.count;
-  res.solutions.reserve(n_minima);
+  // The minima as poses, ranked by Eq. (1); planar scenes get the mirror twin of every minimum.
   double model_error = 0.0;
-  for (int k = 0; k < n_minima; ++k) {
-    Solution s;
-    s.q = minima.q[k];
-    s.R = detail::quaternion_to_rotation(s.q);
-    s.t = cost.translation(s.R);
-    s.cost = detail::eq1_cost(cost, s.R, s.t, points3d, bearings, weights);
-    s.n_positive_depth = cost.positive_depths(s.R, s.t, points3d, bearings);
-    // The quartic is built once from sums; if rounding made it disagree with Eq. (1) evaluated
-    // directly, no certificate can be trusted (seen with nearly parallel bearings).
-    model_error = std::max(model_error, std::abs(s.cost - minima.value[k] * units));
-    res.solutions.push_back(s);
+  const auto collect = [&] {
+    if (cost.planar) {
+      const int found = minima.count;
+      for (int k = 0; k < found; ++k) {
+        const Eigen::Matrix3d Rt =
+            twin_rotation(detail::quaternion_to_rotation(minima.q[k]), cost.plane_normal);
+        minima.add_polished(cost.quartic, detail::rotation_to_quaternion(Rt));
+      }
+    }
+    res.solutions.clear();
+    res.solutions.reserve(minima.count);
+    model_error = 0.0;
+    for (int k = 0; k < minima.count; ++k) {
+      Solution s;
+      s.q = minima.q[k];
+      s.R = detail::quaternion_to_rotation(s.q);
+      s.t = cost.translation(s.R);
+      s.cost = detail::eq1_cost(cost, s.R, s.t, points3d, bearings, weights);
+      s.n_positive_depth = cost.positive_depths(s.R, s.t, points3d, bearings);
+      // The quartic is built once from sums; if rounding made it disagree with Eq. (1)
+      // evaluated directly, no certificate can be trusted (seen with nearly parallel bearings).
+      model_error = std::max(model_error, std::abs(s.cost - minima.value[k] * units));
+      res.solutions.push_back(s);
+    }
+    std::sort(res.solutions.begin(), res.solutions.end(),
+              [](const Solution& a, const Solution& b) { return a.cost < b.cost; });
+  };
+  collect();
+  // auto: when the lowest minimum puts most points behind the camera (Eq. (1) ignores the sign
+  // of depth), the pose wanted is the lowest minimum in front, which Algorithm 1's candidates
+  // need not include: search the other local minima with the slices too.
+  const auto behind = [&](const Solution& s) { return 2 * s.n_positive_depth <= res.n_points; };
+  if (options.method == Method::kAuto && !ran_slices && behind(res.solutions.front())) {
+    run_slices();
+    collect();
   }
-  std::sort(res.solutions.begin(), res.solutions.end(),
-            [](const Solution& a, const Solution& b) { return a.cost < b.cost; });
 
   // Among the minima that tie with the best, keep the one with most points in front.
   const double best_cost = res.solutions.front().cost;
@@ -218,10 +232,10 @@ PnPResult solve_pnp(const Eigen::Ref<const Eigen::Matrix3Xd>& points3d,
   // The lowest minimum found (the global minimum when the bound closes) has most points behind
   // the camera (noise on near-planar scenes can do that): return the best minimum in front of
   // the camera instead, uncertified, and say so in the status.
-  const bool global_min_behind = 2 * best->n_positive_depth <= res.n_points;
+  const bool global_min_behind = behind(*best);
   if (global_min_behind) {
     for (const Solution& s : res.solutions)  // sorted by cost
-      if (2 * s.n_positive_depth > res.n_points) { best = &s; break; }
+      if (!behind(s)) { best = &s; break; }
   }
   res.R = best->R;
   res.t = best->t;

@@ -280,3 +280,44 @@ def test_ordinary_slices_threads_bit_identical(n, noise, n_slices):
         ),
         n_slices=n_slices,
     )
+
+
+# --------------------------------------------------------------------------- behind the camera
+# Eq. (1) ignores the sign of depth: with few points (quasi-singular, n = 4) its global minimum
+# often puts the points behind the camera. The pose wanted is then the lowest minimum in front,
+# which Algorithm 1's candidates need not contain; auto must search the other minima (slices)
+# and return it, uncertified, with status "behind_camera". Oracle: the many-start search's
+# local minima.
+
+
+def _behind_cases(n_seeds=400):
+    cases = []
+    for seed in range(n_seeds):
+        inst = O.make_instance(np.random.default_rng(seed), "quasi_singular", 4, 2.0)
+        r = sospnp.solve_pnp(inst["points3d"], inst["points2d"], inst["K"], method="relaxation")
+        if r.status == "behind_camera":
+            cases.append((seed, inst, r))
+    return cases
+
+
+def test_auto_returns_best_minimum_in_front_of_camera():
+    cases = _behind_cases()
+    assert len(cases) >= 10  # about 8% of these instances
+    relaxation_missed = 0
+    for seed, inst, rel in cases:
+        orc = O.global_min_oracle(inst["points3d"], inst["bearings"])
+        front = [m for m in orc["minima"] if 2 * m["n_positive_depth"] > 4]
+        assert 2 * orc["minima"][0]["n_positive_depth"] <= 4, seed  # global minimum is behind
+        assert front, seed
+        best_front = min(m["cost"] for m in front)
+        res = sospnp.solve_pnp(inst["points3d"], inst["points2d"], inst["K"])  # auto
+        assert res.status == "behind_camera" and not res.certified, seed
+        assert res.slice_iterations > 0, seed  # the slices ran
+        assert 2 * res.n_positive_depth > 4, seed
+        assert res.cost <= best_front * (1 + 1e-9) + 1e-15, (seed, res.cost, best_front)
+        # the global (behind-camera) minimum is still reported first in solutions
+        assert abs(res.solutions[0].cost - orc["cost"]) <= 1e-9 * orc["cost"] + 1e-15, seed
+        if 2 * rel.n_positive_depth <= 4 or rel.cost > best_front * (1 + 1e-9):
+            relaxation_missed += 1
+    # the cases that motivated this: Algorithm 1 alone returns a worse or behind-camera pose
+    assert relaxation_missed >= 1
