@@ -77,7 +77,9 @@ sospnp::Method parse_method(const std::string& m) {
   if (m == "auto") return sospnp::Method::kAuto;
   if (m == "relaxation") return sospnp::Method::kRelaxation;
   if (m == "slices") return sospnp::Method::kSlices;
-  throw sospnp::InvalidInput("method: expected 'auto', 'relaxation' or 'slices', got '" + m + "'");
+  if (m == "lasserre") return sospnp::Method::kLasserre;
+  throw sospnp::InvalidInput("method: expected 'auto', 'relaxation', 'slices' or 'lasserre', got '" +
+                             m + "'");
 }
 
 }  // namespace

@@ -27,13 +27,36 @@ def test_demo_prints_pose_certificate_time():
 def test_demo_json_matches_library_and_ground_truth():
     res = _cli("demo", "--json")
     assert res.returncode == 0, res.stderr
-    out = json.loads(res.stdout)
+    out = json.loads(res.stdout)["synthetic"]
     assert out["certified"] and out["status"] == "certified"
     # ground truth of the shipped demo (0.5 px noise): R = Ry(0.4), t = (0.2, -0.1, 0.5)
     a = 0.4
     R_gt = np.array([[np.cos(a), 0, np.sin(a)], [0, 1, 0], [-np.sin(a), 0, np.cos(a)]])
     assert np.linalg.norm(np.array(out["R"]) - R_gt) < 2e-2
     assert np.linalg.norm(np.array(out["t"]) - [0.2, -0.1, 0.5]) < 1e-1
+
+
+def test_demo_real_data_agrees_with_cv2_ransac():
+    """The demo's second part: LO-RANSAC on the real SQPnP matches shipped in the package."""
+    cv2 = pytest.importorskip("cv2")
+    from importlib import resources
+
+    res = _cli("demo", "--json")
+    assert res.returncode == 0, res.stderr
+    real = json.loads(res.stdout)["real"]
+    assert real["certified"] and real["status"] == "certified" and real["n_points"] == 891
+    data = resources.files("sospnp") / "data"
+    d = np.loadtxt(data / "sqpnp_32D.txt")
+    K = np.loadtxt(data / "sqpnp_K.txt")
+    ok, rvec, tvec, inl = cv2.solvePnPRansac(d[:, :3], d[:, 3:], K, None, iterationsCount=10000,
+                                             reprojectionError=4.0, confidence=0.9999)
+    assert ok
+    ours = set(real["inliers"])
+    theirs = set(inl.ravel().tolist())
+    assert len(ours & theirs) / len(ours | theirs) > 0.99
+    Rc = cv2.Rodrigues(rvec)[0]
+    c = (np.trace(np.array(real["R"]).T @ Rc) - 1) / 2
+    assert np.degrees(np.arccos(min(1.0, c))) < 0.05
 
 
 def test_solve_text_file_with_K(tmp_path):
