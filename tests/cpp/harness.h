@@ -3,10 +3,15 @@
 #pragma once
 
 #include <Eigen/Dense>
+#include <algorithm>
 #include <cstdio>
 #include <random>
+#include <utility>
+#include <vector>
 
 #include "gram.h"
+#include "quartic.h"
+#include "refine.h"
 
 namespace sospnp_test {
 
@@ -49,6 +54,33 @@ inline Instance make_instance(std::mt19937& rng, int n, double noise_px, bool pl
     in.U.col(i) = Eigen::Vector3d(px.x() / 800, px.y() / 800, 1.0).normalized();
   }
   return in;
+}
+
+// Independent oracle for min p4 on S^3: dense random sampling, then Newton polish of the 30
+// best samples; the minimiser goes to *qbest when given.
+inline double brute_force_min(const sospnp::detail::Quartic4& f, std::mt19937& rng,
+                              Eigen::Vector4d* qbest = nullptr, int samples = 20000) {
+  std::normal_distribution<double> nd(0, 1);
+  std::vector<std::pair<double, Eigen::Vector4d>> s;
+  s.reserve(samples);
+  for (int k = 0; k < samples; ++k) {
+    Eigen::Vector4d q(nd(rng), nd(rng), nd(rng), nd(rng));
+    q.normalize();
+    s.emplace_back(f.value(q), q);
+  }
+  const int keep = std::min(30, samples);
+  std::partial_sort(s.begin(), s.begin() + keep, s.end(),
+                    [](const auto& a, const auto& b) { return a.first < b.first; });
+  double best = 1e300;
+  for (int k = 0; k < keep; ++k) {
+    double v;
+    const Eigen::Vector4d q = sospnp::detail::sphere_newton(f, s[k].second, &v);
+    if (v < best) {
+      best = v;
+      if (qbest) *qbest = q;
+    }
+  }
+  return best;
 }
 
 inline int report() {

@@ -16,27 +16,8 @@ namespace {
 using namespace sospnp;
 using namespace sospnp::detail;
 using sospnp_test::Instance;
+using sospnp_test::brute_force_min;
 using sospnp_test::make_instance;
-
-// Independent oracle: dense random sampling of S^3 then Newton polish of the best starts.
-double brute_force_min(const Quartic4& f, std::mt19937& rng, int samples = 20000) {
-  std::normal_distribution<double> nd(0, 1);
-  std::vector<std::pair<double, Eigen::Vector4d>> s;
-  for (int k = 0; k < samples; ++k) {
-    Eigen::Vector4d q(nd(rng), nd(rng), nd(rng), nd(rng));
-    q.normalize();
-    s.emplace_back(f.value(q), q);
-  }
-  std::partial_sort(s.begin(), s.begin() + 30, s.end(),
-                    [](const auto& a, const auto& b) { return a.first < b.first; });
-  double best = 1e300;
-  for (int k = 0; k < 30; ++k) {
-    double v;
-    sphere_newton(f, s[k].second, &v);
-    best = std::min(best, v);
-  }
-  return best;
-}
 
 void test_bases() {
   const Basis4& B = Basis4::get();

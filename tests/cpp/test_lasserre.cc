@@ -21,28 +21,8 @@ namespace {
 using namespace sospnp;
 using namespace sospnp::detail;
 using sospnp_test::Instance;
+using sospnp_test::brute_force_min;
 using sospnp_test::make_instance;
-
-// Dense sampling of S^3 then Newton polish of the best starts.
-double brute_force_min(const Quartic4& f, std::mt19937& rng, Eigen::Vector4d* qbest = nullptr,
-                       int samples = 20000) {
-  std::normal_distribution<double> nd(0, 1);
-  std::vector<std::pair<double, Eigen::Vector4d>> s;
-  for (int k = 0; k < samples; ++k) {
-    Eigen::Vector4d q(nd(rng), nd(rng), nd(rng), nd(rng));
-    q.normalize();
-    s.emplace_back(f.value(q), q);
-  }
-  std::partial_sort(s.begin(), s.begin() + 30, s.end(),
-                    [](const auto& a, const auto& b) { return a.first < b.first; });
-  double best = 1e300;
-  for (int k = 0; k < 30; ++k) {
-    double v;
-    const Eigen::Vector4d q = sphere_newton(f, s[k].second, &v);
-    if (v < best) { best = v; if (qbest) *qbest = q; }
-  }
-  return best;
-}
 
 // A Gram matrix for given quartic coefficients: each coefficient on one entry.
 Eigen::Matrix<double, 10, 10> gram_of(const Eigen::Matrix<double, 35, 1>& c) {
