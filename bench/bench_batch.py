@@ -3,8 +3,8 @@ sospnp.solve_pnp and cv2.solvePnP(SQPNP); and peak memory of a large batch.
 
     python bench/bench_batch.py [--quick] [--write] [--memory-problems 1000000]
 
-The memory run happens in a child process (peak resident set size from getrusage), so that
-the throughput runs do not pollute it.
+The memory run happens in a child process (resident set from /proc/self/statm, peak from
+getrusage), so that the throughput runs do not pollute it.
 """
 
 from __future__ import annotations
@@ -59,17 +59,38 @@ def loop_sqpnp(m, n):
     return m / (time.perf_counter() - t0)
 
 
+def current_rss_mib() -> float:
+    """Resident set size now (Linux /proc), MiB; peak RSS from getrusage otherwise."""
+    try:
+        with open("/proc/self/statm") as f:
+            return int(f.read().split()[1]) * os.sysconf("SC_PAGE_SIZE") / 2**20
+    except (OSError, ValueError):
+        return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
+
+
 def memory_child(m):
-    rss0 = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
-    X, x, off = make_batch(np.random.default_rng(4), m, 10)
-    rss_in = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
+    rss0 = current_rss_mib()
+    # Inputs filled in chunks, so that no large temporary inflates the peak.
+    n, chunk = 10, 10000
+    X = np.empty((m * n, 3))
+    x = np.empty((m * n, 2))
+    off = np.arange(0, m * n + 1, n, dtype=np.int64)
+    rng = np.random.default_rng(4)
+    for s in range(0, m, chunk):
+        k = min(chunk, m - s)
+        Xc, xc, _ = make_batch(rng, k, n)
+        X[s * n:(s + k) * n] = Xc
+        x[s * n:(s + k) * n] = xc
+    del Xc, xc
+    rss_in = current_rss_mib()
     t0 = time.perf_counter()
     res = sospnp.solve_pnp_batch(X, x, off, K)
     dt = time.perf_counter() - t0
-    rss1 = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
+    peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
+    rss1 = current_rss_mib()
     input_mb = (X.nbytes + x.nbytes + off.nbytes) / 2**20
     out_mb = sum(getattr(res, f).nbytes for f in res.__dataclass_fields__) / 2**20
-    print(f"{m} {rss0 / 1024:.0f} {rss_in / 1024:.0f} {rss1 / 1024:.0f} {input_mb:.0f} {out_mb:.0f} {dt:.1f} "
+    print(f"{m} {rss0:.1f} {rss_in:.1f} {rss1:.1f} {peak:.1f} {input_mb:.1f} {out_mb:.1f} {dt:.2f} "
           f"{res.certified.mean():.6f}")
 
 
@@ -101,11 +122,16 @@ def main() -> int:
     mem_m = args.memory_problems or (20000 if args.quick else 1_000_000)
     out = subprocess.run([sys.executable, __file__, "--memory-child", str(mem_m)], capture_output=True,
                          text=True, check=True).stdout.split()
-    m, rss0, rss_in, rss1, in_mb, out_mb, dt, frac = out
-    mem = (f"Peak memory for {int(m):,} problems of n = 10: peak RSS {rss1} MiB (interpreter + numpy "
-           f"{rss0} MiB; after building the inputs {rss_in} MiB). Inputs {in_mb} MiB, outputs {out_mb} MiB: "
-           f"the solve adds {int(rss1) - int(rss_in)} MiB over its inputs, i.e. the outputs and "
-           f"O(threads) scratch. Solve time {dt} s, certified fraction {frac}.")
+    m, rss0, rss_in, rss1, peak, in_mb, out_mb, dt, frac = out
+    extra = float(peak) - float(rss_in) - float(out_mb)
+    mem = (f"Memory for {int(m):,} problems of n = 10 (one call, all cores): {rss0} MiB resident "
+           f"before the inputs (interpreter, numpy, sospnp); {rss_in} MiB with the inputs "
+           f"({in_mb} MiB); peak {peak} MiB, after the solve {rss1} MiB (outputs {out_mb} MiB). "
+           f"Peak minus inputs minus outputs: {extra:.1f} MiB, "
+           f"{max(extra, 0.0) * 2**20 / int(m):.1f} bytes per problem, i.e. O(threads) scratch "
+           f"and no per-problem overhead beyond the outputs "
+           f"({float(out_mb) * 2**20 / int(m):.0f} bytes per problem). "
+           f"Solve time {dt} s ({int(m) / float(dt):,.0f} poses/s), certified fraction {frac}.")
     print(table)
     print(mem)
     if args.write:

@@ -3,7 +3,7 @@
 Algorithm 1 (10x10 SOS relaxation) vs the NPnP baseline (Jubran et al., IROS 2022: the 15x15
 degree-4 Lasserre relaxation of min p4(q) s.t. |q|^2 = 1).
 
-    python bench/bench_paper.py            # default: 10,000 instances (ours), 500 (SDPA), 200 (accuracy)
+    python bench/bench_paper.py            # default: the same 10,000 instances for all (~20 min)
     python bench/bench_paper.py --quick    # small (< 1 minute)
     python bench/bench_paper.py --write    # also write bench/results/paper.md and the PNG histograms
 
@@ -163,15 +163,15 @@ def main(argv=None):
     ap.add_argument("--quick", action="store_true")
     ap.add_argument("--write", action="store_true")
     ap.add_argument("--n-ours", type=int, default=None, help="instances timed with our solver (10000)")
-    ap.add_argument("--n-sdpa", type=int, default=None, help="instances timed with SDPA (500)")
-    ap.add_argument("--n-accuracy", type=int, default=None, help="instances for the accuracy check (200)")
+    ap.add_argument("--n-sdpa", type=int, default=None, help="instances timed with SDPA (10000)")
+    ap.add_argument("--n-accuracy", type=int, default=None, help="instances for the accuracy check (10000)")
     ap.add_argument("--points", type=int, default=10)
     ap.add_argument("--noise", type=float, default=1.0)
     ap.add_argument("--seed", type=int, default=2023)
     args = ap.parse_args(argv)
     n_ours = args.n_ours or (300 if args.quick else 10000)
-    n_sdpa = args.n_sdpa or (30 if args.quick else 500)
-    n_acc = args.n_accuracy or (30 if args.quick else 200)
+    n_sdpa = args.n_sdpa or (30 if args.quick else 10000)
+    n_acc = args.n_accuracy or (30 if args.quick else 10000)
 
     import sospnp
     from sospnp import _core
