@@ -57,8 +57,8 @@ Candidates candidate_minimisers(const Eigen::Matrix<double, 10, 10>& moments);
 
 // Distinct local minima of p4 on S^3 (q and -q identified), polished by Newton on S^3.
 struct Minima {
-  std::array<Eigen::Vector4d, 16> q;
-  std::array<double, 16> value;
+  std::array<Eigen::Vector4d, 32> q;
+  std::array<double, 32> value;
   int count = 0;
   // Polish q0 and keep the result unless it is already known.
   void add_polished(const Quartic4& p4, const Eigen::Vector4d& q0);

@@ -86,6 +86,49 @@ void add_best_slice_points(const detail::Quartic4& p4, const detail::SliceResult
   for (int j = 0; j < n; ++j) minima.add_polished(p4, starts[j]);
 }
 
+// The 120 vertices of the 600-cell, one of each antipodal pair: a uniform, deterministic set of
+// 60 starts on S^3 (q and -q are the same rotation), about 0.63 rad apart at most.
+const std::array<Eigen::Vector4d, 60>& cell600_starts() {
+  static const std::array<Eigen::Vector4d, 60> starts = [] {
+    std::vector<Eigen::Vector4d> all;
+    for (int i = 0; i < 4; ++i)
+      for (double s : {1.0, -1.0}) {
+        Eigen::Vector4d v = Eigen::Vector4d::Zero();
+        v[i] = s;
+        all.push_back(v);
+      }
+    for (int m = 0; m < 16; ++m)
+      all.emplace_back((m & 1) ? -0.5 : 0.5, (m & 2) ? -0.5 : 0.5, (m & 4) ? -0.5 : 0.5,
+                       (m & 8) ? -0.5 : 0.5);
+    const double phi = 0.5 * (1.0 + std::sqrt(5.0));
+    const std::array<double, 4> base{0.5 * phi, 0.5, 0.5 / phi, 0.0};
+    std::array<int, 4> p{0, 1, 2, 3};
+    do {
+      int inversions = 0;
+      for (int a = 0; a < 4; ++a)
+        for (int b = a + 1; b < 4; ++b) inversions += p[a] > p[b];
+      if (inversions % 2) continue;  // even permutations only
+      for (int m = 0; m < 8; ++m) {
+        Eigen::Vector4d v;
+        for (int k = 0; k < 4; ++k) v[k] = base[p[k]];
+        int bit = 0;
+        for (int k = 0; k < 4; ++k)
+          if (v[k] != 0.0 && ((m >> bit++) & 1)) v[k] = -v[k];
+        all.push_back(v);
+      }
+    } while (std::next_permutation(p.begin(), p.end()));
+    std::array<Eigen::Vector4d, 60> out;
+    int n = 0;
+    for (const Eigen::Vector4d& v : all) {
+      int first = 0;
+      while (v[first] == 0.0) ++first;
+      if (v[first] > 0 && n < 60) out[n++] = v;
+    }
+    return out;
+  }();
+  return starts;
+}
+
 }  // namespace
 
 Eigen::Matrix3Xd pixels_to_bearings(const Eigen::Ref<const Eigen::Matrix2Xd>& pixels,
@@ -210,12 +253,15 @@ PnPResult solve_pnp(const Eigen::Ref<const Eigen::Matrix3Xd>& points3d,
               [](const Solution& a, const Solution& b) { return a.cost < b.cost; });
   };
   collect();
-  // auto: when the lowest minimum puts most points behind the camera (Eq. (1) ignores the sign
-  // of depth), the pose wanted is the lowest minimum in front, which Algorithm 1's candidates
-  // need not include: search the other local minima with the slices too.
+  // auto, slices: when the lowest minimum puts most points behind the camera (Eq. (1) ignores
+  // the sign of depth), the pose wanted is the lowest minimum in front, which the candidates
+  // found so far need not include (the slice minima crowd into the lowest basin): search the
+  // other minima with the slices and Newton polish from the 60 starts of the 600-cell.
   const auto behind = [&](const Solution& s) { return 2 * s.n_positive_depth <= res.n_points; };
-  if (options.method == Method::kAuto && !ran_slices && behind(res.solutions.front())) {
-    run_slices();
+  if ((options.method == Method::kAuto || options.method == Method::kSlices) &&
+      behind(res.solutions.front())) {
+    if (!ran_slices) run_slices();
+    for (const Eigen::Vector4d& q0 : cell600_starts()) minima.add_polished(cost.quartic, q0);
     collect();
   }
 

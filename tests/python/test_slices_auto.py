@@ -321,3 +321,20 @@ def test_auto_returns_best_minimum_in_front_of_camera():
             relaxation_missed += 1
     # the cases that motivated this: Algorithm 1 alone returns a worse or behind-camera pose
     assert relaxation_missed >= 1
+
+
+@pytest.mark.parametrize("method", ["auto", "slices"])
+def test_behind_camera_fixture_finds_lowest_minimum_in_front(method):
+    """A found case where the slices alone miss the in-front basin: polish from the 600-cell."""
+    d = json.loads((Path(__file__).parent / "data" / "behind_camera_quasi_n4.json").read_text())
+    X, U = np.array(d["points3d"]), np.array(d["bearings"])
+    orc = O.global_min_oracle(X, U)
+    front = [m["cost"] for m in orc["minima"] if 2 * m["n_positive_depth"] > 4]
+    assert 2 * orc["minima"][0]["n_positive_depth"] <= 4 and front
+    res = sospnp.solve_pnp(X, bearings=U, method=method)
+    assert res.status == "behind_camera" and not res.certified
+    assert 2 * res.n_positive_depth > 4
+    assert abs(res.cost - min(front)) <= 1e-9 * min(front)
+    # every local minimum the oracle found is reported, the behind-camera global one first
+    assert len(res.solutions) >= len(orc["minima"])
+    assert abs(res.solutions[0].cost - orc["cost"]) <= 1e-9 * orc["cost"]
