@@ -190,6 +190,29 @@ DEFAULT = Config(instances=6, budget_s=1.0, rmin=50, rmax=20000, sdpa_budget_s=0
                  sdpa_rmax=400, warmup=20, loop_batches=7)
 
 
+# Zero-argument solves of one instance, for the timing loops: each binds its instance when it is
+# built, so nothing refers to the loop variables of bench_size.
+def _opencv_call(cv2, p3, p2, K, flag):
+    def call():
+        return cv2.solvePnP(p3, p2, K, None, flags=flag)
+
+    return call
+
+
+def _sdpa_call(coeffs, tr):
+    def call():
+        return sf.solve_alg1_sdpa(coeffs, scale=tr)
+
+    return call
+
+
+def _sospnp_call(sospnp, p3, p2, K):
+    def call_py():
+        return sospnp.solve_pnp(p3, p2, K)
+
+    return call_py
+
+
 def bench_size(n: int, cfg: Config, seed: int, sospnp, loop, log) -> dict:
     import cv2
 
@@ -216,19 +239,17 @@ def bench_size(n: int, cfg: Config, seed: int, sospnp, loop, log) -> dict:
 
         # --- OpenCV
         for key, flag in (("sqpnp", cv2.SOLVEPNP_SQPNP), ("epnp", cv2.SOLVEPNP_EPNP)):
-            def call(flag=flag):
-                return cv2.solvePnP(p3, p2, K, None, flags=flag)
-
+            call = _opencv_call(cv2, p3, p2, K, flag)
             reps = pick_repeats(call, cfg.budget_s, cfg.rmin, cfg.rmax, cfg.warmup)
             samples[key] += time_calls(call, reps)
             ok, rvec, tvec = call()
-            ref_costs[key] = sf.p4_value(P, sf.rotation_to_quat(cv2_rotation(rvec))) if ok else np.nan
+            ref_costs[key] = (sf.p4_value(P, sf.rotation_to_quat(cv2_rotation(rvec))) if ok
+                              else np.nan)
 
         # --- SDPA, Algorithm 1 (P normalised to unit trace)
         res_sdpa = sf.solve_alg1_sdpa(coeffs, scale=tr)  # warm-up + the value we check
         sdpa_phase.add(res_sdpa.phase)
-        reps = pick_repeats(lambda: sf.solve_alg1_sdpa(coeffs, scale=tr), cfg.sdpa_budget_s, 3,
-                            cfg.sdpa_rmax, 2)
+        reps = pick_repeats(_sdpa_call(coeffs, tr), cfg.sdpa_budget_s, 3, cfg.sdpa_rmax, 2)
         for _ in range(reps):
             r_ = sf.solve_alg1_sdpa(coeffs, scale=tr)
             samples["sdpa"].append(int(r_.seconds * 1e9))
@@ -237,9 +258,7 @@ def bench_size(n: int, cfg: Config, seed: int, sospnp, loop, log) -> dict:
 
         # --- sospnp, Python call
         if sospnp is not None:
-            def call_py():
-                return sospnp.solve_pnp(p3, p2, K)
-
+            call_py = _sospnp_call(sospnp, p3, p2, K)
             reps = pick_repeats(call_py, cfg.budget_s, cfg.rmin, cfg.rmax, cfg.warmup)
             samples["py"] += time_calls(call_py, reps)
             res = call_py()
@@ -291,20 +310,20 @@ def ratio(a: Stat | None, b: Stat | None) -> str:
 
 def render_table(results: list[dict]) -> str:
     head = ("| n | sospnp Python call (us) | sospnp C++ loop (us) | OpenCV SQPNP (us) | "
-            "OpenCV EPNP (us) | SDPA Alg.1 (us) | SQPNP / sospnp-py | SDPA / sospnp-py | certified |")
+            "OpenCV EPNP (us) | SDPA Alg.1 (us) | SQPNP / sospnp-py | SDPA / sospnp-py "
+            "| certified |")
     sep = "|" + "---|" * 9
     lines = [head, sep]
     for r in results:
         s = r["stats"]
-
-        def cell(k):
-            return s[k].cell() if s.get(k) is not None else "n/a"
-
+        cell = {k: (s[k].cell() if s.get(k) is not None else "n/a")
+                for k in ("py", "loop", "sqpnp", "epnp", "sdpa")}
         c, tot = r["certified"]
         cert = f"{c}/{tot}" if tot else "n/a"
         lines.append(
-            f"| {r['n']} | {cell('py')} | {cell('loop')} | {cell('sqpnp')} | {cell('epnp')} | "
-            f"{cell('sdpa')} | {ratio(s['sqpnp'], s['py'])} | {ratio(s['sdpa'], s['py'])} | {cert} |"
+            f"| {r['n']} | {cell['py']} | {cell['loop']} | {cell['sqpnp']} | {cell['epnp']} | "
+            f"{cell['sdpa']} | {ratio(s['sqpnp'], s['py'])} | {ratio(s['sdpa'], s['py'])} "
+            f"| {cert} |"
         )
     lines.append("")
     lines.append("Cells: median (mean) microseconds per solve; ratios from medians.")
@@ -332,8 +351,9 @@ def render_checks(results: list[dict]) -> str:
     lines.append("")
     lines.append(
         "Costs are Eq. (1), r^T P r with P from the noisy bearings (this script's own numpy code); "
-        "gamma_SDPA is SDPA's bound on the unit-trace P scaled back by trace(P); 'best cost' is the "
-        "lowest of sospnp's cost and Eq. (1) at the OpenCV rotations. 'SDPA C++ core only' is "
+        "gamma_SDPA is SDPA's bound on the unit-trace P scaled back by trace(P); "
+        "'best cost' is the lowest of sospnp's cost and Eq. (1) at the OpenCV rotations. "
+        "'SDPA C++ core only' is "
         "sdpap's own timeinfo['sdpa'] (the compiled SDPA call, without sdpap's Python-side "
         "conversion, free-variable split and result checks), median (mean)."
     )
@@ -365,16 +385,19 @@ def machine_info(sospnp, load_before=None) -> str:
 
     import cv2
 
+    sospnp_version = (getattr(sospnp, "__version__", ver("sospnp")) if sospnp is not None
+                      else "not importable")
     lines = [
         f"- date: {datetime.datetime.now().astimezone().isoformat(timespec='seconds')}",
         f"- CPU: {cpu}; logical cores: {os.cpu_count()} (usable by this process: {usable})",
         f"- OS: {platform.platform()}; Python {platform.python_version()}",
-        f"- numpy {np.__version__}, scipy {ver('scipy')}, opencv-python-headless {ver('opencv-python-headless')} "
+        f"- numpy {np.__version__}, scipy {ver('scipy')}, "
+        f"opencv-python-headless {ver('opencv-python-headless')} "
         f"(cv2 {cv2.__version__}, {cv2.getNumThreads()} threads), sdpa-python {ver('sdpa-python')}",
         f"- load average (1 min) before / after the run: "
         f"{load_before[0] if load_before else float('nan'):.2f} / {os.getloadavg()[0]:.2f} "
         "(other processes compete for the cores when this is above ~0.2)",
-        f"- sospnp: {getattr(sospnp, '__version__', ver('sospnp')) if sospnp is not None else 'not importable'}",
+        f"- sospnp: {sospnp_version}",
     ]
     return "\n".join(lines)
 

@@ -14,7 +14,6 @@ import time
 from pathlib import Path
 
 import numpy as np
-
 import sospnp
 
 W, H, F = 1280, 960, 800.0
@@ -39,6 +38,45 @@ def angle(R1, R2):
     return np.degrees(np.arccos(np.clip((np.trace(R1.T @ R2) - 1) / 2, -1, 1)))
 
 
+def run_trial(rng, n, ratio, trial, threshold, stats, cv2, poselib):
+    """One synthetic scene: time and score every method on it, appending to stats."""
+    X, x, K, R, t = scene(rng, n, ratio)
+    cam = sospnp.Camera.from_K(K)
+
+    def record(name, fn):
+        t0 = time.perf_counter()
+        Re, te = fn()
+        dt = time.perf_counter() - t0
+        ok = (Re is not None and angle(Re, R) < 0.5
+              and np.linalg.norm(te - t) < 0.02 * np.linalg.norm(t))
+        stats[name][0].append(ok)
+        stats[name][1].append(dt)
+
+    def ours(refine=None):
+        r = sospnp.estimate_pose_ransac(X, x, cam, threshold_px=threshold, seed=trial,
+                                        refine=refine)
+        return (r.R, r.t) if r.success else (None, None)
+
+    def ours_lm():
+        return ours("lm")
+
+    def ocv():
+        ok, rv, tv, _ = cv2.solvePnPRansac(X, x, K, None, iterationsCount=10000,
+                                           reprojectionError=threshold, confidence=0.9999)
+        return (cv2.Rodrigues(rv)[0], tv.ravel()) if ok else (None, None)
+
+    def pl():
+        c = {"model": "PINHOLE", "width": W, "height": H, "params": [F, F, W / 2, H / 2]}
+        pose, _ = poselib.estimate_absolute_pose(x, X, c, {"max_reproj_error": threshold}, {})
+        return pose.R, pose.t
+
+    record("sospnp", ours)
+    record("sospnp+lm", ours_lm)
+    record("cv2", ocv)
+    if poselib is not None:
+        record("poselib", pl)
+
+
 def run(trials, n, ratios, threshold=3.0):
     import cv2
 
@@ -51,36 +89,7 @@ def run(trials, n, ratios, threshold=3.0):
         rng = np.random.default_rng(int(ratio * 1000))
         stats = {k: ([], []) for k in ("sospnp", "sospnp+lm", "cv2", "poselib")}
         for trial in range(trials):
-            X, x, K, R, t = scene(rng, n, ratio)
-            cam = sospnp.Camera.from_K(K)
-
-            def record(name, fn):
-                t0 = time.perf_counter()
-                Re, te = fn()
-                dt = time.perf_counter() - t0
-                ok = Re is not None and angle(Re, R) < 0.5 and np.linalg.norm(te - t) < 0.02 * np.linalg.norm(t)
-                stats[name][0].append(ok)
-                stats[name][1].append(dt)
-
-            def ours(refine=None):
-                r = sospnp.estimate_pose_ransac(X, x, cam, threshold_px=threshold, seed=trial, refine=refine)
-                return (r.R, r.t) if r.success else (None, None)
-
-            def ocv():
-                ok, rv, tv, _ = cv2.solvePnPRansac(X, x, K, None, iterationsCount=10000,
-                                                   reprojectionError=threshold, confidence=0.9999)
-                return (cv2.Rodrigues(rv)[0], tv.ravel()) if ok else (None, None)
-
-            def pl():
-                c = {"model": "PINHOLE", "width": W, "height": H, "params": [F, F, W / 2, H / 2]}
-                pose, _ = poselib.estimate_absolute_pose(x, X, c, {"max_reproj_error": threshold}, {})
-                return pose.R, pose.t
-
-            record("sospnp", ours)
-            record("sospnp+lm", lambda: ours("lm"))
-            record("cv2", ocv)
-            if poselib is not None:
-                record("poselib", pl)
+            run_trial(rng, n, ratio, trial, threshold, stats, cv2, poselib)
         for name, (ok, dt) in stats.items():
             if ok:
                 rows.append((ratio, name, 100 * np.mean(ok), 1e3 * np.median(dt)))
@@ -90,7 +99,8 @@ def run(trials, n, ratios, threshold=3.0):
 def table(rows, trials, n):
     lines = [f"Synthetic scenes: {n} points, {trials} trials per outlier ratio, 0.5 px noise, "
              "threshold 3 px, confidence 0.9999. Success: rotation < 0.5 deg, translation < 2%.",
-             f"Machine: {platform.processor() or platform.machine()}, Python {platform.python_version()}.", "",
+             f"Machine: {platform.processor() or platform.machine()}, "
+             f"Python {platform.python_version()}.", "",
              "| outliers | method | success % | median time (ms) |", "|---:|---|---:|---:|"]
     for ratio, name, s, ms in rows:
         lines.append(f"| {int(100 * ratio)}% | {name} | {s:.0f} | {ms:.2f} |")

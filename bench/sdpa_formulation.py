@@ -223,7 +223,8 @@ class SdpaResult:
     info: dict = field(repr=False, default=None)
 
 
-def solve_alg1_sdpa(coeffs: np.ndarray, scale: float = 1.0, option: dict | None = None) -> SdpaResult:
+def solve_alg1_sdpa(coeffs: np.ndarray, scale: float = 1.0,
+                    option: dict | None = None) -> SdpaResult:
     """Solve Algorithm 1 with SDPA for the quartic with the given coefficients divided by ``scale``
     (pass scale = trace(P) to normalise P to unit trace).
 
@@ -268,7 +269,8 @@ def rigorous_lower_bound(coeffs: np.ndarray, gamma: float, B: np.ndarray) -> flo
 # Independent checks (used by the self-test below and by bench_core.py)
 # --------------------------------------------------------------------------------------------
 
-def sampled_min(coeffs: np.ndarray, rng: np.random.Generator, m: int = 20000) -> tuple[float, np.ndarray]:
+def sampled_min(coeffs: np.ndarray, rng: np.random.Generator,
+                m: int = 20000) -> tuple[float, np.ndarray]:
     """min of the quartic over m random unit quaternions, then polished by a local method."""
     from scipy.optimize import minimize
 
@@ -299,7 +301,8 @@ def _self_test() -> None:
         assert abs(eval_quartic(cf, q) - p4_value(P, q)) < 1e-9 * abs(p4_value(P, q))
     # 2. |q|^4 coefficients, Gram map of H = diag(1,2,2,2,1,2,2,1,2,1) in our order is |q|^4
     H = np.diag([1.0 if a == b else 2.0 for a, b in QUAD_PAIRS])
-    assert np.allclose(np.bincount(GRAM_ROW, weights=H.ravel(order="F"), minlength=35), NORM4_COEFFS)
+    assert np.allclose(np.bincount(GRAM_ROW, weights=H.ravel(order="F"), minlength=35),
+                       NORM4_COEFFS)
     # 3. SDPA on instances
     for noise in (0.0, 1.0):
         for n in (10, 100):
@@ -361,12 +364,18 @@ def _build_npnp_structure():
         for c in range(4):
             e = list(em)
             e[c] += 2
-            rows.append(_MONO4_INDEX[tuple(e)]); cols.append(1 + m); vals.append(1.0)
-        rows.append(_MONO4_INDEX[em]); cols.append(1 + m); vals.append(-1.0)
+            rows.append(_MONO4_INDEX[tuple(e)])
+            cols.append(1 + m)
+            vals.append(1.0)
+        rows.append(_MONO4_INDEX[em])
+        cols.append(1 + m)
+        vals.append(-1.0)
     for j in range(15):  # vec(B) column-major
         for i in range(15):
             e = tuple(np.add(Z_MONOMIALS[i], Z_MONOMIALS[j]))
-            rows.append(_MONO4_INDEX[e]); cols.append(16 + 15 * j + i); vals.append(1.0)
+            rows.append(_MONO4_INDEX[e])
+            cols.append(16 + 15 * j + i)
+            vals.append(1.0)
     return np.array(rows), np.array(cols), np.array(vals)
 
 
@@ -388,7 +397,8 @@ def build_npnp_sdp(coeffs: np.ndarray):
     return A, b, c, K, J
 
 
-def solve_npnp_sdpa(coeffs: np.ndarray, scale: float = 1.0, option: dict | None = None) -> SdpaResult:
+def solve_npnp_sdpa(coeffs: np.ndarray, scale: float = 1.0,
+                    option: dict | None = None) -> SdpaResult:
     """The NPnP 15x15 relaxation with SDPA; timing as in solve_alg1_sdpa. ``B`` is the 15x15
     Gram matrix; ``info['lambda']`` the multiplier's 15 coefficients (order Z_MONOMIALS)."""
     import sdpap

@@ -19,8 +19,7 @@ from ._core import PnPResult, Solution
 from ._validation import as_camera_matrix, as_rows, as_vector, check_count, check_method
 from .batch import STATUS_NAMES, BatchResult, solve_pnp_batch
 from .camera import Camera
-from .robust import (RansacResult, RefinedResult, estimate_pose_ransac, pose_covariance,
-                     refine_pose)
+from .robust import RansacResult, RefinedResult, estimate_pose_ransac, pose_covariance, refine_pose
 
 __version__ = _core.__version__
 __all__ = [
@@ -102,7 +101,8 @@ def solve_pnp(
             cam, obs = Camera("bearing"), bearings
         else:
             if cam is None or points2d is None:
-                raise ValueError("points2d: refine='lm' needs points2d with K or camera, or bearings")
+                raise ValueError("points2d: refine='lm' needs points2d with K or camera, "
+                                 "or bearings")
             cam, obs = robust.as_camera(cam), points2d
         U = cam.pixels_to_bearings(obs)
         res = solve_pnp(points3d, bearings=U, weights=weights, method=method, n_slices=n_slices,

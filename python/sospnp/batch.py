@@ -67,7 +67,8 @@ class BatchResult:
 
     @classmethod
     def concatenate(cls, parts: list[BatchResult]) -> BatchResult:
-        return cls(**{f: np.concatenate([getattr(p, f) for p in parts]) for f in cls.__dataclass_fields__})
+        return cls(**{f: np.concatenate([getattr(p, f) for p in parts])
+                      for f in cls.__dataclass_fields__})
 
 
 def _offsets(offsets, n_points: int) -> np.ndarray:
@@ -82,7 +83,8 @@ def _offsets(offsets, n_points: int) -> np.ndarray:
     if (np.diff(o) < 0).any():
         raise ValueError("offsets: must be non-decreasing")
     if o[-1] != n_points:
-        raise ValueError(f"offsets: last entry must equal the number of points ({n_points}), got {o[-1]}")
+        raise ValueError(f"offsets: last entry must equal the number of points ({n_points}), "
+                         f"got {o[-1]}")
     return o
 
 
@@ -112,7 +114,8 @@ def solve_pnp_batch(
     if num_threads is None:
         num_threads = 0
     if not isinstance(num_threads, (int, np.integer)) or num_threads < 0:
-        raise ValueError(f"num_threads: expected None or a non-negative integer, got {num_threads!r}")
+        raise ValueError("num_threads: expected None or a non-negative integer, "
+                         f"got {num_threads!r}")
     if bearings is not None:
         if points2d is not None or K is not None:
             raise ValueError("bearings: give either bearings or points2d with K, not both")
@@ -134,7 +137,8 @@ def solve_pnp_batch(
         Ks = np.ascontiguousarray(Ks, dtype=np.float64)
     if obs.shape[0] != X.shape[0]:
         name = "bearings" if bearings is not None else "points2d"
-        raise ValueError(f"{name}: expected {X.shape[0]} rows (one per 3D point), got {obs.shape[0]}")
+        raise ValueError(f"{name}: expected {X.shape[0]} rows (one per 3D point), "
+                         f"got {obs.shape[0]}")
     d = _core.solve_batch(X, obs, o, Ks, method, int(num_threads))
     d["certified"] = d["certified"].astype(bool)
     return BatchResult(**d)

@@ -426,7 +426,8 @@ def main(argv: list[str] | None = None) -> int:
     p_batch.add_argument("output", type=Path)
     p_batch.add_argument("--K", type=Path, default=None,
                          help="3x3 camera matrix shared by all problems")
-    p_batch.add_argument("--method", default="auto", choices=["auto", "relaxation", "slices", "lasserre"])
+    p_batch.add_argument("--method", default="auto",
+                         choices=["auto", "relaxation", "slices", "lasserre"])
     p_batch.add_argument("--threads", type=int, default=None,
                          help="native threads (default: all cores)")
     p_batch.add_argument("--chunk", type=int, default=20000, help="problems per native call")

@@ -19,6 +19,7 @@ import pandas as pd
 
 from .batch import RESULT_COLUMNS, STATUS_NAMES, solve_pnp_batch
 
+
 def solve_partition(df: pd.DataFrame, *, K=None, problem_col="problem", point_cols=("X", "Y", "Z"),
                     image_cols=("u", "v"), bearing_cols=None, method="auto",
                     num_threads=None) -> pd.DataFrame:
@@ -30,11 +31,12 @@ def solve_partition(df: pd.DataFrame, *, K=None, problem_col="problem", point_co
     offsets = np.append(starts, len(df)).astype(np.int64)
     X = df[list(point_cols)].to_numpy(dtype=np.float64)
     if bearing_cols is not None:
-        res = solve_pnp_batch(X, offsets=offsets, bearings=df[list(bearing_cols)].to_numpy(np.float64),
+        res = solve_pnp_batch(X, offsets=offsets,
+                              bearings=df[list(bearing_cols)].to_numpy(np.float64),
                               method=method, num_threads=num_threads)
     else:
-        res = solve_pnp_batch(X, df[list(image_cols)].to_numpy(np.float64), offsets, K, method=method,
-                              num_threads=num_threads)
+        res = solve_pnp_batch(X, df[list(image_cols)].to_numpy(np.float64), offsets, K,
+                              method=method, num_threads=num_threads)
     return res.to_frame(ids)
 
 
@@ -71,7 +73,8 @@ def _solve_bag_partition(problems, method, num_threads):
     offsets = np.cumsum([0] + [len(p["points3d"]) for p in problems]).astype(np.int64)
     if all("bearings" in p for p in problems):
         U = np.concatenate([np.asarray(p["bearings"], dtype=np.float64) for p in problems])
-        res = solve_pnp_batch(X, offsets=offsets, bearings=U, method=method, num_threads=num_threads)
+        res = solve_pnp_batch(X, offsets=offsets, bearings=U, method=method,
+                              num_threads=num_threads)
     else:
         x = np.concatenate([np.asarray(p["points2d"], dtype=np.float64) for p in problems])
         K = np.stack([np.asarray(p["K"], dtype=np.float64) for p in problems])

@@ -157,7 +157,8 @@ def _consistent(res) -> None:
     assert np.all(np.isfinite(res.R)) and np.all(np.isfinite(res.t)), f"non-finite pose, {st}"
     assert np.abs(res.R @ res.R.T - np.eye(3)).max() < 1e-9, "R not orthonormal"
     assert math.isfinite(res.cost) and res.cost >= 0, res.cost
-    assert not math.isnan(res.lower_bound) and res.lower_bound <= res.cost, (res.lower_bound, res.cost)
+    assert not math.isnan(res.lower_bound) and res.lower_bound <= res.cost, (res.lower_bound,
+                                                                             res.cost)
     assert res.gap == res.cost - res.lower_bound
     if res.certified:
         assert res.gap <= 1e-9 * res.cost_scale + 1e-6 * res.cost
@@ -210,7 +211,8 @@ def decode(data: bytes):
         kw["bearings"] = _array(r, (None, 3), U0)
         return "solve_pnp_batch", (X,), dict(kw, offsets=offsets), m_out
     Ks = K0 if r.byte() % 2 else np.repeat(K0[None], max(m, 1), axis=0)
-    return "solve_pnp_batch", (X, _array(r, (None, 2), px0), offsets, _array(r, Ks.shape, Ks)), kw, m_out
+    return ("solve_pnp_batch", (X, _array(r, (None, 2), px0), offsets, _array(r, Ks.shape, Ks)),
+            kw, m_out)
 
 
 def _bearing_norms_out_of_range(args, kw) -> bool:

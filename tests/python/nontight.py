@@ -55,7 +55,7 @@ _HERE = Path(__file__).resolve().parent
 if str(_HERE) not in sys.path:
     sys.path.insert(0, str(_HERE))
 
-import oracles as O
+import oracles as O  # noqa: E402  (needs the sys.path entry above)
 
 DATA_FILE = _HERE / "data" / "nontight.json"
 
@@ -169,10 +169,10 @@ def _kmap():
     if _KMAP is None:
         K = np.zeros((35, 81))
         for k in range(9):
-            for l in range(9):
+            for j in range(9):
                 E = np.zeros((9, 9))
-                E[k, l] = 1.0
-                K[:, 9 * k + l] = O.quartic_coefficients(E)
+                E[k, j] = 1.0
+                K[:, 9 * k + j] = O.quartic_coefficients(E)
         _KMAP = K
     return _KMAP
 
@@ -270,7 +270,8 @@ def make_nontight_instance(seed, max_attempts=25, verbose=False):
         X, U, resid = fit_data_to_quartic(target, n, rng, fov_tan=fov_tan)
         if verbose:
             print(
-                f"  seed {seed} attempt {attempt}: n={n} fov_tan={fov_tan} fit residual {resid:.2e}",
+                f"  seed {seed} attempt {attempt}: n={n} fov_tan={fov_tan} "
+                f"fit residual {resid:.2e}",
                 flush=True,
             )
         if resid > FIT_RESIDUAL_OK:

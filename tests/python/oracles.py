@@ -471,8 +471,13 @@ def _var(i):
 def rotation_polys():
     """The nine entries of R(q) (row-major) as quadratic polynomials in (w,x,y,z)."""
     w, x, y, z = (_var(i) for i in range(4))
-    sq = lambda a: _pmul(a, a)
-    pr = lambda a, b: _pscale(_pmul(a, b), 2.0)
+
+    def sq(a):
+        return _pmul(a, a)
+
+    def pr(a, b):
+        return _pscale(_pmul(a, b), 2.0)
+
     R11 = _padd(_padd(_padd(sq(w), sq(x)), sq(y), -1.0), sq(z), -1.0)
     R22 = _padd(_padd(_padd(sq(w), sq(x), -1.0), sq(y)), sq(z), -1.0)
     R33 = _padd(_padd(_padd(sq(w), sq(x), -1.0), sq(y), -1.0), sq(z))
@@ -498,9 +503,9 @@ def quartic_coefficients(P):
     rp = rotation_polys()
     p = {}
     for k in range(9):
-        for l in range(9):
-            if P[k, l] != 0.0:
-                p = _padd(p, _pmul(rp[k], rp[l]), P[k, l])
+        for j in range(9):
+            if P[k, j] != 0.0:
+                p = _padd(p, _pmul(rp[k], rp[j]), P[k, j])
     return np.array([p.get(m, 0.0) for m in QUARTIC_MONOMIALS])
 
 

@@ -73,7 +73,8 @@ def check_consistent(res, n_points=None):
     if st in ("not_certified", "best_found", "max_iterations", "numerical_error", "upper_bound"):
         assert not closes, f"status {st} but the gap {res.gap} closes (should be certified)"
     if math.isfinite(res.gap):
-        expect = res.gap / max(res.cost, 1e-12 * res.cost_scale, 2.2250738585072014e-308) if res.cost_scale > 0 else None
+        expect = (res.gap / max(res.cost, 1e-12 * res.cost_scale, 2.2250738585072014e-308)
+                  if res.cost_scale > 0 else None)
         if expect is not None and math.isfinite(expect):
             assert abs(res.rel_gap - expect) <= 1e-12 * abs(expect) + 1e-300
     assert res.iterations >= 0 and res.slice_iterations >= 0

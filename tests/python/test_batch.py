@@ -3,15 +3,15 @@
 import pickle
 
 import numpy as np
-import pytest
-
 import oracles as O
+import pytest
 import sospnp
 
 
 def _problems(seed, m, kinds=("ordinary", "planar", "quasi_singular")):
     rng = np.random.default_rng(seed)
-    insts = [O.make_instance(rng, kinds[i % len(kinds)], int(rng.integers(4, 40)), float(rng.uniform(0, 3)))
+    insts = [O.make_instance(rng, kinds[i % len(kinds)], int(rng.integers(4, 40)),
+                             float(rng.uniform(0, 3)))
              for i in range(m)]
     X = np.concatenate([d["points3d"] for d in insts])
     x = np.concatenate([d["points2d"] for d in insts])
@@ -30,7 +30,8 @@ def test_batch_equals_single_calls_and_oracle():
         assert np.array_equal(res.R[i], single.R) and np.array_equal(res.t[i], single.t)
         assert res.cost[i] == single.cost and res.certified[i] == single.certified
         ref = O.global_min_oracle(d["points3d"], d["bearings"])
-        assert res.cost[i] <= ref["cost"] * (1 + 1e-9) + 1e-12 * np.trace(O.cost_matrix(d["points3d"], d["bearings"])[0])
+        assert res.cost[i] <= ref["cost"] * (1 + 1e-9) + 1e-12 * np.trace(
+            O.cost_matrix(d["points3d"], d["bearings"])[0])
     assert res.certified.all()
 
 

@@ -21,7 +21,8 @@ FISHEYE_DIST = [0.06, -0.015, 0.004, -0.0008]
 
 
 def image_grid(step=20):
-    u, v = np.meshgrid(np.arange(0, W + 1, step, dtype=float), np.arange(0, H + 1, step, dtype=float))
+    u, v = np.meshgrid(np.arange(0, W + 1, step, dtype=float),
+                       np.arange(0, H + 1, step, dtype=float))
     return np.column_stack([u.ravel(), v.ravel()])
 
 
@@ -80,7 +81,8 @@ def test_project_matches_cv2_and_round_trips(model, rng):
         cam = sospnp.Camera("pinhole", fx=FX, fy=FY, cx=CX, cy=CY)
     else:
         cam = sospnp.Camera("opencv", fx=FX, fy=FY, cx=CX, cy=CY, dist=OPENCV_DISTS[int(model[-1])])
-    P = rng.uniform([-0.6, -0.45, 1.0], [0.6, 0.45, 1.0], size=(500, 3)) * rng.uniform(1, 20, (500, 1))
+    P = (rng.uniform([-0.6, -0.45, 1.0], [0.6, 0.45, 1.0], size=(500, 3))
+         * rng.uniform(1, 20, (500, 1)))
     px = cam.project(P)
     if model.startswith("opencv") or model == "pinhole":
         K, dist = cam.K, (cam.dist if model != "pinhole" else np.zeros(4))

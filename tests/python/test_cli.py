@@ -6,9 +6,8 @@ import sys
 from pathlib import Path
 
 import numpy as np
-import pytest
-
 import oracles as O
+import pytest
 
 ROOT = Path(__file__).resolve().parents[2]
 
@@ -125,8 +124,8 @@ def test_batch_npz_and_parquet_roundtrip(tmp_path):
     assert np.array_equal(out["R"], ref.R) and out["certified"].all()
     pd = pytest.importorskip("pandas")
     pytest.importorskip("pyarrow")
-    df = pd.DataFrame({"problem": np.repeat(np.arange(30), np.diff(off)), "X": X[:, 0], "Y": X[:, 1],
-                       "Z": X[:, 2], "u": x[:, 0], "v": x[:, 1]})
+    df = pd.DataFrame({"problem": np.repeat(np.arange(30), np.diff(off)), "X": X[:, 0],
+                       "Y": X[:, 1], "Z": X[:, 2], "u": x[:, 0], "v": x[:, 1]})
     df.to_parquet(tmp_path / "in.parquet")
     kf = tmp_path / "K.txt"
     np.savetxt(kf, K)

@@ -40,8 +40,10 @@ def test_covariance_matches_monte_carlo(model):
 
 def test_result_covariance_methods(rng):
     cam = sospnp.Camera("pinhole", fx=800, fy=800, cx=640, cy=480)
-    R = O.quat_to_rotmat(rng.normal(size=4)); t = np.array([0, 0, 6.0])
-    Pc = np.column_stack([rng.uniform(-0.5, 0.5, (30, 2)), np.ones(30)]) * rng.uniform(3, 8, (30, 1))
+    R = O.quat_to_rotmat(rng.normal(size=4))
+    t = np.array([0, 0, 6.0])
+    Pc = (np.column_stack([rng.uniform(-0.5, 0.5, (30, 2)), np.ones(30)])
+          * rng.uniform(3, 8, (30, 1)))
     X = (Pc - t) @ R
     x = cam.project(Pc) + rng.normal(scale=0.5, size=(30, 2))
     res = sospnp.solve_pnp(X, x, camera=cam, refine="lm")

@@ -30,7 +30,8 @@ def _frame(seed=5, m=40):
         d = O.make_instance(rng, ("ordinary", "planar")[i % 2], int(rng.integers(5, 30)), 1.0)
         insts.append(d)
         rows.append(pd.DataFrame({"problem": i, "X": d["points3d"][:, 0], "Y": d["points3d"][:, 1],
-                                  "Z": d["points3d"][:, 2], "u": d["points2d"][:, 0], "v": d["points2d"][:, 1]}))
+                                  "Z": d["points3d"][:, 2], "u": d["points2d"][:, 0],
+                                  "v": d["points2d"][:, 1]}))
     df = pd.concat(rows, ignore_index=True).sample(frac=1.0, random_state=1)  # rows shuffled
     return df, insts
 
@@ -43,7 +44,8 @@ def test_dataframe_on_local_cluster_equals_serial(client):
     assert list(out["problem"]) == list(range(len(insts)))
     for i, d in enumerate(insts):
         single = sospnp.solve_pnp(d["points3d"], d["points2d"], K)
-        R = out.loc[i, [f"R{a}{b}" for a in range(3) for b in range(3)]].to_numpy(float).reshape(3, 3)
+        R = (out.loc[i, [f"R{a}{b}" for a in range(3) for b in range(3)]]
+             .to_numpy(float).reshape(3, 3))
         assert np.allclose(R, single.R, atol=1e-12, rtol=0)
         assert out.loc[i, "cost"] == pytest.approx(single.cost, rel=1e-12, abs=1e-300)
         assert out.loc[i, "status"] == single.status
@@ -51,7 +53,8 @@ def test_dataframe_on_local_cluster_equals_serial(client):
 
 def test_bag_on_local_cluster_equals_serial(client):
     _, insts = _frame(seed=6, m=20)
-    bag = db.from_sequence([{"points3d": d["points3d"], "points2d": d["points2d"], "K": d["K"]} for d in insts],
+    bag = db.from_sequence([{"points3d": d["points3d"], "points2d": d["points2d"], "K": d["K"]}
+                            for d in insts],
                            npartitions=3)
     out = sdask.solve_bag(bag).compute()
     assert len(out) == len(insts)

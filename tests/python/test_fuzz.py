@@ -46,7 +46,8 @@ print("REPLAY-OK")
 
 def _replay(paths, timeout=120):
     env = dict(os.environ, SOSPNP_FUZZ_STRICT="1")  # replays check the known bug classes too
-    p = subprocess.run([sys.executable, "-X", "faulthandler", "-c", REPLAY, str(FUZZ), *map(str, paths)],
+    p = subprocess.run([sys.executable, "-X", "faulthandler", "-c", REPLAY, str(FUZZ),
+                        *map(str, paths)],
                        capture_output=True, text=True, timeout=timeout, env=env)
     return p
 
@@ -109,7 +110,8 @@ NASTY = {
     "wrong_shape_X": dict(args=(X8.T,), kw=dict(bearings=U8)),
     "3d_X": dict(args=(X8[None],), kw=dict(bearings=U8)),
     "empty": dict(args=(np.zeros((0, 3)),), kw=dict(bearings=np.zeros((0, 3)))),
-    "non_contiguous": dict(args=(np.repeat(X8, 2, axis=0)[::2],), kw=dict(bearings=np.asfortranarray(U8))),
+    "non_contiguous": dict(args=(np.repeat(X8, 2, axis=0)[::2],),
+                           kw=dict(bearings=np.asfortranarray(U8))),
     "ragged_list": dict(args=([[1, 2, 3], [4, 5]],), kw=dict(bearings=U8)),
     "weights_negative": dict(args=(X8,), kw=dict(bearings=U8, weights=-np.ones(8))),
     "weights_zero": dict(args=(X8,), kw=dict(bearings=U8, weights=np.zeros(8))),
@@ -169,7 +171,8 @@ def test_atheris_bounded_run():
             hexes = sorted(set(report.read_text().split()))
             dest = Path(tempfile.gettempdir()) / "sospnp-fuzz-wrong-answers.txt"
             dest.write_text("\n".join(hexes) + "\n")
-            warnings.warn(f"fuzzer: {len(hexes)} inputs with an inconsistent result, hex in {dest}")
+            warnings.warn(f"fuzzer: {len(hexes)} inputs with an inconsistent result, hex in {dest}",
+                          stacklevel=1)
         found = sorted(art.iterdir())
         saved = []
         for a in found:  # keep the input for the regression list

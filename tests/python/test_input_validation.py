@@ -142,9 +142,11 @@ def test_wrong_dtype_is_type_error(inst, which, kind):
         bad = a.astype(str)
     args[which] = bad
     if which == "bearings":
-        call = lambda: sospnp.solve_pnp(args["points3d"], bearings=args["bearings"])
+        def call():
+            return sospnp.solve_pnp(args["points3d"], bearings=args["bearings"])
     else:
-        call = lambda: sospnp.solve_pnp(args["points3d"], args["points2d"], args["K"])
+        def call():
+            return sospnp.solve_pnp(args["points3d"], args["points2d"], args["K"])
     _raises(which, call, types=(TypeError,))
 
 

@@ -11,8 +11,8 @@ above it, so a solver that is not exact can easily return a wrong one.
 
 Bearings all have u_z > 0 (inside a 90 x 90 degree field of view for n >= 12, wider for
 n = 8, 10); at the optimum only some of the points are in front of the camera (the data are
-outlier-like). Per instance the JSON records: points3d, bearings, true_min (heavy many-start oracle),
-true_q / true_t (the minimiser, (w,x,y,z) Hamilton, x_cam = R X + t), gamma_cvxpy /
+outlier-like). Per instance the JSON records: points3d, bearings, true_min (heavy many-start
+oracle), true_q / true_t (the minimiser, (w,x,y,z) Hamilton, x_cam = R X + t), gamma_cvxpy /
 rel_gap_cvxpy (cvxpy + Clarabel), gamma_sospnp / rel_gap_sospnp / lower_bound_sospnp /
 cost_sospnp / certified_sospnp (sospnp method="relaxation" at generation time), second_min_rel
 and the construction parameters. Regenerate with ``python tests/python/nontight.py``.

@@ -4,9 +4,8 @@ import numpy as np
 import pytest
 
 sospnp = pytest.importorskip("sospnp")
-from sospnp import _core  # noqa: E402
-
 import oracles as O  # noqa: E402
+from sospnp import _core  # noqa: E402
 
 
 def random_triple(rng, spread=1.0, depth=6.0):
@@ -29,15 +28,18 @@ def test_p3p_ground_truth_among_solutions(rng):
         sols = _core.p3p(X, U)
         counts.append(len(sols))
         assert 1 <= len(sols) <= 4, f"trial {trial}: {len(sols)} solutions"
-        errs = [max(np.abs(Rs - R).max(), np.abs(ts - t).max() / np.linalg.norm(t)) for Rs, ts in sols]
+        errs = [max(np.abs(Rs - R).max(), np.abs(ts - t).max() / np.linalg.norm(t))
+                for Rs, ts in sols]
         k = int(np.argmin(errs))
         # Near a double root (two solutions within 1e-3 of each other) the pose is determined
         # by the double-precision input only to ~sqrt(eps): allow 1e-6 there, 1e-9 elsewhere.
-        near_double = any(np.abs(sols[j][0] - sols[k][0]).max() < 1e-3 for j in range(len(sols)) if j != k)
+        near_double = any(np.abs(sols[j][0] - sols[k][0]).max() < 1e-3
+                          for j in range(len(sols)) if j != k)
         n_near_double += near_double
         if not near_double:
             worst = max(worst, errs[k])
-        assert errs[k] < (1e-6 if near_double else 1e-9), f"trial {trial}: closest solution off by {errs[k]:.2e}"
+        assert errs[k] < (1e-6 if near_double else 1e-9), (
+            f"trial {trial}: closest solution off by {errs[k]:.2e}")
         for Rs, ts in sols:  # every solution is a rotation reproducing the three bearings
             assert np.abs(Rs @ Rs.T - np.eye(3)).max() < 1e-12 and np.linalg.det(Rs) > 0
             P = X @ Rs.T + ts
@@ -75,8 +77,12 @@ def test_p3p_finds_all_solutions():
 def branch_depths(X, U):
     from scipy.optimize import brentq
 
-    a12 = np.sum((X[0] - X[1]) ** 2); a13 = np.sum((X[0] - X[2]) ** 2); a23 = np.sum((X[1] - X[2]) ** 2)
-    b12 = U[0] @ U[1]; b13 = U[0] @ U[2]; b23 = U[1] @ U[2]
+    a12 = np.sum((X[0] - X[1]) ** 2)
+    a13 = np.sum((X[0] - X[2]) ** 2)
+    a23 = np.sum((X[1] - X[2]) ** 2)
+    b12 = U[0] @ U[1]
+    b13 = U[0] @ U[2]
+    b23 = U[1] @ U[2]
     lmax = min(np.sqrt(a12 / (1 - b12 ** 2)), np.sqrt(a13 / (1 - b13 ** 2)))
 
     def depths(l1, s2, s3):

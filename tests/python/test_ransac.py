@@ -139,14 +139,15 @@ def test_cli_solve_ransac(real, shared_dir):
     import sys
 
     f, k = shared_dir / DATA / "32D.txt", shared_dir / DATA / "K.txt"
-    out = subprocess.run([sys.executable, "-m", "sospnp", "solve", str(f), "--K", str(k), "--ransac",
-                          "--threshold", "4", "--dist", "0,0,0,0", "--json"],
+    out = subprocess.run([sys.executable, "-m", "sospnp", "solve", str(f), "--K", str(k),
+                          "--ransac", "--threshold", "4", "--dist", "0,0,0,0", "--json"],
                          capture_output=True, text=True)
     assert out.returncode == 0, out.stderr
     d = json.loads(out.stdout)
     res = sospnp.estimate_pose_ransac(real[0], real[1], sospnp.Camera.from_K(real[2], [0, 0, 0, 0]))
     assert d["n_inliers"] == res.n_inliers and d["certified"] is True
     assert np.allclose(d["R"], res.R, atol=1e-12)
-    txt = subprocess.run([sys.executable, "-m", "sospnp", "solve", str(f), "--K", str(k), "--ransac"],
+    txt = subprocess.run([sys.executable, "-m", "sospnp", "solve", str(f), "--K", str(k),
+                          "--ransac"],
                          capture_output=True, text=True)
     assert txt.returncode == 0 and "inliers: " in txt.stdout and "certified   = True" in txt.stdout

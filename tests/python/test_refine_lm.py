@@ -25,11 +25,13 @@ def test_lm_equals_cv2_iterative(with_dist, rng):
     for _ in range(5):
         X, x, cam = scene(rng, dist=(-0.12, 0.03, 1e-3, -5e-4, 0.0) if with_dist else (0, 0, 0, 0))
         res = sospnp.solve_pnp(X, x, camera=cam, refine="lm")
-        assert res.certified and res.status == "certified"  # certificate of the object-space optimum
+        # certificate of the object-space optimum
+        assert res.certified and res.status == "certified"
         assert res.reprojection_rms <= res.initial_rms + 1e-12
         rvec0 = cv2.Rodrigues(res.R)[0]
         crit = (cv2.TERM_CRITERIA_COUNT | cv2.TERM_CRITERIA_EPS, 100, 1e-16)
-        ok, rvec, tvec = cv2.solvePnP(X, x, cam.K, cam.dist, rvec0.copy(), res.t.copy().reshape(3, 1),
+        ok, rvec, tvec = cv2.solvePnP(X, x, cam.K, cam.dist, rvec0.copy(),
+                                      res.t.copy().reshape(3, 1),
                                       useExtrinsicGuess=True, flags=cv2.SOLVEPNP_ITERATIVE)
         # cv2's ITERATIVE from our pose, then cv2's LM with tight criteria: both must agree
         assert np.abs(cv2.Rodrigues(rvec)[0] - res.R).max() < 1e-8
@@ -61,4 +63,5 @@ def test_refine_with_K_equals_refine_pose(rng):
     base = sospnp.solve_pnp(X, x, cam.K)
     b = sospnp.refine_pose(X, x, sospnp.Camera.from_K(cam.K), base.R, base.t)
     assert np.abs(a.R - b.R).max() < 1e-10 and b.converged
-    assert a.certified == base.certified and abs(a.lower_bound - base.lower_bound) < 1e-9 * base.cost_scale
+    assert (a.certified == base.certified
+            and abs(a.lower_bound - base.lower_bound) < 1e-9 * base.cost_scale)

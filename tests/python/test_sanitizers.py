@@ -1,10 +1,10 @@
 """Build the C++ tests with -DSOSPNP_SANITIZE=ON (ASan + UBSan) and run them.
 
 test_core, test_slices (--no-time) and test_lasserre must report "0 failed" and no sanitizer
-report. Only the three test targets are built (-O1 -g1, RelWithDebInfo). The build directory is kept between runs
-under the system temp dir (one per checkout; ninja rebuilds only what changed), so the first
-run is slow (several minutes on 2 busy cores) and later runs take seconds. Set
-SOSPNP_SANITIZE_BUILD_DIR to choose the directory, SOSPNP_SKIP_SANITIZERS=1 to skip.
+report. Only the three test targets are built (-O1 -g1, RelWithDebInfo). The build directory is
+kept between runs under the system temp dir (one per checkout; ninja rebuilds only what
+changed), so the first run is slow (several minutes on 2 busy cores) and later runs take
+seconds. Set SOSPNP_SANITIZE_BUILD_DIR to choose the directory, SOSPNP_SKIP_SANITIZERS=1 to skip.
 """
 
 from __future__ import annotations
@@ -24,11 +24,13 @@ ROOT = Path(__file__).resolve().parents[2]
 pytestmark = [
     pytest.mark.skipif(shutil.which("cmake") is None or shutil.which("ninja") is None,
                        reason="cmake and ninja needed"),
-    pytest.mark.skipif(os.environ.get("SOSPNP_SKIP_SANITIZERS") == "1", reason="SOSPNP_SKIP_SANITIZERS=1"),
+    pytest.mark.skipif(os.environ.get("SOSPNP_SKIP_SANITIZERS") == "1",
+                       reason="SOSPNP_SKIP_SANITIZERS=1"),
 ]
 
 SAN_ENV = {
-    "ASAN_OPTIONS": "detect_leaks=1:abort_on_error=1:strict_string_checks=1:detect_stack_use_after_return=1",
+    "ASAN_OPTIONS": "detect_leaks=1:abort_on_error=1:strict_string_checks=1:"
+                    "detect_stack_use_after_return=1",
     "UBSAN_OPTIONS": "halt_on_error=1:print_stacktrace=1",
 }
 REPORT_MARKERS = ("ERROR: AddressSanitizer", "ERROR: LeakSanitizer", "runtime error:",
@@ -67,8 +69,8 @@ def san_build():
             capture_output=True, text=True)
         assert cfg.returncode == 0, cfg.stdout[-3000:] + cfg.stderr[-3000:]
     jobs = str(os.cpu_count() or 2)
-    b = subprocess.run(["cmake", "--build", str(build), "-j", jobs, "--target", "test_core", "test_slices",
-                        "test_lasserre"],
+    b = subprocess.run(["cmake", "--build", str(build), "-j", jobs, "--target", "test_core",
+                        "test_slices", "test_lasserre"],
                        capture_output=True, text=True, timeout=1800)
     assert b.returncode == 0, b.stdout[-4000:] + b.stderr[-4000:]
     return build
