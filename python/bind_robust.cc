@@ -78,21 +78,22 @@ sospnp::Method parse_method(const std::string& m) {
   if (m == "relaxation") return sospnp::Method::kRelaxation;
   if (m == "slices") return sospnp::Method::kSlices;
   if (m == "lasserre") return sospnp::Method::kLasserre;
-  throw sospnp::InvalidInput("method: expected 'auto', 'relaxation', 'slices' or 'lasserre', got '" +
-                             m + "'");
+  throw sospnp::InvalidInput("method: expected 'auto', 'relaxation', 'slices' or 'lasserre', got '" + m +
+                             "'");
 }
 
 }  // namespace
 
 void bind_robust(nb::module_& m) {
   nb::class_<sospnp::Camera>(m, "CameraNative", "Native camera model (use sospnp.Camera).")
-      .def("__init__",
-           [](sospnp::Camera* self, const std::string& model, double fx, double fy, double cx,
-              double cy, double skew, const std::vector<double>& dist) {
-             new (self) sospnp::Camera(sospnp::Camera::make(model, fx, fy, cx, cy, skew, dist));
-           },
-           "model"_a, "fx"_a = 1.0, "fy"_a = 1.0, "cx"_a = 0.0, "cy"_a = 0.0, "skew"_a = 0.0,
-           "dist"_a = std::vector<double>())
+      .def(
+          "__init__",
+          [](sospnp::Camera* self, const std::string& model, double fx, double fy, double cx, double cy,
+             double skew, const std::vector<double>& dist) {
+            new (self) sospnp::Camera(sospnp::Camera::make(model, fx, fy, cx, cy, skew, dist));
+          },
+          "model"_a, "fx"_a = 1.0, "fy"_a = 1.0, "cx"_a = 0.0, "cy"_a = 0.0, "skew"_a = 0.0,
+          "dist"_a = std::vector<double>())
       .def_prop_ro("model", &sospnp::Camera::model_name)
       .def_ro("fx", &sospnp::Camera::fx)
       .def_ro("fy", &sospnp::Camera::fy)
@@ -100,40 +101,57 @@ void bind_robust(nb::module_& m) {
       .def_ro("cy", &sospnp::Camera::cy)
       .def_ro("skew", &sospnp::Camera::skew)
       .def_ro("dist", &sospnp::Camera::dist)
-      .def_prop_ro("K", [](const sospnp::Camera& c) { return mat_out(c.K()); }, nb::rv_policy::move)
-      .def("to_bearings", [](const sospnp::Camera& c, Rows obs) {
-        const auto o = cols(obs);
-        Eigen::Matrix3Xd b;
-        {
-          nb::gil_scoped_release release;
-          b = c.to_bearings(o);
-        }
-        return rows_out(b);
-      }, "observations"_a, nb::rv_policy::move)
-      .def("project", [](const sospnp::Camera& c, Rows pts) {
-        const Eigen::Matrix3Xd P = cols3(pts, "points_cam");
-        return rows_out(c.project_all(P));
-      }, "points_cam"_a, nb::rv_policy::move);
+      .def_prop_ro(
+          "K", [](const sospnp::Camera& c) { return mat_out(c.K()); }, nb::rv_policy::move)
+      .def(
+          "to_bearings",
+          [](const sospnp::Camera& c, Rows obs) {
+            const auto o = cols(obs);
+            Eigen::Matrix3Xd b;
+            {
+              nb::gil_scoped_release release;
+              b = c.to_bearings(o);
+            }
+            return rows_out(b);
+          },
+          "observations"_a, nb::rv_policy::move)
+      .def(
+          "project",
+          [](const sospnp::Camera& c, Rows pts) {
+            const Eigen::Matrix3Xd P = cols3(pts, "points_cam");
+            return rows_out(c.project_all(P));
+          },
+          "points_cam"_a, nb::rv_policy::move);
 
-  m.def("p3p", [](Mat3 points3d, Mat3 bearings) {
-    // rows are points / bearings
-    const std::vector<sospnp::Pose> sols = sospnp::p3p(mat3(points3d).transpose(), mat3(bearings).transpose());
-    nb::list out;
-    for (const auto& p : sols) out.append(nb::make_tuple(mat_out(p.R), mat_out(p.t)));
-    return out;
-  }, "points3d"_a, "bearings"_a, "All P3P poses (R, t), x_cam = R X + t, for 3 points (rows).");
+  m.def(
+      "p3p",
+      [](Mat3 points3d, Mat3 bearings) {
+        // rows are points / bearings
+        const std::vector<sospnp::Pose> sols =
+            sospnp::p3p(mat3(points3d).transpose(), mat3(bearings).transpose());
+        nb::list out;
+        for (const auto& p : sols) out.append(nb::make_tuple(mat_out(p.R), mat_out(p.t)));
+        return out;
+      },
+      "points3d"_a, "bearings"_a, "All P3P poses (R, t), x_cam = R X + t, for 3 points (rows).");
 
   nb::class_<sospnp::RansacResult>(m, "RansacResultNative")
-      .def_prop_ro("R", [](const sospnp::RansacResult& r) { return mat_out(r.R); }, nb::rv_policy::move)
-      .def_prop_ro("t", [](const sospnp::RansacResult& r) { return mat_out(r.t); }, nb::rv_policy::move)
-      .def_prop_ro("q", [](const sospnp::RansacResult& r) { return mat_out(r.q); }, nb::rv_policy::move)
-      .def_prop_ro("inliers", [](const sospnp::RansacResult& r) {
-        const size_t n = r.inliers.size();
-        bool* buf = new bool[std::max<size_t>(n, 1)];
-        for (size_t i = 0; i < n; ++i) buf[i] = r.inliers[i] != 0;
-        nb::capsule owner(buf, [](void* p) noexcept { delete[] static_cast<bool*>(p); });
-        return nb::ndarray<nb::numpy, bool>(buf, {n}, owner);
-      }, nb::rv_policy::move)
+      .def_prop_ro(
+          "R", [](const sospnp::RansacResult& r) { return mat_out(r.R); }, nb::rv_policy::move)
+      .def_prop_ro(
+          "t", [](const sospnp::RansacResult& r) { return mat_out(r.t); }, nb::rv_policy::move)
+      .def_prop_ro(
+          "q", [](const sospnp::RansacResult& r) { return mat_out(r.q); }, nb::rv_policy::move)
+      .def_prop_ro(
+          "inliers",
+          [](const sospnp::RansacResult& r) {
+            const size_t n = r.inliers.size();
+            bool* buf = new bool[std::max<size_t>(n, 1)];
+            for (size_t i = 0; i < n; ++i) buf[i] = r.inliers[i] != 0;
+            nb::capsule owner(buf, [](void* p) noexcept { delete[] static_cast<bool*>(p); });
+            return nb::ndarray<nb::numpy, bool>(buf, {n}, owner);
+          },
+          nb::rv_policy::move)
       .def_ro("n_inliers", &sospnp::RansacResult::n_inliers)
       .def_ro("iterations", &sospnp::RansacResult::iterations)
       .def_ro("n_local_optimisations", &sospnp::RansacResult::n_local_optimisations)
@@ -141,60 +159,75 @@ void bind_robust(nb::module_& m) {
       .def_ro("score", &sospnp::RansacResult::score)
       .def_ro("reprojection_rms", &sospnp::RansacResult::reprojection_rms)
       .def_ro("refined", &sospnp::RansacResult::refined)
-      .def_prop_ro("certificate", [](const sospnp::RansacResult& r) { return r.certificate; },
-                   nb::rv_policy::move, "PnPResult of the certified solve on the final inlier set (a copy)");
+      .def_prop_ro(
+          "certificate", [](const sospnp::RansacResult& r) { return r.certificate; }, nb::rv_policy::move,
+          "PnPResult of the certified solve on the final inlier set (a copy)");
 
-  m.def("ransac", [](Rows points3d, Rows observations, const sospnp::Camera& camera, double threshold,
-                     double confidence, int max_iterations, uint64_t seed, const std::string& method,
-                     bool refine, const std::string& loss, double loss_scale, int min_iterations) {
-    sospnp::RansacOptions o;
-    o.threshold = threshold;
-    o.confidence = confidence;
-    o.max_iterations = max_iterations;
-    o.min_iterations = min_iterations;
-    o.seed = seed;
-    o.solve.method = parse_method(method);
-    o.refine_lm = refine;
-    o.refine = refine_options(loss, loss_scale, 100);
-    const Eigen::Matrix3Xd X = cols3(points3d, "points3d");
-    const auto obs = cols(observations);
-    nb::gil_scoped_release release;
-    return sospnp::estimate_pose_ransac(X, obs, camera, o);
-  }, "points3d"_a, "observations"_a, "camera"_a, "threshold"_a, "confidence"_a, "max_iterations"_a,
-     "seed"_a, "method"_a = "auto", "refine"_a = false, "loss"_a = "none", "loss_scale"_a = 1.0,
-     "min_iterations"_a = 0);
+  m.def(
+      "ransac",
+      [](Rows points3d, Rows observations, const sospnp::Camera& camera, double threshold, double confidence,
+         int max_iterations, uint64_t seed, const std::string& method, bool refine, const std::string& loss,
+         double loss_scale, int min_iterations) {
+        sospnp::RansacOptions o;
+        o.threshold = threshold;
+        o.confidence = confidence;
+        o.max_iterations = max_iterations;
+        o.min_iterations = min_iterations;
+        o.seed = seed;
+        o.solve.method = parse_method(method);
+        o.refine_lm = refine;
+        o.refine = refine_options(loss, loss_scale, 100);
+        const Eigen::Matrix3Xd X = cols3(points3d, "points3d");
+        const auto obs = cols(observations);
+        nb::gil_scoped_release release;
+        return sospnp::estimate_pose_ransac(X, obs, camera, o);
+      },
+      "points3d"_a, "observations"_a, "camera"_a, "threshold"_a, "confidence"_a, "max_iterations"_a, "seed"_a,
+      "method"_a = "auto", "refine"_a = false, "loss"_a = "none", "loss_scale"_a = 1.0,
+      "min_iterations"_a = 0);
 
   nb::class_<sospnp::RefineResult>(m, "RefineResultNative")
-      .def_prop_ro("R", [](const sospnp::RefineResult& r) { return mat_out(r.R); }, nb::rv_policy::move)
-      .def_prop_ro("t", [](const sospnp::RefineResult& r) { return mat_out(r.t); }, nb::rv_policy::move)
-      .def_prop_ro("q", [](const sospnp::RefineResult& r) { return mat_out(r.q); }, nb::rv_policy::move)
+      .def_prop_ro(
+          "R", [](const sospnp::RefineResult& r) { return mat_out(r.R); }, nb::rv_policy::move)
+      .def_prop_ro(
+          "t", [](const sospnp::RefineResult& r) { return mat_out(r.t); }, nb::rv_policy::move)
+      .def_prop_ro(
+          "q", [](const sospnp::RefineResult& r) { return mat_out(r.q); }, nb::rv_policy::move)
       .def_ro("initial_rms", &sospnp::RefineResult::initial_rms)
       .def_ro("rms", &sospnp::RefineResult::rms)
       .def_ro("iterations", &sospnp::RefineResult::iterations)
       .def_ro("converged", &sospnp::RefineResult::converged);
 
-  m.def("refine_lm", [](Rows points3d, Rows observations, const sospnp::Camera& camera, Mat3 R, Vec3 t,
-                        const std::string& loss, double loss_scale, int max_iterations) {
-    const auto o = refine_options(loss, loss_scale, max_iterations);
-    const Eigen::Matrix3Xd X = cols3(points3d, "points3d");
-    const auto obs = cols(observations);
-    const Eigen::Matrix3d R0 = mat3(R);
-    const Eigen::Vector3d t0(t.data()[0], t.data()[1], t.data()[2]);
-    nb::gil_scoped_release release;
-    return sospnp::refine_pose_lm(X, obs, camera, R0, t0, o);
-  }, "points3d"_a, "observations"_a, "camera"_a, "R"_a, "t"_a, "loss"_a = "none", "loss_scale"_a = 1.0,
-     "max_iterations"_a = 100);
+  m.def(
+      "refine_lm",
+      [](Rows points3d, Rows observations, const sospnp::Camera& camera, Mat3 R, Vec3 t,
+         const std::string& loss, double loss_scale, int max_iterations) {
+        const auto o = refine_options(loss, loss_scale, max_iterations);
+        const Eigen::Matrix3Xd X = cols3(points3d, "points3d");
+        const auto obs = cols(observations);
+        const Eigen::Matrix3d R0 = mat3(R);
+        const Eigen::Vector3d t0(t.data()[0], t.data()[1], t.data()[2]);
+        nb::gil_scoped_release release;
+        return sospnp::refine_pose_lm(X, obs, camera, R0, t0, o);
+      },
+      "points3d"_a, "observations"_a, "camera"_a, "R"_a, "t"_a, "loss"_a = "none", "loss_scale"_a = 1.0,
+      "max_iterations"_a = 100);
 
-  m.def("pose_covariance", [](Rows points3d, Rows observations, const sospnp::Camera& camera, Mat3 R,
-                              Vec3 t, double sigma) {
-    const Eigen::Matrix3Xd X = cols3(points3d, "points3d");
-    const Eigen::Vector3d tv(t.data()[0], t.data()[1], t.data()[2]);
-    return mat_out(sospnp::pose_covariance(X, cols(observations), camera, mat3(R), tv, sigma));
-  }, "points3d"_a, "observations"_a, "camera"_a, "R"_a, "t"_a, "sigma"_a, nb::rv_policy::move);
+  m.def(
+      "pose_covariance",
+      [](Rows points3d, Rows observations, const sospnp::Camera& camera, Mat3 R, Vec3 t, double sigma) {
+        const Eigen::Matrix3Xd X = cols3(points3d, "points3d");
+        const Eigen::Vector3d tv(t.data()[0], t.data()[1], t.data()[2]);
+        return mat_out(sospnp::pose_covariance(X, cols(observations), camera, mat3(R), tv, sigma));
+      },
+      "points3d"_a, "observations"_a, "camera"_a, "R"_a, "t"_a, "sigma"_a, nb::rv_policy::move);
 
-  m.def("reprojection_rms", [](Rows points3d, Rows observations, const sospnp::Camera& camera, Mat3 R, Vec3 t) {
-    const Eigen::Matrix3Xd X = cols3(points3d, "points3d");
-    const Eigen::Vector3d tv(t.data()[0], t.data()[1], t.data()[2]);
-    return sospnp::reprojection_rms(X, cols(observations), camera, mat3(R), tv);
-  }, "points3d"_a, "observations"_a, "camera"_a, "R"_a, "t"_a);
+  m.def(
+      "reprojection_rms",
+      [](Rows points3d, Rows observations, const sospnp::Camera& camera, Mat3 R, Vec3 t) {
+        const Eigen::Matrix3Xd X = cols3(points3d, "points3d");
+        const Eigen::Vector3d tv(t.data()[0], t.data()[1], t.data()[2]);
+        return sospnp::reprojection_rms(X, cols(observations), camera, mat3(R), tv);
+      },
+      "points3d"_a, "observations"_a, "camera"_a, "R"_a, "t"_a);
 }

@@ -3,8 +3,8 @@
 // C-contiguous float64 and the solve runs with the GIL released.
 #include <nanobind/nanobind.h>
 #include <nanobind/ndarray.h>
-#include <nanobind/stl/string.h>
 #include <nanobind/stl/optional.h>
+#include <nanobind/stl/string.h>
 #include <nanobind/stl/vector.h>
 
 #include <algorithm>
@@ -43,24 +43,33 @@ nb::ndarray<nb::numpy, double> to_numpy(const M& m) {
 sospnp::SolveOptions make_options(const std::string& method, const std::string& formulation,
                                   int n_slices = 100, int num_threads = 0) {
   sospnp::SolveOptions o;
-  if (method == "auto") o.method = sospnp::Method::kAuto;
-  else if (method == "relaxation") o.method = sospnp::Method::kRelaxation;
-  else if (method == "slices") o.method = sospnp::Method::kSlices;
-  else if (method == "lasserre") o.method = sospnp::Method::kLasserre;
-  else throw std::invalid_argument("method: unknown method '" + method + "' (expected 'auto', 'relaxation', 'slices' or 'lasserre')");
+  if (method == "auto")
+    o.method = sospnp::Method::kAuto;
+  else if (method == "relaxation")
+    o.method = sospnp::Method::kRelaxation;
+  else if (method == "slices")
+    o.method = sospnp::Method::kSlices;
+  else if (method == "lasserre")
+    o.method = sospnp::Method::kLasserre;
+  else
+    throw std::invalid_argument("method: unknown method '" + method +
+                                "' (expected 'auto', 'relaxation', 'slices' or 'lasserre')");
   if (n_slices < 2) throw std::invalid_argument("n_slices: must be >= 2");
   if (num_threads < 0) throw std::invalid_argument("num_threads: must be >= 0");
   o.n_slices = n_slices;
   o.num_threads = num_threads;
-  if (formulation == "image") o.formulation = sospnp::Formulation::kImage;
-  else if (formulation == "moment") o.formulation = sospnp::Formulation::kMoment;
-  else throw std::invalid_argument("formulation: expected 'image' or 'moment', got '" + formulation + "'");
+  if (formulation == "image")
+    o.formulation = sospnp::Formulation::kImage;
+  else if (formulation == "moment")
+    o.formulation = sospnp::Formulation::kMoment;
+  else
+    throw std::invalid_argument("formulation: expected 'image' or 'moment', got '" + formulation + "'");
   return o;
 }
 
 sospnp::PnPResult solve_bearings(RowsX3 points3d, RowsX3 bearings, std::optional<Vec> weights,
-                                 const std::string& method, const std::string& formulation,
-                                 int n_slices, int num_threads) {
+                                 const std::string& method, const std::string& formulation, int n_slices,
+                                 int num_threads) {
   const auto opt = make_options(method, formulation, n_slices, num_threads);
   const auto X = as_cols(points3d);
   const auto U = as_cols(bearings);
@@ -73,11 +82,12 @@ sospnp::PnPResult solve_bearings(RowsX3 points3d, RowsX3 bearings, std::optional
 }
 
 sospnp::PnPResult solve_pixels(RowsX3 points3d, RowsX2 points2d, Mat3 K, std::optional<Vec> weights,
-                               const std::string& method, const std::string& formulation,
-                               int n_slices, int num_threads) {
+                               const std::string& method, const std::string& formulation, int n_slices,
+                               int num_threads) {
   const auto opt = make_options(method, formulation, n_slices, num_threads);
   const auto X = as_cols(points3d);
-  const Eigen::Map<const Eigen::Matrix2Xd> px(points2d.data(), 2, static_cast<Eigen::Index>(points2d.shape(0)));
+  const Eigen::Map<const Eigen::Matrix2Xd> px(points2d.data(), 2,
+                                              static_cast<Eigen::Index>(points2d.shape(0)));
   const Eigen::Matrix3d Km = Eigen::Map<const Eigen::Matrix<double, 3, 3, Eigen::RowMajor>>(K.data());
   nb::gil_scoped_release release;
   if (px.cols() != X.cols())
@@ -136,8 +146,15 @@ nb::dict solve_batch(RowsX3 points3d, Flat observations, Offsets offsets, std::o
     sospnp::solve_pnp_batch(in, opt, num_threads, out);
   }
   nb::dict d;
-  d["R"] = R_arr; d["t"] = t_arr; d["q"] = q_arr; d["cost"] = cost_arr; d["lower_bound"] = lb_arr;
-  d["gap"] = gap_arr; d["certified"] = cert_arr; d["status"] = status_arr; d["iterations"] = iters_arr;
+  d["R"] = R_arr;
+  d["t"] = t_arr;
+  d["q"] = q_arr;
+  d["cost"] = cost_arr;
+  d["lower_bound"] = lb_arr;
+  d["gap"] = gap_arr;
+  d["certified"] = cert_arr;
+  d["status"] = status_arr;
+  d["iterations"] = iters_arr;
   return d;
 }
 
@@ -165,38 +182,56 @@ NB_MODULE(_core, m) {
   m.attr("__version__") = SOSPNP_VERSION;
 
   nb::class_<sospnp::Solution>(m, "Solution", "One local minimum of Eq. (1) over rotations.")
-      .def_prop_ro("R", [](const sospnp::Solution& s) { return to_numpy(s.R); }, nb::rv_policy::move, "rotation (3, 3), world to camera")
-      .def_prop_ro("t", [](const sospnp::Solution& s) { return to_numpy(s.t); }, nb::rv_policy::move, "translation (3,)")
-      .def_prop_ro("q", [](const sospnp::Solution& s) { return to_numpy(s.q); }, nb::rv_policy::move, "quaternion (w, x, y, z)")
+      .def_prop_ro(
+          "R", [](const sospnp::Solution& s) { return to_numpy(s.R); }, nb::rv_policy::move,
+          "rotation (3, 3), world to camera")
+      .def_prop_ro(
+          "t", [](const sospnp::Solution& s) { return to_numpy(s.t); }, nb::rv_policy::move,
+          "translation (3,)")
+      .def_prop_ro(
+          "q", [](const sospnp::Solution& s) { return to_numpy(s.q); }, nb::rv_policy::move,
+          "quaternion (w, x, y, z)")
       .def_ro("cost", &sospnp::Solution::cost, "Eq. (1) at this pose")
       .def_ro("n_positive_depth", &sospnp::Solution::n_positive_depth, "points in front of the camera")
       .def("__repr__", [](const sospnp::Solution& s) {
-        return "Solution(cost=" + std::to_string(s.cost) + ", n_positive_depth=" +
-               std::to_string(s.n_positive_depth) + ")";
+        return "Solution(cost=" + std::to_string(s.cost) +
+               ", n_positive_depth=" + std::to_string(s.n_positive_depth) + ")";
       });
 
   nb::class_<sospnp::PnPResult>(m, "PnPResult", "Result of sospnp.solve_pnp.")
-      .def_prop_ro("R", [](const sospnp::PnPResult& r) { return to_numpy(r.R); }, nb::rv_policy::move, "rotation (3, 3), world to camera")
-      .def_prop_ro("t", [](const sospnp::PnPResult& r) { return to_numpy(r.t); }, nb::rv_policy::move, "translation (3,)")
-      .def_prop_ro("q", [](const sospnp::PnPResult& r) { return to_numpy(r.q); }, nb::rv_policy::move, "quaternion (w, x, y, z), Hamilton")
+      .def_prop_ro(
+          "R", [](const sospnp::PnPResult& r) { return to_numpy(r.R); }, nb::rv_policy::move,
+          "rotation (3, 3), world to camera")
+      .def_prop_ro(
+          "t", [](const sospnp::PnPResult& r) { return to_numpy(r.t); }, nb::rv_policy::move,
+          "translation (3,)")
+      .def_prop_ro(
+          "q", [](const sospnp::PnPResult& r) { return to_numpy(r.q); }, nb::rv_policy::move,
+          "quaternion (w, x, y, z), Hamilton")
       .def_ro("cost", &sospnp::PnPResult::cost, "Eq. (1) at (R, t), input units")
       .def_ro("gamma", &sospnp::PnPResult::gamma, "SDP objective (not rigorous)")
       .def_ro("lower_bound", &sospnp::PnPResult::lower_bound, "rigorous lower bound on the global minimum")
-      .def_ro("upper_bound", &sospnp::PnPResult::upper_bound, "lowest cost found: an upper bound on the global minimum")
-      .def_ro("slice_bound", &sospnp::PnPResult::slice_bound, "Algorithm 2's raw minimum over the slices (NaN if none ran)")
-      .def_ro("slice_iterations", &sospnp::PnPResult::slice_iterations, "interior-point iterations over all slices")
+      .def_ro("upper_bound", &sospnp::PnPResult::upper_bound,
+              "lowest cost found: an upper bound on the global minimum")
+      .def_ro("slice_bound", &sospnp::PnPResult::slice_bound,
+              "Algorithm 2's raw minimum over the slices (NaN if none ran)")
+      .def_ro("slice_iterations", &sospnp::PnPResult::slice_iterations,
+              "interior-point iterations over all slices")
       .def_ro("gap", &sospnp::PnPResult::gap, "cost - lower_bound")
       .def_ro("rel_gap", &sospnp::PnPResult::rel_gap, "gap / max(cost, 1e-12 cost_scale)")
       .def_ro("cost_scale", &sospnp::PnPResult::cost_scale, "mean of Eq. (1) over all rotations")
       .def_ro("certified", &sospnp::PnPResult::certified, "True iff the bound proves global optimality")
-      .def_prop_ro("status", [](const sospnp::PnPResult& r) { return std::string(sospnp::status_name(r.status)); })
+      .def_prop_ro("status",
+                   [](const sospnp::PnPResult& r) { return std::string(sospnp::status_name(r.status)); })
       .def_ro("iterations", &sospnp::PnPResult::iterations, "interior-point iterations")
       .def_ro("n_points", &sospnp::PnPResult::n_points)
-      .def_ro("n_positive_depth", &sospnp::PnPResult::n_positive_depth, "points in front of the camera at (R, t)")
+      .def_ro("n_positive_depth", &sospnp::PnPResult::n_positive_depth,
+              "points in front of the camera at (R, t)")
       .def_ro("solutions", &sospnp::PnPResult::solutions, "distinct minima found, sorted by cost")
       .def("__repr__", [](const sospnp::PnPResult& r) {
         char buf[256];
-        std::snprintf(buf, sizeof buf, "PnPResult(status='%s', cost=%.6g, lower_bound=%.6g, gap=%.3g, iterations=%d)",
+        std::snprintf(buf, sizeof buf,
+                      "PnPResult(status='%s', cost=%.6g, lower_bound=%.6g, gap=%.3g, iterations=%d)",
                       sospnp::status_name(r.status), r.cost, r.lower_bound, r.gap, r.iterations);
         return std::string(buf);
       });
@@ -205,14 +240,17 @@ NB_MODULE(_core, m) {
         "formulation"_a = "image", "n_slices"_a = 100, "num_threads"_a = 0);
   m.def("solve_pixels", &solve_pixels, "points3d"_a, "points2d"_a, "K"_a, "weights"_a.none(), "method"_a,
         "formulation"_a = "image", "n_slices"_a = 100, "num_threads"_a = 0);
-  m.def("solve_batch", &solve_batch, "points3d"_a, "observations"_a, "offsets"_a, "K"_a.none(),
-        "method"_a, "num_threads"_a);
-  m.def("status_names", []() {
-    std::vector<std::string> names;
-    for (int k = 0; k <= static_cast<int>(sospnp::Status::kUpperBound); ++k)
-      names.emplace_back(sospnp::status_name(static_cast<sospnp::Status>(k)));
-    return names;
-  }, "Status names indexed by the integer codes of batch results.");
+  m.def("solve_batch", &solve_batch, "points3d"_a, "observations"_a, "offsets"_a, "K"_a.none(), "method"_a,
+        "num_threads"_a);
+  m.def(
+      "status_names",
+      []() {
+        std::vector<std::string> names;
+        for (int k = 0; k <= static_cast<int>(sospnp::Status::kUpperBound); ++k)
+          names.emplace_back(sospnp::status_name(static_cast<sospnp::Status>(k)));
+        return names;
+      },
+      "Status names indexed by the integer codes of batch results.");
   m.def("bench_solve_loop", &bench_solve_loop, "points3d"_a, "bearings"_a, "repeats"_a,
         "formulation"_a = "image", "method"_a = "relaxation",
         "Seconds per solve of the C++ solve_pnp in a native loop (for benchmarks).");

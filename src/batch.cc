@@ -53,9 +53,7 @@ void solve_one(const BatchInput& in, const SolveOptions& options, int64_t i, con
     out.certified[i] = r.certified ? 1 : 0;
     out.status[i] = static_cast<int8_t>(r.status);
     out.iterations[i] = r.iterations;
-  } catch (const InvalidInput&) {
-    write_failure(out, i, Status::kInvalidInput);
-  } catch (...) {
+  } catch (const InvalidInput&) { write_failure(out, i, Status::kInvalidInput); } catch (...) {
     write_failure(out, i, Status::kNumericalError);
   }
 }
@@ -81,7 +79,8 @@ void solve_pnp_batch(const BatchInput& in, const SolveOptions& batch_options, in
   auto worker = [&]() {
     Eigen::Matrix3Xd buffer;
     for (int64_t c = next.fetch_add(1); c < n_chunks; c = next.fetch_add(1))
-      for (int64_t i = c * chunk; i < std::min(in.m, (c + 1) * chunk); ++i) solve_one(in, options, i, out, buffer);
+      for (int64_t i = c * chunk; i < std::min(in.m, (c + 1) * chunk); ++i)
+        solve_one(in, options, i, out, buffer);
   };
   if (num_threads == 1) {
     worker();

@@ -23,17 +23,25 @@ double fisheye_theta_d(const std::vector<double>& k, double th, double* deriv = 
 
 }  // namespace
 
-Camera Camera::make(const std::string& model, double fx, double fy, double cx, double cy,
-                    double skew, const std::vector<double>& dist) {
+Camera Camera::make(const std::string& model, double fx, double fy, double cx, double cy, double skew,
+                    const std::vector<double>& dist) {
   Camera c;
-  if (model == "pinhole") c.model = CameraModel::kPinhole;
-  else if (model == "opencv") c.model = CameraModel::kOpenCV;
-  else if (model == "fisheye") c.model = CameraModel::kFisheye;
-  else if (model == "bearing") return bearing();
+  if (model == "pinhole")
+    c.model = CameraModel::kPinhole;
+  else if (model == "opencv")
+    c.model = CameraModel::kOpenCV;
+  else if (model == "fisheye")
+    c.model = CameraModel::kFisheye;
+  else if (model == "bearing")
+    return bearing();
   else
     throw InvalidInput("camera: unknown model '" + model +
                        "' (expected 'pinhole', 'opencv', 'fisheye' or 'bearing')");
-  c.fx = fx; c.fy = fy; c.cx = cx; c.cy = cy; c.skew = skew;
+  c.fx = fx;
+  c.fy = fy;
+  c.cx = cx;
+  c.cy = cy;
+  c.skew = skew;
   c.dist = dist;
   if (c.model == CameraModel::kOpenCV && c.dist.empty()) c.dist.assign(4, 0.0);
   c.validate();
@@ -52,8 +60,7 @@ Camera Camera::from_K(const Eigen::Matrix3d& K, const std::vector<double>& dist)
     throw InvalidInput("K: expected an upper-triangular camera matrix");
   if (!(std::abs(K(2, 2)) > 0)) throw InvalidInput("K: K[2,2] must be non-zero");
   const Eigen::Matrix3d Kn = K / K(2, 2);
-  return make(dist.empty() ? "pinhole" : "opencv", Kn(0, 0), Kn(1, 1), Kn(0, 2), Kn(1, 2), Kn(0, 1),
-              dist);
+  return make(dist.empty() ? "pinhole" : "opencv", Kn(0, 0), Kn(1, 1), Kn(0, 2), Kn(1, 2), Kn(0, 1), dist);
 }
 
 void Camera::validate() const {
@@ -67,8 +74,7 @@ void Camera::validate() const {
   if (model == CameraModel::kPinhole && nd != 0)
     throw InvalidInput("camera: the 'pinhole' model takes no distortion (use 'opencv')");
   if (model == CameraModel::kOpenCV && nd != 4 && nd != 5 && nd != 8)
-    throw InvalidInput("camera: 'opencv' needs 4, 5 or 8 distortion coefficients, got " +
-                       std::to_string(nd));
+    throw InvalidInput("camera: 'opencv' needs 4, 5 or 8 distortion coefficients, got " + std::to_string(nd));
   if (model == CameraModel::kFisheye && nd != 4)
     throw InvalidInput("camera: 'fisheye' needs 4 coefficients k1..k4, got " + std::to_string(nd));
 }
@@ -137,7 +143,10 @@ Eigen::Vector2d Camera::undistort(const Eigen::Vector2d& xd, bool* ok) const {
       Eigen::Matrix2d Jt;
       const Eigen::Vector2d rt = distort(xt, &Jt) - xd;
       if (rt.norm() < rn) {
-        x = xt; J = Jt; r = rt; rn = rt.norm();
+        x = xt;
+        J = Jt;
+        r = rt;
+        rn = rt.norm();
         improved = true;
         break;
       }
@@ -167,17 +176,22 @@ Eigen::Vector3d Camera::pixel_to_bearing(const Eigen::Vector2d& px) const {
   for (int it = 0; it < 100; ++it) {
     double d;
     const double f = fisheye_theta_d(dist, th, &d) - rd;
-    if (f > 0) hi = th; else lo = th;
+    if (f > 0)
+      hi = th;
+    else
+      lo = th;
     if (std::abs(f) <= 1e-16 * std::max(1.0, rd)) break;
     double next = th - f / d;
     if (!(d > 0) || !(next > lo && next < hi)) next = 0.5 * (lo + hi);  // bisection fallback
-    if (std::abs(next - th) <= 1e-17) { th = next; break; }
+    if (std::abs(next - th) <= 1e-17) {
+      th = next;
+      break;
+    }
     th = next;
   }
   double d;
   const double res = fisheye_theta_d(dist, th, &d) - rd;
-  if (!(std::abs(res) <= 1e-10 * std::max(1.0, rd)) || !(d > 0))
-    return Eigen::Vector3d::Constant(kNaN);
+  if (!(std::abs(res) <= 1e-10 * std::max(1.0, rd)) || !(d > 0)) return Eigen::Vector3d::Constant(kNaN);
   const double s = std::sin(th) / rd;
   return Eigen::Vector3d(s * x, s * y, std::cos(th));
 }
@@ -189,7 +203,8 @@ Eigen::Matrix3Xd Camera::to_bearings(const Eigen::Ref<const Eigen::MatrixXd>& ob
     if (obs.rows() != 3) throw InvalidInput("points2d: the bearing camera takes (n, 3) bearings");
     for (Eigen::Index i = 0; i < n; ++i) {
       const double nn = obs.col(i).norm();
-      if (!(nn > 0) || !std::isfinite(nn)) throw InvalidInput("points2d: zero or non-finite bearing " + std::to_string(i));
+      if (!(nn > 0) || !std::isfinite(nn))
+        throw InvalidInput("points2d: zero or non-finite bearing " + std::to_string(i));
       b.col(i) = obs.col(i) / nn;
     }
     return b;
@@ -202,8 +217,8 @@ Eigen::Matrix3Xd Camera::to_bearings(const Eigen::Ref<const Eigen::MatrixXd>& ob
 
 Eigen::Vector2d Camera::project(const Eigen::Vector3d& P, Eigen::Matrix<double, 2, 3>* J) const {
   const double X = P[0], Y = P[1], Z = P[2];
-  Eigen::Vector2d m;                 // distorted normalised point
-  Eigen::Matrix<double, 2, 3> Jm;    // d m / d P
+  Eigen::Vector2d m;               // distorted normalised point
+  Eigen::Matrix<double, 2, 3> Jm;  // d m / d P
   if (model == CameraModel::kFisheye) {
     const double rho = std::hypot(X, Y);
     if (rho <= 1e-12 * std::abs(Z)) {

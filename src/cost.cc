@@ -28,9 +28,9 @@ Cost build_cost(const Eigen::Ref<const Eigen::Matrix3Xd>& points,
   // Shift by the first point: exact, and it removes any large offset before the sums.
   const Eigen::Vector3d origin = points.col(0);
 
-  Eigen::Matrix3d Qs = Eigen::Matrix3d::Zero();           // sum w Q
-  Eigen::Matrix<double, 3, 9> QC = Eigen::Matrix<double, 3, 9>::Zero();  // sum w Q C
-  Eigen::Matrix<double, 9, 9> CQC = Eigen::Matrix<double, 9, 9>::Zero(); // sum w Q (x) p p^T
+  Eigen::Matrix3d Qs = Eigen::Matrix3d::Zero();                           // sum w Q
+  Eigen::Matrix<double, 3, 9> QC = Eigen::Matrix<double, 3, 9>::Zero();   // sum w Q C
+  Eigen::Matrix<double, 9, 9> CQC = Eigen::Matrix<double, 9, 9>::Zero();  // sum w Q (x) p p^T
   Eigen::Vector3d sum_p = Eigen::Vector3d::Zero();
   Eigen::Matrix3d sum_pp = Eigen::Matrix3d::Zero();
   double sum_w = 0;

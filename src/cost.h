@@ -19,17 +19,17 @@
 namespace sospnp::detail {
 
 struct Cost {
-  Eigen::Matrix<double, 9, 9> P;   // normalised units (world points centred, scaled by 1/s)
-  Eigen::Matrix<double, 3, 9> A;   // normalised units
-  Eigen::Vector3d origin = Eigen::Vector3d::Zero();    // the shift: p' = (p - origin) / s
+  Eigen::Matrix<double, 9, 9> P;                     // normalised units (world points centred, scaled by 1/s)
+  Eigen::Matrix<double, 3, 9> A;                     // normalised units
+  Eigen::Vector3d origin = Eigen::Vector3d::Zero();  // the shift: p' = (p - origin) / s
   Eigen::Vector3d centroid = Eigen::Vector3d::Zero();
-  double scale = 1.0;              // s: RMS distance of the (weighted) points to the centroid
-  double trace_norm = 1.0;         // P was divided by this as well (P here has unit trace)
-  Quartic4 quartic;                // p4(q) = r(q)^T P r(q), Gram G0 = L^T P L (PSD)
+  double scale = 1.0;       // s: RMS distance of the (weighted) points to the centroid
+  double trace_norm = 1.0;  // P was divided by this as well (P here has unit trace)
+  Quartic4 quartic;         // p4(q) = r(q)^T P r(q), Gram G0 = L^T P L (PSD)
   int n = 0;
   bool translation_determined = true;  // false when sum w_i Q_i is singular
-  bool planar = false;             // points (numerically) on one plane
-  bool collinear = false;          // points (numerically) on one line: rotation about it is free
+  bool planar = false;                 // points (numerically) on one plane
+  bool collinear = false;              // points (numerically) on one line: rotation about it is free
   Eigen::Vector3d plane_normal = Eigen::Vector3d::UnitZ();
 
   // Factor from the normalised quartic to Eq. (1) in input units.

@@ -35,7 +35,10 @@ FormBasis<V> build_basis() {
   for (int i = 0; i < B.kQuad; ++i)
     for (int j = 0; j < B.kQuad; ++j) {
       std::array<int, V> ex{};
-      ex[B.quad[i][0]]++; ex[B.quad[i][1]]++; ex[B.quad[j][0]]++; ex[B.quad[j][1]]++;
+      ex[B.quad[i][0]]++;
+      ex[B.quad[i][1]]++;
+      ex[B.quad[j][0]]++;
+      ex[B.quad[j][1]]++;
       B.product[i][j] = B.quartic_index(ex);
     }
   const auto& qi = B.quad_index;
@@ -72,7 +75,10 @@ FormBasis<V> build_basis() {
       const auto& ex = B.exps[B.product[i][j]];
       double m = unit;
       for (int a = 0; a < V; ++a) {
-        if (ex[a] % 2) { m = 0.0; break; }
+        if (ex[a] % 2) {
+          m = 0.0;
+          break;
+        }
         if (ex[a] == 4) m = 3.0 * unit;
       }
       B.centre(i, j) = m;
@@ -112,15 +118,30 @@ const Eigen::Matrix<double, 9, 10>& rotation_from_quadratics() {
   static const Eigen::Matrix<double, 9, 10> L = [] {
     Eigen::Matrix<double, 9, 10> m = Eigen::Matrix<double, 9, 10>::Zero();
     enum { ww, wx, wy, wz, xx, xy, xz, yy, yz, zz };
-    m(0, ww) = 1; m(0, xx) = 1; m(0, yy) = -1; m(0, zz) = -1;  // R00
-    m(1, xy) = 2; m(1, wz) = -2;                               // R01
-    m(2, xz) = 2; m(2, wy) = 2;                                // R02
-    m(3, xy) = 2; m(3, wz) = 2;                                // R10
-    m(4, ww) = 1; m(4, xx) = -1; m(4, yy) = 1; m(4, zz) = -1;  // R11
-    m(5, yz) = 2; m(5, wx) = -2;                               // R12
-    m(6, xz) = 2; m(6, wy) = -2;                               // R20
-    m(7, yz) = 2; m(7, wx) = 2;                                // R21
-    m(8, ww) = 1; m(8, xx) = -1; m(8, yy) = -1; m(8, zz) = 1;  // R22
+    m(0, ww) = 1;
+    m(0, xx) = 1;
+    m(0, yy) = -1;
+    m(0, zz) = -1;  // R00
+    m(1, xy) = 2;
+    m(1, wz) = -2;  // R01
+    m(2, xz) = 2;
+    m(2, wy) = 2;  // R02
+    m(3, xy) = 2;
+    m(3, wz) = 2;  // R10
+    m(4, ww) = 1;
+    m(4, xx) = -1;
+    m(4, yy) = 1;
+    m(4, zz) = -1;  // R11
+    m(5, yz) = 2;
+    m(5, wx) = -2;  // R12
+    m(6, xz) = 2;
+    m(6, wy) = -2;  // R20
+    m(7, yz) = 2;
+    m(7, wx) = 2;  // R21
+    m(8, ww) = 1;
+    m(8, xx) = -1;
+    m(8, yy) = -1;
+    m(8, zz) = 1;  // R22
     return m;
   }();
   return L;

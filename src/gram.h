@@ -22,13 +22,22 @@ struct SparseSym {
   void add(int r, int c, double v) {
     if (r > c) std::swap(r, c);
     for (int k = 0; k < count; ++k)
-      if (row[k] == r && col[k] == c) { val[k] += v; return; }
-    row[count] = r; col[count] = c; val[count] = v; ++count;
+      if (row[k] == r && col[k] == c) {
+        val[k] += v;
+        return;
+      }
+    row[count] = r;
+    col[count] = c;
+    val[count] = v;
+    ++count;
   }
   template <int N>
   Eigen::Matrix<double, N, N> dense() const {
     Eigen::Matrix<double, N, N> m = Eigen::Matrix<double, N, N>::Zero();
-    for (int k = 0; k < count; ++k) { m(row[k], col[k]) += val[k]; if (row[k] != col[k]) m(col[k], row[k]) += val[k]; }
+    for (int k = 0; k < count; ++k) {
+      m(row[k], col[k]) += val[k];
+      if (row[k] != col[k]) m(col[k], row[k]) += val[k];
+    }
     return m;
   }
 };
@@ -37,18 +46,18 @@ struct SparseSym {
 template <int V>
 struct FormBasis {
   static constexpr int kVars = V;
-  static constexpr int kQuad = V * (V + 1) / 2;                       // 10 or 6
+  static constexpr int kQuad = V * (V + 1) / 2;                          // 10 or 6
   static constexpr int kQuartic = V * (V + 1) * (V + 2) * (V + 3) / 24;  // 35 or 15
-  static constexpr int kKernel = kQuad * (kQuad + 1) / 2 - kQuartic;  // 20 or 6
+  static constexpr int kKernel = kQuad * (kQuad + 1) / 2 - kQuartic;     // 20 or 6
 
-  std::array<std::array<int, 2>, kQuad> quad;                  // v_i = q[quad[i][0]] q[quad[i][1]]
-  std::array<std::array<int, V>, kQuartic> exps;               // exponents of quartic monomials
-  std::array<std::array<int, kQuad>, kQuad> product;           // v_i v_j = monomial product[i][j]
-  std::array<std::array<int, V>, V> quad_index;                // index of q_a q_b in v
-  std::array<SparseSym<4>, kKernel> kernel;                    // basis of {B : coeff(v^T B v) = 0}
-  Eigen::Matrix<double, kQuad, kQuad> H;                       // Gram matrix of |q|^4
-  Eigen::Matrix<double, kQuartic, 1> h;                        // coefficients of |q|^4
-  Eigen::Matrix<double, kQuad, kQuad> centre;                  // E[v v^T] on the unit sphere
+  std::array<std::array<int, 2>, kQuad> quad;         // v_i = q[quad[i][0]] q[quad[i][1]]
+  std::array<std::array<int, V>, kQuartic> exps;      // exponents of quartic monomials
+  std::array<std::array<int, kQuad>, kQuad> product;  // v_i v_j = monomial product[i][j]
+  std::array<std::array<int, V>, V> quad_index;       // index of q_a q_b in v
+  std::array<SparseSym<4>, kKernel> kernel;           // basis of {B : coeff(v^T B v) = 0}
+  Eigen::Matrix<double, kQuad, kQuad> H;              // Gram matrix of |q|^4
+  Eigen::Matrix<double, kQuartic, 1> h;               // coefficients of |q|^4
+  Eigen::Matrix<double, kQuad, kQuad> centre;         // E[v v^T] on the unit sphere
 
   static const FormBasis& get();
 

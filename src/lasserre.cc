@@ -11,10 +11,10 @@ namespace sospnp::detail {
 
 namespace {
 
-constexpr int kZ = 15;      // z = (1, q_0..q_3, v_0..v_9)
-constexpr int kMono = 70;   // monomials of degree <= 4 in 4 variables
-constexpr int kVars = 66;   // gamma, lambda (15), kappa (50)
-constexpr int kE = 5;       // max upper-triangle entries of one A_i
+constexpr int kZ = 15;     // z = (1, q_0..q_3, v_0..v_9)
+constexpr int kMono = 70;  // monomials of degree <= 4 in 4 variables
+constexpr int kVars = 66;  // gamma, lambda (15), kappa (50)
+constexpr int kE = 5;      // max upper-triangle entries of one A_i
 using Problem = SdpProblem<kZ, kVars, kE>;
 using Vec15 = Eigen::Matrix<double, 15, 1>;
 using VecY = Eigen::Matrix<double, kVars, 1>;
@@ -22,10 +22,10 @@ using VecY = Eigen::Matrix<double, kVars, 1>;
 // Monomial bookkeeping for degree <= 4.
 struct Monomials {
   std::array<std::array<int, 4>, kMono> exps{};
-  std::array<int, 625> index{};               // base-5 code of the exponents -> index
-  std::array<std::array<int, 4>, kZ> zexp{};  // exponents of z_i
+  std::array<int, 625> index{};                   // base-5 code of the exponents -> index
+  std::array<std::array<int, 4>, kZ> zexp{};      // exponents of z_i
   std::array<std::array<int, kZ>, kZ> product{};  // z_i z_j = monomial product[i][j]
-  std::array<int, 35> quartic{};              // Basis4 quartic index -> monomial index
+  std::array<int, 35> quartic{};                  // Basis4 quartic index -> monomial index
   std::array<std::array<int, 4>, kZ> times_sq{};  // z_m q_c^2 -> monomial index
   static int code(const std::array<int, 4>& e) { return ((e[0] * 5 + e[1]) * 5 + e[2]) * 5 + e[3]; }
   int of(const std::array<int, 4>& e) const { return index[code(e)]; }
@@ -43,7 +43,10 @@ struct Monomials {
           }
     const Basis4& B = Basis4::get();
     zexp[0] = {0, 0, 0, 0};
-    for (int a = 0; a < 4; ++a) { zexp[1 + a] = {0, 0, 0, 0}; zexp[1 + a][a] = 1; }
+    for (int a = 0; a < 4; ++a) {
+      zexp[1 + a] = {0, 0, 0, 0};
+      zexp[1 + a][a] = 1;
+    }
     for (int i = 0; i < 10; ++i) {
       zexp[5 + i] = {0, 0, 0, 0};
       zexp[5 + i][B.quad[i][0]]++;
@@ -71,8 +74,8 @@ struct Monomials {
 
 struct Template {
   Problem p;
-  VecY y0;         // strictly feasible dual start (data independent: S(y0) - C is fixed)
-  Mat15 X0;        // positive definite primal start
+  VecY y0;   // strictly feasible dual start (data independent: S(y0) - C is fixed)
+  Mat15 X0;  // positive definite primal start
   // For each monomial, one upper entry (i <= j) representing it and its weight (1 diagonal,
   // 2 off-diagonal): the entry that carries a multiplier's terms.
   std::array<std::array<int, 2>, kMono> rep{};
@@ -105,7 +108,10 @@ const Template& get_template() {
       // prefer a diagonal representative (better scaled), else the first
       t.rep[a] = entries[a].front();
       for (const auto& e : entries[a])
-        if (e[0] == e[1]) { t.rep[a] = e; break; }
+        if (e[0] == e[1]) {
+          t.rep[a] = e;
+          break;
+        }
     }
     auto add_monomial = [&](SparseSym<kE>& s, int a, double coef) {
       const auto& e = t.rep[a];
@@ -115,7 +121,7 @@ const Template& get_template() {
     p.C.setZero();
     p.b.setZero();
     p.b[0] = 1.0;
-    p.A[0].add(0, 0, 1.0);  // gamma * 1
+    p.A[0].add(0, 0, 1.0);          // gamma * 1
     for (int m = 0; m < kZ; ++m) {  // lambda_m: z^T A z = m (|q|^2 - 1)
       SparseSym<kE>& s = p.A[1 + m];
       for (int c = 0; c < 4; ++c) add_monomial(s, mo.times_sq[m][c], 1.0);

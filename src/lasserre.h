@@ -32,16 +32,16 @@ namespace sospnp::detail {
 using Mat15 = Eigen::Matrix<double, 15, 15>;
 
 struct LasserreOutput {
-  double gamma = 0;        // SDP objective (normalised units)
-  double lower_bound = 0;  // rigorous: see lasserre_lower_bound
+  double gamma = 0;                         // SDP objective (normalised units)
+  double lower_bound = 0;                   // rigorous: see lasserre_lower_bound
   Eigen::Matrix<double, 10, 10> moments10;  // degree-4 block L(v v^T) of the moment matrix
-  Mat15 moments;           // the 15 x 15 moment matrix L(z z^T) (primal X)
-  Mat15 gram;              // the 15 x 15 Gram matrix B (dual slack S)
+  Mat15 moments;                            // the 15 x 15 moment matrix L(z z^T) (primal X)
+  Mat15 gram;                               // the 15 x 15 Gram matrix B (dual slack S)
   Eigen::Matrix<double, 15, 1> multiplier;  // lambda's coefficients, in the order of z
   int iterations = 0;
   SdpStatus status = SdpStatus::kMaxIterations;
   bool stopped_early = false;
-  Minima minima;           // polished candidates (filled when a target is given)
+  Minima minima;  // polished candidates (filled when a target is given)
 };
 
 // Same contract as solve_relaxation (relaxation.h): with a target, candidates from the

@@ -87,7 +87,10 @@ Eigen::Matrix3d adjugate(const Eigen::Matrix3d& M) {
 
 Eigen::Matrix3d pair_matrix(int i, int j, double b) {
   Eigen::Matrix3d M = Eigen::Matrix3d::Zero();
-  M(i, i) = 1.0; M(j, j) = 1.0; M(i, j) = -b; M(j, i) = -b;
+  M(i, i) = 1.0;
+  M(j, j) = 1.0;
+  M(i, j) = -b;
+  M(j, i) = -b;
   return M;
 }
 
@@ -120,13 +123,14 @@ std::vector<Pose> p3p(const Eigen::Matrix3d& X, const Eigen::Matrix3d& Uin) {
   if (!(amax > 0) || std::min({a12, a13, a23}) < 1e-20 * amax) return out;
   // collinear world points: no unique pose
   if ((X.col(1) - X.col(0)).cross(X.col(2) - X.col(0)).squaredNorm() < 1e-20 * amax * amax) return out;
-  const Eigen::Matrix3d M12 = pair_matrix(0, 1, b12), M13 = pair_matrix(0, 2, b13), M23 = pair_matrix(1, 2, b23);
+  const Eigen::Matrix3d M12 = pair_matrix(0, 1, b12), M13 = pair_matrix(0, 2, b13),
+                        M23 = pair_matrix(1, 2, b23);
   const Eigen::Matrix3d D1 = a23 * M12 - a12 * M23;
   const Eigen::Matrix3d D2 = a23 * M13 - a13 * M23;
 
   double roots[3];
-  const int nr = real_cubic_roots(D2.determinant(), (D1 * adjugate(D2)).trace(),
-                                  (adjugate(D1) * D2).trace(), D1.determinant(), roots);
+  const int nr = real_cubic_roots(D2.determinant(), (D1 * adjugate(D2)).trace(), (adjugate(D1) * D2).trace(),
+                                  D1.determinant(), roots);
   // The real root whose degenerate conic is the best-conditioned real line pair.
   double best_score = 0.0;
   Eigen::Vector3d ea = Eigen::Vector3d::Zero(), eb = Eigen::Vector3d::Zero();
@@ -140,7 +144,8 @@ std::vector<Pose> p3p(const Eigen::Matrix3d& X, const Eigen::Matrix3d& Uin) {
       if (std::abs(ev[j]) < std::abs(ev[i0])) i0 = j;
     const int ia = (i0 + 1) % 3, ib = (i0 + 2) % 3;
     if (!(ev[ia] * ev[ib] < 0)) continue;
-    const double score = std::min(std::abs(ev[ia]), std::abs(ev[ib])) / std::max(std::abs(ev[ia]), std::abs(ev[ib]));
+    const double score =
+        std::min(std::abs(ev[ia]), std::abs(ev[ib])) / std::max(std::abs(ev[ia]), std::abs(ev[ib]));
     const double sep = std::min(std::abs(ev[ia]), std::abs(ev[ib])) / (std::abs(ev[i0]) + 1e-300);
     if (sep < 1.0) continue;
     if (score > best_score) {
@@ -156,8 +161,14 @@ std::vector<Pose> p3p(const Eigen::Matrix3d& X, const Eigen::Matrix3d& Uin) {
   // Pair with the largest distance fixes the scale.
   const Eigen::Matrix3d* Ms = &M12;
   double as = a12;
-  if (a13 >= as) { Ms = &M13; as = a13; }
-  if (a23 >= as) { Ms = &M23; as = a23; }
+  if (a13 >= as) {
+    Ms = &M13;
+    as = a13;
+  }
+  if (a23 >= as) {
+    Ms = &M23;
+    as = a23;
+  }
 
   const double s = std::sqrt(-sb / sa);
   std::vector<Eigen::Vector3d> depths;
@@ -175,14 +186,21 @@ std::vector<Pose> p3p(const Eigen::Matrix3d& X, const Eigen::Matrix3d& Uin) {
     double disc = c01 * c01 - c00 * c11;
     const double cs = c00 * c00 + c01 * c01 + c11 * c11;
     if (disc < 0) {
-      if (disc > -1e-12 * cs) disc = 0;
-      else continue;
+      if (disc > -1e-12 * cs)
+        disc = 0;
+      else
+        continue;
     }
     const double sq = std::sqrt(disc);
     for (int r = -1; r <= 1; r += 2) {
       double alpha, beta;
-      if (std::abs(c00) >= std::abs(c11)) { alpha = -c01 + r * sq; beta = c00; }
-      else { alpha = c11; beta = -c01 + r * sq; }
+      if (std::abs(c00) >= std::abs(c11)) {
+        alpha = -c01 + r * sq;
+        beta = c00;
+      } else {
+        alpha = c11;
+        beta = -c01 + r * sq;
+      }
       Eigen::Vector3d d = alpha * v1 + beta * v2;
       if (!(d.norm() > 0)) continue;
       d.normalize();
@@ -206,9 +224,8 @@ std::vector<Pose> p3p(const Eigen::Matrix3d& X, const Eigen::Matrix3d& Uin) {
     Eigen::Vector3d F = residual(L);
     for (int it = 0; it < 12 && F.norm() > 1e-16 * amax; ++it) {
       Eigen::Matrix3d J;
-      J << 2 * L[0] - 2 * b12 * L[1], 2 * L[1] - 2 * b12 * L[0], 0,
-           2 * L[0] - 2 * b13 * L[2], 0, 2 * L[2] - 2 * b13 * L[0],
-           0, 2 * L[1] - 2 * b23 * L[2], 2 * L[2] - 2 * b23 * L[1];
+      J << 2 * L[0] - 2 * b12 * L[1], 2 * L[1] - 2 * b12 * L[0], 0, 2 * L[0] - 2 * b13 * L[2], 0,
+          2 * L[2] - 2 * b13 * L[0], 0, 2 * L[1] - 2 * b23 * L[2], 2 * L[2] - 2 * b23 * L[1];
       const Eigen::Vector3d Ln = L - J.partialPivLu().solve(F);
       if (!Ln.allFinite()) break;
       const Eigen::Vector3d Fn = residual(Ln);

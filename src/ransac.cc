@@ -2,13 +2,14 @@
 // reprojection error (pixels through the camera; angle for bearings), local optimisation of
 // every new best hypothesis by the certified global solver on its inlier set, adaptive stopping
 // by confidence, and a final certified solve on all inliers.
+#include "sospnp/ransac.h"
+
 #include <Eigen/Geometry>
 #include <algorithm>
 #include <cmath>
 #include <limits>
 #include <random>
 
-#include "sospnp/ransac.h"
 #include "sospnp/solve_pnp.h"
 
 namespace sospnp {
@@ -84,8 +85,8 @@ int needed_iterations(int n_inliers, int n, double confidence, int max_iteration
 }  // namespace
 
 RansacResult estimate_pose_ransac(const Eigen::Ref<const Eigen::Matrix3Xd>& points3d,
-                                  const Eigen::Ref<const Eigen::MatrixXd>& observations,
-                                  const Camera& camera, const RansacOptions& opt) {
+                                  const Eigen::Ref<const Eigen::MatrixXd>& observations, const Camera& camera,
+                                  const RansacOptions& opt) {
   camera.validate();
   const Eigen::Index n = points3d.cols();
   if (n < 3) throw InvalidInput("points3d: need at least 3 points, got " + std::to_string(n));
@@ -130,7 +131,9 @@ RansacResult estimate_pose_ransac(const Eigen::Ref<const Eigen::Matrix3Xd>& poin
       if (!(s < best_score)) break;
       const int cnt = static_cast<int>(sc.inliers(p).size());
       const bool same = cnt == best_count;
-      best = p; best_score = s; best_count = cnt;
+      best = p;
+      best_score = s;
+      best_count = cnt;
       if (same) break;
     }
   };
@@ -221,7 +224,8 @@ RansacResult estimate_pose_ransac(const Eigen::Ref<const Eigen::Matrix3Xd>& poin
     double s = 0;
     for (int i : in) s += sc.err2(i, Pose{res.R, res.t});
     return std::sqrt(s / std::max<size_t>(in.size(), 1));
-  }() : reprojection_rms(Xi, Oi, camera, res.R, res.t);
+  }()
+                                             : reprojection_rms(Xi, Oi, camera, res.R, res.t);
   res.success = true;
   return res;
 }

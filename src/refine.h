@@ -21,10 +21,7 @@ Eigen::Matrix<double, V, V - 1> tangent_basis(const Eigen::Matrix<double, V, 1>&
   if constexpr (V == 4) {
     const double w = q[0], x = q[1], y = q[2], z = q[3];
     Eigen::Matrix<double, 4, 3> U;
-    U << -x, -y, -z,
-          w, -z,  y,
-          z,  w, -x,
-         -y,  x,  w;
+    U << -x, -y, -z, w, -z, y, z, w, -x, -y, x, w;
     return U;
   } else {
     Eigen::HouseholderQR<Eigen::Matrix<double, V, 1>> qr(q);
@@ -68,7 +65,10 @@ Eigen::Matrix<double, V, 1> sphere_newton(const QuarticForm<V>& f, Eigen::Matrix
       const double fn = f.derivatives(qn, gn, hn);
       if (fn <= fq + 1e-15 * scale) {
         const bool tiny = (qn - q).norm() < 1e-15;
-        q = qn; g = gn; h = hn; fq = fn;
+        q = qn;
+        g = gn;
+        h = hn;
+        fq = fn;
         accepted = true;
         if (tiny) it = max_iterations;
         break;

@@ -129,8 +129,7 @@ double reprojection_rms(const Eigen::Ref<const Eigen::Matrix3Xd>& points3d,
 
 RefineResult refine_pose_lm(const Eigen::Ref<const Eigen::Matrix3Xd>& points3d,
                             const Eigen::Ref<const Eigen::MatrixXd>& observations, const Camera& camera,
-                            const Eigen::Matrix3d& R0, const Eigen::Vector3d& t0,
-                            const RefineOptions& opt) {
+                            const Eigen::Matrix3d& R0, const Eigen::Vector3d& t0, const RefineOptions& opt) {
   if (opt.loss != Loss::kNone && !(opt.loss_scale > 0 && std::isfinite(opt.loss_scale)))
     throw InvalidInput("loss_scale: must be positive and finite");
   if (!R0.allFinite() || !t0.allFinite()) throw InvalidInput("refine: initial pose is not finite");
@@ -166,20 +165,27 @@ RefineResult refine_pose_lm(const Eigen::Ref<const Eigen::Matrix3Xd>& points3d,
         g.noalias() += w * J.transpose() * r;
       }
       const double gscale = std::sqrt(H.diagonal().sum() * std::max(f, 1e-300));
-      if (g.norm() <= opt.gradient_tolerance * gscale) { res.converged = true; break; }
+      if (g.norm() <= opt.gradient_tolerance * gscale) {
+        res.converged = true;
+        break;
+      }
       bool accepted = false;
       while (lambda < 1e16) {
         Eigen::Matrix<double, 6, 6> A = H;
         A.diagonal() += lambda * H.diagonal().cwiseMax(1e-12 * H.diagonal().maxCoeff());
         const Eigen::Matrix<double, 6, 1> d = -A.ldlt().solve(g);
-        if (!d.allFinite()) { lambda *= 10; continue; }
+        if (!d.allFinite()) {
+          lambda *= 10;
+          continue;
+        }
         const Eigen::Matrix3d Rn = so3_exp(d.head<3>()) * R;
         const Eigen::Vector3d tn = t + d.tail<3>();
         const double fn = total_cost(Rn, tn);
         if (fn <= f) {
           const bool tiny = d.head<3>().norm() < opt.step_tolerance &&
                             d.tail<3>().norm() < opt.step_tolerance * (1 + t.norm());
-          R = Rn; t = tn;
+          R = Rn;
+          t = tn;
           const bool no_gain = f - fn <= 1e-16 * f;
           f = fn;
           lambda = std::max(lambda / 10, 1e-12);
@@ -189,7 +195,10 @@ RefineResult refine_pose_lm(const Eigen::Ref<const Eigen::Matrix3Xd>& points3d,
         }
         lambda *= 10;
       }
-      if (!accepted) { res.converged = true; break; }
+      if (!accepted) {
+        res.converged = true;
+        break;
+      }
       if (res.converged) break;
     }
   }

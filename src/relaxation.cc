@@ -87,7 +87,7 @@ struct CertificateStop {
   const CertifyTarget& target;
   bool moments_are_primal;  // image form: X is the moment matrix; moment form: S is
   Minima& minima;
-  double c0;                // moment form: gamma = c0 - X(0,0)
+  double c0;  // moment form: gamma = c0 - X(0,0)
   bool operator()(const SdpSolution<10, M>& s) {
     const double xs = s.X.cwiseProduct(s.S).sum();
     if (xs > 1e-5) return false;
@@ -106,8 +106,8 @@ struct CertificateStop {
 
 }  // namespace
 
-RelaxationOutput solve_relaxation(const Quartic4& p4, const SdpOptions& options,
-                                  Formulation formulation, const CertifyTarget* target) {
+RelaxationOutput solve_relaxation(const Quartic4& p4, const SdpOptions& options, Formulation formulation,
+                                  const CertifyTarget* target) {
   const Basis4& basis = Basis4::get();
   RelaxationOutput out;
   if (formulation == Formulation::kImage) {
@@ -118,8 +118,7 @@ RelaxationOutput solve_relaxation(const Quartic4& p4, const SdpOptions& options,
     y0[0] = -0.5;  // S = G0 + H/2 is positive definite; measured: fewer iterations than -1
     SdpSolution<10, 21> sol;
     if (target) {
-      sol = solver.solve(basis.centre, y0, options,
-                         CertificateStop<21>{p4, *target, true, out.minima, 0.0});
+      sol = solver.solve(basis.centre, y0, options, CertificateStop<21>{p4, *target, true, out.minima, 0.0});
     } else {
       sol = solver.solve(basis.centre, y0, options);
     }
@@ -145,7 +144,10 @@ RelaxationOutput solve_relaxation(const Quartic4& p4, const SdpOptions& options,
       double m = 0;
       for (int i = 0; i < 10 && m == 0; ++i)
         for (int j = 0; j < 10; ++j)
-          if (basis.product[i][j] == a) { m = basis.centre(i, j); break; }
+          if (basis.product[i][j] == a) {
+            m = basis.centre(i, j);
+            break;
+          }
       y0[k] = m;
     }
     const Mat10 X0 = p4.G + basis.H;

@@ -74,14 +74,14 @@ struct CertifyTarget {
 };
 
 struct RelaxationOutput {
-  double gamma = 0;             // SDP objective (normalised units)
-  double lower_bound = 0;       // rigorous bound from (gamma, B): see rigorous_lower_bound
+  double gamma = 0;                       // SDP objective (normalised units)
+  double lower_bound = 0;                 // rigorous bound from (gamma, B): see rigorous_lower_bound
   Eigen::Matrix<double, 10, 10> moments;  // optimal moment matrix L(v v^T)
   Eigen::Matrix<double, 10, 10> gram;     // optimal Gram matrix B
   int iterations = 0;
   SdpStatus status = SdpStatus::kMaxIterations;
-  bool stopped_early = false;   // the certificate closed before full convergence
-  Minima minima;                // polished candidates (filled when a target is given)
+  bool stopped_early = false;  // the certificate closed before full convergence
+  Minima minima;               // polished candidates (filled when a target is given)
 };
 
 // With a target, candidates are extracted and polished once the duality gap is small, and the
@@ -95,9 +95,6 @@ RelaxationOutput solve_relaxation(const Quartic4& p4, const SdpOptions& options,
 // on S^3, ||v(q)||^2 <= |q|^4 = 1 and |q^a| <= 1, so p4(q) >= LB for every unit q, whatever
 // the solver's accuracy. lambda_min >= 0 is accepted when B - 1e-13 ||B||_F I has a Cholesky
 // factor (the margin covers the factorisation's rounding); otherwise it is computed.
-double rigorous_lower_bound(const Quartic4& p4, double gamma,
-                            const Eigen::Matrix<double, 10, 10>& B);
-
-
+double rigorous_lower_bound(const Quartic4& p4, double gamma, const Eigen::Matrix<double, 10, 10>& B);
 
 }  // namespace sospnp::detail

@@ -64,9 +64,9 @@ inline const Masks<N>& masks() {
 // A Cholesky factor A = L L^T kept as its strictly lower part (zeros elsewhere) and diagonal.
 template <int N>
 struct Chol {
-  Mat<N> Ls;      // strictly lower triangle of L
-  double dg[N];   // diag(L)
-  double dinv[N]; // 1 / diag(L)
+  Mat<N> Ls;       // strictly lower triangle of L
+  double dg[N];    // diag(L)
+  double dinv[N];  // 1 / diag(L)
 };
 
 // Left-looking Cholesky from the lower triangle of A. False if A is not (numerically) PD.
@@ -254,9 +254,14 @@ inline double lambda_min_lower_bound(const double* d, const double* e2, double h
       const double p2 = c * p1 - e * p0;
       const double dp2 = c * dp1 - e * dp0 - p1;
       const double ddp2 = c * ddp1 - e * ddp0 - 2.0 * dp1;
-      p0 = p1; p1 = p2; dp0 = dp1; dp1 = dp2; ddp0 = ddp1; ddp1 = ddp2;
+      p0 = p1;
+      p1 = p2;
+      dp0 = dp1;
+      dp1 = dp2;
+      ddp0 = ddp1;
+      ddp1 = ddp2;
     }
-    if (!(p1 > 0)) break;  // on (or, by rounding, past) the smallest root
+    if (!(p1 > 0)) break;       // on (or, by rounding, past) the smallest root
     const double g = dp1 / p1;  // < 0 left of the spectrum
     const double h = g * g - ddp1 / p1;
     const double disc = std::max(0.0, (N - 1) * (N * h - g * g));
@@ -278,7 +283,10 @@ inline double lambda_min_lower_bound(const double* d, const double* e2, double h
   double b = hi;
   for (int k = 0; k < 200 && (b - a) > 1e-9 * std::abs(b); ++k) {
     const double m = 0.5 * (a + b);
-    if (count_below<N>(d, e2, m) > 0) b = m; else a = m;
+    if (count_below<N>(d, e2, m) > 0)
+      b = m;
+    else
+      a = m;
   }
   return a;
 }
@@ -442,7 +450,10 @@ class SdpSolver {
       s.dual_objective = p_.b.dot(s.y);
       const double xs = (s.X.cwiseProduct(s.S)).sum();
       const double mu = xs / N;
-      if (!std::isfinite(xs)) { s.status = SdpStatus::kNumericalError; return s; }
+      if (!std::isfinite(xs)) {
+        s.status = SdpStatus::kNumericalError;
+        return s;
+      }
       if (xs <= opt.gap_tolerance && s.primal_infeasibility <= 1e-9) {
         s.status = SdpStatus::kConverged;
         return s;
@@ -577,9 +588,8 @@ class SdpSolver {
   // HKM direction for the complementarity target X S = mu I with correction W:
   //   M dy = rhs,  dS = -A^T dy,  dX = mu S^-1 - X - W - X dS S^-1  (symmetrised).
   // Also returns P = dS S^-1.
-  void direction(const Mat& X, const Mat& Sinv, const small::Chol<M>& Lm, const MatM& Ut,
-                 const VecM& rhs, const Mat* W,
-                 Mat& dX, VecM& dy, Mat& dS, Mat& P, double mu) const {
+  void direction(const Mat& X, const Mat& Sinv, const small::Chol<M>& Lm, const MatM& Ut, const VecM& rhs,
+                 const Mat* W, Mat& dX, VecM& dy, Mat& dS, Mat& P, double mu) const {
     small::solve_llt<M>(Lm, Ut, rhs, dy);
     dS.setZero();
     for (int i = 0; i < M; ++i) add_scaled(dS, i, -dy[i]);

@@ -101,8 +101,7 @@ Quartic3 restrict_quartic(const Quartic4& p4, const Eigen::Matrix<double, 4, 3>&
   return Quartic3(G3);
 }
 
-SliceSdp solve_slice(const Quartic3& p3, const SdpOptions& opt, const SliceSdp* warm,
-                     double theta) {
+SliceSdp solve_slice(const Quartic3& p3, const SdpOptions& opt, const SliceSdp* warm, double theta) {
   const Basis3& B = Basis3::get();
   SliceProblem prob = slice_template();
   prob.C = p3.G;
@@ -186,8 +185,7 @@ SliceResult solve_slices(const Quartic4& p4, const SliceOptions& opt) {
     }
   };
 
-  int threads = opt.num_threads > 0 ? opt.num_threads
-                                    : static_cast<int>(std::thread::hardware_concurrency());
+  int threads = opt.num_threads > 0 ? opt.num_threads : static_cast<int>(std::thread::hardware_concurrency());
   threads = std::max(1, std::min(threads, n_chunks));
   if (threads == 1) {
     for (int c = 0; c < n_chunks; ++c) run_chunk(c);

@@ -77,18 +77,18 @@ enum class SliceGrid {
 constexpr int kSliceChunk = 8;  // slices per warm-start chain / per unit of thread work
 
 struct SliceOptions {
-  int n_slices = 100;       // SDPs solved (kBeta: rounded down to even)
-  bool warm_start = true;   // warm-start each slice from the previous one within its chunk
-  int num_threads = 0;      // 0: std::thread::hardware_concurrency()
+  int n_slices = 100;      // SDPs solved (kBeta: rounded down to even)
+  bool warm_start = true;  // warm-start each slice from the previous one within its chunk
+  int num_threads = 0;     // 0: std::thread::hardware_concurrency()
   SdpOptions sdp;
   SliceGrid grid = SliceGrid::kAngle;
-  double warm_theta = 0.03; // weight of the cold start in the warm-start convex combination
+  double warm_theta = 0.03;  // weight of the cold start in the warm-start convex combination
 };
 
 struct SliceResult {
   Eigen::Vector4d q_best = Eigen::Vector4d(1, 0, 0, 0);
-  double upper_bound = 0;   // p4 at q_best, normalised units (>= min p4 on S^3)
-  int total_iterations = 0; // interior-point iterations over all slices
+  double upper_bound = 0;    // p4 at q_best, normalised units (>= min p4 on S^3)
+  int total_iterations = 0;  // interior-point iterations over all slices
   int n_slices = 0;
   // per slice, in slice order: p4 at the polished slice minimiser, and that point on S^3
   std::vector<std::pair<double, Eigen::Vector4d>> slice_minima;
@@ -118,14 +118,14 @@ Quartic3 restrict_quartic(const Quartic4& p4, const Eigen::Matrix<double, 4, 3>&
 
 // One slice SDP and its extracted, polished minimiser.
 struct SliceSdp {
-  double gamma = 0;                    // SDP optimum: min of p3 over S^2 up to tolerance
+  double gamma = 0;                              // SDP optimum: min of p3 over S^2 up to tolerance
   Eigen::Vector3d s = Eigen::Vector3d(1, 0, 0);  // polished minimiser on S^2
-  double value = 0;                    // p3(s)
-  Eigen::Matrix<double, 6, 6> X;       // final primal (moment) iterate
-  Eigen::Matrix<double, 7, 1> y;       // final dual iterate (gamma, lambda)
+  double value = 0;                              // p3(s)
+  Eigen::Matrix<double, 6, 6> X;                 // final primal (moment) iterate
+  Eigen::Matrix<double, 7, 1> y;                 // final dual iterate (gamma, lambda)
   int iterations = 0;
   SdpStatus status = SdpStatus::kMaxIterations;
-  bool warm = false;                   // the warm start was accepted
+  bool warm = false;  // the warm start was accepted
 };
 
 // warm: previous slice's solution (nullptr for a cold start); theta as in SliceOptions.

@@ -6,8 +6,8 @@
 #include <array>
 #include <cmath>
 #include <limits>
-#include <vector>
 #include <sstream>
+#include <vector>
 
 #include "cost.h"
 #include "lasserre.h"
@@ -67,7 +67,8 @@ Eigen::Matrix3d twin_rotation(const Eigen::Matrix3d& R, const Eigen::Vector3d& n
 }
 
 // Polish the lowest distinct slice minima (up to 4, at least 0.1 rad apart) on S^3.
-void add_best_slice_points(const detail::Quartic4& p4, const detail::SliceResult& sr, detail::Minima& minima) {
+void add_best_slice_points(const detail::Quartic4& p4, const detail::SliceResult& sr,
+                           detail::Minima& minima) {
   std::vector<int> order(sr.slice_minima.size());
   for (size_t k = 0; k < order.size(); ++k) order[k] = static_cast<int>(k);
   std::sort(order.begin(), order.end(),
@@ -156,8 +157,7 @@ PnPResult solve_pnp(const Eigen::Ref<const Eigen::Matrix3Xd>& points3d,
   const double units = cost.to_input_units();
   const detail::Basis4& basis = detail::Basis4::get();
   res.cost_scale = (cost.quartic.G.cwiseProduct(basis.centre)).sum() * units;
-  if (!cost.translation_determined || cost.collinear || !(cost.P.trace() > 0.5) ||
-      !std::isfinite(units)) {
+  if (!cost.translation_determined || cost.collinear || !(cost.P.trace() > 0.5) || !std::isfinite(units)) {
     // All bearings parallel, all points coincide or lie on one line: no unique pose exists.
     res.status = Status::kDegenerate;
     res.R.setConstant(std::nan(""));
@@ -281,7 +281,10 @@ PnPResult solve_pnp(const Eigen::Ref<const Eigen::Matrix3Xd>& points3d,
   const bool global_min_behind = behind(*best);
   if (global_min_behind) {
     for (const Solution& s : res.solutions)  // sorted by cost
-      if (!behind(s)) { best = &s; break; }
+      if (!behind(s)) {
+        best = &s;
+        break;
+      }
   }
   res.R = best->R;
   res.t = best->t;
@@ -295,8 +298,8 @@ PnPResult solve_pnp(const Eigen::Ref<const Eigen::Matrix3Xd>& points3d,
 
   // The bound is rigorous whatever the solver's state, so the certificate only asks the gap;
   // it is withheld when the optimum is not a unique pose in front of the camera.
-  const bool model_ok = model_error <= tolerance(best_cost) &&
-                        res.lower_bound <= best_cost + tolerance(best_cost);
+  const bool model_ok =
+      model_error <= tolerance(best_cost) && res.lower_bound <= best_cost + tolerance(best_cost);
   if (!model_ok) {
     // The bound holds for the rounded quartic, not provably for Eq. (1): report none.
     res.lower_bound = -std::numeric_limits<double>::infinity();

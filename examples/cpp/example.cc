@@ -1,13 +1,14 @@
 // Solve a small synthetic PnP problem with the sospnp C++ API and print the certificate.
+#include <sospnp/sospnp.h>
+
+#include <Eigen/Geometry>
 #include <cmath>
 #include <cstdio>
 
-#include <Eigen/Geometry>
-#include <sospnp/sospnp.h>
-
 int main() {
   // A ground-truth pose (world to camera) and 8 points in front of the camera.
-  const Eigen::Matrix3d R_true = Eigen::AngleAxisd(0.3, Eigen::Vector3d(1, 2, 3).normalized()).toRotationMatrix();
+  const Eigen::Matrix3d R_true =
+      Eigen::AngleAxisd(0.3, Eigen::Vector3d(1, 2, 3).normalized()).toRotationMatrix();
   const Eigen::Vector3d t_true(0.1, -0.2, 1.0);
   Eigen::Matrix3Xd X(3, 8);
   Eigen::Matrix2Xd x(2, 8);

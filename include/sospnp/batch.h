@@ -26,12 +26,12 @@ struct BatchOutputView {
 };
 
 struct BatchInput {
-  const double* points3d = nullptr;  // N x 3, row-major
+  const double* points3d = nullptr;      // N x 3, row-major
   const double* observations = nullptr;  // N x 2 pixels, or N x 3 bearings
-  bool bearings = false;             // observations are bearings (no K)
-  const int64_t* offsets = nullptr;  // m + 1 entries, offsets[0] = 0, offsets[m] = N
+  bool bearings = false;                 // observations are bearings (no K)
+  const int64_t* offsets = nullptr;      // m + 1 entries, offsets[0] = 0, offsets[m] = N
   int64_t m = 0;
-  const double* K = nullptr;         // n_K x 3 x 3 row-major; n_K == 1 (shared) or m
+  const double* K = nullptr;  // n_K x 3 x 3 row-major; n_K == 1 (shared) or m
   int64_t n_K = 0;
 };
 

@@ -27,8 +27,8 @@ struct Camera {
   std::vector<double> dist;  // opencv: 4, 5 or 8 coefficients; fisheye: 4; otherwise empty
 
   // Builds and validates (throws InvalidInput with a message naming the parameter).
-  static Camera make(const std::string& model, double fx, double fy, double cx, double cy,
-                     double skew = 0.0, const std::vector<double>& dist = {});
+  static Camera make(const std::string& model, double fx, double fy, double cx, double cy, double skew = 0.0,
+                     const std::vector<double>& dist = {});
   static Camera bearing();
   // Pinhole (dist empty) or opencv camera from an upper-triangular K (K(2,2) = 1).
   static Camera from_K(const Eigen::Matrix3d& K, const std::vector<double>& dist = {});

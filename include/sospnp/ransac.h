@@ -32,9 +32,9 @@ struct RansacOptions {
   int max_iterations = 10000;
   int min_iterations = 0;
   uint64_t seed = 0;
-  int lo_steps = 4;              // inner re-solves of one local optimisation
-  SolveOptions solve;            // for the local optimisations and the final solve
-  bool refine_lm = false;        // LM on reprojection error after the final solve
+  int lo_steps = 4;        // inner re-solves of one local optimisation
+  SolveOptions solve;      // for the local optimisations and the final solve
+  bool refine_lm = false;  // LM on reprojection error after the final solve
   RefineOptions refine;
 };
 
@@ -44,18 +44,18 @@ struct RansacResult {
   Eigen::Vector4d q = Eigen::Vector4d(1, 0, 0, 0);
   std::vector<uint8_t> inliers;  // 1 = inlier at the returned pose (final solve's pose)
   int n_inliers = 0;
-  int iterations = 0;            // RANSAC samples drawn
+  int iterations = 0;  // RANSAC samples drawn
   int n_local_optimisations = 0;
-  bool success = false;          // false if no hypothesis with >= 3 inliers was found
-  double score = 0.0;            // MSAC score of the returned pose
-  double reprojection_rms = 0.0; // RMS error over the inliers (px; rad for bearings)
+  bool success = false;           // false if no hypothesis with >= 3 inliers was found
+  double score = 0.0;             // MSAC score of the returned pose
+  double reprojection_rms = 0.0;  // RMS error over the inliers (px; rad for bearings)
   bool refined = false;
-  PnPResult certificate;         // sospnp::solve_pnp on the final inlier set
+  PnPResult certificate;  // sospnp::solve_pnp on the final inlier set
 };
 
 // observations: 2 x n pixels through `camera`, or 3 x n bearings for the bearing camera.
 RansacResult estimate_pose_ransac(const Eigen::Ref<const Eigen::Matrix3Xd>& points3d,
-                                  const Eigen::Ref<const Eigen::MatrixXd>& observations,
-                                  const Camera& camera, const RansacOptions& options = RansacOptions());
+                                  const Eigen::Ref<const Eigen::MatrixXd>& observations, const Camera& camera,
+                                  const RansacOptions& options = RansacOptions());
 
 }  // namespace sospnp

@@ -17,7 +17,7 @@ enum class Loss { kNone, kHuber, kCauchy };
 
 struct RefineOptions {
   Loss loss = Loss::kNone;
-  double loss_scale = 1.0;     // pixels (radians for bearings)
+  double loss_scale = 1.0;  // pixels (radians for bearings)
   int max_iterations = 100;
   double gradient_tolerance = 1e-14;  // relative
   double step_tolerance = 1e-15;      // relative
@@ -27,16 +27,16 @@ struct RefineResult {
   Eigen::Matrix3d R = Eigen::Matrix3d::Identity();
   Eigen::Vector3d t = Eigen::Vector3d::Zero();
   Eigen::Vector4d q = Eigen::Vector4d(1, 0, 0, 0);
-  double initial_rms = 0.0;    // RMS reprojection error at the start
-  double rms = 0.0;            // RMS reprojection error at the result (all given points)
+  double initial_rms = 0.0;  // RMS reprojection error at the start
+  double rms = 0.0;          // RMS reprojection error at the result (all given points)
   int iterations = 0;
   bool converged = false;
 };
 
 RefineResult refine_pose_lm(const Eigen::Ref<const Eigen::Matrix3Xd>& points3d,
-                            const Eigen::Ref<const Eigen::MatrixXd>& observations,
-                            const Camera& camera, const Eigen::Matrix3d& R0,
-                            const Eigen::Vector3d& t0, const RefineOptions& options = RefineOptions());
+                            const Eigen::Ref<const Eigen::MatrixXd>& observations, const Camera& camera,
+                            const Eigen::Matrix3d& R0, const Eigen::Vector3d& t0,
+                            const RefineOptions& options = RefineOptions());
 
 // RMS reprojection error (pixels; for the bearing camera the tangent-plane residual, ~radians).
 double reprojection_rms(const Eigen::Ref<const Eigen::Matrix3Xd>& points3d,

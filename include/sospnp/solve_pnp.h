@@ -30,8 +30,7 @@ Eigen::Matrix3Xd pixels_to_bearings(const Eigen::Ref<const Eigen::Matrix2Xd>& pi
                                     const Eigen::Matrix3d& K);
 
 PnPResult solve_pnp_pixels(const Eigen::Ref<const Eigen::Matrix3Xd>& points3d,
-                           const Eigen::Ref<const Eigen::Matrix2Xd>& pixels,
-                           const Eigen::Matrix3d& K,
+                           const Eigen::Ref<const Eigen::Matrix2Xd>& pixels, const Eigen::Matrix3d& K,
                            const SolveOptions& options = SolveOptions());
 
 }  // namespace sospnp

@@ -27,19 +27,19 @@ enum class Formulation {
 };
 
 enum class Status {
-  kCertified,        // cost - lower_bound within tolerance: the pose is a global minimum
-  kNotCertified,     // solved, but the bound does not prove global optimality
-  kDegenerate,       // no unique pose: all bearings parallel, points coincident or collinear
-  kMaxIterations,    // the SDP solver hit its iteration limit; bounds are the best known
-  kNumericalError,   // the SDP solver broke down; bounds are the best known
-  kInvalidInput,     // (batch only) this problem's input was rejected; see solve_pnp's errors
-  kMultipleMinima,   // global optimum proven, but several poses in front of the camera attain it
-  kBehindCamera,     // the lowest minimum found (the proven global one if the bound closes) has
-                     // most points behind the camera; the pose returned is the best minimum
-                     // found in front of it (if any), uncertified
-  kBestFound,        // auto: the relaxation is not tight here; best pose of the slices + polish,
-                     // with Algorithm 1's lower bound and the gap
-  kUpperBound,       // slices: the cost is an upper bound on the minimum; no lower bound
+  kCertified,       // cost - lower_bound within tolerance: the pose is a global minimum
+  kNotCertified,    // solved, but the bound does not prove global optimality
+  kDegenerate,      // no unique pose: all bearings parallel, points coincident or collinear
+  kMaxIterations,   // the SDP solver hit its iteration limit; bounds are the best known
+  kNumericalError,  // the SDP solver broke down; bounds are the best known
+  kInvalidInput,    // (batch only) this problem's input was rejected; see solve_pnp's errors
+  kMultipleMinima,  // global optimum proven, but several poses in front of the camera attain it
+  kBehindCamera,    // the lowest minimum found (the proven global one if the bound closes) has
+                    // most points behind the camera; the pose returned is the best minimum
+                    // found in front of it (if any), uncertified
+  kBestFound,       // auto: the relaxation is not tight here; best pose of the slices + polish,
+                    // with Algorithm 1's lower bound and the gap
+  kUpperBound,      // slices: the cost is an upper bound on the minimum; no lower bound
 };
 
 const char* status_name(Status s);
@@ -82,23 +82,23 @@ struct PnPResult {
   Eigen::Matrix3d R = Eigen::Matrix3d::Identity();
   Eigen::Vector3d t = Eigen::Vector3d::Zero();
   Eigen::Vector4d q = Eigen::Vector4d(1, 0, 0, 0);
-  double cost = 0.0;            // Eq. (1) at (R, t), input units
-  double gamma = 0.0;           // the SDP's objective value (input units), not rigorous
-  double lower_bound = 0.0;     // rigorous: lower_bound <= global minimum of Eq. (1);
-                                // -inf for method kSlices (no bound computed)
-  double upper_bound = 0.0;     // lowest cost found (slices: also the raw slice values):
-                                // an upper bound on the global minimum
-  double slice_bound = 0.0;     // Algorithm 2's raw value: min of p4 over the slices before
-                                // polish (input units); NaN when no slices ran
-  double gap = 0.0;             // cost - lower_bound
-  double rel_gap = 0.0;         // gap / max(cost, 1e-12 * cost_scale)
-  double cost_scale = 0.0;      // mean of Eq. (1) over all rotations
+  double cost = 0.0;         // Eq. (1) at (R, t), input units
+  double gamma = 0.0;        // the SDP's objective value (input units), not rigorous
+  double lower_bound = 0.0;  // rigorous: lower_bound <= global minimum of Eq. (1);
+                             // -inf for method kSlices (no bound computed)
+  double upper_bound = 0.0;  // lowest cost found (slices: also the raw slice values):
+                             // an upper bound on the global minimum
+  double slice_bound = 0.0;  // Algorithm 2's raw value: min of p4 over the slices before
+                             // polish (input units); NaN when no slices ran
+  double gap = 0.0;          // cost - lower_bound
+  double rel_gap = 0.0;      // gap / max(cost, 1e-12 * cost_scale)
+  double cost_scale = 0.0;   // mean of Eq. (1) over all rotations
   bool certified = false;
   Status status = Status::kNotCertified;
-  int iterations = 0;           // interior-point iterations (Algorithm 1)
-  int slice_iterations = 0;     // interior-point iterations over all slices (0 if none ran)
+  int iterations = 0;        // interior-point iterations (Algorithm 1)
+  int slice_iterations = 0;  // interior-point iterations over all slices (0 if none ran)
   int n_points = 0;
-  int n_positive_depth = 0;     // points in front of the camera at (R, t)
+  int n_positive_depth = 0;         // points in front of the camera at (R, t)
   std::vector<Solution> solutions;  // distinct minima found, sorted by cost
 };
 

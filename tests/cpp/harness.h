@@ -50,7 +50,8 @@ inline Instance make_instance(std::mt19937& rng, int n, double noise_px, bool pl
     Eigen::Vector3d xc(ux(rng), ux(rng), uz(rng));
     if (planar) xc.z() = 6.0 + 0.2 * xc.x() - 0.1 * xc.y();
     in.X.col(i) = in.R.transpose() * (xc - in.t);
-    Eigen::Vector2d px(800 * xc.x() / xc.z() + noise_px * nd(rng), 800 * xc.y() / xc.z() + noise_px * nd(rng));
+    Eigen::Vector2d px(800 * xc.x() / xc.z() + noise_px * nd(rng),
+                       800 * xc.y() / xc.z() + noise_px * nd(rng));
     in.U.col(i) = Eigen::Vector3d(px.x() / 800, px.y() / 800, 1.0).normalized();
   }
   return in;

@@ -6,8 +6,8 @@
 #include <random>
 
 #include "cost.h"
-#include "harness.h"
 #include "gram.h"
+#include "harness.h"
 #include "refine.h"
 #include "relaxation.h"
 #include "sospnp/sospnp.h"
@@ -15,8 +15,8 @@
 namespace {
 using namespace sospnp;
 using namespace sospnp::detail;
-using sospnp_test::Instance;
 using sospnp_test::brute_force_min;
+using sospnp_test::Instance;
 using sospnp_test::make_instance;
 
 void test_bases() {
@@ -125,7 +125,10 @@ void test_max_step() {
   for (int t = 0; t < 50; ++t) {
     Mat A, D;
     for (int i = 0; i < 10; ++i)
-      for (int j = 0; j < 10; ++j) { A(i, j) = nd(rng); D(i, j) = nd(rng) * (1 + t % 5); }
+      for (int j = 0; j < 10; ++j) {
+        A(i, j) = nd(rng);
+        D(i, j) = nd(rng) * (1 + t % 5);
+      }
     A = (A * A.transpose() + 0.01 * Mat::Identity()).eval();
     D = (D + D.transpose()).eval();
     Eigen::LLT<Mat> ch(A);
@@ -141,7 +144,9 @@ void test_max_step() {
 void test_invalid() {
   Eigen::Matrix3Xd X = Eigen::Matrix3Xd::Random(3, 2), U = Eigen::Matrix3Xd::Random(3, 2);
   bool thrown = false;
-  try { solve_pnp(X, U); } catch (const InvalidInput&) { thrown = true; }
+  try {
+    solve_pnp(X, U);
+  } catch (const InvalidInput&) { thrown = true; }
   CHECK(thrown, "n < 3 must throw");
 }
 

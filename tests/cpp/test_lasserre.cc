@@ -10,8 +10,8 @@
 #include <string>
 
 #include "cost.h"
-#include "harness.h"
 #include "gram.h"
+#include "harness.h"
 #include "lasserre.h"
 #include "refine.h"
 #include "relaxation.h"
@@ -20,8 +20,8 @@
 namespace {
 using namespace sospnp;
 using namespace sospnp::detail;
-using sospnp_test::Instance;
 using sospnp_test::brute_force_min;
+using sospnp_test::Instance;
 using sospnp_test::make_instance;
 
 // A Gram matrix for given quartic coefficients: each coefficient on one entry.
@@ -34,8 +34,10 @@ Eigen::Matrix<double, 10, 10> gram_of(const Eigen::Matrix<double, 35, 1>& c) {
       const int a = B.product[i][j];
       if (done[a]) continue;
       done[a] = true;
-      if (i == j) G(i, i) = c[a];
-      else G(i, j) = G(j, i) = 0.5 * c[a];
+      if (i == j)
+        G(i, i) = c[a];
+      else
+        G(i, j) = G(j, i) = 0.5 * c[a];
     }
   return G;
 }
@@ -75,9 +77,10 @@ void test_equals_alg1() {
     CHECK(mins.count > 0 && mins.best() - fmin < 1e-12, "trial %d: extracted %.17g min %.17g", trial,
           mins.best(), fmin);
   }
-  std::printf("lasserre vs alg1: max |gamma15 - gamma10| = %.3g, max (min - LB15) = %.3g, "
-              "mean iterations 10x10 %.1f, 15x15 %.1f\n",
-              worst, worst_lb, double(it10) / n_trials, double(it15) / n_trials);
+  std::printf(
+      "lasserre vs alg1: max |gamma15 - gamma10| = %.3g, max (min - LB15) = %.3g, "
+      "mean iterations 10x10 %.1f, 15x15 %.1f\n",
+      worst, worst_lb, double(it10) / n_trials, double(it15) / n_trials);
 }
 
 // 2. Non-tight: Choi-Lam w^4 + x^2y^2 + y^2z^2 + z^2x^2 - 4xyzw (min 0 on S^3, not SOS); the
@@ -120,8 +123,8 @@ void test_front_door() {
     const PnPResult rb = solve_pnp(in.X, in.U, b);
     CHECK(rb.certified == ra.certified && rb.status == ra.status, "trial %d: status %s vs %s (gap %g)", trial,
           status_name(rb.status), status_name(ra.status), rb.gap);
-    CHECK(std::abs(rb.cost - ra.cost) <= 1e-9 * ra.cost_scale, "trial %d: cost %.17g vs %.17g", trial, rb.cost,
-          ra.cost);
+    CHECK(std::abs(rb.cost - ra.cost) <= 1e-9 * ra.cost_scale, "trial %d: cost %.17g vs %.17g", trial,
+          rb.cost, ra.cost);
     CHECK((rb.R - ra.R).norm() < 1e-6, "trial %d: dR %g", trial, (rb.R - ra.R).norm());
     CHECK(rb.lower_bound <= rb.cost + 1e-12 * rb.cost_scale, "trial %d", trial);
   }
@@ -139,7 +142,8 @@ void time_it() {
     for (int k = 0; k < reps; ++k)
       it += form == 0 ? solve_relaxation(c.quartic, o).iterations : solve_lasserre(c.quartic, o).iterations;
     const auto t1 = std::chrono::steady_clock::now();
-    std::printf("%s: %.2f us per SDP, %.1f iterations\n", form == 0 ? "10x10 image (21 vars)" : "15x15 Lasserre (66 vars)",
+    std::printf("%s: %.2f us per SDP, %.1f iterations\n",
+                form == 0 ? "10x10 image (21 vars)" : "15x15 Lasserre (66 vars)",
                 std::chrono::duration<double, std::micro>(t1 - t0).count() / reps, double(it) / reps);
   }
 }

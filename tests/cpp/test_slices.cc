@@ -11,8 +11,8 @@
 #include <string>
 
 #include "cost.h"
-#include "harness.h"
 #include "gram.h"
+#include "harness.h"
 #include "refine.h"
 #include "relaxation.h"
 #include "slices.h"
@@ -127,7 +127,8 @@ void test_slice_exactness() {
       worst_gamma = std::max(worst_gamma, eg);
       worst_value = std::max(worst_value, ev);
       CHECK(eg < 1e-9, "trial %d slice %d: gamma %.15g brute force %.15g", trial, k, r.slice_gamma[k], bf);
-      CHECK(ev < 1e-9, "trial %d slice %d: value %.15g brute force %.15g", trial, k, r.slice_minima[k].first, bf);
+      CHECK(ev < 1e-9, "trial %d slice %d: value %.15g brute force %.15g", trial, k, r.slice_minima[k].first,
+            bf);
       // the S^3 point lies on the slice and is a unit quaternion
       const Eigen::Vector4d& q = r.slice_minima[k].second;
       CHECK(std::abs(q.norm() - 1) < 1e-14 && std::abs(dirs[k][1] * q[2] - dirs[k][0] * q[3]) < 1e-14,
@@ -150,8 +151,8 @@ void test_bound() {
     // true minimum: Algorithm 1 (polished candidates) and brute force on S^3, whichever is lower
     CertifyTarget tgt{1e-12, 1e-9};
     const RelaxationOutput rel = solve_relaxation(p4, SdpOptions(), Formulation::kImage, &tgt);
-    const double fmin = std::min(rel.minima.count ? rel.minima.best() : 1e300,
-                                 brute_force_extremum<4>(p4, rng, 20000));
+    const double fmin =
+        std::min(rel.minima.count ? rel.minima.best() : 1e300, brute_force_extremum<4>(p4, rng, 20000));
     const double fmax = brute_force_extremum<4>(p4, rng, 20000, -1.0);
     CHECK(rel.lower_bound <= fmin + 1e-12, "Algorithm 1 bound above min");
     for (SliceGrid grid : {SliceGrid::kAngle, SliceGrid::kBeta}) {
@@ -213,7 +214,8 @@ void test_threads_and_warm() {
         for (int k = 0; same && k < r.n_slices; ++k) {
           same = same_bits(r.slice_minima[k].first, r1.slice_minima[k].first) &&
                  same_bits(r.slice_gamma[k], r1.slice_gamma[k]);
-          for (int a = 0; a < 4; ++a) same = same && same_bits(r.slice_minima[k].second[a], r1.slice_minima[k].second[a]);
+          for (int a = 0; a < 4; ++a)
+            same = same && same_bits(r.slice_minima[k].second[a], r1.slice_minima[k].second[a]);
         }
         CHECK(same, "trial %d threads %d: not bit-identical to 1 thread", trial, th);
       }
@@ -236,9 +238,10 @@ void test_threads_and_warm() {
       it_cold += rc.total_iterations;
     }
   }
-  std::printf("threads 1/2/3/0 bit-identical; warm vs cold worst diff %.2g; iterations warm %ld cold %ld "
-              "(%.1f%%), warm start accepted %d/%d\n",
-              worst_wc, it_warm, it_cold, 100.0 * it_warm / it_cold, warm_accepted, warm_tried);
+  std::printf(
+      "threads 1/2/3/0 bit-identical; warm vs cold worst diff %.2g; iterations warm %ld cold %ld "
+      "(%.1f%%), warm start accepted %d/%d\n",
+      worst_wc, it_warm, it_cold, 100.0 * it_warm / it_cold, warm_accepted, warm_tried);
 }
 
 void time_it() {
@@ -259,10 +262,12 @@ void time_it() {
         const auto t0 = std::chrono::steady_clock::now();
         for (int r = 0; r < reps; ++r) it += solve_slices(c.quartic, o).total_iterations;
         const auto t1 = std::chrono::steady_clock::now();
-        std::printf("n=10, 100 slices (%s grid), %d thread%s, %s start: %.0f us per sweep, %.2f iterations per slice\n",
-                    grid == SliceGrid::kAngle ? "angle" : "beta", threads, threads > 1 ? "s" : "",
-                    warm ? "warm" : "cold", std::chrono::duration<double, std::micro>(t1 - t0).count() / reps,
-                    double(it) / reps / 100);
+        std::printf(
+            "n=10, 100 slices (%s grid), %d thread%s, %s start: %.0f us per sweep, %.2f iterations per "
+            "slice\n",
+            grid == SliceGrid::kAngle ? "angle" : "beta", threads, threads > 1 ? "s" : "",
+            warm ? "warm" : "cold", std::chrono::duration<double, std::micro>(t1 - t0).count() / reps,
+            double(it) / reps / 100);
       }
     }
   }
