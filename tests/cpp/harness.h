@@ -57,31 +57,41 @@ inline Instance make_instance(std::mt19937& rng, int n, double noise_px, bool pl
   return in;
 }
 
-// Independent oracle for min p4 on S^3: dense random sampling, then Newton polish of the 30
-// best samples; the minimiser goes to *qbest when given.
-inline double brute_force_min(const sospnp::detail::Quartic4& f, std::mt19937& rng,
-                              Eigen::Vector4d* qbest = nullptr, int samples = 20000) {
+// Independent oracle for the minimum (sign = +1) or maximum (sign = -1) of a form on the unit
+// sphere: dense random sampling, then Newton polish of the 30 best samples; the extremiser goes
+// to *qbest when given.
+template <int V>
+inline double brute_force_extremum(const sospnp::detail::QuarticForm<V>& f, std::mt19937& rng, int samples,
+                                   double sign = 1.0, Eigen::Matrix<double, V, 1>* qbest = nullptr) {
+  using Vec = Eigen::Matrix<double, V, 1>;
   std::normal_distribution<double> nd(0, 1);
-  std::vector<std::pair<double, Eigen::Vector4d>> s;
+  const sospnp::detail::QuarticForm<V> g(sign * f.G);
+  std::vector<std::pair<double, Vec>> s;
   s.reserve(samples);
   for (int k = 0; k < samples; ++k) {
-    Eigen::Vector4d q(nd(rng), nd(rng), nd(rng), nd(rng));
+    Vec q;
+    for (int a = 0; a < V; ++a) q[a] = nd(rng);
     q.normalize();
-    s.emplace_back(f.value(q), q);
+    s.emplace_back(g.value(q), q);
   }
   const int keep = std::min(30, samples);
   std::partial_sort(s.begin(), s.begin() + keep, s.end(),
-                    [](const auto& a, const auto& b) { return a.first < b.first; });
+                    [](const auto& x, const auto& y) { return x.first < y.first; });
   double best = 1e300;
   for (int k = 0; k < keep; ++k) {
     double v;
-    const Eigen::Vector4d q = sospnp::detail::sphere_newton(f, s[k].second, &v);
+    const Vec q = sospnp::detail::sphere_newton<V>(g, s[k].second, &v);
     if (v < best) {
       best = v;
       if (qbest) *qbest = q;
     }
   }
-  return best;
+  return sign * best;
+}
+
+inline double brute_force_min(const sospnp::detail::Quartic4& f, std::mt19937& rng,
+                              Eigen::Vector4d* qbest = nullptr, int samples = 20000) {
+  return brute_force_extremum<4>(f, rng, samples, 1.0, qbest);
 }
 
 inline int report() {

@@ -20,35 +20,9 @@
 namespace {
 using namespace sospnp;
 using namespace sospnp::detail;
+using sospnp_test::brute_force_extremum;
 using sospnp_test::Instance;
 using sospnp_test::make_instance;
-
-// Independent oracle: dense random sampling of S^{V-1}, then Newton polish of the best starts.
-// sign = +1: minimum; sign = -1: maximum.
-template <int V>
-double brute_force_extremum(const QuarticForm<V>& f, std::mt19937& rng, int samples, double sign = 1.0) {
-  using Vec = Eigen::Matrix<double, V, 1>;
-  std::normal_distribution<double> nd(0, 1);
-  const QuarticForm<V> g(sign * f.G);
-  std::vector<std::pair<double, Vec>> s;
-  s.reserve(samples);
-  for (int k = 0; k < samples; ++k) {
-    Vec q;
-    for (int a = 0; a < V; ++a) q[a] = nd(rng);
-    q.normalize();
-    s.emplace_back(g.value(q), q);
-  }
-  const int keep = std::min(30, samples);
-  std::partial_sort(s.begin(), s.begin() + keep, s.end(),
-                    [](const auto& a, const auto& b) { return a.first < b.first; });
-  double best = 1e300;
-  for (int k = 0; k < keep; ++k) {
-    double v;
-    sphere_newton<V>(g, s[k].second, &v);
-    best = std::min(best, v);
-  }
-  return sign * best;
-}
 
 Cost instance_cost(std::mt19937& rng, int trial) {
   const Instance in = make_instance(rng, 6 + trial % 10, trial % 3, trial % 4 == 3);
