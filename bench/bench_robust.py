@@ -1,5 +1,6 @@
 """Robust pose: sospnp.estimate_pose_ransac vs cv2.solvePnPRansac vs poselib on synthetic scenes
-with 10-70% outliers. Success = rotation error < 0.5 deg and translation error < 2% of |t|.
+with 10-70% outliers (success = rotation error < 0.5 deg and translation error < 2% of |t|), and
+the three on the real SQPnP matches shipped with the package (inlier sets and poses compared).
 
     python bench/bench_robust.py [--trials 50] [--n 200] [--write]
 
@@ -107,6 +108,51 @@ def table(rows, trials, n):
     return "\n".join(lines) + "\n"
 
 
+def real_data(threshold=4.0):
+    """The real SQPnP matches shipped in sospnp/data (891, with outliers): inlier sets and poses
+    of sospnp, cv2.solvePnPRansac and PoseLib compared."""
+    from importlib import resources
+
+    import cv2
+
+    data = resources.files("sospnp") / "data"
+    d = np.loadtxt(data / "sqpnp_32D.txt")
+    K = np.loadtxt(data / "sqpnp_K.txt")
+    X, x = np.ascontiguousarray(d[:, :3]), np.ascontiguousarray(d[:, 3:])
+    t0 = time.perf_counter()
+    r = sospnp.estimate_pose_ransac(X, x, sospnp.Camera.from_K(K), threshold_px=threshold)
+    found = {"sospnp": (r.inliers, r.R, r.t, time.perf_counter() - t0)}
+    t0 = time.perf_counter()
+    ok, rv, tv, inl = cv2.solvePnPRansac(X, x, K, None, iterationsCount=10000,
+                                         reprojectionError=threshold, confidence=0.9999)
+    dt = time.perf_counter() - t0
+    m = np.zeros(len(X), bool)
+    m[inl.ravel()] = True
+    found["cv2"] = (m, cv2.Rodrigues(rv)[0], tv.ravel(), dt)
+    try:
+        import poselib
+
+        c = {"model": "PINHOLE", "width": 1200, "height": 900,
+             "params": [K[0, 0], K[1, 1], K[0, 2], K[1, 2]]}
+        t0 = time.perf_counter()
+        pose, info = poselib.estimate_absolute_pose(x, X, c, {"max_reproj_error": threshold}, {})
+        found["poselib"] = (np.asarray(info["inliers"], bool), pose.R, np.asarray(pose.t),
+                            time.perf_counter() - t0)
+    except ImportError:
+        pass
+    mine = found["sospnp"]
+    lines = [f"Real data: the SQPnP robust example shipped in sospnp/data ({len(X)} matches with "
+             f"outliers), threshold {threshold:g} px. sospnp's final inlier-set solve: "
+             f"status {r.status}, gap {r.gap:.2g} (relative {r.rel_gap:.2g}).", "",
+             "| method | inliers | Jaccard vs sospnp | rotation vs sospnp (deg) | "
+             "abs(t - t_sospnp) | time (ms) |", "|---|---:|---:|---:|---:|---:|"]
+    for name, (m, R, t, dt) in found.items():
+        jac = (m & mine[0]).sum() / (m | mine[0]).sum()
+        lines.append(f"| {name} | {m.sum()} | {jac:.3f} | {angle(R, mine[1]):.3f} | "
+                     f"{np.linalg.norm(t - mine[2]):.2g} | {1e3 * dt:.1f} |")
+    return "\n".join(lines) + "\n"
+
+
 def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("--trials", type=int, default=50)
@@ -114,7 +160,7 @@ def main():
     ap.add_argument("--write", action="store_true")
     a = ap.parse_args()
     rows = run(a.trials, a.n, [0.1, 0.3, 0.5, 0.7])
-    md = table(rows, a.trials, a.n)
+    md = table(rows, a.trials, a.n) + "\n" + real_data()
     print(md)
     if a.write:
         out = Path(__file__).resolve().parent / "results" / "robust.md"
