@@ -88,7 +88,7 @@ void add_best_slice_points(const detail::Quartic4& p4, const detail::SliceResult
 }
 
 // The 120 vertices of the 600-cell, one of each antipodal pair: a uniform, deterministic set of
-// 60 starts on S^3 (q and -q are the same rotation), about 0.63 rad apart at most.
+// 60 starts on S^3 (q and -q are the same rotation); neighbouring vertices are pi/5 apart.
 const std::array<Eigen::Vector4d, 60>& cell600_starts() {
   static const std::array<Eigen::Vector4d, 60> starts = [] {
     std::vector<Eigen::Vector4d> all;
