@@ -336,14 +336,21 @@ def _batch(args) -> int:
 
 
 def _robust(problem: dict, args) -> int:
-    """solve --ransac / --dist: camera model from K (+ distortion), LO-RANSAC or solve_pnp."""
+    """solve --ransac / --dist / --model: camera from K (+ distortion), LO-RANSAC or solve_pnp."""
     from .camera import Camera
     from .robust import estimate_pose_ransac
 
     if "points2d" not in problem:
-        raise ValueError("--ransac/--dist need pixels (points2d), not bearings")
+        raise ValueError("--ransac/--dist/--model need pixels (points2d), not bearings")
     dist = None if not args.dist else [float(v) for v in args.dist.split(",")]
-    cam = Camera.from_K(problem["K"], dist=dist)
+    if args.model == "fisheye":
+        K = problem["K"]
+        cam = Camera("fisheye", fx=K[0, 0], fy=K[1, 1], cx=K[0, 2], cy=K[1, 2], skew=K[0, 1],
+                     dist=dist if dist is not None else [0.0] * 4)
+    elif args.model == "pinhole" and dist:
+        raise ValueError("--model pinhole takes no --dist (use --model opencv)")
+    else:
+        cam = Camera.from_K(problem["K"], dist=dist)
     t0 = time.perf_counter()
     if args.ransac:
         res = estimate_pose_ransac(problem["points3d"], problem["points2d"], cam,
@@ -414,6 +421,9 @@ def main(argv: list[str] | None = None) -> int:
     p_solve.add_argument("--json", action="store_true", help="print JSON")
     p_solve.add_argument("--ransac", action="store_true", help="robust: LO-RANSAC (outliers)")
     p_solve.add_argument("--threshold", type=float, default=4.0, help="RANSAC inlier threshold, px")
+    p_solve.add_argument("--model", default=None, choices=["pinhole", "opencv", "fisheye"],
+                         help="camera model with --K (default: opencv when --dist is given, "
+                              "else pinhole); fisheye takes --dist k1,k2,k3,k4")
     p_solve.add_argument("--dist", default=None,
                          help="OpenCV distortion k1,k2,p1,p2[,k3[,k4,k5,k6]]")
     p_demo = sub.add_parser("demo", help="solve the example shipped with the package")
@@ -446,7 +456,7 @@ def main(argv: list[str] | None = None) -> int:
             return _batch(args)
         if args.command == "solve":
             problem = load_problem(args.file, args.K)
-            if args.ransac or args.dist:
+            if args.ransac or args.dist or args.model:
                 return _robust(problem, args)
             _solve_and_print(problem, args.json, str(args.file))
             return 0

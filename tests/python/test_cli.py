@@ -58,6 +58,35 @@ def test_demo_real_data_agrees_with_cv2_ransac():
     assert np.degrees(np.arccos(min(1.0, c))) < 0.05
 
 
+def test_solve_fisheye_camera_option(tmp_path):
+    """--model fisheye --dist: pixels from cv2.fisheye.projectPoints give back the pose."""
+    cv2 = pytest.importorskip("cv2")
+    rng = np.random.default_rng(5)
+    Xc = np.c_[rng.uniform(-2, 2, (30, 2)), rng.uniform(3, 6, 30)]
+    rvec, t = np.array([0.1, -0.2, 0.05]), np.array([0.3, -0.1, 0.4])
+    R = cv2.Rodrigues(rvec)[0]
+    X = (Xc - t) @ R  # world points: Xc = R X + t
+    K = np.array([[400.0, 0, 320], [0, 410, 240], [0, 0, 1]])
+    D = np.array([0.05, -0.01, 0.002, -0.0005])
+    px = cv2.fisheye.projectPoints(X.reshape(-1, 1, 3), rvec, t, K, D)[0].reshape(-1, 2)
+    f = tmp_path / "fish.txt"
+    np.savetxt(f, np.c_[X, px], fmt="%.12f")
+    kf = tmp_path / "K.txt"
+    np.savetxt(kf, K)
+    res = _cli("solve", str(f), "--K", str(kf), "--model", "fisheye", "--dist",
+               ",".join(str(v) for v in D), "--json")
+    assert res.returncode == 0, res.stderr
+    out = json.loads(res.stdout)
+    assert out["certified"]
+    assert np.abs(np.array(out["R"]) - R).max() < 1e-6
+    assert np.abs(np.array(out["t"]) - t).max() < 1e-6
+    # the same pixels read as pinhole are not consistent: a clearly worse fit
+    plain = json.loads(_cli("solve", str(f), "--K", str(kf), "--json").stdout)
+    assert plain["cost"] > 1e3 * max(out["cost"], 1e-15)
+    bad = _cli("solve", str(f), "--K", str(kf), "--model", "pinhole", "--dist", "0.1,0,0,0")
+    assert bad.returncode != 0 and "--dist" in bad.stderr
+
+
 def test_solve_text_file_with_K(tmp_path):
     rng = np.random.default_rng(3)
     inst = O.make_instance(rng, "ordinary", 15, 1.0)
