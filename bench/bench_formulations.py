@@ -40,10 +40,11 @@ def main() -> int:
             X, U = instance(rng, n)
             res = {}
             for form in ("image", "moment"):
-                r = _core.solve_bearings(X, U, None, "relaxation", form)
+                r = _core.solve_bearings(X, U, None, "relaxation", form, fast_certificate=False)
                 res[form] = r
                 iters[form].append(r.iterations)
-                stats[form].append(_core.bench_solve_loop(X, U, 20, form) * 1e6)
+                t = _core.bench_solve_loop(X, U, 20, form, fast_certificate=False)
+                stats[form].append(t * 1e6)
             agree = max(agree,
                         abs(res["image"].cost - res["moment"].cost) / res["image"].cost_scale)
             assert res["image"].certified and res["moment"].certified

@@ -60,10 +60,11 @@ def time_ours(insts, core):
     out = {label: np.empty(len(insts)) for label, _, _ in OURS}
     for inst in insts[:20]:  # warm-up
         for _, form, meth in OURS:
-            core.bench_solve_loop(inst.points3d, inst.bearings, 1, form, meth)
+            core.bench_solve_loop(inst.points3d, inst.bearings, 1, form, meth, False)
     for k, inst in enumerate(insts):
         for label, form, meth in OURS:
-            out[label][k] = core.bench_solve_loop(inst.points3d, inst.bearings, 1, form, meth)
+            out[label][k] = core.bench_solve_loop(inst.points3d, inst.bearings, 1, form, meth,
+                                                  False)
     return out
 
 

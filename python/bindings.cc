@@ -41,8 +41,9 @@ nb::ndarray<nb::numpy, double> to_numpy(const M& m) {
 }
 
 sospnp::SolveOptions make_options(const std::string& method, const std::string& formulation,
-                                  int n_slices = 100, int num_threads = 0) {
+                                  int n_slices = 100, int num_threads = 0, bool fast_certificate = true) {
   sospnp::SolveOptions o;
+  o.fast_certificate = fast_certificate;
   if (method == "auto")
     o.method = sospnp::Method::kAuto;
   else if (method == "relaxation")
@@ -69,8 +70,8 @@ sospnp::SolveOptions make_options(const std::string& method, const std::string& 
 
 sospnp::PnPResult solve_bearings(RowsX3 points3d, RowsX3 bearings, std::optional<Vec> weights,
                                  const std::string& method, const std::string& formulation, int n_slices,
-                                 int num_threads) {
-  const auto opt = make_options(method, formulation, n_slices, num_threads);
+                                 int num_threads, bool fast_certificate) {
+  const auto opt = make_options(method, formulation, n_slices, num_threads, fast_certificate);
   const auto X = as_cols(points3d);
   const auto U = as_cols(bearings);
   nb::gil_scoped_release release;
@@ -83,8 +84,8 @@ sospnp::PnPResult solve_bearings(RowsX3 points3d, RowsX3 bearings, std::optional
 
 sospnp::PnPResult solve_pixels(RowsX3 points3d, RowsX2 points2d, Mat3 K, std::optional<Vec> weights,
                                const std::string& method, const std::string& formulation, int n_slices,
-                               int num_threads) {
-  const auto opt = make_options(method, formulation, n_slices, num_threads);
+                               int num_threads, bool fast_certificate) {
+  const auto opt = make_options(method, formulation, n_slices, num_threads, fast_certificate);
   const auto X = as_cols(points3d);
   const Eigen::Map<const Eigen::Matrix2Xd> px(points2d.data(), 2,
                                               static_cast<Eigen::Index>(points2d.shape(0)));
@@ -159,9 +160,9 @@ nb::dict solve_batch(RowsX3 points3d, Flat observations, Offsets offsets, std::o
 }
 
 double bench_solve_loop(RowsX3 points3d, RowsX3 bearings, int repeats, const std::string& formulation,
-                        const std::string& method) {
+                        const std::string& method, bool fast_certificate) {
   if (repeats < 1) throw std::invalid_argument("repeats: must be >= 1");
-  const auto opt = make_options(method, formulation);
+  const auto opt = make_options(method, formulation, 100, 0, fast_certificate);
   const auto X = as_cols(points3d);
   const auto U = as_cols(bearings);
   nb::gil_scoped_release release;
@@ -237,9 +238,9 @@ NB_MODULE(_core, m) {
       });
 
   m.def("solve_bearings", &solve_bearings, "points3d"_a, "bearings"_a, "weights"_a.none(), "method"_a,
-        "formulation"_a = "image", "n_slices"_a = 100, "num_threads"_a = 0);
+        "formulation"_a = "image", "n_slices"_a = 100, "num_threads"_a = 0, "fast_certificate"_a = true);
   m.def("solve_pixels", &solve_pixels, "points3d"_a, "points2d"_a, "K"_a, "weights"_a.none(), "method"_a,
-        "formulation"_a = "image", "n_slices"_a = 100, "num_threads"_a = 0);
+        "formulation"_a = "image", "n_slices"_a = 100, "num_threads"_a = 0, "fast_certificate"_a = true);
   m.def("solve_batch", &solve_batch, "points3d"_a, "observations"_a, "offsets"_a, "K"_a.none(), "method"_a,
         "num_threads"_a);
   m.def(
@@ -252,7 +253,7 @@ NB_MODULE(_core, m) {
       },
       "Status names indexed by the integer codes of batch results.");
   m.def("bench_solve_loop", &bench_solve_loop, "points3d"_a, "bearings"_a, "repeats"_a,
-        "formulation"_a = "image", "method"_a = "relaxation",
+        "formulation"_a = "image", "method"_a = "relaxation", "fast_certificate"_a = true,
         "Seconds per solve of the C++ solve_pnp in a native loop (for benchmarks).");
   bind_robust(m);
 }

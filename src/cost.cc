@@ -15,6 +15,33 @@ Eigen::Vector3d unit(const Eigen::Vector3d& b) {
 }
 }  // namespace
 
+Eigen::Vector4d linear_rotation_estimate(const Cost& cost) {
+  using Mat9 = Eigen::Matrix<double, 9, 9>;
+  const Mat9 Ps = cost.P + (1e-12 * cost.P.trace()) * Mat9::Identity();
+  const Eigen::LLT<Mat9> llt(Ps);
+  if (llt.info() != Eigen::Success) return Eigen::Vector4d(1, 0, 0, 0);
+  const Mat9 Pinv = llt.solve(Mat9::Identity());
+  int j = 0;
+  Pinv.diagonal().maxCoeff(&j);
+  Eigen::Matrix<double, 9, 1> r = Pinv.col(j);
+  for (int it = 0; it < 3; ++it) r = (Pinv * r).normalized();
+  Eigen::Matrix3d M;
+  M << r[0], r[1], r[2], r[3], r[4], r[5], r[6], r[7], r[8];
+  if (M.determinant() < 0) M = -M;
+  // Nearest rotation to M: its polar factor, by the scaled Newton iteration M <- (g M + M^-T / g) / 2.
+  Eigen::Matrix3d R = M;
+  for (int it = 0; it < 8; ++it) {
+    const double d = R.determinant();
+    if (!(std::abs(d) > 1e-300) || !std::isfinite(d)) return Eigen::Vector4d(1, 0, 0, 0);
+    const double g = std::pow(std::abs(d), -1.0 / 3.0);
+    const Eigen::Matrix3d Rn = 0.5 * (g * R + R.inverse().transpose() / g);
+    const double change = (Rn - R).cwiseAbs().maxCoeff();
+    R = Rn;
+    if (change < 1e-6) break;
+  }
+  return rotation_to_quaternion(R);
+}
+
 Cost build_cost(const Eigen::Ref<const Eigen::Matrix3Xd>& points,
                 const Eigen::Ref<const Eigen::Matrix3Xd>& bearings,
                 const Eigen::Ref<const Eigen::VectorXd>& weights) {
@@ -26,29 +53,43 @@ Cost build_cost(const Eigen::Ref<const Eigen::Matrix3Xd>& points,
   // into trace_norm below, so costs stay in input units.
   const double wmax = weighted ? weights.maxCoeff() : 1.0;
   // Shift by the first point: exact, and it removes any large offset before the sums.
-  const Eigen::Vector3d origin = points.col(0);
+  // (The first point that counts: a zero-weight point contributes nothing, whatever its
+  // coordinates, even huge ones whose squares would overflow.)
+  int first = 0;
+  while (weighted && first + 1 < n && !(weights[first] > 0)) ++first;
+  const Eigen::Vector3d origin = points.col(first);
 
-  Eigen::Matrix3d Qs = Eigen::Matrix3d::Zero();                           // sum w Q
-  Eigen::Matrix<double, 3, 9> QC = Eigen::Matrix<double, 3, 9>::Zero();   // sum w Q C
-  Eigen::Matrix<double, 9, 9> CQC = Eigen::Matrix<double, 9, 9>::Zero();  // sum w Q (x) p p^T
+  // With Q = I - u u^T and z = u (x) p:  sum w Q = (sum w) I - sum w u u^T,
+  // (sum w Q C)_{a, 3c+k} = [a == c] (sum w p)_k - (sum w u z^T)_{a, 3c+k},
+  // sum w Q (x) p p^T = I (x) (sum w p p^T) - sum w z z^T: rank-one updates only.
+  Eigen::Matrix3d UU = Eigen::Matrix3d::Zero();                          // sum w u u^T
+  Eigen::Matrix<double, 3, 9> UZ = Eigen::Matrix<double, 3, 9>::Zero();  // sum w u z^T
+  Eigen::Matrix<double, 9, 9> ZZ = Eigen::Matrix<double, 9, 9>::Zero();  // sum w z z^T
   Eigen::Vector3d sum_p = Eigen::Vector3d::Zero();
   Eigen::Matrix3d sum_pp = Eigen::Matrix3d::Zero();
   double sum_w = 0;
   for (int i = 0; i < n; ++i) {
     const double w = weighted ? weights[i] / wmax : 1.0;
+    if (!(w > 0)) continue;
     const Eigen::Vector3d p = points.col(i) - origin;
     const Eigen::Vector3d u = unit(bearings.col(i));
-    const Eigen::Matrix3d Q = w * (Eigen::Matrix3d::Identity() - u * u.transpose());
-    const Eigen::Matrix3d pp = p * p.transpose();
-    Qs += Q;
-    for (int a = 0; a < 3; ++a)
-      for (int c = 0; c < 3; ++c) {
-        QC.block<1, 3>(a, 3 * c) += Q(a, c) * p.transpose();
-        CQC.block<3, 3>(3 * a, 3 * c) += Q(a, c) * pp;
-      }
+    Eigen::Matrix<double, 9, 1> z;
+    z << u[0] * p, u[1] * p, u[2] * p;
+    const Eigen::Matrix<double, 9, 1> wz = w * z;
+    const Eigen::Vector3d wu = w * u, wp = w * p;
+    ZZ.noalias() += wz * z.transpose();
+    UZ.noalias() += wu * z.transpose();
+    UU.noalias() += wu * u.transpose();
     sum_w += w;
-    sum_p += w * p;
-    sum_pp += w * pp;
+    sum_p += wp;
+    sum_pp.noalias() += wp * p.transpose();
+  }
+  const Eigen::Matrix3d Qs = sum_w * Eigen::Matrix3d::Identity() - UU;
+  Eigen::Matrix<double, 3, 9> QC = -UZ;
+  Eigen::Matrix<double, 9, 9> CQC = -ZZ;
+  for (int a = 0; a < 3; ++a) {
+    QC.block<1, 3>(a, 3 * a) += sum_p.transpose();
+    CQC.block<3, 3>(3 * a, 3 * a) += sum_pp;
   }
   const Eigen::Vector3d mean = sum_p / sum_w;
   const Eigen::Matrix3d scatter = sum_pp / sum_w - mean * mean.transpose();
@@ -114,6 +155,7 @@ double eq1_cost(const Cost& cost, const Eigen::Matrix3d& R, const Eigen::Vector3
   const bool weighted = weights.size() == points.cols();
   double e = 0;
   for (int i = 0; i < points.cols(); ++i) {
+    if (weighted && !(weights[i] > 0)) continue;
     const Eigen::Vector3d x = R * (points.col(i) - cost.origin) + t_shift;
     const Eigen::Vector3d u = unit(bearings.col(i));
     const Eigen::Vector3d res = x - u * u.dot(x);

@@ -42,6 +42,13 @@ struct Cost {
                       const Eigen::Ref<const Eigen::Matrix3Xd>& bearings) const;
 };
 
+// The linear estimate of the rotation: r = the eigenvector of P's smallest eigenvalue (the
+// minimiser of r^T P r over |r| = sqrt(3), relaxing R to any 3x3 matrix), reshaped, sign fixed
+// to det > 0 and taken to a quaternion (w >= 0). By inverse iteration on P + 1e-12 tr(P) I, from
+// the column of the inverse with the largest diagonal. A start for Newton on S^3; on planar or
+// ill-posed scenes P's small eigenvalues cluster and the estimate is only rough.
+Eigen::Vector4d linear_rotation_estimate(const Cost& cost);
+
 // weights: empty for all ones.
 Cost build_cost(const Eigen::Ref<const Eigen::Matrix3Xd>& points,
                 const Eigen::Ref<const Eigen::Matrix3Xd>& bearings,

@@ -4,6 +4,8 @@
 #include <cmath>
 #include <limits>
 
+#include "certificate.h"
+
 namespace sospnp::detail {
 
 namespace {
@@ -81,20 +83,82 @@ namespace {
 
 // Early stop for the interior-point method: polish candidates from the moment matrix once
 // <X, S> is small, then stop as soon as the rigorous bound certifies the best of them.
+// The mirror twin of a planar scene's pose: R (2 n n^T - I) = R Rot(n, pi), i.e. q (x) (0, n).
+Eigen::Vector4d twin_quaternion(const Eigen::Vector4d& q, const Eigen::Vector3d& n) {
+  const Eigen::Vector3d u = q.tail<3>();
+  Eigen::Vector4d t;
+  t[0] = -u.dot(n);
+  t.tail<3>() = q[0] * n + u.cross(n);
+  return t;
+}
+
+// Try to certify the best minimum found so far (and its twin) by projection: from B0 (an
+// interior-point iterate, as a Gram matrix of p4 - f |q|^4), or in closed form (B0 null).
+struct ProjectionAttempt {
+  const Quartic4& p4;
+  CertifyTarget target;
+  Minima& minima;
+  ProjectionCertificate<4> result;
+  double value = 0;  // the certified minimum
+  bool operator()(const Mat10* S, double gamma) {
+    if (minima.count == 0) return false;
+    int b = 0;
+    for (int k = 1; k < minima.count; ++k)
+      if (minima.value[k] < minima.value[b]) b = k;
+    double f = minima.value[b];
+    const Eigen::Vector4d q1 = minima.q[b];
+    ProjectionCertificate<4> pc;
+    if (target.twin_axis) {
+      double f2 = 0;
+      const Eigen::Vector4d q2 = sphere_newton(p4, twin_quaternion(q1, *target.twin_axis), &f2);
+      minima.add_polished(p4, q2);
+      f = std::min(f, f2);
+      const std::array<Eigen::Vector4d, 2> qs{q1, q2};
+      pc = S ? certify_by_projection<4, 2>(p4, qs, f, (*S + (gamma - f) * Basis4::get().H).eval())
+             : certify_minimum<4, 2>(p4, qs, f);
+    } else {
+      const std::array<Eigen::Vector4d, 1> qs{q1};
+      pc = S ? certify_by_projection<4, 1>(p4, qs, f, (*S + (gamma - f) * Basis4::get().H).eval())
+             : certify_minimum<4, 1>(p4, qs, f);
+    }
+    if (!pc.ok || f - pc.lower_bound > target.abs_tolerance + target.rel_tolerance * f) return false;
+    result = pc;
+    value = f;
+    return true;
+  }
+};
+
+// Early stop for the interior-point method. Image form: after each iteration, polish the
+// leading candidate of the moment matrix (again whenever <X, S> has fallen 100-fold) and try the
+// projection certificate from the current dual iterate. Both forms: once <X, S> is small, polish
+// all candidates and stop as soon as the rigorous bound of the iterate certifies the best.
 template <int M>
 struct CertificateStop {
   const Quartic4& p4;
   const CertifyTarget& target;
   bool moments_are_primal;  // image form: X is the moment matrix; moment form: S is
   Minima& minima;
-  double c0;  // moment form: gamma = c0 - X(0,0)
+  double c0;                             // moment form: gamma = c0 - X(0,0)
+  ProjectionAttempt* attempt = nullptr;  // image form
+  double extracted_at = std::numeric_limits<double>::infinity();
+  bool all_extracted = false;
   bool operator()(const SdpSolution<10, M>& s) {
     const double xs = s.X.cwiseProduct(s.S).sum();
-    if (xs > 1e-5) return false;
-    if (minima.count == 0) {
-      const Candidates c = candidate_minimisers(moments_are_primal ? s.X : s.S);
+    const Mat10& moments = moments_are_primal ? s.X : s.S;
+    if (xs <= 1e-5 && !all_extracted) {
+      const Candidates c = candidate_minimisers(moments);
       for (int k = 0; k < c.count; ++k) minima.add_polished(p4, c.q[k]);
+      all_extracted = true;
+      extracted_at = xs;
     }
+    if (attempt) {
+      if (xs <= 1e-2 * extracted_at) {
+        minima.add_polished(p4, candidate_minimisers(moments).q[0]);
+        extracted_at = xs;
+      }
+      if ((*attempt)(&s.S, s.y[0])) return true;
+    }
+    if (!all_extracted) return false;
     const double fhat = minima.best();
     const double gamma = moments_are_primal ? s.y[0] : c0 - s.X(0, 0);
     const Mat10& gram = moments_are_primal ? s.S : s.X;
@@ -117,8 +181,31 @@ RelaxationOutput solve_relaxation(const Quartic4& p4, const SdpOptions& options,
     Eigen::Matrix<double, 21, 1> y0 = Eigen::Matrix<double, 21, 1>::Zero();
     y0[0] = -0.5;  // S = G0 + H/2 is positive definite; measured: fewer iterations than -1
     SdpSolution<10, 21> sol;
+    ProjectionAttempt attempt{p4, target ? *target : CertifyTarget{}, out.minima, {}, 0.0};
+    const auto certified_by_projection = [&] {
+      // The certified minimum is the SDP optimum; its moment matrix is v v^T.
+      out.gamma = attempt.value;
+      out.gram = attempt.result.B;
+      out.lower_bound = attempt.result.lower_bound;
+      out.stopped_early = out.projected = true;
+      out.status = SdpStatus::kConverged;
+      int b = 0;
+      for (int k = 1; k < out.minima.count; ++k)
+        if (out.minima.value[k] < out.minima.value[b]) b = k;
+      const Eigen::Matrix<double, 10, 1> v = basis.quadratics(out.minima.q[b]);
+      out.moments = v * v.transpose();
+      return out;
+    };
+    if (target && target->start) {
+      out.minima.add_polished(p4, *target->start);
+      if (target->closed_form && attempt(nullptr, 0.0)) {
+        out.iterations = 0;
+        return certified_by_projection();
+      }
+    }
     if (target) {
-      sol = solver.solve(basis.centre, y0, options, CertificateStop<21>{p4, *target, true, out.minima, 0.0});
+      sol = solver.solve(basis.centre, y0, options,
+                         CertificateStop<21>{p4, *target, true, out.minima, 0.0, &attempt});
     } else {
       sol = solver.solve(basis.centre, y0, options);
     }
@@ -128,6 +215,7 @@ RelaxationOutput solve_relaxation(const Quartic4& p4, const SdpOptions& options,
     out.iterations = sol.iterations;
     out.status = sol.status;
     out.stopped_early = sol.stopped_early;
+    if (attempt.result.ok) return certified_by_projection();
   } else {
     const MomentTemplate& t = moment_template();
     MomentProblem prob = t.p;

@@ -8,6 +8,10 @@
 //     the moment matrix, started at the sphere's moments C_m and (gamma, lambda) = (-1/2, 0);
 //   * moment form (the paper's 34-variable "dual"): M(y) PSD over moments y with L(|q|^4) = 1,
 //     started at C_m, primal side = the Gram matrix, started at G0 + H.
+// Certify-first (with a CertifyTarget that has a start, certificate.h): the start is polished
+// by Newton and certified in closed form before any iteration; otherwise, after each
+// iteration, the best polished candidate is certified by projecting the dual iterate. Either
+// way the result is an optimal primal-dual pair (v v^T, B) with a rigorous bound.
 // Input: a quartic with PSD Gram matrix G0, scaled to O(1) (the cost's is: unit-trace P).
 #pragma once
 
@@ -71,6 +75,14 @@ struct Minima {
 struct CertifyTarget {
   double abs_tolerance = 0;
   double rel_tolerance = 0;
+  // Image form only (certificate.h). A start for the minimiser (e.g. the cost's linear
+  // estimate): when given, it is polished and certified in closed form before any SDP
+  // iteration (if closed_form), and offered to the certificate after each iteration.
+  const Eigen::Vector4d* start = nullptr;
+  bool closed_form = true;
+  // Planar scenes: every minimum q has an exact mirror twin q (x) (0, n) (n the plane normal),
+  // which the certificate must include in its kernel.
+  const Eigen::Vector3d* twin_axis = nullptr;
 };
 
 struct RelaxationOutput {
@@ -81,6 +93,7 @@ struct RelaxationOutput {
   int iterations = 0;
   SdpStatus status = SdpStatus::kMaxIterations;
   bool stopped_early = false;  // the certificate closed before full convergence
+  bool projected = false;      // closed by a projection certificate (certificate.h)
   Minima minima;               // polished candidates (filled when a target is given)
 };
 

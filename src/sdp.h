@@ -442,6 +442,7 @@ class SdpSolver {
       s.status = SdpStatus::kInfeasibleStart;
       return s;
     }
+    double xs_history[3] = {0, 0, 0};
     for (int it = 0; it < opt.max_iterations; ++it) {
       s.iterations = it;
       const VecM AX = apply(s.X);
@@ -458,6 +459,14 @@ class SdpSolver {
         s.status = SdpStatus::kConverged;
         return s;
       }
+      // Stalled below stall_tolerance (rounding stops progress: <X, S> not halved in three
+      // iterations): as accurate as double precision allows, like a breakdown there.
+      if (it >= 3 && xs <= opt.stall_tolerance && xs > 0.5 * xs_history[(it - 3) % 3] &&
+          s.primal_infeasibility <= 1e-9) {
+        s.status = SdpStatus::kConverged;
+        return s;
+      }
+      xs_history[it % 3] = xs;
       if (it > 0 && early_stop(s)) {
         s.status = SdpStatus::kConverged;
         s.stopped_early = true;
@@ -506,6 +515,11 @@ class SdpSolver {
       const double frac = opt.step_fraction;
       const double alpha_p = frac * small::max_step_linv<N>(Lxi, dX, 1.0 / frac);
       const double alpha_d = frac * small::max_step_linv<N>(Lsi, dS, 1.0 / frac);
+      if (!std::isfinite(alpha_p) || !std::isfinite(alpha_d) || !dX.allFinite() || !dy.allFinite()) {
+        // Rounding broke the direction (seen only at the last digits): keep the iterate.
+        s.status = xs <= opt.stall_tolerance ? SdpStatus::kConverged : SdpStatus::kNumericalError;
+        return s;
+      }
 
       s.X += alpha_p * dX;
       s.X = 0.5 * (s.X + s.X.transpose()).eval();

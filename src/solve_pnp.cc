@@ -170,8 +170,16 @@ PnPResult solve_pnp(const Eigen::Ref<const Eigen::Matrix3Xd>& points3d,
   const double mean_norm = res.cost_scale / units;
   const double tol_abs = options.certify_abs_tolerance * res.cost_scale;
   const auto tolerance = [&](double c) { return tol_abs + options.certify_rel_tolerance * c; };
-  const detail::CertifyTarget target{options.certify_abs_tolerance * mean_norm,
-                                     options.certify_rel_tolerance};
+  detail::CertifyTarget target{options.certify_abs_tolerance * mean_norm, options.certify_rel_tolerance};
+  // Certify-first: a Newton polish of the linear estimate, certified in closed form (no SDP
+  // iterations) when the bound closes; otherwise the interior-point method runs (certificate.h).
+  Eigen::Vector4d start;
+  if (options.fast_certificate) {
+    start = detail::linear_rotation_estimate(cost);
+    target.start = &start;
+    target.closed_form = !cost.planar;  // measured: the closed form never closes on planar scenes
+  }
+  if (cost.planar) target.twin_axis = &cost.plane_normal;
 
   // Algorithm 1 (relaxation, auto): a rigorous lower bound and candidate minima.
   detail::Minima minima;

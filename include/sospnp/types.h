@@ -66,6 +66,11 @@ struct SolveOptions {
   // cost_scale = mean of Eq. (1) over all rotations (the cost of a random pose).
   double certify_abs_tolerance = 1e-9;
   double certify_rel_tolerance = 1e-6;
+  // Certify-first (relaxation, auto): polish the linear estimate by Newton on S^3 and certify it
+  // by a projected dual certificate, in closed form or after the first interior-point
+  // iterations (src/certificate.h). False: run the interior-point method as the paper does
+  // (candidates and certificate from its iterates only); the bound is rigorous either way.
+  bool fast_certificate = true;
 };
 
 // One local minimum of Eq. (1) over rotations (t eliminated in closed form).

@@ -52,6 +52,7 @@ def solve_pnp(
     refine: str | None = None,
     loss: str = "none",
     loss_scale: float = 1.0,
+    fast_certificate: bool = True,
 ) -> PnPResult:
     """Globally optimal, certified pose from n >= 3 correspondences.
 
@@ -89,6 +90,13 @@ def solve_pnp(
     ``loss_scale`` in pixels) and returns a :class:`RefinedResult`: the refined pose and its
     ``reprojection_rms``, with the certificate of the object-space optimum.
 
+    ``fast_certificate`` (default True; relaxation and auto): certify-first. The linear estimate
+    (smallest eigenvector of P) is polished by Newton on S^3 and certified by a dual certificate
+    built in closed form (``iterations == 0``), else from the first interior-point iterates;
+    when neither closes, the interior-point method runs on as before. False runs Algorithm 1's
+    interior-point method the paper's way (for benchmarks of the SDP itself). The bound is
+    rigorous either way; see README "How the certificate is computed".
+
     Raises ValueError or TypeError naming the offending argument on invalid input.
     """
     if refine not in (None, "none", "lm"):
@@ -106,12 +114,15 @@ def solve_pnp(
             cam, obs = robust.as_camera(cam), points2d
         U = cam.pixels_to_bearings(obs)
         res = solve_pnp(points3d, bearings=U, weights=weights, method=method, n_slices=n_slices,
-                        num_threads=num_threads)
+                        num_threads=num_threads, fast_certificate=fast_certificate)
         if refine != "lm":
             return res
         ref = refine_pose(points3d, obs, cam, res.R, res.t, loss=loss, loss_scale=loss_scale)
         return RefinedResult(res, ref, np.asarray(points3d, float), np.asarray(obs, float), cam)
     check_method(method)
+    if not isinstance(fast_certificate, (bool, np.bool_)):
+        raise TypeError(f"fast_certificate: expected a bool, got {type(fast_certificate).__name__}")
+    fast = bool(fast_certificate)
     n_slices = check_count(n_slices, "n_slices", 2)
     num_threads = check_count(num_threads, "num_threads", 0, allow_none=True)
     X = as_rows(points3d, "points3d", 3)
@@ -125,7 +136,7 @@ def solve_pnp(
         U = as_rows(bearings, "bearings", 3)
         if U.shape[0] != n:
             raise ValueError(f"bearings: expected {n} rows (one per 3D point), got {U.shape[0]}")
-        return _core.solve_bearings(X, U, w, method, "image", n_slices, num_threads)
+        return _core.solve_bearings(X, U, w, method, "image", n_slices, num_threads, fast)
     if points2d is None:
         raise ValueError("points2d: give points2d with K, or bearings")
     if K is None:
@@ -133,4 +144,5 @@ def solve_pnp(
     x = as_rows(points2d, "points2d", 2)
     if x.shape[0] != n:
         raise ValueError(f"points2d: expected {n} rows (one per 3D point), got {x.shape[0]}")
-    return _core.solve_pixels(X, x, as_camera_matrix(K), w, method, "image", n_slices, num_threads)
+    return _core.solve_pixels(X, x, as_camera_matrix(K), w, method, "image", n_slices, num_threads,
+                              fast)

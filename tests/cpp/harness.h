@@ -4,6 +4,7 @@
 
 #include <Eigen/Dense>
 #include <algorithm>
+#include <array>
 #include <cstdio>
 #include <random>
 #include <utility>
@@ -92,6 +93,24 @@ inline double brute_force_extremum(const sospnp::detail::QuarticForm<V>& f, std:
 inline double brute_force_min(const sospnp::detail::Quartic4& f, std::mt19937& rng,
                               Eigen::Vector4d* qbest = nullptr, int samples = 20000) {
   return brute_force_extremum<4>(f, rng, samples, 1.0, qbest);
+}
+
+// A Gram matrix for given quartic coefficients: each coefficient on one entry.
+inline Eigen::Matrix<double, 10, 10> gram_of(const Eigen::Matrix<double, 35, 1>& c) {
+  const sospnp::detail::Basis4& B = sospnp::detail::Basis4::get();
+  Eigen::Matrix<double, 10, 10> G = Eigen::Matrix<double, 10, 10>::Zero();
+  std::array<bool, 35> done{};
+  for (int i = 0; i < 10; ++i)
+    for (int j = i; j < 10; ++j) {
+      const int a = B.product[i][j];
+      if (done[a]) continue;
+      done[a] = true;
+      if (i == j)
+        G(i, i) = c[a];
+      else
+        G(i, j) = G(j, i) = 0.5 * c[a];
+    }
+  return G;
 }
 
 inline int report() {

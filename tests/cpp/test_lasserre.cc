@@ -21,26 +21,9 @@ namespace {
 using namespace sospnp;
 using namespace sospnp::detail;
 using sospnp_test::brute_force_min;
+using sospnp_test::gram_of;
 using sospnp_test::Instance;
 using sospnp_test::make_instance;
-
-// A Gram matrix for given quartic coefficients: each coefficient on one entry.
-Eigen::Matrix<double, 10, 10> gram_of(const Eigen::Matrix<double, 35, 1>& c) {
-  const Basis4& B = Basis4::get();
-  Eigen::Matrix<double, 10, 10> G = Eigen::Matrix<double, 10, 10>::Zero();
-  std::array<bool, 35> done{};
-  for (int i = 0; i < 10; ++i)
-    for (int j = i; j < 10; ++j) {
-      const int a = B.product[i][j];
-      if (done[a]) continue;
-      done[a] = true;
-      if (i == j)
-        G(i, i) = c[a];
-      else
-        G(i, j) = G(j, i) = 0.5 * c[a];
-    }
-  return G;
-}
 
 // 1. The 15x15 bound equals the 10x10 bound on random PnP instances, and is rigorous.
 void test_equals_alg1() {

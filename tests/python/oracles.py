@@ -60,9 +60,14 @@ def rotmat_to_quat(R):
 
 
 def rotation_angle_between(R1, R2):
-    """Geodesic angle (rad) between two rotation matrices."""
-    c = (np.trace(np.asarray(R1).T @ np.asarray(R2)) - 1.0) / 2.0
-    return float(np.arccos(np.clip(c, -1.0, 1.0)))
+    """Geodesic angle (rad) between two rotation matrices.
+
+    atan2(sin, cos) of the relative rotation: accurate to rounding for tiny angles too (arccos of
+    the trace alone cannot resolve angles below ~2e-8, one ulp of the cosine)."""
+    M = np.asarray(R1).T @ np.asarray(R2)
+    c = (np.trace(M) - 1.0) / 2.0
+    s = 0.5 * np.linalg.norm([M[2, 1] - M[1, 2], M[0, 2] - M[2, 0], M[1, 0] - M[0, 1]])
+    return float(np.arctan2(s, c))
 
 
 def _quadratic_forms():

@@ -1,7 +1,8 @@
 """Build the C++ tests with -DSOSPNP_SANITIZE=ON (ASan + UBSan) and run them.
 
-test_core, test_slices (--no-time) and test_lasserre must report "0 failed" and no sanitizer
-report. Only the three test targets are built (-O1 -g1, RelWithDebInfo). The build directory is
+test_core, test_slices (--no-time), test_lasserre and test_certificate must report "0 failed" and
+no sanitizer report. Only the four test targets are built (-O1 -g1, RelWithDebInfo). The build
+directory is
 kept between runs under the system temp dir (one per checkout; ninja rebuilds only what
 changed), so the first run is slow (several minutes on 2 busy cores) and later runs take
 seconds. Set SOSPNP_SANITIZE_BUILD_DIR to choose the directory, SOSPNP_SKIP_SANITIZERS=1 to skip.
@@ -70,14 +71,14 @@ def san_build():
         assert cfg.returncode == 0, cfg.stdout[-3000:] + cfg.stderr[-3000:]
     jobs = str(os.cpu_count() or 2)
     b = subprocess.run(["cmake", "--build", str(build), "-j", jobs, "--target", "test_core",
-                        "test_slices", "test_lasserre"],
+                        "test_slices", "test_lasserre", "test_certificate"],
                        capture_output=True, text=True, timeout=1800)
     assert b.returncode == 0, b.stdout[-4000:] + b.stderr[-4000:]
     return build
 
 
 @pytest.mark.parametrize("target,args", [("test_core", []), ("test_slices", ["--no-time"]),
-                                         ("test_lasserre", [])])
+                                         ("test_lasserre", []), ("test_certificate", [])])
 def test_under_asan_ubsan(san_build, target, args):
     env = dict(os.environ, **SAN_ENV)
     p = subprocess.run([str(san_build / target), *args], capture_output=True, text=True, env=env,
