@@ -325,14 +325,17 @@ def cpp_table(lines) -> list[str]:
     if not rows:
         return []
     out = [("| grid | threads | cold us/sweep | cold it/slice | warm us/sweep | warm it/slice | "
-           "warm/cold time | warm/cold iterations |"), "|---|---|---|---|---|---|---|---|"]
+           "warm/cold time | warm/cold iterations | certify-first us/sweep | "
+           "certify-first it/slice |"), "|---|---|---|---|---|---|---|---|---|---|"]
     for grid in ("angle", "beta"):
         for th in (1, 2):
             c, w = rows.get((grid, th, "cold")), rows.get((grid, th, "warm"))
+            f = rows.get((grid, th, "certify"))
             if not c or not w:
                 continue
+            fc = f"{f[0]:,.0f} | {f[1]:.2f}" if f else "n/a | n/a"
             out.append(f"| {grid} | {th} | {c[0]:,.0f} | {c[1]:.2f} | {w[0]:,.0f} | {w[1]:.2f} | "
-                       f"{w[0] / c[0]:.2f} | {w[1] / c[1]:.2f} |")
+                       f"{w[0] / c[0]:.2f} | {w[1] / c[1]:.2f} | {fc} |")
     return out
 
 

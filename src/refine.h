@@ -15,13 +15,25 @@
 namespace sospnp::detail {
 
 // Orthonormal basis of the tangent space of S^{V-1} at the unit vector q. On S^3 the
-// quaternion products q*i, q*j, q*k are one in closed form; otherwise a Householder QR.
+// quaternion products q*i, q*j, q*k are one in closed form, on S^2 two cross products;
+// otherwise a Householder QR.
 template <int V>
 Eigen::Matrix<double, V, V - 1> tangent_basis(const Eigen::Matrix<double, V, 1>& q) {
   if constexpr (V == 4) {
     const double w = q[0], x = q[1], y = q[2], z = q[3];
     Eigen::Matrix<double, 4, 3> U;
     U << -x, -y, -z, w, -z, y, z, w, -x, -y, x, w;
+    return U;
+  } else if constexpr (V == 3) {
+    // e_a (a: the smallest |q_a|) made orthogonal to q, and q x that.
+    int a = 0;
+    q.cwiseAbs().minCoeff(&a);
+    Eigen::Vector3d e = -q[a] * q;
+    e[a] += 1.0;
+    e.normalize();
+    Eigen::Matrix<double, 3, 2> U;
+    U.col(0) = e;
+    U.col(1) = q.cross(e);
     return U;
   } else {
     Eigen::HouseholderQR<Eigen::Matrix<double, V, 1>> qr(q);

@@ -8,6 +8,7 @@
 #include <limits>
 #include <thread>
 
+#include "certificate.h"
 #include "refine.h"
 #include "relaxation.h"
 
@@ -95,13 +96,40 @@ Eigen::Matrix<double, 10, 6> quadratic_lift(const Eigen::Matrix<double, 4, 3>& T
 }
 
 Quartic3 restrict_quartic(const Quartic4& p4, const Eigen::Matrix<double, 4, 3>& T) {
+  // For a slice embedding every row of M has one non-zero (q_a q_b is one s_i s_j times a
+  // constant), so G3 = M^T G M is a weighted sum of G's entries: 100 multiply-adds.
   const Eigen::Matrix<double, 10, 6> M = quadratic_lift(T);
-  Mat6 G3 = M.transpose() * p4.G * M;
+  std::array<int, 10> col;
+  std::array<double, 10> m;
+  bool one_per_row = true;
+  for (int r = 0; r < 10 && one_per_row; ++r) {
+    int nz = 0;
+    for (int c = 0; c < 6; ++c)
+      if (M(r, c) != 0.0) {
+        ++nz;
+        col[r] = c;
+        m[r] = M(r, c);
+      }
+    if (nz == 0) {
+      col[r] = 0;
+      m[r] = 0.0;
+    }
+    one_per_row = nz <= 1;
+  }
+  Mat6 G3;
+  if (one_per_row) {
+    G3.setZero();
+    for (int j = 0; j < 10; ++j)
+      for (int i = 0; i < 10; ++i) G3(col[i], col[j]) += m[i] * m[j] * p4.G(i, j);
+  } else {
+    G3 = M.transpose() * p4.G * M;
+  }
   G3 = 0.5 * (G3 + G3.transpose()).eval();
   return Quartic3(G3);
 }
 
-SliceSdp solve_slice(const Quartic3& p3, const SdpOptions& opt, const SliceSdp* warm, double theta) {
+SliceSdp solve_slice(const Quartic3& p3, const SdpOptions& opt, const SliceSdp* warm, double theta,
+                     bool certify) {
   const Basis3& B = Basis3::get();
   SliceProblem prob = slice_template();
   prob.C = p3.G;
@@ -121,6 +149,26 @@ SliceSdp solve_slice(const Quartic3& p3, const SdpOptions& opt, const SliceSdp* 
       solved = sol.status == SdpStatus::kConverged;
       out.warm = solved;
     }
+  }
+  if (!solved && certify) {
+    // Certify-first on a cold start: after each iteration, Newton from the moment matrix's
+    // leading candidate and a projection certificate from the dual iterate (generically closes
+    // after two or three iterations instead of fifteen).
+    SliceSdp cert;
+    const auto stop = [&](const SdpSolution<6, 7>& it) {
+      Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> es(B.second_moments(it.X));
+      SliceSdp prev;
+      prev.gram = it.S;
+      prev.G = p3.G;
+      prev.value = it.y[0];  // S = G3 - y0 H3 + N(lambda): a Gram matrix of p3 - y0 |s|^4
+      return certify_slice(p3, es.eigenvectors().col(2), &prev, cert);
+    };
+    sol = solver.solve(B.centre, cold_dual(), opt, stop);
+    if (sol.stopped_early) {
+      cert.iterations = sol.iterations;
+      return cert;
+    }
+    solved = sol.status == SdpStatus::kConverged;
   }
   if (!solved) sol = solver.solve(B.centre, cold_dual(), opt);
   out.gamma = sol.y[0];
@@ -155,6 +203,54 @@ SliceSdp solve_slice(const Quartic3& p3, const SdpOptions& opt, const SliceSdp* 
   return out;
 }
 
+// S(y) + (gamma - value) H3 = G3 - value H3 + sum lambda_k N3_k.
+Mat6 solver_gram(const Quartic3& p3, const SliceSdp& s) {
+  SliceProblem prob = slice_template();
+  prob.C = p3.G;
+  const SdpSolver<6, 7, 6> solver(prob);
+  return solver.dual_slack(s.y) + (s.y[0] - s.value) * Basis3::get().H;
+}
+
+Eigen::Vector3d slice_start(const Quartic3& p3) {
+  const Basis3& B = Basis3::get();
+  const Eigen::Matrix<double, 6, 1> d = B.H.diagonal().cwiseSqrt().cwiseInverse();
+  const Mat6 Gs = d.asDiagonal() * p3.G * d.asDiagonal();
+  Eigen::SelfAdjointEigenSolver<Mat6> es(Gs);
+  const Eigen::Matrix<double, 6, 1> v = d.cwiseProduct(es.eigenvectors().col(0));
+  Eigen::Matrix3d S;
+  for (int a = 0; a < 3; ++a)
+    for (int b = 0; b < 3; ++b) S(a, b) = v[B.quad_index[a][b]];
+  if (S.trace() < 0) S = -S;
+  Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> e3(S);
+  return e3.eigenvectors().col(2);
+}
+
+bool certify_slice(const Quartic3& p3, const Eigen::Vector3d& start, const SliceSdp* prev, SliceSdp& out) {
+  double f = 0;
+  const Eigen::Vector3d s = sphere_newton<3>(p3, start, &f);
+  const double scale = p3.G.diagonal().cwiseAbs().maxCoeff();
+  const auto closes = [&](const ProjectionCertificate<3>& pc) {
+    return pc.ok && f - pc.lower_bound <= 1e-10 * scale;
+  };
+  ProjectionCertificate<3> pc;
+  if (prev) {
+    const Mat6 B0 = prev->gram + p3.G - prev->G - (f - prev->value) * Basis3::get().H;
+    pc = certify_by_projection<3, 1>(p3, {s}, f, B0);
+  }
+  if (!closes(pc)) pc = certify_minimum<3, 1>(p3, {s}, f);
+  if (!closes(pc)) return false;
+  out.gamma = f;
+  out.s = s;
+  out.value = f;
+  out.iterations = 0;
+  out.status = SdpStatus::kConverged;
+  out.warm = false;
+  out.projected = true;
+  out.gram = pc.B;
+  out.G = p3.G;
+  return true;
+}
+
 SliceResult solve_slices(const Quartic4& p4, const SliceOptions& opt) {
   const std::vector<Eigen::Vector2d> dirs = slice_directions(opt.n_slices, opt.grid);
   const int n = static_cast<int>(dirs.size());
@@ -169,12 +265,29 @@ SliceResult solve_slices(const Quartic4& p4, const SliceOptions& opt) {
   const int n_chunks = (n + kSliceChunk - 1) / kSliceChunk;
   auto run_chunk = [&](int c) {
     const int begin = c * kSliceChunk, end = std::min(n, begin + kSliceChunk);
-    SliceSdp prev;
+    SliceSdp prev, ipm;  // the previous slice; the last one solved by the interior-point method
+    bool have_ipm = false;
     for (int k = begin; k < end; ++k) {
       const Eigen::Matrix<double, 4, 3> T = slice_embedding(dirs[k]);
       const Quartic3 p3 = restrict_quartic(p4, T);
-      const bool use_warm = opt.warm_start && k > begin;
-      prev = solve_slice(p3, opt.sdp, use_warm ? &prev : nullptr, opt.warm_theta);
+      // Certify-first from the previous slice's minimiser (consecutive slices are close, and
+      // share the (s0, s1) plane); an interior-point solve where the certificate does not close,
+      // warm-started from the last slice it solved.
+      SliceSdp cur;
+      const bool certified = opt.fast_certificate && certify_slice(p3, k > begin ? prev.s : slice_start(p3),
+                                                                   k > begin ? &prev : nullptr, cur);
+      if (!certified) {
+        const bool use_warm = opt.warm_start && have_ipm;
+        cur = solve_slice(p3, opt.sdp, use_warm ? &ipm : nullptr, opt.warm_theta, opt.fast_certificate);
+        if (!cur.projected) {
+          // The final dual iterate as a Gram matrix of p3 - value |s|^4, for the next projection.
+          cur.gram = solver_gram(p3, cur);
+          cur.G = p3.G;
+          ipm = cur;
+          have_ipm = true;
+        }
+      }
+      prev = cur;
       Eigen::Vector4d q = T * prev.s;
       q.normalize();
       if (q[0] < 0) q = -q;

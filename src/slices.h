@@ -52,6 +52,15 @@
 // warm-starting from an earlier, better-centred iterate of slice k (<X, S> <= 1e-2..1e-6):
 // 9.3-9.9 on the first set.
 //
+// Certify-first (SliceOptions::fast_certificate, the default; certificate.h): the minimum of a
+// slice is found by Newton on S^2 from the previous slice's minimiser and proven by projecting
+// the previous slice's certificate, updated by the change of Gram matrix (G3_k - G3_{k-1} and
+// the change of value), or else the closed-form start; the first slice of a chunk runs the
+// interior-point method from the cold start and tries the same projection from its dual
+// iterate after every iteration. A slice whose certificate does not close is solved by the
+// interior-point method as above (warm-started from the last slice it solved). Measured
+// (test_slices, n = 10, 100 slices): 0.18 interior-point iterations per slice instead of 9.2.
+//
 // Parallelism and determinism: the slices are cut into fixed contiguous chunks of kSliceChunk
 // slices, independent of the thread count. The first slice of each chunk cold-starts, the rest
 // warm-start from their predecessor in the chunk. Threads take whole chunks; each slice's result
@@ -83,6 +92,10 @@ struct SliceOptions {
   SdpOptions sdp;
   SliceGrid grid = SliceGrid::kAngle;
   double warm_theta = 0.03;  // weight of the cold start in the warm-start convex combination
+  // Certify-first (certificate.h): Newton on the slice from the previous slice's minimiser (the
+  // first slice of a chunk: from the eigenvector heuristic of slice_start), certified in closed
+  // form; the interior-point method runs only where that does not close.
+  bool fast_certificate = true;
 };
 
 struct SliceResult {
@@ -125,12 +138,30 @@ struct SliceSdp {
   Eigen::Matrix<double, 7, 1> y;                 // final dual iterate (gamma, lambda)
   int iterations = 0;
   SdpStatus status = SdpStatus::kMaxIterations;
-  bool warm = false;  // the warm start was accepted
+  bool warm = false;       // the warm start was accepted
+  bool projected = false;  // certified by projection (no SDP iterations; X, y not set)
+  // A Gram matrix of p3 - value |s|^4 (the certificate, or the final dual iterate shifted),
+  // and p3's Gram matrix: the next slice's projection starts from their update.
+  Eigen::Matrix<double, 6, 6> gram = Eigen::Matrix<double, 6, 6>::Zero(),
+                              G = Eigen::Matrix<double, 6, 6>::Zero();
 };
 
+// A start for Newton on a slice: the minimiser of v^T G3 v / v^T H3 v over all v (the smallest
+// generalised eigenvector), read as s s^T and reduced to its leading eigenvector.
+Eigen::Vector3d slice_start(const Quartic3& p3);
+
+// Certify-first for one slice: Newton on S^2 from `start`, then a projection certificate
+// (certificate.h) from the previous slice's Gram matrix carried over (prev: gram + p3.G -
+// prev.G - (f - prev.value) H3, a Gram matrix of p3 - f |s|^4), or else in closed form. True
+// (and `out` filled, gamma = the certified slice minimum) when it closes to within 1e-10 of
+// the slice's scale.
+bool certify_slice(const Quartic3& p3, const Eigen::Vector3d& start, const SliceSdp* prev, SliceSdp& out);
+
 // warm: previous slice's solution (nullptr for a cold start); theta as in SliceOptions.
+// certify: on a cold start, try certify_slice after each iteration (the result then has
+// projected = true and no X, y).
 SliceSdp solve_slice(const Quartic3& p3, const SdpOptions& opt, const SliceSdp* warm = nullptr,
-                     double theta = 0.03);
+                     double theta = 0.03, bool certify = false);
 
 SliceResult solve_slices(const Quartic4& p4, const SliceOptions& opt);
 

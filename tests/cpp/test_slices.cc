@@ -178,7 +178,30 @@ void test_threads_and_warm() {
       o.n_slices = 2 == trial ? 37 : 100;  // also a count that is not a multiple of the chunk
       o.grid = grid;
       o.num_threads = 1;
+      // Certify-first: bit-identical for any thread count too, and the same slice minima as the
+      // interior-point method alone.
+      const SliceResult rf = solve_slices(c.quartic, o);
+      o.num_threads = 2;
+      const SliceResult rf2 = solve_slices(c.quartic, o);
+      o.num_threads = 1;
+      bool fsame = same_bits(rf.upper_bound, rf2.upper_bound);
+      for (int k = 0; k < rf.n_slices; ++k)
+        fsame = fsame && same_bits(rf.slice_minima[k].first, rf2.slice_minima[k].first);
+      CHECK(fsame, "trial %d: certify-first not bit-identical on 2 threads", trial);
+      o.fast_certificate = false;
       const SliceResult r1 = solve_slices(c.quartic, o);
+      double dfast = std::abs(rf.upper_bound - r1.upper_bound);
+      for (int k = 0; k < rf.n_slices; ++k) {
+        // Each slice: the certified minimum (certify-first) vs the SDP's minimiser, polished.
+        const double scale = 1e-9 * std::max(1.0, std::abs(r1.slice_minima[k].first));
+        CHECK(rf.slice_minima[k].first <= r1.slice_minima[k].first + scale,
+              "trial %d slice %d: %.17g > %.17g", trial, k, rf.slice_minima[k].first,
+              r1.slice_minima[k].first);
+        dfast = std::max(dfast, std::abs(rf.slice_gamma[k] - r1.slice_gamma[k]));
+      }
+      CHECK(dfast < 1e-9, "trial %d: certify-first vs interior point differ by %g", trial, dfast);
+      CHECK(rf.total_iterations * 5 < r1.total_iterations, "trial %d: iterations %d vs %d", trial,
+            rf.total_iterations, r1.total_iterations);
       for (int th : {2, 3, 0}) {
         o.num_threads = th;
         const SliceResult r = solve_slices(c.quartic, o);
@@ -224,11 +247,13 @@ void time_it() {
   const Cost c = build_cost(in.X, in.U, Eigen::VectorXd());
   for (SliceGrid grid : {SliceGrid::kAngle, SliceGrid::kBeta}) {
     for (int threads : {1, 2}) {
-      for (bool warm : {false, true}) {
+      for (int mode : {0, 1, 2}) {  // cold, warm (the interior-point method only), certify-first
+        const bool warm = mode > 0;
         SliceOptions o;
         o.n_slices = 100;
         o.num_threads = threads;
         o.warm_start = warm;
+        o.fast_certificate = mode == 2;
         o.grid = grid;
         solve_slices(c.quartic, o);  // warm-up
         const int reps = 100;
@@ -240,8 +265,10 @@ void time_it() {
             "n=10, 100 slices (%s grid), %d thread%s, %s start: %.0f us per sweep, %.2f iterations per "
             "slice\n",
             grid == SliceGrid::kAngle ? "angle" : "beta", threads, threads > 1 ? "s" : "",
-            warm ? "warm" : "cold", std::chrono::duration<double, std::micro>(t1 - t0).count() / reps,
-            double(it) / reps / 100);
+            mode == 2 ? "certify"
+            : warm    ? "warm"
+                      : "cold",
+            std::chrono::duration<double, std::micro>(t1 - t0).count() / reps, double(it) / reps / 100);
       }
     }
   }
