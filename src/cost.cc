@@ -60,37 +60,46 @@ Cost build_cost(const Eigen::Ref<const Eigen::Matrix3Xd>& points,
   const Eigen::Vector3d origin = points.col(first);
 
   // With Q = I - u u^T and z = u (x) p:  sum w Q = (sum w) I - sum w u u^T,
-  // (sum w Q C)_{a, 3c+k} = [a == c] (sum w p)_k - (sum w u z^T)_{a, 3c+k},
-  // sum w Q (x) p p^T = I (x) (sum w p p^T) - sum w z z^T: rank-one updates only.
-  Eigen::Matrix3d UU = Eigen::Matrix3d::Zero();                          // sum w u u^T
-  Eigen::Matrix<double, 3, 9> UZ = Eigen::Matrix<double, 3, 9>::Zero();  // sum w u z^T
-  Eigen::Matrix<double, 9, 9> ZZ = Eigen::Matrix<double, 9, 9>::Zero();  // sum w z z^T
-  Eigen::Vector3d sum_p = Eigen::Vector3d::Zero();
-  Eigen::Matrix3d sum_pp = Eigen::Matrix3d::Zero();
-  double sum_w = 0;
+  // (sum w Q C)_{a, 3c+k} = [a == c] (sum w p)_k - sum w u_a u_c p_k,
+  // sum w Q (x) p p^T = I (x) (sum w p p^T) - sum w (u u^T) (x) (p p^T).
+  // All of these are entries of M = sum alpha beta^T with alpha = w (sym(u u^T), 1) and
+  // beta = (sym(p p^T), p, 1) (sym: the 6 distinct entries): one 7 x 10 rank-one update per
+  // point, a third of the flops of forming the 9 x 9 and 3 x 9 sums directly.
+  static constexpr int kSym[6][2] = {{0, 0}, {0, 1}, {0, 2}, {1, 1}, {1, 2}, {2, 2}};
+  static constexpr int kIdx[3][3] = {{0, 1, 2}, {1, 3, 4}, {2, 4, 5}};
+  Eigen::Matrix<double, 7, 10> M = Eigen::Matrix<double, 7, 10>::Zero();
   for (int i = 0; i < n; ++i) {
     const double w = weighted ? weights[i] / wmax : 1.0;
     if (!(w > 0)) continue;
     const Eigen::Vector3d p = points.col(i) - origin;
     const Eigen::Vector3d u = unit(bearings.col(i));
-    Eigen::Matrix<double, 9, 1> z;
-    z << u[0] * p, u[1] * p, u[2] * p;
-    const Eigen::Matrix<double, 9, 1> wz = w * z;
-    const Eigen::Vector3d wu = w * u, wp = w * p;
-    ZZ.noalias() += wz * z.transpose();
-    UZ.noalias() += wu * z.transpose();
-    UU.noalias() += wu * u.transpose();
-    sum_w += w;
-    sum_p += wp;
-    sum_pp.noalias() += wp * p.transpose();
+    Eigen::Matrix<double, 7, 1> alpha;
+    Eigen::Matrix<double, 10, 1> beta;
+    for (int k = 0; k < 6; ++k) {
+      alpha[k] = w * u[kSym[k][0]] * u[kSym[k][1]];
+      beta[k] = p[kSym[k][0]] * p[kSym[k][1]];
+    }
+    alpha[6] = w;
+    beta.segment<3>(6) = p;
+    beta[9] = 1.0;
+    M.noalias() += alpha * beta.transpose();
   }
-  const Eigen::Matrix3d Qs = sum_w * Eigen::Matrix3d::Identity() - UU;
-  Eigen::Matrix<double, 3, 9> QC = -UZ;
-  Eigen::Matrix<double, 9, 9> CQC = -ZZ;
-  for (int a = 0; a < 3; ++a) {
-    QC.block<1, 3>(a, 3 * a) += sum_p.transpose();
-    CQC.block<3, 3>(3 * a, 3 * a) += sum_pp;
-  }
+  const double sum_w = M(6, 9);
+  const Eigen::Vector3d sum_p = M.block<1, 3>(6, 6).transpose();
+  Eigen::Matrix3d sum_pp, Qs;
+  Eigen::Matrix<double, 3, 9> QC;
+  Eigen::Matrix<double, 9, 9> CQC;
+  for (int a = 0; a < 3; ++a)
+    for (int c = 0; c < 3; ++c) {
+      const int ac = kIdx[a][c];
+      sum_pp(a, c) = M(6, ac);
+      Qs(a, c) = (a == c ? sum_w : 0.0) - M(ac, 9);
+      for (int k = 0; k < 3; ++k) {
+        QC(a, 3 * c + k) = (a == c ? sum_p[k] : 0.0) - M(ac, 6 + k);
+        for (int l = 0; l < 3; ++l)
+          CQC(3 * a + k, 3 * c + l) = (a == c ? M(6, kIdx[k][l]) : 0.0) - M(ac, kIdx[k][l]);
+      }
+    }
   const Eigen::Vector3d mean = sum_p / sum_w;
   const Eigen::Matrix3d scatter = sum_pp / sum_w - mean * mean.transpose();
   const double s2 = scatter.trace();
@@ -150,17 +159,21 @@ int Cost::positive_depths(const Eigen::Matrix3d& R, const Eigen::Vector3d& t,
 double eq1_cost(const Cost& cost, const Eigen::Matrix3d& R, const Eigen::Vector3d& t,
                 const Eigen::Ref<const Eigen::Matrix3Xd>& points,
                 const Eigen::Ref<const Eigen::Matrix3Xd>& bearings,
-                const Eigen::Ref<const Eigen::VectorXd>& weights) {
+                const Eigen::Ref<const Eigen::VectorXd>& weights, int* positive_depths) {
   const Eigen::Vector3d t_shift = t + R * cost.origin;
   const bool weighted = weights.size() == points.cols();
   double e = 0;
+  int count = 0;
   for (int i = 0; i < points.cols(); ++i) {
-    if (weighted && !(weights[i] > 0)) continue;
     const Eigen::Vector3d x = R * (points.col(i) - cost.origin) + t_shift;
     const Eigen::Vector3d u = unit(bearings.col(i));
-    const Eigen::Vector3d res = x - u * u.dot(x);
+    const double d = u.dot(x);
+    count += d > 0;
+    if (weighted && !(weights[i] > 0)) continue;
+    const Eigen::Vector3d res = x - u * d;
     e += (weighted ? weights[i] : 1.0) * res.squaredNorm();
   }
+  if (positive_depths) *positive_depths = count;
   return e;
 }
 

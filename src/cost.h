@@ -54,10 +54,11 @@ Cost build_cost(const Eigen::Ref<const Eigen::Matrix3Xd>& points,
                 const Eigen::Ref<const Eigen::Matrix3Xd>& bearings,
                 const Eigen::Ref<const Eigen::VectorXd>& weights);
 
-// Eq. (1) evaluated directly at (R, t) on centred points (accurate for tiny residuals).
+// Eq. (1) evaluated directly at (R, t) on centred points (accurate for tiny residuals); in the
+// same pass, the number of points in front of the camera (as Cost::positive_depths) when asked.
 double eq1_cost(const Cost& cost, const Eigen::Matrix3d& R, const Eigen::Vector3d& t,
                 const Eigen::Ref<const Eigen::Matrix3Xd>& points,
                 const Eigen::Ref<const Eigen::Matrix3Xd>& bearings,
-                const Eigen::Ref<const Eigen::VectorXd>& weights);
+                const Eigen::Ref<const Eigen::VectorXd>& weights, int* positive_depths = nullptr);
 
 }  // namespace sospnp::detail

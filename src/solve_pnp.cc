@@ -250,8 +250,7 @@ PnPResult solve_pnp(const Eigen::Ref<const Eigen::Matrix3Xd>& points3d,
       s.q = minima.q[k];
       s.R = detail::quaternion_to_rotation(s.q);
       s.t = cost.translation(s.R);
-      s.cost = detail::eq1_cost(cost, s.R, s.t, points3d, bearings, weights);
-      s.n_positive_depth = cost.positive_depths(s.R, s.t, points3d, bearings);
+      s.cost = detail::eq1_cost(cost, s.R, s.t, points3d, bearings, weights, &s.n_positive_depth);
       // The quartic is built once from sums; if rounding made it disagree with Eq. (1)
       // evaluated directly, no certificate can be trusted (seen with nearly parallel bearings).
       model_error = std::max(model_error, std::abs(s.cost - minima.value[k] * units));

@@ -50,7 +50,7 @@ struct SdpOptions {
   double gap_tolerance = 1e-12;
   // A breakdown (singular Schur matrix) once <X, S> is below this counts as converged: the
   // iterate is as accurate as double precision allows.
-  double stall_tolerance = 1e-9;
+  double stall_tolerance = 1e-8;
   // Fraction of the step to the boundary of the PSD cone taken each iteration.
   double step_fraction = 0.98;
 };

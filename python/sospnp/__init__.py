@@ -144,5 +144,6 @@ def solve_pnp(
     x = as_rows(points2d, "points2d", 2)
     if x.shape[0] != n:
         raise ValueError(f"points2d: expected {n} rows (one per 3D point), got {x.shape[0]}")
-    return _core.solve_pixels(X, x, as_camera_matrix(K), w, method, "image", n_slices, num_threads,
-                              fast)
+    # K's finiteness and invertibility are checked in C++ (pixels_to_bearings).
+    return _core.solve_pixels(X, x, as_camera_matrix(K, check_finite=False), w, method, "image",
+                              n_slices, num_threads, fast)

@@ -35,14 +35,17 @@ def as_vector(a, name: str, n: int) -> np.ndarray:
     return a
 
 
-def as_camera_matrix(K) -> np.ndarray:
+def as_camera_matrix(K, check_finite: bool = True) -> np.ndarray:
+    """check_finite=False where the C++ side checks it anyway (same message), to save the
+    microsecond of a numpy reduction on the single-solve path."""
     K = np.asarray(K)
     if K.dtype.kind not in "fiu" or K.dtype == np.bool_:
         raise TypeError(f"K: expected real numbers, got dtype {K.dtype}")
     if K.shape != (3, 3):
         raise ValueError(f"K: expected a 3x3 camera matrix, got shape {K.shape}")
-    K = np.ascontiguousarray(K, dtype=np.float64)
-    if not np.isfinite(K).all():
+    if K.dtype != np.float64 or not K.flags.c_contiguous:
+        K = np.ascontiguousarray(K, dtype=np.float64)
+    if check_finite and not np.isfinite(K).all():
         raise ValueError("K: contains NaN or infinite values")
     return K
 
