@@ -66,9 +66,9 @@ def solve_pnp(
       relaxation is not tight on this input), Algorithm 2 runs too and its best slice points are
       polished; the result keeps Algorithm 1's lower bound, and ``status`` is ``"certified"`` or
       ``"best_found"`` (best pose found, with its gap).
-    * ``"relaxation"``: Algorithm 1 only: the 10x10 SOS relaxation solved by sospnp's own
-      interior-point method, minimisers recovered from the moment matrix and polished by Newton
-      steps on S^3.
+    * ``"relaxation"``: Algorithm 1 only: the 10x10 SOS relaxation, solved certify-first (see
+      ``fast_certificate``) or by sospnp's own interior-point method, minimisers recovered from
+      the moment matrix and polished by Newton steps on S^3.
     * ``"slices"``: Algorithm 2 only: the exact minima of p4 on ``n_slices`` great 2-spheres of
       S^3 (6x6 SDPs, exact by Hilbert's theorem), the best polished on S^3; ``cost`` is an upper
       bound, no lower bound (``status == "upper_bound"``). ``num_threads`` (None: all cores)
