@@ -136,9 +136,9 @@ ProjectionCertificate<V> certify_by_projection(
 // |q|^2) (rotation entries do not see |q|^2), so every start built on the Gram matrix H of
 // |q|^4 has m^T B0 m < 0 whatever the kernel conditions; K's negative (aa,bb) entries make it
 // positive. K is invariant under rotations fixing e_0, so the choice of Q does not matter.
-template <int V, int P>
-ProjectionCertificate<V> certify_minimum(const QuarticForm<V>& p,
-                                         const std::array<Eigen::Matrix<double, V, 1>, P>& qs, double f) {
+template <int V>
+ProjectionCertificate<V> certify_minimum(const QuarticForm<V>& p, const Eigen::Matrix<double, V, 1>& q1,
+                                         double f) {
   using Basis = FormBasis<V>;
   constexpr int kQ = Basis::kQuad;
   using MatQ = Eigen::Matrix<double, kQ, kQ>;
@@ -151,7 +151,7 @@ ProjectionCertificate<V> certify_minimum(const QuarticForm<V>& p,
   for (int a = 1; a < V; ++a)
     for (int b = 1; b < V; ++b)
       if (a != b) K(basis.quad_index[a][a], basis.quad_index[b][b]) = -1.0;
-  Eigen::Matrix<double, V, 1> u = qs[0];
+  Eigen::Matrix<double, V, 1> u = q1;
   u[0] -= 1.0;
   Eigen::Matrix<double, V, V> Q = Eigen::Matrix<double, V, V>::Identity();
   const double uu = u.squaredNorm();
@@ -165,30 +165,24 @@ ProjectionCertificate<V> certify_minimum(const QuarticForm<V>& p,
       const int c = basis.quad[j][0], d = basis.quad[j][1];
       T(i, j) = c == d ? Q(a, c) * Q(b, c) : Q(a, c) * Q(b, d) + Q(a, d) * Q(b, c);
     }
-  std::array<Eigen::Matrix<double, V, 1>, P> ss;
-  for (int j = 0; j < P; ++j) ss[j] = Q * qs[j];  // Q^-1 = Q
   MatQ B = T.transpose() * p.G * T - f * K;
-  if constexpr (P == 1) {
-    // The least-norm projection in s clears the row of e_00 (six multipliers, one entry each):
-    // B(00, ab) moves to (0a, 0b), which produces the same monomial s_0^2 s_a s_b. The row's
-    // remaining entries (value and gradient, zero at a critical point) are rounding, which
-    // verify_gram's residual accounts for.
-    const auto& qi = basis.quad_index;
-    for (int a = 1; a < V; ++a)
-      for (int b = a; b < V; ++b) {
-        const double g = B(0, qi[a][b]);
-        if (a == b) {
-          B(qi[0][a], qi[0][a]) += 2.0 * g;
-        } else {
-          B(qi[0][a], qi[0][b]) += g;
-          B(qi[0][b], qi[0][a]) += g;
-        }
+  // The least-norm projection in s clears the row of e_00 (six multipliers, one entry each):
+  // B(00, ab) moves to (0a, 0b), which produces the same monomial s_0^2 s_a s_b. The row's
+  // remaining entries (value and gradient, zero at a critical point) are rounding, which
+  // verify_gram's residual accounts for.
+  const auto& qi = basis.quad_index;
+  for (int a = 1; a < V; ++a)
+    for (int b = a; b < V; ++b) {
+      const double g = B(0, qi[a][b]);
+      if (a == b) {
+        B(qi[0][a], qi[0][a]) += 2.0 * g;
+      } else {
+        B(qi[0][a], qi[0][b]) += g;
+        B(qi[0][b], qi[0][a]) += g;
       }
-    B.row(0).setZero();
-    B.col(0).setZero();
-  } else if (!project_gram<V, P>(ss, B)) {
-    return {};
-  }
+    }
+  B.row(0).setZero();
+  B.col(0).setZero();
   const auto hd = basis.H.diagonal();
   const MatQ W = hd.asDiagonal() * T * hd.cwiseInverse().asDiagonal();
   return verify_gram<V>(p, f, (W * B * W.transpose()).eval());

@@ -143,19 +143,6 @@ Eigen::Vector3d Cost::translation(const Eigen::Matrix3d& R) const {
   return scale * t_norm - R * origin;
 }
 
-int Cost::positive_depths(const Eigen::Matrix3d& R, const Eigen::Vector3d& t,
-                          const Eigen::Ref<const Eigen::Matrix3Xd>& points,
-                          const Eigen::Ref<const Eigen::Matrix3Xd>& bearings) const {
-  // Evaluate around the shift so that large offsets cancel exactly in R (p - o) + (t + R o).
-  const Eigen::Vector3d t_shift = t + R * origin;
-  int count = 0;
-  for (int i = 0; i < points.cols(); ++i) {
-    const Eigen::Vector3d x = R * (points.col(i) - origin) + t_shift;
-    if (unit(bearings.col(i)).dot(x) > 0) ++count;
-  }
-  return count;
-}
-
 double eq1_cost(const Cost& cost, const Eigen::Matrix3d& R, const Eigen::Vector3d& t,
                 const Eigen::Ref<const Eigen::Matrix3Xd>& points,
                 const Eigen::Ref<const Eigen::Matrix3Xd>& bearings,

@@ -36,10 +36,6 @@ struct Cost {
   double to_input_units() const { return scale * scale * trace_norm; }
   // Translation in input units for rotation R.
   Eigen::Vector3d translation(const Eigen::Matrix3d& R) const;
-  // Number of points in front of the camera along their bearings.
-  int positive_depths(const Eigen::Matrix3d& R, const Eigen::Vector3d& t,
-                      const Eigen::Ref<const Eigen::Matrix3Xd>& points,
-                      const Eigen::Ref<const Eigen::Matrix3Xd>& bearings) const;
 };
 
 // The linear estimate of the rotation: r = the eigenvector of P's smallest eigenvalue (the
@@ -55,7 +51,7 @@ Cost build_cost(const Eigen::Ref<const Eigen::Matrix3Xd>& points,
                 const Eigen::Ref<const Eigen::VectorXd>& weights);
 
 // Eq. (1) evaluated directly at (R, t) on centred points (accurate for tiny residuals); in the
-// same pass, the number of points in front of the camera (as Cost::positive_depths) when asked.
+// same pass, the number of points in front of the camera (u_i^T (R p_i + t) > 0) when asked.
 double eq1_cost(const Cost& cost, const Eigen::Matrix3d& R, const Eigen::Vector3d& t,
                 const Eigen::Ref<const Eigen::Matrix3Xd>& points,
                 const Eigen::Ref<const Eigen::Matrix3Xd>& bearings,

@@ -93,7 +93,8 @@ Eigen::Vector4d twin_quaternion(const Eigen::Vector4d& q, const Eigen::Vector3d&
 }
 
 // Try to certify the best minimum found so far (and its twin) by projection: from B0 (an
-// interior-point iterate, as a Gram matrix of p4 - f |q|^4), or in closed form (B0 null).
+// interior-point iterate, as a Gram matrix of p4 - f |q|^4), or in closed form (B0 null; one
+// minimiser only, no twin).
 struct ProjectionAttempt {
   const Quartic4& p4;
   CertifyTarget target;
@@ -113,13 +114,12 @@ struct ProjectionAttempt {
       const Eigen::Vector4d q2 = sphere_newton(p4, twin_quaternion(q1, *target.twin_axis), &f2);
       minima.add_polished(p4, q2);
       f = std::min(f, f2);
+      if (!S) return false;
       const std::array<Eigen::Vector4d, 2> qs{q1, q2};
-      pc = S ? certify_by_projection<4, 2>(p4, qs, f, (*S + (gamma - f) * Basis4::get().H).eval())
-             : certify_minimum<4, 2>(p4, qs, f);
+      pc = certify_by_projection<4, 2>(p4, qs, f, (*S + (gamma - f) * Basis4::get().H).eval());
     } else {
-      const std::array<Eigen::Vector4d, 1> qs{q1};
-      pc = S ? certify_by_projection<4, 1>(p4, qs, f, (*S + (gamma - f) * Basis4::get().H).eval())
-             : certify_minimum<4, 1>(p4, qs, f);
+      pc = S ? certify_by_projection<4, 1>(p4, {q1}, f, (*S + (gamma - f) * Basis4::get().H).eval())
+             : certify_minimum<4>(p4, q1, f);
     }
     if (!pc.ok || f - pc.lower_bound > target.abs_tolerance + target.rel_tolerance * f) return false;
     result = pc;
@@ -198,7 +198,7 @@ RelaxationOutput solve_relaxation(const Quartic4& p4, const SdpOptions& options,
     };
     if (target && target->start) {
       out.minima.add_polished(p4, *target->start);
-      if (target->closed_form && attempt(nullptr, 0.0)) {
+      if (target->closed_form && !target->twin_axis && attempt(nullptr, 0.0)) {
         out.iterations = 0;
         return certified_by_projection();
       }

@@ -237,7 +237,7 @@ bool certify_slice(const Quartic3& p3, const Eigen::Vector3d& start, const Slice
     const Mat6 B0 = prev->gram + p3.G - prev->G - (f - prev->value) * Basis3::get().H;
     pc = certify_by_projection<3, 1>(p3, {s}, f, B0);
   }
-  if (!closes(pc)) pc = certify_minimum<3, 1>(p3, {s}, f);
+  if (!closes(pc)) pc = certify_minimum<3>(p3, s, f);
   if (!closes(pc)) return false;
   out.gamma = f;
   out.s = s;

@@ -59,7 +59,8 @@
 // interior-point method from the cold start and tries the same projection from its dual
 // iterate after every iteration. A slice whose certificate does not close is solved by the
 // interior-point method as above (warm-started from the last slice it solved). Measured
-// (test_slices, n = 10, 100 slices): 0.18 interior-point iterations per slice instead of 9.2.
+// (bench_slices C++ table, n = 10, 100 slices): 0.18 interior-point iterations per slice,
+// against 8.7 warm-started and 14.1 cold with the interior-point method alone.
 //
 // Parallelism and determinism: the slices are cut into fixed contiguous chunks of kSliceChunk
 // slices, independent of the thread count. The first slice of each chunk cold-starts, the rest

@@ -177,7 +177,6 @@ PnPResult solve_pnp(const Eigen::Ref<const Eigen::Matrix3Xd>& points3d,
   if (options.fast_certificate) {
     start = detail::linear_rotation_estimate(cost);
     target.start = &start;
-    target.closed_form = !cost.planar;  // measured: the closed form never closes on planar scenes
   }
   if (cost.planar) target.twin_axis = &cost.plane_normal;
 

@@ -34,7 +34,7 @@ void test_closed_form_sound_and_effective() {
     const Cost c = build_cost(in.X, in.U, Eigen::VectorXd());
     Eigen::Vector4d qg;
     const double fmin = brute_force_min(c.quartic, rng, &qg, 4000);
-    const ProjectionCertificate<4> pc = certify_minimum<4, 1>(c.quartic, {qg}, c.quartic.value(qg));
+    const ProjectionCertificate<4> pc = certify_minimum<4>(c.quartic, qg, c.quartic.value(qg));
     ++tried;
     if (!pc.ok) continue;
     ++closed;
@@ -65,7 +65,7 @@ void test_never_certifies_a_local_minimum() {
       q = sphere_newton(c.quartic, q, &f);
       if (f <= fmin + 1e-6 * (1e-6 + fmin)) continue;  // global (or numerically so)
       ++locals;
-      const auto a = certify_minimum<4, 1>(c.quartic, {q}, f);
+      const auto a = certify_minimum<4>(c.quartic, q, f);
       CHECK(!a.ok || a.lower_bound <= fmin + 1e-14, "trial %d: local min %.17g certified (global %.17g)",
             trial, f, fmin);
       const auto b = certify_by_projection<4, 1>(c.quartic, {q}, f,
@@ -92,7 +92,7 @@ void test_non_sos_form() {
   const Quartic4 f(gram_of(c) + B.H);  // + |q|^4: minimum 1 at (1,1,1,1)/2
   const Eigen::Vector4d q = Eigen::Vector4d(1, 1, 1, 1) / 2;
   CHECK(std::abs(f.value(q) - 1.0) < 1e-15, "value %.17g", f.value(q));
-  const auto a = certify_minimum<4, 1>(f, {q}, 1.0);
+  const auto a = certify_minimum<4>(f, q, 1.0);
   CHECK(!a.ok || a.lower_bound < 1.0 - 1e-3, "closed form certified a non-SOS form: bound %.17g",
         a.lower_bound);
   SdpOptions o;
