@@ -42,6 +42,17 @@ struct SparseSym {
   }
 };
 
+// The pairs (a, b), a <= b, of v_i = q_a q_b in basis order, at compile time (the hot loops of
+// quartic.h unroll over them).
+template <int V>
+constexpr std::array<std::array<int, 2>, V*(V + 1) / 2> quad_pairs() {
+  std::array<std::array<int, 2>, V*(V + 1) / 2> p{};
+  int k = 0;
+  for (int a = 0; a < V; ++a)
+    for (int b = a; b < V; ++b) p[k++] = {a, b};
+  return p;
+}
+
 // Homogeneous forms of degree 4 in V variables with their degree-2 monomial basis.
 template <int V>
 struct FormBasis {
@@ -71,8 +82,9 @@ struct FormBasis {
     return c;
   }
   Eigen::Matrix<double, kQuad, 1> quadratics(const Eigen::Matrix<double, V, 1>& q) const {
+    constexpr auto kP = quad_pairs<V>();  // == quad, at compile time
     Eigen::Matrix<double, kQuad, 1> v;
-    for (int i = 0; i < kQuad; ++i) v[i] = q[quad[i][0]] * q[quad[i][1]];
+    for (int i = 0; i < kQuad; ++i) v[i] = q[kP[i][0]] * q[kP[i][1]];
     return v;
   }
   double monomial(const Eigen::Matrix<double, V, 1>& q, int k) const {

@@ -23,31 +23,45 @@ struct QuarticForm {
 
   Coeffs coefficients() const { return Basis::get().coefficients(G); }
 
+  static Eigen::Matrix<double, Basis::kQuad, 1> quadratics(const Vec& q) {
+    constexpr auto kP = quad_pairs<V>();
+    Eigen::Matrix<double, Basis::kQuad, 1> v;
+    for (int i = 0; i < Basis::kQuad; ++i) v[i] = q[kP[i][0]] * q[kP[i][1]];
+    return v;
+  }
+
   double value(const Vec& q) const {
-    const auto v = Basis::get().quadratics(q);
+    const auto v = quadratics(q);
     return v.dot(G * v);
   }
 
-  // value, gradient and Hessian at q
+  // value, gradient and Hessian at q. With J = dv/dq (d(q_a q_b)/dq_c = q_b [c == a] +
+  // q_a [c == b], two entries per row): grad = 2 J^T G v, hess = 2 J^T G J + 2 sum_i (G v)_i
+  // d^2 v_i/dq^2. J is applied through the compile-time pairs (the hot path of Newton).
   double derivatives(const Vec& q, Vec& grad, Mat& hess) const {
-    const Basis& B = Basis::get();
-    const auto v = B.quadratics(q);
-    // J = dv/dq (kQuad x V): d(q_a q_b)/dq_c = q_b [c == a] + q_a [c == b]
-    Eigen::Matrix<double, Basis::kQuad, V> J = Eigen::Matrix<double, Basis::kQuad, V>::Zero();
-    for (int i = 0; i < Basis::kQuad; ++i) {
-      const int a = B.quad[i][0], b = B.quad[i][1];
-      J(i, a) += q[b];
-      J(i, b) += q[a];
+    constexpr auto kP = quad_pairs<V>();
+    constexpr int kQ = Basis::kQuad;
+    const auto v = quadratics(q);
+    const Eigen::Matrix<double, kQ, 1> Gv = G * v;
+    Eigen::Matrix<double, kQ, V> GJ = Eigen::Matrix<double, kQ, V>::Zero();
+    grad.setZero();
+    for (int i = 0; i < kQ; ++i) {
+      const int a = kP[i][0], b = kP[i][1];
+      GJ.col(a) += q[b] * G.col(i);
+      GJ.col(b) += q[a] * G.col(i);
+      grad[a] += q[b] * Gv[i];
+      grad[b] += q[a] * Gv[i];
     }
-    const auto Gv = (G * v).eval();
-    grad = 2.0 * J.transpose() * Gv;
-    hess = 2.0 * J.transpose() * G * J;
-    // + 2 sum_i (Gv)_i d^2 v_i / dq^2, with d^2(q_a q_b) = E_ab + E_ba
-    for (int i = 0; i < Basis::kQuad; ++i) {
-      const int a = B.quad[i][0], b = B.quad[i][1];
-      hess(a, b) += 2.0 * Gv[i];
-      hess(b, a) += 2.0 * Gv[i];
+    grad *= 2.0;
+    hess.setZero();
+    for (int i = 0; i < kQ; ++i) {
+      const int a = kP[i][0], b = kP[i][1];
+      hess.row(a) += q[b] * GJ.row(i);
+      hess.row(b) += q[a] * GJ.row(i);
+      hess(a, b) += Gv[i];
+      hess(b, a) += Gv[i];
     }
+    hess *= 2.0;
     return v.dot(Gv);
   }
 };

@@ -42,9 +42,33 @@ Eigen::Matrix<double, V, V - 1> tangent_basis(const Eigen::Matrix<double, V, 1>&
   }
 }
 
+// Solves (Ht + shift I) x = gt for the small tangent systems; returns false when shift = 0 and
+// Ht - eps I is not positive definite (the caller then shifts). 2x2 in closed form.
+template <int T>
+bool tangent_solve(const Eigen::Matrix<double, T, T>& Ht, double shift, double eps,
+                   const Eigen::Matrix<double, T, 1>& gt, Eigen::Matrix<double, T, 1>& x) {
+  if constexpr (T == 2) {
+    const double a = Ht(0, 0) + shift, b = Ht(0, 1), c = Ht(1, 1) + shift;
+    if (shift == 0.0 && !(a > eps && (a - eps) * (c - eps) - b * b > 0.0)) return false;
+    const double det = a * c - b * b;
+    x << (c * gt[0] - b * gt[1]) / det, (a * gt[1] - b * gt[0]) / det;
+    return std::isfinite(x[0]) && std::isfinite(x[1]);
+  } else {
+    using TMat = Eigen::Matrix<double, T, T>;
+    if (shift == 0.0 && Eigen::LLT<TMat>(Ht - eps * TMat::Identity()).info() != Eigen::Success) return false;
+    x = (Ht + shift * TMat::Identity()).ldlt().solve(gt);
+    return x.allFinite();
+  }
+}
+
+// final_step: a plain Newton step shorter than this is the last one, taken after checking the
+// value only (no further derivatives). The gradient it leaves is of order final_step^2 times
+// the form's scale (the third derivatives of a quartic on the sphere are bounded by that scale),
+// at 1e-8 rounding level.
 template <int V>
 Eigen::Matrix<double, V, 1> sphere_newton(const QuarticForm<V>& f, Eigen::Matrix<double, V, 1> q,
-                                          double* value_out = nullptr, int max_iterations = 60) {
+                                          double* value_out = nullptr, int max_iterations = 60,
+                                          double final_step = 1e-8) {
   using Vec = Eigen::Matrix<double, V, 1>;
   using Mat = Eigen::Matrix<double, V, V>;
   using Tan = Eigen::Matrix<double, V, V - 1>;
@@ -58,18 +82,33 @@ Eigen::Matrix<double, V, 1> sphere_newton(const QuarticForm<V>& f, Eigen::Matrix
   for (int it = 0; it < max_iterations; ++it) {
     const Tan U = tangent_basis(q);
     const TVec gt = U.transpose() * g;
-    if (gt.norm() <= 1e-15 * scale) break;
+    const double gnorm = gt.norm();
+    if (gnorm <= 1e-15 * scale) break;
     // Riemannian Hessian of f restricted to S: U^T (hess - (q.grad) I) U
-    TMat Ht = U.transpose() * h * U - (q.dot(g)) * TMat::Identity();
+    const TMat Ht = U.transpose() * h * U - (q.dot(g)) * TMat::Identity();
     // Plain Newton where the Hessian is safely positive definite, else a Levenberg shift.
     double shift = 0.0;
-    if (Eigen::LLT<TMat>(Ht - 1e-12 * scale * TMat::Identity()).info() != Eigen::Success) {
+    TVec step;
+    if (tangent_solve<V - 1>(Ht, 0.0, 1e-12 * scale, gt, step)) {
+      step = -step;
+      if (step.norm() < final_step) {
+        Vec qn = q + U * step;
+        qn.normalize();
+        const double fn = f.value(qn);
+        if (fn <= fq + 1e-15 * scale) {
+          q = qn;
+          fq = fn;
+        }
+        break;
+      }
+    } else {
       Eigen::SelfAdjointEigenSolver<TMat> es(Ht, Eigen::EigenvaluesOnly);
-      shift = -es.eigenvalues()[0] + 1e-6 * scale + gt.norm();
+      shift = -es.eigenvalues()[0] + 1e-6 * scale + gnorm;
+      if (!tangent_solve<V - 1>(Ht, shift, 0.0, gt, step)) break;
+      step = -step;
     }
     bool accepted = false;
     for (int ls = 0; ls < 40; ++ls) {
-      const TVec step = -(Ht + shift * TMat::Identity()).ldlt().solve(gt);
       Vec qn = q + U * step;
       qn.normalize();
       Vec gn;
@@ -85,7 +124,9 @@ Eigen::Matrix<double, V, 1> sphere_newton(const QuarticForm<V>& f, Eigen::Matrix
         if (tiny) it = max_iterations;
         break;
       }
-      shift = std::max(4.0 * shift, 1e-8 * scale + gt.norm());
+      shift = std::max(4.0 * shift, 1e-8 * scale + gnorm);
+      if (!tangent_solve<V - 1>(Ht, shift, 0.0, gt, step)) break;
+      step = -step;
     }
     if (!accepted) break;
   }

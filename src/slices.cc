@@ -3,6 +3,7 @@
 #include <Eigen/Cholesky>
 #include <Eigen/Eigenvalues>
 #include <algorithm>
+#include <array>
 #include <atomic>
 #include <cmath>
 #include <limits>
@@ -96,32 +97,22 @@ Eigen::Matrix<double, 10, 6> quadratic_lift(const Eigen::Matrix<double, 4, 3>& T
 }
 
 Quartic3 restrict_quartic(const Quartic4& p4, const Eigen::Matrix<double, 4, 3>& T) {
-  // For a slice embedding every row of M has one non-zero (q_a q_b is one s_i s_j times a
-  // constant), so G3 = M^T G M is a weighted sum of G's entries: 100 multiply-adds.
-  const Eigen::Matrix<double, 10, 6> M = quadratic_lift(T);
-  std::array<int, 10> col;
-  std::array<double, 10> m;
-  bool one_per_row = true;
-  for (int r = 0; r < 10 && one_per_row; ++r) {
-    int nz = 0;
-    for (int c = 0; c < 6; ++c)
-      if (M(r, c) != 0.0) {
-        ++nz;
-        col[r] = c;
-        m[r] = M(r, c);
-      }
-    if (nz == 0) {
-      col[r] = 0;
-      m[r] = 0.0;
-    }
-    one_per_row = nz <= 1;
-  }
+  // For a slice embedding (T = [e0 e1 (0, 0, d2, d3)], as slice_embedding makes) every q_a q_b
+  // is one s_i s_j times a constant: v4 = (s0^2, s0 s1, d2 s0 s2, d3 s0 s2, s1^2, d2 s1 s2,
+  // d3 s1 s2, d2^2 s2^2, d2 d3 s2^2, d3^2 s2^2), so G3 = M^T G M is a weighted sum of G's
+  // entries (100 multiply-adds). Any other T: the dense product.
   Mat6 G3;
-  if (one_per_row) {
+  const bool slice = T.col(0) == Eigen::Vector4d(1, 0, 0, 0) && T.col(1) == Eigen::Vector4d(0, 1, 0, 0) &&
+                     T(0, 2) == 0.0 && T(1, 2) == 0.0;
+  if (slice) {
+    const double d2 = T(2, 2), d3 = T(3, 2);
+    static constexpr std::array<int, 10> col = {0, 1, 2, 2, 3, 4, 4, 5, 5, 5};
+    const std::array<double, 10> m = {1.0, 1.0, d2, d3, 1.0, d2, d3, d2 * d2, d2 * d3, d3 * d3};
     G3.setZero();
     for (int j = 0; j < 10; ++j)
       for (int i = 0; i < 10; ++i) G3(col[i], col[j]) += m[i] * m[j] * p4.G(i, j);
   } else {
+    const Eigen::Matrix<double, 10, 6> M = quadratic_lift(T);
     G3 = M.transpose() * p4.G * M;
   }
   G3 = 0.5 * (G3 + G3.transpose()).eval();
@@ -214,9 +205,21 @@ Mat6 solver_gram(const Quartic3& p3, const SliceSdp& s) {
 Eigen::Vector3d slice_start(const Quartic3& p3) {
   const Basis3& B = Basis3::get();
   const Eigen::Matrix<double, 6, 1> d = B.H.diagonal().cwiseSqrt().cwiseInverse();
-  const Mat6 Gs = d.asDiagonal() * p3.G * d.asDiagonal();
-  Eigen::SelfAdjointEigenSolver<Mat6> es(Gs);
-  const Eigen::Matrix<double, 6, 1> v = d.cwiseProduct(es.eigenvectors().col(0));
+  Mat6 Gs = d.asDiagonal() * p3.G * d.asDiagonal();
+  // Smallest eigenvector by inverse iteration (Gs is PSD: the cost's Gram matrix restricted),
+  // from the v-vector of |s|^2; a heuristic start, so a few steps suffice.
+  const double shift = 1e-9 * Gs.diagonal().cwiseAbs().maxCoeff() + 1e-300;
+  Gs.diagonal().array() += shift;
+  const Eigen::LLT<Mat6> llt(Gs);
+  Eigen::Matrix<double, 6, 1> v = Eigen::Matrix<double, 6, 1>::Zero();
+  for (int a = 0; a < 3; ++a) v[B.quad_index[a][a]] = 1.0 / d[B.quad_index[a][a]];
+  if (llt.info() == Eigen::Success) {
+    for (int it = 0; it < 6; ++it) v = llt.solve(v).normalized();
+  } else {
+    Eigen::SelfAdjointEigenSolver<Mat6> es(Gs);
+    v = es.eigenvectors().col(0);
+  }
+  v = d.cwiseProduct(v);
   Eigen::Matrix3d S;
   for (int a = 0; a < 3; ++a)
     for (int b = 0; b < 3; ++b) S(a, b) = v[B.quad_index[a][b]];
@@ -262,9 +265,10 @@ SliceResult solve_slices(const Quartic4& p4, const SliceOptions& opt) {
   res.slice_iterations.assign(n, 0);
   std::vector<char> warm_used(n, 0);
 
-  const int n_chunks = (n + kSliceChunk - 1) / kSliceChunk;
+  const int chunk = slice_chunk_length(n);
+  const int n_chunks = (n + chunk - 1) / chunk;
   auto run_chunk = [&](int c) {
-    const int begin = c * kSliceChunk, end = std::min(n, begin + kSliceChunk);
+    const int begin = c * chunk, end = std::min(n, begin + chunk);
     SliceSdp prev, ipm;  // the previous slice; the last one solved by the interior-point method
     bool have_ipm = false;
     for (int k = begin; k < end; ++k) {

@@ -70,6 +70,7 @@
 #pragma once
 
 #include <Eigen/Core>
+#include <algorithm>
 #include <utility>
 #include <vector>
 
@@ -84,7 +85,10 @@ enum class SliceGrid {
   kBeta,   // the paper's: N/2 betas in [-1, 1] per family (two repeated slices)
 };
 
-constexpr int kSliceChunk = 8;  // slices per warm-start chain / per unit of thread work
+constexpr int kSliceChunks = 8;  // warm-start chains (units of thread work), whatever the thread count
+
+// Slices per chain: the n slices cut into at most kSliceChunks contiguous chunks.
+inline int slice_chunk_length(int n) { return std::max(1, (n + kSliceChunks - 1) / kSliceChunks); }
 
 struct SliceOptions {
   int n_slices = 100;      // SDPs solved (kBeta: rounded down to even)

@@ -224,10 +224,10 @@ void test_threads_and_warm() {
       for (int k = 0; k < rc.n_slices; ++k) {
         d = std::max(d, std::abs(rc.slice_minima[k].first - r1.slice_minima[k].first));
         d = std::max(d, std::abs(rc.slice_gamma[k] - r1.slice_gamma[k]));
-        warm_tried += (k % kSliceChunk) != 0;
+        warm_tried += (k % slice_chunk_length(r1.n_slices)) != 0;
         warm_accepted += r1.slice_warm[k];
         CHECK(!rc.slice_warm[k], "cold run used a warm start");
-        CHECK(!r1.slice_warm[k] || k % kSliceChunk != 0, "chunk start warm-started");
+        CHECK(!r1.slice_warm[k] || k % slice_chunk_length(r1.n_slices) != 0, "chunk start warm-started");
       }
       worst_wc = std::max(worst_wc, d);
       CHECK(d < 1e-9, "trial %d: warm vs cold differ by %g", trial, d);
