@@ -445,8 +445,9 @@ def main(argv=None):
             "## Warm vs cold start (C++ `build/cpp/test_slices`)",
             "",
             ("There is no Python switch for a cold start; the C++ test binary times one n = 10 "
-            "instance (1 px noise), 100 slices, 100 sweeps, warm (default, chunks of 8 slices, "
-            "the first of each chunk cold) vs cold start, both grids, 1 and 2 threads:"),
+            "instance (1 px noise), 100 slices, 100 sweeps, warm (default, 8 chains of "
+            "consecutive slices, 13 each at N = 100, the first of each chain cold) vs cold "
+            "start, both grids, 1 and 2 threads:"),
             "",
             *(cpp_tab or ["n/a"]),
             "",

@@ -230,7 +230,10 @@ Eigen::Vector3d slice_start(const Quartic3& p3) {
 
 bool certify_slice(const Quartic3& p3, const Eigen::Vector3d& start, const SliceSdp* prev, SliceSdp& out) {
   double f = 0;
-  const Eigen::Vector3d s = sphere_newton<3>(p3, start, &f);
+  // A last step below 1e-6 is taken on a value check only: it leaves a gradient of order 1e-12
+  // of the scale, which the certificate's residual absorbs (closing tolerance 1e-10), and saves
+  // one derivative evaluation of the usual four.
+  const Eigen::Vector3d s = sphere_newton<3>(p3, start, &f, 60, 1e-6);
   const double scale = p3.G.diagonal().cwiseAbs().maxCoeff();
   const auto closes = [&](const ProjectionCertificate<3>& pc) {
     return pc.ok && f - pc.lower_bound <= 1e-10 * scale;
@@ -270,6 +273,7 @@ SliceResult solve_slices(const Quartic4& p4, const SliceOptions& opt) {
   auto run_chunk = [&](int c) {
     const int begin = c * chunk, end = std::min(n, begin + chunk);
     SliceSdp prev, ipm;  // the previous slice; the last one solved by the interior-point method
+    Eigen::Vector3d prev2 = Eigen::Vector3d::UnitX();
     bool have_ipm = false;
     for (int k = begin; k < end; ++k) {
       const Eigen::Matrix<double, 4, 3> T = slice_embedding(dirs[k]);
@@ -278,8 +282,20 @@ SliceResult solve_slices(const Quartic4& p4, const SliceOptions& opt) {
       // share the (s0, s1) plane); an interior-point solve where the certificate does not close,
       // warm-started from the last slice it solved.
       SliceSdp cur;
-      const bool certified = opt.fast_certificate && certify_slice(p3, k > begin ? prev.s : slice_start(p3),
-                                                                   k > begin ? &prev : nullptr, cur);
+      // Newton's start: the minimiser extrapolated linearly from the two previous slices (with
+      // the short last step of certify_slice, 5% less time per sweep than starting from the
+      // previous minimiser); the chain's first slice starts from slice_start's heuristic.
+      Eigen::Vector3d start;
+      if (k == begin) {
+        start = slice_start(p3);
+      } else if (k >= begin + 2) {
+        start = 2.0 * prev.s - (prev2.dot(prev.s) < 0 ? Eigen::Vector3d(-prev2) : prev2);
+      } else {
+        start = prev.s;
+      }
+      if (k > begin) prev2 = prev.s;
+      const bool certified =
+          opt.fast_certificate && certify_slice(p3, start, k > begin ? &prev : nullptr, cur);
       if (!certified) {
         const bool use_warm = opt.warm_start && have_ipm;
         cur = solve_slice(p3, opt.sdp, use_warm ? &ipm : nullptr, opt.warm_theta, opt.fast_certificate);

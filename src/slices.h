@@ -42,7 +42,7 @@
 // t (G3 + H3) is positive definite for t large enough; it is checked by a Cholesky
 // factorisation, and on failure the slice cold-starts. t = SliceOptions::warm_theta.
 // A warm start that does not converge is retried cold (both runs' iterations are counted).
-// Measured, 100 slices, angle grid, chunks of 8 (13 of the 100 slices cold):
+// Measured, 100 slices, angle grid, with the earlier chunks of 8 slices (13 of the 100 cold):
 //   20 instances as in the tests (n = 6..15, noise 0-2 px, some planar): cold 14.3 iterations
 //   per slice; warm t = 0.3: 13.0, 0.1: 9.9, 0.03: 9.2, 0.01: 9.8, 0.003: 11.3 (small t:
 //   more warm starts rejected -> cold fallbacks);
@@ -55,18 +55,29 @@
 // Certify-first (SliceOptions::fast_certificate, the default; certificate.h): the minimum of a
 // slice is found by Newton on S^2 from the previous slice's minimiser and proven by projecting
 // the previous slice's certificate, updated by the change of Gram matrix (G3_k - G3_{k-1} and
-// the change of value), or else the closed-form start; the first slice of a chunk runs the
-// interior-point method from the cold start and tries the same projection from its dual
-// iterate after every iteration. A slice whose certificate does not close is solved by the
-// interior-point method as above (warm-started from the last slice it solved). Measured
-// (bench_slices C++ table, n = 10, 100 slices): 0.18 interior-point iterations per slice,
-// against 8.7 warm-started and 14.1 cold with the interior-point method alone.
+// the change of value), or else the closed-form start. The first slice of a chain starts Newton
+// from slice_start's eigenvector heuristic and tries the closed form; where that does not close
+// it runs the interior-point method from the cold start, trying the same projection from its
+// dual iterate after every iteration. A slice whose certificate does not close is solved by
+// the interior-point method as above (warm-started from the last slice it solved). Measured
+// (bench_slices C++ table, n = 10, 100 slices, one thread): 193 us, 0.14 interior-point
+// iterations per slice, against 2.5 ms (8.7 iterations) warm-started and 4.0 ms (14.1) cold
+// with the interior-point method alone. Where the time goes (perf, 20 instances): the
+// interior-point fallbacks (about 8% of the slices, mostly chain starts) take about 45%, Newton
+// about 30% (part of it in the fallbacks' per-iteration checks), projection and verification
+// about 18%. Tried and dropped, because slower: a 5x5
+// SDP over the three free multipliers of the certificate (maximising its smallest eigenvalue;
+// it rescues two thirds of the fallbacks but costs as much as the interior-point method), and
+// projecting from the last interior-point certificate of the chain.
 //
-// Parallelism and determinism: the slices are cut into fixed contiguous chunks of kSliceChunk
-// slices, independent of the thread count. The first slice of each chunk cold-starts, the rest
-// warm-start from their predecessor in the chunk. Threads take whole chunks; each slice's result
-// depends only on its chunk, and the best slice is picked in slice order (first of equal values),
-// so every result is bit-identical for any num_threads.
+// Parallelism and determinism: the slices are cut into kSliceChunks fixed contiguous chains
+// (slice_chunk_length(n) slices each: 13 at n = 100), independent of the thread count. The
+// first slice of each chain cold-starts, the rest warm-start from their predecessor in the
+// chain. Threads take whole chains; each slice's result depends only on its chain, and the best
+// slice is picked in slice order (first of equal values), so every result is bit-identical for
+// any num_threads. Eight chains: each chain start is an expensive slice (13 of them cost about
+// 7% more time than 8 at n = 100), and eight keep up to eight threads busy. Threads are started per
+// call, which at 100 slices costs about what the second thread saves.
 #pragma once
 
 #include <Eigen/Core>
@@ -92,7 +103,7 @@ inline int slice_chunk_length(int n) { return std::max(1, (n + kSliceChunks - 1)
 
 struct SliceOptions {
   int n_slices = 100;      // SDPs solved (kBeta: rounded down to even)
-  bool warm_start = true;  // warm-start each slice from the previous one within its chunk
+  bool warm_start = true;  // warm-start each slice from the previous one within its chain
   int num_threads = 0;     // 0: std::thread::hardware_concurrency()
   SdpOptions sdp;
   SliceGrid grid = SliceGrid::kAngle;
