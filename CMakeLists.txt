@@ -42,6 +42,7 @@ add_library(sospnp STATIC
   src/relaxation.cc
   src/slices.cc
   src/solve_pnp.cc
+  src/thread_pool.cc
 )
 add_library(sospnp::sospnp ALIAS sospnp)
 target_include_directories(sospnp

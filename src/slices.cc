@@ -4,7 +4,6 @@
 #include <Eigen/Eigenvalues>
 #include <algorithm>
 #include <array>
-#include <atomic>
 #include <cmath>
 #include <limits>
 #include <thread>
@@ -12,6 +11,7 @@
 #include "certificate.h"
 #include "refine.h"
 #include "relaxation.h"
+#include "thread_pool.h"
 
 namespace sospnp::detail {
 
@@ -318,21 +318,9 @@ SliceResult solve_slices(const Quartic4& p4, const SliceOptions& opt) {
     }
   };
 
-  int threads = opt.num_threads > 0 ? opt.num_threads : static_cast<int>(std::thread::hardware_concurrency());
-  threads = std::max(1, std::min(threads, n_chunks));
-  if (threads == 1) {
-    for (int c = 0; c < n_chunks; ++c) run_chunk(c);
-  } else {
-    std::atomic<int> next{0};
-    auto worker = [&] {
-      for (int c = next.fetch_add(1); c < n_chunks; c = next.fetch_add(1)) run_chunk(c);
-    };
-    std::vector<std::thread> pool;
-    pool.reserve(threads - 1);
-    for (int t = 1; t < threads; ++t) pool.emplace_back(worker);
-    worker();
-    for (auto& th : pool) th.join();
-  }
+  const int threads =
+      opt.num_threads > 0 ? opt.num_threads : static_cast<int>(std::thread::hardware_concurrency());
+  parallel_for(n_chunks, std::max(1, threads), run_chunk);
 
   res.slice_warm.assign(warm_used.begin(), warm_used.end());
   res.upper_bound = std::numeric_limits<double>::infinity();

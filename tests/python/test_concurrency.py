@@ -4,11 +4,15 @@
   same bits as serial solves;
 * the same input solved twice gives the same bits;
 * solve_pnp_batch with 1, 2 and 4 native threads gives the same bits;
-* method="slices" with num_threads 1, 2 and 3 gives the same bits.
+* method="slices" with num_threads 1, 2 and 3 gives the same bits, also from concurrent
+  Python threads (which share the persistent native thread pool, src/thread_pool.h) and in a
+  child process forked after the pool's workers started.
 """
 
 from __future__ import annotations
 
+import multiprocessing as mp
+import sys
 from concurrent.futures import ThreadPoolExecutor
 
 import numpy as np
@@ -113,3 +117,26 @@ def test_slices_threads_inside_python_threads():
         got = list(ex.map(lambda p: _bits(sospnp.solve_pnp(p[0], bearings=p[1], method="slices",
                                                            n_slices=30, num_threads=3)), probs))
     assert got == ref
+
+
+def _slices_bits_in_child(X, U, conn):
+    conn.send(_bits(sospnp.solve_pnp(X, bearings=U, method="slices", n_slices=60, num_threads=2)))
+    conn.close()
+
+
+@pytest.mark.skipif(sys.platform != "linux", reason="fork start method")
+def test_slices_threads_after_fork():
+    # The parent's pool workers do not exist in a forked child: slices there must neither hang
+    # nor change (the child replaces the inherited pool, src/thread_pool.cc).
+    inst = O.make_instance(np.random.default_rng(11), "ordinary", 12, noise_px=1.0)
+    X, U = inst["points3d"], inst["bearings"]
+    ref = _bits(sospnp.solve_pnp(X, bearings=U, method="slices", n_slices=60, num_threads=2))
+    ctx = mp.get_context("fork")
+    parent, child = ctx.Pipe(duplex=False)
+    proc = ctx.Process(target=_slices_bits_in_child, args=(X, U, child))
+    proc.start()
+    got = parent.recv() if parent.poll(60) else None
+    proc.join(10)
+    if proc.is_alive():
+        proc.kill()
+    assert got == ref, "the forked child deadlocked or gave different bits"

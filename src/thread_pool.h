@@ -1,0 +1,29 @@
+// A persistent pool of worker threads for short parallel loops. Why: a 100-slice sweep is
+// under 200 us of work, and starting and joining a std::thread per call costs about as much as
+// the second thread saves; parked workers wake in microseconds.
+//
+// parallel_for(n_tasks, max_threads, fn) runs fn(i) for every i in [0, n_tasks) on up to
+// max_threads threads, the calling thread included (tasks taken in order from a shared
+// counter), and returns when all have finished. fn must not throw. One loop runs on the pool at
+// a time: a call that finds it busy (another caller thread, or a call from inside a task) runs
+// its tasks on its own thread, so results must not depend on which thread runs a task. A child
+// process made by fork() starts a pool of its own (the parent's workers do not exist there).
+#pragma once
+
+#include <type_traits>
+
+namespace sospnp::detail {
+
+using TaskFn = void (*)(void* context, int task);
+
+void parallel_for(int n_tasks, int max_threads, TaskFn fn, void* context);
+
+template <class F>
+void parallel_for(int n_tasks, int max_threads, F&& f) {
+  using Fn = std::remove_reference_t<F>;
+  parallel_for(
+      n_tasks, max_threads, [](void* c, int i) { (*static_cast<Fn*>(c))(i); },
+      const_cast<void*>(static_cast<const void*>(&f)));
+}
+
+}  // namespace sospnp::detail
