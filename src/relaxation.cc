@@ -204,8 +204,9 @@ RelaxationOutput solve_relaxation(const Quartic4& p4, const SdpOptions& options,
       }
     }
     if (target) {
-      sol = solver.solve(basis.centre, y0, options,
-                         CertificateStop<21>{p4, *target, true, out.minima, 0.0, &attempt});
+      sol = solver.solve(
+          basis.centre, y0, options,
+          CertificateStop<21>{p4, *target, true, out.minima, 0.0, target->project ? &attempt : nullptr});
     } else {
       sol = solver.solve(basis.centre, y0, options);
     }

@@ -81,6 +81,10 @@ struct CertifyTarget {
   // and offered to the certificate after each iteration.
   const Eigen::Vector4d* start = nullptr;
   bool closed_form = true;
+  // Try the projection certificate from the dual iterate after each interior-point iteration
+  // (false: the interior-point method the paper's way, stopped by the extracted minima's
+  // rigorous bound only; SolveOptions::fast_certificate = false).
+  bool project = true;
   // Planar scenes: every minimum q has an exact mirror twin q (x) (0, n) (n the plane normal),
   // which the certificate must include in its kernel.
   const Eigen::Vector3d* twin_axis = nullptr;

@@ -177,6 +177,8 @@ PnPResult solve_pnp(const Eigen::Ref<const Eigen::Matrix3Xd>& points3d,
   if (options.fast_certificate) {
     start = detail::linear_rotation_estimate(cost);
     target.start = &start;
+  } else {
+    target.project = false;
   }
   if (cost.planar) target.twin_axis = &cost.plane_normal;
 
