@@ -60,8 +60,8 @@
 // it runs the interior-point method from the cold start, trying the same projection from its
 // dual iterate after every iteration. A slice whose certificate does not close is solved by
 // the interior-point method as above (warm-started from the last slice it solved). Measured
-// (bench_slices C++ table, n = 10, 100 slices, one thread): 193 us, 0.14 interior-point
-// iterations per slice, against 2.5 ms (8.7 iterations) warm-started and 4.0 ms (14.1) cold
+// (bench_slices C++ table, n = 10, 100 slices, one thread): 195 us, 0.14 interior-point
+// iterations per slice, against 2.7 ms (8.7 iterations) warm-started and 4.0 ms (14.1) cold
 // with the interior-point method alone. Where the time goes (perf, 20 instances): the
 // interior-point fallbacks (about 8% of the slices, mostly chain starts) take about 45%, Newton
 // about 30% (part of it in the fallbacks' per-iteration checks), projection and verification
@@ -76,8 +76,10 @@
 // chain. Threads take whole chains; each slice's result depends only on its chain, and the best
 // slice is picked in slice order (first of equal values), so every result is bit-identical for
 // any num_threads. Eight chains: each chain start is an expensive slice (13 of them cost about
-// 7% more time than 8 at n = 100), and eight keep up to eight threads busy. Threads are started per
-// call, which at 100 slices costs about what the second thread saves.
+// 7% more time than 8 at n = 100), and eight keep up to eight threads busy. The threads come
+// from a persistent pool (thread_pool.h): started per call, they cost about what the second
+// thread saved (1.0x); from the pool, 2 threads take 100 slices from 206 to 141 us through
+// Python (bench_slices).
 #pragma once
 
 #include <Eigen/Core>

@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <atomic>
+#include <chrono>
 #include <condition_variable>
 #include <cstdint>
 #include <mutex>
@@ -38,6 +39,7 @@ class Pool {
       next_.store(0);
       seats_ = helpers;
       ++job_;
+      posted_.store(job_, std::memory_order_release);
     }
     wake_.notify_all();
     for (int i = next_.fetch_add(1); i < n_tasks; i = next_.fetch_add(1)) fn(context, i);
@@ -51,6 +53,14 @@ class Pool {
   void work(uint64_t seen) {
     std::unique_lock<std::mutex> lk(mu_);
     for (;;) {
+      // Spin a little before parking: a caller in a loop (one sweep every few hundred us) then
+      // finds its helper awake; waking a parked thread (a futex and, on a virtual machine, an
+      // idle vCPU) costs about as much as the loop saves.
+      lk.unlock();
+      const auto until = std::chrono::steady_clock::now() + std::chrono::microseconds(200);
+      while (posted_.load(std::memory_order_acquire) == seen && std::chrono::steady_clock::now() < until)
+        std::this_thread::yield();
+      lk.lock();
       wake_.wait(lk, [&] { return job_ != seen && seats_ > 0; });
       seen = job_;
       --seats_;
@@ -77,6 +87,7 @@ class Pool {
   int seats_ = 0;    // helpers that may still join the current loop
   int running_ = 0;  // helpers inside it
   uint64_t job_ = 0;
+  std::atomic<uint64_t> posted_{0};  // job_, readable without the lock (the spin)
 };
 
 // One pool per process, created on first use and never destroyed: its workers stay parked at
