@@ -284,7 +284,8 @@ SliceResult solve_slices(const Quartic4& p4, const SliceOptions& opt) {
       SliceSdp cur;
       // Newton's start: the minimiser extrapolated linearly from the two previous slices (with
       // the short last step of certify_slice, 5% less time per sweep than starting from the
-      // previous minimiser); the chain's first slice starts from slice_start's heuristic.
+      // previous minimiser, in the harness of slices.h); the chain's first slice starts from
+      // slice_start's heuristic.
       Eigen::Vector3d start;
       if (k == begin) {
         start = slice_start(p3);

@@ -62,13 +62,14 @@
 // the interior-point method as above (warm-started from the last slice it solved). Measured
 // (bench_slices C++ table, n = 10, 100 slices, one thread): 195 us, 0.14 interior-point
 // iterations per slice, against 2.7 ms (8.7 iterations) warm-started and 4.0 ms (14.1) cold
-// with the interior-point method alone. Where the time goes (perf, 20 instances): the
-// interior-point fallbacks (about 8% of the slices, mostly chain starts) take about 45%, Newton
-// about 30% (part of it in the fallbacks' per-iteration checks), projection and verification
-// about 18%. Tried and dropped, because slower: a 5x5
-// SDP over the three free multipliers of the certificate (maximising its smallest eigenvalue;
-// it rescues two thirds of the fallbacks but costs as much as the interior-point method), and
-// projecting from the last interior-point certificate of the chain.
+// with the interior-point method alone. The figures below are from a development harness that
+// is not kept (perf, and the best of 7 timings of solve_slices on 20 of the tests' instances):
+// the interior-point fallbacks (about 8% of the slices, mostly chain starts) take about 45% of
+// the time, Newton about 30% (part of it in the fallbacks' per-iteration checks), projection
+// and verification about 18%. Tried and dropped, because slower: a 5x5 SDP over the three free
+// multipliers of the certificate (maximising its smallest eigenvalue; it rescues two thirds of
+// the fallbacks but costs as much as the interior-point method), projecting from the last
+// interior-point certificate of the chain, and a second Newton start before a fallback.
 //
 // Parallelism and determinism: the slices are cut into kSliceChunks fixed contiguous chains
 // (slice_chunk_length(n) slices each: 13 at n = 100), independent of the thread count. The
@@ -76,7 +77,7 @@
 // chain. Threads take whole chains; each slice's result depends only on its chain, and the best
 // slice is picked in slice order (first of equal values), so every result is bit-identical for
 // any num_threads. Eight chains: each chain start is an expensive slice (13 of them cost about
-// 7% more time than 8 at n = 100), and eight keep up to eight threads busy. The threads come
+// 7% more time than 8 at n = 100, same harness), and eight keep up to eight threads busy. The threads come
 // from a persistent pool (thread_pool.h): started per call, they cost about what the second
 // thread saved (1.0x); from the pool, 2 threads take 100 slices from 206 to 141 us through
 // Python (bench_slices).
