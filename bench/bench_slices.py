@@ -269,21 +269,26 @@ def run_timing(n_inst: int, repeats: int, seed: int):
             ts += time_calls(lambda X=X, U=U, kw=kw: sospnp.solve_pnp(X, bearings=U, **kw), repeats)
             r = sospnp.solve_pnp(X, bearings=U, **kw)
             its.append(r.slice_iterations / kw["n_slices"] if "n_slices" in kw else r.iterations)
-        rows[label] = (float(np.median(ts)), float(np.mean(ts)), float(np.mean(its)))
+        # per instance, the best of its repeats (other jobs on a shared machine only add time),
+        # then the median over instances
+        best = np.asarray(ts).reshape(len(insts), -1).min(axis=1)
+        rows[label] = (float(np.median(ts)), float(np.mean(ts)), float(np.median(best)),
+                       float(np.mean(its)))
     return rows
 
 
 def timing_tables(rows) -> list[str]:
-    lines = ["| solve | median us | mean us | iterations (per slice for slices) |",
-             "|---|---|---|---|"]
-    for label, (med, mean, it) in rows.items():
-        lines.append(f"| {label} | {med:,.0f} | {mean:,.0f} | {it:.2f} |")
-    t1 = rows["slices, 100 slices, 1 thread"][0]
-    t2 = rows["slices, 100 slices, 2 threads"][0]
+    lines = ["| solve | median us | mean us | best-of-repeats us (median over instances) | "
+             "interior-point iterations (per slice for slices) |",
+             "|---|---|---|---|---|"]
+    for label, (med, mean, best, it) in rows.items():
+        lines.append(f"| {label} | {med:,.0f} | {mean:,.0f} | {best:,.0f} | {it:.2f} |")
+    t1, _, b1, _ = rows["slices, 100 slices, 1 thread"]
+    t2, _, b2, _ = rows["slices, 100 slices, 2 threads"]
     lines.append("")
     lines.append(
-        f"Speed-up 1 -> 2 threads (medians): {t1 / t2:.2f}x; per slice (1 thread): "
-        f"{t1 / 100:.1f} us."
+        f"Speed-up 1 -> 2 threads: {t1 / t2:.2f}x (medians), {b1 / b2:.2f}x (best of repeats); "
+        f"per slice (1 thread): {t1 / 100:.2f} us (median), {b1 / 100:.2f} us (best)."
     )
     return lines
 
@@ -438,16 +443,18 @@ def main(argv=None):
             ("Python call `sospnp.solve_pnp(X, bearings=U, method='slices', n_slices=100, "
             "num_threads=k)`, n = 10, same synthetic setting; median (mean) over "
             f"{3 if args.quick else 8} instances x {5 if args.quick else 30} repeats after "
-            "warm-up, time.perf_counter_ns, gc off."),
+            "warm-up, time.perf_counter_ns, gc off; and the median over the instances of each "
+            "instance's best repeat (the least disturbed by other jobs on a shared machine)."),
             "",
             *tim_lines,
             "",
             "## Warm vs cold start (C++ `build/cpp/test_slices`)",
             "",
             ("There is no Python switch for a cold start; the C++ test binary times one n = 10 "
-            "instance (1 px noise), 100 slices, 100 sweeps, warm (default, 8 chains of "
-            "consecutive slices, 13 each at N = 100, the first of each chain cold) vs cold "
-            "start, both grids, 1 and 2 threads:"),
+            "instance (1 px noise), 100 slices, the best of 5 batches of 20 sweeps, interior-"
+            "point method only, cold start vs warm start (4 chains of consecutive slices, 25 "
+            "each at N = 100, the first of each chain cold), and the default certify-first "
+            "path (src/slices.h), both grids, 1 and 2 threads:"),
             "",
             *(cpp_tab or ["n/a"]),
             "",

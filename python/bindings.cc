@@ -217,7 +217,9 @@ NB_MODULE(_core, m) {
       .def_ro("slice_bound", &sospnp::PnPResult::slice_bound,
               "Algorithm 2's raw minimum over the slices (NaN if none ran)")
       .def_ro("slice_iterations", &sospnp::PnPResult::slice_iterations,
-              "interior-point iterations over all slices")
+              "interior-point iterations over all slices (most slices need none)")
+      .def_ro("n_slices", &sospnp::PnPResult::n_slices,
+              "slices solved by Algorithm 2 (0 if they did not run)")
       .def_ro("gap", &sospnp::PnPResult::gap, "cost - lower_bound")
       .def_ro("rel_gap", &sospnp::PnPResult::rel_gap, "gap / max(cost, 1e-12 cost_scale)")
       .def_ro("cost_scale", &sospnp::PnPResult::cost_scale, "mean of Eq. (1) over all rotations")

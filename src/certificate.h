@@ -23,6 +23,8 @@
 // margin = 1e-13 ||B||_F covers the factorisation's rounding), and the coefficient residual e
 // of p - f |q|^4 - v^T B v (rounding only) is subtracted: LB = f - tau - ||e||_1, since
 // |v(q)|^2 <= |q|^4 = 1 and |q^a| <= 1 on the sphere.
+// bound_from_gram takes the PSD proof from the caller instead (face_certificate.h proves it in its
+// own coordinates, with a rounding bound for the way back).
 // Input: the q_j unit and polished (gradient on the sphere at rounding level). No heap allocation.
 #pragma once
 
@@ -99,24 +101,32 @@ bool project_gram(const std::array<Eigen::Matrix<double, V, 1>, P>& qs,
   return true;
 }
 
+// The bound of the header comment for a B whose PSD-ness (lambda_min(B) >= -tau) is proven by the
+// caller: LB = f - tau - ||e||_1, e the coefficient residual of p - f |q|^4 - v^T B v.
+template <int V>
+ProjectionCertificate<V> bound_from_gram(
+    const QuarticForm<V>& p, double f,
+    const Eigen::Matrix<double, FormBasis<V>::kQuad, FormBasis<V>::kQuad>& B, double tau) {
+  const FormBasis<V>& basis = FormBasis<V>::get();
+  ProjectionCertificate<V> out;
+  out.B = B;
+  const auto e = (p.coefficients() - f * basis.h - basis.coefficients(B)).eval();
+  out.lower_bound = f - tau - e.cwiseAbs().sum();
+  out.ok = std::isfinite(out.lower_bound);
+  return out;
+}
+
 // The proof: B PSD (shifted Cholesky) and the rigorous bound of the header comment.
 template <int V>
 ProjectionCertificate<V> verify_gram(
     const QuarticForm<V>& p, double f,
     const Eigen::Matrix<double, FormBasis<V>::kQuad, FormBasis<V>::kQuad>& B) {
-  using Basis = FormBasis<V>;
-  using MatQ = Eigen::Matrix<double, Basis::kQuad, Basis::kQuad>;
-  const Basis& basis = Basis::get();
-  ProjectionCertificate<V> out;
-  out.B = B;
+  using MatQ = Eigen::Matrix<double, FormBasis<V>::kQuad, FormBasis<V>::kQuad>;
   const double norm = B.norm();
   const double tau = 1e-12 * norm, margin = 1e-13 * norm;
   Eigen::LLT<MatQ> ch(B + (tau - margin) * MatQ::Identity());
-  if (ch.info() != Eigen::Success) return out;
-  const auto e = (p.coefficients() - f * basis.h - basis.coefficients(B)).eval();
-  out.lower_bound = f - tau - e.cwiseAbs().sum();
-  out.ok = std::isfinite(out.lower_bound);
-  return out;
+  if (ch.info() != Eigen::Success) return {};
+  return bound_from_gram<V>(p, f, B, tau);
 }
 
 template <int V, int P>

@@ -4,6 +4,7 @@
 #pragma once
 
 #include <Eigen/Core>
+#include <array>
 
 #include "gram.h"
 
@@ -32,7 +33,7 @@ struct QuarticForm {
 
   double value(const Vec& q) const {
     const auto v = quadratics(q);
-    return v.dot(G * v);
+    return v.dot(G.lazyProduct(v));  // coefficient-based: no GEMV kernel call at these sizes
   }
 
   // value, gradient and Hessian at q. With J = dv/dq (d(q_a q_b)/dq_c = q_b [c == a] +
@@ -63,6 +64,72 @@ struct QuarticForm {
     }
     hess *= 2.0;
     return v.dot(Gv);
+  }
+};
+
+// The Hessian of a quartic form as a linear map of v(q): hess_ab(q) = W.row(pair ab) v(q), with
+// one row per pair a <= b (in the order of v). W comes from p's coefficients (each monomial
+// q^e contributes e_a (e_b - [a == b]) c_e to the entry of q^(e - e_a - e_b)); by Euler's
+// identity for a form of degree 4, grad = hess q / 3 and p = q^T grad / 4. One kQuad x kQuad
+// product per evaluation instead of the Gram form's three: the form Newton (refine.h) uses.
+template <int V>
+struct HessianForm {
+  using Basis = FormBasis<V>;
+  using Vec = Eigen::Matrix<double, V, 1>;
+  using Mat = Eigen::Matrix<double, V, V>;
+  static constexpr int kQ = Basis::kQuad;
+
+  Eigen::Matrix<double, kQ, kQ> W;
+
+  // W's entries as (row, col, monomial, factor), built once per V.
+  struct Table {
+    std::array<int, Basis::kQuartic * kQ> row{}, col{}, monomial{};
+    std::array<double, Basis::kQuartic * kQ> factor{};
+    int count = 0;
+  };
+  static const Table& table() {
+    static const Table t = [] {
+      const Basis& basis = Basis::get();
+      Table t;
+      for (int k = 0; k < Basis::kQuartic; ++k)
+        for (int r = 0; r < kQ; ++r) {
+          const int a = basis.quad[r][0], b = basis.quad[r][1];
+          std::array<int, V> e = basis.exps[k];
+          const double factor = a == b ? e[a] * (e[a] - 1.0) : double(e[a]) * e[b];
+          if (factor == 0.0) continue;
+          --e[a];
+          --e[b];
+          int i0 = -1, i1 = -1;
+          for (int x = 0; x < V; ++x)
+            for (int m = 0; m < e[x]; ++m) (i0 < 0 ? i0 : i1) = x;
+          t.row[t.count] = r;
+          t.col[t.count] = basis.quad_index[i0][i1];
+          t.monomial[t.count] = k;
+          t.factor[t.count] = factor;
+          ++t.count;
+        }
+      return t;
+    }();
+    return t;
+  }
+
+  explicit HessianForm(const QuarticForm<V>& p) {
+    const Basis& basis = Basis::get();
+    const auto c = basis.coefficients(p.G);
+    const Table& t = table();
+    W.setZero();
+    for (int n = 0; n < t.count; ++n) W(t.row[n], t.col[n]) += t.factor[n] * c[t.monomial[n]];
+  }
+
+  double derivatives(const Vec& q, Vec& grad, Mat& hess) const {
+    constexpr auto kP = quad_pairs<V>();
+    const Eigen::Matrix<double, kQ, 1> h = W * QuarticForm<V>::quadratics(q);
+    for (int r = 0; r < kQ; ++r) {
+      hess(kP[r][0], kP[r][1]) = h[r];
+      hess(kP[r][1], kP[r][0]) = h[r];
+    }
+    grad = hess * q * (1.0 / 3.0);
+    return 0.25 * q.dot(grad);
   }
 };
 

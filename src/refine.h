@@ -77,7 +77,8 @@ Eigen::Matrix<double, V, 1> sphere_newton(const QuarticForm<V>& f, Eigen::Matrix
   q.normalize();
   Vec g;
   Mat h;
-  double fq = f.derivatives(q, g, h);
+  const HessianForm<V> hf(f);
+  double fq = hf.derivatives(q, g, h);
   const double scale = std::max(f.G.diagonal().cwiseAbs().maxCoeff(), 1e-300);
   for (int it = 0; it < max_iterations; ++it) {
     const Tan U = tangent_basis(q);
@@ -113,7 +114,7 @@ Eigen::Matrix<double, V, 1> sphere_newton(const QuarticForm<V>& f, Eigen::Matrix
       qn.normalize();
       Vec gn;
       Mat hn;
-      const double fn = f.derivatives(qn, gn, hn);
+      const double fn = hf.derivatives(qn, gn, hn);
       if (fn <= fq + 1e-15 * scale) {
         const bool tiny = (qn - q).norm() < 1e-15;
         q = qn;

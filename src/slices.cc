@@ -9,6 +9,7 @@
 #include <thread>
 
 #include "certificate.h"
+#include "face_certificate.h"
 #include "refine.h"
 #include "relaxation.h"
 #include "thread_pool.h"
@@ -152,7 +153,7 @@ SliceSdp solve_slice(const Quartic3& p3, const SdpOptions& opt, const SliceSdp* 
       prev.gram = it.S;
       prev.G = p3.G;
       prev.value = it.y[0];  // S = G3 - y0 H3 + N(lambda): a Gram matrix of p3 - y0 |s|^4
-      return certify_slice(p3, es.eigenvectors().col(2), &prev, cert);
+      return certify_slice(p3, es.eigenvectors().col(2), &prev, cert, false);
     };
     sol = solver.solve(B.centre, cold_dual(), opt, stop);
     if (sol.stopped_early) {
@@ -202,7 +203,7 @@ Mat6 solver_gram(const Quartic3& p3, const SliceSdp& s) {
   return solver.dual_slack(s.y) + (s.y[0] - s.value) * Basis3::get().H;
 }
 
-Eigen::Vector3d slice_start(const Quartic3& p3) {
+std::array<Eigen::Vector3d, 5> slice_starts(const Quartic3& p3) {
   const Basis3& B = Basis3::get();
   const Eigen::Matrix<double, 6, 1> d = B.H.diagonal().cwiseSqrt().cwiseInverse();
   Mat6 Gs = d.asDiagonal() * p3.G * d.asDiagonal();
@@ -224,27 +225,57 @@ Eigen::Vector3d slice_start(const Quartic3& p3) {
   for (int a = 0; a < 3; ++a)
     for (int b = 0; b < 3; ++b) S(a, b) = v[B.quad_index[a][b]];
   if (S.trace() < 0) S = -S;
-  Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> e3(S);
-  return e3.eigenvectors().col(2);
+  const Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> e3(S);
+  const auto& E = e3.eigenvectors();
+  return {E.col(2), E.col(1), E.col(0), (E.col(2) + E.col(1)).normalized(),
+          (E.col(2) - E.col(1)).normalized()};
 }
 
-bool certify_slice(const Quartic3& p3, const Eigen::Vector3d& start, const SliceSdp* prev, SliceSdp& out) {
-  double f = 0;
+Eigen::Vector3d slice_start(const Quartic3& p3) { return slice_starts(p3)[0]; }
+
+bool certify_slice(const Quartic3& p3, const Eigen::Vector3d& start, const SliceSdp* prev, SliceSdp& out,
+                   bool search) {
+  const double scale = p3.G.diagonal().cwiseAbs().maxCoeff();
+  const auto closes = [&](const ProjectionCertificate<3>& pc, double f) {
+    return pc.ok && f - pc.lower_bound <= 1e-10 * scale;
+  };
   // A last step below 1e-6 is taken on a value check only: it leaves a gradient of order 1e-12
   // of the scale, which the certificate's residual absorbs (closing tolerance 1e-10), and saves
   // one derivative evaluation of the usual four.
-  const Eigen::Vector3d s = sphere_newton<3>(p3, start, &f, 60, 1e-6);
-  const double scale = p3.G.diagonal().cwiseAbs().maxCoeff();
-  const auto closes = [&](const ProjectionCertificate<3>& pc) {
-    return pc.ok && f - pc.lower_bound <= 1e-10 * scale;
-  };
+  double f = 0;
+  Eigen::Vector3d s = sphere_newton<3>(p3, start, &f, 60, 1e-6);
+  // The previous slice's face multipliers (or the closed form's, 0) first; the projection of
+  // its Gram matrix where it has none (an interior-point certificate).
+  Eigen::Vector3d mu = prev && prev->has_mu ? prev->mu : Eigen::Vector3d::Zero();
   ProjectionCertificate<3> pc;
-  if (prev) {
+  if (prev && !prev->has_mu) {
     const Mat6 B0 = prev->gram + p3.G - prev->G - (f - prev->value) * Basis3::get().H;
     pc = certify_by_projection<3, 1>(p3, {s}, f, B0);
   }
-  if (!closes(pc)) pc = certify_minimum<3>(p3, s, f);
-  if (!closes(pc)) return false;
+  bool has_mu = prev && prev->has_mu;
+  if (!closes(pc, f)) {
+    pc = certify_on_face(p3, s, f, mu);
+    has_mu = true;
+  }
+  if (!closes(pc, f) && search) {
+    // Newton may have found a local minimum that is not the slice's (in a chain: the slice
+    // minimum moved to another basin): restart it from the eigenvector candidates of
+    // slice_starts, in order, and certify the first point found lower than the best so far.
+    const std::array<Eigen::Vector3d, 5> starts = slice_starts(p3);
+    for (const Eigen::Vector3d& c : starts) {
+      if (std::abs(c.dot(start)) >= (1.0 - 1e-12) * start.norm()) continue;  // the start tried
+      double fc = 0;
+      const Eigen::Vector3d sc = sphere_newton<3>(p3, c, &fc, 60, 1e-6);
+      if (!(fc < f - 1e-12 * scale)) continue;
+      f = fc;
+      s = sc;
+      mu.setZero();
+      pc = certify_on_face(p3, s, f, mu);
+      has_mu = true;
+      if (closes(pc, f)) break;
+    }
+  }
+  if (!closes(pc, f)) return false;
   out.gamma = f;
   out.s = s;
   out.value = f;
@@ -254,6 +285,8 @@ bool certify_slice(const Quartic3& p3, const Eigen::Vector3d& start, const Slice
   out.projected = true;
   out.gram = pc.B;
   out.G = p3.G;
+  out.mu = mu;
+  out.has_mu = has_mu;
   return true;
 }
 
@@ -262,7 +295,8 @@ SliceResult solve_slices(const Quartic4& p4, const SliceOptions& opt) {
   const int n = static_cast<int>(dirs.size());
   SliceResult res;
   res.n_slices = n;
-  res.covering_radius = covering_radius(dirs);
+  // The angle grid's gaps are all pi / n (covering_radius() computes it from the directions).
+  res.covering_radius = opt.grid == SliceGrid::kAngle ? M_PI / (2.0 * n) : covering_radius(dirs);
   res.slice_minima.assign(n, {0.0, Eigen::Vector4d::Zero()});
   res.slice_gamma.assign(n, 0.0);
   res.slice_iterations.assign(n, 0);

@@ -52,39 +52,48 @@
 // warm-starting from an earlier, better-centred iterate of slice k (<X, S> <= 1e-2..1e-6):
 // 9.3-9.9 on the first set.
 //
-// Certify-first (SliceOptions::fast_certificate, the default; certificate.h): the minimum of a
-// slice is found by Newton on S^2 from the previous slice's minimiser and proven by projecting
-// the previous slice's certificate, updated by the change of Gram matrix (G3_k - G3_{k-1} and
-// the change of value), or else the closed-form start. The first slice of a chain starts Newton
-// from slice_start's eigenvector heuristic and tries the closed form; where that does not close
-// it runs the interior-point method from the cold start, trying the same projection from its
-// dual iterate after every iteration. A slice whose certificate does not close is solved by
-// the interior-point method as above (warm-started from the last slice it solved). Measured
-// (bench_slices C++ table, n = 10, 100 slices, one thread): 195 us, 0.14 interior-point
-// iterations per slice, against 2.7 ms (8.7 iterations) warm-started and 4.0 ms (14.1) cold
-// with the interior-point method alone. The figures below are from a development harness that
-// is not kept (perf, and the best of 7 timings of solve_slices on 20 of the tests' instances):
-// the interior-point fallbacks (about 8% of the slices, mostly chain starts) take about 45% of
-// the time, Newton about 30% (part of it in the fallbacks' per-iteration checks), projection
-// and verification about 18%. Tried and dropped, because slower: a 5x5 SDP over the three free
-// multipliers of the certificate (maximising its smallest eigenvalue; it rescues two thirds of
-// the fallbacks but costs as much as the interior-point method), projecting from the last
-// interior-point certificate of the chain, and a second Newton start before a fallback.
+// Certify-first (SliceOptions::fast_certificate, the default): the minimum of a slice is found
+// by Newton on S^2 and proven by a certificate (certify_slice), with no interior-point iteration
+// on most slices:
+//   * Newton starts from the minimiser extrapolated from the two previous slices of the chain;
+//     the first slice of a chain starts from slice_start's eigenvector heuristic.
+//   * The certificate is searched on the face of the slice's Gram spectrahedron at that point
+//     (face_certificate.h: a 5x5 LMI in three multipliers), from the previous slice's
+//     multipliers (consecutive slices are close, so their certificates are too), or from the
+//     closed form of certificate.h at a chain start. After a slice certified by the interior-
+//     point method, the next one first tries the projection of its Gram matrix (certificate.h).
+//   * Where the face search proves nothing, Newton has found a local minimum that is not the
+//     slice's (the slice minimum moved to another basin): Newton restarts from the five
+//     candidates of slice_starts, and the first point found lower is certified the same way.
+//   * Only a slice that none of these certifies runs the interior-point method, from the cold
+//     start, trying the same certificate after every iteration; else to convergence.
+// Measured (bench_slices, `bench/results/slices.md`; n = 10, 100 slices): no interior-point
+// iteration at all on the benchmark instances, against 8.3 iterations per slice warm-started and
+// 14.1 cold with the interior-point method alone. The face search replaced the closed form as
+// the certificate of chain starts and of slices whose projection failed: those had run the
+// interior-point method (13 of 100 slices on the tests' 20 instances with 8 chains), which took
+// about 45% of the time. Development figures (callgrind instruction counts over 20 of the tests'
+// instances, a harness that is not kept): 2.0M instructions per 100-slice sweep before, 1.05M
+// after, with Newton's Hessian form (quartic.h) and the face start from the previous slice.
+// Tried and dropped, because slower: the projection before the face search inside chains (5%
+// more instructions), centring each certificate within its face (a full Newton centring per
+// slice doubled the cost of a slice), and, earlier, a 5x5 SDP over the three free multipliers
+// solved by the general interior-point solver (as slow as the fallback it replaced).
 //
-// Parallelism and determinism: the slices are cut into kSliceChunks fixed contiguous chains
-// (slice_chunk_length(n) slices each: 13 at n = 100), independent of the thread count. The
+// Parallelism and determinism: the slices are cut into kSliceChunks = 4 fixed contiguous chains
+// (slice_chunk_length(n) slices each: 25 at n = 100), independent of the thread count. The
 // first slice of each chain cold-starts, the rest warm-start from their predecessor in the
 // chain. Threads take whole chains; each slice's result depends only on its chain, and the best
 // slice is picked in slice order (first of equal values), so every result is bit-identical for
-// any num_threads. Eight chains: each chain start is an expensive slice (13 of them cost about
-// 7% more time than 8 at n = 100, same harness), and eight keep up to eight threads busy. The threads come
-// from a persistent pool (thread_pool.h): started per call, they cost about what the second
-// thread saved (1.0x); from the pool, 2 threads take 100 slices from 206 to 141 us through
-// Python (bench_slices).
+// any num_threads. Four chains: a chain start is the most expensive slice (heuristic start,
+// face search from the closed form), and four keep two threads evenly busy; eight cost 7% more
+// instructions. The threads come from a persistent pool (thread_pool.h): threads started per
+// call cost about what the second thread saved.
 #pragma once
 
 #include <Eigen/Core>
 #include <algorithm>
+#include <array>
 #include <utility>
 #include <vector>
 
@@ -99,7 +108,7 @@ enum class SliceGrid {
   kBeta,   // the paper's: N/2 betas in [-1, 1] per family (two repeated slices)
 };
 
-constexpr int kSliceChunks = 8;  // warm-start chains (units of thread work), whatever the thread count
+constexpr int kSliceChunks = 4;  // warm-start chains (units of thread work), whatever the thread count
 
 // Slices per chain: the n slices cut into at most kSliceChunks contiguous chunks.
 inline int slice_chunk_length(int n) { return std::max(1, (n + kSliceChunks - 1) / kSliceChunks); }
@@ -111,9 +120,9 @@ struct SliceOptions {
   SdpOptions sdp;
   SliceGrid grid = SliceGrid::kAngle;
   double warm_theta = 0.03;  // weight of the cold start in the warm-start convex combination
-  // Certify-first (certificate.h): Newton on the slice from the previous slice's minimiser (the
-  // first slice of a chunk: from the eigenvector heuristic of slice_start), certified in closed
-  // form; the interior-point method runs only where that does not close.
+  // Certify-first (above): Newton on the slice from the previous slices' minimisers (a chain's
+  // first slice: slice_start's heuristic), certified on the face of the Gram spectrahedron
+  // (face_certificate.h); the interior-point method runs only where that does not close.
   bool fast_certificate = true;
 };
 
@@ -163,18 +172,28 @@ struct SliceSdp {
   // and p3's Gram matrix: the next slice's projection starts from their update.
   Eigen::Matrix<double, 6, 6> gram = Eigen::Matrix<double, 6, 6>::Zero(),
                               G = Eigen::Matrix<double, 6, 6>::Zero();
+  // The certificate's face multipliers (face_certificate.h), when it came from there: the next
+  // slice starts its face search from them.
+  Eigen::Vector3d mu = Eigen::Vector3d::Zero();
+  bool has_mu = false;
 };
 
 // A start for Newton on a slice: the minimiser of v^T G3 v / v^T H3 v over all v (the smallest
 // generalised eigenvector), read as s s^T and reduced to its leading eigenvector.
 Eigen::Vector3d slice_start(const Quartic3& p3);
 
-// Certify-first for one slice: Newton on S^2 from `start`, then a projection certificate
-// (certificate.h) from the previous slice's Gram matrix carried over (prev: gram + p3.G -
-// prev.G - (f - prev.value) H3, a Gram matrix of p3 - f |s|^4), or else in closed form. True
-// (and `out` filled, gamma = the certified slice minimum) when it closes to within 1e-10 of
-// the slice's scale.
-bool certify_slice(const Quartic3& p3, const Eigen::Vector3d& start, const SliceSdp* prev, SliceSdp& out);
+// slice_start's candidates: the three eigenvectors of that 3x3 matrix (leading first), and the
+// sum and difference of the leading two (normalised).
+std::array<Eigen::Vector3d, 5> slice_starts(const Quartic3& p3);
+
+// Certify-first for one slice: Newton on S^2 from `start`, then the face certificate
+// (face_certificate.h) from prev's multipliers, or, when prev has none (an interior-point
+// certificate), first the projection of prev's Gram matrix carried over (gram + p3.G - prev.G -
+// (f - prev.value) H3, a Gram matrix of p3 - f |s|^4). search: where that proves nothing,
+// restart Newton from slice_starts' candidates. True (and `out` filled, gamma = the certified
+// slice minimum) when a certificate closes to within 1e-10 of the slice's scale.
+bool certify_slice(const Quartic3& p3, const Eigen::Vector3d& start, const SliceSdp* prev, SliceSdp& out,
+                   bool search = true);
 
 // warm: previous slice's solution (nullptr for a cold start); theta as in SliceOptions.
 // certify: on a cold start, try certify_slice after each iteration (the result then has

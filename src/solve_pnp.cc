@@ -218,6 +218,7 @@ PnPResult solve_pnp(const Eigen::Ref<const Eigen::Matrix3Xd>& points3d,
     so.sdp = options.sdp;
     const detail::SliceResult sr = detail::solve_slices(cost.quartic, so);
     res.slice_iterations = sr.total_iterations;
+    res.n_slices = sr.n_slices;
     ran_slices = true;
     add_best_slice_points(cost.quartic, sr, minima);
     res.slice_bound = sr.upper_bound * units;

@@ -101,7 +101,9 @@ struct PnPResult {
   bool certified = false;
   Status status = Status::kNotCertified;
   int iterations = 0;        // interior-point iterations (Algorithm 1)
-  int slice_iterations = 0;  // interior-point iterations over all slices (0 if none ran)
+  int slice_iterations = 0;  // interior-point iterations over all slices (0 if none ran;
+                             // most slices are certified without any)
+  int n_slices = 0;          // slices solved by Algorithm 2 (0 if the slices did not run)
   int n_points = 0;
   int n_positive_depth = 0;         // points in front of the camera at (R, t)
   std::vector<Solution> solutions;  // distinct minima found, sorted by cost

@@ -1,16 +1,19 @@
 // C++ unit tests of Algorithm 2 (slices): restriction to a slice, exactness of each slice SDP,
-// the O(1/N^2) error bound of NOTES.md section 6, determinism across thread counts, warm vs
-// cold start. A tiny self-contained harness; prints "N passed, N failed". With --time (or
-// always, at the end) prints the sweep timings.
+// the face certificate (face_certificate.h) against brute force and the interior-point method,
+// the Hessian form of Newton against the Gram form, the O(1/N^2) error bound of NOTES.md
+// section 6, determinism across thread counts, warm vs cold start. A tiny self-contained harness; prints "N
+// passed, N failed". With --time (or always, at the end) prints the sweep timings.
 #include <Eigen/Dense>
 #include <algorithm>
 #include <chrono>
 #include <cstdio>
 #include <cstring>
+#include <limits>
 #include <random>
 #include <string>
 
 #include "cost.h"
+#include "face_certificate.h"
 #include "gram.h"
 #include "harness.h"
 #include "refine.h"
@@ -113,6 +116,95 @@ void test_slice_exactness() {
   }
   std::printf("slice SDPs: %d checked (%d warm-started), worst |gamma - brute| %.2g, |value - brute| %.2g\n",
               n_checked, n_warm, worst_gamma, worst_value);
+}
+
+// The face certificate from the closed-form start (mu = 0, as at a chain start): at the slice
+// minimum (brute force, then Newton) it closes on every slice tried and agrees with the
+// interior-point solution of the slice SDP; at a local minimum that is not the global one it
+// never proves a bound above the true minimum (it must fail there).
+void test_face_certificate() {
+  std::mt19937 rng(31);
+  int tried = 0, closed = 0, local_tried = 0, local_refused = 0;
+  double worst_ipm = 0;
+  for (int trial = 0; trial < 10; ++trial) {
+    const Cost c = instance_cost(rng, trial);
+    const auto dirs = slice_directions(24, SliceGrid::kAngle);
+    for (const auto& d : dirs) {
+      const Quartic3 p3 = restrict_quartic(c.quartic, slice_embedding(d));
+      const double scale = p3.G.diagonal().cwiseAbs().maxCoeff();
+      Eigen::Vector3d s;
+      const double fmin = brute_force_extremum<3>(p3, rng, 3000, 1.0, &s);
+      Eigen::Vector3d mu = Eigen::Vector3d::Zero();
+      const ProjectionCertificate<3> pc = certify_on_face(p3, s, fmin, mu);
+      ++tried;
+      CHECK(!pc.ok || pc.lower_bound <= fmin + 1e-12 * scale, "face bound %.17g above the minimum %.17g",
+            pc.lower_bound, fmin);
+      if (pc.ok && fmin - pc.lower_bound <= 1e-10 * scale) ++closed;
+      const SliceSdp ipm = solve_slice(p3, SdpOptions());
+      worst_ipm = std::max(worst_ipm, std::abs(ipm.gamma - fmin) / scale);
+      // Every other local minimum found by Newton from random starts (up to sign).
+      for (int k = 0; k < 20; ++k) {
+        Eigen::Vector3d s0(rng() / 4e9 - 0.5, rng() / 4e9 - 0.5, rng() / 4e9 - 0.5);
+        double f = 0;
+        const Eigen::Vector3d sl = sphere_newton<3>(p3, s0, &f, 60, 1e-6);
+        if (f - fmin < 1e-6 * scale) continue;
+        Eigen::Vector3d m = Eigen::Vector3d::Zero();
+        const ProjectionCertificate<3> pl = certify_on_face(p3, sl, f, m);
+        ++local_tried;
+        CHECK(!pl.ok || pl.lower_bound <= fmin + 1e-12 * scale,
+              "local minimum %.17g certified (bound %.17g, min %.17g)", f, pl.lower_bound, fmin);
+        local_refused += !(pl.ok && f - pl.lower_bound <= 1e-10 * scale);
+      }
+    }
+  }
+  CHECK(closed == tried, "face certificate closed on %d of %d slice minima", closed, tried);
+  CHECK(worst_ipm < 1e-8, "interior-point gamma vs brute-force minimum: %.3g of the scale", worst_ipm);
+  CHECK(local_tried > 50 && local_refused == local_tried, "local minima refused %d of %d", local_refused,
+        local_tried);
+  std::printf(
+      "face certificate: closed at %d/%d slice minima (IPM agrees to %.2g), refused %d/%d local minima\n",
+      closed, tried, worst_ipm, local_refused, local_tried);
+}
+
+// Newton's Hessian form (quartic.h) against the Gram form's derivatives and central differences
+// of the value, on random (indefinite) forms in 3 and 4 variables.
+template <int V>
+void check_hessian_form(std::mt19937& rng) {
+  using Vec = Eigen::Matrix<double, V, 1>;
+  using Mat = Eigen::Matrix<double, V, V>;
+  constexpr int kQ = FormBasis<V>::kQuad;
+  std::normal_distribution<double> nd(0, 1);
+  double worst = 0, worst_fd = 0;
+  for (int trial = 0; trial < 50; ++trial) {
+    Eigen::Matrix<double, kQ, kQ> G;
+    for (int i = 0; i < kQ; ++i)
+      for (int j = 0; j < kQ; ++j) G(i, j) = nd(rng);
+    const QuarticForm<V> p(0.5 * (G + G.transpose()));
+    const HessianForm<V> h(p);
+    Vec q;
+    for (int a = 0; a < V; ++a) q[a] = nd(rng);
+    q.normalize();  // differences at a fixed step: keep the third derivatives at the scale
+    Vec g1, g2;
+    Mat h1, h2;
+    const double v1 = p.derivatives(q, g1, h1), v2 = h.derivatives(q, g2, h2);
+    const double sc = p.G.norm() * q.squaredNorm() * q.squaredNorm();
+    worst = std::max({worst, std::abs(v1 - v2) / sc, (g1 - g2).norm() / sc, (h1 - h2).norm() / sc});
+    for (int a = 0; a < V; ++a) {
+      const double e = 1e-5;
+      Vec qp = q, qm = q;
+      qp[a] += e;
+      qm[a] -= e;
+      worst_fd = std::max(worst_fd, std::abs((p.value(qp) - p.value(qm)) / (2 * e) - g2[a]) / sc);
+    }
+  }
+  CHECK(worst < 1e-13, "V = %d: Hessian form vs Gram form %.3g", V, worst);
+  CHECK(worst_fd < 1e-8, "V = %d: Hessian form gradient vs differences %.3g", V, worst_fd);
+}
+
+void test_hessian_form() {
+  std::mt19937 rng(41);
+  check_hessian_form<3>(rng);
+  check_hessian_form<4>(rng);
 }
 
 // min over slices >= min p4, and within 4 (max - min) r^2 (NOTES.md s.6).
@@ -256,11 +348,18 @@ void time_it() {
         o.fast_certificate = mode == 2;
         o.grid = grid;
         solve_slices(c.quartic, o);  // warm-up
-        const int reps = 100;
+        // The best of 5 batches of 20 sweeps: the machines are shared, and other jobs only ever
+        // add time.
+        const int reps = 20;
         long it = 0;
-        const auto t0 = std::chrono::steady_clock::now();
-        for (int r = 0; r < reps; ++r) it += solve_slices(c.quartic, o).total_iterations;
-        const auto t1 = std::chrono::steady_clock::now();
+        double best = std::numeric_limits<double>::infinity();
+        for (int batch = 0; batch < 5; ++batch) {
+          it = 0;
+          const auto t0 = std::chrono::steady_clock::now();
+          for (int r = 0; r < reps; ++r) it += solve_slices(c.quartic, o).total_iterations;
+          const auto t1 = std::chrono::steady_clock::now();
+          best = std::min(best, std::chrono::duration<double, std::micro>(t1 - t0).count());
+        }
         std::printf(
             "n=10, 100 slices (%s grid), %d thread%s, %s start: %.0f us per sweep, %.2f iterations per "
             "slice\n",
@@ -268,7 +367,7 @@ void time_it() {
             mode == 2 ? "certify"
             : warm    ? "warm"
                       : "cold",
-            std::chrono::duration<double, std::micro>(t1 - t0).count() / reps, double(it) / reps / 100);
+            best / reps, double(it) / reps / 100);
       }
     }
   }
@@ -279,6 +378,8 @@ void time_it() {
 int main(int argc, char** argv) {
   test_restriction();
   test_slice_exactness();
+  test_face_certificate();
+  test_hessian_form();
   test_bound();
   test_threads_and_warm();
   const bool no_time = argc > 1 && std::string(argv[1]) == "--no-time";

@@ -22,7 +22,7 @@ import pytest
 sospnp = pytest.importorskip("sospnp")
 
 FIELDS = ("R", "t", "q", "cost", "lower_bound", "gap", "gamma", "certified", "status",
-          "iterations", "slice_iterations", "n_positive_depth")
+          "iterations", "slice_iterations", "n_slices", "n_positive_depth")
 
 
 def _bits(res):

@@ -62,6 +62,8 @@ def test_refine_with_K_equals_refine_pose(rng):
     a = sospnp.solve_pnp(X, x, cam.K, refine="lm")
     base = sospnp.solve_pnp(X, x, cam.K)
     b = sospnp.refine_pose(X, x, sospnp.Camera.from_K(cam.K), base.R, base.t)
-    assert np.abs(a.R - b.R).max() < 1e-10 and b.converged
+    # a's bearings come through the camera model, base's from K: starts differ in the last
+    # digits, and LM stops on steps below 1e-10 (no cost decrease left), so 1e-9 is its resolution
+    assert np.abs(a.R - b.R).max() < 1e-9 and b.converged
     assert (a.certified == base.certified
             and abs(a.lower_bound - base.lower_bound) < 1e-9 * base.cost_scale)

@@ -118,7 +118,7 @@ def test_relaxation_not_certified(d):
     assert res.status != "certified"
     assert res.lower_bound <= d["true_min"] + _tiny(d)
     assert res.cost >= d["true_min"] - _tiny(d)
-    assert res.slice_iterations == 0
+    assert res.n_slices == 0 and res.slice_iterations == 0
 
 
 @pytest.mark.parametrize("d", FIXTURES, ids=IDS)
@@ -130,7 +130,7 @@ def test_auto_finds_true_minimum(d):
 
     res = _solve(d, method="auto")
     assert not res.certified
-    assert res.slice_iterations > 0, "auto did not run the slices although it could not certify"
+    assert res.n_slices > 0, "auto did not run the slices although it could not certify"
     # the global minimum is found (first of the sorted solutions) ...
     best = res.solutions[0]
     assert _same_min(best.cost, tm), f"solutions[0].cost {best.cost!r} vs true_min {tm!r}"
@@ -160,7 +160,7 @@ def test_slices_upper_bound(d, n_slices):
     res = _solve(d, method="slices", n_slices=n_slices)
     assert not res.certified
     assert res.lower_bound == -math.inf
-    assert res.iterations == 0 and res.slice_iterations >= n_slices
+    assert res.iterations == 0 and res.n_slices == n_slices and res.slice_iterations >= 0
     assert res.upper_bound >= tm - _tiny(d), "an 'upper bound' below the true minimum"
     assert res.slice_bound >= res.upper_bound and res.upper_bound <= res.cost
     # the polished slice points reach the global minimum on every fixture
@@ -223,7 +223,7 @@ def test_ordinary_auto_equals_relaxation(n, noise):
     auto = sospnp.solve_pnp(inst["points3d"], bearings=inst["bearings"], method="auto")
     assert rel.certified and rel.status == "certified"
     assert auto.certified and auto.status == "certified"
-    assert auto.slice_iterations == 0  # certified: the slices never ran
+    assert auto.n_slices == 0 and auto.slice_iterations == 0  # certified: the slices never ran
     assert np.array_equal(auto.q, rel.q) and np.array_equal(auto.t, rel.t)
     assert auto.cost == rel.cost and auto.lower_bound == rel.lower_bound
     assert auto.iterations == rel.iterations
@@ -257,6 +257,7 @@ def _fingerprint(res):
         np.float64(res.slice_bound).tobytes(),
         res.status,
         res.slice_iterations,
+        res.n_slices,
         len(res.solutions),
     ]
     for s in res.solutions:
@@ -312,7 +313,7 @@ def test_auto_returns_best_minimum_in_front_of_camera():
         best_front = min(m["cost"] for m in front)
         res = sospnp.solve_pnp(inst["points3d"], inst["points2d"], inst["K"])  # auto
         assert res.status == "behind_camera" and not res.certified, seed
-        assert res.slice_iterations > 0, seed  # the slices ran
+        assert res.n_slices > 0, seed  # the slices ran
         assert 2 * res.n_positive_depth > 4, seed
         assert res.cost <= best_front * (1 + 1e-9) + 1e-15, (seed, res.cost, best_front)
         # the global (behind-camera) minimum is still reported first in solutions
