@@ -137,6 +137,48 @@ ProjectionCertificate<V> certify_by_projection(
   return verify_gram<V>(p, f, B0);
 }
 
+// The frame of the closed form: Q the Householder reflection with Q e_0 = q1 (the identity when
+// q1 = e_0), and T with v(Q s) = T v(s). T^T H T = H (Q orthogonal, H the Frobenius metric of v),
+// so T^-1 = H^-1 T^T H and a Gram matrix B' in s is W B' W^T in q, W = H T H^-1.
+template <int V>
+Eigen::Matrix<double, FormBasis<V>::kQuad, FormBasis<V>::kQuad> householder_frame(
+    const Eigen::Matrix<double, V, 1>& q1) {
+  constexpr int kQ = FormBasis<V>::kQuad;
+  constexpr auto kP = quad_pairs<V>();
+  Eigen::Matrix<double, V, 1> u = q1;
+  u[0] -= 1.0;
+  Eigen::Matrix<double, V, V> Q = Eigen::Matrix<double, V, V>::Identity();
+  const double uu = u.squaredNorm();
+  if (uu > 1e-30) Q -= (2.0 / uu) * u * u.transpose();
+  Eigen::Matrix<double, kQ, kQ> T;
+  for (int j = 0; j < kQ; ++j)
+    for (int i = 0; i < kQ; ++i) {
+      const int a = kP[i][0], b = kP[i][1], c = kP[j][0], d = kP[j][1];
+      T(i, j) = c == d ? Q(a, c) * Q(b, c) : Q(a, c) * Q(b, d) + Q(a, d) * Q(b, c);
+    }
+  return T;
+}
+
+// In the frame (v(q1) = e_00), moves the row of e_00 off it: B(00, ab) goes to (0a, 0b), which
+// produces the same monomial s_0^2 s_a s_b (the least-norm projection there: six multipliers,
+// one entry each). The row's remaining entries (value and gradient, zero at a critical point)
+// are left for the caller to drop: they are rounding, which the residual of the bound accounts
+// for.
+template <int V>
+void move_first_row(Eigen::Matrix<double, FormBasis<V>::kQuad, FormBasis<V>::kQuad>& B) {
+  const auto& qi = FormBasis<V>::get().quad_index;
+  for (int a = 1; a < V; ++a)
+    for (int b = a; b < V; ++b) {
+      const double g = B(0, qi[a][b]);
+      if (a == b) {
+        B(qi[0][a], qi[0][a]) += 2.0 * g;
+      } else {
+        B(qi[0][a], qi[0][b]) += g;
+        B(qi[0][b], qi[0][a]) += g;
+      }
+    }
+}
+
 // The closed-form start, at the minimiser q_1. In coordinates s with q = Q s (Q the Householder
 // reflection swapping e_0 and q_1), v(q_1) becomes e_00, and |s|^4 gets the Gram matrix
 //   K(00,00) = 1, K(0a,0a) = 2, K(aa,aa) = 1, K(aa,bb) = -1, K(ab,ab) = 4   (a != b > 0);
@@ -161,36 +203,9 @@ ProjectionCertificate<V> certify_minimum(const QuarticForm<V>& p, const Eigen::M
   for (int a = 1; a < V; ++a)
     for (int b = 1; b < V; ++b)
       if (a != b) K(basis.quad_index[a][a], basis.quad_index[b][b]) = -1.0;
-  Eigen::Matrix<double, V, 1> u = q1;
-  u[0] -= 1.0;
-  Eigen::Matrix<double, V, V> Q = Eigen::Matrix<double, V, V>::Identity();
-  const double uu = u.squaredNorm();
-  if (uu > 1e-30) Q -= (2.0 / uu) * u * u.transpose();
-  // v(Q s) = T v(s); T^T H T = H (Q orthogonal, H the Frobenius metric of v), so
-  // T^-1 = H^-1 T^T H and a Gram matrix B' in s is W B' W^T in q, W = H T H^-1.
-  MatQ T;
-  for (int i = 0; i < kQ; ++i)
-    for (int j = 0; j < kQ; ++j) {
-      const int a = basis.quad[i][0], b = basis.quad[i][1];
-      const int c = basis.quad[j][0], d = basis.quad[j][1];
-      T(i, j) = c == d ? Q(a, c) * Q(b, c) : Q(a, c) * Q(b, d) + Q(a, d) * Q(b, c);
-    }
+  const MatQ T = householder_frame<V>(q1);
   MatQ B = T.transpose() * p.G * T - f * K;
-  // The least-norm projection in s clears the row of e_00 (six multipliers, one entry each):
-  // B(00, ab) moves to (0a, 0b), which produces the same monomial s_0^2 s_a s_b. The row's
-  // remaining entries (value and gradient, zero at a critical point) are rounding, which
-  // verify_gram's residual accounts for.
-  const auto& qi = basis.quad_index;
-  for (int a = 1; a < V; ++a)
-    for (int b = a; b < V; ++b) {
-      const double g = B(0, qi[a][b]);
-      if (a == b) {
-        B(qi[0][a], qi[0][a]) += 2.0 * g;
-      } else {
-        B(qi[0][a], qi[0][b]) += g;
-        B(qi[0][b], qi[0][a]) += g;
-      }
-    }
+  move_first_row<V>(B);
   B.row(0).setZero();
   B.col(0).setZero();
   const auto hd = basis.H.diagonal();

@@ -90,19 +90,8 @@ inline ProjectionCertificate<3> certify_on_face(const QuarticForm<3>& p, const E
   const Basis& basis = Basis::get();
   const auto& qi = basis.quad_index;
 
-  // The frame (as certify_minimum): v(Q s) = T v(s); a Gram matrix B' in s is W B' W^T in q.
-  Eigen::Vector3d u = s1;
-  u[0] -= 1.0;
-  Eigen::Matrix3d Q = Eigen::Matrix3d::Identity();
-  const double uu = u.squaredNorm();
-  if (uu > 1e-30) Q -= (2.0 / uu) * u * u.transpose();
-  constexpr auto kP = quad_pairs<3>();
-  MatQ T;
-  for (int j = 0; j < 6; ++j)
-    for (int i = 0; i < 6; ++i) {
-      const int a = kP[i][0], b = kP[i][1], c = kP[j][0], d = kP[j][1];
-      T(i, j) = c == d ? Q(a, c) * Q(b, c) : Q(a, c) * Q(b, d) + Q(a, d) * Q(b, c);
-    }
+  // The frame of certify_minimum (certificate.h): a Gram matrix B' in s is W B' W^T in q.
+  const MatQ T = householder_frame<3>(s1);
   // Closed-form start in s' (certify_minimum's G' - f K), the e_00 row moved to (0a, 0b).
   MatQ B, P;
   small::mul<6>(p.G, T, P);  // P = G T, then B = T^T P (symmetric)
@@ -114,16 +103,7 @@ inline ProjectionCertificate<3> certify_on_face(const QuarticForm<3>& p, const E
   }
   B(qi[1][1], qi[2][2]) += f;
   B(qi[2][2], qi[1][1]) += f;
-  for (int a = 1; a < 3; ++a)
-    for (int b = a; b < 3; ++b) {
-      const double g = B(0, qi[a][b]);
-      if (a == b) {
-        B(qi[0][a], qi[0][a]) += 2.0 * g;
-      } else {
-        B(qi[0][a], qi[0][b]) += g;
-        B(qi[0][b], qi[0][a]) += g;
-      }
-    }
+  move_first_row<3>(B);
   const Mat5 B5 = B.bottomRightCorner<5, 5>();
 
   double scale = 0;
