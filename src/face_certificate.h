@@ -19,11 +19,13 @@
 //
 // solved by a short barrier path-following method: Newton on -kappa t - log det(B5(mu) - t I)
 // (Nesterov, Nemirovskii 1994; Boyd, Vandenberghe, "Convex Optimization", 2004, s. 11.3), kappa
-// times 4 after every step. It stops as soon as t >= 1e-6 of B5's scale (a certificate with a
-// margin, which the next slice's projection starts from), and gives up when t stalls below
-// that, or when the barrier's bound shows max t < 0 (f is then not the minimum: a search
-// failure, or rounding). The B found is mapped back to q and proven by verify_gram
-// (certificate.h): the bound is rigorous whatever the search did.
+// times 4 after every step, from given multipliers (the previous slice's, or 0: the closed form).
+// It stops as soon as t >= 1e-6 of B5's scale (a certificate with a margin, whose multipliers
+// the next slice starts from), and gives up when t stalls below that, or when the barrier's
+// bound shows max t < 0 (f is then not the minimum: a search failure, or rounding). The B found
+// is mapped back to q; its PSD proof is the factorisation in s' with a rounding bound for the
+// way back, and bound_from_gram (certificate.h) gives the rigorous bound, whatever the search
+// did.
 // Input: s1 unit and polished (Newton), f = p(s1). No heap allocation.
 #pragma once
 
@@ -38,11 +40,6 @@
 #include "sdp.h"
 
 namespace sospnp::detail {
-
-struct FaceSearch {
-  int newton_steps = 0;  // barrier Newton steps (0: the closed form closed)
-  double margin = 0;     // final t / scale: lambda_min of the 5x5 block, relative
-};
 
 namespace face_detail {
 
@@ -81,8 +78,7 @@ inline double tr2(const small::Mat<5>& Y, const Term& e, const Term& f) {
 // mu: in, the multipliers to start from (the previous slice's, whose frame is close); out, those
 // of the certificate found.
 inline ProjectionCertificate<3> certify_on_face(const QuarticForm<3>& p, const Eigen::Vector3d& s1, double f,
-                                                Eigen::Vector3d& mu, FaceSearch* info = nullptr,
-                                                int max_steps = 30) {
+                                                Eigen::Vector3d& mu, int max_steps = 30) {
   using Basis = FormBasis<3>;
   using MatQ = Eigen::Matrix<double, 6, 6>;
   using Mat5 = small::Mat<5>;
@@ -192,10 +188,6 @@ inline ProjectionCertificate<3> certify_on_face(const QuarticForm<3>& p, const E
         kappa *= 4.0;
       }
     }
-  }
-  if (info) {
-    info->newton_steps = steps;
-    info->margin = t / scale;
   }
   if (!found) return {};
   build(mu, 0.0, Z);
