@@ -30,19 +30,23 @@ if(SOSPNP_SANITIZE)
   add_link_options(-fsanitize=address,undefined)
 endif()
 
+# Layers, bottom up (a layer includes only those below it; tests/python/test_layers.py checks):
+#   parallel/ (thread pool) < sos/ (the SOS engine) < geometry/ (cost, cameras, minimal solvers)
+#   < the front doors (solve_pnp.cc, batch.cc) < estimation/ (RANSAC, refinement).
 add_library(sospnp STATIC
-  src/batch.cc
-  src/camera.cc
-  src/cost.cc
-  src/gram.cc
-  src/lasserre.cc
-  src/p3p.cc
-  src/ransac.cc
-  src/refine_lm.cc
-  src/relaxation.cc
-  src/slices.cc
+  src/parallel/thread_pool.cc
+  src/sos/gram.cc
+  src/sos/lasserre.cc
+  src/sos/relaxation.cc
+  src/sos/slices.cc
+  src/geometry/camera.cc
+  src/geometry/cost.cc
+  src/geometry/p3p.cc
+  src/stages.cc
   src/solve_pnp.cc
-  src/thread_pool.cc
+  src/batch.cc
+  src/estimation/ransac.cc
+  src/estimation/refine.cc
 )
 add_library(sospnp::sospnp ALIAS sospnp)
 target_include_directories(sospnp
@@ -57,7 +61,7 @@ if(SOSPNP_BUILD_PYTHON)
   execute_process(COMMAND "${Python_EXECUTABLE}" -m nanobind --cmake_dir
                   OUTPUT_VARIABLE nanobind_ROOT OUTPUT_STRIP_TRAILING_WHITESPACE)
   find_package(nanobind CONFIG REQUIRED)
-  nanobind_add_module(_core NB_STATIC python/bindings.cc python/bind_robust.cc)
+  nanobind_add_module(_core NB_STATIC python/bindings/solve.cc python/bindings/robust.cc)
   target_link_libraries(_core PRIVATE sospnp)
   target_include_directories(_core PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/src)
   install(TARGETS _core LIBRARY DESTINATION sospnp)
@@ -80,21 +84,16 @@ else()
 endif()
 
 if(SOSPNP_BUILD_TESTS)
-  add_executable(test_core tests/cpp/test_core.cc)
-  target_link_libraries(test_core PRIVATE sospnp)
-  target_include_directories(test_core PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/src)
   enable_testing()
+  foreach(_test test_core sos/test_slices sos/test_lasserre sos/test_certificate)
+    get_filename_component(_name ${_test} NAME)
+    add_executable(${_name} tests/cpp/${_test}.cc)
+    target_link_libraries(${_name} PRIVATE sospnp)
+    target_include_directories(${_name} PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/src
+                               ${CMAKE_CURRENT_SOURCE_DIR}/tests/cpp)
+  endforeach()
   add_test(NAME test_core COMMAND test_core)
-  add_executable(test_slices tests/cpp/test_slices.cc)
-  target_link_libraries(test_slices PRIVATE sospnp)
-  target_include_directories(test_slices PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/src)
   add_test(NAME test_slices COMMAND test_slices --no-time)
-  add_executable(test_lasserre tests/cpp/test_lasserre.cc)
-  target_link_libraries(test_lasserre PRIVATE sospnp)
-  target_include_directories(test_lasserre PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/src)
   add_test(NAME test_lasserre COMMAND test_lasserre)
-  add_executable(test_certificate tests/cpp/test_certificate.cc)
-  target_link_libraries(test_certificate PRIVATE sospnp)
-  target_include_directories(test_certificate PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/src)
   add_test(NAME test_certificate COMMAND test_certificate)
 endif()

@@ -19,7 +19,7 @@ bearings from the noisy pixels. Per instance:
   Newton polish on S^3); relative error = (slice_bound - global_min) / global_min.
 
 How slices are counted: N = n_slices = SDPs solved (6x6, one per great 2-sphere), on sospnp's
-angle grid th_k = k pi / N, k = 0..N-1 (src/slices.h): the slices {q = (s0, s1, cos th s2,
+angle grid th_k = k pi / N, k = 0..N-1 (src/sos/slices.h): the slices {q = (s0, s1, cos th s2,
 sin th s2)} cover both of the paper's families (q3 = beta q2 for |th| <= pi/4, q2 = beta q3 for
 the rest) once each; covering radius pi / (2N). The grids for 50, 100, 200, 400 are nested, so
 the error can only fall with N. The paper's own grid (betas in [-1, 1] per family) has covering
@@ -430,7 +430,7 @@ def main(argv=None):
             "rates, not of digits. global_min = cost of method='relaxation' when certified."),
             "",
             ("Slice count: N = n_slices = 6x6 SDPs solved, "
-            "angle grid th_k = k pi / N (src/slices.h), "
+            "angle grid th_k = k pi / N (src/sos/slices.h), "
             "which covers both of the paper's families (q3 = beta q2 and q2 = beta q3) once each, "
             "covering radius pi / (2N); the grids for 50..400 are nested. The paper's beta grid "
             "has covering radius about 2/N, and its text does not say whether its count includes "
@@ -454,7 +454,7 @@ def main(argv=None):
             "instance (1 px noise), 100 slices, the best of 5 batches of 20 sweeps, interior-"
             "point method only, cold start vs warm start (4 chains of consecutive slices, 25 "
             "each at N = 100, the first of each chain cold), and the default certify-first "
-            "path (src/slices.h), both grids, 1 and 2 threads:"),
+            "path (src/sos/slices.h), both grids, 1 and 2 threads:"),
             "",
             *(cpp_tab or ["n/a"]),
             "",

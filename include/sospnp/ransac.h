@@ -1,4 +1,4 @@
-// Robust pose: a P3P minimal solver and LO-RANSAC with the certified solver as local
+// Robust pose: LO-RANSAC over P3P samples (sospnp/p3p.h), with the certified solver as local
 // optimiser.
 #pragma once
 
@@ -7,22 +7,11 @@
 #include <vector>
 
 #include "sospnp/camera.h"
+#include "sospnp/p3p.h"
 #include "sospnp/refine.h"
 #include "sospnp/types.h"
 
 namespace sospnp {
-
-struct Pose {
-  Eigen::Matrix3d R = Eigen::Matrix3d::Identity();
-  Eigen::Vector3d t = Eigen::Vector3d::Zero();
-};
-
-// P3P: all poses (up to 4) with lambda_i u_i = R X_i + t, lambda_i > 0, for three world points
-// (columns of X) and three bearings (columns of U, any non-zero length). Our own derivation in
-// the manner of Lambda Twist (Persson & Nordberg, ECCV 2018): the two homogeneous conics in the
-// depths, a degenerate member of their pencil (a real cubic root) split into two lines, the
-// depths on each line, Gauss-Newton polish of the depths, then the rigid alignment.
-std::vector<Pose> p3p(const Eigen::Matrix3d& X, const Eigen::Matrix3d& U);
 
 struct RansacOptions {
   // Inlier threshold: reprojection error in pixels, or the angle in radians for the bearing

@@ -2,17 +2,11 @@
 #pragma once
 
 #include <Eigen/Core>
-#include <stdexcept>
 
+#include "sospnp/errors.h"
 #include "sospnp/types.h"
 
 namespace sospnp {
-
-// Thrown for input that no solver should see (wrong sizes, NaN, singular K, ...).
-class InvalidInput : public std::invalid_argument {
- public:
-  using std::invalid_argument::invalid_argument;
-};
 
 // points3d: 3 x n world points; bearings: 3 x n directions (any non-zero length, normalised
 // internally); weights: n non-negative weights, or empty for all ones. n >= 3.

@@ -3,6 +3,8 @@
 
 #include "sospnp/batch.h"
 #include "sospnp/camera.h"
+#include "sospnp/errors.h"
+#include "sospnp/p3p.h"
 #include "sospnp/ransac.h"
 #include "sospnp/refine.h"
 #include "sospnp/solve_pnp.h"

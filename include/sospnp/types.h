@@ -68,9 +68,15 @@ struct SolveOptions {
   double certify_rel_tolerance = 1e-6;
   // Certify-first (relaxation, auto): polish the linear estimate by Newton on S^3 and certify it
   // by a projected dual certificate, in closed form or after the first interior-point
-  // iterations (src/certificate.h). False: run the interior-point method as the paper does
+  // iterations (src/sos/certificate.h). False: run the interior-point method as the paper does
   // (candidates and certificate from its iterates only); the bound is rigorous either way.
   bool fast_certificate = true;
+};
+
+// A rigid transformation, world-to-camera: x_cam = R X + t.
+struct Pose {
+  Eigen::Matrix3d R = Eigen::Matrix3d::Identity();
+  Eigen::Vector3d t = Eigen::Vector3d::Zero();
 };
 
 // One local minimum of Eq. (1) over rotations (t eliminated in closed form).

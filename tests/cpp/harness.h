@@ -10,9 +10,9 @@
 #include <utility>
 #include <vector>
 
-#include "gram.h"
-#include "quartic.h"
-#include "refine.h"
+#include "sos/gram.h"
+#include "sos/quartic.h"
+#include "sos/sphere_newton.h"
 
 namespace sospnp_test {
 

@@ -5,11 +5,11 @@
 #include <cstdio>
 #include <random>
 
-#include "cost.h"
-#include "gram.h"
+#include "geometry/cost.h"
+#include "sos/gram.h"
 #include "harness.h"
-#include "refine.h"
-#include "relaxation.h"
+#include "sos/sphere_newton.h"
+#include "sos/relaxation.h"
 #include "sospnp/sospnp.h"
 
 namespace {

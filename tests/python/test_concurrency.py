@@ -5,7 +5,7 @@
 * the same input solved twice gives the same bits;
 * solve_pnp_batch with 1, 2 and 4 native threads gives the same bits;
 * method="slices" with num_threads 1, 2 and 3 gives the same bits, also from concurrent
-  Python threads (which share the persistent native thread pool, src/thread_pool.h) and in a
+  Python threads (which share the persistent native thread pool, src/parallel/thread_pool.h) and in a
   child process forked after the pool's workers started.
 """
 
@@ -127,7 +127,7 @@ def _slices_bits_in_child(X, U, conn):
 @pytest.mark.skipif(sys.platform != "linux", reason="fork start method")
 def test_slices_threads_after_fork():
     # The parent's pool workers do not exist in a forked child: slices there must neither hang
-    # nor change (the child replaces the inherited pool, src/thread_pool.cc).
+    # nor change (the child replaces the inherited pool, src/parallel/thread_pool.cc).
     inst = O.make_instance(np.random.default_rng(11), "ordinary", 12, noise_px=1.0)
     X, U = inst["points3d"], inst["bearings"]
     ref = _bits(sospnp.solve_pnp(X, bearings=U, method="slices", n_slices=60, num_threads=2))

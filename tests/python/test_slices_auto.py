@@ -22,7 +22,7 @@ global minimum in ``solutions[0]`` and the behind-camera status; on the others t
 is the raw best slice value (before polish); ``upper_bound`` is the lowest cost found, i.e.
 min(slice_bound, solutions[0].cost).
 
-Slices are counted as SDPs solved, on the angle grid th_k = k pi / N (src/slices.h), whose
+Slices are counted as SDPs solved, on the angle grid th_k = k pi / N (src/sos/slices.h), whose
 covering radius is r = pi / (2N). The grids for N = 25 and N = 100 are nested (every 4th slice
 of N = 100 is a slice of N = 25), so the raw minimum can only go down from 25 to 100 slices.
 """

@@ -34,10 +34,10 @@
 #include <cmath>
 #include <limits>
 
-#include "certificate.h"
-#include "gram.h"
-#include "quartic.h"
-#include "sdp.h"
+#include "sos/certificate.h"
+#include "sos/gram.h"
+#include "sos/quartic.h"
+#include "sos/sdp.h"
 
 namespace sospnp::detail {
 

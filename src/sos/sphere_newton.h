@@ -10,7 +10,7 @@
 #include <Eigen/QR>
 #include <cmath>
 
-#include "quartic.h"
+#include "sos/quartic.h"
 
 namespace sospnp::detail {
 

@@ -15,7 +15,7 @@
 #include <algorithm>
 #include <cmath>
 
-#include "sospnp/ransac.h"
+#include "sospnp/p3p.h"
 
 namespace sospnp {
 

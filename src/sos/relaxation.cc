@@ -1,10 +1,10 @@
-#include "relaxation.h"
+#include "sos/relaxation.h"
 
 #include <Eigen/Eigenvalues>
 #include <cmath>
 #include <limits>
 
-#include "certificate.h"
+#include "sos/certificate.h"
 
 namespace sospnp::detail {
 

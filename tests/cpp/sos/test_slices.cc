@@ -12,13 +12,13 @@
 #include <random>
 #include <string>
 
-#include "cost.h"
-#include "face_certificate.h"
-#include "gram.h"
+#include "geometry/cost.h"
+#include "sos/face_certificate.h"
+#include "sos/gram.h"
 #include "harness.h"
-#include "refine.h"
-#include "relaxation.h"
-#include "slices.h"
+#include "sos/sphere_newton.h"
+#include "sos/relaxation.h"
+#include "sos/slices.h"
 
 namespace {
 using namespace sospnp;

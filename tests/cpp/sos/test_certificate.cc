@@ -1,4 +1,4 @@
-// C++ tests of the projection certificates (src/certificate.h) and of certify-first in solve_pnp.
+// C++ tests of the projection certificates (src/sos/certificate.h) and of certify-first in solve_pnp.
 // Oracles: the sampling + Newton search of harness.h for the global minimum; local minima from
 // many Newton starts; the interior-point method run the paper's way (fast_certificate = false);
 // a positive form that is not a sum of squares (Choi-Lam). Prints "N passed, N failed".
@@ -6,12 +6,12 @@
 #include <cstdio>
 #include <random>
 
-#include "certificate.h"
-#include "cost.h"
-#include "gram.h"
+#include "sos/certificate.h"
+#include "geometry/cost.h"
+#include "sos/gram.h"
 #include "harness.h"
-#include "refine.h"
-#include "relaxation.h"
+#include "sos/sphere_newton.h"
+#include "sos/relaxation.h"
 #include "sospnp/sospnp.h"
 
 namespace {

@@ -14,7 +14,7 @@
 
 #include <Eigen/Core>
 
-#include "quartic.h"
+#include "sos/quartic.h"
 
 namespace sospnp::detail {
 

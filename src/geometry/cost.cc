@@ -1,4 +1,4 @@
-#include "cost.h"
+#include "geometry/cost.h"
 
 #include <Eigen/Cholesky>
 #include <Eigen/Eigenvalues>

@@ -1,4 +1,4 @@
-// C++ tests of the NPnP baseline (src/lasserre.h): the 15x15 degree-4 Lasserre relaxation.
+// C++ tests of the NPnP baseline (src/sos/lasserre.h): the 15x15 degree-4 Lasserre relaxation.
 // Checks: its bound EQUALS Algorithm 1's 10x10 bound (NOTES.md s.3), on random PnP instances
 // and on a non-tight form (Choi-Lam); the rigorous bound is below the global minimum;
 // extraction recovers the minimiser; solve_pnp(method = kLasserre) matches kRelaxation.
@@ -9,12 +9,12 @@
 #include <random>
 #include <string>
 
-#include "cost.h"
-#include "gram.h"
+#include "geometry/cost.h"
+#include "sos/gram.h"
 #include "harness.h"
-#include "lasserre.h"
-#include "refine.h"
-#include "relaxation.h"
+#include "sos/lasserre.h"
+#include "sos/sphere_newton.h"
+#include "sos/relaxation.h"
 #include "sospnp/sospnp.h"
 
 namespace {

@@ -1,4 +1,4 @@
-#include "gram.h"
+#include "sos/gram.h"
 
 #include <Eigen/Geometry>
 #include <cmath>

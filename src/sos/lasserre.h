@@ -23,9 +23,9 @@
 
 #include <Eigen/Core>
 
-#include "quartic.h"
-#include "relaxation.h"
-#include "sdp.h"
+#include "sos/quartic.h"
+#include "sos/relaxation.h"
+#include "sos/sdp.h"
 
 namespace sospnp::detail {
 

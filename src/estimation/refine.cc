@@ -4,9 +4,9 @@
 #include <cmath>
 #include <limits>
 
-#include "gram.h"
+#include "sos/gram.h"
 #include "sospnp/refine.h"
-#include "sospnp/solve_pnp.h"
+#include "sospnp/errors.h"
 
 namespace sospnp {
 

@@ -1,4 +1,4 @@
-#include "slices.h"
+#include "sos/slices.h"
 
 #include <Eigen/Cholesky>
 #include <Eigen/Eigenvalues>
@@ -8,11 +8,11 @@
 #include <limits>
 #include <thread>
 
-#include "certificate.h"
-#include "face_certificate.h"
-#include "refine.h"
-#include "relaxation.h"
-#include "thread_pool.h"
+#include "sos/certificate.h"
+#include "sos/face_certificate.h"
+#include "sos/sphere_newton.h"
+#include "sos/relaxation.h"
+#include "parallel/thread_pool.h"
 
 namespace sospnp::detail {
 

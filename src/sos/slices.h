@@ -97,8 +97,8 @@
 #include <utility>
 #include <vector>
 
-#include "quartic.h"
-#include "sdp.h"
+#include "sos/quartic.h"
+#include "sos/sdp.h"
 #include "sospnp/types.h"
 
 namespace sospnp::detail {

@@ -24,7 +24,7 @@
 #include <cmath>
 #include <limits>
 
-#include "gram.h"
+#include "sos/gram.h"
 #include "sospnp/types.h"
 
 namespace sospnp::detail {

@@ -6,7 +6,7 @@
 #include <Eigen/Core>
 #include <array>
 
-#include "gram.h"
+#include "sos/gram.h"
 
 namespace sospnp::detail {
 

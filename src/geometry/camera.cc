@@ -5,7 +5,7 @@
 #include <cmath>
 #include <limits>
 
-#include "sospnp/solve_pnp.h"  // InvalidInput
+#include "sospnp/errors.h"
 
 namespace sospnp {
 

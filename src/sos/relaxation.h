@@ -17,9 +17,9 @@
 
 #include <Eigen/Core>
 
-#include "quartic.h"
-#include "refine.h"
-#include "sdp.h"
+#include "sos/quartic.h"
+#include "sos/sphere_newton.h"
+#include "sos/sdp.h"
 
 namespace sospnp::detail {
 

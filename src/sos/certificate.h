@@ -33,8 +33,8 @@
 #include <array>
 #include <cmath>
 
-#include "gram.h"
-#include "quartic.h"
+#include "sos/gram.h"
+#include "sos/quartic.h"
 
 namespace sospnp::detail {
 

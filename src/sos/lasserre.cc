@@ -1,4 +1,4 @@
-#include "lasserre.h"
+#include "sos/lasserre.h"
 
 #include <Eigen/Cholesky>
 #include <Eigen/Eigenvalues>

@@ -1,0 +1,203 @@
+// The front door's stages: see stages.h.
+#include "stages.h"
+
+#include <algorithm>
+#include <array>
+#include <cmath>
+#include <limits>
+#include <vector>
+
+#include "sos/lasserre.h"
+#include "sospnp/p3p.h"
+
+namespace sospnp::detail {
+
+Eigen::Matrix3d twin_rotation(const Eigen::Matrix3d& R, const Eigen::Vector3d& n) {
+  // X_cam -> -X_cam maps a planar scene's pose to R (2 n n^T - I): a rotation by pi about n.
+  return R * (2.0 * n * n.transpose() - Eigen::Matrix3d::Identity());
+}
+
+void add_best_slice_points(const Quartic4& p4, const SliceResult& sr, Minima& minima) {
+  std::vector<int> order(sr.slice_minima.size());
+  for (size_t k = 0; k < order.size(); ++k) order[k] = static_cast<int>(k);
+  std::sort(order.begin(), order.end(),
+            [&](int a, int b) { return sr.slice_minima[a].first < sr.slice_minima[b].first; });
+  std::array<Eigen::Vector4d, 4> starts;
+  int n = 0;
+  for (int k : order) {
+    const Eigen::Vector4d& q = sr.slice_minima[k].second;
+    bool distinct = true;
+    for (int j = 0; j < n; ++j) distinct = distinct && std::abs(starts[j].dot(q)) < std::cos(0.1);
+    if (!distinct) continue;
+    starts[n++] = q;
+    if (n == static_cast<int>(starts.size())) break;
+  }
+  minima.add_polished(p4, sr.q_best);
+  for (int j = 0; j < n; ++j) minima.add_polished(p4, starts[j]);
+}
+
+CostStage cost_stage(const Eigen::Ref<const Eigen::Matrix3Xd>& points3d,
+                     const Eigen::Ref<const Eigen::Matrix3Xd>& bearings,
+                     const Eigen::Ref<const Eigen::VectorXd>& weights) {
+  CostStage out{build_cost(points3d, bearings, weights)};
+  const Cost& cost = out.cost;
+  out.units = cost.to_input_units();
+  out.cost_scale = (cost.quartic.G.cwiseProduct(Basis4::get().centre)).sum() * out.units;
+  // All bearings parallel, all points coincide or lie on one line: no unique pose exists.
+  out.degenerate =
+      !cost.translation_determined || cost.collinear || !(cost.P.trace() > 0.5) || !std::isfinite(out.units);
+  return out;
+}
+
+BoundStage bound_stage(const CostStage& cs, const SolveOptions& options, const Tolerance& tolerance,
+                       Minima& minima) {
+  BoundStage out;
+  if (options.method == Method::kSlices) return out;
+  const Cost& cost = cs.cost;
+  const double mean_norm = cs.cost_scale / cs.units;
+  CertifyTarget target{options.certify_abs_tolerance * mean_norm, options.certify_rel_tolerance};
+  // Certify-first: a Newton polish of the linear estimate, certified in closed form (no SDP
+  // iterations) when the bound closes; otherwise the interior-point method runs (certificate.h).
+  Eigen::Vector4d start;
+  if (options.fast_certificate) {
+    start = linear_rotation_estimate(cost);
+    target.start = &start;
+  } else {
+    target.project = false;
+  }
+  if (cost.planar) target.twin_axis = &cost.plane_normal;
+  const RelaxationOutput rel =
+      options.method == Method::kLasserre
+          ? to_relaxation_output(solve_lasserre(cost.quartic, options.sdp, &target))
+          : solve_relaxation(cost.quartic, options.sdp, options.formulation, &target);
+  out.iterations = rel.iterations;
+  out.gamma = rel.gamma * cs.units;
+  out.lower_bound = rel.lower_bound * cs.units;
+  out.sdp_status = rel.status;
+  minima = rel.minima;
+  if (!rel.stopped_early) {
+    const Candidates cand = candidate_minimisers(rel.moments);
+    for (int k = 0; k < cand.count; ++k) minima.add_polished(cost.quartic, cand.q[k]);
+  }
+  out.certifies =
+      minima.count > 0 && minima.best() * cs.units - out.lower_bound <= tolerance(minima.best() * cs.units);
+  return out;
+}
+
+void slices_stage(const CostStage& cs, const SolveOptions& options, Minima& minima, SliceStage& out) {
+  SliceOptions so;
+  so.n_slices = std::max(options.n_slices, 2);
+  so.num_threads = options.num_threads;
+  so.sdp = options.sdp;
+  const SliceResult sr = solve_slices(cs.cost.quartic, so);
+  out.ran = true;
+  out.iterations = sr.total_iterations;
+  out.n_slices = sr.n_slices;
+  out.bound = sr.upper_bound * cs.units;
+  add_best_slice_points(cs.cost.quartic, sr, minima);
+}
+
+void p3p_stage(const CostStage& cs, const Eigen::Ref<const Eigen::Matrix3Xd>& points3d,
+               const Eigen::Ref<const Eigen::Matrix3Xd>& bearings, Minima& minima) {
+  if (points3d.cols() != 3) return;
+  const Eigen::Matrix3d X3 = points3d, U3 = bearings;
+  for (const Pose& p : p3p(X3, U3)) minima.add_polished(cs.cost.quartic, rotation_to_quaternion(p.R));
+}
+
+Ranking rank_stage(const CostStage& cs, const Eigen::Ref<const Eigen::Matrix3Xd>& points3d,
+                   const Eigen::Ref<const Eigen::Matrix3Xd>& bearings,
+                   const Eigen::Ref<const Eigen::VectorXd>& weights, Minima& minima) {
+  const Cost& cost = cs.cost;
+  if (cost.planar) {
+    const int found = minima.count;
+    for (int k = 0; k < found; ++k) {
+      const Eigen::Matrix3d Rt = twin_rotation(quaternion_to_rotation(minima.q[k]), cost.plane_normal);
+      minima.add_polished(cost.quartic, rotation_to_quaternion(Rt));
+    }
+  }
+  Ranking out;
+  out.solutions.reserve(minima.count);
+  for (int k = 0; k < minima.count; ++k) {
+    Solution s;
+    s.q = minima.q[k];
+    s.R = quaternion_to_rotation(s.q);
+    s.t = cost.translation(s.R);
+    s.cost = eq1_cost(cost, s.R, s.t, points3d, bearings, weights, &s.n_positive_depth);
+    out.model_error = std::max(out.model_error, std::abs(s.cost - minima.value[k] * cs.units));
+    out.solutions.push_back(s);
+  }
+  std::sort(out.solutions.begin(), out.solutions.end(),
+            [](const Solution& a, const Solution& b) { return a.cost < b.cost; });
+  return out;
+}
+
+Choice choice_stage(const Ranking& ranking, int n_points, const Tolerance& tolerance) {
+  Choice out;
+  const std::vector<Solution>& sols = ranking.solutions;
+  out.best_cost = sols.front().cost;
+  out.pose = &sols.front();
+  for (const Solution& s : sols) {
+    if (!(s.cost <= out.best_cost + tolerance(out.best_cost))) continue;
+    if (s.n_positive_depth > out.pose->n_positive_depth) out.pose = &s;
+    if (!behind(s, n_points)) ++out.in_front_ties;
+  }
+  out.global_min_behind = behind(*out.pose, n_points);
+  if (out.global_min_behind) {
+    for (const Solution& s : sols)  // sorted by cost
+      if (!behind(s, n_points)) {
+        out.pose = &s;
+        break;
+      }
+  }
+  return out;
+}
+
+Verdict decide_status(Method method, const BoundStage& bound, const SliceStage& slices,
+                      const Ranking& ranking, const Choice& choice, const Tolerance& tolerance) {
+  Verdict v;
+  const double best_cost = choice.best_cost;
+  const bool model_ok =
+      ranking.model_error <= tolerance(best_cost) && bound.lower_bound <= best_cost + tolerance(best_cost);
+  // Without model_ok the bound holds for the rounded quartic, not provably for Eq. (1).
+  v.lower_bound =
+      model_ok ? bound.lower_bound - ranking.model_error : -std::numeric_limits<double>::infinity();
+  const double cost = choice.pose->cost;
+  const double gap = cost - v.lower_bound;
+  const bool bound_closes = model_ok && std::isfinite(gap) && gap <= tolerance(cost);
+  if (!model_ok) {
+    v.status = Status::kNumericalError;
+  } else if (choice.global_min_behind) {
+    v.status = Status::kBehindCamera;
+  } else if (bound_closes && choice.in_front_ties > 1) {
+    v.status = Status::kMultipleMinima;
+  } else if (bound_closes) {
+    v.status = Status::kCertified;
+    v.certified = true;
+  } else if (method == Method::kSlices) {
+    v.status = Status::kUpperBound;
+  } else if (slices.ran && bound.sdp_status == SdpStatus::kConverged) {
+    v.status = Status::kBestFound;
+  } else {
+    switch (bound.sdp_status) {
+      case SdpStatus::kConverged: v.status = Status::kNotCertified; break;
+      case SdpStatus::kMaxIterations: v.status = Status::kMaxIterations; break;
+      default: v.status = Status::kNumericalError;
+    }
+  }
+  return v;
+}
+
+PnPResult degenerate_result(const CostStage& cs, int n_points) {
+  PnPResult res;
+  res.n_points = n_points;
+  res.cost_scale = cs.cost_scale;
+  res.status = Status::kDegenerate;
+  res.R.setConstant(std::nan(""));
+  res.t.setConstant(std::nan(""));
+  res.q.setConstant(std::nan(""));
+  res.cost = res.lower_bound = res.gap = res.rel_gap = std::nan("");
+  res.gamma = 0;
+  return res;
+}
+
+}  // namespace sospnp::detail

@@ -1,0 +1,117 @@
+// The front door's stages (src/solve_pnp.cc composes them):
+//
+//   inputs -> cost_stage -> bound_stage -> slices_stage, p3p_stage (candidate minima)
+//          -> rank_stage -> choice_stage (cheirality, ties) -> decide_status
+//
+// Each stage is a function with a small input and output struct. The status is decided in one
+// place, decide_status, from the stages' outputs only.
+#pragma once
+
+#include <Eigen/Core>
+#include <cmath>
+#include <limits>
+#include <vector>
+
+#include "geometry/cost.h"
+#include "sos/relaxation.h"
+#include "sos/slices.h"
+#include "sospnp/types.h"
+
+namespace sospnp::detail {
+
+Eigen::Matrix3d twin_rotation(const Eigen::Matrix3d& R, const Eigen::Vector3d& n);
+
+// Polish the lowest distinct slice minima (up to 4, at least 0.1 rad apart) on S^3.
+void add_best_slice_points(const Quartic4& p4, const SliceResult& sr, Minima& minima);
+
+// ---- Stage: the cost of Eq. (1), t eliminated (geometry/cost.h) ------------------------------
+struct CostStage {
+  Cost cost;
+  double units = 1;       // normalised quartic -> Eq. (1) in input units
+  double cost_scale = 0;  // mean of Eq. (1) over all rotations
+  bool degenerate = false;
+};
+
+CostStage cost_stage(const Eigen::Ref<const Eigen::Matrix3Xd>& points3d,
+                     const Eigen::Ref<const Eigen::Matrix3Xd>& bearings,
+                     const Eigen::Ref<const Eigen::VectorXd>& weights);
+
+// The certificate tolerance of SolveOptions: abs * cost_scale + rel * cost (input units).
+struct Tolerance {
+  double abs = 0, rel = 0;
+  double operator()(double c) const { return abs + rel * c; }
+};
+
+// ---- Stage: the lower bound (Algorithm 1 or the Lasserre baseline) ---------------------------
+struct BoundStage {
+  double lower_bound = -std::numeric_limits<double>::infinity();  // input units, rigorous
+  double gamma = std::nan("");
+  int iterations = 0;
+  SdpStatus sdp_status = SdpStatus::kConverged;
+  bool certifies = false;  // the bound closes on the best minimum it found
+};
+
+// Fills `minima` with the candidates polished during the solve and, when it did not stop on a
+// certificate, those of the final moment matrix.
+BoundStage bound_stage(const CostStage& cs, const SolveOptions& options, const Tolerance& tolerance,
+                       Minima& minima);
+
+// ---- Stage: candidate minima (slices, P3P, planar twins, starts in front) --------------------
+struct SliceStage {
+  bool ran = false;
+  double bound = std::nan("");  // Algorithm 2's raw value, input units
+  int iterations = 0;
+  int n_slices = 0;
+};
+
+// Algorithm 2: an upper bound that converges to the minimum; its best points are polished.
+void slices_stage(const CostStage& cs, const SolveOptions& options, Minima& minima, SliceStage& out);
+
+// Three points: the P3P solutions are all the exact minima in front of the camera; adding them
+// reports every pose attaining the optimum (and the status says if several do).
+void p3p_stage(const CostStage& cs, const Eigen::Ref<const Eigen::Matrix3Xd>& points3d,
+               const Eigen::Ref<const Eigen::Matrix3Xd>& bearings, Minima& minima);
+
+// The minima as poses ranked by Eq. (1); planar scenes get the mirror twin of every minimum
+// first (added to `minima`).
+struct Ranking {
+  std::vector<Solution> solutions;  // sorted by cost
+  // The quartic is built once from sums; if rounding made it disagree with Eq. (1) evaluated
+  // directly, no certificate can be trusted (seen with nearly parallel bearings).
+  double model_error = 0;
+};
+
+Ranking rank_stage(const CostStage& cs, const Eigen::Ref<const Eigen::Matrix3Xd>& points3d,
+                   const Eigen::Ref<const Eigen::Matrix3Xd>& bearings,
+                   const Eigen::Ref<const Eigen::VectorXd>& weights, Minima& minima);
+
+inline bool behind(const Solution& s, int n_points) { return 2 * s.n_positive_depth <= n_points; }
+
+// ---- Stage: the choice of the pose (cheirality, ties) ----------------------------------------
+struct Choice {
+  const Solution* pose = nullptr;  // into Ranking::solutions
+  double best_cost = 0;            // the lowest cost found, whatever pose is returned
+  int in_front_ties = 0;           // minima in front of the camera that tie with the best
+  bool global_min_behind = false;  // the lowest minimum found has most points behind
+};
+
+// Among the minima that tie with the best, the one with most points in front. When the lowest
+// minimum found (the global one when the bound closes) has most points behind the camera
+// (noise on near-planar scenes can do that), the best minimum in front instead.
+Choice choice_stage(const Ranking& ranking, int n_points, const Tolerance& tolerance);
+
+// ---- Stage: the certificate and the status ----------------------------------------------------
+struct Verdict {
+  Status status = Status::kNotCertified;
+  bool certified = false;
+  double lower_bound = 0;  // the bound as reported: widened by the model error, or -inf
+};
+
+// The bound is rigorous whatever the solver's state, so the certificate only asks the gap; it
+// is withheld when the optimum is not a unique pose in front of the camera.
+Verdict decide_status(Method method, const BoundStage& bound, const SliceStage& slices,
+                      const Ranking& ranking, const Choice& choice, const Tolerance& tolerance);
+
+PnPResult degenerate_result(const CostStage& cs, int n_points);
+
+}  // namespace sospnp::detail
