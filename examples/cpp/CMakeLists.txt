@@ -1,4 +1,4 @@
-# A C++ program that uses an installed sospnp:
+# A C++ program that uses an installed sospnp (see README.md here for the exact commands):
 #   cmake -S examples/cpp -B build/example -DCMAKE_PREFIX_PATH="<sospnp prefix>;<Eigen prefix>"
 # or, without installing, -DSOSPNP_SOURCE_DIR=<repo root> to use add_subdirectory.
 cmake_minimum_required(VERSION 3.18)

@@ -14,8 +14,15 @@ these (``Client("tcp://scheduler:8786")``); every worker needs sospnp installed.
 
 from __future__ import annotations
 
+try:
+    import dask  # noqa: F401
+    import pandas as pd
+except ImportError as exc:  # the optional extra is not installed
+    raise ModuleNotFoundError(
+        f"sospnp.dask needs Dask and pandas ({exc}); install them with: "
+        'pip install "sospnp[dask]"', name=exc.name) from exc
+
 import numpy as np
-import pandas as pd
 
 from .batch import RESULT_COLUMNS, STATUS_NAMES, solve_pnp_batch
 
@@ -37,14 +44,26 @@ def solve_partition(df: pd.DataFrame, *, K=None, problem_col="problem", point_co
     else:
         res = solve_pnp_batch(X, df[list(image_cols)].to_numpy(np.float64), offsets, K,
                               method=method, num_threads=num_threads)
-    return res.to_frame(ids)
+    return _typed(res.to_frame(ids))
+
+
+def _column_dtype(c: str):
+    # status: the names as pandas' own string dtype ("str" in pandas 3, object before), the
+    # dtype pandas gives the names in every partition: Parquet gets a string column (an object
+    # column in the meta made dask.to_parquet fail on its placeholder values).
+    return (bool if c == "certified" else str if c == "status"
+            else "int32" if c == "iterations" else "float64")
+
+
+def _typed(frame: pd.DataFrame) -> pd.DataFrame:
+    """The result frame with the dtypes of the meta (every partition the same)."""
+    return frame.astype({c: _column_dtype(c) for c in RESULT_COLUMNS})
 
 
 def _empty_result() -> pd.DataFrame:
     meta = {"problem": pd.Series(dtype="int64")}
     for c in RESULT_COLUMNS:
-        meta[c] = pd.Series(dtype=bool if c == "certified" else object if c == "status"
-                            else "int32" if c == "iterations" else "float64")
+        meta[c] = pd.Series(dtype=_column_dtype(c))
     return pd.DataFrame(meta)
 
 

@@ -1,6 +1,7 @@
 """The sospnp command-line tool: demo, solve on text and JSON files, errors."""
 
 import json
+import re
 import subprocess
 import sys
 from pathlib import Path
@@ -113,11 +114,9 @@ def test_solve_json_file(tmp_path):
     assert json.loads(res.stdout)["certified"]
 
 
-def test_solve_shared_real_data_text():
-    data = ROOT.parent / "shared" / "data" / "sqpnp-robust"
-    if not data.exists():
-        pytest.skip("shared data not present")
-    res = _cli("solve", str(data / "32D.txt"), "--K", str(data / "K.txt"))
+def test_solve_shipped_real_data_text(data_dir):
+    """The README's example on the SQPnP matches shipped in the package (a plain clone has them)."""
+    res = _cli("solve", str(data_dir / "sqpnp_32D.txt"), "--K", str(data_dir / "sqpnp_K.txt"))
     assert res.returncode == 0, res.stderr
     assert "891 points" in res.stdout
 
@@ -162,3 +161,242 @@ def test_batch_npz_and_parquet_roundtrip(tmp_path):
     assert res.returncode == 0, res.stderr
     got = pd.read_parquet(tmp_path / "out.parquet")
     assert len(got) == 30 and np.allclose(got["cost"].to_numpy(), ref.cost, rtol=1e-12, atol=0)
+
+
+# --- issue 17: the traps of a first hour with the command line --------------------------------
+
+SNIPPET = "import sys\n{setup}\nfrom sospnp.cli import main\nsys.exit(main({argv!r}))\n"
+
+
+def _cli_with(setup: str, *args):
+    """The CLI in a subprocess after ``setup`` (e.g. hiding an optional module)."""
+    code = SNIPPET.format(setup=setup, argv=list(args))
+    return subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
+
+
+def _pixel_problem(tmp_path, seed=11, n=20):
+    rng = np.random.default_rng(seed)
+    inst = O.make_instance(rng, "ordinary", n, 0.5)
+    f = tmp_path / "px.txt"
+    np.savetxt(f, np.c_[inst["points3d"], inst["points2d"]])
+    kf = tmp_path / "K.txt"
+    np.savetxt(kf, inst["K"])
+    return inst, f, kf
+
+
+def test_solve_pixels_without_K_is_refused(tmp_path):
+    """Pixels read as normalised coordinates (K = I) gave a wrong pose marked certified."""
+    inst, f, _ = _pixel_problem(tmp_path)
+    assert np.abs(inst["points2d"]).max() > 10
+    for extra in ([], ["--json"], ["--dist", "0.1,0,0,0"], ["--model", "opencv"], ["--ransac"]):
+        res = _cli("solve", str(f), *extra)
+        assert res.returncode == 2, (extra, res.stdout)
+        assert "--K" in res.stderr and "Traceback" not in res.stderr, (extra, res.stderr)
+        assert "certified" not in res.stdout
+    js = tmp_path / "px.json"  # JSON with pixels and no K: refused the same way
+    js.write_text(json.dumps({"points3d": inst["points3d"].tolist(),
+                              "points2d": inst["points2d"].tolist()}))
+    res = _cli("solve", str(js))
+    assert res.returncode == 2 and "--K" in res.stderr
+
+
+def test_solve_normalised_coordinates_without_K_still_work(tmp_path):
+    inst, _, _ = _pixel_problem(tmp_path, seed=12)
+    Kinv = np.linalg.inv(inst["K"])
+    xn = (np.c_[inst["points2d"], np.ones(len(inst["points2d"]))] @ Kinv.T)[:, :2]
+    f = tmp_path / "norm.txt"
+    np.savetxt(f, np.c_[inst["points3d"], xn])
+    res = _cli("solve", str(f), "--json")
+    assert res.returncode == 0, res.stderr
+    ref = sospnp_solve(inst)
+    assert np.abs(np.array(json.loads(res.stdout)["R"]) - ref.R).max() < 1e-9
+
+
+def sospnp_solve(inst):
+    import sospnp
+
+    return sospnp.solve_pnp(inst["points3d"], inst["points2d"], inst["K"])
+
+
+def test_solve_help_says_pixels_need_K():
+    res = _cli("solve", "-h")
+    assert res.returncode == 0
+    text = " ".join(res.stdout.split())
+    assert "Pixels need the camera matrix (--K)" in text and "normalised" in text
+
+
+def test_dist_with_negative_first_coefficient_parses(tmp_path):
+    """--dist -0.25,0.1,... was taken for an option by argparse."""
+    cv2 = pytest.importorskip("cv2")
+    rng = np.random.default_rng(6)
+    Xc = np.c_[rng.uniform(-1.5, 1.5, (40, 2)), rng.uniform(4, 7, 40)]
+    rvec, t = np.array([0.05, 0.1, -0.02]), np.array([0.1, 0.2, 0.3])
+    R = cv2.Rodrigues(rvec)[0]
+    X = (Xc - t) @ R
+    K = np.array([[500.0, 0, 320], [0, 500, 240], [0, 0, 1]])
+    D = np.array([-0.25, 0.1, 0.001, -0.0005, 0.0])
+    px = cv2.projectPoints(X, rvec, t, K, D)[0].reshape(-1, 2)
+    f, kf = tmp_path / "d.txt", tmp_path / "K.txt"
+    np.savetxt(f, np.c_[X, px], fmt="%.12f")
+    np.savetxt(kf, K)
+    dist = ",".join(repr(float(v)) for v in D)
+    res = _cli("solve", str(f), "--K", str(kf), "--dist", dist, "--json")
+    assert res.returncode == 0, res.stderr
+    out = json.loads(res.stdout)
+    assert out["certified"] and np.abs(np.array(out["R"]) - R).max() < 1e-6
+    assert out["reprojection_rms_px"] < 1e-6
+
+
+def test_version():
+    import sospnp
+
+    res = _cli("--version")
+    assert res.returncode == 0 and res.stdout.strip() == f"sospnp {sospnp.__version__}"
+
+
+def test_broken_pipe_exits_quietly():
+    """``sospnp demo | head``: the reader goes away; no traceback, no 'Exception ignored'."""
+    p = subprocess.Popen([sys.executable, "-m", "sospnp", "demo"], stdout=subprocess.PIPE,
+                         stderr=subprocess.PIPE)
+    p.stdout.close()  # before the demo writes anything: its first write meets a closed pipe
+    err = p.stderr.read().decode()
+    p.stderr.close()
+    rc = p.wait(timeout=120)
+    assert err == "", err
+    assert rc == 141
+
+
+def test_demo_reports_ground_truth_errors_and_reprojection_rms():
+    import sospnp
+
+    cv2 = pytest.importorskip("cv2")
+    res = _cli("demo")
+    assert res.returncode == 0, res.stderr
+    out = res.stdout
+    assert out.count("(12 points)") == 1 and "points) (" not in out  # no repeated header
+    assert "ground truth" in out and "R = Ry(0.4 rad), t = [0.2, -0.1, 0.5]" in out
+    assert "rotation error" in out and "deg" in out and "translation error" in out
+    assert "reprojection RMS:" in out and " px" in out
+    # R printed as an aligned matrix: the three rows have the same width, columns line up
+    lines = out.splitlines()
+    i = next(k for k, ln in enumerate(lines) if "R = [[" in ln)
+    rows = lines[i:i + 3]
+    assert rows[0].index("[[") + 1 == rows[1].index("[") == rows[2].index("["), rows
+    dots = [[m.start() for m in re.finditer(r"\.", r)] for r in rows]
+    assert len(dots[0]) == 3 and dots[0] == dots[1] == dots[2], rows
+    # the numbers: against an independent computation (cv2.projectPoints) of the same pose
+    js = json.loads(_cli("demo", "--json").stdout)["synthetic"]
+    from importlib import resources
+
+    data = resources.files("sospnp") / "data"
+    d = np.loadtxt(data / "demo.txt")
+    K = np.loadtxt(data / "demo_K.txt")
+    R, t = np.array(js["R"]), np.array(js["t"])
+    X3 = np.ascontiguousarray(d[:, :3])
+    px = cv2.projectPoints(X3, cv2.Rodrigues(R)[0], t, K, None)[0].reshape(-1, 2)
+    rms = np.sqrt(np.mean(np.sum((px - d[:, 3:]) ** 2, axis=1)))
+    assert js["reprojection_rms_px"] == pytest.approx(rms, rel=1e-9)
+    a = 0.4
+    R_gt = np.array([[np.cos(a), 0, np.sin(a)], [0, 1, 0], [-np.sin(a), 0, np.cos(a)]])
+    ang = np.degrees(np.arccos(np.clip((np.trace(R_gt.T @ R) - 1) / 2, -1, 1)))
+    assert js["rotation_error_deg"] == pytest.approx(ang, rel=1e-9, abs=1e-12)
+    assert js["translation_error"] == pytest.approx(np.linalg.norm(t - [0.2, -0.1, 0.5]))
+    assert f"{ang:.4g} deg" in out and f"{rms:.4g} px" in out
+    assert js["ground_truth"]["t"] == [0.2, -0.1, 0.5]
+    assert sospnp.solve_pnp(d[:, :3], d[:, 3:], K).certified
+
+
+def _fake_repo(tmp_path):
+    (tmp_path / "bench").mkdir()
+    seen = tmp_path / "argv.json"
+    (tmp_path / "bench" / "report.py").write_text(
+        f"import json, sys\njson.dump(sys.argv[1:], open({str(seen)!r}, 'w'))\n")
+    return seen
+
+
+def test_bench_defaults_to_quick(tmp_path):
+    seen = _fake_repo(tmp_path)
+    res = _cli("bench", "--repo", str(tmp_path))
+    assert res.returncode == 0, res.stderr
+    assert json.loads(seen.read_text()) == ["--quick"]
+    res = _cli("bench", "--full", "--repo", str(tmp_path))
+    assert res.returncode == 0 and json.loads(seen.read_text()) == ["--full"]
+    helptext = " ".join(_cli("bench", "-h").stdout.split())
+    assert "test extra" in helptext
+    assert re.search(r"--quick small settings [^-]*\(default\)", helptext), helptext
+
+
+def test_bench_without_the_test_extra_names_it(tmp_path):
+    seen = _fake_repo(tmp_path)
+    res = _cli_with("sys.modules['poselib'] = None  # as if not installed", "bench", "--repo",
+                    str(tmp_path))
+    assert res.returncode == 2 and not seen.exists()  # nothing ran
+    assert "poselib" in res.stderr and '".[test]"' in res.stderr
+    assert "Traceback" not in res.stderr
+
+
+def _batch_input(tmp_path, m=6):
+    rng = np.random.default_rng(9)
+    insts = [O.make_instance(rng, "ordinary", 8, 1.0) for _ in range(m)]
+    X = np.concatenate([d["points3d"] for d in insts])
+    x = np.concatenate([d["points2d"] for d in insts])
+    off = np.cumsum([0] + [len(d["points3d"]) for d in insts])
+    fin = tmp_path / "in.npz"
+    np.savez(fin, points3d=X, points2d=x, offsets=off, K=insts[0]["K"])
+    return fin, X, x, off, insts[0]["K"]
+
+
+def test_batch_checks_the_output_before_solving(tmp_path):
+    fin, *_ = _batch_input(tmp_path)
+    never = "import sospnp.batch as b\nb.solve_pnp_batch = lambda *a, **k: 1 / 0"
+    for out in ("out.csv", "no/such/dir/out.npz"):
+        res = _cli_with(never, "batch", str(fin), str(tmp_path / out))
+        assert res.returncode == 2, res.stderr
+        assert "ZeroDivisionError" not in res.stderr and "Traceback" not in res.stderr
+        assert out.split("/")[0] in res.stderr
+
+
+def test_batch_npz_and_parquet_store_status_alike(tmp_path):
+    pd = pytest.importorskip("pandas")
+    pytest.importorskip("pyarrow")
+    import sospnp
+
+    fin, X, x, off, K = _batch_input(tmp_path)
+    bad = np.load(fin)
+    X = X.copy()
+    X[off[2]:off[3]] = X[off[2]]  # problem 2: coincident points, degenerate
+    np.savez(fin, points3d=X, points2d=x, offsets=off, K=K)
+    for out in ("o.npz", "o.parquet"):
+        res = _cli("batch", str(fin), str(tmp_path / out))
+        assert res.returncode == 0, res.stderr
+    npz = np.load(tmp_path / "o.npz")  # no allow_pickle: plain strings
+    frame = pd.read_parquet(tmp_path / "o.parquet")
+    ref = sospnp.solve_pnp_batch(X, x, off, K)
+    assert list(npz["status"]) == list(frame["status"]) == ref.status_names
+    assert "degenerate" in ref.status_names and "certified" in ref.status_names
+    assert bad["offsets"].shape == off.shape
+
+
+def test_parquet_without_the_io_extra_names_it(tmp_path):
+    pd = pytest.importorskip("pandas")
+    pytest.importorskip("pyarrow")
+    fin, X, x, off, K = _batch_input(tmp_path)
+    df = pd.DataFrame({"problem": np.repeat(np.arange(len(off) - 1), np.diff(off)),
+                       "X": X[:, 0], "Y": X[:, 1], "Z": X[:, 2], "u": x[:, 0], "v": x[:, 1]})
+    df.to_parquet(tmp_path / "in.parquet")
+    kf = tmp_path / "K.txt"
+    np.savetxt(kf, K)
+    hide = "sys.modules['pandas'] = None\nsys.modules['pyarrow'] = None"
+    for args in (["batch", str(tmp_path / "in.parquet"), str(tmp_path / "o.npz"), "--K", str(kf)],
+                 ["batch", str(fin), str(tmp_path / "o.parquet")]):
+        res = _cli_with(hide, *args)
+        assert res.returncode == 2, res.stderr
+        assert 'pip install "sospnp[io]"' in res.stderr and "Traceback" not in res.stderr
+
+
+def test_import_sospnp_dask_without_the_extra_names_it():
+    code = ("import sys\nsys.modules['dask'] = None\n"
+            "try:\n    import sospnp.dask\nexcept ModuleNotFoundError as e:\n    print(e)\n")
+    res = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
+    assert res.returncode == 0, res.stderr
+    assert 'pip install "sospnp[dask]"' in res.stdout

@@ -61,3 +61,22 @@ def test_bag_on_local_cluster_equals_serial(client):
     for d, r in zip(insts, out):
         single = sospnp.solve_pnp(d["points3d"], d["points2d"], d["K"])
         assert np.array_equal(r["R"], single.R) and r["certified"] == single.certified
+
+
+def test_to_parquet_roundtrip_and_meta_dtypes(client, tmp_path):
+    """poses.to_parquet failed (ArrowInvalid on the meta's object placeholder for status): the
+    meta now has the dtypes every partition has, and Parquet round-trips."""
+    df, insts = _frame(seed=7, m=12)
+    K = insts[0]["K"]
+    poses = sdask.solve_dataframe(dd.from_pandas(df, npartitions=3), K=K)
+    computed = poses.compute()
+    assert dict(poses._meta.dtypes) == dict(computed.dtypes)
+    poses.to_parquet(str(tmp_path / "poses"))
+    back = dd.read_parquet(str(tmp_path / "poses")).compute()
+    back = back.sort_values("problem").reset_index(drop=True)
+    assert list(back["problem"]) == list(range(len(insts)))
+    for i, d in enumerate(insts):
+        single = sospnp.solve_pnp(d["points3d"], d["points2d"], K)
+        assert back.loc[i, "status"] == single.status
+        assert back.loc[i, "cost"] == pytest.approx(single.cost, rel=1e-12, abs=1e-300)
+        assert bool(back.loc[i, "certified"]) == single.certified

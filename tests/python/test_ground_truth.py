@@ -42,11 +42,9 @@ def test_noise_free_recovers_ground_truth(kind, n, use_pixels):
 
 
 @pytest.fixture(scope="module")
-def plain8(shared_dir):
-    path = shared_dir / "data" / "sqpnp-robust" / "plain8.json"
-    if not path.is_file():
-        pytest.skip(f"{path} not found")
-    return json.loads(path.read_text())
+def plain8(data_dir):
+    # SQPnP's plain example, shipped in the package (a copy of ../shared/data/sqpnp-robust)
+    return json.loads((data_dir / "sqpnp_plain8.json").read_text())
 
 
 def _bearings_identity_K(pts2d):

@@ -1,12 +1,13 @@
 """LO-RANSAC: real data with outliers against cv2.solvePnPRansac and poselib, synthetic scenes
 with 10-70% outliers, determinism, the bearing camera, validation.
 
-Agreement on /work/shared/data/sqpnp-robust/32D.txt (891 matches, threshold 4 px, measured when
-this test was written): sospnp 716 inliers, cv2.solvePnPRansac 719, poselib 717; inlier-set
-Jaccard 0.9958 (cv2) and 0.9986 (poselib); rotation difference 0.018 deg (cv2) and 0.014 deg
-(poselib); translation difference 0.87 mm (cv2) and 0.33 mm (poselib) with |t| = 1.94 m. With
-refine="lm" (reprojection error, like both references): 0.016 / 0.012 deg and 0.78 / 0.34 mm.
-The remaining difference is the inlier sets (cv2 and poselib differ from each other by as much).
+Agreement on the SQPnP robust example shipped in the package, sospnp/data/sqpnp_32D.txt (891
+matches, threshold 4 px, measured when this test was written): sospnp 716 inliers,
+cv2.solvePnPRansac 719, poselib 717; inlier-set Jaccard 0.9958 (cv2) and 0.9986 (poselib);
+rotation difference 0.018 deg (cv2) and 0.014 deg (poselib); translation difference 0.87 mm
+(cv2) and 0.33 mm (poselib) with |t| = 1.94 m. With refine="lm" (reprojection error, like both
+references): 0.016 / 0.012 deg and 0.78 / 0.34 mm. The remaining difference is the inlier sets
+(cv2 and poselib differ from each other by as much).
 """
 
 import numpy as np
@@ -16,7 +17,8 @@ sospnp = pytest.importorskip("sospnp")
 
 import oracles as O  # noqa: E402
 
-DATA = "data/sqpnp-robust"
+# the SQPnP robust example as shipped in the package (a copy of ../shared/data/sqpnp-robust)
+MATCHES, CAMERA = "sqpnp_32D.txt", "sqpnp_K.txt"
 
 
 def jaccard(a, b):
@@ -28,10 +30,8 @@ def angle_deg(R1, R2):
 
 
 @pytest.fixture(scope="module")
-def real(shared_dir):
-    f, k = shared_dir / DATA / "32D.txt", shared_dir / DATA / "K.txt"
-    if not f.exists() or not k.exists():
-        pytest.skip("real data beside the repository is absent")
+def real(data_dir):
+    f, k = data_dir / MATCHES, data_dir / CAMERA
     d = np.loadtxt(f)
     return d[:, :3], d[:, 3:], np.loadtxt(k)
 
@@ -133,12 +133,12 @@ def test_max_iterations_and_validation(rng):
         sospnp.estimate_pose_ransac(X, x, cam, refine="bundle")
 
 
-def test_cli_solve_ransac(real, shared_dir):
+def test_cli_solve_ransac(real, data_dir):
     import json
     import subprocess
     import sys
 
-    f, k = shared_dir / DATA / "32D.txt", shared_dir / DATA / "K.txt"
+    f, k = data_dir / MATCHES, data_dir / CAMERA
     out = subprocess.run([sys.executable, "-m", "sospnp", "solve", str(f), "--K", str(k),
                           "--ransac", "--threshold", "4", "--dist", "0,0,0,0", "--json"],
                          capture_output=True, text=True)
