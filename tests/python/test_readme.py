@@ -8,7 +8,7 @@
 * mypy checks the same blocks (prelude + blocks, one module): the README's code type-checks
   against the shipped stubs.
 * Every fenced ```sh / ```bash / ```console block runs from the repository root (``sospnp`` and
-  ``python`` are this interpreter), line by line under ``set -e``.
+  ``python`` are this interpreter), line by line under ``set -eu`` (no pipefail).
 * A block right after a line ``<!-- no-test -->`` is neither run nor type-checked: use it
   sparingly, for what cannot run here (installing, the full suite, minutes-long commands) and
   say in the text where else it is exercised. Other fences (cpp, text, ...) and indented blocks
@@ -108,26 +108,33 @@ def test_readme_has_examples_and_few_exemptions():
 RUNNER = r"""
 import sys, json, traceback
 sys.path.insert(0, {tests!r})
-import readme_prelude
-readme_prelude.write_matches("matches")
-ns = {{"__name__": "__readme__"}}
-exec("from readme_prelude import *", ns)
-blocks = json.loads(open("blocks.json").read())
-for b in blocks:
-    code = compile("\n" * (b["line"] - 1) + b["code"], "README.md", "exec")
-    try:
-        exec(code, ns)
-    except BaseException:
-        print("README-BLOCK-FAILED line", b["line"], file=sys.stderr)
-        traceback.print_exc()
-        sys.exit(1)
-    print("README-BLOCK-OK", b["line"], flush=True)
-for v in list(ns.values()):  # close Dask clients (and their LocalClusters)
-    if type(v).__name__ == "Client" and hasattr(v, "close"):
-        cluster = getattr(v, "cluster", None)
-        v.close()
-        if cluster is not None:
-            cluster.close()
+
+
+def main():
+    import readme_prelude
+    readme_prelude.write_matches("matches")
+    ns = {{"__name__": "__readme__"}}
+    exec("from readme_prelude import *", ns)
+    blocks = json.loads(open("blocks.json").read())
+    for b in blocks:
+        code = compile("\n" * (b["line"] - 1) + b["code"], "README.md", "exec")
+        try:
+            exec(code, ns)
+        except BaseException:
+            print("README-BLOCK-FAILED line", b["line"], file=sys.stderr)
+            traceback.print_exc()
+            sys.exit(1)
+        print("README-BLOCK-OK", b["line"], flush=True)
+    for v in list(ns.values()):  # close Dask clients (and their LocalClusters)
+        if type(v).__name__ == "Client" and hasattr(v, "close"):
+            cluster = getattr(v, "cluster", None)
+            v.close()
+            if cluster is not None:
+                cluster.close()
+
+
+if __name__ == "__main__":  # Dask's worker processes import this file again
+    main()
 """
 
 
@@ -177,6 +184,8 @@ def test_readme_python_examples_typecheck(tmp_path):
     cfg.write_text(textwrap.dedent("""\
         [mypy]
         warn_unused_ignores = False
+        # the blocks are separate examples: a later one may reuse a name (res) for another type
+        allow_redefinition = True
         [mypy-dask.*,distributed.*,pandas.*,pyarrow.*,cv2.*,poselib.*,matplotlib.*]
         ignore_missing_imports = True
         """))
@@ -218,7 +227,7 @@ def test_readme_shell_examples_run(block):
     pytest.importorskip("sospnp")
     cmds = [_shell(ln) for ln in block.code.splitlines()
             if ln.strip() and not ln.lstrip().startswith("#")]
-    script = "set -euo pipefail\n" + "\n".join(cmds) + "\n"
+    script = "set -eu\n" + "\n".join(cmds) + "\n"  # a pipe into head: its status
     p = subprocess.run(["bash", "-c", script], cwd=ROOT, capture_output=True, text=True,
                        timeout=600)
     assert p.returncode == 0, (f"README.md line {block.line}: {block.code}\n"
