@@ -12,17 +12,28 @@ option(SOSPNP_BUILD_PYTHON "Build the Python extension (used by scikit-build-cor
 option(SOSPNP_BUILD_TESTS "Build the C++ tests" OFF)
 option(SOSPNP_SANITIZE "Build with AddressSanitizer and UndefinedBehaviorSanitizer" OFF)
 
-# Eigen: a system or user-provided Eigen3 first, else the headers of the cmeel-eigen wheel.
+# Eigen: a system or user-provided Eigen3 first (CMAKE_PREFIX_PATH, Eigen3_DIR), else the
+# headers of the cmeel-eigen wheel in the Python environment (what pip's build uses).
 find_package(Eigen3 3.3 QUIET NO_MODULE)
 if(NOT TARGET Eigen3::Eigen)
-  find_package(Python COMPONENTS Interpreter REQUIRED)
-  execute_process(
-    COMMAND "${Python_EXECUTABLE}" -c "import cmeel, pathlib; print(pathlib.Path(cmeel.__file__).resolve().parent.parent / 'cmeel.prefix')"
-    OUTPUT_VARIABLE SOSPNP_CMEEL_PREFIX OUTPUT_STRIP_TRAILING_WHITESPACE RESULT_VARIABLE _cmeel_rc)
-  if(_cmeel_rc EQUAL 0)
-    list(APPEND CMAKE_PREFIX_PATH "${SOSPNP_CMEEL_PREFIX}")
+  find_package(Python COMPONENTS Interpreter QUIET)
+  if(Python_Interpreter_FOUND)
+    execute_process(
+      COMMAND "${Python_EXECUTABLE}" -c "import cmeel, pathlib; print(pathlib.Path(cmeel.__file__).resolve().parent.parent / 'cmeel.prefix')"
+      OUTPUT_VARIABLE SOSPNP_CMEEL_PREFIX OUTPUT_STRIP_TRAILING_WHITESPACE
+      RESULT_VARIABLE _cmeel_rc ERROR_QUIET)
+    if(_cmeel_rc EQUAL 0)
+      list(APPEND CMAKE_PREFIX_PATH "${SOSPNP_CMEEL_PREFIX}")
+    endif()
   endif()
-  find_package(Eigen3 3.3 REQUIRED NO_MODULE)
+  find_package(Eigen3 3.3 QUIET NO_MODULE)
+  if(NOT TARGET Eigen3::Eigen)
+    message(FATAL_ERROR "sospnp needs Eigen 3.3 or later, and found none. Either install it "
+      "(apt install libeigen3-dev, brew install eigen, conda install eigen) and, if CMake does "
+      "not find it, pass -DCMAKE_PREFIX_PATH=<its prefix>; or pip install cmeel-eigen and pass "
+      "-DCMAKE_PREFIX_PATH=\"$(python -m cmeel cmake)\" (the Python tried here: "
+      "'${Python_EXECUTABLE}').")
+  endif()
 endif()
 
 if(SOSPNP_SANITIZE)
@@ -39,6 +50,9 @@ add_library(sospnp STATIC
   src/sos/lasserre.cc
   src/sos/relaxation.cc
   src/sos/slices.cc
+  src/sos/sdp_instance_relaxation.cc
+  src/sos/sdp_instance_slice.cc
+  src/sos/sdp_instance_lasserre.cc
   src/geometry/camera.cc
   src/geometry/cost.cc
   src/geometry/p3p.cc
@@ -49,6 +63,9 @@ add_library(sospnp STATIC
   src/estimation/refine.cc
 )
 add_library(sospnp::sospnp ALIAS sospnp)
+if(SOSPNP_SANITIZE)  # programs that link the instrumented library (add_subdirectory, installed)
+  target_link_options(sospnp INTERFACE -fsanitize=address,undefined)
+endif()
 target_include_directories(sospnp
   PUBLIC $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include> $<INSTALL_INTERFACE:include>
   PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/src)

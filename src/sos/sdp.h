@@ -23,6 +23,8 @@
 #include <array>
 #include <cmath>
 #include <limits>
+#include <memory>
+#include <type_traits>
 
 #include "sos/gram.h"
 #include "sospnp/types.h"
@@ -430,116 +432,22 @@ class SdpSolver {
   template <class EarlyStop = NoEarlyStop<N, M>>
   SdpSolution<N, M> solve(const Mat& X0, const VecM& y0, const SdpOptions& opt,
                           EarlyStop&& early_stop = EarlyStop()) const {
-    SdpSolution<N, M> s;
-    s.X = X0;
-    s.y = y0;
-    s.S = dual_slack(y0);
-    small::Chol<N> Ls, Lx;
-    small::Chol<M> Lm;
-    Mat Lsi, Lxi, Sinv;
-    MatM Ut;
-    if (!small::cholesky<N>(s.S, Ls)) {
-      s.status = SdpStatus::kInfeasibleStart;
-      return s;
+    using F = std::remove_reference_t<EarlyStop>;
+    if constexpr (std::is_same_v<std::remove_cv_t<F>, NoEarlyStop<N, M>>) {
+      return solve_impl(X0, y0, opt, nullptr, nullptr);
+    } else {
+      StopFn call = [](void* f, const SdpSolution<N, M>& s) -> bool { return (*static_cast<F*>(f))(s); };
+      return solve_impl(X0, y0, opt, call, const_cast<std::remove_cv_t<F>*>(std::addressof(early_stop)));
     }
-    double xs_history[3] = {0, 0, 0};
-    for (int it = 0; it < opt.max_iterations; ++it) {
-      s.iterations = it;
-      const VecM AX = apply(s.X);
-      s.primal_infeasibility = (p_.b - AX).norm();
-      s.primal_objective = (p_.C.cwiseProduct(s.X)).sum();
-      s.dual_objective = p_.b.dot(s.y);
-      const double xs = (s.X.cwiseProduct(s.S)).sum();
-      const double mu = xs / N;
-      if (!std::isfinite(xs)) {
-        s.status = SdpStatus::kNumericalError;
-        return s;
-      }
-      if (xs <= opt.gap_tolerance && s.primal_infeasibility <= 1e-9) {
-        s.status = SdpStatus::kConverged;
-        return s;
-      }
-      // Stalled below stall_tolerance (rounding stops progress: <X, S> not halved in three
-      // iterations): as accurate as double precision allows, like a breakdown there.
-      if (it >= 3 && xs <= opt.stall_tolerance && xs > 0.5 * xs_history[(it - 3) % 3] &&
-          s.primal_infeasibility <= 1e-9) {
-        s.status = SdpStatus::kConverged;
-        return s;
-      }
-      xs_history[it % 3] = xs;
-      if (it > 0 && early_stop(s)) {
-        s.status = SdpStatus::kConverged;
-        s.stopped_early = true;
-        return s;
-      }
-
-      small::lower_inverse<N>(Ls, Lsi);
-      small::inverse_from_linv<N>(Lsi, Sinv);
-      MatM schur;
-      assemble_schur(s.X, Sinv, schur);
-      bool ok = small::cholesky<M>(schur, Lm);
-      // Near the optimum the Schur matrix loses rank (X -> rank one); a tiny diagonal shift
-      // keeps the direction usable. Dual feasibility is unaffected (S is recomputed from y).
-      for (double shift = 1e-14; !ok && shift < 1e-6; shift *= 100) {
-        schur.diagonal().array() += shift * schur.diagonal().maxCoeff();
-        ok = small::cholesky<M>(schur, Lm);
-      }
-      if (!ok) {
-        // The Schur matrix degenerates only near the optimum: report how far we got.
-        s.status = xs <= opt.stall_tolerance ? SdpStatus::kConverged : SdpStatus::kNumericalError;
-        return s;
-      }
-      Ut = Lm.Ls.transpose();
-      if (!small::cholesky<N>(s.X, Lx)) {
-        s.status = xs <= opt.stall_tolerance ? SdpStatus::kConverged : SdpStatus::kNumericalError;
-        return s;
-      }
-      small::lower_inverse<N>(Lx, Lxi);
-
-      // Predictor (affine scaling): target mu = 0.
-      Mat dX, dS, P;
-      VecM dy;
-      direction(s.X, Sinv, Lm, Ut, p_.b, nullptr, dX, dy, dS, P, 0.0);
-      const double ap = small::max_step_linv<N>(Lxi, dX, 1.0);
-      const double ad = small::max_step_linv<N>(Lsi, dS, 1.0);
-      const double mu_aff = ((s.X + ap * dX).cwiseProduct(s.S + ad * dS)).sum() / N;
-      double sigma = mu_aff / mu;
-      sigma = std::min(1.0, std::max(0.0, sigma * sigma * sigma));
-
-      // Corrector: centring towards sigma*mu with the second-order term dXa dSa S^-1
-      // (P = dSa S^-1 from the predictor).
-      Mat W;
-      small::mul<N>(dX, P, W);
-      const VecM rhs = p_.b - (sigma * mu) * apply(Sinv) + apply(W);
-      direction(s.X, Sinv, Lm, Ut, rhs, &W, dX, dy, dS, P, sigma * mu);
-      const double frac = opt.step_fraction;
-      const double alpha_p = frac * small::max_step_linv<N>(Lxi, dX, 1.0 / frac);
-      const double alpha_d = frac * small::max_step_linv<N>(Lsi, dS, 1.0 / frac);
-      if (!std::isfinite(alpha_p) || !std::isfinite(alpha_d) || !dX.allFinite() || !dy.allFinite()) {
-        // Rounding broke the direction (seen only at the last digits): keep the iterate.
-        s.status = xs <= opt.stall_tolerance ? SdpStatus::kConverged : SdpStatus::kNumericalError;
-        return s;
-      }
-
-      s.X += alpha_p * dX;
-      s.X = 0.5 * (s.X + s.X.transpose()).eval();
-      s.y += alpha_d * dy;
-      s.S = dual_slack(s.y);
-      if (!small::cholesky<N>(s.S, Ls)) {  // rounding pushed S out: back off the step
-        s.y -= 0.5 * alpha_d * dy;
-        s.S = dual_slack(s.y);
-        if (!small::cholesky<N>(s.S, Ls)) {
-          s.status = xs <= opt.stall_tolerance ? SdpStatus::kConverged : SdpStatus::kNumericalError;
-          return s;
-        }
-      }
-    }
-    s.iterations = opt.max_iterations;
-    s.primal_objective = (p_.C.cwiseProduct(s.X)).sum();
-    s.dual_objective = p_.b.dot(s.y);
-    s.status = SdpStatus::kMaxIterations;
-    return s;
   }
+
+  // The interior-point loop. Defined below the class (not inline) and compiled once per size:
+  // the sizes the library uses are instantiated in src/sos/sdp_instance_*.cc (extern template at
+  // the end of this file); the early stop comes through a function pointer, so solves with and
+  // without one share the code.
+  using StopFn = bool (*)(void*, const SdpSolution<N, M>&);
+  SdpSolution<N, M> solve_impl(const Mat& X0, const VecM& y0, const SdpOptions& opt, StopFn stop,
+                               void* stop_context) const;
 
  private:
   static constexpr int kF = 2 * E;  // full entries per A_i, at most
@@ -557,67 +465,10 @@ class SdpSolver {
     }
     return r;
   }
-
-  // schur_ij = tr(A_i X A_j S^-1) = sum over full entries (p, q, a) of A_i and (r, s, b) of
-  // A_j of a b X(s, p) Sinv(q, r). Rows with many entries go through K_i = X A_i Sinv
-  // (dense, vectorised): schur_ij = sum_{(r, s, b) in A_j} b K_i(s, r).
-  void assemble_schur(const Mat& X, const Mat& Sinv, MatM& out) const {
-    for (int i = 0; i < M; ++i) {
-      const int ni = nf_[i];
-      if (dense_row_[i]) {
-        Mat K;
-        for (int c = 0; c < N; ++c) {
-          double kc[N];
-          for (int u = 0; u < N; ++u) kc[u] = 0.0;
-          for (int e = 0; e < ni; ++e) {
-            const double w = fv_[i][e] * Sinv(fc_[i][e], c);
-            const double* xp = &X.coeff(0, fr_[i][e]);
-            for (int u = 0; u < N; ++u) kc[u] += w * xp[u];
-          }
-          double* kk = &K.coeffRef(0, c);
-          for (int u = 0; u < N; ++u) kk[u] = kc[u];
-        }
-        for (int j = i; j < M; ++j) {
-          double acc = 0;
-          for (int f = 0; f < nf_[j]; ++f) acc += fv_[j][f] * K(fc_[j][f], fr_[j][f]);
-          out(i, j) = out(j, i) = acc;
-        }
-      } else {
-        for (int j = i; j < M; ++j) {
-          const int nj = nf_[j];
-          double acc = 0;
-          for (int e = 0; e < ni; ++e) {
-            const double* xp = &X.coeff(0, fr_[i][e]);
-            const double* sq = &Sinv.coeff(0, fc_[i][e]);
-            double t = 0;
-            for (int f = 0; f < nj; ++f) t += fv_[j][f] * xp[fc_[j][f]] * sq[fr_[j][f]];
-            acc += fv_[i][e] * t;
-          }
-          out(i, j) = out(j, i) = acc;
-        }
-      }
-    }
-  }
-
-  // HKM direction for the complementarity target X S = mu I with correction W:
-  //   M dy = rhs,  dS = -A^T dy,  dX = mu S^-1 - X - W - X dS S^-1  (symmetrised).
-  // Also returns P = dS S^-1.
+  // defined below the class
+  void assemble_schur(const Mat& X, const Mat& Sinv, MatM& out) const;
   void direction(const Mat& X, const Mat& Sinv, const small::Chol<M>& Lm, const MatM& Ut, const VecM& rhs,
-                 const Mat* W, Mat& dX, VecM& dy, Mat& dS, Mat& P, double mu) const {
-    small::solve_llt<M>(Lm, Ut, rhs, dy);
-    dS.setZero();
-    for (int i = 0; i < M; ++i) add_scaled(dS, i, -dy[i]);
-    small::mul<N>(dS, Sinv, P);
-    Mat T;
-    small::mul<N>(X, P, T);
-    if (W) T += *W;
-    for (int j = 0; j < N; ++j)
-      for (int i = j; i < N; ++i) {
-        const double v = mu * Sinv(i, j) - X(i, j) - 0.5 * (T(i, j) + T(j, i));
-        dX(i, j) = v;
-        dX(j, i) = v;
-      }
-  }
+                 const Mat* W, Mat& dX, VecM& dy, Mat& dS, Mat& P, double mu) const;
 
   const SdpProblem<N, M, E>& p_;
   std::array<std::array<unsigned char, kF>, M> fr_{}, fc_{};
@@ -625,5 +476,190 @@ class SdpSolver {
   std::array<int, M> nf_{};
   std::array<bool, M> dense_row_{};
 };
+
+template <int N, int M, int E>
+SdpSolution<N, M> SdpSolver<N, M, E>::solve_impl(const Mat& X0, const VecM& y0, const SdpOptions& opt,
+                                                 StopFn stop, void* stop_context) const {
+  SdpSolution<N, M> s;
+  s.X = X0;
+  s.y = y0;
+  s.S = dual_slack(y0);
+  small::Chol<N> Ls, Lx;
+  small::Chol<M> Lm;
+  Mat Lsi, Lxi, Sinv;
+  MatM Ut;
+  if (!small::cholesky<N>(s.S, Ls)) {
+    s.status = SdpStatus::kInfeasibleStart;
+    return s;
+  }
+  double xs_history[3] = {0, 0, 0};
+  for (int it = 0; it < opt.max_iterations; ++it) {
+    s.iterations = it;
+    const VecM AX = apply(s.X);
+    s.primal_infeasibility = (p_.b - AX).norm();
+    s.primal_objective = (p_.C.cwiseProduct(s.X)).sum();
+    s.dual_objective = p_.b.dot(s.y);
+    const double xs = (s.X.cwiseProduct(s.S)).sum();
+    const double mu = xs / N;
+    if (!std::isfinite(xs)) {
+      s.status = SdpStatus::kNumericalError;
+      return s;
+    }
+    if (xs <= opt.gap_tolerance && s.primal_infeasibility <= 1e-9) {
+      s.status = SdpStatus::kConverged;
+      return s;
+    }
+    // Stalled below stall_tolerance (rounding stops progress: <X, S> not halved in three
+    // iterations): as accurate as double precision allows, like a breakdown there.
+    if (it >= 3 && xs <= opt.stall_tolerance && xs > 0.5 * xs_history[(it - 3) % 3] &&
+        s.primal_infeasibility <= 1e-9) {
+      s.status = SdpStatus::kConverged;
+      return s;
+    }
+    xs_history[it % 3] = xs;
+    if (it > 0 && stop != nullptr && stop(stop_context, s)) {
+      s.status = SdpStatus::kConverged;
+      s.stopped_early = true;
+      return s;
+    }
+
+    small::lower_inverse<N>(Ls, Lsi);
+    small::inverse_from_linv<N>(Lsi, Sinv);
+    MatM schur;
+    assemble_schur(s.X, Sinv, schur);
+    bool ok = small::cholesky<M>(schur, Lm);
+    // Near the optimum the Schur matrix loses rank (X -> rank one); a tiny diagonal shift
+    // keeps the direction usable. Dual feasibility is unaffected (S is recomputed from y).
+    for (double shift = 1e-14; !ok && shift < 1e-6; shift *= 100) {
+      schur.diagonal().array() += shift * schur.diagonal().maxCoeff();
+      ok = small::cholesky<M>(schur, Lm);
+    }
+    if (!ok) {
+      // The Schur matrix degenerates only near the optimum: report how far we got.
+      s.status = xs <= opt.stall_tolerance ? SdpStatus::kConverged : SdpStatus::kNumericalError;
+      return s;
+    }
+    Ut = Lm.Ls.transpose();
+    if (!small::cholesky<N>(s.X, Lx)) {
+      s.status = xs <= opt.stall_tolerance ? SdpStatus::kConverged : SdpStatus::kNumericalError;
+      return s;
+    }
+    small::lower_inverse<N>(Lx, Lxi);
+
+    // Predictor (affine scaling): target mu = 0.
+    Mat dX, dS, P;
+    VecM dy;
+    direction(s.X, Sinv, Lm, Ut, p_.b, nullptr, dX, dy, dS, P, 0.0);
+    const double ap = small::max_step_linv<N>(Lxi, dX, 1.0);
+    const double ad = small::max_step_linv<N>(Lsi, dS, 1.0);
+    const double mu_aff = ((s.X + ap * dX).cwiseProduct(s.S + ad * dS)).sum() / N;
+    double sigma = mu_aff / mu;
+    sigma = std::min(1.0, std::max(0.0, sigma * sigma * sigma));
+
+    // Corrector: centring towards sigma*mu with the second-order term dXa dSa S^-1
+    // (P = dSa S^-1 from the predictor).
+    Mat W;
+    small::mul<N>(dX, P, W);
+    const VecM rhs = p_.b - (sigma * mu) * apply(Sinv) + apply(W);
+    direction(s.X, Sinv, Lm, Ut, rhs, &W, dX, dy, dS, P, sigma * mu);
+    const double frac = opt.step_fraction;
+    const double alpha_p = frac * small::max_step_linv<N>(Lxi, dX, 1.0 / frac);
+    const double alpha_d = frac * small::max_step_linv<N>(Lsi, dS, 1.0 / frac);
+    if (!std::isfinite(alpha_p) || !std::isfinite(alpha_d) || !dX.allFinite() || !dy.allFinite()) {
+      // Rounding broke the direction (seen only at the last digits): keep the iterate.
+      s.status = xs <= opt.stall_tolerance ? SdpStatus::kConverged : SdpStatus::kNumericalError;
+      return s;
+    }
+
+    s.X += alpha_p * dX;
+    s.X = 0.5 * (s.X + s.X.transpose()).eval();
+    s.y += alpha_d * dy;
+    s.S = dual_slack(s.y);
+    if (!small::cholesky<N>(s.S, Ls)) {  // rounding pushed S out: back off the step
+      s.y -= 0.5 * alpha_d * dy;
+      s.S = dual_slack(s.y);
+      if (!small::cholesky<N>(s.S, Ls)) {
+        s.status = xs <= opt.stall_tolerance ? SdpStatus::kConverged : SdpStatus::kNumericalError;
+        return s;
+      }
+    }
+  }
+  s.iterations = opt.max_iterations;
+  s.primal_objective = (p_.C.cwiseProduct(s.X)).sum();
+  s.dual_objective = p_.b.dot(s.y);
+  s.status = SdpStatus::kMaxIterations;
+  return s;
+}
+
+// schur_ij = tr(A_i X A_j S^-1) = sum over full entries (p, q, a) of A_i and (r, s, b) of
+// A_j of a b X(s, p) Sinv(q, r). Rows with many entries go through K_i = X A_i Sinv
+// (dense, vectorised): schur_ij = sum_{(r, s, b) in A_j} b K_i(s, r).
+template <int N, int M, int E>
+void SdpSolver<N, M, E>::assemble_schur(const Mat& X, const Mat& Sinv, MatM& out) const {
+  for (int i = 0; i < M; ++i) {
+    const int ni = nf_[i];
+    if (dense_row_[i]) {
+      Mat K;
+      for (int c = 0; c < N; ++c) {
+        double kc[N];
+        for (int u = 0; u < N; ++u) kc[u] = 0.0;
+        for (int e = 0; e < ni; ++e) {
+          const double w = fv_[i][e] * Sinv(fc_[i][e], c);
+          const double* xp = &X.coeff(0, fr_[i][e]);
+          for (int u = 0; u < N; ++u) kc[u] += w * xp[u];
+        }
+        double* kk = &K.coeffRef(0, c);
+        for (int u = 0; u < N; ++u) kk[u] = kc[u];
+      }
+      for (int j = i; j < M; ++j) {
+        double acc = 0;
+        for (int f = 0; f < nf_[j]; ++f) acc += fv_[j][f] * K(fc_[j][f], fr_[j][f]);
+        out(i, j) = out(j, i) = acc;
+      }
+    } else {
+      for (int j = i; j < M; ++j) {
+        const int nj = nf_[j];
+        double acc = 0;
+        for (int e = 0; e < ni; ++e) {
+          const double* xp = &X.coeff(0, fr_[i][e]);
+          const double* sq = &Sinv.coeff(0, fc_[i][e]);
+          double t = 0;
+          for (int f = 0; f < nj; ++f) t += fv_[j][f] * xp[fc_[j][f]] * sq[fr_[j][f]];
+          acc += fv_[i][e] * t;
+        }
+        out(i, j) = out(j, i) = acc;
+      }
+    }
+  }
+}
+
+// HKM direction for the complementarity target X S = mu I with correction W:
+//   M dy = rhs,  dS = -A^T dy,  dX = mu S^-1 - X - W - X dS S^-1  (symmetrised).
+// Also returns P = dS S^-1.
+template <int N, int M, int E>
+void SdpSolver<N, M, E>::direction(const Mat& X, const Mat& Sinv, const small::Chol<M>& Lm, const MatM& Ut,
+                                   const VecM& rhs, const Mat* W, Mat& dX, VecM& dy, Mat& dS, Mat& P,
+                                   double mu) const {
+  small::solve_llt<M>(Lm, Ut, rhs, dy);
+  dS.setZero();
+  for (int i = 0; i < M; ++i) add_scaled(dS, i, -dy[i]);
+  small::mul<N>(dS, Sinv, P);
+  Mat T;
+  small::mul<N>(X, P, T);
+  if (W) T += *W;
+  for (int j = 0; j < N; ++j)
+    for (int i = j; i < N; ++i) {
+      const double v = mu * Sinv(i, j) - X(i, j) - 0.5 * (T(i, j) + T(j, i));
+      dX(i, j) = v;
+      dX(j, i) = v;
+    }
+}
+
+// The sizes the library uses, compiled once each (src/sos/sdp_instance_*.cc); files that include
+// this header link to those instead of compiling the interior-point loop again.
+extern template class SdpSolver<10, 21, 10>;  // Algorithm 1, image form (relaxation.cc)
+extern template class SdpSolver<10, 34, 4>;   // Algorithm 1, moment form (relaxation.cc)
+extern template class SdpSolver<6, 7, 6>;     // Algorithm 2, one slice (slices.cc)
+extern template class SdpSolver<15, 66, 5>;   // the Lasserre baseline (lasserre.cc)
 
 }  // namespace sospnp::detail
