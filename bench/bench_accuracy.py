@@ -71,7 +71,6 @@ from __future__ import annotations
 
 import argparse
 import datetime
-import math
 import os
 import platform
 import sys
@@ -84,11 +83,12 @@ import numpy as np
 
 HERE = Path(__file__).resolve().parent
 DEFAULT_OUT = HERE / "results"
+sys.path.insert(0, str(HERE))
 
-F = 800.0
-CX, CY = 320.0, 240.0
+import common  # noqa: E402
+
+F, CX, CY, K_MAT = common.F, common.CX, common.CY, common.K_MAT
 WIDTH, HEIGHT = 640, 480
-K_MAT = np.array([[F, 0.0, CX], [0.0, F, CY], [0.0, 0.0, 1.0]])
 
 SCENES = ("ordinary", "planar", "quasi_singular")
 N_VALUES = (4, 6, 8, 10, 15, 20, 30, 50, 100, 200)
@@ -107,87 +107,17 @@ FLOOR_REL = 1e-12
 # Scenes
 # --------------------------------------------------------------------------------------------
 
-@dataclass
-class Instance:
-    points3d: np.ndarray  # n x 3 world points
-    points2d: np.ndarray  # n x 2 noisy pixels
-    bearings: np.ndarray  # n x 3 unit bearings of the noisy pixels
-    R: np.ndarray  # ground truth: X_cam = R X_world + t
-    t: np.ndarray
-    floor: float  # cost floor for the relative excess
+Instance = common.Instance
 
 
 def random_rotation(rng: np.random.Generator) -> np.ndarray:
-    """Uniform on SO(3), from a uniform unit quaternion (w, x, y, z)."""
-    q = rng.standard_normal(4)
-    w, x, y, z = q / np.linalg.norm(q)
-    return np.array([
-        [1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
-        [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
-        [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)],
-    ])
-
-
-def bearings_from_pixels(uv: np.ndarray) -> np.ndarray:
-    b = np.column_stack([(uv[:, 0] - CX) / F, (uv[:, 1] - CY) / F, np.ones(len(uv))])
-    return b / np.linalg.norm(b, axis=1, keepdims=True)
-
-
-def box_pose(n: int, rng: np.random.Generator, lo, hi):
-    """Camera-frame points in a box; random R; t = their centroid."""
-    lo, hi = np.asarray(lo, float), np.asarray(hi, float)
-    Xc = lo + (hi - lo) * rng.random((n, 3))
-    R = random_rotation(rng)
-    t = Xc.mean(axis=0)
-    Xw = (Xc - t) @ R  # rows: R^T (Xc_i - t)
-    return Xw, R, t
-
-
-def planar_pose(n: int, rng: np.random.Generator, max_tilt_deg: float = 60.0):
-    """World points on z = 0; a camera at distance 4..8 looking at the plane."""
-    Xw = np.column_stack([rng.uniform(-2.0, 2.0, (n, 2)), np.zeros(n)])
-    d = rng.uniform(4.0, 8.0)
-    cos_tilt = rng.uniform(math.cos(math.radians(max_tilt_deg)), 1.0)  # uniform on the cap
-    phi = rng.uniform(0.0, 2 * math.pi)
-    sin_tilt = math.sqrt(1.0 - cos_tilt ** 2)
-    direction = np.array([sin_tilt * math.cos(phi), sin_tilt * math.sin(phi), cos_tilt])
-    target = np.array([*rng.uniform(-0.5, 0.5, 2), 0.0])
-    centre = target + d * direction
-    z_axis = -direction  # optical axis, world coordinates
-    helper = np.array([1.0, 0.0, 0.0]) if abs(z_axis[0]) < 0.9 else np.array([0.0, 1.0, 0.0])
-    x0 = np.cross(helper, z_axis)
-    x0 /= np.linalg.norm(x0)
-    y0 = np.cross(z_axis, x0)
-    roll = rng.uniform(0.0, 2 * math.pi)
-    x_axis = math.cos(roll) * x0 + math.sin(roll) * y0
-    y_axis = np.cross(z_axis, x_axis)
-    R = np.vstack([x_axis, y_axis, z_axis])  # rows: camera axes in world coordinates
-    t = -R @ centre
-    return Xw, R, t
+    """Uniform on SO(3), from a uniform unit quaternion (w, x, y, z), normalised once."""
+    return common.random_rotation(rng, "unit", normalisations=1)
 
 
 def make_instance(scene: str, n: int, noise: float, rng: np.random.Generator) -> Instance:
-    if scene == "ordinary":
-        Xw, R, t = box_pose(n, rng, (-2, -2, 4), (2, 2, 8))
-    elif scene == "quasi_singular":
-        Xw, R, t = box_pose(n, rng, (1, 1, 4), (2, 2, 8))
-    elif scene == "planar":
-        Xw, R, t = planar_pose(n, rng)
-    else:
-        raise ValueError(f"unknown scene {scene!r}")
-    Xc = Xw @ R.T + t
-    if np.any(Xc[:, 2] <= 0):
-        raise AssertionError("a point behind the camera")
-    uv = F * Xc[:, :2] / Xc[:, 2:3] + np.array([CX, CY])
-    uv = uv + noise * rng.standard_normal(uv.shape)
-    return Instance(
-        points3d=np.ascontiguousarray(Xw),
-        points2d=np.ascontiguousarray(uv),
-        bearings=bearings_from_pixels(uv),
-        R=R,
-        t=t,
-        floor=FLOOR_REL * float(np.sum(Xc * Xc)),
-    )
+    """common.accuracy_instance with this benchmark's rotation draw."""
+    return common.accuracy_instance(scene, n, noise, rng, rotation=random_rotation)
 
 
 def trial_rng(seed: int, scene: str, sweep: str, value: float) -> np.random.Generator:

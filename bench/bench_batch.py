@@ -21,14 +21,12 @@ from pathlib import Path
 import numpy as np
 import sospnp
 
-K = np.array([[800.0, 0, 320], [0, 800, 240], [0, 0, 1]])
+sys.path.insert(0, str(Path(__file__).resolve().parent))
 
+import common  # noqa: E402
 
-def make_batch(rng, m, n):
-    Xc = np.c_[rng.uniform(-2, 2, (m * n, 2)), rng.uniform(4, 8, m * n)]
-    px = Xc[:, :2] / Xc[:, 2:] * 800 + [320, 240] + rng.standard_normal((m * n, 2))
-    return (np.ascontiguousarray(Xc), np.ascontiguousarray(px),
-            np.arange(0, m * n + 1, n, dtype=np.int64))
+K = common.K_MAT
+make_batch = common.camera_frame_batch
 
 
 def throughput(m, n, threads):

@@ -18,7 +18,6 @@ from __future__ import annotations
 
 import argparse
 import datetime
-import gc
 import os
 import platform
 import sys
@@ -30,104 +29,15 @@ import numpy as np
 HERE = os.path.dirname(os.path.abspath(__file__))
 sys.path.insert(0, HERE)
 
+import common  # noqa: E402
 import sdpa_formulation as sf  # noqa: E402
+from common import Stat, fmt_us, pick_repeats, time_calls  # noqa: E402,F401
 
-F = 800.0
-CX, CY = 320.0, 240.0
-K_MAT = np.array([[F, 0.0, CX], [0.0, F, CY], [0.0, 0.0, 1.0]])
+F, CX, CY, K_MAT = common.F, common.CX, common.CY, common.K_MAT
 SIZES = (10, 100, 1000)
 
-
-# --------------------------------------------------------------------------------------------
-# Instances
-# --------------------------------------------------------------------------------------------
-
-@dataclass
-class Instance:
-    points3d: np.ndarray  # n x 3 world points
-    points2d: np.ndarray  # n x 2 noisy pixels
-    bearings: np.ndarray  # n x 3 unit bearings of the noisy pixels
-    K: np.ndarray
-    R: np.ndarray  # ground truth, X_cam = R X_world + t
-    t: np.ndarray
-
-
-def random_rotation(rng: np.random.Generator) -> np.ndarray:
-    q = rng.standard_normal(4)
-    return sf.quat_to_rotation(q / np.linalg.norm(q))
-
-
-def make_instance(n: int, rng: np.random.Generator, noise_px: float = 1.0) -> Instance:
-    lo = np.array([-2.0, -2.0, 4.0])
-    hi = np.array([2.0, 2.0, 8.0])
-    Xc = lo + (hi - lo) * rng.random((n, 3))
-    R = random_rotation(rng)
-    t = rng.standard_normal(3)
-    Xw = (Xc - t) @ R  # rows: R^T (Xc_i - t)
-    uv = F * Xc[:, :2] / Xc[:, 2:3] + np.array([CX, CY])
-    uv = uv + noise_px * rng.standard_normal(uv.shape)
-    return Instance(
-        points3d=np.ascontiguousarray(Xw),
-        points2d=np.ascontiguousarray(uv),
-        bearings=np.ascontiguousarray(sf.bearings_from_pixels(uv, K_MAT)),
-        K=K_MAT.copy(),
-        R=R,
-        t=t,
-    )
-
-
-# --------------------------------------------------------------------------------------------
-# Timing helpers
-# --------------------------------------------------------------------------------------------
-
-def time_calls(fn, repeats: int) -> list[int]:
-    """Per-call wall times in ns (gc disabled during the loop)."""
-    out = []
-    pc = time.perf_counter_ns
-    gc_was = gc.isenabled()
-    gc.disable()
-    try:
-        for _ in range(repeats):
-            t0 = pc()
-            fn()
-            out.append(pc() - t0)
-    finally:
-        if gc_was:
-            gc.enable()
-    return out
-
-
-def pick_repeats(fn, budget_s: float, rmin: int, rmax: int, warmup: int) -> int:
-    """Warm up, estimate the cost of one call, and size the repeat count to the budget."""
-    for _ in range(warmup):
-        fn()
-    est = np.median(time_calls(fn, 3)) * 1e-9
-    return int(np.clip(budget_s / max(est, 1e-7), rmin, rmax))
-
-
-@dataclass
-class Stat:
-    median_us: float
-    mean_us: float
-    count: int
-
-    @staticmethod
-    def from_ns(samples) -> "Stat":
-        a = np.asarray(samples, float) * 1e-3
-        return Stat(float(np.median(a)), float(np.mean(a)), len(a))
-
-    def cell(self) -> str:
-        return f"{fmt_us(self.median_us)} ({fmt_us(self.mean_us)})"
-
-
-def fmt_us(x: float) -> str:
-    if x >= 1000:
-        return f"{x:,.0f}"
-    if x >= 100:
-        return f"{x:.0f}"
-    if x >= 10:
-        return f"{x:.1f}"
-    return f"{x:.2f}"
+# Instances: common.bench_core_instance (the box scene of the module docstring).
+make_instance = common.bench_core_instance
 
 
 # --------------------------------------------------------------------------------------------
@@ -165,7 +75,7 @@ def rotation_of(result) -> np.ndarray | None:
 def cv2_rotation(rvec) -> np.ndarray:
     import cv2
 
-    return cv2.Rodrigues(rvec)[0]
+    return common.cv2_rotation(cv2, rvec)
 
 
 # --------------------------------------------------------------------------------------------
@@ -231,7 +141,7 @@ def bench_size(n: int, cfg: Config, seed: int, sospnp, loop, log) -> dict:
     sdpa_inner = []  # sdpap's own timeinfo['sdpa']: the C++ SDPA call only (time.time resolution)
 
     for inst in insts:
-        p3, p2, K, br = inst.points3d, inst.points2d, inst.K, inst.bearings
+        p3, p2, K, br = inst.points3d, inst.points2d, K_MAT.copy(), inst.bearings
         P, _ = sf.cost_matrices(p3, br)
         tr = float(np.trace(P))
         coeffs = sf.quartic_coeffs(P)

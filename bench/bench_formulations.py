@@ -17,12 +17,11 @@ import numpy as np
 import sospnp
 from sospnp import _core
 
+sys.path.insert(0, str(Path(__file__).resolve().parent))
 
-def instance(rng, n):
-    Xc = np.c_[rng.uniform(-2, 2, (n, 2)), rng.uniform(4, 8, n)]
-    px = Xc[:, :2] / Xc[:, 2:] + rng.standard_normal((n, 2)) / 800
-    U = np.c_[px, np.ones(n)]
-    return np.ascontiguousarray(Xc), np.ascontiguousarray(U / np.linalg.norm(U, axis=1)[:, None])
+import common  # noqa: E402
+
+instance = common.camera_frame_bearings
 
 
 def main() -> int:

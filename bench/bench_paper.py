@@ -21,7 +21,7 @@ Claims checked:
   many-start oracle (tests/python/oracles.global_min_oracle): max differences of costs, bounds
   and rotations; and the two SDPA bounds against each other.
 
-Instances: bench_core.make_instance (points uniform in the camera box [-2,2]^2 x [4,8], f = 800,
+Instances: common.bench_core_instance (points uniform in the camera box [-2,2]^2 x [4,8], f = 800,
 1 px pixel noise, random pose), n points (default 10), seeded.
 """
 
@@ -40,7 +40,9 @@ HERE = os.path.dirname(os.path.abspath(__file__))
 sys.path.insert(0, HERE)
 sys.path.insert(0, os.path.join(HERE, "..", "tests", "python"))
 
-import bench_core as bc  # noqa: E402
+import common  # noqa: E402
+
+fmt_us = common.fmt_us
 import sdpa_formulation as sf  # noqa: E402
 
 OURS = (  # label, formulation, method
@@ -52,7 +54,7 @@ OURS = (  # label, formulation, method
 
 def instances(count: int, n: int, noise: float, seed: int):
     rng = np.random.default_rng(seed)
-    return [bc.make_instance(n, rng, noise_px=noise) for _ in range(count)]
+    return [common.bench_core_instance(n, rng, noise_px=noise) for _ in range(count)]
 
 
 def time_ours(insts, core):
@@ -208,20 +210,20 @@ def main(argv=None):
     base = stat(ours[OURS[0][0]])
     for label, _, _ in OURS:
         s = stat(ours[label])
-        P(f"| sospnp (ours) | {label} | {bc.fmt_us(s[0])} | {bc.fmt_us(s[1])} "
-          f"| {bc.fmt_us(s[2])} | "
+        P(f"| sospnp (ours) | {label} | {fmt_us(s[0])} | {fmt_us(s[1])} "
+          f"| {fmt_us(s[2])} | "
           f"{s[0] / base[0]:.2f}x | {s[1] / base[1]:.2f}x |")
     sa, sb = stat(sdpa["alg1"]), stat(sdpa["npnp"])
-    P(f"| SDPA | Alg. 1 10x10 (CLP, 35 equalities) | {bc.fmt_us(sa[0])} | {bc.fmt_us(sa[1])} "
-      f"| {bc.fmt_us(sa[2])} | 1.00x | 1.00x |")
-    P(f"| SDPA | NPnP 15x15 (CLP, 70 equalities) | {bc.fmt_us(sb[0])} | {bc.fmt_us(sb[1])} "
-      f"| {bc.fmt_us(sb[2])} | "
+    P(f"| SDPA | Alg. 1 10x10 (CLP, 35 equalities) | {fmt_us(sa[0])} | {fmt_us(sa[1])} "
+      f"| {fmt_us(sa[2])} | 1.00x | 1.00x |")
+    P(f"| SDPA | NPnP 15x15 (CLP, 70 equalities) | {fmt_us(sb[0])} | {fmt_us(sb[1])} "
+      f"| {fmt_us(sb[2])} | "
       f"{sb[0] / sa[0]:.2f}x | {sb[1] / sa[1]:.2f}x |")
     ca, cb = stat(sdpa["alg1_core"]), stat(sdpa["npnp_core"])
-    P(f"| SDPA, C++ core only | Alg. 1 10x10 | {bc.fmt_us(ca[0])} | {bc.fmt_us(ca[1])} "
-      f"| {bc.fmt_us(ca[2])} | 1.00x | 1.00x |")
-    P(f"| SDPA, C++ core only | NPnP 15x15 | {bc.fmt_us(cb[0])} | {bc.fmt_us(cb[1])} "
-      f"| {bc.fmt_us(cb[2])} | "
+    P(f"| SDPA, C++ core only | Alg. 1 10x10 | {fmt_us(ca[0])} | {fmt_us(ca[1])} "
+      f"| {fmt_us(ca[2])} | 1.00x | 1.00x |")
+    P(f"| SDPA, C++ core only | NPnP 15x15 | {fmt_us(cb[0])} | {fmt_us(cb[1])} "
+      f"| {fmt_us(cb[2])} | "
       f"{cb[0] / ca[0]:.2f}x | {cb[1] / ca[1]:.2f}x |")
     P("")
     P("Ratios of rows with the same solver; 'SDPA, C++ core only' is sdpap's timeinfo['sdpa'] (the "
@@ -302,8 +304,8 @@ def main(argv=None):
     P("## Notes")
     P("")
     P("- Same bound: NOTES.md s.3 says the 10x10 bound provably equals the 15x15 degree-4 "
-      "Lasserre bound; the table above and tests/cpp/sos/test_lasserre.cc (random instances and the "
-      "non-tight Choi-Lam form, both bounds -0.0341880342) agree.")
+      "Lasserre bound; the table above and tests/cpp/sos/test_lasserre.cc (random instances and "
+      "the non-tight Choi-Lam form, both bounds -0.0341880342) agree.")
     P("- Our 15x15 form is the 66-variable IMAGE form (Gram side strictly feasible). The "
       "54-variable moment form cannot be started strictly feasibly: every moment matrix with "
       "L(m(|q|^2-1)) = 0 is singular (u = coefficients of |q|^2 - 1 in z(q) gives u^T M u = "

@@ -11,28 +11,19 @@ from __future__ import annotations
 
 import argparse
 import platform
+import sys
 import time
 from pathlib import Path
 
 import numpy as np
 import sospnp
 
-W, H, F = 1280, 960, 800.0
+sys.path.insert(0, str(Path(__file__).resolve().parent))
 
+import common  # noqa: E402
 
-def scene(rng, n, ratio, noise=0.5):
-    R = np.linalg.qr(rng.normal(size=(3, 3)))[0]
-    R *= np.sign(np.linalg.det(R))
-    t = rng.normal(size=3) * 0.5 + [0, 0, 8]
-    Pc = np.column_stack([rng.uniform(-0.7, 0.7, (n, 2)), np.ones(n)]) * rng.uniform(4, 12, (n, 1))
-    X = (Pc - t) @ R
-    K = np.array([[F, 0, W / 2], [0, F, H / 2], [0, 0, 1]])
-    h = Pc @ K.T
-    x = h[:, :2] / h[:, 2:] + rng.normal(scale=noise, size=(n, 2))
-    m = int(round(ratio * n))
-    out = rng.choice(n, m, replace=False)
-    x[out] = rng.uniform([0, 0], [W, H], (m, 2))
-    return X, x, K, R, t
+W, H, F = common.ROBUST_W, common.ROBUST_H, common.ROBUST_F
+scene = common.outlier_scene
 
 
 def angle(R1, R2):
@@ -111,14 +102,9 @@ def table(rows, trials, n):
 def real_data(threshold=4.0):
     """The real SQPnP matches shipped in sospnp/data (891, with outliers): inlier sets and poses
     of sospnp, cv2.solvePnPRansac and PoseLib compared."""
-    from importlib import resources
-
     import cv2
 
-    data = resources.files("sospnp") / "data"
-    d = np.loadtxt(data / "sqpnp_32D.txt")
-    K = np.loadtxt(data / "sqpnp_K.txt")
-    X, x = np.ascontiguousarray(d[:, :3]), np.ascontiguousarray(d[:, 3:])
+    X, x, K = common.sqpnp_robust_data()
     t0 = time.perf_counter()
     r = sospnp.estimate_pose_ransac(X, x, sospnp.Camera.from_K(K), threshold_px=threshold)
     found = {"sospnp": (r.inliers, r.R, r.t, time.perf_counter() - t0)}

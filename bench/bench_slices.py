@@ -37,7 +37,6 @@ from __future__ import annotations
 
 import argparse
 import datetime
-import gc
 import multiprocessing as mp
 import os
 import platform
@@ -53,10 +52,11 @@ import sospnp
 HERE = os.path.dirname(os.path.abspath(__file__))
 ROOT = os.path.dirname(HERE)
 RESULTS = os.path.join(HERE, "results", "slices.md")
+sys.path.insert(0, HERE)
 
-F = 800.0
-CX, CY = 320.0, 240.0
-K_MAT = np.array([[F, 0.0, CX], [0.0, F, CY], [0.0, 0.0, 1.0]])
+import common  # noqa: E402
+
+F, CX, CY, K_MAT = common.F, common.CX, common.CY, common.K_MAT
 N_POINTS = 10
 NOISE_PX = 1.0
 SLICES = (50, 100, 200, 400)
@@ -70,30 +70,9 @@ PAPER = {50: (0.0014, 0.0022), 100: (0.00023, 0.00033), 200: (0.000061, 0.00012)
 # --------------------------------------------------------------------------------------------
 
 
-def quat_to_rotation(q):
-    w, x, y, z = q / np.linalg.norm(q)
-    return np.array(
-        [
-            [w * w + x * x - y * y - z * z, 2 * (x * y - w * z), 2 * (x * z + w * y)],
-            [2 * (x * y + w * z), w * w - x * x + y * y - z * z, 2 * (y * z - w * x)],
-            [2 * (x * z - w * y), 2 * (y * z + w * x), w * w - x * x - y * y + z * z],
-        ]
-    )
-
-
 def make_instance(seed: int, index: int, n: int = N_POINTS, noise_px: float = NOISE_PX):
     """(points3d, bearings) of instance ``index``: the standard synthetic setting."""
-    rng = np.random.default_rng([seed, index])
-    lo, hi = np.array([-2.0, -2.0, 4.0]), np.array([2.0, 2.0, 8.0])
-    Xc = lo + (hi - lo) * rng.random((n, 3))
-    R = quat_to_rotation(rng.standard_normal(4))
-    t = rng.standard_normal(3)
-    Xw = (Xc - t) @ R  # rows: R^T (Xc_i - t)
-    uv = F * Xc[:, :2] / Xc[:, 2:3] + np.array([CX, CY])
-    uv = uv + noise_px * rng.standard_normal(uv.shape)
-    h = np.column_stack([(uv[:, 0] - CX) / F, (uv[:, 1] - CY) / F, np.ones(n)])
-    U = h / np.linalg.norm(h, axis=1, keepdims=True)
-    return np.ascontiguousarray(Xw), np.ascontiguousarray(U)
+    return common.slices_instance(seed, index, n, noise_px)
 
 
 # --------------------------------------------------------------------------------------------
@@ -240,19 +219,9 @@ def accuracy_tables(acc) -> list[str]:
 
 
 def time_calls(fn, repeats: int) -> list[float]:
+    """Microseconds per call after one warm-up call (common.time_calls)."""
     fn()  # warm-up
-    out = []
-    gc_was = gc.isenabled()
-    gc.disable()
-    try:
-        for _ in range(repeats):
-            t0 = time.perf_counter_ns()
-            fn()
-            out.append((time.perf_counter_ns() - t0) / 1e3)
-    finally:
-        if gc_was:
-            gc.enable()
-    return out
+    return [ns / 1e3 for ns in common.time_calls(fn, repeats)]
 
 
 def run_timing(n_inst: int, repeats: int, seed: int):
@@ -348,25 +317,13 @@ def cpp_table(lines) -> list[str]:
 
 
 def machine() -> str:
-    cpu = platform.processor() or "?"
-    try:
-        with open("/proc/cpuinfo") as f:
-            for ln in f:
-                if ln.startswith("model name"):
-                    cpu = ln.split(":", 1)[1].strip()
-                    break
-    except OSError:
-        pass
+    cpu = common.cpu_model()
     return (f"{cpu}, {os.cpu_count()} logical CPUs, {platform.system()} {platform.release()}, "
             f"Python {platform.python_version()}, numpy {np.__version__}, "
             f"sospnp {sospnp.__version__}")
 
 
-def loadavg() -> str:
-    try:
-        return " / ".join(f"{x:.2f}" for x in os.getloadavg())
-    except OSError:
-        return "?"
+loadavg = common.loadavg
 
 
 def main(argv=None):

@@ -35,9 +35,11 @@ import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
-HERE = Path(__file__).resolve().parent
-ROOT = HERE.parent
-RESULTS = HERE / "results"
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+
+import common  # noqa: E402
+
+HERE, ROOT, RESULTS = common.HERE, common.ROOT, common.RESULTS
 
 # (distribution names tried in order, label); import names differ: cv2, sdpap
 PACKAGES = [
@@ -155,15 +157,7 @@ def build_steps(quick: bool, out: Path, bench_dir: Path = HERE) -> list[Step]:
 # machine and versions
 
 
-def _cpu_model() -> str:
-    try:
-        with open("/proc/cpuinfo") as f:
-            for line in f:
-                if line.startswith(("model name", "Model")):
-                    return line.split(":", 1)[1].strip()
-    except OSError:
-        pass
-    return platform.processor() or platform.machine() or "unknown"
+_cpu_model = common.cpu_model
 
 
 def _memory_gib() -> float | None:
@@ -192,10 +186,8 @@ def machine_info() -> dict:
         info["usable cores"] = len(os.sched_getaffinity(0))
     mem = _memory_gib()
     info["memory"] = f"{mem:.1f} GiB" if mem is not None else "unknown"
-    try:
-        info["load average"] = " / ".join(f"{x:.2f}" for x in os.getloadavg())
-    except (OSError, AttributeError):
-        pass
+    if common.loadavg() != "?":
+        info["load average"] = common.loadavg()
     return info
 
 

@@ -27,11 +27,19 @@ variable gamma is split (frvMethod='split'; 'elimination' crashes on Python 3, N
 from __future__ import annotations
 
 import itertools
+import os
+import sys
 import time
 from dataclasses import dataclass, field
 
 import numpy as np
 from scipy import sparse
+
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+
+# Rotations and bearings come from the benchmarks' shared module (it imports nothing from bench/).
+from common import bearings_k_inverse as bearings_from_pixels  # noqa: E402,F401
+from common import rotation_hamilton, rotation_to_quat  # noqa: E402,F401
 
 # --------------------------------------------------------------------------------------------
 # Monomial bookkeeping (one place defines the order)
@@ -82,18 +90,6 @@ for _a in range(4):
 # Rotation as quadratic forms in q
 # --------------------------------------------------------------------------------------------
 
-def rotation_hamilton(q: np.ndarray) -> np.ndarray:
-    """Hamilton rotation matrix of q = (w, x, y, z) (homogeneous: not normalised)."""
-    w, x, y, z = q
-    return np.array(
-        [
-            [w * w + x * x - y * y - z * z, 2 * (x * y - w * z), 2 * (x * z + w * y)],
-            [2 * (x * y + w * z), w * w - x * x + y * y - z * z, 2 * (y * z - w * x)],
-            [2 * (x * z - w * y), 2 * (y * z + w * x), w * w - x * x - y * y + z * z],
-        ]
-    )
-
-
 def _rotation_quadratic_forms() -> np.ndarray:
     """M[k] (4x4 symmetric) with vec(R(q))_k = q^T M[k] q, row-major vec; found by polarisation."""
     eye = np.eye(4)
@@ -116,33 +112,9 @@ def quat_to_rotation(q: np.ndarray) -> np.ndarray:
     return rotation_hamilton(q / np.linalg.norm(q))
 
 
-def rotation_to_quat(R: np.ndarray) -> np.ndarray:
-    """Unit quaternion (w, x, y, z) of a rotation matrix (Hamilton convention), w >= 0."""
-    R = np.asarray(R, dtype=float)
-    # largest-component method via the symmetric 4x4 (Bar-Itzhack), robust enough here
-    K = np.array(
-        [
-            [R[0, 0] + R[1, 1] + R[2, 2], R[2, 1] - R[1, 2], R[0, 2] - R[2, 0], R[1, 0] - R[0, 1]],
-            [R[2, 1] - R[1, 2], R[0, 0] - R[1, 1] - R[2, 2], R[0, 1] + R[1, 0], R[0, 2] + R[2, 0]],
-            [R[0, 2] - R[2, 0], R[0, 1] + R[1, 0], R[1, 1] - R[0, 0] - R[2, 2], R[1, 2] + R[2, 1]],
-            [R[1, 0] - R[0, 1], R[0, 2] + R[2, 0], R[1, 2] + R[2, 1], R[2, 2] - R[0, 0] - R[1, 1]],
-        ]
-    ) / 3.0
-    evals, evecs = np.linalg.eigh(K)
-    q = evecs[:, -1]
-    return q if q[0] >= 0 else -q
-
-
 # --------------------------------------------------------------------------------------------
 # Cost matrix and quartic
 # --------------------------------------------------------------------------------------------
-
-def bearings_from_pixels(points2d: np.ndarray, K: np.ndarray) -> np.ndarray:
-    """Unit bearing vectors K^-1 [u, v, 1]^T, one per row."""
-    uv1 = np.column_stack([np.asarray(points2d, float), np.ones(len(points2d))])
-    b = np.linalg.solve(np.asarray(K, float), uv1.T).T
-    return b / np.linalg.norm(b, axis=1, keepdims=True)
-
 
 def cost_matrices(points3d: np.ndarray, bearings: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """(P, A) of NOTES.md section 1 (world points centred first; P and the cost are invariant to
@@ -289,7 +261,7 @@ def sampled_min(coeffs: np.ndarray, rng: np.random.Generator,
 
 
 def _self_test() -> None:
-    from bench_core import make_instance  # noqa: WPS433 (script-local import)
+    from common import bench_core_instance as make_instance
 
     rng = np.random.default_rng(1)
     # 1. the coefficients reproduce r^T P r
@@ -329,10 +301,6 @@ def _self_test() -> None:
 
 
 if __name__ == "__main__":
-    import os
-    import sys
-
-    sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
     _self_test()
 
 
