@@ -234,9 +234,10 @@ def per_point(sizes, log):
     t = {}
     for n in sizes:
         inst = common.core_instance(n, rng)
-        reps = max(3, int(3e5 // n))
+        # Many short batches, the fastest kept: on a shared machine a long batch is preempted.
+        reps = max(1, int(2e4 // n))
         t[n] = min(core.bench_solve_loop(inst.points3d, inst.bearings, reps, method="auto")
-                   for _ in range(5))
+                   for _ in range(25))
         log(f"  C++ loop n={n}: {t[n] * 1e6:.1f} us")
     lines = ["| n | C++ loop per solve (us) | per point incl. fixed part (ns) |",
              "|---:|---:|---:|"]
@@ -268,8 +269,8 @@ def undistort_and_overhead(cam, log):
         lines[-1] += f", `cv2.undistortPoints` {theirs:.1f} ns per point"
     inst = common.core_instance(10, rng)
     py = best_time(lambda: sospnp.solve_pnp(inst.points3d, bearings=inst.bearings), 200)
-    loop = min(sospnp._core.bench_solve_loop(inst.points3d, inst.bearings, 2000, method="auto")
-               for _ in range(5)) * 1e6
+    loop = min(sospnp._core.bench_solve_loop(inst.points3d, inst.bearings, 20, method="auto")
+               for _ in range(100)) * 1e6
     lines.append(f"- Python call, n = 10, bearings in: {py:.1f} us per `solve_pnp` vs "
                  f"{loop:.1f} us in the C++ loop: overhead {py - loop:.1f} us")
     log("  " + lines[0][2:])
