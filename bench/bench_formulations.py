@@ -39,7 +39,8 @@ def main() -> int:
             X, U = instance(rng, n)
             res = {}
             for form in ("image", "moment"):
-                r = _core.solve_bearings(X, U, None, "relaxation", form, fast_certificate=False)
+                r = sospnp.solve_pnp(X, bearings=U, options=sospnp.SolveOptions(
+                    method="relaxation", formulation=form, fast_certificate=False))
                 res[form] = r
                 iters[form].append(r.iterations)
                 t = _core.bench_solve_loop(X, U, 20, form, fast_certificate=False)

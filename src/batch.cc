@@ -3,13 +3,14 @@
 #include "sospnp/batch.h"
 
 #include <Eigen/Core>
-#include <Eigen/LU>
 #include <algorithm>
 #include <atomic>
 #include <cmath>
+#include <string>
 #include <thread>
 #include <vector>
 
+#include "sospnp/camera.h"
 #include "sospnp/solve_pnp.h"
 
 namespace sospnp {
@@ -27,8 +28,8 @@ void write_failure(const BatchOutputView& out, int64_t i, Status s) {
   out.iterations[i] = 0;
 }
 
-void solve_one(const BatchInput& in, const SolveOptions& options, int64_t i, const BatchOutputView& out,
-               Eigen::Matrix3Xd& bearing_buffer) {
+void solve_one(const BatchInput& in, const std::vector<Camera>& cameras, const SolveOptions& options, int64_t i,
+               const BatchOutputView& out, Eigen::Matrix3Xd& bearing_buffer) {
   const int64_t begin = in.offsets[i], n = in.offsets[i + 1] - in.offsets[i];
   try {
     const Eigen::Map<const Eigen::Matrix3Xd> X(in.points3d + 3 * begin, 3, n);
@@ -37,10 +38,8 @@ void solve_one(const BatchInput& in, const SolveOptions& options, int64_t i, con
       const Eigen::Map<const Eigen::Matrix3Xd> U(in.observations + 3 * begin, 3, n);
       r = solve_pnp(X, U, options);
     } else {
-      const double* k = in.K + 9 * (in.n_K == 1 ? 0 : i);
-      const Eigen::Matrix3d K = Eigen::Map<const Eigen::Matrix<double, 3, 3, Eigen::RowMajor>>(k);
       const Eigen::Map<const Eigen::Matrix2Xd> px(in.observations + 2 * begin, 2, n);
-      bearing_buffer = pixels_to_bearings(px, K);
+      bearing_buffer = cameras[in.n_K == 1 ? 0 : i].to_bearings(px);
       r = solve_pnp(X, bearing_buffer, options);
     }
     for (int a = 0; a < 3; ++a)
@@ -71,6 +70,17 @@ void solve_pnp_batch(const BatchInput& in, const SolveOptions& batch_options, in
     if (in.offsets[i + 1] < in.offsets[i]) throw InvalidInput("offsets: must be non-decreasing");
   if (!in.bearings && !(in.n_K == 1 || in.n_K == in.m))
     throw InvalidInput("K: expected one 3x3 matrix or one per problem");
+  // Every K is a pinhole camera, checked here once, before any solve (check_camera_matrix): a bad
+  // K is a mistake in the call, not a property of one problem, so it raises.
+  std::vector<Camera> cameras;
+  if (!in.bearings) {
+    cameras.reserve(static_cast<size_t>(in.n_K));
+    for (int64_t k = 0; k < in.n_K; ++k) {
+      const Eigen::Matrix3d K = Eigen::Map<const Eigen::Matrix<double, 3, 3, Eigen::RowMajor>>(in.K + 9 * k);
+      check_camera_matrix(K, in.n_K == 1 ? "K" : "K[" + std::to_string(k) + "]");
+      cameras.push_back(Camera::from_K(K));
+    }
+  }
   if (num_threads <= 0) num_threads = static_cast<int>(std::max(1u, std::thread::hardware_concurrency()));
   const int64_t chunk = 32;
   const int64_t n_chunks = (in.m + chunk - 1) / chunk;
@@ -80,7 +90,7 @@ void solve_pnp_batch(const BatchInput& in, const SolveOptions& batch_options, in
     Eigen::Matrix3Xd buffer;
     for (int64_t c = next.fetch_add(1); c < n_chunks; c = next.fetch_add(1))
       for (int64_t i = c * chunk; i < std::min(in.m, (c + 1) * chunk); ++i)
-        solve_one(in, options, i, out, buffer);
+        solve_one(in, cameras, options, i, out, buffer);
   };
   if (num_threads == 1) {
     worker();

@@ -10,6 +10,7 @@
 #include <limits>
 #include <vector>
 
+#include "sospnp/camera.h"
 #include "sos/cell600.h"
 #include "stages.h"
 
@@ -58,19 +59,11 @@ void check_inputs(const Eigen::Ref<const Eigen::Matrix3Xd>& points3d,
 
 }  // namespace
 
+// K is just a pinhole camera: one path from pixels to bearings (Camera::to_bearings), one check
+// of K (check_camera_matrix, in Camera::from_K).
 Eigen::Matrix3Xd pixels_to_bearings(const Eigen::Ref<const Eigen::Matrix2Xd>& pixels,
                                     const Eigen::Matrix3d& K) {
-  if (!K.allFinite()) throw InvalidInput("K: contains NaN or infinite values");
-  Eigen::FullPivLU<Eigen::Matrix3d> lu(K);
-  if (!lu.isInvertible() || std::abs(K.determinant()) < 1e-12 * std::pow(K.norm(), 3))
-    throw InvalidInput("K: camera matrix is singular");
-  if (!pixels.allFinite()) throw InvalidInput("points2d: contains NaN or infinite values");
-  const Eigen::Matrix3d Kinv = lu.inverse();
-  Eigen::Matrix3Xd b(3, pixels.cols());
-  for (Eigen::Index i = 0; i < pixels.cols(); ++i) {
-    b.col(i) = (Kinv * Eigen::Vector3d(pixels(0, i), pixels(1, i), 1.0)).normalized();
-  }
-  return b;
+  return Camera::from_K(K).to_bearings(pixels);
 }
 
 PnPResult solve_pnp(const Eigen::Ref<const Eigen::Matrix3Xd>& points3d,

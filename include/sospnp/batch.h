@@ -36,7 +36,8 @@ struct BatchInput {
 };
 
 // num_threads <= 0: all hardware threads. Throws InvalidInput only for inconsistent batch
-// structure (offsets, K count); per-problem problems go to that problem's status.
+// structure (offsets, K count) and for a K that check_camera_matrix (camera.h) rejects, before
+// any solve; per-problem problems go to that problem's status.
 void solve_pnp_batch(const BatchInput& input, const SolveOptions& options, int num_threads,
                      const BatchOutputView& out);
 

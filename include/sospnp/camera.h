@@ -19,6 +19,13 @@
 
 namespace sospnp {
 
+// The one check of a pinhole camera matrix, used wherever a K enters (Camera::from_K, hence
+// pixels_to_bearings, solve_pnp_pixels, the batch and the Python API): finite, upper-triangular
+// ([[fx, skew, cx], [0, fy, cy], [0, 0, 1]] up to scale: K(2,0) = K(2,1) = K(1,0) = 0, K(2,2) != 0),
+// positive focal lengths K(0,0) / K(2,2), K(1,1) / K(2,2), not singular. Throws InvalidInput
+// whose message starts with `name`.
+void check_camera_matrix(const Eigen::Matrix3d& K, const std::string& name = "K");
+
 enum class CameraModel { kPinhole, kOpenCV, kFisheye, kBearing };
 
 struct Camera {
@@ -30,7 +37,8 @@ struct Camera {
   static Camera make(const std::string& model, double fx, double fy, double cx, double cy, double skew = 0.0,
                      const std::vector<double>& dist = {});
   static Camera bearing();
-  // Pinhole (dist empty) or opencv camera from an upper-triangular K (K(2,2) = 1).
+  // Pinhole (dist empty) or opencv camera from a camera matrix K (check_camera_matrix), scaled so
+  // that K(2,2) = 1.
   static Camera from_K(const Eigen::Matrix3d& K, const std::vector<double>& dist = {});
 
   void validate() const;

@@ -121,7 +121,11 @@ void bind_robust(nb::module_& m) {
             const Eigen::Matrix3Xd P = cols3(pts, "points_cam");
             return rows_out(c.project_all(P));
           },
-          "points_cam"_a, nb::rv_policy::move);
+          "points_cam"_a, nb::rv_policy::move)
+      .def_static(
+          "from_K",
+          [](Mat3 K, const std::vector<double>& dist) { return sospnp::Camera::from_K(mat3(K), dist); }, "K"_a,
+          "dist"_a = std::vector<double>(), "Camera::from_K: K checked by check_camera_matrix.");
 
   m.def(
       "p3p",

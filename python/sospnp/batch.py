@@ -7,7 +7,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from . import _core
-from ._validation import as_rows, check_method
+from ._validation import as_rows, check_count
+from .options import SolveOptions, native_options
 
 #: Status names indexed by the integer codes in :attr:`BatchResult.status`.
 STATUS_NAMES: tuple[str, ...] = tuple(_core.status_names())
@@ -95,27 +96,33 @@ def solve_pnp_batch(
     K=None,
     *,
     bearings=None,
+    options: SolveOptions | None = None,
     method: str = "auto",
     num_threads: int | None = None,
 ) -> BatchResult:
     """Solve m PnP problems given as flat arrays: problem i is rows ``offsets[i]:offsets[i+1]``.
 
     ``points3d`` (N, 3) and either ``points2d`` (N, 2) with ``K`` (one (3, 3) matrix or one per
-    problem, (m, 3, 3)), or ``bearings`` (N, 3). ``num_threads``: None = all cores. The GIL is
-    released for the whole batch. A problem that fails (fewer than 3 points, NaN, ...) gets its
-    status code (``invalid_input``, ``degenerate``, ...) and NaN pose; the others are unaffected.
+    problem, (m, 3, 3); each a pinhole camera matrix, checked as in :func:`solve_pnp`, before
+    any solve: a bad K raises ValueError naming it), or ``bearings`` (N, 3). ``method`` or
+    ``options`` (a :class:`SolveOptions`, as in :func:`solve_pnp`); ``num_threads``: threads
+    over problems (None: ``options.num_threads``, or all cores); each problem runs on one. The
+    GIL is released for the whole batch. A problem that fails (fewer than 3 points, NaN, ...)
+    gets its status code (``invalid_input``, ``degenerate``, ...) and NaN pose; the others are
+    unaffected.
     """
-    check_method(method)
+    if options is not None:
+        if num_threads is None:
+            num_threads = options.num_threads
+        opts = native_options(options, method, 100, None, True)
+    else:
+        opts = native_options(None, method, 100, None, True)
+    threads = check_count(num_threads, "num_threads", 0, allow_none=True)
     X = as_rows(points3d, "points3d", 3)
     if offsets is None:
         raise ValueError("offsets: required (m + 1 row offsets, CSR style)")
     o = _offsets(offsets, X.shape[0])
     m = o.shape[0] - 1
-    if num_threads is None:
-        num_threads = 0
-    if not isinstance(num_threads, (int, np.integer)) or num_threads < 0:
-        raise ValueError("num_threads: expected None or a non-negative integer, "
-                         f"got {num_threads!r}")
     if bearings is not None:
         if points2d is not None or K is not None:
             raise ValueError("bearings: give either bearings or points2d with K, not both")
@@ -139,6 +146,6 @@ def solve_pnp_batch(
         name = "bearings" if bearings is not None else "points2d"
         raise ValueError(f"{name}: expected {X.shape[0]} rows (one per 3D point), "
                          f"got {obs.shape[0]}")
-    d = _core.solve_batch(X, obs, o, Ks, method, int(num_threads))
+    d = _core.solve_batch(X, obs, o, Ks, opts, threads)
     d["certified"] = d["certified"].astype(bool)
     return BatchResult(**d)

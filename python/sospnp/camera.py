@@ -66,19 +66,17 @@ class Camera:
 
     @classmethod
     def from_K(cls, K, dist=None) -> "Camera":
-        """Pinhole camera from a 3x3 upper-triangular K; with ``dist`` an ``"opencv"`` camera."""
-        K = np.asarray(K, dtype=np.float64)
-        if K.shape != (3, 3):
-            raise ValueError(f"K: expected a 3x3 camera matrix, got shape {K.shape}")
-        if not np.isfinite(K).all():
-            raise ValueError("K: contains NaN or infinite values")
-        if K[1, 0] != 0 or K[2, 0] != 0 or K[2, 1] != 0 or K[2, 2] == 0:
-            raise ValueError("K: expected an upper-triangular camera matrix with K[2,2] != 0")
-        K = K / K[2, 2]
-        d = None if dist is None else np.asarray(dist, dtype=np.float64).ravel()
-        model = "pinhole" if d is None or d.size == 0 else "opencv"
-        return cls(model, fx=K[0, 0], fy=K[1, 1], cx=K[0, 2], cy=K[1, 2], skew=K[0, 1],
-                   dist=None if model == "pinhole" else d)
+        """Pinhole camera from a 3x3 camera matrix K; with ``dist`` an ``"opencv"`` camera.
+
+        K is ``[[fx, skew, cx], [0, fy, cy], [0, 0, 1]]`` up to scale: upper-triangular, with
+        positive focal lengths (checked in C++ by ``check_camera_matrix``, the one check of a K
+        in sospnp; a transposed K is a ValueError)."""
+        from ._validation import as_camera_matrix
+
+        d = [] if dist is None else np.asarray(dist, dtype=np.float64).ravel().tolist()
+        cam = cls.__new__(cls)
+        cam._native = _core.CameraNative.from_K(as_camera_matrix(K), d)
+        return cam
 
     @classmethod
     def bearing(cls) -> "Camera":

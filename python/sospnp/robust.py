@@ -7,13 +7,49 @@ The 6-vector of a pose perturbation (covariances) is ``(w, dt)`` with ``R = expm
 
 from __future__ import annotations
 
+import numbers
+from typing import TYPE_CHECKING, Any, Optional
+
 import numpy as np
 
 from . import _core
-from ._validation import as_rows, check_method
-from .camera import Camera, as_camera
+from ._core import PnPResult, Solution
+from ._validation import (
+    as_camera_matrix,
+    as_rotation,
+    as_rows,
+    as_translation,
+    check_count,
+    check_method,
+    check_real,
+)
+from .camera import Camera
+
+if TYPE_CHECKING:
+    from numpy.typing import ArrayLike, NDArray
 
 LOSSES = ("none", "huber", "cauchy")
+
+
+def as_camera_arg(camera, name: str = "camera") -> Camera:
+    """A :class:`Camera`, a dict of its parameters, or a 3x3 camera matrix K (the pinhole camera
+    ``Camera.from_K(K)``, checked in C++) -> Camera; anything else: TypeError naming ``name``."""
+    if isinstance(camera, Camera):
+        return camera
+    if isinstance(camera, dict):
+        return Camera(**camera)
+    if isinstance(camera, np.ndarray):
+        return Camera.from_K(as_camera_matrix(camera, name))
+    if isinstance(camera, (list, tuple)):
+        try:
+            K = np.asarray(camera, dtype=np.float64)
+        except (TypeError, ValueError):
+            K = None
+        if K is not None and K.shape == (3, 3):
+            return Camera.from_K(K)
+    raise TypeError(f"{name}: expected a sospnp.Camera, a dict of its parameters or a 3x3 camera "
+                    f"matrix K, got {type(camera).__name__} (a K with distortion: "
+                    "sospnp.Camera.from_K(K, dist))")
 
 
 def _observations(points2d, camera: Camera, n: int) -> np.ndarray:
@@ -35,74 +71,151 @@ def _points(points3d) -> np.ndarray:
     return X
 
 
-def _check_loss(loss, loss_scale):
+def check_loss(loss, loss_scale) -> float:
     if not isinstance(loss, str) or loss not in LOSSES:
         raise ValueError(f"loss: expected one of {LOSSES}, got {loss!r}")
-    loss_scale = float(loss_scale)
-    if not (loss_scale > 0 and np.isfinite(loss_scale)):
-        raise ValueError(f"loss_scale: must be positive and finite, got {loss_scale!r}")
-    return loss_scale
+    return check_real(loss_scale, "loss_scale", positive=True)
 
 
-def pose_covariance(points3d, points2d, camera, R, t, sigma_px: float) -> np.ndarray:
+def pose_covariance(points3d: ArrayLike, points2d: ArrayLike, camera: Camera | dict | ArrayLike,
+                    R: ArrayLike, t: ArrayLike, sigma_px: float) -> NDArray[np.float64]:
     """6x6 covariance of (w, t) at the pose from the Gauss-Newton normal equations,
     ``sigma_px^2 (J^T J)^-1``, for isotropic observation noise ``sigma_px`` (pixels; radians
-    of the tangent-plane residual for the bearing camera)."""
-    camera = as_camera(camera)
+    of the tangent-plane residual for the bearing camera). ``camera``: a :class:`Camera`, a dict
+    of its parameters or a 3x3 K; ``R`` (3, 3), ``t`` (3,)."""
+    camera = as_camera_arg(camera)
     X = _points(points3d)
     x = _observations(points2d, camera, X.shape[0])
-    sigma = float(sigma_px)
-    if not (sigma > 0 and np.isfinite(sigma)):
-        raise ValueError("sigma_px: must be positive and finite")
-    R = np.ascontiguousarray(R, dtype=np.float64)
-    t = np.ascontiguousarray(np.asarray(t, dtype=np.float64).reshape(3))
+    sigma = check_real(sigma_px, "sigma_px", positive=True)
+    R = as_rotation(R, "R")
+    t = as_translation(t, "t")
     return np.asarray(_core.pose_covariance(X, x, camera._native, R, t, sigma))
 
 
-def refine_pose(points3d, points2d, camera, R, t, *, loss: str = "none", loss_scale: float = 1.0,
-                max_iterations: int = 100):
+def refine_pose(points3d: ArrayLike, points2d: ArrayLike, camera: Camera | dict | ArrayLike,
+                R: ArrayLike, t: ArrayLike, *, loss: str = "none", loss_scale: float = 1.0,
+                max_iterations: int = 100) -> Any:
     """Levenberg-Marquardt on reprojection error through the camera model from (R, t).
 
-    Returns an object with R, t, q, rms, initial_rms, iterations, converged."""
-    camera = as_camera(camera)
-    loss_scale = _check_loss(loss, loss_scale)
+    ``camera``: a :class:`Camera`, a dict of its parameters or a 3x3 K. Returns an object with
+    R, t, q, rms, initial_rms, iterations, converged."""
+    camera = as_camera_arg(camera)
+    loss_scale = check_loss(loss, loss_scale)
+    iters = check_count(max_iterations, "max_iterations", 1)
     X = _points(points3d)
     x = _observations(points2d, camera, X.shape[0])
-    R = np.ascontiguousarray(R, dtype=np.float64)
-    t = np.ascontiguousarray(np.asarray(t, dtype=np.float64).reshape(3))
-    return _core.refine_lm(X, x, camera._native, R, t, loss, loss_scale, int(max_iterations))
+    R = as_rotation(R, "R")
+    t = as_translation(t, "t")
+    return _core.refine_lm(X, x, camera._native, R, t, loss, loss_scale, iters)
 
 
 class RefinedResult:
     """A :class:`PnPResult` refined by LM on reprojection error.
 
     ``R``, ``t``, ``q`` are the refined pose; ``reprojection_rms`` its RMS error (pixels);
-    ``initial_rms`` that of the certified object-space optimum. The certificate fields
-    (``certified``, ``lower_bound``, ``gap``, ``status``, ``cost``, ``solutions``, ...) are those of
-    the object-space optimum, available unchanged (and as ``certificate``)."""
+    ``initial_rms`` that of the certified object-space optimum; ``lm_iterations``,
+    ``converged``. The certificate fields (``certified``, ``lower_bound``, ``gap``, ``status``,
+    ``cost``, ``solutions``, ...) are those of the object-space optimum, available unchanged
+    (and as ``certificate``, the :class:`PnPResult`)."""
 
-    def __init__(self, certificate, refined, points3d, points2d, camera):
+    R: NDArray[np.float64]
+    t: NDArray[np.float64]
+    q: NDArray[np.float64]
+    reprojection_rms: float
+    initial_rms: float
+    lm_iterations: int
+    converged: bool
+    certificate: PnPResult
+
+    def __init__(self, certificate: PnPResult, refined: Any, points3d: np.ndarray,
+                 points2d: np.ndarray, camera: Camera) -> None:
         self.certificate = certificate
         self.R = np.asarray(refined.R)
         self.t = np.asarray(refined.t)
         self.q = np.asarray(refined.q)
-        self.reprojection_rms = refined.rms
-        self.initial_rms = refined.initial_rms
-        self.lm_iterations = refined.iterations
-        self.converged = refined.converged
+        self.reprojection_rms = float(refined.rms)
+        self.initial_rms = float(refined.initial_rms)
+        self.lm_iterations = int(refined.iterations)
+        self.converged = bool(refined.converged)
         self._data = (points3d, points2d, camera)
 
-    def __getattr__(self, name):
-        if name.startswith("__") or name == "certificate":
-            raise AttributeError(name)
-        return getattr(self.certificate, name)
+    # The object-space certificate's fields, typed as in PnPResult.
+    @property
+    def cost(self) -> float:
+        return self.certificate.cost
 
-    def covariance(self, sigma_px: float) -> np.ndarray:
+    @property
+    def gamma(self) -> float:
+        return self.certificate.gamma
+
+    @property
+    def lower_bound(self) -> float:
+        return self.certificate.lower_bound
+
+    @property
+    def upper_bound(self) -> float:
+        return self.certificate.upper_bound
+
+    @property
+    def slice_bound(self) -> float:
+        return self.certificate.slice_bound
+
+    @property
+    def gap(self) -> float:
+        return self.certificate.gap
+
+    @property
+    def rel_gap(self) -> float:
+        return self.certificate.rel_gap
+
+    @property
+    def cost_scale(self) -> float:
+        return self.certificate.cost_scale
+
+    @property
+    def certified(self) -> bool:
+        return self.certificate.certified
+
+    @property
+    def status(self) -> str:
+        return self.certificate.status
+
+    @property
+    def iterations(self) -> int:
+        return self.certificate.iterations
+
+    @property
+    def slice_iterations(self) -> int:
+        return self.certificate.slice_iterations
+
+    @property
+    def n_slices(self) -> int:
+        return self.certificate.n_slices
+
+    @property
+    def n_points(self) -> int:
+        return self.certificate.n_points
+
+    @property
+    def n_positive_depth(self) -> int:
+        return self.certificate.n_positive_depth
+
+    @property
+    def solutions(self) -> list[Solution]:
+        return self.certificate.solutions
+
+    if not TYPE_CHECKING:
+        def __getattr__(self, name):  # any other field of the certificate
+            if name.startswith("__") or name in ("certificate", "_data"):
+                raise AttributeError(name)
+            return getattr(self.certificate, name)
+
+    def covariance(self, sigma_px: float) -> NDArray[np.float64]:
         """6x6 covariance of (w, t) at the refined pose (see :func:`pose_covariance`)."""
         X, x, cam = self._data
         return pose_covariance(X, x, cam, self.R, self.t, sigma_px)
 
-    def __repr__(self):
+    def __repr__(self) -> str:
         c = self.certificate
         return (f"RefinedResult(status={c.status!r}, certified={c.certified}, "
                 f"reprojection_rms={self.reprojection_rms:.6g})")
@@ -115,9 +228,29 @@ class RansacResult:
     :class:`PnPResult` of the certified solve on the final inlier set, whose ``certified``,
     ``lower_bound``, ``gap``, ``status``, ``cost`` are also attributes here; ``iterations``
     (RANSAC samples), ``n_local_optimisations``, ``reprojection_rms`` (over the inliers, pixels
-    or radians), ``refined`` (LM ran), ``success``."""
+    or radians), ``score`` (MSAC), ``refined`` (LM ran), ``success``."""
 
-    def __init__(self, native, points3d, points2d, camera):
+    R: NDArray[np.float64]
+    t: NDArray[np.float64]
+    q: NDArray[np.float64]
+    inliers: NDArray[np.bool_]
+    n_inliers: int
+    iterations: int
+    n_local_optimisations: int
+    reprojection_rms: float
+    score: float
+    refined: bool
+    success: bool
+    certificate: PnPResult
+    certified: bool
+    lower_bound: float
+    gap: float
+    rel_gap: float
+    cost: float
+    status: str
+
+    def __init__(self, native: Any, points3d: np.ndarray, points2d: np.ndarray,
+                 camera: Camera) -> None:
         self.R = np.asarray(native.R)
         self.t = np.asarray(native.t)
         self.q = np.asarray(native.q)
@@ -139,61 +272,60 @@ class RansacResult:
         self.status = c.status
         self._data = (points3d, points2d, camera)
 
-    def covariance(self, sigma_px: float) -> np.ndarray:
+    def covariance(self, sigma_px: float) -> NDArray[np.float64]:
         """6x6 covariance of (w, t) at the returned pose over the inliers."""
         X, x, cam = self._data
         m = self.inliers
         return pose_covariance(X[m], x[m], cam, self.R, self.t, sigma_px)
 
-    def __repr__(self):
+    def __repr__(self) -> str:
         return (f"RansacResult(n_inliers={self.n_inliers}, status={self.status!r}, "
                 f"certified={self.certified}, iterations={self.iterations}, "
                 f"reprojection_rms={self.reprojection_rms:.4g})")
 
 
-def estimate_pose_ransac(points3d, points2d, camera, *, threshold_px: float = 4.0,
-                         threshold_rad: float | None = None, confidence: float = 0.9999,
+def estimate_pose_ransac(points3d: ArrayLike, points2d: ArrayLike,
+                         camera: Camera | dict | ArrayLike, *, threshold_px: float = 4.0,
+                         threshold_rad: Optional[float] = None, confidence: float = 0.9999,
                          max_iterations: int = 10000, min_iterations: int = 0, seed: int = 0,
-                         method: str = "auto", refine: str | None = None, loss: str = "none",
+                         method: str = "auto", refine: Optional[str] = None, loss: str = "none",
                          loss_scale: float = 1.0) -> RansacResult:
     """Robust pose from correspondences with outliers (LO-RANSAC).
 
     Hypotheses: P3P on random minimal samples (``seed``: deterministic); score: MSAC on the
-    reprojection error in pixels through ``camera`` (a :class:`Camera`, or a 3x3 K); every new
-    best hypothesis is locally optimised by the certified global solver (:func:`solve_pnp`,
-    ``method``) on its inliers; sampling stops adaptively at ``confidence`` (or
-    ``max_iterations``); the final pose is the certified solve on all inliers.
+    reprojection error in pixels through ``camera`` (a :class:`Camera`, a dict of its
+    parameters, or a 3x3 K: the pinhole ``Camera.from_K(K)``); every new best hypothesis is
+    locally optimised by the certified global solver (:func:`solve_pnp`, ``method``) on its
+    inliers; sampling stops adaptively at ``confidence`` (or ``max_iterations``; at least
+    ``min_iterations`` samples); the final pose is the certified solve on all inliers.
     ``refine="lm"`` then refines on reprojection error (``loss``: none/huber/cauchy,
-    ``loss_scale`` pixels).
+    ``loss_scale`` pixels; both only with ``refine="lm"``).
 
     For the ``"bearing"`` camera ``points2d`` are (n, 3) bearings and the threshold is the angle
     ``threshold_rad`` (default: ``threshold_px / 1000``, i.e. 4 px at a 1000 px focal length).
     """
-    if not isinstance(camera, Camera):
-        if isinstance(camera, dict):
-            camera = Camera(**camera)
-        else:
-            camera = Camera.from_K(camera)
+    camera = as_camera_arg(camera)
     check_method(method)
     if refine not in (None, "none", "lm"):
-        raise ValueError(f"refine: expected None or 'lm', got {refine!r}")
-    loss_scale = _check_loss(loss, loss_scale)
+        raise ValueError(f"refine: expected None, 'none' or 'lm', got {refine!r}")
+    if refine != "lm" and (not isinstance(loss, str) or loss != "none" or loss_scale != 1.0):
+        raise ValueError("loss: loss= and loss_scale= apply only with refine='lm'")
+    loss_scale = check_loss(loss, loss_scale)
     X = _points(points3d)
     x = _observations(points2d, camera, X.shape[0])
+    th = check_real(threshold_px, "threshold_px", positive=True)
     if camera.is_bearing:
-        th = float(threshold_px) / 1000.0 if threshold_rad is None else float(threshold_rad)
-    else:
-        th = float(threshold_px)
-    if not (th > 0 and np.isfinite(th)):
-        raise ValueError(f"threshold_px: must be positive and finite, got {th!r}")
-    confidence = float(confidence)
-    if not (0 < confidence < 1):
-        raise ValueError(f"confidence: must be in (0, 1), got {confidence!r}")
-    if isinstance(max_iterations, bool) or int(max_iterations) < 1:
-        raise ValueError(f"max_iterations: expected an integer >= 1, got {max_iterations!r}")
-    seed = int(seed)
-    if seed < 0:
-        raise ValueError("seed: must be >= 0")
-    native = _core.ransac(X, x, camera._native, th, confidence, int(max_iterations), seed, method,
-                          refine == "lm", loss, loss_scale, int(min_iterations))
+        th = th / 1000.0 if threshold_rad is None else check_real(threshold_rad, "threshold_rad",
+                                                                   positive=True)
+    elif threshold_rad is not None:
+        raise ValueError("threshold_rad: only for the 'bearing' camera (use threshold_px)")
+    confidence = check_real(confidence, "confidence", lo=0.0, hi=1.0)
+    iters = check_count(max_iterations, "max_iterations", 1)
+    min_iters = check_count(min_iterations, "min_iterations", 0)
+    if isinstance(seed, (bool, np.bool_)) or not isinstance(seed, numbers.Integral):
+        raise TypeError(f"seed: expected an integer, got {seed!r}")
+    if not 0 <= seed < 2**64:
+        raise ValueError(f"seed: expected an integer in [0, 2**64), got {seed!r}")
+    native = _core.ransac(X, x, camera._native, th, confidence, iters, int(seed), method,
+                          refine == "lm", loss, loss_scale, min_iters)
     return RansacResult(native, X, x, camera)

@@ -54,11 +54,26 @@ Camera Camera::bearing() {
   return c;
 }
 
+void check_camera_matrix(const Eigen::Matrix3d& K, const std::string& name) {
+  if (!K.allFinite()) throw InvalidInput(name + ": contains NaN or infinite values");
+  if (K(1, 0) != 0 || K(2, 0) != 0 || K(2, 1) != 0)
+    throw InvalidInput(
+        name +
+        ": expected an upper-triangular camera matrix [[fx, skew, cx], [0, fy, cy], [0, 0, 1]], "
+        "got K[1,0] = " +
+        std::to_string(K(1, 0)) + ", K[2,0] = " + std::to_string(K(2, 0)) +
+        ", K[2,1] = " + std::to_string(K(2, 1)) + " (is it transposed?)");
+  if (!(K(2, 2) != 0))
+    throw InvalidInput(name + ": K[2,2] must be non-zero (last row (0, 0, 1) up to scale)");
+  if (!(K(0, 0) / K(2, 2) > 0) || !(K(1, 1) / K(2, 2) > 0))
+    throw InvalidInput(name + ": focal lengths K[0,0] / K[2,2] and K[1,1] / K[2,2] must be positive, got " +
+                       std::to_string(K(0, 0) / K(2, 2)) + " and " + std::to_string(K(1, 1) / K(2, 2)));
+  if (std::abs(K.determinant()) < 1e-12 * std::pow(K.norm(), 3))
+    throw InvalidInput(name + ": camera matrix is singular (det K < 1e-12 |K|^3)");
+}
+
 Camera Camera::from_K(const Eigen::Matrix3d& K, const std::vector<double>& dist) {
-  if (!K.allFinite()) throw InvalidInput("K: contains NaN or infinite values");
-  if (std::abs(K(1, 0)) > 0 || std::abs(K(2, 0)) > 0 || std::abs(K(2, 1)) > 0)
-    throw InvalidInput("K: expected an upper-triangular camera matrix");
-  if (!(std::abs(K(2, 2)) > 0)) throw InvalidInput("K: K[2,2] must be non-zero");
+  check_camera_matrix(K);
   const Eigen::Matrix3d Kn = K / K(2, 2);
   return make(dist.empty() ? "pinhole" : "opencv", Kn(0, 0), Kn(1, 1), Kn(0, 2), Kn(1, 2), Kn(0, 1), dist);
 }
@@ -159,9 +174,10 @@ Eigen::Vector2d Camera::undistort(const Eigen::Vector2d& xd, bool* ok) const {
 }
 
 Eigen::Vector3d Camera::pixel_to_bearing(const Eigen::Vector2d& px) const {
+  if (model == CameraModel::kPinhole)  // as to_bearings: normalize(K^-1 [u, v, 1])
+    return (Eigen::FullPivLU<Eigen::Matrix3d>(K()).inverse() * Eigen::Vector3d(px[0], px[1], 1.0)).normalized();
   const double y = (px[1] - cy) / fy;
   const double x = (px[0] - cx - skew * y) / fx;
-  if (model == CameraModel::kPinhole) return Eigen::Vector3d(x, y, 1.0).normalized();
   if (model == CameraModel::kOpenCV) {
     bool ok = false;
     const Eigen::Vector2d xn = undistort(Eigen::Vector2d(x, y), &ok);
@@ -211,6 +227,13 @@ Eigen::Matrix3Xd Camera::to_bearings(const Eigen::Ref<const Eigen::MatrixXd>& ob
   }
   if (obs.rows() != 2) throw InvalidInput("points2d: expected (n, 2) pixels");
   if (!obs.allFinite()) throw InvalidInput("points2d: contains NaN or infinite values");
+  if (model == CameraModel::kPinhole) {
+    // normalize(K^-1 [u, v, 1]) with Eigen's FullPivLU inverse of K(): bit for bit what the K path
+    // (sospnp::pixels_to_bearings, which is from_K(K).to_bearings) has always computed.
+    const Eigen::Matrix3d Kinv = Eigen::FullPivLU<Eigen::Matrix3d>(K()).inverse();
+    for (Eigen::Index i = 0; i < n; ++i) b.col(i) = (Kinv * Eigen::Vector3d(obs(0, i), obs(1, i), 1.0)).normalized();
+    return b;
+  }
   for (Eigen::Index i = 0; i < n; ++i) b.col(i) = pixel_to_bearing(obs.col(i));
   return b;
 }
