@@ -1,6 +1,7 @@
-// nanobind module sospnp._core: thin wrappers over the C++ API. The Python layer
-// (sospnp/__init__.py) converts and checks array shapes and dtypes; here the arrays arrive as
-// C-contiguous float64 and the solve runs with the GIL released.
+// nanobind module sospnp._core: thin wrappers over the C++ API. solve() takes arrays that are
+// already C-contiguous float64 as they are and sends anything else once through
+// sospnp._validation (conversion or a named error); the values are checked in C++ and the solve
+// runs with the GIL released.
 #include <nanobind/nanobind.h>
 #include <nanobind/ndarray.h>
 #include <nanobind/stl/optional.h>
@@ -20,7 +21,6 @@ using namespace nb::literals;
 namespace {
 
 using RowsX3 = nb::ndarray<const double, nb::numpy, nb::shape<-1, 3>, nb::c_contig, nb::device::cpu>;
-using RowsX2 = nb::ndarray<const double, nb::numpy, nb::shape<-1, 2>, nb::c_contig, nb::device::cpu>;
 using Vec = nb::ndarray<const double, nb::numpy, nb::shape<-1>, nb::c_contig, nb::device::cpu>;
 using Mat3 = nb::ndarray<const double, nb::numpy, nb::shape<3, 3>, nb::c_contig, nb::device::cpu>;
 
@@ -68,38 +68,67 @@ sospnp::SolveOptions make_options(const std::string& method, const std::string& 
   return o;
 }
 
-sospnp::PnPResult solve_bearings(RowsX3 points3d, RowsX3 bearings, std::optional<Vec> weights,
-                                 const std::string& method, const std::string& formulation, int n_slices,
-                                 int num_threads, bool fast_certificate) {
-  const auto opt = make_options(method, formulation, n_slices, num_threads, fast_certificate);
-  const auto X = as_cols(points3d);
-  const auto U = as_cols(bearings);
-  nb::gil_scoped_release release;
-  if (weights) {
-    Eigen::Map<const Eigen::VectorXd> w(weights->data(), static_cast<Eigen::Index>(weights->shape(0)));
-    return sospnp::solve_pnp(X, U, w, opt);
-  }
-  return sospnp::solve_pnp(X, U, Eigen::VectorXd(), opt);
+// ---- Arguments. Arrays that are already C-contiguous float64 of the right shape are used as they
+// are (no copy, no Python); anything else goes once through sospnp._validation, which converts
+// it or raises the ValueError / TypeError naming the argument. Values (finiteness, counts, K)
+// are checked once, in C++ (InvalidInput -> ValueError).
+
+using Flat = nb::ndarray<const double, nb::numpy, nb::ndim<2>, nb::c_contig, nb::device::cpu>;
+
+nb::object validation(const char* fn) { return nb::module_::import_("sospnp._validation").attr(fn); }
+
+Flat rows_arg(nb::handle a, const char* name, size_t cols) {
+  Flat out;
+  if (nb::try_cast(a, out, false) && out.shape(1) == cols) return out;
+  return nb::cast<Flat>(validation("as_rows")(a, name, cols));
 }
 
-sospnp::PnPResult solve_pixels(RowsX3 points3d, RowsX2 points2d, Mat3 K, std::optional<Vec> weights,
-                               const std::string& method, const std::string& formulation, int n_slices,
-                               int num_threads, bool fast_certificate) {
-  const auto opt = make_options(method, formulation, n_slices, num_threads, fast_certificate);
-  const auto X = as_cols(points3d);
-  const Eigen::Map<const Eigen::Matrix2Xd> px(points2d.data(), 2,
-                                              static_cast<Eigen::Index>(points2d.shape(0)));
-  const Eigen::Matrix3d Km = Eigen::Map<const Eigen::Matrix<double, 3, 3, Eigen::RowMajor>>(K.data());
+std::optional<Vec> weights_arg(nb::handle w, size_t n) {
+  if (w.is_none()) return std::nullopt;
+  Vec out;
+  if (nb::try_cast(w, out, false)) return out;
+  return nb::cast<Vec>(validation("as_vector")(w, "weights", n));
+}
+
+Eigen::Matrix3d mat3_arg(nb::handle K, const char* name) {
+  Mat3 out;
+  if (!nb::try_cast(K, out, false)) out = nb::cast<Mat3>(validation("as_camera_matrix")(K, name));
+  return Eigen::Map<const Eigen::Matrix<double, 3, 3, Eigen::RowMajor>>(out.data());
+}
+
+// The camera of the observations: None (they are bearings), a CameraNative, or a 3x3 K, which is
+// the pinhole camera Camera::from_K(K) (validated there), kept in `storage`.
+const sospnp::Camera* camera_arg(nb::handle camera, sospnp::Camera& storage) {
+  if (camera.is_none()) return nullptr;
+  if (nb::isinstance<sospnp::Camera>(camera)) return nb::inst_ptr<sospnp::Camera>(camera);
+  storage = sospnp::Camera::from_K(mat3_arg(camera, "K"));
+  return &storage;
+}
+
+// The one solve of the Python API: bearings (camera None), or pixels / observations through a
+// camera model (a K is a pinhole camera): Camera::to_bearings, then solve_pnp.
+sospnp::PnPResult solve(nb::handle points3d, nb::handle observations, nb::handle camera, nb::handle weights,
+                        const sospnp::SolveOptions& options) {
+  const Flat X = rows_arg(points3d, "points3d", 3);
+  sospnp::Camera storage;
+  const sospnp::Camera* cam = camera_arg(camera, storage);
+  const char* name = cam ? "points2d" : "bearings";
+  const size_t dim = cam ? static_cast<size_t>(cam->observation_dim()) : 3;
+  const Flat obs = rows_arg(observations, name, dim);
+  const size_t n = X.shape(0);
+  if (obs.shape(0) != n)
+    throw sospnp::InvalidInput(std::string(name) + ": expected " + std::to_string(n) +
+                               " rows (one per 3D point), got " + std::to_string(obs.shape(0)));
+  const std::optional<Vec> w = weights_arg(weights, n);
+  const auto N = static_cast<Eigen::Index>(n);
+  const Eigen::Map<const Eigen::Matrix3Xd> Xm(X.data(), 3, N);
+  const Eigen::Map<const Eigen::VectorXd> wm(w ? w->data() : nullptr,
+                                             w ? static_cast<Eigen::Index>(w->shape(0)) : 0);
   nb::gil_scoped_release release;
-  if (px.cols() != X.cols())
-    throw sospnp::InvalidInput("points2d: expected " + std::to_string(X.cols()) +
-                               " points (one per 3D point), got " + std::to_string(px.cols()));
-  const Eigen::Matrix3Xd U = sospnp::pixels_to_bearings(px, Km);
-  if (weights) {
-    Eigen::Map<const Eigen::VectorXd> w(weights->data(), static_cast<Eigen::Index>(weights->shape(0)));
-    return sospnp::solve_pnp(X, U, w, opt);
-  }
-  return sospnp::solve_pnp(X, U, Eigen::VectorXd(), opt);
+  if (!cam) return sospnp::solve_pnp(Xm, Eigen::Map<const Eigen::Matrix3Xd>(obs.data(), 3, N), wm, options);
+  const Eigen::Matrix3Xd U =
+      cam->to_bearings(Eigen::Map<const Eigen::MatrixXd>(obs.data(), static_cast<Eigen::Index>(dim), N));
+  return sospnp::solve_pnp(Xm, U, wm, options);
 }
 
 template <class T>
@@ -111,13 +140,11 @@ std::pair<T*, nb::ndarray<nb::numpy, T>> new_array(std::initializer_list<size_t>
   return {buf, nb::ndarray<nb::numpy, T>(buf, shape.size(), shape.begin(), owner)};
 }
 
-using Flat = nb::ndarray<const double, nb::numpy, nb::ndim<2>, nb::c_contig, nb::device::cpu>;
 using Offsets = nb::ndarray<const int64_t, nb::numpy, nb::shape<-1>, nb::c_contig, nb::device::cpu>;
 using Ks = nb::ndarray<const double, nb::numpy, nb::shape<-1, 3, 3>, nb::c_contig, nb::device::cpu>;
 
 nb::dict solve_batch(RowsX3 points3d, Flat observations, Offsets offsets, std::optional<Ks> K,
-                     const std::string& method, int num_threads) {
-  const auto opt = make_options(method, "image");
+                     const sospnp::SolveOptions& opt, int num_threads) {
   sospnp::BatchInput in;
   in.points3d = points3d.data();
   in.observations = observations.data();
@@ -159,16 +186,29 @@ nb::dict solve_batch(RowsX3 points3d, Flat observations, Offsets offsets, std::o
   return d;
 }
 
-double bench_solve_loop(RowsX3 points3d, RowsX3 bearings, int repeats, const std::string& formulation,
-                        const std::string& method, bool fast_certificate) {
+// With K, the observations are pixels and each solve includes the K path of the Python call
+// (Camera::from_K, Camera::to_bearings); without, they are bearings.
+double bench_solve_loop(RowsX3 points3d, Flat observations, int repeats, const std::string& formulation,
+                        const std::string& method, bool fast_certificate, std::optional<Mat3> K) {
   if (repeats < 1) throw std::invalid_argument("repeats: must be >= 1");
   const auto opt = make_options(method, formulation, 100, 0, fast_certificate);
   const auto X = as_cols(points3d);
-  const auto U = as_cols(bearings);
+  const auto n = static_cast<Eigen::Index>(observations.shape(0));
+  const auto dim = static_cast<Eigen::Index>(observations.shape(1));
+  if (n != X.cols() || dim != (K ? 2 : 3))
+    throw sospnp::InvalidInput("observations: expected (n, 2) pixels with K or (n, 3) bearings");
+  const Eigen::Map<const Eigen::MatrixXd> obs(observations.data(), dim, n);
+  Eigen::Matrix3d Km = Eigen::Matrix3d::Identity();
+  if (K) Km = Eigen::Map<const Eigen::Matrix<double, 3, 3, Eigen::RowMajor>>(K->data());
   nb::gil_scoped_release release;
   double sink = 0;
   const auto t0 = std::chrono::steady_clock::now();
-  for (int k = 0; k < repeats; ++k) sink += sospnp::solve_pnp(X, U, opt).cost;
+  for (int k = 0; k < repeats; ++k) {
+    if (K)
+      sink += sospnp::solve_pnp(X, sospnp::Camera::from_K(Km).to_bearings(obs), opt).cost;
+    else
+      sink += sospnp::solve_pnp(X, Eigen::Map<const Eigen::Matrix3Xd>(observations.data(), 3, n), opt).cost;
+  }
   const auto t1 = std::chrono::steady_clock::now();
   if (!(sink == sink)) return -1.0;  // keep the loop observable
   return std::chrono::duration<double>(t1 - t0).count() / repeats;
@@ -239,11 +279,24 @@ NB_MODULE(_core, m) {
         return std::string(buf);
       });
 
-  m.def("solve_bearings", &solve_bearings, "points3d"_a, "bearings"_a, "weights"_a.none(), "method"_a,
-        "formulation"_a = "image", "n_slices"_a = 100, "num_threads"_a = 0, "fast_certificate"_a = true);
-  m.def("solve_pixels", &solve_pixels, "points3d"_a, "points2d"_a, "K"_a, "weights"_a.none(), "method"_a,
-        "formulation"_a = "image", "n_slices"_a = 100, "num_threads"_a = 0, "fast_certificate"_a = true);
-  m.def("solve_batch", &solve_batch, "points3d"_a, "observations"_a, "offsets"_a, "K"_a.none(), "method"_a,
+  nb::class_<sospnp::SolveOptions>(m, "SolveOptionsNative", "C++ sospnp::SolveOptions (use sospnp.SolveOptions).")
+      .def(
+          "__init__",
+          [](sospnp::SolveOptions* self, const std::string& method, const std::string& formulation, int n_slices,
+             int num_threads, bool fast_certificate) {
+            new (self) sospnp::SolveOptions(make_options(method, formulation, n_slices, num_threads, fast_certificate));
+          },
+          "method"_a = "auto", "formulation"_a = "image", "n_slices"_a = 100, "num_threads"_a = 0,
+          "fast_certificate"_a = true)
+      .def_ro("n_slices", &sospnp::SolveOptions::n_slices)
+      .def_ro("num_threads", &sospnp::SolveOptions::num_threads)
+      .def_ro("fast_certificate", &sospnp::SolveOptions::fast_certificate);
+
+  m.def("solve", &solve, "points3d"_a, "observations"_a, "camera"_a.none(), "weights"_a.none(), "options"_a,
+        "One certified solve: observations are bearings (camera None) or go through the camera "
+        "(a CameraNative, or a 3x3 K: a pinhole camera) to bearings; then solve_pnp. Arrays that are "
+        "not C-contiguous float64 are converted by sospnp._validation.");
+  m.def("solve_batch", &solve_batch, "points3d"_a, "observations"_a, "offsets"_a, "K"_a.none(), "options"_a,
         "num_threads"_a);
   m.def(
       "status_names",
@@ -254,8 +307,9 @@ NB_MODULE(_core, m) {
         return names;
       },
       "Status names indexed by the integer codes of batch results.");
-  m.def("bench_solve_loop", &bench_solve_loop, "points3d"_a, "bearings"_a, "repeats"_a,
-        "formulation"_a = "image", "method"_a = "relaxation", "fast_certificate"_a = true,
-        "Seconds per solve of the C++ solve_pnp in a native loop (for benchmarks).");
+  m.def("bench_solve_loop", &bench_solve_loop, "points3d"_a, "observations"_a, "repeats"_a,
+        "formulation"_a = "image", "method"_a = "relaxation", "fast_certificate"_a = true, "K"_a = nb::none(),
+        "Seconds per solve of the C++ solve_pnp in a native loop (for benchmarks); with K the "
+        "observations are pixels and each solve includes Camera::from_K(K).to_bearings.");
   bind_robust(m);
 }
