@@ -2,15 +2,27 @@
 // forward).
 //
 //   "pinhole"  fx, fy, cx, cy [, skew]; no distortion:  u = fx x + skew y + cx,  v = fy y + cy
-//   "opencv"   pinhole + OpenCV radial-tangential distortion of the normalised point (x, y):
-//              coefficients (k1, k2, p1, p2), (k1, k2, p1, p2, k3) or
-//              (k1, k2, p1, p2, k3, k4, k5, k6) (rational model), as cv::projectPoints;
-//   "fisheye"  pinhole intrinsics + OpenCV's equidistant model (cv::fisheye), k1..k4:
-//              theta_d = theta (1 + k1 theta^2 + k2 theta^4 + k3 theta^6 + k4 theta^8);
+//   "opencv"   pinhole + OpenCV's distortion of the normalised point (x, y) = (X/Z, Y/Z), as
+//              cv::projectPoints, dist = (k1, k2, p1, p2 [, k3 [, k4, k5, k6 [, s1, s2, s3, s4
+//              [, tauX, tauY]]]]) (4, 5, 8, 12 or 14 coefficients):
+//                r2 = x^2 + y^2,  radial = (1 + k1 r2 + k2 r2^2 + k3 r2^3) / (1 + k4 r2 + k5 r2^2 + k6 r2^3)
+//                x' = x radial + 2 p1 x y + p2 (r2 + 2 x^2) + s1 r2 + s2 r2^2
+//                y' = y radial + p1 (r2 + 2 y^2) + 2 p2 x y + s3 r2 + s4 r2^2
+//              then the tilted-sensor homography of (tauX, tauY) (cv::computeTiltProjectionMatrix);
+//   "fisheye"  pinhole intrinsics + OpenCV's equidistant model (cv::fisheye), k1..k4, of the
+//              angle theta between the ray and the optical axis (fields of view beyond 180 deg):
+//                theta_d = theta (1 + k1 theta^2 + k2 theta^4 + k3 theta^6 + k4 theta^8);
+//   "thin_prism_fisheye"  COLMAP's THIN_PRISM_FISHEYE: dist = (k1, k2, p1, p2, k3, k4, sx1, sy1)
+//              applied as above (polynomial radial 1 + k1 t2 + .. + k4 t2^4, no denominator) to the
+//              equidistant point (x, y) theta / r, t2 = theta^2;
 //   "bearing"  observations are the unit bearings themselves (any central camera).
+// COLMAP's models map onto these (Camera::from_colmap).
 //
-// Pixel -> bearing inverts the distortion by damped Newton iterations (to ~1e-15 in normalised
-// coordinates, residual checked), not by OpenCV's fixed-point scheme.
+// Pixel -> bearing (to_bearings) inverts the distortion in blocks of points: a first-order start,
+// Newton steps (1-D on the radius for radial-only models, 2-D otherwise) until the residual is
+// below ~1e-15 (normalised), and the damped Newton of undistort() for points that do not get
+// there; a point without an inverse (beyond the fold of the distortion, on the pole of the rational
+// model, theta > pi) gives a NaN bearing.
 #pragma once
 
 #include <Eigen/Core>
@@ -26,12 +38,13 @@ namespace sospnp {
 // whose message starts with `name`.
 void check_camera_matrix(const Eigen::Matrix3d& K, const std::string& name = "K");
 
-enum class CameraModel { kPinhole, kOpenCV, kFisheye, kBearing };
+enum class CameraModel { kPinhole, kOpenCV, kFisheye, kBearing, kThinPrismFisheye };
 
 struct Camera {
   CameraModel model = CameraModel::kPinhole;
   double fx = 1.0, fy = 1.0, cx = 0.0, cy = 0.0, skew = 0.0;
-  std::vector<double> dist;  // opencv: 4, 5 or 8 coefficients; fisheye: 4; otherwise empty
+  // opencv: 4, 5, 8, 12 or 14 coefficients; fisheye: 4; thin_prism_fisheye: 8; otherwise empty
+  std::vector<double> dist;
 
   // Builds and validates (throws InvalidInput with a message naming the parameter).
   static Camera make(const std::string& model, double fx, double fy, double cx, double cy, double skew = 0.0,
@@ -40,6 +53,13 @@ struct Camera {
   // Pinhole (dist empty) or opencv camera from a camera matrix K (check_camera_matrix), scaled so
   // that K(2,2) = 1.
   static Camera from_K(const Eigen::Matrix3d& K, const std::vector<double>& dist = {});
+  // A COLMAP camera model (its name, as in cameras.txt) and its parameter vector, e.g.
+  // ("SIMPLE_RADIAL", {f, cx, cy, k}); width and height must be positive. SIMPLE_PINHOLE,
+  // PINHOLE, SIMPLE_RADIAL, RADIAL, OPENCV, FULL_OPENCV -> pinhole/opencv; OPENCV_FISHEYE,
+  // SIMPLE_RADIAL_FISHEYE, RADIAL_FISHEYE -> fisheye; THIN_PRISM_FISHEYE -> thin_prism_fisheye.
+  // Anything else throws InvalidInput naming the model.
+  static Camera from_colmap(const std::string& model, int width, int height,
+                            const std::vector<double>& params);
 
   void validate() const;
   std::string model_name() const;
@@ -48,18 +68,25 @@ struct Camera {
   int observation_dim() const { return is_bearing() ? 3 : 2; }
   Eigen::Matrix3d K() const;
 
-  // Distortion of a normalised image point (opencv), with its 2x2 Jacobian if J != nullptr.
+  // The model's distortion of a point in its undistorted normalised coordinates (opencv:
+  // (X/Z, Y/Z); fisheye models: the equidistant point (X, Y) theta / |(X, Y)|) to normalised
+  // distorted coordinates, with the 2x2 Jacobian if J != nullptr. Identity for pinhole.
   Eigen::Vector2d distort(const Eigen::Vector2d& xn, Eigen::Matrix2d* J = nullptr) const;
-  // Inverse of distort by damped Newton (opencv). ok (optional) false if it did not converge.
+  // Inverse of distort by damped Newton (robust, slow). ok (optional) false if it did not converge
+  // or the Jacobian there is not positive definite in orientation (det <= 0: no inverse).
   Eigen::Vector2d undistort(const Eigen::Vector2d& xd, bool* ok = nullptr) const;
 
   // One pixel to a unit bearing (pixel cameras). NaN bearing if the inversion fails.
   Eigen::Vector3d pixel_to_bearing(const Eigen::Vector2d& px) const;
-  // 2 x n pixels (or 3 x n bearings for the bearing model) to 3 x n unit bearings.
+  // 2 x n pixels (or 3 x n bearings for the bearing model) to 3 x n unit bearings (the fast
+  // blocked path; same results as pixel_to_bearing to ~1e-15).
   Eigen::Matrix3Xd to_bearings(const Eigen::Ref<const Eigen::MatrixXd>& obs) const;
+  // n pixels (px: 2n doubles, x0 y0 x1 y1 ...) to n unit bearings (out: 3n doubles); the
+  // allocation-free core of to_bearings. Pixels must be finite.
+  void pixels_to_bearings(const double* px, Eigen::Index n, double* out) const;
 
   // Projection of a camera-frame point to a pixel, with the 2x3 Jacobian d pixel / d X_cam.
-  // Pinhole/opencv: points with z <= 0 give NaN. Fisheye: any direction but the optical
+  // Pinhole/opencv: points with z <= 0 give NaN. Fisheye models: any direction but the optical
   // axis backwards. Not for the bearing model.
   Eigen::Vector2d project(const Eigen::Vector3d& Xc, Eigen::Matrix<double, 2, 3>* J = nullptr) const;
   // 3 x n camera points to 2 x n pixels (3 x n unit vectors for the bearing model).

@@ -6,6 +6,8 @@
 #include <nanobind/stl/string.h>
 #include <nanobind/stl/vector.h>
 
+#include <algorithm>
+#include <chrono>
 #include <cstdio>
 
 #include "sospnp/camera.h"
@@ -107,12 +109,24 @@ void bind_robust(nb::module_& m) {
           "to_bearings",
           [](const sospnp::Camera& c, Rows obs) {
             const auto o = cols(obs);
-            Eigen::Matrix3Xd b;
+            if (c.is_bearing() || o.rows() != 2) {
+              Eigen::Matrix3Xd b;
+              {
+                nb::gil_scoped_release release;
+                b = c.to_bearings(o);
+              }
+              return rows_out(b);
+            }
+            // pixels: straight into the (n, 3) output buffer
+            if (!o.allFinite()) throw sospnp::InvalidInput("points2d: contains NaN or infinite values");
+            const size_t n = o.cols();
+            double* buf = new double[std::max<size_t>(3 * n, 1)];
+            nb::capsule owner(buf, [](void* p) noexcept { delete[] static_cast<double*>(p); });
             {
               nb::gil_scoped_release release;
-              b = c.to_bearings(o);
+              c.pixels_to_bearings(o.data(), o.cols(), buf);
             }
-            return rows_out(b);
+            return nb::ndarray<nb::numpy, double>(buf, {n, 3}, owner);
           },
           "observations"_a, nb::rv_policy::move)
       .def(

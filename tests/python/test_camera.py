@@ -16,6 +16,9 @@ OPENCV_DISTS = {
     4: [-0.28, 0.09, 1.2e-3, -8e-4],
     5: [-0.28, 0.09, 1.2e-3, -8e-4, -0.012],
     8: [-0.25, 0.08, 6e-4, 1.1e-3, -0.01, 0.05, 0.01, 0.002],
+    12: [-0.25, 0.08, 6e-4, 1.1e-3, -0.01, 0.05, 0.01, 0.002, 1.5e-3, -4e-4, -1.1e-3, 3e-4],
+    14: [-0.25, 0.08, 6e-4, 1.1e-3, -0.01, 0.05, 0.01, 0.002, 1.5e-3, -4e-4, -1.1e-3, 3e-4,
+         0.012, -0.008],
 }
 FISHEYE_DIST = [0.06, -0.015, 0.004, -0.0008]
 
@@ -34,7 +37,7 @@ def tight():
     return (cv2.TERM_CRITERIA_COUNT | cv2.TERM_CRITERIA_EPS, 1000, 1e-16)
 
 
-@pytest.mark.parametrize("nd", [4, 5, 8])
+@pytest.mark.parametrize("nd", [4, 5, 8, 12, 14])
 def test_opencv_undistort_matches_cv2_whole_image(nd):
     dist = np.array(OPENCV_DISTS[nd])
     K = np.array([[FX, 0, CX], [0, FY, CY], [0, 0, 1.0]])
@@ -73,14 +76,15 @@ def test_fisheye_undistort_matches_cv2_whole_image():
     assert np.abs(back.reshape(-1, 2) - px[front]).max() < 1e-9
 
 
-@pytest.mark.parametrize("model", ["pinhole", "opencv4", "opencv5", "opencv8", "fisheye"])
+@pytest.mark.parametrize("model", ["pinhole", "opencv4", "opencv5", "opencv8", "opencv12",
+                                   "opencv14", "fisheye"])
 def test_project_matches_cv2_and_round_trips(model, rng):
     if model == "fisheye":
         cam = sospnp.Camera("fisheye", fx=FX, fy=FY, cx=CX, cy=CY, skew=0.0, dist=FISHEYE_DIST)
     elif model == "pinhole":
         cam = sospnp.Camera("pinhole", fx=FX, fy=FY, cx=CX, cy=CY)
     else:
-        cam = sospnp.Camera("opencv", fx=FX, fy=FY, cx=CX, cy=CY, dist=OPENCV_DISTS[int(model[-1])])
+        cam = sospnp.Camera("opencv", fx=FX, fy=FY, cx=CX, cy=CY, dist=OPENCV_DISTS[int(model[6:])])
     P = (rng.uniform([-0.6, -0.45, 1.0], [0.6, 0.45, 1.0], size=(500, 3))
          * rng.uniform(1, 20, (500, 1)))
     px = cam.project(P)
@@ -134,7 +138,7 @@ def test_bearing_camera_and_from_K():
 
 @pytest.mark.parametrize("kwargs, msg", [
     (dict(model="kannala"), "model"),
-    (dict(model="opencv", fx=1, fy=1, dist=[0.1, 0.2, 0.3]), "4, 5 or 8"),
+    (dict(model="opencv", fx=1, fy=1, dist=[0.1, 0.2, 0.3]), "4, 5, 8, 12 or 14"),
     (dict(model="fisheye", fx=1, fy=1, dist=[0.1]), "k1..k4"),
     (dict(model="pinhole", fx=1, fy=1, dist=[0.1, 0, 0, 0]), "pinhole"),
     (dict(model="pinhole", fx=0, fy=1), "non-zero"),
@@ -158,3 +162,90 @@ def test_solve_pnp_with_camera_distortion(rng):
     assert np.abs(res.t - t).max() < 1e-8
     with pytest.raises(ValueError, match="camera"):
         sospnp.solve_pnp(X, px, cam.K, camera=cam)
+
+
+# -- the fast inversion: every model, high-iteration OpenCV references, no-inverse cases -------
+
+
+def tight_fisheye():
+    return (cv2.TERM_CRITERIA_COUNT | cv2.TERM_CRITERIA_EPS, 200, 1e-15)
+
+
+@pytest.mark.parametrize("nd", [4, 5, 8, 12, 14])
+def test_opencv_undistort_random_pixels_many_points(nd, rng):
+    """Random pixels (the blocked path in blocks of 16 and a ragged tail) against
+    cv2.undistortPoints with 1000 iterations; bearings of unit norm."""
+    dist = np.array(OPENCV_DISTS[nd])
+    cam = sospnp.Camera("opencv", fx=FX, fy=FY, cx=CX, cy=CY, skew=0.0, dist=dist)
+    px = rng.uniform([0, 0], [W, H], size=(1013, 2))
+    U = cam.pixels_to_bearings(px)
+    assert U.shape == (1013, 3) and U.dtype == np.float64
+    assert np.abs(np.linalg.norm(U, axis=1) - 1).max() < 1e-15
+    ref = cv2.undistortPoints(px.reshape(-1, 1, 2), cam.K, dist, criteria=tight()).reshape(-1, 2)
+    assert np.abs(normalised(U) - ref).max() < 1e-9
+    # each point alone (no block neighbours) gives the same bearing
+    one = np.array([cam.pixels_to_bearings(px[i:i + 1])[0] for i in range(0, 1013, 97)])
+    assert np.abs(one - U[::97]).max() < 1e-15
+
+
+def test_fisheye_undistort_random_pixels_against_cv2(rng):
+    K = np.array([[420.0, 0, 640.2], [0, 421.0, 480.7], [0, 0, 1.0]])
+    D = np.array(FISHEYE_DIST)
+    cam = sospnp.Camera("fisheye", fx=420.0, fy=421.0, cx=640.2, cy=480.7, dist=D)
+    px = rng.uniform([200, 150], [1080, 810], size=(999, 2))  # theta < 90 deg
+    U = cam.pixels_to_bearings(px)
+    assert (U[:, 2] > 0).all()
+    assert np.abs(np.linalg.norm(U, axis=1) - 1).max() < 1e-15
+    ref = cv2.fisheye.undistortPoints(px.reshape(-1, 1, 2), K, D,
+                                      criteria=tight_fisheye()).reshape(-1, 2)
+    assert np.abs(normalised(U) - ref).max() < 1e-9
+
+
+def test_undistort_gives_nan_beyond_the_fold():
+    """k1 = -0.5: r (1 - 0.5 r^2) increases only up to r = 1/sqrt(1.5), where r_d = 0.544; a
+    pixel beyond has no undistorted point on the camera's branch: NaN, not a wrong answer."""
+    cam = sospnp.Camera("opencv", fx=500, fy=500, cx=0, cy=0, dist=[-0.5, 0, 0, 0])
+    r_fold = 1 / np.sqrt(1.5)
+    rd_max = r_fold * (1 - 0.5 * r_fold**2)
+    inside = np.array([[500 * 0.99 * rd_max, 0.0], [0.0, -500 * 0.5 * rd_max]])
+    U = cam.pixels_to_bearings(inside)
+    assert np.isfinite(U).all()
+    assert np.abs(cam.project(U) - inside).max() < 1e-9
+    assert (normalised(U)[:, 0].max() < r_fold)
+    outside = np.array([[500 * 1.05 * rd_max, 0.0], [300.0, 300.0]])
+    assert np.isnan(cam.pixels_to_bearings(outside)).all()
+
+
+def test_rational_pole_and_fisheye_beyond_pi_give_nan():
+    # radial = 1 / (1 - r2): a pole at r = 1 (and r_d -> inf); a point can only come from r < 1
+    cam = sospnp.Camera("opencv", fx=100, fy=100, cx=0, cy=0,
+                        dist=[0, 0, 0, 0, 0, -1.0, 0, 0])
+    U = cam.pixels_to_bearings(np.array([[50.0, 0.0], [500.0, 0.0]]))
+    assert np.isfinite(U).all()
+    assert np.abs(normalised(U)).max() < 1
+    # fisheye: theta_d = theta on [0, pi]; r_d > pi has no inverse
+    fe = sospnp.Camera("fisheye", fx=100, fy=100, cx=0, cy=0, dist=[0, 0, 0, 0])
+    U = fe.pixels_to_bearings(np.array([[100 * 3.0, 0.0], [100 * 3.3, 0.0]]))
+    assert np.abs(U[0] - [np.sin(3.0), 0, np.cos(3.0)]).max() < 1e-15
+    assert np.isnan(U[1]).all()
+
+
+def test_thin_prism_fisheye_round_trip(rng):
+    cam = sospnp.Camera("thin_prism_fisheye", fx=300, fy=302, cx=320, cy=240,
+                        dist=[0.05, -0.012, 6e-4, -4e-4, 0.003, -6e-4, 5e-4, -3e-4])
+    th = rng.uniform(0, np.radians(100), 500)
+    ph = rng.uniform(0, 2 * np.pi, 500)
+    U = np.column_stack([np.sin(th) * np.cos(ph), np.sin(th) * np.sin(ph), np.cos(th)])
+    px = cam.project(U)
+    assert np.abs(cam.pixels_to_bearings(px) - U).max() < 1e-12
+
+
+def test_tilt_is_cv2s_and_validated(rng):
+    with pytest.raises(ValueError, match="tilt"):
+        sospnp.Camera("opencv", fx=FX, fy=FY, dist=[0] * 12 + [2.0, 0.0])
+    dist = np.array([0.0] * 12 + [0.05, -0.03])
+    cam = sospnp.Camera("opencv", fx=FX, fy=FY, cx=CX, cy=CY, dist=dist)
+    P = rng.uniform([-1, -1, 2], [1, 1, 5], size=(100, 3))
+    ref, _ = cv2.projectPoints(P, np.zeros(3), np.zeros(3), cam.K, dist)
+    assert np.abs(cam.project(P) - ref.reshape(-1, 2)).max() < 1e-9
+

@@ -1,0 +1,180 @@
+"""COLMAP interop: cameras, poses (``pycolmap.Rigid3d``, cam_from_world) and the 2D-3D
+observations of a registered image as :func:`sospnp.solve_pnp` inputs.
+
+sospnp's pose ``x_cam = R X + t`` is COLMAP's ``cam_from_world``. COLMAP's pixel coordinates
+(the centre of the top-left pixel at (0.5, 0.5)) go with COLMAP's principal point, so pixels and
+camera of one model are used together unchanged.
+
+Two readers of a model's observations for one image:
+
+* :func:`image_correspondences` from a ``pycolmap.Reconstruction`` (or a model folder, read by
+  pycolmap, which is then needed: ``pip install pycolmap``);
+* :func:`read_text_correspondences` from a model in COLMAP's text format (``cameras.txt``,
+  ``images.txt``, ``points3D.txt``), in plain Python, without pycolmap.
+
+Both return a :class:`Correspondences`: ``points3d`` (n, 3), ``points2d`` (n, 2), ``camera`` (a
+:class:`sospnp.Camera`), ``point3D_ids`` (n,), ``point2D_idxs`` (n,) and the model's own pose
+``R``, ``t`` of the image (its cam_from_world), so that
+``solve_pnp(c.points3d, c.points2d, camera=c.camera)`` re-estimates it.
+"""
+
+from __future__ import annotations
+
+import os
+from dataclasses import dataclass
+
+import numpy as np
+
+from .camera import Camera
+
+__all__ = ["to_rigid3d", "from_rigid3d", "camera_from_pycolmap", "image_correspondences",
+           "read_text_correspondences", "Correspondences"]
+
+
+def _pycolmap():
+    try:
+        import pycolmap
+    except ImportError as e:  # pragma: no cover - depends on the environment
+        raise ImportError("sospnp.colmap: this function needs pycolmap (pip install pycolmap)") \
+            from e
+    return pycolmap
+
+
+@dataclass
+class Correspondences:
+    points3d: np.ndarray
+    points2d: np.ndarray
+    camera: Camera
+    point3D_ids: np.ndarray
+    point2D_idxs: np.ndarray
+    R: np.ndarray
+    t: np.ndarray
+
+
+def to_rigid3d(result=None, *, R=None, t=None):
+    """A sospnp result (anything with ``R`` and ``t``) or ``R``, ``t`` -> ``pycolmap.Rigid3d``
+    (cam_from_world)."""
+    pycolmap = _pycolmap()
+    if result is not None:
+        if R is not None or t is not None:
+            raise ValueError("result: give a result or R and t, not both")
+        R, t = result.R, result.t
+    if R is None or t is None:
+        raise ValueError("R: give a result, or R and t")
+    R = np.asarray(R, dtype=np.float64)
+    t = np.asarray(t, dtype=np.float64).reshape(3, 1)
+    if R.shape != (3, 3):
+        raise ValueError(f"R: expected a 3x3 rotation, got shape {R.shape}")
+    return pycolmap.Rigid3d(np.hstack([R, t]))
+
+
+def from_rigid3d(rigid):
+    """``pycolmap.Rigid3d`` (cam_from_world) -> (R (3, 3), t (3,))."""
+    M = np.asarray(rigid.matrix(), dtype=np.float64)
+    return M[:, :3].copy(), M[:, 3].copy()
+
+
+def camera_from_pycolmap(camera) -> Camera:
+    """``pycolmap.Camera`` -> :class:`sospnp.Camera` (same as ``Camera.from_pycolmap``)."""
+    return Camera.from_pycolmap(camera)
+
+
+def _image_of(rec, image):
+    if isinstance(image, str):
+        im = rec.find_image_with_name(image)
+        if im is None:
+            raise ValueError(f"image: no image named {image!r} in the reconstruction")
+        return im
+    if isinstance(image, bool) or not isinstance(image, (int, np.integer)):
+        raise TypeError(f"image: expected an image id or name, got {type(image).__name__}")
+    if not rec.exists_image(int(image)):
+        raise ValueError(f"image: no image with id {int(image)} in the reconstruction")
+    return rec.image(int(image))
+
+
+def image_correspondences(reconstruction, image) -> Correspondences:
+    """The 2D-3D observations of one registered image (``image``: its id or name) of a
+    ``pycolmap.Reconstruction`` (or the path of a model folder, read by pycolmap)."""
+    pycolmap = _pycolmap()
+    rec = reconstruction
+    if isinstance(rec, (str, os.PathLike)):
+        rec = pycolmap.Reconstruction(str(rec))
+    im = _image_of(rec, image)
+    if not im.has_pose:
+        raise ValueError(f"image: {im.name!r} is not registered (no pose)")
+    ids, idxs, X, x = [], [], [], []
+    for k, p in enumerate(im.points2D):
+        if p.has_point3D():
+            ids.append(p.point3D_id)
+            idxs.append(k)
+            X.append(rec.point3D(p.point3D_id).xyz)
+            x.append(p.xy)
+    R, t = from_rigid3d(im.cam_from_world())
+    cam = Camera.from_pycolmap(rec.camera(im.camera_id))
+    return Correspondences(np.asarray(X, dtype=np.float64).reshape(-1, 3),
+                           np.asarray(x, dtype=np.float64).reshape(-1, 2), cam,
+                           np.asarray(ids, dtype=np.int64), np.asarray(idxs, dtype=np.int64), R, t)
+
+
+def _quat_to_R(qw, qx, qy, qz):
+    q = np.array([qw, qx, qy, qz], dtype=np.float64)
+    w, x, y, z = q / np.linalg.norm(q)
+    return np.array([[1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
+                     [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
+                     [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)]])
+
+
+def _lines(path):
+    with open(path) as f:
+        for line in f:
+            s = line.strip()
+            if s and not s.startswith("#"):
+                yield s
+
+
+def read_text_correspondences(model_dir, image) -> Correspondences:
+    """The 2D-3D observations of one image (id or name) of a COLMAP text model (the folder with
+    cameras.txt, images.txt, points3D.txt), without pycolmap."""
+    model_dir = os.fspath(model_dir)
+    cams = {}
+    for s in _lines(os.path.join(model_dir, "cameras.txt")):
+        f = s.split()
+        cams[int(f[0])] = (f[1], int(f[2]), int(f[3]), [float(v) for v in f[4:]])
+    found = None
+    with open(os.path.join(model_dir, "images.txt")) as fh:
+        rows = [r.strip() for r in fh if not r.lstrip().startswith("#")]
+    # images.txt: two lines per image (the second, the points, may be empty)
+    for i in range(0, len(rows) - 1, 2):
+        f = rows[i].split()
+        if not f:
+            continue
+        iid, name = int(f[0]), f[9]
+        if (isinstance(image, str) and name == image) or (not isinstance(image, str)
+                                                          and iid == int(image)):
+            found = (f, rows[i + 1].split())
+            break
+    if found is None:
+        raise ValueError(f"image: {image!r} not in {model_dir}/images.txt")
+    (f, pts) = found
+    R = _quat_to_R(*map(float, f[1:5]))
+    t = np.array([float(v) for v in f[5:8]])
+    cam_id = int(f[8])
+    if cam_id not in cams:
+        raise ValueError(f"image: camera {cam_id} not in cameras.txt")
+    xy = np.array(pts, dtype=np.float64).reshape(-1, 3) if pts else np.zeros((0, 3))
+    pid = xy[:, 2].astype(np.int64)
+    keep = np.flatnonzero(pid >= 0)
+    xyz = {}
+    want = set(pid[keep].tolist())
+    for s in _lines(os.path.join(model_dir, "points3D.txt")):
+        g = s.split(maxsplit=4)
+        k = int(g[0])
+        if k in want:
+            xyz[k] = (float(g[1]), float(g[2]), float(g[3]))
+    missing = want - set(xyz)
+    if missing:
+        raise ValueError(f"image: points3D.txt lacks points {sorted(missing)[:5]}")
+    X = np.array([xyz[k] for k in pid[keep]], dtype=np.float64).reshape(-1, 3)
+    m, w, h, params = cams[cam_id]
+    return Correspondences(X, xy[keep, :2].copy(), Camera.from_colmap(m, w, h, params),
+                           pid[keep], keep.astype(np.int64), R, t)

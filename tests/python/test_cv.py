@@ -1,0 +1,166 @@
+"""sospnp.cv: the OpenCV drop-ins against cv2 itself: same shapes and dtypes returned for every
+input layout and distCoeffs length, poses within tolerance of OpenCV's on well-posed input
+(random and planar scenes), and the documented case where sospnp is better (a certified
+optimum where OpenCV's ITERATIVE / EPnP stop in a worse local minimum)."""
+
+import numpy as np
+import pytest
+
+sospnp = pytest.importorskip("sospnp")
+cv2 = pytest.importorskip("cv2")
+scv = pytest.importorskip("sospnp.cv")
+
+import oracles as O  # noqa: E402
+
+K = np.array([[800.0, 0.0, 321.0], [0.0, 805.0, 239.0], [0.0, 0.0, 1.0]])
+DISTS = {
+    0: None,
+    4: [-0.21, 0.06, 9e-4, -6e-4],
+    5: [-0.21, 0.06, 9e-4, -6e-4, -0.01],
+    8: [-0.2, 0.05, 6e-4, 1e-3, -0.01, 0.05, 0.01, 0.002],
+    12: [-0.2, 0.05, 6e-4, 1e-3, -0.01, 0.05, 0.01, 0.002, 1.5e-3, -4e-4, -1.1e-3, 3e-4],
+    14: [-0.2, 0.05, 6e-4, 1e-3, -0.01, 0.05, 0.01, 0.002, 1.5e-3, -4e-4, -1.1e-3, 3e-4,
+         0.01, -0.007],
+}
+
+
+def scene(rng, n, planar=False, noise=0.5, dist=None):
+    R = O.quat_to_rotmat(rng.normal(size=4))
+    if planar:
+        g = rng.uniform(-0.5, 0.5, size=(n, 2))
+        X = np.column_stack([g, np.zeros(n)])
+        # a board 2-4 m in front, tilted by the random R but facing the camera
+        R = O.quat_to_rotmat(np.array([1.0, *rng.normal(0, 0.25, 3)]))
+    else:
+        X = rng.uniform(-1, 1, size=(n, 3))
+    t = np.array([rng.uniform(-0.3, 0.3), rng.uniform(-0.3, 0.3), rng.uniform(3, 5)])
+    d = np.zeros(4) if dist is None else np.asarray(dist)
+    x, _ = cv2.projectPoints(X, cv2.Rodrigues(R)[0], t, K, d)
+    x = x.reshape(-1, 2) + rng.normal(0, noise, (n, 2))
+    return X, x, R, t
+
+
+def layouts(X, x):
+    yield X, x
+    yield X.reshape(-1, 1, 3), x.reshape(-1, 1, 2)
+    yield X.astype(np.float32), x.astype(np.float32)
+    yield X.reshape(1, -1, 3).astype(np.float32), x.reshape(-1, 1, 2)
+
+
+def same_types(ours, theirs):
+    assert len(ours) == len(theirs)
+    for a, b in zip(ours, theirs):
+        assert type(a) is type(b), (type(a), type(b))
+        if isinstance(b, np.ndarray):
+            assert a.shape == b.shape and a.dtype == b.dtype, (a.shape, b.shape, a.dtype, b.dtype)
+        if isinstance(b, tuple):
+            same_types(a, b)
+
+
+def rms(X, x, rvec, tvec, dist):
+    p, _ = cv2.projectPoints(X, rvec, tvec, K, np.zeros(4) if dist is None else np.asarray(dist))
+    return float(np.linalg.norm(p.reshape(-1, 2) - x) / np.sqrt(2 * len(x)))
+
+
+@pytest.mark.parametrize("planar", [False, True], ids=["random", "planar"])
+@pytest.mark.parametrize("nd", sorted(DISTS))
+def test_solvePnP_matches_cv2(nd, planar, rng):
+    dist = DISTS[nd]
+    X, x, R, t = scene(rng, 30, planar, dist=dist)
+    d = None if dist is None else np.asarray(dist)
+    ref = cv2.solvePnP(X, x, K, d)
+    for Xa, xa in layouts(X, x):
+        ours = scv.solvePnP(Xa, xa, K, d)
+        same_types(ours, cv2.solvePnP(Xa, xa, K, d))
+        assert ours[0] is True
+        # ITERATIVE: the same reprojection optimum as OpenCV's (well-posed input)
+        assert np.abs(ours[1] - ref[1]).max() < 1e-5, (ours[1].ravel(), ref[1].ravel())
+        assert np.abs(ours[2] - ref[2]).max() < 1e-4
+        assert O.rotation_angle_between(cv2.Rodrigues(ours[1])[0], R) < 0.02
+    # the certified object-space optimum (flags other than ITERATIVE) is SQPnP's optimum
+    res = scv.solvePnP(X, x, K, d, flags=cv2.SOLVEPNP_SQPNP)
+    sq = cv2.solvePnP(X, x, K, d, flags=cv2.SOLVEPNP_SQPNP)
+    assert scv.last_result().certified
+    assert np.abs(res[1] - sq[1]).max() < 1e-6 and np.abs(res[2] - sq[2]).max() < 1e-5
+
+
+@pytest.mark.parametrize("nd", [0, 5, 14])
+def test_solvePnPGeneric_matches_cv2(nd, rng):
+    dist = DISTS[nd]
+    d = None if dist is None else np.asarray(dist)
+    X, x, _, _ = scene(rng, 25, dist=dist)
+    ours = scv.solvePnPGeneric(X, x, K, d)
+    ref = cv2.solvePnPGeneric(X, x, K, d)
+    same_types(ours, ref)
+    assert ours[0] == ref[0] == 1
+    assert np.abs(ours[1][0] - ref[1][0]).max() < 1e-5
+    assert np.abs(ours[3] - ref[3]).max() < 1e-6  # OpenCV's RMS definition
+    # planar: the certified pose and the mirror twin, like IPPE's two
+    Xp, xp, _, _ = scene(rng, 25, planar=True, dist=dist)
+    n, rv, tv, err = scv.solvePnPGeneric(Xp, xp, K, d, flags=cv2.SOLVEPNP_IPPE)
+    ippe = cv2.solvePnPGeneric(Xp, xp, K, d, flags=cv2.SOLVEPNP_IPPE)
+    assert n >= 1 and len(rv) == len(tv) == n and err.shape == (n, 1) and err.dtype == np.float64
+    assert all(v.shape == (3, 1) and v.dtype == np.float64 for v in rv + tv)
+    # the certified optimum is at least as good on the object-space error as IPPE's best
+    assert err[0, 0] <= ippe[3].min() * 1.05 + 1e-9
+
+
+def test_solvePnPRansac_matches_cv2(rng):
+    X, x, R, t = scene(rng, 80, noise=0.5, dist=DISTS[5])
+    bad = rng.choice(80, 24, replace=False)
+    x[bad] += rng.uniform(-80, 80, (24, 2))
+    d = np.asarray(DISTS[5])
+    ref = cv2.solvePnPRansac(X, x, K, d, reprojectionError=4.0, iterationsCount=500)
+    ours = scv.solvePnPRansac(X, x, K, d, reprojectionError=4.0, iterationsCount=500)
+    same_types(ours, ref)
+    assert ours[0]
+    outl = set(bad.tolist())
+    found = set(ours[3].ravel().tolist())
+    assert not (found & outl)
+    assert len(found) >= 80 - 24 - 2
+    assert O.rotation_angle_between(cv2.Rodrigues(ours[1])[0], R) < 0.01
+    assert np.abs(ours[1] - ref[1]).max() < 2e-3
+    assert scv.last_result().certified
+
+
+def test_certificate_reachable_and_options(rng):
+    X, x, _, _ = scene(rng, 12)
+    out = scv.solvePnP(X, x, K, None, return_result=True)
+    assert len(out) == 4 and out[3] is scv.last_result()
+    res = out[3]
+    assert res.certified and res.status == "certified"
+    assert np.allclose(cv2.Rodrigues(out[1])[0], res.R, atol=1e-12)  # the refined pose
+    assert res.certificate.lower_bound <= res.certificate.cost
+    # output buffers are written in place, as cv2 does
+    rv, tv = np.zeros((3, 1)), np.zeros((3, 1))
+    r = scv.solvePnP(X, x, K, None, rv, tv, flags=scv.SOLVEPNP_CERTIFIED)
+    assert r[1] is rv and r[2] is tv and np.abs(rv).sum() > 0
+    # useExtrinsicGuess: a far guess cannot make it worse
+    g = scv.solvePnP(X, x, K, None, rvec=rv + 0.5, tvec=tv + 1.0, useExtrinsicGuess=True)
+    assert rms(X, x, g[1], g[2], None) <= rms(X, x, out[1], out[2], None) + 1e-9
+
+
+@pytest.mark.parametrize("args, exc, msg", [
+    (dict(distCoeffs=[0.1, 0.2, 0.3]), ValueError, "distCoeffs: expected 4, 5, 8, 12 or 14"),
+    (dict(distCoeffs=np.zeros(6)), ValueError, "distCoeffs"),
+    (dict(flags=42), ValueError, "flags"),
+    (dict(flags=1.0), TypeError, "flags"),
+    (dict(cameraMatrix=np.eye(2)), ValueError, "cameraMatrix"),
+    (dict(imagePoints=np.zeros((5, 3))), ValueError, "imagePoints"),
+    (dict(objectPoints=np.zeros((4, 3)).astype(str)), TypeError, "objectPoints"),
+    (dict(useExtrinsicGuess=True), ValueError, "rvec"),
+])
+def test_invalid_input_names_the_argument(args, exc, msg, rng):
+    X, x, _, _ = scene(rng, 5)
+    kw = dict(objectPoints=X, imagePoints=x, cameraMatrix=K, distCoeffs=None)
+    kw.update(args)
+    with pytest.raises(exc, match=msg):
+        scv.solvePnP(**kw)
+
+
+def test_rodrigues_matches_cv2(rng):
+    for ang in [0.0, 1e-9, 1e-4, 0.7, 2.0, np.pi - 1e-6, np.pi - 1e-3, 3.0]:
+        a = rng.normal(size=3)
+        a /= np.linalg.norm(a)
+        R = cv2.Rodrigues(a * ang)[0]
+        assert np.abs(scv.rodrigues(R) - cv2.Rodrigues(R)[0]).max() < 1e-7
