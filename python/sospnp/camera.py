@@ -3,14 +3,22 @@
 Models:
 
 * ``"pinhole"``: ``fx, fy, cx, cy`` [, ``skew``], no distortion;
-* ``"opencv"``: pinhole + OpenCV radial-tangential distortion ``dist`` = (k1, k2, p1, p2),
-  (k1, k2, p1, p2, k3) or (k1, k2, p1, p2, k3, k4, k5, k6) (rational), as ``cv2.projectPoints``;
+* ``"opencv"``: pinhole + OpenCV's distortion ``dist`` in OpenCV's order, as
+  ``cv2.projectPoints``: 4 (k1, k2, p1, p2), 5 (+ k3), 8 (+ k4, k5, k6: rational), 12
+  (+ s1, s2, s3, s4: thin prism) or 14 (+ tauX, tauY: tilted sensor) coefficients;
 * ``"fisheye"``: pinhole intrinsics + OpenCV's equidistant model, ``dist`` = (k1, k2, k3, k4),
   as ``cv2.fisheye.projectPoints`` (fields of view beyond 180 degrees are allowed);
+* ``"thin_prism_fisheye"``: COLMAP's THIN_PRISM_FISHEYE, ``dist`` = (k1, k2, p1, p2, k3, k4,
+  sx1, sy1);
 * ``"bearing"``: the observations are unit bearing vectors (n, 3) of any central camera.
 
-Pixel -> bearing inverts the distortion by sospnp's own damped Newton iterations (to ~1e-15 in
-normalised coordinates); points where the inversion fails give NaN bearings.
+COLMAP cameras: :meth:`Camera.from_colmap` (model name and params as in ``cameras.txt``) and
+:meth:`Camera.from_pycolmap`.
+
+Pixel -> bearing inverts the distortion in C++: a first-order start, then Newton steps in
+blocks of points until the residual is below 1e-15 (normalised coordinates), with sospnp's
+damped Newton as the fallback; points where no inverse exists (beyond the fold of the
+distortion) give NaN bearings.
 """
 
 from __future__ import annotations
@@ -19,7 +27,7 @@ import numpy as np
 
 from . import _core
 
-MODELS = ("pinhole", "opencv", "fisheye", "bearing")
+MODELS = ("pinhole", "opencv", "fisheye", "thin_prism_fisheye", "bearing")
 
 
 def _rows(a, name: str, cols) -> np.ndarray:
@@ -79,6 +87,41 @@ class Camera:
         return cam
 
     @classmethod
+    def from_colmap(cls, model, width, height, params) -> "Camera":
+        """A COLMAP camera: ``model`` as in ``cameras.txt`` (e.g. ``"SIMPLE_RADIAL"``), the image
+        ``width`` and ``height`` (pixels, positive) and ``params`` in COLMAP's order.
+
+        SIMPLE_PINHOLE, PINHOLE -> ``"pinhole"``; SIMPLE_RADIAL, RADIAL, OPENCV, FULL_OPENCV ->
+        ``"opencv"``; SIMPLE_FISHEYE, FISHEYE, OPENCV_FISHEYE, SIMPLE_RADIAL_FISHEYE,
+        RADIAL_FISHEYE -> ``"fisheye"``; THIN_PRISM_FISHEYE -> ``"thin_prism_fisheye"``; the
+        projection is COLMAP's for points in front of the camera (COLMAP's fisheye models give no
+        pixel for z <= 0, sospnp's give one up to theta < 180 deg). Other models (FOV, EUCM,
+        DIVISION, RAD_TAN_THIN_PRISM_FISHEYE, ...) raise ValueError."""
+        if not isinstance(model, str):
+            model = getattr(model, "name", model)
+            if not isinstance(model, str):
+                raise TypeError(f"model: expected a COLMAP model name, got {type(model).__name__}")
+        for name, v in (("width", width), ("height", height)):
+            if isinstance(v, bool) or not float(v).is_integer():
+                raise ValueError(f"{name}: expected a positive integer, got {v!r}")
+        p = np.asarray(params, dtype=np.float64).ravel()
+        cam = cls.__new__(cls)
+        cam._native = _core.CameraNative.from_colmap(model.upper(), int(width), int(height),
+                                                     p.tolist())
+        return cam
+
+    @classmethod
+    def from_pycolmap(cls, camera) -> "Camera":
+        """The sospnp camera of a ``pycolmap.Camera`` (see :meth:`from_colmap`)."""
+        try:
+            model, w, h = camera.model.name, camera.width, camera.height
+            params = np.asarray(camera.params, dtype=np.float64)
+        except AttributeError as e:
+            raise TypeError("camera: expected a pycolmap.Camera, got "
+                            f"{type(camera).__name__}") from e
+        return cls.from_colmap(model, w, h, params)
+
+    @classmethod
     def bearing(cls) -> "Camera":
         return cls("bearing")
 
@@ -109,10 +152,8 @@ class Camera:
     # -- mapping ---------------------------------------------------------------------------
     def pixels_to_bearings(self, px) -> np.ndarray:
         """(n, 2) pixels (or (n, 3) bearings for the bearing model) -> (n, 3) unit bearings."""
-        a = _rows(px, "points2d", self.observation_dim)
-        if not np.isfinite(a).all():
-            raise ValueError("points2d: contains NaN or infinite values")
-        return np.asarray(self._native.to_bearings(a))
+        a = _rows(px, "points2d", self.observation_dim)  # finiteness: checked in C++
+        return self._native.to_bearings(a)
 
     def project(self, points_cam) -> np.ndarray:
         """(n, 3) camera-frame points -> (n, 2) pixels ((n, 3) unit vectors for 'bearing').
