@@ -10,8 +10,8 @@
 #include <limits>
 #include <vector>
 
-#include "sospnp/camera.h"
 #include "sos/cell600.h"
+#include "sospnp/camera.h"
 #include "stages.h"
 
 namespace sospnp {
@@ -28,6 +28,16 @@ const char* status_name(Status s) {
     case Status::kBehindCamera: return "behind_camera";
     case Status::kBestFound: return "best_found";
     case Status::kUpperBound: return "upper_bound";
+  }
+  return "unknown";
+}
+
+const char* certificate_name(Certificate c) {
+  switch (c) {
+    case Certificate::kNone: return "none";
+    case Certificate::kRelaxation: return "relaxation";
+    case Certificate::kWedges: return "wedges";
+    case Certificate::kInFront: return "in_front";
   }
   return "unknown";
 }
@@ -85,16 +95,40 @@ PnPResult solve_pnp(const Eigen::Ref<const Eigen::Matrix3Xd>& points3d,
   p3p_stage(cs, points3d, bearings, minima);
   Ranking ranking = rank_stage(cs, points3d, bearings, weights, minima);
   // auto, slices: when the lowest minimum puts most points behind the camera (Eq. (1) ignores
-  // the sign of depth), the pose wanted is the lowest minimum in front, which the candidates
-  // so far need not include (the slice minima crowd into the lowest basin): search the other
-  // minima with the slices and Newton polish from the 60 starts of the 600-cell.
-  if (searches && behind(ranking.solutions.front(), n_points)) {
+  // the sign of depth) and no minimum in front ties with it (a planar scene's twin does), the
+  // pose wanted is the lowest minimum in front, which the candidates so far need not include
+  // (the slice minima crowd into the lowest basin): search the other minima with the slices and
+  // Newton polish from the 60 starts of the 600-cell.
+  if (searches && choice_stage(ranking, n_points, tolerance).global_min_behind) {
     if (!slices.ran) slices_stage(cs, options, minima, slices);
     for (const Eigen::Vector4d& q0 : cell600_starts()) minima.add_polished(cs.cost.quartic, q0);
     ranking = rank_stage(cs, points3d, bearings, weights, minima);
   }
-  const Choice choice = choice_stage(ranking, n_points, tolerance);
-  const Verdict verdict = decide_status(options.method, bound, slices, ranking, choice, tolerance);
+  Choice choice = choice_stage(ranking, n_points, tolerance);
+  // auto: the proofs beyond Algorithm 1. Global minimum behind the camera: the bound over the
+  // poses in front (depth constraints). Otherwise, where Algorithm 1's bound does not close on
+  // the pose: the wedge branch and bound.
+  WedgeStage wedges;
+  InFrontStage in_front;
+  if (options.method == Method::kAuto && bound.sdp_status != SdpStatus::kNumericalError) {
+    if (choice.global_min_behind) {
+      in_front = in_front_stage(cs, points3d, bearings, weights, ranking, options);
+      if (in_front.closed) {
+        ranking.solutions.push_back(in_front.pose);
+        std::sort(ranking.solutions.begin(), ranking.solutions.end(),
+                  [](const Solution& a, const Solution& b) { return a.cost < b.cost; });
+        choice = choice_stage(ranking, n_points, tolerance);
+        for (const Solution& s : ranking.solutions)
+          if (s.cost == in_front.pose.cost && s.q == in_front.pose.q) choice.pose = &s;
+      }
+    } else if (!(choice.pose->cost - bound.lower_bound <= tolerance(choice.pose->cost))) {
+      wedges = wedge_stage(cs, options, minima);
+      ranking = rank_stage(cs, points3d, bearings, weights, minima);
+      choice = choice_stage(ranking, n_points, tolerance);
+    }
+  }
+  const Verdict verdict =
+      decide_status(options.method, bound, slices, ranking, choice, tolerance, Proofs{&wedges, &in_front});
 
   PnPResult res;
   res.n_points = n_points;
@@ -117,6 +151,8 @@ PnPResult solve_pnp(const Eigen::Ref<const Eigen::Matrix3Xd>& points3d,
   res.rel_gap = res.gap / std::max({res.cost, 1e-12 * res.cost_scale, std::numeric_limits<double>::min()});
   res.status = verdict.status;
   res.certified = verdict.certified;
+  res.certificate = verdict.certificate;
+  res.n_sdps = (options.method == Method::kSlices ? 0 : 1) + wedges.n_sdps + in_front.n_sdps;
   res.solutions = std::move(ranking.solutions);
   return res;
 }

@@ -7,7 +7,9 @@
 #include <limits>
 #include <vector>
 
+#include "sos/depth_bound.h"
 #include "sos/lasserre.h"
+#include "sos/wedges.h"
 #include "sospnp/p3p.h"
 
 namespace sospnp::detail {
@@ -60,7 +62,7 @@ BoundStage bound_stage(const CostStage& cs, const SolveOptions& options, const T
   // iterations) when the bound closes; otherwise the interior-point method runs (certificate.h).
   Eigen::Vector4d start;
   if (options.fast_certificate) {
-    start = linear_rotation_estimate(cost);
+    start = cs.has_start ? cs.start : linear_rotation_estimate(cost);
     target.start = &start;
   } else {
     target.project = false;
@@ -131,6 +133,32 @@ Ranking rank_stage(const CostStage& cs, const Eigen::Ref<const Eigen::Matrix3Xd>
   return out;
 }
 
+Ranking rank_stage(const CostStage& cs, const GeneralizedCost& gc,
+                   const Eigen::Ref<const Eigen::Matrix3Xd>& points3d,
+                   const Eigen::Ref<const Eigen::Matrix3Xd>& bearings,
+                   const Eigen::Ref<const Eigen::Matrix3Xd>& origins,
+                   const Eigen::Ref<const Eigen::VectorXd>& weights, Minima& minima) {
+  if (gc.central) {
+    Ranking out = rank_stage(cs, points3d, bearings, weights, minima);
+    for (Solution& s : out.solutions) s.t += gc.ray_origin;
+    return out;
+  }
+  Ranking out;  // no planar twins: X_cam -> -X_cam is a symmetry of one camera only
+  out.solutions.reserve(minima.count);
+  for (int k = 0; k < minima.count; ++k) {
+    Solution s;
+    s.q = minima.q[k];
+    s.R = quaternion_to_rotation(s.q);
+    s.t = gc.translation(s.R);
+    s.cost = generalized_eq1_cost(gc, s.R, s.t, points3d, bearings, origins, weights, &s.n_positive_depth);
+    out.model_error = std::max(out.model_error, std::abs(s.cost - minima.value[k] * cs.units));
+    out.solutions.push_back(s);
+  }
+  std::sort(out.solutions.begin(), out.solutions.end(),
+            [](const Solution& a, const Solution& b) { return a.cost < b.cost; });
+  return out;
+}
+
 Choice choice_stage(const Ranking& ranking, int n_points, const Tolerance& tolerance) {
   Choice out;
   const std::vector<Solution>& sols = ranking.solutions;
@@ -152,20 +180,89 @@ Choice choice_stage(const Ranking& ranking, int n_points, const Tolerance& toler
   return out;
 }
 
+WedgeStage wedge_stage(const CostStage& cs, const SolveOptions& options, Minima& minima) {
+  WedgeStage out;
+  out.ran = true;
+  WedgeOptions wo;
+  wo.max_wedges = options.max_wedges;
+  wo.abs_tolerance = options.certify_abs_tolerance * cs.cost_scale / cs.units;
+  wo.rel_tolerance = options.certify_rel_tolerance;
+  wo.sdp = options.sdp;
+  const WedgeBound wb = wedge_branch_and_bound(cs.cost.quartic, minima, wo);
+  out.closed = wb.closed;
+  out.lower_bound = wb.lower_bound * cs.units;
+  out.n_sdps = wb.n_sdps;
+  out.iterations = wb.iterations;
+  return out;
+}
+
+InFrontStage in_front_stage(const CostStage& cs, const Eigen::Ref<const Eigen::Matrix3Xd>& points3d,
+                            const Eigen::Ref<const Eigen::Matrix3Xd>& bearings,
+                            const Eigen::Ref<const Eigen::VectorXd>& weights, const Ranking& ranking,
+                            const SolveOptions& options) {
+  InFrontStage out;
+  out.ran = true;
+  const Cost& cost = cs.cost;
+  const int n = static_cast<int>(points3d.cols());
+  std::vector<Eigen::Matrix4d> depths;
+  depths.reserve(n);
+  for (int i = 0; i < n; ++i) depths.push_back(depth_form(cost, points3d.col(i), bearings.col(i)));
+  std::vector<Eigen::Vector4d> front;
+  for (const Solution& s : ranking.solutions)
+    if (s.n_positive_depth == n) front.push_back(s.q);
+  DepthBoundOptions dopt;
+  dopt.max_constraints = options.max_depth_constraints;
+  dopt.abs_tolerance = options.certify_abs_tolerance * cs.cost_scale / cs.units;
+  dopt.rel_tolerance = options.certify_rel_tolerance;
+  dopt.sdp = options.sdp;
+  const DepthBound db = depth_bound(cost.quartic, depths, ranking.solutions.front().q, front, dopt);
+  out.n_sdps = db.n_sdps;
+  out.iterations = db.iterations;
+  out.n_constraints = static_cast<int>(db.constraints.size());
+  out.lower_bound = db.lower_bound * cs.units;
+  if (db.found) {
+    Solution& s = out.pose;
+    s.q = db.q;
+    s.R = quaternion_to_rotation(s.q);
+    s.t = cost.translation(s.R);
+    s.cost = eq1_cost(cost, s.R, s.t, points3d, bearings, weights, &s.n_positive_depth);
+    // The proof is about depths >= 0; a depth of exactly 0 (rounding) is not counted positive.
+    out.found = true;
+    out.closed = db.closed;
+  }
+  return out;
+}
+
 Verdict decide_status(Method method, const BoundStage& bound, const SliceStage& slices,
-                      const Ranking& ranking, const Choice& choice, const Tolerance& tolerance) {
+                      const Ranking& ranking, const Choice& choice, const Tolerance& tolerance,
+                      const Proofs& proofs) {
   Verdict v;
   const double best_cost = choice.best_cost;
   const bool model_ok =
       ranking.model_error <= tolerance(best_cost) && bound.lower_bound <= best_cost + tolerance(best_cost);
+  const WedgeStage* wedges = proofs.wedges && proofs.wedges->ran ? proofs.wedges : nullptr;
+  const InFrontStage* in_front = proofs.in_front && proofs.in_front->ran ? proofs.in_front : nullptr;
+  // The best rigorous bound over all poses: Algorithm 1's, or the wedges' where they ran.
+  const double all_poses_bound =
+      wedges ? std::max(bound.lower_bound, wedges->lower_bound) : bound.lower_bound;
   // Without model_ok the bound holds for the rounded quartic, not provably for Eq. (1).
-  v.lower_bound =
-      model_ok ? bound.lower_bound - ranking.model_error : -std::numeric_limits<double>::infinity();
+  v.lower_bound = model_ok ? all_poses_bound - ranking.model_error : -std::numeric_limits<double>::infinity();
   const double cost = choice.pose->cost;
   const double gap = cost - v.lower_bound;
   const bool bound_closes = model_ok && std::isfinite(gap) && gap <= tolerance(cost);
+  // The in-front proof: the pose returned has every depth >= 0 and the bound over such poses
+  // (a relaxation of them: any subset of the depth constraints) closes on it.
+  const double front_bound = in_front ? in_front->lower_bound - ranking.model_error : 0;
+  const bool front_closes = model_ok && in_front && in_front->closed &&
+                            choice.pose->cost == in_front->pose.cost &&
+                            choice.pose->cost - front_bound <= tolerance(choice.pose->cost);
   if (!model_ok) {
     v.status = Status::kNumericalError;
+  } else if (front_closes) {
+    v.status = Status::kCertified;
+    v.certified = true;
+    v.certificate = Certificate::kInFront;
+    v.lower_bound = front_bound;
   } else if (choice.global_min_behind) {
     v.status = Status::kBehindCamera;
   } else if (bound_closes && choice.in_front_ties > 1) {
@@ -173,6 +270,8 @@ Verdict decide_status(Method method, const BoundStage& bound, const SliceStage& 
   } else if (bound_closes) {
     v.status = Status::kCertified;
     v.certified = true;
+    const double rel_gap = cost - (bound.lower_bound - ranking.model_error);
+    v.certificate = rel_gap <= tolerance(cost) || !wedges ? Certificate::kRelaxation : Certificate::kWedges;
   } else if (method == Method::kSlices) {
     v.status = Status::kUpperBound;
   } else if (slices.ran && bound.sdp_status == SdpStatus::kConverged) {

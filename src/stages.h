@@ -13,6 +13,7 @@
 #include <vector>
 
 #include "geometry/cost.h"
+#include "geometry/generalized_cost.h"
 #include "sos/relaxation.h"
 #include "sos/slices.h"
 #include "sospnp/types.h"
@@ -30,6 +31,10 @@ struct CostStage {
   double units = 1;       // normalised quartic -> Eq. (1) in input units
   double cost_scale = 0;  // mean of Eq. (1) over all rotations
   bool degenerate = false;
+  // A start for bound_stage's certify-first Newton in place of the linear estimate
+  // (solve_generalized_pnp: geometry/generalized_cost.h); unused unless has_start.
+  bool has_start = false;
+  Eigen::Vector4d start = Eigen::Vector4d(1, 0, 0, 0);
 };
 
 CostStage cost_stage(const Eigen::Ref<const Eigen::Matrix3Xd>& points3d,
@@ -85,6 +90,14 @@ Ranking rank_stage(const CostStage& cs, const Eigen::Ref<const Eigen::Matrix3Xd>
                    const Eigen::Ref<const Eigen::Matrix3Xd>& bearings,
                    const Eigen::Ref<const Eigen::VectorXd>& weights, Minima& minima);
 
+// Generalized cameras (solve_generalized_pnp): Eq. (1) with the rays' origins, translations of
+// the generalized cost. When all origins coincide: the central rank_stage, translations shifted.
+Ranking rank_stage(const CostStage& cs, const GeneralizedCost& gc,
+                   const Eigen::Ref<const Eigen::Matrix3Xd>& points3d,
+                   const Eigen::Ref<const Eigen::Matrix3Xd>& bearings,
+                   const Eigen::Ref<const Eigen::Matrix3Xd>& origins,
+                   const Eigen::Ref<const Eigen::VectorXd>& weights, Minima& minima);
+
 inline bool behind(const Solution& s, int n_points) { return 2 * s.n_positive_depth <= n_points; }
 
 // ---- Stage: the choice of the pose (cheirality, ties) ----------------------------------------
@@ -100,17 +113,57 @@ struct Choice {
 // (noise on near-planar scenes can do that), the best minimum in front instead.
 Choice choice_stage(const Ranking& ranking, int n_points, const Tolerance& tolerance);
 
+// ---- Stage: wedge branch and bound (auto, where Algorithm 1's bound does not close) ----------
+struct WedgeStage {
+  bool ran = false;
+  bool closed = false;  // the lowest minimum found is proven global (to tolerance)
+  double lower_bound = -std::numeric_limits<double>::infinity();  // input units, rigorous, all poses
+  int n_sdps = 0;
+  int iterations = 0;
+};
+
+// Adds the wedges' polished candidates to `minima` (rank again afterwards).
+WedgeStage wedge_stage(const CostStage& cs, const SolveOptions& options, Minima& minima);
+
+// ---- Stage: the certified pose in front of the camera (auto, global minimum behind) -----------
+struct InFrontStage {
+  bool ran = false;
+  bool closed = false;  // `pose` is proven the minimum over poses with all depths >= 0
+  double lower_bound = -std::numeric_limits<double>::infinity();  // input units, rigorous on them
+  int n_sdps = 0;
+  int iterations = 0;
+  int n_constraints = 0;
+  Solution pose;  // all depths >= 0 (when found)
+  bool found = false;
+};
+
+// start: the minimiser behind the camera (ranking's best); the ranked minima with every point
+// in front are the first upper bounds.
+InFrontStage in_front_stage(const CostStage& cs, const Eigen::Ref<const Eigen::Matrix3Xd>& points3d,
+                            const Eigen::Ref<const Eigen::Matrix3Xd>& bearings,
+                            const Eigen::Ref<const Eigen::VectorXd>& weights, const Ranking& ranking,
+                            const SolveOptions& options);
+
 // ---- Stage: the certificate and the status ----------------------------------------------------
 struct Verdict {
   Status status = Status::kNotCertified;
   bool certified = false;
+  Certificate certificate = Certificate::kNone;
   double lower_bound = 0;  // the bound as reported: widened by the model error, or -inf
 };
 
+// The proofs beyond Algorithm 1 that ran (null: none).
+struct Proofs {
+  const WedgeStage* wedges = nullptr;
+  const InFrontStage* in_front = nullptr;  // when closed, choice.pose is its pose
+};
+
 // The bound is rigorous whatever the solver's state, so the certificate only asks the gap; it
-// is withheld when the optimum is not a unique pose in front of the camera.
+// is withheld when the optimum is not a unique pose in front of the camera (unless the in-front
+// bound proves the pose among the poses in front).
 Verdict decide_status(Method method, const BoundStage& bound, const SliceStage& slices,
-                      const Ranking& ranking, const Choice& choice, const Tolerance& tolerance);
+                      const Ranking& ranking, const Choice& choice, const Tolerance& tolerance,
+                      const Proofs& proofs = Proofs{});
 
 PnPResult degenerate_result(const CostStage& cs, int n_points);
 

@@ -27,7 +27,8 @@ enum class Formulation {
 };
 
 enum class Status {
-  kCertified,       // cost - lower_bound within tolerance: the pose is a global minimum
+  kCertified,       // cost - lower_bound within tolerance: the pose is a global minimum (of
+                    // what, PnPResult::certificate says)
   kNotCertified,    // solved, but the bound does not prove global optimality
   kDegenerate,      // no unique pose: all bearings parallel, points coincident or collinear
   kMaxIterations,   // the SDP solver hit its iteration limit; bounds are the best known
@@ -35,14 +36,29 @@ enum class Status {
   kInvalidInput,    // (batch only) this problem's input was rejected; see solve_pnp's errors
   kMultipleMinima,  // global optimum proven, but several poses in front of the camera attain it
   kBehindCamera,    // the lowest minimum found (the proven global one if the bound closes) has
-                    // most points behind the camera; the pose returned is the best minimum
-                    // found in front of it (if any), uncertified
-  kBestFound,       // auto: the relaxation is not tight here; best pose of the slices + polish,
-                    // with Algorithm 1's lower bound and the gap
+                    // most points behind the camera, and no pose with all points in front was
+                    // proven optimal among such poses (auto tries: PnPResult::certificate
+                    // kInFront); the pose returned is the best minimum found in front of it
+                    // (if any), uncertified
+  kBestFound,       // auto: the relaxation is not tight here and the wedge branch and bound ran
+                    // out of its budget (SolveOptions::max_wedges) before closing; best pose of
+                    // the slices + polish, with the best rigorous lower bound and the gap
   kUpperBound,      // slices: the cost is an upper bound on the minimum; no lower bound
 };
 
 const char* status_name(Status s);
+
+// Which proof closed a certified result (PnPResult::certificate):
+enum class Certificate {
+  kNone,        // not certified
+  kRelaxation,  // Algorithm 1 (10x10 SOS relaxation): the global minimum of Eq. (1) over all poses
+  kWedges,      // auto, where Algorithm 1 is not tight: branch and bound over wedges of slices
+                // (localized SOS bounds, NOTES.md s.10): the global minimum of Eq. (1), all poses
+  kInFront,     // auto, where Eq. (1)'s global minimum is behind the camera: the minimum of
+                // Eq. (1) over the poses with every depth u_i^T (R X_i + t) >= 0 (NOTES.md s.12)
+};
+
+const char* certificate_name(Certificate c);
 
 struct SdpOptions {
   int max_iterations = 50;
@@ -71,6 +87,11 @@ struct SolveOptions {
   // iterations (src/sos/certificate.h). False: run the interior-point method as the paper does
   // (candidates and certificate from its iterates only); the bound is rigorous either way.
   bool fast_certificate = true;
+  // auto: SDPs at most in the wedge branch and bound that certifies where Algorithm 1 is not
+  // tight (src/sos/wedges.h), and depth constraints at most in the in-front bound
+  // (src/sos/depth_bound.h, one SDP per constraint).
+  int max_wedges = 64;
+  int max_depth_constraints = 3;
 };
 
 // A rigid transformation, world-to-camera: x_cam = R X + t.
@@ -106,6 +127,9 @@ struct PnPResult {
   double cost_scale = 0.0;   // mean of Eq. (1) over all rotations
   bool certified = false;
   Status status = Status::kNotCertified;
+  Certificate certificate = Certificate::kNone;  // which proof closed (kNone unless certified)
+  int n_sdps = 0;  // SDPs solved for the bound: Algorithm 1 (1, also when its certificate closed
+                   // in closed form), wedges, in-front constraints; slices counted in n_slices
   int iterations = 0;        // interior-point iterations (Algorithm 1)
   int slice_iterations = 0;  // interior-point iterations over all slices (0 if none ran;
                              // most slices are certified without any)

@@ -26,10 +26,14 @@ struct Scorer {
   const Camera& cam;
   double th2;
 
-  // Squared error of point i (pixels^2, or rad^2 for bearings); inf if it cannot be projected.
+  // Squared error of point i (pixels^2, or rad^2 for bearings); inf if it cannot be projected
+  // or lies behind the camera (its depth along the observed ray is <= 0: a pinhole projects a
+  // mirrored scene onto the same pixels, so without this a pose with every point behind could
+  // score as well as the true one).
   double err2(Eigen::Index i, const Pose& p) const {
     if (!usable[i]) return kInf;
     const Eigen::Vector3d P = p.R * X.col(i) + p.t;
+    if (!(P.dot(U.col(i)) > 0)) return kInf;
     if (cam.is_bearing()) {
       const double ang = std::atan2(P.cross(U.col(i)).norm(), P.dot(U.col(i)));
       return ang * ang;
@@ -180,21 +184,38 @@ RansacResult estimate_pose_ransac(const Eigen::Ref<const Eigen::Matrix3Xd>& poin
   // Final certified solve on all inliers, repeated while the inlier set changes.
   std::vector<int> in = sc.inliers(best);
   PnPResult cert;
-  bool have = false;
+  bool have = false, rejected = false;
   for (int round = 0; round < 5; ++round) {
     Pose p;
     PnPResult r;
     if (!solve_subset(points3d, U, in, opt.solve, p, &r)) break;
     const std::vector<int> in_new = sc.inliers(p);
-    if (have && in_new.size() < in.size()) break;  // keep the previous (larger) set
+    // A solve that loses inliers is not taken (the previous, larger set stays), even in the
+    // first round: e.g. a pose with the points behind the camera (method relaxation can
+    // return Eq. (1)'s mirror minimum), whose points are never inliers.
+    if (in_new.size() < in.size()) {
+      if (!have) {
+        cert = std::move(r);
+        rejected = true;
+      }
+      break;
+    }
     best = p;
     cert = std::move(r);
     have = true;
     if (in_new == in || in_new.size() < 3) break;
     in = in_new;
   }
-  if (!have) {  // the solver failed on the inlier set: keep the hypothesis
-    cert.status = Status::kDegenerate;
+  if (!have) {  // no solve on the inlier set was kept: keep the hypothesis, uncertified
+    if (rejected) {
+      // The solver's pose (in cert) was not returned: its status must not vouch for the pose.
+      const bool mirror = 2 * cert.n_positive_depth <= cert.n_points;
+      cert.status = mirror ? Status::kBehindCamera : Status::kNotCertified;
+      cert.certified = false;
+      cert.certificate = Certificate::kNone;
+    } else {
+      cert.status = Status::kDegenerate;
+    }
     cert.R = best.R;
     cert.t = best.t;
   }

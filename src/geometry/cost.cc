@@ -164,4 +164,27 @@ double eq1_cost(const Cost& cost, const Eigen::Matrix3d& R, const Eigen::Vector3
   return e;
 }
 
+Eigen::Matrix4d depth_form(const Cost& cost, const Eigen::Vector3d& point, const Eigen::Vector3d& bearing) {
+  // d = u^T (C_i - A) r with C_i r = R p', p' = (X - origin) / scale; r = L v.
+  const Eigen::Vector3d u = bearing / bearing.cwiseAbs().maxCoeff();
+  const Eigen::Vector3d un = u.normalized();
+  const Eigen::Vector3d p = (point - cost.origin) / cost.scale;
+  Eigen::Matrix<double, 9, 1> m9 = -cost.A.transpose() * un;
+  for (int a = 0; a < 3; ++a)
+    for (int b = 0; b < 3; ++b) m9[3 * a + b] += un[a] * p[b];
+  const Eigen::Matrix<double, 10, 1> m10 = rotation_from_quadratics().transpose() * m9;
+  const Basis4& basis = Basis4::get();
+  Eigen::Matrix4d M = Eigen::Matrix4d::Zero();
+  for (int i = 0; i < 10; ++i) {
+    const int a = basis.quad[i][0], b = basis.quad[i][1];
+    if (a == b) {
+      M(a, a) += m10[i];
+    } else {
+      M(a, b) += 0.5 * m10[i];
+      M(b, a) += 0.5 * m10[i];
+    }
+  }
+  return M;
+}
+
 }  // namespace sospnp::detail

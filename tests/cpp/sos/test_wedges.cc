@@ -1,0 +1,223 @@
+// C++ tests of the localized SOS bounds (src/sos/localized.h), the wedge branch and bound
+// (src/sos/wedges.h), the depth forms (geometry/cost.h) and the in-front bound
+// (src/sos/depth_bound.h). Oracles: dense sampling + Newton (harness.h) for minima over S^3;
+// dense sampling restricted to a wedge (an upper estimate of the wedge minimum: a bound above
+// it is wrong); Algorithm 1 itself (a zero constraint must reproduce it); a positive form that is
+// not a sum of squares (Choi-Lam); Eq. (1)'s depths computed directly. Prints "N passed, N failed".
+#include <Eigen/Dense>
+#include <cmath>
+#include <cstdio>
+#include <random>
+
+#include "geometry/cost.h"
+#include "harness.h"
+#include "sos/depth_bound.h"
+#include "sos/localized.h"
+#include "sos/relaxation.h"
+#include "sos/wedges.h"
+
+namespace {
+using namespace sospnp;
+using namespace sospnp::detail;
+using sospnp_test::brute_force_min;
+using sospnp_test::gram_of;
+using sospnp_test::Instance;
+using sospnp_test::make_instance;
+
+constexpr double kPi = 3.14159265358979323846;
+
+// min of p4 over the wedge by sampling (an upper estimate of the true wedge minimum).
+double sampled_wedge_min(const Quartic4& p4, const Eigen::Matrix4d& g, std::mt19937& rng, int samples,
+                         Eigen::Vector4d* arg = nullptr) {
+  std::normal_distribution<double> nd(0, 1);
+  double best = 1e300;
+  for (int k = 0; k < samples; ++k) {
+    Eigen::Vector4d q(nd(rng), nd(rng), nd(rng), nd(rng));
+    q.normalize();
+    if (q.dot(g * q) < 0) continue;
+    const double v = p4.value(q);
+    if (v < best) {
+      best = v;
+      if (arg) *arg = q;
+    }
+  }
+  return best;
+}
+
+// 1. A zero constraint (c = 0) leaves Algorithm 1: the block SDP (10x10 + 4x4) must reproduce
+// its value, and its rigorous bound must stay below it.
+void test_zero_constraint_is_algorithm1() {
+  std::mt19937 rng(3);
+  for (int trial = 0; trial < 20; ++trial) {
+    const Instance in = make_instance(rng, 6 + trial % 7, trial % 4, trial % 3 == 0);
+    const Cost c = build_cost(in.X, in.U, Eigen::VectorXd());
+    SdpOptions opt;
+    const RelaxationOutput rel = solve_relaxation(c.quartic, opt);
+    const LocalizedOutput loc = localized_bound<1>(c.quartic, {Eigen::Matrix4d::Zero()}, opt);
+    CHECK(std::abs(loc.gamma - rel.gamma) <= 1e-8, "trial %d: %.12g vs %.12g", trial, loc.gamma, rel.gamma);
+    CHECK(loc.lower_bound <= rel.gamma + 1e-9, "trial %d", trial);
+    CHECK(loc.status == SdpStatus::kConverged, "trial %d status %d", trial, static_cast<int>(loc.status));
+  }
+}
+
+// 2. Every wedge bound is below the sampled minimum over its wedge (a sound bound), and the
+// control with -g (the complement's multiplier: not a bound on the wedge) exceeds it on the
+// wedge that holds the global minimiser, on most instances: the sign can fail this test.
+void test_wedge_bounds_sound_and_sign_control() {
+  std::mt19937 rng(11);
+  int tested = 0, control_above = 0;
+  for (int trial = 0; trial < 40; ++trial) {
+    const Instance in = make_instance(rng, 5 + trial % 8, 1 + trial % 5, trial % 4 == 0);
+    const Cost c = build_cost(in.X, in.U, Eigen::VectorXd());
+    Eigen::Vector4d qg;
+    const double fmin = brute_force_min(c.quartic, rng, &qg, 4000);
+    SdpOptions opt;
+    for (int k = 0; k < 4; ++k) {
+      const double th1 = k * kPi / 4, th2 = (k + 1) * kPi / 4;
+      const Eigen::Matrix4d g = wedge_form(th1, th2);
+      const double smin = sampled_wedge_min(c.quartic, g, rng, 20000);
+      const LocalizedOutput r = localized_bound<1>(c.quartic, {g}, opt);
+      CHECK(r.lower_bound <= smin + 1e-12, "trial %d wedge %d: LB %.12g > sampled min %.12g", trial, k,
+            r.lower_bound, smin);
+      CHECK(r.lower_bound >= fmin - 1e-3, "trial %d wedge %d: LB %.3g far below min %.3g", trial, k,
+            r.lower_bound, fmin);
+      // the wedge holding the global minimiser well inside (g > 0.02 at the sampled q)
+      if (qg.dot(g * qg) > 0.02) {
+        const LocalizedOutput neg = localized_bound<1>(c.quartic, {(-g).eval()}, opt);
+        ++tested;
+        control_above += neg.lower_bound > fmin + 1e-9 * (1 + fmin);
+      }
+    }
+  }
+  CHECK(tested >= 20, "only %d control wedges", tested);
+  CHECK(control_above >= 0.9 * tested, "-g control above the minimum on only %d of %d", control_above,
+        tested);
+  std::printf("  wedge sign control: -g bound above the minimum on %d of %d wedges\n", control_above, tested);
+}
+
+// 3. Wedges close where Algorithm 1 is not tight: Choi-Lam + 0.9 |q|^4 (positive, not SOS; the
+// 10x10 bound is below its minimum by ~0.03). The branch and bound must prove the minimum to
+// 1e-7 relative, with a bound below the sampled minimum.
+void test_wedges_close_on_choi_lam() {
+  const Basis4& basis = Basis4::get();
+  Eigen::Matrix<double, 35, 1> cf = 0.9 * basis.h;
+  auto set = [&](std::array<int, 4> e, double v) { cf[basis.quartic_index(e)] += v; };
+  // q = (w, x, y, z): w^4 + x^2 y^2 + y^2 z^2 + z^2 x^2 - 4 x y z w
+  set({4, 0, 0, 0}, 1);
+  set({0, 2, 2, 0}, 1);
+  set({0, 0, 2, 2}, 1);
+  set({0, 2, 0, 2}, 1);
+  set({1, 1, 1, 1}, -4);
+  // a rotation of coordinates (|q|^4 is invariant), so the zeros are not on the wedge edges
+  std::mt19937 rng(5);
+  Quartic4 p(gram_of(cf));
+  Eigen::Matrix4d O = Eigen::HouseholderQR<Eigen::Matrix4d>(Eigen::Matrix4d::Random()).householderQ();
+  {
+    // p(O q): Gram T^T G T with v(O q) = T v(q), T from the Householder frame of a unit vector is
+    // one option; here by least squares on samples (exact: 35 coefficients, 200 samples).
+    std::normal_distribution<double> nd(0, 1);
+    Eigen::Matrix<double, 200, 35> Aq;
+    Eigen::Matrix<double, 200, 1> bq;
+    for (int s = 0; s < 200; ++s) {
+      Eigen::Vector4d q(nd(rng), nd(rng), nd(rng), nd(rng));
+      for (int a = 0; a < 35; ++a) Aq(s, a) = basis.monomial(q, a);
+      bq[s] = p.value(O * q);
+    }
+    const Eigen::Matrix<double, 35, 1> c2 = Aq.colPivHouseholderQr().solve(bq);
+    p = Quartic4(gram_of(c2));
+  }
+  const double fmin = brute_force_min(p, rng, nullptr, 40000);
+  SdpOptions opt;
+  const RelaxationOutput rel = solve_relaxation(p, opt);
+  CHECK(rel.gamma < fmin - 1e-3, "Algorithm 1 tight here? %.6g vs %.6g", rel.gamma, fmin);
+  Minima minima;
+  const Candidates cand = candidate_minimisers(rel.moments);
+  for (int k = 0; k < cand.count; ++k) minima.add_polished(p, cand.q[k]);
+  WedgeOptions wo;
+  wo.rel_tolerance = 1e-7;
+  wo.max_wedges = 128;
+  const WedgeBound wb = wedge_branch_and_bound(p, minima, wo);
+  std::printf("  Choi-Lam: min %.10g, Alg.1 %.6g, wedges LB %.10g U %.10g, %d SDPs, %d iterations\n", fmin,
+              rel.gamma, wb.lower_bound, wb.upper_bound, wb.n_sdps, wb.iterations);
+  CHECK(wb.closed, "wedges did not close in %d SDPs", wb.n_sdps);
+  CHECK(wb.lower_bound <= fmin + 1e-12, "LB %.12g above the minimum %.12g", wb.lower_bound, fmin);
+  CHECK(std::abs(wb.upper_bound - fmin) <= 1e-9, "U %.12g vs min %.12g", wb.upper_bound, fmin);
+  // the control: -g on every wedge gives a bound above the minimum
+  wo.negate = true;
+  Minima m2 = minima;
+  const WedgeBound bad = wedge_branch_and_bound(p, m2, wo);
+  CHECK(bad.lower_bound > fmin + 1e-6 || !bad.closed, "-g control: LB %.10g vs min %.10g", bad.lower_bound,
+        fmin);
+}
+
+// 4. The depth forms are the depths of Eq. (1)'s optimal translation: u_i^T (R X_i + t(R)) =
+// scale * q^T M_i q for random (non-unit) q.
+void test_depth_forms() {
+  std::mt19937 rng(2);
+  std::normal_distribution<double> nd(0, 1);
+  double worst = 0;
+  for (int trial = 0; trial < 30; ++trial) {
+    const Instance in = make_instance(rng, 4 + trial % 10, 1.0, trial % 3 == 0);
+    const Cost c = build_cost(in.X, in.U, Eigen::VectorXd());
+    for (int s = 0; s < 5; ++s) {
+      Eigen::Vector4d q(nd(rng), nd(rng), nd(rng), nd(rng));
+      q.normalize();
+      const Eigen::Matrix3d R = quaternion_to_rotation(q);
+      const Eigen::Vector3d t = c.translation(R);
+      for (int i = 0; i < in.X.cols(); ++i) {
+        const double d = in.U.col(i).normalized().dot(R * in.X.col(i) + t);
+        const double dq = c.scale * q.dot(depth_form(c, in.X.col(i), in.U.col(i)) * q);
+        worst = std::max(worst, std::abs(d - dq) / (1 + std::abs(d)));
+      }
+    }
+  }
+  CHECK(worst <= 1e-10, "depth form error %.3g", worst);
+}
+
+// 5. In front: on the mirror (t -> all points behind) of a noisy scene, the in-front bound is
+// below the sampled minimum over poses with all depths >= 0 and proves the in-front minimum.
+void test_depth_bound_sound() {
+  std::mt19937 rng(9);
+  int closed = 0, tried = 0;
+  for (int trial = 0; trial < 60 && tried < 15; ++trial) {
+    Instance in = make_instance(rng, 4 + trial % 3, 8.0, trial % 2 == 0);
+    const Cost c = build_cost(in.X, in.U, Eigen::VectorXd());
+    std::vector<Eigen::Matrix4d> M;
+    for (int i = 0; i < in.X.cols(); ++i) M.push_back(depth_form(c, in.X.col(i), in.U.col(i)));
+    Eigen::Vector4d qg;
+    brute_force_min(c.quartic, rng, &qg, 4000);
+    if (all_in_front(M, qg)) continue;  // want a global minimiser with a point behind
+    ++tried;
+    // sampled minimum over F
+    std::normal_distribution<double> nd(0, 1);
+    double fmin_front = 1e300;
+    for (int s = 0; s < 100000; ++s) {
+      Eigen::Vector4d q(nd(rng), nd(rng), nd(rng), nd(rng));
+      q.normalize();
+      if (all_in_front(M, q)) fmin_front = std::min(fmin_front, c.quartic.value(q));
+    }
+    DepthBoundOptions o;
+    o.rel_tolerance = 1e-6;
+    const DepthBound db = depth_bound(c.quartic, M, qg, {}, o);
+    CHECK(db.lower_bound <= fmin_front + 1e-12, "trial %d: LB %.12g above sampled in-front min %.12g", trial,
+          db.lower_bound, fmin_front);
+    if (db.found) CHECK(all_in_front(M, db.q), "trial %d: returned point behind", trial);
+    if (db.found)
+      CHECK(db.value <= fmin_front + 1e-12, "trial %d: U %.12g above sampled %.12g", trial, db.value,
+            fmin_front);
+    closed += db.closed;
+  }
+  CHECK(tried >= 5, "only %d behind cases", tried);
+  std::printf("  in-front bound closed on %d of %d scenes with the global minimiser behind\n", closed, tried);
+}
+
+}  // namespace
+
+int main() {
+  test_zero_constraint_is_algorithm1();
+  test_wedge_bounds_sound_and_sign_control();
+  test_wedges_close_on_choi_lam();
+  test_depth_forms();
+  test_depth_bound_sound();
+  return sospnp_test::report();
+}
