@@ -50,6 +50,8 @@ add_library(sospnp STATIC
   src/sos/lasserre.cc
   src/sos/relaxation.cc
   src/sos/slices.cc
+  src/sos/wedges.cc
+  src/sos/depth_bound.cc
   src/sos/sdp_instance_relaxation.cc
   src/sos/sdp_instance_slice.cc
   src/sos/sdp_instance_lasserre.cc
@@ -102,7 +104,7 @@ endif()
 
 if(SOSPNP_BUILD_TESTS)
   enable_testing()
-  foreach(_test test_core sos/test_slices sos/test_lasserre sos/test_certificate)
+  foreach(_test test_core sos/test_slices sos/test_lasserre sos/test_certificate sos/test_wedges)
     get_filename_component(_name ${_test} NAME)
     add_executable(${_name} tests/cpp/${_test}.cc)
     target_link_libraries(${_name} PRIVATE sospnp)
@@ -113,4 +115,5 @@ if(SOSPNP_BUILD_TESTS)
   add_test(NAME test_slices COMMAND test_slices --no-time)
   add_test(NAME test_lasserre COMMAND test_lasserre)
   add_test(NAME test_certificate COMMAND test_certificate)
+  add_test(NAME test_wedges COMMAND test_wedges)
 endif()

@@ -266,6 +266,13 @@ NB_MODULE(_core, m) {
       .def_ro("certified", &sospnp::PnPResult::certified, "True iff the bound proves global optimality")
       .def_prop_ro("status",
                    [](const sospnp::PnPResult& r) { return std::string(sospnp::status_name(r.status)); })
+      .def_prop_ro(
+          "certificate",
+          [](const sospnp::PnPResult& r) { return std::string(sospnp::certificate_name(r.certificate)); },
+          "Which proof closed: 'relaxation' (Algorithm 1), 'wedges' (wedge branch and bound), "
+          "'in_front' (minimum over poses with all depths >= 0), or 'none'")
+      .def_ro("n_sdps", &sospnp::PnPResult::n_sdps,
+              "SDPs solved for the bound (Algorithm 1, wedges, in-front constraints; slices: n_slices)")
       .def_ro("iterations", &sospnp::PnPResult::iterations, "interior-point iterations")
       .def_ro("n_points", &sospnp::PnPResult::n_points)
       .def_ro("n_positive_depth", &sospnp::PnPResult::n_positive_depth,
