@@ -81,7 +81,10 @@ def camera_from_pycolmap(camera) -> Camera:
 
 def _image_of(rec, image):
     if isinstance(image, str):
-        im = rec.find_image_with_name(image)
+        try:
+            im = rec.find_image_with_name(image)
+        except (KeyError, ValueError, IndexError, RuntimeError):
+            im = None
         if im is None:
             raise ValueError(f"image: no image named {image!r} in the reconstruction")
         return im

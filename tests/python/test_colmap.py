@@ -244,7 +244,7 @@ def test_pycolmap_model_and_rigid3d(tmp_path, rng):
         assert np.allclose(M[:, :3], res.R, atol=1e-12) and np.allclose(M[:, 3], res.t)
         # pycolmap's reprojection through the sospnp pose equals sospnp's own
         pc = rec.camera(1)
-        Xc = np.asarray([rigid * P for P in a.points3d])
+        Xc = a.points3d @ M[:, :3].T + M[:, 3]
         assert np.abs(pc.img_from_cam(Xc) - a.camera.project(Xc)).max() < 1e-9
         assert np.abs(M[:, :3] - a.R).max() < 2e-3
     assert len(image_correspondences(str(tmp_path), 1).points3d) == 38
