@@ -1,0 +1,324 @@
+// nanobind bindings of the multi-camera (generalized) API: solve_generalized_pnp and its batch,
+// gP3P, the rig (cameras + cam_from_rig), its LO-RANSAC, LM refinement and covariance. The
+// Python layer (sospnp/rig.py) checks shapes and dtypes; arrays arrive C-contiguous float64
+// ((n, d) row-major = Eigen's d x n column-major), camera indices as int32.
+#include "sospnp/rig.h"
+
+#include <nanobind/nanobind.h>
+#include <nanobind/ndarray.h>
+#include <nanobind/stl/optional.h>
+#include <nanobind/stl/string.h>
+#include <nanobind/stl/vector.h>
+
+#include <algorithm>
+#include <chrono>
+#include <optional>
+#include <utility>
+
+#include "sospnp/generalized.h"
+#include "sospnp/gp3p.h"
+
+namespace nb = nanobind;
+using namespace nb::literals;
+
+namespace {
+
+using Rows = nb::ndarray<const double, nb::numpy, nb::ndim<2>, nb::c_contig, nb::device::cpu>;
+using RowsX3 = nb::ndarray<const double, nb::numpy, nb::shape<-1, 3>, nb::c_contig, nb::device::cpu>;
+using Vec = nb::ndarray<const double, nb::numpy, nb::shape<-1>, nb::c_contig, nb::device::cpu>;
+using Index = nb::ndarray<const int32_t, nb::numpy, nb::shape<-1>, nb::c_contig, nb::device::cpu>;
+using Mat3 = nb::ndarray<const double, nb::numpy, nb::shape<3, 3>, nb::c_contig, nb::device::cpu>;
+using Vec3 = nb::ndarray<const double, nb::numpy, nb::shape<3>, nb::c_contig, nb::device::cpu>;
+using Mats = nb::ndarray<const double, nb::numpy, nb::shape<-1, 3, 3>, nb::c_contig, nb::device::cpu>;
+using Offsets = nb::ndarray<const int64_t, nb::numpy, nb::shape<-1>, nb::c_contig, nb::device::cpu>;
+
+Eigen::Map<const Eigen::Matrix3Xd> cols3(const RowsX3& a) {
+  return Eigen::Map<const Eigen::Matrix3Xd>(a.data(), 3, static_cast<Eigen::Index>(a.shape(0)));
+}
+Eigen::Map<const Eigen::MatrixXd> cols(const Rows& a) {
+  return Eigen::Map<const Eigen::MatrixXd>(a.data(), static_cast<Eigen::Index>(a.shape(1)),
+                                           static_cast<Eigen::Index>(a.shape(0)));
+}
+Eigen::Map<const Eigen::VectorXi> index(const Index& a) {
+  return Eigen::Map<const Eigen::VectorXi>(a.data(), static_cast<Eigen::Index>(a.shape(0)));
+}
+Eigen::Matrix3d mat3(const double* p) {
+  return Eigen::Map<const Eigen::Matrix<double, 3, 3, Eigen::RowMajor>>(p);
+}
+
+template <class M>
+nb::ndarray<nb::numpy, double> mat_out(const M& m) {  // row-major copy, (rows, cols) or (rows,)
+  const size_t r = m.rows(), c = m.cols();
+  double* buf = new double[std::max<size_t>(r * c, 1)];
+  for (size_t i = 0; i < r; ++i)
+    for (size_t j = 0; j < c; ++j) buf[i * c + j] = m(i, j);
+  nb::capsule owner(buf, [](void* p) noexcept { delete[] static_cast<double*>(p); });
+  if (c == 1) return nb::ndarray<nb::numpy, double>(buf, {r}, owner);
+  return nb::ndarray<nb::numpy, double>(buf, {r, c}, owner);
+}
+
+nb::ndarray<nb::numpy, double> rows_out(const Eigen::Matrix3Xd& m) {  // 3 x n -> (n, 3)
+  const size_t n = m.cols();
+  double* buf = new double[std::max<size_t>(3 * n, 1)];
+  for (size_t j = 0; j < n; ++j)
+    for (size_t i = 0; i < 3; ++i) buf[3 * j + i] = m(i, j);
+  nb::capsule owner(buf, [](void* p) noexcept { delete[] static_cast<double*>(p); });
+  return nb::ndarray<nb::numpy, double>(buf, {n, 3}, owner);
+}
+
+sospnp::SolveOptions options(const std::string& method, int n_slices, int num_threads,
+                             bool fast_certificate) {
+  sospnp::SolveOptions o;
+  if (method == "auto")
+    o.method = sospnp::Method::kAuto;
+  else if (method == "relaxation")
+    o.method = sospnp::Method::kRelaxation;
+  else if (method == "slices")
+    o.method = sospnp::Method::kSlices;
+  else if (method == "lasserre")
+    o.method = sospnp::Method::kLasserre;
+  else
+    throw sospnp::InvalidInput("method: expected 'auto', 'relaxation', 'slices' or 'lasserre', got '" +
+                               method + "'");
+  if (n_slices < 2) throw sospnp::InvalidInput("n_slices: must be >= 2");
+  if (num_threads < 0) throw sospnp::InvalidInput("num_threads: must be >= 0");
+  o.n_slices = n_slices;
+  o.num_threads = num_threads;
+  o.fast_certificate = fast_certificate;
+  return o;
+}
+
+sospnp::Loss parse_loss(const std::string& s) {
+  if (s == "none") return sospnp::Loss::kNone;
+  if (s == "huber") return sospnp::Loss::kHuber;
+  if (s == "cauchy") return sospnp::Loss::kCauchy;
+  throw sospnp::InvalidInput("loss: expected 'none', 'huber' or 'cauchy', got '" + s + "'");
+}
+
+sospnp::RefineOptions refine_options(const std::string& loss, double loss_scale, int max_iterations) {
+  sospnp::RefineOptions o;
+  o.loss = parse_loss(loss);
+  o.loss_scale = loss_scale;
+  if (max_iterations < 1) throw sospnp::InvalidInput("max_iterations: must be >= 1");
+  o.max_iterations = max_iterations;
+  return o;
+}
+
+template <class T>
+std::pair<T*, nb::ndarray<nb::numpy, T>> new_array(std::initializer_list<size_t> shape) {
+  size_t total = 1;
+  for (size_t d : shape) total *= d;
+  T* buf = new T[std::max<size_t>(total, 1)];
+  nb::capsule owner(buf, [](void* p) noexcept { delete[] static_cast<T*>(p); });
+  return {buf, nb::ndarray<nb::numpy, T>(buf, shape.size(), shape.begin(), owner)};
+}
+
+}  // namespace
+
+void bind_rig(nb::module_& m) {
+  m.def(
+      "solve_generalized",
+      [](RowsX3 points3d, RowsX3 bearings, RowsX3 origins, std::optional<Vec> weights,
+         const std::string& method, int n_slices, int num_threads, bool fast_certificate) {
+        const auto opt = options(method, n_slices, num_threads, fast_certificate);
+        const auto X = cols3(points3d);
+        const auto U = cols3(bearings);
+        const auto C = cols3(origins);
+        nb::gil_scoped_release release;
+        if (weights) {
+          const Eigen::Map<const Eigen::VectorXd> w(weights->data(),
+                                                    static_cast<Eigen::Index>(weights->shape(0)));
+          return sospnp::solve_generalized_pnp(X, U, C, w, opt);
+        }
+        return sospnp::solve_generalized_pnp(X, U, C, Eigen::VectorXd(), opt);
+      },
+      "points3d"_a, "bearings"_a, "origins"_a, "weights"_a.none(), "method"_a = "auto", "n_slices"_a = 100,
+      "num_threads"_a = 0, "fast_certificate"_a = true);
+
+  m.def(
+      "gp3p",
+      [](Mat3 points3d, Mat3 bearings, Mat3 origins) {  // rows are points / bearings / origins
+        const auto sols = sospnp::gp3p(mat3(points3d.data()).transpose(), mat3(bearings.data()).transpose(),
+                                       mat3(origins.data()).transpose());
+        nb::list out;
+        for (const auto& p : sols) out.append(nb::make_tuple(mat_out(p.R), mat_out(p.t)));
+        return out;
+      },
+      "points3d"_a, "bearings"_a, "origins"_a,
+      "All gP3P poses (R, t), x_rig = R X + t, for 3 points and 3 rays (rows).");
+
+  nb::class_<sospnp::Rig>(m, "RigNative", "Native camera rig (use sospnp.Rig).")
+      .def(
+          "__init__",
+          [](sospnp::Rig* self, const std::vector<sospnp::Camera>& cameras, Mats R, RowsX3 t) {
+            sospnp::Rig rig;
+            rig.cameras = cameras;
+            const size_t k = R.shape(0);
+            if (t.shape(0) != k)
+              throw sospnp::InvalidInput("cam_from_rig: as many rotations as translations");
+            for (size_t j = 0; j < k; ++j) {
+              sospnp::Pose p;
+              p.R = mat3(R.data() + 9 * j);
+              p.t = Eigen::Vector3d(t.data()[3 * j], t.data()[3 * j + 1], t.data()[3 * j + 2]);
+              rig.cam_from_rig.push_back(p);
+            }
+            rig.validate();
+            new (self) sospnp::Rig(std::move(rig));
+          },
+          "cameras"_a, "R"_a, "t"_a)
+      .def("__len__", &sospnp::Rig::size)
+      .def_prop_ro("observation_dim", &sospnp::Rig::observation_dim)
+      .def(
+          "rays",
+          [](const sospnp::Rig& rig, Rows observations, Index camera_index) {
+            Eigen::Matrix3Xd C, U;
+            {
+              const auto obs = cols(observations);
+              const auto idx = index(camera_index);
+              nb::gil_scoped_release release;
+              rig.rays(obs, idx, C, U);
+            }
+            return nb::make_tuple(rows_out(C), rows_out(U));
+          },
+          "observations"_a, "camera_index"_a, "(origins, bearings) in the rig frame, each (n, 3).");
+
+  m.def(
+      "solve_rig",
+      [](RowsX3 points3d, Rows observations, Index camera_index, const sospnp::Rig& rig,
+         const std::string& method, int n_slices, int num_threads, bool fast_certificate) {
+        const auto opt = options(method, n_slices, num_threads, fast_certificate);
+        const auto X = cols3(points3d);
+        const auto obs = cols(observations);
+        const auto idx = index(camera_index);
+        nb::gil_scoped_release release;
+        return sospnp::solve_rig_pnp(X, obs, idx, rig, opt);
+      },
+      "points3d"_a, "observations"_a, "camera_index"_a, "rig"_a, "method"_a = "auto", "n_slices"_a = 100,
+      "num_threads"_a = 0, "fast_certificate"_a = true);
+
+  m.def(
+      "generalized_ransac",
+      [](RowsX3 points3d, Rows observations, Index camera_index, const sospnp::Rig& rig, double threshold,
+         double confidence, int max_iterations, uint64_t seed, const std::string& method, bool refine,
+         const std::string& loss, double loss_scale, int min_iterations) {
+        sospnp::RansacOptions o;
+        o.threshold = threshold;
+        o.confidence = confidence;
+        o.max_iterations = max_iterations;
+        o.min_iterations = min_iterations;
+        o.seed = seed;
+        o.solve = options(method, 100, 0, true);
+        o.refine_lm = refine;
+        o.refine = refine_options(loss, loss_scale, 100);
+        const auto X = cols3(points3d);
+        const auto obs = cols(observations);
+        const auto idx = index(camera_index);
+        nb::gil_scoped_release release;
+        return sospnp::estimate_generalized_pose_ransac(X, obs, idx, rig, o);
+      },
+      "points3d"_a, "observations"_a, "camera_index"_a, "rig"_a, "threshold"_a, "confidence"_a,
+      "max_iterations"_a, "seed"_a, "method"_a = "auto", "refine"_a = false, "loss"_a = "none",
+      "loss_scale"_a = 1.0, "min_iterations"_a = 0);
+
+  m.def(
+      "refine_generalized_lm",
+      [](RowsX3 points3d, Rows observations, Index camera_index, const sospnp::Rig& rig, Mat3 R, Vec3 t,
+         const std::string& loss, double loss_scale, int max_iterations) {
+        const auto o = refine_options(loss, loss_scale, max_iterations);
+        const auto X = cols3(points3d);
+        const auto obs = cols(observations);
+        const auto idx = index(camera_index);
+        const Eigen::Matrix3d R0 = mat3(R.data());
+        const Eigen::Vector3d t0(t.data()[0], t.data()[1], t.data()[2]);
+        nb::gil_scoped_release release;
+        return sospnp::refine_generalized_pose_lm(X, obs, idx, rig, R0, t0, o);
+      },
+      "points3d"_a, "observations"_a, "camera_index"_a, "rig"_a, "R"_a, "t"_a, "loss"_a = "none",
+      "loss_scale"_a = 1.0, "max_iterations"_a = 100);
+
+  m.def(
+      "generalized_pose_covariance",
+      [](RowsX3 points3d, Rows observations, Index camera_index, const sospnp::Rig& rig, Mat3 R, Vec3 t,
+         double sigma) {
+        const Eigen::Vector3d tv(t.data()[0], t.data()[1], t.data()[2]);
+        return mat_out(sospnp::generalized_pose_covariance(
+            cols3(points3d), cols(observations), index(camera_index), rig, mat3(R.data()), tv, sigma));
+      },
+      "points3d"_a, "observations"_a, "camera_index"_a, "rig"_a, "R"_a, "t"_a, "sigma"_a,
+      nb::rv_policy::move);
+
+  m.def(
+      "generalized_reprojection_rms",
+      [](RowsX3 points3d, Rows observations, Index camera_index, const sospnp::Rig& rig, Mat3 R, Vec3 t) {
+        const Eigen::Vector3d tv(t.data()[0], t.data()[1], t.data()[2]);
+        return sospnp::generalized_reprojection_rms(cols3(points3d), cols(observations), index(camera_index),
+                                                    rig, mat3(R.data()), tv);
+      },
+      "points3d"_a, "observations"_a, "camera_index"_a, "rig"_a, "R"_a, "t"_a);
+
+  m.def(
+      "solve_generalized_batch",
+      [](RowsX3 points3d, RowsX3 bearings, RowsX3 origins, Offsets offsets, const std::string& method,
+         int num_threads) {
+        const auto opt = options(method, 100, 0, true);
+        const size_t N = points3d.shape(0);
+        if (bearings.shape(0) != N || origins.shape(0) != N)
+          throw sospnp::InvalidInput("bearings, origins: one row per point");
+        sospnp::GeneralizedBatchInput in;
+        in.points3d = points3d.data();
+        in.bearings = bearings.data();
+        in.origins = origins.data();
+        in.offsets = offsets.data();
+        in.m = static_cast<int64_t>(offsets.shape(0)) - 1;
+        if (in.m < 0) throw sospnp::InvalidInput("offsets: need at least one entry");
+        if (offsets.data()[in.m] != static_cast<int64_t>(N))
+          throw sospnp::InvalidInput("offsets: last entry must equal the number of points");
+        const size_t mm = static_cast<size_t>(in.m);
+        auto [R, R_arr] = new_array<double>({mm, 3, 3});
+        auto [t, t_arr] = new_array<double>({mm, 3});
+        auto [q, q_arr] = new_array<double>({mm, 4});
+        auto [cost, cost_arr] = new_array<double>({mm});
+        auto [lb, lb_arr] = new_array<double>({mm});
+        auto [gap, gap_arr] = new_array<double>({mm});
+        auto [cert, cert_arr] = new_array<uint8_t>({mm});
+        auto [status, status_arr] = new_array<int8_t>({mm});
+        auto [iters, iters_arr] = new_array<int32_t>({mm});
+        const sospnp::BatchOutputView out{R, t, q, cost, lb, gap, cert, status, iters};
+        {
+          nb::gil_scoped_release release;
+          sospnp::solve_generalized_pnp_batch(in, opt, num_threads, out);
+        }
+        nb::dict d;
+        d["R"] = R_arr;
+        d["t"] = t_arr;
+        d["q"] = q_arr;
+        d["cost"] = cost_arr;
+        d["lower_bound"] = lb_arr;
+        d["gap"] = gap_arr;
+        d["certified"] = cert_arr;
+        d["status"] = status_arr;
+        d["iterations"] = iters_arr;
+        return d;
+      },
+      "points3d"_a, "bearings"_a, "origins"_a, "offsets"_a, "method"_a, "num_threads"_a);
+
+  m.def(
+      "bench_generalized_loop",
+      [](RowsX3 points3d, RowsX3 bearings, RowsX3 origins, int repeats, const std::string& method) {
+        if (repeats < 1) throw sospnp::InvalidInput("repeats: must be >= 1");
+        const auto opt = options(method, 100, 0, true);
+        const auto X = cols3(points3d);
+        const auto U = cols3(bearings);
+        const auto C = cols3(origins);
+        nb::gil_scoped_release release;
+        double sink = 0;
+        const auto t0 = std::chrono::steady_clock::now();
+        for (int k = 0; k < repeats; ++k)
+          sink += sospnp::solve_generalized_pnp(X, U, C, Eigen::VectorXd(), opt).cost;
+        const auto t1 = std::chrono::steady_clock::now();
+        if (!(sink == sink)) return -1.0;
+        return std::chrono::duration<double>(t1 - t0).count() / repeats;
+      },
+      "points3d"_a, "bearings"_a, "origins"_a, "repeats"_a, "method"_a = "auto",
+      "Seconds per solve of the C++ solve_generalized_pnp in a native loop (for benchmarks).");
+}

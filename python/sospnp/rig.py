@@ -1,0 +1,462 @@
+"""Multi-camera rigs: certified generalized (non-central) PnP, LO-RANSAC, LM refinement.
+
+Conventions (PoseLib's ``CameraRig`` and pycolmap's ``Rig``; stated once here):
+
+* camera k's pose in the rig is ``cam_from_rig[k] = (R_k, t_k)``: ``x_cam = R_k @ x_rig + t_k``;
+* the rig's pose, the result of every solver here, is rig-from-world: ``x_rig = R @ X + t``,
+  so a world point is seen by camera k at ``x_cam = R_k @ (R @ X + t) + t_k``;
+* camera k's centre in the rig frame is ``c_k = -R_k.T @ t_k``; observation i (camera
+  ``camera_index[i]``, bearing ``u_i`` in that camera) is the ray ``c_k + s R_k.T @ u_i``;
+* camera frames are OpenCV's (x right, y down, z forward); quaternions (w, x, y, z).
+
+The cost is Eq. (1) with ray origins, ``sum_i w_i ||(I - u_i u_i^T)(R X_i + t - c_i)||^2`` (rig
+frame), minimised globally and certified as :func:`sospnp.solve_pnp` does (the same quartic in
+the quaternion, ``../shared/paper/NOTES.md`` s.11). With one camera at the identity it is the
+central problem and every result equals the central one.
+
+Rig file (JSON; ``sospnp solve --rig``, :meth:`Rig.from_dict`)::
+
+    {"cameras": [
+       {"model": "pinhole", "fx": 800, "fy": 800, "cx": 320, "cy": 240,
+        "cam_from_rig": {"R": [[1, 0, 0], [0, 1, 0], [0, 0, 1]], "t": [0, 0, 0]}},
+       {"model": "opencv", "fx": 800, "fy": 800, "cx": 320, "cy": 240, "dist": [-0.1, 0, 0, 0],
+        "cam_from_rig": {"q": [0.966, 0, 0.259, 0], "t": [-0.5, 0, 0]}}]}
+
+Each camera takes the keywords of :class:`sospnp.Camera`; ``cam_from_rig`` has ``t`` and either
+``R`` (3x3) or ``q`` (w, x, y, z); it defaults to the identity.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from . import _core
+from ._validation import as_rows, as_vector, check_count, check_method
+from .batch import BatchResult, _offsets
+from .camera import Camera, as_camera
+from .robust import RansacResult, _points, check_loss
+
+__all__ = [
+    "Rig",
+    "solve_generalized_pnp",
+    "solve_generalized_pnp_batch",
+    "gp3p",
+    "estimate_generalized_pose_ransac",
+    "refine_generalized_pose",
+    "generalized_pose_covariance",
+]
+
+
+def _quat_to_rotation(q) -> np.ndarray:
+    w, x, y, z = np.asarray(q, float) / np.linalg.norm(q)
+    return np.array([
+        [1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
+        [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
+        [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)],
+    ])
+
+
+def _pose(p, name: str) -> tuple[np.ndarray, np.ndarray]:
+    """A pose as (R, t), a 3x4 [R | t] or 4x4 matrix, or a dict with t and R or q."""
+    if isinstance(p, dict):
+        unknown = set(p) - {"R", "q", "t"}
+        if unknown:
+            raise ValueError(f"{name}: unknown keys {sorted(unknown)} (expected R or q, and t)")
+        if ("R" in p) == ("q" in p):
+            raise ValueError(f"{name}: give exactly one of R (3x3) and q (w, x, y, z)")
+        if "q" in p:
+            q = np.asarray(p["q"], dtype=float)
+            if q.shape != (4,) or not np.isfinite(q).all() or not np.linalg.norm(q) > 0:
+                raise ValueError(f"{name}: q must be 4 finite numbers, not all zero")
+            R = _quat_to_rotation(q)
+        else:
+            R = p["R"]
+        t = p.get("t", np.zeros(3))
+    elif isinstance(p, (tuple, list)) and len(p) == 2:
+        R, t = p
+    else:
+        M = np.asarray(p)
+        if M.shape not in ((3, 4), (4, 4)):
+            raise ValueError(f"{name}: expected (R, t), a 3x4 or 4x4 matrix, or a dict, got {p!r}")
+        R, t = M[:3, :3], M[:3, 3]
+    try:
+        R = np.asarray(R, dtype=np.float64)
+        t = np.asarray(t, dtype=np.float64).reshape(-1)
+    except (TypeError, ValueError):
+        raise TypeError(f"{name}: R and t must be real numbers") from None
+    if R.shape != (3, 3) or t.shape != (3,):
+        raise ValueError(f"{name}: expected R (3, 3) and t (3,), got {R.shape} and {t.shape}")
+    if not (np.isfinite(R).all() and np.isfinite(t).all()):
+        raise ValueError(f"{name}: contains NaN or infinite values")
+    if np.abs(R.T @ R - np.eye(3)).max() > 1e-6 or not np.linalg.det(R) > 0:
+        raise ValueError(f"{name}: R is not a rotation matrix")
+    return np.ascontiguousarray(R), np.ascontiguousarray(t)
+
+
+def _camera_index(camera_index, n: int, k: int) -> np.ndarray:
+    a = np.asarray(camera_index)
+    if a.dtype.kind not in "iu":
+        raise TypeError(f"camera_index: expected integers, got dtype {a.dtype}")
+    if a.shape != (n,):
+        raise ValueError(f"camera_index: expected shape ({n},), got {a.shape}")
+    if n and (a.min() < 0 or a.max() >= k):
+        raise ValueError(f"camera_index: entries must be in 0..{k - 1}, got {a.min()}..{a.max()}")
+    return np.ascontiguousarray(a, dtype=np.int32)
+
+
+def _options(method, n_slices, num_threads, fast_certificate):
+    check_method(method)
+    if not isinstance(fast_certificate, (bool, np.bool_)):
+        raise TypeError(f"fast_certificate: expected a bool, got {type(fast_certificate).__name__}")
+    return (method, check_count(n_slices, "n_slices", 2),
+            check_count(num_threads, "num_threads", 0, allow_none=True), bool(fast_certificate))
+
+
+def solve_generalized_pnp(points3d, bearings, origins, *, weights=None, method: str = "auto",
+                          n_slices: int = 100, num_threads: int | None = None,
+                          fast_certificate: bool = True):
+    """Globally optimal, certified rig pose from n >= 3 rays (generalized / non-central PnP).
+
+    Ray i leaves ``origins[i]`` (n, 3) (the centre of the camera that saw point i, rig frame)
+    along ``bearings[i]`` (n, 3) (rig frame, any non-zero length) toward ``points3d[i]`` (n, 3).
+    Returns a :class:`sospnp.PnPResult` whose pose is rig-from-world, ``x_rig = R @ X + t``, with
+    ``cost`` (Eq. 1 with origins), ``lower_bound`` (rigorous), ``gap``, ``certified``,
+    ``status``, ``solutions``, as :func:`sospnp.solve_pnp` (methods too). When every origin is
+    the same point the result is solve_pnp's, its translation shifted by that point. Degenerate
+    rays (all parallel, all points on one line) give ``status == "degenerate"``.
+
+    Raises ValueError or TypeError naming the offending argument on invalid input."""
+    opts = _options(method, n_slices, num_threads, fast_certificate)
+    X = as_rows(points3d, "points3d", 3)
+    n = X.shape[0]
+    if n < 3:
+        raise ValueError(f"points3d: need at least 3 points (rays), got {n}")
+    U = as_rows(bearings, "bearings", 3)
+    C = as_rows(origins, "origins", 3)
+    for name, a in (("bearings", U), ("origins", C)):
+        if a.shape[0] != n:
+            raise ValueError(f"{name}: expected {n} rows (one per 3D point), got {a.shape[0]}")
+    w = None if weights is None else as_vector(weights, "weights", n)
+    return _core.solve_generalized(X, U, C, w, *opts)
+
+
+def solve_generalized_pnp_batch(points3d, bearings, origins, offsets, *, method: str = "auto",
+                                num_threads: int | None = None) -> BatchResult:
+    """Many rig problems in one call (native threads): problem i owns rows
+    ``offsets[i]:offsets[i+1]`` of ``points3d``, ``bearings``, ``origins`` (each (N, 3)).
+    Returns a :class:`sospnp.BatchResult` (poses rig-from-world); a bad problem gets its own
+    status (``invalid_input``, ``degenerate``) and never stops the batch."""
+    check_method(method)
+    num_threads = check_count(num_threads, "num_threads", 0, allow_none=True)
+    X = as_rows(points3d, "points3d", 3)
+    U = as_rows(bearings, "bearings", 3)
+    C = as_rows(origins, "origins", 3)
+    for name, a in (("bearings", U), ("origins", C)):
+        if a.shape[0] != X.shape[0]:
+            raise ValueError(f"{name}: expected {X.shape[0]} rows (one per 3D point), "
+                             f"got {a.shape[0]}")
+    o = _offsets(offsets, X.shape[0])
+    d = _core.solve_generalized_batch(X, U, C, o, method, num_threads)
+    return BatchResult(R=d["R"], t=d["t"], q=d["q"], cost=d["cost"],
+                       lower_bound=d["lower_bound"], gap=d["gap"],
+                       certified=d["certified"].astype(bool), status=d["status"],
+                       iterations=d["iterations"])
+
+
+def gp3p(points3d, bearings, origins) -> list[tuple[np.ndarray, np.ndarray]]:
+    """All rig poses (R, t), ``x_rig = R @ X + t``, with the three points on the three rays
+    (``origins[i] + s_i bearings[i]``, s_i > 0): sospnp's minimal generalized solver."""
+    X = as_rows(points3d, "points3d", 3)
+    U = as_rows(bearings, "bearings", 3)
+    C = as_rows(origins, "origins", 3)
+    for name, a in (("points3d", X), ("bearings", U), ("origins", C)):
+        if a.shape != (3, 3):
+            raise ValueError(f"{name}: expected shape (3, 3) (three rows), got {a.shape}")
+        if not np.isfinite(a).all():
+            raise ValueError(f"{name}: contains NaN or infinite values")
+    return [(np.asarray(R), np.asarray(t)) for R, t in _core.gp3p(X, U, C)]
+
+
+class Rig:
+    """A camera rig: ``Rig(cameras, cam_from_rig=None)``.
+
+    ``cameras``: a list of :class:`sospnp.Camera` (or their dicts), all pixel cameras or all
+    ``"bearing"``; ``cam_from_rig``: one pose per camera, each (R, t), a 3x4/4x4 matrix or a dict
+    with t and R or q (default: all identity). See the module docstring for the conventions.
+
+    >>> rig = Rig([Camera("pinhole", fx=800, fy=800, cx=320, cy=240)] * 2,
+    ...           [(np.eye(3), [0, 0, 0]), (np.eye(3), [-0.5, 0, 0])])
+    >>> res = rig.solve(points3d, pixels, camera_index)       # certified rig_from_world
+    """
+
+    def __init__(self, cameras, cam_from_rig=None):
+        if isinstance(cameras, (Camera, dict)) or not hasattr(cameras, "__len__"):
+            raise TypeError("cameras: expected a list of sospnp.Camera")
+        cams = [as_camera(c) for c in cameras]
+        if not cams:
+            raise ValueError("cameras: a rig needs at least one camera")
+        if cam_from_rig is None:
+            cam_from_rig = [(np.eye(3), np.zeros(3))] * len(cams)
+        if len(cam_from_rig) != len(cams):
+            raise ValueError(f"cam_from_rig: expected {len(cams)} poses (one per camera), "
+                             f"got {len(cam_from_rig)}")
+        poses = [_pose(p, f"cam_from_rig[{k}]") for k, p in enumerate(cam_from_rig)]
+        if len({c.is_bearing for c in cams}) > 1:
+            raise ValueError("cameras: 'bearing' cameras and pixel cameras cannot share a rig")
+        self.cameras = cams
+        self.cam_from_rig = poses
+        self._native = _core.RigNative([c._native for c in cams],
+                                       np.ascontiguousarray([R for R, _ in poses]),
+                                       np.ascontiguousarray([t for _, t in poses]))
+
+    def __len__(self) -> int:
+        return len(self.cameras)
+
+    @property
+    def observation_dim(self) -> int:
+        return self.cameras[0].observation_dim
+
+    @property
+    def centres(self) -> np.ndarray:
+        """(k, 3) camera centres in the rig frame, ``-R_k.T @ t_k``."""
+        return np.array([-R.T @ t for R, t in self.cam_from_rig])
+
+    # -- file format ------------------------------------------------------------------------
+    @classmethod
+    def from_dict(cls, d) -> "Rig":
+        """From the JSON rig description of the module docstring."""
+        if not isinstance(d, dict) or not isinstance(d.get("cameras"), list):
+            raise ValueError("rig: expected {'cameras': [ {camera keywords, 'cam_from_rig': "
+                             "{'R' or 'q', 't'}}, ... ]}")
+        cams, poses = [], []
+        for k, c in enumerate(d["cameras"]):
+            if not isinstance(c, dict):
+                raise ValueError(f"rig: cameras[{k}] must be an object")
+            c = dict(c)
+            poses.append(c.pop("cam_from_rig", (np.eye(3), np.zeros(3))))
+            try:
+                cams.append(Camera(**c))
+            except TypeError as exc:
+                raise ValueError(f"rig: cameras[{k}]: {exc}") from None
+        return cls(cams, poses)
+
+    def to_dict(self) -> dict:
+        out = []
+        for cam, (R, t) in zip(self.cameras, self.cam_from_rig):
+            c = cam.to_dict()
+            c["cam_from_rig"] = {"R": R.tolist(), "t": t.tolist()}
+            out.append(c)
+        return {"cameras": out}
+
+    # -- mapping ----------------------------------------------------------------------------
+    def _obs(self, points2d, camera_index, n=None):
+        d = self.observation_dim
+        x = as_rows(points2d, "points2d", d)
+        if n is not None and x.shape[0] != n:
+            raise ValueError(f"points2d: expected {n} rows (one per 3D point), got {x.shape[0]}")
+        if not np.isfinite(x).all():
+            raise ValueError("points2d: contains NaN or infinite values")
+        return x, _camera_index(camera_index, x.shape[0], len(self))
+
+    def rays(self, points2d, camera_index) -> tuple[np.ndarray, np.ndarray]:
+        """Observations (n, 2) pixels (or (n, 3) bearings) of cameras ``camera_index`` (n,) ->
+        ``(origins, bearings)``, each (n, 3), in the rig frame (unit bearings; NaN where a
+        pixel cannot be undistorted)."""
+        x, k = self._obs(points2d, camera_index)
+        C, U = self._native.rays(x, k)
+        return np.asarray(C), np.asarray(U)
+
+    def project(self, points3d, camera_index, R, t) -> np.ndarray:
+        """Pixels of world points in cameras ``camera_index`` at rig pose x_rig = R X + t."""
+        X = as_rows(points3d, "points3d", 3)
+        k = _camera_index(camera_index, X.shape[0], len(self))
+        xr = X @ np.asarray(R, float).T + np.asarray(t, float).reshape(3)
+        out = np.empty((X.shape[0], self.observation_dim))
+        for j, (cam, (Rc, tc)) in enumerate(zip(self.cameras, self.cam_from_rig)):
+            m = k == j
+            if m.any():
+                out[m] = cam.project(xr[m] @ Rc.T + tc)
+        return out
+
+    # -- solvers ----------------------------------------------------------------------------
+    def solve(self, points3d, points2d, camera_index, *, method: str = "auto",
+              n_slices: int = 100, num_threads: int | None = None, refine: str | None = None,
+              loss: str = "none", loss_scale: float = 1.0, fast_certificate: bool = True):
+        """Certified rig pose (rig-from-world) from pixels: the rays of :meth:`rays` through
+        :func:`solve_generalized_pnp`. ``refine="lm"`` then refines on reprojection error
+        (:meth:`refine`) and returns a :class:`RefinedRigResult` with the certificate."""
+        if refine not in (None, "none", "lm"):
+            raise ValueError(f"refine: expected None or 'lm', got {refine!r}")
+        X = _points(points3d)
+        x, k = self._obs(points2d, camera_index, X.shape[0])
+        C, U = self._native.rays(x, k)
+        U = np.asarray(U)
+        if not np.isfinite(U).all():
+            bad = int(np.flatnonzero(~np.isfinite(U).all(axis=1))[0])
+            raise ValueError(f"points2d: observation {bad} cannot be undistorted (no inverse)")
+        res = solve_generalized_pnp(X, U, np.asarray(C), method=method, n_slices=n_slices,
+                                    num_threads=num_threads, fast_certificate=fast_certificate)
+        if refine != "lm":
+            return res
+        ref = self.refine(X, x, k, res.R, res.t, loss=loss, loss_scale=loss_scale)
+        return RefinedRigResult(res, ref, X, x, k, self)
+
+    def ransac(self, points3d, points2d, camera_index, **kwargs):
+        """:func:`estimate_generalized_pose_ransac` on this rig."""
+        return estimate_generalized_pose_ransac(points3d, points2d, camera_index, self, **kwargs)
+
+    def refine(self, points3d, points2d, camera_index, R, t, *, loss: str = "none",
+               loss_scale: float = 1.0, max_iterations: int = 100):
+        """:func:`refine_generalized_pose` on this rig."""
+        return refine_generalized_pose(points3d, points2d, camera_index, self, R, t, loss=loss,
+                                       loss_scale=loss_scale, max_iterations=max_iterations)
+
+    def covariance(self, points3d, points2d, camera_index, R, t, sigma_px: float) -> np.ndarray:
+        """:func:`generalized_pose_covariance` on this rig."""
+        return generalized_pose_covariance(points3d, points2d, camera_index, self, R, t, sigma_px)
+
+    def reprojection_rms(self, points3d, points2d, camera_index, R, t) -> float:
+        X = _points(points3d)
+        x, k = self._obs(points2d, camera_index, X.shape[0])
+        return float(_core.generalized_reprojection_rms(X, x, k, self._native, *_rt(R, t)))
+
+    def __repr__(self):
+        return f"Rig({len(self)} cameras: {', '.join(c.model for c in self.cameras)})"
+
+
+def _rt(R, t):
+    R = np.ascontiguousarray(R, dtype=np.float64)
+    t = np.ascontiguousarray(np.asarray(t, dtype=np.float64).reshape(-1))
+    if R.shape != (3, 3) or t.shape != (3,):
+        raise ValueError(f"R, t: expected shapes (3, 3) and (3,), got {R.shape} and {t.shape}")
+    if not (np.isfinite(R).all() and np.isfinite(t).all()):
+        raise ValueError("R, t: contain NaN or infinite values")
+    return R, t
+
+
+def _as_rig(rig) -> Rig:
+    if isinstance(rig, Rig):
+        return rig
+    if isinstance(rig, dict):
+        return Rig.from_dict(rig)
+    raise TypeError(f"rig: expected a sospnp.Rig, got {type(rig).__name__}")
+
+
+def refine_generalized_pose(points3d, points2d, camera_index, rig, R, t, *, loss: str = "none",
+                            loss_scale: float = 1.0, max_iterations: int = 100):
+    """Levenberg-Marquardt on the rig's reprojection error (pixels in each observation's
+    camera; tangent-plane angle for bearing cameras) from the rig pose (R, t); ``loss``:
+    none/huber/cauchy with ``loss_scale`` as :func:`sospnp.refine_pose`. Perturbation
+    ``R = expm([w]x) R0`` (w in the rig frame), ``t = t0 + dt``. Returns R, t, q, rms,
+    initial_rms, iterations, converged."""
+    rig = _as_rig(rig)
+    loss_scale = check_loss(loss, loss_scale)
+    if isinstance(max_iterations, bool) or int(max_iterations) < 1:
+        raise ValueError(f"max_iterations: expected an integer >= 1, got {max_iterations!r}")
+    X = _points(points3d)
+    x, k = rig._obs(points2d, camera_index, X.shape[0])
+    return _core.refine_generalized_lm(X, x, k, rig._native, *_rt(R, t), loss, loss_scale,
+                                       int(max_iterations))
+
+
+def generalized_pose_covariance(points3d, points2d, camera_index, rig, R, t,
+                                sigma_px: float) -> np.ndarray:
+    """6x6 covariance of (w, dt) at the rig pose (perturbation as in
+    :func:`refine_generalized_pose`), ``sigma_px^2 (J^T J)^-1`` for isotropic noise."""
+    rig = _as_rig(rig)
+    X = _points(points3d)
+    x, k = rig._obs(points2d, camera_index, X.shape[0])
+    sigma = float(sigma_px)
+    if not (sigma > 0 and np.isfinite(sigma)):
+        raise ValueError("sigma_px: must be positive and finite")
+    return np.asarray(_core.generalized_pose_covariance(X, x, k, rig._native, *_rt(R, t), sigma))
+
+
+class RefinedRigResult:
+    """A rig :class:`sospnp.PnPResult` refined by LM on reprojection error: ``R``, ``t``, ``q``
+    refined, ``reprojection_rms``, ``initial_rms``; the certificate fields are those of the
+    object-space optimum (also as ``certificate``)."""
+
+    def __init__(self, certificate, refined, points3d, points2d, camera_index, rig):
+        self.certificate = certificate
+        self.R = np.asarray(refined.R)
+        self.t = np.asarray(refined.t)
+        self.q = np.asarray(refined.q)
+        self.reprojection_rms = refined.rms
+        self.initial_rms = refined.initial_rms
+        self.lm_iterations = refined.iterations
+        self.converged = refined.converged
+        self._data = (points3d, points2d, camera_index, rig)
+
+    def __getattr__(self, name):
+        if name.startswith("__") or name == "certificate":
+            raise AttributeError(name)
+        return getattr(self.certificate, name)
+
+    def covariance(self, sigma_px: float) -> np.ndarray:
+        X, x, k, rig = self._data
+        return generalized_pose_covariance(X, x, k, rig, self.R, self.t, sigma_px)
+
+    def __repr__(self):
+        c = self.certificate
+        return (f"RefinedRigResult(status={c.status!r}, certified={c.certified}, "
+                f"reprojection_rms={self.reprojection_rms:.6g})")
+
+
+class GeneralizedRansacResult(RansacResult):
+    """Result of :func:`estimate_generalized_pose_ransac`: the fields of
+    :class:`sospnp.RansacResult`, the pose rig-from-world; ``certificate`` is the
+    :func:`solve_generalized_pnp` result on the final inliers."""
+
+    def __init__(self, native, points3d, points2d, camera_index, rig):
+        super().__init__(native, points3d, points2d, None)
+        self._data = (points3d, points2d, camera_index, rig)
+
+    def covariance(self, sigma_px: float) -> np.ndarray:
+        X, x, k, rig = self._data
+        m = self.inliers
+        return generalized_pose_covariance(X[m], x[m], k[m], rig, self.R, self.t, sigma_px)
+
+
+def estimate_generalized_pose_ransac(points3d, points2d, camera_index, rig, *,
+                                     threshold_px: float = 4.0,
+                                     threshold_rad: float | None = None,
+                                     confidence: float = 0.9999, max_iterations: int = 10000,
+                                     min_iterations: int = 0, seed: int = 0,
+                                     method: str = "auto", refine: str | None = None,
+                                     loss: str = "none",
+                                     loss_scale: float = 1.0) -> GeneralizedRansacResult:
+    """Robust rig pose from correspondences with outliers (LO-RANSAC over rays).
+
+    Hypotheses: sospnp's gP3P (:func:`gp3p`) on seeded random minimal samples; score: MSAC on
+    the reprojection error of each observation in its own camera (pixels; for bearing cameras
+    the angle ``threshold_rad``, default ``threshold_px / 1000``); a point behind its camera is
+    never an inlier; every new best hypothesis is re-solved by the certified
+    :func:`solve_generalized_pnp` on its inliers (``method``); adaptive stopping at
+    ``confidence``; the final pose is the certified solve on all inliers, ``refine="lm"`` then
+    refines it (``loss``, ``loss_scale``). Poses are rig-from-world."""
+    rig = _as_rig(rig)
+    check_method(method)
+    if refine not in (None, "none", "lm"):
+        raise ValueError(f"refine: expected None or 'lm', got {refine!r}")
+    loss_scale = check_loss(loss, loss_scale)
+    X = _points(points3d)
+    x, k = rig._obs(points2d, camera_index, X.shape[0])
+    th = (float(threshold_px) / 1000.0 if threshold_rad is None else float(threshold_rad)) \
+        if rig.observation_dim == 3 else float(threshold_px)
+    if not (th > 0 and np.isfinite(th)):
+        raise ValueError(f"threshold_px: must be positive and finite, got {th!r}")
+    confidence = float(confidence)
+    if not (0 < confidence < 1):
+        raise ValueError(f"confidence: must be in (0, 1), got {confidence!r}")
+    if isinstance(max_iterations, bool) or int(max_iterations) < 1:
+        raise ValueError(f"max_iterations: expected an integer >= 1, got {max_iterations!r}")
+    if isinstance(min_iterations, bool) or int(min_iterations) < 0:
+        raise ValueError(f"min_iterations: expected an integer >= 0, got {min_iterations!r}")
+    seed = int(seed)
+    if seed < 0:
+        raise ValueError("seed: must be >= 0")
+    native = _core.generalized_ransac(X, x, k, rig._native, th, confidence, int(max_iterations),
+                                      seed, method, refine == "lm", loss, loss_scale,
+                                      int(min_iterations))
+    return GeneralizedRansacResult(native, X, x, k, rig)
