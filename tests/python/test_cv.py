@@ -83,7 +83,11 @@ def test_solvePnP_matches_cv2(nd, planar, rng):
     assert scv.last_result().certified
     U = sospnp.Camera.from_K(K, dist=d).pixels_to_bearings(x)
     sq = cv2.solvePnP(X, U[:, :2] / U[:, 2:], np.eye(3), None, flags=cv2.SOLVEPNP_SQPNP)
-    assert np.abs(res[1] - sq[1]).max() < 1e-6 and np.abs(res[2] - sq[2]).max() < 1e-5
+    # SQPnP stops at its own tolerance: poses agree to ~1e-4, and the certified cost is no higher
+    assert np.abs(res[1] - sq[1]).max() < 5e-4 and np.abs(res[2] - sq[2]).max() < 5e-3
+    cert = scv.last_result()
+    c_sq = object_space_cost(X, U, cv2.Rodrigues(sq[1])[0], sq[2])
+    assert cert.cost <= c_sq * (1 + 1e-9) + cert.gap + 1e-12
 
 
 @pytest.mark.parametrize("nd", [0, 5, 14])
@@ -180,12 +184,14 @@ def object_space_cost(X, U, R, t):
 
 
 def test_where_sospnp_is_better_low_n(rng):
-    """The documented difference: on few noisy points (n = 4, 5; 3 px noise) OpenCV's poses are
-    local answers. (a) sospnp's certified object-space optimum is never worse on that error than
-    the poses of cv2's ITERATIVE, EPNP and SQPNP (it is certified: no pose is better);
-    (b) among these seeded scenes OpenCV's ITERATIVE stops in a worse local minimum of the
-    reprojection error than sospnp.cv.solvePnP (ITERATIVE) finds, by > 1.5x + 0.5 px."""
-    worse_iterative = []
+    """The documented difference, on few noisy points (n = 4, 5 non-planar; 3 px noise):
+    (a) sospnp's certified object-space optimum is never worse on that error than the poses of
+    cv2's ITERATIVE, EPNP and SQPNP (it is certified: no pose is better);
+    (b) cv2's EPNP lands far from the optimum in some of these seeded scenes (object-space
+    error > 10x the certified minimum; > 1000x in the worst), where sospnp.cv.solvePnP also has
+    the lower reprojection error; cv2's ITERATIVE refuses most of them (n < 6, cv2.error),
+    sospnp.cv.solvePnP (ITERATIVE) solves them all."""
+    epnp_far, refused = [], 0
     for seed in range(150):
         r = np.random.default_rng(1000 + seed)
         n = 4 + seed % 2
@@ -198,21 +204,21 @@ def test_where_sospnp_is_better_low_n(rng):
         cert = scv.solvePnP(X, x, K, None, flags=scv.SOLVEPNP_CERTIFIED, return_result=True)[3]
         if not cert.certified:
             continue
+        ours = scv.solvePnP(X, x, K, None)
+        assert ours[0] and np.isfinite(ours[2]).all()
         U = sospnp.Camera.from_K(K).pixels_to_bearings(x)
         for flag in (cv2.SOLVEPNP_ITERATIVE, cv2.SOLVEPNP_EPNP, cv2.SOLVEPNP_SQPNP):
             try:
                 ok, rc, tc = cv2.solvePnP(X, x, K, None, flags=flag)
             except cv2.error:
+                refused += flag == cv2.SOLVEPNP_ITERATIVE
                 continue
-            if ok and np.isfinite(tc).all():
-                c_cv = object_space_cost(X, U, cv2.Rodrigues(rc)[0], tc)
-                assert cert.cost <= c_cv * (1 + 1e-9) + cert.gap + 1e-12, (seed, flag, c_cv)
-        try:
-            ok, rc, tc = cv2.solvePnP(X, x, K, None)
-        except cv2.error:
-            continue
-        ours = scv.solvePnP(X, x, K, None)
-        e_cv, e_ours = rms(X, x, rc, tc, None), rms(X, x, ours[1], ours[2], None)
-        if e_cv > 1.5 * e_ours + 0.5:
-            worse_iterative.append((seed, e_ours, e_cv))
-    assert worse_iterative, "no scene where cv2's ITERATIVE is in a worse local minimum"
+            if not (ok and np.isfinite(tc).all()):
+                continue
+            c_cv = object_space_cost(X, U, cv2.Rodrigues(rc)[0], tc)
+            assert cert.cost <= c_cv * (1 + 1e-9) + cert.gap + 1e-12, (seed, flag, c_cv)
+            if flag == cv2.SOLVEPNP_EPNP and c_cv > 10 * cert.cost:
+                epnp_far.append(c_cv / cert.cost)
+                assert rms(X, x, ours[1], ours[2], None) < rms(X, x, rc, tc, None)
+    assert len(epnp_far) >= 5 and max(epnp_far) > 1000, epnp_far
+    assert refused > 100
