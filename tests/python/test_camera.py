@@ -217,12 +217,14 @@ def test_undistort_gives_nan_beyond_the_fold():
 
 
 def test_rational_pole_and_fisheye_beyond_pi_give_nan():
-    # radial = 1 / (1 - r2): a pole at r = 1 (and r_d -> inf); a point can only come from r < 1
+    # radial = 1 / (1 - r2): a pole at r = 1; the inverse comes from r < 1 (den > 0)
     cam = sospnp.Camera("opencv", fx=100, fy=100, cx=0, cy=0,
                         dist=[0, 0, 0, 0, 0, -1.0, 0, 0])
-    U = cam.pixels_to_bearings(np.array([[50.0, 0.0], [500.0, 0.0]]))
+    px = np.array([[50.0, 0.0], [0.0, 80.0]])
+    U = cam.pixels_to_bearings(px)
     assert np.isfinite(U).all()
     assert np.abs(normalised(U)).max() < 1
+    assert np.abs(cam.project(U) - px).max() < 1e-9
     # fisheye: theta_d = theta on [0, pi]; r_d > pi has no inverse
     fe = sospnp.Camera("fisheye", fx=100, fy=100, cx=0, cy=0, dist=[0, 0, 0, 0])
     U = fe.pixels_to_bearings(np.array([[100 * 3.0, 0.0], [100 * 3.3, 0.0]]))
