@@ -139,7 +139,32 @@ void bind_robust(nb::module_& m) {
       .def_static(
           "from_K",
           [](Mat3 K, const std::vector<double>& dist) { return sospnp::Camera::from_K(mat3(K), dist); }, "K"_a,
-          "dist"_a = std::vector<double>(), "Camera::from_K: K checked by check_camera_matrix.");
+          "dist"_a = std::vector<double>(), "Camera::from_K: K checked by check_camera_matrix.")
+      .def_static(
+          "from_colmap",
+          [](const std::string& model, int width, int height, const std::vector<double>& params) {
+            return sospnp::Camera::from_colmap(model, width, height, params);
+          },
+          "model"_a, "width"_a, "height"_a, "params"_a)
+      .def(
+          "time_to_bearings",
+          [](const sospnp::Camera& c, Rows px, int repeats) {
+            // Benchmark path (not a test): the best of `repeats` runs of the C++ pixel -> bearing
+            // conversion of the (n, 2) pixels, in nanoseconds per point.
+            if (px.shape(1) != 2 || c.is_bearing()) throw sospnp::InvalidInput("px: expected (n, 2) pixels");
+            const Eigen::Index n = static_cast<Eigen::Index>(px.shape(0));
+            std::vector<double> out(3 * std::max<Eigen::Index>(n, 1));
+            double best = 1e300;
+            nb::gil_scoped_release release;
+            for (int r = 0; r < std::max(repeats, 1); ++r) {
+              const auto t0 = std::chrono::steady_clock::now();
+              c.pixels_to_bearings(px.data(), n, out.data());
+              const auto t1 = std::chrono::steady_clock::now();
+              best = std::min(best, std::chrono::duration<double, std::nano>(t1 - t0).count());
+            }
+            return best / std::max<Eigen::Index>(n, 1);
+          },
+          "px"_a, "repeats"_a = 20);
 
   m.def(
       "p3p",
