@@ -136,6 +136,19 @@ class CppBuild:
         return res
 
 
+def _remove_old_temp_cache() -> None:
+    """Earlier versions kept the sanitizer build in the system temp folder, never cleaned:
+    remove this checkout's one (several hundred MB)."""
+    import hashlib
+    import shutil
+    import tempfile
+
+    old = Path(tempfile.gettempdir()) / (
+        "sospnp-sanitize-" + hashlib.sha1(str(REPO_ROOT).encode()).hexdigest()[:10])
+    if (old / "CMakeCache.txt").is_file():
+        shutil.rmtree(old, ignore_errors=True)
+
+
 @pytest.fixture(scope="session")
 def cpp_build(tmp_path_factory) -> CppBuild:
     import json
@@ -146,6 +159,7 @@ def cpp_build(tmp_path_factory) -> CppBuild:
         pytest.skip("cmake not available")
     root = Path(os.environ.get("SOSPNP_TEST_BUILD_DIR", REPO_ROOT / "build" / "tests-cpp"))
     root.mkdir(parents=True, exist_ok=True)
+    _remove_old_temp_cache()
     sanitize = (os.environ.get("SOSPNP_SKIP_SANITIZERS") != "1"
                 and _sanitizers_link(tmp_path_factory.mktemp("probe")))
     gen = ["-G", "Ninja"] if shutil.which("ninja") else []
@@ -154,6 +168,8 @@ def cpp_build(tmp_path_factory) -> CppBuild:
             f"-DCMAKE_INSTALL_PREFIX={b.prefix}", f"-DPython_EXECUTABLE={sys.executable}"]
     if b.eigen:
         args.append(f"-DCMAKE_PREFIX_PATH={b.eigen}")
+    if shutil.which("ccache") and os.environ.get("SOSPNP_TEST_CCACHE", "1") != "0":
+        args.append("-DCMAKE_CXX_COMPILER_LAUNCHER=ccache")  # speeds a rebuild from scratch
     if sanitize:  # -O1 -g1: the sanitizers' usual setting, and a quicker compile than -O3
         args += ["-DSOSPNP_SANITIZE=ON", "-DCMAKE_BUILD_TYPE=RelWithDebInfo",
                  "-DCMAKE_CXX_FLAGS_RELWITHDEBINFO=-O1 -g1"]
