@@ -131,30 +131,6 @@ double generalized_eq1_cost(const GeneralizedCost& gc, const Eigen::Matrix3d& R,
   return e;
 }
 
-// TEMPORARY (not to commit): cost.cc lost depth_form while another helper edits it.
-__attribute__((weak)) Eigen::Matrix4d depth_form(const Cost& cost, const Eigen::Vector3d& point,
-                                                 const Eigen::Vector3d& bearing) {
-  const Eigen::Vector3d u = unit(bearing);
-  const Eigen::Vector3d p = (point - cost.origin) / cost.scale;
-  Eigen::Matrix<double, 9, 1> m9 = -cost.A.transpose() * u;
-  for (int a = 0; a < 3; ++a)
-    for (int b = 0; b < 3; ++b) m9[3 * a + b] += u[a] * p[b];
-  const Eigen::Matrix<double, 10, 1> m10 = rotation_from_quadratics().transpose() * m9;
-  const Basis4& basis = Basis4::get();
-  Eigen::Matrix4d M = Eigen::Matrix4d::Zero();
-  for (int i = 0; i < 10; ++i) {
-    const int a = basis.quad[i][0], b = basis.quad[i][1];
-    if (a == b) {
-      M(a, a) += m10[i];
-    } else {
-      M(a, b) += 0.5 * m10[i];
-      M(b, a) += 0.5 * m10[i];
-    }
-  }
-  return M;
-}
-// END TEMPORARY
-
 Eigen::Matrix4d generalized_depth_form(const GeneralizedCost& gc, const Eigen::Vector3d& point,
                                        const Eigen::Vector3d& bearing, const Eigen::Vector3d& origin) {
   Eigen::Matrix4d M = depth_form(gc.cost, point, bearing);
