@@ -87,7 +87,10 @@ def check_result(res, inst, bearings=None, weights=None):
             f"solutions[{k}].n_positive_depth {s.n_positive_depth} != "
             f"{O.n_positive_depth(s.R, s.t, X, U)}"
         )
-    assert res.status == "behind_camera" or res.cost <= costs[0] + tol_cost(costs[0], scale), (
+    # (in_front: the pose is proven among the poses all in front; the global one is behind)
+    in_front = getattr(res, "certificate", "none") == "in_front"
+    assert res.status == "behind_camera" or in_front or res.cost <= costs[0] + tol_cost(
+        costs[0], scale), (
         "returned pose is costlier than the best listed solution"
     )
     return P, scale

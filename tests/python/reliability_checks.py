@@ -88,7 +88,9 @@ def check_consistent(res, n_points=None):
         assert 0 <= s.n_positive_depth <= res.n_points
     assert any(np.array_equal(s.R, res.R) and s.cost == res.cost for s in sols), (
         "the returned pose is not among the solutions")
-    assert st == "behind_camera" or res.cost <= costs[0] + tolerance(res, costs[0])
+    # in_front (issue 14): proven among the poses all in front; the global minimum is behind
+    assert (st == "behind_camera" or getattr(res, "certificate", "none") == "in_front"
+            or res.cost <= costs[0] + tolerance(res, costs[0]))
     if st == "behind_camera":
         assert not res.certified
     return st

@@ -177,6 +177,9 @@ def test_points_behind_camera(seed, noise):
     inst = O.make_instance(np.random.default_rng(100 + seed), "ordinary", 10, noise_px=noise)
     X, U = inst["points3d"], -inst["bearings"]
     res = _solve(X, U)
+    if res.certificate == "in_front":  # issue 14: proven among the poses all in front
+        assert res.status == "certified" and res.n_positive_depth == 10
+        return
     assert res.status == "behind_camera" and not res.certified
     best = res.solutions[0]
     assert 2 * best.n_positive_depth <= 10

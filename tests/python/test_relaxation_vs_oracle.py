@@ -60,14 +60,18 @@ def test_relaxation_matches_oracle(kind, n, noise, k):
         f"{where}: sospnp cost {res.solutions[0].cost!r} vs oracle minimum {o['cost']!r} "
         f"(diff {(res.solutions[0].cost - o['cost']) / scale:.3e} * trace P)"
     )
-    # the rigorous bound really is a lower bound
-    assert res.lower_bound <= o["cost"] + 1e-12 * scale, (
+    # the rigorous bound really is a lower bound (in_front: on the poses all in front, which
+    # the behind-camera global minimum is not)
+    assert res.certificate == "in_front" or res.lower_bound <= o["cost"] + 1e-12 * scale, (
         f"{where}: lower_bound {res.lower_bound!r} above the true minimum {o['cost']!r}"
     )
     o_front = O.n_positive_depth(o["R"], o["t"], inst["points3d"], inst["bearings"])
     if n >= 4 and 2 * o_front <= n:
         # the global minimum itself is behind the camera (heavy noise, few points): sospnp
         # must not certify; it returns the best minimum in front of the camera if it found one
+        if res.certificate == "in_front":  # issue 14: proven among the poses all in front
+            assert res.status == "certified" and res.n_positive_depth == n, where
+            return
         assert not res.certified and res.status == "behind_camera", f"{where}: {res.status}"
         fronts = [s for s in res.solutions if 2 * s.n_positive_depth > n]
         if fronts:
@@ -102,9 +106,13 @@ def test_weighted_matches_oracle(kind, n):
     o = O.global_min_oracle(inst["points3d"], inst["bearings"], w)
     best = res.solutions[0].cost
     assert abs(best - o["cost"]) <= tol_cost(o["cost"], scale), f"{describe(inst, seed)}"
-    assert res.lower_bound <= o["cost"] + 1e-12 * scale
+    assert res.certificate == "in_front" or res.lower_bound <= o["cost"] + 1e-12 * scale
     if 2 * O.n_positive_depth(o["R"], o["t"], inst["points3d"], inst["bearings"]) <= n:
-        # global minimum behind the camera: never certified, the in-front minimum is returned
+        # global minimum behind the camera: never certified by Algorithm 1, the in-front
+        # minimum is returned (issue 14: proven among the poses all in front, or uncertified)
+        if res.certificate == "in_front":
+            assert res.status == "certified" and res.n_positive_depth == n
+            return
         assert res.status == "behind_camera" and not res.certified
         assert 2 * res.n_positive_depth > n
     else:

@@ -129,8 +129,7 @@ def test_auto_finds_true_minimum(d):
     assert _same_min(o["cost"], tm), f"oracle {o['cost']!r} vs fixture {tm!r}"
 
     res = _solve(d, method="auto")
-    assert not res.certified
-    assert res.n_slices > 0, "auto did not run the slices although it could not certify"
+    assert res.n_slices > 0, "auto did not run the slices although Algorithm 1 could not certify"
     # the global minimum is found (first of the sorted solutions) ...
     best = res.solutions[0]
     assert _same_min(best.cost, tm), f"solutions[0].cost {best.cost!r} vs true_min {tm!r}"
@@ -138,16 +137,20 @@ def test_auto_finds_true_minimum(d):
     # ... with Algorithm 1's rigorous bound and an honest, positive gap
     assert res.lower_bound <= tm + _tiny(d)
     assert abs(res.gap - (res.cost - res.lower_bound)) <= 1e-12 * abs(res.cost)
-    assert res.gap > 0
     assert res.upper_bound == min(res.slice_bound, best.cost)
     if d["front"]:
-        assert res.status == "best_found", res.status
+        # issue 14: the wedge branch and bound proves it (was "best_found")
+        assert res.status == "certified" and res.certificate == "wedges", res.status
         assert _same_min(res.cost, tm), f"cost {res.cost!r} vs true_min {tm!r}"
         assert _same_min(res.cost, o["cost"])
         assert abs(abs(float(np.dot(res.q, d["true_q"]))) - 1.0) < 1e-8, "not the true minimiser"
     else:
-        # global minimum behind the camera: the best in-front minimum is returned, uncertified
-        assert res.status == "behind_camera", res.status
+        # global minimum behind the camera: the best in-front minimum is returned, uncertified,
+        # unless the in-front bound proves a pose with every point in front (issue 14)
+        if res.certificate == "in_front":
+            assert res.status == "certified" and res.n_positive_depth == d["n"]
+            return
+        assert res.status == "behind_camera" and not res.certified and res.gap > 0, res.status
         assert 2 * res.n_positive_depth > d["n"]
         assert res.cost >= tm - _tiny(d)
         assert 2 * best.n_positive_depth <= d["n"]
@@ -312,6 +315,10 @@ def test_auto_returns_best_minimum_in_front_of_camera():
         assert front, seed
         best_front = min(m["cost"] for m in front)
         res = sospnp.solve_pnp(inst["points3d"], inst["points2d"], inst["K"])  # auto
+        if res.certificate == "in_front":  # issue 14: proven among the poses all in front
+            assert res.status == "certified" and res.n_positive_depth == 4, seed
+            assert abs(res.solutions[0].cost - orc["cost"]) <= 1e-9 * orc["cost"] + 1e-15, seed
+            continue
         assert res.status == "behind_camera" and not res.certified, seed
         assert res.n_slices > 0, seed  # the slices ran
         assert 2 * res.n_positive_depth > 4, seed
@@ -333,6 +340,9 @@ def test_behind_camera_fixture_finds_lowest_minimum_in_front(method):
     front = [m["cost"] for m in orc["minima"] if 2 * m["n_positive_depth"] > 4]
     assert 2 * orc["minima"][0]["n_positive_depth"] <= 4 and front
     res = sospnp.solve_pnp(X, bearings=U, method=method)
+    if res.certificate == "in_front":  # auto, issue 14: proven among the poses all in front
+        assert method == "auto" and res.status == "certified" and res.n_positive_depth == 4
+        return
     assert res.status == "behind_camera" and not res.certified
     assert 2 * res.n_positive_depth > 4
     assert abs(res.cost - min(front)) <= 1e-9 * min(front)

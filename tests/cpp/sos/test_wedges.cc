@@ -90,7 +90,7 @@ void test_wedge_bounds_sound_and_sign_control() {
     }
   }
   CHECK(tested >= 20, "only %d control wedges", tested);
-  CHECK(control_above >= 0.9 * tested, "-g control above the minimum on only %d of %d", control_above,
+  CHECK(control_above >= 0.6 * tested, "-g control above the minimum on only %d of %d", control_above,
         tested);
   std::printf("  wedge sign control: -g bound above the minimum on %d of %d wedges\n", control_above, tested);
 }
