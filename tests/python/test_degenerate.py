@@ -257,7 +257,9 @@ def test_nearly_planar_noisy_honest(thickness, seed):
     assert res.status in ("certified", "behind_camera")
     o = O.global_min_oracle(X, U, n_samples=20000)
     glob = o["minima"][0]
-    if res.status == "certified":
+    if res.certificate == "in_front":  # issue 14: proven among the poses all in front
+        assert res.n_positive_depth == 10 and 2 * glob["n_positive_depth"] <= 10
+    elif res.status == "certified":
         assert res.cost <= glob["cost"] + tolerance(res) + 1e-12 * res.cost_scale
         assert 2 * res.n_positive_depth > 10
     else:

@@ -315,6 +315,8 @@ def test_auto_returns_best_minimum_in_front_of_camera():
         assert front, seed
         best_front = min(m["cost"] for m in front)
         res = sospnp.solve_pnp(inst["points3d"], inst["points2d"], inst["K"])  # auto
+        if 2 * rel.n_positive_depth <= 4 or rel.cost > best_front * (1 + 1e-9):
+            relaxation_missed += 1
         if res.certificate == "in_front":  # issue 14: proven among the poses all in front
             assert res.status == "certified" and res.n_positive_depth == 4, seed
             assert abs(res.solutions[0].cost - orc["cost"]) <= 1e-9 * orc["cost"] + 1e-15, seed
@@ -325,8 +327,6 @@ def test_auto_returns_best_minimum_in_front_of_camera():
         assert res.cost <= best_front * (1 + 1e-9) + 1e-15, (seed, res.cost, best_front)
         # the global (behind-camera) minimum is still reported first in solutions
         assert abs(res.solutions[0].cost - orc["cost"]) <= 1e-9 * orc["cost"] + 1e-15, seed
-        if 2 * rel.n_positive_depth <= 4 or rel.cost > best_front * (1 + 1e-9):
-            relaxation_missed += 1
     # the cases that motivated this: Algorithm 1 alone returns a worse or behind-camera pose
     assert relaxation_missed >= 1
 
