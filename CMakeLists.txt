@@ -50,19 +50,25 @@ add_library(sospnp STATIC
   src/sos/lasserre.cc
   src/sos/relaxation.cc
   src/sos/slices.cc
-  src/sos/wedges.cc
-  src/sos/depth_bound.cc
   src/sos/sdp_instance_relaxation.cc
   src/sos/sdp_instance_slice.cc
   src/sos/sdp_instance_lasserre.cc
+  src/sos/wedges.cc
+  src/sos/depth_bound.cc
   src/geometry/camera.cc
   src/geometry/cost.cc
   src/geometry/p3p.cc
+  src/geometry/gp3p.cc
+  src/geometry/generalized_cost.cc
+  src/geometry/rig.cc
   src/stages.cc
   src/solve_pnp.cc
   src/batch.cc
+  src/solve_generalized_pnp.cc
   src/estimation/ransac.cc
   src/estimation/refine.cc
+  src/estimation/generalized_ransac.cc
+  src/estimation/generalized_refine.cc
 )
 add_library(sospnp::sospnp ALIAS sospnp)
 if(SOSPNP_SANITIZE)  # programs that link the instrumented library (add_subdirectory, installed)
@@ -80,7 +86,7 @@ if(SOSPNP_BUILD_PYTHON)
   execute_process(COMMAND "${Python_EXECUTABLE}" -m nanobind --cmake_dir
                   OUTPUT_VARIABLE nanobind_ROOT OUTPUT_STRIP_TRAILING_WHITESPACE)
   find_package(nanobind CONFIG REQUIRED)
-  nanobind_add_module(_core NB_STATIC python/bindings/solve.cc python/bindings/robust.cc)
+  nanobind_add_module(_core NB_STATIC python/bindings/solve.cc python/bindings/robust.cc python/bindings/rig.cc)
   target_link_libraries(_core PRIVATE sospnp)
   target_include_directories(_core PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/src)
   install(TARGETS _core LIBRARY DESTINATION sospnp)
@@ -104,7 +110,7 @@ endif()
 
 if(SOSPNP_BUILD_TESTS)
   enable_testing()
-  foreach(_test test_core sos/test_slices sos/test_lasserre sos/test_certificate sos/test_wedges)
+  foreach(_test test_core sos/test_slices sos/test_lasserre sos/test_certificate test_generalized sos/test_wedges)
     get_filename_component(_name ${_test} NAME)
     add_executable(${_name} tests/cpp/${_test}.cc)
     target_link_libraries(${_name} PRIVATE sospnp)
@@ -115,5 +121,6 @@ if(SOSPNP_BUILD_TESTS)
   add_test(NAME test_slices COMMAND test_slices --no-time)
   add_test(NAME test_lasserre COMMAND test_lasserre)
   add_test(NAME test_certificate COMMAND test_certificate)
+  add_test(NAME test_generalized COMMAND test_generalized)
   add_test(NAME test_wedges COMMAND test_wedges)
 endif()

@@ -217,6 +217,7 @@ double bench_solve_loop(RowsX3 points3d, Flat observations, int repeats, const s
 }  // namespace
 
 void bind_robust(nb::module_& m);
+void bind_rig(nb::module_& m);  // rig.cc
 
 NB_MODULE(_core, m) {
   m.doc() = "sospnp native core (use the sospnp package, not this module, directly)";
@@ -319,4 +320,5 @@ NB_MODULE(_core, m) {
         "Seconds per solve of the C++ solve_pnp in a native loop (for benchmarks); with K the "
         "observations are pixels and each solve includes Camera::from_K(K).to_bearings.");
   bind_robust(m);
+  bind_rig(m);
 }

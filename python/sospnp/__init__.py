@@ -20,6 +20,14 @@ from ._validation import as_rows
 from .batch import STATUS_NAMES, BatchResult, solve_pnp_batch
 from .camera import Camera
 from .options import SolveOptions, native_options
+from .rig import (
+    Rig,
+    estimate_generalized_pose_ransac,
+    generalized_pose_covariance,
+    refine_generalized_pose,
+    solve_generalized_pnp,
+    solve_generalized_pnp_batch,
+)
 from .robust import (
     RansacResult,
     RefinedResult,
@@ -48,6 +56,12 @@ __all__ = [
     "RefinedResult",
     "refine_pose",
     "pose_covariance",
+    "Rig",
+    "solve_generalized_pnp",
+    "solve_generalized_pnp_batch",
+    "estimate_generalized_pose_ransac",
+    "refine_generalized_pose",
+    "generalized_pose_covariance",
     "__version__",
 ]
 
