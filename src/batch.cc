@@ -28,8 +28,8 @@ void write_failure(const BatchOutputView& out, int64_t i, Status s) {
   out.iterations[i] = 0;
 }
 
-void solve_one(const BatchInput& in, const std::vector<Camera>& cameras, const SolveOptions& options, int64_t i,
-               const BatchOutputView& out, Eigen::Matrix3Xd& bearing_buffer) {
+void solve_one(const BatchInput& in, const std::vector<Camera>& cameras, const SolveOptions& options,
+               int64_t i, const BatchOutputView& out, Eigen::Matrix3Xd& bearing_buffer) {
   const int64_t begin = in.offsets[i], n = in.offsets[i + 1] - in.offsets[i];
   try {
     const Eigen::Map<const Eigen::Matrix3Xd> X(in.points3d + 3 * begin, 3, n);

@@ -128,8 +128,8 @@ struct PnPResult {
   bool certified = false;
   Status status = Status::kNotCertified;
   Certificate certificate = Certificate::kNone;  // which proof closed (kNone unless certified)
-  int n_sdps = 0;  // SDPs solved for the bound: Algorithm 1 (1, also when its certificate closed
-                   // in closed form), wedges, in-front constraints; slices counted in n_slices
+  int n_sdps = 0;            // SDPs solved for the bound: Algorithm 1 (1, also when its certificate closed
+                             // in closed form), wedges, in-front constraints; slices counted in n_slices
   int iterations = 0;        // interior-point iterations (Algorithm 1)
   int slice_iterations = 0;  // interior-point iterations over all slices (0 if none ran;
                              // most slices are certified without any)

@@ -138,8 +138,8 @@ void bind_robust(nb::module_& m) {
           "points_cam"_a, nb::rv_policy::move)
       .def_static(
           "from_K",
-          [](Mat3 K, const std::vector<double>& dist) { return sospnp::Camera::from_K(mat3(K), dist); }, "K"_a,
-          "dist"_a = std::vector<double>(), "Camera::from_K: K checked by check_camera_matrix.")
+          [](Mat3 K, const std::vector<double>& dist) { return sospnp::Camera::from_K(mat3(K), dist); },
+          "K"_a, "dist"_a = std::vector<double>(), "Camera::from_K: K checked by check_camera_matrix.")
       .def_static(
           "from_colmap",
           [](const std::string& model, int width, int height, const std::vector<double>& params) {

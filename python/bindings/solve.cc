@@ -287,12 +287,14 @@ NB_MODULE(_core, m) {
         return std::string(buf);
       });
 
-  nb::class_<sospnp::SolveOptions>(m, "SolveOptionsNative", "C++ sospnp::SolveOptions (use sospnp.SolveOptions).")
+  nb::class_<sospnp::SolveOptions>(m, "SolveOptionsNative",
+                                   "C++ sospnp::SolveOptions (use sospnp.SolveOptions).")
       .def(
           "__init__",
-          [](sospnp::SolveOptions* self, const std::string& method, const std::string& formulation, int n_slices,
-             int num_threads, bool fast_certificate) {
-            new (self) sospnp::SolveOptions(make_options(method, formulation, n_slices, num_threads, fast_certificate));
+          [](sospnp::SolveOptions* self, const std::string& method, const std::string& formulation,
+             int n_slices, int num_threads, bool fast_certificate) {
+            new (self) sospnp::SolveOptions(
+                make_options(method, formulation, n_slices, num_threads, fast_certificate));
           },
           "method"_a = "auto", "formulation"_a = "image", "n_slices"_a = 100, "num_threads"_a = 0,
           "fast_certificate"_a = true)

@@ -1,11 +1,12 @@
 // Levenberg-Marquardt on reprojection error (robust losses by iteratively reweighted normal
 // equations), reprojection RMS, and the Gauss-Newton pose covariance.
+#include "sospnp/refine.h"
+
 #include <Eigen/Dense>
 #include <cmath>
 #include <limits>
 
 #include "sos/gram.h"
-#include "sospnp/refine.h"
 #include "sospnp/errors.h"
 
 namespace sospnp {

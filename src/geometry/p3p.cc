@@ -11,11 +11,11 @@
 // (e_a -/+ sqrt(-s_b / s_a) e_b) . L = 0. On each line the restricted conic is a binary
 // quadratic (two directions), and a_ij fixes the scale. The depths are polished by Gauss-Newton
 // on the three rigidity equations and the pose follows by rigid alignment (Kabsch).
+#include "sospnp/p3p.h"
+
 #include <Eigen/Dense>
 #include <algorithm>
 #include <cmath>
-
-#include "sospnp/p3p.h"
 
 namespace sospnp {
 

@@ -18,8 +18,8 @@
 #include <Eigen/Core>
 
 #include "sos/quartic.h"
-#include "sos/sphere_newton.h"
 #include "sos/sdp.h"
+#include "sos/sphere_newton.h"
 
 namespace sospnp::detail {
 

@@ -8,11 +8,11 @@
 #include <limits>
 #include <thread>
 
+#include "parallel/thread_pool.h"
 #include "sos/certificate.h"
 #include "sos/face_certificate.h"
-#include "sos/sphere_newton.h"
 #include "sos/relaxation.h"
-#include "parallel/thread_pool.h"
+#include "sos/sphere_newton.h"
 
 namespace sospnp::detail {
 

@@ -6,10 +6,10 @@
 #include <random>
 
 #include "geometry/cost.h"
-#include "sos/gram.h"
 #include "harness.h"
-#include "sos/sphere_newton.h"
+#include "sos/gram.h"
 #include "sos/relaxation.h"
+#include "sos/sphere_newton.h"
 #include "sospnp/sospnp.h"
 
 namespace {

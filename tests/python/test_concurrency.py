@@ -5,8 +5,8 @@
 * the same input solved twice gives the same bits;
 * solve_pnp_batch with 1, 2 and 4 native threads gives the same bits;
 * method="slices" with num_threads 1, 2 and 3 gives the same bits, also from concurrent
-  Python threads (which share the persistent native thread pool, src/parallel/thread_pool.h) and in a
-  child process forked after the pool's workers started.
+  Python threads (which share the persistent native thread pool, src/parallel/thread_pool.h)
+  and in a child process forked after the pool's workers started.
 """
 
 from __future__ import annotations

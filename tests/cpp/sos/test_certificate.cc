@@ -6,12 +6,12 @@
 #include <cstdio>
 #include <random>
 
-#include "sos/certificate.h"
 #include "geometry/cost.h"
-#include "sos/gram.h"
 #include "harness.h"
-#include "sos/sphere_newton.h"
+#include "sos/certificate.h"
+#include "sos/gram.h"
 #include "sos/relaxation.h"
+#include "sos/sphere_newton.h"
 #include "sospnp/sospnp.h"
 
 namespace {

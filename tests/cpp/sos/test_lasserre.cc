@@ -10,11 +10,11 @@
 #include <string>
 
 #include "geometry/cost.h"
-#include "sos/gram.h"
 #include "harness.h"
+#include "sos/gram.h"
 #include "sos/lasserre.h"
-#include "sos/sphere_newton.h"
 #include "sos/relaxation.h"
+#include "sos/sphere_newton.h"
 #include "sospnp/sospnp.h"
 
 namespace {

@@ -13,12 +13,12 @@
 #include <string>
 
 #include "geometry/cost.h"
+#include "harness.h"
 #include "sos/face_certificate.h"
 #include "sos/gram.h"
-#include "harness.h"
-#include "sos/sphere_newton.h"
 #include "sos/relaxation.h"
 #include "sos/slices.h"
+#include "sos/sphere_newton.h"
 
 namespace {
 using namespace sospnp;
