@@ -86,7 +86,7 @@ if(SOSPNP_BUILD_PYTHON)
   execute_process(COMMAND "${Python_EXECUTABLE}" -m nanobind --cmake_dir
                   OUTPUT_VARIABLE nanobind_ROOT OUTPUT_STRIP_TRAILING_WHITESPACE)
   find_package(nanobind CONFIG REQUIRED)
-  nanobind_add_module(_core NB_STATIC python/bindings/solve.cc python/bindings/robust.cc python/bindings/rig.cc)
+  nanobind_add_module(_core NB_STATIC python/bindings/solve.cc python/bindings/robust.cc python/bindings/rigs.cc)
   target_link_libraries(_core PRIVATE sospnp)
   target_include_directories(_core PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/src)
   install(TARGETS _core LIBRARY DESTINATION sospnp)

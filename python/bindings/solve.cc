@@ -217,7 +217,7 @@ double bench_solve_loop(RowsX3 points3d, Flat observations, int repeats, const s
 }  // namespace
 
 void bind_robust(nb::module_& m);
-void bind_rig(nb::module_& m);  // rig.cc
+void bind_rig(nb::module_& m);  // rigs.cc
 
 NB_MODULE(_core, m) {
   m.doc() = "sospnp native core (use the sospnp package, not this module, directly)";

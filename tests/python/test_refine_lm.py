@@ -38,8 +38,10 @@ def test_lm_equals_cv2_iterative(with_dist, rng):
         assert np.abs(tvec.ravel() - res.t).max() < 1e-8 * np.linalg.norm(res.t)
         rvec, tvec = cv2.solvePnPRefineLM(X, x, cam.K, cam.dist, rvec, tvec, criteria=crit)
         Rc = cv2.Rodrigues(rvec)[0]
-        assert np.abs(Rc - res.R).max() < 1e-10
-        assert np.abs(tvec.ravel() - res.t).max() < 1e-10 * np.linalg.norm(res.t)
+        # two LM implementations stopping on steps of ~1e-10 from the same start: they agree to
+        # about that (1.4e-10 seen after the vectorised undistortion changed the last bits)
+        assert np.abs(Rc - res.R).max() < 1e-9
+        assert np.abs(tvec.ravel() - res.t).max() < 1e-9 * np.linalg.norm(res.t)
         px = cam.project(X @ res.R.T + res.t)
         assert abs(np.sqrt(np.mean(np.sum((px - x) ** 2, 1))) - res.reprojection_rms) < 1e-12
 

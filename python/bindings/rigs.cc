@@ -2,8 +2,6 @@
 // gP3P, the rig (cameras + cam_from_rig), its LO-RANSAC, LM refinement and covariance. The
 // Python layer (sospnp/rig.py) checks shapes and dtypes; arrays arrive C-contiguous float64
 // ((n, d) row-major = Eigen's d x n column-major), camera indices as int32.
-#include "sospnp/rig.h"
-
 #include <nanobind/nanobind.h>
 #include <nanobind/ndarray.h>
 #include <nanobind/stl/optional.h>
@@ -17,6 +15,7 @@
 
 #include "sospnp/generalized.h"
 #include "sospnp/gp3p.h"
+#include "sospnp/rig.h"
 
 namespace nb = nanobind;
 using namespace nb::literals;
