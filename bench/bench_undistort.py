@@ -13,11 +13,15 @@ Accuracy is printed too: max |sospnp - cv2 with 1000 iterations| in normalised c
 from __future__ import annotations
 
 import argparse
-import platform
-import time
+import sys
+from pathlib import Path
 
 import numpy as np
 import sospnp
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+import common  # noqa: E402
+from common import best_of  # noqa: E402
 
 W, H = 1280, 960
 FX, FY, CX, CY = 900.0, 910.0, 645.3, 478.9
@@ -31,15 +35,6 @@ CAMERAS = {
                                     1.5e-3, -4e-4, -1.1e-3, 3e-4, 0.012, -0.008]),
     "fisheye (k1..k4)": ("fisheye", [0.06, -0.015, 0.004, -0.0008]),
 }
-
-
-def best_of(fn, repeats):
-    best = float("inf")
-    for _ in range(repeats):
-        t0 = time.perf_counter()
-        fn()
-        best = min(best, time.perf_counter() - t0)
-    return best
 
 
 def measure(cv2, cam, px, model, D, repeats):
@@ -66,7 +61,7 @@ def main():
     rng = np.random.default_rng(0)
     lines = [f"# Undistortion, n = {a.n} random pixels over {W} x {H}",
              "", f"`python bench/bench_undistort.py --n {a.n}` on "
-             f"{platform.processor() or platform.machine()}, OpenCV {cv2.__version__}; "
+             f"{common.cpu_model()} (load {common.loadavg()}), OpenCV {cv2.__version__}; "
              f"best of {a.repeats} runs.", "",
              "| model | C++ ns/pt | Python ns/pt | cv2 default ns/pt | cv2 20 it ns/pt | "
              "Python / cv2 default | Python / cv2 20 it | max err vs cv2 1000 it |",

@@ -303,6 +303,16 @@ def time_calls(fn, repeats: int) -> list[int]:
     return out
 
 
+def best_of(fn, repeats: int) -> float:
+    """The fastest of `repeats` calls, in seconds."""
+    best = float("inf")
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        fn()
+        best = min(best, time.perf_counter() - t0)
+    return best
+
+
 def pick_repeats(fn, budget_s: float, rmin: int, rmax: int, warmup: int) -> int:
     """Warm up, estimate the cost of one call, and size the repeat count to the budget."""
     for _ in range(warmup):
