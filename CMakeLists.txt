@@ -62,6 +62,7 @@ add_library(sospnp STATIC
   src/geometry/generalized_cost.cc
   src/geometry/rig.cc
   src/stages.cc
+  src/status.cc
   src/solve_pnp.cc
   src/batch.cc
   src/solve_generalized_pnp.cc

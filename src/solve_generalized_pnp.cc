@@ -20,6 +20,7 @@
 #include "sospnp/gp3p.h"
 #include "sospnp/rig.h"
 #include "stages.h"
+#include "status.h"
 
 namespace sospnp {
 

@@ -13,34 +13,9 @@
 #include "sos/cell600.h"
 #include "sospnp/camera.h"
 #include "stages.h"
+#include "status.h"
 
 namespace sospnp {
-
-const char* status_name(Status s) {
-  switch (s) {
-    case Status::kCertified: return "certified";
-    case Status::kNotCertified: return "not_certified";
-    case Status::kDegenerate: return "degenerate";
-    case Status::kMaxIterations: return "max_iterations";
-    case Status::kNumericalError: return "numerical_error";
-    case Status::kInvalidInput: return "invalid_input";
-    case Status::kMultipleMinima: return "multiple_minima";
-    case Status::kBehindCamera: return "behind_camera";
-    case Status::kBestFound: return "best_found";
-    case Status::kUpperBound: return "upper_bound";
-  }
-  return "unknown";
-}
-
-const char* certificate_name(Certificate c) {
-  switch (c) {
-    case Certificate::kNone: return "none";
-    case Certificate::kRelaxation: return "relaxation";
-    case Certificate::kWedges: return "wedges";
-    case Certificate::kInFront: return "in_front";
-  }
-  return "unknown";
-}
 
 namespace {
 

@@ -1,10 +1,10 @@
 // The front door's stages (src/solve_pnp.cc composes them):
 //
 //   inputs -> cost_stage -> bound_stage -> slices_stage, p3p_stage (candidate minima)
-//          -> rank_stage -> choice_stage (cheirality, ties) -> decide_status
+//          -> rank_stage -> choice_stage (cheirality, ties) -> decide_status (status.h)
 //
 // Each stage is a function with a small input and output struct. The status is decided in one
-// place, decide_status, from the stages' outputs only.
+// place, decide_status in src/status.cc, from the stages' outputs only.
 #pragma once
 
 #include <Eigen/Core>
@@ -143,27 +143,6 @@ InFrontStage in_front_stage(const CostStage& cs, const Eigen::Ref<const Eigen::M
                             const Eigen::Ref<const Eigen::Matrix3Xd>& bearings,
                             const Eigen::Ref<const Eigen::VectorXd>& weights, const Ranking& ranking,
                             const SolveOptions& options);
-
-// ---- Stage: the certificate and the status ----------------------------------------------------
-struct Verdict {
-  Status status = Status::kNotCertified;
-  bool certified = false;
-  Certificate certificate = Certificate::kNone;
-  double lower_bound = 0;  // the bound as reported: widened by the model error, or -inf
-};
-
-// The proofs beyond Algorithm 1 that ran (null: none).
-struct Proofs {
-  const WedgeStage* wedges = nullptr;
-  const InFrontStage* in_front = nullptr;  // when closed, choice.pose is its pose
-};
-
-// The bound is rigorous whatever the solver's state, so the certificate only asks the gap; it
-// is withheld when the optimum is not a unique pose in front of the camera (unless the in-front
-// bound proves the pose among the poses in front).
-Verdict decide_status(Method method, const BoundStage& bound, const SliceStage& slices,
-                      const Ranking& ranking, const Choice& choice, const Tolerance& tolerance,
-                      const Proofs& proofs = Proofs{});
 
 PnPResult degenerate_result(const CostStage& cs, int n_points);
 
