@@ -91,12 +91,15 @@ def test_wheel_from_sdist_installs_in_a_fresh_venv(sdist):
     env_dir = WORK / "venv"
     venv.EnvBuilder(clear=True, with_pip=True).create(env_dir)
     py = env_dir / ("Scripts/python.exe" if os.name == "nt" else "bin/python")
+    # the fresh venv sees nothing of this process's import path
+    clean = {k: v for k, v in os.environ.items() if k not in ("PYTHONPATH", "PYTHONHOME")}
     r = subprocess.run([str(py), "-m", "pip", "install", "-q", "numpy"], capture_output=True,
-                       text=True)
+                       text=True, env=clean)
     if r.returncode != 0:
         pytest.skip(f"no package index to install numpy into the fresh venv: {r.stderr[-300:]}")
-    run([py, "-m", "pip", "install", "-q", "--no-deps", wheels[0]])
-    where = run([py, "-c", "import sospnp; print(sospnp.__file__)"], cwd=WORK).stdout.strip()
+    run([py, "-m", "pip", "install", "-q", "--no-deps", wheels[0]], env=clean)
+    where = run([py, "-c", "import sospnp; print(sospnp.__file__)"], cwd=WORK,
+                env=clean).stdout.strip()
     assert Path(where).resolve().is_relative_to(env_dir.resolve()), where  # not this tree
-    r = run([py, SMOKE], cwd=WORK)
+    r = run([py, SMOKE], cwd=WORK, env=clean)
     assert "wheel smoke test ok" in r.stdout
