@@ -5,6 +5,7 @@
 #include <limits>
 
 #include "sos/certificate.h"
+#include "sos/twin_certificate.h"
 
 namespace sospnp::detail {
 
@@ -83,18 +84,9 @@ namespace {
 
 // Early stop for the interior-point method: polish candidates from the moment matrix once
 // <X, S> is small, then stop as soon as the rigorous bound certifies the best of them.
-// The mirror twin of a planar scene's pose: R (2 n n^T - I) = R Rot(n, pi), i.e. q (x) (0, n).
-Eigen::Vector4d twin_quaternion(const Eigen::Vector4d& q, const Eigen::Vector3d& n) {
-  const Eigen::Vector3d u = q.tail<3>();
-  Eigen::Vector4d t;
-  t[0] = -u.dot(n);
-  t.tail<3>() = q[0] * n + u.cross(n);
-  return t;
-}
-
 // Try to certify the best minimum found so far (and its twin) by projection: from B0 (an
-// interior-point iterate, as a Gram matrix of p4 - f |q|^4), or in closed form (B0 null; one
-// minimiser only, no twin).
+// interior-point iterate, as a Gram matrix of p4 - f |q|^4), or in closed form (B0 null:
+// certify_minimum, or for a planar scene's twin pair certify_twin_minimum, twin_certificate.h).
 struct ProjectionAttempt {
   const Quartic4& p4;
   CertifyTarget target;
@@ -111,12 +103,15 @@ struct ProjectionAttempt {
     ProjectionCertificate<4> pc;
     if (target.twin_axis) {
       double f2 = 0;
-      const Eigen::Vector4d q2 = sphere_newton(p4, twin_quaternion(q1, *target.twin_axis), &f2);
+      const Eigen::Vector4d q2 = sphere_newton(p4, twin_map(q1, *target.twin_axis), &f2);
       minima.add_polished(p4, q2);
       f = std::min(f, f2);
-      if (!S) return false;
-      const std::array<Eigen::Vector4d, 2> qs{q1, q2};
-      pc = certify_by_projection<4, 2>(p4, qs, f, (*S + (gamma - f) * Basis4::get().H).eval());
+      if (S) {
+        const std::array<Eigen::Vector4d, 2> qs{q1, q2};
+        pc = certify_by_projection<4, 2>(p4, qs, f, (*S + (gamma - f) * Basis4::get().H).eval());
+      } else {
+        pc = certify_twin_minimum(p4, q1, *target.twin_axis, f);
+      }
     } else {
       pc = S ? certify_by_projection<4, 1>(p4, {q1}, f, (*S + (gamma - f) * Basis4::get().H).eval())
              : certify_minimum<4>(p4, q1, f);
@@ -198,7 +193,7 @@ RelaxationOutput solve_relaxation(const Quartic4& p4, const SdpOptions& options,
     };
     if (target && target->start) {
       out.minima.add_polished(p4, *target->start);
-      if (target->closed_form && !target->twin_axis && attempt(nullptr, 0.0)) {
+      if (target->closed_form && attempt(nullptr, 0.0)) {
         out.iterations = 0;
         return certified_by_projection();
       }

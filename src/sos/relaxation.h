@@ -77,8 +77,8 @@ struct CertifyTarget {
   double rel_tolerance = 0;
   // Image form only (certificate.h). A start for the minimiser (e.g. the cost's linear
   // estimate): when given, it is polished and certified in closed form before any SDP
-  // iteration (if closed_form and there is no twin: the closed form is for one minimiser),
-  // and offered to the certificate after each iteration.
+  // iteration (if closed_form: certificate.h's for one minimiser, twin_certificate.h's for a
+  // planar scene's twin pair), and offered to the certificate after each iteration.
   const Eigen::Vector4d* start = nullptr;
   bool closed_form = true;
   // Try the projection certificate from the dual iterate after each interior-point iteration
