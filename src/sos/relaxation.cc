@@ -84,6 +84,40 @@ namespace {
 
 // Early stop for the interior-point method: polish candidates from the moment matrix once
 // <X, S> is small, then stop as soon as the rigorous bound certifies the best of them.
+// A start for planar scenes (twin axis n), where the cost's linear estimate is ill-posed (P has
+// a 3-dimensional kernel): p4 = r^T P r sees only R's columns along the plane, C = R [b1 b2]
+// (b1, b2 = n x b1, n orthonormal), so C is taken from the eigenvector of least eigenvalue of the
+// 6 x 6 restriction of P, made an orthonormal pair (polar factor) and completed by c1 x c2
+// (either sign of the eigenvector: the two signs are the twins). P = Lr^T G Lr with
+// Lr = H^-1 L^T / 4 (L H^-1 L^T = 4 I), exact for G = L^T P L. False if C has rank < 2.
+bool planar_start(const Quartic4& p4, const Eigen::Vector3d& n, Eigen::Vector4d& q) {
+  const Basis4& basis = Basis4::get();
+  const Eigen::Matrix<double, 10, 9> Lr =
+      0.25 * basis.H.diagonal().cwiseInverse().asDiagonal() * rotation_from_quadratics().transpose();
+  const Eigen::Matrix<double, 9, 9> P = Lr.transpose() * p4.G * Lr;
+  Eigen::Vector3d b1 = n.unitOrthogonal();
+  const Eigen::Vector3d b2 = n.cross(b1);
+  Eigen::Matrix<double, 9, 6> Mb = Eigen::Matrix<double, 9, 6>::Zero();
+  for (int i = 0; i < 3; ++i)
+    for (int j = 0; j < 3; ++j) {
+      Mb(3 * i + j, i) = b1[j];
+      Mb(3 * i + j, 3 + i) = b2[j];
+    }
+  const Eigen::Matrix<double, 6, 6> Pt = Mb.transpose() * P * Mb;
+  Eigen::SelfAdjointEigenSolver<Eigen::Matrix<double, 6, 6>> es(Pt);
+  Eigen::Matrix<double, 3, 2> C;
+  C << es.eigenvectors().col(0).head<3>(), es.eigenvectors().col(0).tail<3>();
+  Eigen::SelfAdjointEigenSolver<Eigen::Matrix2d> es2(C.transpose() * C);
+  if (!(es2.eigenvalues()[0] > 1e-12 * es2.eigenvalues()[1])) return false;
+  C = C * (es2.eigenvectors() * es2.eigenvalues().cwiseInverse().cwiseSqrt().asDiagonal() *
+           es2.eigenvectors().transpose());
+  Eigen::Matrix3d Rc, Rb;
+  Rc << C.col(0), C.col(1), C.col(0).cross(C.col(1));
+  Rb << b1, b2, n;
+  q = rotation_to_quaternion(Rc * Rb.transpose());
+  return q.allFinite();
+}
+
 // Try to certify the best minimum found so far (and its twin) by projection: from B0 (an
 // interior-point iterate, as a Gram matrix of p4 - f |q|^4), or in closed form (B0 null:
 // certify_minimum, or for a planar scene's twin pair certify_twin_minimum, twin_certificate.h).
@@ -192,6 +226,14 @@ RelaxationOutput solve_relaxation(const Quartic4& p4, const SdpOptions& options,
       return out;
     };
     if (target && target->start) {
+      Eigen::Vector4d qp;
+      if (target->closed_form && target->twin_axis && planar_start(p4, *target->twin_axis, qp)) {
+        out.minima.add_polished(p4, qp);
+        if (attempt(nullptr, 0.0)) {
+          out.iterations = 0;
+          return certified_by_projection();
+        }
+      }
       out.minima.add_polished(p4, *target->start);
       if (target->closed_form && attempt(nullptr, 0.0)) {
         out.iterations = 0;
