@@ -3,7 +3,19 @@
 #include <Eigen/Cholesky>
 #include <Eigen/Eigenvalues>
 #include <Eigen/LU>
+#include <algorithm>
 #include <cmath>
+
+// The per-point kernels (build_cost's sums, eq1_cost) are compiled three times on x86-64 Linux
+// with GCC (AVX-512, AVX2 and the baseline SSE2, chosen at load time). None contracts a * b + c
+// into an FMA (fp-contract=off below) and all sum in the same order (kLanes partial sums per
+// accumulator, lane l taking the points i = l mod kLanes, combined by one fixed tree), so the
+// results are bit-identical whichever clone runs.
+#if defined(__GNUC__) && !defined(__clang__) && defined(__x86_64__) && defined(__linux__)
+#define SOSPNP_CLONES __attribute__((target_clones("avx512f", "avx2", "default")))
+#else
+#define SOSPNP_CLONES
+#endif
 
 namespace sospnp::detail {
 
@@ -13,7 +25,209 @@ Eigen::Vector3d unit(const Eigen::Vector3d& b) {
   const double m = b.cwiseAbs().maxCoeff();
   return (b / m).normalized();
 }
+
+constexpr int kLanes = 8;   // partial sums per accumulator (one AVX-512 register of doubles)
+constexpr int kChunk = 64;  // points per pass of build_cost's structure-of-arrays scratch
+// |b|^2 in this range: w u u^T = w b b^T / |b|^2 and the residual x - b (b^T x) / |b|^2 directly;
+// outside it (|b|^2 would overflow or lose bits to underflow), by unit() (rare).
+constexpr double kNormLo = 1e-280, kNormHi = 1e280;
+
+// alpha = w (sym(u u^T)), w and beta = (sym(p p^T), p) of one chunk, one row per entry.
+struct CostChunk {
+  alignas(64) double alpha[6][kChunk];
+  alignas(64) double w[kChunk];
+  alignas(64) double beta[9][kChunk];
+};
+
+// Sums of one chunk: acc[a][j][l] += sum over its points k = l mod kLanes of alpha_a beta_j, with
+// alpha_6 = w and beta_9 = 1 (a < 7, j < 10).
+using CostSums = double[7][10][kLanes];
+
+// Combines the lanes of acc in a fixed order.
+double lane_sum(const double* v) { return ((v[0] + v[1]) + (v[2] + v[3])) + ((v[4] + v[5]) + (v[6] + v[7])); }
 }  // namespace
+
+namespace kernels {
+#if defined(__GNUC__) && !defined(__clang__)
+#pragma GCC push_options
+// no-trapping-math: lets the compiler evaluate both arms of the selects below (it changes no value).
+#pragma GCC optimize("fp-contract=off", "no-trapping-math")
+#pragma GCC diagnostic push
+#pragma GCC diagnostic ignored "-Wpsabi"  // Lanes in always-inline helpers only: no call ABI
+#elif defined(__clang__)
+#pragma clang fp contract(off)
+#endif
+
+#define SOSPNP_INLINE inline __attribute__((always_inline))
+
+template <bool Weighted>
+SOSPNP_INLINE int fill_cost_chunk_impl(const double* __restrict X, const double* __restrict U,
+                                       const double* __restrict W, double wmax, int m, const double* o,
+                                       CostChunk& __restrict c, int* __restrict suspect) {
+  int odd = 0, bad = 0;
+  const double o0 = o[0], o1 = o[1], o2 = o[2];
+  for (int k = 0; k < kChunk; ++k) {
+    const double x = X[3 * k], y = X[3 * k + 1], z = X[3 * k + 2];
+    const double ux = U[3 * k], uy = U[3 * k + 1], uz = U[3 * k + 2];
+    // The values' checks of every point, weighted or not: v - v is 0 exactly iff v is finite.
+    const double fin = ((x - x) + (y - y)) + ((z - z) + ((ux - ux) + ((uy - uy) + (uz - uz))));
+    const double bb_raw = ux * ux + uy * uy + uz * uz;  // 0 iff b = 0 or |b|^2 underflows
+    bad += (k < m) & !((fin == 0) & (bb_raw > 0));
+    const double wk = Weighted ? W[k] / wmax : 1.0;
+    const bool use = (k < m) & (wk > 0);  // a zero-weight point contributes nothing, whatever its values
+    const double px = use ? x - o0 : 0.0, py = use ? y - o1 : 0.0, pz = use ? z - o2 : 0.0;
+    const double bx = use ? ux : 1.0, by = use ? uy : 0.0, bz = use ? uz : 0.0;
+    const double bb = bx * bx + by * by + bz * bz;
+    const double s = use ? wk / bb : 0.0;
+    odd += use & !((bb >= kNormLo) & (bb <= kNormHi));
+    c.alpha[0][k] = s * (bx * bx);
+    c.alpha[1][k] = s * (bx * by);
+    c.alpha[2][k] = s * (bx * bz);
+    c.alpha[3][k] = s * (by * by);
+    c.alpha[4][k] = s * (by * bz);
+    c.alpha[5][k] = s * (bz * bz);
+    c.w[k] = use ? wk : 0.0;
+    c.beta[0][k] = px * px;
+    c.beta[1][k] = px * py;
+    c.beta[2][k] = px * pz;
+    c.beta[3][k] = py * py;
+    c.beta[4][k] = py * pz;
+    c.beta[5][k] = pz * pz;
+    c.beta[6][k] = px;
+    c.beta[7][k] = py;
+    c.beta[8][k] = pz;
+  }
+  *suspect = bad;
+  return odd;
+}
+
+// Fills the chunk with its kChunk points of X, U (packed columns x, y, z; all kChunk readable),
+// W (null: unit weights; else the raw weights, divided here by wmax), shifted by o. Points
+// k >= m and zero-weight points get alpha = w = beta = 0. Returns the number of points in use
+// whose |b|^2 leaves [kNormLo, kNormHi] (their alpha is left for the caller to redo); *suspect:
+// the number of points k < m with a non-finite coordinate or |b|^2 = 0 (b = 0 or underflow).
+SOSPNP_CLONES int fill_cost_chunk(const double* X, const double* U, const double* W, double wmax, int m,
+                                  const double* o, CostChunk& c, int* suspect) {
+  return W ? fill_cost_chunk_impl<true>(X, U, W, wmax, m, o, c, suspect)
+           : fill_cost_chunk_impl<false>(X, U, nullptr, 1.0, m, o, c, suspect);
+}
+
+// kLanes doubles as one value: the compiler lowers its operations to the clone's registers (one
+// AVX-512 register, two AVX2 or four SSE2 ones), lane by lane, the same values in every clone.
+typedef double Lanes __attribute__((vector_size(8 * kLanes)));
+
+SOSPNP_INLINE Lanes load(const double* p) {
+  Lanes v;
+  __builtin_memcpy(&v, p, sizeof v);
+  return v;
+}
+SOSPNP_INLINE void store(double* p, const Lanes& v) { __builtin_memcpy(p, &v, sizeof v); }
+
+template <bool Weighted>
+SOSPNP_INLINE void accumulate_cost_chunk_impl(const CostChunk& __restrict c, CostSums& __restrict acc) {
+  for (int j = 0; j < 9; ++j) {
+    Lanes s0 = load(acc[0][j]), s1 = load(acc[1][j]), s2 = load(acc[2][j]), s3 = load(acc[3][j]),
+          s4 = load(acc[4][j]), s5 = load(acc[5][j]), s6 = load(acc[6][j]);
+    for (int k = 0; k < kChunk; k += kLanes) {
+      const Lanes b = load(c.beta[j] + k);
+      s0 += load(c.alpha[0] + k) * b;
+      s1 += load(c.alpha[1] + k) * b;
+      s2 += load(c.alpha[2] + k) * b;
+      s3 += load(c.alpha[3] + k) * b;
+      s4 += load(c.alpha[4] + k) * b;
+      s5 += load(c.alpha[5] + k) * b;
+      if (Weighted)
+        s6 += load(c.w + k) * b;
+      else
+        s6 += b;
+    }
+    store(acc[0][j], s0), store(acc[1][j], s1), store(acc[2][j], s2), store(acc[3][j], s3);
+    store(acc[4][j], s4), store(acc[5][j], s5), store(acc[6][j], s6);
+  }
+  // j = 9 (beta_9 = 1): the sums of alpha and w.
+  Lanes s0 = load(acc[0][9]), s1 = load(acc[1][9]), s2 = load(acc[2][9]), s3 = load(acc[3][9]),
+        s4 = load(acc[4][9]), s5 = load(acc[5][9]), s6 = load(acc[6][9]);
+  for (int k = 0; k < kChunk; k += kLanes) {
+    s0 += load(c.alpha[0] + k);
+    s1 += load(c.alpha[1] + k);
+    s2 += load(c.alpha[2] + k);
+    s3 += load(c.alpha[3] + k);
+    s4 += load(c.alpha[4] + k);
+    s5 += load(c.alpha[5] + k);
+    s6 += load(c.w + k);
+  }
+  store(acc[0][9], s0), store(acc[1][9], s1), store(acc[2][9], s2), store(acc[3][9], s3);
+  store(acc[4][9], s4), store(acc[5][9], s5), store(acc[6][9], s6);
+}
+
+// acc += the chunk's sums (CostSums). weighted false: every w is 0 or 1 and beta = 0 where w = 0,
+// so w beta_j = beta_j exactly: row 6 is summed without the products.
+SOSPNP_CLONES void accumulate_cost_chunk(const CostChunk& c, bool weighted, CostSums& acc) {
+  if (weighted)
+    accumulate_cost_chunk_impl<true>(c, acc);
+  else
+    accumulate_cost_chunk_impl<false>(c, acc);
+}
+
+template <bool Weighted>
+SOSPNP_INLINE int eq1_kernel_impl(const double* __restrict X, const double* __restrict U,
+                                  const double* __restrict W, int n, const double* R, const double* o,
+                                  const double* ts, double* e, int* count) {
+  Lanes es = {};
+  int cnt = 0, odd = 0;
+  const double R0 = R[0], R1 = R[1], R2 = R[2], R3 = R[3], R4 = R[4], R5 = R[5], R6 = R[6], R7 = R[7],
+               R8 = R[8];
+  const double o0 = o[0], o1 = o[1], o2 = o[2], t0 = ts[0], t1 = ts[1], t2 = ts[2];
+  alignas(64) double v[kChunk];  // the chunk's terms, then summed in kLanes lanes
+  for (int i0 = 0; i0 < n; i0 += kChunk) {
+    const int m = std::min(kChunk, n - i0);  // a multiple of kLanes
+    const double* Xc = X + 3 * i0;
+    const double* Uc = U + 3 * i0;
+    for (int k = 0; k < m; ++k) {
+      const double px = Xc[3 * k] - o0, py = Xc[3 * k + 1] - o1, pz = Xc[3 * k + 2] - o2;
+      const double bx = Uc[3 * k], by = Uc[3 * k + 1], bz = Uc[3 * k + 2];
+      const double x0 = ((R0 * px + R3 * py) + R6 * pz) + t0;
+      const double x1 = ((R1 * px + R4 * py) + R7 * pz) + t1;
+      const double x2 = ((R2 * px + R5 * py) + R8 * pz) + t2;
+      const double bb = bx * bx + by * by + bz * bz;
+      const double d = bx * x0 + by * x1 + bz * x2;
+      const double f = d / bb;
+      const double r0 = x0 - bx * f, r1 = x1 - by * f, r2 = x2 - bz * f;
+      const double rr = r0 * r0 + r1 * r1 + r2 * r2;
+      const bool normal = (bb >= kNormLo) & (bb <= kNormHi);
+      if (Weighted) {
+        const double w = W[i0 + k];
+        v[k] = normal & (w > 0) ? w * rr : 0.0;
+      } else {
+        v[k] = normal ? rr : 0.0;
+      }
+      cnt += normal & (d > 0);
+      odd += !normal;
+    }
+    for (int k = 0; k < m; k += kLanes) es += load(v + k);
+  }
+  store(e, es);
+  *count = cnt;
+  return odd;
+}
+
+// Eq. (1) over points [0, n) with n a multiple of kLanes (packed columns as fill_cost_chunk; W
+// null: unit weights, zero-weight points add nothing; R column-major): x = R (p - o) + ts, the
+// residual x - b (b^T x) / |b|^2, kLanes partial sums e[l] (lane l: points i = l mod kLanes).
+// Counts b^T x > 0 into *count. Points whose |b|^2 leaves [kNormLo, kNormHi] are left out of both
+// and counted in the return value.
+SOSPNP_CLONES int eq1_kernel(const double* X, const double* U, const double* W, int n, const double* R,
+                             const double* o, const double* ts, double* e, int* count) {
+  return W ? eq1_kernel_impl<true>(X, U, W, n, R, o, ts, e, count)
+           : eq1_kernel_impl<false>(X, U, nullptr, n, R, o, ts, e, count);
+}
+
+#undef SOSPNP_INLINE
+#if defined(__GNUC__) && !defined(__clang__)
+#pragma GCC diagnostic pop
+#pragma GCC pop_options
+#endif
+}  // namespace kernels
 
 Eigen::Vector4d linear_rotation_estimate(const Cost& cost) {
   using Mat9 = Eigen::Matrix<double, 9, 9>;
@@ -63,26 +277,56 @@ Cost build_cost(const Eigen::Ref<const Eigen::Matrix3Xd>& points,
   // (sum w Q C)_{a, 3c+k} = [a == c] (sum w p)_k - sum w u_a u_c p_k,
   // sum w Q (x) p p^T = I (x) (sum w p p^T) - sum w (u u^T) (x) (p p^T).
   // All of these are entries of M = sum alpha beta^T with alpha = w (sym(u u^T), 1) and
-  // beta = (sym(p p^T), p, 1) (sym: the 6 distinct entries): one 7 x 10 rank-one update per
-  // point, a third of the flops of forming the 9 x 9 and 3 x 9 sums directly.
+  // beta = (sym(p p^T), p, 1) (sym: the 6 distinct entries; w u u^T = w b b^T / |b|^2 for the
+  // bearing b as given): a third of the flops of forming the 9 x 9 and 3 x 9 sums directly. One
+  // pass over the points, in chunks: alpha and beta of kChunk points into a structure-of-arrays
+  // scratch (on the stack), then the 70 sums over it, kLanes partial sums each (vectorised).
   static constexpr int kSym[6][2] = {{0, 0}, {0, 1}, {0, 2}, {1, 1}, {1, 2}, {2, 2}};
   static constexpr int kIdx[3][3] = {{0, 1, 2}, {1, 3, 4}, {2, 4, 5}};
-  Eigen::Matrix<double, 7, 10> M = Eigen::Matrix<double, 7, 10>::Zero();
-  for (int i = 0; i < n; ++i) {
-    const double w = weighted ? weights[i] / wmax : 1.0;
-    if (!(w > 0)) continue;
-    const Eigen::Vector3d p = points.col(i) - origin;
-    const Eigen::Vector3d u = unit(bearings.col(i));
-    Eigen::Matrix<double, 7, 1> alpha;
-    Eigen::Matrix<double, 10, 1> beta;
-    for (int k = 0; k < 6; ++k) {
-      alpha[k] = w * u[kSym[k][0]] * u[kSym[k][1]];
-      beta[k] = p[kSym[k][0]] * p[kSym[k][1]];
+  Eigen::Matrix<double, 7, 10> M;
+  {
+    alignas(64) CostSums acc = {};
+    CostChunk chunk;
+    // The chunks the kernel cannot read in place (columns not packed, the last partial one) are
+    // copied here first; its unused columns stay readable (zero).
+    Eigen::Matrix<double, 3, kChunk> Xc = Eigen::Matrix<double, 3, kChunk>::Zero();
+    Eigen::Matrix<double, 3, kChunk> Uc = Eigen::Matrix<double, 3, kChunk>::Zero();
+    Eigen::Matrix<double, kChunk, 1> Wc = Eigen::Matrix<double, kChunk, 1>::Zero();
+    const bool packed = points.outerStride() == 3 && bearings.outerStride() == 3;
+    const double* w_all = weighted ? weights.data() : nullptr;
+    for (int i0 = 0; i0 < n; i0 += kChunk) {
+      const int m = std::min(kChunk, n - i0);
+      const double* X = points.col(i0).data();
+      const double* U = bearings.col(i0).data();
+      const double* W = weighted ? w_all + i0 : nullptr;
+      if (!packed || m < kChunk) {
+        Xc.leftCols(m) = points.middleCols(i0, m);
+        Uc.leftCols(m) = bearings.middleCols(i0, m);
+        X = Xc.data();
+        U = Uc.data();
+        if (weighted) {
+          Wc.head(m) = weights.segment(i0, m);
+          W = Wc.data();
+        }
+      }
+      int suspect = 0;
+      const int odd = kernels::fill_cost_chunk(X, U, W, wmax, m, origin.data(), chunk, &suspect);
+      if (suspect > 0) cost.values_checked = false;
+      if (odd > 0) {
+        // Bearings of extreme length (|b|^2 would overflow or underflow): u by unit().
+        for (int k = 0; k < m; ++k) {
+          if (!(chunk.w[k] > 0)) continue;
+          const Eigen::Vector3d b = bearings.col(i0 + k);
+          const double bb = b[0] * b[0] + b[1] * b[1] + b[2] * b[2];  // as the kernel
+          if (bb >= kNormLo && bb <= kNormHi) continue;
+          const Eigen::Vector3d u = unit(b);
+          for (int a = 0; a < 6; ++a) chunk.alpha[a][k] = chunk.w[k] * u[kSym[a][0]] * u[kSym[a][1]];
+        }
+      }
+      kernels::accumulate_cost_chunk(chunk, weighted, acc);
     }
-    alpha[6] = w;
-    beta.segment<3>(6) = p;
-    beta[9] = 1.0;
-    M.noalias() += alpha * beta.transpose();
+    for (int a = 0; a < 7; ++a)
+      for (int j = 0; j < 10; ++j) M(a, j) = lane_sum(acc[a][j]);
   }
   const double sum_w = M(6, 9);
   const Eigen::Vector3d sum_p = M.block<1, 3>(6, 6).transpose();
@@ -148,20 +392,37 @@ double eq1_cost(const Cost& cost, const Eigen::Matrix3d& R, const Eigen::Vector3
                 const Eigen::Ref<const Eigen::Matrix3Xd>& bearings,
                 const Eigen::Ref<const Eigen::VectorXd>& weights, int* positive_depths) {
   const Eigen::Vector3d t_shift = t + R * cost.origin;
-  const bool weighted = weights.size() == points.cols();
-  double e = 0;
+  const int n = static_cast<int>(points.cols());
+  const bool weighted = weights.size() == n;
+  // Points one at a time (the tail past the last full block of kLanes, and every point when the
+  // columns are not packed or a bearing has an extreme length): unit bearings.
+  double tail = 0;
   int count = 0;
-  for (int i = 0; i < points.cols(); ++i) {
+  auto one = [&](int i) {
     const Eigen::Vector3d x = R * (points.col(i) - cost.origin) + t_shift;
     const Eigen::Vector3d u = unit(bearings.col(i));
     const double d = u.dot(x);
     count += d > 0;
-    if (weighted && !(weights[i] > 0)) continue;
+    if (weighted && !(weights[i] > 0)) return;
     const Eigen::Vector3d res = x - u * d;
-    e += (weighted ? weights[i] : 1.0) * res.squaredNorm();
+    tail += (weighted ? weights[i] : 1.0) * res.squaredNorm();
+  };
+  int blocked = 0;
+  double e[kLanes] = {};
+  if (points.outerStride() == 3 && bearings.outerStride() == 3) {
+    blocked = n - n % kLanes;
+    const int odd = kernels::eq1_kernel(points.data(), bearings.data(), weighted ? weights.data() : nullptr,
+                                        blocked, R.data(), cost.origin.data(), t_shift.data(), e, &count);
+    if (odd > 0)
+      for (int i = 0; i < blocked; ++i) {
+        const Eigen::Vector3d b = bearings.col(i);
+        const double bb = b[0] * b[0] + b[1] * b[1] + b[2] * b[2];  // as the kernel
+        if (!(bb >= kNormLo && bb <= kNormHi)) one(i);
+      }
   }
+  for (int i = blocked; i < n; ++i) one(i);
   if (positive_depths) *positive_depths = count;
-  return e;
+  return lane_sum(e) + tail;
 }
 
 Eigen::Matrix4d depth_form(const Cost& cost, const Eigen::Vector3d& point, const Eigen::Vector3d& bearing) {

@@ -9,7 +9,8 @@
 // One pass over the points. The world points are shifted and scaled (p' = (p - o) / s, o the
 // first point, s their RMS spread): E is then exactly s^2 times the normalised cost, and
 // t = s t' - R o. P is further divided by its trace so that the SDP is well scaled.
-// Input: bearings of any non-zero length (normalised here), weights >= 0.
+// Input: bearings of any non-zero length (normalised here), weights >= 0 (checked by the caller;
+// the values of points and bearings are checked in the pass: Cost::values_checked).
 #pragma once
 
 #include <Eigen/Core>
@@ -31,6 +32,10 @@ struct Cost {
   bool planar = false;                 // points (numerically) on one plane
   bool collinear = false;              // points (numerically) on one line: rotation about it is free
   Eigen::Vector3d plane_normal = Eigen::Vector3d::UnitZ();
+  // The pass over the points saw every coordinate of points and bearings finite and no
+  // |b|^2 = 0 (zero-weight points included): the values' checks of solve_pnp, made in the same
+  // pass. false: some value fails them; the caller runs the exact checks (and throws).
+  bool values_checked = true;
 
   // Factor from the normalised quartic to Eq. (1) in input units.
   double to_input_units() const { return scale * scale * trace_norm; }
