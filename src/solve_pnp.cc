@@ -19,6 +19,8 @@ namespace sospnp {
 
 namespace {
 
+// The counts and the weights. The values of points and bearings are checked in build_cost's pass
+// (Cost::values_checked); where it saw a bad one, check_values names it.
 void check_inputs(const Eigen::Ref<const Eigen::Matrix3Xd>& points3d,
                   const Eigen::Ref<const Eigen::Matrix3Xd>& bearings,
                   const Eigen::Ref<const Eigen::VectorXd>& weights) {
@@ -27,11 +29,6 @@ void check_inputs(const Eigen::Ref<const Eigen::Matrix3Xd>& points3d,
   if (bearings.cols() != n)
     throw InvalidInput("bearings: expected " + std::to_string(n) + " bearings (one per point), got " +
                        std::to_string(bearings.cols()));
-  if (!points3d.allFinite()) throw InvalidInput("points3d: contains NaN or infinite values");
-  if (!bearings.allFinite()) throw InvalidInput("bearings: contains NaN or infinite values");
-  for (Eigen::Index i = 0; i < n; ++i)
-    if (!(bearings.col(i).squaredNorm() > 0))
-      throw InvalidInput("bearings: bearing " + std::to_string(i) + " is zero");
   if (weights.size() != 0) {
     if (weights.size() != n)
       throw InvalidInput("weights: expected " + std::to_string(n) + " weights, got " +
@@ -40,6 +37,15 @@ void check_inputs(const Eigen::Ref<const Eigen::Matrix3Xd>& points3d,
       throw InvalidInput("weights: must be finite and non-negative");
     if (!(weights.sum() > 0)) throw InvalidInput("weights: all weights are zero");
   }
+}
+
+void check_values(const Eigen::Ref<const Eigen::Matrix3Xd>& points3d,
+                  const Eigen::Ref<const Eigen::Matrix3Xd>& bearings) {
+  if (!points3d.allFinite()) throw InvalidInput("points3d: contains NaN or infinite values");
+  if (!bearings.allFinite()) throw InvalidInput("bearings: contains NaN or infinite values");
+  for (Eigen::Index i = 0; i < bearings.cols(); ++i)
+    if (!(bearings.col(i).squaredNorm() > 0))
+      throw InvalidInput("bearings: bearing " + std::to_string(i) + " is zero");
 }
 
 }  // namespace
@@ -58,6 +64,7 @@ PnPResult solve_pnp(const Eigen::Ref<const Eigen::Matrix3Xd>& points3d,
   check_inputs(points3d, bearings, weights);
   const int n_points = static_cast<int>(points3d.cols());
   const CostStage cs = cost_stage(points3d, bearings, weights);
+  if (!cs.cost.values_checked) check_values(points3d, bearings);
   if (cs.degenerate) return degenerate_result(cs, n_points);
   const Tolerance tolerance{options.certify_abs_tolerance * cs.cost_scale, options.certify_rel_tolerance};
   const bool searches = options.method == Method::kAuto || options.method == Method::kSlices;
