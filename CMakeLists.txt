@@ -81,6 +81,10 @@ target_include_directories(sospnp
 find_package(Threads REQUIRED)
 target_link_libraries(sospnp PUBLIC Eigen3::Eigen Threads::Threads)
 target_compile_options(sospnp PRIVATE $<$<CXX_COMPILER_ID:GNU,Clang>:-Wall -Wextra>)
+# camera.cc: sqrt without errno, so that the point loops of the undistortion vectorise (sqrt is
+# correctly rounded either way: no result changes).
+set_source_files_properties(src/geometry/camera.cc PROPERTIES COMPILE_OPTIONS
+                            $<$<CXX_COMPILER_ID:GNU,Clang>:-fno-math-errno>)
 
 if(SOSPNP_BUILD_PYTHON)
   find_package(Python 3.9 COMPONENTS Interpreter Development.Module REQUIRED)
@@ -130,4 +134,8 @@ if(SOSPNP_BUILD_TESTS)
   add_test(NAME test_generalized COMMAND test_generalized)
   add_test(NAME test_wedges COMMAND test_wedges)
   add_test(NAME test_twin_certificate COMMAND test_twin_certificate)
+  add_executable(test_camera tests/cpp/test_camera.cc)  # undistortion: round trips, SIMD copies, folds
+  target_link_libraries(test_camera PRIVATE sospnp)
+  target_include_directories(test_camera PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/src ${CMAKE_CURRENT_SOURCE_DIR}/tests/cpp)
+  add_test(NAME test_camera COMMAND test_camera)
 endif()

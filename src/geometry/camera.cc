@@ -2,17 +2,18 @@
 // robust damped-Newton fallback), projection. The models and formulas are in camera.h.
 #include "sospnp/camera.h"
 
-// sqrt without errno (the inputs are never negative): lets GCC vectorise the point loops.
-#if defined(__GNUC__) && !defined(__clang__)
-#pragma GCC optimize("no-math-errno")
-#endif
-
 #include <Eigen/LU>
 #include <algorithm>
 #include <cmath>
 #include <limits>
 
 #include "sospnp/errors.h"
+
+#if defined(__GNUC__)
+#define SOSPNP_INLINE inline __attribute__((always_inline))
+#else
+#define SOSPNP_INLINE inline
+#endif
 
 namespace sospnp {
 
@@ -43,6 +44,7 @@ struct Dist {
   bool radial_only = true;  // p = s = 0 and no tilt: a 1-D problem in the radius
   bool tilt = false;
   bool wrap = false;  // fisheye models: bearings from the equidistant point
+  double tmax = 0;    // largest |x|^2 of the camera's branch (set by pixels_to_bearings)
   Eigen::Matrix3d H = Eigen::Matrix3d::Identity(), Hinv = Eigen::Matrix3d::Identity();
 };
 
@@ -157,13 +159,17 @@ Eigen::Vector2d undistort_core(const Dist& D, const Eigen::Vector2d& xd, bool* o
     }
     if (!improved) break;
   }
-  if (ok) *ok = rn <= 1e-10 * std::max(1.0, xd.norm()) && J.determinant() > 0;
+  // on the camera's branch: det J > 0 and a positive radial factor (num, den > 0)
+  const double r2 = x.squaredNorm();
+  const double num = 1.0 + r2 * (D.a[0] + r2 * (D.a[1] + r2 * (D.a[2] + r2 * D.a[3])));
+  const double den = 1.0 + r2 * (D.b[0] + r2 * (D.b[1] + r2 * D.b[2]));
+  if (ok) *ok = rn <= 1e-10 * std::max(1.0, xd.norm()) && J.determinant() > 0 && num > 0 && den > 0;
   return x;
 }
 
 // sin(th) / th and cos(th) for th in [0, pi] (to ~2e-16, vectorisable): Taylor series of
 // a = th / 4, then two angle doublings.
-inline void sinc_cos(double th, double* sinc, double* cos) {
+SOSPNP_INLINE void sinc_cos(double th, double* sinc, double* cos) {
   const double a = 0.25 * th, t = a * a;
   // sin(a) / a and cos(a): the series to t^8 and t^9 (remainders < 1e-19 for a <= pi / 4)
   const double S =
@@ -199,119 +205,356 @@ inline Eigen::Vector3d bearing_of(const Dist& D, double x, double y) {
   return Eigen::Vector3d(sc * x, sc * y, c);
 }
 
-constexpr int kBlock = 16;    // points per block of the fast inversion
-constexpr int kMaxIter = 12;  // Newton steps before a point goes to the robust fallback
+// ---- the fast inversion (pixels_to_bearings) --------------------------------------------------
+// Points go in chunks of kChunk, structure of arrays on the stack; each stage is a loop over the
+// chunk without branches, so that the compiler vectorises it (an AVX2 copy of the chunk kernels
+// is chosen at run time on x86-64; no FMA in either copy, so both give the same bits):
+//   1. pixel -> distorted normalised point (K^-1, then the inverse tilt homography);
+//   2. a fixed number of steps from a first-order start: radial-only models solve the 1-D
+//      h(c) = c num(c^2 s) - den(c^2 s) = 0 for the scale c of x = c x_d (s = |x_d|^2) by
+//      kRadialSteps Halley steps from c0 = den(s) / num(s); the others the 2-D
+//      G(x) = x num(r^2) + den(r^2) (T(x) - x_d) = 0 (= den F: no division but 1 / det J) by
+//      kGeneralSteps Newton steps from x0 = (x_d - T(x_d)) den(|x_d|^2) / num(|x_d|^2);
+//   3. the accuracy check at the last iterate: |distort(x) - x_d| <= 1e-15 |(x_d, 1)|, on the
+//      camera's branch (det J > 0, den > 0, num > 0 (radial: h' > 0, c > 0), |x| < kRmax, fisheye
+//      models theta <= pi);
+//   4. the bearing, normalize(x, y, 1) or (sin(theta) / theta (x, y), cos(theta)).
+// Points that fail the check (near the fold, or without an inverse) take the robust path:
+// radial-only models a safeguarded Newton on [0, r_fold] of the radius (r_fold: the first zero of
+// d r_d / d r, computed once per set of coefficients; r_d beyond r_d(r_fold): NaN), the others
+// the damped Newton of undistort().
+constexpr int kChunk = 64;
+constexpr int kRadialSteps = 3;   // Halley: cubic convergence from the first-order start
+constexpr int kGeneralSteps = 5;  // Newton: quadratic
 constexpr double kTol = 1e-15;
+constexpr double kRmax = 1e4;  // largest undistorted radius of the pinhole models (89.994 deg)
 
-// Radial-only inversion, a block of m points with squared distorted radii s: the scale c with
-// x = c x_d solves h(c) = c num(c^2 s) - den(c^2 s) = 0, from the first-order c0 = den(s) / num(s).
-// ok[i]: converged (|x(c) - x_d| <= 1e-15 max(1, r_d)) on the increasing branch with den > 0.
-// One Newton pass over the block (branch-free, vectorisable); returns the number of points not
-// converged before the pass (converged points keep their c).
-inline int radial_pass(const Dist& D, const double* __restrict s, const double* __restrict rd,
-                       double* __restrict c, double* __restrict hp_out, double* __restrict den_out,
-                       double* __restrict h_out, int m, bool step) {
-  const double a0 = D.a[0], a1 = D.a[1], a2 = D.a[2], a3 = D.a[3], b0 = D.b[0], b1 = D.b[1], b2 = D.b[2];
-  int open = 0;
+// sqrt in the vectorised loops (CMakeLists.txt builds this file with -fno-math-errno: no branch).
+SOSPNP_INLINE double fsqrt(double x) { return __builtin_sqrt(x); }
+
+// The pixel -> distorted normalised point map.
+struct Frame {
+  double ifx, ify, cx, cy, skew;
+  bool tilt;
+  double G[9];  // inverse tilt homography, row-major
+};
+
+SOSPNP_INLINE void normalise(const Frame& F, const double* __restrict p, int m, double* __restrict xd,
+                             double* __restrict yd) {
+  const double ifx = F.ifx, ify = F.ify, cx = F.cx, cy = F.cy, skew = F.skew;
   for (int i = 0; i < m; ++i) {
-    const double cc = c[i], si = s[i], r2 = cc * cc * si;
-    const double num = 1.0 + r2 * (a0 + r2 * (a1 + r2 * (a2 + r2 * a3)));
-    const double dnum = a0 + r2 * (2 * a1 + r2 * (3 * a2 + 4 * a3 * r2));
-    const double dn = 1.0 + r2 * (b0 + r2 * (b1 + r2 * b2));
-    const double dden = b0 + r2 * (2 * b1 + 3 * b2 * r2);
-    const double h = cc * num - dn;
-    const double hp = num + 2 * r2 * dnum - 2 * cc * si * dden;
-    const double lim = kTol * std::abs(dn) * std::max(1.0, rd[i]);
-    const bool conv = std::abs(h) * rd[i] <= lim;
-    const double next = cc - h / hp;
-    c[i] = (step & !conv) ? next : cc;
-    hp_out[i] = hp;
-    den_out[i] = dn;
-    h_out[i] = h;
-    open += conv ? 0 : 1;
+    const double y = (p[2 * i + 1] - cy) * ify;
+    yd[i] = y;
+    xd[i] = (p[2 * i] - cx - skew * y) * ifx;
   }
-  return open;
+  if (F.tilt) {
+    const double* G = F.G;
+    for (int i = 0; i < m; ++i) {
+      const double x = xd[i], y = yd[i];
+      const double iw = 1.0 / (G[6] * x + G[7] * y + G[8]);
+      xd[i] = (G[0] * x + G[1] * y + G[2]) * iw;
+      yd[i] = (G[3] * x + G[4] * y + G[5]) * iw;
+    }
+  }
 }
 
-inline void radial_block(const Dist& D, const double* s, int m, double* c, bool* ok) {
+// Radial-only models: kRadialSteps Halley steps on h(c), then the check.
+template <bool Rational>
+SOSPNP_INLINE void radial_solve(const Dist& D, const double* __restrict xd, const double* __restrict yd,
+                                int m, double* __restrict xu, double* __restrict yu, double* __restrict okf) {
   const double a0 = D.a[0], a1 = D.a[1], a2 = D.a[2], a3 = D.a[3], b0 = D.b[0], b1 = D.b[1], b2 = D.b[2];
-  double rd[kBlock], h[kBlock], hp[kBlock], den[kBlock];
+  const double tmax = D.tmax;
   for (int i = 0; i < m; ++i) {
-    const double r2 = s[i];
-    const double num = 1.0 + r2 * (a0 + r2 * (a1 + r2 * (a2 + r2 * a3)));
-    const double dn = 1.0 + r2 * (b0 + r2 * (b1 + r2 * b2));
-    c[i] = dn / num;
-    rd[i] = std::sqrt(s[i]);
+    const double s = xd[i] * xd[i] + yd[i] * yd[i];
+    const double num0 = 1.0 + s * (a0 + s * (a1 + s * (a2 + s * a3)));
+    const double den0 = Rational ? 1.0 + s * (b0 + s * (b1 + s * b2)) : 1.0;
+    double c = den0 / num0;
+#pragma GCC unroll 8
+    for (int k = 0; k < kRadialSteps; ++k) {
+      const double cs = c * s, t = c * cs;
+      const double num = 1.0 + t * (a0 + t * (a1 + t * (a2 + t * a3)));
+      const double dnum = a0 + t * (2 * a1 + t * (3 * a2 + 4 * a3 * t));
+      const double ddnum = 2 * a1 + t * (6 * a2 + 12 * a3 * t);
+      double h = c * num - 1.0, hp = num + 2 * t * dnum, hpp = cs * (6 * dnum + 4 * t * ddnum);
+      if (Rational) {
+        const double den = 1.0 + t * (b0 + t * (b1 + t * b2));
+        const double dden = b0 + t * (2 * b1 + 3 * b2 * t);
+        const double ddden = 2 * b1 + 6 * b2 * t;
+        h = c * num - den;
+        hp -= 2 * cs * dden;
+        hpp -= 2 * s * dden + 4 * cs * cs * ddden;
+      }
+      c -= 2 * h * hp / (2 * hp * hp - h * hpp);
+    }
+    const double cs = c * s, t = c * cs;
+    const double num = 1.0 + t * (a0 + t * (a1 + t * (a2 + t * a3)));
+    const double dnum = a0 + t * (2 * a1 + t * (3 * a2 + 4 * a3 * t));
+    const double den = Rational ? 1.0 + t * (b0 + t * (b1 + t * b2)) : 1.0;
+    const double dden = Rational ? b0 + t * (2 * b1 + 3 * b2 * t) : 0.0;
+    const double h = c * num - den, hp = num + 2 * t * dnum - 2 * cs * dden;
+    // |x(c) - x_d| = |h| / den |x_d| <= kTol |(x_d, 1)|, squared
+    const bool ok =
+        (h * h * s <= kTol * kTol * den * den * (1.0 + s)) & (den > 0) & (hp > 0) & (c > 0) & (t < tmax);
+    okf[i] = ok ? 1.0 : 0.0;
+    xu[i] = c * xd[i];
+    yu[i] = c * yd[i];
   }
-  for (int it = 0; it < kMaxIter; ++it)
-    if (radial_pass(D, s, rd, c, hp, den, h, m, true) == 0) break;
-  radial_pass(D, s, rd, c, hp, den, h, m, false);
-  for (int i = 0; i < m; ++i)
-    ok[i] = std::abs(h[i]) * rd[i] <= kTol * std::abs(den[i]) * std::max(1.0, rd[i]) && den[i] > 0 &&
-            hp[i] > 0 && c[i] > 0;
 }
 
-// One Newton pass of the general 2-D inversion over a block (branch-free, vectorisable):
-// apply(x) = xd with the 2x2 Jacobian by Cramer's rule. Returns the points not converged before it.
-inline int general_pass(const Dist& D, const double* __restrict xd, const double* __restrict yd,
-                        const double* __restrict tol2, double* __restrict x, double* __restrict y,
-                        double* __restrict e2, double* __restrict det, int m, bool step) {
+// G(u, v) = (u, v) num + den (T(u, v) - x_d) and its Jacobian (camera.h's distortion times den).
+struct GEval {
+  double gx, gy, j00, j01, j10, j11, num, den;
+};
+
+template <bool Rational, bool Prism>
+SOSPNP_INLINE GEval g_eval(const Dist& D, double u, double v, double X, double Y) {
+  const double a0 = D.a[0], a1 = D.a[1], a2 = D.a[2], a3 = D.a[3], b0 = D.b[0], b1 = D.b[1], b2 = D.b[2];
+  const double p1 = D.p1, p2 = D.p2;
+  const double r2 = u * u + v * v, uv = u * v;
+  GEval e;
+  e.num = 1.0 + r2 * (a0 + r2 * (a1 + r2 * (a2 + r2 * a3)));
+  const double dnum = a0 + r2 * (2 * a1 + r2 * (3 * a2 + 4 * a3 * r2));
+  e.den = Rational ? 1.0 + r2 * (b0 + r2 * (b1 + r2 * b2)) : 1.0;
+  const double dden = Rational ? b0 + r2 * (2 * b1 + 3 * b2 * r2) : 0.0;
+  double tx = 2 * p1 * uv + p2 * (r2 + 2 * u * u), ty = p1 * (r2 + 2 * v * v) + 2 * p2 * uv;
+  double txu = 2 * p1 * v + 6 * p2 * u, txv = 2 * p1 * u + 2 * p2 * v;
+  double tyu = txv, tyv = 6 * p1 * v + 2 * p2 * u;
+  if (Prism) {
+    const double s0 = D.s[0], s1 = D.s[1], s2 = D.s[2], s3 = D.s[3];
+    tx += r2 * (s0 + r2 * s1);
+    ty += r2 * (s2 + r2 * s3);
+    const double dpx = 2 * (s0 + 2 * s1 * r2), dpy = 2 * (s2 + 2 * s3 * r2);
+    txu += u * dpx;
+    txv += v * dpx;
+    tyu += u * dpy;
+    tyv += v * dpy;
+  }
+  const double ex = tx - X, ey = ty - Y;
+  e.gx = u * e.num + e.den * ex;
+  e.gy = v * e.num + e.den * ey;
+  const double qx = 2 * (u * dnum + dden * ex), qy = 2 * (v * dnum + dden * ey);
+  e.j00 = e.num + u * qx + e.den * txu;
+  e.j01 = v * qx + e.den * txv;
+  e.j10 = u * qy + e.den * tyu;
+  e.j11 = e.num + v * qy + e.den * tyv;
+  return e;
+}
+
+// Models with tangential, prism or tilt terms: kGeneralSteps Newton steps on G, then the check.
+template <bool Rational, bool Prism>
+SOSPNP_INLINE void general_solve(const Dist& D, const double* __restrict xd, const double* __restrict yd,
+                                 int m, double* __restrict xu, double* __restrict yu,
+                                 double* __restrict okf) {
   const double a0 = D.a[0], a1 = D.a[1], a2 = D.a[2], a3 = D.a[3], b0 = D.b[0], b1 = D.b[1], b2 = D.b[2];
   const double p1 = D.p1, p2 = D.p2, s0 = D.s[0], s1 = D.s[1], s2 = D.s[2], s3 = D.s[3];
-  int open = 0;
+  const double tmax = D.tmax;
   for (int i = 0; i < m; ++i) {
-    const double u = x[i], v = y[i], r2 = u * u + v * v;
-    const double num = 1.0 + r2 * (a0 + r2 * (a1 + r2 * (a2 + r2 * a3)));
-    const double dnum = a0 + r2 * (2 * a1 + r2 * (3 * a2 + 4 * a3 * r2));
-    const double dn = 1.0 + r2 * (b0 + r2 * (b1 + r2 * b2));
-    const double dden = b0 + r2 * (2 * b1 + 3 * b2 * r2);
-    const double idn = 1.0 / dn;
-    const double radial = num * idn;
-    const double drad = (dnum - radial * dden) * idn;
-    const double dpx = s0 + 2 * s1 * r2, dpy = s2 + 2 * s3 * r2;
-    const double fx = u * radial + 2 * p1 * u * v + p2 * (r2 + 2 * u * u) + r2 * (s0 + r2 * s1) - xd[i];
-    const double fy = v * radial + p1 * (r2 + 2 * v * v) + 2 * p2 * u * v + r2 * (s2 + r2 * s3) - yd[i];
-    const double j00 = radial + 2 * u * u * drad + 2 * p1 * v + 6 * p2 * u + 2 * u * dpx;
-    const double j01 = 2 * u * v * drad + 2 * p1 * u + 2 * p2 * v + 2 * v * dpx;
-    const double j10 = 2 * u * v * drad + 2 * p1 * u + 2 * p2 * v + 2 * u * dpy;
-    const double j11 = radial + 2 * v * v * drad + 6 * p1 * v + 2 * p2 * u + 2 * v * dpy;
-    const double dt = j00 * j11 - j01 * j10;
-    const double err = fx * fx + fy * fy;
-    const bool conv = err <= tol2[i];
-    const double idt = 1.0 / dt;
-    const double nx = u - (j11 * fx - j01 * fy) * idt, ny = v - (j00 * fy - j10 * fx) * idt;
-    const bool move = step & !conv;
-    x[i] = move ? nx : u;
-    y[i] = move ? ny : v;
-    e2[i] = err;
-    det[i] = dt;
-    open += conv ? 0 : 1;
+    const double X = xd[i], Y = yd[i], r2 = X * X + Y * Y;
+    const double num0 = 1.0 + r2 * (a0 + r2 * (a1 + r2 * (a2 + r2 * a3)));
+    const double den0 = Rational ? 1.0 + r2 * (b0 + r2 * (b1 + r2 * b2)) : 1.0;
+    double tx = 2 * p1 * X * Y + p2 * (r2 + 2 * X * X), ty = p1 * (r2 + 2 * Y * Y) + 2 * p2 * X * Y;
+    if (Prism) {
+      tx += r2 * (s0 + r2 * s1);
+      ty += r2 * (s2 + r2 * s3);
+    }
+    const double inv = den0 / num0;
+    double u = (X - tx) * inv, v = (Y - ty) * inv;
+#pragma GCC unroll 8
+    for (int k = 0; k < kGeneralSteps; ++k) {
+      const GEval e = g_eval<Rational, Prism>(D, u, v, X, Y);
+      const double idet = 1.0 / (e.j00 * e.j11 - e.j01 * e.j10);
+      u -= (e.j11 * e.gx - e.j01 * e.gy) * idet;
+      v -= (e.j00 * e.gy - e.j10 * e.gx) * idet;
+    }
+    const GEval e = g_eval<Rational, Prism>(D, u, v, X, Y);
+    const double det = e.j00 * e.j11 - e.j01 * e.j10;  // den^2 det J at a root
+    const bool ok = (e.gx * e.gx + e.gy * e.gy <= kTol * kTol * (1.0 + r2) * e.den * e.den) & (det > 0) &
+                    (e.den > 0) & (e.num > 0) & (u * u + v * v < tmax);
+    okf[i] = ok ? 1.0 : 0.0;
+    xu[i] = u;
+    yu[i] = v;
   }
-  return open;
 }
 
-// General 2-D inversion of a block from the first-order start
-// (xd - tangential(xd) - prism(xd)) / radial(xd).
-inline void general_block(const Dist& D, const double* xd, const double* yd, int m, double* x, double* y,
-                          bool* ok) {
-  const double a0 = D.a[0], a1 = D.a[1], a2 = D.a[2], a3 = D.a[3], b0 = D.b[0], b1 = D.b[1], b2 = D.b[2];
-  const double p1 = D.p1, p2 = D.p2, s0 = D.s[0], s1 = D.s[1], s2 = D.s[2], s3 = D.s[3];
-  double e2[kBlock], det[kBlock], tol2[kBlock];
+// Bearings of the undistorted points, interleaved into out.
+template <bool Wrap>
+SOSPNP_INLINE void write_bearings(const double* __restrict xu, const double* __restrict yu, int m,
+                                  double* __restrict out, double* __restrict okf) {
   for (int i = 0; i < m; ++i) {
-    const double u = xd[i], v = yd[i], r2 = u * u + v * v;
-    const double num = 1.0 + r2 * (a0 + r2 * (a1 + r2 * (a2 + r2 * a3)));
-    const double dn = 1.0 + r2 * (b0 + r2 * (b1 + r2 * b2));
-    const double tx = 2 * p1 * u * v + p2 * (r2 + 2 * u * u) + r2 * (s0 + r2 * s1);
-    const double ty = p1 * (r2 + 2 * v * v) + 2 * p2 * u * v + r2 * (s2 + r2 * s3);
-    const double inv = dn / num;
-    x[i] = (u - tx) * inv;
-    y[i] = (v - ty) * inv;
-    tol2[i] = kTol * kTol * std::max(1.0, r2);  // |residual|^2 <= (1e-15 max(1, |xd|))^2
+    const double x = xu[i], y = yu[i], q = x * x + y * y;
+    if (!Wrap) {
+      const double in = 1.0 / fsqrt(q + 1.0);
+      out[3 * i] = x * in;
+      out[3 * i + 1] = y * in;
+      out[3 * i + 2] = in;
+    } else {
+      const double th = fsqrt(q);
+      okf[i] *= th <= kPi ? 1.0 : 0.0;
+      double sc, cs;
+      sinc_cos((th < kPi ? th : kPi), &sc, &cs);
+      out[3 * i] = sc * x;
+      out[3 * i + 1] = sc * y;
+      out[3 * i + 2] = cs;
+    }
   }
-  for (int it = 0; it < kMaxIter; ++it)
-    if (general_pass(D, xd, yd, tol2, x, y, e2, det, m, true) == 0) break;
-  general_pass(D, xd, yd, tol2, x, y, e2, det, m, false);
-  for (int i = 0; i < m; ++i) ok[i] = e2[i] <= tol2[i] && det[i] > 0;
+}
+
+// One chunk of m <= kChunk points: out (3m) and okf (m: 1 = accepted, 0 = robust path).
+template <bool General, bool Rational, bool Prism, bool Wrap>
+SOSPNP_INLINE void chunk_impl(const Dist& D, const Frame& F, const double* px, int m, double* out,
+                              double* okf) {
+  alignas(64) double xd[kChunk], yd[kChunk], xu[kChunk], yu[kChunk];
+  normalise(F, px, m, xd, yd);
+  if (General)
+    general_solve<Rational, Prism>(D, xd, yd, m, xu, yu, okf);
+  else
+    radial_solve<Rational>(D, xd, yd, m, xu, yu, okf);
+  write_bearings<Wrap>(xu, yu, m, out, okf);
+}
+
+using ChunkFn = void (*)(const Dist&, const Frame&, const double*, int, double*, double*);
+
+template <bool General, bool Rational, bool Prism, bool Wrap>
+void chunk_default(const Dist& D, const Frame& F, const double* px, int m, double* out, double* okf) {
+  chunk_impl<General, Rational, Prism, Wrap>(D, F, px, m, out, okf);
+}
+
+#if defined(__GNUC__) && !defined(__clang__) && defined(__x86_64__) && defined(__linux__)
+#define SOSPNP_CAMERA_AVX2 1
+template <bool General, bool Rational, bool Prism, bool Wrap>
+__attribute__((target("avx2"))) void chunk_avx2(const Dist& D, const Frame& F, const double* px, int m,
+                                                double* out, double* okf) {
+  chunk_impl<General, Rational, Prism, Wrap>(D, F, px, m, out, okf);
+}
+#endif
+
+// 0: the portable copy only, 1: the AVX2 copy where the CPU has it (the default).
+int g_simd_mode = 1;
+
+bool use_avx2() {
+#ifdef SOSPNP_CAMERA_AVX2
+  static const bool has = __builtin_cpu_supports("avx2");
+  return has && g_simd_mode != 0;
+#else
+  return false;
+#endif
+}
+
+template <bool General, bool Rational, bool Prism, bool Wrap>
+ChunkFn pick() {
+#ifdef SOSPNP_CAMERA_AVX2
+  if (use_avx2()) return &chunk_avx2<General, Rational, Prism, Wrap>;
+#endif
+  return &chunk_default<General, Rational, Prism, Wrap>;
+}
+
+ChunkFn chunk_fn(const Dist& D) {
+  const bool rational = D.b[0] != 0 || D.b[1] != 0 || D.b[2] != 0;
+  const bool prism = D.s[0] != 0 || D.s[1] != 0 || D.s[2] != 0 || D.s[3] != 0;
+  if (D.radial_only) {
+    if (D.wrap) return pick<false, false, false, true>();  // fisheye
+    return rational ? pick<false, true, false, false>() : pick<false, false, false, false>();
+  }
+  if (D.wrap) return pick<true, false, true, true>();  // thin_prism_fisheye
+  if (rational) return prism ? pick<true, true, true, false>() : pick<true, true, false, false>();
+  return prism ? pick<true, false, true, false>() : pick<true, false, false, false>();
+}
+
+// ---- the robust path of radial-only models ----------------------------------------------------
+
+// r_d(r) = r num(r^2) / den(r^2) and its derivative.
+double radial_rd(const Dist& D, double r, double* deriv) {
+  const double t = r * r;
+  const double num = 1.0 + t * (D.a[0] + t * (D.a[1] + t * (D.a[2] + t * D.a[3])));
+  const double dnum = D.a[0] + t * (2 * D.a[1] + t * (3 * D.a[2] + 4 * D.a[3] * t));
+  const double den = 1.0 + t * (D.b[0] + t * (D.b[1] + t * D.b[2]));
+  const double dden = D.b[0] + t * (2 * D.b[1] + 3 * D.b[2] * t);
+  if (deriv) *deriv = ((num + 2 * t * dnum) * den - 2 * t * num * dden) / (den * den);
+  return r * num / den;
+}
+
+// The camera's branch of a radial-only model: r in [0, r_fold), where r_d increases from 0 with
+// den > 0; r_fold is the first zero of d r_d / d r or of den, at most pi (fisheye models) or kRmax.
+struct Fold {
+  double r = 0, rd = 0;  // r_fold and r_d(r_fold)
+};
+
+inline bool on_branch(const Dist& D, double r) {
+  const double t = r * r;
+  const double num = 1.0 + t * (D.a[0] + t * (D.a[1] + t * (D.a[2] + t * D.a[3])));
+  const double dnum = D.a[0] + t * (2 * D.a[1] + t * (3 * D.a[2] + 4 * D.a[3] * t));
+  const double den = 1.0 + t * (D.b[0] + t * (D.b[1] + t * D.b[2]));
+  const double dden = D.b[0] + t * (2 * D.b[1] + 3 * D.b[2] * t);
+  return den > 0 && (num + 2 * t * dnum) * den - 2 * t * num * dden > 0;
+}
+
+// A scan of kFoldGrid radii (geometric from 1e-3 to the cap: steps of 3.2% up to kRmax, 1.6% for
+// fisheye models), then bisection of the first step that leaves the branch.
+constexpr int kFoldGrid = 512;
+
+Fold compute_fold(const Dist& D) {
+  const double cap = D.wrap ? kPi : kRmax, r0 = 1e-3;
+  const double ratio = std::pow(cap / r0, 1.0 / (kFoldGrid - 1));
+  double lo = 0.0, hi = cap, r = r0;
+  bool found = false;
+  for (int k = 0; k < kFoldGrid; ++k, r *= ratio) {
+    const double rk = k == kFoldGrid - 1 ? cap : r;
+    if (!on_branch(D, rk)) {
+      hi = rk;
+      found = true;
+      break;
+    }
+    lo = rk;
+  }
+  if (found)
+    for (int it = 0; it < 200 && hi - lo > 4e-16 * hi; ++it) {
+      const double mid = 0.5 * (lo + hi);
+      (on_branch(D, mid) ? lo : hi) = mid;
+    }
+  Fold f;
+  f.r = found ? lo : cap;
+  f.rd = radial_rd(D, f.r, nullptr);
+  return f;
+}
+
+// The fold of D's radial coefficients, from a small per-thread cache (the scan costs ~2-4 us).
+Fold fold_of(const Dist& D) {
+  constexpr int kEntries = 8;
+  struct Entry {
+    double key[8];
+    Fold fold;
+  };
+  thread_local Entry cache[kEntries];
+  thread_local int used = 0, next = 0;
+  const double key[8] = {D.a[0], D.a[1], D.a[2], D.a[3], D.b[0], D.b[1], D.b[2], D.wrap ? 1.0 : 0.0};
+  for (int j = 0; j < used; ++j)
+    if (std::equal(key, key + 8, cache[j].key)) return cache[j].fold;
+  Entry& e = cache[next];
+  std::copy(key, key + 8, e.key);
+  e.fold = compute_fold(D);
+  next = (next + 1) % kEntries;
+  used = std::min(used + 1, kEntries);
+  return e.fold;
+}
+
+// The undistorted radius r in [0, r_fold) with r_d(r) = rd by safeguarded Newton; NaN if rd is
+// beyond the fold (no inverse on the camera's branch) or it does not converge.
+double radial_robust(const Dist& D, const Fold& fold, double rd) {
+  if (rd == 0) return 0.0;
+  if (!(rd < fold.rd)) return kNaN;
+  double lo = 0.0, hi = fold.r, r = std::min(rd, 0.5 * hi);
+  const double tol = kTol * std::max(1.0, rd);
+  for (int it = 0; it < 200; ++it) {
+    double d;
+    const double f = radial_rd(D, r, &d) - rd;
+    if (std::abs(f) <= tol) return r;
+    (f > 0 ? hi : lo) = r;
+    double next = r - f / d;
+    if (!(next > lo && next < hi)) next = 0.5 * (lo + hi);
+    if (next == r) break;
+    r = next;
+  }
+  return std::abs(radial_rd(D, r, nullptr) - rd) <= 1e-10 * std::max(1.0, rd) ? r : kNaN;
 }
 
 }  // namespace
@@ -497,53 +740,61 @@ Eigen::Vector2d Camera::undistort(const Eigen::Vector2d& xd, bool* ok) const {
     }
     p = h.head<2>() / h[2];
   }
+  if (D.radial_only) {
+    const double rd = p.norm(), r = radial_robust(D, fold_of(D), rd);
+    if (ok) *ok = !std::isnan(r);
+    return rd > 0 ? Eigen::Vector2d(p * (r / rd)) : p;
+  }
   return undistort_core(D, p, ok);
 }
 
 Eigen::Vector3d Camera::pixel_to_bearing(const Eigen::Vector2d& px) const {
-  if (model == CameraModel::kPinhole) {  // the same K^-1 as to_bearings
-    Eigen::Vector3d b;
-    pixels_to_bearings(px.data(), 1, b.data());
-    return b;
-  }
-  const double y = (px[1] - cy) / fy;
-  const double x = (px[0] - cx - skew * y) / fx;
-  if (model == CameraModel::kOpenCV || model == CameraModel::kThinPrismFisheye) {
-    bool ok = false;
-    const Eigen::Vector2d xn = undistort(Eigen::Vector2d(x, y), &ok);
-    if (!ok) return Eigen::Vector3d::Constant(kNaN);
-    return bearing_of(dist_of(*this), xn[0], xn[1]);
-  }
-  // fisheye: solve theta_d(theta) = r_d by safeguarded Newton on [0, pi].
-  const double rd = std::hypot(x, y);
-  if (rd < 1e-300) return Eigen::Vector3d(0, 0, 1);
-  double th = std::min(rd, kPi);
-  double lo = 0.0, hi = kPi;
-  for (int it = 0; it < 100; ++it) {
-    double d;
-    const double f = fisheye_theta_d(dist, th, &d) - rd;
-    if (f > 0)
-      hi = th;
-    else
-      lo = th;
-    if (std::abs(f) <= 1e-16 * std::max(1.0, rd)) break;
-    double next = th - f / d;
-    if (!(d > 0) || !(next > lo && next < hi)) next = 0.5 * (lo + hi);  // bisection fallback
-    if (std::abs(next - th) <= 1e-17) {
-      th = next;
-      break;
-    }
-    th = next;
-  }
-  double d;
-  const double res = fisheye_theta_d(dist, th, &d) - rd;
-  if (!(std::abs(res) <= 1e-10 * std::max(1.0, rd)) || !(d > 0)) return Eigen::Vector3d::Constant(kNaN);
-  const double s = std::sin(th) / rd;
-  return Eigen::Vector3d(s * x, s * y, std::cos(th));
+  Eigen::Vector3d b;
+  pixels_to_bearings(px.data(), 1, b.data());
+  return b;
 }
 
+namespace {
+
+// The robust path of one point (u, v) (pixels) that failed the fast check.
+Eigen::Vector3d robust_bearing(const Dist& D, const Fold& fold, const Frame& F, double u, double v) {
+  const Eigen::Vector3d nan = Eigen::Vector3d::Constant(kNaN);
+  double y = (v - F.cy) * F.ify, x = (u - F.cx - F.skew * y) * F.ifx;
+  if (F.tilt) {
+    const double* G = F.G;
+    const double w = G[6] * x + G[7] * y + G[8];
+    if (!(w != 0)) return nan;
+    const double iw = 1.0 / w, xt = (G[0] * x + G[1] * y + G[2]) * iw;
+    y = (G[3] * x + G[4] * y + G[5]) * iw;
+    x = xt;
+  }
+  Eigen::Vector2d xu;
+  if (D.radial_only) {
+    const double rd = std::sqrt(x * x + y * y), r = radial_robust(D, fold, rd);
+    if (std::isnan(r)) return nan;
+    const double c = rd > 0 ? r / rd : 1.0;
+    xu << c * x, c * y;
+  } else {
+    bool ok = false;
+    xu = undistort_core(D, Eigen::Vector2d(x, y), &ok);
+    if (!ok || !(xu.squaredNorm() < D.tmax)) return nan;
+  }
+  return bearing_of(D, xu[0], xu[1]);
+}
+
+}  // namespace
+
+// Test hook (tests/cpp/test_camera.cc): 0 runs the portable copy of the chunk kernels only, 1
+// (the default) the AVX2 copy where the CPU has it; returns the previous mode.
+namespace detail {
+int set_camera_simd_mode(int mode) {
+  const int prev = g_simd_mode;
+  g_simd_mode = mode;
+  return prev;
+}
+}  // namespace detail
+
 void Camera::pixels_to_bearings(const double* px, Eigen::Index n, double* out) const {
-  const double ifx = 1.0 / fx, ify = 1.0 / fy;
   if (model == CameraModel::kPinhole) {
     // normalize(K^-1 [u, v, 1]) with Eigen's FullPivLU inverse of K(): bit for bit what the K path
     // (sospnp::pixels_to_bearings, which is from_K(K).to_bearings) has always computed.
@@ -553,60 +804,33 @@ void Camera::pixels_to_bearings(const double* px, Eigen::Index n, double* out) c
           (Kinv * Eigen::Vector3d(px[2 * i], px[2 * i + 1], 1.0)).normalized();
     return;
   }
-  const Dist D = dist_of(*this);
-  double xd[kBlock], yd[kBlock], xu[kBlock], yu[kBlock], s[kBlock], c[kBlock];
-  bool ok[kBlock];
-  for (Eigen::Index i0 = 0; i0 < n; i0 += kBlock) {
-    const int m = static_cast<int>(std::min<Eigen::Index>(kBlock, n - i0));
+  Dist D = dist_of(*this);
+  Fold fold;
+  if (D.radial_only) {
+    fold = fold_of(D);
+    D.tmax = fold.r * fold.r;
+  } else {
+    D.tmax = D.wrap ? kPi * kPi : kRmax * kRmax;
+  }
+  Frame F;
+  F.ifx = 1.0 / fx;
+  F.ify = 1.0 / fy;
+  F.cx = cx;
+  F.cy = cy;
+  F.skew = skew;
+  F.tilt = D.tilt;
+  for (int r = 0; r < 3; ++r)
+    for (int c = 0; c < 3; ++c) F.G[3 * r + c] = D.Hinv(r, c);
+  const ChunkFn fn = chunk_fn(D);
+  alignas(64) double okf[kChunk];
+  for (Eigen::Index i0 = 0; i0 < n; i0 += kChunk) {
+    const int m = static_cast<int>(std::min<Eigen::Index>(kChunk, n - i0));
     const double* p = px + 2 * i0;
-    for (int i = 0; i < m; ++i) {
-      yd[i] = (p[2 * i + 1] - cy) * ify;
-      xd[i] = (p[2 * i] - cx - skew * yd[i]) * ifx;
-    }
-    if (D.tilt) {
-      const Eigen::Matrix3d& G = D.Hinv;
-      for (int i = 0; i < m; ++i) {
-        const double w = G(2, 0) * xd[i] + G(2, 1) * yd[i] + G(2, 2);
-        const double u = (G(0, 0) * xd[i] + G(0, 1) * yd[i] + G(0, 2)) / w;
-        yd[i] = (G(1, 0) * xd[i] + G(1, 1) * yd[i] + G(1, 2)) / w;
-        xd[i] = u;
-      }
-    }
-    if (D.radial_only) {
-      for (int i = 0; i < m; ++i) s[i] = xd[i] * xd[i] + yd[i] * yd[i];
-      radial_block(D, s, m, c, ok);
-      for (int i = 0; i < m; ++i) {
-        xu[i] = c[i] * xd[i];
-        yu[i] = c[i] * yd[i];
-      }
-    } else {
-      general_block(D, xd, yd, m, xu, yu, ok);
-    }
     double* o = out + 3 * i0;
-    if (!D.wrap) {
-      for (int i = 0; i < m; ++i) {
-        const double nn = std::sqrt(xu[i] * xu[i] + yu[i] * yu[i] + 1.0);
-        o[3 * i] = xu[i] / nn;
-        o[3 * i + 1] = yu[i] / nn;
-        o[3 * i + 2] = 1.0 / nn;
-      }
-    } else {
-      for (int i = 0; i < m; ++i) {
-        const double th = std::sqrt(xu[i] * xu[i] + yu[i] * yu[i]);
-        ok[i] = ok[i] && th <= kPi;
-        double sc, cs;
-        sinc_cos(std::min(th, kPi), &sc, &cs);
-        o[3 * i] = sc * xu[i];
-        o[3 * i + 1] = sc * yu[i];
-        o[3 * i + 2] = cs;
-      }
-    }
+    fn(D, F, p, m, o, okf);
     for (int i = 0; i < m; ++i) {
-      if (ok[i]) continue;
-      const Eigen::Vector3d b = pixel_to_bearing(Eigen::Vector2d(p[2 * i], p[2 * i + 1]));
-      o[3 * i] = b[0];
-      o[3 * i + 1] = b[1];
-      o[3 * i + 2] = b[2];
+      if (okf[i] != 0) continue;
+      Eigen::Map<Eigen::Vector3d>(o + 3 * i) = robust_bearing(D, fold, F, p[2 * i], p[2 * i + 1]);
     }
   }
 }

@@ -251,3 +251,64 @@ def test_tilt_is_cv2s_and_validated(rng):
     ref, _ = cv2.projectPoints(P, np.zeros(3), np.zeros(3), cam.K, dist)
     assert np.abs(cam.project(P) - ref.reshape(-1, 2)).max() < 1e-9
 
+
+
+# -- the fixed-step vectorised inversion: round trips over and beyond the image, folds --------
+
+ALL_MODELS = {
+    "opencv k1": ("opencv", 900.0, [-0.28, 0, 0, 0]),
+    "opencv k1 k2": ("opencv", 900.0, [-0.12, 0.03, 0, 0]),
+    **{f"opencv {nd}": ("opencv", 900.0, OPENCV_DISTS[nd]) for nd in OPENCV_DISTS},
+    "fisheye": ("fisheye", 420.0, FISHEYE_DIST),
+    "thin_prism_fisheye": ("thin_prism_fisheye", 420.0,
+                           [0.05, -0.012, 6e-4, -4e-4, 0.003, -6e-4, 5e-4, -3e-4]),
+}
+
+
+@pytest.mark.parametrize("name", list(ALL_MODELS))
+def test_round_trip_over_and_beyond_the_image(name):
+    """project(pixels_to_bearings(px)) = px to ~1e-12 px on a 4 px grid over the image and a
+    300 px margin beyond it, wherever a bearing exists (every pixel of the image itself but the
+    k1-only camera's corners, which lie beyond its fold); against cv2 with 1000 iterations."""
+    model, f, dist = ALL_MODELS[name]
+    cam = sospnp.Camera(model, fx=f, fy=f * 1.01, cx=CX, cy=CY, dist=dist)
+    u, v = np.meshgrid(np.arange(-300, W + 301, 4.0), np.arange(-300, H + 301, 4.0))
+    px = np.column_stack([u.ravel(), v.ravel()])
+    U = cam.pixels_to_bearings(px)
+    ok = np.isfinite(U).all(axis=1)
+    inside = (px[:, 0] >= 0) & (px[:, 0] <= W) & (px[:, 1] >= 0) & (px[:, 1] <= H)
+    assert ok[inside].mean() > 0.9
+    if name != "opencv k1":
+        assert ok[inside].all()
+    assert np.abs(np.linalg.norm(U[ok], axis=1) - 1).max() < 1e-15
+    err = np.abs(cam.project(U[ok]) - px[ok]).max()
+    assert err < 3e-12, f"round trip {err:.2e} px"
+    if model == "opencv" and name != "opencv k1":  # cv2's fixed point stalls near a fold
+        sel = ok & inside
+        ref = cv2.undistortPoints(px[sel].reshape(-1, 1, 2), cam.K, np.array(dist),
+                                  criteria=tight()).reshape(-1, 2)
+        assert np.abs(normalised(U[sel]) - ref).max() < 1e-9
+
+
+@pytest.mark.parametrize("model, k1", [("opencv", -0.28), ("fisheye", -0.1)])
+def test_nan_exactly_beyond_the_fold(model, k1):
+    """r_d = r (1 + k1 r^2), k1 < 0, folds at r = 1 / sqrt(-3 k1) (for the fisheye model r is
+    theta): every pixel with r_d below the fold's r_d gets the bearing on the camera's branch
+    (r < r_fold, same direction as the pixel), every pixel beyond gets NaN."""
+    rf = 1 / np.sqrt(-3 * k1)
+    rdmax = rf * (1 + k1 * rf**2)
+    cam = sospnp.Camera(model, fx=500, fy=500, cx=0, cy=0, dist=[k1, 0, 0, 0])
+    rng = np.random.default_rng(3)
+    rd = rng.uniform(0, 1.5 * rdmax, 4000)
+    rd = rd[np.abs(rd - rdmax) > 1e-6]
+    phi = rng.uniform(0, 2 * np.pi, len(rd))
+    px = 500 * rd[:, None] * np.column_stack([np.cos(phi), np.sin(phi)])
+    U = cam.pixels_to_bearings(px)
+    beyond = rd > rdmax
+    assert np.isnan(U[beyond]).all()
+    assert np.isfinite(U[~beyond]).all()
+    rho = np.hypot(U[~beyond, 0], U[~beyond, 1])
+    r = np.arctan2(rho, U[~beyond, 2]) if model == "fisheye" else rho / U[~beyond, 2]
+    assert (r < rf).all()
+    assert np.abs(r * (1 + k1 * r**2) - rd[~beyond]).max() < 1e-14
+    assert ((U[~beyond, :2] * px[~beyond]).sum(axis=1) >= 0).all()
