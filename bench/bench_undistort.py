@@ -70,7 +70,7 @@ def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("--n", type=int, nargs="+", default=[10, 100, 1000, 10000])
     ap.add_argument("--repeats", type=int, default=0,
-                    help="best of R runs (default: enough for ~2e5 points, at least 15)")
+                    help="best of R runs (default: max(15, 10000 // n))")
     ap.add_argument("--out", default=None)
     a = ap.parse_args()
     import cv2
@@ -96,7 +96,7 @@ def main():
                 px = rng.uniform([CX - 440, CY - 330], [CX + 440, CY + 330], size=(n, 2))
             else:
                 px = rng.uniform([0, 0], [W, H], size=(n, 2))
-            reps = a.repeats or max(15, 200000 // n)
+            reps = a.repeats or max(15, 10000 // n)
             cpp, py, cvd, cv20, ref = measure(cv2, cam, px, model, D, reps)
             err = None
             if ref is not None:

@@ -18,11 +18,14 @@
 //   "bearing"  observations are the unit bearings themselves (any central camera).
 // COLMAP's models map onto these (Camera::from_colmap).
 //
-// Pixel -> bearing (to_bearings) inverts the distortion in blocks of points: a first-order start,
-// Newton steps (1-D on the radius for radial-only models, 2-D otherwise) until the residual is
-// below ~1e-15 (normalised), and the damped Newton of undistort() for points that do not get
-// there; a point without an inverse (beyond the fold of the distortion, on the pole of the rational
-// model, theta > pi) gives a NaN bearing.
+// Pixel -> bearing (to_bearings) inverts the distortion in chunks of points, vectorised: a fixed
+// number of steps from a first-order start (3 Halley steps on the radius for radial-only models,
+// 5 Newton steps in 2-D otherwise), then a check per point (|distort(x) - x_d| <= 1e-15 |(x_d, 1)|
+// on the camera's branch); points that fail it take a robust path (radial-only models: a
+// safeguarded Newton on [0, r_fold]; others: the damped Newton of undistort()). A point without an
+// inverse (radial-only models: r_d beyond r_d(r_fold), r_fold the first zero of dr_d/dr or of the
+// rational denominator; elsewhere det J <= 0 or a non-positive radial factor; theta > pi) gives a
+// NaN bearing.
 #pragma once
 
 #include <Eigen/Core>
@@ -72,14 +75,15 @@ struct Camera {
   // (X/Z, Y/Z); fisheye models: the equidistant point (X, Y) theta / |(X, Y)|) to normalised
   // distorted coordinates, with the 2x2 Jacobian if J != nullptr. Identity for pinhole.
   Eigen::Vector2d distort(const Eigen::Vector2d& xn, Eigen::Matrix2d* J = nullptr) const;
-  // Inverse of distort by damped Newton (robust, slow). ok (optional) false if it did not converge
-  // or the Jacobian there is not positive definite in orientation (det <= 0: no inverse).
+  // Inverse of distort (robust, slow): radial-only models a safeguarded Newton on the camera's
+  // branch [0, r_fold), the others damped Newton. ok (optional) false if there is no inverse on
+  // the branch, it did not converge, det J <= 0 or the radial factor is not positive.
   Eigen::Vector2d undistort(const Eigen::Vector2d& xd, bool* ok = nullptr) const;
 
   // One pixel to a unit bearing (pixel cameras). NaN bearing if the inversion fails.
   Eigen::Vector3d pixel_to_bearing(const Eigen::Vector2d& px) const;
   // 2 x n pixels (or 3 x n bearings for the bearing model) to 3 x n unit bearings (the fast
-  // blocked path; same results as pixel_to_bearing to ~1e-15).
+  // chunked path; pixel_to_bearing is the same path for one point: the same bits).
   Eigen::Matrix3Xd to_bearings(const Eigen::Ref<const Eigen::MatrixXd>& obs) const;
   // n pixels (px: 2n doubles, x0 y0 x1 y1 ...) to n unit bearings (out: 3n doubles); the
   // allocation-free core of to_bearings. Pixels must be finite.

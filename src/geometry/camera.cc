@@ -379,7 +379,7 @@ SOSPNP_INLINE void general_solve(const Dist& D, const double* __restrict xd, con
 // Bearings of the undistorted points, interleaved into out.
 template <bool Wrap>
 SOSPNP_INLINE void write_bearings(const double* __restrict xu, const double* __restrict yu, int m,
-                                  double* __restrict out, double* __restrict okf) {
+                                  double* __restrict out) {
   for (int i = 0; i < m; ++i) {
     const double x = xu[i], y = yu[i], q = x * x + y * y;
     if (!Wrap) {
@@ -389,9 +389,9 @@ SOSPNP_INLINE void write_bearings(const double* __restrict xu, const double* __r
       out[3 * i + 2] = in;
     } else {
       const double th = fsqrt(q);
-      okf[i] *= th <= kPi ? 1.0 : 0.0;
+      // accepted points have theta^2 < tmax <= pi^2; the others are overwritten
       double sc, cs;
-      sinc_cos((th < kPi ? th : kPi), &sc, &cs);
+      sinc_cos(th, &sc, &cs);
       out[3 * i] = sc * x;
       out[3 * i + 1] = sc * y;
       out[3 * i + 2] = cs;
@@ -409,7 +409,7 @@ SOSPNP_INLINE void chunk_impl(const Dist& D, const Frame& F, const double* px, i
     general_solve<Rational, Prism>(D, xd, yd, m, xu, yu, okf);
   else
     radial_solve<Rational>(D, xd, yd, m, xu, yu, okf);
-  write_bearings<Wrap>(xu, yu, m, out, okf);
+  write_bearings<Wrap>(xu, yu, m, out);
 }
 
 using ChunkFn = void (*)(const Dist&, const Frame&, const double*, int, double*, double*);

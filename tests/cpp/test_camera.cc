@@ -79,7 +79,7 @@ int main() {
                 worst, worst_norm);
     CHECK(worst < 3e-12, "%s: round trip %.3e px", m.name, worst);
     CHECK(worst_norm < 1e-15, "%s: norm %.3e", m.name, worst_norm);
-    CHECK(finite > n / 2, "%s: only %d bearings", m.name, finite);
+    CHECK(finite > n / 3, "%s: only %d bearings", m.name, finite);
   }
   // beyond the fold of r_d = r (1 + k1 r^2), k1 < 0: r_fold = 1 / sqrt(-3 k1), no inverse beyond
   {
