@@ -13,8 +13,10 @@
 // results are bit-identical whichever clone runs.
 #if defined(__GNUC__) && !defined(__clang__) && defined(__x86_64__) && defined(__linux__)
 #define SOSPNP_CLONES __attribute__((target_clones("avx512f", "avx2", "default")))
+#define SOSPNP_CLONES_NO512 __attribute__((target_clones("avx2", "default")))
 #else
 #define SOSPNP_CLONES
+#define SOSPNP_CLONES_NO512
 #endif
 
 namespace sospnp::detail {
@@ -122,51 +124,89 @@ SOSPNP_INLINE Lanes load(const double* p) {
   return v;
 }
 SOSPNP_INLINE void store(double* p, const Lanes& v) { __builtin_memcpy(p, &v, sizeof v); }
+// Half of the lanes (4 doubles): the AVX2 and SSE2 clones sum lanes 0-3, then lanes 4-7 (their 16
+// registers cannot hold the 7 accumulators of all 8 lanes); each lane's sums are the same.
+typedef double HalfLanes __attribute__((vector_size(4 * kLanes)));
 
-template <bool Weighted>
+template <class V>
+SOSPNP_INLINE V loadv(const double* p) {
+  V v;
+  __builtin_memcpy(&v, p, sizeof v);
+  return v;
+}
+template <class V>
+SOSPNP_INLINE void storev(double* p, const V& v) {
+  __builtin_memcpy(p, &v, sizeof v);
+}
+
+template <bool Weighted, class V>
 SOSPNP_INLINE void accumulate_cost_chunk_impl(const CostChunk& __restrict c, CostSums& __restrict acc) {
-  for (int j = 0; j < 9; ++j) {
-    Lanes s0 = load(acc[0][j]), s1 = load(acc[1][j]), s2 = load(acc[2][j]), s3 = load(acc[3][j]),
-          s4 = load(acc[4][j]), s5 = load(acc[5][j]), s6 = load(acc[6][j]);
-    for (int k = 0; k < kChunk; k += kLanes) {
-      const Lanes b = load(c.beta[j] + k);
-      s0 += load(c.alpha[0] + k) * b;
-      s1 += load(c.alpha[1] + k) * b;
-      s2 += load(c.alpha[2] + k) * b;
-      s3 += load(c.alpha[3] + k) * b;
-      s4 += load(c.alpha[4] + k) * b;
-      s5 += load(c.alpha[5] + k) * b;
-      if (Weighted)
-        s6 += load(c.w + k) * b;
-      else
-        s6 += b;
+  constexpr int kW = static_cast<int>(sizeof(V) / sizeof(double));
+  for (int h = 0; h < kLanes; h += kW) {
+    for (int j = 0; j < 9; ++j) {
+      V s0 = loadv<V>(acc[0][j] + h), s1 = loadv<V>(acc[1][j] + h), s2 = loadv<V>(acc[2][j] + h),
+        s3 = loadv<V>(acc[3][j] + h), s4 = loadv<V>(acc[4][j] + h), s5 = loadv<V>(acc[5][j] + h),
+        s6 = loadv<V>(acc[6][j] + h);
+      for (int k = h; k < kChunk; k += kLanes) {
+        const V b = loadv<V>(c.beta[j] + k);
+        s0 += loadv<V>(c.alpha[0] + k) * b;
+        s1 += loadv<V>(c.alpha[1] + k) * b;
+        s2 += loadv<V>(c.alpha[2] + k) * b;
+        s3 += loadv<V>(c.alpha[3] + k) * b;
+        s4 += loadv<V>(c.alpha[4] + k) * b;
+        s5 += loadv<V>(c.alpha[5] + k) * b;
+        if (Weighted)
+          s6 += loadv<V>(c.w + k) * b;
+        else
+          s6 += b;
+      }
+      storev(acc[0][j] + h, s0), storev(acc[1][j] + h, s1), storev(acc[2][j] + h, s2);
+      storev(acc[3][j] + h, s3), storev(acc[4][j] + h, s4), storev(acc[5][j] + h, s5);
+      storev(acc[6][j] + h, s6);
     }
-    store(acc[0][j], s0), store(acc[1][j], s1), store(acc[2][j], s2), store(acc[3][j], s3);
-    store(acc[4][j], s4), store(acc[5][j], s5), store(acc[6][j], s6);
+    // j = 9 (beta_9 = 1): the sums of alpha and w.
+    V s0 = loadv<V>(acc[0][9] + h), s1 = loadv<V>(acc[1][9] + h), s2 = loadv<V>(acc[2][9] + h),
+      s3 = loadv<V>(acc[3][9] + h), s4 = loadv<V>(acc[4][9] + h), s5 = loadv<V>(acc[5][9] + h),
+      s6 = loadv<V>(acc[6][9] + h);
+    for (int k = h; k < kChunk; k += kLanes) {
+      s0 += loadv<V>(c.alpha[0] + k);
+      s1 += loadv<V>(c.alpha[1] + k);
+      s2 += loadv<V>(c.alpha[2] + k);
+      s3 += loadv<V>(c.alpha[3] + k);
+      s4 += loadv<V>(c.alpha[4] + k);
+      s5 += loadv<V>(c.alpha[5] + k);
+      s6 += loadv<V>(c.w + k);
+    }
+    storev(acc[0][9] + h, s0), storev(acc[1][9] + h, s1), storev(acc[2][9] + h, s2);
+    storev(acc[3][9] + h, s3), storev(acc[4][9] + h, s4), storev(acc[5][9] + h, s5);
+    storev(acc[6][9] + h, s6);
   }
-  // j = 9 (beta_9 = 1): the sums of alpha and w.
-  Lanes s0 = load(acc[0][9]), s1 = load(acc[1][9]), s2 = load(acc[2][9]), s3 = load(acc[3][9]),
-        s4 = load(acc[4][9]), s5 = load(acc[5][9]), s6 = load(acc[6][9]);
-  for (int k = 0; k < kChunk; k += kLanes) {
-    s0 += load(c.alpha[0] + k);
-    s1 += load(c.alpha[1] + k);
-    s2 += load(c.alpha[2] + k);
-    s3 += load(c.alpha[3] + k);
-    s4 += load(c.alpha[4] + k);
-    s5 += load(c.alpha[5] + k);
-    s6 += load(c.w + k);
-  }
-  store(acc[0][9], s0), store(acc[1][9], s1), store(acc[2][9], s2), store(acc[3][9], s3);
-  store(acc[4][9], s4), store(acc[5][9], s5), store(acc[6][9], s6);
 }
 
 // acc += the chunk's sums (CostSums). weighted false: every w is 0 or 1 and beta = 0 where w = 0,
-// so w beta_j = beta_j exactly: row 6 is summed without the products.
-SOSPNP_CLONES void accumulate_cost_chunk(const CostChunk& c, bool weighted, CostSums& acc) {
+// so w beta_j = beta_j exactly: row 6 is summed without the products. All 8 lanes at once where
+// AVX-512 runs, half of them at a time elsewhere.
+#if defined(__GNUC__) && !defined(__clang__) && defined(__x86_64__) && defined(__linux__)
+__attribute__((target("avx512f"))) void accumulate_cost_chunk_512(const CostChunk& c, bool weighted,
+                                                                  CostSums& acc) {
   if (weighted)
-    accumulate_cost_chunk_impl<true>(c, acc);
+    accumulate_cost_chunk_impl<true, Lanes>(c, acc);
   else
-    accumulate_cost_chunk_impl<false>(c, acc);
+    accumulate_cost_chunk_impl<false, Lanes>(c, acc);
+}
+#endif
+SOSPNP_CLONES_NO512 void accumulate_cost_chunk_half(const CostChunk& c, bool weighted, CostSums& acc) {
+  if (weighted)
+    accumulate_cost_chunk_impl<true, HalfLanes>(c, acc);
+  else
+    accumulate_cost_chunk_impl<false, HalfLanes>(c, acc);
+}
+void accumulate_cost_chunk(const CostChunk& c, bool weighted, CostSums& acc) {
+#if defined(__GNUC__) && !defined(__clang__) && defined(__x86_64__) && defined(__linux__)
+  static const bool avx512 = __builtin_cpu_supports("avx512f");
+  if (avx512) return accumulate_cost_chunk_512(c, weighted, acc);
+#endif
+  accumulate_cost_chunk_half(c, weighted, acc);
 }
 
 template <bool Weighted>
