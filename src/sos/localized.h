@@ -123,6 +123,8 @@ class LocalizedSdp {
     }
     prob_.b.setZero();
     prob_.b[0] = 1.0;
+    prob_.n_blocks = 1 + K;
+    for (int j = 0; j <= K + 1; ++j) prob_.block_start[j] = j == 0 ? 0 : 10 + 4 * (j - 1);
   }
 
   const std::array<double, K>& cmax() const { return cmax_; }

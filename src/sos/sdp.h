@@ -369,6 +369,11 @@ struct SdpProblem {
   Mat C;
   std::array<SparseSym<E>, M> A;
   Eigen::Matrix<double, M, 1> b;
+  // Optional block-diagonal structure: C, every A_i and the starts block diagonal with the
+  // blocks [block_start[k], block_start[k + 1]), k < n_blocks. The Schur complement is then
+  // assembled block by block (the iterates keep the structure; off-block entries are zero).
+  int n_blocks = 1;
+  std::array<int, N + 1> block_start{};
 };
 
 template <int N, int M>
@@ -414,6 +419,36 @@ class SdpSolver {
         }
       }
       nf_[i] = c;
+    }
+    // Block-diagonal data (every entry inside one diagonal block): entries sorted by block,
+    // and where each block's run starts. Otherwise the dense assembly below.
+    bool blocks_ok = p.n_blocks > 1;
+    for (int i = 0; i < M && blocks_ok; ++i)
+      for (int e = 0; e < nf_[i]; ++e) {
+        int k = 0;
+        while (k < p.n_blocks && fr_[i][e] >= p.block_start[k + 1]) ++k;
+        if (k == p.n_blocks || fc_[i][e] < p.block_start[k] || fc_[i][e] >= p.block_start[k + 1])
+          blocks_ok = false;
+      }
+    if (blocks_ok) {
+      nb_ = p.n_blocks;
+      bs_ = p.block_start;
+      for (int i = 0; i < M; ++i) {
+        std::array<unsigned char, kF> r = fr_[i], c = fc_[i];
+        std::array<double, kF> v = fv_[i];
+        int out = 0;
+        for (int k = 0; k < nb_; ++k) {
+          be_[i][k] = static_cast<unsigned char>(out);
+          for (int e = 0; e < nf_[i]; ++e)
+            if (r[e] >= bs_[k] && r[e] < bs_[k + 1]) {
+              fr_[i][out] = r[e];
+              fc_[i][out] = c[e];
+              fv_[i][out] = v[e];
+              ++out;
+            }
+        }
+        be_[i][nb_] = static_cast<unsigned char>(out);
+      }
     }
     // Schur rows i with many entries are assembled through the dense matrix X A_i S.
     int rest = 0;
@@ -467,6 +502,7 @@ class SdpSolver {
   }
   // defined below the class
   void assemble_schur(const Mat& X, const Mat& Sinv, MatM& out) const;
+  void assemble_schur_blocks(const Mat& X, const Mat& Sinv, MatM& out) const;
   void direction(const Mat& X, const Mat& Sinv, const small::Chol<M>& Lm, const MatM& Ut, const VecM& rhs,
                  const Mat* W, Mat& dX, VecM& dy, Mat& dS, Mat& P, double mu) const;
 
@@ -475,6 +511,10 @@ class SdpSolver {
   std::array<std::array<double, kF>, M> fv_{};
   std::array<int, M> nf_{};
   std::array<bool, M> dense_row_{};
+  int nb_ = 1;                   // blocks (SdpProblem::n_blocks)
+  std::array<int, N + 1> bs_{};  // block starts
+  std::array<std::array<unsigned char, N + 1>, M>
+      be_{};  // A_i's entries of block k: [be_[i][k], be_[i][k + 1])
 };
 
 template <int N, int M, int E>
@@ -596,6 +636,7 @@ SdpSolution<N, M> SdpSolver<N, M, E>::solve_impl(const Mat& X0, const VecM& y0, 
 // (dense, vectorised): schur_ij = sum_{(r, s, b) in A_j} b K_i(s, r).
 template <int N, int M, int E>
 void SdpSolver<N, M, E>::assemble_schur(const Mat& X, const Mat& Sinv, MatM& out) const {
+  if (nb_ > 1) return assemble_schur_blocks(X, Sinv, out);
   for (int i = 0; i < M; ++i) {
     const int ni = nf_[i];
     if (dense_row_[i]) {
@@ -631,6 +672,38 @@ void SdpSolver<N, M, E>::assemble_schur(const Mat& X, const Mat& Sinv, MatM& out
       }
     }
   }
+}
+
+// Block-diagonal data: H_ij = sum over blocks k of <A_j^k, (X A_i^k S^-1)^T>, each term from
+// the k-th diagonal blocks only (X and S^-1 are block diagonal).
+template <int N, int M, int E>
+void SdpSolver<N, M, E>::assemble_schur_blocks(const Mat& X, const Mat& Sinv, MatM& out) const {
+  out.setZero();
+  for (int k = 0; k < nb_; ++k) {
+    const int b0 = bs_[k], b1 = bs_[k + 1];
+    for (int i = 0; i < M; ++i) {
+      const int lo = be_[i][k], hi = be_[i][k + 1];
+      if (lo == hi) continue;
+      Mat K;  // only its block [b0, b1)^2 is used
+      for (int c = b0; c < b1; ++c) {
+        double kc[N];
+        for (int u = b0; u < b1; ++u) kc[u] = 0.0;
+        for (int e = lo; e < hi; ++e) {
+          const double w = fv_[i][e] * Sinv(fc_[i][e], c);
+          const double* xp = &X.coeff(0, fr_[i][e]);
+          for (int u = b0; u < b1; ++u) kc[u] += w * xp[u];
+        }
+        for (int u = b0; u < b1; ++u) K(u, c) = kc[u];
+      }
+      for (int j = i; j < M; ++j) {
+        double acc = 0;
+        for (int f = be_[j][k]; f < be_[j][k + 1]; ++f) acc += fv_[j][f] * K(fc_[j][f], fr_[j][f]);
+        out(i, j) += acc;
+      }
+    }
+  }
+  for (int i = 0; i < M; ++i)
+    for (int j = i + 1; j < M; ++j) out(j, i) = out(i, j);
 }
 
 // HKM direction for the complementarity target X S = mu I with correction W:
