@@ -95,34 +95,16 @@ detail::InFrontStage generalized_in_front(const detail::CostStage& cs, const det
     out.pose.t += gc.ray_origin;
     return out;
   }
-  InFrontStage out;
-  out.ran = true;
   const int n = static_cast<int>(points3d.cols());
   std::vector<Eigen::Matrix4d> depths;
   depths.reserve(n);
   for (int i = 0; i < n; ++i)
     depths.push_back(generalized_depth_form(gc, points3d.col(i), bearings.col(i), origins.col(i)));
-  std::vector<Eigen::Vector4d> front;
-  for (const Solution& s : ranking.solutions)
-    if (s.n_positive_depth == n) front.push_back(s.q);
-  DepthBoundOptions dopt;
-  dopt.max_constraints = options.max_depth_constraints;
-  dopt.abs_tolerance = options.certify_abs_tolerance * cs.cost_scale / cs.units;
-  dopt.rel_tolerance = options.certify_rel_tolerance;
-  dopt.sdp = options.sdp;
-  const DepthBound db = depth_bound(cs.cost.quartic, depths, ranking.solutions.front().q, front, dopt);
-  out.n_sdps = db.n_sdps;
-  out.iterations = db.iterations;
-  out.n_constraints = static_cast<int>(db.constraints.size());
-  out.lower_bound = db.lower_bound * cs.units;
-  if (db.found) {
+  InFrontStage out = in_front_bound(cs, depths, ranking, options);
+  if (out.found) {
     Solution& s = out.pose;
-    s.q = db.q;
-    s.R = quaternion_to_rotation(s.q);
     s.t = gc.translation(s.R);
     s.cost = generalized_eq1_cost(gc, s.R, s.t, points3d, bearings, origins, weights, &s.n_positive_depth);
-    out.found = true;
-    out.closed = db.closed;
   }
   return out;
 }

@@ -196,39 +196,50 @@ WedgeStage wedge_stage(const CostStage& cs, const SolveOptions& options, Minima&
   return out;
 }
 
-InFrontStage in_front_stage(const CostStage& cs, const Eigen::Ref<const Eigen::Matrix3Xd>& points3d,
-                            const Eigen::Ref<const Eigen::Matrix3Xd>& bearings,
-                            const Eigen::Ref<const Eigen::VectorXd>& weights, const Ranking& ranking,
-                            const SolveOptions& options) {
+InFrontStage in_front_bound(const CostStage& cs, const std::vector<Eigen::Matrix4d>& depths,
+                            const Ranking& ranking, const SolveOptions& options) {
   InFrontStage out;
   out.ran = true;
-  const Cost& cost = cs.cost;
-  const int n = static_cast<int>(points3d.cols());
-  std::vector<Eigen::Matrix4d> depths;
-  depths.reserve(n);
-  for (int i = 0; i < n; ++i) depths.push_back(depth_form(cost, points3d.col(i), bearings.col(i)));
+  const int n = static_cast<int>(depths.size());
   std::vector<Eigen::Vector4d> front;
   for (const Solution& s : ranking.solutions)
     if (s.n_positive_depth == n) front.push_back(s.q);
   DepthBoundOptions dopt;
   dopt.max_constraints = options.max_depth_constraints;
+  dopt.max_wedges = options.max_wedges;
   dopt.abs_tolerance = options.certify_abs_tolerance * cs.cost_scale / cs.units;
   dopt.rel_tolerance = options.certify_rel_tolerance;
   dopt.sdp = options.sdp;
-  const DepthBound db = depth_bound(cost.quartic, depths, ranking.solutions.front().q, front, dopt);
+  const DepthBound db = depth_bound(cs.cost.quartic, depths, ranking.solutions.front().q, front, dopt);
   out.n_sdps = db.n_sdps;
   out.iterations = db.iterations;
   out.n_constraints = static_cast<int>(db.constraints.size());
   out.lower_bound = db.lower_bound * cs.units;
+  out.empty = db.empty;
   if (db.found) {
-    Solution& s = out.pose;
-    s.q = db.q;
-    s.R = quaternion_to_rotation(s.q);
-    s.t = cost.translation(s.R);
-    s.cost = eq1_cost(cost, s.R, s.t, points3d, bearings, weights, &s.n_positive_depth);
-    // The proof is about depths >= 0; a depth of exactly 0 (rounding) is not counted positive.
+    out.pose.q = db.q;
+    out.pose.R = quaternion_to_rotation(db.q);
     out.found = true;
     out.closed = db.closed;
+  }
+  return out;
+}
+
+InFrontStage in_front_stage(const CostStage& cs, const Eigen::Ref<const Eigen::Matrix3Xd>& points3d,
+                            const Eigen::Ref<const Eigen::Matrix3Xd>& bearings,
+                            const Eigen::Ref<const Eigen::VectorXd>& weights, const Ranking& ranking,
+                            const SolveOptions& options) {
+  const Cost& cost = cs.cost;
+  const int n = static_cast<int>(points3d.cols());
+  std::vector<Eigen::Matrix4d> depths;
+  depths.reserve(n);
+  for (int i = 0; i < n; ++i) depths.push_back(depth_form(cost, points3d.col(i), bearings.col(i)));
+  InFrontStage out = in_front_bound(cs, depths, ranking, options);
+  if (out.found) {
+    // The proof is about depths >= 0; a depth of exactly 0 (rounding) is not counted positive.
+    Solution& s = out.pose;
+    s.t = cost.translation(s.R);
+    s.cost = eq1_cost(cost, s.R, s.t, points3d, bearings, weights, &s.n_positive_depth);
   }
   return out;
 }

@@ -135,7 +135,13 @@ struct InFrontStage {
   int n_constraints = 0;
   Solution pose;  // all depths >= 0 (when found)
   bool found = false;
+  bool empty = false;  // proven: no pose has every depth >= 0 (depth_bound.h)
 };
+
+// The in-front bound on the given depth forms (one per point): sets pose.q and pose.R only
+// (translation and cost are the caller's geometry).
+InFrontStage in_front_bound(const CostStage& cs, const std::vector<Eigen::Matrix4d>& depths,
+                            const Ranking& ranking, const SolveOptions& options);
 
 // start: the minimiser behind the camera (ranking's best); the ranked minima with every point
 // in front are the first upper bounds.

@@ -29,6 +29,7 @@ const char* certificate_name(Certificate c) {
     case Certificate::kRelaxation: return "relaxation";
     case Certificate::kWedges: return "wedges";
     case Certificate::kInFront: return "in_front";
+    case Certificate::kNoPoseInFront: return "no_pose_in_front";
   }
   return "unknown";
 }
@@ -67,6 +68,7 @@ Verdict decide_status(Method method, const BoundStage& bound, const SliceStage& 
     v.lower_bound = front_bound;
   } else if (choice.global_min_behind) {
     v.status = Status::kBehindCamera;
+    if (in_front && in_front->empty) v.certificate = Certificate::kNoPoseInFront;
   } else if (bound_closes && choice.in_front_ties > 1) {
     v.status = Status::kMultipleMinima;
   } else if (bound_closes) {

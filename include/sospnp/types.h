@@ -48,14 +48,18 @@ enum class Status {
 
 const char* status_name(Status s);
 
-// Which proof closed a certified result (PnPResult::certificate):
+// Which proof a result carries (PnPResult::certificate): for a certified result, the proof
+// that closed; kNoPoseInFront goes with kBehindCamera.
 enum class Certificate {
-  kNone,        // not certified
-  kRelaxation,  // Algorithm 1 (10x10 SOS relaxation): the global minimum of Eq. (1) over all poses
-  kWedges,      // auto, where Algorithm 1 is not tight: branch and bound over wedges of slices
-                // (localized SOS bounds, NOTES.md s.10): the global minimum of Eq. (1), all poses
-  kInFront,     // auto, where Eq. (1)'s global minimum is behind the camera: the minimum of
-                // Eq. (1) over the poses with every depth u_i^T (R X_i + t) >= 0 (NOTES.md s.12)
+  kNone,           // no proof
+  kRelaxation,     // Algorithm 1 (10x10 SOS relaxation): the global minimum of Eq. (1) over all poses
+  kWedges,         // auto, where Algorithm 1 is not tight: branch and bound over wedges of slices
+                   // (localized SOS bounds, NOTES.md s.10): the global minimum of Eq. (1), all poses
+  kInFront,        // auto, where Eq. (1)'s global minimum is behind the camera: the minimum of
+                   // Eq. (1) over the poses with every depth u_i^T (R X_i + t) >= 0 (NOTES.md s.12)
+  kNoPoseInFront,  // auto, status kBehindCamera: proven that no pose has every depth >= 0
+                   // (outlier-like data); lower_bound is then the rigorous bound over all poses
+                   // (the wedges ran where Algorithm 1 is not tight)
 };
 
 const char* certificate_name(Certificate c);
@@ -89,9 +93,10 @@ struct SolveOptions {
   bool fast_certificate = true;
   // auto: SDPs at most in the wedge branch and bound that certifies where Algorithm 1 is not
   // tight (src/sos/wedges.h), and depth constraints at most in the in-front bound
-  // (src/sos/depth_bound.h, one SDP per constraint).
+  // (src/sos/depth_bound.h: one SDP per constraint, then wedges with the constraints within
+  // max_wedges SDPs).
   int max_wedges = 64;
-  int max_depth_constraints = 3;
+  int max_depth_constraints = 7;
 };
 
 // A rigid transformation, world-to-camera: x_cam = R X + t.
@@ -127,7 +132,8 @@ struct PnPResult {
   double cost_scale = 0.0;   // mean of Eq. (1) over all rotations
   bool certified = false;
   Status status = Status::kNotCertified;
-  Certificate certificate = Certificate::kNone;  // which proof closed (kNone unless certified)
+  Certificate certificate = Certificate::kNone;  // which proof closed (kNone unless certified or
+                                                 // kNoPoseInFront with kBehindCamera)
   int n_sdps = 0;            // SDPs solved for the bound: Algorithm 1 (1, also when its certificate closed
                              // in closed form), wedges, in-front constraints; slices counted in n_slices
   int iterations = 0;        // interior-point iterations (Algorithm 1)

@@ -271,7 +271,8 @@ NB_MODULE(_core, m) {
           "certificate",
           [](const sospnp::PnPResult& r) { return std::string(sospnp::certificate_name(r.certificate)); },
           "Which proof closed: 'relaxation' (Algorithm 1), 'wedges' (wedge branch and bound), "
-          "'in_front' (minimum over poses with all depths >= 0), or 'none'")
+          "'in_front' (minimum over poses with all depths >= 0), 'no_pose_in_front' (status "
+          "'behind_camera': proven that no pose has every depth >= 0), or 'none'")
       .def_ro("n_sdps", &sospnp::PnPResult::n_sdps,
               "SDPs solved for the bound (Algorithm 1, wedges, in-front constraints; slices: n_slices)")
       .def_ro("iterations", &sospnp::PnPResult::iterations, "interior-point iterations")

@@ -70,6 +70,91 @@ def test_nontight_fixture_certified_by_wedges(d):
     assert not rel.certified and rel.certificate == "none" and rel.n_sdps == 1
 
 
+def _front_forms(X, U):
+    """d_i(q) = u_i . (R(q) X_i + t(R(q))) as 4x4 forms (t eliminated, Eq. (1)'s optimal t)."""
+    _, A = O.cost_matrix(X, U)
+    Un = U / np.linalg.norm(U, axis=1, keepdims=True)
+    E = np.eye(4)
+    out = []
+    for i in range(len(X)):
+        lin = Un[i] @ (O._C_matrix(X[i]) - A)
+
+        def d(q, lin=lin):
+            return lin @ O.quat_to_rotmat_homog(q).reshape(9)
+
+        M = np.array([[0.25 * (d(E[a] + E[b]) - d(E[a] - E[b])) for b in range(4)]
+                      for a in range(4)])
+        out.append(M / np.abs(np.linalg.eigvalsh(M)).max())
+    return out
+
+
+def _front_oracle(X, U, seed=0, starts=40):
+    """Many-start SLSQP on S^3 with every depth >= 0: (lowest value of Eq. (1) found, q), and
+    the largest least depth found (a pose in front exists if it is > 0)."""
+    from scipy.optimize import minimize
+
+    P, _ = O.cost_matrix(X, U)
+    Ms = _front_forms(X, U)
+    rng = np.random.default_rng(seed)
+    cons = [{"type": "ineq", "fun": (lambda q, M=M: (q @ M @ q) / (q @ q))} for M in Ms]
+    cons.append({"type": "eq", "fun": lambda q: q @ q - 1})
+    best, best_q, most = np.inf, None, -np.inf
+    for _ in range(starts):
+        q0 = rng.normal(size=4)
+        q0 /= np.linalg.norm(q0)
+        r = minimize(lambda q: O.p4_values(P, (q / np.linalg.norm(q))[None])[0], q0,
+                     constraints=cons, method="SLSQP", options=dict(maxiter=500, ftol=1e-15))
+        q = r.x / np.linalg.norm(r.x)
+        least = min(q @ M @ q for M in Ms)
+        most = max(most, least)
+        v = O.p4_values(P, q[None])[0]
+        if r.success and least >= -1e-9 and v < best:
+            best, best_q = v, q
+        m = minimize(lambda q: -min((q @ M @ q) / (q @ q) for M in Ms), q0, method="Nelder-Mead",
+                     options=dict(maxiter=2000, xatol=1e-10, fatol=1e-12))
+        most = max(most, -m.fun)
+    return best, best_q, most
+
+
+@pytest.mark.parametrize("d", [d for d in FIXTURES if not d["front"]],
+                         ids=lambda d: f"seed{d['seed']}-n{d['n']}")
+def test_nontight_fixture_behind_proven(d):
+    """The fixtures whose global minimum has most points behind the camera (outlier-like data,
+    Algorithm 1 not tight): where some pose puts every point in front, auto proves the lowest
+    such pose (``in_front``, at the many-start constrained minimum); where none does, auto proves
+    that (``no_pose_in_front``, status ``behind_camera``) and proves the global minimum of
+    Eq. (1), ``solutions[0]``, at the heavy many-start minimum."""
+    X, U, tm = d["points3d"], d["bearings"], d["true_min"]
+    P, _ = O.cost_matrix(X, U)
+    scale = O.cost_scale(P)
+    res = sospnp.solve_pnp(X, bearings=U)
+    front, front_q, most = _front_oracle(X, U, seed=d["seed"])
+    where = (f"seed {d['seed']}: {res.status} {res.certificate} cost {res.cost!r} "
+             f"lb {res.lower_bound!r} front oracle {front!r} (least depth {most:.3g})")
+    assert res.n_sdps <= 1 + 7 + 64 + 64, where
+    if res.certificate == "in_front":
+        assert res.status == "certified" and res.certified, where
+        assert np.isfinite(front), where  # the oracle finds a pose in front too
+        assert np.all(_depths(res.R, res.t, X, U) >= -1e-9), where
+        assert res.lower_bound <= front + _tiny(scale), where  # never above the oracle
+        assert abs(res.cost - front) <= 1e-6 * front + _tiny(scale), where
+        assert res.cost >= tm - _tiny(scale), where  # not below the unconstrained minimum
+    else:
+        assert res.status == "behind_camera" and not res.certified, where
+        assert res.certificate == "no_pose_in_front", where
+        assert most < 0 and not np.isfinite(front), where  # the oracle finds none either
+        s0 = res.solutions[0]
+        assert abs(s0.cost - tm) <= REL * tm, where  # the heavy many-start minimum
+        assert res.lower_bound <= tm + _tiny(scale), where
+        assert s0.cost - res.lower_bound <= 1e-9 * scale + 1e-6 * s0.cost, where  # proven
+
+
+def test_nontight_behind_fixtures_exercise_both_proofs():
+    kinds = {sospnp.solve_pnp(f["points3d"], bearings=f["bearings"]).certificate
+             for f in FIXTURES if not f["front"]}
+    assert kinds == {"in_front", "no_pose_in_front"}, kinds
+
+
 def test_relaxation_certificate_field():
     inst = O.make_instance(np.random.default_rng(1), "ordinary", 10, 1.0)
     res = sospnp.solve_pnp(inst["points3d"], inst["points2d"], inst["K"])
