@@ -36,7 +36,11 @@ void test_equals_alg1() {
     const Cost c = build_cost(in.X, in.U, Eigen::VectorXd());
     SdpOptions o;
     const RelaxationOutput a = solve_relaxation(c.quartic, o);
-    const LasserreOutput b = solve_lasserre(c.quartic, o);
+    // The 15x15 baseline takes 43-60 iterations on the planar trials (P with a 3-dim kernel),
+    // past the default 50; its iteration count is not what this test checks.
+    SdpOptions o15;
+    o15.max_iterations = 100;
+    const LasserreOutput b = solve_lasserre(c.quartic, o15);
     it10 += a.iterations;
     it15 += b.iterations;
     CHECK(b.status == SdpStatus::kConverged, "trial %d: status %d it %d", trial, (int)b.status, b.iterations);
