@@ -134,8 +134,12 @@ def test_auto_finds_true_minimum(d):
     best = res.solutions[0]
     assert _same_min(best.cost, tm), f"solutions[0].cost {best.cost!r} vs true_min {tm!r}"
     assert _same_min(best.cost, o["cost"])
-    # ... with Algorithm 1's rigorous bound and an honest, positive gap
-    assert res.lower_bound <= tm + _tiny(d)
+    # ... with a rigorous bound (over all poses; "in_front": over the poses with every depth
+    # >= 0, which lies above Eq. (1)'s minimum) and an honest gap
+    if res.certificate == "in_front":
+        assert res.lower_bound >= tm - _tiny(d) and res.lower_bound <= res.cost + _tiny(d)
+    else:
+        assert res.lower_bound <= tm + _tiny(d)
     assert abs(res.gap - (res.cost - res.lower_bound)) <= 1e-12 * abs(res.cost)
     assert res.upper_bound == min(res.slice_bound, best.cost)
     if d["front"]:
@@ -147,10 +151,14 @@ def test_auto_finds_true_minimum(d):
     else:
         # global minimum behind the camera: the best in-front minimum is returned, uncertified,
         # unless the in-front bound proves a pose with every point in front (issue 14)
-        if res.certificate == "in_front":
-            assert res.status == "certified" and res.n_positive_depth == d["n"]
+        if res.certificate == "in_front":  # every depth >= 0 (an optimum on the boundary has 0s)
+            U = d["bearings"] / np.linalg.norm(d["bearings"], axis=1, keepdims=True)
+            depth = np.einsum("ij,ij->i", U, d["points3d"] @ res.R.T + res.t)
+            assert res.status == "certified" and depth.min() >= -1e-9 * np.abs(depth).max()
             return
+        # no pose in front (proven: "no_pose_in_front"), or none proven
         assert res.status == "behind_camera" and not res.certified and res.gap > 0, res.status
+        assert res.certificate in ("none", "no_pose_in_front"), res.certificate
         assert 2 * res.n_positive_depth > d["n"]
         assert res.cost >= tm - _tiny(d)
         assert 2 * best.n_positive_depth <= d["n"]
