@@ -1,16 +1,17 @@
-"""Packaging: the sdist holds what a build needs, `pip wheel .` of the unpacked sdist builds a
-wheel, and the wheel installs into a fresh venv (no access to this tree) that imports sospnp and
-solves a pose.
+"""Packaging: the sdist holds every file the build reads, `pip wheel .` builds a wheel, and the
+wheel installs into a fresh venv (no access to this tree) that imports sospnp and solves a pose.
 
-CI time: the one C++ build is incremental across runs. The sdist is unpacked into a fixed
-folder (build/wheel-test/src) where only files whose content changed are rewritten (fresh
-mtimes), and the wheel is built there with a persistent scikit-build-core build dir
-(-C build-dir=build/wheel-test/cmake) and without build isolation (the test env has
-scikit-build-core, nanobind, cmeel-eigen, cmake, ninja: the test extras). The first run costs one
-full build; later runs only what changed. SOSPNP_SKIP_WHEEL_TEST=1 skips it.
+CI time: the wheel is built from this tree with scikit-build-core's default build dir
+(build/{wheel_tag}, the one `pip install .` of the README uses) and without build isolation, so
+after the README's install it compiles nothing. What building from the unpacked sdist used to
+prove (the sdist lacks no source) is checked directly and more strictly: every file under the
+repository that the compiler read (ninja's header dependencies of each object) or that CMake read
+(build.ninja's re-run inputs), and every file of the Python package, is in the sdist.
+SOSPNP_SKIP_WHEEL_TEST=1 skips the wheel build.
 """
 
 import os
+import shutil
 import subprocess
 import sys
 import tarfile
@@ -22,9 +23,6 @@ import pytest
 ROOT = Path(__file__).resolve().parents[2]
 WORK = ROOT / "build" / "wheel-test"
 
-pytestmark = pytest.mark.skipif(os.environ.get("SOSPNP_SKIP_WHEEL_TEST") == "1",
-                                reason="SOSPNP_SKIP_WHEEL_TEST=1")
-
 SMOKE = ROOT / "tests" / "smoke_wheel.py"  # also cibuildwheel's test-command
 
 
@@ -34,60 +32,97 @@ def run(cmd, **kw):
     return r
 
 
-def sync_extract(sdist: Path, dest: Path) -> Path:
-    """Unpack, rewriting only members whose bytes changed (so ninja rebuilds only those)."""
-    with tarfile.open(sdist) as tf:
-        top = None
-        for m in tf.getmembers():
-            if not m.isfile():
-                continue
-            rel = Path(m.name)
-            top = top or rel.parts[0]
-            out = dest / rel
-            data = tf.extractfile(m).read()
-            if out.exists() and out.read_bytes() == data:
-                continue
-            out.parent.mkdir(parents=True, exist_ok=True)
-            out.write_bytes(data)
-    return dest / top
-
-
 @pytest.fixture(scope="module")
-def sdist(tmp_path_factory):
+def sdist_names(tmp_path_factory) -> set:
     pytest.importorskip("scikit_build_core")
     pytest.importorskip("nanobind")
     out = tmp_path_factory.mktemp("sdist")
     code = ("import sys; from scikit_build_core.build import build_sdist; "
             "print(build_sdist(sys.argv[1]))")
     name = run([sys.executable, "-c", code, out], cwd=ROOT).stdout.strip().splitlines()[-1]
-    return out / name
+    with tarfile.open(out / name) as tf:
+        return {Path(n).relative_to(Path(n).parts[0]).as_posix() for n in tf.getnames()
+                if len(Path(n).parts) > 1}
 
 
-def test_sdist_has_what_a_build_needs(sdist):
-    with tarfile.open(sdist) as tf:
-        names = {Path(n).relative_to(Path(n).parts[0]).as_posix() for n in tf.getnames()
-                 if len(Path(n).parts) > 1}
-    for need in ["pyproject.toml", "CMakeLists.txt", "README.md", "include/sospnp/camera.h",
-                 "src/geometry/camera.cc", "python/bindings/solve.cc",
-                 "python/sospnp/__init__.py", "python/sospnp/cv.py", "python/sospnp/colmap.py",
-                 "cmake/sospnpConfig.cmake.in"]:
-        assert need in names, f"sdist lacks {need}"
-    if (ROOT / "LICENSE").exists():
-        assert "LICENSE" in names
-
-
-def test_wheel_from_sdist_installs_in_a_fresh_venv(sdist):
-    src = sync_extract(sdist, WORK / "src")
+@pytest.fixture(scope="module")
+def wheel() -> Path:
+    """`pip wheel .` into build/wheel-test/dist, on the README install's build dir."""
+    if os.environ.get("SOSPNP_SKIP_WHEEL_TEST") == "1":
+        pytest.skip("SOSPNP_SKIP_WHEEL_TEST=1")
+    pytest.importorskip("scikit_build_core")
+    pytest.importorskip("nanobind")
     dist = WORK / "dist"
     dist.mkdir(parents=True, exist_ok=True)
     for w in dist.glob("*.whl"):
         w.unlink()
-    run([sys.executable, "-m", "pip", "wheel", src, "--no-deps", "--no-build-isolation",
-         "-w", dist, f"-Cbuild-dir={WORK / 'cmake'}", "-Ccmake.build-type=Release"],
+    run([sys.executable, "-m", "pip", "wheel", ROOT, "--no-deps", "--no-build-isolation",
+         "-w", dist],
         env={**os.environ, "CMAKE_BUILD_PARALLEL_LEVEL": os.environ.get(
-            "CMAKE_BUILD_PARALLEL_LEVEL", "2")})
+            "CMAKE_BUILD_PARALLEL_LEVEL", str(os.cpu_count() or 2))})
     wheels = list(dist.glob("sospnp-*.whl"))
     assert len(wheels) == 1, wheels
+    return wheels[0]
+
+
+def wheel_build_dirs() -> list:
+    """scikit-build-core build dirs of this tree (build/<wheel tag>) that hold a compiled _core."""
+    out = []
+    for cache in (ROOT / "build").glob("*/CMakeCache.txt"):
+        text = cache.read_text(errors="replace")
+        if (f"CMAKE_HOME_DIRECTORY:INTERNAL={ROOT}" in text
+                and (cache.parent / "build.ninja").is_file()
+                and any(cache.parent.glob("_core*"))):
+            out.append(cache.parent)
+    return out
+
+
+def files_the_build_read(build: Path) -> set:
+    """Repository-relative paths of every file the compiler read for an object (ninja -t deps)
+    and every CMake input (the RERUN_CMAKE edge of build.ninja)."""
+    ninja = shutil.which("ninja")
+    assert ninja, "ninja not found"
+    deps = run([ninja, "-C", build, "-t", "deps"]).stdout.splitlines()
+    paths = [line.strip() for line in deps if line.startswith(" ")]
+    for line in (build / "build.ninja").read_text().splitlines():
+        if line.startswith("build build.ninja") and "RERUN_CMAKE" in line:
+            paths += line.split("|", 1)[1].split()
+    root = ROOT.resolve()
+    rel = set()
+    for p in paths:
+        try:
+            r = (build / p).resolve().relative_to(root)  # build.ninja's own paths are relative
+        except ValueError:
+            continue  # the toolchain, Eigen, nanobind, Python: not ours
+        if r.parts[0] not in ("build", ".venv-ci") and not r.parts[0].startswith(".venv"):
+            rel.add(r.as_posix())
+    return rel
+
+
+def test_sdist_has_what_a_build_needs(sdist_names, wheel):
+    for need in ["pyproject.toml", "CMakeLists.txt", "README.md", "LICENSE",
+                 "include/sospnp/camera.h", "src/geometry/camera.cc", "python/bindings/solve.cc",
+                 "python/sospnp/__init__.py", "cmake/sospnpConfig.cmake.in"]:
+        assert need in sdist_names, f"sdist lacks {need}"
+    builds = wheel_build_dirs()
+    assert builds, "no build/<wheel tag> build dir after `pip wheel .`"
+    read = files_the_build_read(builds[0])
+    assert "src/sos/relaxation.cc" in read and "include/sospnp/types.h" in read, sorted(read)[:20]
+    missing = sorted(read - sdist_names)
+    assert not missing, f"the build reads files the sdist lacks: {missing}"
+    tracked = run(["git", "ls-files", "python/sospnp"], cwd=ROOT).stdout.split() \
+        if (ROOT / ".git").exists() else []
+    missing = sorted(set(tracked) - sdist_names)
+    assert not missing, f"the sdist lacks package files: {missing}"
+
+
+def test_files_the_build_read_sees_a_missing_source(sdist_names, wheel):
+    """Control: the dependency scan finds a file the sdist would lack."""
+    read = files_the_build_read(wheel_build_dirs()[0])
+    assert read - (sdist_names - {"src/sos/sdp.h"}) == {"src/sos/sdp.h"}
+
+
+def test_wheel_installs_in_a_fresh_venv(wheel):
     env_dir = WORK / "venv"
     venv.EnvBuilder(clear=True, with_pip=True).create(env_dir)
     py = env_dir / ("Scripts/python.exe" if os.name == "nt" else "bin/python")
@@ -97,7 +132,7 @@ def test_wheel_from_sdist_installs_in_a_fresh_venv(sdist):
                        text=True, env=clean)
     if r.returncode != 0:
         pytest.skip(f"no package index to install numpy into the fresh venv: {r.stderr[-300:]}")
-    run([py, "-m", "pip", "install", "-q", "--no-deps", wheels[0]], env=clean)
+    run([py, "-m", "pip", "install", "-q", "--no-deps", wheel], env=clean)
     where = run([py, "-c", "import sospnp; print(sospnp.__file__)"], cwd=WORK,
                 env=clean).stdout.strip()
     assert Path(where).resolve().is_relative_to(env_dir.resolve()), where  # not this tree
