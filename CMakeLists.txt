@@ -53,6 +53,7 @@ add_library(sospnp STATIC
   src/sos/sdp_instance_relaxation.cc
   src/sos/sdp_instance_slice.cc
   src/sos/sdp_instance_lasserre.cc
+  src/sos/localized.cc
   src/sos/wedges.cc
   src/sos/depth_bound.cc
   src/geometry/camera.cc

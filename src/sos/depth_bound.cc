@@ -23,25 +23,10 @@ bool all_in_front(const std::vector<Eigen::Matrix4d>& depths, const Eigen::Vecto
 
 namespace {
 
-// The localized bound with the constraints C (1 <= C.size() <= 8). The sizes between the
-// compiled ones repeat the last constraint: the region, and so the bound's meaning, are the same.
-template <int K>
-LocalizedOutput solve_padded(const Quartic4& p4, const std::vector<Eigen::Matrix4d>& C, const SdpOptions& sdp,
-                             double stop_at) {
-  std::array<Eigen::Matrix4d, K> a;
-  for (int j = 0; j < K; ++j) a[j] = C[std::min<size_t>(j, C.size() - 1)];
-  return localized_bound<K>(p4, a, sdp, stop_at);
-}
-
+// The localized bound with the constraints C (1 <= C.size() <= 8).
 LocalizedOutput solve_any(const Quartic4& p4, const std::vector<Eigen::Matrix4d>& C, const SdpOptions& sdp,
                           double stop_at) {
-  switch (C.size()) {
-    case 1: return solve_padded<1>(p4, C, sdp, stop_at);
-    case 2: return solve_padded<2>(p4, C, sdp, stop_at);
-    case 3:
-    case 4: return solve_padded<4>(p4, C, sdp, stop_at);
-    default: return solve_padded<8>(p4, C, sdp, stop_at);
-  }
+  return localized_bound_n(p4, C.data(), static_cast<int>(C.size()), sdp, stop_at);
 }
 
 }  // namespace
@@ -149,6 +134,17 @@ DepthBound depth_bound(const Quartic4& p4, const std::vector<Eigen::Matrix4d>& d
   const auto tol = [&](double u) { return opt.abs_tolerance + opt.rel_tolerance * std::abs(u); };
   const auto stop_at = [&] { return out.found ? std::min(cap, out.value - tol(out.value)) : cap; };
   const auto closes = [&](double lb) { return out.found && lb >= out.value - tol(out.value); };
+  // The solves that prove nothing unless they reach stop_at (which they check at every
+  // iteration) need not converge to the last digits: a duality gap of a tenth of the closing
+  // tolerance (or 1e-7 of cap while no point of F is known) leaves their bound within that of
+  // the optimum and their moments good enough to pick the next cut (NOTES s.12). This halves
+  // their iterations; every bound stays rigorous (any dual iterate is feasible, localized.h).
+  const auto loose = [&] {
+    SdpOptions s = opt.sdp;
+    const double gap = out.found ? 0.1 * tol(out.value) : 1e-7 * cap;
+    s.gap_tolerance = std::max(s.gap_tolerance, gap);
+    return s;
+  };
 
   // Phase 1: the cutting plane.
   std::vector<Eigen::Matrix4d> imposed;
@@ -171,7 +167,7 @@ DepthBound depth_bound(const Quartic4& p4, const std::vector<Eigen::Matrix4d>& d
     if (worst < 0) break;  // cur is in F: no cut left
     out.constraints.push_back(worst);
     imposed.push_back(scaled[worst]);
-    const LocalizedOutput r = solve_any(p4, imposed, opt.sdp, stop_at());
+    const LocalizedOutput r = solve_any(p4, imposed, loose(), stop_at());
     ++out.n_sdps;
     out.iterations += r.iterations;
     out.lower_bound = std::max(out.lower_bound, r.lower_bound);
@@ -208,7 +204,7 @@ DepthBound depth_bound(const Quartic4& p4, const std::vector<Eigen::Matrix4d>& d
       continue;
     }
     C.back() = wedge_form(w.th1, w.th2);
-    const LocalizedOutput r = solve_any(p4, C, opt.sdp, stop_at());
+    const LocalizedOutput r = solve_any(p4, C, loose(), stop_at());
     ++out.n_sdps;
     ++out.n_wedges;
     out.iterations += r.iterations;

@@ -1,0 +1,463 @@
+// The localized SOS bound of localized.h, solved by a primal-dual interior-point method that
+// works block by block. Same method as sdp.h (HKM direction, Mehrotra predictor-corrector;
+// Helmberg-Rendl-Vanderbei-Wolkowicz 1996, Mehrotra 1992) on the dual (image) form
+//
+//   Z(y) = C - sum_i y_i A_i = blockdiag(B, S_1, .., S_K)  PSD,   max y_0 (= gamma),
+//
+// but every N x N operation of sdp.h (Cholesky, inverse, products, step to the cone's edge) is
+// done on the diagonal blocks only (one 10 x 10, K 4 x 4): C, every A_i and the starts are block
+// diagonal, so the iterates are, exactly. The Schur complement H_ij = sum over blocks of
+// tr(A_i X A_j Z^-1) is assembled block by block and factored densely (21 + 10K rows). K is a
+// run-time value (1..kMaxK): one compiled solver for every number of constraints, fixed-size
+// storage (no heap allocation).
+// Assumes what localized.h assumes (p4's Gram matrix PSD, O(1); C_j symmetric, O(1)).
+#include "sos/localized.h"
+
+#include <algorithm>
+#include <cmath>
+#include <stdexcept>
+
+namespace sospnp::detail {
+
+namespace {
+
+using Mat10 = Eigen::Matrix<double, 10, 10>;
+using Mat4 = Eigen::Matrix4d;
+constexpr int kMaxK = kLocalizedMaxConstraints;
+constexpr int kMaxM = 21 + 10 * kMaxK;
+constexpr int kMaxE = 20;  // full (both triangles) entries of one A_i in the 10 x 10 block
+
+struct Blocks {
+  Mat10 b;
+  std::array<Mat4, kMaxK> s;
+};
+
+using MatMM = Eigen::Matrix<double, kMaxM, kMaxM>;
+
+// Dense Cholesky of the leading m x m block (lower triangle read): four columns at a time,
+// their update from the finished columns in 4 x 4 register tiles (rows padded to kRows, zero).
+constexpr int kRows = (kMaxM + 3) / 4 * 4;
+struct SchurFactor {
+  Eigen::Matrix<double, kRows, kMaxM> L =
+      Eigen::Matrix<double, kRows, kMaxM>::Zero();  // lower, diagonal included
+  std::array<double, kMaxM> dinv;
+};
+
+bool schur_cholesky(const MatMM& A, int m, SchurFactor& f) {
+  for (int j0 = 0; j0 < m; j0 += 4) {
+    const int nb = std::min(4, m - j0);
+    double lr[4][kMaxM];  // lr[b][k] = L(j0 + b, k), k < j0 (zero for b >= nb)
+    for (int b = 0; b < 4; ++b)
+      for (int k = 0; k < j0; ++k) lr[b][k] = b < nb ? f.L(j0 + b, k) : 0.0;
+    double c[4][kRows];
+    for (int i = j0; i < m; i += 4) {
+      double acc[4][4] = {{0, 0, 0, 0}, {0, 0, 0, 0}, {0, 0, 0, 0}, {0, 0, 0, 0}};
+      for (int k = 0; k < j0; ++k) {
+        const double* lk = &f.L.coeff(i, k);
+        for (int b = 0; b < 4; ++b)
+          for (int r = 0; r < 4; ++r) acc[b][r] += lr[b][k] * lk[r];
+      }
+      const int nr = std::min(4, m - i);
+      for (int b = 0; b < nb; ++b)
+        for (int r = 0; r < nr; ++r) c[b][i + r] = A(i + r, j0 + b) - acc[b][r];
+    }
+    for (int b = 0; b < nb; ++b) {
+      const int j = j0 + b;
+      for (int p = 0; p < b; ++p) {
+        const double ljp = f.L(j, j0 + p);
+        const double* lp = &f.L.coeff(0, j0 + p);
+        for (int i = j; i < m; ++i) c[b][i] -= ljp * lp[i];
+      }
+      const double djj = c[b][j];
+      if (!(djj > 0) || !std::isfinite(djj)) return false;
+      const double ljj = std::sqrt(djj), inv = 1.0 / ljj;
+      f.dinv[j] = inv;
+      double* lj = &f.L.coeffRef(0, j);
+      lj[j] = ljj;
+      for (int i = j + 1; i < m; ++i) lj[i] = c[b][i] * inv;
+    }
+  }
+  return true;
+}
+
+void schur_solve(const SchurFactor& f, int m, const double* b, double* x) {
+  double r[kMaxM];
+  for (int i = 0; i < m; ++i) r[i] = b[i];
+  for (int k = 0; k < m; ++k) {  // L z = b
+    const double t = r[k] * f.dinv[k];
+    r[k] = t;
+    const double* lk = &f.L.coeff(0, k);
+    for (int i = k + 1; i < m; ++i) r[i] -= t * lk[i];
+  }
+  for (int k = m - 1; k >= 0; --k) {  // L^T x = z
+    const double* lk = &f.L.coeff(0, k);
+    double s = r[k];
+    for (int i = k + 1; i < m; ++i) s -= lk[i] * x[i];
+    x[k] = s * f.dinv[k];
+  }
+}
+
+// One block's factor data: Cholesky of Z, L^-1, Z^-1.
+template <int N>
+struct BlockChol {
+  small::Chol<N> f;
+  small::Mat<N> Li, inv;
+};
+
+class BlockSdp {
+ public:
+  BlockSdp(const Quartic4& p4, const Eigen::Matrix4d* C, int K) : p4_(p4), K_(K), m_(21 + 10 * K) {
+    const Basis4& basis = Basis4::get();
+    // gamma: the diagonal of |q|^4's Gram matrix (as sdp.h's localized problem did)
+    for (int i = 0; i < 10; ++i) push(0, i, i, basis.H(i, i));
+    for (int k = 0; k < basis.kKernel; ++k) {
+      const auto& nk = basis.kernel[k];
+      for (int e = 0; e < nk.count; ++e) push(k + 1, nk.row[e], nk.col[e], -nk.val[e]);
+    }
+    for (int j = 0; j < K; ++j) {
+      C_[j] = C[j];
+      const Eigen::Matrix<double, 10, 1> mvec = form_on_quadratics(C[j]);
+      mv_[j] = mvec;
+      Eigen::SelfAdjointEigenSolver<Mat4> es(C[j], Eigen::EigenvaluesOnly);
+      cmax_[j] = es.eigenvalues()[3];
+      for (int t = 0; t < 10; ++t) {
+        const int a = basis.quad[t][0], b = basis.quad[t][1];
+        const int i = 21 + 10 * j + t;
+        // q^T S q with S_ab = S_ba = y: (a == b ? 1 : 2) y v_t; its product with m^T v has
+        // the Gram matrix (coef / 2)(e_t m^T + m e_t^T).
+        const double coef = a == b ? 1.0 : 2.0;
+        ct_[t] = coef;
+        SparseSym<10> up;
+        for (int c = 0; c < 10; ++c)
+          if (mvec[c] != 0) up.add(t, c, c == t ? coef * mvec[c] : 0.5 * coef * mvec[c]);
+        for (int e = 0; e < up.count; ++e) push(i, up.row[e], up.col[e], up.val[e]);
+        sa_[j][t] = static_cast<unsigned char>(a);
+        sb_[j][t] = static_cast<unsigned char>(b);
+      }
+    }
+  }
+
+  double bound_of(const Blocks& Z, double gamma) const {
+    return localized_lower_bound(p4_, C_.data(), cmax_.data(), K_, gamma, Z.b, Z.s.data());
+  }
+
+  LocalizedOutput solve(const SdpOptions& opt, double stop_at) const;
+
+ private:
+  // A_i's entry (r, c) = (c, r) = v of the 10 x 10 block (r <= c given once).
+  void push(int i, int r, int c, double v) {
+    int& n = ne_[i];
+    fr_[i][n] = static_cast<unsigned char>(r);
+    fc_[i][n] = static_cast<unsigned char>(c);
+    fv_[i][n++] = v;
+    if (r != c) {
+      fr_[i][n] = static_cast<unsigned char>(c);
+      fc_[i][n] = static_cast<unsigned char>(r);
+      fv_[i][n++] = v;
+    }
+  }
+  void dual_slack(const double* y, Blocks& Z) const {
+    Z.b = p4_.G;
+    for (int i = 0; i < m_; ++i)
+      for (int e = 0; e < ne_[i]; ++e) Z.b(fr_[i][e], fc_[i][e]) -= y[i] * fv_[i][e];
+    for (int j = 0; j < K_; ++j)
+      for (int t = 0; t < 10; ++t) {  // A_i's block j entry is -1 at (a, b) and (b, a)
+        const double v = y[21 + 10 * j + t];
+        Z.s[j](sa_[j][t], sb_[j][t]) = v;
+        Z.s[j](sb_[j][t], sa_[j][t]) = v;
+      }
+  }
+  // r_i = <A_i, Y> (Y need not be symmetric).
+  void apply(const Blocks& Y, double* r) const {
+    for (int i = 0; i < m_; ++i) {
+      double acc = 0;
+      for (int e = 0; e < ne_[i]; ++e) acc += fv_[i][e] * Y.b(fr_[i][e], fc_[i][e]);
+      r[i] = acc;
+    }
+    for (int j = 0; j < K_; ++j)
+      for (int t = 0; t < 10; ++t) {
+        const int a = sa_[j][t], b = sb_[j][t];
+        r[21 + 10 * j + t] -= a == b ? Y.s[j](a, a) : Y.s[j](a, b) + Y.s[j](b, a);
+      }
+  }
+  // dZ = -sum_i dy_i A_i.
+  void combine(const double* dy, Blocks& dZ) const {
+    dZ.b.setZero();
+    for (int i = 0; i < m_; ++i)
+      for (int e = 0; e < ne_[i]; ++e) dZ.b(fr_[i][e], fc_[i][e]) -= dy[i] * fv_[i][e];
+    for (int j = 0; j < K_; ++j)
+      for (int t = 0; t < 10; ++t) {
+        const double v = dy[21 + 10 * j + t];
+        dZ.s[j](sa_[j][t], sb_[j][t]) = v;
+        dZ.s[j](sb_[j][t], sa_[j][t]) = v;
+      }
+  }
+  void assemble_schur(const Blocks& X, const Blocks& Zinv, MatMM& H) const;
+  void direction(const Blocks& X, const Blocks& Zinv, const SchurFactor& Lm, const double* rhs,
+                 const Blocks* W, Blocks& dX, double* dy, Blocks& dZ, Blocks& P, double mu) const;
+  double dot(const Blocks& A, const Blocks& B) const {
+    double s = A.b.cwiseProduct(B.b).sum();
+    for (int j = 0; j < K_; ++j) s += A.s[j].cwiseProduct(B.s[j]).sum();
+    return s;
+  }
+
+  const Quartic4& p4_;
+  int K_, m_;
+  std::array<Mat4, kMaxK> C_;
+  std::array<double, kMaxK> cmax_{};
+  std::array<std::array<unsigned char, kMaxE>, kMaxM> fr_{}, fc_{};
+  std::array<std::array<double, kMaxE>, kMaxM> fv_{};
+  std::array<int, kMaxM> ne_{};
+  std::array<std::array<unsigned char, 10>, kMaxK> sa_{}, sb_{};
+  std::array<Eigen::Matrix<double, 10, 1>, kMaxK> mv_;  // c_j(q) = mv_[j]^T v(q)
+  std::array<double, 10> ct_{};                         // 1 for v_t = q_a^2, else 2
+};
+
+// H_ij = tr(A_i X A_j Z^-1) summed over the blocks (lower triangle). With Y = Z^-1's and X's
+// 10 x 10 blocks, m_j = the form of C_j on v, c_t = (1 or 2): A_(j, t) = (c_t / 2)(e_t m_j^T +
+// m_j e_t^T) on the 10 x 10 block and -(E_ab + E_ba) (or -E_aa) on block j, so
+//   H_(j,t),(k,u) = (c_t c_u / 4) [(X m_j)_u (Y m_k)_t + (m_j^T X m_k) Y_tu + (m_j^T Y m_k) X_tu
+//                                  + (X m_k)_t (Y m_j)_u]  (+ block j's term when j = k),
+//   H_i,(k,u) = (c_u / 2) [(K_i m_k)_u + (K_i^T m_k)_u],  K_i = X A_i Y  (i < 21, A_i sparse),
+// and for i, i' < 21, H_ii' = sum_{(r, s, v) in A_i'} v K_i(s, r). Block j's term, from
+// tr(E_pq X_j E_rs Y_j) = X_j(q, r) Y_j(s, p), sums the (at most four) entry pairs.
+void BlockSdp::assemble_schur(const Blocks& X, const Blocks& Zinv, MatMM& H) const {
+  const Mat10& Xb = X.b;
+  const Mat10& Y = Zinv.b;
+  const int K = K_;
+  Eigen::Matrix<double, 10, kMaxK> XM, YM;
+  for (int j = 0; j < K; ++j) {
+    XM.col(j).setZero();
+    YM.col(j).setZero();
+    for (int c = 0; c < 10; ++c) {
+      XM.col(j) += mv_[j][c] * Xb.col(c);
+      YM.col(j) += mv_[j][c] * Y.col(c);
+    }
+  }
+  for (int i = 0; i < 21; ++i) {
+    const int ni = ne_[i];
+    Mat10 Ki;
+    for (int c = 0; c < 10; ++c) {
+      double kc[10] = {0, 0, 0, 0, 0, 0, 0, 0, 0, 0};
+      for (int e = 0; e < ni; ++e) {
+        const double w = fv_[i][e] * Y(fc_[i][e], c);
+        const double* xp = &Xb.coeff(0, fr_[i][e]);
+        for (int u = 0; u < 10; ++u) kc[u] += w * xp[u];
+      }
+      for (int u = 0; u < 10; ++u) Ki(u, c) = kc[u];
+    }
+    for (int j = i; j < 21; ++j) {
+      double acc = 0;
+      for (int f = 0; f < ne_[j]; ++f) acc += fv_[j][f] * Ki(fc_[j][f], fr_[j][f]);
+      H(j, i) = acc;
+    }
+    for (int k = 0; k < K; ++k) {
+      double v[10];  // (K_i + K_i^T) m_k
+      for (int u = 0; u < 10; ++u) v[u] = Ki.col(u).dot(mv_[k]);
+      for (int c = 0; c < 10; ++c) {
+        const double w = mv_[k][c];
+        const double* kc = &Ki.coeff(0, c);
+        for (int u = 0; u < 10; ++u) v[u] += w * kc[u];
+      }
+      for (int u = 0; u < 10; ++u) H(21 + 10 * k + u, i) = 0.5 * ct_[u] * v[u];
+    }
+  }
+  for (int j = 0; j < K; ++j)
+    for (int k = j; k < K; ++k) {
+      const double be = mv_[j].dot(XM.col(k)), al = mv_[j].dot(YM.col(k));
+      for (int t = 0; t < 10; ++t) {
+        double* col = &H.coeffRef(21 + 10 * k, 21 + 10 * j + t);
+        const double xk = XM(t, k), yk = YM(t, k), ctq = 0.25 * ct_[t];
+        for (int u = k == j ? t : 0; u < 10; ++u)
+          col[u] = ctq * ct_[u] * (XM(u, j) * yk + be * Y(t, u) + al * Xb(t, u) + xk * YM(u, j));
+      }
+    }
+  for (int j = 0; j < K; ++j) {
+    const Mat4& Xj = X.s[j];
+    const Mat4& Yj = Zinv.s[j];
+    const int o = 21 + 10 * j;
+    for (int t = 0; t < 10; ++t) {
+      const int a = sa_[j][t], b = sb_[j][t];
+      for (int u = t; u < 10; ++u) {
+        const int c = sa_[j][u], d = sb_[j][u];
+        // sum over the entries (p, q) of A_t and (r, s) of A_u (each -1) of X(q, r) Yj(s, p)
+        double acc = Xj(b, c) * Yj(d, a);
+        if (c != d) acc += Xj(b, d) * Yj(c, a);
+        if (a != b) {
+          acc += Xj(a, c) * Yj(d, b);
+          if (c != d) acc += Xj(a, d) * Yj(c, b);
+        }
+        H(o + u, o + t) += acc;
+      }
+    }
+  }
+}
+
+// HKM direction for the target X Z = mu I with correction W (as sdp.h):
+//   H dy = rhs,  dZ = -A^T dy,  dX = mu Z^-1 - X - W - X dZ Z^-1 (symmetrised);  P = dZ Z^-1.
+void BlockSdp::direction(const Blocks& X, const Blocks& Zinv, const SchurFactor& Lm, const double* rhs,
+                         const Blocks* W, Blocks& dX, double* dy, Blocks& dZ, Blocks& P, double mu) const {
+  schur_solve(Lm, m_, rhs, dy);
+  combine(dy, dZ);
+  const auto blk = [&](const auto& x, const auto& zi, const auto* w, const auto& dz, auto& dx, auto& p) {
+    p = dz * zi;
+    auto T = (x * p).eval();
+    if (w) T += *w;
+    dx = mu * zi - x - 0.5 * (T + T.transpose());
+  };
+  blk(X.b, Zinv.b, W ? &W->b : nullptr, dZ.b, dX.b, P.b);
+  for (int j = 0; j < K_; ++j) blk(X.s[j], Zinv.s[j], W ? &W->s[j] : nullptr, dZ.s[j], dX.s[j], P.s[j]);
+}
+
+LocalizedOutput BlockSdp::solve(const SdpOptions& opt, double stop_at) const {
+  const Basis4& basis = Basis4::get();
+  const int m = m_, K = K_;
+  const int N = 10 + 4 * K;
+  // Dual start: S_j = eps I, gamma low enough for B(y0) to be positive definite.
+  std::array<double, kMaxM> y{}, dy{}, rhs{}, t1{}, t2{};
+  const double eps = 0.05;
+  for (int j = 0; j < K; ++j)
+    for (int a = 0; a < 4; ++a) y[21 + 10 * j + basis.quad_index[a][a]] = eps;
+  Blocks Z, X;
+  double g0 = 0.5;
+  for (int tries = 0; tries < 40; ++tries) {
+    y[0] = -g0;
+    dual_slack(y.data(), Z);
+    Eigen::LLT<Mat10> ch(Z.b);
+    if (ch.info() == Eigen::Success) break;
+    g0 *= 2;
+  }
+  X.b = basis.centre;
+  for (int j = 0; j < K; ++j) X.s[j] = 0.25 * Mat4::Identity();
+
+  LocalizedOutput out;
+  double best = -std::numeric_limits<double>::infinity();
+  BlockChol<10> zb, xb;
+  std::array<BlockChol<4>, kMaxK> zs, xs4;
+  Blocks Zinv, dX, dZ, P, W;
+  MatMM H;
+  SchurFactor Lm;
+  const auto factor_z = [&]() {
+    if (!small::cholesky<10>(Z.b, zb.f)) return false;
+    for (int j = 0; j < K; ++j)
+      if (!small::cholesky<4>(Z.s[j], zs[j].f)) return false;
+    return true;
+  };
+  // Largest step (capped) keeping each block PSD: the least over the blocks.
+  const auto step = [&](bool primal, const Blocks& D, double cap) {
+    double a = small::max_step_linv<10>(primal ? xb.Li : zb.Li, D.b, cap);
+    for (int j = 0; j < K; ++j)
+      a = std::min(a, small::max_step_linv<4>(primal ? xs4[j].Li : zs[j].Li, D.s[j], cap));
+    return a;
+  };
+  const auto finish = [&](SdpStatus st, int it) {
+    out.status = st;
+    out.iterations = it;
+    out.gamma = y[0];
+    out.moments = X.b;
+    out.lower_bound = std::max(best, bound_of(Z, y[0]));
+    return out;
+  };
+  if (!factor_z()) return finish(SdpStatus::kInfeasibleStart, 0);
+  double xs_history[3] = {0, 0, 0};
+  for (int it = 0; it < opt.max_iterations; ++it) {
+    apply(X, t1.data());
+    double pinf = 1.0 - t1[0];
+    pinf *= pinf;
+    for (int i = 1; i < m; ++i) pinf += t1[i] * t1[i];
+    pinf = std::sqrt(pinf);
+    const double xz = dot(X, Z);
+    const double mu = xz / N;
+    if (!std::isfinite(xz)) return finish(SdpStatus::kNumericalError, it);
+    if (xz <= opt.gap_tolerance && pinf <= 1e-9) return finish(SdpStatus::kConverged, it);
+    if (it >= 3 && xz <= opt.stall_tolerance && xz > 0.5 * xs_history[(it - 3) % 3] && pinf <= 1e-9)
+      return finish(SdpStatus::kConverged, it);
+    xs_history[it % 3] = xz;
+    // Early stop: every dual iterate is feasible, so its bound is rigorous (LB <= gamma first).
+    if (it > 0 && y[0] >= stop_at) {
+      best = std::max(best, bound_of(Z, y[0]));
+      if (best >= stop_at) {
+        out.stopped_early = true;
+        return finish(SdpStatus::kConverged, it);
+      }
+    }
+
+    small::lower_inverse<10>(zb.f, zb.Li);
+    small::inverse_from_linv<10>(zb.Li, Zinv.b);
+    for (int j = 0; j < K; ++j) {
+      small::lower_inverse<4>(zs[j].f, zs[j].Li);
+      small::inverse_from_linv<4>(zs[j].Li, Zinv.s[j]);
+    }
+    assemble_schur(X, Zinv, H);
+    bool ok = schur_cholesky(H, m, Lm);
+    // Near the optimum the Schur matrix loses rank; a tiny diagonal shift keeps the direction
+    // usable (dual feasibility is unaffected: Z is recomputed from y).
+    if (!ok) {
+      double dmax = 0;
+      for (int i = 0; i < m; ++i) dmax = std::max(dmax, H(i, i));
+      for (double shift = 1e-14; !ok && shift < 1e-6; shift *= 100) {
+        for (int i = 0; i < m; ++i) H(i, i) += shift * dmax;
+        ok = schur_cholesky(H, m, Lm);
+      }
+    }
+    const SdpStatus stalled = xz <= opt.stall_tolerance ? SdpStatus::kConverged : SdpStatus::kNumericalError;
+    if (!ok) return finish(stalled, it);
+    if (!small::cholesky<10>(X.b, xb.f)) return finish(stalled, it);
+    small::lower_inverse<10>(xb.f, xb.Li);
+    for (int j = 0; j < K; ++j) {
+      if (!small::cholesky<4>(X.s[j], xs4[j].f)) return finish(stalled, it);
+      small::lower_inverse<4>(xs4[j].f, xs4[j].Li);
+    }
+
+    // Predictor (affine scaling): target mu = 0; rhs = b.
+    for (int i = 0; i < m; ++i) rhs[i] = i == 0 ? 1.0 : 0.0;
+    direction(X, Zinv, Lm, rhs.data(), nullptr, dX, dy.data(), dZ, P, 0.0);
+    const double ap = step(true, dX, 1.0);
+    const double ad = step(false, dZ, 1.0);
+    double mu_aff = (X.b + ap * dX.b).cwiseProduct(Z.b + ad * dZ.b).sum();
+    for (int j = 0; j < K; ++j) mu_aff += (X.s[j] + ap * dX.s[j]).cwiseProduct(Z.s[j] + ad * dZ.s[j]).sum();
+    mu_aff /= N;
+    double sigma = mu_aff / mu;
+    sigma = std::min(1.0, std::max(0.0, sigma * sigma * sigma));
+
+    // Corrector: centring towards sigma mu with the second-order term dXa dZa Z^-1.
+    W.b = dX.b * P.b;
+    for (int j = 0; j < K; ++j) W.s[j] = dX.s[j] * P.s[j];
+    apply(Zinv, t1.data());
+    apply(W, t2.data());
+    for (int i = 0; i < m; ++i) rhs[i] = (i == 0 ? 1.0 : 0.0) - (sigma * mu) * t1[i] + t2[i];
+    direction(X, Zinv, Lm, rhs.data(), &W, dX, dy.data(), dZ, P, sigma * mu);
+    const double frac = opt.step_fraction;
+    const double alpha_p = frac * step(true, dX, 1.0 / frac);
+    const double alpha_d = frac * step(false, dZ, 1.0 / frac);
+    bool finite = std::isfinite(alpha_p) && std::isfinite(alpha_d) && dX.b.allFinite();
+    for (int i = 0; i < m; ++i) finite = finite && std::isfinite(dy[i]);
+    if (!finite) return finish(stalled, it);
+
+    X.b += alpha_p * dX.b;
+    X.b = 0.5 * (X.b + X.b.transpose()).eval();
+    for (int j = 0; j < K; ++j) {
+      X.s[j] += alpha_p * dX.s[j];
+      X.s[j] = 0.5 * (X.s[j] + X.s[j].transpose()).eval();
+    }
+    for (int i = 0; i < m; ++i) y[i] += alpha_d * dy[i];
+    dual_slack(y.data(), Z);
+    if (!factor_z()) {  // rounding pushed Z out: back off the step
+      for (int i = 0; i < m; ++i) y[i] -= 0.5 * alpha_d * dy[i];
+      dual_slack(y.data(), Z);
+      if (!factor_z()) return finish(stalled, it);
+    }
+  }
+  return finish(SdpStatus::kMaxIterations, opt.max_iterations);
+}
+
+}  // namespace
+
+LocalizedOutput localized_bound_n(const Quartic4& p4, const Eigen::Matrix4d* C, int K, const SdpOptions& opt,
+                                  double stop_at) {
+  if (K < 1 || K > kLocalizedMaxConstraints) throw std::invalid_argument("localized_bound_n: K out of range");
+  const BlockSdp sdp(p4, C, K);
+  return sdp.solve(opt, stop_at);
+}
+
+}  // namespace sospnp::detail
