@@ -5,18 +5,21 @@
 #include <Eigen/LU>
 #include <algorithm>
 #include <cmath>
+#if defined(__GNUC__) && !defined(__clang__) && defined(__x86_64__) && defined(__linux__)
+#include <immintrin.h>
+#endif
 
 // The per-point kernels (build_cost's sums, eq1_cost) are compiled three times on x86-64 Linux
-// with GCC (AVX-512, AVX2 and the baseline SSE2, chosen at load time). None contracts a * b + c
-// into an FMA (fp-contract=off below) and all sum in the same order (kLanes partial sums per
-// accumulator, lane l taking the points i = l mod kLanes, combined by one fixed tree), so the
-// results are bit-identical whichever clone runs.
+// with GCC (AVX-512 + FMA, AVX2 + FMA and the baseline SSE2, chosen once at run time). The AVX
+// copies contract a * b + c into FMAs (fp-contract=fast below); all sum in the same fixed order
+// (kLanes partial sums per accumulator, lane l taking the points i = l mod kLanes, combined by one
+// fixed tree). So the results are bit-identical on one machine (same input, any thread count,
+// batch or single: README "Determinism"); between CPU families (a copy with FMA or without) they
+// may differ in the last bits (tests/cpp/test_cost.cc checks every copy against long double).
 #if defined(__GNUC__) && !defined(__clang__) && defined(__x86_64__) && defined(__linux__)
-#define SOSPNP_CLONES __attribute__((target_clones("avx512f", "avx2", "default")))
-#define SOSPNP_CLONES_NO512 __attribute__((target_clones("avx2", "default")))
-#else
-#define SOSPNP_CLONES
-#define SOSPNP_CLONES_NO512
+#define SOSPNP_COST_DISPATCH 1
+#define SOSPNP_T512 __attribute__((target("avx512f,avx512dq,avx512vl,avx512bw,fma")))
+#define SOSPNP_T256 __attribute__((target("avx2,fma")))
 #endif
 
 namespace sospnp::detail {
@@ -49,15 +52,38 @@ using CostSums = double[7][10][kLanes];
 double lane_sum(const double* v) { return ((v[0] + v[1]) + (v[2] + v[3])) + ((v[4] + v[5]) + (v[6] + v[7])); }
 }  // namespace
 
+namespace {
+int g_cost_simd_limit = 2;
+
+// The copy of the kernels this CPU runs (2: AVX-512 + FMA, 1: AVX2 + FMA, 0: the baseline), at
+// most g_cost_simd_limit (set_cost_simd_limit).
+int simd_level() {
+#ifdef SOSPNP_COST_DISPATCH
+  static const int cpu = __builtin_cpu_supports("avx512f") && __builtin_cpu_supports("fma") ? 2
+                         : __builtin_cpu_supports("avx2") && __builtin_cpu_supports("fma")  ? 1
+                                                                                            : 0;
+  return std::min(cpu, g_cost_simd_limit);
+#else
+  return 0;
+#endif
+}
+}  // namespace
+
+int set_cost_simd_limit(int limit) {
+  const int prev = g_cost_simd_limit;
+  g_cost_simd_limit = limit;
+  return prev;
+}
+
 namespace kernels {
 #if defined(__GNUC__) && !defined(__clang__)
 #pragma GCC push_options
 // no-trapping-math: lets the compiler evaluate both arms of the selects below (it changes no value).
-#pragma GCC optimize("fp-contract=off", "no-trapping-math")
+#pragma GCC optimize("fp-contract=fast", "no-trapping-math")
 #pragma GCC diagnostic push
 #pragma GCC diagnostic ignored "-Wpsabi"  // Lanes in always-inline helpers only: no call ABI
 #elif defined(__clang__)
-#pragma clang fp contract(off)
+#pragma clang fp contract(fast)
 #endif
 
 #define SOSPNP_INLINE inline __attribute__((always_inline))
@@ -103,17 +129,6 @@ SOSPNP_INLINE int fill_cost_chunk_impl(const double* __restrict X, const double*
   return odd;
 }
 
-// Fills the chunk with its kChunk points of X, U (packed columns x, y, z; all kChunk readable),
-// W (null: unit weights; else the raw weights, divided here by wmax), shifted by o. Points
-// k >= m and zero-weight points get alpha = w = beta = 0. Returns the number of points in use
-// whose |b|^2 leaves [kNormLo, kNormHi] (their alpha is left for the caller to redo); *suspect:
-// the number of points k < m with a non-finite coordinate or |b|^2 = 0 (b = 0 or underflow).
-SOSPNP_CLONES int fill_cost_chunk(const double* X, const double* U, const double* W, double wmax, int m,
-                                  const double* o, CostChunk& c, int* suspect) {
-  return W ? fill_cost_chunk_impl<true>(X, U, W, wmax, m, o, c, suspect)
-           : fill_cost_chunk_impl<false>(X, U, nullptr, 1.0, m, o, c, suspect);
-}
-
 // kLanes doubles as one value: the compiler lowers its operations to the clone's registers (one
 // AVX-512 register, two AVX2 or four SSE2 ones), lane by lane, the same values in every clone.
 typedef double Lanes __attribute__((vector_size(8 * kLanes)));
@@ -137,6 +152,104 @@ SOSPNP_INLINE V loadv(const double* p) {
 template <class V>
 SOSPNP_INLINE void storev(double* p, const V& v) {
   __builtin_memcpy(p, &v, sizeof v);
+}
+
+#ifdef SOSPNP_COST_DISPATCH
+#define SOSPNP_INLINE512 SOSPNP_T512 inline __attribute__((always_inline))
+// Points k .. k + 7 of packed columns p (24 doubles) as their x, y and z lanes.
+SOSPNP_INLINE512 void deinterleave3(const double* p, __m512d& a, __m512d& b, __m512d& c) {
+  const __m512d v0 = _mm512_loadu_pd(p), v1 = _mm512_loadu_pd(p + 8), v2 = _mm512_loadu_pd(p + 16);
+  const __m512i ma = _mm512_setr_epi64(0, 3, 6, 9, 12, 15, 0, 0),
+                na = _mm512_setr_epi64(0, 1, 2, 3, 4, 5, 10, 13);
+  const __m512i mb = _mm512_setr_epi64(1, 4, 7, 10, 13, 0, 0, 0),
+                nb = _mm512_setr_epi64(0, 1, 2, 3, 4, 8, 11, 14);
+  const __m512i mc = _mm512_setr_epi64(2, 5, 8, 11, 14, 0, 0, 0),
+                nc = _mm512_setr_epi64(0, 1, 2, 3, 4, 9, 12, 15);
+  a = _mm512_permutex2var_pd(_mm512_permutex2var_pd(v0, ma, v1), na, v2);
+  b = _mm512_permutex2var_pd(_mm512_permutex2var_pd(v0, mb, v1), nb, v2);
+  c = _mm512_permutex2var_pd(_mm512_permutex2var_pd(v0, mc, v1), nc, v2);
+}
+SOSPNP_INLINE512 __mmask8 lanes_below(int m) { return m >= 8 ? 0xFF : m <= 0 ? 0 : (1u << m) - 1; }
+
+// fill_cost_chunk_impl on 8 points at a time in AVX-512 registers: the same formulas.
+template <bool Weighted>
+SOSPNP_INLINE512 int fill_cost_chunk_lanes(const double* __restrict X, const double* __restrict U,
+                                           const double* __restrict W, double wmax, int m, const double* o,
+                                           CostChunk& __restrict c, int* __restrict suspect) {
+  int bad = 0, odd = 0;
+  const __m512d o0 = _mm512_set1_pd(o[0]), o1 = _mm512_set1_pd(o[1]), o2 = _mm512_set1_pd(o[2]);
+  const __m512d zero = _mm512_setzero_pd(), one = _mm512_set1_pd(1.0), wm = _mm512_set1_pd(wmax);
+  const __m512d lo = _mm512_set1_pd(kNormLo), hi = _mm512_set1_pd(kNormHi);
+  for (int k = 0; k < kChunk; k += 8) {
+    __m512d x, y, z, ux, uy, uz;
+    deinterleave3(X + 3 * k, x, y, z);
+    deinterleave3(U + 3 * k, ux, uy, uz);
+    const __mmask8 inside = lanes_below(m - k);
+    const __m512d fin = ((x - x) + (y - y)) + ((z - z) + ((ux - ux) + ((uy - uy) + (uz - uz))));
+    const __m512d bb_raw = ux * ux + uy * uy + uz * uz;
+    const __mmask8 ok =
+        _mm512_cmp_pd_mask(fin, zero, _CMP_EQ_OQ) & _mm512_cmp_pd_mask(bb_raw, zero, _CMP_GT_OQ);
+    bad += __builtin_popcount(inside & ~ok & 0xFF);
+    const __m512d wk = Weighted ? _mm512_loadu_pd(W + k) / wm : one;
+    const __mmask8 use = inside & _mm512_cmp_pd_mask(wk, zero, _CMP_GT_OQ);
+    const __m512d px = _mm512_maskz_sub_pd(use, x, o0), py = _mm512_maskz_sub_pd(use, y, o1),
+                  pz = _mm512_maskz_sub_pd(use, z, o2);
+    const __m512d bx = _mm512_mask_blend_pd(use, one, ux), by = _mm512_maskz_mov_pd(use, uy),
+                  bz = _mm512_maskz_mov_pd(use, uz);
+    const __m512d bb = bx * bx + by * by + bz * bz;
+    const __m512d s = _mm512_maskz_div_pd(use, wk, bb);
+    const __mmask8 normal = _mm512_cmp_pd_mask(bb, lo, _CMP_GE_OQ) & _mm512_cmp_pd_mask(bb, hi, _CMP_LE_OQ);
+    odd += __builtin_popcount(use & ~normal & 0xFF);
+    _mm512_store_pd(c.alpha[0] + k, s * (bx * bx));
+    _mm512_store_pd(c.alpha[1] + k, s * (bx * by));
+    _mm512_store_pd(c.alpha[2] + k, s * (bx * bz));
+    _mm512_store_pd(c.alpha[3] + k, s * (by * by));
+    _mm512_store_pd(c.alpha[4] + k, s * (by * bz));
+    _mm512_store_pd(c.alpha[5] + k, s * (bz * bz));
+    _mm512_store_pd(c.w + k, _mm512_maskz_mov_pd(use, wk));
+    _mm512_store_pd(c.beta[0] + k, px * px);
+    _mm512_store_pd(c.beta[1] + k, px * py);
+    _mm512_store_pd(c.beta[2] + k, px * pz);
+    _mm512_store_pd(c.beta[3] + k, py * py);
+    _mm512_store_pd(c.beta[4] + k, py * pz);
+    _mm512_store_pd(c.beta[5] + k, pz * pz);
+    _mm512_store_pd(c.beta[6] + k, px);
+    _mm512_store_pd(c.beta[7] + k, py);
+    _mm512_store_pd(c.beta[8] + k, pz);
+  }
+  *suspect = bad;
+  return odd;
+}
+#endif
+
+// Fills the chunk with its kChunk points of X, U (packed columns x, y, z; all kChunk readable),
+// W (null: unit weights; else the raw weights, divided here by wmax), shifted by o. Points
+// k >= m and zero-weight points get alpha = w = beta = 0. Returns the number of points in use
+// whose |b|^2 leaves [kNormLo, kNormHi] (their alpha is left for the caller to redo); *suspect:
+// the number of points k < m with a non-finite coordinate or |b|^2 = 0 (b = 0 or underflow).
+#define SOSPNP_FILL_BODY                                                 \
+  return W ? fill_cost_chunk_impl<true>(X, U, W, wmax, m, o, c, suspect) \
+           : fill_cost_chunk_impl<false>(X, U, nullptr, 1.0, m, o, c, suspect);
+int fill_cost_chunk_base(const double* X, const double* U, const double* W, double wmax, int m,
+                         const double* o, CostChunk& c, int* suspect){SOSPNP_FILL_BODY}
+#ifdef SOSPNP_COST_DISPATCH
+SOSPNP_T256 int fill_cost_chunk_256(const double* X, const double* U, const double* W, double wmax, int m,
+                                    const double* o, CostChunk& c, int* suspect){SOSPNP_FILL_BODY} SOSPNP_T512
+    int fill_cost_chunk_512(const double* X, const double* U, const double* W, double wmax, int m,
+                            const double* o, CostChunk& c, int* suspect) {
+  return W ? fill_cost_chunk_lanes<true>(X, U, W, wmax, m, o, c, suspect)
+           : fill_cost_chunk_lanes<false>(X, U, nullptr, 1.0, m, o, c, suspect);
+}
+#endif
+#undef SOSPNP_FILL_BODY
+int fill_cost_chunk(const double* X, const double* U, const double* W, double wmax, int m, const double* o,
+                    CostChunk& c, int* suspect) {
+#ifdef SOSPNP_COST_DISPATCH
+  const int level = simd_level();
+  if (level >= 2) return fill_cost_chunk_512(X, U, W, wmax, m, o, c, suspect);
+  if (level >= 1) return fill_cost_chunk_256(X, U, W, wmax, m, o, c, suspect);
+#endif
+  return fill_cost_chunk_base(X, U, W, wmax, m, o, c, suspect);
 }
 
 template <bool Weighted, class V>
@@ -183,30 +296,76 @@ SOSPNP_INLINE void accumulate_cost_chunk_impl(const CostChunk& __restrict c, Cos
   }
 }
 
+// AVX-512: the sums of NJ rows j0.. of beta at once (7 x NJ accumulators in registers; each
+// alpha loaded once per NJ rows). Per lane the same products in the same order as
+// accumulate_cost_chunk_impl.
+template <bool Weighted, int J0, int NJ>
+SOSPNP_INLINE void accumulate_block(const CostChunk& __restrict c, CostSums& __restrict acc) {
+  Lanes s[7][NJ];
+  for (int a = 0; a < 7; ++a)
+    for (int jj = 0; jj < NJ; ++jj) s[a][jj] = load(acc[a][J0 + jj]);
+  for (int k = 0; k < kChunk; k += kLanes) {
+    Lanes al[7];
+    for (int a = 0; a < 6; ++a) al[a] = load(c.alpha[a] + k);
+    al[6] = load(c.w + k);
+    for (int jj = 0; jj < NJ; ++jj) {
+      const Lanes b = load(c.beta[J0 + jj] + k);
+      for (int a = 0; a < 6; ++a) s[a][jj] += al[a] * b;
+      if (Weighted)
+        s[6][jj] += al[6] * b;
+      else
+        s[6][jj] += b;
+    }
+  }
+  for (int a = 0; a < 7; ++a)
+    for (int jj = 0; jj < NJ; ++jj) store(acc[a][J0 + jj], s[a][jj]);
+}
+
+template <bool Weighted>
+SOSPNP_INLINE void accumulate_cost_chunk_blocked(const CostChunk& __restrict c, CostSums& __restrict acc) {
+  accumulate_block<Weighted, 0, 3>(c, acc);
+  accumulate_block<Weighted, 3, 3>(c, acc);
+  accumulate_block<Weighted, 6, 3>(c, acc);
+  // j = 9 (beta_9 = 1): the sums of alpha and w.
+  Lanes s[7];
+  for (int a = 0; a < 7; ++a) s[a] = load(acc[a][9]);
+  for (int k = 0; k < kChunk; k += kLanes) {
+    for (int a = 0; a < 6; ++a) s[a] += load(c.alpha[a] + k);
+    s[6] += load(c.w + k);
+  }
+  for (int a = 0; a < 7; ++a) store(acc[a][9], s[a]);
+}
+
 // acc += the chunk's sums (CostSums). weighted false: every w is 0 or 1 and beta = 0 where w = 0,
 // so w beta_j = beta_j exactly: row 6 is summed without the products. All 8 lanes at once where
 // AVX-512 runs, half of them at a time elsewhere.
-#if defined(__GNUC__) && !defined(__clang__) && defined(__x86_64__) && defined(__linux__)
-__attribute__((target("avx512f"))) void accumulate_cost_chunk_512(const CostChunk& c, bool weighted,
-                                                                  CostSums& acc) {
+#ifdef SOSPNP_COST_DISPATCH
+SOSPNP_T512 void accumulate_cost_chunk_512(const CostChunk& c, bool weighted, CostSums& acc) {
   if (weighted)
-    accumulate_cost_chunk_impl<true, Lanes>(c, acc);
+    accumulate_cost_chunk_blocked<true>(c, acc);
   else
-    accumulate_cost_chunk_impl<false, Lanes>(c, acc);
+    accumulate_cost_chunk_blocked<false>(c, acc);
+}
+SOSPNP_T256 void accumulate_cost_chunk_256(const CostChunk& c, bool weighted, CostSums& acc) {
+  if (weighted)
+    accumulate_cost_chunk_impl<true, HalfLanes>(c, acc);
+  else
+    accumulate_cost_chunk_impl<false, HalfLanes>(c, acc);
 }
 #endif
-SOSPNP_CLONES_NO512 void accumulate_cost_chunk_half(const CostChunk& c, bool weighted, CostSums& acc) {
+void accumulate_cost_chunk_base(const CostChunk& c, bool weighted, CostSums& acc) {
   if (weighted)
     accumulate_cost_chunk_impl<true, HalfLanes>(c, acc);
   else
     accumulate_cost_chunk_impl<false, HalfLanes>(c, acc);
 }
 void accumulate_cost_chunk(const CostChunk& c, bool weighted, CostSums& acc) {
-#if defined(__GNUC__) && !defined(__clang__) && defined(__x86_64__) && defined(__linux__)
-  static const bool avx512 = __builtin_cpu_supports("avx512f");
-  if (avx512) return accumulate_cost_chunk_512(c, weighted, acc);
+#ifdef SOSPNP_COST_DISPATCH
+  const int level = simd_level();
+  if (level >= 2) return accumulate_cost_chunk_512(c, weighted, acc);
+  if (level >= 1) return accumulate_cost_chunk_256(c, weighted, acc);
 #endif
-  accumulate_cost_chunk_half(c, weighted, acc);
+  accumulate_cost_chunk_base(c, weighted, acc);
 }
 
 template <bool Weighted>
@@ -256,10 +415,29 @@ SOSPNP_INLINE int eq1_kernel_impl(const double* __restrict X, const double* __re
 // residual x - b (b^T x) / |b|^2, kLanes partial sums e[l] (lane l: points i = l mod kLanes).
 // Counts b^T x > 0 into *count. Points whose |b|^2 leaves [kNormLo, kNormHi] are left out of both
 // and counted in the return value.
-SOSPNP_CLONES int eq1_kernel(const double* X, const double* U, const double* W, int n, const double* R,
-                             const double* o, const double* ts, double* e, int* count) {
-  return W ? eq1_kernel_impl<true>(X, U, W, n, R, o, ts, e, count)
+#define SOSPNP_EQ1_BODY                                            \
+  return W ? eq1_kernel_impl<true>(X, U, W, n, R, o, ts, e, count) \
            : eq1_kernel_impl<false>(X, U, nullptr, n, R, o, ts, e, count);
+int eq1_kernel_base(const double* X, const double* U, const double* W, int n, const double* R,
+                    const double* o, const double* ts, double* e, int* count){SOSPNP_EQ1_BODY}
+#ifdef SOSPNP_COST_DISPATCH
+SOSPNP_T256
+    int eq1_kernel_256(const double* X, const double* U, const double* W, int n, const double* R,
+                       const double* o, const double* ts, double* e, int* count){SOSPNP_EQ1_BODY} SOSPNP_T512
+    int eq1_kernel_512(const double* X, const double* U, const double* W, int n, const double* R,
+                       const double* o, const double* ts, double* e, int* count) {
+  SOSPNP_EQ1_BODY
+}
+#endif
+#undef SOSPNP_EQ1_BODY
+int eq1_kernel(const double* X, const double* U, const double* W, int n, const double* R, const double* o,
+               const double* ts, double* e, int* count) {
+#ifdef SOSPNP_COST_DISPATCH
+  const int level = simd_level();
+  if (level >= 2) return eq1_kernel_512(X, U, W, n, R, o, ts, e, count);
+  if (level >= 1) return eq1_kernel_256(X, U, W, n, R, o, ts, e, count);
+#endif
+  return eq1_kernel_base(X, U, W, n, R, o, ts, e, count);
 }
 
 #undef SOSPNP_INLINE
