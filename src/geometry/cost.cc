@@ -55,13 +55,14 @@ double lane_sum(const double* v) { return ((v[0] + v[1]) + (v[2] + v[3])) + ((v[
 namespace {
 int g_cost_simd_limit = 2;
 
-// The copy of the kernels this CPU runs (2: AVX-512 + FMA, 1: AVX2 + FMA, 0: the baseline), at
-// most g_cost_simd_limit (set_cost_simd_limit).
+// The copy of the kernels this CPU runs (2: AVX-512 F/DQ/VL/BW + FMA, 1: AVX2 + FMA, 0: the
+// baseline), at most g_cost_simd_limit (set_cost_simd_limit).
 int simd_level() {
 #ifdef SOSPNP_COST_DISPATCH
-  static const int cpu = __builtin_cpu_supports("avx512f") && __builtin_cpu_supports("fma") ? 2
-                         : __builtin_cpu_supports("avx2") && __builtin_cpu_supports("fma")  ? 1
-                                                                                            : 0;
+  static const bool avx512 = __builtin_cpu_supports("avx512f") && __builtin_cpu_supports("avx512dq") &&
+                             __builtin_cpu_supports("avx512vl") && __builtin_cpu_supports("avx512bw");
+  static const bool fma = __builtin_cpu_supports("fma");
+  static const int cpu = avx512 && fma ? 2 : __builtin_cpu_supports("avx2") && fma ? 1 : 0;
   return std::min(cpu, g_cost_simd_limit);
 #else
   return 0;
