@@ -453,7 +453,19 @@ Eigen::Vector4d linear_rotation_estimate(const Cost& cost) {
   const Mat9 Ps = cost.P + (1e-12 * cost.P.trace()) * Mat9::Identity();
   const Eigen::LLT<Mat9> llt(Ps);
   if (llt.info() != Eigen::Success) return Eigen::Vector4d(1, 0, 0, 0);
-  const Mat9 Pinv = llt.solve(Mat9::Identity());
+  // Pinv = L^-T L^-1 with L^-1 by forward substitution (plain loops: Eigen's blocked triangular
+  // solve and GEMM cost more than the arithmetic at this size).
+  const Mat9 Lf = llt.matrixL();
+  Mat9 Li = Mat9::Zero();
+  for (int j = 0; j < 9; ++j) {
+    Li(j, j) = 1.0 / Lf(j, j);
+    for (int i = j + 1; i < 9; ++i) {
+      double acc = 0;
+      for (int k = j; k < i; ++k) acc += Lf(i, k) * Li(k, j);
+      Li(i, j) = -acc / Lf(i, i);
+    }
+  }
+  const Mat9 Pinv = Li.transpose().lazyProduct(Li);
   int j = 0;
   Pinv.diagonal().maxCoeff(&j);
   Eigen::Matrix<double, 9, 1> r = Pinv.col(j);
@@ -575,7 +587,7 @@ Cost build_cost(const Eigen::Ref<const Eigen::Matrix3Xd>& points,
   cost.collinear = es_scatter.eigenvalues()[1] <= 1e-12 * smax;
   cost.plane_normal = es_scatter.eigenvectors().col(0);
 
-  Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> es_q(Qs);
+  Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> es_q(Qs, Eigen::EigenvaluesOnly);
   // Nearly parallel bearings make t (and P's rounding) blow up: treat cond(sum Q) > 1e10 as
   // degenerate.
   cost.translation_determined = es_q.eigenvalues()[0] > 1e-10 * std::max(Qs.trace(), 1e-300);
@@ -586,7 +598,7 @@ Cost build_cost(const Eigen::Ref<const Eigen::Matrix3Xd>& points,
   CQC /= s * s;
   const Eigen::Matrix3d Qs_inv = Qs.inverse();
   cost.A = Qs_inv * QC;
-  cost.P = CQC - QC.transpose() * cost.A;
+  cost.P = CQC - QC.transpose().lazyProduct(cost.A);
   cost.P = 0.5 * (cost.P + cost.P.transpose()).eval();
   const double tr = cost.P.trace();
   cost.trace_norm = tr > 0 ? tr : 1.0;
@@ -594,7 +606,9 @@ Cost build_cost(const Eigen::Ref<const Eigen::Matrix3Xd>& points,
   cost.trace_norm *= wmax;
   cost.origin = origin;
   const auto& L = rotation_from_quadratics();
-  cost.quartic.G = L.transpose() * cost.P * L;
+  // Fixed-size products coefficient by coefficient (Eigen would take its blocked GEMM here).
+  const Eigen::Matrix<double, 9, 10> PL = cost.P.lazyProduct(L);
+  cost.quartic.G = L.transpose().lazyProduct(PL);
   return cost;
 }
 
