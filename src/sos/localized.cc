@@ -43,7 +43,16 @@ struct SchurFactor {
   std::array<double, kMaxM> dinv;
 };
 
-bool schur_cholesky(const MatMM& A, int m, SchurFactor& f) {
+// The Schur complement, its factor and solves, compiled for AVX2 too where GCC and Linux allow (chosen at run
+// time). Without FMA (not enabled by "avx2") and with no reassociation, both copies compute the
+// same operations in the same order: the same bits on every x86-64 machine.
+#if defined(__GNUC__) && !defined(__clang__) && defined(__x86_64__) && defined(__linux__)
+#define SOSPNP_SCHUR_CLONES __attribute__((target_clones("avx2", "default")))
+#else
+#define SOSPNP_SCHUR_CLONES
+#endif
+
+SOSPNP_SCHUR_CLONES bool schur_cholesky(const MatMM& A, int m, SchurFactor& f) {
   for (int j0 = 0; j0 < m; j0 += 4) {
     const int nb = std::min(4, m - j0);
     double lr[4][kMaxM];  // lr[b][k] = L(j0 + b, k), k < j0 (zero for b >= nb)
@@ -80,7 +89,7 @@ bool schur_cholesky(const MatMM& A, int m, SchurFactor& f) {
   return true;
 }
 
-void schur_solve(const SchurFactor& f, int m, const double* b, double* x) {
+SOSPNP_SCHUR_CLONES void schur_solve(const SchurFactor& f, int m, const double* b, double* x) {
   double r[kMaxM];
   for (int i = 0; i < m; ++i) r[i] = b[i];
   for (int k = 0; k < m; ++k) {  // L z = b
@@ -89,11 +98,14 @@ void schur_solve(const SchurFactor& f, int m, const double* b, double* x) {
     const double* lk = &f.L.coeff(0, k);
     for (int i = k + 1; i < m; ++i) r[i] -= t * lk[i];
   }
-  for (int k = m - 1; k >= 0; --k) {  // L^T x = z
+  for (int k = m - 1; k >= 0; --k) {  // L^T x = z (four partial sums: no latency chain)
     const double* lk = &f.L.coeff(0, k);
-    double s = r[k];
-    for (int i = k + 1; i < m; ++i) s -= lk[i] * x[i];
-    x[k] = s * f.dinv[k];
+    double s4[4] = {0, 0, 0, 0};
+    int i = k + 1;
+    for (; i + 4 <= m; i += 4)
+      for (int l = 0; l < 4; ++l) s4[l] += lk[i + l] * x[i + l];
+    for (int l = 0; i < m; ++i, ++l) s4[l] += lk[i] * x[i];
+    x[k] = (r[k] - ((s4[0] + s4[1]) + (s4[2] + s4[3]))) * f.dinv[k];
   }
 }
 
@@ -192,7 +204,7 @@ class BlockSdp {
         dZ.s[j](sb_[j][t], sa_[j][t]) = v;
       }
   }
-  void assemble_schur(const Blocks& X, const Blocks& Zinv, MatMM& H) const;
+  SOSPNP_SCHUR_CLONES void assemble_schur(const Blocks& X, const Blocks& Zinv, MatMM& H) const;
   void direction(const Blocks& X, const Blocks& Zinv, const SchurFactor& Lm, const double* rhs,
                  const Blocks* W, Blocks& dX, double* dy, Blocks& dZ, Blocks& P, double mu) const;
   double dot(const Blocks& A, const Blocks& B) const {
@@ -221,7 +233,7 @@ class BlockSdp {
 //   H_i,(k,u) = (c_u / 2) [(K_i m_k)_u + (K_i^T m_k)_u],  K_i = X A_i Y  (i < 21, A_i sparse),
 // and for i, i' < 21, H_ii' = sum_{(r, s, v) in A_i'} v K_i(s, r). Block j's term, from
 // tr(E_pq X_j E_rs Y_j) = X_j(q, r) Y_j(s, p), sums the (at most four) entry pairs.
-void BlockSdp::assemble_schur(const Blocks& X, const Blocks& Zinv, MatMM& H) const {
+SOSPNP_SCHUR_CLONES void BlockSdp::assemble_schur(const Blocks& X, const Blocks& Zinv, MatMM& H) const {
   const Mat10& Xb = X.b;
   const Mat10& Y = Zinv.b;
   const int K = K_;
