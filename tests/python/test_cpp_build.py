@@ -18,7 +18,10 @@ pytestmark = pytest.mark.skipif(shutil.which("cmake") is None, reason="cmake not
 
 
 def test_cpp_unit_tests(cpp_build):
-    """test_core (the sanitizer tests run every C++ test; here the core one, also without them)."""
+    """test_core where the build has no sanitizers (with them, test_sanitizers.py runs every C++
+    test, test_core included: running it twice would cost a minute and prove nothing more)."""
+    if cpp_build.sanitize:
+        pytest.skip("test_sanitizers.py runs test_core under ASan + UBSan")
     res = cpp_build.run([cpp_build.test_binary("test_core")], env=cpp_build.env, timeout=900)
     assert " 0 failed" in res.stdout
 
