@@ -26,6 +26,9 @@ namespace sospnp {
 
 namespace {
 
+// The counts and the weights. The values of points, bearings and origins are checked in
+// build_generalized_cost's pass (Cost::values_checked, GeneralizedCost::origins_checked); where
+// it saw a bad one, check_values names it.
 void check_inputs(const Eigen::Ref<const Eigen::Matrix3Xd>& points3d,
                   const Eigen::Ref<const Eigen::Matrix3Xd>& bearings,
                   const Eigen::Ref<const Eigen::Matrix3Xd>& origins,
@@ -38,12 +41,6 @@ void check_inputs(const Eigen::Ref<const Eigen::Matrix3Xd>& points3d,
   if (origins.cols() != n)
     throw InvalidInput("origins: expected " + std::to_string(n) + " origins (one per point), got " +
                        std::to_string(origins.cols()));
-  if (!points3d.allFinite()) throw InvalidInput("points3d: contains NaN or infinite values");
-  if (!bearings.allFinite()) throw InvalidInput("bearings: contains NaN or infinite values");
-  if (!origins.allFinite()) throw InvalidInput("origins: contains NaN or infinite values");
-  for (Eigen::Index i = 0; i < n; ++i)
-    if (!(bearings.col(i).squaredNorm() > 0))
-      throw InvalidInput("bearings: bearing " + std::to_string(i) + " is zero");
   if (weights.size() != 0) {
     if (weights.size() != n)
       throw InvalidInput("weights: expected " + std::to_string(n) + " weights, got " +
@@ -52,6 +49,17 @@ void check_inputs(const Eigen::Ref<const Eigen::Matrix3Xd>& points3d,
       throw InvalidInput("weights: must be finite and non-negative");
     if (!(weights.sum() > 0)) throw InvalidInput("weights: all weights are zero");
   }
+}
+
+void check_values(const Eigen::Ref<const Eigen::Matrix3Xd>& points3d,
+                  const Eigen::Ref<const Eigen::Matrix3Xd>& bearings,
+                  const Eigen::Ref<const Eigen::Matrix3Xd>& origins) {
+  if (!points3d.allFinite()) throw InvalidInput("points3d: contains NaN or infinite values");
+  if (!bearings.allFinite()) throw InvalidInput("bearings: contains NaN or infinite values");
+  if (!origins.allFinite()) throw InvalidInput("origins: contains NaN or infinite values");
+  for (Eigen::Index i = 0; i < bearings.cols(); ++i)
+    if (!(bearings.col(i).squaredNorm() > 0))
+      throw InvalidInput("bearings: bearing " + std::to_string(i) + " is zero");
 }
 
 detail::CostStage generalized_cost_stage(const detail::GeneralizedCost& gc) {
@@ -120,6 +128,7 @@ PnPResult solve_generalized_pnp(const Eigen::Ref<const Eigen::Matrix3Xd>& points
   check_inputs(points3d, bearings, origins, weights);
   const int n_points = static_cast<int>(points3d.cols());
   const GeneralizedCost gc = build_generalized_cost(points3d, bearings, origins, weights);
+  if (!gc.cost.values_checked || !gc.origins_checked) check_values(points3d, bearings, origins);
   const CostStage cs = generalized_cost_stage(gc);
   if (cs.degenerate) return degenerate_result(cs, n_points);
   const Tolerance tolerance{options.certify_abs_tolerance * cs.cost_scale, options.certify_rel_tolerance};

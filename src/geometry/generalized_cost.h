@@ -36,6 +36,9 @@ struct GeneralizedCost {
   Eigen::Vector3d t0 = Eigen::Vector3d::Zero();                         // normalised: t' = -A r + t0
   Eigen::Vector3d ray_origin = Eigen::Vector3d::Zero();                 // the shift of the ray origins
   bool central = true;  // every ray leaves the same point (b = 0, k = 0)
+  // Every origin coordinate is finite (checked in the pass; points and bearings: cost's
+  // values_checked). false: the caller runs the exact checks (and throws).
+  bool origins_checked = true;
 
   // Translation (input units, x_rig = R X + t) for rotation R.
   Eigen::Vector3d translation(const Eigen::Matrix3d& R) const {
