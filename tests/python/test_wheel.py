@@ -122,6 +122,15 @@ def test_files_the_build_read_sees_a_missing_source(sdist_names, wheel):
     assert read - (sdist_names - {"src/sos/sdp.h"}) == {"src/sos/sdp.h"}
 
 
+def test_a_second_build_compiles_nothing(wheel, tmp_path):
+    """README: with --no-build-isolation every install builds in build/<wheel tag>, so the
+    second one (the README's test command after its quick start) recompiles nothing."""
+    r = run([sys.executable, "-m", "pip", "wheel", ROOT, "--no-deps", "--no-build-isolation",
+             "-v", "-w", tmp_path])
+    out = r.stdout + r.stderr
+    assert "ninja: no work to do" in out, out[-3000:]
+
+
 def test_wheel_installs_in_a_fresh_venv(wheel):
     env_dir = WORK / "venv"
     venv.EnvBuilder(clear=True, with_pip=True).create(env_dir)
