@@ -5,6 +5,7 @@
 #include <nanobind/nanobind.h>
 #include <nanobind/ndarray.h>
 #include <nanobind/stl/optional.h>
+#include <nanobind/stl/pair.h>
 #include <nanobind/stl/string.h>
 #include <nanobind/stl/vector.h>
 
@@ -14,6 +15,10 @@
 #include <utility>
 
 #include "sospnp/sospnp.h"
+// Test hook only (_localized_bound): the localized SOS bound of the in-front and wedge proofs.
+#include "geometry/cost.h"
+#include "sos/localized.h"
+#include "sos/wedges.h"
 
 namespace nb = nanobind;
 using namespace nb::literals;
@@ -322,6 +327,38 @@ NB_MODULE(_core, m) {
         "formulation"_a = "image", "method"_a = "relaxation", "fast_certificate"_a = true, "K"_a = nb::none(),
         "Seconds per solve of the C++ solve_pnp in a native loop (for benchmarks); with K the "
         "observations are pixels and each solve includes Camera::from_K(K).to_bearings.");
+  m.def(
+      "_localized_bound",
+      [](const RowsX3& points3d, const RowsX3& bearings, const std::vector<int>& depth_points,
+         std::optional<std::pair<double, double>> wedge) {
+        // Test hook (tests/python/test_nontight_fixtures.py: a generic-solver oracle of the block
+        // SDP): the localized bound of src/sos/localized.h on Eq. (1)'s quartic (normalised
+        // units) with the depth constraints of the given points and optionally the wedge
+        // [th1, th2] of src/sos/wedges.h. Returns (gamma, lower_bound, iterations, status, units).
+        const Eigen::Index n = static_cast<Eigen::Index>(points3d.shape(0));
+        if (n < 3 || static_cast<Eigen::Index>(bearings.shape(0)) != n)
+          throw std::invalid_argument("points3d, bearings: need n >= 3 rows each, the same n");
+        const int k = static_cast<int>(depth_points.size()) + (wedge ? 1 : 0);
+        if (k < 1 || k > sospnp::detail::kLocalizedMaxConstraints)
+          throw std::invalid_argument("depth_points, wedge: 1 to 8 constraints in all");
+        const auto X = as_cols(points3d);
+        const auto U = as_cols(bearings);
+        const sospnp::detail::Cost c = sospnp::detail::build_cost(X, U, Eigen::VectorXd());
+        std::vector<Eigen::Matrix4d> C;
+        for (int i : depth_points) {
+          if (i < 0 || i >= n) throw std::invalid_argument("depth_points: index out of range");
+          C.push_back(sospnp::detail::depth_form(c, X.col(i), U.col(i)));
+        }
+        if (wedge) C.push_back(sospnp::detail::wedge_form(wedge->first, wedge->second));
+        const sospnp::detail::LocalizedOutput r =
+            sospnp::detail::localized_bound_n(c.quartic, C.data(), k, sospnp::SdpOptions());
+        return nb::make_tuple(r.gamma, r.lower_bound, r.iterations, static_cast<int>(r.status),
+                              c.to_input_units());
+      },
+      "points3d"_a, "bearings"_a, "depth_points"_a, "wedge"_a = nb::none(),
+      "Test hook: the localized SOS bound (src/sos/localized.h) with the depth constraints of "
+      "depth_points and an optional wedge (th1, th2), normalised units: (gamma, lower_bound, "
+      "iterations, status code, factor to input units).");
   bind_robust(m);
   bind_rig(m);
 }

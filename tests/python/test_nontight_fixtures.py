@@ -133,3 +133,98 @@ def test_relaxation_not_certified(d):
     # sospnp's own SDP value agrees that the relaxation is not tight
     assert (tm - res.gamma) / tm > MIN_REL_GAP, f"{where}: gamma within 1e-3 of the minimum"
     assert res.gap >= res.cost - tm - tiny, where
+
+
+# --------------------------------------------------------------------------------------------
+# The localized block SDP (src/sos/localized.cc: 10x10 + K 4x4 blocks, solved block by block)
+# against a generic solver (cvxpy + Clarabel) on the same problem.
+# --------------------------------------------------------------------------------------------
+
+def _depth_forms(X, U):
+    """d_i(q) = u_i . (R(q) X_i + t(R(q))) as 4x4 forms (t eliminated), unit spectral norm."""
+    _, A = O.cost_matrix(X, U)
+    Un = U / np.linalg.norm(U, axis=1, keepdims=True)
+    E = np.eye(4)
+    out = []
+    for i in range(len(X)):
+        lin = Un[i] @ (O._C_matrix(X[i]) - A)
+
+        def d(q, lin=lin):
+            return lin @ O.quat_to_rotmat_homog(q).reshape(9)
+
+        M = np.array([[0.25 * (d(E[a] + E[b]) - d(E[a] - E[b])) for b in range(4)]
+                      for a in range(4)])
+        out.append(M / np.abs(np.linalg.eigvalsh(M)).max())
+    return out
+
+
+def _wedge_form(t1, t2):
+    a = np.array([-np.sin(t1), np.cos(t1)])
+    b = np.array([np.sin(t2), -np.cos(t2)])
+    G = np.zeros((4, 4))
+    G[2:, 2:] = 0.5 * (np.outer(a, b) + np.outer(b, a))
+    return G
+
+
+def _product_map(M):
+    """35 x 16 map: vec(S) -> coefficients of (q^T S q)(q^T M q)."""
+    index = {m: i for i, m in enumerate(O.QUARTIC_MONOMIALS)}
+    L = np.zeros((35, 16))
+    for a in range(4):
+        for b in range(4):
+            for c in range(4):
+                for e in range(4):
+                    ex = [0] * 4
+                    for k in (a, b, c, e):
+                        ex[k] += 1
+                    L[index[tuple(ex)], 4 * a + b] += M[c, e]
+    return L
+
+
+def _localized_cvxpy(coeffs, forms):
+    """max gamma s.t. p4 - gamma |q|^4 = v^T B v + sum_j (q^T S_j q) c_j(q), B, S_j PSD."""
+    import cvxpy as cp
+
+    B = cp.Variable((10, 10), symmetric=True)
+    g = cp.Variable()
+    Ss = [cp.Variable((4, 4), symmetric=True) for _ in forms]
+    expr = O.gram_map() @ cp.vec(B, order="C")
+    for S, M in zip(Ss, forms):
+        expr = expr + _product_map(M) @ cp.vec(S, order="C")
+    cons = [B >> 0] + [S >> 0 for S in Ss] + [expr == coeffs - g * O.norm4_coefficients()]
+    prob = cp.Problem(cp.Maximize(g), cons)
+    prob.solve(solver="CLARABEL")
+    assert prob.status == "optimal", prob.status
+    return float(g.value)
+
+
+@pytest.mark.parametrize("d", INSTANCES, ids=IDS)
+def test_localized_bound_matches_cvxpy(d):
+    """The block SDP's optimum equals Clarabel's on the same problem (the 3 most negative depths
+    at the global minimiser, with and without a wedge holding it; Clarabel agrees to ~3e-9 and
+    the same problems with one constraint's sign flipped differ by ~1e-3), its rigorous bound is
+    below it, and a thin wedge about the minimiser lifts the bound above Algorithm 1's."""
+    sospnp = pytest.importorskip("sospnp")
+    X, U = d["points3d"], d["bearings"]
+    P, _ = O.cost_matrix(X, U)
+    s = O.cost_scale(P)
+    coeffs = O.quartic_coefficients(P / s)
+    forms = _depth_forms(X, U)
+    q = d["true_q"]
+    worst = [int(i) for i in np.argsort([q @ M @ q for M in forms])[:3]]
+    phi = np.arctan2(q[3], q[2]) % np.pi  # the wedge angle of the minimiser
+    cases = [(worst, None), (worst[:1], (phi - 0.3, phi + 0.4)), ([], (phi - 0.5, phi + 0.2))]
+    for pts, wedge in cases:
+        gamma, lb, iters, status, units = sospnp._core._localized_bound(X, U, pts, wedge)
+        ref_forms = [forms[i] for i in pts] + ([_wedge_form(*wedge)] if wedge else [])
+        ref = _localized_cvxpy(coeffs, ref_forms)
+        ours = gamma * units / s  # in the test's normalisation (P / cost_scale)
+        where = f"seed {d['seed']} points {pts} wedge {wedge}: ours {ours!r} cvxpy {ref!r}"
+        assert status == 0 and iters > 0, where
+        assert abs(ours - ref) <= 1e-7 * max(1.0, abs(ref)), where
+        assert lb * units / s <= ref + 1e-7, where  # rigorous: never above the optimum
+        assert lb * units / s >= ref - 1e-7, where  # and tight at convergence
+    # the tests above can fail: a wedge of width pi about the minimiser changes the value
+    g_all, *_ = sospnp._core._localized_bound(X, U, [], (phi - 0.01, phi + 0.01))
+    g_alg1 = sospnp.solve_pnp(X, bearings=U, method="relaxation").gamma
+    assert g_all * units > g_alg1 + 1e-9 * s  # a thin wedge is a real constraint
