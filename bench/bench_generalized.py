@@ -5,9 +5,10 @@ estimator on rigs with outliers.
     python bench/bench_generalized.py [--rigs 1000] [--ransac-trials 30] [--write]
 
 Scenes: 2-4 pinhole cameras (f = 800 px) within a 1 m cube, yawed up to +-60 deg; points 4-10 m
-in front of a random camera; Gaussian pixel noise. Central scenes for the time ratio: bench_core's
-(common.core_instance). Times: native loops (no Python in the timed path) for the solves;
-wall time of the Python call for the RANSAC peers. --write stores bench/results/generalized.md.
+in front of a random camera; Gaussian pixel noise. Central scenes for the time ratio: the same
+generator with one camera (same n, depths, noise). Times: native loops (no Python in the timed
+path) for the solves; wall time of the Python call for the RANSAC peers. --write stores
+bench/results/generalized.md.
 """
 
 from __future__ import annotations
@@ -62,24 +63,34 @@ def rig_scene(rng, n, noise_px=1.0, n_cams=None, outliers=0.0, random_share=0.0)
                 rig=sospnp.Rig(cams, cam_from_rig), outlier=out)
 
 
-def native_time(fn, budget_s=0.05):
-    reps = max(20, int(budget_s / max(fn(20), 1e-7)))
-    return min(fn(reps) for _ in range(3))
-
-
 def time_ratio(rng, ns, scenes):
+    """Rig against central on scenes of one generator (rig_scene): the central scene is a rig of
+    one camera (every ray from one centre), with the same n, point depths, field of view and 1 px
+    noise; both timed by native loops with method auto, interleaved (rig, central, rig, ...) so
+    that a loaded machine slows both alike."""
     rows = []
     for n in ns:
         tg, tc, cert_g, cert_c = [], [], 0, 0
+        budget = 0.05 if n <= 100 else 0.2
         for _ in range(scenes):
             s = rig_scene(rng, n)
-            inst = common.core_instance(n, rng)
-            tg.append(native_time(lambda r, s=s: _core.bench_generalized_loop(
-                s["X"], s["U"], s["C"], r, "auto")))
-            tc.append(native_time(lambda r, inst=inst: _core.bench_solve_loop(
-                inst.points3d, inst.bearings, r, "image", "auto", True)))
+            c = rig_scene(rng, n, n_cams=1)
+
+            def rig(r, s=s):
+                return _core.bench_generalized_loop(s["X"], s["U"], s["C"], r, "auto")
+
+            def central(r, c=c):
+                return _core.bench_solve_loop(c["X"], c["U"], r, "image", "auto", True)
+
+            reps = max(20, int(budget / max(rig(20), 1e-7)))
+            g_best, c_best = np.inf, np.inf
+            for _ in range(3):
+                g_best = min(g_best, rig(reps))
+                c_best = min(c_best, central(reps))
+            tg.append(g_best)
+            tc.append(c_best)
             cert_g += sospnp.solve_generalized_pnp(s["X"], s["U"], s["C"]).certified
-            cert_c += sospnp.solve_pnp(inst.points3d, bearings=inst.bearings).certified
+            cert_c += sospnp.solve_pnp(c["X"], bearings=c["U"]).certified
         g, c = np.median(tg) * 1e6, np.median(tc) * 1e6
         rows.append((n, g, c, g / c, cert_g, cert_c, scenes))
     return rows
@@ -162,10 +173,12 @@ def main():
              "points "
              "4-10 m in front of a random camera.", ""]
 
-    rows = time_ratio(rng, (10, 20, 50), args.scenes)
+    rows = time_ratio(rng, (10, 20, 50, 100, 1000), args.scenes)
     lines += ["## Time per certified solve: rig vs central at the same n", "",
-              "Native loops, method auto, median over scenes of the best of 3 loop timings; rig: "
-              "1 px noise; central: bench_core's scene (common.core_instance, 1 px).", "",
+              "Native loops (_core.bench_generalized_loop, _core.bench_solve_loop), method auto, "
+              "median over scenes of the best of 3 loop timings, rig and central interleaved. "
+              "Rig: the scene above (2-4 cameras), 1 px noise; central: the same generator with "
+              "one camera (every ray from one centre), same n, depths and noise.", "",
               "| n | rig (us) | central (us) | ratio | rig certified | central certified |",
               "| --- | --- | --- | --- | --- | --- |"]
     for n, g, c, ratio, cg, cc, m in rows:

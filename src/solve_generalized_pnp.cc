@@ -159,6 +159,12 @@ PnPResult solve_generalized_pnp(const Eigen::Ref<const Eigen::Matrix3Xd>& points
   if (options.method == Method::kAuto && bound.sdp_status != SdpStatus::kNumericalError) {
     if (choice.global_min_behind) {
       in_front = generalized_in_front(cs, gc, points3d, bearings, origins, weights, ranking, options);
+      // As solve_pnp: no pose in front, the proof left to give is Eq. (1)'s global minimum.
+      if (in_front.empty && !(choice.best_cost - bound.lower_bound <= tolerance(choice.best_cost))) {
+        wedges = wedge_stage(cs, options, minima);
+        ranking = rank_stage(cs, gc, points3d, bearings, origins, weights, minima);
+        choice = choice_stage(ranking, n_points, tolerance);
+      }
       if (in_front.closed) {
         ranking.solutions.push_back(in_front.pose);
         std::sort(ranking.solutions.begin(), ranking.solutions.end(),

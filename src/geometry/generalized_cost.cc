@@ -350,7 +350,7 @@ GeneralizedCost build_generalized_cost(const Eigen::Ref<const Eigen::Matrix3Xd>&
   cost.planar = false;
   const auto& L = rotation_from_quadratics();
   const Eigen::Matrix<double, 10, 1> Lb = L.transpose() * gc.b;
-  Eigen::Matrix<double, 10, 10> G = L.transpose() * cost.P * L;
+  Eigen::Matrix<double, 10, 10> G = cost.quartic.G / f;  // build_cost's L^T P L, P divided by f as above
   for (int a : kSquares) {
     G.col(a) += Lb;
     G.row(a) += Lb.transpose();
@@ -365,7 +365,7 @@ Eigen::Vector4d generalized_rotation_estimate(const GeneralizedCost& gc) {
   if (gc.central) return q_central;
   // min z^T M z / z^T D z, D = diag(1 (x9), 3): at a rotation (r, 1) both parts weigh alike.
   // Scaled, M' = D^-1/2 M D^-1/2; its least eigenvector by inverse iteration on M' + 1e-12 tr I
-  // from the central estimate (r, 1) (a start for Newton; a full 10x10 eigensolve would cost
+  // from the central estimate (r, 1), 3 steps (a start for Newton; a full 10x10 eigensolve would cost
   // more than the rest of the solve).
   using Mat10 = Eigen::Matrix<double, 10, 10>;
   Mat10 M;
@@ -385,7 +385,7 @@ Eigen::Vector4d generalized_rotation_estimate(const GeneralizedCost& gc) {
     for (int b = 0; b < 3; ++b) z[3 * a + b] = Rc(a, b);
   z[9] = 1.0 / d;
   z.normalize();
-  for (int it = 0; it < 4; ++it) z = llt.solve(z).normalized();
+  for (int it = 0; it < 3; ++it) z = llt.solve(z).normalized();
   const double sz = z[9] * d;
   if (!(std::abs(sz) > 1e-6 * z.head<9>().norm())) return q_central;
   Eigen::Matrix3d Mr;
