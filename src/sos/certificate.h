@@ -204,13 +204,17 @@ ProjectionCertificate<V> certify_minimum(const QuarticForm<V>& p, const Eigen::M
     for (int b = 1; b < V; ++b)
       if (a != b) K(basis.quad_index[a][a], basis.quad_index[b][b]) = -1.0;
   const MatQ T = householder_frame<V>(q1);
-  MatQ B = T.transpose() * p.G * T - f * K;
+  // (lazyProduct: coefficient-based at this fixed size; the default product takes Eigen's blocked
+  // GEMM, whose packing dominated the n = 50 solve's fixed part.)
+  const MatQ GT = p.G.lazyProduct(T);
+  MatQ B = T.transpose().lazyProduct(GT) - f * K;
   move_first_row<V>(B);
   B.row(0).setZero();
   B.col(0).setZero();
   const auto hd = basis.H.diagonal();
   const MatQ W = hd.asDiagonal() * T * hd.cwiseInverse().asDiagonal();
-  return verify_gram<V>(p, f, (W * B * W.transpose()).eval());
+  const MatQ BW = B.lazyProduct(W.transpose());
+  return verify_gram<V>(p, f, W.lazyProduct(BW).eval());
 }
 
 }  // namespace sospnp::detail
