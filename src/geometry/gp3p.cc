@@ -193,7 +193,10 @@ std::vector<Pose> gp3p(const Eigen::Matrix3d& X, const Eigen::Matrix3d& U_in, co
       }
       for (int b = 0; b < nz; ++b) {
         Eigen::Vector3d l(x, y, zs[b]);
-        for (int it = 0; it < 10; ++it) {
+        // Newton on the three equations (a start on the wrong branch of y or z can take a
+        // dozen steps to reach a solution; stopping early left one 1e-8 off, which then shadowed
+        // the exact copy of the same solution as a duplicate).
+        for (int it = 0; it < 30; ++it) {
           Eigen::Matrix3d J;
           const Eigen::Vector3d res = sys.residual(l, &J);
           if (res.cwiseAbs().maxCoeff() < 1e-15) break;
@@ -201,9 +204,15 @@ std::vector<Pose> gp3p(const Eigen::Matrix3d& X, const Eigen::Matrix3d& U_in, co
           if (!step.allFinite()) break;
           l -= step;
         }
-        if (!(sys.residual(l).cwiseAbs().maxCoeff() < 1e-9) || !(l.minCoeff() > 0)) continue;
+        const double res = sys.residual(l).cwiseAbs().maxCoeff();
+        if (!(res < 1e-9) || !(l.minCoeff() > 0)) continue;
+        // A duplicate keeps the copy with the smaller residual.
         bool dup = false;
-        for (const auto& f : found) dup = dup || (f - l).cwiseAbs().maxCoeff() < 1e-7 * (1 + l.norm());
+        for (auto& f : found)
+          if ((f - l).cwiseAbs().maxCoeff() < 1e-7 * (1 + l.norm())) {
+            dup = true;
+            if (res < sys.residual(f).cwiseAbs().maxCoeff()) f = l;
+          }
         if (!dup) found.push_back(l);
       }
     }

@@ -193,7 +193,7 @@ void test_gp3p() {
   std::printf("gp3p: %d/%d all poses exact, true pose among them %d/%d, worst residual %.2e, max %d poses\n",
               exact, total, found_true, total, worst_res, max_sols);
   CHECK(exact == total, "every returned pose exact on noise-free triples: %d/%d", exact, total);
-  CHECK(found_true >= total - 2, "the true pose among the solutions: %d/%d", found_true, total);
+  CHECK(found_true == total, "the true pose among the solutions: %d/%d", found_true, total);
   CHECK(max_sols <= 8, "at most 8 poses: %d", max_sols);
 
   // All origins equal: the P3P solutions (same poses).
