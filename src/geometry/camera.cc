@@ -448,6 +448,53 @@ ChunkFn pick() {
   return &chunk_default<General, Rational, Prism, Wrap>;
 }
 
+// The pinhole path: normalize(Kinv [u, v, 1]) for n points with the operations of Eigen's
+// (Kinv * Vector3d(u, v, 1)).normalized(): x = (k00 u + k01 v) + k02, ..., |x|^2 = (x^2 + y^2)
+// + z^2, x / sqrt(|x|^2) (|x|^2 >= z^2 > 0 for finite pixels: Kinv's last row is (0, 0, 1)), in
+// chunks the compiler vectorises. No FMA in either copy (fp-contract off): both give the bits of
+// the scalar expression (tests/cpp/test_camera.cc).
+#if defined(__GNUC__) && !defined(__clang__)
+#pragma GCC push_options
+#pragma GCC optimize("fp-contract=off")
+#endif
+SOSPNP_INLINE void pinhole_impl(const double* __restrict k, const double* __restrict px, Eigen::Index n,
+                                double* __restrict out) {
+  const double k00 = k[0], k10 = k[1], k20 = k[2], k01 = k[3], k11 = k[4], k21 = k[5], k02 = k[6], k12 = k[7],
+               k22 = k[8];
+  alignas(64) double x[kChunk], y[kChunk], z[kChunk];
+  for (Eigen::Index i0 = 0; i0 < n; i0 += kChunk) {
+    const int m = static_cast<int>(std::min<Eigen::Index>(kChunk, n - i0));
+    const double* p = px + 2 * i0;
+    for (int i = 0; i < m; ++i) {
+      const double u = p[2 * i], v = p[2 * i + 1];
+      const double a = (k00 * u + k01 * v) + k02, b = (k10 * u + k11 * v) + k12,
+                   c = (k20 * u + k21 * v) + k22;
+      const double r = fsqrt((a * a + b * b) + c * c);
+      x[i] = a / r;
+      y[i] = b / r;
+      z[i] = c / r;
+    }
+    double* o = out + 3 * i0;
+    for (int i = 0; i < m; ++i) {
+      o[3 * i] = x[i];
+      o[3 * i + 1] = y[i];
+      o[3 * i + 2] = z[i];
+    }
+  }
+}
+void pinhole_default(const double* k, const double* px, Eigen::Index n, double* out) {
+  pinhole_impl(k, px, n, out);
+}
+#ifdef SOSPNP_CAMERA_AVX2
+__attribute__((target("avx2"))) void pinhole_avx2(const double* k, const double* px, Eigen::Index n,
+                                                  double* out) {
+  pinhole_impl(k, px, n, out);
+}
+#endif
+#if defined(__GNUC__) && !defined(__clang__)
+#pragma GCC pop_options
+#endif
+
 ChunkFn chunk_fn(const Dist& D) {
   const bool rational = D.b[0] != 0 || D.b[1] != 0 || D.b[2] != 0;
   const bool prism = D.s[0] != 0 || D.s[1] != 0 || D.s[2] != 0 || D.s[3] != 0;
@@ -799,10 +846,10 @@ void Camera::pixels_to_bearings(const double* px, Eigen::Index n, double* out) c
     // normalize(K^-1 [u, v, 1]) with Eigen's FullPivLU inverse of K(): bit for bit what the K path
     // (sospnp::pixels_to_bearings, which is from_K(K).to_bearings) has always computed.
     const Eigen::Matrix3d Kinv = Eigen::FullPivLU<Eigen::Matrix3d>(K()).inverse();
-    for (Eigen::Index i = 0; i < n; ++i)
-      Eigen::Map<Eigen::Vector3d>(out + 3 * i) =
-          (Kinv * Eigen::Vector3d(px[2 * i], px[2 * i + 1], 1.0)).normalized();
-    return;
+#ifdef SOSPNP_CAMERA_AVX2
+    if (use_avx2()) return pinhole_avx2(Kinv.data(), px, n, out);
+#endif
+    return pinhole_default(Kinv.data(), px, n, out);
   }
   Dist D = dist_of(*this);
   Fold fold;

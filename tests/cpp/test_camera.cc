@@ -1,6 +1,7 @@
 // Camera models: the fast undistortion (Camera::pixels_to_bearings) against the projection it
 // inverts, over and beyond the image for every model; the portable and the AVX2 copies of its
 // chunk kernels give the same bits; points without an inverse give NaN.
+#include <Eigen/LU>
 #include <cmath>
 #include <cstring>
 #include <limits>
@@ -80,6 +81,30 @@ int main() {
     CHECK(worst < 3e-12, "%s: round trip %.3e px", m.name, worst);
     CHECK(worst_norm < 1e-15, "%s: norm %.3e", m.name, worst_norm);
     CHECK(finite > n / 3, "%s: only %d bearings", m.name, finite);
+  }
+  // pinhole: the vectorised loop gives the bits of Eigen's (K^-1 [u, v, 1]).normalized() (FullPivLU
+  // inverse, as the K path always computed), in both copies, far beyond the image as well.
+  {
+    const Camera cam = Camera::make("pinhole", 812.5, 790.25, 640.1, 355.7, 1.5, {});
+    const Eigen::Matrix3d Kinv = Eigen::FullPivLU<Eigen::Matrix3d>(cam.K()).inverse();
+    const int np = 1031;  // chunks of 64 and a ragged tail
+    std::vector<double> px(2 * np), a(3 * np), b(3 * np);
+    for (int i = 0; i < np; ++i) {
+      px[2 * i] = -1e4 + 2e4 * U(rng);
+      px[2 * i + 1] = -1e4 + 2e4 * U(rng);
+    }
+    const int prev = sospnp::detail::set_camera_simd_mode(0);
+    cam.pixels_to_bearings(px.data(), np, a.data());
+    sospnp::detail::set_camera_simd_mode(1);
+    cam.pixels_to_bearings(px.data(), np, b.data());
+    sospnp::detail::set_camera_simd_mode(prev);
+    int differ = 0;
+    for (int i = 0; i < np; ++i) {
+      const Eigen::Vector3d ref = (Kinv * Eigen::Vector3d(px[2 * i], px[2 * i + 1], 1.0)).normalized();
+      differ += !(ref == Eigen::Map<const Eigen::Vector3d>(a.data() + 3 * i)) ||
+                !(ref == Eigen::Map<const Eigen::Vector3d>(b.data() + 3 * i));
+    }
+    CHECK(differ == 0, "pinhole: %d of %d bearings differ from Eigen's normalized()", differ, np);
   }
   // beyond the fold of r_d = r (1 + k1 r^2), k1 < 0: r_fold = 1 / sqrt(-3 k1), no inverse beyond
   {
