@@ -106,7 +106,8 @@ def certified_share(rng, count):
         r = sospnp.solve_generalized_pnp(s["X"], s["U"], s["C"])
         times.append(time.perf_counter() - t0)
         certified += r.certified
-        statuses[r.status] = statuses.get(r.status, 0) + 1
+        key = f"{r.status} ({r.certificate})"
+        statuses[key] = statuses.get(key, 0) + 1
     return certified, statuses, float(np.median(times) * 1e6)
 
 
@@ -190,7 +191,8 @@ def main():
     lines += ["## Certified share on random rigs", "",
               f"{args.rigs} rigs, n = 10-50, noise 0-10 px, every 4th with 20-50% random rays: "
               f"certified {cert}/{args.rigs} ({100 * cert / args.rigs:.2f}%); statuses "
-              f"{dict(sorted(statuses.items()))}; median time {common.fmt_us(med)} us per solve "
+              f"{dict(sorted(statuses.items()))} (status (certificate)); median time "
+              f"{common.fmt_us(med)} us per solve "
               "(Python call). The global minimum against an independent many-start search is "
               "checked by tests/cpp/test_generalized.cc (1000 rigs) and "
               "tests/python/test_generalized.py.", ""]
