@@ -169,7 +169,8 @@ def main():
              f"Command: `python bench/bench_generalized.py --rigs {args.rigs} --ransac-trials "
              f"{args.ransac_trials} --scenes {args.scenes} --seed {args.seed}`; "
              f"{platform.processor() or platform.machine()}, {platform.python_version()}, "
-             f"sospnp {sospnp.__version__}.", "",
+             f"sospnp {sospnp.__version__}; load average at start {common.loadavg()} (a loaded "
+             "machine slows rig and central alike: they are timed interleaved).", "",
              "Rigs: 2-4 pinhole cameras (f = 800 px) within a 1 m cube, yawed up to +-60 deg, "
              "points "
              "4-10 m in front of a random camera.", ""]
