@@ -321,7 +321,8 @@ void test_random_rigs(int count) {
       ++in_front;
       if (!r.certified)
         std::printf("rig %d: global minimum behind, status %s, certificate %s, lb %.9g cost %.9g min %.9g\n",
-                    trial, status_name(r.status), certificate_name(r.certificate), r.lower_bound, r.cost, fmin);
+                    trial, status_name(r.status), certificate_name(r.certificate), r.lower_bound, r.cost,
+                    fmin);
       in_front_ok += r.cost >= fmin - tol && r.lower_bound <= r.cost + tol;
       reached += 1;
       bound_ok += 1;
