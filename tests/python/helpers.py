@@ -94,3 +94,22 @@ def check_result(res, inst, bearings=None, weights=None):
         "returned pose is costlier than the best listed solution"
     )
     return P, scale
+
+
+def depth_forms(X, U):
+    """d_i(q) = u_i . (R(q) X_i + t(R(q))) as 4x4 forms (t eliminated, Eq. (1)'s optimal t),
+    each scaled to unit spectral norm (the sign of a depth is what the tests use)."""
+    _, A = O.cost_matrix(X, U)
+    Un = U / np.linalg.norm(U, axis=1, keepdims=True)
+    E = np.eye(4)
+    out = []
+    for i in range(len(X)):
+        lin = Un[i] @ (O._C_matrix(X[i]) - A)
+
+        def d(q, lin=lin):
+            return lin @ O.quat_to_rotmat_homog(q).reshape(9)
+
+        M = np.array([[0.25 * (d(E[a] + E[b]) - d(E[a] - E[b])) for b in range(4)]
+                      for a in range(4)])
+        out.append(M / np.abs(np.linalg.eigvalsh(M)).max())
+    return out

@@ -16,6 +16,7 @@ from pathlib import Path
 import numpy as np
 import oracles as O
 import pytest
+from helpers import depth_forms
 
 sospnp = pytest.importorskip("sospnp")
 
@@ -70,22 +71,6 @@ def test_nontight_fixture_certified_by_wedges(d):
     assert not rel.certified and rel.certificate == "none" and rel.n_sdps == 1
 
 
-def _front_forms(X, U):
-    """d_i(q) = u_i . (R(q) X_i + t(R(q))) as 4x4 forms (t eliminated, Eq. (1)'s optimal t)."""
-    _, A = O.cost_matrix(X, U)
-    Un = U / np.linalg.norm(U, axis=1, keepdims=True)
-    E = np.eye(4)
-    out = []
-    for i in range(len(X)):
-        lin = Un[i] @ (O._C_matrix(X[i]) - A)
-
-        def d(q, lin=lin):
-            return lin @ O.quat_to_rotmat_homog(q).reshape(9)
-
-        M = np.array([[0.25 * (d(E[a] + E[b]) - d(E[a] - E[b])) for b in range(4)]
-                      for a in range(4)])
-        out.append(M / np.abs(np.linalg.eigvalsh(M)).max())
-    return out
 
 
 def _front_oracle(X, U, seed=0, starts=40):
@@ -94,7 +79,7 @@ def _front_oracle(X, U, seed=0, starts=40):
     from scipy.optimize import minimize
 
     P, _ = O.cost_matrix(X, U)
-    Ms = _front_forms(X, U)
+    Ms = depth_forms(X, U)
     rng = np.random.default_rng(seed)
     cons = [{"type": "ineq", "fun": (lambda q, M=M: (q @ M @ q) / (q @ q))} for M in Ms]
     cons.append({"type": "eq", "fun": lambda q: q @ q - 1})

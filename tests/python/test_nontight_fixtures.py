@@ -35,7 +35,7 @@ from pathlib import Path
 import numpy as np
 import oracles as O
 import pytest
-from helpers import tol_cost
+from helpers import depth_forms, tol_cost
 
 DATA_FILE = Path(__file__).resolve().parent / "data" / "nontight.json"
 MIN_REL_GAP = 1e-3
@@ -140,22 +140,6 @@ def test_relaxation_not_certified(d):
 # against a generic solver (cvxpy + Clarabel) on the same problem.
 # --------------------------------------------------------------------------------------------
 
-def _depth_forms(X, U):
-    """d_i(q) = u_i . (R(q) X_i + t(R(q))) as 4x4 forms (t eliminated), unit spectral norm."""
-    _, A = O.cost_matrix(X, U)
-    Un = U / np.linalg.norm(U, axis=1, keepdims=True)
-    E = np.eye(4)
-    out = []
-    for i in range(len(X)):
-        lin = Un[i] @ (O._C_matrix(X[i]) - A)
-
-        def d(q, lin=lin):
-            return lin @ O.quat_to_rotmat_homog(q).reshape(9)
-
-        M = np.array([[0.25 * (d(E[a] + E[b]) - d(E[a] - E[b])) for b in range(4)]
-                      for a in range(4)])
-        out.append(M / np.abs(np.linalg.eigvalsh(M)).max())
-    return out
 
 
 def _wedge_form(t1, t2):
@@ -209,7 +193,7 @@ def test_localized_bound_matches_cvxpy(d):
     P, _ = O.cost_matrix(X, U)
     s = O.cost_scale(P)
     coeffs = O.quartic_coefficients(P / s)
-    forms = _depth_forms(X, U)
+    forms = depth_forms(X, U)
     q = d["true_q"]
     worst = [int(i) for i in np.argsort([q @ M @ q for M in forms])[:3]]
     phi = np.arctan2(q[3], q[2]) % np.pi  # the wedge angle of the minimiser
