@@ -1,21 +1,29 @@
 #include "geometry/generalized_cost.h"
 
-#include <Eigen/Cholesky>
 #include <Eigen/LU>
 #include <algorithm>
 #include <cmath>
+#if defined(__GNUC__) && !defined(__clang__) && defined(__x86_64__) && defined(__linux__)
+#include <immintrin.h>
+#endif
 
-// The two per-point passes (the sums of the generalized cost, Eq. (1) with origins) run kLanes
-// points at a time into kLanes partial sums per accumulator, combined by one fixed tree. On
-// x86-64 Linux with GCC each is compiled three times (AVX-512 + FMA, AVX2 + FMA, the baseline)
-// and the CPU picks one, as geometry/cost.cc's kernels: bit-identical on one machine, the last
-// bits may differ between CPU families (FMA or not).
+// Passes over the rays of a rig solve beyond build_cost's: a scan of the origins that stops at the
+// first one off the reference (central or not), the sums of the generalized cost (which also
+// check the origins' values) and Eq. (1) with origins once per candidate minimum. The two
+// per-point kernels take kLanes points at a time straight from the packed (3, n) columns (a
+// permute deinterleaves x, y, z; strided columns and the last partial block go through a padded
+// copy) into kLanes partial sums per accumulator, combined by one fixed tree. On x86-64 Linux
+// with GCC each is compiled three times (AVX-512 + FMA with explicit mask registers, AVX2 + FMA
+// and the baseline on GCC's generic vectors) and the CPU picks one, as geometry/cost.cc's
+// kernels: bit-identical on one machine, the last bits may differ between CPU families (FMA or
+// not); tests/cpp/test_generalized.cc checks each copy against long double.
 #if defined(__GNUC__) && !defined(__clang__) && defined(__x86_64__) && defined(__linux__)
 #define SOSPNP_GEN_DISPATCH 1
 #define SOSPNP_GEN_T512 __attribute__((target("avx512f,avx512dq,avx512vl,avx512bw,fma")))
 #define SOSPNP_GEN_T256 __attribute__((target("avx2,fma")))
 #endif
 #define SOSPNP_GEN_INLINE inline __attribute__((always_inline))
+#define SOSPNP_GEN_INLINE_LAMBDA __attribute__((always_inline))
 
 namespace sospnp::detail {
 
@@ -42,15 +50,10 @@ SOSPNP_GEN_INLINE double lane_sum(const double* v) {
   return ((v[0] + v[1]) + (v[2] + v[3])) + ((v[4] + v[5]) + (v[6] + v[7]));
 }
 
-// Strided columns of three coordinates (Packed: stride 3, known to the compiler).
+// Three coordinate rows of a 3 x n matrix (stride: its outer stride, 3 when packed).
 struct Cols {
   const double* data;
   Eigen::Index stride;
-  SOSPNP_GEN_INLINE const double* operator()(Eigen::Index i) const { return data + stride * i; }
-};
-struct Packed {
-  const double* data;
-  SOSPNP_GEN_INLINE const double* operator()(Eigen::Index i) const { return data + 3 * i; }
 };
 Cols cols(const Eigen::Ref<const Eigen::Matrix3Xd>& m) { return Cols{m.data(), m.outerStride()}; }
 
@@ -59,216 +62,482 @@ Cols cols(const Eigen::Ref<const Eigen::Matrix3Xd>& m) { return Cols{m.data(), m
 //   sum w' v v^T / |v|^2 (sym 00 01 02 11 12 22), sum w', sum w' e, sum w' e p'^T (row-major),
 //   sum w' c'^T e.
 constexpr int kSums = 20;
+// The kernels sum on p - o and c - c_ref (as build_cost, the scale after the sums): sum w' e
+// scales by s^-1, sum w' e p'^T and sum w' c'^T e by s^-2.
+SOSPNP_GEN_INLINE double sums_scale(int j, double inv_s) {
+  return j < 7 ? 1.0 : j < 10 ? inv_s : inv_s * inv_s;
+}
+
+int g_simd_limit = 2;
 
 #if defined(__GNUC__) && !defined(__clang__)
 #pragma GCC push_options
 // no-trapping-math: lets the compiler evaluate both arms of the selects (it changes no value).
 #pragma GCC optimize("no-trapping-math")
+// Vectors in always-inline helpers only (no call ABI); to the end of the file, where GCC
+// instantiates the templates and warns.
+#pragma GCC diagnostic ignored "-Wpsabi"
 #endif
 
-// Adds the sums of the points with w > 0 and |v|^2 of normal length; returns how many points
-// with w > 0 it left out (extreme |v|^2: the caller adds them).
-template <class C>
-SOSPNP_GEN_INLINE int sums_body(C X, C V, C O, const double* W, double wmax, int n, const double* o,
-                                const double* r, double inv_s, double* out) {
-  alignas(64) double acc[kSums][kLanes] = {};
-  alignas(64) double odd[kLanes] = {};
-  for (int i0 = 0; i0 < n; i0 += kLanes) {
-    alignas(64) double p[3][kLanes], c[3][kLanes], v[3][kLanes], w[kLanes];
-    // Copy first (the tail's lanes read the last point, unused), then the selects lane by lane.
-    for (int l = 0; l < kLanes; ++l) {
-      const int ii = i0 + l < n ? i0 + l : n - 1;
-      const double* x = X(ii);
-      const double* b = V(ii);
-      const double* oc = O(ii);
-      for (int a = 0; a < 3; ++a) {
-        p[a][l] = x[a];
-        c[a][l] = oc[a];
-        v[a][l] = b[a];
-      }
-      w[l] = W ? W[ii] : 1.0;
-    }
-    for (int l = 0; l < kLanes; ++l) {
-      const double vl[3] = {v[0][l], v[1][l], v[2][l]};
-      const double wi = i0 + l < n ? w[l] / wmax : 0.0;
-      const bool normal = normal_bearing(vl);
-      const bool use = (wi > 0) & normal;
-      odd[l] += (wi > 0) & !normal ? 1.0 : 0.0;
-      for (int a = 0; a < 3; ++a) {
-        p[a][l] = use ? (p[a][l] - o[a]) * inv_s : 0.0;
-        c[a][l] = use ? (c[a][l] - r[a]) * inv_s : 0.0;
-        v[a][l] = use ? v[a][l] : (a == 0 ? 1.0 : 0.0);
-      }
-      w[l] = use ? wi : 0.0;
-    }
-    for (int l = 0; l < kLanes; ++l) {
-      const double v0 = v[0][l], v1 = v[1][l], v2 = v[2][l];
-      const double p0 = p[0][l], p1 = p[1][l], p2 = p[2][l];
-      const double c0 = c[0][l], c1 = c[1][l], c2 = c[2][l];
-      const double ib = 1.0 / (v0 * v0 + v1 * v1 + v2 * v2);
-      const double wb = w[l] * ib;
-      const double f = (v0 * c0 + v1 * c1 + v2 * c2) * ib;
-      const double we0 = w[l] * (c0 - v0 * f), we1 = w[l] * (c1 - v1 * f), we2 = w[l] * (c2 - v2 * f);
-      acc[0][l] += wb * (v0 * v0);
-      acc[1][l] += wb * (v0 * v1);
-      acc[2][l] += wb * (v0 * v2);
-      acc[3][l] += wb * (v1 * v1);
-      acc[4][l] += wb * (v1 * v2);
-      acc[5][l] += wb * (v2 * v2);
-      acc[6][l] += w[l];
-      acc[7][l] += we0;
-      acc[8][l] += we1;
-      acc[9][l] += we2;
-      acc[10][l] += we0 * p0;
-      acc[11][l] += we0 * p1;
-      acc[12][l] += we0 * p2;
-      acc[13][l] += we1 * p0;
-      acc[14][l] += we1 * p1;
-      acc[15][l] += we1 * p2;
-      acc[16][l] += we2 * p0;
-      acc[17][l] += we2 * p1;
-      acc[18][l] += we2 * p2;
-      acc[19][l] += (c0 * we0 + c1 * we1) + c2 * we2;
-    }
-  }
-  for (int j = 0; j < kSums; ++j) out[j] = lane_sum(acc[j]);
-  return static_cast<int>(lane_sum(odd));
+// The kernels work on W = 8, 4 or 2 lanes at a time (GCC's generic vectors: one AVX-512
+// register, one AVX2 register, one SSE2 register in the copy that runs them). Lane l of the
+// kLanes partial sums always takes the points i = l mod kLanes: a copy with W < kLanes sweeps the
+// points kLanes / W times, lanes [s W, s W + W) in sweep s, so every lane sees the same operations
+// on the same points in the same order in every copy (only FMA contraction differs between them).
+typedef double D8 __attribute__((vector_size(64)));
+typedef double D4 __attribute__((vector_size(32)));
+typedef double D2 __attribute__((vector_size(16)));
+typedef long long I8 __attribute__((vector_size(64)));
+typedef long long I4 __attribute__((vector_size(32)));
+typedef long long I2 __attribute__((vector_size(16)));
+template <class V>
+struct VecTraits;
+template <>
+struct VecTraits<D8> {
+  using I = I8;
+  static constexpr int W = 8;
+};
+template <>
+struct VecTraits<D4> {
+  using I = I4;
+  static constexpr int W = 4;
+};
+template <>
+struct VecTraits<D2> {
+  using I = I2;
+  static constexpr int W = 2;
+};
+
+template <class V>
+SOSPNP_GEN_INLINE V loadv(const double* p) {
+  V v;
+  __builtin_memcpy(&v, p, sizeof v);
+  return v;
+}
+template <class V>
+SOSPNP_GEN_INLINE V splat(double a) {
+  return V{} + a;
+}
+// Lanes 0 .. W-1 as doubles (for the tail: lane < m).
+template <class V>
+SOSPNP_GEN_INLINE V lane_ids() {
+  V v;
+  for (int l = 0; l < VecTraits<V>::W; ++l) v[l] = l;
+  return v;
 }
 
-// Eq. (1) with origins over the points of normal |v|^2 (x = R (X - o) + t_shift - (c - c_ref)):
-// out[0] the weighted sum of squared residuals, *count the positive depths among them. Returns
-// how many points it left out (extreme |v|^2: the caller adds them).
-template <class C>
-SOSPNP_GEN_INLINE int eq1_body(C X, C V, C O, const double* W, int n, const double* R, const double* o,
-                               const double* ts, const double* r, double* out, int* count) {
-  alignas(64) double e[kLanes] = {};
-  alignas(64) double pos[kLanes] = {};
-  alignas(64) double odd[kLanes] = {};
-  for (int i0 = 0; i0 < n; i0 += kLanes) {
-    alignas(64) double p[3][kLanes], d[3][kLanes], v[3][kLanes], w[kLanes], in_use[kLanes];
-    for (int l = 0; l < kLanes; ++l) {
-      const int ii = i0 + l < n ? i0 + l : n - 1;
-      const double* x = X(ii);
-      const double* b = V(ii);
-      const double* oc = O(ii);
-      for (int a = 0; a < 3; ++a) {
-        p[a][l] = x[a];
-        d[a][l] = oc[a];
-        v[a][l] = b[a];
-      }
-      w[l] = W ? W[ii] : 1.0;
-    }
-    for (int l = 0; l < kLanes; ++l) {
-      const double vl[3] = {v[0][l], v[1][l], v[2][l]};
-      const bool in = i0 + l < n;
-      const bool normal = normal_bearing(vl);
-      const bool use = in & normal;
-      odd[l] += in & !normal ? 1.0 : 0.0;
-      for (int a = 0; a < 3; ++a) {
-        p[a][l] = use ? p[a][l] - o[a] : 0.0;
-        d[a][l] = use ? ts[a] - (d[a][l] - r[a]) : 0.0;
-        v[a][l] = use ? v[a][l] : (a == 0 ? 1.0 : 0.0);
-      }
-      w[l] = use & (w[l] > 0) ? w[l] : 0.0;  // a zero-weight point counts in depth only
-      in_use[l] = use ? 1.0 : 0.0;
-    }
-    for (int l = 0; l < kLanes; ++l) {
-      const double p0 = p[0][l], p1 = p[1][l], p2 = p[2][l];
-      const double v0 = v[0][l], v1 = v[1][l], v2 = v[2][l];
+// W packed points (3 W doubles from p) as their x, y and z lanes (two-input shuffles: the
+// compiler's permutes for the copy's registers).
+SOSPNP_GEN_INLINE void deinterleave(const double* p, D8& x, D8& y, D8& z) {
+  const D8 v0 = loadv<D8>(p), v1 = loadv<D8>(p + 8), v2 = loadv<D8>(p + 16);
+  x = __builtin_shuffle(__builtin_shuffle(v0, v1, I8{0, 3, 6, 9, 12, 15, 0, 0}), v2,
+                        I8{0, 1, 2, 3, 4, 5, 10, 13});
+  y = __builtin_shuffle(__builtin_shuffle(v0, v1, I8{1, 4, 7, 10, 13, 0, 0, 0}), v2,
+                        I8{0, 1, 2, 3, 4, 8, 11, 14});
+  z = __builtin_shuffle(__builtin_shuffle(v0, v1, I8{2, 5, 8, 11, 14, 0, 0, 0}), v2,
+                        I8{0, 1, 2, 3, 4, 9, 12, 15});
+}
+SOSPNP_GEN_INLINE void deinterleave(const double* p, D4& x, D4& y, D4& z) {
+  const D4 v0 = loadv<D4>(p), v1 = loadv<D4>(p + 4), v2 = loadv<D4>(p + 8);
+  x = __builtin_shuffle(__builtin_shuffle(v0, v1, I4{0, 3, 6, 0}), v2, I4{0, 1, 2, 5});
+  y = __builtin_shuffle(__builtin_shuffle(v0, v1, I4{1, 4, 7, 0}), v2, I4{0, 1, 2, 6});
+  z = __builtin_shuffle(__builtin_shuffle(v0, v1, I4{2, 5, 0, 0}), v2, I4{0, 1, 4, 7});
+}
+SOSPNP_GEN_INLINE void deinterleave(const double* p, D2& x, D2& y, D2& z) {
+  const D2 v0 = loadv<D2>(p), v1 = loadv<D2>(p + 2), v2 = loadv<D2>(p + 4);
+  x = __builtin_shuffle(v0, v1, I2{0, 3});
+  y = __builtin_shuffle(v0, v2, I2{1, 2});
+  z = __builtin_shuffle(v1, v2, I2{0, 3});
+}
+
+// normal_bearing lane by lane (as a mask).
+template <class V>
+SOSPNP_GEN_INLINE typename VecTraits<V>::I normal_lanes(V b0, V b1, V b2) {
+  const V a0 = b0 < 0.0 ? -b0 : b0, a1 = b1 < 0.0 ? -b1 : b1, a2 = b2 < 0.0 ? -b2 : b2;
+  const V m01 = a0 > a1 ? a0 : a1;
+  const V m = m01 > a2 ? m01 : a2;
+  return (m >= kAbsLo) & (m <= kAbsHi);
+}
+
+// Calls body(x, u, c, w, m) for lanes [s W, s W + W) of every block of kLanes points: x, u, c
+// point at W packed points (3 W doubles each), w at their W weights (or null), m the number of
+// them inside [0, n) (<= 0: none, the lanes are padding). The last partial block and every block
+// of strided columns are copied into a zero-padded packed block first.
+#define SOSPNP_GEN_FOR_LANES_BODY                                                               \
+  const bool packed = X.stride == 3 && U.stride == 3 && O.stride == 3;                          \
+  alignas(64) double bx[3 * kLanes], bu[3 * kLanes], bc[3 * kLanes], bw[kLanes];                \
+  for (int i0 = 0; i0 < n; i0 += kLanes) {                                                      \
+    const int m = n - i0 < kLanes ? n - i0 : kLanes;                                            \
+    const int k = i0 + s * W;                                                                   \
+    if (packed && m == kLanes) {                                                                \
+      body(X.data + 3 * k, U.data + 3 * k, O.data + 3 * k, Wt ? Wt + k : nullptr, W);           \
+      continue;                                                                                 \
+    }                                                                                           \
+    for (int l = 0; l < kLanes; ++l) {                                                          \
+      const bool in = l < m;                                                                    \
+      for (int a = 0; a < 3; ++a) {                                                             \
+        bx[3 * l + a] = in ? X.data[X.stride * (i0 + l) + a] : 0.0;                             \
+        bu[3 * l + a] = in ? U.data[U.stride * (i0 + l) + a] : 0.0;                             \
+        bc[3 * l + a] = in ? O.data[O.stride * (i0 + l) + a] : 0.0;                             \
+      }                                                                                         \
+      bw[l] = in && Wt ? Wt[i0 + l] : 0.0;                                                      \
+    }                                                                                           \
+    body(bx + 3 * s * W, bu + 3 * s * W, bc + 3 * s * W, Wt ? bw + s * W : nullptr, m - s * W); \
+  }
+template <int W, class Body>
+SOSPNP_GEN_INLINE void for_lanes(Cols X, Cols U, Cols O, const double* Wt, int n, int s, Body&& body) {
+  SOSPNP_GEN_FOR_LANES_BODY
+}
+
+// Adds the sums of the points with w > 0 and bearings of normal length into out; returns how
+// many points with w > 0 it left out (extreme bearings: the caller adds them). *fin: 0 iff every
+// origin coordinate is finite (c - c is 0 exactly iff c is finite).
+template <class V>
+SOSPNP_GEN_INLINE int sums_body(Cols X, Cols U, Cols O, const double* Wt, double wmax, int n, const double* o,
+                                const double* r, double inv_s, double* out, double* fin) {
+  using I = typename VecTraits<V>::I;
+  constexpr int W = VecTraits<V>::W;
+  alignas(64) double acc[kSums + 2][kLanes];
+  const V ids = lane_ids<V>(), one = splat<V>(1.0), zero = splat<V>(0.0);
+  const V o0 = splat<V>(o[0]), o1 = splat<V>(o[1]), o2 = splat<V>(o[2]);
+  const V r0 = splat<V>(r[0]), r1 = splat<V>(r[1]), r2 = splat<V>(r[2]);
+  const V wm = splat<V>(wmax);
+  for (int s = 0; s < kLanes / W; ++s) {
+    V a[kSums + 2];
+    for (V& v : a) v = zero;
+    auto body = [&](const double* px, const double* pu, const double* pc, const double* pw,
+                    int m) SOSPNP_GEN_INLINE_LAMBDA {
+      V x0, x1, x2, v0, v1, v2, c0, c1, c2;
+      deinterleave(px, x0, x1, x2);
+      deinterleave(pu, v0, v1, v2);
+      deinterleave(pc, c0, c1, c2);
+      const I inside = ids < static_cast<double>(m);
+      a[21] += inside ? ((c0 - c0) + (c1 - c1)) + (c2 - c2) : zero;
+      const V wi = pw ? loadv<V>(pw) / wm : one;
+      const I counted = inside & (wi > 0.0);
+      const I normal = normal_lanes(v0, v1, v2);
+      const I use = counted & normal;
+      a[20] += (counted & ~normal) ? one : zero;
+      const V p0 = use ? (x0 - o0) : zero, p1 = use ? (x1 - o1) : zero, p2 = use ? (x2 - o2) : zero;
+      c0 = use ? (c0 - r0) : zero;
+      c1 = use ? (c1 - r1) : zero;
+      c2 = use ? (c2 - r2) : zero;
+      v0 = use ? v0 : one;
+      v1 = use ? v1 : zero;
+      v2 = use ? v2 : zero;
+      const V w = use ? wi : zero;
+      const V ib = 1.0 / (v0 * v0 + v1 * v1 + v2 * v2);
+      const V wb = w * ib;
+      const V f = (v0 * c0 + v1 * c1 + v2 * c2) * ib;
+      const V we0 = w * (c0 - v0 * f), we1 = w * (c1 - v1 * f), we2 = w * (c2 - v2 * f);
+      a[0] += wb * (v0 * v0);
+      a[1] += wb * (v0 * v1);
+      a[2] += wb * (v0 * v2);
+      a[3] += wb * (v1 * v1);
+      a[4] += wb * (v1 * v2);
+      a[5] += wb * (v2 * v2);
+      a[6] += w;
+      a[7] += we0;
+      a[8] += we1;
+      a[9] += we2;
+      a[10] += we0 * p0;
+      a[11] += we0 * p1;
+      a[12] += we0 * p2;
+      a[13] += we1 * p0;
+      a[14] += we1 * p1;
+      a[15] += we1 * p2;
+      a[16] += we2 * p0;
+      a[17] += we2 * p1;
+      a[18] += we2 * p2;
+      a[19] += (c0 * we0 + c1 * we1) + c2 * we2;
+    };
+    for_lanes<W>(X, U, O, Wt, n, s, body);
+    for (int j = 0; j < kSums + 2; ++j) __builtin_memcpy(acc[j] + s * W, &a[j], sizeof(V));
+  }
+  for (int j = 0; j < kSums; ++j) out[j] = lane_sum(acc[j]) * sums_scale(j, inv_s);
+  *fin = lane_sum(acc[21]);
+  return static_cast<int>(lane_sum(acc[20]));
+}
+
+// Eq. (1) with origins over the points of normal bearings (x = R (X - o) + t_shift - (c - c_ref)):
+// out[0] the weighted sum of squared residuals, *count the positive depths among them (zero
+// weights included). Returns how many points it left out (extreme bearings: the caller adds them).
+template <class V>
+SOSPNP_GEN_INLINE int eq1_body(Cols X, Cols U, Cols O, const double* Wt, int n, const double* R,
+                               const double* o, const double* ts, const double* r, double* out, int* count) {
+  using I = typename VecTraits<V>::I;
+  constexpr int W = VecTraits<V>::W;
+  alignas(64) double acc[3][kLanes];
+  const V ids = lane_ids<V>(), one = splat<V>(1.0), zero = splat<V>(0.0);
+  const V o0 = splat<V>(o[0]), o1 = splat<V>(o[1]), o2 = splat<V>(o[2]);
+  const V d0 = splat<V>(ts[0]), d1 = splat<V>(ts[1]), d2 = splat<V>(ts[2]);
+  const V r0 = splat<V>(r[0]), r1 = splat<V>(r[1]), r2 = splat<V>(r[2]);
+  const V R0 = splat<V>(R[0]), R1 = splat<V>(R[1]), R2 = splat<V>(R[2]), R3 = splat<V>(R[3]),
+          R4 = splat<V>(R[4]), R5 = splat<V>(R[5]), R6 = splat<V>(R[6]), R7 = splat<V>(R[7]),
+          R8 = splat<V>(R[8]);
+  for (int s = 0; s < kLanes / W; ++s) {
+    V e = zero, pos = zero, odd = zero;
+    auto body = [&](const double* px, const double* pu, const double* pc, const double* pw,
+                    int m) SOSPNP_GEN_INLINE_LAMBDA {
+      V p0, p1, p2, v0, v1, v2, c0, c1, c2;
+      deinterleave(px, p0, p1, p2);
+      deinterleave(pu, v0, v1, v2);
+      deinterleave(pc, c0, c1, c2);
+      const I inside = ids < static_cast<double>(m);
+      const I normal = normal_lanes(v0, v1, v2);
+      const I use = inside & normal;
+      odd += (inside & ~normal) ? one : zero;
+      p0 = use ? p0 - o0 : zero;
+      p1 = use ? p1 - o1 : zero;
+      p2 = use ? p2 - o2 : zero;
+      c0 = use ? d0 - (c0 - r0) : zero;
+      c1 = use ? d1 - (c1 - r1) : zero;
+      c2 = use ? d2 - (c2 - r2) : zero;
+      v0 = use ? v0 : one;
+      v1 = use ? v1 : zero;
+      v2 = use ? v2 : zero;
+      // a zero-weight point counts in depth only
+      const V w = pw ? ((use & (loadv<V>(pw) > 0.0)) ? loadv<V>(pw) : zero) : (use ? one : zero);
+      const V in_use = use ? one : zero;
       // R column-major (Eigen's storage).
-      const double x0 = ((R[0] * p0 + R[3] * p1) + R[6] * p2) + d[0][l];
-      const double x1 = ((R[1] * p0 + R[4] * p1) + R[7] * p2) + d[1][l];
-      const double x2 = ((R[2] * p0 + R[5] * p1) + R[8] * p2) + d[2][l];
-      const double dep = (v0 * x0 + v1 * x1) + v2 * x2;
-      const double f = dep / ((v0 * v0 + v1 * v1) + v2 * v2);
-      const double q0 = x0 - v0 * f, q1 = x1 - v1 * f, q2 = x2 - v2 * f;
-      e[l] += w[l] * ((q0 * q0 + q1 * q1) + q2 * q2);
-      pos[l] += dep > 0 ? in_use[l] : 0.0;
-    }
+      const V x0 = ((R0 * p0 + R3 * p1) + R6 * p2) + c0;
+      const V x1 = ((R1 * p0 + R4 * p1) + R7 * p2) + c1;
+      const V x2 = ((R2 * p0 + R5 * p1) + R8 * p2) + c2;
+      const V dep = (v0 * x0 + v1 * x1) + v2 * x2;
+      const V f = dep / ((v0 * v0 + v1 * v1) + v2 * v2);
+      const V q0 = x0 - v0 * f, q1 = x1 - v1 * f, q2 = x2 - v2 * f;
+      e += w * ((q0 * q0 + q1 * q1) + q2 * q2);
+      pos += dep > 0.0 ? in_use : zero;
+    };
+    for_lanes<W>(X, U, O, Wt, n, s, body);
+    __builtin_memcpy(acc[0] + s * W, &e, sizeof(V));
+    __builtin_memcpy(acc[1] + s * W, &pos, sizeof(V));
+    __builtin_memcpy(acc[2] + s * W, &odd, sizeof(V));
   }
-  out[0] = lane_sum(e);
-  *count = static_cast<int>(lane_sum(pos));
-  return static_cast<int>(lane_sum(odd));
+  out[0] = lane_sum(acc[0]);
+  *count = static_cast<int>(lane_sum(acc[1]));
+  return static_cast<int>(lane_sum(acc[2]));
 }
 
-int sums_base(Cols X, Cols V, Cols O, const double* W, double wmax, int n, const double* o, const double* r,
-              double inv_s, double* out) {
-  if (X.stride == 3 && V.stride == 3 && O.stride == 3)
-    return sums_body(Packed{X.data}, Packed{V.data}, Packed{O.data}, W, wmax, n, o, r, inv_s, out);
-  return sums_body(X, V, O, W, wmax, n, o, r, inv_s, out);
+int sums_base(Cols X, Cols U, Cols O, const double* W, double wmax, int n, const double* o, const double* r,
+              double inv_s, double* out, double* fin) {
+  return sums_body<D2>(X, U, O, W, wmax, n, o, r, inv_s, out, fin);
 }
-int eq1_base(Cols X, Cols V, Cols O, const double* W, int n, const double* R, const double* o,
+int eq1_base(Cols X, Cols U, Cols O, const double* W, int n, const double* R, const double* o,
              const double* ts, const double* r, double* out, int* count) {
-  if (X.stride == 3 && V.stride == 3 && O.stride == 3)
-    return eq1_body(Packed{X.data}, Packed{V.data}, Packed{O.data}, W, n, R, o, ts, r, out, count);
-  return eq1_body(X, V, O, W, n, R, o, ts, r, out, count);
+  return eq1_body<D2>(X, U, O, W, n, R, o, ts, r, out, count);
 }
 #ifdef SOSPNP_GEN_DISPATCH
-SOSPNP_GEN_T256 int sums_256(Cols X, Cols V, Cols O, const double* W, double wmax, int n, const double* o,
-                             const double* r, double inv_s, double* out) {
-  if (X.stride == 3 && V.stride == 3 && O.stride == 3)
-    return sums_body(Packed{X.data}, Packed{V.data}, Packed{O.data}, W, wmax, n, o, r, inv_s, out);
-  return sums_body(X, V, O, W, wmax, n, o, r, inv_s, out);
+SOSPNP_GEN_T256 int sums_256(Cols X, Cols U, Cols O, const double* W, double wmax, int n, const double* o,
+                             const double* r, double inv_s, double* out, double* fin) {
+  return sums_body<D4>(X, U, O, W, wmax, n, o, r, inv_s, out, fin);
 }
-SOSPNP_GEN_T512 int sums_512(Cols X, Cols V, Cols O, const double* W, double wmax, int n, const double* o,
-                             const double* r, double inv_s, double* out) {
-  if (X.stride == 3 && V.stride == 3 && O.stride == 3)
-    return sums_body(Packed{X.data}, Packed{V.data}, Packed{O.data}, W, wmax, n, o, r, inv_s, out);
-  return sums_body(X, V, O, W, wmax, n, o, r, inv_s, out);
-}
-SOSPNP_GEN_T256 int eq1_256(Cols X, Cols V, Cols O, const double* W, int n, const double* R, const double* o,
+SOSPNP_GEN_T256 int eq1_256(Cols X, Cols U, Cols O, const double* W, int n, const double* R, const double* o,
                             const double* ts, const double* r, double* out, int* count) {
-  if (X.stride == 3 && V.stride == 3 && O.stride == 3)
-    return eq1_body(Packed{X.data}, Packed{V.data}, Packed{O.data}, W, n, R, o, ts, r, out, count);
-  return eq1_body(X, V, O, W, n, R, o, ts, r, out, count);
+  return eq1_body<D4>(X, U, O, W, n, R, o, ts, r, out, count);
 }
-SOSPNP_GEN_T512 int eq1_512(Cols X, Cols V, Cols O, const double* W, int n, const double* R, const double* o,
+// The AVX-512 copy: the bodies above with explicit mask registers (the generic vectors' selects
+// are not lowered to masks by GCC), lane for lane the same operations.
+#define SOSPNP_GEN_INLINE512 SOSPNP_GEN_T512 inline __attribute__((always_inline))
+// Points k .. k + 7 of packed columns p (24 doubles) as their x, y and z lanes.
+SOSPNP_GEN_INLINE512 void deinterleave512(const double* p, __m512d& a, __m512d& b, __m512d& c) {
+  const __m512d v0 = _mm512_loadu_pd(p), v1 = _mm512_loadu_pd(p + 8), v2 = _mm512_loadu_pd(p + 16);
+  const __m512i ma = _mm512_setr_epi64(0, 3, 6, 9, 12, 15, 0, 0),
+                na = _mm512_setr_epi64(0, 1, 2, 3, 4, 5, 10, 13);
+  const __m512i mb = _mm512_setr_epi64(1, 4, 7, 10, 13, 0, 0, 0),
+                nb = _mm512_setr_epi64(0, 1, 2, 3, 4, 8, 11, 14);
+  const __m512i mc = _mm512_setr_epi64(2, 5, 8, 11, 14, 0, 0, 0),
+                nc = _mm512_setr_epi64(0, 1, 2, 3, 4, 9, 12, 15);
+  a = _mm512_permutex2var_pd(_mm512_permutex2var_pd(v0, ma, v1), na, v2);
+  b = _mm512_permutex2var_pd(_mm512_permutex2var_pd(v0, mb, v1), nb, v2);
+  c = _mm512_permutex2var_pd(_mm512_permutex2var_pd(v0, mc, v1), nc, v2);
+}
+// for_lanes in the AVX-512 copy (its body inlines the AVX-512 lambdas).
+template <int W, class Body>
+SOSPNP_GEN_INLINE512 void for_lanes512(Cols X, Cols U, Cols O, const double* Wt, int n, int s, Body&& body){
+    SOSPNP_GEN_FOR_LANES_BODY} SOSPNP_GEN_INLINE512 __mmask8 lanes_below(int m) {
+  return m >= 8 ? 0xFF : m <= 0 ? 0 : (1u << m) - 1;
+}
+// normal_bearing lane by lane (the same selects a > b ? a : b).
+SOSPNP_GEN_INLINE512 __m512d max512(__m512d a, __m512d b) {
+  return _mm512_mask_blend_pd(_mm512_cmp_pd_mask(a, b, _CMP_GT_OQ), b, a);
+}
+SOSPNP_GEN_INLINE512 __mmask8 normal512(__m512d b0, __m512d b1, __m512d b2) {
+  const __m512d m = max512(max512(_mm512_abs_pd(b0), _mm512_abs_pd(b1)), _mm512_abs_pd(b2));
+  return _mm512_cmp_pd_mask(m, _mm512_set1_pd(kAbsLo), _CMP_GE_OQ) &
+         _mm512_cmp_pd_mask(m, _mm512_set1_pd(kAbsHi), _CMP_LE_OQ);
+}
+
+SOSPNP_GEN_T512 int sums_512(Cols X, Cols U, Cols O, const double* Wt, double wmax, int n, const double* o,
+                             const double* r, double inv_s, double* out, double* fin) {
+  const __m512d one = _mm512_set1_pd(1.0), zero = _mm512_setzero_pd();
+  const __m512d o0 = _mm512_set1_pd(o[0]), o1 = _mm512_set1_pd(o[1]), o2 = _mm512_set1_pd(o[2]);
+  const __m512d r0 = _mm512_set1_pd(r[0]), r1 = _mm512_set1_pd(r[1]), r2 = _mm512_set1_pd(r[2]);
+  const __m512d wm = _mm512_set1_pd(wmax);
+  __m512d a[kSums];
+  for (__m512d& v : a) v = zero;
+  int odd = 0, bad = 0;
+  auto body = [&](const double* px, const double* pu, const double* pc, const double* pw,
+                  int m) SOSPNP_GEN_T512 SOSPNP_GEN_INLINE_LAMBDA {
+    __m512d x0, x1, x2, v0, v1, v2, c0, c1, c2;
+    deinterleave512(px, x0, x1, x2);
+    deinterleave512(pu, v0, v1, v2);
+    deinterleave512(pc, c0, c1, c2);
+    const __mmask8 inside = lanes_below(m);
+    const __m512d f_ = ((c0 - c0) + (c1 - c1)) + (c2 - c2);
+    bad += __builtin_popcount(inside & ~_mm512_cmp_pd_mask(f_, zero, _CMP_EQ_OQ) & 0xFF);
+    const __m512d wi = pw ? _mm512_loadu_pd(pw) / wm : one;
+    const __mmask8 counted = inside & _mm512_cmp_pd_mask(wi, zero, _CMP_GT_OQ);
+    const __mmask8 normal = normal512(v0, v1, v2);
+    const __mmask8 use = counted & normal;
+    odd += __builtin_popcount(counted & ~normal & 0xFF);
+    const __m512d p0 = _mm512_maskz_sub_pd(use, x0, o0), p1 = _mm512_maskz_sub_pd(use, x1, o1),
+                  p2 = _mm512_maskz_sub_pd(use, x2, o2);
+    c0 = _mm512_maskz_sub_pd(use, c0, r0);
+    c1 = _mm512_maskz_sub_pd(use, c1, r1);
+    c2 = _mm512_maskz_sub_pd(use, c2, r2);
+    v0 = _mm512_mask_blend_pd(use, one, v0);
+    v1 = _mm512_maskz_mov_pd(use, v1);
+    v2 = _mm512_maskz_mov_pd(use, v2);
+    const __m512d w = _mm512_maskz_mov_pd(use, wi);
+    const __m512d ib = one / (v0 * v0 + v1 * v1 + v2 * v2);
+    const __m512d wb = w * ib;
+    const __m512d f = (v0 * c0 + v1 * c1 + v2 * c2) * ib;
+    const __m512d we0 = w * (c0 - v0 * f), we1 = w * (c1 - v1 * f), we2 = w * (c2 - v2 * f);
+    a[0] += wb * (v0 * v0);
+    a[1] += wb * (v0 * v1);
+    a[2] += wb * (v0 * v2);
+    a[3] += wb * (v1 * v1);
+    a[4] += wb * (v1 * v2);
+    a[5] += wb * (v2 * v2);
+    a[6] += w;
+    a[7] += we0;
+    a[8] += we1;
+    a[9] += we2;
+    a[10] += we0 * p0;
+    a[11] += we0 * p1;
+    a[12] += we0 * p2;
+    a[13] += we1 * p0;
+    a[14] += we1 * p1;
+    a[15] += we1 * p2;
+    a[16] += we2 * p0;
+    a[17] += we2 * p1;
+    a[18] += we2 * p2;
+    a[19] += (c0 * we0 + c1 * we1) + c2 * we2;
+  };
+  for_lanes512<8>(X, U, O, Wt, n, 0, body);
+  alignas(64) double acc[kSums][kLanes];
+  for (int j = 0; j < kSums; ++j) _mm512_store_pd(acc[j], a[j]);
+  for (int j = 0; j < kSums; ++j) out[j] = lane_sum(acc[j]) * sums_scale(j, inv_s);
+  *fin = bad;
+  return odd;
+}
+
+SOSPNP_GEN_T512 int eq1_512(Cols X, Cols U, Cols O, const double* Wt, int n, const double* R, const double* o,
                             const double* ts, const double* r, double* out, int* count) {
-  if (X.stride == 3 && V.stride == 3 && O.stride == 3)
-    return eq1_body(Packed{X.data}, Packed{V.data}, Packed{O.data}, W, n, R, o, ts, r, out, count);
-  return eq1_body(X, V, O, W, n, R, o, ts, r, out, count);
+  const __m512d one = _mm512_set1_pd(1.0), zero = _mm512_setzero_pd();
+  const __m512d o0 = _mm512_set1_pd(o[0]), o1 = _mm512_set1_pd(o[1]), o2 = _mm512_set1_pd(o[2]);
+  const __m512d d0 = _mm512_set1_pd(ts[0]), d1 = _mm512_set1_pd(ts[1]), d2 = _mm512_set1_pd(ts[2]);
+  const __m512d r0 = _mm512_set1_pd(r[0]), r1 = _mm512_set1_pd(r[1]), r2 = _mm512_set1_pd(r[2]);
+  const __m512d R0 = _mm512_set1_pd(R[0]), R1 = _mm512_set1_pd(R[1]), R2 = _mm512_set1_pd(R[2]),
+                R3 = _mm512_set1_pd(R[3]), R4 = _mm512_set1_pd(R[4]), R5 = _mm512_set1_pd(R[5]),
+                R6 = _mm512_set1_pd(R[6]), R7 = _mm512_set1_pd(R[7]), R8 = _mm512_set1_pd(R[8]);
+  __m512d e = zero, pos = zero;
+  int odd = 0;
+  auto body = [&](const double* px, const double* pu, const double* pc, const double* pw,
+                  int m) SOSPNP_GEN_T512 SOSPNP_GEN_INLINE_LAMBDA {
+    __m512d p0, p1, p2, v0, v1, v2, c0, c1, c2;
+    deinterleave512(px, p0, p1, p2);
+    deinterleave512(pu, v0, v1, v2);
+    deinterleave512(pc, c0, c1, c2);
+    const __mmask8 inside = lanes_below(m);
+    const __mmask8 normal = normal512(v0, v1, v2);
+    const __mmask8 use = inside & normal;
+    odd += __builtin_popcount(inside & ~normal & 0xFF);
+    p0 = _mm512_maskz_sub_pd(use, p0, o0);
+    p1 = _mm512_maskz_sub_pd(use, p1, o1);
+    p2 = _mm512_maskz_sub_pd(use, p2, o2);
+    c0 = _mm512_maskz_sub_pd(use, d0, c0 - r0);
+    c1 = _mm512_maskz_sub_pd(use, d1, c1 - r1);
+    c2 = _mm512_maskz_sub_pd(use, d2, c2 - r2);
+    v0 = _mm512_mask_blend_pd(use, one, v0);
+    v1 = _mm512_maskz_mov_pd(use, v1);
+    v2 = _mm512_maskz_mov_pd(use, v2);
+    // a zero-weight point counts in depth only
+    const __m512d w =
+        pw ? _mm512_maskz_mov_pd(use & _mm512_cmp_pd_mask(_mm512_loadu_pd(pw), zero, _CMP_GT_OQ),
+                                 _mm512_loadu_pd(pw))
+           : _mm512_maskz_mov_pd(use, one);
+    // R column-major (Eigen's storage).
+    const __m512d x0 = ((R0 * p0 + R3 * p1) + R6 * p2) + c0;
+    const __m512d x1 = ((R1 * p0 + R4 * p1) + R7 * p2) + c1;
+    const __m512d x2 = ((R2 * p0 + R5 * p1) + R8 * p2) + c2;
+    const __m512d dep = (v0 * x0 + v1 * x1) + v2 * x2;
+    const __m512d f = dep / ((v0 * v0 + v1 * v1) + v2 * v2);
+    const __m512d q0 = x0 - v0 * f, q1 = x1 - v1 * f, q2 = x2 - v2 * f;
+    e += w * ((q0 * q0 + q1 * q1) + q2 * q2);
+    pos = _mm512_mask_add_pd(pos, use & _mm512_cmp_pd_mask(dep, zero, _CMP_GT_OQ), pos, one);
+  };
+  for_lanes512<8>(X, U, O, Wt, n, 0, body);
+  alignas(64) double acc[kLanes];
+  _mm512_store_pd(acc, e);
+  out[0] = lane_sum(acc);
+  _mm512_store_pd(acc, pos);
+  *count = static_cast<int>(lane_sum(acc));
+  return odd;
 }
+#undef SOSPNP_GEN_INLINE512
+#undef SOSPNP_GEN_FOR_LANES_BODY
 #endif
 
 #if defined(__GNUC__) && !defined(__clang__)
 #pragma GCC pop_options
 #endif
 
-// The copy this CPU runs: 2 AVX-512 + FMA, 1 AVX2 + FMA, 0 the baseline.
+// The copy this CPU runs: 2 AVX-512 + FMA, 1 AVX2 + FMA, 0 the baseline (at most g_simd_limit).
 int simd_level() {
 #ifdef SOSPNP_GEN_DISPATCH
-  static const int cpu = __builtin_cpu_supports("avx512f") && __builtin_cpu_supports("fma") ? 2
-                         : __builtin_cpu_supports("avx2") && __builtin_cpu_supports("fma")  ? 1
-                                                                                            : 0;
-  return cpu;
+  static const int cpu = __builtin_cpu_supports("avx512f") && __builtin_cpu_supports("avx512dq") &&
+                                 __builtin_cpu_supports("avx512vl") && __builtin_cpu_supports("avx512bw") &&
+                                 __builtin_cpu_supports("fma")
+                             ? 2
+                         : __builtin_cpu_supports("avx2") && __builtin_cpu_supports("fma") ? 1
+                                                                                           : 0;
+  return std::min(cpu, g_simd_limit);
 #else
   return 0;
 #endif
 }
 
-// Adds the sums of the points with w > 0 and |v|^2 of normal length; returns how many points
-// with w > 0 it left out (extreme |v|^2: the caller adds them).
-int generalized_sums_kernel(Cols X, Cols V, Cols O, const double* W, double wmax, int n, const double* o,
-                            const double* r, double inv_s, double* out) {
+// Adds the sums of the points with w > 0 and bearings of normal length; returns how many points
+// with w > 0 it left out (extreme bearings: the caller adds them).
+int generalized_sums_kernel(Cols X, Cols U, Cols O, const double* W, double wmax, int n, const double* o,
+                            const double* r, double inv_s, double* out, double* fin) {
 #ifdef SOSPNP_GEN_DISPATCH
   const int level = simd_level();
-  if (level >= 2) return sums_512(X, V, O, W, wmax, n, o, r, inv_s, out);
-  if (level >= 1) return sums_256(X, V, O, W, wmax, n, o, r, inv_s, out);
+  if (level >= 2) return sums_512(X, U, O, W, wmax, n, o, r, inv_s, out, fin);
+  if (level >= 1) return sums_256(X, U, O, W, wmax, n, o, r, inv_s, out, fin);
 #endif
-  return sums_base(X, V, O, W, wmax, n, o, r, inv_s, out);
+  return sums_base(X, U, O, W, wmax, n, o, r, inv_s, out, fin);
 }
 
-// Eq. (1) with origins over the points of normal |v|^2; returns how many it left out.
-int generalized_eq1_kernel(Cols X, Cols V, Cols O, const double* W, int n, const double* R, const double* o,
+// Eq. (1) with origins over the points of normal bearings; returns how many it left out.
+int generalized_eq1_kernel(Cols X, Cols U, Cols O, const double* W, int n, const double* R, const double* o,
                            const double* ts, const double* r, double* out, int* count) {
 #ifdef SOSPNP_GEN_DISPATCH
   const int level = simd_level();
-  if (level >= 2) return eq1_512(X, V, O, W, n, R, o, ts, r, out, count);
-  if (level >= 1) return eq1_256(X, V, O, W, n, R, o, ts, r, out, count);
+  if (level >= 2) return eq1_512(X, U, O, W, n, R, o, ts, r, out, count);
+  if (level >= 1) return eq1_256(X, U, O, W, n, R, o, ts, r, out, count);
 #endif
-  return eq1_base(X, V, O, W, n, R, o, ts, r, out, count);
+  return eq1_base(X, U, O, W, n, R, o, ts, r, out, count);
 }
 }  // namespace
+
+int set_generalized_simd_limit(int limit) {
+  const int prev = g_simd_limit;
+  g_simd_limit = limit;
+  return prev;
+}
 
 GeneralizedCost build_generalized_cost(const Eigen::Ref<const Eigen::Matrix3Xd>& points,
                                        const Eigen::Ref<const Eigen::Matrix3Xd>& bearings,
@@ -283,28 +552,36 @@ GeneralizedCost build_generalized_cost(const Eigen::Ref<const Eigen::Matrix3Xd>&
   int first = 0;  // the same first point that counts as build_cost's
   while (weighted && first + 1 < n && !(weights[first] > 0)) ++first;
   gc.ray_origin = origins.col(first);
-  // In the same pass, the values' check of the origins (v - v is 0 exactly iff v is finite).
+  // Central or not: the first counted origin that differs from the reference ends the scan
+  // (for a rig, one of the first few); when none differs (one centre), the values' check of the
+  // origins in the same pass (v - v is 0 exactly iff v is finite) and the central cost, bit for
+  // bit. Else the sums' pass checks the values of the origins.
   const double* O = origins.data();
   const Eigen::Index so = origins.outerStride();
   const double r0 = gc.ray_origin[0], r1 = gc.ray_origin[1], r2 = gc.ray_origin[2];
-  bool same = true;
-  double fin = 0;
-  for (int i = 0; i < n; ++i, O += so) {
-    fin += ((O[0] - O[0]) + (O[1] - O[1])) + (O[2] - O[2]);
-    const bool counts = !weighted || weights[i] > 0;
-    same = same & (!counts | ((O[0] == r0) & (O[1] == r1) & (O[2] == r2)));
+  int differs = 0;
+  while (differs < n) {
+    const double* Oi = O + so * differs;
+    const bool counts = !weighted || weights[differs] > 0;
+    if (counts && !((Oi[0] == r0) & (Oi[1] == r1) & (Oi[2] == r2))) break;
+    ++differs;
   }
-  gc.central = same;
-  gc.origins_checked = fin == 0;
-  if (gc.central) return gc;  // b = 0, k = 0: the central cost, bit for bit
+  gc.central = differs == n;
+  if (gc.central) {
+    double fin = 0;
+    for (int i = 0; i < n; ++i, O += so) fin += ((O[0] - O[0]) + (O[1] - O[1])) + (O[2] - O[2]);
+    gc.origins_checked = fin == 0;
+    return gc;  // b = 0, k = 0: the central cost, bit for bit
+  }
 
   // Second pass, normalised units: the sums of generalized_sums_kernel, points of extreme
-  // |v|^2 by unit() here.
+  // bearings by unit() here.
   const double inv_s = 1.0 / cost.scale;
-  double sums[kSums];
+  double sums[kSums], fin = 0;
   const int odd = generalized_sums_kernel(cols(points), cols(bearings), cols(origins),
                                           weighted ? weights.data() : nullptr, wmax, n, cost.origin.data(),
-                                          gc.ray_origin.data(), inv_s, sums);
+                                          gc.ray_origin.data(), inv_s, sums, &fin);
+  gc.origins_checked = fin == 0;
   if (odd > 0)
     for (int i = 0; i < n; ++i) {
       const double w = weighted ? weights[i] / wmax : 1.0;
@@ -333,7 +610,7 @@ GeneralizedCost build_generalized_cost(const Eigen::Ref<const Eigen::Matrix3Xd>&
   CQc << cqc[0], cqc[1], cqc[2], cqc[3], cqc[4], cqc[5], cqc[6], cqc[7], cqc[8];
   gc.t0 = Qs.inverse() * Qc;
   // b = sum C^T Q (t0 - c') = A^T Qs t0 - sum C^T Q c' = A^T Qc - vec(CQc) (row-major vec).
-  Eigen::Matrix<double, 9, 1> b = cost.A.transpose() * Qc;
+  Eigen::Matrix<double, 9, 1> b = cost.A.transpose().lazyProduct(Qc);
   for (int a = 0; a < 3; ++a)
     for (int kk = 0; kk < 3; ++kk) b[3 * a + kk] -= CQc(a, kk);
   const double k = std::max(cQc - gc.t0.dot(Qc), 0.0);
@@ -349,7 +626,7 @@ GeneralizedCost build_generalized_cost(const Eigen::Ref<const Eigen::Matrix3Xd>&
   cost.trace_norm *= f;
   cost.planar = false;
   const auto& L = rotation_from_quadratics();
-  const Eigen::Matrix<double, 10, 1> Lb = L.transpose() * gc.b;
+  const Eigen::Matrix<double, 10, 1> Lb = L.transpose().lazyProduct(gc.b);  // coefficient-based (no GEMV)
   Eigen::Matrix<double, 10, 10> G = cost.quartic.G / f;  // build_cost's L^T P L, P divided by f as above
   for (int a : kSquares) {
     G.col(a) += Lb;
@@ -377,15 +654,41 @@ Eigen::Vector4d generalized_rotation_estimate(const GeneralizedCost& gc) {
   M.row(9) *= d;
   M.col(9) *= d;
   M.diagonal().array() += 1e-12 * M.trace();
-  const Eigen::LLT<Mat10> llt(M);
-  if (llt.info() != Eigen::Success) return q_central;
+  // Cholesky M = L L^T and the solves by plain loops (Eigen's LLT and its triangular solves at
+  // this fixed size cost more than the arithmetic: a third of the fixed part of a rig solve).
+  double L[10][10] = {}, inv_diag[10];
+  for (int j = 0; j < 10; ++j) {
+    double s = M(j, j);
+    for (int k = 0; k < j; ++k) s -= L[j][k] * L[j][k];
+    if (!(s > 0)) return q_central;  // not positive definite (or NaN)
+    L[j][j] = std::sqrt(s);
+    inv_diag[j] = 1.0 / L[j][j];
+    for (int i = j + 1; i < 10; ++i) {
+      double a = M(i, j);
+      for (int k = 0; k < j; ++k) a -= L[i][k] * L[j][k];
+      L[i][j] = a * inv_diag[j];
+    }
+  }
   const Eigen::Matrix3d Rc = quaternion_to_rotation(q_central);
   Eigen::Matrix<double, 10, 1> z;
   for (int a = 0; a < 3; ++a)
     for (int b = 0; b < 3; ++b) z[3 * a + b] = Rc(a, b);
   z[9] = 1.0 / d;
   z.normalize();
-  for (int it = 0; it < 3; ++it) z = llt.solve(z).normalized();
+  for (int it = 0; it < 3; ++it) {
+    double y[10];
+    for (int i = 0; i < 10; ++i) {  // L y = z
+      double a = z[i];
+      for (int k = 0; k < i; ++k) a -= L[i][k] * y[k];
+      y[i] = a * inv_diag[i];
+    }
+    for (int i = 9; i >= 0; --i) {  // L^T x = y
+      double a = y[i];
+      for (int k = i + 1; k < 10; ++k) a -= L[k][i] * z[k];
+      z[i] = a * inv_diag[i];
+    }
+    z.normalize();
+  }
   const double sz = z[9] * d;
   if (!(std::abs(sz) > 1e-6 * z.head<9>().norm())) return q_central;
   Eigen::Matrix3d Mr;
@@ -397,7 +700,7 @@ Eigen::Vector4d generalized_rotation_estimate(const GeneralizedCost& gc) {
   for (int it = 0; it < 8; ++it) {
     const double det = R.determinant();
     if (!(std::abs(det) > 1e-300) || !std::isfinite(det)) return q_central;
-    const double g = std::pow(std::abs(det), -1.0 / 3.0);
+    const double g = 1.0 / std::cbrt(std::abs(det));
     const Eigen::Matrix3d Rn = 0.5 * (g * R + R.inverse().transpose() / g);
     const double change = (Rn - R).cwiseAbs().maxCoeff();
     R = Rn;

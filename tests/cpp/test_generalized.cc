@@ -5,6 +5,7 @@
 #include <Eigen/Dense>
 #include <cmath>
 #include <cstdio>
+#include <limits>
 #include <random>
 #include <string>
 #include <vector>
@@ -242,6 +243,124 @@ void test_cost_model() {
   CHECK(worst < 1e-9, "quartic = Eq. (1) minimised over t: %.2e", worst);
 }
 
+// Every copy of the generalized per-point kernels (2 AVX-512 + FMA, 1 AVX2 + FMA, 0 the baseline,
+// set_generalized_simd_limit) against long double sums point by point: the translation t(R), the
+// quartic (Eq. (1) minimised over t) and Eq. (1) with its depths at (R, t), on n around the
+// kernels' blocks of 8, weights with zeros, bearings of any length (extreme ones go point by
+// point), strided columns (the same bits as packed) and a non-finite origin (flagged).
+void test_kernel_copies() {
+  using LD = long double;
+  using Vec3L = Eigen::Matrix<LD, 3, 1>;
+  using Mat3L = Eigen::Matrix<LD, 3, 3>;
+  int checked = 0;
+  double worst_t = 0, worst_q = 0, worst_e = 0;
+  for (int limit = 2; limit >= 0; --limit) {
+    detail::set_generalized_simd_limit(limit);
+    std::mt19937 rng(7);
+    std::uniform_real_distribution<double> u01(0, 1);
+    for (int n : {3, 4, 7, 8, 9, 15, 16, 17, 63, 64, 65, 1000, 4099})
+      for (int weighted = 0; weighted < 2; ++weighted) {
+        RigScene s = make_rig(rng, n, 1.0, 0.1);
+        Eigen::VectorXd w;
+        if (weighted) {
+          w = Eigen::VectorXd::NullaryExpr(n, [&] { return 0.1 + 2 * u01(rng); });
+          for (int i = 1; i < n; i += 5) w[i] = 0;  // zero weights (the first point counts)
+        }
+        for (int i = 0; i < n; ++i) s.U.col(i) *= 0.5 + u01(rng);  // not unit
+        if (n >= 8) {
+          s.U.col(n / 2) *= 1e150;  // outside the kernels' range: point by point
+          s.U.col(n - 1) *= 1e-150;
+        }
+        s.X.col(n / 3).array() += 1e3;  // the shift by the first point matters
+        auto wt = [&](int i) -> LD { return weighted ? w[i] : 1.0L; };
+        auto unit_l = [&](int i) -> Vec3L {
+          const Eigen::Vector3d b = s.U.col(i) / s.U.col(i).cwiseAbs().maxCoeff();
+          const Vec3L v = b.cast<LD>();
+          return v / std::sqrt(v.squaredNorm());
+        };
+        const auto gc = detail::build_generalized_cost(s.X, s.U, s.C, w);
+        CHECK(!gc.central && gc.origins_checked && gc.cost.values_checked, "n=%d copy %d: flags", n, limit);
+        for (int k = 0; k < 3; ++k) {
+          const Eigen::Vector4d q = detail::rotation_to_quaternion(k == 0 ? s.R : random_rotation(rng));
+          const Eigen::Matrix3d R = detail::quaternion_to_rotation(q);
+          const Eigen::Matrix<LD, 3, 3> RL = R.cast<LD>();
+          Mat3L A = Mat3L::Zero();
+          Vec3L bt = Vec3L::Zero();
+          for (int i = 0; i < n; ++i) {
+            if (!(wt(i) > 0)) continue;
+            const Vec3L u = unit_l(i);
+            const Mat3L Q = Mat3L::Identity() - u * u.transpose();
+            A += wt(i) * Q;
+            bt += wt(i) * Q * (s.C.col(i).cast<LD>() - RL * s.X.col(i).cast<LD>());
+          }
+          const Vec3L t_ref = A.inverse() * bt;
+          auto eq1 = [&](const Vec3L& t, int* front) {
+            LD e = 0;
+            *front = 0;
+            for (int i = 0; i < n; ++i) {
+              const Vec3L x = RL * s.X.col(i).cast<LD>() + t - s.C.col(i).cast<LD>();
+              const Vec3L u = unit_l(i);
+              const LD d = u.dot(x);
+              *front += d > 0;
+              if (wt(i) > 0) e += wt(i) * (x - u * d).squaredNorm();
+            }
+            return e;
+          };
+          int front_ref = 0;
+          const LD e_min = eq1(t_ref, &front_ref);
+          const Eigen::Vector3d t = gc.translation(R);
+          const double t_err = static_cast<double>((t.cast<LD>() - t_ref).norm() / (1 + t_ref.norm()));
+          const double q_err = static_cast<double>(
+              std::abs(static_cast<LD>(gc.cost.quartic.value(q) * gc.cost.to_input_units()) - e_min) / e_min);
+          int front_at_t = 0;
+          const LD e_ref = eq1(t.cast<LD>(), &front_at_t);
+          int front = -1;
+          const double e = detail::generalized_eq1_cost(gc, R, t, s.X, s.U, s.C, w, &front);
+          const double e_err = static_cast<double>(std::abs(static_cast<LD>(e) - e_ref) / e_ref);
+          worst_t = std::max(worst_t, t_err);
+          worst_q = std::max(worst_q, q_err);
+          worst_e = std::max(worst_e, e_err);
+          CHECK(t_err <= 1e-10, "n=%d w=%d copy %d: translation err %.3e", n, weighted, limit, t_err);
+          CHECK(q_err <= 1e-10, "n=%d w=%d copy %d: quartic vs Eq. (1) err %.3e", n, weighted, limit, q_err);
+          CHECK(e_err <= 1e-12, "n=%d w=%d copy %d: Eq. (1) err %.3e", n, weighted, limit, e_err);
+          CHECK(front == front_at_t, "n=%d w=%d copy %d: in front %d vs %d", n, weighted, limit, front,
+                front_at_t);
+          ++checked;
+          // Strided columns (the top rows of 4 x n matrices): the same bits as packed.
+          if (k == 0) {
+            Eigen::Matrix4Xd X4(4, n), U4(4, n), C4(4, n);
+            X4.topRows<3>() = s.X;
+            U4.topRows<3>() = s.U;
+            C4.topRows<3>() = s.C;
+            X4.row(3).setConstant(std::nan(""));
+            U4.row(3).setConstant(std::nan(""));
+            C4.row(3).setConstant(std::nan(""));
+            const auto gs =
+                detail::build_generalized_cost(X4.topRows<3>(), U4.topRows<3>(), C4.topRows<3>(), w);
+            int fs = -1;
+            const double es = detail::generalized_eq1_cost(gs, R, t, X4.topRows<3>(), U4.topRows<3>(),
+                                                           C4.topRows<3>(), w, &fs);
+            CHECK(gs.t0 == gc.t0 && gs.b == gc.b && gs.k == gc.k && gs.cost.quartic.G == gc.cost.quartic.G &&
+                      es == e && fs == front,
+                  "n=%d w=%d copy %d: strided columns differ from packed", n, weighted, limit);
+          }
+        }
+        // A non-finite origin (zero weight or not) is seen by the pass.
+        for (int i : {0, n / 2, n - 1}) {
+          Eigen::Matrix3Xd C = s.C;
+          C(i % 3, i) = i % 2 ? std::numeric_limits<double>::infinity() : std::nan("");
+          CHECK(!detail::build_generalized_cost(s.X, s.U, C, w).origins_checked,
+                "n=%d w=%d copy %d: bad origin %d not seen", n, weighted, limit, i);
+        }
+      }
+  }
+  detail::set_generalized_simd_limit(2);
+  std::printf(
+      "kernel copies (AVX-512, AVX2, baseline where the CPU has them) vs long double: %d checks, worst "
+      "translation %.2e, quartic %.2e, Eq. (1) %.2e\n",
+      checked, worst_t, worst_q, worst_e);
+}
+
 void test_central_equivalence() {
   std::mt19937 rng(3);
   int agree = 0, total = 0;
@@ -395,6 +514,7 @@ int main(int argc, char** argv) {
   const int rigs = argc > 1 ? std::stoi(argv[1]) : 1000;
   test_gp3p();
   test_cost_model();
+  test_kernel_copies();
   test_central_equivalence();
   test_degenerate();
   test_random_rigs(rigs);
