@@ -161,13 +161,19 @@ def main():
     ap.add_argument("--ransac-trials", type=int, default=30)
     ap.add_argument("--scenes", type=int, default=20, help="scenes per n for the time ratio")
     ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--ns", default="10,20,50,100,1000",
+                    help="comma-separated n for the time ratio")
+    ap.add_argument("--extra-ns", default="10000",
+                    help="more n for the time ratio, drawn from their own generator (seed + 1) so "
+                         "that the scenes of the other sections do not depend on them; '' for none")
     ap.add_argument("--write", action="store_true")
     args = ap.parse_args()
     rng = np.random.default_rng(args.seed)
 
     lines = ["# Multi-camera rigs: certified generalized PnP", "",
              f"Command: `python bench/bench_generalized.py --rigs {args.rigs} --ransac-trials "
-             f"{args.ransac_trials} --scenes {args.scenes} --seed {args.seed}`; "
+             f"{args.ransac_trials} --scenes {args.scenes} --seed {args.seed} --ns {args.ns} "
+             f"--extra-ns '{args.extra_ns}'`; "
              f"{platform.processor() or platform.machine()}, {platform.python_version()}, "
              f"sospnp {sospnp.__version__}; load average at start {common.loadavg()} (a loaded "
              "machine slows rig and central alike: they are timed interleaved).", "",
@@ -175,7 +181,11 @@ def main():
              "points "
              "4-10 m in front of a random camera.", ""]
 
-    rows = time_ratio(rng, (10, 20, 50, 100, 1000), args.scenes)
+    ns = tuple(int(v) for v in args.ns.split(","))
+    rows = time_ratio(rng, ns, args.scenes)
+    if args.extra_ns:
+        extra = tuple(int(v) for v in args.extra_ns.split(","))
+        rows += time_ratio(np.random.default_rng(args.seed + 1), extra, args.scenes)
     lines += ["## Time per certified solve: rig vs central at the same n", "",
               "Native loops (_core.bench_generalized_loop, _core.bench_solve_loop), method auto, "
               "median over scenes of the best of 3 loop timings, rig and central interleaved. "
