@@ -5,6 +5,9 @@ and 20 iterations) in the same run, with the ratios.
 
     python bench/bench_undistort.py [--n 10 100 1000 10000] [--repeats R] [--out FILE.md]
 
+bench/results/undistort.md: ``--n 100 10000 100000 --out bench/results/undistort.md`` (with the
+build before the change appended, the same command).
+
 Scene: n uniform random pixels over a 1280 x 960 image; the cameras of
 tests/python/test_camera.py (f ~ 900 px, strong barrel distortion: the k1-only camera's corners
 lie beyond its fold, NaN by contract) and fisheye models (f = 420 px, the central 880 x 660 px).

@@ -18,14 +18,16 @@
 //   "bearing"  observations are the unit bearings themselves (any central camera).
 // COLMAP's models map onto these (Camera::from_colmap).
 //
-// Pixel -> bearing (to_bearings) inverts the distortion in chunks of points, vectorised: a fixed
-// number of steps from a first-order start (3 Halley steps on the radius for radial-only models,
-// 5 Newton steps in 2-D otherwise), then a check per point (|distort(x) - x_d| <= 1e-15 |(x_d, 1)|
-// on the camera's branch); points that fail it take a robust path (radial-only models: a
-// safeguarded Newton on [0, r_fold]; others: the damped Newton of undistort()). A point without an
-// inverse (radial-only models: r_d beyond r_d(r_fold), r_fold the first zero of dr_d/dr or of the
-// rational denominator; elsewhere det J <= 0 or a non-positive radial factor; theta > pi) gives a
-// NaN bearing.
+// Pixel -> bearing (to_bearings) inverts the distortion in chunks of points, vectorised (AVX-512,
+// AVX2 or portable copies, chosen at run time, all with the same bits): from a first-order start,
+// Halley steps on the radius (radial-only models) or Newton steps in 2-D (the others) until every
+// point of the chunk passes a check (|distort(x) - x_d| <= 1e-15 |(x_d, 1)| on the camera's
+// branch), each point keeping its first iterate that passes (so its bits do not depend on the
+// other points of the chunk; at most 6 Halley / 8 Newton steps); points that fail it take a
+// robust path (radial-only models: a safeguarded Newton on [0, r_fold]; others: the damped Newton
+// of undistort()). A point without an inverse (radial-only models: r_d beyond r_d(r_fold),
+// r_fold the first zero of dr_d/dr or of the rational denominator; elsewhere det J <= 0 or a
+// non-positive radial factor; theta > pi) gives a NaN bearing.
 #pragma once
 
 #include <Eigen/Core>
@@ -85,6 +87,8 @@ struct Camera {
   // 2 x n pixels (or 3 x n bearings for the bearing model) to 3 x n unit bearings (the fast
   // chunked path; pixel_to_bearing is the same path for one point: the same bits).
   Eigen::Matrix3Xd to_bearings(const Eigen::Ref<const Eigen::MatrixXd>& obs) const;
+  // The same into out (3n doubles, column-major: bearing i at out[3i..3i+2]); the same checks.
+  void to_bearings(const Eigen::Ref<const Eigen::MatrixXd>& obs, double* out) const;
   // n pixels (px: 2n doubles, x0 y0 x1 y1 ...) to n unit bearings (out: 3n doubles); the
   // allocation-free core of to_bearings. Pixels must be finite.
   void pixels_to_bearings(const double* px, Eigen::Index n, double* out) const;

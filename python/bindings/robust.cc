@@ -108,34 +108,28 @@ void bind_robust(nb::module_& m) {
       .def(
           "to_bearings",
           [](const sospnp::Camera& c, Rows obs) {
+            // straight into the (n, 3) output buffer; the checks (finite pixels, non-zero
+            // bearings) are the library's, compiled -O3 (this module is built for size)
             const auto o = cols(obs);
-            if (c.is_bearing() || o.rows() != 2) {
-              Eigen::Matrix3Xd b;
-              {
-                nb::gil_scoped_release release;
-                b = c.to_bearings(o);
-              }
-              return rows_out(b);
-            }
-            // pixels: straight into the (n, 3) output buffer
-            if (!o.allFinite()) throw sospnp::InvalidInput("points2d: contains NaN or infinite values");
             const size_t n = o.cols();
             double* buf = new double[std::max<size_t>(3 * n, 1)];
             nb::capsule owner(buf, [](void* p) noexcept { delete[] static_cast<double*>(p); });
             {
               nb::gil_scoped_release release;
-              c.pixels_to_bearings(o.data(), o.cols(), buf);
+              c.to_bearings(o, buf);
             }
             return nb::ndarray<nb::numpy, double>(buf, {n, 3}, owner);
           },
-          "observations"_a, nb::rv_policy::move)
+          // automatic, not move: the capsule owns the buffer and numpy takes it as it is (move
+          // made nanobind return numpy.copy of it: about 15 ns per point at n = 1e4)
+          "observations"_a)
       .def(
           "project",
           [](const sospnp::Camera& c, Rows pts) {
             const Eigen::Matrix3Xd P = cols3(pts, "points_cam");
             return rows_out(c.project_all(P));
           },
-          "points_cam"_a, nb::rv_policy::move)
+          "points_cam"_a)
       .def_static(
           "from_K",
           [](Mat3 K, const std::vector<double>& dist) { return sospnp::Camera::from_K(mat3(K), dist); },

@@ -152,6 +152,10 @@ class Camera:
     # -- mapping ---------------------------------------------------------------------------
     def pixels_to_bearings(self, px) -> np.ndarray:
         """(n, 2) pixels (or (n, 3) bearings for the bearing model) -> (n, 3) unit bearings."""
+        if (type(px) is np.ndarray and px.dtype == np.float64 and px.ndim == 2
+                and px.shape[1] == 2 and px.flags.c_contiguous):
+            # as they are (no Python pass); finiteness and the model's dimension: checked in C++
+            return self._native.to_bearings(px)
         a = _rows(px, "points2d", self.observation_dim)  # finiteness: checked in C++
         return self._native.to_bearings(a)
 

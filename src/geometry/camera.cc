@@ -5,6 +5,8 @@
 #include <Eigen/LU>
 #include <algorithm>
 #include <cmath>
+#include <cstdint>
+#include <cstring>
 #include <limits>
 
 #include "sospnp/errors.h"
@@ -45,6 +47,7 @@ struct Dist {
   bool tilt = false;
   bool wrap = false;  // fisheye models: bearings from the equidistant point
   double tmax = 0;    // largest |x|^2 of the camera's branch (set by pixels_to_bearings)
+  double rd_fold = std::numeric_limits<double>::infinity();  // radial-only: r_d(r_fold) (ditto)
   Eigen::Matrix3d H = Eigen::Matrix3d::Identity(), Hinv = Eigen::Matrix3d::Identity();
 };
 
@@ -167,6 +170,16 @@ Eigen::Vector2d undistort_core(const Dist& D, const Eigen::Vector2d& xd, bool* o
   return x;
 }
 
+// From here to the end of the fast inversion: no FMA contraction (target("avx512f") would allow
+// it), so that every copy of the chunk kernels gives the bits of the portable one; no trapping
+// math, so that the selects of the iterations (a step computed for every point, kept for those
+// that have not passed) vectorise: it changes no value, only which floating-point exception
+// flags may be raised.
+#if defined(__GNUC__) && !defined(__clang__)
+#pragma GCC push_options
+#pragma GCC optimize("fp-contract=off", "no-trapping-math")
+#endif
+
 // sin(th) / th and cos(th) for th in [0, pi] (to ~2e-16, vectorisable): Taylor series of
 // a = th / 4, then two angle doublings.
 SOSPNP_INLINE void sinc_cos(double th, double* sinc, double* cos) {
@@ -207,25 +220,32 @@ inline Eigen::Vector3d bearing_of(const Dist& D, double x, double y) {
 
 // ---- the fast inversion (pixels_to_bearings) --------------------------------------------------
 // Points go in chunks of kChunk, structure of arrays on the stack; each stage is a loop over the
-// chunk without branches, so that the compiler vectorises it (an AVX2 copy of the chunk kernels
-// is chosen at run time on x86-64; no FMA in either copy, so both give the same bits):
+// chunk without branches, so that the compiler vectorises it (AVX-512 and AVX2 copies of the
+// chunk kernels are chosen at run time on x86-64; no FMA in any copy (fp-contract off), so all
+// give the bits of the portable one):
 //   1. pixel -> distorted normalised point (K^-1, then the inverse tilt homography);
-//   2. a fixed number of steps from a first-order start: radial-only models solve the 1-D
-//      h(c) = c num(c^2 s) - den(c^2 s) = 0 for the scale c of x = c x_d (s = |x_d|^2) by
-//      kRadialSteps Halley steps from c0 = den(s) / num(s); the others the 2-D
+//   2. from a first-order start, steps until every point of the chunk passes the accuracy check
+//      or kRadialMax / kGeneralMax steps are done; each pass evaluates the model at every
+//      point's iterate, checks it, and steps only the points that have not yet passed (a select,
+//      no branch): a point keeps its first iterate that passes, so its bits do not depend on the
+//      other points of its chunk (pixel_to_bearing is this path for n = 1). Radial-only models
+//      solve the 1-D h(c) = c num(c^2 s) - den(c^2 s) = 0 for the scale c of x = c x_d
+//      (s = |x_d|^2) by Halley steps from c0 = den(s) / num(s); the others the 2-D
 //      G(x) = x num(r^2) + den(r^2) (T(x) - x_d) = 0 (= den F: no division but 1 / det J) by
-//      kGeneralSteps Newton steps from x0 = (x_d - T(x_d)) den(|x_d|^2) / num(|x_d|^2);
-//   3. the accuracy check at the last iterate: |distort(x) - x_d| <= 1e-15 |(x_d, 1)|, on the
-//      camera's branch (det J > 0, den > 0, num > 0 (radial: h' > 0, c > 0), |x| < kRmax, fisheye
-//      models theta <= pi);
+//      Newton steps from x0 = (x_d - T(x_d)) den(|x_d|^2) / num(|x_d|^2). The polynomials are
+//      instantiated for their degree (1, 2 or 4 radial coefficients; rational; prism terms);
+//   3. the accuracy check at an iterate: |distort(x) - x_d| <= 1e-15 |(x_d, 1)|, on the camera's
+//      branch (det J > 0, den > 0, num > 0 (radial: h' > 0, c > 0), |x| < kRmax, fisheye models
+//      theta <= pi); radial-only models: |x_d| >= r_d(r_fold) (beyond the fold) is NaN at once,
+//      as the robust path would give;
 //   4. the bearing, normalize(x, y, 1) or (sin(theta) / theta (x, y), cos(theta)).
-// Points that fail the check (near the fold, or without an inverse) take the robust path:
-// radial-only models a safeguarded Newton on [0, r_fold] of the radius (r_fold: the first zero of
-// d r_d / d r, computed once per set of coefficients; r_d beyond r_d(r_fold): NaN), the others
-// the damped Newton of undistort().
+// Points that fail the check after the last step (near the fold, or without an inverse) take the
+// robust path: radial-only models a safeguarded Newton on [0, r_fold] of the radius (r_fold: the
+// first zero of d r_d / d r, computed once per set of coefficients), the others the damped
+// Newton of undistort().
 constexpr int kChunk = 64;
-constexpr int kRadialSteps = 3;   // Halley: cubic convergence from the first-order start
-constexpr int kGeneralSteps = 5;  // Newton: quadratic
+constexpr int kRadialMax = 6;   // Halley steps at most (cubic convergence; 3 suffice in images)
+constexpr int kGeneralMax = 8;  // Newton steps at most (quadratic; 5 suffice in images)
 constexpr double kTol = 1e-15;
 constexpr double kRmax = 1e4;  // largest undistorted radius of the pinhole models (89.994 deg)
 
@@ -258,46 +278,72 @@ SOSPNP_INLINE void normalise(const Frame& F, const double* __restrict p, int m, 
   }
 }
 
-// Radial-only models: kRadialSteps Halley steps on h(c), then the check.
-template <bool Rational>
+// The radial numerator num(t) = 1 + a0 t + a1 t^2 + a2 t^3 + a3 t^4 of NA (1, 2 or 4)
+// coefficients and its first two derivatives in t.
+template <int NA>
+SOSPNP_INLINE double num_of(const double* a, double t) {
+  if constexpr (NA == 1) return 1.0 + t * a[0];
+  if constexpr (NA == 2) return 1.0 + t * (a[0] + t * a[1]);
+  return 1.0 + t * (a[0] + t * (a[1] + t * (a[2] + t * a[3])));
+}
+template <int NA>
+SOSPNP_INLINE double dnum_of(const double* a, double t) {
+  if constexpr (NA == 1) return a[0];
+  if constexpr (NA == 2) return a[0] + t * (2 * a[1]);
+  return a[0] + t * (2 * a[1] + t * (3 * a[2] + 4 * a[3] * t));
+}
+template <int NA>
+SOSPNP_INLINE double ddnum_of(const double* a, double t) {
+  if constexpr (NA == 1) return 0.0;
+  if constexpr (NA == 2) return 2 * a[1];
+  return 2 * a[1] + t * (6 * a[2] + 12 * a[3] * t);
+}
+
+// Radial-only models: Halley steps on h(c) until the chunk passes the check. okf: 1 accepted,
+// 2 beyond the fold (NaN), 0 robust path.
+template <int NA, bool Rational>
 SOSPNP_INLINE void radial_solve(const Dist& D, const double* __restrict xd, const double* __restrict yd,
                                 int m, double* __restrict xu, double* __restrict yu, double* __restrict okf) {
-  const double a0 = D.a[0], a1 = D.a[1], a2 = D.a[2], a3 = D.a[3], b0 = D.b[0], b1 = D.b[1], b2 = D.b[2];
-  const double tmax = D.tmax;
+  const double a[4] = {D.a[0], D.a[1], D.a[2], D.a[3]};
+  const double b0 = D.b[0], b1 = D.b[1], b2 = D.b[2];
+  const double tmax = D.tmax, rd_fold = D.rd_fold;
+  // the state of the iteration in arrays of this function: the selects then store unconditionally
+  alignas(64) double s[kChunk], c[kChunk], acc[kChunk];
   for (int i = 0; i < m; ++i) {
-    const double s = xd[i] * xd[i] + yd[i] * yd[i];
-    const double num0 = 1.0 + s * (a0 + s * (a1 + s * (a2 + s * a3)));
-    const double den0 = Rational ? 1.0 + s * (b0 + s * (b1 + s * b2)) : 1.0;
-    double c = den0 / num0;
-#pragma GCC unroll 8
-    for (int k = 0; k < kRadialSteps; ++k) {
-      const double cs = c * s, t = c * cs;
-      const double num = 1.0 + t * (a0 + t * (a1 + t * (a2 + t * a3)));
-      const double dnum = a0 + t * (2 * a1 + t * (3 * a2 + 4 * a3 * t));
-      const double ddnum = 2 * a1 + t * (6 * a2 + 12 * a3 * t);
-      double h = c * num - 1.0, hp = num + 2 * t * dnum, hpp = cs * (6 * dnum + 4 * t * ddnum);
+    const double ss = xd[i] * xd[i] + yd[i] * yd[i];
+    s[i] = ss;
+    c[i] = (Rational ? 1.0 + ss * (b0 + ss * (b1 + ss * b2)) : 1.0) / num_of<NA>(a, ss);
+    acc[i] = fsqrt(ss) < rd_fold ? 0.0 : 2.0;
+  }
+  for (int k = 0;; ++k) {
+    for (int i = 0; i < m; ++i) {
+      const double cc = c[i], ss = s[i], cs = cc * ss, t = cc * cs;
+      const double num = num_of<NA>(a, t), dnum = dnum_of<NA>(a, t), ddnum = ddnum_of<NA>(a, t);
+      double h = cc * num - 1.0, hp = num + 2 * t * dnum, hpp = cs * (6 * dnum + 4 * t * ddnum), den = 1.0;
       if (Rational) {
-        const double den = 1.0 + t * (b0 + t * (b1 + t * b2));
+        den = 1.0 + t * (b0 + t * (b1 + t * b2));
         const double dden = b0 + t * (2 * b1 + 3 * b2 * t);
         const double ddden = 2 * b1 + 6 * b2 * t;
-        h = c * num - den;
+        h = cc * num - den;
         hp -= 2 * cs * dden;
-        hpp -= 2 * s * dden + 4 * cs * cs * ddden;
+        hpp -= 2 * ss * dden + 4 * cs * cs * ddden;
       }
-      c -= 2 * h * hp / (2 * hp * hp - h * hpp);
+      // |x(c) - x_d| = |h| / den |x_d| <= kTol |(x_d, 1)|, squared
+      const bool ok =
+          (h * h * ss <= kTol * kTol * den * den * (1.0 + ss)) & (den > 0) & (hp > 0) & (cc > 0) & (t < tmax);
+      const double o = acc[i] != 0 ? acc[i] : (ok ? 1.0 : 0.0);
+      acc[i] = o;
+      const double next = cc - 2 * h * hp / (2 * hp * hp - h * hpp);
+      c[i] = o != 0 ? cc : next;
     }
-    const double cs = c * s, t = c * cs;
-    const double num = 1.0 + t * (a0 + t * (a1 + t * (a2 + t * a3)));
-    const double dnum = a0 + t * (2 * a1 + t * (3 * a2 + 4 * a3 * t));
-    const double den = Rational ? 1.0 + t * (b0 + t * (b1 + t * b2)) : 1.0;
-    const double dden = Rational ? b0 + t * (2 * b1 + 3 * b2 * t) : 0.0;
-    const double h = c * num - den, hp = num + 2 * t * dnum - 2 * cs * dden;
-    // |x(c) - x_d| = |h| / den |x_d| <= kTol |(x_d, 1)|, squared
-    const bool ok =
-        (h * h * s <= kTol * kTol * den * den * (1.0 + s)) & (den > 0) & (hp > 0) & (c > 0) & (t < tmax);
-    okf[i] = ok ? 1.0 : 0.0;
-    xu[i] = c * xd[i];
-    yu[i] = c * yd[i];
+    long pending = 0;  // a reduction of its own: in the loop above it would stop the vectoriser
+    for (int i = 0; i < m; ++i) pending += acc[i] == 0;
+    if (pending == 0 || k == kRadialMax) break;
+  }
+  for (int i = 0; i < m; ++i) {
+    xu[i] = c[i] * xd[i];
+    yu[i] = c[i] * yd[i];
+    okf[i] = acc[i];
   }
 }
 
@@ -306,24 +352,23 @@ struct GEval {
   double gx, gy, j00, j01, j10, j11, num, den;
 };
 
-template <bool Rational, bool Prism>
-SOSPNP_INLINE GEval g_eval(const Dist& D, double u, double v, double X, double Y) {
-  const double a0 = D.a[0], a1 = D.a[1], a2 = D.a[2], a3 = D.a[3], b0 = D.b[0], b1 = D.b[1], b2 = D.b[2];
-  const double p1 = D.p1, p2 = D.p2;
+template <int NA, bool Rational, bool Prism>
+SOSPNP_INLINE GEval g_eval(const double* a, const double* b, const double* q, const double* s, double u,
+                           double v, double X, double Y) {
+  const double p1 = q[0], p2 = q[1];
   const double r2 = u * u + v * v, uv = u * v;
   GEval e;
-  e.num = 1.0 + r2 * (a0 + r2 * (a1 + r2 * (a2 + r2 * a3)));
-  const double dnum = a0 + r2 * (2 * a1 + r2 * (3 * a2 + 4 * a3 * r2));
-  e.den = Rational ? 1.0 + r2 * (b0 + r2 * (b1 + r2 * b2)) : 1.0;
-  const double dden = Rational ? b0 + r2 * (2 * b1 + 3 * b2 * r2) : 0.0;
+  e.num = num_of<NA>(a, r2);
+  const double dnum = dnum_of<NA>(a, r2);
+  e.den = Rational ? 1.0 + r2 * (b[0] + r2 * (b[1] + r2 * b[2])) : 1.0;
+  const double dden = Rational ? b[0] + r2 * (2 * b[1] + 3 * b[2] * r2) : 0.0;
   double tx = 2 * p1 * uv + p2 * (r2 + 2 * u * u), ty = p1 * (r2 + 2 * v * v) + 2 * p2 * uv;
   double txu = 2 * p1 * v + 6 * p2 * u, txv = 2 * p1 * u + 2 * p2 * v;
   double tyu = txv, tyv = 6 * p1 * v + 2 * p2 * u;
   if (Prism) {
-    const double s0 = D.s[0], s1 = D.s[1], s2 = D.s[2], s3 = D.s[3];
-    tx += r2 * (s0 + r2 * s1);
-    ty += r2 * (s2 + r2 * s3);
-    const double dpx = 2 * (s0 + 2 * s1 * r2), dpy = 2 * (s2 + 2 * s3 * r2);
+    tx += r2 * (s[0] + r2 * s[1]);
+    ty += r2 * (s[2] + r2 * s[3]);
+    const double dpx = 2 * (s[0] + 2 * s[1] * r2), dpy = 2 * (s[2] + 2 * s[3] * r2);
     txu += u * dpx;
     txv += v * dpx;
     tyu += u * dpy;
@@ -332,7 +377,9 @@ SOSPNP_INLINE GEval g_eval(const Dist& D, double u, double v, double X, double Y
   const double ex = tx - X, ey = ty - Y;
   e.gx = u * e.num + e.den * ex;
   e.gy = v * e.num + e.den * ey;
-  const double qx = 2 * (u * dnum + dden * ex), qy = 2 * (v * dnum + dden * ey);
+  // (without a denominator no 0 * ex: the compiler may not drop it)
+  const double qx = Rational ? 2 * (u * dnum + dden * ex) : 2 * (u * dnum);
+  const double qy = Rational ? 2 * (v * dnum + dden * ey) : 2 * (v * dnum);
   e.j00 = e.num + u * qx + e.den * txu;
   e.j01 = v * qx + e.den * txv;
   e.j10 = u * qy + e.den * tyu;
@@ -340,123 +387,175 @@ SOSPNP_INLINE GEval g_eval(const Dist& D, double u, double v, double X, double Y
   return e;
 }
 
-// Models with tangential, prism or tilt terms: kGeneralSteps Newton steps on G, then the check.
-template <bool Rational, bool Prism>
+// mask ? a : b for a mask of all ones or all zeros, on the bits.
+SOSPNP_INLINE double bits_select(uint64_t mask, double a, double b) {
+  uint64_t ua, ub;
+  std::memcpy(&ua, &a, 8);
+  std::memcpy(&ub, &b, 8);
+  const uint64_t r = (ua & mask) | (ub & ~mask);
+  double out;
+  std::memcpy(&out, &r, 8);
+  return out;
+}
+
+// Models with tangential, prism or tilt terms: Newton steps on G until the chunk passes the
+// check. okf: 1 accepted, 0 robust path.
+template <int NA, bool Rational, bool Prism>
 SOSPNP_INLINE void general_solve(const Dist& D, const double* __restrict xd, const double* __restrict yd,
                                  int m, double* __restrict xu, double* __restrict yu,
                                  double* __restrict okf) {
-  const double a0 = D.a[0], a1 = D.a[1], a2 = D.a[2], a3 = D.a[3], b0 = D.b[0], b1 = D.b[1], b2 = D.b[2];
-  const double p1 = D.p1, p2 = D.p2, s0 = D.s[0], s1 = D.s[1], s2 = D.s[2], s3 = D.s[3];
+  const double a[4] = {D.a[0], D.a[1], D.a[2], D.a[3]}, b[3] = {D.b[0], D.b[1], D.b[2]};
+  const double q[2] = {D.p1, D.p2}, s[4] = {D.s[0], D.s[1], D.s[2], D.s[3]};
+  const double p1 = D.p1, p2 = D.p2;
   const double tmax = D.tmax;
+  alignas(64) double u[kChunk], v[kChunk], acc[kChunk];  // the state, as in radial_solve
   for (int i = 0; i < m; ++i) {
     const double X = xd[i], Y = yd[i], r2 = X * X + Y * Y;
-    const double num0 = 1.0 + r2 * (a0 + r2 * (a1 + r2 * (a2 + r2 * a3)));
-    const double den0 = Rational ? 1.0 + r2 * (b0 + r2 * (b1 + r2 * b2)) : 1.0;
+    const double den0 = Rational ? 1.0 + r2 * (b[0] + r2 * (b[1] + r2 * b[2])) : 1.0;
     double tx = 2 * p1 * X * Y + p2 * (r2 + 2 * X * X), ty = p1 * (r2 + 2 * Y * Y) + 2 * p2 * X * Y;
     if (Prism) {
-      tx += r2 * (s0 + r2 * s1);
-      ty += r2 * (s2 + r2 * s3);
+      tx += r2 * (s[0] + r2 * s[1]);
+      ty += r2 * (s[2] + r2 * s[3]);
     }
-    const double inv = den0 / num0;
-    double u = (X - tx) * inv, v = (Y - ty) * inv;
-#pragma GCC unroll 8
-    for (int k = 0; k < kGeneralSteps; ++k) {
-      const GEval e = g_eval<Rational, Prism>(D, u, v, X, Y);
-      const double idet = 1.0 / (e.j00 * e.j11 - e.j01 * e.j10);
-      u -= (e.j11 * e.gx - e.j01 * e.gy) * idet;
-      v -= (e.j00 * e.gy - e.j10 * e.gx) * idet;
+    const double inv = den0 / num_of<NA>(a, r2);
+    u[i] = (X - tx) * inv;
+    v[i] = (Y - ty) * inv;
+    acc[i] = 0.0;
+  }
+  for (int k = 0;; ++k) {
+    for (int i = 0; i < m; ++i) {
+      const double X = xd[i], Y = yd[i], x = u[i], y = v[i];
+      const GEval e = g_eval<NA, Rational, Prism>(a, b, q, s, x, y, X, Y);
+      const double det = e.j00 * e.j11 - e.j01 * e.j10;  // den^2 det J at a root
+      const bool ok = (e.gx * e.gx + e.gy * e.gy <= kTol * kTol * (1.0 + (X * X + Y * Y)) * e.den * e.den) &
+                      (det > 0) & (e.den > 0) & (e.num > 0) & (x * x + y * y < tmax);
+      const double idet = 1.0 / det;
+      const double xn = x - (e.j11 * e.gx - e.j01 * e.gy) * idet;
+      const double yn = y - (e.j00 * e.gy - e.j10 * e.gx) * idet;
+      // keep (x, y) where the point has passed, as a select of bits (with ?: the compiler
+      // branches around the step in the portable copy, which then does not vectorise)
+      const uint64_t keep = 0 - static_cast<uint64_t>((acc[i] != 0) | ok);
+      acc[i] = bits_select(keep, 1.0, 0.0);
+      u[i] = bits_select(keep, x, xn);
+      v[i] = bits_select(keep, y, yn);
     }
-    const GEval e = g_eval<Rational, Prism>(D, u, v, X, Y);
-    const double det = e.j00 * e.j11 - e.j01 * e.j10;  // den^2 det J at a root
-    const bool ok = (e.gx * e.gx + e.gy * e.gy <= kTol * kTol * (1.0 + r2) * e.den * e.den) & (det > 0) &
-                    (e.den > 0) & (e.num > 0) & (u * u + v * v < tmax);
-    okf[i] = ok ? 1.0 : 0.0;
-    xu[i] = u;
-    yu[i] = v;
+    long pending = 0;  // a reduction of its own: in the loop above it would stop the vectoriser
+    for (int i = 0; i < m; ++i) pending += acc[i] == 0;
+    if (pending == 0 || k == kGeneralMax) break;
+  }
+  for (int i = 0; i < m; ++i) {
+    xu[i] = u[i];
+    yu[i] = v[i];
+    okf[i] = acc[i];
   }
 }
 
-// Bearings of the undistorted points, interleaved into out.
-template <bool Wrap>
-SOSPNP_INLINE void write_bearings(const double* __restrict xu, const double* __restrict yu, int m,
-                                  double* __restrict out) {
+// Bearings of the undistorted points, interleaved into out; Beyond: okf == 2 gives NaN.
+template <bool Wrap, bool Beyond>
+SOSPNP_INLINE void write_bearings(const double* __restrict xu, const double* __restrict yu,
+                                  const double* __restrict okf, int m, double* __restrict out) {
   for (int i = 0; i < m; ++i) {
     const double x = xu[i], y = yu[i], q = x * x + y * y;
+    double bx, by, bz;
     if (!Wrap) {
       const double in = 1.0 / fsqrt(q + 1.0);
-      out[3 * i] = x * in;
-      out[3 * i + 1] = y * in;
-      out[3 * i + 2] = in;
+      bx = x * in;
+      by = y * in;
+      bz = in;
     } else {
       const double th = fsqrt(q);
       // accepted points have theta^2 < tmax <= pi^2; the others are overwritten
-      double sc, cs;
-      sinc_cos(th, &sc, &cs);
-      out[3 * i] = sc * x;
-      out[3 * i + 1] = sc * y;
-      out[3 * i + 2] = cs;
+      double sc;
+      sinc_cos(th, &sc, &bz);
+      bx = sc * x;
+      by = sc * y;
     }
+    if (Beyond) {
+      const bool nan = okf[i] == 2.0;
+      bx = nan ? kNaN : bx;
+      by = nan ? kNaN : by;
+      bz = nan ? kNaN : bz;
+    }
+    out[3 * i] = bx;
+    out[3 * i + 1] = by;
+    out[3 * i + 2] = bz;
   }
 }
 
-// One chunk of m <= kChunk points: out (3m) and okf (m: 1 = accepted, 0 = robust path).
-template <bool General, bool Rational, bool Prism, bool Wrap>
-SOSPNP_INLINE void chunk_impl(const Dist& D, const Frame& F, const double* px, int m, double* out,
-                              double* okf) {
-  alignas(64) double xd[kChunk], yd[kChunk], xu[kChunk], yu[kChunk];
-  normalise(F, px, m, xd, yd);
-  if (General)
-    general_solve<Rational, Prism>(D, xd, yd, m, xu, yu, okf);
-  else
-    radial_solve<Rational>(D, xd, yd, m, xu, yu, okf);
-  write_bearings<Wrap>(xu, yu, m, out);
-}
+// The kernel of a model class: General (2-D Newton) or radial-only, NA radial coefficients,
+// Rational, Prism (thin prism terms), Wrap (fisheye models: bearings from the equidistant point).
+template <bool General, int NA, bool Rational, bool Prism, bool Wrap>
+struct Kernel {
+  // One chunk of m <= kChunk points: out (3m) and okf (m: 0 = robust path).
+  static SOSPNP_INLINE void run(const Dist& D, const Frame& F, const double* px, int m, double* out,
+                                double* okf) {
+    alignas(64) double xd[kChunk], yd[kChunk], xu[kChunk], yu[kChunk];
+    normalise(F, px, m, xd, yd);
+    if constexpr (General)
+      general_solve<NA, Rational, Prism>(D, xd, yd, m, xu, yu, okf);
+    else
+      radial_solve<NA, Rational>(D, xd, yd, m, xu, yu, okf);
+    write_bearings<Wrap, !General>(xu, yu, okf, m, out);
+  }
+};
 
 using ChunkFn = void (*)(const Dist&, const Frame&, const double*, int, double*, double*);
 
-template <bool General, bool Rational, bool Prism, bool Wrap>
-void chunk_default(const Dist& D, const Frame& F, const double* px, int m, double* out, double* okf) {
-  chunk_impl<General, Rational, Prism, Wrap>(D, F, px, m, out, okf);
-}
-
 #if defined(__GNUC__) && !defined(__clang__) && defined(__x86_64__) && defined(__linux__)
-#define SOSPNP_CAMERA_AVX2 1
-template <bool General, bool Rational, bool Prism, bool Wrap>
-__attribute__((target("avx2"))) void chunk_avx2(const Dist& D, const Frame& F, const double* px, int m,
-                                                double* out, double* okf) {
-  chunk_impl<General, Rational, Prism, Wrap>(D, F, px, m, out, okf);
+#define SOSPNP_CAMERA_SIMD 1
+#define SOSPNP_AVX2 __attribute__((target("avx2")))
+#define SOSPNP_AVX512 __attribute__((target("avx512f,avx512dq,avx512vl,prefer-vector-width=512")))
+#endif
+
+template <class K>
+void chunk_default(const Dist& D, const Frame& F, const double* px, int m, double* out, double* okf) {
+  K::run(D, F, px, m, out, okf);
+}
+#ifdef SOSPNP_CAMERA_SIMD
+template <class K>
+SOSPNP_AVX2 void chunk_avx2(const Dist& D, const Frame& F, const double* px, int m, double* out,
+                            double* okf) {
+  K::run(D, F, px, m, out, okf);
+}
+template <class K>
+SOSPNP_AVX512 void chunk_avx512(const Dist& D, const Frame& F, const double* px, int m, double* out,
+                                double* okf) {
+  K::run(D, F, px, m, out, okf);
 }
 #endif
 
-// 0: the portable copy only, 1: the AVX2 copy where the CPU has it (the default).
-int g_simd_mode = 1;
+// The widest copy in use: 0 the portable one, 1 AVX2, 2 AVX-512 (at most g_simd_mode, and what
+// the CPU has).
+int g_simd_mode = 2;
 
-bool use_avx2() {
-#ifdef SOSPNP_CAMERA_AVX2
-  static const bool has = __builtin_cpu_supports("avx2");
-  return has && g_simd_mode != 0;
+int simd_level() {
+#ifdef SOSPNP_CAMERA_SIMD
+  static const int has = __builtin_cpu_supports("avx512f") && __builtin_cpu_supports("avx512dq") &&
+                                 __builtin_cpu_supports("avx512vl")
+                             ? 2
+                         : __builtin_cpu_supports("avx2") ? 1
+                                                          : 0;
+  return std::min(has, g_simd_mode);
 #else
-  return false;
+  return 0;
 #endif
 }
 
-template <bool General, bool Rational, bool Prism, bool Wrap>
+template <class K>
 ChunkFn pick() {
-#ifdef SOSPNP_CAMERA_AVX2
-  if (use_avx2()) return &chunk_avx2<General, Rational, Prism, Wrap>;
+#ifdef SOSPNP_CAMERA_SIMD
+  const int level = simd_level();
+  if (level == 2) return &chunk_avx512<K>;
+  if (level == 1) return &chunk_avx2<K>;
 #endif
-  return &chunk_default<General, Rational, Prism, Wrap>;
+  return &chunk_default<K>;
 }
 
 // The pinhole path: normalize(Kinv [u, v, 1]) for n points with the operations of Eigen's
 // (Kinv * Vector3d(u, v, 1)).normalized(): x = (k00 u + k01 v) + k02, ..., |x|^2 = (x^2 + y^2)
 // + z^2, x / sqrt(|x|^2) (|x|^2 >= z^2 > 0 for finite pixels: Kinv's last row is (0, 0, 1)), in
-// chunks the compiler vectorises. No FMA in either copy (fp-contract off): both give the bits of
-// the scalar expression (tests/cpp/test_camera.cc).
-#if defined(__GNUC__) && !defined(__clang__)
-#pragma GCC push_options
-#pragma GCC optimize("fp-contract=off")
-#endif
+// chunks the compiler vectorises. No FMA in any copy (fp-contract off): all give the bits of the
+// scalar expression (tests/cpp/test_camera.cc).
 SOSPNP_INLINE void pinhole_impl(const double* __restrict k, const double* __restrict px, Eigen::Index n,
                                 double* __restrict out) {
   const double k00 = k[0], k10 = k[1], k20 = k[2], k01 = k[3], k11 = k[4], k21 = k[5], k02 = k[6], k12 = k[7],
@@ -485,27 +584,55 @@ SOSPNP_INLINE void pinhole_impl(const double* __restrict k, const double* __rest
 void pinhole_default(const double* k, const double* px, Eigen::Index n, double* out) {
   pinhole_impl(k, px, n, out);
 }
-#ifdef SOSPNP_CAMERA_AVX2
-__attribute__((target("avx2"))) void pinhole_avx2(const double* k, const double* px, Eigen::Index n,
-                                                  double* out) {
+#ifdef SOSPNP_CAMERA_SIMD
+SOSPNP_AVX2 void pinhole_avx2(const double* k, const double* px, Eigen::Index n, double* out) {
+  pinhole_impl(k, px, n, out);
+}
+SOSPNP_AVX512 void pinhole_avx512(const double* k, const double* px, Eigen::Index n, double* out) {
   pinhole_impl(k, px, n, out);
 }
 #endif
-#if defined(__GNUC__) && !defined(__clang__)
-#pragma GCC pop_options
+
+void pinhole(const double* k, const double* px, Eigen::Index n, double* out) {
+#ifdef SOSPNP_CAMERA_SIMD
+  const int level = simd_level();
+  if (level == 2) return pinhole_avx512(k, px, n, out);
+  if (level == 1) return pinhole_avx2(k, px, n, out);
 #endif
+  pinhole_default(k, px, n, out);
+}
+
+// The number of radial coefficients to evaluate: 1 (k1), 2 (k1, k2) or 4.
+int radial_degree(const Dist& D) {
+  if (D.a[2] != 0 || D.a[3] != 0) return 4;
+  return D.a[1] != 0 ? 2 : 1;
+}
 
 ChunkFn chunk_fn(const Dist& D) {
   const bool rational = D.b[0] != 0 || D.b[1] != 0 || D.b[2] != 0;
   const bool prism = D.s[0] != 0 || D.s[1] != 0 || D.s[2] != 0 || D.s[3] != 0;
+  const int na = radial_degree(D);
   if (D.radial_only) {
-    if (D.wrap) return pick<false, false, false, true>();  // fisheye
-    return rational ? pick<false, true, false, false>() : pick<false, false, false, false>();
+    if (D.wrap) {  // fisheye
+      if (na == 1) return pick<Kernel<false, 1, false, false, true>>();
+      if (na == 2) return pick<Kernel<false, 2, false, false, true>>();
+      return pick<Kernel<false, 4, false, false, true>>();
+    }
+    if (rational) return pick<Kernel<false, 4, true, false, false>>();
+    if (na == 1) return pick<Kernel<false, 1, false, false, false>>();
+    if (na == 2) return pick<Kernel<false, 2, false, false, false>>();
+    return pick<Kernel<false, 4, false, false, false>>();
   }
-  if (D.wrap) return pick<true, false, true, true>();  // thin_prism_fisheye
-  if (rational) return prism ? pick<true, true, true, false>() : pick<true, true, false, false>();
-  return prism ? pick<true, false, true, false>() : pick<true, false, false, false>();
+  if (D.wrap) return pick<Kernel<true, 4, false, true, true>>();  // thin_prism_fisheye
+  if (rational)
+    return prism ? pick<Kernel<true, 4, true, true, false>>() : pick<Kernel<true, 4, true, false, false>>();
+  if (na <= 2)
+    return prism ? pick<Kernel<true, 2, false, true, false>>() : pick<Kernel<true, 2, false, false, false>>();
+  return prism ? pick<Kernel<true, 4, false, true, false>>() : pick<Kernel<true, 4, false, false, false>>();
 }
+#if defined(__GNUC__) && !defined(__clang__)
+#pragma GCC pop_options
+#endif
 
 // ---- the robust path of radial-only models ----------------------------------------------------
 
@@ -831,8 +958,9 @@ Eigen::Vector3d robust_bearing(const Dist& D, const Fold& fold, const Frame& F, 
 
 }  // namespace
 
-// Test hook (tests/cpp/test_camera.cc): 0 runs the portable copy of the chunk kernels only, 1
-// (the default) the AVX2 copy where the CPU has it; returns the previous mode.
+// Test hook (tests/cpp/test_camera.cc): the widest copy of the chunk kernels to run, 0 the
+// portable one, 1 AVX2, 2 (the default) AVX-512, each where the CPU has it; returns the previous
+// mode.
 namespace detail {
 int set_camera_simd_mode(int mode) {
   const int prev = g_simd_mode;
@@ -846,16 +974,14 @@ void Camera::pixels_to_bearings(const double* px, Eigen::Index n, double* out) c
     // normalize(K^-1 [u, v, 1]) with Eigen's FullPivLU inverse of K(): bit for bit what the K path
     // (sospnp::pixels_to_bearings, which is from_K(K).to_bearings) has always computed.
     const Eigen::Matrix3d Kinv = Eigen::FullPivLU<Eigen::Matrix3d>(K()).inverse();
-#ifdef SOSPNP_CAMERA_AVX2
-    if (use_avx2()) return pinhole_avx2(Kinv.data(), px, n, out);
-#endif
-    return pinhole_default(Kinv.data(), px, n, out);
+    return pinhole(Kinv.data(), px, n, out);
   }
   Dist D = dist_of(*this);
   Fold fold;
   if (D.radial_only) {
     fold = fold_of(D);
     D.tmax = fold.r * fold.r;
+    D.rd_fold = fold.rd;
   } else {
     D.tmax = D.wrap ? kPi * kPi : kRmax * kRmax;
   }
@@ -883,8 +1009,14 @@ void Camera::pixels_to_bearings(const double* px, Eigen::Index n, double* out) c
 }
 
 Eigen::Matrix3Xd Camera::to_bearings(const Eigen::Ref<const Eigen::MatrixXd>& obs) const {
+  Eigen::Matrix3Xd b(3, obs.cols());
+  to_bearings(obs, b.data());
+  return b;
+}
+
+void Camera::to_bearings(const Eigen::Ref<const Eigen::MatrixXd>& obs, double* out) const {
   const Eigen::Index n = obs.cols();
-  Eigen::Matrix3Xd b(3, n);
+  Eigen::Map<Eigen::Matrix3Xd> b(out, 3, n);
   if (is_bearing()) {
     if (obs.rows() != 3) throw InvalidInput("points2d: the bearing camera takes (n, 3) bearings");
     for (Eigen::Index i = 0; i < n; ++i) {
@@ -893,17 +1025,16 @@ Eigen::Matrix3Xd Camera::to_bearings(const Eigen::Ref<const Eigen::MatrixXd>& ob
         throw InvalidInput("points2d: zero or non-finite bearing " + std::to_string(i));
       b.col(i) = obs.col(i) / nn;
     }
-    return b;
+    return;
   }
   if (obs.rows() != 2) throw InvalidInput("points2d: expected (n, 2) pixels");
   if (!obs.allFinite()) throw InvalidInput("points2d: contains NaN or infinite values");
   if (obs.outerStride() == 2 && obs.innerStride() == 1) {
-    pixels_to_bearings(obs.data(), n, b.data());
+    pixels_to_bearings(obs.data(), n, out);
   } else {
     const Eigen::Matrix2Xd dense = obs;
-    pixels_to_bearings(dense.data(), n, b.data());
+    pixels_to_bearings(dense.data(), n, out);
   }
-  return b;
 }
 
 Eigen::Vector2d Camera::project(const Eigen::Vector3d& P, Eigen::Matrix<double, 2, 3>* J) const {

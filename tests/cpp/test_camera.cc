@@ -1,11 +1,14 @@
 // Camera models: the fast undistortion (Camera::pixels_to_bearings) against the projection it
-// inverts, over and beyond the image for every model; the portable and the AVX2 copies of its
-// chunk kernels give the same bits; points without an inverse give NaN.
+// inverts, over and beyond the image for every model, and against the careful per-point path on
+// hard points; the portable, AVX2 and AVX-512 copies of its chunk kernels give the same bits, as
+// does a point alone or among other chunk mates; points without an inverse give NaN.
 #include <Eigen/LU>
+#include <algorithm>
 #include <cmath>
 #include <cstring>
 #include <limits>
 #include <random>
+#include <string>
 #include <vector>
 
 #include "harness.h"
@@ -58,10 +61,13 @@ int main() {
     }
     const int prev = sospnp::detail::set_camera_simd_mode(0);
     cam.pixels_to_bearings(px.data(), n, a.data());
-    sospnp::detail::set_camera_simd_mode(1);
-    cam.pixels_to_bearings(px.data(), n, b.data());
+    for (int mode : {1, 2}) {  // AVX2, AVX-512 (where the CPU has them)
+      sospnp::detail::set_camera_simd_mode(mode);
+      cam.pixels_to_bearings(px.data(), n, b.data());
+      CHECK(std::memcmp(a.data(), b.data(), sizeof(double) * a.size()) == 0, "%s: SIMD copy %d differs",
+            m.name, mode);
+    }
     sospnp::detail::set_camera_simd_mode(prev);
-    CHECK(std::memcmp(a.data(), b.data(), sizeof(double) * a.size()) == 0, "%s: SIMD copies differ", m.name);
     // round trip: project(bearing) = pixel for every point with a bearing
     double worst = 0, worst_norm = 0;
     int finite = 0;
@@ -82,8 +88,107 @@ int main() {
     CHECK(worst_norm < 1e-15, "%s: norm %.3e", m.name, worst_norm);
     CHECK(finite > n / 3, "%s: only %d bearings", m.name, finite);
   }
+  // hard points: the corners of the image (and 40 px beyond), its border and, for the k1-only
+  // camera, radii just inside its fold. The fast path (chunks, iterations until the chunk passes)
+  // against the careful per-point path (Camera::undistort: safeguarded / damped Newton) and an
+  // independent bearing (std::sin / std::cos for fisheye models); the same bits whatever the
+  // other points of the chunk (shuffled order) and in every SIMD copy.
+  for (const Model& m : kModels) {
+    const double fy = m.f * 1.01, cx = 645.3, cy = 478.9;
+    const Camera cam = Camera::make(m.model, m.f, fy, cx, cy, 0.0, m.dist);
+    const bool fish = std::string(m.model) != "opencv";
+    const bool radial = m.dist.size() == 4 && m.dist[2] == 0 && m.dist[3] == 0;
+    const double w = fish ? 880 : 1280, h = fish ? 660 : 960, x0 = fish ? cx - 440 : 0,
+                 y0 = fish ? cy - 330 : 0;
+    std::vector<double> px;
+    for (int i = 0; i < 4000; ++i) {  // 80 x 80 px around each corner
+      const int c = i % 4;
+      px.push_back(x0 + (c & 1 ? w : 0) + 80 * (U(rng) - 0.5));
+      px.push_back(y0 + (c & 2 ? h : 0) + 80 * (U(rng) - 0.5));
+    }
+    for (int i = 0; i < 2000; ++i) {  // the border
+      const double t = U(rng);
+      const int e = i % 4;
+      px.push_back(e == 0 ? x0 + w * t : e == 1 ? x0 + w : e == 2 ? x0 + w * t : x0);
+      px.push_back(e == 0 ? y0 : e == 1 ? y0 + h * t : e == 2 ? y0 + h : y0 + h * t);
+    }
+    if (radial && m.dist[1] == 0) {  // r_d = r (1 + k1 r^2): radii within 1e-9 .. 1e-3 of the fold
+      const double k1 = m.dist[0], rf = 1 / std::sqrt(-3 * k1), rdmax = rf * (1 + k1 * rf * rf);
+      for (int i = 0; i < 2000; ++i) {
+        const double rd = rdmax * (1 - std::pow(10.0, -9 + 6 * U(rng))), phi = 6.283185307179586 * U(rng);
+        px.push_back(cx + m.f * rd * std::cos(phi));
+        px.push_back(cy + fy * rd * std::sin(phi));
+      }
+    }
+    const int nh = static_cast<int>(px.size() / 2);
+    std::vector<double> fast(3 * nh), again(3 * nh);
+    cam.pixels_to_bearings(px.data(), nh, fast.data());
+    // shuffled: each point among other chunk mates
+    std::vector<int> perm(nh);
+    for (int i = 0; i < nh; ++i) perm[i] = i;
+    std::shuffle(perm.begin(), perm.end(), rng);
+    std::vector<double> pxs(2 * nh);
+    for (int i = 0; i < nh; ++i) {
+      pxs[2 * i] = px[2 * perm[i]];
+      pxs[2 * i + 1] = px[2 * perm[i] + 1];
+    }
+    const int prev = sospnp::detail::set_camera_simd_mode(0);  // and the portable copy
+    cam.pixels_to_bearings(pxs.data(), nh, again.data());
+    sospnp::detail::set_camera_simd_mode(prev);
+    int moved = 0, disagree = 0, careful_only = 0, fast_only = 0;
+    double worst = 0;
+    for (int i = 0; i < nh; ++i) {
+      const Eigen::Map<const Eigen::Vector3d> B(fast.data() + 3 * i);
+      const Eigen::Vector3d S(again[3 * i], again[3 * i + 1], again[3 * i + 2]);
+      const Eigen::Vector3d F(fast[3 * perm[i]], fast[3 * perm[i] + 1], fast[3 * perm[i] + 2]);
+      moved += !(S == F || (!S.allFinite() && !F.allFinite()));
+      if (i % 7 == 0) {  // one point alone
+        const Eigen::Vector3d one = cam.pixel_to_bearing(Eigen::Vector2d(px[2 * i], px[2 * i + 1]));
+        moved += !(one == Eigen::Vector3d(B) || (!one.allFinite() && !B.allFinite()));
+      }
+      // the careful path
+      const double yd = (px[2 * i + 1] - cy) / fy, xd = (px[2 * i] - cx) / m.f;
+      bool ok = false;
+      const Eigen::Vector2d xu = cam.undistort(Eigen::Vector2d(xd, yd), &ok);
+      if (ok && fish && !(xu.norm() <= 3.141592653589793)) ok = false;
+      if (!ok) {
+        fast_only += B.allFinite();
+        continue;
+      }
+      Eigen::Vector3d C;
+      if (fish) {
+        const double th = xu.norm();
+        C << (th > 0 ? std::sin(th) / th : 1.0) * xu[0], (th > 0 ? std::sin(th) / th : 1.0) * xu[1],
+            std::cos(th);
+      } else {
+        C = Eigen::Vector3d(xu[0], xu[1], 1.0).normalized();
+      }
+      if (!B.allFinite()) {
+        ++careful_only;
+        continue;
+      }
+      // both meet |distort(x) - x_d| <= 1e-15 |(x_d, 1)|: they may differ by 2e-15 |(x_d, 1)| |J^-1|
+      // (first order; near the fold |J^-1| is large) and the rounding of x_d (the tilt); the bound
+      // 2e-14 (1 + |J^-1|) leaves a factor 3 or more
+      Eigen::Matrix2d J;
+      cam.distort(xu, &J);
+      const double cond = J.inverse().norm(), d = (B - C).norm() / (2e-14 * (1 + cond));
+      worst = std::max(worst, d);
+      disagree += !(d <= 1);
+    }
+    std::printf("%-20s hard points %5d  max |fast - careful| / bound %.2f  careful only %d  fast only %d\n",
+                m.name, nh, worst, careful_only, fast_only);
+    CHECK(moved == 0, "%s: %d hard points change with their chunk mates, alone or in the portable copy",
+          m.name, moved);
+    CHECK(disagree == 0, "%s: %d hard points differ from the careful path beyond the bound (max %.2f)",
+          m.name, disagree, worst);
+    CHECK(careful_only == 0, "%s: %d hard points NaN in the fast path but not in the careful one", m.name,
+          careful_only);
+    // radial-only models: the same branch contract, NaN exactly where the careful path has none
+    if (radial) CHECK(fast_only == 0, "%s: %d hard points with a bearing beyond the fold", m.name, fast_only);
+  }
   // pinhole: the vectorised loop gives the bits of Eigen's (K^-1 [u, v, 1]).normalized() (FullPivLU
-  // inverse, as the K path always computed), in both copies, far beyond the image as well.
+  // inverse, as the K path always computed), in every copy, far beyond the image as well.
   {
     const Camera cam = Camera::make("pinhole", 812.5, 790.25, 640.1, 355.7, 1.5, {});
     const Eigen::Matrix3d Kinv = Eigen::FullPivLU<Eigen::Matrix3d>(cam.K()).inverse();
@@ -95,15 +200,17 @@ int main() {
     }
     const int prev = sospnp::detail::set_camera_simd_mode(0);
     cam.pixels_to_bearings(px.data(), np, a.data());
-    sospnp::detail::set_camera_simd_mode(1);
-    cam.pixels_to_bearings(px.data(), np, b.data());
-    sospnp::detail::set_camera_simd_mode(prev);
     int differ = 0;
-    for (int i = 0; i < np; ++i) {
-      const Eigen::Vector3d ref = (Kinv * Eigen::Vector3d(px[2 * i], px[2 * i + 1], 1.0)).normalized();
-      differ += !(ref == Eigen::Map<const Eigen::Vector3d>(a.data() + 3 * i)) ||
-                !(ref == Eigen::Map<const Eigen::Vector3d>(b.data() + 3 * i));
+    for (int mode : {1, 2}) {  // AVX2, AVX-512 (where the CPU has them)
+      sospnp::detail::set_camera_simd_mode(mode);
+      cam.pixels_to_bearings(px.data(), np, b.data());
+      for (int i = 0; i < np; ++i) {
+        const Eigen::Vector3d ref = (Kinv * Eigen::Vector3d(px[2 * i], px[2 * i + 1], 1.0)).normalized();
+        differ += !(ref == Eigen::Map<const Eigen::Vector3d>(a.data() + 3 * i)) ||
+                  !(ref == Eigen::Map<const Eigen::Vector3d>(b.data() + 3 * i));
+      }
     }
+    sospnp::detail::set_camera_simd_mode(prev);
     CHECK(differ == 0, "pinhole: %d of %d bearings differ from Eigen's normalized()", differ, np);
   }
   // beyond the fold of r_d = r (1 + k1 r^2), k1 < 0: r_fold = 1 / sqrt(-3 k1), no inverse beyond

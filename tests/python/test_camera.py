@@ -312,3 +312,26 @@ def test_nan_exactly_beyond_the_fold(model, k1):
     assert (r < rf).all()
     assert np.abs(r * (1 + k1 * r**2) - rd[~beyond]).max() < 1e-14
     assert ((U[~beyond, :2] * px[~beyond]).sum(axis=1) >= 0).all()
+
+
+@pytest.mark.parametrize("nd", [5, 14])
+def test_pixels_as_they_are_and_converted_agree(nd, rng):
+    # C-contiguous float64 (n, 2) pixels go to C++ as they are; anything else through _rows: the
+    # same bits, the same order; a row of NaN is refused either way
+    cam = sospnp.Camera("opencv", fx=FX, fy=FY, cx=CX, cy=CY, dist=OPENCV_DISTS[nd])
+    px = rng.uniform([0, 0], [W, H], size=(301, 2))
+    fast = cam.pixels_to_bearings(px)
+    assert fast.shape == (301, 3) and fast.dtype == np.float64 and fast.flags.c_contiguous
+    assert np.isfinite(fast).all()
+    for other in (np.asfortranarray(px), px.tolist(), np.ascontiguousarray(px.T).T,
+                  np.repeat(px, 2, axis=0)[::2]):
+        assert np.array_equal(cam.pixels_to_bearings(other), fast)
+    one = cam.pixels_to_bearings(px[7])
+    assert one.shape == (1, 3) and np.array_equal(one[0], fast[7])
+    bad = px.copy()
+    bad[3, 1] = np.nan
+    for arr in (bad, bad.tolist()):
+        with pytest.raises(ValueError, match="points2d"):
+            cam.pixels_to_bearings(arr)
+    with pytest.raises(ValueError, match="points2d"):
+        sospnp.Camera("bearing").pixels_to_bearings(px)
