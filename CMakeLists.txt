@@ -42,11 +42,18 @@ if(SOSPNP_SANITIZE)
 endif()
 
 # Layers, bottom up (a layer includes only those below it; tests/python/test_layers.py checks):
-#   parallel/ (thread pool) < sos/ (the SOS engine) < geometry/ (cost, cameras, minimal solvers)
-#   < the front doors (solve_pnp.cc, batch.cc) < estimation/ (RANSAC, refinement).
+#   linalg/ (small decompositions, compiled once per size) < parallel/ (thread pool) < sos/ (the
+#   SOS engine) < geometry/ (cost, cameras, minimal solvers) < the front doors (solve_pnp.cc,
+#   batch.cc) < estimation/ (RANSAC, refinement). A fixed-size template that several files use is
+#   compiled once, in its own .cc, and declared extern in its header (compile time).
 add_library(sospnp STATIC
   src/parallel/thread_pool.cc
+  src/linalg/symmetric_eigen.cc
   src/sos/gram.cc
+  src/sos/sphere_newton.cc
+  src/sos/certificate.cc
+  src/sos/twin_certificate.cc
+  src/sos/face_certificate.cc
   src/sos/lasserre.cc
   src/sos/relaxation.cc
   src/sos/slices.cc
@@ -117,7 +124,7 @@ endif()
 if(SOSPNP_BUILD_TESTS)
   enable_testing()
   foreach(_test test_core sos/test_slices sos/test_lasserre sos/test_certificate test_generalized sos/test_wedges
-          sos/test_twin_certificate)
+          sos/test_twin_certificate linalg/test_symmetric_eigen)
     get_filename_component(_name ${_test} NAME)
     add_executable(${_name} tests/cpp/${_test}.cc)
     target_link_libraries(${_name} PRIVATE sospnp)
@@ -135,6 +142,7 @@ if(SOSPNP_BUILD_TESTS)
   add_test(NAME test_generalized COMMAND test_generalized)
   add_test(NAME test_wedges COMMAND test_wedges)
   add_test(NAME test_twin_certificate COMMAND test_twin_certificate)
+  add_test(NAME test_symmetric_eigen COMMAND test_symmetric_eigen)
   add_executable(test_camera tests/cpp/test_camera.cc)  # undistortion: round trips, SIMD copies, folds
   target_link_libraries(test_camera PRIVATE sospnp)
   target_include_directories(test_camera PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/src ${CMAKE_CURRENT_SOURCE_DIR}/tests/cpp)

@@ -17,6 +17,8 @@
 #include <algorithm>
 #include <cmath>
 
+#include "linalg/symmetric_eigen.h"
+
 namespace sospnp {
 
 namespace {
@@ -137,8 +139,8 @@ std::vector<Pose> p3p(const Eigen::Matrix3d& X, const Eigen::Matrix3d& Uin) {
   double sa = 0, sb = 0;
   for (int k = 0; k < nr; ++k) {
     const Eigen::Matrix3d D0 = D1 + roots[k] * D2;
-    Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> es(D0);
-    const Eigen::Vector3d ev = es.eigenvalues();
+    const detail::SymmetricEigen<3> es = detail::symmetric_eigen<3>(D0);
+    const Eigen::Vector3d ev = es.values;
     int i0 = 0;
     for (int j = 1; j < 3; ++j)
       if (std::abs(ev[j]) < std::abs(ev[i0])) i0 = j;
@@ -150,8 +152,8 @@ std::vector<Pose> p3p(const Eigen::Matrix3d& X, const Eigen::Matrix3d& Uin) {
     if (sep < 1.0) continue;
     if (score > best_score) {
       best_score = score;
-      ea = es.eigenvectors().col(ia);
-      eb = es.eigenvectors().col(ib);
+      ea = es.vectors.col(ia);
+      eb = es.vectors.col(ib);
       sa = ev[ia];
       sb = ev[ib];
     }

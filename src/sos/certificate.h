@@ -217,4 +217,33 @@ ProjectionCertificate<V> certify_minimum(const QuarticForm<V>& p, const Eigen::M
   return verify_gram<V>(p, f, W.lazyProduct(BW).eval());
 }
 
+// The sizes the library uses (V = 4: Algorithm 1; V = 3: the slices), compiled once each in
+// sos/certificate.cc: every other file links to those instead of instantiating them again
+// (each instantiation costs seconds of compile time, more in a file with many others).
+#define SOSPNP_CERTIFICATE_INSTANCES(EXTERN)                                                                 \
+  EXTERN template ProjectionCertificate<4> bound_from_gram<4>(const QuarticForm<4>&, double,                 \
+                                                              const Eigen::Matrix<double, 10, 10>&, double); \
+  EXTERN template ProjectionCertificate<3> bound_from_gram<3>(const QuarticForm<3>&, double,                 \
+                                                              const Eigen::Matrix<double, 6, 6>&, double);   \
+  EXTERN template ProjectionCertificate<4> verify_gram<4>(const QuarticForm<4>&, double,                     \
+                                                          const Eigen::Matrix<double, 10, 10>&);             \
+  EXTERN template ProjectionCertificate<3> verify_gram<3>(const QuarticForm<3>&, double,                     \
+                                                          const Eigen::Matrix<double, 6, 6>&);               \
+  EXTERN template ProjectionCertificate<4> certify_by_projection<4, 1>(                                      \
+      const QuarticForm<4>&, const std::array<Eigen::Matrix<double, 4, 1>, 1>&, double,                      \
+      Eigen::Matrix<double, 10, 10>);                                                                        \
+  EXTERN template ProjectionCertificate<4> certify_by_projection<4, 2>(                                      \
+      const QuarticForm<4>&, const std::array<Eigen::Matrix<double, 4, 1>, 2>&, double,                      \
+      Eigen::Matrix<double, 10, 10>);                                                                        \
+  EXTERN template ProjectionCertificate<3> certify_by_projection<3, 1>(                                      \
+      const QuarticForm<3>&, const std::array<Eigen::Matrix<double, 3, 1>, 1>&, double,                      \
+      Eigen::Matrix<double, 6, 6>);                                                                          \
+  EXTERN template Eigen::Matrix<double, 10, 10> householder_frame<4>(const Eigen::Matrix<double, 4, 1>&);    \
+  EXTERN template Eigen::Matrix<double, 6, 6> householder_frame<3>(const Eigen::Matrix<double, 3, 1>&);      \
+  EXTERN template ProjectionCertificate<4> certify_minimum<4>(const QuarticForm<4>&,                         \
+                                                              const Eigen::Matrix<double, 4, 1>&, double);   \
+  EXTERN template ProjectionCertificate<3> certify_minimum<3>(const QuarticForm<3>&,                         \
+                                                              const Eigen::Matrix<double, 3, 1>&, double);
+SOSPNP_CERTIFICATE_INSTANCES(extern)
+
 }  // namespace sospnp::detail

@@ -1,12 +1,12 @@
 // The certified minimum in front of the camera: see depth_bound.h.
 #include "sos/depth_bound.h"
 
-#include <Eigen/Eigenvalues>
 #include <Eigen/LU>
 #include <algorithm>
 #include <array>
 #include <cmath>
 
+#include "linalg/symmetric_eigen.h"
 #include "sos/localized.h"
 #include "sos/relaxation.h"
 #include "sos/sphere_newton.h"
@@ -102,14 +102,13 @@ DepthBound depth_bound(const Quartic4& p4, const std::vector<Eigen::Matrix4d>& d
   std::vector<Eigen::Matrix4d> scaled;
   scaled.reserve(depths.size());
   for (const Eigen::Matrix4d& M : depths) {
-    Eigen::SelfAdjointEigenSolver<Eigen::Matrix4d> es(M, Eigen::EigenvaluesOnly);
-    const double s = std::max(std::abs(es.eigenvalues()[0]), std::abs(es.eigenvalues()[3]));
+    const Eigen::Vector4d ev = symmetric_eigenvalues<4>(M);
+    const double s = std::max(std::abs(ev[0]), std::abs(ev[3]));
     scaled.push_back(s > 0 ? (M / s).eval() : M);
   }
   // Above every value of p4 on S^3 (header: p4 <= lambda_max(G) there), with a margin for the
   // eigenvalue's rounding: a bound past it proves its region empty of F.
-  const Eigen::SelfAdjointEigenSolver<Eigen::Matrix<double, 10, 10>> eg(p4.G, Eigen::EigenvaluesOnly);
-  const double cap = eg.eigenvalues()[9] + 1e-9 * std::max(p4.G.norm(), 1.0) + 1e-12;
+  const double cap = symmetric_eigenvalues<10>(p4.G)[9] + 1e-9 * std::max(p4.G.norm(), 1.0) + 1e-12;
   const auto offer = [&](const Eigen::Vector4d& q0) {
     const Eigen::Vector4d q = q0.normalized();
     if (!q.allFinite() || !all_in_front(scaled, q)) return;

@@ -1,11 +1,12 @@
 #include "sos/lasserre.h"
 
 #include <Eigen/Cholesky>
-#include <Eigen/Eigenvalues>
 #include <Eigen/QR>
 #include <array>
 #include <cmath>
 #include <vector>
+
+#include "linalg/symmetric_eigen.h"
 
 namespace sospnp::detail {
 
@@ -216,8 +217,7 @@ double lasserre_lower_bound(const Quartic4& p4, double gamma, const Mat15& B, co
   double lmin_term = 0.0;
   Eigen::LLT<Mat15> ch(B - margin * Mat15::Identity());
   if (ch.info() != Eigen::Success) {
-    Eigen::SelfAdjointEigenSolver<Mat15> es(B, Eigen::EigenvaluesOnly);
-    lmin_term = 3.0 * std::min(0.0, es.eigenvalues()[0] - margin);
+    lmin_term = 3.0 * std::min(0.0, symmetric_eigenvalues<15>(B)[0] - margin);
   }
   return gamma + lmin_term - e.cwiseAbs().sum();
 }

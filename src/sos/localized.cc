@@ -17,6 +17,8 @@
 #include <cmath>
 #include <stdexcept>
 
+#include "linalg/symmetric_eigen.h"
+
 namespace sospnp::detail {
 
 namespace {
@@ -130,8 +132,7 @@ class BlockSdp {
       C_[j] = C[j];
       const Eigen::Matrix<double, 10, 1> mvec = form_on_quadratics(C[j]);
       mv_[j] = mvec;
-      Eigen::SelfAdjointEigenSolver<Mat4> es(C[j], Eigen::EigenvaluesOnly);
-      cmax_[j] = es.eigenvalues()[3];
+      cmax_[j] = symmetric_eigenvalues<4>(C[j])[3];
       for (int t = 0; t < 10; ++t) {
         const int a = basis.quad[t][0], b = basis.quad[t][1];
         const int i = 21 + 10 * j + t;

@@ -22,11 +22,11 @@
 
 #include <Eigen/Cholesky>
 #include <Eigen/Core>
-#include <Eigen/Eigenvalues>
 #include <array>
 #include <cmath>
 #include <limits>
 
+#include "linalg/symmetric_eigen.h"
 #include "sos/gram.h"
 #include "sos/quartic.h"
 #include "sos/relaxation.h"
@@ -58,8 +58,7 @@ double negative_part_lmin(const Eigen::Matrix<double, N, N>& A) {
   const double margin = 1e-13 * A.norm();
   Eigen::LLT<Eigen::Matrix<double, N, N>> ch(A - margin * Eigen::Matrix<double, N, N>::Identity());
   if (ch.info() == Eigen::Success) return 0.0;
-  Eigen::SelfAdjointEigenSolver<Eigen::Matrix<double, N, N>> es(A, Eigen::EigenvaluesOnly);
-  return std::min(0.0, es.eigenvalues()[0] - margin);
+  return std::min(0.0, symmetric_eigenvalues<N>(A)[0] - margin);
 }
 
 // The rigorous bound of the header for a given (gamma, B, S_j), K constraints C_j with

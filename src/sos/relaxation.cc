@@ -1,9 +1,10 @@
 #include "sos/relaxation.h"
 
-#include <Eigen/Eigenvalues>
+#include <Eigen/Geometry>
 #include <cmath>
 #include <limits>
 
+#include "linalg/symmetric_eigen.h"
 #include "sos/certificate.h"
 #include "sos/twin_certificate.h"
 
@@ -54,10 +55,7 @@ double rigorous_lower_bound(const Quartic4& p4, double gamma, const Mat10& B) {
   const double margin = 1e-13 * B.norm();
   double lmin_term = 0.0;
   Eigen::LLT<Mat10> ch(B - margin * Mat10::Identity());
-  if (ch.info() != Eigen::Success) {
-    Eigen::SelfAdjointEigenSolver<Mat10> es(B, Eigen::EigenvaluesOnly);
-    lmin_term = std::min(0.0, es.eigenvalues()[0] - margin);
-  }
+  if (ch.info() != Eigen::Success) { lmin_term = std::min(0.0, symmetric_eigenvalues<10>(B)[0] - margin); }
   return gamma + lmin_term - e.cwiseAbs().sum();
 }
 
@@ -104,13 +102,12 @@ bool planar_start(const Quartic4& p4, const Eigen::Vector3d& n, Eigen::Vector4d&
       Mb(3 * i + j, 3 + i) = b2[j];
     }
   const Eigen::Matrix<double, 6, 6> Pt = Mb.transpose() * P * Mb;
-  Eigen::SelfAdjointEigenSolver<Eigen::Matrix<double, 6, 6>> es(Pt);
+  const SymmetricEigen<6> es = symmetric_eigen<6>(Pt);
   Eigen::Matrix<double, 3, 2> C;
-  C << es.eigenvectors().col(0).head<3>(), es.eigenvectors().col(0).tail<3>();
-  Eigen::SelfAdjointEigenSolver<Eigen::Matrix2d> es2(C.transpose() * C);
-  if (!(es2.eigenvalues()[0] > 1e-12 * es2.eigenvalues()[1])) return false;
-  C = C * (es2.eigenvectors() * es2.eigenvalues().cwiseInverse().cwiseSqrt().asDiagonal() *
-           es2.eigenvectors().transpose());
+  C << es.vectors.col(0).head<3>(), es.vectors.col(0).tail<3>();
+  const SymmetricEigen<2> es2 = symmetric_eigen<2>((C.transpose() * C).eval());
+  if (!(es2.values[0] > 1e-12 * es2.values[1])) return false;
+  C = C * (es2.vectors * es2.values.cwiseInverse().cwiseSqrt().asDiagonal() * es2.vectors.transpose());
   Eigen::Matrix3d Rc, Rb;
   Rc << C.col(0), C.col(1), C.col(0).cross(C.col(1));
   Rb << b1, b2, n;
@@ -296,14 +293,14 @@ RelaxationOutput solve_relaxation(const Quartic4& p4, const SdpOptions& options,
 
 Candidates candidate_minimisers(const Mat10& moments) {
   const Eigen::Matrix4d m4 = Basis4::get().second_moments(moments);
-  Eigen::SelfAdjointEigenSolver<Eigen::Matrix4d> es(m4);
+  const SymmetricEigen<4> es = symmetric_eigen<4>(m4);
   Candidates c;
-  const double lmax = es.eigenvalues()[3];
+  const double lmax = es.values[3];
   for (int k = 3; k >= 0; --k)
-    if (k == 3 || es.eigenvalues()[k] > 1e-3 * lmax) c.push(es.eigenvectors().col(k));
-  if (es.eigenvalues()[2] > 1e-3 * lmax) {
-    c.push(es.eigenvectors().col(3) + es.eigenvectors().col(2));
-    c.push(es.eigenvectors().col(3) - es.eigenvectors().col(2));
+    if (k == 3 || es.values[k] > 1e-3 * lmax) c.push(es.vectors.col(k));
+  if (es.values[2] > 1e-3 * lmax) {
+    c.push(es.vectors.col(3) + es.vectors.col(2));
+    c.push(es.vectors.col(3) - es.vectors.col(2));
   }
   return c;
 }

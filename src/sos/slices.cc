@@ -1,13 +1,13 @@
 #include "sos/slices.h"
 
 #include <Eigen/Cholesky>
-#include <Eigen/Eigenvalues>
 #include <algorithm>
 #include <array>
 #include <cmath>
 #include <limits>
 #include <thread>
 
+#include "linalg/symmetric_eigen.h"
 #include "parallel/thread_pool.h"
 #include "sos/certificate.h"
 #include "sos/face_certificate.h"
@@ -148,12 +148,12 @@ SliceSdp solve_slice(const Quartic3& p3, const SdpOptions& opt, const SliceSdp* 
     // after two or three iterations instead of fifteen).
     SliceSdp cert;
     const auto stop = [&](const SdpSolution<6, 7>& it) {
-      Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> es(B.second_moments(it.X));
+      const SymmetricEigen<3> es = symmetric_eigen<3>(B.second_moments(it.X));
       SliceSdp prev;
       prev.gram = it.S;
       prev.G = p3.G;
       prev.value = it.y[0];  // S = G3 - y0 H3 + N(lambda): a Gram matrix of p3 - y0 |s|^4
-      return certify_slice(p3, es.eigenvectors().col(2), &prev, cert, false);
+      return certify_slice(p3, es.vectors.col(2), &prev, cert, false);
     };
     sol = solver.solve(B.centre, cold_dual(), opt, stop);
     if (sol.stopped_early) {
@@ -173,15 +173,15 @@ SliceSdp solve_slice(const Quartic3& p3, const SdpOptions& opt, const SliceSdp* 
   // eigenvalue, plus the sum and difference of the leading two when the matrix is not rank one
   // (several minima on the slice); each polished by Newton on S^2, the lowest kept.
   const Eigen::Matrix3d m3 = B.second_moments(sol.X);
-  Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> es(m3);
-  const double lmax = es.eigenvalues()[2];
+  const SymmetricEigen<3> es = symmetric_eigen<3>(m3);
+  const double lmax = es.values[2];
   std::array<Eigen::Vector3d, 5> cand;
   int nc = 0;
   for (int k = 2; k >= 0; --k)
-    if (k == 2 || es.eigenvalues()[k] > 1e-3 * lmax) cand[nc++] = es.eigenvectors().col(k);
-  if (es.eigenvalues()[1] > 1e-3 * lmax) {
-    cand[nc++] = es.eigenvectors().col(2) + es.eigenvectors().col(1);
-    cand[nc++] = es.eigenvectors().col(2) - es.eigenvectors().col(1);
+    if (k == 2 || es.values[k] > 1e-3 * lmax) cand[nc++] = es.vectors.col(k);
+  if (es.values[1] > 1e-3 * lmax) {
+    cand[nc++] = es.vectors.col(2) + es.vectors.col(1);
+    cand[nc++] = es.vectors.col(2) - es.vectors.col(1);
   }
   out.value = std::numeric_limits<double>::infinity();
   for (int k = 0; k < nc; ++k) {
@@ -217,16 +217,14 @@ std::array<Eigen::Vector3d, 5> slice_starts(const Quartic3& p3) {
   if (llt.info() == Eigen::Success) {
     for (int it = 0; it < 6; ++it) v = llt.solve(v).normalized();
   } else {
-    Eigen::SelfAdjointEigenSolver<Mat6> es(Gs);
-    v = es.eigenvectors().col(0);
+    v = symmetric_eigen<6>(Gs).vectors.col(0);
   }
   v = d.cwiseProduct(v);
   Eigen::Matrix3d S;
   for (int a = 0; a < 3; ++a)
     for (int b = 0; b < 3; ++b) S(a, b) = v[B.quad_index[a][b]];
   if (S.trace() < 0) S = -S;
-  const Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> e3(S);
-  const auto& E = e3.eigenvectors();
+  const Eigen::Matrix3d E = symmetric_eigen<3>(S).vectors;
   return {E.col(2), E.col(1), E.col(0), (E.col(2) + E.col(1)).normalized(),
           (E.col(2) - E.col(1)).normalized()};
 }

@@ -6,10 +6,11 @@
 
 #include <Eigen/Cholesky>
 #include <Eigen/Core>
-#include <Eigen/Eigenvalues>
+#include <Eigen/Geometry>
 #include <Eigen/QR>
 #include <cmath>
 
+#include "linalg/symmetric_eigen.h"
 #include "sos/quartic.h"
 
 namespace sospnp::detail {
@@ -103,8 +104,7 @@ Eigen::Matrix<double, V, 1> sphere_newton(const QuarticForm<V>& f, Eigen::Matrix
         break;
       }
     } else {
-      Eigen::SelfAdjointEigenSolver<TMat> es(Ht, Eigen::EigenvaluesOnly);
-      shift = -es.eigenvalues()[0] + 1e-6 * scale + gnorm;
+      shift = -symmetric_eigenvalues<V - 1>(Ht)[0] + 1e-6 * scale + gnorm;
       if (!tangent_solve<V - 1>(Ht, shift, 0.0, gt, step)) break;
       step = -step;
     }
@@ -134,5 +134,13 @@ Eigen::Matrix<double, V, 1> sphere_newton(const QuarticForm<V>& f, Eigen::Matrix
   if (value_out) *value_out = fq;
   return q;
 }
+
+// V = 4 (S^3: Algorithm 1) and V = 3 (S^2: the slices) are compiled once, in sos/sphere_newton.cc.
+extern template Eigen::Matrix<double, 4, 1> sphere_newton<4>(const QuarticForm<4>&,
+                                                             Eigen::Matrix<double, 4, 1>, double*, int,
+                                                             double);
+extern template Eigen::Matrix<double, 3, 1> sphere_newton<3>(const QuarticForm<3>&,
+                                                             Eigen::Matrix<double, 3, 1>, double*, int,
+                                                             double);
 
 }  // namespace sospnp::detail
