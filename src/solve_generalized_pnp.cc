@@ -165,13 +165,17 @@ PnPResult solve_generalized_pnp(const Eigen::Ref<const Eigen::Matrix3Xd>& points
         ranking = rank_stage(cs, gc, points3d, bearings, origins, weights, minima);
         choice = choice_stage(ranking, n_points, tolerance);
       }
-      if (in_front.closed) {
+      // A pose in front found but not proven is still ranked: without it the pose returned
+      // could be the minimum behind the camera, where Status::kBehindCamera promises the best
+      // one found in front.
+      if (in_front.found) {
         ranking.solutions.push_back(in_front.pose);
         std::sort(ranking.solutions.begin(), ranking.solutions.end(),
                   [](const Solution& a, const Solution& b) { return a.cost < b.cost; });
         choice = choice_stage(ranking, n_points, tolerance);
-        for (const Solution& s : ranking.solutions)
-          if (s.cost == in_front.pose.cost && s.q == in_front.pose.q) choice.pose = &s;
+        if (in_front.closed)
+          for (const Solution& s : ranking.solutions)
+            if (s.cost == in_front.pose.cost && s.q == in_front.pose.q) choice.pose = &s;
       }
     } else if (!(choice.pose->cost - bound.lower_bound <= tolerance(choice.pose->cost))) {
       wedges = wedge_stage(cs, options, minima);
