@@ -6,10 +6,12 @@
     python bench/bench_overhead.py --write          # also write bench/results/python_overhead.md
     python bench/bench_overhead.py --before DIR     # also time the package found in DIR (a
                                                     # PYTHONPATH entry) in a subprocess
+    python bench/bench_overhead.py --before DIR --before-label "4c233ff"  # says what DIR is
 
 Instances: bench_core's scene (``common.core_instance``: camera-frame points uniform in
 [-2,2]x[-2,2]x[4,8], f = 800, principal point (320, 240), 1 px noise), n = 10, 100, 1000, two
-instances per n, method "auto" (all certified in closed form). Rows, per solve, median of
+instances per n, method "auto" (all certified in closed form; n = 10, 50, 100, 1000). Rows, per
+call, median of
 ``time.perf_counter_ns`` around each call (garbage collector off), calls interleaved round by
 round so that load on the machine hits every row alike:
 
@@ -20,7 +22,12 @@ round so that load on the machine hits every row alike:
 * ``C++ loop (pixels)`` / ``C++ loop (bearings)``: ``_core.bench_solve_loop``, the same C++ work
   (unprojection through ``Camera::to_bearings`` and ``solve_pnp``) in a native loop: no
   Python, no conversion, no result object. Its rows are the mean over each batch of calls.
-* ``cv2.solvePnP(SQPNP)``: OpenCV's SQPnP on the same pixels and K.
+* ``cv2.solvePnP(SQPNP)``: OpenCV's SQPnP on the same pixels and K;
+* ``solve_pnp(X, x, K) + .R .t``: the public call and a read of ``R`` and ``t`` (what a caller
+  does with the result: each read makes a numpy array);
+* ``estimate_pose_ransac(X, x, K)``: LO-RANSAC (no outliers, 4 px), the public call;
+  ``_core.ransac(X, x, cam)``: the same through the binding alone (a prebuilt ``CameraNative``,
+  arguments converted); their difference is the Python layer of the RANSAC call.
 
 Overhead = public call - C++ loop on the same input.
 """
@@ -44,7 +51,7 @@ sys.path.insert(0, str(HERE))
 
 import common  # noqa: E402
 
-SIZES = (10, 100, 1000)
+SIZES = (10, 50, 100, 1000)
 OUT = common.RESULTS / "python_overhead.md"
 
 
@@ -67,6 +74,16 @@ def _rows(sospnp, inst, K):
     if cv2 is not None:
         rows["cv2.solvePnP(SQPNP)"] = lambda: cv2.solvePnP(X, x, K, None,
                                                            flags=cv2.SOLVEPNP_SQPNP)
+
+    def solve_read():
+        r = sospnp.solve_pnp(X, x, K)
+        return r.R, r.t
+
+    rows["solve_pnp(X, x, K) + .R .t"] = solve_read
+    rows["estimate_pose_ransac(X, x, K)"] = lambda: sospnp.estimate_pose_ransac(X, x, K)
+    nat = cam._native
+    rows["_core.ransac(X, x, cam)"] = lambda: core.ransac(X, x, nat, 4.0, 0.9999, 10000, 0, "auto",
+                                                          False, "none", 1.0, 0)
     return rows
 
 
@@ -149,6 +166,14 @@ def table(res: dict, before: dict | None) -> str:
                 cells.append(f"{s[call] - ref:+.2f}")
             tag = "" if loop in d["sizes"][str(SIZES[0])] else " (vs the bearings loop)"
             lines.append(f"| {label}{call} - {loop}{tag} |" + "".join(f" {c} |" for c in cells))
+        for call, base in (("solve_pnp(X, x, K) + .R .t", "C++ loop (pixels)"),
+                           ("estimate_pose_ransac(X, x, K)", "_core.ransac(X, x, cam)")):
+            cells = []
+            for n in SIZES:
+                s = d["sizes"][str(n)]
+                cells.append("n/a" if call not in s or base not in s
+                             else f"{s[call] - s[base]:+.2f}")
+            lines.append(f"| {label}{call} - {base} |" + "".join(f" {c} |" for c in cells))
         for call in ("solve_pnp(X, x, K)", "solve_pnp(X, bearings=U)"):
             cells = []
             for n in SIZES:
@@ -166,34 +191,58 @@ def main(argv=None) -> int:
     ap.add_argument("--write", action="store_true")
     ap.add_argument("--json", action="store_true", help="print raw medians as JSON only")
     ap.add_argument("--before", type=Path, help="PYTHONPATH entry of a package to compare")
+    ap.add_argument("--before-label", default="the build before the single dispatch",
+                    help="what the --before package is (for the header of --write)")
     args = ap.parse_args(argv)
     before = None
-    if args.before is not None:
-        env = dict(os.environ, PYTHONPATH=str(args.before))
-        cmd = [sys.executable, __file__, "--json"] + (["--quick"] if args.quick else [])
-        before = json.loads(subprocess.run(cmd, env=env, check=True, capture_output=True,
-                                           text=True).stdout)
     t0 = time.time()
-    res = measure(args.quick)
+    load0 = common.loadavg()
     if args.json:
-        print(json.dumps(res))
+        print(json.dumps(measure(args.quick)))
         return 0
+    if args.before is not None:
+        # the two packages alternately, each twice, in subprocesses (load drifts hit both);
+        # each row: the mean of its two medians
+        cmd = [sys.executable, __file__, "--json"] + (["--quick"] if args.quick else [])
+        envs = {"before": dict(os.environ, PYTHONPATH=str(args.before)),
+                "this": dict(os.environ)}
+        runs: dict[str, list] = {"before": [], "this": []}
+        for _ in range(2):
+            for key, env in envs.items():
+                out = subprocess.run(cmd, env=env, check=True, capture_output=True, text=True)
+                runs[key].append(json.loads(out.stdout))
+
+        def merged(rs):
+            m = {"version": rs[0]["version"], "sizes": {}}
+            for n in rs[0]["sizes"]:
+                m["sizes"][n] = {k: float(np.mean([r["sizes"][n][k] for r in rs]))
+                                 for k in rs[0]["sizes"][n]}
+            return m
+
+        before, res = merged(runs["before"]), merged(runs["this"])
+    else:
+        res = measure(args.quick)
+    load1 = common.loadavg()
     text = table(res, before)
     print(text)
     print(f"({time.time() - t0:.0f} s)")
     if args.write:
         cmd = "python bench/bench_overhead.py" + (" --quick" if args.quick else "")
         if args.before is not None:
-            cmd += " --before DIR"
+            cmd += f" --before DIR --before-label {args.before_label!r}"
         head = (f"# The Python call's overhead\n\n"
                 f"`{cmd}` on {datetime.date.today()}, {platform.machine()}, "
                 f"{os.cpu_count()} logical cores, Python {platform.python_version()}, "
                 f"sospnp {res['version']}. Scene: bench_core's (`common.core_instance`), "
-                "pinhole K (f = 800), method auto; median microseconds per solve. "
-                "See the docstring of bench/bench_overhead.py for the rows.\n\n")
+                "pinhole K (f = 800), method auto; median microseconds per call. "
+                "See the docstring of bench/bench_overhead.py for the rows. "
+                f"Load average (1 / 5 / 15 min) {load0} at the start, {load1} at the end "
+                "(a shared machine).\n\n")
         if before is not None:
-            head += ("Rows marked *before* time the package in DIR (the build before the "
-                     "single dispatch), in a subprocess of the same run.\n\n")
+            head += (f"Rows marked *before* time the package in DIR ({args.before_label}), "
+                     "and the other rows this package, each in two subprocess runs, the "
+                     "two packages alternately; each cell is the mean of its two runs' "
+                     "medians.\n\n")
         OUT.write_text(head + text)
         print(f"wrote {OUT}")
     return 0

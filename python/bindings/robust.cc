@@ -10,6 +10,7 @@
 #include <chrono>
 #include <cstdio>
 
+#include "numpy_out.h"
 #include "sospnp/camera.h"
 #include "sospnp/ransac.h"
 #include "sospnp/refine.h"
@@ -48,16 +49,7 @@ nb::ndarray<nb::numpy, double> rows_out(const Eigen::MatrixXd& m) {
   return nb::ndarray<nb::numpy, double>(buf, {n, d}, owner);
 }
 
-template <class M>
-nb::ndarray<nb::numpy, double> mat_out(const M& m) {  // row-major copy, shape (rows, cols) or (rows,)
-  const size_t r = m.rows(), c = m.cols();
-  double* buf = new double[r * c];
-  for (size_t i = 0; i < r; ++i)
-    for (size_t j = 0; j < c; ++j) buf[i * c + j] = m(i, j);
-  nb::capsule owner(buf, [](void* p) noexcept { delete[] static_cast<double*>(p); });
-  if (c == 1) return nb::ndarray<nb::numpy, double>(buf, {r}, owner);
-  return nb::ndarray<nb::numpy, double>(buf, {r, c}, owner);
-}
+using sospnp_py::to_array;
 
 sospnp::Loss parse_loss(const std::string& s) {
   if (s == "none") return sospnp::Loss::kNone;
@@ -103,8 +95,7 @@ void bind_robust(nb::module_& m) {
       .def_ro("cy", &sospnp::Camera::cy)
       .def_ro("skew", &sospnp::Camera::skew)
       .def_ro("dist", &sospnp::Camera::dist)
-      .def_prop_ro(
-          "K", [](const sospnp::Camera& c) { return mat_out(c.K()); }, nb::rv_policy::move)
+      .def_prop_ro("K", [](const sospnp::Camera& c) { return to_array(c.K()); })
       .def(
           "to_bearings",
           [](const sospnp::Camera& c, Rows obs) {
@@ -167,18 +158,15 @@ void bind_robust(nb::module_& m) {
         const std::vector<sospnp::Pose> sols =
             sospnp::p3p(mat3(points3d).transpose(), mat3(bearings).transpose());
         nb::list out;
-        for (const auto& p : sols) out.append(nb::make_tuple(mat_out(p.R), mat_out(p.t)));
+        for (const auto& p : sols) out.append(nb::make_tuple(to_array(p.R), to_array(p.t)));
         return out;
       },
       "points3d"_a, "bearings"_a, "All P3P poses (R, t), x_cam = R X + t, for 3 points (rows).");
 
   nb::class_<sospnp::RansacResult>(m, "RansacResultNative")
-      .def_prop_ro(
-          "R", [](const sospnp::RansacResult& r) { return mat_out(r.R); }, nb::rv_policy::move)
-      .def_prop_ro(
-          "t", [](const sospnp::RansacResult& r) { return mat_out(r.t); }, nb::rv_policy::move)
-      .def_prop_ro(
-          "q", [](const sospnp::RansacResult& r) { return mat_out(r.q); }, nb::rv_policy::move)
+      .def_prop_ro("R", [](const sospnp::RansacResult& r) { return to_array(r.R); })
+      .def_prop_ro("t", [](const sospnp::RansacResult& r) { return to_array(r.t); })
+      .def_prop_ro("q", [](const sospnp::RansacResult& r) { return to_array(r.q); })
       .def_prop_ro(
           "inliers",
           [](const sospnp::RansacResult& r) {
@@ -188,7 +176,8 @@ void bind_robust(nb::module_& m) {
             nb::capsule owner(buf, [](void* p) noexcept { delete[] static_cast<bool*>(p); });
             return nb::ndarray<nb::numpy, bool>(buf, {n}, owner);
           },
-          nb::rv_policy::move)
+          // automatic, not move: numpy takes the capsule's buffer as it is (move copied it)
+          nb::rv_policy::automatic)
       .def_ro("n_inliers", &sospnp::RansacResult::n_inliers)
       .def_ro("iterations", &sospnp::RansacResult::iterations)
       .def_ro("n_local_optimisations", &sospnp::RansacResult::n_local_optimisations)
@@ -202,9 +191,21 @@ void bind_robust(nb::module_& m) {
 
   m.def(
       "ransac",
-      [](Rows points3d, Rows observations, const sospnp::Camera& camera, double threshold, double confidence,
+      [](Rows points3d, Rows observations, nb::handle camera_or_K, double threshold, double confidence,
          int max_iterations, uint64_t seed, const std::string& method, bool refine, const std::string& loss,
          double loss_scale, int min_iterations) {
+        // camera_or_K: a CameraNative, or a C-contiguous float64 3x3 K (sospnp.robust has
+        // checked its layout), the pinhole Camera::from_K(K) made here (checked there): no
+        // Python Camera object for the K path.
+        sospnp::Camera from_K;
+        const sospnp::Camera* cam_ptr = nullptr;
+        if (nb::isinstance<sospnp::Camera>(camera_or_K)) {
+          cam_ptr = nb::inst_ptr<sospnp::Camera>(camera_or_K);
+        } else {
+          from_K = sospnp::Camera::from_K(mat3(nb::cast<Mat3>(camera_or_K)));
+          cam_ptr = &from_K;
+        }
+        const sospnp::Camera& camera = *cam_ptr;
         sospnp::RansacOptions o;
         o.threshold = threshold;
         o.confidence = confidence;
@@ -216,6 +217,8 @@ void bind_robust(nb::module_& m) {
         o.refine = refine_options(loss, loss_scale, 100);
         const Eigen::Matrix3Xd X = cols3(points3d, "points3d");
         const auto obs = cols(observations);
+        // (points3d's values: checked by estimate_pose_ransac, the same message)
+        if (!obs.allFinite()) throw sospnp::InvalidInput("points2d: contains NaN or infinite values");
         nb::gil_scoped_release release;
         return sospnp::estimate_pose_ransac(X, obs, camera, o);
       },
@@ -224,12 +227,9 @@ void bind_robust(nb::module_& m) {
       "min_iterations"_a = 0);
 
   nb::class_<sospnp::RefineResult>(m, "RefineResultNative")
-      .def_prop_ro(
-          "R", [](const sospnp::RefineResult& r) { return mat_out(r.R); }, nb::rv_policy::move)
-      .def_prop_ro(
-          "t", [](const sospnp::RefineResult& r) { return mat_out(r.t); }, nb::rv_policy::move)
-      .def_prop_ro(
-          "q", [](const sospnp::RefineResult& r) { return mat_out(r.q); }, nb::rv_policy::move)
+      .def_prop_ro("R", [](const sospnp::RefineResult& r) { return to_array(r.R); })
+      .def_prop_ro("t", [](const sospnp::RefineResult& r) { return to_array(r.t); })
+      .def_prop_ro("q", [](const sospnp::RefineResult& r) { return to_array(r.q); })
       .def_ro("initial_rms", &sospnp::RefineResult::initial_rms)
       .def_ro("rms", &sospnp::RefineResult::rms)
       .def_ro("iterations", &sospnp::RefineResult::iterations)
@@ -255,9 +255,9 @@ void bind_robust(nb::module_& m) {
       [](Rows points3d, Rows observations, const sospnp::Camera& camera, Mat3 R, Vec3 t, double sigma) {
         const Eigen::Matrix3Xd X = cols3(points3d, "points3d");
         const Eigen::Vector3d tv(t.data()[0], t.data()[1], t.data()[2]);
-        return mat_out(sospnp::pose_covariance(X, cols(observations), camera, mat3(R), tv, sigma));
+        return to_array(sospnp::pose_covariance(X, cols(observations), camera, mat3(R), tv, sigma));
       },
-      "points3d"_a, "observations"_a, "camera"_a, "R"_a, "t"_a, "sigma"_a, nb::rv_policy::move);
+      "points3d"_a, "observations"_a, "camera"_a, "R"_a, "t"_a, "sigma"_a);
 
   m.def(
       "reprojection_rms",

@@ -14,6 +14,7 @@
 #include <initializer_list>
 #include <utility>
 
+#include "numpy_out.h"
 #include "sospnp/sospnp.h"
 // Test hook only (_localized_bound): the localized SOS bound of the in-front and wedge proofs.
 #include "geometry/cost.h"
@@ -33,17 +34,28 @@ Eigen::Map<const Eigen::Matrix3Xd> as_cols(const RowsX3& a) {
   return Eigen::Map<const Eigen::Matrix3Xd>(a.data(), 3, static_cast<Eigen::Index>(a.shape(0)));
 }
 
-template <class M>
-nb::ndarray<nb::numpy, double> to_numpy(const M& m) {
-  // Copy into a row-major buffer owned by a capsule.
-  const size_t rows = m.rows(), cols = m.cols();
-  double* buf = new double[rows * cols];
-  for (size_t i = 0; i < rows; ++i)
-    for (size_t j = 0; j < cols; ++j) buf[i * cols + j] = m(i, j);
-  nb::capsule owner(buf, [](void* p) noexcept { delete[] static_cast<double*>(p); });
-  if (cols == 1) return nb::ndarray<nb::numpy, double>(buf, {rows}, owner);
-  return nb::ndarray<nb::numpy, double>(buf, {rows, cols}, owner);
+}  // namespace
+
+namespace sospnp_py {
+NumpyArray numpy_from_rowmajor(const double* data, size_t rows, size_t cols) {
+  static PyObject* const empty = nb::object(nb::module_::import_("numpy").attr("empty")).release().ptr();
+  nb::object shape = cols ? nb::object(nb::make_tuple(rows, cols)) : nb::object(nb::int_(rows));
+  PyObject* args[] = {nullptr, shape.ptr()};
+  nb::object arr =
+      nb::steal(PyObject_Vectorcall(empty, args + 1, 1 | PY_VECTORCALL_ARGUMENTS_OFFSET, nullptr));
+  if (!arr.is_valid()) throw nb::python_error();
+  Py_buffer view;
+  if (PyObject_GetBuffer(arr.ptr(), &view, PyBUF_WRITABLE | PyBUF_C_CONTIGUOUS) != 0)
+    throw nb::python_error();
+  std::copy(data, data + rows * (cols ? cols : 1), static_cast<double*>(view.buf));
+  PyBuffer_Release(&view);
+  return {std::move(arr)};
 }
+}  // namespace sospnp_py
+
+namespace {
+
+using sospnp_py::to_array;
 
 sospnp::SolveOptions make_options(const std::string& method, const std::string& formulation,
                                   int n_slices = 100, int num_threads = 0, bool fast_certificate = true) {
@@ -82,23 +94,70 @@ using Flat = nb::ndarray<const double, nb::numpy, nb::ndim<2>, nb::c_contig, nb:
 
 nb::object validation(const char* fn) { return nb::module_::import_("sospnp._validation").attr(fn); }
 
-Flat rows_arg(nb::handle a, const char* name, size_t cols) {
-  Flat out;
-  if (nb::try_cast(a, out, false) && out.shape(1) == cols) return out;
-  return nb::cast<Flat>(validation("as_rows")(a, name, cols));
+// A C-contiguous float64 array borrowed through the buffer protocol: one PyObject_GetBuffer, where
+// an nb::ndarray cast calls numpy's __dlpack__ (a method call and a capsule per argument, ~0.2 us).
+// Released in the destructor, which runs with the GIL held (solve() reacquires it first).
+class Borrowed {
+ public:
+  Borrowed() = default;
+  Borrowed(const Borrowed&) = delete;
+  Borrowed& operator=(const Borrowed&) = delete;
+  ~Borrowed() { release(); }
+
+  // Borrows `o` if it is C-contiguous float64 with `ndim` dimensions (and shape[1] == cols for
+  // ndim 2, shape (3, 3) for `square3`); false (nothing held, no Python error set) otherwise.
+  bool take(nb::handle o, int ndim, Py_ssize_t cols = -1) {
+    release();
+    if (!PyObject_CheckBuffer(o.ptr())) return false;
+    if (PyObject_GetBuffer(o.ptr(), &view_, PyBUF_C_CONTIGUOUS | PyBUF_FORMAT) != 0) {
+      PyErr_Clear();
+      return false;
+    }
+    held_ = true;
+    const char* f = view_.format ? view_.format : "B";
+    if (*f == '@' || *f == '=' || *f == '<') ++f;  // native / little-endian (x86, arm64)
+    const bool ok = view_.itemsize == 8 && f[0] == 'd' && f[1] == '\0' && view_.ndim == ndim &&
+                    (cols < 0 || (ndim == 2 && view_.shape[1] == cols));
+    if (!ok) release();
+    return ok;
+  }
+  const double* data() const { return static_cast<const double*>(view_.buf); }
+  size_t shape(int i) const { return static_cast<size_t>(view_.shape[i]); }
+
+ private:
+  void release() {
+    if (held_) PyBuffer_Release(&view_);
+    held_ = false;
+  }
+  Py_buffer view_{};
+  bool held_ = false;
+};
+static_assert(PY_LITTLE_ENDIAN, "the '<d' format check assumes a little-endian host");
+
+// (n, cols) rows: as they are, or once through sospnp._validation.as_rows (converts or raises).
+void rows_arg(Borrowed& out, nb::handle a, const char* name, size_t cols) {
+  const auto c = static_cast<Py_ssize_t>(cols);
+  if (out.take(a, 2, c)) return;
+  if (!out.take(validation("as_rows")(a, name, cols), 2, c))
+    throw std::runtime_error(std::string(name) + ": conversion failed");
 }
 
-std::optional<Vec> weights_arg(nb::handle w, size_t n) {
-  if (w.is_none()) return std::nullopt;
-  Vec out;
-  if (nb::try_cast(w, out, false)) return out;
-  return nb::cast<Vec>(validation("as_vector")(w, "weights", n));
+// (n,) weights or none; the length is checked by solve_pnp.
+bool weights_arg(Borrowed& out, nb::handle w, size_t n) {
+  if (w.is_none()) return false;
+  if (out.take(w, 1)) return true;
+  if (!out.take(validation("as_vector")(w, "weights", n), 1))
+    throw std::runtime_error("weights: conversion failed");
+  return true;
 }
 
 Eigen::Matrix3d mat3_arg(nb::handle K, const char* name) {
-  Mat3 out;
-  if (!nb::try_cast(K, out, false)) out = nb::cast<Mat3>(validation("as_camera_matrix")(K, name));
-  return Eigen::Map<const Eigen::Matrix<double, 3, 3, Eigen::RowMajor>>(out.data());
+  Borrowed b;
+  if (!(b.take(K, 2, 3) && b.shape(0) == 3)) {
+    if (!b.take(validation("as_camera_matrix")(K, name), 2, 3) || b.shape(0) != 3)
+      throw std::runtime_error(std::string(name) + ": conversion failed");
+  }
+  return Eigen::Map<const Eigen::Matrix<double, 3, 3, Eigen::RowMajor>>(b.data());
 }
 
 // The camera of the observations: None (they are bearings), a CameraNative, or a 3x3 K, which is
@@ -114,21 +173,22 @@ const sospnp::Camera* camera_arg(nb::handle camera, sospnp::Camera& storage) {
 // camera model (a K is a pinhole camera): Camera::to_bearings, then solve_pnp.
 sospnp::PnPResult solve(nb::handle points3d, nb::handle observations, nb::handle camera, nb::handle weights,
                         const sospnp::SolveOptions& options) {
-  const Flat X = rows_arg(points3d, "points3d", 3);
+  Borrowed X, obs, w;  // released after the GIL is back (declared before `release`)
+  rows_arg(X, points3d, "points3d", 3);
   sospnp::Camera storage;
   const sospnp::Camera* cam = camera_arg(camera, storage);
   const char* name = cam ? "points2d" : "bearings";
   const size_t dim = cam ? static_cast<size_t>(cam->observation_dim()) : 3;
-  const Flat obs = rows_arg(observations, name, dim);
+  rows_arg(obs, observations, name, dim);
   const size_t n = X.shape(0);
   if (obs.shape(0) != n)
     throw sospnp::InvalidInput(std::string(name) + ": expected " + std::to_string(n) +
                                " rows (one per 3D point), got " + std::to_string(obs.shape(0)));
-  const std::optional<Vec> w = weights_arg(weights, n);
+  const bool has_w = weights_arg(w, weights, n);
   const auto N = static_cast<Eigen::Index>(n);
   const Eigen::Map<const Eigen::Matrix3Xd> Xm(X.data(), 3, N);
-  const Eigen::Map<const Eigen::VectorXd> wm(w ? w->data() : nullptr,
-                                             w ? static_cast<Eigen::Index>(w->shape(0)) : 0);
+  const Eigen::Map<const Eigen::VectorXd> wm(has_w ? w.data() : nullptr,
+                                             has_w ? static_cast<Eigen::Index>(w.shape(0)) : 0);
   nb::gil_scoped_release release;
   if (!cam) return sospnp::solve_pnp(Xm, Eigen::Map<const Eigen::Matrix3Xd>(obs.data(), 3, N), wm, options);
   const Eigen::Matrix3Xd U =
@@ -230,14 +290,11 @@ NB_MODULE(_core, m) {
 
   nb::class_<sospnp::Solution>(m, "Solution", "One local minimum of Eq. (1) over rotations.")
       .def_prop_ro(
-          "R", [](const sospnp::Solution& s) { return to_numpy(s.R); }, nb::rv_policy::move,
-          "rotation (3, 3), world to camera")
+          "R", [](const sospnp::Solution& s) { return to_array(s.R); }, "rotation (3, 3), world to camera")
       .def_prop_ro(
-          "t", [](const sospnp::Solution& s) { return to_numpy(s.t); }, nb::rv_policy::move,
-          "translation (3,)")
+          "t", [](const sospnp::Solution& s) { return to_array(s.t); }, "translation (3,)")
       .def_prop_ro(
-          "q", [](const sospnp::Solution& s) { return to_numpy(s.q); }, nb::rv_policy::move,
-          "quaternion (w, x, y, z)")
+          "q", [](const sospnp::Solution& s) { return to_array(s.q); }, "quaternion (w, x, y, z)")
       .def_ro("cost", &sospnp::Solution::cost, "Eq. (1) at this pose")
       .def_ro("n_positive_depth", &sospnp::Solution::n_positive_depth, "points in front of the camera")
       .def("__repr__", [](const sospnp::Solution& s) {
@@ -247,14 +304,11 @@ NB_MODULE(_core, m) {
 
   nb::class_<sospnp::PnPResult>(m, "PnPResult", "Result of sospnp.solve_pnp.")
       .def_prop_ro(
-          "R", [](const sospnp::PnPResult& r) { return to_numpy(r.R); }, nb::rv_policy::move,
-          "rotation (3, 3), world to camera")
+          "R", [](const sospnp::PnPResult& r) { return to_array(r.R); }, "rotation (3, 3), world to camera")
       .def_prop_ro(
-          "t", [](const sospnp::PnPResult& r) { return to_numpy(r.t); }, nb::rv_policy::move,
-          "translation (3,)")
+          "t", [](const sospnp::PnPResult& r) { return to_array(r.t); }, "translation (3,)")
       .def_prop_ro(
-          "q", [](const sospnp::PnPResult& r) { return to_numpy(r.q); }, nb::rv_policy::move,
-          "quaternion (w, x, y, z), Hamilton")
+          "q", [](const sospnp::PnPResult& r) { return to_array(r.q); }, "quaternion (w, x, y, z), Hamilton")
       .def_ro("cost", &sospnp::PnPResult::cost, "Eq. (1) at (R, t), input units")
       .def_ro("gamma", &sospnp::PnPResult::gamma, "SDP objective (not rigorous)")
       .def_ro("lower_bound", &sospnp::PnPResult::lower_bound, "rigorous lower bound on the global minimum")

@@ -90,7 +90,8 @@ def check_count(value, name: str, minimum: int, allow_none: bool = False) -> int
     """An integer >= minimum (bools and floats refused); None -> 0 where allowed."""
     if value is None and allow_none:
         return 0
-    if isinstance(value, (bool, np.bool_)) or not isinstance(value, numbers.Integral):
+    if type(value) is not int and (isinstance(value, (bool, np.bool_))  # int: the fast path
+                                   or not isinstance(value, numbers.Integral)):
         raise TypeError(f"{name}: expected an integer, got {value!r}")
     value = int(value)
     if value < minimum:
@@ -109,7 +110,9 @@ def check_bool(value, name: str) -> bool:
 def check_real(value, name: str, *, positive: bool = False, lo: float | None = None,
                hi: float | None = None) -> float:
     """A finite real number (bools refused), optionally > 0 or in the open interval (lo, hi)."""
-    if isinstance(value, (bool, np.bool_)) or not isinstance(value, numbers.Real):
+    t = type(value)  # float and int: the fast path (the ABC checks cost ~0.3 us)
+    if t is not float and t is not int and (isinstance(value, (bool, np.bool_))
+                                            or not isinstance(value, numbers.Real)):
         raise TypeError(f"{name}: expected a real number, got {value!r}")
     v = float(value)
     if not math.isfinite(v):

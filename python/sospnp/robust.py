@@ -130,13 +130,14 @@ class RefinedResult:
     def __init__(self, certificate: PnPResult, refined: Any, points3d: np.ndarray,
                  points2d: np.ndarray, camera: Camera) -> None:
         self.certificate = certificate
-        self.R = np.asarray(refined.R)
-        self.t = np.asarray(refined.t)
-        self.q = np.asarray(refined.q)
-        self.reprojection_rms = float(refined.rms)
-        self.initial_rms = float(refined.initial_rms)
-        self.lm_iterations = int(refined.iterations)
-        self.converged = bool(refined.converged)
+        # the native fields are already numpy float64 arrays, float, int, bool
+        self.R = refined.R
+        self.t = refined.t
+        self.q = refined.q
+        self.reprojection_rms = refined.rms
+        self.initial_rms = refined.initial_rms
+        self.lm_iterations = refined.iterations
+        self.converged = refined.converged
         self._data = (points3d, points2d, camera)
 
     # The object-space certificate's fields, typed as in PnPResult.
@@ -250,21 +251,21 @@ class RansacResult:
     status: str
 
     def __init__(self, native: Any, points3d: np.ndarray, points2d: np.ndarray,
-                 camera: Camera) -> None:
-        self.R = np.asarray(native.R)
-        self.t = np.asarray(native.t)
-        self.q = np.asarray(native.q)
-        self.inliers = np.asarray(native.inliers, dtype=bool)
-        self.n_inliers = int(native.n_inliers)
-        self.iterations = int(native.iterations)
-        self.n_local_optimisations = int(native.n_local_optimisations)
-        self.reprojection_rms = float(native.reprojection_rms)
-        self.score = float(native.score)
-        self.refined = bool(native.refined)
-        self.success = bool(native.success)
-        self.certificate = native.certificate
-        c = self.certificate
-        self.certified = bool(c.certified)
+                 camera: Camera | np.ndarray) -> None:
+        # the native fields are already numpy float64 / bool arrays, int, float, bool, str
+        self.R = native.R
+        self.t = native.t
+        self.q = native.q
+        self.inliers = native.inliers
+        self.n_inliers = native.n_inliers
+        self.iterations = native.iterations
+        self.n_local_optimisations = native.n_local_optimisations
+        self.reprojection_rms = native.reprojection_rms
+        self.score = native.score
+        self.refined = native.refined
+        self.success = native.success
+        self.certificate = c = native.certificate
+        self.certified = c.certified
         self.lower_bound = c.lower_bound
         self.gap = c.gap
         self.rel_gap = c.rel_gap
@@ -274,7 +275,7 @@ class RansacResult:
 
     def covariance(self, sigma_px: float) -> NDArray[np.float64]:
         """6x6 covariance of (w, t) at the returned pose over the inliers."""
-        X, x, cam = self._data
+        X, x, cam = self._data  # cam: a Camera or a checked K
         m = self.inliers
         return pose_covariance(X[m], x[m], cam, self.R, self.t, sigma_px)
 
@@ -304,17 +305,31 @@ def estimate_pose_ransac(points3d: ArrayLike, points2d: ArrayLike,
     For the ``"bearing"`` camera ``points2d`` are (n, 3) bearings and the threshold is the angle
     ``threshold_rad`` (default: ``threshold_px / 1000``, i.e. 4 px at a 1000 px focal length).
     """
-    camera = as_camera_arg(camera)
+    if type(camera) is np.ndarray:
+        # a K: the pinhole camera Camera::from_K(K), made (and checked) in C++; the Camera
+        # object is made only if covariance() asks for it
+        camera = as_camera_matrix(camera, "camera")
+        native_camera, is_bearing, dim = camera, False, 2
+    else:
+        camera = as_camera_arg(camera)
+        native_camera, is_bearing = camera._native, camera.is_bearing
+        dim = 3 if is_bearing else 2
     check_method(method)
     if refine not in (None, "none", "lm"):
         raise ValueError(f"refine: expected None, 'none' or 'lm', got {refine!r}")
     if refine != "lm" and (not isinstance(loss, str) or loss != "none" or loss_scale != 1.0):
         raise ValueError("loss: loss= and loss_scale= apply only with refine='lm'")
     loss_scale = check_loss(loss, loss_scale)
-    X = _points(points3d)
-    x = _observations(points2d, camera, X.shape[0])
+    # layouts here; the values (finite points3d, points2d) are checked in C++, same messages
+    X = as_rows(points3d, "points3d", 3)
+    n = X.shape[0]
+    if n < 3:
+        raise ValueError(f"points3d: need at least 3 points, got {n}")
+    x = as_rows(points2d, "points2d", dim)
+    if x.shape[0] != n:
+        raise ValueError(f"points2d: expected {n} rows (one per 3D point), got {x.shape[0]}")
     th = check_real(threshold_px, "threshold_px", positive=True)
-    if camera.is_bearing:
+    if is_bearing:
         th = th / 1000.0 if threshold_rad is None else check_real(threshold_rad, "threshold_rad",
                                                                    positive=True)
     elif threshold_rad is not None:
@@ -326,6 +341,6 @@ def estimate_pose_ransac(points3d: ArrayLike, points2d: ArrayLike,
         raise TypeError(f"seed: expected an integer, got {seed!r}")
     if not 0 <= seed < 2**64:
         raise ValueError(f"seed: expected an integer in [0, 2**64), got {seed!r}")
-    native = _core.ransac(X, x, camera._native, th, confidence, iters, int(seed), method,
+    native = _core.ransac(X, x, native_camera, th, confidence, iters, int(seed), method,
                           refine == "lm", loss, loss_scale, min_iters)
     return RansacResult(native, X, x, camera)
