@@ -6,6 +6,7 @@ module skips itself when ``sospnp`` cannot be imported.
 
 from __future__ import annotations
 
+import contextlib
 import sys
 from pathlib import Path
 
@@ -176,11 +177,28 @@ def cpp_build(tmp_path_factory) -> CppBuild:
     else:
         args += ["-DSOSPNP_SANITIZE=OFF", "-DCMAKE_BUILD_TYPE=Release"]
     stamp = root / "configure-args.json"
-    if not (stamp.exists() and json.loads(stamp.read_text()) == args
-            and (b.tree / "CMakeCache.txt").exists()):
-        shutil.rmtree(b.tree, ignore_errors=True)  # other settings: configure afresh
-        b.run(["cmake", "-S", REPO_ROOT / "examples" / "cpp", "-B", b.tree, *args])
-        stamp.write_text(json.dumps(args))
-    b.run(["cmake", "--build", b.tree, "-j", str(os.cpu_count() or 2)], timeout=3600)
-    b.run(["cmake", "--install", b.tree])
+    with _build_lock(root / "build.lock"):  # pytest-xdist: one worker builds, the others wait
+        if not (stamp.exists() and json.loads(stamp.read_text()) == args
+                and (b.tree / "CMakeCache.txt").exists()):
+            shutil.rmtree(b.tree, ignore_errors=True)  # other settings: configure afresh
+            b.run(["cmake", "-S", REPO_ROOT / "examples" / "cpp", "-B", b.tree, *args])
+            stamp.write_text(json.dumps(args))
+        b.run(["cmake", "--build", b.tree, "-j", str(os.cpu_count() or 2)], timeout=3600)
+        b.run(["cmake", "--install", b.tree])
     return b
+
+
+@contextlib.contextmanager
+def _build_lock(path: Path):
+    """An exclusive lock on `path` (POSIX flock; no lock where fcntl is missing)."""
+    try:
+        import fcntl
+    except ImportError:
+        yield
+        return
+    with open(path, "w") as f:
+        fcntl.flock(f, fcntl.LOCK_EX)
+        try:
+            yield
+        finally:
+            fcntl.flock(f, fcntl.LOCK_UN)

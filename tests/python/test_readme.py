@@ -242,7 +242,7 @@ def test_ci_runs_the_readme_install_and_test_commands():
     quick = quick[:quick.index("\n## ", 5)]
     lines = [ln.strip() for b in readme_blocks(quick) if b.lang in SH_LANGS
              for ln in b.code.splitlines() if ln.strip() and not ln.strip().startswith("#")]
-    assert any("pytest tests" in ln for ln in lines)
+    assert any(re.search(r"pytest( -\S+( \w+)?)* tests$", ln) for ln in lines)
     ci = (ROOT / ".ci" / "run").read_text().splitlines()
     for ln in lines:
         assert ln in ci, f".ci/run lacks the README's command: {ln}"
