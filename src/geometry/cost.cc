@@ -369,6 +369,104 @@ void accumulate_cost_chunk(const CostChunk& c, bool weighted, CostSums& acc) {
   accumulate_cost_chunk_base(c, weighted, acc);
 }
 
+// The rig's sums of one chunk (RayOrigins), after its alpha, w and beta are final (bearings of
+// extreme length redone): with c = O - ref masked to 0 where w = 0 and w e = w c - alpha c
+// (alpha = w u u^T, so w e = w Q c):  acc[0..3) += w e, acc[3..12) += w e p^T (row-major),
+// acc[12] += c^T w e, acc[13] += (c - c) (0 iff every origin coordinate is finite; O is zero
+// past the chunk's points), over the blocks k < nk (nk a multiple of kLanes: past the points
+// every term is 0). Lane l takes the points k = l mod kLanes, in kW-lane sweeps as
+// accumulate_cost_chunk_impl: the same operations on the same points in every copy.
+using RaySums = double[14][kLanes];
+typedef long long LanesI __attribute__((vector_size(8 * kLanes)));
+typedef long long HalfLanesI __attribute__((vector_size(4 * kLanes)));
+template <class V>
+struct LaneInt;
+template <>
+struct LaneInt<Lanes> {
+  using I = LanesI;
+};
+template <>
+struct LaneInt<HalfLanes> {
+  using I = HalfLanesI;
+};
+// kW packed points (3 kW doubles from p) as their x, y and z lanes.
+SOSPNP_INLINE void deinterleave_lanes(const double* p, Lanes& x, Lanes& y, Lanes& z) {
+  const Lanes v0 = loadv<Lanes>(p), v1 = loadv<Lanes>(p + 8), v2 = loadv<Lanes>(p + 16);
+  x = __builtin_shuffle(__builtin_shuffle(v0, v1, LanesI{0, 3, 6, 9, 12, 15, 0, 0}), v2,
+                        LanesI{0, 1, 2, 3, 4, 5, 10, 13});
+  y = __builtin_shuffle(__builtin_shuffle(v0, v1, LanesI{1, 4, 7, 10, 13, 0, 0, 0}), v2,
+                        LanesI{0, 1, 2, 3, 4, 8, 11, 14});
+  z = __builtin_shuffle(__builtin_shuffle(v0, v1, LanesI{2, 5, 8, 11, 14, 0, 0, 0}), v2,
+                        LanesI{0, 1, 2, 3, 4, 9, 12, 15});
+}
+SOSPNP_INLINE void deinterleave_lanes(const double* p, HalfLanes& x, HalfLanes& y, HalfLanes& z) {
+  const HalfLanes v0 = loadv<HalfLanes>(p), v1 = loadv<HalfLanes>(p + 4), v2 = loadv<HalfLanes>(p + 8);
+  x = __builtin_shuffle(__builtin_shuffle(v0, v1, HalfLanesI{0, 3, 6, 0}), v2, HalfLanesI{0, 1, 2, 5});
+  y = __builtin_shuffle(__builtin_shuffle(v0, v1, HalfLanesI{1, 4, 7, 0}), v2, HalfLanesI{0, 1, 2, 6});
+  z = __builtin_shuffle(__builtin_shuffle(v0, v1, HalfLanesI{2, 5, 0, 0}), v2, HalfLanesI{0, 1, 4, 7});
+}
+
+template <class V>
+SOSPNP_INLINE void accumulate_rays_impl(const CostChunk& __restrict c, const double* __restrict O,
+                                        const double* ref, int nk, RaySums& __restrict acc) {
+  using I = typename LaneInt<V>::I;
+  constexpr int kW = static_cast<int>(sizeof(V) / sizeof(double));
+  const V r0 = V{} + ref[0], r1 = V{} + ref[1], r2 = V{} + ref[2];
+  for (int h = 0; h < kLanes; h += kW) {
+    V s[14];
+    for (int j = 0; j < 14; ++j) s[j] = loadv<V>(acc[j] + h);
+    for (int k = h; k < nk; k += kLanes) {
+      V o0, o1, o2;
+      deinterleave_lanes(O + 3 * k, o0, o1, o2);
+      s[13] += ((o0 - o0) + (o1 - o1)) + (o2 - o2);
+      const V w = loadv<V>(c.w + k);
+      const I use = w > 0.0;
+      const V c0 = (V)((I)(o0 - r0) & use), c1 = (V)((I)(o1 - r1) & use), c2 = (V)((I)(o2 - r2) & use);
+      const V a00 = loadv<V>(c.alpha[0] + k), a01 = loadv<V>(c.alpha[1] + k), a02 = loadv<V>(c.alpha[2] + k),
+              a11 = loadv<V>(c.alpha[3] + k), a12 = loadv<V>(c.alpha[4] + k), a22 = loadv<V>(c.alpha[5] + k);
+      const V e0 = w * c0 - ((a00 * c0 + a01 * c1) + a02 * c2);
+      const V e1 = w * c1 - ((a01 * c0 + a11 * c1) + a12 * c2);
+      const V e2 = w * c2 - ((a02 * c0 + a12 * c1) + a22 * c2);
+      const V p0 = loadv<V>(c.beta[6] + k), p1 = loadv<V>(c.beta[7] + k), p2 = loadv<V>(c.beta[8] + k);
+      s[0] += e0;
+      s[1] += e1;
+      s[2] += e2;
+      s[3] += e0 * p0;
+      s[4] += e0 * p1;
+      s[5] += e0 * p2;
+      s[6] += e1 * p0;
+      s[7] += e1 * p1;
+      s[8] += e1 * p2;
+      s[9] += e2 * p0;
+      s[10] += e2 * p1;
+      s[11] += e2 * p2;
+      s[12] += (c0 * e0 + c1 * e1) + c2 * e2;
+    }
+    for (int j = 0; j < 14; ++j) storev(acc[j] + h, s[j]);
+  }
+}
+#ifdef SOSPNP_COST_DISPATCH
+SOSPNP_T512 void accumulate_rays_512(const CostChunk& c, const double* O, const double* ref, int nk,
+                                     RaySums& acc) {
+  accumulate_rays_impl<Lanes>(c, O, ref, nk, acc);
+}
+SOSPNP_T256 void accumulate_rays_256(const CostChunk& c, const double* O, const double* ref, int nk,
+                                     RaySums& acc) {
+  accumulate_rays_impl<HalfLanes>(c, O, ref, nk, acc);
+}
+#endif
+void accumulate_rays_base(const CostChunk& c, const double* O, const double* ref, int nk, RaySums& acc) {
+  accumulate_rays_impl<HalfLanes>(c, O, ref, nk, acc);
+}
+void accumulate_rays(const CostChunk& c, const double* O, const double* ref, int nk, RaySums& acc) {
+#ifdef SOSPNP_COST_DISPATCH
+  const int level = simd_level();
+  if (level >= 2) return accumulate_rays_512(c, O, ref, nk, acc);
+  if (level >= 1) return accumulate_rays_256(c, O, ref, nk, acc);
+#endif
+  accumulate_rays_base(c, O, ref, nk, acc);
+}
+
 template <bool Weighted>
 SOSPNP_INLINE int eq1_kernel_impl(const double* __restrict X, const double* __restrict U,
                                   const double* __restrict W, int n, const double* R, const double* o,
@@ -490,6 +588,12 @@ Eigen::Vector4d linear_rotation_estimate(const Cost& cost) {
 Cost build_cost(const Eigen::Ref<const Eigen::Matrix3Xd>& points,
                 const Eigen::Ref<const Eigen::Matrix3Xd>& bearings,
                 const Eigen::Ref<const Eigen::VectorXd>& weights) {
+  return build_cost(points, bearings, weights, nullptr);
+}
+
+Cost build_cost(const Eigen::Ref<const Eigen::Matrix3Xd>& points,
+                const Eigen::Ref<const Eigen::Matrix3Xd>& bearings,
+                const Eigen::Ref<const Eigen::VectorXd>& weights, RayOrigins* rays) {
   Cost cost;
   const int n = static_cast<int>(points.cols());
   cost.n = n;
@@ -523,6 +627,8 @@ Cost build_cost(const Eigen::Ref<const Eigen::Matrix3Xd>& points,
     Eigen::Matrix<double, 3, kChunk> Xc = Eigen::Matrix<double, 3, kChunk>::Zero();
     Eigen::Matrix<double, 3, kChunk> Uc = Eigen::Matrix<double, 3, kChunk>::Zero();
     Eigen::Matrix<double, kChunk, 1> Wc = Eigen::Matrix<double, kChunk, 1>::Zero();
+    alignas(64) kernels::RaySums racc = {};
+    Eigen::Matrix<double, 3, kChunk> Oc;  // origins' copy (rays): zero past the chunk's points
     const bool packed = points.outerStride() == 3 && bearings.outerStride() == 3;
     const double* w_all = weighted ? weights.data() : nullptr;
     for (int i0 = 0; i0 < n; i0 += kChunk) {
@@ -555,9 +661,26 @@ Cost build_cost(const Eigen::Ref<const Eigen::Matrix3Xd>& points,
         }
       }
       kernels::accumulate_cost_chunk(chunk, weighted, acc);
+      if (rays) {  // the rig's sums on the chunk's final alpha, w and beta
+        // The chunk's blocks of kLanes with points in them (past them every term is 0).
+        const int nk = (m + kLanes - 1) / kLanes * kLanes;
+        const double* O = rays->data + rays->stride * i0;
+        if (rays->stride != 3 || m < kChunk) {
+          for (int k = 0; k < nk; ++k)
+            for (int a = 0; a < 3; ++a) Oc(a, k) = k < m ? O[rays->stride * k + a] : 0.0;
+          O = Oc.data();
+        }
+        kernels::accumulate_rays(chunk, O, rays->ref, nk, racc);
+      }
     }
     for (int a = 0; a < 7; ++a)
       for (int j = 0; j < 10; ++j) M(a, j) = lane_sum(acc[a][j]);
+    if (rays) {
+      for (int a = 0; a < 6; ++a) rays->sums[a] = M(a, 9);
+      rays->sums[6] = M(6, 9);
+      for (int j = 0; j < 13; ++j) rays->sums[7 + j] = lane_sum(racc[j]);
+      rays->finite = lane_sum(racc[13]) == 0;
+    }
   }
   const double sum_w = M(6, 9);
   const Eigen::Vector3d sum_p = M.block<1, 3>(6, 6).transpose();

@@ -55,6 +55,26 @@ Cost build_cost(const Eigen::Ref<const Eigen::Matrix3Xd>& points,
                 const Eigen::Ref<const Eigen::Matrix3Xd>& bearings,
                 const Eigen::Ref<const Eigen::VectorXd>& weights);
 
+// The ray origins of a rig (geometry/generalized_cost.h) for build_cost's pass: the sums of the
+// generalized cost in the same pass over the points (the points and bearings read once).
+// Raw units over the points that count (w' = w / wmax > 0; p = X - origin, c = C - ref,
+// e = Q c = c - u (u^T c)): sums[0..6) sum w' u u^T (sym 00 01 02 11 12 22), sums[6] sum w'
+// (build_cost's own sums), sums[7..10) sum w' e, sums[10..19) sum w' e p^T (row-major),
+// sums[19] sum w' c^T e.
+struct RayOrigins {
+  const double* data = nullptr;  // 3 x n columns
+  Eigen::Index stride = 3;       // outer stride of the columns
+  const double* ref = nullptr;   // the shift of the origins (3 values)
+  double sums[20] = {};
+  bool finite = true;  // out: every origin coordinate is finite (zero-weight points included)
+};
+
+// build_cost with the rig's sums in the same pass (rays: null for build_cost; the Cost is the
+// same bits either way).
+Cost build_cost(const Eigen::Ref<const Eigen::Matrix3Xd>& points,
+                const Eigen::Ref<const Eigen::Matrix3Xd>& bearings,
+                const Eigen::Ref<const Eigen::VectorXd>& weights, RayOrigins* rays);
+
 // Eq. (1) evaluated directly at (R, t) on centred points (accurate for tiny residuals); in the
 // same pass, the number of points in front of the camera (u_i^T (R p_i + t) > 0) when asked.
 double eq1_cost(const Cost& cost, const Eigen::Matrix3d& R, const Eigen::Vector3d& t,

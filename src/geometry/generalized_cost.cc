@@ -8,12 +8,14 @@
 #endif
 
 // Passes over the rays of a rig solve beyond build_cost's: a scan of the origins that stops at the
-// first one off the reference (central or not), the sums of the generalized cost (which also
-// check the origins' values) and Eq. (1) with origins once per candidate minimum. The two
-// per-point kernels take kLanes points at a time straight from the packed (3, n) columns (a
+// first one off the reference (central or not) and Eq. (1) with origins once per candidate
+// minimum. The sums of the generalized cost (and the origins' values check) are made in
+// build_cost's own pass over the points (RayOrigins, geometry/cost.cc: per chunk of 64 points on
+// its structure-of-arrays alpha = w u u^T, w and p, so the points and bearings are read once).
+// The Eq. (1) kernel takes kLanes points at a time straight from the packed (3, n) columns (a
 // permute deinterleaves x, y, z; strided columns and the last partial block go through a padded
 // copy) into kLanes partial sums per accumulator, combined by one fixed tree. On x86-64 Linux
-// with GCC each is compiled three times (AVX-512 + FMA with explicit mask registers, AVX2 + FMA
+// with GCC it is compiled three times (AVX-512 + FMA with explicit mask registers, AVX2 + FMA
 // and the baseline on GCC's generic vectors) and the CPU picks one, as geometry/cost.cc's
 // kernels: bit-identical on one machine, the last bits may differ between CPU families (FMA or
 // not); tests/cpp/test_generalized.cc checks each copy against long double.
@@ -57,13 +59,12 @@ struct Cols {
 };
 Cols cols(const Eigen::Ref<const Eigen::Matrix3Xd>& m) { return Cols{m.data(), m.outerStride()}; }
 
-// The sums of the second pass in normalised units (p' = (p - o) s^-1, c' = (c - c_ref) s^-1,
-// w' = w / wmax, e = Q c' = c' - v (v^T c') / |v|^2):
-//   sum w' v v^T / |v|^2 (sym 00 01 02 11 12 22), sum w', sum w' e, sum w' e p'^T (row-major),
-//   sum w' c'^T e.
+// The sums of the generalized cost in normalised units (p' = (p - o) s^-1, c' = (c - c_ref) s^-1,
+// w' = w / wmax, e = Q c' = c' - u (u^T c')): sum w' u u^T (sym 00 01 02 11 12 22), sum w',
+// sum w' e, sum w' e p'^T (row-major), sum w' c'^T e (RayOrigins::sums' order).
 constexpr int kSums = 20;
-// The kernels sum on p - o and c - c_ref (as build_cost, the scale after the sums): sum w' e
-// scales by s^-1, sum w' e p'^T and sum w' c'^T e by s^-2.
+// build_cost's pass sums on p - o and c - c_ref (the scale after the sums): sum w' e scales by
+// s^-1, sum w' e p'^T and sum w' c'^T e by s^-2.
 SOSPNP_GEN_INLINE double sums_scale(int j, double inv_s) {
   return j < 7 ? 1.0 : j < 10 ? inv_s : inv_s * inv_s;
 }
@@ -189,76 +190,6 @@ SOSPNP_GEN_INLINE void for_lanes(Cols X, Cols U, Cols O, const double* Wt, int n
   SOSPNP_GEN_FOR_LANES_BODY
 }
 
-// Adds the sums of the points with w > 0 and bearings of normal length into out; returns how
-// many points with w > 0 it left out (extreme bearings: the caller adds them). *fin: 0 iff every
-// origin coordinate is finite (c - c is 0 exactly iff c is finite).
-template <class V>
-SOSPNP_GEN_INLINE int sums_body(Cols X, Cols U, Cols O, const double* Wt, double wmax, int n, const double* o,
-                                const double* r, double inv_s, double* out, double* fin) {
-  using I = typename VecTraits<V>::I;
-  constexpr int W = VecTraits<V>::W;
-  alignas(64) double acc[kSums + 2][kLanes];
-  const V ids = lane_ids<V>(), one = splat<V>(1.0), zero = splat<V>(0.0);
-  const V o0 = splat<V>(o[0]), o1 = splat<V>(o[1]), o2 = splat<V>(o[2]);
-  const V r0 = splat<V>(r[0]), r1 = splat<V>(r[1]), r2 = splat<V>(r[2]);
-  const V wm = splat<V>(wmax);
-  for (int s = 0; s < kLanes / W; ++s) {
-    V a[kSums + 2];
-    for (V& v : a) v = zero;
-    auto body = [&](const double* px, const double* pu, const double* pc, const double* pw,
-                    int m) SOSPNP_GEN_INLINE_LAMBDA {
-      V x0, x1, x2, v0, v1, v2, c0, c1, c2;
-      deinterleave(px, x0, x1, x2);
-      deinterleave(pu, v0, v1, v2);
-      deinterleave(pc, c0, c1, c2);
-      const I inside = ids < static_cast<double>(m);
-      a[21] += inside ? ((c0 - c0) + (c1 - c1)) + (c2 - c2) : zero;
-      const V wi = pw ? loadv<V>(pw) / wm : one;
-      const I counted = inside & (wi > 0.0);
-      const I normal = normal_lanes(v0, v1, v2);
-      const I use = counted & normal;
-      a[20] += (counted & ~normal) ? one : zero;
-      const V p0 = use ? (x0 - o0) : zero, p1 = use ? (x1 - o1) : zero, p2 = use ? (x2 - o2) : zero;
-      c0 = use ? (c0 - r0) : zero;
-      c1 = use ? (c1 - r1) : zero;
-      c2 = use ? (c2 - r2) : zero;
-      v0 = use ? v0 : one;
-      v1 = use ? v1 : zero;
-      v2 = use ? v2 : zero;
-      const V w = use ? wi : zero;
-      const V ib = 1.0 / (v0 * v0 + v1 * v1 + v2 * v2);
-      const V wb = w * ib;
-      const V f = (v0 * c0 + v1 * c1 + v2 * c2) * ib;
-      const V we0 = w * (c0 - v0 * f), we1 = w * (c1 - v1 * f), we2 = w * (c2 - v2 * f);
-      a[0] += wb * (v0 * v0);
-      a[1] += wb * (v0 * v1);
-      a[2] += wb * (v0 * v2);
-      a[3] += wb * (v1 * v1);
-      a[4] += wb * (v1 * v2);
-      a[5] += wb * (v2 * v2);
-      a[6] += w;
-      a[7] += we0;
-      a[8] += we1;
-      a[9] += we2;
-      a[10] += we0 * p0;
-      a[11] += we0 * p1;
-      a[12] += we0 * p2;
-      a[13] += we1 * p0;
-      a[14] += we1 * p1;
-      a[15] += we1 * p2;
-      a[16] += we2 * p0;
-      a[17] += we2 * p1;
-      a[18] += we2 * p2;
-      a[19] += (c0 * we0 + c1 * we1) + c2 * we2;
-    };
-    for_lanes<W>(X, U, O, Wt, n, s, body);
-    for (int j = 0; j < kSums + 2; ++j) __builtin_memcpy(acc[j] + s * W, &a[j], sizeof(V));
-  }
-  for (int j = 0; j < kSums; ++j) out[j] = lane_sum(acc[j]) * sums_scale(j, inv_s);
-  *fin = lane_sum(acc[21]);
-  return static_cast<int>(lane_sum(acc[20]));
-}
-
 // Eq. (1) with origins over the points of normal bearings (x = R (X - o) + t_shift - (c - c_ref)):
 // out[0] the weighted sum of squared residuals, *count the positive depths among them (zero
 // weights included). Returns how many points it left out (extreme bearings: the caller adds them).
@@ -319,19 +250,11 @@ SOSPNP_GEN_INLINE int eq1_body(Cols X, Cols U, Cols O, const double* Wt, int n, 
   return static_cast<int>(lane_sum(acc[2]));
 }
 
-int sums_base(Cols X, Cols U, Cols O, const double* W, double wmax, int n, const double* o, const double* r,
-              double inv_s, double* out, double* fin) {
-  return sums_body<D2>(X, U, O, W, wmax, n, o, r, inv_s, out, fin);
-}
 int eq1_base(Cols X, Cols U, Cols O, const double* W, int n, const double* R, const double* o,
              const double* ts, const double* r, double* out, int* count) {
   return eq1_body<D2>(X, U, O, W, n, R, o, ts, r, out, count);
 }
 #ifdef SOSPNP_GEN_DISPATCH
-SOSPNP_GEN_T256 int sums_256(Cols X, Cols U, Cols O, const double* W, double wmax, int n, const double* o,
-                             const double* r, double inv_s, double* out, double* fin) {
-  return sums_body<D4>(X, U, O, W, wmax, n, o, r, inv_s, out, fin);
-}
 SOSPNP_GEN_T256 int eq1_256(Cols X, Cols U, Cols O, const double* W, int n, const double* R, const double* o,
                             const double* ts, const double* r, double* out, int* count) {
   return eq1_body<D4>(X, U, O, W, n, R, o, ts, r, out, count);
@@ -366,71 +289,6 @@ SOSPNP_GEN_INLINE512 __mmask8 normal512(__m512d b0, __m512d b1, __m512d b2) {
   const __m512d m = max512(max512(_mm512_abs_pd(b0), _mm512_abs_pd(b1)), _mm512_abs_pd(b2));
   return _mm512_cmp_pd_mask(m, _mm512_set1_pd(kAbsLo), _CMP_GE_OQ) &
          _mm512_cmp_pd_mask(m, _mm512_set1_pd(kAbsHi), _CMP_LE_OQ);
-}
-
-SOSPNP_GEN_T512 int sums_512(Cols X, Cols U, Cols O, const double* Wt, double wmax, int n, const double* o,
-                             const double* r, double inv_s, double* out, double* fin) {
-  const __m512d one = _mm512_set1_pd(1.0), zero = _mm512_setzero_pd();
-  const __m512d o0 = _mm512_set1_pd(o[0]), o1 = _mm512_set1_pd(o[1]), o2 = _mm512_set1_pd(o[2]);
-  const __m512d r0 = _mm512_set1_pd(r[0]), r1 = _mm512_set1_pd(r[1]), r2 = _mm512_set1_pd(r[2]);
-  const __m512d wm = _mm512_set1_pd(wmax);
-  __m512d a[kSums];
-  for (__m512d& v : a) v = zero;
-  int odd = 0, bad = 0;
-  auto body = [&](const double* px, const double* pu, const double* pc, const double* pw,
-                  int m) SOSPNP_GEN_T512 SOSPNP_GEN_INLINE_LAMBDA {
-    __m512d x0, x1, x2, v0, v1, v2, c0, c1, c2;
-    deinterleave512(px, x0, x1, x2);
-    deinterleave512(pu, v0, v1, v2);
-    deinterleave512(pc, c0, c1, c2);
-    const __mmask8 inside = lanes_below(m);
-    const __m512d f_ = ((c0 - c0) + (c1 - c1)) + (c2 - c2);
-    bad += __builtin_popcount(inside & ~_mm512_cmp_pd_mask(f_, zero, _CMP_EQ_OQ) & 0xFF);
-    const __m512d wi = pw ? _mm512_loadu_pd(pw) / wm : one;
-    const __mmask8 counted = inside & _mm512_cmp_pd_mask(wi, zero, _CMP_GT_OQ);
-    const __mmask8 normal = normal512(v0, v1, v2);
-    const __mmask8 use = counted & normal;
-    odd += __builtin_popcount(counted & ~normal & 0xFF);
-    const __m512d p0 = _mm512_maskz_sub_pd(use, x0, o0), p1 = _mm512_maskz_sub_pd(use, x1, o1),
-                  p2 = _mm512_maskz_sub_pd(use, x2, o2);
-    c0 = _mm512_maskz_sub_pd(use, c0, r0);
-    c1 = _mm512_maskz_sub_pd(use, c1, r1);
-    c2 = _mm512_maskz_sub_pd(use, c2, r2);
-    v0 = _mm512_mask_blend_pd(use, one, v0);
-    v1 = _mm512_maskz_mov_pd(use, v1);
-    v2 = _mm512_maskz_mov_pd(use, v2);
-    const __m512d w = _mm512_maskz_mov_pd(use, wi);
-    const __m512d ib = one / (v0 * v0 + v1 * v1 + v2 * v2);
-    const __m512d wb = w * ib;
-    const __m512d f = (v0 * c0 + v1 * c1 + v2 * c2) * ib;
-    const __m512d we0 = w * (c0 - v0 * f), we1 = w * (c1 - v1 * f), we2 = w * (c2 - v2 * f);
-    a[0] += wb * (v0 * v0);
-    a[1] += wb * (v0 * v1);
-    a[2] += wb * (v0 * v2);
-    a[3] += wb * (v1 * v1);
-    a[4] += wb * (v1 * v2);
-    a[5] += wb * (v2 * v2);
-    a[6] += w;
-    a[7] += we0;
-    a[8] += we1;
-    a[9] += we2;
-    a[10] += we0 * p0;
-    a[11] += we0 * p1;
-    a[12] += we0 * p2;
-    a[13] += we1 * p0;
-    a[14] += we1 * p1;
-    a[15] += we1 * p2;
-    a[16] += we2 * p0;
-    a[17] += we2 * p1;
-    a[18] += we2 * p2;
-    a[19] += (c0 * we0 + c1 * we1) + c2 * we2;
-  };
-  for_lanes512<8>(X, U, O, Wt, n, 0, body);
-  alignas(64) double acc[kSums][kLanes];
-  for (int j = 0; j < kSums; ++j) _mm512_store_pd(acc[j], a[j]);
-  for (int j = 0; j < kSums; ++j) out[j] = lane_sum(acc[j]) * sums_scale(j, inv_s);
-  *fin = bad;
-  return odd;
 }
 
 SOSPNP_GEN_T512 int eq1_512(Cols X, Cols U, Cols O, const double* Wt, int n, const double* R, const double* o,
@@ -509,18 +367,6 @@ int simd_level() {
 #endif
 }
 
-// Adds the sums of the points with w > 0 and bearings of normal length; returns how many points
-// with w > 0 it left out (extreme bearings: the caller adds them).
-int generalized_sums_kernel(Cols X, Cols U, Cols O, const double* W, double wmax, int n, const double* o,
-                            const double* r, double inv_s, double* out, double* fin) {
-#ifdef SOSPNP_GEN_DISPATCH
-  const int level = simd_level();
-  if (level >= 2) return sums_512(X, U, O, W, wmax, n, o, r, inv_s, out, fin);
-  if (level >= 1) return sums_256(X, U, O, W, wmax, n, o, r, inv_s, out, fin);
-#endif
-  return sums_base(X, U, O, W, wmax, n, o, r, inv_s, out, fin);
-}
-
 // Eq. (1) with origins over the points of normal bearings; returns how many it left out.
 int generalized_eq1_kernel(Cols X, Cols U, Cols O, const double* W, int n, const double* R, const double* o,
                            const double* ts, const double* r, double* out, int* count) {
@@ -544,8 +390,6 @@ GeneralizedCost build_generalized_cost(const Eigen::Ref<const Eigen::Matrix3Xd>&
                                        const Eigen::Ref<const Eigen::Matrix3Xd>& origins,
                                        const Eigen::Ref<const Eigen::VectorXd>& weights) {
   GeneralizedCost gc;
-  gc.cost = build_cost(points, bearings, weights);
-  Cost& cost = gc.cost;
   const int n = static_cast<int>(points.cols());
   const bool weighted = weights.size() == n;
   const double wmax = weighted ? weights.maxCoeff() : 1.0;
@@ -554,8 +398,8 @@ GeneralizedCost build_generalized_cost(const Eigen::Ref<const Eigen::Matrix3Xd>&
   gc.ray_origin = origins.col(first);
   // Central or not: the first counted origin that differs from the reference ends the scan
   // (for a rig, one of the first few); when none differs (one centre), the values' check of the
-  // origins in the same pass (v - v is 0 exactly iff v is finite) and the central cost, bit for
-  // bit. Else the sums' pass checks the values of the origins.
+  // origins (v - v is 0 exactly iff v is finite) and the central cost, bit for bit. Else
+  // build_cost's pass makes the rig's sums and checks the values of the origins.
   const double* O = origins.data();
   const Eigen::Index so = origins.outerStride();
   const double r0 = gc.ray_origin[0], r1 = gc.ray_origin[1], r2 = gc.ray_origin[2];
@@ -568,37 +412,25 @@ GeneralizedCost build_generalized_cost(const Eigen::Ref<const Eigen::Matrix3Xd>&
   }
   gc.central = differs == n;
   if (gc.central) {
+    gc.cost = build_cost(points, bearings, weights);
     double fin = 0;
     for (int i = 0; i < n; ++i, O += so) fin += ((O[0] - O[0]) + (O[1] - O[1])) + (O[2] - O[2]);
     gc.origins_checked = fin == 0;
     return gc;  // b = 0, k = 0: the central cost, bit for bit
   }
 
-  // Second pass, normalised units: the sums of generalized_sums_kernel, points of extreme
-  // bearings by unit() here.
+  // The rig's sums in build_cost's pass (RayOrigins: raw units, bearings of extreme length by
+  // unit() there), scaled to normalised units here.
+  RayOrigins rays;
+  rays.data = origins.data();
+  rays.stride = so;
+  rays.ref = gc.ray_origin.data();
+  gc.cost = build_cost(points, bearings, weights, &rays);
+  Cost& cost = gc.cost;
+  gc.origins_checked = rays.finite;
   const double inv_s = 1.0 / cost.scale;
-  double sums[kSums], fin = 0;
-  const int odd = generalized_sums_kernel(cols(points), cols(bearings), cols(origins),
-                                          weighted ? weights.data() : nullptr, wmax, n, cost.origin.data(),
-                                          gc.ray_origin.data(), inv_s, sums, &fin);
-  gc.origins_checked = fin == 0;
-  if (odd > 0)
-    for (int i = 0; i < n; ++i) {
-      const double w = weighted ? weights[i] / wmax : 1.0;
-      if (!(w > 0) || normal_bearing(bearings.col(i).data())) continue;
-      const Eigen::Vector3d p = (points.col(i) - cost.origin) * inv_s;
-      const Eigen::Vector3d c = (origins.col(i) - gc.ray_origin) * inv_s;
-      const Eigen::Vector3d u = unit(bearings.col(i));
-      const Eigen::Vector3d e = c - u * u.dot(c);
-      const double uu[6] = {u[0] * u[0], u[0] * u[1], u[0] * u[2], u[1] * u[1], u[1] * u[2], u[2] * u[2]};
-      for (int j = 0; j < 6; ++j) sums[j] += w * uu[j];
-      sums[6] += w;
-      for (int a2 = 0; a2 < 3; ++a2) {
-        sums[7 + a2] += w * e[a2];
-        for (int b2 = 0; b2 < 3; ++b2) sums[10 + 3 * a2 + b2] += w * e[a2] * p[b2];
-      }
-      sums[19] += w * c.dot(e);
-    }
+  double sums[kSums];
+  for (int j = 0; j < kSums; ++j) sums[j] = rays.sums[j] * sums_scale(j, inv_s);
   const double* q = sums;
   const double sw = sums[6], cQc = sums[19];
   const double* qc = sums + 7;

@@ -244,10 +244,10 @@ void test_cost_model() {
 }
 
 // Every copy of the generalized per-point kernels (2 AVX-512 + FMA, 1 AVX2 + FMA, 0 the baseline,
-// set_generalized_simd_limit) against long double sums point by point: the translation t(R), the
-// quartic (Eq. (1) minimised over t) and Eq. (1) with its depths at (R, t), on n around the
-// kernels' blocks of 8, weights with zeros, bearings of any length (extreme ones go point by
-// point), strided columns (the same bits as packed) and a non-finite origin (flagged).
+// set_generalized_simd_limit; the rig's sums in build_cost's pass: set_cost_simd_limit) against long double
+// sums point by point: the translation t(R), the quartic (Eq. (1) minimised over t) and Eq. (1) with its
+// depths at (R, t), on n around the kernels' blocks of 8, weights with zeros, bearings of any length (extreme
+// ones go point by point), strided columns (the same bits as packed) and a non-finite origin (flagged).
 void test_kernel_copies() {
   using LD = long double;
   using Vec3L = Eigen::Matrix<LD, 3, 1>;
@@ -256,6 +256,7 @@ void test_kernel_copies() {
   double worst_t = 0, worst_q = 0, worst_e = 0;
   for (int limit = 2; limit >= 0; --limit) {
     detail::set_generalized_simd_limit(limit);
+    detail::set_cost_simd_limit(limit);  // the rig's sums run in build_cost's pass
     std::mt19937 rng(7);
     std::uniform_real_distribution<double> u01(0, 1);
     for (int n : {3, 4, 7, 8, 9, 15, 16, 17, 63, 64, 65, 1000, 4099})
@@ -345,6 +346,16 @@ void test_kernel_copies() {
                   "n=%d w=%d copy %d: strided columns differ from packed", n, weighted, limit);
           }
         }
+        // A zero-weight point adds nothing to the rig's sums, whatever its (finite) origin: the
+        // same bits.
+        if (weighted) {
+          Eigen::Matrix3Xd C = s.C;
+          C.col(1) = Eigen::Vector3d(1e150, -1e150, 3e149);
+          const auto gz = detail::build_generalized_cost(s.X, s.U, C, w);
+          CHECK(w[1] == 0 && gz.origins_checked && gz.t0 == gc.t0 && gz.b == gc.b && gz.k == gc.k &&
+                    gz.cost.quartic.G == gc.cost.quartic.G,
+                "n=%d copy %d: a zero-weight point's origin changed the cost", n, limit);
+        }
         // A non-finite origin (zero weight or not) is seen by the pass.
         for (int i : {0, n / 2, n - 1}) {
           Eigen::Matrix3Xd C = s.C;
@@ -355,6 +366,7 @@ void test_kernel_copies() {
       }
   }
   detail::set_generalized_simd_limit(2);
+  detail::set_cost_simd_limit(2);
   std::printf(
       "kernel copies (AVX-512, AVX2, baseline where the CPU has them) vs long double: %d checks, worst "
       "translation %.2e, quartic %.2e, Eq. (1) %.2e\n",
