@@ -202,3 +202,9 @@ def _build_lock(path: Path):
             yield
         finally:
             fcntl.flock(f, fcntl.LOCK_UN)
+
+
+def pytest_collection_modifyitems(config, items):
+    """test_cpp_build.py first: under pytest-xdist its worker starts the shared C++ build (the
+    longest step) at once, while the other workers run the Python tests."""
+    items.sort(key=lambda item: 0 if item.path.name == "test_cpp_build.py" else 1)  # stable
