@@ -9,6 +9,8 @@
 #include <immintrin.h>
 #endif
 
+#include "geometry/lanes.h"
+
 // The per-point kernels (build_cost's sums, eq1_cost) are compiled three times on x86-64 Linux
 // with GCC (AVX-512 + FMA, AVX2 + FMA and the baseline SSE2, chosen once at run time). The AVX
 // copies contract a * b + c into FMAs (fp-contract=fast below); all sum in the same fixed order
@@ -132,7 +134,8 @@ SOSPNP_INLINE int fill_cost_chunk_impl(const double* __restrict X, const double*
 
 // kLanes doubles as one value: the compiler lowers its operations to the clone's registers (one
 // AVX-512 register, two AVX2 or four SSE2 ones), lane by lane, the same values in every clone.
-typedef double Lanes __attribute__((vector_size(8 * kLanes)));
+static_assert(kLanes == 8, "lanes.h: V8");
+using Lanes = lanes::V8;
 
 SOSPNP_INLINE Lanes load(const double* p) {
   Lanes v;
@@ -142,34 +145,13 @@ SOSPNP_INLINE Lanes load(const double* p) {
 SOSPNP_INLINE void store(double* p, const Lanes& v) { __builtin_memcpy(p, &v, sizeof v); }
 // Half of the lanes (4 doubles): the AVX2 and SSE2 clones sum lanes 0-3, then lanes 4-7 (their 16
 // registers cannot hold the 7 accumulators of all 8 lanes); each lane's sums are the same.
-typedef double HalfLanes __attribute__((vector_size(4 * kLanes)));
+using HalfLanes = lanes::V4;
 
-template <class V>
-SOSPNP_INLINE V loadv(const double* p) {
-  V v;
-  __builtin_memcpy(&v, p, sizeof v);
-  return v;
-}
-template <class V>
-SOSPNP_INLINE void storev(double* p, const V& v) {
-  __builtin_memcpy(p, &v, sizeof v);
-}
+using lanes::loadv;
+using lanes::storev;
 
 #ifdef SOSPNP_COST_DISPATCH
 #define SOSPNP_INLINE512 SOSPNP_T512 inline __attribute__((always_inline))
-// Points k .. k + 7 of packed columns p (24 doubles) as their x, y and z lanes.
-SOSPNP_INLINE512 void deinterleave3(const double* p, __m512d& a, __m512d& b, __m512d& c) {
-  const __m512d v0 = _mm512_loadu_pd(p), v1 = _mm512_loadu_pd(p + 8), v2 = _mm512_loadu_pd(p + 16);
-  const __m512i ma = _mm512_setr_epi64(0, 3, 6, 9, 12, 15, 0, 0),
-                na = _mm512_setr_epi64(0, 1, 2, 3, 4, 5, 10, 13);
-  const __m512i mb = _mm512_setr_epi64(1, 4, 7, 10, 13, 0, 0, 0),
-                nb = _mm512_setr_epi64(0, 1, 2, 3, 4, 8, 11, 14);
-  const __m512i mc = _mm512_setr_epi64(2, 5, 8, 11, 14, 0, 0, 0),
-                nc = _mm512_setr_epi64(0, 1, 2, 3, 4, 9, 12, 15);
-  a = _mm512_permutex2var_pd(_mm512_permutex2var_pd(v0, ma, v1), na, v2);
-  b = _mm512_permutex2var_pd(_mm512_permutex2var_pd(v0, mb, v1), nb, v2);
-  c = _mm512_permutex2var_pd(_mm512_permutex2var_pd(v0, mc, v1), nc, v2);
-}
 SOSPNP_INLINE512 __mmask8 lanes_below(int m) { return m >= 8 ? 0xFF : m <= 0 ? 0 : (1u << m) - 1; }
 
 // fill_cost_chunk_impl on 8 points at a time in AVX-512 registers: the same formulas.
@@ -183,8 +165,8 @@ SOSPNP_INLINE512 int fill_cost_chunk_lanes(const double* __restrict X, const dou
   const __m512d lo = _mm512_set1_pd(kNormLo), hi = _mm512_set1_pd(kNormHi);
   for (int k = 0; k < kChunk; k += 8) {
     __m512d x, y, z, ux, uy, uz;
-    deinterleave3(X + 3 * k, x, y, z);
-    deinterleave3(U + 3 * k, ux, uy, uz);
+    lanes::deinterleave512(X + 3 * k, x, y, z);
+    lanes::deinterleave512(U + 3 * k, ux, uy, uz);
     const __mmask8 inside = lanes_below(m - k);
     const __m512d fin = ((x - x) + (y - y)) + ((z - z) + ((ux - ux) + ((uy - uy) + (uz - uz))));
     const __m512d bb_raw = ux * ux + uy * uy + uz * uz;
@@ -377,8 +359,8 @@ void accumulate_cost_chunk(const CostChunk& c, bool weighted, CostSums& acc) {
 // every term is 0). Lane l takes the points k = l mod kLanes, in kW-lane sweeps as
 // accumulate_cost_chunk_impl: the same operations on the same points in every copy.
 using RaySums = double[14][kLanes];
-typedef long long LanesI __attribute__((vector_size(8 * kLanes)));
-typedef long long HalfLanesI __attribute__((vector_size(4 * kLanes)));
+using LanesI = lanes::I8;
+using HalfLanesI = lanes::I4;
 template <class V>
 struct LaneInt;
 template <>
@@ -389,22 +371,6 @@ template <>
 struct LaneInt<HalfLanes> {
   using I = HalfLanesI;
 };
-// kW packed points (3 kW doubles from p) as their x, y and z lanes.
-SOSPNP_INLINE void deinterleave_lanes(const double* p, Lanes& x, Lanes& y, Lanes& z) {
-  const Lanes v0 = loadv<Lanes>(p), v1 = loadv<Lanes>(p + 8), v2 = loadv<Lanes>(p + 16);
-  x = __builtin_shuffle(__builtin_shuffle(v0, v1, LanesI{0, 3, 6, 9, 12, 15, 0, 0}), v2,
-                        LanesI{0, 1, 2, 3, 4, 5, 10, 13});
-  y = __builtin_shuffle(__builtin_shuffle(v0, v1, LanesI{1, 4, 7, 10, 13, 0, 0, 0}), v2,
-                        LanesI{0, 1, 2, 3, 4, 8, 11, 14});
-  z = __builtin_shuffle(__builtin_shuffle(v0, v1, LanesI{2, 5, 8, 11, 14, 0, 0, 0}), v2,
-                        LanesI{0, 1, 2, 3, 4, 9, 12, 15});
-}
-SOSPNP_INLINE void deinterleave_lanes(const double* p, HalfLanes& x, HalfLanes& y, HalfLanes& z) {
-  const HalfLanes v0 = loadv<HalfLanes>(p), v1 = loadv<HalfLanes>(p + 4), v2 = loadv<HalfLanes>(p + 8);
-  x = __builtin_shuffle(__builtin_shuffle(v0, v1, HalfLanesI{0, 3, 6, 0}), v2, HalfLanesI{0, 1, 2, 5});
-  y = __builtin_shuffle(__builtin_shuffle(v0, v1, HalfLanesI{1, 4, 7, 0}), v2, HalfLanesI{0, 1, 2, 6});
-  z = __builtin_shuffle(__builtin_shuffle(v0, v1, HalfLanesI{2, 5, 0, 0}), v2, HalfLanesI{0, 1, 4, 7});
-}
 
 template <class V>
 SOSPNP_INLINE void accumulate_rays_impl(const CostChunk& __restrict c, const double* __restrict O,
@@ -417,7 +383,7 @@ SOSPNP_INLINE void accumulate_rays_impl(const CostChunk& __restrict c, const dou
     for (int j = 0; j < 14; ++j) s[j] = loadv<V>(acc[j] + h);
     for (int k = h; k < nk; k += kLanes) {
       V o0, o1, o2;
-      deinterleave_lanes(O + 3 * k, o0, o1, o2);
+      lanes::deinterleave(O + 3 * k, o0, o1, o2);
       s[13] += ((o0 - o0) + (o1 - o1)) + (o2 - o2);
       const V w = loadv<V>(c.w + k);
       const I use = w > 0.0;

@@ -3,9 +3,12 @@
 #include <Eigen/LU>
 #include <algorithm>
 #include <cmath>
+
 #if defined(__GNUC__) && !defined(__clang__) && defined(__x86_64__) && defined(__linux__)
 #include <immintrin.h>
 #endif
+
+#include "geometry/lanes.h"
 
 // Passes over the rays of a rig solve beyond build_cost's: a scan of the origins that stops at the
 // first one off the reference (central or not) and Eq. (1) with origins once per candidate
@@ -85,12 +88,14 @@ int g_simd_limit = 2;
 // kLanes partial sums always takes the points i = l mod kLanes: a copy with W < kLanes sweeps the
 // points kLanes / W times, lanes [s W, s W + W) in sweep s, so every lane sees the same operations
 // on the same points in the same order in every copy (only FMA contraction differs between them).
-typedef double D8 __attribute__((vector_size(64)));
-typedef double D4 __attribute__((vector_size(32)));
-typedef double D2 __attribute__((vector_size(16)));
-typedef long long I8 __attribute__((vector_size(64)));
-typedef long long I4 __attribute__((vector_size(32)));
-typedef long long I2 __attribute__((vector_size(16)));
+using lanes::deinterleave;
+using lanes::loadv;
+using D8 = lanes::V8;
+using D4 = lanes::V4;
+using D2 = lanes::V2;
+using I8 = lanes::I8;
+using I4 = lanes::I4;
+using I2 = lanes::I2;
 template <class V>
 struct VecTraits;
 template <>
@@ -110,12 +115,6 @@ struct VecTraits<D2> {
 };
 
 template <class V>
-SOSPNP_GEN_INLINE V loadv(const double* p) {
-  V v;
-  __builtin_memcpy(&v, p, sizeof v);
-  return v;
-}
-template <class V>
 SOSPNP_GEN_INLINE V splat(double a) {
   return V{} + a;
 }
@@ -125,30 +124,6 @@ SOSPNP_GEN_INLINE V lane_ids() {
   V v;
   for (int l = 0; l < VecTraits<V>::W; ++l) v[l] = l;
   return v;
-}
-
-// W packed points (3 W doubles from p) as their x, y and z lanes (two-input shuffles: the
-// compiler's permutes for the copy's registers).
-SOSPNP_GEN_INLINE void deinterleave(const double* p, D8& x, D8& y, D8& z) {
-  const D8 v0 = loadv<D8>(p), v1 = loadv<D8>(p + 8), v2 = loadv<D8>(p + 16);
-  x = __builtin_shuffle(__builtin_shuffle(v0, v1, I8{0, 3, 6, 9, 12, 15, 0, 0}), v2,
-                        I8{0, 1, 2, 3, 4, 5, 10, 13});
-  y = __builtin_shuffle(__builtin_shuffle(v0, v1, I8{1, 4, 7, 10, 13, 0, 0, 0}), v2,
-                        I8{0, 1, 2, 3, 4, 8, 11, 14});
-  z = __builtin_shuffle(__builtin_shuffle(v0, v1, I8{2, 5, 8, 11, 14, 0, 0, 0}), v2,
-                        I8{0, 1, 2, 3, 4, 9, 12, 15});
-}
-SOSPNP_GEN_INLINE void deinterleave(const double* p, D4& x, D4& y, D4& z) {
-  const D4 v0 = loadv<D4>(p), v1 = loadv<D4>(p + 4), v2 = loadv<D4>(p + 8);
-  x = __builtin_shuffle(__builtin_shuffle(v0, v1, I4{0, 3, 6, 0}), v2, I4{0, 1, 2, 5});
-  y = __builtin_shuffle(__builtin_shuffle(v0, v1, I4{1, 4, 7, 0}), v2, I4{0, 1, 2, 6});
-  z = __builtin_shuffle(__builtin_shuffle(v0, v1, I4{2, 5, 0, 0}), v2, I4{0, 1, 4, 7});
-}
-SOSPNP_GEN_INLINE void deinterleave(const double* p, D2& x, D2& y, D2& z) {
-  const D2 v0 = loadv<D2>(p), v1 = loadv<D2>(p + 2), v2 = loadv<D2>(p + 4);
-  x = __builtin_shuffle(v0, v1, I2{0, 3});
-  y = __builtin_shuffle(v0, v2, I2{1, 2});
-  z = __builtin_shuffle(v1, v2, I2{0, 3});
 }
 
 // normal_bearing lane by lane (as a mask).
@@ -262,19 +237,6 @@ SOSPNP_GEN_T256 int eq1_256(Cols X, Cols U, Cols O, const double* W, int n, cons
 // The AVX-512 copy: the bodies above with explicit mask registers (the generic vectors' selects
 // are not lowered to masks by GCC), lane for lane the same operations.
 #define SOSPNP_GEN_INLINE512 SOSPNP_GEN_T512 inline __attribute__((always_inline))
-// Points k .. k + 7 of packed columns p (24 doubles) as their x, y and z lanes.
-SOSPNP_GEN_INLINE512 void deinterleave512(const double* p, __m512d& a, __m512d& b, __m512d& c) {
-  const __m512d v0 = _mm512_loadu_pd(p), v1 = _mm512_loadu_pd(p + 8), v2 = _mm512_loadu_pd(p + 16);
-  const __m512i ma = _mm512_setr_epi64(0, 3, 6, 9, 12, 15, 0, 0),
-                na = _mm512_setr_epi64(0, 1, 2, 3, 4, 5, 10, 13);
-  const __m512i mb = _mm512_setr_epi64(1, 4, 7, 10, 13, 0, 0, 0),
-                nb = _mm512_setr_epi64(0, 1, 2, 3, 4, 8, 11, 14);
-  const __m512i mc = _mm512_setr_epi64(2, 5, 8, 11, 14, 0, 0, 0),
-                nc = _mm512_setr_epi64(0, 1, 2, 3, 4, 9, 12, 15);
-  a = _mm512_permutex2var_pd(_mm512_permutex2var_pd(v0, ma, v1), na, v2);
-  b = _mm512_permutex2var_pd(_mm512_permutex2var_pd(v0, mb, v1), nb, v2);
-  c = _mm512_permutex2var_pd(_mm512_permutex2var_pd(v0, mc, v1), nc, v2);
-}
 // for_lanes in the AVX-512 copy (its body inlines the AVX-512 lambdas).
 template <int W, class Body>
 SOSPNP_GEN_INLINE512 void for_lanes512(Cols X, Cols U, Cols O, const double* Wt, int n, int s, Body&& body){
@@ -305,9 +267,9 @@ SOSPNP_GEN_T512 int eq1_512(Cols X, Cols U, Cols O, const double* Wt, int n, con
   auto body = [&](const double* px, const double* pu, const double* pc, const double* pw,
                   int m) SOSPNP_GEN_T512 SOSPNP_GEN_INLINE_LAMBDA {
     __m512d p0, p1, p2, v0, v1, v2, c0, c1, c2;
-    deinterleave512(px, p0, p1, p2);
-    deinterleave512(pu, v0, v1, v2);
-    deinterleave512(pc, c0, c1, c2);
+    lanes::deinterleave512(px, p0, p1, p2);
+    lanes::deinterleave512(pu, v0, v1, v2);
+    lanes::deinterleave512(pc, c0, c1, c2);
     const __mmask8 inside = lanes_below(m);
     const __mmask8 normal = normal512(v0, v1, v2);
     const __mmask8 use = inside & normal;

@@ -1,0 +1,87 @@
+// Lanes of doubles for the per-point kernels of cost.cc and generalized_cost.cc: GCC/Clang vector
+// types of 8, 4 and 2 doubles (the compiler lowers their operations to the registers of the copy
+// it compiles), unaligned loads and stores, and packed points (x0 y0 z0 x1 ...) split into their
+// x, y and z lanes. The split moves values only: every copy, shuffle or not, gives the same bits.
+#pragma once
+
+#if defined(__GNUC__) && !defined(__clang__) && defined(__x86_64__) && defined(__linux__)
+#include <immintrin.h>
+#define SOSPNP_LANES_AVX512 1
+#endif
+
+namespace sospnp::detail::lanes {
+
+#define SOSPNP_LANES_INLINE inline __attribute__((always_inline))
+
+typedef double V8 __attribute__((vector_size(64)));
+typedef double V4 __attribute__((vector_size(32)));
+typedef double V2 __attribute__((vector_size(16)));
+typedef long long I8 __attribute__((vector_size(64)));
+typedef long long I4 __attribute__((vector_size(32)));
+typedef long long I2 __attribute__((vector_size(16)));
+
+template <class V>
+SOSPNP_LANES_INLINE V loadv(const double* p) {
+  V v;
+  __builtin_memcpy(&v, p, sizeof v);
+  return v;
+}
+template <class V>
+SOSPNP_LANES_INLINE void storev(double* p, const V& v) {
+  __builtin_memcpy(p, &v, sizeof v);
+}
+
+// W packed points (3 W doubles from p) as their x, y and z lanes: with GCC two-input shuffles
+// (the compiler's permutes for the copy's registers); elsewhere lane by lane.
+#if defined(__GNUC__) && !defined(__clang__)
+SOSPNP_LANES_INLINE void deinterleave(const double* p, V8& x, V8& y, V8& z) {
+  const V8 v0 = loadv<V8>(p), v1 = loadv<V8>(p + 8), v2 = loadv<V8>(p + 16);
+  x = __builtin_shuffle(__builtin_shuffle(v0, v1, I8{0, 3, 6, 9, 12, 15, 0, 0}), v2,
+                        I8{0, 1, 2, 3, 4, 5, 10, 13});
+  y = __builtin_shuffle(__builtin_shuffle(v0, v1, I8{1, 4, 7, 10, 13, 0, 0, 0}), v2,
+                        I8{0, 1, 2, 3, 4, 8, 11, 14});
+  z = __builtin_shuffle(__builtin_shuffle(v0, v1, I8{2, 5, 8, 11, 14, 0, 0, 0}), v2,
+                        I8{0, 1, 2, 3, 4, 9, 12, 15});
+}
+SOSPNP_LANES_INLINE void deinterleave(const double* p, V4& x, V4& y, V4& z) {
+  const V4 v0 = loadv<V4>(p), v1 = loadv<V4>(p + 4), v2 = loadv<V4>(p + 8);
+  x = __builtin_shuffle(__builtin_shuffle(v0, v1, I4{0, 3, 6, 0}), v2, I4{0, 1, 2, 5});
+  y = __builtin_shuffle(__builtin_shuffle(v0, v1, I4{1, 4, 7, 0}), v2, I4{0, 1, 2, 6});
+  z = __builtin_shuffle(__builtin_shuffle(v0, v1, I4{2, 5, 0, 0}), v2, I4{0, 1, 4, 7});
+}
+SOSPNP_LANES_INLINE void deinterleave(const double* p, V2& x, V2& y, V2& z) {
+  const V2 v0 = loadv<V2>(p), v1 = loadv<V2>(p + 2), v2 = loadv<V2>(p + 4);
+  x = __builtin_shuffle(v0, v1, I2{0, 3});
+  y = __builtin_shuffle(v0, v2, I2{1, 2});
+  z = __builtin_shuffle(v1, v2, I2{0, 3});
+}
+#else
+template <class V>
+SOSPNP_LANES_INLINE void deinterleave(const double* p, V& x, V& y, V& z) {
+  constexpr int kW = static_cast<int>(sizeof(V) / sizeof(double));
+  for (int l = 0; l < kW; ++l) {
+    x[l] = p[3 * l];
+    y[l] = p[3 * l + 1];
+    z[l] = p[3 * l + 2];
+  }
+}
+#endif
+
+#ifdef SOSPNP_LANES_AVX512
+// The same for 8 points in AVX-512 registers (callers compiled for AVX-512).
+__attribute__((target("avx512f"))) SOSPNP_LANES_INLINE void deinterleave512(const double* p, __m512d& a,
+                                                                            __m512d& b, __m512d& c) {
+  const __m512d v0 = _mm512_loadu_pd(p), v1 = _mm512_loadu_pd(p + 8), v2 = _mm512_loadu_pd(p + 16);
+  const __m512i ma = _mm512_setr_epi64(0, 3, 6, 9, 12, 15, 0, 0),
+                na = _mm512_setr_epi64(0, 1, 2, 3, 4, 5, 10, 13);
+  const __m512i mb = _mm512_setr_epi64(1, 4, 7, 10, 13, 0, 0, 0),
+                nb = _mm512_setr_epi64(0, 1, 2, 3, 4, 8, 11, 14);
+  const __m512i mc = _mm512_setr_epi64(2, 5, 8, 11, 14, 0, 0, 0),
+                nc = _mm512_setr_epi64(0, 1, 2, 3, 4, 9, 12, 15);
+  a = _mm512_permutex2var_pd(_mm512_permutex2var_pd(v0, ma, v1), na, v2);
+  b = _mm512_permutex2var_pd(_mm512_permutex2var_pd(v0, mb, v1), nb, v2);
+  c = _mm512_permutex2var_pd(_mm512_permutex2var_pd(v0, mc, v1), nc, v2);
+}
+#endif
+
+}  // namespace sospnp::detail::lanes
