@@ -244,8 +244,9 @@ inline Eigen::Vector3d bearing_of(const Dist& D, double x, double y) {
 // first zero of d r_d / d r, computed once per set of coefficients), the others the damped
 // Newton of undistort().
 constexpr int kChunk = 64;
-constexpr int kRadialMax = 6;   // Halley steps at most (cubic convergence; 3 suffice in images)
-constexpr int kGeneralMax = 8;  // Newton steps at most (quadratic; 5 suffice in images)
+constexpr int kRadialMax = 6;    // Halley steps at most (cubic convergence; 3 suffice in images)
+constexpr int kGeneralMax = 8;   // Newton steps at most (quadratic; 5 suffice in images)
+constexpr int kGeneralFree = 3;  // the first Newton steps, taken without the check
 constexpr double kTol = 1e-15;
 constexpr double kRmax = 1e4;  // largest undistorted radius of the pinhole models (89.994 deg)
 
@@ -422,7 +423,17 @@ SOSPNP_INLINE void general_solve(const Dist& D, const double* __restrict xd, con
     v[i] = (Y - ty) * inv;
     acc[i] = 0.0;
   }
-  for (int k = 0;; ++k) {
+  // The first steps unchecked: from the first-order start no point of an image passes before
+  // them, and the check (with its selects) costs as much as a step.
+  for (int k = 0; k < kGeneralFree; ++k)
+    for (int i = 0; i < m; ++i) {
+      const double X = xd[i], Y = yd[i], x = u[i], y = v[i];
+      const GEval e = g_eval<NA, Rational, Prism>(a, b, q, s, x, y, X, Y);
+      const double idet = 1.0 / (e.j00 * e.j11 - e.j01 * e.j10);
+      u[i] = x - (e.j11 * e.gx - e.j01 * e.gy) * idet;
+      v[i] = y - (e.j00 * e.gy - e.j10 * e.gx) * idet;
+    }
+  for (int k = kGeneralFree;; ++k) {
     for (int i = 0; i < m; ++i) {
       const double X = xd[i], Y = yd[i], x = u[i], y = v[i];
       const GEval e = g_eval<NA, Rational, Prism>(a, b, q, s, x, y, X, Y);
