@@ -205,6 +205,8 @@ def _build_lock(path: Path):
 
 
 def pytest_collection_modifyitems(config, items):
-    """test_cpp_build.py first: under pytest-xdist its worker starts the shared C++ build (the
-    longest step) at once, while the other workers run the Python tests."""
-    items.sort(key=lambda item: 0 if item.path.name == "test_cpp_build.py" else 1)  # stable
+    """test_cpp_build.py first, test_sanitizers.py last: under pytest-xdist the first worker
+    starts the shared C++ build (the longest step) at once while the others run the Python tests,
+    and the sanitizer runs (one binary per core) come when those are done."""
+    order = {"test_cpp_build.py": 0, "test_sanitizers.py": 2}
+    items.sort(key=lambda item: order.get(item.path.name, 1))  # stable
