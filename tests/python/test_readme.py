@@ -246,3 +246,21 @@ def test_ci_runs_the_readme_install_and_test_commands():
     ci = (ROOT / ".ci" / "run").read_text().splitlines()
     for ln in lines:
         assert ln in ci, f".ci/run lacks the README's command: {ln}"
+
+
+def test_ci_stops_when_the_left_side_of_an_and_list_fails():
+    """`set -e` does not stop at a failing command left of `&&`: .ci/run checks the status after
+    each README line that has one, so a failed install cannot end in a green run. Checked by
+    running each such line with its check in bash, the left side replaced by `false`."""
+    lines = (ROOT / ".ci" / "run").read_text().splitlines()
+    checked = 0
+    for k, ln in enumerate(lines):
+        if "&&" not in ln or ln.lstrip().startswith(("#", "status=")):
+            continue
+        check = lines[k + 1]
+        assert "status=$?" in check and "exit" in check, f".ci/run line {k + 1}: {ln}"
+        script = f"set -euo pipefail\nfalse && true\n{check}\necho ran-on\n"
+        p = subprocess.run(["bash", "-c", script], capture_output=True, text=True)
+        assert p.returncode != 0 and "ran-on" not in p.stdout, check
+        checked += 1
+    assert checked == 2
