@@ -359,23 +359,11 @@ void accumulate_cost_chunk(const CostChunk& c, bool weighted, CostSums& acc) {
 // every term is 0). Lane l takes the points k = l mod kLanes, in kW-lane sweeps as
 // accumulate_cost_chunk_impl: the same operations on the same points in every copy.
 using RaySums = double[14][kLanes];
-using LanesI = lanes::I8;
-using HalfLanesI = lanes::I4;
-template <class V>
-struct LaneInt;
-template <>
-struct LaneInt<Lanes> {
-  using I = LanesI;
-};
-template <>
-struct LaneInt<HalfLanes> {
-  using I = HalfLanesI;
-};
 
 template <class V>
 SOSPNP_INLINE void accumulate_rays_impl(const CostChunk& __restrict c, const double* __restrict O,
                                         const double* ref, int nk, RaySums& __restrict acc) {
-  using I = typename LaneInt<V>::I;
+  using I = typename lanes::Traits<V>::I;
   constexpr int kW = static_cast<int>(sizeof(V) / sizeof(double));
   const V r0 = V{} + ref[0], r1 = V{} + ref[1], r2 = V{} + ref[2];
   for (int h = 0; h < kLanes; h += kW) {

@@ -97,22 +97,7 @@ using I8 = lanes::I8;
 using I4 = lanes::I4;
 using I2 = lanes::I2;
 template <class V>
-struct VecTraits;
-template <>
-struct VecTraits<D8> {
-  using I = I8;
-  static constexpr int W = 8;
-};
-template <>
-struct VecTraits<D4> {
-  using I = I4;
-  static constexpr int W = 4;
-};
-template <>
-struct VecTraits<D2> {
-  using I = I2;
-  static constexpr int W = 2;
-};
+using VecTraits = lanes::Traits<V>;
 
 template <class V>
 SOSPNP_GEN_INLINE V splat(double a) {

@@ -20,6 +20,25 @@ typedef long long I8 __attribute__((vector_size(64)));
 typedef long long I4 __attribute__((vector_size(32)));
 typedef long long I2 __attribute__((vector_size(16)));
 
+// Of each lane type: I, the integer lanes its comparisons give; W, its number of lanes.
+template <class V>
+struct Traits;
+template <>
+struct Traits<V8> {
+  using I = I8;
+  static constexpr int W = 8;
+};
+template <>
+struct Traits<V4> {
+  using I = I4;
+  static constexpr int W = 4;
+};
+template <>
+struct Traits<V2> {
+  using I = I2;
+  static constexpr int W = 2;
+};
+
 template <class V>
 SOSPNP_LANES_INLINE V loadv(const double* p) {
   V v;
