@@ -1,5 +1,5 @@
 // Robust pose: LO-RANSAC over P3P samples (sospnp/p3p.h), with the certified solver as local
-// optimiser.
+// optimiser. What success means (min_inliers, the outcome): docs/ransac.md.
 #pragma once
 
 #include <Eigen/Core>
@@ -21,11 +21,22 @@ struct RansacOptions {
   int max_iterations = 10000;
   int min_iterations = 0;
   uint64_t seed = 0;
+  // Fewest inliers of a successful result; 0: the default rule, min(6, n) but at least 4 for n
+  // correspondences (docs/ransac.md). Otherwise >= 3.
+  int min_inliers = 0;
   int lo_steps = 4;        // inner re-solves of one local optimisation
   SolveOptions solve;      // for the local optimisations and the final solve
   bool refine_lm = false;  // LM on reprojection error after the final solve
   RefineOptions refine;
 };
+
+// Why a RANSAC result is or is not a success.
+enum class RansacOutcome {
+  kSuccess,
+  kTooFewInliers,      // no model, or the best has fewer than min_inliers inliers
+  kDegenerateInliers,  // the inliers' 3D points are coincident or collinear: no unique pose
+};
+const char* ransac_outcome_name(RansacOutcome o);  // "ok", "too_few_inliers", "degenerate_inliers"
 
 struct RansacResult {
   Eigen::Matrix3d R = Eigen::Matrix3d::Identity();
@@ -35,7 +46,12 @@ struct RansacResult {
   int n_inliers = 0;
   int iterations = 0;  // RANSAC samples drawn
   int n_local_optimisations = 0;
-  bool success = false;           // false if no hypothesis with >= 3 inliers was found
+  // true iff outcome is kSuccess: the returned pose has >= min_inliers inliers (at the returned
+  // pose) and their 3D points are not collinear. On failure R, t, q are NaN, no inliers.
+  bool success = false;
+  RansacOutcome outcome = RansacOutcome::kTooFewInliers;
+  int min_inliers = 0;            // the minimum that was applied (options.min_inliers or the default)
+  int best_support = 0;           // inliers of the best model found (also on failure: a diagnostic)
   double score = 0.0;             // MSAC score of the returned pose
   double reprojection_rms = 0.0;  // RMS error over the inliers (px; rad for bearings)
   bool refined = false;

@@ -199,12 +199,13 @@ void bind_rig(nb::module_& m) {
       "generalized_ransac",
       [](RowsX3 points3d, Rows observations, Index camera_index, const sospnp::Rig& rig, double threshold,
          double confidence, int max_iterations, uint64_t seed, const std::string& method, bool refine,
-         const std::string& loss, double loss_scale, int min_iterations) {
+         const std::string& loss, double loss_scale, int min_iterations, int min_inliers) {
         sospnp::RansacOptions o;
         o.threshold = threshold;
         o.confidence = confidence;
         o.max_iterations = max_iterations;
         o.min_iterations = min_iterations;
+        o.min_inliers = min_inliers;
         o.seed = seed;
         o.solve = options(method, 100, 0, true);
         o.refine_lm = refine;
@@ -217,7 +218,7 @@ void bind_rig(nb::module_& m) {
       },
       "points3d"_a, "observations"_a, "camera_index"_a, "rig"_a, "threshold"_a, "confidence"_a,
       "max_iterations"_a, "seed"_a, "method"_a = "auto", "refine"_a = false, "loss"_a = "none",
-      "loss_scale"_a = 1.0, "min_iterations"_a = 0);
+      "loss_scale"_a = 1.0, "min_iterations"_a = 0, "min_inliers"_a = 0);
 
   m.def(
       "refine_generalized_lm",

@@ -182,6 +182,11 @@ void bind_robust(nb::module_& m) {
       .def_ro("iterations", &sospnp::RansacResult::iterations)
       .def_ro("n_local_optimisations", &sospnp::RansacResult::n_local_optimisations)
       .def_ro("success", &sospnp::RansacResult::success)
+      .def_prop_ro(
+          "reason",
+          [](const sospnp::RansacResult& r) { return std::string(sospnp::ransac_outcome_name(r.outcome)); })
+      .def_ro("min_inliers", &sospnp::RansacResult::min_inliers)
+      .def_ro("best_support", &sospnp::RansacResult::best_support)
       .def_ro("score", &sospnp::RansacResult::score)
       .def_ro("reprojection_rms", &sospnp::RansacResult::reprojection_rms)
       .def_ro("refined", &sospnp::RansacResult::refined)
@@ -193,7 +198,7 @@ void bind_robust(nb::module_& m) {
       "ransac",
       [](Rows points3d, Rows observations, nb::handle camera_or_K, double threshold, double confidence,
          int max_iterations, uint64_t seed, const std::string& method, bool refine, const std::string& loss,
-         double loss_scale, int min_iterations) {
+         double loss_scale, int min_iterations, int min_inliers) {
         // camera_or_K: a CameraNative, or a C-contiguous float64 3x3 K (sospnp.robust has
         // checked its layout), the pinhole Camera::from_K(K) made here (checked there): no
         // Python Camera object for the K path.
@@ -211,6 +216,7 @@ void bind_robust(nb::module_& m) {
         o.confidence = confidence;
         o.max_iterations = max_iterations;
         o.min_iterations = min_iterations;
+        o.min_inliers = min_inliers;
         o.seed = seed;
         o.solve.method = parse_method(method);
         o.refine_lm = refine;
@@ -224,7 +230,7 @@ void bind_robust(nb::module_& m) {
       },
       "points3d"_a, "observations"_a, "camera"_a, "threshold"_a, "confidence"_a, "max_iterations"_a, "seed"_a,
       "method"_a = "auto", "refine"_a = false, "loss"_a = "none", "loss_scale"_a = 1.0,
-      "min_iterations"_a = 0);
+      "min_iterations"_a = 0, "min_inliers"_a = 0);
 
   nb::class_<sospnp::RefineResult>(m, "RefineResultNative")
       .def_prop_ro("R", [](const sospnp::RefineResult& r) { return to_array(r.R); })

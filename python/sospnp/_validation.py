@@ -122,3 +122,12 @@ def check_real(value, name: str, *, positive: bool = False, lo: float | None = N
     if lo is not None and hi is not None and not lo < v < hi:
         raise ValueError(f"{name}: must be in ({lo:g}, {hi:g}), got {value!r}")
     return v
+
+
+def check_seed(value, name: str = "seed") -> int:
+    """A random seed: an integer in [0, 2**64) (bools, floats and strings refused)."""
+    if isinstance(value, (bool, np.bool_)) or not isinstance(value, numbers.Integral):
+        raise TypeError(f"{name}: expected an integer, got {value!r}")
+    if not 0 <= value < 2**64:
+        raise ValueError(f"{name}: expected an integer in [0, 2**64), got {value!r}")
+    return int(value)

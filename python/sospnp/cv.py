@@ -230,7 +230,7 @@ def solvePnPGeneric(objectPoints, imagePoints, cameraMatrix, distCoeffs, rvecs=N
 def solvePnPRansac(objectPoints, imagePoints, cameraMatrix, distCoeffs, rvec=None, tvec=None,
                    useExtrinsicGuess=False, iterationsCount=100, reprojectionError=8.0,
                    confidence=0.99, inliers=None, flags=SOLVEPNP_ITERATIVE, *,
-                   return_result=False, seed=0):
+                   return_result=False, seed=0, min_inliers=None):
     """``cv2.solvePnPRansac`` -> ``(retval, rvec, tvec, inliers)``, inliers an (k, 1) int32 array
     of indices (None when no pose is found, as OpenCV).
 
@@ -238,7 +238,12 @@ def solvePnPRansac(objectPoints, imagePoints, cameraMatrix, distCoeffs, rvec=Non
     ``reprojectionError`` pixels, each new best set re-solved by the certified solver, at most
     ``iterationsCount`` samples (adaptive stop at ``confidence``; ``seed``: deterministic). The
     final pose is the certified optimum on the inliers, refined by LM on reprojection error for
-    ITERATIVE. ``useExtrinsicGuess`` is ignored (the hypotheses need no guess)."""
+    ITERATIVE. ``useExtrinsicGuess`` is ignored (the hypotheses need no guess).
+
+    ``retval`` is False, as OpenCV's on such data, when no pose has ``min_inliers`` inliers
+    (default: 6, or all points when fewer, at least 4; OpenCV's own RANSAC needs its 5-point
+    sample to be inliers) or the inliers' 3D points are collinear; ``return_result=True`` also
+    returns the :class:`sospnp.RansacResult`, whose ``reason`` says why (docs/ransac.md)."""
     from . import estimate_pose_ransac
 
     refine = _flag(flags)
@@ -247,8 +252,8 @@ def solvePnPRansac(objectPoints, imagePoints, cameraMatrix, distCoeffs, rvec=Non
         raise ValueError(f"iterationsCount: expected an integer >= 1, got {iterationsCount!r}")
     res = estimate_pose_ransac(X, x, cam, threshold_px=float(reprojectionError),
                                confidence=float(confidence),
-                               max_iterations=int(iterationsCount), seed=int(seed),
-                               refine="lm" if refine else None)
+                               max_iterations=int(iterationsCount), seed=seed,
+                               refine="lm" if refine else None, min_inliers=min_inliers)
     _local.result = res
     ok = bool(res.success)
     if not ok:

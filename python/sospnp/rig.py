@@ -34,7 +34,7 @@ from . import _core
 from ._validation import as_rows, as_vector, check_count, check_method
 from .batch import BatchResult, _offsets
 from .camera import Camera, as_camera
-from .robust import RansacResult, _points, check_loss
+from .robust import RansacResult, _points, check_loss, ransac_arguments
 
 __all__ = [
     "Rig",
@@ -425,7 +425,8 @@ def estimate_generalized_pose_ransac(points3d, points2d, camera_index, rig, *,
                                      min_iterations: int = 0, seed: int = 0,
                                      method: str = "auto", refine: str | None = None,
                                      loss: str = "none",
-                                     loss_scale: float = 1.0) -> GeneralizedRansacResult:
+                                     loss_scale: float = 1.0,
+                                     min_inliers: int | None = None) -> GeneralizedRansacResult:
     """Robust rig pose from correspondences with outliers (LO-RANSAC over rays).
 
     Hypotheses: sospnp's gP3P (:func:`gp3p`) on seeded random minimal samples; score: MSAC on
@@ -434,29 +435,14 @@ def estimate_generalized_pose_ransac(points3d, points2d, camera_index, rig, *,
     never an inlier; every new best hypothesis is re-solved by the certified
     :func:`solve_generalized_pnp` on its inliers (``method``); adaptive stopping at
     ``confidence``; the final pose is the certified solve on all inliers, ``refine="lm"`` then
-    refines it (``loss``, ``loss_scale``). Poses are rig-from-world."""
+    refines it (``loss``, ``loss_scale``). Poses are rig-from-world. Arguments, ``min_inliers``
+    and ``success``/``reason`` as :func:`sospnp.estimate_pose_ransac` (docs/ransac.md)."""
     rig = _as_rig(rig)
-    check_method(method)
-    if refine not in (None, "none", "lm"):
-        raise ValueError(f"refine: expected None or 'lm', got {refine!r}")
-    loss_scale = check_loss(loss, loss_scale)
+    th, confidence, iters, min_iters, seed, lm, loss_scale, min_inl = ransac_arguments(
+        rig.observation_dim == 3, threshold_px, threshold_rad, confidence, max_iterations,
+        min_iterations, seed, method, refine, loss, loss_scale, min_inliers)
     X = _points(points3d)
     x, k = rig._obs(points2d, camera_index, X.shape[0])
-    th = (float(threshold_px) / 1000.0 if threshold_rad is None else float(threshold_rad)) \
-        if rig.observation_dim == 3 else float(threshold_px)
-    if not (th > 0 and np.isfinite(th)):
-        raise ValueError(f"threshold_px: must be positive and finite, got {th!r}")
-    confidence = float(confidence)
-    if not (0 < confidence < 1):
-        raise ValueError(f"confidence: must be in (0, 1), got {confidence!r}")
-    if isinstance(max_iterations, bool) or int(max_iterations) < 1:
-        raise ValueError(f"max_iterations: expected an integer >= 1, got {max_iterations!r}")
-    if isinstance(min_iterations, bool) or int(min_iterations) < 0:
-        raise ValueError(f"min_iterations: expected an integer >= 0, got {min_iterations!r}")
-    seed = int(seed)
-    if seed < 0:
-        raise ValueError("seed: must be >= 0")
-    native = _core.generalized_ransac(X, x, k, rig._native, th, confidence, int(max_iterations),
-                                      seed, method, refine == "lm", loss, loss_scale,
-                                      int(min_iterations))
+    native = _core.generalized_ransac(X, x, k, rig._native, th, confidence, iters, seed, method,
+                                      lm, loss, loss_scale, min_iters, min_inl)
     return GeneralizedRansacResult(native, X, x, k, rig)

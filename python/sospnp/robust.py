@@ -7,7 +7,6 @@ The 6-vector of a pose perturbation (covariances) is ``(w, dt)`` with ``R = expm
 
 from __future__ import annotations
 
-import numbers
 from typing import TYPE_CHECKING, Any, Optional
 
 import numpy as np
@@ -22,6 +21,7 @@ from ._validation import (
     check_count,
     check_method,
     check_real,
+    check_seed,
 )
 from .camera import Camera
 
@@ -229,7 +229,14 @@ class RansacResult:
     :class:`PnPResult` of the certified solve on the final inlier set, whose ``certified``,
     ``lower_bound``, ``gap``, ``status``, ``cost`` are also attributes here; ``iterations``
     (RANSAC samples), ``n_local_optimisations``, ``reprojection_rms`` (over the inliers, pixels
-    or radians), ``score`` (MSAC), ``refined`` (LM ran), ``success``."""
+    or radians), ``score`` (MSAC), ``refined`` (LM ran and was kept).
+
+    ``success``: the returned pose has at least ``min_inliers`` inliers (the minimum applied:
+    the option, or its default rule) and their 3D points are not collinear (docs/ransac.md).
+    ``reason`` says why: ``"ok"``, ``"too_few_inliers"`` (no model, or the best one has fewer
+    than ``min_inliers``) or ``"degenerate_inliers"``. On failure ``R``, ``t``, ``q`` are NaN,
+    no point is an inlier, and ``best_support`` (the inlier count of the best model found, also
+    set on success) tells how close it came."""
 
     R: NDArray[np.float64]
     t: NDArray[np.float64]
@@ -242,6 +249,9 @@ class RansacResult:
     score: float
     refined: bool
     success: bool
+    reason: str
+    min_inliers: int
+    best_support: int
     certificate: PnPResult
     certified: bool
     lower_bound: float
@@ -264,6 +274,9 @@ class RansacResult:
         self.score = native.score
         self.refined = native.refined
         self.success = native.success
+        self.reason = native.reason
+        self.min_inliers = native.min_inliers
+        self.best_support = native.best_support
         self.certificate = c = native.certificate
         self.certified = c.certified
         self.lower_bound = c.lower_bound
@@ -280,9 +293,36 @@ class RansacResult:
         return pose_covariance(X[m], x[m], cam, self.R, self.t, sigma_px)
 
     def __repr__(self) -> str:
-        return (f"RansacResult(n_inliers={self.n_inliers}, status={self.status!r}, "
+        return (f"RansacResult(success={self.success}, reason={self.reason!r}, "
+                f"n_inliers={self.n_inliers}, status={self.status!r}, "
                 f"certified={self.certified}, iterations={self.iterations}, "
                 f"reprojection_rms={self.reprojection_rms:.4g})")
+
+
+def ransac_arguments(is_bearing: bool, threshold_px, threshold_rad, confidence, max_iterations,
+                     min_iterations, seed, method, refine, loss, loss_scale,
+                     min_inliers) -> tuple:
+    """The LO-RANSAC options checked once, one rule per argument, for the central and the rig
+    entry points alike -> (threshold, confidence, max_iterations, min_iterations, seed,
+    refine_lm, loss_scale, min_inliers); min_inliers None -> 0 (the default rule)."""
+    check_method(method)
+    if refine not in (None, "none", "lm"):
+        raise ValueError(f"refine: expected None, 'none' or 'lm', got {refine!r}")
+    if refine != "lm" and (not isinstance(loss, str) or loss != "none" or loss_scale != 1.0):
+        raise ValueError("loss: loss= and loss_scale= apply only with refine='lm'")
+    loss_scale = check_loss(loss, loss_scale)
+    th = check_real(threshold_px, "threshold_px", positive=True)
+    if is_bearing:
+        th = th / 1000.0 if threshold_rad is None else check_real(threshold_rad, "threshold_rad",
+                                                                   positive=True)
+    elif threshold_rad is not None:
+        raise ValueError("threshold_rad: only for bearing cameras (use threshold_px)")
+    confidence = check_real(confidence, "confidence", lo=0.0, hi=1.0)
+    iters = check_count(max_iterations, "max_iterations", 1)
+    min_iters = check_count(min_iterations, "min_iterations", 0)
+    seed = check_seed(seed)
+    min_inl = check_count(min_inliers, "min_inliers", 3, allow_none=True)
+    return th, confidence, iters, min_iters, seed, refine == "lm", loss_scale, min_inl
 
 
 def estimate_pose_ransac(points3d: ArrayLike, points2d: ArrayLike,
@@ -290,7 +330,8 @@ def estimate_pose_ransac(points3d: ArrayLike, points2d: ArrayLike,
                          threshold_rad: Optional[float] = None, confidence: float = 0.9999,
                          max_iterations: int = 10000, min_iterations: int = 0, seed: int = 0,
                          method: str = "auto", refine: Optional[str] = None, loss: str = "none",
-                         loss_scale: float = 1.0) -> RansacResult:
+                         loss_scale: float = 1.0,
+                         min_inliers: Optional[int] = None) -> RansacResult:
     """Robust pose from correspondences with outliers (LO-RANSAC).
 
     Hypotheses: P3P on random minimal samples (``seed``: deterministic); score: MSAC on the
@@ -301,6 +342,11 @@ def estimate_pose_ransac(points3d: ArrayLike, points2d: ArrayLike,
     ``min_iterations`` samples); the final pose is the certified solve on all inliers.
     ``refine="lm"`` then refines on reprojection error (``loss``: none/huber/cauchy,
     ``loss_scale`` pixels; both only with ``refine="lm"``).
+
+    ``success`` needs ``min_inliers`` inliers at the returned pose (default None: 6, or all n
+    points when n < 6, and at least 4) whose 3D points are not collinear; otherwise
+    ``success`` is False and ``reason`` says why (docs/ransac.md). Uniformly random
+    correspondences give ``success=False, reason="too_few_inliers"``.
 
     For the ``"bearing"`` camera ``points2d`` are (n, 3) bearings and the threshold is the angle
     ``threshold_rad`` (default: ``threshold_px / 1000``, i.e. 4 px at a 1000 px focal length).
@@ -314,12 +360,9 @@ def estimate_pose_ransac(points3d: ArrayLike, points2d: ArrayLike,
         camera = as_camera_arg(camera)
         native_camera, is_bearing = camera._native, camera.is_bearing
         dim = 3 if is_bearing else 2
-    check_method(method)
-    if refine not in (None, "none", "lm"):
-        raise ValueError(f"refine: expected None, 'none' or 'lm', got {refine!r}")
-    if refine != "lm" and (not isinstance(loss, str) or loss != "none" or loss_scale != 1.0):
-        raise ValueError("loss: loss= and loss_scale= apply only with refine='lm'")
-    loss_scale = check_loss(loss, loss_scale)
+    th, confidence, iters, min_iters, seed, lm, loss_scale, min_inl = ransac_arguments(
+        is_bearing, threshold_px, threshold_rad, confidence, max_iterations, min_iterations,
+        seed, method, refine, loss, loss_scale, min_inliers)
     # layouts here; the values (finite points3d, points2d) are checked in C++, same messages
     X = as_rows(points3d, "points3d", 3)
     n = X.shape[0]
@@ -328,19 +371,6 @@ def estimate_pose_ransac(points3d: ArrayLike, points2d: ArrayLike,
     x = as_rows(points2d, "points2d", dim)
     if x.shape[0] != n:
         raise ValueError(f"points2d: expected {n} rows (one per 3D point), got {x.shape[0]}")
-    th = check_real(threshold_px, "threshold_px", positive=True)
-    if is_bearing:
-        th = th / 1000.0 if threshold_rad is None else check_real(threshold_rad, "threshold_rad",
-                                                                   positive=True)
-    elif threshold_rad is not None:
-        raise ValueError("threshold_rad: only for the 'bearing' camera (use threshold_px)")
-    confidence = check_real(confidence, "confidence", lo=0.0, hi=1.0)
-    iters = check_count(max_iterations, "max_iterations", 1)
-    min_iters = check_count(min_iterations, "min_iterations", 0)
-    if isinstance(seed, (bool, np.bool_)) or not isinstance(seed, numbers.Integral):
-        raise TypeError(f"seed: expected an integer, got {seed!r}")
-    if not 0 <= seed < 2**64:
-        raise ValueError(f"seed: expected an integer in [0, 2**64), got {seed!r}")
-    native = _core.ransac(X, x, native_camera, th, confidence, iters, int(seed), method,
-                          refine == "lm", loss, loss_scale, min_iters)
+    native = _core.ransac(X, x, native_camera, th, confidence, iters, seed, method, lm, loss,
+                          loss_scale, min_iters, min_inl)
     return RansacResult(native, X, x, camera)

@@ -1,0 +1,169 @@
+// The central (P3P) and rig (gP3P) pose estimators of the LO-RANSAC: estimation/estimators.h.
+#include "estimation/estimators.h"
+
+#include <Eigen/Geometry>
+#include <cmath>
+#include <limits>
+
+#include "sospnp/generalized.h"
+#include "sospnp/gp3p.h"
+#include "sospnp/p3p.h"
+#include "sospnp/refine.h"
+#include "sospnp/solve_pnp.h"
+
+namespace sospnp::detail {
+
+namespace {
+
+constexpr double kInf = std::numeric_limits<double>::infinity();
+
+// Columns idx of a d x n matrix.
+template <class M>
+Eigen::MatrixXd gather(const M& A, const std::vector<int>& idx) {
+  Eigen::MatrixXd out(A.rows(), static_cast<Eigen::Index>(idx.size()));
+  for (size_t k = 0; k < idx.size(); ++k) out.col(static_cast<Eigen::Index>(k)) = A.col(idx[k]);
+  return out;
+}
+
+bool finite_pose(const Eigen::Matrix3d& R, const Eigen::Vector3d& t) {
+  return R.allFinite() && t.allFinite();
+}
+
+}  // namespace
+
+// ---- central camera ----
+
+CentralEstimator::CentralEstimator(const Eigen::Ref<const Eigen::Matrix3Xd>& points3d,
+                                   const Eigen::Ref<const Eigen::MatrixXd>& observations,
+                                   const Camera& camera)
+    : X_(points3d), obs_(observations), camera_(camera), U_(camera.to_bearings(observations)) {
+  usable_.resize(X_.cols());
+  for (Eigen::Index i = 0; i < X_.cols(); ++i) usable_[i] = U_.col(i).allFinite() ? 1 : 0;
+}
+
+double CentralEstimator::residual2(int i, const Pose& p) const {
+  if (!usable_[i]) return kInf;
+  const Eigen::Vector3d P = p.R * X_.col(i) + p.t;
+  const double along = P.dot(U_.col(i));
+  if (!(along > 0)) return kInf;
+  if (camera_.is_bearing()) {
+    const double ang = std::atan2(P.cross(U_.col(i)).norm(), along);
+    return ang * ang;
+  }
+  const double s = (camera_.project(P) - obs_.col(i)).squaredNorm();
+  return std::isfinite(s) ? s : kInf;
+}
+
+void CentralEstimator::generate(const int* s, std::vector<Pose>& models) const {
+  Eigen::Matrix3d Xs, Us;
+  for (int k = 0; k < 3; ++k) {
+    Xs.col(k) = X_.col(s[k]);
+    Us.col(k) = U_.col(s[k]);
+  }
+  models = p3p(Xs, Us);
+}
+
+bool CentralEstimator::solve(const std::vector<int>& idx, const SolveOptions& opt, Pose& pose,
+                             PnPResult* out) const {
+  if (idx.size() < 3) return false;
+  const Eigen::Matrix3Xd Xs = gather(X_, idx), Us = gather(U_, idx);
+  PnPResult r = solve_pnp(Xs, Us, Eigen::VectorXd(), opt);
+  if (!finite_pose(r.R, r.t)) return false;
+  pose.R = r.R;
+  pose.t = r.t;
+  if (out) *out = std::move(r);
+  return true;
+}
+
+bool CentralEstimator::refine(const std::vector<int>& idx, const RefineOptions& opt, Pose& pose) const {
+  const RefineResult rr = refine_pose_lm(gather(X_, idx), gather(obs_, idx), camera_, pose.R, pose.t, opt);
+  if (!finite_pose(rr.R, rr.t)) return false;
+  pose.R = rr.R;
+  pose.t = rr.t;
+  return true;
+}
+
+double CentralEstimator::rms(const std::vector<int>& idx, const Pose& p) const {
+  if (!camera_.is_bearing()) return reprojection_rms(gather(X_, idx), gather(obs_, idx), camera_, p.R, p.t);
+  double s = 0;
+  for (int i : idx) s += residual2(i, p);
+  return std::sqrt(s / std::max<size_t>(idx.size(), 1));
+}
+
+// ---- camera rig ----
+
+RigEstimator::RigEstimator(const Eigen::Ref<const Eigen::Matrix3Xd>& points3d,
+                           const Eigen::Ref<const Eigen::MatrixXd>& observations,
+                           const Eigen::Ref<const Eigen::VectorXi>& camera_index, const Rig& rig)
+    : X_(points3d), obs_(observations), cam_(camera_index), rig_(rig) {
+  rig.rays(observations, camera_index, C_, U_);
+  const Eigen::Index n = X_.cols();
+  Ucam_.resize(3, n);
+  usable_.resize(n);
+  for (Eigen::Index i = 0; i < n; ++i) {
+    Ucam_.col(i) = rig.cam_from_rig[camera_index[i]].R * U_.col(i);
+    usable_[i] = U_.col(i).allFinite() ? 1 : 0;
+  }
+}
+
+double RigEstimator::residual2(int i, const Pose& p) const {
+  if (!usable_[i]) return kInf;
+  const int k = cam_[i];
+  const Pose& ck = rig_.cam_from_rig[k];
+  const Eigen::Vector3d P = ck.R * (p.R * X_.col(i) + p.t) + ck.t;
+  const double along = P.dot(Ucam_.col(i));
+  if (!(along > 0)) return kInf;  // behind the camera, against the observed ray
+  const Camera& c = rig_.cameras[k];
+  if (c.is_bearing()) {
+    const double ang = std::atan2(P.cross(Ucam_.col(i)).norm(), along);
+    return ang * ang;
+  }
+  const double s = (c.project(P) - obs_.col(i)).squaredNorm();
+  return std::isfinite(s) ? s : kInf;
+}
+
+void RigEstimator::generate(const int* s, std::vector<Pose>& models) const {
+  Eigen::Matrix3d Xs, Us, Cs;
+  for (int k = 0; k < 3; ++k) {
+    Xs.col(k) = X_.col(s[k]);
+    Us.col(k) = U_.col(s[k]);
+    Cs.col(k) = C_.col(s[k]);
+  }
+  models.clear();
+  for (const Pose& p : gp3p(Xs, Us, Cs)) {
+    bool front = true;
+    for (int k = 0; k < 3; ++k) front = front && std::isfinite(residual2(s[k], p));
+    if (front) models.push_back(p);
+  }
+}
+
+bool RigEstimator::solve(const std::vector<int>& idx, const SolveOptions& opt, Pose& pose,
+                         PnPResult* out) const {
+  if (idx.size() < 3) return false;
+  const Eigen::Matrix3Xd Xs = gather(X_, idx), Us = gather(U_, idx), Cs = gather(C_, idx);
+  PnPResult r = solve_generalized_pnp(Xs, Us, Cs, Eigen::VectorXd(), opt);
+  if (!finite_pose(r.R, r.t)) return false;
+  pose.R = r.R;
+  pose.t = r.t;
+  if (out) *out = std::move(r);
+  return true;
+}
+
+bool RigEstimator::refine(const std::vector<int>& idx, const RefineOptions& opt, Pose& pose) const {
+  Eigen::VectorXi K(static_cast<Eigen::Index>(idx.size()));
+  for (size_t k = 0; k < idx.size(); ++k) K[static_cast<Eigen::Index>(k)] = cam_[idx[k]];
+  const RefineResult rr =
+      refine_generalized_pose_lm(gather(X_, idx), gather(obs_, idx), K, rig_, pose.R, pose.t, opt);
+  if (!finite_pose(rr.R, rr.t)) return false;
+  pose.R = rr.R;
+  pose.t = rr.t;
+  return true;
+}
+
+double RigEstimator::rms(const std::vector<int>& idx, const Pose& p) const {
+  double s = 0;
+  for (int i : idx) s += std::min(residual2(i, p), 1e300);
+  return std::sqrt(s / std::max<size_t>(idx.size(), 1));
+}
+
+}  // namespace sospnp::detail
