@@ -34,7 +34,7 @@ struct RansacOptions {
 enum class RansacOutcome {
   kSuccess,
   kTooFewInliers,      // no model, or the best has fewer than min_inliers inliers
-  kDegenerateInliers,  // the inliers' 3D points are coincident or collinear: no unique pose
+  kDegenerateInliers,  // all the inliers' 3D points but at most one on a line: no support
 };
 const char* ransac_outcome_name(RansacOutcome o);  // "ok", "too_few_inliers", "degenerate_inliers"
 
@@ -47,7 +47,8 @@ struct RansacResult {
   int iterations = 0;  // RANSAC samples drawn
   int n_local_optimisations = 0;
   // true iff outcome is kSuccess: the returned pose has >= min_inliers inliers (at the returned
-  // pose) and their 3D points are not collinear. On failure R, t, q are NaN, no inliers.
+  // pose) and their 3D points are not all but at most one on a line. On failure R, t, q are
+  // NaN, no inliers.
   bool success = false;
   RansacOutcome outcome = RansacOutcome::kTooFewInliers;
   int min_inliers = 0;            // the minimum that was applied (options.min_inliers or the default)

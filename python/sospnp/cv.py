@@ -242,8 +242,9 @@ def solvePnPRansac(objectPoints, imagePoints, cameraMatrix, distCoeffs, rvec=Non
 
     ``retval`` is False, as OpenCV's on such data, when no pose has ``min_inliers`` inliers
     (default: 6, or all points when fewer, at least 4; OpenCV's own RANSAC needs its 5-point
-    sample to be inliers) or the inliers' 3D points are collinear; ``return_result=True`` also
-    returns the :class:`sospnp.RansacResult`, whose ``reason`` says why (docs/ransac.md)."""
+    sample to be inliers) or all the inliers' 3D points but one lie on a line;
+    ``return_result=True`` also returns the :class:`sospnp.RansacResult`, whose ``reason``
+    says why (docs/ransac.md)."""
     from . import estimate_pose_ransac
 
     refine = _flag(flags)

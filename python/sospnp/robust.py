@@ -232,7 +232,8 @@ class RansacResult:
     or radians), ``score`` (MSAC), ``refined`` (LM ran and was kept).
 
     ``success``: the returned pose has at least ``min_inliers`` inliers (the minimum applied:
-    the option, or its default rule) and their 3D points are not collinear (docs/ransac.md).
+    the option, or its default rule) and their 3D points are not all but one on a line
+    (docs/ransac.md).
     ``reason`` says why: ``"ok"``, ``"too_few_inliers"`` (no model, or the best one has fewer
     than ``min_inliers``) or ``"degenerate_inliers"``. On failure ``R``, ``t``, ``q`` are NaN,
     no point is an inlier, and ``best_support`` (the inlier count of the best model found, also
@@ -344,7 +345,7 @@ def estimate_pose_ransac(points3d: ArrayLike, points2d: ArrayLike,
     ``loss_scale`` pixels; both only with ``refine="lm"``).
 
     ``success`` needs ``min_inliers`` inliers at the returned pose (default None: 6, or all n
-    points when n < 6, and at least 4) whose 3D points are not collinear; otherwise
+    points when n < 6, and at least 4) whose 3D points are not all but one on a line; otherwise
     ``success`` is False and ``reason`` says why (docs/ransac.md). Uniformly random
     correspondences give ``success=False, reason="too_few_inliers"``.
 

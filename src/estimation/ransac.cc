@@ -2,11 +2,10 @@
 // random minimal samples, the estimator's models scored by MSAC, every new best model locally
 // optimised by the certified global solver on its inliers, adaptive stopping by confidence, a
 // final certified solve on all inliers (optionally LM), then the success rule of
-// docs/ransac.md: enough inliers at the returned pose, their 3D points not collinear. Also the
-// central front door, estimate_pose_ransac (the rig's: generalized_ransac.cc).
+// docs/ransac.md: enough inliers at the returned pose, their 3D points not all but one on a
+// line. Also the central front door, estimate_pose_ransac (the rig's: generalized_ransac.cc).
 #include "estimation/ransac.h"
 
-#include <Eigen/Eigenvalues>
 #include <algorithm>
 #include <cmath>
 #include <limits>
@@ -51,22 +50,42 @@ int needed_iterations(int n_inliers, int n, double confidence, int max_iteration
   return static_cast<int>(std::ceil(k));
 }
 
-// True if the 3D points of `idx` are coincident or collinear (up to a relative 1e-5 of their
-// spread): the pose then has a free rotation about their line, whatever the camera.
+// True if all the 3D points of `idx` but at most one lie on one line (up to a relative 1e-5 of
+// their spread). Points on a line leave the rotation about it free, whatever the camera; one
+// point off it then fixes that rotation exactly whatever its observation, so it is no
+// independent support: a sample with an outlier off the line explains every point of the line.
 template <class Points>
-bool collinear(const Points& X, const std::vector<int>& idx) {
-  if (idx.size() < 3) return true;
+bool degenerate(const Points& X, const std::vector<int>& idx) {
+  const size_t k = idx.size();
+  if (k < 4) return true;
   Eigen::Vector3d mean = Eigen::Vector3d::Zero();
   for (int i : idx) mean += X(i);
-  mean /= static_cast<double>(idx.size());
-  Eigen::Matrix3d S = Eigen::Matrix3d::Zero();
-  for (int i : idx) {
-    const Eigen::Vector3d d = X(i) - mean;
-    S += d * d.transpose();
+  mean /= static_cast<double>(k);
+  double spread = 0;
+  for (int i : idx) spread = std::max(spread, (X(i) - mean).norm());
+  if (!(spread > 0)) return true;
+  const double tol = 1e-5 * spread;
+  // A line through all but one point passes through two of any three distinct points: the
+  // candidates are the lines through pairs of the first three distinct ones.
+  Eigen::Vector3d a[3];
+  int m = 0;
+  for (size_t j = 0; j < k && m < 3; ++j) {
+    bool fresh = true;
+    for (int u = 0; u < m; ++u) fresh = fresh && (X(idx[j]) - a[u]).norm() > tol;
+    if (fresh) a[m++] = X(idx[j]);
   }
-  const Eigen::Vector3d ev =
-      Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d>(S, Eigen::EigenvaluesOnly).eigenvalues();
-  return !(ev[2] > 0) || ev[1] <= 1e-10 * ev[2];
+  if (m < 3) return true;  // at most two distinct points
+  for (int u = 0; u < 3; ++u) {
+    const Eigen::Vector3d& p = a[u];
+    const Eigen::Vector3d d = (a[(u + 1) % 3] - p).normalized();
+    int off = 0;
+    for (size_t j = 0; j < k && off <= 1; ++j) {
+      const Eigen::Vector3d v = X(idx[j]) - p;
+      off += (v - v.dot(d) * d).norm() > tol;
+    }
+    if (off <= 1) return true;
+  }
+  return false;
 }
 
 RansacResult failure(RansacResult res, RansacOutcome why) {
@@ -80,11 +99,13 @@ RansacResult failure(RansacResult res, RansacOutcome why) {
   res.score = kInf;
   res.reprojection_rms = std::nan("");
   res.refined = false;
-  if (why == RansacOutcome::kTooFewInliers) {  // nothing was solved on an accepted inlier set
-    res.certificate = PnPResult();
-    res.certificate.status = Status::kDegenerate;
-    res.certificate.certified = false;
-  }
+  // No pose is returned, so no certificate vouches for one: status degenerate, no pose.
+  res.certificate = PnPResult();
+  res.certificate.status = Status::kDegenerate;
+  res.certificate.certified = false;
+  res.certificate.R = res.R;
+  res.certificate.t = res.t;
+  res.certificate.q = res.q;
   return res;
 }
 
@@ -252,7 +273,7 @@ RansacResult lo_ransac(const PoseEstimator& est, const RansacOptions& opt) {
   res.q = rotation_to_quat(out.R);
   if (static_cast<int>(in.size()) < res.min_inliers)
     return failure(std::move(res), RansacOutcome::kTooFewInliers);
-  if (collinear([&](int i) { return est.point(i); }, in))
+  if (degenerate([&](int i) { return est.point(i); }, in))
     return failure(std::move(res), RansacOutcome::kDegenerateInliers);
   for (int i : in) res.inliers[i] = 1;
   res.n_inliers = static_cast<int>(in.size());
