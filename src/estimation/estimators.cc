@@ -15,8 +15,6 @@ namespace sospnp::detail {
 
 namespace {
 
-constexpr double kInf = std::numeric_limits<double>::infinity();
-
 // Columns idx of a d x n matrix.
 template <class M>
 Eigen::MatrixXd gather(const M& A, const std::vector<int>& idx) {
@@ -39,19 +37,6 @@ CentralEstimator::CentralEstimator(const Eigen::Ref<const Eigen::Matrix3Xd>& poi
     : X_(points3d), obs_(observations), camera_(camera), U_(camera.to_bearings(observations)) {
   usable_.resize(X_.cols());
   for (Eigen::Index i = 0; i < X_.cols(); ++i) usable_[i] = U_.col(i).allFinite() ? 1 : 0;
-}
-
-double CentralEstimator::residual2(int i, const Pose& p) const {
-  if (!usable_[i]) return kInf;
-  const Eigen::Vector3d P = p.R * X_.col(i) + p.t;
-  const double along = P.dot(U_.col(i));
-  if (!(along > 0)) return kInf;
-  if (camera_.is_bearing()) {
-    const double ang = std::atan2(P.cross(U_.col(i)).norm(), along);
-    return ang * ang;
-  }
-  const double s = (camera_.project(P) - obs_.col(i)).squaredNorm();
-  return std::isfinite(s) ? s : kInf;
 }
 
 void CentralEstimator::generate(const int* s, std::vector<Pose>& models) const {
@@ -86,7 +71,7 @@ bool CentralEstimator::refine(const std::vector<int>& idx, const RefineOptions& 
 double CentralEstimator::rms(const std::vector<int>& idx, const Pose& p) const {
   if (!camera_.is_bearing()) return reprojection_rms(gather(X_, idx), gather(obs_, idx), camera_, p.R, p.t);
   double s = 0;
-  for (int i : idx) s += residual2(i, p);
+  for (int i : idx) s += err2(i, p);
   return std::sqrt(s / std::max<size_t>(idx.size(), 1));
 }
 
@@ -106,22 +91,6 @@ RigEstimator::RigEstimator(const Eigen::Ref<const Eigen::Matrix3Xd>& points3d,
   }
 }
 
-double RigEstimator::residual2(int i, const Pose& p) const {
-  if (!usable_[i]) return kInf;
-  const int k = cam_[i];
-  const Pose& ck = rig_.cam_from_rig[k];
-  const Eigen::Vector3d P = ck.R * (p.R * X_.col(i) + p.t) + ck.t;
-  const double along = P.dot(Ucam_.col(i));
-  if (!(along > 0)) return kInf;  // behind the camera, against the observed ray
-  const Camera& c = rig_.cameras[k];
-  if (c.is_bearing()) {
-    const double ang = std::atan2(P.cross(Ucam_.col(i)).norm(), along);
-    return ang * ang;
-  }
-  const double s = (c.project(P) - obs_.col(i)).squaredNorm();
-  return std::isfinite(s) ? s : kInf;
-}
-
 void RigEstimator::generate(const int* s, std::vector<Pose>& models) const {
   Eigen::Matrix3d Xs, Us, Cs;
   for (int k = 0; k < 3; ++k) {
@@ -132,7 +101,7 @@ void RigEstimator::generate(const int* s, std::vector<Pose>& models) const {
   models.clear();
   for (const Pose& p : gp3p(Xs, Us, Cs)) {
     bool front = true;
-    for (int k = 0; k < 3; ++k) front = front && std::isfinite(residual2(s[k], p));
+    for (int k = 0; k < 3; ++k) front = front && std::isfinite(err2(s[k], p));
     if (front) models.push_back(p);
   }
 }
@@ -162,7 +131,7 @@ bool RigEstimator::refine(const std::vector<int>& idx, const RefineOptions& opt,
 
 double RigEstimator::rms(const std::vector<int>& idx, const Pose& p) const {
   double s = 0;
-  for (int i : idx) s += std::min(residual2(i, p), 1e300);
+  for (int i : idx) s += std::min(err2(i, p), 1e300);
   return std::sqrt(s / std::max<size_t>(idx.size(), 1));
 }
 

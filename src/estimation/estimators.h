@@ -1,4 +1,4 @@
-// The two pose estimators of the LO-RANSAC (estimation/ransac.h): the central camera (P3P
+// The two pose estimators of the LO-RANSAC (estimation/lo_ransac.h): the central camera (P3P
 // models, residual through the camera model) and the camera rig (gP3P models, residual in each
 // observation's own camera). Both: a point behind its camera (against the observed ray) is never
 // an inlier, the re-solve is the certified solver (solve_pnp, solve_generalized_pnp) and the
@@ -6,13 +6,82 @@
 #pragma once
 
 #include <Eigen/Core>
+#include <Eigen/Geometry>
+#include <cmath>
+#include <limits>
 #include <vector>
 
-#include "estimation/ransac.h"
+#include "estimation/lo_ransac.h"
 #include "sospnp/camera.h"
 #include "sospnp/rig.h"
 
 namespace sospnp::detail {
+
+constexpr double kNoResidual = std::numeric_limits<double>::infinity();
+
+// The residuals over plain pointers: MsacEstimator copies one into a local before its point
+// loops, where the compiler keeps its fields in registers (the estimator's own members would be
+// reloaded after every out-of-line camera call).
+//
+// Squared error of point i (pixels^2, or rad^2 for bearings); infinity if it cannot be projected
+// or lies behind the camera (its depth along the observed ray is <= 0: a pinhole projects a
+// mirrored scene onto the same pixels, so without this a pose with every point behind could
+// score as well as the true one).
+struct CentralResidual {
+  const double* X;  // 3D points, column stride xs
+  Eigen::Index xs;
+  const double* obs;  // observations, column stride os
+  Eigen::Index os;
+  const double* U;  // observed bearings, 3 x n
+  const uint8_t* usable;
+  const Camera* camera;
+  bool bearing;
+
+  double operator()(int i, const Pose& p) const {
+    if (!usable[i]) return kNoResidual;
+    const Eigen::Map<const Eigen::Vector3d> u(U + 3 * i);
+    const Eigen::Vector3d P = p.R * Eigen::Map<const Eigen::Vector3d>(X + xs * i) + p.t;
+    const double along = P.dot(u);
+    if (!(along > 0)) return kNoResidual;
+    if (bearing) {
+      const double ang = std::atan2(P.cross(u).norm(), along);
+      return ang * ang;
+    }
+    const double s = (camera->project(P) - Eigen::Map<const Eigen::Vector2d>(obs + os * i)).squaredNorm();
+    return std::isfinite(s) ? s : kNoResidual;
+  }
+};
+
+// As CentralResidual, in observation i's own camera.
+struct RigResidual {
+  const double* X;
+  Eigen::Index xs;
+  const double* obs;
+  Eigen::Index os;
+  const int* cam;  // camera index per observation, stride cs
+  Eigen::Index cs;
+  const Pose* cam_from_rig;
+  const Camera* cameras;
+  const double* Ucam;  // observed bearings in each observation's camera frame, 3 x n
+  const uint8_t* usable;
+
+  double operator()(int i, const Pose& p) const {
+    if (!usable[i]) return kNoResidual;
+    const int k = cam[cs * i];
+    const Pose& ck = cam_from_rig[k];
+    const Eigen::Map<const Eigen::Vector3d> u(Ucam + 3 * i);
+    const Eigen::Vector3d P = ck.R * (p.R * Eigen::Map<const Eigen::Vector3d>(X + xs * i) + p.t) + ck.t;
+    const double along = P.dot(u);
+    if (!(along > 0)) return kNoResidual;  // behind its camera, against the observed ray
+    const Camera& c = cameras[k];
+    if (c.is_bearing()) {
+      const double ang = std::atan2(P.cross(u).norm(), along);
+      return ang * ang;
+    }
+    const double s = (c.project(P) - Eigen::Map<const Eigen::Vector2d>(obs + os * i)).squaredNorm();
+    return std::isfinite(s) ? s : kNoResidual;
+  }
+};
 
 class CentralEstimator final : public MsacEstimator<CentralEstimator> {
  public:
@@ -29,11 +98,10 @@ class CentralEstimator final : public MsacEstimator<CentralEstimator> {
   bool refine(const std::vector<int>& idx, const RefineOptions& options, Pose& pose) const override;
   double rms(const std::vector<int>& idx, const Pose& pose) const override;
 
-  // Squared error of point i (pixels^2, or rad^2 for bearings); inf if it cannot be projected
-  // or lies behind the camera (its depth along the observed ray is <= 0: a pinhole projects a
-  // mirrored scene onto the same pixels, so without this a pose with every point behind could
-  // score as well as the true one).
-  double residual2(int i, const Pose& p) const;
+  CentralResidual residual() const {
+    return {X_.data(), X_.outerStride(), obs_.data(), obs_.outerStride(),
+            U_.data(), usable_.data(),   &camera_,    camera_.is_bearing()};
+  }
 
  private:
   const Eigen::Ref<const Eigen::Matrix3Xd>& X_;
@@ -60,8 +128,18 @@ class RigEstimator final : public MsacEstimator<RigEstimator> {
   bool refine(const std::vector<int>& idx, const RefineOptions& options, Pose& pose) const override;
   double rms(const std::vector<int>& idx, const Pose& pose) const override;
 
-  // As CentralEstimator's, in observation i's own camera.
-  double residual2(int i, const Pose& p) const;
+  RigResidual residual() const {
+    return {X_.data(),
+            X_.outerStride(),
+            obs_.data(),
+            obs_.outerStride(),
+            cam_.data(),
+            cam_.innerStride(),
+            rig_.cam_from_rig.data(),
+            rig_.cameras.data(),
+            Ucam_.data(),
+            usable_.data()};
+  }
 
  private:
   const Eigen::Ref<const Eigen::Matrix3Xd>& X_;

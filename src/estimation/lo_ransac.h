@@ -48,37 +48,43 @@ class PoseEstimator {
   virtual double rms(const std::vector<int>& idx, const Pose& pose) const = 0;
 };
 
-// score() and inliers() written once over the estimator's own inline residual, so that the hot
-// loop (every point, every model) makes no virtual call: Derived has `double residual2(int,
-// const Pose&) const`.
+// score() and inliers() written once over the estimator's residual, so that the hot loop (every
+// point, every model) makes no virtual call: Derived has `residual()`, a small copyable functor
+// `double operator()(int i, const Pose&) const` (estimation/estimators.h).
 template <class Derived>
 class MsacEstimator : public PoseEstimator {
  public:
-  double err2(int i, const Pose& p) const final { return self().residual2(i, p); }
-  double score(const Pose& p, double th2, double bound) const final {
-    double s = 0;
+  double err2(int i, const Pose& p) const final { return self().residual()(i, p); }
+  double score(const Pose& pose, double th2, double bound) const final {
+    const auto r = self().residual();  // locals: kept in registers across the camera calls
+    const Pose p = pose;
     const int n = num_data();
+    double s = 0;
     for (int i = 0; i < n; ++i) {
-      const double e = self().residual2(i, p);
+      const double e = r(i, p);
       s += e < th2 ? e : th2;
       if (s > bound) return std::numeric_limits<double>::infinity();
     }
     return s;
   }
-  void inliers(const Pose& p, double th2, std::vector<int>& out) const final {
-    out.clear();
+  void inliers(const Pose& pose, double th2, std::vector<int>& out) const final {
+    const auto r = self().residual();
+    const Pose p = pose;
     const int n = num_data();
+    out.clear();
     for (int i = 0; i < n; ++i)
-      if (self().residual2(i, p) <= th2) out.push_back(i);
+      if (r(i, p) <= th2) out.push_back(i);
   }
 
  private:
   const Derived& self() const { return static_cast<const Derived&>(*this); }
 };
 
-// The options' values (threshold, confidence, iteration counts, min_inliers); throws
-// InvalidInput naming the option.
-void check_ransac_options(const RansacOptions& options);
+// The front doors' common checks: at least 3 finite points, one observation each, the options'
+// values (threshold, confidence, iteration counts, min_inliers); throws InvalidInput naming the
+// argument.
+void check_ransac_input(const Eigen::Ref<const Eigen::Matrix3Xd>& points3d, Eigen::Index n_observations,
+                        const RansacOptions& options);
 
 // The effective minimum inlier count for n data: options.min_inliers, or the default rule
 // (docs/ransac.md) when it is 0.
