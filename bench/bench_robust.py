@@ -1,6 +1,7 @@
 """Robust pose: sospnp.estimate_pose_ransac vs cv2.solvePnPRansac vs poselib on synthetic scenes
-with 10-70% outliers (success = rotation error < 0.5 deg and translation error < 2% of |t|), and
-the three on the real SQPnP matches shipped with the package (inlier sets and poses compared).
+with 10-70% outliers (success = rotation error < 0.5 deg and translation error < 2% of |t|), on
+pure noise (100% outliers: how often each claims a pose, docs/ransac.md), and the three on the
+real SQPnP matches shipped with the package (inlier sets and poses compared).
 
     python bench/bench_robust.py [--trials 50] [--n 200] [--write]
 
@@ -99,6 +100,47 @@ def table(rows, trials, n):
     return "\n".join(lines) + "\n"
 
 
+def pure_noise(trials, n, threshold=3.0):
+    """Uniformly random pixels (no true pose): how often each method claims one. PoseLib has no
+    failure flag; its row gives the median inlier count of what it returns."""
+    import cv2
+
+    try:
+        import poselib
+    except ImportError:
+        poselib = None
+    rng = np.random.default_rng(100)
+    claims = {"sospnp": [], "cv2": [], "poselib": []}
+    times = {k: [] for k in claims}
+    for trial in range(trials):
+        X, x, K, _, _ = scene(rng, n, 1.0)
+        t0 = time.perf_counter()
+        r = sospnp.estimate_pose_ransac(X, x, K, threshold_px=threshold, seed=trial)
+        times["sospnp"].append(time.perf_counter() - t0)
+        claims["sospnp"].append(r.success)
+        t0 = time.perf_counter()
+        ok = cv2.solvePnPRansac(X, x, K, None, iterationsCount=10000,
+                                reprojectionError=threshold, confidence=0.9999)[0]
+        times["cv2"].append(time.perf_counter() - t0)
+        claims["cv2"].append(bool(ok))
+        if poselib is not None:
+            c = {"model": "PINHOLE", "width": W, "height": H, "params": [F, F, W / 2, H / 2]}
+            t0 = time.perf_counter()
+            _, info = poselib.estimate_absolute_pose(x, X, c, {"max_reproj_error": threshold}, {})
+            times["poselib"].append(time.perf_counter() - t0)
+            claims["poselib"].append(info["num_inliers"])
+    lines = [f"Pure noise: {n} points with uniformly random pixels, {trials} trials, threshold "
+             f"{threshold:g} px (no true pose: a claimed pose is wrong).", "",
+             "| method | poses claimed | median time (ms) |", "|---|---:|---:|"]
+    for name in ("sospnp", "cv2"):
+        lines.append(f"| {name} | {sum(claims[name])} / {trials} | "
+                     f"{1e3 * np.median(times[name]):.2f} |")
+    if claims["poselib"]:
+        lines.append(f"| poselib | no failure flag (median {np.median(claims['poselib']):.0f} "
+                     f"inliers) | {1e3 * np.median(times['poselib']):.2f} |")
+    return "\n".join(lines) + "\n"
+
+
 def real_data(threshold=4.0):
     """The real SQPnP matches shipped in sospnp/data (891, with outliers): inlier sets and poses
     of sospnp, cv2.solvePnPRansac and PoseLib compared."""
@@ -146,7 +188,8 @@ def main():
     ap.add_argument("--write", action="store_true")
     a = ap.parse_args()
     rows = run(a.trials, a.n, [0.1, 0.3, 0.5, 0.7])
-    md = table(rows, a.trials, a.n) + "\n" + real_data()
+    md = (table(rows, a.trials, a.n) + "\n" + pure_noise(min(a.trials, 10), 50) + "\n"
+          + real_data())
     print(md)
     if a.write:
         out = Path(__file__).resolve().parent / "results" / "robust.md"
