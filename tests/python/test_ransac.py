@@ -193,7 +193,7 @@ def test_pure_noise_fails_in_both_apis_like_cv2():
         n = int(rng.integers(6, 120))
         X = rng.uniform(-1, 1, (n, 3)) + [0, 0, 6]
         x = rng.uniform([0, 0], [W, H], (n, 2))
-        r = sospnp.estimate_pose_ransac(X, x, K_PIN, seed=seed, max_iterations=2000)
+        r = sospnp.estimate_pose_ransac(X, x, K_PIN, seed=seed)  # defaults: 10000 samples
         ours += r.success
         assert r.reason == "too_few_inliers" and r.n_inliers == 0 and not r.inliers.any()
         assert r.best_support < r.min_inliers == min(6, n) and np.isnan(r.R).all()
