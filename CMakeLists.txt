@@ -75,6 +75,7 @@ add_library(sospnp STATIC
   src/batch.cc
   src/solve_generalized_pnp.cc
   src/estimation/ransac.cc
+  src/estimation/lm.cc
   src/estimation/refine.cc
   src/estimation/generalized_ransac.cc
   src/estimation/generalized_refine.cc

@@ -97,6 +97,19 @@ struct Camera {
   // Pinhole/opencv: points with z <= 0 give NaN. Fisheye models: any direction but the optical
   // axis backwards. Not for the bearing model.
   Eigen::Vector2d project(const Eigen::Vector3d& Xc, Eigen::Matrix<double, 2, 3>* J = nullptr) const;
+  // The model's valid domain (docs/refinement.md, "Valid domains"): the camera-frame points whose
+  // projection is an observation the model makes and inverts. pinhole: z > 0; opencv: z > 0 and
+  // the normalised radius |(x/z, y/z)| below r_fold, the first fold of its radial factor (where
+  // r_d stops increasing or the rational denominator vanishes; to_bearings inverts only that
+  // branch); fisheye models: z > 0 and theta below the fold of theta_d (the front hemisphere,
+  // as PoseLib: project() maps directions beyond 90 deg too, but LM and RANSAC scoring use only
+  // this domain); bearing: any non-zero point. Non-finite points are outside.
+  bool in_domain(const Eigen::Vector3d& Xc) const;
+  // project() of n camera-frame points (Xc: 3n doubles, point i at Xc[3i..3i+2]) into px (2n
+  // doubles) and, if J != nullptr, the 2x3 Jacobians (6n doubles, each row-major); ok (n bytes,
+  // optional): in_domain of each point. Points outside the domain give NaN pixels and Jacobians.
+  // The model is set up once for all n points (project() sets it up per call). Pixel models only.
+  void project_many(const double* Xc, Eigen::Index n, double* px, double* J, unsigned char* ok) const;
   // 3 x n camera points to 2 x n pixels (3 x n unit vectors for the bearing model).
   Eigen::MatrixXd project_all(const Eigen::Ref<const Eigen::Matrix3Xd>& Xc) const;
 };

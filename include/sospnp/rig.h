@@ -60,14 +60,22 @@ RansacResult estimate_generalized_pose_ransac(const Eigen::Ref<const Eigen::Matr
                                               const Eigen::Ref<const Eigen::VectorXi>& camera_index,
                                               const Rig& rig, const RansacOptions& options = RansacOptions());
 
-// Levenberg-Marquardt on the rig's reprojection error from rig_from_world (R0, t0); losses and
-// stopping as refine_pose_lm (sospnp/refine.h). Perturbation R = exp([w]x) R0 (w in the rig
+// Levenberg-Marquardt on the rig's reprojection error from rig_from_world (R0, t0): the LM of
+// refine_pose_lm (sospnp/refine.h: losses, weights, stopping, valid domains and skipping, each
+// observation in its own camera's domain). Perturbation R = exp([w]x) R0 (w in the rig
 // frame), t = t0 + dt; residuals as refine_pose_lm's, each in its own camera.
 RefineResult refine_generalized_pose_lm(const Eigen::Ref<const Eigen::Matrix3Xd>& points3d,
                                         const Eigen::Ref<const Eigen::MatrixXd>& observations,
                                         const Eigen::Ref<const Eigen::VectorXi>& camera_index, const Rig& rig,
                                         const Eigen::Matrix3d& R0, const Eigen::Vector3d& t0,
                                         const RefineOptions& options = RefineOptions());
+// The same with per-observation weights (as refine_pose_lm's).
+RefineResult refine_generalized_pose_lm(const Eigen::Ref<const Eigen::Matrix3Xd>& points3d,
+                                        const Eigen::Ref<const Eigen::MatrixXd>& observations,
+                                        const Eigen::Ref<const Eigen::VectorXi>& camera_index, const Rig& rig,
+                                        const Eigen::Matrix3d& R0, const Eigen::Vector3d& t0,
+                                        const RefineOptions& options,
+                                        const Eigen::Ref<const Eigen::VectorXd>& weights);
 
 double generalized_reprojection_rms(const Eigen::Ref<const Eigen::Matrix3Xd>& points3d,
                                     const Eigen::Ref<const Eigen::MatrixXd>& observations,
@@ -81,5 +89,11 @@ Eigen::Matrix<double, 6, 6> generalized_pose_covariance(const Eigen::Ref<const E
                                                         const Eigen::Ref<const Eigen::VectorXi>& camera_index,
                                                         const Rig& rig, const Eigen::Matrix3d& R,
                                                         const Eigen::Vector3d& t, double sigma);
+Eigen::Matrix<double, 6, 6> generalized_pose_covariance(const Eigen::Ref<const Eigen::Matrix3Xd>& points3d,
+                                                        const Eigen::Ref<const Eigen::MatrixXd>& observations,
+                                                        const Eigen::Ref<const Eigen::VectorXi>& camera_index,
+                                                        const Rig& rig, const Eigen::Matrix3d& R,
+                                                        const Eigen::Vector3d& t, double sigma,
+                                                        const Eigen::Ref<const Eigen::VectorXd>& weights);
 
 }  // namespace sospnp

@@ -3,17 +3,20 @@
 // dtypes; arrays arrive C-contiguous float64, (n, d) row-major = Eigen's d x n column-major.
 #include <nanobind/nanobind.h>
 #include <nanobind/ndarray.h>
+#include <nanobind/stl/optional.h>
 #include <nanobind/stl/string.h>
 #include <nanobind/stl/vector.h>
 
 #include <algorithm>
 #include <chrono>
 #include <cstdio>
+#include <optional>
 
 #include "numpy_out.h"
 #include "sospnp/camera.h"
 #include "sospnp/ransac.h"
 #include "sospnp/refine.h"
+#include "sospnp/rig.h"
 #include "sospnp/solve_pnp.h"
 
 namespace nb = nanobind;
@@ -24,6 +27,14 @@ namespace {
 using Rows = nb::ndarray<const double, nb::numpy, nb::ndim<2>, nb::c_contig, nb::device::cpu>;
 using Mat3 = nb::ndarray<const double, nb::numpy, nb::shape<3, 3>, nb::c_contig, nb::device::cpu>;
 using Vec3 = nb::ndarray<const double, nb::numpy, nb::shape<3>, nb::c_contig, nb::device::cpu>;
+using Vec = nb::ndarray<const double, nb::numpy, nb::ndim<1>, nb::c_contig, nb::device::cpu>;
+using Index = nb::ndarray<const int, nb::numpy, nb::ndim<1>, nb::c_contig, nb::device::cpu>;
+
+// Optional per-point weights (None: all 1), as an Eigen view (size 0 for None).
+Eigen::Map<const Eigen::VectorXd> weights_of(const std::optional<Vec>& w) {
+  if (!w) return Eigen::Map<const Eigen::VectorXd>(nullptr, 0);
+  return Eigen::Map<const Eigen::VectorXd>(w->data(), static_cast<Eigen::Index>(w->shape(0)));
+}
 
 Eigen::Map<const Eigen::MatrixXd> cols(const Rows& a) {
   return Eigen::Map<const Eigen::MatrixXd>(a.data(), static_cast<Eigen::Index>(a.shape(1)),
@@ -233,31 +244,95 @@ void bind_robust(nb::module_& m) {
       .def_ro("initial_rms", &sospnp::RefineResult::initial_rms)
       .def_ro("rms", &sospnp::RefineResult::rms)
       .def_ro("iterations", &sospnp::RefineResult::iterations)
-      .def_ro("converged", &sospnp::RefineResult::converged);
+      .def_ro("converged", &sospnp::RefineResult::converged)
+      .def_prop_ro("status",
+                   [](const sospnp::RefineResult& r) { return sospnp::refine_status_name(r.status); })
+      .def_prop_ro(
+          "refined",
+          [](const sospnp::RefineResult& r) { return r.status != sospnp::RefineStatus::kNothingToRefine; })
+      .def_ro("n_used", &sospnp::RefineResult::n_used)
+      .def_ro("n_skipped", &sospnp::RefineResult::n_skipped)
+      .def_ro("cost", &sospnp::RefineResult::cost)
+      .def("__repr__", [](const sospnp::RefineResult& r) {
+        char buf[200];
+        std::snprintf(
+            buf, sizeof buf, "RefineResult(status='%s', rms=%.6g, iterations=%d, n_used=%d, n_skipped=%d)",
+            sospnp::refine_status_name(r.status).c_str(), r.rms, r.iterations, r.n_used, r.n_skipped);
+        return std::string(buf);
+      });
 
   m.def(
       "refine_lm",
       [](Rows points3d, Rows observations, const sospnp::Camera& camera, Mat3 R, Vec3 t,
-         const std::string& loss, double loss_scale, int max_iterations) {
+         const std::string& loss, double loss_scale, int max_iterations, std::optional<Vec> weights) {
         const auto o = refine_options(loss, loss_scale, max_iterations);
         const Eigen::Matrix3Xd X = cols3(points3d, "points3d");
         const auto obs = cols(observations);
         const Eigen::Matrix3d R0 = mat3(R);
         const Eigen::Vector3d t0(t.data()[0], t.data()[1], t.data()[2]);
+        const auto w = weights_of(weights);
         nb::gil_scoped_release release;
-        return sospnp::refine_pose_lm(X, obs, camera, R0, t0, o);
+        return sospnp::refine_pose_lm(X, obs, camera, R0, t0, o, w);
       },
       "points3d"_a, "observations"_a, "camera"_a, "R"_a, "t"_a, "loss"_a = "none", "loss_scale"_a = 1.0,
-      "max_iterations"_a = 100);
+      "max_iterations"_a = 100, "weights"_a = nb::none());
 
   m.def(
       "pose_covariance",
-      [](Rows points3d, Rows observations, const sospnp::Camera& camera, Mat3 R, Vec3 t, double sigma) {
+      [](Rows points3d, Rows observations, const sospnp::Camera& camera, Mat3 R, Vec3 t, double sigma,
+         std::optional<Vec> weights) {
         const Eigen::Matrix3Xd X = cols3(points3d, "points3d");
         const Eigen::Vector3d tv(t.data()[0], t.data()[1], t.data()[2]);
-        return to_array(sospnp::pose_covariance(X, cols(observations), camera, mat3(R), tv, sigma));
+        return to_array(
+            sospnp::pose_covariance(X, cols(observations), camera, mat3(R), tv, sigma, weights_of(weights)));
       },
-      "points3d"_a, "observations"_a, "camera"_a, "R"_a, "t"_a, "sigma"_a);
+      "points3d"_a, "observations"_a, "camera"_a, "R"_a, "t"_a, "sigma"_a, "weights"_a = nb::none());
+
+  // The rig LM with weights (the rig bindings, rigs.cc, keep the unweighted entry).
+  m.def(
+      "refine_generalized_lm_weighted",
+      [](Rows points3d, Rows observations, Index camera_index, const sospnp::Rig& rig, Mat3 R, Vec3 t,
+         const std::string& loss, double loss_scale, int max_iterations, std::optional<Vec> weights) {
+        const auto o = refine_options(loss, loss_scale, max_iterations);
+        const Eigen::Matrix3Xd X = cols3(points3d, "points3d");
+        const auto obs = cols(observations);
+        const Eigen::Map<const Eigen::VectorXi> idx(camera_index.data(),
+                                                    static_cast<Eigen::Index>(camera_index.shape(0)));
+        const Eigen::Matrix3d R0 = mat3(R);
+        const Eigen::Vector3d t0(t.data()[0], t.data()[1], t.data()[2]);
+        const auto w = weights_of(weights);
+        nb::gil_scoped_release release;
+        return sospnp::refine_generalized_pose_lm(X, obs, idx, rig, R0, t0, o, w);
+      },
+      "points3d"_a, "observations"_a, "camera_index"_a, "rig"_a, "R"_a, "t"_a, "loss"_a = "none",
+      "loss_scale"_a = 1.0, "max_iterations"_a = 100, "weights"_a = nb::none());
+
+  m.def(
+      "generalized_pose_covariance_weighted",
+      [](Rows points3d, Rows observations, Index camera_index, const sospnp::Rig& rig, Mat3 R, Vec3 t,
+         double sigma, std::optional<Vec> weights) {
+        const Eigen::Matrix3Xd X = cols3(points3d, "points3d");
+        const Eigen::Map<const Eigen::VectorXi> idx(camera_index.data(),
+                                                    static_cast<Eigen::Index>(camera_index.shape(0)));
+        const Eigen::Vector3d tv(t.data()[0], t.data()[1], t.data()[2]);
+        return to_array(sospnp::generalized_pose_covariance(X, cols(observations), idx, rig, mat3(R), tv,
+                                                            sigma, weights_of(weights)));
+      },
+      "points3d"_a, "observations"_a, "camera_index"_a, "rig"_a, "R"_a, "t"_a, "sigma"_a,
+      "weights"_a = nb::none());
+
+  m.def(
+      "in_domain",
+      [](const sospnp::Camera& c, Rows pts) {
+        const Eigen::Matrix3Xd P = cols3(pts, "points_cam");
+        const size_t n = P.cols();
+        bool* buf = new bool[std::max<size_t>(n, 1)];
+        for (size_t i = 0; i < n; ++i) buf[i] = c.in_domain(P.col(i));
+        nb::capsule owner(buf, [](void* p) noexcept { delete[] static_cast<bool*>(p); });
+        return nb::ndarray<nb::numpy, bool>(buf, {n}, owner);
+      },
+      "camera"_a, "points_cam"_a, nb::rv_policy::automatic,
+      "Camera::in_domain of each (n, 3) camera-frame point.");
 
   m.def(
       "reprojection_rms",

@@ -16,7 +16,7 @@ from typing import TYPE_CHECKING, Any, Literal, Optional, Union, overload
 
 from . import _core
 from ._core import PnPResult, Solution
-from ._validation import as_rows
+from ._validation import as_rows, as_vector
 from .batch import STATUS_NAMES, BatchResult, solve_pnp_batch
 from .camera import Camera
 from .options import SolveOptions, native_options
@@ -196,8 +196,10 @@ def solve_pnp(
 
     ``refine="lm"`` refines the certified optimum by Levenberg-Marquardt on reprojection error
     through the camera (``loss``: "none", "huber", "cauchy"; ``loss_scale`` in pixels; both
-    only with ``refine="lm"``) and returns a :class:`RefinedResult`: the refined pose and its
-    ``reprojection_rms``, with the certificate of the object-space optimum.
+    only with ``refine="lm"``; the LM minimises the same ``weights``' weighted sum) and returns a
+    :class:`RefinedResult`: the refined pose and its ``reprojection_rms``, ``n_used`` /
+    ``n_skipped`` (points outside the camera's valid domain, e.g. behind it, are skipped) and
+    ``lm_status``, with the certificate of the object-space optimum (docs/refinement.md).
 
     Raises ValueError or TypeError naming the offending argument on invalid input.
     """
@@ -240,5 +242,6 @@ def solve_pnp(
     # The solve has checked every value; only the layout is left to make.
     X = as_rows(points3d, "points3d", 3)
     x = as_rows(obs, "points2d", camera_obj.observation_dim)
-    ref = _core.refine_lm(X, x, camera_obj._native, res.R, res.t, loss, scale, 100)
-    return RefinedResult(res, ref, X, x, camera_obj)
+    w = None if weights is None else as_vector(weights, "weights", X.shape[0])
+    ref = _core.refine_lm(X, x, camera_obj._native, res.R, res.t, loss, scale, 100, w)
+    return RefinedResult(res, ref, X, x, camera_obj, w)

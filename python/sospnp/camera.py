@@ -165,6 +165,12 @@ class Camera:
         Points that cannot be imaged (behind a pinhole camera) give NaN."""
         return np.asarray(self._native.project(_rows(points_cam, "points_cam", 3)))
 
+    def in_domain(self, points_cam) -> np.ndarray:
+        """(n, 3) camera-frame points -> (n,) bool: inside the model's valid domain (z > 0,
+        and below the radial fold for distorted and fisheye models; docs/refinement.md), the
+        points that LM refinement uses (the others are skipped)."""
+        return np.asarray(_core.in_domain(self._native, _rows(points_cam, "points_cam", 3)))
+
     def project_world(self, points3d, R, t) -> np.ndarray:
         """Pixels of world points at pose x_cam = R X + t."""
         X = _rows(points3d, "points3d", 3)

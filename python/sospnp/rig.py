@@ -343,33 +343,42 @@ def _as_rig(rig) -> Rig:
 
 
 def refine_generalized_pose(points3d, points2d, camera_index, rig, R, t, *, loss: str = "none",
-                            loss_scale: float = 1.0, max_iterations: int = 100):
+                            loss_scale: float = 1.0, max_iterations: int = 100, weights=None):
     """Levenberg-Marquardt on the rig's reprojection error (pixels in each observation's
     camera; tangent-plane angle for bearing cameras) from the rig pose (R, t); ``loss``:
-    none/huber/cauchy with ``loss_scale`` as :func:`sospnp.refine_pose`. Perturbation
-    ``R = expm([w]x) R0`` (w in the rig frame), ``t = t0 + dt``. Returns R, t, q, rms,
-    initial_rms, iterations, converged."""
+    none/huber/cauchy with ``loss_scale``, ``weights`` and the skipping of observations outside
+    their camera's valid domain as :func:`sospnp.refine_pose` (docs/refinement.md).
+    Perturbation ``R = expm([w]x) R0`` (w in the rig frame), ``t = t0 + dt``. Returns R, t, q,
+    rms, initial_rms, iterations, converged, status, refined, n_used, n_skipped, cost."""
+    from .robust import check_weights
+
     rig = _as_rig(rig)
     loss_scale = check_loss(loss, loss_scale)
     if isinstance(max_iterations, bool) or int(max_iterations) < 1:
         raise ValueError(f"max_iterations: expected an integer >= 1, got {max_iterations!r}")
     X = _points(points3d)
     x, k = rig._obs(points2d, camera_index, X.shape[0])
-    return _core.refine_generalized_lm(X, x, k, rig._native, *_rt(R, t), loss, loss_scale,
-                                       int(max_iterations))
+    w = check_weights(weights, X.shape[0])
+    return _core.refine_generalized_lm_weighted(X, x, k, rig._native, *_rt(R, t), loss, loss_scale,
+                                                int(max_iterations), w)
 
 
 def generalized_pose_covariance(points3d, points2d, camera_index, rig, R, t,
-                                sigma_px: float) -> np.ndarray:
+                                sigma_px: float, *, weights=None) -> np.ndarray:
     """6x6 covariance of (w, dt) at the rig pose (perturbation as in
-    :func:`refine_generalized_pose`), ``sigma_px^2 (J^T J)^-1`` for isotropic noise."""
+    :func:`refine_generalized_pose`), ``sigma_px^2 (J^T W J)^-1`` over the observations in
+    their camera's valid domain, for noise ``sigma_px / sqrt(w_i)``."""
+    from .robust import check_weights
+
     rig = _as_rig(rig)
     X = _points(points3d)
     x, k = rig._obs(points2d, camera_index, X.shape[0])
     sigma = float(sigma_px)
     if not (sigma > 0 and np.isfinite(sigma)):
         raise ValueError("sigma_px: must be positive and finite")
-    return np.asarray(_core.generalized_pose_covariance(X, x, k, rig._native, *_rt(R, t), sigma))
+    w = check_weights(weights, X.shape[0])
+    return np.asarray(_core.generalized_pose_covariance_weighted(X, x, k, rig._native, *_rt(R, t),
+                                                                 sigma, w))
 
 
 class RefinedRigResult:
@@ -386,6 +395,10 @@ class RefinedRigResult:
         self.initial_rms = refined.initial_rms
         self.lm_iterations = refined.iterations
         self.converged = refined.converged
+        self.lm_status = refined.status
+        self.refined = refined.refined
+        self.n_used = refined.n_used
+        self.n_skipped = refined.n_skipped
         self._data = (points3d, points2d, camera_index, rig)
 
     def __getattr__(self, name):

@@ -19,6 +19,7 @@ from ._validation import (
     as_rotation,
     as_rows,
     as_translation,
+    as_vector,
     check_count,
     check_method,
     check_real,
@@ -77,28 +78,49 @@ def check_loss(loss, loss_scale) -> float:
     return check_real(loss_scale, "loss_scale", positive=True)
 
 
+def check_weights(weights, n: int) -> Optional[np.ndarray]:
+    """None, or (n,) finite non-negative weights -> float64 (ValueError naming ``weights``)."""
+    if weights is None:
+        return None
+    w = as_vector(weights, "weights", n)
+    if not (np.isfinite(w).all() and (w >= 0).all()):
+        raise ValueError("weights: must be finite and >= 0")
+    return w
+
+
 def pose_covariance(points3d: ArrayLike, points2d: ArrayLike, camera: Camera | dict | ArrayLike,
-                    R: ArrayLike, t: ArrayLike, sigma_px: float) -> NDArray[np.float64]:
-    """6x6 covariance of (w, t) at the pose from the Gauss-Newton normal equations,
-    ``sigma_px^2 (J^T J)^-1``, for isotropic observation noise ``sigma_px`` (pixels; radians
-    of the tangent-plane residual for the bearing camera). ``camera``: a :class:`Camera`, a dict
-    of its parameters or a 3x3 K; ``R`` (3, 3), ``t`` (3,)."""
+                    R: ArrayLike, t: ArrayLike, sigma_px: float, *,
+                    weights: Optional[ArrayLike] = None) -> NDArray[np.float64]:
+    """6x6 covariance of (w, t) at the pose from the Gauss-Newton normal equations over the
+    points in the camera's valid domain, ``sigma_px^2 (J^T W J)^-1``, for observation noise
+    ``sigma_px / sqrt(w_i)`` (pixels; radians of the tangent-plane residual for the bearing
+    camera; ``weights`` None: all 1). ``camera``: a :class:`Camera`, a dict of its parameters or
+    a 3x3 K; ``R`` (3, 3), ``t`` (3,). See docs/refinement.md."""
     camera = as_camera_arg(camera)
     X = _points(points3d)
     x = _observations(points2d, camera, X.shape[0])
     sigma = check_real(sigma_px, "sigma_px", positive=True)
     R = as_rotation(R, "R")
     t = as_translation(t, "t")
-    return np.asarray(_core.pose_covariance(X, x, camera._native, R, t, sigma))
+    w = check_weights(weights, X.shape[0])
+    return np.asarray(_core.pose_covariance(X, x, camera._native, R, t, sigma, w))
 
 
 def refine_pose(points3d: ArrayLike, points2d: ArrayLike, camera: Camera | dict | ArrayLike,
                 R: ArrayLike, t: ArrayLike, *, loss: str = "none", loss_scale: float = 1.0,
-                max_iterations: int = 100) -> Any:
-    """Levenberg-Marquardt on reprojection error through the camera model from (R, t).
+                max_iterations: int = 100, weights: Optional[ArrayLike] = None) -> Any:
+    """Levenberg-Marquardt on reprojection error through the camera model from (R, t)
+    (docs/refinement.md).
 
-    ``camera``: a :class:`Camera`, a dict of its parameters or a 3x3 K. Returns an object with
-    R, t, q, rms, initial_rms, iterations, converged."""
+    Minimises ``sum_i w_i rho(|r_i|^2)`` over the points in the camera's valid domain
+    (``Camera.in_domain``: e.g. in front of a pinhole camera); the others are skipped, decided
+    at every iteration. ``camera``: a :class:`Camera`, a dict of its parameters or a 3x3 K;
+    ``weights`` (n,) finite, >= 0 (None: all 1; weight k counts as k copies of the point).
+    Returns an object with R, t, q, rms (over the used points), initial_rms, iterations,
+    converged, ``status`` ("converged", "max_iterations" or "nothing_to_refine": fewer than 3
+    points of positive weight in the domain at the start, the start pose returned unchanged),
+    ``refined`` (status != "nothing_to_refine"), ``n_used``, ``n_skipped`` (at the result) and
+    ``cost``."""
     camera = as_camera_arg(camera)
     loss_scale = check_loss(loss, loss_scale)
     iters = check_count(max_iterations, "max_iterations", 1)
@@ -106,15 +128,19 @@ def refine_pose(points3d: ArrayLike, points2d: ArrayLike, camera: Camera | dict 
     x = _observations(points2d, camera, X.shape[0])
     R = as_rotation(R, "R")
     t = as_translation(t, "t")
-    return _core.refine_lm(X, x, camera._native, R, t, loss, loss_scale, iters)
+    w = check_weights(weights, X.shape[0])
+    return _core.refine_lm(X, x, camera._native, R, t, loss, loss_scale, iters, w)
 
 
 class RefinedResult:
     """A :class:`PnPResult` refined by LM on reprojection error.
 
-    ``R``, ``t``, ``q`` are the refined pose; ``reprojection_rms`` its RMS error (pixels);
+    ``R``, ``t``, ``q`` are the refined pose; ``reprojection_rms`` its RMS error (pixels, over
+    the ``n_used`` points in the camera's valid domain; ``n_skipped`` the others);
     ``initial_rms`` that of the certified object-space optimum; ``lm_iterations``,
-    ``converged``. The certificate fields (``certified``, ``lower_bound``, ``gap``, ``status``,
+    ``converged``, ``lm_status`` ("converged", "max_iterations", "nothing_to_refine": fewer
+    than 3 points in the domain, the certified pose returned unrefined) and ``refined``
+    (``lm_status != "nothing_to_refine"``). The certificate fields (``certified``, ``lower_bound``, ``gap``, ``status``,
     ``cost``, ``solutions``, ...) are those of the object-space optimum, available unchanged
     (and as ``certificate``, the :class:`PnPResult`)."""
 
@@ -125,10 +151,14 @@ class RefinedResult:
     initial_rms: float
     lm_iterations: int
     converged: bool
+    lm_status: str
+    refined: bool
+    n_used: int
+    n_skipped: int
     certificate: PnPResult
 
     def __init__(self, certificate: PnPResult, refined: Any, points3d: np.ndarray,
-                 points2d: np.ndarray, camera: Camera) -> None:
+                 points2d: np.ndarray, camera: Camera, weights: Optional[np.ndarray] = None) -> None:
         self.certificate = certificate
         # the native fields are already numpy float64 arrays, float, int, bool
         self.R = refined.R
@@ -138,7 +168,11 @@ class RefinedResult:
         self.initial_rms = refined.initial_rms
         self.lm_iterations = refined.iterations
         self.converged = refined.converged
-        self._data = (points3d, points2d, camera)
+        self.lm_status = refined.status
+        self.refined = refined.refined
+        self.n_used = refined.n_used
+        self.n_skipped = refined.n_skipped
+        self._data = (points3d, points2d, camera, weights)
 
     # The object-space certificate's fields, typed as in PnPResult.
     @property
@@ -212,9 +246,10 @@ class RefinedResult:
             return getattr(self.certificate, name)
 
     def covariance(self, sigma_px: float) -> NDArray[np.float64]:
-        """6x6 covariance of (w, t) at the refined pose (see :func:`pose_covariance`)."""
-        X, x, cam = self._data
-        return pose_covariance(X, x, cam, self.R, self.t, sigma_px)
+        """6x6 covariance of (w, t) at the refined pose (see :func:`pose_covariance`; the solve's
+        weights, if any)."""
+        X, x, cam, w = self._data
+        return pose_covariance(X, x, cam, self.R, self.t, sigma_px, weights=w)
 
     def __repr__(self) -> str:
         c = self.certificate

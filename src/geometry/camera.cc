@@ -892,12 +892,10 @@ Eigen::Matrix3d Camera::K() const {
   return K;
 }
 
-Eigen::Vector2d Camera::distort(const Eigen::Vector2d& xn, Eigen::Matrix2d* J) const {
-  if (model == CameraModel::kPinhole || model == CameraModel::kBearing) {
-    if (J) J->setIdentity();
-    return xn;
-  }
-  const Dist D = dist_of(*this);
+namespace {
+
+// Camera::distort with the model's coefficients D already made (pinhole: D is the identity).
+Eigen::Vector2d distort_with(const Dist& D, const Eigen::Vector2d& xn, Eigen::Matrix2d* J) {
   Eigen::Matrix2d Jd;
   const Eigen::Vector2d xd = apply(D, xn[0], xn[1], J ? &Jd : nullptr);
   if (!D.tilt) {
@@ -908,6 +906,16 @@ Eigen::Vector2d Camera::distort(const Eigen::Vector2d& xn, Eigen::Matrix2d* J) c
   const Eigen::Vector2d out = apply_tilt(D.H, xd, J ? &Jt : nullptr);
   if (J) *J = Jt * Jd;
   return out;
+}
+
+}  // namespace
+
+Eigen::Vector2d Camera::distort(const Eigen::Vector2d& xn, Eigen::Matrix2d* J) const {
+  if (model == CameraModel::kPinhole || model == CameraModel::kBearing) {
+    if (J) J->setIdentity();
+    return xn;
+  }
+  return distort_with(dist_of(*this), xn, J);
 }
 
 Eigen::Vector2d Camera::undistort(const Eigen::Vector2d& xd, bool* ok) const {
@@ -1048,7 +1056,12 @@ void Camera::to_bearings(const Eigen::Ref<const Eigen::MatrixXd>& obs, double* o
   }
 }
 
-Eigen::Vector2d Camera::project(const Eigen::Vector3d& P, Eigen::Matrix<double, 2, 3>* J) const {
+namespace {
+
+// Camera::project with the model's coefficients D made once (project_many reuses them).
+Eigen::Vector2d project_with(const Camera& c, const Dist& D, const Eigen::Vector3d& P,
+                             Eigen::Matrix<double, 2, 3>* J) {
+  const CameraModel model = c.model;
   const double X = P[0], Y = P[1], Z = P[2];
   Eigen::Vector2d m;               // distorted normalised point
   Eigen::Matrix<double, 2, 3> Jm;  // d m / d P
@@ -1061,7 +1074,7 @@ Eigen::Vector2d Camera::project(const Eigen::Vector3d& P, Eigen::Matrix<double, 
     } else {
       const double th = std::atan2(rho, Z);
       double dthd;
-      const double thd = fisheye_theta_d(dist, th, &dthd);
+      const double thd = fisheye_theta_d(c.dist, th, &dthd);
       const double g = thd / rho;
       m << g * X, g * Y;
       const double s2 = rho * rho + Z * Z;
@@ -1098,7 +1111,7 @@ Eigen::Vector2d Camera::project(const Eigen::Vector3d& P, Eigen::Matrix<double, 
       Je(1, 1) += g;
     }
     Eigen::Matrix2d Jd;
-    m = distort(e, J ? &Jd : nullptr);
+    m = distort_with(D, e, J ? &Jd : nullptr);
     if (J) Jm = Jd * Je;
   } else {
     if (!(Z > 0)) {
@@ -1109,15 +1122,70 @@ Eigen::Vector2d Camera::project(const Eigen::Vector3d& P, Eigen::Matrix<double, 
     Eigen::Matrix<double, 2, 3> Jn;
     Jn << 1 / Z, 0, -X / (Z * Z), 0, 1 / Z, -Y / (Z * Z);
     Eigen::Matrix2d Jd;
-    m = distort(xn, J ? &Jd : nullptr);
+    m = model == CameraModel::kPinhole ? xn : distort_with(D, xn, J ? &Jd : nullptr);
+    if (J && model == CameraModel::kPinhole) Jd.setIdentity();
     if (J) Jm = Jd * Jn;
   }
   if (J) {
     Eigen::Matrix2d Kp;
-    Kp << fx, skew, 0, fy;
+    Kp << c.fx, c.skew, 0, c.fy;
     *J = Kp * Jm;
   }
-  return Eigen::Vector2d(fx * m[0] + skew * m[1] + cx, fy * m[1] + cy);
+  return Eigen::Vector2d(c.fx * m[0] + c.skew * m[1] + c.cx, c.fy * m[1] + c.cy);
+}
+
+// The valid domain (camera.h, Camera::in_domain) with the fold radius of D (fold2: r_fold^2).
+inline bool in_domain_with(const Camera& c, const Eigen::Vector3d& P, double fold2) {
+  if (c.model == CameraModel::kBearing) return P.squaredNorm() > 0;
+  if (!(P[2] > 0) || !P.allFinite()) return false;
+  if (c.model == CameraModel::kPinhole) return true;
+  const double rho2 = P[0] * P[0] + P[1] * P[1];
+  if (c.model == CameraModel::kOpenCV) return rho2 < fold2 * (P[2] * P[2]);
+  const double th = std::atan2(std::sqrt(rho2), P[2]);  // fisheye models: theta on the branch
+  return th * th < fold2;
+}
+
+// r_fold^2 of the camera's radial branch (infinite for pinhole and bearing cameras).
+double fold2_of(const Camera& c, const Dist& D) {
+  if (c.model == CameraModel::kPinhole || c.model == CameraModel::kBearing)
+    return std::numeric_limits<double>::infinity();
+  const Fold f = fold_of(D);
+  return f.r * f.r;
+}
+
+}  // namespace
+
+bool Camera::in_domain(const Eigen::Vector3d& Xc) const {
+  if (model == CameraModel::kBearing || model == CameraModel::kPinhole) return in_domain_with(*this, Xc, 0.0);
+  const Dist D = dist_of(*this);
+  return in_domain_with(*this, Xc, fold2_of(*this, D));
+}
+
+Eigen::Vector2d Camera::project(const Eigen::Vector3d& P, Eigen::Matrix<double, 2, 3>* J) const {
+  if (model == CameraModel::kPinhole) return project_with(*this, Dist(), P, J);
+  return project_with(*this, dist_of(*this), P, J);
+}
+
+void Camera::project_many(const double* Xc, Eigen::Index n, double* px, double* J, unsigned char* ok) const {
+  const Dist D = model == CameraModel::kPinhole || model == CameraModel::kBearing ? Dist() : dist_of(*this);
+  const double fold2 = fold2_of(*this, D);
+  for (Eigen::Index i = 0; i < n; ++i) {
+    const Eigen::Vector3d P(Xc[3 * i], Xc[3 * i + 1], Xc[3 * i + 2]);
+    const bool in = in_domain_with(*this, P, fold2);
+    if (ok) ok[i] = in;
+    if (!in) {  // outside the domain: NaN pixels (and Jacobian), as project() of a point behind
+      px[2 * i] = px[2 * i + 1] = kNaN;
+      if (J) std::fill(J + 6 * i, J + 6 * i + 6, kNaN);
+      continue;
+    }
+    Eigen::Matrix<double, 2, 3> Ji;
+    const Eigen::Vector2d p = project_with(*this, D, P, J ? &Ji : nullptr);
+    px[2 * i] = p[0];
+    px[2 * i + 1] = p[1];
+    if (J)
+      for (int r = 0; r < 2; ++r)
+        for (int k = 0; k < 3; ++k) J[6 * i + 3 * r + k] = Ji(r, k);
+  }
 }
 
 Eigen::MatrixXd Camera::project_all(const Eigen::Ref<const Eigen::Matrix3Xd>& Xc) const {
