@@ -28,8 +28,8 @@ struct RefineOptions {
   double loss_scale = 1.0;  // pixels (radians for bearings)
   int max_iterations = 100;
   // Converged when |g| <= gradient_tolerance sqrt(trace(H) f) (g, H: the gradient and
-  // Gauss-Newton matrix of the cost f), or after an accepted step with |dw| <= step_tolerance
-  // and |dt| <= step_tolerance (1 + |t|), or when no step lowers the cost any more.
+  // Gauss-Newton matrix of the cost f), or when the next step has |dw| <= step_tolerance and
+  // |dt| <= step_tolerance (1 + |t|) (it is not taken), or when no step lowers the cost.
   double gradient_tolerance = 1e-14;  // relative
   double step_tolerance = 1e-10;      // radians; relative for t
 };

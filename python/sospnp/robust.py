@@ -140,7 +140,8 @@ class RefinedResult:
     ``initial_rms`` that of the certified object-space optimum; ``lm_iterations``,
     ``converged``, ``lm_status`` ("converged", "max_iterations", "nothing_to_refine": fewer
     than 3 points in the domain, the certified pose returned unrefined) and ``refined``
-    (``lm_status != "nothing_to_refine"``). The certificate fields (``certified``, ``lower_bound``, ``gap``, ``status``,
+    (``lm_status != "nothing_to_refine"``). The certificate fields (``certified``,
+    ``lower_bound``, ``gap``, ``status``,
     ``cost``, ``solutions``, ...) are those of the object-space optimum, available unchanged
     (and as ``certificate``, the :class:`PnPResult`)."""
 
@@ -158,7 +159,8 @@ class RefinedResult:
     certificate: PnPResult
 
     def __init__(self, certificate: PnPResult, refined: Any, points3d: np.ndarray,
-                 points2d: np.ndarray, camera: Camera, weights: Optional[np.ndarray] = None) -> None:
+                 points2d: np.ndarray, camera: Camera,
+                 weights: Optional[np.ndarray] = None) -> None:
         self.certificate = certificate
         # the native fields are already numpy float64 arrays, float, int, bool
         self.R = refined.R

@@ -93,7 +93,8 @@ def cameras(spec):
     Camera then reports the model "NULL"; the control is scipy's least_squares instead)."""
     model, w, h, params = spec
     pl = poselib.Camera(model, params, w, h)
-    return sospnp.Camera.from_colmap(model, w, h, params), (pl if pl.model_name() == model else None)
+    ours = sospnp.Camera.from_colmap(model, w, h, params)
+    return ours, (pl if pl.model_name() == model else None)
 
 
 def back_project(cam, pl_cam, px, depth):

@@ -194,7 +194,8 @@ def test_rig_points_behind_one_camera_like_poselib(rng):
     t = np.array([0.1, -0.2, 0.3])
     X, x, k = [], [], []
     for c, (Rk, tk) in enumerate(ext):
-        Pc = np.column_stack([rng.uniform(-0.5, 0.5, (20, 2)), np.ones(20)]) * rng.uniform(2, 6, (20, 1))
+        Pc = np.column_stack([rng.uniform(-0.5, 0.5, (20, 2)), np.ones(20)])
+        Pc *= rng.uniform(2, 6, (20, 1))
         px = cam.project(Pc) + rng.normal(scale=0.5, size=(20, 2))
         if c == 1:  # 3 points behind camera 1, arbitrary pixels
             Pc[:3, 2] *= -1
