@@ -34,8 +34,8 @@ void ProjectionBlock::evaluate(Eigen::Index b, int m, const Eigen::Matrix3d& R, 
   }
   for (int j = 0; j < m;) {  // runs of one camera
     const int k = index_ ? index_[b + j] : 0;
-    int e = j + 1;
-    while (e < m && index_ && index_[b + e] == k) ++e;
+    int e = index_ ? j + 1 : m;  // one camera: the whole chunk
+    while (e < m && index_[b + e] == k) ++e;
     const Camera& cam = cams_[k];
     if (cam.is_bearing()) {
       for (int i = j; i < e; ++i) {

@@ -122,14 +122,18 @@ Sums evaluate(const Block& b, const Eigen::Matrix3d& R, const Eigen::Vector3d& t
       if (w > 0) ++s.n_positive;
       if (active && active[i]) fa += fi;
       if (jacobian && w > 0) {
-        const Eigen::Map<const Eigen::Matrix<double, 2, 6>> Ji(J + 12 * j);
+        const double* Ji = J + 12 * j;  // column-major 2x6: (0, a) at 2a, (1, a) at 2a + 1
         const double wi = w * rho_prime(opt.loss, sq, c);
-        const Eigen::Matrix<double, 2, 6> WJ = wi * Ji;
-        s.H.noalias() += WJ.transpose() * Ji;
-        s.g.noalias() += WJ.transpose() * ri;
+        const double w0 = wi * ri[0], w1 = wi * ri[1];
+        for (int a = 0; a < 6; ++a) {
+          const double u0 = wi * Ji[2 * a], u1 = wi * Ji[2 * a + 1];
+          for (int e = a; e < 6; ++e) s.H(a, e) += u0 * Ji[2 * e] + u1 * Ji[2 * e + 1];  // upper half
+          s.g[a] += w0 * Ji[2 * a] + w1 * Ji[2 * a + 1];
+        }
       }
     }
   }
+  if (jacobian) s.H.template triangularView<Eigen::StrictlyLower>() = s.H.transpose();
   if (f_active) *f_active = fa;
   if (left) *left = out;
   return s;

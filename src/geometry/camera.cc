@@ -895,7 +895,7 @@ Eigen::Matrix3d Camera::K() const {
 namespace {
 
 // Camera::distort with the model's coefficients D already made (pinhole: D is the identity).
-Eigen::Vector2d distort_with(const Dist& D, const Eigen::Vector2d& xn, Eigen::Matrix2d* J) {
+SOSPNP_INLINE Eigen::Vector2d distort_with(const Dist& D, const Eigen::Vector2d& xn, Eigen::Matrix2d* J) {
   Eigen::Matrix2d Jd;
   const Eigen::Vector2d xd = apply(D, xn[0], xn[1], J ? &Jd : nullptr);
   if (!D.tilt) {
@@ -1059,8 +1059,8 @@ void Camera::to_bearings(const Eigen::Ref<const Eigen::MatrixXd>& obs, double* o
 namespace {
 
 // Camera::project with the model's coefficients D made once (project_many reuses them).
-Eigen::Vector2d project_with(const Camera& c, const Dist& D, const Eigen::Vector3d& P,
-                             Eigen::Matrix<double, 2, 3>* J) {
+SOSPNP_INLINE Eigen::Vector2d project_with(const Camera& c, const Dist& D, const Eigen::Vector3d& P,
+                                           Eigen::Matrix<double, 2, 3>* J) {
   const CameraModel model = c.model;
   const double X = P[0], Y = P[1], Z = P[2];
   Eigen::Vector2d m;               // distorted normalised point
