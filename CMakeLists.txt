@@ -77,6 +77,7 @@ add_library(sospnp STATIC
   src/estimation/ransac.cc
   src/estimation/lo_ransac.cc
   src/estimation/estimators.cc
+  src/estimation/lm.cc
   src/estimation/refine.cc
   src/estimation/generalized_ransac.cc
   src/estimation/generalized_refine.cc
@@ -126,7 +127,7 @@ endif()
 if(SOSPNP_BUILD_TESTS)
   enable_testing()
   foreach(_test test_core sos/test_slices sos/test_lasserre sos/test_certificate test_generalized sos/test_wedges
-          sos/test_twin_certificate linalg/test_symmetric_eigen)
+          sos/test_twin_certificate linalg/test_symmetric_eigen test_lm)
     get_filename_component(_name ${_test} NAME)
     add_executable(${_name} tests/cpp/${_test}.cc)
     target_link_libraries(${_name} PRIVATE sospnp)
@@ -145,6 +146,7 @@ if(SOSPNP_BUILD_TESTS)
   add_test(NAME test_wedges COMMAND test_wedges)
   add_test(NAME test_twin_certificate COMMAND test_twin_certificate)
   add_test(NAME test_symmetric_eigen COMMAND test_symmetric_eigen)
+  add_test(NAME test_lm COMMAND test_lm)
   add_executable(test_camera tests/cpp/test_camera.cc)  # undistortion: round trips, SIMD copies, folds
   target_link_libraries(test_camera PRIVATE sospnp)
   target_include_directories(test_camera PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/src ${CMAKE_CURRENT_SOURCE_DIR}/tests/cpp)
