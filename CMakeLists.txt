@@ -48,6 +48,7 @@ endif()
 #   compiled once, in its own .cc, and declared extern in its header (compile time).
 add_library(sospnp STATIC
   src/parallel/thread_pool.cc
+  src/parallel/interrupt.cc
   src/linalg/symmetric_eigen.cc
   src/sos/gram.cc
   src/sos/sphere_newton.cc

@@ -10,6 +10,7 @@
 #include <thread>
 #include <vector>
 
+#include "parallel/interrupt.h"
 #include "sospnp/camera.h"
 #include "sospnp/solve_pnp.h"
 
@@ -52,6 +53,8 @@ void solve_one(const BatchInput& in, const std::vector<Camera>& cameras, const S
     out.certified[i] = r.certified ? 1 : 0;
     out.status[i] = static_cast<int8_t>(r.status);
     out.iterations[i] = r.iterations;
+  } catch (const detail::Interrupted&) {
+    throw;  // the whole call stops (interrupt.h), not a status of this problem
   } catch (const InvalidInput&) { write_failure(out, i, Status::kInvalidInput); } catch (...) {
     write_failure(out, i, Status::kNumericalError);
   }
@@ -86,20 +89,30 @@ void solve_pnp_batch(const BatchInput& in, const SolveOptions& batch_options, in
   const int64_t n_chunks = (in.m + chunk - 1) / chunk;
   num_threads = static_cast<int>(std::min<int64_t>(num_threads, std::max<int64_t>(n_chunks, 1)));
   std::atomic<int64_t> next{0};
+  // Cancellation (interrupt.h): the caller's token, checked before every problem; a cancelled
+  // batch stops within one problem per thread and throws Interrupted after the join.
+  detail::CancellationToken* const token = detail::current_token();
+  std::atomic<bool> interrupted{false};
   auto worker = [&]() {
+    const detail::TokenScope scope(token);
     Eigen::Matrix3Xd buffer;
-    for (int64_t c = next.fetch_add(1); c < n_chunks; c = next.fetch_add(1))
-      for (int64_t i = c * chunk; i < std::min(in.m, (c + 1) * chunk); ++i)
-        solve_one(in, cameras, options, i, out, buffer);
+    try {
+      for (int64_t c = next.fetch_add(1); c < n_chunks; c = next.fetch_add(1))
+        for (int64_t i = c * chunk; i < std::min(in.m, (c + 1) * chunk); ++i) {
+          detail::interruption_point();
+          solve_one(in, cameras, options, i, out, buffer);
+        }
+    } catch (const detail::Interrupted&) { interrupted.store(true); }
   };
   if (num_threads == 1) {
     worker();
-    return;
+  } else {
+    std::vector<std::thread> pool;
+    pool.reserve(num_threads);
+    for (int k = 0; k < num_threads; ++k) pool.emplace_back(worker);
+    for (auto& th : pool) th.join();
   }
-  std::vector<std::thread> pool;
-  pool.reserve(num_threads);
-  for (int k = 0; k < num_threads; ++k) pool.emplace_back(worker);
-  for (auto& th : pool) th.join();
+  if (interrupted.load()) throw detail::Interrupted();
 }
 
 }  // namespace sospnp

@@ -10,6 +10,7 @@
 #include <chrono>
 #include <cstdio>
 
+#include "interruptible.h"
 #include "numpy_out.h"
 #include "sospnp/camera.h"
 #include "sospnp/ransac.h"
@@ -219,8 +220,10 @@ void bind_robust(nb::module_& m) {
         const auto obs = cols(observations);
         // (points3d's values: checked by estimate_pose_ransac, the same message)
         if (!obs.allFinite()) throw sospnp::InvalidInput("points2d: contains NaN or infinite values");
-        nb::gil_scoped_release release;
-        return sospnp::estimate_pose_ransac(X, obs, camera, o);
+        decltype(sospnp::estimate_pose_ransac(X, obs, camera, o)) r;
+        sospnp_py::call_interruptible(
+            [&] { r = sospnp::estimate_pose_ransac(X, obs, camera, o); });  // Ctrl-C
+        return r;
       },
       "points3d"_a, "observations"_a, "camera"_a, "threshold"_a, "confidence"_a, "max_iterations"_a, "seed"_a,
       "method"_a = "auto", "refine"_a = false, "loss"_a = "none", "loss_scale"_a = 1.0,

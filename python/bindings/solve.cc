@@ -14,6 +14,7 @@
 #include <initializer_list>
 #include <utility>
 
+#include "interruptible.h"
 #include "numpy_out.h"
 #include "sospnp/sospnp.h"
 // Test hook only (_localized_bound): the localized SOS bound of the in-front and wedge proofs.
@@ -189,11 +190,19 @@ sospnp::PnPResult solve(nb::handle points3d, nb::handle observations, nb::handle
   const Eigen::Map<const Eigen::Matrix3Xd> Xm(X.data(), 3, N);
   const Eigen::Map<const Eigen::VectorXd> wm(has_w ? w.data() : nullptr,
                                              has_w ? static_cast<Eigen::Index>(w.shape(0)) : 0);
+  auto run = [&] {
+    if (!cam) return sospnp::solve_pnp(Xm, Eigen::Map<const Eigen::Matrix3Xd>(obs.data(), 3, N), wm, options);
+    const Eigen::Matrix3Xd U =
+        cam->to_bearings(Eigen::Map<const Eigen::MatrixXd>(obs.data(), static_cast<Eigen::Index>(dim), N));
+    return sospnp::solve_pnp(Xm, U, wm, options);
+  };
+  if (options.method == sospnp::Method::kSlices) {  // the long one: Ctrl-C stops its threads
+    sospnp::PnPResult r;
+    sospnp_py::call_interruptible([&] { r = run(); });
+    return r;
+  }
   nb::gil_scoped_release release;
-  if (!cam) return sospnp::solve_pnp(Xm, Eigen::Map<const Eigen::Matrix3Xd>(obs.data(), 3, N), wm, options);
-  const Eigen::Matrix3Xd U =
-      cam->to_bearings(Eigen::Map<const Eigen::MatrixXd>(obs.data(), static_cast<Eigen::Index>(dim), N));
-  return sospnp::solve_pnp(Xm, U, wm, options);
+  return run();
 }
 
 template <class T>
@@ -234,10 +243,7 @@ nb::dict solve_batch(RowsX3 points3d, Flat observations, Offsets offsets, std::o
   auto [status, status_arr] = new_array<int8_t>({m});
   auto [iters, iters_arr] = new_array<int32_t>({m});
   const sospnp::BatchOutputView out{R, t, q, cost, lb, gap, cert, status, iters};
-  {
-    nb::gil_scoped_release release;
-    sospnp::solve_pnp_batch(in, opt, num_threads, out);
-  }
+  sospnp_py::call_interruptible([&] { sospnp::solve_pnp_batch(in, opt, num_threads, out); });  // Ctrl-C
   nb::dict d;
   d["R"] = R_arr;
   d["t"] = t_arr;

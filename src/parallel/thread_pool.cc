@@ -9,6 +9,8 @@
 #include <thread>
 #include <vector>
 
+#include "parallel/interrupt.h"
+
 #ifdef _WIN32
 #include <process.h>
 #define SOSPNP_GETPID _getpid
@@ -35,6 +37,8 @@ class Pool {
       while (static_cast<int>(workers_.size()) < helpers) workers_.emplace_back(&Pool::work, this, job_);
       fn_ = fn;
       context_ = context;
+      token_ = current_token();
+      interrupted_.store(false);
       n_tasks_ = n_tasks;
       next_.store(0);
       seats_ = helpers;
@@ -42,14 +46,29 @@ class Pool {
       posted_.store(job_, std::memory_order_release);
     }
     wake_.notify_all();
-    for (int i = next_.fetch_add(1); i < n_tasks; i = next_.fetch_add(1)) fn(context, i);
+    run_tasks(fn, context, n_tasks);
     std::unique_lock<std::mutex> lk(mu_);
     seats_ = 0;  // helpers that wake from now on sit this loop out
     done_.wait(lk, [&] { return running_ == 0; });
+    if (interrupted_.load()) throw Interrupted();  // after the helpers left: the pool stays usable
     return true;
   }
 
  private:
+  // The loop's tasks from the shared counter, until none is left or the call is cancelled
+  // (interrupt.h): a cancelled loop skips the tasks not yet started.
+  void run_tasks(TaskFn fn, void* context, int n) {
+    for (int i = next_.fetch_add(1); i < n; i = next_.fetch_add(1)) {
+      try {
+        interruption_point();
+        fn(context, i);
+      } catch (const Interrupted&) {
+        interrupted_.store(true);
+        return;
+      }
+    }
+  }
+
   void work(uint64_t seen) {
     std::unique_lock<std::mutex> lk(mu_);
     for (;;) {
@@ -68,8 +87,12 @@ class Pool {
       const TaskFn fn = fn_;
       void* const context = context_;
       const int n = n_tasks_;
+      CancellationToken* const token = token_;
       lk.unlock();
-      for (int i = next_.fetch_add(1); i < n; i = next_.fetch_add(1)) fn(context, i);
+      {
+        const TokenScope scope(token);  // the caller's cancellation reaches this helper
+        run_tasks(fn, context, n);
+      }
       lk.lock();
       if (--running_ == 0) done_.notify_one();
     }
@@ -82,7 +105,9 @@ class Pool {
   std::vector<std::thread> workers_;
   TaskFn fn_ = nullptr;
   void* context_ = nullptr;
+  CancellationToken* token_ = nullptr;  // the caller's (interrupt.h), for the helpers
   int n_tasks_ = 0;
+  std::atomic<bool> interrupted_{false};
   std::atomic<int> next_{0};
   int seats_ = 0;    // helpers that may still join the current loop
   int running_ = 0;  // helpers inside it
@@ -110,7 +135,10 @@ Pool* process_pool() {
 void parallel_for(int n_tasks, int max_threads, TaskFn fn, void* context) {
   const int threads = std::max(1, std::min(max_threads, n_tasks));
   if (threads > 1 && process_pool()->try_run(n_tasks, threads - 1, fn, context)) return;
-  for (int i = 0; i < n_tasks; ++i) fn(context, i);
+  for (int i = 0; i < n_tasks; ++i) {
+    interruption_point();
+    fn(context, i);
+  }
 }
 
 }  // namespace sospnp::detail

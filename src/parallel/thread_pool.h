@@ -5,7 +5,10 @@
 //
 // parallel_for(n_tasks, max_threads, fn) runs fn(i) for every i in [0, n_tasks) on up to
 // max_threads threads, the calling thread included (tasks taken in order from a shared
-// counter), and returns when all have finished. fn must not throw. One loop runs on the pool at
+// counter), and returns when all have finished. fn must not throw, except Interrupted: a loop
+// whose call is cancelled (interrupt.h; the caller's token reaches the helper threads) skips
+// the tasks not yet started and throws Interrupted in the caller once every helper has left it,
+// so the pool stays usable. One loop runs on the pool at
 // a time: a call that finds it busy (another caller thread, or a call from inside a task) runs
 // its tasks on its own thread, so results must not depend on which thread runs a task. A child
 // process made by fork() starts a pool of its own (the parent's workers do not exist there).

@@ -8,6 +8,7 @@
 #include <thread>
 
 #include "linalg/symmetric_eigen.h"
+#include "parallel/interrupt.h"
 #include "parallel/thread_pool.h"
 #include "sos/certificate.h"
 #include "sos/face_certificate.h"
@@ -308,6 +309,7 @@ SliceResult solve_slices(const Quartic4& p4, const SliceOptions& opt) {
     Eigen::Vector3d prev2 = Eigen::Vector3d::UnitX();
     bool have_ipm = false;
     for (int k = begin; k < end; ++k) {
+      interruption_point();  // Ctrl-C (parallel/interrupt.h): a chain can be long
       const Eigen::Matrix<double, 4, 3> T = slice_embedding(dirs[k]);
       const Quartic3 p3 = restrict_quartic(p4, T);
       // Certify-first from the previous slice's minimiser (consecutive slices are close, and

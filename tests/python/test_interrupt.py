@@ -1,0 +1,97 @@
+"""Ctrl-C stops a long native call promptly (python/bindings/interruptible.h): SIGINT during a
+batch (or a slices solve with its threads) raises KeyboardInterrupt long before the call would
+have ended, and the process stays usable: the next calls give the results of a fresh process.
+
+The bound is behavioural, not a timing test: the call is sized to run for several seconds and the
+interrupt must arrive within 1.5 s of the signal (the design polls every 20 ms and stops after
+the problem or slice in progress, a few ms)."""
+
+from __future__ import annotations
+
+import json
+import signal
+import subprocess
+import sys
+import time
+
+import numpy as np
+import pytest
+
+pytestmark = pytest.mark.skipif(sys.platform == "win32", reason="SIGINT to a child: POSIX")
+
+MARGIN_S = 1.5
+
+# The child: builds the problems, says "go", runs the long call; on KeyboardInterrupt prints when
+# it caught it (time.monotonic: one clock for parent and child on Linux and macOS) and the
+# results of a short batch and of a slices solve (threads), run after it in the same process.
+CHILD = r"""
+import json, sys, time
+import numpy as np
+import sospnp
+
+def problems(m, seed):
+    rng = np.random.default_rng(seed)
+    X = rng.uniform(-1, 1, (m * 8, 3))
+    x = rng.uniform(200, 440, (m * 8, 2))
+    K = np.array([[500.0, 0, 320], [0, 500, 240], [0, 0, 1]])
+    return X, x, np.arange(0, 8 * m + 1, 8), K
+
+def after():
+    X, x, off, K = problems(40, 1)
+    b = sospnp.solve_pnp_batch(X, x, off, K, method="slices", num_threads=2)
+    s = sospnp.solve_pnp(X[:8], x[:8], K, method="slices", num_threads=2)
+    return {"batch_R": b.R.tolist(), "batch_cost": b.cost.tolist(),
+            "batch_status": b.status.tolist(), "slices_R": s.R.tolist(), "slices_cost": s.cost}
+
+mode = sys.argv[1]
+if mode == "fresh":
+    print(json.dumps(after()))
+    sys.exit(0)
+X, x, off, K = problems(200000, 0)
+print("go", flush=True)
+t0 = time.monotonic()
+try:
+    if mode == "batch":
+        sospnp.solve_pnp_batch(X, x, off, K, method="slices", num_threads=2)
+    else:  # one slices solve, a huge number of slices over the pool's threads
+        sospnp.solve_pnp(X[:8], x[:8], K, method="slices", n_slices=3_000_000, num_threads=2)
+    print(json.dumps({"finished": time.monotonic() - t0}))
+except KeyboardInterrupt:
+    print(json.dumps({"caught": time.monotonic(), "after": after()}))
+"""
+
+
+def _run(mode, signal_after=1.0):
+    p = subprocess.Popen([sys.executable, "-c", CHILD, mode], stdout=subprocess.PIPE,
+                         stderr=subprocess.PIPE, text=True)
+    try:
+        assert p.stdout.readline().strip() == "go", p.stderr.read()
+        time.sleep(signal_after)
+        sent = time.monotonic()
+        p.send_signal(signal.SIGINT)
+        out, err = p.communicate(timeout=120)
+    finally:
+        if p.poll() is None:
+            p.kill()
+    assert p.returncode == 0, err
+    return sent, json.loads(out)
+
+
+def _fresh():
+    out = subprocess.run([sys.executable, "-c", CHILD, "fresh"], capture_output=True, text=True,
+                         timeout=120, check=True).stdout
+    return json.loads(out)
+
+
+@pytest.mark.parametrize("mode", ["batch", "slices"])
+def test_ctrl_c_stops_a_long_call_and_the_process_stays_usable(mode):
+    sent, got = _run(mode)
+    assert "caught" in got, f"the call ran to its end ({got}) instead of stopping"
+    assert got["caught"] - sent < MARGIN_S, f"KeyboardInterrupt {got['caught'] - sent:.2f} s late"
+    fresh = _fresh()
+    after = got["after"]
+    assert after["batch_status"] == fresh["batch_status"]
+    np.testing.assert_allclose(after["batch_R"], fresh["batch_R"], rtol=0, atol=1e-12)
+    np.testing.assert_allclose(after["batch_cost"], fresh["batch_cost"], rtol=1e-12, atol=0)
+    np.testing.assert_allclose(after["slices_R"], fresh["slices_R"], rtol=0, atol=1e-12)
+    assert after["slices_cost"] == pytest.approx(fresh["slices_cost"], rel=1e-12)
