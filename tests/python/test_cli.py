@@ -400,3 +400,173 @@ def test_import_sospnp_dask_without_the_extra_names_it():
     res = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
     assert res.returncode == 0, res.stderr
     assert 'pip install "sospnp[dask]"' in res.stdout
+
+
+# --- issues 24 and 26: the CLI never loses data, names what is wrong, exits with its code ----
+
+
+def _strict_json(text):
+    """json.loads that refuses NaN and Infinity (Python's json accepts them; the RFC does not)."""
+    def refuse(name):
+        raise ValueError(f"not JSON: {name}")
+    return json.loads(text, parse_constant=refuse)
+
+
+def _clean_usage_error(res, *names):
+    assert res.returncode == 2, (res.returncode, res.stdout, res.stderr)
+    assert "Traceback" not in res.stderr, res.stderr
+    assert res.stderr.startswith("sospnp") or "usage:" in res.stderr, res.stderr
+    for name in names:
+        assert name in res.stderr, (name, res.stderr)
+
+
+def test_batch_truncated_or_empty_npz_is_a_clean_error(tmp_path):
+    fin, *_ = _batch_input(tmp_path)
+    data = fin.read_bytes()
+    cases = {"truncated.npz": data[: len(data) // 2], "empty.npz": b""}
+    for name, content in cases.items():
+        (tmp_path / name).write_bytes(content)
+    np.savez(tmp_path / "no_arrays.npz")  # a valid archive holding nothing
+    for name in (*cases, "no_arrays.npz"):
+        res = _cli("batch", str(tmp_path / name), str(tmp_path / f"out_{name}"))
+        _clean_usage_error(res, name)
+        assert not (tmp_path / f"out_{name}").exists()
+    assert "points3d" in _cli("batch", str(tmp_path / "no_arrays.npz"),
+                              str(tmp_path / "o.npz")).stderr
+
+
+def test_batch_refuses_to_write_over_its_input(tmp_path):
+    fin, *_ = _batch_input(tmp_path)
+    before = fin.read_bytes()
+    (tmp_path / "sub").mkdir()
+    link = tmp_path / "link.npz"
+    link.hardlink_to(fin)  # another name of the same file
+    for out in (fin, tmp_path / "sub" / ".." / fin.name, link):
+        res = _cli("batch", str(fin), str(out), "--force")
+        _clean_usage_error(res, "input")
+        assert fin.read_bytes() == before
+
+
+def test_batch_does_not_overwrite_without_force(tmp_path):
+    import sospnp
+
+    fin, X, x, off, K = _batch_input(tmp_path)
+    out = tmp_path / "out.npz"
+    out.write_bytes(b"precious")
+    res = _cli("batch", str(fin), str(out))
+    _clean_usage_error(res, str(out), "--force")
+    assert out.read_bytes() == b"precious"
+    res = _cli("batch", str(fin), str(out), "--force")
+    assert res.returncode == 0, res.stderr
+    ref = sospnp.solve_pnp_batch(X, x, off, K)
+    np.testing.assert_allclose(np.load(out)["R"], ref.R, rtol=0, atol=1e-12)
+
+
+def test_batch_writes_the_output_name_as_given(tmp_path):
+    fin, X, x, off, K = _batch_input(tmp_path)
+    res = _cli("batch", str(fin), str(tmp_path / "OUT.NPZ"))
+    assert res.returncode == 0, res.stderr
+    names = sorted(p.name for p in tmp_path.iterdir())
+    assert "OUT.NPZ" in names and "OUT.NPZ.npz" not in names, names
+    assert len(np.load(tmp_path / "OUT.NPZ")["cost"]) == len(off) - 1
+    assert not [n for n in names if n.endswith(".part")], names  # no temporary file left
+
+
+def test_batch_failed_write_keeps_the_previous_output(tmp_path):
+    """A write that fails half way (a full disk, simulated) leaves the old file as it was."""
+    fin, *_ = _batch_input(tmp_path)
+    out = tmp_path / "out.npz"
+    out.write_bytes(b"yesterday's results")
+    full_disk = ("import errno, numpy as np\n"
+                 "def savez(f, **kw):\n"
+                 "    f.write(b'PK half an archive')\n"
+                 "    raise OSError(errno.ENOSPC, 'No space left on device')\n"
+                 "np.savez = savez")
+    res = _cli_with(full_disk, "batch", str(fin), str(out), "--force")
+    assert res.returncode == 1, (res.stdout, res.stderr)
+    assert str(out) in res.stderr and "No space left" in res.stderr
+    assert "Traceback" not in res.stderr
+    assert out.read_bytes() == b"yesterday's results"
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["in.npz", "out.npz"]
+
+
+@pytest.mark.parametrize("args,flag", [
+    (["--chunk", "-5"], "--chunk"), (["--chunk", "0"], "--chunk"), (["--chunk", "x"], "--chunk"),
+    (["--threads", "-1"], "--threads")])
+def test_batch_bad_flag_values_name_the_flag(tmp_path, args, flag):
+    fin, *_ = _batch_input(tmp_path)
+    res = _cli("batch", str(fin), str(tmp_path / "o.npz"), *args)
+    _clean_usage_error(res, flag)
+    assert not (tmp_path / "o.npz").exists()
+
+
+@pytest.mark.parametrize("args,flag", [
+    (["--ransac", "--threshold", "-1"], "--threshold"),
+    (["--ransac", "--threshold", "nan"], "--threshold"),
+    (["--dist", "a,b"], "--dist"),
+    (["--dist", "0.1,0.2"], "--dist"),  # 2 coefficients: OpenCV takes 4, 5, 8, 12 or 14
+    (["--method", "newton"], "--method")])
+def test_solve_bad_flag_values_name_the_flag(tmp_path, args, flag):
+    _, f, kf = _pixel_problem(tmp_path)
+    res = _cli("solve", str(f), "--K", str(kf), *args)
+    _clean_usage_error(res, flag)
+    assert "certified" not in res.stdout
+
+
+def test_solve_dist_help_lists_the_accepted_lengths():
+    helptext = " ".join(_cli("solve", "-h").stdout.split())
+    assert "4, 5, 8, 12 or 14" in helptext
+
+
+def test_solve_broken_json_and_npz_name_the_file(tmp_path):
+    broken = tmp_path / "broken.json"
+    broken.write_text('{"points3d": [[0, 0, 1], ')
+    res = _cli("solve", str(broken))
+    _clean_usage_error(res, "broken.json", "invalid JSON")
+    fin, *_ = _batch_input(tmp_path)
+    res = _cli("solve", str(fin))
+    _clean_usage_error(res, "in.npz", "sospnp batch")
+    _, f, _ = _pixel_problem(tmp_path)
+    kbad = tmp_path / "bad_K.txt"
+    kbad.write_text("1 2\n")
+    _clean_usage_error(_cli("solve", str(f), "--K", str(kbad)), "--K", "bad_K.txt")
+
+
+def _degenerate_json(tmp_path):
+    f = tmp_path / "degenerate.json"  # four copies of one point: no pose
+    f.write_text(json.dumps({"points3d": [[0, 0, 5]] * 4, "bearings": [[0, 0, 1]] * 4}))
+    return f
+
+
+def test_solve_degenerate_problem_exits_1_with_strict_json(tmp_path):
+    import sospnp
+
+    f = _degenerate_json(tmp_path)
+    ref = sospnp.solve_pnp(np.array([[0, 0, 5.0]] * 4), bearings=np.array([[0, 0, 1.0]] * 4))
+    assert ref.status == "degenerate" and np.isnan(ref.cost)  # the library's answer
+    res = _cli("solve", str(f), "--json")
+    assert res.returncode == 1, res.stderr
+    js = _strict_json(res.stdout)  # NaN written as null, parseable by any JSON reader
+    assert js["status"] == "degenerate" and js["cost"] is None
+    assert js["R"] == [[None] * 3] * 3 and js["certified"] is False
+    text = _cli("solve", str(f))
+    assert text.returncode == 1 and "status = degenerate" in text.stdout
+
+
+def test_solve_method_flag_reaches_the_solver(tmp_path):
+    import sospnp
+
+    inst, f, kf = _pixel_problem(tmp_path)
+    for method in ("slices", "lasserre"):
+        ref = sospnp.solve_pnp(inst["points3d"], inst["points2d"], inst["K"], method=method)
+        res = _cli("solve", str(f), "--K", str(kf), "--json", "--method", method)
+        assert res.returncode == 0, res.stderr
+        js = _strict_json(res.stdout)
+        assert js["status"] == ref.status and js["iterations"] == ref.iterations
+        lb = ref.lower_bound
+        assert js["lower_bound"] == (lb if np.isfinite(lb) else None)
+        np.testing.assert_allclose(js["R"], ref.R, rtol=0, atol=1e-12)
+    auto = _strict_json(_cli("solve", str(f), "--K", str(kf), "--json").stdout)
+    slices = _strict_json(_cli("solve", str(f), "--K", str(kf), "--json", "--method",
+                               "slices").stdout)
+    assert (auto["status"], auto["lower_bound"]) != (slices["status"], slices["lower_bound"])
