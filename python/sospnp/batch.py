@@ -21,7 +21,7 @@ RESULT_COLUMNS = (
 )
 
 
-@dataclass
+@dataclass(repr=False)
 class BatchResult:
     """Results of :func:`solve_pnp_batch`, one row per problem (plain numpy arrays: they pickle
     and cross process boundaries). ``status`` holds integer codes; see :data:`STATUS_NAMES`."""
@@ -38,6 +38,16 @@ class BatchResult:
 
     def __len__(self) -> int:
         return len(self.cost)
+
+    def __repr__(self) -> str:
+        """Shapes and a status summary, not the arrays (a repr of 50 problems was 20,000
+        characters): ``BatchResult(3 problems: certified 2, degenerate 1; R (3, 3, 3), ...)``."""
+        counts = ", ".join(f"{name} {k}" for name, k in sorted(self.status_counts().items()))
+        shapes = ", ".join(f"{f} {tuple(np.shape(getattr(self, f)))}"
+                           for f in self.__dataclass_fields__)
+        m = len(self)
+        return (f"BatchResult({m} problem{'s' if m != 1 else ''}"
+                f"{': ' + counts if counts else ''}; {shapes})")
 
     @property
     def status_names(self) -> list[str]:

@@ -4,7 +4,8 @@ Each partition is solved by one native :func:`sospnp.solve_pnp_batch` call (all 
 worker, GIL released), so the per-problem Python overhead is zero.
 
 * :func:`solve_dataframe`: a Dask DataFrame with one row per correspondence and a problem id
-  column -> a Dask DataFrame with one row per problem (pose, certificate, status).
+  column -> a Dask DataFrame with one row per problem (pose, certificate, status), indexed by
+  the problem id, in problem order.
 * :func:`solve_bag`: a Dask Bag of problems (dicts with ``points3d`` and ``points2d`` + ``K``,
   or ``bearings``) -> a Dask Bag of result dicts, in the same order.
 
@@ -27,14 +28,28 @@ import numpy as np
 from .batch import RESULT_COLUMNS, STATUS_NAMES, solve_pnp_batch
 
 
+def _problem_keys(df: pd.DataFrame, problem_col: str) -> np.ndarray:
+    """The problem id of every row: the column, or the index of that name (after set_index)."""
+    if problem_col in df.columns:
+        return df[problem_col].to_numpy()
+    if df.index.name == problem_col:
+        return df.index.to_numpy()
+    raise ValueError(f"problem_col: no column or index named {problem_col!r} (columns: "
+                     f"{list(df.columns)})")
+
+
 def solve_partition(df: pd.DataFrame, *, K=None, problem_col="problem", point_cols=("X", "Y", "Z"),
                     image_cols=("u", "v"), bearing_cols=None, method="auto",
                     num_threads=None) -> pd.DataFrame:
-    """Solve every problem of one pandas partition (rows of a problem need not be contiguous)."""
+    """Solve every problem of one pandas partition (rows of a problem need not be contiguous):
+    one row per problem, indexed by the problem id (index name ``problem_col``), in id order."""
     if len(df) == 0:
-        return _empty_result()
-    df = df.sort_values(problem_col, kind="stable")
-    ids, starts = np.unique(df[problem_col].to_numpy(), return_index=True)
+        return _empty_result(problem_col)
+    keys = _problem_keys(df, problem_col)
+    order = np.argsort(keys, kind="stable")
+    keys = keys[order]
+    df = df.iloc[order]
+    ids, starts = np.unique(keys, return_index=True)
     offsets = np.append(starts, len(df)).astype(np.int64)
     X = df[list(point_cols)].to_numpy(dtype=np.float64)
     if bearing_cols is not None:
@@ -44,7 +59,9 @@ def solve_partition(df: pd.DataFrame, *, K=None, problem_col="problem", point_co
     else:
         res = solve_pnp_batch(X, df[list(image_cols)].to_numpy(np.float64), offsets, K,
                               method=method, num_threads=num_threads)
-    return _typed(res.to_frame(ids))
+    frame = _typed(res.to_frame(ids)).set_index("problem")
+    frame.index.name = problem_col
+    return frame
 
 
 def _column_dtype(c: str):
@@ -60,52 +77,85 @@ def _typed(frame: pd.DataFrame) -> pd.DataFrame:
     return frame.astype({c: _column_dtype(c) for c in RESULT_COLUMNS})
 
 
-def _empty_result() -> pd.DataFrame:
-    meta = {"problem": pd.Series(dtype="int64")}
-    for c in RESULT_COLUMNS:
-        meta[c] = pd.Series(dtype=_column_dtype(c))
-    return pd.DataFrame(meta)
+def _empty_result(problem_col: str = "problem", id_dtype="int64") -> pd.DataFrame:
+    meta = {c: pd.Series(dtype=_column_dtype(c)) for c in RESULT_COLUMNS}
+    return pd.DataFrame(meta, index=pd.Index([], dtype=id_dtype, name=problem_col))
 
 
 def solve_dataframe(ddf, *, K=None, problem_col="problem", point_cols=("X", "Y", "Z"),
                     image_cols=("u", "v"), bearing_cols=None, method="auto", num_threads=None,
                     shuffle=True):
-    """One row per problem from a Dask DataFrame of correspondences.
+    """One row per problem from a Dask DataFrame of correspondences, indexed by the problem id.
 
-    ``shuffle=True`` first moves all rows of each problem into one partition (skip it when the
-    data is already partitioned by problem). K: one 3x3 camera matrix shared by all problems.
+    The result's index is the problem id (named ``problem_col``; ``poses.loc[17]`` is problem
+    17), the columns R00..R22, t0..t2, qw..qz, cost, lower_bound, gap, certified, status,
+    iterations. ``to_parquet`` writes the id as the column ``problem_col`` (no extra index
+    column) and ``pd.read_parquet`` gives it back as the index. ``shuffle=True`` sorts the rows
+    by problem first (``set_index``: every problem in one partition, partitions in id order, so
+    the result is in problem order with known divisions). ``shuffle=False`` skips that when the
+    data is already partitioned by problem: each partition's rows are then in id order, the
+    partitions in their own order. K: one 3x3 camera matrix shared by all problems.
     """
+    if problem_col not in ddf.columns:
+        raise ValueError(f"problem_col: no column {problem_col!r} in the DataFrame (columns: "
+                         f"{list(ddf.columns)})")
+    meta = _empty_result(problem_col, ddf[problem_col].dtype)
+    kw = dict(K=K, problem_col=problem_col, point_cols=point_cols, image_cols=image_cols,
+              bearing_cols=bearing_cols, method=method, num_threads=num_threads, meta=meta)
     if shuffle:
-        ddf = ddf.shuffle(on=problem_col)
-    meta = _empty_result()
-    meta["problem"] = meta["problem"].astype(ddf[problem_col].dtype)
-    return ddf.map_partitions(solve_partition, K=K, problem_col=problem_col, point_cols=point_cols,
-                              image_cols=image_cols, bearing_cols=bearing_cols, method=method,
-                              num_threads=num_threads, meta=meta)
+        # Sorted by problem: each output partition has the ids of its input partition, so the
+        # input's divisions hold for the output too.
+        return ddf.set_index(problem_col).map_partitions(solve_partition, **kw)
+    return ddf.map_partitions(solve_partition, clear_divisions=True, **kw)
+
+
+def _problem_arrays(p, i: int):
+    """(points3d, observations, K or None) of one problem dict, or a ValueError naming the key."""
+    if not hasattr(p, "keys"):
+        raise TypeError(f"solve_bag: problem {i} of its partition is a {type(p).__name__}, "
+                        "expected a dict with 'points3d' and 'points2d' + 'K', or 'bearings'")
+    keys = sorted(map(str, p.keys()))
+    if "points3d" not in p:
+        raise ValueError(f"solve_bag: problem {i} of its partition has no 'points3d' "
+                         f"(keys: {keys})")
+    if "bearings" in p:
+        return (np.asarray(p["points3d"], dtype=np.float64),
+                np.asarray(p["bearings"], dtype=np.float64), None)
+    missing = [k for k in ("points2d", "K") if k not in p]
+    if missing:
+        raise ValueError(f"solve_bag: problem {i} of its partition has no {missing} (keys: "
+                         f"{keys}): give 'points2d' with 'K' (the 3x3 camera matrix), or "
+                         "'bearings'")
+    return (np.asarray(p["points3d"], dtype=np.float64),
+            np.asarray(p["points2d"], dtype=np.float64), np.asarray(p["K"], dtype=np.float64))
 
 
 def _solve_bag_partition(problems, method, num_threads):
-    problems = list(problems)
-    if not problems:
-        return []
-    X = np.concatenate([np.asarray(p["points3d"], dtype=np.float64) for p in problems])
-    offsets = np.cumsum([0] + [len(p["points3d"]) for p in problems]).astype(np.int64)
-    if all("bearings" in p for p in problems):
-        U = np.concatenate([np.asarray(p["bearings"], dtype=np.float64) for p in problems])
-        res = solve_pnp_batch(X, offsets=offsets, bearings=U, method=method,
-                              num_threads=num_threads)
-    else:
-        x = np.concatenate([np.asarray(p["points2d"], dtype=np.float64) for p in problems])
-        K = np.stack([np.asarray(p["K"], dtype=np.float64) for p in problems])
-        res = solve_pnp_batch(X, x, offsets, K, method=method, num_threads=num_threads)
-    return [
-        {"R": res.R[i], "t": res.t[i], "q": res.q[i], "cost": float(res.cost[i]),
-         "lower_bound": float(res.lower_bound[i]), "gap": float(res.gap[i]),
-         "certified": bool(res.certified[i]), "status": STATUS_NAMES[res.status[i]]}
-        for i in range(len(problems))
-    ]
+    problems = [_problem_arrays(p, i) for i, p in enumerate(problems)]
+    out = [None] * len(problems)
+    for bearings in (True, False):  # one native call per kind; results back in bag order
+        idx = [i for i, p in enumerate(problems) if (p[2] is None) == bearings]
+        if not idx:
+            continue
+        X = np.concatenate([problems[i][0] for i in idx])
+        obs = np.concatenate([problems[i][1] for i in idx])
+        offsets = np.cumsum([0] + [len(problems[i][0]) for i in idx]).astype(np.int64)
+        if bearings:
+            res = solve_pnp_batch(X, offsets=offsets, bearings=obs, method=method,
+                                  num_threads=num_threads)
+        else:
+            K = np.stack([problems[i][2] for i in idx])
+            res = solve_pnp_batch(X, obs, offsets, K, method=method, num_threads=num_threads)
+        for j, i in enumerate(idx):
+            out[i] = {"R": res.R[j], "t": res.t[j], "q": res.q[j], "cost": float(res.cost[j]),
+                      "lower_bound": float(res.lower_bound[j]), "gap": float(res.gap[j]),
+                      "certified": bool(res.certified[j]),
+                      "status": STATUS_NAMES[res.status[j]]}
+    return out
 
 
 def solve_bag(bag, *, method="auto", num_threads=None):
-    """A Dask Bag of problem dicts -> a Dask Bag of result dicts (same order)."""
+    """A Dask Bag of problem dicts -> a Dask Bag of result dicts (same order). A problem is
+    ``{"points3d", "points2d", "K"}`` (pixels) or ``{"points3d", "bearings"}``; both kinds may
+    be mixed. A dict without them raises ValueError naming the missing keys."""
     return bag.map_partitions(_solve_bag_partition, method, num_threads)

@@ -97,3 +97,21 @@ def test_bad_K_shape():
     X = np.random.default_rng(0).normal(size=(8, 3))
     with pytest.raises(ValueError, match="K"):
         sospnp.solve_pnp_batch(X, X[:, :2], [0, 4, 8], np.eye(3)[None].repeat(3, 0))
+
+
+def test_repr_is_shapes_and_a_status_summary():
+    """repr(BatchResult) printed every array (20,015 characters for 50 problems)."""
+    insts, X, x, U, off = _problems(3, 50)
+    X, U = X.copy(), U.copy()
+    X[off[3]:off[4]] = X[off[3]]  # all points and bearings of problem 3 alike
+    U[off[3]:off[4]] = U[off[3]]  # problem 3: one point repeated, degenerate
+    res = sospnp.solve_pnp_batch(X, offsets=off, bearings=U)
+    text = repr(res)
+    assert len(text) < 400, len(text)
+    counts = res.status_counts()
+    assert counts.get("degenerate") == 1 and sum(counts.values()) == 50
+    for name, k in counts.items():
+        assert f"{name} {k}" in text
+    assert text.startswith("BatchResult(50 problems") and "R (50, 3, 3)" in text
+    assert repr(sospnp.solve_pnp_batch(np.zeros((0, 3)), offsets=[0], bearings=np.zeros((0, 3)))
+                ).startswith("BatchResult(0 problems;")

@@ -160,7 +160,8 @@ def test_readme_python_examples_run(tmp_path):
     if not any("to_parquet(\"poses/\")" in b.code for b in blocks):
         pytest.fail("README.md: the Dask example (poses.to_parquet(\"poses/\")) is gone")
     problems = readme_prelude.write_matches(tmp_path / "again")  # the same seeded data
-    back = pd.read_parquet(tmp_path / "poses").sort_values("problem").reset_index(drop=True)
+    back = pd.read_parquet(tmp_path / "poses").reset_index()  # the index: problem
+    back = back.sort_values("problem").reset_index(drop=True)
     assert list(back["problem"]) == list(range(len(problems)))
     for i, (X, px) in enumerate(problems):
         single = sospnp.solve_pnp(X, px, readme_prelude.K)
