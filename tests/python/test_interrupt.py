@@ -95,3 +95,29 @@ def test_ctrl_c_stops_a_long_call_and_the_process_stays_usable(mode):
     np.testing.assert_allclose(after["batch_cost"], fresh["batch_cost"], rtol=1e-12, atol=0)
     np.testing.assert_allclose(after["slices_R"], fresh["slices_R"], rtol=0, atol=1e-12)
     assert after["slices_cost"] == pytest.approx(fresh["slices_cost"], rel=1e-12)
+
+
+def test_ctrl_c_in_sospnp_batch_writes_nothing_and_exits_130(tmp_path):
+    rng = np.random.default_rng(3)
+    m = 100_000
+    fin = tmp_path / "big.npz"
+    K = np.array([[500.0, 0, 320], [0, 500, 240], [0, 0, 1]])
+    np.savez(fin, points3d=rng.uniform(-1, 1, (8 * m, 3)),
+             points2d=rng.uniform(200, 440, (8 * m, 2)), offsets=np.arange(0, 8 * m + 1, 8), K=K)
+    out = tmp_path / "out.npz"
+    p = subprocess.Popen([sys.executable, "-m", "sospnp", "batch", str(fin), str(out), "--method",
+                          "slices", "--threads", "2"], stdout=subprocess.PIPE,
+                         stderr=subprocess.PIPE, text=True)
+    try:
+        time.sleep(2.0)  # the import, the read, then well inside the solve
+        sent = time.monotonic()
+        p.send_signal(signal.SIGINT)
+        _, err = p.communicate(timeout=120)
+        ended = time.monotonic()
+    finally:
+        if p.poll() is None:
+            p.kill()
+    assert p.returncode == 130, err
+    assert "interrupted" in err and "Traceback" not in err, err
+    assert ended - sent < 5.0, f"exited {ended - sent:.1f} s after Ctrl-C"
+    assert sorted(f.name for f in tmp_path.iterdir()) == ["big.npz"]  # no output, no .part
