@@ -53,6 +53,10 @@ t0 = time.monotonic()
 try:
     if mode == "batch":
         sospnp.solve_pnp_batch(X, x, off, K, method="slices", num_threads=2)
+    elif mode == "ransac":  # pure outliers, a tight threshold: every iteration (3-10 s)
+        from sospnp.robust import estimate_pose_ransac
+        estimate_pose_ransac(X[:200] + [0, 0, 5], x[:200], K, threshold_px=0.5,
+                             max_iterations=300_000)
     else:  # one slices solve, a huge number of slices over the pool's threads
         sospnp.solve_pnp(X[:8], x[:8], K, method="slices", n_slices=3_000_000, num_threads=2)
     print(json.dumps({"finished": time.monotonic() - t0}))
@@ -83,7 +87,12 @@ def _fresh():
     return json.loads(out)
 
 
-@pytest.mark.parametrize("mode", ["batch", "slices"])
+@pytest.mark.parametrize("mode", [
+    "batch", "slices",
+    # The binding waits interruptibly; the RANSAC loop's interruption_point() comes with the
+    # RANSAC rework (src/estimation/ransac.cc): until then this case runs to its end.
+    pytest.param("ransac", marks=pytest.mark.xfail(
+        reason="needs detail::interruption_point() in the RANSAC loop", strict=False))])
 def test_ctrl_c_stops_a_long_call_and_the_process_stays_usable(mode):
     sent, got = _run(mode)
     assert "caught" in got, f"the call ran to its end ({got}) instead of stopping"
