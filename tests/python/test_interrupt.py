@@ -47,6 +47,15 @@ mode = sys.argv[1]
 if mode == "fresh":
     print(json.dumps(after()))
     sys.exit(0)
+if mode == "own_handler":  # a handler of the program's own: the call runs to its end
+    import signal
+    seen = []
+    signal.signal(signal.SIGINT, lambda *a: seen.append(time.monotonic()))
+    X, x, off, K = problems(40000, 0)
+    print("go", flush=True)
+    res = sospnp.solve_pnp_batch(X, x, off, K, method="relaxation", num_threads=2)
+    print(json.dumps({"n": len(res), "unsolved": int((res.status == 5).sum()), "seen": len(seen)}))
+    sys.exit(0)
 X, x, off, K = problems(200000, 0)
 print("go", flush=True)
 t0 = time.monotonic()
@@ -130,3 +139,10 @@ def test_ctrl_c_in_sospnp_batch_writes_nothing_and_exits_130(tmp_path):
     assert "interrupted" in err and "Traceback" not in err, err
     assert ended - sent < 5.0, f"exited {ended - sent:.1f} s after Ctrl-C"
     assert sorted(f.name for f in tmp_path.iterdir()) == ["big.npz"]  # no output, no .part
+
+
+def test_a_handler_of_the_program_s_own_still_runs_and_the_call_completes():
+    """Only Python's default SIGINT handler (KeyboardInterrupt) stops a call; a program with a
+    handler of its own gets its handler called and the complete result."""
+    _, got = _run("own_handler", signal_after=0.5)
+    assert got == {"n": 40000, "unsolved": 0, "seen": 1}
