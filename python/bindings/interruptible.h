@@ -20,6 +20,7 @@
 #include <nanobind/nanobind.h>
 
 #include <atomic>
+#include <csignal>
 #include <exception>
 
 #include "parallel/interrupt.h"
