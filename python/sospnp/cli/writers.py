@@ -49,7 +49,10 @@ def write_atomic(out: Path, write: Callable[[BinaryIO], None]) -> None:
     """``write(f)`` into a temporary file next to ``out``, fsync, then rename it to ``out``; on
     any error (or Ctrl-C) the temporary file is removed and ``out`` is untouched. A failed write
     is a Failure naming ``out``."""
-    fd, tmp = tempfile.mkstemp(prefix=f".{out.name}.", suffix=".part", dir=out.parent)
+    try:
+        fd, tmp = tempfile.mkstemp(prefix=f".{out.name}.", suffix=".part", dir=out.parent)
+    except OSError as exc:  # a read-only folder, ...
+        raise Failure(f"{out}: cannot write in {out.parent} ({exc.strerror or exc})") from None
     try:
         with os.fdopen(fd, "wb") as f:
             write(f)
