@@ -48,6 +48,7 @@ endif()
 #   compiled once, in its own .cc, and declared extern in its header (compile time).
 add_library(sospnp STATIC
   src/parallel/thread_pool.cc
+  src/parallel/interrupt.cc
   src/linalg/symmetric_eigen.cc
   src/sos/gram.cc
   src/sos/sphere_newton.cc
@@ -127,7 +128,7 @@ endif()
 if(SOSPNP_BUILD_TESTS)
   enable_testing()
   foreach(_test test_core sos/test_slices sos/test_lasserre sos/test_certificate test_generalized sos/test_wedges
-          sos/test_twin_certificate linalg/test_symmetric_eigen test_lm)
+          sos/test_twin_certificate linalg/test_symmetric_eigen test_lm parallel/test_interrupt)
     get_filename_component(_name ${_test} NAME)
     add_executable(${_name} tests/cpp/${_test}.cc)
     target_link_libraries(${_name} PRIVATE sospnp)
@@ -147,6 +148,7 @@ if(SOSPNP_BUILD_TESTS)
   add_test(NAME test_twin_certificate COMMAND test_twin_certificate)
   add_test(NAME test_symmetric_eigen COMMAND test_symmetric_eigen)
   add_test(NAME test_lm COMMAND test_lm)
+  add_test(NAME test_interrupt COMMAND test_interrupt)
   add_executable(test_camera tests/cpp/test_camera.cc)  # undistortion: round trips, SIMD copies, folds
   target_link_libraries(test_camera PRIVATE sospnp)
   target_include_directories(test_camera PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/src ${CMAKE_CURRENT_SOURCE_DIR}/tests/cpp)

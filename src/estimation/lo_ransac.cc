@@ -12,17 +12,11 @@
 #include <random>
 #include <string>
 
+#include "parallel/interrupt.h"
 #include "sospnp/errors.h"
 #include "sospnp/refine.h"
 
 namespace sospnp {
-
-// MERGE (cli helper's Ctrl-C): replace this no-op stub by #include "parallel/interrupt.h",
-// which declares the real sospnp::detail::interruption_point() (throws Interrupted when the
-// call's token is cancelled).
-namespace detail {
-inline void interruption_point() {}
-}  // namespace detail
 
 const char* ransac_outcome_name(RansacOutcome o) {
   switch (o) {
@@ -187,7 +181,7 @@ RansacResult lo_ransac(const PoseEstimator& est, const RansacOptions& opt) {
   if (m >= kS) {
     for (; it < opt.max_iterations && (it < needed || it < opt.min_iterations); ++it) {
       // Cancellation point (Ctrl-C): once per sample, between units of work.
-      interruption_point();
+      detail::interruption_point();
       int s[kS];
       s[0] = draw(m);
       do { s[1] = draw(m); } while (s[1] == s[0]);
