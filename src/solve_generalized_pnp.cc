@@ -90,7 +90,7 @@ void gp3p_stage(const detail::CostStage& cs, const Eigen::Ref<const Eigen::Matri
 }
 
 // in_front_stage (stages.h) with the depths of the rays (origins included): the certified
-// minimum over the poses with every point in front of its camera (NOTES.md s.12).
+// minimum over the poses with every point in front of its camera (docs/in_front.md).
 detail::InFrontStage generalized_in_front(const detail::CostStage& cs, const detail::GeneralizedCost& gc,
                                           const Eigen::Ref<const Eigen::Matrix3Xd>& points3d,
                                           const Eigen::Ref<const Eigen::Matrix3Xd>& bearings,
@@ -108,11 +108,12 @@ detail::InFrontStage generalized_in_front(const detail::CostStage& cs, const det
   depths.reserve(n);
   for (int i = 0; i < n; ++i)
     depths.push_back(generalized_depth_form(gc, points3d.col(i), bearings.col(i), origins.col(i)));
-  InFrontStage out = in_front_bound(cs, depths, ranking, options);
+  InFrontStage out = in_front_bound(cs, depths, bearings, weights, ranking, options);
   if (out.found) {
     Solution& s = out.pose;
     s.t = gc.translation(s.R);
     s.cost = generalized_eq1_cost(gc, s.R, s.t, points3d, bearings, origins, weights, &s.n_positive_depth);
+    mark_depth_near_zero(points3d, bearings, origins, out);
   }
   return out;
 }
@@ -159,23 +160,15 @@ PnPResult solve_generalized_pnp(const Eigen::Ref<const Eigen::Matrix3Xd>& points
   if (options.method == Method::kAuto && bound.sdp_status != SdpStatus::kNumericalError) {
     if (choice.global_min_behind) {
       in_front = generalized_in_front(cs, gc, points3d, bearings, origins, weights, ranking, options);
-      // As solve_pnp: no pose in front, the proof left to give is Eq. (1)'s global minimum.
-      if (in_front.empty && !(choice.best_cost - bound.lower_bound <= tolerance(choice.best_cost))) {
-        wedges = wedge_stage(cs, options, minima);
-        ranking = rank_stage(cs, gc, points3d, bearings, origins, weights, minima);
-        choice = choice_stage(ranking, n_points, tolerance);
-      }
-      // A pose in front found but not proven is still ranked: without it the pose returned
-      // could be the minimum behind the camera, where Status::kBehindCamera promises the best
-      // one found in front.
+      // The pose in front found, proven or not, is the one returned (Status::kBehindCamera
+      // promises the best one found with every point in front; docs/in_front.md).
       if (in_front.found) {
         ranking.solutions.push_back(in_front.pose);
         std::sort(ranking.solutions.begin(), ranking.solutions.end(),
                   [](const Solution& a, const Solution& b) { return a.cost < b.cost; });
         choice = choice_stage(ranking, n_points, tolerance);
-        if (in_front.closed)
-          for (const Solution& s : ranking.solutions)
-            if (s.cost == in_front.pose.cost && s.q == in_front.pose.q) choice.pose = &s;
+        for (const Solution& s : ranking.solutions)
+          if (s.cost == in_front.pose.cost && s.q == in_front.pose.q) choice.pose = &s;
       }
     } else if (!(choice.pose->cost - bound.lower_bound <= tolerance(choice.pose->cost))) {
       wedges = wedge_stage(cs, options, minima);

@@ -95,23 +95,15 @@ PnPResult solve_pnp(const Eigen::Ref<const Eigen::Matrix3Xd>& points3d,
   if (options.method == Method::kAuto && bound.sdp_status != SdpStatus::kNumericalError) {
     if (choice.global_min_behind) {
       in_front = in_front_stage(cs, points3d, bearings, weights, ranking, options);
-      // No pose in front: the proof left to give is Eq. (1)'s global minimum (solutions[0]).
-      if (in_front.empty && !(choice.best_cost - bound.lower_bound <= tolerance(choice.best_cost))) {
-        wedges = wedge_stage(cs, options, minima);
-        ranking = rank_stage(cs, points3d, bearings, weights, minima);
-        choice = choice_stage(ranking, n_points, tolerance);
-      }
-      // A pose in front found but not proven is still ranked: without it the pose returned
-      // could be the minimum behind the camera, where Status::kBehindCamera promises the best
-      // one found in front.
+      // The pose in front found, proven or not, is the one returned (Status::kBehindCamera
+      // promises the best one found with every point in front; docs/in_front.md).
       if (in_front.found) {
         ranking.solutions.push_back(in_front.pose);
         std::sort(ranking.solutions.begin(), ranking.solutions.end(),
                   [](const Solution& a, const Solution& b) { return a.cost < b.cost; });
         choice = choice_stage(ranking, n_points, tolerance);
-        if (in_front.closed)
-          for (const Solution& s : ranking.solutions)
-            if (s.cost == in_front.pose.cost && s.q == in_front.pose.q) choice.pose = &s;
+        for (const Solution& s : ranking.solutions)
+          if (s.cost == in_front.pose.cost && s.q == in_front.pose.q) choice.pose = &s;
       }
     } else if (!(choice.pose->cost - bound.lower_bound <= tolerance(choice.pose->cost))) {
       wedges = wedge_stage(cs, options, minima);

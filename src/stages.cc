@@ -197,25 +197,43 @@ WedgeStage wedge_stage(const CostStage& cs, const SolveOptions& options, Minima&
 }
 
 InFrontStage in_front_bound(const CostStage& cs, const std::vector<Eigen::Matrix4d>& depths,
-                            const Ranking& ranking, const SolveOptions& options) {
+                            const Eigen::Ref<const Eigen::Matrix3Xd>& bearings,
+                            const Eigen::Ref<const Eigen::VectorXd>& weights, const Ranking& ranking,
+                            const SolveOptions& options) {
   InFrontStage out;
   out.ran = true;
   const int n = static_cast<int>(depths.size());
   std::vector<Eigen::Vector4d> front;
   for (const Solution& s : ranking.solutions)
     if (s.n_positive_depth == n) front.push_back(s.q);
+  // The translation left free (docs/in_front.md): Eq. (1) = units (p4 + s'^T M s'), s' = (t -
+  // T(R)) / scale in normalised units, M = scale^2 sum_i w_i (I - u_i u_i^T) / units; the depth
+  // of point i in normalised units is q^T M_i q + u_i^T s' (u_i the unit bearing).
+  const bool weighted = weights.size() == bearings.cols();
+  Eigen::Matrix3d Q = Eigen::Matrix3d::Zero();
+  std::vector<Eigen::Vector3d> shifts;
+  shifts.reserve(n);
+  for (int i = 0; i < n; ++i) {
+    const Eigen::Vector3d b = bearings.col(i);
+    const Eigen::Vector3d u = (b / b.cwiseAbs().maxCoeff()).normalized();
+    shifts.push_back(u);
+    const double w = weighted ? weights[i] : 1.0;
+    if (w > 0) Q += w * (Eigen::Matrix3d::Identity() - u * u.transpose());
+  }
+  const double s = cs.cost.scale;
+  const Eigen::Matrix3d M_tt = (s * s / cs.units) * Q;
   DepthBoundOptions dopt;
   dopt.max_constraints = options.max_depth_constraints;
   dopt.max_wedges = options.max_wedges;
   dopt.abs_tolerance = options.certify_abs_tolerance * cs.cost_scale / cs.units;
   dopt.rel_tolerance = options.certify_rel_tolerance;
   dopt.sdp = options.sdp;
-  const DepthBound db = depth_bound(cs.cost.quartic, depths, ranking.solutions.front().q, front, dopt);
+  const DepthBound db =
+      depth_bound(cs.cost.quartic, depths, shifts, M_tt, ranking.solutions.front().q, front, dopt);
   out.n_sdps = db.n_sdps;
   out.iterations = db.iterations;
   out.n_constraints = static_cast<int>(db.constraints.size());
   out.lower_bound = db.lower_bound * cs.units;
-  out.empty = db.empty;
   if (db.found) {
     out.pose.q = db.q;
     out.pose.R = quaternion_to_rotation(db.q);
@@ -223,6 +241,26 @@ InFrontStage in_front_bound(const CostStage& cs, const std::vector<Eigen::Matrix
     out.closed = db.closed;
   }
   return out;
+}
+
+void mark_depth_near_zero(const Eigen::Ref<const Eigen::Matrix3Xd>& points3d,
+                          const Eigen::Ref<const Eigen::Matrix3Xd>& bearings,
+                          const Eigen::Ref<const Eigen::Matrix3Xd>& origins, InFrontStage& out) {
+  if (!out.found) return;
+  const Solution& s = out.pose;
+  const int n = static_cast<int>(points3d.cols());
+  const bool rig = origins.cols() == n;
+  double dmin = std::numeric_limits<double>::infinity(), sq = 0;
+  for (int i = 0; i < n; ++i) {
+    Eigen::Vector3d x = s.R * points3d.col(i) + s.t;
+    if (rig) x -= origins.col(i);
+    const Eigen::Vector3d b = bearings.col(i);
+    dmin = std::min(dmin, (b / b.cwiseAbs().maxCoeff()).normalized().dot(x));
+    sq += x.squaredNorm();
+  }
+  const double rms = std::sqrt(sq / std::max(n, 1));
+  out.min_depth = dmin;
+  out.depth_near_zero = !(dmin >= kDepthNearZero * rms);
 }
 
 InFrontStage in_front_stage(const CostStage& cs, const Eigen::Ref<const Eigen::Matrix3Xd>& points3d,
@@ -234,12 +272,13 @@ InFrontStage in_front_stage(const CostStage& cs, const Eigen::Ref<const Eigen::M
   std::vector<Eigen::Matrix4d> depths;
   depths.reserve(n);
   for (int i = 0; i < n; ++i) depths.push_back(depth_form(cost, points3d.col(i), bearings.col(i)));
-  InFrontStage out = in_front_bound(cs, depths, ranking, options);
+  InFrontStage out = in_front_bound(cs, depths, bearings, weights, ranking, options);
   if (out.found) {
     // The proof is about depths >= 0; a depth of exactly 0 (rounding) is not counted positive.
     Solution& s = out.pose;
     s.t = cost.translation(s.R);
     s.cost = eq1_cost(cost, s.R, s.t, points3d, bearings, weights, &s.n_positive_depth);
+    mark_depth_near_zero(points3d, bearings, Eigen::Matrix3Xd(3, 0), out);
   }
   return out;
 }

@@ -126,22 +126,41 @@ struct WedgeStage {
 WedgeStage wedge_stage(const CostStage& cs, const SolveOptions& options, Minima& minima);
 
 // ---- Stage: the certified pose in front of the camera (auto, global minimum behind) -----------
+// The claim (docs/in_front.md): when closed, no pose (R, t) with every depth >= 0 has a lower
+// Eq. (1) than `pose`, up to the tolerance (the translation free, not only t = T(R)).
+
+// A depth below this times the RMS distance of the points from the camera centre(s): the pose is
+// on the edge of the poses in front (Status::kDepthNearZero), not a useful one.
+constexpr double kDepthNearZero = 1e-6;
+
 struct InFrontStage {
   bool ran = false;
-  bool closed = false;  // `pose` is proven the minimum over poses with all depths >= 0
-  double lower_bound = -std::numeric_limits<double>::infinity();  // input units, rigorous on them
+  bool closed = false;  // `pose` is proven the minimum over ALL poses (R, t) with every depth >= 0
+  // input units, rigorous: min over the poses with every depth >= 0 >= lower_bound
+  double lower_bound = -std::numeric_limits<double>::infinity();
   int n_sdps = 0;
   int iterations = 0;
   int n_constraints = 0;
-  Solution pose;  // all depths >= 0 (when found)
+  Solution pose;  // the best pose found with every depth >= 0 (t = T(R); when found)
   bool found = false;
-  bool empty = false;  // proven: no pose has every depth >= 0 (depth_bound.h)
+  double min_depth = std::nan("");  // the least depth u_i^T (R X_i + t - c_i) at `pose` (unit u_i)
+  bool depth_near_zero = false;     // min_depth < kDepthNearZero * the points' RMS distance
 };
 
-// The in-front bound on the given depth forms (one per point): sets pose.q and pose.R only
-// (translation and cost are the caller's geometry).
+// The in-front bound on the given depth forms (one per point; geometry/cost.h, with origins
+// geometry/generalized_cost.h) with the translation free: the bearings (rig frame) give the
+// depths' translation coefficients and, with the weights, Eq. (1)'s translation block. Sets
+// pose.q and pose.R only (translation and cost are the caller's geometry).
 InFrontStage in_front_bound(const CostStage& cs, const std::vector<Eigen::Matrix4d>& depths,
-                            const Ranking& ranking, const SolveOptions& options);
+                            const Eigen::Ref<const Eigen::Matrix3Xd>& bearings,
+                            const Eigen::Ref<const Eigen::VectorXd>& weights, const Ranking& ranking,
+                            const SolveOptions& options);
+
+// Sets min_depth and depth_near_zero of a found pose (pose.R, pose.t set); origins: the rays'
+// centres (3 x n), or 3 x 0 for one camera at the origin.
+void mark_depth_near_zero(const Eigen::Ref<const Eigen::Matrix3Xd>& points3d,
+                          const Eigen::Ref<const Eigen::Matrix3Xd>& bearings,
+                          const Eigen::Ref<const Eigen::Matrix3Xd>& origins, InFrontStage& out);
 
 // start: the minimiser behind the camera (ranking's best); the ranked minima with every point
 // in front are the first upper bounds.

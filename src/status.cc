@@ -19,6 +19,7 @@ const char* status_name(Status s) {
     case Status::kBehindCamera: return "behind_camera";
     case Status::kBestFound: return "best_found";
     case Status::kUpperBound: return "upper_bound";
+    case Status::kDepthNearZero: return "depth_near_zero";
   }
   return "unknown";
 }
@@ -29,7 +30,6 @@ const char* certificate_name(Certificate c) {
     case Certificate::kRelaxation: return "relaxation";
     case Certificate::kWedges: return "wedges";
     case Certificate::kInFront: return "in_front";
-    case Certificate::kNoPoseInFront: return "no_pose_in_front";
   }
   return "unknown";
 }
@@ -53,8 +53,9 @@ Verdict decide_status(Method method, const BoundStage& bound, const SliceStage& 
   const double cost = choice.pose->cost;
   const double gap = cost - v.lower_bound;
   const bool bound_closes = model_ok && std::isfinite(gap) && gap <= tolerance(cost);
-  // The in-front proof: the pose returned has every depth >= 0 and the bound over such poses
-  // (a relaxation of them: any subset of the depth constraints) closes on it.
+  // The in-front proof: the pose returned has every depth >= 0 and the bound over ALL poses
+  // (R, t) with every depth >= 0 (a relaxation of them: any subset of the depth constraints, the
+  // translation free; docs/in_front.md) closes on it.
   const double front_bound = in_front ? in_front->lower_bound - ranking.model_error : 0;
   const bool front_closes = model_ok && in_front && in_front->closed &&
                             choice.pose->cost == in_front->pose.cost &&
@@ -67,8 +68,10 @@ Verdict decide_status(Method method, const BoundStage& bound, const SliceStage& 
     v.certificate = Certificate::kInFront;
     v.lower_bound = front_bound;
   } else if (choice.global_min_behind) {
-    v.status = Status::kBehindCamera;
-    if (in_front && in_front->empty) v.certificate = Certificate::kNoPoseInFront;
+    // The pose returned is the in-front stage's best (the call sites choose it when found).
+    const bool edge = in_front && in_front->found && in_front->depth_near_zero &&
+                      choice.pose->cost == in_front->pose.cost && choice.pose->q == in_front->pose.q;
+    v.status = edge ? Status::kDepthNearZero : Status::kBehindCamera;
   } else if (bound_closes && choice.in_front_ties > 1) {
     v.status = Status::kMultipleMinima;
   } else if (bound_closes) {

@@ -35,31 +35,35 @@ enum class Status {
   kNumericalError,  // the SDP solver broke down; bounds are the best known
   kInvalidInput,    // (batch only) this problem's input was rejected; see solve_pnp's errors
   kMultipleMinima,  // global optimum proven, but several poses in front of the camera attain it
-  kBehindCamera,    // the lowest minimum found (the proven global one if the bound closes) has
-                    // most points behind the camera, and no pose with all points in front was
-                    // proven optimal among such poses (auto tries: PnPResult::certificate
-                    // kInFront); the pose returned is the best minimum found in front of it
-                    // (if any), uncertified
+  kBehindCamera,    // the lowest minimum found has most points behind the camera (it is the
+                    // global minimum of Eq. (1) when lower_bound closes on it; not otherwise
+                    // proven), and the pose in front was not proven optimal among the poses in
+                    // front (auto tries: certificate kInFront). The pose returned, uncertified:
+                    // the best pose found with every depth > 0 (auto), else the best minimum
+                    // found with most points in front; lower_bound: the bound over all poses
+                    // (docs/in_front.md)
   kBestFound,       // auto: the relaxation is not tight here and the wedge branch and bound ran
                     // out of its budget (SolveOptions::max_wedges) before closing; best pose of
                     // the slices + polish, with the best rigorous lower bound and the gap
   kUpperBound,      // slices: the cost is an upper bound on the minimum; no lower bound
+  kDepthNearZero,   // as kBehindCamera, but the best pose found in front has a depth below 1e-6
+                    // times the RMS distance of the points from the camera centre(s): on the edge
+                    // of the poses in front, not a useful pose. Never certified
 };
 
 const char* status_name(Status s);
 
 // Which proof a result carries (PnPResult::certificate): for a certified result, the proof
-// that closed; kNoPoseInFront goes with kBehindCamera.
+// that closed (kNone otherwise).
 enum class Certificate {
-  kNone,           // no proof
-  kRelaxation,     // Algorithm 1 (10x10 SOS relaxation): the global minimum of Eq. (1) over all poses
-  kWedges,         // auto, where Algorithm 1 is not tight: branch and bound over wedges of slices
-                   // (localized SOS bounds, NOTES.md s.10): the global minimum of Eq. (1), all poses
-  kInFront,        // auto, where Eq. (1)'s global minimum is behind the camera: the minimum of
-                   // Eq. (1) over the poses with every depth u_i^T (R X_i + t) >= 0 (NOTES.md s.12)
-  kNoPoseInFront,  // auto, status kBehindCamera: proven that no pose has every depth >= 0
-                   // (outlier-like data); lower_bound is then the rigorous bound over all poses
-                   // (the wedges ran where Algorithm 1 is not tight)
+  kNone,        // no proof
+  kRelaxation,  // Algorithm 1 (10x10 SOS relaxation): the global minimum of Eq. (1) over all poses
+  kWedges,      // auto, where Algorithm 1 is not tight: branch and bound over wedges of slices
+                // (localized SOS bounds, NOTES.md s.10): the global minimum of Eq. (1), all poses
+  kInFront,     // auto, where Eq. (1)'s global minimum is behind the camera: the pose has
+                // every depth u_i^T (R X_i + t) >= 0 and NO pose (R, t), t free, with every
+                // depth >= 0 has a lower Eq. (1), up to the tolerance; lower_bound is the
+                // rigorous bound over those poses (docs/in_front.md)
 };
 
 const char* certificate_name(Certificate c);
@@ -93,8 +97,8 @@ struct SolveOptions {
   bool fast_certificate = true;
   // auto: SDPs at most in the wedge branch and bound that certifies where Algorithm 1 is not
   // tight (src/sos/wedges.h), and depth constraints at most in the in-front bound
-  // (src/sos/depth_bound.h: one SDP per constraint, then wedges with the constraints within
-  // max_wedges SDPs).
+  // (src/sos/depth_bound.h, docs/in_front.md: one SDP per constraint, then wedges with the
+  // constraints within max_wedges SDPs).
   int max_wedges = 64;
   int max_depth_constraints = 7;
 };
@@ -132,8 +136,7 @@ struct PnPResult {
   double cost_scale = 0.0;   // mean of Eq. (1) over all rotations
   bool certified = false;
   Status status = Status::kNotCertified;
-  Certificate certificate = Certificate::kNone;  // which proof closed (kNone unless certified or
-                                                 // kNoPoseInFront with kBehindCamera)
+  Certificate certificate = Certificate::kNone;  // which proof closed (kNone unless certified)
   int n_sdps = 0;            // SDPs solved for the bound: Algorithm 1 (1, also when its certificate closed
                              // in closed form), wedges, in-front constraints; slices counted in n_slices
   int iterations = 0;        // interior-point iterations (Algorithm 1)

@@ -330,8 +330,8 @@ NB_MODULE(_core, m) {
           "certificate",
           [](const sospnp::PnPResult& r) { return std::string(sospnp::certificate_name(r.certificate)); },
           "Which proof closed: 'relaxation' (Algorithm 1), 'wedges' (wedge branch and bound), "
-          "'in_front' (minimum over poses with all depths >= 0), 'no_pose_in_front' (status "
-          "'behind_camera': proven that no pose has every depth >= 0), or 'none'")
+          "'in_front' (no pose (R, t) with every depth >= 0 has a lower cost; docs/in_front.md), "
+          "or 'none'")
       .def_ro("n_sdps", &sospnp::PnPResult::n_sdps,
               "SDPs solved for the bound (Algorithm 1, wedges, in-front constraints; slices: n_slices)")
       .def_ro("iterations", &sospnp::PnPResult::iterations, "interior-point iterations")
@@ -372,7 +372,7 @@ NB_MODULE(_core, m) {
       "status_names",
       []() {
         std::vector<std::string> names;
-        for (int k = 0; k <= static_cast<int>(sospnp::Status::kUpperBound); ++k)
+        for (int k = 0; k <= static_cast<int>(sospnp::Status::kDepthNearZero); ++k)
           names.emplace_back(sospnp::status_name(static_cast<sospnp::Status>(k)));
         return names;
       },

@@ -23,10 +23,12 @@ bool all_in_front(const std::vector<Eigen::Matrix4d>& depths, const Eigen::Vecto
 
 namespace {
 
-// The localized bound with the constraints C (1 <= C.size() <= 8).
-LocalizedOutput solve_any(const Quartic4& p4, const std::vector<Eigen::Matrix4d>& C, const SdpOptions& sdp,
-                          double stop_at) {
-  return localized_bound_n(p4, C.data(), static_cast<int>(C.size()), sdp, stop_at);
+// The localized bound with the constraints C (1 <= C.size() <= 8), translation coefficients b,
+// the translation free (localized.h).
+LocalizedOutput solve_any(const Quartic4& p4, const std::vector<Eigen::Matrix4d>& C,
+                          const std::vector<Eigen::Vector3d>& b, const FreeTranslation& ft,
+                          const SdpOptions& sdp, double stop_at) {
+  return localized_bound_n(p4, C.data(), static_cast<int>(C.size()), sdp, stop_at, &ft, b.data());
 }
 
 }  // namespace
@@ -95,19 +97,25 @@ Eigen::Vector4d active_depth_polish(const Quartic4& p4, const std::vector<Eigen:
 }
 
 DepthBound depth_bound(const Quartic4& p4, const std::vector<Eigen::Matrix4d>& depths,
+                       const std::vector<Eigen::Vector3d>& shifts, const Eigen::Matrix3d& M_tt,
                        const Eigen::Vector4d& start, const std::vector<Eigen::Vector4d>& front,
                        const DepthBoundOptions& opt) {
   DepthBound out;
-  // Unit spectral norm per point: the bound's term lambda_min(S_i) max d_i stays O(1).
+  FreeTranslation ft;
+  if (depths.size() != shifts.size() || !make_free_translation(M_tt, ft)) return out;  // nothing proven
+  // Unit spectral norm per point (depth form and its translation coefficient alike: the sign and
+  // zero set of the depth are kept): the bound's term lambda_min(S_i) max d_i stays O(1).
   std::vector<Eigen::Matrix4d> scaled;
+  std::vector<Eigen::Vector3d> bs;
   scaled.reserve(depths.size());
-  for (const Eigen::Matrix4d& M : depths) {
-    const Eigen::Vector4d ev = symmetric_eigenvalues<4>(M);
+  bs.reserve(depths.size());
+  for (size_t i = 0; i < depths.size(); ++i) {
+    const Eigen::Vector4d ev = symmetric_eigenvalues<4>(depths[i]);
     const double s = std::max(std::abs(ev[0]), std::abs(ev[3]));
-    scaled.push_back(s > 0 ? (M / s).eval() : M);
+    scaled.push_back(s > 0 ? (depths[i] / s).eval() : depths[i]);
+    bs.push_back(s > 0 ? (shifts[i] / s).eval() : shifts[i]);
   }
-  // Above every value of p4 on S^3 (header: p4 <= lambda_max(G) there), with a margin for the
-  // eigenvalue's rounding: a bound past it proves its region empty of F.
+  // p4's largest value on S^3 (p4 <= lambda_max(G) there): the scale of the loose solves' gap.
   const double cap = symmetric_eigenvalues<10>(p4.G)[9] + 1e-9 * std::max(p4.G.norm(), 1.0) + 1e-12;
   const auto offer = [&](const Eigen::Vector4d& q0) {
     const Eigen::Vector4d q = q0.normalized();
@@ -131,12 +139,20 @@ DepthBound depth_bound(const Quartic4& p4, const std::vector<Eigen::Matrix4d>& d
   };
   for (const Eigen::Vector4d& q : front) offer(q);
   const auto tol = [&](double u) { return opt.abs_tolerance + opt.rel_tolerance * std::abs(u); };
-  const auto stop_at = [&] { return out.found ? std::min(cap, out.value - tol(out.value)) : cap; };
+  // No point of F known: nothing can close (and the bound's multipliers are not bounded by U).
+  const auto stop_at = [&] {
+    return out.found ? out.value - tol(out.value) : std::numeric_limits<double>::infinity();
+  };
+  // The bound of each solve holds over the poses with E <= U (localized.h): U at its start.
+  const auto translation = [&] {
+    ft.upper = out.found ? out.value : std::numeric_limits<double>::infinity();
+    return ft;
+  };
   const auto closes = [&](double lb) { return out.found && lb >= out.value - tol(out.value); };
   // The solves that prove nothing unless they reach stop_at (which they check at every
   // iteration) need not converge to the last digits: a duality gap of a tenth of the closing
   // tolerance (or 1e-7 of cap while no point of F is known) leaves their bound within that of
-  // the optimum and their moments good enough to pick the next cut (NOTES s.12). This halves
+  // the optimum and their moments good enough to pick the next cut (docs/in_front.md). This halves
   // their iterations; every bound stays rigorous (any dual iterate is feasible, localized.h).
   const auto loose = [&] {
     SdpOptions s = opt.sdp;
@@ -147,6 +163,7 @@ DepthBound depth_bound(const Quartic4& p4, const std::vector<Eigen::Matrix4d>& d
 
   // Phase 1: the cutting plane.
   std::vector<Eigen::Matrix4d> imposed;
+  std::vector<Eigen::Vector3d> imposed_b;
   Eigen::Vector4d cur = start.normalized();
   const int kmax = std::clamp(opt.max_constraints, 0, 7);
   while (static_cast<int>(out.constraints.size()) < kmax) {
@@ -166,24 +183,25 @@ DepthBound depth_bound(const Quartic4& p4, const std::vector<Eigen::Matrix4d>& d
     if (worst < 0) break;  // cur is in F: no cut left
     out.constraints.push_back(worst);
     imposed.push_back(scaled[worst]);
-    const LocalizedOutput r = solve_any(p4, imposed, loose(), stop_at());
+    imposed_b.push_back(bs[worst]);
+    const FreeTranslation fti = translation();
+    const LocalizedOutput r = solve_any(p4, imposed, imposed_b, fti, loose(), stop_at());
     ++out.n_sdps;
     out.iterations += r.iterations;
     out.lower_bound = std::max(out.lower_bound, r.lower_bound);
-    if (r.lower_bound >= cap) {
-      out.empty = true;
-      out.found = false;  // (cannot have been: F is empty)
-      return out;
-    }
     if (closes(out.lower_bound)) break;
     const Candidates c = offer_all(r);
     if (closes(out.lower_bound) || c.count == 0) break;
     cur = c.q[0];
   }
-  if (closes(out.lower_bound) || imposed.empty() || opt.max_wedges <= 0) {
+  // Each bound holds over the poses with E <= the U of its solve (localized.h), each such set
+  // containing E <= the final U: min over F of E >= min(LB, U).
+  const auto finish = [&] {
+    if (out.found) out.lower_bound = std::min(out.lower_bound, out.value);
     out.closed = closes(out.lower_bound);
     return out;
-  }
+  };
+  if (closes(out.lower_bound) || imposed.empty() || opt.max_wedges <= 0) return finish();
 
   // Phase 2: wedges, each with the imposed constraints (wedges.h for the wedge and its split).
   struct Leaf {
@@ -192,9 +210,11 @@ DepthBound depth_bound(const Quartic4& p4, const std::vector<Eigen::Matrix4d>& d
   const double kPi = 3.14159265358979323846;
   std::vector<Leaf> todo, open;
   for (int k = 0; k < 4; ++k) todo.push_back({k * kPi / 4, (k + 1) * kPi / 4, out.lower_bound});
-  std::vector<Leaf> done;  // closed or empty
+  std::vector<Leaf> done;  // closed
   std::vector<Eigen::Matrix4d> C = imposed;
+  std::vector<Eigen::Vector3d> Cb = imposed_b;
   C.push_back(Eigen::Matrix4d::Zero());
+  Cb.push_back(Eigen::Vector3d::Zero());  // a wedge constrains q only
   while (!todo.empty()) {
     const Leaf w = todo.front();
     todo.erase(todo.begin());
@@ -203,15 +223,12 @@ DepthBound depth_bound(const Quartic4& p4, const std::vector<Eigen::Matrix4d>& d
       continue;
     }
     C.back() = wedge_form(w.th1, w.th2);
-    const LocalizedOutput r = solve_any(p4, C, loose(), stop_at());
+    const FreeTranslation fti = translation();
+    const LocalizedOutput r = solve_any(p4, C, Cb, fti, loose(), stop_at());
     ++out.n_sdps;
     ++out.n_wedges;
     out.iterations += r.iterations;
     const double lb = std::max(r.lower_bound, w.lb);
-    if (lb >= cap) {  // no point of F in this wedge
-      done.push_back({w.th1, w.th2, std::numeric_limits<double>::infinity()});
-      continue;
-    }
     if (!closes(lb)) offer_all(r);
     if (closes(lb)) {
       done.push_back({w.th1, w.th2, lb});
@@ -227,14 +244,11 @@ DepthBound depth_bound(const Quartic4& p4, const std::vector<Eigen::Matrix4d>& d
   double lb = std::numeric_limits<double>::infinity();
   for (const Leaf& l : done) lb = std::min(lb, l.lb);
   for (const Leaf& l : open) lb = std::min(lb, l.lb);
-  if (open.empty() && !std::isfinite(lb)) {  // every wedge empty of F
-    out.empty = true;
-    out.found = false;
-    return out;
-  }
-  // Leaves closed against an older U stay closed against the final one (U only falls).
+  // Leaves closed against an older U stay closed against the final one (U only falls; a leaf's
+  // bound holds over E <= its U, which contains E <= the final U).
   out.lower_bound = std::max(out.lower_bound, lb);
-  out.closed = open.empty() && closes(out.lower_bound);
+  finish();
+  out.closed = open.empty() && out.closed;
   return out;
 }
 

@@ -5,7 +5,8 @@
 //   Z(y) = C - sum_i y_i A_i = blockdiag(B, S_1, .., S_K)  PSD,   max y_0 (= gamma),
 //
 // but every N x N operation of sdp.h (Cholesky, inverse, products, step to the cone's edge) is
-// done on the diagonal blocks only (one 10 x 10, K 4 x 4): C, every A_i and the starts are block
+// done on the diagonal blocks only (one 10 x 10, or 13 x 13 with the translation free, and K
+// 4 x 4): C, every A_i and the starts are block
 // diagonal, so the iterates are, exactly. The Schur complement H_ij = sum over blocks of
 // tr(A_i X A_j Z^-1) is assembled block by block and factored densely (21 + 10K rows). K is a
 // run-time value (1..kMaxK): one compiled solver for every number of constraints, fixed-size
@@ -27,10 +28,14 @@ using Mat10 = Eigen::Matrix<double, 10, 10>;
 using Mat4 = Eigen::Matrix4d;
 constexpr int kMaxK = kLocalizedMaxConstraints;
 constexpr int kMaxM = 21 + 10 * kMaxK;
-constexpr int kMaxE = 20;  // full (both triangles) entries of one A_i in the 10 x 10 block
+// full (both triangles) entries of one A_i in the first block: 19 in the 10 x 10 part, 6 in the
+// translation's rows and columns
+constexpr int kMaxE = 26;
 
+// NB = 10, or 13 with the translation free (the Gram block of [v(q); s]).
+template <int NB>
 struct Blocks {
-  Mat10 b;
+  Eigen::Matrix<double, NB, NB> b;
   std::array<Mat4, kMaxK> s;
 };
 
@@ -118,10 +123,21 @@ struct BlockChol {
   small::Mat<N> Li, inv;
 };
 
+template <int NB>
 class BlockSdp {
  public:
-  BlockSdp(const Quartic4& p4, const Eigen::Matrix4d* C, int K) : p4_(p4), K_(K), m_(21 + 10 * K) {
+  using MatB = Eigen::Matrix<double, NB, NB>;
+  using VecB = Eigen::Matrix<double, NB, 1>;
+  using Blk = Blocks<NB>;
+  // ft, b: the translation block (NB = 13 only; b[j] the translation coefficients of C_j).
+  BlockSdp(const Quartic4& p4, const Eigen::Matrix4d* C, int K, const FreeTranslation* ft,
+           const Eigen::Vector3d* b)
+      : p4_(p4), K_(K), m_(21 + 10 * K), ft_(ft) {
+    static_assert(NB == 10 || NB == 13, "BlockSdp: 10 or 13");
     const Basis4& basis = Basis4::get();
+    C0_.setZero();
+    C0_.template topLeftCorner<10, 10>() = p4.G;
+    if constexpr (NB == 13) C0_.template bottomRightCorner<3, 3>() = ft->M;
     // gamma: the diagonal of |q|^4's Gram matrix (as sdp.h's localized problem did)
     for (int i = 0; i < 10; ++i) push(0, i, i, basis.H(i, i));
     for (int k = 0; k < basis.kKernel; ++k) {
@@ -131,7 +147,14 @@ class BlockSdp {
     for (int j = 0; j < K; ++j) {
       C_[j] = C[j];
       const Eigen::Matrix<double, 10, 1> mvec = form_on_quadratics(C[j]);
-      mv_[j] = mvec;
+      // (m_j; -b_j): A_(j, t) = (c_t / 2)(e_t m^T + m e_t^T) on the whole first block, so that
+      // its translation entries are the -(c_t / 2) b_j of G / 2 = sum_j b_j s_j^T / 2.
+      mv_[j].setZero();
+      mv_[j].template head<10>() = mvec;
+      if constexpr (NB == 13) {
+        b_[j] = b[j];
+        mv_[j].template tail<3>() = -b[j];
+      }
       cmax_[j] = symmetric_eigenvalues<4>(C[j])[3];
       for (int t = 0; t < 10; ++t) {
         const int a = basis.quad[t][0], b = basis.quad[t][1];
@@ -144,14 +167,23 @@ class BlockSdp {
         for (int c = 0; c < 10; ++c)
           if (mvec[c] != 0) up.add(t, c, c == t ? coef * mvec[c] : 0.5 * coef * mvec[c]);
         for (int e = 0; e < up.count; ++e) push(i, up.row[e], up.col[e], up.val[e]);
+        if constexpr (NB == 13)
+          for (int a3 = 0; a3 < 3; ++a3)
+            if (b_[j][a3] != 0) push(i, t, 10 + a3, -0.5 * coef * b_[j][a3]);
         sa_[j][t] = static_cast<unsigned char>(a);
         sb_[j][t] = static_cast<unsigned char>(b);
       }
     }
   }
 
-  double bound_of(const Blocks& Z, double gamma) const {
-    return localized_lower_bound(p4_, C_.data(), cmax_.data(), K_, gamma, Z.b, Z.s.data());
+  double bound_of(const Blk& Z, double gamma) const {
+    if constexpr (NB == 13) {
+      const Mat10 H = Z.b.template topLeftCorner<10, 10>();
+      return localized_lower_bound_free(p4_, C_.data(), cmax_.data(), b_.data(), K_, gamma, H, Z.s.data(),
+                                        *ft_);
+    } else {
+      return localized_lower_bound(p4_, C_.data(), cmax_.data(), K_, gamma, Z.b, Z.s.data());
+    }
   }
 
   LocalizedOutput solve(const SdpOptions& opt, double stop_at) const;
@@ -169,8 +201,8 @@ class BlockSdp {
       fv_[i][n++] = v;
     }
   }
-  void dual_slack(const double* y, Blocks& Z) const {
-    Z.b = p4_.G;
+  void dual_slack(const double* y, Blk& Z) const {
+    Z.b = C0_;
     for (int i = 0; i < m_; ++i)
       for (int e = 0; e < ne_[i]; ++e) Z.b(fr_[i][e], fc_[i][e]) -= y[i] * fv_[i][e];
     for (int j = 0; j < K_; ++j)
@@ -181,7 +213,7 @@ class BlockSdp {
       }
   }
   // r_i = <A_i, Y> (Y need not be symmetric).
-  void apply(const Blocks& Y, double* r) const {
+  void apply(const Blk& Y, double* r) const {
     for (int i = 0; i < m_; ++i) {
       double acc = 0;
       for (int e = 0; e < ne_[i]; ++e) acc += fv_[i][e] * Y.b(fr_[i][e], fc_[i][e]);
@@ -194,7 +226,7 @@ class BlockSdp {
       }
   }
   // dZ = -sum_i dy_i A_i.
-  void combine(const double* dy, Blocks& dZ) const {
+  void combine(const double* dy, Blk& dZ) const {
     dZ.b.setZero();
     for (int i = 0; i < m_; ++i)
       for (int e = 0; e < ne_[i]; ++e) dZ.b(fr_[i][e], fc_[i][e]) -= dy[i] * fv_[i][e];
@@ -205,10 +237,10 @@ class BlockSdp {
         dZ.s[j](sb_[j][t], sa_[j][t]) = v;
       }
   }
-  SOSPNP_SCHUR_CLONES void assemble_schur(const Blocks& X, const Blocks& Zinv, MatMM& H) const;
-  void direction(const Blocks& X, const Blocks& Zinv, const SchurFactor& Lm, const double* rhs,
-                 const Blocks* W, Blocks& dX, double* dy, Blocks& dZ, Blocks& P, double mu) const;
-  double dot(const Blocks& A, const Blocks& B) const {
+  SOSPNP_SCHUR_CLONES void assemble_schur(const Blk& X, const Blk& Zinv, MatMM& H) const;
+  void direction(const Blk& X, const Blk& Zinv, const SchurFactor& Lm, const double* rhs, const Blk* W,
+                 Blk& dX, double* dy, Blk& dZ, Blk& P, double mu) const;
+  double dot(const Blk& A, const Blk& B) const {
     double s = A.b.cwiseProduct(B.b).sum();
     for (int j = 0; j < K_; ++j) s += A.s[j].cwiseProduct(B.s[j]).sum();
     return s;
@@ -216,14 +248,17 @@ class BlockSdp {
 
   const Quartic4& p4_;
   int K_, m_;
+  const FreeTranslation* ft_;
+  MatB C0_;  // C's first block: blockdiag(G0, M)
+  std::array<Eigen::Vector3d, kMaxK> b_{};
   std::array<Mat4, kMaxK> C_;
   std::array<double, kMaxK> cmax_{};
   std::array<std::array<unsigned char, kMaxE>, kMaxM> fr_{}, fc_{};
   std::array<std::array<double, kMaxE>, kMaxM> fv_{};
   std::array<int, kMaxM> ne_{};
   std::array<std::array<unsigned char, 10>, kMaxK> sa_{}, sb_{};
-  std::array<Eigen::Matrix<double, 10, 1>, kMaxK> mv_;  // c_j(q) = mv_[j]^T v(q)
-  std::array<double, 10> ct_{};                         // 1 for v_t = q_a^2, else 2
+  std::array<VecB, kMaxK> mv_;   // c_j(q) = mv_[j]^T v(q); (m_j; -b_j) with the translation
+  std::array<double, 10> ct_{};  // 1 for v_t = q_a^2, else 2
 };
 
 // H_ij = tr(A_i X A_j Z^-1) summed over the blocks (lower triangle). With Y = Z^-1's and X's
@@ -234,30 +269,31 @@ class BlockSdp {
 //   H_i,(k,u) = (c_u / 2) [(K_i m_k)_u + (K_i^T m_k)_u],  K_i = X A_i Y  (i < 21, A_i sparse),
 // and for i, i' < 21, H_ii' = sum_{(r, s, v) in A_i'} v K_i(s, r). Block j's term, from
 // tr(E_pq X_j E_rs Y_j) = X_j(q, r) Y_j(s, p), sums the (at most four) entry pairs.
-SOSPNP_SCHUR_CLONES void BlockSdp::assemble_schur(const Blocks& X, const Blocks& Zinv, MatMM& H) const {
-  const Mat10& Xb = X.b;
-  const Mat10& Y = Zinv.b;
+template <int NB>
+SOSPNP_SCHUR_CLONES void BlockSdp<NB>::assemble_schur(const Blk& X, const Blk& Zinv, MatMM& H) const {
+  const MatB& Xb = X.b;
+  const MatB& Y = Zinv.b;
   const int K = K_;
-  Eigen::Matrix<double, 10, kMaxK> XM, YM;
+  Eigen::Matrix<double, NB, kMaxK> XM, YM;
   for (int j = 0; j < K; ++j) {
     XM.col(j).setZero();
     YM.col(j).setZero();
-    for (int c = 0; c < 10; ++c) {
+    for (int c = 0; c < NB; ++c) {
       XM.col(j) += mv_[j][c] * Xb.col(c);
       YM.col(j) += mv_[j][c] * Y.col(c);
     }
   }
   for (int i = 0; i < 21; ++i) {
     const int ni = ne_[i];
-    Mat10 Ki;
-    for (int c = 0; c < 10; ++c) {
-      double kc[10] = {0, 0, 0, 0, 0, 0, 0, 0, 0, 0};
+    MatB Ki;
+    for (int c = 0; c < NB; ++c) {
+      double kc[NB] = {};
       for (int e = 0; e < ni; ++e) {
         const double w = fv_[i][e] * Y(fc_[i][e], c);
         const double* xp = &Xb.coeff(0, fr_[i][e]);
-        for (int u = 0; u < 10; ++u) kc[u] += w * xp[u];
+        for (int u = 0; u < NB; ++u) kc[u] += w * xp[u];
       }
-      for (int u = 0; u < 10; ++u) Ki(u, c) = kc[u];
+      for (int u = 0; u < NB; ++u) Ki(u, c) = kc[u];
     }
     for (int j = i; j < 21; ++j) {
       double acc = 0;
@@ -267,7 +303,7 @@ SOSPNP_SCHUR_CLONES void BlockSdp::assemble_schur(const Blocks& X, const Blocks&
     for (int k = 0; k < K; ++k) {
       double v[10];  // (K_i + K_i^T) m_k
       for (int u = 0; u < 10; ++u) v[u] = Ki.col(u).dot(mv_[k]);
-      for (int c = 0; c < 10; ++c) {
+      for (int c = 0; c < NB; ++c) {
         const double w = mv_[k][c];
         const double* kc = &Ki.coeff(0, c);
         for (int u = 0; u < 10; ++u) v[u] += w * kc[u];
@@ -308,8 +344,9 @@ SOSPNP_SCHUR_CLONES void BlockSdp::assemble_schur(const Blocks& X, const Blocks&
 
 // HKM direction for the target X Z = mu I with correction W (as sdp.h):
 //   H dy = rhs,  dZ = -A^T dy,  dX = mu Z^-1 - X - W - X dZ Z^-1 (symmetrised);  P = dZ Z^-1.
-void BlockSdp::direction(const Blocks& X, const Blocks& Zinv, const SchurFactor& Lm, const double* rhs,
-                         const Blocks* W, Blocks& dX, double* dy, Blocks& dZ, Blocks& P, double mu) const {
+template <int NB>
+void BlockSdp<NB>::direction(const Blk& X, const Blk& Zinv, const SchurFactor& Lm, const double* rhs,
+                             const Blk* W, Blk& dX, double* dy, Blk& dZ, Blk& P, double mu) const {
   schur_solve(Lm, m_, rhs, dy);
   combine(dy, dZ);
   const auto blk = [&](const auto& x, const auto& zi, const auto* w, const auto& dz, auto& dx, auto& p) {
@@ -322,43 +359,47 @@ void BlockSdp::direction(const Blocks& X, const Blocks& Zinv, const SchurFactor&
   for (int j = 0; j < K_; ++j) blk(X.s[j], Zinv.s[j], W ? &W->s[j] : nullptr, dZ.s[j], dX.s[j], P.s[j]);
 }
 
-LocalizedOutput BlockSdp::solve(const SdpOptions& opt, double stop_at) const {
+template <int NB>
+LocalizedOutput BlockSdp<NB>::solve(const SdpOptions& opt, double stop_at) const {
   const Basis4& basis = Basis4::get();
   const int m = m_, K = K_;
-  const int N = 10 + 4 * K;
+  const int N = NB + 4 * K;
   // Dual start: S_j = eps I, gamma low enough for B(y0) to be positive definite.
   std::array<double, kMaxM> y{}, dy{}, rhs{}, t1{}, t2{};
   const double eps = 0.05;
   for (int j = 0; j < K; ++j)
     for (int a = 0; a < 4; ++a) y[21 + 10 * j + basis.quad_index[a][a]] = eps;
-  Blocks Z, X;
+  Blk Z, X;
   double g0 = 0.5;
   for (int tries = 0; tries < 40; ++tries) {
     y[0] = -g0;
     dual_slack(y.data(), Z);
-    Eigen::LLT<Mat10> ch(Z.b);
+    Eigen::LLT<MatB> ch(Z.b);
     if (ch.info() == Eigen::Success) break;
     g0 *= 2;
   }
-  X.b = basis.centre;
+  X.b.setZero();
+  X.b.template topLeftCorner<10, 10>() = basis.centre;
+  if constexpr (NB == 13)  // the moments of s: of the order of those of v
+    X.b.template bottomRightCorner<3, 3>() = (basis.centre.trace() / 10) * Eigen::Matrix3d::Identity();
   for (int j = 0; j < K; ++j) X.s[j] = 0.25 * Mat4::Identity();
 
   LocalizedOutput out;
   double best = -std::numeric_limits<double>::infinity();
-  BlockChol<10> zb, xb;
+  BlockChol<NB> zb, xb;
   std::array<BlockChol<4>, kMaxK> zs, xs4;
-  Blocks Zinv, dX, dZ, P, W;
+  Blk Zinv, dX, dZ, P, W;
   MatMM H;
   SchurFactor Lm;
   const auto factor_z = [&]() {
-    if (!small::cholesky<10>(Z.b, zb.f)) return false;
+    if (!small::cholesky<NB>(Z.b, zb.f)) return false;
     for (int j = 0; j < K; ++j)
       if (!small::cholesky<4>(Z.s[j], zs[j].f)) return false;
     return true;
   };
   // Largest step (capped) keeping each block PSD: the least over the blocks.
-  const auto step = [&](bool primal, const Blocks& D, double cap) {
-    double a = small::max_step_linv<10>(primal ? xb.Li : zb.Li, D.b, cap);
+  const auto step = [&](bool primal, const Blk& D, double cap) {
+    double a = small::max_step_linv<NB>(primal ? xb.Li : zb.Li, D.b, cap);
     for (int j = 0; j < K; ++j)
       a = std::min(a, small::max_step_linv<4>(primal ? xs4[j].Li : zs[j].Li, D.s[j], cap));
     return a;
@@ -367,7 +408,7 @@ LocalizedOutput BlockSdp::solve(const SdpOptions& opt, double stop_at) const {
     out.status = st;
     out.iterations = it;
     out.gamma = y[0];
-    out.moments = X.b;
+    out.moments = X.b.template topLeftCorner<10, 10>();
     out.lower_bound = std::max(best, bound_of(Z, y[0]));
     return out;
   };
@@ -395,8 +436,8 @@ LocalizedOutput BlockSdp::solve(const SdpOptions& opt, double stop_at) const {
       }
     }
 
-    small::lower_inverse<10>(zb.f, zb.Li);
-    small::inverse_from_linv<10>(zb.Li, Zinv.b);
+    small::lower_inverse<NB>(zb.f, zb.Li);
+    small::inverse_from_linv<NB>(zb.Li, Zinv.b);
     for (int j = 0; j < K; ++j) {
       small::lower_inverse<4>(zs[j].f, zs[j].Li);
       small::inverse_from_linv<4>(zs[j].Li, Zinv.s[j]);
@@ -415,8 +456,8 @@ LocalizedOutput BlockSdp::solve(const SdpOptions& opt, double stop_at) const {
     }
     const SdpStatus stalled = xz <= opt.stall_tolerance ? SdpStatus::kConverged : SdpStatus::kNumericalError;
     if (!ok) return finish(stalled, it);
-    if (!small::cholesky<10>(X.b, xb.f)) return finish(stalled, it);
-    small::lower_inverse<10>(xb.f, xb.Li);
+    if (!small::cholesky<NB>(X.b, xb.f)) return finish(stalled, it);
+    small::lower_inverse<NB>(xb.f, xb.Li);
     for (int j = 0; j < K; ++j) {
       if (!small::cholesky<4>(X.s[j], xs4[j].f)) return finish(stalled, it);
       small::lower_inverse<4>(xs4[j].f, xs4[j].Li);
@@ -466,10 +507,49 @@ LocalizedOutput BlockSdp::solve(const SdpOptions& opt, double stop_at) const {
 
 }  // namespace
 
+bool make_free_translation(const Eigen::Matrix3d& M, FreeTranslation& out) {
+  const Eigen::Matrix3d Ms = 0.5 * (M + M.transpose());
+  if (!Ms.allFinite()) return false;
+  const Eigen::LLT<Eigen::Matrix3d> ch(Ms);
+  if (ch.info() != Eigen::Success) return false;
+  const Eigen::Matrix3d W0 = ch.solve(Eigen::Matrix3d::Identity());
+  const Eigen::Matrix3d W0s = 0.5 * (W0 + W0.transpose());
+  // W >= M^-1 iff M >= W^-1 iff W M W - W PSD (W PD): proven by a Cholesky factor, with a
+  // margin for its rounding, of the inflated inverse.
+  bool ok = false;
+  for (double delta = 1e-10; delta <= 1e-3 && !ok; delta *= 100) {
+    const Eigen::Matrix3d W = (1 + delta) * W0s;
+    Eigen::Matrix3d D = W * Ms * W - W;
+    D = 0.5 * (D + D.transpose()).eval();
+    const double margin = 1e-13 * (W * Ms * W).norm();
+    if (Eigen::LLT<Eigen::Matrix3d>(D - margin * Eigen::Matrix3d::Identity()).info() == Eigen::Success) {
+      out.W = W;
+      ok = true;
+    }
+  }
+  if (!ok) return false;
+  // lambda_min(M) >= lmin > 0: a Cholesky factor of M - lmin I.
+  const double l0 = symmetric_eigenvalues<3>(Ms)[0];
+  for (double f = 1 - 1e-8; f > 0.5; f -= 0.1) {
+    const double l = f * l0;
+    if (l > 0 && Eigen::LLT<Eigen::Matrix3d>(Ms - l * Eigen::Matrix3d::Identity()).info() == Eigen::Success) {
+      out.M = Ms;
+      out.lmin = l;
+      return true;
+    }
+  }
+  return false;
+}
+
 LocalizedOutput localized_bound_n(const Quartic4& p4, const Eigen::Matrix4d* C, int K, const SdpOptions& opt,
-                                  double stop_at) {
+                                  double stop_at, const FreeTranslation* ft, const Eigen::Vector3d* b) {
   if (K < 1 || K > kLocalizedMaxConstraints) throw std::invalid_argument("localized_bound_n: K out of range");
-  const BlockSdp sdp(p4, C, K);
+  if (ft) {
+    if (!b) throw std::invalid_argument("localized_bound_n: translation coefficients missing");
+    const BlockSdp<13> sdp(p4, C, K, ft, b);
+    return sdp.solve(opt, stop_at);
+  }
+  const BlockSdp<10> sdp(p4, C, K, nullptr, nullptr);
   return sdp.solve(opt, stop_at);
 }
 

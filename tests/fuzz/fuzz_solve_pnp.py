@@ -284,6 +284,8 @@ def _note(status: str) -> None:
         pass
     elif status == "behind_camera":
         pass
+    elif status == "depth_near_zero":
+        pass
     elif status == "not_certified":
         pass
     elif status == "best_found":

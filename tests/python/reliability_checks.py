@@ -18,6 +18,7 @@ REL_TOL = 1e-6  # SolveOptions::certify_rel_tolerance (default)
 KNOWN_STATUSES = {
     "certified", "not_certified", "degenerate", "max_iterations", "numerical_error",
     "invalid_input", "multiple_minima", "behind_camera", "best_found", "upper_bound",
+    "depth_near_zero",
 }
 # statuses that claim the lower bound closes the gap
 CLOSED_STATUSES = {"certified", "multiple_minima"}
@@ -89,10 +90,10 @@ def check_consistent(res, n_points=None):
     assert any(np.array_equal(s.R, res.R) and s.cost == res.cost for s in sols), (
         "the returned pose is not among the solutions")
     # in_front (issue 14): proven among the poses all in front; the global minimum is behind
-    assert (st == "behind_camera" or getattr(res, "certificate", "none") == "in_front"
+    assert (st in ("behind_camera", "depth_near_zero") or getattr(res, "certificate", "none") == "in_front"
             or res.cost <= costs[0] + tolerance(res, costs[0]))
-    if st == "behind_camera":
-        assert not res.certified
+    if st in ("behind_camera", "depth_near_zero"):
+        assert not res.certified and res.certificate == "none"
     return st
 
 

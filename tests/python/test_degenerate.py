@@ -180,7 +180,8 @@ def test_points_behind_camera(seed, noise):
     if res.certificate == "in_front":  # issue 14: proven among the poses all in front
         assert res.status == "certified" and res.n_positive_depth == 10
         return
-    assert res.status == "behind_camera" and not res.certified
+    assert res.status in ("behind_camera", "depth_near_zero") and not res.certified
+    assert res.certificate == "none"
     best = res.solutions[0]
     assert 2 * best.n_positive_depth <= 10
     if any(2 * s.n_positive_depth > 10 for s in res.solutions):
@@ -254,7 +255,7 @@ def test_nearly_planar_noisy_honest(thickness, seed):
     # with noise the global minimum of Eq. (1) may be the mirror twin behind the camera
     X, U, _ = _nearly_planar(np.random.default_rng(seed), 10, thickness, noise=1e-3)
     res = _solve(X, U)
-    assert res.status in ("certified", "behind_camera")
+    assert res.status in ("certified", "behind_camera", "depth_near_zero")
     o = O.global_min_oracle(X, U, n_samples=20000)
     glob = o["minima"][0]
     if res.certificate == "in_front":  # issue 14: proven among the poses all in front

@@ -140,7 +140,7 @@ def test_against_many_start_minimum():
         fmin = rig_cost_min(s["X"], s["U"], s["C"], rng, extra=[s["R"], res.R])
         tol = 1e-6 * fmin + 1e-9 * res.cost_scale
         certified += res.certified
-        if getattr(res, "certificate", None) == "in_front" or res.status == "behind_camera":
+        if getattr(res, "certificate", None) == "in_front" or res.status in ("behind_camera", "depth_near_zero"):
             # global minimum behind the cameras (random rays): the pose and its proof are over
             # the poses with every point in front, at or above the unconstrained minimum
             behind += 1
@@ -375,71 +375,33 @@ def test_rig_file_roundtrip_and_cli(tmp_path, capsys):
                                     "cam_from_rig": {"R": np.eye(3).tolist(), "q": [1, 0, 0, 0]}}]})
 
 
-def _front_oracle_rig(X, U, C, seed=0, starts=10):
-    """Many-start SLSQP over unit quaternions with t = t(R) eliminated and every depth
-    u_i^T (R X_i + t - c_i) >= 0: (lowest rig cost found, the largest least depth found)."""
-    from scipy.optimize import minimize
-
-    u = U / np.linalg.norm(U, axis=1, keepdims=True)
-    Q = np.eye(3) - u[:, :, None] * u[:, None, :]
-    Qs_inv = np.linalg.inv(Q.sum(0))
-
-    def pose(q):
-        R = _rot(q)
-        RX = X @ R.T
-        t = Qs_inv @ np.einsum("nab,nb->a", Q, C - RX)
-        return RX + t - C
-
-    def cost(q):
-        x = pose(q)
-        return float((np.einsum("nab,nb->na", Q, x) ** 2).sum())
-
-    def depths(q):
-        return np.einsum("na,na->n", u, pose(q)) / np.linalg.norm(X - X.mean(0), axis=1).mean()
-
-    rng = np.random.default_rng(seed)
-    best, most = np.inf, -np.inf
-    for _ in range(starts):
-        q0 = rng.normal(size=4)
-        r = minimize(cost, q0 / np.linalg.norm(q0), method="SLSQP",
-                     constraints=[{"type": "ineq", "fun": depths}],
-                     options=dict(maxiter=300, ftol=1e-14))
-        least = depths(r.x).min()
-        if least >= -1e-7 and r.fun < best:
-            best = float(r.fun)
-        m = minimize(lambda q: -depths(q).min(), q0, method="Nelder-Mead",
-                     options=dict(maxiter=1500, xatol=1e-10, fatol=1e-12))
-        most = max(most, least, -m.fun)
-    return best, most
-
-
 def test_in_front_proofs_against_constrained_oracle():
     """Rigs with 20-50% random rays whose global minimum puts most points behind the cameras:
-    auto proves the lowest pose with every point in front (certificate ``in_front``: the pose has
-    every depth >= 0, its cost is at the many-start constrained minimum, the bound is not above
-    it), or proves that no pose has every point in front (``no_pose_in_front``: the constrained
-    search finds none)."""
+    the claim of ``in_front`` (docs/in_front.md: no pose (R, t), the translation free, with every
+    depth u_i^T (R X_i + t - c_i) >= 0 costs less than the bound) against the (q, t) oracle
+    (in_front_oracle.py: SLSQP over rotation and translation with every depth >= 0, from the
+    pose and random starts); otherwise ``behind_camera`` / ``depth_near_zero``, uncertified."""
+    import in_front_oracle as F
+
     rng = np.random.default_rng(21)
     seen = 0
     for _ in range(300):
         n = int(rng.integers(10, 51))
         s = make_rig(rng, n, noise_px=rng.uniform(0, 10), random_share=rng.uniform(0.2, 0.5))
         res = sospnp.solve_generalized_pnp(s["X"], s["U"], s["C"])
-        proven = res.certificate in ("in_front", "no_pose_in_front")
-        if not proven and res.status != "behind_camera":
+        if res.certificate != "in_front" and res.status not in ("behind_camera", "depth_near_zero"):
             continue
         seen += 1
-        best, most = _front_oracle_rig(s["X"], s["U"], s["C"], seed=seen)
-        tol = 1e-6 * best + 1e-9 * res.cost_scale if np.isfinite(best) else 0.0
+        v, *_ = F.constrained_min(s["X"], s["U"], s["C"], poses=[(res.R, res.t)], n_random=10, seed=seen)
+        tol = 1e-9 * abs(res.lower_bound) + 1e-12 * res.cost_scale
+        assert res.certificate in ("in_front", "none")
         if res.certificate == "in_front":
-            assert res.certified and res.n_positive_depth >= n - 1  # depth exactly 0: not positive
-            assert np.isfinite(best)
-            assert res.lower_bound <= best + tol
-            assert res.cost <= best + tol
-        elif res.certificate == "no_pose_in_front":
-            assert res.status == "behind_camera" and most < 1e-9
+            assert res.certified and np.all(F.depths(res.R, res.t, s["X"], s["U"], s["C"]) >= 0)
+            assert res.lower_bound <= v + tol, (res.lower_bound, v)
+            assert res.cost - res.lower_bound <= 1e-9 * res.cost_scale + 1e-6 * res.cost
         else:
-            pytest.fail(f"behind_camera without a proof (n={n}): {res.certificate}")
+            assert not res.certified
+            assert res.lower_bound <= min(v, res.cost) + tol
         if seen == 5:
             break
     assert seen >= 3

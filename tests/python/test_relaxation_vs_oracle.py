@@ -72,10 +72,15 @@ def test_relaxation_matches_oracle(kind, n, noise, k):
         if res.certificate == "in_front":  # issue 14: proven among the poses all in front
             assert res.status == "certified" and res.n_positive_depth == n, where
             return
-        assert not res.certified and res.status == "behind_camera", f"{where}: {res.status}"
+        assert not res.certified and res.status in ("behind_camera", "depth_near_zero"), where
         fronts = [s for s in res.solutions if 2 * s.n_positive_depth > n]
-        if fronts:
-            assert res.cost == fronts[0].cost and 2 * res.n_positive_depth > n
+        if fronts:  # the best found with every point in front (docs/in_front.md), else most
+            alls = [s for s in res.solutions if s.n_positive_depth == n]
+            assert 2 * res.n_positive_depth > n, where
+            if res.n_positive_depth < n and res.status == "behind_camera":
+                assert res.cost == fronts[0].cost, where
+            elif alls:
+                assert res.cost <= alls[0].cost * (1 + 1e-9) + 1e-12 * scale, where
     if n >= 4 and 2 * o_front > n:
         assert abs(res.cost - o["cost"]) <= tol
         assert res.certified, (
@@ -113,7 +118,7 @@ def test_weighted_matches_oracle(kind, n):
         if res.certificate == "in_front":
             assert res.status == "certified" and res.n_positive_depth == n
             return
-        assert res.status == "behind_camera" and not res.certified
+        assert res.status in ("behind_camera", "depth_near_zero") and not res.certified
         assert 2 * res.n_positive_depth > n
     else:
         assert res.certified

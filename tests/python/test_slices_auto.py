@@ -156,9 +156,9 @@ def test_auto_finds_true_minimum(d):
             depth = np.einsum("ij,ij->i", U, d["points3d"] @ res.R.T + res.t)
             assert res.status == "certified" and depth.min() >= -1e-9 * np.abs(depth).max()
             return
-        # no pose in front (proven: "no_pose_in_front"), or none proven
-        assert res.status == "behind_camera" and not res.certified and res.gap > 0, res.status
-        assert res.certificate in ("none", "no_pose_in_front"), res.certificate
+        # not proven (docs/in_front.md): the best pose found in front, uncertified
+        assert res.status in ("behind_camera", "depth_near_zero") and not res.certified, res.status
+        assert res.gap > 0 and res.certificate == "none", res.certificate
         assert 2 * res.n_positive_depth > d["n"]
         assert res.cost >= tm - _tiny(d)
         assert 2 * best.n_positive_depth <= d["n"]
@@ -329,10 +329,15 @@ def test_auto_returns_best_minimum_in_front_of_camera():
             assert res.status == "certified" and res.n_positive_depth == 4, seed
             assert abs(res.solutions[0].cost - orc["cost"]) <= 1e-9 * orc["cost"] + 1e-15, seed
             continue
-        assert res.status == "behind_camera" and not res.certified, seed
+        assert res.status in ("behind_camera", "depth_near_zero") and not res.certified, seed
         assert res.n_slices > 0, seed  # the slices ran
         assert 2 * res.n_positive_depth > 4, seed
-        assert res.cost <= best_front * (1 + 1e-9) + 1e-15, (seed, res.cost, best_front)
+        # the pose returned: the best found with every point in front (docs/in_front.md), at or
+        # below every local minimum with all points in front; else the best with most in front
+        all_front = [m["cost"] for m in front if m["n_positive_depth"] == 4]
+        ref = min(all_front) if res.n_positive_depth >= 3 and all_front else best_front
+        if res.n_positive_depth == 4 or res.status == "depth_near_zero" or not all_front:
+            assert res.cost <= ref * (1 + 1e-9) + 1e-15, (seed, res.cost, ref)
         # the global (behind-camera) minimum is still reported first in solutions
         assert abs(res.solutions[0].cost - orc["cost"]) <= 1e-9 * orc["cost"] + 1e-15, seed
     # the cases that motivated this: Algorithm 1 alone returns a worse or behind-camera pose
@@ -351,9 +356,15 @@ def test_behind_camera_fixture_finds_lowest_minimum_in_front(method):
     if res.certificate == "in_front":  # auto, issue 14: proven among the poses all in front
         assert method == "auto" and res.status == "certified" and res.n_positive_depth == 4
         return
-    assert res.status == "behind_camera" and not res.certified
+    assert res.status in ("behind_camera", "depth_near_zero") and not res.certified
     assert 2 * res.n_positive_depth > 4
-    assert abs(res.cost - min(front)) <= 1e-9 * min(front)
+    if method == "slices":  # the best minimum with most points in front
+        assert abs(res.cost - min(front)) <= 1e-9 * min(front)
+    else:  # auto: the best pose found with every point in front (docs/in_front.md)
+        all_front = [m["cost"] for m in orc["minima"] if m["n_positive_depth"] == 4]
+        assert res.n_positive_depth >= 3
+        if all_front:
+            assert res.cost <= min(all_front) * (1 + 1e-9)
     # every local minimum the oracle found is reported, the behind-camera global one first
     assert len(res.solutions) >= len(orc["minima"])
     assert abs(res.solutions[0].cost - orc["cost"]) <= 1e-9 * orc["cost"]

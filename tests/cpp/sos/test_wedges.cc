@@ -1,12 +1,14 @@
 // C++ tests of the localized SOS bounds (src/sos/localized.h), the wedge branch and bound
 // (src/sos/wedges.h), the depth forms (geometry/cost.h) and the in-front bound
-// (src/sos/depth_bound.h). Oracles: dense sampling + Newton (harness.h) for minima over S^3;
+// (src/sos/depth_bound.h, the translation free: docs/in_front.md). Oracles: dense sampling +
+// Newton (harness.h) for minima over S^3; the exact QP over t at sampled q for the in-front one;
 // dense sampling restricted to a wedge (an upper estimate of the wedge minimum: a bound above
 // it is wrong); Algorithm 1 itself (a zero constraint must reproduce it); a positive form that is
 // not a sum of squares (Choi-Lam); Eq. (1)'s depths computed directly. Prints "N passed, N failed".
 #include <Eigen/Dense>
 #include <cmath>
 #include <cstdio>
+#include <limits>
 #include <random>
 
 #include "geometry/cost.h"
@@ -174,41 +176,159 @@ void test_depth_forms() {
   CHECK(worst <= 1e-10, "depth form error %.3g", worst);
 }
 
-// 5. In front: on the mirror (t -> all points behind) of a noisy scene, the in-front bound is
-// below the sampled minimum over poses with all depths >= 0 and proves the in-front minimum.
+// The translation block and the depths' translation coefficients of build_cost's normalised
+// units (as stages.cc's in_front_bound): E = p4(q) + s^T M s, d_i = q^T M_i q + b_i^T s.
+struct Translation {
+  Eigen::Matrix3d M;
+  std::vector<Eigen::Vector3d> b;
+};
+Translation translation_of(const Cost& c, const Eigen::Matrix3Xd& U) {
+  Translation t;
+  t.M.setZero();
+  for (int i = 0; i < U.cols(); ++i) {
+    const Eigen::Vector3d u = U.col(i).normalized();
+    t.b.push_back(u);
+    t.M += Eigen::Matrix3d::Identity() - u * u.transpose();
+  }
+  t.M *= c.scale * c.scale / c.to_input_units();
+  return t;
+}
+
+// min over s of s^T M s subject to b_i^T s >= -d_i (all i): a convex QP in 3 variables, solved
+// exactly by enumerating the active sets of at most 3 constraints (its minimiser is the least of
+// the feasible candidates). +inf when no candidate is feasible.
+double min_over_translation(const Translation& tr, const Eigen::VectorXd& d) {
+  const int n = static_cast<int>(d.size());
+  const Eigen::Matrix3d Mi = tr.M.inverse();
+  double best = std::numeric_limits<double>::infinity();
+  const auto feasible = [&](const Eigen::Vector3d& s) {
+    for (int i = 0; i < n; ++i)
+      if (tr.b[i].dot(s) < -d[i] - 1e-12) return false;
+    return true;
+  };
+  const auto consider = [&](const Eigen::Vector3d& s) {
+    if (s.allFinite() && feasible(s)) best = std::min(best, s.dot(tr.M * s));
+  };
+  consider(Eigen::Vector3d::Zero());
+  for (int i = 0; i < n; ++i) {
+    for (int j = i; j < n; ++j)
+      for (int k = j; k < n; ++k) {
+        int idx[3] = {i, j, k};
+        const int m = (j == i) ? 1 : (k == j ? 2 : 3);
+        if ((j == i && k != i) || (m == 2 && k != j)) continue;
+        Eigen::MatrixXd B(3, m);
+        Eigen::VectorXd r(m);
+        for (int a = 0; a < m; ++a) {
+          B.col(a) = tr.b[idx[a]];
+          r[a] = -d[idx[a]];
+        }
+        const Eigen::MatrixXd S = B.transpose() * Mi * B;
+        Eigen::FullPivLU<Eigen::MatrixXd> lu(S);
+        if (lu.rank() < m) continue;
+        consider(Mi * B * lu.solve(r));
+      }
+  }
+  return best;
+}
+
+// 5. In front, the translation free: scenes with a point reflected behind the camera (its bearing
+// negated) or the mirror of a noisy scene. Oracle: the minimum of Eq. (1) over (q, t) with every
+// depth >= 0, by sampling q and, for each, the exact QP over t above. The rigorous in-front bound
+// must stay below it, and a closed bound must have its U within tolerance of it. It also counts
+// the scenes where the old claim (t = T(q) only) was beaten by a pose in front with t free.
 void test_depth_bound_sound() {
   std::mt19937 rng(9);
-  int closed = 0, tried = 0;
-  for (int trial = 0; trial < 60 && tried < 15; ++trial) {
+  int closed = 0, tried = 0, t_free_lower = 0;
+  std::normal_distribution<double> nd(0, 1);
+  for (int trial = 0; trial < 200 && tried < 16; ++trial) {
     Instance in = make_instance(rng, 4 + trial % 3, 8.0, trial % 2 == 0);
+    if (trial % 3 != 0) in.U.col(trial % in.U.cols()) *= -1;  // one point behind the camera
     const Cost c = build_cost(in.X, in.U, Eigen::VectorXd());
+    const Translation tr = translation_of(c, in.U);
+    const int n = static_cast<int>(in.X.cols());
     std::vector<Eigen::Matrix4d> M;
-    for (int i = 0; i < in.X.cols(); ++i) M.push_back(depth_form(c, in.X.col(i), in.U.col(i)));
+    for (int i = 0; i < n; ++i) M.push_back(depth_form(c, in.X.col(i), in.U.col(i)));
     Eigen::Vector4d qg;
     brute_force_min(c.quartic, rng, &qg, 4000);
     if (all_in_front(M, qg)) continue;  // want a global minimiser with a point behind
     ++tried;
-    // sampled minimum over F
-    std::normal_distribution<double> nd(0, 1);
-    double fmin_front = 1e300;
-    for (int s = 0; s < 100000; ++s) {
+    double fmin_ls = 1e300, fmin_free = 1e300;
+    Eigen::VectorXd d(n);
+    for (int k = 0; k < 60000; ++k) {
       Eigen::Vector4d q(nd(rng), nd(rng), nd(rng), nd(rng));
       q.normalize();
-      if (all_in_front(M, q)) fmin_front = std::min(fmin_front, c.quartic.value(q));
+      const double p = c.quartic.value(q);
+      if (p >= fmin_free) continue;  // E >= p4: no lower pose here
+      for (int i = 0; i < n; ++i) d[i] = q.dot(M[i] * q);
+      if (d.minCoeff() >= 0) fmin_ls = std::min(fmin_ls, p);
+      fmin_free = std::min(fmin_free, p + min_over_translation(tr, d));
     }
+    t_free_lower += fmin_free < fmin_ls - 1e-6 * std::abs(fmin_ls);
     DepthBoundOptions o;
     o.rel_tolerance = 1e-6;
-    const DepthBound db = depth_bound(c.quartic, M, qg, {}, o);
-    CHECK(db.lower_bound <= fmin_front + 1e-12, "trial %d: LB %.12g above sampled in-front min %.12g", trial,
-          db.lower_bound, fmin_front);
-    if (db.found) CHECK(all_in_front(M, db.q), "trial %d: returned point behind", trial);
-    if (db.found)
-      CHECK(db.value <= fmin_front + 1e-12, "trial %d: U %.12g above sampled %.12g", trial, db.value,
-            fmin_front);
+    const DepthBound db = depth_bound(c.quartic, M, tr.b, tr.M, qg, {}, o);
+    CHECK(db.lower_bound <= fmin_free + 1e-12, "trial %d: LB %.12g above the (q, t) in-front min %.12g",
+          trial, db.lower_bound, fmin_free);
+    if (db.found) {
+      CHECK(all_in_front(M, db.q), "trial %d: returned point behind", trial);
+      CHECK(db.value <= fmin_ls + 1e-12, "trial %d: U %.12g above sampled %.12g", trial, db.value, fmin_ls);
+    }
+    if (db.closed)
+      CHECK(db.value <= fmin_free + 1e-6 * db.value + 1e-12, "trial %d: closed at U %.12g above %.12g", trial,
+            db.value, fmin_free);
     closed += db.closed;
   }
-  CHECK(tried >= 5, "only %d behind cases", tried);
-  std::printf("  in-front bound closed on %d of %d scenes with the global minimiser behind\n", closed, tried);
+  CHECK(tried >= 8, "only %d behind cases", tried);
+  CHECK(t_free_lower >= 1, "no scene where t free lowers the in-front minimum: the oracle has no teeth");
+  std::printf(
+      "  in-front bound closed on %d of %d scenes with the global minimiser behind (%d with t free below "
+      "t = T(q))\n",
+      closed, tried, t_free_lower);
+}
+
+// 6. The rigorous bound with the translation free (localized.h) is below the (q, t) constrained
+// minimum on the same constraints, on random subsets of the depths.
+void test_free_translation_bound_sound() {
+  std::mt19937 rng(21);
+  std::normal_distribution<double> nd(0, 1);
+  int checked = 0;
+  for (int trial = 0; trial < 12; ++trial) {
+    Instance in = make_instance(rng, 5, 5.0, trial % 2 == 1);
+    in.U.col(trial % 5) *= -1;
+    const Cost c = build_cost(in.X, in.U, Eigen::VectorXd());
+    const Translation tr0 = translation_of(c, in.U);
+    std::vector<Eigen::Matrix4d> C;
+    Translation tr = tr0;
+    tr.b.clear();
+    for (int i = 0; i < 2 + trial % 3; ++i) {
+      C.push_back(depth_form(c, in.X.col(i), in.U.col(i)));
+      tr.b.push_back(tr0.b[i]);
+    }
+    FreeTranslation ft;
+    CHECK(make_free_translation(tr.M, ft), "trial %d: M not PD", trial);
+    // W >= M^-1: the check of make_free_translation, redone in long double-free form
+    const Eigen::Matrix3d D = ft.W - tr.M.inverse();
+    CHECK(Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d>(D).eigenvalues()[0] >= -1e-14 * ft.W.norm(),
+          "trial %d: W below M^-1", trial);
+    ft.upper = 1.0;  // above p4's values here: the bound over E <= 1
+    const LocalizedOutput r = localized_bound_n(c.quartic, C.data(), static_cast<int>(C.size()), SdpOptions(),
+                                                std::numeric_limits<double>::infinity(), &ft, tr.b.data());
+    double fmin = 1e300;
+    Eigen::VectorXd d(C.size());
+    for (int k = 0; k < 40000; ++k) {
+      Eigen::Vector4d q(nd(rng), nd(rng), nd(rng), nd(rng));
+      q.normalize();
+      const double p = c.quartic.value(q);
+      if (p >= fmin) continue;
+      for (size_t i = 0; i < C.size(); ++i) d[i] = q.dot(C[i] * q);
+      fmin = std::min(fmin, p + min_over_translation(tr, d));
+    }
+    CHECK(r.lower_bound <= std::min(fmin, 1.0) + 1e-12, "trial %d: LB %.12g above the (q, t) minimum %.12g",
+          trial, r.lower_bound, fmin);
+    CHECK(r.lower_bound > -1e300, "trial %d: no bound", trial);
+    ++checked;
+  }
+  CHECK(checked == 12, "checked %d", checked);
 }
 
 }  // namespace
@@ -219,5 +339,6 @@ int main() {
   test_wedges_close_on_choi_lam();
   test_depth_forms();
   test_depth_bound_sound();
+  test_free_translation_bound_sound();
   return sospnp_test::report();
 }
