@@ -5,7 +5,7 @@
 
 Scenes (tests/python/in_front_oracle.py): hard pixel scenes (quasi-singular, planar, near-planar,
 n = 4-10, 1-10 px noise, each point reflected behind the camera with probability 5%) and random
-non-central rigs (2-4 cameras, 3-10 rays, 10% of the points reflected). Oracles:
+non-central rigs (2-4 cameras, 3-10 rays, 25% of the points reflected). Oracles:
   * in_front: SLSQP of Eq. (1) over (q, t) with every depth >= 0 as constraints, from the
     certified pose and 4 random starts: a feasible pose below lower_bound - tolerance is a
     violation of the claim;
@@ -99,7 +99,8 @@ def check(job):
         if res.n_positive_depth == len(X) or res.status == "depth_near_zero":
             near = not (d.min() >= NEAR_ZERO * F.rms_distance(res.R, res.t, X, C))
             if near != (res.status == "depth_near_zero"):
-                msg = f"{res.status} but least depth / rms {d.min() / F.rms_distance(res.R, res.t, X, C):.3g}"
+                ratio = d.min() / F.rms_distance(res.R, res.t, X, C)
+                msg = f"{res.status} but least depth / rms {ratio:.3g}"
     return (kind, seed, key, msg, solve_s, time.perf_counter() - t0)
 
 
@@ -131,7 +132,8 @@ def old_keys(python, jobs):
 
 
 def main(argv=None):
-    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap = argparse.ArgumentParser(description=__doc__,
+                                 formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--scenes", type=int, default=20000)
     ap.add_argument("--rigs", type=int, default=2000)
     ap.add_argument("--procs", type=int, default=2)
@@ -140,18 +142,25 @@ def main(argv=None):
     a = ap.parse_args(argv)
     jobs = [("pixel", s) for s in range(a.scenes)] + [("rig", s) for s in range(a.rigs)]
     t0 = time.time()
+    rows = []
     with Pool(a.procs) as pool:
-        rows = pool.map(check, jobs, chunksize=16)
+        for r in pool.imap(check, jobs, chunksize=16):
+            rows.append(r)
+            if len(rows) % 1000 == 0:
+                print(f"{len(rows)} / {len(jobs)} in {time.time() - t0:.0f} s", file=sys.stderr,
+                      flush=True)
     wall = time.time() - t0
     counts = {"pixel": {}, "rig": {}}
     for kind, _, key, _, _, _ in rows:
         counts[kind][key] = counts[kind].get(key, 0) + 1
     bad = [r for r in rows if r[3]]
     lines = ["# In-front sweep (bench/sweep_in_front.py)", "",
-             f"`python bench/sweep_in_front.py --scenes {a.scenes} --rigs {a.rigs} --procs {a.procs}`"
-             f"{' --old ...' if a.old else ''}: {a.scenes} hard pixel scenes (quasi-singular, planar, "
+             f"`python bench/sweep_in_front.py --scenes {a.scenes} --rigs {a.rigs} "
+             f"--procs {a.procs}{' --old ...' if a.old else ''}`: {a.scenes} hard pixel scenes "
+             "(quasi-singular, planar, "
              "near-planar, n = 4-10, 1-10 px, 5% of the points reflected behind the camera) and "
-             f"{a.rigs} random rigs (10% reflected). Every certificate checked by an oracle of exactly its claim "
+             f"{a.rigs} random rigs (25% reflected). Every certificate checked by an oracle of "
+             "exactly its claim "
              "(in_front: SLSQP over (q, t) with every depth >= 0, from the pose + 4 random starts; "
              "relaxation / wedges: a many-start minimum over rotations).", "",
              "| scenes | status / certificate | count |", "|---|---|---|"]
@@ -169,10 +178,12 @@ def main(argv=None):
             kept += o == "in_front" and key == "in_front"
             lost += o == "in_front" and key != "in_front"
             gained += o != "in_front" and key == "in_front"
-        lines += ["", f"in_front certificates against the old build: kept {kept}, lost {lost}, new {gained}"]
+        lines += ["", f"in_front certificates against the old build: kept {kept}, lost {lost}, "
+                  f"new {gained}"]
     solve = sum(r[4] for r in rows)
     lines += ["", f"Time: {wall:.0f} s wall on {a.procs} processes (solves {solve:.0f} s of CPU, "
-              f"oracles {sum(r[5] for r in rows) - solve:.0f} s); machine load: {os.getloadavg()[0]:.1f}."]
+              f"oracles {sum(r[5] for r in rows) - solve:.0f} s); machine load: "
+              f"{os.getloadavg()[0]:.1f}."]
     text = "\n".join(lines) + "\n"
     print(text)
     if a.write:

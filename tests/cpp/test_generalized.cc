@@ -447,8 +447,10 @@ void test_random_rigs(int count) {
     certified += r.certified;
     const double tol = 1e-6 * fmin + 1e-9 * r.cost_scale;
     // The global minimum behind the cameras (random rays): the certificate, if any, is over the
-    // poses with every point in front (Certificate::kInFront), above the unconstrained minimum.
-    if (r.certificate == Certificate::kInFront || r.status == Status::kBehindCamera) {
+    // poses with every point in front (Certificate::kInFront), above the unconstrained minimum;
+    // not proven: kBehindCamera, or kDepthNearZero when the best pose in front has a depth ~0.
+    if (r.certificate == Certificate::kInFront || r.status == Status::kBehindCamera ||
+        r.status == Status::kDepthNearZero) {
       ++in_front;
       if (!r.certified)
         std::printf("rig %d: global minimum behind, status %s, certificate %s, lb %.9g cost %.9g min %.9g\n",

@@ -89,7 +89,8 @@ def check_result(res, inst, bearings=None, weights=None):
         )
     # (in_front: the pose is proven among the poses all in front; the global one is behind)
     in_front = getattr(res, "certificate", "none") == "in_front"
-    assert res.status in ("behind_camera", "depth_near_zero") or in_front or res.cost <= costs[0] + tol_cost(
+    behind = res.status in ("behind_camera", "depth_near_zero")
+    assert behind or in_front or res.cost <= costs[0] + tol_cost(
         costs[0], scale), (
         "returned pose is costlier than the best listed solution"
     )

@@ -164,7 +164,7 @@ def hard_scene(seed, reflect=0.05):
     return X, pix, inst["K"], dict(kind=kind, n=n, noise=noise, n_reflected=int(flip.sum()))
 
 
-def random_rig(seed, reflect=0.1):
+def random_rig(seed, reflect=0.25):
     """A random non-central rig scene: 2-4 cameras on a 0.5 m ring looking outwards-ish, points
     4-12 m away, 3-10 rays, 1-5 mrad noise, each point reflected behind its camera with
     probability ``reflect``. Returns (X, U, C) in the rig frame (x_rig = R X + t)."""

@@ -90,7 +90,8 @@ def check_consistent(res, n_points=None):
     assert any(np.array_equal(s.R, res.R) and s.cost == res.cost for s in sols), (
         "the returned pose is not among the solutions")
     # in_front (issue 14): proven among the poses all in front; the global minimum is behind
-    assert (st in ("behind_camera", "depth_near_zero") or getattr(res, "certificate", "none") == "in_front"
+    assert (st in ("behind_camera", "depth_near_zero")
+            or getattr(res, "certificate", "none") == "in_front"
             or res.cost <= costs[0] + tolerance(res, costs[0]))
     if st in ("behind_camera", "depth_near_zero"):
         assert not res.certified and res.certificate == "none"

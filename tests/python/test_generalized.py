@@ -140,7 +140,8 @@ def test_against_many_start_minimum():
         fmin = rig_cost_min(s["X"], s["U"], s["C"], rng, extra=[s["R"], res.R])
         tol = 1e-6 * fmin + 1e-9 * res.cost_scale
         certified += res.certified
-        if getattr(res, "certificate", None) == "in_front" or res.status in ("behind_camera", "depth_near_zero"):
+        if (getattr(res, "certificate", None) == "in_front"
+                or res.status in ("behind_camera", "depth_near_zero")):
             # global minimum behind the cameras (random rays): the pose and its proof are over
             # the poses with every point in front, at or above the unconstrained minimum
             behind += 1
@@ -392,7 +393,8 @@ def test_in_front_proofs_against_constrained_oracle():
         if res.certificate != "in_front" and res.status not in ("behind_camera", "depth_near_zero"):
             continue
         seen += 1
-        v, *_ = F.constrained_min(s["X"], s["U"], s["C"], poses=[(res.R, res.t)], n_random=10, seed=seen)
+        v, *_ = F.constrained_min(s["X"], s["U"], s["C"], poses=[(res.R, res.t)], n_random=10,
+                                  seed=seen)
         tol = 1e-9 * abs(res.lower_bound) + 1e-12 * res.cost_scale
         assert res.certificate in ("in_front", "none")
         if res.certificate == "in_front":

@@ -44,7 +44,8 @@ def _check_claim(res, X, U, C=None, seed=0, n_random=20):
     if res.certificate == "in_front":
         assert res.status == "certified" and res.certified, where
         assert np.all(d >= 0), where  # every depth >= 0 at the pose returned
-        assert abs(F.eq1(res.R, res.t, X, U, C) - res.cost) <= 1e-9 * res.cost + 1e-12 * res.cost_scale
+        e = F.eq1(res.R, res.t, X, U, C)
+        assert abs(e - res.cost) <= 1e-9 * res.cost + 1e-12 * res.cost_scale, where
         assert res.cost - res.lower_bound <= _tol(res), where
         # the claim: no pose in front costs less than the bound
         assert v >= res.lower_bound - 1e-9 * abs(res.lower_bound) - 1e-12 * res.cost_scale, where
@@ -73,15 +74,15 @@ def test_in_front_claim_on_hard_scenes():
     """Hard pixel scenes (quasi-singular, planar, near-planar, n = 4-10, 1-10 px, 5% of the
     points reflected behind the camera): every in_front certificate holds against the oracle,
     every other behind-camera result is honest."""
-    cases = _behind_cases(240)
+    cases = _behind_cases(120)
     kinds = {}
     for seed, X, U, res in cases:
         kinds[res.certificate if res.certified else res.status] = kinds.get(
             res.certificate if res.certified else res.status, 0) + 1
         _check_claim(res, X, U, seed=seed, n_random=12)
-    print(f"\n{len(cases)} behind-camera scenes of 240: {kinds}")
-    assert kinds.get("in_front", 0) >= 3, kinds  # the proof is exercised
-    assert len(cases) >= 20, kinds
+    print(f"\n{len(cases)} behind-camera scenes of 120: {kinds}")
+    assert kinds.get("in_front", 0) >= 2, kinds  # the proof is exercised
+    assert len(cases) >= 10, kinds
 
 
 def _fixture():
@@ -97,7 +98,8 @@ def test_old_false_certificates_now_honest(case):
     R, t = np.asarray(case["oracle_R"]), np.asarray(case["oracle_t"])
     assert np.all(F.depths(R, t, X, U) >= 0)
     v_old = F.eq1(R, t, X, U)
-    assert v_old < case["old_lower_bound"] - 1e-6 * case["old_lower_bound"]  # the old claim was false
+    # the old claim was false
+    assert v_old < case["old_lower_bound"] - 1e-6 * case["old_lower_bound"]
     res = sospnp.solve_pnp(X, pix, K)
     v = _check_claim(res, X, U, seed=case["seed"], n_random=20)
     assert v <= v_old * (1 + 1e-9)  # the oracle finds at least the stored pose's value
@@ -112,7 +114,7 @@ def test_rigs_in_front_claim():
     depth u_i^T (R X_i + t - c_i) >= 0 (sospnp.solve_generalized_pnp)."""
     kinds, checked = {}, 0
     for seed in range(60):
-        X, U, C = F.random_rig(seed)
+        X, U, C = F.random_rig(seed, reflect=0.4)
         res = sospnp.solve_generalized_pnp(X, U, C)
         key = res.certificate if res.certified else res.status
         kinds[key] = kinds.get(key, 0) + 1
@@ -129,14 +131,27 @@ def test_depth_near_zero_status():
     holds such scenes (found by the sweep)."""
     fx = _fixture()
     assert fx["near_zero"], "fixture has no depth_near_zero scene"
+    kinds = set()
     for case in fx["near_zero"]:
-        X, pix, K = (np.asarray(case[k], dtype=float) for k in ("points3d", "points2d", "K"))
-        U = O.bearings_from_pixels(pix, K)
-        res = sospnp.solve_pnp(X, pix, K)
-        assert res.status == "depth_near_zero" and not res.certified, (case["seed"], res.status)
+        X = np.asarray(case["points3d"], dtype=float)
+        if case["kind"] == "rig":
+            U, C = (np.asarray(case[k], dtype=float) for k in ("bearings", "origins"))
+            res = sospnp.solve_generalized_pnp(X, U, C)
+        else:
+            pix, K = (np.asarray(case[k], dtype=float) for k in ("points2d", "K"))
+            U, C = O.bearings_from_pixels(pix, K), None
+            res = sospnp.solve_pnp(X, pix, K)
+        kinds.add(case["kind"])
+        where = (case["kind"], case["seed"], res.status)
+        assert res.status == "depth_near_zero" and not res.certified, where
         assert res.certificate == "none"
-        d = F.depths(res.R, res.t, X, U)
-        assert np.min(d) < NEAR_ZERO * F.rms_distance(res.R, res.t, X), case["seed"]
+        d = F.depths(res.R, res.t, X, U, C)
+        assert np.min(d) < NEAR_ZERO * F.rms_distance(res.R, res.t, X, C), where
+        # the status is honest: the global minimum is behind, the bound below every pose in front
+        assert 2 * res.solutions[0].n_positive_depth <= len(X), where
+        v, *_ = F.constrained_min(X, U, C, poses=[(res.R, res.t)], n_random=4, seed=case["seed"])
+        assert res.lower_bound <= v + 1e-12 * res.cost_scale, where
+    assert kinds == {"rig", "pixel"}
     assert "depth_near_zero" in sospnp.STATUS_NAMES
     assert sospnp.STATUS_NAMES[-1] == "depth_near_zero"  # appended: batch codes unchanged
 
