@@ -5,6 +5,7 @@
 // it is wrong); Algorithm 1 itself (a zero constraint must reproduce it); a positive form that is
 // not a sum of squares (Choi-Lam); Eq. (1)'s depths computed directly. Prints "N passed, N failed".
 #include <Eigen/Dense>
+#include <array>
 #include <cmath>
 #include <cstdio>
 #include <random>
@@ -142,12 +143,140 @@ void test_wedges_close_on_choi_lam() {
   CHECK(wb.closed, "wedges did not close in %d SDPs", wb.n_sdps);
   CHECK(wb.lower_bound <= fmin + 1e-12, "LB %.12g above the minimum %.12g", wb.lower_bound, fmin);
   CHECK(std::abs(wb.upper_bound - fmin) <= 1e-9, "U %.12g vs min %.12g", wb.upper_bound, fmin);
+  {
+    WedgeOptions angle = wo;
+    angle.boxes = false;
+    Minima m1 = minima;
+    const WedgeBound wa = wedge_branch_and_bound(p, m1, angle);
+    std::printf("  Choi-Lam, angle only: LB %.10g, %d SDPs, closed %d\n", wa.lower_bound, wa.n_sdps,
+                wa.closed);
+    CHECK(wa.lower_bound <= fmin + 1e-12, "angle only: LB %.12g above the minimum %.12g", wa.lower_bound,
+          fmin);
+  }
   // the control: -g on every wedge gives a bound above the minimum
   wo.negate = true;
   Minima m2 = minima;
   const WedgeBound bad = wedge_branch_and_bound(p, m2, wo);
   CHECK(bad.lower_bound > fmin + 1e-6 || !bad.closed, "-g control: LB %.10g vs min %.10g", bad.lower_bound,
         fmin);
+}
+
+// A point of the box drawn uniformly in its coordinates (a, b, s^2): the box oracle's samples.
+Eigen::Vector4d sample_in_box(const WedgeBox& b, std::mt19937& rng) {
+  std::uniform_real_distribution<double> u01(0, 1);
+  const double a = b.a1 + (b.a2 - b.a1) * u01(rng), t = b.b1 + (b.b2 - b.b1) * u01(rng);
+  const double s = std::sqrt(b.l + (b.u - b.l) * u01(rng)), r = std::sqrt(1 - s * s);
+  return Eigen::Vector4d(r * std::cos(t), r * std::sin(t), s * std::cos(a), s * std::sin(a));
+}
+
+// A random box: 1..6 random halvings of a random side from one of the initial wedges.
+WedgeBox random_box(std::mt19937& rng) {
+  std::uniform_int_distribution<int> side(0, 2), coin(0, 1), depth(1, 6), first(0, 3);
+  WedgeBox b;
+  const int k = first(rng);
+  b.a1 = k * kPi / 4;
+  b.a2 = (k + 1) * kPi / 4;
+  for (int d = depth(rng); d > 0; --d) {
+    const bool hi = coin(rng) == 1;
+    switch (side(rng)) {
+      case 0: (hi ? b.a1 : b.a2) = 0.5 * (b.a1 + b.a2); break;
+      case 1: (hi ? b.b1 : b.b2) = 0.5 * (b.b1 + b.b2); break;
+      default: {
+        const double m = 0.5 * (b.l + b.u);
+        (hi ? b.l : b.u) = m;
+      }
+    }
+  }
+  return b;
+}
+
+// 3b. The boxes' forms describe the boxes (c_j >= 0 exactly on the box, on random points of
+// S^3), and each box's localized bound is below the box minimum, estimated two ways: Newton-free
+// sampling of points drawn inside the box (its coordinates) and rejection sampling of S^3 by
+// WedgeBox::contains. Half of the boxes hold both angles' forms and an s^2 form.
+void test_box_bounds_sound() {
+  std::mt19937 rng(17);
+  std::normal_distribution<double> nd(0, 1);
+  int mismatched = 0, points = 0, boxes = 0, with_three = 0, outside = 0;
+  for (int trial = 0; trial < 30; ++trial) {
+    const Instance in = make_instance(rng, 5 + trial % 8, 1 + trial % 5, trial % 4 == 0);
+    const Cost c = build_cost(in.X, in.U, Eigen::VectorXd());
+    SdpOptions opt;
+    for (int k = 0; k < 4; ++k) {
+      const WedgeBox b = random_box(rng);
+      std::array<Eigen::Matrix4d, 4> C;
+      const int K = b.forms(C.data());
+      with_three += K >= 3;
+      for (int s = 0; s < 2000; ++s) {
+        Eigen::Vector4d q(nd(rng), nd(rng), nd(rng), nd(rng));
+        q.normalize();
+        bool in_forms = true, near_edge = false;
+        for (int j = 0; j < K; ++j) {
+          const double v = q.dot(C[j] * q);
+          in_forms = in_forms && v >= 0;
+          near_edge = near_edge || std::abs(v) < 1e-12;
+        }
+        ++points;
+        mismatched += !near_edge && in_forms != b.contains(q);
+      }
+      double smin = 1e300;
+      for (int s = 0; s < 20000; ++s) {
+        const Eigen::Vector4d q = sample_in_box(b, rng);
+        const double s2 = q[2] * q[2] + q[3] * q[3];
+        outside += !b.contains(q) && std::abs(s2 - b.l) > 1e-12 && std::abs(s2 - b.u) > 1e-12;
+        smin = std::min(smin, c.quartic.value(q));
+      }
+      const LocalizedOutput r = localized_bound_n(c.quartic, C.data(), K, opt);
+      ++boxes;
+      CHECK(r.lower_bound <= smin + 1e-12, "trial %d box %d (K = %d): LB %.12g > sampled min %.12g", trial, k,
+            K, r.lower_bound, smin);
+      CHECK(std::isfinite(r.lower_bound), "trial %d box %d: no bound", trial, k);
+    }
+  }
+  CHECK(mismatched == 0, "forms and contains() disagree on %d of %d points", mismatched, points);
+  CHECK(outside == 0, "%d samples drawn in a box's coordinates fall outside it", outside);
+  CHECK(with_three >= 20, "only %d boxes with 3+ forms", with_three);
+  std::printf("  boxes: %d bounds below their sampled minima (%d with 3-4 forms)\n", boxes, with_three);
+}
+
+// 3c. Choi-Lam + 0.9 |q|^4 in its own coordinates: minimisers (0, 1, 0, 0) in the (q0, q1) plane,
+// where every wedge of the (q2, q3) angle meets, and (0, 0, 1, 0), (0, 0, 0, 1) in the (q2, q3)
+// plane, and (+-1, +-1, +-1, +-1) / 2. The boxes must close within the default budget with a
+// bound below the sampled minimum, on the same minimum; the angle-only scheme is run for the record.
+void test_boxes_close_at_the_apex() {
+  const Basis4& basis = Basis4::get();
+  Eigen::Matrix<double, 35, 1> cf = 0.9 * basis.h;
+  auto set = [&](std::array<int, 4> e, double v) { cf[basis.quartic_index(e)] += v; };
+  set({4, 0, 0, 0}, 1);
+  set({0, 2, 2, 0}, 1);
+  set({0, 0, 2, 2}, 1);
+  set({0, 2, 0, 2}, 1);
+  set({1, 1, 1, 1}, -4);
+  const Quartic4 p(gram_of(cf));
+  std::mt19937 rng(8);
+  const double fmin = brute_force_min(p, rng, nullptr, 40000);
+  CHECK(std::abs(fmin - 0.9) < 1e-9, "Choi-Lam + 0.9: sampled minimum %.12g", fmin);
+  const RelaxationOutput rel = solve_relaxation(p, SdpOptions());
+  for (const bool boxes : {false, true}) {
+    Minima minima;
+    const Candidates cand = candidate_minimisers(rel.moments);
+    for (int k = 0; k < cand.count; ++k) minima.add_polished(p, cand.q[k]);
+    minima.add_polished(p, Eigen::Vector4d(0.1, 0.9, 0.1, 0.1).normalized());
+    WedgeOptions wo;
+    wo.rel_tolerance = 1e-6;
+    wo.abs_tolerance = 1e-9;
+    wo.boxes = boxes;
+    const WedgeBound wb = wedge_branch_and_bound(p, minima, wo);
+    std::printf("  Choi-Lam at the apex, %s: LB %.10g U %.10g, %d SDPs, %d leaves (%d open), closed %d\n",
+                boxes ? "boxes" : "angle only", wb.lower_bound, wb.upper_bound, wb.n_sdps, wb.leaves,
+                wb.open_leaves, wb.closed);
+    CHECK(wb.lower_bound <= fmin + 1e-12, "LB %.12g above the minimum %.12g", wb.lower_bound, fmin);
+    CHECK(wb.n_sdps <= wo.max_wedges, "budget: %d SDPs", wb.n_sdps);
+    if (boxes) {
+      CHECK(wb.closed, "boxes did not close in %d SDPs", wb.n_sdps);
+      CHECK(std::abs(wb.upper_bound - fmin) <= 1e-9, "U %.12g vs min %.12g", wb.upper_bound, fmin);
+    }
+  }
 }
 
 // 4. The depth forms are the depths of Eq. (1)'s optimal translation: u_i^T (R X_i + t(R)) =
@@ -217,6 +346,8 @@ int main() {
   test_zero_constraint_is_algorithm1();
   test_wedge_bounds_sound_and_sign_control();
   test_wedges_close_on_choi_lam();
+  test_box_bounds_sound();
+  test_boxes_close_at_the_apex();
   test_depth_forms();
   test_depth_bound_sound();
   return sospnp_test::report();
