@@ -57,65 +57,8 @@ namespace {
 struct Leaf {
   WedgeBox box;
   double lb;
-  bool closed;  // angle_wedges only
+  bool stalled;  // its SDP gained under a quarter of its parent's gap to the target
 };
-
-// The scheme before the boxes (WedgeOptions::boxes = false): wedges of the (q2, q3) angle only,
-// breadth first (the widest wedge next), a split only while the queue fits the budget.
-WedgeBound angle_wedges(const Quartic4& p4, Minima& minima, const WedgeOptions& opt) {
-  WedgeBound out;
-  const auto tol = [&](double u) { return opt.abs_tolerance + opt.rel_tolerance * std::abs(u); };
-  std::vector<Leaf> todo, leaves;
-  const int m = std::max(opt.initial, 2);
-  for (int k = 0; k < m; ++k) {
-    WedgeBox b;
-    b.a1 = k * kPi / m;
-    b.a2 = (k + 1) * kPi / m;
-    todo.push_back({b, 0.0, false});
-  }
-  while (!todo.empty()) {
-    const Leaf w = todo.front();
-    todo.erase(todo.begin());
-    if (out.n_sdps >= opt.max_wedges) {
-      leaves.push_back(w);  // the parent's bound stands
-      continue;
-    }
-    const double U = minima.best();
-    Eigen::Matrix4d g = wedge_form(w.box.a1, w.box.a2);
-    if (opt.negate) g = -g;
-    const LocalizedOutput r = localized_bound_n(p4, &g, 1, opt.sdp, U - tol(U));
-    ++out.n_sdps;
-    out.iterations += r.iterations;
-    const double lb = std::max(r.lower_bound, w.lb);
-    if (!(lb >= U - tol(U))) {
-      const Candidates c = candidate_minimisers(r.moments);
-      for (int k = 0; k < c.count; ++k) minima.add_polished(p4, c.q[k]);
-    }
-    const double U2 = minima.best();
-    if (lb >= U2 - tol(U2)) {
-      leaves.push_back({w.box, lb, true});
-    } else if (out.n_sdps + static_cast<int>(todo.size()) + 2 <= opt.max_wedges) {
-      WedgeBox lo = w.box, hi = w.box;
-      lo.a2 = hi.a1 = 0.5 * (w.box.a1 + w.box.a2);
-      todo.push_back({lo, lb, false});
-      todo.push_back({hi, lb, false});
-    } else {
-      leaves.push_back({w.box, lb, false});
-    }
-  }
-  out.upper_bound = minima.best();
-  out.closed = true;
-  out.lower_bound = std::numeric_limits<double>::infinity();
-  for (const Leaf& l : leaves) {
-    out.lower_bound = std::min(out.lower_bound, l.lb);
-    const bool c = l.lb >= out.upper_bound - tol(out.upper_bound);
-    out.closed = out.closed && c;
-    out.open_leaves += !c;
-  }
-  out.leaves = static_cast<int>(leaves.size());
-  if (leaves.empty()) out.lower_bound = -std::numeric_limits<double>::infinity();
-  return out;
-}
 
 // Lengths on S^3 of the box's sides: the (q2, q3) arc at s_max, the (q0, q1) arc at r_max, and
 // the arc of the s^2 range (s = sin psi).
@@ -127,9 +70,9 @@ int longest_side(const WedgeBox& b) {
   return lb >= ls ? 1 : 2;
 }
 
-void split(const WedgeBox& b, WedgeBox& lo, WedgeBox& hi) {
+void split(const WedgeBox& b, bool boxes, WedgeBox& lo, WedgeBox& hi) {
   lo = hi = b;
-  switch (longest_side(b)) {
+  switch (boxes ? longest_side(b) : 0) {
     case 0: lo.a2 = hi.a1 = 0.5 * (b.a1 + b.a2); break;
     case 1: lo.b2 = hi.b1 = 0.5 * (b.b1 + b.b2); break;
     default: {
@@ -142,7 +85,6 @@ void split(const WedgeBox& b, WedgeBox& lo, WedgeBox& hi) {
 }  // namespace
 
 WedgeBound wedge_branch_and_bound(const Quartic4& p4, Minima& minima, const WedgeOptions& opt) {
-  if (!opt.boxes) return angle_wedges(p4, minima, opt);
   WedgeBound out;
   const auto tol = [&](double u) { return opt.abs_tolerance + opt.rel_tolerance * std::abs(u); };
   // The bound a leaf must reach (wedges.h: the worst tie within tolerance of U, or U - tol).
@@ -168,7 +110,8 @@ WedgeBound wedge_branch_and_bound(const Quartic4& p4, Minima& minima, const Wedg
       const Candidates c = candidate_minimisers(r.moments);
       for (int k = 0; k < c.count; ++k) minima.add_polished(p4, c.q[k]);
     }
-    leaves.push_back({box, lb, false});
+    const bool stalled = std::isfinite(parent_lb) && !(r.lower_bound >= parent_lb + 0.25 * (T - parent_lb));
+    leaves.push_back({box, lb, stalled});
   };
   const int m = std::max(opt.initial, 2);
   for (int k = 0; k < m; ++k) {
@@ -192,7 +135,8 @@ WedgeBound wedge_branch_and_bound(const Quartic4& p4, Minima& minima, const Wedg
     const Leaf parent = leaves[worst];
     leaves.erase(leaves.begin() + worst);
     WedgeBox lo, hi;
-    split(parent.box, lo, hi);
+    // The first family's cut (the slices' wedges) until it stalls; then the longest side.
+    split(parent.box, opt.boxes && parent.stalled, lo, hi);
     evaluate(lo, parent.lb);
     evaluate(hi, parent.lb);
   }

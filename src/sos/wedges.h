@@ -23,11 +23,12 @@
 // U = the best polished minimum known (the caller's candidates; each open box's moments add
 // theirs); a box is closed when its bound reaches the target T (its SDP stops there): T = U - tol,
 // or higher where other minima lie within tol of U (ties: WedgeOptions::tie_margin); the open box
-// with the lowest bound (ties: the oldest) is split in two across its longest side (lengths on
-// S^3: s_max (a2 - a1), r_max (b2 - b1), and the arc of s); children start from the parent's
-// bound. The global bound is the least bound over the leaves; it proves U when every leaf
-// closed. Serial and deterministic. Budget: max_wedges SDPs. Assumes p4's Gram matrix PSD and
-// O(1) (the cost's).
+// with the lowest bound (ties: the oldest) is split in two: across the (q2, q3) angle, or, where
+// that cut stalled (the box's SDP gained under a quarter of its parent's gap to T), across its
+// longest side (lengths on S^3: s_max (a2 - a1), r_max (b2 - b1), and the arc of s); children
+// start from the parent's bound. The global bound is the least bound over the leaves; it proves U when every
+// leaf closed. Serial and deterministic. Budget: max_wedges SDPs. Assumes p4's Gram matrix PSD and O(1) (the
+// cost's).
 #pragma once
 
 #include <Eigen/Core>
@@ -58,12 +59,11 @@ struct WedgeOptions {
   int initial = 4;           // boxes to start with: wedges of the (q2, q3) angle of width pi / initial
   double abs_tolerance = 0;  // closed when LB >= U - (abs + rel U), normalised units
   double rel_tolerance = 0;
-  // false: split only the (q2, q3) angle, widest box first (the scheme before the boxes; test and
-  // bench control).
+  // false: cut only the (q2, q3) angle (the first family alone; test and bench control).
   bool boxes = true;
   // Ties: minima within tol of U may be the pose returned (one with more points in front), and
   // a certificate on a tie c needs LB >= c - tol(c). The leaves aim at that for the worst tie,
-  // capped at U - tie_margin tol(U) (boxes only; 1 gives the plain U - tol).
+  // capped at U - tie_margin tol(U) (1 gives the plain U - tol).
   double tie_margin = 0.01;
   SdpOptions sdp;
   bool negate = false;  // test control only: use -c (the complement), which is NOT a valid bound
