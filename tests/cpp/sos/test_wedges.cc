@@ -279,6 +279,52 @@ void test_boxes_close_at_the_apex() {
   }
 }
 
+// 3d. Ties: Choi-Lam + 0.9 |q|^4 + d (q1^2) |q|^2 has minima 0.9 at (0, 0, 1, 0) and (0, 0, 0, 1)
+// and 0.9 + d at (0, 1, 0, 0), d = 0.97 of the tolerance: a tie that may be the pose returned. The
+// bound must certify it too (LB >= 0.9 + d - tol), and stay below the sampled minimum. The control
+// (tie_margin = 1: the plain target U - tol) is printed.
+void test_tie_target() {
+  const Basis4& basis = Basis4::get();
+  const double rel = 1e-6, d = 0.97 * rel * 0.9;
+  Eigen::Matrix<double, 35, 1> cf = 0.9 * basis.h;
+  auto set = [&](std::array<int, 4> e, double v) { cf[basis.quartic_index(e)] += v; };
+  set({4, 0, 0, 0}, 1);
+  set({0, 2, 2, 0}, 1);
+  set({0, 0, 2, 2}, 1);
+  set({0, 2, 0, 2}, 1);
+  set({1, 1, 1, 1}, -4);
+  // d q1^2 (q0^2 + q1^2 + q2^2 + q3^2)
+  set({2, 2, 0, 0}, d);
+  set({0, 4, 0, 0}, d);
+  set({0, 2, 2, 0}, d);
+  set({0, 2, 0, 2}, d);
+  const Quartic4 p(gram_of(cf));
+  const Eigen::Vector4d tie(0, 1, 0, 0);
+  CHECK(std::abs(p.value(tie) - (0.9 + d)) < 1e-14, "tie value %.15g", p.value(tie));
+  std::mt19937 rng(9);
+  const double fmin = brute_force_min(p, rng, nullptr, 40000);
+  const RelaxationOutput rel1 = solve_relaxation(p, SdpOptions());
+  Minima minima;
+  const Candidates cand = candidate_minimisers(rel1.moments);
+  for (int k = 0; k < cand.count; ++k) minima.add_polished(p, cand.q[k]);
+  minima.add_polished(p, tie);
+  minima.add_polished(p, Eigen::Vector4d(0, 0, 1, 0));
+  WedgeOptions wo;
+  wo.rel_tolerance = rel;
+  const WedgeBound wb = wedge_branch_and_bound(p, minima, wo);
+  const double need = (0.9 + d) * (1 - rel);
+  WedgeOptions plain = wo;
+  plain.tie_margin = 1;
+  Minima m2 = minima;
+  const WedgeBound wp = wedge_branch_and_bound(p, m2, plain);
+  std::printf("  tie control (plain target): LB %.12g, %d SDPs\n", wp.lower_bound, wp.n_sdps);
+  std::printf("  tie at 0.97 tol: LB %.12g, needed %.12g, min %.12g, %d SDPs, closed %d\n", wb.lower_bound,
+              need, fmin, wb.n_sdps, wb.closed);
+  CHECK(wb.closed, "not closed in %d SDPs", wb.n_sdps);
+  CHECK(wb.lower_bound >= need, "LB %.12g below the tie's certificate %.12g", wb.lower_bound, need);
+  CHECK(wb.lower_bound <= fmin + 1e-12, "LB %.12g above the minimum %.12g", wb.lower_bound, fmin);
+}
+
 // 4. The depth forms are the depths of Eq. (1)'s optimal translation: u_i^T (R X_i + t(R)) =
 // scale * q^T M_i q for random (non-unit) q.
 void test_depth_forms() {
@@ -348,6 +394,7 @@ int main() {
   test_wedges_close_on_choi_lam();
   test_box_bounds_sound();
   test_boxes_close_at_the_apex();
+  test_tie_target();
   test_depth_forms();
   test_depth_bound_sound();
   return sospnp_test::report();
