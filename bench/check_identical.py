@@ -11,7 +11,8 @@ benchmark instances (bench_core's scene at n = 10, 100, 1000 through K and throu
 the accuracy benchmark's scenes (ordinary, planar, quasi-singular, n = 4..50, 0-5 px), every
 method (auto, relaxation, slices, lasserre, the paper's interior-point path), the non-tight
 and behind-camera fixtures, the camera models (opencv, fisheye), LO-RANSAC on the shipped real
-matches, Levenberg-Marquardt refinement and the batch solver.
+matches, Levenberg-Marquardt refinement, the batch solver, and rigs (generalized solve,
+Rig.solve, the rig batch and LO-RANSAC).
 """
 
 from __future__ import annotations
@@ -104,7 +105,35 @@ def collect() -> dict:
                                 offsets=np.arange(21) * 12, K=K)
     for f in ("R", "t", "q", "cost", "lower_bound", "gap", "certified", "status", "iterations"):
         out[f"batch.{f}"] = np.array(getattr(br, f))
+    collect_rigs(out, rng)
     return out
+
+
+def collect_rigs(out: dict, rng) -> None:
+    """Rigs: the generalized solve (every method, central and non-central rays, n = 3..60),
+    Rig.solve from pixels, the rig batch and the rig LO-RANSAC (bench_generalized's scenes)."""
+    import bench_generalized as bg
+
+    import sospnp
+
+    for n in (3, 4, 6, 10, 60):
+        for i in range(3):
+            s = bg.rig_scene(rng, n, noise_px=1.0, n_cams=None if i else 1)
+            key = f"rig{n}.{i}"
+            for method in ("auto", "relaxation", "slices"):
+                record(out, f"{key}.{method}",
+                       sospnp.solve_generalized_pnp(s["X"], s["U"], s["C"], method=method))
+            record(out, f"{key}.pixels", s["rig"].solve(s["X"], s["px"], s["cam"]))
+    scenes_ = [bg.rig_scene(rng, 12) for _ in range(10)]
+    br = sospnp.solve_generalized_pnp_batch(
+        np.concatenate([s["X"] for s in scenes_]), np.concatenate([s["U"] for s in scenes_]),
+        np.concatenate([s["C"] for s in scenes_]), np.arange(11) * 12)
+    for f in ("R", "t", "q", "cost", "lower_bound", "gap", "certified", "status", "iterations"):
+        out[f"rigbatch.{f}"] = np.array(getattr(br, f))
+    s = bg.rig_scene(rng, 60, outliers=0.3)
+    rr = sospnp.estimate_generalized_pose_ransac(s["X"], s["px"], s["cam"], s["rig"])
+    for f in ("R", "t", "inliers", "n_inliers", "iterations", "score"):
+        out[f"rigransac.{f}"] = np.array(getattr(rr, f))
 
 
 def compare(before: dict, after: dict) -> list[str]:
