@@ -1,5 +1,6 @@
-// The batch front door: a pool of std::threads takes chunks of problems from an atomic
-// counter; each problem is mapped (no copy of the points) and solved by solve_pnp.
+// The batch runner of every geometry (detail::run_batch, stages.h): a pool of std::threads takes
+// chunks of problems from an atomic counter; each problem is mapped (no copy of the points) and
+// solved by its front door (solve_pnp here, solve_generalized_pnp in solve_generalized_pnp.cc).
 #include "sospnp/batch.h"
 
 #include <Eigen/Core>
@@ -12,6 +13,7 @@
 
 #include "sospnp/camera.h"
 #include "sospnp/solve_pnp.h"
+#include "stages.h"
 
 namespace sospnp {
 
@@ -28,46 +30,67 @@ void write_failure(const BatchOutputView& out, int64_t i, Status s) {
   out.iterations[i] = 0;
 }
 
-void solve_one(const BatchInput& in, const std::vector<Camera>& cameras, const SolveOptions& options,
-               int64_t i, const BatchOutputView& out, Eigen::Matrix3Xd& bearing_buffer) {
-  const int64_t begin = in.offsets[i], n = in.offsets[i + 1] - in.offsets[i];
-  try {
-    const Eigen::Map<const Eigen::Matrix3Xd> X(in.points3d + 3 * begin, 3, n);
-    PnPResult r;
-    if (in.bearings) {
-      const Eigen::Map<const Eigen::Matrix3Xd> U(in.observations + 3 * begin, 3, n);
-      r = solve_pnp(X, U, options);
-    } else {
-      const Eigen::Map<const Eigen::Matrix2Xd> px(in.observations + 2 * begin, 2, n);
-      bearing_buffer = cameras[in.n_K == 1 ? 0 : i].to_bearings(px);
-      r = solve_pnp(X, bearing_buffer, options);
-    }
-    for (int a = 0; a < 3; ++a)
-      for (int b = 0; b < 3; ++b) out.R[9 * i + 3 * a + b] = r.R(a, b);
-    for (int a = 0; a < 3; ++a) out.t[3 * i + a] = r.t[a];
-    for (int a = 0; a < 4; ++a) out.q[4 * i + a] = r.q[a];
-    out.cost[i] = r.cost;
-    out.lower_bound[i] = r.lower_bound;
-    out.gap[i] = r.gap;
-    out.certified[i] = r.certified ? 1 : 0;
-    out.status[i] = static_cast<int8_t>(r.status);
-    out.iterations[i] = r.iterations;
-  } catch (const InvalidInput&) { write_failure(out, i, Status::kInvalidInput); } catch (...) {
-    write_failure(out, i, Status::kNumericalError);
-  }
+void write_result(const BatchOutputView& out, int64_t i, const PnPResult& r) {
+  for (int a = 0; a < 3; ++a)
+    for (int b = 0; b < 3; ++b) out.R[9 * i + 3 * a + b] = r.R(a, b);
+  for (int a = 0; a < 3; ++a) out.t[3 * i + a] = r.t[a];
+  for (int a = 0; a < 4; ++a) out.q[4 * i + a] = r.q[a];
+  out.cost[i] = r.cost;
+  out.lower_bound[i] = r.lower_bound;
+  out.gap[i] = r.gap;
+  out.certified[i] = r.certified ? 1 : 0;
+  out.status[i] = static_cast<int8_t>(r.status);
+  out.iterations[i] = r.iterations;
 }
 
 }  // namespace
+
+namespace detail {
+
+void check_offsets(const int64_t* offsets, int64_t m) {
+  if (m < 0) throw InvalidInput("offsets: need at least one entry");
+  if (m > 0 && offsets[0] != 0) throw InvalidInput("offsets: must start at 0");
+  for (int64_t i = 0; i < m; ++i)
+    if (offsets[i + 1] < offsets[i]) throw InvalidInput("offsets: must be non-decreasing");
+}
+
+void run_batch(const int64_t* offsets, int64_t m, int num_threads, const BatchSolve& solve_one,
+               const BatchOutputView& out) {
+  check_offsets(offsets, m);
+  if (num_threads <= 0) num_threads = static_cast<int>(std::max(1u, std::thread::hardware_concurrency()));
+  const int64_t chunk = 32;
+  const int64_t n_chunks = (m + chunk - 1) / chunk;
+  num_threads = static_cast<int>(std::min<int64_t>(num_threads, std::max<int64_t>(n_chunks, 1)));
+  std::atomic<int64_t> next{0};
+  auto worker = [&]() {
+    Eigen::Matrix3Xd scratch;
+    for (int64_t c = next.fetch_add(1); c < n_chunks; c = next.fetch_add(1))
+      for (int64_t i = c * chunk; i < std::min(m, (c + 1) * chunk); ++i) {
+        try {
+          write_result(out, i, solve_one(i, offsets[i], offsets[i + 1] - offsets[i], scratch));
+        } catch (const InvalidInput&) { write_failure(out, i, Status::kInvalidInput); } catch (...) {
+          write_failure(out, i, Status::kNumericalError);
+        }
+      }
+  };
+  if (num_threads == 1) {
+    worker();
+    return;
+  }
+  std::vector<std::thread> pool;
+  pool.reserve(num_threads);
+  for (int k = 0; k < num_threads; ++k) pool.emplace_back(worker);
+  for (auto& th : pool) th.join();
+}
+
+}  // namespace detail
 
 void solve_pnp_batch(const BatchInput& in, const SolveOptions& batch_options, int num_threads,
                      const BatchOutputView& out) {
   // Parallelism is over problems: any slices inside one problem run on its thread.
   SolveOptions options = batch_options;
   options.num_threads = 1;
-  if (in.m < 0) throw InvalidInput("offsets: need at least one entry");
-  if (in.m > 0 && in.offsets[0] != 0) throw InvalidInput("offsets: must start at 0");
-  for (int64_t i = 0; i < in.m; ++i)
-    if (in.offsets[i + 1] < in.offsets[i]) throw InvalidInput("offsets: must be non-decreasing");
+  detail::check_offsets(in.offsets, in.m);
   if (!in.bearings && !(in.n_K == 1 || in.n_K == in.m))
     throw InvalidInput("K: expected one 3x3 matrix or one per problem");
   // Every K is a pinhole camera, checked here once, before any solve (check_camera_matrix): a bad
@@ -81,25 +104,17 @@ void solve_pnp_batch(const BatchInput& in, const SolveOptions& batch_options, in
       cameras.push_back(Camera::from_K(K));
     }
   }
-  if (num_threads <= 0) num_threads = static_cast<int>(std::max(1u, std::thread::hardware_concurrency()));
-  const int64_t chunk = 32;
-  const int64_t n_chunks = (in.m + chunk - 1) / chunk;
-  num_threads = static_cast<int>(std::min<int64_t>(num_threads, std::max<int64_t>(n_chunks, 1)));
-  std::atomic<int64_t> next{0};
-  auto worker = [&]() {
-    Eigen::Matrix3Xd buffer;
-    for (int64_t c = next.fetch_add(1); c < n_chunks; c = next.fetch_add(1))
-      for (int64_t i = c * chunk; i < std::min(in.m, (c + 1) * chunk); ++i)
-        solve_one(in, cameras, options, i, out, buffer);
-  };
-  if (num_threads == 1) {
-    worker();
-    return;
-  }
-  std::vector<std::thread> pool;
-  pool.reserve(num_threads);
-  for (int k = 0; k < num_threads; ++k) pool.emplace_back(worker);
-  for (auto& th : pool) th.join();
+  detail::run_batch(
+      in.offsets, in.m, num_threads,
+      [&](int64_t i, int64_t begin, int64_t n, Eigen::Matrix3Xd& bearing_buffer) {
+        const Eigen::Map<const Eigen::Matrix3Xd> X(in.points3d + 3 * begin, 3, n);
+        if (in.bearings)
+          return solve_pnp(X, Eigen::Map<const Eigen::Matrix3Xd>(in.observations + 3 * begin, 3, n), options);
+        const Eigen::Map<const Eigen::Matrix2Xd> px(in.observations + 2 * begin, 2, n);
+        bearing_buffer = cameras[in.n_K == 1 ? 0 : i].to_bearings(px);
+        return solve_pnp(X, bearing_buffer, options);
+      },
+      out);
 }
 
 }  // namespace sospnp

@@ -1,66 +1,27 @@
 // The generalized front door: certified PnP from rays (origins, bearings) of a camera rig, the
-// stages of solve_pnp (stages.h) on the generalized quartic (geometry/generalized_cost.h):
+// rig's instance of the one pipeline (detail::solve_problem, src/solve_pnp.cc) on the
+// generalized quartic (geometry/generalized_cost.h):
 //
-//   rays -> generalized cost -> lower bound -> candidate minima (slices, gP3P, 600-cell)
-//        -> ranking by Eq. (1) with origins -> choice of the pose -> status (decide_status).
+//   rays -> generalized cost -> the stages of every geometry, with Eq. (1) with origins for the
+//        ranking, gP3P for three rays and the rays' depth forms for the in-front bound.
 //
 // When all origins coincide every stage sees solve_pnp's data bit for bit; only the translation
 // is shifted by the common origin.
 #include <algorithm>
-#include <atomic>
 #include <cmath>
 #include <limits>
 #include <string>
-#include <thread>
 #include <vector>
 
-#include "sos/cell600.h"
 #include "sos/depth_bound.h"
 #include "sospnp/generalized.h"
 #include "sospnp/gp3p.h"
 #include "sospnp/rig.h"
 #include "stages.h"
-#include "status.h"
 
 namespace sospnp {
 
 namespace {
-
-// The counts and the weights. The values of points, bearings and origins are checked in
-// build_generalized_cost's pass (Cost::values_checked, GeneralizedCost::origins_checked); where
-// it saw a bad one, check_values names it.
-void check_inputs(const Eigen::Ref<const Eigen::Matrix3Xd>& points3d,
-                  const Eigen::Ref<const Eigen::Matrix3Xd>& bearings,
-                  const Eigen::Ref<const Eigen::Matrix3Xd>& origins,
-                  const Eigen::Ref<const Eigen::VectorXd>& weights) {
-  const auto n = points3d.cols();
-  if (n < 3) throw InvalidInput("points3d: need at least 3 points (rays), got " + std::to_string(n));
-  if (bearings.cols() != n)
-    throw InvalidInput("bearings: expected " + std::to_string(n) + " bearings (one per point), got " +
-                       std::to_string(bearings.cols()));
-  if (origins.cols() != n)
-    throw InvalidInput("origins: expected " + std::to_string(n) + " origins (one per point), got " +
-                       std::to_string(origins.cols()));
-  if (weights.size() != 0) {
-    if (weights.size() != n)
-      throw InvalidInput("weights: expected " + std::to_string(n) + " weights, got " +
-                         std::to_string(weights.size()));
-    if (!weights.allFinite() || (weights.array() < 0).any())
-      throw InvalidInput("weights: must be finite and non-negative");
-    if (!(weights.sum() > 0)) throw InvalidInput("weights: all weights are zero");
-  }
-}
-
-void check_values(const Eigen::Ref<const Eigen::Matrix3Xd>& points3d,
-                  const Eigen::Ref<const Eigen::Matrix3Xd>& bearings,
-                  const Eigen::Ref<const Eigen::Matrix3Xd>& origins) {
-  if (!points3d.allFinite()) throw InvalidInput("points3d: contains NaN or infinite values");
-  if (!bearings.allFinite()) throw InvalidInput("bearings: contains NaN or infinite values");
-  if (!origins.allFinite()) throw InvalidInput("origins: contains NaN or infinite values");
-  for (Eigen::Index i = 0; i < bearings.cols(); ++i)
-    if (!(bearings.col(i).squaredNorm() > 0))
-      throw InvalidInput("bearings: bearing " + std::to_string(i) + " is zero");
-}
 
 detail::CostStage generalized_cost_stage(const detail::GeneralizedCost& gc) {
   using namespace detail;
@@ -117,6 +78,40 @@ detail::InFrontStage generalized_in_front(const detail::CostStage& cs, const det
   return out;
 }
 
+// The rig: a point with its ray (origin and bearing), Eq. (1) with origins. Central rays (one
+// origin) are the central problem bit for bit, translations shifted by the origin.
+struct RigProblem final : detail::Problem {
+  const detail::GeneralizedCost& gc;
+  const Eigen::Ref<const Eigen::Matrix3Xd>& points3d;
+  const Eigen::Ref<const Eigen::Matrix3Xd>& bearings;
+  const Eigen::Ref<const Eigen::Matrix3Xd>& origins;
+  const Eigen::Ref<const Eigen::VectorXd>& weights;
+  RigProblem(const detail::CostStage& cs, const detail::GeneralizedCost& g,
+             const Eigen::Ref<const Eigen::Matrix3Xd>& X, const Eigen::Ref<const Eigen::Matrix3Xd>& U,
+             const Eigen::Ref<const Eigen::Matrix3Xd>& C, const Eigen::Ref<const Eigen::VectorXd>& w)
+      : Problem(cs, static_cast<int>(X.cols())), gc(g), points3d(X), bearings(U), origins(C), weights(w) {}
+  void evaluate(Solution& s) const override {
+    if (gc.central) {
+      s.t = cs.cost.translation(s.R);
+      s.cost = detail::eq1_cost(cs.cost, s.R, s.t, points3d, bearings, weights, &s.n_positive_depth);
+      s.t += gc.ray_origin;
+      return;
+    }
+    s.t = gc.translation(s.R);
+    s.cost =
+        detail::generalized_eq1_cost(gc, s.R, s.t, points3d, bearings, origins, weights, &s.n_positive_depth);
+  }
+  void minimal_minima(detail::Minima& minima) const override {
+    if (gc.central)
+      detail::p3p_stage(cs, points3d, bearings, minima);
+    else
+      gp3p_stage(cs, points3d, bearings, origins, minima);
+  }
+  detail::InFrontStage in_front(const detail::Ranking& ranking, const SolveOptions& options) const override {
+    return generalized_in_front(cs, gc, points3d, bearings, origins, weights, ranking, options);
+  }
+};
+
 }  // namespace
 
 PnPResult solve_generalized_pnp(const Eigen::Ref<const Eigen::Matrix3Xd>& points3d,
@@ -125,91 +120,14 @@ PnPResult solve_generalized_pnp(const Eigen::Ref<const Eigen::Matrix3Xd>& points
                                 const Eigen::Ref<const Eigen::VectorXd>& weights,
                                 const SolveOptions& options) {
   using namespace detail;
-  check_inputs(points3d, bearings, origins, weights);
-  const int n_points = static_cast<int>(points3d.cols());
+  check_counts(points3d, bearings, weights, &origins);
+  // The values of points, bearings and origins are checked in build_generalized_cost's pass
+  // (Cost::values_checked, GeneralizedCost::origins_checked); where it saw a bad one,
+  // check_values names it.
   const GeneralizedCost gc = build_generalized_cost(points3d, bearings, origins, weights);
-  if (!gc.cost.values_checked || !gc.origins_checked) check_values(points3d, bearings, origins);
+  if (!gc.cost.values_checked || !gc.origins_checked) check_values(points3d, bearings, &origins);
   const CostStage cs = generalized_cost_stage(gc);
-  if (cs.degenerate) return degenerate_result(cs, n_points);
-  const Tolerance tolerance{options.certify_abs_tolerance * cs.cost_scale, options.certify_rel_tolerance};
-  const bool searches = options.method == Method::kAuto || options.method == Method::kSlices;
-
-  Minima minima;
-  const BoundStage bound = bound_stage(cs, options, tolerance, minima);
-  SliceStage slices;
-  if (options.method == Method::kSlices || (options.method == Method::kAuto && !bound.certifies))
-    slices_stage(cs, options, minima, slices);
-  if (gc.central)
-    p3p_stage(cs, points3d, bearings, minima);
-  else
-    gp3p_stage(cs, points3d, bearings, origins, minima);
-  Ranking ranking = rank_stage(cs, gc, points3d, bearings, origins, weights, minima);
-  // As solve_pnp: when the lowest minimum puts most points behind their cameras (and no minimum
-  // in front ties with it), search the other minima (slices, the 600-cell starts).
-  if (searches && choice_stage(ranking, n_points, tolerance).global_min_behind) {
-    if (!slices.ran) slices_stage(cs, options, minima, slices);
-    for (const Eigen::Vector4d& q0 : cell600_starts()) minima.add_polished(cs.cost.quartic, q0);
-    ranking = rank_stage(cs, gc, points3d, bearings, origins, weights, minima);
-  }
-  Choice choice = choice_stage(ranking, n_points, tolerance);
-  // auto, as solve_pnp: the bound over the poses in front (depth constraints with origins) when
-  // the global minimum is behind; else the wedges where Algorithm 1's bound does not close.
-  WedgeStage wedges;
-  InFrontStage in_front;
-  if (options.method == Method::kAuto && bound.sdp_status != SdpStatus::kNumericalError) {
-    if (choice.global_min_behind) {
-      in_front = generalized_in_front(cs, gc, points3d, bearings, origins, weights, ranking, options);
-      // As solve_pnp: no pose in front, the proof left to give is Eq. (1)'s global minimum.
-      if (in_front.empty && !(choice.best_cost - bound.lower_bound <= tolerance(choice.best_cost))) {
-        wedges = wedge_stage(cs, options, minima);
-        ranking = rank_stage(cs, gc, points3d, bearings, origins, weights, minima);
-        choice = choice_stage(ranking, n_points, tolerance);
-      }
-      // A pose in front found but not proven is still ranked: without it the pose returned
-      // could be the minimum behind the camera, where Status::kBehindCamera promises the best
-      // one found in front.
-      if (in_front.found) {
-        ranking.solutions.push_back(in_front.pose);
-        std::sort(ranking.solutions.begin(), ranking.solutions.end(),
-                  [](const Solution& a, const Solution& b) { return a.cost < b.cost; });
-        choice = choice_stage(ranking, n_points, tolerance);
-        if (in_front.closed)
-          for (const Solution& s : ranking.solutions)
-            if (s.cost == in_front.pose.cost && s.q == in_front.pose.q) choice.pose = &s;
-      }
-    } else if (!(choice.pose->cost - bound.lower_bound <= tolerance(choice.pose->cost))) {
-      wedges = wedge_stage(cs, options, minima);
-      ranking = rank_stage(cs, gc, points3d, bearings, origins, weights, minima);
-      choice = choice_stage(ranking, n_points, tolerance);
-    }
-  }
-  const Verdict verdict =
-      decide_status(options.method, bound, slices, ranking, choice, tolerance, Proofs{&wedges, &in_front});
-
-  PnPResult res;
-  res.n_points = n_points;
-  res.cost_scale = cs.cost_scale;
-  res.iterations = bound.iterations;
-  res.gamma = bound.gamma;
-  res.slice_iterations = slices.iterations;
-  res.n_slices = slices.n_slices;
-  res.slice_bound = slices.bound;
-  const Solution& best = *choice.pose;
-  res.R = best.R;
-  res.t = best.t;
-  res.q = best.q;
-  res.cost = best.cost;
-  res.n_positive_depth = best.n_positive_depth;
-  res.upper_bound = slices.ran ? std::min(slices.bound, choice.best_cost) : choice.best_cost;
-  res.lower_bound = verdict.lower_bound;
-  res.gap = res.cost - res.lower_bound;
-  res.rel_gap = res.gap / std::max({res.cost, 1e-12 * res.cost_scale, std::numeric_limits<double>::min()});
-  res.status = verdict.status;
-  res.certified = verdict.certified;
-  res.certificate = verdict.certificate;
-  res.n_sdps = (options.method == Method::kSlices ? 0 : 1) + wedges.n_sdps + in_front.n_sdps;
-  res.solutions = std::move(ranking.solutions);
-  return res;
+  return solve_problem(RigProblem(cs, gc, points3d, bearings, origins, weights), options);
 }
 
 PnPResult solve_rig_pnp(const Eigen::Ref<const Eigen::Matrix3Xd>& points3d,
@@ -226,69 +144,19 @@ PnPResult solve_rig_pnp(const Eigen::Ref<const Eigen::Matrix3Xd>& points3d,
   return solve_generalized_pnp(points3d, U, C, Eigen::VectorXd(), options);
 }
 
-namespace {
-
-void write_failure(const BatchOutputView& out, int64_t i, Status s) {
-  const double nan = std::nan("");
-  std::fill(out.R + 9 * i, out.R + 9 * i + 9, nan);
-  std::fill(out.t + 3 * i, out.t + 3 * i + 3, nan);
-  std::fill(out.q + 4 * i, out.q + 4 * i + 4, nan);
-  out.cost[i] = out.lower_bound[i] = out.gap[i] = nan;
-  out.certified[i] = 0;
-  out.status[i] = static_cast<int8_t>(s);
-  out.iterations[i] = 0;
-}
-
-void solve_one(const GeneralizedBatchInput& in, const SolveOptions& options, int64_t i,
-               const BatchOutputView& out) {
-  const int64_t begin = in.offsets[i], n = in.offsets[i + 1] - in.offsets[i];
-  try {
-    const Eigen::Map<const Eigen::Matrix3Xd> X(in.points3d + 3 * begin, 3, n);
-    const Eigen::Map<const Eigen::Matrix3Xd> U(in.bearings + 3 * begin, 3, n);
-    const Eigen::Map<const Eigen::Matrix3Xd> C(in.origins + 3 * begin, 3, n);
-    const PnPResult r = solve_generalized_pnp(X, U, C, Eigen::VectorXd(), options);
-    for (int a = 0; a < 3; ++a)
-      for (int b = 0; b < 3; ++b) out.R[9 * i + 3 * a + b] = r.R(a, b);
-    for (int a = 0; a < 3; ++a) out.t[3 * i + a] = r.t[a];
-    for (int a = 0; a < 4; ++a) out.q[4 * i + a] = r.q[a];
-    out.cost[i] = r.cost;
-    out.lower_bound[i] = r.lower_bound;
-    out.gap[i] = r.gap;
-    out.certified[i] = r.certified ? 1 : 0;
-    out.status[i] = static_cast<int8_t>(r.status);
-    out.iterations[i] = r.iterations;
-  } catch (const InvalidInput&) { write_failure(out, i, Status::kInvalidInput); } catch (...) {
-    write_failure(out, i, Status::kNumericalError);
-  }
-}
-
-}  // namespace
-
 void solve_generalized_pnp_batch(const GeneralizedBatchInput& in, const SolveOptions& batch_options,
                                  int num_threads, const BatchOutputView& out) {
   SolveOptions options = batch_options;
   options.num_threads = 1;  // parallel over problems
-  if (in.m < 0) throw InvalidInput("offsets: need at least one entry");
-  if (in.m > 0 && in.offsets[0] != 0) throw InvalidInput("offsets: must start at 0");
-  for (int64_t i = 0; i < in.m; ++i)
-    if (in.offsets[i + 1] < in.offsets[i]) throw InvalidInput("offsets: must be non-decreasing");
-  if (num_threads <= 0) num_threads = static_cast<int>(std::max(1u, std::thread::hardware_concurrency()));
-  const int64_t chunk = 32;
-  const int64_t n_chunks = (in.m + chunk - 1) / chunk;
-  num_threads = static_cast<int>(std::min<int64_t>(num_threads, std::max<int64_t>(n_chunks, 1)));
-  std::atomic<int64_t> next{0};
-  auto worker = [&]() {
-    for (int64_t c = next.fetch_add(1); c < n_chunks; c = next.fetch_add(1))
-      for (int64_t i = c * chunk; i < std::min(in.m, (c + 1) * chunk); ++i) solve_one(in, options, i, out);
-  };
-  if (num_threads == 1) {
-    worker();
-    return;
-  }
-  std::vector<std::thread> pool;
-  pool.reserve(num_threads);
-  for (int k = 0; k < num_threads; ++k) pool.emplace_back(worker);
-  for (auto& th : pool) th.join();
+  detail::run_batch(
+      in.offsets, in.m, num_threads,
+      [&](int64_t, int64_t begin, int64_t n, Eigen::Matrix3Xd&) {
+        const Eigen::Map<const Eigen::Matrix3Xd> X(in.points3d + 3 * begin, 3, n);
+        const Eigen::Map<const Eigen::Matrix3Xd> U(in.bearings + 3 * begin, 3, n);
+        const Eigen::Map<const Eigen::Matrix3Xd> C(in.origins + 3 * begin, 3, n);
+        return solve_generalized_pnp(X, U, C, Eigen::VectorXd(), options);
+      },
+      out);
 }
 
 }  // namespace sospnp

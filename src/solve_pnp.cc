@@ -1,11 +1,12 @@
-// The front door: certified PnP as a pipeline of named stages (stages.h),
+// The front door: certified PnP as a pipeline of named stages (stages.h), one for every
+// geometry (solve_problem; the central camera's instance here, the rig's in
+// solve_generalized_pnp.cc):
 //
-//   inputs -> cost -> lower bound -> candidate minima -> choice of the pose -> status.
+//   inputs -> cost -> lower bound -> candidate minima -> choice of the pose -> in front / wedges
+//          -> status -> result.
 #include "sospnp/solve_pnp.h"
 
-#include <Eigen/LU>
 #include <algorithm>
-#include <array>
 #include <cmath>
 #include <limits>
 #include <vector>
@@ -17,54 +18,11 @@
 
 namespace sospnp {
 
-namespace {
+namespace detail {
 
-// The counts and the weights. The values of points and bearings are checked in build_cost's pass
-// (Cost::values_checked); where it saw a bad one, check_values names it.
-void check_inputs(const Eigen::Ref<const Eigen::Matrix3Xd>& points3d,
-                  const Eigen::Ref<const Eigen::Matrix3Xd>& bearings,
-                  const Eigen::Ref<const Eigen::VectorXd>& weights) {
-  const auto n = points3d.cols();
-  if (n < 3) throw InvalidInput("points3d: need at least 3 points, got " + std::to_string(n));
-  if (bearings.cols() != n)
-    throw InvalidInput("bearings: expected " + std::to_string(n) + " bearings (one per point), got " +
-                       std::to_string(bearings.cols()));
-  if (weights.size() != 0) {
-    if (weights.size() != n)
-      throw InvalidInput("weights: expected " + std::to_string(n) + " weights, got " +
-                         std::to_string(weights.size()));
-    if (!weights.allFinite() || (weights.array() < 0).any())
-      throw InvalidInput("weights: must be finite and non-negative");
-    if (!(weights.sum() > 0)) throw InvalidInput("weights: all weights are zero");
-  }
-}
-
-void check_values(const Eigen::Ref<const Eigen::Matrix3Xd>& points3d,
-                  const Eigen::Ref<const Eigen::Matrix3Xd>& bearings) {
-  if (!points3d.allFinite()) throw InvalidInput("points3d: contains NaN or infinite values");
-  if (!bearings.allFinite()) throw InvalidInput("bearings: contains NaN or infinite values");
-  for (Eigen::Index i = 0; i < bearings.cols(); ++i)
-    if (!(bearings.col(i).squaredNorm() > 0))
-      throw InvalidInput("bearings: bearing " + std::to_string(i) + " is zero");
-}
-
-}  // namespace
-
-// K is just a pinhole camera: one path from pixels to bearings (Camera::to_bearings), one check
-// of K (check_camera_matrix, in Camera::from_K).
-Eigen::Matrix3Xd pixels_to_bearings(const Eigen::Ref<const Eigen::Matrix2Xd>& pixels,
-                                    const Eigen::Matrix3d& K) {
-  return Camera::from_K(K).to_bearings(pixels);
-}
-
-PnPResult solve_pnp(const Eigen::Ref<const Eigen::Matrix3Xd>& points3d,
-                    const Eigen::Ref<const Eigen::Matrix3Xd>& bearings,
-                    const Eigen::Ref<const Eigen::VectorXd>& weights, const SolveOptions& options) {
-  using namespace detail;
-  check_inputs(points3d, bearings, weights);
-  const int n_points = static_cast<int>(points3d.cols());
-  const CostStage cs = cost_stage(points3d, bearings, weights);
-  if (!cs.cost.values_checked) check_values(points3d, bearings);
+PnPResult solve_problem(const Problem& problem, const SolveOptions& options) {
+  const CostStage& cs = problem.cs;
+  const int n_points = problem.n_points;
   if (cs.degenerate) return degenerate_result(cs, n_points);
   const Tolerance tolerance{options.certify_abs_tolerance * cs.cost_scale, options.certify_rel_tolerance};
   const bool searches = options.method == Method::kAuto || options.method == Method::kSlices;
@@ -74,8 +32,8 @@ PnPResult solve_pnp(const Eigen::Ref<const Eigen::Matrix3Xd>& points3d,
   SliceStage slices;
   if (options.method == Method::kSlices || (options.method == Method::kAuto && !bound.certifies))
     slices_stage(cs, options, minima, slices);
-  p3p_stage(cs, points3d, bearings, minima);
-  Ranking ranking = rank_stage(cs, points3d, bearings, weights, minima);
+  problem.minimal_minima(minima);
+  Ranking ranking = rank_stage(problem, minima);
   // auto, slices: when the lowest minimum puts most points behind the camera (Eq. (1) ignores
   // the sign of depth) and no minimum in front ties with it (a planar scene's twin does), the
   // pose wanted is the lowest minimum in front, which the candidates so far need not include
@@ -84,7 +42,7 @@ PnPResult solve_pnp(const Eigen::Ref<const Eigen::Matrix3Xd>& points3d,
   if (searches && choice_stage(ranking, n_points, tolerance).global_min_behind) {
     if (!slices.ran) slices_stage(cs, options, minima, slices);
     for (const Eigen::Vector4d& q0 : cell600_starts()) minima.add_polished(cs.cost.quartic, q0);
-    ranking = rank_stage(cs, points3d, bearings, weights, minima);
+    ranking = rank_stage(problem, minima);
   }
   Choice choice = choice_stage(ranking, n_points, tolerance);
   // auto: the proofs beyond Algorithm 1. Global minimum behind the camera: the bound over the
@@ -94,11 +52,11 @@ PnPResult solve_pnp(const Eigen::Ref<const Eigen::Matrix3Xd>& points3d,
   InFrontStage in_front;
   if (options.method == Method::kAuto && bound.sdp_status != SdpStatus::kNumericalError) {
     if (choice.global_min_behind) {
-      in_front = in_front_stage(cs, points3d, bearings, weights, ranking, options);
+      in_front = problem.in_front(ranking, options);
       // No pose in front: the proof left to give is Eq. (1)'s global minimum (solutions[0]).
       if (in_front.empty && !(choice.best_cost - bound.lower_bound <= tolerance(choice.best_cost))) {
         wedges = wedge_stage(cs, options, minima);
-        ranking = rank_stage(cs, points3d, bearings, weights, minima);
+        ranking = rank_stage(problem, minima);
         choice = choice_stage(ranking, n_points, tolerance);
       }
       // A pose in front found but not proven is still ranked: without it the pose returned
@@ -115,7 +73,7 @@ PnPResult solve_pnp(const Eigen::Ref<const Eigen::Matrix3Xd>& points3d,
       }
     } else if (!(choice.pose->cost - bound.lower_bound <= tolerance(choice.pose->cost))) {
       wedges = wedge_stage(cs, options, minima);
-      ranking = rank_stage(cs, points3d, bearings, weights, minima);
+      ranking = rank_stage(problem, minima);
       choice = choice_stage(ranking, n_points, tolerance);
     }
   }
@@ -147,6 +105,51 @@ PnPResult solve_pnp(const Eigen::Ref<const Eigen::Matrix3Xd>& points3d,
   res.n_sdps = (options.method == Method::kSlices ? 0 : 1) + wedges.n_sdps + in_front.n_sdps;
   res.solutions = std::move(ranking.solutions);
   return res;
+}
+
+}  // namespace detail
+
+namespace {
+
+// The central camera: a point with its bearing, Eq. (1) of the paper.
+struct CentralProblem final : detail::Problem {
+  const Eigen::Ref<const Eigen::Matrix3Xd>& points3d;
+  const Eigen::Ref<const Eigen::Matrix3Xd>& bearings;
+  const Eigen::Ref<const Eigen::VectorXd>& weights;
+  CentralProblem(const detail::CostStage& cs, const Eigen::Ref<const Eigen::Matrix3Xd>& X,
+                 const Eigen::Ref<const Eigen::Matrix3Xd>& U, const Eigen::Ref<const Eigen::VectorXd>& w)
+      : Problem(cs, static_cast<int>(X.cols())), points3d(X), bearings(U), weights(w) {}
+  void evaluate(Solution& s) const override {
+    s.t = cs.cost.translation(s.R);
+    s.cost = detail::eq1_cost(cs.cost, s.R, s.t, points3d, bearings, weights, &s.n_positive_depth);
+  }
+  void minimal_minima(detail::Minima& minima) const override {
+    detail::p3p_stage(cs, points3d, bearings, minima);
+  }
+  detail::InFrontStage in_front(const detail::Ranking& ranking, const SolveOptions& options) const override {
+    return detail::in_front_stage(cs, points3d, bearings, weights, ranking, options);
+  }
+};
+
+}  // namespace
+
+// K is just a pinhole camera: one path from pixels to bearings (Camera::to_bearings), one check
+// of K (check_camera_matrix, in Camera::from_K).
+Eigen::Matrix3Xd pixels_to_bearings(const Eigen::Ref<const Eigen::Matrix2Xd>& pixels,
+                                    const Eigen::Matrix3d& K) {
+  return Camera::from_K(K).to_bearings(pixels);
+}
+
+PnPResult solve_pnp(const Eigen::Ref<const Eigen::Matrix3Xd>& points3d,
+                    const Eigen::Ref<const Eigen::Matrix3Xd>& bearings,
+                    const Eigen::Ref<const Eigen::VectorXd>& weights, const SolveOptions& options) {
+  using namespace detail;
+  check_counts(points3d, bearings, weights, nullptr);
+  // The values of points and bearings are checked in build_cost's pass (Cost::values_checked);
+  // where it saw a bad one, check_values names it.
+  const CostStage cs = cost_stage(points3d, bearings, weights);
+  if (!cs.cost.values_checked) check_values(points3d, bearings, nullptr);
+  return solve_problem(CentralProblem(cs, points3d, bearings, weights), options);
 }
 
 PnPResult solve_pnp(const Eigen::Ref<const Eigen::Matrix3Xd>& points3d,

@@ -5,11 +5,13 @@
 #include <array>
 #include <cmath>
 #include <limits>
+#include <string>
 #include <vector>
 
 #include "sos/depth_bound.h"
 #include "sos/lasserre.h"
 #include "sos/wedges.h"
+#include "sospnp/errors.h"
 #include "sospnp/p3p.h"
 
 namespace sospnp::detail {
@@ -106,10 +108,10 @@ void p3p_stage(const CostStage& cs, const Eigen::Ref<const Eigen::Matrix3Xd>& po
   for (const Pose& p : p3p(X3, U3)) minima.add_polished(cs.cost.quartic, rotation_to_quaternion(p.R));
 }
 
-Ranking rank_stage(const CostStage& cs, const Eigen::Ref<const Eigen::Matrix3Xd>& points3d,
-                   const Eigen::Ref<const Eigen::Matrix3Xd>& bearings,
-                   const Eigen::Ref<const Eigen::VectorXd>& weights, Minima& minima) {
-  const Cost& cost = cs.cost;
+Ranking rank_stage(const Problem& problem, Minima& minima) {
+  const Cost& cost = problem.cs.cost;
+  // Planar scenes: the mirror twin of every minimum (a rig's cost clears `planar`: X_cam -> -X_cam
+  // is a symmetry of one camera only).
   if (cost.planar) {
     const int found = minima.count;
     for (int k = 0; k < found; ++k) {
@@ -123,35 +125,8 @@ Ranking rank_stage(const CostStage& cs, const Eigen::Ref<const Eigen::Matrix3Xd>
     Solution s;
     s.q = minima.q[k];
     s.R = quaternion_to_rotation(s.q);
-    s.t = cost.translation(s.R);
-    s.cost = eq1_cost(cost, s.R, s.t, points3d, bearings, weights, &s.n_positive_depth);
-    out.model_error = std::max(out.model_error, std::abs(s.cost - minima.value[k] * cs.units));
-    out.solutions.push_back(s);
-  }
-  std::sort(out.solutions.begin(), out.solutions.end(),
-            [](const Solution& a, const Solution& b) { return a.cost < b.cost; });
-  return out;
-}
-
-Ranking rank_stage(const CostStage& cs, const GeneralizedCost& gc,
-                   const Eigen::Ref<const Eigen::Matrix3Xd>& points3d,
-                   const Eigen::Ref<const Eigen::Matrix3Xd>& bearings,
-                   const Eigen::Ref<const Eigen::Matrix3Xd>& origins,
-                   const Eigen::Ref<const Eigen::VectorXd>& weights, Minima& minima) {
-  if (gc.central) {
-    Ranking out = rank_stage(cs, points3d, bearings, weights, minima);
-    for (Solution& s : out.solutions) s.t += gc.ray_origin;
-    return out;
-  }
-  Ranking out;  // no planar twins: X_cam -> -X_cam is a symmetry of one camera only
-  out.solutions.reserve(minima.count);
-  for (int k = 0; k < minima.count; ++k) {
-    Solution s;
-    s.q = minima.q[k];
-    s.R = quaternion_to_rotation(s.q);
-    s.t = gc.translation(s.R);
-    s.cost = generalized_eq1_cost(gc, s.R, s.t, points3d, bearings, origins, weights, &s.n_positive_depth);
-    out.model_error = std::max(out.model_error, std::abs(s.cost - minima.value[k] * cs.units));
+    problem.evaluate(s);
+    out.model_error = std::max(out.model_error, std::abs(s.cost - minima.value[k] * problem.cs.units));
     out.solutions.push_back(s);
   }
   std::sort(out.solutions.begin(), out.solutions.end(),
@@ -242,6 +217,41 @@ InFrontStage in_front_stage(const CostStage& cs, const Eigen::Ref<const Eigen::M
     s.cost = eq1_cost(cost, s.R, s.t, points3d, bearings, weights, &s.n_positive_depth);
   }
   return out;
+}
+
+void check_counts(const Eigen::Ref<const Eigen::Matrix3Xd>& points3d,
+                  const Eigen::Ref<const Eigen::Matrix3Xd>& bearings,
+                  const Eigen::Ref<const Eigen::VectorXd>& weights,
+                  const Eigen::Ref<const Eigen::Matrix3Xd>* origins) {
+  const auto n = points3d.cols();
+  if (n < 3)
+    throw InvalidInput(std::string("points3d: need at least 3 points") + (origins ? " (rays)" : "") +
+                       ", got " + std::to_string(n));
+  if (bearings.cols() != n)
+    throw InvalidInput("bearings: expected " + std::to_string(n) + " bearings (one per point), got " +
+                       std::to_string(bearings.cols()));
+  if (origins && origins->cols() != n)
+    throw InvalidInput("origins: expected " + std::to_string(n) + " origins (one per point), got " +
+                       std::to_string(origins->cols()));
+  if (weights.size() != 0) {
+    if (weights.size() != n)
+      throw InvalidInput("weights: expected " + std::to_string(n) + " weights, got " +
+                         std::to_string(weights.size()));
+    if (!weights.allFinite() || (weights.array() < 0).any())
+      throw InvalidInput("weights: must be finite and non-negative");
+    if (!(weights.sum() > 0)) throw InvalidInput("weights: all weights are zero");
+  }
+}
+
+void check_values(const Eigen::Ref<const Eigen::Matrix3Xd>& points3d,
+                  const Eigen::Ref<const Eigen::Matrix3Xd>& bearings,
+                  const Eigen::Ref<const Eigen::Matrix3Xd>* origins) {
+  if (!points3d.allFinite()) throw InvalidInput("points3d: contains NaN or infinite values");
+  if (!bearings.allFinite()) throw InvalidInput("bearings: contains NaN or infinite values");
+  if (origins && !origins->allFinite()) throw InvalidInput("origins: contains NaN or infinite values");
+  for (Eigen::Index i = 0; i < bearings.cols(); ++i)
+    if (!(bearings.col(i).squaredNorm() > 0))
+      throw InvalidInput("bearings: bearing " + std::to_string(i) + " is zero");
 }
 
 PnPResult degenerate_result(const CostStage& cs, int n_points) {

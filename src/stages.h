@@ -1,14 +1,19 @@
-// The front door's stages (src/solve_pnp.cc composes them):
+// The front door's stages (solve_problem in src/solve_pnp.cc composes them, for every geometry):
 //
-//   inputs -> cost_stage -> bound_stage -> slices_stage, p3p_stage (candidate minima)
-//          -> rank_stage -> choice_stage (cheirality, ties) -> decide_status (status.h)
+//   inputs -> cost_stage -> bound_stage -> slices_stage, minimal solver (candidate minima)
+//          -> rank_stage -> choice_stage (cheirality, ties) -> in front / wedges
+//          -> decide_status (status.h)
 //
-// Each stage is a function with a small input and output struct. The status is decided in one
-// place, decide_status in src/status.cc, from the stages' outputs only.
+// Each stage is a function with a small input and output struct. The stages see only the
+// quartic, the candidates and a Problem (below): what differs between a central camera and a
+// rig. The status is decided in one place, decide_status in src/status.cc, from the stages'
+// outputs only.
 #pragma once
 
 #include <Eigen/Core>
 #include <cmath>
+#include <cstdint>
+#include <functional>
 #include <limits>
 #include <vector>
 
@@ -16,6 +21,7 @@
 #include "geometry/generalized_cost.h"
 #include "sos/relaxation.h"
 #include "sos/slices.h"
+#include "sospnp/batch.h"
 #include "sospnp/types.h"
 
 namespace sospnp::detail {
@@ -86,17 +92,8 @@ struct Ranking {
   double model_error = 0;
 };
 
-Ranking rank_stage(const CostStage& cs, const Eigen::Ref<const Eigen::Matrix3Xd>& points3d,
-                   const Eigen::Ref<const Eigen::Matrix3Xd>& bearings,
-                   const Eigen::Ref<const Eigen::VectorXd>& weights, Minima& minima);
-
-// Generalized cameras (solve_generalized_pnp): Eq. (1) with the rays' origins, translations of
-// the generalized cost. When all origins coincide: the central rank_stage, translations shifted.
-Ranking rank_stage(const CostStage& cs, const GeneralizedCost& gc,
-                   const Eigen::Ref<const Eigen::Matrix3Xd>& points3d,
-                   const Eigen::Ref<const Eigen::Matrix3Xd>& bearings,
-                   const Eigen::Ref<const Eigen::Matrix3Xd>& origins,
-                   const Eigen::Ref<const Eigen::VectorXd>& weights, Minima& minima);
+struct Problem;
+Ranking rank_stage(const Problem& problem, Minima& minima);
 
 inline bool behind(const Solution& s, int n_points) { return 2 * s.n_positive_depth <= n_points; }
 
@@ -151,5 +148,50 @@ InFrontStage in_front_stage(const CostStage& cs, const Eigen::Ref<const Eigen::M
                             const SolveOptions& options);
 
 PnPResult degenerate_result(const CostStage& cs, int n_points);
+
+// ---- The problem: what differs between the geometries ----------------------------------------
+// A problem is a set of residual blocks linear in (R, t) (a point with its bearing; with a ray
+// origin for a rig), summed into the quartic of its CostStage (the central SIMD pass,
+// build_cost, or the rig pass, build_generalized_cost: the front doors build it). Every stage
+// from there on is the same code; a geometry supplies only the pose of a rotation (translation,
+// Eq. (1) evaluated directly, depths), its minimal solver and its in-front bound (its depth
+// forms). solve_pnp.cc and solve_generalized_pnp.cc hold the two instances.
+struct Problem {
+  const CostStage& cs;
+  int n_points = 0;
+  Problem(const CostStage& cost_stage, int n) : cs(cost_stage), n_points(n) {}
+  virtual ~Problem() = default;
+  // s.q and s.R given: s.t = t(R), s.cost = Eq. (1) at (R, t) evaluated directly, and the points
+  // in front (u_i^T x_i > 0).
+  virtual void evaluate(Solution& s) const = 0;
+  // The minimal solver (three points: P3P, gP3P): its poses, polished, into `minima`.
+  virtual void minimal_minima(Minima& minima) const = 0;
+  // The certified pose in front (in_front_stage with this geometry's depth forms).
+  virtual InFrontStage in_front(const Ranking& ranking, const SolveOptions& options) const = 0;
+};
+
+// The one front door: the stages above on `problem`, the status, the result.
+PnPResult solve_problem(const Problem& problem, const SolveOptions& options);
+
+// The counts and the weights of a solve (origins: null for a central camera).
+void check_counts(const Eigen::Ref<const Eigen::Matrix3Xd>& points3d,
+                  const Eigen::Ref<const Eigen::Matrix3Xd>& bearings,
+                  const Eigen::Ref<const Eigen::VectorXd>& weights,
+                  const Eigen::Ref<const Eigen::Matrix3Xd>* origins);
+
+// The values, checked exactly where the cost's pass saw a bad one (Cost::values_checked): throws
+// InvalidInput naming the argument.
+void check_values(const Eigen::Ref<const Eigen::Matrix3Xd>& points3d,
+                  const Eigen::Ref<const Eigen::Matrix3Xd>& bearings,
+                  const Eigen::Ref<const Eigen::Matrix3Xd>* origins);
+
+// ---- The batch runner (batch.cc): problems 0..m-1 of CSR offsets over a pool of threads -------
+// solve_one(i, begin, n, scratch): problem i, rows begin .. begin + n - 1 (scratch: a per-thread
+// buffer). Checks the offsets (throws InvalidInput); a problem that throws gets its status
+// (InvalidInput: kInvalidInput, anything else: kNumericalError) and a NaN pose.
+using BatchSolve = std::function<PnPResult(int64_t i, int64_t begin, int64_t n, Eigen::Matrix3Xd& scratch)>;
+void check_offsets(const int64_t* offsets, int64_t m);
+void run_batch(const int64_t* offsets, int64_t m, int num_threads, const BatchSolve& solve_one,
+               const BatchOutputView& out);
 
 }  // namespace sospnp::detail
