@@ -113,7 +113,6 @@ def collect_rigs(out: dict, rng) -> None:
     """Rigs: the generalized solve (every method, central and non-central rays, n = 3..60),
     Rig.solve from pixels, the rig batch and the rig LO-RANSAC (bench_generalized's scenes)."""
     import bench_generalized as bg
-
     import sospnp
 
     for n in (3, 4, 6, 10, 60):

@@ -103,6 +103,7 @@ PnPResult solve_problem(const Problem& problem, const SolveOptions& options) {
   res.certified = verdict.certified;
   res.certificate = verdict.certificate;
   res.n_sdps = (options.method == Method::kSlices ? 0 : 1) + wedges.n_sdps + in_front.n_sdps;
+  distinct_minima(ranking.solutions, choice.pose, cs.cost_scale);
   res.solutions = std::move(ranking.solutions);
   return res;
 }

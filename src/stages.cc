@@ -134,6 +134,26 @@ Ranking rank_stage(const Problem& problem, Minima& minima) {
   return out;
 }
 
+void distinct_minima(std::vector<Solution>& solutions, const Solution* pose, double cost_scale) {
+  if (solutions.empty()) return;
+  const auto first = solutions.begin() + (pose - solutions.data());
+  std::rotate(solutions.begin(), first, first + 1);  // the others keep their order (by cost)
+  const double same_r = 2 * std::sqrt(2.0) * std::sin(kSameRotation / 2);
+  size_t kept = 1;
+  for (size_t k = 1; k < solutions.size(); ++k) {
+    const Solution& s = solutions[k];
+    bool known = false;
+    for (size_t j = 0; j < kept && !known; ++j) {
+      const Solution& o = solutions[j];
+      known = (s.R - o.R).norm() < same_r &&
+              std::abs(s.cost - o.cost) <= kSameCost * std::max({s.cost, o.cost, cost_scale}) &&
+              s.n_positive_depth == o.n_positive_depth;
+    }
+    if (!known) solutions[kept++] = s;
+  }
+  solutions.resize(kept);
+}
+
 Choice choice_stage(const Ranking& ranking, int n_points, const Tolerance& tolerance) {
   Choice out;
   const std::vector<Solution>& sols = ranking.solutions;

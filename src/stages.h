@@ -95,6 +95,15 @@ struct Ranking {
 struct Problem;
 Ranking rank_stage(const Problem& problem, Minima& minima);
 
+// The minima as PnPResult::solutions: `pose` (into `solutions`) first, then the others by
+// increasing cost, each kept only if distinct from every one kept before it. Two minima are the
+// same when their rotations are within kSameRotation rad (|R_a - R_b|_F < 2 sqrt(2) sin(angle / 2)),
+// their costs within kSameCost * max(cost_a, cost_b, cost_scale) and their counts of points in
+// front equal. In place (no allocation).
+constexpr double kSameRotation = 1e-9;
+constexpr double kSameCost = 1e-12;
+void distinct_minima(std::vector<Solution>& solutions, const Solution* pose, double cost_scale);
+
 inline bool behind(const Solution& s, int n_points) { return 2 * s.n_positive_depth <= n_points; }
 
 // ---- Stage: the choice of the pose (cheirality, ties) ----------------------------------------

@@ -75,10 +75,14 @@ def check_result(res, inst, bearings=None, weights=None):
     assert int(res.iterations) >= 0
     sols = list(res.solutions)
     assert len(sols) >= 1, "no solutions returned"
-    costs = [s.cost for s in sols]
+    # solutions[0] is the pose returned, the others by increasing cost (types.h)
+    costs = [s.cost for s in sols[1:]]
     assert all(a <= b + tol_cost(b, scale) for a, b in zip(costs, costs[1:])), (
-        f"solutions not sorted by cost: {costs}"
+        f"solutions[1:] not sorted by cost: {costs}"
     )
+    assert np.array_equal(sols[0].R, res.R) and sols[0].cost == res.cost, (
+        "solutions[0] is not the pose returned")
+    costs = sorted(s.cost for s in sols)
     for k, s in enumerate(sols):
         check_pose_fields(s, f"solutions[{k}]")
         cs = O.eq1_cost(s.R, s.t, X, U, weights)

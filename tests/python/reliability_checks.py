@@ -79,21 +79,44 @@ def check_consistent(res, n_points=None):
             assert abs(res.rel_gap - expect) <= 1e-12 * abs(expect) + 1e-300
     assert res.iterations >= 0 and res.slice_iterations >= 0
     sols = list(res.solutions)
-    assert len(sols) >= 1, "no solutions"
-    costs = [s.cost for s in sols]
-    assert costs == sorted(costs), f"solutions not sorted: {costs}"
+    check_solutions(res)
     for k, s in enumerate(sols):
         check_rotation(s.R, s.q, f"solutions[{k}]")
         assert np.all(np.isfinite(s.t)) and math.isfinite(s.cost) and s.cost >= 0.0
         assert 0 <= s.n_positive_depth <= res.n_points
-    assert any(np.array_equal(s.R, res.R) and s.cost == res.cost for s in sols), (
-        "the returned pose is not among the solutions")
+    lowest = min(s.cost for s in sols)
     # in_front (issue 14): proven among the poses all in front; the global minimum is behind
     assert (st == "behind_camera" or getattr(res, "certificate", "none") == "in_front"
-            or res.cost <= costs[0] + tolerance(res, costs[0]))
+            or res.cost <= lowest + tolerance(res, lowest))
     if st == "behind_camera":
         assert not res.certified
     return st
+
+
+def rotation_angle(Ra, Rb) -> float:
+    """The angle of Ra^T Rb (rad), accurate near 0: 2 asin(|Ra - Rb|_F / (2 sqrt 2))."""
+    return 2.0 * math.asin(min(1.0, float(np.linalg.norm(np.asarray(Ra) - np.asarray(Rb)))
+                               / (2.0 * math.sqrt(2.0))))
+
+
+def check_solutions(res) -> None:
+    """PnPResult.solutions (include/sospnp/types.h): the returned pose first, the others by
+    increasing cost, no two the same minimum (rotations within 1e-9 rad, costs within
+    1e-12 max(cost_a, cost_b, cost_scale), equal counts in front)."""
+    sols = list(res.solutions)
+    assert len(sols) >= 1, "no solutions"
+    s0 = sols[0]
+    assert (np.array_equal(s0.R, res.R) and np.array_equal(s0.t, res.t) and s0.cost == res.cost
+            and s0.n_positive_depth == res.n_positive_depth), "solutions[0] is not the pose"
+    rest = [s.cost for s in sols[1:]]
+    assert rest == sorted(rest), f"solutions[1:] not sorted by cost: {rest}"
+    for a in range(len(sols)):
+        for b in range(a):
+            sa, sb = sols[a], sols[b]
+            same = (rotation_angle(sa.R, sb.R) < 1e-9
+                    and abs(sa.cost - sb.cost) <= 1e-12 * max(sa.cost, sb.cost, res.cost_scale)
+                    and sa.n_positive_depth == sb.n_positive_depth)
+            assert not same, f"solutions[{b}] and solutions[{a}] are the same minimum"
 
 
 def rigid(rng):

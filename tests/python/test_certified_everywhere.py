@@ -18,6 +18,10 @@ import oracles as O
 import pytest
 from helpers import depth_forms
 
+
+def _lowest(res):  # solutions[0] is the pose returned; the lowest minimum by cost
+    return min(res.solutions, key=lambda s: s.cost)
+
 sospnp = pytest.importorskip("sospnp")
 
 DATA = Path(__file__).resolve().parent / "data"
@@ -128,7 +132,7 @@ def test_nontight_fixture_behind_proven(d):
         assert res.status == "behind_camera" and not res.certified, where
         assert res.certificate == "no_pose_in_front", where
         assert most < 0 and not np.isfinite(front), where  # the oracle finds none either
-        s0 = res.solutions[0]
+        s0 = _lowest(res)
         assert abs(s0.cost - tm) <= REL * tm, where  # the heavy many-start minimum
         assert res.lower_bound <= tm + _tiny(scale), where
         assert s0.cost - res.lower_bound <= 1e-9 * scale + 1e-6 * s0.cost, where  # proven
@@ -207,7 +211,7 @@ def test_planar_twin_tie_no_behind_search():
         res = sospnp.solve_pnp(inst["points3d"], inst["points2d"], inst["K"])
         if res.status != "certified" or len(res.solutions) < 2:
             continue
-        s0 = res.solutions[0]
+        s0 = _lowest(res)
         if 2 * s0.n_positive_depth <= 8 and res.n_positive_depth == 8:
             hit += 1
             assert res.n_slices == 0, seed

@@ -14,6 +14,10 @@ import oracles as O
 import pytest
 from reliability_checks import angle, check_consistent, rigid, tolerance
 
+
+def _lowest(res):  # solutions[0] is the pose returned; the lowest minimum by cost
+    return min(res.solutions, key=lambda s: s.cost)
+
 sospnp = pytest.importorskip("sospnp")
 
 
@@ -181,7 +185,7 @@ def test_points_behind_camera(seed, noise):
         assert res.status == "certified" and res.n_positive_depth == 10
         return
     assert res.status == "behind_camera" and not res.certified
-    best = res.solutions[0]
+    best = _lowest(res)
     assert 2 * best.n_positive_depth <= 10
     if any(2 * s.n_positive_depth > 10 for s in res.solutions):
         assert 2 * res.n_positive_depth > 10  # returns a pose in front when one was found

@@ -12,6 +12,10 @@ import oracles as O
 import pytest
 from helpers import check_result, describe, solve, tol_cost
 
+
+def _lowest(res):  # solutions[0] is the pose returned; the lowest minimum by cost
+    return min(res.solutions, key=lambda s: s.cost)
+
 sospnp = pytest.importorskip("sospnp")
 
 KINDS = ["ordinary", "planar", "quasi_singular"]
@@ -56,9 +60,9 @@ def test_relaxation_matches_oracle(kind, n, noise, k):
     tol = tol_cost(o["cost"], scale)
 
     # the global minimum, to 1e-9 relative (the lowest of the minima returned)
-    assert abs(res.solutions[0].cost - o["cost"]) <= tol, (
-        f"{where}: sospnp cost {res.solutions[0].cost!r} vs oracle minimum {o['cost']!r} "
-        f"(diff {(res.solutions[0].cost - o['cost']) / scale:.3e} * trace P)"
+    assert abs(_lowest(res).cost - o["cost"]) <= tol, (
+        f"{where}: sospnp cost {_lowest(res).cost!r} vs oracle minimum {o['cost']!r} "
+        f"(diff {(_lowest(res).cost - o['cost']) / scale:.3e} * trace P)"
     )
     # the rigorous bound really is a lower bound (in_front: on the poses all in front, which
     # the behind-camera global minimum is not)
@@ -104,7 +108,7 @@ def test_weighted_matches_oracle(kind, n):
     res = sospnp.solve_pnp(inst["points3d"], bearings=inst["bearings"], weights=w)
     _, scale = check_result(res, inst, weights=w)
     o = O.global_min_oracle(inst["points3d"], inst["bearings"], w)
-    best = res.solutions[0].cost
+    best = _lowest(res).cost
     assert abs(best - o["cost"]) <= tol_cost(o["cost"], scale), f"{describe(inst, seed)}"
     assert res.certificate == "in_front" or res.lower_bound <= o["cost"] + 1e-12 * scale
     if 2 * O.n_positive_depth(o["R"], o["t"], inst["points3d"], inst["bearings"]) <= n:

@@ -38,6 +38,10 @@ import oracles as O
 import pytest
 from helpers import tol_cost
 
+
+def _lowest(res):  # solutions[0] is the pose returned; the lowest minimum by cost
+    return min(res.solutions, key=lambda s: s.cost)
+
 sospnp = pytest.importorskip("sospnp")
 
 DATA_FILE = Path(__file__).resolve().parent / "data" / "nontight.json"
@@ -131,7 +135,7 @@ def test_auto_finds_true_minimum(d):
     res = _solve(d, method="auto")
     assert res.n_slices > 0, "auto did not run the slices although Algorithm 1 could not certify"
     # the global minimum is found (first of the sorted solutions) ...
-    best = res.solutions[0]
+    best = _lowest(res)
     assert _same_min(best.cost, tm), f"solutions[0].cost {best.cost!r} vs true_min {tm!r}"
     assert _same_min(best.cost, o["cost"])
     # ... with a rigorous bound (over all poses; "in_front": over the poses with every depth
@@ -175,7 +179,7 @@ def test_slices_upper_bound(d, n_slices):
     assert res.upper_bound >= tm - _tiny(d), "an 'upper bound' below the true minimum"
     assert res.slice_bound >= res.upper_bound and res.upper_bound <= res.cost
     # the polished slice points reach the global minimum on every fixture
-    assert _same_min(res.solutions[0].cost, tm)
+    assert _same_min(_lowest(res).cost, tm)
     if d["front"]:
         assert res.status == "upper_bound", res.status
         assert _same_min(res.cost, tm)
@@ -327,14 +331,14 @@ def test_auto_returns_best_minimum_in_front_of_camera():
             relaxation_missed += 1
         if res.certificate == "in_front":  # issue 14: proven among the poses all in front
             assert res.status == "certified" and res.n_positive_depth == 4, seed
-            assert abs(res.solutions[0].cost - orc["cost"]) <= 1e-9 * orc["cost"] + 1e-15, seed
+            assert abs(_lowest(res).cost - orc["cost"]) <= 1e-9 * orc["cost"] + 1e-15, seed
             continue
         assert res.status == "behind_camera" and not res.certified, seed
         assert res.n_slices > 0, seed  # the slices ran
         assert 2 * res.n_positive_depth > 4, seed
         assert res.cost <= best_front * (1 + 1e-9) + 1e-15, (seed, res.cost, best_front)
-        # the global (behind-camera) minimum is still reported first in solutions
-        assert abs(res.solutions[0].cost - orc["cost"]) <= 1e-9 * orc["cost"] + 1e-15, seed
+        # the global (behind-camera) minimum is still among the solutions
+        assert abs(_lowest(res).cost - orc["cost"]) <= 1e-9 * orc["cost"] + 1e-15, seed
     # the cases that motivated this: Algorithm 1 alone returns a worse or behind-camera pose
     assert relaxation_missed >= 1
 
@@ -356,4 +360,4 @@ def test_behind_camera_fixture_finds_lowest_minimum_in_front(method):
     assert abs(res.cost - min(front)) <= 1e-9 * min(front)
     # every local minimum the oracle found is reported, the behind-camera global one first
     assert len(res.solutions) >= len(orc["minima"])
-    assert abs(res.solutions[0].cost - orc["cost"]) <= 1e-9 * orc["cost"]
+    assert abs(_lowest(res).cost - orc["cost"]) <= 1e-9 * orc["cost"]
