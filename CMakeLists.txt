@@ -103,6 +103,10 @@ if(SOSPNP_BUILD_PYTHON)
   target_link_libraries(_core PRIVATE sospnp)
   target_include_directories(_core PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/src)
   install(TARGETS _core LIBRARY DESTINATION sospnp)
+  # The native timing loops of bench/ (sospnp._bench), apart from the API module.
+  nanobind_add_module(_bench NB_STATIC python/bindings/bench.cc)
+  target_link_libraries(_bench PRIVATE sospnp)
+  install(TARGETS _bench LIBRARY DESTINATION sospnp)
   # Type stubs generated from the compiled module, shipped beside it.
   nanobind_add_stub(_core_stub MODULE _core OUTPUT _core.pyi PYTHON_PATH $<TARGET_FILE_DIR:_core>
                     DEPENDS _core)

@@ -9,7 +9,7 @@ Instances: points uniform in the camera-frame box [-2,2]x[-2,2]x[4,8], f = 800, 
 (320, 240), random rotation and translation (world = R^T (X_cam - t)), 1 px Gaussian pixel noise,
 seeded.  Times are per solve, in microseconds, from time.perf_counter_ns around each call, after
 warm-up, pooled over all repeats of all instances (median and mean).  The C++ loop row times the
-loop inside C++ (``sospnp._core.bench_solve_loop``): its median/mean are over the per-batch
+loop inside C++ (``sospnp._bench.bench_solve_loop``): its median/mean are over the per-batch
 averages it returns.  The SDPA column times only building sdpap's input from the 35 quartic
 coefficients plus ``sdpap.solve`` (P and the coefficients are computed beforehand, untimed).
 """
@@ -49,7 +49,7 @@ def load_sospnp():
         import sospnp  # noqa: WPS433
     except Exception as exc:  # ImportError, or a broken extension
         return None, None, f"import sospnp failed: {exc!r}"
-    core = getattr(sospnp, "_core", None)
+    core = getattr(sospnp, "_bench", None)
     loop = getattr(core, "bench_solve_loop", None) if core is not None else None
     return sospnp, loop, None
 
@@ -325,7 +325,7 @@ def main(argv=None) -> int:
     if sospnp is None:
         print(f"[bench_core] sospnp not available ({why}); its columns are n/a", file=sys.stderr)
     elif loop is None:
-        print("[bench_core] sospnp._core.bench_solve_loop missing; C++ loop column is n/a",
+        print("[bench_core] sospnp._bench.bench_solve_loop missing; C++ loop column is n/a",
               file=sys.stderr)
 
     load_before = os.getloadavg()

@@ -15,7 +15,7 @@ from pathlib import Path
 
 import numpy as np
 import sospnp
-from sospnp import _core
+from sospnp import _bench
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
@@ -43,7 +43,7 @@ def main() -> int:
                     method="relaxation", formulation=form, fast_certificate=False))
                 res[form] = r
                 iters[form].append(r.iterations)
-                t = _core.bench_solve_loop(X, U, 20, form, fast_certificate=False)
+                t = _bench.bench_solve_loop(X, U, 20, form, fast_certificate=False)
                 stats[form].append(t * 1e6)
             agree = max(agree,
                         abs(res["image"].cost - res["moment"].cost) / res["image"].cost_scale)

@@ -24,7 +24,7 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 import common  # noqa: E402
 import sospnp  # noqa: E402
-from sospnp import _core  # noqa: E402
+from sospnp import _bench  # noqa: E402
 
 F = common.F
 
@@ -77,10 +77,10 @@ def time_ratio(rng, ns, scenes):
             c = rig_scene(rng, n, n_cams=1)
 
             def rig(r, s=s):
-                return _core.bench_generalized_loop(s["X"], s["U"], s["C"], r, "auto")
+                return _bench.bench_generalized_loop(s["X"], s["U"], s["C"], r, "auto")
 
             def central(r, c=c):
-                return _core.bench_solve_loop(c["X"], c["U"], r, "image", "auto", True)
+                return _bench.bench_solve_loop(c["X"], c["U"], r, "image", "auto", True)
 
             reps = max(20, int(budget / max(rig(20), 1e-7)))
             g_best, c_best = np.inf, np.inf
@@ -187,7 +187,7 @@ def main():
         extra = tuple(int(v) for v in args.extra_ns.split(","))
         rows += time_ratio(np.random.default_rng(args.seed + 1), extra, args.scenes)
     lines += ["## Time per certified solve: rig vs central at the same n", "",
-              "Native loops (_core.bench_generalized_loop, _core.bench_solve_loop), method auto, "
+              "Native loops (_bench.bench_generalized_loop, _bench.bench_solve_loop), method auto, "
               "median over scenes of the best of 3 loop timings, rig and central interleaved. "
               "Rig: the scene above (2-4 cameras), 1 px noise; central: the same generator with "
               "one camera (every ray from one centre), same n, depths and noise.", "",

@@ -19,7 +19,7 @@ round so that load on the machine hits every row alike:
 * ``solve_pnp(X, bearings=U)``: the public call from bearings;
 * ``solve_pnp(X, x, camera=cam)``: the public call through a ``Camera`` (``Camera.from_K(K)``);
 * ``_core.solve(...)``: the binding alone, arguments already converted (no Python layer);
-* ``C++ loop (pixels)`` / ``C++ loop (bearings)``: ``_core.bench_solve_loop``, the same C++ work
+* ``C++ loop (pixels)`` / ``C++ loop (bearings)``: ``_bench.bench_solve_loop``, the same C++ work
   (unprojection through ``Camera::to_bearings`` and ``solve_pnp``) in a native loop: no
   Python, no conversion, no result object. Its rows are the mean over each batch of calls.
 * ``cv2.solvePnP(SQPNP)``: OpenCV's SQPnP on the same pixels and K;
@@ -64,9 +64,9 @@ def _rows(sospnp, inst, K):
         "solve_pnp(X, bearings=U)": lambda: sospnp.solve_pnp(X, bearings=U),
     }
     cam = sospnp.Camera.from_K(K)
+    opts = sospnp.SolveOptions()._native
     rows["solve_pnp(X, x, camera=cam)"] = lambda: sospnp.solve_pnp(X, x, camera=cam)
     if hasattr(core, "solve"):  # this tree: one binding for every input
-        opts = sospnp.SolveOptions()._native
         rows["_core.solve(X, x, K)"] = lambda: core.solve(X, x, K, None, opts)
     elif hasattr(core, "solve_pixels"):  # before: one binding per input kind
         rows["_core.solve(X, x, K)"] = lambda: core.solve_pixels(X, x, K, None, "auto")
@@ -82,7 +82,7 @@ def _rows(sospnp, inst, K):
     rows["solve_pnp(X, x, K) + .R .t"] = solve_read
     rows["estimate_pose_ransac(X, x, K)"] = lambda: sospnp.estimate_pose_ransac(X, x, K)
     nat = cam._native
-    rows["_core.ransac(X, x, cam)"] = lambda: core.ransac(X, x, nat, 4.0, 0.9999, 10000, 0, "auto",
+    rows["_core.ransac(X, x, cam)"] = lambda: core.ransac(X, x, nat, 4.0, 0.9999, 10000, 0, opts,
                                                           False, "none", 1.0, 0)
     return rows
 
@@ -90,7 +90,7 @@ def _rows(sospnp, inst, K):
 def _loops(sospnp, inst, K):
     """C++-loop rows: name -> callable(repeats) -> seconds per solve."""
     X, x, U = inst.points3d, inst.points2d, inst.bearings
-    f = sospnp._core.bench_solve_loop
+    f = sospnp._bench.bench_solve_loop
     loops = {"C++ loop (bearings)": lambda r: f(X, U, r, "image", "auto", True)}
     try:
         f(X, x, 1, "image", "auto", True, K)

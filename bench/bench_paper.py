@@ -11,7 +11,7 @@ Claims checked:
 
 * speed, "Algorithm 1 is ~10x faster than NPnP" (Figure 3 histograms): both relaxations timed
   (a) with OUR interior-point solver, through the C++ front door in a native loop
-  (``sospnp._core.bench_solve_loop(..., method=...)``: "relaxation" = Algorithm 1 image form
+  (``sospnp._bench.bench_solve_loop(..., method=...)``: "relaxation" = Algorithm 1 image form
   (21 variables), "relaxation"/"moment" (34 variables), "lasserre" = the 15x15 form, 66
   variables; each includes extraction, Newton polish and the certificate early stop), one
   repeat per instance, methods interleaved per instance; and (b) with SDPA (sdpa-python,
@@ -181,11 +181,11 @@ def main(argv=None):
     n_acc = args.n_accuracy or (30 if args.quick else 10000)
 
     import sospnp
-    from sospnp import _core
+    from sospnp import _bench
 
     t_start = time.time()
     insts = instances(max(n_ours, n_sdpa, n_acc), args.points, args.noise, args.seed)
-    ours = time_ours(insts[:n_ours], _core)
+    ours = time_ours(insts[:n_ours], _bench)
     t_ours = time.time() - t_start
     sdpa = time_sdpa(insts[:n_sdpa])
     t_sdpa = time.time() - t_start - t_ours

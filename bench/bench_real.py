@@ -229,7 +229,7 @@ def per_point(sizes, log):
     """C++ loop (bearings in): seconds per solve at each n; ns per point from the slope."""
     import sospnp
 
-    core = sospnp._core
+    core = sospnp._bench
     rng = np.random.default_rng(7)
     t = {}
     for n in sizes:
@@ -269,7 +269,7 @@ def undistort_and_overhead(cam, log):
         lines[-1] += f", `cv2.undistortPoints` {theirs:.1f} ns per point"
     inst = common.core_instance(10, rng)
     py = best_time(lambda: sospnp.solve_pnp(inst.points3d, bearings=inst.bearings), 200)
-    loop = min(sospnp._core.bench_solve_loop(inst.points3d, inst.bearings, 20, method="auto")
+    loop = min(sospnp._bench.bench_solve_loop(inst.points3d, inst.bearings, 20, method="auto")
                for _ in range(100)) * 1e6
     lines.append(f"- Python call, n = 10, bearings in: {py:.1f} us per `solve_pnp` vs "
                  f"{loop:.1f} us in the C++ loop: overhead {py - loop:.1f} us")

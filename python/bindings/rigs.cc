@@ -1,7 +1,8 @@
 // nanobind bindings of the multi-camera (generalized) API: solve_generalized_pnp and its batch,
 // gP3P, the rig (cameras + cam_from_rig), its LO-RANSAC, LM refinement and covariance. The
-// Python layer (sospnp/rig.py) checks shapes and dtypes; arrays arrive C-contiguous float64
-// ((n, d) row-major = Eigen's d x n column-major), camera indices as int32.
+// Python layer (sospnp/rig.py through sospnp._validation) checks every argument; arrays arrive
+// C-contiguous float64 ((n, d) row-major = Eigen's d x n column-major), camera indices as int32,
+// the options as a SolveOptionsNative.
 #include <nanobind/nanobind.h>
 #include <nanobind/ndarray.h>
 #include <nanobind/stl/optional.h>
@@ -9,10 +10,11 @@
 #include <nanobind/stl/vector.h>
 
 #include <algorithm>
-#include <chrono>
 #include <optional>
 #include <utility>
 
+#include "batch_arrays.h"
+#include "parse.h"
 #include "sospnp/generalized.h"
 #include "sospnp/gp3p.h"
 #include "sospnp/rig.h"
@@ -65,61 +67,13 @@ nb::ndarray<nb::numpy, double> rows_out(const Eigen::Matrix3Xd& m) {  // 3 x n -
   return nb::ndarray<nb::numpy, double>(buf, {n, 3}, owner);
 }
 
-sospnp::SolveOptions options(const std::string& method, int n_slices, int num_threads,
-                             bool fast_certificate) {
-  sospnp::SolveOptions o;
-  if (method == "auto")
-    o.method = sospnp::Method::kAuto;
-  else if (method == "relaxation")
-    o.method = sospnp::Method::kRelaxation;
-  else if (method == "slices")
-    o.method = sospnp::Method::kSlices;
-  else if (method == "lasserre")
-    o.method = sospnp::Method::kLasserre;
-  else
-    throw sospnp::InvalidInput("method: expected 'auto', 'relaxation', 'slices' or 'lasserre', got '" +
-                               method + "'");
-  if (n_slices < 2) throw sospnp::InvalidInput("n_slices: must be >= 2");
-  if (num_threads < 0) throw sospnp::InvalidInput("num_threads: must be >= 0");
-  o.n_slices = n_slices;
-  o.num_threads = num_threads;
-  o.fast_certificate = fast_certificate;
-  return o;
-}
-
-sospnp::Loss parse_loss(const std::string& s) {
-  if (s == "none") return sospnp::Loss::kNone;
-  if (s == "huber") return sospnp::Loss::kHuber;
-  if (s == "cauchy") return sospnp::Loss::kCauchy;
-  throw sospnp::InvalidInput("loss: expected 'none', 'huber' or 'cauchy', got '" + s + "'");
-}
-
-sospnp::RefineOptions refine_options(const std::string& loss, double loss_scale, int max_iterations) {
-  sospnp::RefineOptions o;
-  o.loss = parse_loss(loss);
-  o.loss_scale = loss_scale;
-  if (max_iterations < 1) throw sospnp::InvalidInput("max_iterations: must be >= 1");
-  o.max_iterations = max_iterations;
-  return o;
-}
-
-template <class T>
-std::pair<T*, nb::ndarray<nb::numpy, T>> new_array(std::initializer_list<size_t> shape) {
-  size_t total = 1;
-  for (size_t d : shape) total *= d;
-  T* buf = new T[std::max<size_t>(total, 1)];
-  nb::capsule owner(buf, [](void* p) noexcept { delete[] static_cast<T*>(p); });
-  return {buf, nb::ndarray<nb::numpy, T>(buf, shape.size(), shape.begin(), owner)};
-}
-
 }  // namespace
 
 void bind_rig(nb::module_& m) {
   m.def(
       "solve_generalized",
       [](RowsX3 points3d, RowsX3 bearings, RowsX3 origins, std::optional<Vec> weights,
-         const std::string& method, int n_slices, int num_threads, bool fast_certificate) {
-        const auto opt = options(method, n_slices, num_threads, fast_certificate);
+         const sospnp::SolveOptions& opt) {
         const auto X = cols3(points3d);
         const auto U = cols3(bearings);
         const auto C = cols3(origins);
@@ -131,8 +85,7 @@ void bind_rig(nb::module_& m) {
         }
         return sospnp::solve_generalized_pnp(X, U, C, Eigen::VectorXd(), opt);
       },
-      "points3d"_a, "bearings"_a, "origins"_a, "weights"_a.none(), "method"_a = "auto", "n_slices"_a = 100,
-      "num_threads"_a = 0, "fast_certificate"_a = true);
+      "points3d"_a, "bearings"_a, "origins"_a, "weights"_a.none(), "options"_a);
 
   m.def(
       "gp3p",
@@ -184,21 +137,20 @@ void bind_rig(nb::module_& m) {
   m.def(
       "solve_rig",
       [](RowsX3 points3d, Rows observations, Index camera_index, const sospnp::Rig& rig,
-         const std::string& method, int n_slices, int num_threads, bool fast_certificate) {
-        const auto opt = options(method, n_slices, num_threads, fast_certificate);
+         const sospnp::SolveOptions& opt) {
         const auto X = cols3(points3d);
         const auto obs = cols(observations);
         const auto idx = index(camera_index);
         nb::gil_scoped_release release;
         return sospnp::solve_rig_pnp(X, obs, idx, rig, opt);
       },
-      "points3d"_a, "observations"_a, "camera_index"_a, "rig"_a, "method"_a = "auto", "n_slices"_a = 100,
-      "num_threads"_a = 0, "fast_certificate"_a = true);
+      "points3d"_a, "observations"_a, "camera_index"_a, "rig"_a, "options"_a,
+      "solve_rig_pnp: the rays of the rig's cameras, then solve_generalized_pnp.");
 
   m.def(
       "generalized_ransac",
       [](RowsX3 points3d, Rows observations, Index camera_index, const sospnp::Rig& rig, double threshold,
-         double confidence, int max_iterations, uint64_t seed, const std::string& method, bool refine,
+         double confidence, int max_iterations, uint64_t seed, const sospnp::SolveOptions& solve, bool refine,
          const std::string& loss, double loss_scale, int min_iterations) {
         sospnp::RansacOptions o;
         o.threshold = threshold;
@@ -206,9 +158,9 @@ void bind_rig(nb::module_& m) {
         o.max_iterations = max_iterations;
         o.min_iterations = min_iterations;
         o.seed = seed;
-        o.solve = options(method, 100, 0, true);
+        o.solve = solve;
         o.refine_lm = refine;
-        o.refine = refine_options(loss, loss_scale, 100);
+        o.refine = sospnp_py::refine_options(loss, loss_scale, 100);
         const auto X = cols3(points3d);
         const auto obs = cols(observations);
         const auto idx = index(camera_index);
@@ -216,14 +168,14 @@ void bind_rig(nb::module_& m) {
         return sospnp::estimate_generalized_pose_ransac(X, obs, idx, rig, o);
       },
       "points3d"_a, "observations"_a, "camera_index"_a, "rig"_a, "threshold"_a, "confidence"_a,
-      "max_iterations"_a, "seed"_a, "method"_a = "auto", "refine"_a = false, "loss"_a = "none",
-      "loss_scale"_a = 1.0, "min_iterations"_a = 0);
+      "max_iterations"_a, "seed"_a, "options"_a, "refine"_a = false, "loss"_a = "none", "loss_scale"_a = 1.0,
+      "min_iterations"_a = 0);
 
   m.def(
       "refine_generalized_lm",
       [](RowsX3 points3d, Rows observations, Index camera_index, const sospnp::Rig& rig, Mat3 R, Vec3 t,
          const std::string& loss, double loss_scale, int max_iterations) {
-        const auto o = refine_options(loss, loss_scale, max_iterations);
+        const auto o = sospnp_py::refine_options(loss, loss_scale, max_iterations);
         const auto X = cols3(points3d);
         const auto obs = cols(observations);
         const auto idx = index(camera_index);
@@ -257,9 +209,8 @@ void bind_rig(nb::module_& m) {
 
   m.def(
       "solve_generalized_batch",
-      [](RowsX3 points3d, RowsX3 bearings, RowsX3 origins, Offsets offsets, const std::string& method,
+      [](RowsX3 points3d, RowsX3 bearings, RowsX3 origins, Offsets offsets, const sospnp::SolveOptions& opt,
          int num_threads) {
-        const auto opt = options(method, 100, 0, true);
         const size_t N = points3d.shape(0);
         if (bearings.shape(0) != N || origins.shape(0) != N)
           throw sospnp::InvalidInput("bearings, origins: one row per point");
@@ -272,52 +223,12 @@ void bind_rig(nb::module_& m) {
         if (in.m < 0) throw sospnp::InvalidInput("offsets: need at least one entry");
         if (offsets.data()[in.m] != static_cast<int64_t>(N))
           throw sospnp::InvalidInput("offsets: last entry must equal the number of points");
-        const size_t mm = static_cast<size_t>(in.m);
-        auto [R, R_arr] = new_array<double>({mm, 3, 3});
-        auto [t, t_arr] = new_array<double>({mm, 3});
-        auto [q, q_arr] = new_array<double>({mm, 4});
-        auto [cost, cost_arr] = new_array<double>({mm});
-        auto [lb, lb_arr] = new_array<double>({mm});
-        auto [gap, gap_arr] = new_array<double>({mm});
-        auto [cert, cert_arr] = new_array<uint8_t>({mm});
-        auto [status, status_arr] = new_array<int8_t>({mm});
-        auto [iters, iters_arr] = new_array<int32_t>({mm});
-        const sospnp::BatchOutputView out{R, t, q, cost, lb, gap, cert, status, iters};
+        sospnp_py::BatchArrays out(static_cast<size_t>(in.m));
         {
           nb::gil_scoped_release release;
-          sospnp::solve_generalized_pnp_batch(in, opt, num_threads, out);
+          sospnp::solve_generalized_pnp_batch(in, opt, num_threads, out.view);
         }
-        nb::dict d;
-        d["R"] = R_arr;
-        d["t"] = t_arr;
-        d["q"] = q_arr;
-        d["cost"] = cost_arr;
-        d["lower_bound"] = lb_arr;
-        d["gap"] = gap_arr;
-        d["certified"] = cert_arr;
-        d["status"] = status_arr;
-        d["iterations"] = iters_arr;
-        return d;
+        return out.arrays;
       },
-      "points3d"_a, "bearings"_a, "origins"_a, "offsets"_a, "method"_a, "num_threads"_a);
-
-  m.def(
-      "bench_generalized_loop",
-      [](RowsX3 points3d, RowsX3 bearings, RowsX3 origins, int repeats, const std::string& method) {
-        if (repeats < 1) throw sospnp::InvalidInput("repeats: must be >= 1");
-        const auto opt = options(method, 100, 0, true);
-        const auto X = cols3(points3d);
-        const auto U = cols3(bearings);
-        const auto C = cols3(origins);
-        nb::gil_scoped_release release;
-        double sink = 0;
-        const auto t0 = std::chrono::steady_clock::now();
-        for (int k = 0; k < repeats; ++k)
-          sink += sospnp::solve_generalized_pnp(X, U, C, Eigen::VectorXd(), opt).cost;
-        const auto t1 = std::chrono::steady_clock::now();
-        if (!(sink == sink)) return -1.0;
-        return std::chrono::duration<double>(t1 - t0).count() / repeats;
-      },
-      "points3d"_a, "bearings"_a, "origins"_a, "repeats"_a, "method"_a = "auto",
-      "Seconds per solve of the C++ solve_generalized_pnp in a native loop (for benchmarks).");
+      "points3d"_a, "bearings"_a, "origins"_a, "offsets"_a, "options"_a, "num_threads"_a);
 }

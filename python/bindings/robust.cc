@@ -11,6 +11,7 @@
 #include <cstdio>
 
 #include "numpy_out.h"
+#include "parse.h"
 #include "sospnp/camera.h"
 #include "sospnp/ransac.h"
 #include "sospnp/refine.h"
@@ -51,30 +52,7 @@ nb::ndarray<nb::numpy, double> rows_out(const Eigen::MatrixXd& m) {
 
 using sospnp_py::to_array;
 
-sospnp::Loss parse_loss(const std::string& s) {
-  if (s == "none") return sospnp::Loss::kNone;
-  if (s == "huber") return sospnp::Loss::kHuber;
-  if (s == "cauchy") return sospnp::Loss::kCauchy;
-  throw sospnp::InvalidInput("loss: expected 'none', 'huber' or 'cauchy', got '" + s + "'");
-}
-
-sospnp::RefineOptions refine_options(const std::string& loss, double loss_scale, int max_iterations) {
-  sospnp::RefineOptions o;
-  o.loss = parse_loss(loss);
-  o.loss_scale = loss_scale;
-  if (max_iterations < 1) throw sospnp::InvalidInput("max_iterations: must be >= 1");
-  o.max_iterations = max_iterations;
-  return o;
-}
-
-sospnp::Method parse_method(const std::string& m) {
-  if (m == "auto") return sospnp::Method::kAuto;
-  if (m == "relaxation") return sospnp::Method::kRelaxation;
-  if (m == "slices") return sospnp::Method::kSlices;
-  if (m == "lasserre") return sospnp::Method::kLasserre;
-  throw sospnp::InvalidInput("method: expected 'auto', 'relaxation', 'slices' or 'lasserre', got '" + m +
-                             "'");
-}
+using sospnp_py::refine_options;
 
 }  // namespace
 
@@ -192,8 +170,8 @@ void bind_robust(nb::module_& m) {
   m.def(
       "ransac",
       [](Rows points3d, Rows observations, nb::handle camera_or_K, double threshold, double confidence,
-         int max_iterations, uint64_t seed, const std::string& method, bool refine, const std::string& loss,
-         double loss_scale, int min_iterations) {
+         int max_iterations, uint64_t seed, const sospnp::SolveOptions& solve, bool refine,
+         const std::string& loss, double loss_scale, int min_iterations) {
         // camera_or_K: a CameraNative, or a C-contiguous float64 3x3 K (sospnp.robust has
         // checked its layout), the pinhole Camera::from_K(K) made here (checked there): no
         // Python Camera object for the K path.
@@ -212,7 +190,7 @@ void bind_robust(nb::module_& m) {
         o.max_iterations = max_iterations;
         o.min_iterations = min_iterations;
         o.seed = seed;
-        o.solve.method = parse_method(method);
+        o.solve = solve;
         o.refine_lm = refine;
         o.refine = refine_options(loss, loss_scale, 100);
         const Eigen::Matrix3Xd X = cols3(points3d, "points3d");
@@ -223,8 +201,7 @@ void bind_robust(nb::module_& m) {
         return sospnp::estimate_pose_ransac(X, obs, camera, o);
       },
       "points3d"_a, "observations"_a, "camera"_a, "threshold"_a, "confidence"_a, "max_iterations"_a, "seed"_a,
-      "method"_a = "auto", "refine"_a = false, "loss"_a = "none", "loss_scale"_a = 1.0,
-      "min_iterations"_a = 0);
+      "options"_a, "refine"_a = false, "loss"_a = "none", "loss_scale"_a = 1.0, "min_iterations"_a = 0);
 
   nb::class_<sospnp::RefineResult>(m, "RefineResultNative")
       .def_prop_ro("R", [](const sospnp::RefineResult& r) { return to_array(r.R); })

@@ -1,7 +1,7 @@
-// nanobind module sospnp._core: thin wrappers over the C++ API. solve() takes arrays that are
-// already C-contiguous float64 as they are and sends anything else once through
-// sospnp._validation (conversion or a named error); the values are checked in C++ and the solve
-// runs with the GIL released.
+// nanobind module sospnp._core: thin wrappers over the C++ API. The arguments arrive checked and
+// converted by sospnp._validation (C-contiguous float64 of the right shape; the options as a
+// SolveOptionsNative); the values are checked in C++ and the solve runs with the GIL released.
+// The benchmark loops are in bench.cc (sospnp._bench).
 #include <nanobind/nanobind.h>
 #include <nanobind/ndarray.h>
 #include <nanobind/stl/optional.h>
@@ -10,11 +10,12 @@
 #include <nanobind/stl/vector.h>
 
 #include <algorithm>
-#include <chrono>
 #include <initializer_list>
 #include <utility>
 
+#include "batch_arrays.h"
 #include "numpy_out.h"
+#include "parse.h"
 #include "sospnp/sospnp.h"
 // Test hook only (_localized_bound): the localized SOS bound of the in-front and wedge proofs.
 #include "geometry/cost.h"
@@ -28,7 +29,6 @@ namespace {
 
 using RowsX3 = nb::ndarray<const double, nb::numpy, nb::shape<-1, 3>, nb::c_contig, nb::device::cpu>;
 using Vec = nb::ndarray<const double, nb::numpy, nb::shape<-1>, nb::c_contig, nb::device::cpu>;
-using Mat3 = nb::ndarray<const double, nb::numpy, nb::shape<3, 3>, nb::c_contig, nb::device::cpu>;
 
 Eigen::Map<const Eigen::Matrix3Xd> as_cols(const RowsX3& a) {
   return Eigen::Map<const Eigen::Matrix3Xd>(a.data(), 3, static_cast<Eigen::Index>(a.shape(0)));
@@ -57,42 +57,10 @@ namespace {
 
 using sospnp_py::to_array;
 
-sospnp::SolveOptions make_options(const std::string& method, const std::string& formulation,
-                                  int n_slices = 100, int num_threads = 0, bool fast_certificate = true) {
-  sospnp::SolveOptions o;
-  o.fast_certificate = fast_certificate;
-  if (method == "auto")
-    o.method = sospnp::Method::kAuto;
-  else if (method == "relaxation")
-    o.method = sospnp::Method::kRelaxation;
-  else if (method == "slices")
-    o.method = sospnp::Method::kSlices;
-  else if (method == "lasserre")
-    o.method = sospnp::Method::kLasserre;
-  else
-    throw std::invalid_argument("method: unknown method '" + method +
-                                "' (expected 'auto', 'relaxation', 'slices' or 'lasserre')");
-  if (n_slices < 2) throw std::invalid_argument("n_slices: must be >= 2");
-  if (num_threads < 0) throw std::invalid_argument("num_threads: must be >= 0");
-  o.n_slices = n_slices;
-  o.num_threads = num_threads;
-  if (formulation == "image")
-    o.formulation = sospnp::Formulation::kImage;
-  else if (formulation == "moment")
-    o.formulation = sospnp::Formulation::kMoment;
-  else
-    throw std::invalid_argument("formulation: expected 'image' or 'moment', got '" + formulation + "'");
-  return o;
-}
-
-// ---- Arguments. Arrays that are already C-contiguous float64 of the right shape are used as they
-// are (no copy, no Python); anything else goes once through sospnp._validation, which converts
-// it or raises the ValueError / TypeError naming the argument. Values (finiteness, counts, K)
-// are checked once, in C++ (InvalidInput -> ValueError).
+// ---- Arguments: C-contiguous float64 arrays, borrowed as they are (sospnp._validation has made
+// them so; anything else is a TypeError naming the argument, never a conversion here).
 
 using Flat = nb::ndarray<const double, nb::numpy, nb::ndim<2>, nb::c_contig, nb::device::cpu>;
-
-nb::object validation(const char* fn) { return nb::module_::import_("sospnp._validation").attr(fn); }
 
 // A C-contiguous float64 array borrowed through the buffer protocol: one PyObject_GetBuffer, where
 // an nb::ndarray cast calls numpy's __dlpack__ (a method call and a capsule per argument, ~0.2 us).
@@ -134,29 +102,27 @@ class Borrowed {
 };
 static_assert(PY_LITTLE_ENDIAN, "the '<d' format check assumes a little-endian host");
 
-// (n, cols) rows: as they are, or once through sospnp._validation.as_rows (converts or raises).
+[[noreturn]] void not_converted(const char* name, const char* what) {
+  throw nb::type_error((std::string(name) + ": expected " + what +
+                        " as a C-contiguous float64 array (sospnp._validation converts it)")
+                           .c_str());
+}
+
+// (n, cols) rows.
 void rows_arg(Borrowed& out, nb::handle a, const char* name, size_t cols) {
-  const auto c = static_cast<Py_ssize_t>(cols);
-  if (out.take(a, 2, c)) return;
-  if (!out.take(validation("as_rows")(a, name, cols), 2, c))
-    throw std::runtime_error(std::string(name) + ": conversion failed");
+  if (!out.take(a, 2, static_cast<Py_ssize_t>(cols))) not_converted(name, cols == 3 ? "(n, 3)" : "(n, 2)");
 }
 
 // (n,) weights or none; the length is checked by solve_pnp.
-bool weights_arg(Borrowed& out, nb::handle w, size_t n) {
+bool weights_arg(Borrowed& out, nb::handle w) {
   if (w.is_none()) return false;
-  if (out.take(w, 1)) return true;
-  if (!out.take(validation("as_vector")(w, "weights", n), 1))
-    throw std::runtime_error("weights: conversion failed");
+  if (!out.take(w, 1)) not_converted("weights", "(n,)");
   return true;
 }
 
 Eigen::Matrix3d mat3_arg(nb::handle K, const char* name) {
   Borrowed b;
-  if (!(b.take(K, 2, 3) && b.shape(0) == 3)) {
-    if (!b.take(validation("as_camera_matrix")(K, name), 2, 3) || b.shape(0) != 3)
-      throw std::runtime_error(std::string(name) + ": conversion failed");
-  }
+  if (!(b.take(K, 2, 3) && b.shape(0) == 3)) not_converted(name, "(3, 3)");
   return Eigen::Map<const Eigen::Matrix<double, 3, 3, Eigen::RowMajor>>(b.data());
 }
 
@@ -184,7 +150,7 @@ sospnp::PnPResult solve(nb::handle points3d, nb::handle observations, nb::handle
   if (obs.shape(0) != n)
     throw sospnp::InvalidInput(std::string(name) + ": expected " + std::to_string(n) +
                                " rows (one per 3D point), got " + std::to_string(obs.shape(0)));
-  const bool has_w = weights_arg(w, weights, n);
+  const bool has_w = weights_arg(w, weights);
   const auto N = static_cast<Eigen::Index>(n);
   const Eigen::Map<const Eigen::Matrix3Xd> Xm(X.data(), 3, N);
   const Eigen::Map<const Eigen::VectorXd> wm(has_w ? w.data() : nullptr,
@@ -194,15 +160,6 @@ sospnp::PnPResult solve(nb::handle points3d, nb::handle observations, nb::handle
   const Eigen::Matrix3Xd U =
       cam->to_bearings(Eigen::Map<const Eigen::MatrixXd>(obs.data(), static_cast<Eigen::Index>(dim), N));
   return sospnp::solve_pnp(Xm, U, wm, options);
-}
-
-template <class T>
-std::pair<T*, nb::ndarray<nb::numpy, T>> new_array(std::initializer_list<size_t> shape) {
-  size_t total = 1;
-  for (size_t d : shape) total *= d;
-  T* buf = new T[std::max<size_t>(total, 1)];
-  nb::capsule owner(buf, [](void* p) noexcept { delete[] static_cast<T*>(p); });
-  return {buf, nb::ndarray<nb::numpy, T>(buf, shape.size(), shape.begin(), owner)};
 }
 
 using Offsets = nb::ndarray<const int64_t, nb::numpy, nb::shape<-1>, nb::c_contig, nb::device::cpu>;
@@ -223,60 +180,12 @@ nb::dict solve_batch(RowsX3 points3d, Flat observations, Offsets offsets, std::o
   if (in.m < 0) throw std::invalid_argument("offsets: need at least one entry");
   if (offsets.data()[in.m] != static_cast<int64_t>(points3d.shape(0)))
     throw std::invalid_argument("offsets: last entry must equal the number of points");
-  const size_t m = static_cast<size_t>(in.m);
-  auto [R, R_arr] = new_array<double>({m, 3, 3});
-  auto [t, t_arr] = new_array<double>({m, 3});
-  auto [q, q_arr] = new_array<double>({m, 4});
-  auto [cost, cost_arr] = new_array<double>({m});
-  auto [lb, lb_arr] = new_array<double>({m});
-  auto [gap, gap_arr] = new_array<double>({m});
-  auto [cert, cert_arr] = new_array<uint8_t>({m});
-  auto [status, status_arr] = new_array<int8_t>({m});
-  auto [iters, iters_arr] = new_array<int32_t>({m});
-  const sospnp::BatchOutputView out{R, t, q, cost, lb, gap, cert, status, iters};
+  sospnp_py::BatchArrays out(static_cast<size_t>(in.m));
   {
     nb::gil_scoped_release release;
-    sospnp::solve_pnp_batch(in, opt, num_threads, out);
+    sospnp::solve_pnp_batch(in, opt, num_threads, out.view);
   }
-  nb::dict d;
-  d["R"] = R_arr;
-  d["t"] = t_arr;
-  d["q"] = q_arr;
-  d["cost"] = cost_arr;
-  d["lower_bound"] = lb_arr;
-  d["gap"] = gap_arr;
-  d["certified"] = cert_arr;
-  d["status"] = status_arr;
-  d["iterations"] = iters_arr;
-  return d;
-}
-
-// With K, the observations are pixels and each solve includes the K path of the Python call
-// (Camera::from_K, Camera::to_bearings); without, they are bearings.
-double bench_solve_loop(RowsX3 points3d, Flat observations, int repeats, const std::string& formulation,
-                        const std::string& method, bool fast_certificate, std::optional<Mat3> K) {
-  if (repeats < 1) throw std::invalid_argument("repeats: must be >= 1");
-  const auto opt = make_options(method, formulation, 100, 0, fast_certificate);
-  const auto X = as_cols(points3d);
-  const auto n = static_cast<Eigen::Index>(observations.shape(0));
-  const auto dim = static_cast<Eigen::Index>(observations.shape(1));
-  if (n != X.cols() || dim != (K ? 2 : 3))
-    throw sospnp::InvalidInput("observations: expected (n, 2) pixels with K or (n, 3) bearings");
-  const Eigen::Map<const Eigen::MatrixXd> obs(observations.data(), dim, n);
-  Eigen::Matrix3d Km = Eigen::Matrix3d::Identity();
-  if (K) Km = Eigen::Map<const Eigen::Matrix<double, 3, 3, Eigen::RowMajor>>(K->data());
-  nb::gil_scoped_release release;
-  double sink = 0;
-  const auto t0 = std::chrono::steady_clock::now();
-  for (int k = 0; k < repeats; ++k) {
-    if (K)
-      sink += sospnp::solve_pnp(X, sospnp::Camera::from_K(Km).to_bearings(obs), opt).cost;
-    else
-      sink += sospnp::solve_pnp(X, Eigen::Map<const Eigen::Matrix3Xd>(observations.data(), 3, n), opt).cost;
-  }
-  const auto t1 = std::chrono::steady_clock::now();
-  if (!(sink == sink)) return -1.0;  // keep the loop observable
-  return std::chrono::duration<double>(t1 - t0).count() / repeats;
+  return out.arrays;
 }
 
 }  // namespace
@@ -338,7 +247,8 @@ NB_MODULE(_core, m) {
       .def_ro("n_points", &sospnp::PnPResult::n_points)
       .def_ro("n_positive_depth", &sospnp::PnPResult::n_positive_depth,
               "points in front of the camera at (R, t)")
-      .def_ro("solutions", &sospnp::PnPResult::solutions, "distinct minima found, sorted by cost")
+      .def_ro("solutions", &sospnp::PnPResult::solutions,
+              "the distinct minima found: solutions[0] the pose returned, the others by cost")
       .def("__repr__", [](const sospnp::PnPResult& r) {
         char buf[256];
         std::snprintf(buf, sizeof buf,
@@ -347,25 +257,48 @@ NB_MODULE(_core, m) {
         return std::string(buf);
       });
 
+  // Every field of the C++ struct (include/sospnp/types.h); the values are checked by name in
+  // sospnp.options (SolveOptions), the enumerations parsed once here (parse.h).
   nb::class_<sospnp::SolveOptions>(m, "SolveOptionsNative",
                                    "C++ sospnp::SolveOptions (use sospnp.SolveOptions).")
       .def(
           "__init__",
           [](sospnp::SolveOptions* self, const std::string& method, const std::string& formulation,
-             int n_slices, int num_threads, bool fast_certificate) {
-            new (self) sospnp::SolveOptions(
-                make_options(method, formulation, n_slices, num_threads, fast_certificate));
+             int n_slices, int num_threads, bool fast_certificate, double certify_abs_tolerance,
+             double certify_rel_tolerance, int max_wedges, int max_depth_constraints, int sdp_max_iterations,
+             double sdp_gap_tolerance, double sdp_stall_tolerance, double sdp_step_fraction) {
+            sospnp::SolveOptions o;
+            o.method = sospnp_py::parse_method(method);
+            o.formulation = sospnp_py::parse_formulation(formulation);
+            o.n_slices = n_slices;
+            o.num_threads = num_threads;
+            o.fast_certificate = fast_certificate;
+            o.certify_abs_tolerance = certify_abs_tolerance;
+            o.certify_rel_tolerance = certify_rel_tolerance;
+            o.max_wedges = max_wedges;
+            o.max_depth_constraints = max_depth_constraints;
+            o.sdp.max_iterations = sdp_max_iterations;
+            o.sdp.gap_tolerance = sdp_gap_tolerance;
+            o.sdp.stall_tolerance = sdp_stall_tolerance;
+            o.sdp.step_fraction = sdp_step_fraction;
+            new (self) sospnp::SolveOptions(o);
           },
-          "method"_a = "auto", "formulation"_a = "image", "n_slices"_a = 100, "num_threads"_a = 0,
-          "fast_certificate"_a = true)
+          "method"_a, "formulation"_a, "n_slices"_a, "num_threads"_a, "fast_certificate"_a,
+          "certify_abs_tolerance"_a, "certify_rel_tolerance"_a, "max_wedges"_a, "max_depth_constraints"_a,
+          "sdp_max_iterations"_a, "sdp_gap_tolerance"_a, "sdp_stall_tolerance"_a, "sdp_step_fraction"_a)
       .def_ro("n_slices", &sospnp::SolveOptions::n_slices)
       .def_ro("num_threads", &sospnp::SolveOptions::num_threads)
-      .def_ro("fast_certificate", &sospnp::SolveOptions::fast_certificate);
+      .def_ro("fast_certificate", &sospnp::SolveOptions::fast_certificate)
+      .def_ro("certify_abs_tolerance", &sospnp::SolveOptions::certify_abs_tolerance)
+      .def_ro("certify_rel_tolerance", &sospnp::SolveOptions::certify_rel_tolerance)
+      .def_ro("max_wedges", &sospnp::SolveOptions::max_wedges)
+      .def_ro("max_depth_constraints", &sospnp::SolveOptions::max_depth_constraints)
+      .def_prop_ro("sdp_max_iterations", [](const sospnp::SolveOptions& o) { return o.sdp.max_iterations; });
 
   m.def("solve", &solve, "points3d"_a, "observations"_a, "camera"_a.none(), "weights"_a.none(), "options"_a,
         "One certified solve: observations are bearings (camera None) or go through the camera "
-        "(a CameraNative, or a 3x3 K: a pinhole camera) to bearings; then solve_pnp. Arrays that are "
-        "not C-contiguous float64 are converted by sospnp._validation.");
+        "(a CameraNative, or a 3x3 K: a pinhole camera) to bearings; then solve_pnp. Arrays: "
+        "C-contiguous float64 (sospnp._validation converts them).");
   m.def("solve_batch", &solve_batch, "points3d"_a, "observations"_a, "offsets"_a, "K"_a.none(), "options"_a,
         "num_threads"_a);
   m.def(
@@ -377,10 +310,6 @@ NB_MODULE(_core, m) {
         return names;
       },
       "Status names indexed by the integer codes of batch results.");
-  m.def("bench_solve_loop", &bench_solve_loop, "points3d"_a, "observations"_a, "repeats"_a,
-        "formulation"_a = "image", "method"_a = "relaxation", "fast_certificate"_a = true, "K"_a = nb::none(),
-        "Seconds per solve of the C++ solve_pnp in a native loop (for benchmarks); with K the "
-        "observations are pixels and each solve includes Camera::from_K(K).to_bearings.");
   m.def(
       "_localized_bound",
       [](const RowsX3& points3d, const RowsX3& bearings, const std::vector<int>& depth_points,

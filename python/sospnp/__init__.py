@@ -16,10 +16,17 @@ from typing import TYPE_CHECKING, Any, Literal, Optional, Union, overload
 
 from . import _core
 from ._core import PnPResult, Solution
-from ._validation import as_rows
+from ._validation import (
+    as_camera_matrix,
+    check_camera,
+    check_observations,
+    check_points3d,
+    check_refine_loss,
+    check_weights,
+)
 from .batch import STATUS_NAMES, BatchResult, solve_pnp_batch
 from .camera import Camera
-from .options import SolveOptions, native_options
+from .options import SdpOptions, SolveOptions, native_options
 from .rig import (
     Rig,
     estimate_generalized_pose_ransac,
@@ -31,8 +38,6 @@ from .rig import (
 from .robust import (
     RansacResult,
     RefinedResult,
-    as_camera_arg,
-    check_loss,
     estimate_pose_ransac,
     pose_covariance,
     refine_pose,
@@ -46,6 +51,7 @@ __all__ = [
     "solve_pnp",
     "solve_pnp_batch",
     "SolveOptions",
+    "SdpOptions",
     "PnPResult",
     "Solution",
     "BatchResult",
@@ -190,7 +196,9 @@ def solve_pnp(
 
     Returns a :class:`PnPResult` with ``R``, ``t``, ``q`` (w, x, y, z), ``cost`` (Eq. 1 at the
     pose), ``lower_bound`` (rigorous), ``gap``, ``rel_gap``, ``certified``, ``status``,
-    ``iterations`` and ``solutions`` (all minima found, sorted by cost). ``certified`` is True
+    ``iterations`` and ``solutions`` (the distinct minima found: ``solutions[0]`` is the pose
+    returned, the others follow by increasing cost; see include/sospnp/types.h for the
+    tolerance that makes two minima the same). ``certified`` is True
     only when ``gap <= 1e-9 * cost_scale + 1e-6 * cost``, which proves that no pose has a cost
     below ``cost - gap``.
 
@@ -202,43 +210,34 @@ def solve_pnp(
     Raises ValueError or TypeError naming the offending argument on invalid input.
     """
     opts = native_options(options, method, n_slices, num_threads, fast_certificate)
-    cam: Any  # None (bearings), a CameraNative, or a K for C++ Camera::from_K
+    loss_scale = check_refine_loss(refine, loss, loss_scale)
+    X = check_points3d(points3d)
+    n = X.shape[0]
+    camera_obj: Optional[Camera] = None
+    cam: Any  # None (bearings), a CameraNative, or a checked K for C++ Camera::from_K
     if bearings is not None:
         if points2d is not None or K is not None or camera is not None:
             raise ValueError("bearings: give bearings alone, or points2d with K or camera, "
                              "not both")
-        cam, obs = None, bearings
+        cam, obs = None, check_observations(bearings, "bearings", 3, n)
     elif points2d is None:
         raise ValueError("points2d: give points2d with K or camera, or bearings")
     elif camera is not None:
         if K is not None:
             raise ValueError("camera: give camera or K, not both")
-        cam, obs = (camera if type(camera) is Camera else as_camera_arg(camera))._native, points2d
+        camera_obj = check_camera(camera)
+        cam = camera_obj._native
+        obs = check_observations(points2d, "points2d", camera_obj.observation_dim, n)
     elif K is not None:
-        cam, obs = K, points2d  # a 3x3 K: the pinhole camera Camera::from_K(K), in C++
+        # a 3x3 K: the pinhole camera Camera::from_K(K), made and checked in C++
+        cam, obs = as_camera_matrix(K, "K"), check_observations(points2d, "points2d", 2, n)
     else:
         raise ValueError("K: a 3x3 camera matrix (or camera=) is required with points2d")
-    if refine is None:
-        if type(loss) is not str or loss != "none" or loss_scale != 1.0:
-            raise ValueError("loss: loss= and loss_scale= apply only with refine='lm'")
-        return _solve(points3d, obs, cam, weights, opts)
-    if not isinstance(refine, str) or refine not in ("none", "lm"):
-        raise ValueError(f"refine: expected None, 'none' or 'lm', got {refine!r}")
-    if refine == "none":
-        return solve_pnp(points3d, points2d, K, bearings=bearings, weights=weights, camera=camera,
-                         options=options, method=method, n_slices=n_slices,
-                         num_threads=num_threads, fast_certificate=fast_certificate,
-                         loss=loss, loss_scale=loss_scale)
-    scale = check_loss(loss, loss_scale)
-    if bearings is not None:
-        camera_obj = Camera("bearing")
-    elif camera is not None:
-        camera_obj = camera if type(camera) is Camera else as_camera_arg(camera)
-    else:
-        camera_obj = Camera.from_K(K)
-    res = _solve(points3d, obs, camera_obj._native, weights, opts)
-    # The solve has checked every value; only the layout is left to make.
-    X = as_rows(points3d, "points3d", 3)
-    x = as_rows(obs, "points2d", camera_obj.observation_dim)
-    ref = _core.refine_lm(X, x, camera_obj._native, res.R, res.t, loss, scale, 100)
-    return RefinedResult(res, ref, X, x, camera_obj)
+    w = check_weights(weights, n)
+    res = _solve(X, obs, cam, w, opts)
+    if refine != "lm":
+        return res
+    if camera_obj is None:
+        camera_obj = Camera("bearing") if cam is None else Camera.from_K(cam)
+    ref = _core.refine_lm(X, obs, camera_obj._native, res.R, res.t, loss, loss_scale, 100)
+    return RefinedResult(res, ref, X, obs, camera_obj)

@@ -1,10 +1,9 @@
-"""Argument checks shared by the Python entry points: shapes, dtypes, clear messages.
-
-The single solve (``sospnp._core.solve``) takes arrays that are already C-contiguous float64 of
-the right shape as they are and calls :func:`as_rows`, :func:`as_vector` and
-:func:`as_camera_matrix` only for anything else, so these functions are the one place where an
-argument is converted or rejected by name. Values (NaN, counts, the camera matrix) are checked
-once, in C++ (``InvalidInput`` arrives as ``ValueError``).
+"""The one rule of each argument of sospnp's public entry points (solve_pnp, the batches, the
+rig, the LO-RANSACs, refinement, covariance, cv, colmap): one function per rule, each naming the
+argument in its ValueError or TypeError. The argument goes one way, entry point -> these rules
+-> sospnp._core, which takes C-contiguous float64 arrays as they are (no call back here). The
+values a solve reads anyway (NaN in points, the camera matrix K, the counts) are checked in
+C++, with the messages of these rules (``InvalidInput`` arrives as ``ValueError``).
 """
 
 from __future__ import annotations
@@ -86,6 +85,12 @@ def check_method(method) -> str:
     return method
 
 
+def check_formulation(formulation) -> str:
+    if not isinstance(formulation, str) or formulation not in FORMULATIONS:
+        raise ValueError(f"formulation: expected one of {FORMULATIONS}, got {formulation!r}")
+    return formulation
+
+
 def check_count(value, name: str, minimum: int, allow_none: bool = False) -> int:
     """An integer >= minimum (bools and floats refused); None -> 0 where allowed."""
     if value is None and allow_none:
@@ -107,9 +112,10 @@ def check_bool(value, name: str) -> bool:
     return bool(value)
 
 
-def check_real(value, name: str, *, positive: bool = False, lo: float | None = None,
-               hi: float | None = None) -> float:
-    """A finite real number (bools refused), optionally > 0 or in the open interval (lo, hi)."""
+def check_real(value, name: str, *, positive: bool = False, nonnegative: bool = False,
+               lo: float | None = None, hi: float | None = None) -> float:
+    """A finite real number (bools refused), optionally > 0, >= 0 or in the open interval
+    (lo, hi)."""
     t = type(value)  # float and int: the fast path (the ABC checks cost ~0.3 us)
     if t is not float and t is not int and (isinstance(value, (bool, np.bool_))
                                             or not isinstance(value, numbers.Real)):
@@ -119,6 +125,168 @@ def check_real(value, name: str, *, positive: bool = False, lo: float | None = N
         raise ValueError(f"{name}: must be finite, got {value!r}")
     if positive and not v > 0:
         raise ValueError(f"{name}: must be positive, got {value!r}")
+    if nonnegative and not v >= 0:
+        raise ValueError(f"{name}: must be >= 0, got {value!r}")
     if lo is not None and hi is not None and not lo < v < hi:
         raise ValueError(f"{name}: must be in ({lo:g}, {hi:g}), got {value!r}")
     return v
+
+
+# ---- the shared parameters of the entry points --------------------------------------------
+
+F64 = np.dtype(np.float64)
+LOSSES = ("none", "huber", "cauchy")
+REFINES = (None, "none", "lm")
+
+
+def rows(a, name: str, cols: int) -> np.ndarray:
+    """:func:`as_rows`, with a C-contiguous float64 (n, cols) array taken as it is inline."""
+    if (type(a) is np.ndarray and a.dtype is F64 and a.ndim == 2 and a.shape[1] == cols
+            and a.flags.c_contiguous):
+        return a
+    return as_rows(a, name, cols)
+
+
+def check_points3d(points3d, *, finite: bool = False) -> np.ndarray:
+    """(n, 3) world points, n >= 3 (finite: also their values, else checked in C++)."""
+    X = rows(points3d, "points3d", 3)
+    if X.shape[0] < 3:
+        raise ValueError(f"points3d: need at least 3 points, got {X.shape[0]}")
+    if finite and not np.isfinite(X).all():
+        raise ValueError("points3d: contains NaN or infinite values")
+    return X
+
+
+def check_observations(obs, name: str, dim: int, n: int, *, finite: bool = False) -> np.ndarray:
+    """(n, dim) pixels (dim 2) or bearings (dim 3), one row per 3D point."""
+    x = rows(obs, name, dim)
+    if x.shape[0] != n:
+        raise ValueError(f"{name}: expected {n} rows (one per 3D point), got {x.shape[0]}")
+    if finite and not np.isfinite(x).all():
+        raise ValueError(f"{name}: contains NaN or infinite values")
+    return x
+
+
+def check_weights(weights, n: int):
+    """None, or (n,) weights (their values: finite, >= 0, not all zero, checked in C++)."""
+    if weights is None:
+        return None
+    if type(weights) is np.ndarray and weights.dtype is F64 and weights.shape == (n,) \
+            and weights.flags.c_contiguous:
+        return weights
+    return as_vector(weights, "weights", n)
+
+
+def check_camera(camera, name: str = "camera"):
+    """A sospnp.Camera, a dict of its parameters, or a 3x3 camera matrix K (the pinhole camera
+    ``Camera.from_K(K)``, checked in C++) -> Camera; anything else: TypeError naming ``name``."""
+    from .camera import Camera
+
+    if isinstance(camera, Camera):
+        return camera
+    if isinstance(camera, dict):
+        return Camera(**camera)
+    if isinstance(camera, np.ndarray):
+        return Camera.from_K(as_camera_matrix(camera, name))
+    if isinstance(camera, (list, tuple)):
+        try:
+            K = np.asarray(camera, dtype=np.float64)
+        except (TypeError, ValueError):
+            K = None
+        if K is not None and K.shape == (3, 3):
+            return Camera.from_K(K)
+    raise TypeError(f"{name}: expected a sospnp.Camera, a dict of its parameters or a 3x3 camera "
+                    f"matrix K, got {type(camera).__name__} (a K with distortion: "
+                    "sospnp.Camera.from_K(K, dist))")
+
+
+def check_refine(refine):
+    if not (refine is None or (isinstance(refine, str) and refine in REFINES)):
+        raise ValueError(f"refine: expected None, 'none' or 'lm', got {refine!r}")
+    return refine
+
+
+def check_loss(loss, loss_scale) -> float:
+    """The robust loss of LM refinement and its scale (> 0)."""
+    if not isinstance(loss, str) or loss not in LOSSES:
+        raise ValueError(f"loss: expected one of {LOSSES}, got {loss!r}")
+    return check_real(loss_scale, "loss_scale", positive=True)
+
+
+def check_refine_loss(refine, loss, loss_scale) -> float:
+    """``refine`` and its ``loss``: loss= and loss_scale= apply only with refine='lm'."""
+    check_refine(refine)
+    if refine != "lm" and (type(loss) is not str or loss != "none" or loss_scale != 1.0):
+        raise ValueError("loss: loss= and loss_scale= apply only with refine='lm'")
+    return check_loss(loss, loss_scale)
+
+
+def check_threshold(threshold_px, threshold_rad, is_bearing: bool) -> float:
+    """The RANSAC inlier threshold: pixels, or for bearing cameras the angle threshold_rad
+    (default threshold_px / 1000); threshold_rad is refused for pixel cameras."""
+    th = check_real(threshold_px, "threshold_px", positive=True)
+    if is_bearing:
+        return th / 1000.0 if threshold_rad is None else check_real(threshold_rad, "threshold_rad",
+                                                                     positive=True)
+    if threshold_rad is not None:
+        raise ValueError("threshold_rad: only for the 'bearing' camera (use threshold_px)")
+    return th
+
+
+def check_confidence(confidence) -> float:
+    return check_real(confidence, "confidence", lo=0.0, hi=1.0)
+
+
+def check_max_iterations(max_iterations) -> int:
+    return check_count(max_iterations, "max_iterations", 1)
+
+
+def check_min_iterations(min_iterations) -> int:
+    return check_count(min_iterations, "min_iterations", 0)
+
+
+def check_seed(seed) -> int:
+    if isinstance(seed, (bool, np.bool_)) or not isinstance(seed, numbers.Integral):
+        raise TypeError(f"seed: expected an integer, got {seed!r}")
+    if not 0 <= seed < 2**64:
+        raise ValueError(f"seed: expected an integer in [0, 2**64), got {seed!r}")
+    return int(seed)
+
+
+def check_num_threads(num_threads) -> int:
+    """None (all cores) -> 0, or an integer >= 0."""
+    return check_count(num_threads, "num_threads", 0, allow_none=True)
+
+
+def check_sigma(sigma_px) -> float:
+    return check_real(sigma_px, "sigma_px", positive=True)
+
+
+def check_offsets(offsets, n_points: int) -> np.ndarray:
+    """CSR offsets of a batch: m + 1 non-decreasing integers from 0 to the number of points."""
+    o = np.asarray(offsets)
+    if o.dtype.kind not in "iu":
+        raise TypeError(f"offsets: expected integers, got dtype {o.dtype}")
+    if o.ndim != 1 or o.shape[0] < 1:
+        raise ValueError(f"offsets: expected shape (m + 1,), got {o.shape}")
+    o = np.ascontiguousarray(o, dtype=np.int64)
+    if o[0] != 0:
+        raise ValueError("offsets: must start at 0")
+    if (np.diff(o) < 0).any():
+        raise ValueError("offsets: must be non-decreasing")
+    if o[-1] != n_points:
+        raise ValueError(f"offsets: last entry must equal the number of points ({n_points}), "
+                         f"got {o[-1]}")
+    return o
+
+
+def check_camera_index(camera_index, n: int, k: int) -> np.ndarray:
+    """(n,) integers in 0..k-1 (the rig camera of each observation) -> int32."""
+    a = np.asarray(camera_index)
+    if a.dtype.kind not in "iu":
+        raise TypeError(f"camera_index: expected integers, got dtype {a.dtype}")
+    if a.shape != (n,):
+        raise ValueError(f"camera_index: expected shape ({n},), got {a.shape}")
+    if n and (a.min() < 0 or a.max() >= k):
+        raise ValueError(f"camera_index: entries must be in 0..{k - 1}, got {a.min()}..{a.max()}")
+    return np.ascontiguousarray(a, dtype=np.int32)

@@ -7,7 +7,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from . import _core
-from ._validation import as_rows, check_count
+from ._validation import as_rows, check_num_threads
+from ._validation import check_offsets as _offsets
 from .options import SolveOptions, native_options
 
 #: Status names indexed by the integer codes in :attr:`BatchResult.status`.
@@ -72,23 +73,6 @@ class BatchResult:
                       for f in cls.__dataclass_fields__})
 
 
-def _offsets(offsets, n_points: int) -> np.ndarray:
-    o = np.asarray(offsets)
-    if o.dtype.kind not in "iu":
-        raise TypeError(f"offsets: expected integers, got dtype {o.dtype}")
-    if o.ndim != 1 or o.shape[0] < 1:
-        raise ValueError(f"offsets: expected shape (m + 1,), got {o.shape}")
-    o = np.ascontiguousarray(o, dtype=np.int64)
-    if o[0] != 0:
-        raise ValueError("offsets: must start at 0")
-    if (np.diff(o) < 0).any():
-        raise ValueError("offsets: must be non-decreasing")
-    if o[-1] != n_points:
-        raise ValueError(f"offsets: last entry must equal the number of points ({n_points}), "
-                         f"got {o[-1]}")
-    return o
-
-
 def solve_pnp_batch(
     points3d,
     points2d=None,
@@ -111,13 +95,10 @@ def solve_pnp_batch(
     gets its status code (``invalid_input``, ``degenerate``, ...) and NaN pose; the others are
     unaffected.
     """
-    if options is not None:
-        if num_threads is None:
-            num_threads = options.num_threads
-        opts = native_options(options, method, 100, None, True)
-    else:
-        opts = native_options(None, method, 100, None, True)
-    threads = check_count(num_threads, "num_threads", 0, allow_none=True)
+    opts = native_options(options, method)
+    if options is not None and num_threads is None:
+        num_threads = options.num_threads
+    threads = check_num_threads(num_threads)
     X = as_rows(points3d, "points3d", 3)
     if offsets is None:
         raise ValueError("offsets: required (m + 1 row offsets, CSR style)")

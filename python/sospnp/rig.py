@@ -31,10 +31,27 @@ from __future__ import annotations
 import numpy as np
 
 from . import _core
-from ._validation import as_rows, as_vector, check_count, check_method
-from .batch import BatchResult, _offsets
+from ._validation import (
+    as_rows,
+    check_camera_index,
+    check_confidence,
+    check_loss,
+    check_max_iterations,
+    check_min_iterations,
+    check_num_threads,
+    check_observations,
+    check_points3d,
+    check_refine_loss,
+    check_seed,
+    check_sigma,
+    check_threshold,
+    check_weights,
+)
+from ._validation import check_offsets as _offsets
+from .batch import BatchResult
 from .camera import Camera, as_camera
-from .robust import RansacResult, _points, check_loss
+from .options import SolveOptions, native_options
+from .robust import RansacResult, _points
 
 __all__ = [
     "Rig",
@@ -93,26 +110,8 @@ def _pose(p, name: str) -> tuple[np.ndarray, np.ndarray]:
     return np.ascontiguousarray(R), np.ascontiguousarray(t)
 
 
-def _camera_index(camera_index, n: int, k: int) -> np.ndarray:
-    a = np.asarray(camera_index)
-    if a.dtype.kind not in "iu":
-        raise TypeError(f"camera_index: expected integers, got dtype {a.dtype}")
-    if a.shape != (n,):
-        raise ValueError(f"camera_index: expected shape ({n},), got {a.shape}")
-    if n and (a.min() < 0 or a.max() >= k):
-        raise ValueError(f"camera_index: entries must be in 0..{k - 1}, got {a.min()}..{a.max()}")
-    return np.ascontiguousarray(a, dtype=np.int32)
-
-
-def _options(method, n_slices, num_threads, fast_certificate):
-    check_method(method)
-    if not isinstance(fast_certificate, (bool, np.bool_)):
-        raise TypeError(f"fast_certificate: expected a bool, got {type(fast_certificate).__name__}")
-    return (method, check_count(n_slices, "n_slices", 2),
-            check_count(num_threads, "num_threads", 0, allow_none=True), bool(fast_certificate))
-
-
-def solve_generalized_pnp(points3d, bearings, origins, *, weights=None, method: str = "auto",
+def solve_generalized_pnp(points3d, bearings, origins, *, weights=None,
+                          options: SolveOptions | None = None, method: str = "auto",
                           n_slices: int = 100, num_threads: int | None = None,
                           fast_certificate: bool = True):
     """Globally optimal, certified rig pose from n >= 3 rays (generalized / non-central PnP).
@@ -121,46 +120,39 @@ def solve_generalized_pnp(points3d, bearings, origins, *, weights=None, method: 
     along ``bearings[i]`` (n, 3) (rig frame, any non-zero length) toward ``points3d[i]`` (n, 3).
     Returns a :class:`sospnp.PnPResult` whose pose is rig-from-world, ``x_rig = R @ X + t``, with
     ``cost`` (Eq. 1 with origins), ``lower_bound`` (rigorous), ``gap``, ``certified``,
-    ``status``, ``solutions``, as :func:`sospnp.solve_pnp` (methods too). When every origin is
-    the same point the result is solve_pnp's, its translation shifted by that point. Degenerate
-    rays (all parallel, all points on one line) give ``status == "degenerate"``.
+    ``status``, ``solutions``, as :func:`sospnp.solve_pnp` (``options`` or the keyword options
+    too). When every origin is the same point the result is solve_pnp's, its translation
+    shifted by that point. Degenerate rays (all parallel, all points on one line) give
+    ``status == "degenerate"``.
 
     Raises ValueError or TypeError naming the offending argument on invalid input."""
-    opts = _options(method, n_slices, num_threads, fast_certificate)
-    X = as_rows(points3d, "points3d", 3)
+    opts = native_options(options, method, n_slices, num_threads, fast_certificate)
+    X = check_points3d(points3d)
     n = X.shape[0]
-    if n < 3:
-        raise ValueError(f"points3d: need at least 3 points (rays), got {n}")
-    U = as_rows(bearings, "bearings", 3)
-    C = as_rows(origins, "origins", 3)
-    for name, a in (("bearings", U), ("origins", C)):
-        if a.shape[0] != n:
-            raise ValueError(f"{name}: expected {n} rows (one per 3D point), got {a.shape[0]}")
-    w = None if weights is None else as_vector(weights, "weights", n)
-    return _core.solve_generalized(X, U, C, w, *opts)
+    U = check_observations(bearings, "bearings", 3, n)
+    C = check_observations(origins, "origins", 3, n)
+    return _core.solve_generalized(X, U, C, check_weights(weights, n), opts)
 
 
-def solve_generalized_pnp_batch(points3d, bearings, origins, offsets, *, method: str = "auto",
+def solve_generalized_pnp_batch(points3d, bearings, origins, offsets, *,
+                                options: SolveOptions | None = None, method: str = "auto",
                                 num_threads: int | None = None) -> BatchResult:
     """Many rig problems in one call (native threads): problem i owns rows
     ``offsets[i]:offsets[i+1]`` of ``points3d``, ``bearings``, ``origins`` (each (N, 3)).
-    Returns a :class:`sospnp.BatchResult` (poses rig-from-world); a bad problem gets its own
-    status (``invalid_input``, ``degenerate``) and never stops the batch."""
-    check_method(method)
-    num_threads = check_count(num_threads, "num_threads", 0, allow_none=True)
+    ``method`` or ``options`` as :func:`sospnp.solve_pnp_batch`. Returns a
+    :class:`sospnp.BatchResult` (poses rig-from-world); a bad problem gets its own status
+    (``invalid_input``, ``degenerate``) and never stops the batch."""
+    opts = native_options(options, method)
+    if options is not None and num_threads is None:
+        num_threads = options.num_threads
+    threads = check_num_threads(num_threads)
     X = as_rows(points3d, "points3d", 3)
-    U = as_rows(bearings, "bearings", 3)
-    C = as_rows(origins, "origins", 3)
-    for name, a in (("bearings", U), ("origins", C)):
-        if a.shape[0] != X.shape[0]:
-            raise ValueError(f"{name}: expected {X.shape[0]} rows (one per 3D point), "
-                             f"got {a.shape[0]}")
+    U = check_observations(bearings, "bearings", 3, X.shape[0])
+    C = check_observations(origins, "origins", 3, X.shape[0])
     o = _offsets(offsets, X.shape[0])
-    d = _core.solve_generalized_batch(X, U, C, o, method, num_threads)
-    return BatchResult(R=d["R"], t=d["t"], q=d["q"], cost=d["cost"],
-                       lower_bound=d["lower_bound"], gap=d["gap"],
-                       certified=d["certified"].astype(bool), status=d["status"],
-                       iterations=d["iterations"])
+    d = _core.solve_generalized_batch(X, U, C, o, opts, threads)
+    d["certified"] = d["certified"].astype(bool)
+    return BatchResult(**d)
 
 
 def gp3p(points3d, bearings, origins) -> list[tuple[np.ndarray, np.ndarray]]:
@@ -251,12 +243,11 @@ class Rig:
     # -- mapping ----------------------------------------------------------------------------
     def _obs(self, points2d, camera_index, n=None):
         d = self.observation_dim
-        x = as_rows(points2d, "points2d", d)
-        if n is not None and x.shape[0] != n:
-            raise ValueError(f"points2d: expected {n} rows (one per 3D point), got {x.shape[0]}")
-        if not np.isfinite(x).all():
-            raise ValueError("points2d: contains NaN or infinite values")
-        return x, _camera_index(camera_index, x.shape[0], len(self))
+        if n is None:
+            x = as_rows(points2d, "points2d", d)
+            n = x.shape[0]
+        x = check_observations(points2d, "points2d", d, n, finite=True)
+        return x, check_camera_index(camera_index, n, len(self))
 
     def rays(self, points2d, camera_index) -> tuple[np.ndarray, np.ndarray]:
         """Observations (n, 2) pixels (or (n, 3) bearings) of cameras ``camera_index`` (n,) ->
@@ -269,7 +260,7 @@ class Rig:
     def project(self, points3d, camera_index, R, t) -> np.ndarray:
         """Pixels of world points in cameras ``camera_index`` at rig pose x_rig = R X + t."""
         X = as_rows(points3d, "points3d", 3)
-        k = _camera_index(camera_index, X.shape[0], len(self))
+        k = check_camera_index(camera_index, X.shape[0], len(self))
         xr = X @ np.asarray(R, float).T + np.asarray(t, float).reshape(3)
         out = np.empty((X.shape[0], self.observation_dim))
         for j, (cam, (Rc, tc)) in enumerate(zip(self.cameras, self.cam_from_rig)):
@@ -279,23 +270,20 @@ class Rig:
         return out
 
     # -- solvers ----------------------------------------------------------------------------
-    def solve(self, points3d, points2d, camera_index, *, method: str = "auto",
-              n_slices: int = 100, num_threads: int | None = None, refine: str | None = None,
-              loss: str = "none", loss_scale: float = 1.0, fast_certificate: bool = True):
+    def solve(self, points3d, points2d, camera_index, *, options: SolveOptions | None = None,
+              method: str = "auto", n_slices: int = 100, num_threads: int | None = None,
+              fast_certificate: bool = True, refine: str | None = None, loss: str = "none",
+              loss_scale: float = 1.0):
         """Certified rig pose (rig-from-world) from pixels: the rays of :meth:`rays` through
-        :func:`solve_generalized_pnp`. ``refine="lm"`` then refines on reprojection error
-        (:meth:`refine`) and returns a :class:`RefinedRigResult` with the certificate."""
-        if refine not in (None, "none", "lm"):
-            raise ValueError(f"refine: expected None or 'lm', got {refine!r}")
+        :func:`solve_generalized_pnp` (in C++, ``solve_rig_pnp``), with ``options`` or the
+        keyword options of :func:`sospnp.solve_pnp`. ``refine="lm"`` then refines on
+        reprojection error (:meth:`refine`) and returns a :class:`RefinedRigResult` with the
+        certificate; ``loss`` and ``loss_scale`` only with it."""
+        opts = native_options(options, method, n_slices, num_threads, fast_certificate)
+        loss_scale = check_refine_loss(refine, loss, loss_scale)
         X = _points(points3d)
         x, k = self._obs(points2d, camera_index, X.shape[0])
-        C, U = self._native.rays(x, k)
-        U = np.asarray(U)
-        if not np.isfinite(U).all():
-            bad = int(np.flatnonzero(~np.isfinite(U).all(axis=1))[0])
-            raise ValueError(f"points2d: observation {bad} cannot be undistorted (no inverse)")
-        res = solve_generalized_pnp(X, U, np.asarray(C), method=method, n_slices=n_slices,
-                                    num_threads=num_threads, fast_certificate=fast_certificate)
+        res = _core.solve_rig(X, x, k, self._native, opts)
         if refine != "lm":
             return res
         ref = self.refine(X, x, k, res.R, res.t, loss=loss, loss_scale=loss_scale)
@@ -351,12 +339,10 @@ def refine_generalized_pose(points3d, points2d, camera_index, rig, R, t, *, loss
     initial_rms, iterations, converged."""
     rig = _as_rig(rig)
     loss_scale = check_loss(loss, loss_scale)
-    if isinstance(max_iterations, bool) or int(max_iterations) < 1:
-        raise ValueError(f"max_iterations: expected an integer >= 1, got {max_iterations!r}")
+    iters = check_max_iterations(max_iterations)
     X = _points(points3d)
     x, k = rig._obs(points2d, camera_index, X.shape[0])
-    return _core.refine_generalized_lm(X, x, k, rig._native, *_rt(R, t), loss, loss_scale,
-                                       int(max_iterations))
+    return _core.refine_generalized_lm(X, x, k, rig._native, *_rt(R, t), loss, loss_scale, iters)
 
 
 def generalized_pose_covariance(points3d, points2d, camera_index, rig, R, t,
@@ -366,9 +352,7 @@ def generalized_pose_covariance(points3d, points2d, camera_index, rig, R, t,
     rig = _as_rig(rig)
     X = _points(points3d)
     x, k = rig._obs(points2d, camera_index, X.shape[0])
-    sigma = float(sigma_px)
-    if not (sigma > 0 and np.isfinite(sigma)):
-        raise ValueError("sigma_px: must be positive and finite")
+    sigma = check_sigma(sigma_px)
     return np.asarray(_core.generalized_pose_covariance(X, x, k, rig._native, *_rt(R, t), sigma))
 
 
@@ -423,8 +407,8 @@ def estimate_generalized_pose_ransac(points3d, points2d, camera_index, rig, *,
                                      threshold_rad: float | None = None,
                                      confidence: float = 0.9999, max_iterations: int = 10000,
                                      min_iterations: int = 0, seed: int = 0,
-                                     method: str = "auto", refine: str | None = None,
-                                     loss: str = "none",
+                                     method: str = "auto", options: SolveOptions | None = None,
+                                     refine: str | None = None, loss: str = "none",
                                      loss_scale: float = 1.0) -> GeneralizedRansacResult:
     """Robust rig pose from correspondences with outliers (LO-RANSAC over rays).
 
@@ -432,31 +416,20 @@ def estimate_generalized_pose_ransac(points3d, points2d, camera_index, rig, *,
     the reprojection error of each observation in its own camera (pixels; for bearing cameras
     the angle ``threshold_rad``, default ``threshold_px / 1000``); a point behind its camera is
     never an inlier; every new best hypothesis is re-solved by the certified
-    :func:`solve_generalized_pnp` on its inliers (``method``); adaptive stopping at
-    ``confidence``; the final pose is the certified solve on all inliers, ``refine="lm"`` then
-    refines it (``loss``, ``loss_scale``). Poses are rig-from-world."""
+    :func:`solve_generalized_pnp` on its inliers (``method`` or ``options``); adaptive stopping
+    at ``confidence``; the final pose is the certified solve on all inliers, ``refine="lm"``
+    then refines it (``loss``, ``loss_scale``: only with it). Arguments as
+    :func:`sospnp.estimate_pose_ransac`; poses are rig-from-world."""
     rig = _as_rig(rig)
-    check_method(method)
-    if refine not in (None, "none", "lm"):
-        raise ValueError(f"refine: expected None or 'lm', got {refine!r}")
-    loss_scale = check_loss(loss, loss_scale)
+    opts = native_options(options, method)
+    loss_scale = check_refine_loss(refine, loss, loss_scale)
     X = _points(points3d)
     x, k = rig._obs(points2d, camera_index, X.shape[0])
-    th = (float(threshold_px) / 1000.0 if threshold_rad is None else float(threshold_rad)) \
-        if rig.observation_dim == 3 else float(threshold_px)
-    if not (th > 0 and np.isfinite(th)):
-        raise ValueError(f"threshold_px: must be positive and finite, got {th!r}")
-    confidence = float(confidence)
-    if not (0 < confidence < 1):
-        raise ValueError(f"confidence: must be in (0, 1), got {confidence!r}")
-    if isinstance(max_iterations, bool) or int(max_iterations) < 1:
-        raise ValueError(f"max_iterations: expected an integer >= 1, got {max_iterations!r}")
-    if isinstance(min_iterations, bool) or int(min_iterations) < 0:
-        raise ValueError(f"min_iterations: expected an integer >= 0, got {min_iterations!r}")
-    seed = int(seed)
-    if seed < 0:
-        raise ValueError("seed: must be >= 0")
-    native = _core.generalized_ransac(X, x, k, rig._native, th, confidence, int(max_iterations),
-                                      seed, method, refine == "lm", loss, loss_scale,
-                                      int(min_iterations))
+    th = check_threshold(threshold_px, threshold_rad, rig.observation_dim == 3)
+    confidence = check_confidence(confidence)
+    iters = check_max_iterations(max_iterations)
+    min_iters = check_min_iterations(min_iterations)
+    seed = check_seed(seed)
+    native = _core.generalized_ransac(X, x, k, rig._native, th, confidence, iters, seed, opts,
+                                      refine == "lm", loss, loss_scale, min_iters)
     return GeneralizedRansacResult(native, X, x, k, rig)

@@ -7,7 +7,6 @@ The 6-vector of a pose perturbation (covariances) is ``(w, dt)`` with ``R = expm
 
 from __future__ import annotations
 
-import numbers
 from typing import TYPE_CHECKING, Any, Optional
 
 import numpy as np
@@ -17,64 +16,36 @@ from ._core import PnPResult, Solution
 from ._validation import (
     as_camera_matrix,
     as_rotation,
-    as_rows,
     as_translation,
-    check_count,
-    check_method,
-    check_real,
+    check_camera,
+    check_confidence,
+    check_loss,
+    check_max_iterations,
+    check_min_iterations,
+    check_observations,
+    check_points3d,
+    check_refine_loss,
+    check_seed,
+    check_sigma,
+    check_threshold,
 )
 from .camera import Camera
+from .options import SolveOptions, native_options
 
 if TYPE_CHECKING:
     from numpy.typing import ArrayLike, NDArray
 
-LOSSES = ("none", "huber", "cauchy")
 
 
-def as_camera_arg(camera, name: str = "camera") -> Camera:
-    """A :class:`Camera`, a dict of its parameters, or a 3x3 camera matrix K (the pinhole camera
-    ``Camera.from_K(K)``, checked in C++) -> Camera; anything else: TypeError naming ``name``."""
-    if isinstance(camera, Camera):
-        return camera
-    if isinstance(camera, dict):
-        return Camera(**camera)
-    if isinstance(camera, np.ndarray):
-        return Camera.from_K(as_camera_matrix(camera, name))
-    if isinstance(camera, (list, tuple)):
-        try:
-            K = np.asarray(camera, dtype=np.float64)
-        except (TypeError, ValueError):
-            K = None
-        if K is not None and K.shape == (3, 3):
-            return Camera.from_K(K)
-    raise TypeError(f"{name}: expected a sospnp.Camera, a dict of its parameters or a 3x3 camera "
-                    f"matrix K, got {type(camera).__name__} (a K with distortion: "
-                    "sospnp.Camera.from_K(K, dist))")
+as_camera_arg = check_camera  # the rule of the camera argument (sospnp._validation)
 
 
 def _observations(points2d, camera: Camera, n: int) -> np.ndarray:
-    d = camera.observation_dim
-    x = as_rows(points2d, "points2d", d)
-    if x.shape[0] != n:
-        raise ValueError(f"points2d: expected {n} rows (one per 3D point), got {x.shape[0]}")
-    if not np.isfinite(x).all():
-        raise ValueError("points2d: contains NaN or infinite values")
-    return x
+    return check_observations(points2d, "points2d", camera.observation_dim, n, finite=True)
 
 
 def _points(points3d) -> np.ndarray:
-    X = as_rows(points3d, "points3d", 3)
-    if X.shape[0] < 3:
-        raise ValueError(f"points3d: need at least 3 points, got {X.shape[0]}")
-    if not np.isfinite(X).all():
-        raise ValueError("points3d: contains NaN or infinite values")
-    return X
-
-
-def check_loss(loss, loss_scale) -> float:
-    if not isinstance(loss, str) or loss not in LOSSES:
-        raise ValueError(f"loss: expected one of {LOSSES}, got {loss!r}")
-    return check_real(loss_scale, "loss_scale", positive=True)
+    return check_points3d(points3d, finite=True)
 
 
 def pose_covariance(points3d: ArrayLike, points2d: ArrayLike, camera: Camera | dict | ArrayLike,
@@ -86,7 +57,7 @@ def pose_covariance(points3d: ArrayLike, points2d: ArrayLike, camera: Camera | d
     camera = as_camera_arg(camera)
     X = _points(points3d)
     x = _observations(points2d, camera, X.shape[0])
-    sigma = check_real(sigma_px, "sigma_px", positive=True)
+    sigma = check_sigma(sigma_px)
     R = as_rotation(R, "R")
     t = as_translation(t, "t")
     return np.asarray(_core.pose_covariance(X, x, camera._native, R, t, sigma))
@@ -101,7 +72,7 @@ def refine_pose(points3d: ArrayLike, points2d: ArrayLike, camera: Camera | dict 
     R, t, q, rms, initial_rms, iterations, converged."""
     camera = as_camera_arg(camera)
     loss_scale = check_loss(loss, loss_scale)
-    iters = check_count(max_iterations, "max_iterations", 1)
+    iters = check_max_iterations(max_iterations)
     X = _points(points3d)
     x = _observations(points2d, camera, X.shape[0])
     R = as_rotation(R, "R")
@@ -289,18 +260,19 @@ def estimate_pose_ransac(points3d: ArrayLike, points2d: ArrayLike,
                          camera: Camera | dict | ArrayLike, *, threshold_px: float = 4.0,
                          threshold_rad: Optional[float] = None, confidence: float = 0.9999,
                          max_iterations: int = 10000, min_iterations: int = 0, seed: int = 0,
-                         method: str = "auto", refine: Optional[str] = None, loss: str = "none",
+                         method: str = "auto", options: Optional[SolveOptions] = None,
+                         refine: Optional[str] = None, loss: str = "none",
                          loss_scale: float = 1.0) -> RansacResult:
     """Robust pose from correspondences with outliers (LO-RANSAC).
 
     Hypotheses: P3P on random minimal samples (``seed``: deterministic); score: MSAC on the
     reprojection error in pixels through ``camera`` (a :class:`Camera`, a dict of its
     parameters, or a 3x3 K: the pinhole ``Camera.from_K(K)``); every new best hypothesis is
-    locally optimised by the certified global solver (:func:`solve_pnp`, ``method``) on its
-    inliers; sampling stops adaptively at ``confidence`` (or ``max_iterations``; at least
-    ``min_iterations`` samples); the final pose is the certified solve on all inliers.
-    ``refine="lm"`` then refines on reprojection error (``loss``: none/huber/cauchy,
-    ``loss_scale`` pixels; both only with ``refine="lm"``).
+    locally optimised by the certified global solver (:func:`solve_pnp`, ``method`` or
+    ``options``, a :class:`SolveOptions`) on its inliers; sampling stops adaptively at
+    ``confidence`` (or ``max_iterations``; at least ``min_iterations`` samples); the final pose
+    is the certified solve on all inliers. ``refine="lm"`` then refines on reprojection error
+    (``loss``: none/huber/cauchy, ``loss_scale`` pixels; both only with ``refine="lm"``).
 
     For the ``"bearing"`` camera ``points2d`` are (n, 3) bearings and the threshold is the angle
     ``threshold_rad`` (default: ``threshold_px / 1000``, i.e. 4 px at a 1000 px focal length).
@@ -311,36 +283,19 @@ def estimate_pose_ransac(points3d: ArrayLike, points2d: ArrayLike,
         camera = as_camera_matrix(camera, "camera")
         native_camera, is_bearing, dim = camera, False, 2
     else:
-        camera = as_camera_arg(camera)
+        camera = check_camera(camera)
         native_camera, is_bearing = camera._native, camera.is_bearing
         dim = 3 if is_bearing else 2
-    check_method(method)
-    if refine not in (None, "none", "lm"):
-        raise ValueError(f"refine: expected None, 'none' or 'lm', got {refine!r}")
-    if refine != "lm" and (not isinstance(loss, str) or loss != "none" or loss_scale != 1.0):
-        raise ValueError("loss: loss= and loss_scale= apply only with refine='lm'")
-    loss_scale = check_loss(loss, loss_scale)
+    opts = native_options(options, method)
+    loss_scale = check_refine_loss(refine, loss, loss_scale)
     # layouts here; the values (finite points3d, points2d) are checked in C++, same messages
-    X = as_rows(points3d, "points3d", 3)
-    n = X.shape[0]
-    if n < 3:
-        raise ValueError(f"points3d: need at least 3 points, got {n}")
-    x = as_rows(points2d, "points2d", dim)
-    if x.shape[0] != n:
-        raise ValueError(f"points2d: expected {n} rows (one per 3D point), got {x.shape[0]}")
-    th = check_real(threshold_px, "threshold_px", positive=True)
-    if is_bearing:
-        th = th / 1000.0 if threshold_rad is None else check_real(threshold_rad, "threshold_rad",
-                                                                   positive=True)
-    elif threshold_rad is not None:
-        raise ValueError("threshold_rad: only for the 'bearing' camera (use threshold_px)")
-    confidence = check_real(confidence, "confidence", lo=0.0, hi=1.0)
-    iters = check_count(max_iterations, "max_iterations", 1)
-    min_iters = check_count(min_iterations, "min_iterations", 0)
-    if isinstance(seed, (bool, np.bool_)) or not isinstance(seed, numbers.Integral):
-        raise TypeError(f"seed: expected an integer, got {seed!r}")
-    if not 0 <= seed < 2**64:
-        raise ValueError(f"seed: expected an integer in [0, 2**64), got {seed!r}")
-    native = _core.ransac(X, x, native_camera, th, confidence, iters, int(seed), method,
+    X = check_points3d(points3d)
+    x = check_observations(points2d, "points2d", dim, X.shape[0])
+    th = check_threshold(threshold_px, threshold_rad, is_bearing)
+    confidence = check_confidence(confidence)
+    iters = check_max_iterations(max_iterations)
+    min_iters = check_min_iterations(min_iterations)
+    seed = check_seed(seed)
+    native = _core.ransac(X, x, native_camera, th, confidence, iters, seed, opts,
                           refine == "lm", loss, loss_scale, min_iters)
     return RansacResult(native, X, x, camera)

@@ -1,0 +1,91 @@
+// nanobind module sospnp._bench: the native timing loops of bench/ (not part of the API). Each
+// runs the C++ front door `repeats` times with the GIL released and returns seconds per solve.
+#include <nanobind/nanobind.h>
+#include <nanobind/ndarray.h>
+#include <nanobind/stl/optional.h>
+#include <nanobind/stl/string.h>
+
+#include <chrono>
+#include <optional>
+
+#include "parse.h"
+#include "sospnp/camera.h"
+#include "sospnp/generalized.h"
+#include "sospnp/solve_pnp.h"
+
+namespace nb = nanobind;
+using namespace nb::literals;
+
+namespace {
+
+using RowsX3 = nb::ndarray<const double, nb::numpy, nb::shape<-1, 3>, nb::c_contig, nb::device::cpu>;
+using Flat = nb::ndarray<const double, nb::numpy, nb::ndim<2>, nb::c_contig, nb::device::cpu>;
+using Mat3 = nb::ndarray<const double, nb::numpy, nb::shape<3, 3>, nb::c_contig, nb::device::cpu>;
+
+Eigen::Map<const Eigen::Matrix3Xd> as_cols(const RowsX3& a) {
+  return Eigen::Map<const Eigen::Matrix3Xd>(a.data(), 3, static_cast<Eigen::Index>(a.shape(0)));
+}
+
+sospnp::SolveOptions loop_options(const std::string& method, const std::string& formulation,
+                                  bool fast_certificate, int repeats) {
+  if (repeats < 1) throw sospnp::InvalidInput("repeats: must be >= 1");
+  sospnp::SolveOptions o;
+  o.method = sospnp_py::parse_method(method);
+  o.formulation = sospnp_py::parse_formulation(formulation);
+  o.fast_certificate = fast_certificate;
+  return o;
+}
+
+template <class F>
+double seconds_per_call(int repeats, F&& solve) {
+  nb::gil_scoped_release release;
+  double sink = 0;
+  const auto t0 = std::chrono::steady_clock::now();
+  for (int k = 0; k < repeats; ++k) sink += solve();
+  const auto t1 = std::chrono::steady_clock::now();
+  if (!(sink == sink)) return -1.0;  // keep the loop observable
+  return std::chrono::duration<double>(t1 - t0).count() / repeats;
+}
+
+// With K, the observations are pixels and each solve includes the K path of the Python call
+// (Camera::from_K, Camera::to_bearings); without, they are bearings.
+double bench_solve_loop(RowsX3 points3d, Flat observations, int repeats, const std::string& formulation,
+                        const std::string& method, bool fast_certificate, std::optional<Mat3> K) {
+  const auto opt = loop_options(method, formulation, fast_certificate, repeats);
+  const auto X = as_cols(points3d);
+  const auto n = static_cast<Eigen::Index>(observations.shape(0));
+  const auto dim = static_cast<Eigen::Index>(observations.shape(1));
+  if (n != X.cols() || dim != (K ? 2 : 3))
+    throw sospnp::InvalidInput("observations: expected (n, 2) pixels with K or (n, 3) bearings");
+  const Eigen::Map<const Eigen::MatrixXd> obs(observations.data(), dim, n);
+  Eigen::Matrix3d Km = Eigen::Matrix3d::Identity();
+  if (K) Km = Eigen::Map<const Eigen::Matrix<double, 3, 3, Eigen::RowMajor>>(K->data());
+  if (K)
+    return seconds_per_call(
+        repeats, [&] { return sospnp::solve_pnp(X, sospnp::Camera::from_K(Km).to_bearings(obs), opt).cost; });
+  const Eigen::Map<const Eigen::Matrix3Xd> U(observations.data(), 3, n);
+  return seconds_per_call(repeats, [&] { return sospnp::solve_pnp(X, U, opt).cost; });
+}
+
+double bench_generalized_loop(RowsX3 points3d, RowsX3 bearings, RowsX3 origins, int repeats,
+                              const std::string& method) {
+  const auto opt = loop_options(method, "image", true, repeats);
+  const auto X = as_cols(points3d);
+  const auto U = as_cols(bearings);
+  const auto C = as_cols(origins);
+  return seconds_per_call(
+      repeats, [&] { return sospnp::solve_generalized_pnp(X, U, C, Eigen::VectorXd(), opt).cost; });
+}
+
+}  // namespace
+
+NB_MODULE(_bench, m) {
+  m.doc() = "sospnp's native benchmark loops (bench/; not part of the API)";
+  m.def("bench_solve_loop", &bench_solve_loop, "points3d"_a, "observations"_a, "repeats"_a,
+        "formulation"_a = "image", "method"_a = "relaxation", "fast_certificate"_a = true, "K"_a = nb::none(),
+        "Seconds per solve of the C++ solve_pnp in a native loop (for benchmarks); with K the "
+        "observations are pixels and each solve includes Camera::from_K(K).to_bearings.");
+  m.def("bench_generalized_loop", &bench_generalized_loop, "points3d"_a, "bearings"_a, "origins"_a,
+        "repeats"_a, "method"_a = "auto",
+        "Seconds per solve of the C++ solve_generalized_pnp in a native loop (for benchmarks).");
+}
