@@ -141,7 +141,7 @@ struct PnPResult {
                              // most slices are certified without any)
   int n_slices = 0;          // slices solved by Algorithm 2 (0 if the slices did not run)
   int n_points = 0;
-  int n_positive_depth = 0;         // points in front of the camera at (R, t)
+  int n_positive_depth = 0;  // points in front of the camera at (R, t)
   // The distinct minima found: solutions[0] is the pose returned (R, t, q, cost above), then the
   // others by increasing cost. Distinct: no two have rotations within 1e-9 rad, costs within
   // 1e-12 * max(cost_a, cost_b, cost_scale) and the same n_positive_depth (src/stages.h,
