@@ -3,9 +3,11 @@
 // sospnp::InvalidInput (ValueError), the same type for every option.
 #pragma once
 
+#include <cstdint>
 #include <string>
 
 #include "sospnp/errors.h"
+#include "sospnp/ransac.h"
 #include "sospnp/refine.h"
 #include "sospnp/types.h"
 
@@ -39,6 +41,23 @@ inline sospnp::RefineOptions refine_options(const std::string& loss, double loss
   o.loss_scale = loss_scale;
   if (max_iterations < 1) throw sospnp::InvalidInput("max_iterations: must be >= 1");
   o.max_iterations = max_iterations;
+  return o;
+}
+
+// The LO-RANSAC options of both bindings (central, rig): the certified re-solves take `solve`.
+inline sospnp::RansacOptions ransac_options(double threshold, double confidence, int max_iterations,
+                                            int min_iterations, uint64_t seed,
+                                            const sospnp::SolveOptions& solve, bool refine,
+                                            const std::string& loss, double loss_scale) {
+  sospnp::RansacOptions o;
+  o.threshold = threshold;
+  o.confidence = confidence;
+  o.max_iterations = max_iterations;
+  o.min_iterations = min_iterations;
+  o.seed = seed;
+  o.solve = solve;
+  o.refine_lm = refine;
+  o.refine = refine_options(loss, loss_scale, 100);
   return o;
 }
 

@@ -184,15 +184,8 @@ void bind_robust(nb::module_& m) {
           cam_ptr = &from_K;
         }
         const sospnp::Camera& camera = *cam_ptr;
-        sospnp::RansacOptions o;
-        o.threshold = threshold;
-        o.confidence = confidence;
-        o.max_iterations = max_iterations;
-        o.min_iterations = min_iterations;
-        o.seed = seed;
-        o.solve = solve;
-        o.refine_lm = refine;
-        o.refine = refine_options(loss, loss_scale, 100);
+        const sospnp::RansacOptions o = sospnp_py::ransac_options(
+            threshold, confidence, max_iterations, min_iterations, seed, solve, refine, loss, loss_scale);
         const Eigen::Matrix3Xd X = cols3(points3d, "points3d");
         const auto obs = cols(observations);
         // (points3d's values: checked by estimate_pose_ransac, the same message)

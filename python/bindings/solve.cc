@@ -188,6 +188,16 @@ nb::dict solve_batch(RowsX3 points3d, Flat observations, Offsets offsets, std::o
   return out.arrays;
 }
 
+// The pose of a Solution or a PnPResult: R, t, q as numpy arrays.
+template <class T>
+nb::class_<T>& def_pose(nb::class_<T>& c) {
+  return c.def_prop_ro(
+              "R", [](const T& s) { return to_array(s.R); }, "rotation (3, 3), world to camera")
+      .def_prop_ro(
+          "t", [](const T& s) { return to_array(s.t); }, "translation (3,)")
+      .def_prop_ro("q", [](const T& s) { return to_array(s.q); }, "quaternion (w, x, y, z), Hamilton");
+}
+
 }  // namespace
 
 void bind_robust(nb::module_& m);
@@ -197,13 +207,8 @@ NB_MODULE(_core, m) {
   m.doc() = "sospnp native core (use the sospnp package, not this module, directly)";
   m.attr("__version__") = SOSPNP_VERSION;
 
-  nb::class_<sospnp::Solution>(m, "Solution", "One local minimum of Eq. (1) over rotations.")
-      .def_prop_ro(
-          "R", [](const sospnp::Solution& s) { return to_array(s.R); }, "rotation (3, 3), world to camera")
-      .def_prop_ro(
-          "t", [](const sospnp::Solution& s) { return to_array(s.t); }, "translation (3,)")
-      .def_prop_ro(
-          "q", [](const sospnp::Solution& s) { return to_array(s.q); }, "quaternion (w, x, y, z)")
+  nb::class_<sospnp::Solution> solution(m, "Solution", "One local minimum of Eq. (1) over rotations.");
+  def_pose(solution)
       .def_ro("cost", &sospnp::Solution::cost, "Eq. (1) at this pose")
       .def_ro("n_positive_depth", &sospnp::Solution::n_positive_depth, "points in front of the camera")
       .def("__repr__", [](const sospnp::Solution& s) {
@@ -211,13 +216,8 @@ NB_MODULE(_core, m) {
                ", n_positive_depth=" + std::to_string(s.n_positive_depth) + ")";
       });
 
-  nb::class_<sospnp::PnPResult>(m, "PnPResult", "Result of sospnp.solve_pnp.")
-      .def_prop_ro(
-          "R", [](const sospnp::PnPResult& r) { return to_array(r.R); }, "rotation (3, 3), world to camera")
-      .def_prop_ro(
-          "t", [](const sospnp::PnPResult& r) { return to_array(r.t); }, "translation (3,)")
-      .def_prop_ro(
-          "q", [](const sospnp::PnPResult& r) { return to_array(r.q); }, "quaternion (w, x, y, z), Hamilton")
+  nb::class_<sospnp::PnPResult> result(m, "PnPResult", "Result of sospnp.solve_pnp.");
+  def_pose(result)
       .def_ro("cost", &sospnp::PnPResult::cost, "Eq. (1) at (R, t), input units")
       .def_ro("gamma", &sospnp::PnPResult::gamma, "SDP objective (not rigorous)")
       .def_ro("lower_bound", &sospnp::PnPResult::lower_bound, "rigorous lower bound on the global minimum")
@@ -286,14 +286,24 @@ NB_MODULE(_core, m) {
           "method"_a, "formulation"_a, "n_slices"_a, "num_threads"_a, "fast_certificate"_a,
           "certify_abs_tolerance"_a, "certify_rel_tolerance"_a, "max_wedges"_a, "max_depth_constraints"_a,
           "sdp_max_iterations"_a, "sdp_gap_tolerance"_a, "sdp_stall_tolerance"_a, "sdp_step_fraction"_a)
-      .def_ro("n_slices", &sospnp::SolveOptions::n_slices)
-      .def_ro("num_threads", &sospnp::SolveOptions::num_threads)
-      .def_ro("fast_certificate", &sospnp::SolveOptions::fast_certificate)
-      .def_ro("certify_abs_tolerance", &sospnp::SolveOptions::certify_abs_tolerance)
-      .def_ro("certify_rel_tolerance", &sospnp::SolveOptions::certify_rel_tolerance)
-      .def_ro("max_wedges", &sospnp::SolveOptions::max_wedges)
-      .def_ro("max_depth_constraints", &sospnp::SolveOptions::max_depth_constraints)
-      .def_prop_ro("sdp_max_iterations", [](const sospnp::SolveOptions& o) { return o.sdp.max_iterations; });
+      .def_prop_ro(
+          "fields",
+          [](const sospnp::SolveOptions& o) {
+            nb::dict d;
+            d["n_slices"] = o.n_slices;
+            d["num_threads"] = o.num_threads;
+            d["fast_certificate"] = o.fast_certificate;
+            d["certify_abs_tolerance"] = o.certify_abs_tolerance;
+            d["certify_rel_tolerance"] = o.certify_rel_tolerance;
+            d["max_wedges"] = o.max_wedges;
+            d["max_depth_constraints"] = o.max_depth_constraints;
+            d["sdp_max_iterations"] = o.sdp.max_iterations;
+            d["sdp_gap_tolerance"] = o.sdp.gap_tolerance;
+            d["sdp_stall_tolerance"] = o.sdp.stall_tolerance;
+            d["sdp_step_fraction"] = o.sdp.step_fraction;
+            return d;
+          },
+          "The numeric fields as the C++ struct holds them (method, formulation: enumerations).");
 
   m.def("solve", &solve, "points3d"_a, "observations"_a, "camera"_a.none(), "weights"_a.none(), "options"_a,
         "One certified solve: observations are bearings (camera None) or go through the camera "

@@ -31,23 +31,7 @@ from __future__ import annotations
 import numpy as np
 
 from . import _core
-from ._validation import (
-    as_rows,
-    check_camera_index,
-    check_confidence,
-    check_loss,
-    check_max_iterations,
-    check_min_iterations,
-    check_num_threads,
-    check_observations,
-    check_points3d,
-    check_refine_loss,
-    check_seed,
-    check_sigma,
-    check_threshold,
-    check_weights,
-)
-from ._validation import check_offsets as _offsets
+from . import _validation as rules
 from .batch import BatchResult
 from .camera import Camera, as_camera
 from .options import SolveOptions, native_options
@@ -127,11 +111,11 @@ def solve_generalized_pnp(points3d, bearings, origins, *, weights=None,
 
     Raises ValueError or TypeError naming the offending argument on invalid input."""
     opts = native_options(options, method, n_slices, num_threads, fast_certificate)
-    X = check_points3d(points3d)
+    X = rules.check_points3d(points3d)
     n = X.shape[0]
-    U = check_observations(bearings, "bearings", 3, n)
-    C = check_observations(origins, "origins", 3, n)
-    return _core.solve_generalized(X, U, C, check_weights(weights, n), opts)
+    U = rules.check_observations(bearings, "bearings", 3, n)
+    C = rules.check_observations(origins, "origins", 3, n)
+    return _core.solve_generalized(X, U, C, rules.check_weights(weights, n), opts)
 
 
 def solve_generalized_pnp_batch(points3d, bearings, origins, offsets, *,
@@ -145,11 +129,11 @@ def solve_generalized_pnp_batch(points3d, bearings, origins, offsets, *,
     opts = native_options(options, method)
     if options is not None and num_threads is None:
         num_threads = options.num_threads
-    threads = check_num_threads(num_threads)
-    X = as_rows(points3d, "points3d", 3)
-    U = check_observations(bearings, "bearings", 3, X.shape[0])
-    C = check_observations(origins, "origins", 3, X.shape[0])
-    o = _offsets(offsets, X.shape[0])
+    threads = rules.check_num_threads(num_threads)
+    X = rules.as_rows(points3d, "points3d", 3)
+    U = rules.check_observations(bearings, "bearings", 3, X.shape[0])
+    C = rules.check_observations(origins, "origins", 3, X.shape[0])
+    o = rules.check_offsets(offsets, X.shape[0])
     d = _core.solve_generalized_batch(X, U, C, o, opts, threads)
     d["certified"] = d["certified"].astype(bool)
     return BatchResult(**d)
@@ -158,9 +142,9 @@ def solve_generalized_pnp_batch(points3d, bearings, origins, offsets, *,
 def gp3p(points3d, bearings, origins) -> list[tuple[np.ndarray, np.ndarray]]:
     """All rig poses (R, t), ``x_rig = R @ X + t``, with the three points on the three rays
     (``origins[i] + s_i bearings[i]``, s_i > 0): sospnp's minimal generalized solver."""
-    X = as_rows(points3d, "points3d", 3)
-    U = as_rows(bearings, "bearings", 3)
-    C = as_rows(origins, "origins", 3)
+    X = rules.as_rows(points3d, "points3d", 3)
+    U = rules.as_rows(bearings, "bearings", 3)
+    C = rules.as_rows(origins, "origins", 3)
     for name, a in (("points3d", X), ("bearings", U), ("origins", C)):
         if a.shape != (3, 3):
             raise ValueError(f"{name}: expected shape (3, 3) (three rows), got {a.shape}")
@@ -244,10 +228,10 @@ class Rig:
     def _obs(self, points2d, camera_index, n=None):
         d = self.observation_dim
         if n is None:
-            x = as_rows(points2d, "points2d", d)
+            x = rules.as_rows(points2d, "points2d", d)
             n = x.shape[0]
-        x = check_observations(points2d, "points2d", d, n, finite=True)
-        return x, check_camera_index(camera_index, n, len(self))
+        x = rules.check_observations(points2d, "points2d", d, n, finite=True)
+        return x, rules.check_camera_index(camera_index, n, len(self))
 
     def rays(self, points2d, camera_index) -> tuple[np.ndarray, np.ndarray]:
         """Observations (n, 2) pixels (or (n, 3) bearings) of cameras ``camera_index`` (n,) ->
@@ -259,8 +243,8 @@ class Rig:
 
     def project(self, points3d, camera_index, R, t) -> np.ndarray:
         """Pixels of world points in cameras ``camera_index`` at rig pose x_rig = R X + t."""
-        X = as_rows(points3d, "points3d", 3)
-        k = check_camera_index(camera_index, X.shape[0], len(self))
+        X = rules.as_rows(points3d, "points3d", 3)
+        k = rules.check_camera_index(camera_index, X.shape[0], len(self))
         xr = X @ np.asarray(R, float).T + np.asarray(t, float).reshape(3)
         out = np.empty((X.shape[0], self.observation_dim))
         for j, (cam, (Rc, tc)) in enumerate(zip(self.cameras, self.cam_from_rig)):
@@ -280,7 +264,7 @@ class Rig:
         reprojection error (:meth:`refine`) and returns a :class:`RefinedRigResult` with the
         certificate; ``loss`` and ``loss_scale`` only with it."""
         opts = native_options(options, method, n_slices, num_threads, fast_certificate)
-        loss_scale = check_refine_loss(refine, loss, loss_scale)
+        loss_scale = rules.check_refine_loss(refine, loss, loss_scale)
         X = _points(points3d)
         x, k = self._obs(points2d, camera_index, X.shape[0])
         res = _core.solve_rig(X, x, k, self._native, opts)
@@ -338,8 +322,8 @@ def refine_generalized_pose(points3d, points2d, camera_index, rig, R, t, *, loss
     ``R = expm([w]x) R0`` (w in the rig frame), ``t = t0 + dt``. Returns R, t, q, rms,
     initial_rms, iterations, converged."""
     rig = _as_rig(rig)
-    loss_scale = check_loss(loss, loss_scale)
-    iters = check_max_iterations(max_iterations)
+    loss_scale = rules.check_loss(loss, loss_scale)
+    iters = rules.check_max_iterations(max_iterations)
     X = _points(points3d)
     x, k = rig._obs(points2d, camera_index, X.shape[0])
     return _core.refine_generalized_lm(X, x, k, rig._native, *_rt(R, t), loss, loss_scale, iters)
@@ -352,7 +336,7 @@ def generalized_pose_covariance(points3d, points2d, camera_index, rig, R, t,
     rig = _as_rig(rig)
     X = _points(points3d)
     x, k = rig._obs(points2d, camera_index, X.shape[0])
-    sigma = check_sigma(sigma_px)
+    sigma = rules.check_sigma(sigma_px)
     return np.asarray(_core.generalized_pose_covariance(X, x, k, rig._native, *_rt(R, t), sigma))
 
 
@@ -422,14 +406,14 @@ def estimate_generalized_pose_ransac(points3d, points2d, camera_index, rig, *,
     :func:`sospnp.estimate_pose_ransac`; poses are rig-from-world."""
     rig = _as_rig(rig)
     opts = native_options(options, method)
-    loss_scale = check_refine_loss(refine, loss, loss_scale)
+    loss_scale = rules.check_refine_loss(refine, loss, loss_scale)
     X = _points(points3d)
     x, k = rig._obs(points2d, camera_index, X.shape[0])
-    th = check_threshold(threshold_px, threshold_rad, rig.observation_dim == 3)
-    confidence = check_confidence(confidence)
-    iters = check_max_iterations(max_iterations)
-    min_iters = check_min_iterations(min_iterations)
-    seed = check_seed(seed)
+    th = rules.check_threshold(threshold_px, threshold_rad, rig.observation_dim == 3)
+    confidence = rules.check_confidence(confidence)
+    iters = rules.check_max_iterations(max_iterations)
+    min_iters = rules.check_min_iterations(min_iterations)
+    seed = rules.check_seed(seed)
     native = _core.generalized_ransac(X, x, k, rig._native, th, confidence, iters, seed, opts,
                                       refine == "lm", loss, loss_scale, min_iters)
     return GeneralizedRansacResult(native, X, x, k, rig)

@@ -141,8 +141,12 @@ def test_every_solve_options_field_reaches_cpp():
     assert res.iterations <= 2 and res.status == "max_iterations"
     native = sospnp.SolveOptions(max_wedges=5, max_depth_constraints=3,
                                  certify_abs_tolerance=1e-7, certify_rel_tolerance=1e-5)._native
-    assert (native.max_wedges, native.max_depth_constraints) == (5, 3)
-    assert (native.certify_abs_tolerance, native.certify_rel_tolerance) == (1e-7, 1e-5)
+    f = native.fields
+    assert (f["max_wedges"], f["max_depth_constraints"]) == (5, 3)
+    assert (f["certify_abs_tolerance"], f["certify_rel_tolerance"]) == (1e-7, 1e-5)
+    f = sospnp.SolveOptions(sdp=sospnp.SdpOptions(3, 1e-10, 1e-7, 0.9))._native.fields
+    assert (f["sdp_max_iterations"], f["sdp_gap_tolerance"], f["sdp_stall_tolerance"],
+            f["sdp_step_fraction"]) == (3, 1e-10, 1e-7, 0.9)
     # the rig and the batch take the same options
     res = sospnp.solve_generalized_pnp(X, U, C, options=opts)
     assert res.iterations <= 2 and res.status == "max_iterations"
