@@ -14,6 +14,7 @@ import numbers
 import numpy as np
 
 METHODS = ("auto", "relaxation", "slices", "lasserre")
+F64 = np.dtype(np.float64)
 FORMULATIONS = ("image", "moment")
 
 
@@ -49,6 +50,8 @@ def as_vector(a, name: str, n: int) -> np.ndarray:
 def as_camera_matrix(K, name: str = "K") -> np.ndarray:
     """A 3x3 real array -> C-contiguous float64. What makes it a camera matrix (finite,
     upper-triangular, positive focal lengths) is checked in C++ (``check_camera_matrix``)."""
+    if type(K) is np.ndarray and K.dtype is F64 and K.shape == (3, 3) and K.flags.c_contiguous:
+        return K
     K = _real_array(K, name)
     if K.shape != (3, 3):
         raise ValueError(f"{name}: expected a 3x3 camera matrix, got shape {K.shape}")
@@ -134,7 +137,6 @@ def check_real(value, name: str, *, positive: bool = False, nonnegative: bool = 
 
 # ---- the shared parameters of the entry points --------------------------------------------
 
-F64 = np.dtype(np.float64)
 LOSSES = ("none", "huber", "cauchy")
 REFINES = (None, "none", "lm")
 
@@ -215,6 +217,8 @@ def check_loss(loss, loss_scale) -> float:
 
 def check_refine_loss(refine, loss, loss_scale) -> float:
     """``refine`` and its ``loss``: loss= and loss_scale= apply only with refine='lm'."""
+    if refine is None and loss == "none" and loss_scale == 1.0 and type(loss_scale) is float:
+        return 1.0  # the default (the fast path of every plain solve)
     check_refine(refine)
     if refine != "lm" and (type(loss) is not str or loss != "none" or loss_scale != 1.0):
         raise ValueError("loss: loss= and loss_scale= apply only with refine='lm'")
