@@ -14,6 +14,7 @@
 
 #include "interruptible.h"
 #include "numpy_out.h"
+#include "parse.h"
 #include "sospnp/camera.h"
 #include "sospnp/ransac.h"
 #include "sospnp/refine.h"
@@ -63,30 +64,7 @@ nb::ndarray<nb::numpy, double> rows_out(const Eigen::MatrixXd& m) {
 
 using sospnp_py::to_array;
 
-sospnp::Loss parse_loss(const std::string& s) {
-  if (s == "none") return sospnp::Loss::kNone;
-  if (s == "huber") return sospnp::Loss::kHuber;
-  if (s == "cauchy") return sospnp::Loss::kCauchy;
-  throw sospnp::InvalidInput("loss: expected 'none', 'huber' or 'cauchy', got '" + s + "'");
-}
-
-sospnp::RefineOptions refine_options(const std::string& loss, double loss_scale, int max_iterations) {
-  sospnp::RefineOptions o;
-  o.loss = parse_loss(loss);
-  o.loss_scale = loss_scale;
-  if (max_iterations < 1) throw sospnp::InvalidInput("max_iterations: must be >= 1");
-  o.max_iterations = max_iterations;
-  return o;
-}
-
-sospnp::Method parse_method(const std::string& m) {
-  if (m == "auto") return sospnp::Method::kAuto;
-  if (m == "relaxation") return sospnp::Method::kRelaxation;
-  if (m == "slices") return sospnp::Method::kSlices;
-  if (m == "lasserre") return sospnp::Method::kLasserre;
-  throw sospnp::InvalidInput("method: expected 'auto', 'relaxation', 'slices' or 'lasserre', got '" + m +
-                             "'");
-}
+using sospnp_py::refine_options;
 
 }  // namespace
 
@@ -209,8 +187,8 @@ void bind_robust(nb::module_& m) {
   m.def(
       "ransac",
       [](Rows points3d, Rows observations, nb::handle camera_or_K, double threshold, double confidence,
-         int max_iterations, uint64_t seed, const std::string& method, bool refine, const std::string& loss,
-         double loss_scale, int min_iterations, int min_inliers) {
+         int max_iterations, uint64_t seed, const sospnp::SolveOptions& solve, bool refine,
+         const std::string& loss, double loss_scale, int min_iterations, int min_inliers) {
         // camera_or_K: a CameraNative, or a C-contiguous float64 3x3 K (sospnp.robust has
         // checked its layout), the pinhole Camera::from_K(K) made here (checked there): no
         // Python Camera object for the K path.
@@ -223,16 +201,8 @@ void bind_robust(nb::module_& m) {
           cam_ptr = &from_K;
         }
         const sospnp::Camera& camera = *cam_ptr;
-        sospnp::RansacOptions o;
-        o.threshold = threshold;
-        o.confidence = confidence;
-        o.max_iterations = max_iterations;
-        o.min_iterations = min_iterations;
-        o.min_inliers = min_inliers;
-        o.seed = seed;
-        o.solve.method = parse_method(method);
-        o.refine_lm = refine;
-        o.refine = refine_options(loss, loss_scale, 100);
+        const sospnp::RansacOptions o = sospnp_py::ransac_options(
+            threshold, confidence, max_iterations, min_iterations, seed, solve, refine, loss, loss_scale, min_inliers);
         const Eigen::Matrix3Xd X = cols3(points3d, "points3d");
         const auto obs = cols(observations);
         // (points3d's values: checked by estimate_pose_ransac, the same message)
@@ -243,8 +213,8 @@ void bind_robust(nb::module_& m) {
         return r;
       },
       "points3d"_a, "observations"_a, "camera"_a, "threshold"_a, "confidence"_a, "max_iterations"_a, "seed"_a,
-      "method"_a = "auto", "refine"_a = false, "loss"_a = "none", "loss_scale"_a = 1.0,
-      "min_iterations"_a = 0, "min_inliers"_a = 0);
+      "options"_a, "refine"_a = false, "loss"_a = "none", "loss_scale"_a = 1.0, "min_iterations"_a = 0,
+      "min_inliers"_a = 0);
 
   nb::class_<sospnp::RefineResult>(m, "RefineResultNative")
       .def_prop_ro("R", [](const sospnp::RefineResult& r) { return to_array(r.R); })

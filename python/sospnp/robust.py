@@ -16,76 +16,39 @@ from ._core import PnPResult, Solution
 from ._validation import (
     as_camera_matrix,
     as_rotation,
-    as_rows,
     as_translation,
-    as_vector,
-    check_count,
-    check_method,
-    check_real,
+    check_camera,
+    check_ransac_arguments,
+    check_confidence,
+    check_loss,
+    check_max_iterations,
+    check_min_iterations,
+    check_observations,
+    check_points3d,
+    check_refine_loss,
     check_seed,
+    check_sigma,
+    check_threshold,
+    check_weights,
 )
 from .camera import Camera
+from .options import SolveOptions, native_options
 
 if TYPE_CHECKING:
     from numpy.typing import ArrayLike, NDArray
 
-LOSSES = ("none", "huber", "cauchy")
 
 
-def as_camera_arg(camera, name: str = "camera") -> Camera:
-    """A :class:`Camera`, a dict of its parameters, or a 3x3 camera matrix K (the pinhole camera
-    ``Camera.from_K(K)``, checked in C++) -> Camera; anything else: TypeError naming ``name``."""
-    if isinstance(camera, Camera):
-        return camera
-    if isinstance(camera, dict):
-        return Camera(**camera)
-    if isinstance(camera, np.ndarray):
-        return Camera.from_K(as_camera_matrix(camera, name))
-    if isinstance(camera, (list, tuple)):
-        try:
-            K = np.asarray(camera, dtype=np.float64)
-        except (TypeError, ValueError):
-            K = None
-        if K is not None and K.shape == (3, 3):
-            return Camera.from_K(K)
-    raise TypeError(f"{name}: expected a sospnp.Camera, a dict of its parameters or a 3x3 camera "
-                    f"matrix K, got {type(camera).__name__} (a K with distortion: "
-                    "sospnp.Camera.from_K(K, dist))")
+as_camera_arg = check_camera  # the rule of the camera argument (sospnp._validation)
 
 
 def _observations(points2d, camera: Camera, n: int) -> np.ndarray:
-    d = camera.observation_dim
-    x = as_rows(points2d, "points2d", d)
-    if x.shape[0] != n:
-        raise ValueError(f"points2d: expected {n} rows (one per 3D point), got {x.shape[0]}")
-    if not np.isfinite(x).all():
-        raise ValueError("points2d: contains NaN or infinite values")
-    return x
+    return check_observations(points2d, "points2d", camera.observation_dim, n, finite=True)
 
 
 def _points(points3d) -> np.ndarray:
-    X = as_rows(points3d, "points3d", 3)
-    if X.shape[0] < 3:
-        raise ValueError(f"points3d: need at least 3 points, got {X.shape[0]}")
-    if not np.isfinite(X).all():
-        raise ValueError("points3d: contains NaN or infinite values")
-    return X
+    return check_points3d(points3d, finite=True)
 
-
-def check_loss(loss, loss_scale) -> float:
-    if not isinstance(loss, str) or loss not in LOSSES:
-        raise ValueError(f"loss: expected one of {LOSSES}, got {loss!r}")
-    return check_real(loss_scale, "loss_scale", positive=True)
-
-
-def check_weights(weights, n: int) -> Optional[np.ndarray]:
-    """None, or (n,) finite non-negative weights -> float64 (ValueError naming ``weights``)."""
-    if weights is None:
-        return None
-    w = as_vector(weights, "weights", n)
-    if not (np.isfinite(w).all() and (w >= 0).all()):
-        raise ValueError("weights: must be finite and >= 0")
-    return w
 
 
 def pose_covariance(points3d: ArrayLike, points2d: ArrayLike, camera: Camera | dict | ArrayLike,
@@ -99,10 +62,10 @@ def pose_covariance(points3d: ArrayLike, points2d: ArrayLike, camera: Camera | d
     camera = as_camera_arg(camera)
     X = _points(points3d)
     x = _observations(points2d, camera, X.shape[0])
-    sigma = check_real(sigma_px, "sigma_px", positive=True)
+    sigma = check_sigma(sigma_px)
     R = as_rotation(R, "R")
     t = as_translation(t, "t")
-    w = check_weights(weights, X.shape[0])
+    w = check_weights(weights, X.shape[0], finite=True)
     return np.asarray(_core.pose_covariance(X, x, camera._native, R, t, sigma, w))
 
 
@@ -123,12 +86,12 @@ def refine_pose(points3d: ArrayLike, points2d: ArrayLike, camera: Camera | dict 
     ``cost``."""
     camera = as_camera_arg(camera)
     loss_scale = check_loss(loss, loss_scale)
-    iters = check_count(max_iterations, "max_iterations", 1)
+    iters = check_max_iterations(max_iterations)
     X = _points(points3d)
     x = _observations(points2d, camera, X.shape[0])
     R = as_rotation(R, "R")
     t = as_translation(t, "t")
-    w = check_weights(weights, X.shape[0])
+    w = check_weights(weights, X.shape[0], finite=True)
     return _core.refine_lm(X, x, camera._native, R, t, loss, loss_scale, iters, w)
 
 
@@ -337,37 +300,13 @@ class RansacResult:
                 f"reprojection_rms={self.reprojection_rms:.4g})")
 
 
-def ransac_arguments(is_bearing: bool, threshold_px, threshold_rad, confidence, max_iterations,
-                     min_iterations, seed, method, refine, loss, loss_scale,
-                     min_inliers) -> tuple:
-    """The LO-RANSAC options checked once, one rule per argument, for the central and the rig
-    entry points alike -> (threshold, confidence, max_iterations, min_iterations, seed,
-    refine_lm, loss_scale, min_inliers); min_inliers None -> 0 (the default rule)."""
-    check_method(method)
-    if refine not in (None, "none", "lm"):
-        raise ValueError(f"refine: expected None, 'none' or 'lm', got {refine!r}")
-    if refine != "lm" and (not isinstance(loss, str) or loss != "none" or loss_scale != 1.0):
-        raise ValueError("loss: loss= and loss_scale= apply only with refine='lm'")
-    loss_scale = check_loss(loss, loss_scale)
-    th = check_real(threshold_px, "threshold_px", positive=True)
-    if is_bearing:
-        th = th / 1000.0 if threshold_rad is None else check_real(threshold_rad, "threshold_rad",
-                                                                   positive=True)
-    elif threshold_rad is not None:
-        raise ValueError("threshold_rad: only for bearing cameras (use threshold_px)")
-    confidence = check_real(confidence, "confidence", lo=0.0, hi=1.0)
-    iters = check_count(max_iterations, "max_iterations", 1)
-    min_iters = check_count(min_iterations, "min_iterations", 0)
-    seed = check_seed(seed)
-    min_inl = check_count(min_inliers, "min_inliers", 3, allow_none=True)
-    return th, confidence, iters, min_iters, seed, refine == "lm", loss_scale, min_inl
-
 
 def estimate_pose_ransac(points3d: ArrayLike, points2d: ArrayLike,
                          camera: Camera | dict | ArrayLike, *, threshold_px: float = 4.0,
                          threshold_rad: Optional[float] = None, confidence: float = 0.9999,
                          max_iterations: int = 10000, min_iterations: int = 0, seed: int = 0,
-                         method: str = "auto", refine: Optional[str] = None, loss: str = "none",
+                         method: str = "auto", options: Optional[SolveOptions] = None,
+                         refine: Optional[str] = None, loss: str = "none",
                          loss_scale: float = 1.0,
                          min_inliers: Optional[int] = None) -> RansacResult:
     """Robust pose from correspondences with outliers (LO-RANSAC).
@@ -375,11 +314,11 @@ def estimate_pose_ransac(points3d: ArrayLike, points2d: ArrayLike,
     Hypotheses: P3P on random minimal samples (``seed``: deterministic); score: MSAC on the
     reprojection error in pixels through ``camera`` (a :class:`Camera`, a dict of its
     parameters, or a 3x3 K: the pinhole ``Camera.from_K(K)``); every new best hypothesis is
-    locally optimised by the certified global solver (:func:`solve_pnp`, ``method``) on its
-    inliers; sampling stops adaptively at ``confidence`` (or ``max_iterations``; at least
-    ``min_iterations`` samples); the final pose is the certified solve on all inliers.
-    ``refine="lm"`` then refines on reprojection error (``loss``: none/huber/cauchy,
-    ``loss_scale`` pixels; both only with ``refine="lm"``).
+    locally optimised by the certified global solver (:func:`solve_pnp`, ``method`` or
+    ``options``, a :class:`SolveOptions`) on its inliers; sampling stops adaptively at
+    ``confidence`` (or ``max_iterations``; at least ``min_iterations`` samples); the final pose
+    is the certified solve on all inliers. ``refine="lm"`` then refines on reprojection error
+    (``loss``: none/huber/cauchy, ``loss_scale`` pixels; both only with ``refine="lm"``).
 
     ``success`` needs ``min_inliers`` inliers at the returned pose (default None: 6, or all n
     points when n < 6, and at least 4) whose 3D points are not all but one on a line; otherwise
@@ -395,20 +334,16 @@ def estimate_pose_ransac(points3d: ArrayLike, points2d: ArrayLike,
         camera = as_camera_matrix(camera, "camera")
         native_camera, is_bearing, dim = camera, False, 2
     else:
-        camera = as_camera_arg(camera)
+        camera = check_camera(camera)
         native_camera, is_bearing = camera._native, camera.is_bearing
         dim = 3 if is_bearing else 2
-    th, confidence, iters, min_iters, seed, lm, loss_scale, min_inl = ransac_arguments(
+    opts = native_options(options, method)
+    th, confidence, iters, min_iters, seed, lm, loss_scale, min_inl = check_ransac_arguments(
         is_bearing, threshold_px, threshold_rad, confidence, max_iterations, min_iterations,
-        seed, method, refine, loss, loss_scale, min_inliers)
+        seed, refine, loss, loss_scale, min_inliers)
     # layouts here; the values (finite points3d, points2d) are checked in C++, same messages
-    X = as_rows(points3d, "points3d", 3)
-    n = X.shape[0]
-    if n < 3:
-        raise ValueError(f"points3d: need at least 3 points, got {n}")
-    x = as_rows(points2d, "points2d", dim)
-    if x.shape[0] != n:
-        raise ValueError(f"points2d: expected {n} rows (one per 3D point), got {x.shape[0]}")
-    native = _core.ransac(X, x, native_camera, th, confidence, iters, seed, method, lm, loss,
+    X = check_points3d(points3d)
+    x = check_observations(points2d, "points2d", dim, X.shape[0])
+    native = _core.ransac(X, x, native_camera, th, confidence, iters, seed, opts, lm, loss,
                           loss_scale, min_iters, min_inl)
     return RansacResult(native, X, x, camera)

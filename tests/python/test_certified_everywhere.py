@@ -20,6 +20,10 @@ import numpy as np
 import oracles as O
 import pytest
 
+
+def _lowest(res):  # solutions[0] is the pose returned; the lowest minimum by cost
+    return min(res.solutions, key=lambda s: s.cost)
+
 sospnp = pytest.importorskip("sospnp")
 
 DATA = Path(__file__).resolve().parent / "data"
@@ -102,7 +106,7 @@ def test_nontight_fixture_behind_proven(d):
     else:
         assert res.status in ("behind_camera", "depth_near_zero") and not res.certified, where
         assert res.certificate == "none", where
-        s0 = res.solutions[0]
+        s0 = _lowest(res)
         assert abs(s0.cost - tm) <= REL * tm, where  # the heavy many-start minimum
         assert 2 * s0.n_positive_depth <= d["n"], where  # behind the camera
         assert res.lower_bound <= tm + _tiny(scale), where
@@ -180,7 +184,7 @@ def test_planar_twin_tie_no_behind_search():
         res = sospnp.solve_pnp(inst["points3d"], inst["points2d"], inst["K"])
         if res.status != "certified" or len(res.solutions) < 2:
             continue
-        s0 = res.solutions[0]
+        s0 = _lowest(res)
         if 2 * s0.n_positive_depth <= 8 and res.n_positive_depth == 8:
             hit += 1
             assert res.n_slices == 0, seed

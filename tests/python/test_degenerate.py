@@ -14,6 +14,10 @@ import oracles as O
 import pytest
 from reliability_checks import angle, check_consistent, rigid, tolerance
 
+
+def _lowest(res):  # solutions[0] is the pose returned; the lowest minimum by cost
+    return min(res.solutions, key=lambda s: s.cost)
+
 sospnp = pytest.importorskip("sospnp")
 
 
@@ -182,7 +186,7 @@ def test_points_behind_camera(seed, noise):
         return
     assert res.status in ("behind_camera", "depth_near_zero") and not res.certified
     assert res.certificate == "none"
-    best = res.solutions[0]
+    best = _lowest(res)
     assert 2 * best.n_positive_depth <= 10
     if any(2 * s.n_positive_depth > 10 for s in res.solutions):
         assert 2 * res.n_positive_depth > 10  # returns a pose in front when one was found
