@@ -46,6 +46,7 @@ target the mirror, "flip", pose as IPPE does), distinct, by reprojection error.
 
 from __future__ import annotations
 
+import math
 import threading
 from typing import TYPE_CHECKING, Any, Optional, Sequence, Tuple
 
@@ -54,6 +55,7 @@ import numpy as np
 from . import _core
 from .camera import Camera
 from .options import DEFAULT as _DEFAULT_OPTIONS
+from .robust import RefinedResult
 
 if TYPE_CHECKING:
     from numpy.typing import ArrayLike, NDArray
@@ -138,20 +140,25 @@ def last_result() -> Any:
 def rodrigues(R: ArrayLike) -> NDArray[np.float64]:
     """Rotation matrix -> (3, 1) Rodrigues vector (as cv2.Rodrigues), accurate near pi."""
     R = np.asarray(R, dtype=np.float64)
-    c = (R[0, 0] + R[1, 1] + R[2, 2] - 1.0) / 2.0
-    w = np.array([R[2, 1] - R[1, 2], R[0, 2] - R[2, 0], R[1, 0] - R[0, 1]]) / 2.0
-    s = float(np.sqrt(w @ w))
-    th = np.arctan2(s, c)
+    (r00, r01, r02), (r10, r11, r12), (r20, r21, r22) = R.tolist()
+    c = (r00 + r11 + r22 - 1.0) / 2.0
+    wx, wy, wz = (r21 - r12) / 2.0, (r02 - r20) / 2.0, (r10 - r01) / 2.0
+    s = math.sqrt(wx * wx + wy * wy + wz * wz)
+    th = math.atan2(s, c)
     if s < 1e-7 and c > 0:
-        return (w * (1.0 + th * th / 6.0)).reshape(3, 1)
-    if c < -0.99:  # near pi: the axis from the symmetric part
+        k = 1.0 + th * th / 6.0
+    elif c < -0.99:  # near pi: the axis from the symmetric part
+        w = np.array([wx, wy, wz])
         B = (R + R.T) / 2.0 - c * np.eye(3)
-        k = int(np.argmax(np.diag(B)))
-        axis = B[:, k] / np.sqrt(max(B[k, k], 1e-300))
+        i = int(np.argmax(np.diag(B)))
+        axis = B[:, i] / np.sqrt(max(B[i, i], 1e-300))
         if axis @ w < 0:
             axis = -axis
-        return (th * axis / np.linalg.norm(axis)).reshape(3, 1)
-    return (w * (th / s)).reshape(3, 1)
+        out: NDArray[np.float64] = (th * axis / np.linalg.norm(axis)).reshape(3, 1)
+        return out
+    else:
+        k = th / s
+    return np.array([[wx * k], [wy * k], [wz * k]])
 
 
 def _vec3(v: Any, name: str) -> NDArray[np.float64]:
@@ -173,10 +180,12 @@ def _rotation(rvec: Any) -> NDArray[np.float64]:
     th = float(np.sqrt(r @ r))
     if th < 1e-12:
         Kx = np.array([[0, -r[2], r[1]], [r[2], 0, -r[0]], [-r[1], r[0], 0]])
-        return np.eye(3) + Kx
+        R0: NDArray[np.float64] = np.eye(3) + Kx
+        return R0
     k = r / th
     Kx = np.array([[0, -k[2], k[1]], [k[2], 0, -k[0]], [-k[1], k[0], 0]])
-    return np.eye(3) + np.sin(th) * Kx + (1 - np.cos(th)) * (Kx @ Kx)
+    R1: NDArray[np.float64] = np.eye(3) + np.sin(th) * Kx + (1 - np.cos(th)) * (Kx @ Kx)
+    return R1
 
 
 def _points(a: Any, name: str, d: int) -> NDArray[np.float64]:
@@ -201,7 +210,7 @@ def _points(a: Any, name: str, d: int) -> NDArray[np.float64]:
     return np.ascontiguousarray(a, dtype=np.float64)
 
 
-_camera_cache: dict = {}
+_camera_cache: dict[tuple[bytes, bytes], Camera] = {}
 
 
 def _camera(cameraMatrix: Any, distCoeffs: Any) -> Camera:
@@ -255,19 +264,33 @@ def _inputs(objectPoints: Any, imagePoints: Any, cameraMatrix: Any, distCoeffs: 
     return X, x, _camera(cameraMatrix, distCoeffs)
 
 
+_NAMES = (("points3d", "objectPoints"), ("points2d", "imagePoints"), ("bearings", "imagePoints"))
+
+
+def _renamed(exc: ValueError) -> ValueError:
+    """A core error message with the core's argument names replaced by OpenCV's."""
+    msg = str(exc)
+    for core_name, cv_name in _NAMES:
+        if msg.startswith(core_name):
+            return ValueError(cv_name + msg[len(core_name):])
+    return exc
+
+
 def _bearings(X: NDArray[np.float64], x: NDArray[np.float64], cam: Camera
               ) -> NDArray[np.float64]:
     """The unit bearings of the pixels; a pixel without one is an error naming imagePoints."""
-    if not np.isfinite(X).all():
-        raise ValueError("objectPoints: contains NaN or infinite values")
-    if not np.isfinite(x).all():
-        raise ValueError("imagePoints: contains NaN or infinite values")
-    b = cam._native.to_bearings(x)
-    ok = np.isfinite(b).all(axis=1)
-    if not ok.all():
-        i = int(np.flatnonzero(~ok)[0])
-        raise ValueError(f"imagePoints: point {i} {tuple(x[i])} has no ray through the camera "
-                         "(beyond the fold of the distortion model, or too far out)")
+    try:
+        b = cam._native.to_bearings(x)  # finite pixels: checked in C++
+    except ValueError as exc:
+        raise _renamed(exc) from None
+    n = len(b)
+    ss = float(np.vdot(b, b))  # n for n unit rows; NaN or less with a NaN or zero row
+    if not abs(ss - n) <= 1e-9 * n:
+        bad = ~(np.abs(np.einsum("ij,ij->i", b, b) - 1.0) <= 1e-9)
+        i = int(np.flatnonzero(bad)[0])
+        raise ValueError(f"imagePoints: point {i} {tuple(x[i].tolist())} has no ray through "
+                         "the camera (beyond the fold of the distortion model, or too far out "
+                         "of the image)")
     return b
 
 
@@ -300,11 +323,19 @@ def _in_front(X: NDArray[np.float64], R: Any, t: Any) -> bool:
     """Finite, and every depth above _DEPTH_REL x the RMS distance to the camera centre."""
     R = np.asarray(R)
     t = np.asarray(t).reshape(3)
-    if not (np.isfinite(R).all() and np.isfinite(t).all()):
+    tt = float(t @ t)
+    if not math.isfinite(float(R.sum()) + tt):
         return False
+    zmin = float((X @ R[2]).min()) + float(t[2])
+    if not zmin > 0:
+        return False
+    # rms(X - C) <= rms(X) + |C| with |C| = |t|: the exact RMS only when the bound is not enough
+    n = len(X)
+    bound = math.sqrt(float(np.vdot(X, X)) / n) + math.sqrt(tt)
+    if zmin > _DEPTH_REL * bound:
+        return True
     Xc = X @ R.T + t
-    rms = float(np.sqrt(np.einsum("ij,ij->", Xc, Xc) / len(Xc)))
-    return bool(Xc[:, 2].min() > _DEPTH_REL * rms)
+    return zmin > _DEPTH_REL * math.sqrt(float(np.vdot(Xc, Xc)) / n)
 
 
 def _check_collinear(X: NDArray[np.float64]) -> None:
@@ -316,8 +347,11 @@ def _check_collinear(X: NDArray[np.float64]) -> None:
 
 
 def _certified(X: NDArray[np.float64], b: NDArray[np.float64]) -> Any:
-    res = _core.solve(X, b, None, None, _DEFAULT_OPTIONS._native)
-    if not (np.isfinite(res.R).all() and np.isfinite(res.t).all()):
+    try:
+        res = _core.solve(X, b, None, None, _DEFAULT_OPTIONS._native)
+    except ValueError as exc:
+        raise _renamed(exc) from None
+    if not math.isfinite(float(res.R.sum()) + float(res.t.sum())):
         _check_collinear(X)
     return res
 
@@ -336,8 +370,6 @@ def _tie(a: float, b: float) -> bool:
 def _solve(X: NDArray[np.float64], x: NDArray[np.float64], cam: Camera, refine: bool,
            guess: Optional[Tuple[NDArray[np.float64], NDArray[np.float64]]] = None
            ) -> Tuple[Any, NDArray[np.float64], NDArray[np.float64]]:
-    from .robust import RefinedResult
-
     b = _bearings(X, x, cam)
     cert = _certified(X, b)
     if not refine:
@@ -442,7 +474,7 @@ def solvePnPGeneric(objectPoints: ArrayLike, imagePoints: ArrayLike, cameraMatri
         if fl is not None:
             g = _lm(X, x, cam, fl[0], fl[1])
             others.append((np.asarray(g.R), np.asarray(g.t).reshape(3)))
-        cand = []
+        cand: list[tuple[float, Tuple[Any, Any]]] = []
         for P in others:
             if _in_front(X, P[0], P[1]) and _distinct(P, poses + [c[1] for c in cand]):
                 cand.append((_rms(X, x, cam, P[0], P[1]), P))
@@ -505,7 +537,7 @@ def solveP3P(objectPoints: ArrayLike, imagePoints: ArrayLike, cameraMatrix: Arra
     b = _bearings(X, x, cam)
     _check_collinear(X)
     sols = _core.p3p(X, b)
-    poses: list = []
+    poses: list[Tuple[Any, Any]] = []
     for R, t in sols:
         R, t = np.asarray(R), np.asarray(t).reshape(3)
         if not _in_front(X, R, t):
@@ -593,10 +625,13 @@ def _usac(objectPoints: Any, imagePoints: Any, cameraMatrix: Any, distCoeffs: An
     return ok, K, rv, tv, idx
 
 
-def solvePnPRansac(objectPoints, imagePoints, cameraMatrix, distCoeffs, rvec=None, tvec=None,
-                   useExtrinsicGuess=False, iterationsCount=100, reprojectionError=8.0,
-                   confidence=0.99, inliers=None, flags=SOLVEPNP_ITERATIVE, *,
-                   return_result=False, seed=0, params=None):
+def solvePnPRansac(objectPoints: ArrayLike, imagePoints: ArrayLike, cameraMatrix: ArrayLike,
+                   distCoeffs: Optional[ArrayLike], rvec: Optional[Vec] = None,
+                   tvec: Optional[Vec] = None, useExtrinsicGuess: bool = False,
+                   iterationsCount: int = 100, reprojectionError: float = 8.0,
+                   confidence: float = 0.99, inliers: Any = None,
+                   flags: int = SOLVEPNP_ITERATIVE, *, return_result: bool = False,
+                   seed: int = 0, params: Optional[UsacParams] = None) -> Any:
     """``cv2.solvePnPRansac`` -> ``(retval, rvec, tvec, inliers)``, inliers an (k, 1) int32 array
     of indices (None when no pose is found, as OpenCV).
 

@@ -222,3 +222,128 @@ def test_where_sospnp_is_better_low_n(rng):
                 assert rms(X, x, ours[1], ours[2], None) < rms(X, x, rc, tc, None)
     assert len(epnp_far) >= 5 and max(epnp_far) > 1000, epnp_far
     assert refused > 100
+
+
+# -- the traps of issue 26 and the depth rule of issue 24 ---------------------------------------
+
+
+def test_collinear_object_points_name_the_problem(rng):
+    X = np.outer(np.linspace(-1, 1, 8), [0.3, 0.5, 0.2]) + [0, 0, 5]
+    x, _ = cv2.projectPoints(X, np.zeros(3), np.zeros(3), K, None)
+    with pytest.raises(ValueError, match="objectPoints: the points are collinear"):
+        scv.solvePnP(X, x.reshape(-1, 2), K, None)
+
+
+def test_pixel_beyond_the_fold_names_imagePoints(rng):
+    """k1 = -0.5: r_d(r) = r (1 - 0.5 r^2) peaks at r = 0.816 (r_d = 0.544); a pixel at r_d = 0.8
+    has no undistorted ray. The message names imagePoints and the point (not "bearings")."""
+    X, x, _, _ = scene(rng, 8)
+    x[3] = [321.0 + 0.8 * 800.0, 239.0]
+    with pytest.raises(ValueError, match=r"imagePoints: point 3 .* no ray"):
+        scv.solvePnP(X, x, K, [-0.5, 0.0, 0.0, 0.0])
+
+
+def test_huge_pixels_name_imagePoints(rng):
+    X, x, _, _ = scene(rng, 6)
+    x[0] = [1e300, 1e300]
+    with pytest.raises(ValueError, match=r"imagePoints: point 0 .* no ray"):
+        scv.solvePnP(X, x, K, None)
+    x[0] = [np.nan, 1.0]
+    with pytest.raises(ValueError, match="imagePoints: contains NaN"):
+        scv.solvePnP(X, x, K, None)
+
+
+@pytest.mark.parametrize("name", ["rvec", "tvec"])
+def test_wrong_size_guess_is_a_valueerror(name, rng):
+    X, x, _, _ = scene(rng, 6)
+    kw = dict(rvec=np.zeros(3), tvec=np.array([0, 0, 4.0]))
+    kw[name] = np.zeros(4)
+    with pytest.raises(ValueError, match=f"{name}: expected 3 values"):
+        scv.solvePnP(X, x, K, None, useExtrinsicGuess=True, **kw)
+    with pytest.raises(ValueError, match=f"{name}: expected 3 values"):
+        scv.solvePnPRefineLM(X, x, K, None, **kw)
+
+
+def test_every_solvepnp_constant_and_import_as_cv2():
+    import sospnp.cv as cv2_alias
+
+    names = ["ITERATIVE", "EPNP", "P3P", "DLS", "UPNP", "AP3P", "IPPE", "IPPE_SQUARE", "SQPNP"]
+    assert [getattr(cv2_alias, "SOLVEPNP_" + n) for n in names] == list(range(9))
+    assert cv2_alias.SOLVEPNP_MAX_COUNT == 9
+    # the values cv2 shares with OpenCV 4 (0..2 in 4.x and 5.x), and the USAC/sampling enums
+    for n in ("ITERATIVE", "EPNP", "P3P"):
+        assert getattr(cv2_alias, "SOLVEPNP_" + n) == getattr(cv2, "SOLVEPNP_" + n)
+    for n in [k for k in dir(cv2) if k.startswith(("USAC_", "SAMPLING_", "SCORE_METHOD_",
+                                                  "LOCAL_OPTIM_", "NEIGH_", "TERM_CRITERIA_"))]:
+        assert getattr(cv2_alias, n) == getattr(cv2, n), n
+    p, q = cv2_alias.UsacParams(), cv2.UsacParams()
+    for f in ("confidence", "isParallel", "loIterations", "loMethod", "loSampleSize",
+              "maxIterations", "neighborsSearch", "randomGeneratorState", "sampler", "score",
+              "threshold", "final_polisher", "final_polisher_iterations"):
+        assert getattr(p, f) == pytest.approx(getattr(q, f)), f
+
+
+def test_usac_overload_matches_cv2(rng):
+    X, x, R, t = scene(rng, 60, noise=0.3)
+    x[:10] += rng.uniform(40, 80, (10, 2))
+    params = scv.UsacParams()
+    params.threshold = 2.0
+    ours = scv.solvePnPRansac(X, x, K, None, params=params)
+    cp = cv2.UsacParams()
+    cp.threshold = 2.0
+    ref = cv2.solvePnPRansac(X, x, K, None, params=cp)
+    assert len(ours) == len(ref) == 5 and ours[0] and ref[0]
+    assert np.array_equal(ours[1], K)
+    assert set(ours[4].ravel()) == set(ref[4].ravel()) == set(range(10, 60))
+    assert np.abs(ours[2] - ref[2]).max() < 1e-3 and np.abs(ours[3] - ref[3]).max() < 1e-2
+
+
+def test_output_buffers_written_in_place_with_their_dtype(rng):
+    X, x, R, t = scene(rng, 12)
+    ref = cv2.solvePnP(X, x, K, None)
+    for dt in (np.float32, np.float64):
+        rv, tv = np.zeros((3, 1), dt), np.zeros((3, 1), dt)
+        ok, r, tt = scv.solvePnP(X, x, K, None, rv, tv)
+        assert ok and r is rv and tt is tv and r.dtype == dt
+        assert np.abs(rv - ref[1]).max() < 1e-4 and np.abs(tv - ref[2]).max() < 1e-4
+        # a flat (3,) float buffer: cv2 returns a new (3, 1) array of its dtype
+        ok, r, tt = scv.solvePnP(X, x, K, None, np.zeros(3, dt), np.zeros(3, dt))
+        c = cv2.solvePnP(X, x, K, None, np.zeros(3, dt), np.zeros(3, dt))
+        same_types((ok, r, tt), c)
+
+
+def test_near_zero_depth_is_no_success(rng):
+    """Issue 24: an exact pose with one point at depth 1e-9 x the scene's size (its pixel huge
+    but finite) is found, and retval is False: the depth rule, computed here from the pose."""
+    R = O.quat_to_rotmat(rng.normal(size=4))
+    t = np.array([0.1, -0.2, 5.0])
+    Xc = np.column_stack([rng.uniform(-1, 1, (10, 2)), rng.uniform(4, 8, 10)])
+    Xc[0] = [1.0, 0.5, 1e-8]
+    X = (Xc - t) @ R
+    x = Xc[:, :2] / Xc[:, 2:] * [800.0, 805.0] + [321.0, 239.0]
+    ok, rv, tv = scv.solvePnP(X, x, K, None, flags=scv.SOLVEPNP_SQPNP)
+    Rr = cv2.Rodrigues(rv)[0]
+    depth = (X @ Rr.T + tv.ravel())[:, 2]
+    rms_dist = np.sqrt(np.mean(np.sum((X @ Rr.T + tv.ravel()) ** 2, axis=1)))
+    assert depth.min() <= 1e-6 * rms_dist  # the pose found puts point 0 (nearly) on z = 0
+    assert not ok
+    n, _, _, _ = scv.solvePnPGeneric(X, x, K, None, flags=scv.SOLVEPNP_SQPNP)
+    assert n == 0
+    # the same scene without point 0: success
+    assert scv.solvePnP(X[1:], x[1:], K, None)[0]
+
+
+def test_generic_poses_are_in_front_distinct_and_start_with_solvepnp(rng):
+    for _ in range(5):
+        X, x, _, _ = scene(rng, 5, planar=True, noise=0.3)
+        ok, rv0, tv0 = scv.solvePnP(X, x, K, None, flags=scv.SOLVEPNP_IPPE)
+        n, rvs, tvs, err = scv.solvePnPGeneric(X, x, K, None, flags=scv.SOLVEPNP_IPPE)
+        assert ok and n >= 1 and np.array_equal(rvs[0], rv0) and np.array_equal(tvs[0], tv0)
+        for i in range(n):
+            Xc = X @ cv2.Rodrigues(rvs[i])[0].T + tvs[i].ravel()
+            assert (Xc[:, 2] > 0).all()
+            for j in range(i):
+                assert np.abs(rvs[i] - rvs[j]).max() + np.abs(tvs[i] - tvs[j]).max() > 1e-6
+        assert (np.diff(err[1:].ravel()) >= 0).all()
+        e_cv = [rms(X, x, r, t_, None) for r, t_ in zip(rvs, tvs)]
+        assert np.allclose(err.ravel(), e_cv, rtol=1e-6, atol=1e-9)
