@@ -12,6 +12,10 @@ Two readers of a model's observations for one image:
 * :func:`read_text_correspondences` from a model in COLMAP's text format (``cameras.txt``,
   ``images.txt``, ``points3D.txt``), in plain Python, without pycolmap.
 
+pycolmap's absolute-pose API with its arguments and return values (docs/colmap.md):
+:func:`estimate_absolute_pose`, :func:`refine_absolute_pose` and
+:func:`estimate_and_refine_absolute_pose` (what hloc's localizer calls).
+
 Both return a :class:`Correspondences`: ``points3d`` (n, 3), ``points2d`` (n, 2), ``camera`` (a
 :class:`sospnp.Camera`), ``point3D_ids`` (n,), ``point2D_idxs`` (n,) and the model's own pose
 ``R``, ``t`` of the image (its cam_from_world), so that
@@ -22,13 +26,15 @@ from __future__ import annotations
 
 import os
 from dataclasses import dataclass
+from typing import Optional
 
 import numpy as np
 
 from .camera import Camera
 
 __all__ = ["to_rigid3d", "from_rigid3d", "camera_from_pycolmap", "image_correspondences",
-           "read_text_correspondences", "Correspondences"]
+           "read_text_correspondences", "Correspondences", "estimate_absolute_pose",
+           "refine_absolute_pose", "estimate_and_refine_absolute_pose"]
 
 
 def _pycolmap():
@@ -181,3 +187,135 @@ def read_text_correspondences(model_dir, image) -> Correspondences:
     m, w, h, params = cams[cam_id]
     return Correspondences(X, xy[keep, :2].copy(), Camera.from_colmap(m, w, h, params),
                            pid[keep], keep.astype(np.int64), R, t)
+
+
+# -- pycolmap's absolute-pose API (what hloc calls) ---------------------------------------------
+
+_EST_DEFAULTS = {"max_error": 12.0, "confidence": 0.99999, "min_num_trials": 100,
+                 "max_num_trials": 10000, "random_seed": -1}
+_REF_DEFAULTS = {"max_num_iterations": 100, "loss_function_scale": 1.0}
+
+
+def _options(opts, name: str, defaults: dict, nested: Optional[str] = None) -> dict:
+    """pycolmap options (an options object, a dict as its ``todict()``, or None) -> a dict."""
+    if opts is None:
+        return dict(defaults)
+    d = opts.todict() if hasattr(opts, "todict") else opts
+    if not isinstance(d, dict):
+        raise TypeError(f"{name}: expected pycolmap options or a dict, got {type(opts).__name__}")
+    flat = dict(d)
+    if nested is not None and isinstance(flat.get(nested), dict):
+        flat.update(flat.pop(nested))
+    for flag in ("estimate_focal_length", "refine_focal_length", "refine_extra_params",
+                 "use_position_prior"):
+        if flat.get(flag):
+            raise ValueError(f"{name}: {flag}=True is not supported by sospnp (the camera is "
+                             "fixed; use pycolmap for self-calibration)")
+    out = dict(defaults)
+    out.update({k: v for k, v in flat.items() if k in defaults})
+    return out
+
+
+def _camera_of(camera) -> Camera:
+    if isinstance(camera, Camera):
+        return camera
+    return Camera.from_pycolmap(camera)
+
+
+def _inputs(points2D, points3D, camera):
+    from ._validation import as_rows
+
+    x = as_rows(points2D, "points2D", 2)
+    X = as_rows(points3D, "points3D", 3)
+    if len(x) != len(X):
+        raise ValueError(f"points2D: expected {len(X)} rows (one per 3D point), got {len(x)}")
+    return x, X, _camera_of(camera)
+
+
+def _covariance(X, x, cam, R, t) -> np.ndarray:
+    """COLMAP's 6x6 covariance of cam_from_world (rotation tangent, translation), unit pixel
+    noise: sospnp's pose covariance in the rotation half-angle tangent of Ceres' quaternion
+    manifold (q' = [cos|d|, sin|d| d/|d|] q: a rotation by 2|d|)."""
+    from .robust import pose_covariance
+
+    S = pose_covariance(X, x, cam, R, t, 1.0)
+    D = np.array([0.5, 0.5, 0.5, 1.0, 1.0, 1.0])
+    return S * np.outer(D, D)
+
+
+def estimate_absolute_pose(points2D, points3D, camera, estimation_options=None) -> Optional[dict]:
+    """``pycolmap.estimate_absolute_pose``: LO-RANSAC without the final non-linear refinement.
+
+    ``points2D`` (m, 2) pixels, ``points3D`` (m, 3), ``camera`` a ``pycolmap.Camera`` (or a
+    :class:`sospnp.Camera`), ``estimation_options`` a ``pycolmap.AbsolutePoseEstimationOptions``
+    or its dict (``ransac.max_error`` px, ``confidence``, ``min_num_trials``,
+    ``max_num_trials``, ``random_seed``; -1: sospnp's fixed seed 0). Returns None when no pose
+    is found, else ``{"cam_from_world": pycolmap.Rigid3d, "num_inliers": int,
+    "inlier_mask": (m,) bool}``. The pose is sospnp's certified optimum on the inliers
+    (:func:`sospnp.estimate_pose_ransac`)."""
+    from .robust import estimate_pose_ransac
+
+    o = _options(estimation_options, "estimation_options", _EST_DEFAULTS, nested="ransac")
+    x, X, cam = _inputs(points2D, points3D, camera)
+    if len(X) < 3:
+        return None
+    seed = int(o["random_seed"])
+    res = estimate_pose_ransac(X, x, cam, threshold_px=float(o["max_error"]),
+                               confidence=min(float(o["confidence"]), 1.0),
+                               max_iterations=int(o["max_num_trials"]),
+                               min_iterations=min(int(o["min_num_trials"]),
+                                                  int(o["max_num_trials"])),
+                               seed=seed if seed >= 0 else 0)
+    if not res.success:
+        return None
+    return {"cam_from_world": to_rigid3d(res), "num_inliers": int(res.n_inliers),
+            "inlier_mask": np.asarray(res.inliers, dtype=bool).copy()}
+
+
+def refine_absolute_pose(cam_from_world, points2D, points3D, inlier_mask, camera,
+                         refinement_options=None, return_covariance: bool = False
+                         ) -> Optional[dict]:
+    """``pycolmap.refine_absolute_pose``: Levenberg-Marquardt on the reprojection error of the
+    inliers from ``cam_from_world`` (a ``pycolmap.Rigid3d``), with COLMAP's Cauchy loss of
+    scale ``loss_function_scale`` px, at most ``max_num_iterations``. Returns
+    ``{"cam_from_world": Rigid3d}`` (and ``"covariance"``: 6x6, COLMAP's (rotation tangent,
+    translation) order, unit pixel noise, without the loss' down-weighting) or None."""
+    from .robust import refine_pose
+
+    o = _options(refinement_options, "refinement_options", _REF_DEFAULTS)
+    x, X, cam = _inputs(points2D, points3D, camera)
+    m = np.asarray(inlier_mask).reshape(-1)
+    if m.shape[0] != len(X):
+        raise ValueError(f"inlier_mask: expected {len(X)} values, got {m.shape[0]}")
+    m = m.astype(bool)
+    if m.sum() < 3:
+        return None
+    R0, t0 = from_rigid3d(cam_from_world)
+    ref = refine_pose(X[m], x[m], cam, R0, t0, loss="cauchy",
+                      loss_scale=float(o["loss_function_scale"]),
+                      max_iterations=max(1, int(o["max_num_iterations"])))
+    R, t = np.asarray(ref.R), np.asarray(ref.t).reshape(3)
+    if not (np.isfinite(R).all() and np.isfinite(t).all()):
+        return None
+    out = {"cam_from_world": to_rigid3d(R=R, t=t)}
+    if return_covariance:
+        out["covariance"] = _covariance(X[m], x[m], cam, R, t)
+    return out
+
+
+def estimate_and_refine_absolute_pose(points2D, points3D, camera, estimation_options=None,
+                                      refinement_options=None,
+                                      return_covariance: bool = False) -> Optional[dict]:
+    """``pycolmap.estimate_and_refine_absolute_pose`` (what hloc's localizer calls): LO-RANSAC
+    (:func:`estimate_absolute_pose`) then the refinement of :func:`refine_absolute_pose` on its
+    inliers. Returns None, or ``{"cam_from_world", "num_inliers", "inlier_mask"}`` (and
+    ``"covariance"``) as pycolmap."""
+    est = estimate_absolute_pose(points2D, points3D, camera, estimation_options)
+    if est is None:
+        return None
+    ref = refine_absolute_pose(est["cam_from_world"], points2D, points3D, est["inlier_mask"],
+                               camera, refinement_options, return_covariance)
+    if ref is None:
+        return None
+    est.update(ref)
+    return est

@@ -250,3 +250,123 @@ def test_pycolmap_model_and_rigid3d(tmp_path, rng):
     assert len(image_correspondences(str(tmp_path), 1).points3d) == 38
     with pytest.raises(ValueError, match="image"):
         image_correspondences(rec, "nope.png")
+
+
+# -- pycolmap's absolute-pose API: sospnp.colmap against pycolmap on the same scenes -------------
+
+
+def pose_scene(rng, model, n=80, n_out=12, noise=0.4):
+    """Points in front of a pycolmap camera of ``model``; the first ``n_out`` pixels moved by
+    40-90 px (outliers far beyond the 12 px threshold), the others with ``noise`` px noise."""
+    pycolmap = pytest.importorskip("pycolmap")
+    cam = pycolmap.Camera(model=model, width=W, height=H, params=MODELS[model])
+    uv = rng.uniform([40, 40], [W - 40, H - 40], (n, 2))
+    z = rng.uniform(3, 9, n)
+    rays = np.asarray(cam.cam_from_img(uv))
+    Xc = np.column_stack([rays[:, :2], np.ones(n)]) * z[:, None]
+    ang = rng.normal(size=3) * 0.3
+    from scipy.spatial.transform import Rotation
+
+    R = Rotation.from_rotvec(ang).as_matrix()
+    t = rng.normal(size=3)
+    X = (Xc - t) @ R
+    px = uv + rng.normal(0, noise, (n, 2))
+    px[:n_out] += rng.choice([-1, 1], (n_out, 2)) * rng.uniform(40, 90, (n_out, 2))
+    return cam, X, px, R, t
+
+
+def cauchy_cost(cam, X, px, R, t, scale=1.0):
+    """COLMAP's refinement cost: sum of Ceres' CauchyLoss b log(1 + s / b), b = scale^2, of the
+    squared pixel residuals s."""
+    r = np.asarray(cam.img_from_cam(X @ R.T + t)) - px
+    s = np.sum(r * r, axis=1)
+    return float(np.sum(scale ** 2 * np.log1p(s / scale ** 2)))
+
+
+def rot_angle(R1, R2):
+    c = (np.trace(R1.T @ R2) - 1) / 2
+    return float(np.arccos(np.clip(c, -1, 1)))
+
+
+@pytest.mark.parametrize("model", ["SIMPLE_PINHOLE", "SIMPLE_RADIAL", "OPENCV", "OPENCV_FISHEYE",
+                                   "THIN_PRISM_FISHEYE"])
+def test_estimate_and_refine_absolute_pose_matches_pycolmap(model, rng):
+    pycolmap = pytest.importorskip("pycolmap")
+    import sospnp.colmap as sc
+
+    cam, X, px, R, t = pose_scene(rng, model)
+    ref = pycolmap.estimate_and_refine_absolute_pose(px, X, cam, return_covariance=True)
+    ours = sc.estimate_and_refine_absolute_pose(px, X, cam, return_covariance=True)
+    assert set(ours) == set(ref)
+    assert ours["num_inliers"] == ref["num_inliers"] == len(X) - 12
+    assert np.array_equal(ours["inlier_mask"], ref["inlier_mask"])
+    assert ours["inlier_mask"].dtype == ref["inlier_mask"].dtype
+    Ro, to = sc.from_rigid3d(ours["cam_from_world"])
+    Rr, tr = sc.from_rigid3d(ref["cam_from_world"])
+    # the same Cauchy-loss optimum on the same inliers, up to the solvers' tolerances (COLMAP's
+    # gradient_tolerance is 1.0): sospnp's cost no higher
+    assert rot_angle(Ro, Rr) < 1e-5 and np.linalg.norm(to - tr) < 1e-4 * (1 + np.linalg.norm(tr))
+    m = ref["inlier_mask"]
+    assert cauchy_cost(cam, X[m], px[m], Ro, to) <= cauchy_cost(cam, X[m], px[m], Rr, tr) * (
+        1 + 1e-9)
+    assert rot_angle(Ro, R) < 1e-2  # and near the truth
+    C, Cr = ours["covariance"], ref["covariance"]
+    assert C.shape == Cr.shape == (6, 6)
+    # COLMAP's covariance carries its Cauchy weights (sospnp's: unit weights): the same to ~10 %
+    # on 0.4 px noise at scale 1 px
+    assert np.allclose(np.diag(C), np.diag(Cr), rtol=0.5)
+
+
+def test_estimate_and_refine_matches_pycolmap_covariance_on_exact_data(rng):
+    pycolmap = pytest.importorskip("pycolmap")
+    import sospnp.colmap as sc
+
+    cam, X, px, _, _ = pose_scene(rng, "SIMPLE_RADIAL", n=40, n_out=0, noise=0.0)
+    ref = pycolmap.estimate_and_refine_absolute_pose(px, X, cam, return_covariance=True)
+    ours = sc.estimate_and_refine_absolute_pose(px, X, cam, return_covariance=True)
+    assert np.allclose(ours["covariance"], ref["covariance"], rtol=1e-4, atol=1e-12)
+
+
+def test_estimate_absolute_pose_and_refine_separately(rng):
+    pycolmap = pytest.importorskip("pycolmap")
+    import sospnp.colmap as sc
+
+    cam, X, px, R, t = pose_scene(rng, "OPENCV")
+    opts = pycolmap.AbsolutePoseEstimationOptions()
+    opts.ransac.max_error = 8.0
+    est_o = sc.estimate_absolute_pose(px, X, cam, opts)
+    est_r = pycolmap.estimate_absolute_pose(px, X, cam, opts)
+    assert set(est_o) == set(est_r)
+    assert np.array_equal(est_o["inlier_mask"], est_r["inlier_mask"])
+    # refine pycolmap's RANSAC pose with each refiner: the same optimum
+    ro = sc.refine_absolute_pose(est_r["cam_from_world"], px, X, est_r["inlier_mask"], cam)
+    rr = pycolmap.refine_absolute_pose(est_r["cam_from_world"], px, X, est_r["inlier_mask"], cam)
+    assert set(ro) == set(rr) == {"cam_from_world"}
+    Ro, to = sc.from_rigid3d(ro["cam_from_world"])
+    Rr, tr = sc.from_rigid3d(rr["cam_from_world"])
+    assert rot_angle(Ro, Rr) < 1e-5 and np.linalg.norm(to - tr) < 1e-4 * (1 + np.linalg.norm(tr))
+    m = est_r["inlier_mask"]
+    assert cauchy_cost(cam, X[m], px[m], Ro, to) <= cauchy_cost(cam, X[m], px[m], Rr, tr) * (
+        1 + 1e-9)
+
+
+def test_absolute_pose_api_errors(rng):
+    pycolmap = pytest.importorskip("pycolmap")
+    import sospnp.colmap as sc
+
+    cam, X, px, _, _ = pose_scene(rng, "SIMPLE_RADIAL", n=20, n_out=0)
+    with pytest.raises(ValueError, match="points2D: expected 20 rows"):
+        sc.estimate_absolute_pose(px[:10], X, cam)
+    opts = pycolmap.AbsolutePoseEstimationOptions()
+    opts.estimate_focal_length = True
+    with pytest.raises(ValueError, match="estimation_options: estimate_focal_length"):
+        sc.estimate_absolute_pose(px, X, cam, opts)
+    with pytest.raises(ValueError, match="inlier_mask: expected 20"):
+        sc.refine_absolute_pose(pycolmap.Rigid3d(), px, X, np.ones(5, bool), cam)
+    with pytest.raises(TypeError, match="estimation_options"):
+        sc.estimate_absolute_pose(px, X, cam, 3)
+    # 3 points: a pose with 3 inliers, as pycolmap; 2: None
+    for f in (sc, pycolmap):
+        r = f.estimate_absolute_pose(px[:3], X[:3], cam)
+        assert r is not None and r["num_inliers"] == 3
+    assert sc.estimate_absolute_pose(px[:2], X[:2], cam) is None
