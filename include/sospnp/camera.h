@@ -15,7 +15,18 @@
 //   "thin_prism_fisheye"  COLMAP's THIN_PRISM_FISHEYE: dist = (k1, k2, p1, p2, k3, k4, sx1, sy1)
 //              applied as above (polynomial radial 1 + k1 t2 + .. + k4 t2^4, no denominator) to the
 //              equidistant point (x, y) theta / r, t2 = theta^2;
+//   "fov"      COLMAP's FOV, dist = (omega): r_d = atan(2 r tan(omega / 2)) / omega of the
+//              pinhole radius r (COLMAP's series for small omega or r);
+//   "division" COLMAP's (SIMPLE_)DIVISION, dist = (k): the pinhole point x = x_d / (1 + k |x_d|^2)
+//              (rays beyond 90 degrees where 1 + k |x_d|^2 <= 0 have no pinhole point: NaN);
+//   "eucm"     COLMAP's EUCM, dist = (alpha, beta): m = X / (alpha sqrt(beta (X^2 + Y^2) + Z^2)
+//              + (1 - alpha) Z), alpha in [0, 1], beta > 0;
+//   "rad_tan_thin_prism_fisheye"  COLMAP's RAD_TAN_THIN_PRISM_FISHEYE, dist = (k0..k5, p0, p1,
+//              s0..s3): of the equidistant point e (|e| = theta), u = e (1 + k0 theta^2 + .. +
+//              k5 theta^12), then u + tangential (p0 as OpenCV's p2, p1 as p1) + thin prism;
 //   "bearing"  observations are the unit bearings themselves (any central camera).
+// The last four are scalar code (closed-form inverses, rad_tan: damped Newton; Jacobians by
+// central differences), not the vectorised inversion below.
 // COLMAP's models map onto these (Camera::from_colmap).
 //
 // Pixel -> bearing (to_bearings) inverts the distortion in chunks of points, vectorised (AVX-512,
@@ -43,12 +54,23 @@ namespace sospnp {
 // whose message starts with `name`.
 void check_camera_matrix(const Eigen::Matrix3d& K, const std::string& name = "K");
 
-enum class CameraModel { kPinhole, kOpenCV, kFisheye, kBearing, kThinPrismFisheye };
+enum class CameraModel {
+  kPinhole,
+  kOpenCV,
+  kFisheye,
+  kBearing,
+  kThinPrismFisheye,
+  kFov,
+  kDivision,
+  kEucm,
+  kRadTanThinPrismFisheye
+};
 
 struct Camera {
   CameraModel model = CameraModel::kPinhole;
   double fx = 1.0, fy = 1.0, cx = 0.0, cy = 0.0, skew = 0.0;
-  // opencv: 4, 5, 8, 12 or 14 coefficients; fisheye: 4; thin_prism_fisheye: 8; otherwise empty
+  // opencv: 4, 5, 8, 12 or 14 coefficients; fisheye: 4; thin_prism_fisheye: 8; fov, division: 1;
+  // eucm: 2; rad_tan_thin_prism_fisheye: 12; otherwise empty
   std::vector<double> dist;
 
   // Builds and validates (throws InvalidInput with a message naming the parameter).
@@ -61,7 +83,9 @@ struct Camera {
   // A COLMAP camera model (its name, as in cameras.txt) and its parameter vector, e.g.
   // ("SIMPLE_RADIAL", {f, cx, cy, k}); width and height must be positive. SIMPLE_PINHOLE,
   // PINHOLE, SIMPLE_RADIAL, RADIAL, OPENCV, FULL_OPENCV -> pinhole/opencv; OPENCV_FISHEYE,
-  // SIMPLE_RADIAL_FISHEYE, RADIAL_FISHEYE -> fisheye; THIN_PRISM_FISHEYE -> thin_prism_fisheye.
+  // SIMPLE_RADIAL_FISHEYE, RADIAL_FISHEYE -> fisheye; THIN_PRISM_FISHEYE -> thin_prism_fisheye;
+  // FOV -> fov; SIMPLE_DIVISION, DIVISION -> division; EUCM -> eucm;
+  // RAD_TAN_THIN_PRISM_FISHEYE -> rad_tan_thin_prism_fisheye.
   // Anything else throws InvalidInput naming the model.
   static Camera from_colmap(const std::string& model, int width, int height,
                             const std::vector<double>& params);

@@ -10,6 +10,9 @@ Models:
   as ``cv2.fisheye.projectPoints`` (fields of view beyond 180 degrees are allowed);
 * ``"thin_prism_fisheye"``: COLMAP's THIN_PRISM_FISHEYE, ``dist`` = (k1, k2, p1, p2, k3, k4,
   sx1, sy1);
+* ``"fov"`` (``dist`` = (omega,)), ``"division"`` ((k,)), ``"eucm"`` ((alpha, beta)) and
+  ``"rad_tan_thin_prism_fisheye"`` ((k0..k5, p0, p1, s0..s3)): COLMAP's FOV, (SIMPLE_)DIVISION,
+  EUCM and RAD_TAN_THIN_PRISM_FISHEYE with COLMAP's formulas (include/sospnp/camera.h);
 * ``"bearing"``: the observations are unit bearing vectors (n, 3) of any central camera.
 
 COLMAP cameras: :meth:`Camera.from_colmap` (model name and params as in ``cameras.txt``) and
@@ -27,7 +30,8 @@ import numpy as np
 
 from . import _core
 
-MODELS = ("pinhole", "opencv", "fisheye", "thin_prism_fisheye", "bearing")
+MODELS = ("pinhole", "opencv", "fisheye", "thin_prism_fisheye", "fov", "division", "eucm",
+          "rad_tan_thin_prism_fisheye", "bearing")
 
 
 def _rows(a, name: str, cols) -> np.ndarray:
@@ -93,10 +97,12 @@ class Camera:
 
         SIMPLE_PINHOLE, PINHOLE -> ``"pinhole"``; SIMPLE_RADIAL, RADIAL, OPENCV, FULL_OPENCV ->
         ``"opencv"``; SIMPLE_FISHEYE, FISHEYE, OPENCV_FISHEYE, SIMPLE_RADIAL_FISHEYE,
-        RADIAL_FISHEYE -> ``"fisheye"``; THIN_PRISM_FISHEYE -> ``"thin_prism_fisheye"``; the
+        RADIAL_FISHEYE -> ``"fisheye"``; THIN_PRISM_FISHEYE -> ``"thin_prism_fisheye"``; FOV ->
+        ``"fov"``; SIMPLE_DIVISION, DIVISION -> ``"division"``; EUCM -> ``"eucm"``;
+        RAD_TAN_THIN_PRISM_FISHEYE -> ``"rad_tan_thin_prism_fisheye"``; the
         projection is COLMAP's for points in front of the camera (COLMAP's fisheye models give no
-        pixel for z <= 0, sospnp's give one up to theta < 180 deg). Other models (FOV, EUCM,
-        DIVISION, RAD_TAN_THIN_PRISM_FISHEYE, ...) raise ValueError."""
+        pixel for z <= 0, sospnp's give one up to theta < 180 deg). Other models
+        (EQUIRECTANGULAR, ...) raise ValueError."""
         if not isinstance(model, str):
             model = getattr(model, "name", model)
             if not isinstance(model, str):

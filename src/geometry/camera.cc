@@ -744,6 +744,188 @@ double radial_robust(const Dist& D, const Fold& fold, double rd) {
 
 }  // namespace
 
+// -- COLMAP's FOV, (SIMPLE_)DIVISION, EUCM and RAD_TAN_THIN_PRISM_FISHEYE (src/colmap/sensor/
+// models.h), scalar and self-contained: each model maps the point of its own undistorted
+// coordinates (FOV, division, EUCM: the pinhole point (X/Z, Y/Z); rad_tan: the equidistant point
+// (X, Y) theta / |(X, Y)|) to normalised image coordinates, and back.
+namespace {
+
+bool is_extended(CameraModel m) {
+  return m == CameraModel::kFov || m == CameraModel::kDivision || m == CameraModel::kEucm ||
+         m == CameraModel::kRadTanThinPrismFisheye;
+}
+
+// COLMAP's FOVCameraModel::Distortion / Undistortion (the same branches and series).
+double fov_factor(double omega, double r2, bool undistort) {
+  const double eps = 1e-4, omega2 = omega * omega;
+  if (omega2 < eps) return (omega2 * r2) / 3.0 - omega2 / 12.0 + 1.0;
+  const double th = std::tan(omega / 2.0);
+  if (r2 < eps) {
+    if (undistort) return (omega * (omega * omega * r2 + 3.0)) / (6.0 * th);
+    return (-2.0 * th * (4.0 * r2 * th * th - 3.0)) / (3.0 * omega);
+  }
+  const double r = std::sqrt(r2);
+  if (undistort) return std::tan(r * omega) / (r * 2.0 * th);
+  return std::atan(r * 2.0 * th) / (r * omega);
+}
+
+// The model's map of its undistorted coordinates e to normalised image coordinates; NaN where
+// the model has no image (EUCM's denominator <= 0).
+Eigen::Vector2d ext_distort(const Camera& c, const Eigen::Vector2d& e) {
+  const std::vector<double>& d = c.dist;
+  const double x = e[0], y = e[1], r2 = x * x + y * y;
+  switch (c.model) {
+    case CameraModel::kFov: return e * fov_factor(d[0], r2, false);
+    case CameraModel::kDivision: {  // x_d = 2 x / (1 + sqrt(1 - 4 k r2)) (ImgFromCam at w = 1)
+      const double disc2 = 1.0 - 4.0 * d[0] * r2;
+      if (!(disc2 >= 0)) return Eigen::Vector2d::Constant(kNaN);
+      return e * (2.0 / (1.0 + std::sqrt(disc2)));
+    }
+    case CameraModel::kEucm: {
+      const double den = d[0] * std::sqrt(d[1] * r2 + 1.0) + (1.0 - d[0]);
+      if (!(den > 0)) return Eigen::Vector2d::Constant(kNaN);
+      return e / den;
+    }
+    default: {  // rad_tan: radial in theta^2 (6 terms), tangential p0, p1, thin prism s0..s3
+      double rad = 1.0, pw = 1.0;
+      for (int i = 0; i < 6; ++i) {
+        pw *= r2;
+        rad += d[i] * pw;
+      }
+      const double u = rad * x, v = rad * y, q2 = u * u + v * v, q4 = q2 * q2;
+      const double p0 = d[6], p1 = d[7];
+      return Eigen::Vector2d(u + 2 * p1 * u * v + p0 * (q2 + 2 * u * u) + d[8] * q2 + d[9] * q4,
+                             v + 2 * p0 * u * v + p1 * (q2 + 2 * v * v) + d[10] * q2 + d[11] * q4);
+    }
+  }
+}
+
+// Its inverse; ok false where there is none (COLMAP's CamFromImg returning false, or the
+// Newton inversion of rad_tan not converging).
+Eigen::Vector2d ext_undistort(const Camera& c, const Eigen::Vector2d& m, bool* ok) {
+  const std::vector<double>& d = c.dist;
+  const double r2 = m.squaredNorm();
+  *ok = true;
+  switch (c.model) {
+    case CameraModel::kFov: {
+      if (!(std::sqrt(r2) * std::abs(d[0]) < 0.5 * kPi)) break;  // beyond 90 degrees
+      return m * fov_factor(d[0], r2, true);
+    }
+    case CameraModel::kDivision: {
+      const double den = 1.0 + d[0] * r2;
+      if (!(den > 0)) break;  // a ray at or beyond 90 degrees: no pinhole point
+      return m / den;
+    }
+    case CameraModel::kEucm: {
+      const double a = d[0], b = d[1], g = 1.0 - a;
+      const double rad = 1.0 - (a - g) * b * r2;
+      if (!(rad >= 0)) break;
+      const double hden = a * std::sqrt(rad) + g;
+      if (!(hden >= std::numeric_limits<double>::epsilon())) break;
+      const double h = (1.0 - a * a * b * r2) / hden;
+      if (!(h >= std::numeric_limits<double>::epsilon())) break;
+      return m / h;
+    }
+    default: {  // rad_tan: damped Newton on the 2-D map (central-difference Jacobian)
+      Eigen::Vector2d e = m, r = ext_distort(c, e) - m;
+      double rn = r.norm();
+      const double tol = 1e-15 * std::max(1.0, m.norm());
+      for (int it = 0; it < 100 && rn > tol; ++it) {
+        Eigen::Matrix2d J;
+        for (int k = 0; k < 2; ++k) {
+          Eigen::Vector2d h = Eigen::Vector2d::Zero();
+          h[k] = 1e-7 * std::max(1.0, std::abs(e[k]));
+          J.col(k) = (ext_distort(c, e + h) - ext_distort(c, e - h)) / (2 * h[k]);
+        }
+        const Eigen::Vector2d step = J.fullPivLu().solve(r);
+        if (!step.allFinite()) break;
+        double alpha = 1.0;
+        bool improved = false;
+        for (int ls = 0; ls < 30 && !improved; ++ls, alpha *= 0.5) {
+          const Eigen::Vector2d et = e - alpha * step, rt = ext_distort(c, et) - m;
+          if (rt.norm() < rn) {
+            e = et;
+            r = rt;
+            rn = rt.norm();
+            improved = true;
+          }
+        }
+        if (!improved) break;
+      }
+      *ok = rn <= 1e-10 * std::max(1.0, m.norm()) && e.norm() < kPi;
+      return e;
+    }
+  }
+  *ok = false;
+  return Eigen::Vector2d::Constant(kNaN);
+}
+
+// Pixel -> unit bearing of an extended model (NaN where there is none).
+Eigen::Vector3d ext_bearing(const Camera& c, double u, double v) {
+  const double y = (v - c.cy) / c.fy, x = (u - c.cx - c.skew * y) / c.fx;
+  bool ok = false;
+  const Eigen::Vector2d e = ext_undistort(c, Eigen::Vector2d(x, y), &ok);
+  if (!ok) return Eigen::Vector3d::Constant(kNaN);
+  if (c.model == CameraModel::kRadTanThinPrismFisheye) {  // equidistant point -> bearing
+    const double th = e.norm();
+    if (th < 1e-300) return Eigen::Vector3d(0, 0, 1);
+    const double s = std::sin(th) / th;
+    return Eigen::Vector3d(s * e[0], s * e[1], std::cos(th));
+  }
+  return Eigen::Vector3d(e[0], e[1], 1.0).normalized();
+}
+
+// Camera point -> normalised image point of an extended model (NaN where none).
+Eigen::Vector2d ext_image(const Camera& c, const Eigen::Vector3d& P) {
+  const double X = P[0], Y = P[1], Z = P[2];
+  if (c.model == CameraModel::kRadTanThinPrismFisheye) {
+    const double rho = std::hypot(X, Y);
+    if (rho <= 1e-12 * std::abs(Z)) {
+      if (!(Z > 0)) return Eigen::Vector2d::Constant(kNaN);
+      return ext_distort(c, Eigen::Vector2d(X / Z, Y / Z));
+    }
+    const double g = std::atan2(rho, Z) / rho;
+    return ext_distort(c, Eigen::Vector2d(g * X, g * Y));
+  }
+  if (c.model == CameraModel::kDivision) {  // COLMAP's ImgFromCam: any Z with w + disc > 0
+    const double rho2 = X * X + Y * Y, disc2 = Z * Z - 4.0 * rho2 * c.dist[0];
+    if (!(disc2 >= 0)) return Eigen::Vector2d::Constant(kNaN);
+    const double den = Z + std::sqrt(disc2);
+    if (!(den > 0)) return Eigen::Vector2d::Constant(kNaN);
+    return Eigen::Vector2d(X, Y) * (2.0 / den);
+  }
+  if (c.model == CameraModel::kEucm) {  // any direction with a positive denominator
+    const double a = c.dist[0], rho = std::sqrt(c.dist[1] * (X * X + Y * Y) + Z * Z);
+    const double den = a * rho + (1.0 - a) * Z;
+    if (!(den > 0)) return Eigen::Vector2d::Constant(kNaN);
+    return Eigen::Vector2d(X / den, Y / den);
+  }
+  if (!(Z > 0)) return Eigen::Vector2d::Constant(kNaN);  // FOV: a pinhole-type model
+  return ext_distort(c, Eigen::Vector2d(X / Z, Y / Z));
+}
+
+// Pixel of an extended model with its 2x3 Jacobian by central differences (relative step
+// 1e-6: the Jacobian to ~1e-10, enough for the LM steps that use it).
+Eigen::Vector2d ext_project(const Camera& c, const Eigen::Vector3d& P, Eigen::Matrix<double, 2, 3>* J) {
+  const auto pix = [&c](const Eigen::Vector3d& Q) {
+    const Eigen::Vector2d m = ext_image(c, Q);
+    return Eigen::Vector2d(c.fx * m[0] + c.skew * m[1] + c.cx, c.fy * m[1] + c.cy);
+  };
+  const Eigen::Vector2d out = pix(P);
+  if (J) {
+    const double h = 1e-6 * std::max(P.norm(), 1e-300);
+    for (int k = 0; k < 3; ++k) {
+      Eigen::Vector3d dp = Eigen::Vector3d::Zero();
+      dp[k] = h;
+      J->col(k) = (pix(P + dp) - pix(P - dp)) / (2 * h);
+    }
+    if (!out.allFinite()) J->setConstant(kNaN);
+  }
+  return out;
+}
+
+}  // namespace
+
 Camera Camera::make(const std::string& model, double fx, double fy, double cx, double cy, double skew,
                     const std::vector<double>& dist) {
   Camera c;
@@ -755,11 +937,20 @@ Camera Camera::make(const std::string& model, double fx, double fy, double cx, d
     c.model = CameraModel::kFisheye;
   else if (model == "thin_prism_fisheye")
     c.model = CameraModel::kThinPrismFisheye;
+  else if (model == "fov")
+    c.model = CameraModel::kFov;
+  else if (model == "division")
+    c.model = CameraModel::kDivision;
+  else if (model == "eucm")
+    c.model = CameraModel::kEucm;
+  else if (model == "rad_tan_thin_prism_fisheye")
+    c.model = CameraModel::kRadTanThinPrismFisheye;
   else if (model == "bearing")
     return bearing();
   else
     throw InvalidInput("camera: unknown model '" + model +
-                       "' (expected 'pinhole', 'opencv', 'fisheye', 'thin_prism_fisheye' or 'bearing')");
+                       "' (expected 'pinhole', 'opencv', 'fisheye', 'thin_prism_fisheye', 'fov', "
+                       "'division', 'eucm', 'rad_tan_thin_prism_fisheye' or 'bearing')");
   c.fx = fx;
   c.fy = fy;
   c.cx = cx;
@@ -812,12 +1003,23 @@ Camera Camera::from_colmap(const std::string& model, int width, int height, cons
     const char* target;
   };
   static const Spec specs[] = {
-      {"SIMPLE_PINHOLE", 3, true, "pinhole"},  {"PINHOLE", 4, false, "pinhole"},
-      {"SIMPLE_RADIAL", 4, true, "opencv"},    {"RADIAL", 5, true, "opencv"},
-      {"OPENCV", 8, false, "opencv"},          {"FULL_OPENCV", 12, false, "opencv"},
-      {"SIMPLE_FISHEYE", 3, true, "fisheye"},  {"FISHEYE", 4, false, "fisheye"},
-      {"OPENCV_FISHEYE", 8, false, "fisheye"}, {"SIMPLE_RADIAL_FISHEYE", 4, true, "fisheye"},
-      {"RADIAL_FISHEYE", 5, true, "fisheye"},  {"THIN_PRISM_FISHEYE", 12, false, "thin_prism_fisheye"},
+      {"SIMPLE_PINHOLE", 3, true, "pinhole"},
+      {"PINHOLE", 4, false, "pinhole"},
+      {"SIMPLE_RADIAL", 4, true, "opencv"},
+      {"RADIAL", 5, true, "opencv"},
+      {"OPENCV", 8, false, "opencv"},
+      {"FULL_OPENCV", 12, false, "opencv"},
+      {"SIMPLE_FISHEYE", 3, true, "fisheye"},
+      {"FISHEYE", 4, false, "fisheye"},
+      {"OPENCV_FISHEYE", 8, false, "fisheye"},
+      {"SIMPLE_RADIAL_FISHEYE", 4, true, "fisheye"},
+      {"RADIAL_FISHEYE", 5, true, "fisheye"},
+      {"THIN_PRISM_FISHEYE", 12, false, "thin_prism_fisheye"},
+      {"FOV", 5, false, "fov"},
+      {"SIMPLE_DIVISION", 4, true, "division"},
+      {"DIVISION", 5, false, "division"},
+      {"EUCM", 6, false, "eucm"},
+      {"RAD_TAN_THIN_PRISM_FISHEYE", 16, false, "rad_tan_thin_prism_fisheye"},
   };
   const Spec* spec = nullptr;
   for (const Spec& s : specs)
@@ -827,7 +1029,8 @@ Camera Camera::from_colmap(const std::string& model, int width, int height, cons
         "camera: COLMAP model '" + model +
         "' is not supported (supported: SIMPLE_PINHOLE, PINHOLE, SIMPLE_RADIAL, RADIAL, OPENCV, "
         "FULL_OPENCV, SIMPLE_FISHEYE, FISHEYE, OPENCV_FISHEYE, SIMPLE_RADIAL_FISHEYE, "
-        "RADIAL_FISHEYE, THIN_PRISM_FISHEYE)");
+        "RADIAL_FISHEYE, THIN_PRISM_FISHEYE, FOV, SIMPLE_DIVISION, DIVISION, EUCM, "
+        "RAD_TAN_THIN_PRISM_FISHEYE)");
   if (p.size() != spec->n)
     throw InvalidInput("camera: COLMAP " + model + " takes " + std::to_string(spec->n) + " params, got " +
                        std::to_string(p.size()));
@@ -867,6 +1070,19 @@ void Camera::validate() const {
     throw InvalidInput(
         "camera: 'thin_prism_fisheye' needs 8 coefficients k1, k2, p1, p2, k3, k4, sx1, sy1, got " +
         std::to_string(nd));
+  if ((model == CameraModel::kFov || model == CameraModel::kDivision) && nd != 1)
+    throw InvalidInput("camera: '" + model_name() + "' needs 1 coefficient (" +
+                       (model == CameraModel::kFov ? "omega" : "k") + "), got " + std::to_string(nd));
+  if (model == CameraModel::kEucm) {
+    if (nd != 2)
+      throw InvalidInput("camera: 'eucm' needs 2 coefficients alpha, beta, got " + std::to_string(nd));
+    if (!(dist[0] >= 0 && dist[0] <= 1) || !(dist[1] > 0))
+      throw InvalidInput("camera: 'eucm' needs alpha in [0, 1] and beta > 0 (COLMAP's valid range)");
+  }
+  if (model == CameraModel::kRadTanThinPrismFisheye && nd != 12)
+    throw InvalidInput(
+        "camera: 'rad_tan_thin_prism_fisheye' needs 12 coefficients k0..k5, p0, p1, s0..s3, got " +
+        std::to_string(nd));
   if (model == CameraModel::kOpenCV && nd == 14) {
     const double half = 0.5 * kPi;
     if (!(std::abs(dist[12]) < half && std::abs(dist[13]) < half))
@@ -881,6 +1097,10 @@ std::string Camera::model_name() const {
     case CameraModel::kOpenCV: return "opencv";
     case CameraModel::kFisheye: return "fisheye";
     case CameraModel::kThinPrismFisheye: return "thin_prism_fisheye";
+    case CameraModel::kFov: return "fov";
+    case CameraModel::kDivision: return "division";
+    case CameraModel::kEucm: return "eucm";
+    case CameraModel::kRadTanThinPrismFisheye: return "rad_tan_thin_prism_fisheye";
     case CameraModel::kBearing: return "bearing";
   }
   return "unknown";
@@ -896,6 +1116,16 @@ Eigen::Vector2d Camera::distort(const Eigen::Vector2d& xn, Eigen::Matrix2d* J) c
   if (model == CameraModel::kPinhole || model == CameraModel::kBearing) {
     if (J) J->setIdentity();
     return xn;
+  }
+  if (is_extended(model)) {
+    if (J) {
+      for (int k = 0; k < 2; ++k) {
+        Eigen::Vector2d h = Eigen::Vector2d::Zero();
+        h[k] = 1e-7 * std::max(1.0, std::abs(xn[k]));
+        J->col(k) = (ext_distort(*this, xn + h) - ext_distort(*this, xn - h)) / (2 * h[k]);
+      }
+    }
+    return ext_distort(*this, xn);
   }
   const Dist D = dist_of(*this);
   Eigen::Matrix2d Jd;
@@ -914,6 +1144,12 @@ Eigen::Vector2d Camera::undistort(const Eigen::Vector2d& xd, bool* ok) const {
   if (model == CameraModel::kPinhole || model == CameraModel::kBearing) {
     if (ok) *ok = true;
     return xd;
+  }
+  if (is_extended(model)) {
+    bool good = false;
+    const Eigen::Vector2d e = ext_undistort(*this, xd, &good);
+    if (ok) *ok = good;
+    return e;
   }
   const Dist D = dist_of(*this);
   Eigen::Vector2d p = xd;
@@ -981,6 +1217,11 @@ int set_camera_simd_mode(int mode) {
 }  // namespace detail
 
 void Camera::pixels_to_bearings(const double* px, Eigen::Index n, double* out) const {
+  if (is_extended(model)) {  // scalar closed forms (FOV, division, EUCM) or Newton (rad_tan)
+    for (Eigen::Index i = 0; i < n; ++i)
+      Eigen::Map<Eigen::Vector3d>(out + 3 * i) = ext_bearing(*this, px[2 * i], px[2 * i + 1]);
+    return;
+  }
   if (model == CameraModel::kPinhole) {
     // normalize(K^-1 [u, v, 1]) with Eigen's FullPivLU inverse of K(): bit for bit what the K path
     // (sospnp::pixels_to_bearings, which is from_K(K).to_bearings) has always computed.
@@ -1049,6 +1290,7 @@ void Camera::to_bearings(const Eigen::Ref<const Eigen::MatrixXd>& obs, double* o
 }
 
 Eigen::Vector2d Camera::project(const Eigen::Vector3d& P, Eigen::Matrix<double, 2, 3>* J) const {
+  if (is_extended(model)) return ext_project(*this, P, J);
   const double X = P[0], Y = P[1], Z = P[2];
   Eigen::Vector2d m;               // distorted normalised point
   Eigen::Matrix<double, 2, 3> Jm;  // d m / d P

@@ -29,6 +29,12 @@ MODELS = {
     "RADIAL_FISHEYE": [290.0, 321.5, 238.2, 0.04, -0.01],
     "THIN_PRISM_FISHEYE": [290.0, 293.0, 321.5, 238.2, 0.05, -0.012, 6e-4, -4e-4, 0.003, -6e-4,
                            5e-4, -3e-4],
+    "FOV": [520.0, 515.0, 321.5, 238.2, 0.9],
+    "SIMPLE_DIVISION": [520.0, 321.5, 238.2, -0.15],
+    "DIVISION": [520.0, 515.0, 321.5, 238.2, 0.1],
+    "EUCM": [400.0, 405.0, 321.5, 238.2, 0.6, 1.1],
+    "RAD_TAN_THIN_PRISM_FISHEYE": [290.0, 293.0, 321.5, 238.2, 0.05, -0.01, 0.002, -1e-4, 1e-5,
+                                   -1e-6, 6e-4, -4e-4, 5e-4, -3e-4, 2e-4, -1e-4],
 }
 
 
@@ -39,7 +45,7 @@ def colmap_img_from_cam(model, p, P):
     P = np.asarray(P, float)
     u, v = P[:, 0] / P[:, 2], P[:, 1] / P[:, 2]
     single = model in ("SIMPLE_PINHOLE", "SIMPLE_RADIAL", "RADIAL", "SIMPLE_FISHEYE",
-                       "SIMPLE_RADIAL_FISHEYE", "RADIAL_FISHEYE")
+                       "SIMPLE_RADIAL_FISHEYE", "RADIAL_FISHEYE", "SIMPLE_DIVISION")
     if single:
         fx = fy = p[0]
         cx, cy, e = p[1], p[2], p[3:]
@@ -53,6 +59,14 @@ def colmap_img_from_cam(model, p, P):
         t2 = th * th
         if model in ("SIMPLE_FISHEYE", "FISHEYE"):
             x, y = uu, vv
+        elif model == "RAD_TAN_THIN_PRISM_FISHEYE":
+            k, (p0, p1), (s0, s1, s2, s3) = e[:6], e[6:8], e[8:]
+            t2 = uu * uu + vv * vv
+            rad = 1 + sum(k[i] * t2 ** (i + 1) for i in range(6))
+            a, b = rad * uu, rad * vv
+            q2 = a * a + b * b
+            x = a + 2 * p1 * a * b + p0 * (q2 + 2 * a * a) + s0 * q2 + s1 * q2 * q2
+            y = b + 2 * p0 * a * b + p1 * (q2 + 2 * b * b) + s2 * q2 + s3 * q2 * q2
         elif model == "THIN_PRISM_FISHEYE":
             k1, k2, p1, p2, k3, k4, sx1, sy1 = e
             r2 = uu * uu + vv * vv
@@ -83,6 +97,26 @@ def colmap_img_from_cam(model, p, P):
             rad = (1 + k1 * r2 + k2 * r2**2 + k3 * r2**3) / (1 + k4 * r2 + k5 * r2**2 + k6 * r2**3)
             x = u * rad + 2 * p1 * u * v + p2 * (r2 + 2 * u * u)
             y = v * rad + 2 * p2 * u * v + p1 * (r2 + 2 * v * v)
+        elif model == "FOV":
+            om = e[0]
+            if om * om < 1e-4:
+                f = om * om * r2 / 3 - om * om / 12 + 1
+            else:
+                r = np.sqrt(r2)
+                small = r2 < 1e-4
+                th = np.tan(om / 2)
+                f = np.where(small, -2 * th * (4 * r2 * th * th - 3) / (3 * om),
+                             np.arctan(r * 2 * th) / (np.where(small, 1, r) * om))
+            x, y = u * f, v * f
+        elif model in ("SIMPLE_DIVISION", "DIVISION"):
+            rho2 = P[:, 0] ** 2 + P[:, 1] ** 2
+            rr = 2 / (P[:, 2] + np.sqrt(P[:, 2] ** 2 - 4 * rho2 * e[0]))
+            x, y = rr * P[:, 0], rr * P[:, 1]
+        elif model == "EUCM":
+            al, be = e
+            den = al * np.sqrt(be * (P[:, 0] ** 2 + P[:, 1] ** 2) + P[:, 2] ** 2) + \
+                (1 - al) * P[:, 2]
+            x, y = P[:, 0] / den, P[:, 1] / den
         else:
             raise AssertionError(model)
     return np.column_stack([fx * x + cx, fy * y + cy])
@@ -124,8 +158,17 @@ def test_model_mapping_and_errors():
     assert c.model == "fisheye" and c.dist.tolist() == [0.1, 0.2, 0, 0]
     c = sospnp.Camera.from_colmap("THIN_PRISM_FISHEYE", W, H, MODELS["THIN_PRISM_FISHEYE"])
     assert c.model == "thin_prism_fisheye" and len(c.dist) == 8
-    with pytest.raises(ValueError, match="FOV.*not supported"):
-        sospnp.Camera.from_colmap("FOV", W, H, [300, 300, 320, 240, 0.01])
+    with pytest.raises(ValueError, match="EQUIRECTANGULAR.*not supported"):
+        sospnp.Camera.from_colmap("EQUIRECTANGULAR", W, H, [W, H])
+    for model, name in (("FOV", "fov"), ("SIMPLE_DIVISION", "division"),
+                        ("DIVISION", "division"), ("EUCM", "eucm"),
+                        ("RAD_TAN_THIN_PRISM_FISHEYE", "rad_tan_thin_prism_fisheye")):
+        c = sospnp.Camera.from_colmap(model, W, H, MODELS[model])
+        assert c.model == name
+    with pytest.raises(ValueError, match="eucm.*alpha in"):
+        sospnp.Camera.from_colmap("EUCM", W, H, [400, 400, 320, 240, 1.5, 1.0])
+    with pytest.raises(ValueError, match="takes 16 params"):
+        sospnp.Camera.from_colmap("RAD_TAN_THIN_PRISM_FISHEYE", W, H, [400, 400, 320, 240])
     with pytest.raises(ValueError, match="takes 4 params"):
         sospnp.Camera.from_colmap("SIMPLE_RADIAL", W, H, [500, 320, 240])
     with pytest.raises(ValueError, match="width and height"):
@@ -289,7 +332,8 @@ def rot_angle(R1, R2):
 
 
 @pytest.mark.parametrize("model", ["SIMPLE_PINHOLE", "SIMPLE_RADIAL", "OPENCV", "OPENCV_FISHEYE",
-                                   "THIN_PRISM_FISHEYE"])
+                                   "THIN_PRISM_FISHEYE", "FOV", "DIVISION", "EUCM",
+                                   "RAD_TAN_THIN_PRISM_FISHEYE"])
 def test_estimate_and_refine_absolute_pose_matches_pycolmap(model, rng):
     pycolmap = pytest.importorskip("pycolmap")
     import sospnp.colmap as sc
