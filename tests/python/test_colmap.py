@@ -356,8 +356,8 @@ def test_estimate_and_refine_absolute_pose_matches_pycolmap(model, rng):
     assert rot_angle(Ro, R) < 1e-2  # and near the truth
     C, Cr = ours["covariance"], ref["covariance"]
     assert C.shape == Cr.shape == (6, 6)
-    # COLMAP's covariance carries its Cauchy weights (sospnp's: unit weights): the same to ~10 %
-    # on 0.4 px noise at scale 1 px
+    # COLMAP's covariance carries its Cauchy weights (sospnp's: unit weights): within a factor
+    # ~1.5 on 0.4 px noise at scale 1 px (equal on exact data: the next test)
     assert np.allclose(np.diag(C), np.diag(Cr), rtol=0.5)
 
 
