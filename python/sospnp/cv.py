@@ -214,6 +214,14 @@ _camera_cache: dict[tuple[bytes, bytes], Camera] = {}
 
 
 def _camera(cameraMatrix: Any, distCoeffs: Any) -> Camera:
+    if type(cameraMatrix) is np.ndarray and cameraMatrix.dtype == np.float64 and \
+            cameraMatrix.shape == (3, 3) and (distCoeffs is None or (
+                type(distCoeffs) is np.ndarray and distCoeffs.dtype == np.float64)):
+        # the common call: one lookup by the bytes of K and of the coefficients
+        hit = _camera_cache.get((cameraMatrix.tobytes(),
+                                 b"" if distCoeffs is None else distCoeffs.tobytes()))
+        if hit is not None:
+            return hit
     K = cameraMatrix if type(cameraMatrix) is np.ndarray else np.asarray(cameraMatrix)
     if K.dtype.kind not in "fiu" or K.dtype == np.bool_:
         raise TypeError(f"cameraMatrix: expected a 3x3 float array, got dtype {K.dtype}")
@@ -231,8 +239,10 @@ def _camera(cameraMatrix: Any, distCoeffs: Any) -> Camera:
                              "k2, p1, p2[, k3[, k4, k5, k6[, s1..s4[, tauX, tauY]]]]), got "
                              f"{d.size}")
     K = K.astype(np.float64)
-    # the same K and coefficients give the same (immutable) camera: made and checked once
-    key = (K.tobytes(), d.tobytes())
+    # the same K and coefficients give the same (immutable) camera: made and checked once;
+    # the key is the bytes of K and of the coefficients as given when float64 (the fast path
+    # above), else as converted
+    key = (K.tobytes(), b"" if distCoeffs is None else d.tobytes())
     cam = _camera_cache.get(key)
     if cam is None:
         cam = Camera.from_K(K, dist=d if d.size and d.any() else None)
