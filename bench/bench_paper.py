@@ -303,7 +303,7 @@ def main(argv=None):
     P("")
     P("## Notes")
     P("")
-    P("- Same bound: NOTES.md s.3 says the 10x10 bound provably equals the 15x15 degree-4 "
+    P("- Same bound: docs/gram.md shows the 10x10 bound provably equals the 15x15 degree-4 "
       "Lasserre bound; the table above and tests/cpp/sos/test_lasserre.cc (random instances and "
       "the non-tight Choi-Lam form, both bounds -0.0341880342) agree.")
     P("- Our 15x15 form is the 66-variable IMAGE form (Gram side strictly feasible). The "

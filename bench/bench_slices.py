@@ -165,7 +165,7 @@ def accuracy_tables(acc) -> list[str]:
     lines.append("")
     lines.append(
         "Relative error = (slice_bound - global_min) / global_min; slice_bound is the raw "
-        "slices minimum (before polish). O(1/N^2) predicts 0.25 per doubling of N (NOTES.md s.6)."
+        "slices minimum (before polish). O(1/N^2) predicts 0.25 per doubling of N (docs/slices.md)."
     )
     lines.append("")
     EN = acc["errors_scaled"]
@@ -180,7 +180,7 @@ def accuracy_tables(acc) -> list[str]:
     )
     lines.append("")
     lines.append("| slices N | average (excess / cost_scale) | maximum | average / previous N | "
-                 "4 r^2 = pi^2 / N^2 (the NOTES s.6 factor) |")
+                 "4 r^2 = pi^2 / N^2 (the docs/slices.md factor) |")
     lines.append("|---|---|---|---|---|")
     prev = None
     for j, N in enumerate(SLICES):

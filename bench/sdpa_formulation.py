@@ -3,7 +3,7 @@
 This is the *reference* formulation used by the benchmarks, written independently of the
 ``sospnp`` C++ code so it can cross-check it.  Everything here is plain numpy/scipy.
 
-Conventions (see /work/shared/paper/NOTES.md, sections 1-2):
+Conventions (docs/quartic.md and docs/gram.md):
 
 * pose ``X_cam = R X_world + t``; ``r = vec(R)`` row-major, so ``C_i r = R p_i`` with
   ``C_i = I_3 (kron) p_i^T``;
@@ -21,7 +21,7 @@ B (10x10) PSD.
 In SeDuMi / sdpap "CLP" form (min c^T x, A x - b in J, x in K) the unknown is
 x = [gamma, vec(B)] with K = (f=1, s=(10,)), J = (f=35,) - 35 linear equalities, one per quartic
 monomial, objective c = -e_gamma.  sdpap converts this to SDPA's LMI form internally; the free
-variable gamma is split (frvMethod='split'; 'elimination' crashes on Python 3, NOTES.md sec. 8).
+variable gamma is split (frvMethod='split'; 'elimination' crashes on Python 3, docs/benchmarks.md).
 """
 
 from __future__ import annotations
@@ -117,7 +117,7 @@ def quat_to_rotation(q: np.ndarray) -> np.ndarray:
 # --------------------------------------------------------------------------------------------
 
 def cost_matrices(points3d: np.ndarray, bearings: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """(P, A) of NOTES.md section 1 (world points centred first; P and the cost are invariant to
+    """(P, A) of docs/quartic.md (world points centred first; P and the cost are invariant to
     it, A refers to the centred points)."""
     p = np.asarray(points3d, float)
     p = p - p.mean(axis=0)
@@ -180,7 +180,7 @@ def build_alg1_sdp(coeffs: np.ndarray):
 
 
 def default_sdpa_option() -> dict:
-    # defaults otherwise (lambdaStar=1 breaks Alg. 1, NOTES.md section 8)
+    # defaults otherwise (lambdaStar=1 breaks Alg. 1, docs/benchmarks.md)
     return {"print": "no", "frvMethod": "split"}
 
 
@@ -231,7 +231,7 @@ def alg1_from_points(points3d, bearings, option=None) -> SdpaResult:
 
 
 def rigorous_lower_bound(coeffs: np.ndarray, gamma: float, B: np.ndarray) -> float:
-    """NOTES.md section 5: LB = gamma + min(0, lambda_min(B)) - ||e||_1 <= min_{S^3} p4."""
+    """docs/certificates.md: LB = gamma + min(0, lambda_min(B)) - ||e||_1 <= min_{S^3} p4."""
     gram = np.bincount(GRAM_ROW, weights=np.asarray(B).ravel(order="F"), minlength=35)
     e = np.asarray(coeffs) - gamma * NORM4_COEFFS - gram
     return float(gamma + min(0.0, np.linalg.eigvalsh(B)[0]) - np.abs(e).sum())

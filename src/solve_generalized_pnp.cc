@@ -90,7 +90,7 @@ void gp3p_stage(const detail::CostStage& cs, const Eigen::Ref<const Eigen::Matri
 }
 
 // in_front_stage (stages.h) with the depths of the rays (origins included): the certified
-// minimum over the poses with every point in front of its camera (NOTES.md s.12).
+// minimum over the poses with every point in front of its camera (docs/in_front.md).
 detail::InFrontStage generalized_in_front(const detail::CostStage& cs, const detail::GeneralizedCost& gc,
                                           const Eigen::Ref<const Eigen::Matrix3Xd>& points3d,
                                           const Eigen::Ref<const Eigen::Matrix3Xd>& bearings,

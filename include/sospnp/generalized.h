@@ -3,7 +3,7 @@
 // Ray i leaves origins[i] (the centre of the camera that saw point i, in the rig frame) along
 // bearings[i] (rig frame); the pose is rig-from-world, x_rig = R X + t (pycolmap's and PoseLib's
 // rig_from_world). The cost is Eq. (1) with origins, sum_i w_i |(I - u_i u_i^T)(R X_i + t - c_i)|^2,
-// minimised globally and certified exactly as by solve_pnp (NOTES.md s.11): the result's fields
+// minimised globally and certified exactly as by solve_pnp (docs/rigs.md): the result's fields
 // mean what they mean there, with "in front of the camera" meaning u_i^T (R X_i + t - c_i) > 0.
 // When all origins coincide the result is solve_pnp's (translation shifted by the origin).
 // Cameras with their cam-from-rig poses turn pixels into these rays: sospnp/rig.h.

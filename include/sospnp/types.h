@@ -17,10 +17,10 @@ enum class Method {
   kRelaxation,  // Algorithm 1 only: 10x10 SOS relaxation + extraction + polish
   kSlices,      // Algorithm 2 only: minima on slices of S^3 (an upper bound) + polish
   kLasserre,    // baseline (NPnP, Jubran et al. 2022): the 15x15 degree-4 Lasserre relaxation
-                // in place of Algorithm 1 (same bound, NOTES.md s.3), same extraction + polish
+                // in place of Algorithm 1 (same bound, docs/gram.md), same extraction + polish
 };
 
-// Which SDP form of Algorithm 1 the interior-point solver works on (same bound, NOTES.md s.3).
+// Which SDP form of Algorithm 1 the interior-point solver works on (same bound, docs/gram.md).
 enum class Formulation {
   kImage,   // 21 variables: Gram matrices of p4 - gamma |q|^4 parametrised by the kernel
   kMoment,  // 34 variables: the paper's moment ("dual") form
@@ -54,9 +54,9 @@ enum class Certificate {
   kNone,           // no proof
   kRelaxation,     // Algorithm 1 (10x10 SOS relaxation): the global minimum of Eq. (1) over all poses
   kWedges,         // auto, where Algorithm 1 is not tight: branch and bound over wedges of slices
-                   // (localized SOS bounds, NOTES.md s.10): the global minimum of Eq. (1), all poses
+                   // (localized SOS bounds, docs/wedges.md): the global minimum of Eq. (1), all poses
   kInFront,        // auto, where Eq. (1)'s global minimum is behind the camera: the minimum of
-                   // Eq. (1) over the poses with every depth u_i^T (R X_i + t) >= 0 (NOTES.md s.12)
+                   // Eq. (1) over the poses with every depth u_i^T (R X_i + t) >= 0 (docs/in_front.md)
   kNoPoseInFront,  // auto, status kBehindCamera: proven that no pose has every depth >= 0
                    // (outlier-like data); lower_bound is then the rigorous bound over all poses
                    // (the wedges ran where Algorithm 1 is not tight)

@@ -11,7 +11,7 @@ Conventions (PoseLib's ``CameraRig`` and pycolmap's ``Rig``; stated once here):
 
 The cost is Eq. (1) with ray origins, ``sum_i w_i ||(I - u_i u_i^T)(R X_i + t - c_i)||^2`` (rig
 frame), minimised globally and certified as :func:`sospnp.solve_pnp` does (the same quartic in
-the quaternion, ``../shared/paper/NOTES.md`` s.11). With one camera at the identity it is the
+the quaternion, docs/rigs.md). With one camera at the identity it is the
 central problem and every result equals the central one.
 
 Rig file (JSON; ``sospnp solve --rig``, :meth:`Rig.from_dict`)::

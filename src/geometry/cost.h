@@ -82,7 +82,7 @@ double eq1_cost(const Cost& cost, const Eigen::Matrix3d& R, const Eigen::Vector3
                 const Eigen::Ref<const Eigen::Matrix3Xd>& bearings,
                 const Eigen::Ref<const Eigen::VectorXd>& weights, int* positive_depths = nullptr);
 
-// Depth of point i as a quadratic form in the quaternion (NOTES.md s.12): with t = t(R)
+// Depth of point i as a quadratic form in the quaternion (docs/in_front.md): with t = t(R)
 // eliminated, u_i^T (R(q) X_i + t(R(q))) = scale * q^T M_i q exactly (r = vec R(q) = L v(q) and
 // t linear in r), scale > 0 (Cost::scale). Returns M_i (normalised units: the sign and the zero
 // set are those of the depth). u_i: the bearing (any length), X_i: the world point (input units).

@@ -9,7 +9,7 @@
 // (P, A as in geometry/cost.h). On S^3 |q|^2 = 1, so the homogeneous quartic
 //   p4(q) = [r; |q|^2]^T [[P, b], [b^T, k]] [r; |q|^2]
 // has the PSD Gram matrix L'^T [[P, b], [b^T, k]] L' (L' = [L; h^T], h^T v(q) = |q|^2) and
-// Algorithm 1, the slices and the candidate certificates apply unchanged (NOTES.md s.11; the
+// Algorithm 1, the slices and the candidate certificates apply unchanged (docs/rigs.md; the
 // generalized PnP cost of Kneip, Furgale, Siegwart, "Using multi-camera systems in robotics",
 // and of OpenGV's gPnP, with t eliminated as Lu, Hager, Mjolsness 2000 do for one camera).
 //
@@ -65,7 +65,7 @@ double generalized_eq1_cost(const GeneralizedCost& gc, const Eigen::Matrix3d& R,
                             const Eigen::Ref<const Eigen::Matrix3Xd>& origins,
                             const Eigen::Ref<const Eigen::VectorXd>& weights, int* positive_depths = nullptr);
 
-// Depth of ray i as a quadratic form in the quaternion (NOTES.md s.12, with origins): with
+// Depth of ray i as a quadratic form in the quaternion (docs/in_front.md, with origins): with
 // t = t(R) eliminated, u_i^T (R(q) X_i + t(R(q)) - c_i) = scale * q^T M_i q exactly on S^3,
 // M_i = depth_form(cost, X_i, u_i) + u_i^T (t0 - c'_i) I (c'_i the normalised origin; the
 // constant term homogenised by |q|^2). Equal to depth_form's when the rays are central.

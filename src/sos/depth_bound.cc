@@ -136,7 +136,7 @@ DepthBound depth_bound(const Quartic4& p4, const std::vector<Eigen::Matrix4d>& d
   // The solves that prove nothing unless they reach stop_at (which they check at every
   // iteration) need not converge to the last digits: a duality gap of a tenth of the closing
   // tolerance (or 1e-7 of cap while no point of F is known) leaves their bound within that of
-  // the optimum and their moments good enough to pick the next cut (NOTES s.12). This halves
+  // the optimum and their moments good enough to pick the next cut (docs/in_front.md). This halves
   // their iterations; every bound stays rigorous (any dual iterate is feasible, localized.h).
   const auto loose = [&] {
     SdpOptions s = opt.sdp;

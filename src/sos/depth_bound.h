@@ -1,4 +1,4 @@
-// The certified minimum in front of the camera (cheirality; NOTES.md s.12):
+// The certified minimum in front of the camera (cheirality; docs/in_front.md):
 //
 //   min p4(q)  over  F = {q in S^3 : d_i(q) >= 0 for all i},   d_i(q) = q^T M_i q
 //

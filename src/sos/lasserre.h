@@ -7,7 +7,7 @@
 //
 //   max gamma  s.t.  p4(q) - gamma = z^T B z + lambda(q) (|q|^2 - 1),  B (15 x 15) PSD
 //
-// (70 coefficient equalities). NOTES.md s.3: its bound EQUALS Algorithm 1's 10 x 10 bound;
+// (70 coefficient equalities). docs/gram.md: its bound EQUALS Algorithm 1's 10 x 10 bound;
 // it is here as the baseline the paper compares against (method "lasserre").
 //
 // Form on our solver: the IMAGE form, 66 variables y = (gamma, lambda (15), kappa (50)),

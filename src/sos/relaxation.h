@@ -3,7 +3,7 @@
 //   max gamma  s.t.  p4(q) - gamma |q|^4 = v(q)^T B v(q),  B (10 x 10) PSD,
 //
 // a lower bound on min_{|q|=1} p4(q), exact when the optimal moment matrix is rank one.
-// Two equivalent SDP forms (NOTES.md section 3), both on our own interior-point solver:
+// Two equivalent SDP forms (docs/gram.md), both on our own interior-point solver:
 //   * image form (default): B = G0 - gamma H + sum_k lambda_k N_k, 21 variables, primal side =
 //     the moment matrix, started at the sphere's moments C_m and (gamma, lambda) = (-1/2, 0);
 //   * moment form (the paper's 34-variable "dual"): M(y) PSD over moments y with L(|q|^4) = 1,

@@ -1,5 +1,5 @@
 // Algorithm 2 of Keren, Osadchy, Shahar (Sensors 2023, Sections 4-5), as corrected in
-// NOTES.md section 6: minimise the quaternary quartic p4 over a family of great 2-spheres
+// docs/slices.md: minimise the quaternary quartic p4 over a family of great 2-spheres
 // ("slices") of S^3. On each slice p4 restricts to a ternary quartic, whose minimum over S^2
 // equals its 6x6 SOS bound exactly (Hilbert 1888: every non-negative ternary quartic is a sum of
 // squares), so each slice is solved exactly (up to solver tolerance) by a 7-variable SDP.
@@ -16,7 +16,7 @@
 // slices is half the largest circular gap between consecutive angles (mod pi): see
 // covering_radius(). Two grids, both with exactly `n_slices` slices counted as SDPs solved:
 //
-//   * SliceGrid::kAngle (default): th_k = k pi / N, k = 0..N-1 (NOTES.md s.6). Covering radius
+//   * SliceGrid::kAngle (default): th_k = k pi / N, k = 0..N-1 (docs/slices.md). Covering radius
 //     pi / (2N); no slice is repeated. Slices with th in [-pi/4, pi/4] are family A with
 //     beta = tan th, the others family B with beta = cot th.
 //   * SliceGrid::kBeta (the paper's): m = floor(N/2) betas per family, beta_k = -1 + 2k/(m-1),
@@ -25,7 +25,7 @@
 //     beta = +-1 slices of the two families coincide (q2 = q3, q2 = -q3), so 2 of the 2m SDPs
 //     are repeats. Covering radius about atan(2/(m-1))/2 ~ 2/N, worse than pi/(2N).
 //
-// Error (NOTES.md s.6): 0 <= min over slices - min p4 <= 4 (max p4 - min p4) r^2, r the
+// Error (docs/slices.md): 0 <= min over slices - min p4 <= 4 (max p4 - min p4) r^2, r the
 // covering radius: O(1/N^2).
 //
 // Each slice SDP (image form, as Algorithm 1 at 10x10, relaxation.cc):

@@ -4,7 +4,7 @@
 //   find B = a Gram matrix of p - f |q|^4, PSD, with B v(q1) = B v(T q1) = 0,
 //
 // for a minimiser q1 with value f of p on S^3 (Algorithm 1 of Keren, Osadchy, Shahar, Sensors
-// 2023, certified at its optimum; NOTES.md sections 5 and 9). Planar scenes have this symmetry
+// 2023, certified at its optimum; docs/certificates.md). Planar scenes have this symmetry
 // exactly (R X depends on the two columns of R that span the plane, and (R, t) ->
 // (R Rot(n, pi), -t) maps X_cam to -X_cam), so both twins are minimisers and the rank-one
 // closed form of certificate.h cannot apply.

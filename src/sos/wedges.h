@@ -1,4 +1,4 @@
-// Branch and bound over wedges of slices (NOTES.md s.10): a certified lower bound on
+// Branch and bound over wedges of slices (docs/wedges.md): a certified lower bound on
 // min_{S^3} p4 where Algorithm 1 (Keren, Osadchy, Shahar, Sensors 2023) is not tight.
 //
 // With p = (q2, q3) and the slice angle th of slices.h (a slice holds the (q0, q1) plane and the

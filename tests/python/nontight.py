@@ -1,6 +1,6 @@
 """Generator of PnP instances on which the 10x10 SOS relaxation (Algorithm 1) is NOT tight.
 
-Construction (NOTES.md, section 7). The cost of a PnP instance, minimised over t, is the
+Construction (docs/certificates.md). The cost of a PnP instance, minimised over t, is the
 quaternary quartic form p4(q) = r(q)^T P r(q) (P from ``oracles.cost_matrix``); its 35
 coefficients are linear in P, and for n >= 8 points the map (points, bearings) -> coefficients
 has full rank near generic data. So we pick a positive quartic that is NOT a sum of squares and

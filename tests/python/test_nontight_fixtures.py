@@ -1,7 +1,7 @@
 """Fixtures on which Algorithm 1 (the 10x10 SOS relaxation) is NOT tight.
 
 ``data/nontight.json`` holds PnP instances (8 <= n <= 30 points, unit bearings, unit
-weights) built by ``nontight.py`` (NOTES.md section 7): the data are fitted so that the
+weights) built by ``nontight.py`` (docs/certificates.md): the data are fitted so that the
 reduced cost p4(q) = r(q)^T P r(q) is proportional to  Choi-Lam(O q)/||.|| + beta |q|^4 +
 eps * (small random SOS quartic), a positive quartic that is not a sum of squares. On them the
 SOS bound gamma lies strictly below the true minimum: (true_min - gamma)/true_min is about

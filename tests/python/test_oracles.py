@@ -244,7 +244,7 @@ def test_cvxpy_scs_and_clarabel_agree():
 def test_cvxpy_bound_not_tight_on_constructed_non_sos_form():
     """Sanity of the Gram/SOS machinery on a known non-SOS form, independent of PnP:
     the Choi-Lam form w^4 + x^2y^2 + y^2z^2 + z^2x^2 - 4xyzw is >= 0 (min 0 on S^3)
-    but not a sum of squares; its 10x10 bound is about -0.034 (NOTES.md, section 7)."""
+    but not a sum of squares; its 10x10 bound is about -0.034 (docs/certificates.md)."""
     pytest.importorskip("cvxpy")
     import cvxpy as cp
 

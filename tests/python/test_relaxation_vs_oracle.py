@@ -152,7 +152,7 @@ def test_world_frame_invariance(kind):
 
 
 def test_large_world_offset():
-    """Centring matters: offsets of 1e6 must not cost accuracy (NOTES.md section 1)."""
+    """Centring matters: offsets of 1e6 must not cost accuracy (docs/quartic.md)."""
     inst = O.make_instance(np.random.default_rng(12), "ordinary", 20, 1.0)
     off = np.array([1e6, -2e6, 5e5])
     X = inst["points3d"] + off

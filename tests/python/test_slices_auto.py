@@ -7,7 +7,7 @@ Two sets of data:
   many-start oracle. Here method="relaxation" cannot certify; method="auto" must still find the
   true minimum (through the slices) and report it honestly as uncertified, with Algorithm 1's
   rigorous lower bound and the gap; method="slices" gives an upper bound that converges to the
-  minimum at the O(1/N^2) rate of NOTES.md section 6.
+  minimum at the O(1/N^2) rate of docs/slices.md.
 * ordinary random instances (``oracles.make_instance``), on which the relaxation certifies:
   method="auto" must then be method="relaxation" exactly, and the polished slices must reach the
   certified minimum; method="slices" must not depend on ``num_threads``.
@@ -181,7 +181,7 @@ def test_slices_upper_bound(d, n_slices):
         assert _same_min(res.cost, tm)
     else:
         assert res.status in ("upper_bound", "behind_camera"), res.status
-    # slice_bound is the raw best slice value: within the covering-radius bound of NOTES s.6
+    # slice_bound is the raw best slice value: within the covering-radius bound of docs/slices.md
     excess = res.slice_bound - tm
     bound = _covering_bound(d, n_slices)
     assert excess <= bound + _tiny(d), f"excess {excess:.3e} > 4 (max - min) r^2 = {bound:.3e}"
@@ -250,7 +250,7 @@ def test_ordinary_slices_reach_certified_minimum(n, noise):
     res = sospnp.solve_pnp(inst["points3d"], bearings=inst["bearings"], method="slices")
     assert res.status == "upper_bound" and not res.certified
     assert abs(res.cost - rel.cost) <= tol_cost(rel.cost, scale), (res.cost, rel.cost)
-    # raw slice value: above the certified minimum (up to rounding), within the NOTES s.6 bound
+    # raw slice value: above the certified minimum (up to rounding), within the docs/slices.md bound
     assert res.slice_bound >= rel.lower_bound - 1e-12 * scale
     vmax = float(O.p4_values(P, O._DETERMINISTIC_Q).max())
     r = math.pi / (2 * 100)

@@ -1,5 +1,5 @@
 // C++ tests of the NPnP baseline (src/sos/lasserre.h): the 15x15 degree-4 Lasserre relaxation.
-// Checks: its bound EQUALS Algorithm 1's 10x10 bound (NOTES.md s.3), on random PnP instances
+// Checks: its bound EQUALS Algorithm 1's 10x10 bound (docs/gram.md), on random PnP instances
 // and on a non-tight form (Choi-Lam); the rigorous bound is below the global minimum;
 // extraction recovers the minimiser; solve_pnp(method = kLasserre) matches kRelaxation.
 // A tiny self-contained harness; prints "N passed, N failed".

@@ -1,6 +1,6 @@
 // C++ unit tests of Algorithm 2 (slices): restriction to a slice, exactness of each slice SDP,
 // the face certificate (face_certificate.h) against brute force and the interior-point method,
-// the Hessian form of Newton against the Gram form, the O(1/N^2) error bound of NOTES.md
+// the Hessian form of Newton against the Gram form, the O(1/N^2) error bound of docs/slices.md
 // section 6, determinism across thread counts, warm vs cold start. A tiny self-contained harness; prints "N
 // passed, N failed". With --time (or always, at the end) prints the sweep timings.
 #include <Eigen/Dense>
@@ -207,7 +207,7 @@ void test_hessian_form() {
   check_hessian_form<4>(rng);
 }
 
-// min over slices >= min p4, and within 4 (max - min) r^2 (NOTES.md s.6).
+// min over slices >= min p4, and within 4 (max - min) r^2 (docs/slices.md).
 void test_bound() {
   std::mt19937 rng(9);
   double worst_ratio = 0;
