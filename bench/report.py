@@ -10,9 +10,12 @@
     sospnp bench [--quick|--full] [--out DIR] [--repo DIR]   # the same, from the CLI
 
 Each step is one script run as a subprocess of this Python (``sys.executable``) from the
-repository root, its stdout captured. Quick mode does not pass ``--write`` to the scripts that
-can only write into bench/results/ (their tables are taken from stdout into the report); full
-mode does, and the report links the files each step wrote. A step that fails is recorded as
+repository root, its stdout captured. Every script in bench/ is a step (bench_*.py and
+sdpa_formulation.py's self-test), then ``sospnp demo --plot``; not run: ``NOT_STEPS`` below
+(common.py, report.py, check_identical.py: not benchmarks). Quick mode does not pass
+``--write`` to the scripts that can only write into bench/results/ (their tables are taken from
+stdout into the report); full mode does, except for ``STDOUT_ONLY``, and the report links the
+files each step wrote. A step that fails is recorded as
 failed, with the tail of its stderr, and the command exits with 1 at the end. A script that is
 not there (bench_accuracy.py in older checkouts) is recorded as skipped.
 
@@ -105,6 +108,19 @@ class StepResult:
     written: list[Path] = field(default_factory=list)  # files the step created or changed
 
 
+# Every script in bench/ is a step of the report except these (checked by
+# tests/python/test_report_and_plot.py): they are not benchmarks.
+NOT_STEPS = {
+    "common.py": "the shared module every script imports",
+    "report.py": "this command",
+    "check_identical.py": "a before/after bit-identity check: it needs results stored with the "
+                          "build before a change (--write FILE), then --compare FILE",
+}
+# Full-mode steps that print their tables without --write (their committed files also hold a
+# comparison with an older build, made by the command written in them), or write nothing.
+STDOUT_ONLY = {"undistort", "overhead", "sdpa_formulation"}
+
+
 def build_steps(quick: bool, out: Path, bench_dir: Path = HERE) -> list[Step]:
     """The report's steps: smallest settings for --quick, defaults plus --write otherwise."""
     b = Path(bench_dir)
@@ -123,6 +139,19 @@ def build_steps(quick: bool, out: Path, bench_dir: Path = HERE) -> list[Step]:
              "bench_robust.py", ["--trials", "2", "--n", "100"]),
             ("accuracy", "Accuracy (bench_accuracy.py)", "bench_accuracy.py",
              ["--quick", "--write", "--out", str(out)]),
+            ("real", "Realistic inputs: pixels and camera models (bench_real.py)",
+             "bench_real.py", ["--quick"]),
+            ("undistort", "Undistortion per camera model (bench_undistort.py)",
+             "bench_undistort.py", ["--n", "10", "1000", "--repeats", "3"]),
+            ("overhead", "The Python call's overhead (bench_overhead.py)", "bench_overhead.py",
+             ["--quick"]),
+            ("generalized", "Multi-camera rigs (bench_generalized.py)", "bench_generalized.py",
+             ["--rigs", "20", "--ransac-trials", "2", "--scenes", "2", "--ns", "10,100",
+              "--extra-ns", ""]),
+            ("nontight", "Proofs beyond Algorithm 1 on the non-tight fixtures (bench_nontight.py)",
+             "bench_nontight.py", ["--repeats", "1"]),
+            ("sdpa_formulation", "The SDPA reference formulation's self-test (sdpa_formulation.py)",
+             "sdpa_formulation.py", []),
         ]
     else:
         spec = [
@@ -139,13 +168,30 @@ def build_steps(quick: bool, out: Path, bench_dir: Path = HERE) -> list[Step]:
              "bench_robust.py", ["--write"]),
             ("accuracy", "Accuracy (bench_accuracy.py)", "bench_accuracy.py",
              ["--trials", "1000", "--write", "--out", str(out)]),
+            ("real", "Realistic inputs: pixels and camera models (bench_real.py)",
+             "bench_real.py", ["--write"]),
+            # stdout only: the committed undistort.md and python_overhead.md also hold a
+            # comparison with an older build (their own commands), which --write would drop
+            ("undistort", "Undistortion per camera model (bench_undistort.py)",
+             "bench_undistort.py", ["--n", "100", "10000", "100000"]),
+            ("overhead", "The Python call's overhead (bench_overhead.py)", "bench_overhead.py",
+             []),
+            ("generalized", "Multi-camera rigs (bench_generalized.py)", "bench_generalized.py",
+             ["--write"]),
+            ("nontight", "Proofs beyond Algorithm 1 on the non-tight fixtures (bench_nontight.py)",
+             "bench_nontight.py", ["--write"]),
+            ("sdpa_formulation", "The SDPA reference formulation's self-test (sdpa_formulation.py)",
+             "sdpa_formulation.py", []),
         ]
     # the files each script writes with --write, so that files changed meanwhile by
     # something else (another run, an editor) are not taken for this step's results
     outputs = {"core": ("core.md",), "formulations": ("formulations.md",),
                "paper": ("paper*.md", "paper*.png"), "slices": ("slices.md",),
                "batch": ("batch.md",), "robust": ("robust.md",),
-               "accuracy": ("accuracy*.md", "accuracy*.png")}
+               "accuracy": ("accuracy*.md", "accuracy*.png"),
+               "real": ("real.md", "real_time_vs_n.png"), "undistort": ("undistort.md",),
+               "overhead": ("python_overhead.md",), "generalized": ("generalized.md",),
+               "nontight": ("nontight.md",), "sdpa_formulation": ("sdpa_formulation.md",)}
     steps = [Step(n, t, b / s, a, outputs=outputs[n]) for n, t, s, a in spec]
     steps.append(Step("demo", "Demo pose picture (sospnp demo --plot)", None,
                       ["demo", "--plot", str(Path(out) / "demo_pose.png")], module="sospnp",

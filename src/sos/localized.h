@@ -5,7 +5,7 @@
 //                    B (10 x 10) PSD,  S_j (4 x 4) PSD,
 //
 // a lower bound on min_W p4 (Putinar/Schmuedgen-style certificate with quadratic multipliers;
-// docs/wedges.md for wedges, docs/in_front.md for depths d_i(q) >= 0). Rigorous: docs/certificates.md
+// docs/wedges.md for wedges, docs/in_front.md for depths d_i(q) >= 0). Rigorous (docs/certificates.md):
 // with e the coefficient residual of the identity, on W (|q| = 1, 0 <= c_j <= cmax_j),
 //
 //   LB = gamma + min(0, lambda_min(B)) + sum_j min(0, lambda_min(S_j)) cmax_j - ||e||_1,

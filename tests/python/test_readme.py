@@ -1,18 +1,19 @@
-"""README.md's examples, run as written, so they cannot drift from the code.
+"""README.md's examples and the docs pages' marked examples, run as written, so they cannot
+drift from the code.
 
-* Every fenced ```python block runs, in order, in one namespace that starts from
-  ``readme_prelude`` (the names the README takes as given: points3d, points2d, K, ...), in a
-  temporary folder that holds ``matches/*.parquet``; a fresh interpreter runs them, and a
-  failure names the README line. The Dask example writes ``poses/``, which is read back and
-  compared with the serial solve.
-* mypy checks the same blocks (prelude + blocks, one module): the README's code type-checks
-  against the shipped stubs.
-* Every fenced ```sh / ```bash / ```console block runs from the repository root (``sospnp`` and
-  ``python`` are this interpreter), line by line under ``set -eu`` (no pipefail).
+* Every fenced ```python block of README.md runs, in order, in one fresh namespace (each block
+  is complete: a user can paste it as it stands), in a temporary folder, in a fresh
+  interpreter; a failure names the README line.
+* mypy checks the same blocks (one module): the README's code type-checks against the shipped
+  stubs.
+* Every fenced ```sh / ```bash / ```console block of README.md runs from the repository root
+  (``sospnp`` and ``python`` are this interpreter), line by line under ``set -eu``.
 * A block right after a line ``<!-- no-test -->`` is neither run nor type-checked: use it
-  sparingly, for what cannot run here (installing, the full suite, minutes-long commands) and
-  say in the text where else it is exercised. Other fences (cpp, text, ...) and indented blocks
-  are not code to run.
+  sparingly, for what cannot run here (installing, the full suite) and say in the text where
+  else it is exercised. Other fences (cpp, text, ...) and indented blocks are not code to run.
+* In the docs pages (docs/*.md) a ```python block right after a line ``<!-- run -->`` is an
+  example: the marked blocks of one page run in order in one namespace (like the README's), in
+  a temporary folder. Unmarked blocks there are reference snippets, not run.
 """
 
 from __future__ import annotations
@@ -25,13 +26,13 @@ import textwrap
 from dataclasses import dataclass
 from pathlib import Path
 
-import numpy as np
 import pytest
 
 ROOT = Path(__file__).resolve().parents[2]
-TESTS = Path(__file__).resolve().parent
 README = ROOT / "README.md"
+DOCS = ROOT / "docs"
 NO_TEST = "<!-- no-test -->"
+RUN = "<!-- run -->"
 PY_LANGS = {"python", "py"}
 SH_LANGS = {"sh", "bash", "shell", "console"}
 
@@ -42,10 +43,11 @@ class Block:
     line: int  # README line of the first code line
     code: str
     no_test: bool
+    run: bool = False  # marked <!-- run --> (the docs pages' examples)
 
 
 def readme_blocks(text: str | None = None) -> list[Block]:
-    """Every fenced block of README.md (``` or ~~~), with the no-test mark before it."""
+    """Every fenced block of README.md (``` or ~~~), with the mark (no-test, run) before it."""
     lines = (README.read_text() if text is None else text).splitlines()
     blocks, i = [], 0
     while i < len(lines):
@@ -58,11 +60,12 @@ def readme_blocks(text: str | None = None) -> list[Block]:
         while k >= 0 and not lines[k].strip():
             k -= 1
         no_test = k >= 0 and lines[k].strip() == NO_TEST
+        run = k >= 0 and lines[k].strip() == RUN
         j = i + 1
         while j < len(lines) and not lines[j].strip().startswith(fence):
             j += 1
         body = [ln[len(indent):] if ln.startswith(indent) else ln for ln in lines[i + 1:j]]
-        blocks.append(Block(lang, i + 2, "\n".join(body) + "\n", no_test))
+        blocks.append(Block(lang, i + 2, "\n".join(body) + "\n", no_test, run))
         i = j + 1
     return blocks
 
@@ -71,8 +74,23 @@ def _python_blocks() -> list[Block]:
     return [b for b in readme_blocks() if b.lang in PY_LANGS and not b.no_test]
 
 
-def _shell_blocks() -> list[Block]:
-    return [b for b in readme_blocks() if b.lang in SH_LANGS and not b.no_test]
+def _shell_blocks() -> list[tuple[str, Block]]:
+    """README.md's unmarked shell blocks and the docs pages' marked (<!-- run -->) ones."""
+    out = [("README.md", b) for b in readme_blocks() if b.lang in SH_LANGS and not b.no_test]
+    for page in sorted(DOCS.glob("*.md")):
+        out += [(f"docs/{page.name}", b) for b in readme_blocks(page.read_text())
+                if b.lang in SH_LANGS and b.run]
+    return out
+
+
+def docs_examples() -> dict[str, list[Block]]:
+    """The marked (<!-- run -->) ```python blocks of each docs page, by page name."""
+    out = {}
+    for page in sorted(DOCS.glob("*.md")):
+        blocks = [b for b in readme_blocks(page.read_text()) if b.lang in PY_LANGS and b.run]
+        if blocks:
+            out[page.name] = blocks
+    return out
 
 
 def test_block_parser_and_no_test_mark():
@@ -90,41 +108,41 @@ def test_block_parser_and_no_test_mark():
           ```python
           b = 2
           ```
+        <!-- run -->
+        ```python
+        c = 3
+        ```
         """)
     got = readme_blocks(text)
-    assert [(b.lang, b.line, b.code, b.no_test) for b in got] == [
-        ("python", 3, "a = 1\n", False), ("sh", 8, "pip install .\n", True),
-        ("python", 12, "b = 2\n", False)]
+    assert [(b.lang, b.line, b.code, b.no_test, b.run) for b in got] == [
+        ("python", 3, "a = 1\n", False, False), ("sh", 8, "pip install .\n", True, False),
+        ("python", 12, "b = 2\n", False, False), ("python", 16, "c = 3\n", False, True)]
 
 
 def test_readme_has_examples_and_few_exemptions():
     blocks = readme_blocks()
     py = [b for b in blocks if b.lang in PY_LANGS]
-    assert len(py) >= 4 and _python_blocks(), "README.md: no ```python examples found"
+    assert len(py) >= 3 and _python_blocks(), "README.md: no ```python examples found"
     exempt = [b.line for b in blocks if b.no_test and b.lang in PY_LANGS | SH_LANGS]
     assert len(exempt) <= max(3, len(blocks) // 4), f"too many no-test blocks: lines {exempt}"
 
 
 RUNNER = r"""
 import sys, json, traceback
-sys.path.insert(0, {tests!r})
 
 
 def main():
-    import readme_prelude
-    readme_prelude.write_matches("matches")
-    ns = {{"__name__": "__readme__"}}
-    exec("from readme_prelude import *", ns)
+    ns = {{"__name__": "__example__"}}
     blocks = json.loads(open("blocks.json").read())
     for b in blocks:
-        code = compile("\n" * (b["line"] - 1) + b["code"], "README.md", "exec")
+        code = compile("\n" * (b["line"] - 1) + b["code"], {page!r}, "exec")
         try:
             exec(code, ns)
         except BaseException:
-            print("README-BLOCK-FAILED line", b["line"], file=sys.stderr)
+            print("BLOCK-FAILED line", b["line"], file=sys.stderr)
             traceback.print_exc()
             sys.exit(1)
-        print("README-BLOCK-OK", b["line"], flush=True)
+        print("BLOCK-OK", b["line"], flush=True)
     for v in list(ns.values()):  # close Dask clients (and their LocalClusters)
         if type(v).__name__ == "Client" and hasattr(v, "close"):
             cluster = getattr(v, "cluster", None)
@@ -138,44 +156,45 @@ if __name__ == "__main__":  # Dask's worker processes import this file again
 """
 
 
+def _run_blocks(blocks: list[Block], page: str, folder: Path) -> None:
+    """Run the blocks in order in one namespace, in a fresh interpreter, in ``folder``."""
+    folder.mkdir(parents=True, exist_ok=True)
+    (folder / "blocks.json").write_text(json.dumps([b.__dict__ for b in blocks]))
+    script = folder / "run_examples.py"
+    script.write_text(RUNNER.format(page=page))
+    p = subprocess.run([sys.executable, str(script)], cwd=folder, capture_output=True,
+                       text=True, timeout=900)
+    assert p.returncode == 0, f"an example of {page} failed:\n{p.stderr[-6000:]}"
+    assert p.stdout.count("BLOCK-OK") == len(blocks)
+
+
 def test_readme_python_examples_run(tmp_path):
     pytest.importorskip("sospnp")
-    pd = pytest.importorskip("pandas")
-    pytest.importorskip("pyarrow")
-    pytest.importorskip("dask.dataframe")
-    pytest.importorskip("distributed")
-    blocks = _python_blocks()
-    (tmp_path / "blocks.json").write_text(json.dumps([b.__dict__ for b in blocks]))
-    script = tmp_path / "run_readme.py"
-    script.write_text(RUNNER.format(tests=str(TESTS)))
-    p = subprocess.run([sys.executable, str(script)], cwd=tmp_path, capture_output=True,
-                       text=True, timeout=900)
-    assert p.returncode == 0, f"a README example failed:\n{p.stderr[-6000:]}"
-    assert p.stdout.count("README-BLOCK-OK") == len(blocks)
+    pytest.importorskip("cv2")
+    _run_blocks(_python_blocks(), "README.md", tmp_path)
 
-    # The Dask example wrote poses/ (Parquet): read it back, compare with the serial solve.
-    import readme_prelude
-    import sospnp
 
-    if not any("to_parquet(\"poses/\")" in b.code for b in blocks):
-        pytest.fail("README.md: the Dask example (poses.to_parquet(\"poses/\")) is gone")
-    problems = readme_prelude.write_matches(tmp_path / "again")  # the same seeded data
-    back = pd.read_parquet(tmp_path / "poses").sort_values("problem").reset_index(drop=True)
-    assert list(back["problem"]) == list(range(len(problems)))
-    for i, (X, px) in enumerate(problems):
-        single = sospnp.solve_pnp(X, px, readme_prelude.K)
-        R = back.loc[i, [f"R{a}{b}" for a in range(3) for b in range(3)]].to_numpy(float)
-        assert np.allclose(R.reshape(3, 3), single.R, atol=1e-12, rtol=0), i
-        assert back.loc[i, "cost"] == pytest.approx(single.cost, rel=1e-12, abs=1e-300)
-        assert back.loc[i, "status"] == single.status and bool(back.loc[i, "certified"])
+def test_docs_have_examples():
+    pages = docs_examples()
+    assert {"python.md", "quartic.md", "rigs.md"} <= set(pages), sorted(pages)
+
+
+@pytest.mark.parametrize("page", sorted(docs_examples()))
+def test_docs_python_examples_run(page, tmp_path):
+    pytest.importorskip("sospnp")
+    blocks = docs_examples()[page]
+    if any("dask" in b.code for b in blocks):
+        for mod in ("pandas", "pyarrow", "dask.dataframe", "distributed"):
+            pytest.importorskip(mod)
+    _run_blocks(blocks, f"docs/{page}", tmp_path)
 
 
 def test_readme_python_examples_typecheck(tmp_path):
-    """mypy over prelude + the README's blocks, as one module (they share names)."""
+    """mypy over the README's blocks, as one module (in order, as they run)."""
     pytest.importorskip("mypy")
     pytest.importorskip("sospnp")
     blocks = _python_blocks()
-    src = ["from readme_prelude import *  # noqa: F403", ""]
+    src: list[str] = []
     for b in blocks:
         src += [f"# --- README.md line {b.line}", b.code]
     mod = tmp_path / "readme_examples.py"
@@ -189,10 +208,9 @@ def test_readme_python_examples_typecheck(tmp_path):
         [mypy-dask.*,distributed.*,pandas.*,pyarrow.*,cv2.*,poselib.*,matplotlib.*]
         ignore_missing_imports = True
         """))
-    env_path = [str(TESTS)]
     import os
 
-    env = dict(os.environ, MYPYPATH=os.pathsep.join(env_path))
+    env = dict(os.environ)
     p = subprocess.run([sys.executable, "-m", "mypy", "--config-file", str(cfg),
                         "--cache-dir", str(tmp_path / "cache"), "--no-error-summary",
                         "--show-error-codes", str(mod)],
@@ -205,7 +223,7 @@ def test_readme_python_examples_typecheck(tmp_path):
     def where(n: int) -> str:
         best = [(k, r) for k, r in starts if k < n]
         if not best:
-            return f"prelude line {n}"
+            return f"line {n}"
         k, r = best[-1]
         return f"README.md:{r + n - k - 1}"
 
@@ -222,15 +240,16 @@ def _shell(line: str) -> str:
                   line)
 
 
-@pytest.mark.parametrize("block", _shell_blocks(), ids=lambda b: f"line{b.line}")
-def test_readme_shell_examples_run(block):
+@pytest.mark.parametrize("page,block", _shell_blocks(), ids=lambda x: x if isinstance(x, str)
+                         else f"line{x.line}")
+def test_shell_examples_run(page, block):
     pytest.importorskip("sospnp")
     cmds = [_shell(ln) for ln in block.code.splitlines()
             if ln.strip() and not ln.lstrip().startswith("#")]
     script = "set -eu\n" + "\n".join(cmds) + "\n"  # a pipe into head: its status
     p = subprocess.run(["bash", "-c", script], cwd=ROOT, capture_output=True, text=True,
                        timeout=600)
-    assert p.returncode == 0, (f"README.md line {block.line}: {block.code}\n"
+    assert p.returncode == 0, (f"{page} line {block.line}: {block.code}\n"
                                f"{p.stdout[-3000:]}\n{p.stderr[-3000:]}")
 
 

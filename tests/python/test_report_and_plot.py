@@ -149,7 +149,12 @@ def test_build_steps_quick_never_writes_committed_results(report, tmp_path):
             assert "--write" not in s.args
     for s in full:
         if s.script is not None:
-            assert "--write" in s.args and Path(s.script).parent == REPORT_PY.parent
+            assert Path(s.script).parent == REPORT_PY.parent
+            assert ("--write" in s.args) == (s.name not in report.STDOUT_ONLY), s.name
+    # "one command reruns everything": every script in bench/ is a step, or listed as not one
+    scripts = {Path(s.script).name for s in full if s.script is not None}
+    on_disk = {p.name for p in REPORT_PY.parent.glob("*.py")}
+    assert on_disk - scripts == set(report.NOT_STEPS), on_disk - scripts
 
 
 TABLE_OUT = """\
