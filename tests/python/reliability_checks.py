@@ -1,7 +1,7 @@
 """Shared checks for the reliability tests (test_degenerate, test_properties, test_fuzz, ...).
 
 ``check_consistent(res)`` asserts that a PnPResult's status agrees with its numbers, using only
-documented fields (README "What certified means", include/sospnp/types.h).
+documented fields (docs/certificates.md, "Statuses"; include/sospnp/types.h).
 """
 
 from __future__ import annotations
