@@ -183,10 +183,25 @@ def test_docs_have_examples():
 def test_docs_python_examples_run(page, tmp_path):
     pytest.importorskip("sospnp")
     blocks = docs_examples()[page]
-    if any("dask" in b.code for b in blocks):
-        for mod in ("pandas", "pyarrow", "dask.dataframe", "distributed"):
-            pytest.importorskip(mod)
+    for mod in _optional_imports(blocks):
+        pytest.importorskip(mod)
     _run_blocks(blocks, f"docs/{page}", tmp_path)
+
+
+OPTIONAL = {"cv2", "pandas", "pyarrow", "dask", "distributed", "pycolmap", "matplotlib",
+            "poselib"}
+
+
+def _optional_imports(blocks: list[Block]) -> list[str]:
+    """The optional packages the blocks import (their tests skip without them)."""
+    found = set()
+    for b in blocks:
+        for m in re.finditer(r"^\s*(?:import|from)\s+([\w.]+)", b.code, flags=re.M):
+            if m.group(1).split(".")[0] in OPTIONAL:
+                found.add(m.group(1))
+    if "dask.dataframe" in found or "dask" in found:
+        found |= {"pyarrow", "pandas"}  # read_parquet / to_parquet
+    return sorted(found)
 
 
 def test_readme_python_examples_typecheck(tmp_path):
