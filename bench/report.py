@@ -124,6 +124,10 @@ STDOUT_ONLY = {"undistort", "overhead", "sdpa_formulation"}
 def build_steps(quick: bool, out: Path, bench_dir: Path = HERE) -> list[Step]:
     """The report's steps: smallest settings for --quick, defaults plus --write otherwise."""
     b = Path(bench_dir)
+    # the steps run from the repository root: a folder inside it is passed relative, so that
+    # the commands the scripts record in their results name no machine's absolute path
+    if Path(out).resolve().is_relative_to(ROOT.resolve()):
+        out = Path(out).resolve().relative_to(ROOT.resolve())
     if quick:
         spec = [
             ("core", "Core timing (bench_core.py)", "bench_core.py", ["--quick"]),
