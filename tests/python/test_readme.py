@@ -4,8 +4,8 @@ drift from the code.
 * Every fenced ```python block of README.md runs, in order, in one fresh namespace (each block
   is complete: a user can paste it as it stands), in a temporary folder, in a fresh
   interpreter; a failure names the README line.
-* mypy checks the same blocks (one module): the README's code type-checks against the shipped
-  stubs.
+* mypy checks the same blocks (one module per page), and the docs pages' marked ones: the
+  examples type-check against the shipped stubs.
 * Every fenced ```sh / ```bash / ```console block of README.md runs from the repository root
   (``sospnp`` and ``python`` are this interpreter), line by line under ``set -eu``.
 * A block right after a line ``<!-- no-test -->`` is neither run nor type-checked: use it
@@ -204,16 +204,21 @@ def _optional_imports(blocks: list[Block]) -> list[str]:
     return sorted(found)
 
 
-def test_readme_python_examples_typecheck(tmp_path):
-    """mypy over the README's blocks, as one module (in order, as they run)."""
+def test_python_examples_typecheck(tmp_path):
+    """mypy over each page's examples (the README's blocks, a docs page's marked ones), one
+    module per page, the blocks in order as they run; one mypy run for all pages."""
     pytest.importorskip("mypy")
     pytest.importorskip("sospnp")
-    blocks = _python_blocks()
-    src: list[str] = []
-    for b in blocks:
-        src += [f"# --- README.md line {b.line}", b.code]
-    mod = tmp_path / "readme_examples.py"
-    mod.write_text("\n".join(src))
+    pages = {"README.md": _python_blocks(),
+             **{f"docs/{page}": blocks for page, blocks in docs_examples().items()}}
+    modules = {}
+    for k, (page, blocks) in enumerate(pages.items()):
+        src: list[str] = []
+        for b in blocks:
+            src += [f"# --- line {b.line}", b.code]
+        mod = tmp_path / f"page_examples_{k}.py"
+        mod.write_text("\n".join(src))
+        modules[mod.name] = (page, mod)
     cfg = tmp_path / "mypy.ini"
     cfg.write_text(textwrap.dedent("""\
         [mypy]
@@ -223,28 +228,25 @@ def test_readme_python_examples_typecheck(tmp_path):
         [mypy-dask.*,distributed.*,pandas.*,pyarrow.*,cv2.*,poselib.*,matplotlib.*]
         ignore_missing_imports = True
         """))
-    import os
-
-    env = dict(os.environ)
     p = subprocess.run([sys.executable, "-m", "mypy", "--config-file", str(cfg),
                         "--cache-dir", str(tmp_path / "cache"), "--no-error-summary",
-                        "--show-error-codes", str(mod)],
-                       capture_output=True, text=True, env=env, timeout=900, cwd=tmp_path)
-    # map errors back to README lines
-    lines = mod.read_text().splitlines()
-    starts = [(k + 1, int(m.group(1))) for k, ln in enumerate(lines)
-              if (m := re.match(r"# --- README.md line (\d+)", ln))]
+                        "--show-error-codes", *(str(m) for _, m in modules.values())],
+                       capture_output=True, text=True, timeout=900, cwd=tmp_path)
 
-    def where(n: int) -> str:
+    def where(name: str, n: int) -> str:  # a module's line -> the page's line
+        page, mod = modules[name]
+        starts = [(k + 1, int(m.group(1))) for k, ln in enumerate(mod.read_text().splitlines())
+                  if (m := re.match(r"# --- line (\d+)", ln))]
         best = [(k, r) for k, r in starts if k < n]
         if not best:
-            return f"line {n}"
+            return f"{page}: line {n}"
         k, r = best[-1]
-        return f"README.md:{r + n - k - 1}"
+        return f"{page}:{r + n - k - 1}"
 
-    errors = [re.sub(r"^.*?readme_examples\.py:(\d+)", lambda m: where(int(m.group(1))), ln)
-              for ln in p.stdout.splitlines() if "readme_examples.py" in ln]
-    assert p.returncode == 0, "mypy on the README's examples:\n" + "\n".join(
+    errors = [re.sub(r"^.*?(page_examples_\d+\.py):(\d+)",
+                     lambda m: where(m.group(1), int(m.group(2))), ln)
+              for ln in p.stdout.splitlines() if "page_examples_" in ln]
+    assert p.returncode == 0, "mypy on the pages' examples:\n" + "\n".join(
         errors or [p.stdout[-4000:], p.stderr[-2000:]])
 
 
