@@ -17,10 +17,10 @@ enum class Method {
   kRelaxation,  // Algorithm 1 only: 10x10 SOS relaxation + extraction + polish
   kSlices,      // Algorithm 2 only: minima on slices of S^3 (an upper bound) + polish
   kLasserre,    // baseline (NPnP, Jubran et al. 2022): the 15x15 degree-4 Lasserre relaxation
-                // in place of Algorithm 1 (same bound, NOTES.md s.3), same extraction + polish
+                // in place of Algorithm 1 (same bound, docs/gram.md), same extraction + polish
 };
 
-// Which SDP form of Algorithm 1 the interior-point solver works on (same bound, NOTES.md s.3).
+// Which SDP form of Algorithm 1 the interior-point solver works on (same bound, docs/gram.md).
 enum class Formulation {
   kImage,   // 21 variables: Gram matrices of p4 - gamma |q|^4 parametrised by the kernel
   kMoment,  // 34 variables: the paper's moment ("dual") form
@@ -59,7 +59,7 @@ enum class Certificate {
   kNone,        // no proof
   kRelaxation,  // Algorithm 1 (10x10 SOS relaxation): the global minimum of Eq. (1) over all poses
   kWedges,      // auto, where Algorithm 1 is not tight: branch and bound over wedges of slices
-                // (localized SOS bounds, NOTES.md s.10): the global minimum of Eq. (1), all poses
+                // (localized SOS bounds, docs/wedges.md): the global minimum of Eq. (1), all poses
   kInFront,     // auto, where Eq. (1)'s global minimum is behind the camera: the pose has
                 // every depth u_i^T (R X_i + t) >= 0 and NO pose (R, t), t free, with every
                 // depth >= 0 has a lower Eq. (1), up to the tolerance; lower_bound is the
