@@ -11,6 +11,12 @@ endif()
 option(SOSPNP_BUILD_PYTHON "Build the Python extension (used by scikit-build-core)" OFF)
 option(SOSPNP_BUILD_TESTS "Build the C++ tests" OFF)
 option(SOSPNP_SANITIZE "Build with AddressSanitizer and UndefinedBehaviorSanitizer" OFF)
+# The portable path alone: no GNU C extensions (vector types, target attributes, builtins) and no
+# intrinsics, what a compiler without them (MSVC) builds; .ci/portable tests it (src/simd/dispatch.h).
+option(SOSPNP_PORTABLE "Build only the portable copy of the per-point kernels" OFF)
+if(SOSPNP_PORTABLE)
+  add_compile_definitions(SOSPNP_PORTABLE)
+endif()
 
 # Eigen: a system or user-provided Eigen3 first (CMAKE_PREFIX_PATH, Eigen3_DIR), else the
 # headers of the cmeel-eigen wheel in the Python environment (what pip's build uses).
@@ -42,11 +48,12 @@ if(SOSPNP_SANITIZE)
 endif()
 
 # Layers, bottom up (a layer includes only those below it; tests/python/test_layers.py checks):
-#   linalg/ (small decompositions, compiled once per size) < parallel/ (thread pool) < sos/ (the
+#   simd/ (the one SIMD dispatcher) < linalg/ (small decompositions, compiled once per size) < parallel/ (thread pool) < sos/ (the
 #   SOS engine) < geometry/ (cost, cameras, minimal solvers) < the front doors (solve_pnp.cc,
 #   batch.cc) < estimation/ (RANSAC, refinement). A fixed-size template that several files use is
 #   compiled once, in its own .cc, and declared extern in its header (compile time).
 add_library(sospnp STATIC
+  src/simd/dispatch.cc
   src/parallel/thread_pool.cc
   src/linalg/symmetric_eigen.cc
   src/sos/gram.cc
@@ -103,10 +110,17 @@ if(SOSPNP_BUILD_PYTHON)
   target_link_libraries(_core PRIVATE sospnp)
   target_include_directories(_core PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/src)
   install(TARGETS _core LIBRARY DESTINATION sospnp)
-  # Type stubs generated from the compiled module, shipped beside it.
-  nanobind_add_stub(_core_stub MODULE _core OUTPUT _core.pyi PYTHON_PATH $<TARGET_FILE_DIR:_core>
-                    DEPENDS _core)
-  install(FILES ${CMAKE_CURRENT_BINARY_DIR}/_core.pyi DESTINATION sospnp)
+  # Type stubs generated from the compiled module, shipped beside it. A cross build cannot import
+  # the module it built: it ships the stubs of a native build of the same sources instead
+  # (.ci/wheels passes them as SOSPNP_CORE_STUB).
+  set(SOSPNP_CORE_STUB "" CACHE FILEPATH "_core.pyi to ship instead of generating it (cross builds)")
+  if(SOSPNP_CORE_STUB)
+    install(FILES ${SOSPNP_CORE_STUB} DESTINATION sospnp)
+  else()
+    nanobind_add_stub(_core_stub MODULE _core OUTPUT _core.pyi PYTHON_PATH $<TARGET_FILE_DIR:_core>
+                      DEPENDS _core)
+    install(FILES ${CMAKE_CURRENT_BINARY_DIR}/_core.pyi DESTINATION sospnp)
+  endif()
 else()
   include(GNUInstallDirs)
   include(CMakePackageConfigHelpers)

@@ -18,6 +18,7 @@
 #include "sospnp/sospnp.h"
 // Test hook only (_localized_bound): the localized SOS bound of the in-front and wedge proofs.
 #include "geometry/cost.h"
+#include "simd/dispatch.h"
 #include "sos/localized.h"
 #include "sos/wedges.h"
 
@@ -287,6 +288,8 @@ void bind_rig(nb::module_& m);  // rigs.cc
 NB_MODULE(_core, m) {
   m.doc() = "sospnp native core (use the sospnp package, not this module, directly)";
   m.attr("__version__") = SOSPNP_VERSION;
+  m.def("_simd_name", &sospnp::detail::simd_name,
+        "The copy of the per-point kernels this CPU runs: avx512, avx2 or portable (simd/dispatch.h).");
 
   nb::class_<sospnp::Solution>(m, "Solution", "One local minimum of Eq. (1) over rotations.")
       .def_prop_ro(

@@ -9,13 +9,10 @@
 #include <cstring>
 #include <limits>
 
+#include "simd/dispatch.h"
 #include "sospnp/errors.h"
 
-#if defined(__GNUC__)
-#define SOSPNP_INLINE inline __attribute__((always_inline))
-#else
-#define SOSPNP_INLINE inline
-#endif
+#define SOSPNP_INLINE SOSPNP_ALWAYS_INLINE
 
 namespace sospnp {
 
@@ -251,7 +248,7 @@ constexpr double kTol = 1e-15;
 constexpr double kRmax = 1e4;  // largest undistorted radius of the pinhole models (89.994 deg)
 
 // sqrt in the vectorised loops (CMakeLists.txt builds this file with -fno-math-errno: no branch).
-SOSPNP_INLINE double fsqrt(double x) { return __builtin_sqrt(x); }
+SOSPNP_INLINE double fsqrt(double x) { return std::sqrt(x); }
 
 // The pixel -> distorted normalised point map.
 struct Frame {
@@ -512,7 +509,7 @@ struct Kernel {
 
 using ChunkFn = void (*)(const Dist&, const Frame&, const double*, int, double*, double*);
 
-#if defined(__GNUC__) && !defined(__clang__) && defined(__x86_64__) && defined(__linux__)
+#ifdef SOSPNP_SIMD_X86
 #define SOSPNP_CAMERA_SIMD 1
 #define SOSPNP_AVX2 __attribute__((target("avx2")))
 #define SOSPNP_AVX512 __attribute__((target("avx512f,avx512dq,avx512vl,prefer-vector-width=512")))
@@ -535,22 +532,8 @@ SOSPNP_AVX512 void chunk_avx512(const Dist& D, const Frame& F, const double* px,
 }
 #endif
 
-// The widest copy in use: 0 the portable one, 1 AVX2, 2 AVX-512 (at most g_simd_mode, and what
-// the CPU has).
-int g_simd_mode = 2;
-
-int simd_level() {
-#ifdef SOSPNP_CAMERA_SIMD
-  static const int has = __builtin_cpu_supports("avx512f") && __builtin_cpu_supports("avx512dq") &&
-                                 __builtin_cpu_supports("avx512vl")
-                             ? 2
-                         : __builtin_cpu_supports("avx2") ? 1
-                                                          : 0;
-  return std::min(has, g_simd_mode);
-#else
-  return 0;
-#endif
-}
+// The widest copy in use: 0 the portable one, 1 AVX2, 2 AVX-512 (simd/dispatch.h).
+int simd_level() { return detail::simd_level(); }
 
 template <class K>
 ChunkFn pick() {
@@ -968,17 +951,6 @@ Eigen::Vector3d robust_bearing(const Dist& D, const Fold& fold, const Frame& F, 
 }
 
 }  // namespace
-
-// Test hook (tests/cpp/test_camera.cc): the widest copy of the chunk kernels to run, 0 the
-// portable one, 1 AVX2, 2 (the default) AVX-512, each where the CPU has it; returns the previous
-// mode.
-namespace detail {
-int set_camera_simd_mode(int mode) {
-  const int prev = g_simd_mode;
-  g_simd_mode = mode;
-  return prev;
-}
-}  // namespace detail
 
 void Camera::pixels_to_bearings(const double* px, Eigen::Index n, double* out) const {
   if (model == CameraModel::kPinhole) {

@@ -5,11 +5,10 @@
 #include <Eigen/LU>
 #include <algorithm>
 #include <cmath>
-#if defined(__GNUC__) && !defined(__clang__) && defined(__x86_64__) && defined(__linux__)
-#include <immintrin.h>
-#endif
+#include <cstring>
 
 #include "geometry/lanes.h"
+#include "simd/dispatch.h"
 
 // The per-point kernels (build_cost's sums, eq1_cost) are compiled three times on x86-64 Linux
 // with GCC (AVX-512 + FMA, AVX2 + FMA and the baseline SSE2, chosen once at run time). The AVX
@@ -18,7 +17,7 @@
 // fixed tree). So the results are bit-identical on one machine (same input, any thread count,
 // batch or single: README "Determinism"); between CPU families (a copy with FMA or without) they
 // may differ in the last bits (tests/cpp/test_cost.cc checks every copy against long double).
-#if defined(__GNUC__) && !defined(__clang__) && defined(__x86_64__) && defined(__linux__)
+#ifdef SOSPNP_SIMD_X86
 #define SOSPNP_COST_DISPATCH 1
 #define SOSPNP_T512 __attribute__((target("avx512f,avx512dq,avx512vl,avx512bw,fma")))
 #define SOSPNP_T256 __attribute__((target("avx2,fma")))
@@ -54,30 +53,6 @@ using CostSums = double[7][10][kLanes];
 double lane_sum(const double* v) { return ((v[0] + v[1]) + (v[2] + v[3])) + ((v[4] + v[5]) + (v[6] + v[7])); }
 }  // namespace
 
-namespace {
-int g_cost_simd_limit = 2;
-
-// The copy of the kernels this CPU runs (2: AVX-512 F/DQ/VL/BW + FMA, 1: AVX2 + FMA, 0: the
-// baseline), at most g_cost_simd_limit (set_cost_simd_limit).
-int simd_level() {
-#ifdef SOSPNP_COST_DISPATCH
-  static const bool avx512 = __builtin_cpu_supports("avx512f") && __builtin_cpu_supports("avx512dq") &&
-                             __builtin_cpu_supports("avx512vl") && __builtin_cpu_supports("avx512bw");
-  static const bool fma = __builtin_cpu_supports("fma");
-  static const int cpu = avx512 && fma ? 2 : __builtin_cpu_supports("avx2") && fma ? 1 : 0;
-  return std::min(cpu, g_cost_simd_limit);
-#else
-  return 0;
-#endif
-}
-}  // namespace
-
-int set_cost_simd_limit(int limit) {
-  const int prev = g_cost_simd_limit;
-  g_cost_simd_limit = limit;
-  return prev;
-}
-
 namespace kernels {
 #if defined(__GNUC__) && !defined(__clang__)
 #pragma GCC push_options
@@ -89,7 +64,7 @@ namespace kernels {
 #pragma clang fp contract(fast)
 #endif
 
-#define SOSPNP_INLINE inline __attribute__((always_inline))
+#define SOSPNP_INLINE SOSPNP_ALWAYS_INLINE
 
 template <bool Weighted>
 SOSPNP_INLINE int fill_cost_chunk_impl(const double* __restrict X, const double* __restrict U,
@@ -137,12 +112,8 @@ SOSPNP_INLINE int fill_cost_chunk_impl(const double* __restrict X, const double*
 static_assert(kLanes == 8, "lanes.h: V8");
 using Lanes = lanes::V8;
 
-SOSPNP_INLINE Lanes load(const double* p) {
-  Lanes v;
-  __builtin_memcpy(&v, p, sizeof v);
-  return v;
-}
-SOSPNP_INLINE void store(double* p, const Lanes& v) { __builtin_memcpy(p, &v, sizeof v); }
+SOSPNP_INLINE Lanes load(const double* p) { return lanes::loadv<Lanes>(p); }
+SOSPNP_INLINE void store(double* p, const Lanes& v) { lanes::storev(p, v); }
 // Half of the lanes (4 doubles): the AVX2 and SSE2 clones sum lanes 0-3, then lanes 4-7 (their 16
 // registers cannot hold the 7 accumulators of all 8 lanes); each lane's sums are the same.
 using HalfLanes = lanes::V4;
@@ -375,7 +346,7 @@ SOSPNP_INLINE void accumulate_rays_impl(const CostChunk& __restrict c, const dou
       s[13] += ((o0 - o0) + (o1 - o1)) + (o2 - o2);
       const V w = loadv<V>(c.w + k);
       const I use = w > 0.0;
-      const V c0 = (V)((I)(o0 - r0) & use), c1 = (V)((I)(o1 - r1) & use), c2 = (V)((I)(o2 - r2) & use);
+      const V c0 = lanes::keep(o0 - r0, use), c1 = lanes::keep(o1 - r1, use), c2 = lanes::keep(o2 - r2, use);
       const V a00 = loadv<V>(c.alpha[0] + k), a01 = loadv<V>(c.alpha[1] + k), a02 = loadv<V>(c.alpha[2] + k),
               a11 = loadv<V>(c.alpha[3] + k), a12 = loadv<V>(c.alpha[4] + k), a22 = loadv<V>(c.alpha[5] + k);
       const V e0 = w * c0 - ((a00 * c0 + a01 * c1) + a02 * c2);

@@ -88,9 +88,4 @@ double eq1_cost(const Cost& cost, const Eigen::Matrix3d& R, const Eigen::Vector3
 // set are those of the depth). u_i: the bearing (any length), X_i: the world point (input units).
 Eigen::Matrix4d depth_form(const Cost& cost, const Eigen::Vector3d& point, const Eigen::Vector3d& bearing);
 
-// Test hook: the highest copy of the per-point kernels (build_cost, eq1_cost) to run, 2 AVX-512
-// + FMA, 1 AVX2 + FMA, 0 the baseline (each where the CPU has it; 2 by default). Returns the
-// previous limit. Not thread-safe: set it only while no solve runs.
-int set_cost_simd_limit(int limit);
-
 }  // namespace sospnp::detail

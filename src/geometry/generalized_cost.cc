@@ -3,12 +3,10 @@
 #include <Eigen/LU>
 #include <algorithm>
 #include <cmath>
-
-#if defined(__GNUC__) && !defined(__clang__) && defined(__x86_64__) && defined(__linux__)
-#include <immintrin.h>
-#endif
+#include <cstring>
 
 #include "geometry/lanes.h"
+#include "simd/dispatch.h"
 
 // Passes over the rays of a rig solve beyond build_cost's: a scan of the origins that stops at the
 // first one off the reference (central or not) and Eq. (1) with origins once per candidate
@@ -22,13 +20,17 @@
 // and the baseline on GCC's generic vectors) and the CPU picks one, as geometry/cost.cc's
 // kernels: bit-identical on one machine, the last bits may differ between CPU families (FMA or
 // not); tests/cpp/test_generalized.cc checks each copy against long double.
-#if defined(__GNUC__) && !defined(__clang__) && defined(__x86_64__) && defined(__linux__)
+#ifdef SOSPNP_SIMD_X86
 #define SOSPNP_GEN_DISPATCH 1
 #define SOSPNP_GEN_T512 __attribute__((target("avx512f,avx512dq,avx512vl,avx512bw,fma")))
 #define SOSPNP_GEN_T256 __attribute__((target("avx2,fma")))
 #endif
-#define SOSPNP_GEN_INLINE inline __attribute__((always_inline))
+#define SOSPNP_GEN_INLINE SOSPNP_ALWAYS_INLINE
+#ifdef SOSPNP_GNU_EXT
 #define SOSPNP_GEN_INLINE_LAMBDA __attribute__((always_inline))
+#else
+#define SOSPNP_GEN_INLINE_LAMBDA
+#endif
 
 namespace sospnp::detail {
 
@@ -72,8 +74,6 @@ SOSPNP_GEN_INLINE double sums_scale(int j, double inv_s) {
   return j < 7 ? 1.0 : j < 10 ? inv_s : inv_s * inv_s;
 }
 
-int g_simd_limit = 2;
-
 #if defined(__GNUC__) && !defined(__clang__)
 #pragma GCC push_options
 // no-trapping-math: lets the compiler evaluate both arms of the selects (it changes no value).
@@ -114,9 +114,10 @@ SOSPNP_GEN_INLINE V lane_ids() {
 // normal_bearing lane by lane (as a mask).
 template <class V>
 SOSPNP_GEN_INLINE typename VecTraits<V>::I normal_lanes(V b0, V b1, V b2) {
-  const V a0 = b0 < 0.0 ? -b0 : b0, a1 = b1 < 0.0 ? -b1 : b1, a2 = b2 < 0.0 ? -b2 : b2;
-  const V m01 = a0 > a1 ? a0 : a1;
-  const V m = m01 > a2 ? m01 : a2;
+  const V a0 = lanes::select(b0 < 0.0, -b0, b0), a1 = lanes::select(b1 < 0.0, -b1, b1),
+          a2 = lanes::select(b2 < 0.0, -b2, b2);
+  const V m01 = lanes::select(a0 > a1, a0, a1);
+  const V m = lanes::select(m01 > a2, m01, a2);
   return (m >= kAbsLo) & (m <= kAbsHi);
 }
 
@@ -168,42 +169,43 @@ SOSPNP_GEN_INLINE int eq1_body(Cols X, Cols U, Cols O, const double* Wt, int n, 
           R8 = splat<V>(R[8]);
   for (int s = 0; s < kLanes / W; ++s) {
     V e = zero, pos = zero, odd = zero;
-    auto body = [&](const double* px, const double* pu, const double* pc, const double* pw,
-                    int m) SOSPNP_GEN_INLINE_LAMBDA {
-      V p0, p1, p2, v0, v1, v2, c0, c1, c2;
-      deinterleave(px, p0, p1, p2);
-      deinterleave(pu, v0, v1, v2);
-      deinterleave(pc, c0, c1, c2);
-      const I inside = ids < static_cast<double>(m);
-      const I normal = normal_lanes(v0, v1, v2);
-      const I use = inside & normal;
-      odd += (inside & ~normal) ? one : zero;
-      p0 = use ? p0 - o0 : zero;
-      p1 = use ? p1 - o1 : zero;
-      p2 = use ? p2 - o2 : zero;
-      c0 = use ? d0 - (c0 - r0) : zero;
-      c1 = use ? d1 - (c1 - r1) : zero;
-      c2 = use ? d2 - (c2 - r2) : zero;
-      v0 = use ? v0 : one;
-      v1 = use ? v1 : zero;
-      v2 = use ? v2 : zero;
-      // a zero-weight point counts in depth only
-      const V w = pw ? ((use & (loadv<V>(pw) > 0.0)) ? loadv<V>(pw) : zero) : (use ? one : zero);
-      const V in_use = use ? one : zero;
-      // R column-major (Eigen's storage).
-      const V x0 = ((R0 * p0 + R3 * p1) + R6 * p2) + c0;
-      const V x1 = ((R1 * p0 + R4 * p1) + R7 * p2) + c1;
-      const V x2 = ((R2 * p0 + R5 * p1) + R8 * p2) + c2;
-      const V dep = (v0 * x0 + v1 * x1) + v2 * x2;
-      const V f = dep / ((v0 * v0 + v1 * v1) + v2 * v2);
-      const V q0 = x0 - v0 * f, q1 = x1 - v1 * f, q2 = x2 - v2 * f;
-      e += w * ((q0 * q0 + q1 * q1) + q2 * q2);
-      pos += dep > 0.0 ? in_use : zero;
-    };
+    auto body = [&](const double* px, const double* pu, const double* pc, const double* pw, int m)
+                    SOSPNP_GEN_INLINE_LAMBDA {
+                      V p0, p1, p2, v0, v1, v2, c0, c1, c2;
+                      deinterleave(px, p0, p1, p2);
+                      deinterleave(pu, v0, v1, v2);
+                      deinterleave(pc, c0, c1, c2);
+                      const I inside = ids < static_cast<double>(m);
+                      const I normal = normal_lanes(v0, v1, v2);
+                      const I use = inside & normal;
+                      odd += lanes::select(inside & ~normal, one, zero);
+                      p0 = lanes::select(use, p0 - o0, zero);
+                      p1 = lanes::select(use, p1 - o1, zero);
+                      p2 = lanes::select(use, p2 - o2, zero);
+                      c0 = lanes::select(use, d0 - (c0 - r0), zero);
+                      c1 = lanes::select(use, d1 - (c1 - r1), zero);
+                      c2 = lanes::select(use, d2 - (c2 - r2), zero);
+                      v0 = lanes::select(use, v0, one);
+                      v1 = lanes::select(use, v1, zero);
+                      v2 = lanes::select(use, v2, zero);
+                      // a zero-weight point counts in depth only
+                      const V w = pw ? lanes::select(use & (loadv<V>(pw) > 0.0), loadv<V>(pw), zero)
+                                     : lanes::select(use, one, zero);
+                      const V in_use = lanes::select(use, one, zero);
+                      // R column-major (Eigen's storage).
+                      const V x0 = ((R0 * p0 + R3 * p1) + R6 * p2) + c0;
+                      const V x1 = ((R1 * p0 + R4 * p1) + R7 * p2) + c1;
+                      const V x2 = ((R2 * p0 + R5 * p1) + R8 * p2) + c2;
+                      const V dep = (v0 * x0 + v1 * x1) + v2 * x2;
+                      const V f = dep / ((v0 * v0 + v1 * v1) + v2 * v2);
+                      const V q0 = x0 - v0 * f, q1 = x1 - v1 * f, q2 = x2 - v2 * f;
+                      e += w * ((q0 * q0 + q1 * q1) + q2 * q2);
+                      pos += lanes::select(dep > 0.0, in_use, zero);
+                    };
     for_lanes<W>(X, U, O, Wt, n, s, body);
-    __builtin_memcpy(acc[0] + s * W, &e, sizeof(V));
-    __builtin_memcpy(acc[1] + s * W, &pos, sizeof(V));
-    __builtin_memcpy(acc[2] + s * W, &odd, sizeof(V));
+    std::memcpy(acc[0] + s * W, &e, sizeof(V));
+    std::memcpy(acc[1] + s * W, &pos, sizeof(V));
+    std::memcpy(acc[2] + s * W, &odd, sizeof(V));
   }
   out[0] = lane_sum(acc[0]);
   *count = static_cast<int>(lane_sum(acc[1]));
@@ -299,21 +301,6 @@ SOSPNP_GEN_T512 int eq1_512(Cols X, Cols U, Cols O, const double* Wt, int n, con
 #pragma GCC pop_options
 #endif
 
-// The copy this CPU runs: 2 AVX-512 + FMA, 1 AVX2 + FMA, 0 the baseline (at most g_simd_limit).
-int simd_level() {
-#ifdef SOSPNP_GEN_DISPATCH
-  static const int cpu = __builtin_cpu_supports("avx512f") && __builtin_cpu_supports("avx512dq") &&
-                                 __builtin_cpu_supports("avx512vl") && __builtin_cpu_supports("avx512bw") &&
-                                 __builtin_cpu_supports("fma")
-                             ? 2
-                         : __builtin_cpu_supports("avx2") && __builtin_cpu_supports("fma") ? 1
-                                                                                           : 0;
-  return std::min(cpu, g_simd_limit);
-#else
-  return 0;
-#endif
-}
-
 // Eq. (1) with origins over the points of normal bearings; returns how many it left out.
 int generalized_eq1_kernel(Cols X, Cols U, Cols O, const double* W, int n, const double* R, const double* o,
                            const double* ts, const double* r, double* out, int* count) {
@@ -325,12 +312,6 @@ int generalized_eq1_kernel(Cols X, Cols U, Cols O, const double* W, int n, const
   return eq1_base(X, U, O, W, n, R, o, ts, r, out, count);
 }
 }  // namespace
-
-int set_generalized_simd_limit(int limit) {
-  const int prev = g_simd_limit;
-  g_simd_limit = limit;
-  return prev;
-}
 
 GeneralizedCost build_generalized_cost(const Eigen::Ref<const Eigen::Matrix3Xd>& points,
                                        const Eigen::Ref<const Eigen::Matrix3Xd>& bearings,

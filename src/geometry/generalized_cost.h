@@ -72,10 +72,4 @@ double generalized_eq1_cost(const GeneralizedCost& gc, const Eigen::Matrix3d& R,
 Eigen::Matrix4d generalized_depth_form(const GeneralizedCost& gc, const Eigen::Vector3d& point,
                                        const Eigen::Vector3d& bearing, const Eigen::Vector3d& origin);
 
-// Test hook: the highest copy of the per-point kernels (build_generalized_cost's sums,
-// generalized_eq1_cost) to run, 2 AVX-512 + FMA, 1 AVX2 + FMA, 0 the baseline (each where the CPU
-// has it; 2 by default). Returns the previous limit. Not thread-safe: set it only while no solve
-// runs.
-int set_generalized_simd_limit(int limit);
-
 }  // namespace sospnp::detail

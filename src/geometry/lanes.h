@@ -1,24 +1,132 @@
-// Lanes of doubles for the per-point kernels of cost.cc and generalized_cost.cc: GCC/Clang vector
-// types of 8, 4 and 2 doubles (the compiler lowers their operations to the registers of the copy
-// it compiles), unaligned loads and stores, and packed points (x0 y0 z0 x1 ...) split into their
-// x, y and z lanes. The split moves values only: every copy, shuffle or not, gives the same bits.
+// Lanes of doubles for the per-point kernels of cost.cc and generalized_cost.cc: 8, 4 and 2
+// doubles as one value, unaligned loads and stores, and packed points (x0 y0 z0 x1 ...) split into
+// their x, y and z lanes. Two implementations of the same lane-wise arithmetic:
+// - with GNU C extensions (SOSPNP_GNU_EXT, simd/dispatch.h): GCC/Clang vector types, lowered by the
+//   compiler to the registers of the copy it compiles;
+// - portable (MSVC, or a build with SOSPNP_PORTABLE): a struct of W doubles whose operators loop
+//   over the lanes, which the compiler may vectorise for its target (NEON on aarch64).
+// Kernels use only the operators, select(m, a, b) (lane-wise m ? a : b) and keep(x, m) (x where m,
+// else +0): the same operations lane by lane in both, and the split moves values only.
 #pragma once
 
-#if defined(__GNUC__) && !defined(__clang__) && defined(__x86_64__) && defined(__linux__)
+#include <cstring>
+
+#include "simd/dispatch.h"
+
+#ifdef SOSPNP_SIMD_X86
 #include <immintrin.h>
 #define SOSPNP_LANES_AVX512 1
 #endif
 
+#ifdef SOSPNP_GNU_EXT
+#pragma GCC diagnostic push
+#pragma GCC diagnostic ignored "-Wpsabi"  // lanes in always-inline helpers only: no call ABI
+#endif
+
 namespace sospnp::detail::lanes {
 
-#define SOSPNP_LANES_INLINE inline __attribute__((always_inline))
+#define SOSPNP_LANES_INLINE SOSPNP_ALWAYS_INLINE
 
+#ifdef SOSPNP_GNU_EXT
 typedef double V8 __attribute__((vector_size(64)));
 typedef double V4 __attribute__((vector_size(32)));
 typedef double V2 __attribute__((vector_size(16)));
 typedef long long I8 __attribute__((vector_size(64)));
 typedef long long I4 __attribute__((vector_size(32)));
 typedef long long I2 __attribute__((vector_size(16)));
+#else
+// Lane-wise comparison results: -1 (all bits set) or 0, as GNU vector comparisons give.
+template <int W>
+struct Mask {
+  long long v[W];
+  long long& operator[](int l) { return v[l]; }
+  long long operator[](int l) const { return v[l]; }
+};
+template <int W>
+struct Vec {
+  double v[W];
+  double& operator[](int l) { return v[l]; }
+  double operator[](int l) const { return v[l]; }
+};
+#define SOSPNP_LANES_BINARY(T, OP, R)                         \
+  template <int W>                                            \
+  SOSPNP_LANES_INLINE R operator OP(const T& a, const T& b) { \
+    R r;                                                      \
+    for (int l = 0; l < W; ++l) r[l] = a[l] OP b[l];          \
+    return r;                                                 \
+  }                                                           \
+  template <int W>                                            \
+  SOSPNP_LANES_INLINE R operator OP(const T& a, double b) {   \
+    R r;                                                      \
+    for (int l = 0; l < W; ++l) r[l] = a[l] OP b;             \
+    return r;                                                 \
+  }                                                           \
+  template <int W>                                            \
+  SOSPNP_LANES_INLINE R operator OP(double a, const T& b) {   \
+    R r;                                                      \
+    for (int l = 0; l < W; ++l) r[l] = a OP b[l];             \
+    return r;                                                 \
+  }
+SOSPNP_LANES_BINARY(Vec<W>, +, Vec<W>)
+SOSPNP_LANES_BINARY(Vec<W>, -, Vec<W>)
+SOSPNP_LANES_BINARY(Vec<W>, *, Vec<W>)
+SOSPNP_LANES_BINARY(Vec<W>, /, Vec<W>)
+#undef SOSPNP_LANES_BINARY
+#define SOSPNP_LANES_COMPARE(OP)                                              \
+  template <int W>                                                            \
+  SOSPNP_LANES_INLINE Mask<W> operator OP(const Vec<W>& a, const Vec<W>& b) { \
+    Mask<W> r;                                                                \
+    for (int l = 0; l < W; ++l) r[l] = a[l] OP b[l] ? -1 : 0;                 \
+    return r;                                                                 \
+  }                                                                           \
+  template <int W>                                                            \
+  SOSPNP_LANES_INLINE Mask<W> operator OP(const Vec<W>& a, double b) {        \
+    Mask<W> r;                                                                \
+    for (int l = 0; l < W; ++l) r[l] = a[l] OP b ? -1 : 0;                    \
+    return r;                                                                 \
+  }
+SOSPNP_LANES_COMPARE(<)
+SOSPNP_LANES_COMPARE(<=)
+SOSPNP_LANES_COMPARE(>)
+SOSPNP_LANES_COMPARE(>=)
+SOSPNP_LANES_COMPARE(==)
+#undef SOSPNP_LANES_COMPARE
+template <int W>
+SOSPNP_LANES_INLINE Vec<W> operator-(const Vec<W>& a) {
+  Vec<W> r;
+  for (int l = 0; l < W; ++l) r[l] = -a[l];
+  return r;
+}
+template <int W>
+SOSPNP_LANES_INLINE Vec<W>& operator+=(Vec<W>& a, const Vec<W>& b) {
+  for (int l = 0; l < W; ++l) a[l] += b[l];
+  return a;
+}
+template <int W>
+SOSPNP_LANES_INLINE Mask<W> operator&(const Mask<W>& a, const Mask<W>& b) {
+  Mask<W> r;
+  for (int l = 0; l < W; ++l) r[l] = a[l] & b[l];
+  return r;
+}
+template <int W>
+SOSPNP_LANES_INLINE Mask<W> operator|(const Mask<W>& a, const Mask<W>& b) {
+  Mask<W> r;
+  for (int l = 0; l < W; ++l) r[l] = a[l] | b[l];
+  return r;
+}
+template <int W>
+SOSPNP_LANES_INLINE Mask<W> operator~(const Mask<W>& a) {
+  Mask<W> r;
+  for (int l = 0; l < W; ++l) r[l] = ~a[l];
+  return r;
+}
+using V8 = Vec<8>;
+using V4 = Vec<4>;
+using V2 = Vec<2>;
+using I8 = Mask<8>;
+using I4 = Mask<4>;
+using I2 = Mask<2>;
+#endif
 
 // Of each lane type: I, the integer lanes its comparisons give; W, its number of lanes.
 template <class V>
@@ -42,17 +150,42 @@ struct Traits<V2> {
 template <class V>
 SOSPNP_LANES_INLINE V loadv(const double* p) {
   V v;
-  __builtin_memcpy(&v, p, sizeof v);
+  std::memcpy(&v, p, sizeof v);
   return v;
 }
 template <class V>
 SOSPNP_LANES_INLINE void storev(double* p, const V& v) {
-  __builtin_memcpy(p, &v, sizeof v);
+  std::memcpy(p, &v, sizeof v);
 }
+
+// Lane-wise m ? a : b, and x where m else +0 (the bits of x and m, anded).
+#ifdef SOSPNP_GNU_EXT
+template <class V, class I>
+SOSPNP_LANES_INLINE V select(const I& m, const V& a, const V& b) {
+  return m ? a : b;
+}
+template <class V, class I>
+SOSPNP_LANES_INLINE V keep(const V& x, const I& m) {
+  return (V)((I)x & m);
+}
+#else
+template <int W>
+SOSPNP_LANES_INLINE Vec<W> select(const Mask<W>& m, const Vec<W>& a, const Vec<W>& b) {
+  Vec<W> r;
+  for (int l = 0; l < W; ++l) r[l] = m[l] ? a[l] : b[l];
+  return r;
+}
+template <int W>
+SOSPNP_LANES_INLINE Vec<W> keep(const Vec<W>& x, const Mask<W>& m) {
+  Vec<W> r;
+  for (int l = 0; l < W; ++l) r[l] = m[l] ? x[l] : 0.0;
+  return r;
+}
+#endif
 
 // W packed points (3 W doubles from p) as their x, y and z lanes: with GCC two-input shuffles
 // (the compiler's permutes for the copy's registers); elsewhere lane by lane.
-#if defined(__GNUC__) && !defined(__clang__)
+#if defined(SOSPNP_GNU_EXT) && !defined(__clang__)
 SOSPNP_LANES_INLINE void deinterleave(const double* p, V8& x, V8& y, V8& z) {
   const V8 v0 = loadv<V8>(p), v1 = loadv<V8>(p + 8), v2 = loadv<V8>(p + 16);
   x = __builtin_shuffle(__builtin_shuffle(v0, v1, I8{0, 3, 6, 9, 12, 15, 0, 0}), v2,
@@ -104,3 +237,7 @@ __attribute__((target("avx512f"))) SOSPNP_LANES_INLINE void deinterleave512(cons
 #endif
 
 }  // namespace sospnp::detail::lanes
+
+#ifdef SOSPNP_GNU_EXT
+#pragma GCC diagnostic pop
+#endif

@@ -12,11 +12,8 @@
 #include <vector>
 
 #include "harness.h"
+#include "simd/dispatch.h"
 #include "sospnp/camera.h"
-
-namespace sospnp::detail {
-int set_camera_simd_mode(int mode);  // camera.cc's test hook: 0 portable copy, 1 AVX2 if present
-}
 
 namespace {
 
@@ -59,15 +56,15 @@ int main() {
       px[2 * i] = -300 + 1880 * U(rng);
       px[2 * i + 1] = -300 + 1560 * U(rng);
     }
-    const int prev = sospnp::detail::set_camera_simd_mode(0);
+    const int prev = sospnp::detail::set_simd_limit(0);
     cam.pixels_to_bearings(px.data(), n, a.data());
     for (int mode : {1, 2}) {  // AVX2, AVX-512 (where the CPU has them)
-      sospnp::detail::set_camera_simd_mode(mode);
+      sospnp::detail::set_simd_limit(mode);
       cam.pixels_to_bearings(px.data(), n, b.data());
       CHECK(std::memcmp(a.data(), b.data(), sizeof(double) * a.size()) == 0, "%s: SIMD copy %d differs",
             m.name, mode);
     }
-    sospnp::detail::set_camera_simd_mode(prev);
+    sospnp::detail::set_simd_limit(prev);
     // round trip: project(bearing) = pixel for every point with a bearing
     double worst = 0, worst_norm = 0;
     int finite = 0;
@@ -132,9 +129,9 @@ int main() {
       pxs[2 * i] = px[2 * perm[i]];
       pxs[2 * i + 1] = px[2 * perm[i] + 1];
     }
-    const int prev = sospnp::detail::set_camera_simd_mode(0);  // and the portable copy
+    const int prev = sospnp::detail::set_simd_limit(0);  // and the portable copy
     cam.pixels_to_bearings(pxs.data(), nh, again.data());
-    sospnp::detail::set_camera_simd_mode(prev);
+    sospnp::detail::set_simd_limit(prev);
     int moved = 0, disagree = 0, careful_only = 0, fast_only = 0;
     double worst = 0;
     for (int i = 0; i < nh; ++i) {
@@ -198,11 +195,11 @@ int main() {
       px[2 * i] = -1e4 + 2e4 * U(rng);
       px[2 * i + 1] = -1e4 + 2e4 * U(rng);
     }
-    const int prev = sospnp::detail::set_camera_simd_mode(0);
+    const int prev = sospnp::detail::set_simd_limit(0);
     cam.pixels_to_bearings(px.data(), np, a.data());
     int differ = 0;
     for (int mode : {1, 2}) {  // AVX2, AVX-512 (where the CPU has them)
-      sospnp::detail::set_camera_simd_mode(mode);
+      sospnp::detail::set_simd_limit(mode);
       cam.pixels_to_bearings(px.data(), np, b.data());
       for (int i = 0; i < np; ++i) {
         const Eigen::Vector3d ref = (Kinv * Eigen::Vector3d(px[2 * i], px[2 * i + 1], 1.0)).normalized();
@@ -210,7 +207,7 @@ int main() {
                   !(ref == Eigen::Map<const Eigen::Vector3d>(b.data() + 3 * i));
       }
     }
-    sospnp::detail::set_camera_simd_mode(prev);
+    sospnp::detail::set_simd_limit(prev);
     CHECK(differ == 0, "pinhole: %d of %d bearings differ from Eigen's normalized()", differ, np);
   }
   // beyond the fold of r_d = r (1 + k1 r^2), k1 < 0: r_fold = 1 / sqrt(-3 k1), no inverse beyond

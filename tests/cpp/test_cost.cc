@@ -5,7 +5,7 @@
 // points in front. n = 3 .. 1e5, with and without weights (zero weights on points with huge
 // coordinates among them), bearings of random length (some 1e+-150: the unit() path), packed and
 // strided inputs (the same bits), and the values' checks of the pass (Cost::values_checked); for
-// each SIMD copy of the kernels (set_cost_simd_limit).
+// each SIMD copy of the kernels (set_simd_limit).
 #include <Eigen/Dense>
 #include <cmath>
 #include <cstdio>
@@ -15,6 +15,7 @@
 
 #include "geometry/cost.h"
 #include "harness.h"
+#include "simd/dispatch.h"
 
 using sospnp::detail::build_cost;
 using sospnp::detail::Cost;
@@ -218,13 +219,13 @@ int main() {
   // Every copy of the per-point kernels the CPU has (2 AVX-512 + FMA, 1 AVX2 + FMA, 0 the
   // baseline): each against the long-double sums (the copies may differ in the last bits).
   for (int limit = 2; limit >= 0; --limit) {
-    sospnp::detail::set_cost_simd_limit(limit);
+    sospnp::detail::set_simd_limit(limit);
     std::mt19937 rng(2026);
     for (int n : {3, 4, 7, 8, 9, 63, 64, 65, 127, 129, 1000, 4099, 100000})
       for (int weighted = 0; weighted < 2; ++weighted) check_case(rng, n, weighted != 0);
     check_values();
   }
-  sospnp::detail::set_cost_simd_limit(2);
+  sospnp::detail::set_simd_limit(2);
   std::printf("%d passed, %d failed\n", sospnp_test::g_pass, sospnp_test::g_fail);
   return sospnp_test::g_fail == 0 ? 0 : 1;
 }

@@ -12,6 +12,7 @@
 
 #include "geometry/generalized_cost.h"
 #include "harness.h"
+#include "simd/dispatch.h"
 #include "sospnp/generalized.h"
 #include "sospnp/gp3p.h"
 #include "sospnp/p3p.h"
@@ -244,7 +245,7 @@ void test_cost_model() {
 }
 
 // Every copy of the generalized per-point kernels (2 AVX-512 + FMA, 1 AVX2 + FMA, 0 the baseline,
-// set_generalized_simd_limit; the rig's sums in build_cost's pass: set_cost_simd_limit) against long double
+// simd/dispatch.h set_simd_limit, which the rig's sums in build_cost's pass share) against long double
 // sums point by point: the translation t(R), the quartic (Eq. (1) minimised over t) and Eq. (1) with its
 // depths at (R, t), on n around the kernels' blocks of 8, weights with zeros, bearings of any length (extreme
 // ones go point by point), strided columns (the same bits as packed) and a non-finite origin (flagged).
@@ -255,8 +256,7 @@ void test_kernel_copies() {
   int checked = 0;
   double worst_t = 0, worst_q = 0, worst_e = 0;
   for (int limit = 2; limit >= 0; --limit) {
-    detail::set_generalized_simd_limit(limit);
-    detail::set_cost_simd_limit(limit);  // the rig's sums run in build_cost's pass
+    detail::set_simd_limit(limit);  // the rig's sums run in build_cost's pass too
     std::mt19937 rng(7);
     std::uniform_real_distribution<double> u01(0, 1);
     for (int n : {3, 4, 7, 8, 9, 15, 16, 17, 63, 64, 65, 1000, 4099})
@@ -365,8 +365,7 @@ void test_kernel_copies() {
         }
       }
   }
-  detail::set_generalized_simd_limit(2);
-  detail::set_cost_simd_limit(2);
+  detail::set_simd_limit(2);
   std::printf(
       "kernel copies (AVX-512, AVX2, baseline where the CPU has them) vs long double: %d checks, worst "
       "translation %.2e, quartic %.2e, Eq. (1) %.2e\n",

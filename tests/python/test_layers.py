@@ -15,7 +15,7 @@ SRC = ROOT / "src"
 INCLUDE = re.compile(r'^\s*#\s*include\s+"([^"]+)"', re.M)
 
 # Bottom up; a layer may include its own files and those of the layers below.
-LAYERS = ["linalg", "parallel", "sos", "geometry", "front", "estimation"]
+LAYERS = ["simd", "linalg", "parallel", "sos", "geometry", "front", "estimation"]
 
 
 def layer_of_src(path: Path) -> str:
