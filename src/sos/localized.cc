@@ -19,6 +19,7 @@
 #include <stdexcept>
 
 #include "linalg/symmetric_eigen.h"
+#include "simd/dispatch.h"
 
 namespace sospnp::detail {
 
@@ -50,10 +51,11 @@ struct SchurFactor {
   std::array<double, kMaxM> dinv;
 };
 
-// The Schur complement, its factor and solves, compiled for AVX2 too where GCC and Linux allow (chosen at run
+// The Schur complement, its factor and solves, compiled for AVX2 too where the dispatcher allows
+// (SOSPNP_SIMD_X86, simd/dispatch.h; chosen at run
 // time). Without FMA (not enabled by "avx2") and with no reassociation, both copies compute the
 // same operations in the same order: the same bits on every x86-64 machine.
-#if defined(__GNUC__) && !defined(__clang__) && defined(__x86_64__) && defined(__linux__)
+#if defined(SOSPNP_SIMD_X86)
 #define SOSPNP_SCHUR_CLONES __attribute__((target_clones("avx2", "default")))
 #else
 #define SOSPNP_SCHUR_CLONES
