@@ -14,11 +14,19 @@ nav:
       - Python guide: python.md
       - C++: cpp.md
       - API reference: api.md
+      - "Robust estimation: LO-RANSAC": ransac.md
+      - Refinement (LM) and covariance: refinement.md
+      - Command line: cli.md
+      - OpenCV drop-in: opencv.md
+      - COLMAP and PoseLib drop-ins: colmap.md
+      - A localization loop: localization.md
   - The method:
       - The cost and its quartic: quartic.md
       - Gram matrices and Algorithm 1: gram.md
       - Certificates: certificates.md
       - "Algorithm 2: slices": slices.md
+      - Wedges where Algorithm 1 is not tight: wedges.md
+      - In front of the camera: in_front.md
       - Multi-camera rigs: rigs.md
       - Points and lines (planned): lines.md
   - Evidence:

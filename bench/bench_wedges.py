@@ -83,10 +83,9 @@ def solve(inst):
 
 
 def wedges_ran(r):
-    """The wedges run where Algorithm 1's bound does not close on the global minimum: in front
-    (then certificate "wedges" or status best_found) or behind with no pose in front (certificate
-    "no_pose_in_front")."""
-    return r.certificate in ("wedges", "no_pose_in_front") or r.status == "best_found"
+    """The wedges run where Algorithm 1's bound does not close on the global minimum in front:
+    then certificate "wedges" or status best_found."""
+    return r.certificate == "wedges" or r.status == "best_found"
 
 
 def closed(r):

@@ -118,7 +118,7 @@ NOT_STEPS = {
 }
 # Full-mode steps that print their tables without --write (their committed files also hold a
 # comparison with an older build, made by the command written in them), or write nothing.
-STDOUT_ONLY = {"undistort", "overhead", "sdpa_formulation"}
+STDOUT_ONLY = {"undistort", "overhead", "sdpa_formulation", "dropin", "lm", "wedges"}
 
 
 def build_steps(quick: bool, out: Path, bench_dir: Path = HERE) -> list[Step]:
@@ -156,6 +156,14 @@ def build_steps(quick: bool, out: Path, bench_dir: Path = HERE) -> list[Step]:
              "bench_nontight.py", ["--repeats", "1"]),
             ("sdpa_formulation", "The SDPA reference formulation's self-test (sdpa_formulation.py)",
              "sdpa_formulation.py", []),
+            ("dropin", "The OpenCV drop-in vs cv2 (bench_dropin.py)", "bench_dropin.py",
+             ["--quick"]),
+            ("lm", "LM from the certified start vs cv2 ITERATIVE (bench_lm.py)", "bench_lm.py",
+             ["--quick"]),
+            ("wedges", "Wedges where Algorithm 1 is not tight (bench_wedges.py)",
+             "bench_wedges.py", ["--wide", "2", "--ns", "20", "--rigs", "5"]),
+            ("in_front_sweep", "The in-front certificate vs a (q, t) oracle (sweep_in_front.py)",
+             "sweep_in_front.py", ["--scenes", "60", "--rigs", "6", "--procs", "1"]),
         ]
     else:
         spec = [
@@ -186,6 +194,13 @@ def build_steps(quick: bool, out: Path, bench_dir: Path = HERE) -> list[Step]:
              "bench_nontight.py", ["--write"]),
             ("sdpa_formulation", "The SDPA reference formulation's self-test (sdpa_formulation.py)",
              "sdpa_formulation.py", []),
+            ("dropin", "The OpenCV drop-in vs cv2 (bench_dropin.py)", "bench_dropin.py", []),
+            ("lm", "LM from the certified start vs cv2 ITERATIVE (bench_lm.py)", "bench_lm.py",
+             []),
+            ("wedges", "Wedges where Algorithm 1 is not tight (bench_wedges.py)",
+             "bench_wedges.py", []),
+            ("in_front_sweep", "The in-front certificate vs a (q, t) oracle (sweep_in_front.py)",
+             "sweep_in_front.py", ["--write"]),
         ]
     # the files each script writes with --write, so that files changed meanwhile by
     # something else (another run, an editor) are not taken for this step's results
@@ -195,7 +210,9 @@ def build_steps(quick: bool, out: Path, bench_dir: Path = HERE) -> list[Step]:
                "accuracy": ("accuracy*.md", "accuracy*.png"),
                "real": ("real.md", "real_time_vs_n.png"), "undistort": ("undistort.md",),
                "overhead": ("python_overhead.md",), "generalized": ("generalized.md",),
-               "nontight": ("nontight.md",), "sdpa_formulation": ("sdpa_formulation.md",)}
+               "nontight": ("nontight.md",), "sdpa_formulation": ("sdpa_formulation.md",),
+               "dropin": (), "lm": (), "wedges": (),
+               "in_front_sweep": ("in_front_sweep.md",)}
     steps = [Step(n, t, b / s, a, outputs=outputs[n]) for n, t, s, a in spec]
     steps.append(Step("demo", "Demo pose picture (sospnp demo --plot)", None,
                       ["demo", "--plot", str(Path(out) / "demo_pose.png")], module="sospnp",

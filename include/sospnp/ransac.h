@@ -21,8 +21,8 @@ struct RansacOptions {
   int max_iterations = 10000;
   int min_iterations = 0;
   uint64_t seed = 0;
-  // Fewest inliers of a successful result; 0: the default rule, min(6, n) but at least 4 for n
-  // correspondences (docs/ransac.md). Otherwise >= 3.
+  // Fewest inliers of a successful result; 0: the default rule for n correspondences, 6 (n >= 7),
+  // 5 (n = 6), all n (n = 4, 5), 4 (n = 3) (docs/ransac.md). Otherwise >= 3.
   int min_inliers = 0;
   int lo_steps = 4;        // inner re-solves of one local optimisation
   SolveOptions solve;      // for the local optimisations and the final solve

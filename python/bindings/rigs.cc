@@ -153,8 +153,9 @@ void bind_rig(nb::module_& m) {
       [](RowsX3 points3d, Rows observations, Index camera_index, const sospnp::Rig& rig, double threshold,
          double confidence, int max_iterations, uint64_t seed, const sospnp::SolveOptions& solve, bool refine,
          const std::string& loss, double loss_scale, int min_iterations, int min_inliers) {
-        const sospnp::RansacOptions o = sospnp_py::ransac_options(
-            threshold, confidence, max_iterations, min_iterations, seed, solve, refine, loss, loss_scale, min_inliers);
+        const sospnp::RansacOptions o =
+            sospnp_py::ransac_options(threshold, confidence, max_iterations, min_iterations, seed, solve,
+                                      refine, loss, loss_scale, min_inliers);
         const auto X = cols3(points3d);
         const auto obs = cols(observations);
         const auto idx = index(camera_index);

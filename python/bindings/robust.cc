@@ -201,8 +201,9 @@ void bind_robust(nb::module_& m) {
           cam_ptr = &from_K;
         }
         const sospnp::Camera& camera = *cam_ptr;
-        const sospnp::RansacOptions o = sospnp_py::ransac_options(
-            threshold, confidence, max_iterations, min_iterations, seed, solve, refine, loss, loss_scale, min_inliers);
+        const sospnp::RansacOptions o =
+            sospnp_py::ransac_options(threshold, confidence, max_iterations, min_iterations, seed, solve,
+                                      refine, loss, loss_scale, min_inliers);
         const Eigen::Matrix3Xd X = cols3(points3d, "points3d");
         const auto obs = cols(observations);
         // (points3d's values: checked by estimate_pose_ransac, the same message)

@@ -13,8 +13,8 @@
 #include <initializer_list>
 #include <utility>
 
-#include "interruptible.h"
 #include "batch_arrays.h"
+#include "interruptible.h"
 #include "numpy_out.h"
 #include "parse.h"
 #include "sospnp/sospnp.h"

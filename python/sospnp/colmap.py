@@ -252,7 +252,9 @@ def estimate_absolute_pose(points2D, points3D, camera, estimation_options=None) 
     ``max_num_trials``, ``random_seed``; -1: sospnp's fixed seed 0). Returns None when no pose
     is found, else ``{"cam_from_world": pycolmap.Rigid3d, "num_inliers": int,
     "inlier_mask": (m,) bool}``. The pose is sospnp's certified optimum on the inliers
-    (:func:`sospnp.estimate_pose_ransac`)."""
+    (:func:`sospnp.estimate_pose_ransac`), with its success rule (docs/ransac.md), except for
+    exactly 3 points: as pycolmap, their P3P pose with 3 inliers (every P3P pose fits its three
+    points, so this says nothing of outliers)."""
     from .robust import estimate_pose_ransac
 
     o = _options(estimation_options, "estimation_options", _EST_DEFAULTS, nested="ransac")
@@ -265,7 +267,8 @@ def estimate_absolute_pose(points2D, points3D, camera, estimation_options=None) 
                                max_iterations=int(o["max_num_trials"]),
                                min_iterations=min(int(o["min_num_trials"]),
                                                   int(o["max_num_trials"])),
-                               seed=seed if seed >= 0 else 0)
+                               seed=seed if seed >= 0 else 0,
+                               min_inliers=3 if len(X) == 3 else None)
     if not res.success:
         return None
     return {"cam_from_world": to_rigid3d(res), "num_inliers": int(res.n_inliers),

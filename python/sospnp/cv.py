@@ -653,7 +653,7 @@ def solvePnPRansac(objectPoints: ArrayLike, imagePoints: ArrayLike, cameraMatrix
     ITERATIVE. ``useExtrinsicGuess`` is ignored (the hypotheses need no guess).
 
     ``retval`` is False, as OpenCV's on such data, when no pose has ``min_inliers`` inliers
-    (default: 6, or all points when fewer, at least 4; OpenCV's own RANSAC needs its 5-point
+    (default: 6; 5 of 6 points; all of 4 or 5; OpenCV's own RANSAC needs its 5-point
     sample to be inliers) or all the inliers' 3D points but one lie on a line;
     ``return_result=True`` also returns the :class:`sospnp.RansacResult`, whose ``reason``
     says why (docs/ransac.md).

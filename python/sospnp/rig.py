@@ -35,7 +35,7 @@ from . import _validation as rules
 from .batch import BatchResult
 from .camera import Camera, as_camera
 from .options import SolveOptions, native_options
-from .robust import RansacResult, _points
+from .robust import RansacResult, RefinedResult, _points
 
 __all__ = [
     "Rig",
@@ -346,39 +346,18 @@ def generalized_pose_covariance(points3d, points2d, camera_index, rig, R, t,
                                                                  sigma, w))
 
 
-class RefinedRigResult:
-    """A rig :class:`sospnp.PnPResult` refined by LM on reprojection error: ``R``, ``t``, ``q``
-    refined, ``reprojection_rms``, ``initial_rms``; the certificate fields are those of the
-    object-space optimum (also as ``certificate``)."""
+class RefinedRigResult(RefinedResult):
+    """A rig :class:`sospnp.PnPResult` refined by LM on reprojection error: the fields of
+    :class:`sospnp.RefinedResult` (the pose rig-from-world); the certificate fields are those of
+    the object-space optimum (also as ``certificate``)."""
 
     def __init__(self, certificate, refined, points3d, points2d, camera_index, rig):
-        self.certificate = certificate
-        self.R = np.asarray(refined.R)
-        self.t = np.asarray(refined.t)
-        self.q = np.asarray(refined.q)
-        self.reprojection_rms = refined.rms
-        self.initial_rms = refined.initial_rms
-        self.lm_iterations = refined.iterations
-        self.converged = refined.converged
-        self.lm_status = refined.status
-        self.refined = refined.refined
-        self.n_used = refined.n_used
-        self.n_skipped = refined.n_skipped
-        self._data = (points3d, points2d, camera_index, rig)
-
-    def __getattr__(self, name):
-        if name.startswith("__") or name == "certificate":
-            raise AttributeError(name)
-        return getattr(self.certificate, name)
+        super().__init__(certificate, refined, points3d, points2d, None)
+        self._data = (points3d, points2d, camera_index, rig)  # type: ignore[assignment]
 
     def covariance(self, sigma_px: float) -> np.ndarray:
         X, x, k, rig = self._data
         return generalized_pose_covariance(X, x, k, rig, self.R, self.t, sigma_px)
-
-    def __repr__(self):
-        c = self.certificate
-        return (f"RefinedRigResult(status={c.status!r}, certified={c.certified}, "
-                f"reprojection_rms={self.reprojection_rms:.6g})")
 
 
 class GeneralizedRansacResult(RansacResult):

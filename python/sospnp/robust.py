@@ -18,17 +18,12 @@ from ._validation import (
     as_rotation,
     as_translation,
     check_camera,
-    check_ransac_arguments,
-    check_confidence,
     check_loss,
     check_max_iterations,
-    check_min_iterations,
     check_observations,
     check_points3d,
-    check_refine_loss,
-    check_seed,
+    check_ransac_arguments,
     check_sigma,
-    check_threshold,
     check_weights,
 )
 from .camera import Camera
@@ -218,7 +213,7 @@ class RefinedResult:
 
     def __repr__(self) -> str:
         c = self.certificate
-        return (f"RefinedResult(status={c.status!r}, certified={c.certified}, "
+        return (f"{type(self).__name__}(status={c.status!r}, certified={c.certified}, "
                 f"reprojection_rms={self.reprojection_rms:.6g})")
 
 
@@ -320,9 +315,9 @@ def estimate_pose_ransac(points3d: ArrayLike, points2d: ArrayLike,
     is the certified solve on all inliers. ``refine="lm"`` then refines on reprojection error
     (``loss``: none/huber/cauchy, ``loss_scale`` pixels; both only with ``refine="lm"``).
 
-    ``success`` needs ``min_inliers`` inliers at the returned pose (default None: 6, or all n
-    points when n < 6, and at least 4) whose 3D points are not all but one on a line; otherwise
-    ``success`` is False and ``reason`` says why (docs/ransac.md). Uniformly random
+    ``success`` needs ``min_inliers`` inliers at the returned pose (default None: 6; 5 when
+    n = 6; all n when n = 4, 5; 4 when n = 3) whose 3D points are not all but one on a line;
+    otherwise ``success`` is False and ``reason`` says why (docs/ransac.md). Uniformly random
     correspondences give ``success=False, reason="too_few_inliers"``.
 
     For the ``"bearing"`` camera ``points2d`` are (n, 3) bearings and the threshold is the angle

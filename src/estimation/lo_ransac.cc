@@ -123,9 +123,11 @@ void check_ransac_input(const Eigen::Ref<const Eigen::Matrix3Xd>& points3d, Eige
 
 int effective_min_inliers(const RansacOptions& opt, int n) {
   if (opt.min_inliers > 0) return opt.min_inliers;
-  // Three more than P3P's sample (which every model fits exactly, so it proves nothing), or all
-  // points when fewer are given, and at least one beyond the sample (docs/ransac.md).
-  return std::max(4, std::min(6, n));
+  // Three more than P3P's sample (which every model fits exactly, so it proves nothing); with 6
+  // points one may be an outlier (5, OpenCV's rule); 4 or 5 points: all of them; at least one
+  // beyond the sample (docs/ransac.md).
+  if (n <= 5) return std::max(4, n);
+  return std::min(6, n - 1);
 }
 
 RansacResult lo_ransac(const PoseEstimator& est, const RansacOptions& opt) {

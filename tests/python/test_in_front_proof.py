@@ -148,7 +148,8 @@ def test_depth_near_zero_status():
         d = F.depths(res.R, res.t, X, U, C)
         assert np.min(d) < NEAR_ZERO * F.rms_distance(res.R, res.t, X, C), where
         # the status is honest: the global minimum is behind, the bound below every pose in front
-        assert 2 * res.solutions[0].n_positive_depth <= len(X), where
+        lowest = min(res.solutions, key=lambda s: s.cost)  # solutions[0]: the pose returned
+        assert 2 * lowest.n_positive_depth <= len(X), where
         v, *_ = F.constrained_min(X, U, C, poses=[(res.R, res.t)], n_random=4, seed=case["seed"])
         assert res.lower_bound <= v + 1e-12 * res.cost_scale, where
     assert kinds == {"rig", "pixel"}
@@ -171,7 +172,7 @@ def test_small_sweep_behind_camera_path():
     """A small version of bench/sweep_in_front.py: scenes with 30% of the points reflected
     (most hit the behind-camera path); every certificate checked by its oracle."""
     n_behind = 0
-    for seed in range(120):
+    for seed in range(132):
         X, pix, K, _ = F.hard_scene(10_000 + seed, reflect=0.3)
         res = sospnp.solve_pnp(X, pix, K)
         U = O.bearings_from_pixels(pix, K)

@@ -196,7 +196,7 @@ def test_pure_noise_fails_in_both_apis_like_cv2():
         r = sospnp.estimate_pose_ransac(X, x, K_PIN, seed=seed)  # defaults: 10000 samples
         ours += r.success
         assert r.reason == "too_few_inliers" and r.n_inliers == 0 and not r.inliers.any()
-        assert r.best_support < r.min_inliers == min(6, n) and np.isnan(r.R).all()
+        assert r.best_support < r.min_inliers == (5 if n == 6 else 6) and np.isnan(r.R).all()
         assert not r.certified and r.certificate.status == "degenerate"
         ok, _, _, inl = scv.solvePnPRansac(X, x, K_PIN, None, seed=seed)
         drop_in += ok
