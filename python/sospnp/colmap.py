@@ -243,6 +243,19 @@ def _covariance(X, x, cam, R, t) -> np.ndarray:
     return S * np.outer(D, D)
 
 
+def _three_point_pose(X, x, cam) -> Optional[dict]:
+    """Exactly 3 correspondences: the certified solve's pose (the lowest of P3P's poses with
+    every point in front), or None when there is none."""
+    from . import solve_pnp
+
+    res = solve_pnp(X, x, camera=cam)
+    R, t = np.asarray(res.R), np.asarray(res.t)
+    if not (np.isfinite(R).all() and np.isfinite(t).all()) or res.n_positive_depth < 3:
+        return None
+    return {"cam_from_world": to_rigid3d(R=R, t=t), "num_inliers": 3,
+            "inlier_mask": np.ones(3, dtype=bool)}
+
+
 def estimate_absolute_pose(points2D, points3D, camera, estimation_options=None) -> Optional[dict]:
     """``pycolmap.estimate_absolute_pose``: LO-RANSAC without the final non-linear refinement.
 
@@ -253,22 +266,23 @@ def estimate_absolute_pose(points2D, points3D, camera, estimation_options=None) 
     is found, else ``{"cam_from_world": pycolmap.Rigid3d, "num_inliers": int,
     "inlier_mask": (m,) bool}``. The pose is sospnp's certified optimum on the inliers
     (:func:`sospnp.estimate_pose_ransac`), with its success rule (docs/ransac.md), except for
-    exactly 3 points: as pycolmap, their P3P pose with 3 inliers (every P3P pose fits its three
-    points, so this says nothing of outliers)."""
+    exactly 3 points: as pycolmap, their pose (the certified solve's, with every point in front)
+    with 3 inliers (every P3P pose fits its three points, so this says nothing of outliers)."""
     from .robust import estimate_pose_ransac
 
     o = _options(estimation_options, "estimation_options", _EST_DEFAULTS, nested="ransac")
     x, X, cam = _inputs(points2D, points3D, camera)
     if len(X) < 3:
         return None
+    if len(X) == 3:  # as pycolmap: the pose of the 3 points, all inliers (nothing is tested)
+        return _three_point_pose(X, x, cam)
     seed = int(o["random_seed"])
     res = estimate_pose_ransac(X, x, cam, threshold_px=float(o["max_error"]),
                                confidence=min(float(o["confidence"]), 1.0),
                                max_iterations=int(o["max_num_trials"]),
                                min_iterations=min(int(o["min_num_trials"]),
                                                   int(o["max_num_trials"])),
-                               seed=seed if seed >= 0 else 0,
-                               min_inliers=3 if len(X) == 3 else None)
+                               seed=seed if seed >= 0 else 0)
     if not res.success:
         return None
     return {"cam_from_world": to_rigid3d(res), "num_inliers": int(res.n_inliers),
