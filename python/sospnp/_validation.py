@@ -10,8 +10,12 @@ from __future__ import annotations
 
 import math
 import numbers
+from typing import TYPE_CHECKING
 
 import numpy as np
+
+if TYPE_CHECKING:
+    from .camera import Camera
 
 METHODS = ("auto", "relaxation", "slices", "lasserre")
 F64 = np.dtype(np.float64)
@@ -184,7 +188,7 @@ def check_weights(weights, n: int, *, finite: bool = False):
     return w
 
 
-def check_camera(camera, name: str = "camera"):
+def check_camera(camera, name: str = "camera") -> Camera:
     """A sospnp.Camera, a dict of its parameters, or a 3x3 camera matrix K (the pinhole camera
     ``Camera.from_K(K)``, checked in C++) -> Camera; anything else: TypeError naming ``name``."""
     from .camera import Camera
@@ -258,9 +262,10 @@ def check_seed(value, name: str = "seed") -> int:
     """A random seed: an integer in [0, 2**64) (bools, floats and strings refused)."""
     if isinstance(value, (bool, np.bool_)) or not isinstance(value, numbers.Integral):
         raise TypeError(f"{name}: expected an integer, got {value!r}")
-    if not 0 <= value < 2**64:
+    v = int(value)
+    if not 0 <= v < 2**64:
         raise ValueError(f"{name}: expected an integer in [0, 2**64), got {value!r}")
-    return int(value)
+    return v
 
 
 def check_min_inliers(min_inliers) -> int:

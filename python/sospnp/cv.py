@@ -676,6 +676,7 @@ def solvePnPRansac(objectPoints: ArrayLike, imagePoints: ArrayLike, cameraMatrix
                                refine="lm" if refine else None, min_inliers=min_inliers)
     _local.result = res
     ok = bool(res.success)
+    out: tuple[Any, ...]
     if not ok:
         out = (False, _out(np.zeros(3), rvec), _out(np.zeros(3), tvec), None)
     else:

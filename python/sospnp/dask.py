@@ -15,6 +15,8 @@ these (``Client("tcp://scheduler:8786")``); every worker needs sospnp installed.
 
 from __future__ import annotations
 
+from typing import Any
+
 try:
     import dask  # noqa: F401
     import pandas as pd
@@ -132,7 +134,7 @@ def _problem_arrays(p, i: int):
 
 def _solve_bag_partition(problems, method, num_threads):
     problems = [_problem_arrays(p, i) for i, p in enumerate(problems)]
-    out = [None] * len(problems)
+    out: list[Any] = [None] * len(problems)
     for bearings in (True, False):  # one native call per kind; results back in bag order
         idx = [i for i, p in enumerate(problems) if (p[2] is None) == bearings]
         if not idx:

@@ -296,7 +296,7 @@ class Rig:
         return f"Rig({len(self)} cameras: {', '.join(c.model for c in self.cameras)})"
 
 
-def _rt(R, t):
+def _rt(R, t) -> tuple[np.ndarray, np.ndarray]:
     R = np.ascontiguousarray(R, dtype=np.float64)
     t = np.ascontiguousarray(np.asarray(t, dtype=np.float64).reshape(-1))
     if R.shape != (3, 3) or t.shape != (3,):
@@ -328,7 +328,8 @@ def refine_generalized_pose(points3d, points2d, camera_index, rig, R, t, *, loss
     X = _points(points3d)
     x, k = rig._obs(points2d, camera_index, X.shape[0])
     w = rules.check_weights(weights, X.shape[0], finite=True)
-    return _core.refine_generalized_lm_weighted(X, x, k, rig._native, *_rt(R, t), loss, loss_scale,
+    R0, t0 = _rt(R, t)
+    return _core.refine_generalized_lm_weighted(X, x, k, rig._native, R0, t0, loss, loss_scale,
                                                 iters, w)
 
 
@@ -342,7 +343,8 @@ def generalized_pose_covariance(points3d, points2d, camera_index, rig, R, t,
     x, k = rig._obs(points2d, camera_index, X.shape[0])
     sigma = rules.check_sigma(sigma_px)
     w = rules.check_weights(weights, X.shape[0], finite=True)
-    return np.asarray(_core.generalized_pose_covariance_weighted(X, x, k, rig._native, *_rt(R, t),
+    R0, t0 = _rt(R, t)
+    return np.asarray(_core.generalized_pose_covariance_weighted(X, x, k, rig._native, R0, t0,
                                                                  sigma, w))
 
 
@@ -353,7 +355,7 @@ class RefinedRigResult(RefinedResult):
 
     def __init__(self, certificate, refined, points3d, points2d, camera_index, rig):
         super().__init__(certificate, refined, points3d, points2d, None)
-        self._data = (points3d, points2d, camera_index, rig)  # type: ignore[assignment]
+        self._data = (points3d, points2d, camera_index, rig)
 
     def covariance(self, sigma_px: float) -> np.ndarray:
         X, x, k, rig = self._data

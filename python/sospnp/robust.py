@@ -54,14 +54,14 @@ def pose_covariance(points3d: ArrayLike, points2d: ArrayLike, camera: Camera | d
     ``sigma_px / sqrt(w_i)`` (pixels; radians of the tangent-plane residual for the bearing
     camera; ``weights`` None: all 1). ``camera``: a :class:`Camera`, a dict of its parameters or
     a 3x3 K; ``R`` (3, 3), ``t`` (3,). See docs/refinement.md."""
-    camera = as_camera_arg(camera)
+    cam = as_camera_arg(camera)
     X = _points(points3d)
-    x = _observations(points2d, camera, X.shape[0])
+    x = _observations(points2d, cam, X.shape[0])
     sigma = check_sigma(sigma_px)
-    R = as_rotation(R, "R")
-    t = as_translation(t, "t")
+    Rm = as_rotation(R, "R")
+    tv = as_translation(t, "t")
     w = check_weights(weights, X.shape[0], finite=True)
-    return np.asarray(_core.pose_covariance(X, x, camera._native, R, t, sigma, w))
+    return np.asarray(_core.pose_covariance(X, x, cam._native, Rm, tv, sigma, w))
 
 
 def refine_pose(points3d: ArrayLike, points2d: ArrayLike, camera: Camera | dict | ArrayLike,
@@ -79,15 +79,15 @@ def refine_pose(points3d: ArrayLike, points2d: ArrayLike, camera: Camera | dict 
     points of positive weight in the domain at the start, the start pose returned unchanged),
     ``refined`` (status != "nothing_to_refine"), ``n_used``, ``n_skipped`` (at the result) and
     ``cost``."""
-    camera = as_camera_arg(camera)
-    loss_scale = check_loss(loss, loss_scale)
+    cam = as_camera_arg(camera)
+    scale = check_loss(loss, loss_scale)
     iters = check_max_iterations(max_iterations)
     X = _points(points3d)
-    x = _observations(points2d, camera, X.shape[0])
-    R = as_rotation(R, "R")
-    t = as_translation(t, "t")
+    x = _observations(points2d, cam, X.shape[0])
+    Rm = as_rotation(R, "R")
+    tv = as_translation(t, "t")
     w = check_weights(weights, X.shape[0], finite=True)
-    return _core.refine_lm(X, x, camera._native, R, t, loss, loss_scale, iters, w)
+    return _core.refine_lm(X, x, cam._native, Rm, tv, loss, scale, iters, w)
 
 
 class RefinedResult:
@@ -115,9 +115,10 @@ class RefinedResult:
     n_used: int
     n_skipped: int
     certificate: PnPResult
+    _data: tuple[Any, ...]
 
     def __init__(self, certificate: PnPResult, refined: Any, points3d: np.ndarray,
-                 points2d: np.ndarray, camera: Camera,
+                 points2d: np.ndarray, camera: Optional[Camera],
                  weights: Optional[np.ndarray] = None) -> None:
         self.certificate = certificate
         # the native fields are already numpy float64 arrays, float, int, bool
@@ -208,7 +209,7 @@ class RefinedResult:
     def covariance(self, sigma_px: float) -> NDArray[np.float64]:
         """6x6 covariance of (w, t) at the refined pose (see :func:`pose_covariance`; the solve's
         weights, if any)."""
-        X, x, cam, w = self._data
+        X, x, cam, w = self._data[:4]
         return pose_covariance(X, x, cam, self.R, self.t, sigma_px, weights=w)
 
     def __repr__(self) -> str:
@@ -249,6 +250,7 @@ class RansacResult:
     min_inliers: int
     best_support: int
     certificate: PnPResult
+    _data: tuple[Any, ...]
     certified: bool
     lower_bound: float
     gap: float
@@ -257,7 +259,7 @@ class RansacResult:
     status: str
 
     def __init__(self, native: Any, points3d: np.ndarray, points2d: np.ndarray,
-                 camera: Camera | np.ndarray) -> None:
+                 camera: Camera | np.ndarray | None) -> None:
         # the native fields are already numpy float64 / bool arrays, int, float, bool, str
         self.R = native.R
         self.t = native.t
@@ -284,7 +286,7 @@ class RansacResult:
 
     def covariance(self, sigma_px: float) -> NDArray[np.float64]:
         """6x6 covariance of (w, t) at the returned pose over the inliers."""
-        X, x, cam = self._data  # cam: a Camera or a checked K
+        X, x, cam = self._data[:3]  # cam: a Camera or a checked K
         m = self.inliers
         return pose_covariance(X[m], x[m], cam, self.R, self.t, sigma_px)
 
@@ -323,14 +325,16 @@ def estimate_pose_ransac(points3d: ArrayLike, points2d: ArrayLike,
     For the ``"bearing"`` camera ``points2d`` are (n, 3) bearings and the threshold is the angle
     ``threshold_rad`` (default: ``threshold_px / 1000``, i.e. 4 px at a 1000 px focal length).
     """
+    cam: Camera | np.ndarray
+    native_camera: Any
     if type(camera) is np.ndarray:
         # a K: the pinhole camera Camera::from_K(K), made (and checked) in C++; the Camera
         # object is made only if covariance() asks for it
-        camera = as_camera_matrix(camera, "camera")
-        native_camera, is_bearing, dim = camera, False, 2
+        cam = native_camera = as_camera_matrix(camera, "camera")
+        is_bearing, dim = False, 2
     else:
-        camera = check_camera(camera)
-        native_camera, is_bearing = camera._native, camera.is_bearing
+        cam = camera_obj = check_camera(camera)
+        native_camera, is_bearing = camera_obj._native, camera_obj.is_bearing
         dim = 3 if is_bearing else 2
     opts = native_options(options, method)
     th, confidence, iters, min_iters, seed, lm, loss_scale, min_inl = check_ransac_arguments(
@@ -341,4 +345,4 @@ def estimate_pose_ransac(points3d: ArrayLike, points2d: ArrayLike,
     x = check_observations(points2d, "points2d", dim, X.shape[0])
     native = _core.ransac(X, x, native_camera, th, confidence, iters, seed, opts, lm, loss,
                           loss_scale, min_iters, min_inl)
-    return RansacResult(native, X, x, camera)
+    return RansacResult(native, X, x, cam)

@@ -152,10 +152,8 @@ def test_mkdocs_build_strict(tmp_path):
         assert f'id="{name}"' in api, f"the API page lacks {name}"
 
 
-# mypy on the installed package (not the source tree), with pyproject's [tool.mypy]. Errors
-# measured 2026-12-24 (mypy 2.5): 12, all in files other branches own: rig.py 5, cli.py 4,
-# cv.py 2, robust.py 1. The test passes as soon as they are fixed.
-@pytest.mark.xfail(strict=False, reason="12 mypy errors in rig.py, cli.py, cv.py, robust.py")
+# mypy on the installed package (not the source tree, so that the generated _core.pyi stubs
+# are checked against their callers), with pyproject's [tool.mypy]: 0 errors.
 def test_mypy_on_the_installed_package(tmp_path):
     pytest.importorskip("mypy")
     sospnp = pytest.importorskip("sospnp")

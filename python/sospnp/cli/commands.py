@@ -47,7 +47,7 @@ def _timed(fn, *args, **kwargs):
     return result, time.perf_counter() - t0
 
 
-def _library_error(exc: ValueError, source: Path) -> UsageError:
+def _library_error(exc: ValueError | TypeError, source: Path) -> UsageError:
     """A ValueError of the library (it names the argument) as a UsageError naming the file."""
     return UsageError(f"{source}: {exc}")
 
@@ -288,6 +288,7 @@ def batch(args) -> int:
                 res = batch_module.solve_pnp_batch(data["points3d"][lo:hi], offsets=o,
                                                    bearings=data["bearings"][lo:hi], **kw)
             else:
+                assert K is not None  # pixels come with K (readers.read_batch)
                 Kc = K[a:b] if per_problem_K else K
                 res = batch_module.solve_pnp_batch(data["points3d"][lo:hi],
                                                    data["points2d"][lo:hi], o, Kc, **kw)

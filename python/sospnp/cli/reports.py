@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import json
 import math
+from typing import Any
 
 import numpy as np
 
@@ -59,7 +60,7 @@ def truth_errors(result, truth) -> tuple[float, float, float]:
 def solve_dict(result, seconds: float, source: str, *, rms_px: float | None = None,
                truth=None) -> dict:
     """A solve_pnp result (and the errors against ``truth``, if given) as a JSON object."""
-    extra = {}
+    extra: dict[str, Any] = {}
     if rms_px is not None:
         extra["reprojection_rms_px"] = rms_px
     if truth is not None:
