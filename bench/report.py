@@ -113,6 +113,7 @@ class StepResult:
 NOT_STEPS = {
     "common.py": "the shared module every script imports",
     "report.py": "this command",
+    "ab_compare.py": "a before/after timing: it needs a second installation (--python-b)",
     "check_identical.py": "a before/after bit-identity check: it needs results stored with the "
                           "build before a change (--write FILE), then --compare FILE",
 }
