@@ -14,6 +14,7 @@ the median per-instance ratio sospnp.cv.solvePnP / cv2 (< 1: sospnp faster), all
 from __future__ import annotations
 
 import argparse
+import os
 import sys
 import time
 from pathlib import Path
@@ -40,6 +41,7 @@ def main(argv=None) -> int:
                                  formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--quick", action="store_true")
     ap.add_argument("--repeats", type=int, default=30)
+    ap.add_argument("--write", action="store_true", help="save bench/results/lm.md")
     args = ap.parse_args(argv)
     import cv2
     import sospnp
@@ -51,9 +53,15 @@ def main(argv=None) -> int:
     sets = [("boards", B.Cam("opencv", **B.WEBCAM), lambda c: B.board_views(rng, c, views)),
             ("sfm", B.Cam("opencv", **B.SFM, size=(1600, 1200)),
              lambda c: B.sfm_images(rng, c, images))]
-    print("| set | n (median) | cv2 ITERATIVE us | sospnp.cv.solvePnP us | solve_pnp us | "
-          "LM us | LM iterations | ratio cv.solvePnP / cv2 |")
-    print("|---|---|---|---|---|---|---|---|")
+    lines = ["# The OpenCV drop-in's default (certified start + LM) vs cv2 ITERATIVE", "",
+             f"Command: `python bench/bench_lm.py{' --quick' if args.quick else ''} "
+             f"--repeats {args.repeats}`; cv2 {cv2.__version__}; best of {args.repeats} calls per "
+             "instance, median over instances; real-like boards (webcam, OpenCV distortion) and "
+             f"SfM images (1600x1200); load average {os.getloadavg()[0]:.1f}.", "",
+             "| set | n (median) | cv2 ITERATIVE us | sospnp.cv.solvePnP us | solve_pnp us | "
+             "LM us | LM iterations | ratio cv.solvePnP / cv2 |",
+             "|---|---|---|---|---|---|---|---|"]
+    print("\n".join(lines))
     for label, cam, make in sets:
         rows = []
         K, dist, sc = cam.K, cam.dist, cam.sos
@@ -74,8 +82,11 @@ def main(argv=None) -> int:
             rows.append((len(X), tc, ts, t0, tl, lm().iterations, ts / tc))
         a = np.array(rows)
         med = np.median(a, 0)
-        print(f"| {label} | {med[0]:.0f} | {med[1]:.1f} | {med[2]:.1f} | {med[3]:.1f} | "
-              f"{med[4]:.1f} | {med[5]:.0f} | {med[6]:.2f} |")
+        lines.append(f"| {label} | {med[0]:.0f} | {med[1]:.1f} | {med[2]:.1f} | {med[3]:.1f} | "
+                     f"{med[4]:.1f} | {med[5]:.0f} | {med[6]:.2f} |")
+        print(lines[-1])
+    if args.write:
+        (Path(__file__).resolve().parent / "results" / "lm.md").write_text("\n".join(lines) + "\n")
     return 0
 
 

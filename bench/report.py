@@ -119,7 +119,7 @@ NOT_STEPS = {
 }
 # Full-mode steps that print their tables without --write (their committed files also hold a
 # comparison with an older build, made by the command written in them), or write nothing.
-STDOUT_ONLY = {"undistort", "overhead", "sdpa_formulation", "dropin", "lm", "wedges"}
+STDOUT_ONLY = {"undistort", "overhead", "sdpa_formulation", "dropin", "wedges"}
 
 
 def build_steps(quick: bool, out: Path, bench_dir: Path = HERE) -> list[Step]:
@@ -197,7 +197,7 @@ def build_steps(quick: bool, out: Path, bench_dir: Path = HERE) -> list[Step]:
              "sdpa_formulation.py", []),
             ("dropin", "The OpenCV drop-in vs cv2 (bench_dropin.py)", "bench_dropin.py", []),
             ("lm", "LM from the certified start vs cv2 ITERATIVE (bench_lm.py)", "bench_lm.py",
-             []),
+             ["--write"]),
             ("wedges", "Wedges where Algorithm 1 is not tight (bench_wedges.py)",
              "bench_wedges.py", []),
             ("in_front_sweep", "The in-front certificate vs a (q, t) oracle (sweep_in_front.py)",
@@ -212,7 +212,7 @@ def build_steps(quick: bool, out: Path, bench_dir: Path = HERE) -> list[Step]:
                "real": ("real.md", "real_time_vs_n.png"), "undistort": ("undistort.md",),
                "overhead": ("python_overhead.md",), "generalized": ("generalized.md",),
                "nontight": ("nontight.md",), "sdpa_formulation": ("sdpa_formulation.md",),
-               "dropin": (), "lm": (), "wedges": (),
+               "dropin": (), "lm": ("lm.md",), "wedges": (),
                "in_front_sweep": ("in_front_sweep.md",)}
     steps = [Step(n, t, b / s, a, outputs=outputs[n]) for n, t, s, a in spec]
     steps.append(Step("demo", "Demo pose picture (sospnp demo --plot)", None,
