@@ -96,12 +96,8 @@ def _fresh():
     return json.loads(out)
 
 
-@pytest.mark.parametrize("mode", [
-    "batch", "slices",
-    # The binding waits interruptibly; the RANSAC loop's interruption_point() comes with the
-    # RANSAC rework (src/estimation/ransac.cc): until then this case runs to its end.
-    pytest.param("ransac", marks=pytest.mark.xfail(
-        reason="needs detail::interruption_point() in the RANSAC loop", strict=False))])
+# ransac: the LO-RANSAC loop checks interruption_point() once per sample (lo_ransac.cc).
+@pytest.mark.parametrize("mode", ["batch", "slices", "ransac"])
 def test_ctrl_c_stops_a_long_call_and_the_process_stays_usable(mode):
     sent, got = _run(mode)
     assert "caught" in got, f"the call ran to its end ({got}) instead of stopping"
