@@ -5,6 +5,7 @@
 #include <cmath>
 #include <limits>
 
+#include "linalg/small_dense.h"
 #include "sos/gram.h"
 #include "sos/sdp.h"
 

@@ -6,11 +6,20 @@
 //
 // but every N x N operation of sdp.h (Cholesky, inverse, products, step to the cone's edge) is
 // done on the diagonal blocks only (one 10 x 10, or 13 x 13 with the translation free, and K
-// 4 x 4): C, every A_i and the starts are block
-// diagonal, so the iterates are, exactly. The Schur complement H_ij = sum over blocks of
-// tr(A_i X A_j Z^-1) is assembled block by block and factored densely (21 + 10K rows). K is a
-// run-time value (1..kMaxK): one compiled solver for every number of constraints, fixed-size
-// storage (no heap allocation).
+// 4 x 4): C, every A_i and the starts are block diagonal, so the iterates are, exactly. The
+// Schur complement H_ij = sum over blocks of tr(A_i X A_j Z^-1) is assembled block by block and
+// factored densely (21 + 10K rows). K is a run-time value (1..kMaxK): one compiled solver for
+// every number of constraints, fixed-size storage (no heap allocation).
+//
+// Shared with sdp.h's SdpSolver: the per-block linear algebra (linalg/small_dense.h: Cholesky,
+// L^-1, Z^-1, the step to the PSD cone's edge), the stopping rules (IpmStopRule), the breakdown
+// status (ipm_breakdown) and Mehrotra's centring (mehrotra_sigma). What differs, because the
+// cone is block diagonal and K is known only at run time: the iterates (Blocks: one dense
+// block and K 4 x 4 ones, where SdpSolver keeps full N x N matrices of compile-time size), the
+// structured Schur assembly, the run-time-size Schur factor (schur_cholesky, four columns at a
+// time), and the diagonal shift on a rank-deficient Schur matrix (scaled by the diagonal's
+// maximum before any shift, where SdpSolver rescales after each): sharing those would change
+// the results' last bits.
 // Assumes what localized.h assumes (p4's Gram matrix PSD, O(1); C_j symmetric, O(1)).
 #include "sos/localized.h"
 
@@ -18,6 +27,7 @@
 #include <cmath>
 #include <stdexcept>
 
+#include "linalg/small_dense.h"
 #include "linalg/symmetric_eigen.h"
 #include "simd/dispatch.h"
 
@@ -191,6 +201,24 @@ class BlockSdp {
   LocalizedOutput solve(const SdpOptions& opt, double stop_at) const;
 
  private:
+  // The solver's state: iterates, their block factors, the Schur matrix (on the stack).
+  struct Work {
+    std::array<double, kMaxM> y{}, dy{}, rhs{}, t1{}, t2{};
+    Blk Z, X, Zinv, dX, dZ, P, W;
+    BlockChol<NB> zb, xb;
+    std::array<BlockChol<4>, kMaxK> zs, xs4;
+    MatMM H;
+    SchurFactor Lm;
+    double best = -std::numeric_limits<double>::infinity();  // best rigorous bound met
+  };
+  void start(Work& w) const;
+  bool factor_z(Work& w) const;
+  bool factor(Work& w) const;
+  double step(const Work& w, bool primal, const Blk& D, double cap) const;
+  void mehrotra_step(Work& w, double mu, const SdpOptions& opt, double& alpha_p, double& alpha_d) const;
+  bool take_step(Work& w, double alpha_p, double alpha_d) const;
+  LocalizedOutput finish(const Work& w, SdpStatus st, int it, bool stopped_early = false) const;
+
   // A_i's entry (r, c) = (c, r) = v of the 10 x 10 block (r <= c given once).
   void push(int i, int r, int c, double v) {
     int& n = ne_[i];
@@ -361,150 +389,168 @@ void BlockSdp<NB>::direction(const Blk& X, const Blk& Zinv, const SchurFactor& L
   for (int j = 0; j < K_; ++j) blk(X.s[j], Zinv.s[j], W ? &W->s[j] : nullptr, dZ.s[j], dX.s[j], P.s[j]);
 }
 
+// Dual start: S_j = eps I, gamma low enough for B(y0) to be positive definite; the primal
+// start: the centre of the moments.
 template <int NB>
-LocalizedOutput BlockSdp<NB>::solve(const SdpOptions& opt, double stop_at) const {
+void BlockSdp<NB>::start(Work& w) const {
   const Basis4& basis = Basis4::get();
-  const int m = m_, K = K_;
-  const int N = NB + 4 * K;
-  // Dual start: S_j = eps I, gamma low enough for B(y0) to be positive definite.
-  std::array<double, kMaxM> y{}, dy{}, rhs{}, t1{}, t2{};
   const double eps = 0.05;
-  for (int j = 0; j < K; ++j)
-    for (int a = 0; a < 4; ++a) y[21 + 10 * j + basis.quad_index[a][a]] = eps;
-  Blk Z, X;
+  for (int j = 0; j < K_; ++j)
+    for (int a = 0; a < 4; ++a) w.y[21 + 10 * j + basis.quad_index[a][a]] = eps;
   double g0 = 0.5;
   for (int tries = 0; tries < 40; ++tries) {
-    y[0] = -g0;
-    dual_slack(y.data(), Z);
-    Eigen::LLT<MatB> ch(Z.b);
+    w.y[0] = -g0;
+    dual_slack(w.y.data(), w.Z);
+    Eigen::LLT<MatB> ch(w.Z.b);
     if (ch.info() == Eigen::Success) break;
     g0 *= 2;
   }
-  X.b.setZero();
-  X.b.template topLeftCorner<10, 10>() = basis.centre;
+  w.X.b.setZero();
+  w.X.b.template topLeftCorner<10, 10>() = basis.centre;
   if constexpr (NB == 13)  // the moments of s: of the order of those of v
-    X.b.template bottomRightCorner<3, 3>() = (basis.centre.trace() / 10) * Eigen::Matrix3d::Identity();
-  for (int j = 0; j < K; ++j) X.s[j] = 0.25 * Mat4::Identity();
+    w.X.b.template bottomRightCorner<3, 3>() = (basis.centre.trace() / 10) * Eigen::Matrix3d::Identity();
+  for (int j = 0; j < K_; ++j) w.X.s[j] = 0.25 * Mat4::Identity();
+}
 
-  LocalizedOutput out;
-  double best = -std::numeric_limits<double>::infinity();
-  BlockChol<NB> zb, xb;
-  std::array<BlockChol<4>, kMaxK> zs, xs4;
-  Blk Zinv, dX, dZ, P, W;
-  MatMM H;
-  SchurFactor Lm;
-  const auto factor_z = [&]() {
-    if (!small::cholesky<NB>(Z.b, zb.f)) return false;
-    for (int j = 0; j < K; ++j)
-      if (!small::cholesky<4>(Z.s[j], zs[j].f)) return false;
-    return true;
-  };
-  // Largest step (capped) keeping each block PSD: the least over the blocks.
-  const auto step = [&](bool primal, const Blk& D, double cap) {
-    double a = small::max_step_linv<NB>(primal ? xb.Li : zb.Li, D.b, cap);
-    for (int j = 0; j < K; ++j)
-      a = std::min(a, small::max_step_linv<4>(primal ? xs4[j].Li : zs[j].Li, D.s[j], cap));
-    return a;
-  };
-  const auto finish = [&](SdpStatus st, int it) {
-    out.status = st;
-    out.iterations = it;
-    out.gamma = y[0];
-    out.moments = X.b.template topLeftCorner<10, 10>();
-    out.lower_bound = std::max(best, bound_of(Z, y[0]));
-    return out;
-  };
-  if (!factor_z()) return finish(SdpStatus::kInfeasibleStart, 0);
-  double xs_history[3] = {0, 0, 0};
-  for (int it = 0; it < opt.max_iterations; ++it) {
-    apply(X, t1.data());
-    double pinf = 1.0 - t1[0];
-    pinf *= pinf;
-    for (int i = 1; i < m; ++i) pinf += t1[i] * t1[i];
-    pinf = std::sqrt(pinf);
-    const double xz = dot(X, Z);
-    const double mu = xz / N;
-    if (!std::isfinite(xz)) return finish(SdpStatus::kNumericalError, it);
-    if (xz <= opt.gap_tolerance && pinf <= 1e-9) return finish(SdpStatus::kConverged, it);
-    if (it >= 3 && xz <= opt.stall_tolerance && xz > 0.5 * xs_history[(it - 3) % 3] && pinf <= 1e-9)
-      return finish(SdpStatus::kConverged, it);
-    xs_history[it % 3] = xz;
-    // Early stop: every dual iterate is feasible, so its bound is rigorous (LB <= gamma first).
-    if (it > 0 && y[0] >= stop_at) {
-      best = std::max(best, bound_of(Z, y[0]));
-      if (best >= stop_at) {
-        out.stopped_early = true;
-        return finish(SdpStatus::kConverged, it);
-      }
-    }
+template <int NB>
+bool BlockSdp<NB>::factor_z(Work& w) const {
+  if (!small::cholesky<NB>(w.Z.b, w.zb.f)) return false;
+  for (int j = 0; j < K_; ++j)
+    if (!small::cholesky<4>(w.Z.s[j], w.zs[j].f)) return false;
+  return true;
+}
 
-    small::lower_inverse<NB>(zb.f, zb.Li);
-    small::inverse_from_linv<NB>(zb.Li, Zinv.b);
-    for (int j = 0; j < K; ++j) {
-      small::lower_inverse<4>(zs[j].f, zs[j].Li);
-      small::inverse_from_linv<4>(zs[j].Li, Zinv.s[j]);
-    }
-    assemble_schur(X, Zinv, H);
-    bool ok = schur_cholesky(H, m, Lm);
-    // Near the optimum the Schur matrix loses rank; a tiny diagonal shift keeps the direction
-    // usable (dual feasibility is unaffected: Z is recomputed from y).
-    if (!ok) {
-      double dmax = 0;
-      for (int i = 0; i < m; ++i) dmax = std::max(dmax, H(i, i));
-      for (double shift = 1e-14; !ok && shift < 1e-6; shift *= 100) {
-        for (int i = 0; i < m; ++i) H(i, i) += shift * dmax;
-        ok = schur_cholesky(H, m, Lm);
-      }
-    }
-    const SdpStatus stalled = xz <= opt.stall_tolerance ? SdpStatus::kConverged : SdpStatus::kNumericalError;
-    if (!ok) return finish(stalled, it);
-    if (!small::cholesky<NB>(X.b, xb.f)) return finish(stalled, it);
-    small::lower_inverse<NB>(xb.f, xb.Li);
-    for (int j = 0; j < K; ++j) {
-      if (!small::cholesky<4>(X.s[j], xs4[j].f)) return finish(stalled, it);
-      small::lower_inverse<4>(xs4[j].f, xs4[j].Li);
-    }
-
-    // Predictor (affine scaling): target mu = 0; rhs = b.
-    for (int i = 0; i < m; ++i) rhs[i] = i == 0 ? 1.0 : 0.0;
-    direction(X, Zinv, Lm, rhs.data(), nullptr, dX, dy.data(), dZ, P, 0.0);
-    const double ap = step(true, dX, 1.0);
-    const double ad = step(false, dZ, 1.0);
-    double mu_aff = (X.b + ap * dX.b).cwiseProduct(Z.b + ad * dZ.b).sum();
-    for (int j = 0; j < K; ++j) mu_aff += (X.s[j] + ap * dX.s[j]).cwiseProduct(Z.s[j] + ad * dZ.s[j]).sum();
-    mu_aff /= N;
-    double sigma = mu_aff / mu;
-    sigma = std::min(1.0, std::max(0.0, sigma * sigma * sigma));
-
-    // Corrector: centring towards sigma mu with the second-order term dXa dZa Z^-1.
-    W.b = dX.b * P.b;
-    for (int j = 0; j < K; ++j) W.s[j] = dX.s[j] * P.s[j];
-    apply(Zinv, t1.data());
-    apply(W, t2.data());
-    for (int i = 0; i < m; ++i) rhs[i] = (i == 0 ? 1.0 : 0.0) - (sigma * mu) * t1[i] + t2[i];
-    direction(X, Zinv, Lm, rhs.data(), &W, dX, dy.data(), dZ, P, sigma * mu);
-    const double frac = opt.step_fraction;
-    const double alpha_p = frac * step(true, dX, 1.0 / frac);
-    const double alpha_d = frac * step(false, dZ, 1.0 / frac);
-    bool finite = std::isfinite(alpha_p) && std::isfinite(alpha_d) && dX.b.allFinite();
-    for (int i = 0; i < m; ++i) finite = finite && std::isfinite(dy[i]);
-    if (!finite) return finish(stalled, it);
-
-    X.b += alpha_p * dX.b;
-    X.b = 0.5 * (X.b + X.b.transpose()).eval();
-    for (int j = 0; j < K; ++j) {
-      X.s[j] += alpha_p * dX.s[j];
-      X.s[j] = 0.5 * (X.s[j] + X.s[j].transpose()).eval();
-    }
-    for (int i = 0; i < m; ++i) y[i] += alpha_d * dy[i];
-    dual_slack(y.data(), Z);
-    if (!factor_z()) {  // rounding pushed Z out: back off the step
-      for (int i = 0; i < m; ++i) y[i] -= 0.5 * alpha_d * dy[i];
-      dual_slack(y.data(), Z);
-      if (!factor_z()) return finish(stalled, it);
+// Z^-1, the Schur matrix and its factor, X's factors: false on a breakdown.
+template <int NB>
+bool BlockSdp<NB>::factor(Work& w) const {
+  const int m = m_;
+  small::lower_inverse<NB>(w.zb.f, w.zb.Li);
+  small::inverse_from_linv<NB>(w.zb.Li, w.Zinv.b);
+  for (int j = 0; j < K_; ++j) {
+    small::lower_inverse<4>(w.zs[j].f, w.zs[j].Li);
+    small::inverse_from_linv<4>(w.zs[j].Li, w.Zinv.s[j]);
+  }
+  assemble_schur(w.X, w.Zinv, w.H);
+  bool ok = schur_cholesky(w.H, m, w.Lm);
+  // Near the optimum the Schur matrix loses rank; a tiny diagonal shift keeps the direction
+  // usable (dual feasibility is unaffected: Z is recomputed from y).
+  if (!ok) {
+    double dmax = 0;
+    for (int i = 0; i < m; ++i) dmax = std::max(dmax, w.H(i, i));
+    for (double shift = 1e-14; !ok && shift < 1e-6; shift *= 100) {
+      for (int i = 0; i < m; ++i) w.H(i, i) += shift * dmax;
+      ok = schur_cholesky(w.H, m, w.Lm);
     }
   }
-  return finish(SdpStatus::kMaxIterations, opt.max_iterations);
+  if (!ok) return false;
+  if (!small::cholesky<NB>(w.X.b, w.xb.f)) return false;
+  small::lower_inverse<NB>(w.xb.f, w.xb.Li);
+  for (int j = 0; j < K_; ++j) {
+    if (!small::cholesky<4>(w.X.s[j], w.xs4[j].f)) return false;
+    small::lower_inverse<4>(w.xs4[j].f, w.xs4[j].Li);
+  }
+  return true;
+}
+
+// Largest step (capped) keeping each block PSD: the least over the blocks.
+template <int NB>
+double BlockSdp<NB>::step(const Work& w, bool primal, const Blk& D, double cap) const {
+  double a = small::max_step_linv<NB>(primal ? w.xb.Li : w.zb.Li, D.b, cap);
+  for (int j = 0; j < K_; ++j)
+    a = std::min(a, small::max_step_linv<4>(primal ? w.xs4[j].Li : w.zs[j].Li, D.s[j], cap));
+  return a;
+}
+
+// Mehrotra's predictor-corrector direction (w.dX, w.dy, w.dZ) and its step lengths.
+template <int NB>
+void BlockSdp<NB>::mehrotra_step(Work& w, double mu, const SdpOptions& opt, double& alpha_p,
+                                 double& alpha_d) const {
+  const int m = m_, K = K_;
+  const int N = NB + 4 * K;
+  // Predictor (affine scaling): target mu = 0; rhs = b.
+  for (int i = 0; i < m; ++i) w.rhs[i] = i == 0 ? 1.0 : 0.0;
+  direction(w.X, w.Zinv, w.Lm, w.rhs.data(), nullptr, w.dX, w.dy.data(), w.dZ, w.P, 0.0);
+  const double ap = step(w, true, w.dX, 1.0);
+  const double ad = step(w, false, w.dZ, 1.0);
+  double mu_aff = (w.X.b + ap * w.dX.b).cwiseProduct(w.Z.b + ad * w.dZ.b).sum();
+  for (int j = 0; j < K; ++j)
+    mu_aff += (w.X.s[j] + ap * w.dX.s[j]).cwiseProduct(w.Z.s[j] + ad * w.dZ.s[j]).sum();
+  mu_aff /= N;
+  const double sigma = mehrotra_sigma(mu_aff, mu);
+
+  // Corrector: centring towards sigma mu with the second-order term dXa dZa Z^-1.
+  w.W.b = w.dX.b * w.P.b;
+  for (int j = 0; j < K; ++j) w.W.s[j] = w.dX.s[j] * w.P.s[j];
+  apply(w.Zinv, w.t1.data());
+  apply(w.W, w.t2.data());
+  for (int i = 0; i < m; ++i) w.rhs[i] = (i == 0 ? 1.0 : 0.0) - (sigma * mu) * w.t1[i] + w.t2[i];
+  direction(w.X, w.Zinv, w.Lm, w.rhs.data(), &w.W, w.dX, w.dy.data(), w.dZ, w.P, sigma * mu);
+  const double frac = opt.step_fraction;
+  alpha_p = frac * step(w, true, w.dX, 1.0 / frac);
+  alpha_d = frac * step(w, false, w.dZ, 1.0 / frac);
+}
+
+// X += alpha_p dX, y += alpha_d dy (half that if rounding pushed Z out): false if Z still is.
+template <int NB>
+bool BlockSdp<NB>::take_step(Work& w, double alpha_p, double alpha_d) const {
+  const int m = m_;
+  w.X.b += alpha_p * w.dX.b;
+  w.X.b = 0.5 * (w.X.b + w.X.b.transpose()).eval();
+  for (int j = 0; j < K_; ++j) {
+    w.X.s[j] += alpha_p * w.dX.s[j];
+    w.X.s[j] = 0.5 * (w.X.s[j] + w.X.s[j].transpose()).eval();
+  }
+  for (int i = 0; i < m; ++i) w.y[i] += alpha_d * w.dy[i];
+  dual_slack(w.y.data(), w.Z);
+  if (factor_z(w)) return true;
+  for (int i = 0; i < m; ++i) w.y[i] -= 0.5 * alpha_d * w.dy[i];
+  dual_slack(w.y.data(), w.Z);
+  return factor_z(w);
+}
+
+template <int NB>
+LocalizedOutput BlockSdp<NB>::finish(const Work& w, SdpStatus st, int it, bool stopped_early) const {
+  LocalizedOutput out;
+  out.stopped_early = stopped_early;
+  out.status = st;
+  out.iterations = it;
+  out.gamma = w.y[0];
+  out.moments = w.X.b.template topLeftCorner<10, 10>();
+  out.lower_bound = std::max(w.best, bound_of(w.Z, w.y[0]));
+  return out;
+}
+
+template <int NB>
+LocalizedOutput BlockSdp<NB>::solve(const SdpOptions& opt, double stop_at) const {
+  const int m = m_, K = K_;
+  const int N = NB + 4 * K;
+  Work w;
+  start(w);
+  if (!factor_z(w)) return finish(w, SdpStatus::kInfeasibleStart, 0);
+  IpmStopRule rule;
+  for (int it = 0; it < opt.max_iterations; ++it) {
+    apply(w.X, w.t1.data());
+    double pinf = 1.0 - w.t1[0];
+    pinf *= pinf;
+    for (int i = 1; i < m; ++i) pinf += w.t1[i] * w.t1[i];
+    pinf = std::sqrt(pinf);
+    const double xz = dot(w.X, w.Z);
+    const double mu = xz / N;
+    if (!std::isfinite(xz)) return finish(w, SdpStatus::kNumericalError, it);
+    if (rule.done(it, xz, pinf, opt)) return finish(w, SdpStatus::kConverged, it);
+    // Early stop: every dual iterate is feasible, so its bound is rigorous (LB <= gamma first).
+    if (it > 0 && w.y[0] >= stop_at) {
+      w.best = std::max(w.best, bound_of(w.Z, w.y[0]));
+      if (w.best >= stop_at) return finish(w, SdpStatus::kConverged, it, true);
+    }
+    if (!factor(w)) return finish(w, ipm_breakdown(xz, opt), it);
+    double alpha_p, alpha_d;
+    mehrotra_step(w, mu, opt, alpha_p, alpha_d);
+    bool finite = std::isfinite(alpha_p) && std::isfinite(alpha_d) && w.dX.b.allFinite();
+    for (int i = 0; i < m; ++i) finite = finite && std::isfinite(w.dy[i]);
+    if (!finite || !take_step(w, alpha_p, alpha_d)) return finish(w, ipm_breakdown(xz, opt), it);
+  }
+  return finish(w, SdpStatus::kMaxIterations, opt.max_iterations);
 }
 
 }  // namespace
