@@ -70,7 +70,7 @@ nb::ndarray<nb::numpy, double> rows_out(const Eigen::Matrix3Xd& m) {  // 3 x n -
 
 }  // namespace
 
-void bind_rig(nb::module_& m) {
+static void bind_generalized_solve(nb::module_& m) {
   m.def(
       "solve_generalized",
       [](RowsX3 points3d, RowsX3 bearings, RowsX3 origins, std::optional<Vec> weights,
@@ -99,7 +99,9 @@ void bind_rig(nb::module_& m) {
       },
       "points3d"_a, "bearings"_a, "origins"_a,
       "All gP3P poses (R, t), x_rig = R X + t, for 3 points and 3 rays (rows).");
+}
 
+static void bind_rig_class(nb::module_& m) {
   nb::class_<sospnp::Rig>(m, "RigNative", "Native camera rig (use sospnp.Rig).")
       .def(
           "__init__",
@@ -147,7 +149,9 @@ void bind_rig(nb::module_& m) {
       },
       "points3d"_a, "observations"_a, "camera_index"_a, "rig"_a, "options"_a,
       "solve_rig_pnp: the rays of the rig's cameras, then solve_generalized_pnp.");
+}
 
+static void bind_rig_estimation(nb::module_& m) {
   m.def(
       "generalized_ransac",
       [](RowsX3 points3d, Rows observations, Index camera_index, const sospnp::Rig& rig, double threshold,
@@ -203,7 +207,9 @@ void bind_rig(nb::module_& m) {
                                                     rig, mat3(R.data()), tv);
       },
       "points3d"_a, "observations"_a, "camera_index"_a, "rig"_a, "R"_a, "t"_a);
+}
 
+static void bind_rig_batch(nb::module_& m) {
   m.def(
       "solve_generalized_batch",
       [](RowsX3 points3d, RowsX3 bearings, RowsX3 origins, Offsets offsets, const sospnp::SolveOptions& opt,
@@ -226,4 +232,11 @@ void bind_rig(nb::module_& m) {
         return out.arrays;
       },
       "points3d"_a, "bearings"_a, "origins"_a, "offsets"_a, "options"_a, "num_threads"_a);
+}
+
+void bind_rig(nb::module_& m) {
+  bind_generalized_solve(m);
+  bind_rig_class(m);
+  bind_rig_estimation(m);
+  bind_rig_batch(m);
 }

@@ -68,7 +68,7 @@ using sospnp_py::refine_options;
 
 }  // namespace
 
-void bind_robust(nb::module_& m) {
+static void bind_camera(nb::module_& m) {
   nb::class_<sospnp::Camera>(m, "CameraNative", "Native camera model (use sospnp.Camera).")
       .def(
           "__init__",
@@ -140,7 +140,9 @@ void bind_robust(nb::module_& m) {
             return best / std::max<Eigen::Index>(n, 1);
           },
           "px"_a, "repeats"_a = 20);
+}
 
+static void bind_p3p_ransac(nb::module_& m) {
   m.def(
       "p3p",
       [](Mat3 points3d, Mat3 bearings) {
@@ -216,7 +218,9 @@ void bind_robust(nb::module_& m) {
       "points3d"_a, "observations"_a, "camera"_a, "threshold"_a, "confidence"_a, "max_iterations"_a, "seed"_a,
       "options"_a, "refine"_a = false, "loss"_a = "none", "loss_scale"_a = 1.0, "min_iterations"_a = 0,
       "min_inliers"_a = 0);
+}
 
+static void bind_refine(nb::module_& m) {
   nb::class_<sospnp::RefineResult>(m, "RefineResultNative")
       .def_prop_ro("R", [](const sospnp::RefineResult& r) { return to_array(r.R); })
       .def_prop_ro("t", [](const sospnp::RefineResult& r) { return to_array(r.t); })
@@ -267,7 +271,9 @@ void bind_robust(nb::module_& m) {
             sospnp::pose_covariance(X, cols(observations), camera, mat3(R), tv, sigma, weights_of(weights)));
       },
       "points3d"_a, "observations"_a, "camera"_a, "R"_a, "t"_a, "sigma"_a, "weights"_a = nb::none());
+}
 
+static void bind_weighted_rig(nb::module_& m) {
   // The rig LM with weights (the rig bindings, rigs.cc, keep the unweighted entry).
   m.def(
       "refine_generalized_lm_weighted",
@@ -300,7 +306,9 @@ void bind_robust(nb::module_& m) {
       },
       "points3d"_a, "observations"_a, "camera_index"_a, "rig"_a, "R"_a, "t"_a, "sigma"_a,
       "weights"_a = nb::none());
+}
 
+static void bind_camera_checks(nb::module_& m) {
   m.def(
       "in_domain",
       [](const sospnp::Camera& c, Rows pts) {
@@ -322,4 +330,12 @@ void bind_robust(nb::module_& m) {
         return sospnp::reprojection_rms(X, cols(observations), camera, mat3(R), tv);
       },
       "points3d"_a, "observations"_a, "camera"_a, "R"_a, "t"_a);
+}
+
+void bind_robust(nb::module_& m) {
+  bind_camera(m);
+  bind_p3p_ransac(m);
+  bind_refine(m);
+  bind_weighted_rig(m);
+  bind_camera_checks(m);
 }

@@ -205,17 +205,7 @@ nb::class_<T>& def_pose(nb::class_<T>& c) {
       .def_prop_ro("q", [](const T& s) { return to_array(s.q); }, "quaternion (w, x, y, z), Hamilton");
 }
 
-}  // namespace
-
-void bind_robust(nb::module_& m);
-void bind_rig(nb::module_& m);  // rigs.cc
-
-NB_MODULE(_core, m) {
-  m.doc() = "sospnp native core (use the sospnp package, not this module, directly)";
-  m.attr("__version__") = SOSPNP_VERSION;
-  m.def("_simd_name", &sospnp::detail::simd_name,
-        "The copy of the per-point kernels this CPU runs: avx512, avx2 or portable (simd/dispatch.h).");
-
+void bind_results(nb::module_& m) {
   nb::class_<sospnp::Solution> solution(m, "Solution", "One local minimum of Eq. (1) over rotations.");
   def_pose(solution)
       .def_ro("cost", &sospnp::Solution::cost, "Eq. (1) at this pose")
@@ -265,7 +255,9 @@ NB_MODULE(_core, m) {
                       sospnp::status_name(r.status), r.cost, r.lower_bound, r.gap, r.iterations);
         return std::string(buf);
       });
+}
 
+void bind_solve_options(nb::module_& m) {
   // Every field of the C++ struct (include/sospnp/types.h); the values are checked by name in
   // sospnp.options (SolveOptions), the enumerations parsed once here (parse.h).
   nb::class_<sospnp::SolveOptions>(m, "SolveOptionsNative",
@@ -313,7 +305,9 @@ NB_MODULE(_core, m) {
             return d;
           },
           "The numeric fields as the C++ struct holds them (method, formulation: enumerations).");
+}
 
+void bind_solve(nb::module_& m) {
   m.def("solve", &solve, "points3d"_a, "observations"_a, "camera"_a.none(), "weights"_a.none(), "options"_a,
         "One certified solve: observations are bearings (camera None) or go through the camera "
         "(a CameraNative, or a 3x3 K: a pinhole camera) to bearings; then solve_pnp. Arrays: "
@@ -361,6 +355,22 @@ NB_MODULE(_core, m) {
       "Test hook: the localized SOS bound (src/sos/localized.h) with the depth constraints of "
       "depth_points and an optional wedge (th1, th2), normalised units: (gamma, lower_bound, "
       "iterations, status code, factor to input units).");
+}
+
+}  // namespace
+
+void bind_robust(nb::module_& m);
+void bind_rig(nb::module_& m);  // rigs.cc
+
+NB_MODULE(_core, m) {
+  m.doc() = "sospnp native core (use the sospnp package, not this module, directly)";
+  m.attr("__version__") = SOSPNP_VERSION;
+  m.def("_simd_name", &sospnp::detail::simd_name,
+        "The copy of the per-point kernels this CPU runs: avx512, avx2 or portable (simd/dispatch.h).");
+
+  bind_results(m);
+  bind_solve_options(m);
+  bind_solve(m);
   bind_robust(m);
   bind_rig(m);
 }

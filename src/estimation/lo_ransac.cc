@@ -130,21 +130,22 @@ int effective_min_inliers(const RansacOptions& opt, int n) {
   return std::min(6, n - 1);
 }
 
-RansacResult lo_ransac(const PoseEstimator& est, const RansacOptions& opt) {
-  constexpr int kS = PoseEstimator::kSampleSize;
-  const int n = est.num_data();
-  const double th2 = opt.threshold * opt.threshold;
-  RansacResult res;
-  res.inliers.assign(n, 0);
-  res.min_inliers = effective_min_inliers(opt, n);
-  std::vector<int> pool;
-  for (int i = 0; i < n; ++i)
-    if (est.usable(i)) pool.push_back(i);
-  const int m = static_cast<int>(pool.size());
+namespace {
 
-  Pose best;
-  double best_score = kInf;
-  int best_count = 0;
+// The best model so far: its pose, MSAC score and inlier count.
+struct BestModel {
+  Pose pose;
+  double score = kInf;
+  int count = 0;
+};
+
+// The sampling loop: seeded minimal samples from `pool`, every model scored, every new best
+// model locally optimised (the certified solver re-solved on its inliers while that lowers the
+// MSAC score), adaptive stopping by confidence. Returns the number of iterations.
+int sample_models(const PoseEstimator& est, const RansacOptions& opt, const std::vector<int>& pool,
+                  double th2, BestModel& best, int& n_local_optimisations) {
+  constexpr int kS = PoseEstimator::kSampleSize;
+  const int m = static_cast<int>(pool.size());
   std::vector<int> in;  // scratch: an inlier set
   auto count = [&](const Pose& p) {
     est.inliers(p, th2, in);
@@ -157,22 +158,17 @@ RansacResult lo_ransac(const PoseEstimator& est, const RansacOptions& opt) {
     do { v = rng(); } while (v >= lim);
     return static_cast<int>(v % bound);
   };
-
-  // Local optimisation: the certified solver re-solved on the best model's inliers while that
-  // lowers the MSAC score.
   auto local_optimise = [&]() {
-    ++res.n_local_optimisations;
+    ++n_local_optimisations;
     for (int step = 0; step < std::max(opt.lo_steps, 1); ++step) {
       Pose p;
-      est.inliers(best, th2, in);
+      est.inliers(best.pose, th2, in);
       if (!est.solve(in, opt.solve, p, nullptr)) break;
       const double s = est.score(p, th2, kInf);
-      if (!(s < best_score)) break;
+      if (!(s < best.score)) break;
       const int cnt = count(p);
-      const bool same = cnt == best_count;
-      best = p;
-      best_score = s;
-      best_count = cnt;
+      const bool same = cnt == best.count;
+      best = {p, s, cnt};
       if (same) break;
     }
   };
@@ -180,42 +176,39 @@ RansacResult lo_ransac(const PoseEstimator& est, const RansacOptions& opt) {
   int needed = opt.max_iterations;
   int it = 0;
   std::vector<Pose> models;
-  if (m >= kS) {
-    for (; it < opt.max_iterations && (it < needed || it < opt.min_iterations); ++it) {
-      // Cancellation point (Ctrl-C): once per sample, between units of work.
-      detail::interruption_point();
-      int s[kS];
-      s[0] = draw(m);
-      do { s[1] = draw(m); } while (s[1] == s[0]);
-      do { s[2] = draw(m); } while (s[2] == s[0] || s[2] == s[1]);
-      for (int& k : s) k = pool[k];
-      est.generate(s, models);
-      bool improved = false;
-      for (const Pose& p : models) {
-        const double score = est.score(p, th2, best_score);
-        if (score < best_score) {
-          best = p;
-          best_score = score;
-          best_count = count(p);
-          improved = true;
-        }
-      }
-      if (improved) {
-        if (best_count >= kS + 1) local_optimise();
-        needed = needed_iterations(best_count, m, opt.confidence, opt.max_iterations);
+  if (m < kS) return 0;
+  for (; it < opt.max_iterations && (it < needed || it < opt.min_iterations); ++it) {
+    // Cancellation point (Ctrl-C): once per sample, between units of work.
+    detail::interruption_point();
+    int s[kS];
+    s[0] = draw(m);
+    do { s[1] = draw(m); } while (s[1] == s[0]);
+    do { s[2] = draw(m); } while (s[2] == s[0] || s[2] == s[1]);
+    for (int& k : s) k = pool[k];
+    est.generate(s, models);
+    bool improved = false;
+    for (const Pose& p : models) {
+      const double score = est.score(p, th2, best.score);
+      if (score < best.score) {
+        best = {p, score, count(p)};
+        improved = true;
       }
     }
+    if (improved) {
+      if (best.count >= kS + 1) local_optimise();
+      needed = needed_iterations(best.count, m, opt.confidence, opt.max_iterations);
+    }
   }
-  res.iterations = it;
-  res.best_support = std::isfinite(best_score) ? best_count : 0;
-  if (!std::isfinite(best_score) || best_count < res.min_inliers)
-    return failure(std::move(res), RansacOutcome::kTooFewInliers);
+  return it;
+}
 
-  // Final certified solve on all inliers, repeated while the inlier set changes. A later round
-  // that loses inliers is not taken; the first is taken unless its pose explains fewer than
-  // half of the model's inliers (or fewer than min_inliers): e.g. a minimum with the points
-  // behind the camera (the relaxation can return Eq. (1)'s mirror minimum), whose points are
-  // never inliers.
+// Final certified solve on all inliers `in` of `best`, repeated while the inlier set changes.
+// A later round that loses inliers is not taken; the first is taken unless its pose explains
+// fewer than half of the model's inliers (or fewer than min_inliers): e.g. a minimum with the
+// points behind the camera (the relaxation can return Eq. (1)'s mirror minimum), whose points
+// are never inliers. Updates best and in; returns the certificate of the pose kept.
+PnPResult final_solve(const PoseEstimator& est, const RansacOptions& opt, double th2, int min_inliers,
+                      Pose& best, std::vector<int>& in) {
   est.inliers(best, th2, in);
   std::vector<int> in_new;
   PnPResult cert;
@@ -225,7 +218,7 @@ RansacResult lo_ransac(const PoseEstimator& est, const RansacOptions& opt) {
     PnPResult r;
     if (!est.solve(in, opt.solve, p, &r)) break;
     est.inliers(p, th2, in_new);
-    const size_t keep = have ? in.size() : std::max<size_t>(res.min_inliers, (in.size() + 1) / 2);
+    const size_t keep = have ? in.size() : std::max<size_t>(min_inliers, (in.size() + 1) / 2);
     if (in_new.size() < keep) {
       if (!have) {
         cert = std::move(r);
@@ -239,27 +232,49 @@ RansacResult lo_ransac(const PoseEstimator& est, const RansacOptions& opt) {
     if (in_new == in) break;
     in.swap(in_new);
   }
-  if (!have) {  // no solve on the inlier set was kept: keep the model, uncertified
-    if (rejected) {
-      // The solver's pose (in cert) was not returned: its status must not vouch for the pose.
-      const bool mirror = 2 * cert.n_positive_depth <= cert.n_points;
-      cert.status = mirror ? Status::kBehindCamera : Status::kNotCertified;
-      cert.certified = false;
-      cert.certificate = Certificate::kNone;
-    } else {
-      cert = PnPResult();
-      cert.status = Status::kNotCertified;
-    }
-    cert.R = best.R;
-    cert.t = best.t;
-    cert.q = rotation_to_quat(best.R);
+  if (have) return cert;
+  // No solve on the inlier set was kept: keep the model, uncertified.
+  if (rejected) {
+    // The solver's pose (in cert) was not returned: its status must not vouch for the pose.
+    const bool mirror = 2 * cert.n_positive_depth <= cert.n_points;
+    cert.status = mirror ? Status::kBehindCamera : Status::kNotCertified;
+    cert.certified = false;
+    cert.certificate = Certificate::kNone;
+  } else {
+    cert = PnPResult();
+    cert.status = Status::kNotCertified;
   }
-  res.certificate = std::move(cert);
+  cert.R = best.R;
+  cert.t = best.t;
+  cert.q = rotation_to_quat(best.R);
+  return cert;
+}
+
+}  // namespace
+
+RansacResult lo_ransac(const PoseEstimator& est, const RansacOptions& opt) {
+  const int n = est.num_data();
+  const double th2 = opt.threshold * opt.threshold;
+  RansacResult res;
+  res.inliers.assign(n, 0);
+  res.min_inliers = effective_min_inliers(opt, n);
+  std::vector<int> pool;
+  for (int i = 0; i < n; ++i)
+    if (est.usable(i)) pool.push_back(i);
+
+  BestModel best;
+  res.iterations = sample_models(est, opt, pool, th2, best, res.n_local_optimisations);
+  res.best_support = std::isfinite(best.score) ? best.count : 0;
+  if (!std::isfinite(best.score) || best.count < res.min_inliers)
+    return failure(std::move(res), RansacOutcome::kTooFewInliers);
+
+  std::vector<int> in, in_new;
+  res.certificate = final_solve(est, opt, th2, res.min_inliers, best.pose, in);
 
   // LM on the inliers, kept only if its pose still has min_inliers inliers.
-  Pose out = best;
+  Pose out = best.pose;
   if (opt.refine_lm) {
-    Pose p = best;
+    Pose p = best.pose;
     if (est.refine(in, opt.refine, p)) {
       est.inliers(p, th2, in_new);
       if (static_cast<int>(in_new.size()) >= res.min_inliers) {

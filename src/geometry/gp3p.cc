@@ -115,6 +115,95 @@ bool rigid_alignment(const Eigen::Matrix3d& X, const Eigen::Matrix3d& P, Pose& p
   return pose.R.allFinite() && pose.t.allFinite();
 }
 
+// The octic F(x) of the header from the system, and the quadratics E12 = y^2 + p12(x) y +
+// q12(x), E13 = z^2 + p13(x) z + q13(x) it came from.
+struct Elimination {
+  Poly p12, q12, p13, q13, F;
+};
+
+Elimination eliminate(const System& sys) {
+  Elimination el;
+  // E12, E13 as above; E23 = z^2 + P(y) z + Q(y).
+  el.p12 = Poly{-2 * sys.gamma[0], -2 * sys.a[0]};
+  el.q12 = Poly{sys.delta[0], 2 * sys.beta[0], 1.0};
+  el.p13 = Poly{-2 * sys.gamma[1], -2 * sys.a[1]};
+  el.q13 = Poly{sys.delta[1], 2 * sys.beta[1], 1.0};
+  Poly2 P13{}, Q13{}, P23{}, Q23{};
+  P13[0] = el.p13;
+  Q13[0] = el.q13;
+  P23[0] = Poly{-2 * sys.gamma[2]};
+  P23[1] = Poly{-2 * sys.a[2]};
+  Q23[0] = Poly{sys.delta[2]};
+  Q23[1] = Poly{2 * sys.beta[2]};
+  Q23[2] = Poly{1.0};
+  const Poly2 dq = sub2(Q13, Q23), dp = sub2(P13, P23);
+  const Poly2 R1 = sub2(mul2(dq, dq), mul2(dp, sub2(mul2(P23, Q13), mul2(P13, Q23))));
+  // Reduce modulo E12 in y: y^m -> y^(m-2) (-p12 y - q12).
+  Poly2 Rr = R1;
+  for (int m = 4; m >= 2; --m) {
+    const Poly c = Rr[m];
+    Rr[m] = Poly{};
+    Rr[m - 1] = add(Rr[m - 1], mul(c, el.p12), -1.0);
+    Rr[m - 2] = add(Rr[m - 2], mul(c, el.q12), -1.0);
+  }
+  const Poly& A = Rr[1];
+  const Poly& B = Rr[0];
+  el.F = add(add(mul(B, B), mul(mul(A, B), el.p12), -1.0), mul(mul(A, A), el.q12));
+  return el;
+}
+
+// Newton on the three equations from l, then l joins `found` if it solves them with positive
+// depths (a duplicate keeps the copy with the smaller residual). A start on the wrong branch of
+// y or z can take a dozen steps to reach a solution; stopping early left one 1e-8 off, which
+// then shadowed the exact copy of the same solution as a duplicate.
+void polish_and_add(const System& sys, Eigen::Vector3d l, std::vector<Eigen::Vector3d>& found) {
+  for (int it = 0; it < 30; ++it) {
+    Eigen::Matrix3d J;
+    const Eigen::Vector3d res = sys.residual(l, &J);
+    if (res.cwiseAbs().maxCoeff() < 1e-15) break;
+    const Eigen::Vector3d step = J.fullPivLu().solve(res);
+    if (!step.allFinite()) break;
+    l -= step;
+  }
+  const double res = sys.residual(l).cwiseAbs().maxCoeff();
+  if (!(res < 1e-9) || !(l.minCoeff() > 0)) return;
+  bool dup = false;
+  for (auto& f : found)
+    if ((f - l).cwiseAbs().maxCoeff() < 1e-7 * (1 + l.norm())) {
+      dup = true;
+      if (res < sys.residual(f).cwiseAbs().maxCoeff()) f = l;
+    }
+  if (!dup) found.push_back(l);
+}
+
+// The depths (x, y, z) solving the system: x a real root of F, y from E12, z from E23 - E13
+// (linear in z) or else both roots of E13.
+std::vector<Eigen::Vector3d> solve_depths(const System& sys, const Elimination& el) {
+  std::array<double, kDeg> xs;
+  const int nx = real_roots(el.F, xs);
+  std::vector<Eigen::Vector3d> found;
+  found.reserve(8);
+  for (int r = 0; r < nx; ++r) {
+    const double x = xs[r];
+    double ys[2];
+    const int ny = quadratic(eval(el.p12, x), eval(el.q12, x), ys);
+    for (int a = 0; a < ny; ++a) {
+      const double y = ys[a];
+      const double cz = (-2 * sys.a[2] * y - 2 * sys.gamma[2]) - eval(el.p13, x);
+      const double c0 = (y * y + 2 * sys.beta[2] * y + sys.delta[2]) - eval(el.q13, x);
+      double zs[2];
+      int nz = 0;
+      if (std::abs(cz) > 1e-8) {
+        zs[nz++] = -c0 / cz;
+      } else {
+        nz = quadratic(eval(el.p13, x), eval(el.q13, x), zs);
+      }
+      for (int b = 0; b < nz; ++b) polish_and_add(sys, Eigen::Vector3d(x, y, zs[b]), found);
+    }
+  }
+  return found;
+}
+
 }  // namespace
 
 std::vector<Pose> gp3p(const Eigen::Matrix3d& X, const Eigen::Matrix3d& U_in, const Eigen::Matrix3d& C_in) {
@@ -146,78 +235,7 @@ std::vector<Pose> gp3p(const Eigen::Matrix3d& X, const Eigen::Matrix3d& U_in, co
     sys.gamma[e] = U.col(j).dot(cij);
     sys.delta[e] = cij.squaredNorm() - d2[e];
   }
-  // E12 = y^2 + p12(x) y + q12(x), E13 = z^2 + p13(x) z + q13(x), E23 = z^2 + P(y) z + Q(y).
-  const Poly p12{-2 * sys.gamma[0], -2 * sys.a[0]}, q12{sys.delta[0], 2 * sys.beta[0], 1.0};
-  const Poly p13{-2 * sys.gamma[1], -2 * sys.a[1]}, q13{sys.delta[1], 2 * sys.beta[1], 1.0};
-  Poly2 P13{}, Q13{}, P23{}, Q23{};
-  P13[0] = p13;
-  Q13[0] = q13;
-  P23[0] = Poly{-2 * sys.gamma[2]};
-  P23[1] = Poly{-2 * sys.a[2]};
-  Q23[0] = Poly{sys.delta[2]};
-  Q23[1] = Poly{2 * sys.beta[2]};
-  Q23[2] = Poly{1.0};
-  const Poly2 dq = sub2(Q13, Q23), dp = sub2(P13, P23);
-  const Poly2 R1 = sub2(mul2(dq, dq), mul2(dp, sub2(mul2(P23, Q13), mul2(P13, Q23))));
-  // Reduce modulo E12 in y: y^m -> y^(m-2) (-p12 y - q12).
-  Poly2 Rr = R1;
-  for (int m = 4; m >= 2; --m) {
-    const Poly c = Rr[m];
-    Rr[m] = Poly{};
-    Rr[m - 1] = add(Rr[m - 1], mul(c, p12), -1.0);
-    Rr[m - 2] = add(Rr[m - 2], mul(c, q12), -1.0);
-  }
-  const Poly& A = Rr[1];
-  const Poly& B = Rr[0];
-  const Poly F = add(add(mul(B, B), mul(mul(A, B), p12), -1.0), mul(mul(A, A), q12));
-
-  std::array<double, kDeg> xs;
-  const int nx = real_roots(F, xs);
-  std::vector<Eigen::Vector3d> found;
-  found.reserve(8);
-  for (int r = 0; r < nx; ++r) {
-    const double x = xs[r];
-    double ys[2];
-    const int ny = quadratic(eval(p12, x), eval(q12, x), ys);
-    for (int a = 0; a < ny; ++a) {
-      const double y = ys[a];
-      // z: E23 - E13 is linear in z; else both roots of E13.
-      const double cz = (-2 * sys.a[2] * y - 2 * sys.gamma[2]) - eval(p13, x);
-      const double c0 = (y * y + 2 * sys.beta[2] * y + sys.delta[2]) - eval(q13, x);
-      double zs[2];
-      int nz = 0;
-      if (std::abs(cz) > 1e-8) {
-        zs[nz++] = -c0 / cz;
-      } else {
-        nz = quadratic(eval(p13, x), eval(q13, x), zs);
-      }
-      for (int b = 0; b < nz; ++b) {
-        Eigen::Vector3d l(x, y, zs[b]);
-        // Newton on the three equations (a start on the wrong branch of y or z can take a
-        // dozen steps to reach a solution; stopping early left one 1e-8 off, which then shadowed
-        // the exact copy of the same solution as a duplicate).
-        for (int it = 0; it < 30; ++it) {
-          Eigen::Matrix3d J;
-          const Eigen::Vector3d res = sys.residual(l, &J);
-          if (res.cwiseAbs().maxCoeff() < 1e-15) break;
-          const Eigen::Vector3d step = J.fullPivLu().solve(res);
-          if (!step.allFinite()) break;
-          l -= step;
-        }
-        const double res = sys.residual(l).cwiseAbs().maxCoeff();
-        if (!(res < 1e-9) || !(l.minCoeff() > 0)) continue;
-        // A duplicate keeps the copy with the smaller residual.
-        bool dup = false;
-        for (auto& f : found)
-          if ((f - l).cwiseAbs().maxCoeff() < 1e-7 * (1 + l.norm())) {
-            dup = true;
-            if (res < sys.residual(f).cwiseAbs().maxCoeff()) f = l;
-          }
-        if (!dup) found.push_back(l);
-      }
-    }
-  }
-  for (const Eigen::Vector3d& l : found) {
+  for (const Eigen::Vector3d& l : solve_depths(sys, eliminate(sys))) {
     Eigen::Matrix3d P;
     for (int i = 0; i < 3; ++i) P.col(i) = C_in.col(i) + (l[i] * scale) * U.col(i);
     Pose pose;

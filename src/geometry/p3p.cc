@@ -108,35 +108,30 @@ bool align(const Eigen::Matrix3d& X, const Eigen::Matrix3d& P, Pose& pose) {
   return pose.R.allFinite() && pose.t.allFinite();
 }
 
-}  // namespace
-
-std::vector<Pose> p3p(const Eigen::Matrix3d& X, const Eigen::Matrix3d& Uin) {
-  std::vector<Pose> out;
-  Eigen::Matrix3d U = Uin;
-  for (int i = 0; i < 3; ++i) {
-    const double nn = U.col(i).norm();
-    if (!(nn > 0) || !std::isfinite(nn)) return out;
-    U.col(i) /= nn;
+// The data of Eq. (rigidity): b_ij = u_i . u_j, a_ij = |X_i - X_j|^2, the conics D1, D2.
+struct Rigidity {
+  double b12, b13, b23, a12, a13, a23, amax;
+  Eigen::Matrix3d M12, M13, M23, D1, D2;
+  // The three rigidity equations L^T M_ij L - a_ij at l.
+  Eigen::Vector3d residual(const Eigen::Vector3d& l) const {
+    return Eigen::Vector3d(l[0] * l[0] - 2 * b12 * l[0] * l[1] + l[1] * l[1] - a12,
+                           l[0] * l[0] - 2 * b13 * l[0] * l[2] + l[2] * l[2] - a13,
+                           l[1] * l[1] - 2 * b23 * l[1] * l[2] + l[2] * l[2] - a23);
   }
-  const double b12 = U.col(0).dot(U.col(1)), b13 = U.col(0).dot(U.col(2)), b23 = U.col(1).dot(U.col(2));
-  const double a12 = (X.col(0) - X.col(1)).squaredNorm(), a13 = (X.col(0) - X.col(2)).squaredNorm(),
-               a23 = (X.col(1) - X.col(2)).squaredNorm();
-  const double amax = std::max({a12, a13, a23});
-  if (!(amax > 0) || std::min({a12, a13, a23}) < 1e-20 * amax) return out;
-  // collinear world points: no unique pose
-  if ((X.col(1) - X.col(0)).cross(X.col(2) - X.col(0)).squaredNorm() < 1e-20 * amax * amax) return out;
-  const Eigen::Matrix3d M12 = pair_matrix(0, 1, b12), M13 = pair_matrix(0, 2, b13),
-                        M23 = pair_matrix(1, 2, b23);
-  const Eigen::Matrix3d D1 = a23 * M12 - a12 * M23;
-  const Eigen::Matrix3d D2 = a23 * M13 - a13 * M23;
+};
 
+// The degenerate member D0 = s_a e_a e_a^T + s_b e_b e_b^T of the pencil: the real root of
+// det(D1 + g D2) whose D0 is the best-conditioned real line pair. False if none is.
+struct LinePair {
+  Eigen::Vector3d ea = Eigen::Vector3d::Zero(), eb = Eigen::Vector3d::Zero();
+  double sa = 0, sb = 0;
+};
+
+bool line_pair(const Eigen::Matrix3d& D1, const Eigen::Matrix3d& D2, LinePair& lp) {
   double roots[3];
   const int nr = real_cubic_roots(D2.determinant(), (D1 * adjugate(D2)).trace(), (adjugate(D1) * D2).trace(),
                                   D1.determinant(), roots);
-  // The real root whose degenerate conic is the best-conditioned real line pair.
   double best_score = 0.0;
-  Eigen::Vector3d ea = Eigen::Vector3d::Zero(), eb = Eigen::Vector3d::Zero();
-  double sa = 0, sb = 0;
   for (int k = 0; k < nr; ++k) {
     const Eigen::Matrix3d D0 = D1 + roots[k] * D2;
     const detail::SymmetricEigen<3> es = detail::symmetric_eigen<3>(D0);
@@ -152,37 +147,40 @@ std::vector<Pose> p3p(const Eigen::Matrix3d& X, const Eigen::Matrix3d& Uin) {
     if (sep < 1.0) continue;
     if (score > best_score) {
       best_score = score;
-      ea = es.vectors.col(ia);
-      eb = es.vectors.col(ib);
-      sa = ev[ia];
-      sb = ev[ib];
+      lp.ea = es.vectors.col(ia);
+      lp.eb = es.vectors.col(ib);
+      lp.sa = ev[ia];
+      lp.sb = ev[ib];
     }
   }
-  if (!(best_score > 0)) return out;
+  return best_score > 0;
+}
 
-  // Pair with the largest distance fixes the scale.
-  const Eigen::Matrix3d* Ms = &M12;
-  double as = a12;
-  if (a13 >= as) {
-    Ms = &M13;
-    as = a13;
+// The positive depths on the lines of the pair: on each line (a plane nrm^T L = 0) the
+// restricted conic is a binary quadratic (two directions), and the pair with the largest
+// distance fixes the scale.
+std::vector<Eigen::Vector3d> depths_on_lines(const Rigidity& g, const LinePair& lp) {
+  const Eigen::Matrix3d* Ms = &g.M12;
+  double as = g.a12;
+  if (g.a13 >= as) {
+    Ms = &g.M13;
+    as = g.a13;
   }
-  if (a23 >= as) {
-    Ms = &M23;
-    as = a23;
+  if (g.a23 >= as) {
+    Ms = &g.M23;
+    as = g.a23;
   }
-
-  const double s = std::sqrt(-sb / sa);
+  const double s = std::sqrt(-lp.sb / lp.sa);
   std::vector<Eigen::Vector3d> depths;
   for (int sign = -1; sign <= 1; sign += 2) {
-    const Eigen::Vector3d nrm = (ea + sign * s * eb).normalized();
+    const Eigen::Vector3d nrm = (lp.ea + sign * s * lp.eb).normalized();
     // orthonormal basis of the plane nrm^T L = 0
     Eigen::Vector3d v1 = std::abs(nrm[0]) < 0.9 ? Eigen::Vector3d::UnitX() : Eigen::Vector3d::UnitY();
     v1 = (v1 - nrm.dot(v1) * nrm).normalized();
     const Eigen::Vector3d v2 = nrm.cross(v1);
     Eigen::Matrix<double, 3, 2> V;
     V << v1, v2;
-    Eigen::Matrix2d C1 = V.transpose() * D1 * V, C2 = V.transpose() * D2 * V;
+    Eigen::Matrix2d C1 = V.transpose() * g.D1 * V, C2 = V.transpose() * g.D2 * V;
     const Eigen::Matrix2d C = C1.norm() >= C2.norm() ? C1 : C2;
     const double c00 = C(0, 0), c01 = 0.5 * (C(0, 1) + C(1, 0)), c11 = C(1, 1);
     double disc = c01 * c01 - c00 * c11;
@@ -215,27 +213,58 @@ std::vector<Pose> p3p(const Eigen::Matrix3d& X, const Eigen::Matrix3d& Uin) {
       if (disc == 0) break;
     }
   }
+  return depths;
+}
 
-  for (Eigen::Vector3d L : depths) {
-    // Gauss-Newton on the three rigidity equations.
-    auto residual = [&](const Eigen::Vector3d& l) {
-      return Eigen::Vector3d(l[0] * l[0] - 2 * b12 * l[0] * l[1] + l[1] * l[1] - a12,
-                             l[0] * l[0] - 2 * b13 * l[0] * l[2] + l[2] * l[2] - a13,
-                             l[1] * l[1] - 2 * b23 * l[1] * l[2] + l[2] * l[2] - a23);
-    };
-    Eigen::Vector3d F = residual(L);
-    for (int it = 0; it < 12 && F.norm() > 1e-16 * amax; ++it) {
-      Eigen::Matrix3d J;
-      J << 2 * L[0] - 2 * b12 * L[1], 2 * L[1] - 2 * b12 * L[0], 0, 2 * L[0] - 2 * b13 * L[2], 0,
-          2 * L[2] - 2 * b13 * L[0], 0, 2 * L[1] - 2 * b23 * L[2], 2 * L[2] - 2 * b23 * L[1];
-      const Eigen::Vector3d Ln = L - J.partialPivLu().solve(F);
-      if (!Ln.allFinite()) break;
-      const Eigen::Vector3d Fn = residual(Ln);
-      if (!(Fn.norm() < F.norm())) break;
-      L = Ln;
-      F = Fn;
-    }
-    if (!(L.minCoeff() > 0) || F.norm() > 1e-6 * amax) continue;
+// Gauss-Newton on the three rigidity equations from L; false unless it ends at positive
+// depths that solve them.
+bool polish_depths(const Rigidity& g, Eigen::Vector3d& L) {
+  Eigen::Vector3d F = g.residual(L);
+  for (int it = 0; it < 12 && F.norm() > 1e-16 * g.amax; ++it) {
+    Eigen::Matrix3d J;
+    J << 2 * L[0] - 2 * g.b12 * L[1], 2 * L[1] - 2 * g.b12 * L[0], 0, 2 * L[0] - 2 * g.b13 * L[2], 0,
+        2 * L[2] - 2 * g.b13 * L[0], 0, 2 * L[1] - 2 * g.b23 * L[2], 2 * L[2] - 2 * g.b23 * L[1];
+    const Eigen::Vector3d Ln = L - J.partialPivLu().solve(F);
+    if (!Ln.allFinite()) break;
+    const Eigen::Vector3d Fn = g.residual(Ln);
+    if (!(Fn.norm() < F.norm())) break;
+    L = Ln;
+    F = Fn;
+  }
+  return L.minCoeff() > 0 && !(F.norm() > 1e-6 * g.amax);
+}
+
+}  // namespace
+
+std::vector<Pose> p3p(const Eigen::Matrix3d& X, const Eigen::Matrix3d& Uin) {
+  std::vector<Pose> out;
+  Eigen::Matrix3d U = Uin;
+  for (int i = 0; i < 3; ++i) {
+    const double nn = U.col(i).norm();
+    if (!(nn > 0) || !std::isfinite(nn)) return out;
+    U.col(i) /= nn;
+  }
+  Rigidity g;
+  g.b12 = U.col(0).dot(U.col(1));
+  g.b13 = U.col(0).dot(U.col(2));
+  g.b23 = U.col(1).dot(U.col(2));
+  g.a12 = (X.col(0) - X.col(1)).squaredNorm();
+  g.a13 = (X.col(0) - X.col(2)).squaredNorm();
+  g.a23 = (X.col(1) - X.col(2)).squaredNorm();
+  g.amax = std::max({g.a12, g.a13, g.a23});
+  if (!(g.amax > 0) || std::min({g.a12, g.a13, g.a23}) < 1e-20 * g.amax) return out;
+  // collinear world points: no unique pose
+  if ((X.col(1) - X.col(0)).cross(X.col(2) - X.col(0)).squaredNorm() < 1e-20 * g.amax * g.amax) return out;
+  g.M12 = pair_matrix(0, 1, g.b12);
+  g.M13 = pair_matrix(0, 2, g.b13);
+  g.M23 = pair_matrix(1, 2, g.b23);
+  g.D1 = g.a23 * g.M12 - g.a12 * g.M23;
+  g.D2 = g.a23 * g.M13 - g.a13 * g.M23;
+
+  LinePair lp;
+  if (!line_pair(g.D1, g.D2, lp)) return out;
+  for (Eigen::Vector3d L : depths_on_lines(g, lp)) {
+    if (!polish_depths(g, L)) continue;
     bool dup = false;
     Pose pose;
     Eigen::Matrix3d P;
