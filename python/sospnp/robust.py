@@ -90,7 +90,19 @@ def refine_pose(points3d: ArrayLike, points2d: ArrayLike, camera: Camera | dict 
     return _core.refine_lm(X, x, cam._native, Rm, tv, loss, scale, iters, w)
 
 
-class RefinedResult:
+class _PoseResult:
+    """What the robust results share: the pose ``R``, ``t``, ``q`` (world to camera), the
+    ``certificate`` (:class:`PnPResult`) of its certified solve, and the data solved on (for
+    ``covariance``)."""
+
+    R: NDArray[np.float64]
+    t: NDArray[np.float64]
+    q: NDArray[np.float64]
+    certificate: PnPResult
+    _data: tuple[Any, ...]
+
+
+class RefinedResult(_PoseResult):
     """A :class:`PnPResult` refined by LM on reprojection error.
 
     ``R``, ``t``, ``q`` are the refined pose; ``reprojection_rms`` its RMS error (pixels, over
@@ -103,9 +115,6 @@ class RefinedResult:
     ``cost``, ``solutions``, ...) are those of the object-space optimum, available unchanged
     (and as ``certificate``, the :class:`PnPResult`)."""
 
-    R: NDArray[np.float64]
-    t: NDArray[np.float64]
-    q: NDArray[np.float64]
     reprojection_rms: float
     initial_rms: float
     lm_iterations: int
@@ -114,8 +123,6 @@ class RefinedResult:
     refined: bool
     n_used: int
     n_skipped: int
-    certificate: PnPResult
-    _data: tuple[Any, ...]
 
     def __init__(self, certificate: PnPResult, refined: Any, points3d: np.ndarray,
                  points2d: np.ndarray, camera: Optional[Camera],
@@ -218,7 +225,7 @@ class RefinedResult:
                 f"reprojection_rms={self.reprojection_rms:.6g})")
 
 
-class RansacResult:
+class RansacResult(_PoseResult):
     """Result of :func:`estimate_pose_ransac`.
 
     ``R``, ``t``, ``q``: the pose; ``inliers`` (bool, n), ``n_inliers``; ``certificate``: the
@@ -235,9 +242,6 @@ class RansacResult:
     no point is an inlier, and ``best_support`` (the inlier count of the best model found, also
     set on success) tells how close it came."""
 
-    R: NDArray[np.float64]
-    t: NDArray[np.float64]
-    q: NDArray[np.float64]
     inliers: NDArray[np.bool_]
     n_inliers: int
     iterations: int
@@ -249,8 +253,6 @@ class RansacResult:
     reason: str
     min_inliers: int
     best_support: int
-    certificate: PnPResult
-    _data: tuple[Any, ...]
     certified: bool
     lower_bound: float
     gap: float

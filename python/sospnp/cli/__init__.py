@@ -53,24 +53,23 @@ METHODS = ["auto", "relaxation", "slices", "lasserre"]
 DIST_LENGTHS = (4, 5, 8, 12, 14)
 
 
-def _positive_int(text: str) -> int:
+def _int_at_least(text: str, minimum: int, expected: str, rule: str) -> int:
+    """The integer `text`, at least `minimum`; else argparse's error, saying what was expected."""
     try:
         v = int(text)
     except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a positive integer, got {text!r}") from None
-    if v < 1:
-        raise argparse.ArgumentTypeError(f"must be >= 1, got {v}")
+        raise argparse.ArgumentTypeError(f"expected {expected}, got {text!r}") from None
+    if v < minimum:
+        raise argparse.ArgumentTypeError(f"must be {rule}, got {v}")
     return v
+
+
+def _positive_int(text: str) -> int:
+    return _int_at_least(text, 1, "a positive integer", ">= 1")
 
 
 def _threads(text: str) -> int:
-    try:
-        v = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected an integer, got {text!r}") from None
-    if v < 0:
-        raise argparse.ArgumentTypeError(f"must be >= 0 (0: all cores), got {v}")
-    return v
+    return _int_at_least(text, 0, "an integer", ">= 0 (0: all cores)")
 
 
 def _positive_float(text: str) -> float:
