@@ -4,6 +4,7 @@
 #include <Eigen/Geometry>
 #include <cmath>
 #include <limits>
+#include <utility>
 
 #include "sospnp/generalized.h"
 #include "sospnp/gp3p.h"
@@ -23,8 +24,15 @@ Eigen::MatrixXd gather(const M& A, const std::vector<int>& idx) {
   return out;
 }
 
-bool finite_pose(const Eigen::Matrix3d& R, const Eigen::Vector3d& t) {
-  return R.allFinite() && t.allFinite();
+// The pose of a solve's or a refinement's result r, if finite (else false, pose unchanged);
+// the whole result into *out when asked.
+template <class Result>
+bool take_pose(Result r, Pose& pose, Result* out = nullptr) {
+  if (!(r.R.allFinite() && r.t.allFinite())) return false;
+  pose.R = r.R;
+  pose.t = r.t;
+  if (out) *out = std::move(r);
+  return true;
 }
 
 }  // namespace
@@ -52,20 +60,11 @@ bool CentralEstimator::solve(const std::vector<int>& idx, const SolveOptions& op
                              PnPResult* out) const {
   if (idx.size() < 3) return false;
   const Eigen::Matrix3Xd Xs = gather(X_, idx), Us = gather(U_, idx);
-  PnPResult r = solve_pnp(Xs, Us, Eigen::VectorXd(), opt);
-  if (!finite_pose(r.R, r.t)) return false;
-  pose.R = r.R;
-  pose.t = r.t;
-  if (out) *out = std::move(r);
-  return true;
+  return take_pose(solve_pnp(Xs, Us, Eigen::VectorXd(), opt), pose, out);
 }
 
 bool CentralEstimator::refine(const std::vector<int>& idx, const RefineOptions& opt, Pose& pose) const {
-  const RefineResult rr = refine_pose_lm(gather(X_, idx), gather(obs_, idx), camera_, pose.R, pose.t, opt);
-  if (!finite_pose(rr.R, rr.t)) return false;
-  pose.R = rr.R;
-  pose.t = rr.t;
-  return true;
+  return take_pose(refine_pose_lm(gather(X_, idx), gather(obs_, idx), camera_, pose.R, pose.t, opt), pose);
 }
 
 double CentralEstimator::rms(const std::vector<int>& idx, const Pose& p) const {
@@ -110,23 +109,14 @@ bool RigEstimator::solve(const std::vector<int>& idx, const SolveOptions& opt, P
                          PnPResult* out) const {
   if (idx.size() < 3) return false;
   const Eigen::Matrix3Xd Xs = gather(X_, idx), Us = gather(U_, idx), Cs = gather(C_, idx);
-  PnPResult r = solve_generalized_pnp(Xs, Us, Cs, Eigen::VectorXd(), opt);
-  if (!finite_pose(r.R, r.t)) return false;
-  pose.R = r.R;
-  pose.t = r.t;
-  if (out) *out = std::move(r);
-  return true;
+  return take_pose(solve_generalized_pnp(Xs, Us, Cs, Eigen::VectorXd(), opt), pose, out);
 }
 
 bool RigEstimator::refine(const std::vector<int>& idx, const RefineOptions& opt, Pose& pose) const {
   Eigen::VectorXi K(static_cast<Eigen::Index>(idx.size()));
   for (size_t k = 0; k < idx.size(); ++k) K[static_cast<Eigen::Index>(k)] = cam_[idx[k]];
-  const RefineResult rr =
-      refine_generalized_pose_lm(gather(X_, idx), gather(obs_, idx), K, rig_, pose.R, pose.t, opt);
-  if (!finite_pose(rr.R, rr.t)) return false;
-  pose.R = rr.R;
-  pose.t = rr.t;
-  return true;
+  return take_pose(
+      refine_generalized_pose_lm(gather(X_, idx), gather(obs_, idx), K, rig_, pose.R, pose.t, opt), pose);
 }
 
 double RigEstimator::rms(const std::vector<int>& idx, const Pose& p) const {

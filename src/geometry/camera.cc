@@ -7,7 +7,9 @@
 #include <cmath>
 #include <cstdint>
 #include <cstring>
+#include <iterator>
 #include <limits>
+#include <utility>
 
 #include "simd/dispatch.h"
 #include "sospnp/errors.h"
@@ -913,33 +915,28 @@ bool ext_in_domain(const Camera& c, const Eigen::Vector3d& P) {
   return P.allFinite() && P[2] > 0 && ext_image(c, P).allFinite();
 }
 
+// Every model with its name: Camera::make's argument, model_name's result.
+constexpr std::pair<CameraModel, const char*> kModelNames[] = {
+    {CameraModel::kPinhole, "pinhole"}, {CameraModel::kOpenCV, "opencv"},
+    {CameraModel::kFisheye, "fisheye"}, {CameraModel::kThinPrismFisheye, "thin_prism_fisheye"},
+    {CameraModel::kFov, "fov"},         {CameraModel::kDivision, "division"},
+    {CameraModel::kEucm, "eucm"},       {CameraModel::kRadTanThinPrismFisheye, "rad_tan_thin_prism_fisheye"},
+    {CameraModel::kBearing, "bearing"},
+};
+
 }  // namespace
 
 Camera Camera::make(const std::string& model, double fx, double fy, double cx, double cy, double skew,
                     const std::vector<double>& dist) {
   Camera c;
-  if (model == "pinhole")
-    c.model = CameraModel::kPinhole;
-  else if (model == "opencv")
-    c.model = CameraModel::kOpenCV;
-  else if (model == "fisheye")
-    c.model = CameraModel::kFisheye;
-  else if (model == "thin_prism_fisheye")
-    c.model = CameraModel::kThinPrismFisheye;
-  else if (model == "fov")
-    c.model = CameraModel::kFov;
-  else if (model == "division")
-    c.model = CameraModel::kDivision;
-  else if (model == "eucm")
-    c.model = CameraModel::kEucm;
-  else if (model == "rad_tan_thin_prism_fisheye")
-    c.model = CameraModel::kRadTanThinPrismFisheye;
-  else if (model == "bearing")
-    return bearing();
-  else
+  const auto* named = std::find_if(std::begin(kModelNames), std::end(kModelNames),
+                                   [&](const auto& e) { return model == e.second; });
+  if (named == std::end(kModelNames))
     throw InvalidInput("camera: unknown model '" + model +
                        "' (expected 'pinhole', 'opencv', 'fisheye', 'thin_prism_fisheye', 'fov', "
                        "'division', 'eucm', 'rad_tan_thin_prism_fisheye' or 'bearing')");
+  if (named->first == CameraModel::kBearing) return bearing();
+  c.model = named->first;
   c.fx = fx;
   c.fy = fy;
   c.cx = cx;
@@ -1081,17 +1078,8 @@ void Camera::validate() const {
 }
 
 std::string Camera::model_name() const {
-  switch (model) {
-    case CameraModel::kPinhole: return "pinhole";
-    case CameraModel::kOpenCV: return "opencv";
-    case CameraModel::kFisheye: return "fisheye";
-    case CameraModel::kThinPrismFisheye: return "thin_prism_fisheye";
-    case CameraModel::kFov: return "fov";
-    case CameraModel::kDivision: return "division";
-    case CameraModel::kEucm: return "eucm";
-    case CameraModel::kRadTanThinPrismFisheye: return "rad_tan_thin_prism_fisheye";
-    case CameraModel::kBearing: return "bearing";
-  }
+  for (const auto& e : kModelNames)
+    if (e.first == model) return e.second;
   return "unknown";
 }
 

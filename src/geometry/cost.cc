@@ -26,11 +26,6 @@
 namespace sospnp::detail {
 
 namespace {
-// Unit vector along b without overflow or underflow in |b|^2 (b != 0).
-Eigen::Vector3d unit(const Eigen::Vector3d& b) {
-  const double m = b.cwiseAbs().maxCoeff();
-  return (b / m).normalized();
-}
 
 constexpr int kLanes = 8;   // partial sums per accumulator (one AVX-512 register of doubles)
 constexpr int kChunk = 64;  // points per pass of build_cost's structure-of-arrays scratch
@@ -516,6 +511,85 @@ Cost build_cost(const Eigen::Ref<const Eigen::Matrix3Xd>& points,
   return build_cost(points, bearings, weights, nullptr);
 }
 
+namespace {
+
+// The sums M = sum alpha beta^T of build_cost over every point (and the rig's sums into rays),
+// chunk by chunk; values_checked false if the kernel met a suspect value.
+Eigen::Matrix<double, 7, 10> cost_sums(const Eigen::Ref<const Eigen::Matrix3Xd>& points,
+                                       const Eigen::Ref<const Eigen::Matrix3Xd>& bearings,
+                                       const Eigen::Ref<const Eigen::VectorXd>& weights, double wmax,
+                                       const Eigen::Vector3d& origin, RayOrigins* rays,
+                                       bool& values_checked) {
+  static constexpr int kSym[6][2] = {{0, 0}, {0, 1}, {0, 2}, {1, 1}, {1, 2}, {2, 2}};
+  const int n = static_cast<int>(points.cols());
+  const bool weighted = weights.size() == n;
+  Eigen::Matrix<double, 7, 10> M;
+  alignas(64) CostSums acc = {};
+  CostChunk chunk;
+  // The chunks the kernel cannot read in place (columns not packed, the last partial one) are
+  // copied here first; its unused columns stay readable (zero).
+  Eigen::Matrix<double, 3, kChunk> Xc = Eigen::Matrix<double, 3, kChunk>::Zero();
+  Eigen::Matrix<double, 3, kChunk> Uc = Eigen::Matrix<double, 3, kChunk>::Zero();
+  Eigen::Matrix<double, kChunk, 1> Wc = Eigen::Matrix<double, kChunk, 1>::Zero();
+  alignas(64) kernels::RaySums racc = {};
+  Eigen::Matrix<double, 3, kChunk> Oc;  // origins' copy (rays): zero past the chunk's points
+  const bool packed = points.outerStride() == 3 && bearings.outerStride() == 3;
+  const double* w_all = weighted ? weights.data() : nullptr;
+  for (int i0 = 0; i0 < n; i0 += kChunk) {
+    const int m = std::min(kChunk, n - i0);
+    const double* X = points.col(i0).data();
+    const double* U = bearings.col(i0).data();
+    const double* W = weighted ? w_all + i0 : nullptr;
+    if (!packed || m < kChunk) {
+      Xc.leftCols(m) = points.middleCols(i0, m);
+      Uc.leftCols(m) = bearings.middleCols(i0, m);
+      X = Xc.data();
+      U = Uc.data();
+      if (weighted) {
+        Wc.head(m) = weights.segment(i0, m);
+        W = Wc.data();
+      }
+    }
+    int suspect = 0;
+    const int odd = kernels::fill_cost_chunk(X, U, W, wmax, m, origin.data(), chunk, &suspect);
+    if (suspect > 0) values_checked = false;
+    if (odd > 0) {
+      // Bearings of extreme length (|b|^2 would overflow or underflow): u by unit().
+      for (int k = 0; k < m; ++k) {
+        if (!(chunk.w[k] > 0)) continue;
+        const Eigen::Vector3d b = bearings.col(i0 + k);
+        const double bb = b[0] * b[0] + b[1] * b[1] + b[2] * b[2];  // as the kernel
+        if (bb >= kNormLo && bb <= kNormHi) continue;
+        const Eigen::Vector3d u = unit(b);
+        for (int a = 0; a < 6; ++a) chunk.alpha[a][k] = chunk.w[k] * u[kSym[a][0]] * u[kSym[a][1]];
+      }
+    }
+    kernels::accumulate_cost_chunk(chunk, weighted, acc);
+    if (rays) {  // the rig's sums on the chunk's final alpha, w and beta
+      // The chunk's blocks of kLanes with points in them (past them every term is 0).
+      const int nk = (m + kLanes - 1) / kLanes * kLanes;
+      const double* O = rays->data + rays->stride * i0;
+      if (rays->stride != 3 || m < kChunk) {
+        for (int k = 0; k < nk; ++k)
+          for (int a = 0; a < 3; ++a) Oc(a, k) = k < m ? O[rays->stride * k + a] : 0.0;
+        O = Oc.data();
+      }
+      kernels::accumulate_rays(chunk, O, rays->ref, nk, racc);
+    }
+  }
+  for (int a = 0; a < 7; ++a)
+    for (int j = 0; j < 10; ++j) M(a, j) = lane_sum(acc[a][j]);
+  if (rays) {
+    for (int a = 0; a < 6; ++a) rays->sums[a] = M(a, 9);
+    rays->sums[6] = M(6, 9);
+    for (int j = 0; j < 13; ++j) rays->sums[7 + j] = lane_sum(racc[j]);
+    rays->finite = lane_sum(racc[13]) == 0;
+  }
+  return M;
+}
+
+}  // namespace
+
 Cost build_cost(const Eigen::Ref<const Eigen::Matrix3Xd>& points,
                 const Eigen::Ref<const Eigen::Matrix3Xd>& bearings,
                 const Eigen::Ref<const Eigen::VectorXd>& weights, RayOrigins* rays) {
@@ -541,72 +615,9 @@ Cost build_cost(const Eigen::Ref<const Eigen::Matrix3Xd>& points,
   // bearing b as given): a third of the flops of forming the 9 x 9 and 3 x 9 sums directly. One
   // pass over the points, in chunks: alpha and beta of kChunk points into a structure-of-arrays
   // scratch (on the stack), then the 70 sums over it, kLanes partial sums each (vectorised).
-  static constexpr int kSym[6][2] = {{0, 0}, {0, 1}, {0, 2}, {1, 1}, {1, 2}, {2, 2}};
   static constexpr int kIdx[3][3] = {{0, 1, 2}, {1, 3, 4}, {2, 4, 5}};
-  Eigen::Matrix<double, 7, 10> M;
-  {
-    alignas(64) CostSums acc = {};
-    CostChunk chunk;
-    // The chunks the kernel cannot read in place (columns not packed, the last partial one) are
-    // copied here first; its unused columns stay readable (zero).
-    Eigen::Matrix<double, 3, kChunk> Xc = Eigen::Matrix<double, 3, kChunk>::Zero();
-    Eigen::Matrix<double, 3, kChunk> Uc = Eigen::Matrix<double, 3, kChunk>::Zero();
-    Eigen::Matrix<double, kChunk, 1> Wc = Eigen::Matrix<double, kChunk, 1>::Zero();
-    alignas(64) kernels::RaySums racc = {};
-    Eigen::Matrix<double, 3, kChunk> Oc;  // origins' copy (rays): zero past the chunk's points
-    const bool packed = points.outerStride() == 3 && bearings.outerStride() == 3;
-    const double* w_all = weighted ? weights.data() : nullptr;
-    for (int i0 = 0; i0 < n; i0 += kChunk) {
-      const int m = std::min(kChunk, n - i0);
-      const double* X = points.col(i0).data();
-      const double* U = bearings.col(i0).data();
-      const double* W = weighted ? w_all + i0 : nullptr;
-      if (!packed || m < kChunk) {
-        Xc.leftCols(m) = points.middleCols(i0, m);
-        Uc.leftCols(m) = bearings.middleCols(i0, m);
-        X = Xc.data();
-        U = Uc.data();
-        if (weighted) {
-          Wc.head(m) = weights.segment(i0, m);
-          W = Wc.data();
-        }
-      }
-      int suspect = 0;
-      const int odd = kernels::fill_cost_chunk(X, U, W, wmax, m, origin.data(), chunk, &suspect);
-      if (suspect > 0) cost.values_checked = false;
-      if (odd > 0) {
-        // Bearings of extreme length (|b|^2 would overflow or underflow): u by unit().
-        for (int k = 0; k < m; ++k) {
-          if (!(chunk.w[k] > 0)) continue;
-          const Eigen::Vector3d b = bearings.col(i0 + k);
-          const double bb = b[0] * b[0] + b[1] * b[1] + b[2] * b[2];  // as the kernel
-          if (bb >= kNormLo && bb <= kNormHi) continue;
-          const Eigen::Vector3d u = unit(b);
-          for (int a = 0; a < 6; ++a) chunk.alpha[a][k] = chunk.w[k] * u[kSym[a][0]] * u[kSym[a][1]];
-        }
-      }
-      kernels::accumulate_cost_chunk(chunk, weighted, acc);
-      if (rays) {  // the rig's sums on the chunk's final alpha, w and beta
-        // The chunk's blocks of kLanes with points in them (past them every term is 0).
-        const int nk = (m + kLanes - 1) / kLanes * kLanes;
-        const double* O = rays->data + rays->stride * i0;
-        if (rays->stride != 3 || m < kChunk) {
-          for (int k = 0; k < nk; ++k)
-            for (int a = 0; a < 3; ++a) Oc(a, k) = k < m ? O[rays->stride * k + a] : 0.0;
-          O = Oc.data();
-        }
-        kernels::accumulate_rays(chunk, O, rays->ref, nk, racc);
-      }
-    }
-    for (int a = 0; a < 7; ++a)
-      for (int j = 0; j < 10; ++j) M(a, j) = lane_sum(acc[a][j]);
-    if (rays) {
-      for (int a = 0; a < 6; ++a) rays->sums[a] = M(a, 9);
-      rays->sums[6] = M(6, 9);
-      for (int j = 0; j < 13; ++j) rays->sums[7 + j] = lane_sum(racc[j]);
-      rays->finite = lane_sum(racc[13]) == 0;
-    }
-  }
+  const Eigen::Matrix<double, 7, 10> M =
+      cost_sums(points, bearings, weights, wmax, origin, rays, cost.values_checked);
   const double sum_w = M(6, 9);
   const Eigen::Vector3d sum_p = M.block<1, 3>(6, 6).transpose();
   Eigen::Matrix3d sum_pp, Qs;

@@ -88,4 +88,11 @@ double eq1_cost(const Cost& cost, const Eigen::Matrix3d& R, const Eigen::Vector3
 // set are those of the depth). u_i: the bearing (any length), X_i: the world point (input units).
 Eigen::Matrix4d depth_form(const Cost& cost, const Eigen::Vector3d& point, const Eigen::Vector3d& bearing);
 
+// Unit vector along b without overflow or underflow in |b|^2 (b != 0): both costs' bearings of
+// extreme length.
+inline Eigen::Vector3d unit(const Eigen::Vector3d& b) {
+  const double m = b.cwiseAbs().maxCoeff();
+  return (b / m).normalized();
+}
+
 }  // namespace sospnp::detail

@@ -35,10 +35,6 @@
 namespace sospnp::detail {
 
 namespace {
-Eigen::Vector3d unit(const Eigen::Vector3d& b) {
-  const double m = b.cwiseAbs().maxCoeff();
-  return (b / m).normalized();
-}
 constexpr int kSquares[4] = {0, 4, 7, 9};  // q_a^2 in v(q) (gram.h): h^T v(q) = |q|^2
 constexpr int kLanes = 8;
 // max |v_a| in this range (|v|^2 within [1e-280, 3e280]): Q x = x - v (v^T x) / |v|^2 for the
@@ -311,6 +307,22 @@ int generalized_eq1_kernel(Cols X, Cols U, Cols O, const double* W, int n, const
 #endif
   return eq1_base(X, U, O, W, n, R, o, ts, r, out, count);
 }
+// True if each of the first n origins that counts (weight > 0, or no weights) equals ref: the
+// first that differs ends the scan (for a rig, one of the first few).
+bool one_centre(const Eigen::Ref<const Eigen::Matrix3Xd>& origins,
+                const Eigen::Ref<const Eigen::VectorXd>& weights, int n, const Eigen::Vector3d& ref) {
+  const bool weighted = weights.size() == n;
+  const double* O = origins.data();
+  const Eigen::Index so = origins.outerStride();
+  const double r0 = ref[0], r1 = ref[1], r2 = ref[2];
+  for (int i = 0; i < n; ++i) {
+    const double* Oi = O + so * i;
+    const bool counts = !weighted || weights[i] > 0;
+    if (counts && !((Oi[0] == r0) & (Oi[1] == r1) & (Oi[2] == r2))) return false;
+  }
+  return true;
+}
+
 }  // namespace
 
 GeneralizedCost build_generalized_cost(const Eigen::Ref<const Eigen::Matrix3Xd>& points,
@@ -324,21 +336,12 @@ GeneralizedCost build_generalized_cost(const Eigen::Ref<const Eigen::Matrix3Xd>&
   int first = 0;  // the same first point that counts as build_cost's
   while (weighted && first + 1 < n && !(weights[first] > 0)) ++first;
   gc.ray_origin = origins.col(first);
-  // Central or not: the first counted origin that differs from the reference ends the scan
-  // (for a rig, one of the first few); when none differs (one centre), the values' check of the
-  // origins (v - v is 0 exactly iff v is finite) and the central cost, bit for bit. Else
-  // build_cost's pass makes the rig's sums and checks the values of the origins.
+  // Central or not: when no counted origin differs from the reference (one centre), the values'
+  // check of the origins (v - v is 0 exactly iff v is finite) and the central cost, bit for
+  // bit. Else build_cost's pass makes the rig's sums and checks the values of the origins.
   const double* O = origins.data();
   const Eigen::Index so = origins.outerStride();
-  const double r0 = gc.ray_origin[0], r1 = gc.ray_origin[1], r2 = gc.ray_origin[2];
-  int differs = 0;
-  while (differs < n) {
-    const double* Oi = O + so * differs;
-    const bool counts = !weighted || weights[differs] > 0;
-    if (counts && !((Oi[0] == r0) & (Oi[1] == r1) & (Oi[2] == r2))) break;
-    ++differs;
-  }
-  gc.central = differs == n;
+  gc.central = one_centre(origins, weights, n, gc.ray_origin);
   if (gc.central) {
     gc.cost = build_cost(points, bearings, weights);
     double fin = 0;

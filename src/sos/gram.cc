@@ -116,32 +116,24 @@ template struct FormBasis<3>;
 const Eigen::Matrix<double, 9, 10>& rotation_from_quadratics() {
   // v = (ww, wx, wy, wz, xx, xy, xz, yy, yz, zz)
   static const Eigen::Matrix<double, 9, 10> L = [] {
-    Eigen::Matrix<double, 9, 10> m = Eigen::Matrix<double, 9, 10>::Zero();
-    enum { ww, wx, wy, wz, xx, xy, xz, yy, yz, zz };
-    m(0, ww) = 1;
-    m(0, xx) = 1;
-    m(0, yy) = -1;
-    m(0, zz) = -1;  // R00
-    m(1, xy) = 2;
-    m(1, wz) = -2;  // R01
-    m(2, xz) = 2;
-    m(2, wy) = 2;  // R02
-    m(3, xy) = 2;
-    m(3, wz) = 2;  // R10
-    m(4, ww) = 1;
-    m(4, xx) = -1;
-    m(4, yy) = 1;
-    m(4, zz) = -1;  // R11
-    m(5, yz) = 2;
-    m(5, wx) = -2;  // R12
-    m(6, xz) = 2;
-    m(6, wy) = -2;  // R20
-    m(7, yz) = 2;
-    m(7, wx) = 2;  // R21
-    m(8, ww) = 1;
-    m(8, xx) = -1;
-    m(8, yy) = -1;
-    m(8, zz) = 1;  // R22
+    // Row-major vec R(q) for unit q = (w, x, y, z): each entry a quadratic form in q, on the
+    // columns of v above.
+    // clang-format off
+    static constexpr double kRows[9][10] = {
+    //   ww  wx  wy  wz  xx  xy  xz  yy  yz  zz
+        { 1,  0,  0,  0,  1,  0,  0, -1,  0, -1},  // R00
+        { 0,  0,  0, -2,  0,  2,  0,  0,  0,  0},  // R01
+        { 0,  0,  2,  0,  0,  0,  2,  0,  0,  0},  // R02
+        { 0,  0,  0,  2,  0,  2,  0,  0,  0,  0},  // R10
+        { 1,  0,  0,  0, -1,  0,  0,  1,  0, -1},  // R11
+        { 0, -2,  0,  0,  0,  0,  0,  0,  2,  0},  // R12
+        { 0,  0, -2,  0,  0,  0,  2,  0,  0,  0},  // R20
+        { 0,  2,  0,  0,  0,  0,  0,  0,  2,  0},  // R21
+        { 1,  0,  0,  0, -1,  0,  0, -1,  0,  1}}; // R22
+    // clang-format on
+    Eigen::Matrix<double, 9, 10> m;
+    for (int r = 0; r < 9; ++r)
+      for (int c = 0; c < 10; ++c) m(r, c) = kRows[r][c];
     return m;
   }();
   return L;
