@@ -1,6 +1,7 @@
 // The face search of face_certificate.h (the slices' certificate): see the header for the method.
 #include "sos/face_certificate.h"
 
+#include <algorithm>
 #include <array>
 #include <cmath>
 #include <limits>
@@ -43,21 +44,12 @@ inline double tr2(const small::Mat<5>& Y, const Term& e, const Term& f) {
   return 2.0 * (Y(a, d) * Y(b, c) + Y(a, c) * Y(b, d));
 }
 
-}  // namespace face_detail
-
-ProjectionCertificate<3> certify_on_face(const QuarticForm<3>& p, const Eigen::Vector3d& s1, double f,
-                                         Eigen::Vector3d& mu, int max_steps) {
-  using Basis = FormBasis<3>;
-  using MatQ = Eigen::Matrix<double, 6, 6>;
-  using Mat5 = small::Mat<5>;
-  using face_detail::kFree;
-  const Basis& basis = Basis::get();
+// Closed-form start in s' (certify_minimum's G' - f K, in the frame T), the e_00 row moved to
+// (0a, 0b): its lower 5 x 5 block.
+inline small::Mat<5> start_block(const QuarticForm<3>& p, const Eigen::Matrix<double, 6, 6>& T, double f) {
+  const FormBasis<3>& basis = FormBasis<3>::get();
   const auto& qi = basis.quad_index;
-
-  // The frame of certify_minimum (certificate.h): a Gram matrix B' in s is W B' W^T in q.
-  const MatQ T = householder_frame<3>(s1);
-  // Closed-form start in s' (certify_minimum's G' - f K), the e_00 row moved to (0a, 0b).
-  MatQ B, P;
+  Eigen::Matrix<double, 6, 6> B, P;
   small::mul<6>(p.G, T, P);  // P = G T, then B = T^T P (symmetric)
   for (int j = 0; j < 6; ++j)
     for (int i = 0; i <= j; ++i) B(i, j) = B(j, i) = T.col(i).dot(P.col(j));
@@ -68,7 +60,81 @@ ProjectionCertificate<3> certify_on_face(const QuarticForm<3>& p, const Eigen::V
   B(qi[1][1], qi[2][2]) += f;
   B(qi[2][2], qi[1][1]) += f;
   move_first_row<3>(B);
-  const Mat5 B5 = B.bottomRightCorner<5, 5>();
+  return B.bottomRightCorner<5, 5>();
+}
+
+// Gershgorin's lower bound of lambda_min(Z): min_i Z_ii - sum_{j != i} |Z_ij|.
+inline double gershgorin_lower(const small::Mat<5>& Z) {
+  double t = std::numeric_limits<double>::infinity();
+  for (int i = 0; i < 5; ++i) {
+    double r = 0;
+    for (int j = 0; j < 5; ++j)
+      if (j != i) r += std::abs(Z(i, j));
+    t = std::min(t, Z(i, i) - r);
+  }
+  return t;
+}
+
+// Gradient g and Hessian H of phi = -kappa t - log det Z in (mu, t), Y = Z^-1.
+inline void barrier_derivatives(const small::Mat<5>& Y, double kappa, Eigen::Vector4d& g,
+                                Eigen::Matrix4d& H) {
+  for (int j = 0; j < 3; ++j) {
+    double gj = 0, hjt = 0;
+    for (const auto& e : kFree[j]) {
+      gj += e.v * tr1(Y, e);
+      // tr(Y^2 S_e)
+      const double y2 = Y.col(e.r).dot(Y.col(e.c));
+      hjt += e.v * (e.r == e.c ? 1.0 : 2.0) * y2;
+    }
+    g[j] = -gj;
+    H(j, 3) = H(3, j) = -hjt;
+    for (int k = j; k < 3; ++k) {
+      double h = 0;
+      for (const auto& e : kFree[j])
+        for (const auto& d : kFree[k]) h += e.v * d.v * tr2(Y, e, d);
+      H(j, k) = H(k, j) = h;
+    }
+  }
+  g[3] = Y.trace() - kappa;
+  H(3, 3) = Y.squaredNorm();
+}
+
+// The certificate in q from the face point Z (positive definite, proven by a Cholesky factor of
+// Z - target I).
+inline ProjectionCertificate<3> certificate_in_q(const QuarticForm<3>& p, double f,
+                                                 const Eigen::Matrix<double, 6, 6>& T,
+                                                 const small::Mat<5>& Z) {
+  const FormBasis<3>& basis = FormBasis<3>::get();
+  Eigen::Matrix<double, 6, 6> B;
+  // Back to q: B = W [0 0; 0 Z] W^T with W = H T H^-1; only W's last five columns meet Z.
+  // The proof that B is PSD is the Cholesky factorisation above: it succeeded for Z - target I,
+  // so Z >= (target - its rounding, about 1e-15 scale) I > 0, and W Z W^T is PSD by congruence.
+  // The computed product differs from it by at most gamma |Wc| |Z| |Wc|^T entrywise (Higham,
+  // "Accuracy and Stability of Numerical Algorithms", s. 3.5; gamma <= 2 gamma_5 ~ 1.1e-15 for
+  // two products of inner size 5), whose spectral norm is at most ||Wc||_F^2 ||Z||_F: with
+  // gamma taken as 1e-14, tau = 1e-14 ||Wc||_F^2 ||Z||_F bounds lambda_min(B) from below, and
+  // bound_from_gram does the rest (no second factorisation in q).
+  const auto hd = basis.H.diagonal();
+  Eigen::Matrix<double, 6, 5> Wc, R;
+  for (int j = 0; j < 5; ++j)
+    for (int i = 0; i < 6; ++i) Wc(i, j) = hd[i] * T(i, j + 1) / hd[j + 1];
+  R.noalias() = Wc.lazyProduct(Z);
+  for (int j = 0; j < 6; ++j)
+    for (int i = 0; i <= j; ++i) B(i, j) = B(j, i) = R.row(i).dot(Wc.row(j));
+  const double tau = 1e-14 * Wc.squaredNorm() * Z.norm();
+  return bound_from_gram<3>(p, f, B, tau);
+}
+
+}  // namespace face_detail
+
+ProjectionCertificate<3> certify_on_face(const QuarticForm<3>& p, const Eigen::Vector3d& s1, double f,
+                                         Eigen::Vector3d& mu, int max_steps) {
+  using MatQ = Eigen::Matrix<double, 6, 6>;
+  using Mat5 = small::Mat<5>;
+
+  // The frame of certify_minimum (certificate.h): a Gram matrix B' in s is W B' W^T in q.
+  const MatQ T = householder_frame<3>(s1);
+  const Mat5 B5 = face_detail::start_block(p, T, f);
 
   double scale = 0;
   for (int i = 0; i < 5; ++i) scale = std::max(scale, std::abs(B5(i, i)));
@@ -88,14 +154,7 @@ ProjectionCertificate<3> certify_on_face(const QuarticForm<3>& p, const Eigen::V
   if (!found) {
     // Start below a Gershgorin bound of lambda_min(B5(mu)), so B5(mu) - t I is positive definite.
     build(mu, 0.0, Z);
-    t = std::numeric_limits<double>::infinity();
-    for (int i = 0; i < 5; ++i) {
-      double r = 0;
-      for (int j = 0; j < 5; ++j)
-        if (j != i) r += std::abs(Z(i, j));
-      t = std::min(t, Z(i, i) - r);
-    }
-    t -= 1e-3 * scale;
+    t = face_detail::gershgorin_lower(Z) - 1e-3 * scale;
     build(mu, t, Z);
     double kappa = -1;
     if (small::cholesky<5>(Z, L)) {
@@ -103,28 +162,9 @@ ProjectionCertificate<3> certify_on_face(const QuarticForm<3>& p, const Eigen::V
         small::lower_inverse<5>(L, Li);
         small::inverse_from_linv<5>(Li, Y);
         if (kappa < 0) kappa = Y.trace();  // central in t at the start
-        // Gradient and Hessian of phi = -kappa t - log det Z in (mu, t).
         Eigen::Vector4d g;
         Eigen::Matrix4d H;
-        for (int j = 0; j < 3; ++j) {
-          double gj = 0, hjt = 0;
-          for (const auto& e : kFree[j]) {
-            gj += e.v * face_detail::tr1(Y, e);
-            // tr(Y^2 S_e)
-            const double y2 = Y.col(e.r).dot(Y.col(e.c));
-            hjt += e.v * (e.r == e.c ? 1.0 : 2.0) * y2;
-          }
-          g[j] = -gj;
-          H(j, 3) = H(3, j) = -hjt;
-          for (int k = j; k < 3; ++k) {
-            double h = 0;
-            for (const auto& e : kFree[j])
-              for (const auto& d : kFree[k]) h += e.v * d.v * face_detail::tr2(Y, e, d);
-            H(j, k) = H(k, j) = h;
-          }
-        }
-        g[3] = Y.trace() - kappa;
-        H(3, 3) = Y.squaredNorm();
+        face_detail::barrier_derivatives(Y, kappa, g, H);
         small::Chol<4> Lh;
         if (!small::cholesky<4>(H, Lh)) break;
         small::Vec<4> dx;
@@ -159,23 +199,7 @@ ProjectionCertificate<3> certify_on_face(const QuarticForm<3>& p, const Eigen::V
   }
   if (!found) return {};
   build(mu, 0.0, Z);
-  // Back to q: B = W [0 0; 0 Z] W^T with W = H T H^-1; only W's last five columns meet Z.
-  // The proof that B is PSD is the Cholesky factorisation above: it succeeded for Z - target I,
-  // so Z >= (target - its rounding, about 1e-15 scale) I > 0, and W Z W^T is PSD by congruence.
-  // The computed product differs from it by at most gamma |Wc| |Z| |Wc|^T entrywise (Higham,
-  // "Accuracy and Stability of Numerical Algorithms", s. 3.5; gamma <= 2 gamma_5 ~ 1.1e-15 for
-  // two products of inner size 5), whose spectral norm is at most ||Wc||_F^2 ||Z||_F: with
-  // gamma taken as 1e-14, tau = 1e-14 ||Wc||_F^2 ||Z||_F bounds lambda_min(B) from below, and
-  // bound_from_gram does the rest (no second factorisation in q).
-  const auto hd = basis.H.diagonal();
-  Eigen::Matrix<double, 6, 5> Wc, R;
-  for (int j = 0; j < 5; ++j)
-    for (int i = 0; i < 6; ++i) Wc(i, j) = hd[i] * T(i, j + 1) / hd[j + 1];
-  R.noalias() = Wc.lazyProduct(Z);
-  for (int j = 0; j < 6; ++j)
-    for (int i = 0; i <= j; ++i) B(i, j) = B(j, i) = R.row(i).dot(Wc.row(j));
-  const double tau = 1e-14 * Wc.squaredNorm() * Z.norm();
-  return bound_from_gram<3>(p, f, B, tau);
+  return face_detail::certificate_in_q(p, f, T, Z);
 }
 
 }  // namespace sospnp::detail

@@ -194,6 +194,47 @@ struct CertificateStop {
   }
 };
 
+// Algorithm 1 in the moment form (the primal of the image form: X the Gram matrix of p4 - gamma,
+// S the moments), into out.
+void solve_moment_form(const Quartic4& p4, const SdpOptions& options, const CertifyTarget* target,
+                       RelaxationOutput& out) {
+  const Basis4& basis = Basis4::get();
+  const MomentTemplate& t = moment_template();
+  MomentProblem prob = t.p;
+  const auto c = p4.coefficients();
+  for (int k = 0; k < 34; ++k) {
+    const int a = t.monomial[k];
+    prob.b[k] = -(c[a] - basis.h[a] * c[0]);
+  }
+  SdpSolver<10, 34, 4> solver(prob);
+  Eigen::Matrix<double, 34, 1> y0;
+  for (int k = 0; k < 34; ++k) {
+    // E[q^a] on S^3 from the centre matrix: any (i, j) with v_i v_j = q^a.
+    const int a = t.monomial[k];
+    double m = 0;
+    for (int i = 0; i < 10 && m == 0; ++i)
+      for (int j = 0; j < 10; ++j)
+        if (basis.product[i][j] == a) {
+          m = basis.centre(i, j);
+          break;
+        }
+    y0[k] = m;
+  }
+  const Mat10 X0 = p4.G + basis.H;
+  SdpSolution<10, 34> sol;
+  if (target) {
+    sol = solver.solve(X0, y0, options, CertificateStop<34>{p4, *target, false, out.minima, c[0]});
+  } else {
+    sol = solver.solve(X0, y0, options);
+  }
+  out.gram = sol.X;
+  out.gamma = c[0] - sol.X(0, 0);
+  out.moments = sol.S;
+  out.iterations = sol.iterations;
+  out.status = sol.status;
+  out.stopped_early = sol.stopped_early;
+}
+
 }  // namespace
 
 RelaxationOutput solve_relaxation(const Quartic4& p4, const SdpOptions& options, Formulation formulation,
@@ -252,40 +293,7 @@ RelaxationOutput solve_relaxation(const Quartic4& p4, const SdpOptions& options,
     out.stopped_early = sol.stopped_early;
     if (attempt.result.ok) return certified_by_projection();
   } else {
-    const MomentTemplate& t = moment_template();
-    MomentProblem prob = t.p;
-    const auto c = p4.coefficients();
-    for (int k = 0; k < 34; ++k) {
-      const int a = t.monomial[k];
-      prob.b[k] = -(c[a] - basis.h[a] * c[0]);
-    }
-    SdpSolver<10, 34, 4> solver(prob);
-    Eigen::Matrix<double, 34, 1> y0;
-    for (int k = 0; k < 34; ++k) {
-      // E[q^a] on S^3 from the centre matrix: any (i, j) with v_i v_j = q^a.
-      const int a = t.monomial[k];
-      double m = 0;
-      for (int i = 0; i < 10 && m == 0; ++i)
-        for (int j = 0; j < 10; ++j)
-          if (basis.product[i][j] == a) {
-            m = basis.centre(i, j);
-            break;
-          }
-      y0[k] = m;
-    }
-    const Mat10 X0 = p4.G + basis.H;
-    SdpSolution<10, 34> sol;
-    if (target) {
-      sol = solver.solve(X0, y0, options, CertificateStop<34>{p4, *target, false, out.minima, c[0]});
-    } else {
-      sol = solver.solve(X0, y0, options);
-    }
-    out.gram = sol.X;
-    out.gamma = c[0] - sol.X(0, 0);
-    out.moments = sol.S;
-    out.iterations = sol.iterations;
-    out.status = sol.status;
-    out.stopped_early = sol.stopped_early;
+    solve_moment_form(p4, options, target, out);
   }
   out.lower_bound = rigorous_lower_bound(p4, out.gamma, out.gram);
   return out;
