@@ -76,12 +76,14 @@ add_library(sospnp STATIC
   src/geometry/p3p.cc
   src/geometry/gp3p.cc
   src/geometry/generalized_cost.cc
+  src/geometry/line_cost.cc
   src/geometry/rig.cc
   src/stages.cc
   src/status.cc
   src/solve_pnp.cc
   src/batch.cc
   src/solve_generalized_pnp.cc
+  src/solve_pnpl.cc
   src/estimation/ransac.cc
   src/estimation/lo_ransac.cc
   src/estimation/estimators.cc
@@ -110,7 +112,8 @@ if(SOSPNP_BUILD_PYTHON)
   execute_process(COMMAND "${Python_EXECUTABLE}" -m nanobind --cmake_dir
                   OUTPUT_VARIABLE nanobind_ROOT OUTPUT_STRIP_TRAILING_WHITESPACE)
   find_package(nanobind CONFIG REQUIRED)
-  nanobind_add_module(_core NB_STATIC python/bindings/solve.cc python/bindings/robust.cc python/bindings/rigs.cc)
+  nanobind_add_module(_core NB_STATIC python/bindings/solve.cc python/bindings/robust.cc python/bindings/rigs.cc
+                     python/bindings/pnpl.cc)
   target_link_libraries(_core PRIVATE sospnp)
   target_include_directories(_core PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/src)
   install(TARGETS _core LIBRARY DESTINATION sospnp)
@@ -146,7 +149,7 @@ endif()
 if(SOSPNP_BUILD_TESTS)
   enable_testing()
   foreach(_test test_core sos/test_slices sos/test_lasserre sos/test_certificate test_generalized sos/test_wedges
-          sos/test_twin_certificate linalg/test_symmetric_eigen test_lm parallel/test_interrupt)
+          sos/test_twin_certificate linalg/test_symmetric_eigen test_lm parallel/test_interrupt test_line_cost)
     get_filename_component(_name ${_test} NAME)
     add_executable(${_name} tests/cpp/${_test}.cc)
     target_link_libraries(${_name} PRIVATE sospnp)
@@ -167,6 +170,7 @@ if(SOSPNP_BUILD_TESTS)
   add_test(NAME test_symmetric_eigen COMMAND test_symmetric_eigen)
   add_test(NAME test_lm COMMAND test_lm)
   add_test(NAME test_interrupt COMMAND test_interrupt)
+  add_test(NAME test_line_cost COMMAND test_line_cost)
   add_executable(test_camera tests/cpp/test_camera.cc)  # undistortion: round trips, SIMD copies, folds
   target_link_libraries(test_camera PRIVATE sospnp)
   target_include_directories(test_camera PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/src ${CMAKE_CURRENT_SOURCE_DIR}/tests/cpp)

@@ -195,15 +195,9 @@ InFrontStage in_front_bound(const CostStage& cs, const std::vector<Eigen::Matrix
                             const Eigen::Ref<const Eigen::Matrix3Xd>& bearings,
                             const Eigen::Ref<const Eigen::VectorXd>& weights, const Ranking& ranking,
                             const SolveOptions& options) {
-  InFrontStage out;
-  out.ran = true;
+  // The depth of point i shifts along its unit bearing u_i; Eq. (1)'s translation block is
+  // sum_i w_i (I - u_i u_i^T).
   const int n = static_cast<int>(depths.size());
-  std::vector<Eigen::Vector4d> front;
-  for (const Solution& s : ranking.solutions)
-    if (s.n_positive_depth == n) front.push_back(s.q);
-  // The translation left free (docs/in_front.md): Eq. (1) = units (p4 + s'^T M s'), s' = (t -
-  // T(R)) / scale in normalised units, M = scale^2 sum_i w_i (I - u_i u_i^T) / units; the depth
-  // of point i in normalised units is q^T M_i q + u_i^T s' (u_i the unit bearing).
   const bool weighted = weights.size() == bearings.cols();
   Eigen::Matrix3d Q = Eigen::Matrix3d::Zero();
   std::vector<Eigen::Vector3d> shifts;
@@ -215,8 +209,23 @@ InFrontStage in_front_bound(const CostStage& cs, const std::vector<Eigen::Matrix
     const double w = weighted ? weights[i] : 1.0;
     if (w > 0) Q += w * (Eigen::Matrix3d::Identity() - u * u.transpose());
   }
+  return in_front_bound(cs, depths, shifts, Q, ranking, options);
+}
+
+InFrontStage in_front_bound(const CostStage& cs, const std::vector<Eigen::Matrix4d>& depths,
+                            const std::vector<Eigen::Vector3d>& shifts, const Eigen::Matrix3d& Q_sum,
+                            const Ranking& ranking, const SolveOptions& options) {
+  InFrontStage out;
+  out.ran = true;
+  const int n = static_cast<int>(depths.size());
+  std::vector<Eigen::Vector4d> front;
+  for (const Solution& s : ranking.solutions)
+    if (s.n_positive_depth == n) front.push_back(s.q);
+  // The translation left free (docs/in_front.md): Eq. (1) = units (p4 + s'^T M s'), s' = (t -
+  // T(R)) / scale in normalised units, M = scale^2 Q_sum / units; the depth of point i in
+  // normalised units is q^T M_i q + shifts_i^T s'.
   const double s = cs.cost.scale;
-  const Eigen::Matrix3d M_tt = (s * s / cs.units) * Q;
+  const Eigen::Matrix3d M_tt = (s * s / cs.units) * Q_sum;
   DepthBoundOptions dopt;
   dopt.max_constraints = options.max_depth_constraints;
   dopt.max_wedges = options.max_wedges;

@@ -162,6 +162,13 @@ InFrontStage in_front_bound(const CostStage& cs, const std::vector<Eigen::Matrix
                             const Eigen::Ref<const Eigen::VectorXd>& weights, const Ranking& ranking,
                             const SolveOptions& options);
 
+// The same with the depths' translation coefficients given (shifts: unit vectors, depth i =
+// scale (q^T M_i q + shifts_i^T s')) and Eq. (1)'s translation block Q_sum (input units: E(R, t)
+// = E(R, T(R)) + (t - T)^T Q_sum (t - T)); for residual blocks other than bearings' (lines).
+InFrontStage in_front_bound(const CostStage& cs, const std::vector<Eigen::Matrix4d>& depths,
+                            const std::vector<Eigen::Vector3d>& shifts, const Eigen::Matrix3d& Q_sum,
+                            const Ranking& ranking, const SolveOptions& options);
+
 // Sets min_depth and depth_near_zero of a found pose (pose.R, pose.t set); origins: the rays'
 // centres (3 x n), or 3 x 0 for one camera at the origin.
 void mark_depth_near_zero(const Eigen::Ref<const Eigen::Matrix3Xd>& points3d,

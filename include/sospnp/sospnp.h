@@ -5,6 +5,7 @@
 #include "sospnp/camera.h"
 #include "sospnp/errors.h"
 #include "sospnp/p3p.h"
+#include "sospnp/pnpl.h"
 #include "sospnp/ransac.h"
 #include "sospnp/refine.h"
 #include "sospnp/solve_pnp.h"

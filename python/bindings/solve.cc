@@ -13,8 +13,8 @@
 #include <initializer_list>
 #include <utility>
 
-#include "interruptible.h"
 #include "batch_arrays.h"
+#include "interruptible.h"
 #include "numpy_out.h"
 #include "parse.h"
 #include "sospnp/sospnp.h"
@@ -208,7 +208,8 @@ nb::class_<T>& def_pose(nb::class_<T>& c) {
 }  // namespace
 
 void bind_robust(nb::module_& m);
-void bind_rig(nb::module_& m);  // rigs.cc
+void bind_rig(nb::module_& m);   // rigs.cc
+void bind_pnpl(nb::module_& m);  // pnpl.cc
 
 NB_MODULE(_core, m) {
   m.doc() = "sospnp native core (use the sospnp package, not this module, directly)";
@@ -363,4 +364,5 @@ NB_MODULE(_core, m) {
       "iterations, status code, factor to input units).");
   bind_robust(m);
   bind_rig(m);
+  bind_pnpl(m);
 }

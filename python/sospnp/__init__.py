@@ -19,7 +19,11 @@ from ._core import PnPResult, Solution
 from ._validation import (
     as_camera_matrix,
     check_camera,
+    check_line_weights,
+    check_lines3d,
     check_observations,
+    check_pnpl_observations,
+    check_pnpl_points3d,
     check_points3d,
     check_refine_loss,
     check_weights,
@@ -68,6 +72,7 @@ __all__ = [
     "estimate_generalized_pose_ransac",
     "refine_generalized_pose",
     "generalized_pose_covariance",
+    "solve_pnpl",
     "__version__",
 ]
 
@@ -243,3 +248,57 @@ def solve_pnp(
         camera_obj = Camera("bearing") if cam is None else Camera.from_K(cam)
     ref = _core.refine_lm(X, obs, camera_obj._native, res.R, res.t, loss, loss_scale, 100, w)
     return RefinedResult(res, ref, X, obs, camera_obj, w)
+
+
+def solve_pnpl(
+    points3d: ArrayLike,
+    points2d: Optional[ArrayLike] = None,
+    lines3d: Optional[ArrayLike] = None,
+    lines2d: Optional[ArrayLike] = None,
+    K: Optional[ArrayLike] = None,
+    *,
+    camera: Union[Camera, dict, None] = None,
+    bearings: Optional[ArrayLike] = None,
+    line_normals: Optional[ArrayLike] = None,
+    weights: Optional[ArrayLike] = None,
+    line_weights: Optional[ArrayLike] = None,
+    options: Optional[SolveOptions] = None,
+    method: str = "auto",
+    n_slices: int = 100,
+    num_threads: Optional[int] = None,
+    fast_certificate: bool = True,
+) -> PnPResult:
+    """Globally optimal, certified pose from points and lines (PnPL; docs/lines.md).
+
+    The cost adds to Eq. (1)'s points a plane residual for each of two points of every 3D line:
+    ``sum_i w_i |(I - u_i u_i^T)(R X_i + t)|^2 + sum_j v_j sum_k (n_j . (R P_jk + t))^2``, n_j
+    the unit normal of the plane through the camera centre and image line j.
+
+    * ``points3d`` (n, 3) with ``points2d`` (n, 2) pixels; n may be 0 (arrays of shape (0, 3),
+      (0, 2));
+    * ``lines3d`` (m, 2, 3): two distinct points of each 3D line (the ends of a segment), with
+      ``lines2d`` (m, 2, 2): two distinct pixels of its image line (any sub-segment: only the
+      image line matters); m may be 0;
+    * through ``K`` (3, 3) or ``camera`` (any :class:`Camera` model: pixels become bearings by
+      its ``to_bearings``; the bearing camera takes (n, 3) and (m, 2, 3) bearings), or with
+      ``bearings`` (n, 3) and ``line_normals`` (m, 3) in place of pixels and a camera;
+    * ``weights`` (n,) and ``line_weights`` (m,): non-negative, default all ones.
+
+    Options as :func:`solve_pnp` (``options`` or the keywords). Returns a :class:`PnPResult`
+    whose fields mean what they mean for :func:`solve_pnp`, except that "in front" counts the
+    points along their bearings and the lines' points by their depth z together
+    (``n_points = n + 2 m``). Inputs that leave the pose free give ``status == "degenerate"``:
+    n + m < 3, the projectors' sum singular (all normals in one plane, e.g. lines all parallel),
+    or, with no points, lines all parallel or all through one point. Without lines the result
+    is :func:`solve_pnp`'s.
+
+    Raises ValueError or TypeError naming the offending argument on invalid input.
+    """
+    opts = native_options(options, method, n_slices, num_threads, fast_certificate)
+    X = check_pnpl_points3d(points3d)
+    L = check_lines3d(lines3d)
+    n, m = X.shape[0], L.shape[0]
+    obs, lobs, cam = check_pnpl_observations(points2d, lines2d, K, camera, bearings,
+                                             line_normals, n, m)
+    return _core.solve_pnpl(X, obs, L, lobs, cam, check_weights(weights, n),
+                            check_line_weights(line_weights, m), opts)

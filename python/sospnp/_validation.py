@@ -318,3 +318,79 @@ def check_camera_index(camera_index, n: int, k: int) -> np.ndarray:
     if n and (a.min() < 0 or a.max() >= k):
         raise ValueError(f"camera_index: entries must be in 0..{k - 1}, got {a.min()}..{a.max()}")
     return np.ascontiguousarray(a, dtype=np.int32)
+
+
+# ---- points and lines (solve_pnpl) ---------------------------------------------------------
+
+def check_pnpl_points3d(points3d) -> np.ndarray:
+    """(n, 3) world points, n >= 0 (lines may carry the pose; values checked in C++)."""
+    return rows(points3d, "points3d", 3)
+
+
+def check_lines3d(lines3d) -> np.ndarray:
+    """(m, 2, 3): two distinct 3D points of each line, m >= 0 (values checked in C++)."""
+    if lines3d is None:
+        raise ValueError("lines3d: expected an (m, 2, 3) array of two points per 3D line "
+                         "(m may be 0)")
+    a = _real_array(lines3d, "lines3d")
+    if a.ndim != 3 or a.shape[1:] != (2, 3):
+        raise ValueError(f"lines3d: expected shape (m, 2, 3), got {a.shape}")
+    return np.ascontiguousarray(a, dtype=np.float64)
+
+
+def check_lines2d(lines2d, dim: int, m: int) -> np.ndarray:
+    """(m, 2, dim): the two end pixels (dim 2; bearings for the bearing camera, dim 3) of the
+    image segment of each 3D line (any two distinct points of its image line)."""
+    a = _real_array(lines2d, "lines2d")
+    if a.ndim != 3 or a.shape[1:] != (2, dim):
+        raise ValueError(f"lines2d: expected shape (m, 2, {dim}), got {a.shape}")
+    if a.shape[0] != m:
+        raise ValueError(f"lines2d: expected {m} segments (one per 3D line), got {a.shape[0]}")
+    return np.ascontiguousarray(a, dtype=np.float64)
+
+
+def check_line_normals(line_normals, m: int) -> np.ndarray:
+    """(m, 3): normals of the planes through the camera centre and each image line."""
+    a = rows(line_normals, "line_normals", 3)
+    if a.shape[0] != m:
+        raise ValueError(f"line_normals: expected {m} rows (one per 3D line), got {a.shape[0]}")
+    return a
+
+
+def check_line_weights(line_weights, m: int):
+    """None, or (m,) weights of the lines (values: finite and >= 0, checked in C++)."""
+    if line_weights is None:
+        return None
+    return as_vector(line_weights, "line_weights", m)
+
+
+def check_pnpl_observations(points2d, lines2d, K, camera, bearings, line_normals, n: int,
+                            m: int) -> tuple:
+    """The observations of solve_pnpl, exactly one of: points2d and lines2d with K or camera,
+    or bearings and line_normals -> (observations, line observations, CameraNative or None)."""
+    from .camera import Camera
+
+    if bearings is not None or line_normals is not None:
+        if points2d is not None or lines2d is not None or K is not None or camera is not None:
+            raise ValueError("bearings: give bearings and line_normals alone, or points2d and "
+                             "lines2d with K or camera, not both")
+        if bearings is None or line_normals is None:
+            name = "bearings" if bearings is None else "line_normals"
+            raise ValueError(f"{name}: bearings and line_normals go together")
+        return (check_observations(bearings, "bearings", 3, n),
+                check_line_normals(line_normals, m), None)
+    if points2d is None or lines2d is None:
+        name = "points2d" if points2d is None else "lines2d"
+        raise ValueError(f"{name}: give points2d and lines2d with K or camera, or bearings and "
+                         "line_normals ((n, 2) and (m, 2, 2) arrays; n or m may be 0)")
+    if camera is not None:
+        if K is not None:
+            raise ValueError("camera: give camera or K, not both")
+        cam = check_camera(camera)
+    elif K is not None:
+        cam = Camera.from_K(as_camera_matrix(K, "K"))
+    else:
+        raise ValueError("K: a 3x3 camera matrix (or camera=) is required with points2d")
+    dim = cam.observation_dim
+    return (check_observations(points2d, "points2d", dim, n), check_lines2d(lines2d, dim, m),
+            cam._native)

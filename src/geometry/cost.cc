@@ -516,23 +516,18 @@ Cost build_cost(const Eigen::Ref<const Eigen::Matrix3Xd>& points,
   return build_cost(points, bearings, weights, nullptr);
 }
 
-Cost build_cost(const Eigen::Ref<const Eigen::Matrix3Xd>& points,
-                const Eigen::Ref<const Eigen::Matrix3Xd>& bearings,
-                const Eigen::Ref<const Eigen::VectorXd>& weights, RayOrigins* rays) {
-  Cost cost;
-  const int n = static_cast<int>(points.cols());
-  cost.n = n;
-  const bool weighted = weights.size() == n;
-  // Weights enter relative to the largest one (no overflow for any scale); the factor goes
-  // into trace_norm below, so costs stay in input units.
-  const double wmax = weighted ? weights.maxCoeff() : 1.0;
-  // Shift by the first point: exact, and it removes any large offset before the sums.
-  // (The first point that counts: a zero-weight point contributes nothing, whatever its
-  // coordinates, even huge ones whose squares would overflow.)
-  int first = 0;
-  while (weighted && first + 1 < n && !(weights[first] > 0)) ++first;
-  const Eigen::Vector3d origin = points.col(first);
+namespace {
+static constexpr int kSym[6][2] = {{0, 0}, {0, 1}, {0, 2}, {1, 1}, {1, 2}, {2, 2}};
+static constexpr int kIdx[3][3] = {{0, 1, 2}, {1, 3, 4}, {2, 4, 5}};
 
+// The pass over the points: M = sum alpha beta^T (below), weights w' = w / wmax, points shifted
+// by origin; clears cost.values_checked where it saw a bad value.
+Eigen::Matrix<double, 7, 10> point_moments(const Eigen::Ref<const Eigen::Matrix3Xd>& points,
+                                           const Eigen::Ref<const Eigen::Matrix3Xd>& bearings,
+                                           const Eigen::Ref<const Eigen::VectorXd>& weights, double wmax,
+                                           const Eigen::Vector3d& origin, RayOrigins* rays, Cost& cost) {
+  const int n = static_cast<int>(points.cols());
+  const bool weighted = weights.size() == n;
   // With Q = I - u u^T and z = u (x) p:  sum w Q = (sum w) I - sum w u u^T,
   // (sum w Q C)_{a, 3c+k} = [a == c] (sum w p)_k - sum w u_a u_c p_k,
   // sum w Q (x) p p^T = I (x) (sum w p p^T) - sum w (u u^T) (x) (p p^T).
@@ -541,90 +536,117 @@ Cost build_cost(const Eigen::Ref<const Eigen::Matrix3Xd>& points,
   // bearing b as given): a third of the flops of forming the 9 x 9 and 3 x 9 sums directly. One
   // pass over the points, in chunks: alpha and beta of kChunk points into a structure-of-arrays
   // scratch (on the stack), then the 70 sums over it, kLanes partial sums each (vectorised).
-  static constexpr int kSym[6][2] = {{0, 0}, {0, 1}, {0, 2}, {1, 1}, {1, 2}, {2, 2}};
-  static constexpr int kIdx[3][3] = {{0, 1, 2}, {1, 3, 4}, {2, 4, 5}};
   Eigen::Matrix<double, 7, 10> M;
-  {
-    alignas(64) CostSums acc = {};
-    CostChunk chunk;
-    // The chunks the kernel cannot read in place (columns not packed, the last partial one) are
-    // copied here first; its unused columns stay readable (zero).
-    Eigen::Matrix<double, 3, kChunk> Xc = Eigen::Matrix<double, 3, kChunk>::Zero();
-    Eigen::Matrix<double, 3, kChunk> Uc = Eigen::Matrix<double, 3, kChunk>::Zero();
-    Eigen::Matrix<double, kChunk, 1> Wc = Eigen::Matrix<double, kChunk, 1>::Zero();
-    alignas(64) kernels::RaySums racc = {};
-    Eigen::Matrix<double, 3, kChunk> Oc;  // origins' copy (rays): zero past the chunk's points
-    const bool packed = points.outerStride() == 3 && bearings.outerStride() == 3;
-    const double* w_all = weighted ? weights.data() : nullptr;
-    for (int i0 = 0; i0 < n; i0 += kChunk) {
-      const int m = std::min(kChunk, n - i0);
-      const double* X = points.col(i0).data();
-      const double* U = bearings.col(i0).data();
-      const double* W = weighted ? w_all + i0 : nullptr;
-      if (!packed || m < kChunk) {
-        Xc.leftCols(m) = points.middleCols(i0, m);
-        Uc.leftCols(m) = bearings.middleCols(i0, m);
-        X = Xc.data();
-        U = Uc.data();
-        if (weighted) {
-          Wc.head(m) = weights.segment(i0, m);
-          W = Wc.data();
-        }
-      }
-      int suspect = 0;
-      const int odd = kernels::fill_cost_chunk(X, U, W, wmax, m, origin.data(), chunk, &suspect);
-      if (suspect > 0) cost.values_checked = false;
-      if (odd > 0) {
-        // Bearings of extreme length (|b|^2 would overflow or underflow): u by unit().
-        for (int k = 0; k < m; ++k) {
-          if (!(chunk.w[k] > 0)) continue;
-          const Eigen::Vector3d b = bearings.col(i0 + k);
-          const double bb = b[0] * b[0] + b[1] * b[1] + b[2] * b[2];  // as the kernel
-          if (bb >= kNormLo && bb <= kNormHi) continue;
-          const Eigen::Vector3d u = unit(b);
-          for (int a = 0; a < 6; ++a) chunk.alpha[a][k] = chunk.w[k] * u[kSym[a][0]] * u[kSym[a][1]];
-        }
-      }
-      kernels::accumulate_cost_chunk(chunk, weighted, acc);
-      if (rays) {  // the rig's sums on the chunk's final alpha, w and beta
-        // The chunk's blocks of kLanes with points in them (past them every term is 0).
-        const int nk = (m + kLanes - 1) / kLanes * kLanes;
-        const double* O = rays->data + rays->stride * i0;
-        if (rays->stride != 3 || m < kChunk) {
-          for (int k = 0; k < nk; ++k)
-            for (int a = 0; a < 3; ++a) Oc(a, k) = k < m ? O[rays->stride * k + a] : 0.0;
-          O = Oc.data();
-        }
-        kernels::accumulate_rays(chunk, O, rays->ref, nk, racc);
+  alignas(64) CostSums acc = {};
+  CostChunk chunk;
+  // The chunks the kernel cannot read in place (columns not packed, the last partial one) are
+  // copied here first; its unused columns stay readable (zero).
+  Eigen::Matrix<double, 3, kChunk> Xc = Eigen::Matrix<double, 3, kChunk>::Zero();
+  Eigen::Matrix<double, 3, kChunk> Uc = Eigen::Matrix<double, 3, kChunk>::Zero();
+  Eigen::Matrix<double, kChunk, 1> Wc = Eigen::Matrix<double, kChunk, 1>::Zero();
+  alignas(64) kernels::RaySums racc = {};
+  Eigen::Matrix<double, 3, kChunk> Oc;  // origins' copy (rays): zero past the chunk's points
+  const bool packed = points.outerStride() == 3 && bearings.outerStride() == 3;
+  const double* w_all = weighted ? weights.data() : nullptr;
+  for (int i0 = 0; i0 < n; i0 += kChunk) {
+    const int m = std::min(kChunk, n - i0);
+    const double* X = points.col(i0).data();
+    const double* U = bearings.col(i0).data();
+    const double* W = weighted ? w_all + i0 : nullptr;
+    if (!packed || m < kChunk) {
+      Xc.leftCols(m) = points.middleCols(i0, m);
+      Uc.leftCols(m) = bearings.middleCols(i0, m);
+      X = Xc.data();
+      U = Uc.data();
+      if (weighted) {
+        Wc.head(m) = weights.segment(i0, m);
+        W = Wc.data();
       }
     }
-    for (int a = 0; a < 7; ++a)
-      for (int j = 0; j < 10; ++j) M(a, j) = lane_sum(acc[a][j]);
-    if (rays) {
-      for (int a = 0; a < 6; ++a) rays->sums[a] = M(a, 9);
-      rays->sums[6] = M(6, 9);
-      for (int j = 0; j < 13; ++j) rays->sums[7 + j] = lane_sum(racc[j]);
-      rays->finite = lane_sum(racc[13]) == 0;
+    int suspect = 0;
+    const int odd = kernels::fill_cost_chunk(X, U, W, wmax, m, origin.data(), chunk, &suspect);
+    if (suspect > 0) cost.values_checked = false;
+    if (odd > 0) {
+      // Bearings of extreme length (|b|^2 would overflow or underflow): u by unit().
+      for (int k = 0; k < m; ++k) {
+        if (!(chunk.w[k] > 0)) continue;
+        const Eigen::Vector3d b = bearings.col(i0 + k);
+        const double bb = b[0] * b[0] + b[1] * b[1] + b[2] * b[2];  // as the kernel
+        if (bb >= kNormLo && bb <= kNormHi) continue;
+        const Eigen::Vector3d u = unit(b);
+        for (int a = 0; a < 6; ++a) chunk.alpha[a][k] = chunk.w[k] * u[kSym[a][0]] * u[kSym[a][1]];
+      }
+    }
+    kernels::accumulate_cost_chunk(chunk, weighted, acc);
+    if (rays) {  // the rig's sums on the chunk's final alpha, w and beta
+      // The chunk's blocks of kLanes with points in them (past them every term is 0).
+      const int nk = (m + kLanes - 1) / kLanes * kLanes;
+      const double* O = rays->data + rays->stride * i0;
+      if (rays->stride != 3 || m < kChunk) {
+        for (int k = 0; k < nk; ++k)
+          for (int a = 0; a < 3; ++a) Oc(a, k) = k < m ? O[rays->stride * k + a] : 0.0;
+        O = Oc.data();
+      }
+      kernels::accumulate_rays(chunk, O, rays->ref, nk, racc);
     }
   }
-  const double sum_w = M(6, 9);
-  const Eigen::Vector3d sum_p = M.block<1, 3>(6, 6).transpose();
-  Eigen::Matrix3d sum_pp, Qs;
+  for (int a = 0; a < 7; ++a)
+    for (int j = 0; j < 10; ++j) M(a, j) = lane_sum(acc[a][j]);
+  if (rays) {
+    for (int a = 0; a < 6; ++a) rays->sums[a] = M(a, 9);
+    rays->sums[6] = M(6, 9);
+    for (int j = 0; j < 13; ++j) rays->sums[7 + j] = lane_sum(racc[j]);
+    rays->finite = lane_sum(racc[13]) == 0;
+  }
+  return M;
+}
+
+// The sums of the translation block, the cross terms and the 9 x 9 block, and the scatter's
+// moments, from the points' M and the rank-one blocks (null: none; added only when given, so
+// that build_cost's values are the same bits with or without this code path).
+struct BlockSums {
+  Eigen::Matrix3d Qs, sum_pp;
   Eigen::Matrix<double, 3, 9> QC;
   Eigen::Matrix<double, 9, 9> CQC;
+  Eigen::Vector3d sum_p;
+  double sum_w = 0;
+};
+BlockSums block_sums(const Eigen::Matrix<double, 7, 10>& M, const RankOneMoments* extra) {
+  BlockSums b;
+  b.sum_w = M(6, 9);
+  b.sum_p = M.block<1, 3>(6, 6).transpose();
   for (int a = 0; a < 3; ++a)
     for (int c = 0; c < 3; ++c) {
       const int ac = kIdx[a][c];
-      sum_pp(a, c) = M(6, ac);
-      Qs(a, c) = (a == c ? sum_w : 0.0) - M(ac, 9);
+      b.sum_pp(a, c) = M(6, ac);
+      b.Qs(a, c) = (a == c ? b.sum_w : 0.0) - M(ac, 9);
       for (int k = 0; k < 3; ++k) {
-        QC(a, 3 * c + k) = (a == c ? sum_p[k] : 0.0) - M(ac, 6 + k);
+        b.QC(a, 3 * c + k) = (a == c ? b.sum_p[k] : 0.0) - M(ac, 6 + k);
         for (int l = 0; l < 3; ++l)
-          CQC(3 * a + k, 3 * c + l) = (a == c ? M(6, kIdx[k][l]) : 0.0) - M(ac, kIdx[k][l]);
+          b.CQC(3 * a + k, 3 * c + l) = (a == c ? M(6, kIdx[k][l]) : 0.0) - M(ac, kIdx[k][l]);
       }
     }
-  const Eigen::Vector3d mean = sum_p / sum_w;
-  const Eigen::Matrix3d scatter = sum_pp / sum_w - mean * mean.transpose();
+  if (!extra) return b;
+  const auto& N = extra->N;
+  for (int a = 0; a < 3; ++a)
+    for (int c = 0; c < 3; ++c) {
+      const int ac = kIdx[a][c];
+      b.sum_pp(a, c) += extra->S(kIdx[a][c]);
+      b.Qs(a, c) += N(ac, 9);
+      for (int k = 0; k < 3; ++k) {
+        b.QC(a, 3 * c + k) += N(ac, 6 + k);
+        for (int l = 0; l < 3; ++l) b.CQC(3 * a + k, 3 * c + l) += N(ac, kIdx[k][l]);
+      }
+    }
+  b.sum_w += extra->S(9);
+  b.sum_p += extra->S.segment<3>(6).transpose();
+  return b;
+}
+
+// The finish of build_cost: scale, flags, t eliminated, P normalised, the quartic.
+void finish_cost(BlockSums& b, const Eigen::Vector3d& origin, double wmax, Cost& cost) {
+  const Eigen::Vector3d mean = b.sum_p / b.sum_w;
+  const Eigen::Matrix3d scatter = b.sum_pp / b.sum_w - mean * mean.transpose();
   const double s2 = scatter.trace();
   cost.scale = s2 > 0 ? std::sqrt(s2) : 1.0;
   cost.centroid = origin + mean;
@@ -635,18 +657,18 @@ Cost build_cost(const Eigen::Ref<const Eigen::Matrix3Xd>& points,
   cost.collinear = es_scatter.eigenvalues()[1] <= 1e-12 * smax;
   cost.plane_normal = es_scatter.eigenvectors().col(0);
 
-  Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> es_q(Qs, Eigen::EigenvaluesOnly);
+  Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> es_q(b.Qs, Eigen::EigenvaluesOnly);
   // Nearly parallel bearings make t (and P's rounding) blow up: treat cond(sum Q) > 1e10 as
   // degenerate.
-  cost.translation_determined = es_q.eigenvalues()[0] > 1e-10 * std::max(Qs.trace(), 1e-300);
+  cost.translation_determined = es_q.eigenvalues()[0] > 1e-10 * std::max(b.Qs.trace(), 1e-300);
 
   // Normalise: p' = p / s  =>  QC' = QC / s, CQC' = CQC / s^2.
   const double s = cost.scale;
-  QC /= s;
-  CQC /= s * s;
-  const Eigen::Matrix3d Qs_inv = Qs.inverse();
-  cost.A = Qs_inv * QC;
-  cost.P = CQC - QC.transpose().lazyProduct(cost.A);
+  b.QC /= s;
+  b.CQC /= s * s;
+  const Eigen::Matrix3d Qs_inv = b.Qs.inverse();
+  cost.A = Qs_inv * b.QC;
+  cost.P = b.CQC - b.QC.transpose().lazyProduct(cost.A);
   cost.P = 0.5 * (cost.P + cost.P.transpose()).eval();
   const double tr = cost.P.trace();
   cost.trace_norm = tr > 0 ? tr : 1.0;
@@ -657,6 +679,34 @@ Cost build_cost(const Eigen::Ref<const Eigen::Matrix3Xd>& points,
   // Fixed-size products coefficient by coefficient (Eigen would take its blocked GEMM here).
   const Eigen::Matrix<double, 9, 10> PL = cost.P.lazyProduct(L);
   cost.quartic.G = L.transpose().lazyProduct(PL);
+}
+}  // namespace
+
+Cost build_cost(const Eigen::Ref<const Eigen::Matrix3Xd>& points,
+                const Eigen::Ref<const Eigen::Matrix3Xd>& bearings,
+                const Eigen::Ref<const Eigen::VectorXd>& weights, RayOrigins* rays) {
+  const int n = static_cast<int>(points.cols());
+  const bool weighted = weights.size() == n;
+  // Weights enter relative to the largest one (no overflow for any scale); the factor goes
+  // into trace_norm below, so costs stay in input units.
+  const double wmax = weighted ? weights.maxCoeff() : 1.0;
+  // Shift by the first point: exact, and it removes any large offset before the sums.
+  // (The first point that counts: a zero-weight point contributes nothing, whatever its
+  // coordinates, even huge ones whose squares would overflow.)
+  int first = 0;
+  while (weighted && first + 1 < n && !(weights[first] > 0)) ++first;
+  return build_cost(points, bearings, weights, wmax, points.col(first), nullptr, rays);
+}
+
+Cost build_cost(const Eigen::Ref<const Eigen::Matrix3Xd>& points,
+                const Eigen::Ref<const Eigen::Matrix3Xd>& bearings,
+                const Eigen::Ref<const Eigen::VectorXd>& weights, double wmax, const Eigen::Vector3d& origin,
+                const RankOneMoments* extra, RayOrigins* rays) {
+  Cost cost;
+  cost.n = static_cast<int>(points.cols());
+  const Eigen::Matrix<double, 7, 10> M = point_moments(points, bearings, weights, wmax, origin, rays, cost);
+  BlockSums b = block_sums(M, extra);
+  finish_cost(b, origin, wmax, cost);
   return cost;
 }
 

@@ -75,6 +75,24 @@ Cost build_cost(const Eigen::Ref<const Eigen::Matrix3Xd>& points,
                 const Eigen::Ref<const Eigen::Matrix3Xd>& bearings,
                 const Eigen::Ref<const Eigen::VectorXd>& weights, RayOrigins* rays);
 
+// Rank-one residual blocks n^T (R p + t) (3D points on the planes of image lines,
+// geometry/line_cost.h) for build_cost's finish, as the points' moments (weights w' = w / wmax,
+// p = X - origin, n unit): N = sum w' sym(n n^T) beta^T with beta = (sym(p p^T), p, 1) (rows:
+// the 6 distinct entries 00 01 02 11 12 22 of n n^T), and S = sum w' beta^T, these points'
+// share of the scatter that sets the scale and the planar and collinear flags.
+struct RankOneMoments {
+  Eigen::Matrix<double, 6, 10> N = Eigen::Matrix<double, 6, 10>::Zero();
+  Eigen::Matrix<double, 1, 10> S = Eigen::Matrix<double, 1, 10>::Zero();
+};
+
+// build_cost with the shift and the weight scale given, and rank-one blocks (extra: null for
+// none) summed with the points' blocks before t is eliminated: sum Q, sum Q C, sum C^T Q C over
+// both kinds. The points may be none (3 x 0) when extra holds blocks.
+Cost build_cost(const Eigen::Ref<const Eigen::Matrix3Xd>& points,
+                const Eigen::Ref<const Eigen::Matrix3Xd>& bearings,
+                const Eigen::Ref<const Eigen::VectorXd>& weights, double wmax, const Eigen::Vector3d& origin,
+                const RankOneMoments* extra, RayOrigins* rays = nullptr);
+
 // Eq. (1) evaluated directly at (R, t) on centred points (accurate for tiny residuals); in the
 // same pass, the number of points in front of the camera (u_i^T (R p_i + t) > 0) when asked.
 double eq1_cost(const Cost& cost, const Eigen::Matrix3d& R, const Eigen::Vector3d& t,

@@ -23,6 +23,9 @@ C = np.zeros((N, 3))
 CAM_INDEX = np.zeros(N, dtype=np.int32)
 RIG = sospnp.Rig([sospnp.Camera.from_K(K)])
 R0, T0 = np.eye(3), np.array([0.1, 0.2, 0.3])
+LC = np.stack([XC[:4], XC[4:] + [0.3, -0.2, 0.5]], axis=1)  # 4 segments (camera frame)
+L3 = LC - [0.1, 0.2, 0.3]
+L2 = LC[..., :2] / LC[..., 2:] * 800 + [320, 240]
 
 # parameter -> [(bad value, exception type, message pattern)]
 PARAMS = {
@@ -53,6 +56,16 @@ PARAMS = {
     "weights": [(np.ones(N - 1), ValueError, r"^weights: expected shape"),
                 (-np.ones(N), ValueError, r"^weights: must be finite and non-negative")],
     "sigma_px": [(0.0, ValueError, r"^sigma_px: must be positive")],
+    # solve_pnpl: points may be none (lines carry the pose), so only their shape is a rule
+    "pnpl_points3d": [(X[:, :2], ValueError, r"^points3d: expected shape \(n, 3\)"),
+                      (np.full((N, 3), "a"), TypeError, r"^points3d: expected real numbers")],
+    "lines3d": [(L3[:, :, :2], ValueError, r"^lines3d: expected shape \(m, 2, 3\)"),
+                (np.full((4, 2, 3), "a"), TypeError, r"^lines3d: expected real numbers"),
+                (None, ValueError, r"^lines3d: expected an \(m, 2, 3\) array")],
+    "lines2d": [(L2[:3], ValueError, r"^lines2d: expected 4 segments"),
+                (L2[:, 0], ValueError, r"^lines2d: expected shape \(m, 2, 2\)")],
+    "line_weights": [(np.ones(3), ValueError, r"^line_weights: expected shape"),
+                     (-np.ones(4), ValueError, r"^line_weights: must be finite and non-negative")],
 }
 
 
@@ -105,6 +118,9 @@ ENTRIES = {
         lambda P, **kw: sospnp.generalized_pose_covariance(P, PX, CAM_INDEX, RIG, R0, T0,
                                                            kw.pop("sigma_px", 1.0), **kw),
         {"points3d", "sigma_px"}),
+    "solve_pnpl": (lambda P, **kw: sospnp.solve_pnpl(P, PX[:len(P)], kw.pop("lines3d", L3),
+                                                     kw.pop("lines2d", L2), K, **kw),
+                   SOLVE | {"pnpl_points3d", "weights", "lines3d", "lines2d", "line_weights"}),
 }
 ENTRY_PARAMS = {k: v[1] for k, v in ENTRIES.items()}
 _current = [""]
@@ -124,7 +140,7 @@ def test_bad_value_same_error(entry, param, k):
     call, _ = ENTRIES[entry]
     value, exc, pattern = PARAMS[param][k]
     _current[0] = entry
-    if param == "points3d":
+    if param in ("points3d", "pnpl_points3d"):
         with pytest.raises(exc, match=pattern):
             call(value)
         return

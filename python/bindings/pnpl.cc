@@ -1,0 +1,83 @@
+// nanobind binding of the points-and-lines front door (sospnp.solve_pnpl): thin. The Python layer
+// (sospnp/__init__.py through sospnp._validation) checks the shapes and converts the arrays to
+// C-contiguous float64: points (n, 3), observations (n, d), lines3d (m, 2, 3) = 3 x 2m columns,
+// line observations (m, 2, d) end pixels (d x 2m columns) through the camera, or (m, 3) normals
+// when there is no camera. Pixels go through Camera::to_bearings, segments through
+// sospnp::line_normals; then solve_pnpl with the GIL released.
+#include "sospnp/pnpl.h"
+
+#include <nanobind/nanobind.h>
+#include <nanobind/ndarray.h>
+#include <nanobind/stl/optional.h>
+
+#include <optional>
+#include <string>
+
+#include "interruptible.h"
+#include "sospnp/camera.h"
+
+namespace nb = nanobind;
+using namespace nb::literals;
+
+namespace {
+
+using Arr = nb::ndarray<const double, nb::numpy, nb::c_contig, nb::device::cpu>;
+
+// The columns of a C-contiguous array whose last axis has `rows` entries (all leading axes
+// flattened): (n, d) -> d x n, (m, 2, d) -> d x 2m.
+Eigen::Map<const Eigen::MatrixXd> columns(const Arr& a, Eigen::Index rows) {
+  const Eigen::Index total = static_cast<Eigen::Index>(a.size());
+  return Eigen::Map<const Eigen::MatrixXd>(a.data(), rows, rows ? total / rows : 0);
+}
+Eigen::Map<const Eigen::Matrix3Xd> columns3(const Arr& a) {
+  return Eigen::Map<const Eigen::Matrix3Xd>(a.data(), 3, static_cast<Eigen::Index>(a.size() / 3));
+}
+Eigen::Map<const Eigen::VectorXd> vec(const std::optional<Arr>& a) {
+  if (!a) return Eigen::Map<const Eigen::VectorXd>(nullptr, 0);
+  return Eigen::Map<const Eigen::VectorXd>(a->data(), static_cast<Eigen::Index>(a->size()));
+}
+
+// Pixels (or the bearing camera's bearings) to bearings, the message naming `name`.
+Eigen::Matrix3Xd bearings_of(const sospnp::Camera& cam, const Eigen::Ref<const Eigen::MatrixXd>& obs,
+                             const char* name) {
+  if (!obs.allFinite()) throw sospnp::InvalidInput(std::string(name) + ": contains NaN or infinite values");
+  const Eigen::Matrix3Xd U = cam.to_bearings(obs);
+  if (!U.allFinite()) throw sospnp::InvalidInput(std::string(name) + ": a pixel could not be undistorted");
+  return U;
+}
+
+sospnp::PnPResult solve_pnpl(const Arr& points3d, const Arr& observations, const Arr& lines3d,
+                             const Arr& line_observations, const sospnp::Camera* camera,
+                             const std::optional<Arr>& weights, const std::optional<Arr>& line_weights,
+                             const sospnp::SolveOptions& options) {
+  const auto X = columns3(points3d);
+  const auto L = columns3(lines3d);
+  const auto w = vec(weights), v = vec(line_weights);
+  auto run = [&] {
+    if (!camera)
+      return sospnp::solve_pnpl(X, columns3(observations), L, columns3(line_observations), w, v, options);
+    const Eigen::Index d = camera->observation_dim();
+    const Eigen::Matrix3Xd U = bearings_of(*camera, columns(observations, d), "points2d");
+    const Eigen::Matrix3Xd N =
+        sospnp::line_normals(bearings_of(*camera, columns(line_observations, d), "lines2d"));
+    return sospnp::solve_pnpl(X, U, L, N, w, v, options);
+  };
+  if (options.method == sospnp::Method::kSlices) {  // the long one: Ctrl-C stops its threads
+    sospnp::PnPResult r;
+    sospnp_py::call_interruptible([&] { r = run(); });
+    return r;
+  }
+  nb::gil_scoped_release release;
+  return run();
+}
+
+}  // namespace
+
+void bind_pnpl(nb::module_& m) {
+  m.def("solve_pnpl", &solve_pnpl, "points3d"_a, "observations"_a, "lines3d"_a, "line_observations"_a,
+        "camera"_a.none(), "weights"_a.none(), "line_weights"_a.none(), "options"_a,
+        "Certified PnPL (sospnp/pnpl.h): points (n, 3) with observations (n, d) pixels through the "
+        "camera or (n, 3) bearings (camera None); lines3d (m, 2, 3) with line_observations (m, 2, d) "
+        "end pixels of the image segments, or (m, 3) plane normals (camera None). Arrays: "
+        "C-contiguous float64 (sospnp._validation converts them).");
+}

@@ -1,0 +1,138 @@
+#include "geometry/line_cost.h"
+
+#include <Eigen/Eigenvalues>
+#include <Eigen/LU>
+#include <algorithm>
+#include <cmath>
+
+// The lines' blocks are few (an image has tens of lines, not thousands of points): plain loops,
+// one line at a time; the points go through build_cost's SIMD pass.
+
+namespace sospnp::detail {
+
+namespace {
+Eigen::Vector3d unit(const Eigen::Vector3d& b) {
+  const double m = b.cwiseAbs().maxCoeff();
+  return (b / m).normalized();
+}
+double line_weight(const Eigen::Ref<const Eigen::VectorXd>& v, Eigen::Index j) {
+  return v.size() == 0 ? 1.0 : v[j];
+}
+
+// The rank-one moments of the lines' points (cost.h): weights v / wmax, points shifted by o.
+RankOneMoments line_moments(const Eigen::Ref<const Eigen::Matrix3Xd>& lines3d,
+                            const Eigen::Ref<const Eigen::Matrix3Xd>& normals,
+                            const Eigen::Ref<const Eigen::VectorXd>& line_weights, double wmax,
+                            const Eigen::Vector3d& o) {
+  RankOneMoments out;
+  for (Eigen::Index j = 0; j < normals.cols(); ++j) {
+    const double v = line_weight(line_weights, j) / wmax;
+    if (!(v > 0)) continue;
+    const Eigen::Vector3d n = unit(normals.col(j));
+    const double nn[6] = {n[0] * n[0], n[0] * n[1], n[0] * n[2], n[1] * n[1], n[1] * n[2], n[2] * n[2]};
+    for (int k = 0; k < 2; ++k) {
+      const Eigen::Vector3d p = lines3d.col(2 * j + k) - o;
+      Eigen::Matrix<double, 1, 10> beta;
+      beta << p[0] * p[0], p[0] * p[1], p[0] * p[2], p[1] * p[1], p[1] * p[2], p[2] * p[2], p[0], p[1], p[2],
+          1.0;
+      beta *= v;
+      out.S += beta;
+      for (int a = 0; a < 6; ++a) out.N.row(a) += nn[a] * beta;
+    }
+  }
+  return out;
+}
+}  // namespace
+
+Cost build_point_line_cost(const Eigen::Ref<const Eigen::Matrix3Xd>& points,
+                           const Eigen::Ref<const Eigen::Matrix3Xd>& bearings,
+                           const Eigen::Ref<const Eigen::VectorXd>& weights,
+                           const Eigen::Ref<const Eigen::Matrix3Xd>& lines3d,
+                           const Eigen::Ref<const Eigen::Matrix3Xd>& normals,
+                           const Eigen::Ref<const Eigen::VectorXd>& line_weights) {
+  const Eigen::Index n = points.cols(), m = normals.cols();
+  const bool weighted = weights.size() == n && n > 0;
+  // The weights relative to the largest of both kinds (cost.h: the factor goes into trace_norm).
+  double wmax = 0;
+  if (n > 0) wmax = weighted ? weights.maxCoeff() : 1.0;
+  if (m > 0) wmax = std::max(wmax, line_weights.size() == m ? line_weights.maxCoeff() : 1.0);
+  if (!(wmax > 0)) wmax = 1.0;
+  // The shift: the first point that counts, else the first point of the first line that counts.
+  Eigen::Vector3d origin = Eigen::Vector3d::Zero();
+  Eigen::Index first = -1;
+  for (Eigen::Index i = 0; i < n && first < 0; ++i)
+    if (!weighted || weights[i] > 0) first = i;
+  if (first >= 0) {
+    origin = points.col(first);
+  } else {
+    for (Eigen::Index j = 0; j < m && first < 0; ++j)
+      if (line_weight(line_weights, j) > 0) first = j;
+    if (first >= 0) origin = lines3d.col(2 * first);
+  }
+  const RankOneMoments lines = line_moments(lines3d, normals, line_weights, wmax, origin);
+  if (weighted) return build_cost(points, bearings, weights, wmax, origin, &lines);
+  return build_cost(points, bearings, Eigen::VectorXd(), wmax, origin, &lines);
+}
+
+double line_eq1_cost(const Cost& cost, const Eigen::Matrix3d& R, const Eigen::Vector3d& t,
+                     const Eigen::Ref<const Eigen::Matrix3Xd>& lines3d,
+                     const Eigen::Ref<const Eigen::Matrix3Xd>& normals,
+                     const Eigen::Ref<const Eigen::VectorXd>& line_weights, int* positive_depths) {
+  // x = R (P - o) + (t + R o): the shifted points, as eq1_cost (accurate for tiny residuals).
+  const Eigen::Vector3d t_shift = t + R * cost.origin;
+  double e = 0;
+  int count = 0;
+  for (Eigen::Index j = 0; j < normals.cols(); ++j) {
+    const Eigen::Vector3d n = unit(normals.col(j));
+    const double v = line_weight(line_weights, j);
+    for (int k = 0; k < 2; ++k) {
+      const Eigen::Vector3d x = R * (lines3d.col(2 * j + k) - cost.origin) + t_shift;
+      count += x[2] > 0;
+      if (v > 0) e += v * n.dot(x) * n.dot(x);
+    }
+  }
+  if (positive_depths) *positive_depths = count;
+  return e;
+}
+
+bool lines_leave_pose_free(const Eigen::Ref<const Eigen::Matrix3Xd>& lines3d,
+                           const Eigen::Ref<const Eigen::VectorXd>& line_weights) {
+  // D = sum v (I - d d^T) (d the unit direction): singular iff all lines are parallel. Else the
+  // point y nearest to all lines (least squares) and its mean squared distance to them.
+  const Eigen::Index m = lines3d.cols() / 2;
+  Eigen::Matrix3d D = Eigen::Matrix3d::Zero(), dd = Eigen::Matrix3d::Zero();
+  Eigen::Vector3d b = Eigen::Vector3d::Zero(), mean = Eigen::Vector3d::Zero();
+  double sv = 0, spread = 0;
+  const Eigen::Vector3d o = m > 0 ? Eigen::Vector3d(lines3d.col(0)) : Eigen::Vector3d::Zero();
+  for (Eigen::Index j = 0; j < m; ++j) {
+    const double v = line_weight(line_weights, j);
+    if (!(v > 0)) continue;
+    const Eigen::Vector3d a = lines3d.col(2 * j) - o, c = lines3d.col(2 * j + 1) - o;
+    const Eigen::Vector3d d = unit(c - a);
+    const Eigen::Matrix3d Pj = Eigen::Matrix3d::Identity() - d * d.transpose();
+    D += v * Pj;
+    dd += v * d * d.transpose();
+    b += v * Pj * a;
+    mean += 0.5 * v * (a + c);
+    spread += 0.5 * v * (a.squaredNorm() + c.squaredNorm());
+    sv += v;
+  }
+  if (!(sv > 0)) return true;
+  const Eigen::Vector3d ev =
+      Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d>(dd, Eigen::EigenvaluesOnly).eigenvalues();
+  if (ev[1] <= 1e-12 * ev[2]) return true;  // all parallel
+  const Eigen::Vector3d y = D.inverse() * b;
+  double dist2 = 0;
+  for (Eigen::Index j = 0; j < m; ++j) {
+    const double v = line_weight(line_weights, j);
+    if (!(v > 0)) continue;
+    const Eigen::Vector3d a = lines3d.col(2 * j) - o, c = lines3d.col(2 * j + 1) - o;
+    const Eigen::Vector3d d = unit(c - a);
+    dist2 += v * (y - a - d * d.dot(y - a)).squaredNorm();
+  }
+  mean /= sv;
+  const double s2 = spread / sv - mean.squaredNorm();  // the lines' points' spread
+  return dist2 / sv <= 1e-12 * std::max(s2, 0.0);      // all through y
+}
+
+}  // namespace sospnp::detail

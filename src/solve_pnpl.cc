@@ -1,0 +1,198 @@
+// The points-and-lines front door: certified PnPL, the third instance of the one pipeline
+// (detail::solve_problem, src/solve_pnp.cc) on the quartic of geometry/line_cost.h:
+//
+//   E(R, t) = sum_i w_i |(I - u_i u_i^T)(R X_i + t)|^2 + sum_j v_j sum_k (n_j^T (R P_jk + t))^2
+//
+//   points, lines -> one cost (both kinds of projector, t eliminated) -> the stages of every
+//   geometry, with E evaluated directly for the ranking and the depth forms of the points and
+//   of the lines' points (z) for the in-front bound (docs/lines.md).
+//
+// Assumes: unit-free inputs of any scale (normalised in the cost), bearings and normals of any
+// non-zero length. No minimal solver for mixed samples yet (P2P1L, P1P2L, P3L): the candidates
+// are Algorithm 1's, the slices' and the 600-cell's.
+#include <cmath>
+#include <string>
+#include <vector>
+
+#include "geometry/line_cost.h"
+#include "sospnp/pnpl.h"
+#include "sospnp/solve_pnp.h"
+#include "stages.h"
+
+namespace sospnp {
+
+namespace {
+
+using Cols = Eigen::Ref<const Eigen::Matrix3Xd>;
+using Vec = Eigen::Ref<const Eigen::VectorXd>;
+
+void check_weights(const Vec& w, Eigen::Index n, const char* name) {
+  if (w.size() == 0) return;
+  if (w.size() != n)
+    throw InvalidInput(std::string(name) + ": expected " + std::to_string(n) + " weights, got " +
+                       std::to_string(w.size()));
+  if (!w.allFinite() || (w.array() < 0).any())
+    throw InvalidInput(std::string(name) + ": must be finite and non-negative");
+}
+
+void check_directions(const Cols& b, const char* name) {
+  if (!b.allFinite()) throw InvalidInput(std::string(name) + ": contains NaN or infinite values");
+  for (Eigen::Index i = 0; i < b.cols(); ++i)
+    if (!(b.col(i).cwiseAbs().maxCoeff() > 0))
+      throw InvalidInput(std::string(name) + ": column " + std::to_string(i) + " is zero");
+}
+
+// The counts, the weights and the values of a PnPL solve (throws InvalidInput naming the argument).
+void check_pnpl_input(const Cols& X, const Cols& U, const Cols& L, const Cols& N, const Vec& w,
+                      const Vec& v) {
+  const Eigen::Index n = X.cols(), m = N.cols();
+  if (U.cols() != n)
+    throw InvalidInput("bearings: expected " + std::to_string(n) + " bearings (one per point), got " +
+                       std::to_string(U.cols()));
+  if (L.cols() != 2 * m)
+    throw InvalidInput("lines3d: expected " + std::to_string(2 * m) + " points (two per line normal), got " +
+                       std::to_string(L.cols()));
+  check_weights(w, n, "weights");
+  check_weights(v, m, "line_weights");
+  const double total = (w.size() ? w.sum() : double(n)) + (v.size() ? v.sum() : double(m));
+  if (!(total > 0)) throw InvalidInput("weights: all weights are zero");
+  if (!X.allFinite()) throw InvalidInput("points3d: contains NaN or infinite values");
+  if (!L.allFinite()) throw InvalidInput("lines3d: contains NaN or infinite values");
+  check_directions(U, "bearings");
+  check_directions(N, "line_normals");
+  for (Eigen::Index j = 0; j < m; ++j)
+    if (L.col(2 * j) == L.col(2 * j + 1))
+      throw InvalidInput("lines3d: line " + std::to_string(j) + " has two equal points");
+}
+
+int count_positive(const Vec& w, Eigen::Index n) {
+  if (w.size() == 0) return static_cast<int>(n);
+  return static_cast<int>((w.array() > 0).count());
+}
+
+detail::CostStage point_line_cost_stage(const Cols& X, const Cols& U, const Cols& L, const Cols& N,
+                                        const Vec& w, const Vec& v) {
+  using namespace detail;
+  CostStage out{build_point_line_cost(X, U, w, L, N, v)};
+  const Cost& cost = out.cost;
+  out.units = cost.to_input_units();
+  out.cost_scale = (cost.quartic.G.cwiseProduct(Basis4::get().centre)).sum() * out.units;
+  // Fewer than three blocks (each fixes two of the six degrees of freedom), sum Q singular, all
+  // points on one line, or lines alone that leave the pose free: no unique pose (docs/lines.md).
+  const int points = count_positive(w, X.cols()), lines = count_positive(v, N.cols());
+  out.degenerate = points + lines < 3 || !cost.translation_determined || cost.collinear ||
+                   !(cost.P.trace() > 0.5) || !std::isfinite(out.units) ||
+                   (points == 0 && lines_leave_pose_free(L, v));
+  return out;
+}
+
+// The points and the lines' points, each with the direction its depth is measured along: the
+// bearing of a point, the optical axis (z) for a line's point.
+struct DepthPoints {
+  Eigen::Matrix3Xd X, B;
+};
+DepthPoints depth_points(const Cols& points3d, const Cols& bearings, const Cols& lines3d) {
+  DepthPoints d;
+  const Eigen::Index n = points3d.cols(), k = lines3d.cols();
+  d.X.resize(3, n + k);
+  d.B.resize(3, n + k);
+  d.X << points3d, lines3d;
+  d.B.leftCols(n) = bearings;
+  d.B.rightCols(k).colwise() = Eigen::Vector3d::UnitZ();
+  return d;
+}
+
+// The point-and-line problem (geometry/line_cost.h): ranking by E evaluated directly; the
+// in-front bound on the depth forms of the points (along u_i) and of the lines' points (z).
+struct PointLineProblem final : detail::Problem {
+  const Cols &points3d, &bearings, &lines3d, &normals;
+  const Vec &weights, &line_weights;
+  PointLineProblem(const detail::CostStage& cs, const Cols& X, const Cols& U, const Cols& L, const Cols& N,
+                   const Vec& w, const Vec& v)
+      : Problem(cs, static_cast<int>(X.cols() + L.cols())),
+        points3d(X),
+        bearings(U),
+        lines3d(L),
+        normals(N),
+        weights(w),
+        line_weights(v) {}
+  void evaluate(Solution& s) const override {
+    s.t = cs.cost.translation(s.R);
+    int front_points = 0, front_lines = 0;
+    s.cost = detail::eq1_cost(cs.cost, s.R, s.t, points3d, bearings, weights, &front_points) +
+             detail::line_eq1_cost(cs.cost, s.R, s.t, lines3d, normals, line_weights, &front_lines);
+    s.n_positive_depth = front_points + front_lines;
+  }
+  void minimal_minima(detail::Minima&) const override {}  // none for mixed samples yet
+  detail::InFrontStage in_front(const detail::Ranking& ranking, const SolveOptions& options) const override;
+};
+
+detail::InFrontStage PointLineProblem::in_front(const detail::Ranking& ranking,
+                                                const SolveOptions& options) const {
+  using namespace detail;
+  const DepthPoints d = depth_points(points3d, bearings, lines3d);
+  std::vector<Eigen::Matrix4d> depths;
+  std::vector<Eigen::Vector3d> shifts;
+  depths.reserve(d.X.cols());
+  shifts.reserve(d.X.cols());
+  for (Eigen::Index i = 0; i < d.X.cols(); ++i) {
+    depths.push_back(depth_form(cs.cost, d.X.col(i), d.B.col(i)));
+    shifts.push_back(d.B.col(i).normalized());
+  }
+  // E's translation block: sum_i w_i (I - u_i u_i^T) + sum_j v_j 2 n_j n_j^T.
+  Eigen::Matrix3d Q = Eigen::Matrix3d::Zero();
+  for (Eigen::Index i = 0; i < points3d.cols(); ++i) {
+    const double w = weights.size() ? weights[i] : 1.0;
+    if (w > 0) Q += w * (Eigen::Matrix3d::Identity() - shifts[i] * shifts[i].transpose());
+  }
+  for (Eigen::Index j = 0; j < normals.cols(); ++j) {
+    const double v = line_weights.size() ? line_weights[j] : 1.0;
+    const Eigen::Vector3d n = normals.col(j).normalized();
+    if (v > 0) Q += 2 * v * n * n.transpose();
+  }
+  InFrontStage out = in_front_bound(cs, depths, shifts, Q, ranking, options);
+  if (out.found) {
+    evaluate(out.pose);
+    mark_depth_near_zero(d.X, d.B, Eigen::Matrix3Xd(3, 0), out);
+  }
+  return out;
+}
+
+}  // namespace
+
+PnPResult solve_pnpl(const Cols& points3d, const Cols& bearings, const Cols& lines3d,
+                     const Cols& line_normals, const Vec& weights, const Vec& line_weights,
+                     const SolveOptions& options) {
+  using namespace detail;
+  check_pnpl_input(points3d, bearings, lines3d, line_normals, weights, line_weights);
+  const int n_depths = static_cast<int>(points3d.cols() + lines3d.cols());
+  if (line_normals.cols() == 0 && points3d.cols() >= 3 && count_positive(weights, points3d.cols()) >= 3)
+    return solve_pnp(points3d, bearings, weights, options);  // no lines: the central camera, bit for bit
+  const CostStage cs =
+      point_line_cost_stage(points3d, bearings, lines3d, line_normals, weights, line_weights);
+  if (cs.degenerate) return degenerate_result(cs, n_depths);
+  return solve_problem(PointLineProblem(cs, points3d, bearings, lines3d, line_normals, weights, line_weights),
+                       options);
+}
+
+Eigen::Matrix3Xd line_normals(const Eigen::Ref<const Eigen::Matrix3Xd>& end_bearings, const char* name) {
+  if (end_bearings.cols() % 2 != 0)
+    throw InvalidInput(std::string(name) + ": expected two bearings per segment, got " +
+                       std::to_string(end_bearings.cols()));
+  if (!end_bearings.allFinite()) throw InvalidInput(std::string(name) + ": contains NaN or infinite values");
+  const Eigen::Index m = end_bearings.cols() / 2;
+  Eigen::Matrix3Xd N(3, m);
+  for (Eigen::Index j = 0; j < m; ++j) {
+    const Eigen::Vector3d a = end_bearings.col(2 * j).normalized(),
+                          b = end_bearings.col(2 * j + 1).normalized();
+    const Eigen::Vector3d c = a.cross(b);
+    // sin of the angle between the two bearings: 0 (to rounding) when the end pixels coincide
+    if (!(c.norm() > 1e-12))
+      throw InvalidInput(std::string(name) + ": segment " + std::to_string(j) +
+                         " has two ends along the same bearing (a line needs two distinct end pixels)");
+    N.col(j) = c.normalized();
+  }
+  return N;
+}
+
+}  // namespace sospnp

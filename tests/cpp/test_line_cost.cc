@@ -1,0 +1,115 @@
+// build_point_line_cost (src/geometry/line_cost.h) against a direct reference: for random
+// rotations R, min over t of
+//   E(R, t) = sum_i w_i |(I - u_i u_i^T)(R X_i + t)|^2 + sum_j v_j sum_k (n_j^T (R P_jk + t))^2
+// by a plain long-double 3x3 solve, against the quartic (units * p4(q)) and the cost's t(R);
+// line_eq1_cost + eq1_cost against the same sum; lines only, points and lines, weights; and with
+// no lines the cost equals build_cost's bit for bit.
+#include <Eigen/Dense>
+#include <cmath>
+#include <cstdio>
+#include <random>
+
+#include "geometry/line_cost.h"
+#include "harness.h"
+
+using namespace sospnp::detail;
+using LD = long double;
+
+namespace {
+
+struct Scene {
+  Eigen::Matrix3Xd X, U, L, N;
+  Eigen::VectorXd w, v;
+};
+
+Scene make_scene(std::mt19937& rng, int n, int m, bool weighted) {
+  std::uniform_real_distribution<double> u(-1, 1), pos(0.1, 2);
+  std::normal_distribution<double> nd(0, 1);
+  Scene s;
+  s.X.resize(3, n);
+  s.U.resize(3, n);
+  s.L.resize(3, 2 * m);
+  s.N.resize(3, m);
+  const Eigen::Vector3d off(300, -100, 50);  // a far offset: the shift must remove it
+  for (int i = 0; i < n; ++i) {
+    s.X.col(i) = Eigen::Vector3d(u(rng), u(rng), u(rng)) + off;
+    s.U.col(i) = Eigen::Vector3d(0.3 * u(rng), 0.3 * u(rng), 1) * pos(rng);
+  }
+  for (int j = 0; j < 2 * m; ++j) s.L.col(j) = Eigen::Vector3d(u(rng), u(rng), u(rng)) + off;
+  for (int j = 0; j < m; ++j) s.N.col(j) = Eigen::Vector3d(nd(rng), nd(rng), nd(rng)) * pos(rng);
+  if (weighted) {
+    s.w = Eigen::VectorXd::NullaryExpr(n, [&] { return pos(rng); });
+    s.v = Eigen::VectorXd::NullaryExpr(m, [&] { return pos(rng); });
+    if (m > 3) s.v[1] = 0;  // a line that does not count
+  }
+  return s;
+}
+
+// Blocks (Q, p, w) and min_t E(R, t), t* in long double.
+LD direct_min(const Scene& s, const Eigen::Matrix3d& R, Eigen::Vector3d& t_out) {
+  using M3 = Eigen::Matrix<LD, 3, 3>;
+  using V3 = Eigen::Matrix<LD, 3, 1>;
+  std::vector<std::pair<M3, V3>> blocks;  // (w Q, R p)
+  for (Eigen::Index i = 0; i < s.X.cols(); ++i) {
+    const V3 u = s.U.col(i).cast<LD>().normalized();
+    const LD w = s.w.size() ? s.w[i] : 1;
+    blocks.push_back({w * (M3::Identity() - u * u.transpose()), (R * s.X.col(i)).cast<LD>()});
+  }
+  for (Eigen::Index j = 0; j < s.N.cols(); ++j) {
+    const V3 nn = s.N.col(j).cast<LD>().normalized();
+    const LD v = s.v.size() ? s.v[j] : 1;
+    for (int k = 0; k < 2; ++k)
+      blocks.push_back({v * nn * nn.transpose(), (R * s.L.col(2 * j + k)).cast<LD>()});
+  }
+  M3 S = M3::Zero();
+  V3 b = V3::Zero();
+  for (const auto& [Q, x] : blocks) {
+    S += Q;
+    b -= Q * x;
+  }
+  const V3 t = S.inverse() * b;
+  LD e = 0;
+  for (const auto& [Q, x] : blocks) e += (x + t).dot(Q * (x + t));
+  t_out = t.cast<double>();
+  return e;
+}
+
+void check_scene(std::mt19937& rng, int n, int m, bool weighted) {
+  const Scene s = make_scene(rng, n, m, weighted);
+  const Cost c = build_point_line_cost(s.X, s.U, s.w, s.L, s.N, s.v);
+  CHECK(c.translation_determined, "n=%d m=%d", n, m);
+  std::normal_distribution<double> nd(0, 1);
+  for (int k = 0; k < 20; ++k) {
+    const Eigen::Vector4d q = Eigen::Vector4d(nd(rng), nd(rng), nd(rng), nd(rng)).normalized();
+    const Eigen::Matrix3d R = quaternion_to_rotation(q);
+    Eigen::Vector3d t_ref;
+    const double e_ref = static_cast<double>(direct_min(s, R, t_ref));
+    const double e_quartic = c.quartic.value(q) * c.to_input_units();
+    const Eigen::Vector3d t = c.translation(R);
+    const double e_direct = eq1_cost(c, R, t, s.X, s.U, s.w) + line_eq1_cost(c, R, t, s.L, s.N, s.v);
+    const double tol = 1e-9 * std::max(e_ref, 1e-3);
+    CHECK(std::abs(e_quartic - e_ref) <= tol, "n=%d m=%d w=%d: p4 %.17g vs %.17g", n, m, weighted, e_quartic,
+          e_ref);
+    CHECK(std::abs(e_direct - e_ref) <= tol, "n=%d m=%d w=%d: E %.17g vs %.17g", n, m, weighted, e_direct,
+          e_ref);
+    CHECK((t - t_ref).norm() <= 1e-8 * (1 + t_ref.norm()), "n=%d m=%d: t", n, m);
+  }
+}
+
+}  // namespace
+
+int main() {
+  std::mt19937 rng(7);
+  for (bool weighted : {false, true})
+    for (auto [n, m] :
+         {std::pair{0, 3}, {0, 4}, {0, 20}, {1, 2}, {2, 2}, {3, 3}, {10, 10}, {100, 5}, {70, 0}})
+      check_scene(rng, n, m, weighted);
+  // No lines: build_cost's bits (the rank-one blocks are added only when given, and are zero).
+  for (int n : {3, 10, 64, 200}) {
+    const Scene s = make_scene(rng, n, 0, n % 2 == 0);
+    const Cost a = build_cost(s.X, s.U, s.w), b = build_point_line_cost(s.X, s.U, s.w, s.L, s.N, s.v);
+    CHECK(a.P == b.P && a.A == b.A && a.quartic.G == b.quartic.G && a.scale == b.scale, "n=%d bits", n);
+  }
+  std::printf("%d passed, %d failed\n", sospnp_test::g_pass, sospnp_test::g_fail);
+  return sospnp_test::g_fail == 0 ? 0 : 1;
+}
