@@ -20,7 +20,7 @@ nav:
       - Certificates: certificates.md
       - "Algorithm 2: slices": slices.md
       - Multi-camera rigs: rigs.md
-      - Points and lines (planned): lines.md
+      - Points and lines: lines.md
   - Evidence:
       - Guarantees: guarantees.md
       - Benchmarks: benchmarks.md

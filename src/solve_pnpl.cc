@@ -9,12 +9,13 @@
 //
 // Assumes: unit-free inputs of any scale (normalised in the cost), bearings and normals of any
 // non-zero length. No minimal solver for mixed samples yet (P2P1L, P1P2L, P3L): the candidates
-// are Algorithm 1's, the slices' and the 600-cell's.
+// are Algorithm 1's and the slices', and on a minimal sample (three blocks) the 600-cell's.
 #include <cmath>
 #include <string>
 #include <vector>
 
 #include "geometry/line_cost.h"
+#include "sos/cell600.h"
 #include "sospnp/pnpl.h"
 #include "sospnp/solve_pnp.h"
 #include "stages.h"
@@ -123,7 +124,12 @@ struct PointLineProblem final : detail::Problem {
              detail::line_eq1_cost(cs.cost, s.R, s.t, lines3d, normals, line_weights, &front_lines);
     s.n_positive_depth = front_points + front_lines;
   }
-  void minimal_minima(detail::Minima&) const override {}  // none for mixed samples yet
+  // No minimal solver for mixed samples yet (P2P1L, P1P2L, P3L): on a minimal sample, whose
+  // several exact poses all tie at E = 0, Newton from the 600-cell's 60 starts usually finds them.
+  void minimal_minima(detail::Minima& minima) const override {
+    if (count_positive(weights, points3d.cols()) + count_positive(line_weights, normals.cols()) != 3) return;
+    for (const Eigen::Vector4d& q0 : detail::cell600_starts()) minima.add_polished(cs.cost.quartic, q0);
+  }
   detail::InFrontStage in_front(const detail::Ranking& ranking, const SolveOptions& options) const override;
 };
 

@@ -94,17 +94,26 @@ def best_t(R, X, U, L, N):
     return np.linalg.lstsq(np.vstack(rows), np.concatenate(rhs), rcond=None)[0]
 
 
+def depths(R, t, X, U, L):
+    """The points' depths along their bearings and the lines' points' z (camera frame)."""
+    return np.concatenate([np.sum(U * (X @ R.T + t), axis=1), (L @ R.T + t)[..., 2].ravel()])
+
+
 def many_start_min(sc, seed, n_starts=24):
+    """(the least E found, the least E found at a local minimum with every depth > 0)."""
     X, U, L, N = sc["X"], bearings(sc["px"]), sc["L"], normals(sc["l2"])
     rng = np.random.default_rng(seed)
-    best = np.inf
+    best, best_front = np.inf, np.inf
     for q0 in rng.normal(size=(n_starts, 4)):
         R0 = O.quat_to_rotmat(q0)
         th0 = np.concatenate([q0 / np.linalg.norm(q0), best_t(R0, X, U, L, N)])
         sol = least_squares(residuals, th0, args=(X, U, L, N), method="lm", xtol=1e-15,
                             ftol=1e-15, gtol=1e-15, max_nfev=2000)
-        best = min(best, float(sol.fun @ sol.fun))
-    return best
+        e = float(sol.fun @ sol.fun)
+        best = min(best, e)
+        if (depths(O.quat_to_rotmat(sol.x[:4]), sol.x[4:], X, U, L) > 0).all():
+            best_front = min(best_front, e)
+    return best, best_front
 
 
 # ---- oracle (d): Algorithm 1's SDP on P assembled here ------------------------------------------
@@ -144,36 +153,46 @@ SCENES = [(n, m, noise, k) for n, m in MIXES for noise in NOISES for k in range(
 
 def test_many_start_oracle_over_200_scenes():
     """Certified results sit at the many-start minimum of E (never above it by more than the
-    tolerance), the lower bound never above it; >= 99% of the 200 scenes certify."""
-    certified = 0
+    tolerance), the lower bound never above it; >= 99% of the 200 scenes certify. Where the
+    global minimum is behind the camera the claim (certificate "in_front") is about the poses
+    with every depth >= 0: the oracle is then the least local minimum found in front."""
+    certified = in_front = 0
     for n, m, noise, k in SCENES:
         seed = O.stable_seed("pnpl", n, m, noise, k)
         sc = make_scene(np.random.default_rng(seed), n, m, noise)
         res = solve(sc)
-        e_min = many_start_min(sc, seed)
-        where = f"n={n} m={m} noise={noise} k={k} seed={seed}: {res}"
-        tol = 1e-9 * res.cost_scale + 1e-6 * e_min
+        e_min, e_front = many_start_min(sc, seed)
+        where = f"n={n} m={m} noise={noise} k={k} seed={seed}: {res} {res.certificate}"
         assert res.status != "degenerate", where
-        assert res.lower_bound <= e_min + tol, f"{where}: bound above the oracle's {e_min}"
         # E evaluated directly at the returned pose, by the formula here
         X, U, L, N = sc["X"], bearings(sc["px"]), sc["L"], normals(sc["l2"])
         assert abs(energy(res.R, res.t, X, U, L, N) - res.cost) <= 1e-9 * res.cost_scale, where
+        # the in-front certificate bounds the poses with every depth >= 0 only (docs/in_front.md)
+        ref = e_front if res.certificate == "in_front" else e_min
+        in_front += res.certificate == "in_front"
+        tol = 1e-9 * res.cost_scale + 1e-6 * min(ref, res.cost)
+        assert res.lower_bound <= ref + tol, f"{where}: bound above the oracle's {ref}"
         if res.certified:
             certified += 1
-            assert res.cost <= e_min + tol, f"{where}: certified cost above the oracle's {e_min}"
+            assert (depths(res.R, res.t, X, U, L) > 0).all(), where
+            assert res.cost <= ref + tol, f"{where}: certified cost above the oracle's {ref}"
             assert res.cost - res.lower_bound <= tol
+    print(f"certified {certified}/{len(SCENES)} ({in_front} by the in-front bound)")
     frac = certified / len(SCENES)
-    print(f"certified {certified}/{len(SCENES)} = {frac:.3f}")
     assert frac >= 0.99, f"certified {certified}/{len(SCENES)}"
 
 
 @pytest.mark.parametrize("n,m", [(0, 4), (0, 9), (2, 2), (3, 3), (1, 2), (2, 1), (10, 10)])
 def test_noise_free_recovers_the_pose(n, m):
+    """Noise-free: E = 0 at the true pose. Minimal samples (n + m = 3: P1P2L, P2P1L, ...) have
+    several exact poses (status multiple_minima, each listed in solutions); else it is the one."""
     sc = make_scene(np.random.default_rng(O.stable_seed("exact", n, m)), n, m)
     res = solve(sc)
-    assert res.certified, res
-    assert O.rotation_angle_between(res.R, sc["R"]) < 1e-6
-    assert np.linalg.norm(res.t - sc["t"]) < 1e-6 * (1 + np.linalg.norm(sc["t"]))
+    poses = [res] if n + m > 3 else res.solutions
+    assert res.status == ("certified" if n + m > 3 else "multiple_minima"), res
+    assert len(poses) >= 1 + (n + m == 3)
+    err = min(O.rotation_angle_between(s.R, sc["R"]) + np.linalg.norm(s.t - sc["t"]) for s in poses)
+    assert err < 1e-6 * (1 + np.linalg.norm(sc["t"]))
 
 
 def test_sub_segments_give_the_same_pose():
@@ -284,10 +303,11 @@ def test_degenerate_inputs():
 def test_bad_arguments_name_themselves(kw, exc, pattern):
     sc = make_scene(np.random.default_rng(1), 3, 4)
     args = dict(points3d=sc["X"], points2d=sc["px"], lines3d=sc["L"], lines2d=sc["l2"])
+    extra = {k: v for k, v in kw.items() if k not in args}
     args.update(kw)
     with pytest.raises(exc, match=pattern):
         sospnp.solve_pnpl(args["points3d"], args["points2d"], args["lines3d"], args["lines2d"],
-                          K, **{k: v for k, v in kw.items() if k not in args})
+                          K, **extra)
 
 
 def test_bad_values_name_themselves():
