@@ -154,6 +154,8 @@ def build_steps(quick: bool, out: Path, bench_dir: Path = HERE) -> list[Step]:
               "--extra-ns", ""]),
             ("nontight", "Proofs beyond Algorithm 1 on the non-tight fixtures (bench_nontight.py)",
              "bench_nontight.py", ["--repeats", "1"]),
+            ("pnpl", "Points and lines (bench_pnpl.py)", "bench_pnpl.py",
+             ["--scenes", "5", "--repeats", "5"]),
             ("sdpa_formulation", "The SDPA reference formulation's self-test (sdpa_formulation.py)",
              "sdpa_formulation.py", []),
         ]
@@ -184,6 +186,7 @@ def build_steps(quick: bool, out: Path, bench_dir: Path = HERE) -> list[Step]:
              ["--write"]),
             ("nontight", "Proofs beyond Algorithm 1 on the non-tight fixtures (bench_nontight.py)",
              "bench_nontight.py", ["--write"]),
+            ("pnpl", "Points and lines (bench_pnpl.py)", "bench_pnpl.py", ["--write"]),
             ("sdpa_formulation", "The SDPA reference formulation's self-test (sdpa_formulation.py)",
              "sdpa_formulation.py", []),
         ]
@@ -195,7 +198,8 @@ def build_steps(quick: bool, out: Path, bench_dir: Path = HERE) -> list[Step]:
                "accuracy": ("accuracy*.md", "accuracy*.png"),
                "real": ("real.md", "real_time_vs_n.png"), "undistort": ("undistort.md",),
                "overhead": ("python_overhead.md",), "generalized": ("generalized.md",),
-               "nontight": ("nontight.md",), "sdpa_formulation": ("sdpa_formulation.md",)}
+               "nontight": ("nontight.md",), "pnpl": ("pnpl.md",),
+               "sdpa_formulation": ("sdpa_formulation.md",)}
     steps = [Step(n, t, b / s, a, outputs=outputs[n]) for n, t, s, a in spec]
     steps.append(Step("demo", "Demo pose picture (sospnp demo --plot)", None,
                       ["demo", "--plot", str(Path(out) / "demo_pose.png")], module="sospnp",
