@@ -1,13 +1,14 @@
 """Points and lines (sospnp.solve_pnpl) against points alone (sospnp.solve_pnp) with the same
 number of residual blocks (a point or a line each), and the certified share.
 
-    python bench/bench_pnpl.py [--scenes 200] [--repeats 200] [--write]
+    python bench/bench_pnpl.py [--scenes 200] [--repeats 20] [--timed 20] [--write]
 
 Scenes: a random pose; points and segment ends uniform in the camera-frame box [-2, 2] x
 [-1.5, 1.5] x [4, 8]; f = 800 px; Gaussian pixel noise (1 px) on the points' pixels and the
 segments' end pixels. Both solves take bearings (and plane normals for the lines), so that the
-times compare the solvers, not the camera model; a time is the median wall time of the Python
-call over --repeats calls on one scene per row. --write stores bench/results/pnpl.md.
+times compare the solvers, not the camera model; a time is the median over --repeats passes of
+the wall time of one pass of Python calls over --timed scenes, divided by --timed; solve_pnp
+gets its own scenes with n + m points. --write stores bench/results/pnpl.md.
 """
 
 from __future__ import annotations
@@ -57,7 +58,8 @@ def median_us(fn, repeats):
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--scenes", type=int, default=200, help="scenes per mix for the share")
-    ap.add_argument("--repeats", type=int, default=200, help="calls per timing")
+    ap.add_argument("--repeats", type=int, default=20, help="timed passes over the scenes")
+    ap.add_argument("--timed", type=int, default=20, help="scenes per row in the timing")
     ap.add_argument("--write", action="store_true", help="store bench/results/pnpl.md")
     a = ap.parse_args(argv)
     mixes = [(0, 4), (0, 10), (0, 20), (2, 2), (5, 5), (10, 10), (50, 50)]
@@ -65,15 +67,19 @@ def main(argv=None):
             "| certified (PnPL) |", "| --- | --- | --- | --- | --- | --- |"]
     for n, m in mixes:
         rng = np.random.default_rng(1000 + 10 * n + m)
-        X, U, L, N = scene(rng, n, m)
-        Xp, Up, _, _ = scene(rng, n + m, 0)
-        def pnpl(X=X, U=U, L=L, N=N):
-            return sospnp.solve_pnpl(X, None, L, None, bearings=U, line_normals=N)
+        mixed = [scene(rng, n, m) for _ in range(a.timed)]
+        points = [scene(rng, n + m, 0) for _ in range(a.timed)]
 
-        def pnp(X=Xp, U=Up):
-            return sospnp.solve_pnp(X, bearings=U)
+        def pnpl(mixed=mixed):
+            for X, U, L, N in mixed:
+                sospnp.solve_pnpl(X, None, L, None, bearings=U, line_normals=N)
 
-        t_pl, t_p = median_us(pnpl, a.repeats), median_us(pnp, a.repeats)
+        def pnp(points=points):
+            for X, U, _, _ in points:
+                sospnp.solve_pnp(X, bearings=U)
+
+        t_pl = median_us(pnpl, a.repeats) / a.timed
+        t_p = median_us(pnp, a.repeats) / a.timed
         cert = 0
         for _ in range(a.scenes):
             Xs, Us, Ls, Ns = scene(rng, n, m)

@@ -155,7 +155,7 @@ def build_steps(quick: bool, out: Path, bench_dir: Path = HERE) -> list[Step]:
             ("nontight", "Proofs beyond Algorithm 1 on the non-tight fixtures (bench_nontight.py)",
              "bench_nontight.py", ["--repeats", "1"]),
             ("pnpl", "Points and lines (bench_pnpl.py)", "bench_pnpl.py",
-             ["--scenes", "5", "--repeats", "5"]),
+             ["--scenes", "5", "--repeats", "3", "--timed", "3"]),
             ("sdpa_formulation", "The SDPA reference formulation's self-test (sdpa_formulation.py)",
              "sdpa_formulation.py", []),
         ]

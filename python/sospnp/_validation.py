@@ -329,6 +329,9 @@ def check_pnpl_points3d(points3d) -> np.ndarray:
 
 def check_lines3d(lines3d) -> np.ndarray:
     """(m, 2, 3): two distinct 3D points of each line, m >= 0 (values checked in C++)."""
+    if (type(lines3d) is np.ndarray and lines3d.dtype is F64 and lines3d.ndim == 3
+            and lines3d.shape[1:] == (2, 3) and lines3d.flags.c_contiguous):
+        return lines3d  # as it is (the fast path)
     if lines3d is None:
         raise ValueError("lines3d: expected an (m, 2, 3) array of two points per 3D line "
                          "(m may be 0)")
@@ -368,8 +371,6 @@ def check_pnpl_observations(points2d, lines2d, K, camera, bearings, line_normals
                             m: int) -> tuple:
     """The observations of solve_pnpl, exactly one of: points2d and lines2d with K or camera,
     or bearings and line_normals -> (observations, line observations, CameraNative or None)."""
-    from .camera import Camera
-
     if bearings is not None or line_normals is not None:
         if points2d is not None or lines2d is not None or K is not None or camera is not None:
             raise ValueError("bearings: give bearings and line_normals alone, or points2d and "
@@ -388,6 +389,8 @@ def check_pnpl_observations(points2d, lines2d, K, camera, bearings, line_normals
             raise ValueError("camera: give camera or K, not both")
         cam = check_camera(camera)
     elif K is not None:
+        from .camera import Camera
+
         cam = Camera.from_K(as_camera_matrix(K, "K"))
     else:
         raise ValueError("K: a 3x3 camera matrix (or camera=) is required with points2d")

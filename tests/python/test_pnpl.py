@@ -14,7 +14,7 @@ from __future__ import annotations
 import numpy as np
 import oracles as O
 import pytest
-from scipy.optimize import least_squares
+from scipy.optimize import least_squares, minimize
 
 sospnp = pytest.importorskip("sospnp")
 
@@ -116,6 +116,35 @@ def many_start_min(sc, seed, n_starts=24):
     return best, best_front
 
 
+def front_min(sc, seed, n_starts=12):
+    """The least E found over the poses with every depth >= 0 (the in-front claim's set): SLSQP
+    over (q, t) with the depths as constraints, from random rotations with their least-squares
+    translation pushed along z until every depth is >= 0 (z raises every depth: u_z > 0)."""
+    X, U, L, N = sc["X"], bearings(sc["px"]), sc["L"], normals(sc["l2"])
+    rng = np.random.default_rng(seed + 1)
+    best = np.inf
+
+    def f(th):
+        r = residuals(th, X, U, L, N)
+        return float(r @ r)
+
+    def g(th):
+        return depths(O.quat_to_rotmat(th[:4]), th[4:], X, U, L)
+
+    for q0 in rng.normal(size=(n_starts, 4)):
+        R0 = O.quat_to_rotmat(q0)
+        t0 = best_t(R0, X, U, L, N)
+        d = depths(R0, t0, X, U, L)
+        dz = np.concatenate([U[:, 2], np.ones(L.shape[0] * 2)])
+        t0 = t0 + [0, 0, max(0.0, float(np.max(-d / dz))) + 1e-3]
+        sol = minimize(f, np.concatenate([q0 / np.linalg.norm(q0), t0]), method="SLSQP",
+                       constraints=[{"type": "ineq", "fun": g}],
+                       options={"ftol": 1e-16, "maxiter": 500})
+        if (g(sol.x) >= 0).all():
+            best = min(best, f(sol.x))
+    return best
+
+
 # ---- oracle (d): Algorithm 1's SDP on P assembled here ------------------------------------------
 
 def cost_matrix(X, U, L, N):
@@ -155,7 +184,8 @@ def test_many_start_oracle_over_200_scenes():
     """Certified results sit at the many-start minimum of E (never above it by more than the
     tolerance), the lower bound never above it; >= 99% of the 200 scenes certify. Where the
     global minimum is behind the camera the claim (certificate "in_front") is about the poses
-    with every depth >= 0: the oracle is then the least local minimum found in front."""
+    with every depth >= 0: the oracle is then the least E found in front (the unconstrained
+    local minima in front, and SLSQP with the depths as constraints)."""
     certified = in_front = 0
     for n, m, noise, k in SCENES:
         seed = O.stable_seed("pnpl", n, m, noise, k)
@@ -168,6 +198,8 @@ def test_many_start_oracle_over_200_scenes():
         X, U, L, N = sc["X"], bearings(sc["px"]), sc["L"], normals(sc["l2"])
         assert abs(energy(res.R, res.t, X, U, L, N) - res.cost) <= 1e-9 * res.cost_scale, where
         # the in-front certificate bounds the poses with every depth >= 0 only (docs/in_front.md)
+        if res.certificate == "in_front":
+            e_front = min(e_front, front_min(sc, seed))
         ref = e_front if res.certificate == "in_front" else e_min
         in_front += res.certificate == "in_front"
         tol = 1e-9 * res.cost_scale + 1e-6 * min(ref, res.cost)
@@ -323,3 +355,29 @@ def test_bad_values_name_themselves():
     l2[2, 1, 0] = np.nan
     with pytest.raises(ValueError, match=r"^lines2d: contains NaN"):
         sospnp.solve_pnpl(sc["X"], sc["px"], sc["L"], l2, K)
+
+
+def test_weights():
+    """Weights enter E linearly: all doubled, the same pose at twice the cost; a line of weight 0
+    is a line left out; point weights against line weights move the optimum as the formula says
+    (E of the weighted formula at sospnp's pose equals its cost)."""
+    sc = make_scene(np.random.default_rng(O.stable_seed("weights")), 4, 6, noise_px=1.0)
+    a = solve(sc)
+    b = solve(sc, weights=2 * np.ones(4), line_weights=2 * np.ones(6))
+    assert O.rotation_angle_between(a.R, b.R) < 1e-9
+    assert abs(b.cost - 2 * a.cost) <= 1e-9 * b.cost_scale
+    v = np.ones(6)
+    v[2] = 0
+    c = solve(sc, line_weights=v)
+    keep = np.arange(6) != 2
+    d = sospnp.solve_pnpl(sc["X"], sc["px"], sc["L"][keep], sc["l2"][keep], K)
+    assert O.rotation_angle_between(c.R, d.R) < 1e-9 and abs(c.cost - d.cost) <= 1e-9 * d.cost_scale
+    w, v = np.array([1.0, 0.2, 3.0, 0.5]), np.array([0.1, 2.0, 1.0, 0.0, 5.0, 1.0])
+    e = solve(sc, weights=w, line_weights=v)
+    assert e.certified
+    X, U, L, N = sc["X"], bearings(sc["px"]), sc["L"], normals(sc["l2"])
+    x, y = X @ e.R.T + e.t, L @ e.R.T + e.t
+    rp = x - U * np.sum(U * x, axis=1, keepdims=True)
+    direct = w @ np.sum(rp**2, axis=1) + v @ np.sum(np.einsum("jc,jkc->jk", N, y) ** 2, axis=1)
+    assert abs(direct - e.cost) <= 1e-9 * e.cost_scale
+    assert O.rotation_angle_between(e.R, a.R) > 1e-6  # the weights matter
