@@ -3,7 +3,8 @@
 //   E(R, t) = sum_i w_i |(I - u_i u_i^T)(R X_i + t)|^2 + sum_j v_j sum_k (n_j^T (R P_jk + t))^2
 // by a plain long-double 3x3 solve, against the quartic (units * p4(q)) and the cost's t(R);
 // line_eq1_cost + eq1_cost against the same sum; lines only, points and lines, weights; and with
-// no lines the cost equals build_cost's bit for bit.
+// no lines the cost equals build_cost's bit for bit. The front door (sospnp/pnpl.h): a noise-free
+// scene's pose, degenerate line sets, line_normals.
 #include <Eigen/Dense>
 #include <cmath>
 #include <cstdio>
@@ -11,6 +12,7 @@
 
 #include "geometry/line_cost.h"
 #include "harness.h"
+#include "sospnp/pnpl.h"
 
 using namespace sospnp::detail;
 using LD = long double;
@@ -96,6 +98,37 @@ void check_scene(std::mt19937& rng, int n, int m, bool weighted) {
   }
 }
 
+// Points and segments in front of a camera at a random pose, exact bearings and normals.
+void check_front_door(std::mt19937& rng, int n, int m) {
+  std::uniform_real_distribution<double> ux(-2, 2), uz(4, 8);
+  std::normal_distribution<double> nd(0, 1);
+  const Eigen::Matrix3d R = quaternion_to_rotation(Eigen::Vector4d(nd(rng), nd(rng), nd(rng), nd(rng)));
+  const Eigen::Vector3d t(nd(rng), nd(rng), nd(rng));
+  auto cam_point = [&] { return Eigen::Vector3d(ux(rng), ux(rng), uz(rng)); };
+  Eigen::Matrix3Xd X(3, n), U(3, n), L(3, 2 * m), B(3, 2 * m);
+  for (int i = 0; i < n; ++i) {
+    U.col(i) = cam_point();
+    X.col(i) = R.transpose() * (U.col(i) - t);
+  }
+  for (int j = 0; j < 2 * m; ++j) {
+    B.col(j) = cam_point();
+    L.col(j) = R.transpose() * (B.col(j) - t);
+  }
+  const sospnp::PnPResult r =
+      sospnp::solve_pnpl(X, U, L, sospnp::line_normals(B), Eigen::VectorXd(), Eigen::VectorXd());
+  CHECK(r.status == sospnp::Status::kCertified, "n=%d m=%d: status %d", n, m, static_cast<int>(r.status));
+  CHECK((r.R - R).norm() < 1e-7 && (r.t - t).norm() < 1e-7 * (1 + t.norm()), "n=%d m=%d: pose", n, m);
+  CHECK(r.n_points == n + 2 * m && r.n_positive_depth == n + 2 * m, "n=%d m=%d: depths", n, m);
+  // the same lines all made parallel (direction of the first), no points: degenerate
+  Eigen::Matrix3Xd Lp = L, Bp(3, 2 * m);
+  for (int j = 0; j < m; ++j) Lp.col(2 * j + 1) = Lp.col(2 * j) + (L.col(1) - L.col(0));
+  for (int j = 0; j < 2 * m; ++j) Bp.col(j) = R * Lp.col(j) + t;
+  const sospnp::PnPResult d =
+      sospnp::solve_pnpl(Eigen::Matrix3Xd(3, 0), Eigen::Matrix3Xd(3, 0), Lp, sospnp::line_normals(Bp),
+                         Eigen::VectorXd(), Eigen::VectorXd());
+  CHECK(d.status == sospnp::Status::kDegenerate, "m=%d parallel: status %d", m, static_cast<int>(d.status));
+}
+
 }  // namespace
 
 int main() {
@@ -110,6 +143,12 @@ int main() {
     const Cost a = build_cost(s.X, s.U, s.w), b = build_point_line_cost(s.X, s.U, s.w, s.L, s.N, s.v);
     CHECK(a.P == b.P && a.A == b.A && a.quartic.G == b.quartic.G && a.scale == b.scale, "n=%d bits", n);
   }
+  for (auto [n, m] : {std::pair{0, 5}, {3, 3}, {10, 10}}) check_front_door(rng, n, m);
+  bool threw = false;
+  try {
+    sospnp::line_normals(Eigen::Matrix3Xd::Ones(3, 2));  // two equal bearings
+  } catch (const sospnp::InvalidInput&) { threw = true; }
+  CHECK(threw, "line_normals: a segment of two equal bearings");
   std::printf("%d passed, %d failed\n", sospnp_test::g_pass, sospnp_test::g_fail);
   return sospnp_test::g_fail == 0 ? 0 : 1;
 }

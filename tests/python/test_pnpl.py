@@ -251,19 +251,30 @@ def test_bearings_and_normals_equal_pixels():
     assert abs(a.cost - b.cost) <= 1e-9 * a.cost_scale
 
 
-def test_distorted_camera():
-    """Every camera model: the pixels of a distorted camera go through its to_bearings (the image
-    of a 3D line is then a curve; any two of its pixels give the plane)."""
-    cam = sospnp.Camera("opencv", fx=800, fy=800, cx=320, cy=240, dist=[-0.2, 0.05, 1e-3, 0, 0])
-    rng = np.random.default_rng(O.stable_seed("opencv"))
+CAMERAS = {
+    "opencv": dict(model="opencv", fx=800, fy=800, cx=320, cy=240, dist=[-0.2, 0.05, 1e-3, 0, 0]),
+    "fisheye": dict(model="fisheye", fx=400, fy=400, cx=320, cy=240, dist=[0.05, -0.01, 0, 0]),
+    "bearing": dict(model="bearing"),
+}
+
+
+@pytest.mark.parametrize("model", sorted(CAMERAS))
+def test_camera_models(model):
+    """Every camera model: the pixels go through its to_bearings (for a distorted camera the
+    image of a 3D line is a curve; any two of its pixels give the plane). The bearing camera
+    takes (n, 3) and (m, 2, 3) bearings."""
+    cam = sospnp.Camera(**CAMERAS[model])
+    rng = np.random.default_rng(O.stable_seed("camera", model))
     sc = make_scene(rng, 2, 5)
     xc = sc["X"] @ sc["R"].T + sc["t"]
     lc = sc["L"] @ sc["R"].T + sc["t"]
+    sub = lc[:, 0] + 0.3 * (lc[:, 1] - lc[:, 0])  # another point of each line
     px = cam.project(xc)
-    l2 = np.stack([cam.project(lc[:, 0]), cam.project(lc[:, 1])], axis=1)
+    l2 = np.stack([cam.project(lc[:, 0]), cam.project(sub)], axis=1)
     res = sospnp.solve_pnpl(sc["X"], px, sc["L"], l2, camera=cam)
     assert res.certified, res
     assert O.rotation_angle_between(res.R, sc["R"]) < 1e-6
+    assert np.linalg.norm(res.t - sc["t"]) < 1e-6 * (1 + np.linalg.norm(sc["t"]))
 
 
 @pytest.mark.parametrize("n,m,noise", [(0, 5, 1.0), (2, 2, 0.5), (3, 3, 2.0), (10, 10, 1.0)])
