@@ -214,7 +214,7 @@ def test_many_start_oracle_over_200_scenes():
     assert frac >= 0.99, f"certified {certified}/{len(SCENES)}"
 
 
-@pytest.mark.parametrize("n,m", [(0, 4), (0, 9), (2, 2), (3, 3), (1, 2), (2, 1), (10, 10)])
+@pytest.mark.parametrize("n,m", [(0, 3), (0, 4), (0, 9), (2, 2), (3, 3), (1, 2), (2, 1), (10, 10)])
 def test_noise_free_recovers_the_pose(n, m):
     """Noise-free: E = 0 at the true pose. Minimal samples (n + m = 3: P1P2L, P2P1L, ...) have
     several exact poses (status multiple_minima, each listed in solutions); else it is the one."""
