@@ -28,7 +28,7 @@ nav:
       - Wedges where Algorithm 1 is not tight: wedges.md
       - In front of the camera: in_front.md
       - Multi-camera rigs: rigs.md
-      - Points and lines (planned): lines.md
+      - Points and lines: lines.md
   - Evidence:
       - Guarantees: guarantees.md
       - Benchmarks: benchmarks.md

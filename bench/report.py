@@ -155,6 +155,8 @@ def build_steps(quick: bool, out: Path, bench_dir: Path = HERE) -> list[Step]:
               "--extra-ns", ""]),
             ("nontight", "Proofs beyond Algorithm 1 on the non-tight fixtures (bench_nontight.py)",
              "bench_nontight.py", ["--repeats", "1"]),
+            ("pnpl", "Points and lines (bench_pnpl.py)", "bench_pnpl.py",
+             ["--scenes", "5", "--repeats", "3", "--timed", "3"]),
             ("sdpa_formulation", "The SDPA reference formulation's self-test (sdpa_formulation.py)",
              "sdpa_formulation.py", []),
             ("dropin", "The OpenCV drop-in vs cv2 (bench_dropin.py)", "bench_dropin.py",
@@ -193,6 +195,7 @@ def build_steps(quick: bool, out: Path, bench_dir: Path = HERE) -> list[Step]:
              ["--write"]),
             ("nontight", "Proofs beyond Algorithm 1 on the non-tight fixtures (bench_nontight.py)",
              "bench_nontight.py", ["--write"]),
+            ("pnpl", "Points and lines (bench_pnpl.py)", "bench_pnpl.py", ["--write"]),
             ("sdpa_formulation", "The SDPA reference formulation's self-test (sdpa_formulation.py)",
              "sdpa_formulation.py", []),
             ("dropin", "The OpenCV drop-in vs cv2 (bench_dropin.py)", "bench_dropin.py", []),
@@ -211,7 +214,8 @@ def build_steps(quick: bool, out: Path, bench_dir: Path = HERE) -> list[Step]:
                "accuracy": ("accuracy*.md", "accuracy*.png"),
                "real": ("real.md", "real_time_vs_n.png"), "undistort": ("undistort.md",),
                "overhead": ("python_overhead.md",), "generalized": ("generalized.md",),
-               "nontight": ("nontight.md",), "sdpa_formulation": ("sdpa_formulation.md",),
+               "nontight": ("nontight.md",), "pnpl": ("pnpl.md",),
+               "sdpa_formulation": ("sdpa_formulation.md",),
                "dropin": (), "lm": ("lm.md",), "wedges": (),
                "in_front_sweep": ("in_front_sweep.md",)}
     steps = [Step(n, t, b / s, a, outputs=outputs[n]) for n, t, s, a in spec]
