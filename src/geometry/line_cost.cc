@@ -11,10 +11,6 @@
 namespace sospnp::detail {
 
 namespace {
-Eigen::Vector3d unit(const Eigen::Vector3d& b) {
-  const double m = b.cwiseAbs().maxCoeff();
-  return (b / m).normalized();
-}
 double line_weight(const Eigen::Ref<const Eigen::VectorXd>& v, Eigen::Index j) {
   return v.size() == 0 ? 1.0 : v[j];
 }
