@@ -117,6 +117,7 @@ if(SOSPNP_BUILD_PYTHON)
   # The native timing loops of bench/ (sospnp._bench), apart from the API module.
   nanobind_add_module(_bench NB_STATIC python/bindings/bench.cc)
   target_link_libraries(_bench PRIVATE sospnp)
+  target_include_directories(_bench PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/src)
   install(TARGETS _bench LIBRARY DESTINATION sospnp)
   # Type stubs generated from the compiled module, shipped beside it. A cross build cannot import
   # the module it built: it ships the stubs of a native build of the same sources instead

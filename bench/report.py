@@ -118,7 +118,7 @@ NOT_STEPS = {
 }
 # Full-mode steps that print their tables without --write (their committed files also hold a
 # comparison with an older build, made by the command written in them), or write nothing.
-STDOUT_ONLY = {"undistort", "overhead", "sdpa_formulation"}
+STDOUT_ONLY = {"undistort", "overhead", "sdpa_formulation", "simd"}
 
 
 def build_steps(quick: bool, out: Path, bench_dir: Path = HERE) -> list[Step]:
@@ -147,6 +147,8 @@ def build_steps(quick: bool, out: Path, bench_dir: Path = HERE) -> list[Step]:
              "bench_real.py", ["--quick"]),
             ("undistort", "Undistortion per camera model (bench_undistort.py)",
              "bench_undistort.py", ["--n", "10", "1000", "--repeats", "3"]),
+            ("simd", "The SIMD copies of the per-point kernels (bench_simd.py)", "bench_simd.py",
+             ["--n", "2000", "--repeats", "3"]),
             ("overhead", "The Python call's overhead (bench_overhead.py)", "bench_overhead.py",
              ["--quick"]),
             ("generalized", "Multi-camera rigs (bench_generalized.py)", "bench_generalized.py",
@@ -178,6 +180,8 @@ def build_steps(quick: bool, out: Path, bench_dir: Path = HERE) -> list[Step]:
             # comparison with an older build (their own commands), which --write would drop
             ("undistort", "Undistortion per camera model (bench_undistort.py)",
              "bench_undistort.py", ["--n", "100", "10000", "100000"]),
+            ("simd", "The SIMD copies of the per-point kernels (bench_simd.py)", "bench_simd.py",
+             ["--n", "10000"]),
             ("overhead", "The Python call's overhead (bench_overhead.py)", "bench_overhead.py",
              []),
             ("generalized", "Multi-camera rigs (bench_generalized.py)", "bench_generalized.py",
@@ -193,7 +197,7 @@ def build_steps(quick: bool, out: Path, bench_dir: Path = HERE) -> list[Step]:
                "paper": ("paper*.md", "paper*.png"), "slices": ("slices.md",),
                "batch": ("batch.md",), "robust": ("robust.md",),
                "accuracy": ("accuracy*.md", "accuracy*.png"),
-               "real": ("real.md", "real_time_vs_n.png"), "undistort": ("undistort.md",),
+               "real": ("real.md", "real_time_vs_n.png"), "undistort": ("undistort.md",), "simd": (),
                "overhead": ("python_overhead.md",), "generalized": ("generalized.md",),
                "nontight": ("nontight.md",), "sdpa_formulation": ("sdpa_formulation.md",)}
     steps = [Step(n, t, b / s, a, outputs=outputs[n]) for n, t, s, a in spec]

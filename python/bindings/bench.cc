@@ -9,6 +9,7 @@
 #include <optional>
 
 #include "parse.h"
+#include "simd/dispatch.h"
 #include "sospnp/camera.h"
 #include "sospnp/generalized.h"
 #include "sospnp/solve_pnp.h"
@@ -85,6 +86,11 @@ NB_MODULE(_bench, m) {
         "formulation"_a = "image", "method"_a = "relaxation", "fast_certificate"_a = true, "K"_a = nb::none(),
         "Seconds per solve of the C++ solve_pnp in a native loop (for benchmarks); with K the "
         "observations are pixels and each solve includes Camera::from_K(K).to_bearings.");
+  // This module links its own copy of the library: its kernels' cap is set here, not in _core.
+  m.def("set_simd_limit", &sospnp::detail::set_simd_limit, "limit"_a,
+        "Caps the copy of the per-point kernels of this module's loops (2 avx512, 1 avx2, 0 portable); "
+        "returns the previous cap.");
+  m.def("simd_name", &sospnp::detail::simd_name, "The copy this module's loops run.");
   m.def("bench_generalized_loop", &bench_generalized_loop, "points3d"_a, "bearings"_a, "origins"_a,
         "repeats"_a, "method"_a = "auto",
         "Seconds per solve of the C++ solve_generalized_pnp in a native loop (for benchmarks).");

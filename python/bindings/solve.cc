@@ -13,8 +13,8 @@
 #include <initializer_list>
 #include <utility>
 
-#include "interruptible.h"
 #include "batch_arrays.h"
+#include "interruptible.h"
 #include "numpy_out.h"
 #include "parse.h"
 #include "sospnp/sospnp.h"
@@ -215,6 +215,10 @@ NB_MODULE(_core, m) {
   m.attr("__version__") = SOSPNP_VERSION;
   m.def("_simd_name", &sospnp::detail::simd_name,
         "The copy of the per-point kernels this CPU runs: avx512, avx2 or portable (simd/dispatch.h).");
+  m.def("_set_simd_limit", &sospnp::detail::set_simd_limit, "limit"_a,
+        "Test and benchmark hook: caps the copy of the per-point kernels (2 avx512, 1 avx2, 0 portable) "
+        "in this module; returns the previous cap. sospnp._bench has its own copy of the library "
+        "(its own cap).");
 
   nb::class_<sospnp::Solution> solution(m, "Solution", "One local minimum of Eq. (1) over rotations.");
   def_pose(solution)
