@@ -23,15 +23,20 @@ MARKER = re.compile(r'^# (\d+) "([^"]+)"')
 
 def own_lines(text: str):
     """(file, line number, line) for the preprocessed lines that come from src/ or include/."""
-    current, lineno = None, 0
+    own, rel, lineno = {}, None, 0
     for line in text.splitlines():
         m = MARKER.match(line)
         if m:
-            lineno, current = int(m.group(1)), m.group(2)
+            lineno, name = int(m.group(1)), m.group(2)
+            if name not in own:  # resolved once per file, not once per line
+                path = Path(name).resolve() if not name.startswith("<") else None
+                mine = path is not None and (ROOT / "src" in path.parents or
+                                             ROOT / "include" in path.parents)
+                own[name] = path.relative_to(ROOT) if mine else None
+            rel = own[name]
             continue
-        path = Path(current).resolve() if current and not current.startswith("<") else None
-        if path is not None and (ROOT / "src" in path.parents or ROOT / "include" in path.parents):
-            yield path.relative_to(ROOT), lineno, line
+        if rel is not None:
+            yield rel, lineno, line
         lineno += 1
 
 
@@ -44,8 +49,8 @@ def main() -> int:
     bad: list[str] = []
     for src in sources:
         pre = subprocess.run(
-            [args.cxx, "-std=c++17", "-E", "-DSOSPNP_PORTABLE", f"-I{ROOT / 'src'}", f"-I{ROOT / 'include'}",
-             f"-isystem{args.eigen}", str(src)],
+            [args.cxx, "-std=c++17", "-E", "-DSOSPNP_PORTABLE", f"-I{ROOT / 'src'}",
+             f"-I{ROOT / 'include'}", f"-isystem{args.eigen}", str(src)],
             capture_output=True, text=True, check=True).stdout
         for rel, no, line in own_lines(pre):
             if line.lstrip().startswith("#pragma"):
