@@ -7,6 +7,7 @@ module skips itself when ``sospnp`` cannot be imported.
 from __future__ import annotations
 
 import contextlib
+import os
 import sys
 from pathlib import Path
 
@@ -19,6 +20,24 @@ REPO_ROOT = TESTS_DIR.parents[1]  # <repo>/tests/python -> <repo>
 # make `import oracles` / `import helpers` work under any pytest import mode
 if str(TESTS_DIR) not in sys.path:
     sys.path.insert(0, str(TESTS_DIR))
+
+
+def pytest_configure(config):
+    """SOSPNP_SIMD_LIMIT=0 (1, 2) caps the copy of the per-point kernels that sospnp._core runs in
+    this process (and each xdist worker): .ci/portable runs tests on the portable copy of a GCC
+    build so. Subprocesses (the CLI's tests) run their own default copy."""
+    limit = os.environ.get("SOSPNP_SIMD_LIMIT")
+    if limit is not None:
+        from sospnp import _core
+        _core._set_simd_limit(int(limit))
+
+
+def pytest_report_header(config):
+    try:
+        from sospnp import _core
+    except ImportError:
+        return None
+    return f"sospnp SIMD copy: {_core._simd_name()}"
 
 
 @pytest.fixture(scope="session")
