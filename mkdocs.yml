@@ -14,12 +14,21 @@ nav:
       - Python guide: python.md
       - C++: cpp.md
       - API reference: api.md
+      - Command line: cli.md
+      - "OpenCV drop-in": opencv.md
+      - COLMAP and PoseLib: colmap.md
+      - Localization: localization.md
+      - Robust pose (LO-RANSAC): ransac.md
+      - Refinement: refinement.md
+      - Platforms and SIMD: platforms.md
   - The method:
       - The cost and its quartic: quartic.md
       - Gram matrices and Algorithm 1: gram.md
       - Certificates: certificates.md
       - "Algorithm 2: slices": slices.md
       - Multi-camera rigs: rigs.md
+      - Wedges: wedges.md
+      - The in-front certificate: in_front.md
       - Points and lines (planned): lines.md
   - Evidence:
       - Guarantees: guarantees.md
