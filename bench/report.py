@@ -197,8 +197,8 @@ def build_steps(quick: bool, out: Path, bench_dir: Path = HERE) -> list[Step]:
                "paper": ("paper*.md", "paper*.png"), "slices": ("slices.md",),
                "batch": ("batch.md",), "robust": ("robust.md",),
                "accuracy": ("accuracy*.md", "accuracy*.png"),
-               "real": ("real.md", "real_time_vs_n.png"), "undistort": ("undistort.md",), "simd": (),
-               "overhead": ("python_overhead.md",), "generalized": ("generalized.md",),
+               "real": ("real.md", "real_time_vs_n.png"), "undistort": ("undistort.md",),
+               "simd": (), "overhead": ("python_overhead.md",), "generalized": ("generalized.md",),
                "nontight": ("nontight.md",), "sdpa_formulation": ("sdpa_formulation.md",)}
     steps = [Step(n, t, b / s, a, outputs=outputs[n]) for n, t, s, a in spec]
     steps.append(Step("demo", "Demo pose picture (sospnp demo --plot)", None,
