@@ -20,6 +20,7 @@ nav:
       - OpenCV drop-in: opencv.md
       - COLMAP and PoseLib drop-ins: colmap.md
       - A localization loop: localization.md
+      - Platforms and SIMD: platforms.md
   - The method:
       - The cost and its quartic: quartic.md
       - Gram matrices and Algorithm 1: gram.md
