@@ -154,7 +154,7 @@ def test_behind_camera_sweep_certified():
         tiny = 1e-12 * O.cost_scale(P) + 1e-9 * abs(res.cost)
         if res.status in ("behind_camera", "depth_near_zero"):
             assert not res.certified and res.certificate == "none", seed
-            if 2 * res.solutions[0].n_positive_depth > len(X):
+            if 2 * _lowest(res).n_positive_depth > len(X):
                 fails.append((seed, res.status))
             continue
         if res.status not in ("certified", "multiple_minima"):

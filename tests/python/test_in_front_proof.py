@@ -147,8 +147,11 @@ def test_depth_near_zero_status():
         assert res.certificate == "none"
         d = F.depths(res.R, res.t, X, U, C)
         assert np.min(d) < NEAR_ZERO * F.rms_distance(res.R, res.t, X, C), where
-        # the status is honest: the global minimum is behind, the bound below every pose in front
-        assert 2 * res.solutions[0].n_positive_depth <= len(X), where
+        # the status is honest: the lowest minimum found is behind (solutions[0] is the pose
+        # returned, the others by cost), the bound below every pose in front
+        assert res.solutions[0].cost == res.cost, where
+        lowest = min(res.solutions, key=lambda s: s.cost)
+        assert 2 * lowest.n_positive_depth <= len(X), where
         v, *_ = F.constrained_min(X, U, C, poses=[(res.R, res.t)], n_random=4, seed=case["seed"])
         assert res.lower_bound <= v + 1e-12 * res.cost_scale, where
     assert kinds == {"rig", "pixel"}
