@@ -83,10 +83,10 @@ def solve(inst):
 
 
 def wedges_ran(r):
-    """The wedges run where Algorithm 1's bound does not close on the global minimum: in front
-    (then certificate "wedges" or status best_found) or behind with no pose in front (certificate
-    "no_pose_in_front")."""
-    return r.certificate in ("wedges", "no_pose_in_front") or r.status == "best_found"
+    """The wedges over all poses ran where Algorithm 1's bound does not close on the global
+    minimum in front (then certificate "wedges" or status best_found). Behind the camera the
+    in-front proof runs instead (its own wedges, not told apart in the result)."""
+    return r.certificate == "wedges" or r.status == "best_found"
 
 
 def closed(r):
