@@ -83,8 +83,9 @@ def solve(inst):
 
 
 def wedges_ran(r):
-    """The wedges run where Algorithm 1's bound does not close on the global minimum in front:
-    then certificate "wedges" or status best_found."""
+    """The wedges over all poses ran where Algorithm 1's bound does not close on the global
+    minimum in front (then certificate "wedges" or status best_found). Behind the camera the
+    in-front proof runs instead (its own wedges, not told apart in the result)."""
     return r.certificate == "wedges" or r.status == "best_found"
 
 
