@@ -24,6 +24,7 @@
 #include <exception>
 
 #include "parallel/interrupt.h"
+#include "sospnp/types.h"
 
 #ifdef _WIN32
 #include <chrono>
@@ -171,5 +172,18 @@ void call_interruptible(F&& f) {
 }
 
 #endif
+
+// A solve with the GIL released: `method="slices"` (the long one) through call_interruptible,
+// so that Ctrl-C stops its threads; every other method as a plain call.
+template <class F>
+sospnp::PnPResult solve_released(const sospnp::SolveOptions& options, F&& run) {
+  if (options.method == sospnp::Method::kSlices) {
+    sospnp::PnPResult r;
+    call_interruptible([&] { r = run(); });
+    return r;
+  }
+  nanobind::gil_scoped_release release;
+  return run();
+}
 
 }  // namespace sospnp_py

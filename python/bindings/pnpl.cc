@@ -62,13 +62,7 @@ sospnp::PnPResult solve_pnpl(const Arr& points3d, const Arr& observations, const
         sospnp::line_normals(bearings_of(*camera, columns(line_observations, d), "lines2d"));
     return sospnp::solve_pnpl(X, U, L, N, w, v, options);
   };
-  if (options.method == sospnp::Method::kSlices) {  // the long one: Ctrl-C stops its threads
-    sospnp::PnPResult r;
-    sospnp_py::call_interruptible([&] { r = run(); });
-    return r;
-  }
-  nb::gil_scoped_release release;
-  return run();
+  return sospnp_py::solve_released(options, run);  // Ctrl-C stops method="slices"
 }
 
 }  // namespace

@@ -163,13 +163,7 @@ sospnp::PnPResult solve(nb::handle points3d, nb::handle observations, nb::handle
         cam->to_bearings(Eigen::Map<const Eigen::MatrixXd>(obs.data(), static_cast<Eigen::Index>(dim), N));
     return sospnp::solve_pnp(Xm, U, wm, options);
   };
-  if (options.method == sospnp::Method::kSlices) {  // the long one: Ctrl-C stops its threads
-    sospnp::PnPResult r;
-    sospnp_py::call_interruptible([&] { r = run(); });
-    return r;
-  }
-  nb::gil_scoped_release release;
-  return run();
+  return sospnp_py::solve_released(options, run);  // Ctrl-C stops method="slices"
 }
 
 using Offsets = nb::ndarray<const int64_t, nb::numpy, nb::shape<-1>, nb::c_contig, nb::device::cpu>;
