@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import math
 import numbers
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -188,24 +188,37 @@ def check_weights(weights, n: int, *, finite: bool = False):
     return w
 
 
+_CAMERA_CLASS: Any = None
+
+
+def _camera_class() -> Any:
+    """sospnp.camera.Camera, imported once (camera.py imports this module: not at load time; an
+    import statement per call costs about a microsecond)."""
+    global _CAMERA_CLASS
+    if _CAMERA_CLASS is None:
+        from .camera import Camera
+
+        _CAMERA_CLASS = Camera
+    return _CAMERA_CLASS
+
+
 def check_camera(camera, name: str = "camera") -> Camera:
     """A sospnp.Camera, a dict of its parameters, or a 3x3 camera matrix K (the pinhole camera
     ``Camera.from_K(K)``, checked in C++) -> Camera; anything else: TypeError naming ``name``."""
-    from .camera import Camera
-
-    if isinstance(camera, Camera):
+    cls = _camera_class()
+    if isinstance(camera, cls):
         return camera
     if isinstance(camera, dict):
-        return Camera(**camera)
+        return cls(**camera)
     if isinstance(camera, np.ndarray):
-        return Camera.from_K(as_camera_matrix(camera, name))
+        return cls.from_K(as_camera_matrix(camera, name))
     if isinstance(camera, (list, tuple)):
         try:
             K = np.asarray(camera, dtype=np.float64)
         except (TypeError, ValueError):
             K = None
         if K is not None and K.shape == (3, 3):
-            return Camera.from_K(K)
+            return cls.from_K(K)
     raise TypeError(f"{name}: expected a sospnp.Camera, a dict of its parameters or a 3x3 camera "
                     f"matrix K, got {type(camera).__name__} (a K with distortion: "
                     "sospnp.Camera.from_K(K, dist))")
@@ -394,9 +407,7 @@ def check_pnpl_observations(points2d, lines2d, K, camera, bearings, line_normals
             raise ValueError("camera: give camera or K, not both")
         cam = check_camera(camera)
     elif K is not None:
-        from .camera import Camera
-
-        cam = Camera.from_K(as_camera_matrix(K, "K"))
+        cam = _camera_class().from_K(as_camera_matrix(K, "K"))
     else:
         raise ValueError("K: a 3x3 camera matrix (or camera=) is required with points2d")
     dim = cam.observation_dim
