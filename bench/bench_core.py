@@ -49,7 +49,10 @@ def load_sospnp():
         import sospnp  # noqa: WPS433
     except Exception as exc:  # ImportError, or a broken extension
         return None, None, f"import sospnp failed: {exc!r}"
-    core = getattr(sospnp, "_bench", None)
+    try:
+        import sospnp._bench as core  # the native timing loops (not imported by the package)
+    except ImportError:
+        core = None
     loop = getattr(core, "bench_solve_loop", None) if core is not None else None
     return sospnp, loop, None
 

@@ -102,6 +102,7 @@ def _loops(sospnp, inst, K):
 
 def measure(quick: bool) -> dict:
     import sospnp
+    import sospnp._bench  # noqa: F401  (the native timing loops: not imported by the package)
 
     rng = np.random.default_rng(20261218)
     K = common.K_MAT.copy()

@@ -151,6 +151,7 @@ def synthetic(rng, cam, scene, n, count):
 
 def methods(cam, planar):
     import sospnp
+    import sospnp._bench  # noqa: F401  (the native timing loops: not imported by the package)
 
     cv2, poselib = common.load_cv2(), common.load_poselib()
     out = {"sospnp": lambda X, px: sospnp.solve_pnp(X, px, camera=cam.sos)}
@@ -228,6 +229,7 @@ HEADER = ("| input | camera | instances | sospnp (us) | SQPnP / sospnp | EPnP / 
 def per_point(sizes, log):
     """C++ loop (bearings in): seconds per solve at each n; ns per point from the slope."""
     import sospnp
+    import sospnp._bench  # noqa: F401  (the native timing loops: not imported by the package)
 
     core = sospnp._bench
     rng = np.random.default_rng(7)
@@ -254,6 +256,7 @@ def undistort_and_overhead(cam, log):
     """Camera.pixels_to_bearings per point (OpenCV model; n = 10^4) vs cv2.undistortPoints, and
     the Python call's overhead (solve_pnp with bearings vs the C++ loop, n = 10)."""
     import sospnp
+    import sospnp._bench  # noqa: F401  (the native timing loops: not imported by the package)
 
     cv2 = common.load_cv2()
     rng = np.random.default_rng(8)
@@ -281,6 +284,7 @@ def batch_gain(m, log):
     """solve_pnp_batch vs a Python loop of solve_pnp and of cv2 SQPNP (pinhole K, boards and
     ordinary n = 50)."""
     import sospnp
+    import sospnp._bench  # noqa: F401  (the native timing loops: not imported by the package)
 
     cv2 = common.load_cv2()
     rng = np.random.default_rng(9)
@@ -315,6 +319,7 @@ def batch_gain(m, log):
 def ransac_gain(trials, log):
     """LO-RANSAC on SfM-like scenes (300 points, 30% outliers, radial camera)."""
     import sospnp
+    import sospnp._bench  # noqa: F401  (the native timing loops: not imported by the package)
 
     cv2, poselib = common.load_cv2(), common.load_poselib()
     cam = Cam("opencv", **SFM, size=(1600, 1200))
@@ -431,6 +436,7 @@ def main(argv=None) -> int:
     elapsed = time.perf_counter() - t_start
 
     import sospnp
+    import sospnp._bench  # noqa: F401  (the native timing loops: not imported by the package)
 
     cmd = "python bench/bench_real.py" + (" --quick" if quick else "") + \
         (" --write" if args.write else "")
