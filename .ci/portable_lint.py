@@ -30,8 +30,9 @@ def own_lines(text: str):
             lineno, name = int(m.group(1)), m.group(2)
             if name not in own:  # resolved once per file, not once per line
                 path = Path(name).resolve() if not name.startswith("<") else None
-                mine = path is not None and (ROOT / "src" in path.parents or
-                                             ROOT / "include" in path.parents)
+                mine = path is not None and (
+                    ROOT / "src" in path.parents or ROOT / "include" in path.parents
+                )
                 own[name] = path.relative_to(ROOT) if mine else None
             rel = own[name]
             continue
@@ -49,9 +50,20 @@ def main() -> int:
     bad: list[str] = []
     for src in sources:
         pre = subprocess.run(
-            [args.cxx, "-std=c++17", "-E", "-DSOSPNP_PORTABLE", f"-I{ROOT / 'src'}",
-             f"-I{ROOT / 'include'}", f"-isystem{args.eigen}", str(src)],
-            capture_output=True, text=True, check=True).stdout
+            [
+                args.cxx,
+                "-std=c++17",
+                "-E",
+                "-DSOSPNP_PORTABLE",
+                f"-I{ROOT / 'src'}",
+                f"-I{ROOT / 'include'}",
+                f"-isystem{args.eigen}",
+                str(src),
+            ],
+            capture_output=True,
+            text=True,
+            check=True,
+        ).stdout
         for rel, no, line in own_lines(pre):
             if line.lstrip().startswith("#pragma"):
                 continue
@@ -59,8 +71,10 @@ def main() -> int:
                 bad.append(f"{rel}:{no}: {line.strip()[:120]}")
     for b in sorted(set(bad)):
         print(b)
-    print(f"portable lint: {len(sources)} sources preprocessed with SOSPNP_PORTABLE, "
-          f"{len(set(bad))} lines with a GNU extension or intrinsic")
+    print(
+        f"portable lint: {len(sources)} sources preprocessed with SOSPNP_PORTABLE, "
+        f"{len(set(bad))} lines with a GNU extension or intrinsic"
+    )
     return 1 if bad else 0
 
 

@@ -28,8 +28,15 @@ from pathlib import Path
 HERE = Path(__file__).resolve().parent
 RESULTS = HERE / "results"
 
-CASES = ["core_K_n10", "core_K_n100", "core_K_n1000", "core_bearings_n100", "opencv_n200",
-         "rig4_n100", "ransac_n200"]
+CASES = [
+    "core_K_n10",
+    "core_K_n100",
+    "core_K_n1000",
+    "core_bearings_n100",
+    "opencv_n200",
+    "rig4_n100",
+    "ransac_n200",
+]
 
 
 def _scene(rng, n, noise_px=1.0):
@@ -54,7 +61,7 @@ def _cases() -> dict:
     out = {}
     for n in (10, 100, 1000):
         X, px = _scene(np.random.default_rng(n), n)
-        out[f"core_K_n{n}"] = (lambda X=X, px=px: sospnp.solve_pnp(X, px, K))
+        out[f"core_K_n{n}"] = lambda X=X, px=px: sospnp.solve_pnp(X, px, K)
     X, px = _scene(np.random.default_rng(7), 100)
     U = common.bearings_from_pixels(px, K)
     out["core_bearings_n100"] = lambda: sospnp.solve_pnp(X, bearings=U)
@@ -92,8 +99,13 @@ def worker(repeats: int) -> None:
 
 def run(python: str, repeats: int) -> dict:
     env = dict(os.environ, PYTHONPATH="")
-    p = subprocess.run([python, str(Path(__file__).resolve()), "--worker", "--repeats",
-                        str(repeats)], capture_output=True, text=True, env=env, cwd=HERE.parent)
+    p = subprocess.run(
+        [python, str(Path(__file__).resolve()), "--worker", "--repeats", str(repeats)],
+        capture_output=True,
+        text=True,
+        env=env,
+        cwd=HERE.parent,
+    )
     if p.returncode != 0:
         raise SystemExit(f"worker {python} failed:\n{p.stderr[-3000:]}")
     return json.loads(p.stdout.strip().splitlines()[-1])
@@ -114,17 +126,26 @@ def main() -> None:
     a: dict[str, list[float]] = {c: [] for c in CASES}
     b: dict[str, list[float]] = {c: [] for c in CASES}
     for r in range(args.rounds):
-        for side, py in (("a", args.python_a), ("b", args.python_b), ("b", args.python_b),
-                         ("a", args.python_a)):
+        for side, py in (
+            ("a", args.python_a),
+            ("b", args.python_b),
+            ("b", args.python_b),
+            ("a", args.python_a),
+        ):
             t = run(py, args.repeats)
             for c in CASES:
                 (a if side == "a" else b)[c].append(t[c])
         print(f"round {r + 1}/{args.rounds} done", file=sys.stderr)
-    lines = ["# A/B timing: two sospnp installations in the same run", "",
-             f"Command: `python bench/ab_compare.py --python-b B --rounds {args.rounds} "
-             f"--repeats {args.repeats}`; A: `{args.python_a}`, B: `{args.python_b}`; "
-             f"load average at the end: {os.getloadavg()[0]:.1f}.", "",
-             "| case | A (us) | B (us) | A / B |", "| --- | --- | --- | --- |"]
+    lines = [
+        "# A/B timing: two sospnp installations in the same run",
+        "",
+        f"Command: `python bench/ab_compare.py --python-b B --rounds {args.rounds} "
+        f"--repeats {args.repeats}`; A: `{args.python_a}`, B: `{args.python_b}`; "
+        f"load average at the end: {os.getloadavg()[0]:.1f}.",
+        "",
+        "| case | A (us) | B (us) | A / B |",
+        "| --- | --- | --- | --- |",
+    ]
     for c in CASES:
         ma, mb = statistics.median(a[c]), statistics.median(b[c])
         lines.append(f"| {c} | {ma * 1e6:.1f} | {mb * 1e6:.1f} | {ma / mb:.3f} |")

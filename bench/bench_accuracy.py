@@ -130,6 +130,7 @@ def trial_rng(seed: int, scene: str, sweep: str, value: float) -> np.random.Gene
 # Metrics (vectorised over methods and points)
 # --------------------------------------------------------------------------------------------
 
+
 def optimal_costs(Rs: np.ndarray, X: np.ndarray, u: np.ndarray):
     """Eq. (1) at each rotation of Rs (m x 3 x 3) with its closed-form optimal translation.
 
@@ -151,7 +152,8 @@ def rotation_errors_deg(Rs: np.ndarray, R_true: np.ndarray) -> np.ndarray:
     M = Rs @ R_true.T
     s = 0.5 * np.linalg.norm(
         np.stack([M[:, 2, 1] - M[:, 1, 2], M[:, 0, 2] - M[:, 2, 0], M[:, 1, 0] - M[:, 0, 1]], 1),
-        axis=1)
+        axis=1,
+    )
     c = 0.5 * (np.trace(M, axis1=1, axis2=2) - 1.0)
     return np.degrees(np.arctan2(s, c))
 
@@ -159,6 +161,7 @@ def rotation_errors_deg(Rs: np.ndarray, R_true: np.ndarray) -> np.ndarray:
 # --------------------------------------------------------------------------------------------
 # The contenders
 # --------------------------------------------------------------------------------------------
+
 
 @dataclass
 class Method:
@@ -179,8 +182,14 @@ class SolveFailed(RuntimeError):
 
 def failure_types() -> tuple:
     """What a failed solve raises: cv2.error, ValueError from sospnp, RuntimeError, ..."""
-    base = (SolveFailed, RuntimeError, ValueError, TypeError, ArithmeticError,
-            np.linalg.LinAlgError)
+    base = (
+        SolveFailed,
+        RuntimeError,
+        ValueError,
+        TypeError,
+        ArithmeticError,
+        np.linalg.LinAlgError,
+    )
     try:
         import cv2
     except ImportError:
@@ -195,14 +204,25 @@ def build_methods() -> list[Method]:
         import sospnp
     except ImportError as exc:  # also a broken extension
         sospnp, sos_why = None, f"sospnp not importable: {exc}"
-    for key, m, marker in (("sos-relax", "relaxation", "o"), ("sos-slices", "slices", "s"),
-                           ("sos-auto", "auto", "*")):
+    for key, m, marker in (
+        ("sos-relax", "relaxation", "o"),
+        ("sos-slices", "slices", "s"),
+        ("sos-auto", "auto", "*"),
+    ):
+
         def solve(inst, m=m):
             r = sospnp.solve_pnp(inst.points3d, inst.points2d, K_MAT, method=m)
             return r.R, r.t, {"certified": bool(r.certified), "cost": float(r.cost)}
 
-        methods.append(Method(key, f"sospnp {m}", solve if sospnp else None,
-                              "" if sospnp else sos_why, style={**sos_style, "marker": marker}))
+        methods.append(
+            Method(
+                key,
+                f"sospnp {m}",
+                solve if sospnp else None,
+                "" if sospnp else sos_why,
+                style={**sos_style, "marker": marker},
+            )
+        )
     try:
         import cv2
     except ImportError as exc:
@@ -210,22 +230,33 @@ def build_methods() -> list[Method]:
 
     def cv_solver(flag_name):
         def solve(inst):
-            ok, rvec, tvec = cv2.solvePnP(inst.points3d, inst.points2d, K_MAT, None,
-                                          flags=getattr(cv2, flag_name))
+            ok, rvec, tvec = cv2.solvePnP(
+                inst.points3d, inst.points2d, K_MAT, None, flags=getattr(cv2, flag_name)
+            )
             if not ok:
                 raise SolveFailed(f"solvePnP({flag_name}) returned False")
             return cv2.Rodrigues(rvec)[0], tvec.ravel(), None
+
         return solve
 
-    for key, flag, marker, planar in (("EPnP", "SOLVEPNP_EPNP", "v", False),
-                                      ("SQPnP", "SOLVEPNP_SQPNP", "^", False),
-                                      ("Iterative", "SOLVEPNP_ITERATIVE", "<", False),
-                                      ("IPPE", "SOLVEPNP_IPPE", ">", True)):
+    for key, flag, marker, planar in (
+        ("EPnP", "SOLVEPNP_EPNP", "v", False),
+        ("SQPnP", "SOLVEPNP_SQPNP", "^", False),
+        ("Iterative", "SOLVEPNP_ITERATIVE", "<", False),
+        ("IPPE", "SOLVEPNP_IPPE", ">", True),
+    ):
         ok = cv2 is not None and hasattr(cv2, flag)
         why = "" if ok else (cv_why if cv2 is None else f"cv2 has no {flag}")
-        methods.append(Method(key, f"OpenCV {key}", cv_solver(flag) if ok else None, why,
-                              planar_only=planar,
-                              style={"linestyle": "--", "linewidth": 1.3, "marker": marker}))
+        methods.append(
+            Method(
+                key,
+                f"OpenCV {key}",
+                cv_solver(flag) if ok else None,
+                why,
+                planar_only=planar,
+                style={"linestyle": "--", "linewidth": 1.3, "marker": marker},
+            )
+        )
     try:
         import poselib
     except ImportError as exc:
@@ -233,33 +264,57 @@ def build_methods() -> list[Method]:
     camera = {"model": "PINHOLE", "width": WIDTH, "height": HEIGHT, "params": [F, F, CX, CY]}
 
     def pl_lm(inst):
-        ok, rvec, tvec = cv2.solvePnP(inst.points3d, inst.points2d, K_MAT, None,
-                                      flags=cv2.SOLVEPNP_EPNP)
+        ok, rvec, tvec = cv2.solvePnP(
+            inst.points3d, inst.points2d, K_MAT, None, flags=cv2.SOLVEPNP_EPNP
+        )
         if not ok:
             raise SolveFailed("EPnP start returned False")
         start = poselib.CameraPose()
         start.R = cv2.Rodrigues(rvec)[0]
         start.t = tvec.ravel()
-        pose, _ = poselib.refine_absolute_pose(inst.points2d, inst.points3d, start, camera,
-                                               {"loss_type": "TRIVIAL"})
+        pose, _ = poselib.refine_absolute_pose(
+            inst.points2d, inst.points3d, start, camera, {"loss_type": "TRIVIAL"}
+        )
         return pose.R, pose.t, None
 
     def pl_ransac(inst, noise):
-        pose, _ = poselib.estimate_absolute_pose(inst.points2d, inst.points3d, camera,
-                                                 {"max_reproj_error": 4.0 * noise + 2.0}, {})
+        pose, _ = poselib.estimate_absolute_pose(
+            inst.points2d, inst.points3d, camera, {"max_reproj_error": 4.0 * noise + 2.0}, {}
+        )
         return pose.R, pose.t, None
 
     ok = poselib is not None and cv2 is not None
     why = "" if ok else (pl_why if poselib is None else cv_why)
     pl_style = {"linestyle": ":", "linewidth": 1.6}
-    methods.append(Method("PL-LM", "PoseLib LM from EPnP", pl_lm if ok else None, why,
-                          style={**pl_style, "marker": "D"}))
-    methods.append(Method("PL-RANSAC", "PoseLib RANSAC",
-                          pl_ransac if poselib is not None else None,
-                          "" if poselib is not None else pl_why,
-                          style={**pl_style, "marker": "x"}))
-    colors = ["#d62728", "#ff7f0e", "#2ca02c", "#1f77b4", "#9467bd", "#8c564b", "#e377c2",
-              "#17becf", "#7f7f7f"]
+    methods.append(
+        Method(
+            "PL-LM",
+            "PoseLib LM from EPnP",
+            pl_lm if ok else None,
+            why,
+            style={**pl_style, "marker": "D"},
+        )
+    )
+    methods.append(
+        Method(
+            "PL-RANSAC",
+            "PoseLib RANSAC",
+            pl_ransac if poselib is not None else None,
+            "" if poselib is not None else pl_why,
+            style={**pl_style, "marker": "x"},
+        )
+    )
+    colors = [
+        "#d62728",
+        "#ff7f0e",
+        "#2ca02c",
+        "#1f77b4",
+        "#9467bd",
+        "#8c564b",
+        "#e377c2",
+        "#17becf",
+        "#7f7f7f",
+    ]
     for meth, color in zip(methods, colors):
         meth.style["color"] = color
     return methods
@@ -269,9 +324,11 @@ def build_methods() -> list[Method]:
 # Running the trials
 # --------------------------------------------------------------------------------------------
 
+
 @dataclass
 class PointResult:
     """All trials of one sweep point: arrays indexed [method, trial]; NaN where it failed."""
+
     value: float
     rot: np.ndarray
     trans: np.ndarray
@@ -341,8 +398,9 @@ def run_point(scene, sweep, value, methods, trials, seed, errors, progress) -> P
                 mine = costs[got.index(auto)]
                 cost_check = max(cost_check, abs(auto_cost - mine) / max(mine, inst.floor))
         progress(1)
-    return PointResult(value, rot, trans, excess, time_us, failed, behind, certified, cost_check,
-                       no_front)
+    return PointResult(
+        value, rot, trans, excess, time_us, failed, behind, certified, cost_check, no_front
+    )
 
 
 def warm_up(methods, seed: int, calls: int = 5) -> None:
@@ -367,10 +425,13 @@ def run_all(methods, scenes, n_values, noise_values, trials, seed, progress):
     results = {}
     for scene in scenes:
         results[scene] = {
-            "n": [run_point(scene, "n", v, methods, trials, seed, errors, progress)
-                  for v in n_values],
-            "noise": [run_point(scene, "noise", v, methods, trials, seed, errors, progress)
-                      for v in noise_values],
+            "n": [
+                run_point(scene, "n", v, methods, trials, seed, errors, progress) for v in n_values
+            ],
+            "noise": [
+                run_point(scene, "noise", v, methods, trials, seed, errors, progress)
+                for v in noise_values
+            ],
         }
     return results, errors
 
@@ -387,6 +448,7 @@ def make_progress(total: int):
 # --------------------------------------------------------------------------------------------
 # Statistics and tables
 # --------------------------------------------------------------------------------------------
+
 
 def nanstat(a: np.ndarray, how: str) -> float:
     a = a[np.isfinite(a)]
@@ -419,9 +481,12 @@ def sweep_label(sweep: str, value: float) -> str:
 
 def metric_table(methods, cols, sweep, points, title, cell) -> str:
     head = "n" if sweep == "n" else "noise (px)"
-    lines = [f"**{title}**", "",
-             f"| {head} | " + " | ".join(methods[k].key for k in cols) + " |",
-             "|---:|" + "---:|" * len(cols)]
+    lines = [
+        f"**{title}**",
+        "",
+        f"| {head} | " + " | ".join(methods[k].key for k in cols) + " |",
+        "|---:|" + "---:|" * len(cols),
+    ]
     for p in points:
         cells = [cell(p, k) if methods[k].fn is not None else "n/a" for k in cols]
         lines.append(f"| {sweep_label(sweep, p.value)} | " + " | ".join(cells) + " |")
@@ -432,6 +497,7 @@ def median_mean(attr, style="g"):
     def cell(p, k):
         a = getattr(p, attr)[k]
         return f"{fmt(nanstat(a, 'median'), style)} ({fmt(nanstat(a, 'mean'), style)})"
+
     return cell
 
 
@@ -463,18 +529,30 @@ def scene_tables(methods, scene, res, trials) -> str:
         specs = [
             ("rotation error, degrees: median (mean)", median_mean("rot")),
             ("translation error, % of |t|: median (mean)", median_mean("trans")),
-            ("Eq. (1) cost excess over the global minimum, relative: median (mean)",
-             median_mean("excess", "e")),
+            (
+                "Eq. (1) cost excess over the global minimum, relative: median (mean)",
+                median_mean("excess", "e"),
+            ),
             (f"trials with cost excess > {EXCESS_TOL:g} (%)", above_share),
             ("failures / poses behind the camera (counts)", fail_count),
         ]
         for title, cell in specs:
             out += [metric_table(methods, cols, sweep, points, title, cell), ""]
-        out += [metric_table(methods, sos, sweep, points, "sospnp certified (%)",
-                             certified_share), ""]
-    out += [metric_table(methods, cols, "n", res["n"],
-                         f"median time per solve, microseconds (noise {SWEEP_NOISE:g} px)",
-                         time_cell), ""]
+        out += [
+            metric_table(methods, sos, sweep, points, "sospnp certified (%)", certified_share),
+            "",
+        ]
+    out += [
+        metric_table(
+            methods,
+            cols,
+            "n",
+            res["n"],
+            f"median time per solve, microseconds (noise {SWEEP_NOISE:g} px)",
+            time_cell,
+        ),
+        "",
+    ]
     return "\n".join(out)
 
 
@@ -482,12 +560,14 @@ def scene_tables(methods, scene, res, trials) -> str:
 # Verdict
 # --------------------------------------------------------------------------------------------
 
+
 def pooled(methods, results, attr):
     """method key -> all finite values of attr over every scene, sweep and point."""
     out = {}
     for k, meth in enumerate(methods):
-        vals = [getattr(p, attr)[k] for res in results.values() for pts in res.values()
-                for p in pts]
+        vals = [
+            getattr(p, attr)[k] for res in results.values() for pts in res.values() for p in pts
+        ]
         a = np.concatenate(vals) if vals else np.array([])
         out[meth.key] = a[np.isfinite(a)]
     return out
@@ -530,8 +610,10 @@ def behind_note(methods, results, ref="sos-auto") -> str:
                     slices += int((bad & front[keys.index("sos-slices")]).sum())
     if not total:
         return ""
-    return (f"In {others} of those {total} trials another method returned a pose in front of "
-            f"the camera (sos-slices did in {slices}).")
+    return (
+        f"In {others} of those {total} trials another method returned a pose in front of "
+        f"the camera (sos-slices did in {slices})."
+    )
 
 
 def verdict(methods, results) -> str:
@@ -553,21 +635,27 @@ def verdict(methods, results) -> str:
             f"{auto.max():.1e} (relative; median {np.median(auto):.1e}; "
             f"trials above {EXCESS_TOL:g}: {int(np.sum(auto > EXCESS_TOL))}), it certifies "
             f"{n_cert} ({100 * n_cert / total:.2f}%), and {int(behind['sos-auto'].sum())} of its "
-            "poses are behind the camera.")
+            "poses are behind the camera."
+        )
         text.append(behind_note(methods, results))
         sos = [k for k in ("sos-relax", "sos-slices") if excess[k].size]
         if sos:
-            text.append("; ".join(
-                f"{k}: trials above {EXCESS_TOL:g}: {int(np.sum(excess[k] > EXCESS_TOL))} (max "
-                f"{excess[k].max():.1e}), poses behind the camera: {int(behind[k].sum())}"
-                for k in sos) + ".")
+            text.append(
+                "; ".join(
+                    f"{k}: trials above {EXCESS_TOL:g}: {int(np.sum(excess[k] > EXCESS_TOL))} (max "
+                    f"{excess[k].max():.1e}), poses behind the camera: {int(behind[k].sum())}"
+                    for k in sos
+                )
+                + "."
+            )
     if "SQPnP" in excess and excess["SQPnP"].size:
         a = excess["SQPnP"]
         text.append(
             f"SQPnP is above the minimum by more than {EXCESS_TOL:g} in "
             f"{100 * np.mean(a > EXCESS_TOL):.1f}% of its trials and by more than 1e-2 in "
             f"{100 * np.mean(a > 1e-2):.1f}% (median excess {np.median(a):.1e}, max "
-            f"{a.max():.1e}): close to, not at, the optimum of Eq. (1).")
+            f"{a.max():.1e}): close to, not at, the optimum of Eq. (1)."
+        )
     ratios = rotation_ratios(methods, results)
     if ratios:
         geo = {k: float(np.exp(np.mean(np.log(r)))) for k, r in ratios.items()}
@@ -577,13 +665,20 @@ def verdict(methods, results) -> str:
             "peer's (geometric mean over the sweep points with noise > 0; above 1: the peer is "
             f"more accurate).  The most accurate peer by that measure is {best}, where the "
             f"ratio is {geo[best]:.3f}; sospnp auto's median is lower than {best}'s at "
-            f"{sum(x < 1 for x in ratios[best])} of {len(ratios[best])} sweep points.")
+            f"{sum(x < 1 for x in ratios[best])} of {len(ratios[best])} sweep points."
+        )
     fails = [f"{k} {int(a.sum())}" for k, a in failed.items() if a.size and a.sum() > 0]
-    text.append("Failures: " + (", ".join(fails) if fails else "none") + "; trials where no "
-                f"method returned a pose in front of the camera: {no_front}.")
-    rows = [("| method | excess > 1e-6 | > 1e-2 | median excess | max excess | behind camera "
-             "| failures | sos-auto / method, median rot. error | sos-auto lower at |"),
-            "|---|---:|---:|---:|---:|---:|---:|---:|---:|"]
+    text.append(
+        "Failures: " + (", ".join(fails) if fails else "none") + "; trials where no "
+        f"method returned a pose in front of the camera: {no_front}."
+    )
+    rows = [
+        (
+            "| method | excess > 1e-6 | > 1e-2 | median excess | max excess | behind camera "
+            "| failures | sos-auto / method, median rot. error | sos-auto lower at |"
+        ),
+        "|---|---:|---:|---:|---:|---:|---:|---:|---:|",
+    ]
     for key in keys:
         a = excess[key]
         if not a.size:
@@ -592,24 +687,32 @@ def verdict(methods, results) -> str:
         r = ratios.get(key)
         rcell = f"{np.exp(np.mean(np.log(r))):.3f}" if r else "-"
         lower = f"{sum(x < 1 for x in r)} / {len(r)}" if r else "-"
-        rows.append(f"| {key} | {100 * np.mean(a > EXCESS_TOL):.1f}% "
-                    f"| {100 * np.mean(a > 1e-2):.1f}% | {np.median(a):.1e} | {a.max():.1e} "
-                    f"| {int(behind[key].sum())} | {int(failed[key].sum())} | {rcell} "
-                    f"| {lower} |")
+        rows.append(
+            f"| {key} | {100 * np.mean(a > EXCESS_TOL):.1f}% "
+            f"| {100 * np.mean(a > 1e-2):.1f}% | {np.median(a):.1e} | {a.max():.1e} "
+            f"| {int(behind[key].sum())} | {int(failed[key].sum())} | {rcell} "
+            f"| {lower} |"
+        )
     return " ".join(t for t in text if t) + "\n\n" + "\n".join(rows)
 
 
 def headline(methods, results) -> str:
     """Median rotation error at n = 10, 2 px, per scene and method."""
     cols_all = [k for k, m in enumerate(methods)]
-    lines = ["| scene | " + " | ".join(methods[k].key for k in cols_all) + " |",
-             "|---|" + "---:|" * len(cols_all)]
+    lines = [
+        "| scene | " + " | ".join(methods[k].key for k in cols_all) + " |",
+        "|---|" + "---:|" * len(cols_all),
+    ]
     for scene, res in results.items():
         p = next((q for q in res["n"] if q.value == 10), None)
         if p is None:
             continue
-        cells = [fmt(nanstat(p.rot[k], "median")) if methods[k].applies(scene)
-                 and methods[k].fn is not None else "n/a" for k in cols_all]
+        cells = [
+            fmt(nanstat(p.rot[k], "median"))
+            if methods[k].applies(scene) and methods[k].fn is not None
+            else "n/a"
+            for k in cols_all
+        ]
         lines.append(f"| {scene} | " + " | ".join(cells) + " |")
     return "\n".join(lines)
 
@@ -617,6 +720,7 @@ def headline(methods, results) -> str:
 # --------------------------------------------------------------------------------------------
 # Plots
 # --------------------------------------------------------------------------------------------
+
 
 def _curve(points, k, attr, how):
     return [max(nanstat(getattr(p, attr)[k], how), 1e-16) for p in points]
@@ -628,24 +732,31 @@ def plot_scene(methods, scene, res, path: Path, trials: int) -> None:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    panels = [("rot", "median", "median rotation error (deg)"),
-              ("rot", "mean", "mean rotation error (deg)"),
-              ("trans", "median", "median translation error (%)"),
-              ("trans", "mean", "mean translation error (%)"),
-              ("excess", "median", "median rel. cost excess"),
-              ("above", None, f"% trials cost excess > {EXCESS_TOL:g}")]
+    panels = [
+        ("rot", "median", "median rotation error (deg)"),
+        ("rot", "mean", "mean rotation error (deg)"),
+        ("trans", "median", "median translation error (%)"),
+        ("trans", "mean", "mean translation error (%)"),
+        ("excess", "median", "median rel. cost excess"),
+        ("above", None, f"% trials cost excess > {EXCESS_TOL:g}"),
+    ]
     fig, axes = plt.subplots(2, len(panels), figsize=(4.0 * len(panels), 7.6))
     cols = [k for k in columns(methods, scene) if methods[k].fn is not None]
-    for row, (sweep, xlabel) in enumerate((("n", f"n (noise {SWEEP_NOISE:g} px)"),
-                                           ("noise", f"noise (px), n = {SWEEP_N}"))):
+    for row, (sweep, xlabel) in enumerate(
+        (("n", f"n (noise {SWEEP_NOISE:g} px)"), ("noise", f"noise (px), n = {SWEEP_N}"))
+    ):
         points = res[sweep]
         x = [p.value for p in points]
         for col, (attr, how, title) in enumerate(panels):
             ax = axes[row, col]
             for k in cols:
                 if attr == "above":
-                    y = [100.0 * np.mean(p.excess[k][np.isfinite(p.excess[k])] > EXCESS_TOL)
-                         if np.isfinite(p.excess[k]).any() else np.nan for p in points]
+                    y = [
+                        100.0 * np.mean(p.excess[k][np.isfinite(p.excess[k])] > EXCESS_TOL)
+                        if np.isfinite(p.excess[k]).any()
+                        else np.nan
+                        for p in points
+                    ]
                 else:
                     y = _curve(points, k, attr, how)
                 ax.plot(x, y, label=methods[k].label, markersize=4, **methods[k].style)
@@ -679,8 +790,13 @@ def plot_time(methods, results, path: Path) -> None:
         for k in columns(methods, scene):
             if methods[k].fn is None:
                 continue
-            ax.plot(x, [nanstat(p.time_us[k], "median") for p in res["n"]],
-                    label=methods[k].label, markersize=4, **methods[k].style)
+            ax.plot(
+                x,
+                [nanstat(p.time_us[k], "median") for p in res["n"]],
+                label=methods[k].label,
+                markersize=4,
+                **methods[k].style,
+            )
         ax.set_xscale("log")
         ax.set_yscale("log")
         ax.set_xticks([4, 10, 20, 50, 100, 200])
@@ -705,6 +821,7 @@ def plot_time(methods, results, path: Path) -> None:
 # Report
 # --------------------------------------------------------------------------------------------
 
+
 def versions(methods) -> str:
     from importlib.metadata import PackageNotFoundError, version
 
@@ -717,42 +834,65 @@ def versions(methods) -> str:
     cpu = platform.processor() or platform.machine()
     try:
         with open("/proc/cpuinfo") as fh:
-            cpu = next(line.split(":", 1)[1].strip() for line in fh
-                       if line.startswith("model name"))
+            cpu = next(
+                line.split(":", 1)[1].strip() for line in fh if line.startswith("model name")
+            )
     except (OSError, StopIteration):
         pass
-    return (f"{cpu}, {os.cpu_count()} logical cores, {platform.platform()}, Python "
-            f"{platform.python_version()}; numpy {np.__version__}, sospnp {ver('sospnp')}, "
-            f"opencv {ver('opencv-python-headless')}, poselib {ver('poselib')}")
+    return (
+        f"{cpu}, {os.cpu_count()} logical cores, {platform.platform()}, Python "
+        f"{platform.python_version()}; numpy {np.__version__}, sospnp {ver('sospnp')}, "
+        f"opencv {ver('opencv-python-headless')}, poselib {ver('poselib')}"
+    )
 
 
 def report(methods, results, errors, args, argv, elapsed, trials) -> str:
     cmd = "python bench/bench_accuracy.py" + "".join(f" {a}" for a in argv)
     now = datetime.datetime.now().astimezone().isoformat(timespec="seconds")
-    checks = max((p.cost_check for res in results.values() for pts in res.values()
-                  for p in pts), default=float("nan"))
+    checks = max(
+        (p.cost_check for res in results.values() for pts in res.values() for p in pts),
+        default=float("nan"),
+    )
     lines = [
-        "# Accuracy against peers (bench/bench_accuracy.py)", "",
-        (f"Generated by `{cmd}` on {now}: {trials} trials per sweep point, seed {args.seed}, "
-         f"{elapsed:.0f} s.  Machine: {versions(methods)}."), "",
-        "## Verdict", "", verdict(methods, results), "",
-        "Median rotation error (degrees) at n = 10, 2 px noise:", "",
-        headline(methods, results), "",
-        "## Protocol", "",
-        __doc__.split("\n\n", 2)[2].strip(), "",
-        ("Global minimum of a trial: the least Eq. (1) cost over every method's rotation "
-         "(each with its optimal translation) that puts all points in front of the camera, and "
-         "sospnp auto's reported `result.cost` when its pose is in front.  Percentages in the "
-         "verdict table are over the trials where the method returned a pose in front of the "
-         "camera.  Check: sospnp auto's reported cost agrees with the cost recomputed here to "
-         f"{checks:.1e} (relative, worst trial)."), "",
+        "# Accuracy against peers (bench/bench_accuracy.py)",
+        "",
+        (
+            f"Generated by `{cmd}` on {now}: {trials} trials per sweep point, seed {args.seed}, "
+            f"{elapsed:.0f} s.  Machine: {versions(methods)}."
+        ),
+        "",
+        "## Verdict",
+        "",
+        verdict(methods, results),
+        "",
+        "Median rotation error (degrees) at n = 10, 2 px noise:",
+        "",
+        headline(methods, results),
+        "",
+        "## Protocol",
+        "",
+        __doc__.split("\n\n", 2)[2].strip(),
+        "",
+        (
+            "Global minimum of a trial: the least Eq. (1) cost over every method's rotation "
+            "(each with its optimal translation) that puts all points in front of the camera, and "
+            "sospnp auto's reported `result.cost` when its pose is in front.  Percentages in the "
+            "verdict table are over the trials where the method returned a pose in front of the "
+            "camera.  Check: sospnp auto's reported cost agrees with the cost recomputed here to "
+            f"{checks:.1e} (relative, worst trial)."
+        ),
+        "",
     ]
     unavailable = [f"{m.key} ({m.why})" for m in methods if m.fn is None]
     if unavailable:
         lines += ["Not available, shown as n/a: " + "; ".join(unavailable) + ".", ""]
     if errors:
-        lines += ["First failure message per method: "
-                  + "; ".join(f"{k}: `{v}`" for k, v in errors.items()) + ".", ""]
+        lines += [
+            "First failure message per method: "
+            + "; ".join(f"{k}: `{v}`" for k, v in errors.items())
+            + ".",
+            "",
+        ]
     lines += ["Time per solve, all scenes:", "", "![time](accuracy_time.png)", ""]
     for scene, res in results.items():
         lines += [scene_tables(methods, scene, res, trials), ""]
@@ -761,17 +901,26 @@ def report(methods, results, errors, args, argv, elapsed, trials) -> str:
 
 def parse_args(argv):
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    ap.add_argument("--quick", action="store_true",
-                    help=f"n in {N_QUICK}, noise in {NOISE_QUICK}, {QUICK_TRIALS} trials")
-    ap.add_argument("--trials", type=int, default=None,
-                    help=f"trials per sweep point (default {DEFAULT_TRIALS}, "
-                         f"{QUICK_TRIALS} with --quick)")
+    ap.add_argument(
+        "--quick",
+        action="store_true",
+        help=f"n in {N_QUICK}, noise in {NOISE_QUICK}, {QUICK_TRIALS} trials",
+    )
+    ap.add_argument(
+        "--trials",
+        type=int,
+        default=None,
+        help=f"trials per sweep point (default {DEFAULT_TRIALS}, {QUICK_TRIALS} with --quick)",
+    )
     ap.add_argument("--seed", type=int, default=2023)
     ap.add_argument("--scenes", nargs="+", choices=SCENES, default=list(SCENES))
-    ap.add_argument("--write", action="store_true",
-                    help="write accuracy.md and the PNGs to --out")
-    ap.add_argument("--out", type=Path, default=DEFAULT_OUT,
-                    help="output folder for --write (default bench/results)")
+    ap.add_argument("--write", action="store_true", help="write accuracy.md and the PNGs to --out")
+    ap.add_argument(
+        "--out",
+        type=Path,
+        default=DEFAULT_OUT,
+        help="output folder for --write (default bench/results)",
+    )
     return ap.parse_args(argv)
 
 
@@ -790,8 +939,9 @@ def main(argv=None) -> int:
     total = len(args.scenes) * (len(n_values) + len(noise_values)) * trials
     update, close = make_progress(total)
     try:
-        results, errors = run_all(methods, args.scenes, n_values, noise_values, trials,
-                                  args.seed, update)
+        results, errors = run_all(
+            methods, args.scenes, n_values, noise_values, trials, args.seed, update
+        )
     finally:
         close()
     elapsed = time.perf_counter() - t0

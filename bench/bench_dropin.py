@@ -69,18 +69,28 @@ def main() -> None:
     reps = a.repeats or (20 if a.quick else 60)
     views = 3 if a.quick else 10
     rng = np.random.default_rng(0)
-    sets = {"boards": (bench_real.Cam("opencv", **bench_real.WEBCAM),
-                       lambda cam: bench_real.board_views(rng, cam, views)),
-            "sfm": (bench_real.Cam("opencv", **bench_real.SFM, size=(1600, 1200)),
-                    lambda cam: bench_real.sfm_images(rng, cam, 3 * views))}
+    sets = {
+        "boards": (
+            bench_real.Cam("opencv", **bench_real.WEBCAM),
+            lambda cam: bench_real.board_views(rng, cam, views),
+        ),
+        "sfm": (
+            bench_real.Cam("opencv", **bench_real.SFM, size=(1600, 1200)),
+            lambda cam: bench_real.sfm_images(rng, cam, 3 * views),
+        ),
+    }
     print(f"cv2 {cv2.__version__}; best of {reps} calls per instance; median over instances")
-    print(f"{'set':8s} {'n':>9s} {'cv2 [us]':>9s} {'sospnp [us]':>12s} {'ratio':>6s} "
-          f"{'native [us]':>12s} {'python layer [us]':>18s}")
+    print(
+        f"{'set':8s} {'n':>9s} {'cv2 [us]':>9s} {'sospnp [us]':>12s} {'ratio':>6s} "
+        f"{'native [us]':>12s} {'python layer [us]':>18s}"
+    )
     for name, (cam, make) in sets.items():
         r = np.array([measure(X, px, cam.K, cam.dist, reps) for _, X, px, _, _, _ in make(cam)])
         med = np.median(r, axis=0)
-        print(f"{name:8s} {int(r[:, 0].min()):>4d}-{int(r[:, 0].max()):<4d} {med[1] * 1e6:9.1f} "
-              f"{med[2] * 1e6:12.1f} {med[3]:6.2f} {med[4] * 1e6:12.1f} {med[5] * 1e6:18.1f}")
+        print(
+            f"{name:8s} {int(r[:, 0].min()):>4d}-{int(r[:, 0].max()):<4d} {med[1] * 1e6:9.1f} "
+            f"{med[2] * 1e6:12.1f} {med[3]:6.2f} {med[4] * 1e6:12.1f} {med[5] * 1e6:18.1f}"
+        )
 
 
 if __name__ == "__main__":

@@ -59,8 +59,17 @@ def rig_scene(rng, n, noise_px=1.0, n_cams=None, outliers=0.0, random_share=0.0)
         U.append(Rc.T @ (u / np.linalg.norm(u)))
         C.append(-Rc.T @ tc)
     cams = [sospnp.Camera("pinhole", fx=F, fy=F, cx=0.0, cy=0.0)] * n_cams
-    return dict(X=np.array(X), U=np.array(U), C=np.array(C), px=np.array(px), cam=cam, R=R, t=t,
-                rig=sospnp.Rig(cams, cam_from_rig), outlier=out)
+    return dict(
+        X=np.array(X),
+        U=np.array(U),
+        C=np.array(C),
+        px=np.array(px),
+        cam=cam,
+        R=R,
+        t=t,
+        rig=sospnp.Rig(cams, cam_from_rig),
+        outlier=out,
+    )
 
 
 def time_ratio(rng, ns, scenes):
@@ -100,8 +109,12 @@ def certified_share(rng, count):
     certified, statuses, times = 0, {}, []
     for k in range(count):
         n = int(rng.integers(10, 51))
-        s = rig_scene(rng, n, noise_px=rng.uniform(0, 10),
-                      random_share=rng.uniform(0.2, 0.5) if k % 4 == 0 else 0.0)
+        s = rig_scene(
+            rng,
+            n,
+            noise_px=rng.uniform(0, 10),
+            random_share=rng.uniform(0.2, 0.5) if k % 4 == 0 else 0.0,
+        )
         t0 = time.perf_counter()
         r = sospnp.solve_generalized_pnp(s["X"], s["U"], s["C"])
         times.append(time.perf_counter() - t0)
@@ -122,12 +135,15 @@ def ransac_vs_poselib(rng, trials, ratios, n):
             rig = s["rig"]
 
             def ok(R, t, s=s):
-                return (common.rotation_angle_deg(R, s["R"]) < 0.5
-                        and np.linalg.norm(t - s["t"]) < 0.02 * np.linalg.norm(s["t"]) + 0.02)
+                return (
+                    common.rotation_angle_deg(R, s["R"]) < 0.5
+                    and np.linalg.norm(t - s["t"]) < 0.02 * np.linalg.norm(s["t"]) + 0.02
+                )
 
             t0 = time.perf_counter()
-            r = sospnp.estimate_generalized_pose_ransac(s["X"], s["px"], s["cam"], rig,
-                                                        threshold_px=4.0, seed=k)
+            r = sospnp.estimate_generalized_pose_ransac(
+                s["X"], s["px"], s["cam"], rig, threshold_px=4.0, seed=k
+            )
             st["sospnp"][0].append(r.success and ok(r.R, r.t))
             st["sospnp"][1].append(time.perf_counter() - t0)
             st["sospnp"][2].append(r.certified)
@@ -140,11 +156,13 @@ def ransac_vs_poselib(rng, trials, ratios, n):
                 p = poselib.CameraPose()
                 p.R, p.t = Rc, tc
                 ext.append(p)
-            cams = [{"model": "PINHOLE", "width": 800, "height": 800,
-                     "params": [F, F, 0.0, 0.0]}] * 3
+            cams = [
+                {"model": "PINHOLE", "width": 800, "height": 800, "params": [F, F, 0.0, 0.0]}
+            ] * 3
             t0 = time.perf_counter()
             pose, info = poselib.estimate_generalized_absolute_pose(
-                p2d, p3d, ext, cams, {"max_reproj_error": 4.0}, {})
+                p2d, p3d, ext, cams, {"max_reproj_error": 4.0}, {}
+            )
             st["poselib"][1].append(time.perf_counter() - t0)
             st["poselib"][0].append(ok(pose.R, pose.t))
             theirs = np.zeros(n, bool)
@@ -161,71 +179,98 @@ def main():
     ap.add_argument("--ransac-trials", type=int, default=30)
     ap.add_argument("--scenes", type=int, default=20, help="scenes per n for the time ratio")
     ap.add_argument("--seed", type=int, default=0)
-    ap.add_argument("--ns", default="10,20,50,100,1000",
-                    help="comma-separated n for the time ratio")
-    ap.add_argument("--extra-ns", default="10000",
-                    help="more n for the time ratio, drawn from their own generator (seed + 1) so "
-                         "that the scenes of the other sections do not depend on them; '' for none")
+    ap.add_argument(
+        "--ns", default="10,20,50,100,1000", help="comma-separated n for the time ratio"
+    )
+    ap.add_argument(
+        "--extra-ns",
+        default="10000",
+        help="more n for the time ratio, drawn from their own generator (seed + 1) so "
+        "that the scenes of the other sections do not depend on them; '' for none",
+    )
     ap.add_argument("--write", action="store_true")
     args = ap.parse_args()
     rng = np.random.default_rng(args.seed)
 
-    lines = ["# Multi-camera rigs: certified generalized PnP", "",
-             f"Command: `python bench/bench_generalized.py --rigs {args.rigs} --ransac-trials "
-             f"{args.ransac_trials} --scenes {args.scenes} --seed {args.seed} --ns {args.ns} "
-             f"--extra-ns '{args.extra_ns}'`; "
-             f"{platform.processor() or platform.machine()}, {platform.python_version()}, "
-             f"sospnp {sospnp.__version__}; load average at start {common.loadavg()} (a loaded "
-             "machine slows rig and central alike: they are timed interleaved).", "",
-             "Rigs: 2-4 pinhole cameras (f = 800 px) within a 1 m cube, yawed up to +-60 deg, "
-             "points "
-             "4-10 m in front of a random camera.", ""]
+    lines = [
+        "# Multi-camera rigs: certified generalized PnP",
+        "",
+        f"Command: `python bench/bench_generalized.py --rigs {args.rigs} --ransac-trials "
+        f"{args.ransac_trials} --scenes {args.scenes} --seed {args.seed} --ns {args.ns} "
+        f"--extra-ns '{args.extra_ns}'`; "
+        f"{platform.processor() or platform.machine()}, {platform.python_version()}, "
+        f"sospnp {sospnp.__version__}; load average at start {common.loadavg()} (a loaded "
+        "machine slows rig and central alike: they are timed interleaved).",
+        "",
+        "Rigs: 2-4 pinhole cameras (f = 800 px) within a 1 m cube, yawed up to +-60 deg, "
+        "points "
+        "4-10 m in front of a random camera.",
+        "",
+    ]
 
     ns = tuple(int(v) for v in args.ns.split(","))
     rows = time_ratio(rng, ns, args.scenes)
     if args.extra_ns:
         extra = tuple(int(v) for v in args.extra_ns.split(","))
         rows += time_ratio(np.random.default_rng(args.seed + 1), extra, args.scenes)
-    lines += ["## Time per certified solve: rig vs central at the same n", "",
-              "Native loops (_bench.bench_generalized_loop, _bench.bench_solve_loop), method auto, "
-              "median over scenes of the best of 3 loop timings, rig and central interleaved. "
-              "Rig: the scene above (2-4 cameras), 1 px noise; central: the same generator with "
-              "one camera (every ray from one centre), same n, depths and noise.", "",
-              "| n | rig (us) | central (us) | ratio | rig certified | central certified |",
-              "| --- | --- | --- | --- | --- | --- |"]
+    lines += [
+        "## Time per certified solve: rig vs central at the same n",
+        "",
+        "Native loops (_bench.bench_generalized_loop, _bench.bench_solve_loop), method auto, "
+        "median over scenes of the best of 3 loop timings, rig and central interleaved. "
+        "Rig: the scene above (2-4 cameras), 1 px noise; central: the same generator with "
+        "one camera (every ray from one centre), same n, depths and noise.",
+        "",
+        "| n | rig (us) | central (us) | ratio | rig certified | central certified |",
+        "| --- | --- | --- | --- | --- | --- |",
+    ]
     for n, g, c, ratio, cg, cc, m in rows:
-        lines.append(f"| {n} | {common.fmt_us(g)} | {common.fmt_us(c)} | {ratio:.2f}x | "
-                     f"{cg}/{m} | {cc}/{m} |")
+        lines.append(
+            f"| {n} | {common.fmt_us(g)} | {common.fmt_us(c)} | {ratio:.2f}x | "
+            f"{cg}/{m} | {cc}/{m} |"
+        )
     lines.append("")
 
     cert, statuses, med = certified_share(rng, args.rigs)
-    lines += ["## Certified share on random rigs", "",
-              f"{args.rigs} rigs, n = 10-50, noise 0-10 px, every 4th with 20-50% random rays: "
-              f"certified {cert}/{args.rigs} ({100 * cert / args.rigs:.2f}%); statuses "
-              f"{dict(sorted(statuses.items()))} (status (certificate)); median time "
-              f"{common.fmt_us(med)} us per solve "
-              "(Python call). The global minimum against an independent many-start search is "
-              "checked by tests/cpp/test_generalized.cc (1000 rigs) and "
-              "tests/python/test_generalized.py.", ""]
+    lines += [
+        "## Certified share on random rigs",
+        "",
+        f"{args.rigs} rigs, n = 10-50, noise 0-10 px, every 4th with 20-50% random rays: "
+        f"certified {cert}/{args.rigs} ({100 * cert / args.rigs:.2f}%); statuses "
+        f"{dict(sorted(statuses.items()))} (status (certificate)); median time "
+        f"{common.fmt_us(med)} us per solve "
+        "(Python call). The global minimum against an independent many-start search is "
+        "checked by tests/cpp/test_generalized.cc (1000 rigs) and "
+        "tests/python/test_generalized.py.",
+        "",
+    ]
 
     rrows, have_pl = ransac_vs_poselib(rng, args.ransac_trials, (0.3, 0.5), 100)
-    lines += ["## LO-RANSAC vs PoseLib's generalized estimator", "",
-              "100 observations over 3 cameras, 1 px noise, a share replaced by uniform pixels; "
-              "threshold 4 px; success: rotation error < 0.5 deg and translation error < 2% of "
-              "|t| + 2 cm. sospnp: estimate_generalized_pose_ransac (gP3P + MSAC + certified "
-              "re-solves, no LM); PoseLib: estimate_generalized_absolute_pose (gP3P + LO-RANSAC "
-              "+ bundle adjustment). Time: median wall time of the Python call.", ""]
+    lines += [
+        "## LO-RANSAC vs PoseLib's generalized estimator",
+        "",
+        "100 observations over 3 cameras, 1 px noise, a share replaced by uniform pixels; "
+        "threshold 4 px; success: rotation error < 0.5 deg and translation error < 2% of "
+        "|t| + 2 cm. sospnp: estimate_generalized_pose_ransac (gP3P + MSAC + certified "
+        "re-solves, no LM); PoseLib: estimate_generalized_absolute_pose (gP3P + LO-RANSAC "
+        "+ bundle adjustment). Time: median wall time of the Python call.",
+        "",
+    ]
     if not have_pl:
         lines.append("PoseLib not importable: peer columns missing.")
-    lines += ["| outliers | sospnp success | sospnp certified | PoseLib success | inliers agree "
-              "(<= 2 differ) | sospnp (ms) | PoseLib (ms) | ratio |",
-              "| --- | --- | --- | --- | --- | --- | --- | --- |"]
+    lines += [
+        "| outliers | sospnp success | sospnp certified | PoseLib success | inliers agree "
+        "(<= 2 differ) | sospnp (ms) | PoseLib (ms) | ratio |",
+        "| --- | --- | --- | --- | --- | --- | --- | --- |",
+    ]
     for ratio, st, agree, m in rrows:
         ts = np.median(st["sospnp"][1]) * 1e3
         tp = np.median(st["poselib"][1]) * 1e3 if st["poselib"][1] else float("nan")
-        lines.append(f"| {int(100 * ratio)}% | {sum(st['sospnp'][0])}/{m} | "
-                     f"{sum(st['sospnp'][2])}/{m} | {sum(st['poselib'][0])}/{m} | {agree}/{m} | "
-                     f"{ts:.2f} | {tp:.2f} | {ts / tp:.2f}x |")
+        lines.append(
+            f"| {int(100 * ratio)}% | {sum(st['sospnp'][0])}/{m} | "
+            f"{sum(st['sospnp'][2])}/{m} | {sum(st['poselib'][0])}/{m} | {agree}/{m} | "
+            f"{ts:.2f} | {tp:.2f} | {ts / tp:.2f}x |"
+        )
     lines.append("")
     text = "\n".join(lines)
     print(text)

@@ -37,8 +37,9 @@ def best_us(fn, repeats):
 
 
 def main(argv=None) -> int:
-    ap = argparse.ArgumentParser(description=__doc__,
-                                 formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap = argparse.ArgumentParser(
+        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
+    )
     ap.add_argument("--quick", action="store_true")
     ap.add_argument("--repeats", type=int, default=30)
     ap.add_argument("--write", action="store_true", help="save bench/results/lm.md")
@@ -50,27 +51,40 @@ def main(argv=None) -> int:
 
     rng = np.random.default_rng(1)
     views, images = (2, 4) if args.quick else (5, 12)
-    sets = [("boards", B.Cam("opencv", **B.WEBCAM), lambda c: B.board_views(rng, c, views)),
-            ("sfm", B.Cam("opencv", **B.SFM, size=(1600, 1200)),
-             lambda c: B.sfm_images(rng, c, images))]
-    lines = ["# The OpenCV drop-in's default (certified start + LM) vs cv2 ITERATIVE", "",
-             f"Command: `python bench/bench_lm.py{' --quick' if args.quick else ''} "
-             f"--repeats {args.repeats}`; cv2 {cv2.__version__}; best of {args.repeats} calls per "
-             "instance, median over instances; real-like boards (webcam, OpenCV distortion) and "
-             f"SfM images (1600x1200); load average {os.getloadavg()[0]:.1f}.", "",
-             "| set | n (median) | cv2 ITERATIVE us | sospnp.cv.solvePnP us | solve_pnp us | "
-             "LM us | LM iterations | ratio cv.solvePnP / cv2 |",
-             "|---|---|---|---|---|---|---|---|"]
+    sets = [
+        ("boards", B.Cam("opencv", **B.WEBCAM), lambda c: B.board_views(rng, c, views)),
+        (
+            "sfm",
+            B.Cam("opencv", **B.SFM, size=(1600, 1200)),
+            lambda c: B.sfm_images(rng, c, images),
+        ),
+    ]
+    lines = [
+        "# The OpenCV drop-in's default (certified start + LM) vs cv2 ITERATIVE",
+        "",
+        f"Command: `python bench/bench_lm.py{' --quick' if args.quick else ''} "
+        f"--repeats {args.repeats}`; cv2 {cv2.__version__}; best of {args.repeats} calls per "
+        "instance, median over instances; real-like boards (webcam, OpenCV distortion) and "
+        f"SfM images (1600x1200); load average {os.getloadavg()[0]:.1f}.",
+        "",
+        "| set | n (median) | cv2 ITERATIVE us | sospnp.cv.solvePnP us | solve_pnp us | "
+        "LM us | LM iterations | ratio cv.solvePnP / cv2 |",
+        "|---|---|---|---|---|---|---|---|",
+    ]
     print("\n".join(lines))
     for label, cam, make in sets:
         rows = []
         K, dist, sc = cam.K, cam.dist, cam.sos
         for _name, X, px, _R, _t, _ in make(cam):
-            tc = best_us(lambda X=X, px=px, K=K, dist=dist: cv2.solvePnP(X, px, K, dist,
-                                                         flags=cv2.SOLVEPNP_ITERATIVE),
-                         args.repeats)
-            ts = best_us(lambda X=X, px=px, K=K, dist=dist: scv.solvePnP(X, px, K, dist),
-                         args.repeats)
+            tc = best_us(
+                lambda X=X, px=px, K=K, dist=dist: cv2.solvePnP(
+                    X, px, K, dist, flags=cv2.SOLVEPNP_ITERATIVE
+                ),
+                args.repeats,
+            )
+            ts = best_us(
+                lambda X=X, px=px, K=K, dist=dist: scv.solvePnP(X, px, K, dist), args.repeats
+            )
             t0 = best_us(lambda X=X, px=px, sc=sc: sospnp.solve_pnp(X, px, camera=sc), args.repeats)
             r = sospnp.solve_pnp(X, px, camera=cam.sos)
             native = cam.sos._native
@@ -82,8 +96,10 @@ def main(argv=None) -> int:
             rows.append((len(X), tc, ts, t0, tl, lm().iterations, ts / tc))
         a = np.array(rows)
         med = np.median(a, 0)
-        lines.append(f"| {label} | {med[0]:.0f} | {med[1]:.1f} | {med[2]:.1f} | {med[3]:.1f} | "
-                     f"{med[4]:.1f} | {med[5]:.0f} | {med[6]:.2f} |")
+        lines.append(
+            f"| {label} | {med[0]:.0f} | {med[1]:.1f} | {med[2]:.1f} | {med[3]:.1f} | "
+            f"{med[4]:.1f} | {med[5]:.0f} | {med[6]:.2f} |"
+        )
         print(lines[-1])
     if args.write:
         (Path(__file__).resolve().parent / "results" / "lm.md").write_text("\n".join(lines) + "\n")

@@ -33,8 +33,10 @@ DATA = os.path.join(HERE, "..", "tests", "python", "data", "nontight.json")
 def load():
     with open(DATA) as f:
         doc = json.load(f)
-    return [(d["seed"], d["n"], np.asarray(d["points3d"], float), np.asarray(d["bearings"], float))
-            for d in doc["instances"]]
+    return [
+        (d["seed"], d["n"], np.asarray(d["points3d"], float), np.asarray(d["bearings"], float))
+        for d in doc["instances"]
+    ]
 
 
 def main(argv=None):
@@ -47,19 +49,21 @@ def main(argv=None):
     inst = common.bench_core_instance(10, np.random.default_rng(0))
     alg1_plain = common.best_of(
         lambda: sospnp.solve_pnp(inst.points3d, bearings=inst.bearings, method="relaxation"),
-        max(50, 10 * args.repeats))
+        max(50, 10 * args.repeats),
+    )
     rows = []
     for seed, n, X, U in load():
         res = sospnp.solve_pnp(X, bearings=U)
         t = common.best_of(lambda X=X, U=U: sospnp.solve_pnp(X, bearings=U), args.repeats)
-        a1 = common.best_of(lambda X=X, U=U: sospnp.solve_pnp(X, bearings=U, method="relaxation"),
-                            10 * args.repeats)
+        a1 = common.best_of(
+            lambda X=X, U=U: sospnp.solve_pnp(X, bearings=U, method="relaxation"), 10 * args.repeats
+        )
         rows.append((seed, n, res.status, res.certificate, res.n_sdps, t, a1))
     lines = [
-        f"Non-tight fixtures (tests/python/data/nontight.json), method=\"auto\", best of "
+        f'Non-tight fixtures (tests/python/data/nontight.json), method="auto", best of '
         f"{args.repeats}; {common.cpu_model()}, load {common.loadavg()}, "
         f"{datetime.datetime.now(datetime.timezone.utc):%Y-%m-%d %H:%M} UTC.",
-        f"One Algorithm 1 solve (method=\"relaxation\", box scene n = 10, 1 px): "
+        f'One Algorithm 1 solve (method="relaxation", box scene n = 10, 1 px): '
         f"{alg1_plain * 1e3:.3f} ms.",
         "",
         "| fixture | status | certificate | SDPs | time (ms) | Alg. 1 solve on it (ms) "
@@ -67,15 +71,19 @@ def main(argv=None):
         "|---|---|---|---:|---:|---:|---:|---:|",
     ]
     for seed, n, st, cert, nsdp, t, a1 in rows:
-        lines.append(f"| seed{seed}-n{n} | {st} | {cert} | {nsdp} | {t * 1e3:.2f} | {a1 * 1e3:.3f} "
-                     f"| {t / a1:.1f} | {t / alg1_plain:.1f} |")
+        lines.append(
+            f"| seed{seed}-n{n} | {st} | {cert} | {nsdp} | {t * 1e3:.2f} | {a1 * 1e3:.3f} "
+            f"| {t / a1:.1f} | {t / alg1_plain:.1f} |"
+        )
     text = "\n".join(lines)
     print(text)
     if args.write:
         out = os.path.join(HERE, "results", "nontight.md")
         with open(out, "w") as f:
-            f.write("# Non-tight and behind-camera fixtures: time of the proofs\n\n"
-                    "Command: `python bench/bench_nontight.py --write`.\n\n" + text + "\n")
+            f.write(
+                "# Non-tight and behind-camera fixtures: time of the proofs\n\n"
+                "Command: `python bench/bench_nontight.py --write`.\n\n" + text + "\n"
+            )
         print(f"wrote {out}")
 
 

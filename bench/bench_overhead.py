@@ -72,8 +72,7 @@ def _rows(sospnp, inst, K):
         rows["_core.solve(X, x, K)"] = lambda: core.solve_pixels(X, x, K, None, "auto")
     cv2 = common.load_cv2()
     if cv2 is not None:
-        rows["cv2.solvePnP(SQPNP)"] = lambda: cv2.solvePnP(X, x, K, None,
-                                                           flags=cv2.SOLVEPNP_SQPNP)
+        rows["cv2.solvePnP(SQPNP)"] = lambda: cv2.solvePnP(X, x, K, None, flags=cv2.SOLVEPNP_SQPNP)
 
     def solve_read():
         r = sospnp.solve_pnp(X, x, K)
@@ -82,8 +81,9 @@ def _rows(sospnp, inst, K):
     rows["solve_pnp(X, x, K) + .R .t"] = solve_read
     rows["estimate_pose_ransac(X, x, K)"] = lambda: sospnp.estimate_pose_ransac(X, x, K)
     nat = cam._native
-    rows["_core.ransac(X, x, cam)"] = lambda: core.ransac(X, x, nat, 4.0, 0.9999, 10000, 0, opts,
-                                                          False, "none", 1.0, 0)
+    rows["_core.ransac(X, x, cam)"] = lambda: core.ransac(
+        X, x, nat, 4.0, 0.9999, 10000, 0, opts, False, "none", 1.0, 0
+    )
     return rows
 
 
@@ -146,34 +146,42 @@ def table(res: dict, before: dict | None) -> str:
     if before is not None:
         add("before: ", before)
     lines.append("")
-    lines.append("Overhead of the public call over the C++ loop on the same input, and the public "
-                 "call as a multiple of SQPnP, median microseconds:")
+    lines.append(
+        "Overhead of the public call over the C++ loop on the same input, and the public "
+        "call as a multiple of SQPnP, median microseconds:"
+    )
     lines.append("")
     lines.append("| | " + " | ".join(f"n = {n}" for n in SIZES) + " |")
     lines.append("|---|" + "---:|" * len(SIZES))
     for label, d in (("", res), ("before: ", before)):
         if d is None:
             continue
-        for call, loop in (("solve_pnp(X, x, K)", "C++ loop (pixels)"),
-                           ("solve_pnp(X, bearings=U)", "C++ loop (bearings)")):
+        for call, loop in (
+            ("solve_pnp(X, x, K)", "C++ loop (pixels)"),
+            ("solve_pnp(X, bearings=U)", "C++ loop (bearings)"),
+        ):
             cells = []
             for n in SIZES:
                 s = d["sizes"][str(n)]
-                ref = s.get(loop, s.get("C++ loop (bearings)") if loop.endswith("(pixels)")
-                            else None)
+                ref = s.get(
+                    loop, s.get("C++ loop (bearings)") if loop.endswith("(pixels)") else None
+                )
                 if call not in s or ref is None:
                     cells.append("n/a")
                     continue
                 cells.append(f"{s[call] - ref:+.2f}")
             tag = "" if loop in d["sizes"][str(SIZES[0])] else " (vs the bearings loop)"
             lines.append(f"| {label}{call} - {loop}{tag} |" + "".join(f" {c} |" for c in cells))
-        for call, base in (("solve_pnp(X, x, K) + .R .t", "C++ loop (pixels)"),
-                           ("estimate_pose_ransac(X, x, K)", "_core.ransac(X, x, cam)")):
+        for call, base in (
+            ("solve_pnp(X, x, K) + .R .t", "C++ loop (pixels)"),
+            ("estimate_pose_ransac(X, x, K)", "_core.ransac(X, x, cam)"),
+        ):
             cells = []
             for n in SIZES:
                 s = d["sizes"][str(n)]
-                cells.append("n/a" if call not in s or base not in s
-                             else f"{s[call] - s[base]:+.2f}")
+                cells.append(
+                    "n/a" if call not in s or base not in s else f"{s[call] - s[base]:+.2f}"
+                )
             lines.append(f"| {label}{call} - {base} |" + "".join(f" {c} |" for c in cells))
         for call in ("solve_pnp(X, x, K)", "solve_pnp(X, bearings=U)"):
             cells = []
@@ -186,14 +194,18 @@ def table(res: dict, before: dict | None) -> str:
 
 
 def main(argv=None) -> int:
-    ap = argparse.ArgumentParser(description=__doc__,
-                                 formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap = argparse.ArgumentParser(
+        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
+    )
     ap.add_argument("--quick", action="store_true")
     ap.add_argument("--write", action="store_true")
     ap.add_argument("--json", action="store_true", help="print raw medians as JSON only")
     ap.add_argument("--before", type=Path, help="PYTHONPATH entry of a package to compare")
-    ap.add_argument("--before-label", default="the build before the single dispatch",
-                    help="what the --before package is (for the header of --write)")
+    ap.add_argument(
+        "--before-label",
+        default="the build before the single dispatch",
+        help="what the --before package is (for the header of --write)",
+    )
     args = ap.parse_args(argv)
     before = None
     t0 = time.time()
@@ -205,8 +217,7 @@ def main(argv=None) -> int:
         # the two packages alternately, each twice, in subprocesses (load drifts hit both);
         # each row: the mean of its two medians
         cmd = [sys.executable, __file__, "--json"] + (["--quick"] if args.quick else [])
-        envs = {"before": dict(os.environ, PYTHONPATH=str(args.before)),
-                "this": dict(os.environ)}
+        envs = {"before": dict(os.environ, PYTHONPATH=str(args.before)), "this": dict(os.environ)}
         runs: dict[str, list] = {"before": [], "this": []}
         for _ in range(2):
             for key, env in envs.items():
@@ -216,8 +227,9 @@ def main(argv=None) -> int:
         def merged(rs):
             m = {"version": rs[0]["version"], "sizes": {}}
             for n in rs[0]["sizes"]:
-                m["sizes"][n] = {k: float(np.mean([r["sizes"][n][k] for r in rs]))
-                                 for k in rs[0]["sizes"][n]}
+                m["sizes"][n] = {
+                    k: float(np.mean([r["sizes"][n][k] for r in rs])) for k in rs[0]["sizes"][n]
+                }
             return m
 
         before, res = merged(runs["before"]), merged(runs["this"])
@@ -231,19 +243,23 @@ def main(argv=None) -> int:
         cmd = "python bench/bench_overhead.py" + (" --quick" if args.quick else "")
         if args.before is not None:
             cmd += f" --before DIR --before-label {args.before_label!r}"
-        head = (f"# The Python call's overhead\n\n"
-                f"`{cmd}` on {datetime.date.today()}, {platform.machine()}, "
-                f"{os.cpu_count()} logical cores, Python {platform.python_version()}, "
-                f"sospnp {res['version']}. Scene: bench_core's (`common.core_instance`), "
-                "pinhole K (f = 800), method auto; median microseconds per call. "
-                "See the docstring of bench/bench_overhead.py for the rows. "
-                f"Load average (1 / 5 / 15 min) {load0} at the start, {load1} at the end "
-                "(a shared machine).\n\n")
+        head = (
+            f"# The Python call's overhead\n\n"
+            f"`{cmd}` on {datetime.date.today()}, {platform.machine()}, "
+            f"{os.cpu_count()} logical cores, Python {platform.python_version()}, "
+            f"sospnp {res['version']}. Scene: bench_core's (`common.core_instance`), "
+            "pinhole K (f = 800), method auto; median microseconds per call. "
+            "See the docstring of bench/bench_overhead.py for the rows. "
+            f"Load average (1 / 5 / 15 min) {load0} at the start, {load1} at the end "
+            "(a shared machine).\n\n"
+        )
         if before is not None:
-            head += (f"Rows marked *before* time the package in DIR ({args.before_label}), "
-                     "and the other rows this package, each in two subprocess runs, the "
-                     "two packages alternately; each cell is the mean of its two runs' "
-                     "medians.\n\n")
+            head += (
+                f"Rows marked *before* time the package in DIR ({args.before_label}), "
+                "and the other rows this package, each in two subprocess runs, the "
+                "two packages alternately; each cell is the mean of its two runs' "
+                "medians.\n\n"
+            )
         OUT.write_text(head + text)
         print(f"wrote {OUT}")
     return 0

@@ -28,8 +28,7 @@ F = common.F
 
 
 def box(rng, k):
-    return np.column_stack([rng.uniform(-2, 2, k), rng.uniform(-1.5, 1.5, k),
-                            rng.uniform(4, 8, k)])
+    return np.column_stack([rng.uniform(-2, 2, k), rng.uniform(-1.5, 1.5, k), rng.uniform(4, 8, k)])
 
 
 def unit(v):
@@ -63,8 +62,11 @@ def main(argv=None):
     ap.add_argument("--write", action="store_true", help="store bench/results/pnpl.md")
     a = ap.parse_args(argv)
     mixes = [(0, 4), (0, 10), (0, 20), (2, 2), (5, 5), (10, 10), (50, 50)]
-    rows = ["| points + lines | blocks | solve_pnpl (us) | solve_pnp, same blocks (us) | ratio "
-            "| certified (PnPL) |", "| --- | --- | --- | --- | --- | --- |"]
+    rows = [
+        "| points + lines | blocks | solve_pnpl (us) | solve_pnp, same blocks (us) | ratio "
+        "| certified (PnPL) |",
+        "| --- | --- | --- | --- | --- | --- |",
+    ]
     for n, m in mixes:
         rng = np.random.default_rng(1000 + 10 * n + m)
         mixed = [scene(rng, n, m) for _ in range(a.timed)]
@@ -84,17 +86,21 @@ def main(argv=None):
         for _ in range(a.scenes):
             Xs, Us, Ls, Ns = scene(rng, n, m)
             cert += sospnp.solve_pnpl(Xs, None, Ls, None, bearings=Us, line_normals=Ns).certified
-        rows.append(f"| {n} + {m} | {n + m} | {t_pl:.1f} | {t_p:.1f} | {t_pl / t_p:.2f} "
-                    f"| {cert}/{a.scenes} |")
+        rows.append(
+            f"| {n} + {m} | {n + m} | {t_pl:.1f} | {t_p:.1f} | {t_pl / t_p:.2f} "
+            f"| {cert}/{a.scenes} |"
+        )
     table = "\n".join(rows)
     print(table)
     if a.write:
         out = Path(__file__).resolve().parent / "results" / "pnpl.md"
         cmd = "python bench/bench_pnpl.py " + " ".join(argv if argv is not None else sys.argv[1:])
         cpu = platform.processor() or platform.machine()
-        out.write_text(f"# Points and lines\n\n`{cmd.strip()}` on {cpu}, sospnp "
-                       f"{sospnp.__version__}; scenes and timing: bench/bench_pnpl.py's "
-                       f"docstring.\n\n{table}\n")
+        out.write_text(
+            f"# Points and lines\n\n`{cmd.strip()}` on {cpu}, sospnp "
+            f"{sospnp.__version__}; scenes and timing: bench/bench_pnpl.py's "
+            f"docstring.\n\n{table}\n"
+        )
         print(f"wrote {out}")
 
 

@@ -54,6 +54,7 @@ BOARDS = ((7, 7), (8, 6), (9, 6))
 # Cameras: sospnp, OpenCV and PoseLib views of one model
 # --------------------------------------------------------------------------------------------
 
+
 class Cam:
     def __init__(self, model: str, fx, fy, cx, cy, dist=(), size=(640, 480)):
         import sospnp
@@ -61,18 +62,27 @@ class Cam:
         self.model, self.size = model, size
         self.K = np.array([[fx, 0, cx], [0, fy, cy], [0, 0, 1.0]])
         self.dist = np.asarray(dist, float)
-        self.sos = sospnp.Camera(model, fx=fx, fy=fy, cx=cx, cy=cy,
-                                 dist=list(dist) if model != "pinhole" else None)
+        self.sos = sospnp.Camera(
+            model, fx=fx, fy=fy, cx=cx, cy=cy, dist=list(dist) if model != "pinhole" else None
+        )
         w, h = size
         if model == "pinhole":
             self.pl = {"model": "PINHOLE", "width": w, "height": h, "params": [fx, fy, cx, cy]}
         elif model == "opencv":
             k1, k2, p1, p2, k3 = self.dist
-            self.pl = {"model": "FULL_OPENCV", "width": w, "height": h,
-                       "params": [fx, fy, cx, cy, k1, k2, p1, p2, k3, 0, 0, 0]}
+            self.pl = {
+                "model": "FULL_OPENCV",
+                "width": w,
+                "height": h,
+                "params": [fx, fy, cx, cy, k1, k2, p1, p2, k3, 0, 0, 0],
+            }
         else:
-            self.pl = {"model": "OPENCV_FISHEYE", "width": w, "height": h,
-                       "params": [fx, fy, cx, cy, *self.dist]}
+            self.pl = {
+                "model": "OPENCV_FISHEYE",
+                "width": w,
+                "height": h,
+                "params": [fx, fy, cx, cy, *self.dist],
+            }
 
     def project(self, Xc):
         return np.ascontiguousarray(self.sos.project(Xc))
@@ -83,7 +93,7 @@ def pose_looking_at(rng, centre_dist, max_tilt_deg, target=(0, 0, 0)):
     it, random roll; (R, t) with x_cam = R X + t."""
     cos_tilt = rng.uniform(math.cos(math.radians(max_tilt_deg)), 1.0)
     phi = rng.uniform(0, 2 * math.pi)
-    s = math.sqrt(1 - cos_tilt ** 2)
+    s = math.sqrt(1 - cos_tilt**2)
     direction = np.array([s * math.cos(phi), s * math.sin(phi), cos_tilt])
     centre = np.asarray(target, float) + centre_dist * direction
     z = -direction
@@ -101,6 +111,7 @@ def pose_looking_at(rng, centre_dist, max_tilt_deg, target=(0, 0, 0)):
 # Inputs
 # --------------------------------------------------------------------------------------------
 
+
 def board_views(rng, cam, views):
     out = []
     for cols, rows in BOARDS:
@@ -108,8 +119,9 @@ def board_views(rng, cam, views):
         X = np.column_stack([g - g.mean(0), np.zeros(len(g))])
         made = 0
         while made < views:
-            R, t = pose_looking_at(rng, rng.uniform(0.3, 0.8), 50.0,
-                                   (*rng.uniform(-0.03, 0.03, 2), 0))
+            R, t = pose_looking_at(
+                rng, rng.uniform(0.3, 0.8), 50.0, (*rng.uniform(-0.03, 0.03, 2), 0)
+            )
             px = cam.project(X @ R.T + t) + 0.3 * rng.standard_normal((len(X), 2))
             w, h = cam.size
             if not (np.all(px >= 0) and np.all(px[:, 0] < w) and np.all(px[:, 1] < h)):
@@ -149,6 +161,7 @@ def synthetic(rng, cam, scene, n, count):
 # Methods
 # --------------------------------------------------------------------------------------------
 
+
 def methods(cam, planar):
     import sospnp
     import sospnp._bench  # noqa: F401  (the native timing loops: not imported by the package)
@@ -162,6 +175,7 @@ def methods(cam, planar):
         eye = np.eye(3)
         for name, flag in flags:
             if cam.model == "fisheye":
+
                 def call(X, px, flag=flag):
                     nrm = cv2.fisheye.undistortPoints(px.reshape(-1, 1, 2), cam.K, cam.dist)
                     return cv2.solvePnP(X, nrm.reshape(-1, 2), eye, None, flags=flag)
@@ -170,10 +184,12 @@ def methods(cam, planar):
 
                 def call(X, px, flag=flag, dist=dist):
                     return cv2.solvePnP(X, px, cam.K, dist, flags=flag)
+
             out[name] = call
     if poselib is not None:
         out["PoseLib"] = lambda X, px: poselib.estimate_absolute_pose(
-            px, X, cam.pl, {"max_reproj_error": 4.0}, {})
+            px, X, cam.pl, {"max_reproj_error": 4.0}, {}
+        )
     return out
 
 
@@ -196,8 +212,12 @@ def run_set(cam, insts, repeats):
         closed += int(r.certified and r.iterations == 0)
         certified += int(r.certified)
         rot_err.append(common.rotation_angle_deg(r.R, R))
-    return {k: np.array(v) for k, v in times.items()}, closed / len(insts), \
-        certified / len(insts), float(np.median(rot_err))
+    return (
+        {k: np.array(v) for k, v in times.items()},
+        closed / len(insts),
+        certified / len(insts),
+        float(np.median(rot_err)),
+    )
 
 
 def ratio_cell(times, peer):
@@ -213,18 +233,24 @@ def table_rows(label, cam_label, res):
     times, closed, cert, rerr = res
     cells = [f"{common.fmt_us(np.median(times['sospnp']))}"]
     cells += [ratio_cell(times, p) for p in PEERS]
-    return (f"| {label} | {cam_label} | {len(times['sospnp'])} | " + " | ".join(cells)
-            + f" | {100 * closed:.0f}% | {100 * cert:.0f}% | {rerr:.3f} |")
+    return (
+        f"| {label} | {cam_label} | {len(times['sospnp'])} | "
+        + " | ".join(cells)
+        + f" | {100 * closed:.0f}% | {100 * cert:.0f}% | {rerr:.3f} |"
+    )
 
 
-HEADER = ("| input | camera | instances | sospnp (us) | SQPnP / sospnp | EPnP / sospnp | "
-          "IPPE / sospnp | PoseLib / sospnp | closed form | certified | rot. err. (deg) |\n"
-          "|---|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|")
+HEADER = (
+    "| input | camera | instances | sospnp (us) | SQPnP / sospnp | EPnP / sospnp | "
+    "IPPE / sospnp | PoseLib / sospnp | closed form | certified | rot. err. (deg) |\n"
+    "|---|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|"
+)
 
 
 # --------------------------------------------------------------------------------------------
 # Per point, batch, RANSAC
 # --------------------------------------------------------------------------------------------
+
 
 def per_point(sizes, log):
     """C++ loop (bearings in): seconds per solve at each n; ns per point from the slope."""
@@ -238,11 +264,15 @@ def per_point(sizes, log):
         inst = common.core_instance(n, rng)
         # Many short batches, the fastest kept: on a shared machine a long batch is preempted.
         reps = max(1, int(2e4 // n))
-        t[n] = min(core.bench_solve_loop(inst.points3d, inst.bearings, reps, method="auto")
-                   for _ in range(25))
+        t[n] = min(
+            core.bench_solve_loop(inst.points3d, inst.bearings, reps, method="auto")
+            for _ in range(25)
+        )
         log(f"  C++ loop n={n}: {t[n] * 1e6:.1f} us")
-    lines = ["| n | C++ loop per solve (us) | per point incl. fixed part (ns) |",
-             "|---:|---:|---:|"]
+    lines = [
+        "| n | C++ loop per solve (us) | per point incl. fixed part (ns) |",
+        "|---:|---:|---:|",
+    ]
     for n in sizes:
         lines.append(f"| {n} | {t[n] * 1e6:.1f} | {t[n] / n * 1e9:.1f} |")
     a, b = sizes[0], sizes[-1]
@@ -264,18 +294,30 @@ def undistort_and_overhead(cam, log):
     Xc = np.column_stack([rng.uniform(-2, 2, (n, 2)), rng.uniform(4, 8, n)])
     px = cam.project(Xc)
     ours = best_time(lambda: cam.sos.pixels_to_bearings(px), 20) * 1e3 / n
-    lines = [f"- undistortion, OpenCV model (k1..k3, p1, p2), n = {n}: "
-             f"`Camera.pixels_to_bearings` {ours:.1f} ns per point"]
+    lines = [
+        f"- undistortion, OpenCV model (k1..k3, p1, p2), n = {n}: "
+        f"`Camera.pixels_to_bearings` {ours:.1f} ns per point"
+    ]
     if cv2 is not None:
-        theirs = best_time(lambda: cv2.undistortPoints(px.reshape(-1, 1, 2), cam.K, cam.dist),
-                           20) * 1e3 / n
+        theirs = (
+            best_time(lambda: cv2.undistortPoints(px.reshape(-1, 1, 2), cam.K, cam.dist), 20)
+            * 1e3
+            / n
+        )
         lines[-1] += f", `cv2.undistortPoints` {theirs:.1f} ns per point"
     inst = common.core_instance(10, rng)
     py = best_time(lambda: sospnp.solve_pnp(inst.points3d, bearings=inst.bearings), 200)
-    loop = min(sospnp._bench.bench_solve_loop(inst.points3d, inst.bearings, 20, method="auto")
-               for _ in range(100)) * 1e6
-    lines.append(f"- Python call, n = 10, bearings in: {py:.1f} us per `solve_pnp` vs "
-                 f"{loop:.1f} us in the C++ loop: overhead {py - loop:.1f} us")
+    loop = (
+        min(
+            sospnp._bench.bench_solve_loop(inst.points3d, inst.bearings, 20, method="auto")
+            for _ in range(100)
+        )
+        * 1e6
+    )
+    lines.append(
+        f"- Python call, n = 10, bearings in: {py:.1f} us per `solve_pnp` vs "
+        f"{loop:.1f} us in the C++ loop: overhead {py - loop:.1f} us"
+    )
     log("  " + lines[0][2:])
     return "\n".join(lines)
 
@@ -288,15 +330,17 @@ def batch_gain(m, log):
 
     cv2 = common.load_cv2()
     rng = np.random.default_rng(9)
-    lines = ["| problems | batch (poses/s) | loop of solve_pnp (poses/s) | "
-             "loop of SQPnP (poses/s) | batch / SQPnP loop | certified |",
-             "|---|---:|---:|---:|---:|---:|"]
+    lines = [
+        "| problems | batch (poses/s) | loop of solve_pnp (poses/s) | "
+        "loop of SQPnP (poses/s) | batch / SQPnP loop | certified |",
+        "|---|---:|---:|---:|---:|---:|",
+    ]
     for scene, n in (("planar", 48), ("ordinary", 50)):
         insts = [common.accuracy_instance(scene, n, 0.5, rng) for _ in range(m)]
         X = np.concatenate([i.points3d for i in insts])
         x = np.concatenate([i.points2d for i in insts])
         off = np.arange(m + 1) * n
-        sospnp.solve_pnp_batch(X[:10 * n], x[:10 * n], off[:11], common.K_MAT)
+        sospnp.solve_pnp_batch(X[: 10 * n], x[: 10 * n], off[:11], common.K_MAT)
         t0 = time.perf_counter()
         br = sospnp.solve_pnp_batch(X, x, off, common.K_MAT)
         tb = time.perf_counter() - t0
@@ -310,8 +354,10 @@ def batch_gain(m, log):
             for i in insts:
                 cv2.solvePnP(i.points3d, i.points2d, common.K_MAT, None, flags=cv2.SOLVEPNP_SQPNP)
             tq = time.perf_counter() - t0
-        lines.append(f"| {m} x {scene} n = {n} | {m / tb:,.0f} | {m / tl:,.0f} | {m / tq:,.0f} | "
-                     f"{tq / tb:.2f}x | {100 * np.mean(br.certified):.1f}% |")
+        lines.append(
+            f"| {m} x {scene} n = {n} | {m / tb:,.0f} | {m / tl:,.0f} | {m / tq:,.0f} | "
+            f"{tq / tb:.2f}x | {100 * np.mean(br.certified):.1f}% |"
+        )
         log(f"  batch {scene}: {m / tb:,.0f} poses/s")
     return "\n".join(lines)
 
@@ -327,7 +373,7 @@ def ransac_gain(trials, log):
     t = {"sospnp": [], "cv2 SQPnP RANSAC": [], "PoseLib": []}
     ok = {k: 0 for k in t}
     for _ in range(trials):
-        (_, X, px, R, _, _), = sfm_images(rng, cam, 1)
+        ((_, X, px, R, _, _),) = sfm_images(rng, cam, 1)
         n = len(X)
         bad = rng.choice(n, int(0.3 * n), replace=False)
         px = px.copy()
@@ -338,12 +384,21 @@ def ransac_gain(trials, log):
         ok["sospnp"] += common.rotation_angle_deg(r.R, R) < 1.0
         if cv2 is not None:
             t0 = time.perf_counter()
-            res = cv2.solvePnPRansac(X, px, cam.K, cam.dist, iterationsCount=10000,
-                                     reprojectionError=3.0, confidence=0.9999,
-                                     flags=cv2.SOLVEPNP_SQPNP)
+            res = cv2.solvePnPRansac(
+                X,
+                px,
+                cam.K,
+                cam.dist,
+                iterationsCount=10000,
+                reprojectionError=3.0,
+                confidence=0.9999,
+                flags=cv2.SOLVEPNP_SQPNP,
+            )
             t["cv2 SQPnP RANSAC"].append(time.perf_counter() - t0)
-            ok["cv2 SQPnP RANSAC"] += bool(res[0]) and common.rotation_angle_deg(
-                common.cv2_rotation(cv2, res[1]), R) < 1.0
+            ok["cv2 SQPnP RANSAC"] += (
+                bool(res[0])
+                and common.rotation_angle_deg(common.cv2_rotation(cv2, res[1]), R) < 1.0
+            )
         if poselib is not None:
             t0 = time.perf_counter()
             pose, _ = poselib.estimate_absolute_pose(px, X, cam.pl, {"max_reproj_error": 3.0}, {})
@@ -358,6 +413,7 @@ def ransac_gain(trials, log):
 
 
 # --------------------------------------------------------------------------------------------
+
 
 def plot(curves, path: Path):
     import matplotlib
@@ -383,8 +439,9 @@ def plot(curves, path: Path):
 
 
 def main(argv=None) -> int:
-    ap = argparse.ArgumentParser(description=__doc__,
-                                 formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap = argparse.ArgumentParser(
+        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
+    )
     ap.add_argument("--quick", action="store_true")
     ap.add_argument("--write", action="store_true")
     ap.add_argument("--repeats", type=int, default=None)
@@ -410,21 +467,37 @@ def main(argv=None) -> int:
     rows = [HEADER]
     for cols, rws in BOARDS:
         sub = [v for v in board_views(rng, webcam, views) if v[0] == f"board {cols}x{rws}"]
-        rows.append(table_rows(f"board {cols}x{rws} (n = {cols * rws})", "webcam, OpenCV 5 coeffs",
-                               run_set(webcam, sub, repeats)))
+        rows.append(
+            table_rows(
+                f"board {cols}x{rws} (n = {cols * rws})",
+                "webcam, OpenCV 5 coeffs",
+                run_set(webcam, sub, repeats),
+            )
+        )
         log(rows[-1])
-    rows.append(table_rows("SfM-like, n = 50-400", "radial (k1)",
-                           run_set(sfm_cam, sfm_images(rng, sfm_cam, 4 * count), repeats)))
+    rows.append(
+        table_rows(
+            "SfM-like, n = 50-400",
+            "radial (k1)",
+            run_set(sfm_cam, sfm_images(rng, sfm_cam, 4 * count), repeats),
+        )
+    )
     log(rows[-1])
-    cams = {"pinhole": Cam("pinhole", 800.0, 800.0, 320.0, 240.0),
-            "opencv": Cam("opencv", **SYN_OPENCV), "fisheye": Cam("fisheye", **SYN_FISHEYE)}
+    cams = {
+        "pinhole": Cam("pinhole", 800.0, 800.0, 320.0, 240.0),
+        "opencv": Cam("opencv", **SYN_OPENCV),
+        "fisheye": Cam("fisheye", **SYN_FISHEYE),
+    }
     curves = {}
     for scene in scenes:
         for model in models:
             for n in sizes:
                 c = count if n <= 1000 else 2
-                res = run_set(cams[model], synthetic(rng, cams[model], scene, n, c),
-                              repeats if n <= 1000 else 3)
+                res = run_set(
+                    cams[model],
+                    synthetic(rng, cams[model], scene, n, c),
+                    repeats if n <= 1000 else 3,
+                )
                 rows.append(table_rows(f"{scene}, n = {n}", model, res))
                 log(rows[-1])
                 if model == "opencv":
@@ -438,25 +511,42 @@ def main(argv=None) -> int:
     import sospnp
     import sospnp._bench  # noqa: F401  (the native timing loops: not imported by the package)
 
-    cmd = "python bench/bench_real.py" + (" --quick" if quick else "") + \
-        (" --write" if args.write else "")
+    cmd = (
+        "python bench/bench_real.py"
+        + (" --quick" if quick else "")
+        + (" --write" if args.write else "")
+    )
     out = [
-        "# Realistic inputs: sospnp vs OpenCV and PoseLib", "",
+        "# Realistic inputs: sospnp vs OpenCV and PoseLib",
+        "",
         f"`{cmd}` ({datetime.datetime.now(datetime.timezone.utc):%Y-%m-%d %H:%M} UTC, "
         f"{elapsed:.0f} s). Machine: {common.cpu_model()}, {platform.system()}, "
         f"Python {platform.python_version()}, sospnp {sospnp.__version__}; load average "
         f"{load0} at the start, {common.loadavg()} at the end (a shared machine: absolute "
-        "times are noisy, the ratios are measured in the same run).", "",
-        "## Pixels + camera model in, pose out (through Python)", "",
+        "times are noisy, the ratios are measured in the same run).",
+        "",
+        "## Pixels + camera model in, pose out (through Python)",
+        "",
         "Time: best of the repeats per instance, median over instances. Ratios: peer time / "
         "sospnp time per instance, median (> 1: sospnp faster). closed form: certified with no "
-        "interior-point iteration. rot. err.: median rotation error of sospnp's pose.", "",
-        *rows, "",
-        "## Per point (C++ loop, ordinary scene, bearings in)", "",
-        pp_table, "", extra, "",
-        "## Batch (`solve_pnp_batch`, pinhole K, all threads)", "", batch, "",
-        "## RANSAC (SfM-like, 50-400 points, 30% outliers, radial camera, threshold 3 px)", "",
-        ransac, "",
+        "interior-point iteration. rot. err.: median rotation error of sospnp's pose.",
+        "",
+        *rows,
+        "",
+        "## Per point (C++ loop, ordinary scene, bearings in)",
+        "",
+        pp_table,
+        "",
+        extra,
+        "",
+        "## Batch (`solve_pnp_batch`, pinhole K, all threads)",
+        "",
+        batch,
+        "",
+        "## RANSAC (SfM-like, 50-400 points, 30% outliers, radial camera, threshold 3 px)",
+        "",
+        ransac,
+        "",
     ]
     text = "\n".join(out)
     print(text)

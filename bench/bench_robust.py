@@ -40,22 +40,27 @@ def run_trial(rng, n, ratio, trial, threshold, stats, cv2, poselib):
         t0 = time.perf_counter()
         Re, te = fn()
         dt = time.perf_counter() - t0
-        ok = (Re is not None and angle(Re, R) < 0.5
-              and np.linalg.norm(te - t) < 0.02 * np.linalg.norm(t))
+        ok = (
+            Re is not None
+            and angle(Re, R) < 0.5
+            and np.linalg.norm(te - t) < 0.02 * np.linalg.norm(t)
+        )
         stats[name][0].append(ok)
         stats[name][1].append(dt)
 
     def ours(refine=None):
-        r = sospnp.estimate_pose_ransac(X, x, cam, threshold_px=threshold, seed=trial,
-                                        refine=refine)
+        r = sospnp.estimate_pose_ransac(
+            X, x, cam, threshold_px=threshold, seed=trial, refine=refine
+        )
         return (r.R, r.t) if r.success else (None, None)
 
     def ours_lm():
         return ours("lm")
 
     def ocv():
-        ok, rv, tv, _ = cv2.solvePnPRansac(X, x, K, None, iterationsCount=10000,
-                                           reprojectionError=threshold, confidence=0.9999)
+        ok, rv, tv, _ = cv2.solvePnPRansac(
+            X, x, K, None, iterationsCount=10000, reprojectionError=threshold, confidence=0.9999
+        )
         return (cv2.Rodrigues(rv)[0], tv.ravel()) if ok else (None, None)
 
     def pl():
@@ -90,11 +95,15 @@ def run(trials, n, ratios, threshold=3.0):
 
 
 def table(rows, trials, n):
-    lines = [f"Synthetic scenes: {n} points, {trials} trials per outlier ratio, 0.5 px noise, "
-             "threshold 3 px, confidence 0.9999. Success: rotation < 0.5 deg, translation < 2%.",
-             f"Machine: {platform.processor() or platform.machine()}, "
-             f"Python {platform.python_version()}.", "",
-             "| outliers | method | success % | median time (ms) |", "|---:|---|---:|---:|"]
+    lines = [
+        f"Synthetic scenes: {n} points, {trials} trials per outlier ratio, 0.5 px noise, "
+        "threshold 3 px, confidence 0.9999. Success: rotation < 0.5 deg, translation < 2%.",
+        f"Machine: {platform.processor() or platform.machine()}, "
+        f"Python {platform.python_version()}.",
+        "",
+        "| outliers | method | success % | median time (ms) |",
+        "|---:|---|---:|---:|",
+    ]
     for ratio, name, s, ms in rows:
         lines.append(f"| {int(100 * ratio)}% | {name} | {s:.0f} | {ms:.2f} |")
     return "\n".join(lines) + "\n"
@@ -119,8 +128,9 @@ def pure_noise(trials, n, threshold=3.0):
         times["sospnp"].append(time.perf_counter() - t0)
         claims["sospnp"].append(r.success)
         t0 = time.perf_counter()
-        ok = cv2.solvePnPRansac(X, x, K, None, iterationsCount=10000,
-                                reprojectionError=threshold, confidence=0.9999)[0]
+        ok = cv2.solvePnPRansac(
+            X, x, K, None, iterationsCount=10000, reprojectionError=threshold, confidence=0.9999
+        )[0]
         times["cv2"].append(time.perf_counter() - t0)
         claims["cv2"].append(bool(ok))
         if poselib is not None:
@@ -129,15 +139,22 @@ def pure_noise(trials, n, threshold=3.0):
             _, info = poselib.estimate_absolute_pose(x, X, c, {"max_reproj_error": threshold}, {})
             times["poselib"].append(time.perf_counter() - t0)
             claims["poselib"].append(info["num_inliers"])
-    lines = [f"Pure noise: {n} points with uniformly random pixels, {trials} trials, threshold "
-             f"{threshold:g} px (no true pose: a claimed pose is wrong).", "",
-             "| method | poses claimed | median time (ms) |", "|---|---:|---:|"]
+    lines = [
+        f"Pure noise: {n} points with uniformly random pixels, {trials} trials, threshold "
+        f"{threshold:g} px (no true pose: a claimed pose is wrong).",
+        "",
+        "| method | poses claimed | median time (ms) |",
+        "|---|---:|---:|",
+    ]
     for name in ("sospnp", "cv2"):
-        lines.append(f"| {name} | {sum(claims[name])} / {trials} | "
-                     f"{1e3 * np.median(times[name]):.2f} |")
+        lines.append(
+            f"| {name} | {sum(claims[name])} / {trials} | {1e3 * np.median(times[name]):.2f} |"
+        )
     if claims["poselib"]:
-        lines.append(f"| poselib | no failure flag (median {np.median(claims['poselib']):.0f} "
-                     f"inliers) | {1e3 * np.median(times['poselib']):.2f} |")
+        lines.append(
+            f"| poselib | no failure flag (median {np.median(claims['poselib']):.0f} "
+            f"inliers) | {1e3 * np.median(times['poselib']):.2f} |"
+        )
     return "\n".join(lines) + "\n"
 
 
@@ -151,8 +168,9 @@ def real_data(threshold=4.0):
     r = sospnp.estimate_pose_ransac(X, x, sospnp.Camera.from_K(K), threshold_px=threshold)
     found = {"sospnp": (r.inliers, r.R, r.t, time.perf_counter() - t0)}
     t0 = time.perf_counter()
-    ok, rv, tv, inl = cv2.solvePnPRansac(X, x, K, None, iterationsCount=10000,
-                                         reprojectionError=threshold, confidence=0.9999)
+    ok, rv, tv, inl = cv2.solvePnPRansac(
+        X, x, K, None, iterationsCount=10000, reprojectionError=threshold, confidence=0.9999
+    )
     dt = time.perf_counter() - t0
     m = np.zeros(len(X), bool)
     m[inl.ravel()] = True
@@ -160,24 +178,38 @@ def real_data(threshold=4.0):
     try:
         import poselib
 
-        c = {"model": "PINHOLE", "width": 1200, "height": 900,
-             "params": [K[0, 0], K[1, 1], K[0, 2], K[1, 2]]}
+        c = {
+            "model": "PINHOLE",
+            "width": 1200,
+            "height": 900,
+            "params": [K[0, 0], K[1, 1], K[0, 2], K[1, 2]],
+        }
         t0 = time.perf_counter()
         pose, info = poselib.estimate_absolute_pose(x, X, c, {"max_reproj_error": threshold}, {})
-        found["poselib"] = (np.asarray(info["inliers"], bool), pose.R, np.asarray(pose.t),
-                            time.perf_counter() - t0)
+        found["poselib"] = (
+            np.asarray(info["inliers"], bool),
+            pose.R,
+            np.asarray(pose.t),
+            time.perf_counter() - t0,
+        )
     except ImportError:
         pass
     mine = found["sospnp"]
-    lines = [f"Real data: the SQPnP robust example shipped in sospnp/data ({len(X)} matches with "
-             f"outliers), threshold {threshold:g} px. sospnp's final inlier-set solve: "
-             f"status {r.status}, gap {r.gap:.2g} (relative {r.rel_gap:.2g}).", "",
-             "| method | inliers | Jaccard vs sospnp | rotation vs sospnp (deg) | "
-             "abs(t - t_sospnp) | time (ms) |", "|---|---:|---:|---:|---:|---:|"]
+    lines = [
+        f"Real data: the SQPnP robust example shipped in sospnp/data ({len(X)} matches with "
+        f"outliers), threshold {threshold:g} px. sospnp's final inlier-set solve: "
+        f"status {r.status}, gap {r.gap:.2g} (relative {r.rel_gap:.2g}).",
+        "",
+        "| method | inliers | Jaccard vs sospnp | rotation vs sospnp (deg) | "
+        "abs(t - t_sospnp) | time (ms) |",
+        "|---|---:|---:|---:|---:|---:|",
+    ]
     for name, (m, R, t, dt) in found.items():
         jac = (m & mine[0]).sum() / (m | mine[0]).sum()
-        lines.append(f"| {name} | {m.sum()} | {jac:.3f} | {angle(R, mine[1]):.3f} | "
-                     f"{np.linalg.norm(t - mine[2]):.2g} | {1e3 * dt:.1f} |")
+        lines.append(
+            f"| {name} | {m.sum()} | {jac:.3f} | {angle(R, mine[1]):.3f} | "
+            f"{np.linalg.norm(t - mine[2]):.2g} | {1e3 * dt:.1f} |"
+        )
     return "\n".join(lines) + "\n"
 
 
@@ -188,8 +220,7 @@ def main():
     ap.add_argument("--write", action="store_true")
     a = ap.parse_args()
     rows = run(a.trials, a.n, [0.1, 0.3, 0.5, 0.7])
-    md = (table(rows, a.trials, a.n) + "\n" + pure_noise(min(a.trials, 10), 50) + "\n"
-          + real_data())
+    md = table(rows, a.trials, a.n) + "\n" + pure_noise(min(a.trials, 10), 50) + "\n" + real_data()
     print(md)
     if a.write:
         out = Path(__file__).resolve().parent / "results" / "robust.md"

@@ -85,8 +85,10 @@ def main():
     a = ap.parse_args()
     n, reps = a.n, a.repeats
     px = np.random.default_rng(n).uniform([0, 0], [1280, 960], size=(n, 2))
-    cams = {k: sospnp.Camera(m, fx=900.0, fy=910.0, cx=645.3, cy=478.9, dist=d)
-            for k, (m, d) in CAMERAS.items()}
+    cams = {
+        k: sospnp.Camera(m, fx=900.0, fy=910.0, cx=645.3, cy=478.9, dist=d)
+        for k, (m, d) in CAMERAS.items()
+    }
     data = {m: scene(m, 1) for m in (100, n)}
     rigs = {m: rig_scene(m, 2) for m in (100, n)}
 
@@ -113,15 +115,18 @@ def main():
             ref = ref_bits.setdefault(f"bearings {key}", bits)
             same.setdefault(f"bearings ({key})", []).append("same" if bits == ref else "differ")
         rows.setdefault("cost pass of solve_pnp", []).append(
-            f"{per_point_ns(cost_loop, n, reps):.1f}")
+            f"{per_point_ns(cost_loop, n, reps):.1f}"
+        )
         rows.setdefault("cost pass of solve_generalized_pnp", []).append(
-            f"{per_point_ns(rig_loop, n, reps):.1f}")
+            f"{per_point_ns(rig_loop, n, reps):.1f}"
+        )
         res = sospnp.solve_pnp(data[n][0], bearings=data[n][1], method="relaxation")
         vals = np.r_[res.R.ravel(), res.t, res.cost, res.lower_bound]
         ref = ref_vals.setdefault("solve", vals)
         rel = float(np.max(np.abs(vals - ref) / np.maximum(np.abs(ref), 1e-300)))
         same.setdefault("solve_pnp: R, t, cost, bound", []).append(
-            "same" if vals.tobytes() == ref.tobytes() else f"differ (max rel {rel:.0e})")
+            "same" if vals.tobytes() == ref.tobytes() else f"differ (max rel {rel:.0e})"
+        )
         solves[name] = vals.tobytes()
     use(2)
     # columns in the order found (widest first); the loop ran portable first
@@ -129,15 +134,23 @@ def main():
     same = {k: v[::-1] for k, v in same.items()}
     if "avx2" in solves:  # the two AVX copies (both with FMA) against each other
         same["solve_pnp vs the avx2 copy"] = [
-            "same" if solves[c] == solves["avx2"] else "differ" for c in cols]
-    lines = [f"# SIMD copies, n = {n}", "",
-             f"`python bench/bench_simd.py --n {n} --repeats {reps}` on {common.cpu_model()} "
-             f"(load {common.loadavg()}); ns per point, the best of the runs.", "",
-             "| kernel | " + " | ".join(f"{c} ns/pt" for c in cols) + " |",
-             "|---|" + "---|" * len(cols)]
+            "same" if solves[c] == solves["avx2"] else "differ" for c in cols
+        ]
+    lines = [
+        f"# SIMD copies, n = {n}",
+        "",
+        f"`python bench/bench_simd.py --n {n} --repeats {reps}` on {common.cpu_model()} "
+        f"(load {common.loadavg()}); ns per point, the best of the runs.",
+        "",
+        "| kernel | " + " | ".join(f"{c} ns/pt" for c in cols) + " |",
+        "|---|" + "---|" * len(cols),
+    ]
     lines += [f"| {k} | " + " | ".join(v) + " |" for k, v in rows.items()]
-    lines += ["", "| bits vs the portable copy | " + " | ".join(cols) + " |",
-              "|---|" + "---|" * len(cols)]
+    lines += [
+        "",
+        "| bits vs the portable copy | " + " | ".join(cols) + " |",
+        "|---|" + "---|" * len(cols),
+    ]
     lines += [f"| {k} | " + " | ".join(v) + " |" for k, v in same.items()]
     print("\n".join(lines))
     if a.out:

@@ -61,8 +61,12 @@ N_POINTS = 10
 NOISE_PX = 1.0
 SLICES = (50, 100, 200, 400)
 # Table 1 of the paper: slices -> (average, maximum) relative error
-PAPER = {50: (0.0014, 0.0022), 100: (0.00023, 0.00033), 200: (0.000061, 0.00012),
-         400: (0.000017, 0.000028)}
+PAPER = {
+    50: (0.0014, 0.0022),
+    100: (0.00023, 0.00033),
+    200: (0.000061, 0.00012),
+    400: (0.000017, 0.000028),
+}
 
 
 # --------------------------------------------------------------------------------------------
@@ -179,19 +183,25 @@ def accuracy_tables(acc) -> list[str]:
         "normalised excess times cost_scale / global_min."
     )
     lines.append("")
-    lines.append("| slices N | average (excess / cost_scale) | maximum | average / previous N | "
-                 "4 r^2 = pi^2 / N^2 (the docs/slices.md factor) |")
+    lines.append(
+        "| slices N | average (excess / cost_scale) | maximum | average / previous N | "
+        "4 r^2 = pi^2 / N^2 (the docs/slices.md factor) |"
+    )
     lines.append("|---|---|---|---|---|")
     prev = None
     for j, N in enumerate(SLICES):
         a = float(EN[:, j].mean())
-        lines.append(f"| {N} | {a:.2g} | {float(EN[:, j].max()):.2g} | "
-                     f"{'' if prev is None else f'{a / prev:.3f}'} | {np.pi ** 2 / N ** 2:.2g} |")
+        lines.append(
+            f"| {N} | {a:.2g} | {float(EN[:, j].max()):.2g} | "
+            f"{'' if prev is None else f'{a / prev:.3f}'} | {np.pi**2 / N**2:.2g} |"
+        )
         prev = a
     lines.append("")
     # checks
-    lines.append("| slices N | median error | min error (>= 0: one-sided) | error < 0 | "
-                 "status != upper_bound | polished cost = global min | iterations per slice |")
+    lines.append(
+        "| slices N | median error | min error (>= 0: one-sided) | error < 0 | "
+        "status != upper_bound | polished cost = global min | iterations per slice |"
+    )
     lines.append("|---|---|---|---|---|---|---|")
     for j, N in enumerate(SLICES):
         e = E[:, j]
@@ -241,15 +251,21 @@ def run_timing(n_inst: int, repeats: int, seed: int):
         # per instance, the best of its repeats (other jobs on a shared machine only add time),
         # then the median over instances
         best = np.asarray(ts).reshape(len(insts), -1).min(axis=1)
-        rows[label] = (float(np.median(ts)), float(np.mean(ts)), float(np.median(best)),
-                       float(np.mean(its)))
+        rows[label] = (
+            float(np.median(ts)),
+            float(np.mean(ts)),
+            float(np.median(best)),
+            float(np.mean(its)),
+        )
     return rows
 
 
 def timing_tables(rows) -> list[str]:
-    lines = ["| solve | median us | mean us | best-of-repeats us (median over instances) | "
-             "interior-point iterations (per slice for slices) |",
-             "|---|---|---|---|---|"]
+    lines = [
+        "| solve | median us | mean us | best-of-repeats us (median over instances) | "
+        "interior-point iterations (per slice for slices) |",
+        "|---|---|---|---|---|",
+    ]
     for label, (med, mean, best, it) in rows.items():
         lines.append(f"| {label} | {med:,.0f} | {mean:,.0f} | {best:,.0f} | {it:.2f} |")
     t1, _, b1, _ = rows["slices, 100 slices, 1 thread"]
@@ -280,16 +296,21 @@ def run_cpp(build: bool):
     if not os.path.exists(exe):
         return [], note or "build/cpp/test_slices not found (run without --no-cpp)"
     p = subprocess.run([exe], capture_output=True, text=True, check=False)
-    lines = [ln for ln in p.stdout.splitlines() if "us per sweep" in ln or "passed" in ln
-             or "warm vs cold" in ln]
+    lines = [
+        ln
+        for ln in p.stdout.splitlines()
+        if "us per sweep" in ln or "passed" in ln or "warm vs cold" in ln
+    ]
     if p.returncode != 0:
         note += f" test_slices exited with {p.returncode}"
     return lines, note.strip()
 
 
 def cpp_table(lines) -> list[str]:
-    pat = re.compile(r"n=(\d+), (\d+) slices \((\w+) grid\), (\d+) threads?, (\w+) start: "
-                     r"([\d.]+) us per sweep, ([\d.]+) iterations per slice")
+    pat = re.compile(
+        r"n=(\d+), (\d+) slices \((\w+) grid\), (\d+) threads?, (\w+) start: "
+        r"([\d.]+) us per sweep, ([\d.]+) iterations per slice"
+    )
     rows = {}
     for ln in lines:
         m = pat.search(ln)
@@ -298,9 +319,14 @@ def cpp_table(lines) -> list[str]:
             rows[(grid, int(th), ws)] = (float(us), float(it))
     if not rows:
         return []
-    out = [("| grid | threads | cold us/sweep | cold it/slice | warm us/sweep | warm it/slice | "
-           "warm/cold time | warm/cold iterations | certify-first us/sweep | "
-           "certify-first it/slice |"), "|---|---|---|---|---|---|---|---|---|---|"]
+    out = [
+        (
+            "| grid | threads | cold us/sweep | cold it/slice | warm us/sweep | warm it/slice | "
+            "warm/cold time | warm/cold iterations | certify-first us/sweep | "
+            "certify-first it/slice |"
+        ),
+        "|---|---|---|---|---|---|---|---|---|---|",
+    ]
     for grid in ("angle", "beta"):
         for th in (1, 2):
             c, w = rows.get((grid, th, "cold")), rows.get((grid, th, "warm"))
@@ -308,8 +334,10 @@ def cpp_table(lines) -> list[str]:
             if not c or not w:
                 continue
             fc = f"{f[0]:,.0f} | {f[1]:.2f}" if f else "n/a | n/a"
-            out.append(f"| {grid} | {th} | {c[0]:,.0f} | {c[1]:.2f} | {w[0]:,.0f} | {w[1]:.2f} | "
-                       f"{w[0] / c[0]:.2f} | {w[1] / c[1]:.2f} | {fc} |")
+            out.append(
+                f"| {grid} | {th} | {c[0]:,.0f} | {c[1]:.2f} | {w[0]:,.0f} | {w[1]:.2f} | "
+                f"{w[0] / c[0]:.2f} | {w[1] / c[1]:.2f} | {fc} |"
+            )
     return out
 
 
@@ -318,9 +346,11 @@ def cpp_table(lines) -> list[str]:
 
 def machine() -> str:
     cpu = common.cpu_model()
-    return (f"{cpu}, {os.cpu_count()} logical CPUs, {platform.system()} {platform.release()}, "
-            f"Python {platform.python_version()}, numpy {np.__version__}, "
-            f"sospnp {sospnp.__version__}")
+    return (
+        f"{cpu}, {os.cpu_count()} logical CPUs, {platform.system()} {platform.release()}, "
+        f"Python {platform.python_version()}, numpy {np.__version__}, "
+        f"sospnp {sospnp.__version__}"
+    )
 
 
 loadavg = common.loadavg
@@ -330,8 +360,9 @@ def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--quick", action="store_true", help="200 instances, few timing repeats")
     ap.add_argument("--write", action="store_true", help="write bench/results/slices.md")
-    ap.add_argument("--instances", type=int, default=None,
-                    help="accuracy instances (default 10000)")
+    ap.add_argument(
+        "--instances", type=int, default=None, help="accuracy instances (default 10000)"
+    )
     ap.add_argument("--procs", type=int, default=2, help="processes for the accuracy run")
     ap.add_argument("--seed", type=int, default=2023)
     ap.add_argument("--no-cpp", action="store_true", help="do not build/run build/cpp/test_slices")
@@ -360,58 +391,76 @@ def main(argv=None):
     print(f"\ntotal {total:.0f} s; load average at end {load1}")
 
     if args.write:
-        cmd = "python bench/bench_slices.py " + " ".join(shlex.quote(a)
-                                                         for a in (argv or sys.argv[1:]))
+        cmd = "python bench/bench_slices.py " + " ".join(
+            shlex.quote(a) for a in (argv or sys.argv[1:])
+        )
         ncpu = os.cpu_count() or 1
-        busy = (max(float(load0.split(" / ")[0]), float(load1.split(" / ")[0]))
-                if "?" not in load0 + load1 else 0)
-        overload = (f"\n**Machine load:** the 1-minute load average reached {busy:.1f} on {ncpu} "
-                    "CPUs during this run (other jobs were running): timings are noisy and "
-                    "likely pessimistic, the 2-thread speed-up especially.\n"
-                    if busy > 0.75 * ncpu else "")
+        busy = (
+            max(float(load0.split(" / ")[0]), float(load1.split(" / ")[0]))
+            if "?" not in load0 + load1
+            else 0
+        )
+        overload = (
+            f"\n**Machine load:** the 1-minute load average reached {busy:.1f} on {ncpu} "
+            "CPUs during this run (other jobs were running): timings are noisy and "
+            "likely pessimistic, the 2-thread speed-up especially.\n"
+            if busy > 0.75 * ncpu
+            else ""
+        )
         doc = [
             "# Algorithm 2 (slices): Table 1 reproduced, and timings",
             "",
-            (f"Generated by `{cmd.strip()}` "
-             f"on {datetime.datetime.now().strftime('%Y-%m-%d %H:%M')} (total {total:.0f} s)."),
+            (
+                f"Generated by `{cmd.strip()}` "
+                f"on {datetime.datetime.now().strftime('%Y-%m-%d %H:%M')} (total {total:.0f} s)."
+            ),
             "",
             f"Machine: {machine()}. Load average (1/5/15 min) at start {load0}, at end {load1}.",
             overload,
             "## Table 1: relative error of the slices minimum",
             "",
-            (f"Data: {n_inst} seeded synthetic instances (seed {args.seed}), n = {N_POINTS} points "
-            "uniform in the camera-frame box [-2,2]x[-2,2]x[4,8], f = 800, principal point "
-            f"(320, 240), uniform random rotation, translation ~ N(0, I), {NOISE_PX:g} px Gaussian "
-            "pixel noise. The paper used 10,000 instances of real PnP data (the NPnP data set of "
-            "its ref. [5]), not available here, so the comparison is of orders of magnitude and "
-            "rates, not of digits. global_min = cost of method='relaxation' when certified."),
+            (
+                f"Data: {n_inst} seeded synthetic instances (seed {args.seed}), "
+                f"n = {N_POINTS} points uniform in the camera-frame box [-2,2]x[-2,2]x[4,8], "
+                "f = 800, principal point (320, 240), uniform random rotation, translation "
+                f"~ N(0, I), {NOISE_PX:g} px Gaussian pixel noise. The paper used 10,000 "
+                "instances of real PnP data (the NPnP data set of its ref. [5]), not available "
+                "here, so the comparison is of orders of magnitude and rates, not of digits. "
+                "global_min = cost of method='relaxation' when certified."
+            ),
             "",
-            ("Slice count: N = n_slices = 6x6 SDPs solved, "
-            "angle grid th_k = k pi / N (src/sos/slices.h), "
-            "which covers both of the paper's families (q3 = beta q2 and q2 = beta q3) once each, "
-            "covering radius pi / (2N); the grids for 50..400 are nested. The paper's beta grid "
-            "has covering radius about 2/N, and its text does not say whether its count includes "
-            "both families."),
+            (
+                "Slice count: N = n_slices = 6x6 SDPs solved, "
+                "angle grid th_k = k pi / N (src/sos/slices.h), "
+                "which covers both of the paper's families (q3 = beta q2 and q2 = beta q3) "
+                "once each, covering radius pi / (2N); the grids for 50..400 are nested. The "
+                "paper's beta grid has covering radius about 2/N, and its text does not say "
+                "whether its count includes both families."
+            ),
             "",
             *acc_lines,
             "",
             "## Time per solve, 100 slices",
             "",
-            ("Python call `sospnp.solve_pnp(X, bearings=U, method='slices', n_slices=100, "
-            "num_threads=k)`, n = 10, same synthetic setting; median (mean) over "
-            f"{3 if args.quick else 8} instances x {5 if args.quick else 30} repeats after "
-            "warm-up, time.perf_counter_ns, gc off; and the median over the instances of each "
-            "instance's best repeat (the least disturbed by other jobs on a shared machine)."),
+            (
+                "Python call `sospnp.solve_pnp(X, bearings=U, method='slices', n_slices=100, "
+                "num_threads=k)`, n = 10, same synthetic setting; median (mean) over "
+                f"{3 if args.quick else 8} instances x {5 if args.quick else 30} repeats after "
+                "warm-up, time.perf_counter_ns, gc off; and the median over the instances of each "
+                "instance's best repeat (the least disturbed by other jobs on a shared machine)."
+            ),
             "",
             *tim_lines,
             "",
             "## Warm vs cold start (C++ `build/cpp/test_slices`)",
             "",
-            ("There is no Python switch for a cold start; the C++ test binary times one n = 10 "
-            "instance (1 px noise), 100 slices, the best of 5 batches of 20 sweeps, interior-"
-            "point method only, cold start vs warm start (4 chains of consecutive slices, 25 "
-            "each at N = 100, the first of each chain cold), and the default certify-first "
-            "path (src/sos/slices.h), both grids, 1 and 2 threads:"),
+            (
+                "There is no Python switch for a cold start; the C++ test binary times one n = 10 "
+                "instance (1 px noise), 100 slices, the best of 5 batches of 20 sweeps, interior-"
+                "point method only, cold start vs warm start (4 chains of consecutive slices, 25 "
+                "each at N = 100, the first of each chain cold), and the default certify-first "
+                "path (src/sos/slices.h), both grids, 1 and 2 threads:"
+            ),
             "",
             *(cpp_tab or ["n/a"]),
             "",

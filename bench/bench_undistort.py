@@ -35,13 +35,34 @@ CAMERAS = {
     "opencv k1, k2 (radial)": ("opencv", [-0.12, 0.03, 0, 0]),
     "opencv 5 (k1,k2,p1,p2,k3)": ("opencv", [-0.28, 0.09, 1.2e-3, -8e-4, -0.012]),
     "opencv 8 (rational)": ("opencv", [-0.25, 0.08, 6e-4, 1.1e-3, -0.01, 0.05, 0.01, 0.002]),
-    "opencv 12 (thin prism)": ("opencv", [-0.25, 0.08, 6e-4, 1.1e-3, -0.01, 0.05, 0.01, 0.002,
-                                          1.5e-3, -4e-4, -1.1e-3, 3e-4]),
-    "opencv 14 (tilt)": ("opencv", [-0.25, 0.08, 6e-4, 1.1e-3, -0.01, 0.05, 0.01, 0.002,
-                                    1.5e-3, -4e-4, -1.1e-3, 3e-4, 0.012, -0.008]),
+    "opencv 12 (thin prism)": (
+        "opencv",
+        [-0.25, 0.08, 6e-4, 1.1e-3, -0.01, 0.05, 0.01, 0.002, 1.5e-3, -4e-4, -1.1e-3, 3e-4],
+    ),
+    "opencv 14 (tilt)": (
+        "opencv",
+        [
+            -0.25,
+            0.08,
+            6e-4,
+            1.1e-3,
+            -0.01,
+            0.05,
+            0.01,
+            0.002,
+            1.5e-3,
+            -4e-4,
+            -1.1e-3,
+            3e-4,
+            0.012,
+            -0.008,
+        ],
+    ),
     "fisheye (k1..k4)": ("fisheye", [0.06, -0.015, 0.004, -0.0008]),
-    "thin_prism_fisheye": ("thin_prism_fisheye",
-                           [0.05, -0.012, 6e-4, -4e-4, 0.003, -6e-4, 5e-4, -3e-4]),
+    "thin_prism_fisheye": (
+        "thin_prism_fisheye",
+        [0.05, -0.012, 6e-4, -4e-4, 0.003, -6e-4, 5e-4, -3e-4],
+    ),
 }
 
 
@@ -72,21 +93,26 @@ def measure(cv2, cam, px, model, D, repeats):
 def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("--n", type=int, nargs="+", default=[10, 100, 1000, 10000])
-    ap.add_argument("--repeats", type=int, default=0,
-                    help="best of R runs (default: max(15, 10000 // n))")
+    ap.add_argument(
+        "--repeats", type=int, default=0, help="best of R runs (default: max(15, 10000 // n))"
+    )
     ap.add_argument("--out", default=None)
     a = ap.parse_args()
     import cv2
 
     ns = " ".join(str(n) for n in a.n)
-    lines = [f"# Undistortion, n = {ns} random pixels over {W} x {H}",
-             "", f"`python bench/bench_undistort.py --n {ns}` on "
-             f"{common.cpu_model()} (load {common.loadavg()}), OpenCV {cv2.__version__}; "
-             "best of R runs.", "",
-             "| model | n | C++ ns/pt | Python ns/pt | cv2 default ns/pt | cv2 20 it ns/pt | "
-             "C++ / cv2 default | Python / cv2 default | Python / cv2 20 it | "
-             "max err vs cv2 1000 it |",
-             "|---|---|---|---|---|---|---|---|---|---|"]
+    lines = [
+        f"# Undistortion, n = {ns} random pixels over {W} x {H}",
+        "",
+        f"`python bench/bench_undistort.py --n {ns}` on "
+        f"{common.cpu_model()} (load {common.loadavg()}), OpenCV {cv2.__version__}; "
+        "best of R runs.",
+        "",
+        "| model | n | C++ ns/pt | Python ns/pt | cv2 default ns/pt | cv2 20 it ns/pt | "
+        "C++ / cv2 default | Python / cv2 default | Python / cv2 20 it | "
+        "max err vs cv2 1000 it |",
+        "|---|---|---|---|---|---|---|---|---|---|",
+    ]
     print("\n".join(lines), flush=True)
     for name, (model, dist) in CAMERAS.items():
         fish = model in ("fisheye", "thin_prism_fisheye")
@@ -106,15 +132,20 @@ def main():
                 U = cam.pixels_to_bearings(px)
                 ok = np.isfinite(U[:, 0])
                 err = float(np.max(np.abs(U[ok, :2] / U[ok, 2:] - ref[ok]))) if ok.any() else None
-            lines.append(f"| {name} | {n} | {cpp:.1f} | {py:.1f} | {fmt(cvd)} | {fmt(cv20)} | "
-                         f"{fmt(r(cpp, cvd), '{:.2f}')} | {fmt(r(py, cvd), '{:.2f}')} | "
-                         f"{fmt(r(py, cv20), '{:.2f}')} | {fmt(err, '{:.1e}')} |")
+            lines.append(
+                f"| {name} | {n} | {cpp:.1f} | {py:.1f} | {fmt(cvd)} | {fmt(cv20)} | "
+                f"{fmt(r(cpp, cvd), '{:.2f}')} | {fmt(r(py, cvd), '{:.2f}')} | "
+                f"{fmt(r(py, cv20), '{:.2f}')} | {fmt(err, '{:.1e}')} |"
+            )
             print(lines[-1], flush=True)
-    lines += ["", "cv2 default criteria: 5 fixed-point iterations (cv2.undistortPoints), "
-              "10 (fisheye) - not converged for strong distortion; sospnp converges to "
-              "|distort(x) - x_d| <= 1e-15 |(x_d, 1)| (checked per point). The k1-only camera's "
-              "error column compares where sospnp has a bearing: beyond its fold (image corners) "
-              "cv2 returns points on no branch, sospnp NaN. thin_prism_fisheye has no cv2 peer."]
+    lines += [
+        "",
+        "cv2 default criteria: 5 fixed-point iterations (cv2.undistortPoints), "
+        "10 (fisheye) - not converged for strong distortion; sospnp converges to "
+        "|distort(x) - x_d| <= 1e-15 |(x_d, 1)| (checked per point). The k1-only camera's "
+        "error column compares where sospnp has a bearing: beyond its fold (image corners) "
+        "cv2 returns points on no branch, sospnp NaN. thin_prism_fisheye has no cv2 peer.",
+    ]
     if a.out:
         with open(a.out, "w") as fh:
             fh.write("\n".join(lines) + "\n")

@@ -59,18 +59,32 @@ def wide_fov_instance(n, seed):
     if eps > 0:
         target = target + eps * NT.random_sos_quartic(rng)
     X, U, resid = NT.fit_data_to_quartic(target, n, rng, fov_tan=FOV_TAN, max_nfev=300)
-    return dict(kind="central", group=f"wide-FOV n={n}", seed=seed, n=n, beta=beta, eps=eps,
-                fit_residual=resid, points3d=X, bearings=U)
+    return dict(
+        kind="central",
+        group=f"wide-FOV n={n}",
+        seed=seed,
+        n=n,
+        beta=beta,
+        eps=eps,
+        fit_residual=resid,
+        points3d=X,
+        bearings=U,
+    )
 
 
 def rig_instances(count, seed=0):
     rng = np.random.default_rng(seed)
     for k in range(count):
         n = int(rng.integers(10, 51))
-        s = BG.rig_scene(rng, n, noise_px=rng.uniform(0, 10),
-                         random_share=rng.uniform(0.2, 0.5) if k % 4 == 0 else 0.0)
-        yield dict(kind="rig", group="rigs", seed=k, n=n, points3d=s["X"], bearings=s["U"],
-                   origins=s["C"])
+        s = BG.rig_scene(
+            rng,
+            n,
+            noise_px=rng.uniform(0, 10),
+            random_share=rng.uniform(0.2, 0.5) if k % 4 == 0 else 0.0,
+        )
+        yield dict(
+            kind="rig", group="rigs", seed=k, n=n, points3d=s["X"], bearings=s["U"], origins=s["C"]
+        )
 
 
 def solve(inst):
@@ -104,8 +118,12 @@ def run(instances):
     saved = []
     for inst in instances:
         r, dt = solve(inst)
-        g = groups.setdefault(inst["group"], dict(count=0, statuses=collections.Counter(), ran=0,
-                                                  closed=0, sdps=[], times=[], open=[]))
+        g = groups.setdefault(
+            inst["group"],
+            dict(
+                count=0, statuses=collections.Counter(), ran=0, closed=0, sdps=[], times=[], open=[]
+            ),
+        )
         g["count"] += 1
         g["statuses"][f"{r.status} ({r.certificate})"] += 1
         if not saved_worthy(r):
@@ -119,28 +137,40 @@ def run(instances):
             gap = (r.upper_bound - r.lower_bound) / r.upper_bound
             g["open"].append((inst["seed"], inst["n"], r.status, r.n_sdps, float(gap)))
         rec = {k: (v.tolist() if isinstance(v, np.ndarray) else v) for k, v in inst.items()}
-        rec.update(status=r.status, certificate=r.certificate, n_sdps=int(r.n_sdps),
-                   cost=float(r.cost), lower_bound=float(r.lower_bound), rel_gap=float(r.rel_gap))
+        rec.update(
+            status=r.status,
+            certificate=r.certificate,
+            n_sdps=int(r.n_sdps),
+            cost=float(r.cost),
+            lower_bound=float(r.lower_bound),
+            rel_gap=float(r.rel_gap),
+        )
         saved.append(rec)
     return groups, saved
 
 
 def report(groups):
-    lines = [f"sospnp {sospnp.__file__}; {common.cpu_model()}, load {common.loadavg()}", "",
-             "| group | instances | wedges ran | closed | open | SDPs (median, max) "
-             "| time (ms, median) |",
-             "|---|---:|---:|---:|---:|---|---:|"]
+    lines = [
+        f"sospnp {sospnp.__file__}; {common.cpu_model()}, load {common.loadavg()}",
+        "",
+        "| group | instances | wedges ran | closed | open | SDPs (median, max) "
+        "| time (ms, median) |",
+        "|---|---:|---:|---:|---:|---|---:|",
+    ]
     for name, g in groups.items():
         sd = (f"{int(np.median(g['sdps']))}, {max(g['sdps'])}") if g["sdps"] else "-"
         tm = f"{np.median(g['times']) * 1e3:.1f}" if g["times"] else "-"
-        lines.append(f"| {name} | {g['count']} | {g['ran']} | {g['closed']} "
-                     f"| {g['ran'] - g['closed']} | {sd} | {tm} |")
+        lines.append(
+            f"| {name} | {g['count']} | {g['ran']} | {g['closed']} "
+            f"| {g['ran'] - g['closed']} | {sd} | {tm} |"
+        )
     lines.append("")
     for name, g in groups.items():
         lines.append(f"{name}: {dict(g['statuses'])}")
         for row in g["open"]:
-            lines.append(f"  open: seed {row[0]} n {row[1]} {row[2]} SDPs {row[3]} "
-                         f"rel gap {row[4]:.2e}")
+            lines.append(
+                f"  open: seed {row[0]} n {row[1]} {row[2]} SDPs {row[3]} rel gap {row[4]:.2e}"
+            )
     return "\n".join(lines)
 
 
@@ -161,11 +191,13 @@ def main(argv=None):
                     d[k] = np.asarray(d[k], float)
         gen = iter(insts)
     else:
+
         def gen_all():
             for n in args.ns:
                 for s in range(args.wide):
                     yield wide_fov_instance(n, s)
             yield from rig_instances(args.rigs)
+
         gen = gen_all()
     groups, saved = run(gen)
     print(report(groups))

@@ -30,9 +30,25 @@ sys.path.insert(0, str(HERE))
 
 import common as scenes  # noqa: E402
 
-FIELDS = ("R", "t", "q", "cost", "lower_bound", "upper_bound", "gap", "rel_gap", "gamma",
-          "slice_bound", "cost_scale", "certified", "status", "iterations", "slice_iterations",
-          "n_slices", "n_positive_depth")
+FIELDS = (
+    "R",
+    "t",
+    "q",
+    "cost",
+    "lower_bound",
+    "upper_bound",
+    "gap",
+    "rel_gap",
+    "gamma",
+    "slice_bound",
+    "cost_scale",
+    "certified",
+    "status",
+    "iterations",
+    "slice_iterations",
+    "n_slices",
+    "n_positive_depth",
+)
 
 
 def record(out: dict, key: str, res) -> None:
@@ -66,10 +82,20 @@ def collect() -> dict:
                         res = sospnp.solve_pnp(inst.points3d, bearings=inst.bearings, method=method)
                         record(out, f"{key}.{method}", res)
                     if i == 0:
-                        record(out, f"{key}.lasserre", sospnp.solve_pnp(
-                            inst.points3d, bearings=inst.bearings, method="lasserre"))
-                        record(out, f"{key}.paper", sospnp.solve_pnp(
-                            inst.points3d, bearings=inst.bearings, fast_certificate=False))
+                        record(
+                            out,
+                            f"{key}.lasserre",
+                            sospnp.solve_pnp(
+                                inst.points3d, bearings=inst.bearings, method="lasserre"
+                            ),
+                        )
+                        record(
+                            out,
+                            f"{key}.paper",
+                            sospnp.solve_pnp(
+                                inst.points3d, bearings=inst.bearings, fast_certificate=False
+                            ),
+                        )
                         record(out, f"{key}.K", sospnp.solve_pnp(inst.points3d, inst.points2d, K))
     data = json.loads((ROOT / "tests/python/data/nontight.json").read_text())
     for j, d in enumerate(data["instances"]):
@@ -82,10 +108,18 @@ def collect() -> dict:
     # Camera models through camera=.
     inst = scenes.core_instance(30, rng)
     for name, cam in (
-        ("opencv", sospnp.Camera("opencv", fx=800, fy=790, cx=320, cy=240,
-                                 dist=[-0.2, 0.05, 1e-3, -1e-3, 0.01])),
-        ("fisheye", sospnp.Camera("fisheye", fx=500, fy=500, cx=320, cy=240,
-                                  dist=[0.05, -0.01, 0.002, -1e-4])),
+        (
+            "opencv",
+            sospnp.Camera(
+                "opencv", fx=800, fy=790, cx=320, cy=240, dist=[-0.2, 0.05, 1e-3, -1e-3, 0.01]
+            ),
+        ),
+        (
+            "fisheye",
+            sospnp.Camera(
+                "fisheye", fx=500, fy=500, cx=320, cy=240, dist=[0.05, -0.01, 0.002, -1e-4]
+            ),
+        ),
     ):
         Xc = inst.points3d @ inst.R.T + inst.t
         px = cam.project(Xc)
@@ -100,9 +134,12 @@ def collect() -> dict:
         out[f"ransac.{f}"] = np.array(getattr(rr, f))
     # Batch.
     insts = [scenes.core_instance(12, rng) for _ in range(20)]
-    br = sospnp.solve_pnp_batch(np.concatenate([i.points3d for i in insts]),
-                                np.concatenate([i.points2d for i in insts]),
-                                offsets=np.arange(21) * 12, K=K)
+    br = sospnp.solve_pnp_batch(
+        np.concatenate([i.points3d for i in insts]),
+        np.concatenate([i.points2d for i in insts]),
+        offsets=np.arange(21) * 12,
+        K=K,
+    )
     for f in ("R", "t", "q", "cost", "lower_bound", "gap", "certified", "status", "iterations"):
         out[f"batch.{f}"] = np.array(getattr(br, f))
     collect_rigs(out, rng)
@@ -120,13 +157,19 @@ def collect_rigs(out: dict, rng) -> None:
             s = bg.rig_scene(rng, n, noise_px=1.0, n_cams=None if i else 1)
             key = f"rig{n}.{i}"
             for method in ("auto", "relaxation", "slices"):
-                record(out, f"{key}.{method}",
-                       sospnp.solve_generalized_pnp(s["X"], s["U"], s["C"], method=method))
+                record(
+                    out,
+                    f"{key}.{method}",
+                    sospnp.solve_generalized_pnp(s["X"], s["U"], s["C"], method=method),
+                )
             record(out, f"{key}.pixels", s["rig"].solve(s["X"], s["px"], s["cam"]))
     scenes_ = [bg.rig_scene(rng, 12) for _ in range(10)]
     br = sospnp.solve_generalized_pnp_batch(
-        np.concatenate([s["X"] for s in scenes_]), np.concatenate([s["U"] for s in scenes_]),
-        np.concatenate([s["C"] for s in scenes_]), np.arange(11) * 12)
+        np.concatenate([s["X"] for s in scenes_]),
+        np.concatenate([s["U"] for s in scenes_]),
+        np.concatenate([s["C"] for s in scenes_]),
+        np.arange(11) * 12,
+    )
     for f in ("R", "t", "q", "cost", "lower_bound", "gap", "certified", "status", "iterations"):
         out[f"rigbatch.{f}"] = np.array(getattr(br, f))
     s = bg.rig_scene(rng, 60, outliers=0.3)
@@ -143,16 +186,19 @@ def compare(before: dict, after: dict) -> list[str]:
             continue
         a, b = before[k], after[k]
         same = a.shape == b.shape and (
-            np.array_equal(a, b, equal_nan=a.dtype.kind == "f") if a.dtype.kind in "fc"
-            else np.array_equal(a, b))
+            np.array_equal(a, b, equal_nan=a.dtype.kind == "f")
+            if a.dtype.kind in "fc"
+            else np.array_equal(a, b)
+        )
         if not same:
             diffs.append(f"{k}: {a.ravel()[:4]} -> {b.ravel()[:4]}")
     return diffs
 
 
 def main(argv=None) -> int:
-    ap = argparse.ArgumentParser(description=__doc__,
-                                 formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap = argparse.ArgumentParser(
+        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
+    )
     g = ap.add_mutually_exclusive_group(required=True)
     g.add_argument("--write", type=Path, help="store the results of this build")
     g.add_argument("--compare", type=Path, help="compare this build against stored results")

@@ -38,12 +38,15 @@ K_MAT = np.array([[F, 0.0, CX], [0.0, F, CY], [0.0, 0.0, 1.0]])
 # Rotations
 # --------------------------------------------------------------------------------------------
 
+
 def _unit_form(w, x, y, z) -> np.ndarray:
-    return np.array([
-        [1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
-        [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
-        [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)],
-    ])
+    return np.array(
+        [
+            [1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
+            [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
+            [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)],
+        ]
+    )
 
 
 def quat_to_rotation(q) -> np.ndarray:
@@ -69,21 +72,45 @@ def rotation_to_quat(R: np.ndarray) -> np.ndarray:
     """Unit quaternion (w, x, y, z) of a rotation matrix (Hamilton convention), w >= 0."""
     R = np.asarray(R, dtype=float)
     # largest-component method via the symmetric 4x4 (Bar-Itzhack), robust enough here
-    K = np.array(
-        [
-            [R[0, 0] + R[1, 1] + R[2, 2], R[2, 1] - R[1, 2], R[0, 2] - R[2, 0], R[1, 0] - R[0, 1]],
-            [R[2, 1] - R[1, 2], R[0, 0] - R[1, 1] - R[2, 2], R[0, 1] + R[1, 0], R[0, 2] + R[2, 0]],
-            [R[0, 2] - R[2, 0], R[0, 1] + R[1, 0], R[1, 1] - R[0, 0] - R[2, 2], R[1, 2] + R[2, 1]],
-            [R[1, 0] - R[0, 1], R[0, 2] + R[2, 0], R[1, 2] + R[2, 1], R[2, 2] - R[0, 0] - R[1, 1]],
-        ]
-    ) / 3.0
+    K = (
+        np.array(
+            [
+                [
+                    R[0, 0] + R[1, 1] + R[2, 2],
+                    R[2, 1] - R[1, 2],
+                    R[0, 2] - R[2, 0],
+                    R[1, 0] - R[0, 1],
+                ],
+                [
+                    R[2, 1] - R[1, 2],
+                    R[0, 0] - R[1, 1] - R[2, 2],
+                    R[0, 1] + R[1, 0],
+                    R[0, 2] + R[2, 0],
+                ],
+                [
+                    R[0, 2] - R[2, 0],
+                    R[0, 1] + R[1, 0],
+                    R[1, 1] - R[0, 0] - R[2, 2],
+                    R[1, 2] + R[2, 1],
+                ],
+                [
+                    R[1, 0] - R[0, 1],
+                    R[0, 2] + R[2, 0],
+                    R[1, 2] + R[2, 1],
+                    R[2, 2] - R[0, 0] - R[1, 1],
+                ],
+            ]
+        )
+        / 3.0
+    )
     evals, evecs = np.linalg.eigh(K)
     q = evecs[:, -1]
     return q if q[0] >= 0 else -q
 
 
-def random_rotation(rng: np.random.Generator, form: str = "unit",
-                    normalisations: int = 2) -> np.ndarray:
+def random_rotation(
+    rng: np.random.Generator, form: str = "unit", normalisations: int = 2
+) -> np.ndarray:
     """Uniform on SO(3), from a uniform unit quaternion (one Gaussian 4-vector drawn).
 
     The scripts' historical draws, equal up to rounding, are kept bit for bit: ``form`` "unit"
@@ -112,6 +139,7 @@ def rotation_angle_deg(R1, R2) -> float:
 # Scenes
 # --------------------------------------------------------------------------------------------
 
+
 @dataclass
 class Instance:
     points3d: np.ndarray  # n x 3 world points
@@ -124,8 +152,9 @@ class Instance:
 
 def bearings_from_pixels(uv: np.ndarray, K: np.ndarray = K_MAT) -> np.ndarray:
     """Unit bearings of pixels through a pinhole K (without skew)."""
-    b = np.column_stack([(uv[:, 0] - K[0, 2]) / K[0, 0], (uv[:, 1] - K[1, 2]) / K[1, 1],
-                         np.ones(len(uv))])
+    b = np.column_stack(
+        [(uv[:, 0] - K[0, 2]) / K[0, 0], (uv[:, 1] - K[1, 2]) / K[1, 1], np.ones(len(uv))]
+    )
     return b / np.linalg.norm(b, axis=1, keepdims=True)
 
 
@@ -140,13 +169,23 @@ def _observe(Xw, R, t, rng, noise_px) -> Instance:
     Xc = Xw @ R.T + t
     uv = F * Xc[:, :2] / Xc[:, 2:3] + np.array([CX, CY])
     uv = uv + noise_px * rng.standard_normal(uv.shape)
-    return Instance(points3d=np.ascontiguousarray(Xw), points2d=np.ascontiguousarray(uv),
-                    bearings=bearings_from_pixels(uv), R=R, t=t,
-                    floor=1e-12 * float(np.sum(Xc * Xc)))
+    return Instance(
+        points3d=np.ascontiguousarray(Xw),
+        points2d=np.ascontiguousarray(uv),
+        bearings=bearings_from_pixels(uv),
+        R=R,
+        t=t,
+        floor=1e-12 * float(np.sum(Xc * Xc)),
+    )
 
 
-def core_instance(n: int, rng: np.random.Generator, noise_px: float = 1.0,
-                  rotation=random_rotation, bearings=bearings_from_pixels) -> Instance:
+def core_instance(
+    n: int,
+    rng: np.random.Generator,
+    noise_px: float = 1.0,
+    rotation=random_rotation,
+    bearings=bearings_from_pixels,
+) -> Instance:
     """bench_core's scene: camera-frame points uniform in [-2,2]x[-2,2]x[4,8], a random R,
     t ~ N(0, I), 1 px noise. ``rotation(rng)`` draws R, ``bearings(uv)`` maps the noisy pixels
     (the defaults: this module's; bench_core, bench_paper and bench_slices pass their variants)."""
@@ -157,23 +196,36 @@ def core_instance(n: int, rng: np.random.Generator, noise_px: float = 1.0,
     Xw = (Xc - t) @ R  # rows: R^T (Xc_i - t)
     uv = F * Xc[:, :2] / Xc[:, 2:3] + np.array([CX, CY])
     uv = uv + noise_px * rng.standard_normal(uv.shape)
-    return Instance(points3d=np.ascontiguousarray(Xw), points2d=np.ascontiguousarray(uv),
-                    bearings=np.ascontiguousarray(bearings(uv)), R=R, t=t)
+    return Instance(
+        points3d=np.ascontiguousarray(Xw),
+        points2d=np.ascontiguousarray(uv),
+        bearings=np.ascontiguousarray(bearings(uv)),
+        R=R,
+        t=t,
+    )
 
 
 def bench_core_instance(n: int, rng: np.random.Generator, noise_px: float = 1.0) -> Instance:
     """core_instance as bench_core, bench_paper and sdpa_formulation's self-test draw it (R by
     the Hamilton form, bearings through K^-1 by LU)."""
-    return core_instance(n, rng, noise_px,
-                         rotation=lambda g: random_rotation(g, "hamilton", normalisations=2),
-                         bearings=bearings_k_inverse)
+    return core_instance(
+        n,
+        rng,
+        noise_px,
+        rotation=lambda g: random_rotation(g, "hamilton", normalisations=2),
+        bearings=bearings_k_inverse,
+    )
 
 
 def slices_instance(seed: int, index: int, n: int = 10, noise_px: float = 1.0):
     """core_instance as bench_slices draws it: instance ``index`` of stream ``seed`` (its own
     generator), R by the Hamilton form of a once-normalised quaternion; (points3d, bearings)."""
-    inst = core_instance(n, np.random.default_rng([seed, index]), noise_px,
-                         rotation=lambda g: random_rotation(g, "hamilton", normalisations=1))
+    inst = core_instance(
+        n,
+        np.random.default_rng([seed, index]),
+        noise_px,
+        rotation=lambda g: random_rotation(g, "hamilton", normalisations=1),
+    )
     return inst.points3d, inst.bearings
 
 
@@ -192,7 +244,7 @@ def planar_pose(n: int, rng: np.random.Generator, max_tilt_deg: float = 60.0):
     d = rng.uniform(4.0, 8.0)
     cos_tilt = rng.uniform(math.cos(math.radians(max_tilt_deg)), 1.0)  # uniform on the cap
     phi = rng.uniform(0.0, 2 * math.pi)
-    sin_tilt = math.sqrt(1.0 - cos_tilt ** 2)
+    sin_tilt = math.sqrt(1.0 - cos_tilt**2)
     direction = np.array([sin_tilt * math.cos(phi), sin_tilt * math.sin(phi), cos_tilt])
     target = np.array([*rng.uniform(-0.5, 0.5, 2), 0.0])
     centre = target + d * direction
@@ -211,8 +263,9 @@ def planar_pose(n: int, rng: np.random.Generator, max_tilt_deg: float = 60.0):
 SCENES = ("ordinary", "quasi_singular", "planar")
 
 
-def accuracy_instance(scene: str, n: int, noise: float, rng: np.random.Generator,
-                      rotation=random_rotation) -> Instance:
+def accuracy_instance(
+    scene: str, n: int, noise: float, rng: np.random.Generator, rotation=random_rotation
+) -> Instance:
     """bench_accuracy's scenes: ordinary (box [-2,2]^2 x [4,8]), quasi_singular (box
     [1,2]^2 x [4,8]) and planar (a plane at 4..8, tilted up to 60 degrees). ``rotation``: as in
     box_pose (bench_accuracy passes its once-normalised draw)."""
@@ -234,8 +287,11 @@ def camera_frame_batch(rng: np.random.Generator, m: int, n: int):
     [-2,2]^2 x [4,8], pixels through K_MAT with 1 px noise; (points3d, points2d, offsets)."""
     Xc = np.c_[rng.uniform(-2, 2, (m * n, 2)), rng.uniform(4, 8, m * n)]
     px = Xc[:, :2] / Xc[:, 2:] * 800 + [320, 240] + rng.standard_normal((m * n, 2))
-    return (np.ascontiguousarray(Xc), np.ascontiguousarray(px),
-            np.arange(0, m * n + 1, n, dtype=np.int64))
+    return (
+        np.ascontiguousarray(Xc),
+        np.ascontiguousarray(px),
+        np.arange(0, m * n + 1, n, dtype=np.int64),
+    )
 
 
 def camera_frame_bearings(rng: np.random.Generator, n: int):
@@ -275,8 +331,10 @@ def sqpnp_robust_data():
     from importlib import resources
 
     data = resources.files("sospnp") / "data"
-    with resources.as_file(data / "sqpnp_32D.txt") as f, \
-            resources.as_file(data / "sqpnp_K.txt") as k:
+    with (
+        resources.as_file(data / "sqpnp_32D.txt") as f,
+        resources.as_file(data / "sqpnp_K.txt") as k,
+    ):
         a = np.loadtxt(f)
         K = np.loadtxt(k).reshape(3, 3)
     return np.ascontiguousarray(a[:, :3]), np.ascontiguousarray(a[:, 3:5]), K
@@ -285,6 +343,7 @@ def sqpnp_robust_data():
 # --------------------------------------------------------------------------------------------
 # Timing
 # --------------------------------------------------------------------------------------------
+
 
 def time_calls(fn, repeats: int) -> list[int]:
     """Per-call wall times in ns (gc disabled during the loop)."""
@@ -369,6 +428,7 @@ class Stat:
 # --------------------------------------------------------------------------------------------
 # Peers (benchmark oracles only; never runtime dependencies of sospnp)
 # --------------------------------------------------------------------------------------------
+
 
 def load_cv2():
     try:

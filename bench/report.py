@@ -49,8 +49,15 @@ PACKAGES = [
     (("sospnp",), "sospnp"),
     (("numpy",), "numpy"),
     (("scipy",), "scipy"),
-    (("opencv-python-headless", "opencv-python", "opencv-contrib-python-headless",
-      "opencv-contrib-python"), "opencv"),
+    (
+        (
+            "opencv-python-headless",
+            "opencv-python",
+            "opencv-contrib-python-headless",
+            "opencv-contrib-python",
+        ),
+        "opencv",
+    ),
     (("poselib",), "poselib"),
     (("sdpa-python",), "sdpa-python (sdpap)"),
     (("cvxpy",), "cvxpy"),
@@ -115,7 +122,7 @@ NOT_STEPS = {
     "report.py": "this command",
     "ab_compare.py": "a before/after timing: it needs a second installation (--python-b)",
     "check_identical.py": "a before/after bit-identity check: it needs results stored with the "
-                          "build before a change (--write FILE), then --compare FILE",
+    "build before a change (--write FILE), then --compare FILE",
 }
 # Full-mode steps that print their tables without --write (their committed files also hold a
 # comparison with an older build, made by the command written in them), or write nothing.
@@ -132,100 +139,260 @@ def build_steps(quick: bool, out: Path, bench_dir: Path = HERE) -> list[Step]:
     if quick:
         spec = [
             ("core", "Core timing (bench_core.py)", "bench_core.py", ["--quick"]),
-            ("formulations", "Algorithm 1: image vs moment form (bench_formulations.py)",
-             "bench_formulations.py", ["--instances", "5"]),
-            ("paper", "The paper's comparison: Alg. 1 vs NPnP (bench_paper.py)",
-             "bench_paper.py", ["--quick"]),
-            ("slices", "Algorithm 2, slices: Table 1 and timings (bench_slices.py)",
-             "bench_slices.py", ["--quick", "--no-cpp"]),
-            ("batch", "Batch throughput and memory (bench_batch.py)", "bench_batch.py",
-             ["--quick"]),
-            ("robust", "Robust pose: LO-RANSAC vs OpenCV vs poselib (bench_robust.py)",
-             "bench_robust.py", ["--trials", "2", "--n", "100"]),
-            ("accuracy", "Accuracy (bench_accuracy.py)", "bench_accuracy.py",
-             ["--quick", "--write", "--out", str(out)]),
-            ("real", "Realistic inputs: pixels and camera models (bench_real.py)",
-             "bench_real.py", ["--quick"]),
-            ("undistort", "Undistortion per camera model (bench_undistort.py)",
-             "bench_undistort.py", ["--n", "10", "1000", "--repeats", "3"]),
-            ("simd", "The SIMD copies of the per-point kernels (bench_simd.py)", "bench_simd.py",
-             ["--n", "2000", "--repeats", "3"]),
-            ("overhead", "The Python call's overhead (bench_overhead.py)", "bench_overhead.py",
-             ["--quick"]),
-            ("generalized", "Multi-camera rigs (bench_generalized.py)", "bench_generalized.py",
-             ["--rigs", "20", "--ransac-trials", "2", "--scenes", "2", "--ns", "10,100",
-              "--extra-ns", ""]),
-            ("nontight", "Proofs beyond Algorithm 1 on the non-tight fixtures (bench_nontight.py)",
-             "bench_nontight.py", ["--repeats", "1"]),
-            ("pnpl", "Points and lines (bench_pnpl.py)", "bench_pnpl.py",
-             ["--scenes", "5", "--repeats", "3", "--timed", "3"]),
-            ("sdpa_formulation", "The SDPA reference formulation's self-test (sdpa_formulation.py)",
-             "sdpa_formulation.py", []),
-            ("dropin", "The OpenCV drop-in vs cv2 (bench_dropin.py)", "bench_dropin.py",
-             ["--quick"]),
-            ("lm", "LM from the certified start vs cv2 ITERATIVE (bench_lm.py)", "bench_lm.py",
-             ["--quick"]),
-            ("wedges", "Wedges where Algorithm 1 is not tight (bench_wedges.py)",
-             "bench_wedges.py", ["--wide", "2", "--ns", "20", "--rigs", "5"]),
-            ("in_front_sweep", "The in-front certificate vs a (q, t) oracle (sweep_in_front.py)",
-             "sweep_in_front.py", ["--scenes", "60", "--rigs", "6", "--procs", "1"]),
+            (
+                "formulations",
+                "Algorithm 1: image vs moment form (bench_formulations.py)",
+                "bench_formulations.py",
+                ["--instances", "5"],
+            ),
+            (
+                "paper",
+                "The paper's comparison: Alg. 1 vs NPnP (bench_paper.py)",
+                "bench_paper.py",
+                ["--quick"],
+            ),
+            (
+                "slices",
+                "Algorithm 2, slices: Table 1 and timings (bench_slices.py)",
+                "bench_slices.py",
+                ["--quick", "--no-cpp"],
+            ),
+            (
+                "batch",
+                "Batch throughput and memory (bench_batch.py)",
+                "bench_batch.py",
+                ["--quick"],
+            ),
+            (
+                "robust",
+                "Robust pose: LO-RANSAC vs OpenCV vs poselib (bench_robust.py)",
+                "bench_robust.py",
+                ["--trials", "2", "--n", "100"],
+            ),
+            (
+                "accuracy",
+                "Accuracy (bench_accuracy.py)",
+                "bench_accuracy.py",
+                ["--quick", "--write", "--out", str(out)],
+            ),
+            (
+                "real",
+                "Realistic inputs: pixels and camera models (bench_real.py)",
+                "bench_real.py",
+                ["--quick"],
+            ),
+            (
+                "undistort",
+                "Undistortion per camera model (bench_undistort.py)",
+                "bench_undistort.py",
+                ["--n", "10", "1000", "--repeats", "3"],
+            ),
+            (
+                "simd",
+                "The SIMD copies of the per-point kernels (bench_simd.py)",
+                "bench_simd.py",
+                ["--n", "2000", "--repeats", "3"],
+            ),
+            (
+                "overhead",
+                "The Python call's overhead (bench_overhead.py)",
+                "bench_overhead.py",
+                ["--quick"],
+            ),
+            (
+                "generalized",
+                "Multi-camera rigs (bench_generalized.py)",
+                "bench_generalized.py",
+                [
+                    "--rigs",
+                    "20",
+                    "--ransac-trials",
+                    "2",
+                    "--scenes",
+                    "2",
+                    "--ns",
+                    "10,100",
+                    "--extra-ns",
+                    "",
+                ],
+            ),
+            (
+                "nontight",
+                "Proofs beyond Algorithm 1 on the non-tight fixtures (bench_nontight.py)",
+                "bench_nontight.py",
+                ["--repeats", "1"],
+            ),
+            (
+                "pnpl",
+                "Points and lines (bench_pnpl.py)",
+                "bench_pnpl.py",
+                ["--scenes", "5", "--repeats", "3", "--timed", "3"],
+            ),
+            (
+                "sdpa_formulation",
+                "The SDPA reference formulation's self-test (sdpa_formulation.py)",
+                "sdpa_formulation.py",
+                [],
+            ),
+            (
+                "dropin",
+                "The OpenCV drop-in vs cv2 (bench_dropin.py)",
+                "bench_dropin.py",
+                ["--quick"],
+            ),
+            (
+                "lm",
+                "LM from the certified start vs cv2 ITERATIVE (bench_lm.py)",
+                "bench_lm.py",
+                ["--quick"],
+            ),
+            (
+                "wedges",
+                "Wedges where Algorithm 1 is not tight (bench_wedges.py)",
+                "bench_wedges.py",
+                ["--wide", "2", "--ns", "20", "--rigs", "5"],
+            ),
+            (
+                "in_front_sweep",
+                "The in-front certificate vs a (q, t) oracle (sweep_in_front.py)",
+                "sweep_in_front.py",
+                ["--scenes", "60", "--rigs", "6", "--procs", "1"],
+            ),
         ]
     else:
         spec = [
             ("core", "Core timing (bench_core.py)", "bench_core.py", ["--write"]),
-            ("formulations", "Algorithm 1: image vs moment form (bench_formulations.py)",
-             "bench_formulations.py", ["--write"]),
-            ("paper", "The paper's comparison: Alg. 1 vs NPnP (bench_paper.py)",
-             "bench_paper.py", ["--write"]),
-            ("slices", "Algorithm 2, slices: Table 1 and timings (bench_slices.py)",
-             "bench_slices.py", ["--write"]),
-            ("batch", "Batch throughput and memory (bench_batch.py)", "bench_batch.py",
-             ["--write"]),
-            ("robust", "Robust pose: LO-RANSAC vs OpenCV vs poselib (bench_robust.py)",
-             "bench_robust.py", ["--write"]),
-            ("accuracy", "Accuracy (bench_accuracy.py)", "bench_accuracy.py",
-             ["--trials", "1000", "--write", "--out", str(out)]),
-            ("real", "Realistic inputs: pixels and camera models (bench_real.py)",
-             "bench_real.py", ["--write"]),
+            (
+                "formulations",
+                "Algorithm 1: image vs moment form (bench_formulations.py)",
+                "bench_formulations.py",
+                ["--write"],
+            ),
+            (
+                "paper",
+                "The paper's comparison: Alg. 1 vs NPnP (bench_paper.py)",
+                "bench_paper.py",
+                ["--write"],
+            ),
+            (
+                "slices",
+                "Algorithm 2, slices: Table 1 and timings (bench_slices.py)",
+                "bench_slices.py",
+                ["--write"],
+            ),
+            (
+                "batch",
+                "Batch throughput and memory (bench_batch.py)",
+                "bench_batch.py",
+                ["--write"],
+            ),
+            (
+                "robust",
+                "Robust pose: LO-RANSAC vs OpenCV vs poselib (bench_robust.py)",
+                "bench_robust.py",
+                ["--write"],
+            ),
+            (
+                "accuracy",
+                "Accuracy (bench_accuracy.py)",
+                "bench_accuracy.py",
+                ["--trials", "1000", "--write", "--out", str(out)],
+            ),
+            (
+                "real",
+                "Realistic inputs: pixels and camera models (bench_real.py)",
+                "bench_real.py",
+                ["--write"],
+            ),
             # stdout only: the committed undistort.md and python_overhead.md also hold a
             # comparison with an older build (their own commands), which --write would drop
-            ("undistort", "Undistortion per camera model (bench_undistort.py)",
-             "bench_undistort.py", ["--n", "100", "10000", "100000"]),
-            ("simd", "The SIMD copies of the per-point kernels (bench_simd.py)", "bench_simd.py",
-             ["--n", "10000"]),
-            ("overhead", "The Python call's overhead (bench_overhead.py)", "bench_overhead.py",
-             []),
-            ("generalized", "Multi-camera rigs (bench_generalized.py)", "bench_generalized.py",
-             ["--write"]),
-            ("nontight", "Proofs beyond Algorithm 1 on the non-tight fixtures (bench_nontight.py)",
-             "bench_nontight.py", ["--write"]),
+            (
+                "undistort",
+                "Undistortion per camera model (bench_undistort.py)",
+                "bench_undistort.py",
+                ["--n", "100", "10000", "100000"],
+            ),
+            (
+                "simd",
+                "The SIMD copies of the per-point kernels (bench_simd.py)",
+                "bench_simd.py",
+                ["--n", "10000"],
+            ),
+            ("overhead", "The Python call's overhead (bench_overhead.py)", "bench_overhead.py", []),
+            (
+                "generalized",
+                "Multi-camera rigs (bench_generalized.py)",
+                "bench_generalized.py",
+                ["--write"],
+            ),
+            (
+                "nontight",
+                "Proofs beyond Algorithm 1 on the non-tight fixtures (bench_nontight.py)",
+                "bench_nontight.py",
+                ["--write"],
+            ),
             ("pnpl", "Points and lines (bench_pnpl.py)", "bench_pnpl.py", ["--write"]),
-            ("sdpa_formulation", "The SDPA reference formulation's self-test (sdpa_formulation.py)",
-             "sdpa_formulation.py", []),
+            (
+                "sdpa_formulation",
+                "The SDPA reference formulation's self-test (sdpa_formulation.py)",
+                "sdpa_formulation.py",
+                [],
+            ),
             ("dropin", "The OpenCV drop-in vs cv2 (bench_dropin.py)", "bench_dropin.py", []),
-            ("lm", "LM from the certified start vs cv2 ITERATIVE (bench_lm.py)", "bench_lm.py",
-             ["--write"]),
-            ("wedges", "Wedges where Algorithm 1 is not tight (bench_wedges.py)",
-             "bench_wedges.py", []),
-            ("in_front_sweep", "The in-front certificate vs a (q, t) oracle (sweep_in_front.py)",
-             "sweep_in_front.py", ["--write"]),
+            (
+                "lm",
+                "LM from the certified start vs cv2 ITERATIVE (bench_lm.py)",
+                "bench_lm.py",
+                ["--write"],
+            ),
+            (
+                "wedges",
+                "Wedges where Algorithm 1 is not tight (bench_wedges.py)",
+                "bench_wedges.py",
+                [],
+            ),
+            (
+                "in_front_sweep",
+                "The in-front certificate vs a (q, t) oracle (sweep_in_front.py)",
+                "sweep_in_front.py",
+                ["--write"],
+            ),
         ]
     # the files each script writes with --write, so that files changed meanwhile by
     # something else (another run, an editor) are not taken for this step's results
-    outputs = {"core": ("core.md",), "formulations": ("formulations.md",),
-               "paper": ("paper*.md", "paper*.png"), "slices": ("slices.md",),
-               "batch": ("batch.md",), "robust": ("robust.md",),
-               "accuracy": ("accuracy*.md", "accuracy*.png"),
-               "real": ("real.md", "real_time_vs_n.png"), "undistort": ("undistort.md",),
-               "simd": (), "overhead": ("python_overhead.md",), "generalized": ("generalized.md",),
-               "nontight": ("nontight.md",), "pnpl": ("pnpl.md",),
-               "sdpa_formulation": ("sdpa_formulation.md",),
-               "dropin": (), "lm": ("lm.md",), "wedges": (),
-               "in_front_sweep": ("in_front_sweep.md",)}
+    outputs = {
+        "core": ("core.md",),
+        "formulations": ("formulations.md",),
+        "paper": ("paper*.md", "paper*.png"),
+        "slices": ("slices.md",),
+        "batch": ("batch.md",),
+        "robust": ("robust.md",),
+        "accuracy": ("accuracy*.md", "accuracy*.png"),
+        "real": ("real.md", "real_time_vs_n.png"),
+        "undistort": ("undistort.md",),
+        "simd": (),
+        "overhead": ("python_overhead.md",),
+        "generalized": ("generalized.md",),
+        "nontight": ("nontight.md",),
+        "pnpl": ("pnpl.md",),
+        "sdpa_formulation": ("sdpa_formulation.md",),
+        "dropin": (),
+        "lm": ("lm.md",),
+        "wedges": (),
+        "in_front_sweep": ("in_front_sweep.md",),
+    }
     steps = [Step(n, t, b / s, a, outputs=outputs[n]) for n, t, s, a in spec]
-    steps.append(Step("demo", "Demo pose picture (sospnp demo --plot)", None,
-                      ["demo", "--plot", str(Path(out) / "demo_pose.png")], module="sospnp",
-                      markdown=False, outputs=("demo_pose.png",)))
+    steps.append(
+        Step(
+            "demo",
+            "Demo pose picture (sospnp demo --plot)",
+            None,
+            ["demo", "--plot", str(Path(out) / "demo_pose.png")],
+            module="sospnp",
+            markdown=False,
+            outputs=("demo_pose.png",),
+        )
+    )
     return steps
 
 
@@ -314,10 +481,18 @@ def run_step(step: Step, watch=(), cwd: Path = ROOT, timeout: float | None = Non
     env = dict(os.environ, MPLBACKEND="Agg", PYTHONUNBUFFERED="1")
     t0 = time.perf_counter()
     try:
-        p = subprocess.run(step.command(), cwd=cwd, capture_output=True, text=True, env=env,
-                           timeout=timeout, check=False)
+        p = subprocess.run(
+            step.command(),
+            cwd=cwd,
+            capture_output=True,
+            text=True,
+            env=env,
+            timeout=timeout,
+            check=False,
+        )
         rc, stdout, stderr = p.returncode, p.stdout, p.stderr
     except subprocess.TimeoutExpired as exc:
+
         def _s(b):
             return b.decode(errors="replace") if isinstance(b, bytes) else (b or "")
 
@@ -327,11 +502,15 @@ def run_step(step: Step, watch=(), cwd: Path = ROOT, timeout: float | None = Non
         rc, stdout, stderr = None, "", f"could not start: {exc}"
     seconds = time.perf_counter() - t0
     after = _snapshot(watch)
-    written = sorted(p for p, m in after.items() if before.get(p) != m
-                     and (not step.outputs or any(p.match(g) for g in step.outputs)))
+    written = sorted(
+        p
+        for p, m in after.items()
+        if before.get(p) != m and (not step.outputs or any(p.match(g) for g in step.outputs))
+    )
     status = "ok" if rc == 0 else "failed"
-    return StepResult(step, status, seconds, stdout, _tail(stderr) if status != "ok" else "",
-                      rc, written)
+    return StepResult(
+        step, status, seconds, stdout, _tail(stderr) if status != "ok" else "", rc, written
+    )
 
 
 def run_steps(steps, watch=(), timeout=None, verbose=False) -> list[StepResult]:
@@ -346,8 +525,7 @@ def run_steps(steps, watch=(), timeout=None, verbose=False) -> list[StepResult]:
         if bar is not None:
             bar.set_postfix_str(step.name)
         else:
-            print(f"[{i}/{len(steps)}] {step.name}: {step.display()}", file=sys.stderr,
-                  flush=True)
+            print(f"[{i}/{len(steps)}] {step.name}: {step.display()}", file=sys.stderr, flush=True)
         r = run_step(step, watch, timeout=timeout)
         results.append(r)
         msg = f"{step.name}: {r.status} ({r.seconds:.1f} s)"
@@ -373,8 +551,12 @@ def run_steps(steps, watch=(), timeout=None, verbose=False) -> list[StepResult]:
 _RULE = re.compile(r"^\|[\s:|-]+\|?$")
 # SDPA's C++ core prints its numerical diagnostics on stdout: not part of any table
 _NOISE = re.compile(r":: line \d+ in \S+\.(?:cpp|h)\s*$")
-_NOISE_LINES = ("There are some possibilities.", "1. SDPA terminates", "2. The input problem",
-                "3. Input matrices")
+_NOISE_LINES = (
+    "There are some possibilities.",
+    "1. SDPA terminates",
+    "2. The input problem",
+    "3. Input matrices",
+)
 _QUOTES = "'" * 3  # stands in for a code fence inside the output
 _IMAGE = re.compile(r"!\[([^\]]*)\]\(([^)\s]+)\)")
 
@@ -397,8 +579,11 @@ def headline(text: str) -> str:
     """The first table of text, with its caption when the paragraph before it ends in ':'."""
     lines = text.splitlines()
     for i, line in enumerate(lines):
-        if (line.strip().startswith("|") and i + 1 < len(lines)
-                and _RULE.match(lines[i + 1].strip())):
+        if (
+            line.strip().startswith("|")
+            and i + 1 < len(lines)
+            and _RULE.match(lines[i + 1].strip())
+        ):
             table = extract_tables("\n".join(lines[i:]))[0]
             j = i - 1
             while j >= 0 and not lines[j].strip():
@@ -455,9 +640,18 @@ def stdout_markdown(text: str, out: Path, written=()) -> str:
     return md
 
 
-def render_report(results, *, out: Path, mode: str, command: str, machine: dict,
-                  versions: dict, date: datetime.datetime | None = None,
-                  total_seconds: float | None = None, root: Path = ROOT) -> str:
+def render_report(
+    results,
+    *,
+    out: Path,
+    mode: str,
+    command: str,
+    machine: dict,
+    versions: dict,
+    date: datetime.datetime | None = None,
+    total_seconds: float | None = None,
+    root: Path = ROOT,
+) -> str:
     """REPORT.md as a string. Per step: links to the .md files it wrote and their headline
     table, else its stdout as markdown; then the PNGs of ``out`` (and those the steps wrote
     elsewhere), embedded with relative links."""
@@ -472,11 +666,15 @@ def render_report(results, *, out: Path, mode: str, command: str, machine: dict,
     if total_seconds is not None:
         P(f"- total time: {total_seconds:.0f} s")
     n_failed = sum(r.status == "failed" for r in results)
-    P(f"- steps: {len(results)}, {sum(r.status == 'ok' for r in results)} ok, {n_failed} failed, "
-      f"{sum(r.status == 'skipped' for r in results)} skipped")
+    P(
+        f"- steps: {len(results)}, {sum(r.status == 'ok' for r in results)} ok, {n_failed} failed, "
+        f"{sum(r.status == 'skipped' for r in results)} skipped"
+    )
     if mode == "quick":
-        P("- quick mode: smallest settings, a smoke test; the numbers are noisy and are not "
-          "the committed results (those come from `python bench/report.py --full`).")
+        P(
+            "- quick mode: smallest settings, a smoke test; the numbers are noisy and are not "
+            "the committed results (those come from `python bench/report.py --full`)."
+        )
     P("")
     P("## Machine")
     P("")
@@ -495,16 +693,23 @@ def render_report(results, *, out: Path, mode: str, command: str, machine: dict,
     P("| step | status | time (s) | command | results |")
     P("|---|---|---|---|---|")
     for r in results:
-        links = ", ".join(f"[{p.name}]({_rel(p, out)})" for p in r.written
-                          if p.suffix in (".md", ".png") and p.name != "REPORT.md")
-        P(f"| {r.step.name} | {r.status} | {r.seconds:.1f} | `{r.step.display(root)}` | "
-          f"{links or '-'} |")
+        links = ", ".join(
+            f"[{p.name}]({_rel(p, out)})"
+            for p in r.written
+            if p.suffix in (".md", ".png") and p.name != "REPORT.md"
+        )
+        P(
+            f"| {r.step.name} | {r.status} | {r.seconds:.1f} | `{r.step.display(root)}` | "
+            f"{links or '-'} |"
+        )
     P("")
     for r in results:
         P(f"## {r.step.title}")
         P("")
-        P(f"`{r.step.display(root)}`: **{r.status}**"
-          + (f" in {r.seconds:.1f} s" if r.status != "skipped" else ""))
+        P(
+            f"`{r.step.display(root)}`: **{r.status}**"
+            + (f" in {r.seconds:.1f} s" if r.status != "skipped" else "")
+        )
         P("")
         if r.status == "skipped":
             P(f"Skipped: {r.stderr_tail or 'not available'}.")
@@ -559,40 +764,61 @@ def write_report(path: Path, text: str) -> Path:
     return path
 
 
-def generate(steps, *, out: Path, mode: str, command: str, timeout=None, verbose=False,
-             watch=None) -> tuple[Path, list[StepResult]]:
+def generate(
+    steps, *, out: Path, mode: str, command: str, timeout=None, verbose=False, watch=None
+) -> tuple[Path, list[StepResult]]:
     """Run ``steps`` and write ``out``/REPORT.md; returns its path and the step results."""
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     t0 = time.perf_counter()
     if watch is None:  # quick runs write nothing into bench/results/ itself
         watch = {out} if mode == "quick" else {RESULTS, out}
-    results = run_steps(steps, watch=watch,
-                        timeout=timeout, verbose=verbose)
-    text = render_report(results, out=out, mode=mode, command=command,
-                         machine=machine_info(), versions=package_versions(),
-                         total_seconds=time.perf_counter() - t0)
+    results = run_steps(steps, watch=watch, timeout=timeout, verbose=verbose)
+    text = render_report(
+        results,
+        out=out,
+        mode=mode,
+        command=command,
+        machine=machine_info(),
+        versions=package_versions(),
+        total_seconds=time.perf_counter() - t0,
+    )
     return write_report(out / "REPORT.md", text), results
 
 
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     mode = ap.add_mutually_exclusive_group()
-    mode.add_argument("--quick", action="store_true",
-                      help="smallest settings (< 2 min); writes nothing into bench/results/")
+    mode.add_argument(
+        "--quick",
+        action="store_true",
+        help="smallest settings (< 2 min); writes nothing into bench/results/",
+    )
     mode.add_argument("--full", action="store_true", help="defaults and --write (the default)")
-    ap.add_argument("--out", type=Path, default=None,
-                    help="folder for REPORT.md (default bench/results, quick: bench/results/quick)")
+    ap.add_argument(
+        "--out",
+        type=Path,
+        default=None,
+        help="folder for REPORT.md (default bench/results, quick: bench/results/quick)",
+    )
     ap.add_argument("--timeout", type=float, default=None, help="seconds per step (default none)")
     ap.add_argument("-v", "--verbose", action="store_true", help="echo each step's output")
     args = ap.parse_args(argv)
     quick = bool(args.quick)
     out = (args.out or (RESULTS / "quick" if quick else RESULTS)).resolve()
     argv_shown = sys.argv[1:] if argv is None else list(argv)
-    command = os.environ.get("SOSPNP_BENCH_COMMAND") or " ".join(
-        ["python bench/report.py", *(shlex.quote(a) for a in argv_shown)]).strip()
-    path, results = generate(build_steps(quick, out), out=out, mode="quick" if quick else "full",
-                             command=command, timeout=args.timeout, verbose=args.verbose)
+    command = (
+        os.environ.get("SOSPNP_BENCH_COMMAND")
+        or " ".join(["python bench/report.py", *(shlex.quote(a) for a in argv_shown)]).strip()
+    )
+    path, results = generate(
+        build_steps(quick, out),
+        out=out,
+        mode="quick" if quick else "full",
+        command=command,
+        timeout=args.timeout,
+        verbose=args.verbose,
+    )
     failed = [r.step.name for r in results if r.status == "failed"]
     print(f"wrote {path}" + (f"; failed steps: {', '.join(failed)}" if failed else ""))
     return 1 if failed else 0

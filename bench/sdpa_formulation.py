@@ -90,6 +90,7 @@ for _a in range(4):
 # Rotation as quadratic forms in q
 # --------------------------------------------------------------------------------------------
 
+
 def _rotation_quadratic_forms() -> np.ndarray:
     """M[k] (4x4 symmetric) with vec(R(q))_k = q^T M[k] q, row-major vec; found by polarisation."""
     eye = np.eye(4)
@@ -116,6 +117,7 @@ def quat_to_rotation(q: np.ndarray) -> np.ndarray:
 # Cost matrix and quartic
 # --------------------------------------------------------------------------------------------
 
+
 def cost_matrices(points3d: np.ndarray, bearings: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """(P, A) of docs/quartic.md (world points centred first; P and the cost are invariant to
     it, A refers to the centred points)."""
@@ -127,7 +129,7 @@ def cost_matrices(points3d: np.ndarray, bearings: np.ndarray) -> tuple[np.ndarra
     Q = np.eye(3)[None] - u[:, :, None] * u[:, None, :]  # n x 3 x 3
     C = np.zeros((n, 3, 9))
     for k in range(3):
-        C[:, k, 3 * k:3 * k + 3] = p
+        C[:, k, 3 * k : 3 * k + 3] = p
     QC = Q @ C  # n x 3 x 9
     A = np.linalg.solve(Q.sum(axis=0), QC.sum(axis=0))  # 3 x 9
     D = C - A[None]
@@ -195,8 +197,9 @@ class SdpaResult:
     info: dict = field(repr=False, default=None)
 
 
-def solve_alg1_sdpa(coeffs: np.ndarray, scale: float = 1.0,
-                    option: dict | None = None) -> SdpaResult:
+def solve_alg1_sdpa(
+    coeffs: np.ndarray, scale: float = 1.0, option: dict | None = None
+) -> SdpaResult:
     """Solve Algorithm 1 with SDPA for the quartic with the given coefficients divided by ``scale``
     (pass scale = trace(P) to normalise P to unit trace).
 
@@ -241,8 +244,10 @@ def rigorous_lower_bound(coeffs: np.ndarray, gamma: float, B: np.ndarray) -> flo
 # Independent checks (used by the self-test below and by bench_core.py)
 # --------------------------------------------------------------------------------------------
 
-def sampled_min(coeffs: np.ndarray, rng: np.random.Generator,
-                m: int = 20000) -> tuple[float, np.ndarray]:
+
+def sampled_min(
+    coeffs: np.ndarray, rng: np.random.Generator, m: int = 20000
+) -> tuple[float, np.ndarray]:
     """min of the quartic over m random unit quaternions, then polished by a local method."""
     from scipy.optimize import minimize
 
@@ -273,8 +278,9 @@ def _self_test() -> None:
         assert abs(eval_quartic(cf, q) - p4_value(P, q)) < 1e-9 * abs(p4_value(P, q))
     # 2. |q|^4 coefficients, Gram map of H = diag(1,2,2,2,1,2,2,1,2,1) in our order is |q|^4
     H = np.diag([1.0 if a == b else 2.0 for a, b in QUAD_PAIRS])
-    assert np.allclose(np.bincount(GRAM_ROW, weights=H.ravel(order="F"), minlength=35),
-                       NORM4_COEFFS)
+    assert np.allclose(
+        np.bincount(GRAM_ROW, weights=H.ravel(order="F"), minlength=35), NORM4_COEFFS
+    )
     # 3. SDPA on instances
     for noise in (0.0, 1.0):
         for n in (10, 100):
@@ -320,8 +326,9 @@ Z_MONOMIALS: list[tuple[int, ...]] = (
 )
 #: the 70 monomials of degree <= 4 (degree 0 first; degree 4 in the order of MONOMIALS)
 MONOMIALS_LE4: list[tuple[int, ...]] = [
-    e for d in range(5) for e in sorted(
-        (e for e in itertools.product(range(5), repeat=4) if sum(e) == d), reverse=True)
+    e
+    for d in range(5)
+    for e in sorted((e for e in itertools.product(range(5), repeat=4) if sum(e) == d), reverse=True)
 ]
 _MONO4_INDEX = {e: k for k, e in enumerate(MONOMIALS_LE4)}
 
@@ -365,8 +372,9 @@ def build_npnp_sdp(coeffs: np.ndarray):
     return A, b, c, K, J
 
 
-def solve_npnp_sdpa(coeffs: np.ndarray, scale: float = 1.0,
-                    option: dict | None = None) -> SdpaResult:
+def solve_npnp_sdpa(
+    coeffs: np.ndarray, scale: float = 1.0, option: dict | None = None
+) -> SdpaResult:
     """The NPnP 15x15 relaxation with SDPA; timing as in solve_alg1_sdpa. ``B`` is the 15x15
     Gram matrix; ``info['lambda']`` the multiplier's 15 coefficients (order Z_MONOMIALS)."""
     import sdpap

@@ -126,14 +126,20 @@ print(json.dumps(out))
 def old_keys(python, jobs):
     """The old build's status/certificate of the given scenes (another interpreter)."""
     inp = "".join(f"{k} {s}\n" for k, s in jobs)
-    r = subprocess.run([python, "-c", OLD_SCRIPT, str(HERE.parent / "tests" / "python")], input=inp,
-                       capture_output=True, text=True, check=True)
+    r = subprocess.run(
+        [python, "-c", OLD_SCRIPT, str(HERE.parent / "tests" / "python")],
+        input=inp,
+        capture_output=True,
+        text=True,
+        check=True,
+    )
     return json.loads(r.stdout)
 
 
 def main(argv=None):
-    ap = argparse.ArgumentParser(description=__doc__,
-                                 formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap = argparse.ArgumentParser(
+        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
+    )
     ap.add_argument("--scenes", type=int, default=20000)
     ap.add_argument("--rigs", type=int, default=2000)
     ap.add_argument("--procs", type=int, default=2)
@@ -147,23 +153,31 @@ def main(argv=None):
         for r in pool.imap(check, jobs, chunksize=16):
             rows.append(r)
             if len(rows) % 1000 == 0:
-                print(f"{len(rows)} / {len(jobs)} in {time.time() - t0:.0f} s", file=sys.stderr,
-                      flush=True)
+                print(
+                    f"{len(rows)} / {len(jobs)} in {time.time() - t0:.0f} s",
+                    file=sys.stderr,
+                    flush=True,
+                )
     wall = time.time() - t0
     counts = {"pixel": {}, "rig": {}}
     for kind, _, key, _, _, _ in rows:
         counts[kind][key] = counts[kind].get(key, 0) + 1
     bad = [r for r in rows if r[3]]
-    lines = ["# In-front sweep (bench/sweep_in_front.py)", "",
-             f"`python bench/sweep_in_front.py --scenes {a.scenes} --rigs {a.rigs} "
-             f"--procs {a.procs}{' --old ...' if a.old else ''}`: {a.scenes} hard pixel scenes "
-             "(quasi-singular, planar, "
-             "near-planar, n = 4-10, 1-10 px, 5% of the points reflected behind the camera) and "
-             f"{a.rigs} random rigs (25% reflected). Every certificate checked by an oracle of "
-             "exactly its claim "
-             "(in_front: SLSQP over (q, t) with every depth >= 0, from the pose + 4 random starts; "
-             "relaxation / wedges: a many-start minimum over rotations).", "",
-             "| scenes | status / certificate | count |", "|---|---|---|"]
+    lines = [
+        "# In-front sweep (bench/sweep_in_front.py)",
+        "",
+        f"`python bench/sweep_in_front.py --scenes {a.scenes} --rigs {a.rigs} "
+        f"--procs {a.procs}{' --old ...' if a.old else ''}`: {a.scenes} hard pixel scenes "
+        "(quasi-singular, planar, "
+        "near-planar, n = 4-10, 1-10 px, 5% of the points reflected behind the camera) and "
+        f"{a.rigs} random rigs (25% reflected). Every certificate checked by an oracle of "
+        "exactly its claim "
+        "(in_front: SLSQP over (q, t) with every depth >= 0, from the pose + 4 random starts; "
+        "relaxation / wedges: a many-start minimum over rotations).",
+        "",
+        "| scenes | status / certificate | count |",
+        "|---|---|---|",
+    ]
     for kind in ("pixel", "rig"):
         for key, c in sorted(counts[kind].items(), key=lambda kv: -kv[1]):
             lines.append(f"| {kind} | {key} | {c} |")
@@ -178,12 +192,17 @@ def main(argv=None):
             kept += o == "in_front" and key == "in_front"
             lost += o == "in_front" and key != "in_front"
             gained += o != "in_front" and key == "in_front"
-        lines += ["", f"in_front certificates against the old build: kept {kept}, lost {lost}, "
-                  f"new {gained}"]
+        lines += [
+            "",
+            f"in_front certificates against the old build: kept {kept}, lost {lost}, new {gained}",
+        ]
     solve = sum(r[4] for r in rows)
-    lines += ["", f"Time: {wall:.0f} s wall on {a.procs} processes (solves {solve:.0f} s of CPU, "
-              f"oracles {sum(r[5] for r in rows) - solve:.0f} s); machine load: "
-              f"{os.getloadavg()[0]:.1f}."]
+    lines += [
+        "",
+        f"Time: {wall:.0f} s wall on {a.procs} processes (solves {solve:.0f} s of CPU, "
+        f"oracles {sum(r[5] for r in rows) - solve:.0f} s); machine load: "
+        f"{os.getloadavg()[0]:.1f}.",
+    ]
     text = "\n".join(lines) + "\n"
     print(text)
     if a.write:

@@ -8,8 +8,18 @@ import sospnp
 import sospnp.cv
 from sospnp import _core
 
-print("machine:", platform.machine(), "python", platform.python_version(), "numpy", np.__version__,
-      "sospnp", sospnp.__version__, "SIMD copy:", _core._simd_name())
+print(
+    "machine:",
+    platform.machine(),
+    "python",
+    platform.python_version(),
+    "numpy",
+    np.__version__,
+    "sospnp",
+    sospnp.__version__,
+    "SIMD copy:",
+    _core._simd_name(),
+)
 
 rng = np.random.default_rng(0)
 X = rng.uniform(-1, 1, (10, 3))
@@ -22,6 +32,8 @@ print("certified solve from pixels:", res.status, f"gap {res.cost - res.lower_bo
 cam = sospnp.Camera.from_colmap("SIMPLE_RADIAL", 640, 480, [800, 320, 240, -0.1])
 ok, rvec, tvec = sospnp.cv.solvePnP(X, cam.project(X + t), K, [-0.1, 0, 0, 0])
 assert ok and np.abs(tvec.ravel() - t).max() < 1e-8, tvec
-print("camera model SIMPLE_RADIAL + cv.solvePnP with distortion:",
-      f"|t - t_true| = {np.abs(tvec.ravel() - t).max():.1e}")
+print(
+    "camera model SIMPLE_RADIAL + cv.solvePnP with distortion:",
+    f"|t - t_true| = {np.abs(tvec.ravel() - t).max():.1e}",
+)
 print("sospnp", sospnp.__version__, "wheel smoke test ok")

@@ -224,8 +224,9 @@ def solve_pnp(
     cam: Any  # None (bearings), a CameraNative, or a checked K for C++ Camera::from_K
     if bearings is not None:
         if points2d is not None or K is not None or camera is not None:
-            raise ValueError("bearings: give bearings alone, or points2d with K or camera, "
-                             "not both")
+            raise ValueError(
+                "bearings: give bearings alone, or points2d with K or camera, not both"
+            )
         cam, obs = None, check_observations(bearings, "bearings", 3, n)
     elif points2d is None:
         raise ValueError("points2d: give points2d with K or camera, or bearings")
@@ -298,7 +299,9 @@ def solve_pnpl(
     X = check_pnpl_points3d(points3d)
     L = check_lines3d(lines3d)
     n, m = X.shape[0], L.shape[0]
-    obs, lobs, cam = check_pnpl_observations(points2d, lines2d, K, camera, bearings,
-                                             line_normals, n, m)
-    return _core.solve_pnpl(X, obs, L, lobs, cam, check_weights(weights, n),
-                            check_line_weights(line_weights, m), opts)
+    obs, lobs, cam = check_pnpl_observations(
+        points2d, lines2d, K, camera, bearings, line_normals, n, m
+    )
+    return _core.solve_pnpl(
+        X, obs, L, lobs, cam, check_weights(weights, n), check_line_weights(line_weights, m), opts
+    )

@@ -102,8 +102,10 @@ def check_count(value, name: str, minimum: int, allow_none: bool = False) -> int
     """An integer >= minimum (bools and floats refused); None -> 0 where allowed."""
     if value is None and allow_none:
         return 0
-    if type(value) is not int and (isinstance(value, (bool, np.bool_))  # int: the fast path
-                                   or not isinstance(value, numbers.Integral)):
+    if type(value) is not int and (
+        isinstance(value, (bool, np.bool_))  # int: the fast path
+        or not isinstance(value, numbers.Integral)
+    ):
         raise TypeError(f"{name}: expected an integer, got {value!r}")
     value = int(value)
     if value < minimum:
@@ -119,13 +121,23 @@ def check_bool(value, name: str) -> bool:
     return bool(value)
 
 
-def check_real(value, name: str, *, positive: bool = False, nonnegative: bool = False,
-               lo: float | None = None, hi: float | None = None) -> float:
+def check_real(
+    value,
+    name: str,
+    *,
+    positive: bool = False,
+    nonnegative: bool = False,
+    lo: float | None = None,
+    hi: float | None = None,
+) -> float:
     """A finite real number (bools refused), optionally > 0, >= 0 or in the open interval
     (lo, hi)."""
     t = type(value)  # float and int: the fast path (the ABC checks cost ~0.3 us)
-    if t is not float and t is not int and (isinstance(value, (bool, np.bool_))
-                                            or not isinstance(value, numbers.Real)):
+    if (
+        t is not float
+        and t is not int
+        and (isinstance(value, (bool, np.bool_)) or not isinstance(value, numbers.Real))
+    ):
         raise TypeError(f"{name}: expected a real number, got {value!r}")
     v = float(value)
     if not math.isfinite(v):
@@ -147,8 +159,13 @@ REFINES = (None, "none", "lm")
 
 def rows(a, name: str, cols: int) -> np.ndarray:
     """:func:`as_rows`, with a C-contiguous float64 (n, cols) array taken as it is inline."""
-    if (type(a) is np.ndarray and a.dtype is F64 and a.ndim == 2 and a.shape[1] == cols
-            and a.flags.c_contiguous):
+    if (
+        type(a) is np.ndarray
+        and a.dtype is F64
+        and a.ndim == 2
+        and a.shape[1] == cols
+        and a.flags.c_contiguous
+    ):
         return a
     return as_rows(a, name, cols)
 
@@ -178,8 +195,12 @@ def check_weights(weights, n: int, *, finite: bool = False):
     where the solver also refuses all zero)."""
     if weights is None:
         return None
-    if type(weights) is np.ndarray and weights.dtype is F64 and weights.shape == (n,) \
-            and weights.flags.c_contiguous:
+    if (
+        type(weights) is np.ndarray
+        and weights.dtype is F64
+        and weights.shape == (n,)
+        and weights.flags.c_contiguous
+    ):
         w = weights
     else:
         w = as_vector(weights, "weights", n)
@@ -219,9 +240,11 @@ def check_camera(camera, name: str = "camera") -> Camera:
             K = None
         if K is not None and K.shape == (3, 3):
             return cls.from_K(K)
-    raise TypeError(f"{name}: expected a sospnp.Camera, a dict of its parameters or a 3x3 camera "
-                    f"matrix K, got {type(camera).__name__} (a K with distortion: "
-                    "sospnp.Camera.from_K(K, dist))")
+    raise TypeError(
+        f"{name}: expected a sospnp.Camera, a dict of its parameters or a 3x3 camera "
+        f"matrix K, got {type(camera).__name__} (a K with distortion: "
+        "sospnp.Camera.from_K(K, dist))"
+    )
 
 
 def check_refine(refine):
@@ -252,8 +275,11 @@ def check_threshold(threshold_px, threshold_rad, is_bearing: bool) -> float:
     (default threshold_px / 1000); threshold_rad is refused for pixel cameras."""
     th = check_real(threshold_px, "threshold_px", positive=True)
     if is_bearing:
-        return th / 1000.0 if threshold_rad is None else check_real(threshold_rad, "threshold_rad",
-                                                                     positive=True)
+        return (
+            th / 1000.0
+            if threshold_rad is None
+            else check_real(threshold_rad, "threshold_rad", positive=True)
+        )
     if threshold_rad is not None:
         raise ValueError("threshold_rad: only for the 'bearing' camera (use threshold_px)")
     return th
@@ -286,17 +312,33 @@ def check_min_inliers(min_inliers) -> int:
     return check_count(min_inliers, "min_inliers", 3, allow_none=True)
 
 
-def check_ransac_arguments(is_bearing: bool, threshold_px, threshold_rad, confidence,
-                           max_iterations, min_iterations, seed, refine, loss, loss_scale,
-                           min_inliers) -> tuple:
+def check_ransac_arguments(
+    is_bearing: bool,
+    threshold_px,
+    threshold_rad,
+    confidence,
+    max_iterations,
+    min_iterations,
+    seed,
+    refine,
+    loss,
+    loss_scale,
+    min_inliers,
+) -> tuple:
     """The LO-RANSAC options checked once for the central and the rig entry points alike ->
     (threshold, confidence, max_iterations, min_iterations, seed, refine_lm, loss_scale,
     min_inliers)."""
     loss_scale = check_refine_loss(refine, loss, loss_scale)
-    return (check_threshold(threshold_px, threshold_rad, is_bearing),
-            check_confidence(confidence), check_max_iterations(max_iterations),
-            check_min_iterations(min_iterations), check_seed(seed), refine == "lm", loss_scale,
-            check_min_inliers(min_inliers))
+    return (
+        check_threshold(threshold_px, threshold_rad, is_bearing),
+        check_confidence(confidence),
+        check_max_iterations(max_iterations),
+        check_min_iterations(min_iterations),
+        check_seed(seed),
+        refine == "lm",
+        loss_scale,
+        check_min_inliers(min_inliers),
+    )
 
 
 def check_num_threads(num_threads) -> int:
@@ -321,8 +363,9 @@ def check_offsets(offsets, n_points: int) -> np.ndarray:
     if (np.diff(o) < 0).any():
         raise ValueError("offsets: must be non-decreasing")
     if o[-1] != n_points:
-        raise ValueError(f"offsets: last entry must equal the number of points ({n_points}), "
-                         f"got {o[-1]}")
+        raise ValueError(
+            f"offsets: last entry must equal the number of points ({n_points}), got {o[-1]}"
+        )
     return o
 
 
@@ -340,6 +383,7 @@ def check_camera_index(camera_index, n: int, k: int) -> np.ndarray:
 
 # ---- points and lines (solve_pnpl) ---------------------------------------------------------
 
+
 def check_pnpl_points3d(points3d) -> np.ndarray:
     """(n, 3) world points, n >= 0 (lines may carry the pose; values checked in C++)."""
     return rows(points3d, "points3d", 3)
@@ -347,12 +391,18 @@ def check_pnpl_points3d(points3d) -> np.ndarray:
 
 def check_lines3d(lines3d) -> np.ndarray:
     """(m, 2, 3): two distinct 3D points of each line, m >= 0 (values checked in C++)."""
-    if (type(lines3d) is np.ndarray and lines3d.dtype is F64 and lines3d.ndim == 3
-            and lines3d.shape[1:] == (2, 3) and lines3d.flags.c_contiguous):
+    if (
+        type(lines3d) is np.ndarray
+        and lines3d.dtype is F64
+        and lines3d.ndim == 3
+        and lines3d.shape[1:] == (2, 3)
+        and lines3d.flags.c_contiguous
+    ):
         return lines3d  # as it is (the fast path)
     if lines3d is None:
-        raise ValueError("lines3d: expected an (m, 2, 3) array of two points per 3D line "
-                         "(m may be 0)")
+        raise ValueError(
+            "lines3d: expected an (m, 2, 3) array of two points per 3D line (m may be 0)"
+        )
     a = _real_array(lines3d, "lines3d")
     if a.ndim != 3 or a.shape[1:] != (2, 3):
         raise ValueError(f"lines3d: expected shape (m, 2, 3), got {a.shape}")
@@ -385,23 +435,31 @@ def check_line_weights(line_weights, m: int):
     return as_vector(line_weights, "line_weights", m)
 
 
-def check_pnpl_observations(points2d, lines2d, K, camera, bearings, line_normals, n: int,
-                            m: int) -> tuple:
+def check_pnpl_observations(
+    points2d, lines2d, K, camera, bearings, line_normals, n: int, m: int
+) -> tuple:
     """The observations of solve_pnpl, exactly one of: points2d and lines2d with K or camera,
     or bearings and line_normals -> (observations, line observations, CameraNative or None)."""
     if bearings is not None or line_normals is not None:
         if points2d is not None or lines2d is not None or K is not None or camera is not None:
-            raise ValueError("bearings: give bearings and line_normals alone, or points2d and "
-                             "lines2d with K or camera, not both")
+            raise ValueError(
+                "bearings: give bearings and line_normals alone, or points2d and "
+                "lines2d with K or camera, not both"
+            )
         if bearings is None or line_normals is None:
             name = "bearings" if bearings is None else "line_normals"
             raise ValueError(f"{name}: bearings and line_normals go together")
-        return (check_observations(bearings, "bearings", 3, n),
-                check_line_normals(line_normals, m), None)
+        return (
+            check_observations(bearings, "bearings", 3, n),
+            check_line_normals(line_normals, m),
+            None,
+        )
     if points2d is None or lines2d is None:
         name = "points2d" if points2d is None else "lines2d"
-        raise ValueError(f"{name}: give points2d and lines2d with K or camera, or bearings and "
-                         "line_normals ((n, 2) and (m, 2, 2) arrays; n or m may be 0)")
+        raise ValueError(
+            f"{name}: give points2d and lines2d with K or camera, or bearings and "
+            "line_normals ((n, 2) and (m, 2, 2) arrays; n or m may be 0)"
+        )
     if camera is not None:
         if K is not None:
             raise ValueError("camera: give camera or K, not both")
@@ -411,5 +469,8 @@ def check_pnpl_observations(points2d, lines2d, K, camera, bearings, line_normals
     else:
         raise ValueError("K: a 3x3 camera matrix (or camera=) is required with points2d")
     dim = cam.observation_dim
-    return (check_observations(points2d, "points2d", dim, n), check_lines2d(lines2d, dim, m),
-            cam._native)
+    return (
+        check_observations(points2d, "points2d", dim, n),
+        check_lines2d(lines2d, dim, m),
+        cam._native,
+    )

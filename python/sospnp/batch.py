@@ -15,11 +15,21 @@ from .options import SolveOptions, native_options
 STATUS_NAMES: tuple[str, ...] = tuple(_core.status_names())
 
 #: Columns of :meth:`BatchResult.to_frame` after ``problem``.
-RESULT_COLUMNS = (
-    [f"R{a}{b}" for a in range(3) for b in range(3)]
-    + ["t0", "t1", "t2", "qw", "qx", "qy", "qz", "cost", "lower_bound", "gap", "certified",
-       "status", "iterations"]
-)
+RESULT_COLUMNS = [f"R{a}{b}" for a in range(3) for b in range(3)] + [
+    "t0",
+    "t1",
+    "t2",
+    "qw",
+    "qx",
+    "qy",
+    "qz",
+    "cost",
+    "lower_bound",
+    "gap",
+    "certified",
+    "status",
+    "iterations",
+]
 
 
 @dataclass(repr=False)
@@ -27,15 +37,15 @@ class BatchResult:
     """Results of :func:`solve_pnp_batch`, one row per problem (plain numpy arrays: they pickle
     and cross process boundaries). ``status`` holds integer codes; see :data:`STATUS_NAMES`."""
 
-    R: np.ndarray            # (m, 3, 3)
-    t: np.ndarray            # (m, 3)
-    q: np.ndarray            # (m, 4), (w, x, y, z)
-    cost: np.ndarray         # (m,)
+    R: np.ndarray  # (m, 3, 3)
+    t: np.ndarray  # (m, 3)
+    q: np.ndarray  # (m, 4), (w, x, y, z)
+    cost: np.ndarray  # (m,)
     lower_bound: np.ndarray  # (m,)
-    gap: np.ndarray          # (m,)
-    certified: np.ndarray    # (m,) bool
-    status: np.ndarray       # (m,) int8
-    iterations: np.ndarray   # (m,) int32
+    gap: np.ndarray  # (m,)
+    certified: np.ndarray  # (m,) bool
+    status: np.ndarray  # (m,) int8
+    iterations: np.ndarray  # (m,) int32
 
     def __len__(self) -> int:
         return len(self.cost)
@@ -44,11 +54,14 @@ class BatchResult:
         """Shapes and a status summary, not the arrays (a repr of 50 problems was 20,000
         characters): ``BatchResult(3 problems: certified 2, degenerate 1; R (3, 3, 3), ...)``."""
         counts = ", ".join(f"{name} {k}" for name, k in sorted(self.status_counts().items()))
-        shapes = ", ".join(f"{f} {tuple(np.shape(getattr(self, f)))}"
-                           for f in self.__dataclass_fields__)
+        shapes = ", ".join(
+            f"{f} {tuple(np.shape(getattr(self, f)))}" for f in self.__dataclass_fields__
+        )
         m = len(self)
-        return (f"BatchResult({m} problem{'s' if m != 1 else ''}"
-                f"{': ' + counts if counts else ''}; {shapes})")
+        return (
+            f"BatchResult({m} problem{'s' if m != 1 else ''}"
+            f"{': ' + counts if counts else ''}; {shapes})"
+        )
 
     @property
     def status_names(self) -> list[str]:
@@ -71,16 +84,21 @@ class BatchResult:
             cols[f"t{k}"] = self.t[:, k]
         for k, name in enumerate(("qw", "qx", "qy", "qz")):
             cols[name] = self.q[:, k]
-        cols.update(cost=self.cost, lower_bound=self.lower_bound, gap=self.gap,
-                    certified=self.certified,
-                    status=np.array(STATUS_NAMES, dtype=object)[self.status],
-                    iterations=self.iterations)
+        cols.update(
+            cost=self.cost,
+            lower_bound=self.lower_bound,
+            gap=self.gap,
+            certified=self.certified,
+            status=np.array(STATUS_NAMES, dtype=object)[self.status],
+            iterations=self.iterations,
+        )
         return pd.DataFrame(cols)
 
     @classmethod
     def concatenate(cls, parts: list[BatchResult]) -> BatchResult:
-        return cls(**{f: np.concatenate([getattr(p, f) for p in parts])
-                      for f in cls.__dataclass_fields__})
+        return cls(
+            **{f: np.concatenate([getattr(p, f) for p in parts]) for f in cls.__dataclass_fields__}
+        )
 
 
 def solve_pnp_batch(
@@ -135,8 +153,9 @@ def solve_pnp_batch(
         Ks = np.ascontiguousarray(Ks, dtype=np.float64)
     if obs.shape[0] != X.shape[0]:
         name = "bearings" if bearings is not None else "points2d"
-        raise ValueError(f"{name}: expected {X.shape[0]} rows (one per 3D point), "
-                         f"got {obs.shape[0]}")
+        raise ValueError(
+            f"{name}: expected {X.shape[0]} rows (one per 3D point), got {obs.shape[0]}"
+        )
     d = _core.solve_batch(X, obs, o, Ks, opts, threads)
     d["certified"] = d["certified"].astype(bool)
     return BatchResult(**d)

@@ -30,8 +30,17 @@ import numpy as np
 
 from . import _core
 
-MODELS = ("pinhole", "opencv", "fisheye", "thin_prism_fisheye", "fov", "division", "eucm",
-          "rad_tan_thin_prism_fisheye", "bearing")
+MODELS = (
+    "pinhole",
+    "opencv",
+    "fisheye",
+    "thin_prism_fisheye",
+    "fov",
+    "division",
+    "eucm",
+    "rad_tan_thin_prism_fisheye",
+    "bearing",
+)
 
 
 def _rows(a, name: str, cols) -> np.ndarray:
@@ -57,8 +66,9 @@ class Camera:
 
     __slots__ = ("_native",)
 
-    def __init__(self, model: str = "pinhole", *, fx=None, fy=None, cx=0.0, cy=0.0, skew=0.0,
-                 dist=None):
+    def __init__(
+        self, model: str = "pinhole", *, fx=None, fy=None, cx=0.0, cy=0.0, skew=0.0, dist=None
+    ):
         if not isinstance(model, str) or model not in MODELS:
             raise ValueError(f"camera: model must be one of {MODELS}, got {model!r}")
         if model == "bearing":
@@ -73,8 +83,9 @@ class Camera:
             raise ValueError("camera: the 'pinhole' model takes no distortion (use 'opencv')")
         if model == "pinhole":
             d = []
-        self._native = _core.CameraNative(model, float(fx), float(fy), float(cx), float(cy),
-                                          float(skew), d)
+        self._native = _core.CameraNative(
+            model, float(fx), float(fy), float(cx), float(cy), float(skew), d
+        )
 
     @classmethod
     def from_K(cls, K, dist=None) -> "Camera":
@@ -112,8 +123,9 @@ class Camera:
                 raise ValueError(f"{name}: expected a positive integer, got {v!r}")
         p = np.asarray(params, dtype=np.float64).ravel()
         cam = cls.__new__(cls)
-        cam._native = _core.CameraNative.from_colmap(model.upper(), int(width), int(height),
-                                                     p.tolist())
+        cam._native = _core.CameraNative.from_colmap(
+            model.upper(), int(width), int(height), p.tolist()
+        )
         return cam
 
     @classmethod
@@ -123,8 +135,9 @@ class Camera:
             model, w, h = camera.model.name, camera.width, camera.height
             params = np.asarray(camera.params, dtype=np.float64)
         except AttributeError as e:
-            raise TypeError("camera: expected a pycolmap.Camera, got "
-                            f"{type(camera).__name__}") from e
+            raise TypeError(
+                f"camera: expected a pycolmap.Camera, got {type(camera).__name__}"
+            ) from e
         return cls.from_colmap(model, w, h, params)
 
     @classmethod
@@ -158,8 +171,13 @@ class Camera:
     # -- mapping ---------------------------------------------------------------------------
     def pixels_to_bearings(self, px) -> np.ndarray:
         """(n, 2) pixels (or (n, 3) bearings for the bearing model) -> (n, 3) unit bearings."""
-        if (type(px) is np.ndarray and px.dtype == np.float64 and px.ndim == 2
-                and px.shape[1] == 2 and px.flags.c_contiguous):
+        if (
+            type(px) is np.ndarray
+            and px.dtype == np.float64
+            and px.ndim == 2
+            and px.shape[1] == 2
+            and px.flags.c_contiguous
+        ):
             # as they are (no Python pass); finiteness and the model's dimension: checked in C++
             return self._native.to_bearings(px)
         a = _rows(px, "points2d", self.observation_dim)  # finiteness: checked in C++
@@ -195,16 +213,25 @@ class Camera:
     def to_dict(self) -> dict:
         if self.is_bearing:
             return {"model": "bearing"}
-        return {"model": self.model, "fx": self.fx, "fy": self.fy, "cx": self.cx, "cy": self.cy,
-                "skew": self.skew, "dist": list(self._native.dist)}
+        return {
+            "model": self.model,
+            "fx": self.fx,
+            "fy": self.fy,
+            "cx": self.cx,
+            "cy": self.cy,
+            "skew": self.skew,
+            "dist": list(self._native.dist),
+        }
 
     def __repr__(self):
         if self.is_bearing:
             return "Camera('bearing')"
         d = f", dist={list(self._native.dist)}" if self._native.dist else ""
         s = f", skew={self.skew:g}" if self.skew else ""
-        return (f"Camera({self.model!r}, fx={self.fx:g}, fy={self.fy:g}, cx={self.cx:g}, "
-                f"cy={self.cy:g}{s}{d})")
+        return (
+            f"Camera({self.model!r}, fx={self.fx:g}, fy={self.fy:g}, cx={self.cx:g}, "
+            f"cy={self.cy:g}{s}{d})"
+        )
 
 
 def as_camera(camera) -> Camera:

@@ -32,17 +32,26 @@ import numpy as np
 
 from .camera import Camera
 
-__all__ = ["to_rigid3d", "from_rigid3d", "camera_from_pycolmap", "image_correspondences",
-           "read_text_correspondences", "Correspondences", "estimate_absolute_pose",
-           "refine_absolute_pose", "estimate_and_refine_absolute_pose"]
+__all__ = [
+    "to_rigid3d",
+    "from_rigid3d",
+    "camera_from_pycolmap",
+    "image_correspondences",
+    "read_text_correspondences",
+    "Correspondences",
+    "estimate_absolute_pose",
+    "refine_absolute_pose",
+    "estimate_and_refine_absolute_pose",
+]
 
 
 def _pycolmap():
     try:
         import pycolmap
     except ImportError as e:  # pragma: no cover - depends on the environment
-        raise ImportError("sospnp.colmap: this function needs pycolmap (pip install pycolmap)") \
-            from e
+        raise ImportError(
+            "sospnp.colmap: this function needs pycolmap (pip install pycolmap)"
+        ) from e
     return pycolmap
 
 
@@ -120,17 +129,27 @@ def image_correspondences(reconstruction, image) -> Correspondences:
             x.append(p.xy)
     R, t = from_rigid3d(im.cam_from_world())
     cam = Camera.from_pycolmap(rec.camera(im.camera_id))
-    return Correspondences(np.asarray(X, dtype=np.float64).reshape(-1, 3),
-                           np.asarray(x, dtype=np.float64).reshape(-1, 2), cam,
-                           np.asarray(ids, dtype=np.int64), np.asarray(idxs, dtype=np.int64), R, t)
+    return Correspondences(
+        np.asarray(X, dtype=np.float64).reshape(-1, 3),
+        np.asarray(x, dtype=np.float64).reshape(-1, 2),
+        cam,
+        np.asarray(ids, dtype=np.int64),
+        np.asarray(idxs, dtype=np.int64),
+        R,
+        t,
+    )
 
 
 def _quat_to_R(qw, qx, qy, qz):
     q = np.array([qw, qx, qy, qz], dtype=np.float64)
     w, x, y, z = q / np.linalg.norm(q)
-    return np.array([[1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
-                     [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
-                     [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)]])
+    return np.array(
+        [
+            [1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
+            [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
+            [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)],
+        ]
+    )
 
 
 def _lines(path):
@@ -158,8 +177,9 @@ def read_text_correspondences(model_dir, image) -> Correspondences:
         if not f:
             continue
         iid, name = int(f[0]), f[9]
-        if (isinstance(image, str) and name == image) or (not isinstance(image, str)
-                                                          and iid == int(image)):
+        if (isinstance(image, str) and name == image) or (
+            not isinstance(image, str) and iid == int(image)
+        ):
             found = (f, rows[i + 1].split())
             break
     if found is None:
@@ -185,14 +205,26 @@ def read_text_correspondences(model_dir, image) -> Correspondences:
         raise ValueError(f"image: points3D.txt lacks points {sorted(missing)[:5]}")
     X = np.array([xyz[k] for k in pid[keep]], dtype=np.float64).reshape(-1, 3)
     m, w, h, params = cams[cam_id]
-    return Correspondences(X, xy[keep, :2].copy(), Camera.from_colmap(m, w, h, params),
-                           pid[keep], keep.astype(np.int64), R, t)
+    return Correspondences(
+        X,
+        xy[keep, :2].copy(),
+        Camera.from_colmap(m, w, h, params),
+        pid[keep],
+        keep.astype(np.int64),
+        R,
+        t,
+    )
 
 
 # -- pycolmap's absolute-pose API (what hloc calls) ---------------------------------------------
 
-_EST_DEFAULTS = {"max_error": 12.0, "confidence": 0.99999, "min_num_trials": 100,
-                 "max_num_trials": 10000, "random_seed": -1}
+_EST_DEFAULTS = {
+    "max_error": 12.0,
+    "confidence": 0.99999,
+    "min_num_trials": 100,
+    "max_num_trials": 10000,
+    "random_seed": -1,
+}
 _REF_DEFAULTS = {"max_num_iterations": 100, "loss_function_scale": 1.0}
 
 
@@ -206,11 +238,17 @@ def _options(opts, name: str, defaults: dict, nested: Optional[str] = None) -> d
     flat = dict(d)
     if nested is not None and isinstance(flat.get(nested), dict):
         flat.update(flat.pop(nested))
-    for flag in ("estimate_focal_length", "refine_focal_length", "refine_extra_params",
-                 "use_position_prior"):
+    for flag in (
+        "estimate_focal_length",
+        "refine_focal_length",
+        "refine_extra_params",
+        "use_position_prior",
+    ):
         if flat.get(flag):
-            raise ValueError(f"{name}: {flag}=True is not supported by sospnp (the camera is "
-                             "fixed; use pycolmap for self-calibration)")
+            raise ValueError(
+                f"{name}: {flag}=True is not supported by sospnp (the camera is "
+                "fixed; use pycolmap for self-calibration)"
+            )
     out = dict(defaults)
     out.update({k: v for k, v in flat.items() if k in defaults})
     return out
@@ -252,8 +290,11 @@ def _three_point_pose(X, x, cam) -> Optional[dict]:
     R, t = np.asarray(res.R), np.asarray(res.t)
     if not (np.isfinite(R).all() and np.isfinite(t).all()) or res.n_positive_depth < 3:
         return None
-    return {"cam_from_world": to_rigid3d(R=R, t=t), "num_inliers": 3,
-            "inlier_mask": np.ones(3, dtype=bool)}
+    return {
+        "cam_from_world": to_rigid3d(R=R, t=t),
+        "num_inliers": 3,
+        "inlier_mask": np.ones(3, dtype=bool),
+    }
 
 
 def estimate_absolute_pose(points2D, points3D, camera, estimation_options=None) -> Optional[dict]:
@@ -277,21 +318,34 @@ def estimate_absolute_pose(points2D, points3D, camera, estimation_options=None) 
     if len(X) == 3:  # as pycolmap: the pose of the 3 points, all inliers (nothing is tested)
         return _three_point_pose(X, x, cam)
     seed = int(o["random_seed"])
-    res = estimate_pose_ransac(X, x, cam, threshold_px=float(o["max_error"]),
-                               confidence=min(float(o["confidence"]), 1.0),
-                               max_iterations=int(o["max_num_trials"]),
-                               min_iterations=min(int(o["min_num_trials"]),
-                                                  int(o["max_num_trials"])),
-                               seed=seed if seed >= 0 else 0)
+    res = estimate_pose_ransac(
+        X,
+        x,
+        cam,
+        threshold_px=float(o["max_error"]),
+        confidence=min(float(o["confidence"]), 1.0),
+        max_iterations=int(o["max_num_trials"]),
+        min_iterations=min(int(o["min_num_trials"]), int(o["max_num_trials"])),
+        seed=seed if seed >= 0 else 0,
+    )
     if not res.success:
         return None
-    return {"cam_from_world": to_rigid3d(res), "num_inliers": int(res.n_inliers),
-            "inlier_mask": np.asarray(res.inliers, dtype=bool).copy()}
+    return {
+        "cam_from_world": to_rigid3d(res),
+        "num_inliers": int(res.n_inliers),
+        "inlier_mask": np.asarray(res.inliers, dtype=bool).copy(),
+    }
 
 
-def refine_absolute_pose(cam_from_world, points2D, points3D, inlier_mask, camera,
-                         refinement_options=None, return_covariance: bool = False
-                         ) -> Optional[dict]:
+def refine_absolute_pose(
+    cam_from_world,
+    points2D,
+    points3D,
+    inlier_mask,
+    camera,
+    refinement_options=None,
+    return_covariance: bool = False,
+) -> Optional[dict]:
     """``pycolmap.refine_absolute_pose``: Levenberg-Marquardt on the reprojection error of the
     inliers from ``cam_from_world`` (a ``pycolmap.Rigid3d``), with COLMAP's Cauchy loss of
     scale ``loss_function_scale`` px, at most ``max_num_iterations``. Returns
@@ -308,9 +362,16 @@ def refine_absolute_pose(cam_from_world, points2D, points3D, inlier_mask, camera
     if m.sum() < 3:
         return None
     R0, t0 = from_rigid3d(cam_from_world)
-    ref = refine_pose(X[m], x[m], cam, R0, t0, loss="cauchy",
-                      loss_scale=float(o["loss_function_scale"]),
-                      max_iterations=max(1, int(o["max_num_iterations"])))
+    ref = refine_pose(
+        X[m],
+        x[m],
+        cam,
+        R0,
+        t0,
+        loss="cauchy",
+        loss_scale=float(o["loss_function_scale"]),
+        max_iterations=max(1, int(o["max_num_iterations"])),
+    )
     R, t = np.asarray(ref.R), np.asarray(ref.t).reshape(3)
     if not (np.isfinite(R).all() and np.isfinite(t).all()):
         return None
@@ -320,9 +381,14 @@ def refine_absolute_pose(cam_from_world, points2D, points3D, inlier_mask, camera
     return out
 
 
-def estimate_and_refine_absolute_pose(points2D, points3D, camera, estimation_options=None,
-                                      refinement_options=None,
-                                      return_covariance: bool = False) -> Optional[dict]:
+def estimate_and_refine_absolute_pose(
+    points2D,
+    points3D,
+    camera,
+    estimation_options=None,
+    refinement_options=None,
+    return_covariance: bool = False,
+) -> Optional[dict]:
     """``pycolmap.estimate_and_refine_absolute_pose`` (what hloc's localizer calls): LO-RANSAC
     (:func:`estimate_absolute_pose`) then the refinement of :func:`refine_absolute_pose` on its
     inliers. Returns None, or ``{"cam_from_world", "num_inliers", "inlier_mask"}`` (and
@@ -330,8 +396,15 @@ def estimate_and_refine_absolute_pose(points2D, points3D, camera, estimation_opt
     est = estimate_absolute_pose(points2D, points3D, camera, estimation_options)
     if est is None:
         return None
-    ref = refine_absolute_pose(est["cam_from_world"], points2D, points3D, est["inlier_mask"],
-                               camera, refinement_options, return_covariance)
+    ref = refine_absolute_pose(
+        est["cam_from_world"],
+        points2D,
+        points3D,
+        est["inlier_mask"],
+        camera,
+        refinement_options,
+        return_covariance,
+    )
     if ref is None:
         return None
     est.update(ref)

@@ -78,22 +78,51 @@ SOLVEPNP_CERTIFIED = 100  # sospnp's own: the certified object-space optimum
 _OPENCV_FLAGS = range(0, 9)  # every OpenCV 4.x / 5.x SOLVEPNP_* value
 
 # cv::UsacParams' enums (same values in OpenCV 4.x and 5.x)
-USAC_DEFAULT, USAC_PARALLEL, USAC_FM_8PTS, USAC_FAST, USAC_ACCURATE, USAC_PROSAC, USAC_MAGSAC = \
-    32, 33, 34, 35, 36, 37, 38
+USAC_DEFAULT, USAC_PARALLEL, USAC_FM_8PTS, USAC_FAST, USAC_ACCURATE, USAC_PROSAC, USAC_MAGSAC = (
+    32,
+    33,
+    34,
+    35,
+    36,
+    37,
+    38,
+)
 SAMPLING_UNIFORM, SAMPLING_PROGRESSIVE_NAPSAC, SAMPLING_NAPSAC, SAMPLING_PROSAC = 0, 1, 2, 3
 SCORE_METHOD_RANSAC, SCORE_METHOD_MSAC, SCORE_METHOD_MAGSAC, SCORE_METHOD_LMEDS = 0, 1, 2, 3
-LOCAL_OPTIM_NULL, LOCAL_OPTIM_INNER_LO, LOCAL_OPTIM_INNER_AND_ITER_LO, LOCAL_OPTIM_GC, \
-    LOCAL_OPTIM_SIGMA = 0, 1, 2, 3, 4
+(
+    LOCAL_OPTIM_NULL,
+    LOCAL_OPTIM_INNER_LO,
+    LOCAL_OPTIM_INNER_AND_ITER_LO,
+    LOCAL_OPTIM_GC,
+    LOCAL_OPTIM_SIGMA,
+) = 0, 1, 2, 3, 4
 NEIGH_FLANN_KNN, NEIGH_GRID, NEIGH_FLANN_RADIUS = 0, 1, 2
 NONE_POLISHER, LSQ_POLISHER, MAGSAC, COV_POLISHER = 0, 1, 2, 3
 TERM_CRITERIA_COUNT = TERM_CRITERIA_MAX_ITER = 1
 TERM_CRITERIA_EPS = 2
 
-__all__ = ["solvePnP", "solvePnPGeneric", "solvePnPRansac", "solveP3P", "solvePnPRefineLM",
-           "solvePnPRefineVVS", "UsacParams", "last_result", "rodrigues", "SOLVEPNP_ITERATIVE",
-           "SOLVEPNP_EPNP", "SOLVEPNP_P3P", "SOLVEPNP_DLS", "SOLVEPNP_UPNP", "SOLVEPNP_AP3P",
-           "SOLVEPNP_IPPE", "SOLVEPNP_IPPE_SQUARE", "SOLVEPNP_SQPNP", "SOLVEPNP_MAX_COUNT",
-           "SOLVEPNP_CERTIFIED"]
+__all__ = [
+    "solvePnP",
+    "solvePnPGeneric",
+    "solvePnPRansac",
+    "solveP3P",
+    "solvePnPRefineLM",
+    "solvePnPRefineVVS",
+    "UsacParams",
+    "last_result",
+    "rodrigues",
+    "SOLVEPNP_ITERATIVE",
+    "SOLVEPNP_EPNP",
+    "SOLVEPNP_P3P",
+    "SOLVEPNP_DLS",
+    "SOLVEPNP_UPNP",
+    "SOLVEPNP_AP3P",
+    "SOLVEPNP_IPPE",
+    "SOLVEPNP_IPPE_SQUARE",
+    "SOLVEPNP_SQPNP",
+    "SOLVEPNP_MAX_COUNT",
+    "SOLVEPNP_CERTIFIED",
+]
 
 _local = threading.local()
 _FAILED = frozenset({"degenerate", "invalid_input", "numerical_error", "depth_near_zero"})
@@ -122,8 +151,10 @@ class UsacParams:
         self.final_polisher_iterations: int = 3
 
     def __repr__(self) -> str:
-        return (f"UsacParams(threshold={self.threshold}, confidence={self.confidence}, "
-                f"maxIterations={self.maxIterations})")
+        return (
+            f"UsacParams(threshold={self.threshold}, confidence={self.confidence}, "
+            f"maxIterations={self.maxIterations})"
+        )
 
 
 def last_result() -> Any:
@@ -190,8 +221,13 @@ def _rotation(rvec: Any) -> NDArray[np.float64]:
 
 def _points(a: Any, name: str, d: int) -> NDArray[np.float64]:
     """OpenCV's layouts: (N, d), (N, 1, d), (1, N, d) (and a flat (d,) for N = 1)."""
-    if type(a) is np.ndarray and a.dtype == np.float64 and a.ndim == 2 and a.shape[1] == d \
-            and a.flags.c_contiguous:
+    if (
+        type(a) is np.ndarray
+        and a.dtype == np.float64
+        and a.ndim == 2
+        and a.shape[1] == d
+        and a.flags.c_contiguous
+    ):
         return a
     if not isinstance(a, np.ndarray):
         try:
@@ -205,8 +241,9 @@ def _points(a: Any, name: str, d: int) -> NDArray[np.float64]:
     elif a.ndim == 1 and a.shape[0] == d:
         a = a.reshape(1, d)
     if a.ndim != 2 or a.shape[1] != d:
-        raise ValueError(f"{name}: expected shape (N, {d}), (N, 1, {d}) or (1, N, {d}), "
-                         f"got {a.shape}")
+        raise ValueError(
+            f"{name}: expected shape (N, {d}), (N, 1, {d}) or (1, N, {d}), got {a.shape}"
+        )
     return np.ascontiguousarray(a, dtype=np.float64)
 
 
@@ -214,12 +251,19 @@ _camera_cache: dict[tuple[bytes, bytes], Camera] = {}
 
 
 def _camera(cameraMatrix: Any, distCoeffs: Any) -> Camera:
-    if type(cameraMatrix) is np.ndarray and cameraMatrix.dtype == np.float64 and \
-            cameraMatrix.shape == (3, 3) and (distCoeffs is None or (
-                type(distCoeffs) is np.ndarray and distCoeffs.dtype == np.float64)):
+    if (
+        type(cameraMatrix) is np.ndarray
+        and cameraMatrix.dtype == np.float64
+        and cameraMatrix.shape == (3, 3)
+        and (
+            distCoeffs is None
+            or (type(distCoeffs) is np.ndarray and distCoeffs.dtype == np.float64)
+        )
+    ):
         # the common call: one lookup by the bytes of K and of the coefficients
-        hit = _camera_cache.get((cameraMatrix.tobytes(),
-                                 b"" if distCoeffs is None else distCoeffs.tobytes()))
+        hit = _camera_cache.get(
+            (cameraMatrix.tobytes(), b"" if distCoeffs is None else distCoeffs.tobytes())
+        )
         if hit is not None:
             return hit
     K = cameraMatrix if type(cameraMatrix) is np.ndarray else np.asarray(cameraMatrix)
@@ -235,9 +279,11 @@ def _camera(cameraMatrix: Any, distCoeffs: Any) -> Camera:
             raise TypeError(f"distCoeffs: expected float numbers, got dtype {d.dtype}")
         d = d.astype(np.float64).ravel()
         if d.size not in (0, 4, 5, 8, 12, 14):
-            raise ValueError("distCoeffs: expected 4, 5, 8, 12 or 14 coefficients (OpenCV's k1, "
-                             "k2, p1, p2[, k3[, k4, k5, k6[, s1..s4[, tauX, tauY]]]]), got "
-                             f"{d.size}")
+            raise ValueError(
+                "distCoeffs: expected 4, 5, 8, 12 or 14 coefficients (OpenCV's k1, "
+                "k2, p1, p2[, k3[, k4, k5, k6[, s1..s4[, tauX, tauY]]]]), got "
+                f"{d.size}"
+            )
     K = K.astype(np.float64)
     # the same K and coefficients give the same (immutable) camera: made and checked once;
     # the key is the bytes of K and of the coefficients as given when float64 (the fast path
@@ -262,13 +308,15 @@ def _flag(flags: Any) -> bool:
     return f == SOLVEPNP_ITERATIVE
 
 
-def _inputs(objectPoints: Any, imagePoints: Any, cameraMatrix: Any, distCoeffs: Any
-            ) -> Tuple[NDArray[np.float64], NDArray[np.float64], Camera]:
+def _inputs(
+    objectPoints: Any, imagePoints: Any, cameraMatrix: Any, distCoeffs: Any
+) -> Tuple[NDArray[np.float64], NDArray[np.float64], Camera]:
     X = _points(objectPoints, "objectPoints", 3)
     x = _points(imagePoints, "imagePoints", 2)
     if X.shape[0] != x.shape[0]:
-        raise ValueError(f"imagePoints: expected {X.shape[0]} points (one per object point), "
-                         f"got {x.shape[0]}")
+        raise ValueError(
+            f"imagePoints: expected {X.shape[0]} points (one per object point), got {x.shape[0]}"
+        )
     if X.shape[0] < 3:
         raise ValueError(f"objectPoints: need at least 3 points, got {X.shape[0]}")
     return X, x, _camera(cameraMatrix, distCoeffs)
@@ -282,12 +330,11 @@ def _renamed(exc: ValueError) -> ValueError:
     msg = str(exc)
     for core_name, cv_name in _NAMES:
         if msg.startswith(core_name):
-            return ValueError(cv_name + msg[len(core_name):])
+            return ValueError(cv_name + msg[len(core_name) :])
     return exc
 
 
-def _bearings(X: NDArray[np.float64], x: NDArray[np.float64], cam: Camera
-              ) -> NDArray[np.float64]:
+def _bearings(X: NDArray[np.float64], x: NDArray[np.float64], cam: Camera) -> NDArray[np.float64]:
     """The unit bearings of the pixels; a pixel without one is an error naming imagePoints."""
     try:
         b = cam._native.to_bearings(x)  # finite pixels: checked in C++
@@ -298,9 +345,11 @@ def _bearings(X: NDArray[np.float64], x: NDArray[np.float64], cam: Camera
     if not abs(ss - n) <= 1e-9 * n:
         bad = ~(np.abs(np.einsum("ij,ij->i", b, b) - 1.0) <= 1e-9)
         i = int(np.flatnonzero(bad)[0])
-        raise ValueError(f"imagePoints: point {i} {tuple(x[i].tolist())} has no ray through "
-                         "the camera (beyond the fold of the distortion model, or too far out "
-                         "of the image)")
+        raise ValueError(
+            f"imagePoints: point {i} {tuple(x[i].tolist())} has no ray through "
+            "the camera (beyond the fold of the distortion model, or too far out "
+            "of the image)"
+        )
     return b
 
 
@@ -352,8 +401,10 @@ def _check_collinear(X: NDArray[np.float64]) -> None:
     C = X - X.mean(axis=0)
     s = np.linalg.svd(C, compute_uv=False)
     if s[0] == 0 or s[1] <= 1e-10 * s[0]:
-        raise ValueError("objectPoints: the points are collinear (or coincide): the rotation "
-                         "about their line is not determined")
+        raise ValueError(
+            "objectPoints: the points are collinear (or coincide): the rotation "
+            "about their line is not determined"
+        )
 
 
 def _certified(X: NDArray[np.float64], b: NDArray[np.float64]) -> Any:
@@ -366,10 +417,19 @@ def _certified(X: NDArray[np.float64], b: NDArray[np.float64]) -> Any:
     return res
 
 
-def _lm(X: NDArray[np.float64], x: NDArray[np.float64], cam: Camera, R: Any, t: Any,
-        iters: int = 100) -> Any:
-    return _core.refine_lm(X, x, cam._native, np.ascontiguousarray(R, float),
-                           np.ascontiguousarray(t, float).reshape(3), "none", 1.0, iters)
+def _lm(
+    X: NDArray[np.float64], x: NDArray[np.float64], cam: Camera, R: Any, t: Any, iters: int = 100
+) -> Any:
+    return _core.refine_lm(
+        X,
+        x,
+        cam._native,
+        np.ascontiguousarray(R, float),
+        np.ascontiguousarray(t, float).reshape(3),
+        "none",
+        1.0,
+        iters,
+    )
 
 
 def _tie(a: float, b: float) -> bool:
@@ -377,9 +437,13 @@ def _tie(a: float, b: float) -> bool:
     return abs(a - b) <= 1e-9 + 1e-6 * max(a, b)
 
 
-def _solve(X: NDArray[np.float64], x: NDArray[np.float64], cam: Camera, refine: bool,
-           guess: Optional[Tuple[NDArray[np.float64], NDArray[np.float64]]] = None
-           ) -> Tuple[Any, NDArray[np.float64], NDArray[np.float64]]:
+def _solve(
+    X: NDArray[np.float64],
+    x: NDArray[np.float64],
+    cam: Camera,
+    refine: bool,
+    guess: Optional[Tuple[NDArray[np.float64], NDArray[np.float64]]] = None,
+) -> Tuple[Any, NDArray[np.float64], NDArray[np.float64]]:
     b = _bearings(X, x, cam)
     cert = _certified(X, b)
     if not refine:
@@ -399,8 +463,9 @@ def _ok(res: Any, X: NDArray[np.float64], R: Any, t: Any) -> bool:
     return res.status not in _FAILED and _in_front(X, R, t)
 
 
-def _guess(useExtrinsicGuess: Any, rvec: Any, tvec: Any
-           ) -> Optional[Tuple[NDArray[np.float64], NDArray[np.float64]]]:
+def _guess(
+    useExtrinsicGuess: Any, rvec: Any, tvec: Any
+) -> Optional[Tuple[NDArray[np.float64], NDArray[np.float64]]]:
     if not useExtrinsicGuess:
         return None
     if rvec is None or tvec is None:
@@ -411,10 +476,18 @@ def _guess(useExtrinsicGuess: Any, rvec: Any, tvec: Any
 # -- the drop-ins -----------------------------------------------------------------------------
 
 
-def solvePnP(objectPoints: ArrayLike, imagePoints: ArrayLike, cameraMatrix: ArrayLike,
-             distCoeffs: Optional[ArrayLike], rvec: Optional[Vec] = None,
-             tvec: Optional[Vec] = None, useExtrinsicGuess: bool = False,
-             flags: int = SOLVEPNP_ITERATIVE, *, return_result: bool = False) -> Any:
+def solvePnP(
+    objectPoints: ArrayLike,
+    imagePoints: ArrayLike,
+    cameraMatrix: ArrayLike,
+    distCoeffs: Optional[ArrayLike],
+    rvec: Optional[Vec] = None,
+    tvec: Optional[Vec] = None,
+    useExtrinsicGuess: bool = False,
+    flags: int = SOLVEPNP_ITERATIVE,
+    *,
+    return_result: bool = False,
+) -> Any:
     """``cv2.solvePnP`` -> ``(retval, rvec, tvec)`` (see the module docstring for ``flags``,
     ``retval`` and the output buffers)."""
     refine = _flag(flags)
@@ -434,8 +507,9 @@ def _distinct(P: Tuple[Any, Any], poses: Sequence[Tuple[Any, Any]]) -> bool:
     return True
 
 
-def _flip(X: NDArray[np.float64], R: NDArray[np.float64], t: NDArray[np.float64]
-          ) -> Optional[Tuple[NDArray[np.float64], NDArray[np.float64]]]:
+def _flip(
+    X: NDArray[np.float64], R: NDArray[np.float64], t: NDArray[np.float64]
+) -> Optional[Tuple[NDArray[np.float64], NDArray[np.float64]]]:
     """For a planar target: the pose whose plane normal is the mirror of this one's about the
     line of sight to the centroid (IPPE's second solution, before refinement); None otherwise."""
     m = X.mean(axis=0)
@@ -458,12 +532,21 @@ def _flip(X: NDArray[np.float64], R: NDArray[np.float64], t: NDArray[np.float64]
     return Rf, c - Rf @ m
 
 
-def solvePnPGeneric(objectPoints: ArrayLike, imagePoints: ArrayLike, cameraMatrix: ArrayLike,
-                    distCoeffs: Optional[ArrayLike], rvecs: Any = None, tvecs: Any = None,
-                    useExtrinsicGuess: bool = False, flags: int = SOLVEPNP_ITERATIVE,
-                    rvec: Optional[Vec] = None, tvec: Optional[Vec] = None,
-                    reprojectionError: Optional[Vec] = None, *, return_result: bool = False
-                    ) -> Any:
+def solvePnPGeneric(
+    objectPoints: ArrayLike,
+    imagePoints: ArrayLike,
+    cameraMatrix: ArrayLike,
+    distCoeffs: Optional[ArrayLike],
+    rvecs: Any = None,
+    tvecs: Any = None,
+    useExtrinsicGuess: bool = False,
+    flags: int = SOLVEPNP_ITERATIVE,
+    rvec: Optional[Vec] = None,
+    tvec: Optional[Vec] = None,
+    reprojectionError: Optional[Vec] = None,
+    *,
+    return_result: bool = False,
+) -> Any:
     """``cv2.solvePnPGeneric`` -> ``(n, rvecs, tvecs, reprojectionError)``: tuples of (3, 1)
     float64 vectors and an (n, 1) array of OpenCV's RMS reprojection errors (float32 when both
     point arrays are float32, as cv2).
@@ -491,17 +574,22 @@ def solvePnPGeneric(objectPoints: ArrayLike, imagePoints: ArrayLike, cameraMatri
         poses += [P for _, P in sorted(cand, key=lambda c: c[0])]
     rv = tuple(rodrigues(P[0]) for P in poses)
     tv = tuple(np.asarray(P[1], dtype=np.float64).reshape(3, 1).copy() for P in poses)
-    f32 = np.asarray(objectPoints).dtype == np.float32 and \
-        np.asarray(imagePoints).dtype == np.float32
+    f32 = (
+        np.asarray(objectPoints).dtype == np.float32 and np.asarray(imagePoints).dtype == np.float32
+    )
     dt = np.float32 if f32 else np.float64
     err = np.array([[_rms(X, x, cam, P[0], P[1])] for P in poses], dtype=dt).reshape(-1, 1)
     out = (len(poses), rv, tv, err)
     return out + (res,) if return_result else out
 
 
-def _newton_p3p(X: NDArray[np.float64], x: NDArray[np.float64], cam: Camera,
-                R: NDArray[np.float64], t: NDArray[np.float64]
-                ) -> Tuple[NDArray[np.float64], NDArray[np.float64]]:
+def _newton_p3p(
+    X: NDArray[np.float64],
+    x: NDArray[np.float64],
+    cam: Camera,
+    R: NDArray[np.float64],
+    t: NDArray[np.float64],
+) -> Tuple[NDArray[np.float64], NDArray[np.float64]]:
     """Newton steps on (rvec, t) for the 6 pixel residuals of 3 points (an exact root): the
     P3P pose to the last bits of its Rodrigues vector, kept only where it lowers the error."""
     p = np.concatenate([rodrigues(R).ravel(), t])
@@ -530,9 +618,17 @@ def _newton_p3p(X: NDArray[np.float64], x: NDArray[np.float64], cam: Camera,
     return _rotation(p[:3]), p[3:].copy()
 
 
-def solveP3P(objectPoints: ArrayLike, imagePoints: ArrayLike, cameraMatrix: ArrayLike,
-             distCoeffs: Optional[ArrayLike], flags: int, rvecs: Any = None, tvecs: Any = None,
-             *, return_result: bool = False) -> Any:
+def solveP3P(
+    objectPoints: ArrayLike,
+    imagePoints: ArrayLike,
+    cameraMatrix: ArrayLike,
+    distCoeffs: Optional[ArrayLike],
+    flags: int,
+    rvecs: Any = None,
+    tvecs: Any = None,
+    *,
+    return_result: bool = False,
+) -> Any:
     """``cv2.solveP3P`` -> ``(n, rvecs, tvecs)``: every pose of exactly 3 correspondences
     (sospnp's P3P, polished on the bearings), in front of the camera (retval's rule of
     solvePnP), distinct, sorted by reprojection error. ``flags``: SOLVEPNP_P3P or
@@ -557,8 +653,11 @@ def solveP3P(objectPoints: ArrayLike, imagePoints: ArrayLike, cameraMatrix: Arra
             poses.append((R, t))
     poses.sort(key=lambda P: _rms(X, x, cam, P[0], P[1]))
     _local.result = sols
-    out = (len(poses), tuple(rodrigues(P[0]) for P in poses),
-           tuple(np.asarray(P[1], dtype=np.float64).reshape(3, 1).copy() for P in poses))
+    out = (
+        len(poses),
+        tuple(rodrigues(P[0]) for P in poses),
+        tuple(np.asarray(P[1], dtype=np.float64).reshape(3, 1).copy() for P in poses),
+    )
     return out + (sols,) if return_result else out
 
 
@@ -568,8 +667,9 @@ def _criteria(criteria: Any, default: int) -> int:
     try:
         kind, count, _eps = criteria
     except (TypeError, ValueError):
-        raise TypeError("criteria: expected (type, maxCount, epsilon) as cv2.TermCriteria") \
-            from None
+        raise TypeError(
+            "criteria: expected (type, maxCount, epsilon) as cv2.TermCriteria"
+        ) from None
     if int(kind) & TERM_CRITERIA_COUNT:
         if int(count) < 1:
             raise ValueError(f"criteria: maxCount must be >= 1, got {count}")
@@ -577,8 +677,15 @@ def _criteria(criteria: Any, default: int) -> int:
     return default
 
 
-def _refine(objectPoints: Any, imagePoints: Any, cameraMatrix: Any, distCoeffs: Any, rvec: Any,
-            tvec: Any, iters: int) -> Tuple[Any, Any]:
+def _refine(
+    objectPoints: Any,
+    imagePoints: Any,
+    cameraMatrix: Any,
+    distCoeffs: Any,
+    rvec: Any,
+    tvec: Any,
+    iters: int,
+) -> Tuple[Any, Any]:
     X, x, cam = _inputs(objectPoints, imagePoints, cameraMatrix, distCoeffs)
     if rvec is None or tvec is None:
         raise ValueError("rvec: the refiners need the initial rvec and tvec")
@@ -589,20 +696,34 @@ def _refine(objectPoints: Any, imagePoints: Any, cameraMatrix: Any, distCoeffs: 
     return _out(rodrigues(g.R), rvec), _out(g.t, tvec)
 
 
-def solvePnPRefineLM(objectPoints: ArrayLike, imagePoints: ArrayLike, cameraMatrix: ArrayLike,
-                     distCoeffs: Optional[ArrayLike], rvec: Vec, tvec: Vec,
-                     criteria: Any = None) -> Tuple[Any, Any]:
+def solvePnPRefineLM(
+    objectPoints: ArrayLike,
+    imagePoints: ArrayLike,
+    cameraMatrix: ArrayLike,
+    distCoeffs: Optional[ArrayLike],
+    rvec: Vec,
+    tvec: Vec,
+    criteria: Any = None,
+) -> Tuple[Any, Any]:
     """``cv2.solvePnPRefineLM`` -> ``(rvec, tvec)``: Levenberg-Marquardt on the reprojection
     error from the given pose (``rvec``/``tvec`` (3, 1) float arrays are updated in place, as
     cv2). ``criteria``: (type, maxCount, epsilon); maxCount caps the iterations
     (default 100; LM stops when converged), epsilon is OpenCV's own stopping rule and not used."""
-    return _refine(objectPoints, imagePoints, cameraMatrix, distCoeffs, rvec, tvec,
-                   _criteria(criteria, 100))
+    return _refine(
+        objectPoints, imagePoints, cameraMatrix, distCoeffs, rvec, tvec, _criteria(criteria, 100)
+    )
 
 
-def solvePnPRefineVVS(objectPoints: ArrayLike, imagePoints: ArrayLike, cameraMatrix: ArrayLike,
-                      distCoeffs: Optional[ArrayLike], rvec: Vec, tvec: Vec,
-                      criteria: Any = None, VVSlambda: float = 1.0) -> Tuple[Any, Any]:
+def solvePnPRefineVVS(
+    objectPoints: ArrayLike,
+    imagePoints: ArrayLike,
+    cameraMatrix: ArrayLike,
+    distCoeffs: Optional[ArrayLike],
+    rvec: Vec,
+    tvec: Vec,
+    criteria: Any = None,
+    VVSlambda: float = 1.0,
+) -> Tuple[Any, Any]:
     """``cv2.solvePnPRefineVVS`` -> ``(rvec, tvec)``. Virtual visual servoing is a damped
     Gauss-Newton descent on the same reprojection error; sospnp runs its Levenberg-Marquardt
     (:func:`solvePnPRefineLM`), which reaches the same local minimum from the same start.
@@ -610,39 +731,81 @@ def solvePnPRefineVVS(objectPoints: ArrayLike, imagePoints: ArrayLike, cameraMat
     lam = float(VVSlambda)
     if not (np.isfinite(lam) and lam > 0):
         raise ValueError(f"VVSlambda: expected a positive gain, got {VVSlambda!r}")
-    return _refine(objectPoints, imagePoints, cameraMatrix, distCoeffs, rvec, tvec,
-                   _criteria(criteria, 100))
+    return _refine(
+        objectPoints, imagePoints, cameraMatrix, distCoeffs, rvec, tvec, _criteria(criteria, 100)
+    )
 
 
-def _usac(objectPoints: Any, imagePoints: Any, cameraMatrix: Any, distCoeffs: Any, rvec: Any,
-          tvec: Any, inliers: Any, params: Any) -> Any:
+def _usac(
+    objectPoints: Any,
+    imagePoints: Any,
+    cameraMatrix: Any,
+    distCoeffs: Any,
+    rvec: Any,
+    tvec: Any,
+    inliers: Any,
+    params: Any,
+) -> Any:
     """cv2's USAC overload: ``solvePnPRansac(obj, img, K, dist, rvec, tvec, inliers, params)``
     -> ``(retval, cameraMatrix, rvec, tvec, inliers)``."""
     if not isinstance(params, UsacParams):
         try:
-            p = (float(params.threshold), float(params.confidence), int(params.maxIterations),
-                 int(params.randomGeneratorState))
+            p = (
+                float(params.threshold),
+                float(params.confidence),
+                int(params.maxIterations),
+                int(params.randomGeneratorState),
+            )
         except AttributeError:
-            raise TypeError("params: expected a sospnp.cv.UsacParams (or cv2.UsacParams), got "
-                            f"{type(params).__name__}") from None
+            raise TypeError(
+                "params: expected a sospnp.cv.UsacParams (or cv2.UsacParams), got "
+                f"{type(params).__name__}"
+            ) from None
     else:
-        p = (float(params.threshold), float(params.confidence), int(params.maxIterations),
-             int(params.randomGeneratorState))
-    ok, rv, tv, idx = solvePnPRansac(objectPoints, imagePoints, cameraMatrix, distCoeffs, rvec,
-                                     tvec, False, p[2], p[0], p[1], None, SOLVEPNP_ITERATIVE,
-                                     seed=p[3])
+        p = (
+            float(params.threshold),
+            float(params.confidence),
+            int(params.maxIterations),
+            int(params.randomGeneratorState),
+        )
+    ok, rv, tv, idx = solvePnPRansac(
+        objectPoints,
+        imagePoints,
+        cameraMatrix,
+        distCoeffs,
+        rvec,
+        tvec,
+        False,
+        p[2],
+        p[0],
+        p[1],
+        None,
+        SOLVEPNP_ITERATIVE,
+        seed=p[3],
+    )
     K = np.asarray(cameraMatrix, dtype=np.float64).copy()
     return ok, K, rv, tv, idx
 
 
-def solvePnPRansac(objectPoints: ArrayLike, imagePoints: ArrayLike, cameraMatrix: ArrayLike,
-                   distCoeffs: Optional[ArrayLike], rvec: Optional[Vec] = None,
-                   tvec: Optional[Vec] = None, useExtrinsicGuess: bool = False,
-                   iterationsCount: int = 100, reprojectionError: float = 8.0,
-                   confidence: float = 0.99, inliers: Any = None,
-                   flags: int = SOLVEPNP_ITERATIVE, *, return_result: bool = False,
-                   seed: int = 0, min_inliers: Optional[int] = None,
-                   params: Optional[UsacParams] = None) -> Any:
+def solvePnPRansac(
+    objectPoints: ArrayLike,
+    imagePoints: ArrayLike,
+    cameraMatrix: ArrayLike,
+    distCoeffs: Optional[ArrayLike],
+    rvec: Optional[Vec] = None,
+    tvec: Optional[Vec] = None,
+    useExtrinsicGuess: bool = False,
+    iterationsCount: int = 100,
+    reprojectionError: float = 8.0,
+    confidence: float = 0.99,
+    inliers: Any = None,
+    flags: int = SOLVEPNP_ITERATIVE,
+    *,
+    return_result: bool = False,
+    seed: int = 0,
+    min_inliers: Optional[int] = None,
+    params: Optional[UsacParams] = None,
+) -> Any:
     """``cv2.solvePnPRansac`` -> ``(retval, rvec, tvec, inliers)``, inliers an (k, 1) int32 array
     of indices (None when no pose is found, as OpenCV).
 
@@ -662,18 +825,26 @@ def solvePnPRansac(objectPoints: ArrayLike, imagePoints: ArrayLike, cameraMatrix
     ``(retval, cameraMatrix, rvec, tvec, inliers)`` (threshold, confidence, maxIterations and
     randomGeneratorState used)."""
     if params is not None:  # cv2's USAC overload (sospnp.cv._usac)
-        return _usac(objectPoints, imagePoints, cameraMatrix, distCoeffs, rvec, tvec, inliers,
-                     params)
+        return _usac(
+            objectPoints, imagePoints, cameraMatrix, distCoeffs, rvec, tvec, inliers, params
+        )
     from . import estimate_pose_ransac
 
     refine = _flag(flags)
     X, x, cam = _inputs(objectPoints, imagePoints, cameraMatrix, distCoeffs)
     if isinstance(iterationsCount, bool) or int(iterationsCount) < 1:
         raise ValueError(f"iterationsCount: expected an integer >= 1, got {iterationsCount!r}")
-    res = estimate_pose_ransac(X, x, cam, threshold_px=float(reprojectionError),
-                               confidence=float(confidence),
-                               max_iterations=int(iterationsCount), seed=seed,
-                               refine="lm" if refine else None, min_inliers=min_inliers)
+    res = estimate_pose_ransac(
+        X,
+        x,
+        cam,
+        threshold_px=float(reprojectionError),
+        confidence=float(confidence),
+        max_iterations=int(iterationsCount),
+        seed=seed,
+        refine="lm" if refine else None,
+        min_inliers=min_inliers,
+    )
     _local.result = res
     ok = bool(res.success)
     out: tuple[Any, ...]

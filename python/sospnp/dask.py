@@ -22,8 +22,9 @@ try:
     import pandas as pd
 except ImportError as exc:  # the optional extra is not installed
     raise ModuleNotFoundError(
-        f"sospnp.dask needs Dask and pandas ({exc}); install them with: "
-        'pip install "sospnp[dask]"', name=exc.name) from exc
+        f'sospnp.dask needs Dask and pandas ({exc}); install them with: pip install "sospnp[dask]"',
+        name=exc.name,
+    ) from exc
 
 import numpy as np
 
@@ -36,13 +37,22 @@ def _problem_keys(df: pd.DataFrame, problem_col: str) -> np.ndarray:
         return df[problem_col].to_numpy()
     if df.index.name == problem_col:
         return df.index.to_numpy()
-    raise ValueError(f"problem_col: no column or index named {problem_col!r} (columns: "
-                     f"{list(df.columns)})")
+    raise ValueError(
+        f"problem_col: no column or index named {problem_col!r} (columns: {list(df.columns)})"
+    )
 
 
-def solve_partition(df: pd.DataFrame, *, K=None, problem_col="problem", point_cols=("X", "Y", "Z"),
-                    image_cols=("u", "v"), bearing_cols=None, method="auto",
-                    num_threads=None) -> pd.DataFrame:
+def solve_partition(
+    df: pd.DataFrame,
+    *,
+    K=None,
+    problem_col="problem",
+    point_cols=("X", "Y", "Z"),
+    image_cols=("u", "v"),
+    bearing_cols=None,
+    method="auto",
+    num_threads=None,
+) -> pd.DataFrame:
     """Solve every problem of one pandas partition (rows of a problem need not be contiguous):
     one row per problem, indexed by the problem id (index name ``problem_col``), in id order."""
     if len(df) == 0:
@@ -55,12 +65,22 @@ def solve_partition(df: pd.DataFrame, *, K=None, problem_col="problem", point_co
     offsets = np.append(starts, len(df)).astype(np.int64)
     X = df[list(point_cols)].to_numpy(dtype=np.float64)
     if bearing_cols is not None:
-        res = solve_pnp_batch(X, offsets=offsets,
-                              bearings=df[list(bearing_cols)].to_numpy(np.float64),
-                              method=method, num_threads=num_threads)
+        res = solve_pnp_batch(
+            X,
+            offsets=offsets,
+            bearings=df[list(bearing_cols)].to_numpy(np.float64),
+            method=method,
+            num_threads=num_threads,
+        )
     else:
-        res = solve_pnp_batch(X, df[list(image_cols)].to_numpy(np.float64), offsets, K,
-                              method=method, num_threads=num_threads)
+        res = solve_pnp_batch(
+            X,
+            df[list(image_cols)].to_numpy(np.float64),
+            offsets,
+            K,
+            method=method,
+            num_threads=num_threads,
+        )
     frame = _typed(res.to_frame(ids)).set_index("problem")
     frame.index.name = problem_col
     return frame
@@ -70,8 +90,15 @@ def _column_dtype(c: str):
     # status: the names as pandas' own string dtype ("str" in pandas 3, object before), the
     # dtype pandas gives the names in every partition: Parquet gets a string column (an object
     # column in the meta made dask.to_parquet fail on its placeholder values).
-    return (bool if c == "certified" else str if c == "status"
-            else "int32" if c == "iterations" else "float64")
+    return (
+        bool
+        if c == "certified"
+        else str
+        if c == "status"
+        else "int32"
+        if c == "iterations"
+        else "float64"
+    )
 
 
 def _typed(frame: pd.DataFrame) -> pd.DataFrame:
@@ -84,9 +111,18 @@ def _empty_result(problem_col: str = "problem", id_dtype="int64") -> pd.DataFram
     return pd.DataFrame(meta, index=pd.Index([], dtype=id_dtype, name=problem_col))
 
 
-def solve_dataframe(ddf, *, K=None, problem_col="problem", point_cols=("X", "Y", "Z"),
-                    image_cols=("u", "v"), bearing_cols=None, method="auto", num_threads=None,
-                    shuffle=True):
+def solve_dataframe(
+    ddf,
+    *,
+    K=None,
+    problem_col="problem",
+    point_cols=("X", "Y", "Z"),
+    image_cols=("u", "v"),
+    bearing_cols=None,
+    method="auto",
+    num_threads=None,
+    shuffle=True,
+):
     """One row per problem from a Dask DataFrame of correspondences, indexed by the problem id.
 
     The result's index is the problem id (named ``problem_col``; ``poses.loc[17]`` is problem
@@ -99,11 +135,21 @@ def solve_dataframe(ddf, *, K=None, problem_col="problem", point_cols=("X", "Y",
     partitions in their own order. K: one 3x3 camera matrix shared by all problems.
     """
     if problem_col not in ddf.columns:
-        raise ValueError(f"problem_col: no column {problem_col!r} in the DataFrame (columns: "
-                         f"{list(ddf.columns)})")
+        raise ValueError(
+            f"problem_col: no column {problem_col!r} in the DataFrame (columns: "
+            f"{list(ddf.columns)})"
+        )
     meta = _empty_result(problem_col, ddf[problem_col].dtype)
-    kw = dict(K=K, problem_col=problem_col, point_cols=point_cols, image_cols=image_cols,
-              bearing_cols=bearing_cols, method=method, num_threads=num_threads, meta=meta)
+    kw = dict(
+        K=K,
+        problem_col=problem_col,
+        point_cols=point_cols,
+        image_cols=image_cols,
+        bearing_cols=bearing_cols,
+        method=method,
+        num_threads=num_threads,
+        meta=meta,
+    )
     if shuffle:
         # Sorted by problem: each output partition has the ids of its input partition, so the
         # input's divisions hold for the output too.
@@ -114,22 +160,33 @@ def solve_dataframe(ddf, *, K=None, problem_col="problem", point_cols=("X", "Y",
 def _problem_arrays(p, i: int):
     """(points3d, observations, K or None) of one problem dict, or a ValueError naming the key."""
     if not hasattr(p, "keys"):
-        raise TypeError(f"solve_bag: problem {i} of its partition is a {type(p).__name__}, "
-                        "expected a dict with 'points3d' and 'points2d' + 'K', or 'bearings'")
+        raise TypeError(
+            f"solve_bag: problem {i} of its partition is a {type(p).__name__}, "
+            "expected a dict with 'points3d' and 'points2d' + 'K', or 'bearings'"
+        )
     keys = sorted(map(str, p.keys()))
     if "points3d" not in p:
-        raise ValueError(f"solve_bag: problem {i} of its partition has no 'points3d' "
-                         f"(keys: {keys})")
+        raise ValueError(
+            f"solve_bag: problem {i} of its partition has no 'points3d' (keys: {keys})"
+        )
     if "bearings" in p:
-        return (np.asarray(p["points3d"], dtype=np.float64),
-                np.asarray(p["bearings"], dtype=np.float64), None)
+        return (
+            np.asarray(p["points3d"], dtype=np.float64),
+            np.asarray(p["bearings"], dtype=np.float64),
+            None,
+        )
     missing = [k for k in ("points2d", "K") if k not in p]
     if missing:
-        raise ValueError(f"solve_bag: problem {i} of its partition has no {missing} (keys: "
-                         f"{keys}): give 'points2d' with 'K' (the 3x3 camera matrix), or "
-                         "'bearings'")
-    return (np.asarray(p["points3d"], dtype=np.float64),
-            np.asarray(p["points2d"], dtype=np.float64), np.asarray(p["K"], dtype=np.float64))
+        raise ValueError(
+            f"solve_bag: problem {i} of its partition has no {missing} (keys: "
+            f"{keys}): give 'points2d' with 'K' (the 3x3 camera matrix), or "
+            "'bearings'"
+        )
+    return (
+        np.asarray(p["points3d"], dtype=np.float64),
+        np.asarray(p["points2d"], dtype=np.float64),
+        np.asarray(p["K"], dtype=np.float64),
+    )
 
 
 def _solve_bag_partition(problems, method, num_threads):
@@ -143,16 +200,23 @@ def _solve_bag_partition(problems, method, num_threads):
         obs = np.concatenate([problems[i][1] for i in idx])
         offsets = np.cumsum([0] + [len(problems[i][0]) for i in idx]).astype(np.int64)
         if bearings:
-            res = solve_pnp_batch(X, offsets=offsets, bearings=obs, method=method,
-                                  num_threads=num_threads)
+            res = solve_pnp_batch(
+                X, offsets=offsets, bearings=obs, method=method, num_threads=num_threads
+            )
         else:
             K = np.stack([problems[i][2] for i in idx])
             res = solve_pnp_batch(X, obs, offsets, K, method=method, num_threads=num_threads)
         for j, i in enumerate(idx):
-            out[i] = {"R": res.R[j], "t": res.t[j], "q": res.q[j], "cost": float(res.cost[j]),
-                      "lower_bound": float(res.lower_bound[j]), "gap": float(res.gap[j]),
-                      "certified": bool(res.certified[j]),
-                      "status": STATUS_NAMES[res.status[j]]}
+            out[i] = {
+                "R": res.R[j],
+                "t": res.t[j],
+                "q": res.q[j],
+                "cost": float(res.cost[j]),
+                "lower_bound": float(res.lower_bound[j]),
+                "gap": float(res.gap[j]),
+                "certified": bool(res.certified[j]),
+                "status": STATUS_NAMES[res.status[j]],
+            }
     return out
 
 

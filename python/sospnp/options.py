@@ -90,31 +90,55 @@ class SolveOptions:
             raise TypeError(f"sdp: expected a sospnp.SdpOptions, got {type(self.sdp).__name__}")
         s = self.sdp
         native = _core.SolveOptionsNative(
-            self.method, self.formulation, int(self.n_slices), threads, bool(self.fast_certificate),
-            abs_tol, rel_tol, int(self.max_wedges), int(self.max_depth_constraints),
-            int(s.max_iterations), float(s.gap_tolerance), float(s.stall_tolerance),
-            float(s.step_fraction))
+            self.method,
+            self.formulation,
+            int(self.n_slices),
+            threads,
+            bool(self.fast_certificate),
+            abs_tol,
+            rel_tol,
+            int(self.max_wedges),
+            int(self.max_depth_constraints),
+            int(s.max_iterations),
+            float(s.gap_tolerance),
+            float(s.stall_tolerance),
+            float(s.step_fraction),
+        )
         object.__setattr__(self, "_native", native)
 
     def __reduce__(self):  # the native struct does not pickle; it is rebuilt
-        return (SolveOptions, (self.method, self.n_slices, self.num_threads,
-                               self.fast_certificate, self.formulation,
-                               self.certify_abs_tolerance, self.certify_rel_tolerance,
-                               self.max_wedges, self.max_depth_constraints, self.sdp))
+        return (
+            SolveOptions,
+            (
+                self.method,
+                self.n_slices,
+                self.num_threads,
+                self.fast_certificate,
+                self.formulation,
+                self.certify_abs_tolerance,
+                self.certify_rel_tolerance,
+                self.max_wedges,
+                self.max_depth_constraints,
+                self.sdp,
+            ),
+        )
 
 
 DEFAULT = SolveOptions()
 _cache: dict = {(DEFAULT.method, DEFAULT.n_slices, None, True): DEFAULT._native}
 
 
-def native_options(options, method="auto", n_slices=100, num_threads=None,
-                   fast_certificate=True):
+def native_options(options, method="auto", n_slices=100, num_threads=None, fast_certificate=True):
     """The native options of a call: ``options`` (a SolveOptions) or the keyword form, checked
     once per distinct combination (a small cache keyed by exact types, so 100.0 or True never
     pass for an integer). The keywords must keep their defaults when ``options`` is given."""
     if options is None:
-        if (type(method) is str and type(n_slices) is int and type(fast_certificate) is bool
-                and (num_threads is None or type(num_threads) is int)):
+        if (
+            type(method) is str
+            and type(n_slices) is int
+            and type(fast_certificate) is bool
+            and (num_threads is None or type(num_threads) is int)
+        ):
             key = (method, n_slices, num_threads, fast_certificate)
             native = _cache.get(key)
             if native is None:
@@ -125,8 +149,16 @@ def native_options(options, method="auto", n_slices=100, num_threads=None,
         return SolveOptions(method, n_slices, num_threads, fast_certificate)._native
     if not isinstance(options, SolveOptions):
         raise TypeError(f"options: expected a sospnp.SolveOptions, got {type(options).__name__}")
-    if not (type(method) is str and method == "auto" and type(n_slices) is int and n_slices == 100
-            and num_threads is None and fast_certificate is True):
-        raise ValueError("options: give options= or the keyword arguments method=, n_slices=, "
-                         "num_threads=, fast_certificate=, not both")
+    if not (
+        type(method) is str
+        and method == "auto"
+        and type(n_slices) is int
+        and n_slices == 100
+        and num_threads is None
+        and fast_certificate is True
+    ):
+        raise ValueError(
+            "options: give options= or the keyword arguments method=, n_slices=, "
+            "num_threads=, fast_certificate=, not both"
+        )
     return options._native

@@ -41,8 +41,49 @@ def _project(R, t, X, K):
     return h[:, :2] / h[:, 2:]
 
 
-def plot_pose(points3d, result, path, *, R_true=None, t_true=None, title=None,
-              points2d=None, K=None):
+def _draw_image_panel(fig, plt, X, points2d, K, R, t, R_true, t_true):
+    """The image panel: observed pixels and the reprojections of the estimate (and truth)."""
+    x = np.asarray(points2d, float)
+    ax2 = fig.add_subplot(1, 2, 2)
+    Kf = np.asarray(K, float)
+    w, h = 2 * Kf[0, 2], 2 * Kf[1, 2]
+    ax2.add_patch(plt.Rectangle((0, 0), w, h, fill=False, color="0.6", lw=1))
+    ax2.scatter(x[:, 0], x[:, 1], s=40, facecolors="none", edgecolors="k", label="observed")
+    if R_true is not None:
+        xt = _project(R_true, t_true, X, K)
+        rms_t = float(np.sqrt(np.mean(np.sum((xt - x) ** 2, axis=1))))
+        ax2.scatter(
+            xt[:, 0],
+            xt[:, 1],
+            s=22,
+            marker="x",
+            color="tab:orange",
+            lw=1,
+            label=f"truth reprojected (RMS {rms_t:.2f} px)",
+        )
+    xe = _project(R, t, X, K)
+    rms = float(np.sqrt(np.mean(np.sum((xe - x) ** 2, axis=1))))
+    ax2.scatter(
+        xe[:, 0],
+        xe[:, 1],
+        s=60,
+        marker="+",
+        color="tab:blue",
+        lw=1.2,
+        label=f"estimate reprojected (RMS {rms:.2f} px)",
+    )
+    ax2.set_xlim(-0.05 * w, 1.05 * w)
+    ax2.set_ylim(1.05 * h, -0.05 * h)  # image rows grow downwards
+    ax2.set_aspect("equal")
+    ax2.set_xlabel("u (px)")
+    ax2.set_ylabel("v (px)")
+    ax2.legend(loc="lower left", fontsize=8, framealpha=0.9)
+    ax2.set_title("image: observed vs reprojected", fontsize=10)
+
+
+def plot_pose(
+    points3d, result, path, *, R_true=None, t_true=None, title=None, points2d=None, K=None
+):
     """Write a PNG with the points, the estimated camera (and the true one if given).
 
     ``result`` needs ``R``, ``t``, ``status``, ``gap`` and ``certified`` (a ``PnPResult``).
@@ -69,13 +110,19 @@ def plot_pose(points3d, result, path, *, R_true=None, t_true=None, title=None,
     ax = fig.add_subplot(1, 2 if with_image else 1, 1, projection="3d")
     for p in X:  # lines of sight from the estimated camera
         ax.plot(*np.c_[centre, p], color="tab:blue", lw=0.5, alpha=0.25)
-    ax.scatter(X[:, 0], X[:, 1], X[:, 2], s=18, color="k", depthshade=False,
-               label=f"{len(X)} 3D points")
-    shown = [X, _draw_camera(ax, R, t, size, "tab:blue",
-                             f"estimate ({result.status}, gap {result.gap:.2g})")]
+    ax.scatter(
+        X[:, 0], X[:, 1], X[:, 2], s=18, color="k", depthshade=False, label=f"{len(X)} 3D points"
+    )
+    shown = [
+        X,
+        _draw_camera(
+            ax, R, t, size, "tab:blue", f"estimate ({result.status}, gap {result.gap:.2g})"
+        ),
+    ]
     if has_truth:
-        shown.append(_draw_camera(ax, R_true, t_true, size, "tab:orange", "ground truth",
-                                  style="--", lw=1.3))
+        shown.append(
+            _draw_camera(ax, R_true, t_true, size, "tab:orange", "ground truth", style="--", lw=1.3)
+        )
     allp = np.vstack(shown)
     lo, hi = allp.min(0), allp.max(0)
     mid, half = (lo + hi) / 2, 0.55 * float((hi - lo).max())
@@ -91,28 +138,7 @@ def plot_pose(points3d, result, path, *, R_true=None, t_true=None, title=None,
     ax.set_title("3D: points and cameras (thick edge = image top)", fontsize=10)
 
     if with_image:
-        x = np.asarray(points2d, float)
-        ax2 = fig.add_subplot(1, 2, 2)
-        Kf = np.asarray(K, float)
-        w, h = 2 * Kf[0, 2], 2 * Kf[1, 2]
-        ax2.add_patch(plt.Rectangle((0, 0), w, h, fill=False, color="0.6", lw=1))
-        ax2.scatter(x[:, 0], x[:, 1], s=40, facecolors="none", edgecolors="k", label="observed")
-        if has_truth:
-            xt = _project(R_true, t_true, X, K)
-            rms_t = float(np.sqrt(np.mean(np.sum((xt - x) ** 2, axis=1))))
-            ax2.scatter(xt[:, 0], xt[:, 1], s=22, marker="x", color="tab:orange", lw=1,
-                        label=f"truth reprojected (RMS {rms_t:.2f} px)")
-        xe = _project(R, t, X, K)
-        rms = float(np.sqrt(np.mean(np.sum((xe - x) ** 2, axis=1))))
-        ax2.scatter(xe[:, 0], xe[:, 1], s=60, marker="+", color="tab:blue", lw=1.2,
-                    label=f"estimate reprojected (RMS {rms:.2f} px)")
-        ax2.set_xlim(-0.05 * w, 1.05 * w)
-        ax2.set_ylim(1.05 * h, -0.05 * h)  # image rows grow downwards
-        ax2.set_aspect("equal")
-        ax2.set_xlabel("u (px)")
-        ax2.set_ylabel("v (px)")
-        ax2.legend(loc="lower left", fontsize=8, framealpha=0.9)
-        ax2.set_title("image: observed vs reprojected", fontsize=10)
+        _draw_image_panel(fig, plt, X, points2d, K, R, t, R_true if has_truth else None, t_true)
 
     fig.suptitle(title or f"sospnp: cost {result.cost:.3g}, certified {result.certified}")
     fig.tight_layout()

@@ -86,8 +86,10 @@ def _camera(camera: Any) -> Camera:
         model, params = camera.model_name(), camera.params
         w, h = int(camera.width), int(camera.height)
     else:
-        raise TypeError("camera: expected a poselib.Camera, PoseLib's camera dict or a "
-                        f"sospnp.Camera, got {type(camera).__name__}")
+        raise TypeError(
+            "camera: expected a poselib.Camera, PoseLib's camera dict or a "
+            f"sospnp.Camera, got {type(camera).__name__}"
+        )
     # PoseLib allows width = height = 0 (unknown): the image size does not enter the model
     return Camera.from_colmap(str(model), max(w, 1), max(h, 1), np.asarray(params, float))
 
@@ -111,10 +113,26 @@ def _opt(d: Optional[dict], name: str) -> dict:
     return d
 
 
-def estimate_absolute_pose(points2D: Any, points3D: Any, camera: Any,
-                           ransac_opt: Optional[dict] = None,
-                           bundle_opt: Optional[dict] = None,
-                           initial_pose: Any = None) -> tuple[Any, dict]:
+def _failure_info(iterations: int, n: int) -> dict:
+    """PoseLib's info dict when no pose was found."""
+    return {
+        "refinements": 0,
+        "iterations": iterations,
+        "num_inliers": 0,
+        "inlier_ratio": 0.0,
+        "model_score": float("inf"),
+        "inliers": [False] * n,
+    }
+
+
+def estimate_absolute_pose(
+    points2D: Any,
+    points3D: Any,
+    camera: Any,
+    ransac_opt: Optional[dict] = None,
+    bundle_opt: Optional[dict] = None,
+    initial_pose: Any = None,
+) -> tuple[Any, dict]:
     """``poselib.estimate_absolute_pose`` -> ``(pose, info)`` (see the module docstring).
     ``initial_pose`` (a CameraPose): its inliers seed the search as a first hypothesis in
     PoseLib; here it is scored against the RANSAC pose and the better one is refined."""
@@ -130,14 +148,20 @@ def estimate_absolute_pose(points2D: Any, points3D: Any, camera: Any,
     th = float(ro.get("max_reproj_error", 12.0))
     loss_type = str(bo.get("loss_type", "CAUCHY")).upper()
     if loss_type not in _LOSSES:
-        raise ValueError(f"bundle_opt: loss_type must be one of {sorted(_LOSSES)}, got "
-                         f"{loss_type!r}")
+        raise ValueError(
+            f"bundle_opt: loss_type must be one of {sorted(_LOSSES)}, got {loss_type!r}"
+        )
     max_it = int(ro.get("max_iterations", 100000))
-    res = estimate_pose_ransac(X, x, cam, threshold_px=th,
-                               confidence=min(float(ro.get("success_prob", 0.9999)), 1.0),
-                               max_iterations=max_it,
-                               min_iterations=min(int(ro.get("min_iterations", 1000)), max_it),
-                               seed=int(ro.get("seed", 0)))
+    res = estimate_pose_ransac(
+        X,
+        x,
+        cam,
+        threshold_px=th,
+        confidence=min(float(ro.get("success_prob", 0.9999)), 1.0),
+        max_iterations=max_it,
+        min_iterations=min(int(ro.get("min_iterations", 1000)), max_it),
+        seed=int(ro.get("seed", 0)),
+    )
     n = len(X)
 
     def inliers_of(R: np.ndarray, t: np.ndarray) -> np.ndarray:
@@ -147,9 +171,7 @@ def estimate_absolute_pose(points2D: Any, points3D: Any, camera: Any,
         return (Xc[:, 2] > 0) & (e < th * th)
 
     if not res.success and initial_pose is None:
-        info = {"refinements": 0, "iterations": int(res.iterations), "num_inliers": 0,
-                "inlier_ratio": 0.0, "model_score": float("inf"), "inliers": [False] * n}
-        return _pose_out(np.eye(3), np.zeros(3)), info
+        return _pose_out(np.eye(3), np.zeros(3)), _failure_info(int(res.iterations), n)
     R, t = np.asarray(res.R), np.asarray(res.t).reshape(3)
     m = inliers_of(R, t) if res.success else np.zeros(n, bool)
     if initial_pose is not None:
@@ -159,14 +181,26 @@ def estimate_absolute_pose(points2D: Any, points3D: Any, camera: Any,
             R, t, m = R0, t0, m0
     refinements = 0
     if m.sum() >= 3:
-        ref = refine_pose(X[m], x[m], cam, R, t, loss=_LOSSES[loss_type],
-                          loss_scale=float(bo.get("loss_scale", 0.5 * th)),
-                          max_iterations=max(1, int(bo.get("max_iterations", 100))))
+        ref = refine_pose(
+            X[m],
+            x[m],
+            cam,
+            R,
+            t,
+            loss=_LOSSES[loss_type],
+            loss_scale=float(bo.get("loss_scale", 0.5 * th)),
+            max_iterations=max(1, int(bo.get("max_iterations", 100))),
+        )
         if np.isfinite(ref.R).all() and np.isfinite(ref.t).all():
             R, t = np.asarray(ref.R), np.asarray(ref.t).reshape(3)
             m = inliers_of(R, t)
             refinements = 1
-    info = {"refinements": refinements, "iterations": int(res.iterations),
-            "num_inliers": int(m.sum()), "inlier_ratio": float(m.sum()) / max(n, 1),
-            "model_score": float(res.score), "inliers": [bool(v) for v in m]}
+    info = {
+        "refinements": refinements,
+        "iterations": int(res.iterations),
+        "num_inliers": int(m.sum()),
+        "inlier_ratio": float(m.sum()) / max(n, 1),
+        "model_score": float(res.score),
+        "inliers": [bool(v) for v in m],
+    }
     return _pose_out(R, t), info

@@ -50,11 +50,13 @@ __all__ = [
 
 def _quat_to_rotation(q) -> np.ndarray:
     w, x, y, z = np.asarray(q, float) / np.linalg.norm(q)
-    return np.array([
-        [1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
-        [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
-        [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)],
-    ])
+    return np.array(
+        [
+            [1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
+            [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
+            [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)],
+        ]
+    )
 
 
 def _pose(p, name: str) -> tuple[np.ndarray, np.ndarray]:
@@ -94,10 +96,18 @@ def _pose(p, name: str) -> tuple[np.ndarray, np.ndarray]:
     return np.ascontiguousarray(R), np.ascontiguousarray(t)
 
 
-def solve_generalized_pnp(points3d, bearings, origins, *, weights=None,
-                          options: SolveOptions | None = None, method: str = "auto",
-                          n_slices: int = 100, num_threads: int | None = None,
-                          fast_certificate: bool = True):
+def solve_generalized_pnp(
+    points3d,
+    bearings,
+    origins,
+    *,
+    weights=None,
+    options: SolveOptions | None = None,
+    method: str = "auto",
+    n_slices: int = 100,
+    num_threads: int | None = None,
+    fast_certificate: bool = True,
+):
     """Globally optimal, certified rig pose from n >= 3 rays (generalized / non-central PnP).
 
     Ray i leaves ``origins[i]`` (n, 3) (the centre of the camera that saw point i, rig frame)
@@ -118,9 +128,16 @@ def solve_generalized_pnp(points3d, bearings, origins, *, weights=None,
     return _core.solve_generalized(X, U, C, rules.check_weights(weights, n), opts)
 
 
-def solve_generalized_pnp_batch(points3d, bearings, origins, offsets, *,
-                                options: SolveOptions | None = None, method: str = "auto",
-                                num_threads: int | None = None) -> BatchResult:
+def solve_generalized_pnp_batch(
+    points3d,
+    bearings,
+    origins,
+    offsets,
+    *,
+    options: SolveOptions | None = None,
+    method: str = "auto",
+    num_threads: int | None = None,
+) -> BatchResult:
     """Many rig problems in one call (native threads): problem i owns rows
     ``offsets[i]:offsets[i+1]`` of ``points3d``, ``bearings``, ``origins`` (each (N, 3)).
     ``method`` or ``options`` as :func:`sospnp.solve_pnp_batch`. Returns a
@@ -174,16 +191,20 @@ class Rig:
         if cam_from_rig is None:
             cam_from_rig = [(np.eye(3), np.zeros(3))] * len(cams)
         if len(cam_from_rig) != len(cams):
-            raise ValueError(f"cam_from_rig: expected {len(cams)} poses (one per camera), "
-                             f"got {len(cam_from_rig)}")
+            raise ValueError(
+                f"cam_from_rig: expected {len(cams)} poses (one per camera), "
+                f"got {len(cam_from_rig)}"
+            )
         poses = [_pose(p, f"cam_from_rig[{k}]") for k, p in enumerate(cam_from_rig)]
         if len({c.is_bearing for c in cams}) > 1:
             raise ValueError("cameras: 'bearing' cameras and pixel cameras cannot share a rig")
         self.cameras = cams
         self.cam_from_rig = poses
-        self._native = _core.RigNative([c._native for c in cams],
-                                       np.ascontiguousarray([R for R, _ in poses]),
-                                       np.ascontiguousarray([t for _, t in poses]))
+        self._native = _core.RigNative(
+            [c._native for c in cams],
+            np.ascontiguousarray([R for R, _ in poses]),
+            np.ascontiguousarray([t for _, t in poses]),
+        )
 
     def __len__(self) -> int:
         return len(self.cameras)
@@ -202,8 +223,10 @@ class Rig:
     def from_dict(cls, d) -> "Rig":
         """From the JSON rig description of the module docstring."""
         if not isinstance(d, dict) or not isinstance(d.get("cameras"), list):
-            raise ValueError("rig: expected {'cameras': [ {camera keywords, 'cam_from_rig': "
-                             "{'R' or 'q', 't'}}, ... ]}")
+            raise ValueError(
+                "rig: expected {'cameras': [ {camera keywords, 'cam_from_rig': "
+                "{'R' or 'q', 't'}}, ... ]}"
+            )
         cams, poses = [], []
         for k, c in enumerate(d["cameras"]):
             if not isinstance(c, dict):
@@ -254,10 +277,21 @@ class Rig:
         return out
 
     # -- solvers ----------------------------------------------------------------------------
-    def solve(self, points3d, points2d, camera_index, *, options: SolveOptions | None = None,
-              method: str = "auto", n_slices: int = 100, num_threads: int | None = None,
-              fast_certificate: bool = True, refine: str | None = None, loss: str = "none",
-              loss_scale: float = 1.0):
+    def solve(
+        self,
+        points3d,
+        points2d,
+        camera_index,
+        *,
+        options: SolveOptions | None = None,
+        method: str = "auto",
+        n_slices: int = 100,
+        num_threads: int | None = None,
+        fast_certificate: bool = True,
+        refine: str | None = None,
+        loss: str = "none",
+        loss_scale: float = 1.0,
+    ):
         """Certified rig pose (rig-from-world) from pixels: the rays of :meth:`rays` through
         :func:`solve_generalized_pnp` (in C++, ``solve_rig_pnp``), with ``options`` or the
         keyword options of :func:`sospnp.solve_pnp`. ``refine="lm"`` then refines on
@@ -277,11 +311,30 @@ class Rig:
         """:func:`estimate_generalized_pose_ransac` on this rig."""
         return estimate_generalized_pose_ransac(points3d, points2d, camera_index, self, **kwargs)
 
-    def refine(self, points3d, points2d, camera_index, R, t, *, loss: str = "none",
-               loss_scale: float = 1.0, max_iterations: int = 100):
+    def refine(
+        self,
+        points3d,
+        points2d,
+        camera_index,
+        R,
+        t,
+        *,
+        loss: str = "none",
+        loss_scale: float = 1.0,
+        max_iterations: int = 100,
+    ):
         """:func:`refine_generalized_pose` on this rig."""
-        return refine_generalized_pose(points3d, points2d, camera_index, self, R, t, loss=loss,
-                                       loss_scale=loss_scale, max_iterations=max_iterations)
+        return refine_generalized_pose(
+            points3d,
+            points2d,
+            camera_index,
+            self,
+            R,
+            t,
+            loss=loss,
+            loss_scale=loss_scale,
+            max_iterations=max_iterations,
+        )
 
     def covariance(self, points3d, points2d, camera_index, R, t, sigma_px: float) -> np.ndarray:
         """:func:`generalized_pose_covariance` on this rig."""
@@ -314,8 +367,19 @@ def _as_rig(rig) -> Rig:
     raise TypeError(f"rig: expected a sospnp.Rig, got {type(rig).__name__}")
 
 
-def refine_generalized_pose(points3d, points2d, camera_index, rig, R, t, *, loss: str = "none",
-                            loss_scale: float = 1.0, max_iterations: int = 100, weights=None):
+def refine_generalized_pose(
+    points3d,
+    points2d,
+    camera_index,
+    rig,
+    R,
+    t,
+    *,
+    loss: str = "none",
+    loss_scale: float = 1.0,
+    max_iterations: int = 100,
+    weights=None,
+):
     """Levenberg-Marquardt on the rig's reprojection error (pixels in each observation's
     camera; tangent-plane angle for bearing cameras) from the rig pose (R, t); ``loss``:
     none/huber/cauchy with ``loss_scale``, ``weights`` and the skipping of observations outside
@@ -329,12 +393,14 @@ def refine_generalized_pose(points3d, points2d, camera_index, rig, R, t, *, loss
     x, k = rig._obs(points2d, camera_index, X.shape[0])
     w = rules.check_weights(weights, X.shape[0], finite=True)
     R0, t0 = _rt(R, t)
-    return _core.refine_generalized_lm_weighted(X, x, k, rig._native, R0, t0, loss, loss_scale,
-                                                iters, w)
+    return _core.refine_generalized_lm_weighted(
+        X, x, k, rig._native, R0, t0, loss, loss_scale, iters, w
+    )
 
 
-def generalized_pose_covariance(points3d, points2d, camera_index, rig, R, t,
-                                sigma_px: float, *, weights=None) -> np.ndarray:
+def generalized_pose_covariance(
+    points3d, points2d, camera_index, rig, R, t, sigma_px: float, *, weights=None
+) -> np.ndarray:
     """6x6 covariance of (w, dt) at the rig pose (perturbation as in
     :func:`refine_generalized_pose`), ``sigma_px^2 (J^T W J)^-1`` over the observations in
     their camera's valid domain, for noise ``sigma_px / sqrt(w_i)``."""
@@ -344,8 +410,9 @@ def generalized_pose_covariance(points3d, points2d, camera_index, rig, R, t,
     sigma = rules.check_sigma(sigma_px)
     w = rules.check_weights(weights, X.shape[0], finite=True)
     R0, t0 = _rt(R, t)
-    return np.asarray(_core.generalized_pose_covariance_weighted(X, x, k, rig._native, R0, t0,
-                                                                 sigma, w))
+    return np.asarray(
+        _core.generalized_pose_covariance_weighted(X, x, k, rig._native, R0, t0, sigma, w)
+    )
 
 
 class RefinedRigResult(RefinedResult):
@@ -377,15 +444,25 @@ class GeneralizedRansacResult(RansacResult):
         return generalized_pose_covariance(X[m], x[m], k[m], rig, self.R, self.t, sigma_px)
 
 
-def estimate_generalized_pose_ransac(points3d, points2d, camera_index, rig, *,
-                                     threshold_px: float = 4.0,
-                                     threshold_rad: float | None = None,
-                                     confidence: float = 0.9999, max_iterations: int = 10000,
-                                     min_iterations: int = 0, seed: int = 0,
-                                     method: str = "auto", options: SolveOptions | None = None,
-                                     refine: str | None = None, loss: str = "none",
-                                     loss_scale: float = 1.0,
-                                     min_inliers: int | None = None) -> GeneralizedRansacResult:
+def estimate_generalized_pose_ransac(
+    points3d,
+    points2d,
+    camera_index,
+    rig,
+    *,
+    threshold_px: float = 4.0,
+    threshold_rad: float | None = None,
+    confidence: float = 0.9999,
+    max_iterations: int = 10000,
+    min_iterations: int = 0,
+    seed: int = 0,
+    method: str = "auto",
+    options: SolveOptions | None = None,
+    refine: str | None = None,
+    loss: str = "none",
+    loss_scale: float = 1.0,
+    min_inliers: int | None = None,
+) -> GeneralizedRansacResult:
     """Robust rig pose from correspondences with outliers (LO-RANSAC over rays).
 
     Hypotheses: sospnp's gP3P (:func:`gp3p`) on seeded random minimal samples; score: MSAC on
@@ -400,10 +477,34 @@ def estimate_generalized_pose_ransac(points3d, points2d, camera_index, rig, *,
     rig = _as_rig(rig)
     opts = native_options(options, method)
     th, confidence, iters, min_iters, seed, lm, loss_scale, min_inl = rules.check_ransac_arguments(
-        rig.observation_dim == 3, threshold_px, threshold_rad, confidence, max_iterations,
-        min_iterations, seed, refine, loss, loss_scale, min_inliers)
+        rig.observation_dim == 3,
+        threshold_px,
+        threshold_rad,
+        confidence,
+        max_iterations,
+        min_iterations,
+        seed,
+        refine,
+        loss,
+        loss_scale,
+        min_inliers,
+    )
     X = _points(points3d)
     x, k = rig._obs(points2d, camera_index, X.shape[0])
-    native = _core.generalized_ransac(X, x, k, rig._native, th, confidence, iters, seed, opts,
-                                      lm, loss, loss_scale, min_iters, min_inl)
+    native = _core.generalized_ransac(
+        X,
+        x,
+        k,
+        rig._native,
+        th,
+        confidence,
+        iters,
+        seed,
+        opts,
+        lm,
+        loss,
+        loss_scale,
+        min_iters,
+        min_inl,
+    )
     return GeneralizedRansacResult(native, X, x, k, rig)

@@ -33,7 +33,6 @@ if TYPE_CHECKING:
     from numpy.typing import ArrayLike, NDArray
 
 
-
 as_camera_arg = check_camera  # the rule of the camera argument (sospnp._validation)
 
 
@@ -45,10 +44,16 @@ def _points(points3d) -> np.ndarray:
     return check_points3d(points3d, finite=True)
 
 
-
-def pose_covariance(points3d: ArrayLike, points2d: ArrayLike, camera: Camera | dict | ArrayLike,
-                    R: ArrayLike, t: ArrayLike, sigma_px: float, *,
-                    weights: Optional[ArrayLike] = None) -> NDArray[np.float64]:
+def pose_covariance(
+    points3d: ArrayLike,
+    points2d: ArrayLike,
+    camera: Camera | dict | ArrayLike,
+    R: ArrayLike,
+    t: ArrayLike,
+    sigma_px: float,
+    *,
+    weights: Optional[ArrayLike] = None,
+) -> NDArray[np.float64]:
     """6x6 covariance of (w, t) at the pose from the Gauss-Newton normal equations over the
     points in the camera's valid domain, ``sigma_px^2 (J^T W J)^-1``, for observation noise
     ``sigma_px / sqrt(w_i)`` (pixels; radians of the tangent-plane residual for the bearing
@@ -64,9 +69,18 @@ def pose_covariance(points3d: ArrayLike, points2d: ArrayLike, camera: Camera | d
     return np.asarray(_core.pose_covariance(X, x, cam._native, Rm, tv, sigma, w))
 
 
-def refine_pose(points3d: ArrayLike, points2d: ArrayLike, camera: Camera | dict | ArrayLike,
-                R: ArrayLike, t: ArrayLike, *, loss: str = "none", loss_scale: float = 1.0,
-                max_iterations: int = 100, weights: Optional[ArrayLike] = None) -> Any:
+def refine_pose(
+    points3d: ArrayLike,
+    points2d: ArrayLike,
+    camera: Camera | dict | ArrayLike,
+    R: ArrayLike,
+    t: ArrayLike,
+    *,
+    loss: str = "none",
+    loss_scale: float = 1.0,
+    max_iterations: int = 100,
+    weights: Optional[ArrayLike] = None,
+) -> Any:
     """Levenberg-Marquardt on reprojection error through the camera model from (R, t)
     (docs/refinement.md).
 
@@ -124,9 +138,15 @@ class RefinedResult(_PoseResult):
     n_used: int
     n_skipped: int
 
-    def __init__(self, certificate: PnPResult, refined: Any, points3d: np.ndarray,
-                 points2d: np.ndarray, camera: Optional[Camera],
-                 weights: Optional[np.ndarray] = None) -> None:
+    def __init__(
+        self,
+        certificate: PnPResult,
+        refined: Any,
+        points3d: np.ndarray,
+        points2d: np.ndarray,
+        camera: Optional[Camera],
+        weights: Optional[np.ndarray] = None,
+    ) -> None:
         self.certificate = certificate
         # the native fields are already numpy float64 arrays, float, int, bool
         self.R = refined.R
@@ -208,6 +228,7 @@ class RefinedResult(_PoseResult):
         return self.certificate.solutions
 
     if not TYPE_CHECKING:
+
         def __getattr__(self, name):  # any other field of the certificate
             if name.startswith("__") or name in ("certificate", "_data"):
                 raise AttributeError(name)
@@ -221,8 +242,10 @@ class RefinedResult(_PoseResult):
 
     def __repr__(self) -> str:
         c = self.certificate
-        return (f"{type(self).__name__}(status={c.status!r}, certified={c.certified}, "
-                f"reprojection_rms={self.reprojection_rms:.6g})")
+        return (
+            f"{type(self).__name__}(status={c.status!r}, certified={c.certified}, "
+            f"reprojection_rms={self.reprojection_rms:.6g})"
+        )
 
 
 class RansacResult(_PoseResult):
@@ -260,8 +283,13 @@ class RansacResult(_PoseResult):
     cost: float
     status: str
 
-    def __init__(self, native: Any, points3d: np.ndarray, points2d: np.ndarray,
-                 camera: Camera | np.ndarray | None) -> None:
+    def __init__(
+        self,
+        native: Any,
+        points3d: np.ndarray,
+        points2d: np.ndarray,
+        camera: Camera | np.ndarray | None,
+    ) -> None:
         # the native fields are already numpy float64 / bool arrays, int, float, bool, str
         self.R = native.R
         self.t = native.t
@@ -293,21 +321,32 @@ class RansacResult(_PoseResult):
         return pose_covariance(X[m], x[m], cam, self.R, self.t, sigma_px)
 
     def __repr__(self) -> str:
-        return (f"RansacResult(success={self.success}, reason={self.reason!r}, "
-                f"n_inliers={self.n_inliers}, status={self.status!r}, "
-                f"certified={self.certified}, iterations={self.iterations}, "
-                f"reprojection_rms={self.reprojection_rms:.4g})")
+        return (
+            f"RansacResult(success={self.success}, reason={self.reason!r}, "
+            f"n_inliers={self.n_inliers}, status={self.status!r}, "
+            f"certified={self.certified}, iterations={self.iterations}, "
+            f"reprojection_rms={self.reprojection_rms:.4g})"
+        )
 
 
-
-def estimate_pose_ransac(points3d: ArrayLike, points2d: ArrayLike,
-                         camera: Camera | dict | ArrayLike, *, threshold_px: float = 4.0,
-                         threshold_rad: Optional[float] = None, confidence: float = 0.9999,
-                         max_iterations: int = 10000, min_iterations: int = 0, seed: int = 0,
-                         method: str = "auto", options: Optional[SolveOptions] = None,
-                         refine: Optional[str] = None, loss: str = "none",
-                         loss_scale: float = 1.0,
-                         min_inliers: Optional[int] = None) -> RansacResult:
+def estimate_pose_ransac(
+    points3d: ArrayLike,
+    points2d: ArrayLike,
+    camera: Camera | dict | ArrayLike,
+    *,
+    threshold_px: float = 4.0,
+    threshold_rad: Optional[float] = None,
+    confidence: float = 0.9999,
+    max_iterations: int = 10000,
+    min_iterations: int = 0,
+    seed: int = 0,
+    method: str = "auto",
+    options: Optional[SolveOptions] = None,
+    refine: Optional[str] = None,
+    loss: str = "none",
+    loss_scale: float = 1.0,
+    min_inliers: Optional[int] = None,
+) -> RansacResult:
     """Robust pose from correspondences with outliers (LO-RANSAC).
 
     Hypotheses: P3P on random minimal samples (``seed``: deterministic); score: MSAC on the
@@ -340,11 +379,34 @@ def estimate_pose_ransac(points3d: ArrayLike, points2d: ArrayLike,
         dim = 3 if is_bearing else 2
     opts = native_options(options, method)
     th, confidence, iters, min_iters, seed, lm, loss_scale, min_inl = check_ransac_arguments(
-        is_bearing, threshold_px, threshold_rad, confidence, max_iterations, min_iterations,
-        seed, refine, loss, loss_scale, min_inliers)
+        is_bearing,
+        threshold_px,
+        threshold_rad,
+        confidence,
+        max_iterations,
+        min_iterations,
+        seed,
+        refine,
+        loss,
+        loss_scale,
+        min_inliers,
+    )
     # layouts here; the values (finite points3d, points2d) are checked in C++, same messages
     X = check_points3d(points3d)
     x = check_observations(points2d, "points2d", dim, X.shape[0])
-    native = _core.ransac(X, x, native_camera, th, confidence, iters, seed, opts, lm, loss,
-                          loss_scale, min_iters, min_inl)
+    native = _core.ransac(
+        X,
+        x,
+        native_camera,
+        th,
+        confidence,
+        iters,
+        seed,
+        opts,
+        lm,
+        loss,
+        loss_scale,
+        min_iters,
+        min_inl,
+    )
     return RansacResult(native, X, x, cam)

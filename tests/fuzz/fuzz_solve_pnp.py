@@ -20,10 +20,43 @@ import sys
 
 import numpy as np
 
-SPECIALS = [np.nan, np.inf, -np.inf, 0.0, -0.0, 5e-324, 2.2250738585072014e-308, 1e-308,
-            1e308, 1.7976931348623157e308, -1e308, 1.0, -1.0, 1e-160, 1e160, 1e-7, 1e7, 0.5]
-DTYPES = [np.float64, np.float64, np.float64, np.float32, np.float16, np.longdouble, np.int8,
-          np.int32, np.int64, np.uint8, np.uint64, np.bool_, np.complex64, np.complex128, object]
+SPECIALS = [
+    np.nan,
+    np.inf,
+    -np.inf,
+    0.0,
+    -0.0,
+    5e-324,
+    2.2250738585072014e-308,
+    1e-308,
+    1e308,
+    1.7976931348623157e308,
+    -1e308,
+    1.0,
+    -1.0,
+    1e-160,
+    1e160,
+    1e-7,
+    1e7,
+    0.5,
+]
+DTYPES = [
+    np.float64,
+    np.float64,
+    np.float64,
+    np.float32,
+    np.float16,
+    np.longdouble,
+    np.int8,
+    np.int32,
+    np.int64,
+    np.uint8,
+    np.uint64,
+    np.bool_,
+    np.complex64,
+    np.complex128,
+    object,
+]
 METHODS = ["auto", "relaxation", "slices", "auto", "bogus", ""]
 ALLOWED = (ValueError, TypeError)
 
@@ -115,8 +148,10 @@ def _array(r: Reader, shape_hint, base=None):
         if k % 3 == 0:
             shape = tuple(r.int(0, 6) for _ in range(r.int(0, 3)))
         else:
-            shape = tuple(r.int(0, 12) if d is None else (d if r.byte() > 20 else r.int(0, 5))
-                          for d in shape_hint)
+            shape = tuple(
+                r.int(0, 12) if d is None else (d if r.byte() > 20 else r.int(0, 5))
+                for d in shape_hint
+            )
         size = int(np.prod(shape)) if shape else 1
         if size > 400:
             shape, size = (size % 7,), size % 7
@@ -157,8 +192,10 @@ def _consistent(res) -> None:
     assert np.all(np.isfinite(res.R)) and np.all(np.isfinite(res.t)), f"non-finite pose, {st}"
     assert np.abs(res.R @ res.R.T - np.eye(3)).max() < 1e-9, "R not orthonormal"
     assert math.isfinite(res.cost) and res.cost >= 0, res.cost
-    assert not math.isnan(res.lower_bound) and res.lower_bound <= res.cost, (res.lower_bound,
-                                                                             res.cost)
+    assert not math.isnan(res.lower_bound) and res.lower_bound <= res.cost, (
+        res.lower_bound,
+        res.cost,
+    )
     assert res.gap == res.cost - res.lower_bound
     if res.certified:
         assert res.gap <= 1e-9 * res.cost_scale + 1e-6 * res.cost
@@ -211,8 +248,12 @@ def decode(data: bytes):
         kw["bearings"] = _array(r, (None, 3), U0)
         return "solve_pnp_batch", (X,), dict(kw, offsets=offsets), m_out
     Ks = K0 if r.byte() % 2 else np.repeat(K0[None], max(m, 1), axis=0)
-    return ("solve_pnp_batch", (X, _array(r, (None, 2), px0), offsets, _array(r, Ks.shape, Ks)),
-            kw, m_out)
+    return (
+        "solve_pnp_batch",
+        (X, _array(r, (None, 2), px0), offsets, _array(r, Ks.shape, Ks)),
+        kw,
+        m_out,
+    )
 
 
 def _bearing_norms_out_of_range(args, kw) -> bool:
@@ -232,8 +273,9 @@ def _bearing_norms_out_of_range(args, kw) -> bool:
                 px = np.asarray(args[1], dtype=np.float64).reshape(-1, 2)
                 K = np.asarray(args[3] if len(args) > 3 else args[2], dtype=np.float64)
                 Ks = K.reshape(-1, 3, 3)
-                U = np.concatenate([(np.linalg.inv(k) @ np.column_stack([px, np.ones(len(px))]).T).T
-                                    for k in Ks])
+                U = np.concatenate(
+                    [(np.linalg.inv(k) @ np.column_stack([px, np.ones(len(px))]).T).T for k in Ks]
+                )
             n2 = np.sum(U * U, axis=1)
         except Exception:  # noqa: BLE001
             return True

@@ -32,22 +32,61 @@ PARAMS = {
     "SIMPLE_RADIAL": [1280.0, 512.0, 384.0, 0.05],
     "RADIAL": [1280.0, 512.0, 384.0, 0.05, 0.01],
     "OPENCV": [1280.0, 1275.0, 512.0, 384.0, -0.05, 0.01, 1e-3, -1e-3],
-    "FULL_OPENCV": [1280.0, 1275.0, 512.0, 384.0, -0.05, 0.01, 1e-3, -1e-3, 0.001, 0.02, -0.02,
-                    0.001],
+    "FULL_OPENCV": [
+        1280.0,
+        1275.0,
+        512.0,
+        384.0,
+        -0.05,
+        0.01,
+        1e-3,
+        -1e-3,
+        0.001,
+        0.02,
+        -0.02,
+        0.001,
+    ],
     "SIMPLE_FISHEYE": [900.0, 512.0, 384.0],
     "FISHEYE": [900.0, 905.0, 512.0, 384.0],
     "OPENCV_FISHEYE": [900.0, 905.0, 512.0, 384.0, 0.05, -0.01, 0.002, -1e-4],
     "SIMPLE_RADIAL_FISHEYE": [900.0, 512.0, 384.0, 0.05],
     "RADIAL_FISHEYE": [900.0, 512.0, 384.0, 0.05, 0.01],
-    "THIN_PRISM_FISHEYE": [900.0, 905.0, 512.0, 384.0, 0.05, -0.01, 6e-4, -4e-4, 0.002, -1e-4,
-                           5e-4, -3e-4],
+    "THIN_PRISM_FISHEYE": [
+        900.0,
+        905.0,
+        512.0,
+        384.0,
+        0.05,
+        -0.01,
+        6e-4,
+        -4e-4,
+        0.002,
+        -1e-4,
+        5e-4,
+        -3e-4,
+    ],
     "FOV": [1280.0, 1275.0, 512.0, 384.0, 0.9],
     "SIMPLE_DIVISION": [1280.0, 512.0, 384.0, -0.1],
     "DIVISION": [1280.0, 1275.0, 512.0, 384.0, 0.1],
     "EUCM": [900.0, 905.0, 512.0, 384.0, 0.56, 0.87],
-    "RAD_TAN_THIN_PRISM_FISHEYE": [900.0, 905.0, 512.0, 384.0, -0.0232, 0.0924, -0.0591, 0.003,
-                                   0.0048, -0.0009, 0.0002, 0.0005, -0.0009, -0.0001, 0.00007,
-                                   -0.00017],
+    "RAD_TAN_THIN_PRISM_FISHEYE": [
+        900.0,
+        905.0,
+        512.0,
+        384.0,
+        -0.0232,
+        0.0924,
+        -0.0591,
+        0.003,
+        0.0048,
+        -0.0009,
+        0.0002,
+        0.0005,
+        -0.0009,
+        -0.0001,
+        0.00007,
+        -0.00017,
+    ],
 }
 LIBS = {"pycolmap": pycolmap, "sospnp": sc}
 
@@ -98,12 +137,19 @@ def test_refine_absolute_pose_nominal(lib, model):
     cam, x, X, truth = problem(model)
     rng = np.random.default_rng(1)
     axis = rng.uniform(-1, 1, 3)
-    delta = pycolmap.Rigid3d(pycolmap.Rotation3d(0.1 * axis / np.linalg.norm(axis)),
-                             0.1 * rng.uniform(-1, 1, 3))
+    delta = pycolmap.Rigid3d(
+        pycolmap.Rotation3d(0.1 * axis / np.linalg.norm(axis)), 0.1 * rng.uniform(-1, 1, 3)
+    )
     start = truth * delta
-    out = lib.refine_absolute_pose(start, x, X, np.ones(len(x), bool), cam,
-                                   pycolmap.AbsolutePoseRefinementOptions(),
-                                   return_covariance=True)
+    out = lib.refine_absolute_pose(
+        start,
+        x,
+        X,
+        np.ones(len(x), bool),
+        cam,
+        pycolmap.AbsolutePoseRefinementOptions(),
+        return_covariance=True,
+    )
     assert out is not None
     assert near(out["cam_from_world"], truth, 1e-6, 1e-6)
     assert np.abs(np.linalg.norm(out["cam_from_world"].rotation.quat) - 1) < 1e-6
@@ -112,8 +158,18 @@ def test_refine_absolute_pose_nominal(lib, model):
 
 def test_p3p_ransac_exact_points(lib):
     """AbsolutePose.P3P through the estimate API: the pinhole camera (f = 12, c = (34, 56))."""
-    X = np.array([[1, 1, 1], [0, 1, 1], [3, 1.0, 4], [3, 1.1, 4], [3, 1.2, 4], [3, 1.3, 4],
-                  [3, 1.4, 4], [2, 1, 7]])
+    X = np.array(
+        [
+            [1, 1, 1],
+            [0, 1, 1],
+            [3, 1.0, 4],
+            [3, 1.1, 4],
+            [3, 1.2, 4],
+            [3, 1.3, 4],
+            [3, 1.4, 4],
+            [2, 1, 7],
+        ]
+    )
     faulty = X.copy()
     faulty[:, 0] = 20
     cam = pycolmap.Camera(model="SIMPLE_PINHOLE", width=100, height=100, params=[12, 34, 56])
@@ -130,8 +186,9 @@ def test_p3p_ransac_exact_points(lib):
             assert out is not None
             assert np.linalg.norm(out["cam_from_world"].matrix() - T.matrix()) < 1e-5
             P = out["cam_from_world"]
-            res = np.linalg.norm(np.asarray(cam.img_from_cam(np.array([P * p for p in X]))) - x,
-                                 axis=1)
+            res = np.linalg.norm(
+                np.asarray(cam.img_from_cam(np.array([P * p for p in X]))) - x, axis=1
+            )
             assert (res < 1e-3).all()
             bad = np.asarray(cam.img_from_cam(np.array([P * p for p in faulty])))
             assert (np.linalg.norm(bad - x, axis=1) > 0.1).all()

@@ -54,8 +54,13 @@ def norm_l2(a, b):
 
 
 def project(X, rvec, tvec, K, dist=None):
-    px, _ = cv2.projectPoints(np.asarray(X), np.asarray(rvec, np.float64),
-                              np.asarray(tvec, np.float64), np.asarray(K), dist)
+    px, _ = cv2.projectPoints(
+        np.asarray(X),
+        np.asarray(rvec, np.float64),
+        np.asarray(tvec, np.float64),
+        np.asarray(K),
+        dist,
+    )
     return px.reshape(-1, 2)
 
 
@@ -75,8 +80,9 @@ def generate_pose(points, rng, trials=10):
 
 
 def generate_3d_cloud(n, rng):
-    return np.column_stack([rng.uniform(-1, 1, n), rng.uniform(-1, 1, n),
-                            rng.uniform(5, 10, n)]).astype(np.float32)
+    return np.column_stack(
+        [rng.uniform(-1, 1, n), rng.uniform(-1, 1, n), rng.uniform(5, 10, n)]
+    ).astype(np.float32)
 
 
 def generate_planar_cloud(n, rng, tag):
@@ -196,8 +202,9 @@ def test_solvepnpransac_accuracy(lib, kind):
                     if not tag and rng.uniform(0, 1) > 0.95:
                         ip[i] = ip[rng.integers(0, n - 1)]
                         n_out += 1
-                good, r, t, inl = lib.solvePnPRansac(points, ip, K, d, None, None, False, n, 0.5,
-                                                     0.99, None, flag(lib, method))
+                good, r, t, inl = lib.solvePnPRansac(
+                    points, ip, K, d, None, None, False, n, 0.5, 0.99, None, flag(lib, method)
+                )
                 k = 0 if inl is None else len(inl)
                 if good and k + n_out >= n and norm_l2(r, rv) < 1e-2 and norm_l2(t, tv) < 1e-2:
                     ok += 1
@@ -206,14 +213,29 @@ def test_solvepnpransac_accuracy(lib, kind):
 
 # -- Calib3d_SolvePnP.input_type -----------------------------------------------------------------
 
-K_IT = np.array([[5.4794130238156129e02, 0.0, 2.9835545700043139e02],
-                 [0.0, 5.4817724002728005e02, 2.3062194051986233e02], [0.0, 0.0, 1.0]])
+K_IT = np.array(
+    [
+        [5.4794130238156129e02, 0.0, 2.9835545700043139e02],
+        [0.0, 5.4817724002728005e02, 2.3062194051986233e02],
+        [0.0, 0.0, 1.0],
+    ]
+)
 
 
 def test_solvepnp_input_type(lib):
     l_ = -0.1
-    cube = np.array([[-l_, -l_, -l_], [l_, -l_, -l_], [l_, l_, -l_], [-l_, l_, -l_],
-                     [-l_, -l_, l_], [l_, -l_, l_], [l_, l_, l_], [-l_, l_, l_]])
+    cube = np.array(
+        [
+            [-l_, -l_, -l_],
+            [l_, -l_, -l_],
+            [l_, l_, -l_],
+            [-l_, l_, -l_],
+            [-l_, -l_, l_],
+            [l_, -l_, l_],
+            [l_, l_, l_],
+            [-l_, l_, l_],
+        ]
+    )
     rv_true, tv_true = np.array([0.1, -0.25, 0.467]), np.array([-0.21, 0.12, 0.746])
     for method in methods_of(lib):
         f = flag(lib, method)
@@ -250,8 +272,12 @@ def test_solvepnp_input_type(lib):
         assert norm_inf(R1, R2) <= 1e-3 and norm_inf(t1, t2) <= 1e-3
         assert norm_inf(rv_true, R1) <= 1e-3 and norm_inf(tv_true, t2) <= 1e-3
         # solvePnPGeneric: the first solution, float64
-        for a3, a2, KK in ((p3f, p2f, K_IT.astype(np.float32)), (p3, p2, K_IT), (p3f, p2, K_IT),
-                           (p3, p2f, K_IT)):
+        for a3, a2, KK in (
+            (p3f, p2f, K_IT.astype(np.float32)),
+            (p3, p2, K_IT),
+            (p3f, p2, K_IT),
+            (p3, p2f, K_IT),
+        ):
             n, rvs, tvs, _ = lib.solvePnPGeneric(a3, a2, KK, None, flags=f)
             assert n > 0 and rvs[0].dtype == tvs[0].dtype == np.float64, method
             assert norm_inf(rv_true, rvs[0]) <= 1e-3 and norm_inf(tv_true, tvs[0]) <= 1e-3, method
@@ -259,19 +285,23 @@ def test_solvepnp_input_type(lib):
             for a3, a2, KK in ((p3f[:3], p2f[:3], K_IT.astype(np.float32)), (p3[:3], p2[:3], K_IT)):
                 n, rvs, tvs = lib.solveP3P(a3, a2, KK, None, f)
                 assert n > 0 and rvs[0].dtype == np.float64
-                assert any(norm_inf(rv_true, r_) <= 1e-3 and norm_inf(tv_true, t_) <= 1e-3
-                           for r_, t_ in zip(rvs, tvs))
+                assert any(
+                    norm_inf(rv_true, r_) <= 1e-3 and norm_inf(tv_true, t_) <= 1e-3
+                    for r_, t_ in zip(rvs, tvs)
+                )
 
 
 # -- Calib3d_SolvePnP.translation, Python test_SolvePnP / test_SolvePnPRansac ------------------
 
 
 def translation_scene():
-    p3d = np.array([[0, 0, 0], [0, 0, 10], [0, 10, 10], [10, 10, 10], [2, 5, 5], [-4, 8, 6]],
-                   np.float32)
+    p3d = np.array(
+        [[0, 0, 0], [0, 0, 10], [0, 10, 10], [10, 10, 10], [2, 5, 5], [-4, 8, 6]], np.float32
+    )
     K = np.eye(3, dtype=np.float32)
-    p2d, _ = cv2.projectPoints(p3d, np.zeros(3, np.float32), np.array([100, 100, 0], np.float32),
-                               K, None)
+    p2d, _ = cv2.projectPoints(
+        p3d, np.zeros(3, np.float32), np.array([100, 100, 0], np.float32), K, None
+    )
     return p3d, p2d, K
 
 
@@ -309,14 +339,20 @@ CASES_64 = (np.array([0.3, -0.2, 0.75]), np.array([0.15, -0.2, 1.5]))
 CASES_32 = (np.array([-0.75, 0.4, 0.34], np.float32), np.array([-0.15, 0.35, 1.58], np.float32))
 
 
-@pytest.mark.parametrize("pts,guesses", [
-    (P3, ((0.2, -0.1, 0.6), (0.05, -0.05, 1.0), (-0.5, 0.2, 0.2), (0.0, 0.2, 1.0))),
-    (P5, ((0.1, -0.1, 0.1), (0.0, -0.5, 1.0), (-0.1, 0.1, 0.1), (0.0, 0.0, 1.0))),
-], ids=["3pts", "5pts"])
+@pytest.mark.parametrize(
+    "pts,guesses",
+    [
+        (P3, ((0.2, -0.1, 0.6), (0.05, -0.05, 1.0), (-0.5, 0.2, 0.2), (0.0, 0.2, 1.0))),
+        (P5, ((0.1, -0.1, 0.1), (0.0, -0.5, 1.0), (-0.1, 0.1, 0.1), (0.0, 0.0, 1.0))),
+    ],
+    ids=["3pts", "5pts"],
+)
 def test_iterative_initial_guess(lib, pts, guesses):
     """With 3 points P3P has several exact poses: the guess decides (OpenCV refines it only)."""
-    for dt, (rv_gt, tv_gt), (rg, tg) in ((np.float64, CASES_64, guesses[:2]),
-                                         (np.float32, CASES_32, guesses[2:])):
+    for dt, (rv_gt, tv_gt), (rg, tg) in (
+        (np.float64, CASES_64, guesses[:2]),
+        (np.float32, CASES_32, guesses[2:]),
+    ):
         p3 = pts.astype(dt)
         K = K_G.astype(dt)
         p2 = project(p3, rv_gt, tv_gt, K).astype(dt)
@@ -327,13 +363,19 @@ def test_iterative_initial_guess(lib, pts, guesses):
 
 
 @pytest.mark.parametrize("refiner", ["solvePnPRefineLM", "solvePnPRefineVVS"])
-@pytest.mark.parametrize("pts,guesses", [
-    (P3, ((0.2, -0.1, 0.6), (0.05, -0.05, 1.0), (-0.5, 0.2, 0.2), (0.0, 0.2, 1.0))),
-    (P5, ((0.1, -0.1, 0.1), (0.0, -0.5, 1.0), (-0.1, 0.1, 0.1), (0.0, 0.0, 1.0))),
-], ids=["refine3pts", "refine"])
+@pytest.mark.parametrize(
+    "pts,guesses",
+    [
+        (P3, ((0.2, -0.1, 0.6), (0.05, -0.05, 1.0), (-0.5, 0.2, 0.2), (0.0, 0.2, 1.0))),
+        (P5, ((0.1, -0.1, 0.1), (0.0, -0.5, 1.0), (-0.1, 0.1, 0.1), (0.0, 0.0, 1.0))),
+    ],
+    ids=["refine3pts", "refine"],
+)
 def test_refine(lib, refiner, pts, guesses):
-    for dt, (rv_gt, tv_gt), (rg, tg) in ((np.float64, CASES_64, guesses[:2]),
-                                         (np.float32, CASES_32, guesses[2:])):
+    for dt, (rv_gt, tv_gt), (rg, tg) in (
+        (np.float64, CASES_64, guesses[:2]),
+        (np.float32, CASES_32, guesses[2:]),
+    ):
         p3 = pts.astype(dt)
         K = K_G.astype(dt)
         p2 = project(p3, rv_gt, tv_gt, K).astype(dt)
@@ -371,8 +413,9 @@ def test_refine_after_epnp(lib):
 @pytest.mark.parametrize("dt", [np.float64, np.float32])
 def test_generic(lib, dt):
     rng = np.random.default_rng(17)
-    p3_ = np.array([[-L, L, 0], [L, L, 0], [L, -L, 0], [-L, -L, 0], [-L, L, L / 2],
-                    [0, 0, -L / 2]]).astype(dt)
+    p3_ = np.array(
+        [[-L, L, 0], [L, L, 0], [L, -L, 0], [-L, -L, 0], [-L, L, L / 2], [0, 0, -L / 2]]
+    ).astype(dt)
     K = K_G.astype(dt)
     for _ in range(10):
         rv_gt, tv_gt = generate_pose(p3_, rng)
@@ -385,8 +428,9 @@ def test_generic(lib, dt):
             e = np.asarray(err).ravel()
             assert (np.diff(e) >= 0).all(), (method, e)
             th = 1e-2 if method == "P3P" else 1e-4
-            assert any(norm_l2(r, rv_gt) < th and norm_l2(t, tv_gt) < th
-                       for r, t in zip(rvs, tvs)), method
+            assert any(
+                norm_l2(r, rv_gt) < th and norm_l2(t, tv_gt) < th for r, t in zip(rvs, tvs)
+            ), method
 
 
 def test_generic_planar_returns_both_ippe_poses(lib):
@@ -415,10 +459,10 @@ def test_iterative_invalid_pose_returns_false(lib):
     if lib is cv2:
         pytest.xfail("OpenCV 5.1 lacks the fix of opencv#25094")
     K = np.array([[1000, 0, 500], [0, 1000, 500], [0, 0, 1]], np.float64)
-    obj = np.array([[0, 0, 0], [1, 0, 0], [0, 0, 1], [-1, 0, 0], [0, 0, -1], [0, 2, 0]],
-                   np.float32)
-    img = np.array([[500, 500], [600, 500], [500, 400], [400, 500], [500, 600], [500, 500]],
-                   np.float32)
+    obj = np.array([[0, 0, 0], [1, 0, 0], [0, 0, 1], [-1, 0, 0], [0, 0, -1], [0, 2, 0]], np.float32)
+    img = np.array(
+        [[500, 500], [600, 500], [500, 400], [400, 500], [500, 600], [500, 500]], np.float32
+    )
     ok, r, t = lib.solvePnP(obj, img, K, np.zeros((4, 1)), flags=lib.SOLVEPNP_ITERATIVE)
     err = np.abs(project(obj, r, t, K) - img).max()
     assert not ok or err < 1.0
@@ -440,8 +484,11 @@ def ransac_input_scene():
 def test_ransac_input_type(lib):
     p3, p2 = ransac_input_scene()
     outs = []
-    for a3, a2 in ((p3, p2), (p3.reshape(1, -1, 3), p2.reshape(1, -1, 2)),
-                   (p3.reshape(-1, 1, 3), p2.reshape(-1, 1, 2))):
+    for a3, a2 in (
+        (p3, p2),
+        (p3.reshape(1, -1, 3), p2.reshape(1, -1, 2)),
+        (p3.reshape(-1, 1, 3), p2.reshape(-1, 1, 2)),
+    ):
         ok, r, t, _ = lib.solvePnPRansac(a3, a2, K_IT, None)
         assert ok
         outs.append((r, t))
@@ -452,34 +499,67 @@ def test_ransac_input_type(lib):
 def test_ransac_double_support(lib):
     p3, p2 = ransac_input_scene()
     rv, tv = np.zeros((3, 1)), np.zeros((3, 1))
-    _, RF, tF, _ = lib.solvePnPRansac(p3, p2, K_IT, None, rv.copy(), tv.copy(), True, 100, 8.0,
-                                      0.999, None, lib.SOLVEPNP_P3P)
-    _, R, t, _ = lib.solvePnPRansac(p3.astype(float), p2.astype(float), K_IT, None, rv.copy(),
-                                    tv.copy(), True, 100, 8.0, 0.999, None, lib.SOLVEPNP_P3P)
+    _, RF, tF, _ = lib.solvePnPRansac(
+        p3, p2, K_IT, None, rv.copy(), tv.copy(), True, 100, 8.0, 0.999, None, lib.SOLVEPNP_P3P
+    )
+    _, R, t, _ = lib.solvePnPRansac(
+        p3.astype(float),
+        p2.astype(float),
+        K_IT,
+        None,
+        rv.copy(),
+        tv.copy(),
+        True,
+        100,
+        8.0,
+        0.999,
+        None,
+        lib.SOLVEPNP_P3P,
+    )
     assert norm_inf(R, RF) <= 1e-3 and norm_inf(t, tF) <= 1e-3
 
 
 def test_ransac_bad_input_points_19253(lib):
-    pts2d = np.array([[-5.38358629e-01, -5.09638414e-02], [-5.07192254e-01, -2.20743284e-01],
-                      [-5.43107152e-01, -4.90474701e-02], [-5.54325163e-01, -1.86715424e-01],
-                      [-5.59334219e-01, -4.01909500e-02], [-5.43504596e-01, -4.61776406e-02]],
-                     np.float32)
-    pts3d = np.array([[-3.01153604e-02, -1.55665115e-01, 4.50000018e-01],
-                      [4.27827090e-01, 4.28645730e-01, 1.08600008e00],
-                      [-3.14165242e-02, -1.52656138e-01, 4.50000018e-01],
-                      [-1.46217480e-01, 5.57961613e-02, 7.17000008e-01],
-                      [-4.89348806e-02, -1.38795510e-01, 4.47000027e-01],
-                      [-3.13065052e-02, -1.52636901e-01, 4.51000035e-01]], np.float32)
-    ok, _, _, inl = lib.solvePnPRansac(pts3d, pts2d, np.eye(3), None, None, None, False, 100,
-                                       4.0 / 460.0, 0.99)
+    pts2d = np.array(
+        [
+            [-5.38358629e-01, -5.09638414e-02],
+            [-5.07192254e-01, -2.20743284e-01],
+            [-5.43107152e-01, -4.90474701e-02],
+            [-5.54325163e-01, -1.86715424e-01],
+            [-5.59334219e-01, -4.01909500e-02],
+            [-5.43504596e-01, -4.61776406e-02],
+        ],
+        np.float32,
+    )
+    pts3d = np.array(
+        [
+            [-3.01153604e-02, -1.55665115e-01, 4.50000018e-01],
+            [4.27827090e-01, 4.28645730e-01, 1.08600008e00],
+            [-3.14165242e-02, -1.52656138e-01, 4.50000018e-01],
+            [-1.46217480e-01, 5.57961613e-02, 7.17000008e-01],
+            [-4.89348806e-02, -1.38795510e-01, 4.47000027e-01],
+            [-3.13065052e-02, -1.52636901e-01, 4.51000035e-01],
+        ],
+        np.float32,
+    )
+    ok, _, _, inl = lib.solvePnPRansac(
+        pts3d, pts2d, np.eye(3), None, None, None, False, 100, 4.0 / 460.0, 0.99
+    )
     assert ok and len(inl) == 5
 
 
 MP_R = np.array([0.9072420896651262, 0.09226497171882152, 0.8880772883671504])
 MP_T = np.array([7.376333362427632, 8.434449036856979, 13.79801619778456])
-MP_X = np.array([[12.00604, -2.8654366, 18.472504], [7.6863389, 4.9355154, 11.146358],
-                 [14.260933, 2.8320458, 12.582781], [3.4562225, 8.2668982, 11.300434],
-                 [15.316854, 3.7486348, 12.491116]], np.float32)
+MP_X = np.array(
+    [
+        [12.00604, -2.8654366, 18.472504],
+        [7.6863389, 4.9355154, 11.146358],
+        [14.260933, 2.8320458, 12.582781],
+        [3.4562225, 8.2668982, 11.300434],
+        [15.316854, 3.7486348, 12.491116],
+    ],
+    np.float32,
+)
 
 
 @pytest.mark.parametrize("n,method", [(5, "EPNP"), (4, "P3P")])
@@ -497,15 +577,26 @@ def test_ransac_input_shape(lib):
     """OpenCV 4's bound is 1e-6; the installed cv2 (5.1) ends 1.19e-6 from the true t (|t| =
     17.9) in every layout, so the control's bound is 2e-6; sospnp meets 1e-6."""
     tol = 2e-6 if lib is cv2 else 1e-6
-    X = np.array([[12.00604, -2.8654366, 18.472504], [7.6863389, 4.9355154, 11.146358],
-                  [14.260933, 2.8320458, 12.582781], [3.4562225, 8.2668982, 11.300434],
-                  [10.00604, 2.8654366, 15.472504], [-4.6863389, 5.9355154, 13.146358]],
-                 np.float32)
+    X = np.array(
+        [
+            [12.00604, -2.8654366, 18.472504],
+            [7.6863389, 4.9355154, 11.146358],
+            [14.260933, 2.8320458, 12.582781],
+            [3.4562225, 8.2668982, 11.300434],
+            [10.00604, 2.8654366, 15.472504],
+            [-4.6863389, 5.9355154, 13.146358],
+        ],
+        np.float32,
+    )
     d = np.zeros((1, 5))
     x = project(X, MP_R, MP_T, np.eye(3), d).astype(np.float32)
     xd = project(X.astype(float), MP_R, MP_T, np.eye(3), d)  # vector<Point2d>: not rounded
-    for a3, a2 in ((X, x), (X.reshape(1, 6, 3), x.reshape(1, 6, 2)),
-                   (X.reshape(6, 1, 3), x.reshape(6, 1, 2)), (X.astype(float), xd)):
+    for a3, a2 in (
+        (X, x),
+        (X.reshape(1, 6, 3), x.reshape(1, 6, 2)),
+        (X.reshape(6, 1, 3), x.reshape(6, 1, 2)),
+        (X.astype(float), xd),
+    ):
         _, r, t, _ = lib.solvePnPRansac(a3, a2, np.eye(3), d)
         assert norm_inf(MP_R, r) <= tol and norm_inf(MP_T, t) <= tol
 
@@ -521,9 +612,12 @@ def test_solvepnp_input_shape(lib):
         n = 4 if method in ("P3P", "AP3P", "IPPE", "IPPE_SQUARE") else 6
         X = obj[:n].astype(np.float32)
         x = project(X, rv_t, tv_t, np.eye(3), d).astype(np.float32)
-        for a3, a2 in ((X, x), (X.reshape(1, n, 3), x.reshape(1, n, 2)),
-                       (X.reshape(n, 1, 3), x.reshape(n, 1, 2)),
-                       (X.astype(float), x.astype(float))):
+        for a3, a2 in (
+            (X, x),
+            (X.reshape(1, n, 3), x.reshape(1, n, 2)),
+            (X.reshape(n, 1, 3), x.reshape(n, 1, 2)),
+            (X.astype(float), x.astype(float)),
+        ):
             _, r, t = lib.solvePnP(a3, a2, np.eye(3), d, flags=flag(lib, method))
             assert norm_inf(rv_t, r) <= 1e-3 and norm_inf(tv_t, t) <= 1e-3, method
 
@@ -548,12 +642,20 @@ def test_ransac_concurrency_deterministic(lib):
 
 
 def test_ap3p_ctheta1p_nan_23607(lib):
-    cam = np.array([[0.042784865945577621, 0.59844839572906494],
-                    [-0.028428621590137482, 0.60354739427566528],
-                    [0.0046037044376134872, 0.70674681663513184]])
-    model = np.array([[-0.043258000165224075, 0.020459245890378952, -0.0069921980611979961],
-                      [-0.045648999512195587, 0.0029820732306689024, 0.0079000638797879219],
-                      [-0.043276999145746231, -0.013622495345771313, 0.0080113131552934647]])
+    cam = np.array(
+        [
+            [0.042784865945577621, 0.59844839572906494],
+            [-0.028428621590137482, 0.60354739427566528],
+            [0.0046037044376134872, 0.70674681663513184],
+        ]
+    )
+    model = np.array(
+        [
+            [-0.043258000165224075, 0.020459245890378952, -0.0069921980611979961],
+            [-0.045648999512195587, 0.0029820732306689024, 0.0079000638797879219],
+            [-0.043276999145746231, -0.013622495345771313, 0.0080113131552934647],
+        ]
+    )
     n, rvs, tvs = lib.solveP3P(model, cam, np.eye(3), None, lib.SOLVEPNP_AP3P)
     assert n == len(rvs) == len(tvs) == 2
     for r, t in zip(rvs, tvs):

@@ -100,9 +100,11 @@ class Sospnp:
 
 
 LIBS = {"poselib": Poselib, "sospnp": Sospnp}
-MISSING = {m for m in ("FOV", "SIMPLE_RADIAL_FISHEYE", "RADIAL_FISHEYE", "THIN_PRISM_FISHEYE",
-                       "DIVISION")
-           if Poselib(next(t for t in EXAMPLES if t.split()[1] == m)).c.model_name() == "NULL"}
+MISSING = {
+    m
+    for m in ("FOV", "SIMPLE_RADIAL_FISHEYE", "RADIAL_FISHEYE", "THIN_PRISM_FISHEYE", "DIVISION")
+    if Poselib(next(t for t in EXAMPLES if t.split()[1] == m)).c.model_name() == "NULL"
+}
 
 
 @pytest.fixture(params=list(LIBS))

@@ -28,31 +28,144 @@ EXAMPLE_CAMERAS = [
     ("PINHOLE", 6214, 4138, [3425.62, 3426.29, 3118.41, 2069.07]),
     ("SIMPLE_PINHOLE", 6214, 4138, [3425.62, 3118.41, 2069.07]),
     ("RADIAL", 1936, 1296, [2425.85, 932.38, 629.325, -0.04012, 0.00123]),
-    ("OPENCV_FISHEYE", 4288, 2848, [1921.45, 1922.76, 2156.14, 1446.19, -0.0447036, -0.00511989,
-                                    -0.00034067, -6.773700000000001e-05]),
+    (
+        "OPENCV_FISHEYE",
+        4288,
+        2848,
+        [
+            1921.45,
+            1922.76,
+            2156.14,
+            1446.19,
+            -0.0447036,
+            -0.00511989,
+            -0.00034067,
+            -6.773700000000001e-05,
+        ],
+    ),
     ("OPENCV", 3200, 2400, [2575.94, 2608.29, 1599.26, 1257.13, 0.141865, -0.465301, 0, 0]),
-    ("OPENCV", 1024, 768, [868.993378, 866.063001, 525.942323, 420.042529, -0.399431, 0.188924,
-                           0.000153, 0.000571]),
-    ("FULL_OPENCV", 2048, 1536, [975.0780885651661, 975.0780885651661, 948.9138024627247,
-                                 713.4183625458141, -0.3108865430058566, 0.1015445969542265,
-                                 0.0012, 0.000013, -0.01305628265334396, 0.0014, 0.000012,
-                                 0.0000013]),
+    (
+        "OPENCV",
+        1024,
+        768,
+        [868.993378, 866.063001, 525.942323, 420.042529, -0.399431, 0.188924, 0.000153, 0.000571],
+    ),
+    (
+        "FULL_OPENCV",
+        2048,
+        1536,
+        [
+            975.0780885651661,
+            975.0780885651661,
+            948.9138024627247,
+            713.4183625458141,
+            -0.3108865430058566,
+            0.1015445969542265,
+            0.0012,
+            0.000013,
+            -0.01305628265334396,
+            0.0014,
+            0.000012,
+            0.0000013,
+        ],
+    ),
     ("SIMPLE_RADIAL_FISHEYE", 4288, 2848, [1921.45, 2156.14, 1446.19, -0.0447036]),
     ("RADIAL_FISHEYE", 4288, 2848, [1921.45, 2156.14, 1446.19, -0.0447036, -0.00511989]),
-    ("THIN_PRISM_FISHEYE", 6048, 4032, [3408.35, 3408.8, 3033.92, 2019.32, 0.21167, 0.20864,
-                                        0.00053, -0.00015, -0.16568, 0.4075, 0.00048, 0.00028]),
-    ("THIN_PRISM_FISHEYE", 752, 480, [713.177, 713.461, 357.084, 245.409, 0.507481, 0.391235,
-                                      -0.0020782, 0.00449456, -5.4533, 11.1658, -0.00513268,
-                                      0.00208362]),
-    ("THIN_PRISM_FISHEYE", 752, 480, [721.094, 721.073, 401.115, 259.583, 0.53325, -0.137724,
-                                      -0.00199129, -0.00380773, -2.43356, 5.10319, 0.00535658,
-                                      0.00141871]),
-    ("THIN_PRISM_FISHEYE", 752, 480, [540.715, 541.069, 369.138, 235.317, -0.0829528, -0.00550879,
-                                      0.000636439, 0.00273958, -0.0174673, 0.0109266, -0.0132617,
-                                      -0.00932591]),
-    ("THIN_PRISM_FISHEYE", 752, 480, [545.334, 545.679, 389.666, 223.311, -0.0811108, -0.00816016,
-                                      0.000636755, 0.0020227, -0.0137968, 0.00782607, -0.00357899,
-                                      -0.0043318]),
+    (
+        "THIN_PRISM_FISHEYE",
+        6048,
+        4032,
+        [
+            3408.35,
+            3408.8,
+            3033.92,
+            2019.32,
+            0.21167,
+            0.20864,
+            0.00053,
+            -0.00015,
+            -0.16568,
+            0.4075,
+            0.00048,
+            0.00028,
+        ],
+    ),
+    (
+        "THIN_PRISM_FISHEYE",
+        752,
+        480,
+        [
+            713.177,
+            713.461,
+            357.084,
+            245.409,
+            0.507481,
+            0.391235,
+            -0.0020782,
+            0.00449456,
+            -5.4533,
+            11.1658,
+            -0.00513268,
+            0.00208362,
+        ],
+    ),
+    (
+        "THIN_PRISM_FISHEYE",
+        752,
+        480,
+        [
+            721.094,
+            721.073,
+            401.115,
+            259.583,
+            0.53325,
+            -0.137724,
+            -0.00199129,
+            -0.00380773,
+            -2.43356,
+            5.10319,
+            0.00535658,
+            0.00141871,
+        ],
+    ),
+    (
+        "THIN_PRISM_FISHEYE",
+        752,
+        480,
+        [
+            540.715,
+            541.069,
+            369.138,
+            235.317,
+            -0.0829528,
+            -0.00550879,
+            0.000636439,
+            0.00273958,
+            -0.0174673,
+            0.0109266,
+            -0.0132617,
+            -0.00932591,
+        ],
+    ),
+    (
+        "THIN_PRISM_FISHEYE",
+        752,
+        480,
+        [
+            545.334,
+            545.679,
+            389.666,
+            223.311,
+            -0.0811108,
+            -0.00816016,
+            0.000636755,
+            0.0020227,
+            -0.0137968,
+            0.00782607,
+            -0.00357899,
+            -0.0043318,
+        ],
+    ),
 ]
 UNIT_PINHOLE = ("PINHOLE", 1, 1, [1.0, 1.0, 0.0, 0.0])
 # PoseLib's test options (step_tol 1e-12), with its C++ default loss, TRIVIAL (squares; its
@@ -148,7 +261,7 @@ def rig_scene(spec, ncam, n, noise, seed):
 
 def sq_cost(cam, X, x, R, t, w=None):
     r = cam.project(X @ R.T + t) - x
-    s = np.sum(r ** 2, 1)
+    s = np.sum(r**2, 1)
     return float(np.sum(s if w is None else w * s))
 
 
@@ -172,8 +285,7 @@ def scipy_minimum(cost_residuals, R0, t0):
     def fun(p):
         return cost_residuals(Rotation.from_rotvec(p[:3]).as_matrix() @ R0, t0 + p[3:])
 
-    sol = scipy_opt.least_squares(fun, np.zeros(6), method="lm", xtol=1e-15, ftol=1e-15,
-                                  gtol=1e-15)
+    sol = scipy_opt.least_squares(fun, np.zeros(6), method="lm", xtol=1e-15, ftol=1e-15, gtol=1e-15)
     return Rotation.from_rotvec(sol.x[:3]).as_matrix() @ R0, t0 + sol.x[3:]
 
 
@@ -189,7 +301,8 @@ def assert_same_minimum(R, t, Rc, tc, cost, cost_c, label):
 
 CENTRAL_CASES = [("refinement", UNIT_PINHOLE, 10, 2e-3)] + [
     (f"cameras_refinement[{i}:{spec[0]}]", spec, 64, 2e-4 * max(spec[1], spec[2]))
-    for i, spec in enumerate(EXAMPLE_CAMERAS)]
+    for i, spec in enumerate(EXAMPLE_CAMERAS)
+]
 
 
 @pytest.mark.parametrize("name, spec, n, noise", CENTRAL_CASES, ids=[c[0] for c in CENTRAL_CASES])
@@ -219,15 +332,23 @@ def test_absolute_pose_weighted_refinement():
         return ((cam.project(X @ R.T + t) - x) * np.sqrt(w)[:, None]).ravel()
 
     Rc, tc = scipy_minimum(residuals, R0, t0)
-    assert_same_minimum(res.R, res.t, Rc, tc, sq_cost(cam, X, x, res.R, res.t, w),
-                        sq_cost(cam, X, x, Rc, tc, w), "weighted")
+    assert_same_minimum(
+        res.R,
+        res.t,
+        Rc,
+        tc,
+        sq_cost(cam, X, x, res.R, res.t, w),
+        sq_cost(cam, X, x, Rc, tc, w),
+        "weighted",
+    )
 
 
 # ---- test_gen_absolute_pose_refinement, test_gen_absolute_pose_cameras_refinement -------------
 
 RIG_CASES = [("gen_refinement", UNIT_PINHOLE, 10, 2e-3)] + [
     (f"gen_cameras_refinement[{i}:{spec[0]}]", spec, 32, 2e-4 * max(spec[1], spec[2]))
-    for i, spec in enumerate(EXAMPLE_CAMERAS)]
+    for i, spec in enumerate(EXAMPLE_CAMERAS)
+]
 
 
 def rig_of(cam, ext):
@@ -239,8 +360,13 @@ def test_gen_absolute_pose_refinement(name, spec, n, noise):
     X, x, k, ext, cam, pl, R0, t0 = rig_scene(spec, 4, n, noise, seed=len(name) * 5 + n)
     if pl is not None:
         pose, info = poselib.refine_generalized_absolute_pose(
-            [x[k == c] for c in range(4)], [X[k == c] for c in range(4)], to_pl(R0, t0),
-            [to_pl(Rk, tk) for Rk, tk in ext], [pl] * 4, PL_OPTIONS)
+            [x[k == c] for c in range(4)],
+            [X[k == c] for c in range(4)],
+            to_pl(R0, t0),
+            [to_pl(Rk, tk) for Rk, tk in ext],
+            [pl] * 4,
+            PL_OPTIONS,
+        )
         Rc, tc = np.asarray(pose.R), np.asarray(pose.t)
     else:
         Rc, tc = scipy_minimum(lambda R, t: rig_residuals(cam, X, x, k, ext, R, t), R0, t0)
@@ -263,5 +389,12 @@ def test_gen_absolute_pose_weighted_refinement():
         return (rig_residuals(cam, X, x, k, ext, R, t).reshape(-1, 2) * np.sqrt(w)[:, None]).ravel()
 
     Rc, tc = scipy_minimum(residuals, R0, t0)
-    assert_same_minimum(res.R, res.t, Rc, tc, rig_sq_cost(cam, X, x, k, ext, res.R, res.t, w),
-                        rig_sq_cost(cam, X, x, k, ext, Rc, tc, w), "gen weighted")
+    assert_same_minimum(
+        res.R,
+        res.t,
+        Rc,
+        tc,
+        rig_sq_cost(cam, X, x, k, ext, res.R, res.t, w),
+        rig_sq_cost(cam, X, x, k, ext, Rc, tc, w),
+        "gen weighted",
+    )

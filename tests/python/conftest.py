@@ -29,6 +29,7 @@ def pytest_configure(config):
     limit = os.environ.get("SOSPNP_SIMD_LIMIT")
     if limit is not None:
         from sospnp import _core
+
         _core._set_simd_limit(int(limit))
 
 
@@ -91,7 +92,7 @@ def rng(request):
 
 SAN_ENV = {
     "ASAN_OPTIONS": "detect_leaks=1:abort_on_error=1:strict_string_checks=1:"
-                    "detect_stack_use_after_return=1",
+    "detect_stack_use_after_return=1",
     "UBSAN_OPTIONS": "halt_on_error=1:print_stacktrace=1",
 }
 
@@ -110,8 +111,10 @@ def cpp_tests_in_cmakelists() -> list[tuple[str, list[str]]]:
     import re
 
     text = (REPO_ROOT / "CMakeLists.txt").read_text()
-    return [(m.group(1), m.group(2).split())
-            for m in re.finditer(r"add_test\(NAME \w+ COMMAND (\w+)([^)]*)\)", text)]
+    return [
+        (m.group(1), m.group(2).split())
+        for m in re.finditer(r"add_test\(NAME \w+ COMMAND (\w+)([^)]*)\)", text)
+    ]
 
 
 def _sanitizers_link(tmp: Path) -> bool:
@@ -122,8 +125,11 @@ def _sanitizers_link(tmp: Path) -> bool:
     src.write_text("int main() { return 0; }\n")
     cxx = os.environ.get("CXX", "c++")
     try:
-        r = subprocess.run([cxx, "-fsanitize=address,undefined", str(src), "-o",
-                            str(tmp / "probe")], capture_output=True, text=True)
+        r = subprocess.run(
+            [cxx, "-fsanitize=address,undefined", str(src), "-o", str(tmp / "probe")],
+            capture_output=True,
+            text=True,
+        )
     except OSError:
         return False
     return r.returncode == 0
@@ -149,10 +155,12 @@ class CppBuild:
     def run(self, cmd, timeout=1800, **kw):
         import subprocess
 
-        res = subprocess.run([str(c) for c in cmd], capture_output=True, text=True,
-                             timeout=timeout, **kw)
-        assert res.returncode == 0, (f"{cmd} failed (rc={res.returncode}):\n"
-                                     f"{res.stdout[-4000:]}\n{res.stderr[-4000:]}")
+        res = subprocess.run(
+            [str(c) for c in cmd], capture_output=True, text=True, timeout=timeout, **kw
+        )
+        assert res.returncode == 0, (
+            f"{cmd} failed (rc={res.returncode}):\n{res.stdout[-4000:]}\n{res.stderr[-4000:]}"
+        )
         return res
 
 
@@ -164,7 +172,8 @@ def _remove_old_temp_cache() -> None:
     import tempfile
 
     old = Path(tempfile.gettempdir()) / (
-        "sospnp-sanitize-" + hashlib.sha1(str(REPO_ROOT).encode()).hexdigest()[:10])
+        "sospnp-sanitize-" + hashlib.sha1(str(REPO_ROOT).encode()).hexdigest()[:10]
+    )
     if (old / "CMakeCache.txt").is_file():
         shutil.rmtree(old, ignore_errors=True)
 
@@ -180,25 +189,37 @@ def cpp_build(tmp_path_factory) -> CppBuild:
     root = Path(os.environ.get("SOSPNP_TEST_BUILD_DIR", REPO_ROOT / "build" / "tests-cpp"))
     root.mkdir(parents=True, exist_ok=True)
     _remove_old_temp_cache()
-    sanitize = (os.environ.get("SOSPNP_SKIP_SANITIZERS") != "1"
-                and _sanitizers_link(tmp_path_factory.mktemp("probe")))
+    sanitize = os.environ.get("SOSPNP_SKIP_SANITIZERS") != "1" and _sanitizers_link(
+        tmp_path_factory.mktemp("probe")
+    )
     gen = ["-G", "Ninja"] if shutil.which("ninja") else []
     b = CppBuild(root, sanitize, gen, cmeel_eigen_prefix())
-    args = [*gen, f"-DSOSPNP_SOURCE_DIR={REPO_ROOT}", "-DSOSPNP_BUILD_TESTS=ON",
-            f"-DCMAKE_INSTALL_PREFIX={b.prefix}", f"-DPython_EXECUTABLE={sys.executable}"]
+    args = [
+        *gen,
+        f"-DSOSPNP_SOURCE_DIR={REPO_ROOT}",
+        "-DSOSPNP_BUILD_TESTS=ON",
+        f"-DCMAKE_INSTALL_PREFIX={b.prefix}",
+        f"-DPython_EXECUTABLE={sys.executable}",
+    ]
     if b.eigen:
         args.append(f"-DCMAKE_PREFIX_PATH={b.eigen}")
     if shutil.which("ccache") and os.environ.get("SOSPNP_TEST_CCACHE", "1") != "0":
         args.append("-DCMAKE_CXX_COMPILER_LAUNCHER=ccache")  # speeds a rebuild from scratch
     if sanitize:  # -O1 -g1: the sanitizers' usual setting, and a quicker compile than -O3
-        args += ["-DSOSPNP_SANITIZE=ON", "-DCMAKE_BUILD_TYPE=RelWithDebInfo",
-                 "-DCMAKE_CXX_FLAGS_RELWITHDEBINFO=-O1 -g1"]
+        args += [
+            "-DSOSPNP_SANITIZE=ON",
+            "-DCMAKE_BUILD_TYPE=RelWithDebInfo",
+            "-DCMAKE_CXX_FLAGS_RELWITHDEBINFO=-O1 -g1",
+        ]
     else:
         args += ["-DSOSPNP_SANITIZE=OFF", "-DCMAKE_BUILD_TYPE=Release"]
     stamp = root / "configure-args.json"
     with _build_lock(root / "build.lock"):  # pytest-xdist: one worker builds, the others wait
-        if not (stamp.exists() and json.loads(stamp.read_text()) == args
-                and (b.tree / "CMakeCache.txt").exists()):
+        if not (
+            stamp.exists()
+            and json.loads(stamp.read_text()) == args
+            and (b.tree / "CMakeCache.txt").exists()
+        ):
             shutil.rmtree(b.tree, ignore_errors=True)  # other settings: configure afresh
             b.run(["cmake", "-S", REPO_ROOT / "examples" / "cpp", "-B", b.tree, *args])
             stamp.write_text(json.dumps(args))

@@ -81,7 +81,8 @@ def check_result(res, inst, bearings=None, weights=None):
         f"solutions[1:] not sorted by cost: {costs}"
     )
     assert np.array_equal(sols[0].R, res.R) and sols[0].cost == res.cost, (
-        "solutions[0] is not the pose returned")
+        "solutions[0] is not the pose returned"
+    )
     costs = sorted(s.cost for s in sols)
     for k, s in enumerate(sols):
         check_pose_fields(s, f"solutions[{k}]")
@@ -94,8 +95,7 @@ def check_result(res, inst, bearings=None, weights=None):
     # (in_front: the pose is proven among the poses all in front; the global one is behind)
     in_front = getattr(res, "certificate", "none") == "in_front"
     behind = res.status in ("behind_camera", "depth_near_zero")
-    assert behind or in_front or res.cost <= costs[0] + tol_cost(
-        costs[0], scale), (
+    assert behind or in_front or res.cost <= costs[0] + tol_cost(costs[0], scale), (
         "returned pose is costlier than the best listed solution"
     )
     return P, scale
@@ -114,7 +114,8 @@ def depth_forms(X, U):
         def d(q, lin=lin):
             return lin @ O.quat_to_rotmat_homog(q).reshape(9)
 
-        M = np.array([[0.25 * (d(E[a] + E[b]) - d(E[a] - E[b])) for b in range(4)]
-                      for a in range(4)])
+        M = np.array(
+            [[0.25 * (d(E[a] + E[b]) - d(E[a] - E[b])) for b in range(4)] for a in range(4)]
+        )
         out.append(M / np.abs(np.linalg.eigvalsh(M)).max())
     return out

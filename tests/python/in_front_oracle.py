@@ -121,8 +121,13 @@ def constrained_min(X, U, C=None, poses=(), n_random=20, seed=0, maxiter=300):
     for R0, t0 in starts:
         x0 = np.concatenate([O.rotmat_to_quat(R0), t0])
         try:
-            r = minimize(fun, x0, method="SLSQP", constraints=[{"type": "ineq", "fun": cons}],
-                         options=dict(maxiter=maxiter, ftol=1e-14))
+            r = minimize(
+                fun,
+                x0,
+                method="SLSQP",
+                constraints=[{"type": "ineq", "fun": cons}],
+                options=dict(maxiter=maxiter, ftol=1e-14),
+            )
             xs = r.x
         except (ValueError, np.linalg.LinAlgError):
             continue
@@ -171,8 +176,13 @@ def random_rig(seed, reflect=0.25):
     rng = np.random.default_rng([777, seed])
     k = int(rng.integers(2, 5))
     n = int(rng.integers(max(3, k), 11))
-    centres = np.column_stack([0.5 * np.cos(np.arange(k) * 2 * np.pi / k),
-                               0.5 * np.sin(np.arange(k) * 2 * np.pi / k), np.zeros(k)])
+    centres = np.column_stack(
+        [
+            0.5 * np.cos(np.arange(k) * 2 * np.pi / k),
+            0.5 * np.sin(np.arange(k) * 2 * np.pi / k),
+            np.zeros(k),
+        ]
+    )
     yaw = rng.uniform(-0.6, 0.6, k)
     cam = rng.integers(0, k, n)
     cam[:k] = np.arange(k) if n >= k else cam[:k]

@@ -16,8 +16,16 @@ ABS_TOL = 1e-9  # SolveOptions::certify_abs_tolerance (default)
 REL_TOL = 1e-6  # SolveOptions::certify_rel_tolerance (default)
 
 KNOWN_STATUSES = {
-    "certified", "not_certified", "degenerate", "max_iterations", "numerical_error",
-    "invalid_input", "multiple_minima", "behind_camera", "best_found", "upper_bound",
+    "certified",
+    "not_certified",
+    "degenerate",
+    "max_iterations",
+    "numerical_error",
+    "invalid_input",
+    "multiple_minima",
+    "behind_camera",
+    "best_found",
+    "upper_bound",
     "depth_near_zero",
 }
 # statuses that claim the lower bound closes the gap
@@ -74,8 +82,11 @@ def check_consistent(res, n_points=None):
     if st in ("not_certified", "best_found", "max_iterations", "numerical_error", "upper_bound"):
         assert not closes, f"status {st} but the gap {res.gap} closes (should be certified)"
     if math.isfinite(res.gap):
-        expect = (res.gap / max(res.cost, 1e-12 * res.cost_scale, 2.2250738585072014e-308)
-                  if res.cost_scale > 0 else None)
+        expect = (
+            res.gap / max(res.cost, 1e-12 * res.cost_scale, 2.2250738585072014e-308)
+            if res.cost_scale > 0
+            else None
+        )
         if expect is not None and math.isfinite(expect):
             assert abs(res.rel_gap - expect) <= 1e-12 * abs(expect) + 1e-300
     assert res.iterations >= 0 and res.slice_iterations >= 0
@@ -87,9 +98,11 @@ def check_consistent(res, n_points=None):
         assert 0 <= s.n_positive_depth <= res.n_points
     lowest = min(s.cost for s in sols)
     # in_front (issue 14): proven among the poses all in front; the global minimum is behind
-    assert (st in ("behind_camera", "depth_near_zero")
-            or getattr(res, "certificate", "none") == "in_front"
-            or res.cost <= lowest + tolerance(res, lowest))
+    assert (
+        st in ("behind_camera", "depth_near_zero")
+        or getattr(res, "certificate", "none") == "in_front"
+        or res.cost <= lowest + tolerance(res, lowest)
+    )
     if st in ("behind_camera", "depth_near_zero"):
         assert not res.certified and res.certificate == "none"
     return st
@@ -97,8 +110,9 @@ def check_consistent(res, n_points=None):
 
 def rotation_angle(Ra, Rb) -> float:
     """The angle of Ra^T Rb (rad), accurate near 0: 2 asin(|Ra - Rb|_F / (2 sqrt 2))."""
-    return 2.0 * math.asin(min(1.0, float(np.linalg.norm(np.asarray(Ra) - np.asarray(Rb)))
-                               / (2.0 * math.sqrt(2.0))))
+    return 2.0 * math.asin(
+        min(1.0, float(np.linalg.norm(np.asarray(Ra) - np.asarray(Rb))) / (2.0 * math.sqrt(2.0)))
+    )
 
 
 def check_solutions(res) -> None:
@@ -108,16 +122,22 @@ def check_solutions(res) -> None:
     sols = list(res.solutions)
     assert len(sols) >= 1, "no solutions"
     s0 = sols[0]
-    assert (np.array_equal(s0.R, res.R) and np.array_equal(s0.t, res.t) and s0.cost == res.cost
-            and s0.n_positive_depth == res.n_positive_depth), "solutions[0] is not the pose"
+    assert (
+        np.array_equal(s0.R, res.R)
+        and np.array_equal(s0.t, res.t)
+        and s0.cost == res.cost
+        and s0.n_positive_depth == res.n_positive_depth
+    ), "solutions[0] is not the pose"
     rest = [s.cost for s in sols[1:]]
     assert rest == sorted(rest), f"solutions[1:] not sorted by cost: {rest}"
     for a in range(len(sols)):
         for b in range(a):
             sa, sb = sols[a], sols[b]
-            same = (rotation_angle(sa.R, sb.R) < 1e-9
-                    and abs(sa.cost - sb.cost) <= 1e-12 * max(sa.cost, sb.cost, res.cost_scale)
-                    and sa.n_positive_depth == sb.n_positive_depth)
+            same = (
+                rotation_angle(sa.R, sb.R) < 1e-9
+                and abs(sa.cost - sb.cost) <= 1e-12 * max(sa.cost, sb.cost, res.cost_scale)
+                and sa.n_positive_depth == sb.n_positive_depth
+            )
             assert not same, f"solutions[{b}] and solutions[{a}] are the same minimum"
 
 

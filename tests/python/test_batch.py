@@ -10,9 +10,12 @@ import sospnp
 
 def _problems(seed, m, kinds=("ordinary", "planar", "quasi_singular")):
     rng = np.random.default_rng(seed)
-    insts = [O.make_instance(rng, kinds[i % len(kinds)], int(rng.integers(4, 40)),
-                             float(rng.uniform(0, 3)))
-             for i in range(m)]
+    insts = [
+        O.make_instance(
+            rng, kinds[i % len(kinds)], int(rng.integers(4, 40)), float(rng.uniform(0, 3))
+        )
+        for i in range(m)
+    ]
     X = np.concatenate([d["points3d"] for d in insts])
     x = np.concatenate([d["points2d"] for d in insts])
     U = np.concatenate([d["bearings"] for d in insts])
@@ -31,7 +34,8 @@ def test_batch_equals_single_calls_and_oracle():
         assert res.cost[i] == single.cost and res.certified[i] == single.certified
         ref = O.global_min_oracle(d["points3d"], d["bearings"])
         assert res.cost[i] <= ref["cost"] * (1 + 1e-9) + 1e-12 * np.trace(
-            O.cost_matrix(d["points3d"], d["bearings"])[0])
+            O.cost_matrix(d["points3d"], d["bearings"])[0]
+        )
     assert res.certified.all()
 
 
@@ -79,14 +83,17 @@ def test_empty_batch():
     assert len(res) == 0
 
 
-@pytest.mark.parametrize("kwargs,exc,word", [
-    (dict(offsets=[1, 4]), ValueError, "offsets"),
-    (dict(offsets=[0, 3, 2, 4]), ValueError, "offsets"),
-    (dict(offsets=[0, 3]), ValueError, "offsets"),
-    (dict(offsets=[0.0, 4.0]), TypeError, "offsets"),
-    (dict(offsets=[0, 4], num_threads=-1), ValueError, "num_threads"),
-    (dict(offsets=[0, 4], method="nope"), ValueError, "method"),
-])
+@pytest.mark.parametrize(
+    "kwargs,exc,word",
+    [
+        (dict(offsets=[1, 4]), ValueError, "offsets"),
+        (dict(offsets=[0, 3, 2, 4]), ValueError, "offsets"),
+        (dict(offsets=[0, 3]), ValueError, "offsets"),
+        (dict(offsets=[0.0, 4.0]), TypeError, "offsets"),
+        (dict(offsets=[0, 4], num_threads=-1), ValueError, "num_threads"),
+        (dict(offsets=[0, 4], method="nope"), ValueError, "method"),
+    ],
+)
 def test_bad_batch_input(kwargs, exc, word):
     X = np.random.default_rng(0).normal(size=(4, 3))
     with pytest.raises(exc, match=word):
@@ -103,8 +110,8 @@ def test_repr_is_shapes_and_a_status_summary():
     """repr(BatchResult) printed every array (20,015 characters for 50 problems)."""
     insts, X, x, U, off = _problems(3, 50)
     X, U = X.copy(), U.copy()
-    X[off[3]:off[4]] = X[off[3]]  # all points and bearings of problem 3 alike
-    U[off[3]:off[4]] = U[off[3]]  # problem 3: one point repeated, degenerate
+    X[off[3] : off[4]] = X[off[3]]  # all points and bearings of problem 3 alike
+    U[off[3] : off[4]] = U[off[3]]  # problem 3: one point repeated, degenerate
     res = sospnp.solve_pnp_batch(X, offsets=off, bearings=U)
     text = repr(res)
     assert len(text) < 400, len(text)
@@ -113,5 +120,6 @@ def test_repr_is_shapes_and_a_status_summary():
     for name, k in counts.items():
         assert f"{name} {k}" in text
     assert text.startswith("BatchResult(50 problems") and "R (50, 3, 3)" in text
-    assert repr(sospnp.solve_pnp_batch(np.zeros((0, 3)), offsets=[0], bearings=np.zeros((0, 3)))
-                ).startswith("BatchResult(0 problems;")
+    assert repr(
+        sospnp.solve_pnp_batch(np.zeros((0, 3)), offsets=[0], bearings=np.zeros((0, 3)))
+    ).startswith("BatchResult(0 problems;")

@@ -17,15 +17,30 @@ OPENCV_DISTS = {
     5: [-0.28, 0.09, 1.2e-3, -8e-4, -0.012],
     8: [-0.25, 0.08, 6e-4, 1.1e-3, -0.01, 0.05, 0.01, 0.002],
     12: [-0.25, 0.08, 6e-4, 1.1e-3, -0.01, 0.05, 0.01, 0.002, 1.5e-3, -4e-4, -1.1e-3, 3e-4],
-    14: [-0.25, 0.08, 6e-4, 1.1e-3, -0.01, 0.05, 0.01, 0.002, 1.5e-3, -4e-4, -1.1e-3, 3e-4,
-         0.012, -0.008],
+    14: [
+        -0.25,
+        0.08,
+        6e-4,
+        1.1e-3,
+        -0.01,
+        0.05,
+        0.01,
+        0.002,
+        1.5e-3,
+        -4e-4,
+        -1.1e-3,
+        3e-4,
+        0.012,
+        -0.008,
+    ],
 }
 FISHEYE_DIST = [0.06, -0.015, 0.004, -0.0008]
 
 
 def image_grid(step=20):
-    u, v = np.meshgrid(np.arange(0, W + 1, step, dtype=float),
-                       np.arange(0, H + 1, step, dtype=float))
+    u, v = np.meshgrid(
+        np.arange(0, W + 1, step, dtype=float), np.arange(0, H + 1, step, dtype=float)
+    )
     return np.column_stack([u.ravel(), v.ravel()])
 
 
@@ -76,8 +91,9 @@ def test_fisheye_undistort_matches_cv2_whole_image():
     assert np.abs(back.reshape(-1, 2) - px[front]).max() < 1e-9
 
 
-@pytest.mark.parametrize("model", ["pinhole", "opencv4", "opencv5", "opencv8", "opencv12",
-                                   "opencv14", "fisheye"])
+@pytest.mark.parametrize(
+    "model", ["pinhole", "opencv4", "opencv5", "opencv8", "opencv12", "opencv14", "fisheye"]
+)
 def test_project_matches_cv2_and_round_trips(model, rng):
     if model == "fisheye":
         cam = sospnp.Camera("fisheye", fx=FX, fy=FY, cx=CX, cy=CY, skew=0.0, dist=FISHEYE_DIST)
@@ -85,15 +101,17 @@ def test_project_matches_cv2_and_round_trips(model, rng):
         cam = sospnp.Camera("pinhole", fx=FX, fy=FY, cx=CX, cy=CY)
     else:
         cam = sospnp.Camera("opencv", fx=FX, fy=FY, cx=CX, cy=CY, dist=OPENCV_DISTS[int(model[6:])])
-    P = (rng.uniform([-0.6, -0.45, 1.0], [0.6, 0.45, 1.0], size=(500, 3))
-         * rng.uniform(1, 20, (500, 1)))
+    P = rng.uniform([-0.6, -0.45, 1.0], [0.6, 0.45, 1.0], size=(500, 3)) * rng.uniform(
+        1, 20, (500, 1)
+    )
     px = cam.project(P)
     if model.startswith("opencv") or model == "pinhole":
         K, dist = cam.K, (cam.dist if model != "pinhole" else np.zeros(4))
         ref, _ = cv2.projectPoints(P, np.zeros(3), np.zeros(3), K, dist)
     else:
-        ref, _ = cv2.fisheye.projectPoints(P.reshape(-1, 1, 3), np.zeros(3), np.zeros(3), cam.K,
-                                           np.array(FISHEYE_DIST))
+        ref, _ = cv2.fisheye.projectPoints(
+            P.reshape(-1, 1, 3), np.zeros(3), np.zeros(3), cam.K, np.array(FISHEYE_DIST)
+        )
     assert np.abs(px - ref.reshape(-1, 2)).max() < 1e-9
     # project o unproject and unproject o project
     U = cam.pixels_to_bearings(px)
@@ -132,18 +150,22 @@ def test_bearing_camera_and_from_K():
     assert c2.model == "opencv" and c2.dist.tolist() == [0.1, 0, 0, 0]
     px = np.array([[100.0, 50.0], [320, 240]])
     ref = np.column_stack([px, np.ones(2)]) @ np.linalg.inv(K).T
-    assert np.allclose(c.pixels_to_bearings(px), ref / np.linalg.norm(ref, axis=1, keepdims=True),
-                       atol=1e-15)
+    assert np.allclose(
+        c.pixels_to_bearings(px), ref / np.linalg.norm(ref, axis=1, keepdims=True), atol=1e-15
+    )
 
 
-@pytest.mark.parametrize("kwargs, msg", [
-    (dict(model="kannala"), "model"),
-    (dict(model="opencv", fx=1, fy=1, dist=[0.1, 0.2, 0.3]), "4, 5, 8, 12 or 14"),
-    (dict(model="fisheye", fx=1, fy=1, dist=[0.1]), "k1..k4"),
-    (dict(model="pinhole", fx=1, fy=1, dist=[0.1, 0, 0, 0]), "pinhole"),
-    (dict(model="pinhole", fx=0, fy=1), "non-zero"),
-    (dict(model="pinhole", fx=np.nan, fy=1), "finite"),
-])
+@pytest.mark.parametrize(
+    "kwargs, msg",
+    [
+        (dict(model="kannala"), "model"),
+        (dict(model="opencv", fx=1, fy=1, dist=[0.1, 0.2, 0.3]), "4, 5, 8, 12 or 14"),
+        (dict(model="fisheye", fx=1, fy=1, dist=[0.1]), "k1..k4"),
+        (dict(model="pinhole", fx=1, fy=1, dist=[0.1, 0, 0, 0]), "pinhole"),
+        (dict(model="pinhole", fx=0, fy=1), "non-zero"),
+        (dict(model="pinhole", fx=np.nan, fy=1), "finite"),
+    ],
+)
 def test_invalid_cameras(kwargs, msg):
     model = kwargs.pop("model")
     with pytest.raises(ValueError, match=msg):
@@ -184,7 +206,7 @@ def test_opencv_undistort_random_pixels_many_points(nd, rng):
     ref = cv2.undistortPoints(px.reshape(-1, 1, 2), cam.K, dist, criteria=tight()).reshape(-1, 2)
     assert np.abs(normalised(U) - ref).max() < 1e-9
     # each point alone (no block neighbours) gives the same bearing
-    one = np.array([cam.pixels_to_bearings(px[i:i + 1])[0] for i in range(0, 1013, 97)])
+    one = np.array([cam.pixels_to_bearings(px[i : i + 1])[0] for i in range(0, 1013, 97)])
     assert np.abs(one - U[::97]).max() < 1e-15
 
 
@@ -196,8 +218,9 @@ def test_fisheye_undistort_random_pixels_against_cv2(rng):
     U = cam.pixels_to_bearings(px)
     assert (U[:, 2] > 0).all()
     assert np.abs(np.linalg.norm(U, axis=1) - 1).max() < 1e-15
-    ref = cv2.fisheye.undistortPoints(px.reshape(-1, 1, 2), K, D,
-                                      criteria=tight_fisheye()).reshape(-1, 2)
+    ref = cv2.fisheye.undistortPoints(px.reshape(-1, 1, 2), K, D, criteria=tight_fisheye()).reshape(
+        -1, 2
+    )
     assert np.abs(normalised(U) - ref).max() < 1e-9
 
 
@@ -211,15 +234,14 @@ def test_undistort_gives_nan_beyond_the_fold():
     U = cam.pixels_to_bearings(inside)
     assert np.isfinite(U).all()
     assert np.abs(cam.project(U) - inside).max() < 1e-9
-    assert (normalised(U)[:, 0].max() < r_fold)
+    assert normalised(U)[:, 0].max() < r_fold
     outside = np.array([[500 * 1.05 * rd_max, 0.0], [300.0, 300.0]])
     assert np.isnan(cam.pixels_to_bearings(outside)).all()
 
 
 def test_rational_pole_and_fisheye_beyond_pi_give_nan():
     # radial = 1 / (1 - r2): a pole at r = 1; the inverse comes from r < 1 (den > 0)
-    cam = sospnp.Camera("opencv", fx=100, fy=100, cx=0, cy=0,
-                        dist=[0, 0, 0, 0, 0, -1.0, 0, 0])
+    cam = sospnp.Camera("opencv", fx=100, fy=100, cx=0, cy=0, dist=[0, 0, 0, 0, 0, -1.0, 0, 0])
     px = np.array([[50.0, 0.0], [0.0, 80.0]])
     U = cam.pixels_to_bearings(px)
     assert np.isfinite(U).all()
@@ -233,8 +255,14 @@ def test_rational_pole_and_fisheye_beyond_pi_give_nan():
 
 
 def test_thin_prism_fisheye_round_trip(rng):
-    cam = sospnp.Camera("thin_prism_fisheye", fx=300, fy=302, cx=320, cy=240,
-                        dist=[0.05, -0.012, 6e-4, -4e-4, 0.003, -6e-4, 5e-4, -3e-4])
+    cam = sospnp.Camera(
+        "thin_prism_fisheye",
+        fx=300,
+        fy=302,
+        cx=320,
+        cy=240,
+        dist=[0.05, -0.012, 6e-4, -4e-4, 0.003, -6e-4, 5e-4, -3e-4],
+    )
     th = rng.uniform(0, np.radians(100), 500)
     ph = rng.uniform(0, 2 * np.pi, 500)
     U = np.column_stack([np.sin(th) * np.cos(ph), np.sin(th) * np.sin(ph), np.cos(th)])
@@ -252,7 +280,6 @@ def test_tilt_is_cv2s_and_validated(rng):
     assert np.abs(cam.project(P) - ref.reshape(-1, 2)).max() < 1e-9
 
 
-
 # -- the fixed-step vectorised inversion: round trips over and beyond the image, folds --------
 
 ALL_MODELS = {
@@ -260,8 +287,11 @@ ALL_MODELS = {
     "opencv k1 k2": ("opencv", 900.0, [-0.12, 0.03, 0, 0]),
     **{f"opencv {nd}": ("opencv", 900.0, OPENCV_DISTS[nd]) for nd in OPENCV_DISTS},
     "fisheye": ("fisheye", 420.0, FISHEYE_DIST),
-    "thin_prism_fisheye": ("thin_prism_fisheye", 420.0,
-                           [0.05, -0.012, 6e-4, -4e-4, 0.003, -6e-4, 5e-4, -3e-4]),
+    "thin_prism_fisheye": (
+        "thin_prism_fisheye",
+        420.0,
+        [0.05, -0.012, 6e-4, -4e-4, 0.003, -6e-4, 5e-4, -3e-4],
+    ),
 }
 
 
@@ -285,8 +315,9 @@ def test_round_trip_over_and_beyond_the_image(name):
     assert err < 3e-12, f"round trip {err:.2e} px"
     if model == "opencv" and name != "opencv k1":  # cv2's fixed point stalls near a fold
         sel = ok & inside
-        ref = cv2.undistortPoints(px[sel].reshape(-1, 1, 2), cam.K, np.array(dist),
-                                  criteria=tight()).reshape(-1, 2)
+        ref = cv2.undistortPoints(
+            px[sel].reshape(-1, 1, 2), cam.K, np.array(dist), criteria=tight()
+        ).reshape(-1, 2)
         assert np.abs(normalised(U[sel]) - ref).max() < 1e-9
 
 
@@ -323,8 +354,12 @@ def test_pixels_as_they_are_and_converted_agree(nd, rng):
     fast = cam.pixels_to_bearings(px)
     assert fast.shape == (301, 3) and fast.dtype == np.float64 and fast.flags.c_contiguous
     assert np.isfinite(fast).all()
-    for other in (np.asfortranarray(px), px.tolist(), np.ascontiguousarray(px.T).T,
-                  np.repeat(px, 2, axis=0)[::2]):
+    for other in (
+        np.asfortranarray(px),
+        px.tolist(),
+        np.ascontiguousarray(px.T).T,
+        np.repeat(px, 2, axis=0)[::2],
+    ):
         assert np.array_equal(cam.pixels_to_bearings(other), fast)
     one = cam.pixels_to_bearings(px[7])
     assert one.shape == (1, 3) and np.array_equal(one[0], fast[7])

@@ -24,6 +24,7 @@ import pytest
 def _lowest(res):  # solutions[0] is the pose returned; the lowest minimum by cost
     return min(res.solutions, key=lambda s: s.cost)
 
+
 sospnp = pytest.importorskip("sospnp")
 
 DATA = Path(__file__).resolve().parent / "data"
@@ -55,16 +56,18 @@ def _fixtures():
 FIXTURES = _fixtures()
 
 
-@pytest.mark.parametrize("d", [d for d in FIXTURES if d["front"]],
-                         ids=lambda d: f"seed{d['seed']}-n{d['n']}")
+@pytest.mark.parametrize(
+    "d", [d for d in FIXTURES if d["front"]], ids=lambda d: f"seed{d['seed']}-n{d['n']}"
+)
 def test_nontight_fixture_certified_by_wedges(d):
     """Algorithm 1 is not tight here (test_nontight_fixtures.py); auto proves the minimum."""
     X, U, tm = d["points3d"], d["bearings"], d["true_min"]
     P, _ = O.cost_matrix(X, U)
     scale = O.cost_scale(P)
     res = sospnp.solve_pnp(X, bearings=U)
-    where = (f"seed {d['seed']}: {res.status} {res.certificate} cost {res.cost!r} "
-             f"lb {res.lower_bound!r}")
+    where = (
+        f"seed {d['seed']}: {res.status} {res.certificate} cost {res.cost!r} lb {res.lower_bound!r}"
+    )
     assert res.status == "certified" and res.certified, where
     assert res.certificate == "wedges", where
     assert abs(res.cost - tm) <= REL * tm, where  # the heavy many-start minimum
@@ -77,10 +80,9 @@ def test_nontight_fixture_certified_by_wedges(d):
     assert not rel.certified and rel.certificate == "none" and rel.n_sdps == 1
 
 
-
-
-@pytest.mark.parametrize("d", [d for d in FIXTURES if not d["front"]],
-                         ids=lambda d: f"seed{d['seed']}-n{d['n']}")
+@pytest.mark.parametrize(
+    "d", [d for d in FIXTURES if not d["front"]], ids=lambda d: f"seed{d['seed']}-n{d['n']}"
+)
 def test_nontight_fixture_behind_proven(d):
     """The fixtures whose global minimum has most points behind the camera (outlier-like data,
     Algorithm 1 not tight). Where auto certifies ``in_front``, the claim holds against the
@@ -93,8 +95,10 @@ def test_nontight_fixture_behind_proven(d):
     scale = O.cost_scale(P)
     res = sospnp.solve_pnp(X, bearings=U)
     v, _, _, dm = F.constrained_min(X, U, poses=[(res.R, res.t)], n_random=20, seed=d["seed"])
-    where = (f"seed {d['seed']}: {res.status} {res.certificate} cost {res.cost!r} "
-             f"lb {res.lower_bound!r} (q, t) oracle {v!r} (least depth / rms {dm:.3g})")
+    where = (
+        f"seed {d['seed']}: {res.status} {res.certificate} cost {res.cost!r} "
+        f"lb {res.lower_bound!r} (q, t) oracle {v!r} (least depth / rms {dm:.3g})"
+    )
     assert res.n_sdps <= 1 + 7 + 64 + 64, where
     assert res.certificate != "no_pose_in_front", where
     if res.certificate == "in_front":
@@ -116,8 +120,11 @@ def test_nontight_fixture_behind_proven(d):
 def test_nontight_behind_fixtures_certificates():
     """No emptiness certificate remains (it could never hold for bearings in a half space);
     the behind fixtures carry ``in_front`` or nothing."""
-    kinds = {sospnp.solve_pnp(f["points3d"], bearings=f["bearings"]).certificate
-             for f in FIXTURES if not f["front"]}
+    kinds = {
+        sospnp.solve_pnp(f["points3d"], bearings=f["bearings"]).certificate
+        for f in FIXTURES
+        if not f["front"]
+    }
     assert kinds <= {"in_front", "none"}, kinds
 
 
@@ -196,8 +203,10 @@ def _distant_scene():
     from importlib import resources
 
     data = resources.files("sospnp") / "data"
-    with resources.as_file(data / "sqpnp_32D.txt") as f, \
-            resources.as_file(data / "sqpnp_K.txt") as k:
+    with (
+        resources.as_file(data / "sqpnp_32D.txt") as f,
+        resources.as_file(data / "sqpnp_K.txt") as k,
+    ):
         a = np.loadtxt(f)
         K = np.loadtxt(k).reshape(3, 3)
     return a[:, :3], a[:, 3:5], K

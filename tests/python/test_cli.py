@@ -48,8 +48,9 @@ def test_demo_real_data_agrees_with_cv2_ransac():
     data = resources.files("sospnp") / "data"
     d = np.loadtxt(data / "sqpnp_32D.txt")
     K = np.loadtxt(data / "sqpnp_K.txt")
-    ok, rvec, tvec, inl = cv2.solvePnPRansac(d[:, :3], d[:, 3:], K, None, iterationsCount=10000,
-                                             reprojectionError=4.0, confidence=0.9999)
+    ok, rvec, tvec, inl = cv2.solvePnPRansac(
+        d[:, :3], d[:, 3:], K, None, iterationsCount=10000, reprojectionError=4.0, confidence=0.9999
+    )
     assert ok
     ours = set(real["inliers"])
     theirs = set(inl.ravel().tolist())
@@ -74,8 +75,17 @@ def test_solve_fisheye_camera_option(tmp_path):
     np.savetxt(f, np.c_[X, px], fmt="%.12f")
     kf = tmp_path / "K.txt"
     np.savetxt(kf, K)
-    res = _cli("solve", str(f), "--K", str(kf), "--model", "fisheye", "--dist",
-               ",".join(str(v) for v in D), "--json")
+    res = _cli(
+        "solve",
+        str(f),
+        "--K",
+        str(kf),
+        "--model",
+        "fisheye",
+        "--dist",
+        ",".join(str(v) for v in D),
+        "--json",
+    )
     assert res.returncode == 0, res.stderr
     out = json.loads(res.stdout)
     assert out["certified"]
@@ -107,8 +117,15 @@ def test_solve_json_file(tmp_path):
     rng = np.random.default_rng(4)
     inst = O.make_instance(rng, "planar", 10, 0.5)
     f = tmp_path / "c.json"
-    f.write_text(json.dumps({"points3d": inst["points3d"].tolist(),
-                             "points2d": inst["points2d"].tolist(), "K": inst["K"].tolist()}))
+    f.write_text(
+        json.dumps(
+            {
+                "points3d": inst["points3d"].tolist(),
+                "points2d": inst["points2d"].tolist(),
+                "K": inst["K"].tolist(),
+            }
+        )
+    )
     res = _cli("solve", str(f), "--json")
     assert res.returncode == 0, res.stderr
     assert json.loads(res.stdout)["certified"]
@@ -152,8 +169,16 @@ def test_batch_npz_and_parquet_roundtrip(tmp_path):
     assert np.array_equal(out["R"], ref.R) and out["certified"].all()
     pd = pytest.importorskip("pandas")
     pytest.importorskip("pyarrow")
-    df = pd.DataFrame({"problem": np.repeat(np.arange(30), np.diff(off)), "X": X[:, 0],
-                       "Y": X[:, 1], "Z": X[:, 2], "u": x[:, 0], "v": x[:, 1]})
+    df = pd.DataFrame(
+        {
+            "problem": np.repeat(np.arange(30), np.diff(off)),
+            "X": X[:, 0],
+            "Y": X[:, 1],
+            "Z": X[:, 2],
+            "u": x[:, 0],
+            "v": x[:, 1],
+        }
+    )
     df.to_parquet(tmp_path / "in.parquet")
     kf = tmp_path / "K.txt"
     np.savetxt(kf, K)
@@ -194,8 +219,9 @@ def test_solve_pixels_without_K_is_refused(tmp_path):
         assert "--K" in res.stderr and "Traceback" not in res.stderr, (extra, res.stderr)
         assert "certified" not in res.stdout
     js = tmp_path / "px.json"  # JSON with pixels and no K: refused the same way
-    js.write_text(json.dumps({"points3d": inst["points3d"].tolist(),
-                              "points2d": inst["points2d"].tolist()}))
+    js.write_text(
+        json.dumps({"points3d": inst["points3d"].tolist(), "points2d": inst["points2d"].tolist()})
+    )
     res = _cli("solve", str(js))
     assert res.returncode == 2 and "--K" in res.stderr
 
@@ -256,8 +282,9 @@ def test_version():
 
 def test_broken_pipe_exits_quietly():
     """``sospnp demo | head``: the reader goes away; no traceback, no 'Exception ignored'."""
-    p = subprocess.Popen([sys.executable, "-m", "sospnp", "demo"], stdout=subprocess.PIPE,
-                         stderr=subprocess.PIPE)
+    p = subprocess.Popen(
+        [sys.executable, "-m", "sospnp", "demo"], stdout=subprocess.PIPE, stderr=subprocess.PIPE
+    )
     p.stdout.close()  # before the demo writes anything: its first write meets a closed pipe
     err = p.stderr.read().decode()
     p.stderr.close()
@@ -280,7 +307,7 @@ def test_demo_reports_ground_truth_errors_and_reprojection_rms():
     # R printed as an aligned matrix: the three rows have the same width, columns line up
     lines = out.splitlines()
     i = next(k for k, ln in enumerate(lines) if "R = [[" in ln)
-    rows = lines[i:i + 3]
+    rows = lines[i : i + 3]
     assert rows[0].index("[[") + 1 == rows[1].index("[") == rows[2].index("["), rows
     dots = [[m.start() for m in re.finditer(r"\.", r)] for r in rows]
     assert len(dots[0]) == 3 and dots[0] == dots[1] == dots[2], rows
@@ -310,7 +337,8 @@ def _fake_repo(tmp_path):
     (tmp_path / "bench").mkdir()
     seen = tmp_path / "argv.json"
     (tmp_path / "bench" / "report.py").write_text(
-        f"import json, sys\njson.dump(sys.argv[1:], open({str(seen)!r}, 'w'))\n")
+        f"import json, sys\njson.dump(sys.argv[1:], open({str(seen)!r}, 'w'))\n"
+    )
     return seen
 
 
@@ -328,8 +356,9 @@ def test_bench_defaults_to_quick(tmp_path):
 
 def test_bench_without_the_test_extra_names_it(tmp_path):
     seen = _fake_repo(tmp_path)
-    res = _cli_with("sys.modules['poselib'] = None  # as if not installed", "bench", "--repo",
-                    str(tmp_path))
+    res = _cli_with(
+        "sys.modules['poselib'] = None  # as if not installed", "bench", "--repo", str(tmp_path)
+    )
     assert res.returncode == 2 and not seen.exists()  # nothing ran
     assert "poselib" in res.stderr and '".[test]"' in res.stderr
     assert "Traceback" not in res.stderr
@@ -364,7 +393,7 @@ def test_batch_npz_and_parquet_store_status_alike(tmp_path):
     fin, X, x, off, K = _batch_input(tmp_path)
     bad = np.load(fin)
     X = X.copy()
-    X[off[2]:off[3]] = X[off[2]]  # problem 2: coincident points, degenerate
+    X[off[2] : off[3]] = X[off[2]]  # problem 2: coincident points, degenerate
     np.savez(fin, points3d=X, points2d=x, offsets=off, K=K)
     for out in ("o.npz", "o.parquet"):
         res = _cli("batch", str(fin), str(tmp_path / out))
@@ -381,22 +410,34 @@ def test_parquet_without_the_io_extra_names_it(tmp_path):
     pd = pytest.importorskip("pandas")
     pytest.importorskip("pyarrow")
     fin, X, x, off, K = _batch_input(tmp_path)
-    df = pd.DataFrame({"problem": np.repeat(np.arange(len(off) - 1), np.diff(off)),
-                       "X": X[:, 0], "Y": X[:, 1], "Z": X[:, 2], "u": x[:, 0], "v": x[:, 1]})
+    df = pd.DataFrame(
+        {
+            "problem": np.repeat(np.arange(len(off) - 1), np.diff(off)),
+            "X": X[:, 0],
+            "Y": X[:, 1],
+            "Z": X[:, 2],
+            "u": x[:, 0],
+            "v": x[:, 1],
+        }
+    )
     df.to_parquet(tmp_path / "in.parquet")
     kf = tmp_path / "K.txt"
     np.savetxt(kf, K)
     hide = "sys.modules['pandas'] = None\nsys.modules['pyarrow'] = None"
-    for args in (["batch", str(tmp_path / "in.parquet"), str(tmp_path / "o.npz"), "--K", str(kf)],
-                 ["batch", str(fin), str(tmp_path / "o.parquet")]):
+    for args in (
+        ["batch", str(tmp_path / "in.parquet"), str(tmp_path / "o.npz"), "--K", str(kf)],
+        ["batch", str(fin), str(tmp_path / "o.parquet")],
+    ):
         res = _cli_with(hide, *args)
         assert res.returncode == 2, res.stderr
         assert 'pip install "sospnp[io]"' in res.stderr and "Traceback" not in res.stderr
 
 
 def test_import_sospnp_dask_without_the_extra_names_it():
-    code = ("import sys\nsys.modules['dask'] = None\n"
-            "try:\n    import sospnp.dask\nexcept ModuleNotFoundError as e:\n    print(e)\n")
+    code = (
+        "import sys\nsys.modules['dask'] = None\n"
+        "try:\n    import sospnp.dask\nexcept ModuleNotFoundError as e:\n    print(e)\n"
+    )
     res = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
     assert res.returncode == 0, res.stderr
     assert 'pip install "sospnp[dask]"' in res.stdout
@@ -407,8 +448,10 @@ def test_import_sospnp_dask_without_the_extra_names_it():
 
 def _strict_json(text):
     """json.loads that refuses NaN and Infinity (Python's json accepts them; the RFC does not)."""
+
     def refuse(name):
         raise ValueError(f"not JSON: {name}")
+
     return json.loads(text, parse_constant=refuse)
 
 
@@ -431,8 +474,9 @@ def test_batch_truncated_or_empty_npz_is_a_clean_error(tmp_path):
         res = _cli("batch", str(tmp_path / name), str(tmp_path / f"out_{name}"))
         _clean_usage_error(res, name)
         assert not (tmp_path / f"out_{name}").exists()
-    assert "points3d" in _cli("batch", str(tmp_path / "no_arrays.npz"),
-                              str(tmp_path / "o.npz")).stderr
+    assert (
+        "points3d" in _cli("batch", str(tmp_path / "no_arrays.npz"), str(tmp_path / "o.npz")).stderr
+    )
 
 
 def test_batch_refuses_to_write_over_its_input(tmp_path):
@@ -477,11 +521,13 @@ def test_batch_failed_write_keeps_the_previous_output(tmp_path):
     fin, *_ = _batch_input(tmp_path)
     out = tmp_path / "out.npz"
     out.write_bytes(b"yesterday's results")
-    full_disk = ("import errno, numpy as np\n"
-                 "def savez(f, **kw):\n"
-                 "    f.write(b'PK half an archive')\n"
-                 "    raise OSError(errno.ENOSPC, 'No space left on device')\n"
-                 "np.savez = savez")
+    full_disk = (
+        "import errno, numpy as np\n"
+        "def savez(f, **kw):\n"
+        "    f.write(b'PK half an archive')\n"
+        "    raise OSError(errno.ENOSPC, 'No space left on device')\n"
+        "np.savez = savez"
+    )
     res = _cli_with(full_disk, "batch", str(fin), str(out), "--force")
     assert res.returncode == 1, (res.stdout, res.stderr)
     assert str(out) in res.stderr and "No space left" in res.stderr
@@ -490,9 +536,15 @@ def test_batch_failed_write_keeps_the_previous_output(tmp_path):
     assert sorted(p.name for p in tmp_path.iterdir()) == ["in.npz", "out.npz"]
 
 
-@pytest.mark.parametrize("args,flag", [
-    (["--chunk", "-5"], "--chunk"), (["--chunk", "0"], "--chunk"), (["--chunk", "x"], "--chunk"),
-    (["--threads", "-1"], "--threads")])
+@pytest.mark.parametrize(
+    "args,flag",
+    [
+        (["--chunk", "-5"], "--chunk"),
+        (["--chunk", "0"], "--chunk"),
+        (["--chunk", "x"], "--chunk"),
+        (["--threads", "-1"], "--threads"),
+    ],
+)
 def test_batch_bad_flag_values_name_the_flag(tmp_path, args, flag):
     fin, *_ = _batch_input(tmp_path)
     res = _cli("batch", str(fin), str(tmp_path / "o.npz"), *args)
@@ -500,12 +552,16 @@ def test_batch_bad_flag_values_name_the_flag(tmp_path, args, flag):
     assert not (tmp_path / "o.npz").exists()
 
 
-@pytest.mark.parametrize("args,flag", [
-    (["--ransac", "--threshold", "-1"], "--threshold"),
-    (["--ransac", "--threshold", "nan"], "--threshold"),
-    (["--dist", "a,b"], "--dist"),
-    (["--dist", "0.1,0.2"], "--dist"),  # 2 coefficients: OpenCV takes 4, 5, 8, 12 or 14
-    (["--method", "newton"], "--method")])
+@pytest.mark.parametrize(
+    "args,flag",
+    [
+        (["--ransac", "--threshold", "-1"], "--threshold"),
+        (["--ransac", "--threshold", "nan"], "--threshold"),
+        (["--dist", "a,b"], "--dist"),
+        (["--dist", "0.1,0.2"], "--dist"),  # 2 coefficients: OpenCV takes 4, 5, 8, 12 or 14
+        (["--method", "newton"], "--method"),
+    ],
+)
 def test_solve_bad_flag_values_name_the_flag(tmp_path, args, flag):
     _, f, kf = _pixel_problem(tmp_path)
     res = _cli("solve", str(f), "--K", str(kf), *args)
@@ -567,6 +623,7 @@ def test_solve_method_flag_reaches_the_solver(tmp_path):
         assert js["lower_bound"] == (lb if np.isfinite(lb) else None)
         np.testing.assert_allclose(js["R"], ref.R, rtol=0, atol=1e-12)
     auto = _strict_json(_cli("solve", str(f), "--K", str(kf), "--json").stdout)
-    slices = _strict_json(_cli("solve", str(f), "--K", str(kf), "--json", "--method",
-                               "slices").stdout)
+    slices = _strict_json(
+        _cli("solve", str(f), "--K", str(kf), "--json", "--method", "slices").stdout
+    )
     assert (auto["status"], auto["lower_bound"]) != (slices["status"], slices["lower_bound"])

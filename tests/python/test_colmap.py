@@ -20,21 +20,61 @@ MODELS = {
     "SIMPLE_RADIAL": [520.0, 321.5, 238.2, -0.12],
     "RADIAL": [520.0, 321.5, 238.2, -0.15, 0.04],
     "OPENCV": [520.0, 515.0, 321.5, 238.2, -0.2, 0.05, 1.1e-3, -7e-4],
-    "FULL_OPENCV": [520.0, 515.0, 321.5, 238.2, -0.22, 0.06, 8e-4, 1.2e-3, -0.01, 0.04, 0.01,
-                    0.002],
+    "FULL_OPENCV": [
+        520.0,
+        515.0,
+        321.5,
+        238.2,
+        -0.22,
+        0.06,
+        8e-4,
+        1.2e-3,
+        -0.01,
+        0.04,
+        0.01,
+        0.002,
+    ],
     "SIMPLE_FISHEYE": [290.0, 321.5, 238.2],
     "FISHEYE": [290.0, 293.0, 321.5, 238.2],
     "OPENCV_FISHEYE": [290.0, 293.0, 321.5, 238.2, 0.05, -0.012, 0.003, -6e-4],
     "SIMPLE_RADIAL_FISHEYE": [290.0, 321.5, 238.2, 0.04],
     "RADIAL_FISHEYE": [290.0, 321.5, 238.2, 0.04, -0.01],
-    "THIN_PRISM_FISHEYE": [290.0, 293.0, 321.5, 238.2, 0.05, -0.012, 6e-4, -4e-4, 0.003, -6e-4,
-                           5e-4, -3e-4],
+    "THIN_PRISM_FISHEYE": [
+        290.0,
+        293.0,
+        321.5,
+        238.2,
+        0.05,
+        -0.012,
+        6e-4,
+        -4e-4,
+        0.003,
+        -6e-4,
+        5e-4,
+        -3e-4,
+    ],
     "FOV": [520.0, 515.0, 321.5, 238.2, 0.9],
     "SIMPLE_DIVISION": [520.0, 321.5, 238.2, -0.15],
     "DIVISION": [520.0, 515.0, 321.5, 238.2, 0.1],
     "EUCM": [400.0, 405.0, 321.5, 238.2, 0.6, 1.1],
-    "RAD_TAN_THIN_PRISM_FISHEYE": [290.0, 293.0, 321.5, 238.2, 0.05, -0.01, 0.002, -1e-4, 1e-5,
-                                   -1e-6, 6e-4, -4e-4, 5e-4, -3e-4, 2e-4, -1e-4],
+    "RAD_TAN_THIN_PRISM_FISHEYE": [
+        290.0,
+        293.0,
+        321.5,
+        238.2,
+        0.05,
+        -0.01,
+        0.002,
+        -1e-4,
+        1e-5,
+        -1e-6,
+        6e-4,
+        -4e-4,
+        5e-4,
+        -3e-4,
+        2e-4,
+        -1e-4,
+    ],
 }
 
 
@@ -44,8 +84,15 @@ MODELS = {
 def colmap_img_from_cam(model, p, P):
     P = np.asarray(P, float)
     u, v = P[:, 0] / P[:, 2], P[:, 1] / P[:, 2]
-    single = model in ("SIMPLE_PINHOLE", "SIMPLE_RADIAL", "RADIAL", "SIMPLE_FISHEYE",
-                       "SIMPLE_RADIAL_FISHEYE", "RADIAL_FISHEYE", "SIMPLE_DIVISION")
+    single = model in (
+        "SIMPLE_PINHOLE",
+        "SIMPLE_RADIAL",
+        "RADIAL",
+        "SIMPLE_FISHEYE",
+        "SIMPLE_RADIAL_FISHEYE",
+        "RADIAL_FISHEYE",
+        "SIMPLE_DIVISION",
+    )
     if single:
         fx = fy = p[0]
         cx, cy, e = p[1], p[2], p[3:]
@@ -105,8 +152,11 @@ def colmap_img_from_cam(model, p, P):
                 r = np.sqrt(r2)
                 small = r2 < 1e-4
                 th = np.tan(om / 2)
-                f = np.where(small, -2 * th * (4 * r2 * th * th - 3) / (3 * om),
-                             np.arctan(r * 2 * th) / (np.where(small, 1, r) * om))
+                f = np.where(
+                    small,
+                    -2 * th * (4 * r2 * th * th - 3) / (3 * om),
+                    np.arctan(r * 2 * th) / (np.where(small, 1, r) * om),
+                )
             x, y = u * f, v * f
         elif model in ("SIMPLE_DIVISION", "DIVISION"):
             rho2 = P[:, 0] ** 2 + P[:, 1] ** 2
@@ -114,8 +164,9 @@ def colmap_img_from_cam(model, p, P):
             x, y = rr * P[:, 0], rr * P[:, 1]
         elif model == "EUCM":
             al, be = e
-            den = al * np.sqrt(be * (P[:, 0] ** 2 + P[:, 1] ** 2) + P[:, 2] ** 2) + \
-                (1 - al) * P[:, 2]
+            den = (
+                al * np.sqrt(be * (P[:, 0] ** 2 + P[:, 1] ** 2) + P[:, 2] ** 2) + (1 - al) * P[:, 2]
+            )
             x, y = P[:, 0] / den, P[:, 1] / den
         else:
             raise AssertionError(model)
@@ -160,9 +211,13 @@ def test_model_mapping_and_errors():
     assert c.model == "thin_prism_fisheye" and len(c.dist) == 8
     with pytest.raises(ValueError, match="EQUIRECTANGULAR.*not supported"):
         sospnp.Camera.from_colmap("EQUIRECTANGULAR", W, H, [W, H])
-    for model, name in (("FOV", "fov"), ("SIMPLE_DIVISION", "division"),
-                        ("DIVISION", "division"), ("EUCM", "eucm"),
-                        ("RAD_TAN_THIN_PRISM_FISHEYE", "rad_tan_thin_prism_fisheye")):
+    for model, name in (
+        ("FOV", "fov"),
+        ("SIMPLE_DIVISION", "division"),
+        ("DIVISION", "division"),
+        ("EUCM", "eucm"),
+        ("RAD_TAN_THIN_PRISM_FISHEYE", "rad_tan_thin_prism_fisheye"),
+    ):
         c = sospnp.Camera.from_colmap(model, W, H, MODELS[model])
         assert c.model == name
     with pytest.raises(ValueError, match="eucm.*alpha in"):
@@ -227,14 +282,18 @@ def _R_to_quat(R):
 def _write_text_model(path, cam, X, poses, observed):
     os.makedirs(path, exist_ok=True)
     with open(os.path.join(path, "cameras.txt"), "w") as f:
-        f.write("# Camera list\n1 SIMPLE_RADIAL %d %d %.17g %.17g %.17g %.17g\n"
-                % (W, H, cam.fx, cam.cx, cam.cy, cam.dist[0]))
+        f.write(
+            "# Camera list\n1 SIMPLE_RADIAL %d %d %.17g %.17g %.17g %.17g\n"
+            % (W, H, cam.fx, cam.cx, cam.cy, cam.dist[0])
+        )
     with open(os.path.join(path, "images.txt"), "w") as f:
         f.write("# Image list\n")
         for k, (R, t, px) in enumerate(poses):
             q = _R_to_quat(R)
-            f.write("%d %s %s 1 img%d.png\n" % (k + 1, " ".join("%.17g" % v for v in q),
-                                                 " ".join("%.17g" % v for v in t), k))
+            f.write(
+                "%d %s %s 1 img%d.png\n"
+                % (k + 1, " ".join("%.17g" % v for v in q), " ".join("%.17g" % v for v in t), k)
+            )
             row = []
             for i in range(len(X)):
                 pid = i + 1 if observed[k][i] else -1
@@ -323,7 +382,7 @@ def cauchy_cost(cam, X, px, R, t, scale=1.0):
     squared pixel residuals s."""
     r = np.asarray(cam.img_from_cam(X @ R.T + t)) - px
     s = np.sum(r * r, axis=1)
-    return float(np.sum(scale ** 2 * np.log1p(s / scale ** 2)))
+    return float(np.sum(scale**2 * np.log1p(s / scale**2)))
 
 
 def rot_angle(R1, R2):
@@ -331,9 +390,20 @@ def rot_angle(R1, R2):
     return float(np.arccos(np.clip(c, -1, 1)))
 
 
-@pytest.mark.parametrize("model", ["SIMPLE_PINHOLE", "SIMPLE_RADIAL", "OPENCV", "OPENCV_FISHEYE",
-                                   "THIN_PRISM_FISHEYE", "FOV", "DIVISION", "EUCM",
-                                   "RAD_TAN_THIN_PRISM_FISHEYE"])
+@pytest.mark.parametrize(
+    "model",
+    [
+        "SIMPLE_PINHOLE",
+        "SIMPLE_RADIAL",
+        "OPENCV",
+        "OPENCV_FISHEYE",
+        "THIN_PRISM_FISHEYE",
+        "FOV",
+        "DIVISION",
+        "EUCM",
+        "RAD_TAN_THIN_PRISM_FISHEYE",
+    ],
+)
 def test_estimate_and_refine_absolute_pose_matches_pycolmap(model, rng):
     pycolmap = pytest.importorskip("pycolmap")
     import sospnp.colmap as sc
@@ -352,7 +422,8 @@ def test_estimate_and_refine_absolute_pose_matches_pycolmap(model, rng):
     assert rot_angle(Ro, Rr) < 1e-5 and np.linalg.norm(to - tr) < 1e-4 * (1 + np.linalg.norm(tr))
     m = ref["inlier_mask"]
     assert cauchy_cost(cam, X[m], px[m], Ro, to) <= cauchy_cost(cam, X[m], px[m], Rr, tr) * (
-        1 + 1e-9)
+        1 + 1e-9
+    )
     assert rot_angle(Ro, R) < 1e-2  # and near the truth
     C, Cr = ours["covariance"], ref["covariance"]
     assert C.shape == Cr.shape == (6, 6)
@@ -391,7 +462,8 @@ def test_estimate_absolute_pose_and_refine_separately(rng):
     assert rot_angle(Ro, Rr) < 1e-5 and np.linalg.norm(to - tr) < 1e-4 * (1 + np.linalg.norm(tr))
     m = est_r["inlier_mask"]
     assert cauchy_cost(cam, X[m], px[m], Ro, to) <= cauchy_cost(cam, X[m], px[m], Rr, tr) * (
-        1 + 1e-9)
+        1 + 1e-9
+    )
 
 
 def test_absolute_pose_api_errors(rng):

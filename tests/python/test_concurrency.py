@@ -21,8 +21,21 @@ import pytest
 
 sospnp = pytest.importorskip("sospnp")
 
-FIELDS = ("R", "t", "q", "cost", "lower_bound", "gap", "gamma", "certified", "status",
-          "iterations", "slice_iterations", "n_slices", "n_positive_depth")
+FIELDS = (
+    "R",
+    "t",
+    "q",
+    "cost",
+    "lower_bound",
+    "gap",
+    "gamma",
+    "certified",
+    "status",
+    "iterations",
+    "slice_iterations",
+    "n_slices",
+    "n_positive_depth",
+)
 
 
 def _bits(res):
@@ -32,8 +45,13 @@ def _bits(res):
         v = getattr(res, f)
         out.append(np.asarray(v).tobytes() if not isinstance(v, str) else v)
     for s in res.solutions:
-        out += [np.asarray(s.R).tobytes(), np.asarray(s.t).tobytes(), np.asarray(s.q).tobytes(),
-                np.float64(s.cost).tobytes(), s.n_positive_depth]
+        out += [
+            np.asarray(s.R).tobytes(),
+            np.asarray(s.t).tobytes(),
+            np.asarray(s.q).tobytes(),
+            np.float64(s.cost).tobytes(),
+            s.n_positive_depth,
+        ]
     return tuple(out)
 
 
@@ -83,9 +101,11 @@ def test_batch_thread_counts_identical(method):
     X, U = np.vstack(Xs), np.vstack(Us)
     # a few broken problems in the middle
     X[offsets[10]] = np.nan
-    U[offsets[20]:offsets[21]] = [0.0, 0.0, 1.0]
-    res = [sospnp.solve_pnp_batch(X, bearings=U, offsets=offsets, method=method, num_threads=k)
-           for k in (1, 2, 4)]
+    U[offsets[20] : offsets[21]] = [0.0, 0.0, 1.0]
+    res = [
+        sospnp.solve_pnp_batch(X, bearings=U, offsets=offsets, method=method, num_threads=k)
+        for k in (1, 2, 4)
+    ]
     for r in res[1:]:
         for f in r.__dataclass_fields__:
             np.testing.assert_array_equal(getattr(r, f), getattr(res[0], f), err_msg=f)
@@ -94,8 +114,12 @@ def test_batch_thread_counts_identical(method):
     assert res[0].status_names[20] == "degenerate"
     # and each row equals the single-problem solve
     for i in (0, 1, 33, 99):
-        s = sospnp.solve_pnp(X[offsets[i]:offsets[i + 1]], bearings=U[offsets[i]:offsets[i + 1]],
-                             method=method, num_threads=1)
+        s = sospnp.solve_pnp(
+            X[offsets[i] : offsets[i + 1]],
+            bearings=U[offsets[i] : offsets[i + 1]],
+            method=method,
+            num_threads=1,
+        )
         assert res[0].R[i].tobytes() == np.asarray(s.R).tobytes()
         assert res[0].cost[i] == s.cost
 
@@ -103,19 +127,39 @@ def test_batch_thread_counts_identical(method):
 @pytest.mark.parametrize("kind", ["ordinary", "planar", "quasi_singular"])
 def test_slices_thread_counts_identical(kind):
     inst = O.make_instance(np.random.default_rng(5), kind, 15, noise_px=2.0)
-    out = [_bits(sospnp.solve_pnp(inst["points3d"], bearings=inst["bearings"], method="slices",
-                                  n_slices=60, num_threads=k)) for k in (1, 2, 3)]
+    out = [
+        _bits(
+            sospnp.solve_pnp(
+                inst["points3d"],
+                bearings=inst["bearings"],
+                method="slices",
+                n_slices=60,
+                num_threads=k,
+            )
+        )
+        for k in (1, 2, 3)
+    ]
     assert out[0] == out[1] == out[2]
 
 
 def test_slices_threads_inside_python_threads():
     # native slice threads inside concurrent Python threads
     probs = [(X, U, "slices") for X, U, _ in PROBLEMS[:8]]
-    ref = [_bits(sospnp.solve_pnp(X, bearings=U, method="slices", n_slices=30, num_threads=1))
-           for X, U, _ in probs]
+    ref = [
+        _bits(sospnp.solve_pnp(X, bearings=U, method="slices", n_slices=30, num_threads=1))
+        for X, U, _ in probs
+    ]
     with ThreadPoolExecutor(max_workers=8) as ex:
-        got = list(ex.map(lambda p: _bits(sospnp.solve_pnp(p[0], bearings=p[1], method="slices",
-                                                           n_slices=30, num_threads=3)), probs))
+        got = list(
+            ex.map(
+                lambda p: _bits(
+                    sospnp.solve_pnp(
+                        p[0], bearings=p[1], method="slices", n_slices=30, num_threads=3
+                    )
+                ),
+                probs,
+            )
+        )
     assert got == ref
 
 

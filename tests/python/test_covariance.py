@@ -13,8 +13,11 @@ from scipy.spatial.transform import Rotation  # noqa: E402
 def test_covariance_matches_monte_carlo(model):
     rng = np.random.default_rng(11 if model == "pinhole" else 12)
     n, sigma, draws = 25, 1.0, 2000
-    cam = (sospnp.Camera("pinhole", fx=800, fy=800, cx=640, cy=480) if model == "pinhole" else
-           sospnp.Camera("opencv", fx=800, fy=810, cx=640, cy=480, dist=[-0.15, 0.04, 1e-3, 0, 0]))
+    cam = (
+        sospnp.Camera("pinhole", fx=800, fy=800, cx=640, cy=480)
+        if model == "pinhole"
+        else sospnp.Camera("opencv", fx=800, fy=810, cx=640, cy=480, dist=[-0.15, 0.04, 1e-3, 0, 0])
+    )
     R = O.quat_to_rotmat(rng.normal(size=4))
     t = np.array([0.2, -0.1, 5.0])
     Pc = np.column_stack([rng.uniform(-0.6, 0.6, (n, 2)), np.ones(n)]) * rng.uniform(3, 8, (n, 1))
@@ -42,8 +45,9 @@ def test_result_covariance_methods(rng):
     cam = sospnp.Camera("pinhole", fx=800, fy=800, cx=640, cy=480)
     R = O.quat_to_rotmat(rng.normal(size=4))
     t = np.array([0, 0, 6.0])
-    Pc = (np.column_stack([rng.uniform(-0.5, 0.5, (30, 2)), np.ones(30)])
-          * rng.uniform(3, 8, (30, 1)))
+    Pc = np.column_stack([rng.uniform(-0.5, 0.5, (30, 2)), np.ones(30)]) * rng.uniform(
+        3, 8, (30, 1)
+    )
     X = (Pc - t) @ R
     x = cam.project(Pc) + rng.normal(scale=0.5, size=(30, 2))
     res = sospnp.solve_pnp(X, x, camera=cam, refine="lm")
@@ -51,7 +55,9 @@ def test_result_covariance_methods(rng):
     assert np.allclose(C, sospnp.pose_covariance(X, x, cam, res.R, res.t, 0.5))
     rr = sospnp.estimate_pose_ransac(X, x, cam)
     assert rr.covariance(2.0).shape == (6, 6)
-    assert np.allclose(4 * sospnp.pose_covariance(X, x, cam, res.R, res.t, 1.0),
-                       sospnp.pose_covariance(X, x, cam, res.R, res.t, 2.0))
+    assert np.allclose(
+        4 * sospnp.pose_covariance(X, x, cam, res.R, res.t, 1.0),
+        sospnp.pose_covariance(X, x, cam, res.R, res.t, 2.0),
+    )
     with pytest.raises(ValueError, match="sigma"):
         sospnp.pose_covariance(X, x, cam, res.R, res.t, 0.0)

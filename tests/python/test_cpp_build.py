@@ -45,8 +45,18 @@ def test_cpp_example_installed(cpp_build):
     assert (b.prefix / "include" / "sospnp" / "sospnp.h").is_file()
     ex = b.root / "example-installed"
     prefixes = ";".join(p for p in (str(b.prefix), b.eigen) if p)
-    b.run(["cmake", "-S", ROOT / "examples" / "cpp", "-B", ex, *b.generator,
-           f"-DCMAKE_PREFIX_PATH={prefixes}", "-DSOSPNP_SOURCE_DIR="])
+    b.run(
+        [
+            "cmake",
+            "-S",
+            ROOT / "examples" / "cpp",
+            "-B",
+            ex,
+            *b.generator,
+            f"-DCMAKE_PREFIX_PATH={prefixes}",
+            "-DSOSPNP_SOURCE_DIR=",
+        ]
+    )
     b.run(["cmake", "--build", ex])
     res = b.run([ex / "example"], env=b.env)
     assert "certified 1" in res.stdout
@@ -55,13 +65,25 @@ def test_cpp_example_installed(cpp_build):
 def test_missing_eigen_is_a_clear_cmake_error(tmp_path):
     """No Eigen anywhere and a Python without cmeel: a CMake message, no Python traceback."""
     py = tmp_path / "python-without-cmeel"
-    py.write_text(f"#!/bin/sh\nexec {sys.executable} -I -S \"$@\"\n")  # no site-packages
+    py.write_text(f'#!/bin/sh\nexec {sys.executable} -I -S "$@"\n')  # no site-packages
     py.chmod(0o755)
     env = {k: v for k, v in os.environ.items() if k not in ("CMAKE_PREFIX_PATH", "Eigen3_DIR")}
-    res = subprocess.run(["cmake", "-S", str(ROOT), "-B", str(tmp_path / "b"),
-                          f"-DPython_EXECUTABLE={py}", "-DCMAKE_IGNORE_PREFIX_PATH=/usr;/usr/local",
-                          "-DCMAKE_FIND_USE_PACKAGE_REGISTRY=OFF"],
-                         capture_output=True, text=True, env=env, timeout=300)
+    res = subprocess.run(
+        [
+            "cmake",
+            "-S",
+            str(ROOT),
+            "-B",
+            str(tmp_path / "b"),
+            f"-DPython_EXECUTABLE={py}",
+            "-DCMAKE_IGNORE_PREFIX_PATH=/usr;/usr/local",
+            "-DCMAKE_FIND_USE_PACKAGE_REGISTRY=OFF",
+        ],
+        capture_output=True,
+        text=True,
+        env=env,
+        timeout=300,
+    )
     if res.returncode == 0:
         pytest.skip("an Eigen was found anyway on this machine")
     assert "Traceback" not in res.stdout + res.stderr

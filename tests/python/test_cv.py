@@ -19,8 +19,22 @@ DISTS = {
     5: [-0.21, 0.06, 9e-4, -6e-4, -0.01],
     8: [-0.2, 0.05, 6e-4, 1e-3, -0.01, 0.05, 0.01, 0.002],
     12: [-0.2, 0.05, 6e-4, 1e-3, -0.01, 0.05, 0.01, 0.002, 1.5e-3, -4e-4, -1.1e-3, 3e-4],
-    14: [-0.2, 0.05, 6e-4, 1e-3, -0.01, 0.05, 0.01, 0.002, 1.5e-3, -4e-4, -1.1e-3, 3e-4,
-         0.01, -0.007],
+    14: [
+        -0.2,
+        0.05,
+        6e-4,
+        1e-3,
+        -0.01,
+        0.05,
+        0.01,
+        0.002,
+        1.5e-3,
+        -4e-4,
+        -1.1e-3,
+        3e-4,
+        0.01,
+        -0.007,
+    ],
 }
 
 
@@ -151,16 +165,19 @@ def test_certificate_reachable_and_options(rng):
     assert rms(X, x, g[1], g[2], None) <= rms(X, x, out[1], out[2], None) + 1e-9
 
 
-@pytest.mark.parametrize("args, exc, msg", [
-    (dict(distCoeffs=[0.1, 0.2, 0.3]), ValueError, "distCoeffs: expected 4, 5, 8, 12 or 14"),
-    (dict(distCoeffs=np.zeros(6)), ValueError, "distCoeffs"),
-    (dict(flags=42), ValueError, "flags"),
-    (dict(flags=1.0), TypeError, "flags"),
-    (dict(cameraMatrix=np.eye(2)), ValueError, "cameraMatrix"),
-    (dict(imagePoints=np.zeros((5, 3))), ValueError, "imagePoints"),
-    (dict(objectPoints=np.zeros((4, 3)).astype(str)), TypeError, "objectPoints"),
-    (dict(useExtrinsicGuess=True), ValueError, "rvec"),
-])
+@pytest.mark.parametrize(
+    "args, exc, msg",
+    [
+        (dict(distCoeffs=[0.1, 0.2, 0.3]), ValueError, "distCoeffs: expected 4, 5, 8, 12 or 14"),
+        (dict(distCoeffs=np.zeros(6)), ValueError, "distCoeffs"),
+        (dict(flags=42), ValueError, "flags"),
+        (dict(flags=1.0), TypeError, "flags"),
+        (dict(cameraMatrix=np.eye(2)), ValueError, "cameraMatrix"),
+        (dict(imagePoints=np.zeros((5, 3))), ValueError, "imagePoints"),
+        (dict(objectPoints=np.zeros((4, 3)).astype(str)), TypeError, "objectPoints"),
+        (dict(useExtrinsicGuess=True), ValueError, "rvec"),
+    ],
+)
 def test_invalid_input_names_the_argument(args, exc, msg, rng):
     X, x, _, _ = scene(rng, 5)
     kw = dict(objectPoints=X, imagePoints=x, cameraMatrix=K, distCoeffs=None)
@@ -273,13 +290,30 @@ def test_every_solvepnp_constant_and_import_as_cv2():
     # the values cv2 shares with OpenCV 4 (0..2 in 4.x and 5.x), and the USAC/sampling enums
     for n in ("ITERATIVE", "EPNP", "P3P"):
         assert getattr(cv2_alias, "SOLVEPNP_" + n) == getattr(cv2, "SOLVEPNP_" + n)
-    for n in [k for k in dir(cv2) if k.startswith(("USAC_", "SAMPLING_", "SCORE_METHOD_",
-                                                  "LOCAL_OPTIM_", "NEIGH_", "TERM_CRITERIA_"))]:
+    for n in [
+        k
+        for k in dir(cv2)
+        if k.startswith(
+            ("USAC_", "SAMPLING_", "SCORE_METHOD_", "LOCAL_OPTIM_", "NEIGH_", "TERM_CRITERIA_")
+        )
+    ]:
         assert getattr(cv2_alias, n) == getattr(cv2, n), n
     p, q = cv2_alias.UsacParams(), cv2.UsacParams()
-    for f in ("confidence", "isParallel", "loIterations", "loMethod", "loSampleSize",
-              "maxIterations", "neighborsSearch", "randomGeneratorState", "sampler", "score",
-              "threshold", "final_polisher", "final_polisher_iterations"):
+    for f in (
+        "confidence",
+        "isParallel",
+        "loIterations",
+        "loMethod",
+        "loSampleSize",
+        "maxIterations",
+        "neighborsSearch",
+        "randomGeneratorState",
+        "sampler",
+        "score",
+        "threshold",
+        "final_polisher",
+        "final_polisher_iterations",
+    ):
         assert getattr(p, f) == pytest.approx(getattr(q, f)), f
 
 

@@ -16,8 +16,9 @@ import sospnp.dask as sdask  # noqa: E402
 
 @pytest.fixture(scope="module")
 def client():
-    cluster = distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
-                                       host="127.0.0.1", dashboard_address=None)
+    cluster = distributed.LocalCluster(
+        n_workers=2, threads_per_worker=1, processes=True, host="127.0.0.1", dashboard_address=None
+    )
     c = distributed.Client(cluster)
     yield c
     c.close()
@@ -30,9 +31,18 @@ def _frame(seed=5, m=40):
     for i in range(m):
         d = O.make_instance(rng, ("ordinary", "planar")[i % 2], int(rng.integers(5, 30)), 1.0)
         insts.append(d)
-        rows.append(pd.DataFrame({"problem": i, "X": d["points3d"][:, 0], "Y": d["points3d"][:, 1],
-                                  "Z": d["points3d"][:, 2], "u": d["points2d"][:, 0],
-                                  "v": d["points2d"][:, 1]}))
+        rows.append(
+            pd.DataFrame(
+                {
+                    "problem": i,
+                    "X": d["points3d"][:, 0],
+                    "Y": d["points3d"][:, 1],
+                    "Z": d["points3d"][:, 2],
+                    "u": d["points2d"][:, 0],
+                    "v": d["points2d"][:, 1],
+                }
+            )
+        )
     df = pd.concat(rows, ignore_index=True).sample(frac=1.0, random_state=1)  # rows shuffled
     return df, insts
 
@@ -45,8 +55,11 @@ def test_dataframe_on_local_cluster_equals_serial(client):
     assert out.index.name == "problem" and list(out.index) == list(range(len(insts)))
     for i, d in enumerate(insts):
         single = sospnp.solve_pnp(d["points3d"], d["points2d"], K)
-        R = (out.loc[i, [f"R{a}{b}" for a in range(3) for b in range(3)]]
-             .to_numpy(float).reshape(3, 3))
+        R = (
+            out.loc[i, [f"R{a}{b}" for a in range(3) for b in range(3)]]
+            .to_numpy(float)
+            .reshape(3, 3)
+        )
         assert np.allclose(R, single.R, atol=1e-12, rtol=0)
         assert out.loc[i, "cost"] == pytest.approx(single.cost, rel=1e-12, abs=1e-300)
         assert out.loc[i, "status"] == single.status
@@ -54,9 +67,10 @@ def test_dataframe_on_local_cluster_equals_serial(client):
 
 def test_bag_on_local_cluster_equals_serial(client):
     _, insts = _frame(seed=6, m=20)
-    bag = db.from_sequence([{"points3d": d["points3d"], "points2d": d["points2d"], "K": d["K"]}
-                            for d in insts],
-                           npartitions=3)
+    bag = db.from_sequence(
+        [{"points3d": d["points3d"], "points2d": d["points2d"], "K": d["K"]} for d in insts],
+        npartitions=3,
+    )
     out = sdask.solve_bag(bag).compute()
     assert len(out) == len(insts)
     for d, r in zip(insts, out):
@@ -100,15 +114,20 @@ def test_dataframe_keeps_problem_order_with_ids_that_are_not_a_range(client):
 def test_bag_names_the_missing_key_and_mixes_kinds(client):
     _, insts = _frame(seed=9, m=4)
     d = insts[0]
-    bag = db.from_sequence([{"points3d": d["points3d"], "points2d": d["points2d"]}],
-                           npartitions=1)
+    bag = db.from_sequence([{"points3d": d["points3d"], "points2d": d["points2d"]}], npartitions=1)
     with pytest.raises(ValueError, match=r"'K'.*camera matrix"):
         sdask.solve_bag(bag).compute()
-    mixed = [{"points3d": e["points3d"], "bearings": e["bearings"]} if i % 2 else
-             {"points3d": e["points3d"], "points2d": e["points2d"], "K": e["K"]}
-             for i, e in enumerate(insts)]
+    mixed = [
+        {"points3d": e["points3d"], "bearings": e["bearings"]}
+        if i % 2
+        else {"points3d": e["points3d"], "points2d": e["points2d"], "K": e["K"]}
+        for i, e in enumerate(insts)
+    ]
     out = sdask.solve_bag(db.from_sequence(mixed, npartitions=1)).compute()
     for e, p, r in zip(insts, mixed, out):
-        single = (sospnp.solve_pnp(e["points3d"], bearings=e["bearings"]) if "bearings" in p
-                  else sospnp.solve_pnp(e["points3d"], e["points2d"], e["K"]))
+        single = (
+            sospnp.solve_pnp(e["points3d"], bearings=e["bearings"])
+            if "bearings" in p
+            else sospnp.solve_pnp(e["points3d"], e["points2d"], e["K"])
+        )
         assert np.array_equal(r["R"], single.R) and r["status"] == single.status

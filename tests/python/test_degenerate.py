@@ -18,6 +18,7 @@ from reliability_checks import angle, check_consistent, rigid, tolerance
 def _lowest(res):  # solutions[0] is the pose returned; the lowest minimum by cost
     return min(res.solutions, key=lambda s: s.cost)
 
+
 sospnp = pytest.importorskip("sospnp")
 
 
@@ -137,8 +138,10 @@ def test_points_on_one_viewing_ray_degenerate(rng):
 
 def test_parallel_bearings_degenerate(rng):
     X = rng.standard_normal((9, 3)) * 2
-    for U in (np.tile([0.0, 0.0, 1.0], (9, 1)),
-              np.tile([0.3, 0.4, -2.0], (9, 1)) * rng.uniform(0.1, 9, (9, 1))):
+    for U in (
+        np.tile([0.0, 0.0, 1.0], (9, 1)),
+        np.tile([0.3, 0.4, -2.0], (9, 1)) * rng.uniform(0.1, 9, (9, 1)),
+    ):
         res = _solve(X, U)
         assert res.status == "degenerate" and not res.certified
     # antiparallel bearings (points on both sides of the centre, one line of sight) too
@@ -297,8 +300,9 @@ def _extreme_cases():
         Ub = np.column_stack([rng.standard_normal((10, 2)) * 10.0**-e, np.ones(10)])
         cases[f"narrow_bearings_1e-{e}"] = (X, Ub, None)
     for e in (3, 6, 9, 12):
-        Xl = (np.outer(np.linspace(-1, 1, 10), [1.0, 2.0, 3.0])
-              + 10.0**-e * rng.standard_normal((10, 3)))
+        Xl = np.outer(np.linspace(-1, 1, 10), [1.0, 2.0, 3.0]) + 10.0**-e * rng.standard_normal(
+            (10, 3)
+        )
         cases[f"near_collinear_1e-{e}"] = (Xl, _project(Xl + [0, 0, 10.0]), None)
     for e in (6, 9, 12, 15):
         cases[f"near_coincident_1e-{e}"] = (1 + 10.0**-e * rng.standard_normal((10, 3)), U, None)
@@ -322,13 +326,24 @@ def test_extreme_inputs_honest(method):
         except AssertionError as exc:
             raise AssertionError(f"{name} ({method}): {exc}") from None
         if st != "degenerate":
-            assert math.isfinite(res.lower_bound) or (st != "certified"
-                                                      and res.lower_bound == -math.inf)
+            assert math.isfinite(res.lower_bound) or (
+                st != "certified" and res.lower_bound == -math.inf
+            )
 
 
-WELL_SCALED = ["one_weight_1e3", "one_weight_1e6", "one_weight_1e9", "weights_1e-3_but_one",
-               "weights_1e-6_but_one", "X_times_1e-50", "X_times_1e50", "X_times_1e150",
-               "narrow_bearings_1e-3", "near_coincident_1e-6", "near_coincident_1e-9"]
+WELL_SCALED = [
+    "one_weight_1e3",
+    "one_weight_1e6",
+    "one_weight_1e9",
+    "weights_1e-3_but_one",
+    "weights_1e-6_but_one",
+    "X_times_1e-50",
+    "X_times_1e50",
+    "X_times_1e150",
+    "narrow_bearings_1e-3",
+    "near_coincident_1e-6",
+    "near_coincident_1e-9",
+]
 
 
 @pytest.mark.filterwarnings("ignore::RuntimeWarning")  # the oracle's numpy overflows at 1e150
@@ -344,6 +359,7 @@ def test_extreme_lower_bound_rigorous(name):
 
 
 # --------------------------------------------------------------------------- known bugs
+
 
 @pytest.fixture(scope="module")
 def base3():

@@ -17,8 +17,21 @@ import pytest
 ROOT = Path(__file__).resolve().parents[2]
 DOCS = ROOT / "docs"
 THIS = Path(__file__).resolve()
-TEXT_SUFFIXES = {".h", ".cc", ".cpp", ".py", ".pyi", ".md", ".txt", ".toml", ".yml", ".yaml",
-                 ".cmake", ".json", ".in"}
+TEXT_SUFFIXES = {
+    ".h",
+    ".cc",
+    ".cpp",
+    ".py",
+    ".pyi",
+    ".md",
+    ".txt",
+    ".toml",
+    ".yml",
+    ".yaml",
+    ".cmake",
+    ".json",
+    ".in",
+}
 
 
 def _files(*tops: str) -> list[Path]:
@@ -28,15 +41,32 @@ def _files(*tops: str) -> list[Path]:
         if p.is_file():
             out.append(p)
         elif p.is_dir():
-            out += [f for f in p.rglob("*") if f.is_file() and f.suffix in TEXT_SUFFIXES
-                    and "__pycache__" not in f.parts and f.resolve() != THIS]
+            out += [
+                f
+                for f in p.rglob("*")
+                if f.is_file()
+                and f.suffix in TEXT_SUFFIXES
+                and "__pycache__" not in f.parts
+                and f.resolve() != THIS
+            ]
     return sorted(out)
 
 
 # The product: what users get (code, benchmarks, docs). Tests may read ../shared (data copies,
 # conftest.py), but cite no notes either.
-PRODUCT = ("src", "include", "python", "bench", "examples", "docs", "README.md", "mkdocs.yml",
-           "CMakeLists.txt", "cmake", "pyproject.toml")
+PRODUCT = (
+    "src",
+    "include",
+    "python",
+    "bench",
+    "examples",
+    "docs",
+    "README.md",
+    "mkdocs.yml",
+    "CMakeLists.txt",
+    "cmake",
+    "pyproject.toml",
+)
 NOTES = re.compile(r"\bNOTES(\.md)?\b")
 SHARED = re.compile(r"\.\./shared\b|/work/shared\b")
 
@@ -46,11 +76,13 @@ def test_nothing_cites_the_notes_or_shared():
     for f in _files(*PRODUCT, "tests"):
         text = f.read_text(errors="replace")
         for k, line in enumerate(text.splitlines(), 1):
-            if NOTES.search(line) or (SHARED.search(line) and "tests" not in
-                                      f.relative_to(ROOT).parts[:1]):
+            if NOTES.search(line) or (
+                SHARED.search(line) and "tests" not in f.relative_to(ROOT).parts[:1]
+            ):
                 bad.append(f"{f.relative_to(ROOT)}:{k}: {line.strip()[:100]}")
-    assert not bad, "cite docs/<page>.md instead (users have no NOTES.md or ../shared):\n" + \
-        "\n".join(bad)
+    assert not bad, (
+        "cite docs/<page>.md instead (users have no NOTES.md or ../shared):\n" + "\n".join(bad)
+    )
 
 
 def _expand(span: str) -> list[str]:
@@ -58,7 +90,7 @@ def _expand(span: str) -> list[str]:
     m = re.search(r"\{([^{}]+)\}", span)
     if not m:
         return [span]
-    return [span[:m.start()] + alt + span[m.end():] for alt in m.group(1).split(",")]
+    return [span[: m.start()] + alt + span[m.end() :] for alt in m.group(1).split(",")]
 
 
 def architecture_paths(text: str) -> set[str]:
@@ -68,17 +100,29 @@ def architecture_paths(text: str) -> set[str]:
 
 def test_expand_braces():
     assert architecture_paths("`src/a.{h,cc}` and `include/x/y.h`") == {
-        "src/a.h", "src/a.cc", "include/x/y.h"}
+        "src/a.h",
+        "src/a.cc",
+        "include/x/y.h",
+    }
 
 
 def test_architecture_lists_every_source_file():
     listed = architecture_paths((DOCS / "architecture.md").read_text())
-    files = [f.relative_to(ROOT).as_posix() for f in _files("src", "include")
-             if f.suffix in (".h", ".cc", ".cpp")]
+    files = [
+        f.relative_to(ROOT).as_posix()
+        for f in _files("src", "include")
+        if f.suffix in (".h", ".cc", ".cpp")
+    ]
     missing = [f for f in files if f not in listed]
     assert not missing, "docs/architecture.md does not list: " + ", ".join(missing)
-    stale = sorted(p for p in listed if p.startswith(("src/", "include/"))
-                   and "*" not in p and not p.endswith("/") and not (ROOT / p).exists())
+    stale = sorted(
+        p
+        for p in listed
+        if p.startswith(("src/", "include/"))
+        and "*" not in p
+        and not p.endswith("/")
+        and not (ROOT / p).exists()
+    )
     assert not stale, "docs/architecture.md lists files that do not exist: " + ", ".join(stale)
 
 
@@ -114,8 +158,15 @@ def test_broken_links_found():
         fake.unlink()
 
 
-@pytest.mark.parametrize("page", ["README.md", "bench/README.md", "examples/cpp/README.md",
-                                  *sorted(f"docs/{p.name}" for p in DOCS.glob("*.md"))])
+@pytest.mark.parametrize(
+    "page",
+    [
+        "README.md",
+        "bench/README.md",
+        "examples/cpp/README.md",
+        *sorted(f"docs/{p.name}" for p in DOCS.glob("*.md")),
+    ],
+)
 def test_links_resolve(page):
     if not (ROOT / page).exists():
         pytest.skip(f"{page} not in this checkout")
@@ -130,8 +181,8 @@ def test_readme_is_a_landing_page():
 def test_mkdocs_nav_lists_every_page():
     """Every docs page is in mkdocs.yml's nav, and the nav names only pages that exist."""
     text = (ROOT / "mkdocs.yml").read_text()
-    nav = text[text.index("\nnav:"):]
-    nav = nav[:re.search(r"\n\S", nav[1:]).start() + 1]
+    nav = text[text.index("\nnav:") :]
+    nav = nav[: re.search(r"\n\S", nav[1:]).start() + 1]
     named = set(re.findall(r"([\w./-]+\.md)\s*$", nav, flags=re.M))
     pages = {p.name for p in DOCS.glob("*.md")}
     assert named <= pages, f"in the nav but missing: {sorted(named - pages)}"
@@ -143,9 +194,13 @@ def test_mkdocs_build_strict(tmp_path):
         if importlib.util.find_spec(mod.split(".")[0]) is None:
             pytest.skip(f"{mod} is not installed (pip install '.[docs]')")
     pytest.importorskip("sospnp")  # the API page imports the installed package
-    p = subprocess.run([sys.executable, "-m", "mkdocs", "build", "--strict", "--site-dir",
-                        str(tmp_path / "site")], cwd=ROOT, capture_output=True, text=True,
-                       timeout=600)
+    p = subprocess.run(
+        [sys.executable, "-m", "mkdocs", "build", "--strict", "--site-dir", str(tmp_path / "site")],
+        cwd=ROOT,
+        capture_output=True,
+        text=True,
+        timeout=600,
+    )
     assert p.returncode == 0, p.stdout[-3000:] + p.stderr[-6000:]
     api = (tmp_path / "site" / "api.html").read_text()
     for name in ("sospnp.solve_pnp", "sospnp.PnPResult", "sospnp.cv.solvePnP"):
@@ -161,8 +216,21 @@ def test_mypy_on_the_installed_package(tmp_path):
     assert ROOT / "python" not in installed.parents  # the installed copy, not the tree
     if shutil.which("mypy") is None and importlib.util.find_spec("mypy") is None:
         pytest.skip("mypy is not installed")
-    p = subprocess.run([sys.executable, "-m", "mypy", "--config-file",
-                        str(ROOT / "pyproject.toml"), "--cache-dir", str(tmp_path / "cache"),
-                        "-p", "sospnp"], cwd=tmp_path, capture_output=True, text=True,
-                       timeout=900)
+    p = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "mypy",
+            "--config-file",
+            str(ROOT / "pyproject.toml"),
+            "--cache-dir",
+            str(tmp_path / "cache"),
+            "-p",
+            "sospnp",
+        ],
+        cwd=tmp_path,
+        capture_output=True,
+        text=True,
+        timeout=900,
+    )
     assert p.returncode == 0, p.stdout[-6000:] + p.stderr[-2000:]

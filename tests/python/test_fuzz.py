@@ -46,9 +46,13 @@ print("REPLAY-OK")
 
 def _replay(paths, timeout=120):
     env = dict(os.environ, SOSPNP_FUZZ_STRICT="1")  # replays check the known bug classes too
-    p = subprocess.run([sys.executable, "-X", "faulthandler", "-c", REPLAY, str(FUZZ),
-                        *map(str, paths)],
-                       capture_output=True, text=True, timeout=timeout, env=env)
+    p = subprocess.run(
+        [sys.executable, "-X", "faulthandler", "-c", REPLAY, str(FUZZ), *map(str, paths)],
+        capture_output=True,
+        text=True,
+        timeout=timeout,
+        env=env,
+    )
     return p
 
 
@@ -76,10 +80,12 @@ def test_corpus_and_regressions_batch_replay():
 def test_replay_one(path):
     p = _replay([path])
     assert p.returncode == 0 and "REPLAY-OK" in p.stdout, (
-        f"{path.name}: rc={p.returncode}\n{p.stdout[-2000:]}\n{p.stderr[-3000:]}")
+        f"{path.name}: rc={p.returncode}\n{p.stdout[-2000:]}\n{p.stderr[-3000:]}"
+    )
 
 
 # --------------------------------------------------------------------------- hand-written
+
 
 def _good(n=8):
     rng = np.random.default_rng(1)
@@ -110,8 +116,9 @@ NASTY = {
     "wrong_shape_X": dict(args=(X8.T,), kw=dict(bearings=U8)),
     "3d_X": dict(args=(X8[None],), kw=dict(bearings=U8)),
     "empty": dict(args=(np.zeros((0, 3)),), kw=dict(bearings=np.zeros((0, 3)))),
-    "non_contiguous": dict(args=(np.repeat(X8, 2, axis=0)[::2],),
-                           kw=dict(bearings=np.asfortranarray(U8))),
+    "non_contiguous": dict(
+        args=(np.repeat(X8, 2, axis=0)[::2],), kw=dict(bearings=np.asfortranarray(U8))
+    ),
     "ragged_list": dict(args=([[1, 2, 3], [4, 5]],), kw=dict(bearings=U8)),
     "weights_negative": dict(args=(X8,), kw=dict(bearings=U8, weights=-np.ones(8))),
     "weights_zero": dict(args=(X8,), kw=dict(bearings=U8, weights=np.zeros(8))),
@@ -161,9 +168,17 @@ def test_atheris_bounded_run():
         art.mkdir()
         report = Path(tmp) / "wrong_answers.txt"
         env = dict(os.environ, SOSPNP_FUZZ_REPORT=str(report))
-        cmd = [sys.executable, str(FUZZ / "fuzz_solve_pnp.py"), str(work), str(FUZZ / "corpus"),
-               f"-max_total_time={seconds}", "-timeout=30", "-rss_limit_mb=4096",
-               f"-artifact_prefix={art}/", "-print_final_stats=1"]
+        cmd = [
+            sys.executable,
+            str(FUZZ / "fuzz_solve_pnp.py"),
+            str(work),
+            str(FUZZ / "corpus"),
+            f"-max_total_time={seconds}",
+            "-timeout=30",
+            "-rss_limit_mb=4096",
+            f"-artifact_prefix={art}/",
+            "-print_final_stats=1",
+        ]
         p = subprocess.run(cmd, capture_output=True, text=True, timeout=seconds + 120, env=env)
         if report.exists():  # inconsistent results: reported, not fatal (known bugs recur)
             import warnings
@@ -171,8 +186,10 @@ def test_atheris_bounded_run():
             hexes = sorted(set(report.read_text().split()))
             dest = Path(tempfile.gettempdir()) / "sospnp-fuzz-wrong-answers.txt"
             dest.write_text("\n".join(hexes) + "\n")
-            warnings.warn(f"fuzzer: {len(hexes)} inputs with an inconsistent result, hex in {dest}",
-                          stacklevel=1)
+            warnings.warn(
+                f"fuzzer: {len(hexes)} inputs with an inconsistent result, hex in {dest}",
+                stacklevel=1,
+            )
         found = sorted(art.iterdir())
         saved = []
         for a in found:  # keep the input for the regression list
@@ -181,5 +198,6 @@ def test_atheris_bounded_run():
             saved.append(str(dest))
         assert p.returncode == 0 and not found, (
             f"fuzzer rc={p.returncode}, artifacts {saved} (copy them into tests/fuzz/regressions/)"
-            f"\n{p.stdout[-2000:]}\n{p.stderr[-4000:]}")
+            f"\n{p.stdout[-2000:]}\n{p.stderr[-4000:]}"
+        )
         assert "Done" in p.stderr

@@ -17,11 +17,13 @@ F = 800.0
 
 def _rot(q):
     w, x, y, z = q / np.linalg.norm(q)
-    return np.array([
-        [1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
-        [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
-        [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)],
-    ])
+    return np.array(
+        [
+            [1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
+            [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
+            [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)],
+        ]
+    )
 
 
 def _rot_y(a):
@@ -60,17 +62,32 @@ def make_rig(rng, n, noise_px=1.0, random_share=0.0, n_cams=None, outliers=0.0):
         U.append(Rc.T @ (u / np.linalg.norm(u)))
         C.append(-Rc.T @ tc)
     cams = [sospnp.Camera("pinhole", fx=F, fy=F, cx=0.0, cy=0.0)] * n_cams
-    return dict(X=np.array(X), U=np.array(U), C=np.array(C), px=np.array(px), cam=cam,
-                R=R, t=t, rig=Rig(cams, cam_from_rig), outlier=is_out)
+    return dict(
+        X=np.array(X),
+        U=np.array(U),
+        C=np.array(C),
+        px=np.array(px),
+        cam=cam,
+        R=R,
+        t=t,
+        rig=Rig(cams, cam_from_rig),
+        outlier=is_out,
+    )
 
 
 # ---- the oracle: many-start LM on the rig cost, vectorised over the starts ---------------------
 
+
 def _skew(v):
     z = np.zeros(v.shape[:-1])
-    return np.stack([np.stack([z, -v[..., 2], v[..., 1]], -1),
-                     np.stack([v[..., 2], z, -v[..., 0]], -1),
-                     np.stack([-v[..., 1], v[..., 0], z], -1)], -2)
+    return np.stack(
+        [
+            np.stack([z, -v[..., 2], v[..., 1]], -1),
+            np.stack([v[..., 2], z, -v[..., 0]], -1),
+            np.stack([-v[..., 1], v[..., 0], z], -1),
+        ],
+        -2,
+    )
 
 
 def _expm(w):
@@ -78,7 +95,7 @@ def _expm(w):
     W = _skew(w)
     ths = np.where(th < 1e-12, 1.0, th)
     a = np.where(th < 1e-12, 1.0, np.sin(ths) / ths)
-    b = np.where(th < 1e-12, 0.5, (1 - np.cos(ths)) / ths ** 2)
+    b = np.where(th < 1e-12, 0.5, (1 - np.cos(ths)) / ths**2)
     return np.eye(3) + a * W + b * W @ W
 
 
@@ -86,9 +103,9 @@ def rig_cost_min(X, U, C, rng, starts=24, iters=60, extra=()):
     """min over (R, t) of sum |(I - u u^T)(R X + t - c)|^2 from `starts` random rotations (and
     the rotations in `extra`), by Levenberg-Marquardt on all starts at once."""
     u = U / np.linalg.norm(U, axis=1, keepdims=True)
-    Q = np.eye(3) - u[:, :, None] * u[:, None, :]                       # (n, 3, 3)
+    Q = np.eye(3) - u[:, :, None] * u[:, None, :]  # (n, 3, 3)
     Rs = [_rot(q) for q in rng.standard_normal((starts, 4))] + list(extra)
-    R = np.array(Rs)                                                     # (S, 3, 3)
+    R = np.array(Rs)  # (S, 3, 3)
     Qs_inv = np.linalg.inv(Q.sum(0))
 
     def best_t(R):
@@ -97,16 +114,16 @@ def rig_cost_min(X, U, C, rng, starts=24, iters=60, extra=()):
 
     def cost(R, t):
         r = np.einsum("nab,snb->sna", Q, np.einsum("sab,nb->sna", R, X) + t[:, None] - C[None])
-        return (r ** 2).sum((1, 2))
+        return (r**2).sum((1, 2))
 
     t = best_t(R)
     f = cost(R, t)
     lam = np.full(len(R), 1e-3)
     for _ in range(iters):
         RX = np.einsum("sab,nb->sna", R, X)
-        r = np.einsum("nab,snb->sna", Q, RX + t[:, None] - C[None])      # (S, n, 3)
-        Jw = -np.einsum("nab,snbc->snac", Q, _skew(RX))                  # (S, n, 3, 3)
-        J = np.concatenate([Jw, np.broadcast_to(Q, Jw.shape)], -1)       # (S, n, 3, 6)
+        r = np.einsum("nab,snb->sna", Q, RX + t[:, None] - C[None])  # (S, n, 3)
+        Jw = -np.einsum("nab,snbc->snac", Q, _skew(RX))  # (S, n, 3, 3)
+        J = np.concatenate([Jw, np.broadcast_to(Q, Jw.shape)], -1)  # (S, n, 3, 6)
         H = np.einsum("snai,snaj->sij", J, J)
         g = np.einsum("snai,sna->si", J, r)
         for _ in range(8):
@@ -128,20 +145,27 @@ def rig_cost_min(X, U, C, rng, starts=24, iters=60, extra=()):
 
 # ---- tests ---------------------------------------------------------------------------------
 
+
 def test_against_many_start_minimum():
     rng = np.random.default_rng(11)
     n_rigs, certified, reached, bound_ok, behind = 100, 0, 0, 0, 0
     worst_bound = -np.inf
     for k in range(n_rigs):
         n = int(rng.integers(10, 51))
-        s = make_rig(rng, n, noise_px=rng.uniform(0, 10),
-                     random_share=rng.uniform(0.2, 0.5) if k % 4 == 0 else 0.0)
+        s = make_rig(
+            rng,
+            n,
+            noise_px=rng.uniform(0, 10),
+            random_share=rng.uniform(0.2, 0.5) if k % 4 == 0 else 0.0,
+        )
         res = sospnp.solve_generalized_pnp(s["X"], s["U"], s["C"])
         fmin = rig_cost_min(s["X"], s["U"], s["C"], rng, extra=[s["R"], res.R])
         tol = 1e-6 * fmin + 1e-9 * res.cost_scale
         certified += res.certified
-        if (getattr(res, "certificate", None) == "in_front"
-                or res.status in ("behind_camera", "depth_near_zero")):
+        if getattr(res, "certificate", None) == "in_front" or res.status in (
+            "behind_camera",
+            "depth_near_zero",
+        ):
             # global minimum behind the cameras (random rays): the pose and its proof are over
             # the poses with every point in front, at or above the unconstrained minimum
             behind += 1
@@ -152,10 +176,12 @@ def test_against_many_start_minimum():
         reached += res.cost <= fmin + tol
         bound_ok += res.lower_bound <= fmin + 1e-9 * fmin + 1e-12 * res.cost_scale
         worst_bound = max(worst_bound, (res.lower_bound - fmin) / fmin)
-    print(f"\n{n_rigs} rigs: certified {certified} ({100 * certified / n_rigs:.1f}%), {behind} "
-          f"with the global minimum behind the cameras, global "
-          f"minimum reached {reached}, bound <= minimum {bound_ok}, worst (bound - min)/min "
-          f"{worst_bound:.2e}")
+    print(
+        f"\n{n_rigs} rigs: certified {certified} ({100 * certified / n_rigs:.1f}%), {behind} "
+        f"with the global minimum behind the cameras, global "
+        f"minimum reached {reached}, bound <= minimum {bound_ok}, worst (bound - min)/min "
+        f"{worst_bound:.2e}"
+    )
     assert reached == n_rigs
     assert bound_ok == n_rigs
     assert certified >= 0.97 * n_rigs
@@ -296,8 +322,9 @@ def test_ransac_against_poselib():
     for k in range(trials):
         s = make_rig(rng, 80, noise_px=1.0, outliers=0.3, n_cams=3)
         rig = s["rig"]
-        ours = sospnp.estimate_generalized_pose_ransac(s["X"], s["px"], s["cam"], rig,
-                                                        threshold_px=4.0, seed=k)
+        ours = sospnp.estimate_generalized_pose_ransac(
+            s["X"], s["px"], s["cam"], rig, threshold_px=4.0, seed=k
+        )
         p2d = [s["px"][s["cam"] == j] for j in range(3)]
         p3d = [s["X"][s["cam"] == j] for j in range(3)]
         ext = []
@@ -307,7 +334,8 @@ def test_ransac_against_poselib():
             ext.append(p)
         cams = [{"model": "PINHOLE", "width": 800, "height": 800, "params": [F, F, 0.0, 0.0]}] * 3
         pose, info = poselib.estimate_generalized_absolute_pose(
-            p2d, p3d, ext, cams, {"max_reproj_error": 4.0}, {})
+            p2d, p3d, ext, cams, {"max_reproj_error": 4.0}, {}
+        )
         theirs = np.zeros(80, bool)
         for j in range(3):
             theirs[np.flatnonzero(s["cam"] == j)] = np.asarray(info["inliers"][j], bool)
@@ -326,8 +354,9 @@ def test_ransac_arguments():
     rng = np.random.default_rng(20)
     s = make_rig(rng, 20)
     with pytest.raises(ValueError, match="threshold_px"):
-        sospnp.estimate_generalized_pose_ransac(s["X"], s["px"], s["cam"], s["rig"],
-                                                threshold_px=-1)
+        sospnp.estimate_generalized_pose_ransac(
+            s["X"], s["px"], s["cam"], s["rig"], threshold_px=-1
+        )
     with pytest.raises(TypeError, match="rig"):
         sospnp.estimate_generalized_pose_ransac(s["X"], s["px"], s["cam"], "rig")
     with pytest.raises(ValueError, match="points2d"):
@@ -360,20 +389,35 @@ def test_rig_file_roundtrip_and_cli(tmp_path, capsys):
     again = Rig.from_dict(json.loads(json.dumps(d)))
     np.testing.assert_allclose(again.centres, rig.centres, atol=1e-12)
     (tmp_path / "rig.json").write_text(json.dumps(d))
-    problem = {"points3d": s["X"].tolist(), "points2d": s["px"].tolist(),
-               "camera_index": s["cam"].tolist()}
+    problem = {
+        "points3d": s["X"].tolist(),
+        "points2d": s["px"].tolist(),
+        "camera_index": s["cam"].tolist(),
+    }
     (tmp_path / "obs.json").write_text(json.dumps(problem))
     from sospnp.cli import main
 
-    assert main(["solve", str(tmp_path / "obs.json"), "--rig", str(tmp_path / "rig.json"),
-                 "--json"]) == 0
+    assert (
+        main(["solve", str(tmp_path / "obs.json"), "--rig", str(tmp_path / "rig.json"), "--json"])
+        == 0
+    )
     out = json.loads(capsys.readouterr().out)
     ref = rig.solve(s["X"], s["px"], s["cam"])
     np.testing.assert_allclose(out["R"], ref.R, atol=1e-12)
     assert out["certified"] == ref.certified
     with pytest.raises(ValueError, match="cam_from_rig"):
-        Rig.from_dict({"cameras": [{"model": "pinhole", "fx": 1, "fy": 1,
-                                    "cam_from_rig": {"R": np.eye(3).tolist(), "q": [1, 0, 0, 0]}}]})
+        Rig.from_dict(
+            {
+                "cameras": [
+                    {
+                        "model": "pinhole",
+                        "fx": 1,
+                        "fy": 1,
+                        "cam_from_rig": {"R": np.eye(3).tolist(), "q": [1, 0, 0, 0]},
+                    }
+                ]
+            }
+        )
 
 
 def test_in_front_proofs_against_constrained_oracle():
@@ -393,8 +437,9 @@ def test_in_front_proofs_against_constrained_oracle():
         if res.certificate != "in_front" and res.status not in ("behind_camera", "depth_near_zero"):
             continue
         seen += 1
-        v, *_ = F.constrained_min(s["X"], s["U"], s["C"], poses=[(res.R, res.t)], n_random=10,
-                                  seed=seen)
+        v, *_ = F.constrained_min(
+            s["X"], s["U"], s["C"], poses=[(res.R, res.t)], n_random=10, seed=seen
+        )
         tol = 1e-9 * abs(res.lower_bound) + 1e-12 * res.cost_scale
         assert res.certificate in ("in_front", "none")
         if res.certificate == "in_front":

@@ -77,8 +77,9 @@ def test_in_front_claim_on_hard_scenes():
     cases = _behind_cases(120)
     kinds = {}
     for seed, X, U, res in cases:
-        kinds[res.certificate if res.certified else res.status] = kinds.get(
-            res.certificate if res.certified else res.status, 0) + 1
+        kinds[res.certificate if res.certified else res.status] = (
+            kinds.get(res.certificate if res.certified else res.status, 0) + 1
+        )
         _check_claim(res, X, U, seed=seed, n_random=12)
     print(f"\n{len(cases)} behind-camera scenes of 120: {kinds}")
     assert kinds.get("in_front", 0) >= 2, kinds  # the proof is exercised

@@ -142,11 +142,14 @@ def test_wrong_dtype_is_type_error(inst, which, kind):
         bad = a.astype(str)
     args[which] = bad
     if which == "bearings":
+
         def call():
             return sospnp.solve_pnp(args["points3d"], bearings=args["bearings"])
     else:
+
         def call():
             return sospnp.solve_pnp(args["points3d"], args["points2d"], args["K"])
+
     _raises(which, call, types=(TypeError,))
 
 
@@ -301,9 +304,11 @@ def test_K_is_the_pinhole_camera_bit_for_bit(inst):
     X, x, K = inst["points3d"], inst["points2d"], inst["K"]
     a = sospnp.solve_pnp(X, x, K)
     cam = sospnp.Camera("pinhole", fx=K[0, 0], fy=K[1, 1], cx=K[0, 2], cy=K[1, 2])
-    for b in (sospnp.solve_pnp(X, x, camera=sospnp.Camera.from_K(K)),
-              sospnp.solve_pnp(X, x, camera=cam),
-              sospnp.solve_pnp(X, bearings=cam.pixels_to_bearings(x))):
+    for b in (
+        sospnp.solve_pnp(X, x, camera=sospnp.Camera.from_K(K)),
+        sospnp.solve_pnp(X, x, camera=cam),
+        sospnp.solve_pnp(X, bearings=cam.pixels_to_bearings(x)),
+    ):
         assert np.array_equal(a.R, b.R) and np.array_equal(a.t, b.t) and a.cost == b.cost
     h = np.column_stack([x, np.ones(N)]) @ np.linalg.inv(K).T
     U = cam.pixels_to_bearings(x)
@@ -315,30 +320,46 @@ def test_K_is_the_pinhole_camera_bit_for_bit(inst):
 
 def test_options_equal_keywords(inst):
     X, U = inst["points3d"], inst["bearings"]
-    for kw in (dict(method="relaxation"), dict(method="slices", n_slices=20, num_threads=1),
-               dict(fast_certificate=False)):
+    for kw in (
+        dict(method="relaxation"),
+        dict(method="slices", n_slices=20, num_threads=1),
+        dict(fast_certificate=False),
+    ):
         a = sospnp.solve_pnp(X, bearings=U, **kw)
         b = sospnp.solve_pnp(X, bearings=U, options=sospnp.SolveOptions(**kw))
         assert np.array_equal(a.R, b.R) and a.cost == b.cost and a.status == b.status
-        assert a.iterations == b.iterations and a.lower_bound == b.lower_bound or (
-            np.isnan(a.lower_bound) and np.isnan(b.lower_bound))
-    m = sospnp.solve_pnp(X, bearings=U, options=sospnp.SolveOptions(method="relaxation",
-                                                                    fast_certificate=False,
-                                                                    formulation="moment"))
+        assert (
+            a.iterations == b.iterations
+            and a.lower_bound == b.lower_bound
+            or (np.isnan(a.lower_bound) and np.isnan(b.lower_bound))
+        )
+    m = sospnp.solve_pnp(
+        X,
+        bearings=U,
+        options=sospnp.SolveOptions(
+            method="relaxation", fast_certificate=False, formulation="moment"
+        ),
+    )
     i = sospnp.solve_pnp(X, bearings=U, method="relaxation", fast_certificate=False)
     assert m.certified and abs(m.cost - i.cost) <= 1e-9 * (1 + i.cost)
 
 
 def test_options_checked_by_name(inst):
     X, U = inst["points3d"], inst["bearings"]
-    _raises("options", sospnp.solve_pnp, X, bearings=U, options=sospnp.SolveOptions(),
-            method="slices")
+    _raises(
+        "options", sospnp.solve_pnp, X, bearings=U, options=sospnp.SolveOptions(), method="slices"
+    )
     _raises("options", sospnp.solve_pnp, X, bearings=U, options={"method": "auto"})
-    for kw, name in ((dict(method="nope"), "method"), (dict(n_slices=1), "n_slices"),
-                     (dict(n_slices=50.0), "n_slices"), (dict(n_slices=True), "n_slices"),
-                     (dict(num_threads=-1), "num_threads"), (dict(num_threads=1.0), "num_threads"),
-                     (dict(fast_certificate=1), "fast_certificate"),
-                     (dict(formulation="dual"), "formulation")):
+    for kw, name in (
+        (dict(method="nope"), "method"),
+        (dict(n_slices=1), "n_slices"),
+        (dict(n_slices=50.0), "n_slices"),
+        (dict(n_slices=True), "n_slices"),
+        (dict(num_threads=-1), "num_threads"),
+        (dict(num_threads=1.0), "num_threads"),
+        (dict(fast_certificate=1), "fast_certificate"),
+        (dict(formulation="dual"), "formulation"),
+    ):
         _raises(name, sospnp.SolveOptions, **kw)
         if name != "formulation":
             _raises(name, sospnp.solve_pnp, X, bearings=U, **kw)
@@ -360,8 +381,12 @@ def test_options_are_values():
 
 def test_loss_only_with_refine_lm(inst):
     X, x, K = inst["points3d"], inst["points2d"], inst["K"]
-    for kw in (dict(loss="huber"), dict(loss="cauchy", loss_scale=2.0), dict(loss_scale=3.0),
-               dict(refine="none", loss="huber")):
+    for kw in (
+        dict(loss="huber"),
+        dict(loss="cauchy", loss_scale=2.0),
+        dict(loss_scale=3.0),
+        dict(refine="none", loss="huber"),
+    ):
         _raises("loss", sospnp.solve_pnp, X, x, K, types=(ValueError,), **kw)
         _raises("loss", sospnp.estimate_pose_ransac, X, x, K, types=(ValueError,), **kw)
     r = sospnp.solve_pnp(X, x, K, refine="lm", loss="huber", loss_scale=2.0)
@@ -378,9 +403,14 @@ def test_covariance_and_refine_check_their_arguments_by_name(inst):
     res = sospnp.solve_pnp(X, x, K)
     cam = sospnp.Camera.from_K(K)
     for fn in (lambda *a: sospnp.pose_covariance(*a, 1.0), sospnp.refine_pose):
-        for R, t, name in ((res.R[:2], res.t, "R"), (res.R.ravel(), res.t, "R"),
-                           (np.full((3, 3), np.nan), res.t, "R"), (res.R, res.t[:2], "t"),
-                           (res.R, np.full(3, np.inf), "t"), (res.R.astype(complex), res.t, "R")):
+        for R, t, name in (
+            (res.R[:2], res.t, "R"),
+            (res.R.ravel(), res.t, "R"),
+            (np.full((3, 3), np.nan), res.t, "R"),
+            (res.R, res.t[:2], "t"),
+            (res.R, np.full(3, np.inf), "t"),
+            (res.R.astype(complex), res.t, "R"),
+        ):
             with pytest.raises((ValueError, TypeError), match=rf"^{name}: "):
                 fn(X, x, cam, R, t)
         with pytest.raises(TypeError, match=r"^camera: "):
@@ -403,15 +433,19 @@ def test_ransac_checks_its_arguments_by_name(inst):
         sospnp.estimate_pose_ransac(X, x, (K, np.zeros(5)))
     with pytest.raises(TypeError, match=r"^camera: "):
         sospnp.estimate_pose_ransac(X, x, "K.txt")
-    for kw, name in ((dict(threshold_px="4"), "threshold_px"),
-                     (dict(threshold_px=0), "threshold_px"),
-                     (dict(threshold_rad=0.01), "threshold_rad"),
-                     (dict(confidence=1.5), "confidence"),
-                     (dict(max_iterations=0), "max_iterations"),
-                     (dict(max_iterations=2.5), "max_iterations"),
-                     (dict(min_iterations=-1), "min_iterations"), (dict(seed=-1), "seed"),
-                     (dict(seed=1.5), "seed"), (dict(method="p3p"), "method"),
-                     (dict(refine="bundle"), "refine")):
+    for kw, name in (
+        (dict(threshold_px="4"), "threshold_px"),
+        (dict(threshold_px=0), "threshold_px"),
+        (dict(threshold_rad=0.01), "threshold_rad"),
+        (dict(confidence=1.5), "confidence"),
+        (dict(max_iterations=0), "max_iterations"),
+        (dict(max_iterations=2.5), "max_iterations"),
+        (dict(min_iterations=-1), "min_iterations"),
+        (dict(seed=-1), "seed"),
+        (dict(seed=1.5), "seed"),
+        (dict(method="p3p"), "method"),
+        (dict(refine="bundle"), "refine"),
+    ):
         with pytest.raises((ValueError, TypeError), match=rf"^{name}: "):
             sospnp.estimate_pose_ransac(X, x, K, **kw)
     # a K, a dict and a Camera are the same camera

@@ -75,8 +75,12 @@ except KeyboardInterrupt:
 
 
 def _run(mode, signal_after=1.0):
-    p = subprocess.Popen([sys.executable, "-c", CHILD, mode], stdout=subprocess.PIPE,
-                         stderr=subprocess.PIPE, text=True)
+    p = subprocess.Popen(
+        [sys.executable, "-c", CHILD, mode],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
     try:
         assert p.stdout.readline().strip() == "go", p.stderr.read()
         time.sleep(signal_after)
@@ -91,8 +95,13 @@ def _run(mode, signal_after=1.0):
 
 
 def _fresh():
-    out = subprocess.run([sys.executable, "-c", CHILD, "fresh"], capture_output=True, text=True,
-                         timeout=120, check=True).stdout
+    out = subprocess.run(
+        [sys.executable, "-c", CHILD, "fresh"],
+        capture_output=True,
+        text=True,
+        timeout=120,
+        check=True,
+    ).stdout
     return json.loads(out)
 
 
@@ -116,12 +125,31 @@ def test_ctrl_c_in_sospnp_batch_writes_nothing_and_exits_130(tmp_path):
     m = 100_000
     fin = tmp_path / "big.npz"
     K = np.array([[500.0, 0, 320], [0, 500, 240], [0, 0, 1]])
-    np.savez(fin, points3d=rng.uniform(-1, 1, (8 * m, 3)),
-             points2d=rng.uniform(200, 440, (8 * m, 2)), offsets=np.arange(0, 8 * m + 1, 8), K=K)
+    np.savez(
+        fin,
+        points3d=rng.uniform(-1, 1, (8 * m, 3)),
+        points2d=rng.uniform(200, 440, (8 * m, 2)),
+        offsets=np.arange(0, 8 * m + 1, 8),
+        K=K,
+    )
     out = tmp_path / "out.npz"
-    p = subprocess.Popen([sys.executable, "-m", "sospnp", "batch", str(fin), str(out), "--method",
-                          "slices", "--threads", "2"], stdout=subprocess.PIPE,
-                         stderr=subprocess.PIPE, text=True)
+    p = subprocess.Popen(
+        [
+            sys.executable,
+            "-m",
+            "sospnp",
+            "batch",
+            str(fin),
+            str(out),
+            "--method",
+            "slices",
+            "--threads",
+            "2",
+        ],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
     try:
         time.sleep(2.0)  # the import, the read, then well inside the solve
         sent = time.monotonic()

@@ -23,10 +23,17 @@ def test_license_file_is_bsd3_and_matches_metadata():
 
 def test_sdist_contains_license(tmp_path):
     pytest.importorskip("scikit_build_core")
-    code = ("import sys; from scikit_build_core.build import build_sdist; "
-            "print(build_sdist(sys.argv[1]))")
-    p = subprocess.run([sys.executable, "-c", code, str(tmp_path)], cwd=ROOT,
-                       capture_output=True, text=True, timeout=300)
+    code = (
+        "import sys; from scikit_build_core.build import build_sdist; "
+        "print(build_sdist(sys.argv[1]))"
+    )
+    p = subprocess.run(
+        [sys.executable, "-c", code, str(tmp_path)],
+        cwd=ROOT,
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
     assert p.returncode == 0, p.stderr[-3000:]
     name = p.stdout.strip().splitlines()[-1]
     with tarfile.open(tmp_path / name) as t:

@@ -12,8 +12,9 @@ from scipy.spatial.transform import Rotation  # noqa: E402
 
 
 def scene(rng, n=40, noise=0.7, cam=None, behind=0):
-    cam = cam or sospnp.Camera("opencv", fx=850, fy=860, cx=640, cy=480,
-                               dist=[-0.12, 0.03, 1e-3, -5e-4, 0.0])
+    cam = cam or sospnp.Camera(
+        "opencv", fx=850, fy=860, cx=640, cy=480, dist=[-0.12, 0.03, 1e-3, -5e-4, 0.0]
+    )
     R = Rotation.random(random_state=int(rng.integers(1 << 31))).as_matrix()
     t = rng.normal(size=3) * 0.3 + [0, 0, 6]
     Pc = np.column_stack([rng.uniform(-0.6, 0.6, (n, 2)), np.ones(n)]) * rng.uniform(3, 9, (n, 1))
@@ -42,16 +43,27 @@ def scipy_minimum(X, x, cam, R0, t0, loss="none", c=1.0, w=None):
         if loss == "huber":
             e = np.sqrt(z)
             inner = e <= c
-            out = np.array([np.where(inner, z, 2 * c * e - c * c), np.where(inner, 1.0, c / e),
-                            np.where(inner, 0.0, -c / (2 * np.maximum(z, 1e-300) * e))])
+            out = np.array(
+                [
+                    np.where(inner, z, 2 * c * e - c * c),
+                    np.where(inner, 1.0, c / e),
+                    np.where(inner, 0.0, -c / (2 * np.maximum(z, 1e-300) * e)),
+                ]
+            )
         else:  # cauchy
             q = 1 + z / (c * c)
             out = np.array([c * c * np.log1p(z / (c * c)), 1 / q, -1 / (c * c * q * q)])
         return out * w
 
-    sol = scipy_opt.least_squares(fun, np.zeros(6), loss="linear" if loss == "none" else rho,
-                                  xtol=1e-15, ftol=1e-15, gtol=1e-15,
-                                  method="lm" if loss == "none" else "trf")
+    sol = scipy_opt.least_squares(
+        fun,
+        np.zeros(6),
+        loss="linear" if loss == "none" else rho,
+        xtol=1e-15,
+        ftol=1e-15,
+        gtol=1e-15,
+        method="lm" if loss == "none" else "trf",
+    )
     return Rotation.from_rotvec(sol.x[:3]).as_matrix() @ R0, t0 + sol.x[3:], 2 * sol.cost
 
 
@@ -114,8 +126,9 @@ def test_points_behind_skipped_like_poselib(rng):
         p = poselib.CameraPose()
         p.q, p.t = Rotation.from_matrix(R0).as_quat()[[3, 0, 1, 2]], t0
         pl_cam = {"model": "PINHOLE", "width": 1280, "height": 960, "params": [800, 810, 640, 480]}
-        pose, _ = poselib.refine_absolute_pose(x, X, p, pl_cam,
-                                               {"loss_type": "TRIVIAL", "step_tol": 1e-12})
+        pose, _ = poselib.refine_absolute_pose(
+            x, X, p, pl_cam, {"loss_type": "TRIVIAL", "step_tol": 1e-12}
+        )
         assert angle(res.R, np.asarray(pose.R)) < 1e-7
         assert np.linalg.norm(res.t - np.asarray(pose.t)) < 1e-7
         # and the oracle on the points in front alone
@@ -136,10 +149,15 @@ def test_fisheye_points_behind_are_outside_the_domain(rng):
     assert res.n_skipped == 6 and res.status == "converged"
     p = poselib.CameraPose()
     p.q, p.t = Rotation.from_matrix(R).as_quat()[[3, 0, 1, 2]], t
-    pl_cam = {"model": "OPENCV_FISHEYE", "width": 1280, "height": 960,
-              "params": [500, 501, 640, 480, *D]}
-    pose, _ = poselib.refine_absolute_pose(x, X, p, pl_cam, {"loss_type": "TRIVIAL",
-                                                             "step_tol": 1e-12})
+    pl_cam = {
+        "model": "OPENCV_FISHEYE",
+        "width": 1280,
+        "height": 960,
+        "params": [500, 501, 640, 480, *D],
+    }
+    pose, _ = poselib.refine_absolute_pose(
+        x, X, p, pl_cam, {"loss_type": "TRIVIAL", "step_tol": 1e-12}
+    )
     assert angle(res.R, np.asarray(pose.R)) < 1e-7
     assert angle(res.R, R) < 2e-3  # stays at the true pose (1 px noise), not pulled away
 
@@ -187,8 +205,10 @@ def test_point_reenters_the_domain(rng):
 def test_rig_points_behind_one_camera_like_poselib(rng):
     poselib = pytest.importorskip("poselib")
     cam = sospnp.Camera("pinhole", fx=700, fy=700, cx=320, cy=240)
-    ext = [(np.eye(3), np.zeros(3)), (Rotation.from_rotvec([0, np.pi, 0]).as_matrix(),
-                                      np.array([0.3, 0, 0]))]
+    ext = [
+        (np.eye(3), np.zeros(3)),
+        (Rotation.from_rotvec([0, np.pi, 0]).as_matrix(), np.array([0.3, 0, 0])),
+    ]
     rig = sospnp.Rig([cam, cam], ext)
     R = Rotation.random(random_state=3).as_matrix()
     t = np.array([0.1, -0.2, 0.3])
@@ -216,8 +236,13 @@ def test_rig_points_behind_one_camera_like_poselib(rng):
         exts.append(e)
     pl_cam = {"model": "PINHOLE", "width": 640, "height": 480, "params": [700, 700, 320, 240]}
     pose, _ = poselib.refine_generalized_absolute_pose(
-        [x[k == 0], x[k == 1]], [X[k == 0], X[k == 1]], p, exts, [pl_cam, pl_cam],
-        {"loss_type": "TRIVIAL", "step_tol": 1e-12})
+        [x[k == 0], x[k == 1]],
+        [X[k == 0], X[k == 1]],
+        p,
+        exts,
+        [pl_cam, pl_cam],
+        {"loss_type": "TRIVIAL", "step_tol": 1e-12},
+    )
     assert angle(res.R, np.asarray(pose.R)) < 1e-7
     assert np.linalg.norm(res.t - np.asarray(pose.t)) < 1e-7
     # weights on the rig: duplicates

@@ -141,7 +141,6 @@ def test_relaxation_not_certified(d):
 # --------------------------------------------------------------------------------------------
 
 
-
 def _wedge_form(t1, t2):
     a = np.array([-np.sin(t1), np.cos(t1)])
     b = np.array([np.sin(t2), -np.cos(t2)])

@@ -39,11 +39,16 @@ def test_header_parse_sees_the_fields():
     names = [n for _, n in cpp_fields("SolveOptions")]
     assert {"method", "sdp", "max_wedges", "max_depth_constraints"} <= set(names)
     assert [n for _, n in cpp_fields("SdpOptions")] == [
-        "max_iterations", "gap_tolerance", "stall_tolerance", "step_fraction"]
+        "max_iterations",
+        "gap_tolerance",
+        "stall_tolerance",
+        "step_fraction",
+    ]
 
 
-@pytest.mark.parametrize("struct,cls", [("SolveOptions", "SolveOptions"),
-                                        ("SdpOptions", "SdpOptions")])
+@pytest.mark.parametrize(
+    "struct,cls", [("SolveOptions", "SolveOptions"), ("SdpOptions", "SdpOptions")]
+)
 def test_every_cpp_field_is_a_python_field(struct, cls):
     py = {f.name for f in dataclasses.fields(getattr(sospnp, cls))}
     missing = [n for _, n in cpp_fields(struct) if n not in py]
@@ -51,11 +56,16 @@ def test_every_cpp_field_is_a_python_field(struct, cls):
 
 
 # A non-default value per numeric field, and the name it has in SolveOptionsNative.fields.
-NUMERIC = {"n_slices": 37, "num_threads": 3, "fast_certificate": False,
-           "certify_abs_tolerance": 3e-8, "certify_rel_tolerance": 2e-5, "max_wedges": 11,
-           "max_depth_constraints": 2}
-SDP = {"max_iterations": 17, "gap_tolerance": 3e-11, "stall_tolerance": 2e-7,
-       "step_fraction": 0.9}
+NUMERIC = {
+    "n_slices": 37,
+    "num_threads": 3,
+    "fast_certificate": False,
+    "certify_abs_tolerance": 3e-8,
+    "certify_rel_tolerance": 2e-5,
+    "max_wedges": 11,
+    "max_depth_constraints": 2,
+}
+SDP = {"max_iterations": 17, "gap_tolerance": 3e-11, "stall_tolerance": 2e-7, "step_fraction": 0.9}
 
 
 def test_every_numeric_field_reaches_the_native_struct():
@@ -87,8 +97,9 @@ def test_method_and_formulation_reach_cpp():
     assert slices.lower_bound == -np.inf and slices.n_slices == 100 and slices.iterations == 0
     base = dict(method="relaxation", fast_certificate=False)
     image = sospnp.solve_pnp(X, bearings=U, options=sospnp.SolveOptions(**base))
-    moment = sospnp.solve_pnp(X, bearings=U,
-                              options=sospnp.SolveOptions(**base, formulation="moment"))
+    moment = sospnp.solve_pnp(
+        X, bearings=U, options=sospnp.SolveOptions(**base, formulation="moment")
+    )
     assert image.certified and moment.certified and image.n_slices == 0
     # two different SDPs (21 vs 34 variables): same optimum, not the same iterates
     assert abs(image.cost - moment.cost) <= 1e-9 * image.cost_scale

@@ -28,18 +28,21 @@ def test_p3p_ground_truth_among_solutions(rng):
         sols = _core.p3p(X, U)
         counts.append(len(sols))
         assert 1 <= len(sols) <= 4, f"trial {trial}: {len(sols)} solutions"
-        errs = [max(np.abs(Rs - R).max(), np.abs(ts - t).max() / np.linalg.norm(t))
-                for Rs, ts in sols]
+        errs = [
+            max(np.abs(Rs - R).max(), np.abs(ts - t).max() / np.linalg.norm(t)) for Rs, ts in sols
+        ]
         k = int(np.argmin(errs))
         # Near a double root (two solutions within 1e-3 of each other) the pose is determined
         # by the double-precision input only to ~sqrt(eps): allow 1e-6 there, 1e-9 elsewhere.
-        near_double = any(np.abs(sols[j][0] - sols[k][0]).max() < 1e-3
-                          for j in range(len(sols)) if j != k)
+        near_double = any(
+            np.abs(sols[j][0] - sols[k][0]).max() < 1e-3 for j in range(len(sols)) if j != k
+        )
         n_near_double += near_double
         if not near_double:
             worst = max(worst, errs[k])
         assert errs[k] < (1e-6 if near_double else 1e-9), (
-            f"trial {trial}: closest solution off by {errs[k]:.2e}")
+            f"trial {trial}: closest solution off by {errs[k]:.2e}"
+        )
         for Rs, ts in sols:  # every solution is a rotation reproducing the three bearings
             assert np.abs(Rs @ Rs.T - np.eye(3)).max() < 1e-12 and np.linalg.det(Rs) > 0
             P = X @ Rs.T + ts
@@ -83,11 +86,11 @@ def branch_depths(X, U):
     b12 = U[0] @ U[1]
     b13 = U[0] @ U[2]
     b23 = U[1] @ U[2]
-    lmax = min(np.sqrt(a12 / (1 - b12 ** 2)), np.sqrt(a13 / (1 - b13 ** 2)))
+    lmax = min(np.sqrt(a12 / (1 - b12**2)), np.sqrt(a13 / (1 - b13**2)))
 
     def depths(l1, s2, s3):
-        d2 = l1 * l1 * (b12 ** 2 - 1) + a12
-        d3 = l1 * l1 * (b13 ** 2 - 1) + a13
+        d2 = l1 * l1 * (b12**2 - 1) + a12
+        d3 = l1 * l1 * (b13**2 - 1) + a13
         l2 = l1 * b12 + s2 * np.sqrt(np.maximum(d2, 0))
         l3 = l1 * b13 + s3 * np.sqrt(np.maximum(d3, 0))
         return l2, l3

@@ -24,6 +24,7 @@ KINV = np.linalg.inv(K)
 
 # ---- scenes ----------------------------------------------------------------------------------
 
+
 def _project(xc):
     p = xc @ K.T
     return p[:, :2] / p[:, 2:]
@@ -34,8 +35,12 @@ def make_scene(rng, n, m, noise_px=0.0, sub=(0.0, 1.0)):
     points; lines2d: the pixels of the points at fractions `sub` along each segment, noisy."""
     R = O.quat_to_rotmat(rng.normal(size=4))
     t = rng.uniform(-1, 1, 3)
-    box = lambda k: np.column_stack([rng.uniform(-2, 2, k), rng.uniform(-1.5, 1.5, k),  # noqa: E731
-                                     rng.uniform(4, 8, k)])
+
+    def box(k):
+        return np.column_stack(
+            [rng.uniform(-2, 2, k), rng.uniform(-1.5, 1.5, k), rng.uniform(4, 8, k)]
+        )
+
     xc = box(n)
     a, b = box(m), box(m)
     X = (xc - t) @ R  # R^T (x - t)
@@ -63,6 +68,7 @@ def solve(sc, **kw):
 
 
 # ---- oracle (a): E minimised over (q, t) from many starts --------------------------------------
+
 
 def residuals(theta, X, U, L, N):
     R = O.quat_to_rotmat(theta[:4])
@@ -107,8 +113,16 @@ def many_start_min(sc, seed, n_starts=24):
     for q0 in rng.normal(size=(n_starts, 4)):
         R0 = O.quat_to_rotmat(q0)
         th0 = np.concatenate([q0 / np.linalg.norm(q0), best_t(R0, X, U, L, N)])
-        sol = least_squares(residuals, th0, args=(X, U, L, N), method="lm", xtol=1e-15,
-                            ftol=1e-15, gtol=1e-15, max_nfev=2000)
+        sol = least_squares(
+            residuals,
+            th0,
+            args=(X, U, L, N),
+            method="lm",
+            xtol=1e-15,
+            ftol=1e-15,
+            gtol=1e-15,
+            max_nfev=2000,
+        )
         e = float(sol.fun @ sol.fun)
         best = min(best, e)
         if (depths(O.quat_to_rotmat(sol.x[:4]), sol.x[4:], X, U, L) > 0).all():
@@ -137,15 +151,20 @@ def front_min(sc, seed, n_starts=12):
         d = depths(R0, t0, X, U, L)
         dz = np.concatenate([U[:, 2], np.ones(L.shape[0] * 2)])
         t0 = t0 + [0, 0, max(0.0, float(np.max(-d / dz))) + 1e-3]
-        sol = minimize(f, np.concatenate([q0 / np.linalg.norm(q0), t0]), method="SLSQP",
-                       constraints=[{"type": "ineq", "fun": g}],
-                       options={"ftol": 1e-16, "maxiter": 500})
+        sol = minimize(
+            f,
+            np.concatenate([q0 / np.linalg.norm(q0), t0]),
+            method="SLSQP",
+            constraints=[{"type": "ineq", "fun": g}],
+            options={"ftol": 1e-16, "maxiter": 500},
+        )
         if (g(sol.x) >= 0).all():
             best = min(best, f(sol.x))
     return best
 
 
 # ---- oracle (d): Algorithm 1's SDP on P assembled here ------------------------------------------
+
 
 def cost_matrix(X, U, L, N):
     """P with E(R, t(R)) = r^T P r (r = R.reshape(9)), by a plain loop over the blocks."""
@@ -245,8 +264,9 @@ def test_sub_segments_give_the_same_pose():
 def test_bearings_and_normals_equal_pixels():
     sc = make_scene(np.random.default_rng(O.stable_seed("bearings")), 4, 4, noise_px=1.0)
     a = solve(sc)
-    b = sospnp.solve_pnpl(sc["X"], None, sc["L"], None, bearings=bearings(sc["px"]),
-                          line_normals=normals(sc["l2"]))
+    b = sospnp.solve_pnpl(
+        sc["X"], None, sc["L"], None, bearings=bearings(sc["px"]), line_normals=normals(sc["l2"])
+    )
     assert O.rotation_angle_between(a.R, b.R) < 1e-9
     assert abs(a.cost - b.cost) <= 1e-9 * a.cost_scale
 
@@ -332,25 +352,29 @@ def test_degenerate_inputs():
         assert np.isnan(res.R).all()
 
 
-@pytest.mark.parametrize("kw,exc,pattern", [
-    (dict(lines3d=np.zeros((4, 3))), ValueError, r"^lines3d: expected shape \(m, 2, 3\)"),
-    (dict(lines2d=np.zeros((4, 2, 3))), ValueError, r"^lines2d: expected shape \(m, 2, 2\)"),
-    (dict(lines2d=np.zeros((3, 2, 2))), ValueError, r"^lines2d: expected 4 segments"),
-    (dict(points2d=np.zeros((2, 2))), ValueError, r"^points2d: expected 3 rows"),
-    (dict(points3d=np.zeros((3, 2))), ValueError, r"^points3d: expected shape \(n, 3\)"),
-    (dict(line_weights=np.ones(3)), ValueError, r"^line_weights: expected shape \(4,\)"),
-    (dict(line_weights=-np.ones(4)), ValueError, r"^line_weights: must be finite and non-neg"),
-    (dict(lines3d="abc"), TypeError, r"^lines3d: expected real numbers"),
-    (dict(lines2d=None), ValueError, r"^lines2d: give points2d and lines2d"),
-])
+@pytest.mark.parametrize(
+    "kw,exc,pattern",
+    [
+        (dict(lines3d=np.zeros((4, 3))), ValueError, r"^lines3d: expected shape \(m, 2, 3\)"),
+        (dict(lines2d=np.zeros((4, 2, 3))), ValueError, r"^lines2d: expected shape \(m, 2, 2\)"),
+        (dict(lines2d=np.zeros((3, 2, 2))), ValueError, r"^lines2d: expected 4 segments"),
+        (dict(points2d=np.zeros((2, 2))), ValueError, r"^points2d: expected 3 rows"),
+        (dict(points3d=np.zeros((3, 2))), ValueError, r"^points3d: expected shape \(n, 3\)"),
+        (dict(line_weights=np.ones(3)), ValueError, r"^line_weights: expected shape \(4,\)"),
+        (dict(line_weights=-np.ones(4)), ValueError, r"^line_weights: must be finite and non-neg"),
+        (dict(lines3d="abc"), TypeError, r"^lines3d: expected real numbers"),
+        (dict(lines2d=None), ValueError, r"^lines2d: give points2d and lines2d"),
+    ],
+)
 def test_bad_arguments_name_themselves(kw, exc, pattern):
     sc = make_scene(np.random.default_rng(1), 3, 4)
     args = dict(points3d=sc["X"], points2d=sc["px"], lines3d=sc["L"], lines2d=sc["l2"])
     extra = {k: v for k, v in kw.items() if k not in args}
     args.update(kw)
     with pytest.raises(exc, match=pattern):
-        sospnp.solve_pnpl(args["points3d"], args["points2d"], args["lines3d"], args["lines2d"],
-                          K, **extra)
+        sospnp.solve_pnpl(
+            args["points3d"], args["points2d"], args["lines3d"], args["lines2d"], K, **extra
+        )
 
 
 def test_bad_values_name_themselves():

@@ -40,7 +40,7 @@ def cauchy(pc, X, px, R, t, scale):
     Xc = X @ R.T + t
     r = np.asarray(pc.project(Xc[:, :2] / Xc[:, 2:])) - px
     s = np.sum(r * r, axis=1)
-    return float(np.sum(scale ** 2 * np.log1p(s / scale ** 2)))
+    return float(np.sum(scale**2 * np.log1p(s / scale**2)))
 
 
 def angle(R1, R2):
@@ -62,8 +62,9 @@ def test_matches_poselib(model, as_object, rng):
     assert np.allclose(p.R, scv._rotation(scv.rodrigues(p.R)))
     m = np.asarray(i_ref["inliers"])
     scale = bo["loss_scale"]
-    assert cauchy(pc, X[m], px[m], p.R, p.t, scale) <= \
-        cauchy(pc, X[m], px[m], p_ref.R, p_ref.t, scale) * (1 + 1e-9)
+    assert cauchy(pc, X[m], px[m], p.R, p.t, scale) <= cauchy(
+        pc, X[m], px[m], p_ref.R, p_ref.t, scale
+    ) * (1 + 1e-9)
     assert angle(p.R, R) < 1e-2
 
 

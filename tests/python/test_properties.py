@@ -17,8 +17,14 @@ hypothesis = pytest.importorskip("hypothesis")
 from hypothesis import HealthCheck, given, settings  # noqa: E402
 from hypothesis import strategies as st  # noqa: E402
 
-PROFILE = settings(max_examples=30, deadline=None, derandomize=True, database=None,
-                   suppress_health_check=list(HealthCheck), print_blob=True)
+PROFILE = settings(
+    max_examples=30,
+    deadline=None,
+    derandomize=True,
+    database=None,
+    suppress_health_check=list(HealthCheck),
+    print_blob=True,
+)
 
 seeds = st.integers(0, 2**32 - 1)
 kinds = st.sampled_from(["ordinary", "quasi_singular", "planar"])
@@ -96,8 +102,12 @@ def test_scaling_scales_t(seed, kind, n, noise, log_s):
 
 
 @PROFILE
-@given(seed=seeds, kind=st.sampled_from(["ordinary", "quasi_singular"]), n=st.integers(4, 20),
-       extra_seed=seeds)
+@given(
+    seed=seeds,
+    kind=st.sampled_from(["ordinary", "quasi_singular"]),
+    n=st.integers(4, 20),
+    extra_seed=seeds,
+)
 def test_adding_consistent_point_keeps_pose(seed, kind, n, extra_seed):
     inst = _inst(seed, kind, n, 0.0)
     X, U = inst["points3d"], inst["bearings"]
@@ -113,20 +123,28 @@ def test_adding_consistent_point_keeps_pose(seed, kind, n, extra_seed):
 
 
 @PROFILE
-@given(seed=seeds, kind=kinds, n=st.integers(3, 40), noise=st.sampled_from([0.0, 0.5, 5.0, 50.0]),
-       method=st.sampled_from(["auto", "relaxation", "slices"]), pixels=st.booleans(),
-       weighted=st.booleans())
+@given(
+    seed=seeds,
+    kind=kinds,
+    n=st.integers(3, 40),
+    noise=st.sampled_from([0.0, 0.5, 5.0, 50.0]),
+    method=st.sampled_from(["auto", "relaxation", "slices"]),
+    pixels=st.booleans(),
+    weighted=st.booleans(),
+)
 def test_status_consistent_with_numbers(seed, kind, n, noise, method, pixels, weighted):
     inst = _inst(seed, kind, n, noise)
     w = np.random.default_rng(seed).uniform(0.0, 3.0, n) if weighted else None
     if w is not None:
         w[0] = 1.0
     if pixels:
-        r = sospnp.solve_pnp(inst["points3d"], inst["points2d"], inst["K"], weights=w,
-                             method=method, n_slices=20)
+        r = sospnp.solve_pnp(
+            inst["points3d"], inst["points2d"], inst["K"], weights=w, method=method, n_slices=20
+        )
     else:
-        r = sospnp.solve_pnp(inst["points3d"], bearings=inst["bearings"], weights=w,
-                             method=method, n_slices=20)
+        r = sospnp.solve_pnp(
+            inst["points3d"], bearings=inst["bearings"], weights=w, method=method, n_slices=20
+        )
     st_ = check_consistent(r, n)
     if st_ != "degenerate":
         # the reported cost is Eq. (1) at the reported pose
@@ -140,8 +158,9 @@ def test_batch_matches_single(seed, kind, n, noise):
     inst = _inst(seed, kind, n, noise)
     X, U = inst["points3d"], inst["bearings"]
     r = sospnp.solve_pnp(X, bearings=U)
-    b = sospnp.solve_pnp_batch(np.vstack([X, X]), bearings=np.vstack([U, U]), offsets=[0, n, 2 * n],
-                               num_threads=2)
+    b = sospnp.solve_pnp_batch(
+        np.vstack([X, X]), bearings=np.vstack([U, U]), offsets=[0, n, 2 * n], num_threads=2
+    )
     for i in range(2):
         assert b.status_names[i] == r.status
         np.testing.assert_array_equal(b.R[i], r.R)

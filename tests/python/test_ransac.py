@@ -43,8 +43,9 @@ def test_real_data_agrees_with_cv2(real):
     assert res.success and res.certified and res.status == "certified"
     assert res.gap <= 1e-6 * res.cost + 1e-9 * res.certificate.cost_scale
     assert res.inliers.dtype == bool and res.inliers.sum() == res.n_inliers
-    ok, rvec, tvec, inl = cv2.solvePnPRansac(X, x, K, None, iterationsCount=10000,
-                                             reprojectionError=4.0, confidence=0.9999)
+    ok, rvec, tvec, inl = cv2.solvePnPRansac(
+        X, x, K, None, iterationsCount=10000, reprojectionError=4.0, confidence=0.9999
+    )
     assert ok
     mc = np.zeros(len(X), bool)
     mc[inl.ravel()] = True
@@ -60,8 +61,12 @@ def test_real_data_agrees_with_poselib(real):
     poselib = pytest.importorskip("poselib")
     X, x, K = real
     res = sospnp.estimate_pose_ransac(X, x, K, threshold_px=4.0)  # a K is accepted too
-    cam = {"model": "PINHOLE", "width": 1200, "height": 900,
-           "params": [K[0, 0], K[1, 1], K[0, 2], K[1, 2]]}
+    cam = {
+        "model": "PINHOLE",
+        "width": 1200,
+        "height": 900,
+        "params": [K[0, 0], K[1, 1], K[0, 2], K[1, 2]],
+    }
     pose, info = poselib.estimate_absolute_pose(x, X, cam, {"max_reproj_error": 4.0}, {})
     mp = np.asarray(info["inliers"], bool)
     assert jaccard(res.inliers, mp) > 0.99
@@ -93,8 +98,11 @@ def test_synthetic_outliers_recovered(ratio, rng):
     for trial in range(10):
         X, x, cam, R, t, truth = synthetic(rng, 200, ratio)
         res = sospnp.estimate_pose_ransac(X, x, cam, threshold_px=3.0, seed=trial)
-        good = (res.success and angle_deg(res.R, R) < 0.5
-                and np.linalg.norm(res.t - t) < 0.05 * np.linalg.norm(t))
+        good = (
+            res.success
+            and angle_deg(res.R, R) < 0.5
+            and np.linalg.norm(res.t - t) < 0.05 * np.linalg.norm(t)
+        )
         fails += not good
         if good:
             # nearly all true inliers found, few outliers accepted (some fall within 3 px)
@@ -139,17 +147,35 @@ def test_cli_solve_ransac(real, data_dir):
     import sys
 
     f, k = data_dir / MATCHES, data_dir / CAMERA
-    out = subprocess.run([sys.executable, "-m", "sospnp", "solve", str(f), "--K", str(k),
-                          "--ransac", "--threshold", "4", "--dist", "0,0,0,0", "--json"],
-                         capture_output=True, text=True)
+    out = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "sospnp",
+            "solve",
+            str(f),
+            "--K",
+            str(k),
+            "--ransac",
+            "--threshold",
+            "4",
+            "--dist",
+            "0,0,0,0",
+            "--json",
+        ],
+        capture_output=True,
+        text=True,
+    )
     assert out.returncode == 0, out.stderr
     d = json.loads(out.stdout)
     res = sospnp.estimate_pose_ransac(real[0], real[1], sospnp.Camera.from_K(real[2], [0, 0, 0, 0]))
     assert d["n_inliers"] == res.n_inliers and d["certified"] is True
     assert np.allclose(d["R"], res.R, atol=1e-12)
-    txt = subprocess.run([sys.executable, "-m", "sospnp", "solve", str(f), "--K", str(k),
-                          "--ransac"],
-                         capture_output=True, text=True)
+    txt = subprocess.run(
+        [sys.executable, "-m", "sospnp", "solve", str(f), "--K", str(k), "--ransac"],
+        capture_output=True,
+        text=True,
+    )
     assert txt.returncode == 0 and "inliers: " in txt.stdout and "certified   = True" in txt.stdout
 
 
@@ -329,8 +355,13 @@ def poselib_rig_inliers(poselib, X, x, cam, rig, threshold):
         ext.append(p)
     cams = [{"model": "PINHOLE", "width": W, "height": H, "params": [F, F, W / 2, H / 2]}] * n_cams
     _, info = poselib.estimate_generalized_absolute_pose(
-        [x[cam == j] for j in range(n_cams)], [X[cam == j] for j in range(n_cams)], ext, cams,
-        {"max_reproj_error": threshold}, {})
+        [x[cam == j] for j in range(n_cams)],
+        [X[cam == j] for j in range(n_cams)],
+        ext,
+        cams,
+        {"max_reproj_error": threshold},
+        {},
+    )
     mask = np.zeros(len(X), bool)
     for j in range(n_cams):
         mask[np.flatnonzero(cam == j)] = np.asarray(info["inliers"][j], bool)
@@ -375,11 +406,24 @@ def test_rig_70_percent_outliers_on_20_points_never_a_wrong_success():
 # ---- one rule per argument, the same for the central and the rig entry points ----
 
 BAD_ARGUMENTS = [
-    ("max_iterations", 2.5), ("max_iterations", 0), ("max_iterations", True),
-    ("min_iterations", -1), ("min_iterations", 1.5), ("seed", "5"), ("seed", -1),
-    ("seed", 2**64), ("seed", 1.0), ("confidence", 1.0), ("confidence", "0.9"),
-    ("threshold_px", -1.0), ("threshold_px", float("nan")), ("threshold_rad", 0.01),
-    ("min_inliers", 2), ("min_inliers", 6.0), ("method", "sdp"), ("refine", "bundle"),
+    ("max_iterations", 2.5),
+    ("max_iterations", 0),
+    ("max_iterations", True),
+    ("min_iterations", -1),
+    ("min_iterations", 1.5),
+    ("seed", "5"),
+    ("seed", -1),
+    ("seed", 2**64),
+    ("seed", 1.0),
+    ("confidence", 1.0),
+    ("confidence", "0.9"),
+    ("threshold_px", -1.0),
+    ("threshold_px", float("nan")),
+    ("threshold_rad", 0.01),
+    ("min_inliers", 2),
+    ("min_inliers", 6.0),
+    ("method", "sdp"),
+    ("refine", "bundle"),
     ("loss", "huber"),
 ]
 
@@ -389,8 +433,10 @@ def test_arguments_refused_alike_central_and_rig(name, value):
     rng = np.random.default_rng(2410)
     X, x, cam, rig, *_ = rig_scene(rng, 30, 0.2, n_cams=1)
     errors = []
-    for call in (lambda **kw: sospnp.estimate_pose_ransac(X, x, K_PIN, **kw),
-                 lambda **kw: sospnp.estimate_generalized_pose_ransac(X, x, cam, rig, **kw)):
+    for call in (
+        lambda **kw: sospnp.estimate_pose_ransac(X, x, K_PIN, **kw),
+        lambda **kw: sospnp.estimate_generalized_pose_ransac(X, x, cam, rig, **kw),
+    ):
         with pytest.raises((TypeError, ValueError)) as e:
             call(**{name: value})
         errors.append((type(e.value), str(e.value)))
@@ -403,7 +449,8 @@ def test_central_and_single_camera_rig_agree():
     X, x, R, t, truth = pinhole_scene(rng, 80, 0.5)
     rig = sospnp.Rig([sospnp.Camera.from_K(K_PIN)], [(np.eye(3), np.zeros(3))])
     a = sospnp.estimate_pose_ransac(X, x, K_PIN, threshold_px=3.0, seed=4)
-    b = sospnp.estimate_generalized_pose_ransac(X, x, np.zeros(80, np.int32), rig,
-                                                threshold_px=3.0, seed=4)
+    b = sospnp.estimate_generalized_pose_ransac(
+        X, x, np.zeros(80, np.int32), rig, threshold_px=3.0, seed=4
+    )
     assert a.success and b.success and np.array_equal(a.inliers, b.inliers)
     assert np.array_equal(a.inliers, truth) and angle_deg(a.R, b.R) < 1e-6

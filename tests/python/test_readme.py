@@ -64,7 +64,7 @@ def readme_blocks(text: str | None = None) -> list[Block]:
         j = i + 1
         while j < len(lines) and not lines[j].strip().startswith(fence):
             j += 1
-        body = [ln[len(indent):] if ln.startswith(indent) else ln for ln in lines[i + 1:j]]
+        body = [ln[len(indent) :] if ln.startswith(indent) else ln for ln in lines[i + 1 : j]]
         blocks.append(Block(lang, i + 2, "\n".join(body) + "\n", no_test, run))
         i = j + 1
     return blocks
@@ -78,8 +78,11 @@ def _shell_blocks() -> list[tuple[str, Block]]:
     """README.md's unmarked shell blocks and the docs pages' marked (<!-- run -->) ones."""
     out = [("README.md", b) for b in readme_blocks() if b.lang in SH_LANGS and not b.no_test]
     for page in sorted(DOCS.glob("*.md")):
-        out += [(f"docs/{page.name}", b) for b in readme_blocks(page.read_text())
-                if b.lang in SH_LANGS and b.run]
+        out += [
+            (f"docs/{page.name}", b)
+            for b in readme_blocks(page.read_text())
+            if b.lang in SH_LANGS and b.run
+        ]
     return out
 
 
@@ -115,8 +118,11 @@ def test_block_parser_and_no_test_mark():
         """)
     got = readme_blocks(text)
     assert [(b.lang, b.line, b.code, b.no_test, b.run) for b in got] == [
-        ("python", 3, "a = 1\n", False, False), ("sh", 8, "pip install .\n", True, False),
-        ("python", 12, "b = 2\n", False, False), ("python", 16, "c = 3\n", False, True)]
+        ("python", 3, "a = 1\n", False, False),
+        ("sh", 8, "pip install .\n", True, False),
+        ("python", 12, "b = 2\n", False, False),
+        ("python", 16, "c = 3\n", False, True),
+    ]
 
 
 def test_readme_has_examples_and_few_exemptions():
@@ -162,8 +168,9 @@ def _run_blocks(blocks: list[Block], page: str, folder: Path) -> None:
     (folder / "blocks.json").write_text(json.dumps([b.__dict__ for b in blocks]))
     script = folder / "run_examples.py"
     script.write_text(RUNNER.format(page=page))
-    p = subprocess.run([sys.executable, str(script)], cwd=folder, capture_output=True,
-                       text=True, timeout=900)
+    p = subprocess.run(
+        [sys.executable, str(script)], cwd=folder, capture_output=True, text=True, timeout=900
+    )
     assert p.returncode == 0, f"an example of {page} failed:\n{p.stderr[-6000:]}"
     assert p.stdout.count("BLOCK-OK") == len(blocks)
 
@@ -188,8 +195,7 @@ def test_docs_python_examples_run(page, tmp_path):
     _run_blocks(blocks, f"docs/{page}", tmp_path)
 
 
-OPTIONAL = {"cv2", "pandas", "pyarrow", "dask", "distributed", "pycolmap", "matplotlib",
-            "poselib"}
+OPTIONAL = {"cv2", "pandas", "pyarrow", "dask", "distributed", "pycolmap", "matplotlib", "poselib"}
 
 
 def _optional_imports(blocks: list[Block]) -> list[str]:
@@ -209,8 +215,10 @@ def test_python_examples_typecheck(tmp_path):
     module per page, the blocks in order as they run; one mypy run for all pages."""
     pytest.importorskip("mypy")
     pytest.importorskip("sospnp")
-    pages = {"README.md": _python_blocks(),
-             **{f"docs/{page}": blocks for page, blocks in docs_examples().items()}}
+    pages = {
+        "README.md": _python_blocks(),
+        **{f"docs/{page}": blocks for page, blocks in docs_examples().items()},
+    }
     modules = {}
     for k, (page, blocks) in enumerate(pages.items()):
         src: list[str] = []
@@ -220,64 +228,101 @@ def test_python_examples_typecheck(tmp_path):
         mod.write_text("\n".join(src))
         modules[mod.name] = (page, mod)
     cfg = tmp_path / "mypy.ini"
-    cfg.write_text(textwrap.dedent("""\
+    cfg.write_text(
+        textwrap.dedent("""\
         [mypy]
         warn_unused_ignores = False
         # the blocks are separate examples: a later one may reuse a name (res) for another type
         allow_redefinition = True
         [mypy-dask.*,distributed.*,pandas.*,pyarrow.*,cv2.*,poselib.*,matplotlib.*]
         ignore_missing_imports = True
-        """))
-    p = subprocess.run([sys.executable, "-m", "mypy", "--config-file", str(cfg),
-                        "--cache-dir", str(tmp_path / "cache"), "--no-error-summary",
-                        "--show-error-codes", *(str(m) for _, m in modules.values())],
-                       capture_output=True, text=True, timeout=900, cwd=tmp_path)
+        """)
+    )
+    p = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "mypy",
+            "--config-file",
+            str(cfg),
+            "--cache-dir",
+            str(tmp_path / "cache"),
+            "--no-error-summary",
+            "--show-error-codes",
+            *(str(m) for _, m in modules.values()),
+        ],
+        capture_output=True,
+        text=True,
+        timeout=900,
+        cwd=tmp_path,
+    )
 
     def where(name: str, n: int) -> str:  # a module's line -> the page's line
         page, mod = modules[name]
-        starts = [(k + 1, int(m.group(1))) for k, ln in enumerate(mod.read_text().splitlines())
-                  if (m := re.match(r"# --- line (\d+)", ln))]
+        starts = [
+            (k + 1, int(m.group(1)))
+            for k, ln in enumerate(mod.read_text().splitlines())
+            if (m := re.match(r"# --- line (\d+)", ln))
+        ]
         best = [(k, r) for k, r in starts if k < n]
         if not best:
             return f"{page}: line {n}"
         k, r = best[-1]
         return f"{page}:{r + n - k - 1}"
 
-    errors = [re.sub(r"^.*?(page_examples_\d+\.py):(\d+)",
-                     lambda m: where(m.group(1), int(m.group(2))), ln)
-              for ln in p.stdout.splitlines() if "page_examples_" in ln]
+    errors = [
+        re.sub(
+            r"^.*?(page_examples_\d+\.py):(\d+)", lambda m: where(m.group(1), int(m.group(2))), ln
+        )
+        for ln in p.stdout.splitlines()
+        if "page_examples_" in ln
+    ]
     assert p.returncode == 0, "mypy on the pages' examples:\n" + "\n".join(
-        errors or [p.stdout[-4000:], p.stderr[-2000:]])
+        errors or [p.stdout[-4000:], p.stderr[-2000:]]
+    )
 
 
 def _shell(line: str) -> str:
-    line = re.sub(r"(^|&&\s*|\|\s*|;\s*)sospnp\s", lambda m: f"{m.group(1)}{sys.executable} -m "
-                  "sospnp ", line)
-    return re.sub(r"(^|&&\s*|\|\s*|;\s*)python3?\s", lambda m: f"{m.group(1)}{sys.executable} ",
-                  line)
+    line = re.sub(
+        r"(^|&&\s*|\|\s*|;\s*)sospnp\s", lambda m: f"{m.group(1)}{sys.executable} -m sospnp ", line
+    )
+    return re.sub(
+        r"(^|&&\s*|\|\s*|;\s*)python3?\s", lambda m: f"{m.group(1)}{sys.executable} ", line
+    )
 
 
-@pytest.mark.parametrize("page,block", _shell_blocks(), ids=lambda x: x if isinstance(x, str)
-                         else f"line{x.line}")
+@pytest.mark.parametrize(
+    "page,block", _shell_blocks(), ids=lambda x: x if isinstance(x, str) else f"line{x.line}"
+)
 def test_shell_examples_run(page, block):
     pytest.importorskip("sospnp")
-    cmds = [_shell(ln) for ln in block.code.splitlines()
-            if ln.strip() and not ln.lstrip().startswith("#")]
+    cmds = [
+        _shell(ln)
+        for ln in block.code.splitlines()
+        if ln.strip() and not ln.lstrip().startswith("#")
+    ]
     script = "set -eu\n" + "\n".join(cmds) + "\n"  # a pipe into head: its status
-    p = subprocess.run(["bash", "-c", script], cwd=ROOT, capture_output=True, text=True,
-                       timeout=600)
-    assert p.returncode == 0, (f"{page} line {block.line}: {block.code}\n"
-                               f"{p.stdout[-3000:]}\n{p.stderr[-3000:]}")
+    p = subprocess.run(
+        ["bash", "-c", script], cwd=ROOT, capture_output=True, text=True, timeout=600
+    )
+    assert p.returncode == 0, (
+        f"{page} line {block.line}: {block.code}\n{p.stdout[-3000:]}\n{p.stderr[-3000:]}"
+    )
 
 
 def test_ci_runs_the_readme_install_and_test_commands():
     """.ci/run runs the README's quick start and test command (the no-test ```sh blocks of
     "Quick start") line for line, so the two cannot drift apart."""
     text = README.read_text()
-    quick = text[text.index("## Quick start"):]
-    quick = quick[:quick.index("\n## ", 5)]
-    lines = [ln.strip() for b in readme_blocks(quick) if b.lang in SH_LANGS
-             for ln in b.code.splitlines() if ln.strip() and not ln.strip().startswith("#")]
+    quick = text[text.index("## Quick start") :]
+    quick = quick[: quick.index("\n## ", 5)]
+    lines = [
+        ln.strip()
+        for b in readme_blocks(quick)
+        if b.lang in SH_LANGS
+        for ln in b.code.splitlines()
+        if ln.strip() and not ln.strip().startswith("#")
+    ]
     assert any(re.search(r"pytest( -\S+( \w+)?)* tests$", ln) for ln in lines)
     ci = (ROOT / ".ci" / "run").read_text().splitlines()
     for ln in lines:

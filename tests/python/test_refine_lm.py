@@ -30,9 +30,16 @@ def test_lm_equals_cv2_iterative(with_dist, rng):
         assert res.reprojection_rms <= res.initial_rms + 1e-12
         rvec0 = cv2.Rodrigues(res.R)[0]
         crit = (cv2.TERM_CRITERIA_COUNT | cv2.TERM_CRITERIA_EPS, 100, 1e-16)
-        ok, rvec, tvec = cv2.solvePnP(X, x, cam.K, cam.dist, rvec0.copy(),
-                                      res.t.copy().reshape(3, 1),
-                                      useExtrinsicGuess=True, flags=cv2.SOLVEPNP_ITERATIVE)
+        ok, rvec, tvec = cv2.solvePnP(
+            X,
+            x,
+            cam.K,
+            cam.dist,
+            rvec0.copy(),
+            res.t.copy().reshape(3, 1),
+            useExtrinsicGuess=True,
+            flags=cv2.SOLVEPNP_ITERATIVE,
+        )
         # cv2's ITERATIVE from our pose, then cv2's LM with tight criteria: both must agree
         assert np.abs(cv2.Rodrigues(rvec)[0] - res.R).max() < 1e-8
         assert np.abs(tvec.ravel() - res.t).max() < 1e-8 * np.linalg.norm(res.t)
@@ -67,5 +74,7 @@ def test_refine_with_K_equals_refine_pose(rng):
     # a's bearings come through the camera model, base's from K: starts differ in the last
     # digits, and LM stops on steps below 1e-10 (no cost decrease left), so 1e-9 is its resolution
     assert np.abs(a.R - b.R).max() < 1e-9 and b.converged
-    assert (a.certified == base.certified
-            and abs(a.lower_bound - base.lower_bound) < 1e-9 * base.cost_scale)
+    assert (
+        a.certified == base.certified
+        and abs(a.lower_bound - base.lower_bound) < 1e-9 * base.cost_scale
+    )

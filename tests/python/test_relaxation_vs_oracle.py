@@ -16,6 +16,7 @@ from helpers import check_result, describe, solve, tol_cost
 def _lowest(res):  # solutions[0] is the pose returned; the lowest minimum by cost
     return min(res.solutions, key=lambda s: s.cost)
 
+
 sospnp = pytest.importorskip("sospnp")
 
 KINDS = ["ordinary", "planar", "quasi_singular"]

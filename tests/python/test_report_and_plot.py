@@ -19,8 +19,13 @@ REPORT_PY = ROOT / "bench" / "report.py"
 
 
 def _cli(*args, cwd=None):
-    return subprocess.run([sys.executable, "-m", "sospnp", *args], capture_output=True, check=False,
-                          text=True, cwd=cwd)
+    return subprocess.run(
+        [sys.executable, "-m", "sospnp", *args],
+        capture_output=True,
+        check=False,
+        text=True,
+        cwd=cwd,
+    )
 
 
 @pytest.fixture(scope="module")
@@ -57,10 +62,11 @@ def test_demo_plot_keeps_json_clean(tmp_path):
 
 def test_demo_plot_without_matplotlib_exits_2(tmp_path):
     png = tmp_path / "demo.png"
-    code = ("import sys; sys.modules['matplotlib'] = None; from sospnp.cli import main; "
-            f"sys.exit(main(['demo', '--plot', {str(png)!r}]))")
-    res = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
-                         check=False)
+    code = (
+        "import sys; sys.modules['matplotlib'] = None; from sospnp.cli import main; "
+        f"sys.exit(main(['demo', '--plot', {str(png)!r}]))"
+    )
+    res = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=False)
     assert res.returncode == 2, (res.stdout, res.stderr)
     assert "matplotlib" in res.stderr and "sospnp[plot]" in res.stderr
     assert "Traceback" not in res.stderr
@@ -102,12 +108,14 @@ def test_bench_missing_repo_is_a_clear_error(tmp_path):
 def test_bench_runs_report_of_given_repo(tmp_path):
     (tmp_path / "bench").mkdir()
     seen = tmp_path / "argv.json"
-    (tmp_path / "bench" / "report.py").write_text(textwrap.dedent(f"""
+    (tmp_path / "bench" / "report.py").write_text(
+        textwrap.dedent(f"""
         import json, os, sys
         json.dump({{"argv": sys.argv[1:], "cmd": os.environ.get("SOSPNP_BENCH_COMMAND")}},
                   open({str(seen)!r}, "w"))
         sys.exit(3)
-    """))
+    """)
+    )
     res = _cli("bench", "--quick", "--out", str(tmp_path / "o"), "--repo", str(tmp_path))
     assert res.returncode == 3, res.stderr  # the report's exit status is passed on
     got = json.loads(seen.read_text())
@@ -140,8 +148,16 @@ def test_build_steps_quick_never_writes_committed_results(report, tmp_path):
     full = report.build_steps(False, tmp_path)
     names = [s.name for s in quick]
     assert names == [s.name for s in full]
-    assert {"core", "formulations", "paper", "slices", "batch", "robust", "accuracy",
-            "demo"} <= set(names)
+    assert {
+        "core",
+        "formulations",
+        "paper",
+        "slices",
+        "batch",
+        "robust",
+        "accuracy",
+        "demo",
+    } <= set(names)
     for s in quick:
         if s.name == "accuracy":  # it takes --out: it writes into the quick folder
             assert s.args[s.args.index("--out") + 1] == str(tmp_path)
@@ -195,21 +211,42 @@ def test_render_and_write_report_on_fake_steps(report, tmp_path):
     elsewhere.write_bytes(b"\x89PNG fake")
     S = report.Step
     results = [
-        report.StepResult(S("ok", "A good step", tmp_path / "a.py", ["--quick"]), "ok", 1.25,
-                          TABLE_OUT),
-        report.StepResult(S("bad", "A failing step", tmp_path / "b.py", []), "failed", 0.5,
-                          "partial | output\n", "Traceback ...\nValueError: boom", 1),
-        report.StepResult(S("gone", "A missing step", tmp_path / "c.py", []), "skipped",
-                          stderr_tail="c.py not found"),
-        report.StepResult(S("acc", "Writes files", tmp_path / "d.py", ["--write"]), "ok", 2.0,
-                          "Median error:\n\n| x |\n|---|\n| 3 |\n",
-                          written=[(out / "acc.md").resolve(), elsewhere.resolve()]),
+        report.StepResult(
+            S("ok", "A good step", tmp_path / "a.py", ["--quick"]), "ok", 1.25, TABLE_OUT
+        ),
+        report.StepResult(
+            S("bad", "A failing step", tmp_path / "b.py", []),
+            "failed",
+            0.5,
+            "partial | output\n",
+            "Traceback ...\nValueError: boom",
+            1,
+        ),
+        report.StepResult(
+            S("gone", "A missing step", tmp_path / "c.py", []),
+            "skipped",
+            stderr_tail="c.py not found",
+        ),
+        report.StepResult(
+            S("acc", "Writes files", tmp_path / "d.py", ["--write"]),
+            "ok",
+            2.0,
+            "Median error:\n\n| x |\n|---|\n| 3 |\n",
+            written=[(out / "acc.md").resolve(), elsewhere.resolve()],
+        ),
     ]
     date = datetime.datetime(2024, 5, 6, 7, 8, 9, tzinfo=datetime.timezone.utc)
-    text = report.render_report(results, out=out, mode="quick", command="python bench/report.py",
-                                machine={"cpu": "Test CPU", "cores": 2},
-                                versions={"numpy": "1.0", "cvxpy": "not installed"}, date=date,
-                                total_seconds=3.7, root=tmp_path)
+    text = report.render_report(
+        results,
+        out=out,
+        mode="quick",
+        command="python bench/report.py",
+        machine={"cpu": "Test CPU", "cores": 2},
+        versions={"numpy": "1.0", "cvxpy": "not installed"},
+        date=date,
+        total_seconds=3.7,
+        root=tmp_path,
+    )
     assert text.startswith("# sospnp benchmark report (quick)")
     assert "2024-05-06 07:08:09 UTC" in text and "`python bench/report.py`" in text
     assert "- cpu: Test CPU" in text and "| cvxpy | not installed |" in text
@@ -227,16 +264,21 @@ def test_render_and_write_report_on_fake_steps(report, tmp_path):
 
 def test_run_step_ok_failed_skipped(report, tmp_path):
     ok = tmp_path / "ok.py"
-    ok.write_text("import pathlib, sys\nprint('| a |\\n|---|\\n| 1 |')\n"
-                  "pathlib.Path(sys.argv[1]).write_text('x')\n"
-                  "pathlib.Path(sys.argv[1]).with_name('other.txt').write_text('y')\n")
+    ok.write_text(
+        "import pathlib, sys\nprint('| a |\\n|---|\\n| 1 |')\n"
+        "pathlib.Path(sys.argv[1]).write_text('x')\n"
+        "pathlib.Path(sys.argv[1]).with_name('other.txt').write_text('y')\n"
+    )
     bad = tmp_path / "bad.py"
     bad.write_text("import sys\nprint('half')\nsys.exit('it broke: ' + 'x' * 10)\n")
     written = tmp_path / "w" / "res.md"
     written.parent.mkdir()
     # other.txt is not among the step's outputs: not taken for one of its results
-    r = report.run_step(report.Step("ok", "ok", ok, [str(written)], outputs=("res*.md",)),
-                        watch=[written.parent], cwd=tmp_path)
+    r = report.run_step(
+        report.Step("ok", "ok", ok, [str(written)], outputs=("res*.md",)),
+        watch=[written.parent],
+        cwd=tmp_path,
+    )
     assert r.status == "ok" and r.returncode == 0 and "| 1 |" in r.stdout
     assert r.written == [written.resolve()]
     r = report.run_step(report.Step("bad", "bad", bad, []), cwd=tmp_path)
@@ -248,10 +290,13 @@ def test_run_step_ok_failed_skipped(report, tmp_path):
 def test_generate_writes_report_from_fake_steps(report, tmp_path, capsys):
     script = tmp_path / "s.py"
     script.write_text("print('| h |\\n|---|\\n| v |')\n")
-    steps = [report.Step("one", "Step one", script, []),
-             report.Step("two", "Step two", tmp_path / "absent.py", [])]
-    path, results = report.generate(steps, out=tmp_path / "o", mode="quick", command="x",
-                                    watch=[tmp_path / "o"])
+    steps = [
+        report.Step("one", "Step one", script, []),
+        report.Step("two", "Step two", tmp_path / "absent.py", []),
+    ]
+    path, results = report.generate(
+        steps, out=tmp_path / "o", mode="quick", command="x", watch=[tmp_path / "o"]
+    )
     assert [r.status for r in results] == ["ok", "skipped"]
     text = path.read_text()
     assert path == tmp_path / "o" / "REPORT.md" and "| v |" in text and "## Step two" in text

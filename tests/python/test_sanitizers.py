@@ -11,8 +11,13 @@ from __future__ import annotations
 import pytest
 from conftest import cpp_tests_in_cmakelists
 
-REPORT_MARKERS = ("ERROR: AddressSanitizer", "ERROR: LeakSanitizer", "runtime error:",
-                  "SUMMARY: AddressSanitizer", "SUMMARY: UndefinedBehaviorSanitizer")
+REPORT_MARKERS = (
+    "ERROR: AddressSanitizer",
+    "ERROR: LeakSanitizer",
+    "runtime error:",
+    "SUMMARY: AddressSanitizer",
+    "SUMMARY: UndefinedBehaviorSanitizer",
+)
 
 
 @pytest.fixture(scope="module")
@@ -25,13 +30,20 @@ def sanitizer_runs(cpp_build):
     from concurrent.futures import ThreadPoolExecutor
 
     if not cpp_build.sanitize:
-        pytest.skip("built without sanitizers (SOSPNP_SKIP_SANITIZERS=1, or the compiler cannot "
-                    "link -fsanitize=address,undefined)")
+        pytest.skip(
+            "built without sanitizers (SOSPNP_SKIP_SANITIZERS=1, or the compiler cannot "
+            "link -fsanitize=address,undefined)"
+        )
 
     def run(test):
         target, args = test
-        p = subprocess.run([str(cpp_build.test_binary(target)), *args], capture_output=True,
-                           text=True, env=cpp_build.env, timeout=900)
+        p = subprocess.run(
+            [str(cpp_build.test_binary(target)), *args],
+            capture_output=True,
+            text=True,
+            env=cpp_build.env,
+            timeout=900,
+        )
         return target, (p.returncode, p.stdout, p.stderr)
 
     tests = sorted(cpp_tests_in_cmakelists(), key=lambda t: t[0] != "test_generalized")

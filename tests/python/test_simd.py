@@ -34,11 +34,20 @@ def test_copies_agree(copies):
     rng = np.random.default_rng(28)
     n = 257  # not a multiple of any lane count
     px = rng.uniform([0, 0], [1280, 960], size=(n, 2))
-    cams = [sospnp.Camera("pinhole", fx=900.0, fy=910.0, cx=645.3, cy=478.9),
-            sospnp.Camera("opencv", fx=900.0, fy=910.0, cx=645.3, cy=478.9,
-                          dist=[-0.28, 0.09, 1.2e-3, -8e-4, -0.012]),
-            sospnp.Camera("fisheye", fx=420.0, fy=420.0, cx=645.3, cy=478.9,
-                          dist=[0.06, -0.015, 0.004, -0.0008])]
+    cams = [
+        sospnp.Camera("pinhole", fx=900.0, fy=910.0, cx=645.3, cy=478.9),
+        sospnp.Camera(
+            "opencv",
+            fx=900.0,
+            fy=910.0,
+            cx=645.3,
+            cy=478.9,
+            dist=[-0.28, 0.09, 1.2e-3, -8e-4, -0.012],
+        ),
+        sospnp.Camera(
+            "fisheye", fx=420.0, fy=420.0, cx=645.3, cy=478.9, dist=[0.06, -0.015, 0.004, -0.0008]
+        ),
+    ]
     a = 0.4
     R = np.array([[np.cos(a), -np.sin(a), 0], [np.sin(a), np.cos(a), 0], [0, 0, 1]])
     t = np.array([0.2, -0.1, 6.0])

@@ -42,6 +42,7 @@ from helpers import tol_cost
 def _lowest(res):  # solutions[0] is the pose returned; the lowest minimum by cost
     return min(res.solutions, key=lambda s: s.cost)
 
+
 sospnp = pytest.importorskip("sospnp")
 
 DATA_FILE = Path(__file__).resolve().parent / "data" / "nontight.json"

@@ -26,11 +26,16 @@ def test_cpp_sources_are_clang_formatted():
     cf = _tool("clang-format")
     if cf is None:
         pytest.skip("clang-format not installed (it is in the test extras)")
-    files = sorted(str(p) for d in CPP_DIRS for ext in ("*.h", "*.cc")
-                   for p in (ROOT / d).rglob(ext))
+    files = sorted(
+        str(p) for d in CPP_DIRS for ext in ("*.h", "*.cc") for p in (ROOT / d).rglob(ext)
+    )
     assert files
-    r = subprocess.run([cf, "--style=file", "--dry-run", "--Werror", *files], cwd=ROOT,
-                       capture_output=True, text=True)
+    r = subprocess.run(
+        [cf, "--style=file", "--dry-run", "--Werror", *files],
+        cwd=ROOT,
+        capture_output=True,
+        text=True,
+    )
     assert r.returncode == 0, r.stderr[-4000:]
 
 
@@ -38,8 +43,22 @@ def test_python_sources_pass_ruff():
     ruff = _tool("ruff")
     if ruff is None:
         pytest.skip("ruff not installed (it is in the test extras)")
-    r = subprocess.run([ruff, "check", "--no-cache", "python", "bench", "tests"], cwd=ROOT,
-                       capture_output=True, text=True)
+    r = subprocess.run(
+        [ruff, "check", "--no-cache", "python", "bench", "tests"],
+        cwd=ROOT,
+        capture_output=True,
+        text=True,
+    )
+    assert r.returncode == 0, r.stdout[-4000:] + r.stderr[-4000:]
+
+
+def test_python_sources_are_ruff_formatted():
+    ruff = _tool("ruff")
+    if ruff is None:
+        pytest.skip("ruff not installed (it is in the test extras)")
+    r = subprocess.run(
+        [ruff, "format", "--check", "--no-cache", "."], cwd=ROOT, capture_output=True, text=True
+    )
     assert r.returncode == 0, r.stdout[-4000:] + r.stderr[-4000:]
 
 
@@ -48,8 +67,10 @@ def test_python_sources_pass_ruff():
 # the docstring left out.
 MAX_FUNCTION_LINES = 80
 _CPP_LENGTH_DIRS = ("src", "include", "python/bindings")
-_SCOPE = re.compile(r"^(?:(?:typedef|static|inline)\s+)*(?:class|struct|union|enum|namespace)\b"
-                    r"|^extern\s+\"C")
+_SCOPE = re.compile(
+    r"^(?:(?:typedef|static|inline)\s+)*(?:class|struct|union|enum|namespace)\b"
+    r"|^extern\s+\"C"
+)
 
 
 def _strip_cpp(text: str) -> str:
@@ -94,7 +115,7 @@ def _drop_template_prefix(header: str) -> str:
         for j in range(i, len(header)):
             depth += {"<": 1, ">": -1}.get(header[j], 0)
             if depth == 0:
-                header = header[j + 1:].lstrip()
+                header = header[j + 1 :].lstrip()
                 break
         else:
             return header
@@ -128,7 +149,7 @@ def cpp_function_lengths(text: str) -> list[tuple[int, int, str]]:
                 if kind == "func":
                     first = code.count("\n", 0, at) + 1
                     last = code.count("\n", 0, i) + 1
-                    sig = " ".join(code[at:code.find("{", at)].split())[:90]
+                    sig = " ".join(code[at : code.find("{", at)].split())[:90]
                     found.append((first, last - first + 1, sig))
             start = i + 1
     return found
@@ -143,16 +164,25 @@ def python_function_lengths(source: str) -> list[tuple[int, int, str]]:
 
     code_lines = set()
     for tok in tokenize.generate_tokens(io.StringIO(source).readline):
-        if tok.type not in (tokenize.COMMENT, tokenize.NL, tokenize.NEWLINE, tokenize.INDENT,
-                            tokenize.DEDENT, tokenize.ENDMARKER):
+        if tok.type not in (
+            tokenize.COMMENT,
+            tokenize.NL,
+            tokenize.NEWLINE,
+            tokenize.INDENT,
+            tokenize.DEDENT,
+            tokenize.ENDMARKER,
+        ):
             code_lines.update(range(tok.start[0], tok.end[0] + 1))
     found = []
     for node in ast.walk(ast.parse(source)):
         if isinstance(node, (ast.FunctionDef, ast.AsyncFunctionDef)):
             lines = set(range(node.lineno, node.end_lineno + 1)) & code_lines
             body0 = node.body[0]
-            if (isinstance(body0, ast.Expr) and isinstance(body0.value, ast.Constant)
-                    and isinstance(body0.value.value, str)):
+            if (
+                isinstance(body0, ast.Expr)
+                and isinstance(body0.value, ast.Constant)
+                and isinstance(body0.value.value, str)
+            ):
                 lines -= set(range(body0.lineno, body0.end_lineno + 1))
             found.append((node.lineno, len(lines), node.name))
     return found
@@ -180,11 +210,18 @@ def test_no_function_over_80_lines():
 
 def test_the_length_check_can_fail():
     body = "\n".join(f"  x += {k};" for k in range(85))
-    cpp = ("namespace a {\ntemplate <class T>\nstruct S {\n  int f(int x) const {\n" + body
-           + "\n    return x;\n  }\n  int g() { return 1; }\n};\nconst auto h = [](int y) {\n"
-           + body.replace("x", "y") + "\n  return y;\n};\n}  // namespace a\n")
+    cpp = (
+        "namespace a {\ntemplate <class T>\nstruct S {\n  int f(int x) const {\n"
+        + body
+        + "\n    return x;\n  }\n  int g() { return 1; }\n};\nconst auto h = [](int y) {\n"
+        + body.replace("x", "y")
+        + "\n  return y;\n};\n}  // namespace a\n"
+    )
     got = [(line, n) for line, n, _ in cpp_function_lengths(cpp)]
     assert got == [(4, 88), (92, 1), (94, 88)], got
-    py = 'def f(x):\n    """Doc\n    string."""\n    # note\n\n' + "\n".join(
-        f"    x += {k}" for k in range(85)) + "\n    return x\n"
+    py = (
+        'def f(x):\n    """Doc\n    string."""\n    # note\n\n'
+        + "\n".join(f"    x += {k}" for k in range(85))
+        + "\n    return x\n"
+    )
     assert python_function_lengths(py) == [(1, 87, "f")]

@@ -34,38 +34,60 @@ PARAMS = {
         (np.full((N, 3), "a"), TypeError, r"^points3d: expected real numbers"),
         (X[:2], ValueError, r"^points3d: need at least 3 points"),
     ],
-    "method": [("nope", ValueError, r"^method: expected one of"),
-               (3, ValueError, r"^method: expected one of")],
+    "method": [
+        ("nope", ValueError, r"^method: expected one of"),
+        (3, ValueError, r"^method: expected one of"),
+    ],
     "options": [("auto", TypeError, r"^options: expected a sospnp.SolveOptions")],
     "options_and_keywords": [(None, ValueError, r"^options: give options= or the keyword")],
-    "num_threads": [(-1, ValueError, r"^num_threads: expected an integer >= 0"),
-                    (1.5, TypeError, r"^num_threads: expected an integer")],
+    "num_threads": [
+        (-1, ValueError, r"^num_threads: expected an integer >= 0"),
+        (1.5, TypeError, r"^num_threads: expected an integer"),
+    ],
     "loss_without_refine": [("huber", ValueError, r"^loss: loss= and loss_scale= apply only")],
     "loss": [("nope", ValueError, r"^loss: expected one of")],
-    "loss_scale": [(-1.0, ValueError, r"^loss_scale: must be positive"),
-                   ("1", TypeError, r"^loss_scale: expected a real number")],
+    "loss_scale": [
+        (-1.0, ValueError, r"^loss_scale: must be positive"),
+        ("1", TypeError, r"^loss_scale: expected a real number"),
+    ],
     "refine": [("yes", ValueError, r"^refine: expected None, 'none' or 'lm'")],
-    "max_iterations": [(2.5, TypeError, r"^max_iterations: expected an integer"),
-                       (0, ValueError, r"^max_iterations: expected an integer >= 1")],
-    "seed": [("5", TypeError, r"^seed: expected an integer"),
-             (-1, ValueError, r"^seed: expected an integer in \[0, 2\*\*64\)")],
-    "confidence": [(1.5, ValueError, r"^confidence: must be in \(0, 1\)"),
-                   ("0.9", TypeError, r"^confidence: expected a real number")],
+    "max_iterations": [
+        (2.5, TypeError, r"^max_iterations: expected an integer"),
+        (0, ValueError, r"^max_iterations: expected an integer >= 1"),
+    ],
+    "seed": [
+        ("5", TypeError, r"^seed: expected an integer"),
+        (-1, ValueError, r"^seed: expected an integer in \[0, 2\*\*64\)"),
+    ],
+    "confidence": [
+        (1.5, ValueError, r"^confidence: must be in \(0, 1\)"),
+        ("0.9", TypeError, r"^confidence: expected a real number"),
+    ],
     "threshold_px": [(0.0, ValueError, r"^threshold_px: must be positive")],
     "threshold_rad": [(0.01, ValueError, r"^threshold_rad: only for the 'bearing' camera")],
-    "weights": [(np.ones(N - 1), ValueError, r"^weights: expected shape"),
-                (-np.ones(N), ValueError, r"^weights: must be finite and non-negative")],
+    "weights": [
+        (np.ones(N - 1), ValueError, r"^weights: expected shape"),
+        (-np.ones(N), ValueError, r"^weights: must be finite and non-negative"),
+    ],
     "sigma_px": [(0.0, ValueError, r"^sigma_px: must be positive")],
     # solve_pnpl: points may be none (lines carry the pose), so only their shape is a rule
-    "pnpl_points3d": [(X[:, :2], ValueError, r"^points3d: expected shape \(n, 3\)"),
-                      (np.full((N, 3), "a"), TypeError, r"^points3d: expected real numbers")],
-    "lines3d": [(L3[:, :, :2], ValueError, r"^lines3d: expected shape \(m, 2, 3\)"),
-                (np.full((4, 2, 3), "a"), TypeError, r"^lines3d: expected real numbers"),
-                (None, ValueError, r"^lines3d: expected an \(m, 2, 3\) array")],
-    "lines2d": [(L2[:3], ValueError, r"^lines2d: expected 4 segments"),
-                (L2[:, 0], ValueError, r"^lines2d: expected shape \(m, 2, 2\)")],
-    "line_weights": [(np.ones(3), ValueError, r"^line_weights: expected shape"),
-                     (-np.ones(4), ValueError, r"^line_weights: must be finite and non-negative")],
+    "pnpl_points3d": [
+        (X[:, :2], ValueError, r"^points3d: expected shape \(n, 3\)"),
+        (np.full((N, 3), "a"), TypeError, r"^points3d: expected real numbers"),
+    ],
+    "lines3d": [
+        (L3[:, :, :2], ValueError, r"^lines3d: expected shape \(m, 2, 3\)"),
+        (np.full((4, 2, 3), "a"), TypeError, r"^lines3d: expected real numbers"),
+        (None, ValueError, r"^lines3d: expected an \(m, 2, 3\) array"),
+    ],
+    "lines2d": [
+        (L2[:3], ValueError, r"^lines2d: expected 4 segments"),
+        (L2[:, 0], ValueError, r"^lines2d: expected shape \(m, 2, 2\)"),
+    ],
+    "line_weights": [
+        (np.ones(3), ValueError, r"^line_weights: expected shape"),
+        (-np.ones(4), ValueError, r"^line_weights: must be finite and non-negative"),
+    ],
 }
 
 
@@ -76,57 +98,94 @@ def _kw(param, value):
     if param == "loss_without_refine":
         return {"loss": value}
     if param in ("loss", "loss_scale"):
-        return {param: value} if "refine" not in ENTRY_PARAMS[_current[0]] \
+        return (
+            {param: value}
+            if "refine" not in ENTRY_PARAMS[_current[0]]
             else {"refine": "lm", param: value}
+        )
     return {param: value}
 
 
 SOLVE = {"method", "options", "options_and_keywords", "num_threads"}
 REFINE = {"refine", "loss", "loss_scale", "loss_without_refine"}
-RANSAC = {"method", "options", "options_and_keywords", "max_iterations", "seed", "confidence",
-          "threshold_px", "threshold_rad", "refine", "loss", "loss_scale", "loss_without_refine"}
+RANSAC = {
+    "method",
+    "options",
+    "options_and_keywords",
+    "max_iterations",
+    "seed",
+    "confidence",
+    "threshold_px",
+    "threshold_rad",
+    "refine",
+    "loss",
+    "loss_scale",
+    "loss_without_refine",
+}
 
 # entry -> (call(points3d, **kw), parameters it takes)
 ENTRIES = {
-    "solve_pnp": (lambda P, **kw: sospnp.solve_pnp(P, PX, K, **kw),
-                  SOLVE | REFINE | {"points3d", "weights"}),
-    "solve_generalized_pnp": (lambda P, **kw: sospnp.solve_generalized_pnp(P, U, C, **kw),
-                              SOLVE | {"points3d", "weights"}),
-    "Rig.solve": (lambda P, **kw: RIG.solve(P, PX, CAM_INDEX, **kw),
-                  SOLVE | REFINE | {"points3d"}),
-    "solve_pnp_batch": (lambda P, **kw: sospnp.solve_pnp_batch(P, PX[:len(P)], [0, len(P)], K,
-                                                               **kw),
-                        {"method", "options", "options_and_keywords", "num_threads"}),
+    "solve_pnp": (
+        lambda P, **kw: sospnp.solve_pnp(P, PX, K, **kw),
+        SOLVE | REFINE | {"points3d", "weights"},
+    ),
+    "solve_generalized_pnp": (
+        lambda P, **kw: sospnp.solve_generalized_pnp(P, U, C, **kw),
+        SOLVE | {"points3d", "weights"},
+    ),
+    "Rig.solve": (lambda P, **kw: RIG.solve(P, PX, CAM_INDEX, **kw), SOLVE | REFINE | {"points3d"}),
+    "solve_pnp_batch": (
+        lambda P, **kw: sospnp.solve_pnp_batch(P, PX[: len(P)], [0, len(P)], K, **kw),
+        {"method", "options", "options_and_keywords", "num_threads"},
+    ),
     "solve_generalized_pnp_batch": (
-        lambda P, **kw: sospnp.solve_generalized_pnp_batch(P, U[:len(P)], C[:len(P)],
-                                                           [0, len(P)], **kw),
-        {"method", "options", "options_and_keywords", "num_threads"}),
-    "estimate_pose_ransac": (lambda P, **kw: sospnp.estimate_pose_ransac(P, PX, K, **kw),
-                             RANSAC | {"points3d"}),
+        lambda P, **kw: sospnp.solve_generalized_pnp_batch(
+            P, U[: len(P)], C[: len(P)], [0, len(P)], **kw
+        ),
+        {"method", "options", "options_and_keywords", "num_threads"},
+    ),
+    "estimate_pose_ransac": (
+        lambda P, **kw: sospnp.estimate_pose_ransac(P, PX, K, **kw),
+        RANSAC | {"points3d"},
+    ),
     "estimate_generalized_pose_ransac": (
         lambda P, **kw: sospnp.estimate_generalized_pose_ransac(P, PX, CAM_INDEX, RIG, **kw),
-        RANSAC | {"points3d"}),
-    "refine_pose": (lambda P, **kw: sospnp.refine_pose(P, PX, K, R0, T0, **kw),
-                    {"points3d", "loss", "loss_scale", "max_iterations"}),
+        RANSAC | {"points3d"},
+    ),
+    "refine_pose": (
+        lambda P, **kw: sospnp.refine_pose(P, PX, K, R0, T0, **kw),
+        {"points3d", "loss", "loss_scale", "max_iterations"},
+    ),
     "refine_generalized_pose": (
         lambda P, **kw: sospnp.refine_generalized_pose(P, PX, CAM_INDEX, RIG, R0, T0, **kw),
-        {"points3d", "loss", "loss_scale", "max_iterations"}),
-    "pose_covariance": (lambda P, **kw: sospnp.pose_covariance(P, PX, K, R0, T0,
-                                                               kw.pop("sigma_px", 1.0), **kw),
-                        {"points3d", "sigma_px"}),
+        {"points3d", "loss", "loss_scale", "max_iterations"},
+    ),
+    "pose_covariance": (
+        lambda P, **kw: sospnp.pose_covariance(P, PX, K, R0, T0, kw.pop("sigma_px", 1.0), **kw),
+        {"points3d", "sigma_px"},
+    ),
     "generalized_pose_covariance": (
-        lambda P, **kw: sospnp.generalized_pose_covariance(P, PX, CAM_INDEX, RIG, R0, T0,
-                                                           kw.pop("sigma_px", 1.0), **kw),
-        {"points3d", "sigma_px"}),
-    "solve_pnpl": (lambda P, **kw: sospnp.solve_pnpl(P, PX[:len(P)], kw.pop("lines3d", L3),
-                                                     kw.pop("lines2d", L2), K, **kw),
-                   SOLVE | {"pnpl_points3d", "weights", "lines3d", "lines2d", "line_weights"}),
+        lambda P, **kw: sospnp.generalized_pose_covariance(
+            P, PX, CAM_INDEX, RIG, R0, T0, kw.pop("sigma_px", 1.0), **kw
+        ),
+        {"points3d", "sigma_px"},
+    ),
+    "solve_pnpl": (
+        lambda P, **kw: sospnp.solve_pnpl(
+            P, PX[: len(P)], kw.pop("lines3d", L3), kw.pop("lines2d", L2), K, **kw
+        ),
+        SOLVE | {"pnpl_points3d", "weights", "lines3d", "lines2d", "line_weights"},
+    ),
 }
 ENTRY_PARAMS = {k: v[1] for k, v in ENTRIES.items()}
 _current = [""]
 
-CASES = [(entry, param, k) for entry, (_, params) in ENTRIES.items() for param in sorted(params)
-         for k in range(len(PARAMS[param]))]
+CASES = [
+    (entry, param, k)
+    for entry, (_, params) in ENTRIES.items()
+    for param in sorted(params)
+    for k in range(len(PARAMS[param]))
+]
 
 
 def test_every_entry_accepts_the_good_call():
@@ -151,18 +210,27 @@ def test_bad_value_same_error(entry, param, k):
 def test_every_solve_options_field_reaches_cpp():
     """Each C++ SolveOptions field set from Python changes what C++ does: a tiny SDP iteration
     budget stops Algorithm 1 early; max_wedges=0 leaves a non-tight instance unproven."""
-    opts = sospnp.SolveOptions(method="relaxation", fast_certificate=False,
-                               sdp=sospnp.SdpOptions(max_iterations=2))
+    opts = sospnp.SolveOptions(
+        method="relaxation", fast_certificate=False, sdp=sospnp.SdpOptions(max_iterations=2)
+    )
     res = sospnp.solve_pnp(X, PX, K, options=opts)
     assert res.iterations <= 2 and res.status == "max_iterations"
-    native = sospnp.SolveOptions(max_wedges=5, max_depth_constraints=3,
-                                 certify_abs_tolerance=1e-7, certify_rel_tolerance=1e-5)._native
+    native = sospnp.SolveOptions(
+        max_wedges=5,
+        max_depth_constraints=3,
+        certify_abs_tolerance=1e-7,
+        certify_rel_tolerance=1e-5,
+    )._native
     f = native.fields
     assert (f["max_wedges"], f["max_depth_constraints"]) == (5, 3)
     assert (f["certify_abs_tolerance"], f["certify_rel_tolerance"]) == (1e-7, 1e-5)
     f = sospnp.SolveOptions(sdp=sospnp.SdpOptions(3, 1e-10, 1e-7, 0.9))._native.fields
-    assert (f["sdp_max_iterations"], f["sdp_gap_tolerance"], f["sdp_stall_tolerance"],
-            f["sdp_step_fraction"]) == (3, 1e-10, 1e-7, 0.9)
+    assert (
+        f["sdp_max_iterations"],
+        f["sdp_gap_tolerance"],
+        f["sdp_stall_tolerance"],
+        f["sdp_step_fraction"],
+    ) == (3, 1e-10, 1e-7, 0.9)
     # the rig and the batch take the same options
     res = sospnp.solve_generalized_pnp(X, U, C, options=opts)
     assert res.iterations <= 2 and res.status == "max_iterations"

@@ -40,11 +40,14 @@ def eq1_min_rotations(X, U, starts=24, seed=0):
         return O.eq1_cost(R, O.optimal_t(R, X, U), X, U)
 
     rng = np.random.default_rng(seed)
-    runs = [minimize(f, r0, method="BFGS", options={"gtol": 1e-10, "maxiter": 500})
-            for r0 in Rotation.random(starts, random_state=rng).as_rotvec()]
+    runs = [
+        minimize(f, r0, method="BFGS", options={"gtol": 1e-10, "maxiter": 500})
+        for r0 in Rotation.random(starts, random_state=rng).as_rotvec()
+    ]
     best = min(runs, key=lambda res: res.fun)
-    polished = minimize(f, best.x, method="Nelder-Mead",
-                        options={"xatol": 1e-12, "fatol": 1e-16, "maxiter": 4000})
+    polished = minimize(
+        f, best.x, method="Nelder-Mead", options={"xatol": 1e-12, "fatol": 1e-16, "maxiter": 4000}
+    )
     return float(min(best.fun, polished.fun))
 
 

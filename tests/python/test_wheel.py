@@ -37,12 +37,17 @@ def sdist_names(tmp_path_factory) -> set:
     pytest.importorskip("scikit_build_core")
     pytest.importorskip("nanobind")
     out = tmp_path_factory.mktemp("sdist")
-    code = ("import sys; from scikit_build_core.build import build_sdist; "
-            "print(build_sdist(sys.argv[1]))")
+    code = (
+        "import sys; from scikit_build_core.build import build_sdist; "
+        "print(build_sdist(sys.argv[1]))"
+    )
     name = run([sys.executable, "-c", code, out], cwd=ROOT).stdout.strip().splitlines()[-1]
     with tarfile.open(out / name) as tf:
-        return {Path(n).relative_to(Path(n).parts[0]).as_posix() for n in tf.getnames()
-                if len(Path(n).parts) > 1}
+        return {
+            Path(n).relative_to(Path(n).parts[0]).as_posix()
+            for n in tf.getnames()
+            if len(Path(n).parts) > 1
+        }
 
 
 @pytest.fixture(scope="module")
@@ -56,10 +61,25 @@ def wheel() -> Path:
     dist.mkdir(parents=True, exist_ok=True)
     for w in dist.glob("*.whl"):
         w.unlink()
-    run([sys.executable, "-m", "pip", "wheel", ROOT, "--no-deps", "--no-build-isolation",
-         "-w", dist],
-        env={**os.environ, "CMAKE_BUILD_PARALLEL_LEVEL": os.environ.get(
-            "CMAKE_BUILD_PARALLEL_LEVEL", str(os.cpu_count() or 2))})
+    run(
+        [
+            sys.executable,
+            "-m",
+            "pip",
+            "wheel",
+            ROOT,
+            "--no-deps",
+            "--no-build-isolation",
+            "-w",
+            dist,
+        ],
+        env={
+            **os.environ,
+            "CMAKE_BUILD_PARALLEL_LEVEL": os.environ.get(
+                "CMAKE_BUILD_PARALLEL_LEVEL", str(os.cpu_count() or 2)
+            ),
+        },
+    )
     wheels = list(dist.glob("sospnp-*.whl"))
     assert len(wheels) == 1, wheels
     return wheels[0]
@@ -70,9 +90,11 @@ def wheel_build_dirs() -> list:
     out = []
     for cache in (ROOT / "build").glob("*/CMakeCache.txt"):
         text = cache.read_text(errors="replace")
-        if (f"CMAKE_HOME_DIRECTORY:INTERNAL={ROOT}" in text
-                and (cache.parent / "build.ninja").is_file()
-                and any(cache.parent.glob("_core*"))):
+        if (
+            f"CMAKE_HOME_DIRECTORY:INTERNAL={ROOT}" in text
+            and (cache.parent / "build.ninja").is_file()
+            and any(cache.parent.glob("_core*"))
+        ):
             out.append(cache.parent)
     return out
 
@@ -100,9 +122,17 @@ def files_the_build_read(build: Path) -> set:
 
 
 def test_sdist_has_what_a_build_needs(sdist_names, wheel):
-    for need in ["pyproject.toml", "CMakeLists.txt", "README.md", "LICENSE",
-                 "include/sospnp/camera.h", "src/geometry/camera.cc", "python/bindings/solve.cc",
-                 "python/sospnp/__init__.py", "cmake/sospnpConfig.cmake.in"]:
+    for need in [
+        "pyproject.toml",
+        "CMakeLists.txt",
+        "README.md",
+        "LICENSE",
+        "include/sospnp/camera.h",
+        "src/geometry/camera.cc",
+        "python/bindings/solve.cc",
+        "python/sospnp/__init__.py",
+        "cmake/sospnpConfig.cmake.in",
+    ]:
         assert need in sdist_names, f"sdist lacks {need}"
     builds = wheel_build_dirs()
     assert builds, "no build/<wheel tag> build dir after `pip wheel .`"
@@ -110,8 +140,11 @@ def test_sdist_has_what_a_build_needs(sdist_names, wheel):
     assert "src/sos/relaxation.cc" in read and "include/sospnp/types.h" in read, sorted(read)[:20]
     missing = sorted(read - sdist_names)
     assert not missing, f"the build reads files the sdist lacks: {missing}"
-    tracked = run(["git", "ls-files", "python/sospnp"], cwd=ROOT).stdout.split() \
-        if (ROOT / ".git").exists() else []
+    tracked = (
+        run(["git", "ls-files", "python/sospnp"], cwd=ROOT).stdout.split()
+        if (ROOT / ".git").exists()
+        else []
+    )
     missing = sorted(set(tracked) - sdist_names)
     assert not missing, f"the sdist lacks package files: {missing}"
 
@@ -125,8 +158,20 @@ def test_files_the_build_read_sees_a_missing_source(sdist_names, wheel):
 def test_a_second_build_compiles_nothing(wheel, tmp_path):
     """README: with --no-build-isolation every install builds in build/<wheel tag>, so the
     second one (the README's test command after its quick start) recompiles nothing."""
-    r = run([sys.executable, "-m", "pip", "wheel", ROOT, "--no-deps", "--no-build-isolation",
-             "-v", "-w", tmp_path])
+    r = run(
+        [
+            sys.executable,
+            "-m",
+            "pip",
+            "wheel",
+            ROOT,
+            "--no-deps",
+            "--no-build-isolation",
+            "-v",
+            "-w",
+            tmp_path,
+        ]
+    )
     out = r.stdout + r.stderr
     assert "ninja: no work to do" in out, out[-3000:]
 
@@ -137,13 +182,15 @@ def test_wheel_installs_in_a_fresh_venv(wheel):
     py = env_dir / ("Scripts/python.exe" if os.name == "nt" else "bin/python")
     # the fresh venv sees nothing of this process's import path
     clean = {k: v for k, v in os.environ.items() if k not in ("PYTHONPATH", "PYTHONHOME")}
-    r = subprocess.run([str(py), "-m", "pip", "install", "-q", "numpy"], capture_output=True,
-                       text=True, env=clean)
+    r = subprocess.run(
+        [str(py), "-m", "pip", "install", "-q", "numpy"], capture_output=True, text=True, env=clean
+    )
     if r.returncode != 0:
         pytest.skip(f"no package index to install numpy into the fresh venv: {r.stderr[-300:]}")
     run([py, "-m", "pip", "install", "-q", "--no-deps", wheel], env=clean)
-    where = run([py, "-c", "import sospnp; print(sospnp.__file__)"], cwd=WORK,
-                env=clean).stdout.strip()
+    where = run(
+        [py, "-c", "import sospnp; print(sospnp.__file__)"], cwd=WORK, env=clean
+    ).stdout.strip()
     assert Path(where).resolve().is_relative_to(env_dir.resolve()), where  # not this tree
     r = run([py, SMOKE], cwd=WORK, env=clean)
     assert "wheel smoke test ok" in r.stdout

@@ -35,6 +35,7 @@ import os
 import re
 import sys
 from pathlib import Path
+from typing import Any
 
 from .errors import EXIT_BROKEN_PIPE, EXIT_FAILURE, EXIT_INTERRUPTED, CliError, Failure, UsageError
 from .readers import NORMALISED_LIMIT, demo_truth, load_problem
@@ -88,13 +89,15 @@ def _dist(text: str) -> list[float]:
         values = [float(p) for p in parts]
     except ValueError:
         raise argparse.ArgumentTypeError(
-            f"expected comma-separated numbers k1,k2,p1,p2[,...], got {text!r}") from None
+            f"expected comma-separated numbers k1,k2,p1,p2[,...], got {text!r}"
+        ) from None
     if not all(math.isfinite(v) for v in values):
         raise argparse.ArgumentTypeError(f"coefficients must be finite, got {text!r}")
     if len(values) not in DIST_LENGTHS:
         raise argparse.ArgumentTypeError(
             f"expected {', '.join(map(str, DIST_LENGTHS[:-1]))} or {DIST_LENGTHS[-1]} "
-            f"coefficients (fisheye: 4), got {len(values)}")
+            f"coefficients (fisheye: 4), got {len(values)}"
+        )
     return values
 
 
@@ -116,77 +119,138 @@ def _parser() -> argparse.ArgumentParser:
     from .. import __version__
 
     parser = argparse.ArgumentParser(
-        prog="sospnp", description="Certified globally optimal PnP.",
+        prog="sospnp",
+        description="Certified globally optimal PnP.",
         epilog="exit codes: 0 done, 1 failed (write failed, or solve found no pose), 2 wrong "
-               "flag or input file, 130 Ctrl-C. See docs/cli.md.")
+        "flag or input file, 130 Ctrl-C. See docs/cli.md.",
+    )
     parser.add_argument("--version", action="version", version=f"sospnp {__version__}")
     sub = parser.add_subparsers(dest="command", required=True)
+    _add_solve(sub)
+    _add_demo(sub)
+    _add_batch(sub)
+    _add_bench(sub)
+    return parser
+
+
+def _add_solve(sub: Any) -> None:
     p_solve = sub.add_parser(
-        "solve", help="solve a PnP problem from a file",
+        "solve",
+        help="solve a PnP problem from a file",
         description="Solve one PnP problem. Pixels need the camera matrix (--K): without it the "
-                    "2D points must be normalised image coordinates (K = identity), and "
-                    f"coordinates beyond +-{NORMALISED_LIMIT:g} (pixels) are refused. --dist, "
-                    "--model and --ransac need --K too. Exit code 1 when no pose is found "
-                    "(status degenerate, invalid_input or numerical_error).")
+        "2D points must be normalised image coordinates (K = identity), and "
+        f"coordinates beyond +-{NORMALISED_LIMIT:g} (pixels) are refused. --dist, "
+        "--model and --ransac need --K too. Exit code 1 when no pose is found "
+        "(status degenerate, invalid_input or numerical_error).",
+    )
     p_solve.add_argument("file", type=Path, help="text 'X Y Z x y' per line, or JSON")
-    p_solve.add_argument("--K", type=Path, default=None,
-                         help="3x3 camera matrix file (text); needed for pixels")
-    p_solve.add_argument("--json", action="store_true",
-                         help="print JSON (strict: NaN and infinities as null)")
-    p_solve.add_argument("--method", default="auto", choices=METHODS,
-                         help="solver of sospnp.solve_pnp (default: auto)")
+    p_solve.add_argument(
+        "--K", type=Path, default=None, help="3x3 camera matrix file (text); needed for pixels"
+    )
+    p_solve.add_argument(
+        "--json", action="store_true", help="print JSON (strict: NaN and infinities as null)"
+    )
+    p_solve.add_argument(
+        "--method",
+        default="auto",
+        choices=METHODS,
+        help="solver of sospnp.solve_pnp (default: auto)",
+    )
     p_solve.add_argument("--ransac", action="store_true", help="robust: LO-RANSAC (outliers)")
-    p_solve.add_argument("--threshold", type=_positive_float, default=4.0,
-                         help="RANSAC inlier threshold, px (> 0; default 4)")
-    p_solve.add_argument("--model", default=None, choices=["pinhole", "opencv", "fisheye"],
-                         help="camera model with --K (default: opencv when --dist is given, "
-                              "else pinhole); fisheye takes --dist k1,k2,k3,k4")
-    p_solve.add_argument("--dist", default=None, type=_dist,
-                         help="distortion, comma-separated: OpenCV k1,k2,p1,p2[,k3[,k4,k5,k6"
-                              "[,s1,s2,s3,s4[,tx,ty]]]] (4, 5, 8, 12 or 14 numbers), fisheye "
-                              "k1,k2,k3,k4; negative values too: --dist -0.25,0.1,0,0")
-    p_solve.add_argument("--rig", type=Path, default=None, metavar="RIGFILE",
-                         help="multi-camera rig (JSON): FILE is then JSON with points3d, "
-                              "points2d (pixels of each observation's camera) and camera_index; "
-                              "the pose printed is rig-from-world, x_rig = R X + t. RIGFILE: "
-                              '{"cameras": [{"model": "pinhole", "fx": 800, "fy": 800, "cx": 320, '
-                              '"cy": 240, "dist": [...], "cam_from_rig": {"R": 3x3 or "q": '
-                              '[w, x, y, z], "t": [x, y, z]}}, ...]} (x_cam = R x_rig + t, as '
-                              "pycolmap's and PoseLib's cam_from_rig); --ransac works with it")
+    p_solve.add_argument(
+        "--threshold",
+        type=_positive_float,
+        default=4.0,
+        help="RANSAC inlier threshold, px (> 0; default 4)",
+    )
+    p_solve.add_argument(
+        "--model",
+        default=None,
+        choices=["pinhole", "opencv", "fisheye"],
+        help="camera model with --K (default: opencv when --dist is given, "
+        "else pinhole); fisheye takes --dist k1,k2,k3,k4",
+    )
+    p_solve.add_argument(
+        "--dist",
+        default=None,
+        type=_dist,
+        help="distortion, comma-separated: OpenCV k1,k2,p1,p2[,k3[,k4,k5,k6"
+        "[,s1,s2,s3,s4[,tx,ty]]]] (4, 5, 8, 12 or 14 numbers), fisheye "
+        "k1,k2,k3,k4; negative values too: --dist -0.25,0.1,0,0",
+    )
+    p_solve.add_argument(
+        "--rig",
+        type=Path,
+        default=None,
+        metavar="RIGFILE",
+        help="multi-camera rig (JSON): FILE is then JSON with points3d, "
+        "points2d (pixels of each observation's camera) and camera_index; "
+        "the pose printed is rig-from-world, x_rig = R X + t. RIGFILE: "
+        '{"cameras": [{"model": "pinhole", "fx": 800, "fy": 800, "cx": 320, '
+        '"cy": 240, "dist": [...], "cam_from_rig": {"R": 3x3 or "q": '
+        '[w, x, y, z], "t": [x, y, z]}}, ...]} (x_cam = R x_rig + t, as '
+        "pycolmap's and PoseLib's cam_from_rig); --ransac works with it",
+    )
+
+
+def _add_demo(sub: Any) -> None:
     p_demo = sub.add_parser("demo", help="solve the example shipped with the package")
     p_demo.add_argument("--json", action="store_true", help="print JSON")
-    p_demo.add_argument("--plot", type=Path, default=None, metavar="PNG",
-                        help="also draw the points and cameras (estimate, truth) to a PNG "
-                             "(needs matplotlib)")
+    p_demo.add_argument(
+        "--plot",
+        type=Path,
+        default=None,
+        metavar="PNG",
+        help="also draw the points and cameras (estimate, truth) to a PNG (needs matplotlib)",
+    )
+
+
+def _add_batch(sub: Any) -> None:
     p_batch = sub.add_parser(
-        "batch", help="solve many problems: NPZ or Parquet in and out",
+        "batch",
+        help="solve many problems: NPZ or Parquet in and out",
         description="Solve many problems. The output is written atomically (a temporary file, "
-                    "then renamed: a failed write keeps the previous file), under exactly the "
-                    "name given; it may not be the input, and an existing output needs --force.")
+        "then renamed: a failed write keeps the previous file), under exactly the "
+        "name given; it may not be the input, and an existing output needs --force.",
+    )
     p_batch.add_argument("input", type=Path)
     p_batch.add_argument("output", type=Path)
-    p_batch.add_argument("--K", type=Path, default=None,
-                         help="3x3 camera matrix shared by all problems")
+    p_batch.add_argument(
+        "--K", type=Path, default=None, help="3x3 camera matrix shared by all problems"
+    )
     p_batch.add_argument("--method", default="auto", choices=METHODS)
-    p_batch.add_argument("--threads", type=_threads, default=None,
-                         help="native threads (default or 0: all cores)")
-    p_batch.add_argument("--chunk", type=_positive_int, default=20000,
-                         help="problems per native call (>= 1)")
+    p_batch.add_argument(
+        "--threads", type=_threads, default=None, help="native threads (default or 0: all cores)"
+    )
+    p_batch.add_argument(
+        "--chunk", type=_positive_int, default=20000, help="problems per native call (>= 1)"
+    )
     p_batch.add_argument("--force", action="store_true", help="replace an existing output")
     p_batch.add_argument("--progress", action="store_true", help="progress bar even when not a tty")
-    bench_help = ("run the benchmarks of a source checkout, write REPORT.md (needs the test "
-                  'extra: python -m pip install ".[test]")')
+
+
+def _add_bench(sub: Any) -> None:
+    bench_help = (
+        "run the benchmarks of a source checkout, write REPORT.md (needs the test "
+        'extra: python -m pip install ".[test]")'
+    )
     p_bench = sub.add_parser("bench", help=bench_help, description=bench_help + ".")
     mode = p_bench.add_mutually_exclusive_group()
-    mode.add_argument("--quick", action="store_true",
-                      help="small settings (< 2 min), a smoke test (default)")
-    mode.add_argument("--full", action="store_true",
-                      help="the benchmarks' defaults, the committed figures (about 18 min on "
-                           "2 cores)")
-    p_bench.add_argument("--out", type=Path, default=None,
-                         help="output folder (default: bench/results, or bench/results/quick)")
+    mode.add_argument(
+        "--quick", action="store_true", help="small settings (< 2 min), a smoke test (default)"
+    )
+    mode.add_argument(
+        "--full",
+        action="store_true",
+        help="the benchmarks' defaults, the committed figures (about 18 min on 2 cores)",
+    )
+    p_bench.add_argument(
+        "--out",
+        type=Path,
+        default=None,
+        help="output folder (default: bench/results, or bench/results/quick)",
+    )
     p_bench.add_argument("--repo", type=Path, default=None, help="the source checkout")
-    return parser
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -212,8 +276,12 @@ def _main(argv: list[str] | None) -> int:
 
     argv = _join_dist(sys.argv[1:] if argv is None else argv)
     args = _parser().parse_args(argv)  # flag errors: argparse's message naming it, exit 2
-    run = {"solve": commands.solve, "demo": commands.demo, "batch": commands.batch,
-           "bench": commands.bench}[args.command]
+    run = {
+        "solve": commands.solve,
+        "demo": commands.demo,
+        "batch": commands.batch,
+        "bench": commands.bench,
+    }[args.command]
     try:
         return run(args)
     except (BrokenPipeError, KeyboardInterrupt):
@@ -231,6 +299,9 @@ def _main(argv: list[str] | None) -> int:
     except Exception as exc:  # a bug: one line, and the traceback on request
         if os.environ.get("SOSPNP_DEBUG"):
             raise
-        print(f"sospnp: error: unexpected {type(exc).__name__}: {exc} (run with "
-              "SOSPNP_DEBUG=1 for the traceback; please report it)", file=sys.stderr)
+        print(
+            f"sospnp: error: unexpected {type(exc).__name__}: {exc} (run with "
+            "SOSPNP_DEBUG=1 for the traceback; please report it)",
+            file=sys.stderr,
+        )
         return EXIT_FAILURE

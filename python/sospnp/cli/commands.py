@@ -54,6 +54,7 @@ def _library_error(exc: ValueError | TypeError, source: Path) -> UsageError:
 
 # ---- solve -----------------------------------------------------------------------------------
 
+
 def solve(args) -> int:
     if args.rig is not None:
         return _solve_rig(args)
@@ -83,8 +84,15 @@ def _camera(problem: dict, args):
     K = problem["K"]
     try:
         if args.model == "fisheye":
-            return Camera("fisheye", fx=K[0, 0], fy=K[1, 1], cx=K[0, 2], cy=K[1, 2],
-                          skew=K[0, 1], dist=dist if dist is not None else [0.0] * 4)
+            return Camera(
+                "fisheye",
+                fx=K[0, 0],
+                fy=K[1, 1],
+                cx=K[0, 2],
+                cy=K[1, 2],
+                skew=K[0, 1],
+                dist=dist if dist is not None else [0.0] * 4,
+            )
         if args.model == "pinhole" and dist:
             raise UsageError("--model pinhole takes no --dist (use --model opencv)")
         return Camera.from_K(K, dist=dist)
@@ -100,20 +108,31 @@ def _robust(problem: dict, args, k_given: bool = True) -> int:
     from ..robust import estimate_pose_ransac
 
     if "points2d" not in problem:
-        raise UsageError(f"--ransac/--dist/--model need pixels (points2d), but {args.file} "
-                         "holds bearings")
+        raise UsageError(
+            f"--ransac/--dist/--model need pixels (points2d), but {args.file} holds bearings"
+        )
     if not k_given:
-        used = [o for o, v in (("--dist", args.dist is not None), ("--model", args.model),
-                               ("--ransac", args.ransac)) if v]
+        used = [
+            o
+            for o, v in (
+                ("--dist", args.dist is not None),
+                ("--model", args.model),
+                ("--ransac", args.ransac),
+            )
+            if v
+        ]
         verb = "needs" if len(used) == 1 else "need"
-        raise UsageError(f"{' and '.join(used)} {verb} the camera matrix: pass --K KFILE "
-                         "(distortion and the RANSAC threshold are in pixels)")
+        raise UsageError(
+            f"{' and '.join(used)} {verb} the camera matrix: pass --K KFILE "
+            "(distortion and the RANSAC threshold are in pixels)"
+        )
     cam = _camera(problem, args)
     X, x = problem["points3d"], problem["points2d"]
     try:
         if args.ransac:
-            res, seconds = _timed(estimate_pose_ransac, X, x, cam, threshold_px=args.threshold,
-                                  method=args.method)
+            res, seconds = _timed(
+                estimate_pose_ransac, X, x, cam, threshold_px=args.threshold, method=args.method
+            )
         else:
             res, seconds = _timed(solve_pnp, X, x, camera=cam, method=args.method)
     except ValueError as exc:
@@ -128,8 +147,7 @@ def _robust(problem: dict, args, k_given: bool = True) -> int:
         return _exit_code(status, res.R)
     rms = None
     if np.all(np.isfinite(res.R)):
-        rms = float(np.sqrt(np.mean(np.sum((cam.project_world(X, res.R, res.t) - x) ** 2,
-                                           axis=1))))
+        rms = float(np.sqrt(np.mean(np.sum((cam.project_world(X, res.R, res.t) - x) ** 2, axis=1))))
     if args.json:
         print(reports.to_json(reports.solve_dict(res, seconds, source, rms_px=rms)))
     else:
@@ -159,8 +177,9 @@ def _solve_rig(args) -> int:
         x = np.asarray(data["points2d"], dtype=float)
         k = np.asarray(data["camera_index"])
         if args.ransac:
-            res, seconds = _timed(rig.ransac, X, x, k, threshold_px=args.threshold,
-                                  method=args.method)
+            res, seconds = _timed(
+                rig.ransac, X, x, k, threshold_px=args.threshold, method=args.method
+            )
         else:
             res, seconds = _timed(rig.solve, X, x, k, method=args.method)
     except (ValueError, TypeError) as exc:
@@ -168,20 +187,27 @@ def _solve_rig(args) -> int:
     source = str(args.file)
     if args.ransac:
         status = res.certificate.status
-        text = (reports.to_json(reports.ransac_dict(res, seconds, source)) if args.json
-                else reports.ransac_text(res, seconds, source, args.threshold))
+        text = (
+            reports.to_json(reports.ransac_dict(res, seconds, source))
+            if args.json
+            else reports.ransac_text(res, seconds, source, args.threshold)
+        )
     else:
         status = res.status
         rms = None
         if rig.observation_dim == 2 and np.all(np.isfinite(res.R)):
             rms = rig.reprojection_rms(X, x, k, res.R, res.t)
-        text = (reports.to_json(reports.solve_dict(res, seconds, source, rms_px=rms))
-                if args.json else reports.solve_text(res, seconds, source, rms_px=rms))
+        text = (
+            reports.to_json(reports.solve_dict(res, seconds, source, rms_px=rms))
+            if args.json
+            else reports.solve_text(res, seconds, source, rms_px=rms)
+        )
     print(text.replace(*_RIG_POSE))
     return _exit_code(status, res.R)
 
 
 # ---- demo ------------------------------------------------------------------------------------
+
 
 def _demo_real():
     """LO-RANSAC on the real SQPnP example shipped in sospnp/data (891 matches, outliers)."""
@@ -189,12 +215,15 @@ def _demo_real():
     from ..robust import estimate_pose_ransac
 
     data = resources.files("sospnp") / "data"
-    with resources.as_file(data / "sqpnp_32D.txt") as f, \
-            resources.as_file(data / "sqpnp_K.txt") as k:
+    with (
+        resources.as_file(data / "sqpnp_32D.txt") as f,
+        resources.as_file(data / "sqpnp_K.txt") as k,
+    ):
         problem = readers.load_problem(Path(f), Path(k))
     cam = Camera.from_K(problem["K"])
-    return _timed(estimate_pose_ransac, problem["points3d"], problem["points2d"], cam,
-                  threshold_px=4.0)
+    return _timed(
+        estimate_pose_ransac, problem["points3d"], problem["points2d"], cam, threshold_px=4.0
+    )
 
 
 def demo(args) -> int:
@@ -204,8 +233,11 @@ def demo(args) -> int:
         try:
             import matplotlib  # noqa: F401
         except ImportError:
-            print("sospnp: error: --plot needs matplotlib, which is not installed; "
-                  'install it with: pip install "sospnp[plot]"', file=sys.stderr)
+            print(
+                "sospnp: error: --plot needs matplotlib, which is not installed; "
+                'install it with: pip install "sospnp[plot]"',
+                file=sys.stderr,
+            )
             return EXIT_USAGE
         if not args.plot.parent.is_dir():
             raise UsageError(f"--plot {args.plot}: the folder {args.plot.parent} does not exist")
@@ -222,20 +254,29 @@ def demo(args) -> int:
     real, real_seconds = _demo_real()
     real_source = "demo 2/2, real matches with outliers (SQPnP robust example)"
     if args.json:  # one JSON document
-        print(reports.to_json({
-            "synthetic": reports.solve_dict(result, seconds, source, rms_px=rms, truth=truth),
-            "real": reports.ransac_dict(real, real_seconds, real_source)}))
+        print(
+            reports.to_json(
+                {
+                    "synthetic": reports.solve_dict(
+                        result, seconds, source, rms_px=rms, truth=truth
+                    ),
+                    "real": reports.ransac_dict(real, real_seconds, real_source),
+                }
+            )
+        )
     else:
-        print(reports.solve_text(result, seconds, source, rms_px=rms, truth=truth,
-                                 truth_text=truth_text))
+        print(
+            reports.solve_text(
+                result, seconds, source, rms_px=rms, truth=truth, truth_text=truth_text
+            )
+        )
         print()
         print(reports.ransac_text(real, real_seconds, real_source, 4.0))
     if args.plot is None:
         return EXIT_OK
     from ..plot import plot_pose
 
-    title = (f"sospnp demo: {result.status} (gap {result.gap:.2g}, relative "
-             f"{result.rel_gap:.2g})")
+    title = f"sospnp demo: {result.status} (gap {result.gap:.2g}, relative {result.rel_gap:.2g})"
     R_true = t_true = None
     if truth is not None:
         R_true, t_true = truth
@@ -243,17 +284,29 @@ def demo(args) -> int:
         terr = float(np.linalg.norm(np.asarray(result.t) - t_true))
         title += f"\nvs ground truth: rotation error {err:.3f} deg, |t - t_true| = {terr:.3g}"
     try:
-        plot_pose(problem["points3d"], result, args.plot, R_true=R_true, t_true=t_true,
-                  title=title, points2d=problem["points2d"], K=problem["K"])
+        plot_pose(
+            problem["points3d"],
+            result,
+            args.plot,
+            R_true=R_true,
+            t_true=t_true,
+            title=title,
+            points2d=problem["points2d"],
+            K=problem["K"],
+        )
     except ImportError as exc:
-        print(f"sospnp: error: --plot needs a working matplotlib ({exc}); "
-              'install it with: pip install "sospnp[plot]"', file=sys.stderr)
+        print(
+            f"sospnp: error: --plot needs a working matplotlib ({exc}); "
+            'install it with: pip install "sospnp[plot]"',
+            file=sys.stderr,
+        )
         return EXIT_USAGE
     print(f"sospnp: wrote {args.plot}", file=sys.stderr if args.json else sys.stdout)
     return EXIT_OK
 
 
 # ---- batch -----------------------------------------------------------------------------------
+
 
 def batch(args) -> int:
     from .. import batch as batch_module
@@ -283,15 +336,17 @@ def batch(args) -> int:
         for a in range(0, max(m, 1), args.chunk):
             b = min(m, a + args.chunk)
             lo, hi = offsets[a], offsets[b]
-            o = offsets[a:b + 1] - lo
+            o = offsets[a : b + 1] - lo
             if "bearings" in data:
-                res = batch_module.solve_pnp_batch(data["points3d"][lo:hi], offsets=o,
-                                                   bearings=data["bearings"][lo:hi], **kw)
+                res = batch_module.solve_pnp_batch(
+                    data["points3d"][lo:hi], offsets=o, bearings=data["bearings"][lo:hi], **kw
+                )
             else:
                 assert K is not None  # pixels come with K (readers.read_batch)
                 Kc = K[a:b] if per_problem_K else K
-                res = batch_module.solve_pnp_batch(data["points3d"][lo:hi],
-                                                   data["points2d"][lo:hi], o, Kc, **kw)
+                res = batch_module.solve_pnp_batch(
+                    data["points3d"][lo:hi], data["points2d"][lo:hi], o, Kc, **kw
+                )
             parts.append(res)
             if bar is not None:
                 bar.update(b - a)
@@ -322,6 +377,7 @@ def batch(args) -> int:
 
 
 # ---- bench -----------------------------------------------------------------------------------
+
 
 def _install_source() -> Path | None:
     """The local folder pip installed sospnp from (PEP 610 direct_url.json), if any."""
@@ -355,8 +411,14 @@ def _find_report(repo: Path | None) -> Path | None:
 
 
 #: What the benchmarks import beyond sospnp and numpy (module -> distribution in ".[test]").
-BENCH_MODULES = {"scipy": "scipy", "cv2": "opencv-python-headless", "poselib": "poselib",
-                 "sdpap": "sdpa-python", "cvxpy": "cvxpy", "matplotlib": "matplotlib"}
+BENCH_MODULES = {
+    "scipy": "scipy",
+    "cv2": "opencv-python-headless",
+    "poselib": "poselib",
+    "sdpap": "sdpa-python",
+    "cvxpy": "cvxpy",
+    "matplotlib": "matplotlib",
+}
 
 
 def _missing_bench_modules() -> list[str]:
@@ -375,16 +437,23 @@ def _missing_bench_modules() -> list[str]:
 def bench(args) -> int:
     report = _find_report(args.repo)
     if report is None:
-        where = f"in {args.repo}" if args.repo is not None else (
-            "from the current directory or the package's install source")
-        raise UsageError(f"bench/report.py not found {where}. The benchmarks live in the "
-                         "source repository, not in the installed package: run this command "
-                         "inside a checkout of sospnp, or pass --repo PATH_TO_CHECKOUT.")
+        where = (
+            f"in {args.repo}"
+            if args.repo is not None
+            else ("from the current directory or the package's install source")
+        )
+        raise UsageError(
+            f"bench/report.py not found {where}. The benchmarks live in the "
+            "source repository, not in the installed package: run this command "
+            "inside a checkout of sospnp, or pass --repo PATH_TO_CHECKOUT."
+        )
     missing = _missing_bench_modules()
     if missing:
-        raise UsageError("the benchmarks need the test extra (their peers and oracles), "
-                         f"missing: {', '.join(missing)}. Install it from the checkout with: "
-                         'python -m pip install ".[test]"   (or: pip install "sospnp[test]")')
+        raise UsageError(
+            "the benchmarks need the test extra (their peers and oracles), "
+            f"missing: {', '.join(missing)}. Install it from the checkout with: "
+            'python -m pip install ".[test]"   (or: pip install "sospnp[test]")'
+        )
     cmd = [sys.executable, str(report), "--full" if args.full else "--quick"]
     if args.out is not None:
         cmd += ["--out", str(args.out)]

@@ -4,8 +4,8 @@ from __future__ import annotations
 
 #: Exit codes of the ``sospnp`` command.
 EXIT_OK = 0
-EXIT_FAILURE = 1     # the command was right but could not finish: a write failed, no pose found
-EXIT_USAGE = 2       # the command line or an input file is wrong (argparse uses 2 as well)
+EXIT_FAILURE = 1  # the command was right but could not finish: a write failed, no pose found
+EXIT_USAGE = 2  # the command line or an input file is wrong (argparse uses 2 as well)
 EXIT_INTERRUPTED = 130  # Ctrl-C (128 + SIGINT, as the shell reports it)
 EXIT_BROKEN_PIPE = 141  # stdout closed early (128 + SIGPIPE)
 

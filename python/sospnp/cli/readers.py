@@ -29,8 +29,10 @@ def _read_text(path: Path, what: str) -> str:
     except OSError as exc:
         raise UsageError(f"{path}: cannot read it ({exc.strerror or exc})") from None
     if raw.startswith(_ZIP_MAGIC):
-        raise UsageError(f"{path}: an NPZ (zip) file, but {what} is text or JSON; "
-                         "NPZ files of many problems are for 'sospnp batch IN OUT'")
+        raise UsageError(
+            f"{path}: an NPZ (zip) file, but {what} is text or JSON; "
+            "NPZ files of many problems are for 'sospnp batch IN OUT'"
+        )
     try:
         return raw.decode("utf-8")
     except UnicodeDecodeError:
@@ -41,8 +43,9 @@ def _json(path: Path, text: str) -> dict:
     try:
         data = json.loads(text)
     except json.JSONDecodeError as exc:
-        raise UsageError(f"{path}: invalid JSON: {exc.msg} (line {exc.lineno}, column "
-                         f"{exc.colno})") from None
+        raise UsageError(
+            f"{path}: invalid JSON: {exc.msg} (line {exc.lineno}, column {exc.colno})"
+        ) from None
     if not isinstance(data, dict):
         raise UsageError(f"{path}: expected a JSON object {{...}}, got {type(data).__name__}")
     return data
@@ -92,7 +95,8 @@ def check_normalised(points2d: np.ndarray, path: Path) -> None:
             f"{path}: the 2D points look like pixels (|x| up to {big:.4g} > "
             f"{NORMALISED_LIMIT:g}), but no camera matrix was given: pass --K KFILE (a 3x3 "
             "camera matrix, text). Without --K the 2D points must be normalised image "
-            "coordinates (K = identity).")
+            "coordinates (K = identity)."
+        )
 
 
 def read_problem(path: Path, k_path: Path | None) -> tuple[dict, bool]:
@@ -142,8 +146,10 @@ def import_io(path: Path):
         import pandas as pd
         import pyarrow  # noqa: F401
     except ImportError as exc:
-        raise UsageError(f"{path}: Parquet files need pandas and pyarrow ({exc}); install them "
-                         'with: pip install "sospnp[io]"') from None
+        raise UsageError(
+            f"{path}: Parquet files need pandas and pyarrow ({exc}); install them "
+            'with: pip install "sospnp[io]"'
+        ) from None
     return pd
 
 
@@ -177,8 +183,10 @@ def _check_batch(path: Path, data: dict) -> None:
     name, cols = ("bearings", 3) if "bearings" in data else ("points2d", 2)
     obs = data[name]
     if obs.ndim != 2 or obs.shape != (X.shape[0], cols) or obs.dtype.kind not in "fiu":
-        raise UsageError(f"{path}: '{name}' must be ({X.shape[0]}, {cols}) numbers (one row per "
-                         f"3D point), got {obs.shape} {obs.dtype}")
+        raise UsageError(
+            f"{path}: '{name}' must be ({X.shape[0]}, {cols}) numbers (one row per "
+            f"3D point), got {obs.shape} {obs.dtype}"
+        )
     K = data.get("K")
     if K is not None and (K.dtype.kind not in "fiu" or K.shape not in ((3, 3), (m, 3, 3))):
         raise UsageError(f"{path}: 'K' must be (3, 3) or ({m}, 3, 3) numbers, got {K.shape}")
@@ -190,8 +198,9 @@ def read_batch(path: Path, k_path: Path | None) -> dict:
     if path.suffix.lower() == ".npz":
         data = _read_npz(path)
         if "points3d" not in data or "offsets" not in data:
-            raise UsageError(f"{path}: NPZ needs 'points3d' and 'offsets' arrays (has "
-                             f"{sorted(data)})")
+            raise UsageError(
+                f"{path}: NPZ needs 'points3d' and 'offsets' arrays (has {sorted(data)})"
+            )
         if "bearings" not in data and "points2d" not in data:
             raise UsageError(f"{path}: NPZ needs 'points2d' (with K) or 'bearings'")
         data["ids"] = np.arange(max(len(np.ravel(data["offsets"])) - 1, 0))
@@ -208,8 +217,11 @@ def read_batch(path: Path, k_path: Path | None) -> dict:
             raise UsageError(f"{path}: Parquet file lacks columns {sorted(missing)}")
         df = df.sort_values("problem", kind="stable")
         ids, starts = np.unique(df["problem"].to_numpy(), return_index=True)
-        data = {"points3d": df[["X", "Y", "Z"]].to_numpy(np.float64),
-                "offsets": np.append(starts, len(df)).astype(np.int64), "ids": ids}
+        data = {
+            "points3d": df[["X", "Y", "Z"]].to_numpy(np.float64),
+            "offsets": np.append(starts, len(df)).astype(np.int64),
+            "ids": ids,
+        }
         if {"bx", "by", "bz"} <= set(df.columns):
             data["bearings"] = df[["bx", "by", "bz"]].to_numpy(np.float64)
         elif {"u", "v"} <= set(df.columns):
@@ -221,8 +233,10 @@ def read_batch(path: Path, k_path: Path | None) -> dict:
     if k_path is not None:
         data["K"] = load_matrix(k_path)
     if "points2d" in data and "K" not in data:
-        raise UsageError(f"{path}: pixels (points2d) given without a camera matrix: pass --K "
-                         "KFILE or store 'K' in the NPZ")
+        raise UsageError(
+            f"{path}: pixels (points2d) given without a camera matrix: pass --K "
+            "KFILE or store 'K' in the NPZ"
+        )
     _check_batch(path, data)
     return data
 
@@ -258,5 +272,5 @@ def demo_truth_text(path: Path) -> str | None:
     for line in path.read_text().splitlines():
         m = _TRUTH.search(line) if line.startswith("#") else None
         if m:
-            return m.group(0)[len("ground truth "):]
+            return m.group(0)[len("ground truth ") :]
     return None

@@ -37,8 +37,10 @@ def matrix_lines(R, indent: str = "    ") -> list[str]:
     rows = ["[" + " ".join(f"{v:12.9f}" for v in r) + "]" for r in np.asarray(R, float)]
     head = indent[:-2] + "R = ["
     pad = " " * len(head)
-    return [(head if i == 0 else pad) + row + ("]" if i == len(rows) - 1 else "")
-            for i, row in enumerate(rows)]
+    return [
+        (head if i == 0 else pad) + row + ("]" if i == len(rows) - 1 else "")
+        for i, row in enumerate(rows)
+    ]
 
 
 def vector(v) -> str:
@@ -57,16 +59,19 @@ def truth_errors(result, truth) -> tuple[float, float, float]:
     return rotation_error_deg(result.R, R_true), terr, float(np.linalg.norm(t_true))
 
 
-def solve_dict(result, seconds: float, source: str, *, rms_px: float | None = None,
-               truth=None) -> dict:
+def solve_dict(
+    result, seconds: float, source: str, *, rms_px: float | None = None, truth=None
+) -> dict:
     """A solve_pnp result (and the errors against ``truth``, if given) as a JSON object."""
     extra: dict[str, Any] = {}
     if rms_px is not None:
         extra["reprojection_rms_px"] = rms_px
     if truth is not None:
         errors = truth_errors(result, truth)
-        extra["ground_truth"] = {"R": np.asarray(truth[0]).tolist(),
-                                 "t": np.asarray(truth[1]).tolist()}
+        extra["ground_truth"] = {
+            "R": np.asarray(truth[0]).tolist(),
+            "t": np.asarray(truth[1]).tolist(),
+        }
         extra["rotation_error_deg"], extra["translation_error"] = errors[:2]
     return {
         "source": source,
@@ -82,8 +87,12 @@ def solve_dict(result, seconds: float, source: str, *, rms_px: float | None = No
         "iterations": result.iterations,
         "n_points": result.n_points,
         "solutions": [
-            {"R": s.R.tolist(), "t": s.t.tolist(), "cost": s.cost,
-             "n_positive_depth": s.n_positive_depth}
+            {
+                "R": s.R.tolist(),
+                "t": s.t.tolist(),
+                "cost": s.cost,
+                "n_positive_depth": s.n_positive_depth,
+            }
             for s in result.solutions
         ],
         "time_ms": seconds * 1e3,
@@ -91,8 +100,15 @@ def solve_dict(result, seconds: float, source: str, *, rms_px: float | None = No
     }
 
 
-def solve_text(result, seconds: float, source: str, *, rms_px: float | None = None,
-               truth=None, truth_text: str | None = None) -> str:
+def solve_text(
+    result,
+    seconds: float,
+    source: str,
+    *,
+    rms_px: float | None = None,
+    truth=None,
+    truth_text: str | None = None,
+) -> str:
     """A solve_pnp result as text; ``rms_px``: reprojection RMS in pixels; ``truth``: the
     ground-truth (R, t), described by ``truth_text``, and the errors against it."""
     lines = [
@@ -104,10 +120,12 @@ def solve_text(result, seconds: float, source: str, *, rms_px: float | None = No
     ]
     if truth is not None:
         rot, terr, tnorm = truth_errors(result, truth)
-        lines += [f"ground truth {truth_text or '(given)'}",
-                  f"  rotation error    {rot:.4g} deg",
-                  f"  translation error |t - t_true| = {terr:.4g} "
-                  f"({100 * terr / max(tnorm, 1e-300):.3g}% of |t_true|)"]
+        lines += [
+            f"ground truth {truth_text or '(given)'}",
+            f"  rotation error    {rot:.4g} deg",
+            f"  translation error |t - t_true| = {terr:.4g} "
+            f"({100 * terr / max(tnorm, 1e-300):.3g}% of |t_true|)",
+        ]
     if rms_px is not None:
         lines.append(f"reprojection RMS: {rms_px:.4g} px")
     lines += [
@@ -124,40 +142,59 @@ def solve_text(result, seconds: float, source: str, *, rms_px: float | None = No
 
 def ransac_dict(res, seconds: float, source: str) -> dict:
     c = res.certificate
-    return {"source": source, "R": res.R.tolist(), "t": res.t.tolist(),
-            "q_wxyz": res.q.tolist(), "n_inliers": res.n_inliers,
-            "n_points": len(res.inliers),
-            "inliers": np.nonzero(res.inliers)[0].tolist(),
-            "iterations": res.iterations,
-            "n_local_optimisations": res.n_local_optimisations,
-            "reprojection_rms_px": res.reprojection_rms, "cost": c.cost,
-            "lower_bound": c.lower_bound, "gap": c.gap, "certified": c.certified,
-            "status": c.status, "time_ms": seconds * 1e3}
+    return {
+        "source": source,
+        "R": res.R.tolist(),
+        "t": res.t.tolist(),
+        "q_wxyz": res.q.tolist(),
+        "n_inliers": res.n_inliers,
+        "n_points": len(res.inliers),
+        "inliers": np.nonzero(res.inliers)[0].tolist(),
+        "iterations": res.iterations,
+        "n_local_optimisations": res.n_local_optimisations,
+        "reprojection_rms_px": res.reprojection_rms,
+        "cost": c.cost,
+        "lower_bound": c.lower_bound,
+        "gap": c.gap,
+        "certified": c.certified,
+        "status": c.status,
+        "time_ms": seconds * 1e3,
+    }
 
 
 def ransac_text(res, seconds: float, source: str, threshold: float) -> str:
     c = res.certificate
-    return "\n".join([
-        (f"sospnp: {source} ({len(res.inliers)} points, LO-RANSAC, "
-         f"threshold {threshold:g} px)"),
-        "pose (world to camera, x_cam = R X + t):",
-        *matrix_lines(res.R),
-        f"  t = {vector(res.t)}",
-        f"  q = {vector(res.q)}   (w, x, y, z)",
-        (f"inliers: {res.n_inliers} of {len(res.inliers)}; "
-         f"reprojection RMS {res.reprojection_rms:.4g} px"),
-        f"RANSAC iterations: {res.iterations}; local optimisations: {res.n_local_optimisations}",
-        "certificate (final inlier set):",
-        f"  cost        = {c.cost:.12g}",
-        f"  lower bound = {c.lower_bound:.12g}",
-        f"  gap         = {c.gap:.3g} (relative {c.rel_gap:.3g})",
-        f"  certified   = {c.certified}   status = {c.status}",
-        f"time: {seconds * 1e3:.2f} ms",
-    ])
+    return "\n".join(
+        [
+            (
+                f"sospnp: {source} ({len(res.inliers)} points, LO-RANSAC, "
+                f"threshold {threshold:g} px)"
+            ),
+            "pose (world to camera, x_cam = R X + t):",
+            *matrix_lines(res.R),
+            f"  t = {vector(res.t)}",
+            f"  q = {vector(res.q)}   (w, x, y, z)",
+            (
+                f"inliers: {res.n_inliers} of {len(res.inliers)}; "
+                f"reprojection RMS {res.reprojection_rms:.4g} px"
+            ),
+            (
+                f"RANSAC iterations: {res.iterations}; "
+                f"local optimisations: {res.n_local_optimisations}"
+            ),
+            "certificate (final inlier set):",
+            f"  cost        = {c.cost:.12g}",
+            f"  lower bound = {c.lower_bound:.12g}",
+            f"  gap         = {c.gap:.3g} (relative {c.rel_gap:.3g})",
+            f"  certified   = {c.certified}   status = {c.status}",
+            f"time: {seconds * 1e3:.2f} ms",
+        ]
+    )
 
 
 def batch_summary(m: int, seconds: float, counts: dict) -> str:
-    lines = [f"sospnp batch: {m} problems in {seconds:.2f} s "
-             f"({m / max(seconds, 1e-9):,.0f} poses/s)"]
+    lines = [
+        f"sospnp batch: {m} problems in {seconds:.2f} s ({m / max(seconds, 1e-9):,.0f} poses/s)"
+    ]
     lines += [f"  {name:16s} {k}" for name, k in sorted(counts.items())]
     return "\n".join(lines)

@@ -28,8 +28,10 @@ def check_output(out: Path, inputs: list[Path], force: bool) -> None:
     without ``force`` (a UsageError naming it)."""
     for i in inputs:
         if i is not None and _same_file(out, i):
-            raise UsageError(f"{out}: the output is the input file {i}; writing it would replace "
-                             "the problems with the results: choose another output name")
+            raise UsageError(
+                f"{out}: the output is the input file {i}; writing it would replace "
+                "the problems with the results: choose another output name"
+            )
     if out.is_dir():
         raise UsageError(f"{out}: is a folder; give the output file's name")
     parent = out.parent
@@ -66,8 +68,10 @@ def write_atomic(out: Path, write: Callable[[BinaryIO], None]) -> None:
         except OSError:
             pass
         if isinstance(exc, OSError):
-            raise Failure(f"{out}: cannot write it ({exc.strerror or exc}); the previous "
-                          "file, if any, is unchanged") from None
+            raise Failure(
+                f"{out}: cannot write it ({exc.strerror or exc}); the previous "
+                "file, if any, is unchanged"
+            ) from None
         raise
     if hasattr(os, "O_DIRECTORY"):  # the rename itself on disk (POSIX)
         try:
