@@ -143,7 +143,12 @@ def _add_solve(sub: Any) -> None:
         "--model and --ransac need --K too. Exit code 1 when no pose is found "
         "(status degenerate, invalid_input or numerical_error).",
     )
-    p_solve.add_argument("file", type=Path, help="text 'X Y Z x y' per line, or JSON")
+    p_solve.add_argument(
+        "file",
+        type=Path,
+        help="text 'X Y Z x y' per line, or JSON (points3d, points2d or bearings, K, weights; "
+        "with lines: lines3d m x 2 x 3 and lines2d m x 2 x 2, docs/cli.md)",
+    )
     p_solve.add_argument(
         "--K", type=Path, default=None, help="3x3 camera matrix file (text); needed for pixels"
     )

@@ -59,6 +59,8 @@ def solve(args) -> int:
     if args.rig is not None:
         return _solve_rig(args)
     problem, k_given = readers.read_problem(args.file, args.K)
+    if "lines3d" in problem:
+        return _solve_lines(problem, args, k_given)
     if args.ransac or args.dist is not None or args.model:
         return _robust(problem, args, k_given)
     if not k_given and "points2d" in problem:
@@ -74,6 +76,42 @@ def solve(args) -> int:
         print(reports.to_json(reports.solve_dict(result, seconds, str(args.file), rms_px=rms)))
     else:
         print(reports.solve_text(result, seconds, str(args.file), rms_px=rms))
+    return _exit_code(result.status, result.R)
+
+
+def _solve_lines(problem: dict, args, k_given: bool) -> int:
+    """``sospnp solve FILE`` for a JSON problem with lines: the certified PnPL pose."""
+    from .. import solve_pnpl
+
+    if args.ransac:
+        raise UsageError(
+            f"{args.file}: --ransac takes points only; a problem with lines is solved by "
+            "the certified solve (sospnp.solve_pnpl)"
+        )
+    if not k_given and "points2d" in problem:
+        both = np.concatenate([problem["points2d"].reshape(-1), problem["lines2d"].reshape(-1)])
+        readers.check_normalised(both.reshape(-1, 2), args.file)
+    kwargs = dict(problem)
+    if args.dist is not None or args.model:
+        if "K" not in problem:
+            raise UsageError("--dist and --model need pixels with a camera matrix (--K)")
+        kwargs["camera"] = _camera(problem, args)
+        del kwargs["K"]
+    try:
+        result, seconds = _timed(solve_pnpl, **kwargs, method=args.method)
+    except (ValueError, TypeError) as exc:
+        raise _library_error(exc, args.file) from None
+    m = len(problem["lines3d"])
+    n = len(problem["points3d"])
+    if args.json:
+        out = reports.solve_dict(result, seconds, str(args.file))
+        out["n_lines"] = m
+        out["n_point_correspondences"] = n
+        print(reports.to_json(out))
+    else:
+        text = reports.solve_text(result, seconds, str(args.file))
+        head = f"sospnp: {args.file} ({result.n_points} points)"
+        print(text.replace(head, f"sospnp: {args.file} ({n} points, {m} lines)", 1))
     return _exit_code(result.status, result.R)
 
 

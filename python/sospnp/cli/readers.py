@@ -105,6 +105,8 @@ def read_problem(path: Path, k_path: Path | None) -> tuple[dict, bool]:
     text = _read_text(path, "the problem of 'sospnp solve'")
     if path.suffix.lower() == ".json" or text.lstrip().startswith("{"):
         data = _json(path, text)
+        if "lines3d" in data or "lines2d" in data or "line_normals" in data:
+            return _read_lines_problem(path, data, k_path)
         if "points3d" not in data:
             raise UsageError(f"{path}: JSON needs a 'points3d' array")
         problem = {"points3d": _array(path, data, "points3d")}
@@ -127,6 +129,38 @@ def read_problem(path: Path, k_path: Path | None) -> tuple[dict, bool]:
         if "points2d" not in problem:
             raise UsageError(f"--K given, but {path} holds bearings, not pixels")
         problem["K"] = load_matrix(k_path)
+    return problem, k_given
+
+
+def _read_lines_problem(path: Path, data: dict, k_path: Path | None) -> tuple[dict, bool]:
+    """A points-and-lines problem (JSON): the solve_pnpl keyword arguments (docs/cli.md).
+
+    'lines3d' (m, 2, 3) with 'lines2d' (m, 2, 2) pixels (or 'line_normals' (m, 3) with
+    'bearings'); points optional ('points3d' with 'points2d' or 'bearings'; absent: none)."""
+    if "lines3d" not in data:
+        raise UsageError(f"{path}: a problem with lines needs a 'lines3d' array (m x 2 x 3)")
+    problem: dict = {"lines3d": _array(path, data, "lines3d")}
+    has_points = "points3d" in data
+    problem["points3d"] = _array(path, data, "points3d") if has_points else np.zeros((0, 3))
+    if "line_normals" in data:
+        problem["line_normals"] = _array(path, data, "line_normals")
+        problem["bearings"] = _array(path, data, "bearings") if has_points else np.zeros((0, 3))
+        if k_path is not None:
+            raise UsageError(f"--K given, but {path} holds line normals, not pixels")
+        k_given = False
+    else:
+        if "lines2d" not in data:
+            raise UsageError(f"{path}: JSON with 'lines3d' needs 'lines2d' or 'line_normals'")
+        problem["lines2d"] = _array(path, data, "lines2d")
+        problem["points2d"] = _array(path, data, "points2d") if has_points else np.zeros((0, 2))
+        k_given = k_path is not None or "K" in data
+        if k_path is not None:
+            problem["K"] = load_matrix(k_path)
+        else:
+            problem["K"] = _array(path, data, "K") if "K" in data else np.eye(3)
+    for key in ("weights", "line_weights"):
+        if key in data:
+            problem[key] = _array(path, data, key)
     return problem, k_given
 
 
