@@ -177,6 +177,8 @@ Eigen::Vector2d undistort_core(const Dist& D, const Eigen::Vector2d& xd, bool* o
 #if defined(__GNUC__) && !defined(__clang__)
 #pragma GCC push_options
 #pragma GCC optimize("fp-contract=off", "no-trapping-math")
+#elif defined(__clang__)
+#pragma clang fp contract(off)
 #endif
 
 // sin(th) / th and cos(th) for th in [0, pi] (to ~2e-16, vectorisable): Taylor series of
@@ -514,7 +516,11 @@ using ChunkFn = void (*)(const Dist&, const Frame&, const double*, int, double*,
 #ifdef SOSPNP_SIMD_X86
 #define SOSPNP_CAMERA_SIMD 1
 #define SOSPNP_AVX2 __attribute__((target("avx2")))
+#ifdef __clang__  // Clang spells GCC's prefer-vector-width as an attribute of its own
+#define SOSPNP_AVX512 __attribute__((target("avx512f,avx512dq,avx512vl"), min_vector_width(512)))
+#else
 #define SOSPNP_AVX512 __attribute__((target("avx512f,avx512dq,avx512vl,prefer-vector-width=512")))
+#endif
 #endif
 
 template <class K>
@@ -628,6 +634,8 @@ ChunkFn chunk_fn(const Dist& D) {
 }
 #if defined(__GNUC__) && !defined(__clang__)
 #pragma GCC pop_options
+#elif defined(__clang__)
+#pragma clang fp contract(on)
 #endif
 
 // ---- the robust path of radial-only models ----------------------------------------------------

@@ -414,7 +414,7 @@ SOSPNP_INLINE int eq1_kernel_impl(const double* __restrict X, const double* __re
       const bool normal = (bb >= kNormLo) & (bb <= kNormHi);
       if (Weighted) {
         const double w = W[i0 + k];
-        v[k] = normal & (w > 0) ? w * rr : 0.0;
+        v[k] = (normal & (w > 0)) ? w * rr : 0.0;
       } else {
         v[k] = normal ? rr : 0.0;
       }

@@ -10,8 +10,7 @@
 // the AVX copies contract a * b + c into FMAs, so levels differ in the last bits (docs/platforms.md).
 #pragma once
 
-#if defined(__GNUC__) && !defined(__clang__) && defined(__x86_64__) && defined(__linux__) && \
-    !defined(SOSPNP_PORTABLE)
+#if defined(__GNUC__) && defined(__x86_64__) && defined(__linux__) && !defined(SOSPNP_PORTABLE)
 #define SOSPNP_SIMD_X86 1
 #endif
 

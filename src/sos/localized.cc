@@ -64,8 +64,9 @@ struct SchurFactor {
 // The Schur complement, its factor and solves, compiled for AVX2 too where the dispatcher allows
 // (SOSPNP_SIMD_X86, simd/dispatch.h; chosen at run
 // time). Without FMA (not enabled by "avx2") and with no reassociation, both copies compute the
-// same operations in the same order: the same bits on every x86-64 machine.
-#if defined(SOSPNP_SIMD_X86)
+// same operations in the same order: the same bits on every x86-64 machine. GCC only: Clang's
+// target_clones leaves the inline Eigen functions the clones call undefined at link time.
+#if defined(SOSPNP_SIMD_X86) && !defined(__clang__)
 #define SOSPNP_SCHUR_CLONES __attribute__((target_clones("avx2", "default")))
 #else
 #define SOSPNP_SCHUR_CLONES

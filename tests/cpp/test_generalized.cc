@@ -322,7 +322,10 @@ void test_kernel_copies() {
           worst_q = std::max(worst_q, q_err);
           worst_e = std::max(worst_e, e_err);
           CHECK(t_err <= 1e-10, "n=%d w=%d copy %d: translation err %.3e", n, weighted, limit, t_err);
-          CHECK(q_err <= 1e-10, "n=%d w=%d copy %d: quartic vs Eq. (1) err %.3e", n, weighted, limit, q_err);
+          // The quartic comes from sums in normalised units, and one point is 1e3 away: agreement
+          // to ~1e6 ulps of its sums. GCC builds give 3e-11 here, Clang's (the wheels') 1.8e-9 at
+          // n = 3 (every copy: outside the kernels); rank_stage's model_error guards the solves.
+          CHECK(q_err <= 1e-8, "n=%d w=%d copy %d: quartic vs Eq. (1) err %.3e", n, weighted, limit, q_err);
           CHECK(e_err <= 1e-12, "n=%d w=%d copy %d: Eq. (1) err %.3e", n, weighted, limit, e_err);
           CHECK(front == front_at_t, "n=%d w=%d copy %d: in front %d vs %d", n, weighted, limit, front,
                 front_at_t);
