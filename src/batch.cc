@@ -1,17 +1,17 @@
-// The batch runner of every geometry (detail::run_batch, stages.h): a pool of std::threads takes
-// chunks of problems from an atomic counter; each problem is mapped (no copy of the points) and
-// solved by its front door (solve_pnp here, solve_generalized_pnp in solve_generalized_pnp.cc).
+// The batch runner of every geometry (detail::run_batch, stages.h): the persistent thread pool
+// (parallel/thread_pool.h) takes chunks of problems from its counter; each problem is mapped (no copy of the
+// points) and solved by its front door (solve_pnp here, solve_generalized_pnp in solve_generalized_pnp.cc).
 #include "sospnp/batch.h"
 
 #include <Eigen/Core>
 #include <algorithm>
-#include <atomic>
 #include <cmath>
 #include <string>
 #include <thread>
 #include <vector>
 
 #include "parallel/interrupt.h"
+#include "parallel/thread_pool.h"
 #include "sospnp/camera.h"
 #include "sospnp/solve_pnp.h"
 #include "stages.h"
@@ -59,40 +59,27 @@ void run_batch(const int64_t* offsets, int64_t m, int num_threads, const BatchSo
                const BatchOutputView& out) {
   check_offsets(offsets, m);
   if (num_threads <= 0) num_threads = static_cast<int>(std::max(1u, std::thread::hardware_concurrency()));
+  // Chunks of problems on the persistent pool (parallel/thread_pool.h), which takes them in order
+  // from its counter; a result does not depend on the thread that solves it. Cancellation
+  // (interrupt.h): the caller's token reaches the pool's threads; a cancelled batch stops within
+  // one problem per thread and parallel_for throws Interrupted once they have all left.
   const int64_t chunk = 32;
   const int64_t n_chunks = (m + chunk - 1) / chunk;
-  num_threads = static_cast<int>(std::min<int64_t>(num_threads, std::max<int64_t>(n_chunks, 1)));
-  std::atomic<int64_t> next{0};
-  // Cancellation (interrupt.h): the caller's token, checked before every problem; a cancelled
-  // batch stops within one problem per thread and throws Interrupted after the join.
-  CancellationToken* const token = current_token();
-  std::atomic<bool> interrupted{false};
-  auto worker = [&]() {
-    const TokenScope scope(token);
+  const int threads = static_cast<int>(std::min<int64_t>(num_threads, std::max<int64_t>(n_chunks, 1)));
+  parallel_for(static_cast<int>(n_chunks), threads, [&](int c) {
     Eigen::Matrix3Xd scratch;
-    try {
-      for (int64_t c = next.fetch_add(1); c < n_chunks; c = next.fetch_add(1))
-        for (int64_t i = c * chunk; i < std::min(m, (c + 1) * chunk); ++i) {
-          interruption_point();
-          try {
-            write_result(out, i, solve_one(i, offsets[i], offsets[i + 1] - offsets[i], scratch));
-          } catch (const Interrupted&) {
-            throw;  // the whole call stops, not a status of this problem
-          } catch (const InvalidInput&) { write_failure(out, i, Status::kInvalidInput); } catch (...) {
-            write_failure(out, i, Status::kNumericalError);
-          }
-        }
-    } catch (const Interrupted&) { interrupted.store(true); }
-  };
-  if (num_threads == 1) {
-    worker();
-  } else {
-    std::vector<std::thread> pool;
-    pool.reserve(num_threads);
-    for (int k = 0; k < num_threads; ++k) pool.emplace_back(worker);
-    for (auto& th : pool) th.join();
-  }
-  if (interrupted.load()) throw Interrupted();
+    const int64_t end = std::min(m, (c + 1) * chunk);
+    for (int64_t i = c * chunk; i < end; ++i) {
+      interruption_point();  // Interrupted leaves the loop: the whole call stops
+      try {
+        write_result(out, i, solve_one(i, offsets[i], offsets[i + 1] - offsets[i], scratch));
+      } catch (const Interrupted&) {
+        throw;  // not a status of this problem
+      } catch (const InvalidInput&) { write_failure(out, i, Status::kInvalidInput); } catch (...) {
+        write_failure(out, i, Status::kNumericalError);
+      }
+    }
+  });
 }
 
 }  // namespace detail

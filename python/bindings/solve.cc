@@ -1,6 +1,6 @@
-// nanobind module sospnp._core: thin wrappers over the C++ API. The arguments arrive checked and
-// converted by sospnp._validation (C-contiguous float64 of the right shape; the options as a
-// SolveOptionsNative); the values are checked in C++ and the solve runs with the GIL released.
+// nanobind module sospnp._core: thin wrappers over the C++ API. The arrays arrive as
+// sospnp._validation's rules return them (C-contiguous float64 of the right shape; the options as
+// a SolveOptionsNative); the values are checked in C++ and the solve runs with the GIL released.
 // The benchmark loops are in bench.cc (sospnp._bench).
 #include <nanobind/nanobind.h>
 #include <nanobind/ndarray.h>
@@ -59,8 +59,9 @@ namespace {
 
 using sospnp_py::to_array;
 
-// ---- Arguments: C-contiguous float64 arrays, borrowed as they are (sospnp._validation has made
-// them so; anything else is a TypeError naming the argument, never a conversion here).
+// ---- Arguments: borrowed as they are when they are what sospnp._validation's rules return
+// (C-contiguous float64 of the right shape); anything else is handed back (see solve), never
+// converted or checked here.
 
 using Flat = nb::ndarray<const double, nb::numpy, nb::ndim<2>, nb::c_contig, nb::device::cpu>;
 
@@ -74,9 +75,9 @@ class Borrowed {
   Borrowed& operator=(const Borrowed&) = delete;
   ~Borrowed() { release(); }
 
-  // Borrows `o` if it is C-contiguous float64 with `ndim` dimensions (and shape[1] == cols for
-  // ndim 2, shape (3, 3) for `square3`); false (nothing held, no Python error set) otherwise.
-  bool take(nb::handle o, int ndim, Py_ssize_t cols = -1) {
+  // Borrows `o` if it is C-contiguous float64 of shape (rows, cols) (ndim 2) or (rows,) (ndim 1;
+  // cols < 0), rows < 0 meaning any; false (nothing held, no Python error set) otherwise.
+  bool take(nb::handle o, int ndim, Py_ssize_t cols, Py_ssize_t rows = -1) {
     release();
     if (!PyObject_CheckBuffer(o.ptr())) return false;
     if (PyObject_GetBuffer(o.ptr(), &view_, PyBUF_C_CONTIGUOUS | PyBUF_FORMAT) != 0) {
@@ -87,10 +88,12 @@ class Borrowed {
     const char* f = view_.format ? view_.format : "B";
     if (*f == '@' || *f == '=' || *f == '<') ++f;  // native / little-endian (x86, arm64)
     const bool ok = view_.itemsize == 8 && f[0] == 'd' && f[1] == '\0' && view_.ndim == ndim &&
+                    (rows < 0 || view_.shape[0] == rows) &&
                     (cols < 0 || (ndim == 2 && view_.shape[1] == cols));
     if (!ok) release();
     return ok;
   }
+  bool held() const { return held_; }
   const double* data() const { return static_cast<const double*>(view_.buf); }
   size_t shape(int i) const { return static_cast<size_t>(view_.shape[i]); }
 
@@ -104,63 +107,42 @@ class Borrowed {
 };
 static_assert(PY_LITTLE_ENDIAN, "the '<d' format check assumes a little-endian host");
 
-[[noreturn]] void not_converted(const char* name, const char* what) {
-  throw nb::type_error((std::string(name) + ": expected " + what +
-                        " as a C-contiguous float64 array (sospnp._validation converts it)")
-                           .c_str());
-}
-
-// (n, cols) rows.
-void rows_arg(Borrowed& out, nb::handle a, const char* name, size_t cols) {
-  if (!out.take(a, 2, static_cast<Py_ssize_t>(cols))) not_converted(name, cols == 3 ? "(n, 3)" : "(n, 2)");
-}
-
-// (n,) weights or none; the length is checked by solve_pnp.
-bool weights_arg(Borrowed& out, nb::handle w) {
-  if (w.is_none()) return false;
-  if (!out.take(w, 1)) not_converted("weights", "(n,)");
-  return true;
-}
-
-Eigen::Matrix3d mat3_arg(nb::handle K, const char* name) {
-  Borrowed b;
-  if (!(b.take(K, 2, 3) && b.shape(0) == 3)) not_converted(name, "(3, 3)");
-  return Eigen::Map<const Eigen::Matrix<double, 3, 3, Eigen::RowMajor>>(b.data());
-}
-
-// The camera of the observations: None (they are bearings), a CameraNative, or a 3x3 K, which is
-// the pinhole camera Camera::from_K(K) (validated there), kept in `storage`.
-const sospnp::Camera* camera_arg(nb::handle camera, sospnp::Camera& storage) {
-  if (camera.is_none()) return nullptr;
-  if (nb::isinstance<sospnp::Camera>(camera)) return nb::inst_ptr<sospnp::Camera>(camera);
-  storage = sospnp::Camera::from_K(mat3_arg(camera, "K"));
-  return &storage;
-}
-
 // The one solve of the Python API: bearings (camera None), or pixels / observations through a
-// camera model (a K is a pinhole camera): Camera::to_bearings, then solve_pnp.
-sospnp::PnPResult solve(nb::handle points3d, nb::handle observations, nb::handle camera, nb::handle weights,
-                        const sospnp::SolveOptions& options) {
-  Borrowed X, obs, w;  // released after the GIL is back (declared before `release`)
-  rows_arg(X, points3d, "points3d", 3);
+// camera model (a CameraNative, or a 3x3 K: the pinhole camera Camera::from_K(K), checked there):
+// Camera::to_bearings, then solve_pnp, which checks the values (finite, weights >= 0, ...).
+// The arrays are taken as they are when they are what the rules of sospnp._validation return
+// (C-contiguous float64: points3d (n, 3) with n >= 3, observations (n, dim), K (3, 3), weights
+// (n,)); otherwise nothing is checked or solved and the result is None: sospnp.solve_pnp then
+// runs those rules (which convert the argument or raise naming it) and calls again. So each
+// argument is checked once, by its rule or by the C++ that reads it.
+std::optional<sospnp::PnPResult> solve(nb::handle points3d, nb::handle observations, nb::handle camera,
+                                       nb::handle weights, const sospnp::SolveOptions& options) {
+  Borrowed X, obs, w, K;  // released after the GIL is back (declared before `release`)
+  if (!X.take(points3d, 2, 3) || X.shape(0) < 3) return std::nullopt;
+  const auto n = static_cast<Py_ssize_t>(X.shape(0));
+  const sospnp::Camera* cam = nullptr;
+  if (camera.is_none()) {
+  } else if (nb::isinstance<sospnp::Camera>(camera)) {
+    cam = nb::inst_ptr<sospnp::Camera>(camera);
+  } else if (!K.take(camera, 2, 3, 3)) {
+    return std::nullopt;
+  }
+  const int dim = cam ? cam->observation_dim() : K.held() ? 2 : 3;
+  if (!obs.take(observations, 2, dim, n)) return std::nullopt;
+  const bool has_w = !weights.is_none();
+  if (has_w && !w.take(weights, 1, -1, n)) return std::nullopt;
   sospnp::Camera storage;
-  const sospnp::Camera* cam = camera_arg(camera, storage);
-  const char* name = cam ? "points2d" : "bearings";
-  const size_t dim = cam ? static_cast<size_t>(cam->observation_dim()) : 3;
-  rows_arg(obs, observations, name, dim);
-  const size_t n = X.shape(0);
-  if (obs.shape(0) != n)
-    throw sospnp::InvalidInput(std::string(name) + ": expected " + std::to_string(n) +
-                               " rows (one per 3D point), got " + std::to_string(obs.shape(0)));
-  const bool has_w = weights_arg(w, weights);
+  if (K.held()) {
+    storage =
+        sospnp::Camera::from_K(Eigen::Map<const Eigen::Matrix<double, 3, 3, Eigen::RowMajor>>(K.data()));
+    cam = &storage;
+  }
   const auto N = static_cast<Eigen::Index>(n);
   const Eigen::Map<const Eigen::Matrix3Xd> Xm(X.data(), 3, N);
-  const Eigen::Map<const Eigen::VectorXd> wm(has_w ? w.data() : nullptr,
-                                             has_w ? static_cast<Eigen::Index>(w.shape(0)) : 0);
+  const Eigen::Map<const Eigen::VectorXd> wm(has_w ? w.data() : nullptr, has_w ? N : 0);
   auto run = [&] {
     if (!cam) return sospnp::solve_pnp(Xm, Eigen::Map<const Eigen::Matrix3Xd>(obs.data(), 3, N), wm, options);
-    const Eigen::Matrix3Xd U =
-        cam->to_bearings(Eigen::Map<const Eigen::MatrixXd>(obs.data(), static_cast<Eigen::Index>(dim), N));
+    const Eigen::Matrix3Xd U = cam->to_bearings(Eigen::Map<const Eigen::MatrixXd>(obs.data(), dim, N));
     return sospnp::solve_pnp(Xm, U, wm, options);
   };
   return sospnp_py::solve_released(options, run);  // Ctrl-C stops method="slices"
@@ -304,8 +286,9 @@ void bind_solve_options(nb::module_& m) {
 void bind_solve(nb::module_& m) {
   m.def("solve", &solve, "points3d"_a, "observations"_a, "camera"_a.none(), "weights"_a.none(), "options"_a,
         "One certified solve: observations are bearings (camera None) or go through the camera "
-        "(a CameraNative, or a 3x3 K: a pinhole camera) to bearings; then solve_pnp. Arrays: "
-        "C-contiguous float64 (sospnp._validation converts them).");
+        "(a CameraNative, or a 3x3 K: a pinhole camera) to bearings; then solve_pnp. None (nothing "
+        "solved) when an array is not C-contiguous float64 of its shape (points3d (n >= 3, 3), "
+        "observations (n, dim), K (3, 3), weights (n,)): sospnp._validation's rules convert it.");
   m.def("solve_batch", &solve_batch, "points3d"_a, "observations"_a, "offsets"_a, "K"_a.none(), "options"_a,
         "num_threads"_a);
   m.def(

@@ -218,37 +218,62 @@ def solve_pnp(
     """
     opts = native_options(options, method, n_slices, num_threads, fast_certificate)
     loss_scale = check_refine_loss(refine, loss, loss_scale)
-    X = check_points3d(points3d)
-    n = X.shape[0]
     camera_obj: Optional[Camera] = None
-    cam: Any  # None (bearings), a CameraNative, or a checked K for C++ Camera::from_K
+    cam: Any  # None (bearings), a CameraNative, or a K for C++ Camera::from_K
     if bearings is not None:
         if points2d is not None or K is not None or camera is not None:
             raise ValueError(
                 "bearings: give bearings alone, or points2d with K or camera, not both"
             )
-        cam, obs = None, check_observations(bearings, "bearings", 3, n)
+        cam, obs = None, bearings
     elif points2d is None:
         raise ValueError("points2d: give points2d with K or camera, or bearings")
     elif camera is not None:
         if K is not None:
             raise ValueError("camera: give camera or K, not both")
-        camera_obj = check_camera(camera)
-        cam = camera_obj._native
-        obs = check_observations(points2d, "points2d", camera_obj.observation_dim, n)
+        camera_obj = camera if type(camera) is Camera else check_camera(camera)
+        cam, obs = camera_obj._native, points2d
     elif K is not None:
-        # a 3x3 K: the pinhole camera Camera::from_K(K), made and checked in C++
-        cam, obs = as_camera_matrix(K, "K"), check_observations(points2d, "points2d", 2, n)
+        cam, obs = K, points2d  # a 3x3 K: the pinhole camera Camera::from_K(K), made in C++
     else:
         raise ValueError("K: a 3x3 camera matrix (or camera=) is required with points2d")
-    w = check_weights(weights, n)
+    # The arrays go to C++ as they are when they already are what their rules return (C++
+    # checks what it reads: the values, the K); otherwise C++ returns None and the rules of
+    # sospnp._validation convert them or raise, once.
+    X, w = points3d, weights
     res = _solve(X, obs, cam, w, opts)
+    if res is None:
+        X, obs, cam, w = _checked_arrays(points3d, obs, cam, weights, camera_obj)
+        res = _solve(X, obs, cam, w, opts)
+        assert res is not None  # the rules return what C++ takes as it is
     if refine != "lm":
         return res
     if camera_obj is None:
         camera_obj = Camera("bearing") if cam is None else Camera.from_K(cam)
     ref = _core.refine_lm(X, obs, camera_obj._native, res.R, res.t, loss, loss_scale, 100, w)
     return RefinedResult(res, ref, X, obs, camera_obj, w)
+
+
+def _checked_arrays(
+    points3d: ArrayLike,
+    obs: ArrayLike,
+    cam: Any,
+    weights: Optional[ArrayLike],
+    camera_obj: Optional[Camera],
+) -> tuple:
+    """solve_pnp's arrays through their rules (sospnp._validation), in the order of its
+    signature -> (points3d, observations, camera (None, a CameraNative or a checked K),
+    weights)."""
+    X = check_points3d(points3d)
+    n = X.shape[0]
+    if cam is None:
+        obs = check_observations(obs, "bearings", 3, n)
+    elif camera_obj is not None:
+        obs = check_observations(obs, "points2d", camera_obj.observation_dim, n)
+    else:
+        cam = as_camera_matrix(cam, "K")
+        obs = check_observations(obs, "points2d", 2, n)
+    return X, obs, cam, check_weights(weights, n)
 
 
 def solve_pnpl(

@@ -4,7 +4,8 @@ argument in its ValueError or TypeError. The argument goes one way, entry point 
 -> sospnp._core, which takes C-contiguous float64 arrays as they are (no call back here). The
 values a solve reads anyway (NaN in points, the camera matrix K, the counts) are checked in
 C++, with the messages of these rules (``InvalidInput`` arrives as ``ValueError``).
-"""
+``_core.solve`` (solve_pnp) takes its arrays as they are when they already are what these rules
+return and hands the call back (None) otherwise: the rules then run once, on that call only."""
 
 from __future__ import annotations
 

@@ -125,13 +125,30 @@ class SolveOptions:
 
 
 DEFAULT = SolveOptions()
-_cache: dict = {(DEFAULT.method, DEFAULT.n_slices, None, True): DEFAULT._native}
+_DEFAULT_NATIVE = DEFAULT._native
+_AUTO, _N_SLICES = "auto", 100  # the default objects themselves ("auto" interned, 100 a small int)
+_cache: dict = {(DEFAULT.method, DEFAULT.n_slices, None, True): _DEFAULT_NATIVE}
 
 
-def native_options(options, method="auto", n_slices=100, num_threads=None, fast_certificate=True):
-    """The native options of a call: ``options`` (a SolveOptions) or the keyword form, checked
-    once per distinct combination (a small cache keyed by exact types, so 100.0 or True never
-    pass for an integer). The keywords must keep their defaults when ``options`` is given."""
+def native_options(
+    options: SolveOptions | None,
+    method: str = "auto",
+    n_slices: int = 100,
+    num_threads: int | None = None,
+    fast_certificate: bool = True,
+) -> Any:
+    """The native options of a call (a ``_core.SolveOptionsNative``): ``options`` (a
+    SolveOptions) or the keyword form, checked once per distinct combination (a small cache
+    keyed by exact types, so 100.0 or True never pass for an integer). The keywords must keep
+    their defaults when ``options`` is given."""
+    if (
+        options is None
+        and method is _AUTO
+        and n_slices is _N_SLICES
+        and num_threads is None
+        and fast_certificate is True
+    ):
+        return _DEFAULT_NATIVE  # every default, by identity (the call of most solves)
     if options is None:
         if (
             type(method) is str
