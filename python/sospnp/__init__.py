@@ -77,6 +77,7 @@ __all__ = [
 ]
 
 _solve = _core.solve
+_NotAsIs = _core.NotAsIs
 
 
 @overload
@@ -220,6 +221,7 @@ def solve_pnp(
     loss_scale = check_refine_loss(refine, loss, loss_scale)
     camera_obj: Optional[Camera] = None
     cam: Any  # None (bearings), a CameraNative, or a K for C++ Camera::from_K
+    obs: Any
     if bearings is not None:
         if points2d is not None or K is not None or camera is not None:
             raise ValueError(
@@ -238,14 +240,15 @@ def solve_pnp(
     else:
         raise ValueError("K: a 3x3 camera matrix (or camera=) is required with points2d")
     # The arrays go to C++ as they are when they already are what their rules return (C++
-    # checks what it reads: the values, the K); otherwise C++ returns None and the rules of
-    # sospnp._validation convert them or raise, once.
-    X, w = points3d, weights
-    res = _solve(X, obs, cam, w, opts)
-    if res is None:
+    # checks what it reads: the values, the K); otherwise C++ raises NotAsIs before any check
+    # and the rules of sospnp._validation convert them or raise, once.
+    X: Any = points3d
+    w: Any = weights
+    try:
+        res = _solve(X, obs, cam, w, opts)
+    except _NotAsIs:
         X, obs, cam, w = _checked_arrays(points3d, obs, cam, weights, camera_obj)
         res = _solve(X, obs, cam, w, opts)
-        assert res is not None  # the rules return what C++ takes as it is
     if refine != "lm":
         return res
     if camera_obj is None:

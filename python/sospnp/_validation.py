@@ -16,6 +16,8 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 if TYPE_CHECKING:
+    from numpy.typing import ArrayLike
+
     from .camera import Camera
 
 METHODS = ("auto", "relaxation", "slices", "lasserre")
@@ -23,7 +25,7 @@ F64 = np.dtype(np.float64)
 FORMULATIONS = ("image", "moment")
 
 
-def _real_array(a, name: str) -> np.ndarray:
+def _real_array(a: Any, name: str) -> np.ndarray:
     if not isinstance(a, np.ndarray):
         try:
             a = np.asarray(a)
@@ -34,7 +36,7 @@ def _real_array(a, name: str) -> np.ndarray:
     return a
 
 
-def as_rows(a, name: str, cols: int) -> np.ndarray:
+def as_rows(a: ArrayLike, name: str, cols: int) -> np.ndarray:
     """Any array-like of real numbers with shape (n, cols) -> C-contiguous float64."""
     a = _real_array(a, name)
     if a.ndim != 2 or a.shape[1] != cols:
@@ -44,7 +46,7 @@ def as_rows(a, name: str, cols: int) -> np.ndarray:
     return a
 
 
-def as_vector(a, name: str, n: int) -> np.ndarray:
+def as_vector(a: ArrayLike, name: str, n: int) -> np.ndarray:
     """Array-like of n real numbers -> C-contiguous float64 (values are checked in C++)."""
     a = _real_array(a, name)
     if a.ndim != 1 or a.shape[0] != n:
@@ -52,7 +54,7 @@ def as_vector(a, name: str, n: int) -> np.ndarray:
     return np.ascontiguousarray(a, dtype=np.float64)
 
 
-def as_camera_matrix(K, name: str = "K") -> np.ndarray:
+def as_camera_matrix(K: ArrayLike, name: str = "K") -> np.ndarray:
     """A 3x3 real array -> C-contiguous float64. What makes it a camera matrix (finite,
     upper-triangular, positive focal lengths) is checked in C++ (``check_camera_matrix``)."""
     if type(K) is np.ndarray and K.dtype is F64 and K.shape == (3, 3) and K.flags.c_contiguous:
@@ -65,7 +67,7 @@ def as_camera_matrix(K, name: str = "K") -> np.ndarray:
     return K
 
 
-def as_rotation(R, name: str = "R") -> np.ndarray:
+def as_rotation(R: ArrayLike, name: str = "R") -> np.ndarray:
     """A 3x3 finite real array (a rotation matrix; orthogonality is the caller's) -> float64."""
     R = _real_array(R, name)
     if R.shape != (3, 3):
@@ -76,7 +78,7 @@ def as_rotation(R, name: str = "R") -> np.ndarray:
     return R
 
 
-def as_translation(t, name: str = "t") -> np.ndarray:
+def as_translation(t: ArrayLike, name: str = "t") -> np.ndarray:
     """A translation given as (3,), (3, 1) or (1, 3) -> (3,) finite float64."""
     a = _real_array(t, name)
     if a.size != 3 or a.ndim > 2 or (a.ndim == 2 and 1 not in a.shape):
@@ -87,19 +89,19 @@ def as_translation(t, name: str = "t") -> np.ndarray:
     return a
 
 
-def check_method(method) -> str:
+def check_method(method: Any) -> str:
     if not isinstance(method, str) or method not in METHODS:
         raise ValueError(f"method: expected one of {METHODS}, got {method!r}")
     return method
 
 
-def check_formulation(formulation) -> str:
+def check_formulation(formulation: Any) -> str:
     if not isinstance(formulation, str) or formulation not in FORMULATIONS:
         raise ValueError(f"formulation: expected one of {FORMULATIONS}, got {formulation!r}")
     return formulation
 
 
-def check_count(value, name: str, minimum: int, allow_none: bool = False) -> int:
+def check_count(value: Any, name: str, minimum: int, allow_none: bool = False) -> int:
     """An integer >= minimum (bools and floats refused); None -> 0 where allowed."""
     if value is None and allow_none:
         return 0
@@ -116,14 +118,14 @@ def check_count(value, name: str, minimum: int, allow_none: bool = False) -> int
     return value
 
 
-def check_bool(value, name: str) -> bool:
+def check_bool(value: Any, name: str) -> bool:
     if not isinstance(value, (bool, np.bool_)):
         raise TypeError(f"{name}: expected a bool, got {type(value).__name__}")
     return bool(value)
 
 
 def check_real(
-    value,
+    value: Any,
     name: str,
     *,
     positive: bool = False,
@@ -158,7 +160,7 @@ LOSSES = ("none", "huber", "cauchy")
 REFINES = (None, "none", "lm")
 
 
-def rows(a, name: str, cols: int) -> np.ndarray:
+def rows(a: ArrayLike, name: str, cols: int) -> np.ndarray:
     """:func:`as_rows`, with a C-contiguous float64 (n, cols) array taken as it is inline."""
     if (
         type(a) is np.ndarray
@@ -171,7 +173,7 @@ def rows(a, name: str, cols: int) -> np.ndarray:
     return as_rows(a, name, cols)
 
 
-def check_points3d(points3d, *, finite: bool = False) -> np.ndarray:
+def check_points3d(points3d: ArrayLike, *, finite: bool = False) -> np.ndarray:
     """(n, 3) world points, n >= 3 (finite: also their values, else checked in C++)."""
     X = rows(points3d, "points3d", 3)
     if X.shape[0] < 3:
@@ -181,7 +183,9 @@ def check_points3d(points3d, *, finite: bool = False) -> np.ndarray:
     return X
 
 
-def check_observations(obs, name: str, dim: int, n: int, *, finite: bool = False) -> np.ndarray:
+def check_observations(
+    obs: ArrayLike, name: str, dim: int, n: int, *, finite: bool = False
+) -> np.ndarray:
     """(n, dim) pixels (dim 2) or bearings (dim 3), one row per 3D point."""
     x = rows(obs, name, dim)
     if x.shape[0] != n:
@@ -191,7 +195,9 @@ def check_observations(obs, name: str, dim: int, n: int, *, finite: bool = False
     return x
 
 
-def check_weights(weights, n: int, *, finite: bool = False):
+def check_weights(
+    weights: ArrayLike | None, n: int, *, finite: bool = False
+) -> np.ndarray | None:
     """None, or (n,) weights (finite: also their values, finite and >= 0; else checked in C++,
     where the solver also refuses all zero)."""
     if weights is None:
@@ -224,7 +230,7 @@ def _camera_class() -> Any:
     return _CAMERA_CLASS
 
 
-def check_camera(camera, name: str = "camera") -> Camera:
+def check_camera(camera: Any, name: str = "camera") -> Camera:
     """A sospnp.Camera, a dict of its parameters, or a 3x3 camera matrix K (the pinhole camera
     ``Camera.from_K(K)``, checked in C++) -> Camera; anything else: TypeError naming ``name``."""
     cls = _camera_class()
@@ -248,20 +254,20 @@ def check_camera(camera, name: str = "camera") -> Camera:
     )
 
 
-def check_refine(refine):
+def check_refine(refine: Any) -> str | None:
     if not (refine is None or (isinstance(refine, str) and refine in REFINES)):
         raise ValueError(f"refine: expected None, 'none' or 'lm', got {refine!r}")
     return refine
 
 
-def check_loss(loss, loss_scale) -> float:
+def check_loss(loss: Any, loss_scale: Any) -> float:
     """The robust loss of LM refinement and its scale (> 0)."""
     if not isinstance(loss, str) or loss not in LOSSES:
         raise ValueError(f"loss: expected one of {LOSSES}, got {loss!r}")
     return check_real(loss_scale, "loss_scale", positive=True)
 
 
-def check_refine_loss(refine, loss, loss_scale) -> float:
+def check_refine_loss(refine: Any, loss: Any, loss_scale: Any) -> float:
     """``refine`` and its ``loss``: loss= and loss_scale= apply only with refine='lm'."""
     if refine is None and loss == "none" and loss_scale == 1.0 and type(loss_scale) is float:
         return 1.0  # the default (the fast path of every plain solve)
@@ -271,7 +277,7 @@ def check_refine_loss(refine, loss, loss_scale) -> float:
     return check_loss(loss, loss_scale)
 
 
-def check_threshold(threshold_px, threshold_rad, is_bearing: bool) -> float:
+def check_threshold(threshold_px: Any, threshold_rad: Any, is_bearing: bool) -> float:
     """The RANSAC inlier threshold: pixels, or for bearing cameras the angle threshold_rad
     (default threshold_px / 1000); threshold_rad is refused for pixel cameras."""
     th = check_real(threshold_px, "threshold_px", positive=True)
@@ -286,19 +292,19 @@ def check_threshold(threshold_px, threshold_rad, is_bearing: bool) -> float:
     return th
 
 
-def check_confidence(confidence) -> float:
+def check_confidence(confidence: Any) -> float:
     return check_real(confidence, "confidence", lo=0.0, hi=1.0)
 
 
-def check_max_iterations(max_iterations) -> int:
+def check_max_iterations(max_iterations: Any) -> int:
     return check_count(max_iterations, "max_iterations", 1)
 
 
-def check_min_iterations(min_iterations) -> int:
+def check_min_iterations(min_iterations: Any) -> int:
     return check_count(min_iterations, "min_iterations", 0)
 
 
-def check_seed(value, name: str = "seed") -> int:
+def check_seed(value: Any, name: str = "seed") -> int:
     """A random seed: an integer in [0, 2**64) (bools, floats and strings refused)."""
     if isinstance(value, (bool, np.bool_)) or not isinstance(value, numbers.Integral):
         raise TypeError(f"{name}: expected an integer, got {value!r}")
@@ -308,23 +314,23 @@ def check_seed(value, name: str = "seed") -> int:
     return v
 
 
-def check_min_inliers(min_inliers) -> int:
+def check_min_inliers(min_inliers: Any) -> int:
     """RANSAC's success rule: None (the default rule, 0 to C++) or an integer >= 3."""
     return check_count(min_inliers, "min_inliers", 3, allow_none=True)
 
 
 def check_ransac_arguments(
     is_bearing: bool,
-    threshold_px,
-    threshold_rad,
-    confidence,
-    max_iterations,
-    min_iterations,
-    seed,
-    refine,
-    loss,
-    loss_scale,
-    min_inliers,
+    threshold_px: Any,
+    threshold_rad: Any,
+    confidence: Any,
+    max_iterations: Any,
+    min_iterations: Any,
+    seed: Any,
+    refine: Any,
+    loss: Any,
+    loss_scale: Any,
+    min_inliers: Any,
 ) -> tuple:
     """The LO-RANSAC options checked once for the central and the rig entry points alike ->
     (threshold, confidence, max_iterations, min_iterations, seed, refine_lm, loss_scale,
@@ -342,16 +348,16 @@ def check_ransac_arguments(
     )
 
 
-def check_num_threads(num_threads) -> int:
+def check_num_threads(num_threads: Any) -> int:
     """None (all cores) -> 0, or an integer >= 0."""
     return check_count(num_threads, "num_threads", 0, allow_none=True)
 
 
-def check_sigma(sigma_px) -> float:
+def check_sigma(sigma_px: Any) -> float:
     return check_real(sigma_px, "sigma_px", positive=True)
 
 
-def check_offsets(offsets, n_points: int) -> np.ndarray:
+def check_offsets(offsets: ArrayLike, n_points: int) -> np.ndarray:
     """CSR offsets of a batch: m + 1 non-decreasing integers from 0 to the number of points."""
     o = np.asarray(offsets)
     if o.dtype.kind not in "iu":
@@ -370,7 +376,7 @@ def check_offsets(offsets, n_points: int) -> np.ndarray:
     return o
 
 
-def check_camera_index(camera_index, n: int, k: int) -> np.ndarray:
+def check_camera_index(camera_index: ArrayLike, n: int, k: int) -> np.ndarray:
     """(n,) integers in 0..k-1 (the rig camera of each observation) -> int32."""
     a = np.asarray(camera_index)
     if a.dtype.kind not in "iu":
@@ -385,12 +391,12 @@ def check_camera_index(camera_index, n: int, k: int) -> np.ndarray:
 # ---- points and lines (solve_pnpl) ---------------------------------------------------------
 
 
-def check_pnpl_points3d(points3d) -> np.ndarray:
+def check_pnpl_points3d(points3d: ArrayLike) -> np.ndarray:
     """(n, 3) world points, n >= 0 (lines may carry the pose; values checked in C++)."""
     return rows(points3d, "points3d", 3)
 
 
-def check_lines3d(lines3d) -> np.ndarray:
+def check_lines3d(lines3d: ArrayLike | None) -> np.ndarray:
     """(m, 2, 3): two distinct 3D points of each line, m >= 0 (values checked in C++)."""
     if (
         type(lines3d) is np.ndarray
@@ -410,7 +416,7 @@ def check_lines3d(lines3d) -> np.ndarray:
     return np.ascontiguousarray(a, dtype=np.float64)
 
 
-def check_lines2d(lines2d, dim: int, m: int) -> np.ndarray:
+def check_lines2d(lines2d: ArrayLike, dim: int, m: int) -> np.ndarray:
     """(m, 2, dim): the two end pixels (dim 2; bearings for the bearing camera, dim 3) of the
     image segment of each 3D line (any two distinct points of its image line)."""
     a = _real_array(lines2d, "lines2d")
@@ -421,7 +427,7 @@ def check_lines2d(lines2d, dim: int, m: int) -> np.ndarray:
     return np.ascontiguousarray(a, dtype=np.float64)
 
 
-def check_line_normals(line_normals, m: int) -> np.ndarray:
+def check_line_normals(line_normals: ArrayLike, m: int) -> np.ndarray:
     """(m, 3): normals of the planes through the camera centre and each image line."""
     a = rows(line_normals, "line_normals", 3)
     if a.shape[0] != m:
@@ -429,7 +435,7 @@ def check_line_normals(line_normals, m: int) -> np.ndarray:
     return a
 
 
-def check_line_weights(line_weights, m: int):
+def check_line_weights(line_weights: ArrayLike | None, m: int) -> np.ndarray | None:
     """None, or (m,) weights of the lines (values: finite and >= 0, checked in C++)."""
     if line_weights is None:
         return None
@@ -437,7 +443,14 @@ def check_line_weights(line_weights, m: int):
 
 
 def check_pnpl_observations(
-    points2d, lines2d, K, camera, bearings, line_normals, n: int, m: int
+    points2d: ArrayLike | None,
+    lines2d: ArrayLike | None,
+    K: ArrayLike | None,
+    camera: Any,
+    bearings: ArrayLike | None,
+    line_normals: ArrayLike | None,
+    n: int,
+    m: int,
 ) -> tuple:
     """The observations of solve_pnpl, exactly one of: points2d and lines2d with K or camera,
     or bearings and line_normals -> (observations, line observations, CameraNative or None)."""

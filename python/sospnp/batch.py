@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -10,6 +11,9 @@ from . import _core
 from ._validation import as_rows, check_num_threads
 from ._validation import check_offsets as _offsets
 from .options import SolveOptions, native_options
+
+if TYPE_CHECKING:
+    from numpy.typing import ArrayLike
 
 #: Status names indexed by the integer codes in :attr:`BatchResult.status`.
 STATUS_NAMES: tuple[str, ...] = tuple(_core.status_names())
@@ -71,7 +75,7 @@ class BatchResult:
         codes, counts = np.unique(self.status, return_counts=True)
         return {STATUS_NAMES[c]: int(k) for c, k in zip(codes, counts)}
 
-    def to_frame(self, problem_ids=None):
+    def to_frame(self, problem_ids: ArrayLike | None = None) -> Any:
         """A pandas DataFrame, one row per problem (needs pandas)."""
         import pandas as pd
 
@@ -102,12 +106,12 @@ class BatchResult:
 
 
 def solve_pnp_batch(
-    points3d,
-    points2d=None,
-    offsets=None,
-    K=None,
+    points3d: ArrayLike,
+    points2d: ArrayLike | None = None,
+    offsets: ArrayLike | None = None,
+    K: ArrayLike | None = None,
     *,
-    bearings=None,
+    bearings: ArrayLike | None = None,
     options: SolveOptions | None = None,
     method: str = "auto",
     num_threads: int | None = None,

@@ -26,9 +26,14 @@ distortion) give NaN bearings.
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING, Any
+
 import numpy as np
 
 from . import _core
+
+if TYPE_CHECKING:
+    from numpy.typing import ArrayLike
 
 MODELS = (
     "pinhole",
@@ -43,7 +48,7 @@ MODELS = (
 )
 
 
-def _rows(a, name: str, cols) -> np.ndarray:
+def _rows(a: ArrayLike, name: str, cols: int | tuple[int, ...]) -> np.ndarray:
     a = np.asarray(a)
     if a.dtype.kind not in "fiu" or a.dtype == np.bool_:
         raise TypeError(f"{name}: expected real numbers, got dtype {a.dtype}")
@@ -67,12 +72,20 @@ class Camera:
     __slots__ = ("_native",)
 
     def __init__(
-        self, model: str = "pinhole", *, fx=None, fy=None, cx=0.0, cy=0.0, skew=0.0, dist=None
-    ):
+        self,
+        model: str = "pinhole",
+        *,
+        fx: float | None = None,
+        fy: float | None = None,
+        cx: float = 0.0,
+        cy: float = 0.0,
+        skew: float = 0.0,
+        dist: ArrayLike | None = None,
+    ) -> None:
         if not isinstance(model, str) or model not in MODELS:
             raise ValueError(f"camera: model must be one of {MODELS}, got {model!r}")
         if model == "bearing":
-            if dist is not None and len(dist):
+            if dist is not None and np.size(dist):
                 raise ValueError("camera: the 'bearing' model takes no distortion")
             self._native = _core.CameraNative("bearing")
             return
@@ -88,7 +101,7 @@ class Camera:
         )
 
     @classmethod
-    def from_K(cls, K, dist=None) -> "Camera":
+    def from_K(cls, K: ArrayLike, dist: ArrayLike | None = None) -> Camera:
         """Pinhole camera from a 3x3 camera matrix K; with ``dist`` an ``"opencv"`` camera.
 
         K is ``[[fx, skew, cx], [0, fy, cy], [0, 0, 1]]`` up to scale: upper-triangular, with
@@ -102,7 +115,7 @@ class Camera:
         return cam
 
     @classmethod
-    def from_colmap(cls, model, width, height, params) -> "Camera":
+    def from_colmap(cls, model: Any, width: int, height: int, params: ArrayLike) -> Camera:
         """A COLMAP camera: ``model`` as in ``cameras.txt`` (e.g. ``"SIMPLE_RADIAL"``), the image
         ``width`` and ``height`` (pixels, positive) and ``params`` in COLMAP's order.
 
@@ -129,7 +142,7 @@ class Camera:
         return cam
 
     @classmethod
-    def from_pycolmap(cls, camera) -> "Camera":
+    def from_pycolmap(cls, camera: Any) -> Camera:
         """The sospnp camera of a ``pycolmap.Camera`` (see :meth:`from_colmap`)."""
         try:
             model, w, h = camera.model.name, camera.width, camera.height
@@ -141,16 +154,33 @@ class Camera:
         return cls.from_colmap(model, w, h, params)
 
     @classmethod
-    def bearing(cls) -> "Camera":
+    def bearing(cls) -> Camera:
         return cls("bearing")
 
     # -- properties ------------------------------------------------------------------------
-    model = property(lambda self: self._native.model)
-    fx = property(lambda self: self._native.fx)
-    fy = property(lambda self: self._native.fy)
-    cx = property(lambda self: self._native.cx)
-    cy = property(lambda self: self._native.cy)
-    skew = property(lambda self: self._native.skew)
+    @property
+    def model(self) -> str:
+        return self._native.model
+
+    @property
+    def fx(self) -> float:
+        return self._native.fx
+
+    @property
+    def fy(self) -> float:
+        return self._native.fy
+
+    @property
+    def cx(self) -> float:
+        return self._native.cx
+
+    @property
+    def cy(self) -> float:
+        return self._native.cy
+
+    @property
+    def skew(self) -> float:
+        return self._native.skew
 
     @property
     def dist(self) -> np.ndarray:
@@ -169,7 +199,7 @@ class Camera:
         return 3 if self.is_bearing else 2
 
     # -- mapping ---------------------------------------------------------------------------
-    def pixels_to_bearings(self, px) -> np.ndarray:
+    def pixels_to_bearings(self, px: ArrayLike) -> np.ndarray:
         """(n, 2) pixels (or (n, 3) bearings for the bearing model) -> (n, 3) unit bearings."""
         if (
             type(px) is np.ndarray
@@ -183,31 +213,31 @@ class Camera:
         a = _rows(px, "points2d", self.observation_dim)  # finiteness: checked in C++
         return self._native.to_bearings(a)
 
-    def project(self, points_cam) -> np.ndarray:
+    def project(self, points_cam: ArrayLike) -> np.ndarray:
         """(n, 3) camera-frame points -> (n, 2) pixels ((n, 3) unit vectors for 'bearing').
 
         Points that cannot be imaged (behind a pinhole camera) give NaN."""
         return np.asarray(self._native.project(_rows(points_cam, "points_cam", 3)))
 
-    def in_domain(self, points_cam) -> np.ndarray:
+    def in_domain(self, points_cam: ArrayLike) -> np.ndarray:
         """(n, 3) camera-frame points -> (n,) bool: inside the model's valid domain (z > 0,
         and below the radial fold for distorted and fisheye models; docs/refinement.md), the
         points that LM refinement uses (the others are skipped)."""
         return np.asarray(_core.in_domain(self._native, _rows(points_cam, "points_cam", 3)))
 
-    def project_world(self, points3d, R, t) -> np.ndarray:
+    def project_world(self, points3d: ArrayLike, R: ArrayLike, t: ArrayLike) -> np.ndarray:
         """Pixels of world points at pose x_cam = R X + t."""
         X = _rows(points3d, "points3d", 3)
         return self.project(X @ np.asarray(R, float).T + np.asarray(t, float))
 
     # -- value semantics -------------------------------------------------------------------
-    def _key(self):
+    def _key(self) -> tuple:
         return (self.model, self.fx, self.fy, self.cx, self.cy, self.skew, tuple(self._native.dist))
 
-    def __eq__(self, other):
+    def __eq__(self, other: object) -> bool:
         return isinstance(other, Camera) and self._key() == other._key()
 
-    def __hash__(self):
+    def __hash__(self) -> int:
         return hash(self._key())
 
     def to_dict(self) -> dict:
@@ -223,7 +253,7 @@ class Camera:
             "dist": list(self._native.dist),
         }
 
-    def __repr__(self):
+    def __repr__(self) -> str:
         if self.is_bearing:
             return "Camera('bearing')"
         d = f", dist={list(self._native.dist)}" if self._native.dist else ""
@@ -234,7 +264,7 @@ class Camera:
         )
 
 
-def as_camera(camera) -> Camera:
+def as_camera(camera: Any) -> Camera:
     if isinstance(camera, Camera):
         return camera
     if isinstance(camera, dict):

@@ -26,11 +26,14 @@ from __future__ import annotations
 
 import os
 from dataclasses import dataclass
-from typing import Optional
+from typing import TYPE_CHECKING, Any, Optional
 
 import numpy as np
 
 from .camera import Camera
+
+if TYPE_CHECKING:
+    from numpy.typing import ArrayLike
 
 __all__ = [
     "to_rigid3d",
@@ -66,7 +69,9 @@ class Correspondences:
     t: np.ndarray
 
 
-def to_rigid3d(result=None, *, R=None, t=None):
+def to_rigid3d(
+    result: Any = None, *, R: ArrayLike | None = None, t: ArrayLike | None = None
+) -> Any:
     """A sospnp result (anything with ``R`` and ``t``) or ``R``, ``t`` -> ``pycolmap.Rigid3d``
     (cam_from_world)."""
     pycolmap = _pycolmap()
@@ -83,13 +88,13 @@ def to_rigid3d(result=None, *, R=None, t=None):
     return pycolmap.Rigid3d(np.hstack([R, t]))
 
 
-def from_rigid3d(rigid):
+def from_rigid3d(rigid: Any) -> tuple[np.ndarray, np.ndarray]:
     """``pycolmap.Rigid3d`` (cam_from_world) -> (R (3, 3), t (3,))."""
     M = np.asarray(rigid.matrix(), dtype=np.float64)
     return M[:, :3].copy(), M[:, 3].copy()
 
 
-def camera_from_pycolmap(camera) -> Camera:
+def camera_from_pycolmap(camera: Any) -> Camera:
     """``pycolmap.Camera`` -> :class:`sospnp.Camera` (same as ``Camera.from_pycolmap``)."""
     return Camera.from_pycolmap(camera)
 
@@ -110,7 +115,7 @@ def _image_of(rec, image):
     return rec.image(int(image))
 
 
-def image_correspondences(reconstruction, image) -> Correspondences:
+def image_correspondences(reconstruction: Any, image: int | str) -> Correspondences:
     """The 2D-3D observations of one registered image (``image``: its id or name) of a
     ``pycolmap.Reconstruction`` (or the path of a model folder, read by pycolmap)."""
     pycolmap = _pycolmap()
@@ -160,7 +165,9 @@ def _lines(path):
                 yield s
 
 
-def read_text_correspondences(model_dir, image) -> Correspondences:
+def read_text_correspondences(
+    model_dir: str | os.PathLike, image: int | str
+) -> Correspondences:
     """The 2D-3D observations of one image (id or name) of a COLMAP text model (the folder with
     cameras.txt, images.txt, points3D.txt), without pycolmap."""
     model_dir = os.fspath(model_dir)
@@ -297,7 +304,9 @@ def _three_point_pose(X, x, cam) -> Optional[dict]:
     }
 
 
-def estimate_absolute_pose(points2D, points3D, camera, estimation_options=None) -> Optional[dict]:
+def estimate_absolute_pose(
+    points2D: ArrayLike, points3D: ArrayLike, camera: Any, estimation_options: Any = None
+) -> Optional[dict]:
     """``pycolmap.estimate_absolute_pose``: LO-RANSAC without the final non-linear refinement.
 
     ``points2D`` (m, 2) pixels, ``points3D`` (m, 3), ``camera`` a ``pycolmap.Camera`` (or a
@@ -338,12 +347,12 @@ def estimate_absolute_pose(points2D, points3D, camera, estimation_options=None) 
 
 
 def refine_absolute_pose(
-    cam_from_world,
-    points2D,
-    points3D,
-    inlier_mask,
-    camera,
-    refinement_options=None,
+    cam_from_world: Any,
+    points2D: ArrayLike,
+    points3D: ArrayLike,
+    inlier_mask: ArrayLike,
+    camera: Any,
+    refinement_options: Any = None,
     return_covariance: bool = False,
 ) -> Optional[dict]:
     """``pycolmap.refine_absolute_pose``: Levenberg-Marquardt on the reprojection error of the
@@ -382,11 +391,11 @@ def refine_absolute_pose(
 
 
 def estimate_and_refine_absolute_pose(
-    points2D,
-    points3D,
-    camera,
-    estimation_options=None,
-    refinement_options=None,
+    points2D: ArrayLike,
+    points3D: ArrayLike,
+    camera: Any,
+    estimation_options: Any = None,
+    refinement_options: Any = None,
     return_covariance: bool = False,
 ) -> Optional[dict]:
     """``pycolmap.estimate_and_refine_absolute_pose`` (what hloc's localizer calls): LO-RANSAC

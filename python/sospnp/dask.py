@@ -15,7 +15,8 @@ these (``Client("tcp://scheduler:8786")``); every worker needs sospnp installed.
 
 from __future__ import annotations
 
-from typing import Any
+from collections.abc import Sequence
+from typing import TYPE_CHECKING, Any
 
 try:
     import dask  # noqa: F401
@@ -29,6 +30,9 @@ except ImportError as exc:  # the optional extra is not installed
 import numpy as np
 
 from .batch import RESULT_COLUMNS, STATUS_NAMES, solve_pnp_batch
+
+if TYPE_CHECKING:
+    from numpy.typing import ArrayLike
 
 
 def _problem_keys(df: pd.DataFrame, problem_col: str) -> np.ndarray:
@@ -45,13 +49,13 @@ def _problem_keys(df: pd.DataFrame, problem_col: str) -> np.ndarray:
 def solve_partition(
     df: pd.DataFrame,
     *,
-    K=None,
-    problem_col="problem",
-    point_cols=("X", "Y", "Z"),
-    image_cols=("u", "v"),
-    bearing_cols=None,
-    method="auto",
-    num_threads=None,
+    K: ArrayLike | None = None,
+    problem_col: str = "problem",
+    point_cols: Sequence[str] = ("X", "Y", "Z"),
+    image_cols: Sequence[str] = ("u", "v"),
+    bearing_cols: Sequence[str] | None = None,
+    method: str = "auto",
+    num_threads: int | None = None,
 ) -> pd.DataFrame:
     """Solve every problem of one pandas partition (rows of a problem need not be contiguous):
     one row per problem, indexed by the problem id (index name ``problem_col``), in id order."""
@@ -112,17 +116,17 @@ def _empty_result(problem_col: str = "problem", id_dtype="int64") -> pd.DataFram
 
 
 def solve_dataframe(
-    ddf,
+    ddf: Any,
     *,
-    K=None,
-    problem_col="problem",
-    point_cols=("X", "Y", "Z"),
-    image_cols=("u", "v"),
-    bearing_cols=None,
-    method="auto",
-    num_threads=None,
-    shuffle=True,
-):
+    K: ArrayLike | None = None,
+    problem_col: str = "problem",
+    point_cols: Sequence[str] = ("X", "Y", "Z"),
+    image_cols: Sequence[str] = ("u", "v"),
+    bearing_cols: Sequence[str] | None = None,
+    method: str = "auto",
+    num_threads: int | None = None,
+    shuffle: bool = True,
+) -> Any:
     """One row per problem from a Dask DataFrame of correspondences, indexed by the problem id.
 
     The result's index is the problem id (named ``problem_col``; ``poses.loc[17]`` is problem
@@ -220,7 +224,7 @@ def _solve_bag_partition(problems, method, num_threads):
     return out
 
 
-def solve_bag(bag, *, method="auto", num_threads=None):
+def solve_bag(bag: Any, *, method: str = "auto", num_threads: int | None = None) -> Any:
     """A Dask Bag of problem dicts -> a Dask Bag of result dicts (same order). A problem is
     ``{"points3d", "points2d", "K"}`` (pixels) or ``{"points3d", "bearings"}``; both kinds may
     be mixed. A dict without them raises ValueError naming the missing keys."""

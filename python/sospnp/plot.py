@@ -8,7 +8,13 @@ estimated (and true) pose.
 
 from __future__ import annotations
 
+import os
+from typing import TYPE_CHECKING, Any
+
 import numpy as np
+
+if TYPE_CHECKING:
+    from numpy.typing import ArrayLike
 
 # frustum corners in the camera frame, for a unit size: image half-width 1, half-height 0.75
 _CORNERS = np.array([[-1, -0.75, 1.5], [1, -0.75, 1.5], [1, 0.75, 1.5], [-1, 0.75, 1.5]])
@@ -82,8 +88,16 @@ def _draw_image_panel(fig, plt, X, points2d, K, R, t, R_true, t_true):
 
 
 def plot_pose(
-    points3d, result, path, *, R_true=None, t_true=None, title=None, points2d=None, K=None
-):
+    points3d: ArrayLike,
+    result: Any,
+    path: str | os.PathLike,
+    *,
+    R_true: ArrayLike | None = None,
+    t_true: ArrayLike | None = None,
+    title: str | None = None,
+    points2d: ArrayLike | None = None,
+    K: ArrayLike | None = None,
+) -> str | os.PathLike:
     """Write a PNG with the points, the estimated camera (and the true one if given).
 
     ``result`` needs ``R``, ``t``, ``status``, ``gap`` and ``certified`` (a ``PnPResult``).

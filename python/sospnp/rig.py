@@ -28,6 +28,8 @@ Each camera takes the keywords of :class:`sospnp.Camera`; ``cam_from_rig`` has `
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING, Any, Union
+
 import numpy as np
 
 from . import _core
@@ -36,6 +38,11 @@ from .batch import BatchResult
 from .camera import Camera, as_camera
 from .options import SolveOptions, native_options
 from .robust import RansacResult, RefinedResult, _points
+
+if TYPE_CHECKING:
+    from numpy.typing import ArrayLike
+
+    from ._core import PnPResult, RansacResultNative, RefineResultNative
 
 __all__ = [
     "Rig",
@@ -48,7 +55,7 @@ __all__ = [
 ]
 
 
-def _quat_to_rotation(q) -> np.ndarray:
+def _quat_to_rotation(q: ArrayLike) -> np.ndarray:
     w, x, y, z = np.asarray(q, float) / np.linalg.norm(q)
     return np.array(
         [
@@ -59,7 +66,7 @@ def _quat_to_rotation(q) -> np.ndarray:
     )
 
 
-def _pose(p, name: str) -> tuple[np.ndarray, np.ndarray]:
+def _pose(p: Any, name: str) -> tuple[np.ndarray, np.ndarray]:
     """A pose as (R, t), a 3x4 [R | t] or 4x4 matrix, or a dict with t and R or q."""
     if isinstance(p, dict):
         unknown = set(p) - {"R", "q", "t"}
@@ -97,17 +104,17 @@ def _pose(p, name: str) -> tuple[np.ndarray, np.ndarray]:
 
 
 def solve_generalized_pnp(
-    points3d,
-    bearings,
-    origins,
+    points3d: ArrayLike,
+    bearings: ArrayLike,
+    origins: ArrayLike,
     *,
-    weights=None,
+    weights: ArrayLike | None = None,
     options: SolveOptions | None = None,
     method: str = "auto",
     n_slices: int = 100,
     num_threads: int | None = None,
     fast_certificate: bool = True,
-):
+) -> PnPResult:
     """Globally optimal, certified rig pose from n >= 3 rays (generalized / non-central PnP).
 
     Ray i leaves ``origins[i]`` (n, 3) (the centre of the camera that saw point i, rig frame)
@@ -129,10 +136,10 @@ def solve_generalized_pnp(
 
 
 def solve_generalized_pnp_batch(
-    points3d,
-    bearings,
-    origins,
-    offsets,
+    points3d: ArrayLike,
+    bearings: ArrayLike,
+    origins: ArrayLike,
+    offsets: ArrayLike,
     *,
     options: SolveOptions | None = None,
     method: str = "auto",
@@ -156,7 +163,9 @@ def solve_generalized_pnp_batch(
     return BatchResult(**d)
 
 
-def gp3p(points3d, bearings, origins) -> list[tuple[np.ndarray, np.ndarray]]:
+def gp3p(
+    points3d: ArrayLike, bearings: ArrayLike, origins: ArrayLike
+) -> list[tuple[np.ndarray, np.ndarray]]:
     """All rig poses (R, t), ``x_rig = R @ X + t``, with the three points on the three rays
     (``origins[i] + s_i bearings[i]``, s_i > 0): sospnp's minimal generalized solver."""
     X = rules.as_rows(points3d, "points3d", 3)
@@ -182,7 +191,7 @@ class Rig:
     >>> res = rig.solve(points3d, pixels, camera_index)       # certified rig_from_world
     """
 
-    def __init__(self, cameras, cam_from_rig=None):
+    def __init__(self, cameras: Any, cam_from_rig: Any = None) -> None:
         if isinstance(cameras, (Camera, dict)) or not hasattr(cameras, "__len__"):
             raise TypeError("cameras: expected a list of sospnp.Camera")
         cams = [as_camera(c) for c in cameras]
@@ -220,7 +229,7 @@ class Rig:
 
     # -- file format ------------------------------------------------------------------------
     @classmethod
-    def from_dict(cls, d) -> "Rig":
+    def from_dict(cls, d: Any) -> Rig:
         """From the JSON rig description of the module docstring."""
         if not isinstance(d, dict) or not isinstance(d.get("cameras"), list):
             raise ValueError(
@@ -248,7 +257,9 @@ class Rig:
         return {"cameras": out}
 
     # -- mapping ----------------------------------------------------------------------------
-    def _obs(self, points2d, camera_index, n=None):
+    def _obs(
+        self, points2d: ArrayLike, camera_index: ArrayLike, n: int | None = None
+    ) -> tuple[np.ndarray, np.ndarray]:
         d = self.observation_dim
         if n is None:
             x = rules.as_rows(points2d, "points2d", d)
@@ -256,7 +267,7 @@ class Rig:
         x = rules.check_observations(points2d, "points2d", d, n, finite=True)
         return x, rules.check_camera_index(camera_index, n, len(self))
 
-    def rays(self, points2d, camera_index) -> tuple[np.ndarray, np.ndarray]:
+    def rays(self, points2d: ArrayLike, camera_index: ArrayLike) -> tuple[np.ndarray, np.ndarray]:
         """Observations (n, 2) pixels (or (n, 3) bearings) of cameras ``camera_index`` (n,) ->
         ``(origins, bearings)``, each (n, 3), in the rig frame (unit bearings; NaN where a
         pixel cannot be undistorted)."""
@@ -264,7 +275,9 @@ class Rig:
         C, U = self._native.rays(x, k)
         return np.asarray(C), np.asarray(U)
 
-    def project(self, points3d, camera_index, R, t) -> np.ndarray:
+    def project(
+        self, points3d: ArrayLike, camera_index: ArrayLike, R: ArrayLike, t: ArrayLike
+    ) -> np.ndarray:
         """Pixels of world points in cameras ``camera_index`` at rig pose x_rig = R X + t."""
         X = rules.as_rows(points3d, "points3d", 3)
         k = rules.check_camera_index(camera_index, X.shape[0], len(self))
@@ -279,9 +292,9 @@ class Rig:
     # -- solvers ----------------------------------------------------------------------------
     def solve(
         self,
-        points3d,
-        points2d,
-        camera_index,
+        points3d: ArrayLike,
+        points2d: ArrayLike,
+        camera_index: ArrayLike,
         *,
         options: SolveOptions | None = None,
         method: str = "auto",
@@ -291,7 +304,7 @@ class Rig:
         refine: str | None = None,
         loss: str = "none",
         loss_scale: float = 1.0,
-    ):
+    ) -> Union[PnPResult, RefinedRigResult]:
         """Certified rig pose (rig-from-world) from pixels: the rays of :meth:`rays` through
         :func:`solve_generalized_pnp` (in C++, ``solve_rig_pnp``), with ``options`` or the
         keyword options of :func:`sospnp.solve_pnp`. ``refine="lm"`` then refines on
@@ -307,22 +320,24 @@ class Rig:
         ref = self.refine(X, x, k, res.R, res.t, loss=loss, loss_scale=loss_scale)
         return RefinedRigResult(res, ref, X, x, k, self)
 
-    def ransac(self, points3d, points2d, camera_index, **kwargs):
+    def ransac(
+        self, points3d: ArrayLike, points2d: ArrayLike, camera_index: ArrayLike, **kwargs: Any
+    ) -> GeneralizedRansacResult:
         """:func:`estimate_generalized_pose_ransac` on this rig."""
         return estimate_generalized_pose_ransac(points3d, points2d, camera_index, self, **kwargs)
 
     def refine(
         self,
-        points3d,
-        points2d,
-        camera_index,
-        R,
-        t,
+        points3d: ArrayLike,
+        points2d: ArrayLike,
+        camera_index: ArrayLike,
+        R: ArrayLike,
+        t: ArrayLike,
         *,
         loss: str = "none",
         loss_scale: float = 1.0,
         max_iterations: int = 100,
-    ):
+    ) -> RefineResultNative:
         """:func:`refine_generalized_pose` on this rig."""
         return refine_generalized_pose(
             points3d,
@@ -336,20 +351,35 @@ class Rig:
             max_iterations=max_iterations,
         )
 
-    def covariance(self, points3d, points2d, camera_index, R, t, sigma_px: float) -> np.ndarray:
+    def covariance(
+        self,
+        points3d: ArrayLike,
+        points2d: ArrayLike,
+        camera_index: ArrayLike,
+        R: ArrayLike,
+        t: ArrayLike,
+        sigma_px: float,
+    ) -> np.ndarray:
         """:func:`generalized_pose_covariance` on this rig."""
         return generalized_pose_covariance(points3d, points2d, camera_index, self, R, t, sigma_px)
 
-    def reprojection_rms(self, points3d, points2d, camera_index, R, t) -> float:
+    def reprojection_rms(
+        self,
+        points3d: ArrayLike,
+        points2d: ArrayLike,
+        camera_index: ArrayLike,
+        R: ArrayLike,
+        t: ArrayLike,
+    ) -> float:
         X = _points(points3d)
         x, k = self._obs(points2d, camera_index, X.shape[0])
         return float(_core.generalized_reprojection_rms(X, x, k, self._native, *_rt(R, t)))
 
-    def __repr__(self):
+    def __repr__(self) -> str:
         return f"Rig({len(self)} cameras: {', '.join(c.model for c in self.cameras)})"
 
 
-def _rt(R, t) -> tuple[np.ndarray, np.ndarray]:
+def _rt(R: ArrayLike, t: ArrayLike) -> tuple[np.ndarray, np.ndarray]:
     R = np.ascontiguousarray(R, dtype=np.float64)
     t = np.ascontiguousarray(np.asarray(t, dtype=np.float64).reshape(-1))
     if R.shape != (3, 3) or t.shape != (3,):
@@ -359,7 +389,7 @@ def _rt(R, t) -> tuple[np.ndarray, np.ndarray]:
     return R, t
 
 
-def _as_rig(rig) -> Rig:
+def _as_rig(rig: Any) -> Rig:
     if isinstance(rig, Rig):
         return rig
     if isinstance(rig, dict):
@@ -368,18 +398,18 @@ def _as_rig(rig) -> Rig:
 
 
 def refine_generalized_pose(
-    points3d,
-    points2d,
-    camera_index,
-    rig,
-    R,
-    t,
+    points3d: ArrayLike,
+    points2d: ArrayLike,
+    camera_index: ArrayLike,
+    rig: Rig | dict,
+    R: ArrayLike,
+    t: ArrayLike,
     *,
     loss: str = "none",
     loss_scale: float = 1.0,
     max_iterations: int = 100,
-    weights=None,
-):
+    weights: ArrayLike | None = None,
+) -> RefineResultNative:
     """Levenberg-Marquardt on the rig's reprojection error (pixels in each observation's
     camera; tangent-plane angle for bearing cameras) from the rig pose (R, t); ``loss``:
     none/huber/cauchy with ``loss_scale``, ``weights`` and the skipping of observations outside
@@ -399,7 +429,15 @@ def refine_generalized_pose(
 
 
 def generalized_pose_covariance(
-    points3d, points2d, camera_index, rig, R, t, sigma_px: float, *, weights=None
+    points3d: ArrayLike,
+    points2d: ArrayLike,
+    camera_index: ArrayLike,
+    rig: Rig | dict,
+    R: ArrayLike,
+    t: ArrayLike,
+    sigma_px: float,
+    *,
+    weights: ArrayLike | None = None,
 ) -> np.ndarray:
     """6x6 covariance of (w, dt) at the rig pose (perturbation as in
     :func:`refine_generalized_pose`), ``sigma_px^2 (J^T W J)^-1`` over the observations in
@@ -420,7 +458,15 @@ class RefinedRigResult(RefinedResult):
     :class:`sospnp.RefinedResult` (the pose rig-from-world); the certificate fields are those of
     the object-space optimum (also as ``certificate``)."""
 
-    def __init__(self, certificate, refined, points3d, points2d, camera_index, rig):
+    def __init__(
+        self,
+        certificate: PnPResult,
+        refined: RefineResultNative,
+        points3d: np.ndarray,
+        points2d: np.ndarray,
+        camera_index: np.ndarray,
+        rig: Rig,
+    ) -> None:
         super().__init__(certificate, refined, points3d, points2d, None)
         self._data = (points3d, points2d, camera_index, rig)
 
@@ -434,7 +480,14 @@ class GeneralizedRansacResult(RansacResult):
     :class:`sospnp.RansacResult`, the pose rig-from-world; ``certificate`` is the
     :func:`solve_generalized_pnp` result on the final inliers."""
 
-    def __init__(self, native, points3d, points2d, camera_index, rig):
+    def __init__(
+        self,
+        native: RansacResultNative,
+        points3d: np.ndarray,
+        points2d: np.ndarray,
+        camera_index: np.ndarray,
+        rig: Rig,
+    ) -> None:
         super().__init__(native, points3d, points2d, None)
         self._data = (points3d, points2d, camera_index, rig)
 
@@ -445,10 +498,10 @@ class GeneralizedRansacResult(RansacResult):
 
 
 def estimate_generalized_pose_ransac(
-    points3d,
-    points2d,
-    camera_index,
-    rig,
+    points3d: ArrayLike,
+    points2d: ArrayLike,
+    camera_index: ArrayLike,
+    rig: Rig | dict,
     *,
     threshold_px: float = 4.0,
     threshold_rad: float | None = None,

@@ -12,6 +12,7 @@ import sys
 import time
 from importlib import resources
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -55,7 +56,7 @@ def _library_error(exc: ValueError | TypeError, source: Path) -> UsageError:
 # ---- solve -----------------------------------------------------------------------------------
 
 
-def solve(args) -> int:
+def solve(args: Any) -> int:
     if args.rig is not None:
         return _solve_rig(args)
     problem, k_given = readers.read_problem(args.file, args.K)
@@ -226,7 +227,7 @@ def _demo_real():
     )
 
 
-def demo(args) -> int:
+def demo(args: Any) -> int:
     from .. import solve_pnp
 
     if args.plot is not None:
@@ -308,7 +309,7 @@ def demo(args) -> int:
 # ---- batch -----------------------------------------------------------------------------------
 
 
-def batch(args) -> int:
+def batch(args: Any) -> int:
     from .. import batch as batch_module
 
     out = args.output
@@ -434,7 +435,7 @@ def _missing_bench_modules() -> list[str]:
     return missing
 
 
-def bench(args) -> int:
+def bench(args: Any) -> int:
     report = _find_report(args.repo)
     if report is None:
         where = (

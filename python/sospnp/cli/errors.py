@@ -16,7 +16,7 @@ class CliError(Exception):
 
     code = EXIT_FAILURE
 
-    def __init__(self, message: str, code: int | None = None):
+    def __init__(self, message: str, code: int | None = None) -> None:
         super().__init__(message)
         if code is not None:
             self.code = code

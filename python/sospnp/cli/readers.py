@@ -7,6 +7,7 @@ from __future__ import annotations
 import json
 import re
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -140,7 +141,7 @@ def read_json(path: Path, what: str) -> dict:
 BATCH_SUFFIXES = (".npz", ".parquet", ".pq")
 
 
-def import_io(path: Path):
+def import_io(path: Path) -> Any:
     """pandas, with pyarrow for Parquet; a UsageError naming the ``io`` extra if missing."""
     try:
         import pandas as pd
@@ -246,7 +247,7 @@ def read_batch(path: Path, k_path: Path | None) -> dict:
 _TRUTH = re.compile(r"ground truth R = R([xyz])\(\s*([-+\d.eE]+)\s*rad\),\s*t = \[([^\]]*)\]")
 
 
-def demo_truth(path: Path):
+def demo_truth(path: Path) -> tuple[np.ndarray, np.ndarray] | None:
     """(R, t) from the demo file's header comment ``ground truth R = Ry(a rad), t = [..]``,
     or None when the header does not say."""
     for line in path.read_text().splitlines():

@@ -27,12 +27,12 @@ def _finite_or_none(v):
     return v
 
 
-def to_json(obj, indent: int | None = 2) -> str:
+def to_json(obj: Any, indent: int | None = 2) -> str:
     """Strict JSON (RFC 8259): NaN and +-inf as null, never the bare NaN Python writes."""
     return json.dumps(_finite_or_none(obj), indent=indent, allow_nan=False)
 
 
-def matrix_lines(R, indent: str = "    ") -> list[str]:
+def matrix_lines(R: Any, indent: str = "    ") -> list[str]:
     """R as aligned rows (fixed width, 9 decimals), the first prefixed ``R = [``."""
     rows = ["[" + " ".join(f"{v:12.9f}" for v in r) + "]" for r in np.asarray(R, float)]
     head = indent[:-2] + "R = ["
@@ -43,16 +43,16 @@ def matrix_lines(R, indent: str = "    ") -> list[str]:
     ]
 
 
-def vector(v) -> str:
+def vector(v: Any) -> str:
     return "[" + " ".join(f"{x:12.9f}" for x in np.asarray(v, float)) + "]"
 
 
-def rotation_error_deg(R1, R2) -> float:
+def rotation_error_deg(R1: Any, R2: Any) -> float:
     c = (np.trace(np.asarray(R1).T @ np.asarray(R2)) - 1.0) / 2.0
     return float(np.degrees(np.arccos(np.clip(c, -1.0, 1.0))))
 
 
-def truth_errors(result, truth) -> tuple[float, float, float]:
+def truth_errors(result: Any, truth: Any) -> tuple[float, float, float]:
     """(rotation error in degrees, |t - t_true|, |t_true|) of a pose against the ground truth."""
     R_true, t_true = truth
     terr = float(np.linalg.norm(np.asarray(result.t) - t_true))
@@ -60,7 +60,12 @@ def truth_errors(result, truth) -> tuple[float, float, float]:
 
 
 def solve_dict(
-    result, seconds: float, source: str, *, rms_px: float | None = None, truth=None
+    result: Any,
+    seconds: float,
+    source: str,
+    *,
+    rms_px: float | None = None,
+    truth: Any = None,
 ) -> dict:
     """A solve_pnp result (and the errors against ``truth``, if given) as a JSON object."""
     extra: dict[str, Any] = {}
@@ -101,12 +106,12 @@ def solve_dict(
 
 
 def solve_text(
-    result,
+    result: Any,
     seconds: float,
     source: str,
     *,
     rms_px: float | None = None,
-    truth=None,
+    truth: Any = None,
     truth_text: str | None = None,
 ) -> str:
     """A solve_pnp result as text; ``rms_px``: reprojection RMS in pixels; ``truth``: the
@@ -140,7 +145,7 @@ def solve_text(
     return "\n".join(lines)
 
 
-def ransac_dict(res, seconds: float, source: str) -> dict:
+def ransac_dict(res: Any, seconds: float, source: str) -> dict:
     c = res.certificate
     return {
         "source": source,
@@ -162,7 +167,7 @@ def ransac_dict(res, seconds: float, source: str) -> dict:
     }
 
 
-def ransac_text(res, seconds: float, source: str, threshold: float) -> str:
+def ransac_text(res: Any, seconds: float, source: str, threshold: float) -> str:
     c = res.certificate
     return "\n".join(
         [
