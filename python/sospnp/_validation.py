@@ -195,9 +195,7 @@ def check_observations(
     return x
 
 
-def check_weights(
-    weights: ArrayLike | None, n: int, *, finite: bool = False
-) -> np.ndarray | None:
+def check_weights(weights: ArrayLike | None, n: int, *, finite: bool = False) -> np.ndarray | None:
     """None, or (n,) weights (finite: also their values, finite and >= 0; else checked in C++,
     where the solver also refuses all zero)."""
     if weights is None:

@@ -165,9 +165,7 @@ def _lines(path):
                 yield s
 
 
-def read_text_correspondences(
-    model_dir: str | os.PathLike, image: int | str
-) -> Correspondences:
+def read_text_correspondences(model_dir: str | os.PathLike, image: int | str) -> Correspondences:
     """The 2D-3D observations of one image (id or name) of a COLMAP text model (the folder with
     cameras.txt, images.txt, points3D.txt), without pycolmap."""
     model_dir = os.fspath(model_dir)
