@@ -15,6 +15,7 @@ from __future__ import annotations
 from typing import TYPE_CHECKING, Any, Literal, Optional, Union, overload
 
 from . import _core
+from . import options as _options
 from ._core import PnPResult, Solution
 from ._validation import (
     as_camera_matrix,
@@ -30,7 +31,7 @@ from ._validation import (
 )
 from .batch import STATUS_NAMES, BatchResult, solve_pnp_batch
 from .camera import Camera
-from .options import SdpOptions, SolveOptions, native_options
+from .options import _AUTO, _N_SLICES, SdpOptions, SolveOptions, native_options
 from .rig import (
     Rig,
     estimate_generalized_pose_ransac,
@@ -78,6 +79,7 @@ __all__ = [
 
 _solve = _core.solve
 _NotAsIs = _core.NotAsIs
+_NO_LOSS = "none"  # the default of loss (the same interned object)
 
 
 @overload
@@ -217,8 +219,25 @@ def solve_pnp(
 
     Raises ValueError or TypeError naming the offending argument on invalid input.
     """
-    opts = native_options(options, method, n_slices, num_threads, fast_certificate)
-    loss_scale = check_refine_loss(refine, loss, loss_scale)
+    if (
+        options is None
+        and method is _AUTO
+        and n_slices is _N_SLICES
+        and num_threads is None
+        and fast_certificate is True
+    ):
+        # the defaults, by identity (native_options' first case, inline; a native object held
+        # here, not in this module, would outlive _core at exit: nanobind reports a leak)
+        opts = _options._DEFAULT_NATIVE
+    else:
+        opts = native_options(options, method, n_slices, num_threads, fast_certificate)
+    if (
+        refine is not None
+        or loss is not _NO_LOSS
+        or type(loss_scale) is not float
+        or loss_scale != 1.0
+    ):
+        loss_scale = check_refine_loss(refine, loss, loss_scale)  # not the defaults
     camera_obj: Optional[Camera] = None
     cam: Any  # None (bearings), a CameraNative, or a K for C++ Camera::from_K
     obs: Any
