@@ -3,15 +3,16 @@
 
     python bench/ab_compare.py --python-b OLD/.venv/bin/python [--rounds 7] [--write]
 
-A is this interpreter's sospnp (``--python-a`` to choose another), B the other one. Each round
-runs a worker in A, then in B, then B, then A (ABBA: a load that drifts during a round weighs on
-both sides alike); each worker times every case as the best of several calls on fixed seeded
-scenes, so machine noise only ever makes a case slower. The table gives, per case, the median
-over rounds of the best times and the ratio A / B (< 1: A faster). Cases: bench_core's scene
-(central camera, pixels through K) at n = 10, 100, 1000 and through bearings at n = 100; a
-realistic camera (OpenCV distortion, n = 200); a four-camera rig (generalized solve, n = 100);
-LO-RANSAC on 200 matches with 30% outliers. Only API calls present in both installations are
-used. ``--write`` saves bench/results/ab_compare.md.
+A is this interpreter's sospnp (``--python-a`` to choose another), B the other one, each in a
+persistent worker process. Each round times every case in A, then B, then B, then A (ABBA,
+within milliseconds: a load that drifts weighs on both sides alike), each time as the best of
+``--repeats`` calls on fixed seeded scenes, so machine noise only ever makes a case slower. The
+table gives, per case, the median over rounds of the best times and the ratio A / B (< 1: A
+faster). Cases: bench_core's scene (central camera, pixels through K) at n = 10, 100, 1000 and
+through bearings at n = 100; a realistic camera (OpenCV distortion, n = 200); a four-camera rig
+(generalized solve, n = 100); LO-RANSAC on 200 matches with 30% outliers. Only API calls
+present in both installations are used. ``--write`` saves bench/results/ab_compare.md, with
+``--label-a`` / ``--label-b`` (what A and B are; default: the interpreters' paths).
 """
 
 from __future__ import annotations
@@ -19,6 +20,7 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import platform
 import statistics
 import subprocess
 import sys
@@ -82,33 +84,58 @@ def _cases() -> dict:
     return out
 
 
-def worker(repeats: int) -> None:
+def worker() -> None:
+    """A persistent worker: reads ``case repeats`` lines on stdin, answers each with the best
+    time (seconds) of ``repeats`` calls of that case on stdout."""
     cases = _cases()
-    times = {}
-    for name in CASES:
-        fn = cases[name]
+    for fn in cases.values():
         fn()  # warm-up (first-call costs: imports, caches)
+    print("ready", flush=True)
+    for line in sys.stdin:
+        name, repeats = line.split()
+        fn = cases[name]
         best = float("inf")
-        for _ in range(repeats):
+        for _ in range(int(repeats)):
             t0 = time.perf_counter()
             fn()
             best = min(best, time.perf_counter() - t0)
-        times[name] = best
-    print(json.dumps(times))
+        print(json.dumps(best), flush=True)
 
 
-def run(python: str, repeats: int) -> dict:
-    env = dict(os.environ, PYTHONPATH="")
-    p = subprocess.run(
-        [python, str(Path(__file__).resolve()), "--worker", "--repeats", str(repeats)],
-        capture_output=True,
-        text=True,
-        env=env,
-        cwd=HERE.parent,
-    )
-    if p.returncode != 0:
-        raise SystemExit(f"worker {python} failed:\n{p.stderr[-3000:]}")
-    return json.loads(p.stdout.strip().splitlines()[-1])
+class Worker:
+    """One persistent worker process of an installation (its own interpreter, no PYTHONPATH)."""
+
+    def __init__(self, python: str) -> None:
+        env = dict(os.environ, PYTHONPATH="")
+        self.python = python
+        self.p = subprocess.Popen(
+            [python, str(Path(__file__).resolve()), "--worker"],
+            stdin=subprocess.PIPE,
+            stdout=subprocess.PIPE,
+            text=True,
+            env=env,
+            cwd=HERE.parent,
+        )
+        if self._line() != "ready":
+            raise SystemExit(f"worker {python} failed to start")
+
+    def _line(self) -> str:
+        assert self.p.stdout is not None
+        line = self.p.stdout.readline()
+        if not line:
+            raise SystemExit(f"worker {self.python} exited (code {self.p.wait()})")
+        return line.strip()
+
+    def best(self, case: str, repeats: int) -> float:
+        assert self.p.stdin is not None
+        self.p.stdin.write(f"{case} {repeats}\n")
+        self.p.stdin.flush()
+        return float(self._line())
+
+    def close(self) -> None:
+        assert self.p.stdin is not None
+        self.p.stdin.close()
+        self.p.wait()
 
 
 def main() -> None:
@@ -119,29 +146,34 @@ def main() -> None:
     ap.add_argument("--repeats", type=int, default=30)
     ap.add_argument("--worker", action="store_true", help=argparse.SUPPRESS)
     ap.add_argument("--write", action="store_true")
+    ap.add_argument("--label-a", help="what A is, for the written text")
+    ap.add_argument("--label-b", help="what B is, for the written text")
     args = ap.parse_args()
     if args.worker:
-        worker(args.repeats)
+        worker()
         return
+    load0 = os.getloadavg()[0]
+    wa, wb = Worker(args.python_a), Worker(args.python_b)
     a: dict[str, list[float]] = {c: [] for c in CASES}
     b: dict[str, list[float]] = {c: [] for c in CASES}
     for r in range(args.rounds):
-        for side, py in (
-            ("a", args.python_a),
-            ("b", args.python_b),
-            ("b", args.python_b),
-            ("a", args.python_a),
-        ):
-            t = run(py, args.repeats)
-            for c in CASES:
-                (a if side == "a" else b)[c].append(t[c])
+        for c in CASES:
+            for side, w in (("a", wa), ("b", wb), ("b", wb), ("a", wa)):
+                (a if side == "a" else b)[c].append(w.best(c, args.repeats))
         print(f"round {r + 1}/{args.rounds} done", file=sys.stderr)
+    wa.close()
+    wb.close()
+    la = args.label_a or f"`{args.python_a}`"
+    lb = args.label_b or f"`{args.python_b}`"
     lines = [
         "# A/B timing: two sospnp installations in the same run",
         "",
         f"Command: `python bench/ab_compare.py --python-b B --rounds {args.rounds} "
-        f"--repeats {args.repeats}`; A: `{args.python_a}`, B: `{args.python_b}`; "
-        f"load average at the end: {os.getloadavg()[0]:.1f}.",
+        f"--repeats {args.repeats}`; A: {la}, B: {lb}; {os.cpu_count()} logical CPUs "
+        f"({platform.processor() or platform.machine()}); load average at the start: "
+        f"{load0:.1f}, at the end: {os.getloadavg()[0]:.1f}. Each case: persistent workers, "
+        f"ABBA per round, the best of {args.repeats} calls per turn, the median over "
+        f"{2 * args.rounds} turns per side.",
         "",
         "| case | A (us) | B (us) | A / B |",
         "| --- | --- | --- | --- |",

@@ -108,40 +108,36 @@ class Borrowed {
 };
 static_assert(PY_LITTLE_ENDIAN, "the '<d' format check assumes a little-endian host");
 
-// An argument that is not as its rule returns it: _core.NotAsIs (a TypeError) naming it, before
-// anything is checked or solved; sospnp.solve_pnp catches it and runs the rules.
-class NotAsIs : public std::runtime_error {
- public:
-  NotAsIs(const char* name, const char* shape)
-      : std::runtime_error(std::string(name) + ": expected " + shape +
-                           " as a C-contiguous float64 array (sospnp._validation converts it)") {}
-};
-
 // The one solve of the Python API: bearings (camera None), or pixels / observations through a
 // camera model (a CameraNative, or a 3x3 K: the pinhole camera Camera::from_K(K), checked there):
 // Camera::to_bearings, then solve_pnp, which checks the values (finite, weights >= 0, ...).
 // The arrays are taken as they are when they are what the rules of sospnp._validation return
 // (C-contiguous float64: points3d (n, 3) with n >= 3, observations (n, dim), K (3, 3), weights
-// (n,)); otherwise NotAsIs, before anything is checked or solved: sospnp.solve_pnp then runs
-// those rules (which convert the argument or raise naming it) and calls again. So each argument
-// is checked once, by its rule or by the C++ that reads it.
-sospnp::PnPResult solve(nb::handle points3d, nb::handle observations, nb::handle camera, nb::handle weights,
-                        const sospnp::SolveOptions& options) {
+// (n,)); otherwise nothing is checked or solved, the result is empty and `*bad` names the first
+// such argument: sospnp.solve_pnp then runs those rules (which convert the argument or raise
+// naming it) and calls again. So each argument is checked once, by its rule or by the C++ that
+// reads it.
+std::optional<sospnp::PnPResult> solve_as_is(nb::handle points3d, nb::handle observations, nb::handle camera,
+                                             nb::handle weights, const sospnp::SolveOptions& options,
+                                             const char** bad = nullptr) {
+  auto not_as_is = [&](const char* name) {
+    if (bad) *bad = name;
+    return std::nullopt;
+  };
   Borrowed X, obs, w, K;  // released after the GIL is back (declared before `release`)
-  if (!X.take(points3d, 2, 3) || X.shape(0) < 3) throw NotAsIs("points3d", "(n >= 3, 3)");
+  if (!X.take(points3d, 2, 3) || X.shape(0) < 3) return not_as_is("points3d");
   const auto n = static_cast<Py_ssize_t>(X.shape(0));
   const sospnp::Camera* cam = nullptr;
   if (camera.is_none()) {
   } else if (nb::isinstance<sospnp::Camera>(camera)) {
     cam = nb::inst_ptr<sospnp::Camera>(camera);
   } else if (!K.take(camera, 2, 3, 3)) {
-    throw NotAsIs("K", "(3, 3)");
+    return not_as_is("K");
   }
   const int dim = cam ? cam->observation_dim() : K.held() ? 2 : 3;
-  if (!obs.take(observations, 2, dim, n))
-    throw NotAsIs(cam || K.held() ? "points2d" : "bearings", "(n, dim)");
+  if (!obs.take(observations, 2, dim, n)) return not_as_is(cam || K.held() ? "points2d" : "bearings");
   const bool has_w = !weights.is_none();
-  if (has_w && !w.take(weights, 1, -1, n)) throw NotAsIs("weights", "(n,)");
+  if (has_w && !w.take(weights, 1, -1, n)) return not_as_is("weights");
   sospnp::Camera storage;
   if (K.held()) {
     storage =
@@ -157,6 +153,20 @@ sospnp::PnPResult solve(nb::handle points3d, nb::handle observations, nb::handle
     return sospnp::solve_pnp(Xm, U, wm, options);
   };
   return sospnp_py::solve_released(options, run);  // Ctrl-C stops method="slices"
+}
+
+// solve_as_is for callers that convert their arrays themselves (sospnp.cv): an array that is
+// not as is, a TypeError naming it.
+sospnp::PnPResult solve(nb::handle points3d, nb::handle observations, nb::handle camera, nb::handle weights,
+                        const sospnp::SolveOptions& options) {
+  const char* bad = "";
+  std::optional<sospnp::PnPResult> r = solve_as_is(points3d, observations, camera, weights, options, &bad);
+  if (!r)
+    throw nb::type_error(
+        (std::string(bad) +
+         ": expected a C-contiguous float64 array of its shape (sospnp._validation converts it)")
+            .c_str());
+  return std::move(*r);
 }
 
 using Offsets = nb::ndarray<const int64_t, nb::numpy, nb::shape<-1>, nb::c_contig, nb::device::cpu>;
@@ -295,13 +305,19 @@ void bind_solve_options(nb::module_& m) {
 }
 
 void bind_solve(nb::module_& m) {
-  nb::exception<NotAsIs>(m, "NotAsIs", PyExc_TypeError);
+  m.def(
+      "solve_as_is",
+      [](nb::handle points3d, nb::handle observations, nb::handle camera, nb::handle weights,
+         const sospnp::SolveOptions& options) {
+        return solve_as_is(points3d, observations, camera, weights, options);
+      },
+      "points3d"_a, "observations"_a, "camera"_a.none(), "weights"_a.none(), "options"_a,
+      "One certified solve: observations are bearings (camera None) or go through the camera "
+      "(a CameraNative, or a 3x3 K: a pinhole camera) to bearings; then solve_pnp. None (nothing checked "
+      "or solved) when an array is not C-contiguous float64 of its shape (points3d (n >= 3, 3), "
+      "observations (n, dim), K (3, 3), weights (n,)): sospnp._validation's rules convert it.");
   m.def("solve", &solve, "points3d"_a, "observations"_a, "camera"_a.none(), "weights"_a.none(), "options"_a,
-        "One certified solve: observations are bearings (camera None) or go through the camera "
-        "(a CameraNative, or a 3x3 K: a pinhole camera) to bearings; then solve_pnp. NotAsIs (a "
-        "TypeError; nothing checked or solved) when an array is not C-contiguous float64 of its shape "
-        "(points3d (n >= 3, 3), observations (n, dim), K (3, 3), weights (n,)): sospnp._validation's "
-        "rules convert it.");
+        "solve_as_is, with a TypeError naming an array that is not as it takes it.");
   m.def("solve_batch", &solve_batch, "points3d"_a, "observations"_a, "offsets"_a, "K"_a.none(), "options"_a,
         "num_threads"_a);
   m.def(

@@ -77,8 +77,7 @@ __all__ = [
     "__version__",
 ]
 
-_solve = _core.solve
-_NotAsIs = _core.NotAsIs
+_solve_as_is = _core.solve_as_is
 _NO_LOSS = "none"  # the default of loss (the same interned object)
 
 
@@ -259,15 +258,14 @@ def solve_pnp(
     else:
         raise ValueError("K: a 3x3 camera matrix (or camera=) is required with points2d")
     # The arrays go to C++ as they are when they already are what their rules return (C++
-    # checks what it reads: the values, the K); otherwise C++ raises NotAsIs before any check
+    # checks what it reads: the values, the K); otherwise C++ returns None before any check
     # and the rules of sospnp._validation convert them or raise, once.
     X: Any = points3d
     w: Any = weights
-    try:
-        res = _solve(X, obs, cam, w, opts)
-    except _NotAsIs:
+    res = _solve_as_is(X, obs, cam, w, opts)
+    if res is None:
         X, obs, cam, w = _checked_arrays(points3d, obs, cam, weights, camera_obj)
-        res = _solve(X, obs, cam, w, opts)
+        res = _core.solve(X, obs, cam, w, opts)
     if refine != "lm":
         return res
     if camera_obj is None:

@@ -41,7 +41,7 @@ def as_rows(a: ArrayLike, name: str, cols: int) -> np.ndarray:
     a = _real_array(a, name)
     if a.ndim != 2 or a.shape[1] != cols:
         raise ValueError(f"{name}: expected shape (n, {cols}), got {a.shape}")
-    if a.dtype != np.float64 or not a.flags.c_contiguous:
+    if a.dtype is not F64 or not a.flags.c_contiguous:
         a = np.ascontiguousarray(a, dtype=np.float64)
     return a
 
@@ -62,7 +62,7 @@ def as_camera_matrix(K: ArrayLike, name: str = "K") -> np.ndarray:
     K = _real_array(K, name)
     if K.shape != (3, 3):
         raise ValueError(f"{name}: expected a 3x3 camera matrix, got shape {K.shape}")
-    if K.dtype != np.float64 or not K.flags.c_contiguous:
+    if K.dtype is not F64 or not K.flags.c_contiguous:
         K = np.ascontiguousarray(K, dtype=np.float64)
     return K
 

@@ -35,6 +35,8 @@ from . import _core
 if TYPE_CHECKING:
     from numpy.typing import ArrayLike
 
+_F64 = np.dtype(np.float64)  # compared by identity: a dtype == type comparison costs ~0.3 us
+
 MODELS = (
     "pinhole",
     "opencv",
@@ -203,7 +205,7 @@ class Camera:
         """(n, 2) pixels (or (n, 3) bearings for the bearing model) -> (n, 3) unit bearings."""
         if (
             type(px) is np.ndarray
-            and px.dtype == np.float64
+            and px.dtype is _F64
             and px.ndim == 2
             and px.shape[1] == 2
             and px.flags.c_contiguous
