@@ -1,7 +1,8 @@
-// A persistent pool of worker threads for short parallel loops. Why: a 100-slice sweep is
-// about 200 us of work, and starting and joining a std::thread per call cost about as much as
-// the second thread saved. A worker spins (yielding) for 200 us after each loop before it parks
-// on a condition variable, so a caller solving one problem after another finds it awake.
+// A persistent pool of worker threads for parallel loops (the slices of a solve, the chunks of a
+// batch: src/batch.cc). Why: a 100-slice sweep is about 200 us of work, and starting and joining
+// a std::thread per call cost about as much as the second thread saved. A worker spins
+// (yielding) for 200 us after each loop before it parks on a condition variable, so a caller
+// solving one problem after another finds it awake.
 //
 // parallel_for(n_tasks, max_threads, fn) runs fn(i) for every i in [0, n_tasks) on up to
 // max_threads threads, the calling thread included (tasks taken in order from a shared
