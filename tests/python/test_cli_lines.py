@@ -8,7 +8,6 @@ import sys
 import numpy as np
 import oracles as O
 import pytest
-
 import sospnp
 
 K = np.array([[800.0, 0, 320], [0, 780, 240], [0, 0, 1]])
