@@ -10,13 +10,14 @@ from sospnp import _core
 
 @pytest.fixture
 def copies():
-    """(limit, name) of each copy this build and CPU have, widest first; the cap restored."""
+    """(limit, name) of each copy this build and CPU have, widest first, with the lowest cap
+    that selects it (a portable build: [(0, "portable")]); the cap restored."""
     found = {}
     prev = _core._set_simd_limit(2)
     try:
         for limit in (2, 1, 0):
             _core._set_simd_limit(limit)
-            found.setdefault(_core._simd_name(), limit)
+            found[_core._simd_name()] = limit
         yield [(v, k) for k, v in found.items()]
     finally:
         _core._set_simd_limit(prev)
