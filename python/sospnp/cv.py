@@ -170,23 +170,27 @@ def last_result() -> Any:
 
 def rodrigues(R: ArrayLike) -> NDArray[np.float64]:
     """Rotation matrix -> (3, 1) Rodrigues vector (as cv2.Rodrigues), accurate near pi."""
-    R = np.asarray(R, dtype=np.float64)
-    (r00, r01, r02), (r10, r11, r12), (r20, r21, r22) = R.tolist()
+    (r00, r01, r02), (r10, r11, r12), (r20, r21, r22) = np.asarray(R, dtype=np.float64).tolist()
     c = (r00 + r11 + r22 - 1.0) / 2.0
     wx, wy, wz = (r21 - r12) / 2.0, (r02 - r20) / 2.0, (r10 - r01) / 2.0
     s = math.sqrt(wx * wx + wy * wy + wz * wz)
     th = math.atan2(s, c)
     if s < 1e-7 and c > 0:
         k = 1.0 + th * th / 6.0
-    elif c < -0.99:  # near pi: the axis from the symmetric part
-        w = np.array([wx, wy, wz])
-        B = (R + R.T) / 2.0 - c * np.eye(3)
-        i = int(np.argmax(np.diag(B)))
-        axis = B[:, i] / np.sqrt(max(B[i, i], 1e-300))
-        if axis @ w < 0:
-            axis = -axis
-        out: NDArray[np.float64] = (th * axis / np.linalg.norm(axis)).reshape(3, 1)
-        return out
+    elif c < -0.99:  # near pi: the axis from the symmetric part (R + R^T) / 2 - c I, in floats
+        B = (
+            (r00 - c, (r01 + r10) / 2.0, (r02 + r20) / 2.0),
+            ((r10 + r01) / 2.0, r11 - c, (r12 + r21) / 2.0),
+            ((r20 + r02) / 2.0, (r21 + r12) / 2.0, r22 - c),
+        )
+        d = (B[0][0], B[1][1], B[2][2])
+        i = d.index(max(d))
+        sq = math.sqrt(max(d[i], 1e-300))
+        ax = [B[0][i] / sq, B[1][i] / sq, B[2][i] / sq]
+        if ax[0] * wx + ax[1] * wy + ax[2] * wz < 0:
+            ax = [-ax[0], -ax[1], -ax[2]]
+        nrm = math.sqrt(ax[0] * ax[0] + ax[1] * ax[1] + ax[2] * ax[2])
+        return np.array([[th * ax[0] / nrm], [th * ax[1] / nrm], [th * ax[2] / nrm]])
     else:
         k = th / s
     return np.array([[wx * k], [wy * k], [wz * k]])
@@ -380,12 +384,12 @@ def _rms(X: NDArray[np.float64], x: NDArray[np.float64], cam: Camera, R: Any, t:
 
 def _in_front(X: NDArray[np.float64], R: Any, t: Any) -> bool:
     """Finite, and every depth above _DEPTH_REL x the RMS distance to the camera centre."""
-    R = np.asarray(R)
-    t = np.asarray(t).reshape(3)
-    tt = float(t @ t)
-    if not math.isfinite(float(R.sum()) + tt):
+    R = np.asarray(R, dtype=np.float64)
+    t0, t1, t2 = np.asarray(t, dtype=np.float64).reshape(3).tolist()
+    tt = t0 * t0 + t1 * t1 + t2 * t2
+    if not math.isfinite(sum(R.ravel().tolist()) + tt):
         return False
-    zmin = float((X @ R[2]).min()) + float(t[2])
+    zmin = float(np.dot(X, R[2]).min()) + t2
     if not zmin > 0:
         return False
     # rms(X - C) <= rms(X) + |C| with |C| = |t|: the exact RMS only when the bound is not enough
@@ -393,7 +397,7 @@ def _in_front(X: NDArray[np.float64], R: Any, t: Any) -> bool:
     bound = math.sqrt(float(np.vdot(X, X)) / n) + math.sqrt(tt)
     if zmin > _DEPTH_REL * bound:
         return True
-    Xc = X @ R.T + t
+    Xc = X @ R.T + (t0, t1, t2)
     return zmin > _DEPTH_REL * math.sqrt(float(np.vdot(Xc, Xc)) / n)
 
 

@@ -19,8 +19,52 @@ Eigen::Matrix<double, 3, 2> tangent_basis(const Eigen::Vector3d& u) {
 
 }  // namespace
 
+// One pixel camera (the common call): the loops below without the rig and bearing branches, the
+// 2x6 Jacobian [-J_proj [R X]x, J_proj] written entry by entry (rows (R X) x J_proj row, J_proj row).
+void ProjectionBlock::evaluate_pixels(Eigen::Index b, int m, const Eigen::Matrix3d& R,
+                                      const Eigen::Vector3d& t, double* r, double* J,
+                                      unsigned char* in) const {
+  double P[3 * kChunk], RX[3 * kChunk], px[2 * kChunk], Jp[6 * kChunk];
+  for (int j = 0; j < m; ++j) {
+    const Eigen::Vector3d rx = R * X_.col(b + j);
+    Eigen::Map<Eigen::Vector3d>(RX + 3 * j) = rx;
+    Eigen::Map<Eigen::Vector3d>(P + 3 * j) = rx + t;
+  }
+  cams_[0].project_many(P, m, px, J ? Jp : nullptr, in);
+  for (int j = 0; j < m; ++j) {
+    if (!in[j]) continue;
+    const double r0 = px[2 * j] - obs_(0, b + j), r1 = px[2 * j + 1] - obs_(1, b + j);
+    r[2 * j] = r0;
+    r[2 * j + 1] = r1;
+    if (!std::isfinite(r0) || !std::isfinite(r1)) {
+      in[j] = 0;
+      continue;
+    }
+    if (!J) continue;
+    const double* u = Jp + 6 * j;  // row-major 2x3: rows u, u + 3
+    bool finite = true;
+    for (int k = 0; k < 6; ++k) finite = finite && std::isfinite(u[k]);
+    if (!finite) {
+      in[j] = 0;
+      continue;
+    }
+    const double p0 = RX[3 * j], p1 = RX[3 * j + 1], p2 = RX[3 * j + 2];
+    double* Jj = J + 12 * j;  // column-major 2x6
+    for (int row = 0; row < 2; ++row) {
+      const double* v = u + 3 * row;
+      Jj[row] = v[2] * p1 - v[1] * p2;  // (p x v)_0 = (-v [p]x)_0
+      Jj[2 + row] = v[0] * p2 - v[2] * p0;
+      Jj[4 + row] = v[1] * p0 - v[0] * p1;
+      Jj[6 + row] = v[0];
+      Jj[8 + row] = v[1];
+      Jj[10 + row] = v[2];
+    }
+  }
+}
+
 void ProjectionBlock::evaluate(Eigen::Index b, int m, const Eigen::Matrix3d& R, const Eigen::Vector3d& t,
                                double* r, double* J, unsigned char* in) const {
+  if (!index_ && !cams_[0].is_bearing()) return evaluate_pixels(b, m, R, t, r, J, in);
   double P[3 * kChunk], RX[3 * kChunk], px[2 * kChunk], Jp[6 * kChunk];
   for (int j = 0; j < m; ++j) {
     const Eigen::Vector3d rx = R * X_.col(b + j);

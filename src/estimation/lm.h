@@ -88,20 +88,65 @@ struct Sums {
   int n_positive = 0;  // of them with w_i > 0
 };
 
-// One pass over the block at (R, t). in_out (n bytes) is written with the domain mask. With
-// `active` (the previous mask), f_active sums the cost over the active items and left is true if
-// any active item is outside the domain at (R, t).
-template <class Block>
-Sums evaluate(const Block& b, const Eigen::Matrix3d& R, const Eigen::Vector3d& t, const RefineOptions& opt,
-              bool jacobian, unsigned char* mask, const unsigned char* active, double* f_active, bool* left) {
+// rho and rho' with the loss fixed at compile time (the per-item loop has no switch).
+template <Loss L>
+inline double rho_of(double s, double c) {
+  if constexpr (L == Loss::kNone) return s;
+  return rho(L, s, c);
+}
+template <Loss L>
+inline double rho_prime_of(double s, double c) {
+  if constexpr (L == Loss::kNone) return 1.0;
+  return rho_prime(L, s, c);
+}
+
+// The upper half of the normal equations (21 entries, row by row) and the gradient, accumulated
+// in two lanes (lane k: the terms of residual row k of each item, in the item order; summed at
+// the end), the loop over the 21 entries unrolled so that the compiler pairs the lanes.
+struct Accumulator {
+  double h[21][2] = {};
+  double g[6][2] = {};
+  // item J (column-major 2x6), IRLS weight wi, residual (r0, r1)
+  void add(const double* J, double wi, double r0, double r1) {
+    static constexpr int ka[21] = {0, 0, 0, 0, 0, 0, 1, 1, 1, 1, 1, 2, 2, 2, 2, 3, 3, 3, 4, 4, 5};
+    static constexpr int ke[21] = {0, 1, 2, 3, 4, 5, 1, 2, 3, 4, 5, 2, 3, 4, 5, 3, 4, 5, 4, 5, 5};
+    double u[12];
+    for (int k = 0; k < 12; ++k) u[k] = wi * J[k];
+#if defined(__GNUC__) && !defined(__clang__)
+#pragma GCC unroll 21
+#endif
+    for (int k = 0; k < 21; ++k) {
+      h[k][0] += u[2 * ka[k]] * J[2 * ke[k]];
+      h[k][1] += u[2 * ka[k] + 1] * J[2 * ke[k] + 1];
+    }
+    for (int a = 0; a < 6; ++a) {
+      g[a][0] += u[2 * a] * r0;
+      g[a][1] += u[2 * a + 1] * r1;
+    }
+  }
+  void write(Eigen::Matrix<double, 6, 6>* H, Eigen::Matrix<double, 6, 1>* gv) const {
+    int k = 0;
+    for (int a = 0; a < 6; ++a) {
+      (*gv)[a] = g[a][0] + g[a][1];
+      for (int e = a; e < 6; ++e, ++k) (*H)(a, e) = (*H)(e, a) = h[k][0] + h[k][1];
+    }
+  }
+};
+
+// evaluate() for one loss.
+template <Loss L, class Block>
+Sums evaluate_loss(const Block& b, const Eigen::Matrix3d& R, const Eigen::Vector3d& t, double c,
+                   bool jacobian, unsigned char* mask, const unsigned char* active, double* f_active,
+                   bool* left) {
   Sums s;
-  double fa = 0;
+  double fa = 0, f = 0, sumsq = 0;
+  int n_in = 0, n_positive = 0;
   bool out = false;
+  Accumulator acc;
   double r[2 * kChunk];
   double J[12 * kChunk];
   unsigned char in[kChunk];
   const Eigen::Index n = b.size();
-  const double c = opt.loss_scale;
   for (Eigen::Index b0 = 0; b0 < n; b0 += kChunk) {
     const int m = static_cast<int>(std::min<Eigen::Index>(kChunk, n - b0));
     b.evaluate(b0, m, R, t, r, jacobian ? J : nullptr, in);
@@ -112,31 +157,42 @@ Sums evaluate(const Block& b, const Eigen::Matrix3d& R, const Eigen::Vector3d& t
         if (active && active[i]) out = true;
         continue;
       }
-      const Eigen::Map<const Eigen::Vector2d> ri(r + 2 * j);
-      const double sq = ri.squaredNorm();
+      const double r0 = r[2 * j], r1 = r[2 * j + 1];
+      const double sq = r0 * r0 + r1 * r1;
       const double w = b.weight(i);
-      const double fi = w * rho(opt.loss, sq, c);
-      s.f += fi;
-      s.sumsq += sq;
-      ++s.n_in;
-      if (w > 0) ++s.n_positive;
+      const double fi = w * rho_of<L>(sq, c);
+      f += fi;
+      sumsq += sq;
+      ++n_in;
+      if (w > 0) ++n_positive;
       if (active && active[i]) fa += fi;
-      if (jacobian && w > 0) {
-        const double* Ji = J + 12 * j;  // column-major 2x6: (0, a) at 2a, (1, a) at 2a + 1
-        const double wi = w * rho_prime(opt.loss, sq, c);
-        const double w0 = wi * ri[0], w1 = wi * ri[1];
-        for (int a = 0; a < 6; ++a) {
-          const double u0 = wi * Ji[2 * a], u1 = wi * Ji[2 * a + 1];
-          for (int e = a; e < 6; ++e) s.H(a, e) += u0 * Ji[2 * e] + u1 * Ji[2 * e + 1];  // upper half
-          s.g[a] += w0 * Ji[2 * a] + w1 * Ji[2 * a + 1];
-        }
-      }
+      if (jacobian && w > 0) acc.add(J + 12 * j, w * rho_prime_of<L>(sq, c), r0, r1);
     }
   }
-  if (jacobian) s.H.template triangularView<Eigen::StrictlyLower>() = s.H.transpose();
+  s.f = f;
+  s.sumsq = sumsq;
+  s.n_in = n_in;
+  s.n_positive = n_positive;
+  if (jacobian) acc.write(&s.H, &s.g);
   if (f_active) *f_active = fa;
   if (left) *left = out;
   return s;
+}
+
+// One pass over the block at (R, t). mask (n bytes) is written with the domain mask. With
+// `active` (the previous mask), f_active sums the cost over the active items and left is true if
+// any active item is outside the domain at (R, t).
+template <class Block>
+Sums evaluate(const Block& b, const Eigen::Matrix3d& R, const Eigen::Vector3d& t, const RefineOptions& opt,
+              bool jacobian, unsigned char* mask, const unsigned char* active, double* f_active, bool* left) {
+  const double c = opt.loss_scale;
+  switch (opt.loss) {
+    case Loss::kHuber: return evaluate_loss<Loss::kHuber>(b, R, t, c, jacobian, mask, active, f_active, left);
+    case Loss::kCauchy:
+      return evaluate_loss<Loss::kCauchy>(b, R, t, c, jacobian, mask, active, f_active, left);
+    case Loss::kNone: break;
+  }
+  return evaluate_loss<Loss::kNone>(b, R, t, c, jacobian, mask, active, f_active, left);
 }
 
 inline double rms_of(const Sums& s) {
@@ -269,6 +325,8 @@ class ProjectionBlock {
                 double* J, unsigned char* in) const;
 
  private:
+  void evaluate_pixels(Eigen::Index b, int m, const Eigen::Matrix3d& R, const Eigen::Vector3d& t, double* r,
+                       double* J, unsigned char* in) const;
   Eigen::Ref<const Eigen::Matrix3Xd> X_;
   Eigen::Ref<const Eigen::MatrixXd> obs_;
   const Camera* cams_;

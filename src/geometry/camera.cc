@@ -626,6 +626,122 @@ ChunkFn chunk_fn(const Dist& D) {
     return prism ? pick<Kernel<true, 2, false, true, false>>() : pick<Kernel<true, 2, false, false, false>>();
   return prism ? pick<Kernel<true, 4, false, true, false>>() : pick<Kernel<true, 4, false, false, false>>();
 }
+// ---- project_many for the pinhole and the untilted OpenCV model (the LM's per-point kernel) ----
+// The operations of in_domain_with and project_with (apply() without the tilt) as loops over a
+// chunk without branches (structure of arrays; the AVX-512 and AVX2 copies are chosen at run
+// time, no FMA: all give the bits of the portable copy), one division per point (1 / Z, and
+// 1 / den when rational): the values are project_with's up to rounding (x = X (1 / Z) instead
+// of X / Z). The pinhole model runs it with zero coefficients (the same values as without).
+struct RadTan {
+  double fx, fy, cx, cy, sk, a0, a1, a2, a3, b0, b1, b2, p1, p2, s0, s1, s2, s3, fold2;
+};
+
+template <bool Rational>
+SOSPNP_INLINE void radtan_impl(const RadTan& C, const double* __restrict Xc, int m, double* __restrict px,
+                               double* __restrict J, unsigned char* __restrict ok) {
+  const double fx = C.fx, fy = C.fy, cx = C.cx, cy = C.cy, sk = C.sk, a0 = C.a0, a1 = C.a1, a2 = C.a2,
+               a3 = C.a3, b0 = C.b0, b1 = C.b1, b2 = C.b2, p1 = C.p1, p2 = C.p2, s0 = C.s0, s1 = C.s1,
+               s2 = C.s2, s3 = C.s3, fold2 = C.fold2;
+  const bool no_fold = !(fold2 < std::numeric_limits<double>::infinity());  // pinhole: z > 0 is the domain
+  alignas(64) double X[kChunk], Y[kChunk], Z[kChunk], u[kChunk], v[kChunk], inb[kChunk];
+  alignas(64) double j0[kChunk], j1[kChunk], j2[kChunk], j3[kChunk], j4[kChunk], j5[kChunk];
+  for (int i = 0; i < m; ++i) {
+    X[i] = Xc[3 * i];
+    Y[i] = Xc[3 * i + 1];
+    Z[i] = Xc[3 * i + 2];
+  }
+  for (int i = 0; i < m; ++i) {
+    const double PX = X[i], PY = Y[i], PZ = Z[i];
+    // in the domain: finite, z > 0, below the fold (x - x == 0: x finite)
+    const bool in = (PZ > 0) & (PX - PX == 0) & (PY - PY == 0) & (PZ - PZ == 0) &
+                    (no_fold | (PX * PX + PY * PY < fold2 * (PZ * PZ)));
+    inb[i] = in ? 1.0 : 0.0;
+    const double iz = 1 / PZ;
+    const double x = PX * iz, y = PY * iz;
+    const double r2 = x * x + y * y;
+    const double num = 1.0 + r2 * (a0 + r2 * (a1 + r2 * (a2 + r2 * a3)));
+    const double den = Rational ? 1.0 + r2 * (b0 + r2 * (b1 + r2 * b2)) : 1.0;
+    const double iden = Rational ? 1 / den : 1.0;
+    const double radial = Rational ? num * iden : num;
+    const double pr_x = r2 * (s0 + r2 * s1), pr_y = r2 * (s2 + r2 * s3);
+    const double mx = x * radial + 2 * p1 * x * y + p2 * (r2 + 2 * x * x) + pr_x;
+    const double my = y * radial + p1 * (r2 + 2 * y * y) + 2 * p2 * x * y + pr_y;
+    u[i] = fx * mx + sk * my + cx;
+    v[i] = fy * my + cy;
+    const double dnum = a0 + r2 * (2 * a1 + r2 * (3 * a2 + 4 * a3 * r2));
+    const double dden = b0 + r2 * (2 * b1 + 3 * b2 * r2);
+    const double drad = Rational ? (dnum * den - num * dden) * (iden * iden) : dnum;
+    const double dpx = s0 + 2 * s1 * r2, dpy = s2 + 2 * s3 * r2;
+    const double d00 = radial + 2 * x * x * drad + 2 * p1 * y + 6 * p2 * x + 2 * x * dpx;
+    const double d01 = 2 * x * y * drad + 2 * p1 * x + 2 * p2 * y + 2 * y * dpx;
+    const double d10 = 2 * x * y * drad + 2 * p1 * x + 2 * p2 * y + 2 * x * dpy;
+    const double d11 = radial + 2 * y * y * drad + 6 * p1 * y + 2 * p2 * x + 2 * y * dpy;
+    // Jm = Jd Jn, Jn = [1/Z, 0, -x/Z; 0, 1/Z, -y/Z]; then Kp Jm, Kp = [fx, skew; 0, fy]
+    const double ex = -x * iz, ey = -y * iz;
+    const double m00 = d00 * iz, m01 = d01 * iz, m02 = d00 * ex + d01 * ey;
+    const double m10 = d10 * iz, m11 = d11 * iz, m12 = d10 * ex + d11 * ey;
+    j0[i] = fx * m00 + sk * m10;
+    j1[i] = fx * m01 + sk * m11;
+    j2[i] = fx * m02 + sk * m12;
+    j3[i] = fy * m10;
+    j4[i] = fy * m11;
+    j5[i] = fy * m12;
+  }
+  for (int i = 0; i < m; ++i) {
+    const bool in = inb[i] != 0;
+    if (ok) ok[i] = in;
+    px[2 * i] = in ? u[i] : kNaN;
+    px[2 * i + 1] = in ? v[i] : kNaN;
+    if (!J) continue;
+    double* Ji = J + 6 * i;  // row-major 2x3
+    Ji[0] = in ? j0[i] : kNaN;
+    Ji[1] = in ? j1[i] : kNaN;
+    Ji[2] = in ? j2[i] : kNaN;
+    Ji[3] = in ? j3[i] : kNaN;
+    Ji[4] = in ? j4[i] : kNaN;
+    Ji[5] = in ? j5[i] : kNaN;
+  }
+}
+
+using RadTanFn = void (*)(const RadTan&, const double*, int, double*, double*, unsigned char*);
+
+template <bool Rational>
+void radtan_default(const RadTan& C, const double* Xc, int m, double* px, double* J, unsigned char* ok) {
+  radtan_impl<Rational>(C, Xc, m, px, J, ok);
+}
+#ifdef SOSPNP_CAMERA_SIMD
+template <bool Rational>
+SOSPNP_AVX2 void radtan_avx2(const RadTan& C, const double* Xc, int m, double* px, double* J,
+                             unsigned char* ok) {
+  radtan_impl<Rational>(C, Xc, m, px, J, ok);
+}
+template <bool Rational>
+SOSPNP_AVX512 void radtan_avx512(const RadTan& C, const double* Xc, int m, double* px, double* J,
+                                 unsigned char* ok) {
+  radtan_impl<Rational>(C, Xc, m, px, J, ok);
+}
+#endif
+
+template <bool Rational>
+RadTanFn radtan_pick() {
+#ifdef SOSPNP_CAMERA_SIMD
+  const int level = simd_level();
+  if (level == 2) return &radtan_avx512<Rational>;
+  if (level == 1) return &radtan_avx2<Rational>;
+#endif
+  return &radtan_default<Rational>;
+}
+
+// n points in chunks of kChunk.
+void radtan_many(const RadTan& C, bool rational, const double* Xc, Eigen::Index n, double* px, double* J,
+                 unsigned char* ok) {
+  const RadTanFn f = rational ? radtan_pick<true>() : radtan_pick<false>();
+  for (Eigen::Index i0 = 0; i0 < n; i0 += kChunk) {
+    const int m = static_cast<int>(std::min<Eigen::Index>(kChunk, n - i0));
+    f(C, Xc + 3 * i0, m, px + 2 * i0, J ? J + 6 * i0 : nullptr, ok ? ok + i0 : nullptr);
+  }
+}
+
 #if defined(__GNUC__) && !defined(__clang__)
 #pragma GCC pop_options
 #endif
@@ -1376,6 +1492,31 @@ Eigen::Vector2d Camera::project(const Eigen::Vector3d& P, Eigen::Matrix<double, 
 }
 
 void Camera::project_many(const double* Xc, Eigen::Index n, double* px, double* J, unsigned char* ok) const {
+  if (model == CameraModel::kPinhole || model == CameraModel::kOpenCV) {
+    const Dist D = model == CameraModel::kPinhole ? Dist() : dist_of(*this);
+    if (!D.tilt) {
+      const RadTan C{fx,
+                     fy,
+                     cx,
+                     cy,
+                     skew,
+                     D.a[0],
+                     D.a[1],
+                     D.a[2],
+                     D.a[3],
+                     D.b[0],
+                     D.b[1],
+                     D.b[2],
+                     D.p1,
+                     D.p2,
+                     D.s[0],
+                     D.s[1],
+                     D.s[2],
+                     D.s[3],
+                     fold2_of(*this, D)};
+      return radtan_many(C, D.b[0] != 0 || D.b[1] != 0 || D.b[2] != 0, Xc, n, px, J, ok);
+    }
+  }
   if (is_extended(model)) {  // scalar models (no Dist): point by point
     for (Eigen::Index i = 0; i < n; ++i) {
       const Eigen::Vector3d P(Xc[3 * i], Xc[3 * i + 1], Xc[3 * i + 2]);
