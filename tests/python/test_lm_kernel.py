@@ -95,3 +95,27 @@ def test_kernel_jacobian_matches_finite_differences(name):
     J = _numeric_jacobian(X, R, t, DISTS[name])
     ref = np.linalg.inv(J.T @ J)
     assert np.abs(cov - ref).max() <= 1e-5 * np.abs(ref).max()
+
+
+@pytest.mark.parametrize("name", ["pinhole", "5", "8 rational"])
+def test_kernel_simd_copies_give_the_same_bits(name):
+    """Every copy of the kernel this build and CPU have (AVX-512, AVX2, portable): no FMA in
+    any, so the LM's pose and the covariance are the same bits."""
+    rng = np.random.default_rng(5)
+    X, R, t = _scene(rng, 150)
+    cam = _camera(DISTS[name])
+    obs = _cv2_pixels(X, R, t, DISTS[name]) + rng.normal(0, 0.5, (150, 2))
+    R0 = cv2.Rodrigues(np.array([0.01, -0.02, 0.01]))[0] @ R
+    out = {}
+    prev = _core._set_simd_limit(2)
+    try:
+        for limit in (2, 1, 0):
+            _core._set_simd_limit(limit)
+            lm = _core.refine_lm(X, obs, cam._native, R0, t + 0.05, "none", 1.0, 100)
+            cov = np.asarray(_core.pose_covariance(X, obs, cam._native, R, t, 1.0))
+            out.setdefault(_core._simd_name(), (lm.R.tobytes(), lm.t.tobytes(), cov.tobytes()))
+    finally:
+        _core._set_simd_limit(prev)
+    assert "portable" in out
+    for copy, bits in out.items():
+        assert bits == out["portable"], copy
