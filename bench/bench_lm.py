@@ -1,7 +1,7 @@
 #!/usr/bin/env python
 """The LM's share of sospnp.cv.solvePnP (certified start + LM) against cv2.solvePnP(ITERATIVE).
 
-    python bench/bench_lm.py            # boards and SfM images of bench_real.py (about 1 min)
+    python bench/bench_lm.py            # boards and SfM images of bench_real.py (a few seconds)
     python bench/bench_lm.py --quick
 
 Inputs: bench_real.py's chessboards (webcam, strong OpenCV distortion) and SfM-like images
