@@ -56,3 +56,26 @@ def test_installed_distribution_carries_license():
         pytest.skip("the sospnp imported is not the installed distribution (PYTHONPATH)")
     files = [str(f) for f in (dist.files or [])]
     assert any(f.endswith("LICENSE") and ".dist-info" in f for f in files), files[:20]
+
+
+def test_installed_metadata_has_classifiers_and_keywords():
+    """Issue 26's trap: the metadata had no classifiers. The installed distribution's say the
+    licence, typing (py.typed ships) and every Python 3 minor version from requires-python on up
+    to the newest listed; no project URLs are given (none verifiable: pyproject.toml)."""
+    from importlib import metadata
+
+    try:
+        meta = metadata.metadata("sospnp")
+    except metadata.PackageNotFoundError:
+        pytest.skip("sospnp is not installed as a distribution (a development checkout)")
+    cls = meta.get_all("Classifier") or []
+    assert "License :: OSI Approved :: BSD License" in cls
+    assert "Typing :: Typed" in cls
+    assert meta["Keywords"] and "pnp" in meta["Keywords"]
+    minor = int(meta["Requires-Python"].split(">=3.")[1].split(",")[0])
+    listed = sorted(
+        int(c.rsplit(".", 1)[1])
+        for c in cls
+        if c.startswith("Programming Language :: Python :: 3.")
+    )
+    assert listed and listed[0] == minor and listed == list(range(minor, listed[-1] + 1)), listed
