@@ -629,9 +629,10 @@ ChunkFn chunk_fn(const Dist& D) {
 // ---- project_many for the pinhole and the untilted OpenCV model (the LM's per-point kernel) ----
 // The operations of in_domain_with and project_with (apply() without the tilt) as loops over a
 // chunk without branches (structure of arrays; the AVX-512 and AVX2 copies are chosen at run
-// time, no FMA: all give the bits of the portable copy), one division per point (1 / Z, and
-// 1 / den when rational): the values are project_with's up to rounding (x = X (1 / Z) instead
-// of X / Z). The pinhole model runs it with zero coefficients (the same values as without).
+// time, no FMA: all give the bits of the portable copy), with project_with's operations, so the
+// same bits as Camera::project (but for the sign of zero; without rational coefficients den = 1
+// and the divisions by it are skipped: the same values). The pinhole model runs it with zero
+// coefficients (the same values as without).
 struct RadTan {
   double fx, fy, cx, cy, sk, a0, a1, a2, a3, b0, b1, b2, p1, p2, s0, s1, s2, s3, fold2;
 };
@@ -656,13 +657,11 @@ SOSPNP_INLINE void radtan_impl(const RadTan& C, const double* __restrict Xc, int
     const bool in = (PZ > 0) & (PX - PX == 0) & (PY - PY == 0) & (PZ - PZ == 0) &
                     (no_fold | (PX * PX + PY * PY < fold2 * (PZ * PZ)));
     inb[i] = in ? 1.0 : 0.0;
-    const double iz = 1 / PZ;
-    const double x = PX * iz, y = PY * iz;
+    const double x = PX / PZ, y = PY / PZ;
     const double r2 = x * x + y * y;
     const double num = 1.0 + r2 * (a0 + r2 * (a1 + r2 * (a2 + r2 * a3)));
     const double den = Rational ? 1.0 + r2 * (b0 + r2 * (b1 + r2 * b2)) : 1.0;
-    const double iden = Rational ? 1 / den : 1.0;
-    const double radial = Rational ? num * iden : num;
+    const double radial = Rational ? num / den : num;
     const double pr_x = r2 * (s0 + r2 * s1), pr_y = r2 * (s2 + r2 * s3);
     const double mx = x * radial + 2 * p1 * x * y + p2 * (r2 + 2 * x * x) + pr_x;
     const double my = y * radial + p1 * (r2 + 2 * y * y) + 2 * p2 * x * y + pr_y;
@@ -670,14 +669,14 @@ SOSPNP_INLINE void radtan_impl(const RadTan& C, const double* __restrict Xc, int
     v[i] = fy * my + cy;
     const double dnum = a0 + r2 * (2 * a1 + r2 * (3 * a2 + 4 * a3 * r2));
     const double dden = b0 + r2 * (2 * b1 + 3 * b2 * r2);
-    const double drad = Rational ? (dnum * den - num * dden) * (iden * iden) : dnum;
+    const double drad = Rational ? (dnum * den - num * dden) / (den * den) : dnum;
     const double dpx = s0 + 2 * s1 * r2, dpy = s2 + 2 * s3 * r2;
     const double d00 = radial + 2 * x * x * drad + 2 * p1 * y + 6 * p2 * x + 2 * x * dpx;
     const double d01 = 2 * x * y * drad + 2 * p1 * x + 2 * p2 * y + 2 * y * dpx;
     const double d10 = 2 * x * y * drad + 2 * p1 * x + 2 * p2 * y + 2 * x * dpy;
     const double d11 = radial + 2 * y * y * drad + 6 * p1 * y + 2 * p2 * x + 2 * y * dpy;
-    // Jm = Jd Jn, Jn = [1/Z, 0, -x/Z; 0, 1/Z, -y/Z]; then Kp Jm, Kp = [fx, skew; 0, fy]
-    const double ex = -x * iz, ey = -y * iz;
+    // Jm = Jd Jn, Jn = [1/Z, 0, -X/Z^2; 0, 1/Z, -Y/Z^2]; then Kp Jm, Kp = [fx, skew; 0, fy]
+    const double iz = 1 / PZ, ex = -PX / (PZ * PZ), ey = -PY / (PZ * PZ);
     const double m00 = d00 * iz, m01 = d01 * iz, m02 = d00 * ex + d01 * ey;
     const double m10 = d10 * iz, m11 = d11 * iz, m12 = d10 * ex + d11 * ey;
     j0[i] = fx * m00 + sk * m10;
