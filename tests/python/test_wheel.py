@@ -10,6 +10,7 @@ repository that the compiler read (ninja's header dependencies of each object) o
 SOSPNP_SKIP_WHEEL_TEST=1 skips the wheel build.
 """
 
+import json
 import os
 import shutil
 import subprocess
@@ -174,6 +175,60 @@ def test_a_second_build_compiles_nothing(wheel, tmp_path):
     )
     out = r.stdout + r.stderr
     assert "ninja: no work to do" in out, out[-3000:]
+
+
+_PROBE_BACKEND = """
+import json, os
+
+def _write(name):
+    with open(os.environ["SOSPNP_PROBE_OUT"], "w") as f:
+        json.dump({"PYTHONPATH": os.environ.get("PYTHONPATH", "")}, f)
+    raise RuntimeError("probe: environment recorded")
+
+def get_requires_for_build_wheel(config_settings=None):
+    return []
+
+def build_wheel(wheel_directory, config_settings=None, metadata_directory=None):
+    _write("build_wheel")
+"""
+
+
+def _build_env_pythonpath(tmp_path: Path, isolated: bool) -> str:
+    """PYTHONPATH as pip hands it to a build backend (a probe project that records it)."""
+    proj = tmp_path / ("iso" if isolated else "noiso")
+    proj.mkdir()
+    (proj / "probe_backend.py").write_text(_PROBE_BACKEND)
+    (proj / "pyproject.toml").write_text(
+        '[build-system]\nrequires = []\nbuild-backend = "probe_backend"\nbackend-path = ["."]\n'
+    )
+    out = proj / "env.json"
+    cmd = [sys.executable, "-m", "pip", "wheel", "--no-deps", "-w", str(tmp_path), str(proj)]
+    if not isolated:
+        cmd.insert(4, "--no-build-isolation")
+    env = {k: v for k, v in os.environ.items() if k != "PYTHONPATH"}
+    subprocess.run(cmd, capture_output=True, text=True, env={**env, "SOSPNP_PROBE_OUT": str(out)})
+
+    return json.loads(out.read_text())["PYTHONPATH"]
+
+
+def test_an_isolated_build_gets_its_own_build_dir(tmp_path):
+    """The trap of a plain `pip install .` (isolated: Eigen and nanobind from a temporary
+    environment) followed by the README's --no-build-isolation install: the isolated build has
+    a folder of its own (pyproject.toml's override), so the second install's build/<wheel tag>
+    keeps objects built against headers that still exist. Checked on what pip really passes to
+    a backend (a probe project) and on what scikit-build-core makes of it."""
+    settings = pytest.importorskip("scikit_build_core.settings.skbuild_read_settings")
+    iso, noiso = _build_env_pythonpath(tmp_path, True), _build_env_pythonpath(tmp_path, False)
+
+    def build_dir(pythonpath: str) -> str:
+        env = {k: v for k, v in os.environ.items() if k != "PYTHONPATH"}
+        if pythonpath:
+            env["PYTHONPATH"] = pythonpath
+        r = settings.SettingsReader.from_file(ROOT / "pyproject.toml", env=env, state="wheel")
+        return str(r.settings.build_dir)
+
+    assert build_dir(noiso) == "build/{wheel_tag}"
+    assert build_dir(iso) == "build/isolated-{wheel_tag}", iso
 
 
 def test_wheel_installs_in_a_fresh_venv(wheel):
