@@ -37,8 +37,11 @@ def _real_array(a: Any, name: str) -> np.ndarray:
 
 
 def as_rows(a: ArrayLike, name: str, cols: int) -> np.ndarray:
-    """Any array-like of real numbers with shape (n, cols) -> C-contiguous float64."""
+    """Any array-like of real numbers with shape (n, cols) -> C-contiguous float64; OpenCV's
+    point layouts (n, 1, cols) and (1, n, cols) are the same rows."""
     a = _real_array(a, name)
+    if a.ndim == 3 and a.shape[2] == cols and 1 in a.shape[:2]:
+        a = a.reshape(-1, cols)
     if a.ndim != 2 or a.shape[1] != cols:
         raise ValueError(f"{name}: expected shape (n, {cols}), got {a.shape}")
     if a.dtype is not F64 or not a.flags.c_contiguous:

@@ -36,7 +36,7 @@ def test_points3d_bad_shapes(inst):
     _raises("points3d", sospnp.solve_pnp, X[:, :2], x, K)
     _raises("points3d", sospnp.solve_pnp, np.hstack([X, X[:, :1]]), x, K)
     _raises("points3d", sospnp.solve_pnp, X.reshape(-1), x, K)
-    _raises("points3d", sospnp.solve_pnp, X[None], x, K)
+    _raises("points3d", sospnp.solve_pnp, np.stack([X, X]), x, K)  # (2, n, 3): not rows
 
 
 def test_too_few_points(inst):
@@ -202,6 +202,17 @@ def test_equivalent_layouts_pixels(inst):
     )
     _same_pose(sospnp.solve_pnp(X.tolist(), x.tolist(), K.tolist(), weights=w.tolist()), ref)
     _same_pose(sospnp.solve_pnp(X[::-1][::-1], x, K.T.T, weights=w), ref)
+
+
+def test_opencv_point_layouts(inst):
+    """OpenCV's (n, 1, d) and (1, n, d) point arrays are the same rows as (n, d)."""
+    X, x, K, U = inst["points3d"], inst["points2d"], inst["K"], inst["bearings"]
+    ref = sospnp.solve_pnp(X, x, K)
+    _same_pose(sospnp.solve_pnp(X[:, None, :], x[:, None, :], K), ref)
+    _same_pose(sospnp.solve_pnp(X[None], x[None], K), ref)
+    _same_pose(sospnp.solve_pnp(X[:, None, :], bearings=U[None]), sospnp.solve_pnp(X, bearings=U))
+    with pytest.raises(ValueError, match=r"points3d: expected shape \(n, 3\)"):
+        sospnp.solve_pnp(X.reshape(-1, 2, 3), x, K)  # two points per row: not a layout of rows
 
 
 def test_equivalent_layouts_bearings(inst):
