@@ -47,6 +47,14 @@ def _project(R, t, X, K):
     return h[:, :2] / h[:, 2:]
 
 
+def _reprojected(ax, X, K, x, R, t, what, lw=1, **style):
+    """Scatter the reprojections of X under (R, t), labelled with their RMS against x."""
+    xp = _project(R, t, X, K)
+    rms = float(np.sqrt(np.mean(np.sum((xp - x) ** 2, axis=1))))
+    label = f"{what} reprojected (RMS {rms:.2f} px)"
+    ax.scatter(xp[:, 0], xp[:, 1], lw=lw, label=label, **style)
+
+
 def _draw_image_panel(fig, plt, X, points2d, K, R, t, R_true, t_true):
     """The image panel: observed pixels and the reprojections of the estimate (and truth)."""
     x = np.asarray(points2d, float)
@@ -56,28 +64,8 @@ def _draw_image_panel(fig, plt, X, points2d, K, R, t, R_true, t_true):
     ax2.add_patch(plt.Rectangle((0, 0), w, h, fill=False, color="0.6", lw=1))
     ax2.scatter(x[:, 0], x[:, 1], s=40, facecolors="none", edgecolors="k", label="observed")
     if R_true is not None:
-        xt = _project(R_true, t_true, X, K)
-        rms_t = float(np.sqrt(np.mean(np.sum((xt - x) ** 2, axis=1))))
-        ax2.scatter(
-            xt[:, 0],
-            xt[:, 1],
-            s=22,
-            marker="x",
-            color="tab:orange",
-            lw=1,
-            label=f"truth reprojected (RMS {rms_t:.2f} px)",
-        )
-    xe = _project(R, t, X, K)
-    rms = float(np.sqrt(np.mean(np.sum((xe - x) ** 2, axis=1))))
-    ax2.scatter(
-        xe[:, 0],
-        xe[:, 1],
-        s=60,
-        marker="+",
-        color="tab:blue",
-        lw=1.2,
-        label=f"estimate reprojected (RMS {rms:.2f} px)",
-    )
+        _reprojected(ax2, X, K, x, R_true, t_true, "truth", s=22, marker="x", color="tab:orange")
+    _reprojected(ax2, X, K, x, R, t, "estimate", s=60, marker="+", color="tab:blue", lw=1.2)
     ax2.set_xlim(-0.05 * w, 1.05 * w)
     ax2.set_ylim(1.05 * h, -0.05 * h)  # image rows grow downwards
     ax2.set_aspect("equal")
