@@ -15,7 +15,6 @@ from __future__ import annotations
 from typing import TYPE_CHECKING, Any, Literal, Optional, Union, overload
 
 from . import _core
-from . import options as _options
 from ._core import PnPResult, Solution
 from ._validation import (
     as_camera_matrix,
@@ -31,7 +30,7 @@ from ._validation import (
 )
 from .batch import STATUS_NAMES, BatchResult, solve_pnp_batch
 from .camera import Camera
-from .options import _AUTO, _N_SLICES, SdpOptions, SolveOptions, native_options
+from .options import SdpOptions, SolveOptions, native_options
 from .rig import (
     Rig,
     estimate_generalized_pose_ransac,
@@ -218,18 +217,9 @@ def solve_pnp(
 
     Raises ValueError or TypeError naming the offending argument on invalid input.
     """
-    if (
-        options is None
-        and method is _AUTO
-        and n_slices is _N_SLICES
-        and num_threads is None
-        and fast_certificate is True
-    ):
-        # the defaults, by identity (native_options' first case, inline; a native object held
-        # here, not in this module, would outlive _core at exit: nanobind reports a leak)
-        opts = _options._DEFAULT_NATIVE
-    else:
-        opts = native_options(options, method, n_slices, num_threads, fast_certificate)
+    # the defaults come back by identity (native_options' first case; a native object held
+    # here, not in the options module, would outlive _core at exit: nanobind reports a leak)
+    opts = native_options(options, method, n_slices, num_threads, fast_certificate)
     if (
         refine is not None
         or loss is not _NO_LOSS
