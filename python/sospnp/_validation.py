@@ -320,33 +320,23 @@ def check_min_inliers(min_inliers: Any) -> int:
     return check_count(min_inliers, "min_inliers", 3, allow_none=True)
 
 
-def check_ransac_arguments(
-    is_bearing: bool,
-    threshold_px: Any,
-    threshold_rad: Any,
-    confidence: Any,
-    max_iterations: Any,
-    min_iterations: Any,
-    seed: Any,
-    refine: Any,
-    loss: Any,
-    loss_scale: Any,
-    min_inliers: Any,
-) -> tuple:
-    """The LO-RANSAC options checked once for the central and the rig entry points alike ->
-    (threshold, confidence, max_iterations, min_iterations, seed, refine_lm, loss_scale,
+def check_ransac_arguments(is_bearing: bool, opts: Any, search: tuple, final: tuple) -> tuple:
+    """The LO-RANSAC options checked once for the central and the rig entry points alike.
+
+    ``search``: (threshold_px, threshold_rad, confidence, max_iterations, min_iterations, seed),
+    the sampling loop; ``final``: (refine, loss, loss_scale, min_inliers), the last step. ->
+    the native ransac calls' arguments after the observations and the camera: (threshold,
+    confidence, max_iterations, seed, opts, refine_lm, loss, loss_scale, min_iterations,
     min_inliers)."""
+    threshold_px, threshold_rad, confidence, max_iterations, min_iterations, seed = search
+    refine, loss, loss_scale, min_inliers = final
     loss_scale = check_refine_loss(refine, loss, loss_scale)
-    return (
-        check_threshold(threshold_px, threshold_rad, is_bearing),
-        check_confidence(confidence),
-        check_max_iterations(max_iterations),
-        check_min_iterations(min_iterations),
-        check_seed(seed),
-        refine == "lm",
-        loss_scale,
-        check_min_inliers(min_inliers),
-    )
+    # checked in this order (the first bad argument is the one reported), then laid out
+    th = check_threshold(threshold_px, threshold_rad, is_bearing)
+    confidence = check_confidence(confidence)
+    iters, min_iters = check_max_iterations(max_iterations), check_min_iterations(min_iterations)
+    seed, min_inl = check_seed(seed), check_min_inliers(min_inliers)
+    return th, confidence, iters, seed, opts, refine == "lm", loss, loss_scale, min_iters, min_inl
 
 
 def check_num_threads(num_threads: Any) -> int:

@@ -529,35 +529,13 @@ def estimate_generalized_pose_ransac(
     (docs/ransac.md)."""
     rig = _as_rig(rig)
     opts = native_options(options, method)
-    th, confidence, iters, min_iters, seed, lm, loss_scale, min_inl = rules.check_ransac_arguments(
+    args = rules.check_ransac_arguments(
         rig.observation_dim == 3,
-        threshold_px,
-        threshold_rad,
-        confidence,
-        max_iterations,
-        min_iterations,
-        seed,
-        refine,
-        loss,
-        loss_scale,
-        min_inliers,
+        opts,
+        (threshold_px, threshold_rad, confidence, max_iterations, min_iterations, seed),
+        (refine, loss, loss_scale, min_inliers),
     )
     X = _points(points3d)
     x, k = rig._obs(points2d, camera_index, X.shape[0])
-    native = _core.generalized_ransac(
-        X,
-        x,
-        k,
-        rig._native,
-        th,
-        confidence,
-        iters,
-        seed,
-        opts,
-        lm,
-        loss,
-        loss_scale,
-        min_iters,
-        min_inl,
-    )
+    native = _core.generalized_ransac(X, x, k, rig._native, *args)
     return GeneralizedRansacResult(native, X, x, k, rig)

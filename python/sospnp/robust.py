@@ -378,35 +378,14 @@ def estimate_pose_ransac(
         native_camera, is_bearing = camera_obj._native, camera_obj.is_bearing
         dim = 3 if is_bearing else 2
     opts = native_options(options, method)
-    th, confidence, iters, min_iters, seed, lm, loss_scale, min_inl = check_ransac_arguments(
+    args = check_ransac_arguments(
         is_bearing,
-        threshold_px,
-        threshold_rad,
-        confidence,
-        max_iterations,
-        min_iterations,
-        seed,
-        refine,
-        loss,
-        loss_scale,
-        min_inliers,
+        opts,
+        (threshold_px, threshold_rad, confidence, max_iterations, min_iterations, seed),
+        (refine, loss, loss_scale, min_inliers),
     )
     # layouts here; the values (finite points3d, points2d) are checked in C++, same messages
     X = check_points3d(points3d)
     x = check_observations(points2d, "points2d", dim, X.shape[0])
-    native = _core.ransac(
-        X,
-        x,
-        native_camera,
-        th,
-        confidence,
-        iters,
-        seed,
-        opts,
-        lm,
-        loss,
-        loss_scale,
-        min_iters,
-        min_inl,
-    )
+    native = _core.ransac(X, x, native_camera, *args)
     return RansacResult(native, X, x, cam)
