@@ -134,15 +134,14 @@ def _parser() -> argparse.ArgumentParser:
 
 
 def _add_solve(sub: Any) -> None:
-    p_solve = sub.add_parser(
-        "solve",
-        help="solve a PnP problem from a file",
-        description="Solve one PnP problem. Pixels need the camera matrix (--K): without it the "
+    about = (
+        "Solve one PnP problem. Pixels need the camera matrix (--K): without it the "
         "2D points must be normalised image coordinates (K = identity), and "
         f"coordinates beyond +-{NORMALISED_LIMIT:g} (pixels) are refused. --dist, "
         "--model and --ransac need --K too. Exit code 1 when no pose is found "
-        "(status degenerate, invalid_input or numerical_error).",
+        "(status degenerate, invalid_input or numerical_error)."
     )
+    p_solve = sub.add_parser("solve", help="solve a PnP problem from a file", description=about)
     p_solve.add_argument(
         "file",
         type=Path,
@@ -211,12 +210,13 @@ def _add_demo(sub: Any) -> None:
 
 
 def _add_batch(sub: Any) -> None:
-    p_batch = sub.add_parser(
-        "batch",
-        help="solve many problems: NPZ or Parquet in and out",
-        description="Solve many problems. The output is written atomically (a temporary file, "
+    about = (
+        "Solve many problems. The output is written atomically (a temporary file, "
         "then renamed: a failed write keeps the previous file), under exactly the "
-        "name given; it may not be the input, and an existing output needs --force.",
+        "name given; it may not be the input, and an existing output needs --force."
+    )
+    p_batch = sub.add_parser(
+        "batch", help="solve many problems: NPZ or Parquet in and out", description=about
     )
     p_batch.add_argument("input", type=Path)
     p_batch.add_argument("output", type=Path)

@@ -60,12 +60,7 @@ def truth_errors(result: Any, truth: Any) -> tuple[float, float, float]:
 
 
 def solve_dict(
-    result: Any,
-    seconds: float,
-    source: str,
-    *,
-    rms_px: float | None = None,
-    truth: Any = None,
+    result: Any, seconds: float, source: str, *, rms_px: float | None = None, truth: Any = None
 ) -> dict:
     """A solve_pnp result (and the errors against ``truth``, if given) as a JSON object."""
     extra: dict[str, Any] = {}
