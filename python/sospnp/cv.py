@@ -481,17 +481,11 @@ def _guess(
 
 
 def solvePnP(
-    objectPoints: ArrayLike,
-    imagePoints: ArrayLike,
-    cameraMatrix: ArrayLike,
-    distCoeffs: Optional[ArrayLike],
-    rvec: Optional[Vec] = None,
-    tvec: Optional[Vec] = None,
-    useExtrinsicGuess: bool = False,
-    flags: int = SOLVEPNP_ITERATIVE,
-    *,
-    return_result: bool = False,
-) -> Any:
+    objectPoints: ArrayLike, imagePoints: ArrayLike, cameraMatrix: ArrayLike,
+    distCoeffs: Optional[ArrayLike], rvec: Optional[Vec] = None, tvec: Optional[Vec] = None,
+    useExtrinsicGuess: bool = False, flags: int = SOLVEPNP_ITERATIVE,
+    *, return_result: bool = False,
+) -> Any:  # fmt: skip
     """``cv2.solvePnP`` -> ``(retval, rvec, tvec)`` (see the module docstring for ``flags``,
     ``retval`` and the output buffers)."""
     refine = _flag(flags)
@@ -537,20 +531,12 @@ def _flip(
 
 
 def solvePnPGeneric(
-    objectPoints: ArrayLike,
-    imagePoints: ArrayLike,
-    cameraMatrix: ArrayLike,
-    distCoeffs: Optional[ArrayLike],
-    rvecs: Any = None,
-    tvecs: Any = None,
-    useExtrinsicGuess: bool = False,
-    flags: int = SOLVEPNP_ITERATIVE,
-    rvec: Optional[Vec] = None,
-    tvec: Optional[Vec] = None,
-    reprojectionError: Optional[Vec] = None,
-    *,
-    return_result: bool = False,
-) -> Any:
+    objectPoints: ArrayLike, imagePoints: ArrayLike, cameraMatrix: ArrayLike,
+    distCoeffs: Optional[ArrayLike], rvecs: Any = None, tvecs: Any = None,
+    useExtrinsicGuess: bool = False, flags: int = SOLVEPNP_ITERATIVE, rvec: Optional[Vec] = None,
+    tvec: Optional[Vec] = None, reprojectionError: Optional[Vec] = None,
+    *, return_result: bool = False,
+) -> Any:  # fmt: skip
     """``cv2.solvePnPGeneric`` -> ``(n, rvecs, tvecs, reprojectionError)``: tuples of (3, 1)
     float64 vectors and an (n, 1) array of OpenCV's RMS reprojection errors (float32 when both
     point arrays are float32, as cv2).
@@ -623,16 +609,10 @@ def _newton_p3p(
 
 
 def solveP3P(
-    objectPoints: ArrayLike,
-    imagePoints: ArrayLike,
-    cameraMatrix: ArrayLike,
-    distCoeffs: Optional[ArrayLike],
-    flags: int,
-    rvecs: Any = None,
-    tvecs: Any = None,
-    *,
-    return_result: bool = False,
-) -> Any:
+    objectPoints: ArrayLike, imagePoints: ArrayLike, cameraMatrix: ArrayLike,
+    distCoeffs: Optional[ArrayLike], flags: int, rvecs: Any = None, tvecs: Any = None,
+    *, return_result: bool = False,
+) -> Any:  # fmt: skip
     """``cv2.solveP3P`` -> ``(n, rvecs, tvecs)``: every pose of exactly 3 correspondences
     (sospnp's P3P, polished on the bearings), in front of the camera (retval's rule of
     solvePnP), distinct, sorted by reprojection error. ``flags``: SOLVEPNP_P3P or
@@ -681,53 +661,29 @@ def _criteria(criteria: Any, default: int) -> int:
     return default
 
 
-def _refine(
-    objectPoints: Any,
-    imagePoints: Any,
-    cameraMatrix: Any,
-    distCoeffs: Any,
-    rvec: Any,
-    tvec: Any,
-    iters: int,
-) -> Tuple[Any, Any]:
+def solvePnPRefineLM(
+    objectPoints: ArrayLike, imagePoints: ArrayLike, cameraMatrix: ArrayLike,
+    distCoeffs: Optional[ArrayLike], rvec: Vec, tvec: Vec, criteria: Any = None,
+) -> Tuple[Any, Any]:  # fmt: skip
+    """``cv2.solvePnPRefineLM`` -> ``(rvec, tvec)``: Levenberg-Marquardt on the reprojection
+    error from the given pose (``rvec``/``tvec`` (3, 1) float arrays are updated in place, as
+    cv2). ``criteria``: (type, maxCount, epsilon); maxCount caps the iterations
+    (default 100; LM stops when converged), epsilon is OpenCV's own stopping rule and not used."""
     X, x, cam = _inputs(objectPoints, imagePoints, cameraMatrix, distCoeffs)
     if rvec is None or tvec is None:
         raise ValueError("rvec: the refiners need the initial rvec and tvec")
     R0, t0 = _rotation(rvec), _vec3(tvec, "tvec")
     _bearings(X, x, cam)  # the same input checks as solvePnP
-    g = _lm(X, x, cam, R0, t0, iters)
+    g = _lm(X, x, cam, R0, t0, _criteria(criteria, 100))
     _local.result = g
     return _out(rodrigues(g.R), rvec), _out(g.t, tvec)
 
 
-def solvePnPRefineLM(
-    objectPoints: ArrayLike,
-    imagePoints: ArrayLike,
-    cameraMatrix: ArrayLike,
-    distCoeffs: Optional[ArrayLike],
-    rvec: Vec,
-    tvec: Vec,
-    criteria: Any = None,
-) -> Tuple[Any, Any]:
-    """``cv2.solvePnPRefineLM`` -> ``(rvec, tvec)``: Levenberg-Marquardt on the reprojection
-    error from the given pose (``rvec``/``tvec`` (3, 1) float arrays are updated in place, as
-    cv2). ``criteria``: (type, maxCount, epsilon); maxCount caps the iterations
-    (default 100; LM stops when converged), epsilon is OpenCV's own stopping rule and not used."""
-    return _refine(
-        objectPoints, imagePoints, cameraMatrix, distCoeffs, rvec, tvec, _criteria(criteria, 100)
-    )
-
-
 def solvePnPRefineVVS(
-    objectPoints: ArrayLike,
-    imagePoints: ArrayLike,
-    cameraMatrix: ArrayLike,
-    distCoeffs: Optional[ArrayLike],
-    rvec: Vec,
-    tvec: Vec,
-    criteria: Any = None,
+    objectPoints: ArrayLike, imagePoints: ArrayLike, cameraMatrix: ArrayLike,
+    distCoeffs: Optional[ArrayLike], rvec: Vec, tvec: Vec, criteria: Any = None,
     VVSlambda: float = 1.0,
-) -> Tuple[Any, Any]:
+) -> Tuple[Any, Any]:  # fmt: skip
     """``cv2.solvePnPRefineVVS`` -> ``(rvec, tvec)``. Virtual visual servoing is a damped
     Gauss-Newton descent on the same reprojection error; sospnp runs its Levenberg-Marquardt
     (:func:`solvePnPRefineLM`), which reaches the same local minimum from the same start.
@@ -735,43 +691,29 @@ def solvePnPRefineVVS(
     lam = float(VVSlambda)
     if not (np.isfinite(lam) and lam > 0):
         raise ValueError(f"VVSlambda: expected a positive gain, got {VVSlambda!r}")
-    return _refine(
-        objectPoints, imagePoints, cameraMatrix, distCoeffs, rvec, tvec, _criteria(criteria, 100)
+    return solvePnPRefineLM(
+        objectPoints, imagePoints, cameraMatrix, distCoeffs, rvec, tvec, criteria
     )
 
 
 def _usac(
-    objectPoints: Any,
-    imagePoints: Any,
-    cameraMatrix: Any,
-    distCoeffs: Any,
-    rvec: Any,
-    tvec: Any,
-    inliers: Any,
-    params: Any,
-) -> Any:
+    objectPoints: Any, imagePoints: Any, cameraMatrix: Any, distCoeffs: Any, rvec: Any, tvec: Any,
+    inliers: Any, params: Any,
+) -> Any:  # fmt: skip
     """cv2's USAC overload: ``solvePnPRansac(obj, img, K, dist, rvec, tvec, inliers, params)``
     -> ``(retval, cameraMatrix, rvec, tvec, inliers)``."""
-    if not isinstance(params, UsacParams):
-        try:
-            p = (
-                float(params.threshold),
-                float(params.confidence),
-                int(params.maxIterations),
-                int(params.randomGeneratorState),
-            )
-        except AttributeError:
-            raise TypeError(
-                "params: expected a sospnp.cv.UsacParams (or cv2.UsacParams), got "
-                f"{type(params).__name__}"
-            ) from None
-    else:
+    try:  # a UsacParams, or any object with cv2.UsacParams' fields
         p = (
             float(params.threshold),
             float(params.confidence),
             int(params.maxIterations),
             int(params.randomGeneratorState),
         )
+    except AttributeError:
+        raise TypeError(
+            "params: expected a sospnp.cv.UsacParams (or cv2.UsacParams), got "
+            f"{type(params).__name__}"
+        ) from None
     ok, rv, tv, idx = solvePnPRansac(
         objectPoints,
         imagePoints,
@@ -792,24 +734,13 @@ def _usac(
 
 
 def solvePnPRansac(
-    objectPoints: ArrayLike,
-    imagePoints: ArrayLike,
-    cameraMatrix: ArrayLike,
-    distCoeffs: Optional[ArrayLike],
-    rvec: Optional[Vec] = None,
-    tvec: Optional[Vec] = None,
-    useExtrinsicGuess: bool = False,
-    iterationsCount: int = 100,
-    reprojectionError: float = 8.0,
-    confidence: float = 0.99,
-    inliers: Any = None,
-    flags: int = SOLVEPNP_ITERATIVE,
-    *,
-    return_result: bool = False,
-    seed: int = 0,
-    min_inliers: Optional[int] = None,
+    objectPoints: ArrayLike, imagePoints: ArrayLike, cameraMatrix: ArrayLike,
+    distCoeffs: Optional[ArrayLike], rvec: Optional[Vec] = None, tvec: Optional[Vec] = None,
+    useExtrinsicGuess: bool = False, iterationsCount: int = 100, reprojectionError: float = 8.0,
+    confidence: float = 0.99, inliers: Any = None, flags: int = SOLVEPNP_ITERATIVE,
+    *, return_result: bool = False, seed: int = 0, min_inliers: Optional[int] = None,
     params: Optional[UsacParams] = None,
-) -> Any:
+) -> Any:  # fmt: skip
     """``cv2.solvePnPRansac`` -> ``(retval, rvec, tvec, inliers)``, inliers an (k, 1) int32 array
     of indices (None when no pose is found, as OpenCV).
 
