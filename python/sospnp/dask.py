@@ -48,15 +48,11 @@ def _problem_keys(df: pd.DataFrame, problem_col: str) -> np.ndarray:
 
 def solve_partition(
     df: pd.DataFrame,
-    *,
-    K: ArrayLike | None = None,
-    problem_col: str = "problem",
-    point_cols: Sequence[str] = ("X", "Y", "Z"),
-    image_cols: Sequence[str] = ("u", "v"),
-    bearing_cols: Sequence[str] | None = None,
-    method: str = "auto",
+    *, K: ArrayLike | None = None, problem_col: str = "problem",
+    point_cols: Sequence[str] = ("X", "Y", "Z"), image_cols: Sequence[str] = ("u", "v"),
+    bearing_cols: Sequence[str] | None = None, method: str = "auto",
     num_threads: int | None = None,
-) -> pd.DataFrame:
+) -> pd.DataFrame:  # fmt: skip
     """Solve every problem of one pandas partition (rows of a problem need not be contiguous):
     one row per problem, indexed by the problem id (index name ``problem_col``), in id order."""
     if len(df) == 0:
@@ -117,16 +113,11 @@ def _empty_result(problem_col: str = "problem", id_dtype="int64") -> pd.DataFram
 
 def solve_dataframe(
     ddf: Any,
-    *,
-    K: ArrayLike | None = None,
-    problem_col: str = "problem",
-    point_cols: Sequence[str] = ("X", "Y", "Z"),
-    image_cols: Sequence[str] = ("u", "v"),
-    bearing_cols: Sequence[str] | None = None,
-    method: str = "auto",
-    num_threads: int | None = None,
-    shuffle: bool = True,
-) -> Any:
+    *, K: ArrayLike | None = None, problem_col: str = "problem",
+    point_cols: Sequence[str] = ("X", "Y", "Z"), image_cols: Sequence[str] = ("u", "v"),
+    bearing_cols: Sequence[str] | None = None, method: str = "auto",
+    num_threads: int | None = None, shuffle: bool = True,
+) -> Any:  # fmt: skip
     """One row per problem from a Dask DataFrame of correspondences, indexed by the problem id.
 
     The result's index is the problem id (named ``problem_col``; ``poses.loc[17]`` is problem

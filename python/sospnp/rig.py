@@ -327,17 +327,10 @@ class Rig:
         return estimate_generalized_pose_ransac(points3d, points2d, camera_index, self, **kwargs)
 
     def refine(
-        self,
-        points3d: ArrayLike,
-        points2d: ArrayLike,
-        camera_index: ArrayLike,
-        R: ArrayLike,
-        t: ArrayLike,
-        *,
-        loss: str = "none",
-        loss_scale: float = 1.0,
-        max_iterations: int = 100,
-    ) -> RefineResultNative:
+        self, points3d: ArrayLike, points2d: ArrayLike, camera_index: ArrayLike,
+        R: ArrayLike, t: ArrayLike,
+        *, loss: str = "none", loss_scale: float = 1.0, max_iterations: int = 100,
+    ) -> RefineResultNative:  # fmt: skip
         """:func:`refine_generalized_pose` on this rig."""
         return refine_generalized_pose(
             points3d,
@@ -352,25 +345,16 @@ class Rig:
         )
 
     def covariance(
-        self,
-        points3d: ArrayLike,
-        points2d: ArrayLike,
-        camera_index: ArrayLike,
-        R: ArrayLike,
-        t: ArrayLike,
-        sigma_px: float,
-    ) -> np.ndarray:
+        self, points3d: ArrayLike, points2d: ArrayLike, camera_index: ArrayLike,
+        R: ArrayLike, t: ArrayLike, sigma_px: float,
+    ) -> np.ndarray:  # fmt: skip
         """:func:`generalized_pose_covariance` on this rig."""
         return generalized_pose_covariance(points3d, points2d, camera_index, self, R, t, sigma_px)
 
     def reprojection_rms(
-        self,
-        points3d: ArrayLike,
-        points2d: ArrayLike,
-        camera_index: ArrayLike,
-        R: ArrayLike,
-        t: ArrayLike,
-    ) -> float:
+        self, points3d: ArrayLike, points2d: ArrayLike, camera_index: ArrayLike,
+        R: ArrayLike, t: ArrayLike,
+    ) -> float:  # fmt: skip
         X = _points(points3d)
         x, k = self._obs(points2d, camera_index, X.shape[0])
         return float(_core.generalized_reprojection_rms(X, x, k, self._native, *_rt(R, t)))
@@ -398,18 +382,11 @@ def _as_rig(rig: Any) -> Rig:
 
 
 def refine_generalized_pose(
-    points3d: ArrayLike,
-    points2d: ArrayLike,
-    camera_index: ArrayLike,
-    rig: Rig | dict,
-    R: ArrayLike,
-    t: ArrayLike,
-    *,
-    loss: str = "none",
-    loss_scale: float = 1.0,
-    max_iterations: int = 100,
+    points3d: ArrayLike, points2d: ArrayLike, camera_index: ArrayLike,
+    rig: Rig | dict, R: ArrayLike, t: ArrayLike,
+    *, loss: str = "none", loss_scale: float = 1.0, max_iterations: int = 100,
     weights: ArrayLike | None = None,
-) -> RefineResultNative:
+) -> RefineResultNative:  # fmt: skip
     """Levenberg-Marquardt on the rig's reprojection error (pixels in each observation's
     camera; tangent-plane angle for bearing cameras) from the rig pose (R, t); ``loss``:
     none/huber/cauchy with ``loss_scale``, ``weights`` and the skipping of observations outside
@@ -429,16 +406,10 @@ def refine_generalized_pose(
 
 
 def generalized_pose_covariance(
-    points3d: ArrayLike,
-    points2d: ArrayLike,
-    camera_index: ArrayLike,
-    rig: Rig | dict,
-    R: ArrayLike,
-    t: ArrayLike,
-    sigma_px: float,
-    *,
-    weights: ArrayLike | None = None,
-) -> np.ndarray:
+    points3d: ArrayLike, points2d: ArrayLike, camera_index: ArrayLike,
+    rig: Rig | dict, R: ArrayLike, t: ArrayLike, sigma_px: float,
+    *, weights: ArrayLike | None = None,
+) -> np.ndarray:  # fmt: skip
     """6x6 covariance of (w, dt) at the rig pose (perturbation as in
     :func:`refine_generalized_pose`), ``sigma_px^2 (J^T W J)^-1`` over the observations in
     their camera's valid domain, for noise ``sigma_px / sqrt(w_i)``."""
