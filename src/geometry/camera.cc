@@ -523,34 +523,39 @@ using ChunkFn = void (*)(const Dist&, const Frame&, const double*, int, double*,
 #endif
 #endif
 
-template <class K>
-void chunk_default(const Dist& D, const Frame& F, const double* px, int m, double* out, double* okf) {
-  K::run(D, F, px, m, out, okf);
+// The copies of a kernel Impl (a struct with a static run(A...)): portable, AVX2, AVX-512, and
+// the one this CPU runs (simd/dispatch.h), for every kernel of this file.
+template <class Impl, class... A>
+void copy_portable(A... a) {
+  Impl::run(a...);
 }
 #ifdef SOSPNP_CAMERA_SIMD
-template <class K>
-SOSPNP_AVX2 void chunk_avx2(const Dist& D, const Frame& F, const double* px, int m, double* out,
-                            double* okf) {
-  K::run(D, F, px, m, out, okf);
+template <class Impl, class... A>
+SOSPNP_AVX2 void copy_avx2(A... a) {
+  Impl::run(a...);
 }
-template <class K>
-SOSPNP_AVX512 void chunk_avx512(const Dist& D, const Frame& F, const double* px, int m, double* out,
-                                double* okf) {
-  K::run(D, F, px, m, out, okf);
+template <class Impl, class... A>
+SOSPNP_AVX512 void copy_avx512(A... a) {
+  Impl::run(a...);
 }
 #endif
 
 // The widest copy in use: 0 the portable one, 1 AVX2, 2 AVX-512 (simd/dispatch.h).
 int simd_level() { return detail::simd_level(); }
 
-template <class K>
-ChunkFn pick() {
+template <class Impl, class... A>
+auto pick_copy() -> void (*)(A...) {
 #ifdef SOSPNP_CAMERA_SIMD
   const int level = simd_level();
-  if (level == 2) return &chunk_avx512<K>;
-  if (level == 1) return &chunk_avx2<K>;
+  if (level == 2) return &copy_avx512<Impl, A...>;
+  if (level == 1) return &copy_avx2<Impl, A...>;
 #endif
-  return &chunk_default<K>;
+  return &copy_portable<Impl, A...>;
+}
+
+template <class K>
+ChunkFn pick() {
+  return pick_copy<K, const Dist&, const Frame&, const double*, int, double*, double*>();
 }
 
 // The pinhole path: normalize(Kinv [u, v, 1]) for n points with the operations of Eigen's
@@ -583,25 +588,14 @@ SOSPNP_INLINE void pinhole_impl(const double* __restrict k, const double* __rest
     }
   }
 }
-void pinhole_default(const double* k, const double* px, Eigen::Index n, double* out) {
-  pinhole_impl(k, px, n, out);
-}
-#ifdef SOSPNP_CAMERA_SIMD
-SOSPNP_AVX2 void pinhole_avx2(const double* k, const double* px, Eigen::Index n, double* out) {
-  pinhole_impl(k, px, n, out);
-}
-SOSPNP_AVX512 void pinhole_avx512(const double* k, const double* px, Eigen::Index n, double* out) {
-  pinhole_impl(k, px, n, out);
-}
-#endif
+struct Pinhole {
+  static SOSPNP_INLINE void run(const double* k, const double* px, Eigen::Index n, double* out) {
+    pinhole_impl(k, px, n, out);
+  }
+};
 
 void pinhole(const double* k, const double* px, Eigen::Index n, double* out) {
-#ifdef SOSPNP_CAMERA_SIMD
-  const int level = simd_level();
-  if (level == 2) return pinhole_avx512(k, px, n, out);
-  if (level == 1) return pinhole_avx2(k, px, n, out);
-#endif
-  pinhole_default(k, px, n, out);
+  pick_copy<Pinhole, const double*, const double*, Eigen::Index, double*>()(k, px, n, out);
 }
 
 // The number of radial coefficients to evaluate: 1 (k1), 2 (k1, k2) or 4.
@@ -711,30 +705,17 @@ SOSPNP_INLINE void radtan_impl(const RadTan& C, const double* __restrict Xc, int
 using RadTanFn = void (*)(const RadTan&, const double*, int, double*, double*, unsigned char*);
 
 template <bool Rational>
-void radtan_default(const RadTan& C, const double* Xc, int m, double* px, double* J, unsigned char* ok) {
-  radtan_impl<Rational>(C, Xc, m, px, J, ok);
-}
-#ifdef SOSPNP_CAMERA_SIMD
-template <bool Rational>
-SOSPNP_AVX2 void radtan_avx2(const RadTan& C, const double* Xc, int m, double* px, double* J,
-                             unsigned char* ok) {
-  radtan_impl<Rational>(C, Xc, m, px, J, ok);
-}
-template <bool Rational>
-SOSPNP_AVX512 void radtan_avx512(const RadTan& C, const double* Xc, int m, double* px, double* J,
-                                 unsigned char* ok) {
-  radtan_impl<Rational>(C, Xc, m, px, J, ok);
-}
-#endif
+struct RadTanKernel {
+  static SOSPNP_INLINE void run(const RadTan& C, const double* Xc, int m, double* px, double* J,
+                                unsigned char* ok) {
+    radtan_impl<Rational>(C, Xc, m, px, J, ok);
+  }
+};
 
 template <bool Rational>
 RadTanFn radtan_pick() {
-#ifdef SOSPNP_CAMERA_SIMD
-  const int level = simd_level();
-  if (level == 2) return &radtan_avx512<Rational>;
-  if (level == 1) return &radtan_avx2<Rational>;
-#endif
-  return &radtan_default<Rational>;
+  return pick_copy<RadTanKernel<Rational>, const RadTan&, const double*, int, double*, double*,
+                   unsigned char*>();
 }
 
 // n points in chunks of kChunk.
