@@ -8,14 +8,16 @@
 //   of the lines' points (z) for the in-front bound (docs/lines.md).
 //
 // Assumes: unit-free inputs of any scale (normalised in the cost), bearings and normals of any
-// non-zero length. No minimal solver for mixed samples yet (P2P1L, P1P2L, P3L): the candidates
-// are Algorithm 1's and the slices', and on a minimal sample (three blocks) the 600-cell's.
+// non-zero length. On a minimal sample (three blocks) the candidates include every pose of the
+// minimal solver (P3L, P2P1L, P1P2L: geometry/minimal_pnpl.h).
 #include <cmath>
 #include <string>
 #include <vector>
 
 #include "geometry/line_cost.h"
+#include "geometry/minimal_pnpl.h"
 #include "sos/cell600.h"
+#include "sospnp/p3p.h"
 #include "sospnp/pnpl.h"
 #include "sospnp/solve_pnp.h"
 #include "stages.h"
@@ -124,14 +126,35 @@ struct PointLineProblem final : detail::Problem {
              detail::line_eq1_cost(cs.cost, s.R, s.t, lines3d, normals, line_weights, &front_lines);
     s.n_positive_depth = front_points + front_lines;
   }
-  // No minimal solver for mixed samples yet (P2P1L, P1P2L, P3L): on a minimal sample, whose
-  // several exact poses all tie at E = 0, Newton from the 600-cell's 60 starts usually finds them.
-  void minimal_minima(detail::Minima& minima) const override {
-    if (count_positive(weights, points3d.cols()) + count_positive(line_weights, normals.cols()) != 3) return;
-    for (const Eigen::Vector4d& q0 : detail::cell600_starts()) minima.add_polished(cs.cost.quartic, q0);
-  }
+  // On a minimal sample, whose several exact poses all tie at E = 0: every pose of the minimal
+  // solver, polished on the quartic (Newton from the 600-cell's 60 starts if it finds none).
+  void minimal_minima(detail::Minima& minima) const override;
   detail::InFrontStage in_front(const detail::Ranking& ranking, const SolveOptions& options) const override;
 };
+
+void PointLineProblem::minimal_minima(detail::Minima& minima) const {
+  std::vector<Eigen::Index> pts, lns;  // the items of positive weight
+  for (Eigen::Index i = 0; i < points3d.cols(); ++i)
+    if (weights.size() == 0 || weights[i] > 0) pts.push_back(i);
+  for (Eigen::Index j = 0; j < normals.cols(); ++j)
+    if (line_weights.size() == 0 || line_weights[j] > 0) lns.push_back(j);
+  if (pts.size() + lns.size() != 3) return;
+  Eigen::Matrix<double, 3, 6> X, L;
+  Eigen::Matrix3d U, N;
+  for (size_t k = 0; k < pts.size(); ++k) X.col(k) = points3d.col(pts[k]), U.col(k) = bearings.col(pts[k]);
+  for (size_t k = 0; k < lns.size(); ++k) {
+    L.middleCols<2>(2 * k) = lines3d.middleCols<2>(2 * lns[k]);
+    N.col(k) = normals.col(lns[k]);
+  }
+  std::vector<Pose> poses;
+  if (pts.size() == 0) poses = detail::p3l(L, N);
+  if (pts.size() == 1) poses = detail::p1p2l(X.col(0), U.col(0), L.leftCols<4>(), N.leftCols<2>());
+  if (pts.size() == 2) poses = detail::p2p1l(X.leftCols<2>(), U.leftCols<2>(), L.leftCols<2>(), N.col(0));
+  if (pts.size() == 3) poses = p3p(X.leftCols<3>(), U);  // lines of weight 0
+  for (const Pose& p : poses) minima.add_polished(cs.cost.quartic, detail::rotation_to_quaternion(p.R));
+  if (poses.empty())
+    for (const Eigen::Vector4d& q0 : detail::cell600_starts()) minima.add_polished(cs.cost.quartic, q0);
+}
 
 detail::InFrontStage PointLineProblem::in_front(const detail::Ranking& ranking,
                                                 const SolveOptions& options) const {

@@ -9,11 +9,15 @@
 #include <nanobind/nanobind.h>
 #include <nanobind/ndarray.h>
 #include <nanobind/stl/optional.h>
+#include <nanobind/stl/pair.h>
+#include <nanobind/stl/vector.h>
 
 #include <optional>
 #include <string>
 
+#include "geometry/minimal_pnpl.h"
 #include "interruptible.h"
+#include "numpy_out.h"
 #include "sospnp/camera.h"
 
 namespace nb = nanobind;
@@ -65,6 +69,25 @@ sospnp::PnPResult solve_pnpl(const Arr& points3d, const Arr& observations, const
   return sospnp_py::solve_released(options, run);  // Ctrl-C stops method="slices"
 }
 
+// The minimal solvers of geometry/minimal_pnpl.h, for the tests: k points (k, 3) with bearings
+// (k, 3) and 3 - k lines (3 - k, 2, 3) with normals (3 - k, 3), k in 0..2 -> every (R, t).
+std::vector<std::pair<sospnp_py::NumpyArray, sospnp_py::NumpyArray>> minimal_pnpl(const Arr& points3d,
+                                                                                  const Arr& bearings,
+                                                                                  const Arr& lines3d,
+                                                                                  const Arr& normals) {
+  const auto X = columns3(points3d), U = columns3(bearings), L = columns3(lines3d), N = columns3(normals);
+  if (U.cols() != X.cols() || L.cols() != 2 * N.cols() || X.cols() + N.cols() != 3 || X.cols() == 3)
+    throw sospnp::InvalidInput(
+        "minimal_pnpl: k points with k bearings and 3 - k lines with their normals, k < 3");
+  std::vector<sospnp::Pose> poses;
+  if (X.cols() == 0) poses = sospnp::detail::p3l(L, N);
+  if (X.cols() == 1) poses = sospnp::detail::p1p2l(X.col(0), U.col(0), L, N);
+  if (X.cols() == 2) poses = sospnp::detail::p2p1l(X, U, L, N.col(0));
+  std::vector<std::pair<sospnp_py::NumpyArray, sospnp_py::NumpyArray>> out;
+  for (const sospnp::Pose& p : poses) out.emplace_back(sospnp_py::to_array(p.R), sospnp_py::to_array(p.t));
+  return out;
+}
+
 }  // namespace
 
 void bind_pnpl(nb::module_& m) {
@@ -74,4 +97,8 @@ void bind_pnpl(nb::module_& m) {
         "camera or (n, 3) bearings (camera None); lines3d (m, 2, 3) with line_observations (m, 2, d) "
         "end pixels of the image segments, or (m, 3) plane normals (camera None). Arrays: "
         "C-contiguous float64 (sospnp._validation converts them).");
+  m.def("_minimal_pnpl", &minimal_pnpl, "points3d"_a, "bearings"_a, "lines3d"_a, "normals"_a,
+        "The minimal solvers P3L, P1P2L, P2P1L (for the tests): k points (k, 3) with bearings (k, 3), "
+        "3 - k lines (3 - k, 2, 3) with plane normals (3 - k, 3) -> every pose (R, t) of the six plane "
+        "equations, points behind the camera included. Arrays: C-contiguous float64.");
 }

@@ -1,0 +1,236 @@
+// The core of the minimal solvers of points and lines (geometry/minimal_pnpl.h): all real poses
+// with n_k^T (R P_k + t) = 0, k = 1..6 (docs/lines.md, "Minimal solvers").
+//
+// The six equations are linear in (vec R, t): A vec(R) + B t = 0, A (6 x 9) with rows
+// (P_k kron n_k)^T, B (6 x 3) with rows n_k^T. The 3-dim left null space W of B (W B = 0)
+// eliminates t: W A vec(R) = 0, three linear equations on R; then t = -B^+ A vec(R). With the
+// quaternion, R(q) = |q|^2 rot(q) is quadratic in q, so the three equations are three quadrics
+// f_i(q) = q^T F_i q in P^3: at most 8 solutions (Bezout). Those of P3P-like mixes that are not
+// poses lie on the cone q^T q = 0, so they are never real.
+//
+// The quadrics are dehomogenised, q = (1, x, y, z), after a fixed rotation R0 of the world frame
+// (a pose with R R0^T a half-turn would put w = 0 at infinity), and solved by the action matrix
+// of a Macaulay matrix: the 30 products f_i * m (m a monomial of degree <= 2) over the 35
+// monomials of degree <= 4. For a complete intersection of three quadrics its null space has
+// dimension 8 (the Hilbert function at degree 4), spanned by the Vandermonde vectors v(s) of the
+// 8 solutions s: N = V C. Rows of degree <= 3 (N3 = V3 C) and those of a * m for a random linear
+// a (Na = V3 D_a C) give the 8 x 8 action matrix M = N3^+ Na = C^-1 D_a C, whose eigenvectors c
+// give v3(s) = N3 c. Real solutions are polished by Newton on the f_i and t is recovered.
+//
+// Assumes: generic data (distinct solutions); near-degenerate input loses solutions, never
+// returns wrong ones (each pose is checked on the six equations).
+#include <Eigen/Dense>
+#include <Eigen/Eigenvalues>
+#include <array>
+#include <cmath>
+
+#include "geometry/minimal_pnpl.h"
+
+namespace sospnp::detail {
+
+namespace {
+
+constexpr int kMonomials = 35;  // degree <= 4 in (x, y, z)
+constexpr int kLow = 20;        // degree <= 3
+constexpr int kRows = 30;       // 3 quadrics x 10 monomials of degree <= 2
+
+// The monomials x^a y^b z^c of degree <= 4, by degree, and the index of each exponent triple.
+struct Monomials {
+  std::array<std::array<int, 3>, kMonomials> exp{};
+  int index[5][5][5];
+  Monomials() {
+    int k = 0;
+    for (int d = 0; d <= 4; ++d)
+      for (int a = d; a >= 0; --a)
+        for (int b = d - a; b >= 0; --b) {
+          const int c = d - a - b;
+          exp[k] = {a, b, c};
+          index[a][b][c] = k++;
+        }
+  }
+  int at(int a, int b, int c) const { return index[a][b][c]; }
+};
+
+const Monomials& monomials() {
+  static const Monomials m;
+  return m;
+}
+
+// The symmetric 4x4 forms M_e with R(q)_e = q^T M_e q (e = r + 3 c, column-major), q = (w, x, y, z).
+std::array<Eigen::Matrix4d, 9> rotation_forms() {
+  std::array<Eigen::Matrix4d, 9> M;
+  for (auto& m : M) m.setZero();
+  auto set = [&](int r, int c, int i, int j, double v) {  // adds v q_i q_j
+    Eigen::Matrix4d& m = M[r + 3 * c];
+    m(i, j) += 0.5 * v;
+    m(j, i) += 0.5 * v;
+  };
+  set(0, 0, 0, 0, 1), set(0, 0, 1, 1, 1), set(0, 0, 2, 2, -1), set(0, 0, 3, 3, -1);
+  set(1, 1, 0, 0, 1), set(1, 1, 1, 1, -1), set(1, 1, 2, 2, 1), set(1, 1, 3, 3, -1);
+  set(2, 2, 0, 0, 1), set(2, 2, 1, 1, -1), set(2, 2, 2, 2, -1), set(2, 2, 3, 3, 1);
+  set(0, 1, 1, 2, 2), set(0, 1, 0, 3, -2);  // R01 = 2 (xy - wz)
+  set(1, 0, 1, 2, 2), set(1, 0, 0, 3, 2);   // R10 = 2 (xy + wz)
+  set(0, 2, 1, 3, 2), set(0, 2, 0, 2, 2);   // R02 = 2 (xz + wy)
+  set(2, 0, 1, 3, 2), set(2, 0, 0, 2, -2);  // R20 = 2 (xz - wy)
+  set(1, 2, 2, 3, 2), set(1, 2, 0, 1, -2);  // R12 = 2 (yz - wx)
+  set(2, 1, 2, 3, 2), set(2, 1, 0, 1, 2);   // R21 = 2 (yz + wx)
+  return M;
+}
+
+Eigen::Matrix3d rot(const Eigen::Vector4d& q) {
+  const Eigen::Vector4d u = q.normalized();
+  return Eigen::Quaterniond(u[0], u[1], u[2], u[3]).toRotationMatrix();
+}
+
+// The fixed frame rotations R0 (arbitrary, non-special): the second is tried when the first
+// gives an odd number of real solutions (complex ones come in conjugate pairs, so one was lost).
+const Eigen::Matrix3d& frame_rotation(int k) {
+  static const Eigen::Matrix3d R0[2] = {rot(Eigen::Vector4d(0.71, 0.33, -0.52, 0.27)),
+                                        rot(Eigen::Vector4d(-0.24, 0.61, 0.45, -0.6))};
+  return R0[k];
+}
+
+// The Macaulay matrix of the dehomogenised quadrics (q = (1, x, y, z)).
+Eigen::Matrix<double, kRows, kMonomials> macaulay(const std::array<Eigen::Matrix4d, 3>& F) {
+  const Monomials& mo = monomials();
+  Eigen::Matrix<double, kRows, kMonomials> M = Eigen::Matrix<double, kRows, kMonomials>::Zero();
+  for (int i = 0; i < 3; ++i)
+    for (int r = 0; r < 10; ++r) {  // the monomials of degree <= 2 are the first 10
+      const auto& m = mo.exp[r];
+      for (int u = 0; u < 4; ++u)
+        for (int v = u; v < 4; ++v) {  // the term q_u q_v (q_0 = 1)
+          std::array<int, 3> e = m;
+          if (u > 0) ++e[u - 1];
+          if (v > 0) ++e[v - 1];
+          M(3 * r + i, mo.at(e[0], e[1], e[2])) += (u == v ? 1 : 2) * F[i](u, v);
+        }
+    }
+  return M;
+}
+
+// Newton on f_i(1, x, y, z) = 0; the residual max_i |f_i| / |q|^2 at the end.
+double polish(const std::array<Eigen::Matrix4d, 3>& F, Eigen::Vector4d& q) {
+  double res = 0;
+  for (int it = 0; it < 8; ++it) {
+    Eigen::Vector3d f;
+    Eigen::Matrix3d J;
+    for (int i = 0; i < 3; ++i) {
+      const Eigen::Vector4d g = F[i] * q;
+      f[i] = q.dot(g);
+      J.row(i) = 2 * g.tail<3>().transpose();
+    }
+    res = f.cwiseAbs().maxCoeff() / q.squaredNorm();
+    if (res < 1e-15) break;
+    const Eigen::Vector3d d = J.partialPivLu().solve(f);
+    if (!d.allFinite()) break;
+    q.tail<3>() -= d;
+  }
+  return res;
+}
+
+// The real solutions q = (1, x, y, z) of the three quadrics.
+std::vector<Eigen::Vector4d> solve_quadrics(const std::array<Eigen::Matrix4d, 3>& F) {
+  const Monomials& mo = monomials();
+  const Eigen::Matrix<double, kRows, kMonomials> M = macaulay(F);
+  const Eigen::ColPivHouseholderQR<Eigen::Matrix<double, kMonomials, kRows>> qr(M.transpose());
+  const Eigen::Matrix<double, kMonomials, kMonomials> Q = qr.householderQ();
+  const Eigen::Matrix<double, kMonomials, 8> N = Q.rightCols<8>();
+  const double a[4] = {0.31, 0.83, -0.57, 0.69};  // the shift a = a0 + a1 x + a2 y + a3 z
+  Eigen::Matrix<double, kLow, 8> N3, Na;
+  for (int k = 0; k < kLow; ++k) {
+    const auto& e = mo.exp[k];
+    N3.row(k) = N.row(k);
+    Na.row(k) = a[0] * N.row(k) + a[1] * N.row(mo.at(e[0] + 1, e[1], e[2])) +
+                a[2] * N.row(mo.at(e[0], e[1] + 1, e[2])) + a[3] * N.row(mo.at(e[0], e[1], e[2] + 1));
+  }
+  const Eigen::Matrix<double, 8, 8> A = N3.colPivHouseholderQr().solve(Na);
+  std::vector<Eigen::Vector4d> out;
+  if (!A.allFinite()) return out;
+  const Eigen::EigenSolver<Eigen::Matrix<double, 8, 8>> es(A);
+  if (es.info() != Eigen::Success) return out;
+  for (int s = 0; s < 8; ++s) {
+    const Eigen::Matrix<std::complex<double>, kLow, 1> v =
+        N3.cast<std::complex<double>>() * es.eigenvectors().col(s);
+    if (std::abs(v[0]) < 1e-300) continue;
+    const std::complex<double> x = v[1] / v[0], y = v[2] / v[0], z = v[3] / v[0];
+    const double size = 1 + std::abs(x) + std::abs(y) + std::abs(z);
+    if (std::abs(x.imag()) + std::abs(y.imag()) + std::abs(z.imag()) > 1e-4 * size) continue;
+    Eigen::Vector4d q(1, x.real(), y.real(), z.real());
+    if (!(polish(F, q) < 1e-10) || !q.allFinite()) continue;
+    out.push_back(q);
+  }
+  return out;
+}
+
+}  // namespace
+
+Eigen::Matrix<double, 3, 2> point_plane_normals(const Eigen::Vector3d& u0) {
+  const Eigen::Vector3d u = u0.normalized();
+  Eigen::Vector3d a = std::abs(u[0]) < 0.6 ? Eigen::Vector3d::UnitX() : Eigen::Vector3d::UnitY();
+  a = (a - u.dot(a) * u).normalized();
+  Eigen::Matrix<double, 3, 2> B;
+  B << a, u.cross(a);
+  return B;
+}
+
+namespace {
+
+// One attempt in the frame R0 (see above): the poses, of which `lost` says whether the count of
+// real solutions was odd.
+std::vector<Pose> solve_in_frame(const PlaneNormals& normals, const PlanePoints& points,
+                                 const Eigen::Matrix3d& R0, bool& lost) {
+  std::vector<Pose> out;
+  lost = false;
+  // Centre and scale the points, rotate them by R0: P' = R0 (P - c) / s, then
+  // n^T (R' P' + t') = 0 with R = R' R0 and t = s t' - R c.
+  const Eigen::Vector3d c = points.rowwise().mean();
+  const double s = std::sqrt((points.colwise() - c).squaredNorm() / 6);
+  if (!(s > 0) || !std::isfinite(s)) return out;
+  const PlanePoints P = R0 * ((points.colwise() - c) / s);
+  Eigen::Matrix<double, 6, 9> A;
+  Eigen::Matrix<double, 6, 3> B;
+  for (int k = 0; k < 6; ++k) {
+    const Eigen::Vector3d n = normals.col(k).normalized();
+    B.row(k) = n.transpose();
+    for (int col = 0; col < 3; ++col) A.row(k).segment<3>(3 * col) = P(col, k) * n.transpose();
+  }
+  const Eigen::JacobiSVD<Eigen::Matrix<double, 6, 3>> svd(B, Eigen::ComputeFullU | Eigen::ComputeFullV);
+  if (!(svd.singularValues()[2] > 1e-10 * svd.singularValues()[0])) return out;
+  const Eigen::Matrix<double, 3, 9> C = svd.matrixU().rightCols<3>().transpose() * A;
+  static const std::array<Eigen::Matrix4d, 9> forms = rotation_forms();
+  std::array<Eigen::Matrix4d, 3> F;
+  for (int i = 0; i < 3; ++i) {
+    F[i].setZero();
+    for (int e = 0; e < 9; ++e) F[i] += C(i, e) * forms[e];
+    const double nf = F[i].norm();
+    if (!(nf > 0)) return out;
+    F[i] /= nf;
+  }
+  const std::vector<Eigen::Vector4d> qs = solve_quadrics(F);
+  lost = qs.size() % 2 == 1;
+  for (const Eigen::Vector4d& q : qs) {
+    const Eigen::Matrix3d Rp = rot(q);
+    Eigen::Matrix<double, 9, 1> r;
+    for (int col = 0; col < 3; ++col) r.segment<3>(3 * col) = Rp.col(col);
+    const Eigen::Vector3d tp = -svd.solve(A * r);
+    Pose p;
+    p.R = Rp * R0;
+    p.t = s * tp - p.R * c;
+    bool dup = false;
+    for (const Pose& o : out) dup = dup || ((o.R - p.R).norm() < 1e-9 && (o.t - p.t).norm() < 1e-9 * (1 + s));
+    if (!dup && p.R.allFinite() && p.t.allFinite()) out.push_back(p);
+  }
+  return out;
+}
+
+}  // namespace
+
+std::vector<Pose> solve_plane_constraints(const PlaneNormals& normals, const PlanePoints& points) {
+  bool lost = false;
+  std::vector<Pose> out = solve_in_frame(normals, points, frame_rotation(0), lost);
+  if (!lost) return out;
+  std::vector<Pose> again = solve_in_frame(normals, points, frame_rotation(1), lost);
+  return again.size() > out.size() ? again : out;
+}
+
+}  // namespace sospnp::detail
