@@ -95,6 +95,8 @@ add_library(sospnp STATIC
   src/estimation/refine.cc
   src/estimation/generalized_ransac.cc
   src/estimation/generalized_refine.cc
+  src/estimation/line_refine.cc
+  src/estimation/pnpl_ransac.cc
 )
 add_library(sospnp::sospnp ALIAS sospnp)
 if(SOSPNP_SANITIZE)  # programs that link the instrumented library (add_subdirectory, installed)

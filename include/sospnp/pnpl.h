@@ -13,7 +13,10 @@
 
 #include <Eigen/Core>
 
+#include "sospnp/camera.h"
 #include "sospnp/errors.h"
+#include "sospnp/ransac.h"
+#include "sospnp/refine.h"
 #include "sospnp/types.h"
 
 namespace sospnp {
@@ -36,5 +39,40 @@ PnPResult solve_pnpl(const Eigen::Ref<const Eigen::Matrix3Xd>& points3d,
 // the two bearings of a segment are parallel (its end pixels coincide).
 Eigen::Matrix3Xd line_normals(const Eigen::Ref<const Eigen::Matrix3Xd>& end_bearings,
                               const char* name = "lines2d");
+
+// Levenberg-Marquardt on reprojection error (docs/lines.md, estimation/line_refine.h): the
+// points' pixel error (observations d x n through `camera`) and per line the signed distances of
+// its two projected 3D points (lines3d 3 x 2m) to the observed image line through the two end
+// pixels of its segment (line_observations d x 2m), with refine_pose_lm's loss, weights (n, and
+// line_weights m; empty: all ones) and result.
+RefineResult refine_pnpl_lm(const Eigen::Ref<const Eigen::Matrix3Xd>& points3d,
+                            const Eigen::Ref<const Eigen::MatrixXd>& observations,
+                            const Eigen::Ref<const Eigen::Matrix3Xd>& lines3d,
+                            const Eigen::Ref<const Eigen::MatrixXd>& line_observations, const Camera& camera,
+                            const Eigen::Matrix3d& R0, const Eigen::Vector3d& t0,
+                            const RefineOptions& options, const Eigen::Ref<const Eigen::VectorXd>& weights,
+                            const Eigen::Ref<const Eigen::VectorXd>& line_weights);
+
+// sigma^2 (J^T W J)^-1 of (w, t) at the pose over the residuals of refine_pnpl_lm.
+Eigen::Matrix<double, 6, 6> pnpl_covariance(const Eigen::Ref<const Eigen::Matrix3Xd>& points3d,
+                                            const Eigen::Ref<const Eigen::MatrixXd>& observations,
+                                            const Eigen::Ref<const Eigen::Matrix3Xd>& lines3d,
+                                            const Eigen::Ref<const Eigen::MatrixXd>& line_observations,
+                                            const Camera& camera, const Eigen::Matrix3d& R,
+                                            const Eigen::Vector3d& t, double sigma,
+                                            const Eigen::Ref<const Eigen::VectorXd>& weights,
+                                            const Eigen::Ref<const Eigen::VectorXd>& line_weights);
+
+// LO-RANSAC over points and lines (docs/lines.md): minimal samples of three items of any mix
+// (P3P, P2P1L, P1P2L, P3L), MSAC on the points' reprojection error and the lines' endpoint
+// distances (err^2 of a line: the mean of its two squared distances; pixels, radians for the
+// bearing camera), every new best model re-solved by solve_pnpl on its inliers, the final
+// certified solve, LM (options.refine_lm), and the success rule of estimate_pose_ransac counted
+// over points and lines together. Result inliers: the n points, then the m lines.
+RansacResult estimate_pnpl_ransac(const Eigen::Ref<const Eigen::Matrix3Xd>& points3d,
+                                  const Eigen::Ref<const Eigen::MatrixXd>& observations,
+                                  const Eigen::Ref<const Eigen::Matrix3Xd>& lines3d,
+                                  const Eigen::Ref<const Eigen::MatrixXd>& line_observations,
+                                  const Camera& camera, const RansacOptions& options = RansacOptions());
 
 }  // namespace sospnp

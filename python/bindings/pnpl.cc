@@ -10,6 +10,7 @@
 #include <nanobind/ndarray.h>
 #include <nanobind/stl/optional.h>
 #include <nanobind/stl/pair.h>
+#include <nanobind/stl/string.h>
 #include <nanobind/stl/vector.h>
 
 #include <optional>
@@ -18,6 +19,7 @@
 #include "geometry/minimal_pnpl.h"
 #include "interruptible.h"
 #include "numpy_out.h"
+#include "parse.h"
 #include "sospnp/camera.h"
 
 namespace nb = nanobind;
@@ -88,6 +90,57 @@ std::vector<std::pair<sospnp_py::NumpyArray, sospnp_py::NumpyArray>> minimal_pnp
   return out;
 }
 
+Eigen::Matrix3d mat3(const Arr& a) {
+  if (a.size() != 9) throw sospnp::InvalidInput("R: expected a 3x3 matrix");
+  return Eigen::Map<const Eigen::Matrix<double, 3, 3, Eigen::RowMajor>>(a.data());
+}
+Eigen::Vector3d vec3(const Arr& a) {
+  if (a.size() != 3) throw sospnp::InvalidInput("t: expected 3 entries");
+  return Eigen::Vector3d(a.data()[0], a.data()[1], a.data()[2]);
+}
+
+sospnp::RansacResult ransac_pnpl(const Arr& points3d, const Arr& observations, const Arr& lines3d,
+                                 const Arr& line_observations, const sospnp::Camera& camera, double threshold,
+                                 double confidence, int max_iterations, uint64_t seed,
+                                 const sospnp::SolveOptions& solve, bool refine, const std::string& loss,
+                                 double loss_scale, int min_iterations, int min_inliers) {
+  const sospnp::RansacOptions o =
+      sospnp_py::ransac_options(threshold, confidence, max_iterations, min_iterations, seed, solve, refine,
+                                loss, loss_scale, min_inliers);
+  const Eigen::Index d = camera.observation_dim();
+  const auto X = columns3(points3d), L = columns3(lines3d);
+  const auto obs = columns(observations, d), lobs = columns(line_observations, d);
+  sospnp::RansacResult r;
+  sospnp_py::call_interruptible(
+      [&] { r = sospnp::estimate_pnpl_ransac(X, obs, L, lobs, camera, o); });  // Ctrl-C
+  return r;
+}
+
+sospnp::RefineResult refine_pnpl(const Arr& points3d, const Arr& observations, const Arr& lines3d,
+                                 const Arr& line_observations, const sospnp::Camera& camera, const Arr& R,
+                                 const Arr& t, const std::string& loss, double loss_scale, int max_iterations,
+                                 const std::optional<Arr>& weights, const std::optional<Arr>& line_weights) {
+  const sospnp::RefineOptions o = sospnp_py::refine_options(loss, loss_scale, max_iterations);
+  const Eigen::Index d = camera.observation_dim();
+  const Eigen::Matrix3d R0 = mat3(R);
+  const Eigen::Vector3d t0 = vec3(t);
+  nb::gil_scoped_release release;
+  return sospnp::refine_pnpl_lm(columns3(points3d), columns(observations, d), columns3(lines3d),
+                                columns(line_observations, d), camera, R0, t0, o, vec(weights),
+                                vec(line_weights));
+}
+
+sospnp_py::NumpyArray pnpl_covariance(const Arr& points3d, const Arr& observations, const Arr& lines3d,
+                                      const Arr& line_observations, const sospnp::Camera& camera,
+                                      const Arr& R, const Arr& t, double sigma,
+                                      const std::optional<Arr>& weights,
+                                      const std::optional<Arr>& line_weights) {
+  const Eigen::Index d = camera.observation_dim();
+  return sospnp_py::to_array(sospnp::pnpl_covariance(
+      columns3(points3d), columns(observations, d), columns3(lines3d), columns(line_observations, d), camera,
+      mat3(R), vec3(t), sigma, vec(weights), vec(line_weights)));
+}
+
 }  // namespace
 
 void bind_pnpl(nb::module_& m) {
@@ -101,4 +154,17 @@ void bind_pnpl(nb::module_& m) {
         "The minimal solvers P3L, P1P2L, P2P1L (for the tests): k points (k, 3) with bearings (k, 3), "
         "3 - k lines (3 - k, 2, 3) with plane normals (3 - k, 3) -> every pose (R, t) of the six plane "
         "equations, points behind the camera included. Arrays: C-contiguous float64.");
+  m.def("ransac_pnpl", &ransac_pnpl, "points3d"_a, "observations"_a, "lines3d"_a, "line_observations"_a,
+        "camera"_a, "threshold"_a, "confidence"_a, "max_iterations"_a, "seed"_a, "options"_a,
+        "refine"_a = false, "loss"_a = "none", "loss_scale"_a = 1.0, "min_iterations"_a = 0,
+        "min_inliers"_a = 0,
+        "LO-RANSAC over points and lines (sospnp/pnpl.h); inliers: the n points then the m lines.");
+  m.def("refine_pnpl_lm", &refine_pnpl, "points3d"_a, "observations"_a, "lines3d"_a, "line_observations"_a,
+        "camera"_a, "R"_a, "t"_a, "loss"_a = "none", "loss_scale"_a = 1.0, "max_iterations"_a = 100,
+        "weights"_a.none() = nb::none(), "line_weights"_a.none() = nb::none(),
+        "LM on the points' reprojection error and the lines' endpoint distances (sospnp/pnpl.h).");
+  m.def("pnpl_covariance", &pnpl_covariance, "points3d"_a, "observations"_a, "lines3d"_a,
+        "line_observations"_a, "camera"_a, "R"_a, "t"_a, "sigma"_a, "weights"_a.none() = nb::none(),
+        "line_weights"_a.none() = nb::none(),
+        "Covariance of (w, t) over the residuals of refine_pnpl_lm (sospnp/pnpl.h).");
 }

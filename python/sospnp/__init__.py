@@ -31,6 +31,7 @@ from ._validation import (
 from .batch import STATUS_NAMES, BatchResult, solve_pnp_batch
 from .camera import Camera
 from .options import SdpOptions, SolveOptions, native_options
+from .pnpl import PnplRansacResult, estimate_pnpl_ransac, pnpl_covariance, refine_pnpl
 from .rig import (
     Rig,
     estimate_generalized_pose_ransac,
@@ -73,6 +74,10 @@ __all__ = [
     "refine_generalized_pose",
     "generalized_pose_covariance",
     "solve_pnpl",
+    "estimate_pnpl_ransac",
+    "refine_pnpl",
+    "pnpl_covariance",
+    "PnplRansacResult",
     "__version__",
 ]
 

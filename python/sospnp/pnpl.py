@@ -1,0 +1,219 @@
+"""Points and lines on real images: LO-RANSAC, LM refinement and the pose covariance
+(docs/lines.md). The certified solve itself is :func:`sospnp.solve_pnpl`.
+
+Conventions as everywhere in sospnp: ``x_cam = R @ X + t``, OpenCV camera frame,
+q = (w, x, y, z). A line's residual is the pair of signed distances (pixels) of its two projected
+3D points to the observed image line through the two end pixels of its segment (any
+sub-segment of the projection), as PoseLib's point-line bundle.
+"""
+
+from __future__ import annotations
+
+from typing import TYPE_CHECKING, Any, Optional, Union
+
+import numpy as np
+
+from . import _core
+from ._validation import (
+    as_camera_matrix,
+    as_rotation,
+    as_translation,
+    check_camera,
+    check_line_weights,
+    check_lines2d,
+    check_lines3d,
+    check_loss,
+    check_max_iterations,
+    check_observations,
+    check_pnpl_points3d,
+    check_ransac_arguments,
+    check_sigma,
+    check_weights,
+)
+from .camera import Camera
+from .options import SolveOptions, native_options
+from .robust import RansacResult
+
+if TYPE_CHECKING:
+    from numpy.typing import ArrayLike, NDArray
+
+__all__ = ["estimate_pnpl_ransac", "refine_pnpl", "pnpl_covariance", "PnplRansacResult"]
+
+
+def _camera_of(K, camera) -> Camera:
+    """The camera of a points-and-lines call: ``camera`` (a Camera, a dict of its parameters or a
+    3x3 K) or ``K``, exactly one (a local rule: solve_pnpl's check_pnpl_observations also takes
+    bearings and normals, which these functions do not)."""
+    if camera is not None:
+        if K is not None:
+            raise ValueError("camera: give camera or K, not both")
+        return check_camera(camera)
+    if K is None:
+        raise ValueError("K: a 3x3 camera matrix (or camera=) is required")
+    return Camera.from_K(as_camera_matrix(K, "K"))
+
+
+def _data(points3d, points2d, lines3d, lines2d, cam: Camera) -> tuple:
+    """The four arrays' layouts (n or m may be 0) -> C-contiguous float64; values in C++."""
+    X = check_pnpl_points3d(points3d)
+    L = check_lines3d(lines3d)
+    dim = cam.observation_dim
+    x = check_observations(points2d, "points2d", dim, X.shape[0])
+    lx = check_lines2d(lines2d, dim, L.shape[0])
+    return X, x, L, lx
+
+
+def refine_pnpl(
+    points3d: ArrayLike,
+    points2d: ArrayLike,
+    lines3d: ArrayLike,
+    lines2d: ArrayLike,
+    camera: Union[Camera, dict, ArrayLike],
+    R: ArrayLike,
+    t: ArrayLike,
+    *,
+    loss: str = "none",
+    loss_scale: float = 1.0,
+    max_iterations: int = 100,
+    weights: Optional[ArrayLike] = None,
+    line_weights: Optional[ArrayLike] = None,
+) -> Any:
+    """Levenberg-Marquardt from (R, t) on the points' reprojection error and, per line, the
+    signed distances of its two projected 3D points to the observed image line (pixels; for the
+    bearing camera, sines of the angles to the interpretation plane), through the camera model.
+
+    ``points3d`` (n, 3), ``points2d`` (n, 2); ``lines3d`` (m, 2, 3), ``lines2d`` (m, 2, 2) (n or
+    m may be 0); ``camera``: a :class:`Camera`, a dict of its parameters or a 3x3 K; ``weights``
+    (n,), ``line_weights`` (m,): finite, >= 0 (None: all 1). A point or a line with a 3D point
+    outside the camera's valid domain is skipped, decided at every iteration. Returns the
+    result of :func:`sospnp.refine_pose` (R, t, q, rms over the used residuals, initial_rms,
+    iterations, converged, status, refined, n_used, n_skipped: points and lines together, cost).
+    """
+    cam = check_camera(camera)
+    scale = check_loss(loss, loss_scale)
+    iters = check_max_iterations(max_iterations)
+    X, x, L, lx = _data(points3d, points2d, lines3d, lines2d, cam)
+    Rm, tv = as_rotation(R, "R"), as_translation(t, "t")
+    w = check_weights(weights, X.shape[0], finite=True)
+    v = check_line_weights(line_weights, L.shape[0])
+    return _core.refine_pnpl_lm(X, x, L, lx, cam._native, Rm, tv, loss, scale, iters, w, v)
+
+
+def pnpl_covariance(
+    points3d: ArrayLike,
+    points2d: ArrayLike,
+    lines3d: ArrayLike,
+    lines2d: ArrayLike,
+    camera: Union[Camera, dict, ArrayLike],
+    R: ArrayLike,
+    t: ArrayLike,
+    sigma_px: float,
+    *,
+    weights: Optional[ArrayLike] = None,
+    line_weights: Optional[ArrayLike] = None,
+) -> NDArray[np.float64]:
+    """6x6 covariance of (w, t) at the pose, ``sigma_px^2 (J^T W J)^-1`` over the residuals of
+    :func:`refine_pnpl` in the camera's valid domain (as :func:`sospnp.pose_covariance`)."""
+    cam = check_camera(camera)
+    X, x, L, lx = _data(points3d, points2d, lines3d, lines2d, cam)
+    sigma = check_sigma(sigma_px)
+    Rm, tv = as_rotation(R, "R"), as_translation(t, "t")
+    w = check_weights(weights, X.shape[0], finite=True)
+    v = check_line_weights(line_weights, L.shape[0])
+    return np.asarray(_core.pnpl_covariance(X, x, L, lx, cam._native, Rm, tv, sigma, w, v))
+
+
+class PnplRansacResult(RansacResult):
+    """Result of :func:`estimate_pnpl_ransac`: the fields of :class:`RansacResult`, with
+    ``inliers`` (bool, n) the points' and ``line_inliers`` (bool, m) the lines'; ``n_inliers``,
+    ``min_inliers`` and ``best_support`` count points and lines together."""
+
+    line_inliers: NDArray[np.bool_]
+
+    def __init__(self, native: Any, data: tuple, camera: Camera) -> None:
+        X, x, L, lx = data
+        super().__init__(native, X, x, camera)
+        both = np.asarray(native.inliers, dtype=bool)
+        self.inliers, self.line_inliers = both[: X.shape[0]], both[X.shape[0] :]
+        self._data = (X, x, camera, L, lx)
+
+    def covariance(self, sigma_px: float) -> NDArray[np.float64]:
+        """6x6 covariance of (w, t) at the returned pose over the inlier points and lines."""
+        X, x, cam, L, lx = self._data
+        p, m = self.inliers, self.line_inliers
+        return pnpl_covariance(X[p], x[p], L[m], lx[m], cam, self.R, self.t, sigma_px)
+
+    def __repr__(self) -> str:
+        return (
+            f"PnplRansacResult(success={self.success}, reason={self.reason!r}, "
+            f"n_inliers={self.n_inliers}, status={self.status!r}, "
+            f"certified={self.certified}, iterations={self.iterations}, "
+            f"reprojection_rms={self.reprojection_rms:.4g})"
+        )
+
+
+def estimate_pnpl_ransac(
+    points3d: ArrayLike,
+    points2d: ArrayLike,
+    lines3d: ArrayLike,
+    lines2d: ArrayLike,
+    K: Optional[ArrayLike] = None,
+    *,
+    camera: Union[Camera, dict, None] = None,
+    threshold_px: float = 4.0,
+    threshold_rad: Optional[float] = None,
+    confidence: float = 0.9999,
+    max_iterations: int = 10000,
+    min_iterations: int = 0,
+    seed: int = 0,
+    method: str = "auto",
+    options: Optional[SolveOptions] = None,
+    refine: Optional[str] = None,
+    loss: str = "none",
+    loss_scale: float = 1.0,
+    min_inliers: Optional[int] = None,
+) -> PnplRansacResult:
+    """Robust pose from point and line correspondences with outliers (LO-RANSAC).
+
+    Hypotheses: minimal samples of any three items (``seed``: deterministic), solved by the
+    solver of their mix (P3P, P2P1L, P1P2L, P3L); score: MSAC on the points' reprojection error
+    and the lines' error (the RMS of the distances of the two projected 3D points to the
+    observed image line), in pixels through ``K`` or ``camera``; every new best hypothesis
+    re-solved by :func:`sospnp.solve_pnpl` on its inliers; the final pose is the certified solve
+    on all inliers, ``refine="lm"`` then :func:`refine_pnpl` on them. Arguments and the success
+    rule as :func:`sospnp.estimate_pose_ransac`, counted over points and lines together (an
+    item behind the camera is never an inlier); uniformly random correspondences give
+    ``success=False, reason="too_few_inliers"``. ``points3d`` (n, 3), ``points2d`` (n, 2),
+    ``lines3d`` (m, 2, 3), ``lines2d`` (m, 2, 2) (n or m may be 0, n + m >= 3).
+    """
+    cam = _camera_of(K, camera)
+    opts = native_options(options, method)
+    th, confidence, iters, min_iters, seed, lm, loss_scale, min_inl = check_ransac_arguments(
+        cam.is_bearing,
+        threshold_px,
+        threshold_rad,
+        confidence,
+        max_iterations,
+        min_iterations,
+        seed,
+        refine,
+        loss,
+        loss_scale,
+        min_inliers,
+    )
+    data = _data(points3d, points2d, lines3d, lines2d, cam)
+    native = _core.ransac_pnpl(
+        *data,
+        cam._native,
+        th,
+        confidence,
+        iters,
+        seed,
+        opts,
+        lm,
+        loss,
+        loss_scale,
+        min_iters,
+        min_inl,
+    )
+    return PnplRansacResult(native, data, cam)

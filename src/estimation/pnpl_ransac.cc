@@ -1,0 +1,218 @@
+// LO-RANSAC over points and lines, estimate_pnpl_ransac (sospnp/pnpl.h, docs/lines.md): the one
+// LO-RANSAC loop (estimation/lo_ransac.h) over a points-and-lines estimator. Data: the n points,
+// then the m lines. Minimal samples: any three items, solved by the solver of their mix (P3P,
+// P2P1L, P1P2L, P3L: sospnp/p3p.h, geometry/minimal_pnpl.h); MSAC on both residuals in pixels
+// (a point's reprojection error; a line: the mean of the squared distances of its two projected
+// 3D points to the observed image line); the re-solves by solve_pnpl on the inliers; LM by
+// refine_pnpl_lm. A datum behind the camera (a point against its observed ray, a line with a
+// 3D point at z <= 0 or outside the camera's image) is never an inlier.
+#include <Eigen/Geometry>
+#include <cmath>
+#include <string>
+#include <vector>
+
+#include "estimation/estimators.h"
+#include "estimation/line_refine.h"
+#include "estimation/lo_ransac.h"
+#include "geometry/minimal_pnpl.h"
+#include "sospnp/p3p.h"
+#include "sospnp/pnpl.h"
+
+namespace sospnp {
+
+namespace detail {
+
+namespace {
+
+using Cols = Eigen::Ref<const Eigen::Matrix3Xd>;
+using Obs = Eigen::Ref<const Eigen::MatrixXd>;
+
+// Squared residual of datum i: a point (CentralResidual), or line i - n.
+struct PointLineResidual {
+  CentralResidual point;
+  int n;
+  const double* L;  // 3D line points, 3 x 2m (contiguous)
+  const double* l;  // observed image lines, 3 x m
+  const uint8_t* usable;
+
+  double operator()(int i, const Pose& p) const {
+    if (i < n) return point(i, p);
+    if (!usable[i]) return kNoResidual;
+    const int j = i - n;
+    const Eigen::Map<const Eigen::Vector3d> lj(l + 3 * j);
+    double s = 0;
+    for (int k = 0; k < 2; ++k) {
+      const Eigen::Vector3d P = p.R * Eigen::Map<const Eigen::Vector3d>(L + 6 * j + 3 * k) + p.t;
+      double d;
+      if (point.bearing) {
+        const double nrm = P.norm();
+        if (!(nrm > 0)) return kNoResidual;
+        d = lj.dot(P) / nrm;
+      } else {
+        if (!(P[2] > 0)) return kNoResidual;
+        d = lj.head<2>().dot(point.camera->project(P)) + lj[2];
+      }
+      s += d * d;
+    }
+    return std::isfinite(s) ? 0.5 * s : kNoResidual;
+  }
+};
+
+template <class M>
+Eigen::MatrixXd gather(const M& A, const std::vector<int>& idx, int width) {
+  Eigen::MatrixXd out(A.rows(), width * static_cast<Eigen::Index>(idx.size()));
+  for (size_t k = 0; k < idx.size(); ++k)
+    out.middleCols(width * k, width) = A.middleCols(width * idx[k], width);
+  return out;
+}
+
+class PointLineEstimator final : public MsacEstimator<PointLineEstimator> {
+ public:
+  PointLineEstimator(const Cols& X, const Obs& obs, const Cols& L, const Obs& lobs, const Camera& camera)
+      : X_(X), obs_(obs), L_(L), lobs_(lobs), camera_(camera), n_(static_cast<int>(X.cols())) {
+    const Eigen::Index m = L.cols() / 2;
+    U_ = camera.to_bearings(obs);
+    const Eigen::Matrix3Xd E = camera.to_bearings(lobs);  // the segments' end bearings
+    N_.resize(3, m);
+    l_.resize(3, m);
+    usable_.resize(n_ + m);
+    for (int i = 0; i < n_; ++i) usable_[i] = U_.col(i).allFinite() ? 1 : 0;
+    for (Eigen::Index j = 0; j < m; ++j) {
+      Eigen::Vector3d nj, lj;
+      const bool ok = lm::image_line(E.col(2 * j), E.col(2 * j + 1), true, nj) &&
+                      lm::image_line(lobs.col(2 * j), lobs.col(2 * j + 1), camera.is_bearing(), lj);
+      usable_[n_ + j] = ok ? 1 : 0;
+      N_.col(j) = ok ? nj : Eigen::Vector3d::Constant(std::nan(""));
+      l_.col(j) = ok ? lj : Eigen::Vector3d::Constant(std::nan(""));
+    }
+    Lc_ = L;
+  }
+
+  int num_data() const override { return static_cast<int>(usable_.size()); }
+  bool usable(int i) const override { return usable_[i] != 0; }
+  // a line's midpoint stands for it in the success rule's collinearity test
+  Eigen::Vector3d point(int i) const override {
+    return i < n_ ? Eigen::Vector3d(X_.col(i))
+                  : Eigen::Vector3d(0.5 * (L_.col(2 * (i - n_)) + L_.col(2 * (i - n_) + 1)));
+  }
+  void generate(const int* sample, std::vector<Pose>& models) const override;
+  bool solve(const std::vector<int>& idx, const SolveOptions& options, Pose& pose,
+             PnPResult* result) const override;
+  bool refine(const std::vector<int>& idx, const RefineOptions& options, Pose& pose) const override;
+  double rms(const std::vector<int>& idx, const Pose& pose) const override {
+    double s = 0;
+    for (int i : idx) s += std::min(err2(i, pose), 1e300);
+    return std::sqrt(s / std::max<size_t>(idx.size(), 1));
+  }
+
+  PointLineResidual residual() const {
+    const CentralResidual pr{X_.data(), X_.outerStride(), obs_.data(), obs_.outerStride(),
+                             U_.data(), usable_.data(),   &camera_,    camera_.is_bearing()};
+    return {pr, n_, Lc_.data(), l_.data(), usable_.data()};
+  }
+
+ private:
+  // idx split into points and lines (line indices from 0).
+  void split(const std::vector<int>& idx, std::vector<int>& p, std::vector<int>& l) const {
+    for (int i : idx) (i < n_ ? p : l).push_back(i < n_ ? i : i - n_);
+  }
+
+  const Cols& X_;
+  const Obs& obs_;
+  const Cols& L_;
+  const Obs& lobs_;
+  const Camera& camera_;
+  int n_;
+  Eigen::Matrix3Xd U_, N_, l_, Lc_;  // bearings, plane normals, image lines, 3D line points
+  std::vector<uint8_t> usable_;
+};
+
+void PointLineEstimator::generate(const int* s, std::vector<Pose>& models) const {
+  std::vector<int> p, l;
+  split(std::vector<int>(s, s + 3), p, l);
+  Eigen::Matrix<double, 3, 6> Xs, Ls;
+  Eigen::Matrix3d Us, Ns;
+  for (size_t k = 0; k < p.size(); ++k) Xs.col(k) = X_.col(p[k]), Us.col(k) = U_.col(p[k]);
+  for (size_t k = 0; k < l.size(); ++k)
+    Ls.middleCols<2>(2 * k) = Lc_.middleCols<2>(2 * l[k]), Ns.col(k) = N_.col(l[k]);
+  std::vector<Pose> all;
+  if (p.size() == 3) all = p3p(Xs.leftCols<3>(), Us);
+  if (p.size() == 2) all = p2p1l(Xs.leftCols<2>(), Us.leftCols<2>(), Ls.leftCols<2>(), Ns.col(0));
+  if (p.size() == 1) all = p1p2l(Xs.col(0), Us.col(0), Ls.leftCols<4>(), Ns.leftCols<2>());
+  if (p.empty()) all = p3l(Ls, Ns);
+  models.clear();
+  const PointLineResidual r = residual();
+  for (const Pose& m : all) {
+    bool front = true;  // the sample's data in front (its points along their rays)
+    for (int k = 0; k < 3; ++k) front = front && std::isfinite(r(s[k], m));
+    if (front) models.push_back(m);
+  }
+}
+
+bool PointLineEstimator::solve(const std::vector<int>& idx, const SolveOptions& opt, Pose& pose,
+                               PnPResult* out) const {
+  if (idx.size() < 3) return false;
+  std::vector<int> p, l;
+  split(idx, p, l);
+  const Eigen::VectorXd none;
+  PnPResult r =
+      solve_pnpl(gather(X_, p, 1), gather(U_, p, 1), gather(Lc_, l, 2), gather(N_, l, 1), none, none, opt);
+  if (!(r.R.allFinite() && r.t.allFinite())) return false;
+  pose.R = r.R;
+  pose.t = r.t;
+  if (out) *out = std::move(r);
+  return true;
+}
+
+bool PointLineEstimator::refine(const std::vector<int>& idx, const RefineOptions& opt, Pose& pose) const {
+  std::vector<int> p, l;
+  split(idx, p, l);
+  const Eigen::VectorXd none;
+  const RefineResult r = refine_pnpl_lm(gather(X_, p, 1), gather(obs_, p, 1), gather(Lc_, l, 2),
+                                        gather(lobs_, l, 2), camera_, pose.R, pose.t, opt, none, none);
+  if (!(r.R.allFinite() && r.t.allFinite())) return false;
+  pose.R = r.R;
+  pose.t = r.t;
+  return true;
+}
+
+// The counts and values of the data (throws InvalidInput naming the argument).
+void check_input(const Cols& X, const Obs& obs, const Cols& L, const Obs& lobs, const Camera& camera) {
+  const Eigen::Index n = X.cols(), m = L.cols() / 2, d = camera.observation_dim();
+  if (L.cols() % 2 != 0) throw InvalidInput("lines3d: expected two points per line");
+  if (n + m < 3)
+    throw InvalidInput("points3d: need at least 3 points and lines together, got " + std::to_string(n + m));
+  if (obs.cols() != n || (n > 0 && obs.rows() != d))
+    throw InvalidInput("points2d: expected " + std::to_string(n) + " observations of dimension " +
+                       std::to_string(d));
+  if (lobs.cols() != 2 * m || (m > 0 && lobs.rows() != d))
+    throw InvalidInput("lines2d: expected " + std::to_string(m) + " segments of two ends of dimension " +
+                       std::to_string(d));
+  if (!X.allFinite()) throw InvalidInput("points3d: contains NaN or infinite values");
+  if (!L.allFinite()) throw InvalidInput("lines3d: contains NaN or infinite values");
+  if (!obs.allFinite()) throw InvalidInput("points2d: contains NaN or infinite values");
+  if (!lobs.allFinite()) throw InvalidInput("lines2d: contains NaN or infinite values");
+  for (Eigen::Index j = 0; j < m; ++j)
+    if (L.col(2 * j) == L.col(2 * j + 1))
+      throw InvalidInput("lines3d: line " + std::to_string(j) + " has two equal points");
+}
+
+}  // namespace
+
+}  // namespace detail
+
+RansacResult estimate_pnpl_ransac(const Eigen::Ref<const Eigen::Matrix3Xd>& points3d,
+                                  const Eigen::Ref<const Eigen::MatrixXd>& observations,
+                                  const Eigen::Ref<const Eigen::Matrix3Xd>& lines3d,
+                                  const Eigen::Ref<const Eigen::MatrixXd>& line_observations,
+                                  const Camera& camera, const RansacOptions& options) {
+  camera.validate();
+  detail::check_input(points3d, observations, lines3d, line_observations, camera);
+  // the options' checks (the data's are done): every datum stands as a point
+  const Eigen::Matrix3Xd stand_in = Eigen::Matrix3Xd::Zero(3, points3d.cols() + lines3d.cols() / 2);
+  detail::check_ransac_input(stand_in, stand_in.cols(), options);
+  const detail::PointLineEstimator est(points3d, observations, lines3d, line_observations, camera);
+  return detail::lo_ransac(est, options);
+}
+
+}  // namespace sospnp
