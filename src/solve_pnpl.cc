@@ -9,14 +9,14 @@
 //
 // Assumes: unit-free inputs of any scale (normalised in the cost), bearings and normals of any
 // non-zero length. On a minimal sample (three blocks) the candidates include every pose of the
-// minimal solver (P3L, P2P1L, P1P2L: geometry/minimal_pnpl.h).
+// minimal solver (P3L, P2P1L, P1P2L: sospnp/minimal_pnpl.h).
 #include <cmath>
 #include <string>
 #include <vector>
 
 #include "geometry/line_cost.h"
-#include "geometry/minimal_pnpl.h"
 #include "sos/cell600.h"
+#include "sospnp/minimal_pnpl.h"
 #include "sospnp/p3p.h"
 #include "sospnp/pnpl.h"
 #include "sospnp/solve_pnp.h"
@@ -147,9 +147,9 @@ void PointLineProblem::minimal_minima(detail::Minima& minima) const {
     N.col(k) = normals.col(lns[k]);
   }
   std::vector<Pose> poses;
-  if (pts.size() == 0) poses = detail::p3l(L, N);
-  if (pts.size() == 1) poses = detail::p1p2l(X.col(0), U.col(0), L.leftCols<4>(), N.leftCols<2>());
-  if (pts.size() == 2) poses = detail::p2p1l(X.leftCols<2>(), U.leftCols<2>(), L.leftCols<2>(), N.col(0));
+  if (pts.size() == 0) poses = p3l(L, N);
+  if (pts.size() == 1) poses = p1p2l(X.col(0), U.col(0), L.leftCols<4>(), N.leftCols<2>());
+  if (pts.size() == 2) poses = p2p1l(X.leftCols<2>(), U.leftCols<2>(), L.leftCols<2>(), N.col(0));
   if (pts.size() == 3) poses = p3p(X.leftCols<3>(), U);  // lines of weight 0
   for (const Pose& p : poses) minima.add_polished(cs.cost.quartic, detail::rotation_to_quaternion(p.R));
   if (poses.empty())

@@ -4,6 +4,7 @@
 #include "sospnp/batch.h"
 #include "sospnp/camera.h"
 #include "sospnp/errors.h"
+#include "sospnp/minimal_pnpl.h"
 #include "sospnp/p3p.h"
 #include "sospnp/pnpl.h"
 #include "sospnp/ransac.h"

@@ -16,11 +16,11 @@
 #include <optional>
 #include <string>
 
-#include "geometry/minimal_pnpl.h"
 #include "interruptible.h"
 #include "numpy_out.h"
 #include "parse.h"
 #include "sospnp/camera.h"
+#include "sospnp/minimal_pnpl.h"
 
 namespace nb = nanobind;
 using namespace nb::literals;
@@ -71,7 +71,7 @@ sospnp::PnPResult solve_pnpl(const Arr& points3d, const Arr& observations, const
   return sospnp_py::solve_released(options, run);  // Ctrl-C stops method="slices"
 }
 
-// The minimal solvers of geometry/minimal_pnpl.h, for the tests: k points (k, 3) with bearings
+// The minimal solvers of sospnp/minimal_pnpl.h, for the tests: k points (k, 3) with bearings
 // (k, 3) and 3 - k lines (3 - k, 2, 3) with normals (3 - k, 3), k in 0..2 -> every (R, t).
 std::vector<std::pair<sospnp_py::NumpyArray, sospnp_py::NumpyArray>> minimal_pnpl(const Arr& points3d,
                                                                                   const Arr& bearings,
@@ -82,9 +82,9 @@ std::vector<std::pair<sospnp_py::NumpyArray, sospnp_py::NumpyArray>> minimal_pnp
     throw sospnp::InvalidInput(
         "minimal_pnpl: k points with k bearings and 3 - k lines with their normals, k < 3");
   std::vector<sospnp::Pose> poses;
-  if (X.cols() == 0) poses = sospnp::detail::p3l(L, N);
-  if (X.cols() == 1) poses = sospnp::detail::p1p2l(X.col(0), U.col(0), L, N);
-  if (X.cols() == 2) poses = sospnp::detail::p2p1l(X, U, L, N.col(0));
+  if (X.cols() == 0) poses = sospnp::p3l(L, N);
+  if (X.cols() == 1) poses = sospnp::p1p2l(X.col(0), U.col(0), L, N);
+  if (X.cols() == 2) poses = sospnp::p2p1l(X, U, L, N.col(0));
   std::vector<std::pair<sospnp_py::NumpyArray, sospnp_py::NumpyArray>> out;
   for (const sospnp::Pose& p : poses) out.emplace_back(sospnp_py::to_array(p.R), sospnp_py::to_array(p.t));
   return out;

@@ -201,9 +201,12 @@ def estimate_pnpl_ransac(
         loss_scale,
         min_inliers,
     )
-    data = _data(points3d, points2d, lines3d, lines2d, cam)
+    X, x, L, lx = data = _data(points3d, points2d, lines3d, lines2d, cam)
     native = _core.ransac_pnpl(
-        *data,
+        X,
+        x,
+        L,
+        lx,
         cam._native,
         th,
         confidence,

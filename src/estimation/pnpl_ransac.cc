@@ -1,7 +1,7 @@
 // LO-RANSAC over points and lines, estimate_pnpl_ransac (sospnp/pnpl.h, docs/lines.md): the one
 // LO-RANSAC loop (estimation/lo_ransac.h) over a points-and-lines estimator. Data: the n points,
 // then the m lines. Minimal samples: any three items, solved by the solver of their mix (P3P,
-// P2P1L, P1P2L, P3L: sospnp/p3p.h, geometry/minimal_pnpl.h); MSAC on both residuals in pixels
+// P2P1L, P1P2L, P3L: sospnp/p3p.h, sospnp/minimal_pnpl.h); MSAC on both residuals in pixels
 // (a point's reprojection error; a line: the mean of the squared distances of its two projected
 // 3D points to the observed image line); the re-solves by solve_pnpl on the inliers; LM by
 // refine_pnpl_lm. A datum behind the camera (a point against its observed ray, a line with a
@@ -14,7 +14,7 @@
 #include "estimation/estimators.h"
 #include "estimation/line_refine.h"
 #include "estimation/lo_ransac.h"
-#include "geometry/minimal_pnpl.h"
+#include "sospnp/minimal_pnpl.h"
 #include "sospnp/p3p.h"
 #include "sospnp/pnpl.h"
 

@@ -9,19 +9,23 @@
 // reduces them to a quartic, we solve the same system by its action matrix: up to 4 real
 // poses). The ray is a line, not a half-line: a pose with the point behind the camera is
 // returned too (the caller drops it). Assumes: the normals span 3D, distinct points on each line.
-#include "geometry/minimal_pnpl.h"
+#include "geometry/plane_constraints.h"
+#include "sospnp/minimal_pnpl.h"
 
-namespace sospnp::detail {
+namespace sospnp {
+
+using detail::PlaneNormals;
+using detail::PlanePoints;
 
 std::vector<Pose> p1p2l(const Eigen::Vector3d& X, const Eigen::Vector3d& u,
                         const Eigen::Matrix<double, 3, 4>& L, const Eigen::Matrix<double, 3, 2>& N) {
   PlaneNormals nk;
   PlanePoints P;
-  nk.leftCols<2>() = point_plane_normals(u);
+  nk.leftCols<2>() = detail::point_plane_normals(u);
   P.col(0) = P.col(1) = X;
   for (int j = 0; j < 2; ++j) nk.col(2 + 2 * j) = nk.col(3 + 2 * j) = N.col(j);
   P.rightCols<4>() = L;
-  return solve_plane_constraints(nk, P);
+  return detail::solve_plane_constraints(nk, P);
 }
 
-}  // namespace sospnp::detail
+}  // namespace sospnp

@@ -11,21 +11,25 @@
 // the real poses are the same, up to 4). The rays are lines, not half-lines: a pose with a point
 // behind the camera is returned too (the caller drops it). Assumes: distinct points, the line
 // not through both rays' plane degenerately (the normals span 3D).
-#include "geometry/minimal_pnpl.h"
+#include "geometry/plane_constraints.h"
+#include "sospnp/minimal_pnpl.h"
 
-namespace sospnp::detail {
+namespace sospnp {
+
+using detail::PlaneNormals;
+using detail::PlanePoints;
 
 std::vector<Pose> p2p1l(const Eigen::Matrix<double, 3, 2>& X, const Eigen::Matrix<double, 3, 2>& U,
                         const Eigen::Matrix<double, 3, 2>& L, const Eigen::Vector3d& n) {
   PlaneNormals nk;
   PlanePoints P;
   for (int i = 0; i < 2; ++i) {
-    nk.middleCols<2>(2 * i) = point_plane_normals(U.col(i));
+    nk.middleCols<2>(2 * i) = detail::point_plane_normals(U.col(i));
     P.col(2 * i) = P.col(2 * i + 1) = X.col(i);
   }
   nk.col(4) = nk.col(5) = n;
   P.rightCols<2>() = L;
-  return solve_plane_constraints(nk, P);
+  return detail::solve_plane_constraints(nk, P);
 }
 
-}  // namespace sospnp::detail
+}  // namespace sospnp

@@ -10,14 +10,18 @@
 // (geometry/plane_constraints.cc) rather than Chen's closed form. Assumes: the three normals
 // span 3D (not all lines through one point of the image or parallel in space), distinct points
 // on each line. Whether a line lies in front of the camera is not checked.
-#include "geometry/minimal_pnpl.h"
+#include "geometry/plane_constraints.h"
+#include "sospnp/minimal_pnpl.h"
 
-namespace sospnp::detail {
+namespace sospnp {
+
+using detail::PlaneNormals;
+using detail::PlanePoints;
 
 std::vector<Pose> p3l(const Eigen::Matrix<double, 3, 6>& L, const Eigen::Matrix3d& N) {
   PlaneNormals n;
   for (int j = 0; j < 3; ++j) n.col(2 * j) = n.col(2 * j + 1) = N.col(j);
-  return solve_plane_constraints(n, L);
+  return detail::solve_plane_constraints(n, L);
 }
 
-}  // namespace sospnp::detail
+}  // namespace sospnp

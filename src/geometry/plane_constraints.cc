@@ -1,4 +1,4 @@
-// The core of the minimal solvers of points and lines (geometry/minimal_pnpl.h): all real poses
+// The core of the minimal solvers of points and lines (geometry/plane_constraints.h): all real poses
 // with n_k^T (R P_k + t) = 0, k = 1..6 (docs/lines.md, "Minimal solvers").
 //
 // The six equations are linear in (vec R, t): A vec(R) + B t = 0, A (6 x 9) with rows
@@ -19,12 +19,12 @@
 //
 // Assumes: generic data (distinct solutions); near-degenerate input loses solutions, never
 // returns wrong ones (each pose is checked on the six equations).
+#include "geometry/plane_constraints.h"
+
 #include <Eigen/Dense>
 #include <Eigen/Eigenvalues>
 #include <array>
 #include <cmath>
-
-#include "geometry/minimal_pnpl.h"
 
 namespace sospnp::detail {
 

@@ -1,4 +1,4 @@
-"""The minimal solvers of points and lines (P3L, P2P1L, P1P2L; src/geometry/minimal_pnpl.h)
+"""The minimal solvers of points and lines (P3L, P2P1L, P1P2L; src/sospnp/minimal_pnpl.h)
 against the six plane equations written here and a scipy many-start root search.
 
 Each item gives two equations n_k . (R P_k + t) = 0: a point two unit normals orthogonal to its

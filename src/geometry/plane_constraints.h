@@ -1,5 +1,5 @@
-// The minimal solvers of points and lines (P3L, P2P1L, P1P2L; P3P is sospnp/p3p.h) and their
-// shared core (geometry/plane_constraints.cc): every item gives two plane constraints
+// The core of the minimal solvers of points and lines (sospnp/minimal_pnpl.h: P3L, P2P1L,
+// P1P2L): every item gives two plane constraints
 //
 //   n_k^T (R P_k + t) = 0,   k = 1..6,
 //
@@ -25,16 +25,5 @@ std::vector<Pose> solve_plane_constraints(const PlaneNormals& normals, const Pla
 
 // The two unit normals (columns) of the planes through the ray of the bearing u (non-zero).
 Eigen::Matrix<double, 3, 2> point_plane_normals(const Eigen::Vector3d& u);
-
-// Three 3D lines (line j: columns 2j, 2j + 1 of L) and their plane normals (columns of N).
-std::vector<Pose> p3l(const Eigen::Matrix<double, 3, 6>& L, const Eigen::Matrix3d& N);
-
-// Two points (columns of X) with bearings (columns of U), one line (two points L, normal n).
-std::vector<Pose> p2p1l(const Eigen::Matrix<double, 3, 2>& X, const Eigen::Matrix<double, 3, 2>& U,
-                        const Eigen::Matrix<double, 3, 2>& L, const Eigen::Vector3d& n);
-
-// One point X with bearing u, two lines (line j: columns 2j, 2j + 1 of L; normals: columns of N).
-std::vector<Pose> p1p2l(const Eigen::Vector3d& X, const Eigen::Vector3d& u,
-                        const Eigen::Matrix<double, 3, 4>& L, const Eigen::Matrix<double, 3, 2>& N);
 
 }  // namespace sospnp::detail
