@@ -9,13 +9,16 @@
 // poses lie on the cone q^T q = 0, so they are never real.
 //
 // The quadrics are dehomogenised, q = (1, x, y, z), after a fixed rotation R0 of the world frame
-// (a pose with R R0^T a half-turn would put w = 0 at infinity), and solved by the action matrix
-// of a Macaulay matrix: the 30 products f_i * m (m a monomial of degree <= 2) over the 35
-// monomials of degree <= 4. For a complete intersection of three quadrics its null space has
-// dimension 8 (the Hilbert function at degree 4), spanned by the Vandermonde vectors v(s) of the
-// 8 solutions s: N = V C. Rows of degree <= 3 (N3 = V3 C) and those of a * m for a random linear
-// a (Na = V3 D_a C) give the 8 x 8 action matrix M = N3^+ Na = C^-1 D_a C, whose eigenvectors c
-// give v3(s) = N3 c. Real solutions are polished by Newton on the f_i and t is recovered.
+// (a pose with R R0^T a half-turn would put w = 0 at infinity), and solved by an action matrix.
+// The Macaulay matrix of the 30 products f_i * m (m a monomial of degree <= 2) over the 35
+// monomials of degree <= 4 spans the ideal in degree 4; for a complete intersection of three
+// generic quadrics the quotient has the basis {1, x, y, z, xz, yz, z^2, z^3} (the standard
+// monomials in grevlex; 8 = the Hilbert function at degree 4). Least squares on the other 27
+// columns reduces every monomial of degree <= 4 to the basis, which gives the 8 x 8 matrix T of
+// multiplication by a random linear form a: T v(s) = a(s) v(s), v(s) the basis monomials at the
+// solution s. Its real eigenvalues give the solutions (v with v_0 = 1), polished by Newton on
+// the f_i; t is recovered. A count of real solutions that is odd or zero (one lost to rounding:
+// complex ones come in pairs) retries in a second frame R0.
 //
 // Assumes: generic data (distinct solutions); near-degenerate input loses solutions, never
 // returns wrong ones (each pose is checked on the six equations).
@@ -128,36 +131,91 @@ double polish(const std::array<Eigen::Matrix4d, 3>& F, Eigen::Vector4d& q) {
   return res;
 }
 
-// The real solutions q = (1, x, y, z) of the three quadrics.
-std::vector<Eigen::Vector4d> solve_quadrics(const std::array<Eigen::Matrix4d, 3>& F) {
+// The standard monomials of the quotient (grevlex, x > y > z, generic quadrics: the leading
+// terms are x^2, xy, y^2 in degree 2 and xz^2, yz^2 in degree 3): its basis, 8 monomials.
+constexpr int kBasis[8][3] = {{0, 0, 0}, {1, 0, 0}, {0, 1, 0}, {0, 0, 1},
+                              {1, 0, 1}, {0, 1, 1}, {0, 0, 2}, {0, 0, 3}};
+
+// The columns of the Macaulay matrix: for each monomial its place among the 27 others (>= 0) or
+// in the basis (-1 - k).
+struct Split {
+  int place[kMonomials];
+  int other[kMonomials - 8];  // the monomial of each of the 27 other columns
+  Split() {
+    const Monomials& mo = monomials();
+    for (int& p : place) p = 0;
+    for (int k = 0; k < 8; ++k) place[mo.at(kBasis[k][0], kBasis[k][1], kBasis[k][2])] = -1 - k;
+    int n = 0;
+    for (int c = 0; c < kMonomials; ++c)
+      if (place[c] == 0 && n < kMonomials - 8 && !is_basis(c)) other[n] = c, place[c] = n++;
+  }
+  bool is_basis(int c) const {
+    const Monomials& mo = monomials();
+    for (const auto& b : kBasis)
+      if (mo.at(b[0], b[1], b[2]) == c) return true;
+    return false;
+  }
+};
+
+// The 8 x 8 action matrix of a = a0 + a1 x + a2 y + a3 z on the basis: T v(s) = a(s) v(s) for
+// the basis monomials v(s) of each solution s. Every other monomial m of degree <= 4 is reduced
+// to the basis through the Macaulay matrix [A | B] (its other columns, its basis columns): the
+// rows W of the left inverse of A (W A = I) make m + (W B)_m . basis an element of the ideal.
+bool action_matrix(const std::array<Eigen::Matrix4d, 3>& F, Eigen::Matrix<double, 8, 8>& T) {
+  static const Split sp;
   const Monomials& mo = monomials();
   const Eigen::Matrix<double, kRows, kMonomials> M = macaulay(F);
-  const Eigen::ColPivHouseholderQR<Eigen::Matrix<double, kMonomials, kRows>> qr(M.transpose());
-  const Eigen::Matrix<double, kMonomials, kMonomials> Q = qr.householderQ();
-  const Eigen::Matrix<double, kMonomials, 8> N = Q.rightCols<8>();
-  const double a[4] = {0.31, 0.83, -0.57, 0.69};  // the shift a = a0 + a1 x + a2 y + a3 z
-  Eigen::Matrix<double, kLow, 8> N3, Na;
-  for (int k = 0; k < kLow; ++k) {
-    const auto& e = mo.exp[k];
-    N3.row(k) = N.row(k);
-    Na.row(k) = a[0] * N.row(k) + a[1] * N.row(mo.at(e[0] + 1, e[1], e[2])) +
-                a[2] * N.row(mo.at(e[0], e[1] + 1, e[2])) + a[3] * N.row(mo.at(e[0], e[1], e[2] + 1));
+  Eigen::Matrix<double, kRows, kMonomials - 8> A;
+  Eigen::Matrix<double, kRows, 8> B;
+  for (int c = 0; c < kMonomials; ++c) {
+    if (sp.place[c] >= 0)
+      A.col(sp.place[c]) = M.col(c);
+    else
+      B.col(-1 - sp.place[c]) = M.col(c);
   }
-  const Eigen::Matrix<double, 8, 8> A = N3.colPivHouseholderQr().solve(Na);
+  Eigen::Matrix<double, kMonomials - 8, kMonomials - 8> AtA;
+  AtA.setZero();
+  AtA.selfadjointView<Eigen::Lower>().rankUpdate(A.transpose());  // the lower half, read by LLT
+  const Eigen::LLT<Eigen::Matrix<double, kMonomials - 8, kMonomials - 8>> llt(AtA);
+  if (llt.info() != Eigen::Success) return false;
+  const Eigen::Matrix<double, kMonomials - 8, 8> C = llt.solve(A.transpose() * B);
+  const double a[4] = {0.31, 0.83, -0.57, 0.69};
+  T.setZero();
+  for (int k = 0; k < 8; ++k)
+    for (int v = 0; v < 4; ++v) {
+      int e[3] = {kBasis[k][0], kBasis[k][1], kBasis[k][2]};
+      if (v > 0) ++e[v - 1];
+      const int p = sp.place[mo.at(e[0], e[1], e[2])];
+      if (p < 0)
+        T(k, -1 - p) += a[v];
+      else
+        T.row(k) -= a[v] * C.row(p);
+    }
+  return T.allFinite();
+}
+
+// The real solutions q = (1, x, y, z) of the three quadrics.
+std::vector<Eigen::Vector4d> solve_quadrics(const std::array<Eigen::Matrix4d, 3>& F) {
   std::vector<Eigen::Vector4d> out;
-  if (!A.allFinite()) return out;
-  const Eigen::EigenSolver<Eigen::Matrix<double, 8, 8>> es(A);
+  Eigen::Matrix<double, 8, 8> T;
+  if (!action_matrix(F, T)) return out;
+  // The eigenvalues, then for each real one the eigenvector with v_0 = 1 (the monomial 1):
+  // (T - lambda I) v = 0 on the columns 1..7, from rows 1..7.
+  const Eigen::EigenSolver<Eigen::Matrix<double, 8, 8>> es(T, false);
   if (es.info() != Eigen::Success) return out;
+  const double scale = T.cwiseAbs().maxCoeff();
   for (int s = 0; s < 8; ++s) {
-    const Eigen::Matrix<std::complex<double>, kLow, 1> v =
-        N3.cast<std::complex<double>>() * es.eigenvectors().col(s);
-    if (std::abs(v[0]) < 1e-300) continue;
-    const std::complex<double> x = v[1] / v[0], y = v[2] / v[0], z = v[3] / v[0];
-    const double size = 1 + std::abs(x) + std::abs(y) + std::abs(z);
-    if (std::abs(x.imag()) + std::abs(y.imag()) + std::abs(z.imag()) > 1e-4 * size) continue;
-    Eigen::Vector4d q(1, x.real(), y.real(), z.real());
+    const std::complex<double> lambda = es.eigenvalues()[s];
+    if (std::abs(lambda.imag()) > 1e-6 * (scale + std::abs(lambda))) continue;
+    Eigen::Matrix<double, 8, 8> D = T;
+    D.diagonal().array() -= lambda.real();
+    const Eigen::Matrix<double, 7, 1> v =
+        D.bottomRightCorner<7, 7>().partialPivLu().solve(-D.col(0).tail<7>());
+    Eigen::Vector4d q(1, v[0], v[1], v[2]);
     if (!(polish(F, q) < 1e-10) || !q.allFinite()) continue;
-    out.push_back(q);
+    bool dup = false;
+    for (const Eigen::Vector4d& o : out) dup = dup || (o - q).norm() < 1e-9 * q.norm();
+    if (!dup) out.push_back(q);
   }
   return out;
 }
@@ -207,7 +265,7 @@ std::vector<Pose> solve_in_frame(const PlaneNormals& normals, const PlanePoints&
     F[i] /= nf;
   }
   const std::vector<Eigen::Vector4d> qs = solve_quadrics(F);
-  lost = qs.size() % 2 == 1;
+  lost = qs.empty() || qs.size() % 2 == 1;
   for (const Eigen::Vector4d& q : qs) {
     const Eigen::Matrix3d Rp = rot(q);
     Eigen::Matrix<double, 9, 1> r;
