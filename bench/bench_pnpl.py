@@ -1,7 +1,9 @@
 """Points and lines (sospnp.solve_pnpl) against points alone (sospnp.solve_pnp) with the same
-number of residual blocks (a point or a line each), and the certified share.
+number of residual blocks (a point or a line each), and the certified share; then the LO-RANSAC
+(sospnp.estimate_pnpl_ransac, refine="lm") against PoseLib's estimate_absolute_pose_pnpl.
 
-    python bench/bench_pnpl.py [--scenes 200] [--repeats 20] [--timed 20] [--write]
+    python bench/bench_pnpl.py [--scenes 200] [--repeats 20] [--timed 20] [--ransac-scenes 20]
+                               [--write]
 
 Scenes: a random pose; points and segment ends uniform in the camera-frame box [-2, 2] x
 [-1.5, 1.5] x [4, 8]; f = 800 px; Gaussian pixel noise (1 px) on the points' pixels and the
@@ -9,6 +11,17 @@ segments' end pixels. Both solves take bearings (and plane normals for the lines
 times compare the solvers, not the camera model; a time is the median over --repeats passes of
 the wall time of one pass of Python calls over --timed scenes, divided by --timed; solve_pnp
 gets its own scenes with n + m points. --write stores bench/results/pnpl.md.
+
+RANSAC scenes: the same box, pixels (not bearings) with 1 px noise; each image segment is a
+sub-segment of the projection (its ends at fractions in [0, 0.3] and [0.7, 1] of the 3D segment);
+a share of the points and of the segments (30, 45, 60%) replaced by uniform pixels in the
+640 x 480 image. Both take the pinhole camera (f = 800 px), a 4 px threshold (PoseLib:
+max_reproj_error and max_epipolar_error, its line threshold), seed 0, and refine on their inliers
+(sospnp: refine="lm", no robust loss; PoseLib: its bundle, Cauchy loss by default). PoseLib runs
+twice: its defaults (min_iterations 1000) and min_iterations 0 (adaptive stopping alone, as
+sospnp). Times: the median over --ransac-scenes scenes of one call's wall time; inliers: the mean
+count (points and lines); errors: medians of the rotation error (deg) and of |t - t_true|
+against the true pose.
 """
 
 from __future__ import annotations
@@ -50,6 +63,78 @@ def scene(rng, n, m, noise=1.0):
     return X, observe(rng, xc, noise), L, N
 
 
+def pixel_scene(rng, n, m, frac, noise=1.0):
+    """A RANSAC scene (the docstring): pixels, sub-segments, a share `frac` of outliers."""
+    R, t = common.random_rotation(rng), rng.standard_normal(3)
+    xc, ends = box(rng, n), np.stack([box(rng, m), box(rng, m)], axis=1)
+    X, L = (xc - t) @ R, (ends - t) @ R
+    s = np.column_stack([rng.uniform(0, 0.3, m), rng.uniform(0.7, 1.0, m)])[..., None]
+    sub = ends[:, :1] + s * (ends[:, 1:] - ends[:, :1])
+
+    def pix(p):
+        return (p @ common.K_MAT.T)[..., :2] / p[..., 2:] + noise * rng.standard_normal(
+            p.shape[:-1] + (2,)
+        )
+
+    px, l2 = pix(xc), pix(sub)
+    bp, bl = rng.random(n) < frac, rng.random(m) < frac
+    px[bp] = rng.uniform([0, 0], [640, 480], (bp.sum(), 2))
+    l2[bl] = rng.uniform([0, 0], [640, 480], (bl.sum(), 2, 2))
+    return X, px, L, l2, R, t
+
+
+def ransac_rows(n_scenes):
+    """RANSAC against PoseLib (the docstring); rows of a markdown table."""
+    import time
+
+    poselib = common.load_poselib()
+    if poselib is None:
+        return ["(PoseLib is not installed: no RANSAC comparison)"]
+    K = common.K_MAT
+    cam = {
+        "model": "PINHOLE",
+        "width": 640,
+        "height": 480,
+        "params": [K[0, 0], K[1, 1], K[0, 2], K[1, 2]],
+    }
+    rows = [
+        "| points + lines | outliers | sospnp (ms) | PoseLib (ms) | PoseLib, min_iterations 0 (ms) "
+        "| ratio to each | inliers: sospnp / PoseLib | rot. err. (deg): sospnp / PoseLib "
+        "| t err.: sospnp / PoseLib |",
+        "| --- | --- | --- | --- | --- | --- | --- | --- | --- |",
+    ]
+    for n, m in [(50, 50), (0, 60), (100, 100)]:
+        for frac in (0.3, 0.45, 0.6):
+            rng = np.random.default_rng(2000 + n + m + int(100 * frac))
+            ts, tp, tz, ins, inp, es, ep, fs, fp = ([] for _ in range(9))
+            for _ in range(n_scenes):
+                X, px, L, l2, R, t = pixel_scene(rng, n, m, frac)
+                t0 = time.perf_counter()
+                r = sospnp.estimate_pnpl_ransac(X, px, L, l2, K, threshold_px=4.0, refine="lm")
+                t1 = time.perf_counter()
+                args = (px, X, l2[:, 0], l2[:, 1], L[:, 0], L[:, 1], cam)
+                opt = {"max_reproj_error": 4.0, "max_epipolar_error": 4.0}
+                pose, info = poselib.estimate_absolute_pose_pnpl(*args, opt)
+                t2 = time.perf_counter()
+                poselib.estimate_absolute_pose_pnpl(*args, dict(opt, min_iterations=0))
+                t3 = time.perf_counter()
+                ts.append(t1 - t0), tp.append(t2 - t1), tz.append(t3 - t2)
+                ins.append(r.n_inliers if r.success else 0)
+                inp.append(info["num_inliers"])
+                es.append(common.rotation_angle_deg(r.R, R) if r.success else 180.0)
+                ep.append(common.rotation_angle_deg(pose.R, R))
+                fs.append(np.linalg.norm(r.t - t) if r.success else np.inf)
+                fp.append(np.linalg.norm(pose.t - t))
+            a, b, c = (1e3 * float(np.median(v)) for v in (ts, tp, tz))
+            rows.append(
+                f"| {n} + {m} | {int(100 * frac)}% | {a:.2f} | {b:.2f} | {c:.2f} "
+                f"| {a / b:.2f} / {a / c:.2f} | {np.mean(ins):.1f} / {np.mean(inp):.1f} "
+                f"| {np.median(es):.3f} / {np.median(ep):.3f} "
+                f"| {np.median(fs):.4f} / {np.median(fp):.4f} |"
+            )
+    return rows
+
+
 def median_us(fn, repeats):
     return float(np.median(common.time_calls(fn, repeats))) / 1e3
 
@@ -59,6 +144,9 @@ def main(argv=None):
     ap.add_argument("--scenes", type=int, default=200, help="scenes per mix for the share")
     ap.add_argument("--repeats", type=int, default=20, help="timed passes over the scenes")
     ap.add_argument("--timed", type=int, default=20, help="scenes per row in the timing")
+    ap.add_argument(
+        "--ransac-scenes", type=int, default=None, help="scenes per RANSAC row (min(20, --scenes))"
+    )
     ap.add_argument("--write", action="store_true", help="store bench/results/pnpl.md")
     a = ap.parse_args(argv)
     mixes = [(0, 4), (0, 10), (0, 20), (2, 2), (5, 5), (10, 10), (50, 50)]
@@ -92,14 +180,20 @@ def main(argv=None):
         )
     table = "\n".join(rows)
     print(table)
+    n_ransac = a.ransac_scenes if a.ransac_scenes is not None else min(20, a.scenes)
+    ransac = "\n".join(ransac_rows(n_ransac))
+    print(ransac)
     if a.write:
         out = Path(__file__).resolve().parent / "results" / "pnpl.md"
         cmd = "python bench/bench_pnpl.py " + " ".join(argv if argv is not None else sys.argv[1:])
         cpu = platform.processor() or platform.machine()
+        pl_version = getattr(common.load_poselib(), "__version__", "-")
         out.write_text(
             f"# Points and lines\n\n`{cmd.strip()}` on {cpu}, sospnp "
             f"{sospnp.__version__}; scenes and timing: bench/bench_pnpl.py's "
-            f"docstring.\n\n{table}\n"
+            f"docstring.\n\n{table}\n\n## LO-RANSAC against PoseLib\n\n"
+            f"{n_ransac} scenes a row; PoseLib {pl_version}."
+            f"\n\n{ransac}\n"
         )
         print(f"wrote {out}")
 
