@@ -243,3 +243,43 @@ def test_ransac_argument_errors():
         sospnp.estimate_pnpl_ransac(d["X"], d["px"], d["L"], d["l2"][:2], K)
     with pytest.raises(ValueError, match="threshold_px"):
         sospnp.estimate_pnpl_ransac(d["X"], d["px"], d["L"], d["l2"], K, threshold_px=-1)
+
+
+def test_bearing_camera_residuals_and_ransac():
+    """The bearing camera: a point's tangent-plane residual is refine_pose's; a line's is the sine
+    of the angle of each normalised projected 3D point to the interpretation plane."""
+    rng = np.random.default_rng(31)
+    cam = sospnp.Camera("bearing")
+    d = scene(rng, 8, 8, noise=0.5)
+    kinv = np.linalg.inv(K)
+
+    def bear(px):
+        b = np.concatenate([px, np.ones(px.shape[:-1] + (1,))], axis=-1) @ kinv.T
+        return b / np.linalg.norm(b, axis=-1, keepdims=True)
+
+    U, B = bear(d["px"]), bear(d["l2"])
+    N = np.cross(B[:, 0], B[:, 1])
+    N /= np.linalg.norm(N, axis=1, keepdims=True)
+    R0, t0 = perturb(rng, d["R"], d["t"], deg=1.0, dt=0.02)
+    # the points alone: refine_pose's residual; lines add n . normalize(R P + t) per point
+    pts = sospnp.refine_pose(d["X"], U, cam, R0, t0)
+    both = sospnp.refine_pnpl(d["X"], U, d["L"], B, cam, pts.R, pts.t)
+    lines_only = sospnp.refine_pnpl(np.zeros((0, 3)), np.zeros((0, 3)), d["L"], B, cam, R0, t0)
+
+    def f(x):
+        R = Rotation.from_rotvec(x[:3]).as_matrix() @ R0
+        P = d["L"] @ R.T + t0 + x[3:]
+        P /= np.linalg.norm(P, axis=-1, keepdims=True)
+        return np.einsum("mkc,mc->mk", P, N).ravel()
+
+    s = least_squares(f, np.zeros(6), xtol=1e-15, ftol=1e-15, gtol=1e-15, method="lm")
+    Ro = Rotation.from_rotvec(s.x[:3]).as_matrix() @ R0
+    assert np.abs(lines_only.R - Ro).max() < 1e-6
+    assert np.abs(lines_only.t - (t0 + s.x[3:])).max() < 1e-6
+    assert both.status == "converged" and both.n_used == 16
+    out, bp, bl = with_outliers(rng, scene(rng, 15, 15, noise=0.5), 0.4)
+    r = sospnp.estimate_pnpl_ransac(
+        out["X"], bear(out["px"]), out["L"], bear(out["l2"]), camera=cam, threshold_rad=0.005
+    )
+    assert r.success and rot_err_deg(r.R, out["R"]) < 0.5
+    assert r.inliers[~bp].all() and r.line_inliers[~bl].all()
