@@ -252,9 +252,12 @@ std::vector<Pose> solve_in_frame(const PlaneNormals& normals, const PlanePoints&
     B.row(k) = n.transpose();
     for (int col = 0; col < 3; ++col) A.row(k).segment<3>(3 * col) = P(col, k) * n.transpose();
   }
-  const Eigen::JacobiSVD<Eigen::Matrix<double, 6, 3>> svd(B, Eigen::ComputeFullU | Eigen::ComputeFullV);
-  if (!(svd.singularValues()[2] > 1e-10 * svd.singularValues()[0])) return out;
-  const Eigen::Matrix<double, 3, 9> C = svd.matrixU().rightCols<3>().transpose() * A;
+  // B = Q R (pivoted): the last three columns of Q span the left null space of B
+  const Eigen::ColPivHouseholderQR<Eigen::Matrix<double, 6, 3>> qr(B);
+  const auto& Rb = qr.matrixQR();
+  if (!(std::abs(Rb(2, 2)) > 1e-10 * std::abs(Rb(0, 0)))) return out;
+  const Eigen::Matrix<double, 6, 6> Q = qr.householderQ();
+  const Eigen::Matrix<double, 3, 9> C = Q.rightCols<3>().transpose() * A;
   static const std::array<Eigen::Matrix4d, 9> forms = rotation_forms();
   std::array<Eigen::Matrix4d, 3> F;
   for (int i = 0; i < 3; ++i) {
@@ -270,7 +273,7 @@ std::vector<Pose> solve_in_frame(const PlaneNormals& normals, const PlanePoints&
     const Eigen::Matrix3d Rp = rot(q);
     Eigen::Matrix<double, 9, 1> r;
     for (int col = 0; col < 3; ++col) r.segment<3>(3 * col) = Rp.col(col);
-    const Eigen::Vector3d tp = -svd.solve(A * r);
+    const Eigen::Vector3d tp = -qr.solve(A * r);
     Pose p;
     p.R = Rp * R0;
     p.t = s * tp - p.R * c;
