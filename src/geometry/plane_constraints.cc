@@ -34,7 +34,6 @@ namespace sospnp::detail {
 namespace {
 
 constexpr int kMonomials = 35;  // degree <= 4 in (x, y, z)
-constexpr int kLow = 20;        // degree <= 3
 constexpr int kRows = 30;       // 3 quadrics x 10 monomials of degree <= 2
 
 // The monomials x^a y^b z^c of degree <= 4, by degree, and the index of each exponent triple.
@@ -140,20 +139,14 @@ constexpr int kBasis[8][3] = {{0, 0, 0}, {1, 0, 0}, {0, 1, 0}, {0, 0, 1},
 // in the basis (-1 - k).
 struct Split {
   int place[kMonomials];
-  int other[kMonomials - 8];  // the monomial of each of the 27 other columns
   Split() {
     const Monomials& mo = monomials();
-    for (int& p : place) p = 0;
+    constexpr int kUnset = kMonomials;
+    for (int& p : place) p = kUnset;
     for (int k = 0; k < 8; ++k) place[mo.at(kBasis[k][0], kBasis[k][1], kBasis[k][2])] = -1 - k;
     int n = 0;
-    for (int c = 0; c < kMonomials; ++c)
-      if (place[c] == 0 && n < kMonomials - 8 && !is_basis(c)) other[n] = c, place[c] = n++;
-  }
-  bool is_basis(int c) const {
-    const Monomials& mo = monomials();
-    for (const auto& b : kBasis)
-      if (mo.at(b[0], b[1], b[2]) == c) return true;
-    return false;
+    for (int& p : place)
+      if (p == kUnset) p = n++;
   }
 };
 
