@@ -64,20 +64,11 @@ def _data(points3d, points2d, lines3d, lines2d, cam: Camera) -> tuple:
 
 
 def refine_pnpl(
-    points3d: ArrayLike,
-    points2d: ArrayLike,
-    lines3d: ArrayLike,
-    lines2d: ArrayLike,
-    camera: Union[Camera, dict, ArrayLike],
-    R: ArrayLike,
-    t: ArrayLike,
-    *,
-    loss: str = "none",
-    loss_scale: float = 1.0,
-    max_iterations: int = 100,
-    weights: Optional[ArrayLike] = None,
-    line_weights: Optional[ArrayLike] = None,
-) -> Any:
+    points3d: ArrayLike, points2d: ArrayLike, lines3d: ArrayLike, lines2d: ArrayLike,
+    camera: Union[Camera, dict, ArrayLike], R: ArrayLike, t: ArrayLike,
+    *, loss: str = "none", loss_scale: float = 1.0, max_iterations: int = 100,
+    weights: Optional[ArrayLike] = None, line_weights: Optional[ArrayLike] = None,
+) -> Any:  # fmt: skip
     """Levenberg-Marquardt from (R, t) on the points' reprojection error and, per line, the
     signed distances of its two projected 3D points to the observed image line (pixels; for the
     bearing camera, sines of the angles to the interpretation plane), through the camera model.
@@ -100,18 +91,10 @@ def refine_pnpl(
 
 
 def pnpl_covariance(
-    points3d: ArrayLike,
-    points2d: ArrayLike,
-    lines3d: ArrayLike,
-    lines2d: ArrayLike,
-    camera: Union[Camera, dict, ArrayLike],
-    R: ArrayLike,
-    t: ArrayLike,
-    sigma_px: float,
-    *,
-    weights: Optional[ArrayLike] = None,
-    line_weights: Optional[ArrayLike] = None,
-) -> NDArray[np.float64]:
+    points3d: ArrayLike, points2d: ArrayLike, lines3d: ArrayLike, lines2d: ArrayLike,
+    camera: Union[Camera, dict, ArrayLike], R: ArrayLike, t: ArrayLike, sigma_px: float,
+    *, weights: Optional[ArrayLike] = None, line_weights: Optional[ArrayLike] = None,
+) -> NDArray[np.float64]:  # fmt: skip
     """6x6 covariance of (w, t) at the pose, ``sigma_px^2 (J^T W J)^-1`` over the residuals of
     :func:`refine_pnpl` in the camera's valid domain (as :func:`sospnp.pose_covariance`)."""
     cam = check_camera(camera)
@@ -153,26 +136,15 @@ class PnplRansacResult(RansacResult):
 
 
 def estimate_pnpl_ransac(
-    points3d: ArrayLike,
-    points2d: ArrayLike,
-    lines3d: ArrayLike,
-    lines2d: ArrayLike,
+    points3d: ArrayLike, points2d: ArrayLike, lines3d: ArrayLike, lines2d: ArrayLike,
     K: Optional[ArrayLike] = None,
-    *,
-    camera: Union[Camera, dict, None] = None,
-    threshold_px: float = 4.0,
-    threshold_rad: Optional[float] = None,
-    confidence: float = 0.9999,
-    max_iterations: int = 10000,
-    min_iterations: int = 0,
-    seed: int = 0,
-    method: str = "auto",
-    options: Optional[SolveOptions] = None,
-    refine: Optional[str] = None,
-    loss: str = "none",
-    loss_scale: float = 1.0,
+    *, camera: Union[Camera, dict, None] = None,
+    threshold_px: float = 4.0, threshold_rad: Optional[float] = None, confidence: float = 0.9999,
+    max_iterations: int = 10000, min_iterations: int = 0, seed: int = 0,
+    method: str = "auto", options: Optional[SolveOptions] = None,
+    refine: Optional[str] = None, loss: str = "none", loss_scale: float = 1.0,
     min_inliers: Optional[int] = None,
-) -> PnplRansacResult:
+) -> PnplRansacResult:  # fmt: skip
     """Robust pose from point and line correspondences with outliers (LO-RANSAC).
 
     Hypotheses: minimal samples of any three items (``seed``: deterministic), solved by the
@@ -188,35 +160,12 @@ def estimate_pnpl_ransac(
     """
     cam = _camera_of(K, camera)
     opts = native_options(options, method)
-    th, confidence, iters, min_iters, seed, lm, loss_scale, min_inl = check_ransac_arguments(
+    args = check_ransac_arguments(
         cam.is_bearing,
-        threshold_px,
-        threshold_rad,
-        confidence,
-        max_iterations,
-        min_iterations,
-        seed,
-        refine,
-        loss,
-        loss_scale,
-        min_inliers,
+        opts,
+        (threshold_px, threshold_rad, confidence, max_iterations, min_iterations, seed),
+        (refine, loss, loss_scale, min_inliers),
     )
     X, x, L, lx = data = _data(points3d, points2d, lines3d, lines2d, cam)
-    native = _core.ransac_pnpl(
-        X,
-        x,
-        L,
-        lx,
-        cam._native,
-        th,
-        confidence,
-        iters,
-        seed,
-        opts,
-        lm,
-        loss,
-        loss_scale,
-        min_iters,
-        min_inl,
-    )
+    native = _core.ransac_pnpl(X, x, L, lx, cam._native, *args)
     return PnplRansacResult(native, data, cam)

@@ -126,19 +126,30 @@ void check_refine_input(const Cols& X, const Obs& obs, const Cols& L, const Obs&
     throw InvalidInput("line_weights: must be finite and >= 0");
 }
 
+// The checked input as the one LM's point-and-line block, handed to f (the blocks refer to
+// the image lines made here, so they live only for the call).
+template <class F>
+auto with_point_line_block(const Cols& points3d, const Obs& observations, const Cols& lines3d,
+                           const Obs& line_observations, const Camera& camera, const Vec& weights,
+                           const Vec& line_weights, F&& f) {
+  check_refine_input(points3d, observations, lines3d, line_observations, camera, weights, line_weights);
+  const Eigen::Matrix3Xd l = lm::image_lines(line_observations, camera);
+  const lm::ProjectionBlock pb(points3d, observations, &camera, nullptr, nullptr, weights);
+  const lm::LineBlock lb(lines3d, l, camera, line_weights);
+  return f(lm::PointLineBlock(pb, lb));
+}
+
 }  // namespace
 
 RefineResult refine_pnpl_lm(const Cols& points3d, const Obs& observations, const Cols& lines3d,
                             const Obs& line_observations, const Camera& camera, const Eigen::Matrix3d& R0,
                             const Eigen::Vector3d& t0, const RefineOptions& options, const Vec& weights,
                             const Vec& line_weights) {
-  check_refine_input(points3d, observations, lines3d, line_observations, camera, weights, line_weights);
-  const Eigen::Matrix3Xd l = lm::image_lines(line_observations, camera);
-  const lm::ProjectionBlock pb(points3d, observations, &camera, nullptr, nullptr, weights);
-  const lm::LineBlock lb(lines3d, l, camera, line_weights);
-  const lm::PointLineBlock b(pb, lb);
-  std::vector<unsigned char> masks(2 * b.size());
-  return lm::refine(b, R0, t0, options, masks.data(), masks.data() + b.size());
+  return with_point_line_block(points3d, observations, lines3d, line_observations, camera, weights,
+                               line_weights, [&](const lm::PointLineBlock& b) {
+                                 std::vector<unsigned char> masks(2 * b.size());
+                                 return lm::refine(b, R0, t0, options, masks.data(), masks.data() + b.size());
+                               });
 }
 
 Eigen::Matrix<double, 6, 6> pnpl_covariance(const Cols& points3d, const Obs& observations,
@@ -146,13 +157,11 @@ Eigen::Matrix<double, 6, 6> pnpl_covariance(const Cols& points3d, const Obs& obs
                                             const Camera& camera, const Eigen::Matrix3d& R,
                                             const Eigen::Vector3d& t, double sigma, const Vec& weights,
                                             const Vec& line_weights) {
-  check_refine_input(points3d, observations, lines3d, line_observations, camera, weights, line_weights);
-  const Eigen::Matrix3Xd l = lm::image_lines(line_observations, camera);
-  const lm::ProjectionBlock pb(points3d, observations, &camera, nullptr, nullptr, weights);
-  const lm::LineBlock lb(lines3d, l, camera, line_weights);
-  const lm::PointLineBlock b(pb, lb);
-  std::vector<unsigned char> mask(b.size());
-  return lm::covariance(b, R, t, sigma, mask.data());
+  return with_point_line_block(points3d, observations, lines3d, line_observations, camera, weights,
+                               line_weights, [&](const lm::PointLineBlock& b) {
+                                 std::vector<unsigned char> mask(b.size());
+                                 return lm::covariance(b, R, t, sigma, mask.data());
+                               });
 }
 
 }  // namespace sospnp
