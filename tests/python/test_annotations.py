@@ -19,15 +19,12 @@ import pytest
 
 sospnp = pytest.importorskip("sospnp")
 
-# sospnp.cv is being changed on another branch; its annotations are checked once that is merged.
-SKIP_MODULES = {"sospnp.cv"}
-
 
 def _public_modules() -> Iterator[ModuleType]:
     yield sospnp
     for info in pkgutil.walk_packages(sospnp.__path__, "sospnp."):
         parts = info.name.split(".")[1:]
-        if any(p.startswith("_") for p in parts) or info.name in SKIP_MODULES:
+        if any(p.startswith("_") for p in parts):
             continue
         try:
             yield importlib.import_module(info.name)
@@ -81,7 +78,7 @@ def public_functions() -> dict[str, Callable[..., Any]]:
     for module in _public_modules():
         for name in _public_names(module):
             obj = getattr(module, name, None)
-            if not _ours(obj) or obj.__module__ in SKIP_MODULES:
+            if not _ours(obj):
                 continue
             if inspect.isfunction(obj):
                 out[f"{obj.__module__}.{obj.__qualname__}"] = obj
