@@ -17,13 +17,6 @@ option(SOSPNP_PORTABLE "Build only the portable copy of the per-point kernels" O
 if(SOSPNP_PORTABLE)
   add_compile_definitions(SOSPNP_PORTABLE)
 endif()
-# Off x86 (aarch64 always has FMA) GCC and Clang contract a * b + c into FMA by default: no
-# contraction, as on x86-64's baseline, so that the undistortion and pinhole paths give the bits
-# of their scalar expressions there too (tests/cpp/test_camera.cc; docs/platforms.md). The AVX
-# copies of the cost sums still contract (their own pragma), on x86 only.
-if(CMAKE_CXX_COMPILER_ID MATCHES "GNU|Clang" AND NOT CMAKE_SYSTEM_PROCESSOR MATCHES "x86_64|AMD64|amd64")
-  add_compile_options(-ffp-contract=off)
-endif()
 
 # Eigen: a system or user-provided Eigen3 first (CMAKE_PREFIX_PATH, Eigen3_DIR), else the
 # headers of the cmeel-eigen wheel in the Python environment (what pip's build uses).
