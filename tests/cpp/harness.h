@@ -5,6 +5,7 @@
 #include <Eigen/Dense>
 #include <algorithm>
 #include <array>
+#include <cmath>
 #include <cstdio>
 #include <random>
 #include <utility>
@@ -29,6 +30,21 @@ inline int g_pass = 0, g_fail = 0;
       std::printf("\n");                                          \
     }                                                             \
   } while (0)
+
+// Our kernels against Eigen's expressions: the same bits on x86-64, where neither side fuses a
+// multiply-add (docs/platforms.md, "Bit identity"); elsewhere (aarch64) Eigen's NEON products are
+// fused multiply-adds, so the two may differ in the last bits: within 8 ulps of the larger
+// magnitude of the two values or of `scale` (a size of the terms that were summed).
+inline bool same_bits_or_ulps(double a, double b, double scale = 0.0) {
+#if defined(__x86_64__) || defined(_M_X64)
+  (void)scale;
+  return a == b || (a != a && b != b);
+#else
+  if (a == b || (a != a && b != b)) return true;
+  const double m = std::max({std::abs(a), std::abs(b), std::abs(scale)});
+  return std::abs(a - b) <= 8 * 2.220446049250313e-16 * m;
+#endif
+}
 
 struct Instance {
   Eigen::Matrix3Xd X, U;

@@ -203,12 +203,14 @@ int main() {
       cam.pixels_to_bearings(px.data(), np, b.data());
       for (int i = 0; i < np; ++i) {
         const Eigen::Vector3d ref = (Kinv * Eigen::Vector3d(px[2 * i], px[2 * i + 1], 1.0)).normalized();
-        differ += !(ref == Eigen::Map<const Eigen::Vector3d>(a.data() + 3 * i)) ||
-                  !(ref == Eigen::Map<const Eigen::Vector3d>(b.data() + 3 * i));
+        for (int k = 0; k < 3; ++k)
+          differ += !sospnp_test::same_bits_or_ulps(ref[k], a[3 * i + k], 1.0) ||
+                    !sospnp_test::same_bits_or_ulps(ref[k], b[3 * i + k], 1.0);
       }
     }
     sospnp::detail::set_simd_limit(prev);
-    CHECK(differ == 0, "pinhole: %d of %d bearings differ from Eigen's normalized()", differ, np);
+    CHECK(differ == 0, "pinhole: %d of %d bearing coordinates differ from Eigen's normalized()", differ,
+          3 * np);
   }
   // beyond the fold of r_d = r (1 + k1 r^2), k1 < 0: r_fold = 1 / sqrt(-3 k1), no inverse beyond
   {

@@ -67,12 +67,24 @@ void test_project_many() {
       }
       Eigen::Matrix<double, 2, 3> Ji;
       const Eigen::Vector2d p = cam.project(P.col(i), &Ji);
-      bool eq = p[0] == px[2 * i] && p[1] == px[2 * i + 1];
+      // scales: a pixel is f * x_d + c (the terms cancel near 0: |p| + |c| bounds them); a
+      // Jacobian row, its largest entry
+      bool eq = sospnp_test::same_bits_or_ulps(p[0], px[2 * i], std::abs(p[0]) + 640) &&
+                sospnp_test::same_bits_or_ulps(p[1], px[2 * i + 1], std::abs(p[1]) + 480);
+      if (!eq)
+        std::printf("  %s point %d: pixel (%.17g, %.17g) vs (%.17g, %.17g)\n", cam.model_name().c_str(), i,
+                    p[0], p[1], px[2 * i], px[2 * i + 1]);
       for (int r = 0; r < 2; ++r)
-        for (int k = 0; k < 3; ++k) eq = eq && Ji(r, k) == J[6 * i + 3 * r + k];
+        for (int k = 0; k < 3; ++k)
+          if (!sospnp_test::same_bits_or_ulps(Ji(r, k), J[6 * i + 3 * r + k],
+                                              Ji.row(r).cwiseAbs().maxCoeff())) {
+            std::printf("  %s point %d: J(%d,%d) %.17g vs %.17g\n", cam.model_name().c_str(), i, r, k,
+                        Ji(r, k), J[6 * i + 3 * r + k]);
+            eq = false;
+          }
       same += eq;
     }
-    CHECK(same == n, "%s: project_many equals project() bit for bit on %d/%d points",
+    CHECK(same == n, "%s: project_many equals project() (bit for bit on x86-64) on %d/%d points",
           cam.model_name().c_str(), same, n);
     CHECK(dom == n, "%s: project_many's mask is in_domain (z > 0) on %d/%d points", cam.model_name().c_str(),
           dom, n);
