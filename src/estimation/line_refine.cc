@@ -40,57 +40,83 @@ Eigen::Matrix3Xd image_lines(const Eigen::Ref<const Eigen::MatrixXd>& obs, const
   return l;
 }
 
+LineEnds line_ends(const Eigen::Ref<const Eigen::MatrixXd>& obs, const Camera& camera) {
+  image_lines(obs, camera);  // the check of the segments (two distinct ends each)
+  const Eigen::Index k = obs.cols();
+  LineEnds e{Eigen::Matrix3Xd(3, k), Eigen::Matrix<double, 4, Eigen::Dynamic>(4, k),
+             std::vector<unsigned char>(static_cast<size_t>(k), 0)};
+  if (k == 0) return e;
+  const Eigen::Matrix3Xd b = camera.to_bearings(obs);
+  for (Eigen::Index i = 0; i < k; ++i) {
+    const Eigen::Vector3d bi = b.col(i);
+    e.G.col(i).setZero();
+    if (camera.is_bearing()) {
+      e.u.col(i) = bi.normalized();
+      e.ok[i] = e.u.col(i).allFinite();
+      continue;
+    }
+    if (!(bi.allFinite() && bi[2] > 1e-12 * bi.norm())) continue;
+    const Eigen::Vector3d u = bi / bi[2];
+    double px[2], Jp[6];
+    unsigned char in = 0;
+    camera.project_many(u.data(), 1, px, Jp, &in);
+    const Eigen::Matrix2d J2 =
+        Eigen::Map<const Eigen::Matrix<double, 2, 3, Eigen::RowMajor>>(Jp).leftCols<2>();
+    const Eigen::Matrix2d G = J2.inverse().transpose();
+    e.u.col(i) = u;
+    Eigen::Map<Eigen::Matrix2d>(e.G.col(i).data()) = G;
+    e.ok[i] = in && std::abs(J2.determinant()) > 0 && G.allFinite();
+  }
+  return e;
+}
+
+// One line's two residuals (the header's d) and, with c, their gradients with respect to l.
+// False when the projected line is degenerate (l = 0: the line through the camera centre).
+static bool line_residuals(const Eigen::Vector3d& l, const LineEnds& ends, Eigen::Index e0, bool bearing,
+                           double res[2], Eigen::Vector3d c[2]) {
+  for (int s = 0; s < 2; ++s) {
+    const Eigen::Index e = e0 + s;
+    const Eigen::Vector3d u = ends.u.col(e);
+    Eigen::Vector3d dD;  // d D / d l
+    double D;
+    if (bearing) {
+      D = l.norm();
+      dD = l / D;
+    } else {
+      const Eigen::Map<const Eigen::Matrix2d> G(ends.G.col(e).data());
+      const Eigen::Vector2d gl = G * l.head<2>();
+      D = gl.norm();
+      dD << G.transpose() * gl / D, 0.0;
+    }
+    res[s] = l.dot(u) / D;
+    c[s] = (u - res[s] * dD) / D;
+    if (!(D > 0) || !std::isfinite(res[s]) || !c[s].allFinite()) return false;
+  }
+  return true;
+}
+
 void LineBlock::evaluate(Eigen::Index b, int m, const Eigen::Matrix3d& R, const Eigen::Vector3d& t, double* r,
                          double* J, unsigned char* in) const {
-  constexpr int kEnds = 2 * kChunk;
-  double P[3 * kEnds], RX[3 * kEnds], px[2 * kEnds], Jp[6 * kEnds];
-  unsigned char ok[kEnds];
-  const int k = 2 * m;
-  for (int e = 0; e < k; ++e) {
-    const Eigen::Vector3d rx = R * L_.col(2 * b + e);
-    Eigen::Map<Eigen::Vector3d>(RX + 3 * e) = rx;
-    Eigen::Map<Eigen::Vector3d>(P + 3 * e) = rx + t;
-  }
   const bool bearing = cam_.is_bearing();
-  if (!bearing) cam_.project_many(P, k, px, J ? Jp : nullptr, ok);
   for (int j = 0; j < m; ++j) {
-    const Eigen::Vector3d l = l_.col(b + j);
-    in[j] = 1;
+    const Eigen::Index e0 = 2 * (b + j);
+    const Eigen::Vector3d RX1 = R * L_.col(e0), RX2 = R * L_.col(e0 + 1);
+    const Eigen::Vector3d Z1 = RX1 + t, Z2 = RX2 + t;
+    double res[2];
+    Eigen::Vector3d c[2];
+    in[j] = e_.ok[e0] && e_.ok[e0 + 1] && cam_.in_domain(Z1) && cam_.in_domain(Z2) &&
+            line_residuals(Z1.cross(Z2), e_, e0, bearing, res, c);
+    if (!in[j]) continue;
     for (int s = 0; s < 2; ++s) {
-      const int e = 2 * j + s;
-      const Eigen::Map<const Eigen::Vector3d> Pe(P + 3 * e);
-      Eigen::RowVector3d g;  // d r / d P
-      double res;
-      if (bearing) {
-        const double nrm = Pe.norm();
-        if (!(nrm > 0)) {
-          in[j] = 0;
-          break;
-        }
-        const Eigen::Vector3d p = Pe / nrm;
-        res = l.dot(p);
-        g = (l - res * p).transpose() / nrm;  // l^T (I - p p^T) / |P|
-      } else {
-        if (!ok[e]) {
-          in[j] = 0;
-          break;
-        }
-        res = l.head<2>().dot(Eigen::Map<const Eigen::Vector2d>(px + 2 * e)) + l[2];
-        if (J)
-          g = l.head<2>().transpose() *
-              Eigen::Map<const Eigen::Matrix<double, 2, 3, Eigen::RowMajor>>(Jp + 6 * e);
-      }
-      if (!std::isfinite(res) || (J && !g.allFinite())) {
-        in[j] = 0;
-        break;
-      }
-      r[2 * j + s] = res;
+      r[2 * j + s] = res[s];
       if (!J) continue;
+      // l = Z1 x Z2: d r / d Z1 = (Z2 x c)^T, d r / d Z2 = (c x Z1)^T; dZ = -[R P]x dw + dt
+      const Eigen::RowVector3d g1 = Z2.cross(c[s]).transpose(), g2 = c[s].cross(Z1).transpose();
+      const Eigen::RowVector3d gw = -g1 * skew(RX1) - g2 * skew(RX2), gt = g1 + g2;
       double* Jj = J + 12 * j;  // column-major 2x6: (s, a) at 2a + s
-      const Eigen::RowVector3d gw = -g * skew(Eigen::Map<const Eigen::Vector3d>(RX + 3 * e));
       for (int a = 0; a < 3; ++a) {
         Jj[2 * a + s] = gw[a];
-        Jj[2 * (a + 3) + s] = g[a];
+        Jj[2 * (a + 3) + s] = gt[a];
       }
     }
   }
@@ -127,15 +153,15 @@ void check_refine_input(const Cols& X, const Obs& obs, const Cols& L, const Obs&
 }
 
 // The checked input as the one LM's point-and-line block, handed to f (the blocks refer to
-// the image lines made here, so they live only for the call).
+// the segment ends made here, so they live only for the call).
 template <class F>
 auto with_point_line_block(const Cols& points3d, const Obs& observations, const Cols& lines3d,
                            const Obs& line_observations, const Camera& camera, const Vec& weights,
                            const Vec& line_weights, F&& f) {
   check_refine_input(points3d, observations, lines3d, line_observations, camera, weights, line_weights);
-  const Eigen::Matrix3Xd l = lm::image_lines(line_observations, camera);
+  const lm::LineEnds ends = lm::line_ends(line_observations, camera);
   const lm::ProjectionBlock pb(points3d, observations, &camera, nullptr, nullptr, weights);
-  const lm::LineBlock lb(lines3d, l, camera, line_weights);
+  const lm::LineBlock lb(lines3d, ends, camera, line_weights);
   return f(lm::PointLineBlock(pb, lb));
 }
 

@@ -45,15 +45,36 @@ def scene(rng, n, m, noise=0.0, dist=None):
     return dict(X=X, px=px, L=L, l2=l2, R=R, t=t)
 
 
+def undistorted(px, dist=None):
+    """Observed pixels -> their undistorted points (x, y) on the plane z = 1 (cv2)."""
+    if dist is None:
+        h = np.concatenate([px, np.ones(px.shape[:-1] + (1,))], axis=-1) @ np.linalg.inv(K).T
+        return h[..., :2]
+    cv2 = pytest.importorskip("cv2")
+    crit = (3, 100, 1e-15)  # COUNT + EPS: iterate to convergence
+    u = cv2.undistortPoints(px.reshape(-1, 1, 2), K, np.asarray(dist, float), criteria=crit)
+    return u.reshape(px.shape)
+
+
 def residuals(d, R, t, dist=None):
     """The LM's residual vector, from the definition: points' pixel errors, then per line the
-    signed distances of its two projected points to the observed image line."""
+    distances in pixels of its two observed end pixels to the projected 3D line (PoseLib's
+    residual): (l . u) / |G l_xy| with l = Z1 x Z2, u the end undistorted to z = 1 and G the
+    inverse transpose of d pixel / d (x, y) there (central differences of the projection)."""
     r = [(project(d["X"] @ R.T + t, dist) - d["px"]).ravel()]
-    a, b = d["l2"][:, 0], d["l2"][:, 1]
-    nrm = np.stack([-(b - a)[:, 1], (b - a)[:, 0]], axis=1)
-    nrm /= np.linalg.norm(nrm, axis=1, keepdims=True)
-    q = project(d["L"] @ R.T + t, dist)  # (m, 2, 2)
-    r.append(np.einsum("mkc,mc->mk", q - a[:, None], nrm).ravel())
+    u = undistorted(d["l2"], dist)  # (m, 2, 2)
+    uh = np.concatenate([u, np.ones(u.shape[:-1] + (1,))], axis=-1)
+    h = 1e-6
+    J = np.stack(
+        [(project(uh + h * e, dist) - project(uh - h * e, dist)) / (2 * h) for e in np.eye(3)[:2]],
+        axis=-1,
+    )  # (m, 2, 2, 2): d pixel / d (x, y) at each end
+    G = np.linalg.inv(J).transpose(0, 1, 3, 2)
+    Z1, Z2 = d["L"][:, 0] @ R.T + t, d["L"][:, 1] @ R.T + t
+    ln = np.cross(Z1, Z2)  # (m, 3)
+    num = np.einsum("mkc,mc->mk", uh, ln)
+    den = np.linalg.norm(np.einsum("mkab,mb->mka", G, ln[:, :2]), axis=-1)
+    r.append((num / den).ravel())
     return np.concatenate(r)
 
 
@@ -247,7 +268,7 @@ def test_ransac_argument_errors():
 
 def test_bearing_camera_residuals_and_ransac():
     """The bearing camera: a point's tangent-plane residual is refine_pose's; a line's is the sine
-    of the angle of each normalised projected 3D point to the interpretation plane."""
+    of the angle of each observed end bearing to the plane of the projected 3D line."""
     rng = np.random.default_rng(31)
     cam = sospnp.Camera("bearing")
     d = scene(rng, 8, 8, noise=0.5)
@@ -258,10 +279,9 @@ def test_bearing_camera_residuals_and_ransac():
         return b / np.linalg.norm(b, axis=-1, keepdims=True)
 
     U, B = bear(d["px"]), bear(d["l2"])
-    N = np.cross(B[:, 0], B[:, 1])
-    N /= np.linalg.norm(N, axis=1, keepdims=True)
     R0, t0 = perturb(rng, d["R"], d["t"], deg=1.0, dt=0.02)
-    # the points alone: refine_pose's residual; lines add n . normalize(R P + t) per point
+    # the points alone: refine_pose's residual; lines add b . normalize((R P1 + t) x (R P2 + t))
+    # per observed end bearing b
     pts = sospnp.refine_pose(d["X"], U, cam, R0, t0)
     both = sospnp.refine_pnpl(d["X"], U, d["L"], B, cam, pts.R, pts.t)
     lines_only = sospnp.refine_pnpl(np.zeros((0, 3)), np.zeros((0, 3)), d["L"], B, cam, R0, t0)
@@ -269,8 +289,9 @@ def test_bearing_camera_residuals_and_ransac():
     def f(x):
         R = Rotation.from_rotvec(x[:3]).as_matrix() @ R0
         P = d["L"] @ R.T + t0 + x[3:]
-        P /= np.linalg.norm(P, axis=-1, keepdims=True)
-        return np.einsum("mkc,mc->mk", P, N).ravel()
+        n = np.cross(P[:, 0], P[:, 1])
+        n /= np.linalg.norm(n, axis=-1, keepdims=True)
+        return np.einsum("mkc,mc->mk", B, n).ravel()
 
     s = least_squares(f, np.zeros(6), xtol=1e-15, ftol=1e-15, gtol=1e-15, method="lm")
     Ro = Rotation.from_rotvec(s.x[:3]).as_matrix() @ R0
