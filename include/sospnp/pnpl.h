@@ -41,10 +41,10 @@ Eigen::Matrix3Xd line_normals(const Eigen::Ref<const Eigen::Matrix3Xd>& end_bear
                               const char* name = "lines2d");
 
 // Levenberg-Marquardt on reprojection error (docs/lines.md, estimation/line_refine.h): the
-// points' pixel error (observations d x n through `camera`) and per line the signed distances of
-// its two projected 3D points (lines3d 3 x 2m) to the observed image line through the two end
-// pixels of its segment (line_observations d x 2m), with refine_pose_lm's loss, weights (n, and
-// line_weights m; empty: all ones) and result.
+// points' pixel error (observations d x n through `camera`) and per line the distances of the two
+// end pixels of its segment (line_observations d x 2m) to the projection of the 3D line
+// (lines3d 3 x 2m: two points each), PoseLib's residual, with refine_pose_lm's loss, weights (n,
+// and line_weights m; empty: all ones) and result.
 RefineResult refine_pnpl_lm(const Eigen::Ref<const Eigen::Matrix3Xd>& points3d,
                             const Eigen::Ref<const Eigen::MatrixXd>& observations,
                             const Eigen::Ref<const Eigen::Matrix3Xd>& lines3d,

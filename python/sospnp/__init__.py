@@ -31,7 +31,14 @@ from ._validation import (
 from .batch import STATUS_NAMES, BatchResult, solve_pnp_batch
 from .camera import Camera
 from .options import SdpOptions, SolveOptions, native_options
-from .pnpl import PnplRansacResult, estimate_pnpl_ransac, pnpl_covariance, refine_pnpl
+from .pnpl import (
+    PnplRansacResult,
+    PnplRefinedResult,
+    estimate_pnpl_ransac,
+    pnpl_covariance,
+    refine_pnpl,
+)
+from .pnpl import refine_certified as _refine_certified_pnpl
 from .rig import (
     Rig,
     estimate_generalized_pose_ransac,
@@ -78,6 +85,7 @@ __all__ = [
     "refine_pnpl",
     "pnpl_covariance",
     "PnplRansacResult",
+    "PnplRefinedResult",
     "__version__",
 ]
 
@@ -308,7 +316,10 @@ def solve_pnpl(
     n_slices: int = 100,
     num_threads: Optional[int] = None,
     fast_certificate: bool = True,
-) -> PnPResult:
+    refine: Optional[str] = None,
+    loss: str = "none",
+    loss_scale: float = 1.0,
+) -> Union[PnPResult, PnplRefinedResult]:
     """Globally optimal, certified pose from points and lines (PnPL; docs/lines.md).
 
     The cost adds to Eq. (1)'s points a plane residual for each of two points of every 3D line:
@@ -333,15 +344,32 @@ def solve_pnpl(
     or, with no points, lines all parallel or all through one point. Without lines the result
     is :func:`solve_pnp`'s.
 
+    ``refine="lm"`` (``loss``, ``loss_scale`` as :func:`solve_pnp`'s) refines the certified
+    optimum by :func:`refine_pnpl` (LM on the points' reprojection error and the distances of
+    the segments' end pixels to the projected 3D lines, through the camera; with bearings and
+    line normals, the bearing camera's: a line's two residuals square-sum to the squared sine
+    of the angle between its observed plane and the projected line's) and returns a
+    :class:`PnplRefinedResult`, the refined pose with the certificate of the object-space
+    optimum (docs/lines.md).
+
     Raises ValueError or TypeError naming the offending argument on invalid input.
     """
     opts = native_options(options, method, n_slices, num_threads, fast_certificate)
+    if (
+        refine is not None
+        or loss is not _NO_LOSS
+        or type(loss_scale) is not float
+        or loss_scale != 1.0
+    ):
+        loss_scale = check_refine_loss(refine, loss, loss_scale)
     X = check_pnpl_points3d(points3d)
     L = check_lines3d(lines3d)
     n, m = X.shape[0], L.shape[0]
     obs, lobs, cam = check_pnpl_observations(
         points2d, lines2d, K, camera, bearings, line_normals, n, m
     )
-    return _core.solve_pnpl(
-        X, obs, L, lobs, cam, check_weights(weights, n), check_line_weights(line_weights, m), opts
-    )
+    w, v = check_weights(weights, n), check_line_weights(line_weights, m)
+    res = _core.solve_pnpl(X, obs, L, lobs, cam, w, v, opts)
+    if refine != "lm":
+        return res
+    return _refine_certified_pnpl(res, (X, obs, L, lobs), cam, w, v, loss, loss_scale)

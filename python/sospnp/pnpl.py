@@ -2,9 +2,9 @@
 (docs/lines.md). The certified solve itself is :func:`sospnp.solve_pnpl`.
 
 Conventions as everywhere in sospnp: ``x_cam = R @ X + t``, OpenCV camera frame,
-q = (w, x, y, z). A line's residual is the pair of signed distances (pixels) of its two projected
-3D points to the observed image line through the two end pixels of its segment (any
-sub-segment of the projection), as PoseLib's point-line bundle.
+q = (w, x, y, z). A line's residual in the LM is the pair of signed distances (pixels) of the two
+observed end pixels of its segment (any sub-segment of the projection) to the projected 3D line,
+as PoseLib's point-line bundle (docs/lines.md).
 """
 
 from __future__ import annotations
@@ -32,12 +32,18 @@ from ._validation import (
 )
 from .camera import Camera
 from .options import SolveOptions, native_options
-from .robust import RansacResult
+from .robust import RansacResult, RefinedResult
 
 if TYPE_CHECKING:
     from numpy.typing import ArrayLike, NDArray
 
-__all__ = ["estimate_pnpl_ransac", "refine_pnpl", "pnpl_covariance", "PnplRansacResult"]
+__all__ = [
+    "estimate_pnpl_ransac",
+    "refine_pnpl",
+    "pnpl_covariance",
+    "PnplRansacResult",
+    "PnplRefinedResult",
+]
 
 
 def _camera_of(K, camera) -> Camera:
@@ -70,8 +76,9 @@ def refine_pnpl(
     weights: Optional[ArrayLike] = None, line_weights: Optional[ArrayLike] = None,
 ) -> Any:  # fmt: skip
     """Levenberg-Marquardt from (R, t) on the points' reprojection error and, per line, the
-    signed distances of its two projected 3D points to the observed image line (pixels; for the
-    bearing camera, sines of the angles to the interpretation plane), through the camera model.
+    signed distances of the two observed end pixels to the projected 3D line (pixels, in the
+    undistorted image to first order; for the bearing camera, sines of the angles of the end
+    bearings to the projected line's plane), through the camera model.
 
     ``points3d`` (n, 3), ``points2d`` (n, 2); ``lines3d`` (m, 2, 3), ``lines2d`` (m, 2, 2) (n or
     m may be 0); ``camera``: a :class:`Camera`, a dict of its parameters or a 3x3 K; ``weights``
@@ -104,6 +111,71 @@ def pnpl_covariance(
     w = check_weights(weights, X.shape[0], finite=True)
     v = check_line_weights(line_weights, L.shape[0])
     return np.asarray(_core.pnpl_covariance(X, x, L, lx, cam._native, Rm, tv, sigma, w, v))
+
+
+class PnplRefinedResult(RefinedResult):
+    """Result of :func:`sospnp.solve_pnpl` with ``refine="lm"``: the certified PnPL optimum
+    refined by :func:`refine_pnpl` (LM on the reprojection error of the points and the lines
+    through the camera). The fields of :class:`sospnp.RefinedResult`: ``R``, ``t``, ``q`` the
+    refined pose, ``reprojection_rms`` over the ``n_used`` items (points and lines together),
+    ``lm_status``, ...; the certificate fields (``certified``, ``lower_bound``, ``gap``,
+    ``status``, ``cost``, ...) are those of the object-space optimum, the start of the LM."""
+
+    _lines: tuple[Any, ...]  # lines3d, their observations as refined, line_weights
+
+    def covariance(self, sigma_px: float) -> NDArray[np.float64]:
+        """6x6 covariance of (w, t) at the refined pose over the points and lines
+        (:func:`pnpl_covariance`; the solve's weights)."""
+        X, x, cam, w = self._data[:4]
+        L, lx, v = self._lines
+        return pnpl_covariance(X, x, L, lx, cam, self.R, self.t, sigma_px, weights=w,
+                               line_weights=v)  # fmt: skip
+
+
+class _Unrefined:
+    """The LM's result fields for a certificate without a pose (NaN): "nothing_to_refine"."""
+
+    def __init__(self, certificate: Any, n_items: int) -> None:
+        self.R, self.t, self.q = certificate.R, certificate.t, certificate.q
+        self.rms = self.initial_rms = float("nan")
+        self.iterations, self.converged, self.status = 0, False, "nothing_to_refine"
+        self.refined, self.n_used, self.n_skipped = False, 0, n_items
+
+
+def _end_bearings(normals: np.ndarray) -> np.ndarray:
+    """Two orthonormal bearings spanning the plane of each unit normal (m, 3) -> (m, 2, 3): the
+    bearing camera's segment ends of a plane given by its normal (the LM's two residuals of a
+    line then square-sum to |P n'|^2, n' the projected line's unit normal and P the projector
+    onto the plane: the same for any orthonormal pair)."""
+    a = np.cross(normals, np.eye(3)[np.argmin(np.abs(normals), axis=1)])
+    a /= np.linalg.norm(a, axis=1, keepdims=True)
+    return np.stack([a, np.cross(normals, a)], axis=1)
+
+
+def refine_certified(
+    certificate: Any, data: tuple, native_camera: Any, weights: Any, line_weights: Any,
+    loss: str, loss_scale: float,
+) -> PnplRefinedResult:  # fmt: skip
+    """solve_pnpl's ``refine="lm"``: :func:`refine_pnpl` from the certified pose ``certificate``
+    on the solve's checked arrays ``data`` (points3d, observations, lines3d, line observations:
+    end pixels, or unit normals when ``native_camera`` is None, the bearing camera then)."""
+    X, x, L, lx = data
+    cam = Camera("bearing") if native_camera is None else Camera.__new__(Camera)
+    if native_camera is None:
+        lx = _end_bearings(lx)
+    else:
+        cam._native = native_camera
+    w = check_weights(weights, X.shape[0], finite=True)
+    v = check_line_weights(line_weights, L.shape[0])
+    if np.all(np.isfinite(certificate.R)) and np.all(np.isfinite(certificate.t)):
+        ref = _core.refine_pnpl_lm(
+            X, x, L, lx, cam._native, certificate.R, certificate.t, loss, loss_scale, 100, w, v
+        )
+    else:  # no pose to start from (e.g. "degenerate"): returned as it is
+        ref = _Unrefined(certificate, X.shape[0] + L.shape[0])
+    res = PnplRefinedResult(certificate, ref, X, x, cam, w)
+    res._lines = (L, lx, v)
+    return res
 
 
 class PnplRansacResult(RansacResult):
