@@ -111,7 +111,40 @@ def test_solve_lines_bad_input_names_the_key(tmp_path, change, msg):
     assert msg in res.stderr and str(f) in res.stderr and "Traceback" not in res.stderr
 
 
-def test_solve_lines_refuses_ransac(tmp_path):
+def test_solve_lines_ransac_with_outliers(tmp_path):
+    """--ransac with lines: estimate_pnpl_ransac (seed 0); a seeded scene with 30% of the points
+    and of the segments replaced by uniform pixels; the pose against the ground truth."""
+    X, x, L, l2, R, t = _scene(30, 20, seed=8, noise=0.5)
+    rng = np.random.default_rng(9)
+    bp, bl = rng.random(30) < 0.3, rng.random(20) < 0.3
+    x[bp] = rng.uniform([0, 0], [640, 480], (bp.sum(), 2))
+    l2[bl] = rng.uniform([0, 0], [640, 480], (bl.sum(), 2, 2))
+    f = _write(tmp_path, X, x, L, l2)
+    res = _cli("solve", str(f), "--ransac", "--json", "--threshold", "3")
+    assert res.returncode == 0, res.stderr
+    out = json.loads(res.stdout)
+    ref = sospnp.estimate_pnpl_ransac(X, x, L, l2, K, threshold_px=3.0)
+    assert out["success"] and out["status"] == ref.status
+    assert np.abs(np.array(out["R"]) - ref.R).max() < 1e-12
+    assert out["inliers"] == np.nonzero(ref.inliers)[0].tolist()
+    assert out["line_inliers"] == np.nonzero(ref.line_inliers)[0].tolist()
+    assert out["n_lines"] == 20 and out["n_points"] == 30
+    # the oracle: the truth (0.5 px noise) and the outliers planted here
+    assert np.degrees(O.rotation_angle_between(np.array(out["R"]), R)) < 0.5
+    assert np.linalg.norm(np.array(out["t"]) - t) < 0.05
+    assert np.array_equal(ref.inliers, ~bp) and np.array_equal(ref.line_inliers, ~bl)
+    text = _cli("solve", str(f), "--ransac", "--threshold", "3")
+    assert text.returncode == 0, text.stderr
+    head = text.stdout.splitlines()[0]
+    assert "(30 points, 20 lines, LO-RANSAC, threshold 3 px)" in head
+    n_in, m_in = int(np.sum(ref.inliers)), int(np.sum(ref.line_inliers))
+    assert f"inliers: {n_in} of 30 points, {m_in} of 20 lines" in text.stdout
+
+
+def test_solve_lines_ransac_needs_the_camera_matrix(tmp_path):
     X, x, L, l2, _, _ = _scene(5, 3)
-    res = _cli("solve", str(_write(tmp_path, X, x, L, l2)), "--ransac")
-    assert res.returncode == 2 and "--ransac" in res.stderr and "Traceback" not in res.stderr
+    f = tmp_path / "nok.json"
+    f.write_text(json.dumps({"points3d": X.tolist(), "points2d": (x / 800).tolist(),
+                             "lines3d": L.tolist(), "lines2d": (l2 / 800).tolist()}))  # fmt: skip
+    res = _cli("solve", str(f), "--ransac")
+    assert res.returncode == 2 and "--K" in res.stderr and "Traceback" not in res.stderr

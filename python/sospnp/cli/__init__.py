@@ -160,7 +160,9 @@ def _add_solve(sub: Any) -> None:
         choices=METHODS,
         help="solver of sospnp.solve_pnp (default: auto)",
     )
-    p_solve.add_argument("--ransac", action="store_true", help="robust: LO-RANSAC (outliers)")
+    p_solve.add_argument(
+        "--ransac", action="store_true", help="robust: LO-RANSAC (outliers; points and lines)"
+    )
     p_solve.add_argument(
         "--threshold",
         type=_positive_float,

@@ -85,10 +85,7 @@ def _solve_lines(problem: dict, args, k_given: bool) -> int:
     from .. import solve_pnpl
 
     if args.ransac:
-        raise UsageError(
-            f"{args.file}: --ransac takes points only; a problem with lines is solved by "
-            "the certified solve (sospnp.solve_pnpl)"
-        )
+        return _ransac_lines(problem, args, k_given)
     if not k_given and "points2d" in problem:
         both = np.concatenate([problem["points2d"].reshape(-1), problem["lines2d"].reshape(-1)])
         readers.check_normalised(both.reshape(-1, 2), args.file)
@@ -114,6 +111,32 @@ def _solve_lines(problem: dict, args, k_given: bool) -> int:
         head = f"sospnp: {args.file} ({result.n_points} points)"
         print(text.replace(head, f"sospnp: {args.file} ({n} points, {m} lines)", 1))
     return _exit_code(result.status, result.R)
+
+
+def _ransac_lines(problem: dict, args, k_given: bool) -> int:
+    """``sospnp solve FILE --ransac`` with lines: sospnp.estimate_pnpl_ransac on the pixels."""
+    from ..pnpl import estimate_pnpl_ransac
+
+    if "points2d" not in problem:
+        raise UsageError(f"--ransac needs pixels (lines2d), but {args.file} holds line normals")
+    if not k_given:
+        raise UsageError(
+            "--ransac needs the camera matrix: pass --K KFILE (the threshold is in pixels)"
+        )
+    cam = _camera(problem, args)
+    data = (problem["points3d"], problem["points2d"], problem["lines3d"], problem["lines2d"])
+    try:
+        res, seconds = _timed(
+            estimate_pnpl_ransac, *data, camera=cam, threshold_px=args.threshold,
+            method=args.method,
+        )  # fmt: skip
+    except (ValueError, TypeError) as exc:
+        raise _library_error(exc, args.file) from None
+    if args.json:
+        print(reports.to_json(reports.pnpl_ransac_dict(res, seconds, str(args.file))))
+    else:
+        print(reports.pnpl_ransac_text(res, seconds, str(args.file), args.threshold))
+    return _exit_code(res.certificate.status, res.R)
 
 
 def _camera(problem: dict, args):

@@ -192,6 +192,32 @@ def ransac_text(res: Any, seconds: float, source: str, threshold: float) -> str:
     )
 
 
+def pnpl_ransac_dict(res: Any, seconds: float, source: str) -> dict:
+    """ransac_dict of a points-and-lines LO-RANSAC: ``n_inliers`` and ``inliers`` are the
+    points', ``n_line_inliers``, ``line_inliers`` (indices) and ``n_lines`` the lines'."""
+    out = ransac_dict(res, seconds, source)
+    out["n_inliers"] = int(np.sum(res.inliers))
+    out["n_lines"] = len(res.line_inliers)
+    out["n_line_inliers"] = int(np.sum(res.line_inliers))
+    out["line_inliers"] = np.nonzero(res.line_inliers)[0].tolist()
+    out["success"], out["reason"] = res.success, res.reason
+    return out
+
+
+def pnpl_ransac_text(res: Any, seconds: float, source: str, threshold: float) -> str:
+    """ransac_text of a points-and-lines LO-RANSAC: its inlier line counts points and lines."""
+    n, m = len(res.inliers), len(res.line_inliers)
+    lines = ransac_text(res, seconds, source, threshold).split("\n")
+    lines[0] = f"sospnp: {source} ({n} points, {m} lines, LO-RANSAC, threshold {threshold:g} px)"
+    k = next(i for i, ln in enumerate(lines) if ln.startswith("inliers:"))
+    lines[k] = (
+        f"inliers: {int(np.sum(res.inliers))} of {n} points, {int(np.sum(res.line_inliers))} "
+        f"of {m} lines; reprojection RMS {res.reprojection_rms:.4g} px"
+        + ("" if res.success else f" (no pose: {res.reason})")
+    )
+    return "\n".join(lines)
+
+
 def batch_summary(m: int, seconds: float, counts: dict) -> str:
     lines = [
         f"sospnp batch: {m} problems in {seconds:.2f} s ({m / max(seconds, 1e-9):,.0f} poses/s)"
