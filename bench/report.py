@@ -229,6 +229,12 @@ def build_steps(quick: bool, out: Path, bench_dir: Path = HERE) -> list[Step]:
                 ["--scenes", "5", "--repeats", "3", "--timed", "3"],
             ),
             (
+                "pnpl_accuracy",
+                "Points and lines: accuracy against PoseLib and CvxPnPL (bench_pnpl_accuracy.py)",
+                "bench_pnpl_accuracy.py",
+                ["--quick"],
+            ),
+            (
                 "sdpa_formulation",
                 "The SDPA reference formulation's self-test (sdpa_formulation.py)",
                 "sdpa_formulation.py",
@@ -333,6 +339,12 @@ def build_steps(quick: bool, out: Path, bench_dir: Path = HERE) -> list[Step]:
             ),
             ("pnpl", "Points and lines (bench_pnpl.py)", "bench_pnpl.py", ["--write"]),
             (
+                "pnpl_accuracy",
+                "Points and lines: accuracy against PoseLib and CvxPnPL (bench_pnpl_accuracy.py)",
+                "bench_pnpl_accuracy.py",
+                ["--trials", "500", "--write"],
+            ),
+            (
                 "sdpa_formulation",
                 "The SDPA reference formulation's self-test (sdpa_formulation.py)",
                 "sdpa_formulation.py",
@@ -375,6 +387,7 @@ def build_steps(quick: bool, out: Path, bench_dir: Path = HERE) -> list[Step]:
         "generalized": ("generalized.md",),
         "nontight": ("nontight.md",),
         "pnpl": ("pnpl.md",),
+        "pnpl_accuracy": ("pnpl_accuracy.md", "pnpl_accuracy.png", "pnpl.md"),
         "sdpa_formulation": ("sdpa_formulation.md",),
         "dropin": (),
         "lm": ("lm.md",),

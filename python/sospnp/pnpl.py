@@ -165,9 +165,10 @@ def refine_certified(
         lx = _end_bearings(lx)
     else:
         cam._native = native_camera
-    w = check_weights(weights, X.shape[0], finite=True)
-    v = check_line_weights(line_weights, L.shape[0])
-    if np.all(np.isfinite(certificate.R)) and np.all(np.isfinite(certificate.t)):
+    w = None if weights is None else check_weights(weights, X.shape[0], finite=True)
+    v = line_weights  # as solve_pnpl checked it; its values are checked in C++
+    ref: Any
+    if np.isfinite(certificate.R).all():  # no pose: R and t are NaN together
         ref = _core.refine_pnpl_lm(
             X, x, L, lx, cam._native, certificate.R, certificate.t, loss, loss_scale, 100, w, v
         )
