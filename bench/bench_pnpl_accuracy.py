@@ -44,10 +44,10 @@ Methods, on the same scenes:
 * ``CvxPnPL``: ``cvxpnpl.pnpl(x, l2, X, L, K)`` (Agostinho, Gomes and Bernardino 2019; the
   package's defaults: SCS, eps 1e-9, 2500 iterations); no refinement.
 
-Time: the median wall time of one call (Python included), in the same run as the errors;
-``ratio`` = sospnp+LM / CvxPnPL. ``--write`` writes bench/results/pnpl_accuracy.md and
-pnpl_accuracy.png (median errors against noise, sweep (a)) and links them from the end of
-bench/results/pnpl.md.
+Time: the median and the fastest wall time of one call (Python included), in the same run as the
+errors, each method in its own pass over the scenes; the ratio sospnp+LM / CvxPnPL of each.
+``--write`` writes bench/results/pnpl_accuracy.md and pnpl_accuracy.png (median errors against
+noise, sweep (a)) and links them from the end of bench/results/pnpl.md.
 """
 
 from __future__ import annotations
@@ -226,13 +226,14 @@ def run_config(seed, n_points, n_lines, sigma, trials, meths):
 
 
 def summary(res):
-    """{method: (median rot deg, median t %, median us, fails)}."""
+    """{method: (median rot deg, median t %, median us, fails, fastest us)}."""
     return {
         k: (
             float(np.median(er)),
             float(np.median(et)),
             1e6 * float(np.median(dt)),
             int(np.sum(~np.isfinite(er))),
+            1e6 * float(np.min(dt)),
         )
         for k, (er, et, dt) in res.items()
     }
@@ -248,13 +249,14 @@ def table(title, key_name, rows):
         + " | ".join(f"{n} (us)" for n in names)
     )
     has_cvx = "CvxPnPL" in names
-    head += " | sospnp+LM / CvxPnPL time | fails |" if has_cvx else " | fails |"
+    head += " | time / CvxPnPL's: median (min) | fails |" if has_cvx else " | fails |"
     lines = [f"### {title}", "", head, "|" + " --- |" * (head.count("|") - 1)]
     for key, s in rows:
         cells = [f"{s[n][0]:.4f} / {s[n][1]:.4f}" for n in names]
-        cells += [f"{s[n][2]:.0f}" for n in names]
+        cells += [f"{s[n][2]:.0f} ({s[n][4]:.0f})" for n in names]
         if has_cvx:
-            cells.append(f"{s['sospnp+LM'][2] / s['CvxPnPL'][2]:.4f}")
+            a, c = s["sospnp+LM"], s["CvxPnPL"]
+            cells.append(f"{a[2] / c[2]:.4f} ({a[4] / c[4]:.4f})")
         fails = ", ".join(f"{n} {s[n][3]}" for n in names if s[n][3])
         lines.append(f"| {key} | " + " | ".join(cells) + f" | {fails or '0'} |")
     return "\n".join(lines)
@@ -356,16 +358,15 @@ def main(argv=None):
         )
         or "- sospnp+LM's medians are no worse than PoseLib's and CvxPnPL's in every setting."
     )
-    ratios = [
-        s["sospnp+LM"][2] / s["CvxPnPL"][2]
-        for _, _, rows in results
-        for _, s in rows
-        if "CvxPnPL" in s
-    ]
+    both = [s for _, _, rows in results for _, s in rows if "CvxPnPL" in s]
+    med = [s["sospnp+LM"][2] / s["CvxPnPL"][2] for s in both]
+    fast = [s["sospnp+LM"][4] / s["CvxPnPL"][4] for s in both]
     timing = (
-        f"\n\nTime of sospnp+LM / CvxPnPL over all settings: {min(ratios):.4f} to "
-        f"{max(ratios):.4f} (medians of one call, the same run)."
-        if ratios
+        f"\n\nTime of sospnp+LM / CvxPnPL over all settings: medians of one call "
+        f"{min(med):.4f} to {max(med):.4f}, fastest calls {min(fast):.4f} to {max(fast):.4f} "
+        "(the same run; on a loaded machine a call of a few ms is preempted more often than "
+        "one of tens of us, so the fastest calls are the fairer ratio)."
+        if both
         else ""
     )
     body = (

@@ -9,6 +9,7 @@ as PoseLib's point-line bundle (docs/lines.md).
 
 from __future__ import annotations
 
+import math
 from typing import TYPE_CHECKING, Any, Optional, Union
 
 import numpy as np
@@ -168,7 +169,7 @@ def refine_certified(
     w = None if weights is None else check_weights(weights, X.shape[0], finite=True)
     v = line_weights  # as solve_pnpl checked it; its values are checked in C++
     ref: Any
-    if np.isfinite(certificate.R).all():  # no pose: R and t are NaN together
+    if math.isfinite(certificate.t[0]):  # no pose: R and t are all NaN together
         ref = _core.refine_pnpl_lm(
             X, x, L, lx, cam._native, certificate.R, certificate.t, loss, loss_scale, 100, w, v
         )
