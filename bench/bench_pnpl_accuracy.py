@@ -365,7 +365,8 @@ def main(argv=None):
         f"\n\nTime of sospnp+LM / CvxPnPL over all settings: medians of one call "
         f"{min(med):.4f} to {max(med):.4f}, fastest calls {min(fast):.4f} to {max(fast):.4f} "
         "(the same run; on a loaded machine a call of a few ms is preempted more often than "
-        "one of tens of us, so the fastest calls are the fairer ratio)."
+        "one of tens of us, which favours sospnp in the medians; the fastest calls are less "
+        "affected, but each is on that method's easiest scene)."
         if both
         else ""
     )
