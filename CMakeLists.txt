@@ -77,6 +77,7 @@ add_library(sospnp STATIC
   src/geometry/gp3p.cc
   src/geometry/generalized_cost.cc
   src/geometry/line_cost.cc
+  src/geometry/generalized_line_cost.cc
   src/geometry/plane_constraints.cc
   src/geometry/p3l.cc
   src/geometry/p2p1l.cc
@@ -88,6 +89,8 @@ add_library(sospnp STATIC
   src/batch.cc
   src/solve_generalized_pnp.cc
   src/solve_pnpl.cc
+  src/solve_generalized_pnpl.cc
+  src/pnpl_batch.cc
   src/estimation/ransac.cc
   src/estimation/lo_ransac.cc
   src/estimation/estimators.cc
@@ -119,7 +122,7 @@ if(SOSPNP_BUILD_PYTHON)
                   OUTPUT_VARIABLE nanobind_ROOT OUTPUT_STRIP_TRAILING_WHITESPACE)
   find_package(nanobind CONFIG REQUIRED)
   nanobind_add_module(_core NB_STATIC python/bindings/solve.cc python/bindings/robust.cc python/bindings/rigs.cc
-                     python/bindings/pnpl.cc)
+                     python/bindings/pnpl.cc python/bindings/pnpl_rig.cc)
   target_link_libraries(_core PRIVATE sospnp)
   target_include_directories(_core PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/src)
   install(TARGETS _core LIBRARY DESTINATION sospnp)

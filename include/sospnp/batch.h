@@ -41,4 +41,24 @@ struct BatchInput {
 void solve_pnp_batch(const BatchInput& input, const SolveOptions& options, int num_threads,
                      const BatchOutputView& out);
 
+// Many PnPL problems (sospnp/pnpl.h): problem i owns point rows offsets[i] .. offsets[i+1]-1 and
+// line rows line_offsets[i] .. line_offsets[i+1]-1. lines3d: L x 2 x 3; line_observations:
+// L x 2 x 2 end pixels through K (as BatchInput's), or L x 3 plane normals when `bearings`.
+struct PnplBatchInput {
+  const double* points3d = nullptr;
+  const double* observations = nullptr;  // N x 2 pixels, or N x 3 bearings
+  bool bearings = false;
+  const int64_t* offsets = nullptr;  // m + 1
+  const double* lines3d = nullptr;
+  const double* line_observations = nullptr;
+  const int64_t* line_offsets = nullptr;  // m + 1
+  int64_t m = 0;
+  const double* K = nullptr;  // n_K x 3 x 3 row-major; n_K == 1 or m
+  int64_t n_K = 0;
+};
+
+// As solve_pnp_batch: per-problem failures to their status; each result equals solve_pnpl's.
+void solve_pnpl_batch(const PnplBatchInput& input, const SolveOptions& options, int num_threads,
+                      const BatchOutputView& out);
+
 }  // namespace sospnp

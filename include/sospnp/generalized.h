@@ -25,6 +25,24 @@ PnPResult solve_generalized_pnp(const Eigen::Ref<const Eigen::Matrix3Xd>& points
                                 const Eigen::Ref<const Eigen::VectorXd>& weights,
                                 const SolveOptions& options = SolveOptions());
 
+// Points and lines seen by a rig (docs/lines.md, "Rigs"): points as rays (origins, bearings:
+// 3 x n, rig frame), line j (lines3d columns 2j, 2j + 1) seen by the camera of centre
+// line_origins[j] (3 x m) with the normal of its image plane in the rig frame, line_normals[j]
+// (3 x m; R_k^T n for cam_from_rig (R_k, t_k)), and that camera's optical axis in the rig frame,
+// line_axes[j] (3 x m, R_k^T e_z; 3 x 0: all e_z), along which the in-front proof measures the
+// depths of the line's points. The cost
+//   sum_i w_i |(I - u_i u_i^T)(R X_i + t - c_i)|^2 + sum_j v_j sum_k (n_j^T (R P_jk + t - d_j))^2
+// is minimised globally and certified as solve_pnpl's (n_points = n + 2m). Without lines the
+// result is solve_generalized_pnp's; with one centre c and every axis e_z, solve_pnpl's with the
+// translations shifted by c. Degenerate: as solve_pnpl, lines alone all parallel.
+PnPResult solve_generalized_pnpl(
+    const Eigen::Ref<const Eigen::Matrix3Xd>& points3d, const Eigen::Ref<const Eigen::Matrix3Xd>& bearings,
+    const Eigen::Ref<const Eigen::Matrix3Xd>& origins, const Eigen::Ref<const Eigen::Matrix3Xd>& lines3d,
+    const Eigen::Ref<const Eigen::Matrix3Xd>& line_normals,
+    const Eigen::Ref<const Eigen::Matrix3Xd>& line_origins,
+    const Eigen::Ref<const Eigen::Matrix3Xd>& line_axes, const Eigen::Ref<const Eigen::VectorXd>& weights,
+    const Eigen::Ref<const Eigen::VectorXd>& line_weights, const SolveOptions& options = SolveOptions());
+
 // Many rig problems, CSR-style as solve_pnp_batch (sospnp/batch.h): problem i owns rows
 // offsets[i] .. offsets[i+1]-1 of points3d, bearings and origins (each N x 3, row-major).
 // Per-problem failures go to that problem's status.

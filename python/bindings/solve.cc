@@ -366,8 +366,9 @@ void bind_solve(nb::module_& m) {
 }  // namespace
 
 void bind_robust(nb::module_& m);
-void bind_rig(nb::module_& m);   // rigs.cc
-void bind_pnpl(nb::module_& m);  // pnpl.cc
+void bind_rig(nb::module_& m);       // rigs.cc
+void bind_pnpl(nb::module_& m);      // pnpl.cc
+void bind_pnpl_rig(nb::module_& m);  // pnpl_rig.cc
 
 NB_MODULE(_core, m) {
   m.doc() = "sospnp native core (use the sospnp package, not this module, directly)";
@@ -385,4 +386,5 @@ NB_MODULE(_core, m) {
   bind_robust(m);
   bind_rig(m);
   bind_pnpl(m);
+  bind_pnpl_rig(m);
 }

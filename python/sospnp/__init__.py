@@ -26,12 +26,14 @@ from ._validation import (
     check_pnpl_points3d,
     check_points3d,
     check_refine_loss,
+    check_rig_pnpl_call,
     check_weights,
 )
 from .batch import STATUS_NAMES, BatchResult, solve_pnp_batch
 from .camera import Camera
 from .options import SdpOptions, SolveOptions, native_options
 from .pnpl import PnplRansacResult, estimate_pnpl_ransac, pnpl_covariance, refine_pnpl
+from .pnpl_rig import solve_generalized_pnpl, solve_pnpl_batch, solve_rig_pnpl
 from .rig import (
     Rig,
     estimate_generalized_pose_ransac,
@@ -74,6 +76,8 @@ __all__ = [
     "refine_generalized_pose",
     "generalized_pose_covariance",
     "solve_pnpl",
+    "solve_pnpl_batch",
+    "solve_generalized_pnpl",
     "estimate_pnpl_ransac",
     "refine_pnpl",
     "pnpl_covariance",
@@ -308,6 +312,9 @@ def solve_pnpl(
     n_slices: int = 100,
     num_threads: Optional[int] = None,
     fast_certificate: bool = True,
+    rig: Optional[Rig] = None,
+    camera_index: Optional[ArrayLike] = None,
+    line_camera_index: Optional[ArrayLike] = None,
 ) -> PnPResult:
     """Globally optimal, certified pose from points and lines (PnPL; docs/lines.md).
 
@@ -333,9 +340,19 @@ def solve_pnpl(
     or, with no points, lines all parallel or all through one point. Without lines the result
     is :func:`solve_pnp`'s.
 
+    With ``rig`` (a :class:`Rig`), ``camera_index`` (n,) and ``line_camera_index`` (m,) name
+    the camera of each point and line, pixels go through each camera's model and the pose is
+    rig-from-world: :meth:`Rig.solve_pnpl` (docs/lines.md, "Rigs").
+
     Raises ValueError or TypeError naming the offending argument on invalid input.
     """
     opts = native_options(options, method, n_slices, num_threads, fast_certificate)
+    if rig is not None:
+        check_rig_pnpl_call(rig, K, camera, bearings, line_normals)
+        return solve_rig_pnpl(
+            rig, points3d, points2d, camera_index, lines3d, lines2d, line_camera_index, opts,
+            weights, line_weights,
+        )  # fmt: skip
     X = check_pnpl_points3d(points3d)
     L = check_lines3d(lines3d)
     n, m = X.shape[0], L.shape[0]

@@ -348,34 +348,40 @@ def check_sigma(sigma_px: Any) -> float:
     return check_real(sigma_px, "sigma_px", positive=True)
 
 
-def check_offsets(offsets: ArrayLike, n_points: int) -> np.ndarray:
-    """CSR offsets of a batch: m + 1 non-decreasing integers from 0 to the number of points."""
+def check_offsets(
+    offsets: ArrayLike, n_points: int, name: str = "offsets", what: str = "points"
+) -> np.ndarray:
+    """CSR offsets of a batch: m + 1 non-decreasing integers from 0 to the number of points
+    (``line_offsets``: of lines)."""
     o = np.asarray(offsets)
     if o.dtype.kind not in "iu":
-        raise TypeError(f"offsets: expected integers, got dtype {o.dtype}")
+        raise TypeError(f"{name}: expected integers, got dtype {o.dtype}")
     if o.ndim != 1 or o.shape[0] < 1:
-        raise ValueError(f"offsets: expected shape (m + 1,), got {o.shape}")
+        raise ValueError(f"{name}: expected shape (m + 1,), got {o.shape}")
     o = np.ascontiguousarray(o, dtype=np.int64)
     if o[0] != 0:
-        raise ValueError("offsets: must start at 0")
+        raise ValueError(f"{name}: must start at 0")
     if (np.diff(o) < 0).any():
-        raise ValueError("offsets: must be non-decreasing")
+        raise ValueError(f"{name}: must be non-decreasing")
     if o[-1] != n_points:
         raise ValueError(
-            f"offsets: last entry must equal the number of points ({n_points}), got {o[-1]}"
+            f"{name}: last entry must equal the number of {what} ({n_points}), got {o[-1]}"
         )
     return o
 
 
-def check_camera_index(camera_index: ArrayLike, n: int, k: int) -> np.ndarray:
-    """(n,) integers in 0..k-1 (the rig camera of each observation) -> int32."""
+def check_camera_index(
+    camera_index: ArrayLike, n: int, k: int, name: str = "camera_index"
+) -> np.ndarray:
+    """(n,) integers in 0..k-1 (the rig camera of each observation; ``line_camera_index``: of
+    each line) -> int32."""
     a = np.asarray(camera_index)
     if a.dtype.kind not in "iu":
-        raise TypeError(f"camera_index: expected integers, got dtype {a.dtype}")
+        raise TypeError(f"{name}: expected integers, got dtype {a.dtype}")
     if a.shape != (n,):
-        raise ValueError(f"camera_index: expected shape ({n},), got {a.shape}")
+        raise ValueError(f"{name}: expected shape ({n},), got {a.shape}")
     if n and (a.min() < 0 or a.max() >= k):
-        raise ValueError(f"camera_index: entries must be in 0..{k - 1}, got {a.min()}..{a.max()}")
+        raise ValueError(f"{name}: entries must be in 0..{k - 1}, got {a.min()}..{a.max()}")
     return np.ascontiguousarray(a, dtype=np.int32)
 
 
@@ -479,3 +485,34 @@ def check_pnpl_observations(
         check_lines2d(lines2d, dim, m),
         cam._native,
     )
+
+
+# ---- points and lines of a rig (solve_generalized_pnpl, Rig.solve_pnpl) ----------------------
+
+
+def check_line_rows(a: ArrayLike, name: str, m: int) -> np.ndarray:
+    """(m, 3) rows, one per line (``line_origins``, ``line_axes``; values checked in C++)."""
+    r = rows(a, name, 3)
+    if r.shape[0] != m:
+        raise ValueError(f"{name}: expected {m} rows (one per 3D line), got {r.shape[0]}")
+    return r
+
+
+def check_line_axes(line_axes: ArrayLike | None, m: int) -> np.ndarray:
+    """None (every line seen along z) -> (0, 3), or (m, 3) optical axes (rig frame)."""
+    if line_axes is None:
+        return np.zeros((0, 3))
+    return check_line_rows(line_axes, "line_axes", m)
+
+
+def check_rig_pnpl_call(rig: Any, K: Any, camera: Any, bearings: Any, line_normals: Any) -> None:
+    """solve_pnpl with ``rig``: pixels through the rig's cameras, so no K, camera, bearings or
+    line_normals."""
+    for name, v in (("K", K), ("camera", camera), ("bearings", bearings)):
+        if v is not None:
+            raise ValueError(f"{name}: not with rig= (pixels go through the rig's cameras)")
+    if line_normals is not None:
+        raise ValueError("line_normals: not with rig= (pixels go through the rig's cameras)")
+    if not hasattr(rig, "_native") or not hasattr(rig, "cam_from_rig"):
+        raise TypeError(f"rig: expected a sospnp.Rig, got {type(rig).__name__}")
+

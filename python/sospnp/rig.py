@@ -320,6 +320,39 @@ class Rig:
         ref = self.refine(X, x, k, res.R, res.t, loss=loss, loss_scale=loss_scale)
         return RefinedRigResult(res, ref, X, x, k, self)
 
+    def solve_pnpl(
+        self,
+        points3d: ArrayLike,
+        points2d: ArrayLike,
+        camera_index: ArrayLike,
+        lines3d: ArrayLike,
+        lines2d: ArrayLike,
+        line_camera_index: ArrayLike,
+        *,
+        weights: ArrayLike | None = None,
+        line_weights: ArrayLike | None = None,
+        options: SolveOptions | None = None,
+        method: str = "auto",
+        n_slices: int = 100,
+        num_threads: int | None = None,
+        fast_certificate: bool = True,
+    ) -> PnPResult:
+        """Certified rig pose (rig-from-world) from points and lines (docs/lines.md, "Rigs"):
+        ``points3d`` (n, 3) seen at ``points2d`` (n, 2) pixels by cameras ``camera_index`` (n,),
+        ``lines3d`` (m, 2, 3) seen as segments ``lines2d`` (m, 2, 2) (end pixels) by cameras
+        ``line_camera_index`` (m,) (n or m may be 0), each pixel through its camera's model.
+        The rays and the rig-frame plane normals, camera centres and axes go to
+        :func:`sospnp.solve_generalized_pnpl`; ``weights``, ``line_weights`` and the options as
+        :func:`sospnp.solve_pnpl`. A rig of one camera at the identity gives solve_pnpl's
+        result."""
+        from .pnpl_rig import solve_rig_pnpl
+
+        opts = native_options(options, method, n_slices, num_threads, fast_certificate)
+        return solve_rig_pnpl(
+            self, points3d, points2d, camera_index, lines3d, lines2d, line_camera_index, opts,
+            weights, line_weights,
+        )  # fmt: skip
+
     def ransac(
         self, points3d: ArrayLike, points2d: ArrayLike, camera_index: ArrayLike, **kwargs: Any
     ) -> GeneralizedRansacResult:

@@ -357,11 +357,17 @@ GeneralizedCost build_generalized_cost(const Eigen::Ref<const Eigen::Matrix3Xd>&
   rays.stride = so;
   rays.ref = gc.ray_origin.data();
   gc.cost = build_cost(points, bearings, weights, &rays);
-  Cost& cost = gc.cost;
   gc.origins_checked = rays.finite;
+  finish_generalized_cost(rays.sums, wmax, gc);
+  return gc;
+}
+
+void finish_generalized_cost(const double* raw_sums, double wmax, GeneralizedCost& gc) {
+  Cost& cost = gc.cost;
+  gc.central = false;
   const double inv_s = 1.0 / cost.scale;
   double sums[kSums];
-  for (int j = 0; j < kSums; ++j) sums[j] = rays.sums[j] * sums_scale(j, inv_s);
+  for (int j = 0; j < kSums; ++j) sums[j] = raw_sums[j] * sums_scale(j, inv_s);
   const double* q = sums;
   const double sw = sums[6], cQc = sums[19];
   const double* qc = sums + 7;
@@ -397,7 +403,6 @@ GeneralizedCost build_generalized_cost(const Eigen::Ref<const Eigen::Matrix3Xd>&
     for (int c : kSquares) G(a, c) += gc.k;
   }
   cost.quartic.G = 0.5 * (G + G.transpose());
-  return gc;
 }
 
 Eigen::Vector4d generalized_rotation_estimate(const GeneralizedCost& gc) {

@@ -52,6 +52,12 @@ GeneralizedCost build_generalized_cost(const Eigen::Ref<const Eigen::Matrix3Xd>&
                                        const Eigen::Ref<const Eigen::Matrix3Xd>& origins,
                                        const Eigen::Ref<const Eigen::VectorXd>& weights);
 
+// The rest of build_generalized_cost for a non-central cost: gc.cost built by build_cost's pass
+// with RayOrigins (raw_sums: RayOrigins::sums, other residual blocks' shares added by the
+// caller; wmax: the weight scale of that pass) -> t0, b, k, the normalisation, the quartic;
+// gc.central = false (geometry/generalized_line_cost.h adds the lines of a rig).
+void finish_generalized_cost(const double* raw_sums, double wmax, GeneralizedCost& gc);
+
 // A start for Newton on S^3: the central linear estimate (cost.h) and, for non-central rays,
 // the affine one (the smallest generalized eigenvector z = (r, s) of [[P, b], [b^T, k]] with
 // |r|^2 + 3 s^2, r / s taken to the nearest rotation), whichever has the lower p4.

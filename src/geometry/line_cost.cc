@@ -15,6 +15,8 @@ double line_weight(const Eigen::Ref<const Eigen::VectorXd>& v, Eigen::Index j) {
   return v.size() == 0 ? 1.0 : v[j];
 }
 
+}  // namespace
+
 // The rank-one moments of the lines' points (cost.h): weights v / wmax, points shifted by o.
 RankOneMoments line_moments(const Eigen::Ref<const Eigen::Matrix3Xd>& lines3d,
                             const Eigen::Ref<const Eigen::Matrix3Xd>& normals,
@@ -38,7 +40,32 @@ RankOneMoments line_moments(const Eigen::Ref<const Eigen::Matrix3Xd>& lines3d,
   }
   return out;
 }
-}  // namespace
+
+PointLineShift point_line_shift(const Eigen::Ref<const Eigen::Matrix3Xd>& points,
+                                const Eigen::Ref<const Eigen::VectorXd>& weights,
+                                const Eigen::Ref<const Eigen::Matrix3Xd>& lines3d,
+                                const Eigen::Ref<const Eigen::VectorXd>& line_weights) {
+  PointLineShift out;
+  const Eigen::Index n = points.cols(), m = lines3d.cols() / 2;
+  const bool weighted = weights.size() == n && n > 0;
+  // The weights relative to the largest of both kinds (cost.h: the factor goes into trace_norm).
+  double wmax = 0;
+  if (n > 0) wmax = weighted ? weights.maxCoeff() : 1.0;
+  if (m > 0) wmax = std::max(wmax, line_weights.size() == m ? line_weights.maxCoeff() : 1.0);
+  if (!(wmax > 0)) wmax = 1.0;
+  out.wmax = wmax;
+  // The shift: the first point that counts, else the first point of the first line that counts.
+  for (Eigen::Index i = 0; i < n && out.first_point < 0; ++i)
+    if (!weighted || weights[i] > 0) out.first_point = i;
+  if (out.first_point >= 0) {
+    out.origin = points.col(out.first_point);
+  } else {
+    for (Eigen::Index j = 0; j < m && out.first_line < 0; ++j)
+      if (line_weight(line_weights, j) > 0) out.first_line = j;
+    if (out.first_line >= 0) out.origin = lines3d.col(2 * out.first_line);
+  }
+  return out;
+}
 
 Cost build_point_line_cost(const Eigen::Ref<const Eigen::Matrix3Xd>& points,
                            const Eigen::Ref<const Eigen::Matrix3Xd>& bearings,
@@ -46,27 +73,16 @@ Cost build_point_line_cost(const Eigen::Ref<const Eigen::Matrix3Xd>& points,
                            const Eigen::Ref<const Eigen::Matrix3Xd>& lines3d,
                            const Eigen::Ref<const Eigen::Matrix3Xd>& normals,
                            const Eigen::Ref<const Eigen::VectorXd>& line_weights) {
-  const Eigen::Index n = points.cols(), m = normals.cols();
-  const bool weighted = weights.size() == n && n > 0;
-  // The weights relative to the largest of both kinds (cost.h: the factor goes into trace_norm).
-  double wmax = 0;
-  if (n > 0) wmax = weighted ? weights.maxCoeff() : 1.0;
-  if (m > 0) wmax = std::max(wmax, line_weights.size() == m ? line_weights.maxCoeff() : 1.0);
-  if (!(wmax > 0)) wmax = 1.0;
-  // The shift: the first point that counts, else the first point of the first line that counts.
-  Eigen::Vector3d origin = Eigen::Vector3d::Zero();
-  Eigen::Index first = -1;
-  for (Eigen::Index i = 0; i < n && first < 0; ++i)
-    if (!weighted || weights[i] > 0) first = i;
-  if (first >= 0) {
-    origin = points.col(first);
-  } else {
-    for (Eigen::Index j = 0; j < m && first < 0; ++j)
-      if (line_weight(line_weights, j) > 0) first = j;
-    if (first >= 0) origin = lines3d.col(2 * first);
-  }
+  const bool weighted = weights.size() == points.cols() && points.cols() > 0;
+  const PointLineShift sh = point_line_shift(points, weights, lines3d, line_weights);
+  const double wmax = sh.wmax;
+  const Eigen::Vector3d origin = sh.origin;
   const RankOneMoments lines = line_moments(lines3d, normals, line_weights, wmax, origin);
   if (weighted) return build_cost(points, bearings, weights, wmax, origin, &lines);
+  // Unweighted points enter build_cost's pass with weight 1, not 1 / wmax: when the lines'
+  // weights set wmax, the points' unit weights go in explicitly.
+  if (wmax != 1.0)
+    return build_cost(points, bearings, Eigen::VectorXd::Ones(points.cols()), wmax, origin, &lines);
   return build_cost(points, bearings, Eigen::VectorXd(), wmax, origin, &lines);
 }
 

@@ -31,6 +31,26 @@ Cost build_point_line_cost(const Eigen::Ref<const Eigen::Matrix3Xd>& points,
                            const Eigen::Ref<const Eigen::Matrix3Xd>& normals,
                            const Eigen::Ref<const Eigen::VectorXd>& line_weights);
 
+// The normalisation's shift and weight scale of a points-and-lines cost: wmax the largest weight
+// of both kinds; origin the first point that counts (first_point), else the first point of the
+// first line that counts (first_line; -1: none).
+struct PointLineShift {
+  double wmax = 1.0;
+  Eigen::Vector3d origin = Eigen::Vector3d::Zero();
+  Eigen::Index first_point = -1, first_line = -1;
+};
+PointLineShift point_line_shift(const Eigen::Ref<const Eigen::Matrix3Xd>& points,
+                                const Eigen::Ref<const Eigen::VectorXd>& weights,
+                                const Eigen::Ref<const Eigen::Matrix3Xd>& lines3d,
+                                const Eigen::Ref<const Eigen::VectorXd>& line_weights);
+
+// The rank-one moments (cost.h) of the lines' points: weights line_weights / wmax (empty: all
+// ones), points shifted by o, normals of any non-zero length.
+RankOneMoments line_moments(const Eigen::Ref<const Eigen::Matrix3Xd>& lines3d,
+                            const Eigen::Ref<const Eigen::Matrix3Xd>& normals,
+                            const Eigen::Ref<const Eigen::VectorXd>& line_weights, double wmax,
+                            const Eigen::Vector3d& o);
+
 // The lines' share of E evaluated directly at (R, t); the line points with z > 0 in the camera
 // frame (e_z^T (R P_jk + t) > 0) counted into *positive_depths when asked.
 double line_eq1_cost(const Cost& cost, const Eigen::Matrix3d& R, const Eigen::Vector3d& t,

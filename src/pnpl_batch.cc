@@ -1,0 +1,56 @@
+// The PnPL batch (sospnp/batch.h): solve_pnpl on every problem of CSR offsets over the batch
+// runner of every geometry (detail::run_batch, src/batch.cc: the persistent pool, results in
+// place whatever the threads, Ctrl-C). Pixels through K as solve_pnp_batch; line segments'
+// end pixels to plane normals by line_normals (sospnp/pnpl.h).
+#include <string>
+#include <vector>
+
+#include "sospnp/batch.h"
+#include "sospnp/camera.h"
+#include "sospnp/pnpl.h"
+#include "stages.h"
+
+namespace sospnp {
+
+void solve_pnpl_batch(const PnplBatchInput& in, const SolveOptions& batch_options, int num_threads,
+                      const BatchOutputView& out) {
+  SolveOptions options = batch_options;
+  options.num_threads = 1;  // parallel over problems
+  detail::check_offsets(in.offsets, in.m);
+  try {
+    detail::check_offsets(in.line_offsets, in.m);
+  } catch (const InvalidInput& e) { throw InvalidInput("line_" + std::string(e.what())); }
+  if (!in.bearings && !(in.n_K == 1 || in.n_K == in.m))
+    throw InvalidInput("K: expected one 3x3 matrix or one per problem");
+  std::vector<Camera> cameras;  // every K checked once, before any solve (as solve_pnp_batch)
+  if (!in.bearings) {
+    cameras.reserve(static_cast<size_t>(in.n_K));
+    for (int64_t k = 0; k < in.n_K; ++k) {
+      const Eigen::Matrix3d K = Eigen::Map<const Eigen::Matrix<double, 3, 3, Eigen::RowMajor>>(in.K + 9 * k);
+      check_camera_matrix(K, in.n_K == 1 ? "K" : "K[" + std::to_string(k) + "]");
+      cameras.push_back(Camera::from_K(K));
+    }
+  }
+  const Eigen::VectorXd none;
+  detail::run_batch(
+      in.offsets, in.m, num_threads,
+      [&](int64_t i, int64_t begin, int64_t n, Eigen::Matrix3Xd& bearing_buffer) {
+        const int64_t lb = in.line_offsets[i], nl = in.line_offsets[i + 1] - lb;
+        const Eigen::Map<const Eigen::Matrix3Xd> X(in.points3d + 3 * begin, 3, n);
+        const Eigen::Map<const Eigen::Matrix3Xd> L(in.lines3d + 6 * lb, 3, 2 * nl);
+        if (in.bearings)
+          return solve_pnpl(X, Eigen::Map<const Eigen::Matrix3Xd>(in.observations + 3 * begin, 3, n), L,
+                            Eigen::Map<const Eigen::Matrix3Xd>(in.line_observations + 3 * lb, 3, nl), none,
+                            none, options);
+        const Camera& cam = cameras[in.n_K == 1 ? 0 : i];
+        const Eigen::Map<const Eigen::Matrix2Xd> px(in.observations + 2 * begin, 2, n);
+        const Eigen::Map<const Eigen::Matrix2Xd> lpx(in.line_observations + 4 * lb, 2, 2 * nl);
+        if (!px.allFinite()) throw InvalidInput("points2d: contains NaN or infinite values");
+        bearing_buffer = cam.to_bearings(px);
+        const Eigen::Matrix3Xd N = line_normals(cam.to_bearings(lpx));
+        return solve_pnpl(X, bearing_buffer, L, N, none, none, options);
+      },
+      out);
+}
+
+}  // namespace sospnp
