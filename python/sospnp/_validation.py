@@ -515,4 +515,3 @@ def check_rig_pnpl_call(rig: Any, K: Any, camera: Any, bearings: Any, line_norma
         raise ValueError("line_normals: not with rig= (pixels go through the rig's cameras)")
     if not hasattr(rig, "_native") or not hasattr(rig, "cam_from_rig"):
         raise TypeError(f"rig: expected a sospnp.Rig, got {type(rig).__name__}")
-

@@ -26,6 +26,7 @@ R0, T0 = np.eye(3), np.array([0.1, 0.2, 0.3])
 LC = np.stack([XC[:4], XC[4:] + [0.3, -0.2, 0.5]], axis=1)  # 4 segments (camera frame)
 L3 = LC - [0.1, 0.2, 0.3]
 L2 = LC[..., :2] / LC[..., 2:] * 800 + [320, 240]
+NL = np.cross(LC[:, 0], LC[:, 1])  # the lines' plane normals (camera = rig frame)
 
 # parameter -> [(bad value, exception type, message pattern)]
 PARAMS = {
@@ -175,6 +176,30 @@ ENTRIES = {
             P, PX[: len(P)], kw.pop("lines3d", L3), kw.pop("lines2d", L2), K, **kw
         ),
         SOLVE | {"pnpl_points3d", "weights", "lines3d", "lines2d", "line_weights"},
+    ),
+    "solve_generalized_pnpl": (
+        lambda P, **kw: sospnp.solve_generalized_pnpl(
+            P, U[: len(P)], C[: len(P)], kw.pop("lines3d", L3), NL, np.zeros((4, 3)), **kw
+        ),
+        SOLVE | {"pnpl_points3d", "weights", "lines3d", "line_weights"},
+    ),
+    "Rig.solve_pnpl": (
+        lambda P, **kw: RIG.solve_pnpl(
+            P,
+            PX[: len(P)],
+            CAM_INDEX[: len(P)],
+            kw.pop("lines3d", L3),
+            kw.pop("lines2d", L2),
+            np.zeros(4, dtype=np.int32),
+            **kw,
+        ),  # fmt: skip
+        SOLVE | {"pnpl_points3d", "weights", "lines3d", "lines2d", "line_weights"},
+    ),
+    "solve_pnpl_batch": (
+        lambda P, **kw: sospnp.solve_pnpl_batch(
+            P, PX[: len(P)], [0, len(P)], L3, L2, [0, 4], K, **kw
+        ),
+        {"method", "options", "options_and_keywords", "num_threads"},
     ),
 }
 ENTRY_PARAMS = {k: v[1] for k, v in ENTRIES.items()}
