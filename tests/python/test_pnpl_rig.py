@@ -440,3 +440,39 @@ def test_low_level_bad_values_name_themselves(name, value, pattern):
             args.pop("line_origins"),
             **args,
         )
+
+
+def test_cli_rig_with_lines(tmp_path):
+    """``sospnp solve FILE --rig RIG`` with lines3d: Rig.solve_pnpl's pose (JSON), the counts
+    in the text report, --ransac refused, a missing key named."""
+    import json
+    import subprocess
+    import sys
+
+    sc = make_scene(np.random.default_rng(O.stable_seed("rig-cli")), 4, 5, noise_px=0.5)
+    rig_file = tmp_path / "rig.json"
+    rig_file.write_text(json.dumps(sc["rig"].to_dict()))
+    data = {
+        "points3d": sc["X"].tolist(), "points2d": sc["px"].tolist(),
+        "camera_index": sc["ci"].tolist(), "lines3d": sc["L"].tolist(),
+        "lines2d": sc["l2"].tolist(), "line_camera_index": sc["li"].tolist(),
+    }  # fmt: skip
+    f = tmp_path / "p.json"
+    f.write_text(json.dumps(data))
+
+    def cli(*a):
+        cmd = [sys.executable, "-m", "sospnp", "solve", str(f), "--rig", str(rig_file), *a]
+        return subprocess.run(cmd, capture_output=True, text=True)
+
+    out = cli("--json")
+    assert out.returncode == 0, out.stderr
+    got = json.loads(out.stdout)
+    res = solve(sc)
+    assert got["status"] == res.status == "certified"
+    np.testing.assert_allclose(got["R"], res.R, atol=1e-12)
+    assert (got["n_lines"], got["n_point_correspondences"]) == (5, 4)
+    assert "(4 points, 5 lines)" in cli().stdout.splitlines()[0]
+    assert "--ransac takes points only" in cli("--ransac").stderr
+    del data["line_camera_index"]
+    f.write_text(json.dumps(data))
+    assert "line_camera_index" in cli().stderr

@@ -208,6 +208,8 @@ def _solve_rig(args) -> int:
             raise
         raise UsageError(f"--rig {args.rig}: {exc}") from None
     data = readers.read_json(args.file, "a rig problem (JSON)")
+    if isinstance(data, dict) and "lines3d" in data:
+        return _solve_rig_lines(rig, data, args)
     missing = [k for k in ("points3d", "points2d", "camera_index") if k not in data]
     if missing:
         raise UsageError(f"{args.file}: with --rig the JSON needs {missing}")
@@ -243,6 +245,47 @@ def _solve_rig(args) -> int:
         )
     print(text.replace(*_RIG_POSE))
     return _exit_code(status, res.R)
+
+
+def _rows(data: dict, key: str, shape: tuple, dtype: Any = float) -> np.ndarray:
+    """data[key] as an array; absent or [] -> an empty array of `shape` (n = 0 or m = 0)."""
+    v = data.get(key, [])
+    if isinstance(v, list) and len(v) == 0:
+        return np.zeros(shape, dtype=dtype)
+    return np.asarray(v, dtype=dtype)
+
+
+def _solve_rig_lines(rig: Any, data: dict, args: Any) -> int:
+    """``sospnp solve FILE --rig RIGFILE`` for a JSON problem with lines: Rig.solve_pnpl
+    (lines3d, lines2d, line_camera_index; points3d, points2d, camera_index optional)."""
+    missing = [k for k in ("lines2d", "line_camera_index") if k not in data]
+    if missing:
+        raise UsageError(f"{args.file}: with --rig and lines3d the JSON needs {missing}")
+    if args.ransac:
+        raise UsageError(
+            f"{args.file}: --ransac takes points only; a rig problem with lines is solved by "
+            "the certified solve (sospnp.Rig.solve_pnpl)"
+        )
+    d = rig.observation_dim
+    try:
+        X, x = _rows(data, "points3d", (0, 3)), _rows(data, "points2d", (0, d))
+        k = _rows(data, "camera_index", (0,), int)
+        L, l2 = _rows(data, "lines3d", (0, 2, 3)), _rows(data, "lines2d", (0, 2, d))
+        lk = _rows(data, "line_camera_index", (0,), int)
+        res, seconds = _timed(rig.solve_pnpl, X, x, k, L, l2, lk, method=args.method)
+    except (ValueError, TypeError) as exc:
+        raise _library_error(exc, args.file) from None
+    n, m = len(X), len(L)
+    if args.json:
+        out = reports.solve_dict(res, seconds, str(args.file))
+        out["n_lines"], out["n_point_correspondences"] = m, n
+        text = reports.to_json(out)
+    else:
+        text = reports.solve_text(res, seconds, str(args.file))
+        head = f"sospnp: {args.file} ({res.n_points} points)"
+        text = text.replace(head, f"sospnp: {args.file} ({n} points, {m} lines)", 1)
+    print(text.replace(*_RIG_POSE))
+    return _exit_code(res.status, res.R)
 
 
 # ---- demo ------------------------------------------------------------------------------------
