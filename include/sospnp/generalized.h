@@ -57,4 +57,24 @@ struct GeneralizedBatchInput {
 void solve_generalized_pnp_batch(const GeneralizedBatchInput& input, const SolveOptions& options,
                                  int num_threads, const BatchOutputView& out);
 
+// Many rig PnPL problems (solve_generalized_pnpl), CSR-style: problem i owns point rows
+// offsets[i] .. offsets[i+1]-1 of points3d, bearings, origins (N x 3) and line rows
+// line_offsets[i] .. line_offsets[i+1]-1 of lines3d (L x 2 x 3), line_normals, line_origins and
+// line_axes (L x 3; null: all e_z). Per-problem failures go to that problem's status.
+struct GeneralizedPnplBatchInput {
+  const double* points3d = nullptr;
+  const double* bearings = nullptr;
+  const double* origins = nullptr;
+  const int64_t* offsets = nullptr;
+  const double* lines3d = nullptr;
+  const double* line_normals = nullptr;
+  const double* line_origins = nullptr;
+  const double* line_axes = nullptr;
+  const int64_t* line_offsets = nullptr;
+  int64_t m = 0;
+};
+
+void solve_generalized_pnpl_batch(const GeneralizedPnplBatchInput& input, const SolveOptions& options,
+                                  int num_threads, const BatchOutputView& out);
+
 }  // namespace sospnp

@@ -66,6 +66,30 @@ nb::dict solve_pnpl_batch(const Arr& points3d, const Arr& observations, const Of
   return out.arrays;
 }
 
+nb::dict solve_generalized_pnpl_batch(const Arr& points3d, const Arr& bearings, const Arr& origins,
+                                      const Offsets& offsets, const Arr& lines3d, const Arr& line_normals,
+                                      const Arr& line_origins, const std::optional<Arr>& line_axes,
+                                      const Offsets& line_offsets, const sospnp::SolveOptions& options,
+                                      int num_threads) {
+  sospnp::GeneralizedPnplBatchInput in;
+  in.points3d = points3d.data();
+  in.bearings = bearings.data();
+  in.origins = origins.data();
+  in.offsets = offsets.data();
+  in.lines3d = lines3d.data();
+  in.line_normals = line_normals.data();
+  in.line_origins = line_origins.data();
+  in.line_axes = line_axes ? line_axes->data() : nullptr;
+  in.line_offsets = line_offsets.data();
+  in.m = static_cast<int64_t>(offsets.shape(0)) - 1;
+  if (in.m < 0 || line_offsets.shape(0) != offsets.shape(0))
+    throw sospnp::InvalidInput("line_offsets: expected as many entries as offsets");
+  sospnp_py::BatchArrays out(static_cast<size_t>(in.m));
+  sospnp_py::call_interruptible(
+      [&] { sospnp::solve_generalized_pnpl_batch(in, options, num_threads, out.view); });  // Ctrl-C
+  return out.arrays;
+}
+
 }  // namespace
 
 void bind_pnpl_rig(nb::module_& m) {
@@ -79,4 +103,9 @@ void bind_pnpl_rig(nb::module_& m) {
         "line_observations"_a, "line_offsets"_a, "K"_a.none(), "options"_a, "num_threads"_a,
         "PnPL batch (sospnp/batch.h): pixels (N, 2) and end pixels (L, 2, 2) through K ((3, 3) or "
         "(m, 3, 3)), or bearings (N, 3) and normals (L, 3) when K is None.");
+  m.def("solve_generalized_pnpl_batch", &solve_generalized_pnpl_batch, "points3d"_a, "bearings"_a,
+        "origins"_a, "offsets"_a, "lines3d"_a, "line_normals"_a, "line_origins"_a, "line_axes"_a.none(),
+        "line_offsets"_a, "options"_a, "num_threads"_a,
+        "Rig PnPL batch (sospnp/generalized.h): rows (N, 3) and lines (L, 2, 3) with (L, 3) normals, "
+        "centres and axes (None: all z), CSR offsets of both.");
 }

@@ -33,7 +33,12 @@ from .batch import STATUS_NAMES, BatchResult, solve_pnp_batch
 from .camera import Camera
 from .options import SdpOptions, SolveOptions, native_options
 from .pnpl import PnplRansacResult, estimate_pnpl_ransac, pnpl_covariance, refine_pnpl
-from .pnpl_rig import solve_generalized_pnpl, solve_pnpl_batch, solve_rig_pnpl
+from .pnpl_rig import (
+    solve_generalized_pnpl,
+    solve_generalized_pnpl_batch,
+    solve_pnpl_batch,
+    solve_rig_pnpl,
+)
 from .rig import (
     Rig,
     estimate_generalized_pose_ransac,
@@ -78,6 +83,7 @@ __all__ = [
     "solve_pnpl",
     "solve_pnpl_batch",
     "solve_generalized_pnpl",
+    "solve_generalized_pnpl_batch",
     "estimate_pnpl_ransac",
     "refine_pnpl",
     "pnpl_covariance",

@@ -27,7 +27,7 @@ if TYPE_CHECKING:
 
     from ._core import PnPResult
 
-__all__ = ["solve_generalized_pnpl", "solve_pnpl_batch"]
+__all__ = ["solve_generalized_pnpl", "solve_pnpl_batch", "solve_generalized_pnpl_batch"]
 
 
 def solve_generalized_pnpl(
@@ -163,16 +163,7 @@ def solve_pnpl_batch(
     threads = rules.check_num_threads(num_threads)
     X = rules.as_rows(points3d, "points3d", 3)
     L = rules.check_lines3d(lines3d)
-    if offsets is None:
-        raise ValueError("offsets: required (m + 1 row offsets of the points, CSR style)")
-    if line_offsets is None:
-        raise ValueError("line_offsets: required (m + 1 row offsets of the lines, CSR style)")
-    o = rules.check_offsets(offsets, X.shape[0])
-    lo = rules.check_offsets(line_offsets, L.shape[0], "line_offsets", "lines")
-    if lo.shape != o.shape:
-        raise ValueError(
-            f"line_offsets: expected {o.shape[0]} entries (as offsets), got {lo.shape[0]}"
-        )
+    o, lo = _both_offsets(offsets, line_offsets, X.shape[0], L.shape[0])
     m = o.shape[0] - 1
     if bearings is not None or line_normals is not None:
         if points2d is not None or lines2d is not None or K is not None:
@@ -204,5 +195,59 @@ def solve_pnpl_batch(
             raise ValueError(f"K: expected shape (3, 3) or ({m}, 3, 3), got {np.shape(K)}")
         Ks = np.ascontiguousarray(Ks, dtype=np.float64)
     d = _core.solve_pnpl_batch(X, obs, o, L, lobs, lo, Ks, opts, threads)
+    d["certified"] = d["certified"].astype(bool)
+    return BatchResult(**d)
+
+
+def _both_offsets(offsets: Any, line_offsets: Any, n: int, m: int) -> tuple:
+    """The points' and the lines' CSR offsets of a PnPL batch, as many of each."""
+    if offsets is None:
+        raise ValueError("offsets: required (m + 1 row offsets of the points, CSR style)")
+    if line_offsets is None:
+        raise ValueError("line_offsets: required (m + 1 row offsets of the lines, CSR style)")
+    o = rules.check_offsets(offsets, n)
+    lo = rules.check_offsets(line_offsets, m, "line_offsets", "lines")
+    if lo.shape != o.shape:
+        raise ValueError(
+            f"line_offsets: expected {o.shape[0]} entries (as offsets), got {lo.shape[0]}"
+        )
+    return o, lo
+
+
+def solve_generalized_pnpl_batch(
+    points3d: ArrayLike,
+    bearings: ArrayLike,
+    origins: ArrayLike,
+    offsets: ArrayLike,
+    lines3d: ArrayLike,
+    line_normals: ArrayLike,
+    line_origins: ArrayLike,
+    line_offsets: ArrayLike,
+    *,
+    line_axes: ArrayLike | None = None,
+    options: SolveOptions | None = None,
+    method: str = "auto",
+    num_threads: int | None = None,
+) -> BatchResult:
+    """Many rig PnPL problems in one call (native threads): problem i owns rows
+    ``offsets[i]:offsets[i+1]`` of ``points3d``, ``bearings``, ``origins`` (each (N, 3)) and
+    ``line_offsets[i]:line_offsets[i+1]`` of ``lines3d`` (M, 2, 3), ``line_normals``,
+    ``line_origins`` and ``line_axes`` (each (M, 3); None: all z), as
+    :func:`solve_generalized_pnpl` takes them. Each row equals that call's result; a bad
+    problem gets its own status. Returns a :class:`sospnp.BatchResult`."""
+    opts = native_options(options, method)
+    if options is not None and num_threads is None:
+        num_threads = options.num_threads
+    threads = rules.check_num_threads(num_threads)
+    X = rules.as_rows(points3d, "points3d", 3)
+    L = rules.check_lines3d(lines3d)
+    n, m = X.shape[0], L.shape[0]
+    U = rules.check_observations(bearings, "bearings", 3, n)
+    C = rules.check_observations(origins, "origins", 3, n)
+    N = rules.check_line_normals(line_normals, m)
+    D = rules.check_line_rows(line_origins, "line_origins", m)
+    A = None if line_axes is None else rules.check_line_rows(line_axes, "line_axes", m)
+    o, lo = _both_offsets(offsets, line_offsets, n, m)
+    d = _core.solve_generalized_pnpl_batch(X, U, C, o, L, N, D, A, lo, opts, threads)
     d["certified"] = d["certified"].astype(bool)
     return BatchResult(**d)

@@ -148,3 +148,46 @@ def test_line_offsets_length_must_match():
     with pytest.raises(ValueError, match=r"^line_offsets: expected 2 entries \(as offsets\)"):
         sospnp.solve_pnpl_batch(p["X"][:3], p["px"][:3], [0, 3], p["L"][:4], p["l2"][:4],
                                 [0, 2, 4], K)  # fmt: skip
+
+
+def test_rig_batch_equals_single_calls():
+    """solve_generalized_pnpl_batch: every row equals solve_generalized_pnpl on its problem bit
+    for bit (2-4 camera rigs, points only, lines only and both; a NaN origin: invalid_input),
+    with 1 and 2 threads; line_axes None is every axis z."""
+    from test_pnpl_rig import make_scene as rig_scene
+    from test_pnpl_rig import rays
+
+    rng = np.random.default_rng(O.stable_seed("rig-pnpl-batch"))
+    probs = []
+    for n, m in [(0, 5), (3, 3), (10, 10), (6, 0), (2, 2), (20, 20), (1, 3), (0, 4)]:
+        sc = rig_scene(rng, n, m, n_cams=int(rng.integers(2, 5)), noise_px=1.0)
+        U, C, N, D, A = rays(sc)
+        probs.append(dict(X=sc["X"], U=U, C=C, L=sc["L"], N=N, D=D, A=A))
+    probs[4]["C"] = probs[4]["C"].copy()
+    probs[4]["C"][0, 1] = np.nan
+
+    def stack(key, shape):
+        return np.concatenate([p[key].reshape((-1,) + shape) for p in probs])
+
+    args = (
+        stack("X", (3,)), stack("U", (3,)), stack("C", (3,)), _offsets(probs, "X"),
+        stack("L", (2, 3)), stack("N", (3,)), stack("D", (3,)), _offsets(probs, "L"),
+    )  # fmt: skip
+    for threads in (1, 2):
+        b = sospnp.solve_generalized_pnpl_batch(
+            *args, line_axes=stack("A", (3,)), num_threads=threads
+        )
+        for i, p in enumerate(probs):
+            if i == 4:
+                assert b.status_names[i] == "invalid_input"
+                continue
+            r = sospnp.solve_generalized_pnpl(p["X"], p["U"], p["C"], p["L"], p["N"], p["D"],
+                                              line_axes=p["A"])  # fmt: skip
+            row = _row(r)
+            for f in FIELDS:
+                assert _same(getattr(b, f)[i], row[f]), (threads, i, f)
+    z = sospnp.solve_generalized_pnpl_batch(*args)
+    r = sospnp.solve_generalized_pnpl(*(probs[0][k] for k in ("X", "U", "C", "L", "N", "D")))
+    assert _same(z.R[0], r.R) and _same(z.cost[0], r.cost)
+    with pytest.raises(ValueError, match=r"^line_origins: expected 47 rows"):
+        sospnp.solve_generalized_pnpl_batch(*args[:6], args[6][:-1], args[7])

@@ -201,6 +201,12 @@ ENTRIES = {
         ),
         {"method", "options", "options_and_keywords", "num_threads"},
     ),
+    "solve_generalized_pnpl_batch": (
+        lambda P, **kw: sospnp.solve_generalized_pnpl_batch(
+            P, U[: len(P)], C[: len(P)], [0, len(P)], L3, NL, np.zeros((4, 3)), [0, 4], **kw
+        ),
+        {"method", "options", "options_and_keywords", "num_threads"},
+    ),
 }
 ENTRY_PARAMS = {k: v[1] for k, v in ENTRIES.items()}
 _current = [""]
