@@ -105,19 +105,29 @@ def rig_line_rays(rig: Any, lines2d: ArrayLike, line_camera_index: ArrayLike, m:
     return np.ascontiguousarray(N / s[:, None]), np.ascontiguousarray(D), np.ascontiguousarray(axes)
 
 
+def _required(v: Optional[ArrayLike], name: str) -> ArrayLike:
+    if v is None:
+        raise ValueError(f"{name}: required with a rig ((n, 2), (n,), (m, 2, 2), (m,))")
+    return v
+
+
 def solve_rig_pnpl(
     rig: Any,
     points3d: ArrayLike,
-    points2d: ArrayLike,
-    camera_index: ArrayLike,
-    lines3d: ArrayLike,
-    lines2d: ArrayLike,
-    line_camera_index: ArrayLike,
+    points2d: Optional[ArrayLike],
+    camera_index: Optional[ArrayLike],
+    lines3d: Optional[ArrayLike],
+    lines2d: Optional[ArrayLike],
+    line_camera_index: Optional[ArrayLike],
     opts: Any,
     weights: Optional[ArrayLike] = None,
     line_weights: Optional[ArrayLike] = None,
 ) -> PnPResult:
     """:meth:`sospnp.Rig.solve_pnpl` with its options made (``opts``, a SolveOptionsNative)."""
+    points2d = _required(points2d, "points2d")
+    camera_index = _required(camera_index, "camera_index")
+    lines2d = _required(lines2d, "lines2d")
+    line_camera_index = _required(line_camera_index, "line_camera_index")
     X = rules.check_pnpl_points3d(points3d)
     L = rules.check_lines3d(lines3d)
     n, m = X.shape[0], L.shape[0]
