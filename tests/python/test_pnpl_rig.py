@@ -377,6 +377,14 @@ def test_weights_match_repetition():
     assert (
         abs(a.cost - c.cost) <= 1e-12 * c.cost_scale and O.rotation_angle_between(a.R, c.R) < 1e-9
     )
+    # the same for one camera (solve_pnpl gave another pose for weights=None before 4f45f7c)
+    one = make_scene(rng, 6, 4, n_cams=1, spread=0.0, turn=0.0, noise_px=1.0)
+    U, C, N, D, A = rays(one)
+    kw = dict(lines3d=one["L"], bearings=U, line_normals=N, line_weights=2 * np.ones(4))
+    a = sospnp.solve_pnpl(one["X"], **kw)
+    c = sospnp.solve_pnpl(one["X"], weights=np.ones(6), **kw)
+    assert abs(a.cost - c.cost) <= 1e-12 * c.cost_scale
+    assert O.rotation_angle_between(a.R, c.R) < 1e-9
 
 
 _SC = make_scene(np.random.default_rng(5), 4, 4, n_cams=2)
