@@ -77,6 +77,7 @@ add_library(sospnp STATIC
   src/geometry/gp3p.cc
   src/geometry/generalized_cost.cc
   src/geometry/line_cost.cc
+  src/geometry/generalized_line_cost.cc
   src/geometry/plane_constraints.cc
   src/geometry/p3l.cc
   src/geometry/p2p1l.cc
@@ -88,6 +89,8 @@ add_library(sospnp STATIC
   src/batch.cc
   src/solve_generalized_pnp.cc
   src/solve_pnpl.cc
+  src/solve_generalized_pnpl.cc
+  src/pnpl_batch.cc
   src/estimation/ransac.cc
   src/estimation/lo_ransac.cc
   src/estimation/estimators.cc
@@ -119,7 +122,7 @@ if(SOSPNP_BUILD_PYTHON)
                   OUTPUT_VARIABLE nanobind_ROOT OUTPUT_STRIP_TRAILING_WHITESPACE)
   find_package(nanobind CONFIG REQUIRED)
   nanobind_add_module(_core NB_STATIC python/bindings/solve.cc python/bindings/robust.cc python/bindings/rigs.cc
-                     python/bindings/pnpl.cc)
+                     python/bindings/pnpl.cc python/bindings/pnpl_rig.cc)
   target_link_libraries(_core PRIVATE sospnp)
   target_include_directories(_core PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/src)
   install(TARGETS _core LIBRARY DESTINATION sospnp)
@@ -156,7 +159,8 @@ endif()
 if(SOSPNP_BUILD_TESTS)
   enable_testing()
   foreach(_test test_core sos/test_slices sos/test_lasserre sos/test_certificate test_generalized sos/test_wedges
-          sos/test_twin_certificate linalg/test_symmetric_eigen test_lm parallel/test_interrupt test_line_cost)
+          sos/test_twin_certificate linalg/test_symmetric_eigen test_lm parallel/test_interrupt test_line_cost
+          test_generalized_line_cost)
     get_filename_component(_name ${_test} NAME)
     add_executable(${_name} tests/cpp/${_test}.cc)
     target_link_libraries(${_name} PRIVATE sospnp)
@@ -178,6 +182,7 @@ if(SOSPNP_BUILD_TESTS)
   add_test(NAME test_lm COMMAND test_lm)
   add_test(NAME test_interrupt COMMAND test_interrupt)
   add_test(NAME test_line_cost COMMAND test_line_cost)
+  add_test(NAME test_generalized_line_cost COMMAND test_generalized_line_cost)
   add_executable(test_camera tests/cpp/test_camera.cc)  # undistortion: round trips, SIMD copies, folds
   target_link_libraries(test_camera PRIVATE sospnp)
   target_include_directories(test_camera PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/src ${CMAKE_CURRENT_SOURCE_DIR}/tests/cpp)

@@ -26,6 +26,7 @@ from ._validation import (
     check_pnpl_points3d,
     check_points3d,
     check_refine_loss,
+    check_rig_pnpl_call,
     check_weights,
 )
 from .batch import STATUS_NAMES, BatchResult, solve_pnp_batch
@@ -39,6 +40,12 @@ from .pnpl import (
     refine_pnpl,
 )
 from .pnpl import refine_certified as _refine_certified_pnpl
+from .pnpl_rig import (
+    solve_generalized_pnpl,
+    solve_generalized_pnpl_batch,
+    solve_pnpl_batch,
+    solve_rig_pnpl,
+)
 from .rig import (
     Rig,
     estimate_generalized_pose_ransac,
@@ -81,6 +88,9 @@ __all__ = [
     "refine_generalized_pose",
     "generalized_pose_covariance",
     "solve_pnpl",
+    "solve_pnpl_batch",
+    "solve_generalized_pnpl",
+    "solve_generalized_pnpl_batch",
     "estimate_pnpl_ransac",
     "refine_pnpl",
     "pnpl_covariance",
@@ -319,6 +329,9 @@ def solve_pnpl(
     refine: Optional[str] = None,
     loss: str = "none",
     loss_scale: float = 1.0,
+    rig: Optional[Rig] = None,
+    camera_index: Optional[ArrayLike] = None,
+    line_camera_index: Optional[ArrayLike] = None,
 ) -> Union[PnPResult, PnplRefinedResult]:
     """Globally optimal, certified pose from points and lines (PnPL; docs/lines.md).
 
@@ -352,6 +365,10 @@ def solve_pnpl(
     :class:`PnplRefinedResult`, the refined pose with the certificate of the object-space
     optimum (docs/lines.md).
 
+    With ``rig`` (a :class:`Rig`), ``camera_index`` (n,) and ``line_camera_index`` (m,) name
+    the camera of each point and line, pixels go through each camera's model and the pose is
+    rig-from-world: :meth:`Rig.solve_pnpl` (docs/lines.md, "Rigs").
+
     Raises ValueError or TypeError naming the offending argument on invalid input.
     """
     opts = native_options(options, method, n_slices, num_threads, fast_certificate)
@@ -362,6 +379,12 @@ def solve_pnpl(
         or loss_scale != 1.0
     ):
         loss_scale = check_refine_loss(refine, loss, loss_scale)
+    if rig is not None:
+        check_rig_pnpl_call(rig, K, camera, bearings, line_normals, refine)
+        return solve_rig_pnpl(
+            rig, points3d, points2d, camera_index, lines3d, lines2d, line_camera_index, opts,
+            weights, line_weights,
+        )  # fmt: skip
     X = check_pnpl_points3d(points3d)
     L = check_lines3d(lines3d)
     n, m = X.shape[0], L.shape[0]
