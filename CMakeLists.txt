@@ -77,6 +77,7 @@ add_library(sospnp STATIC
   src/geometry/gp3p.cc
   src/geometry/generalized_cost.cc
   src/geometry/line_cost.cc
+  src/geometry/gravity_prior.cc
   src/geometry/plane_constraints.cc
   src/geometry/p3l.cc
   src/geometry/p2p1l.cc

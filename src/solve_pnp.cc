@@ -11,6 +11,7 @@
 #include <limits>
 #include <vector>
 
+#include "geometry/gravity_prior.h"
 #include "sos/cell600.h"
 #include "sospnp/camera.h"
 #include "stages.h"
@@ -136,12 +137,26 @@ Eigen::Matrix3Xd pixels_to_bearings(const Eigen::Ref<const Eigen::Matrix2Xd>& pi
 PnPResult solve_pnp(const Eigen::Ref<const Eigen::Matrix3Xd>& points3d,
                     const Eigen::Ref<const Eigen::Matrix3Xd>& bearings,
                     const Eigen::Ref<const Eigen::VectorXd>& weights, const SolveOptions& options) {
+  return solve_pnp(points3d, bearings, weights, GravityPrior(), options);
+}
+
+PnPResult solve_pnp(const Eigen::Ref<const Eigen::Matrix3Xd>& points3d,
+                    const Eigen::Ref<const Eigen::Matrix3Xd>& bearings,
+                    const Eigen::Ref<const Eigen::VectorXd>& weights, const GravityPrior& gravity,
+                    const SolveOptions& options) {
   using namespace detail;
-  check_counts(points3d, bearings, weights, nullptr);
+  check_gravity(gravity);
+  const bool prior = gravity.weight > 0;  // two points and the vertical fix the pose
+  check_counts(points3d, bearings, weights, nullptr, prior ? 2 : 3);
   // The values of points and bearings are checked in build_cost's pass (Cost::values_checked);
   // where it saw a bad one, check_values names it.
-  const CostStage cs = cost_stage(points3d, bearings, weights);
+  CostStage cs = cost_stage(points3d, bearings, weights);
   if (!cs.cost.values_checked) check_values(points3d, bearings, nullptr);
+  if (prior) {
+    cs.degenerate =
+        degenerate_cost(cs, cs.cost.collinear && gravity_fixes_line(points3d, weights, gravity.world));
+    gravity_stage(cs, gravity);
+  }
   return solve_problem(CentralProblem(cs, points3d, bearings, weights), options);
 }
 

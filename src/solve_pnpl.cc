@@ -14,6 +14,7 @@
 #include <string>
 #include <vector>
 
+#include "geometry/gravity_prior.h"
 #include "geometry/line_cost.h"
 #include "sos/cell600.h"
 #include "sospnp/minimal_pnpl.h"
@@ -74,18 +75,20 @@ int count_positive(const Vec& w, Eigen::Index n) {
 }
 
 detail::CostStage point_line_cost_stage(const Cols& X, const Cols& U, const Cols& L, const Cols& N,
-                                        const Vec& w, const Vec& v) {
+                                        const Vec& w, const Vec& v, const GravityPrior& gravity) {
   using namespace detail;
   CostStage out{build_point_line_cost(X, U, w, L, N, v)};
   const Cost& cost = out.cost;
   out.units = cost.to_input_units();
   out.cost_scale = (cost.quartic.G.cwiseProduct(Basis4::get().centre)).sum() * out.units;
-  // Fewer than three blocks (each fixes two of the six degrees of freedom), sum Q singular, all
-  // points on one line, or lines alone that leave the pose free: no unique pose (docs/lines.md).
+  // Fewer than three blocks (each fixes two of the six degrees of freedom; a gravity prior two
+  // more), sum Q singular, all points on one line, or lines alone that leave the pose free: no
+  // unique pose (docs/lines.md).
   const int points = count_positive(w, X.cols()), lines = count_positive(v, N.cols());
-  out.degenerate = points + lines < 3 || !cost.translation_determined || cost.collinear ||
-                   !(cost.P.trace() > 0.5) || !std::isfinite(out.units) ||
+  out.degenerate = points + lines < (gravity.weight > 0 ? 2 : 3) || !cost.translation_determined ||
+                   cost.collinear || !(cost.P.trace() > 0.5) || !std::isfinite(out.units) ||
                    (points == 0 && lines_leave_pose_free(L, v));
+  detail::gravity_stage(out, gravity);
   return out;
 }
 
@@ -192,13 +195,23 @@ detail::InFrontStage PointLineProblem::in_front(const detail::Ranking& ranking,
 PnPResult solve_pnpl(const Cols& points3d, const Cols& bearings, const Cols& lines3d,
                      const Cols& line_normals, const Vec& weights, const Vec& line_weights,
                      const SolveOptions& options) {
+  return solve_pnpl(points3d, bearings, lines3d, line_normals, weights, line_weights, GravityPrior(),
+                    options);
+}
+
+PnPResult solve_pnpl(const Cols& points3d, const Cols& bearings, const Cols& lines3d,
+                     const Cols& line_normals, const Vec& weights, const Vec& line_weights,
+                     const GravityPrior& gravity, const SolveOptions& options) {
   using namespace detail;
   check_pnpl_input(points3d, bearings, lines3d, line_normals, weights, line_weights);
+  check_gravity(gravity);
   const int n_depths = static_cast<int>(points3d.cols() + lines3d.cols());
-  if (line_normals.cols() == 0 && points3d.cols() >= 3 && count_positive(weights, points3d.cols()) >= 3)
-    return solve_pnp(points3d, bearings, weights, options);  // no lines: the central camera, bit for bit
+  const int min_points = gravity.weight > 0 ? 2 : 3;
+  if (line_normals.cols() == 0 && points3d.cols() >= min_points &&
+      count_positive(weights, points3d.cols()) >= min_points)  // no lines: the central camera, bit for bit
+    return solve_pnp(points3d, bearings, weights, gravity, options);
   const CostStage cs =
-      point_line_cost_stage(points3d, bearings, lines3d, line_normals, weights, line_weights);
+      point_line_cost_stage(points3d, bearings, lines3d, line_normals, weights, line_weights, gravity);
   if (cs.degenerate) return degenerate_result(cs, n_depths);
   return solve_problem(PointLineProblem(cs, points3d, bearings, lines3d, line_normals, weights, line_weights),
                        options);

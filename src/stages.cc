@@ -8,6 +8,7 @@
 #include <string>
 #include <vector>
 
+#include "geometry/gravity_prior.h"
 #include "sos/depth_bound.h"
 #include "sos/lasserre.h"
 #include "sos/wedges.h"
@@ -47,10 +48,22 @@ CostStage cost_stage(const Eigen::Ref<const Eigen::Matrix3Xd>& points3d,
   const Cost& cost = out.cost;
   out.units = cost.to_input_units();
   out.cost_scale = (cost.quartic.G.cwiseProduct(Basis4::get().centre)).sum() * out.units;
-  // All bearings parallel, all points coincide or lie on one line: no unique pose exists.
-  out.degenerate =
-      !cost.translation_determined || cost.collinear || !(cost.P.trace() > 0.5) || !std::isfinite(out.units);
+  out.degenerate = degenerate_cost(out);
   return out;
+}
+
+bool degenerate_cost(const CostStage& cs, bool fixed_about_line) {
+  // All bearings parallel, all points coincide or lie on one line: no unique pose exists.
+  const Cost& cost = cs.cost;
+  return !cost.translation_determined || (cost.collinear && !fixed_about_line) || !(cost.P.trace() > 0.5) ||
+         !std::isfinite(cs.units);
+}
+
+void gravity_stage(CostStage& cs, const GravityPrior& gravity) {
+  if (!(gravity.weight > 0)) return;
+  add_gravity_prior(cs.cost, gravity);
+  cs.units = cs.cost.to_input_units();
+  cs.cost_scale = (cs.cost.quartic.G.cwiseProduct(Basis4::get().centre)).sum() * cs.units;
 }
 
 BoundStage bound_stage(const CostStage& cs, const SolveOptions& options, const Tolerance& tolerance,
@@ -290,11 +303,11 @@ InFrontStage in_front_stage(const CostStage& cs, const Eigen::Ref<const Eigen::M
 void check_counts(const Eigen::Ref<const Eigen::Matrix3Xd>& points3d,
                   const Eigen::Ref<const Eigen::Matrix3Xd>& bearings,
                   const Eigen::Ref<const Eigen::VectorXd>& weights,
-                  const Eigen::Ref<const Eigen::Matrix3Xd>* origins) {
+                  const Eigen::Ref<const Eigen::Matrix3Xd>* origins, int min_points) {
   const auto n = points3d.cols();
-  if (n < 3)
-    throw InvalidInput(std::string("points3d: need at least 3 points") + (origins ? " (rays)" : "") +
-                       ", got " + std::to_string(n));
+  if (n < min_points)
+    throw InvalidInput("points3d: need at least " + std::to_string(min_points) + " points" +
+                       (origins ? " (rays)" : "") + ", got " + std::to_string(n));
   if (bearings.cols() != n)
     throw InvalidInput("bearings: expected " + std::to_string(n) + " bearings (one per point), got " +
                        std::to_string(bearings.cols()));

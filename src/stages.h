@@ -47,6 +47,15 @@ CostStage cost_stage(const Eigen::Ref<const Eigen::Matrix3Xd>& points3d,
                      const Eigen::Ref<const Eigen::Matrix3Xd>& bearings,
                      const Eigen::Ref<const Eigen::VectorXd>& weights);
 
+// The rules of degeneracy of a central cost (all bearings parallel, all points coincident or on
+// one line, P zero or not finite); fixed_about_line: a prior fixes the rotation about the
+// points' line, so collinear points are not degenerate.
+bool degenerate_cost(const CostStage& cs, bool fixed_about_line = false);
+
+// A gravity prior (geometry/gravity_prior.h) added to the stage's cost (P, quartic, units,
+// cost_scale); no-op for weight 0. degenerate is left as it was.
+void gravity_stage(CostStage& cs, const GravityPrior& gravity);
+
 // The certificate tolerance of SolveOptions: abs * cost_scale + rel * cost (input units).
 struct Tolerance {
   double abs = 0, rel = 0;
@@ -212,7 +221,7 @@ PnPResult solve_problem(const Problem& problem, const SolveOptions& options);
 void check_counts(const Eigen::Ref<const Eigen::Matrix3Xd>& points3d,
                   const Eigen::Ref<const Eigen::Matrix3Xd>& bearings,
                   const Eigen::Ref<const Eigen::VectorXd>& weights,
-                  const Eigen::Ref<const Eigen::Matrix3Xd>* origins);
+                  const Eigen::Ref<const Eigen::Matrix3Xd>* origins, int min_points = 3);
 
 // The values, checked exactly where the cost's pass saw a bad one (Cost::values_checked): throws
 // InvalidInput naming the argument.

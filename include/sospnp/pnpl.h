@@ -34,6 +34,16 @@ PnPResult solve_pnpl(const Eigen::Ref<const Eigen::Matrix3Xd>& points3d,
                      const Eigen::Ref<const Eigen::VectorXd>& line_weights,
                      const SolveOptions& options = SolveOptions());
 
+// With a gravity prior (docs/gravity.md): E(R, t) + gravity.weight |R g_w - g_c|^2. With weight
+// > 0, two blocks (n + m >= 2) can fix the pose; the other rules of degeneracy stay.
+PnPResult solve_pnpl(const Eigen::Ref<const Eigen::Matrix3Xd>& points3d,
+                     const Eigen::Ref<const Eigen::Matrix3Xd>& bearings,
+                     const Eigen::Ref<const Eigen::Matrix3Xd>& lines3d,
+                     const Eigen::Ref<const Eigen::Matrix3Xd>& line_normals,
+                     const Eigen::Ref<const Eigen::VectorXd>& weights,
+                     const Eigen::Ref<const Eigen::VectorXd>& line_weights, const GravityPrior& gravity,
+                     const SolveOptions& options = SolveOptions());
+
 // The unit normals n_j = normalize(b_2j x b_2j+1) of the planes through the camera centre and
 // two bearings of each image segment (3 x 2m -> 3 x m). Throws InvalidInput naming `name` when
 // the two bearings of a segment are parallel (its end pixels coincide).

@@ -19,6 +19,15 @@ PnPResult solve_pnp(const Eigen::Ref<const Eigen::Matrix3Xd>& points3d,
                     const Eigen::Ref<const Eigen::Matrix3Xd>& bearings,
                     const SolveOptions& options = SolveOptions());
 
+// With a gravity prior (docs/gravity.md): E(R, t) + gravity.weight |R g_w - g_c|^2 minimised and
+// certified; the result's cost and bounds include the prior's term. With weight > 0, n >= 2 and
+// collinear points are solved unless their line is parallel to g_w (the prior fixes the rotation
+// about it). Weight 0: the result of the overloads above.
+PnPResult solve_pnp(const Eigen::Ref<const Eigen::Matrix3Xd>& points3d,
+                    const Eigen::Ref<const Eigen::Matrix3Xd>& bearings,
+                    const Eigen::Ref<const Eigen::VectorXd>& weights, const GravityPrior& gravity,
+                    const SolveOptions& options = SolveOptions());
+
 // Pixels (2 x n) through a pinhole camera matrix K to unit bearings, in double precision.
 Eigen::Matrix3Xd pixels_to_bearings(const Eigen::Ref<const Eigen::Matrix2Xd>& pixels,
                                     const Eigen::Matrix3d& K);

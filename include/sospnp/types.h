@@ -103,6 +103,20 @@ struct SolveOptions {
   int max_depth_constraints = 7;
 };
 
+// A known vertical (docs/gravity.md), e.g. from an IMU: the term weight * |R world - camera|^2
+// (world, camera normalised to unit length) added to the cost and certified with it. world:
+// gravity (or any known direction) in the world frame, camera: the same direction measured in
+// the camera frame; any non-zero length. weight >= 0; 0 (the default): no prior. The points'
+// terms are squared object-space distances and the prior's a squared chord (2 - 2 cos angle,
+// ~ angle^2): with unit point weights, weight = (d sigma_px / (f sigma_g))^2 weighs each term by
+// its inverse variance (d a typical depth, f the focal length in pixels, sigma_px the pixel noise,
+// sigma_g the prior's noise angle in radians).
+struct GravityPrior {
+  Eigen::Vector3d world = Eigen::Vector3d::UnitZ();
+  Eigen::Vector3d camera = Eigen::Vector3d::UnitZ();
+  double weight = 0;
+};
+
 // A rigid transformation, world-to-camera: x_cam = R X + t.
 struct Pose {
   Eigen::Matrix3d R = Eigen::Matrix3d::Identity();

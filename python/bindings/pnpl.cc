@@ -55,18 +55,19 @@ Eigen::Matrix3Xd bearings_of(const sospnp::Camera& cam, const Eigen::Ref<const E
 sospnp::PnPResult solve_pnpl(const Arr& points3d, const Arr& observations, const Arr& lines3d,
                              const Arr& line_observations, const sospnp::Camera* camera,
                              const std::optional<Arr>& weights, const std::optional<Arr>& line_weights,
-                             const sospnp::SolveOptions& options) {
+                             const sospnp::SolveOptions& options, const sospnp::GravityPrior* gravity) {
   const auto X = columns3(points3d);
   const auto L = columns3(lines3d);
   const auto w = vec(weights), v = vec(line_weights);
+  const sospnp::GravityPrior g = gravity ? *gravity : sospnp::GravityPrior();
   auto run = [&] {
     if (!camera)
-      return sospnp::solve_pnpl(X, columns3(observations), L, columns3(line_observations), w, v, options);
+      return sospnp::solve_pnpl(X, columns3(observations), L, columns3(line_observations), w, v, g, options);
     const Eigen::Index d = camera->observation_dim();
     const Eigen::Matrix3Xd U = bearings_of(*camera, columns(observations, d), "points2d");
     const Eigen::Matrix3Xd N =
         sospnp::line_normals(bearings_of(*camera, columns(line_observations, d), "lines2d"));
-    return sospnp::solve_pnpl(X, U, L, N, w, v, options);
+    return sospnp::solve_pnpl(X, U, L, N, w, v, g, options);
   };
   return sospnp_py::solve_released(options, run);  // Ctrl-C stops method="slices"
 }
@@ -146,10 +147,11 @@ sospnp_py::NumpyArray pnpl_covariance(const Arr& points3d, const Arr& observatio
 void bind_pnpl(nb::module_& m) {
   m.def("solve_pnpl", &solve_pnpl, "points3d"_a, "observations"_a, "lines3d"_a, "line_observations"_a,
         "camera"_a.none(), "weights"_a.none(), "line_weights"_a.none(), "options"_a,
+        "gravity"_a.none() = nb::none(),
         "Certified PnPL (sospnp/pnpl.h): points (n, 3) with observations (n, d) pixels through the "
         "camera or (n, 3) bearings (camera None); lines3d (m, 2, 3) with line_observations (m, 2, d) "
-        "end pixels of the image segments, or (m, 3) plane normals (camera None). Arrays: "
-        "C-contiguous float64 (sospnp._validation converts them).");
+        "end pixels of the image segments, or (m, 3) plane normals (camera None); gravity: a "
+        "GravityPriorNative or None. Arrays: C-contiguous float64 (sospnp._validation converts them).");
   m.def("_minimal_pnpl", &minimal_pnpl, "points3d"_a, "bearings"_a, "lines3d"_a, "normals"_a,
         "The minimal solvers P3L, P1P2L, P2P1L (for the tests): k points (k, 3) with bearings (k, 3), "
         "3 - k lines (3 - k, 2, 3) with plane normals (3 - k, 3) -> every pose (R, t) of the six plane "

@@ -117,15 +117,17 @@ static_assert(PY_LITTLE_ENDIAN, "the '<d' format check assumes a little-endian h
 // such argument: sospnp.solve_pnp then runs those rules (which convert the argument or raise
 // naming it) and calls again. So each argument is checked once, by its rule or by the C++ that
 // reads it.
+// With a gravity prior (solve_gravity), points3d may have n >= 2 rows.
 std::optional<sospnp::PnPResult> solve_as_is(nb::handle points3d, nb::handle observations, nb::handle camera,
                                              nb::handle weights, const sospnp::SolveOptions& options,
-                                             const char** bad = nullptr) {
+                                             const char** bad = nullptr,
+                                             const sospnp::GravityPrior* gravity = nullptr) {
   auto not_as_is = [&](const char* name) {
     if (bad) *bad = name;
     return std::nullopt;
   };
   Borrowed X, obs, w, K;  // released after the GIL is back (declared before `release`)
-  if (!X.take(points3d, 2, 3) || X.shape(0) < 3) return not_as_is("points3d");
+  if (!X.take(points3d, 2, 3) || X.shape(0) < (gravity ? 2 : 3)) return not_as_is("points3d");
   const auto n = static_cast<Py_ssize_t>(X.shape(0));
   const sospnp::Camera* cam = nullptr;
   if (camera.is_none()) {
@@ -147,10 +149,13 @@ std::optional<sospnp::PnPResult> solve_as_is(nb::handle points3d, nb::handle obs
   const auto N = static_cast<Eigen::Index>(n);
   const Eigen::Map<const Eigen::Matrix3Xd> Xm(X.data(), 3, N);
   const Eigen::Map<const Eigen::VectorXd> wm(has_w ? w.data() : nullptr, has_w ? N : 0);
+  auto pnp = [&](const Eigen::Ref<const Eigen::Matrix3Xd>& U) {
+    return gravity ? sospnp::solve_pnp(Xm, U, wm, *gravity, options) : sospnp::solve_pnp(Xm, U, wm, options);
+  };
   auto run = [&] {
-    if (!cam) return sospnp::solve_pnp(Xm, Eigen::Map<const Eigen::Matrix3Xd>(obs.data(), 3, N), wm, options);
+    if (!cam) return pnp(Eigen::Map<const Eigen::Matrix3Xd>(obs.data(), 3, N));
     const Eigen::Matrix3Xd U = cam->to_bearings(Eigen::Map<const Eigen::MatrixXd>(obs.data(), dim, N));
-    return sospnp::solve_pnp(Xm, U, wm, options);
+    return pnp(U);
   };
   return sospnp_py::solve_released(options, run);  // Ctrl-C stops method="slices"
 }
@@ -158,9 +163,10 @@ std::optional<sospnp::PnPResult> solve_as_is(nb::handle points3d, nb::handle obs
 // solve_as_is for callers that convert their arrays themselves (sospnp.cv): an array that is
 // not as is, a TypeError naming it.
 sospnp::PnPResult solve(nb::handle points3d, nb::handle observations, nb::handle camera, nb::handle weights,
-                        const sospnp::SolveOptions& options) {
+                        const sospnp::SolveOptions& options, const sospnp::GravityPrior* gravity = nullptr) {
   const char* bad = "";
-  std::optional<sospnp::PnPResult> r = solve_as_is(points3d, observations, camera, weights, options, &bad);
+  std::optional<sospnp::PnPResult> r =
+      solve_as_is(points3d, observations, camera, weights, options, &bad, gravity);
   if (!r)
     throw nb::type_error(
         (std::string(bad) +
@@ -317,7 +323,19 @@ void bind_solve(nb::module_& m) {
       "or solved) when an array is not C-contiguous float64 of its shape (points3d (n >= 3, 3), "
       "observations (n, dim), K (3, 3), weights (n,)): sospnp._validation's rules convert it.");
   m.def("solve", &solve, "points3d"_a, "observations"_a, "camera"_a.none(), "weights"_a.none(), "options"_a,
-        "solve_as_is, with a TypeError naming an array that is not as it takes it.");
+        "gravity"_a.none() = nb::none(),
+        "solve_as_is, with a TypeError naming an array that is not as it takes it; gravity: a "
+        "GravityPriorNative (sospnp/types.h GravityPrior; points3d then n >= 2) or None.");
+  nb::class_<sospnp::GravityPrior>(m, "GravityPriorNative",
+                                   "C++ sospnp::GravityPrior (use sospnp.GravityPrior).")
+      .def(
+          "__init__",
+          [](sospnp::GravityPrior* self, double wx, double wy, double wz, double cx, double cy, double cz,
+             double weight) {
+            new (self) sospnp::GravityPrior{Eigen::Vector3d(wx, wy, wz), Eigen::Vector3d(cx, cy, cz), weight};
+          },
+          "wx"_a, "wy"_a, "wz"_a, "cx"_a, "cy"_a, "cz"_a, "weight"_a)
+      .def_prop_ro("weight", [](const sospnp::GravityPrior& g) { return g.weight; });
   m.def("solve_batch", &solve_batch, "points3d"_a, "observations"_a, "offsets"_a, "K"_a.none(), "options"_a,
         "num_threads"_a);
   m.def(

@@ -19,6 +19,7 @@ from ._core import PnPResult, Solution
 from ._validation import (
     as_camera_matrix,
     check_camera,
+    check_gravity,
     check_line_weights,
     check_lines3d,
     check_observations,
@@ -30,6 +31,7 @@ from ._validation import (
 )
 from .batch import STATUS_NAMES, BatchResult, solve_pnp_batch
 from .camera import Camera
+from .gravity import GravityPrior
 from .options import SdpOptions, SolveOptions, native_options
 from .pnpl import PnplRansacResult, estimate_pnpl_ransac, pnpl_covariance, refine_pnpl
 from .rig import (
@@ -78,6 +80,7 @@ __all__ = [
     "refine_pnpl",
     "pnpl_covariance",
     "PnplRansacResult",
+    "GravityPrior",
     "__version__",
 ]
 
@@ -99,6 +102,7 @@ def solve_pnp(
     n_slices: int = ...,
     num_threads: Optional[int] = ...,
     fast_certificate: bool = ...,
+    gravity: Optional[GravityPrior] = ...,
     refine: Literal["lm"],
     loss: str = ...,
     loss_scale: float = ...,
@@ -119,6 +123,7 @@ def solve_pnp(
     n_slices: int = ...,
     num_threads: Optional[int] = ...,
     fast_certificate: bool = ...,
+    gravity: Optional[GravityPrior] = ...,
     refine: Optional[Literal["none"]] = ...,
     loss: Literal["none"] = ...,
     loss_scale: float = ...,
@@ -139,6 +144,7 @@ def solve_pnp(
     n_slices: int = ...,
     num_threads: Optional[int] = ...,
     fast_certificate: bool = ...,
+    gravity: Optional[GravityPrior] = ...,
     refine: Optional[str] = ...,
     loss: str = ...,
     loss_scale: float = ...,
@@ -158,6 +164,7 @@ def solve_pnp(
     n_slices: int = 100,
     num_threads: Optional[int] = None,
     fast_certificate: bool = True,
+    gravity: Optional[GravityPrior] = None,
     refine: Optional[str] = None,
     loss: str = "none",
     loss_scale: float = 1.0,
@@ -213,6 +220,12 @@ def solve_pnp(
     only when ``gap <= 1e-9 * cost_scale + 1e-6 * cost``, which proves that no pose has a cost
     below ``cost - gap``.
 
+    ``gravity``: a :class:`GravityPrior` (a known vertical, e.g. from an IMU; docs/gravity.md):
+    the cost becomes Eq. 1 plus ``weight * |R @ world - camera|^2`` (unit vectors), minimised
+    and certified as one; ``cost`` and the bounds include the prior's term. With a prior, two
+    points suffice and collinear points are solved unless their line is parallel to ``world``.
+    Not with ``refine="lm"`` (the LM knows no prior). ``None`` (default): no prior.
+
     ``refine="lm"`` refines the certified optimum by Levenberg-Marquardt on reprojection error
     through the camera (``loss``: "none", "huber", "cauchy"; ``loss_scale`` in pixels; both
     only with ``refine="lm"``; the LM minimises the same ``weights``' weighted sum) and returns a
@@ -257,6 +270,12 @@ def solve_pnp(
     # and the rules of sospnp._validation convert them or raise, once.
     X: Any = points3d
     w: Any = weights
+    if gravity is not None:
+        if refine == "lm":
+            raise ValueError("gravity: not with refine='lm' (its LM knows no prior)")
+        g = _core.GravityPriorNative(*check_gravity(gravity))
+        X, obs, cam, w = _checked_arrays(points3d, obs, cam, weights, camera_obj, 2)
+        return _core.solve(X, obs, cam, w, opts, g)
     res = _solve_as_is(X, obs, cam, w, opts)
     if res is None:
         X, obs, cam, w = _checked_arrays(points3d, obs, cam, weights, camera_obj)
@@ -275,11 +294,12 @@ def _checked_arrays(
     cam: Any,
     weights: Optional[ArrayLike],
     camera_obj: Optional[Camera],
+    min_points: int = 3,
 ) -> tuple:
     """solve_pnp's arrays through their rules (sospnp._validation), in the order of its
     signature -> (points3d, observations, camera (None, a CameraNative or a checked K),
     weights)."""
-    X = check_points3d(points3d)
+    X = check_points3d(points3d, minimum=min_points)
     n = X.shape[0]
     if cam is None:
         obs = check_observations(obs, "bearings", 3, n)
@@ -308,6 +328,7 @@ def solve_pnpl(
     n_slices: int = 100,
     num_threads: Optional[int] = None,
     fast_certificate: bool = True,
+    gravity: Optional[GravityPrior] = None,
 ) -> PnPResult:
     """Globally optimal, certified pose from points and lines (PnPL; docs/lines.md).
 
@@ -331,17 +352,20 @@ def solve_pnpl(
     (``n_points = n + 2 m``). Inputs that leave the pose free give ``status == "degenerate"``:
     n + m < 3, the projectors' sum singular (all normals in one plane, e.g. lines all parallel),
     or, with no points, lines all parallel or all through one point. Without lines the result
-    is :func:`solve_pnp`'s.
+    is :func:`solve_pnp`'s. ``gravity``: a :class:`GravityPrior` as for :func:`solve_pnp`;
+    with one, two items (n + m >= 2) can fix the pose.
 
     Raises ValueError or TypeError naming the offending argument on invalid input.
     """
     opts = native_options(options, method, n_slices, num_threads, fast_certificate)
+    g = check_gravity(gravity)
     X = check_pnpl_points3d(points3d)
     L = check_lines3d(lines3d)
     n, m = X.shape[0], L.shape[0]
     obs, lobs, cam = check_pnpl_observations(
         points2d, lines2d, K, camera, bearings, line_normals, n, m
     )
+    w, v = check_weights(weights, n), check_line_weights(line_weights, m)
     return _core.solve_pnpl(
-        X, obs, L, lobs, cam, check_weights(weights, n), check_line_weights(line_weights, m), opts
+        X, obs, L, lobs, cam, w, v, opts, None if g is None else _core.GravityPriorNative(*g)
     )

@@ -15,6 +15,8 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from .gravity import GravityPrior
+
 if TYPE_CHECKING:
     from numpy.typing import ArrayLike
 
@@ -176,11 +178,12 @@ def rows(a: ArrayLike, name: str, cols: int) -> np.ndarray:
     return as_rows(a, name, cols)
 
 
-def check_points3d(points3d: ArrayLike, *, finite: bool = False) -> np.ndarray:
-    """(n, 3) world points, n >= 3 (finite: also their values, else checked in C++)."""
+def check_points3d(points3d: ArrayLike, *, finite: bool = False, minimum: int = 3) -> np.ndarray:
+    """(n, 3) world points, n >= minimum (3; 2 with a gravity prior) (finite: also their values,
+    else checked in C++)."""
     X = rows(points3d, "points3d", 3)
-    if X.shape[0] < 3:
-        raise ValueError(f"points3d: need at least 3 points, got {X.shape[0]}")
+    if X.shape[0] < minimum:
+        raise ValueError(f"points3d: need at least {minimum} points, got {X.shape[0]}")
     if finite and not np.isfinite(X).all():
         raise ValueError("points3d: contains NaN or infinite values")
     return X
@@ -377,6 +380,39 @@ def check_camera_index(camera_index: ArrayLike, n: int, k: int) -> np.ndarray:
     if n and (a.min() < 0 or a.max() >= k):
         raise ValueError(f"camera_index: entries must be in 0..{k - 1}, got {a.min()}..{a.max()}")
     return np.ascontiguousarray(a, dtype=np.int32)
+
+
+# ---- the gravity prior (solve_pnp, solve_pnpl) ---------------------------------------------
+
+
+def _gravity_vector(v: Any, field: str) -> np.ndarray:
+    try:
+        a = np.asarray(v, dtype=np.float64)
+    except (TypeError, ValueError):
+        raise TypeError(f"gravity: {field} must be 3 real numbers, got {v!r}") from None
+    if a.shape != (3,):
+        raise ValueError(f"gravity: {field} must have shape (3,), got {a.shape}")
+    if not np.isfinite(a).all():
+        raise ValueError(f"gravity: {field} must be finite, got {a.tolist()}")
+    if not a.any():
+        raise ValueError(f"gravity: {field} must not be zero")
+    b = a / np.abs(a).max()  # no overflow in the norm
+    return b / np.linalg.norm(b)
+
+
+def check_gravity(gravity: Any) -> tuple | None:
+    """None, or a sospnp.GravityPrior: world and camera 3 finite values, not all zero
+    (normalised), weight finite >= 0 -> (world, camera, weight) as 7 floats (None for None)."""
+    if gravity is None:
+        return None
+    if not isinstance(gravity, GravityPrior):
+        raise TypeError(
+            f"gravity: expected a sospnp.GravityPrior or None, got {type(gravity).__name__}"
+        )
+    w = _gravity_vector(gravity.world, "world")
+    c = _gravity_vector(gravity.camera, "camera")
+    weight = check_real(gravity.weight, "gravity: weight", nonnegative=True)
+    return (*w.tolist(), *c.tolist(), weight)
 
 
 # ---- points and lines (solve_pnpl) ---------------------------------------------------------

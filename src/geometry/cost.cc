@@ -7,6 +7,7 @@
 #include <cmath>
 #include <cstring>
 
+#include "geometry/gravity_prior.h"
 #include "geometry/lanes.h"
 #include "simd/dispatch.h"
 
@@ -755,6 +756,7 @@ double eq1_cost(const Cost& cost, const Eigen::Matrix3d& R, const Eigen::Vector3
   }
   for (int i = blocked; i < n; ++i) one(i);
   if (positive_depths) *positive_depths = count;
+  if (cost.gravity_weight > 0) return lane_sum(e) + tail + gravity_cost(cost, R);
   return lane_sum(e) + tail;
 }
 

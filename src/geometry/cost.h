@@ -36,6 +36,10 @@ struct Cost {
   // |b|^2 = 0 (zero-weight points included): the values' checks of solve_pnp, made in the same
   // pass. false: some value fails them; the caller runs the exact checks (and throws).
   bool values_checked = true;
+  // A gravity prior added to P (geometry/gravity_prior.h): unit g_w, g_c and w_g (input units);
+  // weight 0: none. eq1_cost adds its term.
+  Eigen::Vector3d gravity_world = Eigen::Vector3d::Zero(), gravity_camera = Eigen::Vector3d::Zero();
+  double gravity_weight = 0;
 
   // Factor from the normalised quartic to Eq. (1) in input units.
   double to_input_units() const { return scale * scale * trace_norm; }
@@ -93,8 +97,9 @@ Cost build_cost(const Eigen::Ref<const Eigen::Matrix3Xd>& points,
                 const Eigen::Ref<const Eigen::VectorXd>& weights, double wmax, const Eigen::Vector3d& origin,
                 const RankOneMoments* extra, RayOrigins* rays = nullptr);
 
-// Eq. (1) evaluated directly at (R, t) on centred points (accurate for tiny residuals); in the
-// same pass, the number of points in front of the camera (u_i^T (R p_i + t) > 0) when asked.
+// Eq. (1) evaluated directly at (R, t) on centred points (accurate for tiny residuals), plus the
+// gravity prior's term when the cost has one; in the same pass, the number of points in front of
+// the camera (u_i^T (R p_i + t) > 0) when asked.
 double eq1_cost(const Cost& cost, const Eigen::Matrix3d& R, const Eigen::Vector3d& t,
                 const Eigen::Ref<const Eigen::Matrix3Xd>& points,
                 const Eigen::Ref<const Eigen::Matrix3Xd>& bearings,
