@@ -157,7 +157,8 @@ endif()
 if(SOSPNP_BUILD_TESTS)
   enable_testing()
   foreach(_test test_core sos/test_slices sos/test_lasserre sos/test_certificate test_generalized sos/test_wedges
-          sos/test_twin_certificate linalg/test_symmetric_eigen test_lm parallel/test_interrupt test_line_cost)
+          sos/test_twin_certificate linalg/test_symmetric_eigen test_lm parallel/test_interrupt test_line_cost
+          test_gravity_prior)
     get_filename_component(_name ${_test} NAME)
     add_executable(${_name} tests/cpp/${_test}.cc)
     target_link_libraries(${_name} PRIVATE sospnp)
@@ -179,6 +180,7 @@ if(SOSPNP_BUILD_TESTS)
   add_test(NAME test_lm COMMAND test_lm)
   add_test(NAME test_interrupt COMMAND test_interrupt)
   add_test(NAME test_line_cost COMMAND test_line_cost)
+  add_test(NAME test_gravity_prior COMMAND test_gravity_prior)
   add_executable(test_camera tests/cpp/test_camera.cc)  # undistortion: round trips, SIMD copies, folds
   target_link_libraries(test_camera PRIVATE sospnp)
   target_include_directories(test_camera PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/src ${CMAKE_CURRENT_SOURCE_DIR}/tests/cpp)

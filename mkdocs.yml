@@ -30,6 +30,7 @@ nav:
       - In front of the camera: in_front.md
       - Multi-camera rigs: rigs.md
       - Points and lines: lines.md
+      - A gravity prior: gravity.md
   - Evidence:
       - Guarantees: guarantees.md
       - Benchmarks: benchmarks.md

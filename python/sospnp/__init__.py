@@ -358,7 +358,7 @@ def solve_pnpl(
     Raises ValueError or TypeError naming the offending argument on invalid input.
     """
     opts = native_options(options, method, n_slices, num_threads, fast_certificate)
-    g = check_gravity(gravity)
+    g = None if gravity is None else _core.GravityPriorNative(*check_gravity(gravity))
     X = check_pnpl_points3d(points3d)
     L = check_lines3d(lines3d)
     n, m = X.shape[0], L.shape[0]
@@ -366,6 +366,4 @@ def solve_pnpl(
         points2d, lines2d, K, camera, bearings, line_normals, n, m
     )
     w, v = check_weights(weights, n), check_line_weights(line_weights, m)
-    return _core.solve_pnpl(
-        X, obs, L, lobs, cam, w, v, opts, None if g is None else _core.GravityPriorNative(*g)
-    )
+    return _core.solve_pnpl(X, obs, L, lobs, cam, w, v, opts, g)

@@ -400,11 +400,10 @@ def _gravity_vector(v: Any, field: str) -> np.ndarray:
     return b / np.linalg.norm(b)
 
 
-def check_gravity(gravity: Any) -> tuple | None:
-    """None, or a sospnp.GravityPrior: world and camera 3 finite values, not all zero
-    (normalised), weight finite >= 0 -> (world, camera, weight) as 7 floats (None for None)."""
-    if gravity is None:
-        return None
+def check_gravity(gravity: Any) -> tuple:
+    """A sospnp.GravityPrior (the callers take None for no prior): world and camera 3 finite
+    values, not all zero (normalised), weight finite >= 0 -> (world, camera, weight) as 7
+    floats."""
     if not isinstance(gravity, GravityPrior):
         raise TypeError(
             f"gravity: expected a sospnp.GravityPrior or None, got {type(gravity).__name__}"

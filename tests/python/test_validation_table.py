@@ -84,6 +84,14 @@ PARAMS = {
         (L2[:3], ValueError, r"^lines2d: expected 4 segments"),
         (L2[:, 0], ValueError, r"^lines2d: expected shape \(m, 2, 2\)"),
     ],
+    "gravity": [
+        ("up", TypeError, r"^gravity: expected a sospnp.GravityPrior or None"),
+        (sospnp.GravityPrior([0, 0, 0], [0, 0, 1], 1.0), ValueError, r"^gravity: world must not"),
+        (sospnp.GravityPrior([0, 0, 1], [0, 1], 1.0), ValueError, r"^gravity: camera must have"),
+        (sospnp.GravityPrior([0, 0, 1], [np.inf, 0, 1], 1.0), ValueError, r"^gravity: camera must"),
+        (sospnp.GravityPrior([0, 0, 1], [0, 0, 1], -1.0), ValueError, r"^gravity: weight"),
+        (sospnp.GravityPrior([0, 0, 1], [0, 0, 1], "1"), TypeError, r"^gravity: weight"),
+    ],
     "line_weights": [
         (np.ones(3), ValueError, r"^line_weights: expected shape"),
         (-np.ones(4), ValueError, r"^line_weights: must be finite and non-negative"),
@@ -127,7 +135,7 @@ RANSAC = {
 ENTRIES = {
     "solve_pnp": (
         lambda P, **kw: sospnp.solve_pnp(P, PX, K, **kw),
-        SOLVE | REFINE | {"points3d", "weights"},
+        SOLVE | REFINE | {"points3d", "weights", "gravity"},
     ),
     "solve_generalized_pnp": (
         lambda P, **kw: sospnp.solve_generalized_pnp(P, U, C, **kw),
@@ -174,7 +182,7 @@ ENTRIES = {
         lambda P, **kw: sospnp.solve_pnpl(
             P, PX[: len(P)], kw.pop("lines3d", L3), kw.pop("lines2d", L2), K, **kw
         ),
-        SOLVE | {"pnpl_points3d", "weights", "lines3d", "lines2d", "line_weights"},
+        SOLVE | {"pnpl_points3d", "weights", "lines3d", "lines2d", "line_weights", "gravity"},
     ),
 }
 ENTRY_PARAMS = {k: v[1] for k, v in ENTRIES.items()}
