@@ -13,6 +13,10 @@ that minimum and the lower bound is below it; (b) the share of seeded random sce
 
 from __future__ import annotations
 
+import json
+import subprocess
+import sys
+
 import numpy as np
 import oracles as O
 import pytest
@@ -275,3 +279,43 @@ def test_vectors_of_any_length():
     a = solve(sc, g)
     b = solve(sc, sospnp.GravityPrior(1e-3 * g.world, 250.0 * g.camera, g.weight))
     assert O.rotation_angle_between(a.R, b.R) < 1e-9 and b.cost == pytest.approx(a.cost, rel=1e-9)
+
+
+# ---- the command line: sospnp solve --gravity ----------------------------------------------------
+
+
+def _cli(*args):
+    return subprocess.run(
+        [sys.executable, "-m", "sospnp", *args], capture_output=True, text=True, timeout=120
+    )
+
+
+def test_cli_gravity(tmp_path):
+    """``solve --gravity WX,WY,WZ:CX,CY,CZ:W`` gives the library's result with that prior (points,
+    and points with lines); a bad prior is a usage error naming the flag or the rule."""
+    rng = np.random.default_rng(O.stable_seed("cli", 0))
+    sc = make_scene(rng, 6, 2, 1.0)
+    g = gravity_of(sc, rng, 1.0, 0.5)
+    flag = (
+        ",".join(map(repr, g.world.tolist()))
+        + ":"
+        + ",".join(map(repr, g.camera.tolist()))
+        + ":0.5"
+    )
+    points = {"points3d": sc["X"].tolist(), "points2d": sc["px"].tolist(), "K": K.tolist()}
+    both = dict(points, lines3d=sc["L"].tolist(), lines2d=sc["l2"].tolist())
+    for name, data in (("points", points), ("lines", both)):
+        f = tmp_path / f"{name}.json"
+        f.write_text(json.dumps(data))
+        res = _cli("solve", str(f), "--json", "--gravity", flag)
+        assert res.returncode == 0, res.stderr
+        out = json.loads(res.stdout)
+        ref = solve(sc if name == "lines" else dict(sc, L=np.zeros((0, 2, 3))), g)
+        assert out["cost"] == pytest.approx(ref.cost, rel=1e-9) and out["certified"]
+        assert np.allclose(out["R"], ref.R, atol=1e-9)
+    f = tmp_path / "points.json"
+    for bad, says in (("1,2:0,0,1:1", "--gravity"), ("0,0,0:0,0,1:1", "gravity: world")):
+        res = _cli("solve", str(f), "--gravity", bad)
+        assert res.returncode == 2 and says in res.stderr and "Traceback" not in res.stderr, bad
+    res = _cli("solve", str(f), "--ransac", "--gravity", flag)
+    assert res.returncode == 2 and "--gravity" in res.stderr

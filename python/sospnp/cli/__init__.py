@@ -101,13 +101,35 @@ def _dist(text: str) -> list[float]:
     return values
 
 
+def _gravity(text: str) -> Any:
+    """``WX,WY,WZ:CX,CY,CZ:W`` -> sospnp.GravityPrior (its values checked by the solve's rule)."""
+    from ..gravity import GravityPrior
+
+    parts = text.split(":")
+    try:
+        world, camera = ([float(v) for v in p.split(",")] for p in parts[:2])
+        weight = float(parts[2])
+        if len(parts) != 3 or len(world) != 3 or len(camera) != 3:
+            raise ValueError
+    except (ValueError, IndexError):
+        raise argparse.ArgumentTypeError(
+            f"expected WX,WY,WZ:CX,CY,CZ:W (gravity in the world frame, in the camera frame, "
+            f"the weight), got {text!r}"
+        ) from None
+    return GravityPrior(world, camera, weight)
+
+
 def _join_dist(argv: list[str]) -> list[str]:
-    """``--dist -0.25,0.1`` -> ``--dist=-0.25,0.1``: argparse takes a value that starts with
-    '-' and is not a single number for an option."""
+    """``--dist -0.25,0.1`` -> ``--dist=-0.25,0.1`` (and ``--gravity``): argparse takes a value
+    that starts with '-' and is not a single number for an option."""
     out, i = [], 0
     while i < len(argv):
-        if argv[i] == "--dist" and i + 1 < len(argv) and re.match(r"-[\d.]", argv[i + 1]):
-            out.append(f"--dist={argv[i + 1]}")
+        if (
+            argv[i] in ("--dist", "--gravity")
+            and i + 1 < len(argv)
+            and re.match(r"-[\d.]", argv[i + 1])
+        ):
+            out.append(f"{argv[i]}={argv[i + 1]}")
             i += 2
         else:
             out.append(argv[i])
@@ -181,6 +203,15 @@ def _add_solve(sub: Any) -> None:
         help="distortion, comma-separated: OpenCV k1,k2,p1,p2[,k3[,k4,k5,k6"
         "[,s1,s2,s3,s4[,tx,ty]]]] (4, 5, 8, 12 or 14 numbers), fisheye "
         "k1,k2,k3,k4; negative values too: --dist -0.25,0.1,0,0",
+    )
+    p_solve.add_argument(
+        "--gravity",
+        default=None,
+        type=_gravity,
+        metavar="WX,WY,WZ:CX,CY,CZ:W",
+        help="a gravity prior (docs/gravity.md): the vertical in the world frame, the same "
+        "direction measured in the camera frame, and the weight of W |R g_w - g_c|^2 (>= 0); "
+        "certified solve only (points, or points and lines)",
     )
     p_solve.add_argument(
         "--rig",

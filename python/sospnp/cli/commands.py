@@ -57,12 +57,18 @@ def _library_error(exc: ValueError | TypeError, source: Path) -> UsageError:
 
 
 def solve(args: Any) -> int:
+    if args.gravity is not None and (args.rig is not None or args.ransac):
+        raise UsageError("--gravity: the certified solve only (not with --rig or --ransac)")
     if args.rig is not None:
         return _solve_rig(args)
     problem, k_given = readers.read_problem(args.file, args.K)
+    if args.gravity is not None:
+        problem["gravity"] = args.gravity
     if "lines3d" in problem:
         return _solve_lines(problem, args, k_given)
     if args.ransac or args.dist is not None or args.model:
+        if args.gravity is not None:  # the camera-model path below solves without a prior
+            raise UsageError("--gravity: with points only, not with --dist or --model")
         return _robust(problem, args, k_given)
     if not k_given and "points2d" in problem:
         readers.check_normalised(problem["points2d"], args.file)
