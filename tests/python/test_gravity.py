@@ -21,7 +21,7 @@ import numpy as np
 import oracles as O
 import pytest
 from scipy.optimize import least_squares
-from test_pnpl import bearings, best_t, make_scene, normals
+from test_pnpl import bearings, best_t, depths, make_scene, normals
 from test_pnpl import residuals as pnpl_residuals
 
 sospnp = pytest.importorskip("sospnp")
@@ -60,7 +60,9 @@ def energy(R, t, X, U, L, N, g):
     return float(r @ r)
 
 
-def many_start_min(X, U, L, N, g, seed, n_starts=20):
+def many_start_min(X, U, L, N, g, seed, n_starts=20, front=False):
+    """The least E + E_g found (front: the least found at a local minimum with every depth of
+    the points and the lines' points > 0)."""
     rng = np.random.default_rng(seed)
     best = np.inf
     for q0 in rng.normal(size=(n_starts, 4)):
@@ -76,7 +78,9 @@ def many_start_min(X, U, L, N, g, seed, n_starts=20):
             gtol=1e-15,
             max_nfev=2000,
         )
-        best = min(best, float(sol.fun @ sol.fun))
+        R = O.quat_to_rotmat(sol.x[:4])
+        if not front or (depths(R, sol.x[4:], X, U, L) > 0).all():
+            best = min(best, float(sol.fun @ sol.fun))
     return best
 
 
@@ -127,6 +131,31 @@ def test_many_start_oracle_and_certified_share():
             assert abs(res.cost - e_min) <= tol or res.certificate == "in_front", where
     print(f"certified {certified}/{len(SCENES)}")
     assert certified >= 0.995 * len(SCENES), f"certified {certified}/{len(SCENES)}"
+
+
+def test_wrong_prior_still_certifies_the_sum():
+    """A vertical 30-150 degrees off (a wrong IMU) with weights 1e-2..1e2: the cost is still
+    the minimum of E + E_g, certified over all poses (at the many-start minimum) or over the
+    poses in front (certificate in_front: at most the least local minimum in front found)."""
+    certified = 0
+    for s in range(24):
+        rng = np.random.default_rng(O.stable_seed("wrong", s))
+        n, m = [(6, 0), (0, 6), (3, 3), (4, 0)][s % 4]
+        sc = make_scene(rng, n, m, 1.0)
+        g = gravity_of(sc, rng, [30, 90, 150][s % 3], [1e-2, 1, 100][(s // 3) % 3])
+        res = solve(sc, g)
+        X, U, L, N = arrays(sc)
+        front = res.certificate == "in_front" or res.status in ("behind_camera", "depth_near_zero")
+        e = many_start_min(X, U, L, N, g, s, front=front)
+        where = f"s={s} n={n} m={m} w={g.weight}: {res} {res.certificate}"
+        tol = 1e-9 * res.cost_scale + 1e-6 * e
+        assert res.lower_bound <= e + tol, where
+        if res.certified:
+            certified += 1
+            assert res.cost <= e + tol, where
+            assert res.certificate == "in_front" or abs(res.cost - e) <= tol, where
+    print(f"certified {certified}/24")
+    assert certified >= 20, certified
 
 
 # ---- (c) a large weight pins the vertical; (d) weight 0 changes nothing -------------------------
