@@ -35,7 +35,8 @@ PnPResult solve_pnpl(const Eigen::Ref<const Eigen::Matrix3Xd>& points3d,
                      const SolveOptions& options = SolveOptions());
 
 // With a gravity prior (docs/gravity.md): E(R, t) + gravity.weight |R g_w - g_c|^2. With weight
-// > 0, two blocks (n + m >= 2) can fix the pose; the other rules of degeneracy stay.
+// > 0, two blocks (n + m >= 2: two points, or a point and a line) can fix the pose; the other
+// rules of degeneracy stay (two lines alone leave t along n_1 x n_2 free: sum Q singular).
 PnPResult solve_pnpl(const Eigen::Ref<const Eigen::Matrix3Xd>& points3d,
                      const Eigen::Ref<const Eigen::Matrix3Xd>& bearings,
                      const Eigen::Ref<const Eigen::Matrix3Xd>& lines3d,

@@ -353,7 +353,8 @@ def solve_pnpl(
     n + m < 3, the projectors' sum singular (all normals in one plane, e.g. lines all parallel),
     or, with no points, lines all parallel or all through one point. Without lines the result
     is :func:`solve_pnp`'s. ``gravity``: a :class:`GravityPrior` as for :func:`solve_pnp`;
-    with one, two items (n + m >= 2) can fix the pose.
+    with one, two points or a point and a line can fix the pose (two lines leave the
+    translation along the intersection of their planes free: ``degenerate``).
 
     Raises ValueError or TypeError naming the offending argument on invalid input.
     """

@@ -269,13 +269,16 @@ def test_collinear_points_with_prior():
 
 
 def test_point_and_line_with_prior():
-    """One point and one line (four equations) with the vertical (two): not degenerate."""
+    """One point and one line (four equations) with the vertical (two): not degenerate. Two
+    lines alone stay degenerate: their plane equations leave t along n_1 x n_2 free."""
     rng = np.random.default_rng(O.stable_seed("pl", 0))
     sc = make_scene(rng, 1, 1)
     assert solve(sc, None).status == "degenerate"
     res = solve(sc, gravity_of(sc, rng, 0.0, 1.0))
     assert res.status != "degenerate", res
     assert any(O.rotation_angle_between(s.R, sc["R"]) < 1e-6 for s in res.solutions)
+    sc2 = make_scene(rng, 0, 2)
+    assert solve(sc2, gravity_of(sc2, rng, 0.0, 1.0)).status == "degenerate"
 
 
 # ---- the argument's rule -------------------------------------------------------------------------
