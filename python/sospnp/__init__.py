@@ -19,6 +19,7 @@ from ._core import PnPResult, Solution
 from ._validation import (
     as_camera_matrix,
     check_camera,
+    check_gravity,
     check_line_weights,
     check_lines3d,
     check_observations,
@@ -31,6 +32,7 @@ from ._validation import (
 )
 from .batch import STATUS_NAMES, BatchResult, solve_pnp_batch
 from .camera import Camera
+from .gravity import GravityPrior
 from .options import SdpOptions, SolveOptions, native_options
 from .pnpl import (
     PnplRansacResult,
@@ -96,6 +98,7 @@ __all__ = [
     "pnpl_covariance",
     "PnplRansacResult",
     "PnplRefinedResult",
+    "GravityPrior",
     "__version__",
 ]
 
@@ -117,6 +120,7 @@ def solve_pnp(
     n_slices: int = ...,
     num_threads: Optional[int] = ...,
     fast_certificate: bool = ...,
+    gravity: Optional[GravityPrior] = ...,
     refine: Literal["lm"],
     loss: str = ...,
     loss_scale: float = ...,
@@ -137,6 +141,7 @@ def solve_pnp(
     n_slices: int = ...,
     num_threads: Optional[int] = ...,
     fast_certificate: bool = ...,
+    gravity: Optional[GravityPrior] = ...,
     refine: Optional[Literal["none"]] = ...,
     loss: Literal["none"] = ...,
     loss_scale: float = ...,
@@ -157,6 +162,7 @@ def solve_pnp(
     n_slices: int = ...,
     num_threads: Optional[int] = ...,
     fast_certificate: bool = ...,
+    gravity: Optional[GravityPrior] = ...,
     refine: Optional[str] = ...,
     loss: str = ...,
     loss_scale: float = ...,
@@ -176,6 +182,7 @@ def solve_pnp(
     n_slices: int = 100,
     num_threads: Optional[int] = None,
     fast_certificate: bool = True,
+    gravity: Optional[GravityPrior] = None,
     refine: Optional[str] = None,
     loss: str = "none",
     loss_scale: float = 1.0,
@@ -231,6 +238,12 @@ def solve_pnp(
     only when ``gap <= 1e-9 * cost_scale + 1e-6 * cost``, which proves that no pose has a cost
     below ``cost - gap``.
 
+    ``gravity``: a :class:`GravityPrior` (a known vertical, e.g. from an IMU; docs/gravity.md):
+    the cost becomes Eq. 1 plus ``weight * |R @ world - camera|^2`` (unit vectors), minimised
+    and certified as one; ``cost`` and the bounds include the prior's term. With a prior, two
+    points suffice and collinear points are solved unless their line is parallel to ``world``.
+    Not with ``refine="lm"`` (the LM knows no prior). ``None`` (default): no prior.
+
     ``refine="lm"`` refines the certified optimum by Levenberg-Marquardt on reprojection error
     through the camera (``loss``: "none", "huber", "cauchy"; ``loss_scale`` in pixels; both
     only with ``refine="lm"``; the LM minimises the same ``weights``' weighted sum) and returns a
@@ -275,6 +288,12 @@ def solve_pnp(
     # and the rules of sospnp._validation convert them or raise, once.
     X: Any = points3d
     w: Any = weights
+    if gravity is not None:
+        if refine == "lm":
+            raise ValueError("gravity: not with refine='lm' (its LM knows no prior)")
+        g = _core.GravityPriorNative(*check_gravity(gravity))
+        X, obs, cam, w = _checked_arrays(points3d, obs, cam, weights, camera_obj, 2)
+        return _core.solve(X, obs, cam, w, opts, g)
     res = _solve_as_is(X, obs, cam, w, opts)
     if res is None:
         X, obs, cam, w = _checked_arrays(points3d, obs, cam, weights, camera_obj)
@@ -293,11 +312,12 @@ def _checked_arrays(
     cam: Any,
     weights: Optional[ArrayLike],
     camera_obj: Optional[Camera],
+    min_points: int = 3,
 ) -> tuple:
     """solve_pnp's arrays through their rules (sospnp._validation), in the order of its
     signature -> (points3d, observations, camera (None, a CameraNative or a checked K),
     weights)."""
-    X = check_points3d(points3d)
+    X = check_points3d(points3d, minimum=min_points)
     n = X.shape[0]
     if cam is None:
         obs = check_observations(obs, "bearings", 3, n)
@@ -332,6 +352,7 @@ def solve_pnpl(
     rig: Optional[Rig] = None,
     camera_index: Optional[ArrayLike] = None,
     line_camera_index: Optional[ArrayLike] = None,
+    gravity: Optional[GravityPrior] = None,
 ) -> Union[PnPResult, PnplRefinedResult]:
     """Globally optimal, certified pose from points and lines (PnPL; docs/lines.md).
 
@@ -355,7 +376,9 @@ def solve_pnpl(
     (``n_points = n + 2 m``). Inputs that leave the pose free give ``status == "degenerate"``:
     n + m < 3, the projectors' sum singular (all normals in one plane, e.g. lines all parallel),
     or, with no points, lines all parallel or all through one point. Without lines the result
-    is :func:`solve_pnp`'s.
+    is :func:`solve_pnp`'s. ``gravity``: a :class:`GravityPrior` as for :func:`solve_pnp`;
+    with one, two points or a point and a line can fix the pose (two lines leave the
+    translation along the intersection of their planes free: ``degenerate``).
 
     ``refine="lm"`` (``loss``, ``loss_scale`` as :func:`solve_pnp`'s) refines the certified
     optimum by :func:`refine_pnpl` (LM on the points' reprojection error and the distances of
@@ -380,11 +403,16 @@ def solve_pnpl(
     ):
         loss_scale = check_refine_loss(refine, loss, loss_scale)
     if rig is not None:
-        check_rig_pnpl_call(rig, K, camera, bearings, line_normals, refine)
+        check_rig_pnpl_call(rig, K, camera, bearings, line_normals, refine, gravity)
         return solve_rig_pnpl(
             rig, points3d, points2d, camera_index, lines3d, lines2d, line_camera_index, opts,
             weights, line_weights,
         )  # fmt: skip
+    g = None
+    if gravity is not None:
+        if refine is not None:
+            raise ValueError("gravity: not with refine='lm' (its LM knows no prior)")
+        g = _core.GravityPriorNative(*check_gravity(gravity))
     X = check_pnpl_points3d(points3d)
     L = check_lines3d(lines3d)
     n, m = X.shape[0], L.shape[0]
@@ -392,7 +420,7 @@ def solve_pnpl(
         points2d, lines2d, K, camera, bearings, line_normals, n, m
     )
     w, v = check_weights(weights, n), check_line_weights(line_weights, m)
-    res = _core.solve_pnpl(X, obs, L, lobs, cam, w, v, opts)
+    res = _core.solve_pnpl(X, obs, L, lobs, cam, w, v, opts, g)
     if refine != "lm":
         return res
     return _refine_certified_pnpl(res, (X, obs, L, lobs), cam, w, v, loss, loss_scale)
