@@ -143,7 +143,43 @@ def collect() -> dict:
     for f in ("R", "t", "q", "cost", "lower_bound", "gap", "certified", "status", "iterations"):
         out[f"batch.{f}"] = np.array(getattr(br, f))
     collect_rigs(out, rng)
+    collect_pnpl(out, rng)
     return out
+
+
+def collect_pnpl(out: dict, rng) -> None:
+    """Points and lines: solve_pnpl on bench_pnpl's scenes (bearings and normals; pixels through
+    K, with weights), the minimal solvers, and the PnPL LO-RANSAC on its pixel scenes."""
+    import bench_pnpl
+    import sospnp
+    from sospnp import _core
+
+    K = scenes.K_MAT
+    for n, m in ((0, 3), (1, 2), (2, 1), (0, 4), (0, 10), (2, 2), (5, 5), (50, 50)):
+        for i in range(3):
+            X, U, L, N = bench_pnpl.scene(rng, n, m)
+            record(
+                out,
+                f"pnpl{n}.{m}.{i}",
+                sospnp.solve_pnpl(X, None, L, None, bearings=U, line_normals=N),
+            )
+            if n + m > 3:
+                w, v = rng.uniform(0.5, 2, n), rng.uniform(0.5, 2, m)
+                res = sospnp.solve_pnpl(
+                    X, None, L, None, bearings=U, line_normals=N, weights=w, line_weights=v
+                )
+                record(out, f"pnpl{n}.{m}.{i}.w", res)
+            if n + m == 3:
+                poses = _core._minimal_pnpl(X, U, L, N)
+                out[f"minimal{n}.{m}.{i}"] = np.array([np.r_[R.ravel(), t] for R, t in poses])
+    for n, m, frac in ((50, 50, 0.3), (0, 60, 0.45), (20, 5, 0.6)):
+        X, px, L, l2, _, _ = bench_pnpl.pixel_scene(rng, n, m, frac)
+        rec = sospnp.solve_pnpl(X, px, L, l2, K)
+        record(out, f"pnplK{n}.{m}", rec)
+        for refine in (None, "lm"):
+            rr = sospnp.estimate_pnpl_ransac(X, px, L, l2, K, refine=refine)
+            for f in ("R", "t", "inliers", "line_inliers", "n_inliers", "iterations", "success"):
+                out[f"pnpl_ransac{n}.{m}.{refine}.{f}"] = np.array(getattr(rr, f))
 
 
 def collect_rigs(out: dict, rng) -> None:

@@ -26,8 +26,10 @@
 
 #include <Eigen/Dense>
 #include <Eigen/Eigenvalues>
+#include <algorithm>
 #include <array>
 #include <cmath>
+#include <vector>
 
 namespace sospnp::detail {
 
@@ -92,21 +94,34 @@ const Eigen::Matrix3d& frame_rotation(int k) {
   return R0[k];
 }
 
-// The Macaulay matrix of the dehomogenised quadrics (q = (1, x, y, z)).
-Eigen::Matrix<double, kRows, kMonomials> macaulay(const std::array<Eigen::Matrix4d, 3>& F) {
-  const Monomials& mo = monomials();
-  Eigen::Matrix<double, kRows, kMonomials> M = Eigen::Matrix<double, kRows, kMonomials>::Zero();
-  for (int i = 0; i < 3; ++i)
-    for (int r = 0; r < 10; ++r) {  // the monomials of degree <= 2 are the first 10
-      const auto& m = mo.exp[r];
+// The Macaulay matrix of the dehomogenised quadrics (q = (1, x, y, z)): row 3 r + i is f_i times
+// the r-th monomial of degree <= 2; the term q_u q_v of f_i lands in the column of that monomial
+// times q_u q_v (q_0 = 1), with the factor 2 off the diagonal. The columns, once.
+struct MacaulayColumns {
+  int col[10][4][4];
+  MacaulayColumns() {
+    const Monomials& mo = monomials();
+    for (int r = 0; r < 10; ++r)  // the monomials of degree <= 2 are the first 10
       for (int u = 0; u < 4; ++u)
-        for (int v = u; v < 4; ++v) {  // the term q_u q_v (q_0 = 1)
-          std::array<int, 3> e = m;
+        for (int v = 0; v < 4; ++v) {
+          std::array<int, 3> e = mo.exp[r];
           if (u > 0) ++e[u - 1];
           if (v > 0) ++e[v - 1];
-          M(3 * r + i, mo.at(e[0], e[1], e[2])) += (u == v ? 1 : 2) * F[i](u, v);
+          col[r][u][v] = mo.at(e[0], e[1], e[2]);
         }
-    }
+  }
+};
+
+Eigen::Matrix<double, kRows, kMonomials> macaulay(const std::array<Eigen::Matrix4d, 3>& F) {
+  static const MacaulayColumns mc;
+  Eigen::Matrix<double, kRows, kMonomials> M = Eigen::Matrix<double, kRows, kMonomials>::Zero();
+  for (int r = 0; r < 10; ++r)
+    for (int u = 0; u < 4; ++u)
+      for (int v = u; v < 4; ++v) {
+        const int c = mc.col[r][u][v];
+        const double k = u == v ? 1 : 2;
+        for (int i = 0; i < 3; ++i) M(3 * r + i, c) += k * F[i](u, v);
+      }
   return M;
 }
 
@@ -187,9 +202,229 @@ bool action_matrix(const std::array<Eigen::Matrix4d, 3>& F, Eigen::Matrix<double
   return T.allFinite();
 }
 
-// The real solutions q = (1, x, y, z) of the three quadrics.
+// The reductions of x z^2, y z^2 and z^4 to the basis (rows of C; see action_matrix): at every
+// solution, m(s) + c_m . v(s) = 0. The three rows of the multiplication by z that leave the basis.
+bool z_reductions(const std::array<Eigen::Matrix4d, 3>& F, Eigen::Matrix<double, 3, 8>& C3) {
+  static const Split sp;
+  const Monomials& mo = monomials();
+  const Eigen::Matrix<double, kRows, kMonomials> M = macaulay(F);
+  Eigen::Matrix<double, kRows, kMonomials - 8> A;
+  Eigen::Matrix<double, kRows, 8> B;
+  for (int c = 0; c < kMonomials; ++c) {
+    if (sp.place[c] >= 0)
+      A.col(sp.place[c]) = M.col(c);
+    else
+      B.col(-1 - sp.place[c]) = M.col(c);
+  }
+  // coefficient-wise products: at these fixed sizes they beat the packed GEMM kernels
+  const Eigen::Matrix<double, kMonomials - 8, kMonomials - 8> AtA = A.transpose().lazyProduct(A);
+  const Eigen::LLT<Eigen::Matrix<double, kMonomials - 8, kMonomials - 8>> llt(AtA);
+  if (llt.info() != Eigen::Success) return false;
+  // rows p of (A^T A)^-1 A^T B: (A^T A)^-1 is symmetric, so solve for the three unit vectors
+  Eigen::Matrix<double, kMonomials - 8, 3> E = Eigen::Matrix<double, kMonomials - 8, 3>::Zero();
+  const int places[3] = {sp.place[mo.at(1, 0, 2)], sp.place[mo.at(0, 1, 2)], sp.place[mo.at(0, 0, 4)]};
+  for (int i = 0; i < 3; ++i) E(places[i], i) = 1;
+  const Eigen::Matrix<double, kMonomials - 8, 3> Y = llt.solve(E);
+  C3 = A.lazyProduct(Y).transpose().lazyProduct(B);
+  return C3.allFinite();
+}
+
+// Polynomials in z of degree < 9, coefficient k of z^k.
+using Poly9 = std::array<double, 9>;
+
+Poly9 poly_mul(const Poly9& a, const Poly9& b) {
+  Poly9 c{};
+  for (int i = 0; i < 9; ++i)
+    for (int j = 0; i + j < 9; ++j) c[i + j] += a[i] * b[j];
+  return c;
+}
+
+// The octic det [alpha_i, beta_i, gamma_i] (i = x z^2, y z^2, z^4 rows) in z: at a solution
+// alpha_i x + beta_i y + gamma_i = 0 for all three rows, so (x, y, 1) is a null vector.
+void row_polys(const Eigen::Matrix<double, 3, 8>& C3, Poly9 P[3][3]) {
+  for (int i = 0; i < 3; ++i) {
+    Poly9 a{}, b{}, g{};  // v = (1, x, y, z, xz, yz, z^2, z^3)
+    a[0] = C3(i, 1), a[1] = C3(i, 4);
+    b[0] = C3(i, 2), b[1] = C3(i, 5);
+    g[0] = C3(i, 0), g[1] = C3(i, 3), g[2] = C3(i, 6), g[3] = C3(i, 7);
+    if (i == 0) a[2] += 1;  // x z^2
+    if (i == 1) b[2] += 1;  // y z^2
+    if (i == 2) g[4] += 1;  // z^4
+    P[i][0] = a, P[i][1] = b, P[i][2] = g;
+  }
+}
+
+Poly9 det3(const Poly9 P[3][3]) {
+  Poly9 d{};
+  for (int c = 0; c < 3; ++c) {  // expansion along the first row
+    const int c1 = (c + 1) % 3, c2 = (c + 2) % 3;
+    const Poly9 minor_ = poly_mul(P[1][c1], P[2][c2]), other = poly_mul(P[1][c2], P[2][c1]);
+    Poly9 m{};
+    for (int k = 0; k < 9; ++k) m[k] = minor_[k] - other[k];
+    const Poly9 t = poly_mul(P[0][c], m);
+    for (int k = 0; k < 9; ++k) d[k] += t[k];
+  }
+  return d;
+}
+
+double horner(const double* p, int deg, double x) {
+  double v = p[deg];
+  for (int k = deg - 1; k >= 0; --k) v = v * x + p[k];
+  return v;
+}
+
+// The Sturm sequence of p (degree 8): p, p', then minus the remainders; deg[k] the degree of
+// member k (a remainder whose leading coefficients vanish to rounding drops its degree).
+struct Sturm {
+  double s[9][9] = {};
+  int deg[9] = {};
+  int len = 0;
+  explicit Sturm(const Poly9& p) {
+    for (int k = 0; k < 9; ++k) s[0][k] = p[k];
+    deg[0] = 8;
+    for (int k = 1; k < 9; ++k) s[1][k - 1] = k * p[k];
+    deg[1] = 7;
+    len = 2;
+    while (len < 9 && deg[len - 1] > 0) {
+      double r[9];
+      const double* a = s[len - 2];
+      const double* b = s[len - 1];
+      const int da = deg[len - 2], db = deg[len - 1];
+      for (int k = 0; k <= da; ++k) r[k] = a[k];
+      for (int k = da; k >= db; --k) {  // long division of a by b
+        const double f = r[k] / b[db];
+        for (int j = 0; j <= db; ++j) r[k - db + j] -= f * b[j];
+      }
+      double amax = 0, scale = 0;
+      for (int k = 0; k <= da; ++k) amax = std::max(amax, std::abs(a[k]));
+      int dr = db - 1;  // coefficients at rounding level (relative to the dividend) are zeros
+      while (dr >= 0 && !(std::abs(r[dr]) > 1e-13 * amax)) --dr;
+      for (int k = 0; k <= dr; ++k) scale = std::max(scale, std::abs(r[k]));
+      if (dr < 0) break;  // b divides a: p has a multiple root, the chain ends here
+      for (int k = 0; k <= dr; ++k) s[len][k] = -r[k] / scale;
+      deg[len++] = dr;
+    }
+  }
+  int changes(double x) const {
+    int n = 0;
+    double last = 0;
+    for (int k = 0; k < len; ++k) {
+      const double v = horner(s[k], deg[k], x);
+      if (v == 0) continue;
+      if (last != 0 && (v > 0) != (last > 0)) ++n;
+      last = v;
+    }
+    return n;
+  }
+};
+
+// The one root of p in [lo, hi] (p(lo), p(hi) of opposite signs): bisection steps, Newton when
+// it stays in the bracket.
+double bracketed_root(const Poly9& p, double lo, double hi) {
+  Poly9 dp{};
+  for (int k = 1; k < 9; ++k) dp[k - 1] = k * p[k];
+  double flo = horner(p.data(), 8, lo);
+  double x = 0.5 * (lo + hi);
+  for (int it = 0; it < 100; ++it) {
+    const double f = horner(p.data(), 8, x);
+    if (f == 0) return x;
+    if ((f > 0) == (flo > 0))
+      lo = x, flo = f;
+    else
+      hi = x;
+    const double d = horner(dp.data(), 7, x);
+    double xn = d != 0 ? x - f / d : 0.5 * (lo + hi);
+    if (!(xn > lo && xn < hi)) xn = 0.5 * (lo + hi);
+    if (std::abs(xn - x) <= 1e-15 * (1 + std::abs(x)) || hi - lo <= 1e-15 * (1 + std::abs(x))) return xn;
+    x = xn;
+  }
+  return x;
+}
+
+// The real roots of the monic octic p, isolated by Sturm counts and bisection; false when the
+// counts are not consistent (rounding), so that the caller falls back to the eigenvalues.
+bool octic_real_roots(const Poly9& p, std::vector<double>& roots) {
+  double bound = 0;  // Cauchy: every root has |z| < 1 + max |p_k| (p monic)
+  for (int k = 0; k < 8; ++k) bound = std::max(bound, std::abs(p[k]));
+  bound += 1;
+  if (!std::isfinite(bound)) return false;
+  const Sturm st(p);
+  struct Interval {
+    double lo, hi;
+    int clo, chi;
+  };
+  Interval stack[64];
+  int top = 0;
+  stack[top++] = {-bound, bound, st.changes(-bound), st.changes(bound)};
+  while (top > 0) {
+    const Interval I = stack[--top];
+    const int count = I.clo - I.chi;
+    if (count <= 0) continue;
+    if (count == 1) {
+      const double flo = horner(p.data(), 8, I.lo), fhi = horner(p.data(), 8, I.hi);
+      if ((flo > 0) != (fhi > 0) && flo != 0 && fhi != 0) {
+        roots.push_back(bracketed_root(p, I.lo, I.hi));
+        continue;
+      }
+    }
+    if (I.hi - I.lo <= 1e-14 * (1 + std::abs(I.lo))) {  // a cluster narrower than rounding
+      for (int k = 0; k < count; ++k) roots.push_back(0.5 * (I.lo + I.hi));
+      continue;
+    }
+    if (top + 2 > 64) return false;
+    const double mid = 0.5 * (I.lo + I.hi);
+    const int cm = st.changes(mid);
+    if (cm > I.clo || cm < I.chi) return false;
+    stack[top++] = {I.lo, mid, I.clo, cm};
+    stack[top++] = {mid, I.hi, cm, I.chi};
+  }
+  return true;
+}
+
+// Adds q (polished, checked, not a duplicate) to out.
+void add_solution(const std::array<Eigen::Matrix4d, 3>& F, Eigen::Vector4d q,
+                  std::vector<Eigen::Vector4d>& out) {
+  if (!(polish(F, q) < 1e-10) || !q.allFinite()) return;
+  for (const Eigen::Vector4d& o : out)
+    if ((o - q).norm() < 1e-9 * q.norm()) return;
+  out.push_back(q);
+}
+
+// The real solutions by the univariate octic in z (the multiplication by z on the basis):
+// each real root z, then (x, y) from the three linear rows by least squares. False when the
+// roots could not be isolated.
+bool solve_quadrics_octic(const std::array<Eigen::Matrix4d, 3>& F, std::vector<Eigen::Vector4d>& out) {
+  Eigen::Matrix<double, 3, 8> C3;
+  if (!z_reductions(F, C3)) return false;
+  Poly9 P[3][3];
+  row_polys(C3, P);
+  const Poly9 d = det3(P);
+  if (!(std::abs(d[8]) > 0)) return false;
+  Poly9 p;
+  for (int k = 0; k < 9; ++k) p[k] = d[k] / d[8];
+  std::vector<double> zs;
+  zs.reserve(8);
+  if (!octic_real_roots(p, zs)) return false;
+  for (double z : zs) {
+    Eigen::Matrix<double, 3, 2> Mxy;
+    Eigen::Vector3d rhs;
+    for (int i = 0; i < 3; ++i) {
+      Mxy(i, 0) = horner(P[i][0].data(), 8, z);
+      Mxy(i, 1) = horner(P[i][1].data(), 8, z);
+      rhs[i] = -horner(P[i][2].data(), 8, z);
+    }
+    const Eigen::Vector2d xy = Mxy.colPivHouseholderQr().solve(rhs);
+    add_solution(F, Eigen::Vector4d(1, xy[0], xy[1], z), out);
+  }
+  return true;
+}
+
+// The real solutions q = (1, x, y, z) of the three quadrics: by the octic, else (a count that
+// is odd or zero: rounding lost a root) by the eigenvalues of the 8 x 8 action matrix.
 std::vector<Eigen::Vector4d> solve_quadrics(const std::array<Eigen::Matrix4d, 3>& F) {
   std::vector<Eigen::Vector4d> out;
+  if (solve_quadrics_octic(F, out) && !out.empty() && out.size() % 2 == 0) return out;
+  out.clear();
   Eigen::Matrix<double, 8, 8> T;
   if (!action_matrix(F, T)) return out;
   // The eigenvalues, then for each real one the eigenvector with v_0 = 1 (the monomial 1):
@@ -204,11 +439,7 @@ std::vector<Eigen::Vector4d> solve_quadrics(const std::array<Eigen::Matrix4d, 3>
     D.diagonal().array() -= lambda.real();
     const Eigen::Matrix<double, 7, 1> v =
         D.bottomRightCorner<7, 7>().partialPivLu().solve(-D.col(0).tail<7>());
-    Eigen::Vector4d q(1, v[0], v[1], v[2]);
-    if (!(polish(F, q) < 1e-10) || !q.allFinite()) continue;
-    bool dup = false;
-    for (const Eigen::Vector4d& o : out) dup = dup || (o - q).norm() < 1e-9 * q.norm();
-    if (!dup) out.push_back(q);
+    add_solution(F, Eigen::Vector4d(1, v[0], v[1], v[2]), out);
   }
   return out;
 }
