@@ -31,7 +31,13 @@ from ._validation import (
 from .batch import STATUS_NAMES, BatchResult, solve_pnp_batch
 from .camera import Camera
 from .options import SdpOptions, SolveOptions, native_options
-from .pnpl import PnplRansacResult, estimate_pnpl_ransac, pnpl_covariance, refine_pnpl
+from .pnpl import (
+    PnplRansacResult,
+    estimate_pnpl_ransac,
+    pnpl_covariance,
+    refine_pnpl,
+    solve_pnpl_as_is,
+)
 from .rig import (
     Rig,
     estimate_generalized_pose_ransac,
@@ -336,6 +342,13 @@ def solve_pnpl(
     Raises ValueError or TypeError naming the offending argument on invalid input.
     """
     opts = native_options(options, method, n_slices, num_threads, fast_certificate)
+    if K is None:
+        res = solve_pnpl_as_is(
+            points3d, lines3d, bearings, line_normals, camera, points2d, lines2d, weights,
+            line_weights, opts,
+        )  # fmt: skip
+        if res is not None:
+            return res
     X = check_pnpl_points3d(points3d)
     L = check_lines3d(lines3d)
     n, m = X.shape[0], L.shape[0]
