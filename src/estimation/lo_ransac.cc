@@ -3,7 +3,7 @@
 // optimised by the certified global solver on its inliers, adaptive stopping by confidence, a
 // final certified solve on all inliers (optionally LM), then the success rule of
 // docs/ransac.md: enough inliers at the returned pose, their 3D points not all but one on a
-// line.
+// line, nor a support the estimator calls degenerate (lines that leave the pose free).
 #include "estimation/lo_ransac.h"
 
 #include <algorithm>
@@ -290,7 +290,7 @@ RansacResult lo_ransac(const PoseEstimator& est, const RansacOptions& opt) {
   res.q = rotation_to_quat(out.R);
   if (static_cast<int>(in.size()) < res.min_inliers)
     return failure(std::move(res), RansacOutcome::kTooFewInliers);
-  if (degenerate([&](int i) { return est.point(i); }, in))
+  if (degenerate([&](int i) { return est.point(i); }, in) || est.degenerate_support(in))
     return failure(std::move(res), RansacOutcome::kDegenerateInliers);
   for (int i : in) res.inliers[i] = 1;
   res.n_inliers = static_cast<int>(in.size());

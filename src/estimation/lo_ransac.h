@@ -46,6 +46,12 @@ class PoseEstimator {
   virtual bool refine(const std::vector<int>& idx, const RefineOptions& options, Pose& pose) const = 0;
   // RMS error over the subset as the public API reports it (pixels; radians for bearings).
   virtual double rms(const std::vector<int>& idx, const Pose& pose) const = 0;
+  // True if the inliers leave the pose free whatever their observations but for what at most
+  // one datum fixes (the success rule's hook beyond collinear points; lines: pnpl_ransac.cc).
+  virtual bool degenerate_support(const std::vector<int>& inliers) const {
+    (void)inliers;
+    return false;
+  }
 };
 
 // score() and inliers() written once over the estimator's residual, so that the hot loop (every

@@ -5,7 +5,9 @@
 // (a point's reprojection error; a line: the mean of the squared distances of its two projected
 // 3D points to the observed image line); the re-solves by solve_pnpl on the inliers; LM by
 // refine_pnpl_lm. A datum behind the camera (a point against its observed ray, a line with a
-// 3D point at z <= 0 or outside the camera's image) is never an inlier.
+// 3D point at z <= 0 or outside the camera's image) is never an inlier. Success also needs
+// inliers that fix the pose: not lines all parallel or all through one point with at most one
+// point (degenerate_inliers).
 #include <Eigen/Geometry>
 #include <cmath>
 #include <string>
@@ -14,6 +16,7 @@
 #include "estimation/estimators.h"
 #include "estimation/line_refine.h"
 #include "estimation/lo_ransac.h"
+#include "geometry/line_cost.h"
 #include "sospnp/minimal_pnpl.h"
 #include "sospnp/p3p.h"
 #include "sospnp/pnpl.h"
@@ -94,6 +97,14 @@ class PointLineEstimator final : public MsacEstimator<PointLineEstimator> {
   Eigen::Vector3d point(int i) const override {
     return i < n_ ? Eigen::Vector3d(X_.col(i))
                   : Eigen::Vector3d(0.5 * (L_.col(2 * (i - n_)) + L_.col(2 * (i - n_) + 1)));
+  }
+  // Inlier lines that leave the pose free (all parallel, or all through one point) with at
+  // most one inlier point, which then fixes the free motion from its own observation alone: no
+  // independent support, as one point off a line of points (lo_ransac.cc).
+  bool degenerate_support(const std::vector<int>& idx) const override {
+    std::vector<int> p, l;
+    split(idx, p, l);
+    return p.size() <= 1 && !l.empty() && lines_leave_pose_free(gather(Lc_, l, 2), Eigen::VectorXd());
   }
   void generate(const int* sample, std::vector<Pose>& models) const override;
   bool solve(const std::vector<int>& idx, const SolveOptions& options, Pose& pose,

@@ -14,10 +14,13 @@
 // monomials of degree <= 4 spans the ideal in degree 4; for a complete intersection of three
 // generic quadrics the quotient has the basis {1, x, y, z, xz, yz, z^2, z^3} (the standard
 // monomials in grevlex; 8 = the Hilbert function at degree 4). Least squares on the other 27
-// columns reduces every monomial of degree <= 4 to the basis, which gives the 8 x 8 matrix T of
-// multiplication by a random linear form a: T v(s) = a(s) v(s), v(s) the basis monomials at the
-// solution s. Its real eigenvalues give the solutions (v with v_0 = 1), polished by Newton on
-// the f_i; t is recovered. A count of real solutions that is odd or zero (one lost to rounding:
+// columns reduces the monomials of degree <= 4 to the basis. The multiplication by z leaves the
+// basis only at x z^2, y z^2, z^4, whose reductions are three relations alpha_i(z) x +
+// beta_i(z) y + gamma_i(z) = 0: det [alpha beta gamma] = 0 is a monic octic in z, its real roots
+// isolated by Sturm counts, (x, y) then by least squares. Fallback (roots not isolated, or an odd
+// or zero count): the 8 x 8 matrix T of multiplication by a random linear form a, T v(s) =
+// a(s) v(s), v(s) the basis monomials at s, whose real eigenvalues give the solutions (v with
+// v_0 = 1). Both polished by Newton on the f_i; t is recovered. A count of real solutions that is odd or zero (one lost to rounding:
 // complex ones come in pairs) retries in a second frame R0.
 //
 // Assumes: generic data (distinct solutions); near-degenerate input loses solutions, never

@@ -283,3 +283,34 @@ def test_bearing_camera_residuals_and_ransac():
     )
     assert r.success and rot_err_deg(r.R, out["R"]) < 0.5
     assert r.inliers[~bp].all() and r.line_inliers[~bl].all()
+
+
+def parallel_lines_scene(rng, m, n_outliers, direction):
+    """m exact lines, all along `direction` (3D, camera frame) or random where None, one exact
+    point and n_outliers points whose pixels are uniform in the image."""
+    R = O.quat_to_rotmat(rng.normal(size=4))
+    t = rng.uniform(-1, 1, 3)
+    a = rng.uniform([-2, -1.5, 4.0], [2, 1.5, 8.0], (m, 3))
+    d = np.tile(direction, (m, 1)) if direction is not None else rng.normal(size=(m, 3))
+    d = d / np.linalg.norm(d, axis=1, keepdims=True)
+    ends_c = np.stack([a, a + 1.5 * d], axis=1)  # camera frame
+    xc = rng.uniform([-2, -1.5, 4.0], [2, 1.5, 8.0], (1 + n_outliers, 3))
+    px = np.concatenate([project(xc[:1]), rng.uniform([0, 0], [640, 480], (n_outliers, 2))])
+    return (xc - t) @ R, px, (ends_c - t) @ R, project(ends_c)
+
+
+def test_ransac_parallel_lines_and_one_point_are_degenerate():
+    # Lines all parallel leave the camera free to slide along them (docs/lines.md); the one
+    # inlier point then fixes that slide from its own pixel, unchecked by any other datum: the
+    # support is degenerate, as a line of points plus one point (docs/ransac.md). The same
+    # scenes with lines in general directions succeed (the control).
+    rng = np.random.default_rng(31)
+    for trial in range(3):
+        X, px, L, l2 = parallel_lines_scene(rng, 12, 5, np.array([0.3, 1.0, 0.2]))
+        r = sospnp.estimate_pnpl_ransac(X, px, L, l2, K)
+        assert not r.success and r.reason == "degenerate_inliers", (trial, r)
+        assert r.best_support >= 12 and np.isnan(r.R).all()
+        X, px, L, l2 = parallel_lines_scene(rng, 12, 5, None)
+        r = sospnp.estimate_pnpl_ransac(X, px, L, l2, K)
+        assert r.success and r.line_inliers.all() and r.inliers[0], (trial, r)
+        assert r.inliers.sum() == 1
