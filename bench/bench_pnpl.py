@@ -2,15 +2,21 @@
 number of residual blocks (a point or a line each), and the certified share; then the LO-RANSAC
 (sospnp.estimate_pnpl_ransac, refine="lm") against PoseLib's estimate_absolute_pose_pnpl.
 
-    python bench/bench_pnpl.py [--scenes 200] [--repeats 20] [--timed 20] [--ransac-scenes 20]
+    python bench/bench_pnpl.py [--scenes 200] [--repeats 20] [--timed 200] [--ransac-scenes 20]
                                [--write]
 
 Scenes: a random pose; points and segment ends uniform in the camera-frame box [-2, 2] x
 [-1.5, 1.5] x [4, 8]; f = 800 px; Gaussian pixel noise (1 px) on the points' pixels and the
-segments' end pixels. Both solves take bearings (and plane normals for the lines), so that the
-times compare the solvers, not the camera model; a time is the median over --repeats passes of
-the wall time of one pass of Python calls over --timed scenes, divided by --timed; solve_pnp
-gets its own scenes with n + m points. --write stores bench/results/pnpl.md.
+segments' end pixels. What is timed: the public calls sospnp.solve_pnpl(X, None, L, None,
+bearings=U, line_normals=N) and sospnp.solve_pnp(X, bearings=U), each with its defaults
+(method="auto"), so the times compare the solvers and their Python layers, not the camera
+model; solve_pnp gets its own scenes of the same kind with n + m points (as many residual
+blocks, the same noise), each row its own seed. A time is the mean time of one solve: the
+median over --repeats passes of the wall time of one pass over the --timed scenes, divided by
+--timed. On 4 blocks that mean is set by the few scenes whose relaxation is not tight (interior-
+point iterations) or whose optimum lies behind the camera (the in-front stage, ~0.5 ms), a few
+percent of scenes: hence 200 timed scenes (20 gave ratios off by 2x from which scenes were
+drawn). --write stores bench/results/pnpl.md.
 
 RANSAC scenes: the same box, pixels (not bearings) with 1 px noise; each image segment is a
 sub-segment of the projection (its ends at fractions in [0, 0.3] and [0.7, 1] of the 3D segment);
@@ -143,7 +149,7 @@ def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--scenes", type=int, default=200, help="scenes per mix for the share")
     ap.add_argument("--repeats", type=int, default=20, help="timed passes over the scenes")
-    ap.add_argument("--timed", type=int, default=20, help="scenes per row in the timing")
+    ap.add_argument("--timed", type=int, default=200, help="scenes per row in the timing")
     ap.add_argument(
         "--ransac-scenes", type=int, default=None, help="scenes per RANSAC row (min(20, --scenes))"
     )

@@ -18,10 +18,10 @@
 // basis only at x z^2, y z^2, z^4, whose reductions are three relations alpha_i(z) x +
 // beta_i(z) y + gamma_i(z) = 0: det [alpha beta gamma] = 0 is a monic octic in z, its real roots
 // isolated by Sturm counts, (x, y) then by least squares. Fallback (roots not isolated, or an odd
-// or zero count): the 8 x 8 matrix T of multiplication by a random linear form a, T v(s) =
+// count): the 8 x 8 matrix T of multiplication by a random linear form a, T v(s) =
 // a(s) v(s), v(s) the basis monomials at s, whose real eigenvalues give the solutions (v with
-// v_0 = 1). Both polished by Newton on the f_i; t is recovered. A count of real solutions that is odd or zero (one lost to rounding:
-// complex ones come in pairs) retries in a second frame R0.
+// v_0 = 1). Both polished by Newton on the f_i; t is recovered. A count of real solutions that
+// is odd or zero (one lost to rounding: complex ones come in pairs) retries in a second frame R0.
 //
 // Assumes: generic data (distinct solutions); near-degenerate input loses solutions, never
 // returns wrong ones (each pose is checked on the six equations).
@@ -347,9 +347,9 @@ double bracketed_root(const Poly9& p, double lo, double hi) {
 // The real roots of the monic octic p, isolated by Sturm counts and bisection; false when the
 // counts are not consistent (rounding), so that the caller falls back to the eigenvalues.
 bool octic_real_roots(const Poly9& p, std::vector<double>& roots) {
-  double bound = 0;  // Cauchy: every root has |z| < 1 + max |p_k| (p monic)
-  for (int k = 0; k < 8; ++k) bound = std::max(bound, std::abs(p[k]));
-  bound += 1;
+  double bound = 0;  // Fujiwara: every root has |z| <= 2 max_k |p_{8-k}|^(1/k) (p monic)
+  for (int k = 1; k <= 8; ++k) bound = std::max(bound, std::pow(std::abs(p[8 - k]), 1.0 / k));
+  bound = 2 * bound * (1 + 1e-12) + 1e-300;  // a root on the bound stays inside
   if (!std::isfinite(bound)) return false;
   const Sturm st(p);
   struct Interval {
@@ -422,11 +422,13 @@ bool solve_quadrics_octic(const std::array<Eigen::Matrix4d, 3>& F, std::vector<E
   return true;
 }
 
-// The real solutions q = (1, x, y, z) of the three quadrics: by the octic, else (a count that
-// is odd or zero: rounding lost a root) by the eigenvalues of the 8 x 8 action matrix.
+// The real solutions q = (1, x, y, z) of the three quadrics: by the octic, else (roots not
+// isolated, or an odd count: rounding lost a root) by the eigenvalues of the 8 x 8 action
+// matrix. None at all is taken from the octic (outlier samples often have no real pose; the
+// caller retries in a second frame).
 std::vector<Eigen::Vector4d> solve_quadrics(const std::array<Eigen::Matrix4d, 3>& F) {
   std::vector<Eigen::Vector4d> out;
-  if (solve_quadrics_octic(F, out) && !out.empty() && out.size() % 2 == 0) return out;
+  if (solve_quadrics_octic(F, out) && out.size() % 2 == 0) return out;
   out.clear();
   Eigen::Matrix<double, 8, 8> T;
   if (!action_matrix(F, T)) return out;
