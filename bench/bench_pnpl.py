@@ -13,10 +13,11 @@ bearings=U, line_normals=N) and sospnp.solve_pnp(X, bearings=U), each with its d
 model; solve_pnp gets its own scenes of the same kind with n + m points (as many residual
 blocks, the same noise), each row its own seed. A time is the mean time of one solve: the
 median over --repeats passes of the wall time of one pass over the --timed scenes, divided by
---timed. On 4 blocks that mean is set by the few scenes whose relaxation is not tight (interior-
-point iterations) or whose optimum lies behind the camera (the in-front stage, ~0.5 ms), a few
-percent of scenes: hence 200 timed scenes (20 gave ratios off by 2x from which scenes were
-drawn). --write stores bench/results/pnpl.md.
+--timed; the passes of the two alternate, so that the machine's load falls on both alike. On 4
+blocks that mean is set by the few scenes whose relaxation is not tight (interior-point
+iterations) or whose optimum lies behind the camera (the in-front stage, ~0.5 ms), a few
+percent of the scenes of either kind: hence 200 timed scenes (with 20, the 4-block ratios went
+by which scenes happened to be drawn). --write stores bench/results/pnpl.md.
 
 RANSAC scenes: the same box, pixels (not bearings) with 1 px noise; each image segment is a
 sub-segment of the projection (its ends at fractions in [0, 0.3] and [0.7, 1] of the 3D segment);
@@ -141,8 +142,14 @@ def ransac_rows(n_scenes):
     return rows
 
 
-def median_us(fn, repeats):
-    return float(np.median(common.time_calls(fn, repeats))) / 1e3
+def paired_median_us(fa, fb, repeats):
+    """Median pass times (us) of fa and fb, their passes interleaved (a, b, a, b, ...) so that
+    a change of the machine's load falls on both alike."""
+    ta, tb = [], []
+    for _ in range(repeats):
+        ta += common.time_calls(fa, 1)
+        tb += common.time_calls(fb, 1)
+    return float(np.median(ta)) / 1e3, float(np.median(tb)) / 1e3
 
 
 def main(argv=None):
@@ -174,8 +181,7 @@ def main(argv=None):
             for X, U, _, _ in points:
                 sospnp.solve_pnp(X, bearings=U)
 
-        t_pl = median_us(pnpl, a.repeats) / a.timed
-        t_p = median_us(pnp, a.repeats) / a.timed
+        t_pl, t_p = (t / a.timed for t in paired_median_us(pnpl, pnp, a.repeats))
         cert = 0
         for _ in range(a.scenes):
             Xs, Us, Ls, Ns = scene(rng, n, m)
