@@ -34,6 +34,7 @@ against the true pose.
 from __future__ import annotations
 
 import argparse
+import os
 import platform
 import sys
 from pathlib import Path
@@ -162,6 +163,7 @@ def main(argv=None):
     )
     ap.add_argument("--write", action="store_true", help="store bench/results/pnpl.md")
     a = ap.parse_args(argv)
+    load = os.getloadavg()[0]  # the 1-minute load when the run starts (noted in the result)
     mixes = [(0, 4), (0, 10), (0, 20), (2, 2), (5, 5), (10, 10), (50, 50)]
     rows = [
         "| points + lines | blocks | solve_pnpl (us) | solve_pnp, same blocks (us) | ratio "
@@ -201,9 +203,9 @@ def main(argv=None):
         cpu = platform.processor() or platform.machine()
         pl_version = getattr(common.load_poselib(), "__version__", "-")
         out.write_text(
-            f"# Points and lines\n\n`{cmd.strip()}` on {cpu}, sospnp "
-            f"{sospnp.__version__}; scenes and timing: bench/bench_pnpl.py's "
-            f"docstring.\n\n{table}\n\n## LO-RANSAC against PoseLib\n\n"
+            f"# Points and lines\n\n`{cmd.strip()}` on {cpu} ({os.cpu_count()} cores, load "
+            f"average {load:.1f} at the start), sospnp {sospnp.__version__}; scenes and timing: "
+            f"bench/bench_pnpl.py's docstring.\n\n{table}\n\n## LO-RANSAC against PoseLib\n\n"
             f"{n_ransac} scenes a row; PoseLib {pl_version}."
             f"\n\n{ransac}\n"
         )
