@@ -24,7 +24,10 @@
 // is odd or zero (one lost to rounding: complex ones come in pairs) retries in a second frame R0.
 //
 // Assumes: generic data (distinct solutions); near-degenerate input loses solutions, never
-// returns wrong ones (each pose is checked on the six equations).
+// returns wrong ones (each pose is checked on the six equations). Two solutions with nearly the
+// same z make a near-double root of the octic, which rounding can turn into a complex pair: on
+// exact random samples the true pose was missed in 1.4-2.3e-4 of them, against 0.2-0.9e-4 by
+// the eigenvalues alone, for 1.5x less time (a harness over 100000 samples of each kind).
 #include "geometry/plane_constraints.h"
 
 #include <Eigen/Dense>
