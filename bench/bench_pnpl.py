@@ -2,15 +2,22 @@
 number of residual blocks (a point or a line each), and the certified share; then the LO-RANSAC
 (sospnp.estimate_pnpl_ransac, refine="lm") against PoseLib's estimate_absolute_pose_pnpl.
 
-    python bench/bench_pnpl.py [--scenes 200] [--repeats 20] [--timed 20] [--ransac-scenes 20]
+    python bench/bench_pnpl.py [--scenes 200] [--repeats 20] [--timed 200] [--ransac-scenes 20]
                                [--write]
 
 Scenes: a random pose; points and segment ends uniform in the camera-frame box [-2, 2] x
 [-1.5, 1.5] x [4, 8]; f = 800 px; Gaussian pixel noise (1 px) on the points' pixels and the
-segments' end pixels. Both solves take bearings (and plane normals for the lines), so that the
-times compare the solvers, not the camera model; a time is the median over --repeats passes of
-the wall time of one pass of Python calls over --timed scenes, divided by --timed; solve_pnp
-gets its own scenes with n + m points. --write stores bench/results/pnpl.md.
+segments' end pixels. What is timed: the public calls sospnp.solve_pnpl(X, None, L, None,
+bearings=U, line_normals=N) and sospnp.solve_pnp(X, bearings=U), each with its defaults
+(method="auto"), so the times compare the solvers and their Python layers, not the camera
+model; solve_pnp gets its own scenes of the same kind with n + m points (as many residual
+blocks, the same noise), each row its own seed. A time is the mean time of one solve: the
+median over --repeats passes of the wall time of one pass over the --timed scenes, divided by
+--timed; the passes of the two alternate, so that the machine's load falls on both alike. On 4
+blocks that mean is set by the few scenes whose relaxation is not tight (interior-point
+iterations) or whose optimum lies behind the camera (the in-front stage, ~0.5 ms), a few
+percent of the scenes of either kind: hence 200 timed scenes (with 20, the 4-block ratios went
+by which scenes happened to be drawn). --write stores bench/results/pnpl.md.
 
 RANSAC scenes: the same box, pixels (not bearings) with 1 px noise; each image segment is a
 sub-segment of the projection (its ends at fractions in [0, 0.3] and [0.7, 1] of the 3D segment);
@@ -27,6 +34,7 @@ against the true pose.
 from __future__ import annotations
 
 import argparse
+import os
 import platform
 import sys
 from pathlib import Path
@@ -135,20 +143,27 @@ def ransac_rows(n_scenes):
     return rows
 
 
-def median_us(fn, repeats):
-    return float(np.median(common.time_calls(fn, repeats))) / 1e3
+def paired_median_us(fa, fb, repeats):
+    """Median pass times (us) of fa and fb, their passes interleaved (a, b, a, b, ...) so that
+    a change of the machine's load falls on both alike."""
+    ta, tb = [], []
+    for _ in range(repeats):
+        ta += common.time_calls(fa, 1)
+        tb += common.time_calls(fb, 1)
+    return float(np.median(ta)) / 1e3, float(np.median(tb)) / 1e3
 
 
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--scenes", type=int, default=200, help="scenes per mix for the share")
     ap.add_argument("--repeats", type=int, default=20, help="timed passes over the scenes")
-    ap.add_argument("--timed", type=int, default=20, help="scenes per row in the timing")
+    ap.add_argument("--timed", type=int, default=200, help="scenes per row in the timing")
     ap.add_argument(
         "--ransac-scenes", type=int, default=None, help="scenes per RANSAC row (min(20, --scenes))"
     )
     ap.add_argument("--write", action="store_true", help="store bench/results/pnpl.md")
     a = ap.parse_args(argv)
+    load = os.getloadavg()[0]  # the 1-minute load when the run starts (noted in the result)
     mixes = [(0, 4), (0, 10), (0, 20), (2, 2), (5, 5), (10, 10), (50, 50)]
     rows = [
         "| points + lines | blocks | solve_pnpl (us) | solve_pnp, same blocks (us) | ratio "
@@ -168,8 +183,7 @@ def main(argv=None):
             for X, U, _, _ in points:
                 sospnp.solve_pnp(X, bearings=U)
 
-        t_pl = median_us(pnpl, a.repeats) / a.timed
-        t_p = median_us(pnp, a.repeats) / a.timed
+        t_pl, t_p = (t / a.timed for t in paired_median_us(pnpl, pnp, a.repeats))
         cert = 0
         for _ in range(a.scenes):
             Xs, Us, Ls, Ns = scene(rng, n, m)
@@ -188,12 +202,16 @@ def main(argv=None):
         cmd = "python bench/bench_pnpl.py " + " ".join(argv if argv is not None else sys.argv[1:])
         cpu = platform.processor() or platform.machine()
         pl_version = getattr(common.load_poselib(), "__version__", "-")
+        # bench_pnpl_accuracy.py's section at the end (after its marker) is kept as it is
+        mark = "<!-- pnpl_accuracy:"
+        old = out.read_text() if out.exists() else ""
+        tail = "\n" + old[old.index(mark) :] if mark in old else ""
         out.write_text(
-            f"# Points and lines\n\n`{cmd.strip()}` on {cpu}, sospnp "
-            f"{sospnp.__version__}; scenes and timing: bench/bench_pnpl.py's "
-            f"docstring.\n\n{table}\n\n## LO-RANSAC against PoseLib\n\n"
+            f"# Points and lines\n\n`{cmd.strip()}` on {cpu} ({os.cpu_count()} cores, load "
+            f"average {load:.1f} at the start), sospnp {sospnp.__version__}; scenes and timing: "
+            f"bench/bench_pnpl.py's docstring.\n\n{table}\n\n## LO-RANSAC against PoseLib\n\n"
             f"{n_ransac} scenes a row; PoseLib {pl_version}."
-            f"\n\n{ransac}\n"
+            f"\n\n{ransac}\n{tail}"
         )
         print(f"wrote {out}")
 

@@ -40,6 +40,7 @@ from .pnpl import (
     estimate_pnpl_ransac,
     pnpl_covariance,
     refine_pnpl,
+    solve_pnpl_as_is,
 )
 from .pnpl import refine_certified as _refine_certified_pnpl
 from .pnpl_rig import (
@@ -413,6 +414,13 @@ def solve_pnpl(
         if refine is not None:
             raise ValueError("gravity: not with refine='lm' (its LM knows no prior)")
         g = _core.GravityPriorNative(*check_gravity(gravity))
+    if K is None and g is None and refine is None:
+        res = solve_pnpl_as_is(
+            points3d, lines3d, bearings, line_normals, camera, points2d, lines2d, weights,
+            line_weights, opts,
+        )  # fmt: skip
+        if res is not None:
+            return res
     X = check_pnpl_points3d(points3d)
     L = check_lines3d(lines3d)
     n, m = X.shape[0], L.shape[0]
