@@ -82,6 +82,19 @@ void run_batch(const int64_t* offsets, int64_t m, int num_threads, const BatchSo
   });
 }
 
+std::vector<Camera> batch_cameras(const double* K, int64_t n_K, int64_t m, bool bearings) {
+  std::vector<Camera> cameras;
+  if (bearings) return cameras;
+  if (!(n_K == 1 || n_K == m)) throw InvalidInput("K: expected one 3x3 matrix or one per problem");
+  cameras.reserve(static_cast<size_t>(n_K));
+  for (int64_t k = 0; k < n_K; ++k) {
+    const Eigen::Matrix3d Kk = Eigen::Map<const Eigen::Matrix<double, 3, 3, Eigen::RowMajor>>(K + 9 * k);
+    check_camera_matrix(Kk, n_K == 1 ? "K" : "K[" + std::to_string(k) + "]");
+    cameras.push_back(Camera::from_K(Kk));
+  }
+  return cameras;
+}
+
 }  // namespace detail
 
 void solve_pnp_batch(const BatchInput& in, const SolveOptions& batch_options, int num_threads,
@@ -90,19 +103,7 @@ void solve_pnp_batch(const BatchInput& in, const SolveOptions& batch_options, in
   SolveOptions options = batch_options;
   options.num_threads = 1;
   detail::check_offsets(in.offsets, in.m);
-  if (!in.bearings && !(in.n_K == 1 || in.n_K == in.m))
-    throw InvalidInput("K: expected one 3x3 matrix or one per problem");
-  // Every K is a pinhole camera, checked here once, before any solve (check_camera_matrix): a bad
-  // K is a mistake in the call, not a property of one problem, so it raises.
-  std::vector<Camera> cameras;
-  if (!in.bearings) {
-    cameras.reserve(static_cast<size_t>(in.n_K));
-    for (int64_t k = 0; k < in.n_K; ++k) {
-      const Eigen::Matrix3d K = Eigen::Map<const Eigen::Matrix<double, 3, 3, Eigen::RowMajor>>(in.K + 9 * k);
-      check_camera_matrix(K, in.n_K == 1 ? "K" : "K[" + std::to_string(k) + "]");
-      cameras.push_back(Camera::from_K(K));
-    }
-  }
+  const std::vector<Camera> cameras = detail::batch_cameras(in.K, in.n_K, in.m, in.bearings);
   detail::run_batch(
       in.offsets, in.m, num_threads,
       [&](int64_t i, int64_t begin, int64_t n, Eigen::Matrix3Xd& bearing_buffer) {

@@ -27,21 +27,8 @@ void solve_pnpl_batch(const PnplBatchInput& in, const SolveOptions& batch_option
                       const BatchOutputView& out) {
   SolveOptions options = batch_options;
   options.num_threads = 1;  // parallel over problems
-  detail::check_offsets(in.offsets, in.m);
-  try {
-    detail::check_offsets(in.line_offsets, in.m);
-  } catch (const InvalidInput& e) { throw InvalidInput("line_" + std::string(e.what())); }
-  if (!in.bearings && !(in.n_K == 1 || in.n_K == in.m))
-    throw InvalidInput("K: expected one 3x3 matrix or one per problem");
-  std::vector<Camera> cameras;  // every K checked once, before any solve (as solve_pnp_batch)
-  if (!in.bearings) {
-    cameras.reserve(static_cast<size_t>(in.n_K));
-    for (int64_t k = 0; k < in.n_K; ++k) {
-      const Eigen::Matrix3d K = Eigen::Map<const Eigen::Matrix<double, 3, 3, Eigen::RowMajor>>(in.K + 9 * k);
-      check_camera_matrix(K, in.n_K == 1 ? "K" : "K[" + std::to_string(k) + "]");
-      cameras.push_back(Camera::from_K(K));
-    }
-  }
+  check_both_offsets(in.offsets, in.line_offsets, in.m);
+  const std::vector<Camera> cameras = detail::batch_cameras(in.K, in.n_K, in.m, in.bearings);
   const Eigen::VectorXd none;
   detail::run_batch(
       in.offsets, in.m, num_threads,

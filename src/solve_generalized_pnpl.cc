@@ -31,50 +31,6 @@ namespace {
 using Cols = Eigen::Ref<const Eigen::Matrix3Xd>;
 using Vec = Eigen::Ref<const Eigen::VectorXd>;
 
-void check_cols(const Cols& a, Eigen::Index n, const char* name, const char* per, bool nonzero) {
-  if (a.cols() != n)
-    throw InvalidInput(std::string(name) + ": expected " + std::to_string(n) + " columns (" + per +
-                       "), got " + std::to_string(a.cols()));
-  if (!a.allFinite()) throw InvalidInput(std::string(name) + ": contains NaN or infinite values");
-  if (nonzero)
-    for (Eigen::Index i = 0; i < a.cols(); ++i)
-      if (!(a.col(i).cwiseAbs().maxCoeff() > 0))
-        throw InvalidInput(std::string(name) + ": column " + std::to_string(i) + " is zero");
-}
-
-void check_weights(const Vec& w, Eigen::Index n, const char* name) {
-  if (w.size() == 0) return;
-  if (w.size() != n)
-    throw InvalidInput(std::string(name) + ": expected " + std::to_string(n) + " weights, got " +
-                       std::to_string(w.size()));
-  if (!w.allFinite() || (w.array() < 0).any())
-    throw InvalidInput(std::string(name) + ": must be finite and non-negative");
-}
-
-// The counts and values of a rig PnPL solve (throws InvalidInput naming the argument).
-void check_rig_pnpl_input(const Cols& X, const Cols& U, const Cols& C, const Cols& L, const Cols& N,
-                          const Cols& D, const Cols& A, const Vec& w, const Vec& v) {
-  const Eigen::Index n = X.cols(), m = N.cols();
-  check_cols(X, n, "points3d", "one per point", false);
-  check_cols(U, n, "bearings", "one per point", true);
-  check_cols(C, n, "origins", "one per point", false);
-  check_cols(L, 2 * m, "lines3d", "two points per line normal", false);
-  check_cols(N, m, "line_normals", "one per line", true);
-  check_cols(D, m, "line_origins", "one per line", false);
-  if (A.cols() != 0) check_cols(A, m, "line_axes", "one per line, or none", true);
-  check_weights(w, n, "weights");
-  check_weights(v, m, "line_weights");
-  const double total = (w.size() ? w.sum() : double(n)) + (v.size() ? v.sum() : double(m));
-  if (!(total > 0)) throw InvalidInput("weights: all weights are zero");
-  for (Eigen::Index j = 0; j < m; ++j)
-    if (L.col(2 * j) == L.col(2 * j + 1))
-      throw InvalidInput("lines3d: line " + std::to_string(j) + " has two equal points");
-}
-
-int count_positive(const Vec& w, Eigen::Index n) {
-  return w.size() == 0 ? static_cast<int>(n) : static_cast<int>((w.array() > 0).count());
-}
-
 // Every origin that counts is c (weight > 0, or no weights) and every line is seen along z: the
 // central problem with its camera centre at c.
 bool central_z(const Cols& C, const Vec& w, const Cols& D, const Cols& A, const Vec& v, Eigen::Vector3d& c) {
@@ -117,7 +73,7 @@ detail::CostStage rig_line_cost_stage(const detail::GeneralizedCost& gc, const C
   // As the central PnPL (fewer than three blocks, sum Q singular, points on one line), with the
   // lines alone leaving the pose free when all are parallel (through one point is no longer
   // degenerate when the centres differ).
-  const int points = count_positive(w, X.cols()), lines = count_positive(v, L.cols() / 2);
+  const int points = detail::count_positive(w, X.cols()), lines = detail::count_positive(v, L.cols() / 2);
   out.degenerate = points + lines < 3 || !cost.translation_determined || cost.collinear ||
                    !(cost.P.trace() + gc.k > 0.5) || !std::isfinite(out.units) ||
                    (points == 0 && lines_parallel(L, v));
@@ -159,7 +115,10 @@ struct RigLineProblem final : detail::Problem {
   // No minimal solver of rigs with lines: on three blocks, Newton from the 600-cell's 60 starts
   // (the exact poses of a minimal sample tie at E = 0; the slices find the others).
   void minimal_minima(detail::Minima& minima) const override {
-    if (count_positive(weights, points3d.cols()) + count_positive(line_weights, normals.cols()) != 3) return;
+    if (detail::count_positive(weights, points3d.cols()) +
+            detail::count_positive(line_weights, normals.cols()) !=
+        3)
+      return;
     for (const Eigen::Vector4d& q0 : detail::cell600_starts()) minima.add_polished(cs.cost.quartic, q0);
   }
   detail::InFrontStage in_front(const detail::Ranking& ranking, const SolveOptions& options) const override;
@@ -216,9 +175,10 @@ PnPResult solve_generalized_pnpl(const Cols& points3d, const Cols& bearings, con
                                  const Cols& line_axes, const Vec& weights, const Vec& line_weights,
                                  const SolveOptions& options) {
   using namespace detail;
-  check_rig_pnpl_input(points3d, bearings, origins, lines3d, line_normals, line_origins, line_axes, weights,
-                       line_weights);
-  if (line_normals.cols() == 0 && points3d.cols() >= 3 && count_positive(weights, points3d.cols()) >= 3)
+  detail::check_pnpl_input(points3d, bearings, &origins, lines3d, line_normals, &line_origins, &line_axes,
+                           weights, line_weights);
+  if (line_normals.cols() == 0 && points3d.cols() >= 3 &&
+      detail::count_positive(weights, points3d.cols()) >= 3)
     return solve_generalized_pnp(points3d, bearings, origins, weights, options);  // no lines: the rig's
   Eigen::Vector3d c;
   if (central_z(origins, weights, line_origins, line_axes, line_weights, c)) {  // one camera at c, R_k = I

@@ -30,50 +30,6 @@ namespace {
 using Cols = Eigen::Ref<const Eigen::Matrix3Xd>;
 using Vec = Eigen::Ref<const Eigen::VectorXd>;
 
-void check_weights(const Vec& w, Eigen::Index n, const char* name) {
-  if (w.size() == 0) return;
-  if (w.size() != n)
-    throw InvalidInput(std::string(name) + ": expected " + std::to_string(n) + " weights, got " +
-                       std::to_string(w.size()));
-  if (!w.allFinite() || (w.array() < 0).any())
-    throw InvalidInput(std::string(name) + ": must be finite and non-negative");
-}
-
-void check_directions(const Cols& b, const char* name) {
-  if (!b.allFinite()) throw InvalidInput(std::string(name) + ": contains NaN or infinite values");
-  for (Eigen::Index i = 0; i < b.cols(); ++i)
-    if (!(b.col(i).cwiseAbs().maxCoeff() > 0))
-      throw InvalidInput(std::string(name) + ": column " + std::to_string(i) + " is zero");
-}
-
-// The counts, the weights and the values of a PnPL solve (throws InvalidInput naming the argument).
-void check_pnpl_input(const Cols& X, const Cols& U, const Cols& L, const Cols& N, const Vec& w,
-                      const Vec& v) {
-  const Eigen::Index n = X.cols(), m = N.cols();
-  if (U.cols() != n)
-    throw InvalidInput("bearings: expected " + std::to_string(n) + " bearings (one per point), got " +
-                       std::to_string(U.cols()));
-  if (L.cols() != 2 * m)
-    throw InvalidInput("lines3d: expected " + std::to_string(2 * m) + " points (two per line normal), got " +
-                       std::to_string(L.cols()));
-  check_weights(w, n, "weights");
-  check_weights(v, m, "line_weights");
-  const double total = (w.size() ? w.sum() : double(n)) + (v.size() ? v.sum() : double(m));
-  if (!(total > 0)) throw InvalidInput("weights: all weights are zero");
-  if (!X.allFinite()) throw InvalidInput("points3d: contains NaN or infinite values");
-  if (!L.allFinite()) throw InvalidInput("lines3d: contains NaN or infinite values");
-  check_directions(U, "bearings");
-  check_directions(N, "line_normals");
-  for (Eigen::Index j = 0; j < m; ++j)
-    if (L.col(2 * j) == L.col(2 * j + 1))
-      throw InvalidInput("lines3d: line " + std::to_string(j) + " has two equal points");
-}
-
-int count_positive(const Vec& w, Eigen::Index n) {
-  if (w.size() == 0) return static_cast<int>(n);
-  return static_cast<int>((w.array() > 0).count());
-}
-
 detail::CostStage point_line_cost_stage(const Cols& X, const Cols& U, const Cols& L, const Cols& N,
                                         const Vec& w, const Vec& v, const GravityPrior& gravity) {
   using namespace detail;
@@ -84,7 +40,7 @@ detail::CostStage point_line_cost_stage(const Cols& X, const Cols& U, const Cols
   // Fewer than three blocks (each fixes two of the six degrees of freedom; a gravity prior two
   // more), sum Q singular, all points on one line, or lines alone that leave the pose free: no
   // unique pose (docs/lines.md).
-  const int points = count_positive(w, X.cols()), lines = count_positive(v, N.cols());
+  const int points = detail::count_positive(w, X.cols()), lines = detail::count_positive(v, N.cols());
   out.degenerate = points + lines < (gravity.weight > 0 ? 2 : 3) || !cost.translation_determined ||
                    cost.collinear || !(cost.P.trace() > 0.5) || !std::isfinite(out.units) ||
                    (points == 0 && lines_leave_pose_free(L, v));
@@ -203,12 +159,14 @@ PnPResult solve_pnpl(const Cols& points3d, const Cols& bearings, const Cols& lin
                      const Cols& line_normals, const Vec& weights, const Vec& line_weights,
                      const GravityPrior& gravity, const SolveOptions& options) {
   using namespace detail;
-  check_pnpl_input(points3d, bearings, lines3d, line_normals, weights, line_weights);
+  detail::check_pnpl_input(points3d, bearings, nullptr, lines3d, line_normals, nullptr, nullptr, weights,
+                           line_weights);
   check_gravity(gravity);
   const int n_depths = static_cast<int>(points3d.cols() + lines3d.cols());
   const int min_points = gravity.weight > 0 ? 2 : 3;
   if (line_normals.cols() == 0 && points3d.cols() >= min_points &&
-      count_positive(weights, points3d.cols()) >= min_points)  // no lines: the central camera, bit for bit
+      detail::count_positive(weights, points3d.cols()) >=
+          min_points)  // no lines: the central camera, bit for bit
     return solve_pnp(points3d, bearings, weights, gravity, options);
   const CostStage cs =
       point_line_cost_stage(points3d, bearings, lines3d, line_normals, weights, line_weights, gravity);

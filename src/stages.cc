@@ -300,6 +300,34 @@ InFrontStage in_front_stage(const CostStage& cs, const Eigen::Ref<const Eigen::M
   return out;
 }
 
+namespace {
+
+using Cols3 = Eigen::Ref<const Eigen::Matrix3Xd>;
+
+void check_weight_vector(const Eigen::Ref<const Eigen::VectorXd>& w, Eigen::Index n, const char* name) {
+  if (w.size() == 0) return;
+  if (w.size() != n)
+    throw InvalidInput(std::string(name) + ": expected " + std::to_string(n) + " weights, got " +
+                       std::to_string(w.size()));
+  if (!w.allFinite() || (w.array() < 0).any())
+    throw InvalidInput(std::string(name) + ": must be finite and non-negative");
+}
+
+// n columns of finite values (nonzero: and none all zero: a direction).
+void check_columns(const Cols3& a, Eigen::Index n, const char* name, const char* noun, const char* per,
+                   bool nonzero) {
+  if (a.cols() != n)
+    throw InvalidInput(std::string(name) + ": expected " + std::to_string(n) + " " + noun + " (" + per +
+                       "), got " + std::to_string(a.cols()));
+  if (!a.allFinite()) throw InvalidInput(std::string(name) + ": contains NaN or infinite values");
+  if (nonzero)
+    for (Eigen::Index i = 0; i < a.cols(); ++i)
+      if (!(a.col(i).cwiseAbs().maxCoeff() > 0))
+        throw InvalidInput(std::string(name) + ": column " + std::to_string(i) + " is zero");
+}
+
+}  // namespace
+
 void check_counts(const Eigen::Ref<const Eigen::Matrix3Xd>& points3d,
                   const Eigen::Ref<const Eigen::Matrix3Xd>& bearings,
                   const Eigen::Ref<const Eigen::VectorXd>& weights,
@@ -315,13 +343,33 @@ void check_counts(const Eigen::Ref<const Eigen::Matrix3Xd>& points3d,
     throw InvalidInput("origins: expected " + std::to_string(n) + " origins (one per point), got " +
                        std::to_string(origins->cols()));
   if (weights.size() != 0) {
-    if (weights.size() != n)
-      throw InvalidInput("weights: expected " + std::to_string(n) + " weights, got " +
-                         std::to_string(weights.size()));
-    if (!weights.allFinite() || (weights.array() < 0).any())
-      throw InvalidInput("weights: must be finite and non-negative");
+    check_weight_vector(weights, n, "weights");
     if (!(weights.sum() > 0)) throw InvalidInput("weights: all weights are zero");
   }
+}
+
+void check_pnpl_input(const Cols3& X, const Cols3& U, const Cols3* C, const Cols3& L, const Cols3& N,
+                      const Cols3* D, const Cols3* A, const Eigen::Ref<const Eigen::VectorXd>& w,
+                      const Eigen::Ref<const Eigen::VectorXd>& v) {
+  const Eigen::Index n = X.cols(), m = N.cols();
+  check_columns(X, n, "points3d", "points", "one per point", false);
+  check_columns(U, n, "bearings", "bearings", "one per point", true);
+  if (C) check_columns(*C, n, "origins", "origins", "one per point", false);
+  check_columns(L, 2 * m, "lines3d", "points", "two per line normal", false);
+  check_columns(N, m, "line_normals", "normals", "one per line", true);
+  if (D) check_columns(*D, m, "line_origins", "origins", "one per line", false);
+  if (A && A->cols() != 0) check_columns(*A, m, "line_axes", "axes", "one per line, or none", true);
+  check_weight_vector(w, n, "weights");
+  check_weight_vector(v, m, "line_weights");
+  const double total = (w.size() ? w.sum() : double(n)) + (v.size() ? v.sum() : double(m));
+  if (!(total > 0)) throw InvalidInput("weights: all weights are zero");
+  for (Eigen::Index j = 0; j < m; ++j)
+    if (L.col(2 * j) == L.col(2 * j + 1))
+      throw InvalidInput("lines3d: line " + std::to_string(j) + " has two equal points");
+}
+
+int count_positive(const Eigen::Ref<const Eigen::VectorXd>& w, Eigen::Index n) {
+  return w.size() == 0 ? static_cast<int>(n) : static_cast<int>((w.array() > 0).count());
 }
 
 void check_values(const Eigen::Ref<const Eigen::Matrix3Xd>& points3d,

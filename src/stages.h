@@ -22,6 +22,7 @@
 #include "sos/relaxation.h"
 #include "sos/slices.h"
 #include "sospnp/batch.h"
+#include "sospnp/camera.h"
 #include "sospnp/types.h"
 
 namespace sospnp::detail {
@@ -229,12 +230,31 @@ void check_values(const Eigen::Ref<const Eigen::Matrix3Xd>& points3d,
                   const Eigen::Ref<const Eigen::Matrix3Xd>& bearings,
                   const Eigen::Ref<const Eigen::Matrix3Xd>* origins);
 
+// The counts, weights and values of a points-and-lines solve (throws InvalidInput naming the
+// argument): points X with bearings U (and ray origins C for a rig), lines L (two points each)
+// with plane normals N (and, for a rig, the camera centres D and axes A; A may have no columns:
+// all z). C, D, A: null for the central camera.
+void check_pnpl_input(const Eigen::Ref<const Eigen::Matrix3Xd>& X,
+                      const Eigen::Ref<const Eigen::Matrix3Xd>& U,
+                      const Eigen::Ref<const Eigen::Matrix3Xd>* C,
+                      const Eigen::Ref<const Eigen::Matrix3Xd>& L,
+                      const Eigen::Ref<const Eigen::Matrix3Xd>& N,
+                      const Eigen::Ref<const Eigen::Matrix3Xd>* D,
+                      const Eigen::Ref<const Eigen::Matrix3Xd>* A, const Eigen::Ref<const Eigen::VectorXd>& w,
+                      const Eigen::Ref<const Eigen::VectorXd>& v);
+// The items that count: weights > 0 (w empty: all n).
+int count_positive(const Eigen::Ref<const Eigen::VectorXd>& w, Eigen::Index n);
+
 // ---- The batch runner (batch.cc): problems 0..m-1 of CSR offsets over a pool of threads -------
 // solve_one(i, begin, n, scratch): problem i, rows begin .. begin + n - 1 (scratch: a per-thread
 // buffer). Checks the offsets (throws InvalidInput); a problem that throws gets its status
 // (InvalidInput: kInvalidInput, anything else: kNumericalError) and a NaN pose.
 using BatchSolve = std::function<PnPResult(int64_t i, int64_t begin, int64_t n, Eigen::Matrix3Xd& scratch)>;
 void check_offsets(const int64_t* offsets, int64_t m);
+// The pinhole cameras of a batch's K (n_K row-major 3x3 matrices: one, or one per problem of m),
+// each checked once, before any solve: a bad K is a mistake in the call, not a property of one
+// problem, so it throws InvalidInput. None when the batch has bearings.
+std::vector<Camera> batch_cameras(const double* K, int64_t n_K, int64_t m, bool bearings);
 void run_batch(const int64_t* offsets, int64_t m, int num_threads, const BatchSolve& solve_one,
                const BatchOutputView& out);
 

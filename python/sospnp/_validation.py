@@ -420,6 +420,21 @@ def check_gravity(gravity: Any) -> tuple:
     return (*w.tolist(), *c.tolist(), weight)
 
 
+def check_batch_K(K: ArrayLike | None, m: int) -> np.ndarray:
+    """A batch's pinhole K with pixels: (3, 3) for every problem or (m, 3, 3), real numbers ->
+    C-contiguous float64 (k, 3, 3) (the values are checked in C++, each K once)."""
+    if K is None:
+        raise ValueError("K: required with points2d")
+    Ks = np.asarray(K)
+    if Ks.dtype.kind not in "fiu":
+        raise TypeError(f"K: expected real numbers, got dtype {Ks.dtype}")
+    if Ks.shape == (3, 3):
+        Ks = Ks[None]
+    if Ks.ndim != 3 or Ks.shape[1:] != (3, 3) or Ks.shape[0] not in (1, m):
+        raise ValueError(f"K: expected shape (3, 3) or ({m}, 3, 3), got {np.shape(K)}")
+    return np.ascontiguousarray(Ks, dtype=np.float64)
+
+
 # ---- points and lines (solve_pnpl) ---------------------------------------------------------
 
 

@@ -8,7 +8,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from . import _core
-from ._validation import as_rows, check_num_threads
+from ._validation import as_rows, check_batch_K, check_num_threads
 from ._validation import check_offsets as _offsets
 from .options import SolveOptions, native_options
 
@@ -145,16 +145,7 @@ def solve_pnp_batch(
         if points2d is None:
             raise ValueError("points2d: give points2d with K, or bearings")
         obs = as_rows(points2d, "points2d", 2)
-        if K is None:
-            raise ValueError("K: required with points2d")
-        Ks = np.asarray(K)
-        if Ks.dtype.kind not in "fiu":
-            raise TypeError(f"K: expected real numbers, got dtype {Ks.dtype}")
-        if Ks.shape == (3, 3):
-            Ks = Ks[None]
-        if Ks.ndim != 3 or Ks.shape[1:] != (3, 3) or Ks.shape[0] not in (1, m):
-            raise ValueError(f"K: expected shape (3, 3) or ({m}, 3, 3), got {np.shape(K)}")
-        Ks = np.ascontiguousarray(Ks, dtype=np.float64)
+        Ks = check_batch_K(K, m)
     if obs.shape[0] != X.shape[0]:
         name = "bearings" if bearings is not None else "points2d"
         raise ValueError(

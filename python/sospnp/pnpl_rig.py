@@ -31,22 +31,12 @@ __all__ = ["solve_generalized_pnpl", "solve_pnpl_batch", "solve_generalized_pnpl
 
 
 def solve_generalized_pnpl(
-    points3d: ArrayLike,
-    bearings: ArrayLike,
-    origins: ArrayLike,
-    lines3d: ArrayLike,
-    line_normals: ArrayLike,
-    line_origins: ArrayLike,
-    *,
-    line_axes: Optional[ArrayLike] = None,
-    weights: Optional[ArrayLike] = None,
-    line_weights: Optional[ArrayLike] = None,
-    options: Optional[SolveOptions] = None,
-    method: str = "auto",
-    n_slices: int = 100,
-    num_threads: Optional[int] = None,
-    fast_certificate: bool = True,
-) -> PnPResult:
+    points3d: ArrayLike, bearings: ArrayLike, origins: ArrayLike, lines3d: ArrayLike,
+    line_normals: ArrayLike, line_origins: ArrayLike, *, line_axes: Optional[ArrayLike] = None,
+    weights: Optional[ArrayLike] = None, line_weights: Optional[ArrayLike] = None,
+    options: Optional[SolveOptions] = None, method: str = "auto", n_slices: int = 100,
+    num_threads: Optional[int] = None, fast_certificate: bool = True,
+) -> PnPResult:  # fmt: skip
     """Globally optimal, certified rig pose (rig-from-world) from points and lines given in the
     rig frame (the low level of :meth:`sospnp.Rig.solve_pnpl`).
 
@@ -66,6 +56,20 @@ def solve_generalized_pnpl(
     projectors' sum singular, points on one line, lines alone all parallel) give
     ``status == "degenerate"``. Raises ValueError or TypeError naming the argument."""
     opts = native_options(options, method, n_slices, num_threads, fast_certificate)
+    X, U, C, L, N, D, A = _rig_frame_arrays(
+        points3d, bearings, origins, lines3d, line_normals, line_origins, line_axes
+    )
+    w = rules.check_weights(weights, X.shape[0])
+    v = rules.check_line_weights(line_weights, L.shape[0])
+    return _core.solve_generalized_pnpl(X, U, C, L, N, D, A, w, v, opts)
+
+
+def _rig_frame_arrays(
+    points3d: ArrayLike, bearings: ArrayLike, origins: ArrayLike, lines3d: ArrayLike,
+    line_normals: ArrayLike, line_origins: ArrayLike, line_axes: ArrayLike | None,
+) -> tuple:  # fmt: skip
+    """The rig-frame arrays of solve_generalized_pnpl(_batch) through their rules -> (points3d,
+    bearings, origins, lines3d, line_normals, line_origins, line_axes ((0, 3) for None))."""
     X = rules.check_pnpl_points3d(points3d)
     L = rules.check_lines3d(lines3d)
     n, m = X.shape[0], L.shape[0]
@@ -73,10 +77,7 @@ def solve_generalized_pnpl(
     C = rules.check_observations(origins, "origins", 3, n)
     N = rules.check_line_normals(line_normals, m)
     D = rules.check_line_rows(line_origins, "line_origins", m)
-    A = rules.check_line_axes(line_axes, m)
-    w = rules.check_weights(weights, n)
-    v = rules.check_line_weights(line_weights, m)
-    return _core.solve_generalized_pnpl(X, U, C, L, N, D, A, w, v, opts)
+    return X, U, C, L, N, D, rules.check_line_axes(line_axes, m)
 
 
 def rig_line_rays(rig: Any, lines2d: ArrayLike, line_camera_index: ArrayLike, m: int) -> tuple:
@@ -144,20 +145,12 @@ def solve_rig_pnpl(
 
 
 def solve_pnpl_batch(
-    points3d: ArrayLike,
-    points2d: ArrayLike | None = None,
-    offsets: ArrayLike | None = None,
-    lines3d: ArrayLike | None = None,
-    lines2d: ArrayLike | None = None,
-    line_offsets: ArrayLike | None = None,
-    K: ArrayLike | None = None,
-    *,
-    bearings: ArrayLike | None = None,
-    line_normals: ArrayLike | None = None,
-    options: SolveOptions | None = None,
-    method: str = "auto",
-    num_threads: int | None = None,
-) -> BatchResult:
+    points3d: ArrayLike, points2d: ArrayLike | None = None, offsets: ArrayLike | None = None,
+    lines3d: ArrayLike | None = None, lines2d: ArrayLike | None = None,
+    line_offsets: ArrayLike | None = None, K: ArrayLike | None = None, *,
+    bearings: ArrayLike | None = None, line_normals: ArrayLike | None = None,
+    options: SolveOptions | None = None, method: str = "auto", num_threads: int | None = None,
+) -> BatchResult:  # fmt: skip
     """Solve m PnPL problems given as flat arrays (as :func:`sospnp.solve_pnp_batch`): problem
     i owns points ``offsets[i]:offsets[i+1]`` and lines ``line_offsets[i]:line_offsets[i+1]``.
 
@@ -194,16 +187,7 @@ def solve_pnpl_batch(
             )
         obs = rules.check_observations(points2d, "points2d", 2, X.shape[0])
         lobs = rules.check_lines2d(lines2d, 2, L.shape[0])
-        if K is None:
-            raise ValueError("K: required with points2d")
-        Ks = np.asarray(K)
-        if Ks.dtype.kind not in "fiu":
-            raise TypeError(f"K: expected real numbers, got dtype {Ks.dtype}")
-        if Ks.shape == (3, 3):
-            Ks = Ks[None]
-        if Ks.ndim != 3 or Ks.shape[1:] != (3, 3) or Ks.shape[0] not in (1, m):
-            raise ValueError(f"K: expected shape (3, 3) or ({m}, 3, 3), got {np.shape(K)}")
-        Ks = np.ascontiguousarray(Ks, dtype=np.float64)
+        Ks = rules.check_batch_K(K, m)
     d = _core.solve_pnpl_batch(X, obs, o, L, lobs, lo, Ks, opts, threads)
     d["certified"] = d["certified"].astype(bool)
     return BatchResult(**d)
@@ -249,15 +233,12 @@ def solve_generalized_pnpl_batch(
     if options is not None and num_threads is None:
         num_threads = options.num_threads
     threads = rules.check_num_threads(num_threads)
-    X = rules.as_rows(points3d, "points3d", 3)
-    L = rules.check_lines3d(lines3d)
-    n, m = X.shape[0], L.shape[0]
-    U = rules.check_observations(bearings, "bearings", 3, n)
-    C = rules.check_observations(origins, "origins", 3, n)
-    N = rules.check_line_normals(line_normals, m)
-    D = rules.check_line_rows(line_origins, "line_origins", m)
-    A = None if line_axes is None else rules.check_line_rows(line_axes, "line_axes", m)
-    o, lo = _both_offsets(offsets, line_offsets, n, m)
+    X, U, C, L, N, D, A = _rig_frame_arrays(
+        points3d, bearings, origins, lines3d, line_normals, line_origins, line_axes
+    )
+    if line_axes is None:
+        A = None  # the batch's "all z"
+    o, lo = _both_offsets(offsets, line_offsets, X.shape[0], L.shape[0])
     d = _core.solve_generalized_pnpl_batch(X, U, C, o, L, N, D, A, lo, opts, threads)
     d["certified"] = d["certified"].astype(bool)
     return BatchResult(**d)

@@ -321,22 +321,12 @@ class Rig:
         return RefinedRigResult(res, ref, X, x, k, self)
 
     def solve_pnpl(
-        self,
-        points3d: ArrayLike,
-        points2d: ArrayLike,
-        camera_index: ArrayLike,
-        lines3d: ArrayLike,
-        lines2d: ArrayLike,
-        line_camera_index: ArrayLike,
-        *,
-        weights: ArrayLike | None = None,
-        line_weights: ArrayLike | None = None,
-        options: SolveOptions | None = None,
-        method: str = "auto",
-        n_slices: int = 100,
-        num_threads: int | None = None,
-        fast_certificate: bool = True,
-    ) -> PnPResult:
+        self, points3d: ArrayLike, points2d: ArrayLike, camera_index: ArrayLike,
+        lines3d: ArrayLike, lines2d: ArrayLike, line_camera_index: ArrayLike, *,
+        weights: ArrayLike | None = None, line_weights: ArrayLike | None = None,
+        options: SolveOptions | None = None, method: str = "auto", n_slices: int = 100,
+        num_threads: int | None = None, fast_certificate: bool = True,
+    ) -> PnPResult:  # fmt: skip
         """Certified rig pose (rig-from-world) from points and lines (docs/lines.md, "Rigs"):
         ``points3d`` (n, 3) seen at ``points2d`` (n, 2) pixels by cameras ``camera_index`` (n,),
         ``lines3d`` (m, 2, 3) seen as segments ``lines2d`` (m, 2, 2) (end pixels) by cameras
