@@ -208,30 +208,73 @@ bool action_matrix(const std::array<Eigen::Matrix4d, 3>& F, Eigen::Matrix<double
   return T.allFinite();
 }
 
+// The nonzero pattern of the Macaulay matrix's rows (the same for every F): row 3 r + i has
+// its 10 terms in the columns of the monomial r times q_u q_v (u <= v), split into the places of
+// A (the 27 non-basis columns) and of B (the basis).
+struct RowPattern {
+  int nA[10], nB[10];
+  int a_col[10][10], a_term[10][10];  // place in A, index of the term (u, v)
+  int b_col[10][10], b_term[10][10];
+  int term_u[10], term_v[10];
+  RowPattern() {
+    static const MacaulayColumns mc;
+    static const Split sp;
+    int t = 0;
+    for (int u = 0; u < 4; ++u)
+      for (int v = u; v < 4; ++v) term_u[t] = u, term_v[t] = v, ++t;
+    for (int r = 0; r < 10; ++r) {
+      nA[r] = nB[r] = 0;
+      for (int k = 0; k < 10; ++k) {
+        const int p = sp.place[mc.col[r][term_u[k]][term_v[k]]];
+        if (p >= 0)
+          a_col[r][nA[r]] = p, a_term[r][nA[r]++] = k;
+        else
+          b_col[r][nB[r]] = -1 - p, b_term[r][nB[r]++] = k;
+      }
+    }
+  }
+};
+
 // The reductions of x z^2, y z^2 and z^4 to the basis (rows of C; see action_matrix): at every
 // solution, m(s) + c_m . v(s) = 0. The three rows of the multiplication by z that leave the basis.
+// The least squares of action_matrix on the sparse rows (10 terms of 35): A^T A as a sum of
+// the rows' outer products, A Y and (A Y)^T B term by term.
 bool z_reductions(const std::array<Eigen::Matrix4d, 3>& F, Eigen::Matrix<double, 3, 8>& C3) {
   static const Split sp;
+  static const RowPattern rp;
   const Monomials& mo = monomials();
-  const Eigen::Matrix<double, kRows, kMonomials> M = macaulay(F);
-  Eigen::Matrix<double, kRows, kMonomials - 8> A;
-  Eigen::Matrix<double, kRows, 8> B;
-  for (int c = 0; c < kMonomials; ++c) {
-    if (sp.place[c] >= 0)
-      A.col(sp.place[c]) = M.col(c);
-    else
-      B.col(-1 - sp.place[c]) = M.col(c);
-  }
-  // coefficient-wise products: at these fixed sizes they beat the packed GEMM kernels
-  const Eigen::Matrix<double, kMonomials - 8, kMonomials - 8> AtA = A.transpose().lazyProduct(A);
-  const Eigen::LLT<Eigen::Matrix<double, kMonomials - 8, kMonomials - 8>> llt(AtA);
+  constexpr int kA = kMonomials - 8;
+  double coef[3][10];  // term k of f_i: the factor 2 off the diagonal
+  for (int i = 0; i < 3; ++i)
+    for (int k = 0; k < 10; ++k) {
+      const int u = rp.term_u[k], v = rp.term_v[k];
+      coef[i][k] = (u == v ? 1 : 2) * F[i](u, v);
+    }
+  Eigen::Matrix<double, kA, kA> AtA = Eigen::Matrix<double, kA, kA>::Zero();
+  for (int r = 0; r < 10; ++r)
+    for (int i = 0; i < 3; ++i)
+      for (int a = 0; a < rp.nA[r]; ++a) {
+        const double va = coef[i][rp.a_term[r][a]];
+        const int ca = rp.a_col[r][a];
+        for (int b = 0; b < rp.nA[r]; ++b) {
+          const int cb = rp.a_col[r][b];
+          if (cb <= ca) AtA(ca, cb) += va * coef[i][rp.a_term[r][b]];  // the lower half
+        }
+      }
+  const Eigen::LLT<Eigen::Matrix<double, kA, kA>> llt(AtA);
   if (llt.info() != Eigen::Success) return false;
   // rows p of (A^T A)^-1 A^T B: (A^T A)^-1 is symmetric, so solve for the three unit vectors
-  Eigen::Matrix<double, kMonomials - 8, 3> E = Eigen::Matrix<double, kMonomials - 8, 3>::Zero();
+  Eigen::Matrix<double, kA, 3> E = Eigen::Matrix<double, kA, 3>::Zero();
   const int places[3] = {sp.place[mo.at(1, 0, 2)], sp.place[mo.at(0, 1, 2)], sp.place[mo.at(0, 0, 4)]};
   for (int i = 0; i < 3; ++i) E(places[i], i) = 1;
-  const Eigen::Matrix<double, kMonomials - 8, 3> Y = llt.solve(E);
-  C3 = A.lazyProduct(Y).transpose().lazyProduct(B);
+  const Eigen::Matrix<double, kA, 3> Y = llt.solve(E);
+  C3.setZero();
+  for (int r = 0; r < 10; ++r)
+    for (int i = 0; i < 3; ++i) {
+      Eigen::RowVector3d ay = Eigen::RowVector3d::Zero();  // row 3 r + i of A Y
+      for (int a = 0; a < rp.nA[r]; ++a) ay += coef[i][rp.a_term[r][a]] * Y.row(rp.a_col[r][a]);
+      for (int b = 0; b < rp.nB[r]; ++b) C3.col(rp.b_col[r][b]) += coef[i][rp.b_term[r][b]] * ay.transpose();
+    }
   return C3.allFinite();
 }
 
