@@ -235,6 +235,43 @@ struct RowPattern {
   }
 };
 
+// Cholesky A = L L^T in place on the lower half (plain loops: at this fixed size Eigen's LLT
+// and its solve go through their blocked GEMV/GEMM and packed triangular paths); false unless
+// every pivot is positive (as Eigen::LLT's info()).
+template <int N>
+bool cholesky_lower(Eigen::Matrix<double, N, N>& A) {
+  for (int j = 0; j < N; ++j) {
+    double d = A(j, j);
+    for (int k = 0; k < j; ++k) d -= A(j, k) * A(j, k);
+    if (!(d > 0)) return false;
+    d = std::sqrt(d);
+    A(j, j) = d;
+    for (int i = j + 1; i < N; ++i) {
+      double s = A(i, j);
+      for (int k = 0; k < j; ++k) s -= A(i, k) * A(j, k);
+      A(i, j) = s / d;
+    }
+  }
+  return true;
+}
+
+// (L L^T)^-1 e_p by the two substitutions (L z = e_p has z_i = 0 for i < p).
+template <int N>
+Eigen::Matrix<double, N, 1> cholesky_solve_unit(const Eigen::Matrix<double, N, N>& L, int p) {
+  Eigen::Matrix<double, N, 1> y = Eigen::Matrix<double, N, 1>::Zero();
+  for (int i = p; i < N; ++i) {
+    double s = i == p ? 1 : 0;
+    for (int k = p; k < i; ++k) s -= L(i, k) * y[k];
+    y[i] = s / L(i, i);
+  }
+  for (int i = N - 1; i >= 0; --i) {
+    double s = y[i];
+    for (int k = i + 1; k < N; ++k) s -= L(k, i) * y[k];
+    y[i] = s / L(i, i);
+  }
+  return y;
+}
+
 // The reductions of x z^2, y z^2 and z^4 to the basis (rows of C; see action_matrix): at every
 // solution, m(s) + c_m . v(s) = 0. The three rows of the multiplication by z that leave the basis.
 // The least squares of action_matrix on the sparse rows (10 terms of 35): A^T A as a sum of
@@ -261,13 +298,11 @@ bool z_reductions(const std::array<Eigen::Matrix4d, 3>& F, Eigen::Matrix<double,
           if (cb <= ca) AtA(ca, cb) += va * coef[i][rp.a_term[r][b]];  // the lower half
         }
       }
-  const Eigen::LLT<Eigen::Matrix<double, kA, kA>> llt(AtA);
-  if (llt.info() != Eigen::Success) return false;
+  if (!cholesky_lower(AtA)) return false;
   // rows p of (A^T A)^-1 A^T B: (A^T A)^-1 is symmetric, so solve for the three unit vectors
-  Eigen::Matrix<double, kA, 3> E = Eigen::Matrix<double, kA, 3>::Zero();
   const int places[3] = {sp.place[mo.at(1, 0, 2)], sp.place[mo.at(0, 1, 2)], sp.place[mo.at(0, 0, 4)]};
-  for (int i = 0; i < 3; ++i) E(places[i], i) = 1;
-  const Eigen::Matrix<double, kA, 3> Y = llt.solve(E);
+  Eigen::Matrix<double, kA, 3> Y;
+  for (int i = 0; i < 3; ++i) Y.col(i) = cholesky_solve_unit(AtA, places[i]);
   C3.setZero();
   for (int r = 0; r < 10; ++r)
     for (int i = 0; i < 3; ++i) {
