@@ -235,6 +235,12 @@ def build_steps(quick: bool, out: Path, bench_dir: Path = HERE) -> list[Step]:
                 ["--quick"],
             ),
             (
+                "gravity",
+                "A gravity prior: solve_pnp with and without it (bench_gravity.py)",
+                "bench_gravity.py",
+                ["--scenes", "5"],
+            ),
+            (
                 "sdpa_formulation",
                 "The SDPA reference formulation's self-test (sdpa_formulation.py)",
                 "sdpa_formulation.py",
@@ -345,6 +351,12 @@ def build_steps(quick: bool, out: Path, bench_dir: Path = HERE) -> list[Step]:
                 ["--trials", "500", "--write"],
             ),
             (
+                "gravity",
+                "A gravity prior: solve_pnp with and without it (bench_gravity.py)",
+                "bench_gravity.py",
+                ["--write"],
+            ),
+            (
                 "sdpa_formulation",
                 "The SDPA reference formulation's self-test (sdpa_formulation.py)",
                 "sdpa_formulation.py",
@@ -388,6 +400,7 @@ def build_steps(quick: bool, out: Path, bench_dir: Path = HERE) -> list[Step]:
         "nontight": ("nontight.md",),
         "pnpl": ("pnpl.md",),
         "pnpl_accuracy": ("pnpl_accuracy.md", "pnpl_accuracy.png", "pnpl.md"),
+        "gravity": ("gravity.md",),
         "sdpa_formulation": ("sdpa_formulation.md",),
         "dropin": (),
         "lm": ("lm.md",),
