@@ -241,6 +241,12 @@ def build_steps(quick: bool, out: Path, bench_dir: Path = HERE) -> list[Step]:
                 ["--scenes", "5"],
             ),
             (
+                "minimal",
+                "Minimal solvers of points and lines (bench_minimal.py)",
+                "bench_minimal.py",
+                ["--samples", "100", "--repeats", "1"],
+            ),
+            (
                 "sdpa_formulation",
                 "The SDPA reference formulation's self-test (sdpa_formulation.py)",
                 "sdpa_formulation.py",
@@ -357,6 +363,12 @@ def build_steps(quick: bool, out: Path, bench_dir: Path = HERE) -> list[Step]:
                 ["--write"],
             ),
             (
+                "minimal",
+                "Minimal solvers of points and lines (bench_minimal.py)",
+                "bench_minimal.py",
+                ["--write"],
+            ),
+            (
                 "sdpa_formulation",
                 "The SDPA reference formulation's self-test (sdpa_formulation.py)",
                 "sdpa_formulation.py",
@@ -401,6 +413,7 @@ def build_steps(quick: bool, out: Path, bench_dir: Path = HERE) -> list[Step]:
         "pnpl": ("pnpl.md",),
         "pnpl_accuracy": ("pnpl_accuracy.md", "pnpl_accuracy.png", "pnpl.md"),
         "gravity": ("gravity.md",),
+        "minimal": ("minimal.md",),
         "sdpa_formulation": ("sdpa_formulation.md",),
         "dropin": (),
         "lm": ("lm.md",),

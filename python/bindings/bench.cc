@@ -12,6 +12,8 @@
 #include "simd/dispatch.h"
 #include "sospnp/camera.h"
 #include "sospnp/generalized.h"
+#include "sospnp/minimal_pnpl.h"
+#include "sospnp/p3p.h"
 #include "sospnp/solve_pnp.h"
 
 namespace nb = nanobind;
@@ -78,6 +80,36 @@ double bench_generalized_loop(RowsX3 points3d, RowsX3 bearings, RowsX3 origins, 
       repeats, [&] { return sospnp::solve_generalized_pnp(X, U, C, Eigen::VectorXd(), opt).cost; });
 }
 
+// k points (S k, 3) with bearings, 3 - k lines (2 S (3 - k), 3: two points each) with plane
+// normals (S (3 - k), 3):
+// S samples of one mix, each solved by its minimal solver (P3P for k = 3); seconds per sample.
+double bench_minimal_loop(RowsX3 points3d, RowsX3 bearings, RowsX3 lines3d, RowsX3 normals, int k,
+                          int repeats) {
+  if (repeats < 1) throw sospnp::InvalidInput("repeats: must be >= 1");
+  if (k < 0 || k > 3) throw sospnp::InvalidInput("k: must be 0, 1, 2 or 3");
+  const auto X = as_cols(points3d), U = as_cols(bearings), N = as_cols(normals);
+  const auto L = as_cols(lines3d);  // two points per line
+  const Eigen::Index S = k > 0 ? X.cols() / k : N.cols() / 3;
+  if (S < 1 || U.cols() != X.cols() || X.cols() != k * S || N.cols() != (3 - k) * S ||
+      L.cols() != 2 * N.cols())
+    throw sospnp::InvalidInput("points3d: expected S k points, S k bearings, S (3 - k) lines and normals");
+  auto one = [&](Eigen::Index s) {
+    std::vector<sospnp::Pose> poses;
+    if (k == 3) poses = sospnp::p3p(X.middleCols<3>(3 * s), U.middleCols<3>(3 * s));
+    if (k == 2)
+      poses = sospnp::p2p1l(X.middleCols<2>(2 * s), U.middleCols<2>(2 * s), L.middleCols<2>(2 * s), N.col(s));
+    if (k == 1) poses = sospnp::p1p2l(X.col(s), U.col(s), L.middleCols<4>(4 * s), N.middleCols<2>(2 * s));
+    if (k == 0) poses = sospnp::p3l(L.middleCols<6>(6 * s), N.middleCols<3>(3 * s));
+    return static_cast<double>(poses.size());
+  };
+  const double per_pass = seconds_per_call(repeats, [&] {
+    double c = 0;
+    for (Eigen::Index s = 0; s < S; ++s) c += one(s);
+    return c;
+  });
+  return per_pass / static_cast<double>(S);
+}
+
 }  // namespace
 
 NB_MODULE(_bench, m) {
@@ -94,4 +126,8 @@ NB_MODULE(_bench, m) {
   m.def("bench_generalized_loop", &bench_generalized_loop, "points3d"_a, "bearings"_a, "origins"_a,
         "repeats"_a, "method"_a = "auto",
         "Seconds per solve of the C++ solve_generalized_pnp in a native loop (for benchmarks).");
+  m.def("bench_minimal_loop", &bench_minimal_loop, "points3d"_a, "bearings"_a, "lines3d"_a, "normals"_a,
+        "k"_a, "repeats"_a,
+        "Seconds per sample of the minimal solvers (P3L k = 0, P1P2L 1, P2P1L 2, P3P 3) over S samples "
+        "of k points and 3 - k lines each, in a native loop (for benchmarks).");
 }
