@@ -16,6 +16,7 @@
 #include <optional>
 #include <string>
 
+#include "geometry/plane_constraints.h"
 #include "interruptible.h"
 #include "numpy_out.h"
 #include "parse.h"
@@ -74,18 +75,33 @@ sospnp::PnPResult solve_pnpl(const Arr& points3d, const Arr& observations, const
 
 // The minimal solvers of sospnp/minimal_pnpl.h, for the tests: k points (k, 3) with bearings
 // (k, 3) and 3 - k lines (3 - k, 2, 3) with normals (3 - k, 3), k in 0..2 -> every (R, t).
-std::vector<std::pair<sospnp_py::NumpyArray, sospnp_py::NumpyArray>> minimal_pnpl(const Arr& points3d,
-                                                                                  const Arr& bearings,
-                                                                                  const Arr& lines3d,
-                                                                                  const Arr& normals) {
+std::vector<std::pair<sospnp_py::NumpyArray, sospnp_py::NumpyArray>> minimal_pnpl(
+    const Arr& points3d, const Arr& bearings, const Arr& lines3d, const Arr& normals, bool generic) {
   const auto X = columns3(points3d), U = columns3(bearings), L = columns3(lines3d), N = columns3(normals);
   if (U.cols() != X.cols() || L.cols() != 2 * N.cols() || X.cols() + N.cols() != 3 || X.cols() == 3)
     throw sospnp::InvalidInput(
         "minimal_pnpl: k points with k bearings and 3 - k lines with their normals, k < 3");
   std::vector<sospnp::Pose> poses;
-  if (X.cols() == 0) poses = sospnp::p3l(L, N);
-  if (X.cols() == 1) poses = sospnp::p1p2l(X.col(0), U.col(0), L, N);
-  if (X.cols() == 2) poses = sospnp::p2p1l(X, U, L, N.col(0));
+  if (generic) {  // the six plane equations by the generic core (an oracle for the closed forms)
+    sospnp::detail::PlaneNormals nk;
+    sospnp::detail::PlanePoints P;
+    int c = 0;
+    for (Eigen::Index i = 0; i < X.cols(); ++i, c += 2) {
+      nk.middleCols<2>(c) = sospnp::detail::point_plane_normals(U.col(i));
+      P.col(c) = P.col(c + 1) = X.col(i);
+    }
+    for (Eigen::Index j = 0; j < N.cols(); ++j, c += 2) {
+      nk.col(c) = nk.col(c + 1) = N.col(j);
+      P.middleCols<2>(c) = L.middleCols<2>(2 * j);
+    }
+    poses = sospnp::detail::solve_plane_constraints(nk, P);
+  } else if (X.cols() == 0) {
+    poses = sospnp::p3l(L, N);
+  } else if (X.cols() == 1) {
+    poses = sospnp::p1p2l(X.col(0), U.col(0), L, N);
+  } else {
+    poses = sospnp::p2p1l(X, U, L, N.col(0));
+  }
   std::vector<std::pair<sospnp_py::NumpyArray, sospnp_py::NumpyArray>> out;
   for (const sospnp::Pose& p : poses) out.emplace_back(sospnp_py::to_array(p.R), sospnp_py::to_array(p.t));
   return out;
@@ -153,9 +169,11 @@ void bind_pnpl(nb::module_& m) {
         "end pixels of the image segments, or (m, 3) plane normals (camera None); gravity: a "
         "GravityPriorNative or None. Arrays: C-contiguous float64 (sospnp._validation converts them).");
   m.def("_minimal_pnpl", &minimal_pnpl, "points3d"_a, "bearings"_a, "lines3d"_a, "normals"_a,
+        "generic"_a = false,
         "The minimal solvers P3L, P1P2L, P2P1L (for the tests): k points (k, 3) with bearings (k, 3), "
         "3 - k lines (3 - k, 2, 3) with plane normals (3 - k, 3) -> every pose (R, t) of the six plane "
-        "equations, points behind the camera included. Arrays: C-contiguous float64.");
+        "equations, points behind the camera included; generic: by the generic six-plane solver "
+        "(geometry/plane_constraints.h) instead of the mix's own. Arrays: C-contiguous float64.");
   m.def("ransac_pnpl", &ransac_pnpl, "points3d"_a, "observations"_a, "lines3d"_a, "line_observations"_a,
         "camera"_a, "threshold"_a, "confidence"_a, "max_iterations"_a, "seed"_a, "options"_a,
         "refine"_a = false, "loss"_a = "none", "loss_scale"_a = 1.0, "min_iterations"_a = 0,

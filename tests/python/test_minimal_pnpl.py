@@ -152,3 +152,27 @@ def test_wrong_counts_are_refused():
     d = instance(rng, 1)
     with pytest.raises(ValueError, match="minimal_pnpl"):
         solve(d["X"], d["U"], d["L"][:1].copy(), d["N"][:1].copy())
+
+
+def _same_set(a, b, tol=1e-6):
+    """Every pose of a is in b (R and t within tol, max norm)."""
+    return all(
+        any(np.abs(R - R2).max() < tol and np.abs(t - t2).max() < tol for R2, t2 in b) for R, t in a
+    )
+
+
+@pytest.mark.parametrize("k", KINDS)
+def test_mix_solver_agrees_with_the_generic_core(k):
+    """Each mix's own solver returns the poses the generic six-plane solver returns (the oracle
+    for a closed form), on exact samples and on random ("outlier") bearings and normals."""
+    rng = np.random.default_rng(400 + k)
+    disagree = 0
+    for trial in range(300):
+        d = instance(rng, k)
+        if trial % 2:
+            d["U"] = rng.normal(size=d["U"].shape)
+            d["N"] = rng.normal(size=d["N"].shape)
+        a = run(d)
+        b = solve(d["X"], d["U"], d["L"], d["N"], generic=True)
+        disagree += not (_same_set(a, b) and _same_set(b, a))
+    assert disagree <= 1, disagree  # rounding may lose a near-double root in one of them
