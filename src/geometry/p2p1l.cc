@@ -1,16 +1,32 @@
 // P2P1L: the pose from two points and one line (Ramalingam, Bouaziz, Sturm, "Pose estimation
-// using both points and lines for geo-localization", ICRA 2011). A point X_i seen along the
-// bearing u_i lies on its ray, i.e. in two planes through the camera centre containing u_i, with
-// unit normals a_i, b_i orthogonal to u_i; a 3D line with two points P_1, P_2 lies in its
-// interpretation plane (unit normal n):
+// using both points and lines for geo-localization", ICRA 2011), x_cam = R X + t. A point X_i
+// seen along the bearing u_i lies on its ray, R X_i + t = lambda_i u_i (lambda_i of either
+// sign: the two plane equations of the ray); the line, two points P_1, P_2 of it, lies in its
+// interpretation plane (normal n): n^T (R P_k + t) = 0, k = 1, 2. Six equations, up to 4 poses.
 //
-//   a_i^T (R X_i + t) = b_i^T (R X_i + t) = 0 (i = 1, 2),   n^T (R P_k + t) = 0 (k = 1, 2):
+// Closed form (docs/lines.md, "P2P1L in closed form"): the interpretation plane, seen in the
+// world frame, is a plane through the 3D line, nu(psi) = cos psi e_1 + sin psi e_2 (e_1, e_2
+// orthonormal, orthogonal to d = P_2 - P_1). The points' signed distances to it, s_i =
+// nu^T (X_i - P_1), are the camera-frame distances n^T lambda_i u_i (unit n, u_i), so lambda_i =
+// s_i / (n^T u_i) is linear in (cos psi, sin psi). The rest of the pose is a proper motion of
+// the plane onto the image plane, which exists iff |lambda_2 u_2 - lambda_1 u_1| = |X_2 - X_1|:
+// with k_i = n^T u_i,
 //
-// six equations, solved by the plane-constraint core (geometry/plane_constraints.cc; the paper
-// reduces them to a quartic in a chosen frame, we solve the same system by its action matrix:
-// the real poses are the same, up to 4). The rays are lines, not half-lines: a pose with a point
-// behind the camera is returned too (the caller drops it). Assumes: distinct points, the line
-// not through both rays' plane degenerately (the normals span 3D).
+//   |s_2 k_1 u_2 - s_1 k_2 u_1|^2 = k_1^2 k_2^2 |X_2 - X_1|^2 (cos^2 psi + sin^2 psi),
+//
+// a quadratic form in (cos psi, sin psi): two directions psi (mod pi), each with psi + pi (all
+// lambda_i negated), 4 poses. R takes nu to n and X_2 - X_1 to lambda_2 u_2 - lambda_1 u_1; t =
+// lambda_1 u_1 - R X_1. The rays are lines, not half-lines: a pose with a point behind the
+// camera is returned too (the caller drops it).
+//
+// Assumes: bearings and normal of any non-zero length, distinct points, neither ray in the
+// interpretation plane (k_i != 0), X_2 - X_1 not orthogonal to the plane (else the rotation
+// about n is free). Where these nearly fail, or a root does not check, the generic six-plane
+// solver (geometry/plane_constraints.cc) takes the sample.
+#include <Eigen/Geometry>
+#include <algorithm>
+#include <cmath>
+
 #include "geometry/plane_constraints.h"
 #include "sospnp/minimal_pnpl.h"
 
@@ -19,8 +35,15 @@ namespace sospnp {
 using detail::PlaneNormals;
 using detail::PlanePoints;
 
-std::vector<Pose> p2p1l(const Eigen::Matrix<double, 3, 2>& X, const Eigen::Matrix<double, 3, 2>& U,
-                        const Eigen::Matrix<double, 3, 2>& L, const Eigen::Vector3d& n) {
+namespace {
+
+constexpr double kMinCos = 1e-4;      // |n^T u_i| below this: a ray (nearly) in the line's plane
+constexpr double kMinInPlane = 1e-6;  // |X_2 - X_1| within the plane, relative to |X_2 - X_1|
+constexpr double kRootCheck = 1e-9;   // in-plane lengths of a root agree to this, relative
+constexpr double kTiny = 1e-12;       // relative size of a vanishing quadratic form
+
+std::vector<Pose> generic(const Eigen::Matrix<double, 3, 2>& X, const Eigen::Matrix<double, 3, 2>& U,
+                          const Eigen::Matrix<double, 3, 2>& L, const Eigen::Vector3d& n) {
   PlaneNormals nk;
   PlanePoints P;
   for (int i = 0; i < 2; ++i) {
@@ -30,6 +53,85 @@ std::vector<Pose> p2p1l(const Eigen::Matrix<double, 3, 2>& X, const Eigen::Matri
   nk.col(4) = nk.col(5) = n;
   P.rightCols<2>() = L;
   return detail::solve_plane_constraints(nk, P);
+}
+
+// The sample in the frames of the closed form (unit n, u_i; e_1, e_2 orthogonal to the line).
+struct Setup {
+  Eigen::Vector3d n, u1, u2, e1, e2, X1, D, Y1, Y2;  // Y_i = X_i - P_1, D = X_2 - X_1
+  double k1 = 0, k2 = 0, delta = 0;
+};
+
+bool set_up(const Eigen::Matrix<double, 3, 2>& X, const Eigen::Matrix<double, 3, 2>& U,
+            const Eigen::Matrix<double, 3, 2>& L, const Eigen::Vector3d& n, Setup& s) {
+  const double nn = n.norm(), n1 = U.col(0).norm(), n2 = U.col(1).norm();
+  const Eigen::Vector3d d = L.col(1) - L.col(0);
+  const double dn = d.norm();
+  s.X1 = X.col(0), s.D = X.col(1) - X.col(0);
+  s.delta = s.D.norm();
+  if (!(nn > 0 && n1 > 0 && n2 > 0 && dn > 0 && s.delta > 0) || !std::isfinite(nn * n1 * n2 * dn))
+    return false;
+  s.n = n / nn, s.u1 = U.col(0) / n1, s.u2 = U.col(1) / n2;
+  s.k1 = s.n.dot(s.u1), s.k2 = s.n.dot(s.u2);
+  if (!(std::abs(s.k1) >= kMinCos && std::abs(s.k2) >= kMinCos)) return false;
+  const Eigen::Vector3d dh = d / dn;
+  Eigen::Index axis;
+  dh.cwiseAbs().minCoeff(&axis);  // the axis least along the line
+  s.e1 = dh.cross(Eigen::Vector3d::Unit(axis)).normalized();
+  s.e2 = dh.cross(s.e1);
+  s.Y1 = X.col(0) - L.col(0), s.Y2 = X.col(1) - L.col(0);
+  return true;
+}
+
+// The pose of the plane direction nu (unit, orthogonal to the line); false: not a clean root.
+bool pose_of(const Setup& s, const Eigen::Vector3d& nu, Pose& out) {
+  const double l1 = nu.dot(s.Y1) / s.k1, l2 = nu.dot(s.Y2) / s.k2;
+  const Eigen::Vector3d dc = l2 * s.u2 - l1 * s.u1;  // X_2 - X_1 in the camera frame
+  const Eigen::Vector3d Dp = s.D - nu.dot(s.D) * nu, Cp = dc - s.n.dot(dc) * s.n;
+  const double ld = Dp.norm(), lc = Cp.norm();
+  if (!(ld >= kMinInPlane * s.delta) || !(std::abs(ld - lc) <= kRootCheck * s.delta)) return false;
+  const Eigen::Vector3d f2 = Dp / ld, g2 = Cp / lc;
+  out.R = s.n * nu.transpose() + g2 * f2.transpose() + s.n.cross(g2) * nu.cross(f2).transpose();
+  out.t = l1 * s.u1 - out.R * s.X1;
+  return true;
+}
+
+}  // namespace
+
+std::vector<Pose> p2p1l(const Eigen::Matrix<double, 3, 2>& X, const Eigen::Matrix<double, 3, 2>& U,
+                        const Eigen::Matrix<double, 3, 2>& L, const Eigen::Vector3d& n) {
+  Setup s;
+  if (!set_up(X, U, L, n, s)) return generic(X, U, L, n);
+  // s_2 k_1 u_2 - s_1 k_2 u_1 = cos psi A + sin psi B, with s_i = cos psi alpha_i + sin psi beta_i
+  const Eigen::Vector3d A = s.e1.dot(s.Y2) * s.k1 * s.u2 - s.e1.dot(s.Y1) * s.k2 * s.u1;
+  const Eigen::Vector3d B = s.e2.dot(s.Y2) * s.k1 * s.u2 - s.e2.dot(s.Y1) * s.k2 * s.u1;
+  const double r2 = s.k1 * s.k1 * s.k2 * s.k2 * s.delta * s.delta;
+  const double a = A.squaredNorm() - r2, b = A.dot(B), e = B.squaredNorm() - r2;
+  const double scale = A.squaredNorm() + B.squaredNorm() + r2;
+  // a c^2 + 2 b c s + e s^2 = 0 in (c, s) = (cos psi, sin psi)
+  if (std::max({std::abs(a), std::abs(b), std::abs(e)}) < kTiny * scale) return generic(X, U, L, n);
+  double disc = b * b - a * e;
+  if (disc < -kTiny * scale * scale) return {};  // a complex pair: no real pose
+  disc = std::max(disc, 0.0);
+  const double q = -(b + std::copysign(std::sqrt(disc), b));
+  Eigen::Vector2d dirs[2] = {{q, a}, {e, q}};  // the two roots, without cancellation
+  int count = 2;
+  if (disc == 0.0) {  // a double root: the longer of the two (equal) forms
+    if (dirs[1].norm() > dirs[0].norm()) dirs[0] = dirs[1];
+    count = 1;
+  }
+  std::vector<Pose> poses;
+  for (int r = 0; r < count; ++r) {
+    const double len = dirs[r].norm();
+    if (!(len > kTiny * scale)) continue;  // (q, a) or (e, q) vanishes: the other is the root
+    const Eigen::Vector3d nu = (dirs[r].x() * s.e1 + dirs[r].y() * s.e2) / len;
+    for (double sign : {1.0, -1.0}) {
+      Pose p;
+      if (!pose_of(s, sign * nu, p)) return generic(X, U, L, n);
+      poses.push_back(p);
+    }
+  }
+  if (poses.empty()) return generic(X, U, L, n);
+  return poses;
 }
 
 }  // namespace sospnp
