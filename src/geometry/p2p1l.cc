@@ -37,7 +37,8 @@ using detail::PlanePoints;
 
 namespace {
 
-constexpr double kMinCos = 1e-4;      // |n^T u_i| below this: a ray (nearly) in the line's plane
+constexpr double kMinCos = 1e-9;      // |n^T u_i| below this: a ray in the line's plane
+constexpr double kRefineCos = 1e-3;   // below this, lambda_i = s_i / (n^T u_i) is refined
 constexpr double kMinInPlane = 1e-6;  // |X_2 - X_1| within the plane, relative to |X_2 - X_1|
 constexpr double kRootCheck = 1e-9;   // in-plane lengths of a root agree to this, relative
 constexpr double kTiny = 1e-12;       // relative size of a vanishing quadratic form
@@ -82,9 +83,27 @@ bool set_up(const Eigen::Matrix<double, 3, 2>& X, const Eigen::Matrix<double, 3,
   return true;
 }
 
+// A small n^T u_i makes lambda_i = s_i / (n^T u_i) lose digits; the distance |lambda_2 u_2 -
+// lambda_1 u_1| = delta (unit u_i, c = u_1^T u_2) fixes it from the other lambda, well
+// conditioned: x^2 - 2 c other x + other^2 - delta^2 = 0, the root nearer the guess.
+double nearer_root(double other, double guess, double c, double delta) {
+  const double m = c * other, disc = delta * delta - other * other * (1 - c * c);
+  if (!(disc > 0)) return guess;
+  const double r1 = m + std::copysign(std::sqrt(disc), m);
+  const double r2 = r1 != 0 ? (other * other - delta * delta) / r1 : -r1;
+  return std::abs(r1 - guess) <= std::abs(r2 - guess) ? r1 : r2;
+}
+
 // The pose of the plane direction nu (unit, orthogonal to the line); false: not a clean root.
 bool pose_of(const Setup& s, const Eigen::Vector3d& nu, Pose& out) {
-  const double l1 = nu.dot(s.Y1) / s.k1, l2 = nu.dot(s.Y2) / s.k2;
+  double l1 = nu.dot(s.Y1) / s.k1, l2 = nu.dot(s.Y2) / s.k2;
+  if (std::abs(s.k1) < kRefineCos || std::abs(s.k2) < kRefineCos) {
+    const double c = s.u1.dot(s.u2);
+    if (std::abs(s.k1) <= std::abs(s.k2))
+      l1 = nearer_root(l2, l1, c, s.delta);
+    else
+      l2 = nearer_root(l1, l2, c, s.delta);
+  }
   const Eigen::Vector3d dc = l2 * s.u2 - l1 * s.u1;  // X_2 - X_1 in the camera frame
   const Eigen::Vector3d Dp = s.D - nu.dot(s.D) * nu, Cp = dc - s.n.dot(dc) * s.n;
   const double ld = Dp.norm(), lc = Cp.norm();
