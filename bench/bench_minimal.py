@@ -2,6 +2,7 @@
 sample, poses per sample, and the share of exact samples whose true pose is among them.
 
     python bench/bench_minimal.py [--samples 2000] [--repeats 5] [--write]
+    python bench/bench_minimal.py --misses 100000
 
 Samples: a random pose (uniform rotation); the items in the camera-frame box [-2, 2] x
 [-1.5, 1.5] x [4, 8] (points, and each line's two 3D points), exact bearings and plane
@@ -9,7 +10,9 @@ normals ("exact"); "random": the same 3D items with uniformly random unit bearin
 (what an outlier sample looks like to the solver). Time: sospnp._bench.bench_minimal_loop, the
 C++ solver over all samples in a loop, the best of --repeats passes, divided by --samples. True
 pose found: some returned pose with |R - R_true| < 1e-6 and |t - t_true| < 1e-6 (Frobenius,
-Euclidean). --write stores bench/results/minimal.md.
+Euclidean). --write stores bench/results/minimal.md. --misses N: instead of the table, N exact
+samples of each mix of points and lines (seed 11), each solved by its solver and by the generic
+six-plane core (sospnp._core._minimal_pnpl(generic=True)): how many samples' true pose each misses.
 """
 
 from __future__ import annotations
@@ -79,13 +82,33 @@ def row(sospnp, k, n, repeats, rng):
     )
 
 
+def misses(sospnp, k, n, rng):
+    """Samples (of n exact ones) whose true pose the mix's solver, the generic core miss."""
+    X, U, L, N, Rs, ts = samples(rng, k, n, True)
+    c = np.ascontiguousarray
+    out = [0, 0]
+    for s in range(n):
+        args = (c(X[s]), c(U[s]), c(L[s]), c(N[s]))
+        for i, generic in enumerate((False, True)):
+            sols = sospnp._core._minimal_pnpl(*args, generic=generic)
+            err = [max(np.linalg.norm(R - Rs[s]), np.linalg.norm(t - ts[s])) for R, t in sols]
+            out[i] += not any(e < 1e-6 for e in err)
+    return f"{NAMES[k]}: true pose missed in {out[0]} of {n} exact samples (generic core: {out[1]})"
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--samples", type=int, default=2000)
     ap.add_argument("--repeats", type=int, default=5)
     ap.add_argument("--write", action="store_true")
+    ap.add_argument("--misses", type=int, default=0)
     a = ap.parse_args(argv)
     import sospnp
+
+    if a.misses:
+        for k in (2, 1, 0):
+            print(misses(sospnp, k, a.misses, np.random.default_rng(11)))
+        return
 
     rng = np.random.default_rng(7)
     rows = [
