@@ -176,3 +176,14 @@ def test_degenerate_samples_give_no_wrong_pose(make, well_posed):
         found += any(np.abs(R - d["R"]).max() < 1e-8 for R, _ in sols)
     if well_posed:
         assert found == 100
+
+
+def test_bearing_and_normal_lengths_and_signs_do_not_matter():
+    rng = np.random.default_rng(15)
+    for _ in range(100):
+        d = instance(rng)
+        a = run(d)
+        d["U"] = d["U"] * 3.7
+        d["N"] = d["N"] * np.array([[-0.2], [5.0]])
+        b = run(d)
+        assert len(a) == len(b) and contains(a, b, 1e-9)
