@@ -171,8 +171,8 @@ bool setup(const Eigen::Vector3d& X, const Eigen::Vector3d& u, const Eigen::Matr
   return S.p.allFinite() && S.s.allFinite() && S.m.allFinite();
 }
 
-// The binary quartic (x^2 + y^2 - |x p + y s|^2) l^2 - |m|^2 q^2 in s = x / y, coefficient k of
-// s^k, with q = r1 . (x p + y s) and l = r1 . m (r1 . r2 = q + z l = 0).
+// The binary quartic (x^2 + y^2 - |x p + y s|^2) l^2 - |m|^2 q^2 at y = 1, coefficient k of
+// x^k, with q = r1 . (x p + y s) and l = r1 . m (r1 . r2 = q + z l = 0).
 void binary_quartic(const Setup& S, double* c) {
   const double q2 = S.e.dot(S.p), q1 = S.e.dot(S.s) + S.f.dot(S.p), q0 = S.f.dot(S.s);
   const double l1 = S.e.dot(S.m), l0 = S.f.dot(S.m), mm = S.m.squaredNorm();
@@ -200,7 +200,7 @@ bool add_poses(const Setup& S, double x, double y, const Eigen::Vector3d& X, con
   Rc.row(1) -= Rc.row(1).dot(Rc.row(0)) * Rc.row(0);  // orthogonal to rounding already
   Rc.row(1).normalize();
   Rc.row(2) = Rc.row(0).cross(Rc.row(1));
-  for (int sign = 1; sign >= -1; sign -= 2) {
+  for (int half_turn = 0; half_turn < 2; ++half_turn) {
     Pose P;
     P.R = S.C.transpose() * Rc;
     const double lambda = -S.n1.dot(P.R * S.Q1) / S.nu1;
