@@ -3,7 +3,7 @@ number of residual blocks (a point or a line each), and the certified share; the
 (sospnp.estimate_pnpl_ransac, refine="lm") against PoseLib's estimate_absolute_pose_pnpl.
 
     python bench/bench_pnpl.py [--scenes 200] [--repeats 20] [--timed 200] [--ransac-scenes 20]
-                               [--write]
+                               [--ransac-repeats 5] [--write]
 
 Scenes: a random pose; points and segment ends uniform in the camera-frame box [-2, 2] x
 [-1.5, 1.5] x [4, 8]; f = 800 px; Gaussian pixel noise (1 px) on the points' pixels and the
@@ -26,9 +26,13 @@ a share of the points and of the segments (30, 45, 60%) replaced by uniform pixe
 max_reproj_error and max_epipolar_error, its line threshold), seed 0, and refine on their inliers
 (sospnp: refine="lm", no robust loss; PoseLib: its bundle, Cauchy loss by default). PoseLib runs
 twice: its defaults (min_iterations 1000) and min_iterations 0 (adaptive stopping alone, as
-sospnp). Times: the median over --ransac-scenes scenes of one call's wall time; inliers: the mean
-count (points and lines); errors: medians of the rotation error (deg) and of |t - t_true|
-against the true pose.
+sospnp). Times: each scene's three calls (sospnp, PoseLib defaults, PoseLib min_iterations 0)
+run --ransac-repeats times, interleaved (a, b, c, a, b, c, ...), so that a change of the
+machine's load falls on all three alike; a scene's time is the median of its repeats (one call
+timed alone varies by +-30% on a shared machine), a row's the median over its --ransac-scenes
+scenes. Every repeat is the same seeded call (the same result); inliers: the mean count (points
+and lines); errors: medians of the rotation error (deg) and of |t - t_true| against the true
+pose.
 """
 
 from __future__ import annotations
@@ -91,10 +95,32 @@ def pixel_scene(rng, n, m, frac, noise=1.0):
     return X, px, L, l2, R, t
 
 
-def ransac_rows(n_scenes):
-    """RANSAC against PoseLib (the docstring); rows of a markdown table."""
+def timed_calls(poselib, data, cam, repeats):
+    """One scene's sospnp and PoseLib results and the median times (s) of its three calls
+    (sospnp, PoseLib defaults, PoseLib min_iterations 0), interleaved `repeats` times."""
     import time
 
+    X, px, L, l2 = data
+    args = (px, X, l2[:, 0], l2[:, 1], L[:, 0], L[:, 1], cam)
+    opt = {"max_reproj_error": 4.0, "max_epipolar_error": 4.0}
+    calls = (
+        lambda: sospnp.estimate_pnpl_ransac(
+            X, px, L, l2, common.K_MAT, threshold_px=4.0, refine="lm"
+        ),
+        lambda: poselib.estimate_absolute_pose_pnpl(*args, opt),
+        lambda: poselib.estimate_absolute_pose_pnpl(*args, dict(opt, min_iterations=0)),
+    )
+    times, outs = [[], [], []], [None] * 3
+    for _ in range(max(repeats, 1)):
+        for k, call in enumerate(calls):
+            t0 = time.perf_counter()
+            outs[k] = call()
+            times[k].append(time.perf_counter() - t0)
+    return (outs[0], outs[1]), tuple(float(np.median(v)) for v in times)
+
+
+def ransac_rows(n_scenes, repeats=5):
+    """RANSAC against PoseLib (the docstring); rows of a markdown table."""
     poselib = common.load_poselib()
     if poselib is None:
         return ["(PoseLib is not installed: no RANSAC comparison)"]
@@ -117,16 +143,8 @@ def ransac_rows(n_scenes):
             ts, tp, tz, ins, inp, es, ep, fs, fp = ([] for _ in range(9))
             for _ in range(n_scenes):
                 X, px, L, l2, R, t = pixel_scene(rng, n, m, frac)
-                t0 = time.perf_counter()
-                r = sospnp.estimate_pnpl_ransac(X, px, L, l2, K, threshold_px=4.0, refine="lm")
-                t1 = time.perf_counter()
-                args = (px, X, l2[:, 0], l2[:, 1], L[:, 0], L[:, 1], cam)
-                opt = {"max_reproj_error": 4.0, "max_epipolar_error": 4.0}
-                pose, info = poselib.estimate_absolute_pose_pnpl(*args, opt)
-                t2 = time.perf_counter()
-                poselib.estimate_absolute_pose_pnpl(*args, dict(opt, min_iterations=0))
-                t3 = time.perf_counter()
-                ts.append(t1 - t0), tp.append(t2 - t1), tz.append(t3 - t2)
+                (r, (pose, info)), (t1, t2, t3) = timed_calls(poselib, (X, px, L, l2), cam, repeats)
+                ts.append(t1), tp.append(t2), tz.append(t3)
                 ins.append(r.n_inliers if r.success else 0)
                 inp.append(info["num_inliers"])
                 es.append(common.rotation_angle_deg(r.R, R) if r.success else 180.0)
@@ -160,6 +178,9 @@ def main(argv=None):
     ap.add_argument("--timed", type=int, default=200, help="scenes per row in the timing")
     ap.add_argument(
         "--ransac-scenes", type=int, default=None, help="scenes per RANSAC row (min(20, --scenes))"
+    )
+    ap.add_argument(
+        "--ransac-repeats", type=int, default=5, help="interleaved calls per RANSAC scene (median)"
     )
     ap.add_argument("--write", action="store_true", help="store bench/results/pnpl.md")
     a = ap.parse_args(argv)
@@ -195,7 +216,7 @@ def main(argv=None):
     table = "\n".join(rows)
     print(table)
     n_ransac = a.ransac_scenes if a.ransac_scenes is not None else min(20, a.scenes)
-    ransac = "\n".join(ransac_rows(n_ransac))
+    ransac = "\n".join(ransac_rows(n_ransac, a.ransac_repeats))
     print(ransac)
     if a.write:
         out = Path(__file__).resolve().parent / "results" / "pnpl.md"
