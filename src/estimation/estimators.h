@@ -19,6 +19,24 @@ namespace sospnp::detail {
 
 constexpr double kNoResidual = std::numeric_limits<double>::infinity();
 
+// Camera::project of the pinhole model inline (the same operations, so the same bits): the
+// scoring loops call it for every datum of every model, where the out-of-line call and its
+// model dispatch cost about as much as the residual itself. `on` false for other models.
+struct PinholeProjection {
+  bool on = false;
+  double fx = 0, fy = 0, cx = 0, cy = 0, skew = 0;
+
+  static PinholeProjection of(const Camera& c) {
+    if (c.model != CameraModel::kPinhole) return {};
+    return {true, c.fx, c.fy, c.cx, c.cy, c.skew};
+  }
+  Eigen::Vector2d operator()(const Eigen::Vector3d& P) const {
+    if (!(P[2] > 0)) return Eigen::Vector2d::Constant(std::numeric_limits<double>::quiet_NaN());
+    const double x = P[0] / P[2], y = P[1] / P[2];
+    return Eigen::Vector2d(fx * x + skew * y + cx, fy * y + cy);
+  }
+};
+
 // The residuals over plain pointers: MsacEstimator copies one into a local before its point
 // loops, where the compiler keeps its fields in registers (the estimator's own members would be
 // reloaded after every out-of-line camera call).
@@ -36,6 +54,7 @@ struct CentralResidual {
   const uint8_t* usable;
   const Camera* camera;
   bool bearing;
+  PinholeProjection pinhole;
 
   double operator()(int i, const Pose& p) const {
     if (!usable[i]) return kNoResidual;
@@ -47,7 +66,8 @@ struct CentralResidual {
       const double ang = std::atan2(P.cross(u).norm(), along);
       return ang * ang;
     }
-    const double s = (camera->project(P) - Eigen::Map<const Eigen::Vector2d>(obs + os * i)).squaredNorm();
+    const Eigen::Vector2d px = pinhole.on ? pinhole(P) : camera->project(P);
+    const double s = (px - Eigen::Map<const Eigen::Vector2d>(obs + os * i)).squaredNorm();
     return std::isfinite(s) ? s : kNoResidual;
   }
 };
@@ -99,8 +119,15 @@ class CentralEstimator final : public MsacEstimator<CentralEstimator> {
   double rms(const std::vector<int>& idx, const Pose& pose) const override;
 
   CentralResidual residual() const {
-    return {X_.data(), X_.outerStride(), obs_.data(), obs_.outerStride(),
-            U_.data(), usable_.data(),   &camera_,    camera_.is_bearing()};
+    return {X_.data(),
+            X_.outerStride(),
+            obs_.data(),
+            obs_.outerStride(),
+            U_.data(),
+            usable_.data(),
+            &camera_,
+            camera_.is_bearing(),
+            PinholeProjection::of(camera_)};
   }
 
  private:

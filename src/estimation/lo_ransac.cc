@@ -158,11 +158,17 @@ int sample_models(const PoseEstimator& est, const RansacOptions& opt, const std:
     do { v = rng(); } while (v >= lim);
     return static_cast<int>(v % bound);
   };
+  // The last inlier set re-solved: solved again it gives the same pose, whose score was no
+  // better than the best then (and the best only improves), so a new best model with the same
+  // inliers is not re-solved (the same result, one certified solve less).
+  std::vector<int> solved;
   auto local_optimise = [&]() {
     ++n_local_optimisations;
     for (int step = 0; step < std::max(opt.lo_steps, 1); ++step) {
       Pose p;
       est.inliers(best.pose, th2, in);
+      if (in == solved) break;
+      solved.assign(in.begin(), in.end());
       if (!est.solve(in, opt.solve, p, nullptr)) break;
       const double s = est.score(p, th2, kInf);
       if (!(s < best.score)) break;

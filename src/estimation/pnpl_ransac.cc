@@ -53,7 +53,8 @@ struct PointLineResidual {
         d = lj.dot(P) / nrm;
       } else {
         if (!(P[2] > 0)) return kNoResidual;
-        d = lj.head<2>().dot(point.camera->project(P)) + lj[2];
+        const Eigen::Vector2d px = point.pinhole.on ? point.pinhole(P) : point.camera->project(P);
+        d = lj.head<2>().dot(px) + lj[2];
       }
       s += d * d;
     }
@@ -117,8 +118,15 @@ class PointLineEstimator final : public MsacEstimator<PointLineEstimator> {
   }
 
   PointLineResidual residual() const {
-    const CentralResidual pr{X_.data(), X_.outerStride(), obs_.data(), obs_.outerStride(),
-                             U_.data(), usable_.data(),   &camera_,    camera_.is_bearing()};
+    const CentralResidual pr{X_.data(),
+                             X_.outerStride(),
+                             obs_.data(),
+                             obs_.outerStride(),
+                             U_.data(),
+                             usable_.data(),
+                             &camera_,
+                             camera_.is_bearing(),
+                             PinholeProjection::of(camera_)};
     return {pr, n_, Lc_.data(), l_.data(), usable_.data()};
   }
 
@@ -139,18 +147,23 @@ class PointLineEstimator final : public MsacEstimator<PointLineEstimator> {
 };
 
 void PointLineEstimator::generate(const int* s, std::vector<Pose>& models) const {
-  std::vector<int> p, l;
-  split(std::vector<int>(s, s + 3), p, l);
+  int p[3], l[3], np = 0, nl = 0;  // the sample split as split() does, on the stack (per sample)
+  for (int k = 0; k < 3; ++k) {
+    if (s[k] < n_)
+      p[np++] = s[k];
+    else
+      l[nl++] = s[k] - n_;
+  }
   Eigen::Matrix<double, 3, 6> Xs, Ls;
   Eigen::Matrix3d Us, Ns;
-  for (size_t k = 0; k < p.size(); ++k) Xs.col(k) = X_.col(p[k]), Us.col(k) = U_.col(p[k]);
-  for (size_t k = 0; k < l.size(); ++k)
+  for (int k = 0; k < np; ++k) Xs.col(k) = X_.col(p[k]), Us.col(k) = U_.col(p[k]);
+  for (int k = 0; k < nl; ++k)
     Ls.middleCols<2>(2 * k) = Lc_.middleCols<2>(2 * l[k]), Ns.col(k) = N_.col(l[k]);
   std::vector<Pose> all;
-  if (p.size() == 3) all = p3p(Xs.leftCols<3>(), Us);
-  if (p.size() == 2) all = p2p1l(Xs.leftCols<2>(), Us.leftCols<2>(), Ls.leftCols<2>(), Ns.col(0));
-  if (p.size() == 1) all = p1p2l(Xs.col(0), Us.col(0), Ls.leftCols<4>(), Ns.leftCols<2>());
-  if (p.empty()) all = p3l(Ls, Ns);
+  if (np == 3) all = p3p(Xs.leftCols<3>(), Us);
+  if (np == 2) all = p2p1l(Xs.leftCols<2>(), Us.leftCols<2>(), Ls.leftCols<2>(), Ns.col(0));
+  if (np == 1) all = p1p2l(Xs.col(0), Us.col(0), Ls.leftCols<4>(), Ns.leftCols<2>());
+  if (np == 0) all = p3l(Ls, Ns);
   models.clear();
   const PointLineResidual r = residual();
   for (const Pose& m : all) {
