@@ -10,7 +10,8 @@
 // all real intersections; D0 = s_a e_a e_a^T + s_b e_b e_b^T with s_a s_b < 0 gives the lines
 // (e_a -/+ sqrt(-s_b / s_a) e_b) . L = 0. On each line the restricted conic is a binary
 // quadratic (two directions), and a_ij fixes the scale. The depths are polished by Gauss-Newton
-// on the three rigidity equations and the pose follows by rigid alignment (Kabsch).
+// on the three rigidity equations and the pose follows by rigid alignment (the triangles'
+// orthonormal frames: align()).
 #include "sospnp/p3p.h"
 
 #include <Eigen/Dense>
@@ -96,14 +97,24 @@ Eigen::Matrix3d pair_matrix(int i, int j, double b) {
   return M;
 }
 
+// An orthonormal frame of the triangle a, b, c (columns: the unit edge a->b, the in-plane
+// normal to it, the triangle's unit normal).
+Eigen::Matrix3d triangle_frame(const Eigen::Vector3d& a, const Eigen::Vector3d& b, const Eigen::Vector3d& c) {
+  Eigen::Matrix3d F;
+  F.col(0) = (b - a).normalized();
+  F.col(2) = F.col(0).cross(c - a).normalized();
+  F.col(1) = F.col(2).cross(F.col(0));
+  return F;
+}
+
+// The rotation taking the triangle X to the triangle P (the camera-frame points l_i u_i) and the
+// translation of the centroids. The depths solve the rigidity equations (polished to rounding),
+// so P is a rigid copy of X and its frame is X's rotated: R = F_P F_X^T, a rotation by
+// construction (no SVD: the Kabsch alignment of three points cost half of the solver's time).
 bool align(const Eigen::Matrix3d& X, const Eigen::Matrix3d& P, Pose& pose) {
   const Eigen::Vector3d xm = X.rowwise().mean(), pm = P.rowwise().mean();
-  const Eigen::Matrix3d H = (X.colwise() - xm) * (P.colwise() - pm).transpose();
-  Eigen::JacobiSVD<Eigen::Matrix3d> svd(H, Eigen::ComputeFullU | Eigen::ComputeFullV);
-  const Eigen::Matrix3d& Us = svd.matrixU();
-  const Eigen::Matrix3d& Vs = svd.matrixV();
-  Eigen::Vector3d d(1, 1, (Vs * Us.transpose()).determinant() < 0 ? -1.0 : 1.0);
-  pose.R = Vs * d.asDiagonal() * Us.transpose();
+  pose.R =
+      triangle_frame(P.col(0), P.col(1), P.col(2)) * triangle_frame(X.col(0), X.col(1), X.col(2)).transpose();
   pose.t = pm - pose.R * xm;
   return pose.R.allFinite() && pose.t.allFinite();
 }
@@ -224,7 +235,7 @@ bool polish_depths(const Rigidity& g, Eigen::Vector3d& L) {
     Eigen::Matrix3d J;
     J << 2 * L[0] - 2 * g.b12 * L[1], 2 * L[1] - 2 * g.b12 * L[0], 0, 2 * L[0] - 2 * g.b13 * L[2], 0,
         2 * L[2] - 2 * g.b13 * L[0], 0, 2 * L[1] - 2 * g.b23 * L[2], 2 * L[2] - 2 * g.b23 * L[1];
-    const Eigen::Vector3d Ln = L - J.partialPivLu().solve(F);
+    const Eigen::Vector3d Ln = L - adjugate(J) * F / J.determinant();  // 3 x 3: Cramer's rule
     if (!Ln.allFinite()) break;
     const Eigen::Vector3d Fn = g.residual(Ln);
     if (!(Fn.norm() < F.norm())) break;
