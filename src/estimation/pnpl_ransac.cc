@@ -17,6 +17,7 @@
 #include "estimation/line_refine.h"
 #include "estimation/lo_ransac.h"
 #include "geometry/line_cost.h"
+#include "simd/dispatch.h"
 #include "sospnp/minimal_pnpl.h"
 #include "sospnp/p3p.h"
 #include "sospnp/pnpl.h"
@@ -38,7 +39,8 @@ struct PointLineResidual {
   const double* l;  // observed image lines, 3 x m
   const uint8_t* usable;
 
-  double operator()(int i, const Pose& p) const {
+  // always inlined: GCC kept it out of line (a call per datum, the pose reloaded each time)
+  SOSPNP_ALWAYS_INLINE double operator()(int i, const Pose& p) const {
     if (i < n) return point(i, p);
     if (!usable[i]) return kNoResidual;
     const int j = i - n;
