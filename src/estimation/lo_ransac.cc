@@ -139,11 +139,21 @@ struct BestModel {
   int count = 0;
 };
 
+// The last certified solve of the local optimisation: its inlier set and its outcome. The solve
+// is deterministic, so the same set solved again gives the same (the LO skips it; the final
+// solve takes it when its first inlier set is this one).
+struct LastSolve {
+  std::vector<int> idx;
+  bool ok = false;
+  Pose pose;
+  PnPResult result;
+};
+
 // The sampling loop: seeded minimal samples from `pool`, every model scored, every new best
 // model locally optimised (the certified solver re-solved on its inliers while that lowers the
 // MSAC score), adaptive stopping by confidence. Returns the number of iterations.
 int sample_models(const PoseEstimator& est, const RansacOptions& opt, const std::vector<int>& pool,
-                  double th2, BestModel& best, int& n_local_optimisations) {
+                  double th2, BestModel& best, int& n_local_optimisations, LastSolve& solved) {
   constexpr int kS = PoseEstimator::kSampleSize;
   const int m = static_cast<int>(pool.size());
   std::vector<int> in;  // scratch: an inlier set
@@ -158,18 +168,18 @@ int sample_models(const PoseEstimator& est, const RansacOptions& opt, const std:
     do { v = rng(); } while (v >= lim);
     return static_cast<int>(v % bound);
   };
-  // The last inlier set re-solved: solved again it gives the same pose, whose score was no
-  // better than the best then (and the best only improves), so a new best model with the same
-  // inliers is not re-solved (the same result, one certified solve less).
-  std::vector<int> solved;
+  // A new best model whose inliers are the last set re-solved is not re-solved: that gives the
+  // same pose, whose score was no better than the best then (and the best only improves).
   auto local_optimise = [&]() {
     ++n_local_optimisations;
     for (int step = 0; step < std::max(opt.lo_steps, 1); ++step) {
       Pose p;
       est.inliers(best.pose, th2, in);
-      if (in == solved) break;
-      solved.assign(in.begin(), in.end());
-      if (!est.solve(in, opt.solve, p, nullptr)) break;
+      if (in == solved.idx) break;
+      solved.idx.assign(in.begin(), in.end());
+      solved.ok = est.solve(in, opt.solve, p, &solved.result);
+      if (!solved.ok) break;
+      solved.pose = p;
       const double s = est.score(p, th2, kInf);
       if (!(s < best.score)) break;
       const int cnt = count(p);
@@ -214,7 +224,7 @@ int sample_models(const PoseEstimator& est, const RansacOptions& opt, const std:
 // points behind the camera (the relaxation can return Eq. (1)'s mirror minimum), whose points
 // are never inliers. Updates best and in; returns the certificate of the pose kept.
 PnPResult final_solve(const PoseEstimator& est, const RansacOptions& opt, double th2, int min_inliers,
-                      Pose& best, std::vector<int>& in) {
+                      const LastSolve& solved, Pose& best, std::vector<int>& in) {
   est.inliers(best, th2, in);
   std::vector<int> in_new;
   PnPResult cert;
@@ -222,7 +232,13 @@ PnPResult final_solve(const PoseEstimator& est, const RansacOptions& opt, double
   for (int round = 0; round < 5; ++round) {
     Pose p;
     PnPResult r;
-    if (!est.solve(in, opt.solve, p, &r)) break;
+    if (round == 0 && in == solved.idx) {  // the local optimisation's last solve: the same result
+      if (!solved.ok) break;
+      p = solved.pose;
+      r = solved.result;
+    } else if (!est.solve(in, opt.solve, p, &r)) {
+      break;
+    }
     est.inliers(p, th2, in_new);
     const size_t keep = have ? in.size() : std::max<size_t>(min_inliers, (in.size() + 1) / 2);
     if (in_new.size() < keep) {
@@ -269,13 +285,14 @@ RansacResult lo_ransac(const PoseEstimator& est, const RansacOptions& opt) {
     if (est.usable(i)) pool.push_back(i);
 
   BestModel best;
-  res.iterations = sample_models(est, opt, pool, th2, best, res.n_local_optimisations);
+  LastSolve solved;
+  res.iterations = sample_models(est, opt, pool, th2, best, res.n_local_optimisations, solved);
   res.best_support = std::isfinite(best.score) ? best.count : 0;
   if (!std::isfinite(best.score) || best.count < res.min_inliers)
     return failure(std::move(res), RansacOutcome::kTooFewInliers);
 
   std::vector<int> in, in_new;
-  res.certificate = final_solve(est, opt, th2, res.min_inliers, best.pose, in);
+  res.certificate = final_solve(est, opt, th2, res.min_inliers, solved, best.pose, in);
 
   // LM on the inliers, kept only if its pose still has min_inliers inliers.
   Pose out = best.pose;
