@@ -61,7 +61,7 @@ template <class Derived>
 class MsacEstimator : public PoseEstimator {
  public:
   double err2(int i, const Pose& p) const final { return self().residual()(i, p); }
-  double score(const Pose& pose, double th2, double bound) const final {
+  double score(const Pose& pose, double th2, double bound) const override {
     const auto r = self().residual();  // locals: kept in registers across the camera calls
     const Pose p = pose;
     const int n = num_data();
@@ -73,7 +73,7 @@ class MsacEstimator : public PoseEstimator {
     }
     return s;
   }
-  void inliers(const Pose& pose, double th2, std::vector<int>& out) const final {
+  void inliers(const Pose& pose, double th2, std::vector<int>& out) const override {
     const auto r = self().residual();
     const Pose p = pose;
     const int n = num_data();

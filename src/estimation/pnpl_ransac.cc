@@ -9,7 +9,10 @@
 // inliers that fix the pose: not lines all parallel or all through one point with at most one
 // point (degenerate_inliers).
 #include <Eigen/Geometry>
+#include <algorithm>
 #include <cmath>
+#include <limits>
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -64,6 +67,105 @@ struct PointLineResidual {
   }
 };
 
+// The MSAC loops' residuals for the pinhole camera over blocks of data (structure of arrays,
+// the branches as masks, so that the compiler vectorises a block): PointLineResidual's values,
+// the same operations per datum.
+class PinholeBlocks {
+ public:
+  static constexpr int kBlock = 16;
+
+  PinholeBlocks(const Cols& X, const Eigen::Matrix3Xd& U, const Obs& obs, const Eigen::Matrix3Xd& L,
+                const Eigen::Matrix3Xd& l, const std::vector<uint8_t>& usable, const PinholeProjection& k)
+      : n_(static_cast<int>(X.cols())), m_(static_cast<int>(l.cols())), k_(k) {
+    for (auto* v : {&X0_, &X1_, &X2_, &U0_, &U1_, &U2_, &O0_, &O1_, &pok_}) v->resize(n_);
+    for (auto* v : {&A0_, &A1_, &A2_, &B0_, &B1_, &B2_, &l0_, &l1_, &l2_, &lok_}) v->resize(m_);
+    for (int i = 0; i < n_; ++i) {
+      X0_[i] = X(0, i), X1_[i] = X(1, i), X2_[i] = X(2, i);
+      U0_[i] = U(0, i), U1_[i] = U(1, i), U2_[i] = U(2, i);
+      O0_[i] = obs(0, i), O1_[i] = obs(1, i);
+      pok_[i] = usable[i] ? 1.0 : 0.0;
+    }
+    for (int j = 0; j < m_; ++j) {
+      A0_[j] = L(0, 2 * j), A1_[j] = L(1, 2 * j), A2_[j] = L(2, 2 * j);
+      B0_[j] = L(0, 2 * j + 1), B1_[j] = L(1, 2 * j + 1), B2_[j] = L(2, 2 * j + 1);
+      l0_[j] = l(0, j), l1_[j] = l(1, j), l2_[j] = l(2, j);
+      lok_[j] = usable[n_ + j] ? 1.0 : 0.0;
+    }
+  }
+
+  // Calls f(i0, cnt, e) for the blocks of data in order (points, then lines), e[k] the squared
+  // residual of datum i0 + k; stops when f returns false.
+  template <class F>
+  void for_blocks(const Pose& p, F&& f) const {
+    alignas(64) double e[kBlock];
+    for (int i0 = 0; i0 < n_; i0 += kBlock) {
+      const int cnt = std::min(kBlock, n_ - i0);
+      points(p, i0, cnt, e);
+      if (!f(i0, cnt, e)) return;
+    }
+    for (int j0 = 0; j0 < m_; j0 += kBlock) {
+      const int cnt = std::min(kBlock, m_ - j0);
+      lines(p, j0, cnt, e);
+      if (!f(n_ + j0, cnt, e)) return;
+    }
+  }
+
+ private:
+  // CentralResidual's pinhole value: infinity unless usable, in front along the ray and finite.
+  void points(const Pose& p, int i0, int cnt, double* __restrict e) const {
+    const double r00 = p.R(0, 0), r01 = p.R(0, 1), r02 = p.R(0, 2), r10 = p.R(1, 0), r11 = p.R(1, 1),
+                 r12 = p.R(1, 2), r20 = p.R(2, 0), r21 = p.R(2, 1), r22 = p.R(2, 2);
+    const double t0 = p.t[0], t1 = p.t[1], t2 = p.t[2];
+    const double fx = k_.fx, fy = k_.fy, cx = k_.cx, cy = k_.cy, sk = k_.skew;
+    const double *X0 = X0_.data() + i0, *X1 = X1_.data() + i0, *X2 = X2_.data() + i0;
+    const double *U0 = U0_.data() + i0, *U1 = U1_.data() + i0, *U2 = U2_.data() + i0;
+    const double *O0 = O0_.data() + i0, *O1 = O1_.data() + i0, *ok = pok_.data() + i0;
+    for (int c = 0; c < cnt; ++c) {
+      const double P0 =
+          r00 * X0[c] + r01 * X1[c] + r02 * X2[c] + t0;  // R X + t summed as Eigen's product does
+      const double P1 = r10 * X0[c] + r11 * X1[c] + r12 * X2[c] + t1;
+      const double P2 = r20 * X0[c] + (r21 * X1[c] + r22 * X2[c]) + t2;
+      const double along = P0 * U0[c] + P1 * U1[c] + P2 * U2[c];
+      const double x = P0 / P2, y = P1 / P2;
+      const double du = fx * x + sk * y + cx - O0[c], dv = fy * y + cy - O1[c];
+      const double sq = du * du + dv * dv;
+      const bool in = (ok[c] != 0) & (along > 0) & (P2 > 0) & (sq - sq == 0);
+      e[c] = in ? sq : kNoResidual;
+    }
+  }
+  // PointLineResidual's pinhole line value: both ends in front, half the sum of the squared
+  // distances of their pixels to the image line.
+  void lines(const Pose& p, int j0, int cnt, double* __restrict e) const {
+    const double r00 = p.R(0, 0), r01 = p.R(0, 1), r02 = p.R(0, 2), r10 = p.R(1, 0), r11 = p.R(1, 1),
+                 r12 = p.R(1, 2), r20 = p.R(2, 0), r21 = p.R(2, 1), r22 = p.R(2, 2);
+    const double t0 = p.t[0], t1 = p.t[1], t2 = p.t[2];
+    const double fx = k_.fx, fy = k_.fy, cx = k_.cx, cy = k_.cy, sk = k_.skew;
+    const double *A0 = A0_.data() + j0, *A1 = A1_.data() + j0, *A2 = A2_.data() + j0;
+    const double *B0 = B0_.data() + j0, *B1 = B1_.data() + j0, *B2 = B2_.data() + j0;
+    const double *l0 = l0_.data() + j0, *l1 = l1_.data() + j0, *l2 = l2_.data() + j0, *ok = lok_.data() + j0;
+    for (int c = 0; c < cnt; ++c) {
+      const double a0 = r00 * A0[c] + r01 * A1[c] + r02 * A2[c] + t0;
+      const double a1 = r10 * A0[c] + r11 * A1[c] + r12 * A2[c] + t1;
+      const double a2 = r20 * A0[c] + (r21 * A1[c] + r22 * A2[c]) + t2;
+      const double b0 = r00 * B0[c] + r01 * B1[c] + r02 * B2[c] + t0;
+      const double b1 = r10 * B0[c] + r11 * B1[c] + r12 * B2[c] + t1;
+      const double b2 = r20 * B0[c] + (r21 * B1[c] + r22 * B2[c]) + t2;
+      const double xa = a0 / a2, ya = a1 / a2, xb = b0 / b2, yb = b1 / b2;
+      const double da = l0[c] * (fx * xa + sk * ya + cx) + l1[c] * (fy * ya + cy) + l2[c];
+      const double db = l0[c] * (fx * xb + sk * yb + cx) + l1[c] * (fy * yb + cy) + l2[c];
+      const double sq = da * da + db * db;
+      const double half = 0.5 * sq;
+      const bool in = (ok[c] != 0) & (a2 > 0) & (b2 > 0) & (half - half == 0);
+      e[c] = in ? half : kNoResidual;
+    }
+  }
+
+  int n_, m_;
+  PinholeProjection k_;
+  std::vector<double> X0_, X1_, X2_, U0_, U1_, U2_, O0_, O1_, pok_;
+  std::vector<double> A0_, A1_, A2_, B0_, B1_, B2_, l0_, l1_, l2_, lok_;
+};
+
 template <class M>
 Eigen::MatrixXd gather(const M& A, const std::vector<int>& idx, int width) {
   Eigen::MatrixXd out(A.rows(), width * static_cast<Eigen::Index>(idx.size()));
@@ -92,6 +194,31 @@ class PointLineEstimator final : public MsacEstimator<PointLineEstimator> {
       l_.col(j) = ok ? lj : Eigen::Vector3d::Constant(std::nan(""));
     }
     Lc_ = L;
+    const PinholeProjection k = PinholeProjection::of(camera);
+    if (k.on) blocks_.emplace(X_, U_, obs, Lc_, l_, usable_, k);
+  }
+
+  // MSAC score and inliers by blocks for the pinhole camera (the same values as
+  // MsacEstimator's loops; the early exit checked per block: the sum only grows).
+  double score(const Pose& pose, double th2, double bound) const override {
+    if (!blocks_) return MsacEstimator::score(pose, th2, bound);
+    double s = 0;
+    bool over = false;
+    blocks_->for_blocks(pose, [&](int, int cnt, const double* e) {
+      for (int c = 0; c < cnt; ++c) s += e[c] < th2 ? e[c] : th2;
+      over = s > bound;
+      return !over;
+    });
+    return over ? std::numeric_limits<double>::infinity() : s;
+  }
+  void inliers(const Pose& pose, double th2, std::vector<int>& out) const override {
+    if (!blocks_) return MsacEstimator::inliers(pose, th2, out);
+    out.clear();
+    blocks_->for_blocks(pose, [&](int i0, int cnt, const double* e) {
+      for (int c = 0; c < cnt; ++c)
+        if (e[c] <= th2) out.push_back(i0 + c);
+      return true;
+    });
   }
 
   int num_data() const override { return static_cast<int>(usable_.size()); }
@@ -146,6 +273,7 @@ class PointLineEstimator final : public MsacEstimator<PointLineEstimator> {
   int n_;
   Eigen::Matrix3Xd U_, N_, l_, Lc_;  // bearings, plane normals, image lines, 3D line points
   std::vector<uint8_t> usable_;
+  std::optional<PinholeBlocks> blocks_;  // the pinhole camera's scoring
 };
 
 void PointLineEstimator::generate(const int* s, std::vector<Pose>& models) const {
