@@ -45,6 +45,8 @@ CentralEstimator::CentralEstimator(const Eigen::Ref<const Eigen::Matrix3Xd>& poi
     : X_(points3d), obs_(observations), camera_(camera), U_(camera.to_bearings(observations)) {
   usable_.resize(X_.cols());
   for (Eigen::Index i = 0; i < X_.cols(); ++i) usable_[i] = U_.col(i).allFinite() ? 1 : 0;
+  const PinholeProjection k = PinholeProjection::of(camera);
+  if (k.on) blocks_.emplace(X_, U_, obs_, usable_.data(), k);
 }
 
 void CentralEstimator::generate(const int* s, std::vector<Pose>& models) const {

@@ -7,8 +7,10 @@
 
 #include <Eigen/Core>
 #include <Eigen/Geometry>
+#include <algorithm>
 #include <cmath>
 #include <limits>
+#include <optional>
 #include <vector>
 
 #include "estimation/lo_ransac.h"
@@ -36,6 +38,90 @@ struct PinholeProjection {
     return Eigen::Vector2d(fx * x + skew * y + cx, fy * y + cy);
   }
 };
+
+// CentralResidual for the pinhole camera over blocks of points (structure of arrays, the
+// branches as masks, so that the compiler vectorises a block): the same operations per point
+// (R X + t summed as Eigen's product does), so the same values.
+class PinholePoints {
+ public:
+  static constexpr int kBlock = 16;
+
+  PinholePoints(const Eigen::Ref<const Eigen::Matrix3Xd>& X, const Eigen::Matrix3Xd& U,
+                const Eigen::Ref<const Eigen::MatrixXd>& obs, const uint8_t* usable,
+                const PinholeProjection& k)
+      : n_(static_cast<int>(X.cols())), k_(k) {
+    for (auto* v : {&X0_, &X1_, &X2_, &U0_, &U1_, &U2_, &O0_, &O1_, &ok_}) v->resize(n_);
+    for (int i = 0; i < n_; ++i) {
+      X0_[i] = X(0, i), X1_[i] = X(1, i), X2_[i] = X(2, i);
+      U0_[i] = U(0, i), U1_[i] = U(1, i), U2_[i] = U(2, i);
+      O0_[i] = obs(0, i), O1_[i] = obs(1, i);
+      ok_[i] = usable[i] ? 1.0 : 0.0;
+    }
+  }
+
+  // e[c]: CentralResidual's value of point i0 + c (cnt <= kBlock).
+  void residuals(const Pose& p, int i0, int cnt, double* __restrict e) const {
+    const double r00 = p.R(0, 0), r01 = p.R(0, 1), r02 = p.R(0, 2), r10 = p.R(1, 0), r11 = p.R(1, 1),
+                 r12 = p.R(1, 2), r20 = p.R(2, 0), r21 = p.R(2, 1), r22 = p.R(2, 2);
+    const double t0 = p.t[0], t1 = p.t[1], t2 = p.t[2];
+    const double fx = k_.fx, fy = k_.fy, cx = k_.cx, cy = k_.cy, sk = k_.skew;
+    const double *X0 = X0_.data() + i0, *X1 = X1_.data() + i0, *X2 = X2_.data() + i0;
+    const double *U0 = U0_.data() + i0, *U1 = U1_.data() + i0, *U2 = U2_.data() + i0;
+    const double *O0 = O0_.data() + i0, *O1 = O1_.data() + i0, *ok = ok_.data() + i0;
+    for (int c = 0; c < cnt; ++c) {
+      const double P0 =
+          r00 * X0[c] + r01 * X1[c] + r02 * X2[c] + t0;  // R X + t summed as Eigen's product does
+      const double P1 = r10 * X0[c] + r11 * X1[c] + r12 * X2[c] + t1;
+      const double P2 = r20 * X0[c] + (r21 * X1[c] + r22 * X2[c]) + t2;
+      const double along = P0 * U0[c] + P1 * U1[c] + P2 * U2[c];
+      const double x = P0 / P2, y = P1 / P2;
+      const double du = fx * x + sk * y + cx - O0[c], dv = fy * y + cy - O1[c];
+      const double sq = du * du + dv * dv;
+      const bool in = (ok[c] != 0) & (along > 0) & (P2 > 0) & (sq - sq == 0);
+      e[c] = in ? sq : kNoResidual;
+    }
+  }
+
+  // Calls f(i0, cnt, e) for the blocks in order (e[c]: point i0 + c); stops when f returns false.
+  template <class F>
+  void for_blocks(const Pose& p, F&& f) const {
+    alignas(64) double e[kBlock];
+    for (int i0 = 0; i0 < n_; i0 += kBlock) {
+      const int cnt = std::min(kBlock, n_ - i0);
+      residuals(p, i0, cnt, e);
+      if (!f(i0, cnt, e)) return;
+    }
+  }
+
+ private:
+  int n_;
+  PinholeProjection k_;
+  std::vector<double> X0_, X1_, X2_, U0_, U1_, U2_, O0_, O1_, ok_;
+};
+
+// MsacEstimator's score and inliers over the blocks of B (B::for_blocks(pose, f): PinholePoints,
+// pnpl_ransac.cc's PinholeBlocks). The early exit is checked per block: the sum only grows, so
+// the result is the same.
+template <class B>
+double block_score(const B& b, const Pose& pose, double th2, double bound) {
+  double s = 0;
+  bool over = false;
+  b.for_blocks(pose, [&](int, int cnt, const double* e) {
+    for (int c = 0; c < cnt; ++c) s += e[c] < th2 ? e[c] : th2;
+    over = s > bound;
+    return !over;
+  });
+  return over ? std::numeric_limits<double>::infinity() : s;
+}
+template <class B>
+void block_inliers(const B& b, const Pose& pose, double th2, std::vector<int>& out) {
+  out.clear();
+  b.for_blocks(pose, [&](int i0, int cnt, const double* e) {
+    for (int c = 0; c < cnt; ++c)
+      if (e[c] <= th2) out.push_back(i0 + c);
+    return true;
+  });
+}
 
 // The residuals over plain pointers: MsacEstimator copies one into a local before its point
 // loops, where the compiler keeps its fields in registers (the estimator's own members would be
@@ -117,6 +203,16 @@ class CentralEstimator final : public MsacEstimator<CentralEstimator> {
              PnPResult* result) const override;
   bool refine(const std::vector<int>& idx, const RefineOptions& options, Pose& pose) const override;
   double rms(const std::vector<int>& idx, const Pose& pose) const override;
+  // MSAC score and inliers by blocks for the pinhole camera (block_score).
+  double score(const Pose& pose, double th2, double bound) const override {
+    return blocks_ ? block_score(*blocks_, pose, th2, bound) : MsacEstimator::score(pose, th2, bound);
+  }
+  void inliers(const Pose& pose, double th2, std::vector<int>& out) const override {
+    if (blocks_)
+      block_inliers(*blocks_, pose, th2, out);
+    else
+      MsacEstimator::inliers(pose, th2, out);
+  }
 
   CentralResidual residual() const {
     return {X_.data(),
@@ -136,6 +232,7 @@ class CentralEstimator final : public MsacEstimator<CentralEstimator> {
   const Camera& camera_;
   Eigen::Matrix3Xd U_;  // observed bearings
   std::vector<uint8_t> usable_;
+  std::optional<PinholePoints> blocks_;  // the pinhole camera's scoring
 };
 
 class RigEstimator final : public MsacEstimator<RigEstimator> {

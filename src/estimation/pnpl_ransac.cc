@@ -69,22 +69,18 @@ struct PointLineResidual {
 
 // The MSAC loops' residuals for the pinhole camera over blocks of data (structure of arrays,
 // the branches as masks, so that the compiler vectorises a block): PointLineResidual's values,
-// the same operations per datum.
+// the same operations per datum; the points by PinholePoints (estimation/estimators.h).
 class PinholeBlocks {
  public:
-  static constexpr int kBlock = 16;
+  static constexpr int kBlock = PinholePoints::kBlock;
 
   PinholeBlocks(const Cols& X, const Eigen::Matrix3Xd& U, const Obs& obs, const Eigen::Matrix3Xd& L,
                 const Eigen::Matrix3Xd& l, const std::vector<uint8_t>& usable, const PinholeProjection& k)
-      : n_(static_cast<int>(X.cols())), m_(static_cast<int>(l.cols())), k_(k) {
-    for (auto* v : {&X0_, &X1_, &X2_, &U0_, &U1_, &U2_, &O0_, &O1_, &pok_}) v->resize(n_);
+      : points_(X, U, obs, usable.data(), k),
+        n_(static_cast<int>(X.cols())),
+        m_(static_cast<int>(l.cols())),
+        k_(k) {
     for (auto* v : {&A0_, &A1_, &A2_, &B0_, &B1_, &B2_, &l0_, &l1_, &l2_, &lok_}) v->resize(m_);
-    for (int i = 0; i < n_; ++i) {
-      X0_[i] = X(0, i), X1_[i] = X(1, i), X2_[i] = X(2, i);
-      U0_[i] = U(0, i), U1_[i] = U(1, i), U2_[i] = U(2, i);
-      O0_[i] = obs(0, i), O1_[i] = obs(1, i);
-      pok_[i] = usable[i] ? 1.0 : 0.0;
-    }
     for (int j = 0; j < m_; ++j) {
       A0_[j] = L(0, 2 * j), A1_[j] = L(1, 2 * j), A2_[j] = L(2, 2 * j);
       B0_[j] = L(0, 2 * j + 1), B1_[j] = L(1, 2 * j + 1), B2_[j] = L(2, 2 * j + 1);
@@ -100,7 +96,7 @@ class PinholeBlocks {
     alignas(64) double e[kBlock];
     for (int i0 = 0; i0 < n_; i0 += kBlock) {
       const int cnt = std::min(kBlock, n_ - i0);
-      points(p, i0, cnt, e);
+      points_.residuals(p, i0, cnt, e);
       if (!f(i0, cnt, e)) return;
     }
     for (int j0 = 0; j0 < m_; j0 += kBlock) {
@@ -111,28 +107,6 @@ class PinholeBlocks {
   }
 
  private:
-  // CentralResidual's pinhole value: infinity unless usable, in front along the ray and finite.
-  void points(const Pose& p, int i0, int cnt, double* __restrict e) const {
-    const double r00 = p.R(0, 0), r01 = p.R(0, 1), r02 = p.R(0, 2), r10 = p.R(1, 0), r11 = p.R(1, 1),
-                 r12 = p.R(1, 2), r20 = p.R(2, 0), r21 = p.R(2, 1), r22 = p.R(2, 2);
-    const double t0 = p.t[0], t1 = p.t[1], t2 = p.t[2];
-    const double fx = k_.fx, fy = k_.fy, cx = k_.cx, cy = k_.cy, sk = k_.skew;
-    const double *X0 = X0_.data() + i0, *X1 = X1_.data() + i0, *X2 = X2_.data() + i0;
-    const double *U0 = U0_.data() + i0, *U1 = U1_.data() + i0, *U2 = U2_.data() + i0;
-    const double *O0 = O0_.data() + i0, *O1 = O1_.data() + i0, *ok = pok_.data() + i0;
-    for (int c = 0; c < cnt; ++c) {
-      const double P0 =
-          r00 * X0[c] + r01 * X1[c] + r02 * X2[c] + t0;  // R X + t summed as Eigen's product does
-      const double P1 = r10 * X0[c] + r11 * X1[c] + r12 * X2[c] + t1;
-      const double P2 = r20 * X0[c] + (r21 * X1[c] + r22 * X2[c]) + t2;
-      const double along = P0 * U0[c] + P1 * U1[c] + P2 * U2[c];
-      const double x = P0 / P2, y = P1 / P2;
-      const double du = fx * x + sk * y + cx - O0[c], dv = fy * y + cy - O1[c];
-      const double sq = du * du + dv * dv;
-      const bool in = (ok[c] != 0) & (along > 0) & (P2 > 0) & (sq - sq == 0);
-      e[c] = in ? sq : kNoResidual;
-    }
-  }
   // PointLineResidual's pinhole line value: both ends in front, half the sum of the squared
   // distances of their pixels to the image line.
   void lines(const Pose& p, int j0, int cnt, double* __restrict e) const {
@@ -160,9 +134,9 @@ class PinholeBlocks {
     }
   }
 
+  PinholePoints points_;
   int n_, m_;
   PinholeProjection k_;
-  std::vector<double> X0_, X1_, X2_, U0_, U1_, U2_, O0_, O1_, pok_;
   std::vector<double> A0_, A1_, A2_, B0_, B1_, B2_, l0_, l1_, l2_, lok_;
 };
 
@@ -198,27 +172,15 @@ class PointLineEstimator final : public MsacEstimator<PointLineEstimator> {
     if (k.on) blocks_.emplace(X_, U_, obs, Lc_, l_, usable_, k);
   }
 
-  // MSAC score and inliers by blocks for the pinhole camera (the same values as
-  // MsacEstimator's loops; the early exit checked per block: the sum only grows).
+  // MSAC score and inliers by blocks for the pinhole camera (estimators.h, block_score).
   double score(const Pose& pose, double th2, double bound) const override {
-    if (!blocks_) return MsacEstimator::score(pose, th2, bound);
-    double s = 0;
-    bool over = false;
-    blocks_->for_blocks(pose, [&](int, int cnt, const double* e) {
-      for (int c = 0; c < cnt; ++c) s += e[c] < th2 ? e[c] : th2;
-      over = s > bound;
-      return !over;
-    });
-    return over ? std::numeric_limits<double>::infinity() : s;
+    return blocks_ ? block_score(*blocks_, pose, th2, bound) : MsacEstimator::score(pose, th2, bound);
   }
   void inliers(const Pose& pose, double th2, std::vector<int>& out) const override {
-    if (!blocks_) return MsacEstimator::inliers(pose, th2, out);
-    out.clear();
-    blocks_->for_blocks(pose, [&](int i0, int cnt, const double* e) {
-      for (int c = 0; c < cnt; ++c)
-        if (e[c] <= th2) out.push_back(i0 + c);
-      return true;
-    });
+    if (blocks_)
+      block_inliers(*blocks_, pose, th2, out);
+    else
+      MsacEstimator::inliers(pose, th2, out);
   }
 
   int num_data() const override { return static_cast<int>(usable_.size()); }
