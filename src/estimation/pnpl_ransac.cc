@@ -9,7 +9,10 @@
 // inliers that fix the pose: not lines all parallel or all through one point with at most one
 // point (degenerate_inliers).
 #include <Eigen/Geometry>
+#include <algorithm>
 #include <cmath>
+#include <limits>
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -17,6 +20,7 @@
 #include "estimation/line_refine.h"
 #include "estimation/lo_ransac.h"
 #include "geometry/line_cost.h"
+#include "simd/dispatch.h"
 #include "sospnp/minimal_pnpl.h"
 #include "sospnp/p3p.h"
 #include "sospnp/pnpl.h"
@@ -38,7 +42,8 @@ struct PointLineResidual {
   const double* l;  // observed image lines, 3 x m
   const uint8_t* usable;
 
-  double operator()(int i, const Pose& p) const {
+  // always inlined: GCC kept it out of line (a call per datum, the pose reloaded each time)
+  SOSPNP_ALWAYS_INLINE double operator()(int i, const Pose& p) const {
     if (i < n) return point(i, p);
     if (!usable[i]) return kNoResidual;
     const int j = i - n;
@@ -53,12 +58,86 @@ struct PointLineResidual {
         d = lj.dot(P) / nrm;
       } else {
         if (!(P[2] > 0)) return kNoResidual;
-        d = lj.head<2>().dot(point.camera->project(P)) + lj[2];
+        const Eigen::Vector2d px = point.pinhole.on ? point.pinhole(P) : point.camera->project(P);
+        d = lj.head<2>().dot(px) + lj[2];
       }
       s += d * d;
     }
     return std::isfinite(s) ? 0.5 * s : kNoResidual;
   }
+};
+
+// The MSAC loops' residuals for the pinhole camera over blocks of data (structure of arrays,
+// the branches as masks, so that the compiler vectorises a block): PointLineResidual's values,
+// the same operations per datum; the points by PinholePoints (estimation/estimators.h).
+class PinholeBlocks {
+ public:
+  static constexpr int kBlock = PinholePoints::kBlock;
+
+  PinholeBlocks(const Cols& X, const Eigen::Matrix3Xd& U, const Obs& obs, const Eigen::Matrix3Xd& L,
+                const Eigen::Matrix3Xd& l, const std::vector<uint8_t>& usable, const PinholeProjection& k)
+      : points_(X, U, obs, usable.data(), k),
+        n_(static_cast<int>(X.cols())),
+        m_(static_cast<int>(l.cols())),
+        k_(k) {
+    for (auto* v : {&A0_, &A1_, &A2_, &B0_, &B1_, &B2_, &l0_, &l1_, &l2_, &lok_}) v->resize(m_);
+    for (int j = 0; j < m_; ++j) {
+      A0_[j] = L(0, 2 * j), A1_[j] = L(1, 2 * j), A2_[j] = L(2, 2 * j);
+      B0_[j] = L(0, 2 * j + 1), B1_[j] = L(1, 2 * j + 1), B2_[j] = L(2, 2 * j + 1);
+      l0_[j] = l(0, j), l1_[j] = l(1, j), l2_[j] = l(2, j);
+      lok_[j] = usable[n_ + j] ? 1.0 : 0.0;
+    }
+  }
+
+  // Calls f(i0, cnt, e) for the blocks of data in order (points, then lines), e[k] the squared
+  // residual of datum i0 + k; stops when f returns false.
+  template <class F>
+  void for_blocks(const Pose& p, F&& f) const {
+    alignas(64) double e[kBlock];
+    for (int i0 = 0; i0 < n_; i0 += kBlock) {
+      const int cnt = std::min(kBlock, n_ - i0);
+      points_.residuals(p, i0, cnt, e);
+      if (!f(i0, cnt, e)) return;
+    }
+    for (int j0 = 0; j0 < m_; j0 += kBlock) {
+      const int cnt = std::min(kBlock, m_ - j0);
+      lines(p, j0, cnt, e);
+      if (!f(n_ + j0, cnt, e)) return;
+    }
+  }
+
+ private:
+  // PointLineResidual's pinhole line value: both ends in front, half the sum of the squared
+  // distances of their pixels to the image line.
+  void lines(const Pose& p, int j0, int cnt, double* __restrict e) const {
+    const double r00 = p.R(0, 0), r01 = p.R(0, 1), r02 = p.R(0, 2), r10 = p.R(1, 0), r11 = p.R(1, 1),
+                 r12 = p.R(1, 2), r20 = p.R(2, 0), r21 = p.R(2, 1), r22 = p.R(2, 2);
+    const double t0 = p.t[0], t1 = p.t[1], t2 = p.t[2];
+    const double fx = k_.fx, fy = k_.fy, cx = k_.cx, cy = k_.cy, sk = k_.skew;
+    const double *A0 = A0_.data() + j0, *A1 = A1_.data() + j0, *A2 = A2_.data() + j0;
+    const double *B0 = B0_.data() + j0, *B1 = B1_.data() + j0, *B2 = B2_.data() + j0;
+    const double *l0 = l0_.data() + j0, *l1 = l1_.data() + j0, *l2 = l2_.data() + j0, *ok = lok_.data() + j0;
+    for (int c = 0; c < cnt; ++c) {
+      const double a0 = r00 * A0[c] + r01 * A1[c] + r02 * A2[c] + t0;
+      const double a1 = r10 * A0[c] + r11 * A1[c] + r12 * A2[c] + t1;
+      const double a2 = r20 * A0[c] + (r21 * A1[c] + r22 * A2[c]) + t2;
+      const double b0 = r00 * B0[c] + r01 * B1[c] + r02 * B2[c] + t0;
+      const double b1 = r10 * B0[c] + r11 * B1[c] + r12 * B2[c] + t1;
+      const double b2 = r20 * B0[c] + (r21 * B1[c] + r22 * B2[c]) + t2;
+      const double xa = a0 / a2, ya = a1 / a2, xb = b0 / b2, yb = b1 / b2;
+      const double da = l0[c] * (fx * xa + sk * ya + cx) + l1[c] * (fy * ya + cy) + l2[c];
+      const double db = l0[c] * (fx * xb + sk * yb + cx) + l1[c] * (fy * yb + cy) + l2[c];
+      const double sq = da * da + db * db;
+      const double half = 0.5 * sq;
+      const bool in = (ok[c] != 0) & (a2 > 0) & (b2 > 0) & (half - half == 0);
+      e[c] = in ? half : kNoResidual;
+    }
+  }
+
+  PinholePoints points_;
+  int n_, m_;
+  PinholeProjection k_;
+  std::vector<double> A0_, A1_, A2_, B0_, B1_, B2_, l0_, l1_, l2_, lok_;
 };
 
 template <class M>
@@ -89,6 +168,19 @@ class PointLineEstimator final : public MsacEstimator<PointLineEstimator> {
       l_.col(j) = ok ? lj : Eigen::Vector3d::Constant(std::nan(""));
     }
     Lc_ = L;
+    const PinholeProjection k = PinholeProjection::of(camera);
+    if (k.on) blocks_.emplace(X_, U_, obs, Lc_, l_, usable_, k);
+  }
+
+  // MSAC score and inliers by blocks for the pinhole camera (estimators.h, block_score).
+  double score(const Pose& pose, double th2, double bound) const override {
+    return blocks_ ? block_score(*blocks_, pose, th2, bound) : MsacEstimator::score(pose, th2, bound);
+  }
+  void inliers(const Pose& pose, double th2, std::vector<int>& out) const override {
+    if (blocks_)
+      block_inliers(*blocks_, pose, th2, out);
+    else
+      MsacEstimator::inliers(pose, th2, out);
   }
 
   int num_data() const override { return static_cast<int>(usable_.size()); }
@@ -117,8 +209,15 @@ class PointLineEstimator final : public MsacEstimator<PointLineEstimator> {
   }
 
   PointLineResidual residual() const {
-    const CentralResidual pr{X_.data(), X_.outerStride(), obs_.data(), obs_.outerStride(),
-                             U_.data(), usable_.data(),   &camera_,    camera_.is_bearing()};
+    const CentralResidual pr{X_.data(),
+                             X_.outerStride(),
+                             obs_.data(),
+                             obs_.outerStride(),
+                             U_.data(),
+                             usable_.data(),
+                             &camera_,
+                             camera_.is_bearing(),
+                             PinholeProjection::of(camera_)};
     return {pr, n_, Lc_.data(), l_.data(), usable_.data()};
   }
 
@@ -136,21 +235,27 @@ class PointLineEstimator final : public MsacEstimator<PointLineEstimator> {
   int n_;
   Eigen::Matrix3Xd U_, N_, l_, Lc_;  // bearings, plane normals, image lines, 3D line points
   std::vector<uint8_t> usable_;
+  std::optional<PinholeBlocks> blocks_;  // the pinhole camera's scoring
 };
 
 void PointLineEstimator::generate(const int* s, std::vector<Pose>& models) const {
-  std::vector<int> p, l;
-  split(std::vector<int>(s, s + 3), p, l);
+  int p[3], l[3], np = 0, nl = 0;  // the sample split as split() does, on the stack (per sample)
+  for (int k = 0; k < 3; ++k) {
+    if (s[k] < n_)
+      p[np++] = s[k];
+    else
+      l[nl++] = s[k] - n_;
+  }
   Eigen::Matrix<double, 3, 6> Xs, Ls;
   Eigen::Matrix3d Us, Ns;
-  for (size_t k = 0; k < p.size(); ++k) Xs.col(k) = X_.col(p[k]), Us.col(k) = U_.col(p[k]);
-  for (size_t k = 0; k < l.size(); ++k)
+  for (int k = 0; k < np; ++k) Xs.col(k) = X_.col(p[k]), Us.col(k) = U_.col(p[k]);
+  for (int k = 0; k < nl; ++k)
     Ls.middleCols<2>(2 * k) = Lc_.middleCols<2>(2 * l[k]), Ns.col(k) = N_.col(l[k]);
   std::vector<Pose> all;
-  if (p.size() == 3) all = p3p(Xs.leftCols<3>(), Us);
-  if (p.size() == 2) all = p2p1l(Xs.leftCols<2>(), Us.leftCols<2>(), Ls.leftCols<2>(), Ns.col(0));
-  if (p.size() == 1) all = p1p2l(Xs.col(0), Us.col(0), Ls.leftCols<4>(), Ns.leftCols<2>());
-  if (p.empty()) all = p3l(Ls, Ns);
+  if (np == 3) all = p3p(Xs.leftCols<3>(), Us);
+  if (np == 2) all = p2p1l(Xs.leftCols<2>(), Us.leftCols<2>(), Ls.leftCols<2>(), Ns.col(0));
+  if (np == 1) all = p1p2l(Xs.col(0), Us.col(0), Ls.leftCols<4>(), Ns.leftCols<2>());
+  if (np == 0) all = p3l(Ls, Ns);
   models.clear();
   const PointLineResidual r = residual();
   for (const Pose& m : all) {
