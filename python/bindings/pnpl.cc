@@ -16,6 +16,7 @@
 #include <optional>
 #include <string>
 
+#include "borrowed.h"
 #include "geometry/plane_constraints.h"
 #include "interruptible.h"
 #include "numpy_out.h"
@@ -53,24 +54,95 @@ Eigen::Matrix3Xd bearings_of(const sospnp::Camera& cam, const Eigen::Ref<const E
   return U;
 }
 
+// The arrays of one solve, as C-contiguous float64 buffers: points (n, 3), lines (m, 2, 3), the
+// observations (n, d) and (m, 2, d) through the camera or (n, 3) and (m, 3) (camera null), the
+// weights (n,) and (m,) or null.
+struct PnplArrays {
+  const double *X, *obs, *L, *lobs, *w = nullptr, *v = nullptr;
+  Eigen::Index n, m;
+};
+
+// The one solve of both entries (solve_pnpl, solve_pnpl_as_is): the same code on the same
+// buffers, so the same bits and the same messages.
+sospnp::PnPResult run_pnpl(const PnplArrays& a, const sospnp::Camera* camera,
+                           const sospnp::SolveOptions& options, const sospnp::GravityPrior* gravity) {
+  using Map3 = Eigen::Map<const Eigen::Matrix3Xd>;
+  using MapV = Eigen::Map<const Eigen::VectorXd>;
+  const Map3 X(a.X, 3, a.n), L(a.L, 3, 2 * a.m);
+  const MapV w(a.w, a.w ? a.n : 0), v(a.v, a.v ? a.m : 0);
+  const sospnp::GravityPrior g = gravity ? *gravity : sospnp::GravityPrior();
+  auto run = [&] {
+    if (!camera) return sospnp::solve_pnpl(X, Map3(a.obs, 3, a.n), L, Map3(a.lobs, 3, a.m), w, v, g, options);
+    const Eigen::Index d = camera->observation_dim();
+    using MapD = Eigen::Map<const Eigen::MatrixXd>;
+    const Eigen::Matrix3Xd U = bearings_of(*camera, MapD(a.obs, d, a.n), "points2d");
+    const Eigen::Matrix3Xd N =
+        sospnp::line_normals(bearings_of(*camera, MapD(a.lobs, d, 2 * a.m), "lines2d"));
+    return sospnp::solve_pnpl(X, U, L, N, w, v, g, options);
+  };
+  return sospnp_py::solve_released(options, run);  // Ctrl-C stops method="slices"
+}
+
 sospnp::PnPResult solve_pnpl(const Arr& points3d, const Arr& observations, const Arr& lines3d,
                              const Arr& line_observations, const sospnp::Camera* camera,
                              const std::optional<Arr>& weights, const std::optional<Arr>& line_weights,
                              const sospnp::SolveOptions& options, const sospnp::GravityPrior* gravity) {
-  const auto X = columns3(points3d);
-  const auto L = columns3(lines3d);
-  const auto w = vec(weights), v = vec(line_weights);
-  const sospnp::GravityPrior g = gravity ? *gravity : sospnp::GravityPrior();
-  auto run = [&] {
-    if (!camera)
-      return sospnp::solve_pnpl(X, columns3(observations), L, columns3(line_observations), w, v, g, options);
-    const Eigen::Index d = camera->observation_dim();
-    const Eigen::Matrix3Xd U = bearings_of(*camera, columns(observations, d), "points2d");
-    const Eigen::Matrix3Xd N =
-        sospnp::line_normals(bearings_of(*camera, columns(line_observations, d), "lines2d"));
-    return sospnp::solve_pnpl(X, U, L, N, w, v, g, options);
-  };
-  return sospnp_py::solve_released(options, run);  // Ctrl-C stops method="slices"
+  PnplArrays a{points3d.data(), observations.data(), lines3d.data(), line_observations.data()};
+  a.n = static_cast<Eigen::Index>(points3d.size() / 3);
+  a.m = static_cast<Eigen::Index>(lines3d.size() / 6);
+  if (weights) a.w = weights->data();
+  if (line_weights) a.v = line_weights->data();
+  return run_pnpl(a, camera, options, gravity);
+}
+
+// sospnp.solve_pnpl's fast path, without gravity, rig or refine: the result when every array
+// already is what its rule in sospnp._validation returns (C-contiguous float64 of its shape, as
+// the rule would hand it on) and the observations are one of solve_pnpl's forms: bearings and
+// line_normals alone, or points2d and lines2d with a CameraNative (`camera`: sospnp passes
+// Camera._native) or with a 3x3 K (the pinhole Camera::from_K(K), checked there as
+// CameraNative.from_K checks it). Else None, before anything is checked: solve_pnpl then runs the
+// rules, which convert the argument or raise naming it. The values are checked by run_pnpl
+// either way.
+std::optional<sospnp::PnPResult> solve_pnpl_as_is(nb::handle points3d, nb::handle lines3d,
+                                                  nb::handle points2d, nb::handle lines2d, nb::handle K,
+                                                  nb::handle camera, nb::handle bearings,
+                                                  nb::handle line_normals, nb::handle weights,
+                                                  nb::handle line_weights,
+                                                  const sospnp::SolveOptions& options) {
+  sospnp_py::Borrowed X, L, obs, lobs, w, v, Kb;  // released after the GIL is back
+  if (!X.take_shape(points3d, {-1, 3}) || !L.take_shape(lines3d, {-1, 2, 3})) return std::nullopt;
+  const auto n = static_cast<Py_ssize_t>(X.shape(0)), m = static_cast<Py_ssize_t>(L.shape(0));
+  const sospnp::Camera* cam = nullptr;
+  if (!bearings.is_none() || !line_normals.is_none()) {
+    if (!points2d.is_none() || !lines2d.is_none() || !K.is_none() || !camera.is_none()) return std::nullopt;
+    if (!obs.take_shape(bearings, {n, 3}) || !lobs.take_shape(line_normals, {m, 3})) return std::nullopt;
+  } else {
+    if (!camera.is_none()) {
+      if (!K.is_none() || !nb::isinstance<sospnp::Camera>(camera)) return std::nullopt;
+      cam = nb::inst_ptr<sospnp::Camera>(camera);
+    } else if (K.is_none() || !Kb.take_shape(K, {3, 3})) {
+      return std::nullopt;
+    }
+    const Py_ssize_t d = cam ? cam->observation_dim() : 2;
+    if (!obs.take_shape(points2d, {n, d}) || !lobs.take_shape(lines2d, {m, 2, d})) return std::nullopt;
+  }
+  if (!weights.is_none() && !w.take_shape(weights, {n})) return std::nullopt;
+  if (!line_weights.is_none() && !v.take_shape(line_weights, {m})) return std::nullopt;
+  sospnp::Camera from_K;
+  if (Kb.held()) {
+    from_K =
+        sospnp::Camera::from_K(Eigen::Map<const Eigen::Matrix<double, 3, 3, Eigen::RowMajor>>(Kb.data()));
+    cam = &from_K;
+  }
+  PnplArrays a{X.data(),
+               obs.data(),
+               L.data(),
+               lobs.data(),
+               w.held() ? w.data() : nullptr,
+               v.held() ? v.data() : nullptr};
+  a.n = static_cast<Eigen::Index>(n);
+  a.m = static_cast<Eigen::Index>(m);
+  return run_pnpl(a, cam, options, nullptr);
 }
 
 // The minimal solvers of sospnp/minimal_pnpl.h, for the tests: k points (k, 3) with bearings
@@ -168,6 +240,13 @@ void bind_pnpl(nb::module_& m) {
         "camera or (n, 3) bearings (camera None); lines3d (m, 2, 3) with line_observations (m, 2, d) "
         "end pixels of the image segments, or (m, 3) plane normals (camera None); gravity: a "
         "GravityPriorNative or None. Arrays: C-contiguous float64 (sospnp._validation converts them).");
+  m.def("solve_pnpl_as_is", &solve_pnpl_as_is, "points3d"_a.none(), "lines3d"_a.none(), "points2d"_a.none(),
+        "lines2d"_a.none(), "K"_a.none(), "camera"_a.none(), "bearings"_a.none(), "line_normals"_a.none(),
+        "weights"_a.none(), "line_weights"_a.none(), "options"_a,
+        "sospnp.solve_pnpl's fast path (no gravity, rig or refine): its arguments as solve_pnpl takes "
+        "them (camera: a CameraNative) -> the result of solve_pnpl, or None (nothing checked or solved) "
+        "when an argument is not what sospnp._validation's rule returns (C-contiguous float64 of its "
+        "shape) or the observations are not one of its forms.");
   m.def("_minimal_pnpl", &minimal_pnpl, "points3d"_a, "bearings"_a, "lines3d"_a, "normals"_a,
         "generic"_a = false,
         "The minimal solvers P3L, P1P2L, P2P1L (for the tests): k points (k, 3) with bearings (k, 3), "

@@ -15,6 +15,7 @@
 #include <utility>
 
 #include "batch_arrays.h"
+#include "borrowed.h"
 #include "interruptible.h"
 #include "numpy_out.h"
 #include "parse.h"
@@ -60,53 +61,8 @@ namespace {
 
 using sospnp_py::to_array;
 
-// ---- Arguments: borrowed as they are when they are what sospnp._validation's rules return
-// (C-contiguous float64 of the right shape); anything else is handed back (see solve), never
-// converted or checked here.
-
+using sospnp_py::Borrowed;  // borrowed.h: the arrays taken as they are
 using Flat = nb::ndarray<const double, nb::numpy, nb::ndim<2>, nb::c_contig, nb::device::cpu>;
-
-// A C-contiguous float64 array borrowed through the buffer protocol: one PyObject_GetBuffer, where
-// an nb::ndarray cast calls numpy's __dlpack__ (a method call and a capsule per argument, ~0.2 us).
-// Released in the destructor, which runs with the GIL held (solve() reacquires it first).
-class Borrowed {
- public:
-  Borrowed() = default;
-  Borrowed(const Borrowed&) = delete;
-  Borrowed& operator=(const Borrowed&) = delete;
-  ~Borrowed() { release(); }
-
-  // Borrows `o` if it is C-contiguous float64 of shape (rows, cols) (ndim 2) or (rows,) (ndim 1;
-  // cols < 0), rows < 0 meaning any; false (nothing held, no Python error set) otherwise.
-  bool take(nb::handle o, int ndim, Py_ssize_t cols, Py_ssize_t rows = -1) {
-    release();
-    if (!PyObject_CheckBuffer(o.ptr())) return false;
-    if (PyObject_GetBuffer(o.ptr(), &view_, PyBUF_C_CONTIGUOUS | PyBUF_FORMAT) != 0) {
-      PyErr_Clear();
-      return false;
-    }
-    held_ = true;
-    const char* f = view_.format ? view_.format : "B";
-    if (*f == '@' || *f == '=' || *f == '<') ++f;  // native / little-endian (x86, arm64)
-    const bool ok = view_.itemsize == 8 && f[0] == 'd' && f[1] == '\0' && view_.ndim == ndim &&
-                    (rows < 0 || view_.shape[0] == rows) &&
-                    (cols < 0 || (ndim == 2 && view_.shape[1] == cols));
-    if (!ok) release();
-    return ok;
-  }
-  bool held() const { return held_; }
-  const double* data() const { return static_cast<const double*>(view_.buf); }
-  size_t shape(int i) const { return static_cast<size_t>(view_.shape[i]); }
-
- private:
-  void release() {
-    if (held_) PyBuffer_Release(&view_);
-    held_ = false;
-  }
-  Py_buffer view_{};
-  bool held_ = false;
-};
-static_assert(PY_LITTLE_ENDIAN, "the '<d' format check assumes a little-endian host");
 
 // The one solve of the Python API: bearings (camera None), or pixels / observations through a
 // camera model (a CameraNative, or a 3x3 K: the pinhole camera Camera::from_K(K), checked there):

@@ -40,7 +40,6 @@ from .pnpl import (
     estimate_pnpl_ransac,
     pnpl_covariance,
     refine_pnpl,
-    solve_pnpl_as_is,
 )
 from .pnpl import refine_certified as _refine_certified_pnpl
 from .pnpl_rig import (
@@ -104,6 +103,7 @@ __all__ = [
 ]
 
 _solve_as_is = _core.solve_as_is
+_solve_pnpl_as_is = _core.solve_pnpl_as_is
 _NO_LOSS = "none"  # the default of loss (the same interned object)
 
 
@@ -414,10 +414,13 @@ def solve_pnpl(
         if refine is not None:
             raise ValueError("gravity: not with refine='lm' (its LM knows no prior)")
         g = _core.GravityPriorNative(*check_gravity(gravity))
-    if K is None and g is None and refine is None:
-        res = solve_pnpl_as_is(
-            points3d, lines3d, bearings, line_normals, camera, points2d, lines2d, weights,
-            line_weights, opts,
+    # The arrays go to C++ as they are when they already are what their rules return (C++
+    # checks their values); otherwise C++ returns None before any check and the rules below
+    # convert them or raise, once. A camera other than a Camera (a dict, a K) goes the rules' way.
+    if g is None and refine is None and (camera is None or type(camera) is Camera):
+        res = _solve_pnpl_as_is(
+            points3d, lines3d, points2d, lines2d, K, camera if camera is None else camera._native,
+            bearings, line_normals, weights, line_weights, opts,
         )  # fmt: skip
         if res is not None:
             return res

@@ -46,46 +46,6 @@ __all__ = [
     "PnplRefinedResult",
 ]
 
-_F64 = np.dtype(np.float64)
-
-
-def _as_is(a: Any, *shape: int) -> bool:
-    """a is a C-contiguous float64 ndarray of this shape (what its rule would return as is)."""
-    return type(a) is np.ndarray and a.dtype is _F64 and a.shape == shape and a.flags.c_contiguous
-
-
-def solve_pnpl_as_is(
-    points3d: Any, lines3d: Any, bearings: Any, line_normals: Any, camera: Any,
-    points2d: Any, lines2d: Any, weights: Any, line_weights: Any, opts: Any,
-) -> Any:  # fmt: skip
-    """sospnp.solve_pnpl's fast path: the result when every array already is what its rule in
-    sospnp._validation returns (C-contiguous float64 of its shape, so the rules would hand it on
-    as it is) and the observations are bearings and normals, or pixels through a Camera; else
-    None, and solve_pnpl runs the rules. The values are checked in C++ either way."""
-    if not (type(points3d) is np.ndarray and points3d.ndim == 2 and type(lines3d) is np.ndarray):
-        return None
-    n, m = points3d.shape[0], lines3d.shape[0]
-    if not (_as_is(points3d, n, 3) and _as_is(lines3d, m, 2, 3)):
-        return None
-    if bearings is not None:
-        if points2d is not None or lines2d is not None or camera is not None:
-            return None
-        if not (_as_is(bearings, n, 3) and _as_is(line_normals, m, 3)):
-            return None
-        obs, lobs, cam = bearings, line_normals, None
-    elif type(camera) is Camera and line_normals is None:
-        d = camera.observation_dim
-        if not (_as_is(points2d, n, d) and _as_is(lines2d, m, 2, d)):
-            return None
-        obs, lobs, cam = points2d, lines2d, camera._native
-    else:
-        return None
-    if weights is not None and not _as_is(weights, n):
-        return None
-    if line_weights is not None and not _as_is(line_weights, m):
-        return None
-    return _core.solve_pnpl(points3d, obs, lines3d, lobs, cam, weights, line_weights, opts)
-
 
 def _camera_of(K, camera) -> Camera:
     """The camera of a points-and-lines call: ``camera`` (a Camera, a dict of its parameters or a
