@@ -161,6 +161,9 @@ def main(argv=None):
     ap.add_argument(
         "--ransac-scenes", type=int, default=None, help="scenes per RANSAC row (min(20, --scenes))"
     )
+    ap.add_argument(
+        "--no-ransac", action="store_true", help="the solve table alone (no RANSAC rows)"
+    )
     ap.add_argument("--write", action="store_true", help="store bench/results/pnpl.md")
     a = ap.parse_args(argv)
     load = os.getloadavg()[0]  # the 1-minute load when the run starts (noted in the result)
@@ -195,7 +198,7 @@ def main(argv=None):
     table = "\n".join(rows)
     print(table)
     n_ransac = a.ransac_scenes if a.ransac_scenes is not None else min(20, a.scenes)
-    ransac = "\n".join(ransac_rows(n_ransac))
+    ransac = "(not run: --no-ransac)" if a.no_ransac else "\n".join(ransac_rows(n_ransac))
     print(ransac)
     if a.write:
         out = Path(__file__).resolve().parent / "results" / "pnpl.md"
