@@ -69,6 +69,7 @@ DepthPoints depth_points(const Cols& points3d, const Cols& bearings, const Cols&
 struct PointLineProblem final : detail::Problem {
   const Cols &points3d, &bearings, &lines3d, &normals;
   const Vec &weights, &line_weights;
+  const Eigen::Matrix3Xd unit_normals;  // normalised once for every evaluation
   PointLineProblem(const detail::CostStage& cs, const Cols& X, const Cols& U, const Cols& L, const Cols& N,
                    const Vec& w, const Vec& v)
       : Problem(cs, static_cast<int>(X.cols() + L.cols())),
@@ -77,12 +78,13 @@ struct PointLineProblem final : detail::Problem {
         lines3d(L),
         normals(N),
         weights(w),
-        line_weights(v) {}
+        line_weights(v),
+        unit_normals(detail::unit_columns(N)) {}
   void evaluate(Solution& s) const override {
     s.t = cs.cost.translation(s.R);
     int front_points = 0, front_lines = 0;
     s.cost = detail::eq1_cost(cs.cost, s.R, s.t, points3d, bearings, weights, &front_points) +
-             detail::line_eq1_cost(cs.cost, s.R, s.t, lines3d, normals, line_weights, &front_lines);
+             detail::line_eq1_cost(cs.cost, s.R, s.t, lines3d, unit_normals, line_weights, &front_lines);
     s.n_positive_depth = front_points + front_lines;
   }
   // On a minimal sample, whose several exact poses all tie at E = 0: every pose of the minimal

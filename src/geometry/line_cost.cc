@@ -18,26 +18,42 @@ double line_weight(const Eigen::Ref<const Eigen::VectorXd>& v, Eigen::Index j) {
 }  // namespace
 
 // The rank-one moments of the lines' points (cost.h): weights v / wmax, points shifted by o.
+// One pass over the lines, fixed-size and on the stack: per point, S += v beta and one 6 x 10
+// outer product n n^T (v beta)^T added column by column (N is column-major: contiguous 6-vector
+// updates). Each entry gets the same products in the same order as a point-by-point sum, so the
+// bits do not depend on this layout (summing a line's two beta first would halve the products
+// but move the last bits, enough to flip the tie between the exact poses of a minimal sample).
 RankOneMoments line_moments(const Eigen::Ref<const Eigen::Matrix3Xd>& lines3d,
                             const Eigen::Ref<const Eigen::Matrix3Xd>& normals,
                             const Eigen::Ref<const Eigen::VectorXd>& line_weights, double wmax,
                             const Eigen::Vector3d& o) {
-  RankOneMoments out;
+  Eigen::Matrix<double, 6, 10> N = Eigen::Matrix<double, 6, 10>::Zero();
+  Eigen::Matrix<double, 10, 1> S = Eigen::Matrix<double, 10, 1>::Zero();
   for (Eigen::Index j = 0; j < normals.cols(); ++j) {
     const double v = line_weight(line_weights, j) / wmax;
     if (!(v > 0)) continue;
     const Eigen::Vector3d n = unit(normals.col(j));
-    const double nn[6] = {n[0] * n[0], n[0] * n[1], n[0] * n[2], n[1] * n[1], n[1] * n[2], n[2] * n[2]};
+    Eigen::Matrix<double, 6, 1> nn;
+    nn << n[0] * n[0], n[0] * n[1], n[0] * n[2], n[1] * n[1], n[1] * n[2], n[2] * n[2];
     for (int k = 0; k < 2; ++k) {
       const Eigen::Vector3d p = lines3d.col(2 * j + k) - o;
-      Eigen::Matrix<double, 1, 10> beta;
+      Eigen::Matrix<double, 10, 1> beta;
       beta << p[0] * p[0], p[0] * p[1], p[0] * p[2], p[1] * p[1], p[1] * p[2], p[2] * p[2], p[0], p[1], p[2],
           1.0;
       beta *= v;
-      out.S += beta;
-      for (int a = 0; a < 6; ++a) out.N.row(a) += nn[a] * beta;
+      S += beta;
+      N.noalias() += nn * beta.transpose();
     }
   }
+  RankOneMoments out;
+  out.N = N;
+  out.S = S.transpose();
+  return out;
+}
+
+Eigen::Matrix3Xd unit_columns(const Eigen::Ref<const Eigen::Matrix3Xd>& normals) {
+  Eigen::Matrix3Xd out(3, normals.cols());
+  for (Eigen::Index j = 0; j < normals.cols(); ++j) out.col(j) = unit(normals.col(j));
   return out;
 }
 
@@ -88,24 +104,46 @@ Cost build_point_line_cost(const Eigen::Ref<const Eigen::Matrix3Xd>& points,
 
 double line_eq1_cost(const Cost& cost, const Eigen::Matrix3d& R, const Eigen::Vector3d& t,
                      const Eigen::Ref<const Eigen::Matrix3Xd>& lines3d,
-                     const Eigen::Ref<const Eigen::Matrix3Xd>& normals,
+                     const Eigen::Ref<const Eigen::Matrix3Xd>& unit_normals,
                      const Eigen::Ref<const Eigen::VectorXd>& line_weights, int* positive_depths) {
   // x = R (P - o) + (t + R o): the shifted points, as eq1_cost (accurate for tiny residuals).
   const Eigen::Vector3d t_shift = t + R * cost.origin;
   double e = 0;
   int count = 0;
-  for (Eigen::Index j = 0; j < normals.cols(); ++j) {
-    const Eigen::Vector3d n = unit(normals.col(j));
+  for (Eigen::Index j = 0; j < unit_normals.cols(); ++j) {
+    const Eigen::Vector3d n = unit_normals.col(j);
     const double v = line_weight(line_weights, j);
-    for (int k = 0; k < 2; ++k) {
-      const Eigen::Vector3d x = R * (lines3d.col(2 * j + k) - cost.origin) + t_shift;
-      count += x[2] > 0;
-      if (v > 0) e += v * n.dot(x) * n.dot(x);
+    const Eigen::Vector3d x0 = R * (lines3d.col(2 * j) - cost.origin) + t_shift;
+    const Eigen::Vector3d x1 = R * (lines3d.col(2 * j + 1) - cost.origin) + t_shift;
+    count += (x0[2] > 0) + (x1[2] > 0);
+    if (v > 0) {
+      const double d0 = n.dot(x0), d1 = n.dot(x1);
+      e += v * d0 * d0;
+      e += v * d1 * d1;
     }
   }
   if (positive_depths) *positive_depths = count;
   return e;
 }
+
+namespace {
+
+// dd = sum v d d^T is singular to 1e-12 (its middle eigenvalue against the largest): the lines
+// all parallel. dd is positive semidefinite, e0 <= e1 <= e2, and the sum c2 of its principal
+// 2x2 minors is e0 e1 + e0 e2 + e1 e2, between e1 e2 and 3 e1 e2, with e2 <= tr: so c2 > 3e-6 tr^2
+// proves e1 > 1e-6 e2, a million times the threshold and far beyond the eigenvalues' rounding
+// (~1e-16 tr): the eigenvalues, which decide only the cases near singular, give the same answer.
+bool directions_all_parallel(const Eigen::Matrix3d& dd) {
+  const double tr = dd.trace();
+  const double c2 = dd(0, 0) * dd(1, 1) - dd(0, 1) * dd(1, 0) + dd(0, 0) * dd(2, 2) - dd(0, 2) * dd(2, 0) +
+                    dd(1, 1) * dd(2, 2) - dd(1, 2) * dd(2, 1);
+  if (c2 > 3e-6 * tr * tr) return false;
+  const Eigen::Vector3d ev =
+      Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d>(dd, Eigen::EigenvaluesOnly).eigenvalues();
+  return ev[1] <= 1e-12 * ev[2];
+}
+
+}  // namespace
 
 bool lines_leave_pose_free(const Eigen::Ref<const Eigen::Matrix3Xd>& lines3d,
                            const Eigen::Ref<const Eigen::VectorXd>& line_weights) {
@@ -114,6 +152,7 @@ bool lines_leave_pose_free(const Eigen::Ref<const Eigen::Matrix3Xd>& lines3d,
   const Eigen::Index m = lines3d.cols() / 2;
   Eigen::Matrix3d D = Eigen::Matrix3d::Zero(), dd = Eigen::Matrix3d::Zero();
   Eigen::Vector3d b = Eigen::Vector3d::Zero(), mean = Eigen::Vector3d::Zero();
+  Eigen::Matrix3Xd dirs(3, m);  // the unit directions, for the second pass
   double sv = 0, spread = 0;
   const Eigen::Vector3d o = m > 0 ? Eigen::Vector3d(lines3d.col(0)) : Eigen::Vector3d::Zero();
   for (Eigen::Index j = 0; j < m; ++j) {
@@ -121,6 +160,7 @@ bool lines_leave_pose_free(const Eigen::Ref<const Eigen::Matrix3Xd>& lines3d,
     if (!(v > 0)) continue;
     const Eigen::Vector3d a = lines3d.col(2 * j) - o, c = lines3d.col(2 * j + 1) - o;
     const Eigen::Vector3d d = unit(c - a);
+    dirs.col(j) = d;
     const Eigen::Matrix3d Pj = Eigen::Matrix3d::Identity() - d * d.transpose();
     D += v * Pj;
     dd += v * d * d.transpose();
@@ -130,16 +170,14 @@ bool lines_leave_pose_free(const Eigen::Ref<const Eigen::Matrix3Xd>& lines3d,
     sv += v;
   }
   if (!(sv > 0)) return true;
-  const Eigen::Vector3d ev =
-      Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d>(dd, Eigen::EigenvaluesOnly).eigenvalues();
-  if (ev[1] <= 1e-12 * ev[2]) return true;  // all parallel
+  if (directions_all_parallel(dd)) return true;
   const Eigen::Vector3d y = D.inverse() * b;
   double dist2 = 0;
   for (Eigen::Index j = 0; j < m; ++j) {
     const double v = line_weight(line_weights, j);
     if (!(v > 0)) continue;
-    const Eigen::Vector3d a = lines3d.col(2 * j) - o, c = lines3d.col(2 * j + 1) - o;
-    const Eigen::Vector3d d = unit(c - a);
+    const Eigen::Vector3d a = lines3d.col(2 * j) - o;
+    const Eigen::Vector3d d = dirs.col(j);
     dist2 += v * (y - a - d * d.dot(y - a)).squaredNorm();
   }
   mean /= sv;

@@ -51,11 +51,16 @@ RankOneMoments line_moments(const Eigen::Ref<const Eigen::Matrix3Xd>& lines3d,
                             const Eigen::Ref<const Eigen::VectorXd>& line_weights, double wmax,
                             const Eigen::Vector3d& o);
 
-// The lines' share of E evaluated directly at (R, t); the line points with z > 0 in the camera
-// frame (e_z^T (R P_jk + t) > 0) counted into *positive_depths when asked.
+// Each column of normals as a unit vector (unit() of cost.h): once per solve, for
+// line_eq1_cost's evaluations.
+Eigen::Matrix3Xd unit_columns(const Eigen::Ref<const Eigen::Matrix3Xd>& normals);
+
+// The lines' share of E evaluated directly at (R, t), unit_normals the normals as unit vectors
+// (unit_columns: normalised once, not at every evaluation); the line points with z > 0 in the
+// camera frame (e_z^T (R P_jk + t) > 0) counted into *positive_depths when asked.
 double line_eq1_cost(const Cost& cost, const Eigen::Matrix3d& R, const Eigen::Vector3d& t,
                      const Eigen::Ref<const Eigen::Matrix3Xd>& lines3d,
-                     const Eigen::Ref<const Eigen::Matrix3Xd>& normals,
+                     const Eigen::Ref<const Eigen::Matrix3Xd>& unit_normals,
                      const Eigen::Ref<const Eigen::VectorXd>& line_weights, int* positive_depths = nullptr);
 
 // Lines that leave the pose free whatever the images (docs/lines.md, "Degeneracy"), when no
