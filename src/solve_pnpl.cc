@@ -30,10 +30,12 @@ namespace {
 using Cols = Eigen::Ref<const Eigen::Matrix3Xd>;
 using Vec = Eigen::Ref<const Eigen::VectorXd>;
 
+// Nu: the normals N as unit vectors (unit_columns), normalised once for the cost and E.
 detail::CostStage point_line_cost_stage(const Cols& X, const Cols& U, const Cols& L, const Cols& N,
-                                        const Vec& w, const Vec& v, const GravityPrior& gravity) {
+                                        const Eigen::Matrix3Xd& Nu, const Vec& w, const Vec& v,
+                                        const GravityPrior& gravity) {
   using namespace detail;
-  CostStage out{build_point_line_cost(X, U, w, L, N, v)};
+  CostStage out{build_point_line_cost(X, U, w, L, Nu, v, /*normals_are_unit=*/true)};
   const Cost& cost = out.cost;
   out.units = cost.to_input_units();
   out.cost_scale = (cost.quartic.G.cwiseProduct(Basis4::get().centre)).sum() * out.units;
@@ -69,9 +71,9 @@ DepthPoints depth_points(const Cols& points3d, const Cols& bearings, const Cols&
 struct PointLineProblem final : detail::Problem {
   const Cols &points3d, &bearings, &lines3d, &normals;
   const Vec &weights, &line_weights;
-  const Eigen::Matrix3Xd unit_normals;  // normalised once for every evaluation
+  const Eigen::Matrix3Xd& unit_normals;  // normalised once for the cost and every evaluation
   PointLineProblem(const detail::CostStage& cs, const Cols& X, const Cols& U, const Cols& L, const Cols& N,
-                   const Vec& w, const Vec& v)
+                   const Eigen::Matrix3Xd& Nu, const Vec& w, const Vec& v)
       : Problem(cs, static_cast<int>(X.cols() + L.cols())),
         points3d(X),
         bearings(U),
@@ -79,7 +81,7 @@ struct PointLineProblem final : detail::Problem {
         normals(N),
         weights(w),
         line_weights(v),
-        unit_normals(detail::unit_columns(N)) {}
+        unit_normals(Nu) {}
   void evaluate(Solution& s) const override {
     s.t = cs.cost.translation(s.R);
     int front_points = 0, front_lines = 0;
@@ -94,6 +96,11 @@ struct PointLineProblem final : detail::Problem {
 };
 
 void PointLineProblem::minimal_minima(detail::Minima& minima) const {
+  // Not a minimal sample (most calls): nothing to gather.
+  if (detail::count_positive(weights, points3d.cols()) +
+          detail::count_positive(line_weights, normals.cols()) !=
+      3)
+    return;
   std::vector<Eigen::Index> pts, lns;  // the items of positive weight
   for (Eigen::Index i = 0; i < points3d.cols(); ++i)
     if (weights.size() == 0 || weights[i] > 0) pts.push_back(i);
@@ -170,11 +177,13 @@ PnPResult solve_pnpl(const Cols& points3d, const Cols& bearings, const Cols& lin
       detail::count_positive(weights, points3d.cols()) >=
           min_points)  // no lines: the central camera, bit for bit
     return solve_pnp(points3d, bearings, weights, gravity, options);
-  const CostStage cs =
-      point_line_cost_stage(points3d, bearings, lines3d, line_normals, weights, line_weights, gravity);
+  const Eigen::Matrix3Xd unit_normals = unit_columns(line_normals);
+  const CostStage cs = point_line_cost_stage(points3d, bearings, lines3d, line_normals, unit_normals, weights,
+                                             line_weights, gravity);
   if (cs.degenerate) return degenerate_result(cs, n_depths);
-  return solve_problem(PointLineProblem(cs, points3d, bearings, lines3d, line_normals, weights, line_weights),
-                       options);
+  return solve_problem(
+      PointLineProblem(cs, points3d, bearings, lines3d, line_normals, unit_normals, weights, line_weights),
+      options);
 }
 
 Eigen::Matrix3Xd line_normals(const Eigen::Ref<const Eigen::Matrix3Xd>& end_bearings, const char* name) {

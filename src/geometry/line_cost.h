@@ -22,14 +22,16 @@
 
 namespace sospnp::detail {
 
-// lines3d: 3 x 2m (line j: columns 2j and 2j + 1); normals: 3 x m; weights, line_weights: n, m
-// or empty for all ones. Cost::n is the number of points.
+// lines3d: 3 x 2m (line j: columns 2j and 2j + 1); normals: 3 x m (normals_are_unit: as
+// line_moments); weights, line_weights: n, m or empty for all ones. Cost::n is the number of
+// points.
 Cost build_point_line_cost(const Eigen::Ref<const Eigen::Matrix3Xd>& points,
                            const Eigen::Ref<const Eigen::Matrix3Xd>& bearings,
                            const Eigen::Ref<const Eigen::VectorXd>& weights,
                            const Eigen::Ref<const Eigen::Matrix3Xd>& lines3d,
                            const Eigen::Ref<const Eigen::Matrix3Xd>& normals,
-                           const Eigen::Ref<const Eigen::VectorXd>& line_weights);
+                           const Eigen::Ref<const Eigen::VectorXd>& line_weights,
+                           bool normals_are_unit = false);
 
 // The normalisation's shift and weight scale of a points-and-lines cost: wmax the largest weight
 // of both kinds; origin the first point that counts (first_point), else the first point of the
@@ -45,14 +47,15 @@ PointLineShift point_line_shift(const Eigen::Ref<const Eigen::Matrix3Xd>& points
                                 const Eigen::Ref<const Eigen::VectorXd>& line_weights);
 
 // The rank-one moments (cost.h) of the lines' points: weights line_weights / wmax (empty: all
-// ones), points shifted by o, normals of any non-zero length.
+// ones), points shifted by o, normals of any non-zero length (normals_are_unit: already
+// unit_columns' unit vectors, taken as they are: the same bits, one normalisation fewer).
 RankOneMoments line_moments(const Eigen::Ref<const Eigen::Matrix3Xd>& lines3d,
                             const Eigen::Ref<const Eigen::Matrix3Xd>& normals,
                             const Eigen::Ref<const Eigen::VectorXd>& line_weights, double wmax,
-                            const Eigen::Vector3d& o);
+                            const Eigen::Vector3d& o, bool normals_are_unit = false);
 
-// Each column of normals as a unit vector (unit() of cost.h): once per solve, for
-// line_eq1_cost's evaluations.
+// Each column of normals as a unit vector (unit() of cost.h): once per solve, for line_moments
+// and line_eq1_cost's evaluations.
 Eigen::Matrix3Xd unit_columns(const Eigen::Ref<const Eigen::Matrix3Xd>& normals);
 
 // The lines' share of E evaluated directly at (R, t), unit_normals the normals as unit vectors
@@ -66,8 +69,9 @@ double line_eq1_cost(const Cost& cost, const Eigen::Matrix3d& R, const Eigen::Ve
 // Lines that leave the pose free whatever the images (docs/lines.md, "Degeneracy"), when no
 // point counts: all parallel (the camera slides along them), or all through one point (it slides
 // along the ray to that point). Relative tolerances: sin^2 of the angles 1e-12, squared
-// distances 1e-12 of the lines' spread.
+// distances 1e-12 of the lines' spread. shortcut (the default; false for the tests): a pair of
+// skew lines far from both tolerances answers false without the full test (the same answer).
 bool lines_leave_pose_free(const Eigen::Ref<const Eigen::Matrix3Xd>& lines3d,
-                           const Eigen::Ref<const Eigen::VectorXd>& line_weights);
+                           const Eigen::Ref<const Eigen::VectorXd>& line_weights, bool shortcut = true);
 
 }  // namespace sospnp::detail

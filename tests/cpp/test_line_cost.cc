@@ -12,6 +12,7 @@
 
 #include "geometry/line_cost.h"
 #include "harness.h"
+#include "simd/dispatch.h"
 #include "sospnp/pnpl.h"
 
 using namespace sospnp::detail;
@@ -130,6 +131,42 @@ void check_front_door(std::mt19937& rng, int n, int m) {
   CHECK(d.status == sospnp::Status::kDegenerate, "m=%d parallel: status %d", m, static_cast<int>(d.status));
 }
 
+// lines_leave_pose_free's shortcut (a skew pair far from both tolerances) against its full test:
+// the same answer on random lines, and on lines made all parallel or all through one point and
+// then perturbed by eps from 1e-2 down to 0 (across both tolerances), weighted or not.
+void check_pose_free_shortcut(std::mt19937& rng) {
+  std::uniform_real_distribution<double> u(-1, 1), pos(0.1, 2);
+  int agree = 0, total = 0, free_count = 0;
+  for (int trial = 0; trial < 400; ++trial) {
+    const int m = 2 + trial % 7, kind = trial % 3;
+    const double eps = trial % 10 == 9 ? 0.0 : std::pow(10.0, -2.0 - (trial / 3) % 12);
+    const Eigen::Vector3d y(u(rng), u(rng), u(rng)), dir(u(rng), u(rng), u(rng));
+    Eigen::Matrix3Xd L(3, 2 * m);
+    for (int j = 0; j < m; ++j) {
+      const Eigen::Vector3d a = 10 * Eigen::Vector3d(u(rng), u(rng), u(rng)) + Eigen::Vector3d(300, -100, 50);
+      const Eigen::Vector3d jitter = eps * Eigen::Vector3d(u(rng), u(rng), u(rng));
+      L.col(2 * j) = a;
+      if (kind == 0) L.col(2 * j + 1) = a + Eigen::Vector3d(u(rng), u(rng), u(rng));  // random
+      if (kind == 1) L.col(2 * j + 1) = a + dir + jitter;                             // parallel
+      if (kind == 2) {  // through y + offset, the first point moved onto the line a -> y
+        const Eigen::Vector3d p = y + Eigen::Vector3d(300, -100, 50);
+        L.col(2 * j + 1) = p + jitter;
+      }
+    }
+    Eigen::VectorXd v;
+    if (trial % 2) {
+      v.resize(m);
+      for (int j = 0; j < m; ++j) v[j] = j == 1 && trial % 4 == 1 ? 0.0 : pos(rng);
+    }
+    const bool fast = lines_leave_pose_free(L, v), full = lines_leave_pose_free(L, v, false);
+    agree += fast == full;
+    free_count += full;
+    ++total;
+  }
+  CHECK(agree == total, "pose-free shortcut: %d of %d agree", agree, total);
+  CHECK(free_count > 20 && free_count < total - 20, "pose-free cases both ways: %d of %d", free_count, total);
+}
+
 }  // namespace
 
 int main() {
@@ -144,7 +181,18 @@ int main() {
     const Cost a = build_cost(s.X, s.U, s.w), b = build_point_line_cost(s.X, s.U, s.w, s.L, s.N, s.v);
     CHECK(a.P == b.P && a.A == b.A && a.quartic.G == b.quartic.G && a.scale == b.scale, "n=%d bits", n);
   }
+  // The lines' moments: every SIMD copy the same bits as the portable one (lines only: the
+  // points' pass, whose copies differ by FMAs, sees no point); 37 lines: two full chunks and a rest.
+  for (int m : {3, 16, 37}) {
+    const Scene s = make_scene(rng, 0, m, m % 2 == 1);
+    const Cost a = build_point_line_cost(s.X, s.U, s.w, s.L, s.N, s.v);
+    const int cap = sospnp::detail::set_simd_limit(0);
+    const Cost b = build_point_line_cost(s.X, s.U, s.w, s.L, s.N, s.v);
+    sospnp::detail::set_simd_limit(cap);
+    CHECK(a.P == b.P && a.A == b.A && a.scale == b.scale, "m=%d: SIMD copies' bits", m);
+  }
   for (auto [n, m] : {std::pair{0, 5}, {3, 3}, {10, 10}}) check_front_door(rng, n, m);
+  check_pose_free_shortcut(rng);
   bool threw = false;
   try {
     sospnp::line_normals(Eigen::Matrix3Xd::Ones(3, 2));  // two equal bearings
