@@ -4,6 +4,8 @@
 #include <algorithm>
 #include <array>
 #include <cmath>
+#include <cstdint>
+#include <cstring>
 #include <limits>
 #include <string>
 #include <vector>
@@ -313,12 +315,29 @@ void check_weight_vector(const Eigen::Ref<const Eigen::VectorXd>& w, Eigen::Inde
     throw InvalidInput(std::string(name) + ": must be finite and non-negative");
 }
 
+// check_columns' value checks in one pass without branches (allFinite branches at every value):
+// every value finite (its exponent bits not all set) and, nonzero, no column all zero (all bits
+// but the signs clear). true: they pass; false: the ordered checks run (and throw).
+bool columns_pass(const Cols3& a, bool nonzero) {
+  constexpr std::uint64_t kExp = 0x7ff0000000000000ull, kMag = 0x7fffffffffffffffull;
+  std::uint64_t bad = 0;
+  for (Eigen::Index j = 0; j < a.cols(); ++j) {
+    std::uint64_t u[3];
+    std::memcpy(u, a.col(j).data(), sizeof u);
+    bad |= static_cast<std::uint64_t>(((u[0] & kExp) == kExp) | ((u[1] & kExp) == kExp) |
+                                      ((u[2] & kExp) == kExp));
+    if (nonzero) bad |= static_cast<std::uint64_t>(((u[0] | u[1] | u[2]) & kMag) == 0);
+  }
+  return bad == 0;
+}
+
 // n columns of finite values (nonzero: and none all zero: a direction).
 void check_columns(const Cols3& a, Eigen::Index n, const char* name, const char* noun, const char* per,
                    bool nonzero) {
   if (a.cols() != n)
     throw InvalidInput(std::string(name) + ": expected " + std::to_string(n) + " " + noun + " (" + per +
                        "), got " + std::to_string(a.cols()));
+  if (columns_pass(a, nonzero)) return;
   if (!a.allFinite()) throw InvalidInput(std::string(name) + ": contains NaN or infinite values");
   if (nonzero)
     for (Eigen::Index i = 0; i < a.cols(); ++i)
@@ -363,6 +382,12 @@ void check_pnpl_input(const Cols3& X, const Cols3& U, const Cols3* C, const Cols
   check_weight_vector(v, m, "line_weights");
   const double total = (w.size() ? w.sum() : double(n)) + (v.size() ? v.sum() : double(m));
   if (!(total > 0)) throw InvalidInput("weights: all weights are zero");
+  bool equal = false;  // any line with two equal points: one pass, then the first one named
+  for (Eigen::Index j = 0; j < m; ++j) {
+    const double *p = L.col(2 * j).data(), *q = L.col(2 * j + 1).data();
+    equal |= (p[0] == q[0]) & (p[1] == q[1]) & (p[2] == q[2]);
+  }
+  if (!equal) return;
   for (Eigen::Index j = 0; j < m; ++j)
     if (L.col(2 * j) == L.col(2 * j + 1))
       throw InvalidInput("lines3d: line " + std::to_string(j) + " has two equal points");
