@@ -320,13 +320,17 @@ void check_weight_vector(const Eigen::Ref<const Eigen::VectorXd>& w, Eigen::Inde
 // but the signs clear). true: they pass; false: the ordered checks run (and throw).
 bool columns_pass(const Cols3& a, bool nonzero) {
   constexpr std::uint64_t kExp = 0x7ff0000000000000ull, kMag = 0x7fffffffffffffffull;
+  auto word = [](const double* p) {  // one 8-byte load each (a copy of the column stalls)
+    std::uint64_t u;
+    std::memcpy(&u, p, sizeof u);
+    return u;
+  };
   std::uint64_t bad = 0;
   for (Eigen::Index j = 0; j < a.cols(); ++j) {
-    std::uint64_t u[3];
-    std::memcpy(u, a.col(j).data(), sizeof u);
-    bad |= static_cast<std::uint64_t>(((u[0] & kExp) == kExp) | ((u[1] & kExp) == kExp) |
-                                      ((u[2] & kExp) == kExp));
-    if (nonzero) bad |= static_cast<std::uint64_t>(((u[0] | u[1] | u[2]) & kMag) == 0);
+    const double* c = a.col(j).data();
+    const std::uint64_t u0 = word(c), u1 = word(c + 1), u2 = word(c + 2);
+    bad |= static_cast<std::uint64_t>(((u0 & kExp) == kExp) | ((u1 & kExp) == kExp) | ((u2 & kExp) == kExp));
+    if (nonzero) bad |= static_cast<std::uint64_t>(((u0 | u1 | u2) & kMag) == 0);
   }
   return bad == 0;
 }
