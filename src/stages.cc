@@ -4,8 +4,6 @@
 #include <algorithm>
 #include <array>
 #include <cmath>
-#include <cstdint>
-#include <cstring>
 #include <limits>
 #include <string>
 #include <vector>
@@ -315,24 +313,24 @@ void check_weight_vector(const Eigen::Ref<const Eigen::VectorXd>& w, Eigen::Inde
     throw InvalidInput(std::string(name) + ": must be finite and non-negative");
 }
 
-// check_columns' value checks in one pass without branches (allFinite branches at every value):
-// every value finite (its exponent bits not all set) and, nonzero, no column all zero (all bits
-// but the signs clear). true: they pass; false: the ordered checks run (and throw).
+// check_columns' value checks in passes without branches (allFinite branches at every value):
+// every value finite (|x| <= DBL_MAX: false for infinities and NaN) and, nonzero, no column all
+// zero. true: they pass; false: the ordered checks run (and throw). The columns' usual layout (3 x n
+// contiguous) is one flat run of values, which the compiler vectorises.
 bool columns_pass(const Cols3& a, bool nonzero) {
-  constexpr std::uint64_t kExp = 0x7ff0000000000000ull, kMag = 0x7fffffffffffffffull;
-  auto word = [](const double* p) {  // one 8-byte load each (a copy of the column stalls)
-    std::uint64_t u;
-    std::memcpy(&u, p, sizeof u);
-    return u;
-  };
-  std::uint64_t bad = 0;
-  for (Eigen::Index j = 0; j < a.cols(); ++j) {
-    const double* c = a.col(j).data();
-    const std::uint64_t u0 = word(c), u1 = word(c + 1), u2 = word(c + 2);
-    bad |= static_cast<std::uint64_t>(((u0 & kExp) == kExp) | ((u1 & kExp) == kExp) | ((u2 & kExp) == kExp));
-    if (nonzero) bad |= static_cast<std::uint64_t>(((u0 | u1 | u2) & kMag) == 0);
+  constexpr double kMax = std::numeric_limits<double>::max();
+  bool bad = false;
+  if (a.outerStride() == 3) {
+    const double* p = a.data();
+    const Eigen::Index k = 3 * a.cols();
+    for (Eigen::Index i = 0; i < k; ++i) bad |= !(std::abs(p[i]) <= kMax);
+  } else {
+    for (Eigen::Index j = 0; j < a.cols(); ++j)
+      for (int r = 0; r < 3; ++r) bad |= !(std::abs(a(r, j)) <= kMax);
   }
-  return bad == 0;
+  if (nonzero)
+    for (Eigen::Index j = 0; j < a.cols(); ++j) bad |= (a(0, j) == 0) & (a(1, j) == 0) & (a(2, j) == 0);
+  return !bad;
 }
 
 // n columns of finite values (nonzero: and none all zero: a direction).
