@@ -313,12 +313,33 @@ void check_weight_vector(const Eigen::Ref<const Eigen::VectorXd>& w, Eigen::Inde
     throw InvalidInput(std::string(name) + ": must be finite and non-negative");
 }
 
+// check_columns' value checks in passes without branches (allFinite branches at every value):
+// every value finite (|x| <= DBL_MAX: false for infinities and NaN) and, nonzero, no column all
+// zero. true: they pass; false: the ordered checks run (and throw). The columns' usual layout (3 x n
+// contiguous) is one flat run of values, which the compiler vectorises.
+bool columns_pass(const Cols3& a, bool nonzero) {
+  constexpr double kMax = std::numeric_limits<double>::max();
+  bool bad = false;
+  if (a.outerStride() == 3) {
+    const double* p = a.data();
+    const Eigen::Index k = 3 * a.cols();
+    for (Eigen::Index i = 0; i < k; ++i) bad |= !(std::abs(p[i]) <= kMax);
+  } else {
+    for (Eigen::Index j = 0; j < a.cols(); ++j)
+      for (int r = 0; r < 3; ++r) bad |= !(std::abs(a(r, j)) <= kMax);
+  }
+  if (nonzero)
+    for (Eigen::Index j = 0; j < a.cols(); ++j) bad |= (a(0, j) == 0) & (a(1, j) == 0) & (a(2, j) == 0);
+  return !bad;
+}
+
 // n columns of finite values (nonzero: and none all zero: a direction).
 void check_columns(const Cols3& a, Eigen::Index n, const char* name, const char* noun, const char* per,
                    bool nonzero) {
   if (a.cols() != n)
     throw InvalidInput(std::string(name) + ": expected " + std::to_string(n) + " " + noun + " (" + per +
                        "), got " + std::to_string(a.cols()));
+  if (columns_pass(a, nonzero)) return;
   if (!a.allFinite()) throw InvalidInput(std::string(name) + ": contains NaN or infinite values");
   if (nonzero)
     for (Eigen::Index i = 0; i < a.cols(); ++i)
@@ -363,6 +384,12 @@ void check_pnpl_input(const Cols3& X, const Cols3& U, const Cols3* C, const Cols
   check_weight_vector(v, m, "line_weights");
   const double total = (w.size() ? w.sum() : double(n)) + (v.size() ? v.sum() : double(m));
   if (!(total > 0)) throw InvalidInput("weights: all weights are zero");
+  bool equal = false;  // any line with two equal points: one pass, then the first one named
+  for (Eigen::Index j = 0; j < m; ++j) {
+    const double *p = L.col(2 * j).data(), *q = L.col(2 * j + 1).data();
+    equal |= (p[0] == q[0]) & (p[1] == q[1]) & (p[2] == q[2]);
+  }
+  if (!equal) return;
   for (Eigen::Index j = 0; j < m; ++j)
     if (L.col(2 * j) == L.col(2 * j + 1))
       throw InvalidInput("lines3d: line " + std::to_string(j) + " has two equal points");
