@@ -8,6 +8,7 @@
 #include <chrono>
 #include <optional>
 
+#include "geometry/plane_constraints.h"
 #include "parse.h"
 #include "simd/dispatch.h"
 #include "sospnp/camera.h"
@@ -82,19 +83,35 @@ double bench_generalized_loop(RowsX3 points3d, RowsX3 bearings, RowsX3 origins, 
 
 // k points (S k, 3) with bearings, 3 - k lines (2 S (3 - k), 3: two points each) with plane
 // normals (S (3 - k), 3):
-// S samples of one mix, each solved by its minimal solver (P3P for k = 3); seconds per sample.
+// S samples of one mix, each solved by its minimal solver (P3P for k = 3), or with generic by the
+// generic six-plane core (geometry/plane_constraints.h, k < 3); seconds per sample.
 double bench_minimal_loop(RowsX3 points3d, RowsX3 bearings, RowsX3 lines3d, RowsX3 normals, int k,
-                          int repeats) {
+                          int repeats, bool generic) {
   if (repeats < 1) throw sospnp::InvalidInput("repeats: must be >= 1");
   if (k < 0 || k > 3) throw sospnp::InvalidInput("k: must be 0, 1, 2 or 3");
+  if (generic && k == 3) throw sospnp::InvalidInput("generic: only for k < 3 (a line at least)");
   const auto X = as_cols(points3d), U = as_cols(bearings), N = as_cols(normals);
   const auto L = as_cols(lines3d);  // two points per line
   const Eigen::Index S = k > 0 ? X.cols() / k : N.cols() / 3;
   if (S < 1 || U.cols() != X.cols() || X.cols() != k * S || N.cols() != (3 - k) * S ||
       L.cols() != 2 * N.cols())
     throw sospnp::InvalidInput("points3d: expected S k points, S k bearings, S (3 - k) lines and normals");
+  auto planes = [&](Eigen::Index s) {  // the six plane equations of sample s, as _minimal_pnpl's
+    sospnp::detail::PlaneNormals nk;
+    sospnp::detail::PlanePoints P;
+    for (int i = 0; i < k; ++i) {
+      nk.middleCols<2>(2 * i) = sospnp::detail::point_plane_normals(U.col(k * s + i));
+      P.col(2 * i) = P.col(2 * i + 1) = X.col(k * s + i);
+    }
+    for (int j = 0; j < 3 - k; ++j) {
+      nk.col(2 * k + 2 * j) = nk.col(2 * k + 2 * j + 1) = N.col((3 - k) * s + j);
+      P.middleCols<2>(2 * k + 2 * j) = L.middleCols<2>(2 * ((3 - k) * s + j));
+    }
+    return sospnp::detail::solve_plane_constraints(nk, P);
+  };
   auto one = [&](Eigen::Index s) {
     std::vector<sospnp::Pose> poses;
+    if (generic) return static_cast<double>(planes(s).size());
     if (k == 3) poses = sospnp::p3p(X.middleCols<3>(3 * s), U.middleCols<3>(3 * s));
     if (k == 2)
       poses = sospnp::p2p1l(X.middleCols<2>(2 * s), U.middleCols<2>(2 * s), L.middleCols<2>(2 * s), N.col(s));
@@ -127,7 +144,8 @@ NB_MODULE(_bench, m) {
         "repeats"_a, "method"_a = "auto",
         "Seconds per solve of the C++ solve_generalized_pnp in a native loop (for benchmarks).");
   m.def("bench_minimal_loop", &bench_minimal_loop, "points3d"_a, "bearings"_a, "lines3d"_a, "normals"_a,
-        "k"_a, "repeats"_a,
+        "k"_a, "repeats"_a, "generic"_a = false,
         "Seconds per sample of the minimal solvers (P3L k = 0, P1P2L 1, P2P1L 2, P3P 3) over S samples "
-        "of k points and 3 - k lines each, in a native loop (for benchmarks).");
+        "of k points and 3 - k lines each, in a native loop (for benchmarks); generic: the generic "
+        "six-plane core on the same six plane equations instead (k < 3).");
 }

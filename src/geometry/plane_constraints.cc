@@ -425,9 +425,10 @@ double bracketed_root(const Poly9& p, double lo, double hi) {
   return x;
 }
 
-// The real roots of the monic octic p, isolated by Sturm counts and bisection; false when the
-// counts are not consistent (rounding), so that the caller falls back to the eigenvalues.
-bool octic_real_roots(const Poly9& p, std::vector<double>& roots) {
+}  // namespace
+
+// The real roots of the monic octic p (geometry/plane_constraints.h).
+bool octic_real_roots(const std::array<double, 9>& p, OcticRoots& roots) {
   double bound = 0;  // Fujiwara: every root has |z| <= 2 max_k |p_{8-k}|^(1/k) (p monic)
   for (int k = 1; k <= 8; ++k) bound = std::max(bound, std::pow(std::abs(p[8 - k]), 1.0 / k));
   bound = 2 * bound * (1 + 1e-12) + 1e-300;  // a root on the bound stays inside
@@ -447,12 +448,12 @@ bool octic_real_roots(const Poly9& p, std::vector<double>& roots) {
     if (count == 1) {
       const double flo = horner(p.data(), 8, I.lo), fhi = horner(p.data(), 8, I.hi);
       if ((flo > 0) != (fhi > 0) && flo != 0 && fhi != 0) {
-        roots.push_back(bracketed_root(p, I.lo, I.hi));
+        roots.add(bracketed_root(p, I.lo, I.hi));
         continue;
       }
     }
     if (I.hi - I.lo <= 1e-14 * (1 + std::abs(I.lo))) {  // a cluster narrower than rounding
-      for (int k = 0; k < count; ++k) roots.push_back(0.5 * (I.lo + I.hi));
+      for (int k = 0; k < count; ++k) roots.add(0.5 * (I.lo + I.hi));
       continue;
     }
     if (top + 2 > 64) return false;
@@ -464,6 +465,8 @@ bool octic_real_roots(const Poly9& p, std::vector<double>& roots) {
   }
   return true;
 }
+
+namespace {
 
 // Adds q (polished, checked, not a duplicate) to out.
 void add_solution(const std::array<Eigen::Matrix4d, 3>& F, Eigen::Vector4d q,
@@ -486,10 +489,10 @@ bool solve_quadrics_octic(const std::array<Eigen::Matrix4d, 3>& F, std::vector<E
   if (!(std::abs(d[8]) > 0)) return false;
   Poly9 p;
   for (int k = 0; k < 9; ++k) p[k] = d[k] / d[8];
-  std::vector<double> zs;
-  zs.reserve(8);
+  OcticRoots zs;
   if (!octic_real_roots(p, zs)) return false;
-  for (double z : zs) {
+  for (int r = 0; r < zs.n; ++r) {
+    const double z = zs.z[r];
     Eigen::Matrix<double, 3, 2> Mxy;
     Eigen::Vector3d rhs;
     for (int i = 0; i < 3; ++i) {

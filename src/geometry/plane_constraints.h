@@ -9,6 +9,7 @@
 #pragma once
 
 #include <Eigen/Core>
+#include <array>
 #include <vector>
 
 #include "sospnp/types.h"
@@ -22,6 +23,19 @@ using PlanePoints = Eigen::Matrix<double, 3, 6>;   // P_k (world frame)
 // when the normals do not span 3D (t undetermined) or the points coincide. A point's sign (in
 // front of the camera or behind it) is not checked: the caller drops what its data rule out.
 std::vector<Pose> solve_plane_constraints(const PlaneNormals& normals, const PlanePoints& points);
+
+// Up to 8 real roots (with multiplicity, for clusters narrower than rounding).
+struct OcticRoots {
+  double z[8];
+  int n = 0;
+  void add(double x) {
+    if (n < 8) z[n++] = x;
+  }
+};
+
+// The real roots of the monic octic sum_k p[k] z^k (p[8] = 1), isolated by Sturm counts and
+// refined by bisection and Newton; false when the counts are not consistent (rounding).
+bool octic_real_roots(const std::array<double, 9>& p, OcticRoots& roots);
 
 // The two unit normals (columns) of the planes through the ray of the bearing u (non-zero).
 Eigen::Matrix<double, 3, 2> point_plane_normals(const Eigen::Vector3d& u);
