@@ -86,22 +86,32 @@ Octic p3l_octic(const Eigen::Matrix3d& M2, const Eigen::Matrix3d& M3) {
   return o;
 }
 
+// The angles as unit vectors: (cos alpha, sin alpha), (cos beta, sin beta).
+struct Angles {
+  double ca, sa, cb, sb;
+};
+
+// Turns (c, s) by -delta: the rotation by atan(delta) ~ delta - delta^3 / 3, exact enough for
+// Newton's quadratic convergence, without trigonometric calls.
+void turn(double& c, double& s, double delta) {
+  const double cn = c + s * delta, sn = s - c * delta, r = 1 / std::sqrt(cn * cn + sn * sn);
+  c = cn * r, s = sn * r;
+}
+
 // Newton on f_j = u(alpha)^T M_j v(beta) = 0 (j = 2, 3); the residual max |f_j| at the end.
-double polish(const Eigen::Matrix3d& M2, const Eigen::Matrix3d& M3, double& alpha, double& beta) {
+double polish(const Eigen::Matrix3d& M2, const Eigen::Matrix3d& M3, Angles& a) {
   double res = 0;
   for (int it = 0; it < 8; ++it) {
-    const Eigen::Vector3d u(std::cos(alpha), std::sin(alpha), 1), v(std::cos(beta), std::sin(beta), 1);
-    const Eigen::Vector3d du(-u[1], u[0], 0), dv(-v[1], v[0], 0);
+    const Eigen::Vector3d u(a.ca, a.sa, 1), v(a.cb, a.sb, 1), du(-a.sa, a.ca, 0), dv(-a.sb, a.cb, 0);
     const Eigen::Vector3d M2v = M2 * v, M3v = M3 * v;
     const double f2 = u.dot(M2v), f3 = u.dot(M3v);
     res = std::max(std::abs(f2), std::abs(f3));
     if (res < 1e-15) break;
-    const double a = du.dot(M2v), b = u.dot(M2 * dv), c = du.dot(M3v), d = u.dot(M3 * dv);
-    const double det = a * d - b * c;
-    if (!(std::abs(det) > 0)) break;
-    const double da = (d * f2 - b * f3) / det, db = (a * f3 - c * f2) / det;
+    const double j00 = du.dot(M2v), j01 = u.dot(M2 * dv), j10 = du.dot(M3v), j11 = u.dot(M3 * dv);
+    const double det = j00 * j11 - j01 * j10;
+    const double da = (j11 * f2 - j01 * f3) / det, db = (j00 * f3 - j10 * f2) / det;
     if (!std::isfinite(da) || !std::isfinite(db)) break;
-    alpha -= da, beta -= db;
+    turn(a.ca, a.sa, da), turn(a.cb, a.sb, db);
   }
   return res;
 }
@@ -114,23 +124,28 @@ bool solve_frame(const Eigen::Matrix3d& M2, const Eigen::Matrix3d& M3, const Oct
   for (int k = 0; k < 9; ++k) p[k] = o[k] / o[8];
   detail::OcticRoots taus;
   if (!detail::octic_real_roots(p, taus) || taus.n % 2 == 1) return false;
-  double found[8][2];
+  Angles found[8];
   for (int r = 0; r < taus.n; ++r) {
-    const double tau = taus.z[r];
-    double beta = 2 * std::atan(tau);
-    const Eigen::Vector3d v(std::cos(beta), std::sin(beta), 1);
-    const Eigen::Vector3d w = (M2 * v).cross(M3 * v);
-    double alpha = std::atan2(std::copysign(1.0, w[2]) * w[1], std::copysign(1.0, w[2]) * w[0]);
-    if (!(polish(M2, M3, alpha, beta) < 1e-11)) continue;
+    const double tau = taus.z[r], h = 1 / (1 + tau * tau);
+    Angles a{0, 0, (1 - tau * tau) * h, 2 * tau * h};
+    const Eigen::Vector3d w =
+        (M2 * Eigen::Vector3d(a.cb, a.sb, 1)).cross(M3 * Eigen::Vector3d(a.cb, a.sb, 1));
+    const double wn = std::hypot(w[0], w[1]);  // = |w_z| at a root
+    if (!(wn > 0)) continue;                   // M_2 v || M_3 v: alpha not fixed here
+    const double sign = w[2] < 0 ? -1 : 1;     // u = w / w_z
+    a.ca = sign * w[0] / wn, a.sa = sign * w[1] / wn;
+    if (!(polish(M2, M3, a) < 1e-11)) continue;
     bool dup = false;
-    for (int k = 0; k < n && !dup; ++k)  // the same angles, up to 2 pi
-      dup = std::abs(std::remainder(alpha - found[k][0], 2 * M_PI)) < 1e-9 &&
-            std::abs(std::remainder(beta - found[k][1], 2 * M_PI)) < 1e-9;
+    for (int k = 0; k < n && !dup; ++k)
+      dup = std::abs(a.ca - found[k].ca) + std::abs(a.sa - found[k].sa) + std::abs(a.cb - found[k].cb) +
+                std::abs(a.sb - found[k].sb) <
+            1e-9;
     if (dup) continue;
-    found[n][0] = alpha, found[n][1] = beta;
-    out[n++] = (Eigen::AngleAxisd(alpha, Eigen::Vector3d::UnitZ()) *
-                Eigen::AngleAxisd(beta, Eigen::Vector3d::UnitX()))
-                   .toRotationMatrix();
+    found[n] = a;
+    Eigen::Matrix3d& R = out[n++];         // Rz(alpha) Rx(beta)
+    R << a.ca, -a.sa * a.cb, a.sa * a.sb,  //
+        a.sa, a.ca * a.cb, -a.ca * a.sb,   //
+        0, a.sb, a.cb;
   }
   return true;
 }

@@ -389,37 +389,43 @@ struct Sturm {
       deg[len++] = dr;
     }
   }
+  // The sign changes of the chain at x. Every member by Horner on all 9 coefficients at once
+  // (the rows past a member's degree are zeros): 9 independent chains that vectorise, where one
+  // Horner per member is a chain of dependent multiply-adds.
   int changes(double x) const {
+    double v[9];
+    for (int k = 0; k < 9; ++k) v[k] = s[k][8];
+    for (int i = 7; i >= 0; --i)
+      for (int k = 0; k < 9; ++k) v[k] = v[k] * x + s[k][i];
     int n = 0;
     double last = 0;
     for (int k = 0; k < len; ++k) {
-      const double v = horner(s[k], deg[k], x);
-      if (v == 0) continue;
-      if (last != 0 && (v > 0) != (last > 0)) ++n;
-      last = v;
+      if (v[k] == 0) continue;
+      if (last != 0 && (v[k] > 0) != (last > 0)) ++n;
+      last = v[k];
     }
     return n;
   }
 };
 
-// The one root of p in [lo, hi] (p(lo), p(hi) of opposite signs): bisection steps, Newton when
-// it stays in the bracket.
+// The one root of p in [lo, hi] (p(lo), p(hi) of opposite signs): Newton while it stays in the
+// bracket, else bisection. Newton's error after a step is about the square of the step, so a step
+// below 1e-12 (relative) leaves the root at rounding level: stop there (further steps only
+// thrash in the rounding noise of p, as a near-double root does).
 double bracketed_root(const Poly9& p, double lo, double hi) {
-  Poly9 dp{};
-  for (int k = 1; k < 9; ++k) dp[k - 1] = k * p[k];
   double flo = horner(p.data(), 8, lo);
   double x = 0.5 * (lo + hi);
   for (int it = 0; it < 100; ++it) {
-    const double f = horner(p.data(), 8, x);
+    double f = p[8], d = 0;  // p(x) and p'(x) in one pass
+    for (int k = 7; k >= 0; --k) d = d * x + f, f = f * x + p[k];
     if (f == 0) return x;
     if ((f > 0) == (flo > 0))
       lo = x, flo = f;
     else
       hi = x;
-    const double d = horner(dp.data(), 7, x);
     double xn = d != 0 ? x - f / d : 0.5 * (lo + hi);
     if (!(xn > lo && xn < hi)) xn = 0.5 * (lo + hi);
-    if (std::abs(xn - x) <= 1e-15 * (1 + std::abs(x)) || hi - lo <= 1e-15 * (1 + std::abs(x))) return xn;
+    if (std::abs(xn - x) <= 1e-12 * (1 + std::abs(x)) || hi - lo <= 1e-15 * (1 + std::abs(x))) return xn;
     x = xn;
   }
   return x;
