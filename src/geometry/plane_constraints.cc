@@ -235,81 +235,102 @@ struct RowPattern {
   }
 };
 
-// Cholesky A = L L^T in place on the lower half (plain loops: at this fixed size Eigen's LLT
-// and its solve go through their blocked GEMV/GEMM and packed triangular paths); false unless
-// every pivot is positive (as Eigen::LLT's info()).
+// Cholesky A = L L^T in place on the lower half, right-looking: each column scales, then updates
+// the trailing block by independent multiply-adds down contiguous columns (vectorised; the
+// left-looking dot products were chains of dependent ones, and Eigen's LLT at this fixed size
+// goes through blocked GEMV/GEMM and packed triangular paths). False unless every pivot is
+// positive (as Eigen::LLT's info()).
 template <int N>
 bool cholesky_lower(Eigen::Matrix<double, N, N>& A) {
   for (int j = 0; j < N; ++j) {
-    double d = A(j, j);
-    for (int k = 0; k < j; ++k) d -= A(j, k) * A(j, k);
+    const double d = A(j, j);
     if (!(d > 0)) return false;
-    d = std::sqrt(d);
-    A(j, j) = d;
-    for (int i = j + 1; i < N; ++i) {
-      double s = A(i, j);
-      for (int k = 0; k < j; ++k) s -= A(i, k) * A(j, k);
-      A(i, j) = s / d;
+    const double r = std::sqrt(d), inv = 1 / r;
+    A(j, j) = r;
+    for (int i = j + 1; i < N; ++i) A(i, j) *= inv;
+    for (int k = j + 1; k < N; ++k) {
+      const double lk = A(k, j);
+      for (int i = k; i < N; ++i) A(i, k) -= A(i, j) * lk;
     }
   }
   return true;
 }
 
-// (L L^T)^-1 e_p by the two substitutions (L z = e_p has z_i = 0 for i < p).
+// (L L^T)^-1 [e_p0 e_p1 e_p2] by the two substitutions, the three right-hand sides together and
+// column by column (updates, not dependent dot products).
 template <int N>
-Eigen::Matrix<double, N, 1> cholesky_solve_unit(const Eigen::Matrix<double, N, N>& L, int p) {
-  Eigen::Matrix<double, N, 1> y = Eigen::Matrix<double, N, 1>::Zero();
-  for (int i = p; i < N; ++i) {
-    double s = i == p ? 1 : 0;
-    for (int k = p; k < i; ++k) s -= L(i, k) * y[k];
-    y[i] = s / L(i, i);
+Eigen::Matrix<double, N, 3> cholesky_solve_units(const Eigen::Matrix<double, N, N>& L, const int p[3]) {
+  Eigen::Matrix<double, N, 3> Y = Eigen::Matrix<double, N, 3>::Zero();
+  for (int c = 0; c < 3; ++c) Y(p[c], c) = 1;
+  for (int j = 0; j < N; ++j) {  // L Z = E
+    const double inv = 1 / L(j, j);
+    for (int c = 0; c < 3; ++c) {
+      const double z = Y(j, c) *= inv;
+      if (z != 0)
+        for (int i = j + 1; i < N; ++i) Y(i, c) -= L(i, j) * z;
+    }
   }
-  for (int i = N - 1; i >= 0; --i) {
-    double s = y[i];
-    for (int k = i + 1; k < N; ++k) s -= L(k, i) * y[k];
-    y[i] = s / L(i, i);
+  for (int j = N - 1; j >= 0; --j) {  // L^T Y = Z
+    const double inv = 1 / L(j, j);
+    for (int c = 0; c < 3; ++c) {
+      const double y = Y(j, c) *= inv;
+      for (int i = 0; i < j; ++i) Y(i, c) -= L(j, i) * y;
+    }
   }
-  return y;
+  return Y;
 }
 
+// The least squares below on the known pattern: row 3 r + i of the Macaulay matrix holds the
+// term k of f_i, coef_i[k], in the column of monomial r times term k, the same for the three
+// quadrics. So (A^T A)(c, c') = sum over the (r, k, l) landing there of G(k, l), with the 10 x 10
+// Gram matrix G(k, l) = sum_i coef_i[k] coef_i[l], and (A^T B)(c, b) likewise: both are sums of
+// entries of G, listed once here (the lower half of A^T A).
+struct GramPattern {
+  struct Entry {
+    unsigned char row, col, g;  // the target (row, col) and k * 10 + l
+  };
+  Entry ata[10 * 55], atb[10 * 100];
+  int n_ata = 0, n_atb = 0;
+  GramPattern() {
+    static const RowPattern rp;
+    for (int r = 0; r < 10; ++r)
+      for (int a = 0; a < rp.nA[r]; ++a) {
+        const int ca = rp.a_col[r][a], ka = rp.a_term[r][a];
+        for (int b = 0; b < rp.nA[r]; ++b)
+          if (rp.a_col[r][b] <= ca)
+            ata[n_ata++] = {static_cast<unsigned char>(ca), static_cast<unsigned char>(rp.a_col[r][b]),
+                            static_cast<unsigned char>(10 * ka + rp.a_term[r][b])};
+        for (int b = 0; b < rp.nB[r]; ++b)
+          atb[n_atb++] = {static_cast<unsigned char>(ca), static_cast<unsigned char>(rp.b_col[r][b]),
+                          static_cast<unsigned char>(10 * ka + rp.b_term[r][b])};
+      }
+  }
+};
+
 // The reductions of x z^2, y z^2 and z^4 to the basis (rows of C; see action_matrix): at every
-// solution, m(s) + c_m . v(s) = 0. The three rows of the multiplication by z that leave the basis.
-// The least squares of action_matrix on the sparse rows (10 terms of 35): A^T A as a sum of
-// the rows' outer products, A Y and (A Y)^T B term by term.
+// solution, m(s) + c_m . v(s) = 0. The three rows of the multiplication by z that leave the basis:
+// C3 = Y^T A^T B with Y = (A^T A)^-1 [e_p] (A^T A symmetric), by Cholesky.
 bool z_reductions(const std::array<Eigen::Matrix4d, 3>& F, Eigen::Matrix<double, 3, 8>& C3) {
   static const Split sp;
   static const RowPattern rp;
+  static const GramPattern gp;
   const Monomials& mo = monomials();
   constexpr int kA = kMonomials - 8;
-  double coef[3][10];  // term k of f_i: the factor 2 off the diagonal
+  Eigen::Matrix<double, 3, 10> coef;  // term k of f_i: the factor 2 off the diagonal
   for (int i = 0; i < 3; ++i)
     for (int k = 0; k < 10; ++k) {
       const int u = rp.term_u[k], v = rp.term_v[k];
-      coef[i][k] = (u == v ? 1 : 2) * F[i](u, v);
+      coef(i, k) = (u == v ? 1 : 2) * F[i](u, v);
     }
+  const Eigen::Matrix<double, 10, 10> G = coef.transpose() * coef;
   Eigen::Matrix<double, kA, kA> AtA = Eigen::Matrix<double, kA, kA>::Zero();
-  for (int r = 0; r < 10; ++r)
-    for (int i = 0; i < 3; ++i)
-      for (int a = 0; a < rp.nA[r]; ++a) {
-        const double va = coef[i][rp.a_term[r][a]];
-        const int ca = rp.a_col[r][a];
-        for (int b = 0; b < rp.nA[r]; ++b) {
-          const int cb = rp.a_col[r][b];
-          if (cb <= ca) AtA(ca, cb) += va * coef[i][rp.a_term[r][b]];  // the lower half
-        }
-      }
+  for (int e = 0; e < gp.n_ata; ++e) AtA(gp.ata[e].row, gp.ata[e].col) += G.data()[gp.ata[e].g];
   if (!cholesky_lower(AtA)) return false;
-  // rows p of (A^T A)^-1 A^T B: (A^T A)^-1 is symmetric, so solve for the three unit vectors
   const int places[3] = {sp.place[mo.at(1, 0, 2)], sp.place[mo.at(0, 1, 2)], sp.place[mo.at(0, 0, 4)]};
-  Eigen::Matrix<double, kA, 3> Y;
-  for (int i = 0; i < 3; ++i) Y.col(i) = cholesky_solve_unit(AtA, places[i]);
+  const Eigen::Matrix<double, kA, 3> Y = cholesky_solve_units(AtA, places);
   C3.setZero();
-  for (int r = 0; r < 10; ++r)
-    for (int i = 0; i < 3; ++i) {
-      Eigen::RowVector3d ay = Eigen::RowVector3d::Zero();  // row 3 r + i of A Y
-      for (int a = 0; a < rp.nA[r]; ++a) ay += coef[i][rp.a_term[r][a]] * Y.row(rp.a_col[r][a]);
-      for (int b = 0; b < rp.nB[r]; ++b) C3.col(rp.b_col[r][b]) += coef[i][rp.b_term[r][b]] * ay.transpose();
-    }
+  for (int e = 0; e < gp.n_atb; ++e)
+    C3.col(gp.atb[e].col) += G.data()[gp.atb[e].g] * Y.row(gp.atb[e].row).transpose();
   return C3.allFinite();
 }
 
@@ -506,8 +527,14 @@ bool solve_quadrics_octic(const std::array<Eigen::Matrix4d, 3>& F, std::vector<E
       Mxy(i, 1) = horner(P[i][1].data(), 8, z);
       rhs[i] = -horner(P[i][2].data(), 8, z);
     }
-    const Eigen::Vector2d xy = Mxy.colPivHouseholderQr().solve(rhs);
-    add_solution(F, Eigen::Vector4d(1, xy[0], xy[1], z), out);
+    // least squares by the 2 x 2 normal equations (Newton polishes the solution after)
+    const Eigen::Matrix2d MtM = Mxy.transpose() * Mxy;
+    const Eigen::Vector2d Mtr = Mxy.transpose() * rhs;
+    const double det = MtM(0, 0) * MtM(1, 1) - MtM(0, 1) * MtM(1, 0);
+    const Eigen::Vector2d xy(MtM(1, 1) * Mtr[0] - MtM(0, 1) * Mtr[1],
+                             MtM(0, 0) * Mtr[1] - MtM(1, 0) * Mtr[0]);
+    if (!(std::abs(det) > 0)) continue;
+    add_solution(F, Eigen::Vector4d(1, xy[0] / det, xy[1] / det, z), out);
   }
   return true;
 }
