@@ -23,11 +23,16 @@
 // v_0 = 1). Both polished by Newton on the f_i; t is recovered. A count of real solutions that
 // is odd or zero (one lost to rounding: complex ones come in pairs) retries in a second frame R0.
 //
+// The least squares is formed on the Macaulay matrix's known pattern (A^T A and A^T B as sums of
+// the 10 x 10 Gram matrix of the quadrics' terms) and solved by a right-looking Cholesky; the Sturm
+// root isolation (octic_real_roots, plane_constraints.h) also serves P3L's own octic (p3l.cc).
+//
 // Assumes: generic data (distinct solutions); near-degenerate input loses solutions, never
 // returns wrong ones (each pose is checked on the six equations). Two solutions with nearly the
 // same z make a near-double root of the octic, which rounding can turn into a complex pair: on
 // exact random samples the true pose was missed in 1.4-2.3e-4 of them, against 0.2-0.9e-4 by
-// the eigenvalues alone, for 1.5x less time (a harness over 100000 samples of each kind).
+// the eigenvalues alone, for 1.5x less time (a harness over 100000 samples of each kind; now
+// `python bench/bench_minimal.py --misses 100000`: 1.9-2.9e-4 on its samples).
 #include "geometry/plane_constraints.h"
 
 #include <Eigen/Dense>
