@@ -435,12 +435,13 @@ struct Sturm {
 };
 
 // The one root of p in [lo, hi] (p(lo), p(hi) of opposite signs): Newton while it stays in the
-// bracket, else bisection. Newton's error after a step is about the square of the step, so a step
-// below 1e-12 (relative) leaves the root at rounding level: stop there (further steps only
-// thrash in the rounding noise of p, as a near-double root does).
+// bracket and at least halves the step before last, else bisection (Numerical Recipes' rtsafe:
+// far from the root an octic's Newton steps shrink by 1/8 only, up to ~40 of them). Newton's
+// error after a step is about the square of the step, so a step below 1e-12 (relative) leaves
+// the root at rounding level: stop there (further steps only thrash in p's rounding noise).
 double bracketed_root(const Poly9& p, double lo, double hi) {
   double flo = horner(p.data(), 8, lo);
-  double x = 0.5 * (lo + hi);
+  double x = 0.5 * (lo + hi), dxold = hi - lo, dx = dxold;
   for (int it = 0; it < 100; ++it) {
     double f = p[8], d = 0;  // p(x) and p'(x) in one pass
     for (int k = 7; k >= 0; --k) d = d * x + f, f = f * x + p[k];
@@ -449,9 +450,10 @@ double bracketed_root(const Poly9& p, double lo, double hi) {
       lo = x, flo = f;
     else
       hi = x;
-    double xn = d != 0 ? x - f / d : 0.5 * (lo + hi);
-    if (!(xn > lo && xn < hi)) xn = 0.5 * (lo + hi);
-    if (std::abs(xn - x) <= 1e-12 * (1 + std::abs(x)) || hi - lo <= 1e-15 * (1 + std::abs(x))) return xn;
+    double xn = x - f / d;
+    if (!(xn > lo && xn < hi) || std::abs(2 * f) > std::abs(dxold * d)) xn = 0.5 * (lo + hi);
+    dxold = dx, dx = xn - x;
+    if (std::abs(dx) <= 1e-12 * (1 + std::abs(x)) || hi - lo <= 1e-15 * (1 + std::abs(x))) return xn;
     x = xn;
   }
   return x;
