@@ -30,9 +30,12 @@ sospnp). Times: each scene's three calls (sospnp, PoseLib defaults, PoseLib min_
 run --ransac-repeats times, interleaved (a, b, c, a, b, c, ...), so that a change of the
 machine's load falls on all three alike; a scene's time is the median of its repeats (one call
 timed alone varies by +-30% on a shared machine), a row's the median over its --ransac-scenes
-scenes. Every repeat is the same seeded call (the same result); inliers: the mean count (points
-and lines); errors: medians of the rotation error (deg) and of |t - t_true| against the true
-pose.
+scenes. Interleaved, each call starts with the caches the other library's call left (sospnp's
+calls then take up to ~2x their back-to-back time, PoseLib's about the same): "back to back"
+times sospnp's and PoseLib min_iterations 0's calls again, each run --ransac-repeats + 1 times
+in a row with the first dropped, the medians as above. Every repeat is the same seeded call (the
+same result); inliers: the mean count (points and lines); errors: medians of the rotation error
+(deg) and of |t - t_true| against the true pose.
 """
 
 from __future__ import annotations
@@ -97,7 +100,8 @@ def pixel_scene(rng, n, m, frac, noise=1.0):
 
 def timed_calls(poselib, data, cam, repeats):
     """One scene's sospnp and PoseLib results and the median times (s) of its three calls
-    (sospnp, PoseLib defaults, PoseLib min_iterations 0), interleaved `repeats` times."""
+    (sospnp, PoseLib defaults, PoseLib min_iterations 0), interleaved `repeats` times, then of
+    sospnp's and PoseLib min_iterations 0's calls back to back."""
     import time
 
     X, px, L, l2 = data
@@ -116,7 +120,16 @@ def timed_calls(poselib, data, cam, repeats):
             t0 = time.perf_counter()
             outs[k] = call()
             times[k].append(time.perf_counter() - t0)
-    return (outs[0], outs[1]), tuple(float(np.median(v)) for v in times)
+    # back to back: sospnp's and PoseLib min_iterations 0's calls each repeated in a row, the
+    # first of each run dropped (its caches are the other library's)
+    warm = [[], []]
+    for k, call in enumerate((calls[0], calls[2])):
+        for rep in range(max(repeats, 1) + 1):
+            t0 = time.perf_counter()
+            call()
+            if rep:
+                warm[k].append(time.perf_counter() - t0)
+    return (outs[0], outs[1]), tuple(float(np.median(v)) for v in (*times, *warm))
 
 
 def ransac_rows(n_scenes, repeats=5):
@@ -133,28 +146,31 @@ def ransac_rows(n_scenes, repeats=5):
     }
     rows = [
         "| points + lines | outliers | sospnp (ms) | PoseLib (ms) | PoseLib, min_iterations 0 (ms) "
-        "| ratio to each | inliers: sospnp / PoseLib | rot. err. (deg): sospnp / PoseLib "
+        "| ratio to each | back to back: sospnp / PoseLib min_iterations 0 (ms) | ratio "
+        "| inliers: sospnp / PoseLib | rot. err. (deg): sospnp / PoseLib "
         "| t err.: sospnp / PoseLib |",
-        "| --- | --- | --- | --- | --- | --- | --- | --- | --- |",
+        "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |",
     ]
     for n, m in [(50, 50), (0, 60), (100, 100)]:
         for frac in (0.3, 0.45, 0.6):
             rng = np.random.default_rng(2000 + n + m + int(100 * frac))
-            ts, tp, tz, ins, inp, es, ep, fs, fp = ([] for _ in range(9))
+            ts, tp, tz, ws, wz, ins, inp, es, ep, fs, fp = ([] for _ in range(11))
             for _ in range(n_scenes):
                 X, px, L, l2, R, t = pixel_scene(rng, n, m, frac)
-                (r, (pose, info)), (t1, t2, t3) = timed_calls(poselib, (X, px, L, l2), cam, repeats)
-                ts.append(t1), tp.append(t2), tz.append(t3)
+                (r, (pose, info)), times = timed_calls(poselib, (X, px, L, l2), cam, repeats)
+                for v, x in zip((ts, tp, tz, ws, wz), times):
+                    v.append(x)
                 ins.append(r.n_inliers if r.success else 0)
                 inp.append(info["num_inliers"])
                 es.append(common.rotation_angle_deg(r.R, R) if r.success else 180.0)
                 ep.append(common.rotation_angle_deg(pose.R, R))
                 fs.append(np.linalg.norm(r.t - t) if r.success else np.inf)
                 fp.append(np.linalg.norm(pose.t - t))
-            a, b, c = (1e3 * float(np.median(v)) for v in (ts, tp, tz))
+            a, b, c, wa, wc = (1e3 * float(np.median(v)) for v in (ts, tp, tz, ws, wz))
             rows.append(
                 f"| {n} + {m} | {int(100 * frac)}% | {a:.2f} | {b:.2f} | {c:.2f} "
-                f"| {a / b:.2f} / {a / c:.2f} | {np.mean(ins):.1f} / {np.mean(inp):.1f} "
+                f"| {a / b:.2f} / {a / c:.2f} | {wa:.2f} / {wc:.2f} | {wa / wc:.2f} "
+                f"| {np.mean(ins):.1f} / {np.mean(inp):.1f} "
                 f"| {np.median(es):.3f} / {np.median(ep):.3f} "
                 f"| {np.median(fs):.4f} / {np.median(fp):.4f} |"
             )
