@@ -139,15 +139,26 @@ struct BestModel {
   int count = 0;
 };
 
-// The last certified solve of the local optimisation: its inlier set and its outcome. The solve
-// is deterministic, so the same set solved again gives the same (the LO skips it; the final
-// solve takes it when its first inlier set is this one).
+// The last solve of the local optimisation: its inlier set and its outcome. The solve is
+// deterministic, so the same set solved again gives the same (the LO skips it). The LO solves
+// without the in-front bound (lo_options): where they certify otherwise, that bound never ran,
+// so the final solve's options give the same result and it takes this one (`final`).
 struct LastSolve {
   std::vector<int> idx;
   bool ok = false;
+  bool final = false;
   Pose pose;
   PnPResult result;
 };
+
+// The local optimisation wants a model to score, not a proof about it: no depth-constrained
+// SDPs (the in-front bound, docs/in_front.md), which on a few inliers whose global minimum is
+// behind the camera can take 100 ms; the final solve on all inliers keeps the caller's options.
+SolveOptions lo_options(const SolveOptions& o) {
+  SolveOptions lo = o;
+  lo.max_depth_constraints = 0;
+  return lo;
+}
 
 // The sampling loop: seeded minimal samples from `pool`, every model scored, every new best
 // model locally optimised (the certified solver re-solved on its inliers while that lowers the
@@ -157,6 +168,7 @@ int sample_models(const PoseEstimator& est, const RansacOptions& opt, const std:
   constexpr int kS = PoseEstimator::kSampleSize;
   const int m = static_cast<int>(pool.size());
   std::vector<int> in;  // scratch: an inlier set
+  const SolveOptions lo_opt = lo_options(opt.solve);
   auto count = [&](const Pose& p) {
     est.inliers(p, th2, in);
     return static_cast<int>(in.size());
@@ -177,7 +189,10 @@ int sample_models(const PoseEstimator& est, const RansacOptions& opt, const std:
       est.inliers(best.pose, th2, in);
       if (in == solved.idx) break;
       solved.idx.assign(in.begin(), in.end());
-      solved.ok = est.solve(in, opt.solve, p, &solved.result);
+      solved.ok = est.solve(in, lo_opt, p, &solved.result);
+      const PnPResult& r = solved.result;
+      solved.final = solved.ok && (opt.solve.max_depth_constraints == 0 ||
+                                   (r.certified && r.certificate != Certificate::kInFront));
       if (!solved.ok) break;
       solved.pose = p;
       const double s = est.score(p, th2, kInf);
@@ -232,8 +247,7 @@ PnPResult final_solve(const PoseEstimator& est, const RansacOptions& opt, double
   for (int round = 0; round < 5; ++round) {
     Pose p;
     PnPResult r;
-    if (round == 0 && in == solved.idx) {  // the local optimisation's last solve: the same result
-      if (!solved.ok) break;
+    if (round == 0 && solved.final && in == solved.idx) {  // the LO's last solve: the same result
       p = solved.pose;
       r = solved.result;
     } else if (!est.solve(in, opt.solve, p, &r)) {
