@@ -123,6 +123,26 @@ void block_inliers(const B& b, const Pose& pose, double th2, std::vector<int>& o
   });
 }
 
+// An MSAC estimator that scores by the blocks of B (block_score) where its constructor set
+// them (the pinhole camera), else point by point (MsacEstimator).
+template <class Derived, class B>
+class BlockMsacEstimator : public MsacEstimator<Derived> {
+ public:
+  double score(const Pose& pose, double th2, double bound) const override {
+    return blocks_ ? block_score(*blocks_, pose, th2, bound)
+                   : MsacEstimator<Derived>::score(pose, th2, bound);
+  }
+  void inliers(const Pose& pose, double th2, std::vector<int>& out) const override {
+    if (blocks_)
+      block_inliers(*blocks_, pose, th2, out);
+    else
+      MsacEstimator<Derived>::inliers(pose, th2, out);
+  }
+
+ protected:
+  std::optional<B> blocks_;  // the pinhole camera's scoring
+};
+
 // The residuals over plain pointers: MsacEstimator copies one into a local before its point
 // loops, where the compiler keeps its fields in registers (the estimator's own members would be
 // reloaded after every out-of-line camera call).
@@ -189,7 +209,7 @@ struct RigResidual {
   }
 };
 
-class CentralEstimator final : public MsacEstimator<CentralEstimator> {
+class CentralEstimator final : public BlockMsacEstimator<CentralEstimator, PinholePoints> {
  public:
   // observations: 2 x n pixels through `camera`, or 3 x n bearings for the bearing camera.
   CentralEstimator(const Eigen::Ref<const Eigen::Matrix3Xd>& points3d,
@@ -203,16 +223,6 @@ class CentralEstimator final : public MsacEstimator<CentralEstimator> {
              PnPResult* result) const override;
   bool refine(const std::vector<int>& idx, const RefineOptions& options, Pose& pose) const override;
   double rms(const std::vector<int>& idx, const Pose& pose) const override;
-  // MSAC score and inliers by blocks for the pinhole camera (block_score).
-  double score(const Pose& pose, double th2, double bound) const override {
-    return blocks_ ? block_score(*blocks_, pose, th2, bound) : MsacEstimator::score(pose, th2, bound);
-  }
-  void inliers(const Pose& pose, double th2, std::vector<int>& out) const override {
-    if (blocks_)
-      block_inliers(*blocks_, pose, th2, out);
-    else
-      MsacEstimator::inliers(pose, th2, out);
-  }
 
   CentralResidual residual() const {
     return {X_.data(),
@@ -232,7 +242,6 @@ class CentralEstimator final : public MsacEstimator<CentralEstimator> {
   const Camera& camera_;
   Eigen::Matrix3Xd U_;  // observed bearings
   std::vector<uint8_t> usable_;
-  std::optional<PinholePoints> blocks_;  // the pinhole camera's scoring
 };
 
 class RigEstimator final : public MsacEstimator<RigEstimator> {

@@ -148,7 +148,7 @@ Eigen::MatrixXd gather(const M& A, const std::vector<int>& idx, int width) {
   return out;
 }
 
-class PointLineEstimator final : public MsacEstimator<PointLineEstimator> {
+class PointLineEstimator final : public BlockMsacEstimator<PointLineEstimator, PinholeBlocks> {
  public:
   PointLineEstimator(const Cols& X, const Obs& obs, const Cols& L, const Obs& lobs, const Camera& camera)
       : X_(X), obs_(obs), L_(L), lobs_(lobs), camera_(camera), n_(static_cast<int>(X.cols())) {
@@ -170,17 +170,6 @@ class PointLineEstimator final : public MsacEstimator<PointLineEstimator> {
     Lc_ = L;
     const PinholeProjection k = PinholeProjection::of(camera);
     if (k.on) blocks_.emplace(X_, U_, obs, Lc_, l_, usable_, k);
-  }
-
-  // MSAC score and inliers by blocks for the pinhole camera (estimators.h, block_score).
-  double score(const Pose& pose, double th2, double bound) const override {
-    return blocks_ ? block_score(*blocks_, pose, th2, bound) : MsacEstimator::score(pose, th2, bound);
-  }
-  void inliers(const Pose& pose, double th2, std::vector<int>& out) const override {
-    if (blocks_)
-      block_inliers(*blocks_, pose, th2, out);
-    else
-      MsacEstimator::inliers(pose, th2, out);
   }
 
   int num_data() const override { return static_cast<int>(usable_.size()); }
@@ -235,7 +224,6 @@ class PointLineEstimator final : public MsacEstimator<PointLineEstimator> {
   int n_;
   Eigen::Matrix3Xd U_, N_, l_, Lc_;  // bearings, plane normals, image lines, 3D line points
   std::vector<uint8_t> usable_;
-  std::optional<PinholeBlocks> blocks_;  // the pinhole camera's scoring
 };
 
 void PointLineEstimator::generate(const int* s, std::vector<Pose>& models) const {
