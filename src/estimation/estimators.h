@@ -176,6 +176,21 @@ struct CentralResidual {
     const double s = (px - Eigen::Map<const Eigen::Vector2d>(obs + os * i)).squaredNorm();
     return std::isfinite(s) ? s : kNoResidual;
   }
+
+  // Over the estimator's arrays (X, obs: columns; U: the bearings; usable: one flag a point).
+  static CentralResidual of(const Eigen::Ref<const Eigen::Matrix3Xd>& X,
+                            const Eigen::Ref<const Eigen::MatrixXd>& obs, const Eigen::Matrix3Xd& U,
+                            const std::vector<uint8_t>& usable, const Camera& camera) {
+    return {X.data(),
+            X.outerStride(),
+            obs.data(),
+            obs.outerStride(),
+            U.data(),
+            usable.data(),
+            &camera,
+            camera.is_bearing(),
+            PinholeProjection::of(camera)};
+  }
 };
 
 // As CentralResidual, in observation i's own camera.
@@ -224,17 +239,7 @@ class CentralEstimator final : public BlockMsacEstimator<CentralEstimator, Pinho
   bool refine(const std::vector<int>& idx, const RefineOptions& options, Pose& pose) const override;
   double rms(const std::vector<int>& idx, const Pose& pose) const override;
 
-  CentralResidual residual() const {
-    return {X_.data(),
-            X_.outerStride(),
-            obs_.data(),
-            obs_.outerStride(),
-            U_.data(),
-            usable_.data(),
-            &camera_,
-            camera_.is_bearing(),
-            PinholeProjection::of(camera_)};
-  }
+  CentralResidual residual() const { return CentralResidual::of(X_, obs_, U_, usable_, camera_); }
 
  private:
   const Eigen::Ref<const Eigen::Matrix3Xd>& X_;

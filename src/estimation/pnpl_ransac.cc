@@ -198,16 +198,7 @@ class PointLineEstimator final : public BlockMsacEstimator<PointLineEstimator, P
   }
 
   PointLineResidual residual() const {
-    const CentralResidual pr{X_.data(),
-                             X_.outerStride(),
-                             obs_.data(),
-                             obs_.outerStride(),
-                             U_.data(),
-                             usable_.data(),
-                             &camera_,
-                             camera_.is_bearing(),
-                             PinholeProjection::of(camera_)};
-    return {pr, n_, Lc_.data(), l_.data(), usable_.data()};
+    return {CentralResidual::of(X_, obs_, U_, usable_, camera_), n_, Lc_.data(), l_.data(), usable_.data()};
   }
 
  private:
