@@ -13,6 +13,8 @@
 #include <nanobind/stl/string.h>
 #include <nanobind/stl/vector.h>
 
+#include <cmath>
+#include <cstdint>
 #include <optional>
 #include <string>
 
@@ -205,6 +207,96 @@ sospnp::RansacResult ransac_pnpl(const Arr& points3d, const Arr& observations, c
   return r;
 }
 
+// The Python scalars of estimate_pnpl_ransac's fast path, taken only when they are of the exact
+// type (float, int, str, None) and value its rule in sospnp._validation accepts; false otherwise,
+// and that rule then runs and raises (or converts) as it always does.
+bool real_in(nb::handle o, double lo, double hi, double& out) {
+  if (PyFloat_CheckExact(o.ptr())) {
+    out = PyFloat_AS_DOUBLE(o.ptr());
+  } else if (PyLong_CheckExact(o.ptr())) {
+    out = PyLong_AsDouble(o.ptr());
+    if (out == -1.0 && PyErr_Occurred()) return PyErr_Clear(), false;
+  } else {
+    return false;
+  }
+  return std::isfinite(out) && lo < out && out < hi;
+}
+bool count_at_least(nb::handle o, long long minimum, int& out) {
+  if (!PyLong_CheckExact(o.ptr())) return false;
+  int overflow = 0;
+  const long long v = PyLong_AsLongLongAndOverflow(o.ptr(), &overflow);
+  if (overflow || (v == -1 && PyErr_Occurred())) return PyErr_Clear(), false;
+  if (v < minimum || v > 2147483647LL) return false;
+  out = static_cast<int>(v);
+  return true;
+}
+bool seed_of(nb::handle o, uint64_t& out) {
+  if (!PyLong_CheckExact(o.ptr())) return false;
+  const unsigned long long v = PyLong_AsUnsignedLongLong(o.ptr());  // a negative int: an error
+  if (v == static_cast<unsigned long long>(-1) && PyErr_Occurred()) return PyErr_Clear(), false;
+  out = static_cast<uint64_t>(v);
+  return true;
+}
+bool str_is(nb::handle o, const char* s) {
+  if (!PyUnicode_CheckExact(o.ptr())) return false;
+  return PyUnicode_CompareWithASCIIString(o.ptr(), s) == 0;
+}
+
+// sospnp.estimate_pnpl_ransac's fast path: its result when the arrays are what their rules return
+// (C-contiguous float64: points3d (n, 3), points2d (n, 2), lines3d (m, 2, 3), lines2d (m, 2, 2)),
+// the camera a 3x3 K (Camera::from_K, checked there as CameraNative.from_K checks it) or a
+// non-bearing CameraNative, and the options plain values their rules accept (threshold_rad None,
+// refine None or "lm" with loss "none" and loss_scale 1.0, min_inliers None or an int). Else None
+// before anything is checked or solved. The arrays' values are checked by the estimator either way.
+std::optional<sospnp::RansacResult> ransac_pnpl_as_is(
+    nb::handle points3d, nb::handle points2d, nb::handle lines3d, nb::handle lines2d, nb::handle K,
+    nb::handle camera, nb::handle threshold_px, nb::handle threshold_rad, nb::handle confidence,
+    nb::handle max_iterations, nb::handle min_iterations, nb::handle seed, const sospnp::SolveOptions& solve,
+    nb::handle refine, nb::handle loss, nb::handle loss_scale, nb::handle min_inliers) {
+  sospnp::RansacOptions o;
+  o.solve = solve;
+  const bool refine_lm = !refine.is_none();
+  if ((refine_lm && !str_is(refine, "lm")) || !str_is(loss, "none") ||
+      !PyFloat_CheckExact(loss_scale.ptr()) || PyFloat_AS_DOUBLE(loss_scale.ptr()) != 1.0 ||
+      !threshold_rad.is_none() || !real_in(threshold_px, 0.0, HUGE_VAL, o.threshold) ||
+      !real_in(confidence, 0.0, 1.0, o.confidence) || !count_at_least(max_iterations, 1, o.max_iterations) ||
+      !count_at_least(min_iterations, 0, o.min_iterations) || !seed_of(seed, o.seed))
+    return std::nullopt;
+  if (min_inliers.is_none()) {
+    o.min_inliers = 0;
+  } else if (!count_at_least(min_inliers, 3, o.min_inliers)) {
+    return std::nullopt;
+  }
+  o.refine_lm = refine_lm;
+  o.refine = sospnp_py::refine_options("none", 1.0, 100);
+  sospnp_py::Borrowed X, L, obs, lobs, Kb;  // released after the GIL is back
+  if (!X.take_shape(points3d, {-1, 3}) || !L.take_shape(lines3d, {-1, 2, 3})) return std::nullopt;
+  const auto n = static_cast<Py_ssize_t>(X.shape(0)), m = static_cast<Py_ssize_t>(L.shape(0));
+  const sospnp::Camera* cam = nullptr;
+  if (!camera.is_none()) {
+    if (!K.is_none() || !nb::isinstance<sospnp::Camera>(camera)) return std::nullopt;
+    cam = nb::inst_ptr<sospnp::Camera>(camera);
+    if (cam->is_bearing()) return std::nullopt;
+  } else if (K.is_none() || !Kb.take_shape(K, {3, 3})) {
+    return std::nullopt;
+  }
+  if (!obs.take_shape(points2d, {n, 2}) || !lobs.take_shape(lines2d, {m, 2, 2})) return std::nullopt;
+  sospnp::Camera from_K;
+  if (Kb.held()) {
+    from_K =
+        sospnp::Camera::from_K(Eigen::Map<const Eigen::Matrix<double, 3, 3, Eigen::RowMajor>>(Kb.data()));
+    cam = &from_K;
+  }
+  // the maps of ransac_pnpl (the same types, so the same code and bits)
+  using Map3 = Eigen::Map<const Eigen::Matrix3Xd>;
+  using MapD = Eigen::Map<const Eigen::MatrixXd>;
+  const Map3 Xm(X.data(), 3, n), Lm(L.data(), 3, 2 * m);
+  const MapD x(obs.data(), 2, n), lx(lobs.data(), 2, 2 * m);
+  sospnp::RansacResult r;
+  sospnp_py::call_interruptible([&] { r = sospnp::estimate_pnpl_ransac(Xm, x, Lm, lx, *cam, o); });  // Ctrl-C
+  return r;
+}
+
 sospnp::RefineResult refine_pnpl(const Arr& points3d, const Arr& observations, const Arr& lines3d,
                                  const Arr& line_observations, const sospnp::Camera& camera, const Arr& R,
                                  const Arr& t, const std::string& loss, double loss_scale, int max_iterations,
@@ -258,6 +350,14 @@ void bind_pnpl(nb::module_& m) {
         "refine"_a = false, "loss"_a = "none", "loss_scale"_a = 1.0, "min_iterations"_a = 0,
         "min_inliers"_a = 0,
         "LO-RANSAC over points and lines (sospnp/pnpl.h); inliers: the n points then the m lines.");
+  m.def("ransac_pnpl_as_is", &ransac_pnpl_as_is, "points3d"_a.none(), "points2d"_a.none(), "lines3d"_a.none(),
+        "lines2d"_a.none(), "K"_a.none(), "camera"_a.none(), "threshold_px"_a.none(),
+        "threshold_rad"_a.none(), "confidence"_a.none(), "max_iterations"_a.none(), "min_iterations"_a.none(),
+        "seed"_a.none(), "options"_a, "refine"_a.none(), "loss"_a.none(), "loss_scale"_a.none(),
+        "min_inliers"_a.none(),
+        "sospnp.estimate_pnpl_ransac's fast path: its arguments as it takes them (camera: a CameraNative) "
+        "-> the native result of ransac_pnpl, or None (nothing checked or solved) when an argument is not "
+        "what sospnp._validation's rule returns or accepts as it is (see pnpl.cc).");
   m.def("refine_pnpl_lm", &refine_pnpl, "points3d"_a, "observations"_a, "lines3d"_a, "line_observations"_a,
         "camera"_a, "R"_a, "t"_a, "loss"_a = "none", "loss_scale"_a = 1.0, "max_iterations"_a = 100,
         "weights"_a.none() = nb::none(), "line_weights"_a.none() = nb::none(),

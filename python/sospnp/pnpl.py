@@ -35,6 +35,8 @@ from .camera import Camera
 from .options import SolveOptions, native_options
 from .robust import RansacResult, RefinedResult
 
+_ransac_pnpl_as_is = _core.ransac_pnpl_as_is  # the fast path (a module global: tests swap it)
+
 if TYPE_CHECKING:
     from numpy.typing import ArrayLike, NDArray
 
@@ -180,23 +182,43 @@ def refine_certified(
     return res
 
 
+class _InlierSplit:
+    """``inliers`` and ``line_inliers`` of a PnplRansacResult: the native inliers (the points',
+    then the lines') split on first access of either, both then kept in the instance's
+    ``__dict__`` (which shadows this non-data descriptor)."""
+
+    def __get__(self, obj: Any, objtype: Any = None) -> Any:
+        if obj is None:
+            return self
+        both = np.asarray(obj._native.inliers, dtype=bool)
+        n = obj._data[0].shape[0]
+        obj.inliers, obj.line_inliers = both[:n], both[n:]
+        return obj.__dict__[self.name]
+
+    def __set_name__(self, owner: type, name: str) -> None:
+        self.name = name
+
+
+def _inlier_split() -> Any:
+    return _InlierSplit()
+
+
 class PnplRansacResult(RansacResult):
     """Result of :func:`estimate_pnpl_ransac`: the fields of :class:`RansacResult`, with
     ``inliers`` (bool, n) the points' and ``line_inliers`` (bool, m) the lines'; ``n_inliers``,
     ``min_inliers`` and ``best_support`` count points and lines together."""
 
-    line_inliers: NDArray[np.bool_]
+    inliers: NDArray[np.bool_] = _inlier_split()
+    line_inliers: NDArray[np.bool_] = _inlier_split()
 
-    def __init__(self, native: Any, data: tuple, camera: Camera) -> None:
+    def __init__(self, native: Any, data: tuple, camera: Any) -> None:  # a Camera or a K
         X, x, L, lx = data
         super().__init__(native, X, x, camera)
-        both = np.asarray(native.inliers, dtype=bool)
-        self.inliers, self.line_inliers = both[: X.shape[0]], both[X.shape[0] :]
         self._data = (X, x, camera, L, lx)
 
     def covariance(self, sigma_px: float) -> NDArray[np.float64]:
         """6x6 covariance of (w, t) at the returned pose over the inlier points and lines."""
-        X, x, cam, L, lx = self._data
+        X, x, cam, L, lx = self._data  # cam: a Camera or a K (the fast path's)
         p, m = self.inliers, self.line_inliers
         return pnpl_covariance(X[p], x[p], L[m], lx[m], cam, self.R, self.t, sigma_px)
 
@@ -232,6 +254,24 @@ def estimate_pnpl_ransac(
     ``success=False, reason="too_few_inliers"``. ``points3d`` (n, 3), ``points2d`` (n, 2),
     ``lines3d`` (m, 2, 3), ``lines2d`` (m, 2, 2) (n or m may be 0, n + m >= 3).
     """
+    # The arrays and options go to C++ as they are when they already are what their rules
+    # return or accept (C++ checks the arrays' values); otherwise C++ returns None before any
+    # check and the rules below convert them or raise, once, in their order.
+    if camera is None or type(camera) is Camera:
+        try:
+            opts = native_options(options, method)
+        except (TypeError, ValueError):
+            opts = None  # the rules raise it, after the camera's
+        if opts is not None:
+            native = _ransac_pnpl_as_is(
+                points3d, points2d, lines3d, lines2d, K,
+                camera if camera is None else camera._native,
+                threshold_px, threshold_rad, confidence, max_iterations, min_iterations, seed,
+                opts, refine, loss, loss_scale, min_inliers,
+            )  # fmt: skip
+            if native is not None:
+                data = (points3d, points2d, lines3d, lines2d)
+                return PnplRansacResult(native, data, K if camera is None else camera)
     cam = _camera_of(K, camera)
     opts = native_options(options, method)
     args = check_ransac_arguments(

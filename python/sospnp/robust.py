@@ -104,6 +104,32 @@ def refine_pose(
     return _core.refine_lm(X, x, cam._native, Rm, tv, loss, scale, iters, w)
 
 
+class _NativeField:
+    """A result field read from the result's ``_native`` (or, ``of_certificate``, from its
+    ``certificate``) on first access, then kept in the instance's ``__dict__``, which shadows
+    this non-data descriptor from then on (as functools.cached_property, without its lock)."""
+
+    __slots__ = ("name", "of_certificate")
+
+    def __init__(self, of_certificate: bool) -> None:
+        self.of_certificate = of_certificate
+        self.name = ""
+
+    def __set_name__(self, owner: type, name: str) -> None:
+        self.name = name
+
+    def __get__(self, obj: Any, objtype: Any = None) -> Any:
+        if obj is None:
+            return self
+        src = obj.certificate if self.of_certificate else obj._native
+        value = obj.__dict__[self.name] = getattr(src, self.name)
+        return value
+
+
+def _native_field(of_certificate: bool = False) -> Any:
+    return _NativeField(of_certificate)
+
+
 class _PoseResult:
     """What the robust results share: the pose ``R``, ``t``, ``q`` (world to camera), the
     ``certificate`` (:class:`PnPResult`) of its certified solve, and the data solved on (for
@@ -265,23 +291,29 @@ class RansacResult(_PoseResult):
     no point is an inlier, and ``best_support`` (the inlier count of the best model found, also
     set on success) tells how close it came."""
 
-    inliers: NDArray[np.bool_]
-    n_inliers: int
-    iterations: int
-    n_local_optimisations: int
-    reprojection_rms: float
-    score: float
-    refined: bool
-    success: bool
-    reason: str
-    min_inliers: int
-    best_support: int
-    certified: bool
-    lower_bound: float
-    gap: float
-    rel_gap: float
-    cost: float
-    status: str
+    # Each field is read from the native result on first access and then kept (_NativeField):
+    # a call pays only for the fields its caller reads (each read makes a Python object).
+    R: NDArray[np.float64] = _native_field()
+    t: NDArray[np.float64] = _native_field()
+    q: NDArray[np.float64] = _native_field()
+    certificate: PnPResult = _native_field()
+    inliers: NDArray[np.bool_] = _native_field()
+    n_inliers: int = _native_field()
+    iterations: int = _native_field()
+    n_local_optimisations: int = _native_field()
+    reprojection_rms: float = _native_field()
+    score: float = _native_field()
+    refined: bool = _native_field()
+    success: bool = _native_field()
+    reason: str = _native_field()
+    min_inliers: int = _native_field()
+    best_support: int = _native_field()
+    certified: bool = _native_field(of_certificate=True)
+    lower_bound: float = _native_field(of_certificate=True)
+    gap: float = _native_field(of_certificate=True)
+    rel_gap: float = _native_field(of_certificate=True)
+    cost: float = _native_field(of_certificate=True)
+    status: str = _native_field(of_certificate=True)
 
     def __init__(
         self,
@@ -290,28 +322,7 @@ class RansacResult(_PoseResult):
         points2d: np.ndarray,
         camera: Camera | np.ndarray | None,
     ) -> None:
-        # the native fields are already numpy float64 / bool arrays, int, float, bool, str
-        self.R = native.R
-        self.t = native.t
-        self.q = native.q
-        self.inliers = native.inliers
-        self.n_inliers = native.n_inliers
-        self.iterations = native.iterations
-        self.n_local_optimisations = native.n_local_optimisations
-        self.reprojection_rms = native.reprojection_rms
-        self.score = native.score
-        self.refined = native.refined
-        self.success = native.success
-        self.reason = native.reason
-        self.min_inliers = native.min_inliers
-        self.best_support = native.best_support
-        self.certificate = c = native.certificate
-        self.certified = c.certified
-        self.lower_bound = c.lower_bound
-        self.gap = c.gap
-        self.rel_gap = c.rel_gap
-        self.cost = c.cost
-        self.status = c.status
+        self._native = native  # its fields are numpy float64 / bool arrays, int, float, bool, str
         self._data = (points3d, points2d, camera)
 
     def covariance(self, sigma_px: float) -> NDArray[np.float64]:
