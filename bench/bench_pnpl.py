@@ -22,7 +22,9 @@ by which scenes happened to be drawn). --write stores bench/results/pnpl.md.
 RANSAC scenes: the same box, pixels (not bearings) with 1 px noise; each image segment is a
 sub-segment of the projection (its ends at fractions in [0, 0.3] and [0.7, 1] of the 3D segment);
 a share of the points and of the segments (30, 45, 60%) replaced by uniform pixels in the
-640 x 480 image. Both take the pinhole camera (f = 800 px), a 4 px threshold (PoseLib:
+640 x 480 image. Both take the pinhole camera (f = 800 px; the rows marked "OpenCV distortion":
+that K with k1, k2, p1, p2 = -0.1, 0.02, 0.001, -0.0005, the pixels projected through it, PoseLib's
+OPENCV camera with the same parameters), a 4 px threshold (PoseLib:
 max_reproj_error and max_epipolar_error, its line threshold), seed 0, and refine on their inliers
 (sospnp: refine="lm", no robust loss; PoseLib: its bundle, Cauchy loss by default). PoseLib runs
 twice: its defaults (min_iterations 1000) and min_iterations 0 (adaptive stopping alone, as
@@ -78,8 +80,12 @@ def scene(rng, n, m, noise=1.0):
     return X, observe(rng, xc, noise), L, N
 
 
-def pixel_scene(rng, n, m, frac, noise=1.0):
-    """A RANSAC scene (the docstring): pixels, sub-segments, a share `frac` of outliers."""
+DIST = [-0.1, 0.02, 0.001, -0.0005]  # the distorted rows' OpenCV k1, k2, p1, p2
+
+
+def pixel_scene(rng, n, m, frac, noise=1.0, camera=None):
+    """A RANSAC scene (the docstring): pixels, sub-segments, a share `frac` of outliers;
+    through `camera` (a sospnp.Camera) when given, else the pinhole K."""
     R, t = common.random_rotation(rng), rng.standard_normal(3)
     xc, ends = box(rng, n), np.stack([box(rng, m), box(rng, m)], axis=1)
     X, L = (xc - t) @ R, (ends - t) @ R
@@ -87,9 +93,11 @@ def pixel_scene(rng, n, m, frac, noise=1.0):
     sub = ends[:, :1] + s * (ends[:, 1:] - ends[:, :1])
 
     def pix(p):
-        return (p @ common.K_MAT.T)[..., :2] / p[..., 2:] + noise * rng.standard_normal(
-            p.shape[:-1] + (2,)
-        )
+        if camera is None:
+            uv = (p @ common.K_MAT.T)[..., :2] / p[..., 2:]
+        else:
+            uv = camera.project(p.reshape(-1, 3)).reshape(p.shape[:-1] + (2,))
+        return uv + noise * rng.standard_normal(p.shape[:-1] + (2,))
 
     px, l2 = pix(xc), pix(sub)
     bp, bl = rng.random(n) < frac, rng.random(m) < frac
@@ -98,7 +106,7 @@ def pixel_scene(rng, n, m, frac, noise=1.0):
     return X, px, L, l2, R, t
 
 
-def timed_calls(poselib, data, cam, repeats):
+def timed_calls(poselib, data, cam, repeats, camera=None):
     """One scene's sospnp and PoseLib results and the median times (s) of its three calls
     (sospnp, PoseLib defaults, PoseLib min_iterations 0), interleaved `repeats` times, then of
     sospnp's and PoseLib min_iterations 0's calls back to back."""
@@ -109,8 +117,15 @@ def timed_calls(poselib, data, cam, repeats):
     opt = {"max_reproj_error": 4.0, "max_epipolar_error": 4.0}
     calls = (
         lambda: sospnp.estimate_pnpl_ransac(
-            X, px, L, l2, common.K_MAT, threshold_px=4.0, refine="lm"
-        ),
+            X,
+            px,
+            L,
+            l2,
+            None if camera else common.K_MAT,
+            camera=camera,
+            threshold_px=4.0,
+            refine="lm",
+        ),  # fmt: skip
         lambda: poselib.estimate_absolute_pose_pnpl(*args, opt),
         lambda: poselib.estimate_absolute_pose_pnpl(*args, dict(opt, min_iterations=0)),
     )
@@ -138,11 +153,13 @@ def ransac_rows(n_scenes, repeats=5):
     if poselib is None:
         return ["(PoseLib is not installed: no RANSAC comparison)"]
     K = common.K_MAT
-    cam = {
-        "model": "PINHOLE",
-        "width": 640,
-        "height": 480,
-        "params": [K[0, 0], K[1, 1], K[0, 2], K[1, 2]],
+    pinhole = [K[0, 0], K[1, 1], K[0, 2], K[1, 2]]
+    cameras = {
+        "": (None, {"model": "PINHOLE", "width": 640, "height": 480, "params": pinhole}),
+        " (OpenCV distortion)": (
+            sospnp.Camera.from_K(K, DIST),
+            {"model": "OPENCV", "width": 640, "height": 480, "params": pinhole + DIST},
+        ),
     }
     rows = [
         "| points + lines | outliers | sospnp (ms) | PoseLib (ms) | PoseLib, min_iterations 0 (ms) "
@@ -151,13 +168,21 @@ def ransac_rows(n_scenes, repeats=5):
         "| t err.: sospnp / PoseLib |",
         "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |",
     ]
-    for n, m in [(50, 50), (0, 60), (100, 100)]:
+    for n, m, label in [
+        (50, 50, ""),
+        (0, 60, ""),
+        (100, 100, ""),
+        (50, 50, " (OpenCV distortion)"),
+    ]:
+        camera, cam = cameras[label]
         for frac in (0.3, 0.45, 0.6):
-            rng = np.random.default_rng(2000 + n + m + int(100 * frac))
+            rng = np.random.default_rng(2000 + n + m + int(100 * frac) + 7 * len(label))
             ts, tp, tz, ws, wz, ins, inp, es, ep, fs, fp = ([] for _ in range(11))
             for _ in range(n_scenes):
-                X, px, L, l2, R, t = pixel_scene(rng, n, m, frac)
-                (r, (pose, info)), times = timed_calls(poselib, (X, px, L, l2), cam, repeats)
+                X, px, L, l2, R, t = pixel_scene(rng, n, m, frac, camera=camera)
+                (r, (pose, info)), times = timed_calls(
+                    poselib, (X, px, L, l2), cam, repeats, camera
+                )
                 for v, x in zip((ts, tp, tz, ws, wz), times):
                     v.append(x)
                 ins.append(r.n_inliers if r.success else 0)
@@ -168,7 +193,7 @@ def ransac_rows(n_scenes, repeats=5):
                 fp.append(np.linalg.norm(pose.t - t))
             a, b, c, wa, wc = (1e3 * float(np.median(v)) for v in (ts, tp, tz, ws, wz))
             rows.append(
-                f"| {n} + {m} | {int(100 * frac)}% | {a:.2f} | {b:.2f} | {c:.2f} "
+                f"| {n} + {m}{label} | {int(100 * frac)}% | {a:.2f} | {b:.2f} | {c:.2f} "
                 f"| {a / b:.2f} / {a / c:.2f} | {wa:.2f} / {wc:.2f} | {wa / wc:.2f} "
                 f"| {np.mean(ins):.1f} / {np.mean(inp):.1f} "
                 f"| {np.median(es):.3f} / {np.median(ep):.3f} "
