@@ -57,9 +57,10 @@ def assert_identical(fast, slow):
             assert same_bits(getattr(s, f), getattr(r, f)), f"solutions.{f}"
 
 
-def _slow(fn):
+def _slow(fn, module=sospnp, fast_path="_solve_pnpl_as_is"):
+    """fn() with `module.fast_path` handing every call back (None): the rules' path."""
     mp = pytest.MonkeyPatch()
-    mp.setattr(sospnp, "_solve_pnpl_as_is", lambda *a: None)
+    mp.setattr(module, fast_path, lambda *a: None)
     try:
         return fn()
     finally:

@@ -13,7 +13,8 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from test_pnpl_fast_path import same_bits
+from test_pnpl_fast_path import _error, same_bits
+from test_pnpl_fast_path import _slow as rules_path
 from test_pnpl_robust import K, scene, with_outliers
 
 sospnp = pytest.importorskip("sospnp")
@@ -54,12 +55,7 @@ def assert_identical(fast, slow):
 
 
 def _slow(fn):
-    mp = pytest.MonkeyPatch()
-    mp.setattr(pnpl, "_ransac_pnpl_as_is", lambda *a: None)
-    try:
-        return fn()
-    finally:
-        mp.undo()
+    return rules_path(fn, pnpl, "_ransac_pnpl_as_is")
 
 
 def _data(seed, n, m, frac=0.3):
@@ -196,14 +192,6 @@ def _bad_inputs():
         ("method_bad", {}, dict(method="fast")),
         ("method_bad_and_no_camera", {}, dict(method="fast", K=None)),
     ]
-
-
-def _error(fn):
-    try:
-        fn()
-    except (ValueError, TypeError) as exc:
-        return type(exc), str(exc)
-    return None
 
 
 @pytest.mark.parametrize("case", _bad_inputs(), ids=lambda c: c[0])
