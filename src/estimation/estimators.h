@@ -35,7 +35,36 @@ struct PinholeProjection {
   Eigen::Vector2d operator()(const Eigen::Vector3d& P) const {
     if (!(P[2] > 0)) return Eigen::Vector2d::Constant(std::numeric_limits<double>::quiet_NaN());
     const double x = P[0] / P[2], y = P[1] / P[2];
-    return Eigen::Vector2d(fx * x + skew * y + cx, fy * y + cy);
+    return Eigen::Vector2d(u(x, y), v(y));
+  }
+  // The pixel of the normalised point (x, y): its two coordinates.
+  double u(double x, double y) const { return fx * x + skew * y + cx; }
+  double v(double y) const { return fy * y + cy; }
+};
+
+// A pose's twelve entries as scalars, for the block loops: apply() is R X + t summed as Eigen's
+// product does (the last row as r20 x0 + (r21 x1 + r22 x2)), so the blocks' values are the bits of
+// the per-datum residuals'.
+struct ScalarPose {
+  double r00, r01, r02, r10, r11, r12, r20, r21, r22, t0, t1, t2;
+
+  explicit ScalarPose(const Pose& p)
+      : r00(p.R(0, 0)),
+        r01(p.R(0, 1)),
+        r02(p.R(0, 2)),
+        r10(p.R(1, 0)),
+        r11(p.R(1, 1)),
+        r12(p.R(1, 2)),
+        r20(p.R(2, 0)),
+        r21(p.R(2, 1)),
+        r22(p.R(2, 2)),
+        t0(p.t[0]),
+        t1(p.t[1]),
+        t2(p.t[2]) {}
+  void apply(double x0, double x1, double x2, double& y0, double& y1, double& y2) const {
+    y0 = r00 * x0 + r01 * x1 + r02 * x2 + t0;
+    y1 = r10 * x0 + r11 * x1 + r12 * x2 + t1;
+    y2 = r20 * x0 + (r21 * x1 + r22 * x2) + t2;
   }
 };
 
@@ -61,21 +90,17 @@ class PinholePoints {
 
   // e[c]: CentralResidual's value of point i0 + c (cnt <= kBlock).
   void residuals(const Pose& p, int i0, int cnt, double* __restrict e) const {
-    const double r00 = p.R(0, 0), r01 = p.R(0, 1), r02 = p.R(0, 2), r10 = p.R(1, 0), r11 = p.R(1, 1),
-                 r12 = p.R(1, 2), r20 = p.R(2, 0), r21 = p.R(2, 1), r22 = p.R(2, 2);
-    const double t0 = p.t[0], t1 = p.t[1], t2 = p.t[2];
-    const double fx = k_.fx, fy = k_.fy, cx = k_.cx, cy = k_.cy, sk = k_.skew;
+    const ScalarPose s(p);
+    const PinholeProjection k = k_;
     const double *X0 = X0_.data() + i0, *X1 = X1_.data() + i0, *X2 = X2_.data() + i0;
     const double *U0 = U0_.data() + i0, *U1 = U1_.data() + i0, *U2 = U2_.data() + i0;
     const double *O0 = O0_.data() + i0, *O1 = O1_.data() + i0, *ok = ok_.data() + i0;
     for (int c = 0; c < cnt; ++c) {
-      const double P0 =
-          r00 * X0[c] + r01 * X1[c] + r02 * X2[c] + t0;  // R X + t summed as Eigen's product does
-      const double P1 = r10 * X0[c] + r11 * X1[c] + r12 * X2[c] + t1;
-      const double P2 = r20 * X0[c] + (r21 * X1[c] + r22 * X2[c]) + t2;
+      double P0, P1, P2;
+      s.apply(X0[c], X1[c], X2[c], P0, P1, P2);
       const double along = P0 * U0[c] + P1 * U1[c] + P2 * U2[c];
       const double x = P0 / P2, y = P1 / P2;
-      const double du = fx * x + sk * y + cx - O0[c], dv = fy * y + cy - O1[c];
+      const double du = k.u(x, y) - O0[c], dv = k.v(y) - O1[c];
       const double sq = du * du + dv * dv;
       const bool in = (ok[c] != 0) & (along > 0) & (P2 > 0) & (sq - sq == 0);
       e[c] = in ? sq : kNoResidual;

@@ -110,23 +110,18 @@ class PinholeBlocks {
   // PointLineResidual's pinhole line value: both ends in front, half the sum of the squared
   // distances of their pixels to the image line.
   void lines(const Pose& p, int j0, int cnt, double* __restrict e) const {
-    const double r00 = p.R(0, 0), r01 = p.R(0, 1), r02 = p.R(0, 2), r10 = p.R(1, 0), r11 = p.R(1, 1),
-                 r12 = p.R(1, 2), r20 = p.R(2, 0), r21 = p.R(2, 1), r22 = p.R(2, 2);
-    const double t0 = p.t[0], t1 = p.t[1], t2 = p.t[2];
-    const double fx = k_.fx, fy = k_.fy, cx = k_.cx, cy = k_.cy, sk = k_.skew;
+    const ScalarPose s(p);
+    const PinholeProjection k = k_;
     const double *A0 = A0_.data() + j0, *A1 = A1_.data() + j0, *A2 = A2_.data() + j0;
     const double *B0 = B0_.data() + j0, *B1 = B1_.data() + j0, *B2 = B2_.data() + j0;
     const double *l0 = l0_.data() + j0, *l1 = l1_.data() + j0, *l2 = l2_.data() + j0, *ok = lok_.data() + j0;
     for (int c = 0; c < cnt; ++c) {
-      const double a0 = r00 * A0[c] + r01 * A1[c] + r02 * A2[c] + t0;
-      const double a1 = r10 * A0[c] + r11 * A1[c] + r12 * A2[c] + t1;
-      const double a2 = r20 * A0[c] + (r21 * A1[c] + r22 * A2[c]) + t2;
-      const double b0 = r00 * B0[c] + r01 * B1[c] + r02 * B2[c] + t0;
-      const double b1 = r10 * B0[c] + r11 * B1[c] + r12 * B2[c] + t1;
-      const double b2 = r20 * B0[c] + (r21 * B1[c] + r22 * B2[c]) + t2;
+      double a0, a1, a2, b0, b1, b2;
+      s.apply(A0[c], A1[c], A2[c], a0, a1, a2);
+      s.apply(B0[c], B1[c], B2[c], b0, b1, b2);
       const double xa = a0 / a2, ya = a1 / a2, xb = b0 / b2, yb = b1 / b2;
-      const double da = l0[c] * (fx * xa + sk * ya + cx) + l1[c] * (fy * ya + cy) + l2[c];
-      const double db = l0[c] * (fx * xb + sk * yb + cx) + l1[c] * (fy * yb + cy) + l2[c];
+      const double da = l0[c] * k.u(xa, ya) + l1[c] * k.v(ya) + l2[c];
+      const double db = l0[c] * k.u(xb, yb) + l1[c] * k.v(yb) + l2[c];
       const double sq = da * da + db * db;
       const double half = 0.5 * sq;
       const bool in = (ok[c] != 0) & (a2 > 0) & (b2 > 0) & (half - half == 0);
