@@ -30,12 +30,10 @@ namespace {
 using Cols = Eigen::Ref<const Eigen::Matrix3Xd>;
 using Vec = Eigen::Ref<const Eigen::VectorXd>;
 
-// Nu: the normals N as unit vectors (unit_columns), normalised once for the cost and E.
 detail::CostStage point_line_cost_stage(const Cols& X, const Cols& U, const Cols& L, const Cols& N,
-                                        const Eigen::Matrix3Xd& Nu, const Vec& w, const Vec& v,
-                                        const GravityPrior& gravity) {
+                                        const Vec& w, const Vec& v, const GravityPrior& gravity) {
   using namespace detail;
-  CostStage out{build_point_line_cost(X, U, w, L, Nu, v, /*normals_are_unit=*/true)};
+  CostStage out{build_point_line_cost(X, U, w, L, N, v)};
   const Cost& cost = out.cost;
   out.units = cost.to_input_units();
   out.cost_scale = (cost.quartic.G.cwiseProduct(Basis4::get().centre)).sum() * out.units;
@@ -71,22 +69,20 @@ DepthPoints depth_points(const Cols& points3d, const Cols& bearings, const Cols&
 struct PointLineProblem final : detail::Problem {
   const Cols &points3d, &bearings, &lines3d, &normals;
   const Vec &weights, &line_weights;
-  const Eigen::Matrix3Xd& unit_normals;  // normalised once for the cost and every evaluation
   PointLineProblem(const detail::CostStage& cs, const Cols& X, const Cols& U, const Cols& L, const Cols& N,
-                   const Eigen::Matrix3Xd& Nu, const Vec& w, const Vec& v)
+                   const Vec& w, const Vec& v)
       : Problem(cs, static_cast<int>(X.cols() + L.cols())),
         points3d(X),
         bearings(U),
         lines3d(L),
         normals(N),
         weights(w),
-        line_weights(v),
-        unit_normals(Nu) {}
+        line_weights(v) {}
   void evaluate(Solution& s) const override {
     s.t = cs.cost.translation(s.R);
     int front_points = 0, front_lines = 0;
     s.cost = detail::eq1_cost(cs.cost, s.R, s.t, points3d, bearings, weights, &front_points) +
-             detail::line_eq1_cost(cs.cost, s.R, s.t, lines3d, unit_normals, line_weights, &front_lines);
+             detail::line_eq1_cost(cs.cost, s.R, s.t, lines3d, normals, line_weights, &front_lines);
     s.n_positive_depth = front_points + front_lines;
   }
   // On a minimal sample, whose several exact poses all tie at E = 0: every pose of the minimal
@@ -177,13 +173,11 @@ PnPResult solve_pnpl(const Cols& points3d, const Cols& bearings, const Cols& lin
       detail::count_positive(weights, points3d.cols()) >=
           min_points)  // no lines: the central camera, bit for bit
     return solve_pnp(points3d, bearings, weights, gravity, options);
-  const Eigen::Matrix3Xd unit_normals = unit_columns(line_normals);
-  const CostStage cs = point_line_cost_stage(points3d, bearings, lines3d, line_normals, unit_normals, weights,
-                                             line_weights, gravity);
+  const CostStage cs =
+      point_line_cost_stage(points3d, bearings, lines3d, line_normals, weights, line_weights, gravity);
   if (cs.degenerate) return degenerate_result(cs, n_depths);
-  return solve_problem(
-      PointLineProblem(cs, points3d, bearings, lines3d, line_normals, unit_normals, weights, line_weights),
-      options);
+  return solve_problem(PointLineProblem(cs, points3d, bearings, lines3d, line_normals, weights, line_weights),
+                       options);
 }
 
 Eigen::Matrix3Xd line_normals(const Eigen::Ref<const Eigen::Matrix3Xd>& end_bearings, const char* name) {

@@ -8,6 +8,7 @@
 #include <string>
 #include <vector>
 
+#include "geometry/cost.h"
 #include "geometry/gravity_prior.h"
 #include "sos/depth_bound.h"
 #include "sos/lasserre.h"
@@ -314,23 +315,23 @@ void check_weight_vector(const Eigen::Ref<const Eigen::VectorXd>& w, Eigen::Inde
 }
 
 // check_columns' value checks in passes without branches (allFinite branches at every value):
-// every value finite (|x| <= DBL_MAX: false for infinities and NaN) and, nonzero, no column all
-// zero. true: they pass; false: the ordered checks run (and throw). The columns' usual layout (3 x n
-// contiguous) is one flat run of values, which the compiler vectorises.
+// every value finite and, nonzero, no column all zero. true: they pass; false: the ordered checks
+// run (and throw). The columns' usual layout (3 x n contiguous) is one flat run of values
+// (geometry/cost.h values_finite, in SIMD lanes).
 bool columns_pass(const Cols3& a, bool nonzero) {
-  constexpr double kMax = std::numeric_limits<double>::max();
-  bool bad = false;
+  bool finite = true;
   if (a.outerStride() == 3) {
-    const double* p = a.data();
-    const Eigen::Index k = 3 * a.cols();
-    for (Eigen::Index i = 0; i < k; ++i) bad |= !(std::abs(p[i]) <= kMax);
+    finite = values_finite(a.data(), 3 * a.cols());
   } else {
+    double fin = 0;  // x - x: 0 iff finite
     for (Eigen::Index j = 0; j < a.cols(); ++j)
-      for (int r = 0; r < 3; ++r) bad |= !(std::abs(a(r, j)) <= kMax);
+      for (int r = 0; r < 3; ++r) fin += a(r, j) - a(r, j);
+    finite = fin == 0;
   }
+  bool zero = false;
   if (nonzero)
-    for (Eigen::Index j = 0; j < a.cols(); ++j) bad |= (a(0, j) == 0) & (a(1, j) == 0) & (a(2, j) == 0);
-  return !bad;
+    for (Eigen::Index j = 0; j < a.cols(); ++j) zero |= (a(0, j) == 0) & (a(1, j) == 0) & (a(2, j) == 0);
+  return finite && !zero;
 }
 
 // n columns of finite values (nonzero: and none all zero: a direction).

@@ -459,6 +459,94 @@ int eq1_kernel(const double* X, const double* U, const double* W, int n, const d
   return eq1_kernel_base(X, U, W, n, R, o, ts, e, count);
 }
 
+// The lines' share of E over lines [0, m) with m a multiple of kLanes (lines3d packed, two points
+// a line; normals packed; V null: unit weights): x = R (P - o) + ts, per point v (n^T x)^2 / |n|^2,
+// kLanes partial sums e[l] (lane l: the lines j = l mod kLanes, both points). Counts the points
+// with x_z > 0 into *count. Lines whose |n|^2 leaves [kNormLo, kNormHi] are left out of the sums
+// (not of the count) and counted in the return value.
+template <bool Weighted>
+SOSPNP_INLINE int line_eq1_kernel_impl(const double* __restrict L, const double* __restrict N,
+                                       const double* __restrict V, int m, const double* R, const double* o,
+                                       const double* ts, double* e, int* count) {
+  Lanes es = {}, cnt = {}, odd = {};
+  const double R0 = R[0], R1 = R[1], R2 = R[2], R3 = R[3], R4 = R[4], R5 = R[5], R6 = R[6], R7 = R[7],
+               R8 = R[8];
+  const double o0 = o[0], o1 = o[1], o2 = o[2], t0 = ts[0], t1 = ts[1], t2 = ts[2];
+  const Lanes zero = {}, one = zero + 1.0;
+  for (int j = 0; j < m; j += kLanes) {
+    Lanes nx, ny, nz, ax, ay, az, bx, by, bz;
+    lanes::deinterleave(N + 3 * j, nx, ny, nz);
+    lanes::deinterleave_pairs(L + 6 * j, ax, ay, az, bx, by, bz);
+    const Lanes nn = (nx * nx + ny * ny) + nz * nz;
+    const auto normal = (nn >= kNormLo) & (nn <= kNormHi);
+    const Lanes w = Weighted ? load(V + j) : one;
+    const auto use = Weighted ? normal & (w > 0.0) : normal;
+    const Lanes s = lanes::select(use, w / nn, zero);
+    const Lanes pax = ax - o0, pay = ay - o1, paz = az - o2, pbx = bx - o0, pby = by - o1, pbz = bz - o2;
+    const Lanes xa0 = ((R0 * pax + R3 * pay) + R6 * paz) + t0, xb0 = ((R0 * pbx + R3 * pby) + R6 * pbz) + t0;
+    const Lanes xa1 = ((R1 * pax + R4 * pay) + R7 * paz) + t1, xb1 = ((R1 * pbx + R4 * pby) + R7 * pbz) + t1;
+    const Lanes xa2 = ((R2 * pax + R5 * pay) + R8 * paz) + t2, xb2 = ((R2 * pbx + R5 * pby) + R8 * pbz) + t2;
+    const Lanes da = (nx * xa0 + ny * xa1) + nz * xa2, db = (nx * xb0 + ny * xb1) + nz * xb2;
+    // s = 0 where not used, and the term then 0 whatever the values (select, not a product)
+    es += lanes::select(use, s * (da * da) + s * (db * db), zero);
+    cnt += lanes::select(xa2 > 0.0, one, zero) + lanes::select(xb2 > 0.0, one, zero);
+    odd += lanes::select(normal, zero, one);
+  }
+  store(e, es);
+  alignas(64) double c[kLanes], d[kLanes];
+  store(c, cnt);
+  store(d, odd);
+  *count = static_cast<int>(lane_sum(c));
+  return static_cast<int>(lane_sum(d));
+}
+
+#define SOSPNP_LINE_EQ1_BODY                                            \
+  return V ? line_eq1_kernel_impl<true>(L, N, V, m, R, o, ts, e, count) \
+           : line_eq1_kernel_impl<false>(L, N, nullptr, m, R, o, ts, e, count);
+int line_eq1_kernel_base(const double* L, const double* N, const double* V, int m, const double* R,
+                         const double* o, const double* ts, double* e, int* count){SOSPNP_LINE_EQ1_BODY}
+#ifdef SOSPNP_COST_DISPATCH
+SOSPNP_T256 int line_eq1_kernel_256(const double* L, const double* N, const double* V, int m, const double* R,
+                                    const double* o, const double* ts, double* e,
+                                    int* count){SOSPNP_LINE_EQ1_BODY} SOSPNP_T512
+    int line_eq1_kernel_512(const double* L, const double* N, const double* V, int m, const double* R,
+                            const double* o, const double* ts, double* e, int* count) {
+  SOSPNP_LINE_EQ1_BODY
+}
+#endif
+#undef SOSPNP_LINE_EQ1_BODY
+int line_eq1_kernel(const double* L, const double* N, const double* V, int m, const double* R,
+                    const double* o, const double* ts, double* e, int* count) {
+#ifdef SOSPNP_COST_DISPATCH
+  const int level = simd_level();
+  if (level >= 2) return line_eq1_kernel_512(L, N, V, m, R, o, ts, e, count);
+  if (level >= 1) return line_eq1_kernel_256(L, N, V, m, R, o, ts, e, count);
+#endif
+  return line_eq1_kernel_base(L, N, V, m, R, o, ts, e, count);
+}
+
+// Whether the n values from p are all finite: x - x is 0 exactly iff x is finite, so a sum of
+// them is 0 iff all are (an infinity or a NaN makes it NaN).
+SOSPNP_INLINE bool values_finite_impl(const double* __restrict p, long n) {
+  Lanes f0 = {}, f1 = {};
+  long i = 0;
+  for (; i + 2 * kLanes <= n; i += 2 * kLanes) {
+    const Lanes a = load(p + i), b = load(p + i + kLanes);
+    f0 += a - a;
+    f1 += b - b;
+  }
+  alignas(64) double c[kLanes];
+  store(c, f0 + f1);
+  double s = lane_sum(c);
+  for (; i < n; ++i) s += p[i] - p[i];
+  return s == 0;
+}
+bool values_finite_base(const double* p, long n) { return values_finite_impl(p, n); }
+#ifdef SOSPNP_COST_DISPATCH
+SOSPNP_T256 bool values_finite_256(const double* p, long n) { return values_finite_impl(p, n); }
+SOSPNP_T512 bool values_finite_512(const double* p, long n) { return values_finite_impl(p, n); }
+#endif
+
 #undef SOSPNP_INLINE
 #if defined(__GNUC__) && !defined(__clang__)
 #pragma GCC diagnostic pop
@@ -757,6 +845,99 @@ double eq1_cost(const Cost& cost, const Eigen::Matrix3d& R, const Eigen::Vector3
   for (int i = blocked; i < n; ++i) one(i);
   if (positive_depths) *positive_depths = count;
   if (cost.gravity_weight > 0) return lane_sum(e) + tail + gravity_cost(cost, R);
+  return lane_sum(e) + tail;
+}
+
+bool values_finite(const double* p, Eigen::Index n) {
+#ifdef SOSPNP_COST_DISPATCH
+  const int level = simd_level();
+  if (level >= 2) return kernels::values_finite_512(p, static_cast<long>(n));
+  if (level >= 1) return kernels::values_finite_256(p, static_cast<long>(n));
+#endif
+  return kernels::values_finite_base(p, static_cast<long>(n));
+}
+
+RankOneMoments line_point_moments(const Eigen::Ref<const Eigen::Matrix3Xd>& lines3d,
+                                  const Eigen::Ref<const Eigen::Matrix3Xd>& normals,
+                                  const Eigen::Ref<const Eigen::VectorXd>& line_weights, double wmax,
+                                  const Eigen::Vector3d& origin) {
+  const int n = static_cast<int>(2 * normals.cols());  // the lines' points
+  const bool given = line_weights.size() == normals.cols() && n > 0;
+  // Unit weights enter the unweighted pass (w' = 1) only when wmax is 1; else as explicit ones.
+  const bool weighted = given || wmax != 1.0;
+  alignas(64) CostSums acc = {};
+  CostChunk chunk;
+  // The points are read in place when packed; the normals and weights are always copied, once
+  // per point (unused columns stay readable).
+  Eigen::Matrix<double, 3, kChunk> Xc = Eigen::Matrix<double, 3, kChunk>::Zero();
+  Eigen::Matrix<double, 3, kChunk> Nc = Eigen::Matrix<double, 3, kChunk>::Zero();
+  Eigen::Matrix<double, kChunk, 1> Wc = Eigen::Matrix<double, kChunk, 1>::Zero();
+  const bool packed = lines3d.outerStride() == 3;
+  for (int i0 = 0; i0 < n; i0 += kChunk) {
+    const int m = std::min(kChunk, n - i0);
+    const double* X = lines3d.col(i0).data();
+    if (!packed || m < kChunk) {
+      Xc.leftCols(m) = lines3d.middleCols(i0, m);
+      X = Xc.data();
+    }
+    for (int k = 0; k < m; ++k) {
+      const Eigen::Index j = (i0 + k) / 2;
+      Nc.col(k) = normals.col(j);
+      Wc[k] = given ? line_weights[j] : 1.0;
+    }
+    int suspect = 0;  // the values are the caller's to check (check_pnpl_input)
+    const int odd = kernels::fill_cost_chunk(X, Nc.data(), weighted ? Wc.data() : nullptr, wmax, m,
+                                             origin.data(), chunk, &suspect);
+    if (odd > 0) fix_extreme_bearings(Nc, 0, m, chunk);
+    kernels::accumulate_cost_chunk(chunk, weighted, acc);
+  }
+  RankOneMoments out;
+  for (int j = 0; j < 10; ++j) {
+    for (int a = 0; a < 6; ++a) out.N(a, j) = lane_sum(acc[a][j]);
+    out.S(j) = lane_sum(acc[6][j]);
+  }
+  return out;
+}
+
+double line_point_cost(const Cost& cost, const Eigen::Matrix3d& R, const Eigen::Vector3d& t,
+                       const Eigen::Ref<const Eigen::Matrix3Xd>& lines3d,
+                       const Eigen::Ref<const Eigen::Matrix3Xd>& normals,
+                       const Eigen::Ref<const Eigen::VectorXd>& line_weights, int* positive_depths) {
+  const Eigen::Vector3d t_shift = t + R * cost.origin;
+  const int m = static_cast<int>(normals.cols());
+  const bool weighted = line_weights.size() == m;
+  double tail = 0;
+  int count = 0;
+  // One line at a time (the tail past the last block, every line when the columns are not
+  // packed, and the terms of normals of extreme length): unit normals.
+  auto terms = [&](int j) {
+    const double v = weighted ? line_weights[j] : 1.0;
+    if (!(v > 0)) return;
+    const Eigen::Vector3d nu = unit(normals.col(j));
+    for (int h = 0; h < 2; ++h) {
+      const double d = nu.dot(R * (lines3d.col(2 * j + h) - cost.origin) + t_shift);
+      tail += v * (d * d);
+    }
+  };
+  int blocked = 0;
+  double e[kLanes] = {};
+  if (lines3d.outerStride() == 3 && normals.outerStride() == 3) {
+    blocked = m - m % kLanes;
+    const int odd =
+        kernels::line_eq1_kernel(lines3d.data(), normals.data(), weighted ? line_weights.data() : nullptr,
+                                 blocked, R.data(), cost.origin.data(), t_shift.data(), e, &count);
+    if (odd > 0)
+      for (int j = 0; j < blocked; ++j) {
+        const Eigen::Vector3d nj = normals.col(j);
+        const double nn = nj[0] * nj[0] + nj[1] * nj[1] + nj[2] * nj[2];  // as the kernel
+        if (!(nn >= kNormLo && nn <= kNormHi)) terms(j);
+      }
+  }
+  for (int j = blocked; j < m; ++j) {
+    terms(j);
+    for (int h = 0; h < 2; ++h) count += (R * (lines3d.col(2 * j + h) - cost.origin) + t_shift)[2] > 0;
+  }
+  if (positive_depths) *positive_depths = count;
   return lane_sum(e) + tail;
 }
 

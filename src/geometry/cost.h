@@ -89,6 +89,28 @@ struct RankOneMoments {
   Eigen::Matrix<double, 1, 10> S = Eigen::Matrix<double, 1, 10>::Zero();
 };
 
+// Whether the n doubles from p are all finite (the kernels' copies: a sum of x - x).
+bool values_finite(const double* p, Eigen::Index n);
+
+// The rank-one moments of m lines' points (lines3d: 3 x 2m, line j's points in columns 2j and
+// 2j + 1; normals: 3 x m, any non-zero length; line_weights: m or empty for all ones, taken as
+// line_weights / wmax; points shifted by origin): build_cost's pass over points, each line's
+// points with its normal as their "bearing" (the pass's w b b^T / |b|^2 is then w n n^T / |n|^2)
+// and its weight, so a line's point costs what a point costs.
+RankOneMoments line_point_moments(const Eigen::Ref<const Eigen::Matrix3Xd>& lines3d,
+                                  const Eigen::Ref<const Eigen::Matrix3Xd>& normals,
+                                  const Eigen::Ref<const Eigen::VectorXd>& line_weights, double wmax,
+                                  const Eigen::Vector3d& origin);
+
+// The lines' share of E at (R, t) on points shifted by cost.origin (as eq1_cost, accurate for
+// tiny residuals): sum_j v_j ((n_j^T x_j1)^2 + (n_j^T x_j2)^2) / |n_j|^2, x = R P + t, the
+// weights v raw (empty: all ones; v <= 0 adds nothing), normals of any non-zero length; counts
+// the lines' points with x_z > 0 (every line, whatever its weight) into *positive_depths.
+double line_point_cost(const Cost& cost, const Eigen::Matrix3d& R, const Eigen::Vector3d& t,
+                       const Eigen::Ref<const Eigen::Matrix3Xd>& lines3d,
+                       const Eigen::Ref<const Eigen::Matrix3Xd>& normals,
+                       const Eigen::Ref<const Eigen::VectorXd>& line_weights, int* positive_depths);
+
 // build_cost with the shift and the weight scale given, and rank-one blocks (extra: null for
 // none) summed with the points' blocks before t is eliminated: sum Q, sum Q C, sum C^T Q C over
 // both kinds. The points may be none (3 x 0) when extra holds blocks.

@@ -22,16 +22,14 @@
 
 namespace sospnp::detail {
 
-// lines3d: 3 x 2m (line j: columns 2j and 2j + 1); normals: 3 x m (normals_are_unit: as
-// line_moments); weights, line_weights: n, m or empty for all ones. Cost::n is the number of
-// points.
+// lines3d: 3 x 2m (line j: columns 2j and 2j + 1); normals: 3 x m, any non-zero length; weights,
+// line_weights: n, m or empty for all ones. Cost::n is the number of points.
 Cost build_point_line_cost(const Eigen::Ref<const Eigen::Matrix3Xd>& points,
                            const Eigen::Ref<const Eigen::Matrix3Xd>& bearings,
                            const Eigen::Ref<const Eigen::VectorXd>& weights,
                            const Eigen::Ref<const Eigen::Matrix3Xd>& lines3d,
                            const Eigen::Ref<const Eigen::Matrix3Xd>& normals,
-                           const Eigen::Ref<const Eigen::VectorXd>& line_weights,
-                           bool normals_are_unit = false);
+                           const Eigen::Ref<const Eigen::VectorXd>& line_weights);
 
 // The normalisation's shift and weight scale of a points-and-lines cost: wmax the largest weight
 // of both kinds; origin the first point that counts (first_point), else the first point of the
@@ -47,23 +45,19 @@ PointLineShift point_line_shift(const Eigen::Ref<const Eigen::Matrix3Xd>& points
                                 const Eigen::Ref<const Eigen::VectorXd>& line_weights);
 
 // The rank-one moments (cost.h) of the lines' points: weights line_weights / wmax (empty: all
-// ones), points shifted by o, normals of any non-zero length (normals_are_unit: already
-// unit_columns' unit vectors, taken as they are: the same bits, one normalisation fewer).
+// ones), points shifted by o, normals of any non-zero length (cost.h line_point_moments: the
+// points' kernels, a line's point at the cost of a point).
 RankOneMoments line_moments(const Eigen::Ref<const Eigen::Matrix3Xd>& lines3d,
                             const Eigen::Ref<const Eigen::Matrix3Xd>& normals,
                             const Eigen::Ref<const Eigen::VectorXd>& line_weights, double wmax,
-                            const Eigen::Vector3d& o, bool normals_are_unit = false);
+                            const Eigen::Vector3d& o);
 
-// Each column of normals as a unit vector (unit() of cost.h): once per solve, for line_moments
-// and line_eq1_cost's evaluations.
-Eigen::Matrix3Xd unit_columns(const Eigen::Ref<const Eigen::Matrix3Xd>& normals);
-
-// The lines' share of E evaluated directly at (R, t), unit_normals the normals as unit vectors
-// (unit_columns: normalised once, not at every evaluation); the line points with z > 0 in the
-// camera frame (e_z^T (R P_jk + t) > 0) counted into *positive_depths when asked.
+// The lines' share of E evaluated directly at (R, t) (cost.h line_point_cost), normals of any
+// non-zero length; the line points with z > 0 in the camera frame (e_z^T (R P_jk + t) > 0)
+// counted into *positive_depths when asked.
 double line_eq1_cost(const Cost& cost, const Eigen::Matrix3d& R, const Eigen::Vector3d& t,
                      const Eigen::Ref<const Eigen::Matrix3Xd>& lines3d,
-                     const Eigen::Ref<const Eigen::Matrix3Xd>& unit_normals,
+                     const Eigen::Ref<const Eigen::Matrix3Xd>& normals,
                      const Eigen::Ref<const Eigen::VectorXd>& line_weights, int* positive_depths = nullptr);
 
 // Lines that leave the pose free whatever the images (docs/lines.md, "Degeneracy"), when no

@@ -90,7 +90,7 @@ void check_scene(std::mt19937& rng, int n, int m, bool weighted) {
     const double e_quartic = c.quartic.value(q) * c.to_input_units();
     const Eigen::Vector3d t = c.translation(R);
     const double e_direct =
-        eq1_cost(c, R, t, s.X, s.U, s.w) + line_eq1_cost(c, R, t, s.L, unit_columns(s.N), s.v);
+        eq1_cost(c, R, t, s.X, s.U, s.w) + line_eq1_cost(c, R, t, s.L, s.N, s.v);
     const double tol = 1e-9 * std::max(e_ref, 1e-3);
     CHECK(std::abs(e_quartic - e_ref) <= tol, "n=%d m=%d w=%d: p4 %.17g vs %.17g", n, m, weighted, e_quartic,
           e_ref);
