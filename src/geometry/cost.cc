@@ -201,6 +201,75 @@ int fill_cost_chunk(const double* X, const double* U, const double* W, double wm
   return fill_cost_chunk_base(X, U, W, wmax, m, o, c, suspect);
 }
 
+// The chunk of kChunk lines (L: their two points a line, packed, 6 kChunk readable; N: their
+// normals, packed; W null: unit weights; weights divided here by wmax), shifted by o, as rows
+// of the points' sums: a line's two points share alpha = w n n^T / |n|^2, so one row holds both,
+// alpha and w doubled and beta the mean of the two points' beta (the sums' beta_9 = 1 then counts
+// two points; *2 and /2 are exact). Lines k >= m and zero-weight lines get alpha = w = beta = 0.
+// Returns the number of lines in use whose |n|^2 leaves [kNormLo, kNormHi] (their alpha is left
+// for the caller to redo).
+template <bool Weighted>
+SOSPNP_INLINE int fill_line_chunk_impl(const double* __restrict L, const double* __restrict N,
+                                       const double* __restrict W, double wmax, int m, const double* o,
+                                       CostChunk& __restrict c) {
+  int odd = 0;
+  const double o0 = o[0], o1 = o[1], o2 = o[2];
+  for (int k = 0; k < kChunk; ++k) {
+    const double wk = Weighted ? W[k] / wmax : 1.0 / wmax;  // unit weights: 1 / wmax each
+    const bool use = (k < m) & (wk > 0);
+    const double* P = L + 6 * k;
+    const double ax = use ? P[0] - o0 : 0.0, ay = use ? P[1] - o1 : 0.0, az = use ? P[2] - o2 : 0.0;
+    const double bx = use ? P[3] - o0 : 0.0, by = use ? P[4] - o1 : 0.0, bz = use ? P[5] - o2 : 0.0;
+    const double nx = use ? N[3 * k] : 1.0, ny = use ? N[3 * k + 1] : 0.0, nz = use ? N[3 * k + 2] : 0.0;
+    const double nn = nx * nx + ny * ny + nz * nz;
+    const double s = use ? 2.0 * wk / nn : 0.0;
+    odd += use & !((nn >= kNormLo) & (nn <= kNormHi));
+    c.alpha[0][k] = s * (nx * nx);
+    c.alpha[1][k] = s * (nx * ny);
+    c.alpha[2][k] = s * (nx * nz);
+    c.alpha[3][k] = s * (ny * ny);
+    c.alpha[4][k] = s * (ny * nz);
+    c.alpha[5][k] = s * (nz * nz);
+    c.w[k] = use ? 2.0 * wk : 0.0;
+    c.beta[0][k] = 0.5 * (ax * ax + bx * bx);
+    c.beta[1][k] = 0.5 * (ax * ay + bx * by);
+    c.beta[2][k] = 0.5 * (ax * az + bx * bz);
+    c.beta[3][k] = 0.5 * (ay * ay + by * by);
+    c.beta[4][k] = 0.5 * (ay * az + by * bz);
+    c.beta[5][k] = 0.5 * (az * az + bz * bz);
+    c.beta[6][k] = 0.5 * (ax + bx);
+    c.beta[7][k] = 0.5 * (ay + by);
+    c.beta[8][k] = 0.5 * (az + bz);
+  }
+  return odd;
+}
+int fill_line_chunk_base(const double* L, const double* N, const double* W, double wmax, int m,
+                         const double* o, CostChunk& c) {
+  return W ? fill_line_chunk_impl<true>(L, N, W, wmax, m, o, c)
+           : fill_line_chunk_impl<false>(L, N, nullptr, wmax, m, o, c);
+}
+#ifdef SOSPNP_COST_DISPATCH
+SOSPNP_T256 int fill_line_chunk_256(const double* L, const double* N, const double* W, double wmax, int m,
+                                    const double* o, CostChunk& c) {
+  return W ? fill_line_chunk_impl<true>(L, N, W, wmax, m, o, c)
+           : fill_line_chunk_impl<false>(L, N, nullptr, wmax, m, o, c);
+}
+SOSPNP_T512 int fill_line_chunk_512(const double* L, const double* N, const double* W, double wmax, int m,
+                                    const double* o, CostChunk& c) {
+  return W ? fill_line_chunk_impl<true>(L, N, W, wmax, m, o, c)
+           : fill_line_chunk_impl<false>(L, N, nullptr, wmax, m, o, c);
+}
+#endif
+int fill_line_chunk(const double* L, const double* N, const double* W, double wmax, int m, const double* o,
+                    CostChunk& c) {
+#ifdef SOSPNP_COST_DISPATCH
+  const int level = simd_level();
+  if (level >= 2) return fill_line_chunk_512(L, N, W, wmax, m, o, c);
+  if (level >= 1) return fill_line_chunk_256(L, N, W, wmax, m, o, c);
+#endif
+  return fill_line_chunk_base(L, N, W, wmax, m, o, c);
+}
+
 template <bool Weighted, class V>
 SOSPNP_INLINE void accumulate_cost_chunk_impl(const CostChunk& __restrict c, CostSums& __restrict acc) {
   constexpr int kW = static_cast<int>(sizeof(V) / sizeof(double));
@@ -460,61 +529,114 @@ int eq1_kernel(const double* X, const double* U, const double* W, int n, const d
 }
 
 // The lines' share of E over lines [0, m) with m a multiple of kLanes (lines3d packed, two points
-// a line; normals packed; V null: unit weights): x = R (P - o) + ts, per point v (n^T x)^2 / |n|^2,
-// kLanes partial sums e[l] (lane l: the lines j = l mod kLanes, both points). Counts the points
-// with x_z > 0 into *count. Lines whose |n|^2 leaves [kNormLo, kNormHi] are left out of the sums
-// (not of the count) and counted in the return value.
+// a line; normals packed; V null: unit weights): x = R (P - o) + ts, per line
+// v ((n^T x_1)^2 + (n^T x_2)^2) / |n|^2, kLanes partial sums e[l] (lane l: the lines j = l mod
+// kLanes). Counts the points with x_z > 0 into *count. Lines whose |n|^2 leaves [kNormLo, kNormHi]
+// are left out of the sums (not of the count) and counted in the return value.
 template <bool Weighted>
 SOSPNP_INLINE int line_eq1_kernel_impl(const double* __restrict L, const double* __restrict N,
                                        const double* __restrict V, int m, const double* R, const double* o,
                                        const double* ts, double* e, int* count) {
-  Lanes es = {}, cnt = {}, odd = {};
+  Lanes es = {};
+  int cnt = 0, odd = 0;
   const double R0 = R[0], R1 = R[1], R2 = R[2], R3 = R[3], R4 = R[4], R5 = R[5], R6 = R[6], R7 = R[7],
                R8 = R[8];
   const double o0 = o[0], o1 = o[1], o2 = o[2], t0 = ts[0], t1 = ts[1], t2 = ts[2];
-  const Lanes zero = {}, one = zero + 1.0;
-  for (int j = 0; j < m; j += kLanes) {
-    Lanes nx, ny, nz, ax, ay, az, bx, by, bz;
-    lanes::deinterleave(N + 3 * j, nx, ny, nz);
-    lanes::deinterleave_pairs(L + 6 * j, ax, ay, az, bx, by, bz);
-    const Lanes nn = (nx * nx + ny * ny) + nz * nz;
-    const auto normal = (nn >= kNormLo) & (nn <= kNormHi);
-    const Lanes w = Weighted ? load(V + j) : one;
-    const auto use = Weighted ? normal & (w > 0.0) : normal;
-    const Lanes s = lanes::select(use, w / nn, zero);
-    const Lanes pax = ax - o0, pay = ay - o1, paz = az - o2, pbx = bx - o0, pby = by - o1, pbz = bz - o2;
-    const Lanes xa0 = ((R0 * pax + R3 * pay) + R6 * paz) + t0, xb0 = ((R0 * pbx + R3 * pby) + R6 * pbz) + t0;
-    const Lanes xa1 = ((R1 * pax + R4 * pay) + R7 * paz) + t1, xb1 = ((R1 * pbx + R4 * pby) + R7 * pbz) + t1;
-    const Lanes xa2 = ((R2 * pax + R5 * pay) + R8 * paz) + t2, xb2 = ((R2 * pbx + R5 * pby) + R8 * pbz) + t2;
-    const Lanes da = (nx * xa0 + ny * xa1) + nz * xa2, db = (nx * xb0 + ny * xb1) + nz * xb2;
-    // s = 0 where not used, and the term then 0 whatever the values (select, not a product)
-    es += lanes::select(use, s * (da * da) + s * (db * db), zero);
-    cnt += lanes::select(xa2 > 0.0, one, zero) + lanes::select(xb2 > 0.0, one, zero);
-    odd += lanes::select(normal, zero, one);
+  alignas(64) double v[kChunk];  // the chunk's terms (one per line), then summed in kLanes lanes
+  for (int j0 = 0; j0 < m; j0 += kChunk) {
+    const int mm = std::min(kChunk, m - j0);  // a multiple of kLanes
+    const double* Lc = L + 6 * j0;
+    const double* Nc = N + 3 * j0;
+    for (int k = 0; k < mm; ++k) {
+      const double nx = Nc[3 * k], ny = Nc[3 * k + 1], nz = Nc[3 * k + 2];
+      const double nn = (nx * nx + ny * ny) + nz * nz;
+      const bool normal = (nn >= kNormLo) & (nn <= kNormHi);
+      const double w = Weighted ? V[j0 + k] : 1.0;
+      const bool use = Weighted ? normal & (w > 0) : normal;
+      const double* A = Lc + 6 * k;
+      const double ax = A[0] - o0, ay = A[1] - o1, az = A[2] - o2;
+      const double bx = A[3] - o0, by = A[4] - o1, bz = A[5] - o2;
+      const double xa0 = ((R0 * ax + R3 * ay) + R6 * az) + t0, xb0 = ((R0 * bx + R3 * by) + R6 * bz) + t0;
+      const double xa1 = ((R1 * ax + R4 * ay) + R7 * az) + t1, xb1 = ((R1 * bx + R4 * by) + R7 * bz) + t1;
+      const double xa2 = ((R2 * ax + R5 * ay) + R8 * az) + t2, xb2 = ((R2 * bx + R5 * by) + R8 * bz) + t2;
+      const double da = (nx * xa0 + ny * xa1) + nz * xa2, db = (nx * xb0 + ny * xb1) + nz * xb2;
+      const double s = w / nn;
+      v[k] = use ? s * (da * da) + s * (db * db) : 0.0;
+      cnt += (xa2 > 0) + (xb2 > 0);
+      odd += !normal;
+    }
+    for (int k = 0; k < mm; k += kLanes) es += load(v + k);
   }
   store(e, es);
-  alignas(64) double c[kLanes], d[kLanes];
-  store(c, cnt);
-  store(d, odd);
-  *count = static_cast<int>(lane_sum(c));
-  return static_cast<int>(lane_sum(d));
+  *count = cnt;
+  return odd;
 }
 
-#define SOSPNP_LINE_EQ1_BODY                                            \
-  return V ? line_eq1_kernel_impl<true>(L, N, V, m, R, o, ts, e, count) \
-           : line_eq1_kernel_impl<false>(L, N, nullptr, m, R, o, ts, e, count);
-int line_eq1_kernel_base(const double* L, const double* N, const double* V, int m, const double* R,
-                         const double* o, const double* ts, double* e, int* count){SOSPNP_LINE_EQ1_BODY}
 #ifdef SOSPNP_COST_DISPATCH
-SOSPNP_T256 int line_eq1_kernel_256(const double* L, const double* N, const double* V, int m, const double* R,
-                                    const double* o, const double* ts, double* e,
-                                    int* count){SOSPNP_LINE_EQ1_BODY} SOSPNP_T512
-    int line_eq1_kernel_512(const double* L, const double* N, const double* V, int m, const double* R,
-                            const double* o, const double* ts, double* e, int* count) {
-  SOSPNP_LINE_EQ1_BODY
+// line_eq1_kernel_impl on 8 lines at a time in AVX-512 registers: the same formulas and lanes.
+template <bool Weighted>
+SOSPNP_INLINE512 int line_eq1_kernel_lanes(const double* __restrict L, const double* __restrict N,
+                                           const double* __restrict V, int m, const double* R,
+                                           const double* o, const double* ts, double* e, int* count) {
+  const __m512d R0 = _mm512_set1_pd(R[0]), R1 = _mm512_set1_pd(R[1]), R2 = _mm512_set1_pd(R[2]),
+                R3 = _mm512_set1_pd(R[3]), R4 = _mm512_set1_pd(R[4]), R5 = _mm512_set1_pd(R[5]),
+                R6 = _mm512_set1_pd(R[6]), R7 = _mm512_set1_pd(R[7]), R8 = _mm512_set1_pd(R[8]);
+  const __m512d o0 = _mm512_set1_pd(o[0]), o1 = _mm512_set1_pd(o[1]), o2 = _mm512_set1_pd(o[2]);
+  const __m512d t0 = _mm512_set1_pd(ts[0]), t1 = _mm512_set1_pd(ts[1]), t2 = _mm512_set1_pd(ts[2]);
+  const __m512d zero = _mm512_setzero_pd(), lo = _mm512_set1_pd(kNormLo), hi = _mm512_set1_pd(kNormHi);
+  const __m512i even = _mm512_setr_epi64(0, 2, 4, 6, 8, 10, 12, 14),
+                oddl = _mm512_setr_epi64(1, 3, 5, 7, 9, 11, 13, 15);
+  __m512d es = zero;
+  int cnt = 0, odd = 0;
+  for (int j = 0; j < m; j += 8) {
+    __m512d nx, ny, nz, x0, y0, z0, x1, y1, z1;
+    lanes::deinterleave512(N + 3 * j, nx, ny, nz);
+    lanes::deinterleave512(L + 6 * j, x0, y0, z0);       // the points a0 b0 a1 b1 .. a3 b3
+    lanes::deinterleave512(L + 6 * j + 24, x1, y1, z1);  // a4 b4 .. a7 b7
+    const __m512d ax = _mm512_permutex2var_pd(x0, even, x1) - o0,
+                  bx = _mm512_permutex2var_pd(x0, oddl, x1) - o0;
+    const __m512d ay = _mm512_permutex2var_pd(y0, even, y1) - o1,
+                  by = _mm512_permutex2var_pd(y0, oddl, y1) - o1;
+    const __m512d az = _mm512_permutex2var_pd(z0, even, z1) - o2,
+                  bz = _mm512_permutex2var_pd(z0, oddl, z1) - o2;
+    const __m512d nn = (nx * nx + ny * ny) + nz * nz;
+    const __mmask8 normal = _mm512_cmp_pd_mask(nn, lo, _CMP_GE_OQ) & _mm512_cmp_pd_mask(nn, hi, _CMP_LE_OQ);
+    const __m512d w = Weighted ? _mm512_loadu_pd(V + j) : _mm512_set1_pd(1.0);
+    const __mmask8 use = Weighted ? normal & _mm512_cmp_pd_mask(w, zero, _CMP_GT_OQ) : normal;
+    const __m512d xa0 = ((R0 * ax + R3 * ay) + R6 * az) + t0, xb0 = ((R0 * bx + R3 * by) + R6 * bz) + t0;
+    const __m512d xa1 = ((R1 * ax + R4 * ay) + R7 * az) + t1, xb1 = ((R1 * bx + R4 * by) + R7 * bz) + t1;
+    const __m512d xa2 = ((R2 * ax + R5 * ay) + R8 * az) + t2, xb2 = ((R2 * bx + R5 * by) + R8 * bz) + t2;
+    const __m512d da = (nx * xa0 + ny * xa1) + nz * xa2, db = (nx * xb0 + ny * xb1) + nz * xb2;
+    const __m512d s = w / nn;
+    // the term where the line is used (masked: never 0 times an overflow)
+    es = _mm512_mask_add_pd(es, use, es, s * (da * da) + s * (db * db));
+    cnt += __builtin_popcount(_mm512_cmp_pd_mask(xa2, zero, _CMP_GT_OQ)) +
+           __builtin_popcount(_mm512_cmp_pd_mask(xb2, zero, _CMP_GT_OQ));
+    odd += __builtin_popcount(~normal & 0xFF);
+  }
+  _mm512_storeu_pd(e, es);
+  *count = cnt;
+  return odd;
 }
 #endif
-#undef SOSPNP_LINE_EQ1_BODY
+
+int line_eq1_kernel_base(const double* L, const double* N, const double* V, int m, const double* R,
+                         const double* o, const double* ts, double* e, int* count) {
+  return V ? line_eq1_kernel_impl<true>(L, N, V, m, R, o, ts, e, count)
+           : line_eq1_kernel_impl<false>(L, N, nullptr, m, R, o, ts, e, count);
+}
+#ifdef SOSPNP_COST_DISPATCH
+SOSPNP_T256 int line_eq1_kernel_256(const double* L, const double* N, const double* V, int m, const double* R,
+                                    const double* o, const double* ts, double* e, int* count) {
+  return V ? line_eq1_kernel_impl<true>(L, N, V, m, R, o, ts, e, count)
+           : line_eq1_kernel_impl<false>(L, N, nullptr, m, R, o, ts, e, count);
+}
+SOSPNP_T512 int line_eq1_kernel_512(const double* L, const double* N, const double* V, int m, const double* R,
+                                    const double* o, const double* ts, double* e, int* count) {
+  return V ? line_eq1_kernel_lanes<true>(L, N, V, m, R, o, ts, e, count)
+           : line_eq1_kernel_lanes<false>(L, N, nullptr, m, R, o, ts, e, count);
+}
+#endif
 int line_eq1_kernel(const double* L, const double* N, const double* V, int m, const double* R,
                     const double* o, const double* ts, double* e, int* count) {
 #ifdef SOSPNP_COST_DISPATCH
@@ -861,35 +983,34 @@ RankOneMoments line_point_moments(const Eigen::Ref<const Eigen::Matrix3Xd>& line
                                   const Eigen::Ref<const Eigen::Matrix3Xd>& normals,
                                   const Eigen::Ref<const Eigen::VectorXd>& line_weights, double wmax,
                                   const Eigen::Vector3d& origin) {
-  const int n = static_cast<int>(2 * normals.cols());  // the lines' points
-  const bool given = line_weights.size() == normals.cols() && n > 0;
-  // Unit weights enter the unweighted pass (w' = 1) only when wmax is 1; else as explicit ones.
-  const bool weighted = given || wmax != 1.0;
+  const int n = static_cast<int>(normals.cols());
+  const bool weighted = line_weights.size() == n && n > 0;
   alignas(64) CostSums acc = {};
   CostChunk chunk;
-  // The points are read in place when packed; the normals and weights are always copied, once
-  // per point (unused columns stay readable).
-  Eigen::Matrix<double, 3, kChunk> Xc = Eigen::Matrix<double, 3, kChunk>::Zero();
+  // The chunks the kernel cannot read in place (columns not packed, the last partial one) are
+  // copied here first; its unused columns stay readable (zero).
+  Eigen::Matrix<double, 3, 2 * kChunk> Lc = Eigen::Matrix<double, 3, 2 * kChunk>::Zero();
   Eigen::Matrix<double, 3, kChunk> Nc = Eigen::Matrix<double, 3, kChunk>::Zero();
   Eigen::Matrix<double, kChunk, 1> Wc = Eigen::Matrix<double, kChunk, 1>::Zero();
-  const bool packed = lines3d.outerStride() == 3;
-  for (int i0 = 0; i0 < n; i0 += kChunk) {
-    const int m = std::min(kChunk, n - i0);
-    const double* X = lines3d.col(i0).data();
+  const bool packed = lines3d.outerStride() == 3 && normals.outerStride() == 3;
+  for (int j0 = 0; j0 < n; j0 += kChunk) {
+    const int m = std::min(kChunk, n - j0);
+    const double* L = lines3d.col(2 * j0).data();
+    const double* N = normals.col(j0).data();
+    const double* W = weighted ? line_weights.data() + j0 : nullptr;
     if (!packed || m < kChunk) {
-      Xc.leftCols(m) = lines3d.middleCols(i0, m);
-      X = Xc.data();
+      Lc.leftCols(2 * m) = lines3d.middleCols(2 * j0, 2 * m);
+      Nc.leftCols(m) = normals.middleCols(j0, m);
+      L = Lc.data();
+      N = Nc.data();
+      if (weighted) {
+        Wc.head(m) = line_weights.segment(j0, m);
+        W = Wc.data();
+      }
     }
-    for (int k = 0; k < m; ++k) {
-      const Eigen::Index j = (i0 + k) / 2;
-      Nc.col(k) = normals.col(j);
-      Wc[k] = given ? line_weights[j] : 1.0;
-    }
-    int suspect = 0;  // the values are the caller's to check (check_pnpl_input)
-    const int odd = kernels::fill_cost_chunk(X, Nc.data(), weighted ? Wc.data() : nullptr, wmax, m,
-                                             origin.data(), chunk, &suspect);
-    if (odd > 0) fix_extreme_bearings(Nc, 0, m, chunk);
-    kernels::accumulate_cost_chunk(chunk, weighted, acc);
+    const int odd = kernels::fill_line_chunk(L, N, W, wmax, m, origin.data(), chunk);
+    if (odd > 0) fix_extreme_bearings(normals, j0, m, chunk);
+    kernels::accumulate_cost_chunk(chunk, true, acc);  // w is 2 w': never the unweighted shortcut
   }
   RankOneMoments out;
   for (int j = 0; j < 10; ++j) {
