@@ -43,7 +43,7 @@ detail::CostStage point_line_cost_stage(const Cols& X, const Cols& U, const Cols
   const int points = detail::count_positive(w, X.cols()), lines = detail::count_positive(v, N.cols());
   out.degenerate = points + lines < (gravity.weight > 0 ? 2 : 3) || !cost.translation_determined ||
                    cost.collinear || !(cost.P.trace() > 0.5) || !std::isfinite(out.units) ||
-                   (points == 0 && lines_leave_pose_free(L, v));
+                   (points == 0 && lines_leave_pose_free(L, v, true, cost.scale * cost.scale));
   detail::gravity_stage(out, gravity);
   return out;
 }

@@ -319,19 +319,15 @@ void check_weight_vector(const Eigen::Ref<const Eigen::VectorXd>& w, Eigen::Inde
 // run (and throw). The columns' usual layout (3 x n contiguous) is one flat run of values
 // (geometry/cost.h values_finite, in SIMD lanes).
 bool columns_pass(const Cols3& a, bool nonzero) {
-  bool finite = true;
-  if (a.outerStride() == 3) {
-    finite = values_finite(a.data(), 3 * a.cols());
-  } else {
-    double fin = 0;  // x - x: 0 iff finite
-    for (Eigen::Index j = 0; j < a.cols(); ++j)
-      for (int r = 0; r < 3; ++r) fin += a(r, j) - a(r, j);
-    finite = fin == 0;
-  }
+  if (a.outerStride() == 3)
+    return values_finite(a.data(), 3 * a.cols()) && (!nonzero || columns_nonzero(a.data(), a.cols()));
+  double fin = 0;  // x - x: 0 iff finite
   bool zero = false;
-  if (nonzero)
-    for (Eigen::Index j = 0; j < a.cols(); ++j) zero |= (a(0, j) == 0) & (a(1, j) == 0) & (a(2, j) == 0);
-  return finite && !zero;
+  for (Eigen::Index j = 0; j < a.cols(); ++j) {
+    for (int r = 0; r < 3; ++r) fin += a(r, j) - a(r, j);
+    zero |= nonzero & (a(0, j) == 0) & (a(1, j) == 0) & (a(2, j) == 0);
+  }
+  return fin == 0 && !zero;
 }
 
 // n columns of finite values (nonzero: and none all zero: a direction).
@@ -386,9 +382,13 @@ void check_pnpl_input(const Cols3& X, const Cols3& U, const Cols3* C, const Cols
   const double total = (w.size() ? w.sum() : double(n)) + (v.size() ? v.sum() : double(m));
   if (!(total > 0)) throw InvalidInput("weights: all weights are zero");
   bool equal = false;  // any line with two equal points: one pass, then the first one named
-  for (Eigen::Index j = 0; j < m; ++j) {
-    const double *p = L.col(2 * j).data(), *q = L.col(2 * j + 1).data();
-    equal |= (p[0] == q[0]) & (p[1] == q[1]) & (p[2] == q[2]);
+  if (L.outerStride() == 3) {
+    equal = !pairs_distinct(L.data(), m);
+  } else {
+    for (Eigen::Index j = 0; j < m; ++j) {
+      const double *p = L.col(2 * j).data(), *q = L.col(2 * j + 1).data();
+      equal |= (p[0] == q[0]) & (p[1] == q[1]) & (p[2] == q[2]);
+    }
   }
   if (!equal) return;
   for (Eigen::Index j = 0; j < m; ++j)

@@ -663,6 +663,54 @@ SOSPNP_INLINE bool values_finite_impl(const double* __restrict p, long n) {
   for (; i < n; ++i) s += p[i] - p[i];
   return s == 0;
 }
+// Whether each of the n packed columns from p has a nonzero entry, and whether no two consecutive
+// columns (2j, 2j + 1) of the 2m from p are equal: plain loops, and 8 columns at a time in AVX-512.
+bool columns_nonzero_base(const double* p, long n) {
+  bool zero = false;
+  for (long j = 0; j < n; ++j) zero |= (p[3 * j] == 0) & (p[3 * j + 1] == 0) & (p[3 * j + 2] == 0);
+  return !zero;
+}
+bool pairs_distinct_base(const double* p, long m) {
+  bool equal = false;
+  for (long j = 0; j < m; ++j) {
+    const double* a = p + 6 * j;
+    equal |= (a[0] == a[3]) & (a[1] == a[4]) & (a[2] == a[5]);
+  }
+  return !equal;
+}
+#ifdef SOSPNP_COST_DISPATCH
+SOSPNP_T512 bool columns_nonzero_512(const double* p, long n) {
+  const __m512d zero = _mm512_setzero_pd();
+  __mmask8 any = 0;
+  long j = 0;
+  for (; j + 8 <= n; j += 8) {
+    __m512d x, y, z;
+    lanes::deinterleave512(p + 3 * j, x, y, z);
+    any |= _mm512_cmp_pd_mask(x, zero, _CMP_EQ_OQ) & _mm512_cmp_pd_mask(y, zero, _CMP_EQ_OQ) &
+           _mm512_cmp_pd_mask(z, zero, _CMP_EQ_OQ);
+  }
+  return any == 0 && columns_nonzero_base(p + 3 * j, n - j);
+}
+SOSPNP_T512 bool pairs_distinct_512(const double* p, long m) {
+  const __m512i even = _mm512_setr_epi64(0, 2, 4, 6, 8, 10, 12, 14),
+                odd = _mm512_setr_epi64(1, 3, 5, 7, 9, 11, 13, 15);
+  __mmask8 any = 0;
+  long j = 0;
+  for (; j + 8 <= m; j += 8) {
+    __m512d x0, y0, z0, x1, y1, z1;
+    lanes::deinterleave512(p + 6 * j, x0, y0, z0);
+    lanes::deinterleave512(p + 6 * j + 24, x1, y1, z1);
+    const __mmask8 ex = _mm512_cmp_pd_mask(_mm512_permutex2var_pd(x0, even, x1),
+                                           _mm512_permutex2var_pd(x0, odd, x1), _CMP_EQ_OQ);
+    const __mmask8 ey = _mm512_cmp_pd_mask(_mm512_permutex2var_pd(y0, even, y1),
+                                           _mm512_permutex2var_pd(y0, odd, y1), _CMP_EQ_OQ);
+    const __mmask8 ez = _mm512_cmp_pd_mask(_mm512_permutex2var_pd(z0, even, z1),
+                                           _mm512_permutex2var_pd(z0, odd, z1), _CMP_EQ_OQ);
+    any |= ex & ey & ez;
+  }
+  return any == 0 && pairs_distinct_base(p + 6 * j, m - j);
+}
+#endif
 bool values_finite_base(const double* p, long n) { return values_finite_impl(p, n); }
 #ifdef SOSPNP_COST_DISPATCH
 SOSPNP_T256 bool values_finite_256(const double* p, long n) { return values_finite_impl(p, n); }
@@ -977,6 +1025,20 @@ bool values_finite(const double* p, Eigen::Index n) {
   if (level >= 1) return kernels::values_finite_256(p, static_cast<long>(n));
 #endif
   return kernels::values_finite_base(p, static_cast<long>(n));
+}
+
+bool columns_nonzero(const double* p, Eigen::Index n) {
+#ifdef SOSPNP_COST_DISPATCH
+  if (simd_level() >= 2) return kernels::columns_nonzero_512(p, static_cast<long>(n));
+#endif
+  return kernels::columns_nonzero_base(p, static_cast<long>(n));
+}
+
+bool pairs_distinct(const double* p, Eigen::Index m) {
+#ifdef SOSPNP_COST_DISPATCH
+  if (simd_level() >= 2) return kernels::pairs_distinct_512(p, static_cast<long>(m));
+#endif
+  return kernels::pairs_distinct_base(p, static_cast<long>(m));
 }
 
 RankOneMoments line_point_moments(const Eigen::Ref<const Eigen::Matrix3Xd>& lines3d,

@@ -89,8 +89,12 @@ struct RankOneMoments {
   Eigen::Matrix<double, 1, 10> S = Eigen::Matrix<double, 1, 10>::Zero();
 };
 
-// Whether the n doubles from p are all finite (the kernels' copies: a sum of x - x).
+// Whether the n doubles from p are all finite (the kernels' copies: a sum of x - x); whether each
+// of n packed 3-vectors from p has a nonzero entry; whether no two consecutive of 2m packed
+// 3-vectors from p (a line's two points) are equal. Passes without branches, for the input checks.
 bool values_finite(const double* p, Eigen::Index n);
+bool columns_nonzero(const double* p, Eigen::Index n);
+bool pairs_distinct(const double* p, Eigen::Index m);
 
 // The rank-one moments of m lines' points (lines3d: 3 x 2m, line j's points in columns 2j and
 // 2j + 1; normals: 3 x m, any non-zero length; line_weights: m or empty for all ones, taken as

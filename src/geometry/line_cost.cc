@@ -99,27 +99,32 @@ bool directions_all_parallel(const Eigen::Matrix3d& dd) {
 // v1 v2 s / (v1 + v2) is a lower bound on dd's middle eigenvalue (Weyl: the other lines add a
 // PSD term) and sv an upper bound on its largest, so a ratio > 1e-6 is not all parallel (1e-12).
 // Skew at distance delta, every point y has distances to the two lines summing to >= delta, so
-// dist2 >= min(v1, v2) delta^2 / 2 whatever y, and the spread s2 <= spread / sv: min(v1, v2)
-// delta^2 > 1e-8 spread is not all through one point (1e-12). Both margins are far beyond the
-// rounding of the full test; NaN or overflow fail them (the full test decides).
+// dist2 >= min(v1, v2) delta^2 / 2 whatever y: min(v1, v2) delta^2 > 1e-8 sv s2 (s2 the lines'
+// points' spread, the test's) is not all through one point (1e-12). s2: the caller's (scatter
+// > 0), else bounded above by the uncentred spread / sv about o (a pass over the lines). Both
+// margins are far beyond the rounding of either s2; NaN or overflow fail them (the full test
+// decides).
 bool pair_fixes_pose(const Eigen::Ref<const Eigen::Matrix3Xd>& lines3d,
-                     const Eigen::Ref<const Eigen::VectorXd>& line_weights, const Eigen::Vector3d& o) {
+                     const Eigen::Ref<const Eigen::VectorXd>& line_weights, const Eigen::Vector3d& o,
+                     double scatter) {
   const Eigen::Index m = lines3d.cols() / 2;
   Eigen::Index first[2] = {-1, -1};
   for (Eigen::Index j = 0, k = 0; j < m && k < 2; ++j)
     if (line_weight(line_weights, j) > 0) first[k++] = j;
   if (first[1] < 0) return false;
-  // sum v and the spread as the full test sums them, in four partial sums (no branch, no chain
-  // of dependent adds): only compared against the test's margins
-  double sv4[4] = {}, spread4[4] = {};
-  for (Eigen::Index j = 0; j < m; ++j) {
-    const double v = line_weight(line_weights, j), u = v > 0 ? v : 0.0;
-    const Eigen::Vector3d a = lines3d.col(2 * j) - o, c = lines3d.col(2 * j + 1) - o;
-    spread4[j & 3] += 0.5 * u * (a.squaredNorm() + c.squaredNorm());
-    sv4[j & 3] += u;
+  double sv = line_weights.size() ? line_weights.sum() : static_cast<double>(m), spread = 0;
+  if (scatter > 0) {
+    spread = sv * scatter;
+  } else {
+    // the uncentred spread in four partial sums (no branch, no chain of dependent adds)
+    double spread4[4] = {};
+    for (Eigen::Index j = 0; j < m; ++j) {
+      const double v = line_weight(line_weights, j), u = v > 0 ? v : 0.0;
+      const Eigen::Vector3d a = lines3d.col(2 * j) - o, c = lines3d.col(2 * j + 1) - o;
+      spread4[j & 3] += 0.5 * u * (a.squaredNorm() + c.squaredNorm());
+    }
+    spread = (spread4[0] + spread4[1]) + (spread4[2] + spread4[3]);
   }
-  const double sv = (sv4[0] + sv4[1]) + (sv4[2] + sv4[3]);
-  const double spread = (spread4[0] + spread4[1]) + (spread4[2] + spread4[3]);
   const double v1 = line_weight(line_weights, first[0]), v2 = line_weight(line_weights, first[1]);
   const Eigen::Vector3d a1 = lines3d.col(2 * first[0]) - o, a2 = lines3d.col(2 * first[1]) - o;
   const Eigen::Vector3d e1 = (lines3d.col(2 * first[0] + 1) - o) - a1,
@@ -133,7 +138,8 @@ bool pair_fixes_pose(const Eigen::Ref<const Eigen::Matrix3Xd>& lines3d,
 }  // namespace
 
 bool lines_leave_pose_free(const Eigen::Ref<const Eigen::Matrix3Xd>& lines3d,
-                           const Eigen::Ref<const Eigen::VectorXd>& line_weights, bool shortcut) {
+                           const Eigen::Ref<const Eigen::VectorXd>& line_weights, bool shortcut,
+                           double scatter) {
   // D = sum v (I - d d^T) (d the unit direction): singular iff all lines are parallel. Else the
   // point y nearest to all lines (least squares) and its mean squared distance to them.
   const Eigen::Index m = lines3d.cols() / 2;
@@ -141,7 +147,7 @@ bool lines_leave_pose_free(const Eigen::Ref<const Eigen::Matrix3Xd>& lines3d,
   Eigen::Vector3d b = Eigen::Vector3d::Zero(), mean = Eigen::Vector3d::Zero();
   double sv = 0, spread = 0;
   const Eigen::Vector3d o = m > 0 ? Eigen::Vector3d(lines3d.col(0)) : Eigen::Vector3d::Zero();
-  if (shortcut && pair_fixes_pose(lines3d, line_weights, o)) return false;  // most calls
+  if (shortcut && pair_fixes_pose(lines3d, line_weights, o, scatter)) return false;  // most calls
   Eigen::Matrix3Xd dirs(3, m);  // the unit directions, for the second pass
   for (Eigen::Index j = 0; j < m; ++j) {
     const double v = line_weight(line_weights, j);

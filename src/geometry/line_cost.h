@@ -65,7 +65,10 @@ double line_eq1_cost(const Cost& cost, const Eigen::Matrix3d& R, const Eigen::Ve
 // along the ray to that point). Relative tolerances: sin^2 of the angles 1e-12, squared
 // distances 1e-12 of the lines' spread. shortcut (the default; false for the tests): a pair of
 // skew lines far from both tolerances answers false without the full test (the same answer).
+// scatter: the trace of the weighted scatter of the lines' points when the caller has it (a
+// lines-only Cost's scale^2), so that the shortcut makes no pass over the lines; <= 0: none.
 bool lines_leave_pose_free(const Eigen::Ref<const Eigen::Matrix3Xd>& lines3d,
-                           const Eigen::Ref<const Eigen::VectorXd>& line_weights, bool shortcut = true);
+                           const Eigen::Ref<const Eigen::VectorXd>& line_weights, bool shortcut = true,
+                           double scatter = 0);
 
 }  // namespace sospnp::detail

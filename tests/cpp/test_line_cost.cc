@@ -89,8 +89,7 @@ void check_scene(std::mt19937& rng, int n, int m, bool weighted) {
     const double e_ref = static_cast<double>(direct_min(s, R, t_ref));
     const double e_quartic = c.quartic.value(q) * c.to_input_units();
     const Eigen::Vector3d t = c.translation(R);
-    const double e_direct =
-        eq1_cost(c, R, t, s.X, s.U, s.w) + line_eq1_cost(c, R, t, s.L, s.N, s.v);
+    const double e_direct = eq1_cost(c, R, t, s.X, s.U, s.w) + line_eq1_cost(c, R, t, s.L, s.N, s.v);
     const double tol = 1e-9 * std::max(e_ref, 1e-3);
     CHECK(std::abs(e_quartic - e_ref) <= tol, "n=%d m=%d w=%d: p4 %.17g vs %.17g", n, m, weighted, e_quartic,
           e_ref);
@@ -159,7 +158,18 @@ void check_pose_free_shortcut(std::mt19937& rng) {
       for (int j = 0; j < m; ++j) v[j] = j == 1 && trial % 4 == 1 ? 0.0 : pos(rng);
     }
     const bool fast = lines_leave_pose_free(L, v), full = lines_leave_pose_free(L, v, false);
-    agree += fast == full;
+    // with the scatter given (as solve_pnpl gives a lines-only cost's scale^2): the same answer
+    double sv = 0, spp = 0;
+    Eigen::Vector3d sp = Eigen::Vector3d::Zero();
+    for (int j = 0; j < m; ++j) {
+      const double vj = v.size() ? v[j] : 1.0;
+      for (int k = 0; k < 2; ++k) {
+        sv += vj, sp += vj * L.col(2 * j + k), spp += vj * L.col(2 * j + k).squaredNorm();
+      }
+    }
+    const double scatter = spp / sv - (sp / sv).squaredNorm();
+    const bool given = lines_leave_pose_free(L, v, true, scatter);
+    agree += (fast == full) & (given == full);
     free_count += full;
     ++total;
   }
