@@ -154,6 +154,7 @@ std::vector<std::pair<sospnp_py::NumpyArray, sospnp_py::NumpyArray>> minimal_pnp
     throw sospnp::InvalidInput(
         "minimal_pnpl: k points with k bearings and 3 - k lines with their normals, k < 3");
   std::vector<sospnp::Pose> poses;
+  sospnp::detail::minimal_branches() = 0;  // what this call takes: _minimal_pnpl_branches
   if (generic) {  // the six plane equations by the generic core (an oracle for the closed forms)
     sospnp::detail::PlaneNormals nk;
     sospnp::detail::PlanePoints P;
@@ -176,6 +177,19 @@ std::vector<std::pair<sospnp_py::NumpyArray, sospnp_py::NumpyArray>> minimal_pnp
   }
   std::vector<std::pair<sospnp_py::NumpyArray, sospnp_py::NumpyArray>> out;
   for (const sospnp::Pose& p : poses) out.emplace_back(sospnp_py::to_array(p.R), sospnp_py::to_array(p.t));
+  return out;
+}
+
+// The rare branches (geometry/plane_constraints.h, MinimalBranch) the last _minimal_pnpl call
+// of this thread took, by name, in bit order.
+std::vector<std::string> minimal_pnpl_branches() {
+  static const char* const names[sospnp::detail::kMinimalBranchCount] = {
+      "p3l_frame_turn", "p3l_no_frame",    "p3l_roots",        "p2p1l_setup",      "p2p1l_form",
+      "p2p1l_root",     "p1p2l_point_ray", "p1p2l_same_plane", "p1p2l_not_finite", "p1p2l_infinity",
+      "p1p2l_root",     "p3l_shared_beta", "p2p1l_empty"};
+  std::vector<std::string> out;
+  for (int b = 0; b < sospnp::detail::kMinimalBranchCount; ++b)
+    if (sospnp::detail::minimal_branches() >> b & 1u) out.emplace_back(names[b]);
   return out;
 }
 
@@ -253,6 +267,10 @@ void bind_pnpl(nb::module_& m) {
         "3 - k lines (3 - k, 2, 3) with plane normals (3 - k, 3) -> every pose (R, t) of the six plane "
         "equations, points behind the camera included; generic: by the generic six-plane solver "
         "(geometry/plane_constraints.h) instead of the mix's own. Arrays: C-contiguous float64.");
+  m.def("_minimal_pnpl_branches", &minimal_pnpl_branches,
+        "The rare branches the last _minimal_pnpl call of this thread took (for the tests): "
+        "p3l_frame_turn, and each minimal solver's hand-over to the generic core "
+        "(geometry/plane_constraints.h, MinimalBranch), by name.");
   m.def("ransac_pnpl", &ransac_pnpl, "points3d"_a, "observations"_a, "lines3d"_a, "line_observations"_a,
         "camera"_a, "threshold"_a, "confidence"_a, "max_iterations"_a, "seed"_a, "options"_a,
         "refine"_a = false, "loss"_a = "none", "loss_scale"_a = 1.0, "min_iterations"_a = 0,

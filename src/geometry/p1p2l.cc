@@ -93,8 +93,10 @@ int quartic_real_roots(const double* c, double* roots) {
   int n = 0;
   for (int k = 0; k + 1 < np; ++k) {
     const double f0 = quartic_at(c, pts[k]), f1 = quartic_at(c, pts[k + 1]);
-    if ((f0 > 0) != (f1 > 0) && f1 != 0)
-      roots[n++] = f0 == 0 ? pts[k] : bracketed_root(c, pts[k], pts[k + 1]);
+    if (f0 == 0)  // a critical point on zero (a double root hit exactly), whatever f1's sign
+      roots[n++] = pts[k];
+    else if (f1 != 0 && (f0 > 0) != (f1 > 0))  // (a zero f1 is the next piece's f0)
+      roots[n++] = bracketed_root(c, pts[k], pts[k + 1]);
   }
   for (int k = 1; k + 1 < np && n < 4; ++k) {  // extrema that miss zero by rounding only
     const double s = pts[k], a = std::abs(s);
@@ -143,10 +145,16 @@ bool setup(const Eigen::Vector3d& X, const Eigen::Vector3d& u, const Eigen::Matr
     off[j] = d[j].cross(Q[j]).norm() / Q[j].norm();  // sine of the angle of X seen along line j
   }
   const int i = std::abs(nu[0]) * off[1] >= std::abs(nu[1]) * off[0] ? 0 : 1, j = 1 - i;
-  if (!(std::abs(nu[i]) * off[j] > 1e-7)) return false;
+  if (!(std::abs(nu[i]) * off[j] > 1e-7)) {
+    detail::note_minimal_branch(detail::kP1p2lPointRay);
+    return false;
+  }
   Eigen::Vector3d a = n[i].cross(n[j]);
   const double sg = a.norm();  // sine of the angle between the planes
-  if (!(sg > 1e-7)) return false;
+  if (!(sg > 1e-7)) {
+    detail::note_minimal_branch(detail::kP1p2lSamePlane);
+    return false;
+  }
   a /= sg;
   S.C.row(0) = n[i].transpose();
   S.C.row(1) = a.cross(n[i]).transpose();
@@ -168,7 +176,9 @@ bool setup(const Eigen::Vector3d& X, const Eigen::Vector3d& u, const Eigen::Matr
   S.n1 = n[k];
   S.Q1 = Q[k];
   S.nu1 = n[k].dot(u);
-  return S.p.allFinite() && S.s.allFinite() && S.m.allFinite();
+  if (S.p.allFinite() && S.s.allFinite() && S.m.allFinite()) return true;
+  detail::note_minimal_branch(detail::kP1p2lNotFinite);
+  return false;
 }
 
 // The binary quartic (x^2 + y^2 - |x p + y s|^2) l^2 - |m|^2 q^2 at y = 1, coefficient k of
@@ -189,9 +199,12 @@ void binary_quartic(const Setup& S, double* c) {
 bool add_poses(const Setup& S, double x, double y, const Eigen::Vector3d& X, const Eigen::Vector3d& u,
                std::vector<Pose>& out) {
   const Eigen::Vector3d r1 = x * S.e + y * S.f, r20 = x * S.p + y * S.s;
-  const double l = r1.dot(S.m);
+  const double l = r1.dot(S.m), r1n = r1.norm();
+  // l = 0 (with q = 0, a double root of the quartic): z is not fixed by r1 . r2 = 0, two poses
+  // share this root (|r2| = |r1| has two z); rounding makes z = -q / l garbage: generic core
+  if (!(std::abs(l) > 1e-6 * r1n * std::sqrt(S.m.squaredNorm()))) return false;
   const double z = -r1.dot(r20) / l;
-  const double k = 1 / r1.norm();
+  const double k = 1 / r1n;
   Eigen::Matrix3d Rc;  // C R: rows r1, r2, r1 x r2
   Rc.row(0) = k * r1.transpose();
   Rc.row(1) = k * (r20 + z * S.m).transpose();
@@ -223,12 +236,18 @@ bool p1p2l_closed_form(const Eigen::Vector3d& X, const Eigen::Vector3d& u,
   if (flip) std::reverse(c, c + 5);
   double cmax = 0;
   for (double v : c) cmax = std::max(cmax, std::abs(v));
-  if (!(std::abs(c[4]) > 1e-10 * cmax)) return false;  // roots at both 0 and infinity
+  if (!(std::abs(c[4]) > 1e-10 * cmax)) {  // roots at both 0 and infinity
+    detail::note_minimal_branch(detail::kP1p2lInfinity);
+    return false;
+  }
   double roots[4];
   const int n = quartic_real_roots(c, roots);
   out.reserve(2 * n);
   for (int k = 0; k < n; ++k)
-    if (!add_poses(S, flip ? 1 : roots[k], flip ? roots[k] : 1, X, u, out)) return false;
+    if (!add_poses(S, flip ? 1 : roots[k], flip ? roots[k] : 1, X, u, out)) {
+      detail::note_minimal_branch(detail::kP1p2lRoot);
+      return false;
+    }
   return true;
 }
 

@@ -120,7 +120,10 @@ bool pose_of(const Setup& s, const Eigen::Vector3d& nu, Pose& out) {
 std::vector<Pose> p2p1l(const Eigen::Matrix<double, 3, 2>& X, const Eigen::Matrix<double, 3, 2>& U,
                         const Eigen::Matrix<double, 3, 2>& L, const Eigen::Vector3d& n) {
   Setup s;
-  if (!set_up(X, U, L, n, s)) return generic(X, U, L, n);
+  if (!set_up(X, U, L, n, s)) {
+    detail::note_minimal_branch(detail::kP2p1lSetup);
+    return generic(X, U, L, n);
+  }
   // s_2 k_1 u_2 - s_1 k_2 u_1 = cos psi A + sin psi B, with s_i = cos psi alpha_i + sin psi beta_i
   const Eigen::Vector3d A = s.e1.dot(s.Y2) * s.k1 * s.u2 - s.e1.dot(s.Y1) * s.k2 * s.u1;
   const Eigen::Vector3d B = s.e2.dot(s.Y2) * s.k1 * s.u2 - s.e2.dot(s.Y1) * s.k2 * s.u1;
@@ -128,7 +131,10 @@ std::vector<Pose> p2p1l(const Eigen::Matrix<double, 3, 2>& X, const Eigen::Matri
   const double a = A.squaredNorm() - r2, b = A.dot(B), e = B.squaredNorm() - r2;
   const double scale = A.squaredNorm() + B.squaredNorm() + r2;
   // a c^2 + 2 b c s + e s^2 = 0 in (c, s) = (cos psi, sin psi)
-  if (std::max({std::abs(a), std::abs(b), std::abs(e)}) < kTiny * scale) return generic(X, U, L, n);
+  if (std::max({std::abs(a), std::abs(b), std::abs(e)}) <= kTiny * scale) {  // <=: see poses.empty() below
+    detail::note_minimal_branch(detail::kP2p1lForm);
+    return generic(X, U, L, n);
+  }
   double disc = b * b - a * e;
   if (disc < -kTiny * scale * scale) return {};  // a complex pair: no real pose
   disc = std::max(disc, 0.0);
@@ -146,11 +152,20 @@ std::vector<Pose> p2p1l(const Eigen::Matrix<double, 3, 2>& X, const Eigen::Matri
     const Eigen::Vector3d nu = (dirs[r].x() * s.e1 + dirs[r].y() * s.e2) / len;
     for (double sign : {1.0, -1.0}) {
       Pose p;
-      if (!pose_of(s, sign * nu, p)) return generic(X, U, L, n);
+      if (!pose_of(s, sign * nu, p)) {
+        detail::note_minimal_branch(detail::kP2p1lRoot);
+        return generic(X, U, L, n);
+      }
       poses.push_back(p);
     }
   }
-  if (poses.empty()) return generic(X, U, L, n);
+  // With a, b, e and disc finite some root direction is longer than kTiny * scale (the longer of
+  // (q, a), (e, q) is at least max(|a|, |b|, |e|) > kTiny * scale, as |q| >= |b|), so poses is
+  // empty only when disc is NaN: b^2 and a e both overflowed (coordinates beyond about 1e77).
+  if (poses.empty()) {
+    detail::note_minimal_branch(detail::kP2p1lEmpty);
+    return generic(X, U, L, n);
+  }
   return poses;
 }
 

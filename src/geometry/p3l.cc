@@ -21,9 +21,10 @@
 // Assumes: the three normals span 3D (else t is undetermined: lines through one point, or images
 // through one point; empty result), distinct points on each line. beta = pi is tau = infinity:
 // when the octic's leading coefficient is at rounding level the world frame is turned about e_1
-// by a quarter turn; when the octic's roots cannot be isolated or their count is odd (a root lost
-// to rounding) the generic six-plane core solves the sample instead. Whether a line lies in
-// front of the camera is not checked.
+// by a quarter turn; when the octic's roots cannot be isolated, their count or the poses' is odd
+// (a root lost to rounding), or two poses share beta (they differ by a turn about n_1: M_2 v ||
+// M_3 v, w = 0, a double root that fixes no alpha) the generic six-plane core solves the sample
+// instead. Whether a line lies in front of the camera is not checked.
 #include <Eigen/Geometry>
 #include <algorithm>
 #include <array>
@@ -117,7 +118,8 @@ double polish(const Eigen::Matrix3d& M2, const Eigen::Matrix3d& M3, Angles& a) {
 }
 
 // The rotations R' = Rz(alpha) Rx(beta) of the octic's real roots, appended to out; false when the
-// roots could not be isolated or their count is odd (the caller falls back to the generic core).
+// roots could not be isolated, their count or the poses' is odd, or two poses share a beta (the
+// caller falls back to the generic core).
 bool solve_frame(const Eigen::Matrix3d& M2, const Eigen::Matrix3d& M3, const Octic& o,
                  std::array<Eigen::Matrix3d, 8>& out, int& n) {
   Octic p;
@@ -128,11 +130,16 @@ bool solve_frame(const Eigen::Matrix3d& M2, const Eigen::Matrix3d& M3, const Oct
   for (int r = 0; r < taus.n; ++r) {
     const double tau = taus.z[r], h = 1 / (1 + tau * tau);
     Angles a{0, 0, (1 - tau * tau) * h, 2 * tau * h};
-    const Eigen::Vector3d w =
-        (M2 * Eigen::Vector3d(a.cb, a.sb, 1)).cross(M3 * Eigen::Vector3d(a.cb, a.sb, 1));
+    const Eigen::Vector3d m2 = M2 * Eigen::Vector3d(a.cb, a.sb, 1), m3 = M3 * Eigen::Vector3d(a.cb, a.sb, 1);
+    const Eigen::Vector3d w = m2.cross(m3);
     const double wn = std::hypot(w[0], w[1]);  // = |w_z| at a root
-    if (!(wn > 0)) continue;                   // M_2 v || M_3 v: alpha not fixed here
-    const double sign = w[2] < 0 ? -1 : 1;     // u = w / w_z
+    // M_2 v || M_3 v: two poses with this beta (they differ by a turn about n_1), the octic's
+    // double root, which rounding may split or lose; alpha is not fixed by w: generic core
+    if (!(wn * wn > 1e-16 * m2.squaredNorm() * m3.squaredNorm())) {
+      detail::note_minimal_branch(detail::kP3lSharedBeta);
+      return false;
+    }
+    const double sign = w[2] < 0 ? -1 : 1;  // u = w / w_z
     a.ca = sign * w[0] / wn, a.sa = sign * w[1] / wn;
     if (!(polish(M2, M3, a) < 1e-11)) continue;
     bool dup = false;
@@ -147,7 +154,7 @@ bool solve_frame(const Eigen::Matrix3d& M2, const Eigen::Matrix3d& M3, const Oct
         a.sa, a.ca * a.cb, -a.ca * a.sb,   //
         0, a.sb, a.cb;
   }
-  return true;
+  return n % 2 == 0;  // real poses come in pairs (with complex ones): an odd count lost one
 }
 
 std::vector<Pose> generic(const Eigen::Matrix<double, 3, 6>& L, const Eigen::Matrix3d& N) {
@@ -185,12 +192,21 @@ std::vector<Pose> p3l(const Eigen::Matrix<double, 3, 6>& L, const Eigen::Matrix3
     const Octic o = p3l_octic(M2, M3);
     double omax = 0;
     for (double x : o) omax = std::max(omax, std::abs(x));
-    if (!(std::abs(o[8]) > 1e-10 * omax)) continue;  // a root near tau = infinity: turn the frame
+    if (!(std::abs(o[8]) > 1e-10 * omax)) {  // a root near tau = infinity: turn the frame
+      if (frame == 0) detail::note_minimal_branch(detail::kP3lFrameTurn);
+      continue;
+    }
     count = 0;
-    if (!solve_frame(M2, M3, o, Rp, count)) return generic(L, N);
+    if (!solve_frame(M2, M3, o, Rp, count)) {
+      detail::note_minimal_branch(detail::kP3lRoots);
+      return generic(L, N);
+    }
     solved = true;
   }
-  if (!solved) return generic(L, N);
+  if (!solved) {
+    detail::note_minimal_branch(detail::kP3lNoFrame);
+    return generic(L, N);
+  }
   poses.reserve(count);
   for (int k = 0; k < count; ++k) {
     Pose p;

@@ -462,6 +462,11 @@ double bracketed_root(const Poly9& p, double lo, double hi) {
 }  // namespace
 
 // The real roots of the monic octic p (geometry/plane_constraints.h).
+unsigned& minimal_branches() {
+  thread_local unsigned bits = 0;
+  return bits;
+}
+
 bool octic_real_roots(const std::array<double, 9>& p, OcticRoots& roots) {
   double bound = 0;  // Fujiwara: every root has |z| <= 2 max_k |p_{8-k}|^(1/k) (p monic)
   for (int k = 1; k <= 8; ++k) bound = std::max(bound, std::pow(std::abs(p[8 - k]), 1.0 / k));
