@@ -178,7 +178,7 @@ def test_p3l_poses_sharing_beta_go_to_the_generic_core():
         if "p3l_roots" in taken:
             handed += 1
             assert_true_poses(d, sols, run(d, generic=True)[0])
-    assert handed >= 100 and both >= 140, (handed, both)
+    assert handed >= 130 and both >= 130, (handed, both)  # 142 and 142 of 200
 
 
 # ---- P2P1L
