@@ -137,11 +137,19 @@ def p3l_scene(rng, betas, same_alpha_shift=False):
     return dict(X=Z, U=Z, L=c(L), N=c(N), poses=list(zip(Rs, ts)))
 
 
+def solver_beta(d, R):
+    """beta of R in p3l.cc's frame 0: Rc R Rw^T = Rz(alpha) Rx(beta), row 3 (0, sin, cos)."""
+    Rp = frame_to_e3(unit(d["N"][0])) @ R @ world_frame(unit(d["L"][0, 1] - d["L"][0, 0])).T
+    assert abs(Rp[2, 0]) < 1e-12  # line 1's equation
+    return np.arctan2(Rp[2, 1], Rp[2, 2]) % (2 * np.pi)
+
+
 def test_p3l_beta_pi_turns_the_frame():
     """beta = pi: the octic's leading coefficient vanishes, the world frame turns about e_1."""
     rng = np.random.default_rng(31)
     for k in range(10):
         d = p3l_scene(rng, [np.pi])
+        assert solver_beta(d, d["poses"][0][0]) == pytest.approx(np.pi, abs=1e-12)
         sols, taken = run(d)
         assert taken == ["p3l_frame_turn"]
         assert_true_poses(d, sols, run(d, generic=True)[0])
@@ -154,6 +162,8 @@ def test_p3l_beta_pi_and_half_pi_go_to_the_generic_core():
     rng = np.random.default_rng(32)
     for k in range(10):
         d = p3l_scene(rng, [np.pi, np.pi / 2])
+        betas = [solver_beta(d, R) for R, _ in d["poses"]]
+        assert betas == pytest.approx([np.pi, np.pi / 2], abs=1e-12)
         sols, taken = run(d)
         assert taken == ["p3l_frame_turn", "p3l_no_frame"]
         assert_true_poses(d, sols, run(d, generic=True)[0])
