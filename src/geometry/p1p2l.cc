@@ -14,7 +14,8 @@
 // about a, which maps each plane onto itself, with lambda of the other sign): up to 8, every real
 // pose of the six plane equations, the point behind the camera included (the caller drops it).
 // Assumes: the planes are distinct, the point off one line and its ray off one plane; other
-// configurations (and roots that fail the check) go to the generic six-plane solver
+// configurations, roots that fail the check and roots with r1 . m = 0 (two poses sharing one
+// root of the quartic, a double one) go to the generic six-plane solver
 // (geometry/plane_constraints.cc).
 #include <Eigen/Geometry>
 #include <algorithm>

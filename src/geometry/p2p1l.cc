@@ -22,8 +22,9 @@
 // Assumes: bearings and normal of any non-zero length, distinct points, neither ray in the
 // interpretation plane (k_i != 0), X_2 - X_1 not orthogonal to the plane (else the rotation
 // about n is free). A small k_i (< 1e-3) has its lambda_i recomputed from the other lambda and
-// the distance |X_2 - X_1|; where the assumptions fail (|k_i| < 1e-9) or a root does not check,
-// the generic six-plane solver (geometry/plane_constraints.cc) takes the sample.
+// the distance |X_2 - X_1|; where the assumptions fail (|k_i| < 1e-9), a root does not check or
+// the quadratic's coefficients overflow (coordinates beyond about 1e77), the generic six-plane
+// solver (geometry/plane_constraints.cc) takes the sample.
 #include <Eigen/Geometry>
 #include <algorithm>
 #include <cmath>
