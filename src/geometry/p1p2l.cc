@@ -177,6 +177,8 @@ bool setup(const Eigen::Vector3d& X, const Eigen::Vector3d& u, const Eigen::Matr
   S.n1 = n[k];
   S.Q1 = Q[k];
   S.nu1 = n[k].dot(u);
+  // Finite data past the checks above have |m|^2 > 0 and |nu_i| sg > 1e-14: finite vectors. NaN
+  // data reach here (a NaN end point of line i: the checks read off_j, and off_i's NaN orders it i).
   if (S.p.allFinite() && S.s.allFinite() && S.m.allFinite()) return true;
   detail::note_minimal_branch(detail::kP1p2lNotFinite);
   return false;
