@@ -6,13 +6,16 @@
 //        ranking, gP3P for three rays and the rays' depth forms for the in-front bound.
 //
 // When all origins coincide every stage sees solve_pnp's data bit for bit; only the translation
-// is shifted by the common origin.
+// is shifted by the common origin. A gravity prior (docs/gravity.md) w_g |R g_w - g_rig|^2, g_rig
+// measured in the rig frame (the pose is rig-from-world), enters the quartic by the central
+// gravity_stage and every evaluation by gravity_cost.
 #include <algorithm>
 #include <cmath>
 #include <limits>
 #include <string>
 #include <vector>
 
+#include "geometry/gravity_prior.h"
 #include "sos/depth_bound.h"
 #include "sospnp/generalized.h"
 #include "sospnp/gp3p.h"
@@ -23,7 +26,8 @@ namespace sospnp {
 
 namespace {
 
-detail::CostStage generalized_cost_stage(const detail::GeneralizedCost& gc) {
+// fixed_about_line: a prior fixes the rotation about the points' line (gravity_fixes_line).
+detail::CostStage generalized_cost_stage(const detail::GeneralizedCost& gc, bool fixed_about_line) {
   using namespace detail;
   CostStage out{gc.cost};
   const Cost& cost = out.cost;
@@ -31,8 +35,8 @@ detail::CostStage generalized_cost_stage(const detail::GeneralizedCost& gc) {
   out.cost_scale = (cost.quartic.G.cwiseProduct(Basis4::get().centre)).sum() * out.units;
   // All bearings parallel, all points coincide or lie on one line (e.g. all on one ray): no
   // unique pose exists. (trace(P) + k = 1 after normalisation unless the points coincide.)
-  out.degenerate = !cost.translation_determined || cost.collinear || !(cost.P.trace() + gc.k > 0.5) ||
-                   !std::isfinite(out.units);
+  out.degenerate = !cost.translation_determined || (cost.collinear && !fixed_about_line) ||
+                   !(cost.P.trace() + gc.k > 0.5) || !std::isfinite(out.units);
   if (!gc.central) {
     out.has_start = true;
     out.start = generalized_rotation_estimate(gc);
@@ -73,7 +77,8 @@ detail::InFrontStage generalized_in_front(const detail::CostStage& cs, const det
   if (out.found) {
     Solution& s = out.pose;
     s.t = gc.translation(s.R);
-    s.cost = generalized_eq1_cost(gc, s.R, s.t, points3d, bearings, origins, weights, &s.n_positive_depth);
+    s.cost = generalized_eq1_cost(gc, s.R, s.t, points3d, bearings, origins, weights, &s.n_positive_depth) +
+             gravity_cost(cs.cost, s.R);
     mark_depth_near_zero(points3d, bearings, origins, out);
   }
   return out;
@@ -99,10 +104,13 @@ struct RigProblem final : detail::Problem {
       return;
     }
     s.t = gc.translation(s.R);
-    s.cost =
-        detail::generalized_eq1_cost(gc, s.R, s.t, points3d, bearings, origins, weights, &s.n_positive_depth);
+    s.cost = detail::generalized_eq1_cost(gc, s.R, s.t, points3d, bearings, origins, weights,
+                                          &s.n_positive_depth) +
+             detail::gravity_cost(cs.cost, s.R);  // eq1_cost adds it itself (central rays)
   }
+  // Three rays: P3P / gP3P; two with a prior: prior_minimal_stage.
   void minimal_minima(detail::Minima& minima) const override {
+    if (detail::prior_minimal_stage(cs, detail::count_positive(weights, points3d.cols()), minima)) return;
     if (gc.central)
       detail::p3p_stage(cs, points3d, bearings, minima);
     else
@@ -120,14 +128,26 @@ PnPResult solve_generalized_pnp(const Eigen::Ref<const Eigen::Matrix3Xd>& points
                                 const Eigen::Ref<const Eigen::Matrix3Xd>& origins,
                                 const Eigen::Ref<const Eigen::VectorXd>& weights,
                                 const SolveOptions& options) {
+  return solve_generalized_pnp(points3d, bearings, origins, weights, GravityPrior(), options);
+}
+
+PnPResult solve_generalized_pnp(const Eigen::Ref<const Eigen::Matrix3Xd>& points3d,
+                                const Eigen::Ref<const Eigen::Matrix3Xd>& bearings,
+                                const Eigen::Ref<const Eigen::Matrix3Xd>& origins,
+                                const Eigen::Ref<const Eigen::VectorXd>& weights, const GravityPrior& gravity,
+                                const SolveOptions& options) {
   using namespace detail;
-  check_counts(points3d, bearings, weights, &origins);
+  check_gravity(gravity);
+  const bool prior = gravity.weight > 0;  // two rays and the vertical fix the pose
+  check_counts(points3d, bearings, weights, &origins, prior ? 2 : 3);
   // The values of points, bearings and origins are checked in build_generalized_cost's pass
   // (Cost::values_checked, GeneralizedCost::origins_checked); where it saw a bad one,
   // check_values names it.
   const GeneralizedCost gc = build_generalized_cost(points3d, bearings, origins, weights);
   if (!gc.cost.values_checked || !gc.origins_checked) check_values(points3d, bearings, &origins);
-  const CostStage cs = generalized_cost_stage(gc);
+  CostStage cs = generalized_cost_stage(
+      gc, prior && gc.cost.collinear && gravity_fixes_line(points3d, weights, gravity.world));
+  gravity_stage(cs, gravity);
   return solve_problem(RigProblem(cs, gc, points3d, bearings, origins, weights), options);
 }
 
@@ -135,6 +155,13 @@ PnPResult solve_rig_pnp(const Eigen::Ref<const Eigen::Matrix3Xd>& points3d,
                         const Eigen::Ref<const Eigen::MatrixXd>& observations,
                         const Eigen::Ref<const Eigen::VectorXi>& camera_index, const Rig& rig,
                         const SolveOptions& options) {
+  return solve_rig_pnp(points3d, observations, camera_index, rig, GravityPrior(), options);
+}
+
+PnPResult solve_rig_pnp(const Eigen::Ref<const Eigen::Matrix3Xd>& points3d,
+                        const Eigen::Ref<const Eigen::MatrixXd>& observations,
+                        const Eigen::Ref<const Eigen::VectorXi>& camera_index, const Rig& rig,
+                        const GravityPrior& gravity, const SolveOptions& options) {
   rig.validate();
   if (observations.cols() != points3d.cols())
     throw InvalidInput("points2d: expected " + std::to_string(points3d.cols()) +
@@ -142,7 +169,7 @@ PnPResult solve_rig_pnp(const Eigen::Ref<const Eigen::Matrix3Xd>& points3d,
   Eigen::Matrix3Xd C, U;
   rig.rays(observations, camera_index, C, U);
   if (!U.allFinite()) throw InvalidInput("points2d: a pixel could not be undistorted (no inverse)");
-  return solve_generalized_pnp(points3d, U, C, Eigen::VectorXd(), options);
+  return solve_generalized_pnp(points3d, U, C, Eigen::VectorXd(), gravity, options);
 }
 
 void solve_generalized_pnp_batch(const GeneralizedBatchInput& in, const SolveOptions& batch_options,

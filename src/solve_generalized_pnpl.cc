@@ -11,13 +11,16 @@
 //
 // Points only: solve_generalized_pnp's result. One centre with every line's axis z (one camera
 // at the identity, or any camera centre with R_k = I): solve_pnpl's, translations shifted by the
-// centre. Assumes: inputs of any scale, bearings, normals and axes of any non-zero length.
+// centre. A gravity prior (docs/gravity.md), w_g |R g_w - g_rig|^2 with g_rig in the rig frame,
+// enters the quartic by the central gravity_stage and E's evaluations by gravity_cost.
+// Assumes: inputs of any scale, bearings, normals and axes of any non-zero length.
 #include <Eigen/Eigenvalues>
 #include <cmath>
 #include <string>
 #include <vector>
 
 #include "geometry/generalized_line_cost.h"
+#include "geometry/gravity_prior.h"
 #include "geometry/line_cost.h"
 #include "sos/cell600.h"
 #include "sospnp/generalized.h"
@@ -64,7 +67,7 @@ bool lines_parallel(const Cols& L, const Vec& v) {
 }
 
 detail::CostStage rig_line_cost_stage(const detail::GeneralizedCost& gc, const Cols& X, const Cols& L,
-                                      const Vec& w, const Vec& v) {
+                                      const Vec& w, const Vec& v, const GravityPrior& gravity) {
   using namespace detail;
   CostStage out{gc.cost};
   const Cost& cost = out.cost;
@@ -72,13 +75,14 @@ detail::CostStage rig_line_cost_stage(const detail::GeneralizedCost& gc, const C
   out.cost_scale = (cost.quartic.G.cwiseProduct(Basis4::get().centre)).sum() * out.units;
   // As the central PnPL (fewer than three blocks, sum Q singular, points on one line), with the
   // lines alone leaving the pose free when all are parallel (through one point is no longer
-  // degenerate when the centres differ).
+  // degenerate when the centres differ); a prior fixes two degrees of freedom, as a block does.
   const int points = detail::count_positive(w, X.cols()), lines = detail::count_positive(v, L.cols() / 2);
-  out.degenerate = points + lines < 3 || !cost.translation_determined || cost.collinear ||
-                   !(cost.P.trace() + gc.k > 0.5) || !std::isfinite(out.units) ||
+  out.degenerate = points + lines < (gravity.weight > 0 ? 2 : 3) || !cost.translation_determined ||
+                   cost.collinear || !(cost.P.trace() + gc.k > 0.5) || !std::isfinite(out.units) ||
                    (points == 0 && lines_parallel(L, v));
   out.has_start = true;
   out.start = generalized_rotation_estimate(gc);
+  detail::gravity_stage(out, gravity);
   return out;
 }
 
@@ -109,16 +113,17 @@ struct RigLineProblem final : detail::Problem {
     int front_points = 0, front_lines = 0;
     s.cost = detail::generalized_eq1_cost(gc, s.R, s.t, points3d, bearings, origins, weights, &front_points) +
              detail::generalized_line_eq1_cost(gc, s.R, s.t, lines3d, normals, line_origins, axes,
-                                               line_weights, &front_lines);
+                                               line_weights, &front_lines) +
+             detail::gravity_cost(cs.cost, s.R);
     s.n_positive_depth = front_points + front_lines;
   }
   // No minimal solver of rigs with lines: on three blocks, Newton from the 600-cell's 60 starts
-  // (the exact poses of a minimal sample tie at E = 0; the slices find the others).
+  // (the exact poses of a minimal sample tie at E = 0; the slices find the others); on two with a
+  // prior, prior_minimal_stage (the same starts).
   void minimal_minima(detail::Minima& minima) const override {
-    if (detail::count_positive(weights, points3d.cols()) +
-            detail::count_positive(line_weights, normals.cols()) !=
-        3)
-      return;
+    const int blocks = detail::count_positive(weights, points3d.cols()) +
+                       detail::count_positive(line_weights, normals.cols());
+    if (detail::prior_minimal_stage(cs, blocks, minima) || blocks != 3) return;
     for (const Eigen::Vector4d& q0 : detail::cell600_starts()) minima.add_polished(cs.cost.quartic, q0);
   }
   detail::InFrontStage in_front(const detail::Ranking& ranking, const SolveOptions& options) const override;
@@ -174,15 +179,26 @@ PnPResult solve_generalized_pnpl(const Cols& points3d, const Cols& bearings, con
                                  const Cols& lines3d, const Cols& line_normals, const Cols& line_origins,
                                  const Cols& line_axes, const Vec& weights, const Vec& line_weights,
                                  const SolveOptions& options) {
+  return solve_generalized_pnpl(points3d, bearings, origins, lines3d, line_normals, line_origins, line_axes,
+                                weights, line_weights, GravityPrior(), options);
+}
+
+PnPResult solve_generalized_pnpl(const Cols& points3d, const Cols& bearings, const Cols& origins,
+                                 const Cols& lines3d, const Cols& line_normals, const Cols& line_origins,
+                                 const Cols& line_axes, const Vec& weights, const Vec& line_weights,
+                                 const GravityPrior& gravity, const SolveOptions& options) {
   using namespace detail;
   detail::check_pnpl_input(points3d, bearings, &origins, lines3d, line_normals, &line_origins, &line_axes,
                            weights, line_weights);
-  if (line_normals.cols() == 0 && points3d.cols() >= 3 &&
-      detail::count_positive(weights, points3d.cols()) >= 3)
-    return solve_generalized_pnp(points3d, bearings, origins, weights, options);  // no lines: the rig's
+  check_gravity(gravity);
+  const int min_points = gravity.weight > 0 ? 2 : 3;
+  if (line_normals.cols() == 0 && points3d.cols() >= min_points &&
+      detail::count_positive(weights, points3d.cols()) >= min_points)  // no lines: the rig's
+    return solve_generalized_pnp(points3d, bearings, origins, weights, gravity, options);
   Eigen::Vector3d c;
   if (central_z(origins, weights, line_origins, line_axes, line_weights, c)) {  // one camera at c, R_k = I
-    PnPResult r = solve_pnpl(points3d, bearings, lines3d, line_normals, weights, line_weights, options);
+    PnPResult r =
+        solve_pnpl(points3d, bearings, lines3d, line_normals, weights, line_weights, gravity, options);
     if (r.status != Status::kDegenerate) shift_translations(r, c);
     return r;
   }
@@ -190,7 +206,7 @@ PnPResult solve_generalized_pnpl(const Cols& points3d, const Cols& bearings, con
   if (axes.cols() == 0) axes = Eigen::Vector3d::UnitZ().replicate(1, line_normals.cols());
   const GeneralizedCost gc = build_generalized_point_line_cost(points3d, bearings, origins, weights, lines3d,
                                                                line_normals, line_origins, line_weights);
-  const CostStage cs = rig_line_cost_stage(gc, points3d, lines3d, weights, line_weights);
+  const CostStage cs = rig_line_cost_stage(gc, points3d, lines3d, weights, line_weights, gravity);
   if (cs.degenerate) return degenerate_result(cs, static_cast<int>(points3d.cols() + lines3d.cols()));
   return solve_problem(RigLineProblem(cs, gc, points3d, bearings, origins, lines3d, line_normals,
                                       line_origins, axes, weights, line_weights),

@@ -117,7 +117,9 @@ struct CentralProblem final : detail::Problem {
     s.t = cs.cost.translation(s.R);
     s.cost = detail::eq1_cost(cs.cost, s.R, s.t, points3d, bearings, weights, &s.n_positive_depth);
   }
+  // Three points: P3P; two with a prior: prior_minimal_stage.
   void minimal_minima(detail::Minima& minima) const override {
+    if (detail::prior_minimal_stage(cs, detail::count_positive(weights, points3d.cols()), minima)) return;
     detail::p3p_stage(cs, points3d, bearings, minima);
   }
   detail::InFrontStage in_front(const detail::Ranking& ranking, const SolveOptions& options) const override {

@@ -96,11 +96,10 @@ struct PointLineProblem final : detail::Problem {
 };
 
 void PointLineProblem::minimal_minima(detail::Minima& minima) const {
-  // Not a minimal sample (most calls): nothing to gather.
-  if (detail::count_positive(weights, points3d.cols()) +
-          detail::count_positive(line_weights, normals.cols()) !=
-      3)
-    return;
+  const int blocks =
+      detail::count_positive(weights, points3d.cols()) + detail::count_positive(line_weights, normals.cols());
+  // Two blocks with a prior: prior_minimal_stage; not a minimal sample (most calls): nothing.
+  if (detail::prior_minimal_stage(cs, blocks, minima) || blocks != 3) return;
   std::vector<Eigen::Index> pts, lns;  // the items of positive weight
   for (Eigen::Index i = 0; i < points3d.cols(); ++i)
     if (weights.size() == 0 || weights[i] > 0) pts.push_back(i);

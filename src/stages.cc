@@ -9,6 +9,7 @@
 #include <vector>
 
 #include "geometry/gravity_prior.h"
+#include "sos/cell600.h"
 #include "sos/depth_bound.h"
 #include "sos/lasserre.h"
 #include "sos/wedges.h"
@@ -112,6 +113,12 @@ void slices_stage(const CostStage& cs, const SolveOptions& options, Minima& mini
   out.n_slices = sr.n_slices;
   out.bound = sr.upper_bound * cs.units;
   add_best_slice_points(cs.cost.quartic, sr, minima);
+}
+
+bool prior_minimal_stage(const CostStage& cs, int blocks, Minima& minima) {
+  if (!(cs.cost.gravity_weight > 0) || blocks != 2) return false;
+  for (const Eigen::Vector4d& q0 : cell600_starts()) minima.add_polished(cs.cost.quartic, q0);
+  return true;
 }
 
 void p3p_stage(const CostStage& cs, const Eigen::Ref<const Eigen::Matrix3Xd>& points3d,

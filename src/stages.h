@@ -93,6 +93,12 @@ void slices_stage(const CostStage& cs, const SolveOptions& options, Minima& mini
 void p3p_stage(const CostStage& cs, const Eigen::Ref<const Eigen::Matrix3Xd>& points3d,
                const Eigen::Ref<const Eigen::Matrix3Xd>& bearings, Minima& minima);
 
+// A minimal sample with a gravity prior (two blocks, points or lines, and the vertical: six
+// equations) has no minimal solver here: Newton from the 600-cell's 60 starts, so that the
+// several poses tying at E = 0 are found (the relaxation's moments give one). blocks: the items
+// of positive weight. Returns whether it applied (a prior and two blocks).
+bool prior_minimal_stage(const CostStage& cs, int blocks, Minima& minima);
+
 // The minima as poses ranked by Eq. (1); planar scenes get the mirror twin of every minimum
 // first (added to `minima`).
 struct Ranking {

@@ -25,6 +25,16 @@ PnPResult solve_generalized_pnp(const Eigen::Ref<const Eigen::Matrix3Xd>& points
                                 const Eigen::Ref<const Eigen::VectorXd>& weights,
                                 const SolveOptions& options = SolveOptions());
 
+// With a gravity prior (docs/gravity.md): E(R, t) + gravity.weight |R g_w - g_rig|^2, gravity.camera
+// = g_rig the vertical measured in the RIG frame (an IMU vector g_k of camera k: R_k^T g_k, for
+// cam_from_rig (R_k, t_k)); minimised and certified as one. With weight > 0, n >= 2 and points on
+// one line are solved unless the line is parallel to g_w; weight 0 is the call above.
+PnPResult solve_generalized_pnp(const Eigen::Ref<const Eigen::Matrix3Xd>& points3d,
+                                const Eigen::Ref<const Eigen::Matrix3Xd>& bearings,
+                                const Eigen::Ref<const Eigen::Matrix3Xd>& origins,
+                                const Eigen::Ref<const Eigen::VectorXd>& weights, const GravityPrior& gravity,
+                                const SolveOptions& options = SolveOptions());
+
 // Points and lines seen by a rig (docs/lines.md, "Rigs"): points as rays (origins, bearings:
 // 3 x n, rig frame), line j (lines3d columns 2j, 2j + 1) seen by the camera of centre
 // line_origins[j] (3 x m) with the normal of its image plane in the rig frame, line_normals[j]
@@ -42,6 +52,20 @@ PnPResult solve_generalized_pnpl(
     const Eigen::Ref<const Eigen::Matrix3Xd>& line_origins,
     const Eigen::Ref<const Eigen::Matrix3Xd>& line_axes, const Eigen::Ref<const Eigen::VectorXd>& weights,
     const Eigen::Ref<const Eigen::VectorXd>& line_weights, const SolveOptions& options = SolveOptions());
+
+// With a gravity prior in the rig frame (as solve_generalized_pnp's): the cost above plus
+// gravity.weight |R g_w - g_rig|^2; with weight > 0 two blocks (points or lines) suffice, as
+// for solve_pnpl. Weight 0 is the call above.
+PnPResult solve_generalized_pnpl(const Eigen::Ref<const Eigen::Matrix3Xd>& points3d,
+                                 const Eigen::Ref<const Eigen::Matrix3Xd>& bearings,
+                                 const Eigen::Ref<const Eigen::Matrix3Xd>& origins,
+                                 const Eigen::Ref<const Eigen::Matrix3Xd>& lines3d,
+                                 const Eigen::Ref<const Eigen::Matrix3Xd>& line_normals,
+                                 const Eigen::Ref<const Eigen::Matrix3Xd>& line_origins,
+                                 const Eigen::Ref<const Eigen::Matrix3Xd>& line_axes,
+                                 const Eigen::Ref<const Eigen::VectorXd>& weights,
+                                 const Eigen::Ref<const Eigen::VectorXd>& line_weights,
+                                 const GravityPrior& gravity, const SolveOptions& options = SolveOptions());
 
 // Many rig problems, CSR-style as solve_pnp_batch (sospnp/batch.h): problem i owns rows
 // offsets[i] .. offsets[i+1]-1 of points3d, bearings and origins (each N x 3, row-major).

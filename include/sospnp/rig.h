@@ -48,6 +48,11 @@ PnPResult solve_rig_pnp(const Eigen::Ref<const Eigen::Matrix3Xd>& points3d,
                         const Eigen::Ref<const Eigen::MatrixXd>& observations,
                         const Eigen::Ref<const Eigen::VectorXi>& camera_index, const Rig& rig,
                         const SolveOptions& options = SolveOptions());
+// With a gravity prior in the rig frame (solve_generalized_pnp's, sospnp/generalized.h).
+PnPResult solve_rig_pnp(const Eigen::Ref<const Eigen::Matrix3Xd>& points3d,
+                        const Eigen::Ref<const Eigen::MatrixXd>& observations,
+                        const Eigen::Ref<const Eigen::VectorXi>& camera_index, const Rig& rig,
+                        const GravityPrior& gravity, const SolveOptions& options = SolveOptions());
 
 // LO-RANSAC over rays: gP3P hypotheses (sospnp/gp3p.h) from seeded minimal samples, MSAC on the
 // reprojection error in each observation's camera (pixels; the angle in radians for bearing

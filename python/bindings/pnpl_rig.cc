@@ -33,11 +33,13 @@ sospnp::PnPResult solve_generalized_pnpl(const Arr& points3d, const Arr& bearing
                                          const Arr& lines3d, const Arr& line_normals, const Arr& line_origins,
                                          const Arr& line_axes, const std::optional<Arr>& weights,
                                          const std::optional<Arr>& line_weights,
-                                         const sospnp::SolveOptions& options) {
+                                         const sospnp::SolveOptions& options,
+                                         const sospnp::GravityPrior* gravity) {
+  const sospnp::GravityPrior g = gravity ? *gravity : sospnp::GravityPrior();
   auto run = [&] {
     return sospnp::solve_generalized_pnpl(columns3(points3d), columns3(bearings), columns3(origins),
                                           columns3(lines3d), columns3(line_normals), columns3(line_origins),
-                                          columns3(line_axes), vec(weights), vec(line_weights), options);
+                                          columns3(line_axes), vec(weights), vec(line_weights), g, options);
   };
   return sospnp_py::solve_released(options, run);  // Ctrl-C stops method="slices"
 }
@@ -95,10 +97,11 @@ nb::dict solve_generalized_pnpl_batch(const Arr& points3d, const Arr& bearings, 
 void bind_pnpl_rig(nb::module_& m) {
   m.def("solve_generalized_pnpl", &solve_generalized_pnpl, "points3d"_a, "bearings"_a, "origins"_a,
         "lines3d"_a, "line_normals"_a, "line_origins"_a, "line_axes"_a, "weights"_a.none(),
-        "line_weights"_a.none(), "options"_a,
+        "line_weights"_a.none(), "options"_a, "gravity"_a.none() = nb::none(),
         "Certified rig PnPL (sospnp/generalized.h): points (n, 3) with rig-frame bearings and origins "
         "(n, 3); lines3d (m, 2, 3) with rig-frame plane normals, camera centres and optical axes (m, 3; "
-        "axes (0, 3): all z). Arrays: C-contiguous float64 (sospnp._validation converts them).");
+        "axes (0, 3): all z); gravity: a GravityPriorNative in the rig frame, or None. Arrays: "
+        "C-contiguous float64 (sospnp._validation converts them).");
   m.def("solve_pnpl_batch", &solve_pnpl_batch, "points3d"_a, "observations"_a, "offsets"_a, "lines3d"_a,
         "line_observations"_a, "line_offsets"_a, "K"_a.none(), "options"_a, "num_threads"_a,
         "PnPL batch (sospnp/batch.h): pixels (N, 2) and end pixels (L, 2, 2) through K ((3, 3) or "

@@ -74,19 +74,23 @@ static void bind_generalized_solve(nb::module_& m) {
   m.def(
       "solve_generalized",
       [](RowsX3 points3d, RowsX3 bearings, RowsX3 origins, std::optional<Vec> weights,
-         const sospnp::SolveOptions& opt) {
+         const sospnp::SolveOptions& opt, const sospnp::GravityPrior* gravity) {
         const auto X = cols3(points3d);
         const auto U = cols3(bearings);
         const auto C = cols3(origins);
+        const sospnp::GravityPrior g = gravity ? *gravity : sospnp::GravityPrior();
         nb::gil_scoped_release release;
         if (weights) {
           const Eigen::Map<const Eigen::VectorXd> w(weights->data(),
                                                     static_cast<Eigen::Index>(weights->shape(0)));
-          return sospnp::solve_generalized_pnp(X, U, C, w, opt);
+          return sospnp::solve_generalized_pnp(X, U, C, w, g, opt);
         }
-        return sospnp::solve_generalized_pnp(X, U, C, Eigen::VectorXd(), opt);
+        return sospnp::solve_generalized_pnp(X, U, C, Eigen::VectorXd(), g, opt);
       },
-      "points3d"_a, "bearings"_a, "origins"_a, "weights"_a.none(), "options"_a);
+      "points3d"_a, "bearings"_a, "origins"_a, "weights"_a.none(), "options"_a,
+      "gravity"_a.none() = nb::none(),
+      "solve_generalized_pnp; gravity: a GravityPriorNative in the rig frame (points3d then n >= 2) or "
+      "None.");
 
   m.def(
       "gp3p",
@@ -140,15 +144,17 @@ static void bind_rig_class(nb::module_& m) {
   m.def(
       "solve_rig",
       [](RowsX3 points3d, Rows observations, Index camera_index, const sospnp::Rig& rig,
-         const sospnp::SolveOptions& opt) {
+         const sospnp::SolveOptions& opt, const sospnp::GravityPrior* gravity) {
         const auto X = cols3(points3d);
         const auto obs = cols(observations);
         const auto idx = index(camera_index);
+        const sospnp::GravityPrior g = gravity ? *gravity : sospnp::GravityPrior();
         nb::gil_scoped_release release;
-        return sospnp::solve_rig_pnp(X, obs, idx, rig, opt);
+        return sospnp::solve_rig_pnp(X, obs, idx, rig, g, opt);
       },
-      "points3d"_a, "observations"_a, "camera_index"_a, "rig"_a, "options"_a,
-      "solve_rig_pnp: the rays of the rig's cameras, then solve_generalized_pnp.");
+      "points3d"_a, "observations"_a, "camera_index"_a, "rig"_a, "options"_a, "gravity"_a.none() = nb::none(),
+      "solve_rig_pnp: the rays of the rig's cameras, then solve_generalized_pnp (gravity: a "
+      "GravityPriorNative in the rig frame, or None).");
 }
 
 static void bind_rig_estimation(nb::module_& m) {

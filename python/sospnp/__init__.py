@@ -19,7 +19,7 @@ from ._core import PnPResult, Solution
 from ._validation import (
     as_camera_matrix,
     check_camera,
-    check_gravity,
+    check_gravity_call,
     check_line_weights,
     check_lines3d,
     check_observations,
@@ -290,9 +290,7 @@ def solve_pnp(
     X: Any = points3d
     w: Any = weights
     if gravity is not None:
-        if refine == "lm":
-            raise ValueError("gravity: not with refine='lm' (its LM knows no prior)")
-        g = _core.GravityPriorNative(*check_gravity(gravity))
+        g = _core.GravityPriorNative(*check_gravity_call(gravity, refine))
         X, obs, cam, w = _checked_arrays(points3d, obs, cam, weights, camera_obj, 2)
         return _core.solve(X, obs, cam, w, opts, g)
     res = _solve_as_is(X, obs, cam, w, opts)
@@ -391,7 +389,8 @@ def solve_pnpl(
 
     With ``rig`` (a :class:`Rig`), ``camera_index`` (n,) and ``line_camera_index`` (m,) name
     the camera of each point and line, pixels go through each camera's model and the pose is
-    rig-from-world: :meth:`Rig.solve_pnpl` (docs/lines.md, "Rigs").
+    rig-from-world: :meth:`Rig.solve_pnpl` (docs/lines.md, "Rigs"); ``gravity`` then has its
+    ``camera`` vector in the RIG frame (:meth:`Rig.gravity_prior` rotates a camera's reading).
 
     Raises ValueError or TypeError naming the offending argument on invalid input.
     """
@@ -404,16 +403,14 @@ def solve_pnpl(
     ):
         loss_scale = check_refine_loss(refine, loss, loss_scale)
     if rig is not None:
-        check_rig_pnpl_call(rig, K, camera, bearings, line_normals, refine, gravity)
+        check_rig_pnpl_call(rig, K, camera, bearings, line_normals, refine)
         return solve_rig_pnpl(
             rig, points3d, points2d, camera_index, lines3d, lines2d, line_camera_index, opts,
-            weights, line_weights,
+            weights, line_weights, gravity,
         )  # fmt: skip
     g = None
     if gravity is not None:
-        if refine is not None:
-            raise ValueError("gravity: not with refine='lm' (its LM knows no prior)")
-        g = _core.GravityPriorNative(*check_gravity(gravity))
+        g = _core.GravityPriorNative(*check_gravity_call(gravity, refine))
     # The arrays go to C++ as they are when they already are what their rules return (C++
     # checks their values); otherwise C++ returns None before any check and the rules below
     # convert them or raise, once. A camera other than a Camera (a dict, a K) goes the rules' way.

@@ -388,7 +388,7 @@ def check_camera_index(
     return np.ascontiguousarray(a, dtype=np.int32)
 
 
-# ---- the gravity prior (solve_pnp, solve_pnpl) ---------------------------------------------
+# ---- the gravity prior (solve_pnp, solve_pnpl, their rig forms) ------------------------------
 
 
 def _gravity_vector(v: Any, field: str) -> np.ndarray:
@@ -418,6 +418,16 @@ def check_gravity(gravity: Any) -> tuple:
     c = _gravity_vector(gravity.camera, "camera")
     weight = check_real(gravity.weight, "gravity: weight", nonnegative=True)
     return (*w.tolist(), *c.tolist(), weight)
+
+
+def check_gravity_call(gravity: Any, refine: Any = None) -> tuple | None:
+    """``gravity`` of a solve: None (no prior) -> None; not with refine='lm' (its LM knows no
+    prior); else check_gravity's 7 floats."""
+    if gravity is None:
+        return None
+    if refine == "lm":
+        raise ValueError("gravity: not with refine='lm' (its LM knows no prior)")
+    return check_gravity(gravity)
 
 
 def check_batch_K(K: ArrayLike | None, m: int) -> np.ndarray:
@@ -556,18 +566,12 @@ def check_line_axes(line_axes: ArrayLike | None, m: int) -> np.ndarray:
 
 
 def check_rig_pnpl_call(
-    rig: Any, K: Any, camera: Any, bearings: Any, line_normals: Any, refine: Any = None,
-    gravity: Any = None,
-) -> None:  # fmt: skip
+    rig: Any, K: Any, camera: Any, bearings: Any, line_normals: Any, refine: Any = None
+) -> None:
     """solve_pnpl with ``rig``: pixels through the rig's cameras, so no K, camera, bearings or
-    line_normals; no refine (the LM of points and lines is for one camera), no gravity prior
-    (the rig's problem takes none)."""
+    line_normals; no refine (the LM of points and lines is for one camera)."""
     if refine is not None:
         raise ValueError("refine: not with rig= (the points-and-lines LM is for one camera)")
-    if gravity is not None:
-        raise ValueError(
-            "gravity: not with rig= (the rig's points-and-lines problem takes no prior)"
-        )
     for name, v in (("K", K), ("camera", camera), ("bearings", bearings)):
         if v is not None:
             raise ValueError(f"{name}: not with rig= (pixels go through the rig's cameras)")

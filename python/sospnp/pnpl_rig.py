@@ -8,7 +8,9 @@ origin ``c_k``, the same shape as a rig point's, so the cost
 
     sum_i w_i |(I - u_i u_i^T)(R X_i + t - c_i)|^2 + sum_j v_j sum_k (n_j . (R P_jk + t - d_j))^2
 
-(rig frame) is minimised globally and certified as :func:`sospnp.solve_pnpl`'s.
+(rig frame) is minimised globally and certified as :func:`sospnp.solve_pnpl`'s, with a
+gravity prior (``gravity=``, docs/gravity.md) ``weight * |R @ world - camera|^2`` added, its
+``camera`` vector in the RIG frame.
 """
 
 from __future__ import annotations
@@ -26,6 +28,7 @@ if TYPE_CHECKING:
     from numpy.typing import ArrayLike
 
     from ._core import PnPResult
+    from .gravity import GravityPrior
 
 __all__ = ["solve_generalized_pnpl", "solve_pnpl_batch", "solve_generalized_pnpl_batch"]
 
@@ -36,6 +39,7 @@ def solve_generalized_pnpl(
     weights: Optional[ArrayLike] = None, line_weights: Optional[ArrayLike] = None,
     options: Optional[SolveOptions] = None, method: str = "auto", n_slices: int = 100,
     num_threads: Optional[int] = None, fast_certificate: bool = True,
+    gravity: Optional[GravityPrior] = None,
 ) -> PnPResult:  # fmt: skip
     """Globally optimal, certified rig pose (rig-from-world) from points and lines given in the
     rig frame (the low level of :meth:`sospnp.Rig.solve_pnpl`).
@@ -54,14 +58,24 @@ def solve_generalized_pnpl(
     lines the result is :func:`sospnp.solve_generalized_pnp`'s; with one centre c and every
     axis z, :func:`sospnp.solve_pnpl`'s with t shifted by c. Degenerate inputs (n + m < 3, the
     projectors' sum singular, points on one line, lines alone all parallel) give
-    ``status == "degenerate"``. Raises ValueError or TypeError naming the argument."""
+    ``status == "degenerate"``. ``gravity``: a :class:`sospnp.GravityPrior` whose ``camera``
+    vector is in the rig frame (docs/gravity.md): the cost gains ``weight * |R @ world -
+    camera|^2`` and two blocks (points or lines) suffice, as for :func:`sospnp.solve_pnpl`.
+    Raises ValueError or TypeError naming the argument."""
     opts = native_options(options, method, n_slices, num_threads, fast_certificate)
+    g = _native_gravity(gravity)
     X, U, C, L, N, D, A = _rig_frame_arrays(
         points3d, bearings, origins, lines3d, line_normals, line_origins, line_axes
     )
     w = rules.check_weights(weights, X.shape[0])
     v = rules.check_line_weights(line_weights, L.shape[0])
-    return _core.solve_generalized_pnpl(X, U, C, L, N, D, A, w, v, opts)
+    return _core.solve_generalized_pnpl(X, U, C, L, N, D, A, w, v, opts, g)
+
+
+def _native_gravity(gravity: Any, refine: Any = None) -> Any:
+    """``gravity`` by its rule (sospnp._validation) -> a GravityPriorNative, or None."""
+    g = rules.check_gravity_call(gravity, refine)
+    return None if g is None else _core.GravityPriorNative(*g)
 
 
 def _rig_frame_arrays(
@@ -123,8 +137,10 @@ def solve_rig_pnpl(
     opts: Any,
     weights: Optional[ArrayLike] = None,
     line_weights: Optional[ArrayLike] = None,
+    gravity: Optional[GravityPrior] = None,
 ) -> PnPResult:
     """:meth:`sospnp.Rig.solve_pnpl` with its options made (``opts``, a SolveOptionsNative)."""
+    g = _native_gravity(gravity)
     points2d = _required(points2d, "points2d")
     camera_index = _required(camera_index, "camera_index")
     lines2d = _required(lines2d, "lines2d")
@@ -141,7 +157,7 @@ def solve_rig_pnpl(
     N, D, A = rig_line_rays(rig, lines2d, line_camera_index, m)
     w = rules.check_weights(weights, n)
     v = rules.check_line_weights(line_weights, m)
-    return _core.solve_generalized_pnpl(X, U, C, L, N, D, A, w, v, opts)
+    return _core.solve_generalized_pnpl(X, U, C, L, N, D, A, w, v, opts, g)
 
 
 def solve_pnpl_batch(

@@ -14,6 +14,11 @@ frame), minimised globally and certified as :func:`sospnp.solve_pnp` does (the s
 the quaternion, docs/rigs.md). With one camera at the identity it is the
 central problem and every result equals the central one.
 
+A gravity prior (``gravity=``, a :class:`sospnp.GravityPrior`, docs/gravity.md) adds
+``weight * |R @ world - camera|^2`` with R the rig's rotation, so its ``camera`` vector is the
+vertical in the RIG frame: a reading ``g_k`` in camera k's frame is ``R_k.T @ g_k`` there
+(:meth:`Rig.gravity_prior` does that rotation).
+
 Rig file (JSON; ``sospnp solve --rig``, :meth:`Rig.from_dict`)::
 
     {"cameras": [
@@ -36,7 +41,9 @@ from . import _core
 from . import _validation as rules
 from .batch import BatchResult
 from .camera import Camera, as_camera
+from .gravity import GravityPrior
 from .options import SolveOptions, native_options
+from .pnpl_rig import _native_gravity
 from .robust import RansacResult, RefinedResult, _points
 
 if TYPE_CHECKING:
@@ -114,6 +121,7 @@ def solve_generalized_pnp(
     n_slices: int = 100,
     num_threads: int | None = None,
     fast_certificate: bool = True,
+    gravity: GravityPrior | None = None,
 ) -> PnPResult:
     """Globally optimal, certified rig pose from n >= 3 rays (generalized / non-central PnP).
 
@@ -126,13 +134,19 @@ def solve_generalized_pnp(
     shifted by that point. Degenerate rays (all parallel, all points on one line) give
     ``status == "degenerate"``.
 
+    ``gravity``: a :class:`sospnp.GravityPrior` with its ``camera`` vector in the rig frame (the
+    module docstring): the cost gains ``weight * |R @ world - camera|^2``, certified with it;
+    two rays then suffice and points on one line are solved unless the line is parallel to
+    ``world`` (as for :func:`sospnp.solve_pnp`).
+
     Raises ValueError or TypeError naming the offending argument on invalid input."""
     opts = native_options(options, method, n_slices, num_threads, fast_certificate)
-    X = rules.check_points3d(points3d)
+    g = _native_gravity(gravity)
+    X = rules.check_points3d(points3d, minimum=3 if g is None else 2)
     n = X.shape[0]
     U = rules.check_observations(bearings, "bearings", 3, n)
     C = rules.check_observations(origins, "origins", 3, n)
-    return _core.solve_generalized(X, U, C, rules.check_weights(weights, n), opts)
+    return _core.solve_generalized(X, U, C, rules.check_weights(weights, n), opts, g)
 
 
 def solve_generalized_pnp_batch(
@@ -256,6 +270,21 @@ class Rig:
             out.append(c)
         return {"cameras": out}
 
+    def gravity_prior(
+        self, world: ArrayLike, measured: ArrayLike, weight: float, camera_index: int = 0
+    ) -> GravityPrior:
+        """The :class:`sospnp.GravityPrior` of a vertical ``measured`` (3,) in camera
+        ``camera_index``'s frame (e.g. its IMU's reading), for the rig's solves: ``camera`` is
+        ``R_k.T @ measured``, the same direction in the rig frame (``x_cam = R_k @ x_rig +
+        t_k``); ``world`` and ``weight`` as given."""
+        if not isinstance(camera_index, (int, np.integer)) or isinstance(camera_index, bool):
+            raise TypeError(f"camera_index: expected an int, got {type(camera_index).__name__}")
+        if not 0 <= camera_index < len(self):
+            raise ValueError(f"camera_index: must be in 0..{len(self) - 1}, got {camera_index}")
+        g = rules.check_gravity(GravityPrior(world, measured, weight))
+        R_k = self.cam_from_rig[camera_index][0]
+        return GravityPrior(np.array(g[:3]), R_k.T @ np.array(g[3:6]), g[6])
+
     # -- mapping ----------------------------------------------------------------------------
     def _obs(
         self, points2d: ArrayLike, camera_index: ArrayLike, n: int | None = None
@@ -304,17 +333,20 @@ class Rig:
         refine: str | None = None,
         loss: str = "none",
         loss_scale: float = 1.0,
+        gravity: GravityPrior | None = None,
     ) -> Union[PnPResult, RefinedRigResult]:
         """Certified rig pose (rig-from-world) from pixels: the rays of :meth:`rays` through
         :func:`solve_generalized_pnp` (in C++, ``solve_rig_pnp``), with ``options`` or the
         keyword options of :func:`sospnp.solve_pnp`. ``refine="lm"`` then refines on
         reprojection error (:meth:`refine`) and returns a :class:`RefinedRigResult` with the
-        certificate; ``loss`` and ``loss_scale`` only with it."""
+        certificate; ``loss`` and ``loss_scale`` only with it. ``gravity``: a prior in the rig
+        frame, as for :func:`solve_generalized_pnp` (not with ``refine="lm"``)."""
         opts = native_options(options, method, n_slices, num_threads, fast_certificate)
         loss_scale = rules.check_refine_loss(refine, loss, loss_scale)
-        X = _points(points3d)
+        g = _native_gravity(gravity, refine)
+        X = rules.check_points3d(points3d, finite=True, minimum=3 if g is None else 2)
         x, k = self._obs(points2d, camera_index, X.shape[0])
-        res = _core.solve_rig(X, x, k, self._native, opts)
+        res = _core.solve_rig(X, x, k, self._native, opts, g)
         if refine != "lm":
             return res
         ref = self.refine(X, x, k, res.R, res.t, loss=loss, loss_scale=loss_scale)
@@ -326,6 +358,7 @@ class Rig:
         weights: ArrayLike | None = None, line_weights: ArrayLike | None = None,
         options: SolveOptions | None = None, method: str = "auto", n_slices: int = 100,
         num_threads: int | None = None, fast_certificate: bool = True,
+        gravity: GravityPrior | None = None,
     ) -> PnPResult:  # fmt: skip
         """Certified rig pose (rig-from-world) from points and lines (docs/lines.md, "Rigs"):
         ``points3d`` (n, 3) seen at ``points2d`` (n, 2) pixels by cameras ``camera_index`` (n,),
@@ -334,13 +367,14 @@ class Rig:
         The rays and the rig-frame plane normals, camera centres and axes go to
         :func:`sospnp.solve_generalized_pnpl`; ``weights``, ``line_weights`` and the options as
         :func:`sospnp.solve_pnpl`. A rig of one camera at the identity gives solve_pnpl's
-        result."""
+        result. ``gravity``: a prior in the rig frame, as for :func:`solve_generalized_pnp` (two
+        blocks, points or lines, then suffice)."""
         from .pnpl_rig import solve_rig_pnpl
 
         opts = native_options(options, method, n_slices, num_threads, fast_certificate)
         return solve_rig_pnpl(
             self, points3d, points2d, camera_index, lines3d, lines2d, line_camera_index, opts,
-            weights, line_weights,
+            weights, line_weights, gravity,
         )  # fmt: skip
 
     def ransac(

@@ -59,14 +59,17 @@ void add_gravity_prior(Cost& cost, const GravityPrior& gravity) {
   cost.gravity_world = unit(gravity.world);
   cost.gravity_camera = unit(gravity.camera);
   cost.gravity_weight = gravity.weight;
-  // E = to_input_units() r^T P r: the prior enters P divided by that factor.
-  cost.P += (gravity.weight / cost.to_input_units()) * gravity_form(gravity.world, gravity.camera);
-  cost.P = 0.5 * (cost.P + cost.P.transpose()).eval();
-  const double tr = cost.P.trace();
-  cost.P /= tr;
-  cost.trace_norm *= tr;
+  // E = to_input_units() r^T P r (+ the rig's affine part): the prior enters P divided by that
+  // factor, and the quartic's Gram by L^T dP L (so a rig's b, k terms stay as they are).
+  Mat9 dP = (gravity.weight / cost.to_input_units()) * gravity_form(gravity.world, gravity.camera);
+  dP = 0.5 * (dP + dP.transpose()).eval();
+  // The matrix of the quartic had unit trace (P's, or [[P, b], [b^T, k]]'s for a rig): again.
+  const double f = 1 + dP.trace();
   const auto& L = rotation_from_quadratics();
-  cost.quartic.G = L.transpose() * (cost.P * L);
+  cost.P = (cost.P + dP) / f;
+  cost.quartic.G = (cost.quartic.G + L.transpose() * (dP * L)) / f;
+  cost.quartic.G = 0.5 * (cost.quartic.G + cost.quartic.G.transpose()).eval();
+  cost.trace_norm *= f;
 }
 
 bool gravity_fixes_line(const Eigen::Ref<const Eigen::Matrix3Xd>& points,

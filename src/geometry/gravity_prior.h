@@ -27,9 +27,11 @@ void check_gravity(const GravityPrior& gravity);
 // The 9 x 9 PSD form of || R g_w - g_c ||^2 on rotations (unit weight), r = vec(R) row-major.
 Eigen::Matrix<double, 9, 9> gravity_form(const Eigen::Vector3d& world, const Eigen::Vector3d& camera);
 
-// Adds the prior to the cost (no-op for weight 0): P += w_g T^T D T / to_input_units(), P
-// renormalised to unit trace (the factor into trace_norm), the quartic's Gram G0 = L^T P L
-// formed again, and the prior kept in the cost for eq1_cost (Cost::gravity_*).
+// Adds the prior to the cost (no-op for weight 0): dP = w_g T^T D T / to_input_units() into P
+// and L^T dP L into the quartic's Gram (which for a rig also holds the affine part b, k of
+// geometry/generalized_cost.h), both divided by f = 1 + trace(dP) so that the quartic's matrix
+// has unit trace again (f into trace_norm), and the prior kept in the cost for eq1_cost
+// (Cost::gravity_*; the rig's evaluations add gravity_cost).
 void add_gravity_prior(Cost& cost, const GravityPrior& gravity);
 
 // Points on one line (Cost::collinear) leave the rotation about it free; a prior fixes it unless

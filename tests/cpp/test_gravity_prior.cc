@@ -3,12 +3,15 @@
 // in unnormalised q it equals |q|^2 (2|q|^2 - 2 e3^T R(q)' e3) (the homogeneous identity, R(q)
 // the homogeneous rotation |q|^2 R); with the prior added, units * p4(q) equals E(R, t(R)) +
 // w_g |R g_w - g_c|^2 evaluated directly (eq1_cost) for any weight; weight 0 leaves the cost's
-// bits; the front door recovers a noise-free pose from two points and the vertical.
+// bits; the front door recovers a noise-free pose from two points and the vertical. On a rig's
+// cost (rays with origins: geometry/generalized_cost.h) the same: units * p4(q) equals the
+// generalized E(R, t(R)) + w_g |R g_w - g_rig|^2 (generalized_eq1_cost), t(R) unchanged.
 #include <Eigen/Dense>
 #include <cmath>
 #include <cstdio>
 #include <random>
 
+#include "geometry/generalized_cost.h"
 #include "geometry/gravity_prior.h"
 #include "harness.h"
 #include "sospnp/solve_pnp.h"
@@ -90,6 +93,36 @@ void check_cost(std::mt19937& rng, int n, double weight) {
         "weight 0 bits");
 }
 
+void check_generalized_cost(std::mt19937& rng, int n, double weight) {
+  const sospnp_test::Instance in = sospnp_test::make_instance(rng, n, 0.0);
+  std::normal_distribution<double> nd(0, 1);
+  Eigen::Matrix3Xd C(3, n), U(3, n);
+  for (int i = 0; i < n; ++i) {  // rays from centres within ~0.5 of the origin, 1e-3 rad noise
+    C.col(i) = 0.5 * Eigen::Vector3d(nd(rng), nd(rng), nd(rng));
+    U.col(i) = (in.R * in.X.col(i) + in.t - C.col(i)).normalized() + 1e-3 * random_unit(rng);
+  }
+  const Eigen::VectorXd none;
+  const GeneralizedCost plain = build_generalized_cost(in.X, U, C, none);
+  CHECK(!plain.central, "n=%d: the rays are not central", n);
+  GeneralizedCost gc = plain;
+  const sospnp::GravityPrior g{random_unit(rng), random_unit(rng), weight};
+  add_gravity_prior(gc.cost, g);
+  for (int k = 0; k < 20; ++k) {
+    const Eigen::Vector4d q = Eigen::Vector4d(nd(rng), nd(rng), nd(rng), nd(rng)).normalized();
+    const Eigen::Matrix3d R = quaternion_to_rotation(q);
+    const Eigen::Vector3d t = plain.translation(R);
+    const double e_ref =
+        generalized_eq1_cost(plain, R, t, in.X, U, C, none) + weight * (R * g.world - g.camera).squaredNorm();
+    const double e_quartic = gc.cost.quartic.value(q) * gc.cost.to_input_units();
+    CHECK(std::abs(e_quartic - e_ref) <= 1e-9 * std::max(e_ref, 1e-6), "rig n=%d w=%g: p4 %.17g vs %.17g", n,
+          weight, e_quartic, e_ref);
+    CHECK((gc.translation(R) - t).norm() <= 1e-12 * (1 + t.norm()), "rig n=%d w=%g: t(R)", n, weight);
+    CHECK(std::abs(gravity_cost(gc.cost, R) - weight * (R * g.world - g.camera).squaredNorm()) <=
+              1e-12 * (1 + weight),
+          "rig n=%d w=%g: gravity_cost", n, weight);
+  }
+}
+
 void check_two_points(std::mt19937& rng) {
   const sospnp_test::Instance in = sospnp_test::make_instance(rng, 2, 0.0);
   const Eigen::Vector3d gw = random_unit(rng);
@@ -107,6 +140,8 @@ int main() {
   check_form(rng);
   for (int n : {3, 6, 20})
     for (double w : {1e-6, 1e-2, 1.0, 1e4}) check_cost(rng, n, w);
+  for (int n : {3, 6, 20})
+    for (double w : {1e-6, 1e-2, 1.0, 1e4}) check_generalized_cost(rng, n, w);
   check_two_points(rng);
   std::printf("%d passed, %d failed\n", sospnp_test::g_pass, sospnp_test::g_fail);
   return sospnp_test::g_fail ? 1 : 0;

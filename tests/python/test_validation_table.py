@@ -140,9 +140,12 @@ ENTRIES = {
     ),
     "solve_generalized_pnp": (
         lambda P, **kw: sospnp.solve_generalized_pnp(P, U, C, **kw),
-        SOLVE | {"points3d", "weights"},
+        SOLVE | {"points3d", "weights", "gravity"},
     ),
-    "Rig.solve": (lambda P, **kw: RIG.solve(P, PX, CAM_INDEX, **kw), SOLVE | REFINE | {"points3d"}),
+    "Rig.solve": (
+        lambda P, **kw: RIG.solve(P, PX, CAM_INDEX, **kw),
+        SOLVE | REFINE | {"points3d", "gravity"},
+    ),
     "solve_pnp_batch": (
         lambda P, **kw: sospnp.solve_pnp_batch(P, PX[: len(P)], [0, len(P)], K, **kw),
         {"method", "options", "options_and_keywords", "num_threads"},
@@ -189,7 +192,7 @@ ENTRIES = {
         lambda P, **kw: sospnp.solve_generalized_pnpl(
             P, U[: len(P)], C[: len(P)], kw.pop("lines3d", L3), NL, np.zeros((4, 3)), **kw
         ),
-        SOLVE | {"pnpl_points3d", "weights", "lines3d", "line_weights"},
+        SOLVE | {"pnpl_points3d", "weights", "lines3d", "line_weights", "gravity"},
     ),
     "Rig.solve_pnpl": (
         lambda P, **kw: RIG.solve_pnpl(
@@ -201,7 +204,7 @@ ENTRIES = {
             np.zeros(4, dtype=np.int32),
             **kw,
         ),  # fmt: skip
-        SOLVE | {"pnpl_points3d", "weights", "lines3d", "lines2d", "line_weights"},
+        SOLVE | {"pnpl_points3d", "weights", "lines3d", "lines2d", "line_weights", "gravity"},
     ),
     "solve_pnpl_batch": (
         lambda P, **kw: sospnp.solve_pnpl_batch(
