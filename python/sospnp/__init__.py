@@ -19,7 +19,6 @@ from ._core import PnPResult, Solution
 from ._validation import (
     as_camera_matrix,
     check_camera,
-    check_gravity_call,
     check_line_weights,
     check_lines3d,
     check_observations,
@@ -33,7 +32,7 @@ from ._validation import (
 from .batch import STATUS_NAMES, BatchResult, solve_pnp_batch
 from .camera import Camera
 from .gravity import GravityPrior
-from .options import SdpOptions, SolveOptions, native_options
+from .options import SdpOptions, SolveOptions, native_gravity, native_options
 from .pnpl import (
     PnplRansacResult,
     PnplRefinedResult,
@@ -290,7 +289,7 @@ def solve_pnp(
     X: Any = points3d
     w: Any = weights
     if gravity is not None:
-        g = _core.GravityPriorNative(*check_gravity_call(gravity, refine))
+        g = native_gravity(gravity, refine)
         X, obs, cam, w = _checked_arrays(points3d, obs, cam, weights, camera_obj, 2)
         return _core.solve(X, obs, cam, w, opts, g)
     res = _solve_as_is(X, obs, cam, w, opts)
@@ -408,9 +407,7 @@ def solve_pnpl(
             rig, points3d, points2d, camera_index, lines3d, lines2d, line_camera_index, opts,
             weights, line_weights, gravity,
         )  # fmt: skip
-    g = None
-    if gravity is not None:
-        g = _core.GravityPriorNative(*check_gravity_call(gravity, refine))
+    g = native_gravity(gravity, refine)
     # The arrays go to C++ as they are when they already are what their rules return (C++
     # checks their values); otherwise C++ returns None before any check and the rules below
     # convert them or raise, once. A camera other than a Camera (a dict, a K) goes the rules' way.

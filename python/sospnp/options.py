@@ -10,6 +10,7 @@ from ._validation import (
     check_bool,
     check_count,
     check_formulation,
+    check_gravity_call,
     check_method,
     check_num_threads,
     check_real,
@@ -179,3 +180,10 @@ def native_options(
             "num_threads=, fast_certificate=, not both"
         )
     return options._native
+
+
+def native_gravity(gravity: Any, refine: Any = None) -> Any:
+    """``gravity`` of a solve by its rule (sospnp._validation.check_gravity_call: None, or a
+    GravityPrior, not with refine='lm') -> a GravityPriorNative, or None."""
+    g = check_gravity_call(gravity, refine)
+    return None if g is None else _core.GravityPriorNative(*g)

@@ -22,7 +22,7 @@ import numpy as np
 from . import _core
 from . import _validation as rules
 from .batch import BatchResult
-from .options import SolveOptions, native_options
+from .options import SolveOptions, native_gravity, native_options
 
 if TYPE_CHECKING:
     from numpy.typing import ArrayLike
@@ -63,19 +63,13 @@ def solve_generalized_pnpl(
     camera|^2`` and two blocks (points or lines) suffice, as for :func:`sospnp.solve_pnpl`.
     Raises ValueError or TypeError naming the argument."""
     opts = native_options(options, method, n_slices, num_threads, fast_certificate)
-    g = _native_gravity(gravity)
+    g = native_gravity(gravity)
     X, U, C, L, N, D, A = _rig_frame_arrays(
         points3d, bearings, origins, lines3d, line_normals, line_origins, line_axes
     )
     w = rules.check_weights(weights, X.shape[0])
     v = rules.check_line_weights(line_weights, L.shape[0])
     return _core.solve_generalized_pnpl(X, U, C, L, N, D, A, w, v, opts, g)
-
-
-def _native_gravity(gravity: Any, refine: Any = None) -> Any:
-    """``gravity`` by its rule (sospnp._validation) -> a GravityPriorNative, or None."""
-    g = rules.check_gravity_call(gravity, refine)
-    return None if g is None else _core.GravityPriorNative(*g)
 
 
 def _rig_frame_arrays(
@@ -140,7 +134,7 @@ def solve_rig_pnpl(
     gravity: Optional[GravityPrior] = None,
 ) -> PnPResult:
     """:meth:`sospnp.Rig.solve_pnpl` with its options made (``opts``, a SolveOptionsNative)."""
-    g = _native_gravity(gravity)
+    g = native_gravity(gravity)
     points2d = _required(points2d, "points2d")
     camera_index = _required(camera_index, "camera_index")
     lines2d = _required(lines2d, "lines2d")

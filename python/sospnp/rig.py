@@ -42,8 +42,7 @@ from . import _validation as rules
 from .batch import BatchResult
 from .camera import Camera, as_camera
 from .gravity import GravityPrior
-from .options import SolveOptions, native_options
-from .pnpl_rig import _native_gravity
+from .options import SolveOptions, native_gravity, native_options
 from .robust import RansacResult, RefinedResult, _points
 
 if TYPE_CHECKING:
@@ -141,7 +140,7 @@ def solve_generalized_pnp(
 
     Raises ValueError or TypeError naming the offending argument on invalid input."""
     opts = native_options(options, method, n_slices, num_threads, fast_certificate)
-    g = _native_gravity(gravity)
+    g = native_gravity(gravity)
     X = rules.check_points3d(points3d, minimum=3 if g is None else 2)
     n = X.shape[0]
     U = rules.check_observations(bearings, "bearings", 3, n)
@@ -343,7 +342,7 @@ class Rig:
         frame, as for :func:`solve_generalized_pnp` (not with ``refine="lm"``)."""
         opts = native_options(options, method, n_slices, num_threads, fast_certificate)
         loss_scale = rules.check_refine_loss(refine, loss, loss_scale)
-        g = _native_gravity(gravity, refine)
+        g = native_gravity(gravity, refine)
         X = rules.check_points3d(points3d, finite=True, minimum=3 if g is None else 2)
         x, k = self._obs(points2d, camera_index, X.shape[0])
         res = _core.solve_rig(X, x, k, self._native, opts, g)
