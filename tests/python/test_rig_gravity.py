@@ -328,3 +328,39 @@ def test_gravity_not_with_refine():
     g = sospnp.GravityPrior([0, 0, 1], [0, 0, 1], 1.0)
     with pytest.raises(ValueError, match=r"^gravity: not with refine='lm'"):
         ENTRIES["Rig.solve"](g, refine="lm")
+
+
+# ---- the command line: sospnp solve --rig --gravity ------------------------------------------
+
+
+def test_cli_rig_gravity(tmp_path):
+    """``solve FILE --rig RIGFILE --gravity ...`` gives Rig.solve's / Rig.solve_pnpl's result with
+    that prior (points, and points with lines); with --ransac a usage error naming --gravity."""
+    import json
+    import subprocess
+    import sys
+
+    sc = make_scene(np.random.default_rng(O.stable_seed("rig-cli-gravity")), 6, 3, noise_px=1.0)
+    g = prior_of(sc, np.random.default_rng(1), 1.0, 0.5)
+    flag = ":".join([",".join(map(repr, v.tolist())) for v in (g.world, g.camera)] + ["0.5"])
+    rig_file = tmp_path / "rig.json"
+    rig_file.write_text(json.dumps(sc["rig"].to_dict()))
+    points = {k: sc[v].tolist() for k, v in (("points3d", "X"), ("points2d", "px"))}
+    points["camera_index"] = sc["ci"].tolist()
+    both = dict(points, lines3d=sc["L"].tolist(), lines2d=sc["l2"].tolist())
+    both["line_camera_index"] = sc["li"].tolist()
+    for name, data, ref in (
+        ("points", points, solve(dict(sc, li=sc["li"][:0]), g)),
+        ("both", both, solve(sc, g)),
+    ):
+        f = tmp_path / f"{name}.json"
+        f.write_text(json.dumps(data))
+        cmd = [sys.executable, "-m", "sospnp", "solve", str(f), "--rig", str(rig_file)]
+        out = subprocess.run([*cmd, "--json", "--gravity", flag], capture_output=True, text=True)
+        assert out.returncode == 0, out.stderr
+        got = json.loads(out.stdout)
+        assert got["certified"] and got["cost"] == pytest.approx(ref.cost, rel=1e-9)
+        np.testing.assert_allclose(got["R"], ref.R, atol=1e-9)
+        assert ref.cost > solve(sc if name == "both" else dict(sc, li=sc["li"][:0]), None).cost
+    bad = subprocess.run([*cmd, "--ransac", "--gravity", flag], capture_output=True, text=True)
+    assert bad.returncode == 2 and "--gravity" in bad.stderr

@@ -212,8 +212,8 @@ def _add_solve(sub: Any) -> None:
         type=_gravity,
         metavar="WX,WY,WZ:CX,CY,CZ:W",
         help="a gravity prior (docs/gravity.md): the vertical in the world frame, the same "
-        "direction measured in the camera frame, and the weight of W |R g_w - g_c|^2 (>= 0); "
-        "certified solve only (points, or points and lines)",
+        "direction measured in the camera frame (with --rig: in the rig frame), and the weight "
+        "of W |R g_w - g_c|^2 (>= 0); certified solve only (points, or points and lines)",
     )
     p_solve.add_argument(
         "--rig",

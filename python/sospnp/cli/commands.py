@@ -57,8 +57,8 @@ def _library_error(exc: ValueError | TypeError, source: Path) -> UsageError:
 
 
 def solve(args: Any) -> int:
-    if args.gravity is not None and (args.rig is not None or args.ransac):
-        raise UsageError("--gravity: the certified solve only (not with --rig or --ransac)")
+    if args.gravity is not None and args.ransac:
+        raise UsageError("--gravity: the certified solve only (not with --ransac)")
     if args.rig is not None:
         return _solve_rig(args)
     problem, k_given = readers.read_problem(args.file, args.K)
@@ -251,7 +251,7 @@ def _solve_rig(args) -> int:
                 rig.ransac, X, x, k, threshold_px=args.threshold, method=args.method
             )
         else:
-            res, seconds = _timed(rig.solve, X, x, k, method=args.method)
+            res, seconds = _timed(rig.solve, X, x, k, method=args.method, gravity=args.gravity)
     except (ValueError, TypeError) as exc:
         raise _library_error(exc, args.file) from None
     source = str(args.file)
@@ -301,7 +301,9 @@ def _solve_rig_lines(rig: Any, data: dict, args: Any) -> int:
         k = _rows(data, "camera_index", (0,), int)
         L, l2 = _rows(data, "lines3d", (0, 2, 3)), _rows(data, "lines2d", (0, 2, d))
         lk = _rows(data, "line_camera_index", (0,), int)
-        res, seconds = _timed(rig.solve_pnpl, X, x, k, L, l2, lk, method=args.method)
+        res, seconds = _timed(
+            rig.solve_pnpl, X, x, k, L, l2, lk, method=args.method, gravity=args.gravity
+        )
     except (ValueError, TypeError) as exc:
         raise _library_error(exc, args.file) from None
     n, m = len(X), len(L)
