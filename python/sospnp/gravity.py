@@ -1,5 +1,5 @@
 """A gravity prior (docs/gravity.md): a known vertical, e.g. from an IMU, for
-:func:`sospnp.solve_pnp` and :func:`sospnp.solve_pnpl` (``gravity=``)."""
+:func:`sospnp.solve_pnp`, :func:`sospnp.solve_pnpl` and the rig's solves (``gravity=``)."""
 
 from __future__ import annotations
 
@@ -16,7 +16,9 @@ class GravityPrior:
 
     * ``world`` (3,): gravity (or any known direction) in the world frame;
     * ``camera`` (3,): the same direction measured in the camera frame (x right, y down, z
-      forward), e.g. the accelerometer's reading rotated into the camera;
+      forward), e.g. the accelerometer's reading rotated into the camera; for a rig's solve
+      (:class:`sospnp.Rig`, pose rig-from-world) in the RIG frame: ``R_k.T @ g_k`` for a
+      reading g_k in camera k (:meth:`sospnp.Rig.gravity_prior`);
     * ``weight`` (>= 0): 0 gives the result without the prior.
 
     Both vectors are normalised (any non-zero length). The values are checked where the prior
