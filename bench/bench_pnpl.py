@@ -229,7 +229,8 @@ def main(argv=None):
     ap.add_argument("--write", action="store_true", help="store bench/results/pnpl.md")
     a = ap.parse_args(argv)
     load = os.getloadavg()[0]  # the 1-minute load when the run starts (noted in the result)
-    mixes = [(0, 4), (0, 10), (0, 20), (2, 2), (5, 5), (10, 10), (50, 50)]
+    mixes = [(0, 4), (0, 10), (0, 20), (2, 2), (5, 5), (10, 10), (50, 50), (0, 200), (100, 100)]
+    mixes += [(0, 400), (200, 200), (500, 500)]
     rows = [
         "| points + lines | blocks | solve_pnpl (us) | solve_pnp, same blocks (us) | ratio "
         "| certified (PnPL) |",

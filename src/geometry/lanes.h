@@ -219,36 +219,6 @@ SOSPNP_LANES_INLINE void deinterleave(const double* p, V& x, V& y, V& z) {
 }
 #endif
 
-// 2 W packed points (6 W doubles from p: a0 b0 a1 b1 ...) as the x, y, z lanes of the a's and of
-// the b's (the two points of W lines): two deinterleaves, then the even and the odd lanes.
-template <class V>
-SOSPNP_LANES_INLINE void split_pairs(const V& lo, const V& hi, V& even, V& odd) {
-  constexpr int kW = static_cast<int>(sizeof(V) / sizeof(double));
-#if defined(SOSPNP_GNU_EXT) && !defined(__clang__)
-  if constexpr (kW == 8) {
-    even = __builtin_shuffle(lo, hi, I8{0, 2, 4, 6, 8, 10, 12, 14});
-    odd = __builtin_shuffle(lo, hi, I8{1, 3, 5, 7, 9, 11, 13, 15});
-    return;
-  }
-#endif
-  V e, o;
-  for (int l = 0; l < kW / 2; ++l) {
-    e[l] = lo[2 * l], o[l] = lo[2 * l + 1];
-    e[kW / 2 + l] = hi[2 * l], o[kW / 2 + l] = hi[2 * l + 1];
-  }
-  even = e, odd = o;
-}
-template <class V>
-SOSPNP_LANES_INLINE void deinterleave_pairs(const double* p, V& ax, V& ay, V& az, V& bx, V& by, V& bz) {
-  constexpr int kW = static_cast<int>(sizeof(V) / sizeof(double));
-  V x0, y0, z0, x1, y1, z1;
-  deinterleave(p, x0, y0, z0);
-  deinterleave(p + 3 * kW, x1, y1, z1);
-  split_pairs(x0, x1, ax, bx);
-  split_pairs(y0, y1, ay, by);
-  split_pairs(z0, z1, az, bz);
-}
-
 #ifdef SOSPNP_LANES_AVX512
 // The same for 8 points in AVX-512 registers (callers compiled for AVX-512).
 __attribute__((target("avx512f"))) SOSPNP_LANES_INLINE void deinterleave512(const double* p, __m512d& a,
