@@ -175,8 +175,9 @@ def test_p3l_poses_sharing_beta_go_to_the_generic_core():
     """Two poses that differ by a turn about n_1 share beta: M_2 v || M_3 v there, w = 0, a
     double root of the octic that fixes no alpha. Before p3l.cc handed such roots over, 39 of
     these 200 scenes returned one of the two poses only (polish took both roots to one alpha),
-    now none (both: 103 then, 142 now); where rounding turns the double root into a complex pair both poses are lost (the
-    limit of root isolation by Sturm counts, as in the generic core's near-double roots)."""
+    now none (both: 103 then, 142 now); where rounding turns the double root into a complex
+    pair both poses are lost (the limit of root isolation by Sturm counts, as in the generic
+    core's near-double roots)."""
     rng = np.random.default_rng(33)
     both = handed = 0
     for _ in range(200):
