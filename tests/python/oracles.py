@@ -565,3 +565,19 @@ def sdp_bound_cvxpy(
     if return_details:
         return g, {"status": prob.status, "B": B.value * scale, "scale": scale}
     return g
+
+
+def check_against_minimum(res, e_min, where, e_front=None):
+    """The certificate's claims against an oracle's minimum of the same cost: the lower bound is
+    not above it (the in-front bound: not above the minimum over poses in front, e_front, when
+    given; else that bound is not checked), and a certified cost is at it (or, in front, not
+    above e_front). Returns whether res is certified."""
+    in_front = res.certificate == "in_front"
+    ref = e_front if in_front and e_front is not None else e_min
+    tol = 1e-9 * res.cost_scale + 1e-6 * ref
+    if not in_front or e_front is not None:
+        assert res.lower_bound <= ref + tol, f"{where}: bound above the oracle's {ref}"
+    if res.certified:
+        assert res.cost <= ref + tol, f"{where}: certified cost above the oracle's {ref}"
+        assert abs(res.cost - e_min) <= tol or in_front, where
+    return bool(res.certified)

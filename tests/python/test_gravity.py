@@ -121,14 +121,8 @@ def test_many_start_oracle_and_certified_share():
         assert res.status != "degenerate", where
         e_here = energy(res.R, res.t, X, U, L, N, g)
         assert abs(e_here - res.cost) <= 1e-9 * res.cost_scale + 1e-9 * res.cost, where
-        e_min = many_start_min(X, U, L, N, g, seed)
-        tol = 1e-9 * res.cost_scale + 1e-6 * e_min
-        if res.certificate != "in_front":  # that bound is over the poses in front only
-            assert res.lower_bound <= e_min + tol, f"{where}: bound above the oracle's {e_min}"
-        if res.certified:
-            certified += 1
-            assert res.cost <= e_min + tol, f"{where}: certified cost above the oracle's {e_min}"
-            assert abs(res.cost - e_min) <= tol or res.certificate == "in_front", where
+        # the in-front bound is over the poses in front only: not checked against e_min
+        certified += O.check_against_minimum(res, many_start_min(X, U, L, N, g, seed), where)
     print(f"certified {certified}/{len(SCENES)}")
     assert certified >= 0.995 * len(SCENES), f"certified {certified}/{len(SCENES)}"
 

@@ -134,13 +134,7 @@ def test_many_start_oracle_on_rigs():
         assert res.status != "degenerate", where
         assert abs(energy(res.R, res.t, sc, cams, g) - res.cost) <= 1e-9 * res.cost_scale, where
         e_min, e_front = many_start_min(sc, cams, g, seed)
-        ref = e_front if res.certificate == "in_front" else e_min
-        tol = 1e-9 * res.cost_scale + 1e-6 * ref
-        assert res.lower_bound <= ref + tol, f"{where}: bound above the oracle's {ref}"
-        if res.certified:
-            certified += 1
-            assert res.cost <= ref + tol, f"{where}: certified cost above the oracle's {ref}"
-            assert abs(res.cost - e_min) <= tol or res.certificate == "in_front", where
+        certified += O.check_against_minimum(res, e_min, where, e_front)
     print(f"certified {certified}/{len(SCENES)}")
     assert certified >= 0.95 * len(SCENES), f"certified {certified}/{len(SCENES)}"
 
