@@ -191,15 +191,29 @@ int main() {
     const Cost a = build_cost(s.X, s.U, s.w), b = build_point_line_cost(s.X, s.U, s.w, s.L, s.N, s.v);
     CHECK(a.P == b.P && a.A == b.A && a.quartic.G == b.quartic.G && a.scale == b.scale, "n=%d bits", n);
   }
-  // The lines' moments: every SIMD copy the same bits as the portable one (lines only: the
-  // points' pass, whose copies differ by FMAs, sees no point); 37 lines: two full chunks and a rest.
-  for (int m : {3, 16, 37}) {
+  // The lines' sums and E by every SIMD copy against the portable one: the lines go through the
+  // points' kernels, whose AVX copies contract products into FMAs, so the copies agree to the
+  // last bits, not bit for bit (each is checked against the long-double sums above); 37 lines
+  // and 70: full blocks and chunks and a rest.
+  for (int m : {3, 16, 37, 70}) {
     const Scene s = make_scene(rng, 0, m, m % 2 == 1);
-    const Cost a = build_point_line_cost(s.X, s.U, s.w, s.L, s.N, s.v);
     const int cap = sospnp::detail::set_simd_limit(0);
     const Cost b = build_point_line_cost(s.X, s.U, s.w, s.L, s.N, s.v);
+    const Eigen::Matrix3d R = quaternion_to_rotation(Eigen::Vector4d(0.9, 0.1, -0.3, 0.2).normalized());
+    const Eigen::Vector3d t = b.translation(R);
+    int front_b = 0, front_a = 0;
+    const double eb = line_eq1_cost(b, R, t, s.L, s.N, s.v, &front_b);
+    for (int level = 1; level <= sospnp::detail::simd_cpu_level(); ++level) {
+      sospnp::detail::set_simd_limit(level);
+      const Cost a = build_point_line_cost(s.X, s.U, s.w, s.L, s.N, s.v);
+      const double ea = line_eq1_cost(a, R, t, s.L, s.N, s.v, &front_a);
+      CHECK((a.P - b.P).cwiseAbs().maxCoeff() <= 1e-13 && (a.A - b.A).cwiseAbs().maxCoeff() <= 1e-12 &&
+                std::abs(a.scale - b.scale) <= 1e-14 * b.scale,
+            "m=%d level %d: the SIMD copies' sums", m, level);
+      CHECK(std::abs(ea - eb) <= 1e-12 * eb && front_a == front_b, "m=%d level %d: E %.17g vs %.17g", m,
+            level, ea, eb);
+    }
     sospnp::detail::set_simd_limit(cap);
-    CHECK(a.P == b.P && a.A == b.A && a.scale == b.scale, "m=%d: SIMD copies' bits", m);
   }
   for (auto [n, m] : {std::pair{0, 5}, {3, 3}, {10, 10}}) check_front_door(rng, n, m);
   check_pose_free_shortcut(rng);
