@@ -271,6 +271,23 @@ def test_bearings_and_normals_equal_pixels():
     assert abs(a.cost - b.cost) <= 1e-9 * a.cost_scale
 
 
+@pytest.mark.parametrize("n,m", [(0, 12), (5, 20), (3, 9)])
+def test_normals_of_any_length_give_the_same_solve(n, m):
+    """A line's plane is its normal's direction: normals scaled by 1e-150, 1e150 or 1e-5 (every
+    third one; |n|^2 then under- or overflows, the kernels' one-at-a-time path) give the unit
+    normals' pose, cost and status; with 12 or 20 lines both the SIMD blocks and the rest."""
+    sc = make_scene(np.random.default_rng(O.stable_seed("lengths", n, m)), n, m, noise_px=1.0)
+    U, N = bearings(sc["px"]), normals(sc["l2"])
+    a = sospnp.solve_pnpl(sc["X"], None, sc["L"], None, bearings=U, line_normals=N)
+    for scale in (1e-150, 1e150, 1e-5):
+        Ns = N.copy()
+        Ns[::3] *= scale
+        b = sospnp.solve_pnpl(sc["X"], None, sc["L"], None, bearings=U, line_normals=Ns)
+        assert b.status == a.status and b.n_positive_depth == a.n_positive_depth, scale
+        assert O.rotation_angle_between(a.R, b.R) < 1e-9, scale
+        assert abs(a.cost - b.cost) <= 1e-9 * a.cost_scale, scale
+
+
 CAMERAS = {
     "opencv": dict(model="opencv", fx=800, fy=800, cx=320, cy=240, dist=[-0.2, 0.05, 1e-3, 0, 0]),
     "fisheye": dict(model="fisheye", fx=400, fy=400, cx=320, cy=240, dist=[0.05, -0.01, 0, 0]),
